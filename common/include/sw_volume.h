@@ -1,0 +1,92 @@
+/* sw_volume.h: a scalar volume in memory and the readers that fill one.
+ *
+ * Layout follows SCENE.md: sample (i, j, k) is at i + nx*(j + ny*k), stored in
+ * the file's own scalar type (never widened), with world spacing per axis.
+ * A volume is owned by whoever created it and released with sw_volume_free.
+ *
+ * Readers: NRRD (.nrrd attached, .nhdr detached; raw and gzip encodings),
+ * MetaImage (.mhd + ElementDataFile, .mha; optional zlib CompressedData),
+ * headerless raw files described by sw_volume_opts, and the built-in
+ * procedural scene "phantom:N" (3D Shepp-Logan head at N^3).
+ */
+#ifndef SW_VOLUME_H
+#define SW_VOLUME_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_error.h"
+
+typedef enum {
+  SW_TYPE_UNKNOWN = 0,
+  SW_TYPE_UINT8,
+  SW_TYPE_INT16,
+  SW_TYPE_UINT16,
+  SW_TYPE_FLOAT32,
+  SW_TYPE_LAST
+} sw_scalar_type;
+
+typedef struct sw_volume {
+  size_t dims[3];       /* nx, ny, nz, each >= 1 */
+  double spacing[3];    /* sx, sy, sz, each > 0 and finite */
+  sw_scalar_type type;
+  size_t nvoxels;       /* nx*ny*nz, checked for overflow */
+  void *data;           /* nvoxels samples of `type`, host byte order */
+  double vmin, vmax;    /* smallest and largest sample, set by the readers */
+} sw_volume;
+
+/* Default cap on nx*ny*nz for the readers; raise it with opts.max_voxels. */
+#define SW_VOLUME_DEFAULT_MAX_VOXELS ((uint64_t)1 << 30)
+
+typedef struct sw_volume_opts {
+  uint64_t max_voxels;       /* 0 means SW_VOLUME_DEFAULT_MAX_VOXELS */
+  /* Headerless raw input (used when raw_dims[0] != 0): */
+  size_t raw_dims[3];
+  sw_scalar_type raw_type;
+  double raw_spacing[3];     /* 0 means 1 */
+  int raw_big_endian;        /* 0 little, 1 big */
+} sw_volume_opts;
+
+/* Bytes per sample of a type (0 for an invalid type). */
+size_t sw_scalar_size(sw_scalar_type t);
+/* "uint8", "int16", "uint16", "float32"; "unknown" otherwise. */
+const char *sw_scalar_name(sw_scalar_type t);
+/* Parses the names above (and NRRD/MetaImage synonyms are the parsers' job). */
+sw_scalar_type sw_scalar_from_name(const char *name);
+
+/* Allocates a zero-filled volume.  Checks the voxel-count product for overflow. */
+int sw_volume_create(sw_volume **out, size_t nx, size_t ny, size_t nz,
+                     sw_scalar_type type, sw_diag *diag);
+void sw_volume_free(sw_volume *vol);   /* accepts NULL */
+
+/* Sample at linear index idx as a double. */
+double sw_volume_get(const sw_volume *vol, size_t idx);
+/* Sample (i, j, k), no bounds checks. */
+static inline size_t
+sw_volume_index(const sw_volume *vol, size_t i, size_t j, size_t k)
+{
+  return i + vol->dims[0] * (j + vol->dims[1] * k);
+}
+
+/* Recomputes vmin/vmax.  For float32 volumes a NaN or infinite sample is an
+ * error (SW_ERANGE naming the voxel): the scene has no meaning for it. */
+int sw_volume_update_range(sw_volume *vol, sw_diag *diag);
+
+/* Loads `spec`: "phantom:N", or a path whose extension picks the reader
+ * (.nrrd/.nhdr, .mhd/.mha), or any path read as raw when opts->raw_dims[0]
+ * is set.  opts may be NULL. */
+int sw_volume_load(sw_volume **out, const char *spec,
+                   const sw_volume_opts *opts, sw_diag *diag);
+
+/* The individual readers, also used by the fuzz targets. */
+int sw_volume_read_nrrd(sw_volume **out, const char *path,
+                        const sw_volume_opts *opts, sw_diag *diag);
+int sw_volume_read_metaimage(sw_volume **out, const char *path,
+                             const sw_volume_opts *opts, sw_diag *diag);
+int sw_volume_read_raw(sw_volume **out, const char *path,
+                       const sw_volume_opts *opts, sw_diag *diag);
+/* 3D Shepp-Logan head phantom (the Kak-Slaney ellipsoids, values scaled to
+ * uint8 0..255 so the presets apply), n^3 samples, unit spacing. */
+int sw_volume_phantom(sw_volume **out, size_t n, sw_diag *diag);
+
+#endif

@@ -1,0 +1,81 @@
+/* camera.c: SCENE.md's camera vectors and pixel rays. */
+#include "sw_camera.h"
+
+#include <math.h>
+
+static double
+sw__deg2rad(double deg)
+{
+  /* Reduce first so that 90, 180, -45 ... give exact zeros where they should. */
+  double r = fmod(deg, 360.0);
+  return r * (3.14159265358979323846 / 180.0);
+}
+
+/* sin and cos that are exact at multiples of 90 degrees, so axis-aligned
+ * views have exactly axis-aligned rays (no 1e-17 shears). */
+static void
+sw__sincos_deg(double deg, double *s, double *c)
+{
+  double r = fmod(deg, 360.0);
+  if (r < 0)
+    r += 360.0;
+  if (r == 0.0) { *s = 0; *c = 1; return; }
+  if (r == 90.0) { *s = 1; *c = 0; return; }
+  if (r == 180.0) { *s = 0; *c = -1; return; }
+  if (r == 270.0) { *s = -1; *c = 0; return; }
+  double x = sw__deg2rad(r);
+  *s = sin(x);
+  *c = cos(x);
+}
+
+int
+sw_camera_setup(sw_camera *cam, const sw_view *view, const size_t dims[3],
+                const double spacing[3], sw_diag *diag)
+{
+  if (!isfinite(view->azimuth) || !isfinite(view->elevation))
+    return sw_diag_set(diag, SW_EINVAL, "view: azimuth and elevation must be finite");
+  if (view->elevation < -90.0 || view->elevation > 90.0)
+    return sw_diag_set(diag, SW_ERANGE, "view: elevation %g is outside [-90, 90]",
+                       view->elevation);
+  if (view->width < 1 || view->height < 1)
+    return sw_diag_set(diag, SW_EINVAL, "view: image size %dx%d must be at least 1x1",
+                       view->width, view->height);
+  if (!(view->zoom > 0.0) || !isfinite(view->zoom))
+    return sw_diag_set(diag, SW_EINVAL, "view: zoom %g must be positive", view->zoom);
+
+  double sa, ca, se, ce;
+  sw__sincos_deg(view->azimuth, &sa, &ca);
+  sw__sincos_deg(view->elevation, &se, &ce);
+  cam->view = *view;
+  cam->c[0] = sa * ce;
+  cam->c[1] = se;
+  cam->c[2] = ca * ce;
+  cam->r[0] = ca;
+  cam->r[1] = 0.0;
+  cam->r[2] = -sa;
+  /* u = c x r */
+  cam->u[0] = cam->c[1] * cam->r[2] - cam->c[2] * cam->r[1];
+  cam->u[1] = cam->c[2] * cam->r[0] - cam->c[0] * cam->r[2];
+  cam->u[2] = cam->c[0] * cam->r[1] - cam->c[1] * cam->r[0];
+  for (int a = 0; a < 3; a++)
+    cam->d[a] = -cam->c[a];
+
+  double d2 = 0.0;
+  for (int a = 0; a < 3; a++) {
+    double m = dims[a] > 1 ? (double)(dims[a] - 1) : 1.0;
+    d2 += (m * spacing[a]) * (m * spacing[a]);
+  }
+  cam->diag = sqrt(d2);
+  cam->extent_w = cam->diag / view->zoom;
+  cam->extent_h = cam->extent_w * (double)view->height / (double)view->width;
+  return 0;
+}
+
+void
+sw_camera_ray_origin(const sw_camera *cam, double x, double y, double p[3])
+{
+  double fx = (x / cam->view.width - 0.5) * cam->extent_w;
+  double fy = (0.5 - y / cam->view.height) * cam->extent_h;
+  for (int a = 0; a < 3; a++)
+    p[a] = fx * cam->r[a] + fy * cam->u[a];
+}

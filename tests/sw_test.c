@@ -1,0 +1,74 @@
+/* sw_test.c: data folder lookup and temporary files for the tests. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "sw_test.h"
+
+static int
+sw__is_dir(const char *p)
+{
+  struct stat st;
+  return stat(p, &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+const char *
+sw_test_data_dir(void)
+{
+  static char buf[4096];
+  const char *env = getenv("SHEARWARP_DATA");
+  if (env != NULL && env[0] != '\0')
+    return sw__is_dir(env) ? env : NULL;
+  /* Tests run from the repository root (make test). */
+  snprintf(buf, sizeof buf, "../shared/data");
+  return sw__is_dir(buf) ? buf : NULL;
+}
+
+const char *
+sw_test_data_path(const char *name)
+{
+  static char buf[4][4096];
+  static int next;
+  const char *dir = sw_test_data_dir();
+  if (dir == NULL) {
+    const char *ci = getenv("CI");
+    if (ci != NULL && strcmp(ci, "true") == 0)
+      fail_msg("data folder missing (set SHEARWARP_DATA); CI requires it");
+    print_message("data folder missing (set SHEARWARP_DATA): skipping\n");
+    skip();
+  }
+  char *b = buf[next++ & 3];
+  snprintf(b, sizeof buf[0], "%s/%s", dir, name);
+  return b;
+}
+
+const char *
+sw_test_tmp_path(const char *suffix)
+{
+  static char buf[8][4096];
+  static unsigned next;
+  const char *dir = getenv("TMPDIR");
+  if (dir == NULL || dir[0] == '\0')
+    dir = "/tmp";
+  char *b = buf[next & 7];
+  snprintf(b, sizeof buf[0], "%s/swtest-%ld-%u%s", dir, (long)getpid(), next, suffix);
+  next++;
+  return b;
+}
+
+void
+sw_test_write_file(const char *path, const void *data, size_t len)
+{
+  FILE *f = fopen(path, "wb");
+  assert_non_null(f);
+  assert_int_equal(fwrite(data, 1, len, f), len);
+  assert_int_equal(fclose(f), 0);
+}

@@ -1,0 +1,26 @@
+/* sw_test.h: helpers shared by the cmocka test suites.
+ *
+ * Include after <cmocka.h>'s prerequisites (stdarg, stddef, setjmp, stdint).
+ */
+#ifndef SW_TEST_H
+#define SW_TEST_H
+
+#include <stddef.h>
+
+/* The real-scan folder: $SHEARWARP_DATA, else ../shared/data beside the
+ * repository; NULL when it does not exist. */
+const char *sw_test_data_dir(void);
+
+/* Full path of NAME inside the data folder, in a static buffer; when the
+ * folder is absent the calling test is skipped, except under CI=true, where
+ * it fails (CI must have the data). */
+const char *sw_test_data_path(const char *name);
+
+/* A fresh temporary file path (under $TMPDIR or /tmp) ending in `suffix`,
+ * in a static rotating buffer; the caller removes the file. */
+const char *sw_test_tmp_path(const char *suffix);
+
+/* Writes len bytes to path; fails the test on error. */
+void sw_test_write_file(const char *path, const void *data, size_t len);
+
+#endif
