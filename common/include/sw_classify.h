@@ -1,0 +1,87 @@
+/* sw_classify.h: classification tables and run-length-encoded volumes.
+ *
+ * A classifier ties a volume's value range to a transfer function: volume
+ * samples are quantised to 16-bit codes q = (v - vmin) * qscale (exact for
+ * integer data whose range fits 16 bits) and the transfer function is
+ * tabulated at `bins` evenly spaced codes.  The renderer interpolates q
+ * bilinearly in a slice and looks the result up (post-classification), so the
+ * table holds the exact transfer function at the bin centres.
+ *
+ * An encoding holds, for one principal axis, the volume's slices as rows of
+ * 2x2 cells; a cell is stored only if the transfer function is non-zero
+ * somewhere on the range of its four samples, so every sample the renderer
+ * can draw from it is non-transparent or at least could be, and everything
+ * skipped is exactly transparent.  Runs of stored cells carry their columns
+ * of (top, bottom) codes, and the world-space gradients when shading.
+ * Encodings depend only on the volume and the transfer function; they are
+ * built once per axis and reused by every view along that axis.
+ */
+#ifndef SW_CLASSIFY_H
+#define SW_CLASSIFY_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_error.h"
+#include "sw_tf.h"
+#include "sw_volume.h"
+
+#define SW_CLASSIFY_DEFAULT_BINS 4096
+#define SW_CLASSIFY_MAX_BINS 65536
+
+typedef struct sw_classifier {
+  int channels;        /* 1 gray, 3 rgb */
+  size_t bins;         /* table entries, >= 1 */
+  double vmin;         /* value of code 0 */
+  double qscale;       /* codes per value unit */
+  uint32_t qmax;       /* largest code */
+  float tscale;        /* bins per code: bin = (int)(q * tscale + 0.5) */
+  double *alpha;       /* bins: transfer-function alpha at each bin */
+  float *color;        /* bins * channels */
+  uint32_t *nz_prefix; /* bins + 1: count of bins with alpha > 0 below b */
+} sw_classifier;
+
+int sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
+                       size_t bins, sw_diag *diag);
+void sw_classifier_destroy(sw_classifier *c);   /* accepts a zeroed struct */
+/* Code of a volume value (rounded, clamped). */
+uint16_t sw_classifier_code(const sw_classifier *c, double v);
+/* True if some bin in [bin(qlo), bin(qhi)] has alpha > 0. */
+static inline int
+sw_classifier_any(const sw_classifier *c, unsigned qlo, unsigned qhi)
+{
+  uint32_t blo = (uint32_t)((float)qlo * c->tscale + 0.5f);
+  uint32_t bhi = (uint32_t)((float)qhi * c->tscale + 0.5f);
+  return c->nz_prefix[bhi + 1] != c->nz_prefix[blo];
+}
+
+typedef struct sw_col {
+  uint16_t top, bot;   /* codes of rows j and j+1 */
+} sw_col;
+
+typedef struct sw_run {
+  uint32_t start, len; /* cells start .. start+len-1; columns start .. start+len */
+} sw_run;
+
+typedef struct sw_encoding {
+  int axis;            /* principal axis this encodes */
+  int perm[3];         /* world axes of (i, j, k) */
+  size_t n[3];         /* render-grid sizes (sw_factor.h) */
+  size_t *row_run;     /* n[1]*n[2] + 1 offsets into runs, row = k*n[1] + j */
+  size_t *row_col;     /* same, offsets into cols */
+  sw_run *runs;
+  sw_col *cols;
+  float *grad;         /* 6 floats per column (top gx gy gz, bottom gx gy gz), or NULL */
+  size_t nruns, ncols;
+  size_t active_cells;
+} sw_encoding;
+
+/* Builds the encoding of vol for principal axis `axis`, with gradients when
+ * with_grad is set. */
+int sw_encoding_build(sw_encoding **out, const sw_volume *vol,
+                      const sw_classifier *c, int axis, int with_grad,
+                      sw_diag *diag);
+void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
+size_t sw_encoding_bytes(const sw_encoding *e);
+
+#endif

@@ -1,0 +1,54 @@
+/* sw_composite.h: compositing slices into intermediate-image scanlines, and
+ * the 2D warp into the final image.
+ *
+ * A job describes one frame: the encoding of its principal axis, the view's
+ * factorization and per-slice placements, and the opacity-corrected tables.
+ * sw_composite_rows renders intermediate scanlines [v0, v1) front to back
+ * through every slice; scanlines are independent, which is what lets threads
+ * and cluster workers split a frame into strips that are only merged.  The
+ * caller owns every buffer; nothing here allocates.
+ */
+#ifndef SW_COMPOSITE_H
+#define SW_COMPOSITE_H
+
+#include <stdint.h>
+
+#include "sw_classify.h"
+#include "sw_factor.h"
+#include "sw_image.h"
+
+typedef struct sw_composite_job {
+  const sw_encoding *enc;
+  const sw_factor *f;
+  const sw_slice_place *place;  /* f->n[2] entries, by slice index */
+  const float *tab_full;        /* bins * (1 + channels): alpha_D, alpha_D * colour */
+  const float *tab_half;        /* the same for half a step (first and last slice) */
+  int channels;
+  int shade;
+  float tscale;                 /* classifier's bins per code */
+  float stop_alpha;             /* early ray termination */
+  float eye[3];                 /* toward the eye, world space */
+} sw_composite_job;
+
+typedef struct sw_composite_stats {
+  uint64_t samples;      /* samples resampled and looked up */
+  uint64_t composited;   /* of those, non-transparent ones composited */
+  uint64_t opaque_rays;  /* intermediate pixels that reached stop_alpha */
+} sw_composite_stats;
+
+/* Scratch for one thread: 2 * (width + 1) floats' worth, see the source. */
+typedef struct sw_composite_scratch {
+  float *alpha;     /* width */
+  uint32_t *next;   /* width + 1: next non-opaque pixel (path-halving links) */
+} sw_composite_scratch;
+
+/* Renders scanlines [v0, v1) into inter (width * height * channels floats,
+ * row v at inter + v * width * channels), overwriting them. */
+void sw_composite_rows(const sw_composite_job *job, int v0, int v1, float *inter,
+                       sw_composite_scratch *scratch, sw_composite_stats *st);
+
+/* Warps rows [y0, y1) of the final image from the intermediate image. */
+void sw_warp_rows(const sw_factor *f, const float *inter, int channels,
+                  sw_image *out, int y0, int y1);
+
+#endif

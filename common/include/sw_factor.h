@@ -1,0 +1,48 @@
+/* sw_factor.h: the shear-warp factorization of a view (Lacroute & Levoy).
+ *
+ * The view's rays, taken in the volume's index space, are made parallel to
+ * the principal axis k (the axis of the largest index-space ray component) by
+ * shearing slice k by k*(sh_i, sh_j).  Each slice then projects onto the
+ * intermediate image by a pure translation, so resampling a slice needs one
+ * pair of bilinear weights for the whole slice; a 2D affine warp maps the
+ * intermediate image onto the final one.
+ *
+ * Index space here is the "render grid": an axis with a single sample is
+ * treated as two equal samples half a spacing either side of it, which is
+ * exactly SCENE.md's slab one spacing thick under trilinear reconstruction.
+ */
+#ifndef SW_FACTOR_H
+#define SW_FACTOR_H
+
+#include <stddef.h>
+
+#include "sw_camera.h"
+
+typedef struct sw_factor {
+  int axis;          /* principal axis k: 0 x, 1 y, 2 z */
+  int perm[3];       /* world axes of (i, j, k): i runs along intermediate scanlines */
+  size_t n[3];       /* render-grid sizes along i, j, k (each >= 2) */
+  double sh[2];      /* shear per slice along i and j: d_i/d_k, d_j/d_k in index space */
+  double org[2];     /* index i (j) seen by intermediate pixel 0 in slice k = 0 */
+  int width, height; /* intermediate image size, with a one-pixel empty margin */
+  int k_step;        /* +1: slice 0 is nearest the eye; -1: slice n_k-1 is */
+  double delta;      /* world length of the ray between two slices */
+  double warp[2][3]; /* (u, v) = warp * (x, y, 1), x and y continuous final-image coordinates */
+  double eye[3];     /* c, toward the eye, world space (for shading) */
+} sw_factor;
+
+/* Factors cam's view of a volume with these dims and spacing. */
+void sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
+                    const double spacing[3]);
+
+/* Per-slice placement: cell index = u + base, bilinear weight w in [0, 1),
+ * and the last valid cell index (a weight of zero may use the last sample). */
+typedef struct sw_slice_place {
+  long base[2];
+  float w[2];
+  long cmax[2];
+} sw_slice_place;
+
+void sw_factor_slice(const sw_factor *f, size_t k, sw_slice_place *p);
+
+#endif

@@ -1,0 +1,64 @@
+/* sw_shearwarp.h: the serial (and multithreaded) shear-warp renderer.
+ *
+ * A renderer binds a volume and a transfer function.  It classifies once
+ * (sw_classify.h), builds the run-length encoding of a principal axis the
+ * first time a view needs that axis and keeps it, and owns every per-frame
+ * buffer (intermediate image, opacity tables, thread scratch), reusing them
+ * frame after frame.  The volume must outlive the renderer; the transfer
+ * function is copied into the classifier's tables and may be freed.
+ */
+#ifndef SW_SHEARWARP_H
+#define SW_SHEARWARP_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_camera.h"
+#include "sw_classify.h"
+#include "sw_composite.h"
+#include "sw_factor.h"
+#include "sw_image.h"
+#include "sw_tf.h"
+#include "sw_volume.h"
+
+#define SW_DEFAULT_STOP_ALPHA 0.995
+
+typedef struct sw_render_opts {
+  int shade;          /* SCENE.md headlight shading */
+  double stop_alpha;  /* early ray termination; 0 means SW_DEFAULT_STOP_ALPHA */
+  size_t tf_bins;     /* classification table size; 0 means the default */
+  int threads;        /* 0 means all cores */
+} sw_render_opts;
+
+typedef struct sw_render_stats {
+  double classify_ms;      /* classifier tables (once) */
+  double encode_ms[3];     /* building each axis's encoding (once, lazily) */
+  size_t encode_bytes[3];  /* size of each built encoding, 0 if not built */
+  /* Last frame: */
+  int axis;
+  int inter_width, inter_height;
+  double factor_ms, composite_ms, warp_ms, total_ms;
+  sw_composite_stats comp;
+} sw_render_stats;
+
+typedef struct sw_renderer sw_renderer;
+
+int sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
+                       const sw_render_opts *opts, sw_diag *diag);
+void sw_renderer_free(sw_renderer *r);   /* accepts NULL */
+
+/* Renders view into *out, creating it (view size, tf channels) when *out is
+ * NULL and reusing it when it already has that shape. */
+int sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
+                       sw_diag *diag);
+
+/* Builds the encoding for an axis now (renders do it on demand). */
+int sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag);
+
+const sw_render_stats *sw_renderer_stats(const sw_renderer *r);
+int sw_renderer_threads(const sw_renderer *r);
+
+/* Milliseconds on a monotonic clock, for timing. */
+double sw_now_ms(void);
+
+#endif

@@ -1,0 +1,285 @@
+/* classify.c: transfer-function tables and the per-axis cell encodings. */
+#include "sw_classify.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+int
+sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
+                   size_t bins, sw_diag *diag)
+{
+  memset(c, 0, sizeof *c);
+  if (tf->channels != 1 && tf->channels != 3)
+    return sw_diag_set(diag, SW_EINVAL, "classify: transfer function has %d channels",
+                       tf->channels);
+  if (bins == 0)
+    bins = SW_CLASSIFY_DEFAULT_BINS;
+  if (bins < 2 || bins > SW_CLASSIFY_MAX_BINS)
+    return sw_diag_set(diag, SW_ERANGE, "classify: table size %zu is outside [2, %d]",
+                       bins, SW_CLASSIFY_MAX_BINS);
+  double range = vol->vmax - vol->vmin;
+  if (!isfinite(range) || range < 0)
+    return sw_diag_set(diag, SW_ERANGE, "classify: volume value range is not finite");
+  c->channels = tf->channels;
+  c->vmin = vol->vmin;
+  if (vol->type != SW_TYPE_FLOAT32 && range <= 65535.0)
+    c->qscale = 1.0;   /* integer data: codes are the values themselves, exactly */
+  else
+    c->qscale = range > 0 ? 65535.0 / range : 1.0;
+  c->qmax = (uint32_t)lrint(range * c->qscale);
+  if (c->qmax == 0)
+    bins = 1;
+  c->bins = bins;
+  c->tscale = c->qmax ? (float)((double)(bins - 1) / c->qmax) : 0.0f;
+
+  c->alpha = malloc(bins * sizeof *c->alpha);
+  c->color = malloc(bins * (size_t)c->channels * sizeof *c->color);
+  c->nz_prefix = malloc((bins + 1) * sizeof *c->nz_prefix);
+  if (!c->alpha || !c->color || !c->nz_prefix) {
+    sw_classifier_destroy(c);
+    return sw_diag_set(diag, SW_ENOMEM, "classify: out of memory for %zu bins", bins);
+  }
+  c->nz_prefix[0] = 0;
+  for (size_t b = 0; b < bins; b++) {
+    double q = c->tscale > 0 ? (double)b / c->tscale : 0.0;
+    double v = c->vmin + q / c->qscale;
+    double col[3];
+    sw_tf_eval(tf, v, &c->alpha[b], col);
+    for (int ch = 0; ch < c->channels; ch++)
+      c->color[b * (size_t)c->channels + (size_t)ch] = (float)col[ch];
+    c->nz_prefix[b + 1] = c->nz_prefix[b] + (c->alpha[b] > 0.0);
+  }
+  return 0;
+}
+
+void
+sw_classifier_destroy(sw_classifier *c)
+{
+  free(c->alpha);
+  free(c->color);
+  free(c->nz_prefix);
+  c->alpha = NULL;
+  c->color = NULL;
+  c->nz_prefix = NULL;
+}
+
+uint16_t
+sw_classifier_code(const sw_classifier *c, double v)
+{
+  double q = (v - c->vmin) * c->qscale;
+  if (!(q > 0))
+    return 0;
+  if (q >= c->qmax)
+    return (uint16_t)c->qmax;
+  return (uint16_t)lrint(q);
+}
+
+/* Growable arrays for the encoder; elements are appended one run at a time. */
+typedef struct {
+  void *p;
+  size_t n, cap, elem;
+} sw__vec;
+
+static int
+sw__vec_reserve(sw__vec *v, size_t more)
+{
+  if (v->n + more <= v->cap)
+    return 0;
+  size_t cap = v->cap ? v->cap : 1024;
+  while (cap < v->n + more) {
+    if (cap > SIZE_MAX / 2 / v->elem)
+      return SW_ENOMEM;
+    cap *= 2;
+  }
+  void *p = realloc(v->p, cap * v->elem);
+  if (p == NULL)
+    return SW_ENOMEM;
+  v->p = p;
+  v->cap = cap;
+  return 0;
+}
+
+/* One slice of the render grid, gathered in (i, j) order. */
+typedef struct {
+  size_t ni, nj;
+  uint16_t *q;   /* ni*nj codes */
+  float *g;      /* ni*nj*3 gradients, or NULL */
+} sw__plane;
+
+static double
+sw__diff(const sw_volume *vol, const size_t x[3], int a)
+{
+  size_t n = vol->dims[a];
+  if (n < 2)
+    return 0.0;
+  size_t lo[3] = { x[0], x[1], x[2] }, hi[3] = { x[0], x[1], x[2] };
+  double h = 2.0;
+  if (x[a] == 0) {
+    hi[a] = 1;
+    h = 1.0;
+  } else if (x[a] == n - 1) {
+    lo[a] = n - 2;
+    h = 1.0;
+  } else {
+    lo[a] = x[a] - 1;
+    hi[a] = x[a] + 1;
+  }
+  double vh = sw_volume_get(vol, sw_volume_index(vol, hi[0], hi[1], hi[2]));
+  double vl = sw_volume_get(vol, sw_volume_index(vol, lo[0], lo[1], lo[2]));
+  return (vh - vl) / (h * vol->spacing[a]);
+}
+
+static void
+sw__gather(sw__plane *pl, const sw_volume *vol, const sw_classifier *c,
+           const int perm[3], size_t k)
+{
+  for (size_t j = 0; j < pl->nj; j++) {
+    for (size_t i = 0; i < pl->ni; i++) {
+      size_t r[3] = { i, j, k };   /* render-grid (i, j, k) */
+      size_t x[3];
+      for (int a = 0; a < 3; a++) {
+        size_t n = vol->dims[perm[a]];
+        x[perm[a]] = r[a] < n ? r[a] : n - 1;   /* single samples are doubled */
+      }
+      size_t idx = sw_volume_index(vol, x[0], x[1], x[2]);
+      pl->q[j * pl->ni + i] = sw_classifier_code(c, sw_volume_get(vol, idx));
+      if (pl->g != NULL) {
+        float *g = pl->g + 3 * (j * pl->ni + i);
+        for (int a = 0; a < 3; a++)
+          g[a] = (float)sw__diff(vol, x, a);
+      }
+    }
+  }
+}
+
+/* Cell i of a row spans columns i and i+1 of rows t and b (the last cell
+ * doubles column ni-1); it is active if the table is non-zero anywhere on
+ * the range of its four codes, which bounds every bilinear sample in it. */
+static inline int
+sw__cell_active(const sw_classifier *c, const uint16_t *t, const uint16_t *b,
+                size_t i, size_t ni)
+{
+  size_t i1 = i + 1 < ni ? i + 1 : i;
+  unsigned lo = t[i], hi = t[i];
+  unsigned v[3] = { t[i1], b[i], b[i1] };
+  for (int m = 0; m < 3; m++) {
+    lo = v[m] < lo ? v[m] : lo;
+    hi = v[m] > hi ? v[m] : hi;
+  }
+  return sw_classifier_any(c, lo, hi);
+}
+
+int
+sw_encoding_build(sw_encoding **out, const sw_volume *vol,
+                  const sw_classifier *c, int axis, int with_grad,
+                  sw_diag *diag)
+{
+  *out = NULL;
+  if (axis < 0 || axis > 2)
+    return sw_diag_set(diag, SW_EINVAL, "encode: axis %d", axis);
+  sw_encoding *e = calloc(1, sizeof *e);
+  if (e == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "encode: out of memory");
+  e->axis = axis;
+  e->perm[0] = (axis + 1) % 3;
+  e->perm[1] = (axis + 2) % 3;
+  e->perm[2] = axis;
+  for (int a = 0; a < 3; a++)
+    e->n[a] = vol->dims[e->perm[a]] > 1 ? vol->dims[e->perm[a]] : 2;
+  size_t ni = e->n[0], nj = e->n[1], nk = e->n[2];
+  size_t nrows = nj * nk, plane_n = ni * nj;
+  sw__plane pl = { ni, nj, NULL, NULL };
+  sw__vec runs = { NULL, 0, 0, sizeof(sw_run) };
+  sw__vec cols = { NULL, 0, 0, sizeof(sw_col) };
+  sw__vec grad = { NULL, 0, 0, 6 * sizeof(float) };
+  int err = SW_ENOMEM;
+
+  e->row_run = malloc((nrows + 1) * sizeof *e->row_run);
+  e->row_col = malloc((nrows + 1) * sizeof *e->row_col);
+  pl.q = malloc(plane_n * sizeof *pl.q);
+  if (with_grad)
+    pl.g = malloc(plane_n * 3 * sizeof *pl.g);
+  if (!e->row_run || !e->row_col || !pl.q || (with_grad && !pl.g))
+    goto fail;
+
+  for (size_t k = 0; k < nk; k++) {
+    sw__gather(&pl, vol, c, e->perm, k);
+    for (size_t j = 0; j < nj; j++) {
+      size_t row = k * nj + j;
+      e->row_run[row] = runs.n;
+      e->row_col[row] = cols.n;
+      const uint16_t *t = pl.q + j * ni;
+      const uint16_t *b = pl.q + (j + 1 < nj ? j + 1 : j) * ni;
+      size_t i = 0;
+      while (i < ni) {
+        size_t start = i;
+        while (i < ni && sw__cell_active(c, t, b, i, ni))
+          i++;
+        if (i > start) {
+          size_t len = i - start;
+          if (sw__vec_reserve(&runs, 1) || sw__vec_reserve(&cols, len + 1) ||
+              (with_grad && sw__vec_reserve(&grad, len + 1)))
+            goto fail;
+          ((sw_run *)runs.p)[runs.n++] = (sw_run){ (uint32_t)start, (uint32_t)len };
+          size_t jb = j + 1 < nj ? j + 1 : j;
+          for (size_t x = start; x <= start + len; x++) {
+            size_t xc = x < ni ? x : ni - 1;
+            ((sw_col *)cols.p)[cols.n++] = (sw_col){ t[xc], b[xc] };
+            if (with_grad) {
+              float *g = (float *)grad.p + 6 * grad.n++;
+              memcpy(g, pl.g + 3 * (j * ni + xc), 3 * sizeof *g);
+              memcpy(g + 3, pl.g + 3 * (jb * ni + xc), 3 * sizeof *g);
+            }
+          }
+          e->active_cells += len;
+        }
+        while (i < ni && !sw__cell_active(c, t, b, i, ni))
+          i++;
+      }
+    }
+  }
+  e->row_run[nrows] = runs.n;
+  e->row_col[nrows] = cols.n;
+  e->runs = runs.p;
+  e->cols = cols.p;
+  e->grad = grad.p;
+  e->nruns = runs.n;
+  e->ncols = cols.n;
+  free(pl.q);
+  free(pl.g);
+  *out = e;
+  return 0;
+
+fail:
+  free(pl.q);
+  free(pl.g);
+  free(runs.p);
+  free(cols.p);
+  free(grad.p);
+  sw_encoding_free(e);
+  return sw_diag_set(diag, err, "encode: out of memory building the axis-%d encoding", axis);
+}
+
+void
+sw_encoding_free(sw_encoding *e)
+{
+  if (e == NULL)
+    return;
+  free(e->row_run);
+  free(e->row_col);
+  free(e->runs);
+  free(e->cols);
+  free(e->grad);
+  free(e);
+}
+
+size_t
+sw_encoding_bytes(const sw_encoding *e)
+{
+  if (e == NULL)
+    return 0;
+  size_t rows = e->n[1] * e->n[2] + 1;
+  return sizeof *e + 2 * rows * sizeof(size_t) + e->nruns * sizeof(sw_run) +
+         e->ncols * sizeof(sw_col) + (e->grad ? e->ncols * 6 * sizeof(float) : 0);
+}

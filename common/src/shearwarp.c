@@ -1,0 +1,302 @@
+/* shearwarp.c: the renderer context: lazy encodings, per-view tables, threads. */
+#include "sw_shearwarp.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#define SW__MAX_THREADS 64
+#define SW__ROWS_PER_TASK 4
+
+struct sw_renderer {
+  const sw_volume *vol;
+  sw_render_opts opts;
+  int threads;
+  sw_classifier cls;
+  sw_encoding *enc[3];
+  sw_render_stats stats;
+  /* Per-view tables, rebuilt only when the slice step changes. */
+  float *tab_full, *tab_half;
+  double tab_delta;
+  /* Per-frame buffers, grown on demand and kept. */
+  float *inter;
+  size_t inter_cap;
+  sw_slice_place *place;
+  size_t place_cap;
+  float *scratch_alpha;
+  uint32_t *scratch_next;
+  size_t scratch_cap;   /* per thread, in pixels */
+};
+
+double
+sw_now_ms(void)
+{
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+int
+sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
+                   const sw_render_opts *opts, sw_diag *diag)
+{
+  *out = NULL;
+  sw_renderer *r = calloc(1, sizeof *r);
+  if (r == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory");
+  r->vol = vol;
+  if (opts != NULL)
+    r->opts = *opts;
+  if (r->opts.stop_alpha == 0.0)
+    r->opts.stop_alpha = SW_DEFAULT_STOP_ALPHA;
+  double stop = r->opts.stop_alpha;
+  if (!(stop > 0.0 && stop <= 1.0)) {
+    free(r);
+    return sw_diag_set(diag, SW_ERANGE, "renderer: early-termination opacity %g is outside (0, 1]",
+                       stop);
+  }
+  int nt = r->opts.threads;
+  if (nt <= 0) {
+    long n = sysconf(_SC_NPROCESSORS_ONLN);
+    nt = n > 0 ? (int)n : 1;
+  }
+  r->threads = nt > SW__MAX_THREADS ? SW__MAX_THREADS : nt;
+  double t0 = sw_now_ms();
+  int err = sw_classifier_init(&r->cls, vol, tf, r->opts.tf_bins, diag);
+  if (err) {
+    free(r);
+    return err;
+  }
+  r->stats.classify_ms = sw_now_ms() - t0;
+  r->tab_delta = -1.0;
+  r->stats.axis = -1;
+  *out = r;
+  return 0;
+}
+
+void
+sw_renderer_free(sw_renderer *r)
+{
+  if (r == NULL)
+    return;
+  for (int a = 0; a < 3; a++)
+    sw_encoding_free(r->enc[a]);
+  sw_classifier_destroy(&r->cls);
+  free(r->tab_full);
+  free(r->tab_half);
+  free(r->inter);
+  free(r->place);
+  free(r->scratch_alpha);
+  free(r->scratch_next);
+  free(r);
+}
+
+int
+sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
+{
+  if (axis < 0 || axis > 2)
+    return sw_diag_set(diag, SW_EINVAL, "renderer: axis %d", axis);
+  if (r->enc[axis] != NULL)
+    return 0;
+  double t0 = sw_now_ms();
+  int err = sw_encoding_build(&r->enc[axis], r->vol, &r->cls, axis, r->opts.shade, diag);
+  if (err)
+    return err;
+  r->stats.encode_ms[axis] = sw_now_ms() - t0;
+  r->stats.encode_bytes[axis] = sw_encoding_bytes(r->enc[axis]);
+  return 0;
+}
+
+const sw_render_stats *
+sw_renderer_stats(const sw_renderer *r)
+{
+  return &r->stats;
+}
+
+int
+sw_renderer_threads(const sw_renderer *r)
+{
+  return r->threads;
+}
+
+/* Opacity-corrected, premultiplied tables for a slice step of delta world
+ * units (and half of it for the end slices: the trapezoid rule along k). */
+static int
+sw__build_tables(sw_renderer *r, double delta, sw_diag *diag)
+{
+  if (r->tab_full != NULL && r->tab_delta == delta)
+    return 0;
+  size_t bins = r->cls.bins, stride = 1 + (size_t)r->cls.channels;
+  if (r->tab_full == NULL) {
+    r->tab_full = malloc(bins * stride * sizeof(float));
+    r->tab_half = malloc(bins * stride * sizeof(float));
+    if (!r->tab_full || !r->tab_half)
+      return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for tables");
+  }
+  for (size_t b = 0; b < bins; b++) {
+    double a = r->cls.alpha[b];
+    double l = a < 1.0 ? log1p(-a) : -INFINITY;
+    double af = a > 0 ? -expm1(delta * l) : 0.0;
+    double ah = a > 0 ? -expm1(0.5 * delta * l) : 0.0;
+    float *f = r->tab_full + b * stride, *h = r->tab_half + b * stride;
+    f[0] = (float)af;
+    h[0] = (float)ah;
+    for (size_t c = 0; c < stride - 1; c++) {
+      double col = r->cls.color[b * (stride - 1) + c];
+      f[1 + c] = (float)(af * col);
+      h[1 + c] = (float)(ah * col);
+    }
+  }
+  r->tab_delta = delta;
+  return 0;
+}
+
+static int
+sw__grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+  if (need <= *cap)
+    return 0;
+  void *q = realloc(*p, need * elem);
+  if (q == NULL)
+    return SW_ENOMEM;
+  *p = q;
+  *cap = need;
+  return 0;
+}
+
+typedef struct {
+  const sw_composite_job *job;
+  float *inter;
+  int height;
+  atomic_int next_row;
+  sw_composite_scratch scratch[SW__MAX_THREADS];
+  sw_composite_stats st[SW__MAX_THREADS];
+} sw__frame;
+
+typedef struct {
+  sw__frame *fr;
+  int id;
+} sw__worker_arg;
+
+static void *
+sw__worker(void *arg)
+{
+  sw__worker_arg *wa = arg;
+  sw__frame *fr = wa->fr;
+  for (;;) {
+    int v0 = atomic_fetch_add(&fr->next_row, SW__ROWS_PER_TASK);
+    if (v0 >= fr->height)
+      break;
+    int v1 = v0 + SW__ROWS_PER_TASK < fr->height ? v0 + SW__ROWS_PER_TASK : fr->height;
+    sw_composite_rows(fr->job, v0, v1, fr->inter, &fr->scratch[wa->id], &fr->st[wa->id]);
+  }
+  return NULL;
+}
+
+int
+sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
+                   sw_diag *diag)
+{
+  double t0 = sw_now_ms();
+  sw_camera cam;
+  int err = sw_camera_setup(&cam, view, r->vol->dims, r->vol->spacing, diag);
+  if (err)
+    return err;
+  sw_factor f;
+  sw_factor_view(&f, &cam, r->vol->dims, r->vol->spacing);
+  if ((err = sw_renderer_prepare_axis(r, f.axis, diag)) != 0)
+    return err;
+  if ((err = sw__build_tables(r, f.delta, diag)) != 0)
+    return err;
+
+  int ch = r->cls.channels;
+  if (*out != NULL && ((*out)->width != view->width || (*out)->height != view->height ||
+                       (*out)->channels != ch)) {
+    sw_image_free(*out);
+    *out = NULL;
+  }
+  if (*out == NULL && (err = sw_image_create(out, view->width, view->height, ch, diag)) != 0)
+    return err;
+
+  size_t inter_n = (size_t)f.width * (size_t)f.height * (size_t)ch;
+  size_t pix = (size_t)f.width + 1;
+  if (sw__grow((void **)&r->inter, &r->inter_cap, inter_n, sizeof(float)) ||
+      sw__grow((void **)&r->place, &r->place_cap, f.n[2], sizeof(sw_slice_place)))
+    return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for a %dx%d intermediate image",
+                       f.width, f.height);
+  if (pix > r->scratch_cap) {
+    size_t n = pix * (size_t)r->threads;
+    float *a = realloc(r->scratch_alpha, n * sizeof *a);
+    if (a == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for scratch");
+    r->scratch_alpha = a;
+    uint32_t *nx = realloc(r->scratch_next, n * sizeof *nx);
+    if (nx == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for scratch");
+    r->scratch_next = nx;
+    r->scratch_cap = pix;
+  }
+  for (size_t k = 0; k < f.n[2]; k++)
+    sw_factor_slice(&f, k, &r->place[k]);
+  double t1 = sw_now_ms();
+
+  sw_composite_job job = {
+    .enc = r->enc[f.axis], .f = &f, .place = r->place,
+    .tab_full = r->tab_full, .tab_half = r->tab_half,
+    .channels = ch, .shade = r->opts.shade, .tscale = r->cls.tscale,
+    .stop_alpha = (float)r->opts.stop_alpha,
+    .eye = { (float)f.eye[0], (float)f.eye[1], (float)f.eye[2] },
+  };
+  sw__frame *fr = calloc(1, sizeof *fr);
+  if (fr == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory");
+  fr->job = &job;
+  fr->inter = r->inter;
+  fr->height = f.height;
+  atomic_init(&fr->next_row, 0);
+  int nt = r->threads;
+  if (nt > f.height)
+    nt = f.height;
+  for (int t = 0; t < nt; t++) {
+    fr->scratch[t].alpha = r->scratch_alpha + (size_t)t * r->scratch_cap;
+    fr->scratch[t].next = r->scratch_next + (size_t)t * r->scratch_cap;
+  }
+  sw__worker_arg args[SW__MAX_THREADS];
+  pthread_t tids[SW__MAX_THREADS];
+  int started = 0;
+  for (int t = 1; t < nt; t++) {
+    args[t] = (sw__worker_arg){ fr, t };
+    if (pthread_create(&tids[t], NULL, sw__worker, &args[t]) != 0)
+      break;
+    started = t;
+  }
+  args[0] = (sw__worker_arg){ fr, 0 };
+  sw__worker(&args[0]);
+  for (int t = 1; t <= started; t++)
+    pthread_join(tids[t], NULL);
+  sw_composite_stats total = { 0, 0, 0 };
+  for (int t = 0; t < nt; t++) {
+    total.samples += fr->st[t].samples;
+    total.composited += fr->st[t].composited;
+    total.opaque_rays += fr->st[t].opaque_rays;
+  }
+  free(fr);
+  double t2 = sw_now_ms();
+
+  sw_warp_rows(&f, r->inter, ch, *out, 0, view->height);
+  double t3 = sw_now_ms();
+
+  r->stats.axis = f.axis;
+  r->stats.inter_width = f.width;
+  r->stats.inter_height = f.height;
+  r->stats.factor_ms = t1 - t0;
+  r->stats.composite_ms = t2 - t1;
+  r->stats.warp_ms = t3 - t2;
+  r->stats.total_ms = t3 - t0;
+  r->stats.comp = total;
+  return 0;
+}

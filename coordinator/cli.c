@@ -1,0 +1,178 @@
+/* cli.c: argument parsing helpers. */
+#include "cli.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static int
+sw__bad(const char *cmd, const char *opt, const char *what, const char *s)
+{
+  fprintf(stderr, "coordinator %s: %s: %s, got '%s'\n", cmd, opt, what, s ? s : "");
+  return -1;
+}
+
+int
+sw_cli_double(const char *cmd, const char *opt, const char *s, double *out)
+{
+  char *end;
+  errno = 0;
+  double v = strtod(s, &end);
+  if (end == s || *end != '\0' || errno == ERANGE || !isfinite(v))
+    return sw__bad(cmd, opt, "expected a finite number", s);
+  *out = v;
+  return 0;
+}
+
+int
+sw_cli_int(const char *cmd, const char *opt, const char *s, long lo, long hi, long *out)
+{
+  char *end;
+  errno = 0;
+  long v = strtol(s, &end, 10);
+  if (end == s || *end != '\0' || errno == ERANGE || v < lo || v > hi) {
+    char what[96];
+    snprintf(what, sizeof what, "expected an integer in [%ld, %ld]", lo, hi);
+    return sw__bad(cmd, opt, what, s);
+  }
+  *out = v;
+  return 0;
+}
+
+int
+sw_cli_u64(const char *cmd, const char *opt, const char *s, uint64_t *out)
+{
+  char *end;
+  errno = 0;
+  if (s[0] == '-')
+    return sw__bad(cmd, opt, "expected a positive integer", s);
+  unsigned long long v = strtoull(s, &end, 10);
+  if (end == s || *end != '\0' || errno == ERANGE || v == 0)
+    return sw__bad(cmd, opt, "expected a positive integer", s);
+  *out = (uint64_t)v;
+  return 0;
+}
+
+/* Parses "AxBxC..." with exactly n positive integer parts <= max. */
+static int
+sw__parse_xlist(const char *s, size_t n, unsigned long long max, unsigned long long *v)
+{
+  const char *p = s;
+  for (size_t i = 0; i < n; i++) {
+    char *end;
+    if (*p < '0' || *p > '9')
+      return -1;
+    errno = 0;
+    v[i] = strtoull(p, &end, 10);
+    if (errno == ERANGE || v[i] == 0 || v[i] > max)
+      return -1;
+    p = end;
+    if (i + 1 < n) {
+      if (*p != 'x' && *p != 'X')
+        return -1;
+      p++;
+    }
+  }
+  return *p == '\0' ? 0 : -1;
+}
+
+int
+sw_cli_size2(const char *cmd, const char *opt, const char *s, int *w, int *h)
+{
+  unsigned long long v[2];
+  if (sw__parse_xlist(s, 2, 32768, v) != 0)
+    return sw__bad(cmd, opt, "expected WxH with 1 <= W, H <= 32768", s);
+  *w = (int)v[0];
+  *h = (int)v[1];
+  return 0;
+}
+
+int
+sw_cli_dims3(const char *cmd, const char *opt, const char *s, size_t d[3])
+{
+  unsigned long long v[3];
+  if (sw__parse_xlist(s, 3, (unsigned long long)1 << 32, v) != 0)
+    return sw__bad(cmd, opt, "expected NXxNYxNZ, positive integers", s);
+  for (int a = 0; a < 3; a++)
+    d[a] = (size_t)v[a];
+  return 0;
+}
+
+int
+sw_cli_spacing3(const char *cmd, const char *opt, const char *s, double sp[3])
+{
+  const char *p = s;
+  for (int a = 0; a < 3; a++) {
+    char *end;
+    errno = 0;
+    sp[a] = strtod(p, &end);
+    if (end == p || errno == ERANGE || !isfinite(sp[a]) || !(sp[a] > 0))
+      return sw__bad(cmd, opt, "expected SX,SY,SZ, three positive numbers", s);
+    p = end;
+    if (a < 2) {
+      if (*p != ',')
+        return sw__bad(cmd, opt, "expected SX,SY,SZ, three positive numbers", s);
+      p++;
+    }
+  }
+  if (*p != '\0')
+    return sw__bad(cmd, opt, "expected SX,SY,SZ, three positive numbers", s);
+  return 0;
+}
+
+int
+sw_cli_scalar_type(const char *cmd, const char *opt, const char *s, sw_scalar_type *t)
+{
+  sw_scalar_type v = sw_scalar_from_name(s);
+  if (v == SW_TYPE_UNKNOWN)
+    return sw__bad(cmd, opt, "expected uint8, int16, uint16 or float32", s);
+  *t = v;
+  return 0;
+}
+
+int
+sw_cli_volume_option(const char *cmd, sw_cli_volume *v, const char *opt,
+                     const char *arg)
+{
+  if (strcmp(opt, "dims") == 0) {
+    v->have_raw = 1;
+    return sw_cli_dims3(cmd, "--dims", arg, v->opts.raw_dims) ? -1 : 1;
+  }
+  if (strcmp(opt, "type") == 0)
+    return sw_cli_scalar_type(cmd, "--type", arg, &v->opts.raw_type) ? -1 : 1;
+  if (strcmp(opt, "spacing") == 0)
+    return sw_cli_spacing3(cmd, "--spacing", arg, v->opts.raw_spacing) ? -1 : 1;
+  if (strcmp(opt, "endian") == 0) {
+    if (strcmp(arg, "little") == 0)
+      v->opts.raw_big_endian = 0;
+    else if (strcmp(arg, "big") == 0)
+      v->opts.raw_big_endian = 1;
+    else
+      return sw__bad(cmd, "--endian", "expected little or big", arg);
+    return 1;
+  }
+  if (strcmp(opt, "max-voxels") == 0)
+    return sw_cli_u64(cmd, "--max-voxels", arg, &v->opts.max_voxels) ? -1 : 1;
+  return 0;
+}
+
+void
+sw_cli_frame_path(char *buf, size_t len, const char *path, int i, int n)
+{
+  if (n <= 1) {
+    snprintf(buf, len, "%s", path);
+    return;
+  }
+  int digits = 1;
+  for (int m = n - 1; m >= 10; m /= 10)
+    digits++;
+  if (digits < 3)
+    digits = 3;
+  const char *slash = strrchr(path, '/');
+  const char *dot = strrchr(path, '.');
+  if (dot == NULL || (slash != NULL && dot < slash))
+    dot = path + strlen(path);
+  snprintf(buf, len, "%.*s_%0*d%s", (int)(dot - path), path, digits, i, dot);
+}
