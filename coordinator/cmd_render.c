@@ -44,6 +44,7 @@ static const char sw__render_help[] =
   "  --threads K        threads, default all cores\n"
   "  --stop-alpha A     early ray termination opacity, default 0.995 (shear-warp)\n"
   "  --tf-bins N        classification table size, default 4096 (shear-warp)\n"
+  "  --supersample F    intermediate image F times finer, 1..8, default 1 (shear-warp)\n"
   "  --ref-step S       reference step in world units, default 1/8 of the smallest spacing\n"
   "Output:\n"
   "  --out FILE         .png (8-bit) or .pfm (float)\n"
@@ -58,7 +59,7 @@ enum {
   OPT_VOLUME = 256, OPT_TF, OPT_AZ, OPT_EL, OPT_SIZE, OPT_ZOOM, OPT_SHADE,
   OPT_RENDERER, OPT_OUT, OPT_ORBIT, OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN,
   OPT_MAXVOX, OPT_THREADS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_BITS, OPT_COMPARE,
-  OPT_JSON, OPT_QUIET, OPT_HELP
+  OPT_JSON, OPT_QUIET, OPT_SUPER, OPT_HELP
 };
 
 static const struct option sw__render_opts[] = {
@@ -85,6 +86,7 @@ static const struct option sw__render_opts[] = {
   { "compare", no_argument, NULL, OPT_COMPARE },
   { "json", no_argument, NULL, OPT_JSON },
   { "quiet", no_argument, NULL, OPT_QUIET },
+  { "supersample", required_argument, NULL, OPT_SUPER },
   { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
@@ -94,7 +96,7 @@ typedef struct {
   const char *tf, *out;
   sw_view view;
   int shade, reference, orbit, threads, bits, compare, json, quiet;
-  double stop_alpha, ref_step;
+  double stop_alpha, ref_step, supersample;
   long tf_bins;
 } sw__render_args;
 
@@ -154,6 +156,13 @@ sw__parse(int argc, char **argv, sw__render_args *a)
       if (sw_cli_double(cmd, "--stop-alpha", arg, &a->stop_alpha)) return -1;
       if (!(a->stop_alpha > 0 && a->stop_alpha <= 1)) {
         fprintf(stderr, "coordinator render: --stop-alpha: must be in (0, 1], got '%s'\n", arg);
+        return -1;
+      }
+      break;
+    case OPT_SUPER:
+      if (sw_cli_double(cmd, "--supersample", arg, &a->supersample)) return -1;
+      if (!(a->supersample >= 1 && a->supersample <= 8)) {
+        fprintf(stderr, "coordinator render: --supersample: must be in [1, 8], got '%s'\n", arg);
         return -1;
       }
       break;
@@ -247,7 +256,7 @@ sw_cmd_render(int argc, char **argv)
   if (a.bits == 16 && tf->channels != 1) {
     fprintf(stderr, "coordinator render: --bits 16 needs a gray transfer function; writing 8-bit RGB\n");
   }
-  sw_render_opts ro = { a.shade, a.stop_alpha, (size_t)a.tf_bins, a.threads };
+  sw_render_opts ro = { a.shade, a.stop_alpha, (size_t)a.tf_bins, a.threads, a.supersample };
   sw_raycast_opts rco = { a.ref_step, 0.0, a.shade, a.threads };
   if (!a.reference && sw_renderer_create(&sw, vol, tf, &ro, &d) != 0)
     goto fail;

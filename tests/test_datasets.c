@@ -25,10 +25,10 @@ typedef struct {
 } dataset;
 
 static const dataset DATASETS[] = {
-  { "cthead.nhdr", "ct-bone", 0, 29.5 },
-  { "cthead.nhdr", "ct-skin", 1, 38.5 },
+  { "cthead.nhdr", "ct-bone", 0, 31.5 },
+  { "cthead.nhdr", "ct-skin", 1, 39.5 },
   { "brainsmall.nhdr", "mr", 0, 42.0 },
-  { "headsq.nhdr", "ct-skin", 0, 33.5 },
+  { "headsq.nhdr", "ct-skin", 0, 36.5 },
   { "engine.nhdr", "ct-bone", 1, 34.0 },
   { "bonsai.nhdr", "ct-skin", 0, 39.0 },
   { "lobster.nhdr", "ramp", 0, 49.5 },
@@ -59,7 +59,7 @@ test_dataset(void **state)
     fail_msg("%s", d.msg);
   if (sw_tf_from_spec(&tf, ds->tf, vol->vmin, vol->vmax, &d) != 0)
     fail_msg("%s", d.msg);
-  sw_render_opts o = { ds->shade, 0, 0, 0 };
+  sw_render_opts o = { .shade = ds->shade, .stop_alpha = 0, .tf_bins = 0, .threads = 0 };
   if (sw_renderer_create(&r, vol, tf, &o, &d) != 0)
     fail_msg("%s", d.msg);
   double worst = INFINITY;

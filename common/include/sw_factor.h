@@ -7,6 +7,11 @@
  * pair of bilinear weights for the whole slice; a 2D affine warp maps the
  * intermediate image onto the final one.
  *
+ * The intermediate image may be finer than the voxel grid: scale[a]
+ * intermediate pixels per voxel along i and j.  By default the scale makes
+ * intermediate pixels square in world units (a 1:1:2 CT seen from the side
+ * gets two pixels per voxel along z), times a quality factor.
+ *
  * Index space here is the "render grid": an axis with a single sample is
  * treated as two equal samples half a spacing either side of it, which is
  * exactly SCENE.md's slab one spacing thick under trilinear reconstruction.
@@ -23,6 +28,7 @@ typedef struct sw_factor {
   int perm[3];       /* world axes of (i, j, k): i runs along intermediate scanlines */
   size_t n[3];       /* render-grid sizes along i, j, k (each >= 2) */
   double sh[2];      /* shear per slice along i and j: d_i/d_k, d_j/d_k in index space */
+  double scale[2];   /* intermediate pixels per voxel along i and j (>= 1) */
   double org[2];     /* index i (j) seen by intermediate pixel 0 in slice k = 0 */
   int width, height; /* intermediate image size, with a one-pixel empty margin */
   int k_step;        /* +1: slice 0 is nearest the eye; -1: slice n_k-1 is */
@@ -31,18 +37,23 @@ typedef struct sw_factor {
   double eye[3];     /* c, toward the eye, world space (for shading) */
 } sw_factor;
 
-/* Factors cam's view of a volume with these dims and spacing. */
+/* Factors cam's view of a volume with these dims and spacing; supersample
+ * (>= 1, 1 by default) multiplies the intermediate image's resolution. */
 void sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
-                    const double spacing[3]);
+                    const double spacing[3], double supersample);
 
-/* Per-slice placement: cell index = u + base, bilinear weight w in [0, 1),
- * and the last valid cell index (a weight of zero may use the last sample). */
+/* Slice k's placement: intermediate pixel (u, v) sees index
+ * (u * inv[0] + o[0], v * inv[1] + o[1]) of that slice. */
 typedef struct sw_slice_place {
-  long base[2];
-  float w[2];
-  long cmax[2];
+  double o[2];
+  double inv[2];
 } sw_slice_place;
 
 void sw_factor_slice(const sw_factor *f, size_t k, sw_slice_place *p);
+
+/* Snap tolerance, in voxels: a position within it of a sample is that
+ * sample, so axis-aligned and 45-degree views hit voxels exactly and a ray
+ * along a face counts as inside (SCENE.md's box is closed). */
+#define SW_FACTOR_SNAP 1e-6
 
 #endif

@@ -28,6 +28,7 @@ typedef struct sw_render_opts {
   double stop_alpha;  /* early ray termination; 0 means SW_DEFAULT_STOP_ALPHA */
   size_t tf_bins;     /* classification table size; 0 means the default */
   int threads;        /* 0 means all cores */
+  double supersample; /* intermediate-image resolution factor; 0 means 1 */
 } sw_render_opts;
 
 typedef struct sw_render_stats {

@@ -65,12 +65,19 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
   memset(A, 0, W * sizeof *A);
   memset(C, 0, (size_t)W * (size_t)CH * sizeof *C);
 
+  const long ni = (long)f->n[0];
+  const double S0 = f->scale[0];
   long k = f->k_step > 0 ? 0 : nk - 1;
   for (long s = 0; s < nk; s++, k += f->k_step) {
     const sw_slice_place *p = &job->place[k];
-    long r = v + p->base[1];
-    if (r < 0 || r > p->cmax[1])
+    /* Cell row r and its weight; r = nj-1 is the doubled last row, valid only
+     * exactly on that row (the box is closed). */
+    double y = (double)v * p->inv[1] + p->o[1];
+    long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
+    double wjd = y - (double)r;
+    if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
       continue;
+    const float wj = wjd > 0.0 ? (float)wjd : 0.0f;
     if (sw__next_open(next, 0) >= W)
       break;   /* every ray of this scanline has terminated */
     const float *tab = (k == 0 || k == nk - 1) ? job->tab_half : job->tab_full;
@@ -78,25 +85,36 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
     const sw_run *run = e->runs + e->row_run[row];
     const sw_run *run_end = e->runs + e->row_run[row + 1];
     size_t colx = e->row_col[row];
-    const float wi = p->w[0], wj = p->w[1];
-    const long base = p->base[0], cmax = p->cmax[0];
+    const double inv0 = p->inv[0], o0 = p->o[0];
     for (; run < run_end; colx += run->len + 1, run++) {
-      long c0 = run->start, c1 = (long)run->start + (long)run->len - 1;
-      if (c1 > cmax)
-        c1 = cmax;
-      if (c0 > c1)
+      const long c0 = run->start;
+      long c1 = (long)run->start + (long)run->len - 1;
+      if (c1 > ni - 1)
+        c1 = ni - 1;
+      /* Pixels whose position falls in cells c0..c1 (closed at the last sample). */
+      double ua_d = ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
+      double ub_d = c1 == ni - 1 ? floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
+                                 : ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1.0;
+      if (ua_d < 0.0)
+        ua_d = 0.0;
+      if (ub_d > (double)W - 1.0)
+        ub_d = (double)W - 1.0;
+      if (ua_d > ub_d)
         continue;
-      /* Column of cell c is colx + (c - start). */
+      /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
       const sw_col *col = e->cols + colx;
-      const long start = run->start;
       const float *grad = SHADE ? e->grad + 6 * colx : NULL;
-      uint32_t u = sw__next_open(next, (uint32_t)(c0 - base));
-      const uint32_t u1 = (uint32_t)(c1 - base);
+      uint32_t u = sw__next_open(next, (uint32_t)ua_d);
+      const uint32_t u1 = (uint32_t)ub_d;
       while (u <= u1) {
-        long c = (long)u + base;
-        const sw_col *c0p = col + (c - start);
-        float top = (float)c0p[0].top + wi * ((float)c0p[1].top - (float)c0p[0].top);
-        float bot = (float)c0p[0].bot + wi * ((float)c0p[1].bot - (float)c0p[0].bot);
+        double x = (double)u * inv0 + o0;
+        long c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
+        c = c < c0 ? c0 : (c > c1 ? c1 : c);
+        double wd = x - (double)c;
+        const float wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+        const sw_col *cp = col + (c - c0);
+        float top = (float)cp[0].top + wi * ((float)cp[1].top - (float)cp[0].top);
+        float bot = (float)cp[0].bot + wi * ((float)cp[1].bot - (float)cp[0].bot);
         float q = top + wj * (bot - top);
         const float *t = tab + (size_t)(int)(q * tscale + 0.5f) * (size_t)stride;
         samples++;
@@ -104,7 +122,7 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
           float T = 1.0f - A[u];
           float fac = 1.0f;
           if (SHADE)
-            fac = sw__shade_factor(grad + 6 * (c - start), grad + 6 * (c - start + 1), wi, wj, job->eye);
+            fac = sw__shade_factor(grad + 6 * (c - c0), grad + 6 * (c - c0 + 1), wi, wj, job->eye);
           for (int ch = 0; ch < CH; ch++)
             C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
           A[u] += T * t[0];

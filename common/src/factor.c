@@ -3,15 +3,13 @@
 
 #include <math.h>
 
-/* Snap tolerance for slice offsets: an offset within this of an integer is
- * that integer, so axis-aligned and 45-degree views hit voxels exactly and a
- * ray along a face counts as inside (SCENE.md's box is closed). */
-#define SW__SNAP 1e-7
 
 void
 sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
-               const double spacing[3])
+               const double spacing[3], double supersample)
 {
+  if (!(supersample >= 1.0))
+    supersample = 1.0;
   double di[3];
   for (int a = 0; a < 3; a++)
     di[a] = cam->d[a] / spacing[a];
@@ -36,13 +34,15 @@ sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
   f->delta = spacing[k] / fabs(cam->d[k]);
 
   double span_k = (double)(f->n[2] - 1);
+  double smin = fmin(spacing[0], fmin(spacing[1], spacing[2]));
   int size[2];
   for (int a = 0; a < 2; a++) {
+    f->scale[a] = supersample * spacing[f->perm[a]] / smin;
     /* i - k*sh over the box; pixel 0 sits one margin pixel before its min. */
     double lo = fmin(0.0, -span_k * f->sh[a]);
     double hi = (double)(f->n[a] - 1) + fmax(0.0, -span_k * f->sh[a]);
-    f->org[a] = lo - 1.0;
-    size[a] = (int)ceil(hi - lo - SW__SNAP) + 3;
+    f->org[a] = lo - 1.0 / f->scale[a];
+    size[a] = (int)ceil((hi - lo) * f->scale[a] - SW_FACTOR_SNAP) + 3;
   }
   f->width = size[0];
   f->height = size[1];
@@ -58,7 +58,7 @@ sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
     }
     double uv[2];
     for (int a = 0; a < 2; a++)
-      uv[a] = q[a] - q[2] * f->sh[a] - f->org[a];
+      uv[a] = (q[a] - q[2] * f->sh[a] - f->org[a]) * f->scale[a];
     for (int a = 0; a < 2; a++) {
       if (row == 0)
         f->warp[a][2] = uv[a];
@@ -76,17 +76,7 @@ void
 sw_factor_slice(const sw_factor *f, size_t k, sw_slice_place *p)
 {
   for (int a = 0; a < 2; a++) {
-    double o = f->org[a] + (double)k * f->sh[a];
-    double fl = floor(o);
-    double w = o - fl;
-    if (w > 1.0 - SW__SNAP) {
-      fl += 1.0;
-      w = 0.0;
-    } else if (w < SW__SNAP) {
-      w = 0.0;
-    }
-    p->base[a] = (long)fl;
-    p->w[a] = (float)w;
-    p->cmax[a] = (long)f->n[a] - (w > 0.0 ? 2 : 1);
+    p->o[a] = f->org[a] + (double)k * f->sh[a];
+    p->inv[a] = 1.0 / f->scale[a];
   }
 }

@@ -207,7 +207,7 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   if (err)
     return err;
   sw_factor f;
-  sw_factor_view(&f, &cam, r->vol->dims, r->vol->spacing);
+  sw_factor_view(&f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample);
   if ((err = sw_renderer_prepare_axis(r, f.axis, diag)) != 0)
     return err;
   if ((err = sw__build_tables(r, f.delta, diag)) != 0)

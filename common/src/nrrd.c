@@ -1,0 +1,493 @@
+/* nrrd.c: the NRRD reader (.nrrd with attached data, .nhdr detached).
+ *
+ * Accepts NRRD0001..NRRD0005 headers describing a 3-D scalar volume of
+ * uint8, int16, uint16 or float (any of the NRRD spellings of those types),
+ * with raw or gzip encoding.  Spacing comes from `spacings` or from the norms
+ * of axis-aligned `space directions`; anything else is 1.  Like Teem's
+ * _nrrdHeaderCheck, the required fields (type, dimension, sizes, encoding,
+ * and endian for multi-byte types) are checked together once the header is
+ * read, before any data is touched.  Fields that only describe the data
+ * (content, kinds, labels, space, space origin, ...) are accepted and
+ * ignored; key:=value pairs are ignored; an unknown field is an error naming
+ * the file and the line.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "volume_internal.h"
+
+typedef enum {
+  SW__NF_IGNORED = 0,
+  SW__NF_TYPE,
+  SW__NF_DIMENSION,
+  SW__NF_SIZES,
+  SW__NF_SPACINGS,
+  SW__NF_SPACE_DIRECTIONS,
+  SW__NF_ENCODING,
+  SW__NF_ENDIAN,
+  SW__NF_BYTE_SKIP,
+  SW__NF_LINE_SKIP,
+  SW__NF_DATA_FILE,
+  SW__NF_LAST
+} sw__nrrd_field;
+
+static const struct {
+  const char *name;
+  sw__nrrd_field field;
+} sw__nrrd_fields[] = {
+  {"type", SW__NF_TYPE},
+  {"dimension", SW__NF_DIMENSION},
+  {"sizes", SW__NF_SIZES},
+  {"spacings", SW__NF_SPACINGS},
+  {"space directions", SW__NF_SPACE_DIRECTIONS},
+  {"encoding", SW__NF_ENCODING},
+  {"endian", SW__NF_ENDIAN},
+  {"byte skip", SW__NF_BYTE_SKIP},
+  {"byteskip", SW__NF_BYTE_SKIP},
+  {"line skip", SW__NF_LINE_SKIP},
+  {"lineskip", SW__NF_LINE_SKIP},
+  {"data file", SW__NF_DATA_FILE},
+  {"datafile", SW__NF_DATA_FILE},
+  /* Descriptive fields a renderer does not need. */
+  {"content", SW__NF_IGNORED},
+  {"number", SW__NF_IGNORED},
+  {"block size", SW__NF_IGNORED},
+  {"blocksize", SW__NF_IGNORED},
+  {"space", SW__NF_IGNORED},
+  {"space dimension", SW__NF_IGNORED},
+  {"thicknesses", SW__NF_IGNORED},
+  {"axis mins", SW__NF_IGNORED},
+  {"axismins", SW__NF_IGNORED},
+  {"axis maxs", SW__NF_IGNORED},
+  {"axismaxs", SW__NF_IGNORED},
+  {"centers", SW__NF_IGNORED},
+  {"centerings", SW__NF_IGNORED},
+  {"labels", SW__NF_IGNORED},
+  {"units", SW__NF_IGNORED},
+  {"kinds", SW__NF_IGNORED},
+  {"min", SW__NF_IGNORED},
+  {"max", SW__NF_IGNORED},
+  {"old min", SW__NF_IGNORED},
+  {"oldmin", SW__NF_IGNORED},
+  {"old max", SW__NF_IGNORED},
+  {"oldmax", SW__NF_IGNORED},
+  {"sample units", SW__NF_IGNORED},
+  {"sampleunits", SW__NF_IGNORED},
+  {"space units", SW__NF_IGNORED},
+  {"space origin", SW__NF_IGNORED},
+  {"measurement frame", SW__NF_IGNORED},
+};
+
+/* NRRD's spellings of the four types we store (Teem's nrrdType names). */
+static const struct {
+  const char *name;
+  sw_scalar_type type;
+} sw__nrrd_types[] = {
+  {"uchar", SW_TYPE_UINT8},
+  {"unsigned char", SW_TYPE_UINT8},
+  {"uint8", SW_TYPE_UINT8},
+  {"uint8_t", SW_TYPE_UINT8},
+  {"short", SW_TYPE_INT16},
+  {"short int", SW_TYPE_INT16},
+  {"signed short", SW_TYPE_INT16},
+  {"signed short int", SW_TYPE_INT16},
+  {"int16", SW_TYPE_INT16},
+  {"int16_t", SW_TYPE_INT16},
+  {"ushort", SW_TYPE_UINT16},
+  {"unsigned short", SW_TYPE_UINT16},
+  {"unsigned short int", SW_TYPE_UINT16},
+  {"uint16", SW_TYPE_UINT16},
+  {"uint16_t", SW_TYPE_UINT16},
+  {"float", SW_TYPE_FLOAT32},
+};
+
+typedef struct {
+  const char *path;
+  int line[SW__NF_LAST];     /* line of each field, 0 when absent */
+  sw_scalar_type type;
+  size_t sizes[3];
+  double spacing[3];         /* from spacings or space directions */
+  int encoding;              /* sw__encoding */
+  int big_endian;
+  long long byte_skip;
+  long long line_skip;
+  char *data_file;
+} sw__nrrd;
+
+static int
+sw__nrrd_type(sw__nrrd *h, const char *v, int ln, sw_diag *d)
+{
+  for (size_t i = 0; i < sizeof sw__nrrd_types / sizeof sw__nrrd_types[0];
+       i++)
+    if (sw__streq_nocase(v, sw__nrrd_types[i].name)) {
+      h->type = sw__nrrd_types[i].type;
+      return 0;
+    }
+  return sw_diag_set(d, SW_EUNSUPPORTED,
+                     "%s:%d: type: '%s' is not supported (use uint8, int16, "
+                     "uint16 or float)", h->path, ln, v);
+}
+
+/* Three values of a per-axis field, with NaN meaning "unknown". */
+static int
+sw__nrrd_spacings(sw__nrrd *h, const char *v, int ln, sw_diag *d)
+{
+  const char *s = v;
+  for (int a = 0; a < 3; a++) {
+    double x;
+    if (sw__parse_double(&s, &x) != 0)
+      return sw_diag_set(d, SW_EPARSE,
+                         "%s:%d: spacings: expected 3 numbers, got '%s'",
+                         h->path, ln, v);
+    if (isnan(x))
+      x = 1.0;
+    if (!(x > 0.0) || !isfinite(x))
+      return sw_diag_set(d, SW_EPARSE,
+                         "%s:%d: spacings: %g must be finite and > 0",
+                         h->path, ln, x);
+    h->spacing[a] = x;
+  }
+  if (!sw__at_end(s))
+    return sw_diag_set(d, SW_EPARSE,
+                       "%s:%d: spacings: expected 3 numbers, got '%s'",
+                       h->path, ln, v);
+  return 0;
+}
+
+/* `space directions`: one "(x,y,...)" vector or "none" per axis.  Only
+ * axis-aligned vectors are accepted (one component carrying the length, the
+ * others zero up to rounding); the spacing is the vector's length. */
+static int
+sw__nrrd_space_directions(sw__nrrd *h, const char *v, int ln, sw_diag *d)
+{
+  const char *s = v;
+  int ncomp = -1;
+  for (int a = 0; a < 3; a++) {
+    while (*s == ' ' || *s == '\t')
+      s++;
+    if (strncmp(s, "none", 4) == 0) {
+      h->spacing[a] = 1.0;
+      s += 4;
+      continue;
+    }
+    if (*s != '(')
+      goto bad;
+    s++;
+    double comp[8];
+    int n = 0;
+    for (;;) {
+      if (n == 8 || sw__parse_double(&s, &comp[n]) != 0 ||
+          !isfinite(comp[n]))
+        goto bad;
+      n++;
+      while (*s == ' ' || *s == '\t')
+        s++;
+      if (*s == ',') {
+        s++;
+        continue;
+      }
+      if (*s == ')') {
+        s++;
+        break;
+      }
+      goto bad;
+    }
+    if (ncomp >= 0 && n != ncomp)
+      goto bad;
+    ncomp = n;
+    double norm2 = 0.0;
+    for (int c = 0; c < n; c++)
+      norm2 += comp[c] * comp[c];
+    double norm = sqrt(norm2);
+    if (!(norm > 0.0))
+      return sw_diag_set(d, SW_EPARSE,
+                         "%s:%d: space directions: axis %d has a zero vector",
+                         h->path, ln, a);
+    int nonzero = 0;
+    for (int c = 0; c < n; c++)
+      nonzero += fabs(comp[c]) > 1e-6 * norm;
+    if (nonzero != 1)
+      return sw_diag_set(d, SW_EUNSUPPORTED,
+                         "%s:%d: space directions: axis %d is not aligned "
+                         "with a coordinate axis (oblique volumes are not "
+                         "supported; resample the volume)", h->path, ln, a);
+    h->spacing[a] = norm;
+  }
+  if (!sw__at_end(s))
+    goto bad;
+  return 0;
+bad:
+  return sw_diag_set(d, SW_EPARSE,
+                     "%s:%d: space directions: expected 3 vectors like "
+                     "(1,0,0) or 'none', got '%s'", h->path, ln, v);
+}
+
+static int
+sw__nrrd_field_value(sw__nrrd *h, sw__nrrd_field fld, const char *name,
+                     char *v, int ln, sw_diag *d)
+{
+  const char *s = v;
+  switch (fld) {
+  case SW__NF_TYPE:
+    return sw__nrrd_type(h, v, ln, d);
+  case SW__NF_DIMENSION: {
+    long long dim;
+    if (sw__parse_ll(&s, &dim) != 0 || !sw__at_end(s))
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: dimension: '%s' is not an "
+                         "integer", h->path, ln, v);
+    if (dim != 3)
+      return sw_diag_set(d, SW_EUNSUPPORTED,
+                         "%s:%d: dimension: %lld is not supported (only 3-D "
+                         "scalar volumes)", h->path, ln, dim);
+    return 0;
+  }
+  case SW__NF_SIZES:
+    for (int a = 0; a < 3; a++) {
+      int rc = sw__parse_size(&s, &h->sizes[a]);
+      if (rc == SW_ERANGE)
+        return sw_diag_set(d, SW_ETOOBIG, "%s:%d: sizes: '%s' has a size "
+                           "too large to represent", h->path, ln, v);
+      if (rc != 0)
+        return sw_diag_set(d, SW_EPARSE, "%s:%d: sizes: expected 3 positive "
+                           "integers, got '%s'", h->path, ln, v);
+      if (h->sizes[a] == 0)
+        return sw_diag_set(d, SW_EPARSE, "%s:%d: sizes: axis %d has size 0",
+                           h->path, ln, a);
+    }
+    if (!sw__at_end(s))
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: sizes: expected 3 positive "
+                         "integers (3-D volumes only), got '%s'", h->path, ln,
+                         v);
+    return 0;
+  case SW__NF_SPACINGS:
+    return sw__nrrd_spacings(h, v, ln, d);
+  case SW__NF_SPACE_DIRECTIONS:
+    return sw__nrrd_space_directions(h, v, ln, d);
+  case SW__NF_ENCODING:
+    if (sw__streq_nocase(v, "raw"))
+      h->encoding = SW__ENC_RAW;
+    else if (sw__streq_nocase(v, "gzip") || sw__streq_nocase(v, "gz"))
+      h->encoding = SW__ENC_ZLIB;
+    else
+      return sw_diag_set(d, SW_EUNSUPPORTED,
+                         "%s:%d: encoding: '%s' is not supported (use raw or "
+                         "gzip)", h->path, ln, v);
+    return 0;
+  case SW__NF_ENDIAN:
+    if (sw__streq_nocase(v, "little"))
+      h->big_endian = 0;
+    else if (sw__streq_nocase(v, "big"))
+      h->big_endian = 1;
+    else
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: endian: '%s' is neither "
+                         "little nor big", h->path, ln, v);
+    return 0;
+  case SW__NF_BYTE_SKIP:
+    if (sw__parse_ll(&s, &h->byte_skip) != 0 || !sw__at_end(s) ||
+        h->byte_skip < -1)
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: byte skip: '%s' is not an "
+                         "integer >= -1", h->path, ln, v);
+    return 0;
+  case SW__NF_LINE_SKIP:
+    if (sw__parse_ll(&s, &h->line_skip) != 0 || !sw__at_end(s) ||
+        h->line_skip < 0)
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: line skip: '%s' is not an "
+                         "integer >= 0", h->path, ln, v);
+    return 0;
+  case SW__NF_DATA_FILE:
+    if (v[0] == '\0')
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: data file: empty file name",
+                         h->path, ln);
+    if (strncmp(v, "LIST", 4) == 0 || strchr(v, '%') != NULL)
+      return sw_diag_set(d, SW_EUNSUPPORTED,
+                         "%s:%d: data file: multiple data files ('%s') are not "
+                         "supported", h->path, ln, v);
+    h->data_file = malloc(strlen(v) + 1);
+    if (h->data_file == NULL)
+      return sw_diag_set(d, SW_ENOMEM, "%s: out of memory", h->path);
+    strcpy(h->data_file, v);
+    return 0;
+  default:
+    (void)name;
+    return 0;
+  }
+}
+
+/* One header line that is neither blank nor a comment. */
+static int
+sw__nrrd_line(sw__nrrd *h, char *line, int ln, sw_diag *d)
+{
+  char *colon = strchr(line, ':');
+  char *kv = strstr(line, ":=");
+  char *sep = strstr(line, ": ");
+  if (kv != NULL && (sep == NULL || kv < sep))
+    return 0;   /* key:=value pairs carry nothing we use */
+  if (colon == NULL)
+    return sw_diag_set(d, SW_EPARSE,
+                       "%s:%d: expected 'field: value', got '%.60s'", h->path,
+                       ln, line);
+  *colon = '\0';
+  char *name = sw__trim(line);
+  char *value = sw__trim(colon + 1);
+  for (size_t i = 0; i < sizeof sw__nrrd_fields / sizeof sw__nrrd_fields[0];
+       i++) {
+    if (!sw__streq_nocase(name, sw__nrrd_fields[i].name))
+      continue;
+    sw__nrrd_field fld = sw__nrrd_fields[i].field;
+    if (fld != SW__NF_IGNORED) {
+      if (h->line[fld] != 0)
+        return sw_diag_set(d, SW_EPARSE,
+                           "%s:%d: field '%s' given twice (first on line %d)",
+                           h->path, ln, name, h->line[fld]);
+      h->line[fld] = ln;
+    }
+    return sw__nrrd_field_value(h, fld, name, value, ln, d);
+  }
+  return sw_diag_set(d, SW_EPARSE, "%s:%d: unknown NRRD field '%.60s'",
+                     h->path, ln, name);
+}
+
+/* The _nrrdHeaderCheck step: every required field present and consistent. */
+static int
+sw__nrrd_check(const sw__nrrd *h, sw_diag *d)
+{
+  static const struct {
+    sw__nrrd_field f;
+    const char *name;
+  } req[] = {{SW__NF_TYPE, "type"}, {SW__NF_DIMENSION, "dimension"},
+             {SW__NF_SIZES, "sizes"}, {SW__NF_ENCODING, "encoding"}};
+  char missing[128] = "";
+  for (size_t i = 0; i < sizeof req / sizeof req[0]; i++)
+    if (h->line[req[i].f] == 0) {
+      if (missing[0] != '\0')
+        strcat(missing, ", ");
+      strcat(missing, req[i].name);
+    }
+  if (missing[0] != '\0')
+    return sw_diag_set(d, SW_EPARSE, "%s: missing required NRRD field(s): %s",
+                       h->path, missing);
+  if (sw_scalar_size(h->type) > 1 && h->line[SW__NF_ENDIAN] == 0)
+    return sw_diag_set(d, SW_EPARSE,
+                       "%s: missing required NRRD field 'endian' (needed for "
+                       "type %s)", h->path, sw_scalar_name(h->type));
+  if (h->line[SW__NF_SPACINGS] != 0 && h->line[SW__NF_SPACE_DIRECTIONS] != 0)
+    return sw_diag_set(d, SW_EPARSE,
+                       "%s:%d: both 'spacings' (line %d) and 'space "
+                       "directions' given; use one", h->path,
+                       h->line[SW__NF_SPACE_DIRECTIONS],
+                       h->line[SW__NF_SPACINGS]);
+  if (h->encoding != SW__ENC_RAW && h->byte_skip != 0)
+    return sw_diag_set(d, SW_EUNSUPPORTED,
+                       "%s:%d: byte skip: only 0 is supported with gzip "
+                       "encoding", h->path, h->line[SW__NF_BYTE_SKIP]);
+  return 0;
+}
+
+static int
+sw__skip_lines(FILE *f, long long n, const char *path, sw_diag *d)
+{
+  for (long long i = 0; i < n; i++) {
+    int c;
+    while ((c = getc(f)) != EOF && c != '\n')
+      ;
+    if (c == EOF)
+      return sw_diag_set(d, SW_ETRUNC, "%s: truncated data: the file ends "
+                         "inside the %lld lines to skip", path, n);
+  }
+  return 0;
+}
+
+int
+sw_volume_read_nrrd(sw_volume **out, const char *path,
+                    const sw_volume_opts *opts, sw_diag *diag)
+{
+  *out = NULL;
+  sw__nrrd h;
+  memset(&h, 0, sizeof h);
+  h.path = path;
+  h.type = SW_TYPE_UNKNOWN;
+  h.spacing[0] = h.spacing[1] = h.spacing[2] = 1.0;
+
+  FILE *f = NULL, *df = NULL;
+  char *data_path = NULL;
+  char *line = malloc(SW__LINE_MAX);
+  int ln = 0, rc;
+  if (line == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "%s: out of memory", path);
+  rc = sw__open(&f, path, "NRRD header", diag);
+  if (rc != 0)
+    goto done;
+  rc = sw__read_line(f, line, SW__LINE_MAX, path, &ln, diag);
+  if (rc < 0)
+    goto done;
+  if (rc == 0 || strncmp(line, "NRRD000", 7) != 0 || line[7] < '1' ||
+      line[7] > '5' || line[8] != '\0') {
+    rc = sw_diag_set(diag, SW_EPARSE,
+                     "%s:1: not a NRRD file (expected the magic NRRD0001 to "
+                     "NRRD0005)", path);
+    goto done;
+  }
+  for (;;) {
+    rc = sw__read_line(f, line, SW__LINE_MAX, path, &ln, diag);
+    if (rc < 0)
+      goto done;
+    if (rc == 0 || line[0] == '\0')
+      break;   /* end of file or the blank line before attached data */
+    if (line[0] == '#')
+      continue;
+    rc = sw__nrrd_line(&h, line, ln, diag);
+    if (rc != 0)
+      goto done;
+  }
+  rc = sw__nrrd_check(&h, diag);
+  if (rc != 0)
+    goto done;
+
+  size_t nvox, nbytes;
+  rc = sw__check_dims(&nvox, &nbytes, h.sizes, h.type, opts, path,
+                      h.line[SW__NF_SIZES], "sizes", diag);
+  if (rc != 0)
+    goto done;
+
+  const char *src = path;
+  FILE *in = f;
+  if (h.data_file != NULL) {
+    rc = sw__path_beside(&data_path, path, h.data_file, diag);
+    if (rc != 0)
+      goto done;
+    rc = sw__open(&df, data_path, "data file", diag);
+    if (rc != 0) {
+      /* Name the header and the field too: the user edits the header. */
+      char msg[sizeof diag->msg];
+      if (diag != NULL) {
+        memcpy(msg, diag->msg, sizeof msg);
+        sw_diag_set(diag, rc, "%s:%d: data file: %s", path,
+                    h.line[SW__NF_DATA_FILE], msg);
+      }
+      goto done;
+    }
+    src = data_path;
+    in = df;
+  }
+  rc = sw__skip_lines(in, h.line_skip, src, diag);
+  if (rc != 0)
+    goto done;
+  sw__payload p;
+  memcpy(p.dims, h.sizes, sizeof p.dims);
+  memcpy(p.spacing, h.spacing, sizeof p.spacing);
+  p.type = h.type;
+  p.big_endian = h.big_endian;
+  p.encoding = (sw__encoding)h.encoding;
+  p.skip = h.byte_skip;
+  rc = sw__volume_load_payload(out, in, src, &p, opts, diag);
+done:
+  if (df != NULL)
+    fclose(df);
+  if (f != NULL)
+    fclose(f);
+  free(data_path);
+  free(h.data_file);
+  free(line);
+  return rc;
+}

@@ -1,0 +1,90 @@
+/* volume_internal.h: helpers shared by the volume readers (not public).
+ *
+ * The readers parse their own headers, then hand the voxel payload to
+ * sw__volume_load_payload, which checks the sizes against the limits, places
+ * the file at the payload, streams it (raw bytes or a gzip/zlib stream
+ * inflated straight into the volume), converts it to host byte order and
+ * computes the value range.  Header lines are read with sw__read_line, which
+ * caps their length.
+ */
+#ifndef SW_VOLUME_INTERNAL_H
+#define SW_VOLUME_INTERNAL_H
+
+#include <stdio.h>
+
+#include "sw_volume.h"
+
+/* Longest header line any reader accepts, terminator included. */
+#define SW__LINE_MAX 8192
+
+/* How the payload is stored in the file. */
+typedef enum {
+  SW__ENC_RAW = 0,
+  SW__ENC_ZLIB    /* gzip or zlib stream, told apart by inflate itself */
+} sw__encoding;
+
+/* Everything sw__volume_load_payload needs to know about the voxels. */
+typedef struct sw__payload {
+  size_t dims[3];
+  sw_scalar_type type;
+  double spacing[3];
+  int big_endian;        /* byte order of the file's samples */
+  sw__encoding encoding;
+  long long skip;        /* bytes before the payload; -1: payload ends the file
+                            (raw only) */
+} sw__payload;
+
+/* Opens path for binary reading; SW_ENOTFOUND or SW_EIO naming the file and
+ * `what` ("header", "data file") on failure. */
+int sw__open(FILE **out, const char *path, const char *what, sw_diag *d);
+
+/* Reads one line into buf (cap bytes), without its '\n' or a trailing '\r'.
+ * Returns 1 for a line, 0 at end of file before any byte, SW_EPARSE for a
+ * line longer than cap-1 or holding a NUL byte, SW_EIO on a read error.
+ * *lineno is incremented for each line read; messages name path and line. */
+int sw__read_line(FILE *f, char *buf, size_t cap, const char *path,
+                  int *lineno, sw_diag *d);
+
+/* The directory of base_path joined with rel (rel itself when it is absolute),
+ * malloc'd into *out. */
+int sw__path_beside(char **out, const char *base_path, const char *rel,
+                    sw_diag *d);
+
+/* Checks dims (each >= 1, product without overflow, within the voxel limit
+ * of opts) and stores the voxel count and byte size.  `what` names the field
+ * in messages, e.g. "sizes" or "DimSize", and line its header line (0 for
+ * none). */
+int sw__check_dims(size_t *nvoxels, size_t *nbytes, const size_t dims[3],
+                   sw_scalar_type type, const sw_volume_opts *opts,
+                   const char *path, int line, const char *what, sw_diag *d);
+
+/* Reads the payload described by p from f, which is positioned at the start
+ * of the region p->skip counts from, into a new volume stored in *out. */
+int sw__volume_load_payload(sw_volume **out, FILE *f, const char *path,
+                            const sw__payload *p, const sw_volume_opts *opts,
+                            sw_diag *d);
+
+/* sw_volume_update_range, naming the file in its message. */
+int sw__volume_update_range_named(sw_volume *vol, const char *path,
+                                  sw_diag *d);
+
+/* Reverses the bytes of each of the n samples of `size` bytes at data. */
+void sw__swap_bytes(void *data, size_t n, size_t size);
+/* 1 when this host stores multi-byte integers most significant byte first. */
+int sw__host_big_endian(void);
+
+/* ASCII case-insensitive string equality. */
+int sw__streq_nocase(const char *a, const char *b);
+/* Trims leading and trailing blanks in place; returns the trimmed start. */
+char *sw__trim(char *s);
+/* Parses a decimal size (digits only, no sign) at *s, skipping blanks before
+ * it, and advances *s.  Returns 0, SW_EPARSE (not a number) or SW_ERANGE. */
+int sw__parse_size(const char **s, size_t *out);
+/* The same for a signed decimal long long. */
+int sw__parse_ll(const char **s, long long *out);
+/* Parses a floating-point number (strtod syntax) at *s and advances *s. */
+int sw__parse_double(const char **s, double *out);
+/* 1 when only blanks remain at s. */
+int sw__at_end(const char *s);
+
+#endif
