@@ -93,7 +93,7 @@ deps:
 DEMO_OUT ?= demo.png
 demo: deps
 	$(MAKE) all
-	$(BINDIR)/coordinator render --volume phantom:128 --tf ramp --azimuth 30 \
+	$(BINDIR)/coordinator render --volume phantom:128 --tf docs/phantom.tf --azimuth 30 \
 	  --elevation 20 --size 512x512 --shade --out $(DEMO_OUT)
 	@echo "demo: wrote $(DEMO_OUT)"
 
