@@ -256,7 +256,8 @@ sw_cmd_render(int argc, char **argv)
   if (a.bits == 16 && tf->channels != 1) {
     fprintf(stderr, "coordinator render: --bits 16 needs a gray transfer function; writing 8-bit RGB\n");
   }
-  sw_render_opts ro = { a.shade, a.stop_alpha, (size_t)a.tf_bins, a.threads, a.supersample };
+  sw_render_opts ro = { .shade = a.shade, .stop_alpha = a.stop_alpha, .tf_bins = (size_t)a.tf_bins,
+                        .threads = a.threads, .supersample = a.supersample };
   sw_raycast_opts rco = { a.ref_step, 0.0, a.shade, a.threads };
   if (!a.reference && sw_renderer_create(&sw, vol, tf, &ro, &d) != 0)
     goto fail;

@@ -29,6 +29,9 @@ typedef struct sw_render_opts {
   size_t tf_bins;     /* classification table size; 0 means the default */
   int threads;        /* 0 means all cores */
   double supersample; /* intermediate-image resolution factor; 0 means 1 */
+  int substeps;       /* ray samples per slice interval (1 or more; 0 means 1):
+                         extra samples interpolate between adjacent slices,
+                         as in Shear-Warp Deluxe */
 } sw_render_opts;
 
 typedef struct sw_render_stats {

@@ -58,7 +58,7 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
   const size_t nj = f->n[1];
   const float tscale = job->tscale, stop = job->stop_alpha;
   const int stride = 1 + CH;
-  uint64_t samples = 0, composited = 0, opaque = 0;
+  uint64_t samples = 0, composited = 0, opaque = 0, run_pixels = 0;
 
   for (uint32_t u = 0; u <= W; u++)
     next[u] = u;
@@ -78,8 +78,8 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
     if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
       continue;
     const float wj = wjd > 0.0 ? (float)wjd : 0.0f;
-    if (sw__next_open(next, 0) >= W)
-      break;   /* every ray of this scanline has terminated */
+    /* A scanline whose rays have all terminated still walks its runs (not
+     * its samples), so that run_pixels counts the work early termination saved. */
     const float *tab = (k == 0 || k == nk - 1) ? job->tab_half : job->tab_full;
     size_t row = (size_t)k * nj + (size_t)r;
     const sw_run *run = e->runs + e->row_run[row];
@@ -101,6 +101,7 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
         ub_d = (double)W - 1.0;
       if (ua_d > ub_d)
         continue;
+      run_pixels += (uint64_t)(ub_d - ua_d) + 1;
       /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
       const sw_col *col = e->cols + colx;
       const float *grad = SHADE ? e->grad + 6 * colx : NULL;
@@ -136,6 +137,7 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
       }
     }
   }
+  st->run_pixels += run_pixels;
   st->samples += samples;
   st->composited += composited;
   st->opaque_rays += opaque;

@@ -278,8 +278,9 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   sw__worker(&args[0]);
   for (int t = 1; t <= started; t++)
     pthread_join(tids[t], NULL);
-  sw_composite_stats total = { 0, 0, 0 };
+  sw_composite_stats total = { 0, 0, 0, 0 };
   for (int t = 0; t < nt; t++) {
+    total.run_pixels += fr->st[t].run_pixels;
     total.samples += fr->st[t].samples;
     total.composited += fr->st[t].composited;
     total.opaque_rays += fr->st[t].opaque_rays;
