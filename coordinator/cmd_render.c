@@ -45,6 +45,8 @@ static const char sw__render_help[] =
   "  --stop-alpha A     early ray termination opacity, default 0.995 (shear-warp)\n"
   "  --tf-bins N        classification table size, default 4096 (shear-warp)\n"
   "  --supersample F    intermediate image F times finer, 1..8, default 1 (shear-warp)\n"
+  "  --substeps N       ray samples per slice interval, 1..16, default 1 (shear-warp;\n"
+  "                     N > 1 samples between slices, trilinearly)\n"
   "  --ref-step S       reference step in world units, default 1/8 of the smallest spacing\n"
   "Output:\n"
   "  --out FILE         .png (8-bit) or .pfm (float)\n"
@@ -59,7 +61,7 @@ enum {
   OPT_VOLUME = 256, OPT_TF, OPT_AZ, OPT_EL, OPT_SIZE, OPT_ZOOM, OPT_SHADE,
   OPT_RENDERER, OPT_OUT, OPT_ORBIT, OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN,
   OPT_MAXVOX, OPT_THREADS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_BITS, OPT_COMPARE,
-  OPT_JSON, OPT_QUIET, OPT_SUPER, OPT_HELP
+  OPT_JSON, OPT_QUIET, OPT_SUPER, OPT_SUBSTEPS, OPT_HELP
 };
 
 static const struct option sw__render_opts[] = {
@@ -87,6 +89,7 @@ static const struct option sw__render_opts[] = {
   { "json", no_argument, NULL, OPT_JSON },
   { "quiet", no_argument, NULL, OPT_QUIET },
   { "supersample", required_argument, NULL, OPT_SUPER },
+  { "substeps", required_argument, NULL, OPT_SUBSTEPS },
   { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
@@ -95,7 +98,7 @@ typedef struct {
   sw_cli_volume vol;
   const char *tf, *out;
   sw_view view;
-  int shade, reference, orbit, threads, bits, compare, json, quiet;
+  int shade, reference, orbit, threads, bits, compare, json, quiet, substeps;
   double stop_alpha, ref_step, supersample;
   long tf_bins;
 } sw__render_args;
@@ -165,6 +168,10 @@ sw__parse(int argc, char **argv, sw__render_args *a)
         fprintf(stderr, "coordinator render: --supersample: must be in [1, 8], got '%s'\n", arg);
         return -1;
       }
+      break;
+    case OPT_SUBSTEPS:
+      if (sw_cli_int(cmd, "--substeps", arg, 1, 16, &l)) return -1;
+      a->substeps = (int)l;
       break;
     case OPT_BINS: if (sw_cli_int(cmd, "--tf-bins", arg, 2, SW_CLASSIFY_MAX_BINS, &a->tf_bins)) return -1; break;
     case OPT_REFSTEP:
@@ -257,7 +264,8 @@ sw_cmd_render(int argc, char **argv)
     fprintf(stderr, "coordinator render: --bits 16 needs a gray transfer function; writing 8-bit RGB\n");
   }
   sw_render_opts ro = { .shade = a.shade, .stop_alpha = a.stop_alpha, .tf_bins = (size_t)a.tf_bins,
-                        .threads = a.threads, .supersample = a.supersample };
+                        .threads = a.threads, .supersample = a.supersample,
+                        .substeps = a.substeps };
   sw_raycast_opts rco = { a.ref_step, 0.0, a.shade, a.threads };
   if (!a.reference && sw_renderer_create(&sw, vol, tf, &ro, &d) != 0)
     goto fail;

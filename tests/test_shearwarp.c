@@ -335,6 +335,82 @@ test_gray_equals_rgb(void **state)
   sw_volume_free(vol);
 }
 
+/* Sampling between slices (substeps, depth-2 slab encodings) and a finer
+ * intermediate image each bring the image closer to the exact one. */
+static void
+test_quality_settings(void **state)
+{
+  (void)state;
+  sw_volume *vol = phantom(64);
+  sw_tf *tf = tf_from(RAMP_TF);
+  const struct { double ss; int sub; double floor_db; } q[] = {
+    { 1, 1, 27.0 }, { 1, 2, 30.5 }, { 2, 1, 31.5 }, { 2, 2, 39.0 }, { 3, 3, 45.5 },
+  };
+  const double views[][2] = { { 0, 0 }, { 30, 20 }, { 135, -40 } };
+  for (size_t i = 0; i < sizeof q / sizeof q[0]; i++) {
+    double worst = INFINITY;
+    for (size_t j = 0; j < 3; j++) {
+      sw_view v = { views[j][0], views[j][1], 96, 96, 1.0 };
+      sw_render_opts o = { .supersample = q[i].ss, .substeps = q[i].sub };
+      sw_image *a = render_sw(vol, tf, &v, &o);
+      sw_image *b = render_ref(vol, tf, &v, 0);
+      sw_image_error e = compare(a, b);
+      worst = e.psnr < worst ? e.psnr : worst;
+      sw_image_free(a);
+      sw_image_free(b);
+    }
+    print_message("  supersample %.0f substeps %d: worst PSNR %.2f dB\n", q[i].ss, q[i].sub, worst);
+    assert_true(worst >= q[i].floor_db);
+  }
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
+/* Slab encodings keep the analytic box exact along the principal axis and
+ * keep every invariant of the slice path. */
+static void
+test_substeps_invariants(void **state)
+{
+  (void)state;
+  sw_tf *tf = tf_from("0 0.05 1\n");
+  sw_volume *box = const_volume(32, 32, 8, 1, 1, 4, 100);
+  sw_view v = { 0, 0, 64, 64, 1.0 };
+  for (int sub = 2; sub <= 4; sub++) {
+    sw_render_opts o = { .stop_alpha = 1.0, .substeps = sub };
+    sw_image *img = render_sw(box, tf, &v, &o);
+    assert_float_equal(img->px[32 * 64 + 32], 1.0 - pow(0.95, 28.0), 1e-4);
+    sw_image_free(img);
+  }
+  sw_volume_free(box);
+  sw_tf_free(tf);
+
+  sw_volume *vol = phantom(48);
+  sw_tf *g = tf_from("0 0 0\n60 0.1 0.5\n255 0.7 1\n");
+  sw_tf *c = tf_from("0 0 0 0 0\n60 0.1 0.5 0.5 0.5\n255 0.7 1 1 1\n");
+  sw_view w = { 70, -20, 64, 48, 1.0 };
+  sw_render_opts o1 = { .shade = 1, .threads = 1, .substeps = 3, .supersample = 1.5 };
+  sw_render_opts o3 = { .shade = 1, .threads = 3, .substeps = 3, .supersample = 1.5 };
+  sw_image *a = render_sw(vol, g, &w, &o1);
+  sw_image *b = render_sw(vol, g, &w, &o3);
+  sw_image *rgb = render_sw(vol, c, &w, &o3);
+  assert_memory_equal(a->px, b->px, sizeof(float) * 64 * 48);
+  for (int i = 0; i < 64 * 48; i++)
+    assert_true(a->px[i] == rgb->px[3 * i] && a->px[i] == rgb->px[3 * i + 2]);
+  sw_image_free(a);
+  sw_image_free(b);
+  sw_image_free(rgb);
+  sw_render_opts bad = { .substeps = 17 };
+  sw_renderer *r = NULL;
+  sw_diag d = { "" };
+  assert_int_equal(sw_renderer_create(&r, vol, g, &bad, &d), SW_ERANGE);
+  bad = (sw_render_opts){ .supersample = 0.5 };
+  assert_int_equal(sw_renderer_create(&r, vol, g, &bad, &d), SW_ERANGE);
+  assert_null(r);
+  sw_tf_free(g);
+  sw_tf_free(c);
+  sw_volume_free(vol);
+}
+
 static void
 test_bad_views(void **state)
 {
@@ -377,6 +453,8 @@ main(void)
     cmocka_unit_test(test_zoom_and_sizes),
     cmocka_unit_test(test_threads_and_reuse),
     cmocka_unit_test(test_gray_equals_rgb),
+    cmocka_unit_test(test_quality_settings),
+    cmocka_unit_test(test_substeps_invariants),
     cmocka_unit_test(test_bad_views),
   };
   return cmocka_run_group_tests_name("shearwarp", tests, NULL, NULL);

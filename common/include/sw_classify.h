@@ -7,12 +7,12 @@
  * bilinearly in a slice and looks the result up (post-classification), so the
  * table holds the exact transfer function at the bin centres.
  *
- * An encoding holds, for one principal axis, the volume's slices as rows of
- * 2x2 cells; a cell is stored only if the transfer function is non-zero
- * somewhere on the range of its four samples, so every sample the renderer
+ * An encoding holds, for one principal axis, the volume's slices (or the
+ * slabs between them) as rows of cells; a cell is stored only if the transfer function is non-zero
+ * somewhere on the range of its corner samples, so every sample the renderer
  * can draw from it is non-transparent or at least could be, and everything
  * skipped is exactly transparent.  Runs of stored cells carry their columns
- * of (top, bottom) codes, and the world-space gradients when shading.
+ * of codes, and the world-space gradients when shading.
  * Encodings depend only on the volume and the transfer function; they are
  * built once per axis and reused by every view along that axis.
  */
@@ -55,32 +55,35 @@ sw_classifier_any(const sw_classifier *c, unsigned qlo, unsigned qhi)
   return c->nz_prefix[bhi + 1] != c->nz_prefix[blo];
 }
 
-typedef struct sw_col {
-  uint16_t top, bot;   /* codes of rows j and j+1 */
-} sw_col;
-
 typedef struct sw_run {
   uint32_t start, len; /* cells start .. start+len-1; columns start .. start+len */
 } sw_run;
 
+/* Depth 1 encodes slices: cell row (k, j) holds 2x2 cells of slice k, and a
+ * column carries the codes (top, bottom) of rows j and j+1.  Depth 2
+ * encodes slabs between slices k and k+1 (2x2x2 cells), for renders that
+ * sample between slices; a column carries (top, bottom) of slice k, then of
+ * slice k+1, so that any point of the slab is one trilinear lookup. */
 typedef struct sw_encoding {
   int axis;            /* principal axis this encodes */
+  int depth;           /* 1: slices; 2: slabs */
   int perm[3];         /* world axes of (i, j, k) */
   size_t n[3];         /* render-grid sizes (sw_factor.h) */
-  size_t *row_run;     /* n[1]*n[2] + 1 offsets into runs, row = k*n[1] + j */
-  size_t *row_col;     /* same, offsets into cols */
+  size_t layers;       /* n[2] slices, or n[2] - 1 slabs */
+  size_t *row_run;     /* layers*n[1] + 1 offsets into runs, row = layer*n[1] + j */
+  size_t *row_col;     /* same, offsets into columns */
   sw_run *runs;
-  sw_col *cols;
-  float *grad;         /* 6 floats per column (top gx gy gz, bottom gx gy gz), or NULL */
+  uint16_t *codes;     /* 2*depth codes per column */
+  float *grad;         /* 6*depth floats per column (xyz per code), or NULL */
   size_t nruns, ncols;
   size_t active_cells;
 } sw_encoding;
 
-/* Builds the encoding of vol for principal axis `axis`, with gradients when
- * with_grad is set. */
+/* Builds the encoding of vol for principal axis `axis` at depth 1 or 2,
+ * with gradients when with_grad is set. */
 int sw_encoding_build(sw_encoding **out, const sw_volume *vol,
-                      const sw_classifier *c, int axis, int with_grad,
-                      sw_diag *diag);
+                      const sw_classifier *c, int axis, int depth,
+                      int with_grad, sw_diag *diag);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
 size_t sw_encoding_bytes(const sw_encoding *e);
 

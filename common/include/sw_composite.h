@@ -21,10 +21,12 @@ typedef struct sw_composite_job {
   const sw_encoding *enc;
   const sw_factor *f;
   const sw_slice_place *place;  /* f->n[2] entries, by slice index */
-  const float *tab_full;        /* bins * (1 + channels): alpha_D, alpha_D * colour */
-  const float *tab_half;        /* the same for half a step (first and last slice) */
+  const float *tab_full;        /* bins * (1 + channels): alpha_D, alpha_D * colour,
+                                   D the world distance between two samples */
+  const float *tab_half;        /* the same for half a step (first and last sample) */
   int channels;
   int shade;
+  int substeps;                 /* samples per slab (depth-2 encodings), >= 1 */
   float tscale;                 /* classifier's bins per code */
   float stop_alpha;             /* early ray termination */
   float eye[3];                 /* toward the eye, world space */

@@ -153,68 +153,88 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const sw_classifier *c,
   }
 }
 
-/* Cell i of a row spans columns i and i+1 of rows t and b (the last cell
- * doubles column ni-1); it is active if the table is non-zero anywhere on
- * the range of its four codes, which bounds every bilinear sample in it. */
+/* Cell i of a row spans columns i and i+1 of rows t and b of each of the
+ * `depth` planes (the last cell doubles column ni-1); it is active if the
+ * table is non-zero anywhere on the range of its corner codes, which bounds
+ * every bilinear (trilinear) sample in it. */
 static inline int
-sw__cell_active(const sw_classifier *c, const uint16_t *t, const uint16_t *b,
-                size_t i, size_t ni)
+sw__cell_active(const sw_classifier *c, const uint16_t *const t[2],
+                const uint16_t *const b[2], int depth, size_t i, size_t ni)
 {
   size_t i1 = i + 1 < ni ? i + 1 : i;
-  unsigned lo = t[i], hi = t[i];
-  unsigned v[3] = { t[i1], b[i], b[i1] };
-  for (int m = 0; m < 3; m++) {
-    lo = v[m] < lo ? v[m] : lo;
-    hi = v[m] > hi ? v[m] : hi;
+  unsigned lo = t[0][i], hi = t[0][i];
+  for (int d = 0; d < depth; d++) {
+    unsigned v[4] = { t[d][i], t[d][i1], b[d][i], b[d][i1] };
+    for (int m = 0; m < 4; m++) {
+      lo = v[m] < lo ? v[m] : lo;
+      hi = v[m] > hi ? v[m] : hi;
+    }
   }
   return sw_classifier_any(c, lo, hi);
 }
 
 int
 sw_encoding_build(sw_encoding **out, const sw_volume *vol,
-                  const sw_classifier *c, int axis, int with_grad,
+                  const sw_classifier *c, int axis, int depth, int with_grad,
                   sw_diag *diag)
 {
   *out = NULL;
-  if (axis < 0 || axis > 2)
-    return sw_diag_set(diag, SW_EINVAL, "encode: axis %d", axis);
+  if (axis < 0 || axis > 2 || depth < 1 || depth > 2)
+    return sw_diag_set(diag, SW_EINVAL, "encode: axis %d, depth %d", axis, depth);
   sw_encoding *e = calloc(1, sizeof *e);
   if (e == NULL)
     return sw_diag_set(diag, SW_ENOMEM, "encode: out of memory");
   e->axis = axis;
+  e->depth = depth;
   e->perm[0] = (axis + 1) % 3;
   e->perm[1] = (axis + 2) % 3;
   e->perm[2] = axis;
   for (int a = 0; a < 3; a++)
     e->n[a] = vol->dims[e->perm[a]] > 1 ? vol->dims[e->perm[a]] : 2;
   size_t ni = e->n[0], nj = e->n[1], nk = e->n[2];
-  size_t nrows = nj * nk, plane_n = ni * nj;
-  sw__plane pl = { ni, nj, NULL, NULL };
+  e->layers = depth == 1 ? nk : nk - 1;
+  size_t nrows = nj * e->layers, plane_n = ni * nj;
+  const size_t cw = 2 * (size_t)depth;   /* codes per column */
+  sw__plane pl[2] = { { ni, nj, NULL, NULL }, { ni, nj, NULL, NULL } };
   sw__vec runs = { NULL, 0, 0, sizeof(sw_run) };
-  sw__vec cols = { NULL, 0, 0, sizeof(sw_col) };
-  sw__vec grad = { NULL, 0, 0, 6 * sizeof(float) };
-  int err = SW_ENOMEM;
+  sw__vec cols = { NULL, 0, 0, cw * sizeof(uint16_t) };
+  sw__vec grad = { NULL, 0, 0, 3 * cw * sizeof(float) };
 
   e->row_run = malloc((nrows + 1) * sizeof *e->row_run);
   e->row_col = malloc((nrows + 1) * sizeof *e->row_col);
-  pl.q = malloc(plane_n * sizeof *pl.q);
-  if (with_grad)
-    pl.g = malloc(plane_n * 3 * sizeof *pl.g);
-  if (!e->row_run || !e->row_col || !pl.q || (with_grad && !pl.g))
+  int ok = e->row_run && e->row_col;
+  for (int d = 0; d < depth && ok; d++) {
+    pl[d].q = malloc(plane_n * sizeof *pl[d].q);
+    if (with_grad)
+      pl[d].g = malloc(plane_n * 3 * sizeof *pl[d].g);
+    ok = pl[d].q && (!with_grad || pl[d].g);
+  }
+  if (!ok)
     goto fail;
 
-  for (size_t k = 0; k < nk; k++) {
-    sw__gather(&pl, vol, c, e->perm, k);
+  if (depth == 2)
+    sw__gather(&pl[1], vol, c, e->perm, 0);
+  for (size_t k = 0; k < e->layers; k++) {
+    if (depth == 2) {
+      /* Slab k spans slices k and k+1: reuse the last plane as the first. */
+      sw__plane tmp = pl[0];
+      pl[0] = pl[1];
+      pl[1] = tmp;
+      sw__gather(&pl[1], vol, c, e->perm, k + 1);
+    } else {
+      sw__gather(&pl[0], vol, c, e->perm, k);
+    }
     for (size_t j = 0; j < nj; j++) {
       size_t row = k * nj + j;
+      size_t jb = j + 1 < nj ? j + 1 : j;
       e->row_run[row] = runs.n;
       e->row_col[row] = cols.n;
-      const uint16_t *t = pl.q + j * ni;
-      const uint16_t *b = pl.q + (j + 1 < nj ? j + 1 : j) * ni;
+      const uint16_t *t[2] = { pl[0].q + j * ni, pl[depth - 1].q + j * ni };
+      const uint16_t *b[2] = { pl[0].q + jb * ni, pl[depth - 1].q + jb * ni };
       size_t i = 0;
       while (i < ni) {
         size_t start = i;
-        while (i < ni && sw__cell_active(c, t, b, i, ni))
+        while (i < ni && sw__cell_active(c, t, b, depth, i, ni))
           i++;
         if (i > start) {
           size_t len = i - start;
@@ -222,19 +242,22 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
               (with_grad && sw__vec_reserve(&grad, len + 1)))
             goto fail;
           ((sw_run *)runs.p)[runs.n++] = (sw_run){ (uint32_t)start, (uint32_t)len };
-          size_t jb = j + 1 < nj ? j + 1 : j;
           for (size_t x = start; x <= start + len; x++) {
             size_t xc = x < ni ? x : ni - 1;
-            ((sw_col *)cols.p)[cols.n++] = (sw_col){ t[xc], b[xc] };
-            if (with_grad) {
-              float *g = (float *)grad.p + 6 * grad.n++;
-              memcpy(g, pl.g + 3 * (j * ni + xc), 3 * sizeof *g);
-              memcpy(g + 3, pl.g + 3 * (jb * ni + xc), 3 * sizeof *g);
+            uint16_t *q = (uint16_t *)cols.p + cw * cols.n++;
+            float *g = with_grad ? (float *)grad.p + 3 * cw * grad.n++ : NULL;
+            for (int d = 0; d < depth; d++) {
+              q[2 * d] = t[d][xc];
+              q[2 * d + 1] = b[d][xc];
+              if (g != NULL) {
+                memcpy(g + 6 * d, pl[d].g + 3 * (j * ni + xc), 3 * sizeof *g);
+                memcpy(g + 6 * d + 3, pl[d].g + 3 * (jb * ni + xc), 3 * sizeof *g);
+              }
             }
           }
           e->active_cells += len;
         }
-        while (i < ni && !sw__cell_active(c, t, b, i, ni))
+        while (i < ni && !sw__cell_active(c, t, b, depth, i, ni))
           i++;
       }
     }
@@ -242,23 +265,27 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   e->row_run[nrows] = runs.n;
   e->row_col[nrows] = cols.n;
   e->runs = runs.p;
-  e->cols = cols.p;
+  e->codes = cols.p;
   e->grad = grad.p;
   e->nruns = runs.n;
   e->ncols = cols.n;
-  free(pl.q);
-  free(pl.g);
+  for (int d = 0; d < 2; d++) {
+    free(pl[d].q);
+    free(pl[d].g);
+  }
   *out = e;
   return 0;
 
 fail:
-  free(pl.q);
-  free(pl.g);
+  for (int d = 0; d < 2; d++) {
+    free(pl[d].q);
+    free(pl[d].g);
+  }
   free(runs.p);
   free(cols.p);
   free(grad.p);
   sw_encoding_free(e);
-  return sw_diag_set(diag, err, "encode: out of memory building the axis-%d encoding", axis);
+  return sw_diag_set(diag, SW_ENOMEM, "encode: out of memory building the axis-%d encoding", axis);
 }
 
 void
@@ -269,7 +296,7 @@ sw_encoding_free(sw_encoding *e)
   free(e->row_run);
   free(e->row_col);
   free(e->runs);
-  free(e->cols);
+  free(e->codes);
   free(e->grad);
   free(e);
 }
@@ -279,7 +306,7 @@ sw_encoding_bytes(const sw_encoding *e)
 {
   if (e == NULL)
     return 0;
-  size_t rows = e->n[1] * e->n[2] + 1;
+  size_t rows = e->n[1] * e->layers + 1, cw = 2 * (size_t)e->depth;
   return sizeof *e + 2 * rows * sizeof(size_t) + e->nruns * sizeof(sw_run) +
-         e->ncols * sizeof(sw_col) + (e->grad ? e->ncols * 6 * sizeof(float) : 0);
+         e->ncols * cw * sizeof(uint16_t) + (e->grad ? e->ncols * 3 * cw * sizeof(float) : 0);
 }

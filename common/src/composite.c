@@ -26,16 +26,33 @@ sw__next_open(uint32_t *next, uint32_t u)
   return u;
 }
 
+/* Bilinear interpolation of one (top, bottom) pair of columns c and c+1;
+ * `stride` is the distance between columns. */
 SW__INLINE float
-sw__shade_factor(const float *g0, const float *g1, float wi, float wj,
-                 const float eye[3])
+sw__bilerp(const uint16_t *p, size_t stride, float wi, float wj)
 {
-  /* g0: column x (top xyz, bottom xyz), g1: column x + 1. */
+  float top = (float)p[0] + wi * ((float)p[stride] - (float)p[0]);
+  float bot = (float)p[1] + wi * ((float)p[stride + 1] - (float)p[1]);
+  return top + wj * (bot - top);
+}
+
+/* Headlight shading factor from gradients stored beside the codes: per
+ * column and per plane (top xyz, bottom xyz); wk blends the two planes of a
+ * slab (depth 2). */
+SW__INLINE float
+sw__shade_factor(const float *g0, size_t stride, int depth, float wi, float wj,
+                 float wk, const float eye[3])
+{
   float g[3];
   for (int a = 0; a < 3; a++) {
-    float top = g0[a] + wi * (g1[a] - g0[a]);
-    float bot = g0[3 + a] + wi * (g1[3 + a] - g0[3 + a]);
-    g[a] = top + wj * (bot - top);
+    float v[2] = { 0.0f, 0.0f };
+    for (int d = 0; d < depth; d++) {
+      const float *p = g0 + 6 * d;
+      float top = p[a] + wi * (p[stride + a] - p[a]);
+      float bot = p[3 + a] + wi * (p[stride + 3 + a] - p[3 + a]);
+      v[d] = top + wj * (bot - top);
+    }
+    g[a] = depth == 2 ? v[0] + wk * (v[1] - v[0]) : v[0];
   }
   float len2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
   if (!(len2 > 0.0f))
@@ -44,20 +61,28 @@ sw__shade_factor(const float *g0, const float *g1, float wi, float wj,
   return 0.3f + 0.7f * fabsf(dot) / sqrtf(len2);
 }
 
+/* One scanline v through every layer, front to back.  Depth 1 samples each
+ * slice once; depth 2 samples each slab at `substeps` evenly spaced points
+ * (exact trilinear samples of the volume) and the last slice once more.
+ * The first and last sample of the ray take half a step (trapezoid rule). */
 SW__INLINE void
 sw__composite_row(const sw_composite_job *job, long v, float *C,
                   sw_composite_scratch *scr, sw_composite_stats *st,
-                  const int CH, const int SHADE)
+                  const int CH, const int SHADE, const int DEPTH)
 {
   const sw_factor *f = job->f;
   const sw_encoding *e = job->enc;
   const uint32_t W = (uint32_t)f->width;
   float *A = scr->alpha;
   uint32_t *next = scr->next;
-  const long nk = (long)f->n[2];
+  const long layers = (long)e->layers;
   const size_t nj = f->n[1];
+  const long ni = (long)f->n[0];
+  const double S0 = f->scale[0];
+  const int nsub = DEPTH == 1 ? 1 : job->substeps;
   const float tscale = job->tscale, stop = job->stop_alpha;
   const int stride = 1 + CH;
+  const size_t cw = 2 * (size_t)DEPTH;   /* codes per column */
   uint64_t samples = 0, composited = 0, opaque = 0, run_pixels = 0;
 
   for (uint32_t u = 0; u <= W; u++)
@@ -65,75 +90,85 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
   memset(A, 0, W * sizeof *A);
   memset(C, 0, (size_t)W * (size_t)CH * sizeof *C);
 
-  const long ni = (long)f->n[0];
-  const double S0 = f->scale[0];
-  long k = f->k_step > 0 ? 0 : nk - 1;
-  for (long s = 0; s < nk; s++, k += f->k_step) {
+  for (long li = 0; li < layers; li++) {
+    const long k = f->k_step > 0 ? li : layers - 1 - li;
     const sw_slice_place *p = &job->place[k];
-    /* Cell row r and its weight; r = nj-1 is the doubled last row, valid only
-     * exactly on that row (the box is closed). */
-    double y = (double)v * p->inv[1] + p->o[1];
-    long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
-    double wjd = y - (double)r;
-    if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
-      continue;
-    const float wj = wjd > 0.0 ? (float)wjd : 0.0f;
-    /* A scanline whose rays have all terminated still walks its runs (not
-     * its samples), so that run_pixels counts the work early termination saved. */
-    const float *tab = (k == 0 || k == nk - 1) ? job->tab_half : job->tab_full;
-    size_t row = (size_t)k * nj + (size_t)r;
-    const sw_run *run = e->runs + e->row_run[row];
-    const sw_run *run_end = e->runs + e->row_run[row + 1];
-    size_t colx = e->row_col[row];
-    const double inv0 = p->inv[0], o0 = p->o[0];
-    for (; run < run_end; colx += run->len + 1, run++) {
-      const long c0 = run->start;
-      long c1 = (long)run->start + (long)run->len - 1;
-      if (c1 > ni - 1)
-        c1 = ni - 1;
-      /* Pixels whose position falls in cells c0..c1 (closed at the last sample). */
-      double ua_d = ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
-      double ub_d = c1 == ni - 1 ? floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
-                                 : ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1.0;
-      if (ua_d < 0.0)
-        ua_d = 0.0;
-      if (ub_d > (double)W - 1.0)
-        ub_d = (double)W - 1.0;
-      if (ua_d > ub_d)
+    const int last = li == layers - 1;
+    const int nsamp = nsub + (DEPTH == 2 && last);
+    for (int m = 0; m < nsamp; m++) {
+      /* Position in the slab, 0 at slice k, 1 at slice k+1, in ray order. */
+      const double fk = DEPTH == 1 ? 0.0
+                        : (f->k_step > 0 ? (double)m / nsub : 1.0 - (double)m / nsub);
+      const int end = DEPTH == 1 ? (k == 0 || k == layers - 1)
+                                 : ((li == 0 && m == 0) || (last && m == nsub));
+      const float *tab = end ? job->tab_half : job->tab_full;
+      const double o0 = p->o[0] + fk * f->sh[0], o1 = p->o[1] + fk * f->sh[1];
+      const float wk = (float)fk;
+      /* Cell row r and its weight; r = nj-1 is the doubled last row, valid
+       * only exactly on that row (the box is closed). */
+      double y = (double)v * p->inv[1] + o1;
+      long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
+      double wjd = y - (double)r;
+      if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
         continue;
-      run_pixels += (uint64_t)(ub_d - ua_d) + 1;
-      /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
-      const sw_col *col = e->cols + colx;
-      const float *grad = SHADE ? e->grad + 6 * colx : NULL;
-      uint32_t u = sw__next_open(next, (uint32_t)ua_d);
-      const uint32_t u1 = (uint32_t)ub_d;
-      while (u <= u1) {
-        double x = (double)u * inv0 + o0;
-        long c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
-        c = c < c0 ? c0 : (c > c1 ? c1 : c);
-        double wd = x - (double)c;
-        const float wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
-        const sw_col *cp = col + (c - c0);
-        float top = (float)cp[0].top + wi * ((float)cp[1].top - (float)cp[0].top);
-        float bot = (float)cp[0].bot + wi * ((float)cp[1].bot - (float)cp[0].bot);
-        float q = top + wj * (bot - top);
-        const float *t = tab + (size_t)(int)(q * tscale + 0.5f) * (size_t)stride;
-        samples++;
-        if (t[0] > 0.0f) {
-          float T = 1.0f - A[u];
-          float fac = 1.0f;
-          if (SHADE)
-            fac = sw__shade_factor(grad + 6 * (c - c0), grad + 6 * (c - c0 + 1), wi, wj, job->eye);
-          for (int ch = 0; ch < CH; ch++)
-            C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
-          A[u] += T * t[0];
-          composited++;
-          if (A[u] >= stop) {
-            next[u] = u + 1;
-            opaque++;
+      const float wj = wjd > 0.0 ? (float)wjd : 0.0f;
+      /* A scanline whose rays have all terminated still walks its runs (not
+       * its samples), so that run_pixels counts the work early termination saved. */
+      size_t row = (size_t)k * nj + (size_t)r;
+      const sw_run *run = e->runs + e->row_run[row];
+      const sw_run *run_end = e->runs + e->row_run[row + 1];
+      size_t colx = e->row_col[row];
+      const double inv0 = p->inv[0];
+      for (; run < run_end; colx += run->len + 1, run++) {
+        const long c0 = run->start;
+        long c1 = (long)run->start + (long)run->len - 1;
+        if (c1 > ni - 1)
+          c1 = ni - 1;
+        /* Pixels whose position falls in cells c0..c1 (closed at the last sample). */
+        double ua_d = ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
+        double ub_d = c1 == ni - 1 ? floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
+                                   : ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1.0;
+        if (ua_d < 0.0)
+          ua_d = 0.0;
+        if (ub_d > (double)W - 1.0)
+          ub_d = (double)W - 1.0;
+        if (ua_d > ub_d)
+          continue;
+        run_pixels += (uint64_t)(ub_d - ua_d) + 1;
+        /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
+        const uint16_t *col = e->codes + cw * colx;
+        const float *grad = SHADE ? e->grad + 3 * cw * colx : NULL;
+        uint32_t u = sw__next_open(next, (uint32_t)ua_d);
+        const uint32_t u1 = (uint32_t)ub_d;
+        while (u <= u1) {
+          double x = (double)u * inv0 + o0;
+          long c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
+          c = c < c0 ? c0 : (c > c1 ? c1 : c);
+          double wd = x - (double)c;
+          const float wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+          const uint16_t *cp = col + cw * (size_t)(c - c0);
+          float q = sw__bilerp(cp, cw, wi, wj);
+          if (DEPTH == 2)
+            q += wk * (sw__bilerp(cp + 2, cw, wi, wj) - q);
+          const float *t = tab + (size_t)(int)(q * tscale + 0.5f) * (size_t)stride;
+          samples++;
+          if (t[0] > 0.0f) {
+            float T = 1.0f - A[u];
+            float fac = 1.0f;
+            if (SHADE)
+              fac = sw__shade_factor(grad + 3 * cw * (size_t)(c - c0), 3 * cw, DEPTH, wi, wj,
+                                     wk, job->eye);
+            for (int ch = 0; ch < CH; ch++)
+              C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
+            A[u] += T * t[0];
+            composited++;
+            if (A[u] >= stop) {
+              next[u] = u + 1;
+              opaque++;
+            }
           }
+          u = sw__next_open(next, u + 1);
         }
-        u = sw__next_open(next, u + 1);
       }
     }
   }
@@ -148,18 +183,18 @@ sw_composite_rows(const sw_composite_job *job, int v0, int v1, float *inter,
                   sw_composite_scratch *scratch, sw_composite_stats *st)
 {
   const size_t row_floats = (size_t)job->f->width * (size_t)job->channels;
+  const int variant = (job->channels == 3) * 4 + (job->shade != 0) * 2 + (job->enc->depth == 2);
   for (int v = v0; v < v1; v++) {
     float *C = inter + (size_t)v * row_floats;
-    if (job->channels == 1) {
-      if (job->shade)
-        sw__composite_row(job, v, C, scratch, st, 1, 1);
-      else
-        sw__composite_row(job, v, C, scratch, st, 1, 0);
-    } else {
-      if (job->shade)
-        sw__composite_row(job, v, C, scratch, st, 3, 1);
-      else
-        sw__composite_row(job, v, C, scratch, st, 3, 0);
+    switch (variant) {
+    case 0: sw__composite_row(job, v, C, scratch, st, 1, 0, 1); break;
+    case 1: sw__composite_row(job, v, C, scratch, st, 1, 0, 2); break;
+    case 2: sw__composite_row(job, v, C, scratch, st, 1, 1, 1); break;
+    case 3: sw__composite_row(job, v, C, scratch, st, 1, 1, 2); break;
+    case 4: sw__composite_row(job, v, C, scratch, st, 3, 0, 1); break;
+    case 5: sw__composite_row(job, v, C, scratch, st, 3, 0, 2); break;
+    case 6: sw__composite_row(job, v, C, scratch, st, 3, 1, 1); break;
+    default: sw__composite_row(job, v, C, scratch, st, 3, 1, 2); break;
     }
   }
 }

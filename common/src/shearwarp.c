@@ -17,7 +17,8 @@ struct sw_renderer {
   sw_render_opts opts;
   int threads;
   sw_classifier cls;
-  sw_encoding *enc[3];
+  sw_encoding *enc[3];   /* this renderer's depth: 1, or 2 when substeps > 1 */
+  int depth;
   sw_render_stats stats;
   /* Per-view tables, rebuilt only when the slice step changes. */
   float *tab_full, *tab_half;
@@ -53,6 +54,21 @@ sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
     r->opts = *opts;
   if (r->opts.stop_alpha == 0.0)
     r->opts.stop_alpha = SW_DEFAULT_STOP_ALPHA;
+  if (r->opts.substeps == 0)
+    r->opts.substeps = 1;
+  if (r->opts.substeps < 1 || r->opts.substeps > 16) {
+    int n = r->opts.substeps;
+    free(r);
+    return sw_diag_set(diag, SW_ERANGE, "renderer: substeps %d is outside [1, 16]", n);
+  }
+  r->depth = r->opts.substeps > 1 ? 2 : 1;
+  if (r->opts.supersample == 0.0)
+    r->opts.supersample = 1.0;
+  if (!(r->opts.supersample >= 1.0 && r->opts.supersample <= 16.0)) {
+    double ss = r->opts.supersample;
+    free(r);
+    return sw_diag_set(diag, SW_ERANGE, "renderer: supersample %g is outside [1, 16]", ss);
+  }
   double stop = r->opts.stop_alpha;
   if (!(stop > 0.0 && stop <= 1.0)) {
     free(r);
@@ -103,7 +119,8 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
   if (r->enc[axis] != NULL)
     return 0;
   double t0 = sw_now_ms();
-  int err = sw_encoding_build(&r->enc[axis], r->vol, &r->cls, axis, r->opts.shade, diag);
+  int err = sw_encoding_build(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
+                              r->opts.shade, diag);
   if (err)
     return err;
   r->stats.encode_ms[axis] = sw_now_ms() - t0;
@@ -123,8 +140,8 @@ sw_renderer_threads(const sw_renderer *r)
   return r->threads;
 }
 
-/* Opacity-corrected, premultiplied tables for a slice step of delta world
- * units (and half of it for the end slices: the trapezoid rule along k). */
+/* Opacity-corrected, premultiplied tables for a sample step of delta world
+ * units (and half of it for the ray's end samples: the trapezoid rule). */
 static int
 sw__build_tables(sw_renderer *r, double delta, sw_diag *diag)
 {
@@ -210,7 +227,8 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   sw_factor_view(&f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample);
   if ((err = sw_renderer_prepare_axis(r, f.axis, diag)) != 0)
     return err;
-  if ((err = sw__build_tables(r, f.delta, diag)) != 0)
+  double step = r->depth == 2 ? f.delta / r->opts.substeps : f.delta;
+  if ((err = sw__build_tables(r, step, diag)) != 0)
     return err;
 
   int ch = r->cls.channels;
@@ -247,7 +265,8 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   sw_composite_job job = {
     .enc = r->enc[f.axis], .f = &f, .place = r->place,
     .tab_full = r->tab_full, .tab_half = r->tab_half,
-    .channels = ch, .shade = r->opts.shade, .tscale = r->cls.tscale,
+    .channels = ch, .shade = r->opts.shade, .substeps = r->opts.substeps,
+    .tscale = r->cls.tscale,
     .stop_alpha = (float)r->opts.stop_alpha,
     .eye = { (float)f.eye[0], (float)f.eye[1], (float)f.eye[2] },
   };
