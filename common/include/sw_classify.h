@@ -39,6 +39,8 @@ typedef struct sw_classifier {
   double *alpha;       /* bins: transfer-function alpha at each bin */
   float *color;        /* bins * channels */
   uint32_t *nz_prefix; /* bins + 1: count of bins with alpha > 0 below b */
+  uint32_t *nz_lo;     /* qmax + 1: nz_prefix[bin(q)] */
+  uint32_t *nz_hi;     /* qmax + 1: nz_prefix[bin(q) + 1] */
 } sw_classifier;
 
 int sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
@@ -50,9 +52,7 @@ uint16_t sw_classifier_code(const sw_classifier *c, double v);
 static inline int
 sw_classifier_any(const sw_classifier *c, unsigned qlo, unsigned qhi)
 {
-  uint32_t blo = (uint32_t)((float)qlo * c->tscale + 0.5f);
-  uint32_t bhi = (uint32_t)((float)qhi * c->tscale + 0.5f);
-  return c->nz_prefix[bhi + 1] != c->nz_prefix[blo];
+  return c->nz_hi[qhi] != c->nz_lo[qlo];
 }
 
 typedef struct sw_run {

@@ -50,6 +50,19 @@ sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
       c->color[b * (size_t)c->channels + (size_t)ch] = (float)col[ch];
     c->nz_prefix[b + 1] = c->nz_prefix[b] + (c->alpha[b] > 0.0);
   }
+  /* Per-code views of the prefix counts, so that testing a cell is two loads.
+   * bin(q) is computed exactly as the compositor rounds its samples. */
+  c->nz_lo = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_lo);
+  c->nz_hi = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_hi);
+  if (!c->nz_lo || !c->nz_hi) {
+    sw_classifier_destroy(c);
+    return sw_diag_set(diag, SW_ENOMEM, "classify: out of memory for %u codes", c->qmax + 1);
+  }
+  for (uint32_t q = 0; q <= c->qmax; q++) {
+    uint32_t b = (uint32_t)((float)q * c->tscale + 0.5f);
+    c->nz_lo[q] = c->nz_prefix[b];
+    c->nz_hi[q] = c->nz_prefix[b + 1];
+  }
   return 0;
 }
 
@@ -59,6 +72,10 @@ sw_classifier_destroy(sw_classifier *c)
   free(c->alpha);
   free(c->color);
   free(c->nz_prefix);
+  free(c->nz_lo);
+  free(c->nz_hi);
+  c->nz_lo = NULL;
+  c->nz_hi = NULL;
   c->alpha = NULL;
   c->color = NULL;
   c->nz_prefix = NULL;
@@ -107,33 +124,100 @@ typedef struct {
   float *g;      /* ni*nj*3 gradients, or NULL */
 } sw__plane;
 
-static double
-sw__diff(const sw_volume *vol, const size_t x[3], int a)
+/* The whole volume as codes, once per encoding build: the gathers below
+ * then read two bytes per sample instead of converting every time.  Freed
+ * as soon as the encoding is built. */
+static uint16_t *
+sw__code_volume(const sw_volume *vol, const sw_classifier *c)
+{
+  size_t n = vol->nvoxels;
+  uint16_t *q = malloc(n * sizeof *q);
+  if (q == NULL)
+    return NULL;
+  /* Integer data whose range fits 16 bits: the code is v - vmin, exactly. */
+  if (c->qscale == 1.0 && vol->type != SW_TYPE_FLOAT32) {
+    const long off = (long)c->vmin;
+    switch (vol->type) {
+    case SW_TYPE_UINT8: {
+      const uint8_t *p = vol->data;
+      for (size_t i = 0; i < n; i++)
+        q[i] = (uint16_t)((long)p[i] - off);
+      return q;
+    }
+    case SW_TYPE_INT16: {
+      const int16_t *p = vol->data;
+      for (size_t i = 0; i < n; i++)
+        q[i] = (uint16_t)((long)p[i] - off);
+      return q;
+    }
+    default: {
+      const uint16_t *p = vol->data;
+      for (size_t i = 0; i < n; i++)
+        q[i] = (uint16_t)((long)p[i] - off);
+      return q;
+    }
+    }
+  }
+  switch (vol->type) {
+  case SW_TYPE_UINT8: {
+    const uint8_t *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  case SW_TYPE_INT16: {
+    const int16_t *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  case SW_TYPE_UINT16: {
+    const uint16_t *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  default: {
+    const float *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  }
+  return q;
+}
+
+/* Central difference along world axis a at sample x, in value units per
+ * world unit (one-sided on the border, zero along a single-sample axis).
+ * Computed on the codes, which are exact for integer data. */
+static float
+sw__diff(const sw_volume *vol, const uint16_t *q, const size_t x[3], const size_t st[3],
+         int a, double qscale)
 {
   size_t n = vol->dims[a];
   if (n < 2)
-    return 0.0;
-  size_t lo[3] = { x[0], x[1], x[2] }, hi[3] = { x[0], x[1], x[2] };
+    return 0.0f;
+  size_t base = x[0] * st[0] + x[1] * st[1] + x[2] * st[2];
+  size_t lo = base, hi = base;
   double h = 2.0;
   if (x[a] == 0) {
-    hi[a] = 1;
+    hi += st[a];
     h = 1.0;
   } else if (x[a] == n - 1) {
-    lo[a] = n - 2;
+    lo -= st[a];
     h = 1.0;
   } else {
-    lo[a] = x[a] - 1;
-    hi[a] = x[a] + 1;
+    lo -= st[a];
+    hi += st[a];
   }
-  double vh = sw_volume_get(vol, sw_volume_index(vol, hi[0], hi[1], hi[2]));
-  double vl = sw_volume_get(vol, sw_volume_index(vol, lo[0], lo[1], lo[2]));
-  return (vh - vl) / (h * vol->spacing[a]);
+  return (float)(((double)q[hi] - (double)q[lo]) / (h * vol->spacing[a] * qscale));
 }
 
 static void
-sw__gather(sw__plane *pl, const sw_volume *vol, const sw_classifier *c,
+sw__gather(sw__plane *pl, const sw_volume *vol, const uint16_t *q, double qscale,
            const int perm[3], size_t k)
 {
+  const size_t st[3] = { 1, vol->dims[0], vol->dims[0] * vol->dims[1] };
   for (size_t j = 0; j < pl->nj; j++) {
     for (size_t i = 0; i < pl->ni; i++) {
       size_t r[3] = { i, j, k };   /* render-grid (i, j, k) */
@@ -142,35 +226,28 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const sw_classifier *c,
         size_t n = vol->dims[perm[a]];
         x[perm[a]] = r[a] < n ? r[a] : n - 1;   /* single samples are doubled */
       }
-      size_t idx = sw_volume_index(vol, x[0], x[1], x[2]);
-      pl->q[j * pl->ni + i] = sw_classifier_code(c, sw_volume_get(vol, idx));
+      pl->q[j * pl->ni + i] = q[x[0] + st[1] * x[1] + st[2] * x[2]];
       if (pl->g != NULL) {
         float *g = pl->g + 3 * (j * pl->ni + i);
         for (int a = 0; a < 3; a++)
-          g[a] = (float)sw__diff(vol, x, a);
+          g[a] = sw__diff(vol, q, x, st, a, qscale);
       }
     }
   }
 }
 
-/* Cell i of a row spans columns i and i+1 of rows t and b of each of the
- * `depth` planes (the last cell doubles column ni-1); it is active if the
- * table is non-zero anywhere on the range of its corner codes, which bounds
- * every bilinear (trilinear) sample in it. */
+/* Cell i of a row spans columns i and i+1 (the last cell doubles column
+ * ni-1); it is active if the table is non-zero anywhere on the range of its
+ * corner codes, which bounds every bilinear (trilinear) sample in it.
+ * lo[] and hi[] hold each column's range over its rows and planes. */
 static inline int
-sw__cell_active(const sw_classifier *c, const uint16_t *const t[2],
-                const uint16_t *const b[2], int depth, size_t i, size_t ni)
+sw__cell_active(const sw_classifier *c, const uint16_t *lo, const uint16_t *hi,
+                size_t i, size_t ni)
 {
   size_t i1 = i + 1 < ni ? i + 1 : i;
-  unsigned lo = t[0][i], hi = t[0][i];
-  for (int d = 0; d < depth; d++) {
-    unsigned v[4] = { t[d][i], t[d][i1], b[d][i], b[d][i1] };
-    for (int m = 0; m < 4; m++) {
-      lo = v[m] < lo ? v[m] : lo;
-      hi = v[m] > hi ? v[m] : hi;
-    }
-  }
-  return sw_classifier_any(c, lo, hi);
+  unsigned l = lo[i] < lo[i1] ? lo[i] : lo[i1];
+  unsigned h = hi[i] > hi[i1] ? hi[i] : hi[i1];
+  return sw_classifier_any(c, l, h);
 }
 
 int
@@ -199,10 +276,13 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   sw__vec runs = { NULL, 0, 0, sizeof(sw_run) };
   sw__vec cols = { NULL, 0, 0, cw * sizeof(uint16_t) };
   sw__vec grad = { NULL, 0, 0, 3 * cw * sizeof(float) };
+  uint16_t *qv = NULL, *collo = NULL, *colhi = NULL;
 
   e->row_run = malloc((nrows + 1) * sizeof *e->row_run);
   e->row_col = malloc((nrows + 1) * sizeof *e->row_col);
-  int ok = e->row_run && e->row_col;
+  collo = malloc(ni * sizeof *collo);
+  colhi = malloc(ni * sizeof *colhi);
+  int ok = e->row_run && e->row_col && collo && colhi;
   for (int d = 0; d < depth && ok; d++) {
     pl[d].q = malloc(plane_n * sizeof *pl[d].q);
     if (with_grad)
@@ -212,17 +292,20 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   if (!ok)
     goto fail;
 
+  qv = sw__code_volume(vol, c);
+  if (qv == NULL)
+    goto fail;
   if (depth == 2)
-    sw__gather(&pl[1], vol, c, e->perm, 0);
+    sw__gather(&pl[1], vol, qv, c->qscale, e->perm, 0);
   for (size_t k = 0; k < e->layers; k++) {
     if (depth == 2) {
       /* Slab k spans slices k and k+1: reuse the last plane as the first. */
       sw__plane tmp = pl[0];
       pl[0] = pl[1];
       pl[1] = tmp;
-      sw__gather(&pl[1], vol, c, e->perm, k + 1);
+      sw__gather(&pl[1], vol, qv, c->qscale, e->perm, k + 1);
     } else {
-      sw__gather(&pl[0], vol, c, e->perm, k);
+      sw__gather(&pl[0], vol, qv, c->qscale, e->perm, k);
     }
     for (size_t j = 0; j < nj; j++) {
       size_t row = k * nj + j;
@@ -231,10 +314,22 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
       e->row_col[row] = cols.n;
       const uint16_t *t[2] = { pl[0].q + j * ni, pl[depth - 1].q + j * ni };
       const uint16_t *b[2] = { pl[0].q + jb * ni, pl[depth - 1].q + jb * ni };
+      for (size_t x = 0; x < ni; x++) {
+        uint16_t l = t[0][x] < b[0][x] ? t[0][x] : b[0][x];
+        uint16_t h = t[0][x] > b[0][x] ? t[0][x] : b[0][x];
+        for (int d = 1; d < depth; d++) {
+          l = t[d][x] < l ? t[d][x] : l;
+          l = b[d][x] < l ? b[d][x] : l;
+          h = t[d][x] > h ? t[d][x] : h;
+          h = b[d][x] > h ? b[d][x] : h;
+        }
+        collo[x] = l;
+        colhi[x] = h;
+      }
       size_t i = 0;
       while (i < ni) {
         size_t start = i;
-        while (i < ni && sw__cell_active(c, t, b, depth, i, ni))
+        while (i < ni && sw__cell_active(c, collo, colhi, i, ni))
           i++;
         if (i > start) {
           size_t len = i - start;
@@ -257,7 +352,7 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
           }
           e->active_cells += len;
         }
-        while (i < ni && !sw__cell_active(c, t, b, depth, i, ni))
+        while (i < ni && !sw__cell_active(c, collo, colhi, i, ni))
           i++;
       }
     }
@@ -269,6 +364,9 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   e->grad = grad.p;
   e->nruns = runs.n;
   e->ncols = cols.n;
+  free(qv);
+  free(collo);
+  free(colhi);
   for (int d = 0; d < 2; d++) {
     free(pl[d].q);
     free(pl[d].g);
@@ -277,6 +375,9 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   return 0;
 
 fail:
+  free(qv);
+  free(collo);
+  free(colhi);
   for (int d = 0; d < 2; d++) {
     free(pl[d].q);
     free(pl[d].g);
