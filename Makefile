@@ -6,6 +6,7 @@
 #   make demo       install what is missing, build, render the demo scene
 #   make deps       install libuv, zlib and cmocka (Debian packages) if missing
 #   make CC=clang   the same with clang
+#   make bench-volpack  bin/coordinator with VolPack (bench --with-volpack), VolPack alignment test
 
 CC      ?= cc
 CFLAGS  ?= -O2 -g
@@ -30,19 +31,38 @@ LIB_SRC  := $(wildcard common/src/*.c)
 LIB_OBJ  := $(patsubst common/src/%.c,$(BUILD)/common/%.o,$(LIB_SRC))
 LIB      := $(BUILD)/libshearwarp.a
 COORD_SRC := $(wildcard coordinator/*.c)
+# VolPack side by side exists only in `make bench-volpack` (SW_WITH_VOLPACK=1).
+SW_WITH_VOLPACK ?= 0
+ifeq ($(SW_WITH_VOLPACK),1)
+CPPFLAGS += -DSW_WITH_VOLPACK
+LDLIBS   += -lvolpack
+else
+COORD_SRC := $(filter-out coordinator/volpack.c,$(COORD_SRC))
+endif
 COORD_OBJ := $(patsubst coordinator/%.c,$(BUILD)/coordinator/%.o,$(COORD_SRC))
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 TEST_HELPER_SRC := $(filter-out tests/test_%.c,$(wildcard tests/*.c))
-TEST_HELPER_OBJ := $(patsubst tests/%.c,$(BUILD)/tests/%.o,$(TEST_HELPER_SRC))
+TEST_HELPER_OBJ := $(patsubst tests/%.c,$(BUILD)/tests/obj/%.o,$(TEST_HELPER_SRC))
 
 # bin/ always holds the release build; other configurations stay in $(BUILD).
 BINDIR ?= $(if $(filter build/release,$(BUILD)),bin,$(BUILD)/bin)
 
-.PHONY: all test check-asan demo deps clean tests-build
+.PHONY: all test check-asan demo deps clean tests-build FORCE bench-volpack volpack-test
 all: $(BINDIR)/coordinator
 
-$(BUILD)/common/%.o: common/src/%.c $(wildcard common/include/*.h common/src/*.h)
+# Keep the test objects (make would otherwise delete them as intermediates).
+.SECONDARY:
+
+# $(BUILD)/flags records the compiler and flags; it changes (and everything in
+# $(BUILD) is rebuilt) when they do, e.g. `make CC=clang` after `make`.
+FLAGS_STAMP := $(BUILD)/flags
+FLAGS_NOW = $(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) $(LDFLAGS) $(TEST_LIBS) $(LDLIBS)
+$(FLAGS_STAMP): FORCE
+	@mkdir -p $(dir $@)
+	@echo '$(FLAGS_NOW)' | cmp -s - $@ || echo '$(FLAGS_NOW)' > $@
+
+$(BUILD)/common/%.o: common/src/%.c $(wildcard common/include/*.h common/src/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) -c -o $@ $<
 
@@ -51,19 +71,20 @@ $(LIB): $(LIB_OBJ)
 	rm -f $@
 	$(AR) rcs $@ $^
 
-$(BUILD)/coordinator/%.o: coordinator/%.c $(wildcard common/include/*.h coordinator/*.h)
+$(BUILD)/coordinator/%.o: coordinator/%.c $(wildcard common/include/*.h coordinator/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) -Icoordinator -c -o $@ $<
 
-$(BINDIR)/coordinator: $(COORD_OBJ) $(LIB)
+$(BINDIR)/coordinator: $(COORD_OBJ) $(LIB) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -o $@ $(COORD_OBJ) $(LIB) $(LDFLAGS) $(LDLIBS)
 
-$(BUILD)/tests/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h)
+# Test objects go in tests/obj, so that $(BUILD)/tests/test_* are the binaries only.
+$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -c -o $@ $<
 
-$(BUILD)/tests/test_%: $(BUILD)/tests/test_%.o $(TEST_HELPER_OBJ) $(LIB)
+$(BUILD)/tests/test_%: $(BUILD)/tests/obj/test_%.o $(TEST_HELPER_OBJ) $(LIB) $(FLAGS_STAMP)
 	$(CC) $(CFLAGS) -o $@ $< $(TEST_HELPER_OBJ) $(LIB) $(LDFLAGS) $(TEST_LIBS) $(LDLIBS)
 
 tests-build: $(TEST_BIN) $(BINDIR)/coordinator
@@ -72,13 +93,18 @@ tests-build: $(TEST_BIN) $(BINDIR)/coordinator
 test: tests-build
 	SW_BIN=$(BINDIR) ./tests/run.sh $(TEST_BIN)
 
+# check-asan builds in build/asan, or build/asan-NAME for another compiler
+# (make CC=clang check-asan: build/asan-clang), or in BUILD when it is given
+# on the command line.
+ASAN_BUILD ?= $(if $(filter command line,$(origin BUILD)),$(BUILD),build/asan$(if $(filter default,$(origin CC)),,-$(notdir $(CC))))
 check-asan:
-	$(MAKE) BUILD=build/asan CC=$(CC) \
+	$(MAKE) BUILD=$(ASAN_BUILD) CC=$(CC) \
 	  CFLAGS="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" \
 	  LDFLAGS="-fsanitize=address,undefined" test
 
 deps:
 	@missing=""; \
+	command -v $(PKG_CONFIG) >/dev/null 2>&1 || missing=" pkg-config"; \
 	for p in $(DEPS_PKGS) $(TEST_PKGS); do \
 	  $(PKG_CONFIG) --exists $$p 2>/dev/null || missing="$$missing $$p"; \
 	done; \
@@ -96,6 +122,33 @@ demo: deps
 	$(BINDIR)/coordinator render --volume phantom:128 --tf docs/phantom.tf --azimuth 30 \
 	  --elevation 20 --size 512x512 --shade --out $(DEMO_OUT)
 	@echo "demo: wrote $(DEMO_OUT)"
+
+# `make bench-volpack`: Debian's libvolpack1-dev (installed when missing),
+# bin/coordinator built with SW_WITH_VOLPACK (bench --with-volpack) from
+# objects in $(VP_BUILD), and the VolPack alignment test, run.
+VP_BUILD ?= build/volpack
+VP_TEST  := $(BUILD)/tests/volpack/test_volpack
+bench-volpack:
+	@if echo '#include <volpack.h>' | $(CC) -E -x c - >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ]; then \
+	  echo "bench-volpack: installing libvolpack1-dev"; \
+	  apt-get update && apt-get install -y libvolpack1-dev; \
+	else \
+	  echo "bench-volpack: VolPack is missing; run: sudo apt-get install -y libvolpack1-dev"; exit 1; \
+	fi
+	$(MAKE) SW_WITH_VOLPACK=1 BUILD=$(VP_BUILD) BINDIR=bin bin/coordinator volpack-test
+
+$(BUILD)/tests/obj/volpack/test_volpack.o: tests/volpack/test_volpack.c $(wildcard common/include/*.h coordinator/*.h tests/*.h) $(FLAGS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -Icoordinator -Itests -c -o $@ $<
+
+$(VP_TEST): $(BUILD)/tests/obj/volpack/test_volpack.o $(BUILD)/coordinator/volpack.o $(TEST_HELPER_OBJ) $(LIB) $(FLAGS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -o $@ $< $(BUILD)/coordinator/volpack.o $(TEST_HELPER_OBJ) $(LIB) $(LDFLAGS) $(TEST_LIBS) $(LDLIBS)
+
+# Only meaningful with SW_WITH_VOLPACK=1 (bench-volpack sets it).
+volpack-test: $(VP_TEST)
+	SW_BIN=$(BINDIR) ./tests/run.sh $(VP_TEST)
 
 clean:
 	rm -rf build bin

@@ -5,6 +5,10 @@
 set -u
 limit=${SW_TEST_TIMEOUT:-600}
 passed=0 failed=0 skipped=0 broken=""
+if [ "$#" -eq 0 ]; then
+  echo "run.sh: no test binaries given" >&2
+  exit 2
+fi
 for t in "$@"; do
   name=$(basename "$t")
   echo "== $name"

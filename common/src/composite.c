@@ -89,6 +89,8 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
     next[u] = u;
   memset(A, 0, W * sizeof *A);
   memset(C, 0, (size_t)W * (size_t)CH * sizeof *C);
+  if (e->nruns == 0)
+    return;   /* nothing visible (and no arrays to index) */
 
   for (long li = 0; li < layers; li++) {
     const long k = f->k_step > 0 ? li : layers - 1 - li;
@@ -119,6 +121,16 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
       const sw_run *run_end = e->runs + e->row_run[row + 1];
       size_t colx = e->row_col[row];
       const double inv0 = p->inv[0];
+      /* One intermediate pixel per voxel: every pixel of this sample plane
+       * has the same cell offset and weight. */
+      const int unit = S0 == 1.0;
+      long ubase = 0;
+      float uw = 0.0f;
+      if (unit) {
+        ubase = (long)(o0 + SW_FACTOR_SNAP + 1e6) - 1000000;
+        double wd = o0 - (double)ubase;
+        uw = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+      }
       for (; run < run_end; colx += run->len + 1, run++) {
         const long c0 = run->start;
         long c1 = (long)run->start + (long)run->len - 1;
@@ -141,18 +153,33 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
         uint32_t u = sw__next_open(next, (uint32_t)ua_d);
         const uint32_t u1 = (uint32_t)ub_d;
         while (u <= u1) {
-          double x = (double)u * inv0 + o0;
-          long c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
-          c = c < c0 ? c0 : (c > c1 ? c1 : c);
-          double wd = x - (double)c;
-          const float wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+          long c;
+          float wi;
+          if (unit) {
+            c = (long)u + ubase;
+            wi = uw;
+          } else {
+            double x = (double)u * inv0 + o0;
+            c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
+            double wd = x - (double)c;
+            wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+          }
+          if (c < c0 || c > c1) {   /* rounding at a run's end: clamp to it */
+            double wd = (double)u * inv0 + o0 - (double)(c < c0 ? c0 : c1);
+            c = c < c0 ? c0 : c1;
+            wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+          }
           const uint16_t *cp = col + cw * (size_t)(c - c0);
           float q = sw__bilerp(cp, cw, wi, wj);
           if (DEPTH == 2)
             q += wk * (sw__bilerp(cp + 2, cw, wi, wj) - q);
           const float *t = tab + (size_t)(int)(q * tscale + 0.5f) * (size_t)stride;
           samples++;
-          if (t[0] > 0.0f) {
+          composited += t[0] > 0.0f;
+          /* Unshaded, a zero-alpha sample adds zeros: compositing it costs
+           * less than the mispredicted branch that would skip it.  Shaded,
+           * the branch saves the normal. */
+          if (!SHADE || t[0] > 0.0f) {
             float T = 1.0f - A[u];
             float fac = 1.0f;
             if (SHADE)
@@ -161,7 +188,6 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
             for (int ch = 0; ch < CH; ch++)
               C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
             A[u] += T * t[0];
-            composited++;
             if (A[u] >= stop) {
               next[u] = u + 1;
               opaque++;
