@@ -64,17 +64,27 @@ typedef struct sw_run {
  * encodes slabs between slices k and k+1 (2x2x2 cells), for renders that
  * sample between slices; a column carries (top, bottom) of slice k, then of
  * slice k+1, so that any point of the slab is one trilinear lookup. */
+/* One cell row of an encoding: its runs and their columns. */
+typedef struct sw_enc_row {
+  const sw_run *runs;      /* nruns */
+  const uint16_t *codes;   /* ncols * 2*depth codes */
+  const float *grad;       /* ncols * 6*depth floats (xyz per code), or NULL */
+  uint32_t nruns, ncols;   /* ncols = sum of (len + 1) over the runs */
+} sw_enc_row;
+
 typedef struct sw_encoding {
   int axis;            /* principal axis this encodes */
   int depth;           /* 1: slices; 2: slabs */
   int perm[3];         /* world axes of (i, j, k) */
   size_t n[3];         /* render-grid sizes (sw_factor.h) */
   size_t layers;       /* n[2] slices, or n[2] - 1 slabs */
-  size_t *row_run;     /* layers*n[1] + 1 offsets into runs, row = layer*n[1] + j */
-  size_t *row_col;     /* same, offsets into columns */
+  size_t nrows;        /* layers * n[1] */
+  sw_enc_row *rows;    /* row = layer * n[1] + j; the compositor reads only these */
+  /* Storage of a locally built encoding (rows point into it); a cluster
+   * worker's partial encoding leaves these NULL and owns its rows' memory. */
   sw_run *runs;
-  uint16_t *codes;     /* 2*depth codes per column */
-  float *grad;         /* 6*depth floats per column (xyz per code), or NULL */
+  uint16_t *codes;
+  float *grad;
   size_t nruns, ncols;
   size_t active_cells;
 } sw_encoding;

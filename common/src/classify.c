@@ -271,6 +271,7 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   size_t ni = e->n[0], nj = e->n[1], nk = e->n[2];
   e->layers = depth == 1 ? nk : nk - 1;
   size_t nrows = nj * e->layers, plane_n = ni * nj;
+  e->nrows = nrows;
   const size_t cw = 2 * (size_t)depth;   /* codes per column */
   sw__plane pl[2] = { { ni, nj, NULL, NULL }, { ni, nj, NULL, NULL } };
   sw__vec runs = { NULL, 0, 0, sizeof(sw_run) };
@@ -278,11 +279,12 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   sw__vec grad = { NULL, 0, 0, 3 * cw * sizeof(float) };
   uint16_t *qv = NULL, *collo = NULL, *colhi = NULL;
 
-  e->row_run = malloc((nrows + 1) * sizeof *e->row_run);
-  e->row_col = malloc((nrows + 1) * sizeof *e->row_col);
+  size_t *row_run = malloc((nrows + 1) * sizeof *row_run);
+  size_t *row_col = malloc((nrows + 1) * sizeof *row_col);
+  e->rows = calloc(nrows, sizeof *e->rows);
   collo = malloc(ni * sizeof *collo);
   colhi = malloc(ni * sizeof *colhi);
-  int ok = e->row_run && e->row_col && collo && colhi;
+  int ok = row_run && row_col && e->rows && collo && colhi;
   for (int d = 0; d < depth && ok; d++) {
     pl[d].q = malloc(plane_n * sizeof *pl[d].q);
     if (with_grad)
@@ -310,8 +312,8 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
     for (size_t j = 0; j < nj; j++) {
       size_t row = k * nj + j;
       size_t jb = j + 1 < nj ? j + 1 : j;
-      e->row_run[row] = runs.n;
-      e->row_col[row] = cols.n;
+      row_run[row] = runs.n;
+      row_col[row] = cols.n;
       const uint16_t *t[2] = { pl[0].q + j * ni, pl[depth - 1].q + j * ni };
       const uint16_t *b[2] = { pl[0].q + jb * ni, pl[depth - 1].q + jb * ni };
       for (size_t x = 0; x < ni; x++) {
@@ -357,13 +359,24 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
       }
     }
   }
-  e->row_run[nrows] = runs.n;
-  e->row_col[nrows] = cols.n;
+  row_run[nrows] = runs.n;
+  row_col[nrows] = cols.n;
   e->runs = runs.p;
   e->codes = cols.p;
   e->grad = grad.p;
   e->nruns = runs.n;
   e->ncols = cols.n;
+  /* Rows point into the arrays only now that they have stopped moving. */
+  for (size_t row = 0; row < nrows; row++) {
+    sw_enc_row *er = &e->rows[row];
+    er->nruns = (uint32_t)(row_run[row + 1] - row_run[row]);
+    er->ncols = (uint32_t)(row_col[row + 1] - row_col[row]);
+    er->runs = er->nruns ? e->runs + row_run[row] : NULL;
+    er->codes = er->ncols ? e->codes + cw * row_col[row] : NULL;
+    er->grad = er->ncols && e->grad ? e->grad + 3 * cw * row_col[row] : NULL;
+  }
+  free(row_run);
+  free(row_col);
   free(qv);
   free(collo);
   free(colhi);
@@ -375,6 +388,8 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   return 0;
 
 fail:
+  free(row_run);
+  free(row_col);
   free(qv);
   free(collo);
   free(colhi);
@@ -394,8 +409,7 @@ sw_encoding_free(sw_encoding *e)
 {
   if (e == NULL)
     return;
-  free(e->row_run);
-  free(e->row_col);
+  free(e->rows);
   free(e->runs);
   free(e->codes);
   free(e->grad);
@@ -407,7 +421,7 @@ sw_encoding_bytes(const sw_encoding *e)
 {
   if (e == NULL)
     return 0;
-  size_t rows = e->n[1] * e->layers + 1, cw = 2 * (size_t)e->depth;
-  return sizeof *e + 2 * rows * sizeof(size_t) + e->nruns * sizeof(sw_run) +
+  size_t cw = 2 * (size_t)e->depth;
+  return sizeof *e + e->nrows * sizeof(sw_enc_row) + e->nruns * sizeof(sw_run) +
          e->ncols * cw * sizeof(uint16_t) + (e->grad ? e->ncols * 3 * cw * sizeof(float) : 0);
 }

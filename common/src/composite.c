@@ -89,8 +89,6 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
     next[u] = u;
   memset(A, 0, W * sizeof *A);
   memset(C, 0, (size_t)W * (size_t)CH * sizeof *C);
-  if (e->nruns == 0)
-    return;   /* nothing visible (and no arrays to index) */
 
   for (long li = 0; li < layers; li++) {
     const long k = f->k_step > 0 ? li : layers - 1 - li;
@@ -117,9 +115,12 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
       /* A scanline whose rays have all terminated still walks its runs (not
        * its samples), so that run_pixels counts the work early termination saved. */
       size_t row = (size_t)k * nj + (size_t)r;
-      const sw_run *run = e->runs + e->row_run[row];
-      const sw_run *run_end = e->runs + e->row_run[row + 1];
-      size_t colx = e->row_col[row];
+      const sw_enc_row *er = &e->rows[row];
+      if (er->nruns == 0)
+        continue;
+      const sw_run *run = er->runs;
+      const sw_run *run_end = run + er->nruns;
+      size_t colx = 0;
       const double inv0 = p->inv[0];
       /* One intermediate pixel per voxel: every pixel of this sample plane
        * has the same cell offset and weight. */
@@ -148,8 +149,8 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
           continue;
         run_pixels += (uint64_t)(ub_d - ua_d) + 1;
         /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
-        const uint16_t *col = e->codes + cw * colx;
-        const float *grad = SHADE ? e->grad + 3 * cw * colx : NULL;
+        const uint16_t *col = er->codes + cw * colx;
+        const float *grad = SHADE ? er->grad + 3 * cw * colx : NULL;
         uint32_t u = sw__next_open(next, (uint32_t)ua_d);
         const uint32_t u1 = (uint32_t)ub_d;
         while (u <= u1) {
