@@ -30,6 +30,12 @@ typedef struct sw_composite_job {
   float tscale;                 /* classifier's bins per code */
   float stop_alpha;             /* early ray termination */
   float eye[3];                 /* toward the eye, world space */
+  /* Partial renders (cluster methods m1/m2): only layers (slices, or slabs)
+   * with index in [layer_lo, layer_hi) are composited; layer_hi == 0 means
+   * all.  The ray's end samples keep their half weight only at the volume's
+   * own ends, so partial images composited with "over" in depth order give
+   * the full image (with stop_alpha = 1). */
+  size_t layer_lo, layer_hi;
 } sw_composite_job;
 
 typedef struct sw_composite_stats {
@@ -46,9 +52,11 @@ typedef struct sw_composite_scratch {
 } sw_composite_scratch;
 
 /* Renders scanlines [v0, v1) into inter (width * height * channels floats,
- * row v at inter + v * width * channels), overwriting them. */
+ * row v at inter + v * width * channels), overwriting them; when alpha is
+ * not NULL it receives each pixel's accumulated opacity (width * height). */
 void sw_composite_rows(const sw_composite_job *job, int v0, int v1, float *inter,
-                       sw_composite_scratch *scratch, sw_composite_stats *st);
+                       float *alpha, sw_composite_scratch *scratch,
+                       sw_composite_stats *st);
 
 /* Warps rows [y0, y1) of the final image from the intermediate image. */
 void sw_warp_rows(const sw_factor *f, const float *inter, int channels,

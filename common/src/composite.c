@@ -90,8 +90,11 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
   memset(A, 0, W * sizeof *A);
   memset(C, 0, (size_t)W * (size_t)CH * sizeof *C);
 
+  const long lo = (long)job->layer_lo, hi = job->layer_hi ? (long)job->layer_hi : layers;
   for (long li = 0; li < layers; li++) {
     const long k = f->k_step > 0 ? li : layers - 1 - li;
+    if (k < lo || k >= hi)
+      continue;
     const sw_slice_place *p = &job->place[k];
     const int last = li == layers - 1;
     const int nsamp = nsub + (DEPTH == 2 && last);
@@ -207,8 +210,10 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
 
 void
 sw_composite_rows(const sw_composite_job *job, int v0, int v1, float *inter,
-                  sw_composite_scratch *scratch, sw_composite_stats *st)
+                  float *alpha, sw_composite_scratch *scratch,
+                  sw_composite_stats *st)
 {
+  const size_t W = (size_t)job->f->width;
   const size_t row_floats = (size_t)job->f->width * (size_t)job->channels;
   const int variant = (job->channels == 3) * 4 + (job->shade != 0) * 2 + (job->enc->depth == 2);
   for (int v = v0; v < v1; v++) {
@@ -223,5 +228,7 @@ sw_composite_rows(const sw_composite_job *job, int v0, int v1, float *inter,
     case 6: sw__composite_row(job, v, C, scratch, st, 3, 1, 1); break;
     default: sw__composite_row(job, v, C, scratch, st, 3, 1, 2); break;
     }
+    if (alpha != NULL)
+      memcpy(alpha + (size_t)v * W, scratch->alpha, W * sizeof *alpha);
   }
 }

@@ -209,7 +209,7 @@ sw__worker(void *arg)
     if (v0 >= fr->height)
       break;
     int v1 = v0 + SW__ROWS_PER_TASK < fr->height ? v0 + SW__ROWS_PER_TASK : fr->height;
-    sw_composite_rows(fr->job, v0, v1, fr->inter, &fr->scratch[wa->id], &fr->st[wa->id]);
+    sw_composite_rows(fr->job, v0, v1, fr->inter, NULL, &fr->scratch[wa->id], &fr->st[wa->id]);
   }
   return NULL;
 }
