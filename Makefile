@@ -4,7 +4,7 @@
 #   make test       all cmocka tests
 #   make check-asan the same tests under AddressSanitizer + UBSan
 #   make demo       install what is missing, build, render the demo scene
-#   make deps       install libuv, zlib and cmocka (Debian packages) if missing
+#   make deps       install libuv, zlib, libsodium and cmocka (Debian packages) if missing
 #   make CC=clang   the same with clang
 #   make bench-volpack  bin/coordinator with VolPack (bench --with-volpack), VolPack alignment test
 
@@ -14,9 +14,9 @@ BUILD   ?= build/release
 SW_CFLAGS = -std=c11 -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes \
             -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE -pthread
 PKG_CONFIG ?= pkg-config
-DEPS_PKGS  = libuv zlib
+DEPS_PKGS  = libuv zlib libsodium
 TEST_PKGS  = cmocka
-DEB_PKGS   = libuv1-dev zlib1g-dev libcmocka-dev pkg-config
+DEB_PKGS   = libuv1-dev zlib1g-dev libsodium-dev libcmocka-dev pkg-config
 
 PKG_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(DEPS_PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell $(PKG_CONFIG) --libs $(DEPS_PKGS) 2>/dev/null)
@@ -80,7 +80,7 @@ $(BINDIR)/coordinator: $(COORD_OBJ) $(LIB) $(FLAGS_STAMP)
 	$(CC) $(CFLAGS) -o $@ $(COORD_OBJ) $(LIB) $(LDFLAGS) $(LDLIBS)
 
 # Test objects go in tests/obj, so that $(BUILD)/tests/test_* are the binaries only.
-$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h) $(FLAGS_STAMP)
+$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h coordinator/*.h coordinator/refcache.c) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -c -o $@ $<
 
@@ -108,7 +108,7 @@ deps:
 	for p in $(DEPS_PKGS) $(TEST_PKGS); do \
 	  $(PKG_CONFIG) --exists $$p 2>/dev/null || missing="$$missing $$p"; \
 	done; \
-	if [ -z "$$missing" ]; then echo "deps: libuv, zlib and cmocka are installed"; \
+	if [ -z "$$missing" ]; then echo "deps: libuv, zlib, libsodium and cmocka are installed"; \
 	elif [ "$$(id -u)" = 0 ]; then \
 	  echo "deps: installing$$missing"; \
 	  apt-get update && apt-get install -y $(DEB_PKGS); \
@@ -124,8 +124,10 @@ demo: deps
 	@echo "demo: wrote $(DEMO_OUT)"
 
 # `make bench-volpack`: Debian's libvolpack1-dev (installed when missing),
-# bin/coordinator built with SW_WITH_VOLPACK (bench --with-volpack) from
-# objects in $(VP_BUILD), and the VolPack alignment test, run.
+# the coordinator built with SW_WITH_VOLPACK (bench --with-volpack) in
+# $(VP_BUILD) and copied to bin/coordinator (a later plain `make` that has
+# something to rebuild puts the build without VolPack back), and the VolPack
+# alignment test, run.
 VP_BUILD ?= build/volpack
 VP_TEST  := $(BUILD)/tests/volpack/test_volpack
 bench-volpack:
@@ -136,7 +138,9 @@ bench-volpack:
 	else \
 	  echo "bench-volpack: VolPack is missing; run: sudo apt-get install -y libvolpack1-dev"; exit 1; \
 	fi
-	$(MAKE) SW_WITH_VOLPACK=1 BUILD=$(VP_BUILD) BINDIR=bin bin/coordinator volpack-test
+	$(MAKE) SW_WITH_VOLPACK=1 BUILD=$(VP_BUILD) $(VP_BUILD)/bin/coordinator volpack-test
+	@mkdir -p bin
+	cp $(VP_BUILD)/bin/coordinator bin/coordinator
 
 $(BUILD)/tests/obj/volpack/test_volpack.o: tests/volpack/test_volpack.c $(wildcard common/include/*.h coordinator/*.h tests/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)

@@ -304,8 +304,11 @@ sw_cmd_render(int argc, char **argv)
              a.reference ? "reference" : "shearwarp", ms, path);
       if (!a.reference) {
         const sw_render_stats *st = sw_renderer_stats(sw);
-        printf(",\"axis\":%d,\"samples\":%llu,\"composited\":%llu", st->axis,
-               (unsigned long long)st->comp.samples, (unsigned long long)st->comp.composited);
+        printf(",\"axis\":%d,\"samples\":%llu,\"composited\":%llu,\"run_pixels\":%llu,"
+               "\"composite_ms\":%.3f,\"warp_ms\":%.3f",
+               st->axis, (unsigned long long)st->comp.samples,
+               (unsigned long long)st->comp.composited, (unsigned long long)st->comp.run_pixels,
+               st->composite_ms, st->warp_ms);
       }
       if (a.compare)
         printf(",\"rmse\":%.6g,\"psnr\":%.4f,\"maxdiff\":%.6g", e.rmse, e.psnr, e.maxdiff);

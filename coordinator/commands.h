@@ -4,5 +4,6 @@
 #define SW_COMMANDS_H
 
 int sw_cmd_render(int argc, char **argv);
+int sw_cmd_bench(int argc, char **argv);
 
 #endif

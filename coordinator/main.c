@@ -1,6 +1,7 @@
 /* main.c: bin/coordinator, the command-line front end.
  *
  *   coordinator render ...   render one view or an orbit (serial path)
+ *   coordinator bench ...    time an orbit, with its error against the reference
  *   coordinator help [CMD]
  */
 #include <stdio.h>
@@ -16,6 +17,7 @@ sw__usage(FILE *f)
         "\n"
         "Commands:\n"
         "  render   render a volume to PNG or PFM (one view or an orbit)\n"
+        "  bench    time an orbit against the reference (and VolPack); --sweep\n"
         "  help     show this text, or `coordinator help COMMAND`\n"
         "\n"
         "Run `coordinator COMMAND --help` for the options of a command.\n",
@@ -32,10 +34,16 @@ main(int argc, char **argv)
   const char *cmd = argv[1];
   if (strcmp(cmd, "render") == 0)
     return sw_cmd_render(argc - 1, argv + 1);
+  if (strcmp(cmd, "bench") == 0)
+    return sw_cmd_bench(argc - 1, argv + 1);
   if (strcmp(cmd, "help") == 0 || strcmp(cmd, "--help") == 0 || strcmp(cmd, "-h") == 0) {
     if (argc >= 3 && strcmp(argv[2], "render") == 0) {
       char *av[] = { "render", "--help", NULL };
       return sw_cmd_render(2, av);
+    }
+    if (argc >= 3 && strcmp(argv[2], "bench") == 0) {
+      char *av[] = { "bench", "--help", NULL };
+      return sw_cmd_bench(2, av);
     }
     sw__usage(stdout);
     return SW_EXIT_OK;

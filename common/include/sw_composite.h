@@ -45,10 +45,13 @@ typedef struct sw_composite_stats {
   uint64_t opaque_rays;  /* intermediate pixels that reached stop_alpha */
 } sw_composite_stats;
 
-/* Scratch for one thread: 2 * (width + 1) floats' worth, see the source. */
+/* Scanlines are composited in blocks of this many, layer by layer. */
+#define SW_COMPOSITE_BLOCK 8
+
+/* Scratch for one thread, for a block of scanlines. */
 typedef struct sw_composite_scratch {
-  float *alpha;     /* width */
-  uint32_t *next;   /* width + 1: next non-opaque pixel (path-halving links) */
+  float *alpha;     /* SW_COMPOSITE_BLOCK * width */
+  uint32_t *next;   /* SW_COMPOSITE_BLOCK * (width + 1): next non-opaque pixel */
 } sw_composite_scratch;
 
 /* Renders scanlines [v0, v1) into inter (width * height * channels floats,

@@ -218,6 +218,24 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const uint16_t *q, double qscale
            const int perm[3], size_t k)
 {
   const size_t st[3] = { 1, vol->dims[0], vol->dims[0] * vol->dims[1] };
+  /* A single-sample axis has stride 0: its two render-grid samples are the
+   * same voxel. */
+  size_t sr[3];
+  for (int a = 0; a < 3; a++)
+    sr[a] = vol->dims[perm[a]] > 1 ? st[perm[a]] : 0;
+  const uint16_t *qk = q + k * sr[2];
+  for (size_t j = 0; j < pl->nj; j++) {
+    const uint16_t *src = qk + j * sr[1];
+    uint16_t *dst = pl->q + j * pl->ni;
+    if (sr[0] == 1) {
+      memcpy(dst, src, pl->ni * sizeof *dst);
+    } else {
+      for (size_t i = 0; i < pl->ni; i++)
+        dst[i] = src[i * sr[0]];
+    }
+  }
+  if (pl->g == NULL)
+    return;
   for (size_t j = 0; j < pl->nj; j++) {
     for (size_t i = 0; i < pl->ni; i++) {
       size_t r[3] = { i, j, k };   /* render-grid (i, j, k) */
@@ -226,12 +244,9 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const uint16_t *q, double qscale
         size_t n = vol->dims[perm[a]];
         x[perm[a]] = r[a] < n ? r[a] : n - 1;   /* single samples are doubled */
       }
-      pl->q[j * pl->ni + i] = q[x[0] + st[1] * x[1] + st[2] * x[2]];
-      if (pl->g != NULL) {
-        float *g = pl->g + 3 * (j * pl->ni + i);
-        for (int a = 0; a < 3; a++)
-          g[a] = sw__diff(vol, q, x, st, a, qscale);
-      }
+      float *g = pl->g + 3 * (j * pl->ni + i);
+      for (int a = 0; a < 3; a++)
+        g[a] = sw__diff(vol, q, x, st, a, qscale);
     }
   }
 }

@@ -61,20 +61,22 @@ sw__shade_factor(const float *g0, size_t stride, int depth, float wi, float wj,
   return 0.3f + 0.7f * fabsf(dot) / sqrtf(len2);
 }
 
-/* One scanline v through every layer, front to back.  Depth 1 samples each
- * slice once; depth 2 samples each slab at `substeps` evenly spaced points
- * (exact trilinear samples of the volume) and the last slice once more.
- * The first and last sample of the ray take half a step (trapezoid rule). */
+/* Scanlines [v0, v0 + nv) (nv <= SW_COMPOSITE_BLOCK) through every layer,
+ * front to back, layer by layer: for each layer the block reads a few
+ * consecutive rows of the encoding, which lie next to each other in memory,
+ * while the block's accumulators stay in the first-level cache.  Depth 1
+ * samples each slice once; depth 2 samples each slab at `substeps` evenly
+ * spaced points (exact trilinear samples of the volume) and the last slice
+ * once more.  The first and last sample of the ray take half a step
+ * (trapezoid rule). */
 SW__INLINE void
-sw__composite_row(const sw_composite_job *job, long v, float *C,
-                  sw_composite_scratch *scr, sw_composite_stats *st,
-                  const int CH, const int SHADE, const int DEPTH)
+sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
+                    sw_composite_scratch *scr, sw_composite_stats *st,
+                    const int CH, const int SHADE, const int DEPTH)
 {
   const sw_factor *f = job->f;
   const sw_encoding *e = job->enc;
   const uint32_t W = (uint32_t)f->width;
-  float *A = scr->alpha;
-  uint32_t *next = scr->next;
   const long layers = (long)e->layers;
   const size_t nj = f->n[1];
   const long ni = (long)f->n[0];
@@ -83,12 +85,19 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
   const float tscale = job->tscale, stop = job->stop_alpha;
   const int stride = 1 + CH;
   const size_t cw = 2 * (size_t)DEPTH;   /* codes per column */
+  const int unit = S0 == 1.0;            /* one intermediate pixel per voxel */
   uint64_t samples = 0, composited = 0, opaque = 0, run_pixels = 0;
+  int open_rows = nv;                    /* scanlines with a ray still open */
+  uint8_t row_open[SW_COMPOSITE_BLOCK];
 
-  for (uint32_t u = 0; u <= W; u++)
-    next[u] = u;
-  memset(A, 0, W * sizeof *A);
-  memset(C, 0, (size_t)W * (size_t)CH * sizeof *C);
+  for (int b = 0; b < nv; b++) {
+    uint32_t *next = scr->next + (size_t)b * (W + 1);
+    for (uint32_t u = 0; u <= W; u++)
+      next[u] = u;
+    row_open[b] = 1;
+  }
+  memset(scr->alpha, 0, (size_t)nv * W * sizeof *scr->alpha);
+  memset(C0, 0, (size_t)nv * W * (size_t)CH * sizeof *C0);
 
   const long lo = (long)job->layer_lo, hi = job->layer_hi ? (long)job->layer_hi : layers;
   for (long li = 0; li < layers; li++) {
@@ -106,28 +115,10 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
                                  : ((li == 0 && m == 0) || (last && m == nsub));
       const float *tab = end ? job->tab_half : job->tab_full;
       const double o0 = p->o[0] + fk * f->sh[0], o1 = p->o[1] + fk * f->sh[1];
-      const float wk = (float)fk;
-      /* Cell row r and its weight; r = nj-1 is the doubled last row, valid
-       * only exactly on that row (the box is closed). */
-      double y = (double)v * p->inv[1] + o1;
-      long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
-      double wjd = y - (double)r;
-      if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
-        continue;
-      const float wj = wjd > 0.0 ? (float)wjd : 0.0f;
-      /* A scanline whose rays have all terminated still walks its runs (not
-       * its samples), so that run_pixels counts the work early termination saved. */
-      size_t row = (size_t)k * nj + (size_t)r;
-      const sw_enc_row *er = &e->rows[row];
-      if (er->nruns == 0)
-        continue;
-      const sw_run *run = er->runs;
-      const sw_run *run_end = run + er->nruns;
-      size_t colx = 0;
       const double inv0 = p->inv[0];
-      /* One intermediate pixel per voxel: every pixel of this sample plane
-       * has the same cell offset and weight. */
-      const int unit = S0 == 1.0;
+      const float wk = (float)fk;
+      /* With one pixel per voxel every pixel of this sample plane has the
+       * same cell offset and weight. */
       long ubase = 0;
       float uw = 0.0f;
       if (unit) {
@@ -135,72 +126,109 @@ sw__composite_row(const sw_composite_job *job, long v, float *C,
         double wd = o0 - (double)ubase;
         uw = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
       }
-      for (; run < run_end; colx += run->len + 1, run++) {
-        const long c0 = run->start;
-        long c1 = (long)run->start + (long)run->len - 1;
-        if (c1 > ni - 1)
-          c1 = ni - 1;
-        /* Pixels whose position falls in cells c0..c1 (closed at the last sample). */
-        double ua_d = ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
-        double ub_d = c1 == ni - 1 ? floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
-                                   : ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1.0;
-        if (ua_d < 0.0)
-          ua_d = 0.0;
-        if (ub_d > (double)W - 1.0)
-          ub_d = (double)W - 1.0;
-        if (ua_d > ub_d)
+      for (int b = 0; b < nv; b++) {
+        const long v = v0 + b;
+        /* Cell row r and its weight; r = nj-1 is the doubled last row,
+         * valid only exactly on that row (the box is closed). */
+        double y = (double)v * p->inv[1] + o1;
+        long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
+        double wjd = y - (double)r;
+        if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
           continue;
-        run_pixels += (uint64_t)(ub_d - ua_d) + 1;
-        /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
-        const uint16_t *col = er->codes + cw * colx;
-        const float *grad = SHADE ? er->grad + 3 * cw * colx : NULL;
-        uint32_t u = sw__next_open(next, (uint32_t)ua_d);
-        const uint32_t u1 = (uint32_t)ub_d;
-        while (u <= u1) {
-          long c;
-          float wi;
+        const sw_enc_row *er = &e->rows[(size_t)k * nj + (size_t)r];
+        if (er->nruns == 0)
+          continue;
+        if (!row_open[b]) {
+          /* Every ray of this scanline has terminated: count the work
+           * saved (cells, times pixels per cell) without walking the runs. */
+          run_pixels += (uint64_t)((double)(er->ncols - er->nruns) * S0 + 0.5);
+          continue;
+        }
+        const float wj = wjd > 0.0 ? (float)wjd : 0.0f;
+        float *C = C0 + (size_t)b * W * (size_t)CH;
+        float *A = scr->alpha + (size_t)b * W;
+        uint32_t *next = scr->next + (size_t)b * (W + 1);
+        const sw_run *run = er->runs;
+        const sw_run *run_end = run + er->nruns;
+        size_t colx = 0;
+        for (; run < run_end; colx += run->len + 1, run++) {
+          const long c0 = run->start;
+          long c1 = (long)run->start + (long)run->len - 1;
+          if (c1 > ni - 1)
+            c1 = ni - 1;
+          /* Pixels whose position falls in cells c0..c1 (closed at the last sample). */
+          long ua, ub;
           if (unit) {
-            c = (long)u + ubase;
-            wi = uw;
+            ua = c0 - ubase;
+            ub = c1 - ubase - (c1 == ni - 1 && uw > 0.0f);
           } else {
-            double x = (double)u * inv0 + o0;
-            c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
-            double wd = x - (double)c;
-            wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+            ua = (long)ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
+            ub = c1 == ni - 1 ? (long)floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
+                              : (long)ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1;
           }
-          if (c < c0 || c > c1) {   /* rounding at a run's end: clamp to it */
-            double wd = (double)u * inv0 + o0 - (double)(c < c0 ? c0 : c1);
-            c = c < c0 ? c0 : c1;
-            wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
-          }
-          const uint16_t *cp = col + cw * (size_t)(c - c0);
-          float q = sw__bilerp(cp, cw, wi, wj);
-          if (DEPTH == 2)
-            q += wk * (sw__bilerp(cp + 2, cw, wi, wj) - q);
-          const float *t = tab + (size_t)(int)(q * tscale + 0.5f) * (size_t)stride;
-          samples++;
-          composited += t[0] > 0.0f;
-          /* Unshaded, a zero-alpha sample adds zeros: compositing it costs
-           * less than the mispredicted branch that would skip it.  Shaded,
-           * the branch saves the normal. */
-          if (!SHADE || t[0] > 0.0f) {
-            float T = 1.0f - A[u];
-            float fac = 1.0f;
-            if (SHADE)
-              fac = sw__shade_factor(grad + 3 * cw * (size_t)(c - c0), 3 * cw, DEPTH, wi, wj,
-                                     wk, job->eye);
-            for (int ch = 0; ch < CH; ch++)
-              C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
-            A[u] += T * t[0];
-            if (A[u] >= stop) {
-              next[u] = u + 1;
-              opaque++;
+          if (ua < 0)
+            ua = 0;
+          if (ub > (long)W - 1)
+            ub = (long)W - 1;
+          if (ua > ub)
+            continue;
+          run_pixels += (uint64_t)(ub - ua) + 1;
+          /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
+          const uint16_t *col = er->codes + cw * colx;
+          const float *grad = SHADE ? er->grad + 3 * cw * colx : NULL;
+          uint32_t u = sw__next_open(next, (uint32_t)ua);
+          const uint32_t u1 = (uint32_t)ub;
+          while (u <= u1) {
+            long c;
+            float wi;
+            if (unit) {
+              c = (long)u + ubase;
+              wi = uw;
+            } else {
+              double x = (double)u * inv0 + o0;
+              c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
+              double wd = x - (double)c;
+              wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+              if (c < c0 || c > c1) {   /* rounding at a run's end: clamp to it */
+                wd = x - (double)(c < c0 ? c0 : c1);
+                c = c < c0 ? c0 : c1;
+                wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+              }
             }
+            const uint16_t *cp = col + cw * (size_t)(c - c0);
+            float q = sw__bilerp(cp, cw, wi, wj);
+            if (DEPTH == 2)
+              q += wk * (sw__bilerp(cp + 2, cw, wi, wj) - q);
+            const float *t = tab + (size_t)(int)(q * tscale + 0.5f) * (size_t)stride;
+            samples++;
+            composited += t[0] > 0.0f;
+            /* Unshaded, a zero-alpha sample adds zeros: compositing it costs
+             * less than the mispredicted branch that would skip it.  Shaded,
+             * the branch saves the normal. */
+            if (!SHADE || t[0] > 0.0f) {
+              float T = 1.0f - A[u];
+              float fac = 1.0f;
+              if (SHADE)
+                fac = sw__shade_factor(grad + 3 * cw * (size_t)(c - c0), 3 * cw, DEPTH, wi, wj,
+                                       wk, job->eye);
+              for (int ch = 0; ch < CH; ch++)
+                C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
+              A[u] += T * t[0];
+              if (A[u] >= stop) {
+                next[u] = u + 1;
+                opaque++;
+              }
+            }
+            u = sw__next_open(next, u + 1);
           }
-          u = sw__next_open(next, u + 1);
+        }
+        if (sw__next_open(next, 0) >= W) {
+          row_open[b] = 0;
+          open_rows--;
         }
       }
     }
+    (void)open_rows;
   }
   st->run_pixels += run_pixels;
   st->samples += samples;
@@ -214,21 +242,22 @@ sw_composite_rows(const sw_composite_job *job, int v0, int v1, float *inter,
                   sw_composite_stats *st)
 {
   const size_t W = (size_t)job->f->width;
-  const size_t row_floats = (size_t)job->f->width * (size_t)job->channels;
+  const size_t row_floats = W * (size_t)job->channels;
   const int variant = (job->channels == 3) * 4 + (job->shade != 0) * 2 + (job->enc->depth == 2);
-  for (int v = v0; v < v1; v++) {
+  for (int v = v0; v < v1; v += SW_COMPOSITE_BLOCK) {
+    int nv = v1 - v < SW_COMPOSITE_BLOCK ? v1 - v : SW_COMPOSITE_BLOCK;
     float *C = inter + (size_t)v * row_floats;
     switch (variant) {
-    case 0: sw__composite_row(job, v, C, scratch, st, 1, 0, 1); break;
-    case 1: sw__composite_row(job, v, C, scratch, st, 1, 0, 2); break;
-    case 2: sw__composite_row(job, v, C, scratch, st, 1, 1, 1); break;
-    case 3: sw__composite_row(job, v, C, scratch, st, 1, 1, 2); break;
-    case 4: sw__composite_row(job, v, C, scratch, st, 3, 0, 1); break;
-    case 5: sw__composite_row(job, v, C, scratch, st, 3, 0, 2); break;
-    case 6: sw__composite_row(job, v, C, scratch, st, 3, 1, 1); break;
-    default: sw__composite_row(job, v, C, scratch, st, 3, 1, 2); break;
+    case 0: sw__composite_block(job, v, nv, C, scratch, st, 1, 0, 1); break;
+    case 1: sw__composite_block(job, v, nv, C, scratch, st, 1, 0, 2); break;
+    case 2: sw__composite_block(job, v, nv, C, scratch, st, 1, 1, 1); break;
+    case 3: sw__composite_block(job, v, nv, C, scratch, st, 1, 1, 2); break;
+    case 4: sw__composite_block(job, v, nv, C, scratch, st, 3, 0, 1); break;
+    case 5: sw__composite_block(job, v, nv, C, scratch, st, 3, 0, 2); break;
+    case 6: sw__composite_block(job, v, nv, C, scratch, st, 3, 1, 1); break;
+    default: sw__composite_block(job, v, nv, C, scratch, st, 3, 1, 2); break;
     }
     if (alpha != NULL)
-      memcpy(alpha + (size_t)v * W, scratch->alpha, W * sizeof *alpha);
+      memcpy(alpha + (size_t)v * W, scratch->alpha, (size_t)nv * W * sizeof *alpha);
   }
 }

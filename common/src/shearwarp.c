@@ -10,7 +10,7 @@
 #include <unistd.h>
 
 #define SW__MAX_THREADS 64
-#define SW__ROWS_PER_TASK 4
+#define SW__ROWS_PER_TASK SW_COMPOSITE_BLOCK
 
 struct sw_renderer {
   const sw_volume *vol;
@@ -241,7 +241,7 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
     return err;
 
   size_t inter_n = (size_t)f.width * (size_t)f.height * (size_t)ch;
-  size_t pix = (size_t)f.width + 1;
+  size_t pix = ((size_t)f.width + 1) * SW_COMPOSITE_BLOCK;
   if (sw__grow((void **)&r->inter, &r->inter_cap, inter_n, sizeof(float)) ||
       sw__grow((void **)&r->place, &r->place_cap, f.n[2], sizeof(sw_slice_place)))
     return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for a %dx%d intermediate image",

@@ -1,0 +1,489 @@
+/* test_cli.c: bin/coordinator as a user runs it.
+ *
+ * Runs $SW_BIN/coordinator (default bin/, as tests/run.sh sets it) through
+ * the shell and checks exit statuses, messages, the files `render` writes,
+ * and `bench`: its JSON lines, its reference cache (a second run finds every
+ * reference, a truncated entry is recomputed) and the sweep's CSV and plot.
+ * Volumes and images are tiny so the suite takes a few seconds.
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <dirent.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+static char g_dir[1024];   /* this run's scratch folder */
+static char g_bin[1024];
+
+typedef struct run_result {
+  int status;
+  char *out, *err;
+} run_result;
+
+static char *
+slurp(const char *path, size_t *len)
+{
+  FILE *f = fopen(path, "rb");
+  if (f == NULL)
+    return NULL;
+  size_t cap = 4096, n = 0;
+  char *buf = malloc(cap);
+  assert_non_null(buf);
+  size_t got;
+  while ((got = fread(buf + n, 1, cap - n - 1, f)) > 0) {
+    n += got;
+    if (cap - n - 1 == 0) {
+      cap *= 2;
+      buf = realloc(buf, cap);
+      assert_non_null(buf);
+    }
+  }
+  fclose(f);
+  buf[n] = '\0';
+  if (len != NULL)
+    *len = n;
+  return buf;
+}
+
+/* Runs "coordinator ARGS" (ARGS are shell words), capturing both streams. */
+static run_result
+run(const char *fmt, ...)
+{
+  char args[8192], cmd[16384], out[1200], err[1200];
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(args, sizeof args, fmt, ap);
+  va_end(ap);
+  snprintf(out, sizeof out, "%s/stdout", g_dir);
+  snprintf(err, sizeof err, "%s/stderr", g_dir);
+  snprintf(cmd, sizeof cmd, "%s/coordinator %s >'%s' 2>'%s' </dev/null", g_bin, args, out, err);
+  int st = system(cmd);
+  run_result r;
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+  r.out = slurp(out, NULL);
+  r.err = slurp(err, NULL);
+  assert_non_null(r.out);
+  assert_non_null(r.err);
+  return r;
+}
+
+static void
+run_free(run_result *r)
+{
+  free(r->out);
+  free(r->err);
+}
+
+static void
+expect_status(const run_result *r, int want)
+{
+  if (r->status != want)
+    fail_msg("exit %d, expected %d\nstdout: %s\nstderr: %s", r->status, want, r->out, r->err);
+}
+
+static int
+file_size(const char *path)
+{
+  struct stat st;
+  return stat(path, &st) == 0 ? (int)st.st_size : -1;
+}
+
+/* The number after "key": in a JSON line, or NAN when the key is absent or null. */
+static double
+json_num(const char *line, const char *key)
+{
+  char pat[128];
+  snprintf(pat, sizeof pat, "\"%s\":", key);
+  const char *p = strstr(line, pat);
+  if (p == NULL)
+    return NAN;
+  p += strlen(pat);
+  char *end;
+  double v = strtod(p, &end);
+  return end == p ? NAN : v;
+}
+
+static int
+group_setup(void **state)
+{
+  (void)state;
+  const char *bin = getenv("SW_BIN");
+  snprintf(g_bin, sizeof g_bin, "%s", bin != NULL && bin[0] ? bin : "bin");
+  const char *tmp = getenv("TMPDIR");
+  snprintf(g_dir, sizeof g_dir, "%s/swcli-XXXXXX", tmp != NULL && tmp[0] ? tmp : "/tmp");
+  if (mkdtemp(g_dir) == NULL)
+    return -1;
+  char path[1200];
+  snprintf(path, sizeof path, "%s/coordinator", g_bin);
+  if (access(path, X_OK) != 0) {
+    fprintf(stderr, "test_cli: %s is not an executable (set SW_BIN)\n", path);
+    return -1;
+  }
+  return 0;
+}
+
+static int
+group_teardown(void **state)
+{
+  (void)state;
+  char cmd[1300];
+  snprintf(cmd, sizeof cmd, "rm -rf '%s'", g_dir);
+  return system(cmd) == 0 ? 0 : -1;
+}
+
+static void
+test_usage(void **state)
+{
+  (void)state;
+  run_result r = run("render --help");
+  expect_status(&r, 0);
+  assert_non_null(strstr(r.out, "usage: coordinator render"));
+  run_free(&r);
+  r = run("bench --help");
+  expect_status(&r, 0);
+  assert_non_null(strstr(r.out, "usage: coordinator bench"));
+  assert_non_null(strstr(r.out, "--with-volpack"));
+  run_free(&r);
+  r = run("");
+  expect_status(&r, 2);
+  assert_non_null(strstr(r.err, "usage"));
+  run_free(&r);
+  r = run("frobnicate");
+  expect_status(&r, 2);
+  run_free(&r);
+  r = run("render --volume phantom:8 --tf ramp --out x.png --no-such-option");
+  expect_status(&r, 2);
+  assert_non_null(strstr(r.err, "--no-such-option"));
+  run_free(&r);
+  r = run("bench --volume phantom:8 --tf ramp --bogus");
+  expect_status(&r, 2);
+  run_free(&r);
+  r = run("bench --volume phantom:8 --tf ramp --views 0");
+  expect_status(&r, 2);
+  assert_non_null(strstr(r.err, "--views"));
+  run_free(&r);
+  r = run("bench --volume phantom:8 --tf ramp --elevations 0,95");
+  expect_status(&r, 2);
+  run_free(&r);
+  r = run("bench --volume phantom:8 --tf ramp --plot x.png");
+  expect_status(&r, 2);
+  assert_non_null(strstr(r.err, "--sweep"));
+  run_free(&r);
+  r = run("bench --tf ramp");
+  expect_status(&r, 2);
+  run_free(&r);
+}
+
+static void
+test_missing_volume(void **state)
+{
+  (void)state;
+  run_result r = run("render --volume %s/no-such-volume.nhdr --tf ramp --out %s/x.png", g_dir,
+                     g_dir);
+  expect_status(&r, 1);
+  assert_non_null(strstr(r.err, "no-such-volume.nhdr"));
+  run_free(&r);
+  r = run("bench --volume %s/no-such-volume.nhdr --tf ramp --no-reference", g_dir);
+  expect_status(&r, 1);
+  assert_non_null(strstr(r.err, "no-such-volume.nhdr"));
+  run_free(&r);
+}
+
+static void
+test_render_png(void **state)
+{
+  (void)state;
+  char path[1200];
+  snprintf(path, sizeof path, "%s/one.png", g_dir);
+  run_result r = run("render --volume phantom:24 --tf ramp --size 32x24 --out %s --quiet", path);
+  expect_status(&r, 0);
+  run_free(&r);
+  size_t n;
+  unsigned char *png = (unsigned char *)slurp(path, &n);
+  assert_non_null(png);
+  assert_true(n > 33);
+  static const unsigned char sig[8] = { 0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n' };
+  assert_memory_equal(png, sig, 8);
+  assert_memory_equal(png + 12, "IHDR", 4);
+  uint32_t w = (uint32_t)png[16] << 24 | (uint32_t)png[17] << 16 | (uint32_t)png[18] << 8 | png[19];
+  uint32_t h = (uint32_t)png[20] << 24 | (uint32_t)png[21] << 16 | (uint32_t)png[22] << 8 | png[23];
+  assert_int_equal(w, 32);
+  assert_int_equal(h, 24);
+  free(png);
+}
+
+static void
+test_render_orbit(void **state)
+{
+  (void)state;
+  char path[1200];
+  snprintf(path, sizeof path, "%s/orbit.png", g_dir);
+  run_result r = run("render --volume phantom:16 --tf ramp --size 16x16 --orbit 3 --out %s --quiet",
+                     path);
+  expect_status(&r, 0);
+  run_free(&r);
+  for (int i = 0; i < 4; i++) {
+    snprintf(path, sizeof path, "%s/orbit_%03d.png", g_dir, i);
+    if (i < 3)
+      assert_true(file_size(path) > 0);
+    else
+      assert_int_equal(file_size(path), -1);
+  }
+  snprintf(path, sizeof path, "%s/orbit.png", g_dir);
+  assert_int_equal(file_size(path), -1);
+}
+
+/* Checks `bench --json` output: `frames` frame lines then one summary;
+ * returns the summary line (owned by r). */
+static const char *
+check_bench_json(const run_result *r, int frames)
+{
+  static const char *frame_keys[] = {
+    "view", "azimuth", "elevation", "width", "height", "axis", "ms", "run_pixels", "samples",
+    "composited", "samples_per_s", "run_pixels_per_s", "ert_skipped", "psnr", "rmse", "maxdiff",
+  };
+  static const char *summary_keys[] = {
+    "views", "threads", "classify_ms", "encode_ms", "encode_bytes", "preprocess_ms", "ms_min",
+    "ms_median", "ms_max", "samples_per_s", "run_pixels_per_s", "ert_skipped",
+    "peak_rss_bytes", "psnr_min", "psnr_median", "maxdiff_max", "ref_cached", "ref_computed",
+    "frames_per_axis",
+  };
+  int nframe = 0, nsummary = 0;
+  const char *summary = NULL;
+  for (const char *line = r->out; *line; ) {
+    const char *eol = strchr(line, '\n');
+    assert_non_null(eol);
+    assert_true(line[0] == '{' && eol[-1] == '}');
+    char buf[4096];
+    size_t len = (size_t)(eol - line);
+    assert_true(len < sizeof buf);
+    memcpy(buf, line, len);
+    buf[len] = '\0';
+    if (strstr(buf, "\"type\":\"frame\"") == buf + 1) {
+      assert_int_equal(nsummary, 0);
+      for (size_t k = 0; k < sizeof frame_keys / sizeof frame_keys[0]; k++) {
+        char pat[64];
+        snprintf(pat, sizeof pat, "\"%s\":", frame_keys[k]);
+        if (strstr(buf, pat) == NULL)
+          fail_msg("frame line lacks %s: %s", pat, buf);
+      }
+      assert_int_equal((int)json_num(buf, "view"), nframe);
+      assert_true(json_num(buf, "ms") > 0);
+      assert_true(json_num(buf, "psnr") > 20);
+      assert_true(json_num(buf, "maxdiff") >= 0 && json_num(buf, "maxdiff") < 1);
+      assert_true(json_num(buf, "samples") > 0);
+      assert_true(json_num(buf, "samples") <= json_num(buf, "run_pixels"));
+      double skip = json_num(buf, "ert_skipped");
+      assert_true(skip >= 0 && skip < 1);
+      nframe++;
+    } else if (strstr(buf, "\"type\":\"summary\"") == buf + 1) {
+      for (size_t k = 0; k < sizeof summary_keys / sizeof summary_keys[0]; k++) {
+        char pat[64];
+        snprintf(pat, sizeof pat, "\"%s\":", summary_keys[k]);
+        if (strstr(buf, pat) == NULL)
+          fail_msg("summary lacks %s: %s", pat, buf);
+      }
+      assert_int_equal((int)json_num(buf, "views"), frames);
+      assert_true(json_num(buf, "ms_min") > 0);
+      assert_true(json_num(buf, "ms_min") <= json_num(buf, "ms_median"));
+      assert_true(json_num(buf, "ms_median") <= json_num(buf, "ms_max"));
+      assert_true(json_num(buf, "psnr_median") > 20);
+      assert_true(json_num(buf, "peak_rss_bytes") > 1e6);
+      assert_true(json_num(buf, "preprocess_ms") > 0);
+      summary = line;
+      nsummary++;
+    } else {
+      fail_msg("unexpected line: %s", buf);
+    }
+    line = eol + 1;
+  }
+  assert_int_equal(nframe, frames);
+  assert_int_equal(nsummary, 1);
+  return summary;
+}
+
+static int
+count_files(const char *dir, const char *suffix, char *first, size_t len)
+{
+  DIR *d = opendir(dir);
+  assert_non_null(d);
+  struct dirent *e;
+  int n = 0;
+  size_t sl = strlen(suffix);
+  while ((e = readdir(d)) != NULL) {
+    size_t l = strlen(e->d_name);
+    if (e->d_name[0] == '.' || l < sl || strcmp(e->d_name + l - sl, suffix) != 0)
+      continue;
+    if (n++ == 0 && first != NULL)
+      snprintf(first, len, "%s/%s", dir, e->d_name);
+  }
+  closedir(d);
+  return n;
+}
+
+static void
+test_bench_cache(void **state)
+{
+  (void)state;
+  char cache[1200];
+  snprintf(cache, sizeof cache, "%s/cache", g_dir);   /* created by the first run */
+  const char *args = "bench --volume phantom:24 --tf ramp --size 32x32 --views 4 --json --cache";
+
+  run_result r = run("%s %s", args, cache);
+  expect_status(&r, 0);
+  const char *s = check_bench_json(&r, 4);
+  assert_int_equal((int)json_num(s, "ref_cached"), 0);
+  assert_int_equal((int)json_num(s, "ref_computed"), 4);
+  run_free(&r);
+  char victim[2048];
+  assert_int_equal(count_files(cache, ".pfm", victim, sizeof victim), 4);
+
+  r = run("%s %s", args, cache);
+  expect_status(&r, 0);
+  s = check_bench_json(&r, 4);
+  assert_non_null(strstr(s, "\"ref_cached\":4"));
+  assert_non_null(strstr(s, "\"ref_computed\":0"));
+  run_free(&r);
+
+  /* A truncated entry is noticed, recomputed and rewritten. */
+  assert_int_equal(truncate(victim, file_size(victim) / 2), 0);
+  r = run("%s %s", args, cache);
+  expect_status(&r, 0);
+  s = check_bench_json(&r, 4);
+  assert_non_null(strstr(s, "\"ref_cached\":3"));
+  assert_non_null(strstr(s, "\"ref_computed\":1"));
+  assert_non_null(strstr(r.err, "recomputing"));
+  run_free(&r);
+  r = run("%s %s", args, cache);
+  expect_status(&r, 0);
+  s = check_bench_json(&r, 4);
+  assert_non_null(strstr(s, "\"ref_cached\":4"));
+  run_free(&r);
+
+  /* The cache folder from the environment, when --cache is not given. */
+  char cmd[16384];
+  snprintf(cmd, sizeof cmd, "SHEARWARP_CACHE='%s' %s/coordinator bench --volume phantom:24 --tf ramp "
+           "--size 32x32 --views 4 --json > '%s/env.out' 2>/dev/null", cache, g_bin, g_dir);
+  int st = system(cmd);
+  assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+  char out[1200];
+  snprintf(out, sizeof out, "%s/env.out", g_dir);
+  char *text = slurp(out, NULL);
+  assert_non_null(text);
+  assert_non_null(strstr(text, "\"ref_cached\":4"));
+  free(text);
+
+  /* The readable table says the same. */
+  r = run("bench --volume phantom:24 --tf ramp --size 32x32 --views 4 --cache %s", cache);
+  expect_status(&r, 0);
+  assert_non_null(strstr(r.out, "reference:      4 cached, 0 computed"));
+  assert_non_null(strstr(r.out, "frame time:"));
+  assert_non_null(strstr(r.out, "peak RSS"));
+  run_free(&r);
+
+  /* Timing only. */
+  r = run("bench --volume phantom:24 --tf ramp --size 32x32 --views 2 --json --no-reference "
+          "--cache %s/never", g_dir);
+  expect_status(&r, 0);
+  assert_null(strstr(r.out, "\"psnr\""));
+  run_free(&r);
+  snprintf(out, sizeof out, "%s/never", g_dir);
+  assert_int_equal(file_size(out), -1);
+}
+
+static void
+test_bench_volpack(void **state)
+{
+  (void)state;
+  char cache[1200];
+  snprintf(cache, sizeof cache, "%s/cache", g_dir);
+  run_result r = run("bench --volume phantom:24 --tf ramp --size 32x32 --views 4 --json "
+                     "--with-volpack --cache %s", cache);
+  if (r.status == 2) {
+    /* A coordinator built without VolPack says how to get one. */
+    assert_non_null(strstr(r.err, "make bench-volpack"));
+  } else {
+    expect_status(&r, 0);
+    assert_non_null(strstr(r.out, "\"vp_ms\":"));
+    assert_non_null(strstr(r.out, "\"ratio_ms_median\":"));
+  }
+  run_free(&r);
+}
+
+static void
+test_bench_sweep(void **state)
+{
+  (void)state;
+  char csv[1200], plot[1200], svg[1200];
+  snprintf(csv, sizeof csv, "%s/sweep.csv", g_dir);
+  snprintf(plot, sizeof plot, "%s/sweep.png", g_dir);
+  run_result r = run("bench --volume phantom:16 --tf ramp --size 20x20 --views 3 --sweep "
+                     "--cache %s/cache --csv %s --plot %s --quiet", g_dir, csv, plot);
+  expect_status(&r, 0);
+  run_free(&r);
+  char *text = slurp(csv, NULL);
+  assert_non_null(text);
+  const char *header = "renderer,setting,supersample,substeps,stop_alpha,tf_bins,threads,"
+                       "ms_median,psnr_median,psnr_min,maxdiff_median\n";
+  assert_memory_equal(text, header, strlen(header));
+  int rows = 0, sw_rows = 0;
+  for (const char *p = text + strlen(header); *p; p = strchr(p, '\n') + 1) {
+    rows++;
+    if (strncmp(p, "shearwarp,", 10) == 0) {
+      sw_rows++;
+      /* ms_median > 0 and PSNR sane. */
+      const char *f = p;
+      for (int c = 0; c < 7; c++)
+        f = strchr(f, ',') + 1;
+      double ms = strtod(f, NULL);
+      double psnr = strtod(strchr(f, ',') + 1, NULL);
+      assert_true(ms > 0);
+      assert_true(psnr > 15);
+    }
+    assert_non_null(strchr(p, '\n'));
+  }
+  assert_true(sw_rows >= 10);
+  assert_true(rows > sw_rows);   /* and the reference's own row */
+  free(text);
+  assert_true(file_size(plot) > 0);
+
+  /* Without gnuplot, the plot is our own SVG. */
+  snprintf(plot, sizeof plot, "%s/nognuplot.png", g_dir);
+  snprintf(svg, sizeof svg, "%s/nognuplot.svg", g_dir);
+  char cmd[16384];
+  snprintf(cmd, sizeof cmd, "SW_GNUPLOT=/nonexistent/gnuplot %s/coordinator bench --volume phantom:16 "
+           "--tf ramp --size 20x20 --views 3 --sweep --cache '%s/cache' --csv '%s' --plot '%s' "
+           ">/dev/null 2>&1", g_bin, g_dir, csv, plot);
+  int st = system(cmd);
+  assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+  text = slurp(svg, NULL);
+  assert_non_null(text);
+  assert_non_null(strstr(text, "<svg"));
+  assert_non_null(strstr(text, "reference (exact)"));
+  assert_non_null(strstr(text, "</svg>"));
+  free(text);
+}
+
+int
+main(void)
+{
+  const struct CMUnitTest tests[] = {
+    cmocka_unit_test(test_usage),
+    cmocka_unit_test(test_missing_volume),
+    cmocka_unit_test(test_render_png),
+    cmocka_unit_test(test_render_orbit),
+    cmocka_unit_test(test_bench_cache),
+    cmocka_unit_test(test_bench_volpack),
+    cmocka_unit_test(test_bench_sweep),
+  };
+  return cmocka_run_group_tests(tests, group_setup, group_teardown);
+}
