@@ -41,6 +41,7 @@ typedef struct sw_classifier {
   uint32_t *nz_prefix; /* bins + 1: count of bins with alpha > 0 below b */
   uint32_t *nz_lo;     /* qmax + 1: nz_prefix[bin(q)] */
   uint32_t *nz_hi;     /* qmax + 1: nz_prefix[bin(q) + 1] */
+  int32_t *zrun;       /* qmax + 1: the zero-alpha run holding bin(q), or -1 */
 } sw_classifier;
 
 int sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
@@ -94,6 +95,10 @@ typedef struct sw_encoding {
 int sw_encoding_build(sw_encoding **out, const sw_volume *vol,
                       const sw_classifier *c, int axis, int depth,
                       int with_grad, sw_diag *diag);
+/* The same, splitting the layers over `threads` threads (same result). */
+int sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
+                         const sw_classifier *c, int axis, int depth,
+                         int with_grad, int threads, sw_diag *diag);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
 size_t sw_encoding_bytes(const sw_encoding *e);
 

@@ -2,6 +2,7 @@
 #include "sw_classify.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -58,10 +59,19 @@ sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
     sw_classifier_destroy(c);
     return sw_diag_set(diag, SW_ENOMEM, "classify: out of memory for %u codes", c->qmax + 1);
   }
+  /* Zero runs: maximal runs of bins with alpha 0, numbered in order; a code
+   * whose bin has alpha > 0 gets -1. */
+  c->zrun = malloc(((size_t)c->qmax + 1) * sizeof *c->zrun);
+  if (c->zrun == NULL) {
+    sw_classifier_destroy(c);
+    return sw_diag_set(diag, SW_ENOMEM, "classify: out of memory for %u codes", c->qmax + 1);
+  }
   for (uint32_t q = 0; q <= c->qmax; q++) {
     uint32_t b = (uint32_t)((float)q * c->tscale + 0.5f);
     c->nz_lo[q] = c->nz_prefix[b];
     c->nz_hi[q] = c->nz_prefix[b + 1];
+    /* Bins below b with alpha > 0 separate the zero runs before b. */
+    c->zrun[q] = c->alpha[b] > 0.0 ? -1 : (int32_t)c->nz_prefix[b];
   }
   return 0;
 }
@@ -74,6 +84,8 @@ sw_classifier_destroy(sw_classifier *c)
   free(c->nz_prefix);
   free(c->nz_lo);
   free(c->nz_hi);
+  free(c->zrun);
+  c->zrun = NULL;
   c->nz_lo = NULL;
   c->nz_hi = NULL;
   c->alpha = NULL;
@@ -251,24 +263,131 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const uint16_t *q, double qscale
   }
 }
 
-/* Cell i of a row spans columns i and i+1 (the last cell doubles column
- * ni-1); it is active if the table is non-zero anywhere on the range of its
- * corner codes, which bounds every bilinear (trilinear) sample in it.
- * lo[] and hi[] hold each column's range over its rows and planes. */
-static inline int
-sw__cell_active(const sw_classifier *c, const uint16_t *lo, const uint16_t *hi,
-                size_t i, size_t ni)
+/* One thread's share of an encoding: layers [k0, k1) into its own arrays,
+ * with row offsets relative to them; merged in layer order afterwards. */
+typedef struct {
+  const sw_volume *vol;
+  const sw_classifier *c;
+  const uint16_t *qv;
+  const sw_encoding *e;    /* shape only */
+  int with_grad;
+  size_t k0, k1;
+  sw__vec runs, cols, grad;
+  size_t *row_run, *row_col;   /* (k1 - k0) * nj + 1 */
+  size_t active_cells;
+  int err;
+} sw__enc_part;
+
+static void *
+sw__encode_part(void *arg)
 {
-  size_t i1 = i + 1 < ni ? i + 1 : i;
-  unsigned l = lo[i] < lo[i1] ? lo[i] : lo[i1];
-  unsigned h = hi[i] > hi[i1] ? hi[i] : hi[i1];
-  return sw_classifier_any(c, l, h);
+  sw__enc_part *pt = arg;
+  const sw_encoding *e = pt->e;
+  const sw_classifier *c = pt->c;
+  const int depth = e->depth, with_grad = pt->with_grad;
+  const size_t ni = e->n[0], nj = e->n[1], plane_n = ni * nj;
+  const size_t cw = 2 * (size_t)depth;
+  sw__plane pl[2] = { { ni, nj, NULL, NULL }, { ni, nj, NULL, NULL } };
+  int32_t *zc = malloc(ni * sizeof *zc);
+  int ok = zc != NULL;
+  for (int d = 0; d < depth && ok; d++) {
+    pl[d].q = malloc(plane_n * sizeof *pl[d].q);
+    if (with_grad)
+      pl[d].g = malloc(plane_n * 3 * sizeof *pl[d].g);
+    ok = pl[d].q && (!with_grad || pl[d].g);
+  }
+  if (!ok)
+    goto fail;
+  if (depth == 2)
+    sw__gather(&pl[1], pt->vol, pt->qv, c->qscale, e->perm, pt->k0);
+  for (size_t k = pt->k0; k < pt->k1; k++) {
+    if (depth == 2) {
+      /* Slab k spans slices k and k+1: reuse the last plane as the first. */
+      sw__plane tmp = pl[0];
+      pl[0] = pl[1];
+      pl[1] = tmp;
+      sw__gather(&pl[1], pt->vol, pt->qv, c->qscale, e->perm, k + 1);
+    } else {
+      sw__gather(&pl[0], pt->vol, pt->qv, c->qscale, e->perm, k);
+    }
+    for (size_t j = 0; j < nj; j++) {
+      size_t row = (k - pt->k0) * nj + j;
+      size_t jb = j + 1 < nj ? j + 1 : j;
+      pt->row_run[row] = pt->runs.n;
+      pt->row_col[row] = pt->cols.n;
+      const uint16_t *t[2] = { pl[0].q + j * ni, pl[depth - 1].q + j * ni };
+      const uint16_t *b[2] = { pl[0].q + jb * ni, pl[depth - 1].q + jb * ni };
+      /* A column's zero run, or -1: the zero-alpha run of bins that holds
+       * all of its codes (over its two rows and planes), if there is one.
+       * Cell i (columns i and i+1; the last cell doubles column ni-1) is
+       * transparent exactly when both columns sit in the same zero run:
+       * then no bin between its smallest and largest code has alpha. */
+      for (size_t x = 0; x < ni; x++) {
+        int32_t z = c->zrun[t[0][x]];
+        int same = c->zrun[b[0][x]] == z;
+        for (int d = 1; d < depth; d++)
+          same &= (c->zrun[t[d][x]] == z) & (c->zrun[b[d][x]] == z);
+        zc[x] = same ? z : -1;
+      }
+      size_t i = 0;
+      while (i < ni) {
+        size_t start = i;
+        while (i < ni && (zc[i] < 0 || zc[i] != zc[i + 1 < ni ? i + 1 : i]))
+          i++;
+        if (i > start) {
+          size_t len = i - start;
+          if (sw__vec_reserve(&pt->runs, 1) || sw__vec_reserve(&pt->cols, len + 1) ||
+              (with_grad && sw__vec_reserve(&pt->grad, len + 1)))
+            goto fail;
+          ((sw_run *)pt->runs.p)[pt->runs.n++] = (sw_run){ (uint32_t)start, (uint32_t)len };
+          for (size_t x = start; x <= start + len; x++) {
+            size_t xc = x < ni ? x : ni - 1;
+            uint16_t *q = (uint16_t *)pt->cols.p + cw * pt->cols.n++;
+            float *g = with_grad ? (float *)pt->grad.p + 3 * cw * pt->grad.n++ : NULL;
+            for (int d = 0; d < depth; d++) {
+              q[2 * d] = t[d][xc];
+              q[2 * d + 1] = b[d][xc];
+              if (g != NULL) {
+                memcpy(g + 6 * d, pl[d].g + 3 * (j * ni + xc), 3 * sizeof *g);
+                memcpy(g + 6 * d + 3, pl[d].g + 3 * (jb * ni + xc), 3 * sizeof *g);
+              }
+            }
+          }
+          pt->active_cells += len;
+        }
+        while (i < ni && zc[i] >= 0 && zc[i] == zc[i + 1 < ni ? i + 1 : i])
+          i++;
+      }
+    }
+  }
+  pt->row_run[(pt->k1 - pt->k0) * nj] = pt->runs.n;
+  pt->row_col[(pt->k1 - pt->k0) * nj] = pt->cols.n;
+  goto done;
+fail:
+  pt->err = SW_ENOMEM;
+done:
+  free(zc);
+  for (int d = 0; d < 2; d++) {
+    free(pl[d].q);
+    free(pl[d].g);
+  }
+  return NULL;
 }
 
 int
 sw_encoding_build(sw_encoding **out, const sw_volume *vol,
                   const sw_classifier *c, int axis, int depth, int with_grad,
                   sw_diag *diag)
+{
+  return sw_encoding_build_mt(out, vol, c, axis, depth, with_grad, 1, diag);
+}
+
+#define SW__ENC_MAX_THREADS 64
+
+int
+sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
+                     const sw_classifier *c, int axis, int depth, int with_grad,
+                     int threads, sw_diag *diag)
 {
   *out = NULL;
   if (axis < 0 || axis > 2 || depth < 1 || depth > 2)
@@ -283,140 +402,117 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
   e->perm[2] = axis;
   for (int a = 0; a < 3; a++)
     e->n[a] = vol->dims[e->perm[a]] > 1 ? vol->dims[e->perm[a]] : 2;
-  size_t ni = e->n[0], nj = e->n[1], nk = e->n[2];
-  e->layers = depth == 1 ? nk : nk - 1;
-  size_t nrows = nj * e->layers, plane_n = ni * nj;
-  e->nrows = nrows;
+  const size_t nj = e->n[1];
+  e->layers = depth == 1 ? e->n[2] : e->n[2] - 1;
+  e->nrows = nj * e->layers;
   const size_t cw = 2 * (size_t)depth;   /* codes per column */
-  sw__plane pl[2] = { { ni, nj, NULL, NULL }, { ni, nj, NULL, NULL } };
-  sw__vec runs = { NULL, 0, 0, sizeof(sw_run) };
-  sw__vec cols = { NULL, 0, 0, cw * sizeof(uint16_t) };
-  sw__vec grad = { NULL, 0, 0, 3 * cw * sizeof(float) };
-  uint16_t *qv = NULL, *collo = NULL, *colhi = NULL;
+  if (threads < 1)
+    threads = 1;
+  if (threads > SW__ENC_MAX_THREADS)
+    threads = SW__ENC_MAX_THREADS;
+  if ((size_t)threads > e->layers)
+    threads = (int)e->layers;
 
-  size_t *row_run = malloc((nrows + 1) * sizeof *row_run);
-  size_t *row_col = malloc((nrows + 1) * sizeof *row_col);
-  e->rows = calloc(nrows, sizeof *e->rows);
-  collo = malloc(ni * sizeof *collo);
-  colhi = malloc(ni * sizeof *colhi);
-  int ok = row_run && row_col && e->rows && collo && colhi;
-  for (int d = 0; d < depth && ok; d++) {
-    pl[d].q = malloc(plane_n * sizeof *pl[d].q);
-    if (with_grad)
-      pl[d].g = malloc(plane_n * 3 * sizeof *pl[d].g);
-    ok = pl[d].q && (!with_grad || pl[d].g);
+  sw__enc_part parts[SW__ENC_MAX_THREADS];
+  pthread_t tids[SW__ENC_MAX_THREADS];
+  memset(parts, 0, sizeof parts);
+  int err = 0, started = 0;
+  uint16_t *qv = sw__code_volume(vol, c);
+  e->rows = calloc(e->nrows, sizeof *e->rows);
+  if (qv == NULL || e->rows == NULL) {
+    err = SW_ENOMEM;
+    goto done;
   }
-  if (!ok)
-    goto fail;
-
-  qv = sw__code_volume(vol, c);
-  if (qv == NULL)
-    goto fail;
-  if (depth == 2)
-    sw__gather(&pl[1], vol, qv, c->qscale, e->perm, 0);
-  for (size_t k = 0; k < e->layers; k++) {
-    if (depth == 2) {
-      /* Slab k spans slices k and k+1: reuse the last plane as the first. */
-      sw__plane tmp = pl[0];
-      pl[0] = pl[1];
-      pl[1] = tmp;
-      sw__gather(&pl[1], vol, qv, c->qscale, e->perm, k + 1);
-    } else {
-      sw__gather(&pl[0], vol, qv, c->qscale, e->perm, k);
-    }
-    for (size_t j = 0; j < nj; j++) {
-      size_t row = k * nj + j;
-      size_t jb = j + 1 < nj ? j + 1 : j;
-      row_run[row] = runs.n;
-      row_col[row] = cols.n;
-      const uint16_t *t[2] = { pl[0].q + j * ni, pl[depth - 1].q + j * ni };
-      const uint16_t *b[2] = { pl[0].q + jb * ni, pl[depth - 1].q + jb * ni };
-      for (size_t x = 0; x < ni; x++) {
-        uint16_t l = t[0][x] < b[0][x] ? t[0][x] : b[0][x];
-        uint16_t h = t[0][x] > b[0][x] ? t[0][x] : b[0][x];
-        for (int d = 1; d < depth; d++) {
-          l = t[d][x] < l ? t[d][x] : l;
-          l = b[d][x] < l ? b[d][x] : l;
-          h = t[d][x] > h ? t[d][x] : h;
-          h = b[d][x] > h ? b[d][x] : h;
-        }
-        collo[x] = l;
-        colhi[x] = h;
-      }
-      size_t i = 0;
-      while (i < ni) {
-        size_t start = i;
-        while (i < ni && sw__cell_active(c, collo, colhi, i, ni))
-          i++;
-        if (i > start) {
-          size_t len = i - start;
-          if (sw__vec_reserve(&runs, 1) || sw__vec_reserve(&cols, len + 1) ||
-              (with_grad && sw__vec_reserve(&grad, len + 1)))
-            goto fail;
-          ((sw_run *)runs.p)[runs.n++] = (sw_run){ (uint32_t)start, (uint32_t)len };
-          for (size_t x = start; x <= start + len; x++) {
-            size_t xc = x < ni ? x : ni - 1;
-            uint16_t *q = (uint16_t *)cols.p + cw * cols.n++;
-            float *g = with_grad ? (float *)grad.p + 3 * cw * grad.n++ : NULL;
-            for (int d = 0; d < depth; d++) {
-              q[2 * d] = t[d][xc];
-              q[2 * d + 1] = b[d][xc];
-              if (g != NULL) {
-                memcpy(g + 6 * d, pl[d].g + 3 * (j * ni + xc), 3 * sizeof *g);
-                memcpy(g + 6 * d + 3, pl[d].g + 3 * (jb * ni + xc), 3 * sizeof *g);
-              }
-            }
-          }
-          e->active_cells += len;
-        }
-        while (i < ni && !sw__cell_active(c, collo, colhi, i, ni))
-          i++;
-      }
+  for (int t = 0; t < threads; t++) {
+    sw__enc_part *pt = &parts[t];
+    pt->vol = vol;
+    pt->c = c;
+    pt->qv = qv;
+    pt->e = e;
+    pt->with_grad = with_grad;
+    pt->k0 = e->layers * (size_t)t / (size_t)threads;
+    pt->k1 = e->layers * (size_t)(t + 1) / (size_t)threads;
+    pt->runs = (sw__vec){ NULL, 0, 0, sizeof(sw_run) };
+    pt->cols = (sw__vec){ NULL, 0, 0, cw * sizeof(uint16_t) };
+    pt->grad = (sw__vec){ NULL, 0, 0, 3 * cw * sizeof(float) };
+    size_t nr = (pt->k1 - pt->k0) * nj + 1;
+    pt->row_run = malloc(nr * sizeof *pt->row_run);
+    pt->row_col = malloc(nr * sizeof *pt->row_col);
+    if (pt->row_run == NULL || pt->row_col == NULL) {
+      err = SW_ENOMEM;
+      goto done;
     }
   }
-  row_run[nrows] = runs.n;
-  row_col[nrows] = cols.n;
-  e->runs = runs.p;
-  e->codes = cols.p;
-  e->grad = grad.p;
-  e->nruns = runs.n;
-  e->ncols = cols.n;
-  /* Rows point into the arrays only now that they have stopped moving. */
-  for (size_t row = 0; row < nrows; row++) {
-    sw_enc_row *er = &e->rows[row];
-    er->nruns = (uint32_t)(row_run[row + 1] - row_run[row]);
-    er->ncols = (uint32_t)(row_col[row + 1] - row_col[row]);
-    er->runs = er->nruns ? e->runs + row_run[row] : NULL;
-    er->codes = er->ncols ? e->codes + cw * row_col[row] : NULL;
-    er->grad = er->ncols && e->grad ? e->grad + 3 * cw * row_col[row] : NULL;
+  for (int t = 1; t < threads; t++) {
+    if (pthread_create(&tids[t], NULL, sw__encode_part, &parts[t]) != 0)
+      break;
+    started = t;
   }
-  free(row_run);
-  free(row_col);
+  sw__encode_part(&parts[0]);
+  for (int t = 1; t <= started; t++)
+    pthread_join(tids[t], NULL);
+  for (int t = started + 1; t < threads; t++)
+    sw__encode_part(&parts[t]);   /* a thread that could not start */
+
+  size_t nruns = 0, ncols = 0;
+  for (int t = 0; t < threads; t++) {
+    if (parts[t].err)
+      err = parts[t].err;
+    nruns += parts[t].runs.n;
+    ncols += parts[t].cols.n;
+    e->active_cells += parts[t].active_cells;
+  }
+  if (err)
+    goto done;
+  e->runs = malloc((nruns ? nruns : 1) * sizeof *e->runs);
+  e->codes = malloc((ncols ? ncols : 1) * cw * sizeof *e->codes);
+  if (with_grad)
+    e->grad = malloc((ncols ? ncols : 1) * 3 * cw * sizeof *e->grad);
+  if (!e->runs || !e->codes || (with_grad && !e->grad)) {
+    err = SW_ENOMEM;
+    goto done;
+  }
+  /* Concatenate the parts in layer order; rows point into the final arrays. */
+  size_t rbase = 0, cbase = 0;
+  for (int t = 0; t < threads; t++) {
+    sw__enc_part *pt = &parts[t];
+    if (pt->runs.n)
+      memcpy(e->runs + rbase, pt->runs.p, pt->runs.n * sizeof *e->runs);
+    if (pt->cols.n) {
+      memcpy(e->codes + cw * cbase, pt->cols.p, pt->cols.n * cw * sizeof *e->codes);
+      if (with_grad)
+        memcpy(e->grad + 3 * cw * cbase, pt->grad.p, pt->cols.n * 3 * cw * sizeof *e->grad);
+    }
+    size_t nr = (pt->k1 - pt->k0) * nj;
+    for (size_t lr = 0; lr < nr; lr++) {
+      sw_enc_row *er = &e->rows[pt->k0 * nj + lr];
+      er->nruns = (uint32_t)(pt->row_run[lr + 1] - pt->row_run[lr]);
+      er->ncols = (uint32_t)(pt->row_col[lr + 1] - pt->row_col[lr]);
+      er->runs = er->nruns ? e->runs + rbase + pt->row_run[lr] : NULL;
+      er->codes = er->ncols ? e->codes + cw * (cbase + pt->row_col[lr]) : NULL;
+      er->grad = er->ncols && with_grad ? e->grad + 3 * cw * (cbase + pt->row_col[lr]) : NULL;
+    }
+    rbase += pt->runs.n;
+    cbase += pt->cols.n;
+  }
+  e->nruns = nruns;
+  e->ncols = ncols;
+
+done:
   free(qv);
-  free(collo);
-  free(colhi);
-  for (int d = 0; d < 2; d++) {
-    free(pl[d].q);
-    free(pl[d].g);
+  for (int t = 0; t < threads; t++) {
+    free(parts[t].runs.p);
+    free(parts[t].cols.p);
+    free(parts[t].grad.p);
+    free(parts[t].row_run);
+    free(parts[t].row_col);
+  }
+  if (err) {
+    sw_encoding_free(e);
+    return sw_diag_set(diag, err, "encode: out of memory building the axis-%d encoding", axis);
   }
   *out = e;
   return 0;
-
-fail:
-  free(row_run);
-  free(row_col);
-  free(qv);
-  free(collo);
-  free(colhi);
-  for (int d = 0; d < 2; d++) {
-    free(pl[d].q);
-    free(pl[d].g);
-  }
-  free(runs.p);
-  free(cols.p);
-  free(grad.p);
-  sw_encoding_free(e);
-  return sw_diag_set(diag, SW_ENOMEM, "encode: out of memory building the axis-%d encoding", axis);
 }
 
 void

@@ -119,8 +119,8 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
   if (r->enc[axis] != NULL)
     return 0;
   double t0 = sw_now_ms();
-  int err = sw_encoding_build(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
-                              r->opts.shade, diag);
+  int err = sw_encoding_build_mt(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
+                                 r->opts.shade, r->threads, diag);
   if (err)
     return err;
   r->stats.encode_ms[axis] = sw_now_ms() - t0;

@@ -1,0 +1,306 @@
+/* sw_partition.h: how a frame is split among cluster workers, and how the
+ * pieces are put back together.  Socket-free: the coordinator and the workers
+ * call these, and cmocka tests them without a transport.
+ *
+ * Sheared partitions (m3, m4, weighted) split the intermediate image into
+ * strips of whole scanlines; scanlines are independent (sw_composite.h), so
+ * the strips are only merged, never composited, and the frame is bit for bit
+ * the serial one.  What a strip costs and which encoding rows it reads are
+ * computed from the run-length encoding with the compositor's own clipping
+ * arithmetic (sw_partition_row_at, sw_partition_run_span below).
+ *
+ * Slice and volume partitions (m1, m2) give each worker a range of layers or
+ * of cell rows; their partial images (premultiplied colour C and opacity A)
+ * are composited with "over" in depth order: binary swap for m1, overlapping
+ * scanline ranges for m2.
+ *
+ * m4 and the paper's formulas (Yang, Lin & Chung, section 4.1, (1)-(7)).
+ * Their figure 5 is the side view of the sheared volume: n slices of width n,
+ * slice k shifted by k tan(theta), a parallelogram of base n and total shift
+ * s = n t (t = tan theta).  Along the image axis x its cross-section h(x)
+ * (the number of slices over x) ramps up over [0, min(n, s)], is flat, and
+ * ramps down; under uniform density the work of a strip is its area.  The
+ * equal-area partition is computed here exactly (sw_m4_exact_sizes, by
+ * inverting the closed-form cumulative area) and, on a real view, from the
+ * factorization itself (sw_partition_footprint, SW_FOOTPRINT_DENSITY: the
+ * samples the compositor would take if every cell of the box were stored).
+ * The printed formulas (sw_m4_paper_sizes evaluates them as printed) do not
+ * describe that partition:
+ *  - The case split.  The end strip is exactly the corner triangle when the
+ *    triangle's area n^2 t / 2 is one strip's n^2 / p, i.e. at t = 2/p; more
+ *    strips fit into each ramp at t = 4/p, 6/p, ...  The printed threshold
+ *    cbrt(2/p) has no such meaning (at p = 8 it is 0.63, where the exact
+ *    partition already has two strips inside each ramp).
+ *  - (6)-(7), printed for "case 3, tan theta > cbrt(2/p)", are the small-shear
+ *    case t <= 2/p: there (6) n (t/2 + 1/p) is exact, and the middle
+ *    rectangles are n/p, whereas (7) prints n (1 + 2/p - 3t) / (p - 2).  The
+ *    printed sizes sum to n (1 + 4/p - 2t), not to the footprint n (1 + t),
+ *    agreeing with the exact partition only at t = 4/(3p) (outside the range
+ *    the paper gives them), and (7) is negative for t > (1 + 2/p) / 3.
+ *  - (4) n t is the corner triangle exactly at t = 2/p, not at cbrt(2/p).
+ *    (5), for the p - 2 middle rectangles of case 2, repeats (3) and divides
+ *    by p - 4: undefined at p = 4, of the wrong sign for p < 4, and negative
+ *    for every t < 2 + 8/p; the exact size is n/p.
+ *  - (3), case 1's p - 4 middle rectangles, has the same problems: division
+ *    by p - 4 (undefined at p = 4) and negative for t < 2 + 8/p, which under
+ *    shear-warp (|t| <= 1 for a cube) is every view; exact: n/p.
+ *  - (1) uses p' = n / tan theta, a length over a slope where a count (of
+ *    strips inside the ramp) belongs: it makes (1) grow like n^(3/2), larger
+ *    than the whole footprint for n >= 16 or so.  The exact end strip of
+ *    case 1 (2/p <= t <= 4/p) is n sqrt(2t/p); (2) prints
+ *    n (2/p - t/2 + 1 - sqrt(2/(p t))) where the exact trapezoid is
+ *    n (2/p + t/2 - sqrt(2t/p)): t and 1/t exchanged under the root.
+ *  - Case 1 and case 2 do not meet: at t -> cbrt(2/p) case 1's end sizes do
+ *    not tend to (4), so the sizes jump at the threshold.
+ *  - No case covers t > 4/p (two or more strips inside each ramp), the usual
+ *    case for the paper's p = 16 or 32, nor t > 1 (ramps longer than the
+ *    plateau: anisotropic or non-cubic volumes).
+ * The test test_m4_formulas prints the comparison table.
+ */
+#ifndef SW_PARTITION_H
+#define SW_PARTITION_H
+
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_classify.h"
+#include "sw_factor.h"
+
+/* --partition names; weighted is the default. */
+typedef enum {
+  SW_PARTITION_UNKNOWN = 0,
+  SW_PARTITION_M1,        /* slice partition, binary-swap compositing */
+  SW_PARTITION_M2,        /* volume partition, overlapping strips composited */
+  SW_PARTITION_M3,        /* sheared, equal scanline counts, merged */
+  SW_PARTITION_M4,        /* sheared, equal footprint area, merged */
+  SW_PARTITION_WEIGHTED,  /* sheared, measured cost against measured speed, merged */
+  SW_PARTITION_LAST
+} sw_partition_method;
+
+/* "m1" .. "m4", "weighted"; SW_PARTITION_UNKNOWN for anything else. */
+sw_partition_method sw_partition_method_from_name(const char *name);
+/* The name of a method; "unknown" when out of range. */
+const char *sw_partition_method_name(sw_partition_method m);
+
+/* Scanlines [v0, v1) of the intermediate image (or, for slice partitions,
+ * layers [v0, v1)); empty when v0 == v1. */
+typedef struct sw_strip {
+  int v0, v1;
+} sw_strip;
+
+/* ---- The compositor's clipping arithmetic ----
+ *
+ * These reproduce composite.c's expressions operation for operation (see the
+ * report proposing to move them into sw_composite.h and have composite.c use
+ * them); test_partition checks them against sw_composite_stats.run_pixels.
+ */
+
+/* Position in the slab of sub-sample m (0 at slice k, 1 at slice k+1), in ray
+ * order; 0 for depth-1 encodings. */
+static inline double
+sw_partition_fk(const sw_factor *f, int depth, int nsub, int m)
+{
+  return depth == 1 ? 0.0 : (f->k_step > 0 ? (double)m / nsub : 1.0 - (double)m / nsub);
+}
+
+/* Samples per layer: substeps for slabs (plus the closing slice on the last
+ * layer in ray order), one for slices. */
+static inline int
+sw_partition_nsamp(int depth, int substeps, int last)
+{
+  return depth == 1 ? 1 : substeps + (last != 0);
+}
+
+/* Cell row that scanline v samples in a plane whose vertical offset is o1
+ * (place->o[1] + fk * f->sh[1]) and pixel-to-index step inv1, or -1 when it
+ * samples none; row nj-1 is the doubled last row, hit only exactly. */
+static inline long
+sw_partition_row_at(long v, double inv1, double o1, long nj)
+{
+  double y = (double)v * inv1 + o1;
+  long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
+  double wjd = y - (double)r;
+  if (r < 0 || r > nj - 1 || (r == nj - 1 && wjd > SW_FACTOR_SNAP))
+    return -1;
+  return r;
+}
+
+/* Pixels [*ua, *ub] of a W-pixel scanline whose positions fall in cells
+ * c0..c1 (c1 clamped to ni-1 first; closed at the last sample) in a plane of
+ * horizontal offset o0 and scale S0; returns the pixel count, 0 if none. */
+static inline uint32_t
+sw_partition_run_span(long c0, long c1, long ni, double o0, double S0, uint32_t W,
+                      uint32_t *ua, uint32_t *ub)
+{
+  if (c1 > ni - 1)
+    c1 = ni - 1;
+  double ua_d = ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
+  double ub_d = c1 == ni - 1 ? floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
+                             : ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1.0;
+  if (ua_d < 0.0)
+    ua_d = 0.0;
+  if (ub_d > (double)W - 1.0)
+    ub_d = (double)W - 1.0;
+  if (ua_d > ub_d)
+    return 0;
+  *ua = (uint32_t)ua_d;
+  *ub = (uint32_t)ub_d;
+  return (uint32_t)(ub_d - ua_d) + 1;
+}
+
+/* ---- Cost and data of a strip ---- */
+
+/* cost[v], v < f->height: the samples the compositor takes on scanline v
+ * without early termination (sum over layers and sub-samples of the pixels
+ * of the runs of the row it hits): sw_composite_stats.run_pixels of that
+ * scanline alone.  substeps as in sw_composite_job (ignored at depth 1). */
+void sw_partition_costs(const sw_encoding *e, const sw_factor *f, const sw_slice_place *place,
+                        int substeps, double *cost);
+
+/* cost[k], k < e->layers, by layer index: the same samples summed per layer. */
+void sw_partition_layer_costs(const sw_encoding *e, const sw_factor *f,
+                              const sw_slice_place *place, int substeps, double *cost);
+
+/* Sets need[row] (e->nrows entries, row = layer * n[1] + j) to 1 for every
+ * non-empty row that scanlines [v0, v1) read and to 0 otherwise; returns the
+ * number of rows marked.  An encoding holding the marked rows (others empty)
+ * renders [v0, v1) exactly as the full one. */
+size_t sw_partition_rows_for_strip(const sw_encoding *e, const sw_factor *f,
+                                   const sw_slice_place *place, int substeps, int v0, int v1,
+                                   uint8_t *need);
+
+/* missing[i] = need[i] && !has[i] over nrows rows; returns how many.  has is
+ * not updated: the caller sets it once the rows are sent. */
+size_t sw_partition_rows_missing(uint8_t *missing, const uint8_t *need, const uint8_t *has,
+                                 size_t nrows);
+
+/* ---- Strip partitions ---- */
+
+/* m3: p strips of equal scanline counts (within one) over height scanlines. */
+int sw_partition_equal(sw_strip *out, int p, int height);
+
+/* Weighted: p contiguous strips over n items (scanlines) in order, worker w's
+ * cost sum ~ total * speed[w] / sum(speed).  Each boundary is the prefix
+ * nearest its target (so every share is off by at most half an item's cost);
+ * in a run of zero-cost items the boundary takes its middle.  A worker of
+ * speed 0 gets an empty strip; all-zero costs count every item as 1.  cost
+ * NULL means unit costs, speed NULL equal speeds.  Returns SW_EINVAL for
+ * p < 1, n < 0, a negative or non-finite cost or speed, or no positive speed. */
+int sw_partition_weighted(sw_strip *out, int p, const double *cost, int n, const double *speed);
+
+/* 0 if strips out[0..p) are in order, contiguous and cover [0, height)
+ * exactly once (empty strips allowed); SW_EINVAL otherwise. */
+int sw_strips_check(const sw_strip *s, int p, int height);
+/* The same for n strips in any order (e.g. as they arrive). */
+int sw_strips_cover_once(const sw_strip *s, size_t n, int height);
+
+/* m4's geometry, per scanline (f->height entries). */
+typedef enum {
+  SW_FOOTPRINT_UNKNOWN = 0,
+  /* The paper's area: samples the compositor would take if every cell of the
+   * box were stored (uniform density): slices over the scanline x row width. */
+  SW_FOOTPRINT_DENSITY,
+  /* The width of the footprint on the intermediate image: extent in pixels
+   * of the union of the sample planes' rectangles over the scanline. */
+  SW_FOOTPRINT_EXTENT,
+  SW_FOOTPRINT_LAST
+} sw_footprint_kind;
+
+/* area[v] for the layers and depth of e (its rows are not read).  m4 is
+ * sw_partition_weighted(out, p, area, f->height, NULL) on the DENSITY area. */
+void sw_partition_footprint(const sw_encoding *e, const sw_factor *f,
+                            const sw_slice_place *place, int substeps, sw_footprint_kind kind,
+                            double *area);
+
+/* The paper's parameters for a view: n the slice width along v in pixels,
+ * t = tan theta the total shift along v over the slices, in units of n. */
+void sw_m4_params(const sw_factor *f, double *n, double *t);
+/* Exact equal-area strip sizes (p of them, along the image axis, summing to
+ * n (1 + |t|)) for the paper's parallelogram. */
+void sw_m4_exact_sizes(double *size, int p, double n, double t);
+/* The paper's case for (p, t): 1, 2 (t within 1e-9 of cbrt(2/p)) or 3. */
+int sw_m4_paper_case(int p, double t);
+/* Sizes from formulas (1)-(7) as printed, in strip order: case 1
+ * [(1), (2), (3) x (p-4), (2), (1)], case 2 [(4), (5) x (p-2), (4)], case 3
+ * [(6), (7) x (p-2), (6)]; p = 1 is the whole footprint.  Returns SW_ERANGE
+ * where they are undefined (a division by zero, or fewer strips than the
+ * case's parts), SW_EINVAL for p < 1. */
+int sw_m4_paper_sizes(double *size, int p, double n, double t);
+
+/* ---- Worker speed ----
+ *
+ * A speed is samples (sw_partition_costs units) per millisecond of render
+ * time; <= 0 means not measured yet.  When a worker joins, the coordinator
+ * has it render a calibration frame and passes its speed 0, so the first
+ * measurement is taken as is; every later frame's strip moves the estimate by
+ * alpha (SW_SPEED_ALPHA unless 0 < alpha <= 1) toward samples / ms.  A strip
+ * with no samples or no measurable time carries no information and changes
+ * nothing.  Only ratios matter to sw_partition_weighted.
+ */
+#define SW_SPEED_ALPHA 0.3
+void sw_speed_update(double *speed, double samples, double ms, double alpha);
+
+/* ---- Merging strips ---- */
+
+/* Copies strip rows [v0, v1) (contiguous, width * channels floats each) into
+ * rows v0 .. v1-1 of inter.  Merge only: the strips do not overlap. */
+void sw_partition_merge_strip(float *inter, int width, int channels, int v0, int v1,
+                              const float *strip);
+
+/* ---- m1 and m2: partial images and "over" ----
+ *
+ * A partial image is premultiplied colour C (channels per pixel) and opacity
+ * A (one per pixel).  front over back: C = Cf + (1 - Af) Cb, A = Af + (1 - Af) Ab.
+ * "over" is associative but not commutative: the front is the partial nearer
+ * the eye.  Partials are exact only without early termination (stop_alpha 1).
+ */
+
+/* dst = front over back for npix pixels; dst may be front or back. */
+void sw_partition_over(float *dst_c, float *dst_a, const float *fc, const float *fa,
+                       const float *bc, const float *ba, size_t npix, int channels);
+/* The same on rows [v0, v1) of full width-wide images. */
+void sw_partition_over_rows(float *dst_c, float *dst_a, const float *fc, const float *fa,
+                            const float *bc, const float *ba, int width, int channels, int v0,
+                            int v1);
+
+/* m1: p contiguous layer ranges (out[w].v0/v1 are layer indices), out[0]
+ * nearest the eye (k_step as in sw_factor), balancing layer_cost (e->layers
+ * entries by layer index, NULL for equal layers) against speed (NULL for
+ * equal).  Errors as sw_partition_weighted. */
+int sw_partition_slices(sw_strip *out, int p, int nlayers, int k_step, const double *layer_cost,
+                        const double *speed);
+
+/* Binary swap among p = 2^m workers, worker w holding slice range w (0 the
+ * front).  In round r (0 <= r < m) w exchanges with partner w ^ (1 << r):
+ * both split their current region (the same rows) in halves, the worker whose
+ * bit r is 0 keeps the first half and is the front (its group of layers is
+ * nearer the eye), the other keeps the second; each sends the half it does
+ * not keep and composites the half it receives with its own, in that order.
+ * After m rounds worker w owns region bitreverse(w) of p, disjoint. */
+typedef struct sw_bswap_step {
+  int partner;
+  int front;       /* 1: w's partial goes over the partner's */
+  sw_strip keep;   /* rows w keeps and composites this round */
+  sw_strip send;   /* rows w sends to the partner */
+} sw_bswap_step;
+
+/* m for p = 2^m, or SW_EINVAL when p is not a power of two. */
+int sw_bswap_rounds(int p);
+/* Round r's step for worker w over an image of height rows; SW_EINVAL for a
+ * bad p, w or r. */
+int sw_bswap_step_at(sw_bswap_step *out, int p, int height, int w, int r);
+/* w's region after `rounds` rounds (0: the whole image). */
+int sw_bswap_region(sw_strip *out, int p, int height, int w, int rounds);
+
+/* m2: worker w holds cell rows [j0, j1) of every layer.  The scanlines whose
+ * rays sample any of those rows (its partial image; neighbours overlap by
+ * the shear), or an empty strip. */
+void sw_partition_volume_strip(sw_strip *out, const sw_encoding *e, const sw_factor *f,
+                               const sw_slice_place *place, int substeps, int j0, int j1);
+/* Compositing order of p workers holding ascending j ranges: order[0] is the
+ * front.  A ray meets the rows in order of increasing j when
+ * sh[1] * k_step > 0, of decreasing j when it is negative. */
+void sw_partition_volume_order(int *order, int p, const sw_factor *f);
+
+#endif

@@ -1,0 +1,1347 @@
+/* proto.c: the cluster wire protocol (sw_proto.h): framing, the bounded
+ * reader, per-message encoders and validating decoders, zlib bodies with a
+ * hard inflate cap, the connection state machine and the stream decoder. */
+#include "sw_proto.h"
+
+#include <limits.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <zlib.h>
+
+/* ---- Type table ------------------------------------------------------------ */
+
+#define W SW_PROTO_FROM_WORKER
+#define C SW_PROTO_FROM_COORDINATOR
+#define MIB (1024u * 1024u)
+
+/* Fixed parts of the variable-length payloads. */
+#define HELLO_FIXED 15u    /* u16 version, u8 len, u16 cores, u16 threads, f64 slow */
+#define SCENE_FIXED 86u
+#define ROWS_FIXED 24u
+#define DROP_FIXED 8u
+#define FRAME_FIXED 40u
+#define STRIP_FIXED 32u
+#define ERROR_FIXED 6u
+
+static const struct {
+  const char *name;
+  int dir;
+  uint32_t min, max;
+} sw__msg_info[SW_MSG_LAST] = {
+  [SW_MSG_UNKNOWN] = { "UNKNOWN", 0, 0, 0 },
+  [SW_MSG_HELLO] = { "HELLO", W, HELLO_FIXED + 1, 256 },
+  [SW_MSG_CHALLENGE] = { "CHALLENGE", C, SW_PROTO_NONCE_SIZE, SW_PROTO_NONCE_SIZE },
+  [SW_MSG_AUTH] = { "AUTH", W, SW_PROTO_MAC_SIZE, SW_PROTO_MAC_SIZE },
+  [SW_MSG_AUTH_OK] = { "AUTH_OK", C, 0, 0 },
+  [SW_MSG_AUTH_FAIL] = { "AUTH_FAIL", C, 0, 0 },
+  [SW_MSG_SCENE] = { "SCENE", C, SCENE_FIXED, 2 * MIB },
+  [SW_MSG_ROWS] = { "ROWS", C, ROWS_FIXED, 1024 * MIB },
+  [SW_MSG_DROP_ROWS] = { "DROP_ROWS", C, DROP_FIXED, 64 * MIB },
+  [SW_MSG_FRAME] = { "FRAME", C, FRAME_FIXED, 1 * MIB },
+  [SW_MSG_STRIP] = { "STRIP", W, STRIP_FIXED, 256 * MIB },
+  [SW_MSG_HEARTBEAT] = { "HEARTBEAT", W | C, 16, 16 },
+  [SW_MSG_CALIBRATE] = { "CALIBRATE", C, 36, 36 },
+  [SW_MSG_CALIBRATE_RESULT] = { "CALIBRATE_RESULT", W, 16, 16 },
+  [SW_MSG_ERROR] = { "ERROR", W | C, ERROR_FIXED, ERROR_FIXED + SW_PROTO_TEXT_MAX },
+  [SW_MSG_BYE] = { "BYE", W | C, 0, 0 },
+};
+
+#undef W
+#undef C
+
+static int
+sw__type_ok(int type)
+{
+  return type > SW_MSG_UNKNOWN && type < SW_MSG_LAST;
+}
+
+const char *
+sw_msg_name(int type)
+{
+  return sw__type_ok(type) ? sw__msg_info[type].name : "UNKNOWN";
+}
+
+uint32_t
+sw_proto_max_payload(int type)
+{
+  return sw__type_ok(type) ? sw__msg_info[type].max : 0;
+}
+
+uint32_t
+sw_proto_min_payload(int type)
+{
+  return sw__type_ok(type) ? sw__msg_info[type].min : 0;
+}
+
+int
+sw_proto_direction(int type)
+{
+  return sw__type_ok(type) ? sw__msg_info[type].dir : 0;
+}
+
+/* ---- Little-endian loads and stores ---------------------------------------- */
+
+static uint16_t
+sw__ld16(const uint8_t *p)
+{
+  return (uint16_t)(p[0] | (unsigned)p[1] << 8);
+}
+
+static uint32_t
+sw__ld32(const uint8_t *p)
+{
+  return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+static uint64_t
+sw__ld64(const uint8_t *p)
+{
+  return (uint64_t)sw__ld32(p) | (uint64_t)sw__ld32(p + 4) << 32;
+}
+
+static void
+sw__st16(uint8_t *p, uint16_t v)
+{
+  p[0] = (uint8_t)v;
+  p[1] = (uint8_t)(v >> 8);
+}
+
+static void
+sw__st32(uint8_t *p, uint32_t v)
+{
+  for (int i = 0; i < 4; i++)
+    p[i] = (uint8_t)(v >> (8 * i));
+}
+
+static void
+sw__st64(uint8_t *p, uint64_t v)
+{
+  sw__st32(p, (uint32_t)v);
+  sw__st32(p + 4, (uint32_t)(v >> 32));
+}
+
+static uint32_t
+sw__f32_bits(float f)
+{
+  uint32_t u;
+  memcpy(&u, &f, sizeof u);
+  return u;
+}
+
+static float
+sw__bits_f32(uint32_t u)
+{
+  float f;
+  memcpy(&f, &u, sizeof f);
+  return f;
+}
+
+/* ---- Header ---------------------------------------------------------------- */
+
+int
+sw_proto_parse_header(const uint8_t hdr[SW_PROTO_HEADER_SIZE], sw_msg_header *out,
+                      sw_diag *diag)
+{
+  sw_msg_header h;
+  h.magic = sw__ld32(hdr);
+  h.version = sw__ld16(hdr + 4);
+  h.type = sw__ld16(hdr + 6);
+  h.length = sw__ld32(hdr + 8);
+  h.id = sw__ld32(hdr + 12);
+  if (h.magic != SW_PROTO_MAGIC)
+    return sw_diag_set(diag, SW_EPROTO, "proto: bad magic 0x%08x (not a shearwarp peer)",
+                       (unsigned)h.magic);
+  if (h.version != SW_PROTO_VERSION)
+    return sw_diag_set(diag, SW_EPROTO, "proto: protocol version %u, this end speaks %d",
+                       (unsigned)h.version, SW_PROTO_VERSION);
+  if (!sw__type_ok(h.type))
+    return sw_diag_set(diag, SW_EPARSE, "proto: unknown message type %u", (unsigned)h.type);
+  if (h.length > sw__msg_info[h.type].max)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: %s declares %lu payload bytes, at most %lu",
+                       sw__msg_info[h.type].name, (unsigned long)h.length,
+                       (unsigned long)sw__msg_info[h.type].max);
+  if (h.length < sw__msg_info[h.type].min)
+    return sw_diag_set(diag, SW_EPARSE, "proto: %s declares %lu payload bytes, at least %lu",
+                       sw__msg_info[h.type].name, (unsigned long)h.length,
+                       (unsigned long)sw__msg_info[h.type].min);
+  *out = h;
+  return 0;
+}
+
+/* ---- Writer ---------------------------------------------------------------- */
+
+void
+sw_msgbuf_init(sw_msgbuf *b)
+{
+  memset(b, 0, sizeof *b);
+}
+
+void
+sw_msgbuf_free(sw_msgbuf *b)
+{
+  free(b->p);
+  memset(b, 0, sizeof *b);
+}
+
+void
+sw_msgbuf_clear(sw_msgbuf *b)
+{
+  b->n = 0;
+  b->start = 0;
+  b->open = 0;
+  b->err = 0;
+}
+
+int
+sw_msgbuf_reserve(sw_msgbuf *b, size_t extra)
+{
+  size_t need;
+  if (sw_size_add(&need, b->n, extra))
+    return SW_ETOOBIG;
+  if (need <= b->cap)
+    return 0;
+  size_t cap = b->cap ? b->cap : 256;
+  while (cap < need)
+    cap = cap > SIZE_MAX / 2 ? need : cap * 2;
+  uint8_t *p = realloc(b->p, cap);
+  if (p == NULL)
+    return SW_ENOMEM;
+  b->p = p;
+  b->cap = cap;
+  return 0;
+}
+
+/* Room for n more bytes of the open message, or the sticky error. */
+static uint8_t *
+sw__put(sw_msgbuf *b, size_t n)
+{
+  if (b->err)
+    return NULL;
+  if (!b->open) {
+    b->err = SW_EINVAL;
+    return NULL;
+  }
+  int err = sw_msgbuf_reserve(b, n);
+  if (err) {
+    b->err = err;
+    return NULL;
+  }
+  uint8_t *p = b->p + b->n;
+  b->n += n;
+  return p;
+}
+
+int
+sw_proto_begin(sw_msgbuf *b, int type, uint32_t id)
+{
+  if (b->open)
+    sw_proto_abort(b);
+  if (!sw__type_ok(type))
+    return SW_EINVAL;
+  int err = sw_msgbuf_reserve(b, SW_PROTO_HEADER_SIZE);
+  if (err)
+    return err;
+  b->start = b->n;
+  b->open = 1;
+  b->err = 0;
+  uint8_t *p = b->p + b->n;
+  sw__st32(p, SW_PROTO_MAGIC);
+  sw__st16(p + 4, SW_PROTO_VERSION);
+  sw__st16(p + 6, (uint16_t)type);
+  sw__st32(p + 8, 0);
+  sw__st32(p + 12, id);
+  b->n += SW_PROTO_HEADER_SIZE;
+  return 0;
+}
+
+int
+sw_proto_put_u8(sw_msgbuf *b, uint8_t v)
+{
+  uint8_t *p = sw__put(b, 1);
+  if (p)
+    p[0] = v;
+  return b->err;
+}
+
+int
+sw_proto_put_u16(sw_msgbuf *b, uint16_t v)
+{
+  uint8_t *p = sw__put(b, 2);
+  if (p)
+    sw__st16(p, v);
+  return b->err;
+}
+
+int
+sw_proto_put_u32(sw_msgbuf *b, uint32_t v)
+{
+  uint8_t *p = sw__put(b, 4);
+  if (p)
+    sw__st32(p, v);
+  return b->err;
+}
+
+int
+sw_proto_put_u64(sw_msgbuf *b, uint64_t v)
+{
+  uint8_t *p = sw__put(b, 8);
+  if (p)
+    sw__st64(p, v);
+  return b->err;
+}
+
+int
+sw_proto_put_i32(sw_msgbuf *b, int32_t v)
+{
+  return sw_proto_put_u32(b, (uint32_t)v);
+}
+
+int
+sw_proto_put_f32(sw_msgbuf *b, float v)
+{
+  return sw_proto_put_u32(b, sw__f32_bits(v));
+}
+
+int
+sw_proto_put_f64(sw_msgbuf *b, double v)
+{
+  uint64_t u;
+  memcpy(&u, &v, sizeof u);
+  return sw_proto_put_u64(b, u);
+}
+
+int
+sw_proto_put_bytes(sw_msgbuf *b, const void *src, size_t n)
+{
+  uint8_t *p = sw__put(b, n);
+  if (p && n)
+    memcpy(p, src, n);
+  return b->err;
+}
+
+void
+sw_proto_abort(sw_msgbuf *b)
+{
+  if (b->open)
+    b->n = b->start;
+  b->open = 0;
+  b->err = 0;
+}
+
+int
+sw_proto_finish(sw_msgbuf *b, sw_diag *diag)
+{
+  if (!b->open)
+    return sw_diag_set(diag, SW_EINVAL, "proto: finish without begin");
+  int err = b->err;
+  uint8_t *h = b->p + b->start;
+  int type = sw__ld16(h + 6);
+  size_t len = b->n - b->start - SW_PROTO_HEADER_SIZE;
+  if (err) {
+    sw_proto_abort(b);
+    return sw_diag_set(diag, err, "proto: building %s: %s", sw_msg_name(type),
+                       sw_strerror(err));
+  }
+  if (len > sw__msg_info[type].max || len < sw__msg_info[type].min) {
+    sw_proto_abort(b);
+    return sw_diag_set(diag, len > sw__msg_info[type].max ? SW_ETOOBIG : SW_EINVAL,
+                       "proto: %s payload of %zu bytes is outside [%lu, %lu]",
+                       sw_msg_name(type), len, (unsigned long)sw__msg_info[type].min,
+                       (unsigned long)sw__msg_info[type].max);
+  }
+  sw__st32(h + 8, (uint32_t)len);
+  b->open = 0;
+  return 0;
+}
+
+/* ---- Reader ---------------------------------------------------------------- */
+
+void
+sw_rd_init(sw_rd *r, const void *p, size_t n)
+{
+  r->p = p;
+  r->n = n;
+  r->off = 0;
+  r->err = 0;
+}
+
+size_t
+sw_rd_left(const sw_rd *r)
+{
+  return r->err ? 0 : r->n - r->off;
+}
+
+const uint8_t *
+sw_proto_get_ptr(sw_rd *r, size_t n)
+{
+  if (r->err)
+    return NULL;
+  if (n > r->n - r->off) {
+    r->err = SW_ETRUNC;
+    return NULL;
+  }
+  const uint8_t *p = r->p + r->off;
+  r->off += n;
+  return p;
+}
+
+int
+sw_proto_get_u8(sw_rd *r, uint8_t *v)
+{
+  const uint8_t *p = sw_proto_get_ptr(r, 1);
+  *v = p ? p[0] : 0;
+  return r->err;
+}
+
+int
+sw_proto_get_u16(sw_rd *r, uint16_t *v)
+{
+  const uint8_t *p = sw_proto_get_ptr(r, 2);
+  *v = p ? sw__ld16(p) : 0;
+  return r->err;
+}
+
+int
+sw_proto_get_u32(sw_rd *r, uint32_t *v)
+{
+  const uint8_t *p = sw_proto_get_ptr(r, 4);
+  *v = p ? sw__ld32(p) : 0;
+  return r->err;
+}
+
+int
+sw_proto_get_u64(sw_rd *r, uint64_t *v)
+{
+  const uint8_t *p = sw_proto_get_ptr(r, 8);
+  *v = p ? sw__ld64(p) : 0;
+  return r->err;
+}
+
+int
+sw_proto_get_i32(sw_rd *r, int32_t *v)
+{
+  uint32_t u;
+  sw_proto_get_u32(r, &u);
+  /* Two's complement without implementation-defined conversion. */
+  *v = u <= INT32_MAX ? (int32_t)u : (int32_t)(u - 2147483648u) - INT32_MAX - 1;
+  return r->err;
+}
+
+int
+sw_proto_get_f32(sw_rd *r, float *v)
+{
+  uint32_t u;
+  sw_proto_get_u32(r, &u);
+  *v = sw__bits_f32(u);
+  return r->err;
+}
+
+int
+sw_proto_get_f64(sw_rd *r, double *v)
+{
+  uint64_t u;
+  sw_proto_get_u64(r, &u);
+  memcpy(v, &u, sizeof *v);
+  return r->err;
+}
+
+int
+sw_proto_get_bytes(sw_rd *r, void *out, size_t n)
+{
+  const uint8_t *p = sw_proto_get_ptr(r, n);
+  if (p && n)
+    memcpy(out, p, n);
+  else if (n)
+    memset(out, 0, n);
+  return r->err;
+}
+
+/* Decoders end here: a short payload is SW_ETRUNC, a long one SW_EPARSE. */
+static int
+sw__rd_end(const sw_rd *r, const char *what, sw_diag *diag)
+{
+  if (r->err)
+    return sw_diag_set(diag, r->err, "proto: %s payload ends early (%zu bytes)", what, r->n);
+  if (r->off != r->n)
+    return sw_diag_set(diag, SW_EPARSE, "proto: %s has %zu trailing bytes", what,
+                       r->n - r->off);
+  return 0;
+}
+
+/* Printable ASCII only: names and error texts go to logs. */
+static int
+sw__text_ok(const uint8_t *p, size_t n)
+{
+  for (size_t i = 0; i < n; i++)
+    if (p[i] < 0x20 || p[i] > 0x7e)
+      return 0;
+  return 1;
+}
+
+/* ---- zlib bodies ----------------------------------------------------------- */
+
+/* Streams little-endian values through deflate into a message buffer. */
+typedef struct sw__zw {
+  z_stream z;
+  sw_msgbuf *b;
+  uint8_t tmp[16384];
+  size_t tn;
+  int err;
+  int live;
+} sw__zw;
+
+static int
+sw__zw_init(sw__zw *w, sw_msgbuf *b, int level)
+{
+  memset(&w->z, 0, sizeof w->z);
+  w->b = b;
+  w->tn = 0;
+  w->err = 0;
+  w->live = 0;
+  if (level < -1 || level > 9)
+    return w->err = SW_EINVAL;
+  if (deflateInit(&w->z, level) != Z_OK)
+    return w->err = SW_ENOMEM;
+  w->live = 1;
+  return 0;
+}
+
+static void
+sw__zw_end(sw__zw *w)
+{
+  if (w->live)
+    deflateEnd(&w->z);
+  w->live = 0;
+}
+
+/* Deflates the staged bytes (and finishes the stream when `final`). */
+static int
+sw__zw_flush(sw__zw *w, int final)
+{
+  if (w->err)
+    return w->err;
+  sw_msgbuf *b = w->b;
+  w->z.next_in = w->tmp;
+  w->z.avail_in = (uInt)w->tn;
+  for (;;) {
+    int err = sw_msgbuf_reserve(b, 65536);
+    if (err)
+      return w->err = b->err = err;
+    size_t room = b->cap - b->n;
+    if (room > UINT_MAX)
+      room = UINT_MAX;
+    w->z.next_out = b->p + b->n;
+    w->z.avail_out = (uInt)room;
+    int ret = deflate(&w->z, final ? Z_FINISH : Z_NO_FLUSH);
+    b->n += room - w->z.avail_out;
+    if (ret == Z_STREAM_END)
+      break;
+    if (ret != Z_OK && ret != Z_BUF_ERROR)
+      return w->err = b->err = SW_EINVAL;
+    if (!final && w->z.avail_in == 0)
+      break;
+  }
+  w->tn = 0;
+  return 0;
+}
+
+static uint8_t *
+sw__zw_room(sw__zw *w, size_t n)
+{
+  if (w->tn + n > sizeof w->tmp && sw__zw_flush(w, 0))
+    return NULL;
+  if (w->err)
+    return NULL;
+  uint8_t *p = w->tmp + w->tn;
+  w->tn += n;
+  return p;
+}
+
+static void
+sw__zw_u16(sw__zw *w, uint16_t v)
+{
+  uint8_t *p = sw__zw_room(w, 2);
+  if (p)
+    sw__st16(p, v);
+}
+
+static void
+sw__zw_u32(sw__zw *w, uint32_t v)
+{
+  uint8_t *p = sw__zw_room(w, 4);
+  if (p)
+    sw__st32(p, v);
+}
+
+static void
+sw__zw_f32(sw__zw *w, float v)
+{
+  sw__zw_u32(w, sw__f32_bits(v));
+}
+
+/* Inflates exactly `want` bytes from src into a fresh buffer.  The buffer
+ * grows with the output actually produced (never beyond want + 1, the one
+ * extra byte detecting a stream that inflates past what the fields imply),
+ * so a small hostile stream cannot make us allocate its declared size. */
+static int
+sw__inflate(uint8_t **out, size_t want, const uint8_t *src, size_t n,
+            const char *what, sw_diag *diag)
+{
+  *out = NULL;
+  /* Deflate cannot expand more than about 1032:1; a body declaring more is
+   * lying, and we refuse before allocating. */
+  if (want / 1032 > n + 64)
+    return sw_diag_set(diag, SW_EPARSE,
+                       "proto: %s declares %zu inflated bytes from a %zu-byte body",
+                       what, want, n);
+  if (n > UINT_MAX || want >= SIZE_MAX)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: %s body too large", what);
+  z_stream z;
+  memset(&z, 0, sizeof z);
+  if (inflateInit(&z) != Z_OK)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: %s: inflateInit failed", what);
+  size_t limit = want + 1;
+  size_t cap = 4 * n + 65536;
+  if (cap > limit)
+    cap = limit;
+  uint8_t *buf = malloc(cap);
+  int err = 0;
+  size_t got = 0;
+  if (buf == NULL) {
+    err = sw_diag_set(diag, SW_ENOMEM, "proto: %s: out of memory", what);
+    goto done;
+  }
+  z.next_in = (Bytef *)(uintptr_t)src;   /* zlib does not write its input */
+  z.avail_in = (uInt)n;
+  for (;;) {
+    if (got == cap) {
+      if (cap == limit) {
+        err = sw_diag_set(diag, SW_ETOOBIG, "proto: %s inflates past its %zu declared bytes",
+                          what, want);
+        goto done;
+      }
+      size_t ncap = cap > limit / 2 ? limit : 2 * cap;
+      uint8_t *nb = realloc(buf, ncap);
+      if (nb == NULL) {
+        err = sw_diag_set(diag, SW_ENOMEM, "proto: %s: out of memory", what);
+        goto done;
+      }
+      buf = nb;
+      cap = ncap;
+    }
+    size_t room = cap - got;
+    if (room > UINT_MAX)
+      room = UINT_MAX;
+    z.next_out = buf + got;
+    z.avail_out = (uInt)room;
+    int ret = inflate(&z, Z_NO_FLUSH);
+    got += room - z.avail_out;
+    if (ret == Z_STREAM_END)
+      break;
+    if (ret == Z_OK)
+      continue;
+    if (ret == Z_BUF_ERROR && z.avail_in == 0) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: %s compressed body ends early", what);
+      goto done;
+    }
+    if (ret == Z_BUF_ERROR)
+      continue;   /* output full: grow and retry */
+    err = sw_diag_set(diag, ret == Z_MEM_ERROR ? SW_ENOMEM : SW_EPARSE,
+                      "proto: %s compressed body is corrupt (%s)", what,
+                      z.msg ? z.msg : "zlib error");
+    goto done;
+  }
+  if (got > want) {
+    err = sw_diag_set(diag, SW_ETOOBIG, "proto: %s inflates past its %zu declared bytes",
+                      what, want);
+  } else if (got < want) {
+    err = sw_diag_set(diag, SW_EPARSE, "proto: %s inflates to %zu bytes, %zu declared",
+                      what, got, want);
+  } else if (z.avail_in != 0) {
+    err = sw_diag_set(diag, SW_EPARSE, "proto: %s has %u bytes after its compressed body",
+                      what, (unsigned)z.avail_in);
+  }
+done:
+  inflateEnd(&z);
+  if (err) {
+    free(buf);
+    return err;
+  }
+  *out = buf;
+  return 0;
+}
+
+/* ---- HELLO, CHALLENGE, AUTH, empty ------------------------------------------ */
+
+static int
+sw__finish(sw_msgbuf *b, sw_diag *diag)
+{
+  return sw_proto_finish(b, diag);
+}
+
+int
+sw_proto_encode_hello(sw_msgbuf *b, uint32_t id, const sw_msg_hello *m, sw_diag *diag)
+{
+  size_t len = strnlen(m->name, sizeof m->name);
+  if (len == 0 || len > SW_PROTO_NAME_MAX || !sw__text_ok((const uint8_t *)m->name, len))
+    return sw_diag_set(diag, SW_EINVAL, "proto: HELLO name must be 1..%d printable bytes",
+                       SW_PROTO_NAME_MAX);
+  int err = sw_proto_begin(b, SW_MSG_HELLO, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: HELLO: %s", sw_strerror(err));
+  sw_proto_put_u16(b, m->version);
+  sw_proto_put_u8(b, (uint8_t)len);
+  sw_proto_put_bytes(b, m->name, len);
+  sw_proto_put_u16(b, m->cores);
+  sw_proto_put_u16(b, m->threads);
+  sw_proto_put_f64(b, m->slow);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_hello(sw_msg_hello *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t len = 0;
+  sw_proto_get_u16(&r, &out->version);
+  sw_proto_get_u8(&r, &len);
+  if (!r.err && (len == 0 || len > SW_PROTO_NAME_MAX))
+    return sw_diag_set(diag, SW_EPARSE, "proto: HELLO name of %u bytes (1..%d)",
+                       (unsigned)len, SW_PROTO_NAME_MAX);
+  const uint8_t *name = sw_proto_get_ptr(&r, len);
+  sw_proto_get_u16(&r, &out->cores);
+  sw_proto_get_u16(&r, &out->threads);
+  sw_proto_get_f64(&r, &out->slow);
+  int err = sw__rd_end(&r, "HELLO", diag);
+  if (err)
+    return err;
+  if (!sw__text_ok(name, len))
+    return sw_diag_set(diag, SW_EPARSE, "proto: HELLO name has non-printable bytes");
+  memcpy(out->name, name, len);
+  out->name[len] = '\0';
+  if (out->version != SW_PROTO_VERSION)
+    return sw_diag_set(diag, SW_EPROTO, "proto: HELLO from protocol version %u",
+                       (unsigned)out->version);
+  if (out->cores == 0 || out->threads == 0)
+    return sw_diag_set(diag, SW_ERANGE, "proto: HELLO with %u cores, %u threads",
+                       (unsigned)out->cores, (unsigned)out->threads);
+  if (!(out->slow >= 1.0 && out->slow <= 1000.0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: HELLO slow factor %g outside [1, 1000]",
+                       out->slow);
+  return 0;
+}
+
+static int
+sw__encode_fixed(sw_msgbuf *b, int type, uint32_t id, const void *p, size_t n,
+                 sw_diag *diag)
+{
+  int err = sw_proto_begin(b, type, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: %s: %s", sw_msg_name(type), sw_strerror(err));
+  sw_proto_put_bytes(b, p, n);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_encode_challenge(sw_msgbuf *b, uint32_t id, const sw_msg_challenge *m, sw_diag *diag)
+{
+  return sw__encode_fixed(b, SW_MSG_CHALLENGE, id, m->nonce, sizeof m->nonce, diag);
+}
+
+int
+sw_proto_encode_auth(sw_msgbuf *b, uint32_t id, const sw_msg_auth *m, sw_diag *diag)
+{
+  return sw__encode_fixed(b, SW_MSG_AUTH, id, m->mac, sizeof m->mac, diag);
+}
+
+int
+sw_proto_encode_empty(sw_msgbuf *b, int type, uint32_t id, sw_diag *diag)
+{
+  if (type != SW_MSG_AUTH_OK && type != SW_MSG_AUTH_FAIL && type != SW_MSG_BYE)
+    return sw_diag_set(diag, SW_EINVAL, "proto: %s is not an empty message",
+                       sw_msg_name(type));
+  return sw__encode_fixed(b, type, id, NULL, 0, diag);
+}
+
+int
+sw_proto_decode_challenge(sw_msg_challenge *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
+  return sw__rd_end(&r, "CHALLENGE", diag);
+}
+
+int
+sw_proto_decode_auth(sw_msg_auth *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  sw_proto_get_bytes(&r, out->mac, sizeof out->mac);
+  return sw__rd_end(&r, "AUTH", diag);
+}
+
+/* ---- SCENE ----------------------------------------------------------------- */
+
+void
+sw_msg_scene_set_classifier(sw_msg_scene *m, const sw_classifier *c)
+{
+  m->channels = c->channels;
+  m->bins = (uint32_t)c->bins;
+  m->vmin = c->vmin;
+  m->qscale = c->qscale;
+  m->qmax = c->qmax;
+  m->tscale = c->tscale;
+  m->alpha = c->alpha;
+  m->color = c->color;
+}
+
+/* The scene's scalar checks, shared by the encoder and the decoder. */
+static int
+sw__scene_check(const sw_msg_scene *m, sw_diag *diag)
+{
+  uint64_t voxels = 1;
+  for (int a = 0; a < 3; a++) {
+    if (m->dims[a] < 1 || m->dims[a] > SW_PROTO_MAX_DIM)
+      return sw_diag_set(diag, SW_ERANGE, "proto: SCENE dimension %d is %lu (1..%d)", a,
+                         (unsigned long)m->dims[a], SW_PROTO_MAX_DIM);
+    voxels *= m->dims[a];
+    if (!(isfinite(m->spacing[a]) && m->spacing[a] > 0))
+      return sw_diag_set(diag, SW_ERANGE, "proto: SCENE spacing %d is %g", a, m->spacing[a]);
+  }
+  if (voxels > ((uint64_t)1 << 32))
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: SCENE of %llu voxels",
+                       (unsigned long long)voxels);
+  if (m->type <= SW_TYPE_UNKNOWN || m->type >= SW_TYPE_LAST)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE scalar type %d", (int)m->type);
+  if (m->channels != 1 && m->channels != 3)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE with %d channels", m->channels);
+  if (m->qmax > 65535)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE qmax %lu", (unsigned long)m->qmax);
+  if (m->bins < 1 || m->bins > SW_CLASSIFY_MAX_BINS || (m->qmax == 0) != (m->bins == 1))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE with %lu bins for qmax %lu",
+                       (unsigned long)m->bins, (unsigned long)m->qmax);
+  float ts = m->qmax ? (float)((double)(m->bins - 1) / m->qmax) : 0.0f;
+  if (sw__f32_bits(ts) != sw__f32_bits(m->tscale))
+    return sw_diag_set(diag, SW_EPARSE, "proto: SCENE tscale %.9g, bins and qmax give %.9g",
+                       (double)m->tscale, (double)ts);
+  if (!isfinite(m->vmin) || !(isfinite(m->qscale) && m->qscale > 0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE vmin %g, qscale %g", m->vmin, m->qscale);
+  if ((m->shade != 0 && m->shade != 1) || (m->depth != 1 && m->depth != 2))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE shade %d, depth %d", m->shade, m->depth);
+  if (m->substeps < 1 || m->substeps > 256)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE substeps %d (1..256)", m->substeps);
+  if (!(m->stop_alpha > 0 && m->stop_alpha <= 1))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE stop_alpha %g outside (0, 1]",
+                       m->stop_alpha);
+  if (!(m->supersample >= 1 && m->supersample <= 64))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE supersample %g outside [1, 64]",
+                       m->supersample);
+  return 0;
+}
+
+int
+sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag *diag)
+{
+  int err = sw__scene_check(m, diag);
+  if (err)
+    return err;
+  err = sw_proto_begin(b, SW_MSG_SCENE, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: SCENE: %s", sw_strerror(err));
+  for (int a = 0; a < 3; a++)
+    sw_proto_put_u32(b, m->dims[a]);
+  for (int a = 0; a < 3; a++)
+    sw_proto_put_f64(b, m->spacing[a]);
+  sw_proto_put_u8(b, (uint8_t)m->type);
+  sw_proto_put_u8(b, (uint8_t)m->channels);
+  sw_proto_put_u8(b, (uint8_t)m->shade);
+  sw_proto_put_u8(b, (uint8_t)m->depth);
+  sw_proto_put_u16(b, (uint16_t)m->substeps);
+  sw_proto_put_u32(b, m->bins);
+  sw_proto_put_u32(b, m->qmax);
+  sw_proto_put_f32(b, m->tscale);
+  sw_proto_put_f64(b, m->vmin);
+  sw_proto_put_f64(b, m->qscale);
+  sw_proto_put_f64(b, m->stop_alpha);
+  sw_proto_put_f64(b, m->supersample);
+  sw_msgbuf_reserve(b, (size_t)m->bins * (8 + 4 * (size_t)m->channels));
+  for (uint32_t i = 0; i < m->bins; i++)
+    sw_proto_put_f64(b, m->alpha[i]);
+  for (size_t i = 0; i < (size_t)m->bins * (size_t)m->channels; i++)
+    sw_proto_put_f32(b, m->color[i]);
+  return sw__finish(b, diag);
+}
+
+void
+sw_msg_scene_free(sw_msg_scene *m)
+{
+  free(m->alpha);
+  free(m->color);
+  m->alpha = NULL;
+  m->color = NULL;
+}
+
+int
+sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t type, channels, shade, depth;
+  uint16_t substeps;
+  for (int a = 0; a < 3; a++)
+    sw_proto_get_u32(&r, &out->dims[a]);
+  for (int a = 0; a < 3; a++)
+    sw_proto_get_f64(&r, &out->spacing[a]);
+  sw_proto_get_u8(&r, &type);
+  sw_proto_get_u8(&r, &channels);
+  sw_proto_get_u8(&r, &shade);
+  sw_proto_get_u8(&r, &depth);
+  sw_proto_get_u16(&r, &substeps);
+  sw_proto_get_u32(&r, &out->bins);
+  sw_proto_get_u32(&r, &out->qmax);
+  sw_proto_get_f32(&r, &out->tscale);
+  sw_proto_get_f64(&r, &out->vmin);
+  sw_proto_get_f64(&r, &out->qscale);
+  sw_proto_get_f64(&r, &out->stop_alpha);
+  sw_proto_get_f64(&r, &out->supersample);
+  if (r.err)
+    return sw__rd_end(&r, "SCENE", diag);
+  out->type = (sw_scalar_type)type;
+  out->channels = channels;
+  out->shade = shade;
+  out->depth = depth;
+  out->substeps = substeps;
+  int err = sw__scene_check(out, diag);
+  if (err)
+    return err;
+  size_t tables = (size_t)out->bins * (8 + 4 * (size_t)out->channels);
+  if (sw_rd_left(&r) != tables)
+    return sw_diag_set(diag, sw_rd_left(&r) < tables ? SW_ETRUNC : SW_EPARSE,
+                       "proto: SCENE has %zu table bytes, %lu bins need %zu", sw_rd_left(&r),
+                       (unsigned long)out->bins, tables);
+  out->alpha = malloc((size_t)out->bins * sizeof *out->alpha);
+  out->color = malloc((size_t)out->bins * (size_t)out->channels * sizeof *out->color);
+  if (out->alpha == NULL || out->color == NULL) {
+    sw_msg_scene_free(out);
+    return sw_diag_set(diag, SW_ENOMEM, "proto: SCENE: out of memory");
+  }
+  for (uint32_t i = 0; i < out->bins; i++) {
+    sw_proto_get_f64(&r, &out->alpha[i]);
+    if (!(out->alpha[i] >= 0 && out->alpha[i] <= 1)) {
+      err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE alpha[%lu] = %g", (unsigned long)i,
+                        out->alpha[i]);
+      goto fail;
+    }
+  }
+  for (size_t i = 0; i < (size_t)out->bins * (size_t)out->channels; i++) {
+    sw_proto_get_f32(&r, &out->color[i]);
+    if (!(out->color[i] >= 0 && out->color[i] <= 1)) {
+      err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE color[%zu] = %g", i,
+                        (double)out->color[i]);
+      goto fail;
+    }
+  }
+  err = sw__rd_end(&r, "SCENE", diag);
+  if (err)
+    goto fail;
+  return 0;
+fail:
+  sw_msg_scene_free(out);
+  return err;
+}
+
+int
+sw_proto_scene_classifier(sw_classifier *c, const sw_msg_scene *m, sw_diag *diag)
+{
+  memset(c, 0, sizeof *c);
+  int err = sw__scene_check(m, diag);
+  if (err)
+    return err;
+  if (m->alpha == NULL || m->color == NULL)
+    return sw_diag_set(diag, SW_EINVAL, "proto: scene without tables");
+  size_t bins = m->bins;
+  c->channels = m->channels;
+  c->bins = bins;
+  c->vmin = m->vmin;
+  c->qscale = m->qscale;
+  c->qmax = m->qmax;
+  c->tscale = m->tscale;
+  c->alpha = malloc(bins * sizeof *c->alpha);
+  c->color = malloc(bins * (size_t)c->channels * sizeof *c->color);
+  c->nz_prefix = malloc((bins + 1) * sizeof *c->nz_prefix);
+  c->nz_lo = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_lo);
+  c->nz_hi = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_hi);
+  if (!c->alpha || !c->color || !c->nz_prefix || !c->nz_lo || !c->nz_hi) {
+    sw_classifier_destroy(c);
+    return sw_diag_set(diag, SW_ENOMEM, "proto: out of memory for %zu bins", bins);
+  }
+  memcpy(c->alpha, m->alpha, bins * sizeof *c->alpha);
+  memcpy(c->color, m->color, bins * (size_t)c->channels * sizeof *c->color);
+  c->nz_prefix[0] = 0;
+  for (size_t b = 0; b < bins; b++)
+    c->nz_prefix[b + 1] = c->nz_prefix[b] + (c->alpha[b] > 0.0);
+  /* As sw_classifier_init rounds; the clamp only guards the table bounds. */
+  for (uint32_t q = 0; q <= c->qmax; q++) {
+    uint32_t b = (uint32_t)((float)q * c->tscale + 0.5f);
+    if (b > bins - 1)
+      b = (uint32_t)(bins - 1);
+    c->nz_lo[q] = c->nz_prefix[b];
+    c->nz_hi[q] = c->nz_prefix[b + 1];
+  }
+  return 0;
+}
+
+/* ---- ROWS ------------------------------------------------------------------ */
+
+uint64_t
+sw_proto_rows_nrows(const uint32_t n[3], int depth)
+{
+  if (n[2] < 2 || (depth != 1 && depth != 2))
+    return 0;
+  return (uint64_t)n[1] * (depth == 1 ? n[2] : n[2] - 1u);
+}
+
+/* Largest raw row for rows of n[0] cells: nruns <= n[0] runs of length >= 1
+ * and ncols = sum(len + 1) <= 2 * n[0] columns. */
+static uint64_t
+sw__row_max(uint32_t ni, int depth, int grad)
+{
+  uint64_t col = 4u * (uint64_t)depth + (grad ? 24u * (uint64_t)depth : 0);
+  return 12 + 8 * (uint64_t)ni + 2 * (uint64_t)ni * col;
+}
+
+static size_t
+sw__row_raw(const sw_enc_row *row, int depth, int grad)
+{
+  size_t col = 4u * (size_t)depth + (grad ? 24u * (size_t)depth : 0);
+  return 12 + 8 * (size_t)row->nruns + (size_t)row->ncols * col;
+}
+
+int
+sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint32_t *index,
+                     size_t count, int with_grad, int level, sw_diag *diag)
+{
+  if (e->axis < 0 || e->axis > 2 || (e->depth != 1 && e->depth != 2))
+    return sw_diag_set(diag, SW_EINVAL, "proto: ROWS of an encoding with axis %d, depth %d",
+                       e->axis, e->depth);
+  uint32_t n[3];
+  for (int a = 0; a < 3; a++) {
+    if (e->n[a] < 2 || e->n[a] > SW_PROTO_MAX_DIM)
+      return sw_diag_set(diag, SW_ERANGE, "proto: ROWS n[%d] = %zu", a, e->n[a]);
+    n[a] = (uint32_t)e->n[a];
+  }
+  if (count > UINT32_MAX)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: %zu ROWS", count);
+  const int cw = 2 * e->depth;
+  size_t raw = 0;
+  for (size_t i = 0; i < count; i++) {
+    if (index[i] >= e->nrows || (i > 0 && index[i] <= index[i - 1]))
+      return sw_diag_set(diag, SW_EINVAL,
+                         "proto: ROWS index %lu out of range or not increasing",
+                         (unsigned long)index[i]);
+    const sw_enc_row *row = &e->rows[index[i]];
+    if (with_grad && row->ncols && row->grad == NULL)
+      return sw_diag_set(diag, SW_EINVAL, "proto: ROWS row %lu has no gradients",
+                         (unsigned long)index[i]);
+    if (sw_size_add(&raw, raw, sw__row_raw(row, e->depth, with_grad)))
+      return sw_diag_set(diag, SW_ETOOBIG, "proto: ROWS too large");
+  }
+  if (raw > SW_PROTO_MAX_RAW || raw > UINT32_MAX)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: ROWS body of %zu bytes; send fewer rows", raw);
+
+  int err = sw_proto_begin(b, SW_MSG_ROWS, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: ROWS: %s", sw_strerror(err));
+  sw_proto_put_u8(b, (uint8_t)e->axis);
+  sw_proto_put_u8(b, (uint8_t)e->depth);
+  sw_proto_put_u8(b, (uint8_t)(with_grad != 0));
+  sw_proto_put_u8(b, 0);
+  for (int a = 0; a < 3; a++)
+    sw_proto_put_u32(b, n[a]);
+  sw_proto_put_u32(b, (uint32_t)count);
+  sw_proto_put_u32(b, (uint32_t)raw);
+  if (b->err)
+    return sw__finish(b, diag);
+  sw__zw w;
+  if (sw__zw_init(&w, b, level)) {
+    sw_proto_abort(b);
+    return sw_diag_set(diag, w.err, "proto: ROWS: zlib level %d", level);
+  }
+  for (size_t i = 0; i < count && !w.err; i++) {
+    const sw_enc_row *row = &e->rows[index[i]];
+    sw__zw_u32(&w, index[i]);
+    sw__zw_u32(&w, row->nruns);
+    sw__zw_u32(&w, row->ncols);
+    for (uint32_t k = 0; k < row->nruns; k++) {
+      sw__zw_u32(&w, row->runs[k].start);
+      sw__zw_u32(&w, row->runs[k].len);
+    }
+    for (size_t k = 0; k < (size_t)row->ncols * (size_t)cw; k++)
+      sw__zw_u16(&w, row->codes[k]);
+    if (with_grad)
+      for (size_t k = 0; k < (size_t)row->ncols * 3u * (size_t)cw; k++)
+        sw__zw_f32(&w, row->grad[k]);
+  }
+  sw__zw_flush(&w, 1);
+  sw__zw_end(&w);
+  if (w.err)
+    b->err = w.err;
+  return sw__finish(b, diag);
+}
+
+void
+sw_msg_rows_free(sw_msg_rows *m)
+{
+  free(m->index);
+  free(m->rows);
+  free(m->body);
+  m->index = NULL;
+  m->rows = NULL;
+  m->body = NULL;
+  m->count = 0;
+}
+
+int
+sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t axis, depth, grad, zero;
+  uint32_t raw_len;
+  sw_proto_get_u8(&r, &axis);
+  sw_proto_get_u8(&r, &depth);
+  sw_proto_get_u8(&r, &grad);
+  sw_proto_get_u8(&r, &zero);
+  for (int a = 0; a < 3; a++)
+    sw_proto_get_u32(&r, &out->n[a]);
+  sw_proto_get_u32(&r, &out->count);
+  sw_proto_get_u32(&r, &raw_len);
+  if (r.err)
+    return sw__rd_end(&r, "ROWS", diag);
+  if (axis > 2 || (depth != 1 && depth != 2) || grad > 1 || zero != 0)
+    return sw_diag_set(diag, SW_EPARSE, "proto: ROWS axis %u, depth %u, grad %u, pad %u",
+                       (unsigned)axis, (unsigned)depth, (unsigned)grad, (unsigned)zero);
+  for (int a = 0; a < 3; a++)
+    if (out->n[a] < 2 || out->n[a] > SW_PROTO_MAX_DIM)
+      return sw_diag_set(diag, SW_ERANGE, "proto: ROWS n[%d] = %lu (2..%d)", a,
+                         (unsigned long)out->n[a], SW_PROTO_MAX_DIM);
+  out->axis = axis;
+  out->depth = depth;
+  out->grad = grad;
+  uint64_t nrows = sw_proto_rows_nrows(out->n, depth);
+  if (out->count > nrows)
+    return sw_diag_set(diag, SW_EPARSE, "proto: ROWS sends %lu rows of %llu",
+                       (unsigned long)out->count, (unsigned long long)nrows);
+  /* What the fields imply bounds the inflated size before anything is
+   * allocated for it. */
+  uint64_t cap = (uint64_t)out->count * sw__row_max(out->n[0], depth, grad);
+  if (cap > SW_PROTO_MAX_RAW)
+    cap = SW_PROTO_MAX_RAW;
+  if (raw_len > cap || raw_len < 12ull * out->count)
+    return sw_diag_set(diag, raw_len > cap ? SW_ETOOBIG : SW_EPARSE,
+                       "proto: ROWS body of %lu bytes for %lu rows of %lu cells",
+                       (unsigned long)raw_len, (unsigned long)out->count,
+                       (unsigned long)out->n[0]);
+  size_t zn = sw_rd_left(&r);
+  const uint8_t *z = sw_proto_get_ptr(&r, zn);
+  uint8_t *body = NULL;
+  int err = sw__inflate(&body, raw_len, z, zn, "ROWS", diag);
+  if (err)
+    return err;
+  out->body = body;
+  out->body_len = raw_len;
+  out->index = malloc(((size_t)out->count + 1) * sizeof *out->index);
+  out->rows = calloc((size_t)out->count + 1, sizeof *out->rows);
+  if (out->index == NULL || out->rows == NULL) {
+    sw_msg_rows_free(out);
+    return sw_diag_set(diag, SW_ENOMEM, "proto: ROWS: out of memory");
+  }
+
+  /* Walk the body, checking every count against the bytes that remain and
+   * the dims, and rewrite each value in host order in place (a no-op on
+   * little-endian hosts), so that the rows can point into the body. */
+  const size_t cw = 2 * (size_t)depth;
+  size_t off = 0, left = raw_len;
+  for (uint32_t i = 0; i < out->count; i++) {
+    if (left < 12) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)i);
+      goto fail;
+    }
+    uint8_t *h = body + off;
+    uint32_t idx = sw__ld32(h), nruns = sw__ld32(h + 4), ncols = sw__ld32(h + 8);
+    if (idx >= nrows || (i > 0 && idx <= out->index[i - 1])) {
+      err = sw_diag_set(diag, SW_EPARSE,
+                        "proto: ROWS row index %lu out of range (%llu) or not increasing",
+                        (unsigned long)idx, (unsigned long long)nrows);
+      goto fail;
+    }
+    if (nruns > out->n[0] || ncols > 2 * out->n[0] || (nruns == 0) != (ncols == 0)) {
+      err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS row %lu has %lu runs, %lu columns",
+                        (unsigned long)idx, (unsigned long)nruns, (unsigned long)ncols);
+      goto fail;
+    }
+    size_t need = 12 + 8 * (size_t)nruns + (size_t)ncols * (2 * cw + (grad ? 12 * cw : 0));
+    if (need > left) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)idx);
+      goto fail;
+    }
+    uint32_t v[3] = { idx, nruns, ncols };
+    memcpy(h, v, sizeof v);
+    out->index[i] = idx;
+    sw_enc_row *row = &out->rows[i];
+    row->nruns = nruns;
+    row->ncols = ncols;
+    uint8_t *q = h + 12;
+    uint64_t end = 0, cols = 0;
+    for (uint32_t k = 0; k < nruns; k++, q += 8) {
+      sw_run run = { sw__ld32(q), sw__ld32(q + 4) };
+      if (run.len == 0 || run.start < end || (uint64_t)run.start + run.len > out->n[0]) {
+        err = sw_diag_set(diag, SW_EPARSE,
+                          "proto: ROWS row %lu run %lu [%lu, +%lu) is empty, overlapping "
+                          "or past %lu cells",
+                          (unsigned long)idx, (unsigned long)k, (unsigned long)run.start,
+                          (unsigned long)run.len, (unsigned long)out->n[0]);
+        goto fail;
+      }
+      end = (uint64_t)run.start + run.len;
+      cols += (uint64_t)run.len + 1;
+      memcpy(q, &run, sizeof run);
+    }
+    if (cols != ncols) {
+      err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS row %lu has %lu columns, its runs %llu",
+                        (unsigned long)idx, (unsigned long)ncols, (unsigned long long)cols);
+      goto fail;
+    }
+    row->runs = nruns ? (const sw_run *)(void *)(h + 12) : NULL;
+    row->codes = ncols ? (const uint16_t *)(void *)q : NULL;
+    for (size_t k = 0; k < (size_t)ncols * cw; k++, q += 2) {
+      uint16_t c = sw__ld16(q);
+      memcpy(q, &c, sizeof c);
+    }
+    if (grad) {
+      row->grad = ncols ? (const float *)(void *)q : NULL;
+      for (size_t k = 0; k < (size_t)ncols * 3 * cw; k++, q += 4) {
+        float g = sw__bits_f32(sw__ld32(q));
+        if (!isfinite(g)) {
+          err = sw_diag_set(diag, SW_ERANGE, "proto: ROWS row %lu has a non-finite gradient",
+                            (unsigned long)idx);
+          goto fail;
+        }
+        memcpy(q, &g, sizeof g);
+      }
+    }
+    off += need;
+    left -= need;
+  }
+  if (left != 0) {
+    err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS body has %zu bytes after its rows", left);
+    goto fail;
+  }
+  return 0;
+fail:
+  sw_msg_rows_free(out);
+  return err;
+}
+
+int
+sw_proto_rows_check(const sw_msg_rows *m, const sw_msg_scene *scene, sw_diag *diag)
+{
+  for (int a = 0; a < 3; a++) {
+    uint32_t d = scene->dims[(m->axis + 1 + a) % 3];
+    uint32_t want = d > 1 ? d : 2;
+    if (m->n[a] != want)
+      return sw_diag_set(diag, SW_EPARSE, "proto: ROWS n[%d] = %lu, the scene's axis %d gives %lu",
+                         a, (unsigned long)m->n[a], m->axis, (unsigned long)want);
+  }
+  if (m->depth != scene->depth || m->grad != scene->shade)
+    return sw_diag_set(diag, SW_EPARSE,
+                       "proto: ROWS depth %d, gradients %d; scene depth %d, shade %d",
+                       m->depth, m->grad, scene->depth, scene->shade);
+  const size_t cw = 2 * (size_t)m->depth;
+  for (uint32_t i = 0; i < m->count; i++) {
+    const sw_enc_row *row = &m->rows[i];
+    for (size_t k = 0; k < (size_t)row->ncols * cw; k++)
+      if (row->codes[k] > scene->qmax)
+        return sw_diag_set(diag, SW_ERANGE, "proto: ROWS row %lu has code %u > qmax %lu",
+                           (unsigned long)m->index[i], (unsigned)row->codes[k],
+                           (unsigned long)scene->qmax);
+  }
+  return 0;
+}
+
+/* ---- DROP_ROWS ------------------------------------------------------------- */
+
+int
+sw_proto_encode_drop_rows(sw_msgbuf *b, uint32_t id, const sw_msg_drop_rows *m, sw_diag *diag)
+{
+  if (m->axis < 0 || m->axis > 2)
+    return sw_diag_set(diag, SW_EINVAL, "proto: DROP_ROWS axis %d", m->axis);
+  for (uint32_t i = 1; i < m->count; i++)
+    if (m->index[i] <= m->index[i - 1])
+      return sw_diag_set(diag, SW_EINVAL, "proto: DROP_ROWS indices not increasing");
+  int err = sw_proto_begin(b, SW_MSG_DROP_ROWS, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: DROP_ROWS: %s", sw_strerror(err));
+  sw_proto_put_u8(b, (uint8_t)m->axis);
+  sw_proto_put_u8(b, 0);
+  sw_proto_put_u16(b, 0);
+  sw_proto_put_u32(b, m->count);
+  sw_msgbuf_reserve(b, 4 * (size_t)m->count);
+  for (uint32_t i = 0; i < m->count; i++)
+    sw_proto_put_u32(b, m->index[i]);
+  return sw__finish(b, diag);
+}
+
+void
+sw_msg_drop_rows_free(sw_msg_drop_rows *m)
+{
+  free(m->index);
+  m->index = NULL;
+  m->count = 0;
+}
+
+int
+sw_proto_decode_drop_rows(sw_msg_drop_rows *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t axis, z8;
+  uint16_t z16;
+  uint32_t count;
+  sw_proto_get_u8(&r, &axis);
+  sw_proto_get_u8(&r, &z8);
+  sw_proto_get_u16(&r, &z16);
+  sw_proto_get_u32(&r, &count);
+  if (r.err)
+    return sw__rd_end(&r, "DROP_ROWS", diag);
+  if (axis > 2 || z8 || z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: DROP_ROWS axis %u", (unsigned)axis);
+  if (sw_rd_left(&r) / 4 != count || sw_rd_left(&r) % 4)
+    return sw_diag_set(diag, sw_rd_left(&r) / 4 < count ? SW_ETRUNC : SW_EPARSE,
+                       "proto: DROP_ROWS lists %lu rows in %zu bytes", (unsigned long)count,
+                       sw_rd_left(&r));
+  out->index = malloc(((size_t)count + 1) * sizeof *out->index);
+  if (out->index == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: DROP_ROWS: out of memory");
+  out->axis = axis;
+  out->count = count;
+  for (uint32_t i = 0; i < count; i++) {
+    sw_proto_get_u32(&r, &out->index[i]);
+    if (i > 0 && out->index[i] <= out->index[i - 1]) {
+      sw_msg_drop_rows_free(out);
+      return sw_diag_set(diag, SW_EPARSE, "proto: DROP_ROWS indices not increasing");
+    }
+  }
+  return sw__rd_end(&r, "DROP_ROWS", diag);
+}
+
+/* ---- FRAME ----------------------------------------------------------------- */
+
