@@ -47,6 +47,12 @@ typedef struct sw_classifier {
 int sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
                        size_t bins, sw_diag *diag);
 void sw_classifier_destroy(sw_classifier *c);   /* accepts a zeroed struct */
+/* Opacity-corrected, premultiplied tables for samples delta world units
+ * apart: full[b] = (alpha_D, alpha_D * colour...) with alpha_D = 1 - (1 -
+ * alpha)^delta, and half[b] the same for delta / 2 (the ray's end samples:
+ * the trapezoid rule).  Each holds bins * (1 + channels) floats. */
+void sw_classifier_tables(const sw_classifier *c, double delta, float *full,
+                          float *half);
 /* Code of a volume value (rounded, clamped). */
 uint16_t sw_classifier_code(const sw_classifier *c, double v);
 /* True if some bin in [bin(qlo), bin(qhi)] has alpha > 0. */

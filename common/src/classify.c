@@ -93,6 +93,26 @@ sw_classifier_destroy(sw_classifier *c)
   c->nz_prefix = NULL;
 }
 
+void
+sw_classifier_tables(const sw_classifier *c, double delta, float *full, float *half)
+{
+  size_t stride = 1 + (size_t)c->channels;
+  for (size_t b = 0; b < c->bins; b++) {
+    double a = c->alpha[b];
+    double l = a < 1.0 ? log1p(-a) : -INFINITY;
+    double af = a > 0 ? -expm1(delta * l) : 0.0;
+    double ah = a > 0 ? -expm1(0.5 * delta * l) : 0.0;
+    float *f = full + b * stride, *h = half + b * stride;
+    f[0] = (float)af;
+    h[0] = (float)ah;
+    for (size_t ch = 0; ch < stride - 1; ch++) {
+      double col = c->color[b * (stride - 1) + ch];
+      f[1 + ch] = (float)(af * col);
+      h[1 + ch] = (float)(ah * col);
+    }
+  }
+}
+
 uint16_t
 sw_classifier_code(const sw_classifier *c, double v)
 {

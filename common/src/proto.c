@@ -1345,3 +1345,643 @@ sw_proto_decode_drop_rows(sw_msg_drop_rows *out, const uint8_t *p, size_t n, sw_
 
 /* ---- FRAME ----------------------------------------------------------------- */
 
+static int
+sw__frame_check(const sw_msg_frame *m, sw_diag *diag)
+{
+  const sw_view *v = &m->view;
+  if (!isfinite(v->azimuth) || !isfinite(v->elevation) || !(isfinite(v->zoom) && v->zoom > 0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME view azimuth %g, elevation %g, zoom %g",
+                       v->azimuth, v->elevation, v->zoom);
+  if (v->width < 1 || v->width > 65536 || v->height < 1 || v->height > 65536)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %dx%d", v->width, v->height);
+  if (m->axis < 0 || m->axis > 2)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME axis %d", m->axis);
+  if (m->nstrips > SW_PROTO_MAX_STRIPS)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: FRAME with %lu strips",
+                       (unsigned long)m->nstrips);
+  for (uint32_t i = 0; i < m->nstrips; i++) {
+    const sw_strip_range *s = &m->strips[i];
+    if (s->v0 >= s->v1 || s->v1 > SW_PROTO_MAX_SCANLINE || (i > 0 && s->v0 < m->strips[i - 1].v1))
+      return sw_diag_set(diag, SW_EPARSE,
+                         "proto: FRAME strip %lu [%lu, %lu) is empty, too far or overlaps",
+                         (unsigned long)i, (unsigned long)s->v0, (unsigned long)s->v1);
+  }
+  return 0;
+}
+
+int
+sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw_diag *diag)
+{
+  int err = sw__frame_check(m, diag);
+  if (err)
+    return err;
+  err = sw_proto_begin(b, SW_MSG_FRAME, frame_id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: FRAME: %s", sw_strerror(err));
+  sw_proto_put_f64(b, m->view.azimuth);
+  sw_proto_put_f64(b, m->view.elevation);
+  sw_proto_put_u32(b, (uint32_t)m->view.width);
+  sw_proto_put_u32(b, (uint32_t)m->view.height);
+  sw_proto_put_f64(b, m->view.zoom);
+  sw_proto_put_u8(b, (uint8_t)m->axis);
+  sw_proto_put_u8(b, 0);
+  sw_proto_put_u16(b, 0);
+  sw_proto_put_u32(b, m->nstrips);
+  for (uint32_t i = 0; i < m->nstrips; i++) {
+    sw_proto_put_u32(b, m->strips[i].v0);
+    sw_proto_put_u32(b, m->strips[i].v1);
+  }
+  return sw__finish(b, diag);
+}
+
+void
+sw_msg_frame_free(sw_msg_frame *m)
+{
+  free(m->strips);
+  m->strips = NULL;
+  m->nstrips = 0;
+}
+
+int
+sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint32_t w, h, nstrips;
+  uint8_t axis, z8;
+  uint16_t z16;
+  sw_proto_get_f64(&r, &out->view.azimuth);
+  sw_proto_get_f64(&r, &out->view.elevation);
+  sw_proto_get_u32(&r, &w);
+  sw_proto_get_u32(&r, &h);
+  sw_proto_get_f64(&r, &out->view.zoom);
+  sw_proto_get_u8(&r, &axis);
+  sw_proto_get_u8(&r, &z8);
+  sw_proto_get_u16(&r, &z16);
+  sw_proto_get_u32(&r, &nstrips);
+  if (r.err)
+    return sw__rd_end(&r, "FRAME", diag);
+  if (z8 || z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: FRAME padding is not zero");
+  if (w > 65536 || h > 65536 || nstrips > SW_PROTO_MAX_STRIPS)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %lux%lu, %lu strips",
+                       (unsigned long)w, (unsigned long)h, (unsigned long)nstrips);
+  if (sw_rd_left(&r) != 8 * (size_t)nstrips)
+    return sw_diag_set(diag, sw_rd_left(&r) < 8 * (size_t)nstrips ? SW_ETRUNC : SW_EPARSE,
+                       "proto: FRAME lists %lu strips in %zu bytes", (unsigned long)nstrips,
+                       sw_rd_left(&r));
+  out->view.width = (int)w;
+  out->view.height = (int)h;
+  out->axis = axis;
+  out->strips = malloc(((size_t)nstrips + 1) * sizeof *out->strips);
+  if (out->strips == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: FRAME: out of memory");
+  out->nstrips = nstrips;
+  for (uint32_t i = 0; i < nstrips; i++) {
+    sw_proto_get_u32(&r, &out->strips[i].v0);
+    sw_proto_get_u32(&r, &out->strips[i].v1);
+  }
+  int err = sw__rd_end(&r, "FRAME", diag);
+  if (!err)
+    err = sw__frame_check(out, diag);
+  if (err)
+    sw_msg_frame_free(out);
+  return err;
+}
+
+/* ---- STRIP ----------------------------------------------------------------- */
+
+/* Floats in a strip, or 0 (with diag set) when its shape is invalid. */
+static int
+sw__strip_check(const sw_msg_strip *m, size_t *nfloats, sw_diag *diag)
+{
+  if (m->v0 >= m->v1 || m->v1 > SW_PROTO_MAX_SCANLINE || m->width < 1 ||
+      m->width > SW_PROTO_MAX_SCANLINE || m->channels < 1 || m->channels > 4)
+    return sw_diag_set(diag, SW_ERANGE, "proto: STRIP [%lu, %lu) of width %lu, %d channels",
+                       (unsigned long)m->v0, (unsigned long)m->v1, (unsigned long)m->width,
+                       m->channels);
+  if (!(isfinite(m->render_ms) && m->render_ms >= 0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: STRIP render time %g", m->render_ms);
+  uint64_t nf = (uint64_t)m->width * (uint64_t)m->channels * (m->v1 - m->v0);
+  if (nf > SW_PROTO_MAX_RAW / 4)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: STRIP of %llu floats",
+                       (unsigned long long)nf);
+  *nfloats = (size_t)nf;
+  return 0;
+}
+
+int
+sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, int level,
+                      sw_diag *diag)
+{
+  size_t nf;
+  int err = sw__strip_check(m, &nf, diag);
+  if (err)
+    return err;
+  err = sw_proto_begin(b, SW_MSG_STRIP, frame_id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
+  sw_proto_put_u32(b, m->v0);
+  sw_proto_put_u32(b, m->v1);
+  sw_proto_put_u32(b, m->width);
+  sw_proto_put_u8(b, (uint8_t)m->channels);
+  sw_proto_put_u8(b, 0);
+  sw_proto_put_u16(b, 0);
+  sw_proto_put_f64(b, m->render_ms);
+  sw_proto_put_u64(b, m->samples);
+  if (b->err)
+    return sw__finish(b, diag);
+  sw__zw w;
+  if (sw__zw_init(&w, b, level)) {
+    sw_proto_abort(b);
+    return sw_diag_set(diag, w.err, "proto: STRIP: zlib level %d", level);
+  }
+  for (size_t i = 0; i < nf && !w.err; i++)
+    sw__zw_f32(&w, m->data[i]);
+  sw__zw_flush(&w, 1);
+  sw__zw_end(&w);
+  if (w.err)
+    b->err = w.err;
+  return sw__finish(b, diag);
+}
+
+void
+sw_msg_strip_free(sw_msg_strip *m)
+{
+  free(m->data);
+  m->data = NULL;
+}
+
+int
+sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t channels, z8;
+  uint16_t z16;
+  sw_proto_get_u32(&r, &out->v0);
+  sw_proto_get_u32(&r, &out->v1);
+  sw_proto_get_u32(&r, &out->width);
+  sw_proto_get_u8(&r, &channels);
+  sw_proto_get_u8(&r, &z8);
+  sw_proto_get_u16(&r, &z16);
+  sw_proto_get_f64(&r, &out->render_ms);
+  sw_proto_get_u64(&r, &out->samples);
+  if (r.err)
+    return sw__rd_end(&r, "STRIP", diag);
+  if (z8 || z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: STRIP padding is not zero");
+  out->channels = channels;
+  size_t nf;
+  int err = sw__strip_check(out, &nf, diag);
+  if (err)
+    return err;
+  size_t zn = sw_rd_left(&r);
+  const uint8_t *z = sw_proto_get_ptr(&r, zn);
+  uint8_t *raw = NULL;
+  err = sw__inflate(&raw, 4 * nf, z, zn, "STRIP", diag);
+  if (err)
+    return err;
+  /* In place: each float is read little-endian and stored in host order. */
+  for (size_t i = 0; i < nf; i++) {
+    float f = sw__bits_f32(sw__ld32(raw + 4 * i));
+    if (!isfinite(f)) {
+      free(raw);
+      return sw_diag_set(diag, SW_ERANGE, "proto: STRIP has a non-finite value at %zu", i);
+    }
+    memcpy(raw + 4 * i, &f, sizeof f);
+  }
+  out->data = (float *)(void *)raw;
+  return 0;
+}
+
+/* ---- HEARTBEAT, CALIBRATE, CALIBRATE_RESULT, ERROR -------------------------- */
+
+int
+sw_proto_encode_heartbeat(sw_msgbuf *b, uint32_t id, const sw_msg_heartbeat *m, sw_diag *diag)
+{
+  if (!isfinite(m->time_ms) || !isfinite(m->echo_ms))
+    return sw_diag_set(diag, SW_EINVAL, "proto: HEARTBEAT times must be finite");
+  int err = sw_proto_begin(b, SW_MSG_HEARTBEAT, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: HEARTBEAT: %s", sw_strerror(err));
+  sw_proto_put_f64(b, m->time_ms);
+  sw_proto_put_f64(b, m->echo_ms);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_heartbeat(sw_msg_heartbeat *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  sw_proto_get_f64(&r, &out->time_ms);
+  sw_proto_get_f64(&r, &out->echo_ms);
+  int err = sw__rd_end(&r, "HEARTBEAT", diag);
+  if (!err && (!isfinite(out->time_ms) || !isfinite(out->echo_ms)))
+    err = sw_diag_set(diag, SW_ERANGE, "proto: HEARTBEAT times are not finite");
+  return err;
+}
+
+static int
+sw__calibrate_check(const sw_msg_calibrate *m, sw_diag *diag)
+{
+  if (m->phantom_n < 2 || m->phantom_n > 1024 || m->width < 1 || m->width > 4096 ||
+      m->height < 1 || m->height > 4096 || m->repeats < 1 || m->repeats > 1000 ||
+      !isfinite(m->azimuth) || !isfinite(m->elevation) || (m->shade != 0 && m->shade != 1))
+    return sw_diag_set(diag, SW_ERANGE,
+                       "proto: CALIBRATE phantom %lu, %lux%lu, %lu repeats, angles %g %g, "
+                       "shade %d",
+                       (unsigned long)m->phantom_n, (unsigned long)m->width,
+                       (unsigned long)m->height, (unsigned long)m->repeats, m->azimuth,
+                       m->elevation, m->shade);
+  return 0;
+}
+
+int
+sw_proto_encode_calibrate(sw_msgbuf *b, uint32_t id, const sw_msg_calibrate *m, sw_diag *diag)
+{
+  int err = sw__calibrate_check(m, diag);
+  if (err)
+    return err;
+  err = sw_proto_begin(b, SW_MSG_CALIBRATE, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: CALIBRATE: %s", sw_strerror(err));
+  sw_proto_put_u32(b, m->phantom_n);
+  sw_proto_put_u32(b, m->width);
+  sw_proto_put_u32(b, m->height);
+  sw_proto_put_u32(b, m->repeats);
+  sw_proto_put_f64(b, m->azimuth);
+  sw_proto_put_f64(b, m->elevation);
+  sw_proto_put_u8(b, (uint8_t)m->shade);
+  sw_proto_put_u8(b, 0);
+  sw_proto_put_u16(b, 0);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_calibrate(sw_msg_calibrate *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t shade, z8;
+  uint16_t z16;
+  sw_proto_get_u32(&r, &out->phantom_n);
+  sw_proto_get_u32(&r, &out->width);
+  sw_proto_get_u32(&r, &out->height);
+  sw_proto_get_u32(&r, &out->repeats);
+  sw_proto_get_f64(&r, &out->azimuth);
+  sw_proto_get_f64(&r, &out->elevation);
+  sw_proto_get_u8(&r, &shade);
+  sw_proto_get_u8(&r, &z8);
+  sw_proto_get_u16(&r, &z16);
+  int err = sw__rd_end(&r, "CALIBRATE", diag);
+  if (err)
+    return err;
+  if (z8 || z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: CALIBRATE padding is not zero");
+  out->shade = shade;
+  return sw__calibrate_check(out, diag);
+}
+
+int
+sw_proto_encode_calibrate_result(sw_msgbuf *b, uint32_t id, const sw_msg_calibrate_result *m,
+                                 sw_diag *diag)
+{
+  if (!(isfinite(m->ms) && m->ms >= 0))
+    return sw_diag_set(diag, SW_EINVAL, "proto: CALIBRATE_RESULT time %g", m->ms);
+  int err = sw_proto_begin(b, SW_MSG_CALIBRATE_RESULT, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: CALIBRATE_RESULT: %s", sw_strerror(err));
+  sw_proto_put_f64(b, m->ms);
+  sw_proto_put_u64(b, m->samples);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_calibrate_result(sw_msg_calibrate_result *out, const uint8_t *p, size_t n,
+                                 sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  sw_proto_get_f64(&r, &out->ms);
+  sw_proto_get_u64(&r, &out->samples);
+  int err = sw__rd_end(&r, "CALIBRATE_RESULT", diag);
+  if (!err && !(isfinite(out->ms) && out->ms >= 0))
+    err = sw_diag_set(diag, SW_ERANGE, "proto: CALIBRATE_RESULT time %g", out->ms);
+  return err;
+}
+
+int
+sw_proto_encode_error(sw_msgbuf *b, uint32_t id, const sw_msg_error *m, sw_diag *diag)
+{
+  size_t len = strnlen(m->text, sizeof m->text);
+  if (len > SW_PROTO_TEXT_MAX || !sw__text_ok((const uint8_t *)m->text, len))
+    return sw_diag_set(diag, SW_EINVAL, "proto: ERROR text must be 0..%d printable bytes",
+                       SW_PROTO_TEXT_MAX);
+  int err = sw_proto_begin(b, SW_MSG_ERROR, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: ERROR: %s", sw_strerror(err));
+  sw_proto_put_i32(b, m->code);
+  sw_proto_put_u16(b, (uint16_t)len);
+  sw_proto_put_bytes(b, m->text, len);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_error(sw_msg_error *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint16_t len;
+  sw_proto_get_i32(&r, &out->code);
+  sw_proto_get_u16(&r, &len);
+  if (!r.err && len > SW_PROTO_TEXT_MAX)
+    return sw_diag_set(diag, SW_EPARSE, "proto: ERROR text of %u bytes (at most %d)",
+                       (unsigned)len, SW_PROTO_TEXT_MAX);
+  const uint8_t *text = sw_proto_get_ptr(&r, len);
+  int err = sw__rd_end(&r, "ERROR", diag);
+  if (err)
+    return err;
+  if (!sw__text_ok(text, len))
+    return sw_diag_set(diag, SW_EPARSE, "proto: ERROR text has non-printable bytes");
+  if (len)
+    memcpy(out->text, text, len);
+  out->text[len] = '\0';
+  return 0;
+}
+
+/* ---- Any message ----------------------------------------------------------- */
+
+static int
+sw__decode_empty(const char *what, size_t n, sw_diag *diag)
+{
+  return n ? sw_diag_set(diag, SW_EPARSE, "proto: %s carries %zu bytes", what, n) : 0;
+}
+
+int
+sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *diag)
+{
+  memset(out, 0, sizeof *out);
+  if (!sw__type_ok(h->type))
+    return sw_diag_set(diag, SW_EPARSE, "proto: unknown message type %u", (unsigned)h->type);
+  out->h = *h;
+  size_t n = h->length;
+  int err;
+  switch ((sw_msg_type)h->type) {
+  case SW_MSG_HELLO: err = sw_proto_decode_hello(&out->u.hello, p, n, diag); break;
+  case SW_MSG_CHALLENGE: err = sw_proto_decode_challenge(&out->u.challenge, p, n, diag); break;
+  case SW_MSG_AUTH: err = sw_proto_decode_auth(&out->u.auth, p, n, diag); break;
+  case SW_MSG_AUTH_OK:
+  case SW_MSG_AUTH_FAIL:
+  case SW_MSG_BYE: err = sw__decode_empty(sw_msg_name(h->type), n, diag); break;
+  case SW_MSG_SCENE: err = sw_proto_decode_scene(&out->u.scene, p, n, diag); break;
+  case SW_MSG_ROWS: err = sw_proto_decode_rows(&out->u.rows, p, n, diag); break;
+  case SW_MSG_DROP_ROWS: err = sw_proto_decode_drop_rows(&out->u.drop_rows, p, n, diag); break;
+  case SW_MSG_FRAME: err = sw_proto_decode_frame(&out->u.frame, p, n, diag); break;
+  case SW_MSG_STRIP: err = sw_proto_decode_strip(&out->u.strip, p, n, diag); break;
+  case SW_MSG_HEARTBEAT: err = sw_proto_decode_heartbeat(&out->u.heartbeat, p, n, diag); break;
+  case SW_MSG_CALIBRATE: err = sw_proto_decode_calibrate(&out->u.calibrate, p, n, diag); break;
+  case SW_MSG_CALIBRATE_RESULT:
+    err = sw_proto_decode_calibrate_result(&out->u.calibrate_result, p, n, diag);
+    break;
+  case SW_MSG_ERROR: err = sw_proto_decode_error(&out->u.error, p, n, diag); break;
+  default: err = sw_diag_set(diag, SW_EPARSE, "proto: unknown message type %u", (unsigned)h->type);
+  }
+  if (err)
+    memset(out, 0, sizeof *out);
+  return err;
+}
+
+void
+sw_msg_free(sw_msg *m)
+{
+  switch (m->h.type) {
+  case SW_MSG_SCENE: sw_msg_scene_free(&m->u.scene); break;
+  case SW_MSG_ROWS: sw_msg_rows_free(&m->u.rows); break;
+  case SW_MSG_DROP_ROWS: sw_msg_drop_rows_free(&m->u.drop_rows); break;
+  case SW_MSG_FRAME: sw_msg_frame_free(&m->u.frame); break;
+  case SW_MSG_STRIP: sw_msg_strip_free(&m->u.strip); break;
+  default: break;
+  }
+  memset(m, 0, sizeof *m);
+}
+
+/* ---- Connection state ------------------------------------------------------ */
+
+void
+sw_proto_conn_init(sw_proto_conn *c, sw_proto_role role)
+{
+  memset(c, 0, sizeof *c);
+  c->role = role;
+  c->state = SW_PS_HELLO;
+}
+
+int
+sw_proto_authenticated(const sw_proto_conn *c)
+{
+  return c->state == SW_PS_READY;
+}
+
+static const char *const sw__state_next[] = {
+  [SW_PS_HELLO] = "HELLO", [SW_PS_CHALLENGE] = "CHALLENGE", [SW_PS_AUTH] = "AUTH",
+  [SW_PS_VERDICT] = "AUTH_OK or AUTH_FAIL", [SW_PS_READY] = "an authenticated message",
+  [SW_PS_CLOSED] = "nothing",
+};
+
+/* One step of the conversation; `from` is the sender's SW_PROTO_FROM_* bit. */
+static int
+sw__conn_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
+{
+  const char *who = from == SW_PROTO_FROM_WORKER ? "worker" : "coordinator";
+  if (!sw__type_ok(type))
+    return sw_diag_set(diag, SW_EPROTO, "proto: message type %d from the %s", type, who);
+  const char *name = sw__msg_info[type].name;
+  if (!(sw__msg_info[type].dir & from))
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s from the %s (only the %s sends it)", name,
+                       who, from == SW_PROTO_FROM_WORKER ? "coordinator" : "worker");
+  if (c->state == SW_PS_CLOSED)
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s after the conversation ended", name);
+  if (type == SW_MSG_BYE) {
+    c->state = SW_PS_CLOSED;
+    return 0;
+  }
+  if (type == SW_MSG_ERROR) {
+    /* Before authentication an error ends the handshake; after it, it is
+     * a report the transport logs. */
+    if (c->state != SW_PS_READY)
+      c->state = SW_PS_CLOSED;
+    return 0;
+  }
+  static const int next_of[] = { [SW_PS_HELLO] = SW_MSG_HELLO,
+                                 [SW_PS_CHALLENGE] = SW_MSG_CHALLENGE,
+                                 [SW_PS_AUTH] = SW_MSG_AUTH };
+  switch (c->state) {
+  case SW_PS_HELLO:
+  case SW_PS_CHALLENGE:
+  case SW_PS_AUTH:
+    if (type != next_of[c->state])
+      break;
+    c->state = (sw_proto_state)(c->state + 1);
+    return 0;
+  case SW_PS_VERDICT:
+    if (type == SW_MSG_AUTH_OK) {
+      c->state = SW_PS_READY;
+      return 0;
+    }
+    if (type == SW_MSG_AUTH_FAIL) {
+      c->state = SW_PS_CLOSED;
+      return 0;
+    }
+    break;
+  case SW_PS_READY:
+    switch ((sw_msg_type)type) {
+    case SW_MSG_SCENE: c->have_scene = 1; return 0;
+    case SW_MSG_ROWS:
+    case SW_MSG_DROP_ROWS:
+    case SW_MSG_FRAME:
+      if (!c->have_scene)
+        return sw_diag_set(diag, SW_EPROTO, "proto: %s before SCENE", name);
+      if (type == SW_MSG_FRAME && c->frames < UINT32_MAX)
+        c->frames++;
+      return 0;
+    case SW_MSG_STRIP:
+      if (c->frames == 0)
+        return sw_diag_set(diag, SW_EPROTO, "proto: STRIP before any FRAME");
+      return 0;
+    case SW_MSG_HEARTBEAT: return 0;
+    case SW_MSG_CALIBRATE:
+      if (c->calibrations == UINT32_MAX)
+        return sw_diag_set(diag, SW_EPROTO, "proto: too many CALIBRATE outstanding");
+      c->calibrations++;
+      return 0;
+    case SW_MSG_CALIBRATE_RESULT:
+      if (c->calibrations == 0)
+        return sw_diag_set(diag, SW_EPROTO, "proto: CALIBRATE_RESULT without a CALIBRATE");
+      c->calibrations--;
+      return 0;
+    default:
+      return sw_diag_set(diag, SW_EPROTO, "proto: %s after authentication", name);
+    }
+  case SW_PS_CLOSED:
+    break;
+  }
+  if (c->state != SW_PS_READY && type > SW_MSG_AUTH_FAIL)
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s from the %s before authentication", name,
+                       who);
+  return sw_diag_set(diag, SW_EPROTO, "proto: %s out of order (expected %s)", name,
+                     sw__state_next[c->state]);
+}
+
+int
+sw_proto_expect(sw_proto_conn *c, int type, sw_diag *diag)
+{
+  int from = c->role == SW_ROLE_COORDINATOR ? SW_PROTO_FROM_WORKER : SW_PROTO_FROM_COORDINATOR;
+  return sw__conn_step(c, type, from, diag);
+}
+
+int
+sw_proto_sending(sw_proto_conn *c, int type, sw_diag *diag)
+{
+  int from = c->role == SW_ROLE_COORDINATOR ? SW_PROTO_FROM_COORDINATOR : SW_PROTO_FROM_WORKER;
+  return sw__conn_step(c, type, from, diag);
+}
+
+/* ---- Stream decoding ------------------------------------------------------- */
+
+void
+sw_proto_stream_init(sw_proto_stream *s, size_t cap, sw_proto_conn *conn)
+{
+  memset(s, 0, sizeof *s);
+  s->cap = cap;
+  s->conn = conn;
+}
+
+void
+sw_proto_stream_destroy(sw_proto_stream *s)
+{
+  free(s->buf);
+  s->buf = NULL;
+  s->bcap = 0;
+  s->bn = 0;
+}
+
+uint8_t *
+sw_proto_stream_take(sw_proto_stream *s)
+{
+  if (!s->ready || s->hdr.length == 0)
+    return NULL;
+  uint8_t *p = s->buf;
+  s->buf = NULL;
+  s->bcap = 0;
+  return p;
+}
+
+int
+sw_proto_stream_feed(sw_proto_stream *s, const void *data, size_t n, size_t *used,
+                     sw_diag *diag)
+{
+  const uint8_t *p = data;
+  size_t off = 0;
+  *used = 0;
+  if (s->err)
+    return sw_diag_set(diag, s->err, "proto: stream already failed: %s", sw_strerror(s->err));
+  if (s->ready) {
+    s->ready = 0;
+    s->have_header = 0;
+    s->hn = 0;
+    s->bn = 0;
+  }
+  if (!s->have_header) {
+    size_t k = SW_PROTO_HEADER_SIZE - s->hn;
+    if (k > n)
+      k = n;
+    memcpy(s->hbuf + s->hn, p, k);
+    s->hn += k;
+    off += k;
+    *used = off;
+    if (s->hn < SW_PROTO_HEADER_SIZE)
+      return 0;
+    int err = sw_proto_parse_header(s->hbuf, &s->hdr, diag);
+    if (!err && s->hdr.length > s->cap)
+      err = sw_diag_set(diag, SW_ETOOBIG,
+                        "proto: %s declares %lu payload bytes, this connection takes %zu",
+                        sw_msg_name(s->hdr.type), (unsigned long)s->hdr.length, s->cap);
+    if (!err && s->conn != NULL)
+      err = sw_proto_expect(s->conn, s->hdr.type, diag);
+    if (err)
+      return s->err = err;
+    s->have_header = 1;
+    s->bn = 0;
+  }
+  size_t want = s->hdr.length - s->bn;
+  size_t k = n - off < want ? n - off : want;
+  if (k > 0) {
+    if (s->bn + k > s->bcap) {
+      /* Grow with what arrived (doubling), never past the declared length. */
+      size_t ncap = s->bcap ? s->bcap : 4096;
+      while (ncap < s->bn + k)
+        ncap *= 2;
+      if (ncap > s->hdr.length)
+        ncap = s->hdr.length;
+      uint8_t *nb = realloc(s->buf, ncap);
+      if (nb == NULL)
+        return s->err = sw_diag_set(diag, SW_ENOMEM, "proto: out of memory for a %s",
+                                    sw_msg_name(s->hdr.type));
+      s->buf = nb;
+      s->bcap = ncap;
+    }
+    memcpy(s->buf + s->bn, p + off, k);
+    s->bn += k;
+    off += k;
+  }
+  *used = off;
+  if (s->bn < s->hdr.length)
+    return 0;
+  s->ready = 1;
+  return 1;
+}

@@ -1,16 +1,14 @@
 /* shearwarp.c: the renderer context: lazy encodings, per-view tables, threads. */
 #include "sw_shearwarp.h"
+#include "sw_pool.h"
 
 #include <math.h>
-#include <pthread.h>
-#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
 
 #define SW__MAX_THREADS 64
-#define SW__ROWS_PER_TASK SW_COMPOSITE_BLOCK
 
 struct sw_renderer {
   const sw_volume *vol;
@@ -28,9 +26,7 @@ struct sw_renderer {
   size_t inter_cap;
   sw_slice_place *place;
   size_t place_cap;
-  float *scratch_alpha;
-  uint32_t *scratch_next;
-  size_t scratch_cap;   /* per thread, in pixels */
+  sw_pool *pool;
 };
 
 double
@@ -81,9 +77,14 @@ sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
     nt = n > 0 ? (int)n : 1;
   }
   r->threads = nt > SW__MAX_THREADS ? SW__MAX_THREADS : nt;
+  if (sw_pool_create(&r->pool, r->threads, diag) != 0) {
+    free(r);
+    return SW_ENOMEM;
+  }
   double t0 = sw_now_ms();
   int err = sw_classifier_init(&r->cls, vol, tf, r->opts.tf_bins, diag);
   if (err) {
+    sw_pool_free(r->pool);
     free(r);
     return err;
   }
@@ -106,8 +107,7 @@ sw_renderer_free(sw_renderer *r)
   free(r->tab_half);
   free(r->inter);
   free(r->place);
-  free(r->scratch_alpha);
-  free(r->scratch_next);
+  sw_pool_free(r->pool);
   free(r);
 }
 
@@ -140,8 +140,8 @@ sw_renderer_threads(const sw_renderer *r)
   return r->threads;
 }
 
-/* Opacity-corrected, premultiplied tables for a sample step of delta world
- * units (and half of it for the ray's end samples: the trapezoid rule). */
+/* The tables for a sample step of delta world units, rebuilt only when the
+ * step changes. */
 static int
 sw__build_tables(sw_renderer *r, double delta, sw_diag *diag)
 {
@@ -154,20 +154,7 @@ sw__build_tables(sw_renderer *r, double delta, sw_diag *diag)
     if (!r->tab_full || !r->tab_half)
       return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for tables");
   }
-  for (size_t b = 0; b < bins; b++) {
-    double a = r->cls.alpha[b];
-    double l = a < 1.0 ? log1p(-a) : -INFINITY;
-    double af = a > 0 ? -expm1(delta * l) : 0.0;
-    double ah = a > 0 ? -expm1(0.5 * delta * l) : 0.0;
-    float *f = r->tab_full + b * stride, *h = r->tab_half + b * stride;
-    f[0] = (float)af;
-    h[0] = (float)ah;
-    for (size_t c = 0; c < stride - 1; c++) {
-      double col = r->cls.color[b * (stride - 1) + c];
-      f[1 + c] = (float)(af * col);
-      h[1 + c] = (float)(ah * col);
-    }
-  }
+  sw_classifier_tables(&r->cls, delta, r->tab_full, r->tab_half);
   r->tab_delta = delta;
   return 0;
 }
@@ -183,35 +170,6 @@ sw__grow(void **p, size_t *cap, size_t need, size_t elem)
   *p = q;
   *cap = need;
   return 0;
-}
-
-typedef struct {
-  const sw_composite_job *job;
-  float *inter;
-  int height;
-  atomic_int next_row;
-  sw_composite_scratch scratch[SW__MAX_THREADS];
-  sw_composite_stats st[SW__MAX_THREADS];
-} sw__frame;
-
-typedef struct {
-  sw__frame *fr;
-  int id;
-} sw__worker_arg;
-
-static void *
-sw__worker(void *arg)
-{
-  sw__worker_arg *wa = arg;
-  sw__frame *fr = wa->fr;
-  for (;;) {
-    int v0 = atomic_fetch_add(&fr->next_row, SW__ROWS_PER_TASK);
-    if (v0 >= fr->height)
-      break;
-    int v1 = v0 + SW__ROWS_PER_TASK < fr->height ? v0 + SW__ROWS_PER_TASK : fr->height;
-    sw_composite_rows(fr->job, v0, v1, fr->inter, NULL, &fr->scratch[wa->id], &fr->st[wa->id]);
-  }
-  return NULL;
 }
 
 int
@@ -241,23 +199,10 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
     return err;
 
   size_t inter_n = (size_t)f.width * (size_t)f.height * (size_t)ch;
-  size_t pix = ((size_t)f.width + 1) * SW_COMPOSITE_BLOCK;
   if (sw__grow((void **)&r->inter, &r->inter_cap, inter_n, sizeof(float)) ||
       sw__grow((void **)&r->place, &r->place_cap, f.n[2], sizeof(sw_slice_place)))
     return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for a %dx%d intermediate image",
                        f.width, f.height);
-  if (pix > r->scratch_cap) {
-    size_t n = pix * (size_t)r->threads;
-    float *a = realloc(r->scratch_alpha, n * sizeof *a);
-    if (a == NULL)
-      return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for scratch");
-    r->scratch_alpha = a;
-    uint32_t *nx = realloc(r->scratch_next, n * sizeof *nx);
-    if (nx == NULL)
-      return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for scratch");
-    r->scratch_next = nx;
-    r->scratch_cap = pix;
-  }
   for (size_t k = 0; k < f.n[2]; k++)
     sw_factor_slice(&f, k, &r->place[k]);
   double t1 = sw_now_ms();
@@ -270,44 +215,12 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
     .stop_alpha = (float)r->opts.stop_alpha,
     .eye = { (float)f.eye[0], (float)f.eye[1], (float)f.eye[2] },
   };
-  sw__frame *fr = calloc(1, sizeof *fr);
-  if (fr == NULL)
-    return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory");
-  fr->job = &job;
-  fr->inter = r->inter;
-  fr->height = f.height;
-  atomic_init(&fr->next_row, 0);
-  int nt = r->threads;
-  if (nt > f.height)
-    nt = f.height;
-  for (int t = 0; t < nt; t++) {
-    fr->scratch[t].alpha = r->scratch_alpha + (size_t)t * r->scratch_cap;
-    fr->scratch[t].next = r->scratch_next + (size_t)t * r->scratch_cap;
-  }
-  sw__worker_arg args[SW__MAX_THREADS];
-  pthread_t tids[SW__MAX_THREADS];
-  int started = 0;
-  for (int t = 1; t < nt; t++) {
-    args[t] = (sw__worker_arg){ fr, t };
-    if (pthread_create(&tids[t], NULL, sw__worker, &args[t]) != 0)
-      break;
-    started = t;
-  }
-  args[0] = (sw__worker_arg){ fr, 0 };
-  sw__worker(&args[0]);
-  for (int t = 1; t <= started; t++)
-    pthread_join(tids[t], NULL);
-  sw_composite_stats total = { 0, 0, 0, 0 };
-  for (int t = 0; t < nt; t++) {
-    total.run_pixels += fr->st[t].run_pixels;
-    total.samples += fr->st[t].samples;
-    total.composited += fr->st[t].composited;
-    total.opaque_rays += fr->st[t].opaque_rays;
-  }
-  free(fr);
+  sw_composite_stats total;
+  if ((err = sw_pool_composite(r->pool, &job, 0, f.height, r->inter, NULL, &total, diag)) != 0)
+    return err;
   double t2 = sw_now_ms();
 
-  sw_warp_rows(&f, r->inter, ch, *out, 0, view->height);
+  sw_pool_warp(r->pool, &f, r->inter, ch, *out);
   double t3 = sw_now_ms();
 
   r->stats.axis = f.axis;
