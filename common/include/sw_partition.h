@@ -91,9 +91,9 @@ typedef struct sw_strip {
 
 /* ---- The compositor's clipping arithmetic ----
  *
- * These reproduce composite.c's expressions operation for operation (see the
- * report proposing to move them into sw_composite.h and have composite.c use
- * them); test_partition checks them against sw_composite_stats.run_pixels.
+ * These reproduce composite.c's expressions operation for operation;
+ * test_partition checks them against sw_composite_stats.run_pixels.  They
+ * belong in sw_composite.h, used by composite.c too, so the two cannot drift.
  */
 
 /* Position in the slab of sub-sample m (0 at slice k, 1 at slice k+1), in ray
@@ -126,27 +126,58 @@ sw_partition_row_at(long v, double inv1, double o1, long nj)
   return r;
 }
 
+/* The horizontal placement of one sample plane: offset o0 (place->o[0] +
+ * fk * f->sh[0]) and scale S0 (f->scale[0]); with one pixel per voxel
+ * (S0 == 1) every pixel has the same cell offset ubase and weight uw. */
+typedef struct sw_partition_span {
+  double o0, S0;
+  int unit;
+  long ubase;
+  float uw;
+} sw_partition_span;
+
+static inline void
+sw_partition_span_init(sw_partition_span *s, double o0, double S0)
+{
+  s->o0 = o0;
+  s->S0 = S0;
+  s->unit = S0 == 1.0;
+  s->ubase = 0;
+  s->uw = 0.0f;
+  if (s->unit) {
+    s->ubase = (long)(o0 + SW_FACTOR_SNAP + 1e6) - 1000000;
+    double wd = o0 - (double)s->ubase;
+    s->uw = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+  }
+}
+
 /* Pixels [*ua, *ub] of a W-pixel scanline whose positions fall in cells
- * c0..c1 (c1 clamped to ni-1 first; closed at the last sample) in a plane of
- * horizontal offset o0 and scale S0; returns the pixel count, 0 if none. */
+ * c0..c1 (c1 clamped to ni-1 first; closed at the last sample); returns the
+ * pixel count, 0 (and *ua, *ub untouched) if none. */
 static inline uint32_t
-sw_partition_run_span(long c0, long c1, long ni, double o0, double S0, uint32_t W,
+sw_partition_run_span(const sw_partition_span *s, long c0, long c1, long ni, uint32_t W,
                       uint32_t *ua, uint32_t *ub)
 {
   if (c1 > ni - 1)
     c1 = ni - 1;
-  double ua_d = ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
-  double ub_d = c1 == ni - 1 ? floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
-                             : ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1.0;
-  if (ua_d < 0.0)
-    ua_d = 0.0;
-  if (ub_d > (double)W - 1.0)
-    ub_d = (double)W - 1.0;
-  if (ua_d > ub_d)
+  long a, b;
+  if (s->unit) {
+    a = c0 - s->ubase;
+    b = c1 - s->ubase - (c1 == ni - 1 && s->uw > 0.0f);
+  } else {
+    a = (long)ceil(((double)c0 - SW_FACTOR_SNAP - s->o0) * s->S0);
+    b = c1 == ni - 1 ? (long)floor(((double)c1 + SW_FACTOR_SNAP - s->o0) * s->S0)
+                     : (long)ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - s->o0) * s->S0) - 1;
+  }
+  if (a < 0)
+    a = 0;
+  if (b > (long)W - 1)
+    b = (long)W - 1;
+  if (a > b)
     return 0;
-  *ua = (uint32_t)ua_d;
-  *ub = (uint32_t)ub_d;
-  return (uint32_t)(ub_d - ua_d) + 1;
+  *ua = (uint32_t)a;
+  *ub = (uint32_t)b;
+  return (uint32_t)(b - a) + 1;
 }
 
 /* ---- Cost and data of a strip ---- */
@@ -154,7 +185,8 @@ sw_partition_run_span(long c0, long c1, long ni, double o0, double S0, uint32_t 
 /* cost[v], v < f->height: the samples the compositor takes on scanline v
  * without early termination (sum over layers and sub-samples of the pixels
  * of the runs of the row it hits): sw_composite_stats.run_pixels of that
- * scanline alone.  substeps as in sw_composite_job (ignored at depth 1). */
+ * scanline rendered with stop_alpha > 1 (with early termination the
+ * compositor estimates the runs of a scanline whose rays have all stopped).  substeps as in sw_composite_job (ignored at depth 1). */
 void sw_partition_costs(const sw_encoding *e, const sw_factor *f, const sw_slice_place *place,
                         int substeps, double *cost);
 
@@ -267,7 +299,9 @@ void sw_partition_over_rows(float *dst_c, float *dst_a, const float *fc, const f
 /* m1: p contiguous layer ranges (out[w].v0/v1 are layer indices), out[0]
  * nearest the eye (k_step as in sw_factor), balancing layer_cost (e->layers
  * entries by layer index, NULL for equal layers) against speed (NULL for
- * equal).  Errors as sw_partition_weighted. */
+ * equal).  Errors as sw_partition_weighted.  Worker w renders its partial
+ * with sw_composite_job.layer_lo/hi = out[w] (an empty range renders
+ * nothing: skip it, since layer_hi 0 means every layer). */
 int sw_partition_slices(sw_strip *out, int p, int nlayers, int k_step, const double *layer_cost,
                         const double *speed);
 

@@ -92,7 +92,7 @@ sw__planes_next(sw__planes *it, sw__plane *pl)
 
 /* Pixels of one row's runs in a plane. */
 static double
-sw__row_pixels(const sw_enc_row *er, const sw_factor *f, double o0)
+sw__row_pixels(const sw_enc_row *er, const sw_factor *f, const sw_partition_span *sp)
 {
   const long ni = (long)f->n[0];
   const uint32_t W = (uint32_t)f->width;
@@ -100,8 +100,8 @@ sw__row_pixels(const sw_enc_row *er, const sw_factor *f, double o0)
   for (uint32_t i = 0; i < er->nruns; i++) {
     const sw_run *run = &er->runs[i];
     uint32_t ua, ub;
-    n += sw_partition_run_span(run->start, (long)run->start + (long)run->len - 1, ni, o0,
-                               f->scale[0], W, &ua, &ub);
+    n += sw_partition_run_span(sp, run->start, (long)run->start + (long)run->len - 1, ni, W,
+                               &ua, &ub);
   }
   return (double)n;
 }
@@ -127,12 +127,14 @@ sw__costs(const sw_encoding *e, const sw_factor *f, const sw_slice_place *place,
     long last_r = -1;
     double pix = 0.0;
     const double pinv1 = place[pl.k].inv[1];
+    sw_partition_span sp;
+    sw_partition_span_init(&sp, pl.o0, f->scale[0]);
     for (long v = 0; v < f->height; v++) {
       long r = sw_partition_row_at(v, pinv1, pl.o1, nj);
       if (r < 0)
         continue;
       if (r != last_r) {
-        pix = sw__row_pixels(&e->rows[(size_t)pl.k * (size_t)nj + (size_t)r], f, pl.o0);
+        pix = sw__row_pixels(&e->rows[(size_t)pl.k * (size_t)nj + (size_t)r], f, &sp);
         last_r = r;
       }
       if (by_v != NULL)
@@ -340,8 +342,10 @@ sw_partition_footprint(const sw_encoding *e, const sw_factor *f, const sw_slice_
     while (sw__planes_next(&it, &pl)) {
       if (sw_partition_row_at(v, place[pl.k].inv[1], pl.o1, nj) < 0)
         continue;
-      uint32_t ua, ub;
-      uint32_t n = sw_partition_run_span(0, ni - 1, ni, pl.o0, f->scale[0], W, &ua, &ub);
+      uint32_t ua = 0, ub = 0;
+      sw_partition_span sp;
+      sw_partition_span_init(&sp, pl.o0, f->scale[0]);
+      uint32_t n = sw_partition_run_span(&sp, 0, ni - 1, ni, W, &ua, &ub);
       if (n == 0)
         continue;
       dens += n;

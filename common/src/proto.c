@@ -1187,8 +1187,7 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
                         (unsigned long)idx, (unsigned long)nruns, (unsigned long)ncols);
       goto fail;
     }
-    size_t need = 12 + 8 * (size_t)nruns + (size_t)ncols * (2 * cw + (grad ? 12 * cw : 0));
-    if (need > left) {
+    if (12 + 8 * (size_t)nruns > left) {
       err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)idx);
       goto fail;
     }
@@ -1217,6 +1216,11 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
     if (cols != ncols) {
       err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS row %lu has %lu columns, its runs %llu",
                         (unsigned long)idx, (unsigned long)ncols, (unsigned long long)cols);
+      goto fail;
+    }
+    size_t need = 12 + 8 * (size_t)nruns + (size_t)ncols * (2 * cw + (grad ? 12 * cw : 0));
+    if (need > left) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)idx);
       goto fail;
     }
     row->runs = nruns ? (const sw_run *)(void *)(h + 12) : NULL;

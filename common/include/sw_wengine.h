@@ -1,0 +1,36 @@
+/* sw_wengine.h: a cluster worker's job, independent of any transport.
+ *
+ * The engine keeps what the coordinator sent: the scene (volume shape,
+ * classifier, settings) and, per principal axis, the encoding rows it was
+ * given, which stay until the coordinator drops them, so an orbit resends
+ * only what a new view adds.  A FRAME renders the strips it names with this
+ * process's threads and answers one STRIP per strip.  bin/worker feeds it
+ * from a socket; the tests feed it directly.
+ */
+#ifndef SW_WENGINE_H
+#define SW_WENGINE_H
+
+#include <stddef.h>
+
+#include "sw_error.h"
+#include "sw_proto.h"
+
+typedef struct sw_wengine sw_wengine;
+
+/* threads <= 0: all cores.  slow >= 1 stretches every render by that factor
+ * (heterogeneous clusters in tests and benchmarks only). */
+int sw_wengine_create(sw_wengine **out, int threads, double slow, sw_diag *diag);
+void sw_wengine_free(sw_wengine *w);   /* accepts NULL */
+
+/* Handles one decoded, authenticated message from the coordinator (SCENE,
+ * ROWS, DROP_ROWS, FRAME, CALIBRATE, HEARTBEAT; others are ignored) and
+ * appends the replies to out.  A ROWS message's body is taken over (set to
+ * NULL in m).  Errors are the coordinator's to hear: the caller sends an
+ * ERROR with the diagnostic. */
+int sw_wengine_handle(sw_wengine *w, sw_msg *m, sw_msgbuf *out, sw_diag *diag);
+
+/* Rows held for an axis (0 when it has none), and bytes of row data held. */
+size_t sw_wengine_rows_held(const sw_wengine *w, int axis);
+size_t sw_wengine_bytes_held(const sw_wengine *w);
+
+#endif

@@ -1,0 +1,355 @@
+/* wengine.c: the worker side of a cluster frame (see sw_wengine.h). */
+#include "sw_wengine.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "sw_camera.h"
+#include "sw_factor.h"
+#include "sw_pool.h"
+#include "sw_shearwarp.h"
+
+/* The rows of one axis: a partial encoding whose rows point into the bodies
+ * of the ROWS messages that brought them. */
+typedef struct {
+  sw_encoding enc;      /* shape and rows; storage pointers stay NULL */
+  void **bodies;
+  size_t nbodies, cap;
+  size_t held, bytes;
+} sw__axis_rows;
+
+struct sw_wengine {
+  int threads;
+  double slow;
+  sw_pool *pool;
+  int have_scene;
+  sw_msg_scene scene;    /* owned copy */
+  sw_classifier cls;
+  size_t dims[3];
+  sw__axis_rows ax[3];
+  float *tab_full, *tab_half;
+  double tab_step;
+  float *inter;
+  size_t inter_cap;
+  sw_slice_place *place;
+  size_t place_cap;
+};
+
+static void
+sw__axis_clear(sw__axis_rows *a)
+{
+  for (size_t i = 0; i < a->nbodies; i++)
+    free(a->bodies[i]);
+  free(a->bodies);
+  free(a->enc.rows);
+  memset(a, 0, sizeof *a);
+}
+
+int
+sw_wengine_create(sw_wengine **out, int threads, double slow, sw_diag *diag)
+{
+  *out = NULL;
+  if (!(slow >= 1.0 && slow <= 1000.0))
+    return sw_diag_set(diag, SW_ERANGE, "worker: slow factor %g is outside [1, 1000]", slow);
+  sw_wengine *w = calloc(1, sizeof *w);
+  if (w == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
+  int err = sw_pool_create(&w->pool, threads, diag);
+  if (err) {
+    free(w);
+    return err;
+  }
+  w->threads = sw_pool_threads(w->pool);
+  w->slow = slow;
+  w->tab_step = -1.0;
+  *out = w;
+  return 0;
+}
+
+static void
+sw__scene_reset(sw_wengine *w)
+{
+  for (int a = 0; a < 3; a++)
+    sw__axis_clear(&w->ax[a]);
+  if (w->have_scene) {
+    sw_classifier_destroy(&w->cls);
+    free(w->scene.alpha);
+    free(w->scene.color);
+  }
+  memset(&w->scene, 0, sizeof w->scene);
+  free(w->tab_full);
+  free(w->tab_half);
+  w->tab_full = w->tab_half = NULL;
+  w->tab_step = -1.0;
+  w->have_scene = 0;
+}
+
+void
+sw_wengine_free(sw_wengine *w)
+{
+  if (w == NULL)
+    return;
+  sw__scene_reset(w);
+  sw_pool_free(w->pool);
+  free(w->inter);
+  free(w->place);
+  free(w);
+}
+
+size_t
+sw_wengine_rows_held(const sw_wengine *w, int axis)
+{
+  return axis >= 0 && axis < 3 ? w->ax[axis].held : 0;
+}
+
+size_t
+sw_wengine_bytes_held(const sw_wengine *w)
+{
+  return w->ax[0].bytes + w->ax[1].bytes + w->ax[2].bytes;
+}
+
+static int
+sw__on_scene(sw_wengine *w, sw_msg_scene *m, sw_diag *diag)
+{
+  sw__scene_reset(w);
+  int err = sw_proto_scene_classifier(&w->cls, m, diag);
+  if (err)
+    return err;
+  /* Keep the scene; its arrays are taken over. */
+  w->scene = *m;
+  m->alpha = NULL;
+  m->color = NULL;
+  for (int a = 0; a < 3; a++)
+    w->dims[a] = w->scene.dims[a];
+  size_t stride = 1 + (size_t)w->cls.channels;
+  w->tab_full = malloc(w->cls.bins * stride * sizeof(float));
+  w->tab_half = malloc(w->cls.bins * stride * sizeof(float));
+  if (!w->tab_full || !w->tab_half) {
+    sw__scene_reset(w);
+    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for tables");
+  }
+  w->have_scene = 1;
+  return 0;
+}
+
+/* The partial encoding of an axis, created empty on first use. */
+static int
+sw__axis_init(sw_wengine *w, int axis, sw_diag *diag)
+{
+  sw__axis_rows *a = &w->ax[axis];
+  if (a->enc.rows != NULL)
+    return 0;
+  sw_encoding *e = &a->enc;
+  e->axis = axis;
+  e->depth = w->scene.depth;
+  e->perm[0] = (axis + 1) % 3;
+  e->perm[1] = (axis + 2) % 3;
+  e->perm[2] = axis;
+  for (int d = 0; d < 3; d++)
+    e->n[d] = w->dims[e->perm[d]] > 1 ? w->dims[e->perm[d]] : 2;
+  e->layers = e->depth == 1 ? e->n[2] : e->n[2] - 1;
+  e->nrows = e->layers * e->n[1];
+  e->rows = calloc(e->nrows, sizeof *e->rows);
+  if (e->rows == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for %zu rows", e->nrows);
+  return 0;
+}
+
+static int
+sw__on_rows(sw_wengine *w, sw_msg_rows *m, sw_diag *diag)
+{
+  if (!w->have_scene)
+    return sw_diag_set(diag, SW_EPROTO, "worker: ROWS before SCENE");
+  int err = sw_proto_rows_check(m, &w->scene, diag);
+  if (err)
+    return err;
+  if ((err = sw__axis_init(w, m->axis, diag)) != 0)
+    return err;
+  sw__axis_rows *a = &w->ax[m->axis];
+  for (int d = 0; d < 3; d++)
+    if (m->n[d] != a->enc.n[d])
+      return sw_diag_set(diag, SW_EPROTO, "worker: ROWS for a %ux%ux%u grid, the scene has %zux%zux%zu",
+                         m->n[0], m->n[1], m->n[2], a->enc.n[0], a->enc.n[1], a->enc.n[2]);
+  if (a->nbodies == a->cap) {
+    size_t cap = a->cap ? 2 * a->cap : 16;
+    void **b = realloc(a->bodies, cap * sizeof *b);
+    if (b == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
+    a->bodies = b;
+    a->cap = cap;
+  }
+  for (uint32_t i = 0; i < m->count; i++) {
+    sw_enc_row *dst = &a->enc.rows[m->index[i]];
+    a->held += dst->nruns == 0 && m->rows[i].nruns != 0;
+    *dst = m->rows[i];
+  }
+  a->bytes += m->body_len;
+  a->bodies[a->nbodies++] = m->body;
+  m->body = NULL;
+  return 0;
+}
+
+static int
+sw__on_drop(sw_wengine *w, const sw_msg_drop_rows *m)
+{
+  sw__axis_rows *a = &w->ax[m->axis];
+  if (a->enc.rows == NULL)
+    return 0;
+  for (uint32_t i = 0; i < m->count; i++) {
+    if (m->index[i] < a->enc.nrows && a->enc.rows[m->index[i]].nruns) {
+      memset(&a->enc.rows[m->index[i]], 0, sizeof a->enc.rows[0]);
+      a->held--;
+    }
+  }
+  /* Bodies are freed with the scene or the axis: a dropped row's bytes stay
+   * until then (the coordinator drops whole axes on a change of axis). */
+  if (a->held == 0)
+    sw__axis_clear(a);
+  return 0;
+}
+
+static void
+sw__sleep_ms(double ms)
+{
+  if (!(ms > 0))
+    return;
+  struct timespec ts = { (time_t)(ms / 1000.0), (long)(fmod(ms, 1000.0) * 1e6) };
+  while (nanosleep(&ts, &ts) != 0)
+    ;
+}
+
+static int
+sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
+             sw_diag *diag)
+{
+  if (!w->have_scene)
+    return sw_diag_set(diag, SW_EPROTO, "worker: FRAME before SCENE");
+  double t0 = sw_now_ms();
+  sw_camera cam;
+  double sp[3] = { w->scene.spacing[0], w->scene.spacing[1], w->scene.spacing[2] };
+  int err = sw_camera_setup(&cam, &m->view, w->dims, sp, diag);
+  if (err)
+    return err;
+  sw_factor f;
+  sw_factor_view(&f, &cam, w->dims, sp, w->scene.supersample);
+  if (f.axis != m->axis)
+    return sw_diag_set(diag, SW_EPROTO, "worker: frame %u factored to axis %d, the coordinator said %d",
+                       id, f.axis, m->axis);
+  if ((err = sw__axis_init(w, f.axis, diag)) != 0)
+    return err;
+  int ch = w->cls.channels;
+  double step = w->scene.depth == 2 ? f.delta / w->scene.substeps : f.delta;
+  if (step != w->tab_step) {
+    sw_classifier_tables(&w->cls, step, w->tab_full, w->tab_half);
+    w->tab_step = step;
+  }
+  size_t inter_n = (size_t)f.width * (size_t)f.height * (size_t)ch;
+  if (inter_n > w->inter_cap) {
+    float *p = realloc(w->inter, inter_n * sizeof *p);
+    if (p == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a %dx%d image", f.width, f.height);
+    w->inter = p;
+    w->inter_cap = inter_n;
+  }
+  if (f.n[2] > w->place_cap) {
+    sw_slice_place *p = realloc(w->place, f.n[2] * sizeof *p);
+    if (p == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
+    w->place = p;
+    w->place_cap = f.n[2];
+  }
+  for (size_t k = 0; k < f.n[2]; k++)
+    sw_factor_slice(&f, k, &w->place[k]);
+  sw_composite_job job = {
+    .enc = &w->ax[f.axis].enc, .f = &f, .place = w->place,
+    .tab_full = w->tab_full, .tab_half = w->tab_half,
+    .channels = ch, .shade = w->scene.shade, .substeps = w->scene.substeps,
+    .tscale = w->cls.tscale, .stop_alpha = (float)w->scene.stop_alpha,
+    .eye = { (float)f.eye[0], (float)f.eye[1], (float)f.eye[2] },
+  };
+  for (uint32_t s = 0; s < m->nstrips; s++) {
+    int v0 = (int)m->strips[s].v0, v1 = (int)m->strips[s].v1;
+    if (v1 > f.height)
+      return sw_diag_set(diag, SW_EPROTO, "worker: strip [%d, %d) beyond the %d scanlines of frame %u",
+                         v0, v1, f.height, id);
+    double s0 = sw_now_ms();
+    sw_composite_stats st;
+    if ((err = sw_pool_composite(w->pool, &job, v0, v1, w->inter, NULL, &st, diag)) != 0)
+      return err;
+    double ms = sw_now_ms() - s0;
+    sw__sleep_ms((w->slow - 1.0) * ms);
+    ms = sw_now_ms() - s0;
+    sw_msg_strip sm = {
+      .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width, .channels = ch,
+      .render_ms = ms, .samples = st.samples,
+      .data = w->inter + (size_t)v0 * (size_t)f.width * (size_t)ch,
+    };
+    if ((err = sw_proto_encode_strip(out, id, &sm, 1, diag)) != 0)
+      return err;
+  }
+  (void)t0;
+  return 0;
+}
+
+static int
+sw__on_calibrate(sw_wengine *w, uint32_t id, const sw_msg_calibrate *m, sw_msgbuf *out,
+                 sw_diag *diag)
+{
+  sw_volume *vol = NULL;
+  sw_tf *tf = NULL;
+  sw_renderer *r = NULL;
+  sw_image *img = NULL;
+  static const char ramp[] = "0 0 0\n40 0 0\n255 0.5 1\n";
+  int err = sw_volume_phantom(&vol, m->phantom_n, diag);
+  if (!err)
+    err = sw_tf_parse(&tf, ramp, sizeof ramp - 1, "calibration", diag);
+  sw_render_opts o = { .shade = m->shade, .threads = w->threads };
+  if (!err)
+    err = sw_renderer_create(&r, vol, tf, &o, diag);
+  sw_view v = { m->azimuth, m->elevation, (int)m->width, (int)m->height, 1.0 };
+  uint64_t samples = 0;
+  double ms = 0.0;
+  if (!err)
+    err = sw_renderer_render(r, &v, &img, diag);   /* builds the encoding, untimed */
+  for (uint32_t i = 0; i < m->repeats && !err; i++) {
+    double t0 = sw_now_ms();
+    err = sw_renderer_render(r, &v, &img, diag);
+    double dt = sw_now_ms() - t0;
+    sw__sleep_ms((w->slow - 1.0) * dt);
+    ms += sw_now_ms() - t0;
+    samples += sw_renderer_stats(r)->comp.samples;
+  }
+  sw_image_free(img);
+  sw_renderer_free(r);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+  if (err)
+    return err;
+  sw_msg_calibrate_result res = { ms, samples };
+  return sw_proto_encode_calibrate_result(out, id, &res, diag);
+}
+
+int
+sw_wengine_handle(sw_wengine *w, sw_msg *m, sw_msgbuf *out, sw_diag *diag)
+{
+  switch (m->h.type) {
+  case SW_MSG_SCENE:
+    return sw__on_scene(w, &m->u.scene, diag);
+  case SW_MSG_ROWS:
+    return sw__on_rows(w, &m->u.rows, diag);
+  case SW_MSG_DROP_ROWS:
+    return sw__on_drop(w, &m->u.drop_rows);
+  case SW_MSG_FRAME:
+    return sw__on_frame(w, m->h.id, &m->u.frame, out, diag);
+  case SW_MSG_CALIBRATE:
+    return sw__on_calibrate(w, m->h.id, &m->u.calibrate, out, diag);
+  case SW_MSG_HEARTBEAT: {
+    sw_msg_heartbeat hb = { sw_now_ms(), m->u.heartbeat.time_ms };
+    return sw_proto_encode_heartbeat(out, m->h.id, &hb, diag);
+  }
+  default:
+    return 0;
+  }
+}
