@@ -399,8 +399,8 @@ int sw_proto_authenticated(const sw_proto_conn *c);
  * its payload is buffered.  The payload buffer grows with the bytes that
  * actually arrive, not with the declared length. */
 typedef struct sw_proto_stream {
-  size_t cap;              /* largest payload this connection accepts */
-  sw_proto_conn *conn;     /* optional */
+  size_t cap;              /* largest payload this connection accepts; 0: the type table's */
+  sw_proto_conn *conn;     /* optional; the stream then calls sw_proto_expect itself */
   uint8_t hbuf[SW_PROTO_HEADER_SIZE];
   size_t hn;
   int have_header, ready;
@@ -410,6 +410,9 @@ typedef struct sw_proto_stream {
   int err;                 /* sticky: a failed stream stays failed */
 } sw_proto_stream;
 
+/* cap 0 leaves only the per-type maximum; conn may be NULL.  When conn is
+ * set, every accepted header has already advanced it (do not call
+ * sw_proto_expect again for received messages). */
 void sw_proto_stream_init(sw_proto_stream *s, size_t cap, sw_proto_conn *conn);
 void sw_proto_stream_destroy(sw_proto_stream *s);
 /* Consumes bytes from data[0..n) and stores how many in *used; stops after

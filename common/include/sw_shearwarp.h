@@ -60,6 +60,25 @@ int sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
 int sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag);
 
 const sw_render_stats *sw_renderer_stats(const sw_renderer *r);
+
+/* For the cluster coordinator, which composites elsewhere but factors,
+ * encodes and warps here.  The classifier and encodings stay owned by r. */
+const sw_classifier *sw_renderer_classifier(const sw_renderer *r);
+const sw_volume *sw_renderer_volume(const sw_renderer *r);
+const sw_render_opts *sw_renderer_opts(const sw_renderer *r);
+int sw_renderer_depth(const sw_renderer *r);
+/* The encoding of an axis, built on first use. */
+int sw_renderer_encoding(sw_renderer *r, int axis, const sw_encoding **out,
+                         sw_diag *diag);
+/* Factors a view as render does; place receives f->n[2] slice placements
+ * (the caller provides room for the largest dimension of the volume, or
+ * passes NULL). */
+int sw_renderer_factor(const sw_renderer *r, const sw_view *view, sw_factor *f,
+                       sw_slice_place *place, sw_diag *diag);
+/* Warps an intermediate image of f into *out (created or reused as render
+ * does), with r's threads. */
+int sw_renderer_warp(sw_renderer *r, const sw_view *view, const sw_factor *f,
+                     const float *inter, sw_image **out, sw_diag *diag);
 int sw_renderer_threads(const sw_renderer *r);
 
 /* Milliseconds on a monotonic clock, for timing. */

@@ -1951,7 +1951,7 @@ sw_proto_stream_feed(sw_proto_stream *s, const void *data, size_t n, size_t *use
     if (s->hn < SW_PROTO_HEADER_SIZE)
       return 0;
     int err = sw_proto_parse_header(s->hbuf, &s->hdr, diag);
-    if (!err && s->hdr.length > s->cap)
+    if (!err && s->cap != 0 && s->hdr.length > s->cap)
       err = sw_diag_set(diag, SW_ETOOBIG,
                         "proto: %s declares %lu payload bytes, this connection takes %zu",
                         sw_msg_name(s->hdr.type), (unsigned long)s->hdr.length, s->cap);

@@ -233,3 +233,67 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   r->stats.comp = total;
   return 0;
 }
+
+const sw_classifier *
+sw_renderer_classifier(const sw_renderer *r)
+{
+  return &r->cls;
+}
+
+const sw_volume *
+sw_renderer_volume(const sw_renderer *r)
+{
+  return r->vol;
+}
+
+const sw_render_opts *
+sw_renderer_opts(const sw_renderer *r)
+{
+  return &r->opts;
+}
+
+int
+sw_renderer_depth(const sw_renderer *r)
+{
+  return r->depth;
+}
+
+int
+sw_renderer_encoding(sw_renderer *r, int axis, const sw_encoding **out, sw_diag *diag)
+{
+  int err = sw_renderer_prepare_axis(r, axis, diag);
+  *out = err ? NULL : r->enc[axis];
+  return err;
+}
+
+int
+sw_renderer_factor(const sw_renderer *r, const sw_view *view, sw_factor *f,
+                   sw_slice_place *place, sw_diag *diag)
+{
+  sw_camera cam;
+  int err = sw_camera_setup(&cam, view, r->vol->dims, r->vol->spacing, diag);
+  if (err)
+    return err;
+  sw_factor_view(f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample);
+  if (place != NULL)
+    for (size_t k = 0; k < f->n[2]; k++)
+      sw_factor_slice(f, k, &place[k]);
+  return 0;
+}
+
+int
+sw_renderer_warp(sw_renderer *r, const sw_view *view, const sw_factor *f,
+                 const float *inter, sw_image **out, sw_diag *diag)
+{
+  int ch = r->cls.channels;
+  if (*out != NULL && ((*out)->width != view->width || (*out)->height != view->height ||
+                       (*out)->channels != ch)) {
+    sw_image_free(*out);
+    *out = NULL;
+  }
+  int err = 0;
+  if (*out == NULL && (err = sw_image_create(out, view->width, view->height, ch, diag)) != 0)
+    return err;
+  sw_pool_warp(r->pool, f, inter, ch, *out);
+  return 0;
+}

@@ -1,0 +1,72 @@
+/* sw_cengine.h: the coordinator's side of a cluster frame, independent of
+ * any transport.
+ *
+ * The engine factors each view with the serial renderer's own code,
+ * partitions the intermediate image into strips over the workers that are
+ * alive (sheared partitions: m3 equal, m4 the paper's equal footprint area,
+ * weighted by measured cost against measured speed), tells each worker the
+ * encoding rows it lacks (and remembers what it holds) and its strips, merges
+ * the strips that come back and warps the result.  When a worker is lost,
+ * its strips that have not come back are planned again over the others; the
+ * first copy of a strip to arrive wins, so a frame always completes with the
+ * same image.  The libuv coordinator drives it; the tests drive it directly.
+ */
+#ifndef SW_CENGINE_H
+#define SW_CENGINE_H
+
+#include <stdint.h>
+
+#include "sw_partition.h"
+#include "sw_proto.h"
+#include "sw_shearwarp.h"
+
+typedef struct sw_cengine sw_cengine;
+
+#define SW_CENGINE_MAX_WORKERS 256
+
+/* The renderer r (owned by the caller, outliving the engine) supplies the
+ * classifier, the encodings, the factorization and the warp.  Methods m3,
+ * m4 and weighted. */
+int sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
+                      sw_diag *diag);
+void sw_cengine_free(sw_cengine *ce);   /* accepts NULL */
+
+/* The SCENE message every worker gets first. */
+int sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag);
+
+/* Workers, by slot id.  speed: samples per ms, <= 0 when not yet measured. */
+int sw_cengine_add_worker(sw_cengine *ce, double speed);
+/* A lost worker: its unfinished strips of the current frame are planned
+ * again over the others (sw_cengine_messages then has work for them). */
+int sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag);
+int sw_cengine_alive(const sw_cengine *ce);
+double sw_cengine_speed(const sw_cengine *ce, int id);
+void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
+
+/* Starts a frame: factors the view and partitions it over the live
+ * workers.  With none alive the caller renders the frame itself. */
+int sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id,
+                     sw_diag *diag);
+/* Appends to out what worker id must get now for the current frame: the
+ * ROWS it lacks, then a FRAME with its strips not yet sent (nothing when it
+ * has none).  *bytes (if not NULL) is increased by what was appended. */
+int sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes,
+                        sw_diag *diag);
+/* A STRIP from worker id: checked against the frame (id, range, width,
+ * channels) and merged; updates the worker's speed.  Returns 1 when the
+ * frame is complete, 0 when strips are still out, or an error (the caller
+ * drops that worker).  A duplicate of a strip already merged is ignored. */
+int sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id,
+                     const sw_msg_strip *s, sw_diag *diag);
+/* Warps the merged intermediate image into *out. */
+int sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag);
+
+/* The current frame's strips, for reports: how many, and each one's range,
+ * owner and render time (ms, 0 until it arrived). */
+int sw_cengine_strip_count(const sw_cengine *ce);
+void sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *owner,
+                           double *ms, uint64_t *samples);
+/* Scanline cost (samples, from the RLE) of the current frame's strip i. */
+double sw_cengine_strip_cost(const sw_cengine *ce, int i);
+
+#endif

@@ -1,0 +1,429 @@
+/* cengine.c: the coordinator's side of a cluster frame (see sw_cengine.h). */
+#include "sw_cengine.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+  int v0, v1;
+  int owner;      /* worker slot, -1 while unassigned */
+  int sent;       /* its FRAME went to the owner */
+  int done;
+  double ms;
+  uint64_t samples;
+} sw__strip;
+
+typedef struct {
+  int alive;
+  double speed;
+  uint8_t *has[3];   /* rows held, per axis (nrows of that axis's encoding) */
+} sw__cworker;
+
+struct sw_cengine {
+  sw_renderer *r;
+  sw_partition_method method;
+  sw__cworker w[SW_CENGINE_MAX_WORKERS];
+  int nworkers;
+  /* Current frame: */
+  uint32_t frame_id;
+  sw_view view;
+  sw_factor f;
+  const sw_encoding *enc;
+  sw_slice_place *place;
+  size_t place_cap;
+  double *cost;
+  size_t cost_cap;
+  float *inter;
+  size_t inter_cap;
+  uint8_t *need, *missing;
+  uint32_t *index;
+  size_t need_cap;
+  sw__strip *strips;
+  int nstrips, strip_cap, remaining;
+  int active;
+};
+
+int
+sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
+                  sw_diag *diag)
+{
+  *out = NULL;
+  if (method != SW_PARTITION_M3 && method != SW_PARTITION_M4 &&
+      method != SW_PARTITION_WEIGHTED)
+    return sw_diag_set(diag, SW_EUNSUPPORTED, "cluster: partition method %s is not a sheared one",
+                       sw_partition_method_name(method));
+  sw_cengine *ce = calloc(1, sizeof *ce);
+  if (ce == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  ce->r = r;
+  ce->method = method;
+  *out = ce;
+  return 0;
+}
+
+void
+sw_cengine_free(sw_cengine *ce)
+{
+  if (ce == NULL)
+    return;
+  for (int i = 0; i < ce->nworkers; i++)
+    for (int a = 0; a < 3; a++)
+      free(ce->w[i].has[a]);
+  free(ce->place);
+  free(ce->cost);
+  free(ce->inter);
+  free(ce->need);
+  free(ce->missing);
+  free(ce->index);
+  free(ce->strips);
+  free(ce);
+}
+
+int
+sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag)
+{
+  const sw_classifier *c = sw_renderer_classifier(ce->r);
+  const sw_render_opts *o = sw_renderer_opts(ce->r);
+  sw_msg_scene m;
+  memset(&m, 0, sizeof m);
+  sw_msg_scene_set_classifier(&m, c);
+  const sw_volume *v = sw_renderer_volume(ce->r);
+  for (int a = 0; a < 3; a++) {
+    m.dims[a] = (uint32_t)v->dims[a];
+    m.spacing[a] = v->spacing[a];
+  }
+  m.type = v->type;
+  m.shade = o->shade;
+  m.depth = sw_renderer_depth(ce->r);
+  m.substeps = o->substeps;
+  m.stop_alpha = o->stop_alpha;
+  m.supersample = o->supersample;
+  return sw_proto_encode_scene(out, 0, &m, diag);
+}
+
+int
+sw_cengine_add_worker(sw_cengine *ce, double speed)
+{
+  int id = -1;
+  for (int i = 0; i < ce->nworkers; i++)
+    if (!ce->w[i].alive) {
+      id = i;
+      break;
+    }
+  if (id < 0) {
+    if (ce->nworkers == SW_CENGINE_MAX_WORKERS)
+      return SW_ETOOBIG;
+    id = ce->nworkers++;
+  }
+  sw__cworker *w = &ce->w[id];
+  for (int a = 0; a < 3; a++) {
+    free(w->has[a]);
+    w->has[a] = NULL;
+  }
+  w->alive = 1;
+  w->speed = speed;
+  return id;
+}
+
+int
+sw_cengine_alive(const sw_cengine *ce)
+{
+  int n = 0;
+  for (int i = 0; i < ce->nworkers; i++)
+    n += ce->w[i].alive;
+  return n;
+}
+
+double
+sw_cengine_speed(const sw_cengine *ce, int id)
+{
+  return id >= 0 && id < ce->nworkers ? ce->w[id].speed : 0.0;
+}
+
+void
+sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
+{
+  if (id >= 0 && id < ce->nworkers)
+    ce->w[id].speed = speed;
+}
+
+static int
+sw__grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+  if (need <= *cap)
+    return 0;
+  void *q = realloc(*p, need * elem);
+  if (q == NULL)
+    return SW_ENOMEM;
+  *p = q;
+  *cap = need;
+  return 0;
+}
+
+/* Splits scanlines [v0, v1) over the live workers (their ids in order) by
+ * the engine's method, appending one strip per worker that gets scanlines. */
+static int
+sw__plan(sw_cengine *ce, int v0, int v1, sw_diag *diag)
+{
+  int ids[SW_CENGINE_MAX_WORKERS], p = 0;
+  double speed[SW_CENGINE_MAX_WORKERS];
+  double known = 0.0;
+  int nknown = 0;
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].alive && ce->w[i].speed > 0) {
+      known += ce->w[i].speed;
+      nknown++;
+    }
+  for (int i = 0; i < ce->nworkers; i++) {
+    if (!ce->w[i].alive)
+      continue;
+    ids[p] = i;
+    /* A worker not yet measured counts as the mean of the others. */
+    speed[p] = ce->w[i].speed > 0 ? ce->w[i].speed : (nknown ? known / nknown : 1.0);
+    p++;
+  }
+  if (p == 0)
+    return 0;
+  sw_strip parts[SW_CENGINE_MAX_WORKERS];
+  int n = v1 - v0, err;
+  const double *cost = ce->cost + v0;
+  if (ce->method == SW_PARTITION_M3) {
+    err = sw_partition_equal(parts, p, n);
+  } else if (ce->method == SW_PARTITION_M4) {
+    err = sw_partition_weighted(parts, p, cost, n, NULL);
+  } else {
+    err = sw_partition_weighted(parts, p, cost, n, speed);
+  }
+  if (err)
+    return sw_diag_set(diag, err, "cluster: partitioning %d scanlines over %d workers failed", n, p);
+  for (int k = 0; k < p; k++) {
+    if (parts[k].v1 <= parts[k].v0)
+      continue;
+    if (ce->nstrips == ce->strip_cap) {
+      int cap = ce->strip_cap ? 2 * ce->strip_cap : 64;
+      sw__strip *s = realloc(ce->strips, (size_t)cap * sizeof *s);
+      if (s == NULL)
+        return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+      ce->strips = s;
+      ce->strip_cap = cap;
+    }
+    ce->strips[ce->nstrips++] = (sw__strip){ v0 + parts[k].v0, v0 + parts[k].v1, ids[k], 0, 0, 0, 0 };
+    ce->remaining++;
+  }
+  return 0;
+}
+
+int
+sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
+{
+  const sw_volume *v = sw_renderer_volume(ce->r);
+  size_t maxdim = v->dims[0] > v->dims[1] ? v->dims[0] : v->dims[1];
+  maxdim = maxdim > v->dims[2] ? maxdim : v->dims[2];
+  maxdim = maxdim < 2 ? 2 : maxdim;
+  if (sw__grow((void **)&ce->place, &ce->place_cap, maxdim, sizeof *ce->place))
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  int err = sw_renderer_factor(ce->r, view, &ce->f, ce->place, diag);
+  if (err)
+    return err;
+  if ((err = sw_renderer_encoding(ce->r, ce->f.axis, &ce->enc, diag)) != 0)
+    return err;
+  int ch = sw_renderer_classifier(ce->r)->channels;
+  size_t inter_n = (size_t)ce->f.width * (size_t)ce->f.height * (size_t)ch;
+  if (sw__grow((void **)&ce->inter, &ce->inter_cap, inter_n, sizeof(float)) ||
+      sw__grow((void **)&ce->cost, &ce->cost_cap, (size_t)ce->f.height, sizeof(double)))
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for a %dx%d image",
+                       ce->f.width, ce->f.height);
+  /* Scanlines nobody renders (outside every strip) are empty. */
+  memset(ce->inter, 0, inter_n * sizeof(float));
+  size_t nr = ce->enc->nrows;
+  if (nr > ce->need_cap) {
+    size_t cap = 0;
+    int bad = sw__grow((void **)&ce->need, &cap, nr, 1);
+    cap = 0;
+    bad |= sw__grow((void **)&ce->missing, &cap, nr, 1);
+    cap = 0;
+    bad |= sw__grow((void **)&ce->index, &cap, nr, sizeof(uint32_t));
+    if (bad)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    ce->need_cap = nr;
+  }
+  sw_partition_costs(ce->enc, &ce->f, ce->place, sw_renderer_opts(ce->r)->substeps, ce->cost);
+  if (ce->method == SW_PARTITION_M4)
+    sw_partition_footprint(ce->enc, &ce->f, ce->place, sw_renderer_opts(ce->r)->substeps,
+                           SW_FOOTPRINT_DENSITY, ce->cost);
+  ce->frame_id = frame_id;
+  ce->view = *view;
+  ce->nstrips = 0;
+  ce->remaining = 0;
+  ce->active = 1;
+  return sw__plan(ce, 0, ce->f.height, diag);
+}
+
+int
+sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_diag *diag)
+{
+  if (!ce->active || id < 0 || id >= ce->nworkers || !ce->w[id].alive)
+    return 0;
+  size_t n0 = out->n;
+  sw__cworker *w = &ce->w[id];
+  int axis = ce->f.axis;
+  size_t nr = ce->enc->nrows;
+  if (w->has[axis] == NULL && (w->has[axis] = calloc(nr, 1)) == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  sw_strip_range ranges[64];
+  uint32_t nranges = 0;
+  int err = 0;
+  memset(ce->missing, 0, nr);
+  for (int i = 0; i < ce->nstrips; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->owner != id || s->sent || s->done)
+      continue;
+    sw_partition_rows_for_strip(ce->enc, &ce->f, ce->place, sw_renderer_opts(ce->r)->substeps,
+                                s->v0, s->v1, ce->need);
+    for (size_t k = 0; k < nr; k++)
+      ce->missing[k] |= ce->need[k] && !w->has[axis][k];
+  }
+  size_t count = 0;
+  for (size_t k = 0; k < nr; k++)
+    if (ce->missing[k])
+      ce->index[count++] = (uint32_t)k;
+  if (count > 0) {
+    err = sw_proto_encode_rows(out, ce->frame_id, ce->enc, ce->index, count,
+                               sw_renderer_opts(ce->r)->shade, 1, diag);
+    if (err)
+      return err;
+    for (size_t k = 0; k < count; k++)
+      w->has[axis][ce->index[k]] = 1;
+  }
+  for (int i = 0; i < ce->nstrips; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->owner != id || s->sent || s->done)
+      continue;
+    if (nranges == 64)
+      break;   /* the rest go in the next call */
+    ranges[nranges++] = (sw_strip_range){ (uint32_t)s->v0, (uint32_t)s->v1 };
+    s->sent = 1;
+  }
+  /* A FRAME lists its strips in order: re-planned pieces of a lost worker's
+   * strip may come after this worker's own. */
+  for (uint32_t i = 1; i < nranges; i++)
+    for (uint32_t j = i; j > 0 && ranges[j - 1].v0 > ranges[j].v0; j--) {
+      sw_strip_range t = ranges[j];
+      ranges[j] = ranges[j - 1];
+      ranges[j - 1] = t;
+    }
+  if (nranges > 0) {
+    sw_msg_frame fm = { ce->view, ce->f.axis, nranges, ranges };
+    if ((err = sw_proto_encode_frame(out, ce->frame_id, &fm, diag)) != 0)
+      return err;
+  }
+  if (bytes != NULL)
+    *bytes += out->n - n0;
+  return 0;
+}
+
+int
+sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
+{
+  if (id < 0 || id >= ce->nworkers || !ce->w[id].alive)
+    return 0;
+  ce->w[id].alive = 0;
+  for (int a = 0; a < 3; a++) {
+    free(ce->w[id].has[a]);
+    ce->w[id].has[a] = NULL;
+  }
+  if (!ce->active)
+    return 0;
+  /* Its unfinished strips are planned again over the live workers. */
+  int n = ce->nstrips;
+  for (int i = 0; i < n; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->owner != id || s->done)
+      continue;
+    s->owner = -1;
+    s->done = 1;   /* replaced by the strips planned below */
+    ce->remaining--;
+    if (sw_cengine_alive(ce) == 0)
+      continue;
+    int err = sw__plan(ce, s->v0, s->v1, diag);
+    if (err)
+      return err;
+    s = &ce->strips[i];   /* the array may have moved */
+  }
+  return 0;
+}
+
+int
+sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *m,
+                 sw_diag *diag)
+{
+  if (!ce->active || frame_id != ce->frame_id)
+    return sw_diag_set(diag, SW_EPROTO, "cluster: strip for frame %u, the frame is %u",
+                       frame_id, ce->frame_id);
+  int ch = sw_renderer_classifier(ce->r)->channels;
+  if ((int)m->width != ce->f.width || m->channels != ch)
+    return sw_diag_set(diag, SW_EPROTO, "cluster: strip %ux%d channels, the frame is %dx%d",
+                       m->width, m->channels, ce->f.width, ch);
+  /* The strip must match one assigned to this worker; a copy of a strip
+   * that another worker already delivered is ignored (first answer wins). */
+  sw__strip *hit = NULL;
+  for (int i = 0; i < ce->nstrips; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->v0 == (int)m->v0 && s->v1 == (int)m->v1 && s->owner == id) {
+      hit = s;
+      break;
+    }
+  }
+  if (hit == NULL)
+    return sw_diag_set(diag, SW_EPROTO, "cluster: strip [%u, %u) was not given to worker %d",
+                       m->v0, m->v1, id);
+  if (hit->done)
+    return ce->remaining == 0;
+  sw_partition_merge_strip(ce->inter, ce->f.width, ch, hit->v0, hit->v1, m->data);
+  hit->done = 1;
+  hit->ms = m->render_ms;
+  hit->samples = m->samples;
+  ce->remaining--;
+  double samples = 0.0;
+  for (int v = hit->v0; v < hit->v1; v++)
+    samples += ce->cost[v];
+  if (ce->method != SW_PARTITION_M4)
+    sw_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+  return ce->remaining == 0;
+}
+
+int
+sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
+{
+  if (!ce->active || ce->remaining != 0)
+    return sw_diag_set(diag, SW_EINVAL, "cluster: frame %u is not complete", ce->frame_id);
+  ce->active = 0;
+  return sw_renderer_warp(ce->r, &ce->view, &ce->f, ce->inter, out, diag);
+}
+
+int
+sw_cengine_strip_count(const sw_cengine *ce)
+{
+  return ce->nstrips;
+}
+
+void
+sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *owner, double *ms,
+                      uint64_t *samples)
+{
+  const sw__strip *s = &ce->strips[i];
+  *v0 = s->v0;
+  *v1 = s->v1;
+  *owner = s->owner;
+  *ms = s->ms;
+  *samples = s->samples;
+}
+
+double
+sw_cengine_strip_cost(const sw_cengine *ce, int i)
+{
+  double c = 0.0;
+  for (int v = ce->strips[i].v0; v < ce->strips[i].v1; v++)
+    c += ce->cost[v];
+  return c;
+}

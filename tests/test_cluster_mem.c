@@ -1,0 +1,284 @@
+/* test_cluster_mem.c: the cluster's frame logic without sockets.  The
+ * coordinator engine and worker engines exchange real wire messages through
+ * memory; every image must equal the serial renderer's bit for bit, with
+ * any number of workers, through a lost worker, and an orbit must resend
+ * only the rows a new view adds. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "sw_cengine.h"
+#include "sw_test.h"
+#include "sw_wengine.h"
+
+typedef struct {
+  sw_volume *vol;
+  sw_tf *tf;
+  sw_renderer *serial, *coord;
+  sw_cengine *ce;
+  sw_wengine *w[8];
+  int id[8];
+  int nw;
+  size_t bytes;
+} cluster;
+
+/* Calls fn on every message in b (decoded), then empties b. */
+static void
+each_message(sw_msgbuf *b, void (*fn)(void *ctx, sw_msg *m), void *ctx)
+{
+  size_t off = 0;
+  sw_diag d = { "" };
+  while (off < b->n) {
+    sw_msg_header h;
+    assert_true(b->n - off >= SW_PROTO_HEADER_SIZE);
+    if (sw_proto_parse_header(b->p + off, &h, &d) != 0)
+      fail_msg("header: %s", d.msg);
+    sw_msg m;
+    memset(&m, 0, sizeof m);
+    if (sw_proto_decode(&m, &h, b->p + off + SW_PROTO_HEADER_SIZE, &d) != 0)
+      fail_msg("decode %s: %s", sw_msg_name(h.type), d.msg);
+    fn(ctx, &m);
+    sw_msg_free(&m);
+    off += SW_PROTO_HEADER_SIZE + h.length;
+  }
+  sw_msgbuf_clear(b);
+}
+
+typedef struct {
+  cluster *c;
+  int k;        /* worker index */
+  int done;
+  sw_msgbuf *replies;
+} deliver_ctx;
+
+static void
+to_worker(void *ctx, sw_msg *m)
+{
+  deliver_ctx *dc = ctx;
+  sw_diag d = { "" };
+  if (sw_wengine_handle(dc->c->w[dc->k], m, dc->replies, &d) != 0)
+    fail_msg("worker %d: %s", dc->k, d.msg);
+}
+
+static void
+to_coordinator(void *ctx, sw_msg *m)
+{
+  deliver_ctx *dc = ctx;
+  sw_diag d = { "" };
+  assert_int_equal(m->h.type, SW_MSG_STRIP);
+  int r = sw_cengine_strip(dc->c->ce, dc->c->id[dc->k], m->h.id, &m->u.strip, &d);
+  if (r < 0)
+    fail_msg("strip: %s", d.msg);
+  dc->done |= r;
+}
+
+static void
+cluster_init(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
+             const double *slow)
+{
+  memset(c, 0, sizeof *c);
+  sw_diag d = { "" };
+  assert_int_equal(sw_volume_phantom(&c->vol, 40, &d), 0);
+  const char *t = "0 0 0 0 0\n30 0 0.2 0.3 0.9\n60 0.1 1 0.7 0.3\n255 0.6 1 1 1\n";
+  assert_int_equal(sw_tf_parse(&c->tf, t, strlen(t), "t.tf", &d), 0);
+  sw_render_opts o = { .shade = shade, .substeps = substeps, .supersample = 1.5, .threads = 2 };
+  assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
+  assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
+  assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &d), 0);
+  sw_msgbuf scene;
+  sw_msgbuf_init(&scene);
+  assert_int_equal(sw_cengine_scene(c->ce, &scene, &d), 0);
+  c->nw = nw;
+  for (int k = 0; k < nw; k++) {
+    assert_int_equal(sw_wengine_create(&c->w[k], 1, slow ? slow[k] : 1.0, &d), 0);
+    c->id[k] = sw_cengine_add_worker(c->ce, 0.0);
+    assert_true(c->id[k] >= 0);
+    sw_msgbuf copy;
+    sw_msgbuf_init(&copy);
+    assert_int_equal(sw_msgbuf_reserve(&copy, scene.n), 0);
+    memcpy(copy.p, scene.p, scene.n);
+    copy.n = scene.n;
+    sw_msgbuf replies;
+    sw_msgbuf_init(&replies);
+    deliver_ctx dc = { c, k, 0, &replies };
+    each_message(&copy, to_worker, &dc);
+    sw_msgbuf_free(&copy);
+    sw_msgbuf_free(&replies);
+  }
+  sw_msgbuf_free(&scene);
+}
+
+static void
+cluster_free(cluster *c)
+{
+  for (int k = 0; k < c->nw; k++)
+    sw_wengine_free(c->w[k]);
+  sw_cengine_free(c->ce);
+  sw_renderer_free(c->serial);
+  sw_renderer_free(c->coord);
+  sw_tf_free(c->tf);
+  sw_volume_free(c->vol);
+}
+
+/* One frame through the cluster; worker `lose` (or -1) disappears after it
+ * got its messages and before it answered. */
+static sw_image *
+cluster_frame(cluster *c, const sw_view *v, uint32_t frame, int lose)
+{
+  sw_diag d = { "" };
+  if (sw_cengine_begin(c->ce, v, frame, &d) != 0)
+    fail_msg("begin: %s", d.msg);
+  int done = 0, lost = 0;
+  for (int round = 0; round < 4 && !done; round++) {
+    for (int k = 0; k < c->nw && !done; k++) {
+      if (c->w[k] == NULL)
+        continue;
+      sw_msgbuf to, replies;
+      sw_msgbuf_init(&to);
+      sw_msgbuf_init(&replies);
+      if (sw_cengine_messages(c->ce, c->id[k], &to, &c->bytes, &d) != 0)
+        fail_msg("messages: %s", d.msg);
+      deliver_ctx dc = { c, k, 0, &replies };
+      each_message(&to, to_worker, &dc);
+      if (k == lose && !lost) {
+        lost = 1;
+        sw_wengine_free(c->w[k]);
+        c->w[k] = NULL;
+        assert_int_equal(sw_cengine_drop_worker(c->ce, c->id[k], &d), 0);
+      } else {
+        each_message(&replies, to_coordinator, &dc);
+        done |= dc.done;
+      }
+      sw_msgbuf_free(&to);
+      sw_msgbuf_free(&replies);
+    }
+  }
+  assert_true(done);
+  sw_image *img = NULL;
+  assert_int_equal(sw_cengine_finish(c->ce, &img, &d), 0);
+  return img;
+}
+
+static void
+expect_serial(cluster *c, const sw_view *v, const sw_image *img)
+{
+  sw_image *ref = NULL;
+  sw_diag d = { "" };
+  assert_int_equal(sw_renderer_render(c->serial, v, &ref, &d), 0);
+  assert_int_equal(ref->width * ref->height * ref->channels, img->width * img->height * img->channels);
+  assert_memory_equal(ref->px, img->px,
+                      sizeof(float) * (size_t)img->width * (size_t)img->height * (size_t)img->channels);
+  sw_image_free(ref);
+}
+
+static void
+test_bit_identical(void **state)
+{
+  (void)state;
+  const int counts[] = { 1, 2, 3, 4, 5, 8 };
+  const sw_partition_method methods[] = { SW_PARTITION_M3, SW_PARTITION_M4, SW_PARTITION_WEIGHTED };
+  const double views[][2] = { { 30, 20 }, { 0, 0 }, { 135, -50 }, { 45, 90 } };
+  for (size_t mi = 0; mi < 3; mi++) {
+    for (size_t ci = 0; ci < 6; ci++) {
+      cluster c;
+      cluster_init(&c, counts[ci], methods[mi], ci % 2, ci == 5 ? 2 : 1, NULL);
+      for (size_t vi = 0; vi < 4; vi++) {
+        sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
+        sw_image *img = cluster_frame(&c, &v, (uint32_t)(vi + 1), -1);
+        expect_serial(&c, &v, img);
+        sw_image_free(img);
+      }
+      cluster_free(&c);
+    }
+  }
+}
+
+static void
+test_lost_worker(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_init(&c, 4, SW_PARTITION_WEIGHTED, 1, 1, NULL);
+  sw_view v = { 70, 10, 64, 64, 1.0 };
+  sw_image *img = cluster_frame(&c, &v, 1, 2);
+  expect_serial(&c, &v, img);
+  sw_image_free(img);
+  assert_int_equal(sw_cengine_alive(c.ce), 3);
+  v.azimuth = 75;
+  img = cluster_frame(&c, &v, 2, -1);
+  expect_serial(&c, &v, img);
+  sw_image_free(img);
+  cluster_free(&c);
+}
+
+/* After the first frame of an orbit in 1-degree steps, the rows sent per
+ * frame are a small fraction of the first frame's. */
+static void
+test_orbit_resends_little(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_init(&c, 3, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  sw_view v = { 20, 10, 64, 64, 1.0 };
+  sw_image *img = cluster_frame(&c, &v, 1, -1);
+  sw_image_free(img);
+  size_t first = c.bytes, total = 0;
+  for (int f = 2; f <= 11; f++) {
+    c.bytes = 0;
+    v.azimuth += 1.0;
+    img = cluster_frame(&c, &v, (uint32_t)f, -1);
+    expect_serial(&c, &v, img);
+    sw_image_free(img);
+    total += c.bytes;
+  }
+  print_message("  first frame %zu bytes, then %.0f bytes per frame (%.1f%%)\n", first,
+                total / 10.0, 100.0 * total / 10.0 / (double)first);
+  assert_true(total / 10.0 < 0.2 * (double)first);
+  cluster_free(&c);
+}
+
+/* With one worker twice as slow, weighted strips carry work in proportion
+ * to speed once the speeds are measured. */
+static void
+test_weighted_speeds(void **state)
+{
+  (void)state;
+  const double slow[2] = { 1.0, 2.0 };
+  cluster c;
+  cluster_init(&c, 2, SW_PARTITION_WEIGHTED, 0, 1, slow);
+  sw_cengine_set_speed(c.ce, c.id[0], 2.0);
+  sw_cengine_set_speed(c.ce, c.id[1], 1.0);
+  sw_view v = { 30, 20, 96, 96, 1.0 };
+  sw_image *img = cluster_frame(&c, &v, 1, -1);
+  sw_image_free(img);
+  double cost[2] = { 0, 0 };
+  for (int i = 0; i < sw_cengine_strip_count(c.ce); i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c.ce, i, &v0, &v1, &owner, &ms, &samples);
+    cost[owner == c.id[0] ? 0 : 1] += sw_cengine_strip_cost(c.ce, i);
+  }
+  double share = cost[0] / (cost[0] + cost[1]);
+  print_message("  fast worker's share of the work: %.3f (ideal 0.667)\n", share);
+  assert_true(share > 0.667 * 0.9 && share < 0.667 * 1.1);
+  cluster_free(&c);
+}
+
+int
+main(void)
+{
+  const struct CMUnitTest tests[] = {
+    cmocka_unit_test(test_bit_identical),
+    cmocka_unit_test(test_lost_worker),
+    cmocka_unit_test(test_orbit_resends_little),
+    cmocka_unit_test(test_weighted_speeds),
+  };
+  return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
+}
