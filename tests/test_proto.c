@@ -1,0 +1,1241 @@
+/* test_proto.c: the wire protocol (sw_proto.h).  Every message type round
+ * trips (ROWS with real rows of a phantom's encodings, shaded and not, depth
+ * 1 and 2); every truncation of every message fails cleanly; oversized,
+ * foreign and unknown headers are refused from the header alone; corrupt and
+ * over-inflating ("zip bomb") bodies are refused; field validation; the
+ * stream decoder gives the same messages whatever the chunking; the
+ * connection state machine refuses out-of-order and unauthenticated
+ * messages. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <zlib.h>
+
+#include "sw_test.h"
+#include "sw_classify.h"
+#include "sw_proto.h"
+#include "sw_tf.h"
+#include "sw_volume.h"
+
+/* ---- Fixtures -------------------------------------------------------------- */
+
+typedef struct fixture {
+  sw_volume *vol;
+  sw_tf *tf;
+  sw_classifier cls;
+} fixture;
+
+static const char tf_text[] = "0 0 0\n40 0 0.1\n90 0.3 0.6\n180 0.8 0.9\n255 1 1\n";
+
+static void
+fixture_init(fixture *fx, size_t n)
+{
+  sw_diag d = { "" };
+  memset(fx, 0, sizeof *fx);
+  assert_int_equal(sw_volume_phantom(&fx->vol, n, &d), 0);
+  assert_int_equal(sw_tf_parse(&fx->tf, tf_text, strlen(tf_text), "t.tf", &d), 0);
+  assert_int_equal(sw_classifier_init(&fx->cls, fx->vol, fx->tf, 256, &d), 0);
+}
+
+static void
+fixture_free(fixture *fx)
+{
+  sw_classifier_destroy(&fx->cls);
+  sw_tf_free(fx->tf);
+  sw_volume_free(fx->vol);
+}
+
+static void
+scene_of(sw_msg_scene *m, const fixture *fx, int shade, int depth)
+{
+  memset(m, 0, sizeof *m);
+  for (int a = 0; a < 3; a++) {
+    m->dims[a] = (uint32_t)fx->vol->dims[a];
+    m->spacing[a] = 1.0 + 0.25 * a;
+  }
+  m->type = fx->vol->type;
+  sw_msg_scene_set_classifier(m, &fx->cls);
+  m->shade = shade;
+  m->depth = depth;
+  m->substeps = depth == 2 ? 3 : 1;
+  m->stop_alpha = 0.995;
+  m->supersample = 1.5;
+}
+
+/* The payload of the single message in b, checked through the header. */
+static const uint8_t *
+only_message(const sw_msgbuf *b, sw_msg_header *h)
+{
+  sw_diag d = { "" };
+  assert_true(b->n >= SW_PROTO_HEADER_SIZE);
+  int err = sw_proto_parse_header(b->p, h, &d);
+  if (err)
+    fail_msg("header: %s", d.msg);
+  assert_int_equal(b->n, SW_PROTO_HEADER_SIZE + h->length);
+  return b->p + SW_PROTO_HEADER_SIZE;
+}
+
+static void
+decode_ok(const sw_msgbuf *b, sw_msg *m)
+{
+  sw_msg_header h;
+  const uint8_t *p = only_message(b, &h);
+  sw_diag d = { "" };
+  int err = sw_proto_decode(m, &h, p, &d);
+  if (err)
+    fail_msg("decode %s: %s (%s)", sw_msg_name(h.type), sw_err_name(err), d.msg);
+}
+
+/* Decodes the payload of b cut to every shorter length, each prefix in its
+ * own exact-size allocation (so that a sanitizer sees any over-read); each
+ * must fail with SW_ETRUNC or SW_EPARSE. */
+static void
+check_truncations(const sw_msgbuf *b, size_t step)
+{
+  sw_msg_header h;
+  const uint8_t *p = only_message(b, &h);
+  for (size_t len = 0; len < h.length; len += (len + step < h.length ? step : 1)) {
+    uint8_t *cut = malloc(len ? len : 1);
+    assert_non_null(cut);
+    memcpy(cut, p, len);
+    sw_msg_header hc = h;
+    hc.length = (uint32_t)len;
+    sw_msg m;
+    sw_diag d = { "" };
+    int err = sw_proto_decode(&m, &hc, cut, &d);
+    if (err != SW_ETRUNC && err != SW_EPARSE)
+      fail_msg("%s cut to %zu of %lu bytes: %s (%s)", sw_msg_name(h.type), len,
+               (unsigned long)h.length, sw_err_name(err), d.msg);
+    free(cut);
+  }
+}
+
+/* ---- Framing --------------------------------------------------------------- */
+
+static void
+put_header(uint8_t hdr[16], uint32_t magic, uint16_t version, uint16_t type, uint32_t length)
+{
+  for (int i = 0; i < 4; i++) {
+    hdr[i] = (uint8_t)(magic >> (8 * i));
+    hdr[8 + i] = (uint8_t)(length >> (8 * i));
+    hdr[12 + i] = (uint8_t)(7u >> (8 * i));
+  }
+  hdr[4] = (uint8_t)version;
+  hdr[5] = (uint8_t)(version >> 8);
+  hdr[6] = (uint8_t)type;
+  hdr[7] = (uint8_t)(type >> 8);
+}
+
+static void
+test_header(void **state)
+{
+  (void)state;
+  uint8_t hdr[16];
+  sw_msg_header h;
+  sw_diag d = { "" };
+  /* The magic is "SWP1" on the wire. */
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_BYE, 0);
+  assert_memory_equal(hdr, "SWP1", 4);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), 0);
+  assert_int_equal(h.type, SW_MSG_BYE);
+  assert_int_equal(h.id, 7);
+
+  put_header(hdr, 0x31505754, 1, SW_MSG_BYE, 0);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  put_header(hdr, SW_PROTO_MAGIC, 2, SW_MSG_BYE, 0);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  put_header(hdr, SW_PROTO_MAGIC, 0, SW_MSG_BYE, 0);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  const uint16_t bad_types[] = { SW_MSG_UNKNOWN, SW_MSG_LAST, SW_MSG_LAST + 1, 0xffff };
+  for (size_t i = 0; i < sizeof bad_types / sizeof *bad_types; i++) {
+    put_header(hdr, SW_PROTO_MAGIC, 1, bad_types[i], 0);
+    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
+  }
+  /* Each type's maximum is accepted and one more byte is not; lengths under
+   * the minimum (a short AUTH) are refused too. */
+  for (int t = SW_MSG_UNKNOWN + 1; t < SW_MSG_LAST; t++) {
+    uint32_t max = sw_proto_max_payload(t);
+    put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, max);
+    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), 0);
+    put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, max + 1);
+    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
+    put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, 0xffffffffu);
+    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
+    if (sw_proto_min_payload(t) > 0) {
+      put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, sw_proto_min_payload(t) - 1);
+      assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
+    }
+    assert_string_not_equal(sw_msg_name(t), "UNKNOWN");
+  }
+  assert_true(sw_proto_max_payload(SW_MSG_HELLO) <= 256);
+  assert_true(sw_proto_max_payload(SW_MSG_FRAME) <= 1024 * 1024);
+  assert_true(sw_proto_max_payload(SW_MSG_STRIP) <= 256u * 1024 * 1024);
+  assert_true(sw_proto_max_payload(SW_MSG_ROWS) <= 1024u * 1024 * 1024);
+  assert_int_equal(sw_proto_max_payload(SW_MSG_LAST), 0);
+  assert_string_equal(sw_msg_name(-1), "UNKNOWN");
+}
+
+static void
+test_writer_reader(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  /* A put outside a message is an error; so is finish without begin. */
+  assert_int_equal(sw_proto_put_u8(&b, 1), SW_EINVAL);
+  b.err = 0;
+  assert_int_equal(sw_proto_finish(&b, &d), SW_EINVAL);
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_LAST, 0), SW_EINVAL);
+
+  /* A payload over the type's bounds is refused and leaves nothing behind. */
+  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_BYE, 1, &d), 0);
+  size_t one = b.n;
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_AUTH_OK, 2), 0);
+  sw_proto_put_u32(&b, 5);
+  assert_int_equal(sw_proto_finish(&b, &d), SW_ETOOBIG);
+  assert_int_equal(b.n, one);
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_AUTH, 3), 0);
+  sw_proto_put_u32(&b, 5);
+  assert_int_equal(sw_proto_finish(&b, &d), SW_EINVAL);
+  assert_int_equal(b.n, one);
+
+  /* Values round trip through put and get, little-endian. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_ROWS, 9), 0);
+  sw_proto_put_u8(&b, 0xab);
+  sw_proto_put_u16(&b, 0x1234);
+  sw_proto_put_u32(&b, 0xdeadbeef);
+  sw_proto_put_u64(&b, 0x0102030405060708ull);
+  sw_proto_put_i32(&b, -5);
+  sw_proto_put_f32(&b, -1.5f);
+  sw_proto_put_f64(&b, 3.25);
+  sw_proto_put_bytes(&b, "xyz", 3);
+  assert_int_equal(sw_proto_finish(&b, &d), 0);
+  assert_int_equal(b.p[16 + 1], 0x34);
+  assert_int_equal(b.p[16 + 3], 0xef);
+  sw_rd r;
+  sw_rd_init(&r, b.p + 16, b.n - 16);
+  uint8_t u8;
+  uint16_t u16;
+  uint32_t u32;
+  uint64_t u64;
+  int32_t i32;
+  float f32;
+  double f64;
+  char xyz[3];
+  sw_proto_get_u8(&r, &u8);
+  sw_proto_get_u16(&r, &u16);
+  sw_proto_get_u32(&r, &u32);
+  sw_proto_get_u64(&r, &u64);
+  sw_proto_get_i32(&r, &i32);
+  sw_proto_get_f32(&r, &f32);
+  sw_proto_get_f64(&r, &f64);
+  sw_proto_get_bytes(&r, xyz, 3);
+  assert_int_equal(r.err, 0);
+  assert_int_equal(sw_rd_left(&r), 0);
+  assert_true(u8 == 0xab && u16 == 0x1234 && u32 == 0xdeadbeef);
+  assert_true(u64 == 0x0102030405060708ull && i32 == -5 && f32 == -1.5f && f64 == 3.25);
+  assert_memory_equal(xyz, "xyz", 3);
+  /* Past the end: SW_ETRUNC, zero, and it sticks. */
+  assert_int_equal(sw_proto_get_u32(&r, &u32), SW_ETRUNC);
+  assert_int_equal(u32, 0);
+  assert_null(sw_proto_get_ptr(&r, 0));
+  sw_rd_init(&r, b.p + 16, 3);
+  assert_int_equal(sw_proto_get_u32(&r, &u32), SW_ETRUNC);
+  assert_int_equal(sw_proto_get_u8(&r, &u8), SW_ETRUNC);
+  assert_int_equal(u8, 0);
+  sw_msgbuf_free(&b);
+}
+
+/* ---- Round trips ----------------------------------------------------------- */
+
+static void
+test_small_messages(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+
+  sw_msg_hello hello = { SW_PROTO_VERSION, "lab-pc-07:2", 4, 8, 2.5 };
+  assert_int_equal(sw_proto_encode_hello(&b, 1, &hello, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.type, SW_MSG_HELLO);
+  assert_string_equal(m.u.hello.name, "lab-pc-07:2");
+  assert_true(m.u.hello.cores == 4 && m.u.hello.threads == 8 && m.u.hello.slow == 2.5);
+  check_truncations(&b, 1);
+  sw_msg_free(&m);
+  sw_msgbuf_clear(&b);
+  /* A longest name fits the HELLO bound. */
+  memset(hello.name, 'n', SW_PROTO_NAME_MAX);
+  hello.name[SW_PROTO_NAME_MAX] = '\0';
+  assert_int_equal(sw_proto_encode_hello(&b, 1, &hello, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(strlen(m.u.hello.name), SW_PROTO_NAME_MAX);
+  sw_msgbuf_clear(&b);
+  strcpy(hello.name, "");
+  assert_int_equal(sw_proto_encode_hello(&b, 1, &hello, &d), SW_EINVAL);
+  strcpy(hello.name, "tab\there");
+  assert_int_equal(sw_proto_encode_hello(&b, 1, &hello, &d), SW_EINVAL);
+  assert_int_equal(b.n, 0);
+
+  sw_msg_challenge ch;
+  for (int i = 0; i < 32; i++)
+    ch.nonce[i] = (uint8_t)(i * 7 + 1);
+  assert_int_equal(sw_proto_encode_challenge(&b, 2, &ch, &d), 0);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.challenge.nonce, ch.nonce, 32);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+
+  sw_msg_auth au;
+  for (int i = 0; i < 32; i++)
+    au.mac[i] = (uint8_t)(255 - i);
+  assert_int_equal(sw_proto_encode_auth(&b, 3, &au, &d), 0);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.auth.mac, au.mac, 32);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+
+  const int empties[] = { SW_MSG_AUTH_OK, SW_MSG_AUTH_FAIL, SW_MSG_BYE };
+  for (int i = 0; i < 3; i++) {
+    assert_int_equal(sw_proto_encode_empty(&b, empties[i], 4, &d), 0);
+    decode_ok(&b, &m);
+    assert_int_equal(m.h.type, empties[i]);
+    assert_int_equal(m.h.id, 4);
+    sw_msgbuf_clear(&b);
+  }
+  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_HELLO, 4, &d), SW_EINVAL);
+
+  sw_msg_heartbeat hb = { 12345.678, 12000.5 };
+  assert_int_equal(sw_proto_encode_heartbeat(&b, 5, &hb, &d), 0);
+  decode_ok(&b, &m);
+  assert_true(m.u.heartbeat.time_ms == hb.time_ms && m.u.heartbeat.echo_ms == hb.echo_ms);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+
+  sw_msg_calibrate cal = { 64, 128, 96, 3, 30.0, -20.0, 1 };
+  assert_int_equal(sw_proto_encode_calibrate(&b, 6, &cal, &d), 0);
+  decode_ok(&b, &m);
+  assert_true(m.u.calibrate.phantom_n == 64 && m.u.calibrate.width == 128 &&
+              m.u.calibrate.height == 96 && m.u.calibrate.repeats == 3);
+  assert_true(m.u.calibrate.azimuth == 30.0 && m.u.calibrate.elevation == -20.0 &&
+              m.u.calibrate.shade == 1);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  cal.repeats = 0;
+  assert_int_equal(sw_proto_encode_calibrate(&b, 6, &cal, &d), SW_ERANGE);
+
+  sw_msg_calibrate_result cr = { 41.5, 1234567890123ull };
+  assert_int_equal(sw_proto_encode_calibrate_result(&b, 7, &cr, &d), 0);
+  decode_ok(&b, &m);
+  assert_true(m.u.calibrate_result.ms == 41.5 && m.u.calibrate_result.samples == cr.samples);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+
+  sw_msg_error er = { SW_EAUTH, "authentication failed for lab-pc-07" };
+  assert_int_equal(sw_proto_encode_error(&b, 8, &er, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.error.code, SW_EAUTH);
+  assert_string_equal(m.u.error.text, er.text);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  memset(er.text, 'e', SW_PROTO_TEXT_MAX);
+  er.text[SW_PROTO_TEXT_MAX] = '\0';
+  assert_int_equal(sw_proto_encode_error(&b, 8, &er, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(strlen(m.u.error.text), SW_PROTO_TEXT_MAX);
+  sw_msgbuf_clear(&b);
+  er.text[0] = '\0';
+  assert_int_equal(sw_proto_encode_error(&b, 8, &er, &d), 0);
+  decode_ok(&b, &m);
+  assert_string_equal(m.u.error.text, "");
+  sw_msgbuf_free(&b);
+}
+
+static void
+test_scene(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_init(&fx, 12);
+  sw_msgbuf b;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  sw_msg_scene sc;
+  scene_of(&sc, &fx, 1, 2);
+  assert_int_equal(sw_proto_encode_scene(&b, 11, &sc, &d), 0);
+  decode_ok(&b, &m);
+  const sw_msg_scene *o = &m.u.scene;
+  assert_memory_equal(o->dims, sc.dims, sizeof sc.dims);
+  assert_memory_equal(o->spacing, sc.spacing, sizeof sc.spacing);
+  assert_true(o->type == sc.type && o->channels == sc.channels && o->bins == sc.bins);
+  assert_true(o->vmin == sc.vmin && o->qscale == sc.qscale && o->qmax == sc.qmax);
+  assert_true(o->tscale == sc.tscale && o->shade == 1 && o->depth == 2 && o->substeps == 3);
+  assert_true(o->stop_alpha == sc.stop_alpha && o->supersample == sc.supersample);
+  assert_memory_equal(o->alpha, sc.alpha, sc.bins * sizeof *sc.alpha);
+  assert_memory_equal(o->color, sc.color, sc.bins * (size_t)sc.channels * sizeof *sc.color);
+
+  /* The worker's classifier is the coordinator's, nz tables included. */
+  sw_classifier c2;
+  assert_int_equal(sw_proto_scene_classifier(&c2, o, &d), 0);
+  assert_int_equal(c2.qmax, fx.cls.qmax);
+  assert_memory_equal(c2.nz_prefix, fx.cls.nz_prefix, (fx.cls.bins + 1) * sizeof *c2.nz_prefix);
+  assert_memory_equal(c2.nz_lo, fx.cls.nz_lo, (fx.cls.qmax + 1) * sizeof *c2.nz_lo);
+  assert_memory_equal(c2.nz_hi, fx.cls.nz_hi, (fx.cls.qmax + 1) * sizeof *c2.nz_hi);
+  sw_classifier_destroy(&c2);
+  sw_msg_free(&m);
+  check_truncations(&b, 7);
+
+  /* Field validation on the wire: patch the encoded payload. */
+  sw_msg_header h;
+  uint8_t *p = (uint8_t *)(uintptr_t)only_message(&b, &h);
+  struct { size_t off; uint8_t val; int err; } patches[] = {
+    { 36, 0, SW_ERANGE },     /* scalar type unknown */
+    { 37, 2, SW_ERANGE },     /* two channels */
+    { 38, 2, SW_ERANGE },     /* shade 2 */
+    { 39, 3, SW_ERANGE },     /* depth 3 */
+    { 46, 0xff, SW_EPARSE },  /* qmax changed: tscale no longer matches */
+  };
+  for (size_t i = 0; i < sizeof patches / sizeof *patches; i++) {
+    uint8_t old = p[patches[i].off];
+    p[patches[i].off] = patches[i].val;
+    assert_int_equal(sw_proto_decode(&m, &h, p, &d), patches[i].err);
+    p[patches[i].off] = old;
+  }
+  /* alpha[0] = NaN, then 2. */
+  double bad[2] = { NAN, 2.0 };
+  for (int i = 0; i < 2; i++) {
+    uint8_t old[8];
+    memcpy(old, p + 86, 8);
+    memcpy(p + 86, &bad[i], 8);   /* little-endian host, as the CI machines */
+    assert_int_equal(sw_proto_decode(&m, &h, p, &d), SW_ERANGE);
+    memcpy(p + 86, old, 8);
+  }
+  sw_msgbuf_clear(&b);
+  sc.supersample = 0.5;
+  assert_int_equal(sw_proto_encode_scene(&b, 11, &sc, &d), SW_ERANGE);
+  sc.supersample = 1;
+  sc.dims[0] = 0;
+  assert_int_equal(sw_proto_encode_scene(&b, 11, &sc, &d), SW_ERANGE);
+  assert_int_equal(b.n, 0);
+  sw_msgbuf_free(&b);
+  fixture_free(&fx);
+}
+
+/* Checks decoded rows against the encoding they came from, exactly. */
+static void
+check_rows_equal(const sw_msg_rows *o, const sw_encoding *e, const uint32_t *index,
+                 size_t count, int grad)
+{
+  assert_int_equal(o->axis, e->axis);
+  assert_int_equal(o->depth, e->depth);
+  assert_int_equal(o->grad, grad);
+  for (int a = 0; a < 3; a++)
+    assert_int_equal(o->n[a], e->n[a]);
+  assert_int_equal(o->count, count);
+  size_t cw = 2 * (size_t)e->depth;
+  for (size_t i = 0; i < count; i++) {
+    const sw_enc_row *a = &o->rows[i], *x = &e->rows[index[i]];
+    assert_int_equal(o->index[i], index[i]);
+    assert_int_equal(a->nruns, x->nruns);
+    assert_int_equal(a->ncols, x->ncols);
+    if (x->nruns == 0) {
+      assert_null(a->runs);
+      assert_null(a->codes);
+      assert_null(a->grad);
+      continue;
+    }
+    assert_memory_equal(a->runs, x->runs, x->nruns * sizeof *x->runs);
+    assert_memory_equal(a->codes, x->codes, x->ncols * cw * sizeof *x->codes);
+    if (grad)
+      assert_memory_equal(a->grad, x->grad, x->ncols * 3 * cw * sizeof *x->grad);
+    else
+      assert_null(a->grad);
+  }
+}
+
+static void
+test_rows(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_init(&fx, 14);
+  sw_msgbuf b;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  for (int axis = 0; axis < 3; axis++) {
+    for (int depth = 1; depth <= 2; depth++) {
+      for (int shade = 0; shade <= 1; shade++) {
+        sw_encoding *e = NULL;
+        assert_int_equal(sw_encoding_build(&e, fx.vol, &fx.cls, axis, depth, shade, &d), 0);
+        assert_true(e->active_cells > 0);
+        /* Every row, then every third row (a partition's update). */
+        uint32_t *index = malloc(e->nrows * sizeof *index);
+        assert_non_null(index);
+        for (int pass = 0; pass < 2; pass++) {
+          size_t count = 0;
+          for (size_t r = 0; r < e->nrows; r += pass ? 3 : 1)
+            index[count++] = (uint32_t)r;
+          sw_msgbuf_clear(&b);
+          assert_int_equal(sw_proto_encode_rows(&b, 21, e, index, count, shade,
+                                                pass ? 1 : Z_DEFAULT_COMPRESSION, &d), 0);
+          sw_msg m;
+          decode_ok(&b, &m);
+          check_rows_equal(&m.u.rows, e, index, count, shade);
+          sw_msg_scene sc;
+          scene_of(&sc, &fx, shade, depth);
+          assert_int_equal(sw_proto_rows_check(&m.u.rows, &sc, &d), 0);
+          sc.shade = !shade;
+          assert_int_equal(sw_proto_rows_check(&m.u.rows, &sc, &d), SW_EPARSE);
+          sc.shade = shade;
+          sc.dims[axis] += 1;
+          assert_int_equal(sw_proto_rows_check(&m.u.rows, &sc, &d), SW_EPARSE);
+          sc.dims[axis] -= 1;
+          sc.qmax = 10;   /* codes above it would index past the tables */
+          assert_int_equal(sw_proto_rows_check(&m.u.rows, &sc, &d), SW_ERANGE);
+          sw_msg_free(&m);
+        }
+        /* Truncations of a small set of rows, at every length. */
+        size_t count = 0;
+        for (size_t r = e->nrows / 2; r < e->nrows && count < 6; r++)
+          if (e->rows[r].nruns)
+            index[count++] = (uint32_t)r;
+        sw_msgbuf_clear(&b);
+        assert_int_equal(sw_proto_encode_rows(&b, 22, e, index, count, shade, 6, &d), 0);
+        check_truncations(&b, 1);
+
+        /* The encoder refuses what the decoder would. */
+        uint32_t bad_idx[2] = { 3, 3 };
+        assert_int_equal(sw_proto_encode_rows(&b, 22, e, bad_idx, 2, shade, 6, &d), SW_EINVAL);
+        bad_idx[0] = (uint32_t)e->nrows;
+        assert_int_equal(sw_proto_encode_rows(&b, 22, e, bad_idx, 1, shade, 6, &d), SW_EINVAL);
+        if (!shade && e->active_cells)
+          assert_int_equal(sw_proto_encode_rows(&b, 22, e, index, count, 1, 6, &d), SW_EINVAL);
+        free(index);
+        sw_encoding_free(e);
+      }
+    }
+  }
+  /* No rows at all is a valid (empty) update. */
+  sw_encoding *e = NULL;
+  assert_int_equal(sw_encoding_build(&e, fx.vol, &fx.cls, 2, 1, 0, &d), 0);
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_rows(&b, 23, e, NULL, 0, 0, 6, &d), 0);
+  sw_msg m;
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.rows.count, 0);
+  sw_msg_free(&m);
+  sw_encoding_free(e);
+  sw_msgbuf_free(&b);
+  fixture_free(&fx);
+}
+
+static void
+test_drop_frame_strip(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+
+  uint32_t idx[] = { 0, 5, 6, 1000 };
+  sw_msg_drop_rows dr = { 1, 4, idx };
+  assert_int_equal(sw_proto_encode_drop_rows(&b, 31, &dr, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.drop_rows.axis, 1);
+  assert_int_equal(m.u.drop_rows.count, 4);
+  assert_memory_equal(m.u.drop_rows.index, idx, sizeof idx);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  idx[2] = 5;
+  assert_int_equal(sw_proto_encode_drop_rows(&b, 31, &dr, &d), SW_EINVAL);
+
+  sw_strip_range strips[] = { { 0, 10 }, { 10, 17 }, { 40, 300 } };
+  sw_msg_frame fr = { { 33.5, -12.25, 256, 200, 1.25 }, 2, 3, strips };
+  assert_int_equal(sw_proto_encode_frame(&b, 77, &fr, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.id, 77);
+  assert_true(m.u.frame.view.azimuth == 33.5 && m.u.frame.view.elevation == -12.25);
+  assert_true(m.u.frame.view.width == 256 && m.u.frame.view.height == 200);
+  assert_true(m.u.frame.view.zoom == 1.25 && m.u.frame.axis == 2);
+  assert_int_equal(m.u.frame.nstrips, 3);
+  assert_memory_equal(m.u.frame.strips, strips, sizeof strips);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  strips[1].v0 = 9;   /* overlaps the first */
+  assert_int_equal(sw_proto_encode_frame(&b, 77, &fr, &d), SW_EPARSE);
+  strips[1].v0 = 17;  /* empty */
+  assert_int_equal(sw_proto_encode_frame(&b, 77, &fr, &d), SW_EPARSE);
+  strips[1].v0 = 10;
+  fr.view.zoom = NAN;
+  assert_int_equal(sw_proto_encode_frame(&b, 77, &fr, &d), SW_ERANGE);
+  fr.view.zoom = 1;
+  fr.nstrips = 0;
+  assert_int_equal(sw_proto_encode_frame(&b, 78, &fr, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.frame.nstrips, 0);
+  sw_msg_free(&m);
+  sw_msgbuf_clear(&b);
+
+  enum { W = 37, CH = 4, V0 = 5, V1 = 16 };
+  float *px = malloc(sizeof(float) * W * CH * (V1 - V0));
+  assert_non_null(px);
+  for (int i = 0; i < W * CH * (V1 - V0); i++)
+    px[i] = (i % 7 == 0) ? 0.0f : (float)i / 3.0f - 100.0f;
+  sw_msg_strip st = { V0, V1, W, CH, 3.75, 987654321ull, px };
+  assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.id, 78);
+  assert_true(m.u.strip.v0 == V0 && m.u.strip.v1 == V1 && m.u.strip.width == W);
+  assert_true(m.u.strip.channels == CH && m.u.strip.render_ms == 3.75);
+  assert_true(m.u.strip.samples == 987654321ull);
+  assert_memory_equal(m.u.strip.data, px, sizeof(float) * W * CH * (V1 - V0));
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  px[3] = INFINITY;
+  assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);   /* the decoder checks */
+  sw_msg_header h;
+  const uint8_t *p = only_message(&b, &h);
+  assert_int_equal(sw_proto_decode(&m, &h, p, &d), SW_ERANGE);
+  sw_msgbuf_clear(&b);
+  st.channels = 5;
+  assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), SW_ERANGE);
+  st.channels = CH;
+  st.v1 = V0;
+  assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), SW_ERANGE);
+  free(px);
+  sw_msgbuf_free(&b);
+}
+
+/* ---- Hostile payloads ------------------------------------------------------ */
+
+/* A STRIP payload whose zlib body inflates `raw` (of raw_n bytes). */
+static void
+make_strip(sw_msgbuf *b, uint32_t v0, uint32_t v1, uint32_t width, uint8_t ch,
+           const void *raw, size_t raw_n)
+{
+  uLongf zn = compressBound(raw_n);
+  uint8_t *z = malloc(zn);
+  assert_non_null(z);
+  assert_int_equal(compress2(z, &zn, raw, raw_n, 9), Z_OK);
+  sw_msgbuf_clear(b);
+  assert_int_equal(sw_proto_begin(b, SW_MSG_STRIP, 1), 0);
+  sw_proto_put_u32(b, v0);
+  sw_proto_put_u32(b, v1);
+  sw_proto_put_u32(b, width);
+  sw_proto_put_u8(b, ch);
+  sw_proto_put_u8(b, 0);
+  sw_proto_put_u16(b, 0);
+  sw_proto_put_f64(b, 1.0);
+  sw_proto_put_u64(b, 0);
+  sw_proto_put_bytes(b, z, zn);
+  assert_int_equal(sw_proto_finish(b, NULL), 0);
+  free(z);
+}
+
+/* A ROWS payload from a hand-made raw body (little-endian u32 words). */
+static void
+make_rows(sw_msgbuf *b, int axis, int depth, int grad, const uint32_t n[3], uint32_t count,
+          const void *raw, size_t raw_n, uint32_t raw_len)
+{
+  uLongf zn = compressBound(raw_n);
+  uint8_t *z = malloc(zn);
+  assert_non_null(z);
+  assert_int_equal(compress2(z, &zn, raw, raw_n, 9), Z_OK);
+  sw_msgbuf_clear(b);
+  assert_int_equal(sw_proto_begin(b, SW_MSG_ROWS, 1), 0);
+  sw_proto_put_u8(b, (uint8_t)axis);
+  sw_proto_put_u8(b, (uint8_t)depth);
+  sw_proto_put_u8(b, (uint8_t)grad);
+  sw_proto_put_u8(b, 0);
+  for (int a = 0; a < 3; a++)
+    sw_proto_put_u32(b, n[a]);
+  sw_proto_put_u32(b, count);
+  sw_proto_put_u32(b, raw_len);
+  sw_proto_put_bytes(b, z, zn);
+  assert_int_equal(sw_proto_finish(b, NULL), 0);
+  free(z);
+}
+
+static int
+decode_err(const sw_msgbuf *b, sw_diag *d)
+{
+  sw_msg_header h;
+  const uint8_t *p = only_message(b, &h);
+  /* Exact-size copy, so that a sanitizer catches any over-read. */
+  uint8_t *copy = malloc(h.length ? h.length : 1);
+  assert_non_null(copy);
+  memcpy(copy, p, h.length);
+  sw_msg m;
+  int err = sw_proto_decode(&m, &h, copy, d);
+  if (err == 0)
+    sw_msg_free(&m);
+  free(copy);
+  return err;
+}
+
+static void
+test_zlib_bodies(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  float px[8] = { 0, 1, 2, 3, 4, 5, 6, 7 };
+  make_strip(&b, 0, 2, 4, 1, px, sizeof px);
+  assert_int_equal(decode_err(&b, &d), 0);
+
+  /* Corrupt zlib: a broken stream header, a flipped byte, a bad checksum. */
+  size_t zoff = SW_PROTO_HEADER_SIZE + 32;
+  b.p[zoff] ^= 0xff;
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  b.p[zoff] ^= 0xff;
+  b.p[b.n - 1] ^= 0x55;
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  b.p[b.n - 1] ^= 0x55;
+  for (size_t i = zoff; i < b.n; i++) {
+    b.p[i] ^= 0x10;
+    int err = decode_err(&b, &d);
+    /* A flip in the padding bits after the last block changes nothing the
+     * checksum covers, so success is right there. */
+    if (!(err == 0 || err == SW_EPARSE || err == SW_ETRUNC || err == SW_ETOOBIG ||
+          err == SW_ERANGE))
+      fail_msg("flip at %zu of %zu: %s (%s)", i - zoff, b.n - zoff, sw_err_name(err), d.msg);
+    b.p[i] ^= 0x10;
+  }
+  /* Not compressed at all. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_STRIP, 1), 0);
+  sw_proto_put_u32(&b, 0);
+  sw_proto_put_u32(&b, 2);
+  sw_proto_put_u32(&b, 4);
+  sw_proto_put_u8(&b, 1);
+  sw_proto_put_u8(&b, 0);
+  sw_proto_put_u16(&b, 0);
+  sw_proto_put_f64(&b, 1.0);
+  sw_proto_put_u64(&b, 0);
+  sw_proto_put_bytes(&b, px, sizeof px);
+  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+
+  /* Inflates to fewer floats than the shape needs, and to more. */
+  make_strip(&b, 0, 2, 4, 1, px, sizeof px - 4);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  make_strip(&b, 0, 1, 4, 1, px, sizeof px);
+  assert_int_equal(decode_err(&b, &d), SW_ETOOBIG);
+
+  /* A zip bomb: 64 MiB of zeros (about 64 KiB compressed) where the strip's
+   * shape says 16 bytes.  It is refused without inflating it all. */
+  size_t bomb_n = (size_t)64 << 20;
+  uint8_t *bomb = calloc(bomb_n, 1);
+  assert_non_null(bomb);
+  make_strip(&b, 0, 1, 4, 1, bomb, bomb_n);
+  assert_true(b.n < (size_t)1 << 20);
+  assert_int_equal(decode_err(&b, &d), SW_ETOOBIG);
+  assert_non_null(strstr(d.msg, "inflates past"));
+
+  /* The same bomb as ROWS declaring a small body. */
+  const uint32_t n[3] = { 16, 16, 16 };
+  make_rows(&b, 2, 1, 0, n, 1, bomb, bomb_n, 12);
+  assert_int_equal(decode_err(&b, &d), SW_ETOOBIG);
+  /* A body larger than the rows' shape allows is refused from the fields,
+   * before inflating; one the compressed size cannot explain too. */
+  make_rows(&b, 2, 1, 0, n, 2, bomb, 64, 100000);
+  assert_int_equal(decode_err(&b, &d), SW_ETOOBIG);
+  const uint32_t wide[3] = { 65536, 65536, 4 };
+  make_rows(&b, 2, 1, 1, wide, 200, bomb, 64, 800000000u);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  assert_non_null(strstr(d.msg, "inflated bytes from"));
+  make_rows(&b, 2, 1, 0, n, 1000, bomb, 64, 12000);   /* more rows than the grid has */
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  free(bomb);
+  sw_msgbuf_free(&b);
+}
+
+/* Hand-made ROWS bodies breaking one rule each. */
+static void
+test_rows_validation(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  const uint32_t n[3] = { 10, 4, 3 };   /* depth 1: 12 rows of 10 cells */
+  /* A good row: index 5, runs [1,+3) and [6,+4), columns 4 + 5 = 9. */
+  uint32_t good[3 + 4 + 9];   /* header, runs, then 9 columns of 2 u16 codes = 9 u32 */
+  uint32_t hdr[] = { 5, 2, 9, 1, 3, 6, 4 };
+  memcpy(good, hdr, sizeof hdr);
+  for (int i = 0; i < 9; i++)
+    good[7 + i] = 0x00020001u * (uint32_t)(i + 1);
+  make_rows(&b, 0, 1, 0, n, 1, good, sizeof good, sizeof good);
+  assert_int_equal(decode_err(&b, &d), 0);
+
+  struct { int word; uint32_t val; int err; const char *what; } cases[] = {
+    { 0, 12, SW_EPARSE, "index == nrows" },
+    { 1, 7, SW_ETRUNC, "more runs than bytes" },
+    { 1, 11, SW_EPARSE, "more runs than cells" },
+    { 2, 10, SW_EPARSE, "ncols != sum(len + 1)" },
+    { 2, 21, SW_EPARSE, "ncols > 2 n[0]" },
+    { 3, 8, SW_EPARSE, "run past the row" },
+    { 4, 0, SW_EPARSE, "empty run" },
+    { 5, 2, SW_EPARSE, "overlapping runs" },
+    { 6, 5, SW_EPARSE, "second run past n[0]" },
+    { 5, 0xffffffffu, SW_EPARSE, "start + len overflows" },
+  };
+  for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
+    uint32_t body[16];
+    memcpy(body, good, sizeof body);
+    body[cases[i].word] = cases[i].val;
+    make_rows(&b, 0, 1, 0, n, 1, body, sizeof body, sizeof body);
+    int err = decode_err(&b, &d);
+    if (err != cases[i].err)
+      fail_msg("%s: %s (%s)", cases[i].what, sw_err_name(err), d.msg);
+  }
+  /* Trailing bytes after the rows; a raw_len that lies. */
+  uint32_t longer[17];
+  memcpy(longer, good, sizeof good);
+  longer[16] = 0;
+  make_rows(&b, 0, 1, 0, n, 1, longer, sizeof longer, sizeof longer);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  make_rows(&b, 0, 1, 0, n, 1, good, sizeof good, sizeof good + 4);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  /* Two rows out of order, and a repeated row. */
+  uint32_t two[32];
+  memcpy(two, good, sizeof good);
+  memcpy(two + 16, good, sizeof good);
+  two[16] = 4;
+  make_rows(&b, 0, 1, 0, n, 2, two, sizeof two, sizeof two);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  two[16] = 5;
+  make_rows(&b, 0, 1, 0, n, 2, two, sizeof two, sizeof two);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  two[16] = 6;
+  make_rows(&b, 0, 1, 0, n, 2, two, sizeof two, sizeof two);
+  assert_int_equal(decode_err(&b, &d), 0);
+  /* Bad fixed fields: axis, depth, grad flag, padding, n. */
+  make_rows(&b, 3, 1, 0, n, 1, good, sizeof good, sizeof good);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  make_rows(&b, 0, 3, 0, n, 1, good, sizeof good, sizeof good);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  make_rows(&b, 0, 1, 2, n, 1, good, sizeof good, sizeof good);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  const uint32_t n1[3] = { 10, 4, 1 };
+  make_rows(&b, 0, 1, 0, n1, 1, good, sizeof good, sizeof good);
+  assert_int_equal(decode_err(&b, &d), SW_ERANGE);
+  /* Shaded: a NaN gradient. */
+  uint32_t shaded[16 + 9 * 6];
+  memcpy(shaded, good, sizeof good);
+  for (int i = 0; i < 9 * 6; i++) {
+    float g = 0.5f;
+    memcpy(&shaded[16 + i], &g, 4);
+  }
+  make_rows(&b, 0, 1, 1, n, 1, shaded, sizeof shaded, sizeof shaded);
+  assert_int_equal(decode_err(&b, &d), 0);
+  float nan = NAN;
+  memcpy(&shaded[40], &nan, 4);
+  make_rows(&b, 0, 1, 1, n, 1, shaded, sizeof shaded, sizeof shaded);
+  assert_int_equal(decode_err(&b, &d), SW_ERANGE);
+  sw_msgbuf_free(&b);
+}
+
+static void
+test_text_fields(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  /* HELLO name: control bytes, a NUL, a length over 64 or zero. */
+  const struct { const char *name; size_t len; } bad[] = {
+    { "ab\ncd", 5 }, { "ab\0cd", 5 }, { "\x1b[31m", 5 }, { "", 0 },
+  };
+  for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+    sw_msgbuf_clear(&b);
+    sw_proto_begin(&b, SW_MSG_HELLO, 0);
+    sw_proto_put_u16(&b, 1);
+    sw_proto_put_u8(&b, (uint8_t)bad[i].len);
+    sw_proto_put_bytes(&b, bad[i].name, bad[i].len);
+    sw_proto_put_u16(&b, 1);
+    sw_proto_put_u16(&b, 1);
+    sw_proto_put_f64(&b, 1.0);
+    if (bad[i].len == 0) {
+      sw_proto_put_u8(&b, 0);   /* keep the HELLO minimum length */
+    }
+    assert_int_equal(sw_proto_finish(&b, NULL), 0);
+    assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  }
+  sw_msgbuf_clear(&b);
+  sw_proto_begin(&b, SW_MSG_HELLO, 0);
+  sw_proto_put_u16(&b, 1);
+  sw_proto_put_u8(&b, 65);
+  for (int i = 0; i < 65; i++)
+    sw_proto_put_u8(&b, 'a');
+  sw_proto_put_u16(&b, 1);
+  sw_proto_put_u16(&b, 1);
+  sw_proto_put_f64(&b, 1.0);
+  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  /* HELLO from another protocol version, with no cores, with NaN slowness. */
+  sw_msg_hello h = { 1, "w", 1, 1, 1.0 };
+  const size_t off[] = { 0, 4, 8 };
+  for (int i = 0; i < 3; i++) {
+    sw_msgbuf_clear(&b);
+    assert_int_equal(sw_proto_encode_hello(&b, 0, &h, &d), 0);
+    uint8_t *p = b.p + SW_PROTO_HEADER_SIZE;
+    if (i < 2)
+      memset(p + off[i], 0, 2);
+    else
+      memset(p + 10, 0xff, 8);   /* a NaN */
+    assert_true(decode_err(&b, &d) < 0);
+  }
+  /* ERROR text: declared longer than 256, and with an escape. */
+  sw_msgbuf_clear(&b);
+  sw_proto_begin(&b, SW_MSG_ERROR, 0);
+  sw_proto_put_i32(&b, -1);
+  sw_proto_put_u16(&b, 257);
+  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  sw_msgbuf_clear(&b);
+  sw_proto_begin(&b, SW_MSG_ERROR, 0);
+  sw_proto_put_i32(&b, -1);
+  sw_proto_put_u16(&b, 3);
+  sw_proto_put_bytes(&b, "a\rb", 3);
+  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  /* Empty messages with a payload are refused from the header already. */
+  uint8_t hdr[16];
+  sw_msg_header mh;
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_BYE, 1);
+  assert_int_equal(sw_proto_parse_header(hdr, &mh, &d), SW_ETOOBIG);
+  sw_msgbuf_free(&b);
+}
+
+/* ---- Stream decoder -------------------------------------------------------- */
+
+typedef struct got_msg {
+  sw_msg_header h;
+  uint8_t *payload;
+} got_msg;
+
+/* Feeds `data` in chunks (chunk 0: random sizes from 1 to 300) and collects
+ * the messages. */
+static size_t
+stream_collect(const uint8_t *data, size_t n, size_t chunk, got_msg *out, size_t max)
+{
+  sw_proto_stream s;
+  sw_proto_stream_init(&s, 0, NULL);
+  size_t got = 0, off = 0;
+  unsigned seed = 12345;
+  while (off < n) {
+    size_t c = chunk;
+    if (c == 0) {
+      seed = seed * 1103515245u + 12345u;
+      c = 1 + (seed >> 16) % 300;
+    }
+    if (c > n - off)
+      c = n - off;
+    const uint8_t *p = data + off;
+    size_t left = c;
+    while (left > 0) {
+      size_t used;
+      sw_diag d = { "" };
+      int r = sw_proto_stream_feed(&s, p, left, &used, &d);
+      if (r < 0)
+        fail_msg("stream: %s", d.msg);
+      assert_true(used <= left);
+      p += used;
+      left -= used;
+      if (r == 1) {
+        assert_true(got < max);
+        out[got].h = s.hdr;
+        out[got].payload = malloc(s.hdr.length + 1);
+        memcpy(out[got].payload, s.buf, s.hdr.length);
+        got++;
+      } else {
+        assert_int_equal(left, 0);
+      }
+    }
+    off += c;
+  }
+  /* Nothing is left half-read: the data ended with a complete message. */
+  assert_true(s.ready || s.hn == 0);
+  sw_proto_stream_destroy(&s);
+  return got;
+}
+
+static void
+test_stream(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_init(&fx, 10);
+  sw_msgbuf b;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  /* A conversation's worth of messages back to back. */
+  sw_msg_hello hello = { 1, "w0", 2, 2, 1.0 };
+  assert_int_equal(sw_proto_encode_hello(&b, 1, &hello, &d), 0);
+  sw_msg_challenge ch = { { 1, 2, 3 } };
+  assert_int_equal(sw_proto_encode_challenge(&b, 2, &ch, &d), 0);
+  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_AUTH_OK, 3, &d), 0);
+  sw_msg_scene sc;
+  scene_of(&sc, &fx, 1, 1);
+  assert_int_equal(sw_proto_encode_scene(&b, 4, &sc, &d), 0);
+  sw_encoding *e = NULL;
+  assert_int_equal(sw_encoding_build(&e, fx.vol, &fx.cls, 1, 1, 1, &d), 0);
+  uint32_t *index = malloc(e->nrows * sizeof *index);
+  for (size_t r = 0; r < e->nrows; r++)
+    index[r] = (uint32_t)r;
+  assert_int_equal(sw_proto_encode_rows(&b, 5, e, index, e->nrows, 1, 1, &d), 0);
+  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_BYE, 6, &d), 0);
+  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_BYE, 7, &d), 0);
+  sw_msg_heartbeat hb = { 1, 2 };
+  assert_int_equal(sw_proto_encode_heartbeat(&b, 8, &hb, &d), 0);
+  enum { NMSG = 8 };
+
+  got_msg a[NMSG + 1], c[NMSG + 1];
+  size_t na = stream_collect(b.p, b.n, b.n, a, NMSG + 1);   /* all at once */
+  assert_int_equal(na, NMSG);
+  const size_t chunks[] = { 1, 2, 3, 15, 16, 17, 4096, 0 };
+  for (size_t k = 0; k < sizeof chunks / sizeof *chunks; k++) {
+    size_t nc = stream_collect(b.p, b.n, chunks[k], c, NMSG + 1);
+    assert_int_equal(nc, NMSG);
+    for (size_t i = 0; i < NMSG; i++) {
+      assert_memory_equal(&a[i].h, &c[i].h, sizeof a[i].h);
+      assert_memory_equal(a[i].payload, c[i].payload, a[i].h.length);
+      free(c[i].payload);
+    }
+  }
+  /* What came out decodes to what went in. */
+  sw_msg m;
+  assert_int_equal(a[4].h.type, SW_MSG_ROWS);
+  assert_int_equal(sw_proto_decode(&m, &a[4].h, a[4].payload, &d), 0);
+  check_rows_equal(&m.u.rows, e, index, e->nrows, 1);
+  sw_msg_free(&m);
+  for (size_t i = 0; i < NMSG; i++)
+    free(a[i].payload);
+
+  /* take() hands the payload over. */
+  sw_proto_stream s;
+  sw_proto_stream_init(&s, 0, NULL);
+  size_t used;
+  assert_int_equal(sw_proto_stream_feed(&s, b.p, b.n, &used, &d), 1);
+  uint8_t *mine = sw_proto_stream_take(&s);
+  assert_non_null(mine);
+  assert_null(s.buf);
+  free(mine);
+  assert_int_equal(sw_proto_stream_feed(&s, b.p + used, b.n - used, &used, &d), 1);
+  assert_int_equal(s.hdr.type, SW_MSG_CHALLENGE);
+  sw_proto_stream_destroy(&s);
+
+  free(index);
+  sw_encoding_free(e);
+  sw_msgbuf_free(&b);
+  fixture_free(&fx);
+}
+
+static void
+test_stream_hostile(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  sw_proto_stream s;
+  size_t used;
+  uint8_t hdr[16];
+
+  /* An oversized declared length is refused on its header, nothing allocated. */
+  sw_proto_stream_init(&s, 1 << 20, NULL);
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_ROWS, 512u << 20);   /* legal type-wise */
+  assert_int_equal(sw_proto_stream_feed(&s, hdr, 16, &used, &d), SW_ETOOBIG);
+  assert_null(s.buf);
+  /* And the stream stays failed. */
+  assert_int_equal(sw_proto_stream_feed(&s, hdr, 16, &used, &d), SW_ETOOBIG);
+  sw_proto_stream_destroy(&s);
+
+  sw_proto_stream_init(&s, 0, NULL);
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_HELLO, 100000);
+  for (int i = 0; i < 15; i++)
+    assert_int_equal(sw_proto_stream_feed(&s, hdr + i, 1, &used, &d), 0);
+  assert_int_equal(sw_proto_stream_feed(&s, hdr + 15, 1, &used, &d), SW_ETOOBIG);
+  assert_null(s.buf);
+  sw_proto_stream_destroy(&s);
+
+  /* Garbage: not our magic. */
+  sw_proto_stream_init(&s, 0, NULL);
+  const char junk[] = "GET / HTTP/1.1\r\nHost: x\r\n\r\n";
+  assert_int_equal(sw_proto_stream_feed(&s, junk, sizeof junk - 1, &used, &d), SW_EPROTO);
+  assert_int_equal(used, 16);
+  sw_proto_stream_destroy(&s);
+
+  /* A big legal declaration grows the buffer with the bytes that arrive. */
+  sw_proto_stream_init(&s, 0, NULL);
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_STRIP, 200u << 20);
+  assert_int_equal(sw_proto_stream_feed(&s, hdr, 16, &used, &d), 0);
+  uint8_t some[100] = { 0 };
+  assert_int_equal(sw_proto_stream_feed(&s, some, sizeof some, &used, &d), 0);
+  assert_true(s.bcap <= 4096);
+  sw_proto_stream_destroy(&s);
+
+  /* With a connection state, an unauthenticated ROWS header is refused
+   * before its payload is read. */
+  sw_proto_conn conn;
+  sw_proto_conn_init(&conn, SW_ROLE_WORKER);
+  sw_proto_stream_init(&s, 0, &conn);
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_ROWS, 1000);
+  assert_int_equal(sw_proto_stream_feed(&s, hdr, 16, &used, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "before authentication"));
+  assert_null(s.buf);
+  sw_proto_stream_destroy(&s);
+}
+
+/* ---- Connection state ------------------------------------------------------ */
+
+/* Runs a conversation from the coordinator's side (recv: from the worker). */
+static void
+test_state_machine(void **state)
+{
+  (void)state;
+  sw_proto_conn c, w;
+  sw_diag d = { "" };
+  sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+  sw_proto_conn_init(&w, SW_ROLE_WORKER);
+  /* The legal order, seen from both ends. */
+  const struct { int type; int from_worker; } conv[] = {
+    { SW_MSG_HELLO, 1 }, { SW_MSG_CHALLENGE, 0 }, { SW_MSG_AUTH, 1 }, { SW_MSG_AUTH_OK, 0 },
+    { SW_MSG_CALIBRATE, 0 }, { SW_MSG_HEARTBEAT, 1 }, { SW_MSG_CALIBRATE_RESULT, 1 },
+    { SW_MSG_SCENE, 0 }, { SW_MSG_ROWS, 0 }, { SW_MSG_FRAME, 0 }, { SW_MSG_HEARTBEAT, 0 },
+    { SW_MSG_STRIP, 1 }, { SW_MSG_DROP_ROWS, 0 }, { SW_MSG_ERROR, 1 }, { SW_MSG_STRIP, 1 },
+    { SW_MSG_BYE, 0 },
+  };
+  for (size_t i = 0; i < sizeof conv / sizeof *conv; i++) {
+    int t = conv[i].type;
+    if (conv[i].from_worker) {
+      assert_int_equal(sw_proto_sending(&w, t, &d), 0);
+      assert_int_equal(sw_proto_expect(&c, t, &d), 0);
+    } else {
+      assert_int_equal(sw_proto_sending(&c, t, &d), 0);
+      assert_int_equal(sw_proto_expect(&w, t, &d), 0);
+    }
+    if (t == SW_MSG_AUTH_OK) {
+      assert_true(sw_proto_authenticated(&c));
+      assert_true(sw_proto_authenticated(&w));
+    }
+  }
+  assert_int_equal(c.state, SW_PS_CLOSED);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_HEARTBEAT, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_FRAME, &d), SW_EPROTO);
+
+  /* Coordinator side: every type other than HELLO (and ERROR, BYE) is
+   * refused as a first message, and every authenticated-only type is refused
+   * at every handshake step. */
+  for (int t = SW_MSG_UNKNOWN; t <= SW_MSG_LAST; t++) {
+    sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+    int r = sw_proto_expect(&c, t, &d);
+    if (t == SW_MSG_HELLO || t == SW_MSG_ERROR || t == SW_MSG_BYE)
+      assert_int_equal(r, 0);
+    else
+      assert_int_equal(r, SW_EPROTO);
+  }
+  const int auth_only[] = { SW_MSG_STRIP, SW_MSG_HEARTBEAT, SW_MSG_CALIBRATE_RESULT };
+  for (int step = 0; step < 3; step++) {
+    for (size_t k = 0; k < 3; k++) {
+      sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+      if (step >= 1)
+        assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), 0);
+      if (step >= 2) {
+        assert_int_equal(sw_proto_sending(&c, SW_MSG_CHALLENGE, &d), 0);
+        assert_int_equal(sw_proto_expect(&c, SW_MSG_AUTH, &d), 0);
+      }
+      assert_int_equal(sw_proto_expect(&c, auth_only[k], &d), SW_EPROTO);
+      assert_non_null(strstr(d.msg, "before authentication"));
+    }
+  }
+
+  /* Out of order: AUTH before CHALLENGE, a second HELLO, AUTH from the
+   * coordinator's own direction, a worker sending a coordinator message. */
+  sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), 0);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_AUTH, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "out of order"));
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_CHALLENGE, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "only the coordinator"));
+  assert_int_equal(sw_proto_sending(&c, SW_MSG_AUTH_OK, &d), SW_EPROTO);   /* not yet */
+
+  /* AUTH_FAIL ends it. */
+  sw_proto_conn_init(&w, SW_ROLE_WORKER);
+  assert_int_equal(sw_proto_sending(&w, SW_MSG_HELLO, &d), 0);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_sending(&w, SW_MSG_AUTH, &d), 0);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_AUTH_FAIL, &d), 0);
+  assert_false(sw_proto_authenticated(&w));
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_AUTH_OK, &d), SW_EPROTO);
+  /* An ERROR during the handshake ends it too. */
+  sw_proto_conn_init(&w, SW_ROLE_WORKER);
+  assert_int_equal(sw_proto_sending(&w, SW_MSG_HELLO, &d), 0);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_ERROR, &d), 0);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_CHALLENGE, &d), SW_EPROTO);
+
+  /* Authenticated, but in the wrong order: rows before a scene, a strip
+   * before any frame, a calibration result nobody asked for, a second
+   * handshake message. */
+  sw_proto_conn_init(&w, SW_ROLE_WORKER);
+  sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+  const int hs[] = { SW_MSG_HELLO, SW_MSG_CHALLENGE, SW_MSG_AUTH, SW_MSG_AUTH_OK };
+  for (int i = 0; i < 4; i++) {
+    assert_int_equal(i % 2 ? sw_proto_expect(&w, hs[i], &d) : sw_proto_sending(&w, hs[i], &d), 0);
+    assert_int_equal(i % 2 ? sw_proto_sending(&c, hs[i], &d) : sw_proto_expect(&c, hs[i], &d), 0);
+  }
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_ROWS, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "before SCENE"));
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_FRAME, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_DROP_ROWS, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_CALIBRATE_RESULT, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_AUTH_OK, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_STRIP, &d), SW_EPROTO);   /* wrong way */
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_SCENE, &d), SW_EPROTO);   /* wrong way */
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_LAST, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&c, 0x7fff, &d), SW_EPROTO);
+  /* Errors after authentication are reports, not the end. */
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_ERROR, &d), 0);
+  assert_true(sw_proto_authenticated(&c));
+}
+
+int
+main(void)
+{
+  const struct CMUnitTest tests[] = {
+    cmocka_unit_test(test_header),
+    cmocka_unit_test(test_writer_reader),
+    cmocka_unit_test(test_small_messages),
+    cmocka_unit_test(test_scene),
+    cmocka_unit_test(test_rows),
+    cmocka_unit_test(test_drop_frame_strip),
+    cmocka_unit_test(test_zlib_bodies),
+    cmocka_unit_test(test_rows_validation),
+    cmocka_unit_test(test_text_fields),
+    cmocka_unit_test(test_stream),
+    cmocka_unit_test(test_stream_hostile),
+    cmocka_unit_test(test_state_machine),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
