@@ -9,6 +9,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -79,15 +80,16 @@ to_coordinator(void *ctx, sw_msg *m)
 }
 
 static void
-cluster_init(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
-             const double *slow)
+cluster_init_stop(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
+                  const double *slow, double stop)
 {
   memset(c, 0, sizeof *c);
   sw_diag d = { "" };
   assert_int_equal(sw_volume_phantom(&c->vol, 40, &d), 0);
   const char *t = "0 0 0 0 0\n30 0 0.2 0.3 0.9\n60 0.1 1 0.7 0.3\n255 0.6 1 1 1\n";
   assert_int_equal(sw_tf_parse(&c->tf, t, strlen(t), "t.tf", &d), 0);
-  sw_render_opts o = { .shade = shade, .substeps = substeps, .supersample = 1.5, .threads = 2 };
+  sw_render_opts o = { .shade = shade, .substeps = substeps, .supersample = 1.5, .threads = 2,
+                       .stop_alpha = stop };
   assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &d), 0);
@@ -112,6 +114,13 @@ cluster_init(cluster *c, int nw, sw_partition_method method, int shade, int subs
     sw_msgbuf_free(&replies);
   }
   sw_msgbuf_free(&scene);
+}
+
+static void
+cluster_init(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
+             const double *slow)
+{
+  cluster_init_stop(c, nw, method, shade, substeps, slow, 0.0);
 }
 
 static void
@@ -271,6 +280,73 @@ test_weighted_speeds(void **state)
   cluster_free(&c);
 }
 
+/* m1 (slice partition) and m2 (volume partition): partial images composited
+ * with "over" agree with the serial renderer to 1e-6 without early ray
+ * termination; m1 needs a power-of-two worker count. */
+static void
+test_partial_methods(void **state)
+{
+  (void)state;
+  const int counts[] = { 1, 2, 3, 4, 5, 8 };
+  const double views[][2] = { { 30, 20 }, { 0, 0 }, { 135, -50 }, { 250, 70 } };
+  for (int mi = 0; mi < 2; mi++) {
+    sw_partition_method method = mi == 0 ? SW_PARTITION_M1 : SW_PARTITION_M2;
+    for (size_t ci = 0; ci < 6; ci++) {
+      if (method == SW_PARTITION_M1 && (counts[ci] & (counts[ci] - 1)) != 0)
+        continue;
+      cluster c;
+      cluster_init_stop(&c, counts[ci], method, ci % 2, ci == 5 ? 2 : 1, NULL, 1.0);
+      double worst = 0.0;
+      for (size_t vi = 0; vi < 4; vi++) {
+        sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
+        sw_image *img = cluster_frame(&c, &v, (uint32_t)(vi + 1), -1);
+        sw_image *ref = NULL;
+        sw_diag d = { "" };
+        assert_int_equal(sw_renderer_render(c.serial, &v, &ref, &d), 0);
+        sw_image_error e;
+        assert_int_equal(sw_image_compare(img, ref, &e, &d), 0);
+        for (int i = 0; i < img->width * img->height * img->channels; i++) {
+          double diff = fabs((double)img->px[i] - (double)ref->px[i]);
+          worst = diff > worst ? diff : worst;
+        }
+        sw_image_free(img);
+        sw_image_free(ref);
+      }
+      print_message("  %s with %d workers: largest difference %.2g\n",
+                    sw_partition_method_name(method), counts[ci], worst);
+      assert_true(worst <= 1e-6);
+      cluster_free(&c);
+    }
+  }
+  /* m1 refuses 3 workers with a clear error. */
+  cluster c;
+  cluster_init_stop(&c, 3, SW_PARTITION_M1, 0, 1, NULL, 1.0);
+  sw_view v = { 30, 20, 32, 32, 1.0 };
+  sw_diag d = { "" };
+  assert_int_equal(sw_cengine_begin(c.ce, &v, 1, &d), SW_EINVAL);
+  assert_non_null(strstr(d.msg, "power-of-two"));
+  cluster_free(&c);
+}
+
+/* A lost worker's partial goes to another; the frame still agrees. */
+static void
+test_partial_lost_worker(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_init_stop(&c, 4, SW_PARTITION_M2, 0, 1, NULL, 1.0);
+  sw_view v = { 70, 10, 64, 64, 1.0 };
+  sw_image *img = cluster_frame(&c, &v, 1, 1);
+  sw_image *ref = NULL;
+  sw_diag d = { "" };
+  assert_int_equal(sw_renderer_render(c.serial, &v, &ref, &d), 0);
+  for (int i = 0; i < img->width * img->height * img->channels; i++)
+    assert_true(fabs((double)img->px[i] - (double)ref->px[i]) <= 1e-6);
+  sw_image_free(img);
+  sw_image_free(ref);
+  cluster_free(&c);
+}
+
 int
 main(void)
 {
@@ -279,6 +355,8 @@ main(void)
     cmocka_unit_test(test_lost_worker),
     cmocka_unit_test(test_orbit_resends_little),
     cmocka_unit_test(test_weighted_speeds),
+    cmocka_unit_test(test_partial_methods),
+    cmocka_unit_test(test_partial_lost_worker),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }

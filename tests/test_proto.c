@@ -565,7 +565,8 @@ test_drop_frame_strip(void **state)
   assert_int_equal(sw_proto_encode_drop_rows(&b, 31, &dr, &d), SW_EINVAL);
 
   sw_strip_range strips[] = { { 0, 10 }, { 10, 17 }, { 40, 300 } };
-  sw_msg_frame fr = { { 33.5, -12.25, 256, 200, 1.25 }, 2, 3, strips };
+  sw_msg_frame fr = { .view = { 33.5, -12.25, 256, 200, 1.25 }, .axis = 2, .nstrips = 3,
+                      .strips = strips };
   assert_int_equal(sw_proto_encode_frame(&b, 77, &fr, &d), 0);
   decode_ok(&b, &m);
   assert_int_equal(m.h.id, 77);
@@ -591,6 +592,23 @@ test_drop_frame_strip(void **state)
   assert_int_equal(m.u.frame.nstrips, 0);
   sw_msg_free(&m);
   sw_msgbuf_clear(&b);
+  /* Partial frames (m1 layers, m2 rows) carry their range. */
+  fr.nstrips = 1;
+  fr.mode = SW_FRAME_LAYERS;
+  fr.lo = 3;
+  fr.hi = 9;
+  assert_int_equal(sw_proto_encode_frame(&b, 79, &fr, &d), 0);
+  decode_ok(&b, &m);
+  assert_true(m.u.frame.mode == SW_FRAME_LAYERS && m.u.frame.lo == 3 && m.u.frame.hi == 9);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  fr.mode = SW_FRAME_ROWS;
+  fr.hi = 3;   /* empty range */
+  assert_int_equal(sw_proto_encode_frame(&b, 80, &fr, &d), SW_ERANGE);
+  fr.mode = 7;
+  assert_int_equal(sw_proto_encode_frame(&b, 80, &fr, &d), SW_ERANGE);
+  fr.mode = SW_FRAME_SHEARED;
 
   enum { W = 37, CH = 4, V0 = 5, V1 = 16 };
   float *px = malloc(sizeof(float) * W * CH * (V1 - V0));

@@ -26,7 +26,11 @@ typedef struct sw_cengine sw_cengine;
 
 /* The renderer r (owned by the caller, outliving the engine) supplies the
  * classifier, the encodings, the factorization and the warp.  Methods m3,
- * m4 and weighted. */
+ * m4 and weighted merge strips (bit-identical to the serial renderer); m1
+ * (slice partition, power-of-two worker counts) and m2 (volume partition,
+ * overlapping strips) composite partial images with "over" in depth order
+ * here at the coordinator, and agree with the serial renderer to 1e-6 when
+ * early ray termination is off (stop_alpha 1). */
 int sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
                       sw_diag *diag);
 void sw_cengine_free(sw_cengine *ce);   /* accepts NULL */

@@ -36,6 +36,9 @@ typedef struct sw_composite_job {
    * own ends, so partial images composited with "over" in depth order give
    * the full image (with stop_alpha = 1). */
   size_t layer_lo, layer_hi;
+  /* Partial renders of cluster method m2: only cell rows j in [row_lo,
+   * row_hi) of every layer; row_hi == 0 means all. */
+  size_t row_lo, row_hi;
 } sw_composite_job;
 
 typedef struct sw_composite_stats {

@@ -234,10 +234,26 @@ typedef struct sw_strip_range {
   uint32_t v0, v1;         /* intermediate scanlines [v0, v1), v0 < v1 */
 } sw_strip_range;
 
-/* A frame to render (the header id is the frame id). */
+/* What a FRAME asks for: strips of the final intermediate image (sheared
+ * partitions, merged), or partial images with opacity over a range of the
+ * encoding's layers (m1: slice partition) or of its cell rows (m2: volume
+ * partition), which the coordinator composites with "over".  Partial
+ * strips carry channels + 1 values per pixel: the colour, then A. */
+typedef enum {
+  SW_FRAME_SHEARED = 0,
+  SW_FRAME_LAYERS = 1,
+  SW_FRAME_ROWS = 2
+} sw_frame_mode;
+
+/* A frame to render (the header id is the frame id).  Payload: f64
+ * azimuth, f64 elevation, u32 width, u32 height, f64 zoom, u8 axis, u8 mode,
+ * u16 0, u32 lo, u32 hi (the layer or row range; 0 for sheared), u32
+ * nstrips, (u32 v0, u32 v1) * nstrips. */
 typedef struct sw_msg_frame {
   sw_view view;            /* finite angles, 1..65536 pixels, zoom > 0 */
   int axis;                /* principal axis the coordinator factored */
+  int mode;                /* sw_frame_mode */
+  uint32_t lo, hi;         /* [lo, hi) for SW_FRAME_LAYERS and SW_FRAME_ROWS */
   uint32_t nstrips;        /* <= SW_PROTO_MAX_STRIPS */
   sw_strip_range *strips;  /* increasing and disjoint; owned when decoded */
 } sw_msg_frame;

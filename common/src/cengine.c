@@ -11,6 +11,11 @@ typedef struct {
   int done;
   double ms;
   uint64_t samples;
+  /* m1/m2 partial images: */
+  int mode;       /* sw_frame_mode */
+  int lo, hi;     /* layer or cell-row range */
+  int order;      /* compositing position, 0 nearest the eye */
+  float *part;    /* (v1 - v0) * width * (channels + 1): colour, then A */
 } sw__strip;
 
 typedef struct {
@@ -48,10 +53,8 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
                   sw_diag *diag)
 {
   *out = NULL;
-  if (method != SW_PARTITION_M3 && method != SW_PARTITION_M4 &&
-      method != SW_PARTITION_WEIGHTED)
-    return sw_diag_set(diag, SW_EUNSUPPORTED, "cluster: partition method %s is not a sheared one",
-                       sw_partition_method_name(method));
+  if (method <= SW_PARTITION_UNKNOWN || method >= SW_PARTITION_LAST)
+    return sw_diag_set(diag, SW_EINVAL, "cluster: unknown partition method %d", (int)method);
   sw_cengine *ce = calloc(1, sizeof *ce);
   if (ce == NULL)
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
@@ -75,6 +78,8 @@ sw_cengine_free(sw_cengine *ce)
   free(ce->need);
   free(ce->missing);
   free(ce->index);
+  for (int i = 0; i < ce->strip_cap && ce->strips; i++)
+    free(ce->strips[i].part);
   free(ce->strips);
   free(ce);
 }
@@ -162,6 +167,30 @@ sw__grow(void **p, size_t *cap, size_t need, size_t elem)
 
 /* Splits scanlines [v0, v1) over the live workers (their ids in order) by
  * the engine's method, appending one strip per worker that gets scanlines. */
+/* Appends a strip (zeroed partial fields). */
+static sw__strip *
+sw__add_strip(sw_cengine *ce, int v0, int v1, int owner)
+{
+  if (ce->nstrips == ce->strip_cap) {
+    int cap = ce->strip_cap ? 2 * ce->strip_cap : 64;
+    sw__strip *s = realloc(ce->strips, (size_t)cap * sizeof *s);
+    if (s == NULL)
+      return NULL;
+    memset(s + ce->strip_cap, 0, (size_t)(cap - ce->strip_cap) * sizeof *s);
+    ce->strips = s;
+    ce->strip_cap = cap;
+  }
+  sw__strip *st = &ce->strips[ce->nstrips++];
+  float *keep = st->part;   /* buffers are kept for reuse */
+  memset(st, 0, sizeof *st);
+  st->part = keep;
+  st->v0 = v0;
+  st->v1 = v1;
+  st->owner = owner;
+  ce->remaining++;
+  return st;
+}
+
 static int
 sw__plan(sw_cengine *ce, int v0, int v1, sw_diag *diag)
 {
@@ -199,18 +228,94 @@ sw__plan(sw_cengine *ce, int v0, int v1, sw_diag *diag)
   for (int k = 0; k < p; k++) {
     if (parts[k].v1 <= parts[k].v0)
       continue;
-    if (ce->nstrips == ce->strip_cap) {
-      int cap = ce->strip_cap ? 2 * ce->strip_cap : 64;
-      sw__strip *s = realloc(ce->strips, (size_t)cap * sizeof *s);
-      if (s == NULL)
-        return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-      ce->strips = s;
-      ce->strip_cap = cap;
-    }
-    ce->strips[ce->nstrips++] = (sw__strip){ v0 + parts[k].v0, v0 + parts[k].v1, ids[k], 0, 0, 0, 0 };
-    ce->remaining++;
+    if (sw__add_strip(ce, v0 + parts[k].v0, v0 + parts[k].v1, ids[k]) == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   }
   return 0;
+}
+
+/* m1 and m2: one partial image per live worker, over a range of layers (m1,
+ * slice partition) or of cell rows (m2, volume partition), with the order
+ * in which they are composited. */
+static int
+sw__plan_partial(sw_cengine *ce, sw_diag *diag)
+{
+  int ids[SW_CENGINE_MAX_WORKERS], p = 0;
+  double speed[SW_CENGINE_MAX_WORKERS];
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].alive) {
+      ids[p] = i;
+      speed[p++] = ce->w[i].speed > 0 ? ce->w[i].speed : 1.0;
+    }
+  if (p == 0)
+    return 0;
+  const sw_encoding *e = ce->enc;
+  const int substeps = sw_renderer_opts(ce->r)->substeps;
+  sw_strip parts[SW_CENGINE_MAX_WORKERS];
+  if (ce->method == SW_PARTITION_M1) {
+    if (sw_bswap_rounds(p) < 0)
+      return sw_diag_set(diag, SW_EINVAL,
+                         "cluster: m1 (binary swap) needs a power-of-two number of workers, not %d", p);
+    double *lc = malloc(e->layers * sizeof *lc);
+    if (lc == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    sw_partition_layer_costs(e, &ce->f, ce->place, substeps, lc);
+    int err = sw_partition_slices(parts, p, (int)e->layers, ce->f.k_step, lc, speed);
+    free(lc);
+    if (err)
+      return sw_diag_set(diag, err, "cluster: slice partition over %d workers failed", p);
+    for (int k = 0; k < p; k++) {
+      if (parts[k].v1 <= parts[k].v0)
+        continue;
+      sw__strip *s = sw__add_strip(ce, 0, ce->f.height, ids[k]);
+      if (s == NULL)
+        return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+      s->mode = SW_FRAME_LAYERS;
+      s->lo = parts[k].v0;
+      s->hi = parts[k].v1;
+      s->order = k;   /* parts[0] is nearest the eye */
+    }
+    return 0;
+  }
+  /* m2: cell rows j split by their cost over all layers. */
+  size_t nj = e->n[1];
+  double *rc = calloc(nj, sizeof *rc);
+  if (rc == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  for (size_t l = 0; l < e->layers; l++)
+    for (size_t j = 0; j < nj; j++) {
+      const sw_enc_row *er = &e->rows[l * nj + j];
+      rc[j] += (double)(er->ncols - er->nruns);
+    }
+  int err = sw_partition_weighted(parts, p, rc, (int)nj, speed);
+  free(rc);
+  if (err)
+    return sw_diag_set(diag, err, "cluster: volume partition over %d workers failed", p);
+  int order[SW_CENGINE_MAX_WORKERS];
+  sw_partition_volume_order(order, p, &ce->f);
+  for (int k = 0; k < p; k++) {
+    int w = order[k];   /* k-th nearest the eye */
+    if (parts[w].v1 <= parts[w].v0)
+      continue;
+    sw_strip sv;
+    sw_partition_volume_strip(&sv, e, &ce->f, ce->place, substeps, parts[w].v0, parts[w].v1);
+    if (sv.v1 <= sv.v0)
+      continue;   /* its rows are seen by no ray */
+    sw__strip *s = sw__add_strip(ce, sv.v0, sv.v1, ids[w]);
+    if (s == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    s->mode = SW_FRAME_ROWS;
+    s->lo = parts[w].v0;
+    s->hi = parts[w].v1;
+    s->order = k;
+  }
+  return 0;
+}
+
+static int
+sw__partial(const sw_cengine *ce)
+{
+  return ce->method == SW_PARTITION_M1 || ce->method == SW_PARTITION_M2;
 }
 
 int
@@ -256,7 +361,7 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   ce->nstrips = 0;
   ce->remaining = 0;
   ce->active = 1;
-  return sw__plan(ce, 0, ce->f.height, diag);
+  return sw__partial(ce) ? sw__plan_partial(ce, diag) : sw__plan(ce, 0, ce->f.height, diag);
 }
 
 int
@@ -274,12 +379,22 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
   uint32_t nranges = 0;
   int err = 0;
   memset(ce->missing, 0, nr);
+  const size_t nj = ce->enc->n[1];
   for (int i = 0; i < ce->nstrips; i++) {
     sw__strip *s = &ce->strips[i];
     if (s->owner != id || s->sent || s->done)
       continue;
-    sw_partition_rows_for_strip(ce->enc, &ce->f, ce->place, sw_renderer_opts(ce->r)->substeps,
-                                s->v0, s->v1, ce->need);
+    if (s->mode == SW_FRAME_SHEARED) {
+      sw_partition_rows_for_strip(ce->enc, &ce->f, ce->place, sw_renderer_opts(ce->r)->substeps,
+                                  s->v0, s->v1, ce->need);
+    } else {
+      /* A partial reads every non-empty row of its layers or cell rows. */
+      for (size_t k = 0; k < nr; k++) {
+        size_t l = k / nj, j = k % nj;
+        size_t x = s->mode == SW_FRAME_LAYERS ? l : j;
+        ce->need[k] = x >= (size_t)s->lo && x < (size_t)s->hi && ce->enc->rows[k].nruns;
+      }
+    }
     for (size_t k = 0; k < nr; k++)
       ce->missing[k] |= ce->need[k] && !w->has[axis][k];
   }
@@ -299,6 +414,17 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
     sw__strip *s = &ce->strips[i];
     if (s->owner != id || s->sent || s->done)
       continue;
+    if (s->mode != SW_FRAME_SHEARED) {
+      /* One FRAME per partial: each has its own range. */
+      sw_strip_range one = { (uint32_t)s->v0, (uint32_t)s->v1 };
+      sw_msg_frame pm = { .view = ce->view, .axis = ce->f.axis, .mode = s->mode,
+                          .lo = (uint32_t)s->lo, .hi = (uint32_t)s->hi,
+                          .nstrips = 1, .strips = &one };
+      if ((err = sw_proto_encode_frame(out, ce->frame_id, &pm, diag)) != 0)
+        return err;
+      s->sent = 1;
+      continue;
+    }
     if (nranges == 64)
       break;   /* the rest go in the next call */
     ranges[nranges++] = (sw_strip_range){ (uint32_t)s->v0, (uint32_t)s->v1 };
@@ -313,7 +439,7 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
       ranges[j - 1] = t;
     }
   if (nranges > 0) {
-    sw_msg_frame fm = { ce->view, ce->f.axis, nranges, ranges };
+    sw_msg_frame fm = { .view = ce->view, .axis = ce->f.axis, .nstrips = nranges, .strips = ranges };
     if ((err = sw_proto_encode_frame(out, ce->frame_id, &fm, diag)) != 0)
       return err;
   }
@@ -340,6 +466,16 @@ sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
     sw__strip *s = &ce->strips[i];
     if (s->owner != id || s->done)
       continue;
+    if (s->mode != SW_FRAME_SHEARED) {
+      /* A partial image goes whole to the fastest live worker. */
+      int best = -1;
+      for (int k = 0; k < ce->nworkers; k++)
+        if (ce->w[k].alive && (best < 0 || ce->w[k].speed > ce->w[best].speed))
+          best = k;
+      s->owner = best;
+      s->sent = 0;
+      continue;
+    }
     s->owner = -1;
     s->done = 1;   /* replaced by the strips planned below */
     ce->remaining--;
@@ -361,25 +497,41 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip for frame %u, the frame is %u",
                        frame_id, ce->frame_id);
   int ch = sw_renderer_classifier(ce->r)->channels;
-  if ((int)m->width != ce->f.width || m->channels != ch)
+  int want = sw__partial(ce) ? ch + 1 : ch;
+  if ((int)m->width != ce->f.width || m->channels != want)
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip %ux%d channels, the frame is %dx%d",
-                       m->width, m->channels, ce->f.width, ch);
+                       m->width, m->channels, ce->f.width, want);
   /* The strip must match one assigned to this worker; a copy of a strip
-   * that another worker already delivered is ignored (first answer wins). */
-  sw__strip *hit = NULL;
+   * that another worker already delivered is ignored (first answer wins).
+   * Partials with the same range come back in the order they were sent. */
+  sw__strip *hit = NULL, *dup = NULL;
   for (int i = 0; i < ce->nstrips; i++) {
     sw__strip *s = &ce->strips[i];
     if (s->v0 == (int)m->v0 && s->v1 == (int)m->v1 && s->owner == id) {
-      hit = s;
-      break;
+      if (!s->done && s->sent) {
+        hit = s;
+        break;
+      }
+      dup = s;
     }
   }
+  if (hit == NULL && dup != NULL)
+    return ce->remaining == 0;
   if (hit == NULL)
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip [%u, %u) was not given to worker %d",
                        m->v0, m->v1, id);
   if (hit->done)
     return ce->remaining == 0;
-  sw_partition_merge_strip(ce->inter, ce->f.width, ch, hit->v0, hit->v1, m->data);
+  if (hit->mode != SW_FRAME_SHEARED) {
+    size_t n = (size_t)(hit->v1 - hit->v0) * (size_t)ce->f.width * (size_t)want;
+    float *p = realloc(hit->part, n * sizeof *p);
+    if (p == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for a partial image");
+    hit->part = p;
+    memcpy(p, m->data, n * sizeof *p);
+  } else {
+    sw_partition_merge_strip(ce->inter, ce->f.width, ch, hit->v0, hit->v1, m->data);
+  }
   hit->done = 1;
   hit->ms = m->render_ms;
   hit->samples = m->samples;
@@ -398,6 +550,31 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
   if (!ce->active || ce->remaining != 0)
     return sw_diag_set(diag, SW_EINVAL, "cluster: frame %u is not complete", ce->frame_id);
   ce->active = 0;
+  if (sw__partial(ce)) {
+    /* "over", front to back: the accumulated image is the front. */
+    int ch = sw_renderer_classifier(ce->r)->channels;
+    size_t W = (size_t)ce->f.width, npix = W * (size_t)ce->f.height;
+    float *acc_a = calloc(npix, sizeof *acc_a);
+    if (acc_a == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    for (int pos = 0; pos < ce->nstrips; pos++) {
+      for (int i = 0; i < ce->nstrips; i++) {
+        const sw__strip *s = &ce->strips[i];
+        if (s->order != pos || s->owner < 0 || s->part == NULL)
+          continue;
+        for (int v = s->v0; v < s->v1; v++)
+          for (size_t x = 0; x < W; x++) {
+            size_t px = (size_t)v * W + x;
+            const float *q = s->part + ((size_t)(v - s->v0) * W + x) * (size_t)(ch + 1);
+            float t = 1.0f - acc_a[px];
+            for (int c = 0; c < ch; c++)
+              ce->inter[px * (size_t)ch + (size_t)c] += t * q[c];
+            acc_a[px] += t * q[ch];
+          }
+      }
+    }
+    free(acc_a);
+  }
   return sw_renderer_warp(ce->r, &ce->view, &ce->f, ce->inter, out, diag);
 }
 

@@ -100,6 +100,7 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
   memset(C0, 0, (size_t)nv * W * (size_t)CH * sizeof *C0);
 
   const long lo = (long)job->layer_lo, hi = job->layer_hi ? (long)job->layer_hi : layers;
+  const long rlo = (long)job->row_lo, rhi = job->row_hi ? (long)job->row_hi : (long)nj;
   for (long li = 0; li < layers; li++) {
     const long k = f->k_step > 0 ? li : layers - 1 - li;
     if (k < lo || k >= hi)
@@ -134,6 +135,8 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
         double wjd = y - (double)r;
         if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
+          continue;
+        if (r < rlo || r >= rhi)
           continue;
         const sw_enc_row *er = &e->rows[(size_t)k * nj + (size_t)r];
         if (er->nruns == 0)

@@ -21,7 +21,7 @@
 #define SCENE_FIXED 86u
 #define ROWS_FIXED 24u
 #define DROP_FIXED 8u
-#define FRAME_FIXED 40u
+#define FRAME_FIXED 48u
 #define STRIP_FIXED 32u
 #define ERROR_FIXED 6u
 
@@ -1360,6 +1360,12 @@ sw__frame_check(const sw_msg_frame *m, sw_diag *diag)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %dx%d", v->width, v->height);
   if (m->axis < 0 || m->axis > 2)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME axis %d", m->axis);
+  if (m->mode < SW_FRAME_SHEARED || m->mode > SW_FRAME_ROWS)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME mode %d", m->mode);
+  if (m->mode != SW_FRAME_SHEARED && !(m->lo < m->hi && m->hi <= SW_PROTO_MAX_DIM))
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME %s range [%lu, %lu)",
+                       m->mode == SW_FRAME_LAYERS ? "layer" : "row", (unsigned long)m->lo,
+                       (unsigned long)m->hi);
   if (m->nstrips > SW_PROTO_MAX_STRIPS)
     return sw_diag_set(diag, SW_ETOOBIG, "proto: FRAME with %lu strips",
                        (unsigned long)m->nstrips);
@@ -1388,8 +1394,10 @@ sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw
   sw_proto_put_u32(b, (uint32_t)m->view.height);
   sw_proto_put_f64(b, m->view.zoom);
   sw_proto_put_u8(b, (uint8_t)m->axis);
-  sw_proto_put_u8(b, 0);
+  sw_proto_put_u8(b, (uint8_t)m->mode);
   sw_proto_put_u16(b, 0);
+  sw_proto_put_u32(b, m->lo);
+  sw_proto_put_u32(b, m->hi);
   sw_proto_put_u32(b, m->nstrips);
   for (uint32_t i = 0; i < m->nstrips; i++) {
     sw_proto_put_u32(b, m->strips[i].v0);
@@ -1412,8 +1420,8 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd r;
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
-  uint32_t w, h, nstrips;
-  uint8_t axis, z8;
+  uint32_t w, h, nstrips, lo, hi;
+  uint8_t axis, mode;
   uint16_t z16;
   sw_proto_get_f64(&r, &out->view.azimuth);
   sw_proto_get_f64(&r, &out->view.elevation);
@@ -1421,13 +1429,18 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
   sw_proto_get_u32(&r, &h);
   sw_proto_get_f64(&r, &out->view.zoom);
   sw_proto_get_u8(&r, &axis);
-  sw_proto_get_u8(&r, &z8);
+  sw_proto_get_u8(&r, &mode);
   sw_proto_get_u16(&r, &z16);
+  sw_proto_get_u32(&r, &lo);
+  sw_proto_get_u32(&r, &hi);
   sw_proto_get_u32(&r, &nstrips);
   if (r.err)
     return sw__rd_end(&r, "FRAME", diag);
-  if (z8 || z16)
+  if (z16)
     return sw_diag_set(diag, SW_EPARSE, "proto: FRAME padding is not zero");
+  out->mode = mode;
+  out->lo = lo;
+  out->hi = hi;
   if (w > 65536 || h > 65536 || nstrips > SW_PROTO_MAX_STRIPS)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %lux%lu, %lu strips",
                        (unsigned long)w, (unsigned long)h, (unsigned long)nstrips);

@@ -31,8 +31,8 @@ struct sw_wengine {
   sw__axis_rows ax[3];
   float *tab_full, *tab_half;
   double tab_step;
-  float *inter;
-  size_t inter_cap;
+  float *inter, *alpha, *pack;
+  size_t inter_cap, alpha_cap, pack_cap;
   sw_slice_place *place;
   size_t place_cap;
 };
@@ -94,6 +94,8 @@ sw_wengine_free(sw_wengine *w)
   sw__scene_reset(w);
   sw_pool_free(w->pool);
   free(w->inter);
+  free(w->alpha);
+  free(w->pack);
   free(w->place);
   free(w);
 }
@@ -269,6 +271,31 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     .tscale = w->cls.tscale, .stop_alpha = (float)w->scene.stop_alpha,
     .eye = { (float)f.eye[0], (float)f.eye[1], (float)f.eye[2] },
   };
+  /* Partial images (m1 layers, m2 rows) also carry their opacity. */
+  const int partial = m->mode != SW_FRAME_SHEARED;
+  if (m->mode == SW_FRAME_LAYERS) {
+    if (m->hi > w->ax[f.axis].enc.layers)
+      return sw_diag_set(diag, SW_EPROTO, "worker: layers [%u, %u) beyond the %zu of axis %d",
+                         m->lo, m->hi, w->ax[f.axis].enc.layers, f.axis);
+    job.layer_lo = m->lo;
+    job.layer_hi = m->hi;
+  } else if (m->mode == SW_FRAME_ROWS) {
+    if (m->hi > f.n[1])
+      return sw_diag_set(diag, SW_EPROTO, "worker: rows [%u, %u) beyond the %zu of axis %d",
+                         m->lo, m->hi, f.n[1], f.axis);
+    job.row_lo = m->lo;
+    job.row_hi = m->hi;
+  }
+  if (partial) {
+    size_t an = (size_t)f.width * (size_t)f.height;
+    if (an > w->alpha_cap) {
+      float *p = realloc(w->alpha, an * sizeof *p);
+      if (p == NULL)
+        return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
+      w->alpha = p;
+      w->alpha_cap = an;
+    }
+  }
   for (uint32_t s = 0; s < m->nstrips; s++) {
     int v0 = (int)m->strips[s].v0, v1 = (int)m->strips[s].v1;
     if (v1 > f.height)
@@ -276,15 +303,35 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
                          v0, v1, f.height, id);
     double s0 = sw_now_ms();
     sw_composite_stats st;
-    if ((err = sw_pool_composite(w->pool, &job, v0, v1, w->inter, NULL, &st, diag)) != 0)
+    if ((err = sw_pool_composite(w->pool, &job, v0, v1, w->inter, partial ? w->alpha : NULL,
+                                 &st, diag)) != 0)
       return err;
     double ms = sw_now_ms() - s0;
     sw__sleep_ms((w->slow - 1.0) * ms);
     ms = sw_now_ms() - s0;
+    const float *data = w->inter + (size_t)v0 * (size_t)f.width * (size_t)ch;
+    if (partial) {
+      /* Colour then opacity, per pixel. */
+      size_t npix = (size_t)f.width * (size_t)(v1 - v0);
+      if (npix * (size_t)(ch + 1) > w->pack_cap) {
+        float *p = realloc(w->pack, npix * (size_t)(ch + 1) * sizeof *p);
+        if (p == NULL)
+          return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
+        w->pack = p;
+        w->pack_cap = npix * (size_t)(ch + 1);
+      }
+      const float *a = w->alpha + (size_t)v0 * (size_t)f.width;
+      for (size_t i = 0; i < npix; i++) {
+        for (int c = 0; c < ch; c++)
+          w->pack[i * (size_t)(ch + 1) + (size_t)c] = data[i * (size_t)ch + (size_t)c];
+        w->pack[i * (size_t)(ch + 1) + (size_t)ch] = a[i];
+      }
+      data = w->pack;
+    }
     sw_msg_strip sm = {
-      .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width, .channels = ch,
-      .render_ms = ms, .samples = st.samples,
-      .data = w->inter + (size_t)v0 * (size_t)f.width * (size_t)ch,
+      .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width,
+      .channels = partial ? ch + 1 : ch, .render_ms = ms, .samples = st.samples,
+      .data = (float *)data,
     };
     if ((err = sw_proto_encode_strip(out, id, &sm, 1, diag)) != 0)
       return err;
