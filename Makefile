@@ -1,6 +1,6 @@
 # shearwarp: build, test and demo.  See README.md.
 #
-#   make            bin/coordinator (and the library build/<cfg>/libshearwarp.a)
+#   make            bin/coordinator, bin/worker (and the library build/<cfg>/libshearwarp.a)
 #   make test       all cmocka tests
 #   make check-asan the same tests under AddressSanitizer + UBSan
 #   make demo       install what is missing, build, render the demo scene
@@ -40,6 +40,8 @@ else
 COORD_SRC := $(filter-out coordinator/volpack.c,$(COORD_SRC))
 endif
 COORD_OBJ := $(patsubst coordinator/%.c,$(BUILD)/coordinator/%.o,$(COORD_SRC))
+WORKER_SRC := $(wildcard worker/*.c)
+WORKER_OBJ := $(patsubst worker/%.c,$(BUILD)/worker/%.o,$(WORKER_SRC))
 TEST_SRC := $(wildcard tests/test_*.c)
 TEST_BIN := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
 TEST_HELPER_SRC := $(filter-out tests/test_%.c,$(wildcard tests/*.c))
@@ -49,7 +51,7 @@ TEST_HELPER_OBJ := $(patsubst tests/%.c,$(BUILD)/tests/obj/%.o,$(TEST_HELPER_SRC
 BINDIR ?= $(if $(filter build/release,$(BUILD)),bin,$(BUILD)/bin)
 
 .PHONY: all test check-asan demo deps clean tests-build FORCE bench-volpack volpack-test
-all: $(BINDIR)/coordinator
+all: $(BINDIR)/coordinator $(BINDIR)/worker
 
 # Keep the test objects (make would otherwise delete them as intermediates).
 .SECONDARY:
@@ -79,18 +81,29 @@ $(BINDIR)/coordinator: $(COORD_OBJ) $(LIB) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -o $@ $(COORD_OBJ) $(LIB) $(LDFLAGS) $(LDLIBS)
 
+$(BUILD)/worker/%.o: worker/%.c $(wildcard common/include/*.h worker/*.h) $(FLAGS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(ALL_CFLAGS) -c -o $@ $<
+
+$(BINDIR)/worker: $(WORKER_OBJ) $(LIB) $(FLAGS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -o $@ $(WORKER_OBJ) $(LIB) $(LDFLAGS) $(LDLIBS)
+
 # Test objects go in tests/obj, so that $(BUILD)/tests/test_* are the binaries only.
-$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h coordinator/*.h coordinator/refcache.c) $(FLAGS_STAMP)
+$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h coordinator/*.h coordinator/refcache.c coordinator/hosts.c coordinator/launch.c coordinator/cluster.c) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -c -o $@ $<
 
 $(BUILD)/tests/test_%: $(BUILD)/tests/obj/test_%.o $(TEST_HELPER_OBJ) $(LIB) $(FLAGS_STAMP)
 	$(CC) $(CFLAGS) -o $@ $< $(TEST_HELPER_OBJ) $(LIB) $(LDFLAGS) $(TEST_LIBS) $(LDLIBS)
 
-tests-build: $(TEST_BIN) $(BINDIR)/coordinator
+tests-build: $(TEST_BIN) $(BINDIR)/coordinator $(BINDIR)/worker
 
 # Runs every test binary; tests/run.sh prints each suite and a total line.
+# The fuzz smoke run comes first so that the test summary is the last line.
+FUZZ_SMOKE ?= 1
 test: tests-build
+	@if [ "$(FUZZ_SMOKE)" = 1 ]; then $(MAKE) --no-print-directory fuzz-smoke; fi
 	SW_BIN=$(BINDIR) ./tests/run.sh $(TEST_BIN)
 
 # check-asan builds in build/asan, or build/asan-NAME for another compiler
@@ -100,7 +113,7 @@ ASAN_BUILD ?= $(if $(filter command line,$(origin BUILD)),$(BUILD),build/asan$(i
 check-asan:
 	$(MAKE) BUILD=$(ASAN_BUILD) CC=$(CC) \
 	  CFLAGS="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" \
-	  LDFLAGS="-fsanitize=address,undefined" test
+	  LDFLAGS="-fsanitize=address,undefined" FUZZ_SMOKE=0 test
 
 deps:
 	@missing=""; \
@@ -153,6 +166,51 @@ $(VP_TEST): $(BUILD)/tests/obj/volpack/test_volpack.o $(BUILD)/coordinator/volpa
 # Only meaningful with SW_WITH_VOLPACK=1 (bench-volpack sets it).
 volpack-test: $(VP_TEST)
 	SW_BIN=$(BINDIR) ./tests/run.sh $(VP_TEST)
+
+# Fuzzing with libFuzzer (clang).  `make fuzz` builds every tests/fuzz/fuzz_*.c
+# against an ASan+UBSan build of the library and runs each for FUZZ_SECONDS
+# from its committed seed corpus (tests/fuzz/corpus/NAME), writing what it
+# finds to build/fuzz/corpus/NAME; `make test` runs each for a few seconds.
+FUZZ_CC      ?= clang
+FUZZ_SECONDS ?= 60
+FUZZ_BUILD   := build/fuzz
+FUZZ_FLAGS   := -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all
+FUZZ_NAMES   := $(basename $(notdir $(wildcard tests/fuzz/fuzz_*.c)))
+FUZZ_BINS    := $(addprefix $(FUZZ_BUILD)/,$(FUZZ_NAMES))
+.PHONY: fuzz fuzz-build fuzz-smoke fuzz-seeds fuzz-lib
+
+# The instrumented library is built by a sub-make in its own directory.
+fuzz-lib:
+	@$(MAKE) --no-print-directory BUILD=$(FUZZ_BUILD) CC=$(FUZZ_CC) \
+	  CFLAGS="$(FUZZ_FLAGS) -fsanitize=fuzzer-no-link" $(FUZZ_BUILD)/libshearwarp.a
+
+$(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(wildcard tests/fuzz/*.h coordinator/*.c coordinator/*.h) fuzz-lib
+	$(FUZZ_CC) $(SW_CFLAGS) $(CPPFLAGS) -Icoordinator $(FUZZ_FLAGS) -fsanitize=fuzzer -o $@ $< \
+	  $(FUZZ_BUILD)/libshearwarp.a $(PKG_LIBS) -lm -pthread
+
+fuzz-build: $(FUZZ_BINS)
+
+fuzz: fuzz-build
+	@for t in $(FUZZ_NAMES); do \
+	  mkdir -p $(FUZZ_BUILD)/corpus/$$t; \
+	  echo "fuzz: $$t for $(FUZZ_SECONDS) s"; \
+	  $(FUZZ_BUILD)/$$t -max_total_time=$(FUZZ_SECONDS) -timeout=10 -rss_limit_mb=2048 \
+	    -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/$$t- \
+	    $(FUZZ_BUILD)/corpus/$$t tests/fuzz/corpus/$$t \
+	    > $(FUZZ_BUILD)/$$t.log 2>&1 || { tail -40 $(FUZZ_BUILD)/$$t.log; exit 1; }; \
+	  grep -E "stat::number_of_executed_units|cov:" $(FUZZ_BUILD)/$$t.log | tail -2; \
+	done
+
+# A few seconds per target, when clang is there (it is part of the test run).
+fuzz-smoke:
+	@if command -v $(FUZZ_CC) >/dev/null 2>&1; then \
+	  $(MAKE) --no-print-directory fuzz FUZZ_SECONDS=2; \
+	else echo "fuzz: $(FUZZ_CC) not found, fuzz targets skipped"; fi
+
+# Regenerates the committed seed corpora.
+fuzz-seeds: $(LIB)
+	$(CC) $(ALL_CFLAGS) -o $(BUILD)/fuzz-seeds tests/fuzz/seeds.c $(LIB) $(LDFLAGS) $(LDLIBS)
+	$(BUILD)/fuzz-seeds
 
 clean:
 	rm -rf build bin

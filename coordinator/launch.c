@@ -1,0 +1,401 @@
+/* launch.c: fork/exec of local and ssh workers, the secret on their stdin.
+ *
+ * The secret's line is written into a fresh pipe before the fork: a line of
+ * at most SW_AUTH_SECRET_MAX + 1 bytes fits a pipe's buffer, so the write
+ * never blocks and never meets a closed reader (no SIGPIPE), and the child
+ * reads the line and then end of file.  A second pipe, close-on-exec, tells
+ * the parent whether the exec worked: it closes unread on success and
+ * carries errno on failure.
+ */
+/* pipe2 (close-on-exec from birth, so a fork in another thread cannot
+ * inherit these pipes) is a GNU and BSD extension. */
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE
+#endif
+#include "launch.h"
+
+#include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "sw_auth.h"
+
+#define SW__PATH_MAX 4096
+
+/* A secret that sw_auth_read_secret reads back unchanged: one line of
+ * printable bytes with no blanks at either end. */
+static int
+sw__check_secret(const char *secret, sw_diag *diag)
+{
+  if (secret == NULL || secret[0] == '\0')
+    return sw_diag_set(diag, SW_EINVAL, "launch: empty secret");
+  size_t n = strnlen(secret, SW_AUTH_SECRET_MAX + 1);
+  if (n > SW_AUTH_SECRET_MAX)
+    return sw_diag_set(diag, SW_EINVAL, "launch: secret longer than %d bytes", SW_AUTH_SECRET_MAX);
+  for (size_t i = 0; i < n; i++) {
+    unsigned char c = (unsigned char)secret[i];
+    if (c < 0x20 || c == 0x7f)
+      return sw_diag_set(diag, SW_EINVAL, "launch: secret has a control byte");
+  }
+  if (secret[0] == ' ' || secret[n - 1] == ' ')
+    return sw_diag_set(diag, SW_EINVAL, "launch: secret begins or ends with a blank");
+  return 0;
+}
+
+/* Finds an executable `name` in $PATH (the parent does this, so the child
+ * needs only execv). */
+static int
+sw__find_in_path(char *out, size_t cap, const char *name, sw_diag *diag)
+{
+  if (strchr(name, '/') != NULL) {
+    if (strlen(name) >= cap)
+      return sw_diag_set(diag, SW_EINVAL, "launch: path too long");
+    strcpy(out, name);
+    return 0;
+  }
+  const char *path = getenv("PATH");
+  if (path == NULL || path[0] == '\0')
+    path = "/usr/local/bin:/usr/bin:/bin";
+  const char *p = path;
+  while (1) {
+    const char *end = strchr(p, ':');
+    size_t dn = end ? (size_t)(end - p) : strlen(p);
+    int w = dn == 0 ? snprintf(out, cap, "./%s", name)
+                    : snprintf(out, cap, "%.*s/%s", (int)dn, p, name);
+    if (w > 0 && (size_t)w < cap && access(out, X_OK) == 0) {
+      struct stat st;
+      if (stat(out, &st) == 0 && S_ISREG(st.st_mode))
+        return 0;
+    }
+    if (end == NULL)
+      break;
+    p = end + 1;
+  }
+  return sw_diag_set(diag, SW_ENOTFOUND, "launch: %s not found in $PATH", name);
+}
+
+int
+sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *diag)
+{
+  *pid = -1;
+  if (argv == NULL || argv[0] == NULL)
+    return sw_diag_set(diag, SW_EINVAL, "launch: no program");
+  int err = sw__check_secret(secret, diag);
+  if (err)
+    return err;
+  char path[SW__PATH_MAX];
+  if ((err = sw__find_in_path(path, sizeof path, argv[0], diag)) != 0)
+    return err;
+
+  int in[2] = { -1, -1 }, st[2] = { -1, -1 };
+  if (pipe2(in, O_CLOEXEC) != 0)
+    return sw_diag_set(diag, SW_EIO, "launch: pipe: %s", strerror(errno));
+  size_t n = strlen(secret);
+  char line[SW_AUTH_SECRET_MAX + 2];
+  memcpy(line, secret, n);
+  line[n++] = '\n';
+  size_t off = 0;
+  while (off < n) {
+    ssize_t w = write(in[1], line + off, n - off);
+    if (w < 0 && errno == EINTR)
+      continue;
+    if (w < 0) {
+      err = sw_diag_set(diag, SW_EIO, "launch: writing the secret: %s", strerror(errno));
+      break;
+    }
+    off += (size_t)w;
+  }
+  memset(line, 0, sizeof line);
+  close(in[1]);
+  if (err) {
+    close(in[0]);
+    return err;
+  }
+  if (pipe2(st, O_CLOEXEC) != 0) {
+    close(in[0]);
+    return sw_diag_set(diag, SW_EIO, "launch: pipe: %s", strerror(errno));
+  }
+
+  pid_t child = fork();
+  if (child < 0) {
+    int e = errno;
+    close(in[0]);
+    close(st[0]);
+    close(st[1]);
+    return sw_diag_set(diag, SW_EIO, "launch: fork: %s", strerror(e));
+  }
+  if (child == 0) {
+    /* Async-signal-safe calls only from here to exec.  Dispositions the
+     * parent set to "ignore" would survive the exec; put them back, and
+     * unblock every signal. */
+    static const int sigs[] = { SIGPIPE, SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGCHLD };
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = SIG_DFL;
+    for (size_t i = 0; i < sizeof sigs / sizeof sigs[0]; i++)
+      sigaction(sigs[i], &sa, NULL);
+    sigset_t none;
+    sigemptyset(&none);
+    sigprocmask(SIG_SETMASK, &none, NULL);
+    int ok = 1;
+    if (in[0] == 0)
+      ok = fcntl(0, F_SETFD, 0) == 0;   /* dup2 onto itself keeps close-on-exec */
+    else
+      ok = dup2(in[0], 0) == 0;
+    if (ok)
+      execv(path, argv);
+    int e = errno;
+    ssize_t ignored = write(st[1], &e, sizeof e);
+    (void)ignored;
+    _exit(127);
+  }
+  close(in[0]);
+  close(st[1]);
+  int e = 0;
+  ssize_t r;
+  do
+    r = read(st[0], &e, sizeof e);
+  while (r < 0 && errno == EINTR);
+  close(st[0]);
+  if (r == (ssize_t)sizeof e) {
+    int status;
+    while (waitpid(child, &status, 0) < 0 && errno == EINTR)
+      ;
+    return sw_diag_set(diag, e == ENOENT ? SW_ENOTFOUND : SW_EIO, "launch: cannot run %s: %s",
+                       path, strerror(e));
+  }
+  *pid = child;
+  return 0;
+}
+
+/* "HOST:PORT" or "[V6]:PORT" of characters an address can have. */
+static int
+sw__check_connect(const char *connect, sw_diag *diag)
+{
+  size_t n = connect ? strnlen(connect, 300) : 0;
+  const char *colon = n ? strrchr(connect, ':') : NULL;
+  int ok = n > 0 && n < 300 && colon != NULL && colon != connect && colon[1] != '\0' &&
+           connect[0] != '-';
+  for (size_t i = 0; ok && i < n; i++) {
+    char c = connect[i];
+    ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+         c == '.' || c == '-' || c == '_' || c == ':' || c == '[' || c == ']' || c == '%';
+  }
+  for (const char *p = colon ? colon + 1 : ""; ok && *p; p++)
+    ok = *p >= '0' && *p <= '9';
+  if (!ok)
+    return sw_diag_set(diag, SW_EINVAL, "launch: bad coordinator address \"%s\" (HOST:PORT)",
+                       connect ? connect : "");
+  return 0;
+}
+
+int
+sw_launch_local(pid_t *pid, const char *worker_path, const char *connect, const char *name,
+                int threads, double slow, const char *secret, sw_diag *diag)
+{
+  *pid = -1;
+  if (worker_path == NULL || worker_path[0] == '\0')
+    return sw_diag_set(diag, SW_EINVAL, "launch: no worker path");
+  int err = sw__check_connect(connect, diag);
+  if (err)
+    return err;
+  char tbuf[16], sbuf[32];
+  char *argv[12];
+  int k = 0;
+  argv[k++] = (char *)worker_path;
+  argv[k++] = "--connect";
+  argv[k++] = (char *)connect;
+  if (name != NULL) {
+    argv[k++] = "--name";
+    argv[k++] = (char *)name;
+  }
+  if (threads > 0) {
+    snprintf(tbuf, sizeof tbuf, "%d", threads);
+    argv[k++] = "--threads";
+    argv[k++] = tbuf;
+  }
+  if (slow > 1.0) {
+    snprintf(sbuf, sizeof sbuf, "%.17g", slow);
+    argv[k++] = "--slow";
+    argv[k++] = sbuf;
+  }
+  argv[k] = NULL;
+  /* A bare name would be looked up in $PATH; a local worker is a file. */
+  char path[SW__PATH_MAX];
+  if (strchr(worker_path, '/') == NULL) {
+    if (snprintf(path, sizeof path, "./%s", worker_path) >= (int)sizeof path)
+      return sw_diag_set(diag, SW_EINVAL, "launch: worker path too long");
+    argv[0] = path;
+  }
+  return sw_launch_argv(pid, argv, secret, diag);
+}
+
+/* Appends word to the remote command, single-quoted for a POSIX shell. */
+static int
+sw__sq_append(char *buf, size_t cap, size_t *len, const char *word)
+{
+  size_t o = *len;
+  if (o > 0) {
+    if (o + 1 >= cap)
+      return -1;
+    buf[o++] = ' ';
+  }
+  if (o + 1 >= cap)
+    return -1;
+  buf[o++] = '\'';
+  for (const char *p = word; *p; p++) {
+    if (*p == '\'') {
+      if (o + 4 >= cap)
+        return -1;
+      memcpy(buf + o, "'\\''", 4);
+      o += 4;
+    } else {
+      if (o + 1 >= cap)
+        return -1;
+      buf[o++] = *p;
+    }
+  }
+  if (o + 1 >= cap)
+    return -1;
+  buf[o++] = '\'';
+  buf[o] = '\0';
+  *len = o;
+  return 0;
+}
+
+int
+sw_launch_ssh(pid_t *pid, const sw_host *h, int slot, const char *remote_worker_path,
+              const char *connect, int threads, const char *secret, sw_diag *diag)
+{
+  *pid = -1;
+  if (h == NULL || !sw_hosts_valid_name(h->name))
+    return sw_diag_set(diag, SW_EINVAL, "launch: bad host name");
+  if (h->user[0] != '\0' && !sw_hosts_valid_user(h->user))
+    return sw_diag_set(diag, SW_EINVAL, "launch: bad user name for %s", h->name);
+  if (slot < 0 || slot >= 100000)
+    return sw_diag_set(diag, SW_EINVAL, "launch: bad slot %d", slot);
+  size_t rn = remote_worker_path ? strnlen(remote_worker_path, SW__PATH_MAX) : 0;
+  if (rn == 0 || rn >= SW__PATH_MAX)
+    return sw_diag_set(diag, SW_EINVAL, "launch: bad remote worker path");
+  for (size_t i = 0; i < rn; i++)
+    if ((unsigned char)remote_worker_path[i] < 0x20 || remote_worker_path[i] == 0x7f)
+      return sw_diag_set(diag, SW_EINVAL, "launch: remote worker path has a control byte");
+  int err = sw__check_connect(connect, diag);
+  if (err)
+    return err;
+
+  /* The worker's name: "host#slot", the host cut so the whole fits HELLO's
+   * 64 bytes. */
+  char suffix[16], name[65];
+  snprintf(suffix, sizeof suffix, "#%d", slot);
+  int keep = (int)(64 - strlen(suffix));
+  snprintf(name, sizeof name, "%.*s%s", keep, h->name, suffix);
+  char tbuf[16];
+  snprintf(tbuf, sizeof tbuf, "%d", threads);
+
+  /* ssh joins its command words with spaces for the remote shell, so the
+   * command is one string of quoted words. */
+  char cmd[SW__PATH_MAX + 512];
+  size_t len = 0;
+  cmd[0] = '\0';
+  int bad = sw__sq_append(cmd, sizeof cmd, &len, remote_worker_path) ||
+            sw__sq_append(cmd, sizeof cmd, &len, "--connect") ||
+            sw__sq_append(cmd, sizeof cmd, &len, connect) ||
+            sw__sq_append(cmd, sizeof cmd, &len, "--name") ||
+            sw__sq_append(cmd, sizeof cmd, &len, name);
+  if (!bad && threads > 0)
+    bad = sw__sq_append(cmd, sizeof cmd, &len, "--threads") ||
+          sw__sq_append(cmd, sizeof cmd, &len, tbuf);
+  if (bad)
+    return sw_diag_set(diag, SW_EINVAL, "launch: remote command too long");
+
+  const char *ssh = getenv("SHEARWARP_SSH");
+  if (ssh == NULL || ssh[0] == '\0')
+    ssh = "ssh";
+  char *argv[10];
+  int k = 0;
+  argv[k++] = (char *)ssh;
+  argv[k++] = "-o";
+  argv[k++] = "BatchMode=yes";
+  if (h->user[0] != '\0') {
+    argv[k++] = "-l";
+    argv[k++] = (char *)h->user;
+  }
+  argv[k++] = "--";   /* nothing after this is an ssh option */
+  argv[k++] = (char *)h->name;
+  argv[k++] = cmd;
+  argv[k] = NULL;
+  return sw_launch_argv(pid, argv, secret, diag);
+}
+
+int
+sw_launch_reap(pid_t pid, int *status, int wait)
+{
+  int st = 0;
+  pid_t r;
+  do
+    r = waitpid(pid, &st, wait ? 0 : WNOHANG);
+  while (r < 0 && errno == EINTR);
+  if (r < 0)
+    return SW_ENOTFOUND;
+  if (r == 0)
+    return 0;
+  if (status != NULL)
+    *status = st;
+  return 1;
+}
+
+void
+sw_launch_describe(char *buf, size_t cap, int status)
+{
+  if (WIFEXITED(status))
+    snprintf(buf, cap, "exited with status %d", WEXITSTATUS(status));
+  else if (WIFSIGNALED(status))
+    snprintf(buf, cap, "killed by signal %d (%s)", WTERMSIG(status), strsignal(WTERMSIG(status)));
+  else
+    snprintf(buf, cap, "wait status 0x%x", (unsigned)status);
+}
+
+int
+sw_launch_worker_path(char *out, size_t cap, const char *option, sw_diag *diag)
+{
+  const char *from;
+  const char *env = getenv("SHEARWARP_WORKER");
+  if (option != NULL && option[0] != '\0') {
+    from = "--worker-path";
+    if (snprintf(out, cap, "%s", option) >= (int)cap)
+      return sw_diag_set(diag, SW_EINVAL, "--worker-path: too long");
+  } else if (env != NULL && env[0] != '\0') {
+    from = "$SHEARWARP_WORKER";
+    if (snprintf(out, cap, "%s", env) >= (int)cap)
+      return sw_diag_set(diag, SW_EINVAL, "$SHEARWARP_WORKER: too long");
+  } else {
+    from = "beside the coordinator";
+    char self[SW__PATH_MAX];
+    ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (n <= 0 || (size_t)n >= sizeof self - 1)
+      return sw_diag_set(diag, SW_ENOTFOUND,
+                         "cannot find bin/worker (/proc/self/exe unreadable); give "
+                         "--worker-path or $SHEARWARP_WORKER");
+    self[n] = '\0';
+    char *slash = strrchr(self, '/');
+    if (slash == NULL)
+      return sw_diag_set(diag, SW_ENOTFOUND, "cannot find bin/worker beside %s", self);
+    *slash = '\0';
+    if (snprintf(out, cap, "%s/worker", self) >= (int)cap)
+      return sw_diag_set(diag, SW_EINVAL, "worker path too long");
+  }
+  struct stat st;
+  if (stat(out, &st) != 0 || !S_ISREG(st.st_mode) || access(out, X_OK) != 0)
+    return sw_diag_set(diag, SW_ENOTFOUND, "worker %s (%s) is not an executable file%s", out,
+                       from, from[0] == 'b' ? "; build it with `make` or give --worker-path" : "");
+  return 0;
+}

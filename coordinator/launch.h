@@ -1,0 +1,60 @@
+/* launch.h: starting bin/worker processes for the coordinator.
+ *
+ * A worker is started with the shared secret on its standard input (a pipe
+ * holding the secret's line, then end of file), never on a command line
+ * that `ps` shows.  Locally the worker binary is executed directly; on a lab
+ * machine it is `ssh -o BatchMode=yes [-l USER] -- HOST 'PATH' '--connect'
+ * ...`, whose standard input ssh forwards to the remote worker.  No shell
+ * runs on this side: every process gets an argv array, and the one string
+ * that the remote shell sees is built of single-quoted words from validated
+ * parts.  Standard output and error are inherited.  A child that cannot be
+ * executed exits 127 and the launcher reports why (through a close-on-exec
+ * status pipe), so a wrong --worker-path fails at once with a clear error.
+ *
+ * Every function here may be called from a program with other threads: the
+ * child runs only async-signal-safe calls between fork and exec.  Nothing
+ * here depends on the rest of the coordinator (tests/test_worker.c compiles
+ * launch.c in directly).
+ */
+#ifndef SW_LAUNCH_H
+#define SW_LAUNCH_H
+
+#include <stddef.h>
+#include <sys/types.h>
+
+#include "hosts.h"
+#include "sw_error.h"
+
+/* Starts argv[0] (a path, or a name looked up in $PATH) with argv and the
+ * secret's line on its standard input.  *pid is the child. */
+int sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *diag);
+
+/* Starts a local worker: WORKER_PATH --connect CONNECT [--name NAME]
+ * [--threads K] [--slow F].  name NULL: the worker's default (hostname:pid);
+ * threads <= 0: all cores; slow <= 1: not slowed. */
+int sw_launch_local(pid_t *pid, const char *worker_path, const char *connect,
+                    const char *name, int threads, double slow, const char *secret,
+                    sw_diag *diag);
+
+/* Starts worker number `slot` of host h over ssh:
+ *   ssh -o BatchMode=yes [-l USER] -- HOST 'REMOTE_PATH' '--connect' 'CONNECT'
+ *       '--name' 'HOST#SLOT' ['--threads' 'K']
+ * The ssh binary is $SHEARWARP_SSH when set, else "ssh" from $PATH.  The
+ * host, the user, CONNECT and REMOTE_PATH are checked first (SW_EINVAL). */
+int sw_launch_ssh(pid_t *pid, const sw_host *h, int slot, const char *remote_worker_path,
+                  const char *connect, int threads, const char *secret, sw_diag *diag);
+
+/* Reaps pid: wait != 0 blocks until it ends.  Returns 1 with the raw wait
+ * status in *status (WIFEXITED, ...) once it has ended, 0 when it is still
+ * running (wait == 0 only), or SW_ENOTFOUND when pid is not our child. */
+int sw_launch_reap(pid_t pid, int *status, int wait);
+/* "exited with status 1", "killed by signal 9 (Killed)". */
+void sw_launch_describe(char *buf, size_t cap, int status);
+
+/* The worker binary to run: `option` (the coordinator's --worker-path) when
+ * set, else $SHEARWARP_WORKER when set, else "worker" beside the running
+ * executable (/proc/self/exe).  Fails with SW_ENOTFOUND, naming the path
+ * and where it came from, when that is not an executable file. */
+int sw_launch_worker_path(char *out, size_t cap, const char *option, sw_diag *diag);
+
+#endif

@@ -1,0 +1,168 @@
+/* seeds.c: writes the committed seed corpora of the fuzz targets
+ * (tests/fuzz/corpus/TARGET/): valid inputs of every kind each target
+ * parses, made with the library's own encoders.  Run by `make fuzz-seeds`. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <zlib.h>
+
+#include "sw_proto.h"
+#include "sw_shearwarp.h"
+
+static void
+put(const char *target, const char *name, const void *p, size_t n)
+{
+  char path[512];
+  snprintf(path, sizeof path, "tests/fuzz/corpus/%s", target);
+  mkdir("tests/fuzz/corpus", 0755);
+  mkdir(path, 0755);
+  snprintf(path, sizeof path, "tests/fuzz/corpus/%s/%s", target, name);
+  FILE *f = fopen(path, "wb");
+  if (f == NULL || fwrite(p, 1, n, f) != n) {
+    perror(path);
+    exit(1);
+  }
+  fclose(f);
+}
+
+/* The payload of the single message in b (after its 16-byte header). */
+static void
+put_payload(const char *target, const char *name, const sw_msgbuf *b)
+{
+  put(target, name, b->p + SW_PROTO_HEADER_SIZE, b->n - SW_PROTO_HEADER_SIZE);
+}
+
+int
+main(void)
+{
+  sw_diag d;
+  sw_volume *vol;
+  sw_tf *tf;
+  const char *tftext = "# seed\n0 0 0\n40 0 0\n80 0.1 0.5\n255 0.8 1\n";
+  if (sw_volume_phantom(&vol, 12, &d) || sw_tf_parse(&tf, tftext, strlen(tftext), "s", &d)) {
+    fprintf(stderr, "%s\n", d.msg);
+    return 1;
+  }
+  put("fuzz_tf", "gray.tf", tftext, strlen(tftext));
+  const char *rgb = "0 0 0 0 0\n10 0.5 1 0.5 0.25 # c\n\n20 1 1 1 1\n";
+  put("fuzz_tf", "rgb.tf", rgb, strlen(rgb));
+
+  sw_render_opts o = { .shade = 1, .threads = 1 };
+  sw_renderer *r;
+  if (sw_renderer_create(&r, vol, tf, &o, &d)) {
+    fprintf(stderr, "%s\n", d.msg);
+    return 1;
+  }
+  const sw_encoding *e;
+  sw_renderer_encoding(r, 2, &e, &d);
+  sw_msgbuf b, all;
+  sw_msgbuf_init(&b);
+  sw_msgbuf_init(&all);
+  uint32_t idx[8];
+  size_t cnt = 0;
+  for (uint32_t k = 0; k < e->nrows && cnt < 8; k++)
+    if (e->rows[k].nruns)
+      idx[cnt++] = k;
+  sw_proto_encode_rows(&b, 1, e, idx, cnt, 1, 6, &d);
+  put_payload("fuzz_rows", "rows-shaded", &b);
+  sw_msgbuf_clear(&b);
+  sw_proto_encode_rows(&b, 1, e, idx, cnt, 0, 6, &d);
+  put_payload("fuzz_rows", "rows", &b);
+  sw_msgbuf_clear(&b);
+
+  float px[4 * 3 * 2];
+  for (int i = 0; i < 24; i++)
+    px[i] = (float)i / 24.0f;
+  sw_msg_strip st = { 3, 5, 4, 3, 1.5, 99, px };
+  sw_proto_encode_strip(&b, 7, &st, 6, &d);
+  put_payload("fuzz_strip", "strip", &b);
+  sw_msgbuf_clear(&b);
+
+  /* A coordinator-side conversation as a worker would send it, and one a
+   * coordinator would send (first byte: chunking and role). */
+  sw_msg_hello h = { SW_PROTO_VERSION, "seed", 2, 2, 1.0 };
+  sw_msg_auth a;
+  memset(a.mac, 7, sizeof a.mac);
+  uint8_t lead = 3;
+  sw_msgbuf_reserve(&all, 1);
+  all.p[all.n++] = lead;
+  sw_proto_encode_hello(&all, 0, &h, &d);
+  sw_proto_encode_auth(&all, 0, &a, &d);
+  sw_proto_encode_strip(&all, 7, &st, 6, &d);
+  sw_msg_heartbeat hb = { 1.0, 0.5 };
+  sw_proto_encode_heartbeat(&all, 0, &hb, &d);
+  put("fuzz_proto", "from-worker", all.p, all.n);
+  sw_msgbuf_clear(&all);
+  all.p[all.n++] = 0x80 | 5;
+  sw_msg_challenge ch;
+  memset(ch.nonce, 3, sizeof ch.nonce);
+  sw_proto_encode_challenge(&all, 0, &ch, &d);
+  sw_proto_encode_empty(&all, SW_MSG_AUTH_OK, 0, &d);
+  sw_msg_scene sc;
+  memset(&sc, 0, sizeof sc);
+  sw_msg_scene_set_classifier(&sc, sw_renderer_classifier(r));
+  sc.dims[0] = sc.dims[1] = sc.dims[2] = 12;
+  sc.spacing[0] = sc.spacing[1] = sc.spacing[2] = 1;
+  sc.type = SW_TYPE_UINT8;
+  sc.shade = 1;
+  sc.depth = 1;
+  sc.substeps = 1;
+  sc.stop_alpha = 0.995;
+  sc.supersample = 1;
+  sw_proto_encode_scene(&all, 0, &sc, &d);
+  sw_proto_encode_rows(&all, 1, e, idx, cnt, 1, 6, &d);
+  sw_strip_range sr[2] = { { 0, 4 }, { 6, 9 } };
+  sw_msg_frame fr = { .view = { 30, 20, 16, 16, 1 }, .axis = 2, .nstrips = 2, .strips = sr };
+  sw_proto_encode_frame(&all, 1, &fr, &d);
+  sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
+  put("fuzz_proto", "from-coordinator", all.p, all.n);
+
+  /* NRRD: attached raw and gzip; MetaImage: attached raw and zlib. */
+  unsigned char vox[2 * 3 * 2];
+  for (int i = 0; i < 12; i++)
+    vox[i] = (unsigned char)(i * 20);
+  char hdr[512];
+  int hn = snprintf(hdr, sizeof hdr,
+                    "NRRD0004\n# seed\ntype: uint8\ndimension: 3\nsizes: 2 3 2\n"
+                    "spacings: 1 1 2\nencoding: raw\n\n");
+  unsigned char file[1024];
+  memcpy(file, hdr, (size_t)hn);
+  memcpy(file + hn, vox, sizeof vox);
+  put("fuzz_nrrd", "raw.nrrd", file, (size_t)hn + sizeof vox);
+  hn = snprintf(hdr, sizeof hdr,
+                "NRRD0005\ntype: short\ndimension: 3\nsizes: 2 3 1\nendian: big\n"
+                "space directions: (1,0,0) (0,1,0) (0,0,3)\nencoding: gzip\n\n");
+  memcpy(file, hdr, (size_t)hn);
+  z_stream zs;
+  memset(&zs, 0, sizeof zs);
+  deflateInit2(&zs, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
+  zs.next_in = vox;
+  zs.avail_in = sizeof vox;
+  zs.next_out = file + hn;
+  zs.avail_out = (uInt)(sizeof file - (size_t)hn);
+  deflate(&zs, Z_FINISH);
+  size_t zn = sizeof file - (size_t)hn - zs.avail_out;
+  deflateEnd(&zs);
+  put("fuzz_nrrd", "gzip.nrrd", file, (size_t)hn + zn);
+  hn = snprintf(hdr, sizeof hdr,
+                "ObjectType = Image\nNDims = 3\nDimSize = 2 3 2\nElementType = MET_UCHAR\n"
+                "ElementSpacing = 1 1 1.5\nBinaryData = True\nElementDataFile = LOCAL\n");
+  memcpy(file, hdr, (size_t)hn);
+  memcpy(file + hn, vox, sizeof vox);
+  put("fuzz_mhd", "raw.mha", file, (size_t)hn + sizeof vox);
+  hn = snprintf(hdr, sizeof hdr,
+                "ObjectType = Image\nNDims = 3\nDimSize = 3 2 1\nElementType = MET_SHORT\n"
+                "BinaryDataByteOrderMSB = True\nCompressedData = True\nElementDataFile = LOCAL\n");
+  memcpy(file, hdr, (size_t)hn);
+  uLongf dn = sizeof file - (uLongf)hn;
+  compress2(file + hn, &dn, vox, 12, 6);
+  put("fuzz_mhd", "zlib.mha", file, (size_t)hn + dn);
+
+  sw_msgbuf_free(&b);
+  sw_msgbuf_free(&all);
+  sw_renderer_free(r);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+  return 0;
+}

@@ -1,0 +1,731 @@
+/* worker/main.c: bin/worker, the cluster's render process.
+ *
+ * A worker connects out to a coordinator, proves it knows the shared secret
+ * (read as one line from standard input, never from the command line),
+ * then hands every message the coordinator sends to the worker engine
+ * (sw_wengine.h) and writes back what the engine answers: the strips of each
+ * frame, calibration results, heartbeat echoes.  The framing, the decoders
+ * and the order of the conversation are sw_proto's; this file owns only the
+ * socket, the options and the logging.  The socket is a blocking POSIX one:
+ * a worker has one connection and nothing else to do while it renders.
+ *
+ * Exit status: 0 after BYE or the coordinator closing the connection once
+ * authenticated; 1 on a failure (cannot connect, refused secret, protocol
+ * violation, broken connection during the handshake); 2 on a usage error.
+ */
+#include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
+#include <math.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/types.h>
+#include <unistd.h>
+
+#include <sodium.h>
+
+#include "sw_auth.h"
+#include "sw_error.h"
+#include "sw_proto.h"
+#include "sw_shearwarp.h"
+#include "sw_wengine.h"
+
+enum { SW_EXIT_OK = 0, SW_EXIT_FAIL = 1, SW_EXIT_USAGE = 2 };
+
+#define SW_WORKER_CONNECT_MS 10000      /* connect() to the coordinator */
+#define SW_WORKER_HANDSHAKE_MS 15000    /* from connected to AUTH_OK */
+#define SW_WORKER_SEND_TIMEOUT_S 60     /* a coordinator that stops reading */
+#define SW_WORKER_READ_CHUNK (256 * 1024)
+/* The largest payload this connection accepts: the largest inflated body
+ * the protocol allows, plus room for a message's fixed fields.  The per-type
+ * maxima (sw_proto_max_payload) are tighter for every type but ROWS. */
+#define SW_WORKER_CONN_CAP (SW_PROTO_MAX_RAW + 64 * 1024)
+
+typedef struct sw_worker_opts {
+  const char *connect;
+  char name[SW_PROTO_NAME_MAX + 1];
+  int threads;          /* 0: all cores */
+  double slow;
+  int heartbeat_ms;
+  int peer_timeout_ms;  /* 0: never give up on a silent coordinator */
+  int verbose;
+} sw_worker_opts;
+
+static char sw__log_name[SW_PROTO_NAME_MAX + 1] = "";
+static int sw__verbose = 0;
+
+static void
+sw__vlog(const char *fmt, va_list ap)
+{
+  char line[2048];
+  vsnprintf(line, sizeof line, fmt, ap);
+  if (sw__log_name[0] != '\0')
+    fprintf(stderr, "worker %s: %s\n", sw__log_name, line);
+  else
+    fprintf(stderr, "worker: %s\n", line);
+}
+
+/* Errors are always printed; events only with --verbose. */
+static void sw__err(const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 1, 2)))
+#endif
+    ;
+static void sw__info(const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 1, 2)))
+#endif
+    ;
+
+static void
+sw__err(const char *fmt, ...)
+{
+  va_list ap;
+  va_start(ap, fmt);
+  sw__vlog(fmt, ap);
+  va_end(ap);
+}
+
+static void
+sw__info(const char *fmt, ...)
+{
+  if (!sw__verbose)
+    return;
+  va_list ap;
+  va_start(ap, fmt);
+  sw__vlog(fmt, ap);
+  va_end(ap);
+}
+
+static void
+sw__usage(FILE *f)
+{
+  fprintf(f,
+          "usage: worker --connect HOST:PORT [OPTIONS] < secret\n"
+          "\n"
+          "The cluster's render process: connects to a coordinator, proves the shared\n"
+          "secret, renders the strips of each frame it is sent.  The secret is read as\n"
+          "one line from standard input (never from the command line).  Normally\n"
+          "started by `coordinator render|bench --workers N` or `--hosts FILE`.\n"
+          "\n"
+          "  --connect HOST:PORT   the coordinator's address (IPv6 as [ADDR]:PORT)\n"
+          "  --name NAME           name in the coordinator's logs (default hostname:pid;\n"
+          "                        1..64 printable characters)\n"
+          "  --threads K           render threads, 1..1024 (default all cores)\n"
+          "  --heartbeat-ms MS     heartbeat interval while idle, 10..600000 (default 250)\n"
+          "  --peer-timeout-ms MS  exit 1 after MS without a byte from the coordinator\n"
+          "                        (default 0: never)\n"
+          "  --slow F              stretch every render by F, 1..1000 (tests and\n"
+          "                        benchmarks of heterogeneous clusters only)\n"
+          "  --verbose             log every event on stderr (default: errors only)\n"
+          "  --help                this text\n"
+          "\n"
+          "Exit status: 0 after the coordinator says BYE or closes the connection,\n"
+          "1 on a failure (connection, refused secret, protocol violation), 2 on a\n"
+          "usage error.\n");
+}
+
+static int
+sw__usage_error(const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 1, 2)))
+#endif
+    ;
+
+static int
+sw__usage_error(const char *fmt, ...)
+{
+  va_list ap;
+  va_start(ap, fmt);
+  sw__vlog(fmt, ap);
+  va_end(ap);
+  fprintf(stderr, "worker: run `worker --help` for the options\n");
+  return SW_EXIT_USAGE;
+}
+
+static int
+sw__parse_long(const char *opt, const char *s, long lo, long hi, long *out)
+{
+  char *end;
+  errno = 0;
+  long v = strtol(s, &end, 10);
+  if (s[0] == '\0' || *end != '\0' || errno != 0 || v < lo || v > hi) {
+    sw__usage_error("%s: expected an integer in %ld..%ld, got \"%s\"", opt, lo, hi, s);
+    return -1;
+  }
+  *out = v;
+  return 0;
+}
+
+static int
+sw__printable_name(const char *s)
+{
+  size_t n = strlen(s);
+  if (n == 0 || n > SW_PROTO_NAME_MAX)
+    return 0;
+  for (size_t i = 0; i < n; i++)
+    if ((unsigned char)s[i] < 0x20 || (unsigned char)s[i] > 0x7e)
+      return 0;
+  return 1;
+}
+
+/* hostname:pid, the hostname shortened so the whole fits a HELLO name and
+ * anything unprintable replaced. */
+static void
+sw__default_name(char out[SW_PROTO_NAME_MAX + 1])
+{
+  char host[256];
+  if (gethostname(host, sizeof host) != 0)
+    strcpy(host, "worker");
+  host[sizeof host - 1] = '\0';
+  char pid[24];
+  snprintf(pid, sizeof pid, ":%ld", (long)getpid());
+  int keep = SW_PROTO_NAME_MAX - (int)strlen(pid);
+  for (char *c = host; *c; c++)
+    if ((unsigned char)*c < 0x20 || (unsigned char)*c > 0x7e)
+      *c = '?';
+  snprintf(out, SW_PROTO_NAME_MAX + 1, "%.*s%s", keep, host[0] ? host : "worker", pid);
+}
+
+/* Returns -1 to go on, or an exit status. */
+static int
+sw__parse_args(sw_worker_opts *o, int argc, char **argv)
+{
+  memset(o, 0, sizeof *o);
+  o->slow = 1.0;
+  o->heartbeat_ms = 250;
+  const char *name = NULL;
+  for (int i = 1; i < argc; i++) {
+    const char *a = argv[i];
+    if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+      sw__usage(stdout);
+      return SW_EXIT_OK;
+    }
+    if (strcmp(a, "--verbose") == 0) {
+      o->verbose = 1;
+      continue;
+    }
+    /* Every other option takes a value, as "--opt VALUE" or "--opt=VALUE". */
+    static const char *const with_value[] = { "--connect", "--name", "--threads", "--slow",
+                                              "--heartbeat-ms", "--peer-timeout-ms" };
+    const char *opt = NULL, *val = NULL;
+    for (size_t k = 0; k < sizeof with_value / sizeof with_value[0]; k++) {
+      size_t n = strlen(with_value[k]);
+      if (strcmp(a, with_value[k]) == 0) {
+        if (i + 1 >= argc)
+          return sw__usage_error("%s needs a value", a);
+        opt = with_value[k];
+        val = argv[++i];
+        break;
+      }
+      if (strncmp(a, with_value[k], n) == 0 && a[n] == '=') {
+        opt = with_value[k];
+        val = a + n + 1;
+        break;
+      }
+    }
+    if (opt == NULL)
+      return sw__usage_error("unknown option \"%s\"", a);
+    long v;
+    if (strcmp(opt, "--connect") == 0) {
+      o->connect = val;
+    } else if (strcmp(opt, "--name") == 0) {
+      if (!sw__printable_name(val))
+        return sw__usage_error("--name: 1..%d printable ASCII characters, got \"%s\"",
+                               SW_PROTO_NAME_MAX, val);
+      name = val;
+    } else if (strcmp(opt, "--threads") == 0) {
+      if (sw__parse_long(opt, val, 0, 1024, &v) != 0)
+        return SW_EXIT_USAGE;
+      o->threads = (int)v;
+    } else if (strcmp(opt, "--heartbeat-ms") == 0) {
+      if (sw__parse_long(opt, val, 10, 600000, &v) != 0)
+        return SW_EXIT_USAGE;
+      o->heartbeat_ms = (int)v;
+    } else if (strcmp(opt, "--peer-timeout-ms") == 0) {
+      if (sw__parse_long(opt, val, 0, 86400000, &v) != 0)
+        return SW_EXIT_USAGE;
+      o->peer_timeout_ms = (int)v;
+    } else { /* --slow */
+      char *end;
+      errno = 0;
+      double f = strtod(val, &end);
+      if (val[0] == '\0' || *end != '\0' || errno != 0 || !isfinite(f) || f < 1.0 || f > 1000.0)
+        return sw__usage_error("--slow: expected a number in [1, 1000], got \"%s\"", val);
+      o->slow = f;
+    }
+  }
+  if (o->connect == NULL)
+    return sw__usage_error("--connect HOST:PORT is required");
+  if (name != NULL)
+    snprintf(o->name, sizeof o->name, "%s", name);
+  else
+    sw__default_name(o->name);
+  return -1;
+}
+
+/* Splits "host:port" or "[v6]:port" into host and port. */
+static int
+sw__split_addr(const char *s, char *host, size_t hcap, char *port, size_t pcap)
+{
+  const char *colon;
+  size_t hlen;
+  const char *h = s;
+  if (s[0] == '[') {
+    const char *close = strchr(s, ']');
+    if (close == NULL || close[1] != ':')
+      return -1;
+    h = s + 1;
+    hlen = (size_t)(close - h);
+    colon = close + 1;
+  } else {
+    colon = strrchr(s, ':');
+    if (colon == NULL || memchr(s, ':', (size_t)(colon - s)) != NULL)
+      return -1;   /* no port, or a bare IPv6 address */
+    hlen = (size_t)(colon - s);
+  }
+  const char *p = colon + 1;
+  size_t plen = strlen(p);
+  if (hlen == 0 || hlen >= hcap || plen == 0 || plen >= pcap)
+    return -1;
+  char *end;
+  errno = 0;
+  long v = strtol(p, &end, 10);
+  if (*end != '\0' || errno != 0 || v < 1 || v > 65535 || p[0] == '+' || p[0] == '-')
+    return -1;
+  memcpy(host, h, hlen);
+  host[hlen] = '\0';
+  memcpy(port, p, plen + 1);
+  return 0;
+}
+
+/* Connects to host:port, each address in turn, each within the timeout. */
+static int
+sw__connect(const char *addr, int timeout_ms, sw_diag *d)
+{
+  char host[256], port[8];
+  if (sw__split_addr(addr, host, sizeof host, port, sizeof port) != 0)
+    return sw_diag_set(d, SW_EINVAL, "--connect: expected HOST:PORT or [IPV6]:PORT, got \"%s\"",
+                       addr);
+  struct addrinfo hints, *res = NULL;
+  memset(&hints, 0, sizeof hints);
+  hints.ai_family = AF_UNSPEC;
+  hints.ai_socktype = SOCK_STREAM;
+  hints.ai_flags = AI_ADDRCONFIG | AI_NUMERICSERV;
+  int gai = getaddrinfo(host, port, &hints, &res);
+  if (gai != 0)
+    return sw_diag_set(d, SW_ENOTFOUND, "cannot resolve %s: %s", host, gai_strerror(gai));
+  int fd = -1, last = 0;
+  for (struct addrinfo *ai = res; ai != NULL && fd < 0; ai = ai->ai_next) {
+    int s = socket(ai->ai_family, ai->ai_socktype | SOCK_CLOEXEC, ai->ai_protocol);
+    if (s < 0) {
+      last = errno;
+      continue;
+    }
+    int fl = fcntl(s, F_GETFL);
+    int r = fl < 0 ? -1 : fcntl(s, F_SETFL, fl | O_NONBLOCK);
+    if (r == 0 && connect(s, ai->ai_addr, ai->ai_addrlen) != 0) {
+      if (errno != EINPROGRESS) {
+        r = -1;
+      } else {
+        struct pollfd pfd = { s, POLLOUT, 0 };
+        int pr;
+        do
+          pr = poll(&pfd, 1, timeout_ms);
+        while (pr < 0 && errno == EINTR);
+        int soerr = 0;
+        socklen_t sl = sizeof soerr;
+        if (pr == 0) {
+          errno = ETIMEDOUT;
+          r = -1;
+        } else if (pr < 0 || getsockopt(s, SOL_SOCKET, SO_ERROR, &soerr, &sl) != 0) {
+          r = -1;
+        } else if (soerr != 0) {
+          errno = soerr;
+          r = -1;
+        }
+      }
+    }
+    if (r == 0)
+      r = fcntl(s, F_SETFL, fl);
+    if (r != 0) {
+      last = errno;
+      close(s);
+      continue;
+    }
+    fd = s;
+  }
+  freeaddrinfo(res);
+  if (fd < 0)
+    return sw_diag_set(d, SW_EIO, "cannot connect to %s: %s", addr,
+                       last ? strerror(last) : "no address");
+  int one = 1;
+  setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  setsockopt(fd, SOL_SOCKET, SO_KEEPALIVE, &one, sizeof one);
+  /* A coordinator that stops reading must not block this worker forever. */
+  struct timeval tv = { SW_WORKER_SEND_TIMEOUT_S, 0 };
+  setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+  return fd;
+}
+
+/* Writes all of b, looping on partial writes. */
+static int
+sw__write_all(int fd, const sw_msgbuf *b, sw_diag *d)
+{
+  size_t off = 0;
+  while (off < b->n) {
+    ssize_t w = send(fd, b->p + off, b->n - off, MSG_NOSIGNAL);
+    if (w < 0 && errno == EINTR)
+      continue;
+    if (w < 0)
+      return sw_diag_set(d, SW_EIO, "writing to the coordinator: %s",
+                         errno == EAGAIN || errno == EWOULDBLOCK ? "timed out" : strerror(errno));
+    off += (size_t)w;
+  }
+  return 0;
+}
+
+/* Advances the connection state for every message in b, which this end is
+ * about to send, so the state machine sees both directions. */
+static int
+sw__check_sending(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *d)
+{
+  size_t off = 0;
+  while (off + SW_PROTO_HEADER_SIZE <= b->n) {
+    sw_msg_header h;
+    int err = sw_proto_parse_header(b->p + off, &h, d);
+    if (!err)
+      err = sw_proto_sending(c, h.type, d);
+    if (err)
+      return err;
+    off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
+  }
+  return 0;
+}
+
+/* Appends an ERROR carrying code and the diagnostic, made printable. */
+static int
+sw__encode_error(sw_msgbuf *b, uint32_t id, int code, const char *text, sw_diag *d)
+{
+  sw_msg_error e;
+  memset(&e, 0, sizeof e);
+  e.code = code;
+  size_t n = 0;
+  for (; text[n] != '\0' && n < SW_PROTO_TEXT_MAX; n++) {
+    unsigned char c = (unsigned char)text[n];
+    e.text[n] = c >= 0x20 && c <= 0x7e ? (char)c : '?';
+  }
+  e.text[n] = '\0';
+  return sw_proto_encode_error(b, id, &e, d);
+}
+
+typedef struct sw_worker {
+  sw_worker_opts o;
+  int fd;
+  char secret[SW_AUTH_SECRET_MAX + 1];
+  int secret_len;
+  sw_wengine *engine;
+  sw_proto_conn conn;
+  sw_proto_stream stream;
+  sw_msgbuf out;
+  uint8_t *rbuf;
+  double peer_time;    /* the coordinator's last heartbeat time, for the echo */
+  double next_hb;      /* when the next idle heartbeat is due */
+  double last_rx;      /* when the last byte arrived */
+  double deadline;     /* the handshake's end */
+  int done;            /* set with the exit status once the conversation is over */
+  int status;
+} sw_worker;
+
+static void
+sw__finish(sw_worker *w, int status)
+{
+  w->done = 1;
+  w->status = status;
+}
+
+/* Sends what is in w->out after checking it against the conversation. */
+static int
+sw__flush(sw_worker *w, sw_diag *d)
+{
+  int err = sw__check_sending(&w->conn, &w->out, d);
+  if (!err)
+    err = sw__write_all(w->fd, &w->out, d);
+  sw_msgbuf_clear(&w->out);
+  return err;
+}
+
+static int
+sw__send_heartbeat(sw_worker *w, sw_diag *d)
+{
+  sw_msg_heartbeat hb = { sw_now_ms(), w->peer_time };
+  int err = sw_proto_encode_heartbeat(&w->out, 0, &hb, d);
+  if (!err)
+    err = sw__flush(w, d);
+  w->next_hb = sw_now_ms() + w->o.heartbeat_ms;
+  return err;
+}
+
+/* One decoded message from the coordinator (the stream has already checked
+ * that it may come now).  Fails only when the connection must close. */
+static int
+sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
+{
+  int err = 0;
+  switch ((sw_msg_type)m->h.type) {
+  case SW_MSG_CHALLENGE: {
+    sw_msg_auth a;
+    err = sw_auth_response(a.mac, w->secret, (size_t)w->secret_len, m->u.challenge.nonce,
+                           w->o.name);
+    /* The secret is needed for this one answer only. */
+    sodium_memzero(w->secret, sizeof w->secret);
+    w->secret_len = 0;
+    if (err)
+      return sw_diag_set(d, err, "computing the answer to the challenge failed");
+    if ((err = sw_proto_encode_auth(&w->out, 0, &a, d)) != 0)
+      return err;
+    sw__info("challenged; answering");
+    return sw__flush(w, d);
+  }
+  case SW_MSG_AUTH_OK:
+    sw__info("authenticated");
+    w->next_hb = sw_now_ms() + w->o.heartbeat_ms;
+    return 0;
+  case SW_MSG_AUTH_FAIL:
+    sw__err("the coordinator refused the secret (AUTH_FAIL): check that both sides were "
+            "given the same secret");
+    sw__finish(w, SW_EXIT_FAIL);
+    return 0;
+  case SW_MSG_BYE:
+    sw__info("the coordinator said BYE");
+    sw__finish(w, SW_EXIT_OK);
+    return 0;
+  case SW_MSG_ERROR:
+    sw__err("the coordinator reports error %d: %s", (int)m->u.error.code, m->u.error.text);
+    if (w->conn.state == SW_PS_CLOSED)   /* an error before authentication ends it */
+      sw__finish(w, SW_EXIT_FAIL);
+    return 0;
+  case SW_MSG_HEARTBEAT:
+    w->peer_time = m->u.heartbeat.time_ms;
+    break;
+  case SW_MSG_SCENE:
+  case SW_MSG_ROWS:
+  case SW_MSG_DROP_ROWS:
+  case SW_MSG_FRAME:
+  case SW_MSG_CALIBRATE:
+    break;
+  default:
+    /* sw_proto_expect lets nothing else through from a coordinator. */
+    return sw_diag_set(d, SW_EPROTO, "unexpected %s", sw_msg_name(m->h.type));
+  }
+  double t0 = sw_now_ms();
+  sw_diag ed = { "" };
+  int herr = sw_wengine_handle(w->engine, m, &w->out, &ed);
+  if (m->h.type != SW_MSG_HEARTBEAT)
+    sw__info("%s %u handled in %.1f ms%s%s", sw_msg_name(m->h.type), (unsigned)m->h.id,
+             sw_now_ms() - t0, herr ? ": " : "", herr ? ed.msg : "");
+  if (herr) {
+    /* The engine's errors are the coordinator's to hear; the connection
+     * stays up.  Replies already appended (complete messages) go too. */
+    sw__err("%s %u failed: %s", sw_msg_name(m->h.type), (unsigned)m->h.id, ed.msg);
+    if ((err = sw__encode_error(&w->out, m->h.id, herr, ed.msg, d)) != 0)
+      return err;
+  }
+  return w->out.n > 0 ? sw__flush(w, d) : 0;
+}
+
+/* Feeds n received bytes through the stream; every complete message is
+ * decoded and handled.  Fails when the connection must close. */
+static int
+sw__on_bytes(sw_worker *w, const uint8_t *p, size_t n, sw_diag *d)
+{
+  size_t off = 0;
+  while (off < n && !w->done) {
+    size_t used = 0;
+    int r = sw_proto_stream_feed(&w->stream, p + off, n - off, &used, d);
+    off += used;
+    if (r < 0)
+      return r;
+    if (r == 0)
+      continue;
+    sw_msg_header h = w->stream.hdr;
+    uint8_t *payload = sw_proto_stream_take(&w->stream);   /* NULL when empty */
+    static const uint8_t none[1] = { 0 };
+    sw_msg m;
+    memset(&m, 0, sizeof m);
+    int err = sw_proto_decode(&m, &h, payload != NULL ? payload : none, d);
+    /* Decoded messages own their data (ROWS its inflated body), so the wire
+     * bytes can go now rather than stay in the stream's buffer. */
+    free(payload);
+    if (err) {
+      sw_msg_free(&m);
+      return err;
+    }
+    err = sw__on_message(w, &m, d);
+    sw_msg_free(&m);
+    if (err)
+      return err;
+  }
+  return 0;
+}
+
+/* The conversation, until it ends; returns the exit status. */
+static int
+sw__run(sw_worker *w)
+{
+  sw_diag d = { "" };
+  int err;
+  sw_msg_hello hello;
+  memset(&hello, 0, sizeof hello);
+  hello.version = SW_PROTO_VERSION;
+  snprintf(hello.name, sizeof hello.name, "%s", w->o.name);
+  long cores = sysconf(_SC_NPROCESSORS_ONLN);
+  if (cores < 1)
+    cores = 1;
+  if (cores > 65535)
+    cores = 65535;
+  hello.cores = (uint16_t)cores;
+  hello.threads = (uint16_t)(w->o.threads > 0 ? w->o.threads : cores);
+  hello.slow = w->o.slow;
+  if ((err = sw_proto_encode_hello(&w->out, 0, &hello, &d)) != 0 || (err = sw__flush(w, &d)) != 0) {
+    sw__err("sending HELLO: %s", d.msg);
+    return SW_EXIT_FAIL;
+  }
+  sw__info("connected to %s; %ld cores, %d threads%s", w->o.connect, cores, (int)hello.threads,
+           w->o.slow > 1.0 ? " (slowed for tests)" : "");
+  w->last_rx = sw_now_ms();
+  w->deadline = w->last_rx + SW_WORKER_HANDSHAKE_MS;
+  while (!w->done) {
+    double now = sw_now_ms();
+    int authed = sw_proto_authenticated(&w->conn);
+    double until = authed ? w->next_hb : w->deadline;
+    if (!authed && now >= w->deadline) {
+      sw__err("no AUTH_OK from the coordinator within %d ms", SW_WORKER_HANDSHAKE_MS);
+      return SW_EXIT_FAIL;
+    }
+    if (authed && w->o.peer_timeout_ms > 0) {
+      double limit = w->last_rx + w->o.peer_timeout_ms;
+      if (now >= limit) {
+        sw__err("nothing from the coordinator for %d ms; giving up", w->o.peer_timeout_ms);
+        return SW_EXIT_FAIL;
+      }
+      if (limit < until)
+        until = limit;
+    }
+    if (authed && now >= w->next_hb) {
+      if (sw__send_heartbeat(w, &d) != 0) {
+        sw__err("%s", d.msg);
+        return SW_EXIT_FAIL;
+      }
+      continue;
+    }
+    double wait = until - now;
+    int timeout = wait < 0 ? 0 : wait > 60000 ? 60000 : (int)ceil(wait);
+    struct pollfd pfd = { w->fd, POLLIN, 0 };
+    int pr = poll(&pfd, 1, timeout);
+    if (pr < 0 && errno == EINTR)
+      continue;
+    if (pr < 0) {
+      sw__err("poll: %s", strerror(errno));
+      return SW_EXIT_FAIL;
+    }
+    if (pr == 0)
+      continue;
+    ssize_t got = recv(w->fd, w->rbuf, SW_WORKER_READ_CHUNK, 0);
+    if (got < 0 && (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK))
+      continue;
+    if (got < 0) {
+      sw__err("reading from the coordinator: %s", strerror(errno));
+      return authed ? SW_EXIT_OK : SW_EXIT_FAIL;
+    }
+    if (got == 0) {
+      int partial = w->stream.hn > 0 && !w->stream.ready;
+      if (!authed) {
+        sw__err("the coordinator closed the connection during the handshake");
+        return SW_EXIT_FAIL;
+      }
+      if (partial)
+        sw__err("the coordinator closed the connection in the middle of a %s",
+                w->stream.have_header ? sw_msg_name(w->stream.hdr.type) : "message header");
+      else
+        sw__info("the coordinator closed the connection");
+      return SW_EXIT_OK;
+    }
+    w->last_rx = sw_now_ms();
+    if (sw__on_bytes(w, w->rbuf, (size_t)got, &d) != 0) {
+      sw__err("closing the connection: %s", d.msg);
+      /* Once authenticated, tell the coordinator why (best effort). */
+      if (sw_proto_authenticated(&w->conn)) {
+        sw_diag ignore;
+        sw_msgbuf_clear(&w->out);
+        if (sw__encode_error(&w->out, 0, SW_EPROTO, d.msg, &ignore) == 0)
+          (void)sw__write_all(w->fd, &w->out, &ignore);
+      }
+      return SW_EXIT_FAIL;
+    }
+  }
+  return w->status;
+}
+
+int
+main(int argc, char **argv)
+{
+  sw_worker w;
+  memset(&w, 0, sizeof w);
+  w.fd = -1;
+  int status = sw__parse_args(&w.o, argc, argv);
+  if (status >= 0)
+    return status;
+  sw__verbose = w.o.verbose;
+  snprintf(sw__log_name, sizeof sw__log_name, "%s", w.o.name);
+  /* Every send uses MSG_NOSIGNAL; this covers anything else. */
+  signal(SIGPIPE, SIG_IGN);
+
+  sw_diag d = { "" };
+  status = SW_EXIT_FAIL;
+  if (sw_auth_init(&d) != 0) {
+    sw__err("%s", d.msg);
+    return SW_EXIT_FAIL;
+  }
+  w.secret_len = sw_auth_read_secret(stdin, w.secret, sizeof w.secret, &d);
+  if (w.secret_len < 0) {
+    sw__err("reading the shared secret from standard input: %s", d.msg);
+    return SW_EXIT_FAIL;
+  }
+  sw_proto_conn_init(&w.conn, SW_ROLE_WORKER);
+  sw_proto_stream_init(&w.stream, SW_WORKER_CONN_CAP, &w.conn);
+  sw_msgbuf_init(&w.out);
+  w.rbuf = malloc(SW_WORKER_READ_CHUNK);
+  if (w.rbuf == NULL) {
+    sw__err("out of memory");
+    goto done;
+  }
+  if (sw_wengine_create(&w.engine, w.o.threads, w.o.slow, &d) != 0) {
+    sw__err("%s", d.msg);
+    goto done;
+  }
+  if ((w.fd = sw__connect(w.o.connect, SW_WORKER_CONNECT_MS, &d)) < 0) {
+    sw__err("%s", d.msg);
+    goto done;
+  }
+  status = sw__run(&w);
+done:
+  sodium_memzero(w.secret, sizeof w.secret);
+  if (w.fd >= 0)
+    close(w.fd);
+  sw_wengine_free(w.engine);
+  sw_proto_stream_destroy(&w.stream);
+  sw_msgbuf_free(&w.out);
+  free(w.rbuf);
+  sw__info("exiting with status %d", status);
+  return status;
+}
