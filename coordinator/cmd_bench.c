@@ -8,7 +8,11 @@
  * come from the on-disk cache (refcache.h) when they can.  With
  * --with-volpack it renders the same views with VolPack, alternating frame by
  * frame so machine noise falls on both; with --sweep it repeats the orbit
- * over the renderer's quality settings and writes a CSV and a plot.
+ * over the renderer's quality settings and writes a CSV and a plot.  With
+ * --workers N or --hosts FILE it renders the orbit on a cluster (cluster.h),
+ * alternating frame by frame with the serial renderer in this process, and
+ * adds each frame's per-worker figures, load imbalance, traffic and merge
+ * time.
  */
 #include <getopt.h>
 #include <math.h>
@@ -20,6 +24,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "cluster.h"
 #include "commands.h"
 #include "refcache.h"
 #include "sw_image.h"
@@ -77,6 +82,16 @@ static const char sw__bench_help[] =
   "                      (default sweep.csv with --sweep)\n"
   "  --plot FILE         with --sweep: ms/frame against PSNR, .png (gnuplot) or .svg\n"
   "                      (default sweep.png)\n"
+  "Cluster (frames alternate with the serial renderer, which runs with each\n"
+  "worker's thread count):\n"
+  "  --workers N         render the orbit with N local worker processes\n"
+  "  --hosts FILE        or with the workers of a hosts file, over ssh (needs --listen)\n"
+  "  --partition M       m1, m2, m3, m4 or weighted (default weighted)\n"
+  "  --listen ADDR:PORT  where workers connect, default 127.0.0.1:0\n"
+  "  --worker-path PATH  the local worker binary (default: worker beside coordinator)\n"
+  "  --remote-worker P   the worker on the hosts, default " SW_CLUSTER_DEFAULT_REMOTE_WORKER "\n"
+  "  --slow-worker I:F   local worker I renders F times slower (heterogeneous tests)\n"
+  "  (--threads K is then each worker's threads, default cores / N)\n"
   "Output:\n"
   "  --json              one JSON object per frame and a summary object on stdout\n"
   "  --quiet             no progress or notes on stderr\n"
@@ -87,7 +102,8 @@ enum {
   OPT_VOLUME = 256, OPT_TF, OPT_SIZE, OPT_ZOOM, OPT_VIEWS, OPT_ELEV, OPT_SHADE,
   OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN, OPT_MAXVOX, OPT_THREADS, OPT_SUPER,
   OPT_SUBSTEPS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_CACHE, OPT_NOREF, OPT_VOLPACK,
-  OPT_SWEEP, OPT_CSV, OPT_PLOT, OPT_JSON, OPT_QUIET, OPT_HELP
+  OPT_SWEEP, OPT_CSV, OPT_PLOT, OPT_JSON, OPT_QUIET, OPT_WORKERS, OPT_HOSTS, OPT_PARTITION,
+  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_HELP
 };
 
 static const struct option sw__bench_opts[] = {
@@ -117,6 +133,13 @@ static const struct option sw__bench_opts[] = {
   { "plot", required_argument, NULL, OPT_PLOT },
   { "json", no_argument, NULL, OPT_JSON },
   { "quiet", no_argument, NULL, OPT_QUIET },
+  { "workers", required_argument, NULL, OPT_WORKERS },
+  { "hosts", required_argument, NULL, OPT_HOSTS },
+  { "partition", required_argument, NULL, OPT_PARTITION },
+  { "listen", required_argument, NULL, OPT_LISTEN },
+  { "worker-path", required_argument, NULL, OPT_WORKER_PATH },
+  { "remote-worker", required_argument, NULL, OPT_REMOTE_WORKER },
+  { "slow-worker", required_argument, NULL, OPT_SLOW_WORKER },
   { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
@@ -139,6 +162,8 @@ typedef struct {
   int nelev;
   sw__knobs knobs;
   double ref_step;
+  sw_cluster_opts cluster;
+  int cluster_on, have_partition;
 } sw__bench_args;
 
 static int
@@ -254,6 +279,21 @@ sw__parse(int argc, char **argv, sw__bench_args *a)
       break;
     case OPT_JSON: a->json = 1; break;
     case OPT_QUIET: a->quiet = 1; break;
+    case OPT_WORKERS:
+      if (sw_cli_int(cmd, "--workers", arg, 1, SW_CENGINE_MAX_WORKERS, &l)) return -1;
+      a->cluster.workers = (int)l;
+      break;
+    case OPT_HOSTS: a->cluster.hosts_file = arg; break;
+    case OPT_PARTITION:
+      if (sw_cluster_cli_partition(cmd, arg, &a->cluster.method)) return -1;
+      a->have_partition = 1;
+      break;
+    case OPT_LISTEN: a->cluster.listen = arg; break;
+    case OPT_WORKER_PATH: a->cluster.worker_path = arg; break;
+    case OPT_REMOTE_WORKER: a->cluster.remote_worker = arg; break;
+    case OPT_SLOW_WORKER:
+      if (sw_cluster_cli_slow(cmd, arg, &a->cluster.slow_index, &a->cluster.slow_factor)) return -1;
+      break;
     case OPT_HELP: case 'h': return 1;
     default:
       if (optopt != 0 || c == '?') {
@@ -287,6 +327,24 @@ sw__parse(int argc, char **argv, sw__bench_args *a)
     return -1;
   }
 #endif
+  if (sw_cluster_cli_check(cmd, &a->cluster, a->have_partition) != 0)
+    return -1;
+  a->cluster_on = a->cluster.workers > 0 || a->cluster.hosts_file != NULL;
+  if (a->cluster_on && (a->sweep || a->with_volpack || a->csv != NULL)) {
+    fprintf(stderr, "coordinator bench: --workers/--hosts do not combine with --sweep, "
+                    "--with-volpack or --csv\n");
+    return -1;
+  }
+  if (a->cluster_on) {
+    if (a->cluster.method == SW_PARTITION_UNKNOWN)
+      a->cluster.method = SW_PARTITION_WEIGHTED;
+    if (a->threads == 0 && a->cluster.workers > 0) {
+      long cores = sysconf(_SC_NPROCESSORS_ONLN);
+      a->threads = cores > a->cluster.workers ? (int)(cores / a->cluster.workers) : 1;
+    }
+    a->cluster.threads = a->threads;
+    a->cluster.quiet = a->quiet;
+  }
   if (a->sweep) {
     if (a->csv == NULL) a->csv = "sweep.csv";
     if (a->plot == NULL) a->plot = "sweep.png";
@@ -1251,6 +1309,294 @@ done:
   return err;
 }
 
+/* ---- the orbit on a cluster ---- */
+
+typedef struct sw__cframe {
+  sw_view view;
+  int axis, identical;
+  double serial_ms, ms;     /* ms: request to image, as the caller sees it */
+  sw_image_error err;
+  sw_cluster_frame_stats st;
+} sw__cframe;
+
+/* Bytes of the whole classified volume for an axis as the cluster sends it:
+ * every non-empty row of the encoding in one compressed ROWS message. */
+static int
+sw__volume_bytes(sw_renderer *r, int axis, size_t *out, sw_diag *d)
+{
+  const sw_encoding *e;
+  int err = sw_renderer_encoding(r, axis, &e, d);
+  if (err)
+    return err;
+  uint32_t *index = malloc((e->nrows ? e->nrows : 1) * sizeof *index);
+  if (index == NULL)
+    return sw_diag_set(d, SW_ENOMEM, "out of memory");
+  size_t count = 0;
+  for (size_t i = 0; i < e->nrows; i++)
+    if (e->rows[i].nruns)
+      index[count++] = (uint32_t)i;
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  err = sw_proto_encode_rows(&b, 0, e, index, count, sw_renderer_opts(r)->shade, 1, d);
+  *out = b.n;
+  sw_msgbuf_free(&b);
+  free(index);
+  return err;
+}
+
+static int
+sw__cmp_frames_ms(const void *pa, const void *pb)
+{
+  double a = *(const double *)pa, b = *(const double *)pb;
+  return a < b ? -1 : a > b ? 1 : 0;
+}
+
+static double
+sw__median(double *v, int n)
+{
+  if (n <= 0)
+    return NAN;
+  qsort(v, (size_t)n, sizeof *v, sw__cmp_frames_ms);
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+static int
+sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
+{
+  const sw__bench_args *a = c->a;
+  sw_renderer *serial = NULL, *coord = NULL;
+  sw_image *simg = NULL, *cimg = NULL;
+  sw_cluster *cl = NULL;
+  uv_loop_t loop;
+  int have_loop = 0, err;
+  int n = c->n;
+  sw__cframe *fr = calloc((size_t)n, sizeof *fr);
+  double *tmp = malloc((size_t)(n + 1) * sizeof *tmp);
+  if (fr == NULL || tmp == NULL) {
+    err = sw_diag_set(d, SW_ENOMEM, "out of memory");
+    goto done;
+  }
+  sw_render_opts ro = {
+    .shade = a->shade, .stop_alpha = a->knobs.stop_alpha, .tf_bins = (size_t)a->knobs.tf_bins,
+    .threads = a->threads, .supersample = a->knobs.supersample, .substeps = a->knobs.substeps,
+  };
+  if ((err = sw_renderer_create(&serial, c->vol, c->tf, &ro, d)) != 0)
+    goto done;
+  ro.threads = 0;   /* the coordinator's encodings, warp and fallback: all cores */
+  if ((err = sw_renderer_create(&coord, c->vol, c->tf, &ro, d)) != 0)
+    goto done;
+  /* Preprocessing, untimed: every axis the orbit needs, on both. */
+  size_t vol_bytes[3] = { 0, 0, 0 };
+  for (int i = 0; i < n; i++) {
+    sw_factor f;
+    if ((err = sw_renderer_factor(coord, &c->views[i], &f, NULL, d)) != 0)
+      goto done;
+    if (vol_bytes[f.axis] == 0) {
+      if ((err = sw_renderer_prepare_axis(serial, f.axis, d)) != 0 ||
+          (err = sw__volume_bytes(coord, f.axis, &vol_bytes[f.axis], d)) != 0)
+        goto done;
+    }
+  }
+  if ((err = uv_loop_init(&loop)) != 0) {
+    err = sw_diag_set(d, SW_EIO, "cannot start the event loop: %s", uv_strerror(err));
+    goto done;
+  }
+  have_loop = 1;
+  double j0 = sw_now_ms();
+  if ((err = sw_cluster_create(&cl, &loop, coord, &a->cluster, d)) != 0)
+    goto done;
+  double join_ms = sw_now_ms() - j0;
+  /* Warm-up, not counted: view 0 on both; the workers get their first rows. */
+  sw_cluster_frame_stats first;
+  if ((err = sw_renderer_render(serial, &c->views[0], &simg, d)) != 0 ||
+      (err = sw_cluster_render(cl, &c->views[0], &cimg, &first, d)) != 0)
+    goto done;
+  int identical = 0, prev_axis = first.axis;
+  for (int i = 0; i < n; i++) {
+    sw__cframe *f = &fr[i];
+    f->view = c->views[i];
+    double t0 = sw_now_ms();
+    if ((err = sw_renderer_render(serial, &c->views[i], &simg, d)) != 0)
+      goto done;
+    f->serial_ms = sw_now_ms() - t0;
+    t0 = sw_now_ms();
+    if ((err = sw_cluster_render(cl, &c->views[i], &cimg, &f->st, d)) != 0)
+      goto done;
+    f->ms = sw_now_ms() - t0;
+    f->axis = f->st.axis;
+    size_t np = (size_t)simg->width * (size_t)simg->height * (size_t)simg->channels;
+    f->identical = simg->width == cimg->width && simg->height == cimg->height &&
+                   simg->channels == cimg->channels &&
+                   memcmp(simg->px, cimg->px, np * sizeof(float)) == 0;
+    identical += f->identical;
+    f->err = (sw_image_error){ NAN, NAN, NAN };
+    if (c->refs != NULL && (err = sw_image_compare(cimg, c->refs[i], &f->err, d)) != 0)
+      goto done;
+    sw__progress(c, "frame", i + 1, n);
+  }
+  sw__progress_end(c);
+
+  /* Summaries. */
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].ms;
+  double ms_med = sw__median(tmp, n), ms_min = tmp[0], ms_max = tmp[n - 1];
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].serial_ms;
+  double serial_med = sw__median(tmp, n);
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].st.imbalance;
+  double imb_med = sw__median(tmp, n), imb_max = tmp[n - 1];
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].st.merge_ms;
+  double merge_med = sw__median(tmp, n);
+  for (int i = 0; i < n; i++)
+    tmp[i] = (double)fr[i].st.bytes_to;
+  double to_med = sw__median(tmp, n);
+  double to_sum = 0, from_sum = 0, share_all = 0, share_steady = 0;
+  int steady = 0, serial_frames = 0, drops = 0;
+  for (int i = 0; i < n; i++) {
+    double share = vol_bytes[fr[i].axis] ? (double)fr[i].st.bytes_to / (double)vol_bytes[fr[i].axis] : 0;
+    to_sum += (double)fr[i].st.bytes_to;
+    from_sum += (double)fr[i].st.bytes_from;
+    share_all += share;
+    if (fr[i].axis == prev_axis) {
+      share_steady += share;
+      steady++;
+    }
+    prev_axis = fr[i].axis;
+    serial_frames += fr[i].st.serial;
+    drops += fr[i].st.dropped;
+  }
+  share_all /= n;
+  share_steady = steady ? share_steady / steady : NAN;
+  double ratio = ms_med / serial_med;
+  const char *method = sw_partition_method_name(a->cluster.method);
+  int nw = sw_cluster_workers(cl);
+
+  if (a->json) {
+    for (int i = 0; i < n; i++) {
+      const sw__cframe *f = &fr[i];
+      printf("{\"type\":\"frame\",\"view\":%d,\"azimuth\":%.6g,\"elevation\":%.6g,"
+             "\"width\":%d,\"height\":%d,\"axis\":%d,\"ms\":%.3f,\"serial_ms\":%.3f,"
+             "\"request_ms\":%.3f,\"plan_ms\":%.3f,\"merge_ms\":%.3f,\"warp_ms\":%.3f,"
+             "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"identical\":%s,"
+             "\"dropped\":%d,\"serial_fallback\":%s",
+             i, f->view.azimuth, f->view.elevation, f->view.width, f->view.height, f->axis,
+             f->ms, f->serial_ms, f->st.total_ms, f->st.plan_ms, f->st.merge_ms, f->st.warp_ms,
+             f->st.imbalance, (unsigned long long)f->st.bytes_to,
+             (unsigned long long)f->st.bytes_from, f->identical ? "true" : "false",
+             f->st.dropped, f->st.serial ? "true" : "false");
+      sw__json_num(stdout, "volume_share",
+                   vol_bytes[f->axis] ? (double)f->st.bytes_to / (double)vol_bytes[f->axis] : NAN,
+                   "%.6f");
+      if (c->refs != NULL) {
+        sw__json_num(stdout, "psnr", f->err.psnr, "%.4f");
+        sw__json_num(stdout, "maxdiff", f->err.maxdiff, "%.6g");
+      }
+      printf(",\"workers\":[");
+      int nrep = f->st.nworkers < SW_CLUSTER_REPORT_MAX ? f->st.nworkers : SW_CLUSTER_REPORT_MAX;
+      for (int k = 0; k < nrep; k++) {
+        const sw_cluster_worker_stats *w = &f->st.w[k];
+        printf("%s{\"name\":", k ? "," : "");
+        sw__json_str(stdout, w->name);
+        printf(",\"strips\":%d,\"rows\":%d,\"render_ms\":%.3f,\"cost\":%.0f,\"bytes_to\":%llu,"
+               "\"bytes_from\":%llu,\"dropped\":%s}",
+               w->strips, w->rows, w->render_ms, w->cost, (unsigned long long)w->bytes_to,
+               (unsigned long long)w->bytes_from, w->dropped ? "true" : "false");
+      }
+      printf("]}\n");
+    }
+    printf("{\"type\":\"summary\",\"volume\":");
+    sw__json_str(stdout, a->vol.spec);
+    printf(",\"tf\":");
+    sw__json_str(stdout, a->tf);
+    printf(",\"width\":%d,\"height\":%d,\"views\":%d,\"shade\":%s,\"partition\":\"%s\","
+           "\"workers\":%d,\"threads\":%d,\"load_ms\":%.3f,\"join_ms\":%.3f,"
+           "\"ms_min\":%.3f,\"ms_median\":%.3f,\"ms_max\":%.3f,\"serial_ms_median\":%.3f,"
+           "\"ratio_median\":%.4f,\"imbalance_median\":%.4f,\"imbalance_max\":%.4f,"
+           "\"merge_ms_median\":%.3f,\"bytes_to_first\":%llu,\"bytes_to_median\":%.0f,"
+           "\"bytes_to_mean\":%.0f,\"bytes_from_mean\":%.0f,\"volume_bytes\":[%zu,%zu,%zu],"
+           "\"volume_share_mean\":%.6f",
+           a->view.width, a->view.height, n, a->shade ? "true" : "false", method, nw,
+           a->threads, load_ms, join_ms, ms_min, ms_med, ms_max, serial_med, ratio, imb_med,
+           imb_max, merge_med, (unsigned long long)first.bytes_to, to_med, to_sum / n,
+           from_sum / n, vol_bytes[0], vol_bytes[1], vol_bytes[2], share_all);
+    sw__json_num(stdout, "volume_share_same_axis", share_steady, "%.6f");
+    printf(",\"identical_frames\":%d,\"serial_fallback_frames\":%d,\"dropped\":%d,"
+           "\"peak_rss_bytes\":%.0f",
+           identical, serial_frames, drops, sw__peak_rss_bytes());
+    if (c->refs != NULL) {
+      for (int i = 0; i < n; i++)
+        tmp[i] = fr[i].err.psnr;
+      sw__json_num(stdout, "psnr_median", sw__median(tmp, n), "%.4f");
+      printf(",\"ref_cached\":%d,\"ref_computed\":%d", rc->cached, rc->computed);
+    }
+    printf("}\n");
+  } else {
+    int show = nw < 8 ? nw : 8;
+    printf("bench: %s, %zux%zux%zu %s; tf %s%s; %dx%d, %d views\n", a->vol.spec, c->vol->dims[0],
+           c->vol->dims[1], c->vol->dims[2], sw_scalar_name(c->vol->type), a->tf,
+           a->shade ? ", shaded" : "", a->view.width, a->view.height, n);
+    printf("       cluster: %d worker%s (%s), %s, %d thread%s each; the serial renderer with "
+           "%d thread%s alternates with it\n",
+           nw, nw == 1 ? "" : "s", a->cluster.hosts_file ? a->cluster.hosts_file : "local", method,
+           a->threads, a->threads == 1 ? "" : "s", a->threads, a->threads == 1 ? "" : "s");
+    printf("\n view  azimuth  elev  axis  serial ms  cluster ms  ratio  imbal  merge ms   KiB to  "
+           "KiB from  same");
+    for (int k = 0; k < show; k++)
+      printf("  w%d rows     ms", k);
+    printf("\n");
+    for (int i = 0; i < n; i++) {
+      const sw__cframe *f = &fr[i];
+      printf("%5d  %7.1f %5.1f     %c %10.2f %11.2f %6.2f %6.2f %9.2f %8.1f %9.1f  %4s", i,
+             f->view.azimuth, f->view.elevation, "xyz"[f->axis], f->serial_ms, f->ms,
+             f->ms / f->serial_ms, f->st.imbalance, f->st.merge_ms, f->st.bytes_to / 1024.0,
+             f->st.bytes_from / 1024.0, f->identical ? "yes" : "NO");
+      for (int k = 0; k < show && k < f->st.nworkers; k++)
+        printf("  %7d %6.2f", f->st.w[k].rows, f->st.w[k].render_ms);
+      if (f->st.serial)
+        printf("  (rendered by the coordinator)");
+      else if (f->st.dropped)
+        printf("  (%d worker%s lost)", f->st.dropped, f->st.dropped == 1 ? "" : "s");
+      printf("\n");
+    }
+    printf("\nframe time:     cluster min %.2f  median %.2f  max %.2f ms (request to image); "
+           "serial median %.2f ms\n", ms_min, ms_med, ms_max, serial_med);
+    printf("ratio:          cluster/serial %.3fx (medians)\n", ratio);
+    printf("load:           imbalance (max/mean render time) median %.2f, max %.2f; merge "
+           "median %.2f ms\n", imb_med, imb_max, merge_med);
+    printf("traffic:        first frame %.1f KiB to the workers; then median %.1f KiB, mean "
+           "%.1f KiB per frame to them, %.1f KiB back\n",
+           first.bytes_to / 1024.0, to_med / 1024.0, to_sum / n / 1024.0, from_sum / n / 1024.0);
+    printf("                compressed classified volume");
+    for (int ax = 0; ax < 3; ax++)
+      if (vol_bytes[ax])
+        printf(" %c %.1f KiB", "xyz"[ax], vol_bytes[ax] / 1024.0);
+    printf("; sent per frame: %.2f%% of it on average, %.2f%% over the %d frames that kept "
+           "the previous frame's axis\n", 100.0 * share_all, 100.0 * share_steady, steady);
+    printf("identical:      %d of %d frames bit-identical to the serial renderer", identical, n);
+    if (serial_frames || drops)
+      printf("; %d worker%s lost, %d frame%s rendered by the coordinator", drops,
+             drops == 1 ? "" : "s", serial_frames, serial_frames == 1 ? "" : "s");
+    printf("\nworkers:        joined in %.0f ms; peak RSS of the coordinator %.1f MiB\n", join_ms,
+           sw__mib(sw__peak_rss_bytes()));
+  }
+  if (identical != n && !a->quiet)
+    fprintf(stderr, "coordinator bench: %d frame(s) differ from the serial renderer\n",
+            n - identical);
+done:
+  sw_cluster_free(cl);
+  if (have_loop)
+    uv_loop_close(&loop);
+  sw_image_free(simg);
+  sw_image_free(cimg);
+  sw_renderer_free(serial);
+  sw_renderer_free(coord);
+  free(fr);
+  free(tmp);
+  return err;
+}
+
 /* ---- the command ---- */
 
 int
@@ -1341,7 +1687,10 @@ sw_cmd_bench(int argc, char **argv)
   }
 #endif
 
-  if (a.sweep) {
+  if (a.cluster_on) {
+    if (sw__run_cluster(&c, &rc, load_ms, &d) != 0)
+      goto fail;
+  } else if (a.sweep) {
     if (sw__sweep(&c, &rc, ref_ms_median, &d) != 0)
       goto fail;
   } else {

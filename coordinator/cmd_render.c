@@ -1,7 +1,9 @@
-/* cmd_render.c: `coordinator render`, one view or an orbit, in this process.
+/* cmd_render.c: `coordinator render`, one view or an orbit.
  *
  * With no workers named this is the serial path: the shear-warp renderer (or
- * the reference ray caster) runs in the coordinator's own process.
+ * the reference ray caster) runs in the coordinator's own process.  With
+ * --workers N or --hosts FILE the frames are rendered by a cluster
+ * (cluster.h); the images are the same, bit for bit.
  */
 #include <getopt.h>
 #include <math.h>
@@ -11,6 +13,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "cluster.h"
 #include "commands.h"
 #include "sw_image.h"
 #include "sw_raycast.h"
@@ -41,13 +44,24 @@ static const char sw__render_help[] =
   "                     writes OUT_000.png, OUT_001.png, ...\n"
   "Renderer:\n"
   "  --renderer R       shearwarp (default) or reference (the exact ray caster)\n"
-  "  --threads K        threads, default all cores\n"
+  "  --threads K        threads, default all cores (with --workers: each local\n"
+  "                     worker's threads, default cores / N)\n"
   "  --stop-alpha A     early ray termination opacity, default 0.995 (shear-warp)\n"
   "  --tf-bins N        classification table size, default 4096 (shear-warp)\n"
   "  --supersample F    intermediate image F times finer, 1..8, default 1 (shear-warp)\n"
   "  --substeps N       ray samples per slice interval, 1..16, default 1 (shear-warp;\n"
   "                     N > 1 samples between slices, trilinearly)\n"
   "  --ref-step S       reference step in world units, default 1/8 of the smallest spacing\n"
+  "Cluster (the image is the serial renderer's, bit for bit):\n"
+  "  --workers N        render with N local worker processes (bin/worker)\n"
+  "  --hosts FILE       or with the workers of a hosts file, started over ssh\n"
+  "                     (needs --listen with an address the hosts can reach)\n"
+  "  --partition M      m1, m2, m3, m4 or weighted (default weighted)\n"
+  "  --listen ADDR:PORT where workers connect, default 127.0.0.1:0 (port 0: any)\n"
+  "  --worker-path PATH the local worker binary (default: worker beside coordinator)\n"
+  "  --remote-worker P  the worker on the hosts, default " SW_CLUSTER_DEFAULT_REMOTE_WORKER "\n"
+  "                     (relative to the remote home)\n"
+  "  --slow-worker I:F  tests and benchmarks: local worker I renders F times slower\n"
   "Output:\n"
   "  --out FILE         .png (8-bit) or .pfm (float)\n"
   "  --bits 8|16        PNG depth; 16 for gray images only (default 8)\n"
@@ -61,7 +75,8 @@ enum {
   OPT_VOLUME = 256, OPT_TF, OPT_AZ, OPT_EL, OPT_SIZE, OPT_ZOOM, OPT_SHADE,
   OPT_RENDERER, OPT_OUT, OPT_ORBIT, OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN,
   OPT_MAXVOX, OPT_THREADS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_BITS, OPT_COMPARE,
-  OPT_JSON, OPT_QUIET, OPT_SUPER, OPT_SUBSTEPS, OPT_HELP
+  OPT_JSON, OPT_QUIET, OPT_SUPER, OPT_SUBSTEPS, OPT_WORKERS, OPT_HOSTS, OPT_PARTITION,
+  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_HELP
 };
 
 static const struct option sw__render_opts[] = {
@@ -90,6 +105,13 @@ static const struct option sw__render_opts[] = {
   { "quiet", no_argument, NULL, OPT_QUIET },
   { "supersample", required_argument, NULL, OPT_SUPER },
   { "substeps", required_argument, NULL, OPT_SUBSTEPS },
+  { "workers", required_argument, NULL, OPT_WORKERS },
+  { "hosts", required_argument, NULL, OPT_HOSTS },
+  { "partition", required_argument, NULL, OPT_PARTITION },
+  { "listen", required_argument, NULL, OPT_LISTEN },
+  { "worker-path", required_argument, NULL, OPT_WORKER_PATH },
+  { "remote-worker", required_argument, NULL, OPT_REMOTE_WORKER },
+  { "slow-worker", required_argument, NULL, OPT_SLOW_WORKER },
   { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
@@ -101,6 +123,8 @@ typedef struct {
   int shade, reference, orbit, threads, bits, compare, json, quiet, substeps;
   double stop_alpha, ref_step, supersample;
   long tf_bins;
+  sw_cluster_opts cluster;
+  int cluster_on, have_partition;
 } sw__render_args;
 
 static int
@@ -192,6 +216,21 @@ sw__parse(int argc, char **argv, sw__render_args *a)
     case OPT_COMPARE: a->compare = 1; break;
     case OPT_JSON: a->json = 1; break;
     case OPT_QUIET: a->quiet = 1; break;
+    case OPT_WORKERS:
+      if (sw_cli_int(cmd, "--workers", arg, 1, SW_CENGINE_MAX_WORKERS, &l)) return -1;
+      a->cluster.workers = (int)l;
+      break;
+    case OPT_HOSTS: a->cluster.hosts_file = arg; break;
+    case OPT_PARTITION:
+      if (sw_cluster_cli_partition(cmd, arg, &a->cluster.method)) return -1;
+      a->have_partition = 1;
+      break;
+    case OPT_LISTEN: a->cluster.listen = arg; break;
+    case OPT_WORKER_PATH: a->cluster.worker_path = arg; break;
+    case OPT_REMOTE_WORKER: a->cluster.remote_worker = arg; break;
+    case OPT_SLOW_WORKER:
+      if (sw_cluster_cli_slow(cmd, arg, &a->cluster.slow_index, &a->cluster.slow_factor)) return -1;
+      break;
     case OPT_HELP: case 'h': return 1;
     default:
       if (optopt != 0 || c == '?') {
@@ -220,6 +259,16 @@ sw__parse(int argc, char **argv, sw__render_args *a)
     fprintf(stderr, "coordinator render: --bits 16 applies to PNG output only\n");
     return -1;
   }
+  if (sw_cluster_cli_check(cmd, &a->cluster, a->have_partition) != 0)
+    return -1;
+  a->cluster_on = a->cluster.workers > 0 || a->cluster.hosts_file != NULL;
+  if (a->cluster_on && a->reference) {
+    fprintf(stderr, "coordinator render: --renderer reference runs in this process; drop "
+                    "--workers/--hosts\n");
+    return -1;
+  }
+  a->cluster.threads = a->threads;
+  a->cluster.quiet = a->quiet;
   if (a->vol.have_raw && a->vol.opts.raw_type == SW_TYPE_UNKNOWN)
     a->vol.opts.raw_type = SW_TYPE_UINT8;
   return 0;
@@ -253,6 +302,11 @@ sw_cmd_render(int argc, char **argv)
   sw_renderer *sw = NULL;
   sw_image *img = NULL, *ref = NULL;
   int progress = !a.quiet && isatty(STDERR_FILENO);
+  uv_loop_t loop;
+  int have_loop = 0;
+  sw_cluster *cl = NULL;
+  sw_cluster_frame_stats fst;
+  memset(&fst, 0, sizeof fst);
 
   double t0 = sw_now_ms();
   if (sw_volume_load(&vol, a.vol.spec, &a.vol.opts, &d) != 0)
@@ -263,12 +317,25 @@ sw_cmd_render(int argc, char **argv)
   if (a.bits == 16 && tf->channels != 1) {
     fprintf(stderr, "coordinator render: --bits 16 needs a gray transfer function; writing 8-bit RGB\n");
   }
+  /* With workers, --threads is theirs; the coordinator's renderer (the
+   * encodings, the warp, and frames when every worker is gone) uses all
+   * cores. */
   sw_render_opts ro = { .shade = a.shade, .stop_alpha = a.stop_alpha, .tf_bins = (size_t)a.tf_bins,
-                        .threads = a.threads, .supersample = a.supersample,
+                        .threads = a.cluster_on ? 0 : a.threads, .supersample = a.supersample,
                         .substeps = a.substeps };
   sw_raycast_opts rco = { a.ref_step, 0.0, a.shade, a.threads };
   if (!a.reference && sw_renderer_create(&sw, vol, tf, &ro, &d) != 0)
     goto fail;
+  if (a.cluster_on) {
+    int uerr = uv_loop_init(&loop);
+    if (uerr != 0) {
+      sw_diag_set(&d, SW_EIO, "cannot start the event loop: %s", uv_strerror(uerr));
+      goto fail;
+    }
+    have_loop = 1;
+    if (sw_cluster_create(&cl, &loop, sw, &a.cluster, &d) != 0)
+      goto fail;
+  }
 
   for (int i = 0; i < a.orbit; i++) {
     sw_view v = a.view;
@@ -279,6 +346,8 @@ sw_cmd_render(int argc, char **argv)
       sw_image_free(img);
       img = NULL;
       err = sw_raycast_render(&img, vol, tf, &v, &rco, &d);
+    } else if (cl != NULL) {
+      err = sw_cluster_render(cl, &v, &img, &fst, &d);
     } else {
       err = sw_renderer_render(sw, &v, &img, &d);
     }
@@ -310,6 +379,22 @@ sw_cmd_render(int argc, char **argv)
                (unsigned long long)st->comp.composited, (unsigned long long)st->comp.run_pixels,
                st->composite_ms, st->warp_ms);
       }
+      if (cl != NULL) {
+        printf(",\"partition\":\"%s\",\"workers\":%d,\"dropped\":%d,\"serial_fallback\":%s,"
+               "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"merge_ms\":%.3f,"
+               "\"cluster_warp_ms\":%.3f,\"request_ms\":%.3f,\"strips\":[",
+               sw_partition_method_name(a.cluster.method ? a.cluster.method : SW_PARTITION_WEIGHTED),
+               fst.nworkers, fst.dropped, fst.serial ? "true" : "false", fst.imbalance,
+               (unsigned long long)fst.bytes_to, (unsigned long long)fst.bytes_from,
+               fst.merge_ms, fst.warp_ms, fst.total_ms);
+        int nrep = fst.nworkers < SW_CLUSTER_REPORT_MAX ? fst.nworkers : SW_CLUSTER_REPORT_MAX;
+        for (int k = 0; k < nrep; k++)
+          printf("%s{\"worker\":\"%s\",\"rows\":%d,\"render_ms\":%.3f,\"bytes_to\":%llu,"
+                 "\"bytes_from\":%llu}", k ? "," : "", fst.w[k].name, fst.w[k].rows,
+                 fst.w[k].render_ms, (unsigned long long)fst.w[k].bytes_to,
+                 (unsigned long long)fst.w[k].bytes_from);
+        printf("]");
+      }
       if (a.compare)
         printf(",\"rmse\":%.6g,\"psnr\":%.4f,\"maxdiff\":%.6g", e.rmse, e.psnr, e.maxdiff);
       printf("}\n");
@@ -320,6 +405,12 @@ sw_cmd_render(int argc, char **argv)
     else if (!a.quiet && !a.json) {
       fprintf(stderr, "%s: az %.3g el %.3g, %dx%d, %.1f ms", path, v.azimuth, v.elevation,
               v.width, v.height, ms);
+      if (cl != NULL && fst.serial)
+        fprintf(stderr, " (no worker left: rendered here)");
+      else if (cl != NULL)
+        fprintf(stderr, " on %d worker%s, imbalance %.2f, %.1f KiB sent, %.1f KiB back",
+                fst.nworkers, fst.nworkers == 1 ? "" : "s", fst.imbalance, fst.bytes_to / 1024.0,
+                fst.bytes_from / 1024.0);
       if (a.compare)
         fprintf(stderr, ", vs reference: PSNR %.2f dB, RMSE %.3g, max %.3g", e.psnr, e.rmse, e.maxdiff);
       fputc('\n', stderr);
@@ -345,6 +436,9 @@ fail:
     fputc('\n', stderr);
   fprintf(stderr, "coordinator render: %s\n", d.msg[0] ? d.msg : "failed");
 done:
+  sw_cluster_free(cl);
+  if (have_loop)
+    uv_loop_close(&loop);
   sw_image_free(img);
   sw_image_free(ref);
   sw_renderer_free(sw);

@@ -328,6 +328,32 @@ test_partial_methods(void **state)
   cluster_free(&c);
 }
 
+/* A worker whose share rounds to nothing leaves a gap in the compositing
+ * order (found with calibration speeds on 8 workers): every partial behind
+ * the gap must still be composited. */
+static void
+test_partial_empty_share(void **state)
+{
+  (void)state;
+  for (int mi = 0; mi < 2; mi++) {
+    cluster c;
+    cluster_init_stop(&c, 8, mi ? SW_PARTITION_M2 : SW_PARTITION_M1, 1, 1, NULL, 1.0);
+    const double sp[8] = { 169106, 178728, 12813, 172269, 172552, 178880, 102443, 171434 };
+    for (int k = 0; k < 8; k++)
+      sw_cengine_set_speed(c.ce, c.id[k], mi ? sp[k] : (k == 2 ? 1e-3 : sp[k]));
+    sw_view v = { 30, 20, 64, 48, 1.0 };
+    sw_image *img = cluster_frame(&c, &v, 1, -1);
+    sw_image *ref = NULL;
+    sw_diag d = { "" };
+    assert_int_equal(sw_renderer_render(c.serial, &v, &ref, &d), 0);
+    for (int i = 0; i < img->width * img->height * img->channels; i++)
+      assert_true(fabs((double)img->px[i] - (double)ref->px[i]) <= 1e-6);
+    sw_image_free(img);
+    sw_image_free(ref);
+    cluster_free(&c);
+  }
+}
+
 /* A lost worker's partial goes to another; the frame still agrees. */
 static void
 test_partial_lost_worker(void **state)
@@ -357,6 +383,7 @@ main(void)
     cmocka_unit_test(test_weighted_speeds),
     cmocka_unit_test(test_partial_methods),
     cmocka_unit_test(test_partial_lost_worker),
+    cmocka_unit_test(test_partial_empty_share),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }

@@ -557,7 +557,12 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
     float *acc_a = calloc(npix, sizeof *acc_a);
     if (acc_a == NULL)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-    for (int pos = 0; pos < ce->nstrips; pos++) {
+    /* Positions may have gaps (a worker with an empty range has none), so
+     * go up to the largest position, not the number of partials. */
+    int last = -1;
+    for (int i = 0; i < ce->nstrips; i++)
+      last = ce->strips[i].order > last ? ce->strips[i].order : last;
+    for (int pos = 0; pos <= last; pos++) {
       for (int i = 0; i < ce->nstrips; i++) {
         const sw__strip *s = &ce->strips[i];
         if (s->order != pos || s->owner < 0 || s->part == NULL)
@@ -604,3 +609,4 @@ sw_cengine_strip_cost(const sw_cengine *ce, int i)
     c += ce->cost[v];
   return c;
 }
+

@@ -502,7 +502,11 @@ sw__zw_init(sw__zw *w, sw_msgbuf *b, int level)
   w->live = 0;
   if (level < -1 || level > 9)
     return w->err = SW_EINVAL;
-  if (deflateInit(&w->z, level) != Z_OK)
+  /* Z_RLE: the bodies are float scanlines and 16-bit codes, whose
+   * redundancy is runs (empty margins, transparent space).  It is the
+   * fastest strategy and, on rendered strips, compresses as well as the
+   * default (a 1.4 MB CT strip: 275 KB in 4.3 ms against 285 KB in 9.1 ms). */
+  if (deflateInit2(&w->z, level, Z_DEFLATED, 15, 8, Z_RLE) != Z_OK)
     return w->err = SW_ENOMEM;
   w->live = 1;
   return 0;

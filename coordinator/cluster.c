@@ -1,0 +1,1370 @@
+/* cluster.c: the coordinator's cluster mode over libuv TCP (see cluster.h).
+ *
+ * It owns the listening socket, one connection object per worker (a libuv
+ * TCP handle, the protocol state machine, the incremental stream decoder,
+ * the count of bytes its writes hold in flight, its deadlines), the
+ * launched children and one timer that checks every deadline.  Frames are
+ * sw_cengine's: this file only carries its messages and tells it which
+ * workers were lost.
+ *
+ * A worker's speed: CALIBRATE, answered when it joins, gives samples per
+ * millisecond on a calibration phantom.  That number decides its share of
+ * its first frame only (scaled into the engine's units, the cost of the
+ * run-length encoding's scanlines, by the ratio measured on the workers
+ * that already have frame timings; 1 when there are none).  Its first
+ * frame's strip timings then replace it as is, and every later frame moves
+ * it by SW_SPEED_ALPHA (sw_partition.h).
+ */
+#include "cluster.h"
+
+#include <math.h>
+#include <signal.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "hosts.h"
+#include "launch.h"
+#include "sw_auth.h"
+
+#define SW__READ_CHUNK (64 * 1024)
+#define SW__TICK_MS 10
+#define SW__CLOSE_GRACE_MS 1000.0   /* BYE and shutdown before handles are forced shut */
+#define SW__REAP_GRACE_MS 2000.0    /* children's time to exit after BYE */
+
+typedef enum {
+  SW__CONN_HELLO = 0,   /* accepted; waiting for HELLO */
+  SW__CONN_AUTH,        /* CHALLENGE sent; waiting for AUTH */
+  SW__CONN_CALIBRATE,   /* AUTH_OK, SCENE and CALIBRATE sent */
+  SW__CONN_JOINED,      /* calibrated: in the engine, or entering it at the next frame */
+  SW__CONN_CLOSING      /* closed or closing: nothing more is read or sent */
+} sw__conn_state;
+
+typedef struct sw__conn sw__conn;
+
+struct sw__conn {
+  uv_tcp_t tcp;             /* tcp.data is this connection */
+  sw_cluster *cl;
+  sw__conn *next;
+  sw__conn_state state;
+  int id;                   /* engine slot, -1 while not in the engine */
+  int launch;               /* launch index its name matched, -1 if none */
+  int frames;               /* frames it was planned in */
+  char name[SW_PROTO_NAME_MAX + 1];
+  char peer[80];
+  sw_proto_conn pc;
+  sw_proto_stream ps;
+  uint8_t nonce[SW_AUTH_NONCE_SIZE];
+  uint8_t *rbuf;
+  size_t inflight;          /* bytes held by unfinished uv_write requests */
+  double deadline;          /* handshake, calibration, or strips overdue */
+  double calib_speed;       /* samples per ms in CALIBRATE_RESULT, 0 if none */
+  double first_speed;       /* its speed for deadlines while the engine's is 0 */
+  int pending;              /* strips asked of it this frame, not yet back */
+  double expected_ms;       /* their expected render time */
+  int rep;                  /* index in the frame report, -1 */
+  int draining;             /* closing after a last message: read until the peer's EOF */
+};
+
+typedef struct sw__wreq {
+  uv_write_t req;
+  sw__conn *c;
+  uint8_t *data;            /* a sw_msgbuf's memory, taken over */
+  size_t len;
+} sw__wreq;
+
+typedef struct sw__child {
+  pid_t pid;
+  int reaped;
+  int joined;
+  char name[SW_PROTO_NAME_MAX + 1];
+} sw__child;
+
+struct sw_cluster {
+  uv_loop_t *loop;
+  sw_renderer *r;
+  sw_cengine *ce;
+  sw_cluster_opts o;
+  uv_tcp_t listener;
+  uv_timer_t timer;
+  int have_listener, have_timer;
+  int handles;              /* open handles of ours, closed ones not yet called back */
+  sw__conn *conns;
+  int nconns;
+  char secret[SW_AUTH_SECRET_HEX + 1];
+  char connect[320];        /* what workers are told to connect to */
+  int port;
+  char worker_path[4096];
+  sw_host *hosts;
+  size_t nhosts;
+  sw__child *kids;
+  int nkids, kids_cap;
+  sw_msgbuf scene, out;
+  /* The frame under way. */
+  int in_frame, frame_done, frame_err, need_dispatch;
+  uint32_t frame_id;
+  sw_diag frame_diag;
+  sw_cluster_frame_stats fs;
+  int rep_of[SW_CENGINE_MAX_WORKERS];
+  int closing;              /* sw_cluster_free is running */
+};
+
+static void sw__dispatch(sw_cluster *cl);
+
+/* ---- logging ---- */
+
+static void sw__note(const sw_cluster *cl, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+static void
+sw__note(const sw_cluster *cl, const char *fmt, ...)
+{
+  if (cl->o.quiet)
+    return;
+  char line[1024];
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(line, sizeof line, fmt, ap);
+  va_end(ap);
+  fprintf(stderr, "cluster: %s\n", line);
+}
+
+static const char *
+sw__who(const sw__conn *c)
+{
+  return c->name[0] ? c->name : "(unnamed)";
+}
+
+/* ---- connections: closing ---- */
+
+static void
+sw__on_close(uv_handle_t *h)
+{
+  sw__conn *c = h->data;
+  sw_cluster *cl = c->cl;
+  for (sw__conn **p = &cl->conns; *p != NULL; p = &(*p)->next)
+    if (*p == c) {
+      *p = c->next;
+      break;
+    }
+  cl->nconns--;
+  cl->handles--;
+  sw_proto_stream_destroy(&c->ps);
+  free(c->rbuf);
+  free(c);
+}
+
+/* Takes c out of the engine (its unfinished strips are planned again over
+ * the others) and closes it.  Pending writes end with UV_ECANCELED before
+ * the close callback frees c. */
+static void
+sw__close(sw__conn *c)
+{
+  sw_cluster *cl = c->cl;
+  if (c->state == SW__CONN_CLOSING)
+    return;
+  c->state = SW__CONN_CLOSING;
+  if (c->launch >= 0 && c->launch < cl->nkids)
+    cl->kids[c->launch].joined = 0;
+  if (c->id >= 0) {
+    if (cl->in_frame) {
+      cl->fs.dropped++;
+      if (c->rep >= 0)
+        cl->fs.w[c->rep].dropped = 1;
+    }
+    sw_diag d = { "" };
+    if (sw_cengine_drop_worker(cl->ce, c->id, &d) != 0 && cl->in_frame && !cl->frame_err) {
+      cl->frame_err = SW_ENOMEM;
+      cl->frame_diag = d;
+    }
+    c->id = -1;
+    cl->need_dispatch = 1;
+  }
+  uv_read_stop((uv_stream_t *)&c->tcp);
+  if (!uv_is_closing((uv_handle_t *)&c->tcp))
+    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+}
+
+static void sw__drop(sw__conn *c, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+
+/* Drops a worker with one logged line saying why (always printed). */
+static void
+sw__drop(sw__conn *c, const char *fmt, ...)
+{
+  if (c->state == SW__CONN_CLOSING)
+    return;
+  char why[1024];
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(why, sizeof why, fmt, ap);
+  va_end(ap);
+  if (!c->cl->closing)
+    fprintf(stderr, "cluster: dropping worker %s (%s): %s\n", sw__who(c), c->peer, why);
+  sw__close(c);
+}
+
+/* After our last message is written the peer closes its end; the handle is
+ * closed on its EOF (sw__on_read) or when the deadline passes (sw__on_tick),
+ * so its unread heartbeats do not turn our close into a reset that could
+ * overtake the BYE. */
+static void
+sw__on_shutdown(uv_shutdown_t *req, int status)
+{
+  sw__conn *c = req->data;
+  free(req);
+  if (status < 0 && !uv_is_closing((uv_handle_t *)&c->tcp))
+    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+}
+
+/* Closes c once what is queued has been written (AUTH_FAIL, BYE). */
+static void
+sw__close_after_flush(sw__conn *c)
+{
+  sw_cluster *cl = c->cl;
+  if (c->state == SW__CONN_CLOSING)
+    return;
+  if (c->id >= 0) {
+    /* Leaving the engine first, as sw__close does. */
+    sw_diag d = { "" };
+    (void)sw_cengine_drop_worker(cl->ce, c->id, &d);
+    c->id = -1;
+    cl->need_dispatch = 1;
+  }
+  if (c->launch >= 0 && c->launch < cl->nkids)
+    cl->kids[c->launch].joined = 0;
+  c->state = SW__CONN_CLOSING;
+  c->draining = 1;
+  c->deadline = sw_now_ms() + SW__CLOSE_GRACE_MS;
+  uv_shutdown_t *req = malloc(sizeof *req);
+  if (req != NULL) {
+    req->data = c;
+    if (uv_shutdown(req, (uv_stream_t *)&c->tcp, sw__on_shutdown) == 0)
+      return;
+    free(req);
+  }
+  if (!uv_is_closing((uv_handle_t *)&c->tcp))
+    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+}
+
+/* ---- connections: writing ---- */
+
+static void
+sw__on_write(uv_write_t *req, int status)
+{
+  sw__wreq *w = (sw__wreq *)req;
+  sw__conn *c = w->c;
+  c->inflight -= w->len;
+  free(w->data);
+  free(w);
+  if (status < 0 && status != UV_ECANCELED)
+    sw__drop(c, "write failed: %s", uv_strerror(status));
+}
+
+/* Checks every message in b against the conversation (sw_proto_sending)
+ * and counts the strips each FRAME asks for and their expected time. */
+static int sw__account(sw__conn *c, const sw_msgbuf *b);
+
+/* Queues b's messages on c, taking b's memory over (b is left empty).
+ * Over the write cap, or on a failed write, c is dropped. */
+static int
+sw__send(sw__conn *c, sw_msgbuf *b)
+{
+  sw_cluster *cl = c->cl;
+  if (b->n == 0 || c->state == SW__CONN_CLOSING) {
+    sw_msgbuf_clear(b);
+    return 0;
+  }
+  if (sw__account(c, b) != 0) {
+    sw_msgbuf_clear(b);
+    return SW_EPROTO;
+  }
+  if (c->inflight + b->n > cl->o.write_cap) {
+    sw__drop(c, "write queue over its cap: %zu bytes in flight, %zu more, cap %zu", c->inflight,
+             b->n, cl->o.write_cap);
+    sw_msgbuf_clear(b);
+    return SW_ETOOBIG;
+  }
+  sw__wreq *w = malloc(sizeof *w);
+  if (w == NULL) {
+    sw__drop(c, "out of memory for a write");
+    sw_msgbuf_clear(b);
+    return SW_ENOMEM;
+  }
+  w->c = c;
+  w->data = b->p;
+  w->len = b->n;
+  sw_msgbuf_init(b);
+  uv_buf_t buf = uv_buf_init((char *)w->data, (unsigned)w->len);
+  int r = uv_write(&w->req, (uv_stream_t *)&c->tcp, &buf, 1, sw__on_write);
+  if (r != 0) {
+    free(w->data);
+    free(w);
+    sw__drop(c, "write failed: %s", uv_strerror(r));
+    return SW_EIO;
+  }
+  c->inflight += w->len;
+  if (cl->in_frame && c->rep >= 0)
+    cl->fs.w[c->rep].bytes_to += w->len;
+  if (cl->in_frame)
+    cl->fs.bytes_to += w->len;
+  return 0;
+}
+
+/* ---- speeds and deadlines ---- */
+
+/* Samples per ms for c's deadlines: the engine's estimate, else its first
+ * one, else the mean of the others'; 0 when nobody knows. */
+static double
+sw__deadline_speed(const sw_cluster *cl, const sw__conn *c)
+{
+  double s = c->id >= 0 ? sw_cengine_speed(cl->ce, c->id) : 0.0;
+  if (s > 0)
+    return s;
+  if (c->first_speed > 0)
+    return c->first_speed;
+  double sum = 0;
+  int n = 0;
+  for (const sw__conn *o = cl->conns; o != NULL; o = o->next)
+    if (o->id >= 0 && sw_cengine_speed(cl->ce, o->id) > 0) {
+      sum += sw_cengine_speed(cl->ce, o->id);
+      n++;
+    }
+  return n ? sum / n : 0.0;
+}
+
+/* From now, c's strips are overdue after max(MIN, FACTOR x expected). */
+static void
+sw__arm_deadline(sw__conn *c)
+{
+  const sw_cluster_opts *o = &c->cl->o;
+  double wait = o->deadline_factor * c->expected_ms;
+  if (!(wait >= o->deadline_min_ms))
+    wait = o->deadline_min_ms;
+  c->deadline = sw_now_ms() + wait;
+}
+
+/* The engine's strip index that matches c's range [v0, v1), or -1. */
+static int
+sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
+{
+  int n = sw_cengine_strip_count(cl->ce);
+  for (int i = 0; i < n; i++) {
+    int a, b, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(cl->ce, i, &a, &b, &owner, &ms, &samples);
+    if (owner == c->id && (uint32_t)a == v0 && (uint32_t)b == v1)
+      return i;
+  }
+  return -1;
+}
+
+static double
+sw__expected(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
+{
+  double speed = sw__deadline_speed(cl, c);
+  int i = sw__strip_index(cl, c, v0, v1);
+  if (i < 0 || !(speed > 0))
+    return SW_CLUSTER_CALIBRATE_MS / c->cl->o.deadline_factor;   /* unknown: generous */
+  return sw_cengine_strip_cost(cl->ce, i) / speed;
+}
+
+static int
+sw__account(sw__conn *c, const sw_msgbuf *b)
+{
+  sw_cluster *cl = c->cl;
+  size_t off = 0;
+  int frames = 0;
+  while (off + SW_PROTO_HEADER_SIZE <= b->n) {
+    sw_msg_header h;
+    sw_diag d = { "" };
+    int err = sw_proto_parse_header(b->p + off, &h, &d);
+    if (!err)
+      err = sw_proto_sending(&c->pc, h.type, &d);
+    if (err) {
+      sw__drop(c, "cannot send: %s", d.msg);
+      return err;
+    }
+    if (h.type == SW_MSG_FRAME) {
+      sw_msg_frame fm;
+      if (sw_proto_decode_frame(&fm, b->p + off + SW_PROTO_HEADER_SIZE, h.length, &d) == 0) {
+        for (uint32_t k = 0; k < fm.nstrips; k++) {
+          c->pending++;
+          c->expected_ms += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
+        }
+        sw_msg_frame_free(&fm);
+        frames++;
+      }
+    }
+    off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
+  }
+  if (frames)
+    sw__arm_deadline(c);
+  return 0;
+}
+
+/* ---- connections: reading ---- */
+
+static void
+sw__alloc(uv_handle_t *h, size_t suggested, uv_buf_t *buf)
+{
+  (void)suggested;
+  sw__conn *c = h->data;
+  *buf = uv_buf_init((char *)c->rbuf, SW__READ_CHUNK);
+}
+
+/* A joined worker enters the engine (between frames only, so that it takes
+ * part from the next frame and slot ids stay fixed within a frame). */
+static void
+sw__enter(sw_cluster *cl, sw__conn *c)
+{
+  /* Calibration samples per ms into the engine's units, by the ratio seen
+   * on workers that have both. */
+  double ratio = 0;
+  int n = 0;
+  for (const sw__conn *o = cl->conns; o != NULL; o = o->next) {
+    double s = o->id >= 0 ? sw_cengine_speed(cl->ce, o->id) : 0.0;
+    if (o->frames > 0 && o->calib_speed > 0 && s > 0) {
+      ratio += s / o->calib_speed;
+      n++;
+    }
+  }
+  double speed = c->calib_speed * (n ? ratio / n : 1.0);
+  int id = sw_cengine_add_worker(cl->ce, speed);
+  if (id < 0) {
+    sw__drop(c, "the engine takes at most %d workers", SW_CENGINE_MAX_WORKERS);
+    return;
+  }
+  c->id = id;
+  c->frames = 0;
+  c->first_speed = speed;
+}
+
+static void
+sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
+{
+  sw_cluster *cl = c->cl;
+  sw_diag d = { "" };
+  static const uint8_t none[1] = { 0 };
+  sw_msg m;
+  memset(&m, 0, sizeof m);
+  double t0 = sw_now_ms();
+  if (sw_proto_decode(&m, h, payload != NULL ? payload : none, &d) != 0) {
+    sw__drop(c, "malformed %s: %s", sw_msg_name(h->type), d.msg);
+    sw_msg_free(&m);
+    return;
+  }
+  switch ((sw_msg_type)h->type) {
+  case SW_MSG_HELLO: {
+    snprintf(c->name, sizeof c->name, "%s", m.u.hello.name);
+    for (int i = 0; i < cl->nkids; i++)
+      if (!cl->kids[i].joined && strcmp(cl->kids[i].name, c->name) == 0) {
+        c->launch = i;
+        break;
+      }
+    sw_msg_challenge ch;
+    if (sw_auth_nonce(ch.nonce) != 0) {
+      sw__drop(c, "no random nonce");
+      break;
+    }
+    memcpy(c->nonce, ch.nonce, sizeof c->nonce);
+    if (sw_proto_encode_challenge(&cl->out, 0, &ch, &d) != 0) {
+      sw__drop(c, "%s", d.msg);
+      break;
+    }
+    c->state = SW__CONN_AUTH;
+    sw__send(c, &cl->out);
+    break;
+  }
+  case SW_MSG_AUTH:
+    if (sw_auth_verify(m.u.auth.mac, cl->secret, strlen(cl->secret), c->nonce, c->name) != 0) {
+      fprintf(stderr, "cluster: refusing %s (%s): wrong answer to the challenge (not our secret)\n",
+              sw__who(c), c->peer);
+      if (sw_proto_encode_empty(&cl->out, SW_MSG_AUTH_FAIL, 0, &d) == 0)
+        sw__send(c, &cl->out);
+      sw__close_after_flush(c);
+      break;
+    }
+    {
+      sw_msg_calibrate cal = { 48, 64, 64, 3, 30.0, 20.0, 0 };
+      int err = sw_proto_encode_empty(&cl->out, SW_MSG_AUTH_OK, 0, &d);
+      if (!err)
+        err = sw_msgbuf_reserve(&cl->out, cl->scene.n);
+      if (!err) {
+        memcpy(cl->out.p + cl->out.n, cl->scene.p, cl->scene.n);
+        cl->out.n += cl->scene.n;
+        err = sw_proto_encode_calibrate(&cl->out, 1, &cal, &d);
+      }
+      if (err) {
+        sw_msgbuf_clear(&cl->out);
+        sw__drop(c, "cannot send the scene: %s", d.msg[0] ? d.msg : sw_strerror(err));
+        break;
+      }
+      c->state = SW__CONN_CALIBRATE;
+      c->deadline = sw_now_ms() + SW_CLUSTER_CALIBRATE_MS;
+      sw__send(c, &cl->out);
+    }
+    break;
+  case SW_MSG_CALIBRATE_RESULT: {
+    const sw_msg_calibrate_result *res = &m.u.calibrate_result;
+    c->calib_speed = res->ms > 0 && res->samples > 0 ? (double)res->samples / res->ms : 0.0;
+    if (c->state != SW__CONN_CALIBRATE)
+      break;   /* a later calibration: the speed is the engine's by now */
+    c->state = SW__CONN_JOINED;
+    if (c->launch >= 0)
+      cl->kids[c->launch].joined = 1;
+    if (cl->in_frame)
+      cl->fs.joined++;
+    else
+      sw__enter(cl, c);
+    sw__note(cl, "worker %s (%s) joined; calibration %.0f samples/ms", sw__who(c), c->peer,
+             c->calib_speed);
+    break;
+  }
+  case SW_MSG_STRIP: {
+    if (c->id < 0 || !cl->in_frame) {
+      sw__drop(c, "STRIP for frame %u outside a frame", (unsigned)h->id);
+      break;
+    }
+    int r = sw_cengine_strip(cl->ce, c->id, h->id, &m.u.strip, &d);
+    if (r < 0) {
+      sw__drop(c, "bad strip [%u, %u) for frame %u: %s", m.u.strip.v0, m.u.strip.v1,
+               (unsigned)h->id, d.msg);
+      break;
+    }
+    cl->fs.merge_ms += sw_now_ms() - t0;
+    if (c->pending > 0) {
+      double e = sw__expected(cl, c, m.u.strip.v0, m.u.strip.v1);
+      c->pending--;
+      c->expected_ms = c->pending ? fmax(0.0, c->expected_ms - e) : 0.0;
+      sw__arm_deadline(c);
+    }
+    if (r == 1)
+      cl->frame_done = 1;
+    break;
+  }
+  case SW_MSG_HEARTBEAT:
+    break;   /* the worker's idle heartbeats; nothing to answer */
+  case SW_MSG_ERROR:
+    sw__drop(c, "worker reports error %d: %s", (int)m.u.error.code, m.u.error.text);
+    break;
+  case SW_MSG_BYE:
+    sw__drop(c, "worker said BYE");
+    break;
+  default:
+    /* sw_proto_expect lets nothing else through from a worker. */
+    sw__drop(c, "unexpected %s", sw_msg_name(h->type));
+    break;
+  }
+  sw_msg_free(&m);
+}
+
+static void
+sw__on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf)
+{
+  sw__conn *c = s->data;
+  sw_cluster *cl = c->cl;
+  if (c->state == SW__CONN_CLOSING) {
+    if (c->draining && nread < 0 && !uv_is_closing((uv_handle_t *)&c->tcp))
+      uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+    return;   /* what a closing connection sends is not read */
+  }
+  if (nread == 0)
+    return;   /* nothing read this time (EAGAIN) */
+  if (nread < 0) {
+    int partial = c->ps.hn > 0 && !c->ps.ready;
+    if (nread == UV_EOF)
+      sw__drop(c, "connection closed%s%s", partial ? " in the middle of a " : "",
+               partial ? (c->ps.have_header ? sw_msg_name(c->ps.hdr.type) : "message header") : "");
+    else
+      sw__drop(c, "read failed: %s", uv_strerror((int)nread));
+    return;
+  }
+  if (cl->in_frame) {
+    cl->fs.bytes_from += (uint64_t)nread;
+    if (c->rep >= 0)
+      cl->fs.w[c->rep].bytes_from += (uint64_t)nread;
+  }
+  const uint8_t *p = (const uint8_t *)buf->base;
+  size_t off = 0, n = (size_t)nread;
+  while (off < n && c->state != SW__CONN_CLOSING) {
+    size_t used = 0;
+    sw_diag d = { "" };
+    int r = sw_proto_stream_feed(&c->ps, p + off, n - off, &used, &d);
+    off += used;
+    if (r < 0) {
+      sw__drop(c, "%s", d.msg);
+      return;
+    }
+    if (r == 1) {
+      sw_msg_header h = c->ps.hdr;
+      sw__on_message(c, &h, c->ps.buf);
+    }
+  }
+}
+
+static void
+sw__on_connection(uv_stream_t *server, int status)
+{
+  sw_cluster *cl = server->data;
+  if (status < 0) {
+    fprintf(stderr, "cluster: accepting a connection failed: %s\n", uv_strerror(status));
+    return;
+  }
+  sw__conn *c = calloc(1, sizeof *c);
+  if (c == NULL) {
+    fprintf(stderr, "cluster: out of memory for a connection\n");
+    return;
+  }
+  c->cl = cl;
+  c->id = -1;
+  c->launch = -1;
+  c->rep = -1;
+  c->state = SW__CONN_HELLO;
+  snprintf(c->peer, sizeof c->peer, "?");
+  sw_proto_conn_init(&c->pc, SW_ROLE_COORDINATOR);
+  sw_proto_stream_init(&c->ps, SW_CLUSTER_READ_CAP, &c->pc);
+  if (uv_tcp_init(cl->loop, &c->tcp) != 0) {
+    free(c);
+    return;
+  }
+  c->tcp.data = c;
+  c->next = cl->conns;
+  cl->conns = c;
+  cl->nconns++;
+  cl->handles++;
+  int r = uv_accept(server, (uv_stream_t *)&c->tcp);
+  c->rbuf = malloc(SW__READ_CHUNK);
+  if (r != 0 || c->rbuf == NULL) {
+    fprintf(stderr, "cluster: accepting a connection failed: %s\n",
+            r ? uv_strerror(r) : "out of memory");
+    sw__close(c);
+    return;
+  }
+  struct sockaddr_storage peer;
+  int len = (int)sizeof peer;
+  if (uv_tcp_getpeername(&c->tcp, (struct sockaddr *)&peer, &len) == 0) {
+    char ip[64] = "?";
+    int port = 0;
+    if (peer.ss_family == AF_INET) {
+      uv_ip4_name((const struct sockaddr_in *)&peer, ip, sizeof ip);
+      port = ntohs(((const struct sockaddr_in *)&peer)->sin_port);
+      snprintf(c->peer, sizeof c->peer, "%s:%d", ip, port);
+    } else if (peer.ss_family == AF_INET6) {
+      uv_ip6_name((const struct sockaddr_in6 *)&peer, ip, sizeof ip);
+      port = ntohs(((const struct sockaddr_in6 *)&peer)->sin6_port);
+      snprintf(c->peer, sizeof c->peer, "[%s]:%d", ip, port);
+    }
+  }
+  if (cl->nconns > SW_CLUSTER_MAX_CONNS || cl->closing) {
+    sw__drop(c, "too many connections (%d)", cl->nconns);
+    return;
+  }
+  uv_tcp_nodelay(&c->tcp, 1);
+  c->deadline = sw_now_ms() + SW_CLUSTER_HANDSHAKE_MS;
+  if ((r = uv_read_start((uv_stream_t *)&c->tcp, sw__alloc, sw__on_read)) != 0)
+    sw__drop(c, "cannot read: %s", uv_strerror(r));
+}
+
+/* ---- children ---- */
+
+static void
+sw__reap(sw_cluster *cl, int wait)
+{
+  for (int i = 0; i < cl->nkids; i++) {
+    sw__child *k = &cl->kids[i];
+    if (k->reaped || k->pid <= 0)
+      continue;
+    int st = 0;
+    int r = sw_launch_reap(k->pid, &st, wait);
+    if (r == 0)
+      continue;
+    k->reaped = 1;
+    if (r == 1 && !cl->closing && !(WIFEXITED(st) && WEXITSTATUS(st) == 0)) {
+      char how[128];
+      sw_launch_describe(how, sizeof how, st);
+      fprintf(stderr, "cluster: worker %s (pid %ld) %s\n", k->name, (long)k->pid, how);
+    }
+  }
+}
+
+static int
+sw__kids_running(const sw_cluster *cl)
+{
+  int n = 0;
+  for (int i = 0; i < cl->nkids; i++)
+    n += !cl->kids[i].reaped;
+  return n;
+}
+
+static int
+sw__add_kid(sw_cluster *cl, pid_t pid, const char *name)
+{
+  if (cl->nkids == cl->kids_cap) {
+    int cap = cl->kids_cap ? 2 * cl->kids_cap : 16;
+    sw__child *k = realloc(cl->kids, (size_t)cap * sizeof *k);
+    if (k == NULL)
+      return SW_ENOMEM;
+    cl->kids = k;
+    cl->kids_cap = cap;
+  }
+  sw__child *k = &cl->kids[cl->nkids++];
+  memset(k, 0, sizeof *k);
+  k->pid = pid;
+  snprintf(k->name, sizeof k->name, "%s", name);
+  return 0;
+}
+
+int
+sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag)
+{
+  char name[SW_PROTO_NAME_MAX + 1];
+  int i = cl->nkids;
+  snprintf(name, sizeof name, "local#%d", i);
+  int threads = cl->o.threads;
+  if (threads <= 0) {
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    int nw = cl->o.workers > 0 ? cl->o.workers : 1;
+    threads = cores > nw ? (int)(cores / nw) : 1;
+  }
+  pid_t pid;
+  int err = sw_launch_local(&pid, cl->worker_path, cl->connect, name, threads,
+                            slow > 1 ? slow : 1.0, cl->secret, diag);
+  if (err)
+    return err;
+  if ((err = sw__add_kid(cl, pid, name)) != 0) {
+    kill(pid, SIGKILL);
+    int st;
+    sw_launch_reap(pid, &st, 1);
+    return sw_diag_set(diag, err, "cluster: out of memory");
+  }
+  return i;
+}
+
+/* ---- the timer: every deadline ---- */
+
+static void
+sw__on_tick(uv_timer_t *t)
+{
+  sw_cluster *cl = t->data;
+  double now = sw_now_ms();
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    switch (c->state) {
+    case SW__CONN_HELLO:
+    case SW__CONN_AUTH:
+      if (now > c->deadline)
+        sw__drop(c, "not authenticated within %.0f ms", SW_CLUSTER_HANDSHAKE_MS);
+      break;
+    case SW__CONN_CALIBRATE:
+      if (now > c->deadline)
+        sw__drop(c, "no calibration result within %.0f ms", SW_CLUSTER_CALIBRATE_MS);
+      break;
+    case SW__CONN_JOINED:
+      if (cl->in_frame && c->pending > 0 && now > c->deadline)
+        sw__drop(c, "%d strip%s overdue (expected %.1f ms; deadline max(%.0f ms, %g x expected))",
+                 c->pending, c->pending == 1 ? "" : "s", c->expected_ms, cl->o.deadline_min_ms,
+                 cl->o.deadline_factor);
+      break;
+    case SW__CONN_CLOSING:
+      if (c->draining && now > c->deadline && !uv_is_closing((uv_handle_t *)&c->tcp))
+        uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+      break;
+    }
+  }
+  sw__reap(cl, 0);
+}
+
+/* ---- running the loop ---- */
+
+static int
+sw__joined(const sw_cluster *cl)
+{
+  int n = 0;
+  for (const sw__conn *c = cl->conns; c != NULL; c = c->next)
+    n += c->state == SW__CONN_JOINED;
+  return n;
+}
+
+static int
+sw__handshaking(const sw_cluster *cl)
+{
+  int n = 0;
+  for (const sw__conn *c = cl->conns; c != NULL; c = c->next)
+    n += c->state == SW__CONN_HELLO || c->state == SW__CONN_AUTH ||
+         c->state == SW__CONN_CALIBRATE;
+  return n;
+}
+
+int
+sw_cluster_wait(sw_cluster *cl, int n, double ms)
+{
+  double end = sw_now_ms() + ms;
+  uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
+  while (sw__joined(cl) < n && sw_now_ms() < end) {
+    uv_run(cl->loop, UV_RUN_ONCE);
+    sw__reap(cl, 0);
+    /* Every child gone and nobody half-way: nothing more will come. */
+    if (cl->nkids > 0 && sw__kids_running(cl) == 0 && sw__handshaking(cl) == 0)
+      break;
+  }
+  uv_timer_stop(&cl->timer);
+  return sw__joined(cl);
+}
+
+int
+sw_cluster_workers(const sw_cluster *cl)
+{
+  return sw__joined(cl);
+}
+
+pid_t
+sw_cluster_pid(const sw_cluster *cl, int i)
+{
+  return i >= 0 && i < cl->nkids ? cl->kids[i].pid : -1;
+}
+
+int
+sw_cluster_worker_id(const sw_cluster *cl, int i)
+{
+  for (const sw__conn *c = cl->conns; c != NULL; c = c->next)
+    if (c->launch == i && c->state != SW__CONN_CLOSING)
+      return c->id;
+  return -1;
+}
+
+int
+sw_cluster_port(const sw_cluster *cl)
+{
+  return cl->port;
+}
+
+const char *
+sw_cluster_connect_address(const sw_cluster *cl)
+{
+  return cl->connect;
+}
+
+sw_cengine *
+sw_cluster_engine(sw_cluster *cl)
+{
+  return cl->ce;
+}
+
+/* ---- setting up ---- */
+
+int
+sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec, sw_diag *diag)
+{
+  char host[128];
+  const char *colon, *h = spec;
+  size_t hlen;
+  memset(addr, 0, sizeof *addr);
+  if (spec[0] == '[') {
+    const char *close = strchr(spec, ']');
+    if (close == NULL || close[1] != ':')
+      return sw_diag_set(diag, SW_EINVAL, "--listen: expected ADDR:PORT or [IPV6]:PORT, got '%s'",
+                         spec);
+    h = spec + 1;
+    hlen = (size_t)(close - h);
+    colon = close + 1;
+  } else {
+    colon = strrchr(spec, ':');
+    if (colon == NULL || memchr(spec, ':', (size_t)(colon - spec)) != NULL)
+      return sw_diag_set(diag, SW_EINVAL, "--listen: expected ADDR:PORT or [IPV6]:PORT, got '%s'",
+                         spec);
+    hlen = (size_t)(colon - spec);
+  }
+  if (hlen == 0 || hlen >= sizeof host)
+    return sw_diag_set(diag, SW_EINVAL, "--listen: no address in '%s'", spec);
+  memcpy(host, h, hlen);
+  host[hlen] = '\0';
+  char *end;
+  long port = strtol(colon + 1, &end, 10);
+  if (colon[1] < '0' || colon[1] > '9' || *end != '\0' || port < 0 || port > 65535)
+    return sw_diag_set(diag, SW_EINVAL, "--listen: port must be 0..65535, got '%s'", colon + 1);
+  if (uv_ip4_addr(host, (int)port, (struct sockaddr_in *)addr) == 0)
+    return 0;
+  if (uv_ip6_addr(host, (int)port, (struct sockaddr_in6 *)addr) == 0)
+    return 0;
+  return sw_diag_set(diag, SW_EINVAL,
+                     "--listen: '%s' is not a numeric IPv4 or IPv6 address (use 0.0.0.0 for "
+                     "every interface)", host);
+}
+
+/* What workers connect to: the listening address, or this machine's name
+ * when listening on every interface. */
+static int
+sw__connect_address(sw_cluster *cl, const struct sockaddr_storage *bound, sw_diag *diag)
+{
+  char ip[64] = "";
+  int wildcard = 0;
+  if (bound->ss_family == AF_INET) {
+    const struct sockaddr_in *a = (const struct sockaddr_in *)bound;
+    uv_ip4_name(a, ip, sizeof ip);
+    wildcard = a->sin_addr.s_addr == htonl(INADDR_ANY);
+  } else {
+    const struct sockaddr_in6 *a = (const struct sockaddr_in6 *)bound;
+    uv_ip6_name(a, ip, sizeof ip);
+    static const struct in6_addr any = IN6ADDR_ANY_INIT;
+    wildcard = memcmp(&a->sin6_addr, &any, sizeof any) == 0;
+  }
+  if (wildcard) {
+    char host[256];
+    if (gethostname(host, sizeof host) != 0)
+      return sw_diag_set(diag, SW_EIO, "cluster: listening on every interface, and this "
+                                       "machine's name is unknown");
+    host[sizeof host - 1] = '\0';
+    snprintf(cl->connect, sizeof cl->connect, "%s:%d", host, cl->port);
+  } else if (bound->ss_family == AF_INET6) {
+    snprintf(cl->connect, sizeof cl->connect, "[%s]:%d", ip, cl->port);
+  } else {
+    snprintf(cl->connect, sizeof cl->connect, "%s:%d", ip, cl->port);
+  }
+  return 0;
+}
+
+static void
+sw__on_handle_close(uv_handle_t *h)
+{
+  sw_cluster *cl = h->data;
+  cl->handles--;
+}
+
+static int
+sw__listen(sw_cluster *cl, sw_diag *diag)
+{
+  struct sockaddr_storage addr;
+  const char *spec = cl->o.listen ? cl->o.listen : SW_CLUSTER_DEFAULT_LISTEN;
+  int err = sw_cluster_parse_listen(&addr, spec, diag);
+  if (err)
+    return err;
+  int r = uv_tcp_init(cl->loop, &cl->listener);
+  if (r != 0)
+    return sw_diag_set(diag, SW_EIO, "cluster: %s", uv_strerror(r));
+  cl->listener.data = cl;
+  cl->have_listener = 1;
+  cl->handles++;
+  if ((r = uv_tcp_bind(&cl->listener, (const struct sockaddr *)&addr, 0)) != 0 ||
+      (r = uv_listen((uv_stream_t *)&cl->listener, 128, sw__on_connection)) != 0)
+    return sw_diag_set(diag, SW_EIO, "cluster: cannot listen on %s: %s", spec, uv_strerror(r));
+  struct sockaddr_storage bound;
+  int len = (int)sizeof bound;
+  if ((r = uv_tcp_getsockname(&cl->listener, (struct sockaddr *)&bound, &len)) != 0)
+    return sw_diag_set(diag, SW_EIO, "cluster: %s", uv_strerror(r));
+  cl->port = ntohs(bound.ss_family == AF_INET ? ((struct sockaddr_in *)&bound)->sin_port
+                                               : ((struct sockaddr_in6 *)&bound)->sin6_port);
+  return sw__connect_address(cl, &bound, diag);
+}
+
+static int
+sw__launch_all(sw_cluster *cl, int *expected, sw_diag *diag)
+{
+  int err;
+  *expected = 0;
+  if (cl->o.hosts_file != NULL) {
+    if ((err = sw_hosts_load(&cl->hosts, &cl->nhosts, cl->o.hosts_file, diag)) != 0)
+      return err;
+    const char *remote = cl->o.remote_worker ? cl->o.remote_worker
+                                             : SW_CLUSTER_DEFAULT_REMOTE_WORKER;
+    for (size_t h = 0; h < cl->nhosts; h++)
+      for (int s = 0; s < cl->hosts[h].slots; s++) {
+        pid_t pid;
+        sw_diag d = { "" };
+        if (sw_launch_ssh(&pid, &cl->hosts[h], s, remote, cl->connect, cl->o.threads,
+                          cl->secret, &d) != 0) {
+          fprintf(stderr, "cluster: cannot start a worker on %s: %s\n", cl->hosts[h].name, d.msg);
+          continue;
+        }
+        char name[SW_PROTO_NAME_MAX + 1];
+        snprintf(name, sizeof name, "%.50s#%d", cl->hosts[h].name, s);
+        if ((err = sw__add_kid(cl, pid, name)) != 0)
+          return sw_diag_set(diag, err, "cluster: out of memory");
+        (*expected)++;
+      }
+    if (*expected == 0)
+      return sw_diag_set(diag, SW_EIO, "cluster: no worker of %s could be started",
+                         cl->o.hosts_file);
+    return 0;
+  }
+  if ((err = sw_launch_worker_path(cl->worker_path, sizeof cl->worker_path, cl->o.worker_path,
+                                   diag)) != 0)
+    return err;
+  for (int i = 0; i < cl->o.workers; i++) {
+    double slow = i == cl->o.slow_index && cl->o.slow_factor > 1 ? cl->o.slow_factor : 1.0;
+    int r = sw_cluster_launch(cl, slow, diag);
+    if (r < 0)
+      return r;
+    (*expected)++;
+  }
+  return 0;
+}
+
+int
+sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
+                  const sw_cluster_opts *opts, sw_diag *diag)
+{
+  *out = NULL;
+  sw_cluster *cl = calloc(1, sizeof *cl);
+  if (cl == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  cl->loop = loop;
+  cl->r = r;
+  cl->o = *opts;
+  if (cl->o.method == SW_PARTITION_UNKNOWN)
+    cl->o.method = SW_PARTITION_WEIGHTED;
+  if (!(cl->o.join_ms > 0))
+    cl->o.join_ms = SW_CLUSTER_JOIN_MS;
+  if (!(cl->o.deadline_min_ms > 0))
+    cl->o.deadline_min_ms = SW_CLUSTER_DEADLINE_MIN_MS;
+  if (!(cl->o.deadline_factor > 0))
+    cl->o.deadline_factor = SW_CLUSTER_DEADLINE_FACTOR;
+  if (cl->o.write_cap == 0)
+    cl->o.write_cap = SW_CLUSTER_WRITE_CAP;
+  sw_msgbuf_init(&cl->scene);
+  sw_msgbuf_init(&cl->out);
+  for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
+    cl->rep_of[i] = -1;
+  /* A write to a worker that has gone must fail as EPIPE, not kill us. */
+  struct sigaction sa;
+  memset(&sa, 0, sizeof sa);
+  sa.sa_handler = SIG_IGN;
+  sigaction(SIGPIPE, &sa, NULL);
+
+  int err, expected = 0;
+  if ((err = sw_auth_init(diag)) != 0 || (err = sw_auth_make_secret(cl->secret)) != 0) {
+    err = sw_diag_set(diag, err ? err : SW_EIO, "cluster: cannot make a secret");
+    goto fail;
+  }
+  if ((err = sw_cengine_create(&cl->ce, r, cl->o.method, diag)) != 0 ||
+      (err = sw_cengine_scene(cl->ce, &cl->scene, diag)) != 0)
+    goto fail;
+  if ((err = uv_timer_init(loop, &cl->timer)) != 0) {
+    err = sw_diag_set(diag, SW_EIO, "cluster: %s", uv_strerror(err));
+    goto fail;
+  }
+  cl->timer.data = cl;
+  cl->have_timer = 1;
+  cl->handles++;
+  if ((err = sw__listen(cl, diag)) != 0 || (err = sw__launch_all(cl, &expected, diag)) != 0)
+    goto fail;
+  sw__note(cl, "listening on %s, port %d (workers connect to %s); waiting for %d worker%s",
+           cl->o.listen ? cl->o.listen : SW_CLUSTER_DEFAULT_LISTEN, cl->port, cl->connect, expected,
+           expected == 1 ? "" : "s");
+  int joined = sw_cluster_wait(cl, expected, cl->o.join_ms);
+  if (joined == 0) {
+    err = sw_diag_set(diag, SW_EIO, "cluster: none of the %d worker%s joined within %.0f ms "
+                      "(see the messages above)", expected, expected == 1 ? "" : "s",
+                      cl->o.join_ms);
+    goto fail;
+  }
+  if (joined < expected)
+    fprintf(stderr, "cluster: %d of %d workers joined within %.0f ms; going on with them\n",
+            joined, expected, cl->o.join_ms);
+  *out = cl;
+  return 0;
+fail:
+  sw_cluster_free(cl);
+  return err;
+}
+
+void
+sw_cluster_free(sw_cluster *cl)
+{
+  if (cl == NULL)
+    return;
+  cl->closing = 1;
+  sw_diag d = { "" };
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state == SW__CONN_CLOSING)
+      continue;
+    if (sw_proto_authenticated(&c->pc) &&
+        sw_proto_encode_empty(&cl->out, SW_MSG_BYE, 0, &d) == 0)
+      sw__send(c, &cl->out);
+    sw__close_after_flush(c);
+  }
+  if (cl->have_listener)
+    uv_close((uv_handle_t *)&cl->listener, sw__on_handle_close);
+  /* Give the BYEs a moment to leave, then force what is left shut. */
+  if (cl->have_timer) {
+    double end = sw_now_ms() + SW__CLOSE_GRACE_MS;
+    uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
+    while (cl->handles > 1 && sw_now_ms() < end)
+      uv_run(cl->loop, UV_RUN_ONCE);
+    uv_timer_stop(&cl->timer);
+    for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+      if (!uv_is_closing((uv_handle_t *)&c->tcp))
+        uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+    uv_close((uv_handle_t *)&cl->timer, sw__on_handle_close);
+  }
+  while (cl->handles > 0)
+    uv_run(cl->loop, UV_RUN_ONCE);
+  /* Children exit on BYE or on the closed connection. */
+  double end = sw_now_ms() + SW__REAP_GRACE_MS;
+  sw__reap(cl, 0);
+  while (sw__kids_running(cl) > 0 && sw_now_ms() < end) {
+    usleep(5000);
+    sw__reap(cl, 0);
+  }
+  for (int i = 0; i < cl->nkids; i++)
+    if (!cl->kids[i].reaped && cl->kids[i].pid > 0)
+      kill(cl->kids[i].pid, SIGKILL);
+  sw__reap(cl, 1);
+  memset(cl->secret, 0, sizeof cl->secret);
+  sw_cengine_free(cl->ce);
+  sw_msgbuf_free(&cl->scene);
+  sw_msgbuf_free(&cl->out);
+  sw_hosts_free(cl->hosts);
+  free(cl->kids);
+  free(cl);
+}
+
+/* ---- frames ---- */
+
+/* Sends every worker in the engine what it must get now for the frame. */
+static void
+sw__dispatch(sw_cluster *cl)
+{
+  cl->need_dispatch = 0;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state != SW__CONN_JOINED || c->id < 0)
+      continue;
+    /* A FRAME carries at most 64 strips; call until nothing more comes. */
+    for (;;) {
+      sw_diag d = { "" };
+      size_t n0 = cl->out.n;
+      if (sw_cengine_messages(cl->ce, c->id, &cl->out, NULL, &d) != 0) {
+        sw_msgbuf_clear(&cl->out);
+        sw__drop(c, "cannot plan its messages: %s", d.msg);
+        break;
+      }
+      if (cl->out.n == n0)
+        break;
+    }
+    if (c->state != SW__CONN_CLOSING)
+      sw__send(c, &cl->out);
+  }
+}
+
+static int
+sw__serial(sw_cluster *cl, const sw_view *view, sw_image **out, sw_diag *diag)
+{
+  if (cl->o.no_fallback)
+    return sw_diag_set(diag, SW_ECANCELED, "cluster: no worker left for frame %u",
+                       (unsigned)cl->fs.frame);
+  fprintf(stderr, "cluster: no worker left; the coordinator renders frame %u itself\n",
+          (unsigned)cl->fs.frame);
+  cl->fs.serial = 1;
+  return sw_renderer_render(cl->r, view, out, diag);
+}
+
+/* Per-worker figures from the engine's strips, and the load imbalance. */
+static void
+sw__frame_report(sw_cluster *cl)
+{
+  sw_cluster_frame_stats *fs = &cl->fs;
+  int n = sw_cengine_strip_count(cl->ce);
+  for (int i = 0; i < n; i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(cl->ce, i, &v0, &v1, &owner, &ms, &samples);
+    if (owner < 0 || owner >= SW_CENGINE_MAX_WORKERS || cl->rep_of[owner] < 0)
+      continue;
+    sw_cluster_worker_stats *w = &fs->w[cl->rep_of[owner]];
+    if (w->dropped)
+      continue;
+    w->strips++;
+    w->rows += v1 - v0;
+    w->render_ms += ms;
+    w->cost += sw_cengine_strip_cost(cl->ce, i);
+  }
+  double max = 0, sum = 0;
+  int k = 0;
+  int nrep = fs->nworkers < SW_CLUSTER_REPORT_MAX ? fs->nworkers : SW_CLUSTER_REPORT_MAX;
+  for (int i = 0; i < nrep; i++) {
+    if (fs->w[i].dropped)
+      continue;
+    max = fmax(max, fs->w[i].render_ms);
+    sum += fs->w[i].render_ms;
+    k++;
+  }
+  fs->imbalance = k > 0 && sum > 0 ? max / (sum / k) : 1.0;
+}
+
+int
+sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
+                  sw_cluster_frame_stats *st, sw_diag *diag)
+{
+  double t0 = sw_now_ms();
+  memset(&cl->fs, 0, sizeof cl->fs);
+  cl->fs.frame = ++cl->frame_id;
+  cl->fs.axis = -1;
+  cl->frame_done = 0;
+  cl->frame_err = 0;
+  /* What happened since the last frame: joins, and workers that went. */
+  uv_run(cl->loop, UV_RUN_NOWAIT);
+  sw__reap(cl, 0);
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+    if (c->state == SW__CONN_JOINED && c->id < 0)
+      sw__enter(cl, c);
+  int err = 0;
+  if (sw_cengine_alive(cl->ce) == 0) {
+    err = sw__serial(cl, view, out, diag);
+    goto done;
+  }
+  if ((err = sw_cengine_begin(cl->ce, view, cl->fs.frame, diag)) != 0)
+    goto done;
+  cl->in_frame = 1;
+  for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
+    cl->rep_of[i] = -1;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    c->rep = -1;
+    c->pending = 0;
+    c->expected_ms = 0;
+    if (c->state != SW__CONN_JOINED || c->id < 0)
+      continue;
+    if (cl->fs.nworkers < SW_CLUSTER_REPORT_MAX) {
+      c->rep = cl->fs.nworkers;
+      sw_cluster_worker_stats *w = &cl->fs.w[c->rep];
+      snprintf(w->name, sizeof w->name, "%s", c->name);
+      w->id = c->id;
+      cl->rep_of[c->id] = c->rep;
+    }
+    cl->fs.nworkers++;
+    /* Its first frame was planned on the calibration; its strips' timings
+     * replace that as they are (sw_speed_update takes a first measurement
+     * when the speed is 0).  m4 does not measure speeds: keep it. */
+    if (c->frames == 0 && cl->o.method != SW_PARTITION_M4) {
+      c->first_speed = sw_cengine_speed(cl->ce, c->id);
+      sw_cengine_set_speed(cl->ce, c->id, 0.0);
+    }
+    c->frames++;
+  }
+  sw__dispatch(cl);
+  cl->fs.plan_ms = sw_now_ms() - t0;
+  if (cl->o.frame_hook != NULL)
+    cl->o.frame_hook(cl->o.hook_arg, cl, cl->fs.frame);
+  uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
+  while (!cl->frame_done && !cl->frame_err) {
+    if (cl->need_dispatch)
+      sw__dispatch(cl);
+    if (cl->frame_done || sw_cengine_alive(cl->ce) == 0)
+      break;
+    uv_run(cl->loop, UV_RUN_ONCE);
+  }
+  uv_timer_stop(&cl->timer);
+  cl->in_frame = 0;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+    c->pending = 0;
+  if (cl->frame_err) {
+    err = sw_diag_set(diag, cl->frame_err, "%s", cl->frame_diag.msg);
+    goto done;
+  }
+  if (!cl->frame_done) {
+    err = sw__serial(cl, view, out, diag);
+    goto done;
+  }
+  double w0 = sw_now_ms();
+  if ((err = sw_cengine_finish(cl->ce, out, diag)) != 0)
+    goto done;
+  cl->fs.warp_ms = sw_now_ms() - w0;
+  sw__frame_report(cl);
+done:
+  cl->in_frame = 0;
+  cl->fs.total_ms = sw_now_ms() - t0;
+  if (cl->fs.axis < 0) {
+    sw_factor f;
+    if (sw_renderer_factor(cl->r, view, &f, NULL, NULL) == 0)
+      cl->fs.axis = f.axis;
+  }
+  if (st != NULL)
+    *st = cl->fs;
+  return err;
+}
+
+/* ---- command-line helpers ---- */
+
+int
+sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out)
+{
+  sw_partition_method m = sw_partition_method_from_name(arg);
+  if (m == SW_PARTITION_UNKNOWN) {
+    fprintf(stderr, "coordinator %s: --partition: expected m1, m2, m3, m4 or weighted, got '%s'\n",
+            cmd, arg);
+    return -1;
+  }
+  *out = m;
+  return 0;
+}
+
+int
+sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor)
+{
+  char *end;
+  long i = strtol(arg, &end, 10);
+  double f = 0;
+  int ok = arg[0] >= '0' && arg[0] <= '9' && *end == ':' && i >= 0 && i < 4096;
+  if (ok) {
+    const char *fs = end + 1;
+    f = strtod(fs, &end);
+    ok = fs[0] != '\0' && *end == '\0' && f >= 1.0 && f <= 1000.0;
+  }
+  if (!ok) {
+    fprintf(stderr, "coordinator %s: --slow-worker: expected I:F (worker index from 0, factor "
+                    "in [1, 1000]), got '%s'\n", cmd, arg);
+    return -1;
+  }
+  *index = (int)i;
+  *factor = f;
+  return 0;
+}
+
+int
+sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partition)
+{
+  int cluster = o->workers > 0 || o->hosts_file != NULL;
+  if (o->workers > 0 && o->hosts_file != NULL) {
+    fprintf(stderr, "coordinator %s: --workers and --hosts exclude each other\n", cmd);
+    return -1;
+  }
+  if (!cluster && (have_partition || o->listen != NULL || o->worker_path != NULL ||
+                   o->remote_worker != NULL || o->slow_factor > 0)) {
+    fprintf(stderr, "coordinator %s: --partition, --listen, --worker-path, --remote-worker and "
+                    "--slow-worker need --workers N or --hosts FILE\n", cmd);
+    return -1;
+  }
+  if (o->hosts_file != NULL && o->listen == NULL) {
+    fprintf(stderr, "coordinator %s: --hosts needs --listen ADDR:PORT with an address the "
+                    "hosts can reach (the default, 127.0.0.1, is this machine only)\n", cmd);
+    return -1;
+  }
+  if (o->hosts_file != NULL && o->slow_factor > 0) {
+    fprintf(stderr, "coordinator %s: --slow-worker applies to local workers (--workers) only\n",
+            cmd);
+    return -1;
+  }
+  if (o->workers > 0 && o->slow_factor > 0 && o->slow_index >= o->workers) {
+    fprintf(stderr, "coordinator %s: --slow-worker: worker %d of %d (they count from 0)\n", cmd,
+            o->slow_index, o->workers);
+    return -1;
+  }
+  if (o->listen != NULL) {
+    struct sockaddr_storage a;
+    sw_diag d = { "" };
+    if (sw_cluster_parse_listen(&a, o->listen, &d) != 0) {
+      fprintf(stderr, "coordinator %s: %s\n", cmd, d.msg);
+      return -1;
+    }
+  }
+  return 0;
+}

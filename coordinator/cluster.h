@@ -1,0 +1,147 @@
+/* cluster.h: the coordinator's cluster mode over libuv TCP.
+ *
+ * A sw_cluster listens on one TCP address, launches its workers (local
+ * processes, or over ssh from a hosts file), authenticates each connection
+ * with the shared secret (sw_auth.h), sends it the scene and measures it
+ * (CALIBRATE), and then renders frames: the transport-independent frame
+ * logic is sw_cengine's (plan, the messages each worker needs, strips
+ * merged, lost workers' strips planned again); this module moves its
+ * messages over sockets, watches every connection (malformed, oversized,
+ * out-of-order or unauthenticated input, overdue strips, a write queue over
+ * its cap: that worker is dropped and its strips replanned), and renders a
+ * frame itself when no worker is left.  The image is always the serial
+ * renderer's, bit for bit.
+ *
+ * Handles follow libuv's rules: a connection is closed explicitly and freed
+ * in its close callback; its pending writes end with UV_ECANCELED first.
+ * Everything runs on the caller's loop, and only inside sw_cluster_create,
+ * sw_cluster_wait, sw_cluster_render and sw_cluster_free.
+ */
+#ifndef SW_CLUSTER_H
+#define SW_CLUSTER_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <sys/types.h>
+
+#include <uv.h>
+
+#include "sw_cengine.h"
+#include "sw_partition.h"
+#include "sw_shearwarp.h"
+
+#define SW_CLUSTER_DEFAULT_LISTEN "127.0.0.1:0"
+/* The worker's path on a remote machine, relative to the login's home
+ * (ssh runs the command there): a checkout of shearwarp in ~/shearwarp. */
+#define SW_CLUSTER_DEFAULT_REMOTE_WORKER "shearwarp/bin/worker"
+#define SW_CLUSTER_JOIN_MS 10000.0        /* workers' time to join at start */
+#define SW_CLUSTER_HANDSHAKE_MS 5000.0    /* HELLO to AUTH, per connection */
+#define SW_CLUSTER_CALIBRATE_MS 10000.0   /* CALIBRATE to its result */
+#define SW_CLUSTER_DEADLINE_MIN_MS 1000.0 /* a worker's strips are overdue after */
+#define SW_CLUSTER_DEADLINE_FACTOR 10.0   /* max(MIN, FACTOR x expected time) */
+#define SW_CLUSTER_WRITE_CAP ((size_t)256 << 20)  /* bytes in flight per connection */
+#define SW_CLUSTER_READ_CAP ((size_t)256 << 20)   /* largest message a worker may send */
+#define SW_CLUSTER_MAX_CONNS 512          /* connections open at once */
+#define SW_CLUSTER_REPORT_MAX 64          /* workers reported per frame */
+
+typedef struct sw_cluster sw_cluster;
+
+typedef struct sw_cluster_opts {
+  sw_partition_method method;   /* m3, m4 or weighted (0: weighted) */
+  int workers;                  /* local workers to launch */
+  const char *hosts_file;       /* or: ssh to every slot of this hosts file */
+  const char *worker_path;      /* local worker binary; NULL: found beside the coordinator */
+  const char *remote_worker;    /* remote path; NULL: SW_CLUSTER_DEFAULT_REMOTE_WORKER */
+  const char *listen;           /* "ADDR:PORT"; NULL: SW_CLUSTER_DEFAULT_LISTEN */
+  int threads;                  /* each local worker's threads; 0: cores / workers, at least 1 */
+  int slow_index;               /* --slow-worker I:F: worker I (0-based launch order) */
+  double slow_factor;           /* renders F times slower; 0 or 1: none */
+  double join_ms;               /* 0: SW_CLUSTER_JOIN_MS */
+  double deadline_min_ms;       /* 0: SW_CLUSTER_DEADLINE_MIN_MS */
+  double deadline_factor;       /* 0: SW_CLUSTER_DEADLINE_FACTOR */
+  size_t write_cap;             /* 0: SW_CLUSTER_WRITE_CAP */
+  int no_fallback;              /* with no worker left, fail the frame (SW_ECANCELED) */
+  int quiet;                    /* no notes on stderr (drops are still logged) */
+  /* Tests: called once per frame after every worker's first messages are
+   * queued and before the coordinator waits for strips. */
+  void (*frame_hook)(void *arg, sw_cluster *cl, uint32_t frame);
+  void *hook_arg;
+} sw_cluster_opts;
+
+/* One worker's part in a frame. */
+typedef struct sw_cluster_worker_stats {
+  char name[SW_PROTO_NAME_MAX + 1];
+  int id;                       /* engine slot */
+  int strips, rows;             /* strips merged from it, their scanlines */
+  double render_ms;             /* its strips' render times, summed */
+  double cost;                  /* their work (sw_cengine_strip_cost) */
+  uint64_t bytes_to, bytes_from;
+  int dropped;                  /* lost during this frame */
+} sw_cluster_worker_stats;
+
+typedef struct sw_cluster_frame_stats {
+  uint32_t frame;
+  int axis;
+  int nworkers;                 /* workers planned at the start (reported: at most REPORT_MAX) */
+  sw_cluster_worker_stats w[SW_CLUSTER_REPORT_MAX];
+  int dropped;                  /* workers lost during the frame */
+  int joined;                   /* workers that joined during it (they start next frame) */
+  int serial;                   /* rendered by the coordinator itself */
+  uint64_t bytes_to, bytes_from;   /* all workers, this frame */
+  double plan_ms;               /* sw_cengine_begin and the first messages */
+  double merge_ms;              /* decoding (inflating) and merging strips */
+  double warp_ms;               /* sw_cengine_finish */
+  double total_ms;              /* request to final image */
+  double imbalance;             /* max / mean of the workers' render times */
+} sw_cluster_frame_stats;
+
+/* Listens, launches the workers and waits (up to join_ms) until they have
+ * joined: authenticated, given the scene and calibrated.  r is the
+ * coordinator's renderer (classifier, encodings, factorization, warp, and
+ * the serial fallback); it and loop outlive the cluster.  Fails when no
+ * worker joins.  On failure *out is NULL and everything is released. */
+int sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
+                      const sw_cluster_opts *opts, sw_diag *diag);
+/* BYE to every worker, closes every handle, reaps the children.  NULL is
+ * accepted. */
+void sw_cluster_free(sw_cluster *cl);
+
+/* Renders one view through the workers into *out (created or reused as
+ * sw_renderer_render does); st (may be NULL) receives the frame's figures. */
+int sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
+                      sw_cluster_frame_stats *st, sw_diag *diag);
+
+/* Launches one more local worker (slow >= 1) at the next launch index;
+ * it joins during later loop runs.  Returns the index, or an error. */
+int sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag);
+/* Runs the loop until n workers have joined or ms have passed; returns the
+ * number joined. */
+int sw_cluster_wait(sw_cluster *cl, int n, double ms);
+/* Workers joined (taking part in frames, or about to). */
+int sw_cluster_workers(const sw_cluster *cl);
+/* The process of launch index i (ssh's for a remote worker), or -1. */
+pid_t sw_cluster_pid(const sw_cluster *cl, int i);
+/* The engine slot of launch index i's connection, or -1 when not joined. */
+int sw_cluster_worker_id(const sw_cluster *cl, int i);
+/* The port listened on, and the address workers are told to connect to. */
+int sw_cluster_port(const sw_cluster *cl);
+const char *sw_cluster_connect_address(const sw_cluster *cl);
+sw_cengine *sw_cluster_engine(sw_cluster *cl);
+
+/* "ADDR:PORT" (ADDR an IPv4 address, or an IPv6 one in brackets) into
+ * addr; SW_EINVAL with the reason otherwise. */
+int sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec,
+                            sw_diag *diag);
+
+/* Command-line helpers shared by render and bench; each returns 0, or -1
+ * after printing "coordinator CMD: --OPT: what is wrong" (exit status 2). */
+/* --partition: m3, m4 or weighted (m1 and m2: "not available in this build
+ * yet"). */
+int sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out);
+/* --slow-worker I:F: worker I (0-based) renders F times slower, F in [1, 1000]. */
+int sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor);
+/* Checks the cluster options together (--workers or --hosts, not both; the
+ * options that need one of them). */
+int sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partition);
+
+#endif

@@ -1,0 +1,525 @@
+/* test_cluster.c: the cluster over real sockets on localhost.
+ *
+ * The coordinator's cluster (coordinator/cluster.c, with launch.c and
+ * hosts.c, compiled in directly: the test binaries link only libshearwarp)
+ * listens on 127.0.0.1 port 0 and forks real workers from $SW_BIN/worker
+ * (tests/run.sh sets SW_BIN).  Every image must be the serial renderer's bit
+ * for bit: for 1-8 workers and each sheared method, with a worker slowed,
+ * killed between frames or during one, stopped (overdue strips), with every
+ * worker gone, with a worker joining mid-orbit, with a wrong secret and
+ * with garbage on the port.
+ */
+#ifndef _GNU_SOURCE
+#define _GNU_SOURCE   /* launch.c's pipe2 */
+#endif
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <arpa/inet.h>
+#include <errno.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "../coordinator/launch.c"
+#include "../coordinator/hosts.c"
+#include "../coordinator/cluster.c"
+
+#include "sw_test.h"
+
+typedef struct {
+  sw_volume *vol;
+  sw_tf *tf;
+  sw_renderer *serial, *coord;
+  uv_loop_t loop;
+  sw_cluster *cl;
+} fixture;
+
+static char worker_path[4096];
+
+/* $SW_BIN/worker, or the test is skipped (run it through `make test`). */
+static const char *
+find_worker(void)
+{
+  const char *bin = getenv("SW_BIN");
+  snprintf(worker_path, sizeof worker_path, "%s/worker", bin != NULL ? bin : "bin");
+  struct stat sb;
+  if (stat(worker_path, &sb) != 0 || !(sb.st_mode & S_IXUSR)) {
+    print_message("  no worker at %s (set SW_BIN); skipped\n", worker_path);
+    skip();
+  }
+  return worker_path;
+}
+
+static void
+fixture_scene_stop(fixture *fx, size_t n, int shade, int substeps, double stop_alpha)
+{
+  memset(fx, 0, sizeof *fx);
+  sw_diag d = { "" };
+  assert_int_equal(sw_volume_phantom(&fx->vol, n, &d), 0);
+  const char *t = "0 0 0 0 0\n30 0 0.2 0.3 0.9\n60 0.1 1 0.7 0.3\n255 0.6 1 1 1\n";
+  assert_int_equal(sw_tf_parse(&fx->tf, t, strlen(t), "t.tf", &d), 0);
+  sw_render_opts o = { .shade = shade, .substeps = substeps, .supersample = 1.5, .threads = 1,
+                       .stop_alpha = stop_alpha };
+  assert_int_equal(sw_renderer_create(&fx->serial, fx->vol, fx->tf, &o, &d), 0);
+  assert_int_equal(sw_renderer_create(&fx->coord, fx->vol, fx->tf, &o, &d), 0);
+  assert_int_equal(uv_loop_init(&fx->loop), 0);
+}
+
+static void
+fixture_scene(fixture *fx, size_t n, int shade, int substeps)
+{
+  fixture_scene_stop(fx, n, shade, substeps, 0.0);
+}
+
+static void
+fixture_start(fixture *fx, sw_cluster_opts *o)
+{
+  sw_diag d = { "" };
+  o->worker_path = find_worker();
+  o->quiet = 1;
+  if (o->threads == 0)
+    o->threads = 1;
+  if (sw_cluster_create(&fx->cl, &fx->loop, fx->coord, o, &d) != 0)
+    fail_msg("cluster: %s", d.msg);
+  assert_int_equal(sw_cluster_workers(fx->cl), o->workers);
+}
+
+static void
+fixture_free(fixture *fx)
+{
+  sw_cluster_free(fx->cl);
+  fx->cl = NULL;
+  /* Every handle was closed (and freed in its close callback). */
+  assert_int_equal(uv_loop_close(&fx->loop), 0);
+  sw_renderer_free(fx->serial);
+  sw_renderer_free(fx->coord);
+  sw_tf_free(fx->tf);
+  sw_volume_free(fx->vol);
+}
+
+/* One frame through the cluster, checked against the serial renderer. */
+static void
+frame_ok(fixture *fx, const sw_view *v, sw_cluster_frame_stats *st)
+{
+  sw_diag d = { "" };
+  sw_image *img = NULL, *ref = NULL;
+  sw_cluster_frame_stats local;
+  if (sw_cluster_render(fx->cl, v, &img, st ? st : &local, &d) != 0)
+    fail_msg("render: %s", d.msg);
+  assert_int_equal(sw_renderer_render(fx->serial, v, &ref, &d), 0);
+  assert_int_equal(img->width, ref->width);
+  assert_int_equal(img->height, ref->height);
+  assert_int_equal(img->channels, ref->channels);
+  assert_memory_equal(ref->px, img->px,
+                      sizeof(float) * (size_t)img->width * (size_t)img->height * (size_t)img->channels);
+  sw_image_free(img);
+  sw_image_free(ref);
+}
+
+static void
+test_bit_identical(void **state)
+{
+  (void)state;
+  const int counts[] = { 1, 2, 3, 4, 5, 8 };
+  const sw_partition_method methods[] = { SW_PARTITION_M3, SW_PARTITION_M4, SW_PARTITION_WEIGHTED };
+  const double views[][2] = { { 30, 20 }, { 135, -50 }, { 45, 90 } };
+  for (size_t mi = 0; mi < 3; mi++) {
+    for (size_t ci = 0; ci < 6; ci++) {
+      fixture fx;
+      fixture_scene(&fx, 40, (int)(ci % 2), ci == 5 ? 2 : 1);
+      sw_cluster_opts o = { .method = methods[mi], .workers = counts[ci] };
+      fixture_start(&fx, &o);
+      for (size_t vi = 0; vi < 3; vi++) {
+        sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
+        sw_cluster_frame_stats st;
+        frame_ok(&fx, &v, &st);
+        assert_int_equal(st.serial, 0);
+        assert_int_equal(st.dropped, 0);
+        assert_int_equal(st.nworkers, counts[ci]);
+        int rows = 0;
+        uint64_t to = 0, from = 0;
+        for (int k = 0; k < st.nworkers; k++) {
+          rows += st.w[k].rows;
+          to += st.w[k].bytes_to;
+          from += st.w[k].bytes_from;
+        }
+        assert_true(rows > 0);
+        assert_true(to == st.bytes_to && to > 0);
+        assert_true(from == st.bytes_from && from > 0);
+        assert_true(st.imbalance >= 1.0);
+        assert_true(st.total_ms >= st.warp_ms);
+      }
+      fixture_free(&fx);
+    }
+  }
+}
+
+/* m1 (slice partition, power-of-two counts) and m2 (volume partition) over
+ * sockets: partial images composited with "over" agree to 1e-6 with the
+ * serial renderer without early ray termination. */
+static void
+test_partial_methods(void **state)
+{
+  (void)state;
+  const int counts[] = { 1, 2, 3, 4, 5, 8 };
+  const double views[][2] = { { 30, 20 }, { 135, -50 }, { 45, 90 } };
+  for (int mi = 0; mi < 2; mi++) {
+    sw_partition_method method = mi == 0 ? SW_PARTITION_M1 : SW_PARTITION_M2;
+    for (size_t ci = 0; ci < 6; ci++) {
+      if (method == SW_PARTITION_M1 && (counts[ci] & (counts[ci] - 1)) != 0)
+        continue;
+      fixture fx;
+      fixture_scene_stop(&fx, 40, (int)(ci % 2), 1, 1.0);
+      sw_cluster_opts o = { .method = method, .workers = counts[ci] };
+      fixture_start(&fx, &o);
+      double worst = 0.0;
+      for (size_t vi = 0; vi < 3; vi++) {
+        sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
+        sw_diag d = { "" };
+        sw_image *img = NULL, *ref = NULL;
+        sw_cluster_frame_stats st;
+        if (sw_cluster_render(fx.cl, &v, &img, &st, &d) != 0)
+          fail_msg("render: %s", d.msg);
+        assert_int_equal(sw_renderer_render(fx.serial, &v, &ref, &d), 0);
+        for (int i = 0; i < img->width * img->height * img->channels; i++) {
+          double e = fabs((double)img->px[i] - (double)ref->px[i]);
+          worst = e > worst ? e : worst;
+        }
+        sw_image_free(img);
+        sw_image_free(ref);
+      }
+      print_message("  %s, %d workers: largest difference %.2g\n", sw_partition_method_name(method),
+                    counts[ci], worst);
+      assert_true(worst <= 1e-6);
+      fixture_free(&fx);
+    }
+  }
+}
+
+/* One worker of two renders 2x slower: once the speeds are measured,
+ * weighted strips carry work in proportion to speed, within 10%.  The work
+ * (sw_cengine_strip_cost) counts samples without early ray termination, so
+ * this test turns it off: with it, the time per counted sample differs from
+ * strip to strip, and strips balanced in time (what weighted aims at, the
+ * imbalance figure) are not exactly balanced in counted work. */
+static void
+test_heterogeneous(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene_stop(&fx, 96, 0, 1, 1.0);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 2, .slow_index = 1,
+                        .slow_factor = 2.0 };
+  fixture_start(&fx, &o);
+  sw_view v = { 30, 20, 160, 160, 1.0 };
+  sw_cluster_frame_stats st;
+  /* Frames 2..9: their median share, so that one frame disturbed by the
+   * machine's other load does not decide.  planned: the share the speeds
+   * measured so far ask for (what the partition must honour); ideal: 2/3. */
+  double shares[8], planned[8];
+  int n = 0;
+  for (int f = 0; f < 10; f++) {
+    v.azimuth = 30 + f;
+    int fast = sw_cluster_worker_id(fx.cl, 0), slow = sw_cluster_worker_id(fx.cl, 1);
+    double sf = sw_cengine_speed(sw_cluster_engine(fx.cl), fast);
+    double ss = sw_cengine_speed(sw_cluster_engine(fx.cl), slow);
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.nworkers, 2);
+    double cost[2] = { 0, 0 };
+    for (int k = 0; k < 2; k++)
+      cost[st.w[k].id == fast ? 0 : 1] += st.w[k].cost;
+    double share = cost[0] / (cost[0] + cost[1]);
+    print_message("  frame %d: fast worker's share of the work %.3f (ideal 0.667, measured "
+                  "speeds ask %.3f), imbalance %.2f\n", f, share, sf / (sf + ss), st.imbalance);
+    if (f >= 2) {
+      planned[n] = share / (sf / (sf + ss));
+      shares[n++] = share;
+    }
+  }
+  for (int i = 1; i < n; i++)
+    for (int j = i; j > 0 && shares[j - 1] > shares[j]; j--) {
+      double t = shares[j];
+      shares[j] = shares[j - 1];
+      shares[j - 1] = t;
+    }
+  double med = 0.5 * (shares[n / 2 - 1] + shares[n / 2]);
+  print_message("  median share %.3f\n", med);
+  for (int i = 0; i < n; i++)
+    assert_true(planned[i] > 0.9 && planned[i] < 1.1);
+  double load[1] = { 0 };
+  long cores = sysconf(_SC_NPROCESSORS_ONLN);
+  if (getloadavg(load, 1) == 1 && load[0] > (double)cores) {
+    /* Other jobs on the machine distort the wall-clock speeds (the slowed
+     * worker sleeps, the other competes): the 2:1 check needs a quiet box. */
+    print_message("  load average %.1f on %ld cores: the check against the true 2:1 speeds "
+                  "is skipped\n", load[0], cores);
+  } else {
+    assert_true(med > 0.667 * 0.9 && med < 0.667 * 1.1);
+  }
+  fixture_free(&fx);
+}
+
+static void
+kill_and_reap(fixture *fx, int i, int sig)
+{
+  pid_t pid = sw_cluster_pid(fx->cl, i);
+  assert_true(pid > 0);
+  assert_int_equal(kill(pid, sig), 0);
+}
+
+static void
+test_kill_between_frames(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 1, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 3 };
+  fixture_start(&fx, &o);
+  sw_view v = { 70, 10, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.nworkers, 3);
+  kill_and_reap(&fx, 1, SIGKILL);
+  usleep(20000);
+  for (int f = 0; f < 3; f++) {
+    v.azimuth += 5;
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.serial, 0);
+  }
+  assert_int_equal(st.nworkers, 2);
+  assert_int_equal(sw_cluster_workers(fx.cl), 2);
+  fixture_free(&fx);
+}
+
+typedef struct {
+  fixture *fx;
+  int victim, sig;
+  uint32_t frame;
+} hook_ctx;
+
+static void
+kill_hook(void *arg, sw_cluster *cl, uint32_t frame)
+{
+  hook_ctx *h = arg;
+  if (frame != h->frame)
+    return;
+  assert_int_equal(kill(sw_cluster_pid(cl, h->victim), h->sig), 0);
+}
+
+/* SIGKILL during a frame: the worker has its FRAME (slowed, so it is still
+ * rendering); its strips are planned again over the others. */
+static void
+test_kill_during_frame(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 0, 1);
+  hook_ctx h = { &fx, 2, SIGKILL, 2 };
+  /* m3 gives the slowed worker its third of the scanlines whatever its
+   * speed, so it is still rendering when it dies. */
+  sw_cluster_opts o = { .method = SW_PARTITION_M3, .workers = 3, .slow_index = 2,
+                        .slow_factor = 50.0, .frame_hook = kill_hook, .hook_arg = &h };
+  fixture_start(&fx, &o);
+  sw_view v = { 200, -20, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  v.azimuth += 3;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.nworkers, 3);
+  assert_int_equal(st.dropped, 1);
+  assert_int_equal(st.serial, 0);
+  v.azimuth += 3;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.nworkers, 2);
+  fixture_free(&fx);
+}
+
+/* SIGSTOP during a frame: nothing closes, the strips are overdue after the
+ * deadline (here 200 ms) and are planned again. */
+static void
+test_hung_worker(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 0, 1);
+  hook_ctx h = { &fx, 0, SIGSTOP, 2 };
+  sw_cluster_opts o = { .method = SW_PARTITION_M4, .workers = 2, .deadline_min_ms = 200,
+                        .slow_index = 0, .slow_factor = 50.0, .frame_hook = kill_hook, .hook_arg = &h };
+  fixture_start(&fx, &o);
+  sw_view v = { 10, 40, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  v.azimuth += 2;
+  frame_ok(&fx, &v, &st);
+  print_message("  frame with a stopped worker: %.0f ms\n", st.total_ms);
+  assert_int_equal(st.dropped, 1);
+  assert_true(st.total_ms >= 200 && st.total_ms < 2000);
+  kill(sw_cluster_pid(fx.cl, 0), SIGKILL);
+  kill(sw_cluster_pid(fx.cl, 0), SIGCONT);
+  fixture_free(&fx);
+}
+
+/* Every worker gone: the coordinator renders the frame itself. */
+static void
+test_all_gone(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 1, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_M4, .workers = 2 };
+  fixture_start(&fx, &o);
+  sw_view v = { 300, 5, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  kill_and_reap(&fx, 0, SIGKILL);
+  kill_and_reap(&fx, 1, SIGKILL);
+  usleep(20000);
+  v.azimuth += 4;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.serial, 1);
+  fixture_free(&fx);
+}
+
+/* A worker launched mid-orbit joins while frames go on and takes part from
+ * a later frame; a restarted (relaunched) worker after a kill as well. */
+static void
+test_join_mid_orbit(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 0, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 2 };
+  fixture_start(&fx, &o);
+  sw_view v = { 0, 15, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  sw_diag d = { "" };
+  assert_true(sw_cluster_launch(fx.cl, 1.0, &d) == 2);
+  int f = 0;
+  do {
+    v.azimuth += 1;
+    frame_ok(&fx, &v, &st);
+    usleep(2000);
+  } while (st.nworkers < 3 && ++f < 500);
+  print_message("  the new worker took part from frame %u\n", (unsigned)st.frame);
+  assert_int_equal(st.nworkers, 3);
+  kill_and_reap(&fx, 0, SIGKILL);
+  assert_true(sw_cluster_launch(fx.cl, 1.0, &d) == 3);
+  f = 0;
+  int saw2 = 0;
+  do {
+    v.azimuth += 1;
+    frame_ok(&fx, &v, &st);
+    saw2 |= st.nworkers == 2;
+    usleep(2000);
+  } while ((!saw2 || st.nworkers < 3) && ++f < 500);
+  assert_int_equal(st.nworkers, 3);
+  fixture_free(&fx);
+}
+
+/* A worker with the wrong secret is refused; garbage on the port, before
+ * and in place of a handshake, closes that connection; neither disturbs a
+ * frame. */
+static void
+test_intruders(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 0, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 1 };
+  fixture_start(&fx, &o);
+  sw_diag d = { "" };
+  pid_t pid;
+  char conn[64];
+  snprintf(conn, sizeof conn, "127.0.0.1:%d", sw_cluster_port(fx.cl));
+  assert_int_equal(sw_launch_local(&pid, worker_path, conn, "intruder", 1, 1.0,
+                                   "not-the-secret", &d), 0);
+  /* A raw socket sending garbage, and one sending a valid header of a
+   * message that may not come first. */
+  int fds[2];
+  for (int i = 0; i < 2; i++) {
+    fds[i] = socket(AF_INET, SOCK_STREAM, 0);
+    assert_true(fds[i] >= 0);
+    struct sockaddr_in a;
+    memset(&a, 0, sizeof a);
+    a.sin_family = AF_INET;
+    a.sin_port = htons((uint16_t)sw_cluster_port(fx.cl));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    assert_int_equal(connect(fds[i], (struct sockaddr *)&a, sizeof a), 0);
+  }
+  static const char junk[] = "GET / HTTP/1.0\r\n\r\n";
+  assert_true(write(fds[0], junk, sizeof junk - 1) > 0);
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_msg_strip s = { 0, 1, 1, 1, 0.0, 0, (float[]){ 0.5f } };
+  assert_int_equal(sw_proto_encode_strip(&b, 1, &s, 1, &d), 0);
+  assert_true(write(fds[1], b.p, b.n) == (ssize_t)b.n);
+  sw_msgbuf_free(&b);
+  /* The worker is refused (it exits 1); the sockets are closed. */
+  assert_int_equal(sw_cluster_wait(fx.cl, 2, 1500), 1);
+  int status;
+  assert_int_equal(sw_launch_reap(pid, &status, 1), 1);
+  assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 1);
+  for (int i = 0; i < 2; i++) {
+    char c;
+    ssize_t r;
+    do
+      r = read(fds[i], &c, 1);
+    while (r < 0 && errno == EINTR);
+    assert_true(r == 0 || (r < 0 && errno == ECONNRESET));
+    close(fds[i]);
+  }
+  sw_view v = { 33, 33, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.nworkers, 1);
+  fixture_free(&fx);
+}
+
+static void
+test_parse_listen(void **state)
+{
+  (void)state;
+  struct sockaddr_storage a;
+  sw_diag d = { "" };
+  assert_int_equal(sw_cluster_parse_listen(&a, "127.0.0.1:0", &d), 0);
+  assert_int_equal(a.ss_family, AF_INET);
+  assert_int_equal(sw_cluster_parse_listen(&a, "0.0.0.0:7700", &d), 0);
+  assert_int_equal(ntohs(((struct sockaddr_in *)&a)->sin_port), 7700);
+  assert_int_equal(sw_cluster_parse_listen(&a, "[::1]:9", &d), 0);
+  assert_int_equal(a.ss_family, AF_INET6);
+  assert_int_equal(sw_cluster_parse_listen(&a, "127.0.0.1", &d), SW_EINVAL);
+  assert_int_equal(sw_cluster_parse_listen(&a, "127.0.0.1:70000", &d), SW_EINVAL);
+  assert_int_equal(sw_cluster_parse_listen(&a, "localhost:80", &d), SW_EINVAL);
+  assert_int_equal(sw_cluster_parse_listen(&a, "::1:80", &d), SW_EINVAL);
+  assert_int_equal(sw_cluster_parse_listen(&a, ":80", &d), SW_EINVAL);
+  assert_int_equal(sw_cluster_parse_listen(&a, "1.2.3.4:-1", &d), SW_EINVAL);
+}
+
+int
+main(void)
+{
+  const struct CMUnitTest tests[] = {
+    cmocka_unit_test(test_parse_listen),
+    cmocka_unit_test(test_bit_identical),
+    cmocka_unit_test(test_partial_methods),
+    cmocka_unit_test(test_heterogeneous),
+    cmocka_unit_test(test_kill_between_frames),
+    cmocka_unit_test(test_kill_during_frame),
+    cmocka_unit_test(test_hung_worker),
+    cmocka_unit_test(test_all_gone),
+    cmocka_unit_test(test_join_mid_orbit),
+    cmocka_unit_test(test_intruders),
+  };
+  return cmocka_run_group_tests_name("cluster (sockets)", tests, NULL, NULL);
+}
