@@ -80,6 +80,8 @@ typedef struct sw__child {
   pid_t pid;
   int reaped;
   int joined;
+  int local;        /* launched here (sw_cluster_launch), so it can be respawned */
+  double slow;
   char name[SW_PROTO_NAME_MAX + 1];
 } sw__child;
 
@@ -695,6 +697,17 @@ sw__reap(sw_cluster *cl, int wait)
       sw_launch_describe(how, sizeof how, st);
       fprintf(stderr, "cluster: worker %s (pid %ld) %s\n", k->name, (long)k->pid, how);
     }
+    if (cl->o.respawn && k->local && !cl->closing) {
+      /* A lost local worker is started again; it authenticates and takes
+       * part from the next frame like any joining worker. */
+      double slow = k->slow;
+      sw_diag d = { "" };
+      if (sw_cluster_launch(cl, slow, &d) < 0)
+        fprintf(stderr, "cluster: cannot respawn a worker: %s\n", d.msg);
+      else if (!cl->o.quiet)
+        fprintf(stderr, "cluster: worker respawned\n");
+      k = &cl->kids[i];   /* the array may have moved */
+    }
   }
 }
 
@@ -748,6 +761,8 @@ sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag)
     sw_launch_reap(pid, &st, 1);
     return sw_diag_set(diag, err, "cluster: out of memory");
   }
+  cl->kids[i].local = 1;
+  cl->kids[i].slow = slow > 1 ? slow : 1.0;
   return i;
 }
 

@@ -61,6 +61,7 @@ typedef struct sw_cluster_opts {
   double deadline_factor;       /* 0: SW_CLUSTER_DEADLINE_FACTOR */
   size_t write_cap;             /* 0: SW_CLUSTER_WRITE_CAP */
   int no_fallback;              /* with no worker left, fail the frame (SW_ECANCELED) */
+  int respawn;                  /* start a lost local worker again (soak runs, long orbits) */
   int quiet;                    /* no notes on stderr (drops are still logged) */
   /* Tests: called once per frame after every worker's first messages are
    * queued and before the coordinator waits for strips. */

@@ -91,6 +91,7 @@ static const char sw__bench_help[] =
   "  --worker-path PATH  the local worker binary (default: worker beside coordinator)\n"
   "  --remote-worker P   the worker on the hosts, default " SW_CLUSTER_DEFAULT_REMOTE_WORKER "\n"
   "  --slow-worker I:F   local worker I renders F times slower (heterogeneous tests)\n"
+  "  --respawn           start a lost local worker again (long runs, soak tests)\n"
   "  (--threads K is then each worker's threads, default cores / N)\n"
   "Output:\n"
   "  --json              one JSON object per frame and a summary object on stdout\n"
@@ -103,7 +104,7 @@ enum {
   OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN, OPT_MAXVOX, OPT_THREADS, OPT_SUPER,
   OPT_SUBSTEPS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_CACHE, OPT_NOREF, OPT_VOLPACK,
   OPT_SWEEP, OPT_CSV, OPT_PLOT, OPT_JSON, OPT_QUIET, OPT_WORKERS, OPT_HOSTS, OPT_PARTITION,
-  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_HELP
+  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_RESPAWN, OPT_HELP
 };
 
 static const struct option sw__bench_opts[] = {
@@ -140,6 +141,7 @@ static const struct option sw__bench_opts[] = {
   { "worker-path", required_argument, NULL, OPT_WORKER_PATH },
   { "remote-worker", required_argument, NULL, OPT_REMOTE_WORKER },
   { "slow-worker", required_argument, NULL, OPT_SLOW_WORKER },
+  { "respawn", no_argument, NULL, OPT_RESPAWN },
   { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
@@ -291,6 +293,9 @@ sw__parse(int argc, char **argv, sw__bench_args *a)
     case OPT_LISTEN: a->cluster.listen = arg; break;
     case OPT_WORKER_PATH: a->cluster.worker_path = arg; break;
     case OPT_REMOTE_WORKER: a->cluster.remote_worker = arg; break;
+    case OPT_RESPAWN:
+      a->cluster.respawn = 1;
+      break;
     case OPT_SLOW_WORKER:
       if (sw_cluster_cli_slow(cmd, arg, &a->cluster.slow_index, &a->cluster.slow_factor)) return -1;
       break;
@@ -416,6 +421,19 @@ sw__peak_rss_bytes(void)
   if (getrusage(RUSAGE_SELF, &ru) != 0)
     return 0.0;
   return (double)ru.ru_maxrss * 1024.0;   /* Linux reports KiB */
+}
+
+/* Resident memory now (not the peak): flat over a long run, or a leak. */
+static double
+sw__rss_bytes(void)
+{
+  FILE *f = fopen("/proc/self/statm", "r");
+  long pages = 0, resident = 0;
+  if (f == NULL)
+    return 0.0;
+  int n = fscanf(f, "%ld %ld", &pages, &resident);
+  fclose(f);
+  return n == 2 ? (double)resident * (double)sysconf(_SC_PAGESIZE) : 0.0;
 }
 
 static double
@@ -1317,6 +1335,7 @@ typedef struct sw__cframe {
   double serial_ms, ms;     /* ms: request to image, as the caller sees it */
   sw_image_error err;
   sw_cluster_frame_stats st;
+  double rss;               /* the coordinator's resident memory after the frame */
 } sw__cframe;
 
 /* Bytes of the whole classified volume for an axis as the cluster sends it:
@@ -1429,6 +1448,7 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
                    simg->channels == cimg->channels &&
                    memcmp(simg->px, cimg->px, np * sizeof(float)) == 0;
     identical += f->identical;
+    f->rss = sw__rss_bytes();
     f->err = (sw_image_error){ NAN, NAN, NAN };
     if (c->refs != NULL && (err = sw_image_compare(cimg, c->refs[i], &f->err, d)) != 0)
       goto done;
@@ -1480,12 +1500,12 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
              "\"width\":%d,\"height\":%d,\"axis\":%d,\"ms\":%.3f,\"serial_ms\":%.3f,"
              "\"request_ms\":%.3f,\"plan_ms\":%.3f,\"merge_ms\":%.3f,\"warp_ms\":%.3f,"
              "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"identical\":%s,"
-             "\"dropped\":%d,\"serial_fallback\":%s",
+             "\"dropped\":%d,\"serial_fallback\":%s,\"rss_bytes\":%.0f",
              i, f->view.azimuth, f->view.elevation, f->view.width, f->view.height, f->axis,
              f->ms, f->serial_ms, f->st.total_ms, f->st.plan_ms, f->st.merge_ms, f->st.warp_ms,
              f->st.imbalance, (unsigned long long)f->st.bytes_to,
              (unsigned long long)f->st.bytes_from, f->identical ? "true" : "false",
-             f->st.dropped, f->st.serial ? "true" : "false");
+             f->st.dropped, f->st.serial ? "true" : "false", f->rss);
       sw__json_num(stdout, "volume_share",
                    vol_bytes[f->axis] ? (double)f->st.bytes_to / (double)vol_bytes[f->axis] : NAN,
                    "%.6f");
@@ -1522,9 +1542,11 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
            imb_max, merge_med, (unsigned long long)first.bytes_to, to_med, to_sum / n,
            from_sum / n, vol_bytes[0], vol_bytes[1], vol_bytes[2], share_all);
     sw__json_num(stdout, "volume_share_same_axis", share_steady, "%.6f");
+    /* frame_record_bytes: what this benchmark keeps per frame for its report,
+     * which the resident memory grows by over an orbit. */
     printf(",\"identical_frames\":%d,\"serial_fallback_frames\":%d,\"dropped\":%d,"
-           "\"peak_rss_bytes\":%.0f",
-           identical, serial_frames, drops, sw__peak_rss_bytes());
+           "\"peak_rss_bytes\":%.0f,\"frame_record_bytes\":%zu",
+           identical, serial_frames, drops, sw__peak_rss_bytes(), sizeof(sw__cframe));
     if (c->refs != NULL) {
       for (int i = 0; i < n; i++)
         tmp[i] = fr[i].err.psnr;

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Soak: an orbit of FRAMES views (default 1000) on 4 local workers with
+# --respawn, killing one worker (SIGKILL) every KILL_EVERY seconds while it
+# runs.  Reports frames rendered, frames bit-identical to the serial
+# renderer, drops, and the coordinator's resident memory at the first and
+# the last frame (one JSON object per frame goes to build/soak.jsonl).
+set -u
+frames=${FRAMES:-1000}
+every=${KILL_EVERY:-0.8}
+data=${SHEARWARP_DATA:-../shared/data}
+vol=${VOLUME:-phantom:64}
+out=build/soak.jsonl
+mkdir -p build
+bin/coordinator bench --volume "$vol" --tf ramp --size 128x128 --views "$frames" \
+  --workers 4 --respawn --no-reference --json --quiet > "$out" 2> build/soak.err &
+bench=$!
+kills=0
+sleep 0.5
+while kill -0 "$bench" 2>/dev/null; do
+  victim=$(pgrep -P "$bench" -f 'worker' | shuf -n 1)
+  if [ -n "$victim" ]; then
+    kill -KILL "$victim" 2>/dev/null && kills=$((kills + 1))
+  fi
+  sleep "$every"
+done
+wait "$bench"
+rc=$?
+python3 - "$out" "$kills" "$rc" <<'PY'
+import json, sys
+path, kills, rc = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+frames = [json.loads(l) for l in open(path) if l.strip()]
+fr = [f for f in frames if f.get("type") == "frame"]
+ident = sum(1 for f in fr if f.get("identical"))
+drops = sum(f.get("dropped", 0) for f in fr)
+rss = [f["rss_bytes"] for f in fr if "rss_bytes" in f]
+summary = [f for f in frames if f.get("type") == "summary"]
+rec = summary[0].get("frame_record_bytes", 0) if summary else 0
+# The benchmark keeps a report record per frame; take it out to see the
+# coordinator's own memory.
+own = [r - i * rec for i, r in enumerate(rss)]
+print(json.dumps({"exit": rc, "frames": len(fr), "identical": ident, "kills": kills,
+                  "dropped": drops,
+                  "rss_first_mib": round(rss[0] / 1048576, 1) if rss else None,
+                  "rss_last_mib": round(rss[-1] / 1048576, 1) if rss else None,
+                  "rss_max_mib": round(max(rss) / 1048576, 1) if rss else None,
+                  "own_first_mib": round(own[0] / 1048576, 1) if own else None,
+                  "own_last_mib": round(own[-1] / 1048576, 1) if own else None}))
+PY
