@@ -361,19 +361,9 @@ sw_volume_read_metaimage(sw_volume **out, const char *path,
   const char *src = path;
   FILE *in = f;
   if (h.data_file != NULL) {
-    rc = sw__path_beside(&data_path, path, h.data_file, diag);
+    rc = sw__open_data_file(&data_path, &df, path, h.data_file, h.line[SW__MF_DATA_FILE], "ElementDataFile", diag);
     if (rc != 0)
       goto done;
-    rc = sw__open(&df, data_path, "data file", diag);
-    if (rc != 0) {
-      char msg[sizeof diag->msg];
-      if (diag != NULL) {
-        memcpy(msg, diag->msg, sizeof msg);
-        sw_diag_set(diag, rc, "%s:%d: ElementDataFile: %s", path,
-                    h.line[SW__MF_DATA_FILE], msg);
-      }
-      goto done;
-    }
     src = data_path;
     in = df;
   }

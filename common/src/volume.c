@@ -715,3 +715,19 @@ sw__volume_load_payload(sw_volume **out, FILE *f, const char *path,
   *out = v;
   return 0;
 }
+
+int
+sw__open_data_file(char **data_path, FILE **f, const char *header_path,
+                   const char *rel, int line, const char *field, sw_diag *d)
+{
+  int rc = sw__path_beside(data_path, header_path, rel, d);
+  if (rc != 0)
+    return rc;
+  rc = sw__open(f, *data_path, "data file", d);
+  if (rc != 0 && d != NULL) {
+    char msg[sizeof d->msg];
+    memcpy(msg, d->msg, sizeof msg);
+    sw_diag_set(d, rc, "%s:%d: %s: %s", header_path, line, field, msg);
+  }
+  return rc;
+}

@@ -50,6 +50,12 @@ int sw__read_line(FILE *f, char *buf, size_t cap, const char *path,
 int sw__path_beside(char **out, const char *base_path, const char *rel,
                     sw_diag *d);
 
+/* Opens a detached data file named in a header: *data_path (caller frees)
+ * is rel beside header_path, *f the open file.  A failure names the header,
+ * the line and the field that named the file (the user edits the header). */
+int sw__open_data_file(char **data_path, FILE **f, const char *header_path,
+                       const char *rel, int line, const char *field, sw_diag *d);
+
 /* Checks dims (each >= 1, product without overflow, within the voxel limit
  * of opts) and stores the voxel count and byte size.  `what` names the field
  * in messages, e.g. "sizes" or "DimSize", and line its header line (0 for
