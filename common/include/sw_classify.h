@@ -46,6 +46,11 @@ typedef struct sw_classifier {
 
 int sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
                        size_t bins, sw_diag *diag);
+/* Given channels, bins, vmin, qscale, qmax, tscale, alpha and color (owned
+ * by c), builds the derived tables (nz_prefix, nz_lo, nz_hi, zrun): used by
+ * sw_classifier_init and by a cluster worker rebuilding the coordinator's
+ * classifier from the wire. */
+int sw_classifier_finish(sw_classifier *c, sw_diag *diag);
 void sw_classifier_destroy(sw_classifier *c);   /* accepts a zeroed struct */
 /* Opacity-corrected, premultiplied tables for samples delta world units
  * apart: full[b] = (alpha_D, alpha_D * colour...) with alpha_D = 1 - (1 -

@@ -36,12 +36,10 @@ sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
 
   c->alpha = malloc(bins * sizeof *c->alpha);
   c->color = malloc(bins * (size_t)c->channels * sizeof *c->color);
-  c->nz_prefix = malloc((bins + 1) * sizeof *c->nz_prefix);
-  if (!c->alpha || !c->color || !c->nz_prefix) {
+  if (!c->alpha || !c->color) {
     sw_classifier_destroy(c);
     return sw_diag_set(diag, SW_ENOMEM, "classify: out of memory for %zu bins", bins);
   }
-  c->nz_prefix[0] = 0;
   for (size_t b = 0; b < bins; b++) {
     double q = c->tscale > 0 ? (double)b / c->tscale : 0.0;
     double v = c->vmin + q / c->qscale;
@@ -49,25 +47,34 @@ sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
     sw_tf_eval(tf, v, &c->alpha[b], col);
     for (int ch = 0; ch < c->channels; ch++)
       c->color[b * (size_t)c->channels + (size_t)ch] = (float)col[ch];
-    c->nz_prefix[b + 1] = c->nz_prefix[b] + (c->alpha[b] > 0.0);
   }
-  /* Per-code views of the prefix counts, so that testing a cell is two loads.
-   * bin(q) is computed exactly as the compositor rounds its samples. */
+  return sw_classifier_finish(c, diag);
+}
+
+int
+sw_classifier_finish(sw_classifier *c, sw_diag *diag)
+{
+  size_t bins = c->bins;
+  c->nz_prefix = malloc((bins + 1) * sizeof *c->nz_prefix);
+  /* Per-code views of the prefix counts, so that testing a cell is two
+   * loads, and zero runs: maximal runs of bins with alpha 0, numbered in
+   * order (a code whose bin has alpha > 0 gets -1). */
   c->nz_lo = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_lo);
   c->nz_hi = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_hi);
-  if (!c->nz_lo || !c->nz_hi) {
-    sw_classifier_destroy(c);
-    return sw_diag_set(diag, SW_ENOMEM, "classify: out of memory for %u codes", c->qmax + 1);
-  }
-  /* Zero runs: maximal runs of bins with alpha 0, numbered in order; a code
-   * whose bin has alpha > 0 gets -1. */
   c->zrun = malloc(((size_t)c->qmax + 1) * sizeof *c->zrun);
-  if (c->zrun == NULL) {
+  if (!c->nz_prefix || !c->nz_lo || !c->nz_hi || !c->zrun) {
     sw_classifier_destroy(c);
     return sw_diag_set(diag, SW_ENOMEM, "classify: out of memory for %u codes", c->qmax + 1);
   }
+  c->nz_prefix[0] = 0;
+  for (size_t b = 0; b < bins; b++)
+    c->nz_prefix[b + 1] = c->nz_prefix[b] + (c->alpha[b] > 0.0);
   for (uint32_t q = 0; q <= c->qmax; q++) {
+    /* bin(q) exactly as the compositor rounds its samples; the clamp only
+     * guards the bounds against a tscale from outside. */
     uint32_t b = (uint32_t)((float)q * c->tscale + 0.5f);
+    if (b > bins - 1)
+      b = (uint32_t)(bins - 1);
     c->nz_lo[q] = c->nz_prefix[b];
     c->nz_hi[q] = c->nz_prefix[b + 1];
     /* Bins below b with alpha > 0 separate the zero runs before b. */

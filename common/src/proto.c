@@ -978,27 +978,13 @@ sw_proto_scene_classifier(sw_classifier *c, const sw_msg_scene *m, sw_diag *diag
   c->tscale = m->tscale;
   c->alpha = malloc(bins * sizeof *c->alpha);
   c->color = malloc(bins * (size_t)c->channels * sizeof *c->color);
-  c->nz_prefix = malloc((bins + 1) * sizeof *c->nz_prefix);
-  c->nz_lo = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_lo);
-  c->nz_hi = malloc(((size_t)c->qmax + 1) * sizeof *c->nz_hi);
-  if (!c->alpha || !c->color || !c->nz_prefix || !c->nz_lo || !c->nz_hi) {
+  if (!c->alpha || !c->color) {
     sw_classifier_destroy(c);
     return sw_diag_set(diag, SW_ENOMEM, "proto: out of memory for %zu bins", bins);
   }
   memcpy(c->alpha, m->alpha, bins * sizeof *c->alpha);
   memcpy(c->color, m->color, bins * (size_t)c->channels * sizeof *c->color);
-  c->nz_prefix[0] = 0;
-  for (size_t b = 0; b < bins; b++)
-    c->nz_prefix[b + 1] = c->nz_prefix[b] + (c->alpha[b] > 0.0);
-  /* As sw_classifier_init rounds; the clamp only guards the table bounds. */
-  for (uint32_t q = 0; q <= c->qmax; q++) {
-    uint32_t b = (uint32_t)((float)q * c->tscale + 0.5f);
-    if (b > bins - 1)
-      b = (uint32_t)(bins - 1);
-    c->nz_lo[q] = c->nz_prefix[b];
-    c->nz_hi[q] = c->nz_prefix[b + 1];
-  }
-  return 0;
+  return sw_classifier_finish(c, diag);
 }
 
 /* ---- ROWS ------------------------------------------------------------------ */
