@@ -29,6 +29,7 @@
 #include "refcache.h"
 #include "sw_image.h"
 #include "sw_raycast.h"
+#include "sw_partition.h"
 #include "sw_shearwarp.h"
 #include "sw_tf.h"
 #include "sw_volume.h"
@@ -500,6 +501,37 @@ sw__progress_end(const sw__ctx *c)
     fputs("\r                                                              \r", stderr);
 }
 
+/* Samples a view takes without early termination: the sum of
+ * sw_partition_costs over its intermediate scanlines. */
+static int
+sw__no_ert_work(sw_renderer *r, const sw_view *v, uint64_t *out, sw_diag *d)
+{
+  const sw_volume *vol = sw_renderer_volume(r);
+  size_t maxdim = vol->dims[0] > vol->dims[1] ? vol->dims[0] : vol->dims[1];
+  maxdim = maxdim > vol->dims[2] ? maxdim : vol->dims[2];
+  sw_slice_place *place = malloc((maxdim < 2 ? 2 : maxdim) * sizeof *place);
+  if (place == NULL)
+    return sw_diag_set(d, SW_ENOMEM, "bench: out of memory");
+  sw_factor f;
+  const sw_encoding *e = NULL;
+  int err = sw_renderer_factor(r, v, &f, place, d);
+  if (!err)
+    err = sw_renderer_encoding(r, f.axis, &e, d);
+  double *cost = err ? NULL : malloc((size_t)f.height * sizeof *cost);
+  if (!err && cost == NULL)
+    err = sw_diag_set(d, SW_ENOMEM, "bench: out of memory");
+  if (!err) {
+    sw_partition_costs(e, &f, place, sw_renderer_opts(r)->substeps, cost);
+    double sum = 0.0;
+    for (int i = 0; i < f.height; i++)
+      sum += cost[i];
+    *out = (uint64_t)(sum + 0.5);
+  }
+  free(cost);
+  free(place);
+  return err;
+}
+
 #ifdef SW_WITH_VOLPACK
 /* sw_vp_render makes a new image each time, so the last one goes first,
  * outside the timed span (the reference ray caster works the same way). */
@@ -614,6 +646,11 @@ sw__run_orbit(sw__ctx *c, const sw__knobs *k, int with_vp, const char *label,
     st = sw_renderer_stats(r);
     fr->axis = st->axis;
     fr->comp = st->comp;
+    /* The work without early termination, from the run-length encoding
+     * (outside the timed span): the compositor stops counting a block of
+     * scanlines once all its rays have terminated. */
+    if ((err = sw__no_ert_work(r, &c->views[i], &fr->comp.run_pixels, d)) != 0)
+      goto done;
     fr->err = (sw_image_error){ NAN, NAN, NAN };
     fr->vp_err = fr->err;
     fr->vp_ms = NAN;

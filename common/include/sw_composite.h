@@ -42,7 +42,9 @@ typedef struct sw_composite_job {
 } sw_composite_job;
 
 typedef struct sw_composite_stats {
-  uint64_t run_pixels;   /* samples in non-transparent runs: the work without early termination */
+  uint64_t run_pixels;   /* samples in non-transparent runs of the layers visited (a block
+                            of scanlines stops once all its rays have terminated; the work
+                            without early termination is sw_partition_costs') */
   uint64_t samples;      /* of those, samples resampled and looked up (the rest hit opaque pixels) */
   uint64_t composited;   /* of those, non-transparent ones composited */
   uint64_t opaque_rays;  /* intermediate pixels that reached stop_alpha */

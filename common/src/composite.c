@@ -127,13 +127,29 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         double wd = o0 - (double)ubase;
         uw = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
       }
+      /* With one pixel per voxel along j too, the rows of this plane are
+       * v + rbase with one weight. */
+      const int unit_j = f->scale[1] == 1.0;
+      long rbase = 0;
+      double rw = 0.0;
+      if (unit_j) {
+        rbase = (long)(o1 + SW_FACTOR_SNAP + 1e6) - 1000000;
+        rw = o1 - (double)rbase;
+      }
       for (int b = 0; b < nv; b++) {
         const long v = v0 + b;
         /* Cell row r and its weight; r = nj-1 is the doubled last row,
          * valid only exactly on that row (the box is closed). */
-        double y = (double)v * p->inv[1] + o1;
-        long r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
-        double wjd = y - (double)r;
+        long r;
+        double wjd;
+        if (unit_j) {
+          r = v + rbase;
+          wjd = rw;
+        } else {
+          double y = (double)v * p->inv[1] + o1;
+          r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
+          wjd = y - (double)r;
+        }
         if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
           continue;
         if (r < rlo || r >= rhi)
@@ -141,12 +157,8 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         const sw_enc_row *er = &e->rows[(size_t)k * nj + (size_t)r];
         if (er->nruns == 0)
           continue;
-        if (!row_open[b]) {
-          /* Every ray of this scanline has terminated: count the work
-           * saved (cells, times pixels per cell) without walking the runs. */
-          run_pixels += (uint64_t)((double)(er->ncols - er->nruns) * S0 + 0.5);
-          continue;
-        }
+        if (!row_open[b])
+          continue;   /* every ray of this scanline has terminated */
         const float wj = wjd > 0.0 ? (float)wjd : 0.0f;
         float *C = C0 + (size_t)b * W * (size_t)CH;
         float *A = scr->alpha + (size_t)b * W;
@@ -231,7 +243,8 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         }
       }
     }
-    (void)open_rows;
+    if (open_rows == 0)
+      break;   /* every ray of the block has terminated */
   }
   st->run_pixels += run_pixels;
   st->samples += samples;
