@@ -7,9 +7,10 @@
  * weighted by measured cost against measured speed), tells each worker the
  * encoding rows it lacks (and remembers what it holds) and its strips, merges
  * the strips that come back and warps the result.  When a worker is lost,
- * its strips that have not come back are planned again over the others; the
- * first copy of a strip to arrive wins, so a frame always completes with the
- * same image.  The libuv coordinator drives it; the tests drive it directly.
+ * its strips that have not come back are planned again over the others; a
+ * straggler's are planned again too (sw_cengine_reissue) while it keeps
+ * its own; the first copy of each scanline to arrive wins, so a frame
+ * always completes with the same image.  The libuv coordinator drives it; the tests drive it directly.
  */
 #ifndef SW_CENGINE_H
 #define SW_CENGINE_H
@@ -43,6 +44,19 @@ int sw_cengine_add_worker(sw_cengine *ce, double speed);
 /* A lost worker: its unfinished strips of the current frame are planned
  * again over the others (sw_cengine_messages then has work for them). */
 int sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag);
+/* A straggler (speculative re-execution): the scanlines of worker id's
+ * unfinished strips that no copy has delivered yet are planned again over
+ * the OTHER live workers, once per strip; id stays alive and its strips
+ * still count.  Coverage is kept per scanline: whichever copy of a scanline
+ * arrives first is merged and every later copy is ignored (the pieces have
+ * other ranges than the original), so the image is the same whichever wins;
+ * the frame completes when every scanline is covered.  Returns the number
+ * of scanlines planned again (0: nothing to do, no other live worker, or a
+ * partial method, m1/m2, which only the deadline covers), or an error
+ * (negative). */
+int sw_cengine_reissue(sw_cengine *ce, int id, sw_diag *diag);
+/* Strips of worker id in the current frame that were re-issued. */
+int sw_cengine_reissued(const sw_cengine *ce, int id);
 int sw_cengine_alive(const sw_cengine *ce);
 double sw_cengine_speed(const sw_cengine *ce, int id);
 void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
@@ -72,5 +86,8 @@ void sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *o
                            double *ms, uint64_t *samples);
 /* Scanline cost (samples, from the RLE) of the current frame's strip i. */
 double sw_cengine_strip_cost(const sw_cengine *ce, int i);
+/* Scanlines merged from the current frame's strip i (0 for a copy that
+ * came after others had delivered its scanlines). */
+int sw_cengine_strip_merged(const sw_cengine *ce, int i);
 
 #endif

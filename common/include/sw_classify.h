@@ -106,10 +106,15 @@ typedef struct sw_encoding {
 int sw_encoding_build(sw_encoding **out, const sw_volume *vol,
                       const sw_classifier *c, int axis, int depth,
                       int with_grad, sw_diag *diag);
-/* The same, splitting the layers over `threads` threads (same result). */
+/* The same, splitting the layers over `threads` threads (same result).
+ * codes, if not NULL, is the volume's code volume
+ * (sw_classifier_code_volume), kept by a caller that builds several axes. */
 int sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
                          const sw_classifier *c, int axis, int depth,
-                         int with_grad, int threads, sw_diag *diag);
+                         int with_grad, int threads, const uint16_t *codes,
+                         sw_diag *diag);
+/* Every sample's code, i + nx*(j + ny*k) (malloc'd; NULL when out of memory). */
+uint16_t *sw_classifier_code_volume(const sw_volume *vol, const sw_classifier *c);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
 size_t sw_encoding_bytes(const sw_encoding *e);
 

@@ -8,7 +8,10 @@ typedef struct {
   int v0, v1;
   int owner;      /* worker slot, -1 while unassigned */
   int sent;       /* its FRAME went to the owner */
-  int done;
+  int done;       /* arrived, replaced (lost owner), or every scanline covered */
+  int arrived;    /* its STRIP came back (its timing is known) */
+  int reissued;   /* its uncovered scanlines were planned again over others */
+  int merged;     /* scanlines merged from it (first copy of each) */
   double ms;
   uint64_t samples;
   /* m1/m2 partial images: */
@@ -46,6 +49,9 @@ struct sw_cengine {
   sw__strip *strips;
   int nstrips, strip_cap, remaining;
   int active;
+  /* Sheared methods: which scanlines have been merged (first copy wins). */
+  uint8_t *covered;
+  size_t covered_cap;
 };
 
 int
@@ -78,6 +84,7 @@ sw_cengine_free(sw_cengine *ce)
   free(ce->need);
   free(ce->missing);
   free(ce->index);
+  free(ce->covered);
   for (int i = 0; i < ce->strip_cap && ce->strips; i++)
     free(ce->strips[i].part);
   free(ce->strips);
@@ -192,19 +199,19 @@ sw__add_strip(sw_cengine *ce, int v0, int v1, int owner)
 }
 
 static int
-sw__plan(sw_cengine *ce, int v0, int v1, sw_diag *diag)
+sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
 {
   int ids[SW_CENGINE_MAX_WORKERS], p = 0;
   double speed[SW_CENGINE_MAX_WORKERS];
   double known = 0.0;
   int nknown = 0;
   for (int i = 0; i < ce->nworkers; i++)
-    if (ce->w[i].alive && ce->w[i].speed > 0) {
+    if (ce->w[i].alive && i != exclude && ce->w[i].speed > 0) {
       known += ce->w[i].speed;
       nknown++;
     }
   for (int i = 0; i < ce->nworkers; i++) {
-    if (!ce->w[i].alive)
+    if (!ce->w[i].alive || i == exclude)
       continue;
     ids[p] = i;
     /* A worker not yet measured counts as the mean of the others. */
@@ -361,7 +368,12 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   ce->nstrips = 0;
   ce->remaining = 0;
   ce->active = 1;
-  return sw__partial(ce) ? sw__plan_partial(ce, diag) : sw__plan(ce, 0, ce->f.height, diag);
+  if (!sw__partial(ce)) {
+    if (sw__grow((void **)&ce->covered, &ce->covered_cap, (size_t)ce->f.height, 1))
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    memset(ce->covered, 0, (size_t)ce->f.height);
+  }
+  return sw__partial(ce) ? sw__plan_partial(ce, diag) : sw__plan(ce, 0, ce->f.height, -1, diag);
 }
 
 int
@@ -448,6 +460,49 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
   return 0;
 }
 
+/* Plans the scanlines of [v0, v1) not merged yet (runs of them) over the
+ * live workers other than exclude (-1: none excluded).  Returns the number
+ * of scanlines planned, or an error (negative). */
+static int
+sw__plan_uncovered(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
+{
+  int planned = 0;
+  for (int v = v0; v < v1;) {
+    if (ce->covered[v]) {
+      v++;
+      continue;
+    }
+    int e = v;
+    while (e < v1 && !ce->covered[e])
+      e++;
+    int err = sw__plan(ce, v, e, exclude, diag);
+    if (err)
+      return err;
+    planned += e - v;
+    v = e;
+  }
+  return planned;
+}
+
+/* Sheared strips not done whose every scanline is merged are done now (a
+ * copy that comes later is ignored; one not sent yet is never sent). */
+static void
+sw__mark_covered(sw_cengine *ce)
+{
+  for (int i = 0; i < ce->nstrips; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->done || s->mode != SW_FRAME_SHEARED)
+      continue;
+    int all = 1;
+    for (int v = s->v0; v < s->v1 && all; v++)
+      all = ce->covered[v];
+    if (all) {
+      s->done = 1;
+      ce->remaining--;
+    }
+  }
+}
+
 int
 sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
 {
@@ -479,14 +534,41 @@ sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
     s->owner = -1;
     s->done = 1;   /* replaced by the strips planned below */
     ce->remaining--;
-    if (sw_cengine_alive(ce) == 0)
+    /* A re-issued strip's uncovered scanlines are out with others already
+     * (and planned again when those are lost). */
+    if (s->reissued || sw_cengine_alive(ce) == 0)
       continue;
-    int err = sw__plan(ce, s->v0, s->v1, diag);
-    if (err)
+    int v0 = s->v0, v1 = s->v1;
+    int err = sw__plan_uncovered(ce, v0, v1, -1, diag);
+    if (err < 0)
       return err;
-    s = &ce->strips[i];   /* the array may have moved */
   }
   return 0;
+}
+
+int
+sw_cengine_reissue(sw_cengine *ce, int id, sw_diag *diag)
+{
+  if (!ce->active || sw__partial(ce) || id < 0 || id >= ce->nworkers || !ce->w[id].alive)
+    return 0;
+  int others = 0;
+  for (int k = 0; k < ce->nworkers; k++)
+    others += ce->w[k].alive && k != id;
+  if (others == 0)
+    return 0;
+  int n = ce->nstrips, planned = 0;
+  for (int i = 0; i < n; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->owner != id || s->done || s->reissued)
+      continue;
+    s->reissued = 1;   /* it stays id's too: whichever copy comes first is merged */
+    int v0 = s->v0, v1 = s->v1;
+    int r = sw__plan_uncovered(ce, v0, v1, id, diag);
+    if (r < 0)
+      return r;
+    planned += r;
+  }
+  return planned;
 }
 
 int
@@ -515,13 +597,24 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       dup = s;
     }
   }
-  if (hit == NULL && dup != NULL)
+  if (hit == NULL && dup != NULL) {
+    /* Its scanlines came first from others (a re-issue): nothing to merge,
+     * but its timing is a measurement of this worker's speed. */
+    if (dup->sent && !dup->arrived && dup->mode == SW_FRAME_SHEARED) {
+      dup->arrived = 1;
+      dup->ms = m->render_ms;
+      dup->samples = m->samples;
+      double samples = 0.0;
+      for (int v = dup->v0; v < dup->v1; v++)
+        samples += ce->cost[v];
+      if (ce->method != SW_PARTITION_M4)
+        sw_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+    }
     return ce->remaining == 0;
+  }
   if (hit == NULL)
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip [%u, %u) was not given to worker %d",
                        m->v0, m->v1, id);
-  if (hit->done)
-    return ce->remaining == 0;
   if (hit->mode != SW_FRAME_SHEARED) {
     size_t n = (size_t)(hit->v1 - hit->v0) * (size_t)ce->f.width * (size_t)want;
     float *p = realloc(hit->part, n * sizeof *p);
@@ -529,13 +622,30 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for a partial image");
     hit->part = p;
     memcpy(p, m->data, n * sizeof *p);
+    hit->merged = hit->v1 - hit->v0;
+    hit->done = 1;
+    ce->remaining--;
   } else {
-    sw_partition_merge_strip(ce->inter, ce->f.width, ch, hit->v0, hit->v1, m->data);
+    /* Only the scanlines no other copy delivered first. */
+    const size_t row = (size_t)ce->f.width * (size_t)ch;
+    for (int v = hit->v0; v < hit->v1;) {
+      if (ce->covered[v]) {
+        v++;
+        continue;
+      }
+      int e = v;
+      while (e < hit->v1 && !ce->covered[e])
+        ce->covered[e++] = 1;
+      sw_partition_merge_strip(ce->inter, ce->f.width, ch, v, e,
+                               m->data + (size_t)(v - hit->v0) * row);
+      hit->merged += e - v;
+      v = e;
+    }
+    sw__mark_covered(ce);   /* hit, and every other copy now covered */
   }
-  hit->done = 1;
+  hit->arrived = 1;
   hit->ms = m->render_ms;
   hit->samples = m->samples;
-  ce->remaining--;
   double samples = 0.0;
   for (int v = hit->v0; v < hit->v1; v++)
     samples += ce->cost[v];
@@ -599,6 +709,21 @@ sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *owner,
   *owner = s->owner;
   *ms = s->ms;
   *samples = s->samples;
+}
+
+int
+sw_cengine_strip_merged(const sw_cengine *ce, int i)
+{
+  return i >= 0 && i < ce->nstrips ? ce->strips[i].merged : 0;
+}
+
+int
+sw_cengine_reissued(const sw_cengine *ce, int id)
+{
+  int n = 0;
+  for (int i = 0; i < ce->nstrips; i++)
+    n += ce->strips[i].owner == id && ce->strips[i].reissued;
+  return n;
 }
 
 double

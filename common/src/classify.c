@@ -163,9 +163,17 @@ typedef struct {
   float *g;      /* ni*nj*3 gradients, or NULL */
 } sw__plane;
 
+static uint16_t *sw__code_volume(const sw_volume *vol, const sw_classifier *c);
+
 /* The whole volume as codes, once per encoding build: the gathers below
  * then read two bytes per sample instead of converting every time.  Freed
  * as soon as the encoding is built. */
+uint16_t *
+sw_classifier_code_volume(const sw_volume *vol, const sw_classifier *c)
+{
+  return sw__code_volume(vol, c);
+}
+
 static uint16_t *
 sw__code_volume(const sw_volume *vol, const sw_classifier *c)
 {
@@ -406,7 +414,7 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
                   const sw_classifier *c, int axis, int depth, int with_grad,
                   sw_diag *diag)
 {
-  return sw_encoding_build_mt(out, vol, c, axis, depth, with_grad, 1, diag);
+  return sw_encoding_build_mt(out, vol, c, axis, depth, with_grad, 1, NULL, diag);
 }
 
 #define SW__ENC_MAX_THREADS 64
@@ -414,7 +422,7 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
 int
 sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
                      const sw_classifier *c, int axis, int depth, int with_grad,
-                     int threads, sw_diag *diag)
+                     int threads, const uint16_t *codes, sw_diag *diag)
 {
   *out = NULL;
   if (axis < 0 || axis > 2 || depth < 1 || depth > 2)
@@ -444,7 +452,9 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   pthread_t tids[SW__ENC_MAX_THREADS];
   memset(parts, 0, sizeof parts);
   int err = 0, started = 0;
-  uint16_t *qv = sw__code_volume(vol, c);
+  /* The caller's code volume when it keeps one across axes, else ours. */
+  uint16_t *own = codes ? NULL : sw__code_volume(vol, c);
+  const uint16_t *qv = codes ? codes : own;
   e->rows = calloc(e->nrows, sizeof *e->rows);
   if (qv == NULL || e->rows == NULL) {
     err = SW_ENOMEM;
@@ -526,7 +536,7 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   e->ncols = ncols;
 
 done:
-  free(qv);
+  free(own);
   for (int t = 0; t < threads; t++) {
     free(parts[t].runs.p);
     free(parts[t].cols.p);

@@ -16,6 +16,7 @@ struct sw_renderer {
   int threads;
   sw_classifier cls;
   sw_encoding *enc[3];   /* this renderer's depth: 1, or 2 when substeps > 1 */
+  uint16_t *codes;       /* the volume's codes while some axis is still to encode */
   int depth;
   sw_render_stats stats;
   /* Per-view tables, rebuilt only when the slice step changes. */
@@ -103,6 +104,7 @@ sw_renderer_free(sw_renderer *r)
   for (int a = 0; a < 3; a++)
     sw_encoding_free(r->enc[a]);
   sw_classifier_destroy(&r->cls);
+  free(r->codes);
   free(r->tab_full);
   free(r->tab_half);
   free(r->inter);
@@ -119,8 +121,15 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
   if (r->enc[axis] != NULL)
     return 0;
   double t0 = sw_now_ms();
+  /* The code volume serves every axis; it goes once all three are built. */
+  if (r->codes == NULL && (r->codes = sw_classifier_code_volume(r->vol, &r->cls)) == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for the code volume");
   int err = sw_encoding_build_mt(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
-                                 r->opts.shade, r->threads, diag);
+                                 r->opts.shade, r->threads, r->codes, diag);
+  if (r->enc[0] && r->enc[1] && r->enc[2]) {
+    free(r->codes);
+    r->codes = NULL;
+  }
   if (err)
     return err;
   r->stats.encode_ms[axis] = sw_now_ms() - t0;
