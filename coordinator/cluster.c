@@ -67,6 +67,18 @@ struct sw__conn {
   double expected_ms;       /* their expected render time */
   int rep;                  /* index in the frame report, -1 */
   int draining;             /* closing after a last message: read until the peer's EOF */
+  /* Liveness: */
+  double heard;             /* when its last byte arrived */
+  double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
+  double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
+  /* Straggler re-issue, this frame: */
+  double start_ms;          /* its first FRAME of this frame was queued */
+  double due_ms;            /* when its work should be done (queued expected times) */
+  int reissued;             /* its strips were re-issued (once per frame) */
+  /* Strips of earlier frames it still owes (re-issued, so those frames
+   * completed without them): they are ignored when they come. */
+  int late_owed;
+  uint32_t late_lo;         /* the earliest frame they belong to */
 };
 
 typedef struct sw__wreq {
@@ -111,6 +123,8 @@ struct sw_cluster {
   sw_diag frame_diag;
   sw_cluster_frame_stats fs;
   int rep_of[SW_CENGINE_MAX_WORKERS];
+  double frame_t0;          /* the frame's start */
+  double next_hb;           /* our next HEARTBEAT round */
   int closing;              /* sw_cluster_free is running */
 };
 
@@ -279,7 +293,7 @@ static int sw__account(sw__conn *c, const sw_msgbuf *b);
 /* Queues b's messages on c, taking b's memory over (b is left empty).
  * Over the write cap, or on a failed write, c is dropped. */
 static int
-sw__send(sw__conn *c, sw_msgbuf *b)
+sw__send_counted(sw__conn *c, sw_msgbuf *b, int count)
 {
   sw_cluster *cl = c->cl;
   if (b->n == 0 || c->state == SW__CONN_CLOSING) {
@@ -315,11 +329,18 @@ sw__send(sw__conn *c, sw_msgbuf *b)
     return SW_EIO;
   }
   c->inflight += w->len;
-  if (cl->in_frame && c->rep >= 0)
+  if (count && cl->in_frame && c->rep >= 0)
     cl->fs.w[c->rep].bytes_to += w->len;
-  if (cl->in_frame)
+  if (count && cl->in_frame)
     cl->fs.bytes_to += w->len;
   return 0;
+}
+
+/* Frame traffic: counted in the frame's figures (heartbeats are not). */
+static int
+sw__send(sw__conn *c, sw_msgbuf *b)
+{
+  return sw__send_counted(c, b, 1);
 }
 
 /* ---- speeds and deadlines ---- */
@@ -353,6 +374,18 @@ sw__arm_deadline(sw__conn *c)
   if (!(wait >= o->deadline_min_ms))
     wait = o->deadline_min_ms;
   c->deadline = sw_now_ms() + wait;
+}
+
+/* New work for a worker that still owes strips of earlier frames does not
+ * move its deadline later: a hung worker given a FRAME every frame must
+ * still be dropped. */
+static void
+sw__arm_deadline_for_work(sw__conn *c)
+{
+  double before = c->deadline;
+  sw__arm_deadline(c);
+  if (c->late_owed > 0 && before > 0 && before < c->deadline)
+    c->deadline = before;
 }
 
 /* The engine's strip index that matches c's range [v0, v1), or -1. */
@@ -400,10 +433,15 @@ sw__account(sw__conn *c, const sw_msgbuf *b)
     if (h.type == SW_MSG_FRAME) {
       sw_msg_frame fm;
       if (sw_proto_decode_frame(&fm, b->p + off + SW_PROTO_HEADER_SIZE, h.length, &d) == 0) {
-        for (uint32_t k = 0; k < fm.nstrips; k++) {
-          c->pending++;
-          c->expected_ms += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
-        }
+        double now = sw_now_ms(), e = 0.0;
+        for (uint32_t k = 0; k < fm.nstrips; k++)
+          e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
+        if (c->pending == 0)
+          c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
+        /* It renders its FRAMEs one after the other. */
+        c->due_ms = fmax(c->due_ms, now) + e;
+        c->pending += (int)fm.nstrips;
+        c->expected_ms += e;
         sw_msg_frame_free(&fm);
         frames++;
       }
@@ -411,7 +449,7 @@ sw__account(sw__conn *c, const sw_msgbuf *b)
     off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
   }
   if (frames)
-    sw__arm_deadline(c);
+    sw__arm_deadline_for_work(c);
   return 0;
 }
 
@@ -534,6 +572,14 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     break;
   }
   case SW_MSG_STRIP: {
+    /* A strip of an earlier frame that completed without it (its strips
+     * were re-issued): the worker is catching up; ignored. */
+    if (c->late_owed > 0 && h->id >= c->late_lo &&
+        (cl->in_frame ? h->id < cl->fs.frame : h->id <= cl->frame_id)) {
+      c->late_owed--;
+      sw__arm_deadline(c);
+      break;
+    }
     if (c->id < 0 || !cl->in_frame) {
       sw__drop(c, "STRIP for frame %u outside a frame", (unsigned)h->id);
       break;
@@ -556,7 +602,13 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     break;
   }
   case SW_MSG_HEARTBEAT:
-    break;   /* the worker's idle heartbeats; nothing to answer */
+    /* Its own (idle) heartbeats and its echoes of ours: either shows it
+     * alive (c->heard, set on every read); an echo also gives the round
+     * trip. */
+    c->peer_time = m.u.heartbeat.time_ms;
+    if (m.u.heartbeat.echo_ms > 0 && m.u.heartbeat.echo_ms <= t0)
+      c->rtt_ms = t0 - m.u.heartbeat.echo_ms;
+    break;
   case SW_MSG_ERROR:
     sw__drop(c, "worker reports error %d: %s", (int)m.u.error.code, m.u.error.text);
     break;
@@ -592,6 +644,7 @@ sw__on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf)
       sw__drop(c, "read failed: %s", uv_strerror((int)nread));
     return;
   }
+  c->heard = sw_now_ms();
   if (cl->in_frame) {
     cl->fs.bytes_from += (uint64_t)nread;
     if (c->rep >= 0)
@@ -674,6 +727,7 @@ sw__on_connection(uv_stream_t *server, int status)
   }
   uv_tcp_nodelay(&c->tcp, 1);
   c->deadline = sw_now_ms() + SW_CLUSTER_HANDSHAKE_MS;
+  c->heard = sw_now_ms();
   if ((r = uv_read_start((uv_stream_t *)&c->tcp, sw__alloc, sw__on_read)) != 0)
     sw__drop(c, "cannot read: %s", uv_strerror(r));
 }
@@ -768,11 +822,59 @@ sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag)
 
 /* ---- the timer: every deadline ---- */
 
+/* A straggler: its strips' uncovered scanlines go to the others as well
+ * (sw_cengine_reissue); it keeps its own, and the first copy wins. */
+static void
+sw__reissue(sw_cluster *cl, sw__conn *c, double now)
+{
+  c->reissued = 1;
+  sw_diag d = { "" };
+  int r = sw_cengine_reissue(cl->ce, c->id, &d);
+  if (r < 0) {
+    if (!cl->frame_err) {
+      cl->frame_err = -r;
+      cl->frame_diag = d;
+    }
+    return;
+  }
+  if (r == 0)
+    return;
+  cl->fs.reissued++;
+  if (c->rep >= 0)
+    cl->fs.w[c->rep].reissued = 1;
+  cl->need_dispatch = 1;
+  sw__note(cl, "worker %s (%s) is a straggler: %.0f ms on work expected to take %.1f ms; "
+           "%d scanline%s re-issued to the others", sw__who(c), c->peer, now - c->start_ms,
+           c->due_ms - c->start_ms, r, r == 1 ? "" : "s");
+}
+
+/* Our HEARTBEAT to every joined worker (its echo, or its own idle ones,
+ * keep it heard from). */
+static void
+sw__heartbeats(sw_cluster *cl, double now)
+{
+  if (!(cl->o.heartbeat_ms > 0) || now < cl->next_hb)
+    return;
+  cl->next_hb = now + cl->o.heartbeat_ms;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state != SW__CONN_JOINED)
+      continue;
+    sw_msg_heartbeat hb = { now, c->peer_time };
+    sw_diag d = { "" };
+    if (sw_proto_encode_heartbeat(&cl->out, 0, &hb, &d) != 0) {
+      sw_msgbuf_clear(&cl->out);
+      continue;
+    }
+    sw__send_counted(c, &cl->out, 0);
+  }
+}
+
 static void
 sw__on_tick(uv_timer_t *t)
 {
   sw_cluster *cl = t->data;
   double now = sw_now_ms();
+  sw__heartbeats(cl, now);
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     switch (c->state) {
     case SW__CONN_HELLO:
@@ -784,12 +886,28 @@ sw__on_tick(uv_timer_t *t)
       if (now > c->deadline)
         sw__drop(c, "no calibration result within %.0f ms", SW_CLUSTER_CALIBRATE_MS);
       break;
-    case SW__CONN_JOINED:
-      if (cl->in_frame && c->pending > 0 && now > c->deadline)
+    case SW__CONN_JOINED: {
+      int busy = (cl->in_frame && c->pending > 0) || c->late_owed > 0;
+      if (busy && now > c->deadline) {
+        int n = (cl->in_frame ? c->pending : 0) + c->late_owed;
         sw__drop(c, "%d strip%s overdue (expected %.1f ms; deadline max(%.0f ms, %g x expected))",
-                 c->pending, c->pending == 1 ? "" : "s", c->expected_ms, cl->o.deadline_min_ms,
+                 n, n == 1 ? "" : "s", c->expected_ms, cl->o.deadline_min_ms,
                  cl->o.deadline_factor);
+      } else if (!busy && cl->o.silence_ms > 0 && now - c->heard > cl->o.silence_ms) {
+        /* Idle, so it answers heartbeats: silence means hung or cut off.
+         * (A busy one renders without reading; the deadline covers it.) */
+        sw__drop(c, "silent for %.0f ms (idle; limit %.0f ms)", now - c->heard,
+                 cl->o.silence_ms);
+      } else if (cl->in_frame && c->pending > 0 && c->id >= 0 && !c->reissued &&
+                 cl->o.reissue_factor > 0 && c->frames > 1 &&
+                 now - cl->frame_t0 >= cl->o.reissue_min_ms &&
+                 now - c->start_ms > cl->o.reissue_factor * (c->due_ms - c->start_ms)) {
+        /* Its speed was measured on earlier frames (c->frames > 1): it
+         * runs well past what that predicts. */
+        sw__reissue(cl, c, now);
+      }
       break;
+    }
     case SW__CONN_CLOSING:
       if (c->draining && now > c->deadline && !uv_is_closing((uv_handle_t *)&c->tcp))
         uv_close((uv_handle_t *)&c->tcp, sw__on_close);
@@ -1045,6 +1163,14 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
     cl->o.deadline_factor = SW_CLUSTER_DEADLINE_FACTOR;
   if (cl->o.write_cap == 0)
     cl->o.write_cap = SW_CLUSTER_WRITE_CAP;
+  if (cl->o.heartbeat_ms == 0)
+    cl->o.heartbeat_ms = SW_CLUSTER_HEARTBEAT_MS;
+  if (cl->o.silence_ms == 0)
+    cl->o.silence_ms = SW_CLUSTER_SILENCE_MS;
+  if (cl->o.reissue_factor == 0)
+    cl->o.reissue_factor = SW_CLUSTER_REISSUE_FACTOR;
+  if (!(cl->o.reissue_min_ms > 0))
+    cl->o.reissue_min_ms = SW_CLUSTER_REISSUE_MIN_MS;
   sw_msgbuf_init(&cl->scene);
   sw_msgbuf_init(&cl->out);
   for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
@@ -1196,10 +1322,11 @@ sw__frame_report(sw_cluster *cl)
     if (owner < 0 || owner >= SW_CENGINE_MAX_WORKERS || cl->rep_of[owner] < 0)
       continue;
     sw_cluster_worker_stats *w = &fs->w[cl->rep_of[owner]];
-    if (w->dropped)
+    int merged = sw_cengine_strip_merged(cl->ce, i);
+    if (w->dropped || (merged == 0 && ms == 0))
       continue;
     w->strips++;
-    w->rows += v1 - v0;
+    w->rows += merged;
     w->render_ms += ms;
     w->cost += sw_cengine_strip_cost(cl->ce, i);
   }
@@ -1240,12 +1367,16 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
   if ((err = sw_cengine_begin(cl->ce, view, cl->fs.frame, diag)) != 0)
     goto done;
   cl->in_frame = 1;
+  cl->frame_t0 = sw_now_ms();
   for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
     cl->rep_of[i] = -1;
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     c->rep = -1;
     c->pending = 0;
     c->expected_ms = 0;
+    c->start_ms = 0;
+    c->due_ms = 0;
+    c->reissued = 0;
     if (c->state != SW__CONN_JOINED || c->id < 0)
       continue;
     if (cl->fs.nworkers < SW_CLUSTER_REPORT_MAX) {
@@ -1279,8 +1410,15 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
   }
   uv_timer_stop(&cl->timer);
   cl->in_frame = 0;
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    /* Strips still out (re-issued; others delivered them) come later. */
+    if (c->pending > 0 && c->state == SW__CONN_JOINED) {
+      if (c->late_owed == 0)
+        c->late_lo = cl->fs.frame;
+      c->late_owed += c->pending;
+    }
     c->pending = 0;
+  }
   if (cl->frame_err) {
     err = sw_diag_set(diag, cl->frame_err, "%s", cl->frame_diag.msg);
     goto done;
@@ -1341,6 +1479,20 @@ sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor
   }
   *index = (int)i;
   *factor = f;
+  return 0;
+}
+
+int
+sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms)
+{
+  char *end;
+  double v = strtod(arg, &end);
+  if (arg[0] == '\0' || *end != '\0' || !(v > 0 && v <= 600000)) {
+    fprintf(stderr, "coordinator %s: %s: expected milliseconds in (0, 600000], got '%s'\n", cmd,
+            opt, arg);
+    return -1;
+  }
+  *ms = v;
   return 0;
 }
 

@@ -7,9 +7,11 @@
  * logic is sw_cengine's (plan, the messages each worker needs, strips
  * merged, lost workers' strips planned again); this module moves its
  * messages over sockets, watches every connection (malformed, oversized,
- * out-of-order or unauthenticated input, overdue strips, a write queue over
- * its cap: that worker is dropped and its strips replanned), and renders a
- * frame itself when no worker is left.  The image is always the serial
+ * out-of-order or unauthenticated input, overdue strips, an idle worker
+ * silent past SW_CLUSTER_SILENCE_MS (heartbeats go both ways), a write
+ * queue over its cap: that worker is dropped and its strips replanned),
+ * re-issues a straggler's strips to the others (the first copy of each
+ * scanline wins), and renders a frame itself when no worker is left.  The image is always the serial
  * renderer's, bit for bit.
  *
  * Handles follow libuv's rules: a connection is closed explicitly and freed
@@ -39,6 +41,10 @@
 #define SW_CLUSTER_CALIBRATE_MS 10000.0   /* CALIBRATE to its result */
 #define SW_CLUSTER_DEADLINE_MIN_MS 1000.0 /* a worker's strips are overdue after */
 #define SW_CLUSTER_DEADLINE_FACTOR 10.0   /* max(MIN, FACTOR x expected time) */
+#define SW_CLUSTER_HEARTBEAT_MS 100.0    /* HEARTBEAT to every joined worker */
+#define SW_CLUSTER_SILENCE_MS 500.0      /* an idle worker heard from nothing for longer: dropped */
+#define SW_CLUSTER_REISSUE_FACTOR 3.0    /* a straggler's strips are re-issued past */
+#define SW_CLUSTER_REISSUE_MIN_MS 50.0   /* FACTOR x expected, and MIN into the frame */
 #define SW_CLUSTER_WRITE_CAP ((size_t)256 << 20)  /* bytes in flight per connection */
 #define SW_CLUSTER_READ_CAP ((size_t)256 << 20)   /* largest message a worker may send */
 #define SW_CLUSTER_MAX_CONNS 512          /* connections open at once */
@@ -60,6 +66,10 @@ typedef struct sw_cluster_opts {
   double deadline_min_ms;       /* 0: SW_CLUSTER_DEADLINE_MIN_MS */
   double deadline_factor;       /* 0: SW_CLUSTER_DEADLINE_FACTOR */
   size_t write_cap;             /* 0: SW_CLUSTER_WRITE_CAP */
+  double heartbeat_ms;          /* 0: SW_CLUSTER_HEARTBEAT_MS; < 0: none sent */
+  double silence_ms;            /* 0: SW_CLUSTER_SILENCE_MS; < 0: no silence rule */
+  double reissue_factor;        /* 0: SW_CLUSTER_REISSUE_FACTOR; < 0: no re-issue */
+  double reissue_min_ms;        /* 0: SW_CLUSTER_REISSUE_MIN_MS */
   int no_fallback;              /* with no worker left, fail the frame (SW_ECANCELED) */
   int respawn;                  /* start a lost local worker again (soak runs, long orbits) */
   int quiet;                    /* no notes on stderr (drops are still logged) */
@@ -78,6 +88,7 @@ typedef struct sw_cluster_worker_stats {
   double cost;                  /* their work (sw_cengine_strip_cost) */
   uint64_t bytes_to, bytes_from;
   int dropped;                  /* lost during this frame */
+  int reissued;                 /* its strips were re-issued to others this frame */
 } sw_cluster_worker_stats;
 
 typedef struct sw_cluster_frame_stats {
@@ -87,6 +98,7 @@ typedef struct sw_cluster_frame_stats {
   sw_cluster_worker_stats w[SW_CLUSTER_REPORT_MAX];
   int dropped;                  /* workers lost during the frame */
   int joined;                   /* workers that joined during it (they start next frame) */
+  int reissued;                 /* stragglers whose strips were re-issued */
   int serial;                   /* rendered by the coordinator itself */
   uint64_t bytes_to, bytes_from;   /* all workers, this frame */
   double plan_ms;               /* sw_cengine_begin and the first messages */
@@ -141,6 +153,8 @@ int sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec,
 int sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out);
 /* --slow-worker I:F: worker I (0-based) renders F times slower, F in [1, 1000]. */
 int sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor);
+/* --heartbeat-ms MS (and the like): a time in (0, 600000] ms. */
+int sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms);
 /* Checks the cluster options together (--workers or --hosts, not both; the
  * options that need one of them). */
 int sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partition);

@@ -93,6 +93,7 @@ static const char sw__bench_help[] =
   "  --remote-worker P   the worker on the hosts, default " SW_CLUSTER_DEFAULT_REMOTE_WORKER "\n"
   "  --slow-worker I:F   local worker I renders F times slower (heterogeneous tests)\n"
   "  --respawn           start a lost local worker again (long runs, soak tests)\n"
+  "  --heartbeat-ms MS   coordinator heartbeat period, default 100\n"
   "  (--threads K is then each worker's threads, default cores / N)\n"
   "Output:\n"
   "  --json              one JSON object per frame and a summary object on stdout\n"
@@ -105,7 +106,7 @@ enum {
   OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN, OPT_MAXVOX, OPT_THREADS, OPT_SUPER,
   OPT_SUBSTEPS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_CACHE, OPT_NOREF, OPT_VOLPACK,
   OPT_SWEEP, OPT_CSV, OPT_PLOT, OPT_JSON, OPT_QUIET, OPT_WORKERS, OPT_HOSTS, OPT_PARTITION,
-  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_RESPAWN, OPT_HELP
+  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_RESPAWN, OPT_HEARTBEAT, OPT_HELP
 };
 
 static const struct option sw__bench_opts[] = {
@@ -143,6 +144,7 @@ static const struct option sw__bench_opts[] = {
   { "remote-worker", required_argument, NULL, OPT_REMOTE_WORKER },
   { "slow-worker", required_argument, NULL, OPT_SLOW_WORKER },
   { "respawn", no_argument, NULL, OPT_RESPAWN },
+  { "heartbeat-ms", required_argument, NULL, OPT_HEARTBEAT },
   { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
@@ -296,6 +298,9 @@ sw__parse(int argc, char **argv, sw__bench_args *a)
     case OPT_REMOTE_WORKER: a->cluster.remote_worker = arg; break;
     case OPT_RESPAWN:
       a->cluster.respawn = 1;
+      break;
+    case OPT_HEARTBEAT:
+      if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &a->cluster.heartbeat_ms)) return -1;
       break;
     case OPT_SLOW_WORKER:
       if (sw_cluster_cli_slow(cmd, arg, &a->cluster.slow_index, &a->cluster.slow_factor)) return -1;

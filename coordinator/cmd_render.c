@@ -63,6 +63,7 @@ static const char sw__render_help[] =
   "                     (relative to the remote home)\n"
   "  --slow-worker I:F  tests and benchmarks: local worker I renders F times slower\n"
   "  --respawn          start a lost local worker again (long runs, soak tests)\n"
+  "  --heartbeat-ms MS  coordinator heartbeat period, default 100\n"
   "Output:\n"
   "  --out FILE         .png (8-bit) or .pfm (float)\n"
   "  --bits 8|16        PNG depth; 16 for gray images only (default 8)\n"
@@ -77,7 +78,7 @@ enum {
   OPT_RENDERER, OPT_OUT, OPT_ORBIT, OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN,
   OPT_MAXVOX, OPT_THREADS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_BITS, OPT_COMPARE,
   OPT_JSON, OPT_QUIET, OPT_SUPER, OPT_SUBSTEPS, OPT_WORKERS, OPT_HOSTS, OPT_PARTITION,
-  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_RESPAWN, OPT_HELP
+  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_RESPAWN, OPT_HEARTBEAT, OPT_HELP
 };
 
 static const struct option sw__render_opts[] = {
@@ -114,6 +115,7 @@ static const struct option sw__render_opts[] = {
   { "remote-worker", required_argument, NULL, OPT_REMOTE_WORKER },
   { "slow-worker", required_argument, NULL, OPT_SLOW_WORKER },
   { "respawn", no_argument, NULL, OPT_RESPAWN },
+  { "heartbeat-ms", required_argument, NULL, OPT_HEARTBEAT },
   { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
@@ -232,6 +234,9 @@ sw__parse(int argc, char **argv, sw__render_args *a)
     case OPT_REMOTE_WORKER: a->cluster.remote_worker = arg; break;
     case OPT_RESPAWN:
       a->cluster.respawn = 1;
+      break;
+    case OPT_HEARTBEAT:
+      if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &a->cluster.heartbeat_ms)) return -1;
       break;
     case OPT_SLOW_WORKER:
       if (sw_cluster_cli_slow(cmd, arg, &a->cluster.slow_index, &a->cluster.slow_factor)) return -1;

@@ -27,6 +27,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -344,8 +345,8 @@ test_kill_during_frame(void **state)
   fixture_free(&fx);
 }
 
-/* SIGSTOP during a frame: nothing closes, the strips are overdue after the
- * deadline (here 200 ms) and are planned again. */
+/* SIGSTOP during a frame, re-issue off: nothing closes, the strips are
+ * overdue after the deadline (here 200 ms) and are planned again. */
 static void
 test_hung_worker(void **state)
 {
@@ -354,6 +355,7 @@ test_hung_worker(void **state)
   fixture_scene(&fx, 40, 0, 1);
   hook_ctx h = { &fx, 0, SIGSTOP, 2 };
   sw_cluster_opts o = { .method = SW_PARTITION_M4, .workers = 2, .deadline_min_ms = 200,
+                        .reissue_factor = -1,   /* the deadline alone */
                         .slow_index = 0, .slow_factor = 50.0, .frame_hook = kill_hook, .hook_arg = &h };
   fixture_start(&fx, &o);
   sw_view v = { 10, 40, 64, 48, 1.0 };
@@ -486,6 +488,475 @@ test_intruders(void **state)
   fixture_free(&fx);
 }
 
+
+/* ---- fault injection: a fake worker that knows the secret ---- */
+
+typedef enum { FAKE_HALF_STRIP, FAKE_WRONG_SIZE, FAKE_WRONG_FRAME, FAKE_GARBAGE } fake_mode;
+
+typedef struct {
+  int fd;
+  sw_proto_stream ps;
+  uint8_t buf[64 * 1024];
+  size_t n, off;
+} fake_reader;
+
+/* The next message from the coordinator into *m (decoded); 0, or -1 at EOF
+ * or on an error. */
+static int
+fake_next(fake_reader *r, sw_msg *m)
+{
+  sw_diag d = { "" };
+  for (;;) {
+    if (r->off == r->n) {
+      ssize_t got;
+      do
+        got = read(r->fd, r->buf, sizeof r->buf);
+      while (got < 0 && errno == EINTR);
+      if (got <= 0)
+        return -1;
+      r->n = (size_t)got;
+      r->off = 0;
+    }
+    size_t used = 0;
+    int x = sw_proto_stream_feed(&r->ps, r->buf + r->off, r->n - r->off, &used, &d);
+    r->off += used;
+    if (x < 0)
+      return -1;
+    if (x == 1) {
+      sw_msg_header h = r->ps.hdr;
+      uint8_t *payload = sw_proto_stream_take(&r->ps);
+      static const uint8_t none[1] = { 0 };
+      memset(m, 0, sizeof *m);
+      int err = sw_proto_decode(m, &h, payload ? payload : none, &d);
+      free(payload);
+      return err ? -1 : 0;
+    }
+  }
+}
+
+static int
+fake_send(int fd, sw_msgbuf *b, size_t n)
+{
+  size_t off = 0;
+  while (off < n) {
+    ssize_t w = send(fd, b->p + off, n - off, MSG_NOSIGNAL);
+    if (w < 0 && errno == EINTR)
+      continue;
+    if (w <= 0)
+      return -1;
+    off += (size_t)w;
+  }
+  sw_msgbuf_clear(b);
+  return 0;
+}
+
+/* The child: authenticates with the cluster's secret, calibrates, answers
+ * heartbeats, waits for its FRAME, then misbehaves as told.  Exit status 0
+ * when it got that far. */
+static void
+fake_worker(int port, const char *secret, fake_mode mode)
+{
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  struct sockaddr_in a;
+  memset(&a, 0, sizeof a);
+  a.sin_family = AF_INET;
+  a.sin_port = htons((uint16_t)port);
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (fd < 0 || connect(fd, (struct sockaddr *)&a, sizeof a) != 0)
+    _exit(2);
+  fake_reader *r = calloc(1, sizeof *r);
+  if (r == NULL)
+    _exit(2);
+  r->fd = fd;
+  sw_proto_stream_init(&r->ps, 1u << 30, NULL);
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_diag d = { "" };
+  sw_msg_hello hello = { SW_PROTO_VERSION, "fake", 1, 1, 1.0 };
+  if (sw_proto_encode_hello(&b, 0, &hello, &d) != 0 || fake_send(fd, &b, b.n) != 0)
+    _exit(3);
+  sw_msg m;
+  for (;;) {
+    if (fake_next(r, &m) != 0)
+      _exit(4);
+    int type = m.h.type;
+    uint32_t id = m.h.id;
+    int err = 0;
+    if (type == SW_MSG_CHALLENGE) {
+      sw_msg_auth au;
+      err = sw_auth_response(au.mac, secret, strlen(secret), m.u.challenge.nonce, "fake");
+      if (!err)
+        err = sw_proto_encode_auth(&b, 0, &au, &d);
+    } else if (type == SW_MSG_CALIBRATE) {
+      sw_msg_calibrate_result res = { 10.0, 100000 };
+      err = sw_proto_encode_calibrate_result(&b, id, &res, &d);
+    } else if (type == SW_MSG_HEARTBEAT) {
+      sw_msg_heartbeat hb = { sw_now_ms(), m.u.heartbeat.time_ms };
+      err = sw_proto_encode_heartbeat(&b, 0, &hb, &d);
+    } else if (type == SW_MSG_FRAME) {
+      break;   /* m is freed below */
+    }
+    sw_msg_free(&m);
+    if (err || (b.n > 0 && fake_send(fd, &b, b.n) != 0))
+      _exit(5);
+  }
+  uint32_t frame = m.h.id;
+  uint32_t v0 = m.u.frame.strips[0].v0, v1 = m.u.frame.strips[0].v1;
+  sw_msg_free(&m);
+  size_t nf = (size_t)(v1 - v0) * 4;
+  float *px = calloc(nf ? nf : 1, sizeof *px);
+  sw_msg_strip st = { v0, v1, 1, 4, 1.0, 1, px };   /* 1 pixel wide: the wrong size */
+  switch (mode) {
+  case FAKE_HALF_STRIP:
+    if (sw_proto_encode_strip(&b, frame, &st, 0, &d) != 0 || fake_send(fd, &b, b.n / 2) != 0)
+      _exit(6);
+    close(fd);
+    _exit(0);
+  case FAKE_WRONG_SIZE:
+    if (sw_proto_encode_strip(&b, frame, &st, 0, &d) != 0 || fake_send(fd, &b, b.n) != 0)
+      _exit(6);
+    break;
+  case FAKE_WRONG_FRAME:
+    if (sw_proto_encode_strip(&b, frame + 7, &st, 0, &d) != 0 || fake_send(fd, &b, b.n) != 0)
+      _exit(6);
+    break;
+  case FAKE_GARBAGE: {
+    static const char junk[] = "\x01\x02garbage after authentication\xff\xfe\xfd";
+    if (send(fd, junk, sizeof junk - 1, MSG_NOSIGNAL) <= 0)
+      _exit(6);
+    break;
+  }
+  }
+  /* The coordinator closes the connection. */
+  char c;
+  while (read(fd, &c, 1) > 0)
+    ;
+  close(fd);
+  _exit(0);
+}
+
+/* Runs fn with stderr going to a file; its text (also copied to stderr)
+ * into out. */
+typedef struct {
+  int saved, fd;
+  char path[64];
+} capture;
+
+static void
+capture_begin(capture *cp)
+{
+  fflush(stderr);
+  snprintf(cp->path, sizeof cp->path, "/tmp/sw_test_cluster_%ld.err", (long)getpid());
+  cp->fd = open(cp->path, O_RDWR | O_CREAT | O_TRUNC, 0600);
+  assert_true(cp->fd >= 0);
+  cp->saved = dup(2);
+  dup2(cp->fd, 2);
+}
+
+static void
+capture_end(capture *cp, char *out, size_t cap)
+{
+  fflush(stderr);
+  dup2(cp->saved, 2);
+  close(cp->saved);
+  ssize_t n = pread(cp->fd, out, cap - 1, 0);
+  out[n > 0 ? n : 0] = '\0';
+  close(cp->fd);
+  unlink(cp->path);
+  fputs(out, stderr);
+}
+
+/* A fake worker that authenticates properly, joins and gets strips, then
+ * closes mid-STRIP, sends a STRIP of the wrong size, one for the wrong
+ * frame, or garbage: that connection is dropped with its reason logged,
+ * and the frame completes with the serial image. */
+static void
+test_faulty_peer(void **state)
+{
+  (void)state;
+  static const struct {
+    fake_mode mode;
+    const char *why;
+  } cases[] = {
+    { FAKE_HALF_STRIP, "connection closed in the middle of a STRIP" },
+    { FAKE_WRONG_SIZE, "bad strip" },
+    { FAKE_WRONG_FRAME, "strip for frame" },
+    { FAKE_GARBAGE, "bad magic" },
+  };
+  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+    fixture fx;
+    fixture_scene(&fx, 40, 1, 1);
+    sw_cluster_opts o = { .method = SW_PARTITION_M3, .workers = 2 };
+    fixture_start(&fx, &o);
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0)
+      fake_worker(sw_cluster_port(fx.cl), fx.cl->secret, cases[i].mode);
+    assert_int_equal(sw_cluster_wait(fx.cl, 3, 3000), 3);
+    sw_view v = { 25.0 + 10.0 * (double)i, 15, 64, 48, 1.0 };
+    sw_cluster_frame_stats st;
+    capture cp;
+    char log[8192];
+    capture_begin(&cp);
+    sw_diag d = { "" };
+    sw_image *img = NULL, *ref = NULL;
+    int err = sw_cluster_render(fx.cl, &v, &img, &st, &d);
+    capture_end(&cp, log, sizeof log);
+    assert_int_equal(err, 0);
+    assert_int_equal(sw_renderer_render(fx.serial, &v, &ref, &d), 0);
+    assert_memory_equal(ref->px, img->px, sizeof(float) * (size_t)img->width *
+                                          (size_t)img->height * (size_t)img->channels);
+    sw_image_free(img);
+    sw_image_free(ref);
+    assert_int_equal(st.nworkers, 3);
+    assert_int_equal(st.dropped, 1);
+    assert_int_equal(st.serial, 0);
+    assert_non_null(strstr(log, "dropping worker fake"));
+    assert_non_null(strstr(log, cases[i].why));
+    int status;
+    assert_int_equal(waitpid(pid, &status, 0), pid);
+    assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+    v.azimuth += 3;
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.nworkers, 2);
+    fixture_free(&fx);
+  }
+}
+
+/* A straggler (speculative re-execution): worker 2 renders 50x slower than
+ * the speed it was measured at (the test sets its measured speed to the
+ * others' after the first frame, as when a workstation's owner starts a
+ * heavy job).  Its strips are re-issued to the others once it runs 3x past
+ * its expected time; the frame completes long before the straggler would,
+ * with the serial image; its late copy is ignored next frame, and nobody
+ * is dropped. */
+static void
+test_straggler(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 128, 0, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 3, .slow_index = 2,
+                        .slow_factor = 50.0 };
+  fixture_start(&fx, &o);
+  sw_view v = { 30, 20, 320, 320, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  frame_ok(&fx, &v, &st);
+  sw_cengine *ce = sw_cluster_engine(fx.cl);
+  int slow = sw_cluster_worker_id(fx.cl, 2), fast = sw_cluster_worker_id(fx.cl, 0);
+  double speed = sw_cengine_speed(ce, fast);
+  sw_cengine_set_speed(ce, slow, speed);
+  v.azimuth += 2;
+  frame_ok(&fx, &v, &st);
+  double predicted = 0;   /* what the straggler's strips take it */
+  for (int i = 0; i < sw_cengine_strip_count(ce); i++) {
+    int a, b, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(ce, i, &a, &b, &owner, &ms, &samples);
+    if (owner == slow)
+      predicted += 50.0 * sw_cengine_strip_cost(ce, i) / speed;
+  }
+  print_message("  frame with a 50x straggler: %.0f ms (the straggler needs about %.0f ms), "
+                "%d re-issued\n", st.total_ms, predicted, st.reissued);
+  int slow_reissued = 0;
+  for (int k = 0; k < st.nworkers; k++)
+    slow_reissued |= st.w[k].id == slow && st.w[k].reissued;
+  assert_true(slow_reissued);   /* (a busy machine may make another one late too) */
+  assert_int_equal(st.dropped, 0);
+  assert_true(st.total_ms < 0.6 * predicted);   /* typically a quarter to a third */
+  v.azimuth += 2;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.dropped, 0);
+  assert_int_equal(st.nworkers, 3);
+  fixture_free(&fx);
+}
+
+typedef struct {
+  int kill_at, stop_at, killed, stopped;
+  int stop_victim;
+} orbit_ctx;
+
+static void
+orbit_hook(void *arg, sw_cluster *cl, uint32_t frame)
+{
+  orbit_ctx *h = arg;
+  if ((int)frame == h->kill_at)
+    assert_int_equal(kill(sw_cluster_pid(cl, h->killed), SIGKILL), 0);
+  if ((int)frame == h->stop_at)
+    assert_int_equal(kill(sw_cluster_pid(cl, h->stopped), SIGSTOP), 0);
+}
+
+/* A 30-frame orbit on 4 workers: one SIGKILLed during frame 10, one joining
+ * at frame 15, one SIGSTOPped during frame 20 (re-issued, then dropped at
+ * its deadline): every frame is the serial renderer's. */
+static void
+test_orbit_faults(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 1, 1);
+  orbit_ctx h = { 10, 20, 1, 3, 0 };
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 4, .deadline_min_ms = 300,
+                        .frame_hook = orbit_hook, .hook_arg = &h };
+  fixture_start(&fx, &o);
+  sw_view v = { 0, 20, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  int joined_seen = 0, reissued = 0, dropped = 0;
+  double t20 = 0;
+  for (int f = 1; f <= 30; f++) {
+    if (f == 15) {
+      sw_diag d = { "" };
+      assert_int_equal(sw_cluster_launch(fx.cl, 1.0, &d), 4);
+    }
+    if (f == 20)
+      t20 = sw_now_ms();
+    v.azimuth = 12.0 * f;
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.serial, 0);
+    reissued += st.reissued;
+    dropped += st.dropped;
+    joined_seen |= sw_cluster_worker_id(fx.cl, 4) >= 0;
+    if (f >= 20 && st.dropped)
+      print_message("  the stopped worker was dropped in frame %d, %.0f ms after frame 20 "
+                    "began\n", f, sw_now_ms() - t20);
+    usleep(5000);
+  }
+  print_message("  %d re-issues, %d drops over 30 frames\n", reissued, dropped);
+  assert_true(joined_seen);
+  /* Both are gone (during their frame, or just after it when the signal
+   * landed after their strips). */
+  assert_true(dropped <= 2);
+  assert_int_equal(sw_cluster_worker_id(fx.cl, 1), -1);
+  assert_int_equal(sw_cluster_worker_id(fx.cl, 3), -1);
+  kill(sw_cluster_pid(fx.cl, 3), SIGKILL);
+  kill(sw_cluster_pid(fx.cl, 3), SIGCONT);
+  fixture_free(&fx);
+}
+
+
+static double
+median(double *x, int n)
+{
+  for (int i = 1; i < n; i++)
+    for (int j = i; j > 0 && x[j - 1] > x[j]; j--) {
+      double t = x[j];
+      x[j] = x[j - 1];
+      x[j - 1] = t;
+    }
+  return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
+}
+
+/* Runs the loop until fewer than n workers are joined; the time taken. */
+static double
+time_to_drop(fixture *fx, int n, double limit_ms)
+{
+  double t0 = sw_now_ms();
+  while (sw_cluster_workers(fx->cl) >= n && sw_now_ms() - t0 < limit_ms)
+    sw_cluster_wait(fx->cl, 1000, 1);
+  return sw_now_ms() - t0;
+}
+
+/* The README's "Faults: measured": how long a killed or hung worker takes
+ * to be dropped (idle, and during a frame), and what a kill mid-frame adds
+ * to the frame's time, with the defaults (heartbeat 100 ms, silence 500 ms,
+ * re-issue 3x expected and 50 ms, deadline max(1 s, 10x expected)). */
+static void
+test_detection_times(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 128, 0, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 4 };
+  fixture_start(&fx, &o);
+  sw_view v = { 10, 20, 256, 256, 1.0 };
+  sw_cluster_frame_stats st;
+  for (int f = 0; f < 3; f++) {
+    v.azimuth += 1;
+    frame_ok(&fx, &v, &st);
+  }
+  /* Idle SIGKILL: the socket's EOF. */
+  kill_and_reap(&fx, 0, SIGKILL);
+  double kill_ms = time_to_drop(&fx, 4, 3000);
+  assert_int_equal(sw_cluster_workers(fx.cl), 3);
+  /* Idle SIGSTOP: the silence rule. */
+  kill_and_reap(&fx, 1, SIGSTOP);
+  double stop_ms = time_to_drop(&fx, 3, 3000);
+  assert_int_equal(sw_cluster_workers(fx.cl), 2);
+  assert_true(stop_ms >= 350 && stop_ms < 1500);
+  kill(sw_cluster_pid(fx.cl, 1), SIGKILL);
+  kill(sw_cluster_pid(fx.cl, 1), SIGCONT);
+  /* Back to 4, then frames without and with a SIGKILL mid-frame. */
+  sw_diag d = { "" };
+  assert_true(sw_cluster_launch(fx.cl, 1.0, &d) >= 0);
+  assert_true(sw_cluster_launch(fx.cl, 1.0, &d) >= 0);
+  assert_int_equal(sw_cluster_wait(fx.cl, 4, 5000), 4);
+  double normal[12], faulty[4];
+  int nn = 0, nf = 0;
+  for (int round = 0; round < 4; round++) {
+    for (int f = 0; f < 3; f++) {
+      v.azimuth += 1;
+      frame_ok(&fx, &v, &st);
+      if (f > 0)
+        normal[nn++] = st.total_ms;
+    }
+    /* The oldest worker (the last one dispatched to) dies during the next
+     * frame. */
+    int victim = 0;
+    while (sw_cluster_worker_id(fx.cl, victim) < 0)
+      victim++;
+    hook_ctx h = { &fx, victim, SIGKILL, fx.cl->frame_id + 1 };
+    fx.cl->o.frame_hook = kill_hook;
+    fx.cl->o.hook_arg = &h;
+    v.azimuth += 1;
+    frame_ok(&fx, &v, &st);
+    fx.cl->o.frame_hook = NULL;
+    /* (On a loaded machine the victim may have sent its strips before the
+     * signal: then it is dropped after the frame and the sample is left
+     * out.) */
+    if (st.dropped == 1)
+      faulty[nf++] = st.total_ms;
+    assert_true(sw_cluster_launch(fx.cl, 1.0, &d) >= 0);
+    assert_int_equal(sw_cluster_wait(fx.cl, 4, 5000), 4);
+    v.azimuth += 1;
+    frame_ok(&fx, &v, &st);   /* the newcomer's first frame (calibrated speed) */
+  }
+  double mn = median(normal, nn), mf = nf ? median(faulty, nf) : 0.0;
+  /* SIGSTOP during a frame: re-issued; then the deadline drops it. */
+  int sv = 0;   /* the oldest worker: dispatched to last */
+  while (sw_cluster_worker_id(fx.cl, sv) < 0)
+    sv++;
+  hook_ctx hs = { &fx, sv, SIGSTOP, fx.cl->frame_id + 1 };
+  fx.cl->o.frame_hook = kill_hook;
+  fx.cl->o.hook_arg = &hs;
+  v.azimuth += 1;
+  double t0 = sw_now_ms();
+  frame_ok(&fx, &v, &st);
+  fx.cl->o.frame_hook = NULL;
+  double stopped_frame = st.total_ms;
+  int stopped_reissued = st.reissued;
+  int n = sw_cluster_workers(fx.cl);
+  while (sw_cluster_workers(fx.cl) == n && sw_now_ms() - t0 < 3000) {
+    v.azimuth += 1;
+    frame_ok(&fx, &v, &st);
+  }
+  double stopped_drop = sw_now_ms() - t0;
+  print_message("  SIGKILL, idle: dropped after %.1f ms (socket EOF)\n", kill_ms);
+  print_message("  SIGSTOP, idle: dropped after %.0f ms (silence rule, 500 ms)\n", stop_ms);
+  print_message("  SIGSTOP during a frame: that frame took %.0f ms (%d re-issue), the worker "
+                "was dropped %.0f ms after the frame began (deadline)\n", stopped_frame,
+                stopped_reissued, stopped_drop);
+  print_message("  SIGKILL during a frame: median frame %.1f ms, with the kill %.1f ms "
+                "(+%.1f ms; %d of 4 kills landed mid-frame)\n", mn, mf, mf - mn, nf);
+  assert_true(kill_ms < 100);
+  /* (stopped_reissued is 0 when the signal landed after its strips.) */
+  assert_true(stopped_drop < 2000);
+  kill(sw_cluster_pid(fx.cl, hs.victim), SIGKILL);
+  kill(sw_cluster_pid(fx.cl, hs.victim), SIGCONT);
+  fixture_free(&fx);
+}
+
 static void
 test_parse_listen(void **state)
 {
@@ -520,6 +991,10 @@ main(void)
     cmocka_unit_test(test_all_gone),
     cmocka_unit_test(test_join_mid_orbit),
     cmocka_unit_test(test_intruders),
+    cmocka_unit_test(test_faulty_peer),
+    cmocka_unit_test(test_straggler),
+    cmocka_unit_test(test_orbit_faults),
+    cmocka_unit_test(test_detection_times),
   };
   return cmocka_run_group_tests_name("cluster (sockets)", tests, NULL, NULL);
 }

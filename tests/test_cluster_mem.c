@@ -373,6 +373,130 @@ test_partial_lost_worker(void **state)
   cluster_free(&c);
 }
 
+
+/* Delivers worker k's messages now and keeps its replies in *replies. */
+static void
+send_to(cluster *c, int k, sw_msgbuf *replies)
+{
+  sw_diag d = { "" };
+  sw_msgbuf to;
+  sw_msgbuf_init(&to);
+  if (sw_cengine_messages(c->ce, c->id[k], &to, &c->bytes, &d) != 0)
+    fail_msg("messages: %s", d.msg);
+  deliver_ctx dc = { c, k, 0, replies };
+  each_message(&to, to_worker, &dc);
+  sw_msgbuf_free(&to);
+}
+
+/* Hands worker k's replies to the coordinator; returns whether the frame
+ * is complete. */
+static int
+answer(cluster *c, int k, sw_msgbuf *replies)
+{
+  deliver_ctx dc = { c, k, 0, NULL };
+  each_message(replies, to_coordinator, &dc);
+  return dc.done;
+}
+
+/* Straggler re-issue: worker 0's strip is planned again over workers 1 and
+ * 2 while worker 0 keeps it.  Whichever copy of each scanline comes first is
+ * merged; the frame completes once every scanline is covered; the image is
+ * the serial renderer's in every order: the original first, the pieces
+ * first, a piece, then the original, then the other piece, and the
+ * straggler lost after the re-issue. */
+static void
+test_reissue(void **state)
+{
+  (void)state;
+  for (int order = 0; order < 4; order++) {
+    cluster c;
+    cluster_init(&c, 3, SW_PARTITION_WEIGHTED, 1, 1, NULL);
+    sw_view v = { 40, 25, 64, 64, 1.0 };
+    sw_image *img = cluster_frame(&c, &v, 1, -1);   /* speeds measured */
+    sw_image_free(img);
+    v.azimuth = 47;
+    sw_diag d = { "" };
+    assert_int_equal(sw_cengine_begin(c.ce, &v, 2, &d), 0);
+    sw_msgbuf first[3], pieces[3];
+    for (int k = 0; k < 3; k++) {
+      sw_msgbuf_init(&first[k]);
+      sw_msgbuf_init(&pieces[k]);
+      send_to(&c, k, &first[k]);
+    }
+    int planned = sw_cengine_reissue(c.ce, c.id[0], &d);
+    assert_true(planned > 0);
+    assert_int_equal(sw_cengine_reissued(c.ce, c.id[0]), 1);
+    assert_int_equal(sw_cengine_reissue(c.ce, c.id[0], &d), 0);   /* once */
+    for (int k = 1; k < 3; k++)
+      send_to(&c, k, &pieces[k]);
+    assert_true(pieces[1].n > 0 || pieces[2].n > 0);
+    int done = 0;
+    switch (order) {
+    case 0:   /* the original first: the pieces are ignored */
+      assert_false(answer(&c, 0, &first[0]));
+      assert_false(answer(&c, 1, &first[1]));
+      done = answer(&c, 2, &first[2]);
+      assert_true(done);
+      assert_true(answer(&c, 1, &pieces[1]));
+      assert_true(answer(&c, 2, &pieces[2]));
+      break;
+    case 1:   /* the pieces first: the original is ignored */
+      assert_false(answer(&c, 1, &first[1]));
+      assert_false(answer(&c, 2, &first[2]));
+      assert_false(answer(&c, 1, &pieces[1]));
+      done = answer(&c, 2, &pieces[2]);
+      assert_true(done);
+      assert_true(answer(&c, 0, &first[0]));
+      break;
+    case 2:   /* one piece, the original (partly covered), the other piece */
+      assert_false(answer(&c, 1, &first[1]));
+      assert_false(answer(&c, 2, &first[2]));
+      assert_false(answer(&c, 1, &pieces[1]));
+      done = answer(&c, 0, &first[0]);
+      assert_true(done);
+      assert_true(answer(&c, 2, &pieces[2]));
+      break;
+    default:  /* the straggler is lost after the re-issue: nothing is planned again */
+      assert_int_equal(sw_cengine_drop_worker(c.ce, c.id[0], &d), 0);
+      for (int k = 1; k < 3; k++) {
+        sw_msgbuf to;
+        sw_msgbuf_init(&to);
+        assert_int_equal(sw_cengine_messages(c.ce, c.id[k], &to, NULL, &d), 0);
+        assert_int_equal(to.n, 0);
+        sw_msgbuf_free(&to);
+      }
+      assert_false(answer(&c, 1, &first[1]));
+      assert_false(answer(&c, 2, &first[2]));
+      assert_false(answer(&c, 1, &pieces[1]));
+      done = answer(&c, 2, &pieces[2]);
+      assert_true(done);
+      break;
+    }
+    /* Every scanline merged exactly once. */
+    int merged = 0;
+    for (int i = 0; i < sw_cengine_strip_count(c.ce); i++)
+      merged += sw_cengine_strip_merged(c.ce, i);
+    img = NULL;
+    assert_int_equal(sw_cengine_finish(c.ce, &img, &d), 0);
+    sw_factor f;
+    assert_int_equal(sw_renderer_factor(c.coord, &v, &f, NULL, &d), 0);
+    assert_int_equal(merged, f.height);
+    expect_serial(&c, &v, img);
+    print_message("  order %d: %d scanlines re-issued, image identical\n", order, planned);
+    sw_image_free(img);
+    for (int k = 0; k < 3; k++) {
+      sw_msgbuf_free(&first[k]);
+      sw_msgbuf_free(&pieces[k]);
+    }
+    /* The next frame is whole again. */
+    v.azimuth = 50;
+    img = cluster_frame(&c, &v, 3, -1);
+    expect_serial(&c, &v, img);
+    sw_image_free(img);
+    cluster_free(&c);
+  }
+}
+
 int
 main(void)
 {
@@ -384,6 +508,7 @@ main(void)
     cmocka_unit_test(test_partial_methods),
     cmocka_unit_test(test_partial_lost_worker),
     cmocka_unit_test(test_partial_empty_share),
+    cmocka_unit_test(test_reissue),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }
