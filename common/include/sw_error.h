@@ -55,4 +55,9 @@ int sw_diag_set(sw_diag *d, int err, const char *fmt, ...)
 int sw_size_mul(size_t *out, size_t a, size_t b);
 int sw_size_add(size_t *out, size_t a, size_t b);
 
+/* Grows a buffer of *cap elements of elem bytes to hold need of them (the
+ * contents are kept); 0, or SW_ENOMEM / SW_ETOOBIG with the buffer as it
+ * was.  Buffers that are kept and reused frame after frame grow this way. */
+int sw_grow(void **p, size_t *cap, size_t need, size_t elem);
+
 #endif

@@ -159,19 +159,6 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
     ce->w[id].speed = speed;
 }
 
-static int
-sw__grow(void **p, size_t *cap, size_t need, size_t elem)
-{
-  if (need <= *cap)
-    return 0;
-  void *q = realloc(*p, need * elem);
-  if (q == NULL)
-    return SW_ENOMEM;
-  *p = q;
-  *cap = need;
-  return 0;
-}
-
 /* Splits scanlines [v0, v1) over the live workers (their ids in order) by
  * the engine's method, appending one strip per worker that gets scanlines. */
 /* Appends a strip (zeroed partial fields). */
@@ -332,7 +319,7 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   size_t maxdim = v->dims[0] > v->dims[1] ? v->dims[0] : v->dims[1];
   maxdim = maxdim > v->dims[2] ? maxdim : v->dims[2];
   maxdim = maxdim < 2 ? 2 : maxdim;
-  if (sw__grow((void **)&ce->place, &ce->place_cap, maxdim, sizeof *ce->place))
+  if (sw_grow((void **)&ce->place, &ce->place_cap, maxdim, sizeof *ce->place))
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   int err = sw_renderer_factor(ce->r, view, &ce->f, ce->place, diag);
   if (err)
@@ -341,8 +328,8 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
     return err;
   int ch = sw_renderer_classifier(ce->r)->channels;
   size_t inter_n = (size_t)ce->f.width * (size_t)ce->f.height * (size_t)ch;
-  if (sw__grow((void **)&ce->inter, &ce->inter_cap, inter_n, sizeof(float)) ||
-      sw__grow((void **)&ce->cost, &ce->cost_cap, (size_t)ce->f.height, sizeof(double)))
+  if (sw_grow((void **)&ce->inter, &ce->inter_cap, inter_n, sizeof(float)) ||
+      sw_grow((void **)&ce->cost, &ce->cost_cap, (size_t)ce->f.height, sizeof(double)))
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for a %dx%d image",
                        ce->f.width, ce->f.height);
   /* Scanlines nobody renders (outside every strip) are empty. */
@@ -350,11 +337,11 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   size_t nr = ce->enc->nrows;
   if (nr > ce->need_cap) {
     size_t cap = 0;
-    int bad = sw__grow((void **)&ce->need, &cap, nr, 1);
+    int bad = sw_grow((void **)&ce->need, &cap, nr, 1);
     cap = 0;
-    bad |= sw__grow((void **)&ce->missing, &cap, nr, 1);
+    bad |= sw_grow((void **)&ce->missing, &cap, nr, 1);
     cap = 0;
-    bad |= sw__grow((void **)&ce->index, &cap, nr, sizeof(uint32_t));
+    bad |= sw_grow((void **)&ce->index, &cap, nr, sizeof(uint32_t));
     if (bad)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     ce->need_cap = nr;
@@ -369,7 +356,7 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   ce->remaining = 0;
   ce->active = 1;
   if (!sw__partial(ce)) {
-    if (sw__grow((void **)&ce->covered, &ce->covered_cap, (size_t)ce->f.height, 1))
+    if (sw_grow((void **)&ce->covered, &ce->covered_cap, (size_t)ce->f.height, 1))
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     memset(ce->covered, 0, (size_t)ce->f.height);
   }

@@ -4,6 +4,7 @@
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 
 const char *
 sw_strerror(int err)
@@ -56,5 +57,21 @@ sw_size_add(size_t *out, size_t a, size_t b)
   if (b > SIZE_MAX - a)
     return SW_ETOOBIG;
   *out = a + b;
+  return 0;
+}
+
+int
+sw_grow(void **p, size_t *cap, size_t need, size_t elem)
+{
+  if (need <= *cap)
+    return 0;
+  size_t bytes;
+  if (sw_size_mul(&bytes, need, elem) != 0)
+    return SW_ETOOBIG;
+  void *q = realloc(*p, bytes);
+  if (q == NULL)
+    return SW_ENOMEM;
+  *p = q;
+  *cap = need;
   return 0;
 }

@@ -168,19 +168,6 @@ sw__build_tables(sw_renderer *r, double delta, sw_diag *diag)
   return 0;
 }
 
-static int
-sw__grow(void **p, size_t *cap, size_t need, size_t elem)
-{
-  if (need <= *cap)
-    return 0;
-  void *q = realloc(*p, need * elem);
-  if (q == NULL)
-    return SW_ENOMEM;
-  *p = q;
-  *cap = need;
-  return 0;
-}
-
 int
 sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
                    sw_diag *diag)
@@ -208,8 +195,8 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
     return err;
 
   size_t inter_n = (size_t)f.width * (size_t)f.height * (size_t)ch;
-  if (sw__grow((void **)&r->inter, &r->inter_cap, inter_n, sizeof(float)) ||
-      sw__grow((void **)&r->place, &r->place_cap, f.n[2], sizeof(sw_slice_place)))
+  if (sw_grow((void **)&r->inter, &r->inter_cap, inter_n, sizeof(float)) ||
+      sw_grow((void **)&r->place, &r->place_cap, f.n[2], sizeof(sw_slice_place)))
     return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for a %dx%d intermediate image",
                        f.width, f.height);
   for (size_t k = 0; k < f.n[2]; k++)
