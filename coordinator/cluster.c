@@ -1535,3 +1535,42 @@ sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partiti
   }
   return 0;
 }
+
+int
+sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
+                      const char *name, const char *arg)
+{
+  if (strcmp(name, "workers") == 0) {
+    char *end;
+    long l = strtol(arg, &end, 10);
+    if (end == arg || *end != '\0' || l < 1 || l > SW_CENGINE_MAX_WORKERS) {
+      fprintf(stderr, "coordinator %s: --workers: expected an integer in [1, %d], got '%s'\n",
+              cmd, SW_CENGINE_MAX_WORKERS, arg);
+      return -1;
+    }
+    o->workers = (int)l;
+  } else if (strcmp(name, "hosts") == 0) {
+    o->hosts_file = arg;
+  } else if (strcmp(name, "partition") == 0) {
+    if (sw_cluster_cli_partition(cmd, arg, &o->method))
+      return -1;
+    *have_partition = 1;
+  } else if (strcmp(name, "listen") == 0) {
+    o->listen = arg;
+  } else if (strcmp(name, "worker-path") == 0) {
+    o->worker_path = arg;
+  } else if (strcmp(name, "remote-worker") == 0) {
+    o->remote_worker = arg;
+  } else if (strcmp(name, "respawn") == 0) {
+    o->respawn = 1;
+  } else if (strcmp(name, "heartbeat-ms") == 0) {
+    if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &o->heartbeat_ms))
+      return -1;
+  } else if (strcmp(name, "slow-worker") == 0) {
+    if (sw_cluster_cli_slow(cmd, arg, &o->slow_index, &o->slow_factor))
+      return -1;
+  } else {
+    return 0;
+  }
+  return 1;
+}

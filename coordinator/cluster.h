@@ -155,6 +155,12 @@ int sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_meth
 int sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor);
 /* --heartbeat-ms MS (and the like): a time in (0, 600000] ms. */
 int sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms);
+/* The cluster options of render and bench, by long name (without "--"):
+ * workers, hosts, partition, listen, worker-path, remote-worker, respawn,
+ * heartbeat-ms, slow-worker.  1 when handled, 0 when name is not one of
+ * them, -1 after a usage message. */
+int sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
+                          const char *name, const char *arg);
 /* Checks the cluster options together (--workers or --hosts, not both; the
  * options that need one of them). */
 int sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partition);

@@ -143,7 +143,8 @@ sw__parse(int argc, char **argv, sw__render_args *a)
   opterr = 0;
   int c;
   long l;
-  while ((c = getopt_long(argc, argv, "h", sw__render_opts, NULL)) != -1) {
+  int idx = 0;
+  while ((c = getopt_long(argc, argv, "h", sw__render_opts, &idx)) != -1) {
     const char *arg = optarg;
     switch (c) {
     case OPT_VOLUME: a->vol.spec = arg; break;
@@ -220,26 +221,11 @@ sw__parse(int argc, char **argv, sw__render_args *a)
     case OPT_COMPARE: a->compare = 1; break;
     case OPT_JSON: a->json = 1; break;
     case OPT_QUIET: a->quiet = 1; break;
-    case OPT_WORKERS:
-      if (sw_cli_int(cmd, "--workers", arg, 1, SW_CENGINE_MAX_WORKERS, &l)) return -1;
-      a->cluster.workers = (int)l;
-      break;
-    case OPT_HOSTS: a->cluster.hosts_file = arg; break;
-    case OPT_PARTITION:
-      if (sw_cluster_cli_partition(cmd, arg, &a->cluster.method)) return -1;
-      a->have_partition = 1;
-      break;
-    case OPT_LISTEN: a->cluster.listen = arg; break;
-    case OPT_WORKER_PATH: a->cluster.worker_path = arg; break;
-    case OPT_REMOTE_WORKER: a->cluster.remote_worker = arg; break;
-    case OPT_RESPAWN:
-      a->cluster.respawn = 1;
-      break;
-    case OPT_HEARTBEAT:
-      if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &a->cluster.heartbeat_ms)) return -1;
-      break;
+    case OPT_WORKERS: case OPT_HOSTS: case OPT_PARTITION: case OPT_LISTEN:
+    case OPT_WORKER_PATH: case OPT_REMOTE_WORKER: case OPT_RESPAWN: case OPT_HEARTBEAT:
     case OPT_SLOW_WORKER:
-      if (sw_cluster_cli_slow(cmd, arg, &a->cluster.slow_index, &a->cluster.slow_factor)) return -1;
+      if (sw_cluster_cli_option(cmd, &a->cluster, &a->have_partition, sw__render_opts[idx].name, arg) < 0)
+        return -1;
       break;
     case OPT_HELP: case 'h': return 1;
     default:
