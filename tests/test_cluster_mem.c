@@ -497,6 +497,55 @@ test_reissue(void **state)
   }
 }
 
+/* A re-issue followed by a drop: pieces of pieces go to the workers left,
+ * their messages encode and the frame completes with the serial image.
+ * (Under ASan's timing the sockets test once gave a worker overlapping
+ * ranges, which one FRAME cannot list; cengine now splits them over
+ * several FRAMEs.  This in-memory sequence does not reproduce that one.) */
+static void
+test_reissue_then_drop(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_init(&c, 3, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  sw_view v = { 40, 25, 64, 64, 1.0 };
+  sw_image *img = cluster_frame(&c, &v, 1, -1);   /* speeds measured */
+  sw_image_free(img);
+  img = NULL;
+  v.azimuth = 47;
+  sw_diag d = { "" };
+  assert_int_equal(sw_cengine_begin(c.ce, &v, 2, &d), 0);
+  sw_msgbuf first[3];
+  for (int k = 0; k < 3; k++) {
+    sw_msgbuf_init(&first[k]);
+    send_to(&c, k, &first[k]);
+  }
+  assert_true(sw_cengine_reissue(c.ce, c.id[0], &d) > 0);
+  /* Worker 1 is lost before it sends anything: its strip and its pieces
+   * of worker 0's go to the others, overlapping what they already have. */
+  assert_int_equal(sw_cengine_drop_worker(c.ce, c.id[1], &d), 0);
+  sw_wengine_free(c.w[1]);
+  c.w[1] = NULL;
+  sw_msgbuf more[3];
+  for (int k = 0; k < 3; k++)
+    sw_msgbuf_init(&more[k]);
+  send_to(&c, 2, &more[2]);
+  send_to(&c, 0, &more[0]);
+  int done = answer(&c, 2, &first[2]);
+  done |= answer(&c, 2, &more[2]);
+  done |= answer(&c, 0, &first[0]);
+  done |= answer(&c, 0, &more[0]);
+  assert_true(done);
+  assert_int_equal(sw_cengine_finish(c.ce, &img, &d), 0);
+  expect_serial(&c, &v, img);
+  sw_image_free(img);
+  for (int k = 0; k < 3; k++) {
+    sw_msgbuf_free(&first[k]);
+    sw_msgbuf_free(&more[k]);
+  }
+  cluster_free(&c);
+}
+
 int
 main(void)
 {
@@ -508,6 +557,7 @@ main(void)
     cmocka_unit_test(test_partial_methods),
     cmocka_unit_test(test_partial_lost_worker),
     cmocka_unit_test(test_partial_empty_share),
+    cmocka_unit_test(test_reissue_then_drop),
     cmocka_unit_test(test_reissue),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);

@@ -437,10 +437,19 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
       ranges[j] = ranges[j - 1];
       ranges[j - 1] = t;
     }
-  if (nranges > 0) {
-    sw_msg_frame fm = { .view = ce->view, .axis = ce->f.axis, .nstrips = nranges, .strips = ranges };
+  /* A FRAME's strips must also be disjoint, and pieces re-issued from a
+   * straggler may overlap this worker's own strips: such ranges go in
+   * further FRAME messages (the worker answers each in turn). */
+  uint32_t first = 0;
+  while (first < nranges) {
+    uint32_t end = first + 1;
+    while (end < nranges && ranges[end].v0 >= ranges[end - 1].v1)
+      end++;
+    sw_msg_frame fm = { .view = ce->view, .axis = ce->f.axis, .nstrips = end - first,
+                        .strips = ranges + first };
     if ((err = sw_proto_encode_frame(out, ce->frame_id, &fm, diag)) != 0)
       return err;
+    first = end;
   }
   if (bytes != NULL)
     *bytes += out->n - n0;
