@@ -135,22 +135,7 @@ sw__mha_value(sw__mha *h, sw__mha_field fld, const char *name, char *v,
     return 0;
   }
   case SW__MF_DIM_SIZE:
-    for (int a = 0; a < 3; a++) {
-      int rc = sw__parse_size(&s, &h->dims[a]);
-      if (rc == SW_ERANGE)
-        return sw_diag_set(d, SW_ETOOBIG, "%s:%d: DimSize: '%s' has a size "
-                           "too large to represent", h->path, ln, v);
-      if (rc != 0)
-        return sw_diag_set(d, SW_EPARSE, "%s:%d: DimSize: expected 3 positive "
-                           "integers, got '%s'", h->path, ln, v);
-      if (h->dims[a] == 0)
-        return sw_diag_set(d, SW_EPARSE, "%s:%d: DimSize: axis %d has size 0",
-                           h->path, ln, a);
-    }
-    if (!sw__at_end(s))
-      return sw_diag_set(d, SW_EPARSE, "%s:%d: DimSize: expected 3 positive "
-                         "integers, got '%s'", h->path, ln, v);
-    return 0;
+    return sw__parse_sizes3(h->dims, v, h->path, ln, "DimSize", "", d);
   case SW__MF_ELEMENT_TYPE:
     if (strcmp(v, "MET_UCHAR") == 0)
       h->type = SW_TYPE_UINT8;

@@ -243,23 +243,7 @@ sw__nrrd_field_value(sw__nrrd *h, sw__nrrd_field fld, const char *name,
     return 0;
   }
   case SW__NF_SIZES:
-    for (int a = 0; a < 3; a++) {
-      int rc = sw__parse_size(&s, &h->sizes[a]);
-      if (rc == SW_ERANGE)
-        return sw_diag_set(d, SW_ETOOBIG, "%s:%d: sizes: '%s' has a size "
-                           "too large to represent", h->path, ln, v);
-      if (rc != 0)
-        return sw_diag_set(d, SW_EPARSE, "%s:%d: sizes: expected 3 positive "
-                           "integers, got '%s'", h->path, ln, v);
-      if (h->sizes[a] == 0)
-        return sw_diag_set(d, SW_EPARSE, "%s:%d: sizes: axis %d has size 0",
-                           h->path, ln, a);
-    }
-    if (!sw__at_end(s))
-      return sw_diag_set(d, SW_EPARSE, "%s:%d: sizes: expected 3 positive "
-                         "integers (3-D volumes only), got '%s'", h->path, ln,
-                         v);
-    return 0;
+    return sw__parse_sizes3(h->sizes, v, h->path, ln, "sizes", " (3-D volumes only)", d);
   case SW__NF_SPACINGS:
     return sw__nrrd_spacings(h, v, ln, d);
   case SW__NF_SPACE_DIRECTIONS:

@@ -731,3 +731,25 @@ sw__open_data_file(char **data_path, FILE **f, const char *header_path,
   }
   return rc;
 }
+
+int
+sw__parse_sizes3(size_t out[3], const char *v, const char *path, int ln,
+                 const char *field, const char *trailing_hint, sw_diag *d)
+{
+  const char *s = v;
+  for (int a = 0; a < 3; a++) {
+    int rc = sw__parse_size(&s, &out[a]);
+    if (rc == SW_ERANGE)
+      return sw_diag_set(d, SW_ETOOBIG, "%s:%d: %s: '%s' has a size too large to represent",
+                         path, ln, field, v);
+    if (rc != 0)
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: %s: expected 3 positive integers, got '%s'",
+                         path, ln, field, v);
+    if (out[a] == 0)
+      return sw_diag_set(d, SW_EPARSE, "%s:%d: %s: axis %d has size 0", path, ln, field, a);
+  }
+  if (!sw__at_end(s))
+    return sw_diag_set(d, SW_EPARSE, "%s:%d: %s: expected 3 positive integers%s, got '%s'",
+                       path, ln, field, trailing_hint, v);
+  return 0;
+}

@@ -93,4 +93,10 @@ int sw__parse_double(const char **s, double *out);
 /* 1 when only blanks remain at s. */
 int sw__at_end(const char *s);
 
+/* Parses the three positive sizes of a header field ("sizes", "DimSize")
+ * from v into out; errors name path:ln and the field.  trailing_hint is
+ * appended to the message for junk after the third size. */
+int sw__parse_sizes3(size_t out[3], const char *v, const char *path, int ln,
+                     const char *field, const char *trailing_hint, sw_diag *d);
+
 #endif
