@@ -4,6 +4,10 @@
 # runs.  Reports frames rendered, frames bit-identical to the serial
 # renderer, drops, and the coordinator's resident memory at the first and
 # the last frame (one JSON object per frame goes to build/soak.jsonl).
+#
+# VALGRIND=1 runs the coordinator and every worker under memcheck (use a
+# shorter run, e.g. FRAMES=100 KILL_EVERY=4); each process writes
+# build/soak-vg.PID.log, and the summary counts their errors and leaks.
 set -u
 frames=${FRAMES:-1000}
 every=${KILL_EVERY:-0.8}
@@ -11,7 +15,14 @@ data=${SHEARWARP_DATA:-../shared/data}
 vol=${VOLUME:-phantom:64}
 out=build/soak.jsonl
 mkdir -p build
-bin/coordinator bench --volume "$vol" --tf ramp --size 128x128 --views "$frames" \
+wrap=()
+if [ "${VALGRIND:-0}" = 1 ]; then
+  rm -f build/soak-vg.*.log
+  wrap=(valgrind --leak-check=full --show-leak-kinds=definite,indirect
+        --errors-for-leak-kinds=definite,indirect --trace-children=yes
+        --log-file=build/soak-vg.%p.log)
+fi
+"${wrap[@]}" bin/coordinator bench --volume "$vol" --tf ramp --size 128x128 --views "$frames" \
   --workers 4 --respawn --no-reference --json --quiet > "$out" 2> build/soak.err &
 bench=$!
 kills=0
@@ -46,3 +57,12 @@ print(json.dumps({"exit": rc, "frames": len(fr), "identical": ident, "kills": ki
                   "own_first_mib": round(own[0] / 1048576, 1) if own else None,
                   "own_last_mib": round(own[-1] / 1048576, 1) if own else None}))
 PY
+if [ "${VALGRIND:-0}" = 1 ]; then
+  # A worker killed by SIGKILL leaves a log without a summary: it proves
+  # nothing about leaks, only the error count so far.
+  logs=(build/soak-vg.*.log)
+  errs=$(grep -h "ERROR SUMMARY" "${logs[@]}" | awk '{s += $4} END {print s + 0}')
+  leaks=$(grep -hE "(definitely|indirectly) lost: [1-9]" "${logs[@]}" | wc -l)
+  summaries=$(grep -l "ERROR SUMMARY" "${logs[@]}" | wc -l)
+  echo "{\"valgrind_logs\": ${#logs[@]}, \"with_summary\": $summaries, \"errors\": $errs, \"leaking_processes\": $leaks}"
+fi
