@@ -55,6 +55,9 @@ struct sw__conn {
   int frames;               /* frames it was planned in */
   char name[SW_PROTO_NAME_MAX + 1];
   char peer[80];
+  char ip[64];              /* its address alone, for the other workers */
+  uint16_t peer_port;       /* where it listens for other workers, 0 if not */
+  uint32_t peers_gen;       /* the worker table it was last sent */
   sw_proto_conn pc;
   sw_proto_stream ps;
   uint8_t nonce[SW_AUTH_NONCE_SIZE];
@@ -98,6 +101,7 @@ typedef struct sw__child {
 } sw__child;
 
 struct sw_cluster {
+  uint32_t peers_gen;       /* changes whenever the table of peer addresses does */
   uv_loop_t *loop;
   sw_renderer *r;
   sw_cengine *ce;
@@ -201,6 +205,7 @@ sw__close(sw__conn *c)
     }
     c->id = -1;
     cl->need_dispatch = 1;
+    cl->peers_gen++;
   }
   uv_read_stop((uv_stream_t *)&c->tcp);
   if (!uv_is_closing((uv_handle_t *)&c->tcp))
@@ -488,6 +493,10 @@ sw__enter(sw_cluster *cl, sw__conn *c)
   c->id = id;
   c->frames = 0;
   c->first_speed = speed;
+  if (c->peer_port != 0) {
+    sw_cengine_set_can_swap(cl->ce, id, 1);
+    cl->peers_gen++;
+  }
 }
 
 static void
@@ -609,7 +618,31 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     if (m.u.heartbeat.echo_ms > 0 && m.u.heartbeat.echo_ms <= t0)
       c->rtt_ms = t0 - m.u.heartbeat.echo_ms;
     break;
+  case SW_MSG_PEER_PORT:
+    /* Where it listens for m1's binary swap (the address is the one it
+     * connected from).  Without an address of its own it cannot swap. */
+    if (c->ip[0] != '\0' && strlen(c->ip) <= SW_PROTO_HOST_MAX) {
+      c->peer_port = m.u.peer_port.port;
+      if (c->id >= 0) {
+        sw_cengine_set_can_swap(cl->ce, c->id, 1);
+        cl->peers_gen++;
+      }
+    }
+    break;
   case SW_MSG_ERROR:
+    if (m.u.error.code == SW_EPEER && c->state == SW__CONN_JOINED) {
+      /* It cannot reach another worker (a firewall, a peer gone): the
+       * coordinator composites m1 from now on, this frame included. */
+      sw__note(cl, "worker %s cannot swap with the others (%s); the coordinator composites m1 "
+                   "from now on", sw__who(c), m.u.error.text);
+      int err = sw_cengine_swap_failed(cl->ce, &d);
+      if (err != 0) {
+        cl->frame_err = err;
+        cl->frame_diag = d;
+      }
+      cl->need_dispatch = 1;
+      break;
+    }
     sw__drop(c, "worker reports error %d: %s", (int)m.u.error.code, m.u.error.text);
     break;
   case SW_MSG_BYE:
@@ -715,10 +748,12 @@ sw__on_connection(uv_stream_t *server, int status)
       uv_ip4_name((const struct sockaddr_in *)&peer, ip, sizeof ip);
       port = ntohs(((const struct sockaddr_in *)&peer)->sin_port);
       snprintf(c->peer, sizeof c->peer, "%s:%d", ip, port);
+      snprintf(c->ip, sizeof c->ip, "%s", ip);
     } else if (peer.ss_family == AF_INET6) {
       uv_ip6_name((const struct sockaddr_in6 *)&peer, ip, sizeof ip);
       port = ntohs(((const struct sockaddr_in6 *)&peer)->sin6_port);
       snprintf(c->peer, sizeof c->peer, "[%s]:%d", ip, port);
+      snprintf(c->ip, sizeof c->ip, "%s", ip);
     }
   }
   if (cl->nconns > SW_CLUSTER_MAX_CONNS || cl->closing) {
@@ -1153,6 +1188,7 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
   cl->loop = loop;
   cl->r = r;
   cl->o = *opts;
+  cl->peers_gen = 1;   /* a new connection's 0 differs: it gets the table */
   if (cl->o.method == SW_PARTITION_UNKNOWN)
     cl->o.method = SW_PARTITION_WEIGHTED;
   if (!(cl->o.join_ms > 0))
@@ -1272,6 +1308,32 @@ sw_cluster_free(sw_cluster *cl)
 /* ---- frames ---- */
 
 /* Sends every worker in the engine what it must get now for the frame. */
+/* The table of the others' peer addresses, with c's own id, before c's
+ * first binary-swap FRAME after a change. */
+static int
+sw__encode_peers(sw_cluster *cl, sw__conn *c)
+{
+  sw_peer_addr t[SW_PROTO_MAX_PEERS];
+  uint32_t n = 0;
+  for (const sw__conn *o = cl->conns; o != NULL && n < SW_PROTO_MAX_PEERS; o = o->next) {
+    if (o == c || o->state != SW__CONN_JOINED || o->id < 0 || o->peer_port == 0)
+      continue;
+    t[n].id = (uint32_t)o->id;
+    t[n].port = o->peer_port;
+    snprintf(t[n].host, sizeof t[n].host, "%s", o->ip);
+    n++;
+  }
+  sw_msg_peers pm = { (uint32_t)c->id, n, t };
+  sw_diag d = { "" };
+  if (sw_proto_encode_peers(&cl->out, 0, &pm, &d) != 0) {
+    sw_msgbuf_clear(&cl->out);
+    sw__drop(c, "cannot send the worker table: %s", d.msg);
+    return -1;
+  }
+  c->peers_gen = cl->peers_gen;
+  return 0;
+}
+
 static void
 sw__dispatch(sw_cluster *cl)
 {
@@ -1279,6 +1341,9 @@ sw__dispatch(sw_cluster *cl)
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     if (c->state != SW__CONN_JOINED || c->id < 0)
       continue;
+    if (sw_cengine_swapping(cl->ce) && c->peers_gen != cl->peers_gen &&
+        sw__encode_peers(cl, c) != 0)
+      break;
     /* A FRAME carries at most 64 strips; call until nothing more comes. */
     for (;;) {
       sw_diag d = { "" };
@@ -1396,6 +1461,7 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
     }
     c->frames++;
   }
+  cl->fs.swapped = sw_cengine_swapping(cl->ce);
   sw__dispatch(cl);
   cl->fs.plan_ms = sw_now_ms() - t0;
   if (cl->o.frame_hook != NULL)
@@ -1508,6 +1574,11 @@ sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partiti
                    o->remote_worker != NULL || o->slow_factor > 0)) {
     fprintf(stderr, "coordinator %s: --partition, --listen, --worker-path, --remote-worker and "
                     "--slow-worker need --workers N or --hosts FILE\n", cmd);
+    return -1;
+  }
+  if (o->method == SW_PARTITION_M1 && o->workers > 0 && (o->workers & (o->workers - 1)) != 0) {
+    fprintf(stderr, "coordinator %s: --partition m1 (binary swap) needs a power-of-two number "
+                    "of workers, not %d\n", cmd, o->workers);
     return -1;
   }
   if (o->hosts_file != NULL && o->listen == NULL) {

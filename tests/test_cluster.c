@@ -165,9 +165,10 @@ test_bit_identical(void **state)
   }
 }
 
-/* m1 (slice partition, power-of-two counts) and m2 (volume partition) over
- * sockets: partial images composited with "over" agree to 1e-6 with the
- * serial renderer without early ray termination. */
+/* m1 (slice partition, power-of-two counts, binary swap among the workers
+ * over their peer connections) and m2 (volume partition) over sockets:
+ * partial images composited with "over" agree to 1e-6 with the serial
+ * renderer without early ray termination. */
 static void
 test_partial_methods(void **state)
 {
@@ -191,6 +192,8 @@ test_partial_methods(void **state)
         sw_cluster_frame_stats st;
         if (sw_cluster_render(fx.cl, &v, &img, &st, &d) != 0)
           fail_msg("render: %s", d.msg);
+        assert_int_equal(st.swapped, method == SW_PARTITION_M1);
+        assert_int_equal(st.dropped, 0);
         assert_int_equal(sw_renderer_render(fx.serial, &v, &ref, &d), 0);
         for (int i = 0; i < img->width * img->height * img->channels; i++) {
           double e = fabs((double)img->px[i] - (double)ref->px[i]);

@@ -135,6 +135,72 @@ cluster_free(cluster *c)
   sw_volume_free(c->vol);
 }
 
+/* m1's binary swap through memory: every message a worker has for another
+ * goes to that worker (none to a lost one) until none is left; what the
+ * swaps answer goes to the coordinator. */
+static int
+route_peers(cluster *c)
+{
+  int done = 0, moved = 1;
+  sw_diag d = { "" };
+  while (moved) {
+    moved = 0;
+    for (int j = 0; j < c->nw; j++) {
+      if (c->w[j] == NULL)
+        continue;
+      sw_msgbuf msg;
+      sw_msgbuf_init(&msg);
+      uint32_t dest;
+      while (sw_wengine_peer_take(c->w[j], &dest, &msg)) {
+        moved = 1;
+        int k = -1;
+        for (int i = 0; i < c->nw; i++)
+          if (c->id[i] == (int)dest)
+            k = i;
+        assert_true(k >= 0 && k != j);
+        if (c->w[k] != NULL) {
+          sw_msg_header h;
+          assert_int_equal(sw_proto_parse_header(msg.p, &h, &d), 0);
+          assert_int_equal(h.type, SW_MSG_STRIP);
+          sw_msg m;
+          memset(&m, 0, sizeof m);
+          assert_int_equal(sw_proto_decode(&m, &h, msg.p + SW_PROTO_HEADER_SIZE, &d), 0);
+          sw_msgbuf replies;
+          sw_msgbuf_init(&replies);
+          if (sw_wengine_handle_peer(c->w[k], (uint32_t)c->id[j], &m, &replies, &d) != 0)
+            fail_msg("worker %d from %d: %s", k, j, d.msg);
+          sw_msg_free(&m);
+          deliver_ctx dc = { c, k, 0, &replies };
+          each_message(&replies, to_coordinator, &dc);
+          done |= dc.done;
+          sw_msgbuf_free(&replies);
+        }
+        sw_msgbuf_clear(&msg);
+      }
+      sw_msgbuf_free(&msg);
+    }
+  }
+  return done;
+}
+
+/* Tells every worker its id (PEERS) and the engine that all can swap. */
+static void
+cluster_enable_swap(cluster *c)
+{
+  sw_diag d = { "" };
+  for (int k = 0; k < c->nw; k++) {
+    sw_cengine_set_can_swap(c->ce, c->id[k], 1);
+    sw_msg m;
+    memset(&m, 0, sizeof m);
+    m.h.type = SW_MSG_PEERS;
+    m.u.peers.self = (uint32_t)c->id[k];
+    sw_msgbuf replies;
+    sw_msgbuf_init(&replies);
+    assert_int_equal(sw_wengine_handle(c->w[k], &m, &replies, &d), 0);
+    sw_msgbuf_free(&replies);
+  }
+}
+
 /* One frame through the cluster; worker `lose` (or -1) disappears after it
  * got its messages and before it answered. */
 static sw_image *
@@ -166,6 +232,7 @@ cluster_frame(cluster *c, const sw_view *v, uint32_t frame, int lose)
       }
       sw_msgbuf_free(&to);
       sw_msgbuf_free(&replies);
+      done |= route_peers(c);
     }
   }
   assert_true(done);
@@ -282,24 +349,36 @@ test_weighted_speeds(void **state)
 
 /* m1 (slice partition) and m2 (volume partition): partial images composited
  * with "over" agree with the serial renderer to 1e-6 without early ray
- * termination; m1 needs a power-of-two worker count. */
+ * termination.  m1 swaps among the workers for power-of-two counts (mi 0)
+ * and is composited by the coordinator otherwise, or when the workers
+ * cannot swap (mi 1); a worker lost in the middle of a swap (mi 3) has the
+ * frame composited by the coordinator over the others. */
 static void
 test_partial_methods(void **state)
 {
   (void)state;
   const int counts[] = { 1, 2, 3, 4, 5, 8 };
   const double views[][2] = { { 30, 20 }, { 0, 0 }, { 135, -50 }, { 250, 70 } };
-  for (int mi = 0; mi < 2; mi++) {
-    sw_partition_method method = mi == 0 ? SW_PARTITION_M1 : SW_PARTITION_M2;
+  for (int mi = 0; mi < 4; mi++) {
+    sw_partition_method method = mi == 2 ? SW_PARTITION_M2 : SW_PARTITION_M1;
     for (size_t ci = 0; ci < 6; ci++) {
-      if (method == SW_PARTITION_M1 && (counts[ci] & (counts[ci] - 1)) != 0)
+      const int pow2 = (counts[ci] & (counts[ci] - 1)) == 0;
+      if (mi == 3 && (!pow2 || counts[ci] == 1))
         continue;
       cluster c;
       cluster_init_stop(&c, counts[ci], method, ci % 2, ci == 5 ? 2 : 1, NULL, 1.0);
+      if (mi == 0 || mi == 3)
+        cluster_enable_swap(&c);
       double worst = 0.0;
+      int swapped = 0;
       for (size_t vi = 0; vi < 4; vi++) {
         sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
-        sw_image *img = cluster_frame(&c, &v, (uint32_t)(vi + 1), -1);
+        sw_diag bd = { "" };
+        /* Whether it swaps is decided at begin: look before the frame. */
+        assert_int_equal(sw_cengine_begin(c.ce, &v, (uint32_t)(100 + vi), &bd), 0);
+        swapped += sw_cengine_swapping(c.ce);
+        sw_image *img = cluster_frame(&c, &v, (uint32_t)(200 + 10 * vi),
+                                      mi == 3 && vi == 1 ? (int)(vi + ci) % counts[ci] : -1);
         sw_image *ref = NULL;
         sw_diag d = { "" };
         assert_int_equal(sw_renderer_render(c.serial, &v, &ref, &d), 0);
@@ -312,20 +391,16 @@ test_partial_methods(void **state)
         sw_image_free(img);
         sw_image_free(ref);
       }
-      print_message("  %s with %d workers: largest difference %.2g\n",
-                    sw_partition_method_name(method), counts[ci], worst);
+      static const char *const how[] = { "swapping", "coordinator", "", "loss mid-swap" };
+      print_message("  %s (%s) with %d workers: largest difference %.2g, %d of 4 swapped\n",
+                    sw_partition_method_name(method), how[mi], counts[ci], worst, swapped);
       assert_true(worst <= 1e-6);
+      /* After the loss 2 workers leave 1 (which swaps alone), 4 and 8
+       * leave 3 and 7 (which do not). */
+      assert_int_equal(swapped, mi == 0 && pow2 ? 4 : mi == 3 ? (counts[ci] == 2 ? 4 : 2) : 0);
       cluster_free(&c);
     }
   }
-  /* m1 refuses 3 workers with a clear error. */
-  cluster c;
-  cluster_init_stop(&c, 3, SW_PARTITION_M1, 0, 1, NULL, 1.0);
-  sw_view v = { 30, 20, 32, 32, 1.0 };
-  sw_diag d = { "" };
-  assert_int_equal(sw_cengine_begin(c.ce, &v, 1, &d), SW_EINVAL);
-  assert_non_null(strstr(d.msg, "power-of-two"));
-  cluster_free(&c);
 }
 
 /* A worker whose share rounds to nothing leaves a gap in the compositing

@@ -944,6 +944,474 @@ test_text_fields(void **state)
   sw_msgbuf_free(&b);
 }
 
+/* ---- Peer messages (m1 binary swap) ----------------------------------------- */
+
+/* One hand-made PEERS entry: u32 id, u16 port, u8 len, u8 pad, the host. */
+static void
+put_peer(sw_msgbuf *b, uint32_t id, uint16_t port, uint8_t len, uint8_t pad, const char *host)
+{
+  sw_proto_put_u32(b, id);
+  sw_proto_put_u16(b, port);
+  sw_proto_put_u8(b, len);
+  sw_proto_put_u8(b, pad);
+  sw_proto_put_bytes(b, host, len);
+}
+
+static void
+test_peer_messages(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+
+  /* The type table: exact sizes, and who sends them. */
+  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_PORT), 4);
+  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_PORT), 4);
+  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_HELLO), 36);
+  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_HELLO), 36);
+  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_AUTH), 68);
+  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_AUTH), 68);
+  assert_int_equal(sw_proto_min_payload(SW_MSG_PEERS), 8);
+  assert_int_equal(sw_proto_max_payload(SW_MSG_PEERS), 8 + 256 * (8 + 64));
+  assert_int_equal(sw_proto_direction(SW_MSG_PEER_PORT), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_proto_direction(SW_MSG_PEERS), SW_PROTO_FROM_COORDINATOR);
+  assert_int_equal(sw_proto_direction(SW_MSG_PEER_HELLO), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_proto_direction(SW_MSG_PEER_AUTH), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_proto_direction(SW_MSG_STRIP), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_proto_direction(SW_MSG_HEARTBEAT),
+                   SW_PROTO_FROM_WORKER | SW_PROTO_FROM_COORDINATOR);
+  assert_string_equal(sw_msg_name(SW_MSG_PEERS), "PEERS");
+
+  /* PEER_PORT: u16 port, u16 0. */
+  sw_msg_peer_port pp = { 40123 };
+  assert_int_equal(sw_proto_encode_peer_port(&b, 41, &pp, &d), 0);
+  const uint8_t pp_wire[4] = { 40123 & 0xff, 40123 >> 8, 0, 0 };
+  assert_int_equal(b.n, SW_PROTO_HEADER_SIZE + 4);
+  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE, pp_wire, 4);
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.type, SW_MSG_PEER_PORT);
+  assert_int_equal(m.h.id, 41);
+  assert_int_equal(m.u.peer_port.port, 40123);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  b.p[SW_PROTO_HEADER_SIZE + 3] = 1;   /* padding */
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  memset(b.p + SW_PROTO_HEADER_SIZE, 0, 4);   /* port 0 */
+  assert_int_equal(decode_err(&b, &d), SW_ERANGE);
+  sw_msgbuf_clear(&b);
+  pp.port = 0;
+  assert_int_equal(sw_proto_encode_peer_port(&b, 41, &pp, &d), SW_ERANGE);
+  pp.port = 65535;
+  assert_int_equal(sw_proto_encode_peer_port(&b, 41, &pp, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.peer_port.port, 65535);
+  sw_msgbuf_clear(&b);
+
+  /* PEERS: the layout, byte for byte, then a round trip. */
+  sw_peer_addr addrs[3] = {
+    { 7, 40001, "10.0.0.7" }, { 2, 1, "fe80::1%eth0" }, { 9, 65535, "" },
+  };
+  memset(addrs[2].host, '9', SW_PROTO_HOST_MAX);   /* the longest host */
+  addrs[2].host[SW_PROTO_HOST_MAX] = '\0';
+  sw_msg_peers pl = { 2, 3, addrs };
+  assert_int_equal(sw_proto_encode_peers(&b, 42, &pl, &d), 0);
+  sw_msgbuf want;
+  sw_msgbuf_init(&want);
+  assert_int_equal(sw_proto_begin(&want, SW_MSG_PEERS, 42), 0);
+  sw_proto_put_u32(&want, 2);
+  sw_proto_put_u32(&want, 3);
+  for (int i = 0; i < 3; i++)
+    put_peer(&want, addrs[i].id, addrs[i].port, (uint8_t)strlen(addrs[i].host), 0,
+             addrs[i].host);
+  assert_int_equal(sw_proto_finish(&want, &d), 0);
+  assert_int_equal(b.n, want.n);
+  assert_memory_equal(b.p, want.p, b.n);
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.id, 42);
+  assert_int_equal(m.u.peers.self, 2);   /* self may be among the peers */
+  assert_int_equal(m.u.peers.n, 3);
+  for (int i = 0; i < 3; i++) {
+    assert_int_equal(m.u.peers.peers[i].id, addrs[i].id);
+    assert_int_equal(m.u.peers.peers[i].port, addrs[i].port);
+    assert_string_equal(m.u.peers.peers[i].host, addrs[i].host);
+  }
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  /* No peers at all (a one-worker cluster), self not listed. */
+  sw_msg_peers none = { 5, 0, NULL };
+  assert_int_equal(sw_proto_encode_peers(&b, 43, &none, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.peers.self, 5);
+  assert_int_equal(m.u.peers.n, 0);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+  /* The most peers, each with the longest host, fills the bound exactly. */
+  sw_peer_addr *many = calloc(SW_PROTO_MAX_PEERS + 1, sizeof *many);
+  assert_non_null(many);
+  for (uint32_t i = 0; i < SW_PROTO_MAX_PEERS + 1; i++) {
+    many[i].id = 1000 + i;
+    many[i].port = (uint16_t)(2000 + i);
+    memset(many[i].host, 'a' + (int)(i % 26), SW_PROTO_HOST_MAX);
+  }
+  sw_msg_peers full = { 0, SW_PROTO_MAX_PEERS, many };
+  assert_int_equal(sw_proto_encode_peers(&b, 44, &full, &d), 0);
+  assert_int_equal(b.n - SW_PROTO_HEADER_SIZE, sw_proto_max_payload(SW_MSG_PEERS));
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.peers.n, SW_PROTO_MAX_PEERS);
+  assert_string_equal(m.u.peers.peers[255].host, many[255].host);
+  sw_msg_free(&m);
+  check_truncations(&b, 97);
+  sw_msgbuf_clear(&b);
+  full.n = SW_PROTO_MAX_PEERS + 1;
+  assert_int_equal(sw_proto_encode_peers(&b, 44, &full, &d), SW_ERANGE);
+  free(many);
+
+  /* The encoder refuses what the decoder would: port 0, an empty host, a
+   * host with a blank or a control byte, a duplicate id. */
+  sw_peer_addr bad = addrs[0];
+  sw_msg_peers one = { 1, 1, &bad };
+  bad.port = 0;
+  assert_int_equal(sw_proto_encode_peers(&b, 45, &one, &d), SW_ERANGE);
+  bad.port = 1;
+  const char *bad_hosts[] = { "", "10.0.0.1 ", "a b", "10.0\t.1", "x\x7f", "\x1b[2J" };
+  for (size_t i = 0; i < sizeof bad_hosts / sizeof *bad_hosts; i++) {
+    strcpy(bad.host, bad_hosts[i]);
+    assert_int_equal(sw_proto_encode_peers(&b, 45, &one, &d), SW_EPARSE);
+  }
+  memset(bad.host, 'h', sizeof bad.host);   /* 65 bytes, not terminated */
+  assert_int_equal(sw_proto_encode_peers(&b, 45, &one, &d), SW_EPARSE);
+  addrs[1].id = 7;
+  assert_int_equal(sw_proto_encode_peers(&b, 45, &pl, &d), SW_EPARSE);
+  assert_non_null(strstr(d.msg, "twice"));
+  addrs[1].id = 2;
+  assert_int_equal(b.n, 0);
+
+  /* The decoder, on hand-made payloads breaking one rule each. */
+  struct {
+    uint32_t n;             /* declared count */
+    uint16_t port;
+    uint8_t len, pad;
+    const char *host;
+    int second;             /* a second entry with id 7 (a duplicate) */
+    int err;
+    const char *what;
+  } cases[] = {
+    { 1, 80, 4, 0, "a.b1", 0, 0, "good" },
+    { 1, 0, 4, 0, "a.b1", 0, SW_ERANGE, "port 0" },
+    { 1, 80, 4, 1, "a.b1", 0, SW_EPARSE, "pad not zero" },
+    { 1, 80, 0, 0, "", 0, SW_EPARSE, "empty host" },
+    { 1, 80, 4, 0, "a b1", 0, SW_EPARSE, "blank in host" },
+    { 1, 80, 4, 0, "a\nb1", 0, SW_EPARSE, "control byte in host" },
+    { 1, 80, 4, 0, "a\0b1", 0, SW_EPARSE, "NUL in host" },
+    { 1, 80, 4, 0, "a\xc3\xa9", 0, SW_EPARSE, "non-ASCII host" },
+    { 1, 80, 65, 0, "", 0, SW_EPARSE, "host of 65 bytes" },
+    { 2, 80, 4, 0, "a.b1", 1, SW_EPARSE, "duplicate id" },
+    { 3, 80, 4, 0, "a.b1", 0, SW_ETRUNC, "more peers than bytes" },
+    { 2, 80, 4, 0, "a.b1", 0, SW_ETRUNC, "second peer missing" },
+    { 257, 80, 4, 0, "a.b1", 0, SW_ERANGE, "over SW_PROTO_MAX_PEERS" },
+    { 0xffffffffu, 80, 4, 0, "a.b1", 0, SW_ERANGE, "n = 2^32 - 1" },
+    { 0, 80, 4, 0, "a.b1", 0, SW_EPARSE, "trailing entry" },
+  };
+  char long_host[66];
+  memset(long_host, 'h', sizeof long_host);
+  for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
+    sw_msgbuf_clear(&b);
+    assert_int_equal(sw_proto_begin(&b, SW_MSG_PEERS, 1), 0);
+    sw_proto_put_u32(&b, 3);
+    sw_proto_put_u32(&b, cases[i].n);
+    put_peer(&b, 7, cases[i].port, cases[i].len, cases[i].pad,
+             cases[i].len > 4 ? long_host : cases[i].host);
+    if (cases[i].second)
+      put_peer(&b, 7, 81, 3, 0, "c.d");
+    assert_int_equal(sw_proto_finish(&b, &d), 0);
+    int err = decode_err(&b, &d);
+    if (err != cases[i].err)
+      fail_msg("PEERS %s: %s (%s)", cases[i].what, sw_err_name(err), d.msg);
+  }
+  /* Distinct ids decode; the same entry with a second id does too. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_PEERS, 1), 0);
+  sw_proto_put_u32(&b, 3);
+  sw_proto_put_u32(&b, 2);
+  put_peer(&b, 7, 80, 4, 0, "a.b1");
+  put_peer(&b, 8, 80, 4, 0, "a.b1");
+  assert_int_equal(sw_proto_finish(&b, &d), 0);
+  assert_int_equal(decode_err(&b, &d), 0);
+  sw_msgbuf_clear(&b);
+
+  /* PEER_HELLO and PEER_AUTH: fixed layouts. */
+  sw_msg_peer_hello ph = { 0x01020304u, { 0 } };
+  for (int i = 0; i < SW_PROTO_NONCE_SIZE; i++)
+    ph.nonce[i] = (uint8_t)(3 * i + 1);
+  assert_int_equal(sw_proto_encode_peer_hello(&b, 46, &ph, &d), 0);
+  assert_int_equal(b.n, SW_PROTO_HEADER_SIZE + 36);
+  const uint8_t id_wire[4] = { 4, 3, 2, 1 };
+  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE, id_wire, 4);
+  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE + 4, ph.nonce, 32);
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.type, SW_MSG_PEER_HELLO);
+  assert_int_equal(m.u.peer_hello.id, ph.id);
+  assert_memory_equal(m.u.peer_hello.nonce, ph.nonce, 32);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+
+  sw_msg_peer_auth pa = { 0xfffffffeu, { 0 }, { 0 } };
+  for (int i = 0; i < SW_PROTO_NONCE_SIZE; i++) {
+    pa.nonce[i] = (uint8_t)(5 * i + 2);
+    pa.mac[i] = (uint8_t)(250 - i);
+  }
+  assert_int_equal(sw_proto_encode_peer_auth(&b, 47, &pa, &d), 0);
+  assert_int_equal(b.n, SW_PROTO_HEADER_SIZE + 68);
+  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE + 4, pa.nonce, 32);
+  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE + 36, pa.mac, 32);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.peer_auth.id, pa.id);
+  assert_memory_equal(m.u.peer_auth.nonce, pa.nonce, 32);
+  assert_memory_equal(m.u.peer_auth.mac, pa.mac, 32);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  /* A longer payload is refused from the header; by the decoder too. */
+  sw_msg_header h;
+  const uint8_t *p = only_message(&b, &h);
+  uint8_t longer[69] = { 0 };
+  memcpy(longer, p, 68);
+  assert_int_equal(sw_proto_decode_peer_auth(&m.u.peer_auth, longer, 69, &d), SW_EPARSE);
+  assert_int_equal(sw_proto_decode_peer_hello(&m.u.peer_hello, longer, 37, &d), SW_EPARSE);
+  uint8_t hdr[16];
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_PEER_HELLO, 37);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_PEER_AUTH, 36);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
+  sw_msgbuf_free(&want);
+  sw_msgbuf_free(&b);
+}
+
+/* A SWAP frame carries its ranks after the strips; other modes' bytes are
+ * what they were before SWAP existed. */
+static void
+test_swap_frame(void **state)
+{
+  (void)state;
+  sw_msgbuf b, want;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  sw_msgbuf_init(&want);
+  sw_strip_range strips[] = { { 0, 10 }, { 12, 40 } };
+  uint32_t ranks[8] = { 5, 3, 9, 0, 1, 2, 7, 100000 };
+  sw_msg_frame fr = { .view = { 15, 25.5, 320, 240, 1.5 }, .axis = 1,
+                      .mode = SW_FRAME_SWAP, .lo = 4, .hi = 11, .nstrips = 2,
+                      .strips = strips, .nranks = 4, .ranks = ranks };
+  assert_int_equal(sw_proto_encode_frame(&b, 90, &fr, &d), 0);
+  /* The layout: the LAYERS frame's bytes, then u32 nranks and the ids. */
+  assert_int_equal(sw_proto_begin(&want, SW_MSG_FRAME, 90), 0);
+  sw_proto_put_f64(&want, 15);
+  sw_proto_put_f64(&want, 25.5);
+  sw_proto_put_u32(&want, 320);
+  sw_proto_put_u32(&want, 240);
+  sw_proto_put_f64(&want, 1.5);
+  sw_proto_put_u8(&want, 1);
+  sw_proto_put_u8(&want, SW_FRAME_SWAP);
+  sw_proto_put_u16(&want, 0);
+  sw_proto_put_u32(&want, 4);
+  sw_proto_put_u32(&want, 11);
+  sw_proto_put_u32(&want, 2);
+  for (int i = 0; i < 2; i++) {
+    sw_proto_put_u32(&want, strips[i].v0);
+    sw_proto_put_u32(&want, strips[i].v1);
+  }
+  size_t layers_n = want.n;
+  sw_proto_put_u32(&want, 4);
+  for (int i = 0; i < 4; i++)
+    sw_proto_put_u32(&want, ranks[i]);
+  assert_int_equal(sw_proto_finish(&want, &d), 0);
+  assert_int_equal(b.n, want.n);
+  assert_memory_equal(b.p, want.p, b.n);
+  decode_ok(&b, &m);
+  const sw_msg_frame *o = &m.u.frame;
+  assert_int_equal(o->mode, SW_FRAME_SWAP);
+  assert_true(o->lo == 4 && o->hi == 11 && o->axis == 1);
+  assert_true(o->view.width == 320 && o->view.height == 240 && o->view.zoom == 1.5);
+  assert_int_equal(o->nstrips, 2);
+  assert_memory_equal(o->strips, strips, sizeof strips);
+  assert_int_equal(o->nranks, 4);
+  assert_memory_equal(o->ranks, ranks, 4 * sizeof *ranks);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
+
+  /* The same frame as LAYERS: byte-identical to the SWAP frame without its
+   * rank list (mode byte aside): nothing new on the wire. */
+  fr.mode = SW_FRAME_LAYERS;
+  fr.nranks = 0;
+  fr.ranks = NULL;
+  assert_int_equal(sw_proto_encode_frame(&b, 90, &fr, &d), 0);
+  assert_int_equal(b.n, layers_n);
+  want.p[SW_PROTO_HEADER_SIZE + 33] = SW_FRAME_LAYERS;
+  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE, want.p + SW_PROTO_HEADER_SIZE,
+                      layers_n - SW_PROTO_HEADER_SIZE);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.frame.nranks, 0);
+  assert_null(m.u.frame.ranks);
+  sw_msg_free(&m);
+  /* A LAYERS frame with a rank list after its strips has trailing bytes. */
+  want.p[SW_PROTO_HEADER_SIZE + 33] = SW_FRAME_LAYERS;
+  assert_int_equal(decode_err(&want, &d), SW_EPARSE);
+  want.p[SW_PROTO_HEADER_SIZE + 33] = SW_FRAME_SWAP;
+  sw_msgbuf_clear(&b);
+  /* Other modes carry no ranks. */
+  const int modes[] = { SW_FRAME_SHEARED, SW_FRAME_LAYERS, SW_FRAME_ROWS };
+  for (int i = 0; i < 3; i++) {
+    fr.mode = modes[i];
+    fr.nranks = 2;
+    fr.ranks = ranks;
+    assert_int_equal(sw_proto_encode_frame(&b, 91, &fr, &d), SW_EINVAL);
+    fr.nranks = 0;
+    assert_int_equal(sw_proto_encode_frame(&b, 91, &fr, &d), SW_EINVAL);
+    fr.ranks = NULL;
+    assert_int_equal(sw_proto_encode_frame(&b, 91, &fr, &d), 0);
+    decode_ok(&b, &m);
+    assert_int_equal(m.u.frame.nranks, 0);
+    assert_null(m.u.frame.ranks);
+    sw_msg_free(&m);
+    sw_msgbuf_clear(&b);
+  }
+
+  /* SWAP's lo and hi follow the LAYERS rules (a range up to
+   * SW_PROTO_MAX_DIM), except that a SWAP range may be empty: a rank with
+   * no layers still takes part in the rounds.  err: LAYERS, SWAP. */
+  fr.mode = SW_FRAME_SWAP;
+  fr.ranks = ranks;
+  fr.nranks = 1;
+  const struct { uint32_t lo, hi; int err[2]; } ranges[] = {
+    { 0, 1, { 0, 0 } }, { 0, SW_PROTO_MAX_DIM, { 0, 0 } }, { 4, 4, { SW_ERANGE, 0 } },
+    { 5, 4, { SW_ERANGE, SW_ERANGE } }, { 0, 0, { SW_ERANGE, 0 } },
+    { 0, SW_PROTO_MAX_DIM + 1, { SW_ERANGE, SW_ERANGE } },
+  };
+  const int ranged[] = { SW_FRAME_LAYERS, SW_FRAME_SWAP };
+  for (size_t i = 0; i < sizeof ranges / sizeof *ranges; i++) {
+    for (int k = 0; k < 2; k++) {
+      int mode = ranged[k];
+      fr.mode = mode;
+      fr.nranks = mode == SW_FRAME_SWAP ? 1 : 0;
+      fr.ranks = mode == SW_FRAME_SWAP ? ranks : NULL;
+      fr.lo = ranges[i].lo;
+      fr.hi = ranges[i].hi;
+      assert_int_equal(sw_proto_encode_frame(&b, 92, &fr, &d), ranges[i].err[k]);
+      if (ranges[i].err[k] == 0) {
+        decode_ok(&b, &m);
+        assert_true(m.u.frame.lo == ranges[i].lo && m.u.frame.hi == ranges[i].hi);
+        sw_msg_free(&m);
+      }
+      sw_msgbuf_clear(&b);
+    }
+  }
+  /* The decoder checks the range too. */
+  fr.mode = SW_FRAME_SWAP;
+  fr.lo = 4;
+  fr.hi = 11;
+  fr.nranks = 1;
+  fr.ranks = ranks;
+  assert_int_equal(sw_proto_encode_frame(&b, 93, &fr, &d), 0);
+  uint8_t *lo_p = b.p + SW_PROTO_HEADER_SIZE + 36;
+  lo_p[0] = 12;   /* lo > hi */
+  assert_int_equal(decode_err(&b, &d), SW_ERANGE);
+  sw_msgbuf_clear(&b);
+
+  /* nranks: a power of two in 1..256, ids distinct. */
+  uint32_t *big = malloc((SW_PROTO_MAX_PEERS + 1) * sizeof *big);
+  assert_non_null(big);
+  for (uint32_t i = 0; i < SW_PROTO_MAX_PEERS + 1; i++)
+    big[i] = 3 * i + 1;
+  fr.ranks = big;
+  for (uint32_t nr = 0; nr <= SW_PROTO_MAX_PEERS + 1; nr++) {
+    fr.nranks = nr;
+    int pow2 = nr != 0 && (nr & (nr - 1)) == 0 && nr <= SW_PROTO_MAX_PEERS;
+    assert_int_equal(sw_proto_encode_frame(&b, 94, &fr, &d), pow2 ? 0 : SW_ERANGE);
+    if (pow2) {
+      decode_ok(&b, &m);
+      assert_int_equal(m.u.frame.nranks, nr);
+      assert_memory_equal(m.u.frame.ranks, big, nr * sizeof *big);
+      sw_msg_free(&m);
+    }
+    sw_msgbuf_clear(&b);
+  }
+  fr.nranks = 2 * SW_PROTO_MAX_PEERS;
+  assert_int_equal(sw_proto_encode_frame(&b, 94, &fr, &d), SW_ERANGE);
+  fr.nranks = 0x80000000u;   /* a power of two, but far too many */
+  assert_int_equal(sw_proto_encode_frame(&b, 94, &fr, &d), SW_ERANGE);
+  /* The most strips and ranks fit the FRAME bound. */
+  sw_strip_range *all = malloc(SW_PROTO_MAX_STRIPS * sizeof *all);
+  assert_non_null(all);
+  for (uint32_t i = 0; i < SW_PROTO_MAX_STRIPS; i++)
+    all[i] = (sw_strip_range){ 2 * i, 2 * i + 1 };
+  fr.nstrips = SW_PROTO_MAX_STRIPS;
+  fr.strips = all;
+  fr.nranks = SW_PROTO_MAX_PEERS;
+  assert_int_equal(sw_proto_encode_frame(&b, 94, &fr, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.frame.nranks, SW_PROTO_MAX_PEERS);
+  sw_msg_free(&m);
+  sw_msgbuf_clear(&b);
+  free(all);
+  fr.nstrips = 2;
+  fr.strips = strips;
+  free(big);
+  fr.ranks = ranks;
+  fr.nranks = 8;
+  ranks[6] = 9;   /* repeats ranks[2] */
+  assert_int_equal(sw_proto_encode_frame(&b, 95, &fr, &d), SW_EPARSE);
+  assert_non_null(strstr(d.msg, "twice"));
+  ranks[6] = 7;
+  fr.ranks = NULL;
+  assert_int_equal(sw_proto_encode_frame(&b, 95, &fr, &d), SW_EINVAL);
+  fr.ranks = ranks;
+  assert_int_equal(b.n, 0);
+
+  /* The decoder, on hand-made rank lists. */
+  const struct { uint32_t nranks; int nids; uint32_t dup; int err; const char *what; } rc[] = {
+    { 4, 4, 0, 0, "good" },
+    { 0, 0, 0, SW_ERANGE, "no ranks" },
+    { 3, 3, 0, SW_ERANGE, "3 ranks" },
+    { 6, 6, 0, SW_ERANGE, "6 ranks" },
+    { 512, 512, 0, SW_ERANGE, "512 ranks" },
+    { 257, 257, 0, SW_ERANGE, "257 ranks" },
+    { 4, 4, 1, SW_EPARSE, "duplicate rank" },
+    { 4, 3, 0, SW_ETRUNC, "fewer ids than ranks" },
+    { 4, 5, 0, SW_EPARSE, "more ids than ranks" },
+    { 0x40000000u, 2, 0, SW_ERANGE, "2^30 ranks" },
+  };
+  for (size_t i = 0; i < sizeof rc / sizeof *rc; i++) {
+    sw_msgbuf_clear(&b);
+    /* want up to the strips, with a fresh rank list. */
+    assert_int_equal(sw_proto_begin(&b, SW_MSG_FRAME, 96), 0);
+    sw_proto_put_bytes(&b, want.p + SW_PROTO_HEADER_SIZE, layers_n - SW_PROTO_HEADER_SIZE);
+    sw_proto_put_u32(&b, rc[i].nranks);
+    for (int k = 0; k < rc[i].nids; k++)
+      sw_proto_put_u32(&b, rc[i].dup && k == 3 ? 10 : 10u + (uint32_t)k);
+    assert_int_equal(sw_proto_finish(&b, &d), 0);
+    int err = decode_err(&b, &d);
+    if (err != rc[i].err)
+      fail_msg("SWAP FRAME %s: %s (%s)", rc[i].what, sw_err_name(err), d.msg);
+  }
+  /* A SWAP frame that ends right after its strips (no nranks). */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_FRAME, 97), 0);
+  sw_proto_put_bytes(&b, want.p + SW_PROTO_HEADER_SIZE, layers_n - SW_PROTO_HEADER_SIZE);
+  assert_int_equal(sw_proto_finish(&b, &d), 0);
+  assert_int_equal(decode_err(&b, &d), SW_ETRUNC);
+  /* Mode 4 is still unknown. */
+  fr.mode = 4;
+  assert_int_equal(sw_proto_encode_frame(&b, 98, &fr, &d), SW_ERANGE);
+  sw_msgbuf_free(&want);
+  sw_msgbuf_free(&b);
+}
+
 /* ---- Stream decoder -------------------------------------------------------- */
 
 typedef struct got_msg {
@@ -1238,6 +1706,330 @@ test_state_machine(void **state)
   assert_true(sw_proto_authenticated(&c));
 }
 
+/* Both ends of a peer connection through the handshake: k connects, a
+ * accepts. */
+static void
+peer_handshake(sw_proto_conn *k, sw_proto_conn *a)
+{
+  sw_diag d = { "" };
+  sw_proto_conn_init(k, SW_ROLE_PEER_CONNECT);
+  sw_proto_conn_init(a, SW_ROLE_PEER_ACCEPT);
+  assert_int_equal(sw_proto_sending(k, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_expect(a, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_sending(a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_expect(k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_false(sw_proto_authenticated(k));
+  assert_false(sw_proto_authenticated(a));
+  assert_int_equal(sw_proto_sending(k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_expect(a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_true(sw_proto_authenticated(k));
+  assert_true(sw_proto_authenticated(a));
+}
+
+/* Peer connections (SW_ROLE_PEER_CONNECT / _ACCEPT), and the peer messages
+ * on coordinator-worker connections. */
+static void
+test_peer_state_machine(void **state)
+{
+  (void)state;
+  sw_proto_conn k, a, c, w;
+  sw_diag d = { "" };
+
+  /* The handshake from both ends' view, then strips and heartbeats both
+   * ways (no FRAME needed), an ERROR report, and BYE. */
+  peer_handshake(&k, &a);
+  const struct { int type; int from_connector; } conv[] = {
+    { SW_MSG_STRIP, 1 }, { SW_MSG_STRIP, 0 }, { SW_MSG_HEARTBEAT, 0 }, { SW_MSG_HEARTBEAT, 1 },
+    { SW_MSG_ERROR, 0 }, { SW_MSG_STRIP, 0 }, { SW_MSG_STRIP, 1 }, { SW_MSG_BYE, 1 },
+  };
+  for (size_t i = 0; i < sizeof conv / sizeof *conv; i++) {
+    sw_proto_conn *from = conv[i].from_connector ? &k : &a;
+    sw_proto_conn *to = conv[i].from_connector ? &a : &k;
+    if (sw_proto_sending(from, conv[i].type, &d) || sw_proto_expect(to, conv[i].type, &d))
+      fail_msg("step %zu (%s): %s", i, sw_msg_name(conv[i].type), d.msg);
+  }
+  assert_int_equal(k.state, SW_PS_CLOSED);
+  assert_int_equal(a.state, SW_PS_CLOSED);
+  assert_false(sw_proto_authenticated(&a));
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "ended"));
+
+  /* First message: only PEER_HELLO from the connector (and ERROR, BYE). */
+  for (int t = SW_MSG_UNKNOWN; t <= SW_MSG_LAST; t++) {
+    sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
+    int r = sw_proto_expect(&a, t, &d);
+    if (t == SW_MSG_PEER_HELLO || t == SW_MSG_ERROR || t == SW_MSG_BYE)
+      assert_int_equal(r, 0);
+    else
+      assert_int_equal(r, SW_EPROTO);
+    /* The connector receives nothing but ERROR or BYE before it spoke. */
+    sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
+    r = sw_proto_expect(&k, t, &d);
+    if (t == SW_MSG_ERROR || t == SW_MSG_BYE)
+      assert_int_equal(r, 0);
+    else
+      assert_int_equal(r, SW_EPROTO);
+  }
+
+  /* No coordinator-worker message is legal on a peer connection, at any
+   * step, either way; STRIP and HEARTBEAT only once it is ready. */
+  for (int step = 0; step < 4; step++) {
+    for (int t = SW_MSG_UNKNOWN + 1; t < SW_MSG_LAST; t++) {
+      for (int side = 0; side < 2; side++) {
+        sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
+        sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
+        if (step == 3) {
+          peer_handshake(&k, &a);
+        } else {
+          const int hs[] = { SW_MSG_PEER_HELLO, SW_MSG_PEER_AUTH, SW_MSG_PEER_AUTH };
+          for (int i = 0; i < step; i++) {
+            sw_proto_conn *from = i % 2 ? &a : &k, *to = i % 2 ? &k : &a;
+            assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
+            assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+          }
+        }
+        sw_proto_conn *rx = side ? &k : &a;
+        int r = sw_proto_expect(rx, t, &d);
+        int peer_type = t == SW_MSG_STRIP || t == SW_MSG_HEARTBEAT || t == SW_MSG_ERROR ||
+                        t == SW_MSG_BYE || t == SW_MSG_PEER_HELLO || t == SW_MSG_PEER_AUTH;
+        if (!peer_type) {
+          assert_int_equal(r, SW_EPROTO);
+          assert_non_null(strstr(d.msg, "on a peer connection"));
+        } else if (t == SW_MSG_STRIP || t == SW_MSG_HEARTBEAT) {
+          assert_int_equal(r, step == 3 ? 0 : SW_EPROTO);
+          if (step != 3)
+            assert_non_null(strstr(d.msg, "before authentication"));
+        }
+        /* Sending is checked the same way. */
+        sw_proto_conn *tx = side ? &a : &k;
+        if (!peer_type) {
+          assert_int_equal(sw_proto_sending(tx, t, &d), SW_EPROTO);
+          assert_non_null(strstr(d.msg, "on a peer connection"));
+        }
+      }
+    }
+  }
+  sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_FRAME, &d), SW_EPROTO);
+  assert_string_equal(d.msg, "proto: FRAME on a peer connection");
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_SCENE, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEERS, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_STRIP, &d), SW_EPROTO);   /* before the handshake */
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_LAST, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&a, 0x7fff, &d), SW_EPROTO);
+  /* None of those moved it: the handshake still goes through. */
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
+
+  /* Out of order: the acceptor sending PEER_HELLO, the connector answering
+   * before the acceptor did, a second PEER_HELLO, PEER_AUTH after ready. */
+  sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "only the connecting peer"));
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "out of order"));
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* a's turn */
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);  /* k's turn */
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_true(sw_proto_authenticated(&a));
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "after the peer handshake"));
+  sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "before authentication"));
+
+  /* An ERROR before the handshake ends closes the connection, at every
+   * step and either way; after it, it is a report. */
+  for (int step = 0; step < 3; step++) {
+    for (int side = 0; side < 2; side++) {
+      sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
+      sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
+      const int hs[] = { SW_MSG_PEER_HELLO, SW_MSG_PEER_AUTH };
+      for (int i = 0; i < step; i++) {
+        sw_proto_conn *from = i % 2 ? &a : &k, *to = i % 2 ? &k : &a;
+        assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
+        assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+      }
+      sw_proto_conn *rx = side ? &k : &a;
+      assert_int_equal(sw_proto_expect(rx, SW_MSG_ERROR, &d), 0);
+      assert_int_equal(rx->state, SW_PS_CLOSED);
+      assert_int_equal(sw_proto_expect(rx, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+      assert_int_equal(sw_proto_expect(rx, SW_MSG_ERROR, &d), SW_EPROTO);
+      assert_false(sw_proto_authenticated(rx));
+    }
+  }
+  peer_handshake(&k, &a);
+  assert_int_equal(sw_proto_expect(&k, SW_MSG_ERROR, &d), 0);
+  assert_true(sw_proto_authenticated(&k));
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_ERROR, &d), 0);
+  assert_true(sw_proto_authenticated(&k));
+  /* BYE closes, before the handshake too, sent or received. */
+  sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_BYE, &d), 0);
+  assert_int_equal(k.state, SW_PS_CLOSED);
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  peer_handshake(&k, &a);
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_BYE, &d), 0);
+  assert_int_equal(a.state, SW_PS_CLOSED);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_STRIP, &d), SW_EPROTO);
+
+  /* Coordinator-worker connections: no peer handshake message, at any
+   * step, either way. */
+  const int hs[] = { SW_MSG_HELLO, SW_MSG_CHALLENGE, SW_MSG_AUTH, SW_MSG_AUTH_OK };
+  for (int step = 0; step <= 4; step++) {
+    for (int t = SW_MSG_PEER_HELLO; t <= SW_MSG_PEER_AUTH; t++) {
+      sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+      sw_proto_conn_init(&w, SW_ROLE_WORKER);
+      for (int i = 0; i < step; i++) {
+        sw_proto_conn *from = i % 2 ? &c : &w, *to = i % 2 ? &w : &c;
+        assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
+        assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+      }
+      sw_proto_conn *ends[] = { &c, &w };
+      for (int e = 0; e < 2; e++) {
+        assert_int_equal(sw_proto_expect(ends[e], t, &d), SW_EPROTO);
+        assert_non_null(strstr(d.msg, "on a coordinator connection"));
+        assert_int_equal(sw_proto_sending(ends[e], t, &d), SW_EPROTO);
+        assert_non_null(strstr(d.msg, "on a coordinator connection"));
+      }
+    }
+  }
+
+  /* PEER_PORT (worker) and PEERS (coordinator): refused before the verdict,
+   * legal once authenticated, no SCENE needed, repeatable. */
+  for (int step = 0; step < 4; step++) {
+    sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+    sw_proto_conn_init(&w, SW_ROLE_WORKER);
+    for (int i = 0; i < step; i++) {
+      sw_proto_conn *from = i % 2 ? &c : &w, *to = i % 2 ? &w : &c;
+      assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
+      assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+    }
+    assert_int_equal(sw_proto_expect(&c, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+    assert_non_null(strstr(d.msg, "before authentication"));
+    assert_int_equal(sw_proto_sending(&w, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+    assert_int_equal(sw_proto_expect(&w, SW_MSG_PEERS, &d), SW_EPROTO);
+    assert_non_null(strstr(d.msg, "before authentication"));
+    assert_int_equal(sw_proto_sending(&c, SW_MSG_PEERS, &d), SW_EPROTO);
+  }
+  sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
+  sw_proto_conn_init(&w, SW_ROLE_WORKER);
+  for (int i = 0; i < 4; i++) {
+    sw_proto_conn *from = i % 2 ? &c : &w, *to = i % 2 ? &w : &c;
+    assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
+    assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+  }
+  for (int rep = 0; rep < 2; rep++) {
+    assert_int_equal(sw_proto_sending(&w, SW_MSG_PEER_PORT, &d), 0);
+    assert_int_equal(sw_proto_expect(&c, SW_MSG_PEER_PORT, &d), 0);
+    assert_int_equal(sw_proto_sending(&c, SW_MSG_PEERS, &d), 0);
+    assert_int_equal(sw_proto_expect(&w, SW_MSG_PEERS, &d), 0);
+  }
+  /* Each only its own way. */
+  assert_int_equal(sw_proto_expect(&w, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "only the worker"));
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_PEERS, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "only the coordinator"));
+  assert_true(sw_proto_authenticated(&c));
+  assert_true(sw_proto_authenticated(&w));
+  /* And the coordinator connection still needs its FRAME for a STRIP. */
+  assert_int_equal(sw_proto_expect(&c, SW_MSG_STRIP, &d), SW_EPROTO);
+}
+
+/* The stream decoder with a peer connection's state: the handshake and
+ * strips pass, a coordinator message is refused on its header. */
+static void
+test_peer_stream(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  sw_proto_conn a, k;
+  sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
+  sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
+  sw_proto_stream sa, sk;   /* what a and k receive */
+  sw_proto_stream_init(&sa, 0, &a);
+  sw_proto_stream_init(&sk, 0, &k);
+  size_t used;
+
+  sw_msg_peer_hello ph = { 3, { 9 } };
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_encode_peer_hello(&b, 0, &ph, &d), 0);
+  /* Byte by byte. */
+  for (size_t i = 0; i < b.n; i++) {
+    int r = sw_proto_stream_feed(&sa, b.p + i, 1, &used, &d);
+    assert_int_equal(used, 1);
+    assert_int_equal(r, i + 1 == b.n ? 1 : 0);
+  }
+  assert_int_equal(sa.hdr.type, SW_MSG_PEER_HELLO);
+  sw_msg m;
+  assert_int_equal(sw_proto_decode(&m, &sa.hdr, sa.buf, &d), 0);
+  assert_int_equal(m.u.peer_hello.id, 3);
+  sw_msgbuf_clear(&b);
+
+  sw_msg_peer_auth pa = { 4, { 1 }, { 2 } };
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
+  assert_int_equal(sw_proto_stream_feed(&sk, b.p, b.n, &used, &d), 1);
+  assert_int_equal(used, b.n);
+  sw_msgbuf_clear(&b);
+
+  /* The connector's answer, a strip and a heartbeat in one read. */
+  pa.id = 3;
+  memset(pa.nonce, 0, sizeof pa.nonce);
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
+  float px[2 * 4] = { 0.5f, 0.25f, 0, 1, 0.5f, 0.25f, 0, 1 };
+  sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px };
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_STRIP, &d), 0);
+  assert_int_equal(sw_proto_encode_strip(&b, 12, &st, 1, &d), 0);
+  sw_msg_heartbeat hb = { 1, 0 };
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_HEARTBEAT, &d), 0);
+  assert_int_equal(sw_proto_encode_heartbeat(&b, 0, &hb, &d), 0);
+  const int types[] = { SW_MSG_PEER_AUTH, SW_MSG_STRIP, SW_MSG_HEARTBEAT };
+  size_t off = 0;
+  for (int i = 0; i < 3; i++) {
+    int r = sw_proto_stream_feed(&sa, b.p + off, b.n - off, &used, &d);
+    if (r != 1)
+      fail_msg("message %d: %d (%s)", i, r, d.msg);
+    assert_int_equal(sa.hdr.type, types[i]);
+    off += used;
+  }
+  assert_int_equal(off, b.n);
+  assert_true(sw_proto_authenticated(&a));
+  assert_true(sw_proto_authenticated(&k));
+  sw_msgbuf_clear(&b);
+
+  /* A FRAME on the peer connection: refused on its header, nothing read. */
+  sw_strip_range one = { 0, 1 };
+  sw_msg_frame fr = { .view = { 0, 0, 8, 8, 1 }, .nstrips = 1, .strips = &one };
+  assert_int_equal(sw_proto_encode_frame(&b, 1, &fr, &d), 0);
+  assert_int_equal(sw_proto_stream_feed(&sa, b.p, b.n, &used, &d), SW_EPROTO);
+  assert_int_equal(used, SW_PROTO_HEADER_SIZE);
+  assert_non_null(strstr(d.msg, "on a peer connection"));
+  sw_proto_stream_destroy(&sa);
+
+  /* A STRIP before the handshake, likewise. */
+  sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
+  sw_proto_stream_init(&sa, 0, &a);
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 12, &st, 1, &d), 0);
+  assert_int_equal(sw_proto_stream_feed(&sa, b.p, b.n, &used, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "before authentication"));
+  assert_null(sa.buf);
+  sw_proto_stream_destroy(&sa);
+  sw_proto_stream_destroy(&sk);
+  sw_msgbuf_free(&b);
+}
+
 int
 main(void)
 {
@@ -1254,6 +2046,10 @@ main(void)
     cmocka_unit_test(test_stream),
     cmocka_unit_test(test_stream_hostile),
     cmocka_unit_test(test_state_machine),
+    cmocka_unit_test(test_peer_messages),
+    cmocka_unit_test(test_swap_frame),
+    cmocka_unit_test(test_peer_state_machine),
+    cmocka_unit_test(test_peer_stream),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -289,6 +289,14 @@ fake_handshake(fake *f, const char *key, const char *want_name)
   assert_int_equal(sw_proto_encode_empty(&b, ok ? SW_MSG_AUTH_OK : SW_MSG_AUTH_FAIL, 0, &d), 0);
   fake_send(f, &b);
   sw_msgbuf_free(&b);
+  if (ok) {
+    /* Authenticated, it says where it listens for the other workers. */
+    if (fake_recv(f, &m, 3000) != 1)
+      FAKE_FAIL(f, "no PEER_PORT");
+    assert_int_equal(m.h.type, SW_MSG_PEER_PORT);
+    assert_true(m.u.peer_port.port != 0);
+    sw_msg_free(&m);
+  }
   return ok;
 }
 

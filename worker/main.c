@@ -6,8 +6,10 @@
  * (sw_wengine.h) and writes back what the engine answers: the strips of each
  * frame, calibration results, heartbeat echoes.  The framing, the decoders
  * and the order of the conversation are sw_proto's; this file owns only the
- * socket, the options and the logging.  The socket is a blocking POSIX one:
- * a worker has one connection and nothing else to do while it renders.
+ * socket, the options and the logging.  The coordinator's socket is a
+ * blocking POSIX one: a worker has nothing else to do while it renders.
+ * m1's binary swap also talks to the other workers (peers.h), whose
+ * sockets are polled beside the coordinator's.
  *
  * Exit status: 0 after BYE or the coordinator closing the connection once
  * authenticated; 1 on a failure (cannot connect, refused secret, protocol
@@ -38,6 +40,8 @@
 #include "sw_proto.h"
 #include "sw_shearwarp.h"
 #include "sw_wengine.h"
+
+#include "peers.h"
 
 enum { SW_EXIT_OK = 0, SW_EXIT_FAIL = 1, SW_EXIT_USAGE = 2 };
 
@@ -434,6 +438,8 @@ typedef struct sw_worker {
   char secret[SW_AUTH_SECRET_MAX + 1];
   int secret_len;
   sw_wengine *engine;
+  sw_peers *peers;     /* NULL until authenticated, or when it cannot listen */
+  sw_msgbuf peer_msg;
   sw_proto_conn conn;
   sw_proto_stream stream;
   sw_msgbuf out;
@@ -475,6 +481,45 @@ sw__send_heartbeat(sw_worker *w, sw_diag *d)
   return err;
 }
 
+/* Hands the engine's messages for other workers to the peer connections.
+ * One that cannot go is the coordinator's to hear (ERROR SW_EPEER for the
+ * frame): it then composites that frame itself. */
+static int
+sw__send_peer_msgs(sw_worker *w, uint32_t frame, sw_diag *d)
+{
+  uint32_t dest;
+  while (sw_wengine_peer_take(w->engine, &dest, &w->peer_msg)) {
+    sw_diag pd = { "" };
+    int err = w->peers != NULL ? sw_peers_send(w->peers, dest, &w->peer_msg, &pd)
+                               : sw_diag_set(&pd, SW_EPEER, "no peer listener");
+    sw_msgbuf_clear(&w->peer_msg);
+    if (err) {
+      sw__err("frame %u: %s", (unsigned)frame, pd.msg);
+      if ((err = sw__encode_error(&w->out, frame, SW_EPEER, pd.msg, d)) != 0)
+        return err;
+    }
+  }
+  return 0;
+}
+
+/* A half of a binary swap (or a heartbeat) from another worker. */
+static int
+sw__on_peer_msg(void *arg, uint32_t from, sw_msg *m, sw_diag *d)
+{
+  sw_worker *w = arg;
+  if (m->h.type != SW_MSG_STRIP)
+    return 0;
+  int err = sw_wengine_handle_peer(w->engine, from, m, &w->out, d);
+  if (err)
+    return err;   /* closes that peer's connection */
+  sw_diag cd = { "" };
+  if (sw__send_peer_msgs(w, m->h.id, &cd) != 0 || (w->out.n > 0 && sw__flush(w, &cd) != 0)) {
+    sw__err("%s", cd.msg);
+    sw__finish(w, SW_EXIT_FAIL);
+  }
+  return 0;
+}
+
 /* One decoded message from the coordinator (the stream has already checked
  * that it may come now).  Fails only when the connection must close. */
 static int
@@ -484,11 +529,10 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
   switch ((sw_msg_type)m->h.type) {
   case SW_MSG_CHALLENGE: {
     sw_msg_auth a;
+    /* The secret stays (locked in memory, wiped at exit): the other
+     * workers ask for it too, on peer connections. */
     err = sw_auth_response(a.mac, w->secret, (size_t)w->secret_len, m->u.challenge.nonce,
                            w->o.name);
-    /* The secret is needed for this one answer only. */
-    sodium_memzero(w->secret, sizeof w->secret);
-    w->secret_len = 0;
     if (err)
       return sw_diag_set(d, err, "computing the answer to the challenge failed");
     if ((err = sw_proto_encode_auth(&w->out, 0, &a, d)) != 0)
@@ -496,10 +540,27 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
     sw__info("challenged; answering");
     return sw__flush(w, d);
   }
-  case SW_MSG_AUTH_OK:
+  case SW_MSG_AUTH_OK: {
     sw__info("authenticated");
     w->next_hb = sw_now_ms() + w->o.heartbeat_ms;
-    return 0;
+    /* A peer listener for m1's binary swap.  Without one this worker just
+     * never says where it listens, and the coordinator composites m1 itself. */
+    sw_diag pd = { "" };
+    if (sw_peers_create(&w->peers, w->fd, w->secret, (size_t)w->secret_len, SW_WORKER_CONN_CAP,
+                        sw__err, sw__info, &pd) != 0) {
+      sw__err("no peer listener (m1 will not swap with this worker): %s", pd.msg);
+      return 0;
+    }
+    sw_msg_peer_port pp = { sw_peers_port(w->peers) };
+    sw__info("listening for other workers on port %u", (unsigned)pp.port);
+    if ((err = sw_proto_encode_peer_port(&w->out, 0, &pp, d)) != 0)
+      return err;
+    return sw__flush(w, d);
+  }
+  case SW_MSG_PEERS:
+    if (w->peers != NULL && sw_peers_set_table(w->peers, &m->u.peers, d) != 0)
+      return SW_ENOMEM;
+    break;
   case SW_MSG_AUTH_FAIL:
     sw__err("the coordinator refused the secret (AUTH_FAIL): check that both sides were "
             "given the same secret");
@@ -540,6 +601,8 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
     if ((err = sw__encode_error(&w->out, m->h.id, herr, ed.msg, d)) != 0)
       return err;
   }
+  if ((err = sw__send_peer_msgs(w, m->h.id, d)) != 0)
+    return err;
   return w->out.n > 0 ? sw__flush(w, d) : 0;
 }
 
@@ -630,8 +693,12 @@ sw__run(sw_worker *w)
     }
     double wait = until - now;
     int timeout = wait < 0 ? 0 : wait > 60000 ? 60000 : (int)ceil(wait);
-    struct pollfd pfd = { w->fd, POLLIN, 0 };
-    int pr = poll(&pfd, 1, timeout);
+    struct pollfd pfd[1 + 1 + 2 * SW_PROTO_MAX_PEERS];
+    pfd[0] = (struct pollfd){ w->fd, POLLIN, 0 };
+    int npfd = 1;
+    if (w->peers != NULL)
+      npfd += sw_peers_pollfds(w->peers, pfd + 1, (int)(sizeof pfd / sizeof pfd[0]) - 1);
+    int pr = poll(pfd, (nfds_t)npfd, timeout);
     if (pr < 0 && errno == EINTR)
       continue;
     if (pr < 0) {
@@ -639,6 +706,20 @@ sw__run(sw_worker *w)
       return SW_EXIT_FAIL;
     }
     if (pr == 0)
+      continue;
+    if (w->peers != NULL && npfd > 1) {
+      if (sw_peers_service(w->peers, pfd + 1, npfd - 1, sw__on_peer_msg, w, &d) != 0) {
+        /* Halves that never reached a worker: this frame cannot swap. */
+        sw_msgbuf_clear(&w->out);
+        if (sw__encode_error(&w->out, 0, SW_EPEER, d.msg, &d) != 0 || sw__flush(w, &d) != 0) {
+          sw__err("%s", d.msg);
+          return SW_EXIT_FAIL;
+        }
+      }
+      if (w->done)
+        break;
+    }
+    if (!(pfd[0].revents & (POLLIN | POLLERR | POLLHUP)))
       continue;
     ssize_t got = recv(w->fd, w->rbuf, SW_WORKER_READ_CHUNK, 0);
     if (got < 0 && (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK))
@@ -696,6 +777,7 @@ main(int argc, char **argv)
     sw__err("%s", d.msg);
     return SW_EXIT_FAIL;
   }
+  (void)sodium_mlock(w.secret, sizeof w.secret);   /* best effort: kept out of swap */
   w.secret_len = sw_auth_read_secret(stdin, w.secret, sizeof w.secret, &d);
   if (w.secret_len < 0) {
     sw__err("reading the shared secret from standard input: %s", d.msg);
@@ -719,12 +801,14 @@ main(int argc, char **argv)
   }
   status = sw__run(&w);
 done:
-  sodium_memzero(w.secret, sizeof w.secret);
+  sodium_munlock(w.secret, sizeof w.secret);   /* wipes it too */
   if (w.fd >= 0)
     close(w.fd);
+  sw_peers_free(w.peers);
   sw_wengine_free(w.engine);
   sw_proto_stream_destroy(&w.stream);
   sw_msgbuf_free(&w.out);
+  sw_msgbuf_free(&w.peer_msg);
   free(w.rbuf);
   sw__info("exiting with status %d", status);
   return status;

@@ -34,6 +34,17 @@ int sw_auth_response(uint8_t out[SW_AUTH_MAC_SIZE], const void *secret, size_t s
 int sw_auth_verify(const uint8_t mac[SW_AUTH_MAC_SIZE], const void *secret,
                    size_t secret_len, const uint8_t nonce[SW_AUTH_NONCE_SIZE],
                    const char *name);
+/* Peer (worker-to-worker) handshake answers: HMAC-SHA256 as above over the
+ * other end's nonce with the name "peer-accept:ID" (acceptor) or
+ * "peer-connect:ID" (connector), ID the answering worker's id in decimal.
+ * The role in the name keeps one end's answer from being replayed as the
+ * other's (a reflection). */
+int sw_auth_peer_response(uint8_t out[SW_AUTH_MAC_SIZE], const void *secret,
+                          size_t secret_len, const uint8_t nonce[SW_AUTH_NONCE_SIZE],
+                          int acceptor, uint32_t id);
+int sw_auth_peer_verify(const uint8_t mac[SW_AUTH_MAC_SIZE], const void *secret,
+                        size_t secret_len, const uint8_t nonce[SW_AUTH_NONCE_SIZE],
+                        int acceptor, uint32_t id);
 /* A fresh secret: 32 random bytes as 64 lower-case hex characters and a NUL. */
 int sw_auth_make_secret(char out[SW_AUTH_SECRET_HEX + 1]);
 /* Reads one line from f (a worker's stdin) into buf (cap bytes with the

@@ -28,10 +28,10 @@ typedef struct sw_cengine sw_cengine;
 /* The renderer r (owned by the caller, outliving the engine) supplies the
  * classifier, the encodings, the factorization and the warp.  Methods m3,
  * m4 and weighted merge strips (bit-identical to the serial renderer); m1
- * (slice partition, power-of-two worker counts) and m2 (volume partition,
- * overlapping strips) composite partial images with "over" in depth order
- * here at the coordinator, and agree with the serial renderer to 1e-6 when
- * early ray termination is off (stop_alpha 1). */
+ * (slice partition) composites its partial images by binary swap among the
+ * workers (below) or here, m2 (volume partition, overlapping strips) here,
+ * with "over" in depth order; both agree with the serial renderer to 1e-6
+ * when early ray termination is off (stop_alpha 1). */
 int sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
                       sw_diag *diag);
 void sw_cengine_free(sw_cengine *ce);   /* accepts NULL */
@@ -60,6 +60,20 @@ int sw_cengine_reissued(const sw_cengine *ce, int id);
 int sw_cengine_alive(const sw_cengine *ce);
 double sw_cengine_speed(const sw_cengine *ce, int id);
 void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
+
+/* m1's binary swap.  A worker whose peer listener the transport knows can
+ * swap; an m1 frame swaps among the workers when every live one can, their
+ * number is a power of two and the image has a scanline per worker: each
+ * gets a SW_FRAME_SWAP FRAME listing the ranks and answers with the region
+ * it owns, which is merged as it is.  Otherwise (and after a loss, with any
+ * number of workers) the coordinator composites the partials itself.
+ * sw_cengine_swap_failed: a worker could not reach another; the current
+ * frame (if swapping) is planned again with the coordinator compositing,
+ * and m1 does not swap again.  A worker lost mid-swap does the same for its
+ * frame (sw_cengine_drop_worker). */
+void sw_cengine_set_can_swap(sw_cengine *ce, int id, int can);
+int sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag);
+int sw_cengine_swapping(const sw_cengine *ce);
 
 /* Starts a frame: factors the view and partitions it over the live
  * workers.  With none alive the caller renders the frame itself. */

@@ -22,14 +22,15 @@
   XX(NOTFOUND, 9, "not found")                             \
   XX(PROTO, 10, "protocol violation")                      \
   XX(AUTH, 11, "authentication failed")                    \
-  XX(CANCELED, 12, "operation canceled")
+  XX(CANCELED, 12, "operation canceled")                   \
+  XX(PEER, 13, "another worker is unreachable")
 
 typedef enum {
   SW_OK = 0,
 #define SW__ERR_ENUM(name, num, text) SW_E##name = -(num),
   SW_ERRNO_MAP(SW__ERR_ENUM)
 #undef SW__ERR_ENUM
-  SW_ERRNO_LAST = -13
+  SW_ERRNO_LAST = -14
 } sw_errno;
 
 /* Short text for an error code ("out of memory"); never NULL. */

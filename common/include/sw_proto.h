@@ -41,6 +41,8 @@
 #define SW_PROTO_MAX_STRIPS 65536    /* strips in one FRAME */
 #define SW_PROTO_MAX_SCANLINE (1u << 20)   /* intermediate scanlines and widths */
 #define SW_PROTO_MAX_RAW ((size_t)1 << 30) /* largest inflated ROWS or STRIP body */
+#define SW_PROTO_HOST_MAX 64         /* numeric address text in PEERS */
+#define SW_PROTO_MAX_PEERS 256       /* entries in PEERS, ranks in a SWAP FRAME */
 
 /* Message types.  Read from the wire as a u16 and range-checked against
  * (SW_MSG_UNKNOWN, SW_MSG_LAST) before anything dispatches on it. */
@@ -61,6 +63,10 @@ typedef enum {
   SW_MSG_CALIBRATE_RESULT, /* W -> C */
   SW_MSG_ERROR,            /* both */
   SW_MSG_BYE,              /* both */
+  SW_MSG_PEER_PORT,        /* W -> C: the port of its peer listener */
+  SW_MSG_PEERS,            /* C -> W: where the other workers listen */
+  SW_MSG_PEER_HELLO,       /* worker -> worker, from the one that connects */
+  SW_MSG_PEER_AUTH,        /* worker <-> worker */
   SW_MSG_LAST
 } sw_msg_type;
 
@@ -242,13 +248,19 @@ typedef struct sw_strip_range {
 typedef enum {
   SW_FRAME_SHEARED = 0,
   SW_FRAME_LAYERS = 1,
-  SW_FRAME_ROWS = 2
+  SW_FRAME_ROWS = 2,
+  /* m1 with binary swap: a partial image over layers [lo, hi), composited
+   * among the workers `ranks` (rank 0 nearest the eye) over their peer
+   * connections; the worker answers one partial STRIP, the region it owns
+   * after the last round (sw_bswap_region). */
+  SW_FRAME_SWAP = 3
 } sw_frame_mode;
 
 /* A frame to render (the header id is the frame id).  Payload: f64
  * azimuth, f64 elevation, u32 width, u32 height, f64 zoom, u8 axis, u8 mode,
  * u16 0, u32 lo, u32 hi (the layer or row range; 0 for sheared), u32
- * nstrips, (u32 v0, u32 v1) * nstrips. */
+ * nstrips, (u32 v0, u32 v1) * nstrips; for SW_FRAME_SWAP only, then u32
+ * nranks, u32 worker id * nranks. */
 typedef struct sw_msg_frame {
   sw_view view;            /* finite angles, 1..65536 pixels, zoom > 0 */
   int axis;                /* principal axis the coordinator factored */
@@ -256,6 +268,11 @@ typedef struct sw_msg_frame {
   uint32_t lo, hi;         /* [lo, hi) for SW_FRAME_LAYERS and SW_FRAME_ROWS */
   uint32_t nstrips;        /* <= SW_PROTO_MAX_STRIPS */
   sw_strip_range *strips;  /* increasing and disjoint; owned when decoded */
+  /* SW_FRAME_SWAP only (else 0 and NULL): the worker ids (as in PEERS) in
+   * depth order; nranks a power of two in 1..SW_PROTO_MAX_PEERS, ids
+   * distinct; owned when decoded. */
+  uint32_t nranks;
+  uint32_t *ranks;
 } sw_msg_frame;
 
 /* A rendered strip of the intermediate image (the header id is the frame id).
@@ -294,6 +311,46 @@ typedef struct sw_msg_error {
   char text[SW_PROTO_TEXT_MAX + 1];    /* 0..256 printable bytes */
 } sw_msg_error;
 
+/* Peer connections (m1's binary swap).  Every worker listens for the
+ * others on the address it reaches the coordinator from; the coordinator
+ * tells each worker its own id and where the others listen (the address it
+ * sees the worker at, and the port the worker reported).  Payload: u16
+ * port, u16 0. */
+typedef struct sw_msg_peer_port {
+  uint16_t port;           /* 1..65535 */
+} sw_msg_peer_port;
+
+typedef struct sw_peer_addr {
+  uint32_t id;                          /* the coordinator's worker id */
+  uint16_t port;                        /* 1..65535 */
+  char host[SW_PROTO_HOST_MAX + 1];     /* 1..64 printable bytes, no blank */
+} sw_peer_addr;
+
+/* Payload: u32 self, u32 n, then per peer: u32 id, u16 port, u8 host
+ * length, u8 0, the host bytes. */
+typedef struct sw_msg_peers {
+  uint32_t self;           /* the receiver's own id */
+  uint32_t n;              /* 0..SW_PROTO_MAX_PEERS */
+  sw_peer_addr *peers;     /* n, ids distinct; owned when decoded */
+} sw_msg_peers;
+
+/* Peer handshake, mutual (sw_auth_peer_response): the connecting worker
+ * sends PEER_HELLO with its id and a fresh nonce; the accepting one answers
+ * PEER_AUTH with its id, its own nonce and its MAC over the first nonce;
+ * the connecting one answers PEER_AUTH with its id, a zero nonce and its
+ * MAC over the second.  Payloads: u32 id, nonce (32); u32 id, nonce (32),
+ * mac (32). */
+typedef struct sw_msg_peer_hello {
+  uint32_t id;
+  uint8_t nonce[SW_PROTO_NONCE_SIZE];
+} sw_msg_peer_hello;
+
+typedef struct sw_msg_peer_auth {
+  uint32_t id;
+  uint8_t nonce[SW_PROTO_NONCE_SIZE];
+  uint8_t mac[SW_PROTO_MAC_SIZE];
+} sw_msg_peer_auth;
+
 /* Encoders append one complete message to b (nothing on failure).  level is
  * a zlib level (-1 default, 0..9). */
 int sw_proto_encode_hello(sw_msgbuf *b, uint32_t id, const sw_msg_hello *m, sw_diag *diag);
@@ -317,6 +374,13 @@ int sw_proto_encode_calibrate(sw_msgbuf *b, uint32_t id, const sw_msg_calibrate 
 int sw_proto_encode_calibrate_result(sw_msgbuf *b, uint32_t id,
                                      const sw_msg_calibrate_result *m, sw_diag *diag);
 int sw_proto_encode_error(sw_msgbuf *b, uint32_t id, const sw_msg_error *m, sw_diag *diag);
+int sw_proto_encode_peer_port(sw_msgbuf *b, uint32_t id, const sw_msg_peer_port *m,
+                              sw_diag *diag);
+int sw_proto_encode_peers(sw_msgbuf *b, uint32_t id, const sw_msg_peers *m, sw_diag *diag);
+int sw_proto_encode_peer_hello(sw_msgbuf *b, uint32_t id, const sw_msg_peer_hello *m,
+                               sw_diag *diag);
+int sw_proto_encode_peer_auth(sw_msgbuf *b, uint32_t id, const sw_msg_peer_auth *m,
+                              sw_diag *diag);
 
 /* Decoders read exactly one payload of n bytes (trailing bytes are an error)
  * and fill *out; on failure *out holds nothing to free. */
@@ -333,12 +397,18 @@ int sw_proto_decode_calibrate(sw_msg_calibrate *out, const uint8_t *p, size_t n,
 int sw_proto_decode_calibrate_result(sw_msg_calibrate_result *out, const uint8_t *p,
                                      size_t n, sw_diag *diag);
 int sw_proto_decode_error(sw_msg_error *out, const uint8_t *p, size_t n, sw_diag *diag);
+int sw_proto_decode_peer_port(sw_msg_peer_port *out, const uint8_t *p, size_t n, sw_diag *diag);
+int sw_proto_decode_peers(sw_msg_peers *out, const uint8_t *p, size_t n, sw_diag *diag);
+int sw_proto_decode_peer_hello(sw_msg_peer_hello *out, const uint8_t *p, size_t n,
+                               sw_diag *diag);
+int sw_proto_decode_peer_auth(sw_msg_peer_auth *out, const uint8_t *p, size_t n, sw_diag *diag);
 
 void sw_msg_scene_free(sw_msg_scene *m);           /* accept zeroed structs */
 void sw_msg_rows_free(sw_msg_rows *m);
 void sw_msg_drop_rows_free(sw_msg_drop_rows *m);
 void sw_msg_frame_free(sw_msg_frame *m);
 void sw_msg_strip_free(sw_msg_strip *m);
+void sw_msg_peers_free(sw_msg_peers *m);
 
 /* Any message, decoded by its header's type. */
 typedef struct sw_msg {
@@ -356,6 +426,10 @@ typedef struct sw_msg {
     sw_msg_calibrate calibrate;
     sw_msg_calibrate_result calibrate_result;
     sw_msg_error error;
+    sw_msg_peer_port peer_port;
+    sw_msg_peers peers;
+    sw_msg_peer_hello peer_hello;
+    sw_msg_peer_auth peer_auth;
   } u;
 } sw_msg;
 
@@ -368,15 +442,23 @@ void sw_msg_free(sw_msg *m);   /* accepts a zeroed message */
 
 /* The order of a conversation, the same on both ends:
  *   HELLO (W) -> CHALLENGE (C) -> AUTH (W) -> AUTH_OK or AUTH_FAIL (C),
- * then, authenticated: SCENE, ROWS, DROP_ROWS, FRAME, CALIBRATE from the
- * coordinator, STRIP and CALIBRATE_RESULT from the worker, HEARTBEAT both
- * ways.  ERROR and BYE are legal at any time; BYE, AUTH_FAIL and an ERROR
+ * then, authenticated: SCENE, ROWS, DROP_ROWS, FRAME, CALIBRATE, PEERS from
+ * the coordinator, STRIP, CALIBRATE_RESULT, PEER_PORT from the worker,
+ * HEARTBEAT both ways.  ERROR and BYE are legal at any time; BYE, AUTH_FAIL and an ERROR
  * before authentication end the conversation.  ROWS, DROP_ROWS and FRAME
  * need a SCENE first, STRIP a FRAME first, CALIBRATE_RESULT an outstanding
  * CALIBRATE. */
 typedef enum {
   SW_ROLE_COORDINATOR = 1,
-  SW_ROLE_WORKER = 2
+  SW_ROLE_WORKER = 2,
+  /* A worker-to-worker connection (m1's binary swap), each end's role:
+   *   PEER_HELLO (connector) -> PEER_AUTH (acceptor) -> PEER_AUTH (connector),
+   * then STRIP (the halves of each round) and HEARTBEAT both ways; ERROR
+   * and BYE at any time, ERROR before the handshake ends ending it.  No
+   * coordinator message is legal here, and no peer message on a
+   * coordinator connection. */
+  SW_ROLE_PEER_CONNECT = 3,
+  SW_ROLE_PEER_ACCEPT = 4
 } sw_proto_role;
 
 typedef enum {

@@ -23,11 +23,32 @@ int sw_wengine_create(sw_wengine **out, int threads, double slow, sw_diag *diag)
 void sw_wengine_free(sw_wengine *w);   /* accepts NULL */
 
 /* Handles one decoded, authenticated message from the coordinator (SCENE,
- * ROWS, DROP_ROWS, FRAME, CALIBRATE, HEARTBEAT; others are ignored) and
+ * ROWS, DROP_ROWS, FRAME, CALIBRATE, HEARTBEAT, PEERS; others are ignored) and
  * appends the replies to out.  A ROWS message's body is taken over (set to
  * NULL in m).  Errors are the coordinator's to hear: the caller sends an
  * ERROR with the diagnostic. */
 int sw_wengine_handle(sw_wengine *w, sw_msg *m, sw_msgbuf *out, sw_diag *diag);
+
+/* m1's binary swap.  A SW_FRAME_SWAP FRAME renders the worker's partial
+ * image, then composites it with the other ranks' over rounds of peer
+ * messages (STRIPs of half-regions, sw_bswap_step_at); the last round
+ * answers the coordinator (in out) with the region this worker owns.  The
+ * worker's own id comes in PEERS (handled above).
+ *
+ * sw_wengine_handle_peer takes a decoded, authenticated message from peer
+ * `from` (only STRIP matters; its data is taken over): a half for a round
+ * of the current frame is composited when its round comes, one for a later
+ * frame waits for that FRAME, one for an earlier frame is dropped; a half
+ * that is not that peer's to send (wrong range, round, frame shape) is an
+ * error (the caller closes that peer's connection).
+ * sw_wengine_peer_take moves the next message for a peer into out, which
+ * must be empty, and its destination id into *dest: 1, or 0 when none is
+ * queued.  Call it until 0 after every handle and handle_peer. */
+int sw_wengine_handle_peer(sw_wengine *w, uint32_t from, sw_msg *m, sw_msgbuf *out,
+                           sw_diag *diag);
+int sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out);
+/* The id PEERS gave this worker: 1 and *id, or 0 before PEERS. */
+int sw_wengine_self(const sw_wengine *w, uint32_t *id);
 
 /* Rows held for an axis (0 when it has none), and bytes of row data held. */
 size_t sw_wengine_rows_held(const sw_wengine *w, int axis);

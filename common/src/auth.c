@@ -1,6 +1,7 @@
 /* auth.c: shared-secret challenge-response over libsodium (sw_auth.h). */
 #include "sw_auth.h"
 
+#include <stdio.h>
 #include <string.h>
 
 #include <sodium.h>
@@ -121,4 +122,28 @@ sw_auth_read_secret(FILE *f, char *buf, size_t cap, sw_diag *diag)
   }
   buf[n] = '\0';
   return (int)n;
+}
+
+static void
+sw__peer_name(char out[40], int acceptor, uint32_t id)
+{
+  snprintf(out, 40, "%s:%lu", acceptor ? "peer-accept" : "peer-connect", (unsigned long)id);
+}
+
+int
+sw_auth_peer_response(uint8_t out[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
+                      const uint8_t nonce[SW_AUTH_NONCE_SIZE], int acceptor, uint32_t id)
+{
+  char name[40];
+  sw__peer_name(name, acceptor, id);
+  return sw_auth_response(out, secret, secret_len, nonce, name);
+}
+
+int
+sw_auth_peer_verify(const uint8_t mac[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
+                    const uint8_t nonce[SW_AUTH_NONCE_SIZE], int acceptor, uint32_t id)
+{
+  char name[40];
+  sw__peer_name(name, acceptor, id);
+  return sw_auth_verify(mac, secret, secret_len, nonce, name);
 }

@@ -23,6 +23,7 @@ typedef struct {
 
 typedef struct {
   int alive;
+  int can_swap;      /* its peer listener is known (m1's binary swap) */
   double speed;
   uint8_t *has[3];   /* rows held, per axis (nrows of that axis's encoding) */
 } sw__cworker;
@@ -52,6 +53,12 @@ struct sw_cengine {
   /* Sheared methods: which scanlines have been merged (first copy wins). */
   uint8_t *covered;
   size_t covered_cap;
+  /* m1: the current frame swaps among the workers; swapping has failed
+   * once this session (the coordinator composites from then on). */
+  int swapping;
+  int swap_broken;
+  uint32_t ranks[SW_CENGINE_MAX_WORKERS];
+  int nranks;
 };
 
 int
@@ -133,6 +140,7 @@ sw_cengine_add_worker(sw_cengine *ce, double speed)
     w->has[a] = NULL;
   }
   w->alive = 1;
+  w->can_swap = 0;
   w->speed = speed;
   return id;
 }
@@ -247,9 +255,13 @@ sw__plan_partial(sw_cengine *ce, sw_diag *diag)
   const int substeps = sw_renderer_opts(ce->r)->substeps;
   sw_strip parts[SW_CENGINE_MAX_WORKERS];
   if (ce->method == SW_PARTITION_M1) {
-    if (sw_bswap_rounds(p) < 0)
-      return sw_diag_set(diag, SW_EINVAL,
-                         "cluster: m1 (binary swap) needs a power-of-two number of workers, not %d", p);
+    /* Binary swap when every worker can reach the others (and each ends
+     * with a region of its own); else the coordinator composites, which
+     * also takes any number of workers (after a loss). */
+    int all = 1;
+    for (int k = 0; k < p; k++)
+      all &= ce->w[ids[k]].can_swap;
+    ce->swapping = all && !ce->swap_broken && sw_bswap_rounds(p) >= 0 && ce->f.height >= p;
     double *lc = malloc(e->layers * sizeof *lc);
     if (lc == NULL)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
@@ -258,6 +270,25 @@ sw__plan_partial(sw_cengine *ce, sw_diag *diag)
     free(lc);
     if (err)
       return sw_diag_set(diag, err, "cluster: slice partition over %d workers failed", p);
+    if (ce->swapping) {
+      /* Rank k renders parts[k] (even an empty range: it still swaps) and
+       * answers with the region it owns after the last round. */
+      ce->nranks = p;
+      int m = sw_bswap_rounds(p);
+      for (int k = 0; k < p; k++) {
+        ce->ranks[k] = (uint32_t)ids[k];
+        sw_strip reg;
+        sw_bswap_region(&reg, p, ce->f.height, k, m);
+        sw__strip *s = sw__add_strip(ce, reg.v0, reg.v1, ids[k]);
+        if (s == NULL)
+          return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+        s->mode = SW_FRAME_SWAP;
+        s->lo = parts[k].v0;
+        s->hi = parts[k].v1;
+        s->order = k;
+      }
+      return 0;
+    }
     for (int k = 0; k < p; k++) {
       if (parts[k].v1 <= parts[k].v0)
         continue;
@@ -355,6 +386,7 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   ce->nstrips = 0;
   ce->remaining = 0;
   ce->active = 1;
+  ce->swapping = 0;
   if (!sw__partial(ce)) {
     if (sw_grow((void **)&ce->covered, &ce->covered_cap, (size_t)ce->f.height, 1))
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
@@ -390,7 +422,7 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
       /* A partial reads every non-empty row of its layers or cell rows. */
       for (size_t k = 0; k < nr; k++) {
         size_t l = k / nj, j = k % nj;
-        size_t x = s->mode == SW_FRAME_LAYERS ? l : j;
+        size_t x = s->mode == SW_FRAME_ROWS ? j : l;
         ce->need[k] = x >= (size_t)s->lo && x < (size_t)s->hi && ce->enc->rows[k].nruns;
       }
     }
@@ -419,6 +451,12 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
       sw_msg_frame pm = { .view = ce->view, .axis = ce->f.axis, .mode = s->mode,
                           .lo = (uint32_t)s->lo, .hi = (uint32_t)s->hi,
                           .nstrips = 1, .strips = &one };
+      if (s->mode == SW_FRAME_SWAP) {
+        /* The whole partial; the rounds leave the worker its region. */
+        one = (sw_strip_range){ 0, (uint32_t)ce->f.height };
+        pm.nranks = (uint32_t)ce->nranks;
+        pm.ranks = ce->ranks;
+      }
       if ((err = sw_proto_encode_frame(out, ce->frame_id, &pm, diag)) != 0)
         return err;
       s->sent = 1;
@@ -499,6 +537,61 @@ sw__mark_covered(sw_cengine *ce)
   }
 }
 
+/* A swap that cannot complete: its strips are given up (a late copy is
+ * ignored) and the frame is planned again over the live workers with the
+ * coordinator compositing.  A FRAME with the same id tells each worker to
+ * stop waiting for its partners. */
+static int
+sw__swap_abandon(sw_cengine *ce, sw_diag *diag)
+{
+  for (int i = 0; i < ce->nstrips; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->done)
+      continue;
+    s->done = 1;
+    s->sent = 1;
+    ce->remaining--;
+  }
+  /* Only strips that came back are worth keeping in the image: with the
+   * new plan every scanline is composited again. */
+  memset(ce->inter, 0, (size_t)ce->f.width * (size_t)ce->f.height *
+                           (size_t)sw_renderer_classifier(ce->r)->channels * sizeof(float));
+  int keep = ce->nstrips;
+  int broken = ce->swap_broken;
+  ce->swap_broken = 1;   /* for this plan */
+  int err = sw__plan_partial(ce, diag);
+  ce->swap_broken = broken;
+  ce->swapping = 0;
+  /* The abandoned strips stay listed (owner kept) so their late copies are
+   * recognised and ignored, but they are no longer partials to composite. */
+  for (int i = 0; i < keep; i++)
+    ce->strips[i].order = -1;
+  return err;
+}
+
+int
+sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag)
+{
+  if (!ce->swap_broken)
+    ce->swap_broken = 1;
+  if (!ce->active || !ce->swapping)
+    return 0;
+  return sw__swap_abandon(ce, diag);
+}
+
+int
+sw_cengine_swapping(const sw_cengine *ce)
+{
+  return ce->active && ce->swapping;
+}
+
+void
+sw_cengine_set_can_swap(sw_cengine *ce, int id, int can)
+{
+  if (id >= 0 && id < ce->nworkers)
+    ce->w[id].can_swap = can != 0;
+}
+
 int
 sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
 {
@@ -511,6 +604,8 @@ sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
   }
   if (!ce->active)
     return 0;
+  if (ce->swapping)
+    return sw__swap_abandon(ce, diag);   /* its partners wait for it in vain */
   /* Its unfinished strips are planned again over the live workers. */
   int n = ce->nstrips;
   for (int i = 0; i < n; i++) {
@@ -611,7 +706,17 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
   if (hit == NULL)
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip [%u, %u) was not given to worker %d",
                        m->v0, m->v1, id);
-  if (hit->mode != SW_FRAME_SHEARED) {
+  if (hit->mode == SW_FRAME_SWAP) {
+    /* A region composited over every rank: its colour is the image's. */
+    size_t npix = (size_t)(hit->v1 - hit->v0) * (size_t)ce->f.width;
+    float *dst = ce->inter + (size_t)hit->v0 * (size_t)ce->f.width * (size_t)ch;
+    for (size_t i = 0; i < npix; i++)
+      for (int c = 0; c < ch; c++)
+        dst[i * (size_t)ch + (size_t)c] = m->data[i * (size_t)want + (size_t)c];
+    hit->merged = hit->v1 - hit->v0;
+    hit->done = 1;
+    ce->remaining--;
+  } else if (hit->mode != SW_FRAME_SHEARED) {
     size_t n = (size_t)(hit->v1 - hit->v0) * (size_t)ce->f.width * (size_t)want;
     float *p = realloc(hit->part, n * sizeof *p);
     if (p == NULL)
@@ -643,8 +748,11 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
   hit->ms = m->render_ms;
   hit->samples = m->samples;
   double samples = 0.0;
-  for (int v = hit->v0; v < hit->v1; v++)
-    samples += ce->cost[v];
+  if (hit->mode == SW_FRAME_SWAP || hit->mode == SW_FRAME_LAYERS)
+    samples = (double)m->samples;   /* its layers, over the whole image */
+  else
+    for (int v = hit->v0; v < hit->v1; v++)
+      samples += ce->cost[v];
   if (ce->method != SW_PARTITION_M4)
     sw_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
   return ce->remaining == 0;
@@ -656,7 +764,7 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
   if (!ce->active || ce->remaining != 0)
     return sw_diag_set(diag, SW_EINVAL, "cluster: frame %u is not complete", ce->frame_id);
   ce->active = 0;
-  if (sw__partial(ce)) {
+  if (sw__partial(ce) && !ce->swapping) {
     /* "over", front to back: the accumulated image is the front. */
     int ch = sw_renderer_classifier(ce->r)->channels;
     size_t W = (size_t)ce->f.width, npix = W * (size_t)ce->f.height;

@@ -12,8 +12,18 @@
 
 /* ---- Type table ------------------------------------------------------------ */
 
+/* Who sends a type, on each kind of connection: W and C on a coordinator-
+ * worker connection, PC (the connecting worker) and PA (the accepting one)
+ * on a peer connection.  A type without a bit of a kind is refused on that
+ * kind of connection. */
+#define SW__FROM_CONNECTOR 4
+#define SW__FROM_ACCEPTOR 8
+#define CW_DIRS (SW_PROTO_FROM_WORKER | SW_PROTO_FROM_COORDINATOR)
+#define PEER_DIRS (SW__FROM_CONNECTOR | SW__FROM_ACCEPTOR)
 #define W SW_PROTO_FROM_WORKER
 #define C SW_PROTO_FROM_COORDINATOR
+#define PC SW__FROM_CONNECTOR
+#define PA SW__FROM_ACCEPTOR
 #define MIB (1024u * 1024u)
 
 /* Fixed parts of the variable-length payloads. */
@@ -24,6 +34,13 @@
 #define FRAME_FIXED 48u
 #define STRIP_FIXED 32u
 #define ERROR_FIXED 6u
+#define PEERS_FIXED 8u     /* u32 self, u32 n */
+#define PEER_ENTRY 8u      /* u32 id, u16 port, u8 host length, u8 0 */
+#define PEERS_MAX (PEERS_FIXED + SW_PROTO_MAX_PEERS * (PEER_ENTRY + SW_PROTO_HOST_MAX))
+
+/* The largest FRAME (a SWAP frame with every strip and rank) fits its bound. */
+_Static_assert(FRAME_FIXED + 8ull * SW_PROTO_MAX_STRIPS + 4 + 4ull * SW_PROTO_MAX_PEERS <= MIB,
+               "FRAME bound");
 
 static const struct {
   const char *name;
@@ -40,16 +57,23 @@ static const struct {
   [SW_MSG_ROWS] = { "ROWS", C, ROWS_FIXED, 1024 * MIB },
   [SW_MSG_DROP_ROWS] = { "DROP_ROWS", C, DROP_FIXED, 64 * MIB },
   [SW_MSG_FRAME] = { "FRAME", C, FRAME_FIXED, 1 * MIB },
-  [SW_MSG_STRIP] = { "STRIP", W, STRIP_FIXED, 256 * MIB },
-  [SW_MSG_HEARTBEAT] = { "HEARTBEAT", W | C, 16, 16 },
+  [SW_MSG_STRIP] = { "STRIP", W | PC | PA, STRIP_FIXED, 256 * MIB },
+  [SW_MSG_HEARTBEAT] = { "HEARTBEAT", W | C | PC | PA, 16, 16 },
   [SW_MSG_CALIBRATE] = { "CALIBRATE", C, 36, 36 },
   [SW_MSG_CALIBRATE_RESULT] = { "CALIBRATE_RESULT", W, 16, 16 },
-  [SW_MSG_ERROR] = { "ERROR", W | C, ERROR_FIXED, ERROR_FIXED + SW_PROTO_TEXT_MAX },
-  [SW_MSG_BYE] = { "BYE", W | C, 0, 0 },
+  [SW_MSG_ERROR] = { "ERROR", W | C | PC | PA, ERROR_FIXED, ERROR_FIXED + SW_PROTO_TEXT_MAX },
+  [SW_MSG_BYE] = { "BYE", W | C | PC | PA, 0, 0 },
+  [SW_MSG_PEER_PORT] = { "PEER_PORT", W, 4, 4 },
+  [SW_MSG_PEERS] = { "PEERS", C, PEERS_FIXED, PEERS_MAX },
+  [SW_MSG_PEER_HELLO] = { "PEER_HELLO", PC, 4 + SW_PROTO_NONCE_SIZE, 4 + SW_PROTO_NONCE_SIZE },
+  [SW_MSG_PEER_AUTH] = { "PEER_AUTH", PC | PA, 4 + SW_PROTO_NONCE_SIZE + SW_PROTO_MAC_SIZE,
+                         4 + SW_PROTO_NONCE_SIZE + SW_PROTO_MAC_SIZE },
 };
 
 #undef W
 #undef C
+#undef PC
+#undef PA
 
 static int
 sw__type_ok(int type)
@@ -75,10 +99,15 @@ sw_proto_min_payload(int type)
   return sw__type_ok(type) ? sw__msg_info[type].min : 0;
 }
 
+/* The public bits: peer messages travel from worker to worker, so a worker
+ * is their sender. */
 int
 sw_proto_direction(int type)
 {
-  return sw__type_ok(type) ? sw__msg_info[type].dir : 0;
+  if (!sw__type_ok(type))
+    return 0;
+  int dir = sw__msg_info[type].dir;
+  return (dir & CW_DIRS) | (dir & PEER_DIRS ? SW_PROTO_FROM_WORKER : 0);
 }
 
 /* ---- Little-endian loads and stores ---------------------------------------- */
@@ -1350,12 +1379,31 @@ sw__frame_check(const sw_msg_frame *m, sw_diag *diag)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %dx%d", v->width, v->height);
   if (m->axis < 0 || m->axis > 2)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME axis %d", m->axis);
-  if (m->mode < SW_FRAME_SHEARED || m->mode > SW_FRAME_ROWS)
+  if (m->mode < SW_FRAME_SHEARED || m->mode > SW_FRAME_SWAP)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME mode %d", m->mode);
-  if (m->mode != SW_FRAME_SHEARED && !(m->lo < m->hi && m->hi <= SW_PROTO_MAX_DIM))
+  /* A SWAP rank may have no layers (it still takes part in the rounds). */
+  if (m->mode != SW_FRAME_SHEARED &&
+      !((m->mode == SW_FRAME_SWAP ? m->lo <= m->hi : m->lo < m->hi) && m->hi <= SW_PROTO_MAX_DIM))
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME %s range [%lu, %lu)",
-                       m->mode == SW_FRAME_LAYERS ? "layer" : "row", (unsigned long)m->lo,
+                       m->mode == SW_FRAME_ROWS ? "row" : "layer", (unsigned long)m->lo,
                        (unsigned long)m->hi);
+  if (m->mode != SW_FRAME_SWAP) {
+    if (m->nranks != 0 || m->ranks != NULL)
+      return sw_diag_set(diag, SW_EINVAL, "proto: FRAME mode %d with ranks (SWAP only)",
+                         m->mode);
+  } else {
+    if (m->nranks < 1 || m->nranks > SW_PROTO_MAX_PEERS || (m->nranks & (m->nranks - 1)))
+      return sw_diag_set(diag, SW_ERANGE,
+                         "proto: SWAP FRAME with %lu ranks (a power of two, 1..%d)",
+                         (unsigned long)m->nranks, SW_PROTO_MAX_PEERS);
+    if (m->ranks == NULL)
+      return sw_diag_set(diag, SW_EINVAL, "proto: SWAP FRAME without its ranks");
+    for (uint32_t i = 1; i < m->nranks; i++)
+      for (uint32_t k = 0; k < i; k++)
+        if (m->ranks[i] == m->ranks[k])
+          return sw_diag_set(diag, SW_EPARSE, "proto: SWAP FRAME lists worker %lu twice",
+                             (unsigned long)m->ranks[i]);
+  }
   if (m->nstrips > SW_PROTO_MAX_STRIPS)
     return sw_diag_set(diag, SW_ETOOBIG, "proto: FRAME with %lu strips",
                        (unsigned long)m->nstrips);
@@ -1393,6 +1441,12 @@ sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw
     sw_proto_put_u32(b, m->strips[i].v0);
     sw_proto_put_u32(b, m->strips[i].v1);
   }
+  /* Only SWAP frames carry ranks: the other modes' bytes are as before. */
+  if (m->mode == SW_FRAME_SWAP) {
+    sw_proto_put_u32(b, m->nranks);
+    for (uint32_t i = 0; i < m->nranks; i++)
+      sw_proto_put_u32(b, m->ranks[i]);
+  }
   return sw__finish(b, diag);
 }
 
@@ -1400,8 +1454,11 @@ void
 sw_msg_frame_free(sw_msg_frame *m)
 {
   free(m->strips);
+  free(m->ranks);
   m->strips = NULL;
   m->nstrips = 0;
+  m->ranks = NULL;
+  m->nranks = 0;
 }
 
 int
@@ -1434,8 +1491,12 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
   if (w > 65536 || h > 65536 || nstrips > SW_PROTO_MAX_STRIPS)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %lux%lu, %lu strips",
                        (unsigned long)w, (unsigned long)h, (unsigned long)nstrips);
-  if (sw_rd_left(&r) != 8 * (size_t)nstrips)
-    return sw_diag_set(diag, sw_rd_left(&r) < 8 * (size_t)nstrips ? SW_ETRUNC : SW_EPARSE,
+  /* A SWAP frame's rank list follows the strips (at least its count). */
+  const int swap = mode == SW_FRAME_SWAP;
+  size_t strip_bytes = 8 * (size_t)nstrips;
+  size_t need = strip_bytes + (swap ? 4 : 0);
+  if (sw_rd_left(&r) < need || (!swap && sw_rd_left(&r) != need))
+    return sw_diag_set(diag, sw_rd_left(&r) < need ? SW_ETRUNC : SW_EPARSE,
                        "proto: FRAME lists %lu strips in %zu bytes", (unsigned long)nstrips,
                        sw_rd_left(&r));
   out->view.width = (int)w;
@@ -1449,7 +1510,30 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
     sw_proto_get_u32(&r, &out->strips[i].v0);
     sw_proto_get_u32(&r, &out->strips[i].v1);
   }
-  int err = sw__rd_end(&r, "FRAME", diag);
+  int err = 0;
+  if (swap) {
+    uint32_t nranks;
+    sw_proto_get_u32(&r, &nranks);
+    if (nranks > SW_PROTO_MAX_PEERS) {
+      err = sw_diag_set(diag, SW_ERANGE, "proto: SWAP FRAME with %lu ranks (at most %d)",
+                        (unsigned long)nranks, SW_PROTO_MAX_PEERS);
+    } else if (sw_rd_left(&r) != 4 * (size_t)nranks) {
+      err = sw_diag_set(diag, sw_rd_left(&r) < 4 * (size_t)nranks ? SW_ETRUNC : SW_EPARSE,
+                        "proto: SWAP FRAME lists %lu ranks in %zu bytes",
+                        (unsigned long)nranks, sw_rd_left(&r));
+    } else {
+      out->ranks = malloc(((size_t)nranks + 1) * sizeof *out->ranks);
+      if (out->ranks == NULL) {
+        err = sw_diag_set(diag, SW_ENOMEM, "proto: FRAME: out of memory");
+      } else {
+        out->nranks = nranks;
+        for (uint32_t i = 0; i < nranks; i++)
+          sw_proto_get_u32(&r, &out->ranks[i]);
+      }
+    }
+  }
+  if (!err)
+    err = sw__rd_end(&r, "FRAME", diag);
   if (!err)
     err = sw__frame_check(out, diag);
   if (err)
@@ -1722,6 +1806,207 @@ sw_proto_decode_error(sw_msg_error *out, const uint8_t *p, size_t n, sw_diag *di
   return 0;
 }
 
+/* ---- PEER_PORT, PEERS, PEER_HELLO, PEER_AUTH -------------------------------- */
+
+int
+sw_proto_encode_peer_port(sw_msgbuf *b, uint32_t id, const sw_msg_peer_port *m,
+                          sw_diag *diag)
+{
+  if (m->port == 0)
+    return sw_diag_set(diag, SW_ERANGE, "proto: PEER_PORT port 0");
+  int err = sw_proto_begin(b, SW_MSG_PEER_PORT, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: PEER_PORT: %s", sw_strerror(err));
+  sw_proto_put_u16(b, m->port);
+  sw_proto_put_u16(b, 0);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_peer_port(sw_msg_peer_port *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint16_t z16;
+  sw_proto_get_u16(&r, &out->port);
+  sw_proto_get_u16(&r, &z16);
+  int err = sw__rd_end(&r, "PEER_PORT", diag);
+  if (err)
+    return err;
+  if (z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: PEER_PORT padding is not zero");
+  if (out->port == 0)
+    return sw_diag_set(diag, SW_ERANGE, "proto: PEER_PORT port 0");
+  return 0;
+}
+
+/* Peer i of a PEERS list, with its host's len bytes h (not yet copied into
+ * it): a numeric address (printable, no blank), a port, an id not among
+ * peers[0..i).  Shared by the encoder and the decoder. */
+static int
+sw__peer_check(const sw_peer_addr *peers, uint32_t i, const uint8_t *h, size_t len,
+               sw_diag *diag)
+{
+  if (len < 1 || len > SW_PROTO_HOST_MAX)
+    return sw_diag_set(diag, SW_EPARSE, "proto: PEERS host %lu of %zu bytes (1..%d)",
+                       (unsigned long)i, len, SW_PROTO_HOST_MAX);
+  for (size_t k = 0; k < len; k++)
+    if (h[k] < 0x21 || h[k] > 0x7e)
+      return sw_diag_set(diag, SW_EPARSE, "proto: PEERS host %lu has a blank or non-printable "
+                         "byte", (unsigned long)i);
+  if (peers[i].port == 0)
+    return sw_diag_set(diag, SW_ERANGE, "proto: PEERS peer %lu has port 0", (unsigned long)i);
+  for (uint32_t k = 0; k < i; k++)
+    if (peers[k].id == peers[i].id)
+      return sw_diag_set(diag, SW_EPARSE, "proto: PEERS lists worker %lu twice",
+                         (unsigned long)peers[i].id);
+  return 0;
+}
+
+int
+sw_proto_encode_peers(sw_msgbuf *b, uint32_t id, const sw_msg_peers *m, sw_diag *diag)
+{
+  if (m->n > SW_PROTO_MAX_PEERS)
+    return sw_diag_set(diag, SW_ERANGE, "proto: PEERS with %lu peers (at most %d)",
+                       (unsigned long)m->n, SW_PROTO_MAX_PEERS);
+  if (m->n && m->peers == NULL)
+    return sw_diag_set(diag, SW_EINVAL, "proto: PEERS without its list");
+  for (uint32_t i = 0; i < m->n; i++) {
+    const char *h = m->peers[i].host;
+    int err = sw__peer_check(m->peers, i, (const uint8_t *)h,
+                             strnlen(h, sizeof m->peers[i].host), diag);
+    if (err)
+      return err;
+  }
+  int err = sw_proto_begin(b, SW_MSG_PEERS, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: PEERS: %s", sw_strerror(err));
+  sw_proto_put_u32(b, m->self);
+  sw_proto_put_u32(b, m->n);
+  for (uint32_t i = 0; i < m->n; i++) {
+    const sw_peer_addr *a = &m->peers[i];
+    size_t len = strlen(a->host);   /* checked above: 1..SW_PROTO_HOST_MAX */
+    sw_proto_put_u32(b, a->id);
+    sw_proto_put_u16(b, a->port);
+    sw_proto_put_u8(b, (uint8_t)len);
+    sw_proto_put_u8(b, 0);
+    sw_proto_put_bytes(b, a->host, len);
+  }
+  return sw__finish(b, diag);
+}
+
+void
+sw_msg_peers_free(sw_msg_peers *m)
+{
+  free(m->peers);
+  m->peers = NULL;
+  m->n = 0;
+}
+
+int
+sw_proto_decode_peers(sw_msg_peers *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint32_t self, count;
+  sw_proto_get_u32(&r, &self);
+  sw_proto_get_u32(&r, &count);
+  if (r.err)
+    return sw__rd_end(&r, "PEERS", diag);
+  if (count > SW_PROTO_MAX_PEERS)
+    return sw_diag_set(diag, SW_ERANGE, "proto: PEERS with %lu peers (at most %d)",
+                       (unsigned long)count, SW_PROTO_MAX_PEERS);
+  /* Every entry takes at least its fixed part (and a host byte, which the
+   * entry's own check asks for). */
+  if (sw_rd_left(&r) / PEER_ENTRY < count)
+    return sw_diag_set(diag, SW_ETRUNC, "proto: PEERS lists %lu peers in %zu bytes",
+                       (unsigned long)count, sw_rd_left(&r));
+  out->peers = calloc((size_t)count + 1, sizeof *out->peers);
+  if (out->peers == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: PEERS: out of memory");
+  out->self = self;
+  out->n = count;
+  int err = 0;
+  for (uint32_t i = 0; i < count; i++) {
+    sw_peer_addr *a = &out->peers[i];
+    uint8_t len, z8;
+    sw_proto_get_u32(&r, &a->id);
+    sw_proto_get_u16(&r, &a->port);
+    sw_proto_get_u8(&r, &len);
+    sw_proto_get_u8(&r, &z8);
+    const uint8_t *h = sw_proto_get_ptr(&r, len);
+    if (r.err) {
+      err = sw__rd_end(&r, "PEERS", diag);
+      goto fail;
+    }
+    if (z8) {
+      err = sw_diag_set(diag, SW_EPARSE, "proto: PEERS padding is not zero");
+      goto fail;
+    }
+    if ((err = sw__peer_check(out->peers, i, h, len, diag)) != 0)
+      goto fail;
+    memcpy(a->host, h, len);
+    a->host[len] = '\0';
+  }
+  if ((err = sw__rd_end(&r, "PEERS", diag)) != 0)
+    goto fail;
+  return 0;
+fail:
+  sw_msg_peers_free(out);
+  return err;
+}
+
+int
+sw_proto_encode_peer_hello(sw_msgbuf *b, uint32_t id, const sw_msg_peer_hello *m,
+                           sw_diag *diag)
+{
+  int err = sw_proto_begin(b, SW_MSG_PEER_HELLO, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: PEER_HELLO: %s", sw_strerror(err));
+  sw_proto_put_u32(b, m->id);
+  sw_proto_put_bytes(b, m->nonce, sizeof m->nonce);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_peer_hello(sw_msg_peer_hello *out, const uint8_t *p, size_t n,
+                           sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  sw_proto_get_u32(&r, &out->id);
+  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
+  return sw__rd_end(&r, "PEER_HELLO", diag);
+}
+
+int
+sw_proto_encode_peer_auth(sw_msgbuf *b, uint32_t id, const sw_msg_peer_auth *m,
+                          sw_diag *diag)
+{
+  int err = sw_proto_begin(b, SW_MSG_PEER_AUTH, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: PEER_AUTH: %s", sw_strerror(err));
+  sw_proto_put_u32(b, m->id);
+  sw_proto_put_bytes(b, m->nonce, sizeof m->nonce);
+  sw_proto_put_bytes(b, m->mac, sizeof m->mac);
+  return sw__finish(b, diag);
+}
+
+int
+sw_proto_decode_peer_auth(sw_msg_peer_auth *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  sw_proto_get_u32(&r, &out->id);
+  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
+  sw_proto_get_bytes(&r, out->mac, sizeof out->mac);
+  return sw__rd_end(&r, "PEER_AUTH", diag);
+}
+
 /* ---- Any message ----------------------------------------------------------- */
 
 static int
@@ -1757,6 +2042,12 @@ sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *
     err = sw_proto_decode_calibrate_result(&out->u.calibrate_result, p, n, diag);
     break;
   case SW_MSG_ERROR: err = sw_proto_decode_error(&out->u.error, p, n, diag); break;
+  case SW_MSG_PEER_PORT: err = sw_proto_decode_peer_port(&out->u.peer_port, p, n, diag); break;
+  case SW_MSG_PEERS: err = sw_proto_decode_peers(&out->u.peers, p, n, diag); break;
+  case SW_MSG_PEER_HELLO:
+    err = sw_proto_decode_peer_hello(&out->u.peer_hello, p, n, diag);
+    break;
+  case SW_MSG_PEER_AUTH: err = sw_proto_decode_peer_auth(&out->u.peer_auth, p, n, diag); break;
   default: err = sw_diag_set(diag, SW_EPARSE, "proto: unknown message type %u", (unsigned)h->type);
   }
   if (err)
@@ -1773,6 +2064,7 @@ sw_msg_free(sw_msg *m)
   case SW_MSG_DROP_ROWS: sw_msg_drop_rows_free(&m->u.drop_rows); break;
   case SW_MSG_FRAME: sw_msg_frame_free(&m->u.frame); break;
   case SW_MSG_STRIP: sw_msg_strip_free(&m->u.strip); break;
+  case SW_MSG_PEERS: sw_msg_peers_free(&m->u.peers); break;
   default: break;
   }
   memset(m, 0, sizeof *m);
@@ -1800,14 +2092,80 @@ static const char *const sw__state_next[] = {
   [SW_PS_CLOSED] = "nothing",
 };
 
+/* One step of a peer conversation (SW_ROLE_PEER_*); `from` is the sender's
+ * SW__FROM_CONNECTOR or SW__FROM_ACCEPTOR bit.
+ * The handshake reuses the first states: SW_PS_HELLO waits for PEER_HELLO
+ * from the connector, SW_PS_CHALLENGE for PEER_AUTH from the acceptor,
+ * SW_PS_AUTH for PEER_AUTH from the connector; then SW_PS_READY (STRIP and
+ * HEARTBEAT both ways, a STRIP needing no FRAME here) until BYE.  An ERROR
+ * before READY ends it. */
+static int
+sw__peer_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
+{
+  const char *who = from == SW__FROM_CONNECTOR ? "connecting peer" : "accepting peer";
+  if (!sw__type_ok(type))
+    return sw_diag_set(diag, SW_EPROTO, "proto: message type %d from the %s", type, who);
+  const char *name = sw__msg_info[type].name;
+  int dir = sw__msg_info[type].dir & PEER_DIRS;
+  if (dir == 0)
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s on a peer connection", name);
+  if (!(dir & from))
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s from the %s (only the %s sends it)", name,
+                       who, from == SW__FROM_CONNECTOR ? "accepting peer" : "connecting peer");
+  if (c->state == SW_PS_CLOSED)
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s after the conversation ended", name);
+  if (type == SW_MSG_BYE) {
+    c->state = SW_PS_CLOSED;
+    return 0;
+  }
+  if (type == SW_MSG_ERROR) {
+    if (c->state != SW_PS_READY)
+      c->state = SW_PS_CLOSED;
+    return 0;
+  }
+  static const struct { int type, from; const char *what; } next_of[] = {
+    [SW_PS_HELLO] = { SW_MSG_PEER_HELLO, SW__FROM_CONNECTOR,
+                      "PEER_HELLO from the connecting peer" },
+    [SW_PS_CHALLENGE] = { SW_MSG_PEER_AUTH, SW__FROM_ACCEPTOR,
+                          "PEER_AUTH from the accepting peer" },
+    [SW_PS_AUTH] = { SW_MSG_PEER_AUTH, SW__FROM_CONNECTOR, "PEER_AUTH from the connecting peer" },
+  };
+  switch (c->state) {
+  case SW_PS_HELLO:
+  case SW_PS_CHALLENGE:
+  case SW_PS_AUTH:
+    if (type == next_of[c->state].type && from == next_of[c->state].from) {
+      c->state = c->state == SW_PS_AUTH ? SW_PS_READY : (sw_proto_state)(c->state + 1);
+      return 0;
+    }
+    if (type == SW_MSG_STRIP || type == SW_MSG_HEARTBEAT)
+      return sw_diag_set(diag, SW_EPROTO, "proto: %s from the %s before authentication",
+                         name, who);
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s from the %s out of order (expected %s)",
+                       name, who, next_of[c->state].what);
+  case SW_PS_READY:
+    if (type == SW_MSG_STRIP || type == SW_MSG_HEARTBEAT)
+      return 0;
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s after the peer handshake", name);
+  case SW_PS_VERDICT:
+  case SW_PS_CLOSED:
+    break;
+  }
+  return sw_diag_set(diag, SW_EPROTO, "proto: %s in peer state %d", name, (int)c->state);
+}
+
 /* One step of the conversation; `from` is the sender's SW_PROTO_FROM_* bit. */
 static int
 sw__conn_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
 {
+  if (from & PEER_DIRS)
+    return sw__peer_step(c, type, from, diag);
   const char *who = from == SW_PROTO_FROM_WORKER ? "worker" : "coordinator";
   if (!sw__type_ok(type))
     return sw_diag_set(diag, SW_EPROTO, "proto: message type %d from the %s", type, who);
   const char *name = sw__msg_info[type].name;
+  if (!(sw__msg_info[type].dir & CW_DIRS))
+    return sw_diag_set(diag, SW_EPROTO, "proto: %s on a coordinator connection", name);
   if (!(sw__msg_info[type].dir & from))
     return sw_diag_set(diag, SW_EPROTO, "proto: %s from the %s (only the %s sends it)", name,
                        who, from == SW_PROTO_FROM_WORKER ? "coordinator" : "worker");
@@ -1871,6 +2229,8 @@ sw__conn_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
         return sw_diag_set(diag, SW_EPROTO, "proto: CALIBRATE_RESULT without a CALIBRATE");
       c->calibrations--;
       return 0;
+    case SW_MSG_PEER_PORT:
+    case SW_MSG_PEERS: return 0;
     default:
       return sw_diag_set(diag, SW_EPROTO, "proto: %s after authentication", name);
     }
@@ -1884,18 +2244,28 @@ sw__conn_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
                      sw__state_next[c->state]);
 }
 
+/* The sender's bit for a message from this end (remote 0) or the other. */
+static int
+sw__sender(const sw_proto_conn *c, int remote)
+{
+  switch (c->role) {
+  case SW_ROLE_COORDINATOR: return remote ? SW_PROTO_FROM_WORKER : SW_PROTO_FROM_COORDINATOR;
+  case SW_ROLE_PEER_CONNECT: return remote ? SW__FROM_ACCEPTOR : SW__FROM_CONNECTOR;
+  case SW_ROLE_PEER_ACCEPT: return remote ? SW__FROM_CONNECTOR : SW__FROM_ACCEPTOR;
+  default: return remote ? SW_PROTO_FROM_COORDINATOR : SW_PROTO_FROM_WORKER;
+  }
+}
+
 int
 sw_proto_expect(sw_proto_conn *c, int type, sw_diag *diag)
 {
-  int from = c->role == SW_ROLE_COORDINATOR ? SW_PROTO_FROM_WORKER : SW_PROTO_FROM_COORDINATOR;
-  return sw__conn_step(c, type, from, diag);
+  return sw__conn_step(c, type, sw__sender(c, 1), diag);
 }
 
 int
 sw_proto_sending(sw_proto_conn *c, int type, sw_diag *diag)
 {
-  int from = c->role == SW_ROLE_COORDINATOR ? SW_PROTO_FROM_COORDINATOR : SW_PROTO_FROM_WORKER;
-  return sw__conn_step(c, type, from, diag);
+  return sw__conn_step(c, type, sw__sender(c, 0), diag);
 }
 
 /* ---- Stream decoding ------------------------------------------------------- */

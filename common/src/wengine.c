@@ -8,6 +8,7 @@
 
 #include "sw_camera.h"
 #include "sw_factor.h"
+#include "sw_partition.h"
 #include "sw_pool.h"
 #include "sw_shearwarp.h"
 
@@ -19,6 +20,36 @@ typedef struct {
   size_t nbodies, cap;
   size_t held, bytes;
 } sw__axis_rows;
+
+/* m1's binary swap (sw_partition.h, sw_bswap_step_at): the frame's partial
+ * image stays here (w->inter, w->alpha) while the rounds go on.  Round r
+ * sends the half this worker does not keep to its partner and composites
+ * the partner's copy of the half it keeps; a half may arrive before its
+ * round (a partner further on), or before its FRAME (a partner that got
+ * its FRAME first), so they wait in `held`. */
+#define SW__SWAP_HELD 32
+#define SW__PEER_QUEUE 16
+
+typedef struct {
+  uint32_t frame, from;
+  sw_msg_strip strip;   /* owned */
+} sw__half;
+
+typedef struct {
+  int active;
+  uint32_t frame;
+  int p, rank, rounds, round;
+  int sent;             /* rounds whose half has been queued */
+  int width, height;
+  uint32_t ranks[SW_PROTO_MAX_PEERS];
+  double render_ms;
+  uint64_t samples;
+} sw__swap;
+
+typedef struct {
+  uint32_t dest;
+  sw_msgbuf buf;
+} sw__peer_msg;
 
 struct sw_wengine {
   int threads;
@@ -35,6 +66,18 @@ struct sw_wengine {
   size_t inter_cap, alpha_cap, pack_cap;
   sw_slice_place *place;
   size_t place_cap;
+  /* Binary swap. */
+  int have_self;
+  uint32_t self;
+  int frames_seen;
+  uint32_t last_frame;  /* the id of the last FRAME */
+  sw__swap swap;
+  sw__half held[SW__SWAP_HELD];
+  int nheld;
+  float *half_c, *half_a;
+  size_t half_cap, half_acap;
+  sw__peer_msg queue[SW__PEER_QUEUE];
+  int qhead, qn;
 };
 
 static void
@@ -97,6 +140,12 @@ sw_wengine_free(sw_wengine *w)
   free(w->alpha);
   free(w->pack);
   free(w->place);
+  for (int i = 0; i < w->nheld; i++)
+    sw_msg_strip_free(&w->held[i].strip);
+  for (int i = 0; i < SW__PEER_QUEUE; i++)
+    sw_msgbuf_free(&w->queue[i].buf);
+  free(w->half_c);
+  free(w->half_a);
   free(w);
 }
 
@@ -222,12 +271,221 @@ sw__sleep_ms(double ms)
     ;
 }
 
+/* Colour then opacity per pixel, rows [v0, v1) of the partial image, into
+ * w->pack (the layout of a partial STRIP). */
+static int
+sw__pack_partial(sw_wengine *w, int width, int v0, int v1, sw_diag *diag)
+{
+  const int ch = w->cls.channels;
+  size_t npix = (size_t)width * (size_t)(v1 - v0);
+  if (sw_grow((void **)&w->pack, &w->pack_cap, npix * (size_t)(ch + 1), sizeof(float)))
+    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
+  const float *c = w->inter + (size_t)v0 * (size_t)width * (size_t)ch;
+  const float *a = w->alpha + (size_t)v0 * (size_t)width;
+  for (size_t i = 0; i < npix; i++) {
+    for (int k = 0; k < ch; k++)
+      w->pack[i * (size_t)(ch + 1) + (size_t)k] = c[i * (size_t)ch + (size_t)k];
+    w->pack[i * (size_t)(ch + 1) + (size_t)ch] = a[i];
+  }
+  return 0;
+}
+
+static void
+sw__held_remove(sw_wengine *w, int i)
+{
+  sw_msg_strip_free(&w->held[i].strip);
+  w->held[i] = w->held[--w->nheld];
+}
+
+/* Round r's half from the partner, if it came. */
+static int
+sw__held_find(const sw_wengine *w, uint32_t frame, uint32_t from, const sw_strip *keep)
+{
+  for (int i = 0; i < w->nheld; i++) {
+    const sw__half *h = &w->held[i];
+    if (h->frame == frame && h->from == from && (int)h->strip.v0 == keep->v0 &&
+        (int)h->strip.v1 == keep->v1)
+      return i;
+  }
+  return -1;
+}
+
+/* Runs the binary swap as far as the halves that are in allow: sends this
+ * round's half (once), composites the partner's, and after the last round
+ * answers the coordinator with the region this worker owns. */
+static int
+sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
+{
+  sw__swap *sw = &w->swap;
+  const int ch = w->cls.channels;
+  while (sw->active) {
+    if (sw->round == sw->rounds) {
+      sw_strip reg;
+      sw_bswap_region(&reg, sw->p, sw->height, sw->rank, sw->rounds);
+      sw->active = 0;
+      if (reg.v1 <= reg.v0)
+        return 0;   /* owns nothing (an image lower than p scanlines) */
+      int err = sw__pack_partial(w, sw->width, reg.v0, reg.v1, diag);
+      if (err)
+        return err;
+      sw_msg_strip sm = { .v0 = (uint32_t)reg.v0, .v1 = (uint32_t)reg.v1,
+                          .width = (uint32_t)sw->width, .channels = ch + 1,
+                          .render_ms = sw->render_ms, .samples = sw->samples, .data = w->pack };
+      return sw_proto_encode_strip(out, sw->frame, &sm, 1, diag);
+    }
+    sw_bswap_step st;
+    sw_bswap_step_at(&st, sw->p, sw->height, sw->rank, sw->round);
+    const uint32_t partner = sw->ranks[st.partner];
+    if (sw->sent <= sw->round) {
+      sw->sent = sw->round + 1;
+      if (st.send.v1 > st.send.v0) {
+        if (w->qn == SW__PEER_QUEUE)
+          return sw_diag_set(diag, SW_EINVAL, "worker: peer messages not taken");
+        sw__peer_msg *q = &w->queue[(w->qhead + w->qn) % SW__PEER_QUEUE];
+        int err = sw__pack_partial(w, sw->width, st.send.v0, st.send.v1, diag);
+        if (err)
+          return err;
+        sw_msg_strip sm = { .v0 = (uint32_t)st.send.v0, .v1 = (uint32_t)st.send.v1,
+                            .width = (uint32_t)sw->width, .channels = ch + 1,
+                            .data = w->pack };
+        sw_msgbuf_clear(&q->buf);
+        if ((err = sw_proto_encode_strip(&q->buf, sw->frame, &sm, 1, diag)) != 0)
+          return err;
+        q->dest = partner;
+        w->qn++;
+      }
+    }
+    if (st.keep.v1 > st.keep.v0) {
+      int i = sw__held_find(w, sw->frame, partner, &st.keep);
+      if (i < 0)
+        return 0;   /* wait for the partner */
+      const sw_msg_strip *h = &w->held[i].strip;
+      if ((int)h->width != sw->width || h->channels != ch + 1) {
+        sw__held_remove(w, i);
+        return sw_diag_set(diag, SW_EPROTO, "worker: a peer's half of frame %u is %ux%d, not %dx%d",
+                           (unsigned)sw->frame, (unsigned)h->width, h->channels, sw->width, ch + 1);
+      }
+      size_t npix = (size_t)sw->width * (size_t)(st.keep.v1 - st.keep.v0);
+      if (sw_grow((void **)&w->half_c, &w->half_cap, npix * (size_t)ch, sizeof(float)) ||
+          sw_grow((void **)&w->half_a, &w->half_acap, npix, sizeof(float)))
+        return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
+      for (size_t x = 0; x < npix; x++) {
+        for (int k = 0; k < ch; k++)
+          w->half_c[x * (size_t)ch + (size_t)k] = h->data[x * (size_t)(ch + 1) + (size_t)k];
+        w->half_a[x] = h->data[x * (size_t)(ch + 1) + (size_t)ch];
+      }
+      const size_t pix = (size_t)st.keep.v0 * (size_t)sw->width;
+      float *mc = w->inter + pix * (size_t)ch, *ma = w->alpha + pix;
+      if (st.front)
+        sw_partition_over(mc, ma, mc, ma, w->half_c, w->half_a, npix, ch);
+      else
+        sw_partition_over(mc, ma, w->half_c, w->half_a, mc, ma, npix, ch);
+      sw__held_remove(w, i);
+    }
+    sw->round++;
+  }
+  return 0;
+}
+
+int
+sw_wengine_handle_peer(sw_wengine *w, uint32_t from, sw_msg *m, sw_msgbuf *out, sw_diag *diag)
+{
+  if (m->h.type != SW_MSG_STRIP)
+    return 0;
+  sw_msg_strip *s = &m->u.strip;
+  const uint32_t frame = m->h.id;
+  if (w->frames_seen && frame < w->last_frame)
+    return 0;   /* a frame given up: nothing to do with it */
+  sw__swap *sw = &w->swap;
+  if (frame == w->last_frame && w->frames_seen) {
+    /* Its own frame: once the swap is over (or given up for a FRAME that
+     * replaced it) a half is of no use; before, it must be the half of a
+     * round to come, from that round's partner. */
+    if (!sw->active || sw->frame != frame)
+      return 0;
+    int ok = 0;
+    if (sw->active && sw->frame == frame && (int)s->width == sw->width &&
+        s->channels == w->cls.channels + 1) {
+      for (int r = sw->round; r < sw->rounds && !ok; r++) {
+        sw_bswap_step st;
+        sw_bswap_step_at(&st, sw->p, sw->height, sw->rank, r);
+        ok = sw->ranks[st.partner] == from && st.keep.v0 == (int)s->v0 &&
+             st.keep.v1 == (int)s->v1;
+      }
+    }
+    if (!ok)
+      return sw_diag_set(diag, SW_EPROTO,
+                         "worker: peer %u sent rows [%u, %u) of frame %u, which are not its to send",
+                         (unsigned)from, (unsigned)s->v0, (unsigned)s->v1, (unsigned)frame);
+    if (sw__held_find(w, frame, from, &(sw_strip){ (int)s->v0, (int)s->v1 }) >= 0)
+      return sw_diag_set(diag, SW_EPROTO, "worker: peer %u sent rows [%u, %u) of frame %u twice",
+                         (unsigned)from, (unsigned)s->v0, (unsigned)s->v1, (unsigned)frame);
+  }
+  /* A later frame's half waits for its FRAME; the oldest goes when full. */
+  if (w->nheld == SW__SWAP_HELD) {
+    int old = 0;
+    for (int i = 1; i < w->nheld; i++)
+      if (w->held[i].frame < w->held[old].frame)
+        old = i;
+    sw__held_remove(w, old);
+  }
+  w->held[w->nheld++] = (sw__half){ frame, from, *s };
+  s->data = NULL;   /* taken over */
+  return sw->active && sw->frame == frame ? sw__swap_advance(w, out, diag) : 0;
+}
+
+int
+sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out)
+{
+  if (w->qn == 0)
+    return 0;
+  sw__peer_msg *q = &w->queue[w->qhead];
+  sw_msgbuf t = *out;
+  *out = q->buf;
+  q->buf = t;
+  sw_msgbuf_clear(&q->buf);
+  *dest = q->dest;
+  w->qhead = (w->qhead + 1) % SW__PEER_QUEUE;
+  w->qn--;
+  return 1;
+}
+
+int
+sw_wengine_self(const sw_wengine *w, uint32_t *id)
+{
+  if (!w->have_self)
+    return 0;
+  *id = w->self;
+  return 1;
+}
+
 static int
 sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
              sw_diag *diag)
 {
   if (!w->have_scene)
     return sw_diag_set(diag, SW_EPROTO, "worker: FRAME before SCENE");
+  /* A new frame ends any swap still waiting (the coordinator gave it up),
+   * and the halves held for frames before this one. */
+  w->swap.active = 0;
+  w->last_frame = id;
+  w->frames_seen = 1;
+  for (int i = w->nheld - 1; i >= 0; i--)
+    if (w->held[i].frame < id)
+      sw__held_remove(w, i);
+  int rank = -1;
+  if (m->mode == SW_FRAME_SWAP) {
+    if (!w->have_self)
+      return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u before PEERS", id);
+    for (uint32_t i = 0; i < m->nranks; i++)
+      if (m->ranks[i] == w->self)
+        rank = (int)i;
+    if (rank < 0)
+      return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u does not list this worker (%u)",
+                         id, (unsigned)w->self);
+    if (m->nstrips != 1)
+      return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u must list one strip", id);
+  }
   double t0 = sw_now_ms();
   sw_camera cam;
   double sp[3] = { w->scene.spacing[0], w->scene.spacing[1], w->scene.spacing[2] };
@@ -273,7 +531,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
   };
   /* Partial images (m1 layers, m2 rows) also carry their opacity. */
   const int partial = m->mode != SW_FRAME_SHEARED;
-  if (m->mode == SW_FRAME_LAYERS) {
+  if (m->mode == SW_FRAME_LAYERS || m->mode == SW_FRAME_SWAP) {
     if (m->hi > w->ax[f.axis].enc.layers)
       return sw_diag_set(diag, SW_EPROTO, "worker: layers [%u, %u) beyond the %zu of axis %d",
                          m->lo, m->hi, w->ax[f.axis].enc.layers, f.axis);
@@ -309,23 +567,24 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     double ms = sw_now_ms() - s0;
     sw__sleep_ms((w->slow - 1.0) * ms);
     ms = sw_now_ms() - s0;
+    if (m->mode == SW_FRAME_SWAP) {
+      if (v0 != 0 || v1 != f.height)
+        return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u covers [%d, %d), not [0, %d)",
+                           id, v0, v1, f.height);
+      sw__swap *sw = &w->swap;
+      *sw = (sw__swap){ .active = 1, .frame = id, .p = (int)m->nranks, .rank = rank,
+                        .rounds = sw_bswap_rounds((int)m->nranks), .width = f.width,
+                        .height = f.height, .render_ms = ms, .samples = st.samples };
+      memcpy(sw->ranks, m->ranks, m->nranks * sizeof *m->ranks);
+      if (sw->rounds < 0)
+        return sw_diag_set(diag, SW_EPROTO, "worker: %u ranks is not a power of two",
+                           (unsigned)m->nranks);
+      return sw__swap_advance(w, out, diag);
+    }
     const float *data = w->inter + (size_t)v0 * (size_t)f.width * (size_t)ch;
     if (partial) {
-      /* Colour then opacity, per pixel. */
-      size_t npix = (size_t)f.width * (size_t)(v1 - v0);
-      if (npix * (size_t)(ch + 1) > w->pack_cap) {
-        float *p = realloc(w->pack, npix * (size_t)(ch + 1) * sizeof *p);
-        if (p == NULL)
-          return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
-        w->pack = p;
-        w->pack_cap = npix * (size_t)(ch + 1);
-      }
-      const float *a = w->alpha + (size_t)v0 * (size_t)f.width;
-      for (size_t i = 0; i < npix; i++) {
-        for (int c = 0; c < ch; c++)
-          w->pack[i * (size_t)(ch + 1) + (size_t)c] = data[i * (size_t)ch + (size_t)c];
-        w->pack[i * (size_t)(ch + 1) + (size_t)ch] = a[i];
-      }
+      if ((err = sw__pack_partial(w, f.width, v0, v1, diag)) != 0)
+        return err;
       data = w->pack;
     }
     sw_msg_strip sm = {
@@ -392,6 +651,10 @@ sw_wengine_handle(sw_wengine *w, sw_msg *m, sw_msgbuf *out, sw_diag *diag)
     return sw__on_frame(w, m->h.id, &m->u.frame, out, diag);
   case SW_MSG_CALIBRATE:
     return sw__on_calibrate(w, m->h.id, &m->u.calibrate, out, diag);
+  case SW_MSG_PEERS:
+    w->self = m->u.peers.self;
+    w->have_self = 1;
+    return 0;
   case SW_MSG_HEARTBEAT: {
     sw_msg_heartbeat hb = { sw_now_ms(), m->u.heartbeat.time_ms };
     return sw_proto_encode_heartbeat(out, m->h.id, &hb, diag);

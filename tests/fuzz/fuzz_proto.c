@@ -1,6 +1,7 @@
 /* fuzz_proto.c: the stream decoder and every message decoder, fed bytes as
  * a hostile peer would send them (in chunks the first byte chooses), with
- * and without the connection state machine. */
+ * and without the connection state machine (coordinator, worker and peer
+ * roles). */
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -14,9 +15,12 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t n)
 {
   if (n < 1)
     return 0;
-  /* The first byte: chunk size, role, and whether the state machine runs. */
+  /* The first byte: chunk size, role, and whether the state machine runs.
+   * Bit 0x20 picks a peer connection (0x80 then: the accepting end). */
   size_t chunk = (size_t)(data[0] % 17) + 1;
   int role = data[0] & 0x80 ? SW_ROLE_WORKER : SW_ROLE_COORDINATOR;
+  if (data[0] & 0x20)
+    role = data[0] & 0x80 ? SW_ROLE_PEER_ACCEPT : SW_ROLE_PEER_CONNECT;
   int stateful = data[0] & 0x40;
   data++;
   n--;

@@ -118,6 +118,59 @@ main(void)
   sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
   put("fuzz_proto", "from-coordinator", all.p, all.n);
 
+  /* m1 binary swap: PEER_PORT from a worker; PEERS and a SWAP FRAME from
+   * the coordinator; a peer connection's messages from each end (first
+   * byte 0x20: a peer role, with 0x80 the accepting end). */
+  sw_msgbuf_clear(&all);
+  sw_msgbuf_reserve(&all, 1);
+  all.p[all.n++] = 4;
+  sw_proto_encode_hello(&all, 0, &h, &d);
+  sw_proto_encode_auth(&all, 0, &a, &d);
+  sw_msg_peer_port pp = { 40001 };
+  sw_proto_encode_peer_port(&all, 0, &pp, &d);
+  sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
+  put("fuzz_proto", "from-worker-peer-port", all.p, all.n);
+  sw_msgbuf_clear(&all);
+  sw_msgbuf_reserve(&all, 1);
+  all.p[all.n++] = 0x80 | 6;
+  sw_proto_encode_challenge(&all, 0, &ch, &d);
+  sw_proto_encode_empty(&all, SW_MSG_AUTH_OK, 0, &d);
+  sw_peer_addr pa[3] = { { 1, 40001, "10.0.0.1" }, { 2, 40002, "10.0.0.2" },
+                         { 4, 40004, "::1" } };
+  sw_msg_peers peers = { 2, 3, pa };
+  sw_proto_encode_peers(&all, 0, &peers, &d);
+  uint32_t ranks[4] = { 4, 2, 1, 3 };
+  sw_msg_frame sf = { .view = { 30, 20, 16, 16, 1 }, .axis = 2, .mode = SW_FRAME_SWAP,
+                      .lo = 2, .hi = 7, .nstrips = 2, .strips = sr, .nranks = 4,
+                      .ranks = ranks };
+  sw_proto_encode_frame(&all, 2, &sf, &d);
+  sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
+  put("fuzz_proto", "from-coordinator-swap", all.p, all.n);
+  sw_msgbuf_clear(&all);
+  sw_msgbuf_reserve(&all, 1);
+  all.p[all.n++] = 0x80 | 0x20 | 2;
+  sw_msg_peer_hello ph = { 2, { 0 } };
+  memset(ph.nonce, 5, sizeof ph.nonce);
+  sw_proto_encode_peer_hello(&all, 0, &ph, &d);
+  sw_msg_peer_auth pauth = { 2, { 0 }, { 0 } };
+  memset(pauth.mac, 9, sizeof pauth.mac);
+  sw_proto_encode_peer_auth(&all, 0, &pauth, &d);
+  sw_proto_encode_strip(&all, 2, &st, 6, &d);
+  sw_proto_encode_heartbeat(&all, 0, &hb, &d);
+  sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
+  put("fuzz_proto", "peer-from-connector", all.p, all.n);
+  sw_msgbuf_clear(&all);
+  sw_msgbuf_reserve(&all, 1);
+  all.p[all.n++] = 0x20 | 7;
+  pauth.id = 4;
+  memset(pauth.nonce, 6, sizeof pauth.nonce);
+  sw_proto_encode_peer_auth(&all, 0, &pauth, &d);
+  sw_proto_encode_strip(&all, 2, &st, 6, &d);
+  sw_msg_error er = { SW_EPROTO, "peer: round 1 strip of the wrong size" };
+  sw_proto_encode_error(&all, 0, &er, &d);
+  sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
+  put("fuzz_proto", "peer-from-acceptor", all.p, all.n);
+
   /* NRRD: attached raw and gzip; MetaImage: attached raw and zlib. */
   unsigned char vox[2 * 3 * 2];
   for (int i = 0; i < 12; i++)
