@@ -183,6 +183,8 @@ sw__on_close(uv_handle_t *h)
 /* Takes c out of the engine (its unfinished strips are planned again over
  * the others) and closes it.  Pending writes end with UV_ECANCELED before
  * the close callback frees c. */
+static void sw__swap_reset(sw_cluster *cl);
+
 static void
 sw__close(sw__conn *c)
 {
@@ -199,10 +201,13 @@ sw__close(sw__conn *c)
         cl->fs.w[c->rep].dropped = 1;
     }
     sw_diag d = { "" };
+    int swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
     if (sw_cengine_drop_worker(cl->ce, c->id, &d) != 0 && cl->in_frame && !cl->frame_err) {
       cl->frame_err = SW_ENOMEM;
       cl->frame_diag = d;
     }
+    if (swapping && !sw_cengine_swapping(cl->ce))
+      sw__swap_reset(cl);   /* the others wait for it in vain: new plan */
     c->id = -1;
     cl->need_dispatch = 1;
     cl->peers_gen++;
@@ -439,7 +444,21 @@ sw__account(sw__conn *c, const sw_msgbuf *b)
       sw_msg_frame fm;
       if (sw_proto_decode_frame(&fm, b->p + off + SW_PROTO_HEADER_SIZE, h.length, &d) == 0) {
         double now = sw_now_ms(), e = 0.0;
-        for (uint32_t k = 0; k < fm.nstrips; k++)
+        if (fm.mode == SW_FRAME_SWAP) {
+          /* Its answer is its region after the rounds, not [0, height). */
+          int n = sw_cengine_strip_count(cl->ce);
+          for (int i = 0; i < n; i++) {
+            int a, z, owner;
+            double ms;
+            uint64_t smp;
+            sw_cengine_strip_info(cl->ce, i, &a, &z, &owner, &ms, &smp);
+            if (owner == c->id) {
+              e = sw__expected(cl, c, (uint32_t)a, (uint32_t)z);
+              break;
+            }
+          }
+        }
+        for (uint32_t k = 0; k < fm.nstrips && fm.mode != SW_FRAME_SWAP; k++)
           e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
         if (c->pending == 0)
           c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
@@ -635,11 +654,14 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
        * coordinator composites m1 from now on, this frame included. */
       sw__note(cl, "worker %s cannot swap with the others (%s); the coordinator composites m1 "
                    "from now on", sw__who(c), m.u.error.text);
+      int swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
       int err = sw_cengine_swap_failed(cl->ce, &d);
       if (err != 0) {
         cl->frame_err = err;
         cl->frame_diag = d;
       }
+      if (swapping)
+        sw__swap_reset(cl);
       cl->need_dispatch = 1;
       break;
     }
@@ -904,11 +926,27 @@ sw__heartbeats(sw_cluster *cl, double now)
   }
 }
 
+/* A swap given up: the strips asked for are no longer awaited (a late one
+ * is ignored), the new plan's FRAMEs arm new deadlines. */
+static void
+sw__swap_reset(sw_cluster *cl)
+{
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state != SW__CONN_JOINED)
+      continue;
+    c->pending = 0;
+    c->expected_ms = 0;
+    c->deadline = sw_now_ms() + cl->o.deadline_min_ms;
+  }
+  cl->need_dispatch = 1;
+}
+
 static void
 sw__on_tick(uv_timer_t *t)
 {
   sw_cluster *cl = t->data;
   double now = sw_now_ms();
+  int stuck = 0, swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
   sw__heartbeats(cl, now);
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     switch (c->state) {
@@ -923,7 +961,13 @@ sw__on_tick(uv_timer_t *t)
       break;
     case SW__CONN_JOINED: {
       int busy = (cl->in_frame && c->pending > 0) || c->late_owed > 0;
-      if (busy && now > c->deadline) {
+      double quiet = cl->o.silence_ms > 0 ? cl->o.silence_ms : 500.0;
+      if (busy && now > c->deadline && swapping && now - c->heard < quiet) {
+        /* Overdue in a binary swap but still answering: it waits for a
+         * partner.  The silent one is dropped (which gives the swap up);
+         * if none is, the swap is given up for this frame below. */
+        stuck = 1;
+      } else if (busy && now > c->deadline) {
         int n = (cl->in_frame ? c->pending : 0) + c->late_owed;
         sw__drop(c, "%d strip%s overdue (expected %.1f ms; deadline max(%.0f ms, %g x expected))",
                  n, n == 1 ? "" : "s", c->expected_ms, cl->o.deadline_min_ms,
@@ -949,6 +993,18 @@ sw__on_tick(uv_timer_t *t)
       break;
     }
   }
+  if (swapping && stuck && sw_cengine_swapping(cl->ce)) {
+    sw_diag d = { "" };
+    sw__note(cl, "frame %u: the binary swap is stuck with every worker answering; the "
+                 "coordinator composites this frame", (unsigned)cl->fs.frame);
+    int err = sw_cengine_swap_abandon(cl->ce, &d);
+    if (err && !cl->frame_err) {
+      cl->frame_err = err;
+      cl->frame_diag = d;
+    }
+  }
+  if (swapping && !sw_cengine_swapping(cl->ce))
+    sw__swap_reset(cl);
   sw__reap(cl, 0);
 }
 

@@ -1528,12 +1528,13 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
              "\"width\":%d,\"height\":%d,\"axis\":%d,\"ms\":%.3f,\"serial_ms\":%.3f,"
              "\"request_ms\":%.3f,\"plan_ms\":%.3f,\"merge_ms\":%.3f,\"warp_ms\":%.3f,"
              "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"identical\":%s,"
-             "\"dropped\":%d,\"serial_fallback\":%s,\"rss_bytes\":%.0f",
+             "\"dropped\":%d,\"serial_fallback\":%s,\"swapped\":%s,\"rss_bytes\":%.0f",
              i, f->view.azimuth, f->view.elevation, f->view.width, f->view.height, f->axis,
              f->ms, f->serial_ms, f->st.total_ms, f->st.plan_ms, f->st.merge_ms, f->st.warp_ms,
              f->st.imbalance, (unsigned long long)f->st.bytes_to,
              (unsigned long long)f->st.bytes_from, f->identical ? "true" : "false",
-             f->st.dropped, f->st.serial ? "true" : "false", f->rss);
+             f->st.dropped, f->st.serial ? "true" : "false", f->st.swapped ? "true" : "false",
+             f->rss);
       sw__json_num(stdout, "volume_share",
                    vol_bytes[f->axis] ? (double)f->st.bytes_to / (double)vol_bytes[f->axis] : NAN,
                    "%.6f");

@@ -377,10 +377,12 @@ sw_cmd_render(int argc, char **argv)
       }
       if (cl != NULL) {
         printf(",\"partition\":\"%s\",\"workers\":%d,\"dropped\":%d,\"serial_fallback\":%s,"
+               "\"swapped\":%s,"
                "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"merge_ms\":%.3f,"
                "\"cluster_warp_ms\":%.3f,\"request_ms\":%.3f,\"strips\":[",
                sw_partition_method_name(a.cluster.method ? a.cluster.method : SW_PARTITION_WEIGHTED),
-               fst.nworkers, fst.dropped, fst.serial ? "true" : "false", fst.imbalance,
+               fst.nworkers, fst.dropped, fst.serial ? "true" : "false",
+               fst.swapped ? "true" : "false", fst.imbalance,
                (unsigned long long)fst.bytes_to, (unsigned long long)fst.bytes_from,
                fst.merge_ms, fst.warp_ms, fst.total_ms);
         int nrep = fst.nworkers < SW_CLUSTER_REPORT_MAX ? fst.nworkers : SW_CLUSTER_REPORT_MAX;

@@ -374,6 +374,66 @@ test_hung_worker(void **state)
   fixture_free(&fx);
 }
 
+/* One m1 frame, within 1e-6 of the serial renderer (stop_alpha 1). */
+static void
+frame_close(fixture *fx, const sw_view *v, sw_cluster_frame_stats *st)
+{
+  sw_diag d = { "" };
+  sw_image *img = NULL, *ref = NULL;
+  if (sw_cluster_render(fx->cl, v, &img, st, &d) != 0)
+    fail_msg("render: %s", d.msg);
+  assert_int_equal(sw_renderer_render(fx->serial, v, &ref, &d), 0);
+  double worst = 0.0;
+  for (int i = 0; i < img->width * img->height * img->channels; i++) {
+    double e = fabs((double)img->px[i] - (double)ref->px[i]);
+    worst = e > worst ? e : worst;
+  }
+  assert_true(worst <= 1e-6);
+  sw_image_free(img);
+  sw_image_free(ref);
+}
+
+/* m1's binary swap with a worker SIGKILLed (sig SIGKILL) or SIGSTOPped in
+ * the middle of it: its partners wait for it in vain, so the coordinator
+ * gives the swap up for that frame and composites it over the others; the
+ * frame is right, and the next frames swap again when the count allows. */
+static void
+test_swap_faults(void **state)
+{
+  (void)state;
+  const int sigs[] = { SIGKILL, SIGSTOP };
+  for (int si = 0; si < 2; si++) {
+    fixture fx;
+    fixture_scene_stop(&fx, 40, 0, 1, 1.0);
+    hook_ctx h = { &fx, 1, sigs[si], 2 };
+    sw_cluster_opts o = { .method = SW_PARTITION_M1, .workers = 4, .slow_index = 1,
+                          .slow_factor = 20.0, .deadline_min_ms = 200, .reissue_factor = -1,
+                          .frame_hook = kill_hook, .hook_arg = &h };
+    fixture_start(&fx, &o);
+    sw_view v = { 30, 20, 64, 48, 1.0 };
+    sw_cluster_frame_stats st;
+    frame_close(&fx, &v, &st);
+    assert_int_equal(st.swapped, 1);
+    v.azimuth += 2;
+    frame_close(&fx, &v, &st);   /* the fault */
+    print_message("  %s mid-swap: the frame took %.0f ms, %d dropped\n",
+                  si ? "SIGSTOP" : "SIGKILL", st.total_ms, st.dropped);
+    assert_int_equal(st.swapped, 1);   /* it began as a swap */
+    assert_int_equal(st.dropped, 1);
+    assert_int_equal(st.serial, 0);
+    v.azimuth += 2;
+    frame_close(&fx, &v, &st);   /* 3 workers: the coordinator composites */
+    assert_int_equal(st.nworkers, 3);
+    assert_int_equal(st.swapped, 0);
+    assert_int_equal(st.dropped, 0);
+    if (sigs[si] == SIGSTOP) {
+      kill(sw_cluster_pid(fx.cl, 1), SIGKILL);
+      kill(sw_cluster_pid(fx.cl, 1), SIGCONT);
+    }
+    fixture_free(&fx);
+  }
+}
+
 /* Every worker gone: the coordinator renders the frame itself. */
 static void
 test_all_gone(void **state)
@@ -991,6 +1051,7 @@ main(void)
     cmocka_unit_test(test_kill_between_frames),
     cmocka_unit_test(test_kill_during_frame),
     cmocka_unit_test(test_hung_worker),
+    cmocka_unit_test(test_swap_faults),
     cmocka_unit_test(test_all_gone),
     cmocka_unit_test(test_join_mid_orbit),
     cmocka_unit_test(test_intruders),

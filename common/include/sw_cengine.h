@@ -73,6 +73,9 @@ void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
  * frame (sw_cengine_drop_worker). */
 void sw_cengine_set_can_swap(sw_cengine *ce, int id, int can);
 int sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag);
+/* The same for the current frame only (a swap stuck with every worker
+ * still answering): m1 swaps again from the next frame. */
+int sw_cengine_swap_abandon(sw_cengine *ce, sw_diag *diag);
 int sw_cengine_swapping(const sw_cengine *ce);
 
 /* Starts a frame: factors the view and partitions it over the live
@@ -98,7 +101,8 @@ int sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag);
 int sw_cengine_strip_count(const sw_cengine *ce);
 void sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *owner,
                            double *ms, uint64_t *samples);
-/* Scanline cost (samples, from the RLE) of the current frame's strip i. */
+/* Cost (samples, from the RLE) of the current frame's strip i: its scanlines', or for m1
+ * the samples of its layers. */
 double sw_cengine_strip_cost(const sw_cengine *ce, int i);
 /* Scanlines merged from the current frame's strip i (0 for a copy that
  * came after others had delivered its scanlines). */

@@ -19,6 +19,7 @@ typedef struct {
   int lo, hi;     /* layer or cell-row range */
   int order;      /* compositing position, 0 nearest the eye */
   float *part;    /* (v1 - v0) * width * (channels + 1): colour, then A */
+  double work;    /* m1: the samples of its layers (sheared: see cost) */
 } sw__strip;
 
 typedef struct {
@@ -267,6 +268,12 @@ sw__plan_partial(sw_cengine *ce, sw_diag *diag)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     sw_partition_layer_costs(e, &ce->f, ce->place, substeps, lc);
     int err = sw_partition_slices(parts, p, (int)e->layers, ce->f.k_step, lc, speed);
+    double work[SW_CENGINE_MAX_WORKERS];
+    for (int k = 0; k < p && !err; k++) {
+      work[k] = 0.0;
+      for (int l = parts[k].v0; l < parts[k].v1; l++)
+        work[k] += lc[l];
+    }
     free(lc);
     if (err)
       return sw_diag_set(diag, err, "cluster: slice partition over %d workers failed", p);
@@ -286,6 +293,7 @@ sw__plan_partial(sw_cengine *ce, sw_diag *diag)
         s->lo = parts[k].v0;
         s->hi = parts[k].v1;
         s->order = k;
+        s->work = work[k];
       }
       return 0;
     }
@@ -299,6 +307,7 @@ sw__plan_partial(sw_cengine *ce, sw_diag *diag)
       s->lo = parts[k].v0;
       s->hi = parts[k].v1;
       s->order = k;   /* parts[0] is nearest the eye */
+      s->work = work[k];
     }
     return 0;
   }
@@ -572,8 +581,13 @@ sw__swap_abandon(sw_cengine *ce, sw_diag *diag)
 int
 sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag)
 {
-  if (!ce->swap_broken)
-    ce->swap_broken = 1;
+  ce->swap_broken = 1;
+  return sw_cengine_swap_abandon(ce, diag);
+}
+
+int
+sw_cengine_swap_abandon(sw_cengine *ce, sw_diag *diag)
+{
   if (!ce->active || !ce->swapping)
     return 0;
   return sw__swap_abandon(ce, diag);
@@ -833,6 +847,9 @@ sw_cengine_reissued(const sw_cengine *ce, int id)
 double
 sw_cengine_strip_cost(const sw_cengine *ce, int i)
 {
+  const sw__strip *s = &ce->strips[i];
+  if (s->mode == SW_FRAME_LAYERS || s->mode == SW_FRAME_SWAP)
+    return s->work;
   double c = 0.0;
   for (int v = ce->strips[i].v0; v < ce->strips[i].v1; v++)
     c += ce->cost[v];
