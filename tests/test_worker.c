@@ -697,12 +697,18 @@ test_launch_errors(void **state)
   assert_int_equal(sw_launch_reap(getpid(), NULL, 0), SW_ENOTFOUND);
 
   /* The worker's own usage errors exit 2. */
-  char *argv[] = { (char *)worker_path(), "--bogus", NULL };
-  assert_int_equal(sw_launch_argv(&pid, argv, secret, &d), 0);
+  const char *bad[][3] = { { "--bogus", NULL, NULL },
+                           { "--connect", "127.0.0.1:1", "--strip-level=10" },
+                           { "--connect", "127.0.0.1:1", "--strip-level=fast" } };
   int st;
-  assert_int_equal(sw_launch_reap(pid, &st, 1), 1);
-  assert_true(WIFEXITED(st));
-  assert_int_equal(WEXITSTATUS(st), 2);
+  for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+    char *argv[] = { (char *)worker_path(), (char *)bad[i][0], (char *)bad[i][1],
+                     (char *)bad[i][2], NULL };
+    assert_int_equal(sw_launch_argv(&pid, argv, secret, &d), 0);
+    assert_int_equal(sw_launch_reap(pid, &st, 1), 1);
+    assert_true(WIFEXITED(st));
+    assert_int_equal(WEXITSTATUS(st), 2);
+  }
 
   /* The worker path: option, then $SHEARWARP_WORKER, then beside the
    * running program (here the test binary, which has no worker beside it). */

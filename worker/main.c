@@ -61,6 +61,7 @@ typedef struct sw_worker_opts {
   double slow;
   int heartbeat_ms;
   int peer_timeout_ms;  /* 0: never give up on a silent coordinator */
+  int strip_level;      /* zlib level of strips, -1: by the link (0 on loopback, else 1) */
   int verbose;
 } sw_worker_opts;
 
@@ -128,6 +129,9 @@ sw__usage(FILE *f)
           "  --heartbeat-ms MS     heartbeat interval while idle, 10..600000 (default 250)\n"
           "  --peer-timeout-ms MS  exit 1 after MS without a byte from the coordinator\n"
           "                        (default 0: never)\n"
+          "  --strip-level L       zlib level of the strips it sends, 0..9, or auto\n"
+          "                        (default: 0, stored, over loopback, where compressing\n"
+          "                        costs more than it saves; else 1)\n"
           "  --slow F              stretch every render by F, 1..1000 (tests and\n"
           "                        benchmarks of heterogeneous clusters only)\n"
           "  --verbose             log every event on stderr (default: errors only)\n"
@@ -207,6 +211,7 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
   memset(o, 0, sizeof *o);
   o->slow = 1.0;
   o->heartbeat_ms = 250;
+  o->strip_level = -1;
   const char *name = NULL;
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
@@ -220,7 +225,8 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
     }
     /* Every other option takes a value, as "--opt VALUE" or "--opt=VALUE". */
     static const char *const with_value[] = { "--connect", "--name", "--threads", "--slow",
-                                              "--heartbeat-ms", "--peer-timeout-ms" };
+                                              "--heartbeat-ms", "--peer-timeout-ms",
+                                              "--strip-level" };
     const char *opt = NULL, *val = NULL;
     for (size_t k = 0; k < sizeof with_value / sizeof with_value[0]; k++) {
       size_t n = strlen(with_value[k]);
@@ -255,6 +261,14 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
       if (sw__parse_long(opt, val, 10, 600000, &v) != 0)
         return SW_EXIT_USAGE;
       o->heartbeat_ms = (int)v;
+    } else if (strcmp(opt, "--strip-level") == 0) {
+      if (strcmp(val, "auto") == 0) {
+        o->strip_level = -1;
+      } else {
+        if (sw__parse_long(opt, val, 0, 9, &v) != 0)
+          return SW_EXIT_USAGE;
+        o->strip_level = (int)v;
+      }
     } else if (strcmp(opt, "--peer-timeout-ms") == 0) {
       if (sw__parse_long(opt, val, 0, 86400000, &v) != 0)
         return SW_EXIT_USAGE;
@@ -379,6 +393,23 @@ sw__connect(const char *addr, int timeout_ms, sw_diag *d)
   struct timeval tv = { SW_WORKER_SEND_TIMEOUT_S, 0 };
   setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
   return fd;
+}
+
+/* Whether fd's peer is this machine (127.0.0.0/8, ::1, or ::ffff:127.x). */
+static int
+sw__loopback(int fd)
+{
+  struct sockaddr_storage ss;
+  socklen_t sl = sizeof ss;
+  if (getpeername(fd, (struct sockaddr *)&ss, &sl) != 0)
+    return 0;
+  if (ss.ss_family == AF_INET)
+    return (ntohl(((struct sockaddr_in *)&ss)->sin_addr.s_addr) >> 24) == 127;
+  if (ss.ss_family == AF_INET6) {
+    const struct in6_addr *a = &((struct sockaddr_in6 *)&ss)->sin6_addr;
+    return IN6_IS_ADDR_LOOPBACK(a) || (IN6_IS_ADDR_V4MAPPED(a) && a->s6_addr[12] == 127);
+  }
+  return 0;
 }
 
 /* Writes all of b, looping on partial writes. */
@@ -799,6 +830,8 @@ main(int argc, char **argv)
     sw__err("%s", d.msg);
     goto done;
   }
+  sw_wengine_set_strip_level(w.engine, w.o.strip_level >= 0 ? w.o.strip_level
+                                       : sw__loopback(w.fd) ? 0 : 1);
   status = sw__run(&w);
 done:
   sodium_munlock(w.secret, sizeof w.secret);   /* wipes it too */

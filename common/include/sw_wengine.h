@@ -50,6 +50,11 @@ int sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out);
 /* The id PEERS gave this worker: 1 and *id, or 0 before PEERS. */
 int sw_wengine_self(const sw_wengine *w, uint32_t *id);
 
+/* The zlib level (0..9) of the strips it answers, 1 by default.  0 (stored
+ * blocks: still a zlib stream, checked by its Adler-32) suits a loopback
+ * link, where compressing costs more time than the bytes it saves. */
+void sw_wengine_set_strip_level(sw_wengine *w, int level);
+
 /* Rows held for an axis (0 when it has none), and bytes of row data held. */
 size_t sw_wengine_rows_held(const sw_wengine *w, int axis);
 size_t sw_wengine_bytes_held(const sw_wengine *w);

@@ -54,6 +54,7 @@ typedef struct {
 struct sw_wengine {
   int threads;
   double slow;
+  int strip_level;      /* zlib level of the STRIPs it answers */
   sw_pool *pool;
   int have_scene;
   sw_msg_scene scene;    /* owned copy */
@@ -106,6 +107,7 @@ sw_wengine_create(sw_wengine **out, int threads, double slow, sw_diag *diag)
   }
   w->threads = sw_pool_threads(w->pool);
   w->slow = slow;
+  w->strip_level = 1;
   w->tab_step = -1.0;
   *out = w;
   return 0;
@@ -147,6 +149,13 @@ sw_wengine_free(sw_wengine *w)
   free(w->half_c);
   free(w->half_a);
   free(w);
+}
+
+void
+sw_wengine_set_strip_level(sw_wengine *w, int level)
+{
+  if (level >= 0 && level <= 9)
+    w->strip_level = level;
 }
 
 size_t
@@ -331,7 +340,7 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
       sw_msg_strip sm = { .v0 = (uint32_t)reg.v0, .v1 = (uint32_t)reg.v1,
                           .width = (uint32_t)sw->width, .channels = ch + 1,
                           .render_ms = sw->render_ms, .samples = sw->samples, .data = w->pack };
-      return sw_proto_encode_strip(out, sw->frame, &sm, 1, diag);
+      return sw_proto_encode_strip(out, sw->frame, &sm, w->strip_level, diag);
     }
     sw_bswap_step st;
     sw_bswap_step_at(&st, sw->p, sw->height, sw->rank, sw->round);
@@ -349,7 +358,7 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
                             .width = (uint32_t)sw->width, .channels = ch + 1,
                             .data = w->pack };
         sw_msgbuf_clear(&q->buf);
-        if ((err = sw_proto_encode_strip(&q->buf, sw->frame, &sm, 1, diag)) != 0)
+        if ((err = sw_proto_encode_strip(&q->buf, sw->frame, &sm, w->strip_level, diag)) != 0)
           return err;
         q->dest = partner;
         w->qn++;
@@ -592,7 +601,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
       .channels = partial ? ch + 1 : ch, .render_ms = ms, .samples = st.samples,
       .data = (float *)data,
     };
-    if ((err = sw_proto_encode_strip(out, id, &sm, 1, diag)) != 0)
+    if ((err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag)) != 0)
       return err;
   }
   (void)t0;
