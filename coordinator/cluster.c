@@ -1198,6 +1198,13 @@ sw__launch_all(sw_cluster *cl, int *expected, sw_diag *diag)
   if (cl->o.hosts_file != NULL) {
     if ((err = sw_hosts_load(&cl->hosts, &cl->nhosts, cl->o.hosts_file, diag)) != 0)
       return err;
+    long slots = 0;
+    for (size_t h = 0; h < cl->nhosts; h++)
+      slots += cl->hosts[h].slots;
+    if (cl->o.method == SW_PARTITION_M1 && (slots & (slots - 1)) != 0)
+      return sw_diag_set(diag, SW_EINVAL,
+                         "cluster: --partition m1 (binary swap) needs a power-of-two number of "
+                         "workers; %s has %ld slots", cl->o.hosts_file, slots);
     const char *remote = cl->o.remote_worker ? cl->o.remote_worker
                                              : SW_CLUSTER_DEFAULT_REMOTE_WORKER;
     for (size_t h = 0; h < cl->nhosts; h++)
