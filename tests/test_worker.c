@@ -85,6 +85,7 @@ typedef struct fake {
   size_t bn, boff;
   int heartbeats;
   int exited;
+  uint16_t peer_port;   /* from its PEER_PORT */
 } fake;
 
 static void
@@ -295,6 +296,7 @@ fake_handshake(fake *f, const char *key, const char *want_name)
       FAKE_FAIL(f, "no PEER_PORT");
     assert_int_equal(m.h.type, SW_MSG_PEER_PORT);
     assert_true(m.u.peer_port.port != 0);
+    f->peer_port = m.u.peer_port.port;
     sw_msg_free(&m);
   }
   return ok;
@@ -669,6 +671,165 @@ test_bye_and_eof(void **state)
   }
 }
 
+/* ---- m1's peer port: only a worker with the secret gets in ---- */
+
+static int
+peer_connect(uint16_t port)
+{
+  int fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  assert_true(fd >= 0);
+  struct sockaddr_in a;
+  memset(&a, 0, sizeof a);
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = htons(port);
+  assert_int_equal(connect(fd, (struct sockaddr *)&a, sizeof a), 0);
+  return fd;
+}
+
+static void
+peer_send(int fd, sw_msgbuf *b)
+{
+  assert_int_equal(send(fd, b->p, b->n, MSG_NOSIGNAL), (ssize_t)b->n);
+  sw_msgbuf_clear(b);
+}
+
+/* 1 when the worker closed fd within timeout_ms (EOF or reset), having
+ * sent nothing more; 0 when it is still open. */
+static int
+peer_closed(int fd, int timeout_ms)
+{
+  struct pollfd p = { fd, POLLIN, 0 };
+  if (poll(&p, 1, timeout_ms * scale()) <= 0)
+    return 0;
+  uint8_t b[256];
+  ssize_t n = recv(fd, b, sizeof b, 0);
+  return n <= 0;
+}
+
+/* One message from the worker's end of a peer connection. */
+static void
+peer_recv(int fd, sw_msg *m)
+{
+  sw_proto_stream st;
+  sw_proto_stream_init(&st, 0, NULL);
+  sw_diag d = { "" };
+  uint8_t b;
+  for (;;) {
+    struct pollfd p = { fd, POLLIN, 0 };
+    assert_int_equal(poll(&p, 1, 3000 * scale()), 1);
+    assert_int_equal(recv(fd, &b, 1, 0), 1);
+    size_t used;
+    int r = sw_proto_stream_feed(&st, &b, 1, &used, &d);
+    assert_true(r >= 0);
+    if (r == 1)
+      break;
+  }
+  memset(m, 0, sizeof *m);
+  assert_int_equal(sw_proto_decode(m, &st.hdr, st.buf, &d), 0);
+  sw_proto_stream_destroy(&st);
+}
+
+/* Strangers on a worker's peer port: garbage, a STRIP before the
+ * handshake, a wrong answer to its nonce, and a PEER_HELLO before the
+ * worker knows its own id; each is closed (or held) and the worker goes on.
+ * A peer with the secret completes the handshake; the worker's own answer
+ * checks out against the secret. */
+static void
+test_peer_intruders(void **state)
+{
+  (void)state;
+  fake f;
+  fake_listen(&f);
+  fake_start(&f, secret, "peer-test");
+  assert_int_equal(fake_handshake(&f, secret, "peer-test"), 1);
+  sw_diag d = { "" };
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+
+  /* A stranger that says nothing (checked at the end). */
+  int silent = peer_connect(f.peer_port);
+  double silent_t0 = sw_now_ms();
+
+  /* A PEER_HELLO before PEERS is held, and answered once PEERS comes. */
+  int early = peer_connect(f.peer_port);
+  sw_msg_peer_hello h = { .id = 9 };
+  assert_int_equal(sw_auth_nonce(h.nonce), 0);
+  assert_int_equal(sw_proto_encode_peer_hello(&b, 0, &h, &d), 0);
+  peer_send(early, &b);
+  assert_int_equal(peer_closed(early, 200), 0);
+  sw_msg_peers pm = { .self = 5, .n = 0, .peers = NULL };
+  assert_int_equal(sw_proto_encode_peers(&b, 0, &pm, &d), 0);
+  fake_send(&f, &b);
+  sw_msg m;
+  peer_recv(early, &m);
+  assert_int_equal(m.h.type, SW_MSG_PEER_AUTH);
+  assert_int_equal(m.u.peer_auth.id, 5);
+  /* Its answer is right (acceptor, id 5, over our nonce)... */
+  assert_int_equal(sw_auth_peer_verify(m.u.peer_auth.mac, secret, strlen(secret), h.nonce, 1, 5), 0);
+  /* ... and a connector's answer, the acceptor's replayed, is refused. */
+  sw_msg_peer_auth bad = { .id = 9 };
+  memcpy(bad.mac, m.u.peer_auth.mac, sizeof bad.mac);
+  sw_msg_free(&m);
+  assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &bad, &d), 0);
+  peer_send(early, &b);
+  assert_int_equal(peer_closed(early, 2000), 1);
+  close(early);
+
+  /* Garbage, and a STRIP before any handshake. */
+  int g = peer_connect(f.peer_port);
+  static const char http[] = "GET / HTTP/1.0\r\n\r\n";
+  assert_int_equal(send(g, http, sizeof http - 1, MSG_NOSIGNAL), (ssize_t)(sizeof http - 1));
+  assert_int_equal(peer_closed(g, 2000), 1);
+  close(g);
+  int s = peer_connect(f.peer_port);
+  float px[4] = { 0, 0, 0, 0 };
+  sw_msg_strip sm = { .v0 = 0, .v1 = 1, .width = 2, .channels = 2, .data = px };
+  assert_int_equal(sw_proto_encode_strip(&b, 1, &sm, 1, &d), 0);
+  peer_send(s, &b);
+  assert_int_equal(peer_closed(s, 2000), 1);
+  close(s);
+
+  /* A peer with the secret gets through the handshake. */
+  int ok = peer_connect(f.peer_port);
+  h.id = 7;
+  assert_int_equal(sw_auth_nonce(h.nonce), 0);
+  assert_int_equal(sw_proto_encode_peer_hello(&b, 0, &h, &d), 0);
+  peer_send(ok, &b);
+  peer_recv(ok, &m);
+  assert_int_equal(m.h.type, SW_MSG_PEER_AUTH);
+  assert_int_equal(sw_auth_peer_verify(m.u.peer_auth.mac, secret, strlen(secret), h.nonce, 1, 5), 0);
+  sw_msg_peer_auth good = { .id = 7 };
+  assert_int_equal(sw_auth_peer_response(good.mac, secret, strlen(secret), m.u.peer_auth.nonce,
+                                         0, 7), 0);
+  sw_msg_free(&m);
+  assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &good, &d), 0);
+  peer_send(ok, &b);
+  assert_int_equal(peer_closed(ok, 300), 0);
+  close(ok);
+
+  /* The worker is still there: it echoes the coordinator's heartbeat. */
+  sw_msg_heartbeat hb = { sw_now_ms(), 0 };
+  assert_int_equal(sw_proto_encode_heartbeat(&b, 0, &hb, &d), 0);
+  fake_send(&f, &b);
+  int echoed = 0;
+  for (int i = 0; i < 10 && !echoed; i++) {
+    assert_int_equal(fake_recv_any(&f, &m, 2000), 1);
+    echoed = m.h.type == SW_MSG_HEARTBEAT && m.u.heartbeat.echo_ms == hb.time_ms;
+    sw_msg_free(&m);
+  }
+  assert_true(echoed);
+  /* The silent one is closed once its handshake is 5 s overdue. */
+  assert_int_equal(peer_closed(silent, 8000), 1);
+  double waited = sw_now_ms() - silent_t0;
+  print_message("  a silent stranger was closed after %.1f s\n", waited / 1000.0);
+  assert_true(waited >= 4900);
+  close(silent);
+  sw_msgbuf_free(&b);
+  fake_kill(&f);
+  fake_close(&f);
+}
+
 static void
 test_launch_errors(void **state)
 {
@@ -830,6 +991,7 @@ main(void)
     cmocka_unit_test(test_hostile_after_auth),
     cmocka_unit_test(test_close_mid_message),
     cmocka_unit_test(test_bye_and_eof),
+    cmocka_unit_test(test_peer_intruders),
     cmocka_unit_test(test_launch_errors),
     cmocka_unit_test(test_ssh_argv),
   };

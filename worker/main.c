@@ -736,8 +736,6 @@ sw__run(sw_worker *w)
       sw__err("poll: %s", strerror(errno));
       return SW_EXIT_FAIL;
     }
-    if (pr == 0)
-      continue;
     if (w->peers != NULL && npfd > 1) {
       if (sw_peers_service(w->peers, pfd + 1, npfd - 1, sw__on_peer_msg, w, &d) != 0) {
         /* Halves that never reached a worker: this frame cannot swap. */
@@ -750,7 +748,7 @@ sw__run(sw_worker *w)
       if (w->done)
         break;
     }
-    if (!(pfd[0].revents & (POLLIN | POLLERR | POLLHUP)))
+    if (pr == 0 || !(pfd[0].revents & (POLLIN | POLLERR | POLLHUP)))
       continue;
     ssize_t got = recv(w->fd, w->rbuf, SW_WORKER_READ_CHUNK, 0);
     if (got < 0 && (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK))

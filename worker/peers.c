@@ -14,9 +14,13 @@
 #include <unistd.h>
 
 #include "sw_auth.h"
+#include "sw_shearwarp.h"
 
 #define SW__PEERS_MAX_CONNS (2 * SW_PROTO_MAX_PEERS)
 #define SW__PEERS_READ_CHUNK (256 * 1024)
+/* A connection that has not finished the handshake by then is closed, so
+ * strangers cannot hold the connection slots. */
+#define SW__PEERS_HANDSHAKE_MS 5000.0
 
 typedef struct {
   int fd;
@@ -34,6 +38,7 @@ typedef struct {
   sw_msgbuf out;           /* bytes to write; out_off already written */
   size_t out_off;
   sw_msgbuf pend;          /* messages waiting for the handshake */
+  double opened;           /* sw_now_ms() when it was made */
   int dead;
 } sw__pconn;
 
@@ -182,6 +187,7 @@ sw__pconn_new(sw_peers *p, int fd, int role)
     return NULL;
   c->fd = fd;
   c->role = role;
+  c->opened = sw_now_ms();
   sw_proto_conn_init(&c->pc, role);
   sw_proto_stream_init(&c->ps, p->cap, &c->pc);
   sw_msgbuf_init(&c->out);
@@ -517,6 +523,20 @@ sw_peers_service(sw_peers *p, const struct pollfd *fds, int n, sw_peers_msg_fn o
         SW__LOG(p->err, "refusing a peer connection (no room)");
         close(fd);
       }
+    }
+  }
+  /* Handshakes that take too long end. */
+  double now = sw_now_ms();
+  for (int i = 0; i < p->nc; i++) {
+    sw__pconn *c = p->c[i];
+    if (!c->dead && !sw_proto_authenticated(&c->pc) && now - c->opened > SW__PEERS_HANDSHAKE_MS) {
+      SW__LOG(p->err, "closing a peer connection %s worker %u: no handshake within %.0f ms",
+              c->role == SW_ROLE_PEER_CONNECT ? "to" : "from", (unsigned)c->id,
+              SW__PEERS_HANDSHAKE_MS);
+      if (c->pend.n > 0)
+        result = sw_diag_set(diag, SW_EPEER, "peers: worker %u did not finish the handshake",
+                             (unsigned)c->id);
+      c->dead = 1;
     }
   }
   /* Closed connections go. */

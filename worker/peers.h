@@ -52,7 +52,8 @@ int sw_peers_pollfds(const sw_peers *p, struct pollfd *fds, int cap);
 typedef int (*sw_peers_msg_fn)(void *arg, uint32_t from, sw_msg *m, sw_diag *diag);
 
 /* Accepts, reads, writes and authenticates after a poll over the
- * descriptors of sw_peers_pollfds (fds, n as it returned).  Connections
+ * descriptors of sw_peers_pollfds (fds, n as it returned), also after a
+ * poll that timed out (it closes handshakes older than 5 s).  Connections
  * that fail are closed and logged.  Returns 0, or SW_EPEER when a
  * connection closed with messages it never delivered (diag says which
  * worker): the frame they belong to cannot complete by swapping. */
