@@ -652,10 +652,16 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     if (m.u.error.code == SW_EPEER && c->state == SW__CONN_JOINED) {
       /* It cannot reach another worker (a firewall, a peer gone): the
        * coordinator composites m1 from now on, this frame included. */
-      sw__note(cl, "worker %s cannot swap with the others (%s); the coordinator composites m1 "
-                   "from now on", sw__who(c), m.u.error.text);
       int swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
+      int was_off = sw_cengine_swap_off(cl->ce);
       int err = sw_cengine_swap_failed(cl->ce, &d);
+      if (sw_cengine_swap_off(cl->ce) && !was_off)
+        sw__note(cl, "worker %s cannot reach another worker (%s); %d frames in a row: the "
+                     "coordinator composites m1 from now on", sw__who(c), m.u.error.text,
+                 SW_CENGINE_SWAP_TRIES);
+      else
+        sw__note(cl, "worker %s cannot reach another worker (%s); the coordinator composites "
+                     "this frame", sw__who(c), m.u.error.text);
       if (err != 0) {
         cl->frame_err = err;
         cl->frame_diag = d;

@@ -1360,6 +1360,7 @@ done:
 typedef struct sw__cframe {
   sw_view view;
   int axis, identical;
+  double max_diff;          /* largest |cluster - serial| over the pixels */
   double serial_ms, ms;     /* ms: request to image, as the caller sees it */
   sw_image_error err;
   sw_cluster_frame_stats st;
@@ -1475,6 +1476,12 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
     f->identical = simg->width == cimg->width && simg->height == cimg->height &&
                    simg->channels == cimg->channels &&
                    memcmp(simg->px, cimg->px, np * sizeof(float)) == 0;
+    f->max_diff = 0.0;
+    for (size_t k = 0; k < np && !f->identical && simg->width == cimg->width &&
+                       simg->height == cimg->height && simg->channels == cimg->channels; k++) {
+      double e = fabs((double)simg->px[k] - (double)cimg->px[k]);
+      f->max_diff = e > f->max_diff ? e : f->max_diff;
+    }
     identical += f->identical;
     f->rss = sw__rss_bytes();
     f->err = (sw_image_error){ NAN, NAN, NAN };
@@ -1528,12 +1535,13 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
              "\"width\":%d,\"height\":%d,\"axis\":%d,\"ms\":%.3f,\"serial_ms\":%.3f,"
              "\"request_ms\":%.3f,\"plan_ms\":%.3f,\"merge_ms\":%.3f,\"warp_ms\":%.3f,"
              "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"identical\":%s,"
-             "\"dropped\":%d,\"serial_fallback\":%s,\"swapped\":%s,\"rss_bytes\":%.0f",
+             "\"max_diff\":%.3g,\"dropped\":%d,\"serial_fallback\":%s,\"swapped\":%s,"
+             "\"rss_bytes\":%.0f",
              i, f->view.azimuth, f->view.elevation, f->view.width, f->view.height, f->axis,
              f->ms, f->serial_ms, f->st.total_ms, f->st.plan_ms, f->st.merge_ms, f->st.warp_ms,
              f->st.imbalance, (unsigned long long)f->st.bytes_to,
              (unsigned long long)f->st.bytes_from, f->identical ? "true" : "false",
-             f->st.dropped, f->st.serial ? "true" : "false", f->st.swapped ? "true" : "false",
+             f->max_diff, f->st.dropped, f->st.serial ? "true" : "false", f->st.swapped ? "true" : "false",
              f->rss);
       sw__json_num(stdout, "volume_share",
                    vol_bytes[f->axis] ? (double)f->st.bytes_to / (double)vol_bytes[f->axis] : NAN,

@@ -5,6 +5,10 @@
 # renderer, drops, and the coordinator's resident memory at the first and
 # the last frame (one JSON object per frame goes to build/soak.jsonl).
 #
+# PARTITION=m1 (or m2, m3, m4; default weighted) soaks another method; m1
+# and m2 run with --stop-alpha 1 and are held to 1e-6 of the serial image
+# (max_diff) instead of bit-identity.
+#
 # VALGRIND=1 runs the coordinator and every worker under memcheck (use a
 # shorter run, e.g. FRAMES=100 KILL_EVERY=4); each process writes
 # build/soak-vg.PID.log, and the summary counts their errors and leaks.
@@ -13,6 +17,9 @@ frames=${FRAMES:-1000}
 every=${KILL_EVERY:-0.8}
 data=${SHEARWARP_DATA:-../shared/data}
 vol=${VOLUME:-phantom:64}
+partition=${PARTITION:-weighted}
+extra=()
+case "$partition" in m1|m2) extra=(--stop-alpha 1) ;; esac
 out=build/soak.jsonl
 mkdir -p build
 wrap=()
@@ -23,7 +30,8 @@ if [ "${VALGRIND:-0}" = 1 ]; then
         --log-file=build/soak-vg.%p.log)
 fi
 "${wrap[@]}" bin/coordinator bench --volume "$vol" --tf ramp --size 128x128 --views "$frames" \
-  --workers 4 --respawn --no-reference --json --quiet > "$out" 2> build/soak.err &
+  --workers 4 --respawn --partition "$partition" "${extra[@]}" --no-reference --json --quiet \
+  > "$out" 2> build/soak.err &
 bench=$!
 kills=0
 sleep 0.5
@@ -42,6 +50,9 @@ path, kills, rc = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 frames = [json.loads(l) for l in open(path) if l.strip()]
 fr = [f for f in frames if f.get("type") == "frame"]
 ident = sum(1 for f in fr if f.get("identical"))
+close = sum(1 for f in fr if f.get("identical") or f.get("max_diff", 1) <= 1e-6)
+worst = max((f.get("max_diff", 0) for f in fr), default=0)
+swapped = sum(1 for f in fr if f.get("swapped"))
 drops = sum(f.get("dropped", 0) for f in fr)
 rss = [f["rss_bytes"] for f in fr if "rss_bytes" in f]
 summary = [f for f in frames if f.get("type") == "summary"]
@@ -49,7 +60,8 @@ rec = summary[0].get("frame_record_bytes", 0) if summary else 0
 # The benchmark keeps a report record per frame; take it out to see the
 # coordinator's own memory.
 own = [r - i * rec for i, r in enumerate(rss)]
-print(json.dumps({"exit": rc, "frames": len(fr), "identical": ident, "kills": kills,
+print(json.dumps({"exit": rc, "frames": len(fr), "identical": ident,
+                  "within_1e-6": close, "max_diff": worst, "swapped": swapped, "kills": kills,
                   "dropped": drops,
                   "rss_first_mib": round(rss[0] / 1048576, 1) if rss else None,
                   "rss_last_mib": round(rss[-1] / 1048576, 1) if rss else None,

@@ -403,6 +403,71 @@ test_partial_methods(void **state)
   }
 }
 
+/* m1 composited here: a lost worker's partial goes to the fastest worker,
+ * which already has its own.  Both cover [0, height); they come back in the
+ * order they were sent, own first, though the lost one's strip is earlier
+ * in the list (found by the m1 soak: the two were composited in swapped
+ * depth order, errors up to 0.3). */
+static void
+test_partial_reassigned(void **state)
+{
+  (void)state;
+  for (int nw = 2; nw <= 4; nw++) {
+    cluster c;
+    cluster_init_stop(&c, nw, SW_PARTITION_M1, 0, 1, NULL, 1.0);
+    for (int k = 0; k < nw; k++)
+      sw_cengine_set_speed(c.ce, c.id[k], k == nw - 1 ? 4000.0 : 1000.0);
+    sw_view v = { 30, 20, 64, 48, 1.0 };
+    sw_diag d = { "" };
+    assert_int_equal(sw_cengine_begin(c.ce, &v, 1, &d), 0);
+    assert_int_equal(sw_cengine_swapping(c.ce), 0);
+    /* Every worker gets its FRAME and renders; nothing is answered yet. */
+    sw_msgbuf replies[4];
+    for (int k = 0; k < nw; k++) {
+      sw_msgbuf to;
+      sw_msgbuf_init(&to);
+      sw_msgbuf_init(&replies[k]);
+      assert_int_equal(sw_cengine_messages(c.ce, c.id[k], &to, NULL, &d), 0);
+      deliver_ctx dc = { &c, k, 0, &replies[k] };
+      each_message(&to, to_worker, &dc);
+      sw_msgbuf_free(&to);
+    }
+    /* Worker 0 is lost; its partial goes to the fastest, the last one. */
+    sw_wengine_free(c.w[0]);
+    c.w[0] = NULL;
+    sw_msgbuf_free(&replies[0]);
+    assert_int_equal(sw_cengine_drop_worker(c.ce, c.id[0], &d), 0);
+    sw_msgbuf to;
+    sw_msgbuf_init(&to);
+    assert_int_equal(sw_cengine_messages(c.ce, c.id[nw - 1], &to, NULL, &d), 0);
+    deliver_ctx dl = { &c, nw - 1, 0, &replies[nw - 1] };
+    each_message(&to, to_worker, &dl);
+    sw_msgbuf_free(&to);
+    int done = 0;
+    for (int k = 1; k < nw; k++) {
+      deliver_ctx dc = { &c, k, 0, &replies[k] };
+      each_message(&replies[k], to_coordinator, &dc);
+      done |= dc.done;
+      sw_msgbuf_free(&replies[k]);
+    }
+    assert_true(done);
+    sw_image *img = NULL, *ref = NULL;
+    assert_int_equal(sw_cengine_finish(c.ce, &img, &d), 0);
+    assert_int_equal(sw_renderer_render(c.serial, &v, &ref, &d), 0);
+    double worst = 0.0;
+    for (int i = 0; i < img->width * img->height * img->channels; i++) {
+      double e = fabs((double)img->px[i] - (double)ref->px[i]);
+      worst = e > worst ? e : worst;
+    }
+    print_message("  %d workers, worker 0 lost, its partial to worker %d: largest difference %.2g\n",
+                  nw, nw - 1, worst);
+    assert_true(worst <= 1e-6);
+    sw_image_free(img);
+    sw_image_free(ref);
+    cluster_free(&c);
+  }
+}
+
 /* A worker whose share rounds to nothing leaves a gap in the compositing
  * order (found with calibration speeds on 8 workers): every partial behind
  * the gap must still be composited. */
@@ -632,6 +697,7 @@ main(void)
     cmocka_unit_test(test_partial_methods),
     cmocka_unit_test(test_partial_lost_worker),
     cmocka_unit_test(test_partial_empty_share),
+    cmocka_unit_test(test_partial_reassigned),
     cmocka_unit_test(test_reissue_then_drop),
     cmocka_unit_test(test_reissue),
   };

@@ -69,10 +69,14 @@ void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
  * number of workers) the coordinator composites the partials itself.
  * sw_cengine_swap_failed: a worker could not reach another; the current
  * frame (if swapping) is planned again with the coordinator compositing,
- * and m1 does not swap again.  A worker lost mid-swap does the same for its
- * frame (sw_cengine_drop_worker). */
+ * and after SW_CENGINE_SWAP_TRIES swapping frames in a row that failed so
+ * (a firewall between the workers, not one peer lost) m1 does not swap
+ * again: sw_cengine_swap_off then says so.  A worker lost mid-swap has its
+ * frame planned again the same way (sw_cengine_drop_worker). */
+#define SW_CENGINE_SWAP_TRIES 3
 void sw_cengine_set_can_swap(sw_cengine *ce, int id, int can);
 int sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag);
+int sw_cengine_swap_off(const sw_cengine *ce);
 /* The same for the current frame only (a swap stuck with every worker
  * still answering): m1 swaps again from the next frame. */
 int sw_cengine_swap_abandon(sw_cengine *ce, sw_diag *diag);

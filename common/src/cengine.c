@@ -18,6 +18,7 @@ typedef struct {
   int mode;       /* sw_frame_mode */
   int lo, hi;     /* layer or cell-row range */
   int order;      /* compositing position, 0 nearest the eye */
+  uint64_t seq;   /* when its FRAME was queued: a worker answers in that order */
   float *part;    /* (v1 - v0) * width * (channels + 1): colour, then A */
   double work;    /* m1: the samples of its layers (sheared: see cost) */
 } sw__strip;
@@ -58,6 +59,8 @@ struct sw_cengine {
    * once this session (the coordinator composites from then on). */
   int swapping;
   int swap_broken;
+  uint64_t seq;      /* FRAMEs queued so far (sw__strip.seq) */
+  int swap_fails;    /* swapping frames in a row that a worker could not reach another in */
   uint32_t ranks[SW_CENGINE_MAX_WORKERS];
   int nranks;
 };
@@ -469,6 +472,7 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
       if ((err = sw_proto_encode_frame(out, ce->frame_id, &pm, diag)) != 0)
         return err;
       s->sent = 1;
+      s->seq = ++ce->seq;
       continue;
     }
     if (nranges == 64)
@@ -581,8 +585,17 @@ sw__swap_abandon(sw_cengine *ce, sw_diag *diag)
 int
 sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag)
 {
-  ce->swap_broken = 1;
-  return sw_cengine_swap_abandon(ce, diag);
+  int counted = ce->active && ce->swapping;
+  int err = sw_cengine_swap_abandon(ce, diag);
+  if (counted && ++ce->swap_fails >= SW_CENGINE_SWAP_TRIES)
+    ce->swap_broken = 1;
+  return err;
+}
+
+int
+sw_cengine_swap_off(const sw_cengine *ce)
+{
+  return ce->swap_broken;
 }
 
 int
@@ -690,14 +703,17 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
                        m->width, m->channels, ce->f.width, want);
   /* The strip must match one assigned to this worker; a copy of a strip
    * that another worker already delivered is ignored (first answer wins).
-   * Partials with the same range come back in the order they were sent. */
+   * Partials with the same range (m1's, all [0, height)) come back in the
+   * order their FRAMEs were sent, which is not the order of the list when a
+   * lost worker's partial was handed to this one: take the earliest sent. */
   sw__strip *hit = NULL, *dup = NULL;
   for (int i = 0; i < ce->nstrips; i++) {
     sw__strip *s = &ce->strips[i];
     if (s->v0 == (int)m->v0 && s->v1 == (int)m->v1 && s->owner == id) {
       if (!s->done && s->sent) {
-        hit = s;
-        break;
+        if (hit == NULL || s->seq < hit->seq)
+          hit = s;
+        continue;
       }
       dup = s;
     }
@@ -721,6 +737,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip [%u, %u) was not given to worker %d",
                        m->v0, m->v1, id);
   if (hit->mode == SW_FRAME_SWAP) {
+    ce->swap_fails = 0;   /* a swap went through */
     /* A region composited over every rank: its colour is the image's. */
     size_t npix = (size_t)(hit->v1 - hit->v0) * (size_t)ce->f.width;
     float *dst = ce->inter + (size_t)hit->v0 * (size_t)ce->f.width * (size_t)ch;
