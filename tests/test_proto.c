@@ -1945,6 +1945,39 @@ test_peer_state_machine(void **state)
 
 /* The stream decoder with a peer connection's state: the handshake and
  * strips pass, a coordinator message is refused on its header. */
+/* sw_proto_sending_all: every message of a buffer, in order, against the
+ * conversation; the first that may not go stops it. */
+static void
+test_sending_all(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_msg_hello h;
+  memset(&h, 0, sizeof h);
+  h.version = SW_PROTO_VERSION;
+  strcpy(h.name, "w");
+  h.cores = h.threads = 1;
+  h.slow = 1.0;
+  assert_int_equal(sw_proto_encode_hello(&b, 0, &h, &d), 0);
+  sw_proto_conn c;
+  sw_proto_conn_init(&c, SW_ROLE_WORKER);
+  assert_int_equal(sw_proto_sending_all(&c, &b, &d), 0);
+  assert_int_equal(c.state, SW_PS_CHALLENGE);
+  /* An AUTH before the coordinator's CHALLENGE may not go. */
+  sw_msg_auth a;
+  memset(&a, 0, sizeof a);
+  assert_int_equal(sw_proto_encode_auth(&b, 0, &a, &d), 0);
+  sw_proto_conn_init(&c, SW_ROLE_WORKER);
+  assert_int_equal(sw_proto_sending_all(&c, &b, &d), SW_EPROTO);
+  assert_non_null(strstr(d.msg, "AUTH"));
+  /* An empty buffer is nothing to check. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_sending_all(&c, &b, &d), 0);
+  sw_msgbuf_free(&b);
+}
+
 static void
 test_peer_stream(void **state)
 {
@@ -2049,6 +2082,7 @@ main(void)
     cmocka_unit_test(test_peer_messages),
     cmocka_unit_test(test_swap_frame),
     cmocka_unit_test(test_peer_state_machine),
+    cmocka_unit_test(test_sending_all),
     cmocka_unit_test(test_peer_stream),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

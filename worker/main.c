@@ -429,24 +429,6 @@ sw__write_all(int fd, const sw_msgbuf *b, sw_diag *d)
   return 0;
 }
 
-/* Advances the connection state for every message in b, which this end is
- * about to send, so the state machine sees both directions. */
-static int
-sw__check_sending(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *d)
-{
-  size_t off = 0;
-  while (off + SW_PROTO_HEADER_SIZE <= b->n) {
-    sw_msg_header h;
-    int err = sw_proto_parse_header(b->p + off, &h, d);
-    if (!err)
-      err = sw_proto_sending(c, h.type, d);
-    if (err)
-      return err;
-    off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
-  }
-  return 0;
-}
-
 /* Appends an ERROR carrying code and the diagnostic, made printable. */
 static int
 sw__encode_error(sw_msgbuf *b, uint32_t id, int code, const char *text, sw_diag *d)
@@ -494,7 +476,7 @@ sw__finish(sw_worker *w, int status)
 static int
 sw__flush(sw_worker *w, sw_diag *d)
 {
-  int err = sw__check_sending(&w->conn, &w->out, d);
+  int err = sw_proto_sending_all(&w->conn, &w->out, d);
   if (!err)
     err = sw__write_all(w->fd, &w->out, d);
   sw_msgbuf_clear(&w->out);

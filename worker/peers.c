@@ -201,16 +201,9 @@ sw__pconn_new(sw_peers *p, int fd, int role)
 static int
 sw__queue(sw__pconn *c, const sw_msgbuf *b, sw_diag *diag)
 {
-  size_t off = 0;
-  while (off + SW_PROTO_HEADER_SIZE <= b->n) {
-    sw_msg_header h;
-    int err = sw_proto_parse_header(b->p + off, &h, diag);
-    if (!err)
-      err = sw_proto_sending(&c->pc, h.type, diag);
-    if (err)
-      return err;
-    off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
-  }
+  int err = sw_proto_sending_all(&c->pc, b, diag);
+  if (err)
+    return err;
   if (sw_msgbuf_reserve(&c->out, b->n) != 0)
     return sw_diag_set(diag, SW_ENOMEM, "peers: out of memory");
   memcpy(c->out.p + c->out.n, b->p, b->n);

@@ -484,6 +484,9 @@ void sw_proto_conn_init(sw_proto_conn *c, sw_proto_role role);
 int sw_proto_expect(sw_proto_conn *c, int type, sw_diag *diag);
 /* This end is about to send a type: the same check from the other side. */
 int sw_proto_sending(sw_proto_conn *c, int type, sw_diag *diag);
+/* sw_proto_sending for every complete message in b, in order (a transport
+ * about to write b); stops at the first that may not go. */
+int sw_proto_sending_all(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *diag);
 /* True once authenticated (and not closed). */
 int sw_proto_authenticated(const sw_proto_conn *c);
 

@@ -2268,6 +2268,22 @@ sw_proto_sending(sw_proto_conn *c, int type, sw_diag *diag)
   return sw__conn_step(c, type, sw__sender(c, 0), diag);
 }
 
+int
+sw_proto_sending_all(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *diag)
+{
+  size_t off = 0;
+  while (off + SW_PROTO_HEADER_SIZE <= b->n) {
+    sw_msg_header h;
+    int err = sw_proto_parse_header(b->p + off, &h, diag);
+    if (!err)
+      err = sw_proto_sending(c, h.type, diag);
+    if (err)
+      return err;
+    off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
+  }
+  return 0;
+}
+
 /* ---- Stream decoding ------------------------------------------------------- */
 
 void
