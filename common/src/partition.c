@@ -96,6 +96,21 @@ sw__row_pixels(const sw_enc_row *er, const sw_factor *f, const sw_partition_span
 {
   const long ni = (long)f->n[0];
   const uint32_t W = (uint32_t)f->width;
+  if (er->nruns == 0)
+    return 0.0;
+  if (sp->unit) {
+    /* One pixel per cell: a run of len cells is len pixels, less the last
+     * cell's when it is open at the far side (as sw_partition_run_span
+     * counts), as long as the row's runs lie inside the scanline.  The
+     * cells are the row's code columns, one fewer per run. */
+    const sw_run *first = &er->runs[0], *last = &er->runs[er->nruns - 1];
+    long c1 = (long)last->start + (long)last->len - 1;
+    if (c1 > ni - 1)
+      c1 = ni - 1;
+    if ((long)first->start - sp->ubase >= 0 && c1 - sp->ubase <= (long)W - 1 &&
+        (long)last->start + (long)last->len - 1 <= ni - 1)
+      return (double)(er->ncols - er->nruns) - (double)(c1 == ni - 1 && sp->uw > 0.0f);
+  }
   uint64_t n = 0;
   for (uint32_t i = 0; i < er->nruns; i++) {
     const sw_run *run = &er->runs[i];
