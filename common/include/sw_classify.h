@@ -92,11 +92,11 @@ typedef struct sw_encoding {
   size_t layers;       /* n[2] slices, or n[2] - 1 slabs */
   size_t nrows;        /* layers * n[1] */
   sw_enc_row *rows;    /* row = layer * n[1] + j; the compositor reads only these */
-  /* Storage of a locally built encoding (rows point into it); a cluster
-   * worker's partial encoding leaves these NULL and owns its rows' memory. */
-  sw_run *runs;
-  uint16_t *codes;
-  float *grad;
+  /* Storage of a locally built encoding, which the rows point into (opaque,
+   * released by sw_encoding_free); a cluster worker's partial encoding
+   * leaves it NULL and owns its rows' memory. */
+  void *store;
+  int grad;            /* rows carry gradients */
   size_t nruns, ncols;
   size_t active_cells;
 } sw_encoding;
@@ -115,6 +115,10 @@ int sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
                          sw_diag *diag);
 /* Every sample's code, i + nx*(j + ny*k) (malloc'd; NULL when out of memory). */
 uint16_t *sw_classifier_code_volume(const sw_volume *vol, const sw_classifier *c);
+/* True when every code is the sample less vmin exactly (integer samples
+ * whose range fits the codes): the encodings then read the samples and need
+ * no code volume (pass codes NULL). */
+int sw_classifier_direct(const sw_volume *vol, const sw_classifier *c);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
 size_t sw_encoding_bytes(const sw_encoding *e);
 

@@ -131,29 +131,81 @@ sw_classifier_code(const sw_classifier *c, double v)
   return (uint16_t)lrint(q);
 }
 
-/* Growable arrays for the encoder; elements are appended one run at a time. */
+/* The encoding's storage: runs, code columns and gradients appended in
+ * chunks of about SW__CHUNK_BYTES, which the rows point into.  A row is
+ * written into one chunk (sw__vec_room first), so nothing is ever copied or
+ * grown in place, and no more memory is touched than the encoding holds. */
+#define SW__CHUNK_BYTES ((size_t)1 << 20)
 typedef struct {
-  void *p;
-  size_t n, cap, elem;
+  char *base;
+  size_t used, cap;   /* elements */
+} sw__chunk;
+
+typedef struct {
+  sw__chunk *chunk;
+  size_t nchunk, cap;
+  size_t n;       /* elements in all chunks */
+  size_t elem;    /* bytes each */
 } sw__vec;
 
+/* Room for m more elements in the current chunk (a new one if needed). */
 static int
-sw__vec_reserve(sw__vec *v, size_t more)
+sw__vec_room(sw__vec *v, size_t m)
 {
-  if (v->n + more <= v->cap)
-    return 0;
-  size_t cap = v->cap ? v->cap : 1024;
-  while (cap < v->n + more) {
-    if (cap > SIZE_MAX / 2 / v->elem)
-      return SW_ENOMEM;
-    cap *= 2;
+  if (v->nchunk > 0) {
+    const sw__chunk *c = &v->chunk[v->nchunk - 1];
+    if (c->cap - c->used >= m)
+      return 0;
   }
-  void *p = realloc(v->p, cap * v->elem);
-  if (p == NULL)
+  if (v->nchunk == v->cap) {
+    size_t cap = v->cap ? 2 * v->cap : 16;
+    sw__chunk *p = realloc(v->chunk, cap * sizeof *p);
+    if (p == NULL)
+      return SW_ENOMEM;
+    v->chunk = p;
+    v->cap = cap;
+  }
+  size_t per = SW__CHUNK_BYTES / v->elem;
+  if (per < m)
+    per = m;
+  char *base = malloc(per * v->elem);
+  if (base == NULL)
     return SW_ENOMEM;
-  v->p = p;
-  v->cap = cap;
+  v->chunk[v->nchunk++] = (sw__chunk){ base, 0, per };
   return 0;
+}
+
+/* Where the next element goes (after sw__vec_room). */
+static void *
+sw__vec_next(const sw__vec *v)
+{
+  const sw__chunk *c = &v->chunk[v->nchunk - 1];
+  return c->base + c->used * v->elem;
+}
+
+/* The next element's slot, within the room made. */
+static void *
+sw__vec_push(sw__vec *v)
+{
+  sw__chunk *c = &v->chunk[v->nchunk - 1];
+  v->n++;
+  return c->base + c->used++ * v->elem;
+}
+
+/* What a built encoding owns (sw_encoding.store): the parts' vectors. */
+#define SW__ENC_MAX_THREADS 64
+typedef struct {
+  int n;
+  sw__vec v[3 * SW__ENC_MAX_THREADS];
+} sw__store;
+
+static void
+sw__vec_free(sw__vec *v)
+{
+  for (size_t c = 0; c < v->nchunk; c++)
+    free(v->chunk[c].base);
+  free(v->chunk);
+  memset(v, 0, sizeof *v);
 }
 
 /* One slice of the render grid, gathered in (i, j) order. */
@@ -164,6 +216,70 @@ typedef struct {
 } sw__plane;
 
 static uint16_t *sw__code_volume(const sw_volume *vol, const sw_classifier *c);
+
+/* Where the gathers read codes: a code volume, or, when the codes are the
+ * samples less vmin exactly (sw_classifier_direct), the samples themselves,
+ * which saves the code volume's two bytes per sample. */
+typedef struct {
+  const uint16_t *q;    /* the code volume, or NULL */
+  const void *raw;      /* else the samples, of type `type` */
+  sw_scalar_type type;
+  long off;             /* code = sample - off */
+} sw__src;
+
+static inline uint16_t
+sw__src_at(const sw__src *s, size_t x)
+{
+  if (s->q != NULL)
+    return s->q[x];
+  switch (s->type) {
+  case SW_TYPE_UINT8: return (uint16_t)((long)((const uint8_t *)s->raw)[x] - s->off);
+  case SW_TYPE_INT16: return (uint16_t)((long)((const int16_t *)s->raw)[x] - s->off);
+  default: return (uint16_t)((long)((const uint16_t *)s->raw)[x] - s->off);
+  }
+}
+
+/* n codes from x on, stride `stride`, into dst. */
+static void
+sw__src_row(const sw__src *s, size_t x, size_t stride, size_t n, uint16_t *dst)
+{
+  if (s->q != NULL) {
+    if (stride == 1) {
+      memcpy(dst, s->q + x, n * sizeof *dst);
+    } else {
+      for (size_t i = 0; i < n; i++)
+        dst[i] = s->q[x + i * stride];
+    }
+    return;
+  }
+  const long off = s->off;
+  switch (s->type) {
+  case SW_TYPE_UINT8: {
+    const uint8_t *p = (const uint8_t *)s->raw + x;
+    for (size_t i = 0; i < n; i++)
+      dst[i] = (uint16_t)((long)p[i * stride] - off);
+    break;
+  }
+  case SW_TYPE_INT16: {
+    const int16_t *p = (const int16_t *)s->raw + x;
+    for (size_t i = 0; i < n; i++)
+      dst[i] = (uint16_t)((long)p[i * stride] - off);
+    break;
+  }
+  default: {
+    const uint16_t *p = (const uint16_t *)s->raw + x;
+    for (size_t i = 0; i < n; i++)
+      dst[i] = (uint16_t)((long)p[i * stride] - off);
+    break;
+  }
+  }
+}
+
+int
+sw_classifier_direct(const sw_volume *vol, const sw_classifier *c)
+{
+  return c->qscale == 1.0 && vol->type != SW_TYPE_FLOAT32;
+}
 
 /* The whole volume as codes, once per encoding build: the gathers below
  * then read two bytes per sample instead of converting every time.  Freed
@@ -238,7 +354,7 @@ sw__code_volume(const sw_volume *vol, const sw_classifier *c)
  * world unit (one-sided on the border, zero along a single-sample axis).
  * Computed on the codes, which are exact for integer data. */
 static float
-sw__diff(const sw_volume *vol, const uint16_t *q, const size_t x[3], const size_t st[3],
+sw__diff(const sw_volume *vol, const sw__src *q, const size_t x[3], const size_t st[3],
          int a, double qscale)
 {
   size_t n = vol->dims[a];
@@ -257,11 +373,12 @@ sw__diff(const sw_volume *vol, const uint16_t *q, const size_t x[3], const size_
     lo -= st[a];
     hi += st[a];
   }
-  return (float)(((double)q[hi] - (double)q[lo]) / (h * vol->spacing[a] * qscale));
+  return (float)(((double)sw__src_at(q, hi) - (double)sw__src_at(q, lo)) /
+                 (h * vol->spacing[a] * qscale));
 }
 
 static void
-sw__gather(sw__plane *pl, const sw_volume *vol, const uint16_t *q, double qscale,
+sw__gather(sw__plane *pl, const sw_volume *vol, const sw__src *q, double qscale,
            const int perm[3], size_t k)
 {
   const size_t st[3] = { 1, vol->dims[0], vol->dims[0] * vol->dims[1] };
@@ -270,17 +387,8 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const uint16_t *q, double qscale
   size_t sr[3];
   for (int a = 0; a < 3; a++)
     sr[a] = vol->dims[perm[a]] > 1 ? st[perm[a]] : 0;
-  const uint16_t *qk = q + k * sr[2];
-  for (size_t j = 0; j < pl->nj; j++) {
-    const uint16_t *src = qk + j * sr[1];
-    uint16_t *dst = pl->q + j * pl->ni;
-    if (sr[0] == 1) {
-      memcpy(dst, src, pl->ni * sizeof *dst);
-    } else {
-      for (size_t i = 0; i < pl->ni; i++)
-        dst[i] = src[i * sr[0]];
-    }
-  }
+  for (size_t j = 0; j < pl->nj; j++)
+    sw__src_row(q, k * sr[2] + j * sr[1], sr[0], pl->ni, pl->q + j * pl->ni);
   if (pl->g == NULL)
     return;
   for (size_t j = 0; j < pl->nj; j++) {
@@ -303,12 +411,12 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const uint16_t *q, double qscale
 typedef struct {
   const sw_volume *vol;
   const sw_classifier *c;
-  const uint16_t *qv;
+  const sw__src *src;
   const sw_encoding *e;    /* shape only */
   int with_grad;
   size_t k0, k1;
-  sw__vec runs, cols, grad;
-  size_t *row_run, *row_col;   /* (k1 - k0) * nj + 1 */
+  sw_enc_row *rows;            /* the encoding's, written for layers [k0, k1) */
+  sw__vec runs, cols, grad;    /* handed to the encoding's store afterwards */
   size_t active_cells;
   int err;
 } sw__enc_part;
@@ -321,7 +429,6 @@ sw__encode_part(void *arg)
   const sw_classifier *c = pt->c;
   const int depth = e->depth, with_grad = pt->with_grad;
   const size_t ni = e->n[0], nj = e->n[1], plane_n = ni * nj;
-  const size_t cw = 2 * (size_t)depth;
   sw__plane pl[2] = { { ni, nj, NULL, NULL }, { ni, nj, NULL, NULL } };
   int32_t *zc = malloc(ni * sizeof *zc);
   int ok = zc != NULL;
@@ -334,22 +441,28 @@ sw__encode_part(void *arg)
   if (!ok)
     goto fail;
   if (depth == 2)
-    sw__gather(&pl[1], pt->vol, pt->qv, c->qscale, e->perm, pt->k0);
+    sw__gather(&pl[1], pt->vol, pt->src, c->qscale, e->perm, pt->k0);
   for (size_t k = pt->k0; k < pt->k1; k++) {
     if (depth == 2) {
       /* Slab k spans slices k and k+1: reuse the last plane as the first. */
       sw__plane tmp = pl[0];
       pl[0] = pl[1];
       pl[1] = tmp;
-      sw__gather(&pl[1], pt->vol, pt->qv, c->qscale, e->perm, k + 1);
+      sw__gather(&pl[1], pt->vol, pt->src, c->qscale, e->perm, k + 1);
     } else {
-      sw__gather(&pl[0], pt->vol, pt->qv, c->qscale, e->perm, k);
+      sw__gather(&pl[0], pt->vol, pt->src, c->qscale, e->perm, k);
     }
     for (size_t j = 0; j < nj; j++) {
-      size_t row = (k - pt->k0) * nj + j;
       size_t jb = j + 1 < nj ? j + 1 : j;
-      pt->row_run[row] = pt->runs.n;
-      pt->row_col[row] = pt->cols.n;
+      /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
+      if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
+          (with_grad && sw__vec_room(&pt->grad, 2 * ni)))
+        goto fail;
+      sw_enc_row *er = &pt->rows[k * nj + j];
+      const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
+      er->runs = sw__vec_next(&pt->runs);
+      er->codes = sw__vec_next(&pt->cols);
+      er->grad = with_grad ? sw__vec_next(&pt->grad) : NULL;
       const uint16_t *t[2] = { pl[0].q + j * ni, pl[depth - 1].q + j * ni };
       const uint16_t *b[2] = { pl[0].q + jb * ni, pl[depth - 1].q + jb * ni };
       /* A column's zero run, or -1: the zero-alpha run of bins that holds
@@ -371,14 +484,12 @@ sw__encode_part(void *arg)
           i++;
         if (i > start) {
           size_t len = i - start;
-          if (sw__vec_reserve(&pt->runs, 1) || sw__vec_reserve(&pt->cols, len + 1) ||
-              (with_grad && sw__vec_reserve(&pt->grad, len + 1)))
-            goto fail;
-          ((sw_run *)pt->runs.p)[pt->runs.n++] = (sw_run){ (uint32_t)start, (uint32_t)len };
+          sw_run *run = sw__vec_push(&pt->runs);
+          *run = (sw_run){ (uint32_t)start, (uint32_t)len };
           for (size_t x = start; x <= start + len; x++) {
             size_t xc = x < ni ? x : ni - 1;
-            uint16_t *q = (uint16_t *)pt->cols.p + cw * pt->cols.n++;
-            float *g = with_grad ? (float *)pt->grad.p + 3 * cw * pt->grad.n++ : NULL;
+            uint16_t *q = sw__vec_push(&pt->cols);
+            float *g = with_grad ? sw__vec_push(&pt->grad) : NULL;
             for (int d = 0; d < depth; d++) {
               q[2 * d] = t[d][xc];
               q[2 * d + 1] = b[d][xc];
@@ -393,10 +504,15 @@ sw__encode_part(void *arg)
         while (i < ni && zc[i] >= 0 && zc[i] == zc[i + 1 < ni ? i + 1 : i])
           i++;
       }
+      er->nruns = (uint32_t)(pt->runs.n - runs0);
+      er->ncols = (uint32_t)(pt->cols.n - cols0);
+      if (er->nruns == 0) {
+        er->runs = NULL;
+        er->codes = NULL;
+        er->grad = NULL;
+      }
     }
   }
-  pt->row_run[(pt->k1 - pt->k0) * nj] = pt->runs.n;
-  pt->row_col[(pt->k1 - pt->k0) * nj] = pt->cols.n;
   goto done;
 fail:
   pt->err = SW_ENOMEM;
@@ -416,8 +532,6 @@ sw_encoding_build(sw_encoding **out, const sw_volume *vol,
 {
   return sw_encoding_build_mt(out, vol, c, axis, depth, with_grad, 1, NULL, diag);
 }
-
-#define SW__ENC_MAX_THREADS 64
 
 int
 sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
@@ -452,11 +566,14 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   pthread_t tids[SW__ENC_MAX_THREADS];
   memset(parts, 0, sizeof parts);
   int err = 0, started = 0;
-  /* The caller's code volume when it keeps one across axes, else ours. */
-  uint16_t *own = codes ? NULL : sw__code_volume(vol, c);
-  const uint16_t *qv = codes ? codes : own;
+  /* The caller's code volume when it keeps one across axes, else the
+   * samples themselves when they are the codes, else a code volume of ours. */
+  sw__src src = { codes, vol->data, vol->type, (long)c->vmin };
+  uint16_t *own = NULL;
+  if (codes == NULL && !sw_classifier_direct(vol, c))
+    src.q = own = sw__code_volume(vol, c);
   e->rows = calloc(e->nrows, sizeof *e->rows);
-  if (qv == NULL || e->rows == NULL) {
+  if ((src.q == NULL && !sw_classifier_direct(vol, c)) || e->rows == NULL) {
     err = SW_ENOMEM;
     goto done;
   }
@@ -464,21 +581,15 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     sw__enc_part *pt = &parts[t];
     pt->vol = vol;
     pt->c = c;
-    pt->qv = qv;
+    pt->src = &src;
     pt->e = e;
     pt->with_grad = with_grad;
     pt->k0 = e->layers * (size_t)t / (size_t)threads;
     pt->k1 = e->layers * (size_t)(t + 1) / (size_t)threads;
-    pt->runs = (sw__vec){ NULL, 0, 0, sizeof(sw_run) };
-    pt->cols = (sw__vec){ NULL, 0, 0, cw * sizeof(uint16_t) };
-    pt->grad = (sw__vec){ NULL, 0, 0, 3 * cw * sizeof(float) };
-    size_t nr = (pt->k1 - pt->k0) * nj + 1;
-    pt->row_run = malloc(nr * sizeof *pt->row_run);
-    pt->row_col = malloc(nr * sizeof *pt->row_col);
-    if (pt->row_run == NULL || pt->row_col == NULL) {
-      err = SW_ENOMEM;
-      goto done;
-    }
+    pt->rows = e->rows;
+    pt->runs = (sw__vec){ .elem = sizeof(sw_run) };
+    pt->cols = (sw__vec){ .elem = cw * sizeof(uint16_t) };
+    pt->grad = (sw__vec){ .elem = 3 * cw * sizeof(float) };
   }
   for (int t = 1; t < threads; t++) {
     if (pthread_create(&tids[t], NULL, sw__encode_part, &parts[t]) != 0)
@@ -491,58 +602,35 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   for (int t = started + 1; t < threads; t++)
     sw__encode_part(&parts[t]);   /* a thread that could not start */
 
-  size_t nruns = 0, ncols = 0;
-  for (int t = 0; t < threads; t++) {
-    if (parts[t].err)
-      err = parts[t].err;
-    nruns += parts[t].runs.n;
-    ncols += parts[t].cols.n;
-    e->active_cells += parts[t].active_cells;
-  }
-  if (err)
-    goto done;
-  e->runs = malloc((nruns ? nruns : 1) * sizeof *e->runs);
-  e->codes = malloc((ncols ? ncols : 1) * cw * sizeof *e->codes);
-  if (with_grad)
-    e->grad = malloc((ncols ? ncols : 1) * 3 * cw * sizeof *e->grad);
-  if (!e->runs || !e->codes || (with_grad && !e->grad)) {
+  /* The rows point into the parts' chunks, which the encoding keeps. */
+  sw__store *st = calloc(1, sizeof *st);
+  if (st == NULL)
     err = SW_ENOMEM;
-    goto done;
-  }
-  /* Concatenate the parts in layer order; rows point into the final arrays. */
-  size_t rbase = 0, cbase = 0;
   for (int t = 0; t < threads; t++) {
     sw__enc_part *pt = &parts[t];
-    if (pt->runs.n)
-      memcpy(e->runs + rbase, pt->runs.p, pt->runs.n * sizeof *e->runs);
-    if (pt->cols.n) {
-      memcpy(e->codes + cw * cbase, pt->cols.p, pt->cols.n * cw * sizeof *e->codes);
-      if (with_grad)
-        memcpy(e->grad + 3 * cw * cbase, pt->grad.p, pt->cols.n * 3 * cw * sizeof *e->grad);
+    if (pt->err)
+      err = pt->err;
+    e->nruns += pt->runs.n;
+    e->ncols += pt->cols.n;
+    e->active_cells += pt->active_cells;
+    if (st != NULL) {
+      st->v[st->n++] = pt->runs;
+      st->v[st->n++] = pt->cols;
+      st->v[st->n++] = pt->grad;
+      memset(&pt->runs, 0, sizeof pt->runs);
+      memset(&pt->cols, 0, sizeof pt->cols);
+      memset(&pt->grad, 0, sizeof pt->grad);
     }
-    size_t nr = (pt->k1 - pt->k0) * nj;
-    for (size_t lr = 0; lr < nr; lr++) {
-      sw_enc_row *er = &e->rows[pt->k0 * nj + lr];
-      er->nruns = (uint32_t)(pt->row_run[lr + 1] - pt->row_run[lr]);
-      er->ncols = (uint32_t)(pt->row_col[lr + 1] - pt->row_col[lr]);
-      er->runs = er->nruns ? e->runs + rbase + pt->row_run[lr] : NULL;
-      er->codes = er->ncols ? e->codes + cw * (cbase + pt->row_col[lr]) : NULL;
-      er->grad = er->ncols && with_grad ? e->grad + 3 * cw * (cbase + pt->row_col[lr]) : NULL;
-    }
-    rbase += pt->runs.n;
-    cbase += pt->cols.n;
   }
-  e->nruns = nruns;
-  e->ncols = ncols;
+  e->store = st;
+  e->grad = with_grad;
 
 done:
   free(own);
   for (int t = 0; t < threads; t++) {
-    free(parts[t].runs.p);
-    free(parts[t].cols.p);
-    free(parts[t].grad.p);
-    free(parts[t].row_run);
-    free(parts[t].row_col);
+    sw__vec_free(&parts[t].runs);
+    sw__vec_free(&parts[t].cols);
+    sw__vec_free(&parts[t].grad);
   }
   if (err) {
     sw_encoding_free(e);
@@ -558,9 +646,12 @@ sw_encoding_free(sw_encoding *e)
   if (e == NULL)
     return;
   free(e->rows);
-  free(e->runs);
-  free(e->codes);
-  free(e->grad);
+  sw__store *st = e->store;
+  if (st != NULL) {
+    for (int i = 0; i < st->n; i++)
+      sw__vec_free(&st->v[i]);
+    free(st);
+  }
   free(e);
 }
 

@@ -121,8 +121,10 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
   if (r->enc[axis] != NULL)
     return 0;
   double t0 = sw_now_ms();
-  /* The code volume serves every axis; it goes once all three are built. */
-  if (r->codes == NULL && (r->codes = sw_classifier_code_volume(r->vol, &r->cls)) == NULL)
+  /* A code volume serves every axis (it goes once all three are built);
+   * samples that are their own codes need none. */
+  if (r->codes == NULL && !sw_classifier_direct(r->vol, &r->cls) &&
+      (r->codes = sw_classifier_code_volume(r->vol, &r->cls)) == NULL)
     return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for the code volume");
   int err = sw_encoding_build_mt(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
                                  r->opts.shade, r->threads, r->codes, diag);

@@ -270,13 +270,21 @@ sw__on_drop(sw_wengine *w, const sw_msg_drop_rows *m)
   return 0;
 }
 
+/* The --slow stretch.  A sleep overshoots by some 50-100 us, which on a
+ * sub-millisecond strip would make a 2x worker look 3x slow: sleep to just
+ * before the end, then wait out the rest. */
 static void
 sw__sleep_ms(double ms)
 {
   if (!(ms > 0))
     return;
-  struct timespec ts = { (time_t)(ms / 1000.0), (long)(fmod(ms, 1000.0) * 1e6) };
-  while (nanosleep(&ts, &ts) != 0)
+  const double end = sw_now_ms() + ms, nap = ms - 0.2;
+  if (nap > 0) {
+    struct timespec ts = { (time_t)(nap / 1000.0), (long)(fmod(nap, 1000.0) * 1e6) };
+    while (nanosleep(&ts, &ts) != 0)
+      ;
+  }
+  while (sw_now_ms() < end)
     ;
 }
 
