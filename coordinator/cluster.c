@@ -398,9 +398,10 @@ sw__arm_deadline_for_work(sw__conn *c)
     c->deadline = before;
 }
 
-/* The engine's strip index that matches c's range [v0, v1), or -1. */
+/* The engine's strip index that matches c's range [v0, v1) (any range of
+ * c's when any is set), or -1. */
 static int
-sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
+sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1, int any)
 {
   int n = sw_cengine_strip_count(cl->ce);
   for (int i = 0; i < n; i++) {
@@ -408,20 +409,26 @@ sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v
     double ms;
     uint64_t samples;
     sw_cengine_strip_info(cl->ce, i, &a, &b, &owner, &ms, &samples);
-    if (owner == c->id && (uint32_t)a == v0 && (uint32_t)b == v1)
+    if (owner == c->id && (any || ((uint32_t)a == v0 && (uint32_t)b == v1)))
       return i;
   }
   return -1;
 }
 
+/* The expected time of c's strip i (-1: unknown). */
 static double
-sw__expected(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
+sw__expected_at(const sw_cluster *cl, const sw__conn *c, int i)
 {
   double speed = sw__deadline_speed(cl, c);
-  int i = sw__strip_index(cl, c, v0, v1);
   if (i < 0 || !(speed > 0))
     return SW_CLUSTER_CALIBRATE_MS / c->cl->o.deadline_factor;   /* unknown: generous */
   return sw_cengine_strip_cost(cl->ce, i) / speed;
+}
+
+static double
+sw__expected(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
+{
+  return sw__expected_at(cl, c, sw__strip_index(cl, c, v0, v1, 0));
 }
 
 static int
@@ -444,22 +451,11 @@ sw__account(sw__conn *c, const sw_msgbuf *b)
       sw_msg_frame fm;
       if (sw_proto_decode_frame(&fm, b->p + off + SW_PROTO_HEADER_SIZE, h.length, &d) == 0) {
         double now = sw_now_ms(), e = 0.0;
-        if (fm.mode == SW_FRAME_SWAP) {
-          /* Its answer is its region after the rounds, not [0, height). */
-          int n = sw_cengine_strip_count(cl->ce);
-          for (int i = 0; i < n; i++) {
-            int a, z, owner;
-            double ms;
-            uint64_t smp;
-            sw_cengine_strip_info(cl->ce, i, &a, &z, &owner, &ms, &smp);
-            if (owner == c->id) {
-              e = sw__expected(cl, c, (uint32_t)a, (uint32_t)z);
-              break;
-            }
-          }
-        }
-        for (uint32_t k = 0; k < fm.nstrips && fm.mode != SW_FRAME_SWAP; k++)
-          e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
+        if (fm.mode == SW_FRAME_SWAP)   /* it answers its region after the rounds */
+          e = sw__expected_at(cl, c, sw__strip_index(cl, c, 0, 0, 1));
+        else
+          for (uint32_t k = 0; k < fm.nstrips; k++)
+            e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
         if (c->pending == 0)
           c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
         /* It renders its FRAMEs one after the other. */

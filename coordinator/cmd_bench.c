@@ -1473,12 +1473,11 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
     f->ms = sw_now_ms() - t0;
     f->axis = f->st.axis;
     size_t np = (size_t)simg->width * (size_t)simg->height * (size_t)simg->channels;
-    f->identical = simg->width == cimg->width && simg->height == cimg->height &&
-                   simg->channels == cimg->channels &&
-                   memcmp(simg->px, cimg->px, np * sizeof(float)) == 0;
+    const int same_shape = simg->width == cimg->width && simg->height == cimg->height &&
+                           simg->channels == cimg->channels;
+    f->identical = same_shape && memcmp(simg->px, cimg->px, np * sizeof(float)) == 0;
     f->max_diff = 0.0;
-    for (size_t k = 0; k < np && !f->identical && simg->width == cimg->width &&
-                       simg->height == cimg->height && simg->channels == cimg->channels; k++) {
+    for (size_t k = 0; k < np && same_shape && !f->identical; k++) {
       double e = fabs((double)simg->px[k] - (double)cimg->px[k]);
       f->max_diff = e > f->max_diff ? e : f->max_diff;
     }

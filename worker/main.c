@@ -633,19 +633,10 @@ sw__on_bytes(sw_worker *w, const uint8_t *p, size_t n, sw_diag *d)
       return r;
     if (r == 0)
       continue;
-    sw_msg_header h = w->stream.hdr;
-    uint8_t *payload = sw_proto_stream_take(&w->stream);   /* NULL when empty */
-    static const uint8_t none[1] = { 0 };
     sw_msg m;
-    memset(&m, 0, sizeof m);
-    int err = sw_proto_decode(&m, &h, payload != NULL ? payload : none, d);
-    /* Decoded messages own their data (ROWS its inflated body), so the wire
-     * bytes can go now rather than stay in the stream's buffer. */
-    free(payload);
-    if (err) {
-      sw_msg_free(&m);
+    int err = sw_proto_stream_decode(&w->stream, &m, d);
+    if (err)
       return err;
-    }
     err = sw__on_message(w, &m, d);
     sw_msg_free(&m);
     if (err)

@@ -425,15 +425,11 @@ sw__read(sw_peers *p, sw__pconn *c, sw_peers_msg_fn on_msg, void *arg, sw_diag *
         return r;
       if (r == 0)
         continue;
-      sw_msg_header h = c->ps.hdr;
-      uint8_t *payload = sw_proto_stream_take(&c->ps);
-      static const uint8_t none[1] = { 0 };
       sw_msg m;
-      memset(&m, 0, sizeof m);
-      int err = sw_proto_decode(&m, &h, payload != NULL ? payload : none, diag);
-      free(payload);
-      if (!err)
-        err = sw__on_msg(p, c, &m, on_msg, arg, diag);
+      int err = sw_proto_stream_decode(&c->ps, &m, diag);
+      if (err)
+        return err;
+      err = sw__on_msg(p, c, &m, on_msg, arg, diag);
       sw_msg_free(&m);
       if (err)
         return err;

@@ -525,5 +525,9 @@ int sw_proto_stream_feed(sw_proto_stream *s, const void *data, size_t n,
 /* Takes ownership of the ready message's payload (free() it); NULL for an
  * empty payload. */
 uint8_t *sw_proto_stream_take(sw_proto_stream *s);
+/* Decodes the ready message into *out and frees its wire bytes (a decoded
+ * message owns its data, so they need not stay in the stream's buffer).
+ * On failure *out holds nothing to free. */
+int sw_proto_stream_decode(sw_proto_stream *s, sw_msg *out, sw_diag *diag);
 
 #endif

@@ -244,7 +244,7 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
  * slice partition) or of cell rows (m2, volume partition), with the order
  * in which they are composited. */
 static int
-sw__plan_partial(sw_cengine *ce, sw_diag *diag)
+sw__plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
 {
   int ids[SW_CENGINE_MAX_WORKERS], p = 0;
   double speed[SW_CENGINE_MAX_WORKERS];
@@ -265,7 +265,8 @@ sw__plan_partial(sw_cengine *ce, sw_diag *diag)
     int all = 1;
     for (int k = 0; k < p; k++)
       all &= ce->w[ids[k]].can_swap;
-    ce->swapping = all && !ce->swap_broken && sw_bswap_rounds(p) >= 0 && ce->f.height >= p;
+    ce->swapping = may_swap && all && !ce->swap_broken && sw_bswap_rounds(p) >= 0 &&
+                   ce->f.height >= p;
     double *lc = malloc(e->layers * sizeof *lc);
     if (lc == NULL)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
@@ -280,36 +281,27 @@ sw__plan_partial(sw_cengine *ce, sw_diag *diag)
     free(lc);
     if (err)
       return sw_diag_set(diag, err, "cluster: slice partition over %d workers failed", p);
-    if (ce->swapping) {
-      /* Rank k renders parts[k] (even an empty range: it still swaps) and
-       * answers with the region it owns after the last round. */
-      ce->nranks = p;
-      int m = sw_bswap_rounds(p);
-      for (int k = 0; k < p; k++) {
-        ce->ranks[k] = (uint32_t)ids[k];
-        sw_strip reg;
-        sw_bswap_region(&reg, p, ce->f.height, k, m);
-        sw__strip *s = sw__add_strip(ce, reg.v0, reg.v1, ids[k]);
-        if (s == NULL)
-          return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-        s->mode = SW_FRAME_SWAP;
-        s->lo = parts[k].v0;
-        s->hi = parts[k].v1;
-        s->order = k;
-        s->work = work[k];
-      }
-      return 0;
-    }
+    /* Swapping, rank k renders parts[k] (even an empty range: it still
+     * swaps) and answers with the region it owns after the last round;
+     * else each non-empty range is a partial over the whole image,
+     * composited here (parts[0] is nearest the eye). */
+    const int m = ce->swapping ? sw_bswap_rounds(p) : 0;
+    ce->nranks = ce->swapping ? p : 0;
     for (int k = 0; k < p; k++) {
-      if (parts[k].v1 <= parts[k].v0)
+      if (!ce->swapping && parts[k].v1 <= parts[k].v0)
         continue;
-      sw__strip *s = sw__add_strip(ce, 0, ce->f.height, ids[k]);
+      sw_strip reg = { 0, ce->f.height };
+      if (ce->swapping) {
+        ce->ranks[k] = (uint32_t)ids[k];
+        sw_bswap_region(&reg, p, ce->f.height, k, m);
+      }
+      sw__strip *s = sw__add_strip(ce, reg.v0, reg.v1, ids[k]);
       if (s == NULL)
         return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-      s->mode = SW_FRAME_LAYERS;
+      s->mode = ce->swapping ? SW_FRAME_SWAP : SW_FRAME_LAYERS;
       s->lo = parts[k].v0;
       s->hi = parts[k].v1;
-      s->order = k;   /* parts[0] is nearest the eye */
+      s->order = k;
       s->work = work[k];
     }
     return 0;
@@ -404,7 +396,7 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     memset(ce->covered, 0, (size_t)ce->f.height);
   }
-  return sw__partial(ce) ? sw__plan_partial(ce, diag) : sw__plan(ce, 0, ce->f.height, -1, diag);
+  return sw__partial(ce) ? sw__plan_partial(ce, 1, diag) : sw__plan(ce, 0, ce->f.height, -1, diag);
 }
 
 int
@@ -570,11 +562,7 @@ sw__swap_abandon(sw_cengine *ce, sw_diag *diag)
   memset(ce->inter, 0, (size_t)ce->f.width * (size_t)ce->f.height *
                            (size_t)sw_renderer_classifier(ce->r)->channels * sizeof(float));
   int keep = ce->nstrips;
-  int broken = ce->swap_broken;
-  ce->swap_broken = 1;   /* for this plan */
-  int err = sw__plan_partial(ce, diag);
-  ce->swap_broken = broken;
-  ce->swapping = 0;
+  int err = sw__plan_partial(ce, 0, diag);
   /* The abandoned strips stay listed (owner kept) so their late copies are
    * recognised and ignored, but they are no longer partials to composite. */
   for (int i = 0; i < keep; i++)

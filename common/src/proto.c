@@ -2315,6 +2315,20 @@ sw_proto_stream_take(sw_proto_stream *s)
 }
 
 int
+sw_proto_stream_decode(sw_proto_stream *s, sw_msg *out, sw_diag *diag)
+{
+  sw_msg_header h = s->hdr;
+  uint8_t *payload = sw_proto_stream_take(s);   /* NULL when empty */
+  static const uint8_t none[1] = { 0 };
+  memset(out, 0, sizeof *out);
+  int err = sw_proto_decode(out, &h, payload != NULL ? payload : none, diag);
+  free(payload);
+  if (err)
+    sw_msg_free(out);
+  return err;
+}
+
+int
 sw_proto_stream_feed(sw_proto_stream *s, const void *data, size_t n, size_t *used,
                      sw_diag *diag)
 {
