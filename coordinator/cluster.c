@@ -60,7 +60,8 @@ struct sw__conn {
   uint32_t peers_gen;       /* the worker table it was last sent */
   sw_proto_conn pc;
   sw_proto_stream ps;
-  uint8_t nonce[SW_AUTH_NONCE_SIZE];
+  uint8_t nonce[SW_AUTH_NONCE_SIZE];        /* ours (CHALLENGE) */
+  uint8_t worker_nonce[SW_AUTH_NONCE_SIZE]; /* its (HELLO) */
   uint8_t *rbuf;
   size_t inflight;          /* bytes held by unfinished uv_write requests */
   double deadline;          /* handshake, calibration, or strips overdue */
@@ -542,6 +543,7 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
       break;
     }
     memcpy(c->nonce, ch.nonce, sizeof c->nonce);
+    memcpy(c->worker_nonce, m.u.hello.nonce, sizeof c->worker_nonce);
     if (sw_proto_encode_challenge(&cl->out, 0, &ch, &d) != 0) {
       sw__drop(c, "%s", d.msg);
       break;
@@ -551,7 +553,8 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     break;
   }
   case SW_MSG_AUTH:
-    if (sw_auth_verify(m.u.auth.mac, cl->secret, strlen(cl->secret), c->nonce, c->name) != 0) {
+    if (sw_auth_check(m.u.auth.mac, cl->secret, strlen(cl->secret), SW_AUTH_WORKER,
+                      c->worker_nonce, c->nonce) != 0) {
       fprintf(stderr, "cluster: refusing %s (%s): wrong answer to the challenge (not our secret)\n",
               sw__who(c), c->peer);
       if (sw_proto_encode_empty(&cl->out, SW_MSG_AUTH_FAIL, 0, &d) == 0)
@@ -561,7 +564,14 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     }
     {
       sw_msg_calibrate cal = { 48, 64, 64, 3, 30.0, 20.0, 0 };
-      int err = sw_proto_encode_empty(&cl->out, SW_MSG_AUTH_OK, 0, &d);
+      /* Our proof only now, after the worker's has verified. */
+      sw_msg_auth ok;
+      int err = sw_auth_proof(ok.mac, cl->secret, strlen(cl->secret), SW_AUTH_COORDINATOR,
+                              c->worker_nonce, c->nonce);
+      if (err)
+        sw_diag_set(&d, err, "cannot compute the coordinator's proof");
+      if (!err)
+        err = sw_proto_encode_auth_ok(&cl->out, 0, &ok, &d);
       if (!err)
         err = sw_msgbuf_reserve(&cl->out, cl->scene.n);
       if (!err) {
@@ -1057,6 +1067,15 @@ pid_t
 sw_cluster_pid(const sw_cluster *cl, int i)
 {
   return i >= 0 && i < cl->nkids ? cl->kids[i].pid : -1;
+}
+
+int
+sw_cluster_peer_port(const sw_cluster *cl, int i)
+{
+  for (const sw__conn *c = cl->conns; c != NULL; c = c->next)
+    if (c->launch == i && c->state == SW__CONN_JOINED)
+      return c->peer_port;
+  return 0;
 }
 
 int

@@ -135,6 +135,9 @@ int sw_cluster_wait(sw_cluster *cl, int n, double ms);
 int sw_cluster_workers(const sw_cluster *cl);
 /* The process of launch index i (ssh's for a remote worker), or -1. */
 pid_t sw_cluster_pid(const sw_cluster *cl, int i);
+/* The port launch index i's worker listens on for the other workers (m1's
+ * swap), or 0 when it is not joined or said none. */
+int sw_cluster_peer_port(const sw_cluster *cl, int i);
 /* The engine slot of launch index i's connection, or -1 when not joined. */
 int sw_cluster_worker_id(const sw_cluster *cl, int i);
 /* The port listened on, and the address workers are told to connect to. */

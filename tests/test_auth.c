@@ -1,5 +1,5 @@
-/* test_auth.c: the shared-secret challenge-response (sw_auth.h): known
- * answers, wrong secret, nonce, name or answer, fresh nonces and secrets, and
+/* test_auth.c: the shared-secret mutual proofs (sw_auth.h): known answers
+ * per role, wrong secret, nonce, role or proof, fresh nonces and secrets, and
  * reading a secret line from a worker's standard input. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -31,61 +31,113 @@ to_hex(const uint8_t *p, size_t n, char *out)
     sprintf(out + 2 * i, "%02x", p[i]);
 }
 
-/* Answers computed independently (Python's hmac module) pin the wire format:
- * HMAC-SHA256(secret, nonce || "shearwarp-auth-v1" || name). */
+static void
+two_nonces(uint8_t cn[SW_AUTH_NONCE_SIZE], uint8_t an[SW_AUTH_NONCE_SIZE])
+{
+  fixed_nonce(cn);
+  for (int i = 0; i < SW_AUTH_NONCE_SIZE; i++)
+    an[i] = (uint8_t)(32 + i);
+}
+
+/* Proofs computed independently (Python's hmac module) pin the wire format:
+ * HMAC-SHA256(secret, "shearwarp-auth-v2" || role || 0 || connector nonce ||
+ * acceptor nonce), one per role. */
 static void
 test_known_answer(void **state)
 {
   (void)state;
-  uint8_t nonce[SW_AUTH_NONCE_SIZE], mac[SW_AUTH_MAC_SIZE];
+  static const struct { sw_auth_role role; const char *hex; } want[] = {
+    { SW_AUTH_WORKER, "424fb13b08d64752363e3de02375a1c67df6871e80eb7cc718834d72e3041f39" },
+    { SW_AUTH_COORDINATOR, "40422ed9d3b7bd6e1f95e9fe2fd5aadbb43ea870e25469e5f318795200df46ab" },
+    { SW_AUTH_PEER_CONNECTOR,
+      "355d036e7b6b39482e3334c7e3b92e90ff82e00c062512ebea3e5a7f7f305679" },
+    { SW_AUTH_PEER_ACCEPTOR,
+      "16220e39ba35f69bc92bdaeb3b4a420631c4d2fc0b95da9e7845dab3a22e0617" },
+  };
+  uint8_t cn[SW_AUTH_NONCE_SIZE], an[SW_AUTH_NONCE_SIZE], mac[SW_AUTH_MAC_SIZE];
   char hex[2 * SW_AUTH_MAC_SIZE + 1];
-  fixed_nonce(nonce);
-  assert_int_equal(sw_auth_response(mac, hex_secret, strlen(hex_secret), nonce, "worker-1"), 0);
-  to_hex(mac, sizeof mac, hex);
-  assert_string_equal(hex, "a3ef057dbfba7b6821a9c412f48f46e8a86dd7e6b9ba5f95273ae6158ba66c8a");
-
+  two_nonces(cn, an);
+  for (size_t i = 0; i < sizeof want / sizeof want[0]; i++) {
+    assert_int_equal(sw_auth_proof(mac, hex_secret, strlen(hex_secret), want[i].role, cn, an), 0);
+    to_hex(mac, sizeof mac, hex);
+    assert_string_equal(hex, want[i].hex);
+  }
   /* A key longer than SHA-256's block is hashed first, as HMAC specifies. */
   char longkey[100];
   memset(longkey, 'k', sizeof longkey);
-  assert_int_equal(sw_auth_response(mac, longkey, sizeof longkey, nonce, "worker-1"), 0);
+  assert_int_equal(sw_auth_proof(mac, longkey, sizeof longkey, SW_AUTH_WORKER, cn, an), 0);
   to_hex(mac, sizeof mac, hex);
-  assert_string_equal(hex, "81d1f9770e8dd0044733ab6835185dc86df1ef6e7921559a554c2425485bcf39");
+  assert_string_equal(hex, "cda54940b918d58cc05651c500160584f574aa938a460d2b5ab43d42ec40e128");
 }
+
+static const sw_auth_role all_roles[] = { SW_AUTH_WORKER, SW_AUTH_COORDINATOR,
+                                          SW_AUTH_PEER_CONNECTOR, SW_AUTH_PEER_ACCEPTOR };
 
 static void
 test_verify(void **state)
 {
   (void)state;
-  uint8_t nonce[SW_AUTH_NONCE_SIZE], other[SW_AUTH_NONCE_SIZE], mac[SW_AUTH_MAC_SIZE];
+  uint8_t cn[SW_AUTH_NONCE_SIZE], an[SW_AUTH_NONCE_SIZE], other[SW_AUTH_NONCE_SIZE];
+  uint8_t mac[SW_AUTH_MAC_SIZE];
   size_t slen = strlen(hex_secret);
-  assert_int_equal(sw_auth_nonce(nonce), 0);
-  assert_int_equal(sw_auth_response(mac, hex_secret, slen, nonce, "lab-pc-3"), 0);
-  assert_int_equal(sw_auth_verify(mac, hex_secret, slen, nonce, "lab-pc-3"), 0);
+  assert_int_equal(sw_auth_nonce(cn), 0);
+  assert_int_equal(sw_auth_nonce(an), 0);
+  assert_int_equal(sw_auth_proof(mac, hex_secret, slen, SW_AUTH_WORKER, cn, an), 0);
+  assert_int_equal(sw_auth_check(mac, hex_secret, slen, SW_AUTH_WORKER, cn, an), 0);
 
   /* Wrong secret: another one, one byte changed, a prefix. */
-  assert_int_equal(sw_auth_verify(mac, "wrong", 5, nonce, "lab-pc-3"), SW_EAUTH);
+  assert_int_equal(sw_auth_check(mac, "wrong", 5, SW_AUTH_WORKER, cn, an), SW_EAUTH);
   char bad[65];
   memcpy(bad, hex_secret, sizeof bad);
   bad[63] ^= 1;
-  assert_int_equal(sw_auth_verify(mac, bad, slen, nonce, "lab-pc-3"), SW_EAUTH);
-  assert_int_equal(sw_auth_verify(mac, hex_secret, slen - 1, nonce, "lab-pc-3"), SW_EAUTH);
-  /* Wrong nonce (a replayed answer to an old challenge). */
-  memcpy(other, nonce, sizeof other);
+  assert_int_equal(sw_auth_check(mac, bad, slen, SW_AUTH_WORKER, cn, an), SW_EAUTH);
+  assert_int_equal(sw_auth_check(mac, hex_secret, slen - 1, SW_AUTH_WORKER, cn, an), SW_EAUTH);
+  /* Either nonce changed (a replayed proof), or the two swapped. */
+  memcpy(other, cn, sizeof other);
   other[0] ^= 0x80;
-  assert_int_equal(sw_auth_verify(mac, hex_secret, slen, other, "lab-pc-3"), SW_EAUTH);
-  /* Wrong name: another worker cannot reuse this answer. */
-  assert_int_equal(sw_auth_verify(mac, hex_secret, slen, nonce, "lab-pc-4"), SW_EAUTH);
-  assert_int_equal(sw_auth_verify(mac, hex_secret, slen, nonce, "lab-pc-3x"), SW_EAUTH);
-  assert_int_equal(sw_auth_verify(mac, hex_secret, slen, nonce, ""), SW_EAUTH);
-  /* A tampered answer, in any byte. */
+  assert_int_equal(sw_auth_check(mac, hex_secret, slen, SW_AUTH_WORKER, other, an), SW_EAUTH);
+  assert_int_equal(sw_auth_check(mac, hex_secret, slen, SW_AUTH_WORKER, cn, other), SW_EAUTH);
+  assert_int_equal(sw_auth_check(mac, hex_secret, slen, SW_AUTH_WORKER, an, cn), SW_EAUTH);
+  /* A tampered proof, in any byte. */
   for (int i = 0; i < SW_AUTH_MAC_SIZE; i++) {
     uint8_t t[SW_AUTH_MAC_SIZE];
     memcpy(t, mac, sizeof t);
     t[i] ^= 0x01;
-    assert_int_equal(sw_auth_verify(t, hex_secret, slen, nonce, "lab-pc-3"), SW_EAUTH);
+    assert_int_equal(sw_auth_check(t, hex_secret, slen, SW_AUTH_WORKER, cn, an), SW_EAUTH);
   }
-  /* No secret is not a secret. */
-  assert_int_equal(sw_auth_response(mac, hex_secret, 0, nonce, "x"), SW_EINVAL);
+  /* No secret is not a secret; no such role; a nonce sent back as the
+   * other side's is refused, both to prove and to check. */
+  assert_int_equal(sw_auth_proof(mac, hex_secret, 0, SW_AUTH_WORKER, cn, an), SW_EINVAL);
+  assert_int_equal(sw_auth_proof(mac, hex_secret, slen, (sw_auth_role)9, cn, an), SW_EINVAL);
+  assert_int_equal(sw_auth_proof(mac, hex_secret, slen, SW_AUTH_WORKER, cn, cn), SW_EINVAL);
+  assert_int_equal(sw_auth_check(mac, hex_secret, slen, SW_AUTH_WORKER, cn, cn), SW_EAUTH);
+}
+
+/* No role's proof passes as another's, over any of the nonce pairs a
+ * reflection could use: the proof a party is made to give for its own role
+ * is never what any other role's check wants. */
+static void
+test_roles_distinct(void **state)
+{
+  (void)state;
+  size_t slen = strlen(hex_secret);
+  uint8_t n1[SW_AUTH_NONCE_SIZE], n2[SW_AUTH_NONCE_SIZE];
+  assert_int_equal(sw_auth_nonce(n1), 0);
+  assert_int_equal(sw_auth_nonce(n2), 0);
+  const uint8_t *pairs[2][2] = { { n1, n2 }, { n2, n1 } };
+  for (size_t a = 0; a < 4; a++) {
+    for (int pa = 0; pa < 2; pa++) {
+      uint8_t mac[SW_AUTH_MAC_SIZE];
+      assert_int_equal(sw_auth_proof(mac, hex_secret, slen, all_roles[a], pairs[pa][0],
+                                     pairs[pa][1]), 0);
+      for (size_t b = 0; b < 4; b++)
+        for (int pb = 0; pb < 2; pb++) {
+          int want = (a == b && pa == pb) ? 0 : SW_EAUTH;
+          assert_int_equal(sw_auth_check(mac, hex_secret, slen, all_roles[b], pairs[pb][0],
+                                         pairs[pb][1]), want);
+        }
+    }
+  }
 }
 
 static void
@@ -168,6 +220,7 @@ main(void)
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_known_answer),
     cmocka_unit_test(test_verify),
+    cmocka_unit_test(test_roles_distinct),
     cmocka_unit_test(test_nonce_fresh),
     cmocka_unit_test(test_make_secret),
     cmocka_unit_test(test_read_secret),

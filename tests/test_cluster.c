@@ -21,6 +21,7 @@
 #include <arpa/inet.h>
 #include <errno.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <signal.h>
 #include <math.h>
 #include <stdio.h>
@@ -29,6 +30,7 @@
 #include <sys/socket.h>
 #include <fcntl.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "../coordinator/launch.c"
@@ -584,6 +586,264 @@ test_intruders(void **state)
 }
 
 
+/* ---- reflection: a stranger playing one role's oracle against another ---- */
+
+/* A blocking connection of the attacker's to 127.0.0.1:port. */
+static int
+att_connect(int port)
+{
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  struct sockaddr_in a;
+  memset(&a, 0, sizeof a);
+  a.sin_family = AF_INET;
+  a.sin_port = htons((uint16_t)port);
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (fd < 0 || connect(fd, (struct sockaddr *)&a, sizeof a) != 0)
+    _exit(20);
+  return fd;
+}
+
+static void
+att_send(int fd, sw_msgbuf *b)
+{
+  if (b->n > 0 && send(fd, b->p, b->n, MSG_NOSIGNAL) != (ssize_t)b->n)
+    _exit(21);
+  sw_msgbuf_clear(b);
+}
+
+/* The next message on fd within ms: 1 (type and payload copied out), 0 when
+ * the other end closed or said nothing. */
+static int
+att_recv(int fd, int ms, int *type, uint8_t *payload, size_t cap, size_t *len)
+{
+  sw_proto_stream st;
+  sw_proto_stream_init(&st, 4096, NULL);
+  sw_diag d = { "" };
+  int got = 0;
+  for (;;) {
+    struct pollfd p = { fd, POLLIN, 0 };
+    if (poll(&p, 1, ms) != 1)
+      break;
+    uint8_t c;
+    if (recv(fd, &c, 1, 0) != 1)
+      break;
+    size_t used;
+    int r = sw_proto_stream_feed(&st, &c, 1, &used, &d);
+    if (r < 0)
+      break;
+    if (r == 1) {
+      *type = st.hdr.type;
+      *len = st.hdr.length < cap ? st.hdr.length : cap;
+      if (*len > 0)
+        memcpy(payload, st.buf, *len);
+      got = 1;
+      break;
+    }
+  }
+  sw_proto_stream_destroy(&st);
+  return got;
+}
+
+/* HELLO to the coordinator as `name` with nonce n (the attacker's choice);
+ * the coordinator's CHALLENGE nonce into nc.  Returns the socket. */
+static int
+att_hello(int port, const char *name, const uint8_t n[SW_PROTO_NONCE_SIZE],
+          uint8_t nc[SW_PROTO_NONCE_SIZE])
+{
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_diag d = { "" };
+  sw_msg_hello h = { SW_PROTO_VERSION, "", 1, 1, 1.0, { 0 } };
+  snprintf(h.name, sizeof h.name, "%s", name);
+  memcpy(h.nonce, n, sizeof h.nonce);
+  int fd = att_connect(port);
+  if (sw_proto_encode_hello(&b, 0, &h, &d) != 0)
+    _exit(22);
+  att_send(fd, &b);
+  sw_msgbuf_free(&b);
+  uint8_t p[256];
+  size_t len;
+  int type;
+  if (!att_recv(fd, 3000, &type, p, sizeof p, &len) || type != SW_MSG_CHALLENGE || len != 32)
+    _exit(23);
+  memcpy(nc, p, SW_PROTO_NONCE_SIZE);
+  return fd;
+}
+
+/* PEER_HELLO (id, nonce n) to a worker's peer port; what it answers first
+ * (its whole payload) into out.  Returns the socket. */
+static int
+att_peer_hello(int port, uint32_t id, const uint8_t n[SW_PROTO_NONCE_SIZE], uint8_t *out,
+               size_t *len, int *type)
+{
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_diag d = { "" };
+  sw_msg_peer_hello h = { id, { 0 } };
+  memcpy(h.nonce, n, sizeof h.nonce);
+  int fd = att_connect(port);
+  if (sw_proto_encode_peer_hello(&b, 0, &h, &d) != 0)
+    _exit(24);
+  att_send(fd, &b);
+  sw_msgbuf_free(&b);
+  *len = 0;
+  *type = 0;
+  att_recv(fd, 2000, type, out, 256, len);
+  return fd;
+}
+
+/* Every 32 bytes an oracle said (each window of its answer's payload, and
+ * its nonce field) tried as a proof at the coordinator: AUTH_OK means a
+ * stranger got in. */
+static int
+att_try_coordinator(int cport, const char *name, int pport, uint32_t id, int mirror_nonce)
+{
+  int in = 0;
+  for (size_t off = 0;; off++) {
+    uint8_t nx[SW_PROTO_NONCE_SIZE], nc[SW_PROTO_NONCE_SIZE], ans[256];
+    sw_auth_nonce(nx);
+    int cfd = att_hello(cport, name, nx, nc);
+    /* The reflection: the coordinator's challenge handed to the peer port
+     * as this stranger's own nonce (or the stranger's HELLO nonce). */
+    size_t len;
+    int type;
+    int pfd = att_peer_hello(pport, id, mirror_nonce ? nx : nc, ans, &len, &type);
+    close(pfd);
+    if (len < 32 || off + 32 > len) {
+      close(cfd);
+      break;
+    }
+    sw_msg_auth au;
+    memcpy(au.mac, ans + off, 32);
+    sw_msgbuf b;
+    sw_msgbuf_init(&b);
+    sw_diag d = { "" };
+    if (sw_proto_encode_auth(&b, 0, &au, &d) != 0)
+      _exit(25);
+    att_send(cfd, &b);
+    sw_msgbuf_free(&b);
+    uint8_t p[256];
+    if (att_recv(cfd, 3000, &type, p, sizeof p, &len) && type == SW_MSG_AUTH_OK)
+      in = 1;
+    close(cfd);
+  }
+  return in;
+}
+
+/* The other way: the coordinator's (and another peer's) answers tried as a
+ * PEER_AUTH at a peer port.  A PEER_AUTH back means the stranger got in. */
+static int
+att_try_peer(int cport, int pport, int other_port, uint32_t id)
+{
+  int in = 0;
+  for (int source = 0; source < 2; source++) {
+    for (size_t off = 0;; off++) {
+      uint8_t na[SW_PROTO_NONCE_SIZE], ans[256], src[256];
+      sw_auth_nonce(na);
+      size_t len, slen = 0;
+      int type;
+      int pfd = att_peer_hello(pport, id, na, ans, &len, &type);
+      /* Its nonce sits after its id in whatever it answered. */
+      const uint8_t *nb = len >= 36 ? ans + 4 : na;
+      int sfd;
+      if (source == 0) {   /* the coordinator, with that nonce as ours */
+        uint8_t nc[SW_PROTO_NONCE_SIZE];
+        sfd = att_hello(cport, "peer-connect:0", nb, nc);
+        memcpy(src, nc, 32);
+        slen = 32;
+      } else {             /* another peer port (or the same one again) */
+        sfd = att_peer_hello(other_port, id, nb, src, &slen, &type);
+      }
+      close(sfd);
+      if (off + 32 > slen) {
+        close(pfd);
+        break;
+      }
+      sw_msg_peer_auth pa = { id, { 0 } };
+      memcpy(pa.mac, src + off, 32);
+      sw_msgbuf b;
+      sw_msgbuf_init(&b);
+      sw_diag d = { "" };
+      if (sw_proto_encode_peer_auth(&b, 0, &pa, &d) != 0)
+        _exit(26);
+      att_send(pfd, &b);
+      sw_msgbuf_free(&b);
+      uint8_t p[256];
+      if (att_recv(pfd, 2000, &type, p, sizeof p, &len) && type == SW_MSG_PEER_AUTH)
+        in = 1;
+      close(pfd);
+    }
+  }
+  return in;
+}
+
+/* A stranger without the secret, under m1, plays each role's answers
+ * against each other role's check: the coordinator's challenge reflected
+ * off a worker's peer port and sent back as a worker's proof (the attack
+ * that once got a stranger the scene), as every name the peer labels once
+ * used; a peer port's answers and the coordinator's sent to a peer port as
+ * a connector's proof; two peer ports (and one port twice) against each
+ * other.  None gets in, and the frames stay right. */
+static void
+test_reflection(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene_stop(&fx, 40, 0, 1, 1.0);
+  sw_cluster_opts o = { .method = SW_PARTITION_M1, .workers = 2 };
+  fixture_start(&fx, &o);
+  sw_view v = { 30, 20, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_close(&fx, &v, &st);
+  assert_int_equal(st.swapped, 1);
+  int cport = sw_cluster_port(fx.cl);
+  int pports[2];
+  for (int i = 0; i < 2; i++) {
+    pports[i] = sw_cluster_peer_port(fx.cl, i);
+    assert_true(pports[i] > 0);
+  }
+  fflush(NULL);
+  pid_t pid = fork();
+  assert_true(pid >= 0);
+  if (pid == 0) {
+    int in = 0;
+    for (int w = 0; w < 2; w++)
+      for (uint32_t id = 0; id < 2; id++) {
+        char name[40];
+        snprintf(name, sizeof name, "peer-accept:%u", (unsigned)id);
+        in |= att_try_coordinator(cport, name, pports[w], id, 0);
+        in |= att_try_coordinator(cport, name, pports[w], id, 1);
+        snprintf(name, sizeof name, "peer-connect:%u", (unsigned)id);
+        in |= att_try_coordinator(cport, name, pports[w], id, 0);
+        in |= att_try_peer(cport, pports[w], pports[1 - w], id);
+        in |= att_try_peer(cport, pports[w], pports[w], id);
+      }
+    _exit(in ? 1 : 0);
+  }
+  /* Keep the coordinator's loop turning while the stranger works. */
+  int status = 0;
+  for (;;) {
+    sw_cluster_wait(fx.cl, 3, 50);
+    pid_t r = waitpid(pid, &status, WNOHANG);
+    assert_true(r >= 0);
+    if (r == pid)
+      break;
+  }
+  assert_true(WIFEXITED(status));
+  if (WEXITSTATUS(status) == 1)
+    fail_msg("a stranger without the secret was authenticated by a reflection");
+  assert_int_equal(WEXITSTATUS(status), 0);
+  assert_int_equal(sw_cluster_workers(fx.cl), 2);
+  for (int i = 0; i < 3; i++) {
+    v.azimuth += 7;
+    frame_close(&fx, &v, &st);
+    assert_int_equal(st.nworkers, 2);
+    assert_int_equal(st.dropped, 0);
+    assert_int_equal(st.swapped, 1);
+  }
+  fixture_free(&fx);
+}
+
 /* ---- fault injection: a fake worker that knows the secret ---- */
 
 typedef enum { FAKE_HALF_STRIP, FAKE_WRONG_SIZE, FAKE_WRONG_FRAME, FAKE_GARBAGE } fake_mode;
@@ -667,7 +927,9 @@ fake_worker(int port, const char *secret, fake_mode mode)
   sw_msgbuf b;
   sw_msgbuf_init(&b);
   sw_diag d = { "" };
-  sw_msg_hello hello = { SW_PROTO_VERSION, "fake", 1, 1, 1.0 };
+  sw_msg_hello hello = { SW_PROTO_VERSION, "fake", 1, 1, 1.0, { 0 } };
+  if (sw_auth_nonce(hello.nonce) != 0)
+    _exit(3);
   if (sw_proto_encode_hello(&b, 0, &hello, &d) != 0 || fake_send(fd, &b, b.n) != 0)
     _exit(3);
   sw_msg m;
@@ -679,7 +941,8 @@ fake_worker(int port, const char *secret, fake_mode mode)
     int err = 0;
     if (type == SW_MSG_CHALLENGE) {
       sw_msg_auth au;
-      err = sw_auth_response(au.mac, secret, strlen(secret), m.u.challenge.nonce, "fake");
+      err = sw_auth_proof(au.mac, secret, strlen(secret), SW_AUTH_WORKER, hello.nonce,
+                          m.u.challenge.nonce);
       if (!err)
         err = sw_proto_encode_auth(&b, 0, &au, &d);
     } else if (type == SW_MSG_CALIBRATE) {
@@ -1087,6 +1350,7 @@ main(void)
     cmocka_unit_test(test_all_gone),
     cmocka_unit_test(test_join_mid_orbit),
     cmocka_unit_test(test_intruders),
+    cmocka_unit_test(test_reflection),
     cmocka_unit_test(test_faulty_peer),
     cmocka_unit_test(test_straggler),
     cmocka_unit_test(test_orbit_faults),

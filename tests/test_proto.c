@@ -142,7 +142,7 @@ test_header(void **state)
   sw_msg_header h;
   sw_diag d = { "" };
   /* The magic is "SWP1" on the wire. */
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_BYE, 0);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_BYE, 0);
   assert_memory_equal(hdr, "SWP1", 4);
   assert_int_equal(sw_proto_parse_header(hdr, &h, &d), 0);
   assert_int_equal(h.type, SW_MSG_BYE);
@@ -150,27 +150,30 @@ test_header(void **state)
 
   put_header(hdr, 0x31505754, 1, SW_MSG_BYE, 0);
   assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
-  put_header(hdr, SW_PROTO_MAGIC, 2, SW_MSG_BYE, 0);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION + 1, SW_MSG_BYE, 0);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  /* Version 1 (the handshake whose proofs could be reflected) is refused. */
+  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_BYE, 0);
   assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
   put_header(hdr, SW_PROTO_MAGIC, 0, SW_MSG_BYE, 0);
   assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
   const uint16_t bad_types[] = { SW_MSG_UNKNOWN, SW_MSG_LAST, SW_MSG_LAST + 1, 0xffff };
   for (size_t i = 0; i < sizeof bad_types / sizeof *bad_types; i++) {
-    put_header(hdr, SW_PROTO_MAGIC, 1, bad_types[i], 0);
+    put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, bad_types[i], 0);
     assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
   }
   /* Each type's maximum is accepted and one more byte is not; lengths under
    * the minimum (a short AUTH) are refused too. */
   for (int t = SW_MSG_UNKNOWN + 1; t < SW_MSG_LAST; t++) {
     uint32_t max = sw_proto_max_payload(t);
-    put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, max);
+    put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, max);
     assert_int_equal(sw_proto_parse_header(hdr, &h, &d), 0);
-    put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, max + 1);
+    put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, max + 1);
     assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
-    put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, 0xffffffffu);
+    put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, 0xffffffffu);
     assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
     if (sw_proto_min_payload(t) > 0) {
-      put_header(hdr, SW_PROTO_MAGIC, 1, (uint16_t)t, sw_proto_min_payload(t) - 1);
+      put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, sw_proto_min_payload(t) - 1);
       assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
     }
     assert_string_not_equal(sw_msg_name(t), "UNKNOWN");
@@ -199,7 +202,7 @@ test_writer_reader(void **state)
   /* A payload over the type's bounds is refused and leaves nothing behind. */
   assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_BYE, 1, &d), 0);
   size_t one = b.n;
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_AUTH_OK, 2), 0);
+  assert_int_equal(sw_proto_begin(&b, SW_MSG_AUTH_FAIL, 2), 0);
   sw_proto_put_u32(&b, 5);
   assert_int_equal(sw_proto_finish(&b, &d), SW_ETOOBIG);
   assert_int_equal(b.n, one);
@@ -267,12 +270,15 @@ test_small_messages(void **state)
   sw_diag d = { "" };
   sw_msgbuf_init(&b);
 
-  sw_msg_hello hello = { SW_PROTO_VERSION, "lab-pc-07:2", 4, 8, 2.5 };
+  sw_msg_hello hello = { SW_PROTO_VERSION, "lab-pc-07:2", 4, 8, 2.5, { 0 } };
+  for (int i = 0; i < SW_PROTO_NONCE_SIZE; i++)
+    hello.nonce[i] = (uint8_t)(11 * i + 5);
   assert_int_equal(sw_proto_encode_hello(&b, 1, &hello, &d), 0);
   decode_ok(&b, &m);
   assert_int_equal(m.h.type, SW_MSG_HELLO);
   assert_string_equal(m.u.hello.name, "lab-pc-07:2");
   assert_true(m.u.hello.cores == 4 && m.u.hello.threads == 8 && m.u.hello.slow == 2.5);
+  assert_memory_equal(m.u.hello.nonce, hello.nonce, SW_PROTO_NONCE_SIZE);
   check_truncations(&b, 1);
   sw_msg_free(&m);
   sw_msgbuf_clear(&b);
@@ -307,8 +313,8 @@ test_small_messages(void **state)
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
 
-  const int empties[] = { SW_MSG_AUTH_OK, SW_MSG_AUTH_FAIL, SW_MSG_BYE };
-  for (int i = 0; i < 3; i++) {
+  const int empties[] = { SW_MSG_AUTH_FAIL, SW_MSG_BYE };
+  for (int i = 0; i < 2; i++) {
     assert_int_equal(sw_proto_encode_empty(&b, empties[i], 4, &d), 0);
     decode_ok(&b, &m);
     assert_int_equal(m.h.type, empties[i]);
@@ -892,6 +898,8 @@ test_text_fields(void **state)
     sw_proto_put_u16(&b, 1);
     sw_proto_put_u16(&b, 1);
     sw_proto_put_f64(&b, 1.0);
+    for (int k = 0; k < SW_PROTO_NONCE_SIZE; k++)
+      sw_proto_put_u8(&b, 1);
     if (bad[i].len == 0) {
       sw_proto_put_u8(&b, 0);   /* keep the HELLO minimum length */
     }
@@ -909,8 +917,21 @@ test_text_fields(void **state)
   sw_proto_put_f64(&b, 1.0);
   assert_int_equal(sw_proto_finish(&b, NULL), 0);
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  /* AUTH_OK carries the coordinator's proof: exactly one MAC. */
+  sw_msg_auth ok;
+  for (int i = 0; i < SW_PROTO_MAC_SIZE; i++)
+    ok.mac[i] = (uint8_t)(200 - i);
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_auth_ok(&b, 0, &ok, &d), 0);
+  sw_msg om;
+  decode_ok(&b, &om);
+  assert_int_equal(om.h.type, SW_MSG_AUTH_OK);
+  assert_memory_equal(om.u.auth.mac, ok.mac, SW_PROTO_MAC_SIZE);
+  check_truncations(&b, 1);
+  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_AUTH_OK, 0, &d), SW_EINVAL);
+  sw_msgbuf_clear(&b);
   /* HELLO from another protocol version, with no cores, with NaN slowness. */
-  sw_msg_hello h = { 1, "w", 1, 1, 1.0 };
+  sw_msg_hello h = { SW_PROTO_VERSION, "w", 1, 1, 1.0, { 0 } };
   const size_t off[] = { 0, 4, 8 };
   for (int i = 0; i < 3; i++) {
     sw_msgbuf_clear(&b);
@@ -939,7 +960,7 @@ test_text_fields(void **state)
   /* Empty messages with a payload are refused from the header already. */
   uint8_t hdr[16];
   sw_msg_header mh;
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_BYE, 1);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_BYE, 1);
   assert_int_equal(sw_proto_parse_header(hdr, &mh, &d), SW_ETOOBIG);
   sw_msgbuf_free(&b);
 }
@@ -971,14 +992,17 @@ test_peer_messages(void **state)
   assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_PORT), 4);
   assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_HELLO), 36);
   assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_HELLO), 36);
-  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_AUTH), 68);
-  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_AUTH), 68);
+  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_CHALLENGE), 36);
+  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_CHALLENGE), 36);
+  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_AUTH), 36);
+  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_AUTH), 36);
   assert_int_equal(sw_proto_min_payload(SW_MSG_PEERS), 8);
   assert_int_equal(sw_proto_max_payload(SW_MSG_PEERS), 8 + 256 * (8 + 64));
   assert_int_equal(sw_proto_direction(SW_MSG_PEER_PORT), SW_PROTO_FROM_WORKER);
   assert_int_equal(sw_proto_direction(SW_MSG_PEERS), SW_PROTO_FROM_COORDINATOR);
   assert_int_equal(sw_proto_direction(SW_MSG_PEER_HELLO), SW_PROTO_FROM_WORKER);
   assert_int_equal(sw_proto_direction(SW_MSG_PEER_AUTH), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_proto_direction(SW_MSG_PEER_CHALLENGE), SW_PROTO_FROM_WORKER);
   assert_int_equal(sw_proto_direction(SW_MSG_STRIP), SW_PROTO_FROM_WORKER);
   assert_int_equal(sw_proto_direction(SW_MSG_HEARTBEAT),
                    SW_PROTO_FROM_WORKER | SW_PROTO_FROM_COORDINATOR);
@@ -1159,34 +1183,42 @@ test_peer_messages(void **state)
   sw_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
+  /* PEER_CHALLENGE: the same layout, its own type. */
+  assert_int_equal(sw_proto_encode_peer_challenge(&b, 45, &ph, &d), 0);
+  assert_int_equal(b.n, SW_PROTO_HEADER_SIZE + 36);
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.type, SW_MSG_PEER_CHALLENGE);
+  assert_int_equal(m.u.peer_hello.id, ph.id);
+  assert_memory_equal(m.u.peer_hello.nonce, ph.nonce, 32);
+  sw_msg_free(&m);
+  check_truncations(&b, 1);
+  sw_msgbuf_clear(&b);
 
-  sw_msg_peer_auth pa = { 0xfffffffeu, { 0 }, { 0 } };
-  for (int i = 0; i < SW_PROTO_NONCE_SIZE; i++) {
-    pa.nonce[i] = (uint8_t)(5 * i + 2);
+  sw_msg_peer_auth pa = { 0xfffffffeu, { 0 } };
+  for (int i = 0; i < SW_PROTO_MAC_SIZE; i++)
     pa.mac[i] = (uint8_t)(250 - i);
-  }
   assert_int_equal(sw_proto_encode_peer_auth(&b, 47, &pa, &d), 0);
-  assert_int_equal(b.n, SW_PROTO_HEADER_SIZE + 68);
-  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE + 4, pa.nonce, 32);
-  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE + 36, pa.mac, 32);
+  assert_int_equal(b.n, SW_PROTO_HEADER_SIZE + 36);
+  assert_memory_equal(b.p + SW_PROTO_HEADER_SIZE + 4, pa.mac, 32);
   decode_ok(&b, &m);
   assert_int_equal(m.u.peer_auth.id, pa.id);
-  assert_memory_equal(m.u.peer_auth.nonce, pa.nonce, 32);
   assert_memory_equal(m.u.peer_auth.mac, pa.mac, 32);
   sw_msg_free(&m);
   check_truncations(&b, 1);
   /* A longer payload is refused from the header; by the decoder too. */
   sw_msg_header h;
   const uint8_t *p = only_message(&b, &h);
-  uint8_t longer[69] = { 0 };
-  memcpy(longer, p, 68);
-  assert_int_equal(sw_proto_decode_peer_auth(&m.u.peer_auth, longer, 69, &d), SW_EPARSE);
+  uint8_t longer[37] = { 0 };
+  memcpy(longer, p, 36);
+  assert_int_equal(sw_proto_decode_peer_auth(&m.u.peer_auth, longer, 37, &d), SW_EPARSE);
   assert_int_equal(sw_proto_decode_peer_hello(&m.u.peer_hello, longer, 37, &d), SW_EPARSE);
   uint8_t hdr[16];
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_PEER_HELLO, 37);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_PEER_HELLO, 37);
   assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_PEER_AUTH, 36);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_PEER_AUTH, 35);
   assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_PEER_CHALLENGE, 37);
+  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
   sw_msgbuf_free(&want);
   sw_msgbuf_free(&b);
 }
@@ -1475,11 +1507,12 @@ test_stream(void **state)
   sw_diag d = { "" };
   sw_msgbuf_init(&b);
   /* A conversation's worth of messages back to back. */
-  sw_msg_hello hello = { 1, "w0", 2, 2, 1.0 };
+  sw_msg_hello hello = { SW_PROTO_VERSION, "w0", 2, 2, 1.0, { 7 } };
   assert_int_equal(sw_proto_encode_hello(&b, 1, &hello, &d), 0);
   sw_msg_challenge ch = { { 1, 2, 3 } };
   assert_int_equal(sw_proto_encode_challenge(&b, 2, &ch, &d), 0);
-  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_AUTH_OK, 3, &d), 0);
+  sw_msg_auth ok = { { 4 } };
+  assert_int_equal(sw_proto_encode_auth_ok(&b, 3, &ok, &d), 0);
   sw_msg_scene sc;
   scene_of(&sc, &fx, 1, 1);
   assert_int_equal(sw_proto_encode_scene(&b, 4, &sc, &d), 0);
@@ -1547,7 +1580,7 @@ test_stream_hostile(void **state)
 
   /* An oversized declared length is refused on its header, nothing allocated. */
   sw_proto_stream_init(&s, 1 << 20, NULL);
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_ROWS, 512u << 20);   /* legal type-wise */
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_ROWS, 512u << 20);   /* legal type-wise */
   assert_int_equal(sw_proto_stream_feed(&s, hdr, 16, &used, &d), SW_ETOOBIG);
   assert_null(s.buf);
   /* And the stream stays failed. */
@@ -1555,7 +1588,7 @@ test_stream_hostile(void **state)
   sw_proto_stream_destroy(&s);
 
   sw_proto_stream_init(&s, 0, NULL);
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_HELLO, 100000);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_HELLO, 100000);
   for (int i = 0; i < 15; i++)
     assert_int_equal(sw_proto_stream_feed(&s, hdr + i, 1, &used, &d), 0);
   assert_int_equal(sw_proto_stream_feed(&s, hdr + 15, 1, &used, &d), SW_ETOOBIG);
@@ -1571,7 +1604,7 @@ test_stream_hostile(void **state)
 
   /* A big legal declaration grows the buffer with the bytes that arrive. */
   sw_proto_stream_init(&s, 0, NULL);
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_STRIP, 200u << 20);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_STRIP, 200u << 20);
   assert_int_equal(sw_proto_stream_feed(&s, hdr, 16, &used, &d), 0);
   uint8_t some[100] = { 0 };
   assert_int_equal(sw_proto_stream_feed(&s, some, sizeof some, &used, &d), 0);
@@ -1583,7 +1616,7 @@ test_stream_hostile(void **state)
   sw_proto_conn conn;
   sw_proto_conn_init(&conn, SW_ROLE_WORKER);
   sw_proto_stream_init(&s, 0, &conn);
-  put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_ROWS, 1000);
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_ROWS, 1000);
   assert_int_equal(sw_proto_stream_feed(&s, hdr, 16, &used, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "before authentication"));
   assert_null(s.buf);
@@ -1716,12 +1749,14 @@ peer_handshake(sw_proto_conn *k, sw_proto_conn *a)
   sw_proto_conn_init(a, SW_ROLE_PEER_ACCEPT);
   assert_int_equal(sw_proto_sending(k, SW_MSG_PEER_HELLO, &d), 0);
   assert_int_equal(sw_proto_expect(a, SW_MSG_PEER_HELLO, &d), 0);
-  assert_int_equal(sw_proto_sending(a, SW_MSG_PEER_AUTH, &d), 0);
-  assert_int_equal(sw_proto_expect(k, SW_MSG_PEER_AUTH, &d), 0);
-  assert_false(sw_proto_authenticated(k));
-  assert_false(sw_proto_authenticated(a));
+  assert_int_equal(sw_proto_sending(a, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_expect(k, SW_MSG_PEER_CHALLENGE, &d), 0);
   assert_int_equal(sw_proto_sending(k, SW_MSG_PEER_AUTH, &d), 0);
   assert_int_equal(sw_proto_expect(a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_false(sw_proto_authenticated(k));
+  assert_false(sw_proto_authenticated(a));
+  assert_int_equal(sw_proto_sending(a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_expect(k, SW_MSG_PEER_AUTH, &d), 0);
   assert_true(sw_proto_authenticated(k));
   assert_true(sw_proto_authenticated(a));
 }
@@ -1773,15 +1808,16 @@ test_peer_state_machine(void **state)
 
   /* No coordinator-worker message is legal on a peer connection, at any
    * step, either way; STRIP and HEARTBEAT only once it is ready. */
-  for (int step = 0; step < 4; step++) {
+  for (int step = 0; step < 5; step++) {
     for (int t = SW_MSG_UNKNOWN + 1; t < SW_MSG_LAST; t++) {
       for (int side = 0; side < 2; side++) {
         sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
         sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
-        if (step == 3) {
+        if (step == 4) {
           peer_handshake(&k, &a);
         } else {
-          const int hs[] = { SW_MSG_PEER_HELLO, SW_MSG_PEER_AUTH, SW_MSG_PEER_AUTH };
+          const int hs[] = { SW_MSG_PEER_HELLO, SW_MSG_PEER_CHALLENGE, SW_MSG_PEER_AUTH,
+                             SW_MSG_PEER_AUTH };
           for (int i = 0; i < step; i++) {
             sw_proto_conn *from = i % 2 ? &a : &k, *to = i % 2 ? &k : &a;
             assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
@@ -1791,13 +1827,14 @@ test_peer_state_machine(void **state)
         sw_proto_conn *rx = side ? &k : &a;
         int r = sw_proto_expect(rx, t, &d);
         int peer_type = t == SW_MSG_STRIP || t == SW_MSG_HEARTBEAT || t == SW_MSG_ERROR ||
-                        t == SW_MSG_BYE || t == SW_MSG_PEER_HELLO || t == SW_MSG_PEER_AUTH;
+                        t == SW_MSG_BYE || t == SW_MSG_PEER_HELLO || t == SW_MSG_PEER_AUTH ||
+                        t == SW_MSG_PEER_CHALLENGE;
         if (!peer_type) {
           assert_int_equal(r, SW_EPROTO);
           assert_non_null(strstr(d.msg, "on a peer connection"));
         } else if (t == SW_MSG_STRIP || t == SW_MSG_HEARTBEAT) {
-          assert_int_equal(r, step == 3 ? 0 : SW_EPROTO);
-          if (step != 3)
+          assert_int_equal(r, step == 4 ? 0 : SW_EPROTO);
+          if (step != 4)
             assert_non_null(strstr(d.msg, "before authentication"));
         }
         /* Sending is checked the same way. */
@@ -1823,7 +1860,9 @@ test_peer_state_machine(void **state)
   assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
 
   /* Out of order: the acceptor sending PEER_HELLO, the connector answering
-   * before the acceptor did, a second PEER_HELLO, PEER_AUTH after ready. */
+   * before the acceptor did, a second PEER_HELLO, PEER_AUTH after ready.
+   * Above all, the acceptor cannot send its proof before the connector's
+   * has come: it proves nothing to a party that has not proved itself. */
   sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
   assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "only the connecting peer"));
@@ -1831,10 +1870,17 @@ test_peer_state_machine(void **state)
   assert_non_null(strstr(d.msg, "out of order"));
   assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
   assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* a's turn */
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);  /* k's turn */
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);    /* a's turn */
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* no proof yet */
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_CHALLENGE, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* k's turn */
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_CHALLENGE, &d), SW_EPROTO);
   assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_false(sw_proto_authenticated(&a));
+  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);    /* a's turn */
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
   assert_true(sw_proto_authenticated(&a));
   assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
   assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
@@ -1844,14 +1890,23 @@ test_peer_state_machine(void **state)
   assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
   assert_int_equal(sw_proto_sending(&k, SW_MSG_STRIP, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "before authentication"));
+  /* The connector: an acceptor's proof before its challenge is refused;
+   * after its own proof it still waits for the acceptor's. */
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_sending(&k, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_true(sw_proto_authenticated(&k));
 
   /* An ERROR before the handshake ends closes the connection, at every
    * step and either way; after it, it is a report. */
-  for (int step = 0; step < 3; step++) {
+  for (int step = 0; step < 4; step++) {
     for (int side = 0; side < 2; side++) {
       sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
       sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
-      const int hs[] = { SW_MSG_PEER_HELLO, SW_MSG_PEER_AUTH };
+      const int hs[] = { SW_MSG_PEER_HELLO, SW_MSG_PEER_CHALLENGE, SW_MSG_PEER_AUTH };
       for (int i = 0; i < step; i++) {
         sw_proto_conn *from = i % 2 ? &a : &k, *to = i % 2 ? &k : &a;
         assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
@@ -1884,7 +1939,7 @@ test_peer_state_machine(void **state)
    * step, either way. */
   const int hs[] = { SW_MSG_HELLO, SW_MSG_CHALLENGE, SW_MSG_AUTH, SW_MSG_AUTH_OK };
   for (int step = 0; step <= 4; step++) {
-    for (int t = SW_MSG_PEER_HELLO; t <= SW_MSG_PEER_AUTH; t++) {
+    for (int t = SW_MSG_PEER_HELLO; t <= SW_MSG_PEER_CHALLENGE; t++) {
       sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
       sw_proto_conn_init(&w, SW_ROLE_WORKER);
       for (int i = 0; i < step; i++) {
@@ -2008,32 +2063,36 @@ test_peer_stream(void **state)
   assert_int_equal(m.u.peer_hello.id, 3);
   sw_msgbuf_clear(&b);
 
-  sw_msg_peer_auth pa = { 4, { 1 }, { 2 } };
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
-  assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
+  sw_msg_peer_hello pc = { 4, { 1 } };
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_encode_peer_challenge(&b, 0, &pc, &d), 0);
   assert_int_equal(sw_proto_stream_feed(&sk, b.p, b.n, &used, &d), 1);
   assert_int_equal(used, b.n);
   sw_msgbuf_clear(&b);
-
-  /* The connector's answer, a strip and a heartbeat in one read. */
-  pa.id = 3;
-  memset(pa.nonce, 0, sizeof pa.nonce);
+  sw_msg_peer_auth pa = { 3, { 2 } };
   assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
+  assert_int_equal(sw_proto_stream_feed(&sa, b.p, b.n, &used, &d), 1);
+  sw_msgbuf_clear(&b);
+
+  /* The acceptor's proof, then a strip and a heartbeat, in one read. */
+  pa.id = 4;
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
   float px[2 * 4] = { 0.5f, 0.25f, 0, 1, 0.5f, 0.25f, 0, 1 };
   sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px };
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_STRIP, &d), 0);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_STRIP, &d), 0);
   assert_int_equal(sw_proto_encode_strip(&b, 12, &st, 1, &d), 0);
   sw_msg_heartbeat hb = { 1, 0 };
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_HEARTBEAT, &d), 0);
+  assert_int_equal(sw_proto_sending(&a, SW_MSG_HEARTBEAT, &d), 0);
   assert_int_equal(sw_proto_encode_heartbeat(&b, 0, &hb, &d), 0);
   const int types[] = { SW_MSG_PEER_AUTH, SW_MSG_STRIP, SW_MSG_HEARTBEAT };
   size_t off = 0;
   for (int i = 0; i < 3; i++) {
-    int r = sw_proto_stream_feed(&sa, b.p + off, b.n - off, &used, &d);
+    int r = sw_proto_stream_feed(&sk, b.p + off, b.n - off, &used, &d);
     if (r != 1)
       fail_msg("message %d: %d (%s)", i, r, d.msg);
-    assert_int_equal(sa.hdr.type, types[i]);
+    assert_int_equal(sk.hdr.type, types[i]);
     off += used;
   }
   assert_int_equal(off, b.n);

@@ -254,10 +254,29 @@ fake_wait(fake *f, int timeout_ms)
   }
 }
 
+/* How the fake coordinator answers a right AUTH: with its own proof, or as
+ * a stranger at the coordinator's address would (no proof of its own). */
+typedef enum {
+  FAKE_PROOF_RIGHT,        /* the coordinator's proof over both nonces */
+  FAKE_PROOF_REFLECTED,    /* the worker's own proof sent back */
+  FAKE_PROOF_ZERO,         /* 32 zero bytes */
+  FAKE_PROOF_SWAPPED,      /* the coordinator's role, the nonces swapped */
+  FAKE_PROOF_WORKER_ROLE,  /* right nonces, the worker's role */
+  FAKE_CHALLENGE_MIRROR    /* CHALLENGE carries the worker's own nonce back */
+} fake_proof;
+
+static int fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof how);
+
 /* HELLO, CHALLENGE, AUTH, then AUTH_OK when the answer matches `key`
  * (returns 1) or AUTH_FAIL (returns 0). */
 static int
 fake_handshake(fake *f, const char *key, const char *want_name)
+{
+  return fake_handshake_as(f, key, want_name, FAKE_PROOF_RIGHT);
+}
+
+static int
+fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof how)
 {
   sw_diag d = { "" };
   sw_msg m;
@@ -272,24 +291,59 @@ fake_handshake(fake *f, const char *key, const char *want_name)
     assert_string_equal(m.u.hello.name, want_name);
   else
     assert_non_null(strchr(m.u.hello.name, ':'));   /* hostname:pid */
-  char name[SW_PROTO_NAME_MAX + 1];
-  strcpy(name, m.u.hello.name);
+  uint8_t wn[SW_PROTO_NONCE_SIZE];
+  memcpy(wn, m.u.hello.nonce, sizeof wn);
   sw_msg_free(&m);
 
   sw_msgbuf b;
   sw_msgbuf_init(&b);
   sw_msg_challenge c;
   assert_int_equal(sw_auth_nonce(c.nonce), 0);
+  if (how == FAKE_CHALLENGE_MIRROR)
+    memcpy(c.nonce, wn, sizeof c.nonce);
   assert_int_equal(sw_proto_encode_challenge(&b, 0, &c, &d), 0);
   fake_send(f, &b);
+  if (how == FAKE_CHALLENGE_MIRROR) {
+    /* The worker will not prove anything over a pair of equal nonces. */
+    if (fake_recv(f, &m, 3000) == 1) {
+      assert_int_not_equal(m.h.type, SW_MSG_AUTH);
+      sw_msg_free(&m);
+    }
+    sw_msgbuf_free(&b);
+    return 0;
+  }
   if (fake_recv(f, &m, 3000) != 1)
     FAKE_FAIL(f, "no AUTH");
   assert_int_equal(m.h.type, SW_MSG_AUTH);
-  int ok = sw_auth_verify(m.u.auth.mac, key, strlen(key), c.nonce, name) == 0;
+  int ok = sw_auth_check(m.u.auth.mac, key, strlen(key), SW_AUTH_WORKER, wn, c.nonce) == 0;
+  sw_msg_auth proof;
+  memcpy(proof.mac, m.u.auth.mac, sizeof proof.mac);   /* FAKE_PROOF_REFLECTED */
   sw_msg_free(&m);
-  assert_int_equal(sw_proto_encode_empty(&b, ok ? SW_MSG_AUTH_OK : SW_MSG_AUTH_FAIL, 0, &d), 0);
+  if (how == FAKE_PROOF_RIGHT)
+    assert_int_equal(sw_auth_proof(proof.mac, key, strlen(key), SW_AUTH_COORDINATOR, wn,
+                                   c.nonce), 0);
+  else if (how == FAKE_PROOF_ZERO)
+    memset(proof.mac, 0, sizeof proof.mac);
+  else if (how == FAKE_PROOF_SWAPPED)
+    assert_int_equal(sw_auth_proof(proof.mac, key, strlen(key), SW_AUTH_COORDINATOR, c.nonce,
+                                   wn), 0);
+  else if (how == FAKE_PROOF_WORKER_ROLE)
+    assert_int_equal(sw_auth_proof(proof.mac, key, strlen(key), SW_AUTH_WORKER, wn, c.nonce), 0);
+  if (ok)
+    assert_int_equal(sw_proto_encode_auth_ok(&b, 0, &proof, &d), 0);
+  else
+    assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_AUTH_FAIL, 0, &d), 0);
   fake_send(f, &b);
   sw_msgbuf_free(&b);
+  if (ok && how != FAKE_PROOF_RIGHT) {
+    /* A coordinator that proved nothing gets nothing: no PEER_PORT, no
+     * listener, the worker leaves. */
+    if (fake_recv(f, &m, 2000) == 1) {
+      assert_int_not_equal(m.h.type, SW_MSG_PEER_PORT);
+      sw_msg_free(&m);
+    }
+    return 0;
+  }
   if (ok) {
     /* Authenticated, it says where it listens for the other workers. */
     if (fake_recv(f, &m, 3000) != 1)
@@ -532,6 +586,27 @@ test_wrong_secret(void **state)
   fake_close(&f);
 }
 
+/* A party at the coordinator's address that does not hold the secret: it
+ * cannot get a proof over equal nonces, and whatever it sends as AUTH_OK
+ * (the worker's own proof reflected, zeros, the right role over swapped
+ * nonces, the worker's role) is refused: the worker exits 1 without
+ * opening its peer port. */
+static void
+test_coordinator_proof(void **state)
+{
+  (void)state;
+  const fake_proof hows[] = { FAKE_PROOF_REFLECTED, FAKE_PROOF_ZERO, FAKE_PROOF_SWAPPED,
+                              FAKE_PROOF_WORKER_ROLE, FAKE_CHALLENGE_MIRROR };
+  for (size_t i = 0; i < sizeof hows / sizeof hows[0]; i++) {
+    fake f;
+    fake_listen(&f);
+    fake_start(&f, secret, "p");
+    assert_int_equal(fake_handshake_as(&f, secret, "p", hows[i]), 0);
+    assert_int_equal(fake_wait(&f, 3000), 1);
+    fake_close(&f);
+  }
+}
+
 static void
 test_garbage_before_auth(void **state)
 {
@@ -557,7 +632,8 @@ test_garbage_before_auth(void **state)
       sw_diag d = { "" };
       sw_msgbuf b;
       sw_msgbuf_init(&b);
-      assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_AUTH_OK, 0, &d), 0);
+      sw_msg_auth ok = { { 0 } };
+      assert_int_equal(sw_proto_encode_auth_ok(&b, 0, &ok, &d), 0);
       send_raw(&f, b.p, b.n);   /* AUTH_OK with no CHALLENGE, no AUTH */
       sw_msgbuf_free(&b);
     }
@@ -763,13 +839,13 @@ test_peer_intruders(void **state)
   fake_send(&f, &b);
   sw_msg m;
   peer_recv(early, &m);
-  assert_int_equal(m.h.type, SW_MSG_PEER_AUTH);
-  assert_int_equal(m.u.peer_auth.id, 5);
-  /* Its answer is right (acceptor, id 5, over our nonce)... */
-  assert_int_equal(sw_auth_peer_verify(m.u.peer_auth.mac, secret, strlen(secret), h.nonce, 1, 5), 0);
-  /* ... and a connector's answer, the acceptor's replayed, is refused. */
+  /* Its answer is a challenge: its id and a nonce, and no proof of its
+   * own to a party that has not proved itself... */
+  assert_int_equal(m.h.type, SW_MSG_PEER_CHALLENGE);
+  assert_int_equal(m.u.peer_hello.id, 5);
+  /* ... and a proof that is not ours (its own nonce sent back) closes it. */
   sw_msg_peer_auth bad = { .id = 9 };
-  memcpy(bad.mac, m.u.peer_auth.mac, sizeof bad.mac);
+  memcpy(bad.mac, m.u.peer_hello.nonce, sizeof bad.mac);
   sw_msg_free(&m);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &bad, &d), 0);
   peer_send(early, &b);
@@ -797,14 +873,23 @@ test_peer_intruders(void **state)
   assert_int_equal(sw_proto_encode_peer_hello(&b, 0, &h, &d), 0);
   peer_send(ok, &b);
   peer_recv(ok, &m);
-  assert_int_equal(m.h.type, SW_MSG_PEER_AUTH);
-  assert_int_equal(sw_auth_peer_verify(m.u.peer_auth.mac, secret, strlen(secret), h.nonce, 1, 5), 0);
-  sw_msg_peer_auth good = { .id = 7 };
-  assert_int_equal(sw_auth_peer_response(good.mac, secret, strlen(secret), m.u.peer_auth.nonce,
-                                         0, 7), 0);
+  assert_int_equal(m.h.type, SW_MSG_PEER_CHALLENGE);
+  assert_int_equal(m.u.peer_hello.id, 5);
+  uint8_t nb[SW_PROTO_NONCE_SIZE];
+  memcpy(nb, m.u.peer_hello.nonce, sizeof nb);
   sw_msg_free(&m);
+  sw_msg_peer_auth good = { .id = 7 };
+  assert_int_equal(sw_auth_proof(good.mac, secret, strlen(secret), SW_AUTH_PEER_CONNECTOR,
+                                 h.nonce, nb), 0);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &good, &d), 0);
   peer_send(ok, &b);
+  /* Then, and only then, the worker proves itself, as the acceptor. */
+  peer_recv(ok, &m);
+  assert_int_equal(m.h.type, SW_MSG_PEER_AUTH);
+  assert_int_equal(m.u.peer_auth.id, 5);
+  assert_int_equal(sw_auth_check(m.u.peer_auth.mac, secret, strlen(secret),
+                                 SW_AUTH_PEER_ACCEPTOR, h.nonce, nb), 0);
+  sw_msg_free(&m);
   assert_int_equal(peer_closed(ok, 300), 0);
   close(ok);
 
@@ -992,6 +1077,7 @@ main(void)
     cmocka_unit_test(test_close_mid_message),
     cmocka_unit_test(test_bye_and_eof),
     cmocka_unit_test(test_peer_intruders),
+    cmocka_unit_test(test_coordinator_proof),
     cmocka_unit_test(test_launch_errors),
     cmocka_unit_test(test_ssh_argv),
   };

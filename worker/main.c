@@ -454,6 +454,8 @@ typedef struct sw_worker {
   sw_peers *peers;     /* NULL until authenticated, or when it cannot listen */
   sw_msgbuf peer_msg;
   sw_proto_conn conn;
+  uint8_t nonce[SW_PROTO_NONCE_SIZE];        /* ours, sent in HELLO */
+  uint8_t coord_nonce[SW_PROTO_NONCE_SIZE];  /* the coordinator's, from CHALLENGE */
   sw_proto_stream stream;
   sw_msgbuf out;
   uint8_t *rbuf;
@@ -544,8 +546,9 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
     sw_msg_auth a;
     /* The secret stays (locked in memory, wiped at exit): the other
      * workers ask for it too, on peer connections. */
-    err = sw_auth_response(a.mac, w->secret, (size_t)w->secret_len, m->u.challenge.nonce,
-                           w->o.name);
+    memcpy(w->coord_nonce, m->u.challenge.nonce, sizeof w->coord_nonce);
+    err = sw_auth_proof(a.mac, w->secret, (size_t)w->secret_len, SW_AUTH_WORKER, w->nonce,
+                        w->coord_nonce);
     if (err)
       return sw_diag_set(d, err, "computing the answer to the challenge failed");
     if ((err = sw_proto_encode_auth(&w->out, 0, &a, d)) != 0)
@@ -554,6 +557,14 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
     return sw__flush(w, d);
   }
   case SW_MSG_AUTH_OK: {
+    /* The coordinator proves the secret too, or gets nothing of ours: a
+     * stranger at the coordinator's address must not hand us a scene. */
+    if (sw_auth_check(m->u.auth.mac, w->secret, (size_t)w->secret_len, SW_AUTH_COORDINATOR,
+                      w->nonce, w->coord_nonce) != 0) {
+      sw__err("the coordinator's AUTH_OK does not prove the secret: refusing it");
+      sw__finish(w, SW_EXIT_FAIL);
+      return SW_EAUTH;
+    }
     sw__info("authenticated");
     w->next_hb = sw_now_ms() + w->o.heartbeat_ms;
     /* A peer listener for m1's binary swap.  Without one this worker just
@@ -663,6 +674,11 @@ sw__run(sw_worker *w)
   hello.cores = (uint16_t)cores;
   hello.threads = (uint16_t)(w->o.threads > 0 ? w->o.threads : cores);
   hello.slow = w->o.slow;
+  if (sw_auth_nonce(w->nonce) != 0) {
+    sw__err("no random nonce for the handshake");
+    return SW_EXIT_FAIL;
+  }
+  memcpy(hello.nonce, w->nonce, sizeof hello.nonce);
   if ((err = sw_proto_encode_hello(&w->out, 0, &hello, &d)) != 0 || (err = sw__flush(w, &d)) != 0) {
     sw__err("sending HELLO: %s", d.msg);
     return SW_EXIT_FAIL;

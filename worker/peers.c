@@ -29,10 +29,10 @@ typedef struct {
   int have_id;
   uint32_t id;             /* the other worker */
   uint8_t nonce[SW_PROTO_NONCE_SIZE];   /* the one this end sent */
+  uint8_t their_nonce[SW_PROTO_NONCE_SIZE];   /* the other end's */
   /* A PEER_HELLO that came before this worker knew its own id (its PEERS
    * may still be in the coordinator's socket): answered once it does. */
   int hello_waiting;
-  uint8_t their_nonce[SW_PROTO_NONCE_SIZE];
   sw_proto_conn pc;
   sw_proto_stream ps;
   sw_msgbuf out;           /* bytes to write; out_off already written */
@@ -58,8 +58,7 @@ struct sw_peers {
   uint8_t *rbuf;
 };
 
-static int sw__auth_msg(sw_peers *p, sw__pconn *c, const uint8_t their_nonce[SW_PROTO_NONCE_SIZE],
-                        int with_nonce, sw_diag *diag);
+static int sw__challenge(sw_peers *p, sw__pconn *c, sw_diag *diag);
 
 #define SW__LOG(fn, ...)      \
   do {                        \
@@ -168,7 +167,7 @@ sw_peers_set_table(sw_peers *p, const sw_msg_peers *m, sw_diag *diag)
     if (c->hello_waiting) {
       c->hello_waiting = 0;
       sw_diag d = { "" };
-      if (sw__auth_msg(p, c, c->their_nonce, 1, &d) != 0) {
+      if (sw__challenge(p, c, &d) != 0) {
         SW__LOG(p->err, "closing a peer connection: %s", d.msg);
         c->dead = 1;
       }
@@ -211,20 +210,46 @@ sw__queue(sw__pconn *c, const sw_msgbuf *b, sw_diag *diag)
   return 0;
 }
 
+/* The acceptor's answer to a PEER_HELLO: its id and a fresh nonce, and no
+ * proof (that comes only after the connector's has verified). */
 static int
-sw__auth_msg(sw_peers *p, sw__pconn *c, const uint8_t their_nonce[SW_PROTO_NONCE_SIZE],
-             int with_nonce, sw_diag *diag)
+sw__challenge(sw_peers *p, sw__pconn *c, sw_diag *diag)
+{
+  sw_msg_peer_hello ch;
+  ch.id = p->self;
+  if (sw_auth_nonce(c->nonce) != 0)
+    return sw_diag_set(diag, SW_EIO, "peers: no random nonce");
+  memcpy(ch.nonce, c->nonce, sizeof ch.nonce);
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  int err = sw_proto_encode_peer_challenge(&b, 0, &ch, diag);
+  if (!err)
+    err = sw__queue(c, &b, diag);
+  sw_msgbuf_free(&b);
+  return err;
+}
+
+/* The nonces of c as (connector's, acceptor's). */
+static void
+sw__nonces(const sw__pconn *c, const uint8_t **connector, const uint8_t **acceptor)
+{
+  int conn = c->role == SW_ROLE_PEER_CONNECT;
+  *connector = conn ? c->nonce : c->their_nonce;
+  *acceptor = conn ? c->their_nonce : c->nonce;
+}
+
+/* This end's PEER_AUTH, in its own role. */
+static int
+sw__prove(sw_peers *p, sw__pconn *c, sw_diag *diag)
 {
   sw_msg_peer_auth a;
-  memset(&a, 0, sizeof a);
   a.id = p->self;
-  if (with_nonce && sw_auth_nonce(c->nonce) != 0)
-    return sw_diag_set(diag, SW_EIO, "peers: no random nonce");
-  if (with_nonce)
-    memcpy(a.nonce, c->nonce, sizeof a.nonce);
-  int acceptor = c->role == SW_ROLE_PEER_ACCEPT;
-  if (sw_auth_peer_response(a.mac, p->secret, p->secret_len, their_nonce, acceptor, p->self) != 0)
-    return sw_diag_set(diag, SW_EAUTH, "peers: computing the answer failed");
+  const uint8_t *cn, *an;
+  sw__nonces(c, &cn, &an);
+  sw_auth_role role =
+      c->role == SW_ROLE_PEER_CONNECT ? SW_AUTH_PEER_CONNECTOR : SW_AUTH_PEER_ACCEPTOR;
+  if (sw_auth_proof(a.mac, p->secret, p->secret_len, role, cn, an) != 0)
+    return sw_diag_set(diag, SW_EAUTH, "peers: computing the proof failed");
   sw_msgbuf b;
   sw_msgbuf_init(&b);
   int err = sw_proto_encode_peer_auth(&b, 0, &a, diag);
@@ -232,6 +257,18 @@ sw__auth_msg(sw_peers *p, sw__pconn *c, const uint8_t their_nonce[SW_PROTO_NONCE
     err = sw__queue(c, &b, diag);
   sw_msgbuf_free(&b);
   return err;
+}
+
+/* The other end's PEER_AUTH: its id as before, and the proof of the role
+ * opposite to ours. */
+static int
+sw__check_proof(const sw_peers *p, const sw__pconn *c, const sw_msg_peer_auth *a)
+{
+  const uint8_t *cn, *an;
+  sw__nonces(c, &cn, &an);
+  sw_auth_role role =
+      c->role == SW_ROLE_PEER_CONNECT ? SW_AUTH_PEER_ACCEPTOR : SW_AUTH_PEER_CONNECTOR;
+  return a->id == c->id && sw_auth_check(a->mac, p->secret, p->secret_len, role, cn, an) == 0;
 }
 
 static sw__pconn *
@@ -357,39 +394,34 @@ sw__on_msg(sw_peers *p, sw__pconn *c, sw_msg *m, sw_peers_msg_fn on_msg, void *a
            sw_diag *diag)
 {
   switch (m->h.type) {
-  case SW_MSG_PEER_HELLO: {   /* this end accepted */
+  case SW_MSG_PEER_HELLO:   /* this end accepted */
     c->have_id = 1;
     c->id = m->u.peer_hello.id;
+    memcpy(c->their_nonce, m->u.peer_hello.nonce, sizeof c->their_nonce);
     if (!p->have_self) {
       c->hello_waiting = 1;
-      memcpy(c->their_nonce, m->u.peer_hello.nonce, sizeof c->their_nonce);
       return 0;
     }
-    return sw__auth_msg(p, c, m->u.peer_hello.nonce, 1, diag);
-  }
+    return sw__challenge(p, c, diag);
+  case SW_MSG_PEER_CHALLENGE:   /* this end connected: prove ourselves first */
+    if (m->u.peer_hello.id != c->id)
+      return sw_diag_set(diag, SW_EAUTH, "peers: worker %u answered as %u", (unsigned)c->id,
+                         (unsigned)m->u.peer_hello.id);
+    memcpy(c->their_nonce, m->u.peer_hello.nonce, sizeof c->their_nonce);
+    return sw__prove(p, c, diag);
   case SW_MSG_PEER_AUTH: {
-    const sw_msg_peer_auth *a = &m->u.peer_auth;
-    if (c->role == SW_ROLE_PEER_CONNECT) {
-      /* The acceptor's answer to our nonce; then ours to its. */
-      if (a->id != c->id)
-        return sw_diag_set(diag, SW_EAUTH, "peers: worker %u answered as %u", (unsigned)c->id,
-                           (unsigned)a->id);
-      if (sw_auth_peer_verify(a->mac, p->secret, p->secret_len, c->nonce, 1, a->id) != 0)
-        return sw_diag_set(diag, SW_EAUTH, "peers: worker %u does not know the secret",
-                           (unsigned)c->id);
-      int err = sw__auth_msg(p, c, a->nonce, 0, diag);
-      if (!err)
-        err = sw__flush_pending(c, diag);
-      if (!err)
-        SW__LOG(p->info, "peer connection to worker %u authenticated", (unsigned)c->id);
-      return err;
-    }
-    if (a->id != c->id ||
-        sw_auth_peer_verify(a->mac, p->secret, p->secret_len, c->nonce, 0, a->id) != 0)
-      return sw_diag_set(diag, SW_EAUTH, "peers: a peer claiming to be worker %u failed the secret",
+    if (!sw__check_proof(p, c, &m->u.peer_auth))
+      return sw_diag_set(diag, SW_EAUTH, "peers: %s worker %u failed the secret",
+                         c->role == SW_ROLE_PEER_CONNECT ? "the accepting" : "a connecting",
                          (unsigned)c->id);
-    SW__LOG(p->info, "peer connection from worker %u authenticated", (unsigned)c->id);
-    return sw__flush_pending(c, diag);
+    /* The acceptor proves itself only now, to a peer that has. */
+    int err = c->role == SW_ROLE_PEER_ACCEPT ? sw__prove(p, c, diag) : 0;
+    if (!err)
+      err = sw__flush_pending(c, diag);
+    if (!err)
+      SW__LOG(p->info, "peer connection %s worker %u authenticated",
+              c->role == SW_ROLE_PEER_CONNECT ? "to" : "from", (unsigned)c->id);
+    return err;
   }
   case SW_MSG_ERROR:
     SW__LOG(p->err, "worker %u reports error %d: %s", (unsigned)c->id, (int)m->u.error.code,

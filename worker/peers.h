@@ -6,8 +6,9 @@
  * system picks; the coordinator learns the port (PEER_PORT) and hands every
  * worker the table of the others (PEERS).  Connections are made on demand,
  * the first time a half goes to a worker, and kept.  Both ends prove the
- * shared secret before any image data moves (PEER_HELLO, PEER_AUTH; the
- * proto module checks the order).  Sockets are non-blocking and every write
+ * shared secret before any image data moves (PEER_HELLO, PEER_CHALLENGE,
+ * the connector's PEER_AUTH, then the acceptor's; sw_auth.h; the proto
+ * module checks the order).  Sockets are non-blocking and every write
  * is queued and flushed as the socket takes it, so two partners sending
  * their halves to each other at once never wait on each other; the owner
  * polls the descriptors sw_peers_pollfds gives and calls sw_peers_service.

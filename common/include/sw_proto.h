@@ -31,7 +31,7 @@
 #include "sw_error.h"
 
 #define SW_PROTO_MAGIC 0x31505753u   /* "SWP1" read as a little-endian u32 */
-#define SW_PROTO_VERSION 1
+#define SW_PROTO_VERSION 2          /* 2: mutual proofs over both nonces (sw_auth.h) */
 #define SW_PROTO_HEADER_SIZE 16
 #define SW_PROTO_NAME_MAX 64         /* worker name bytes */
 #define SW_PROTO_TEXT_MAX 256        /* ERROR text bytes */
@@ -67,6 +67,7 @@ typedef enum {
   SW_MSG_PEERS,            /* C -> W: where the other workers listen */
   SW_MSG_PEER_HELLO,       /* worker -> worker, from the one that connects */
   SW_MSG_PEER_AUTH,        /* worker <-> worker */
+  SW_MSG_PEER_CHALLENGE,   /* worker -> worker, the acceptor's nonce */
   SW_MSG_LAST
 } sw_msg_type;
 
@@ -163,14 +164,18 @@ typedef struct sw_msg_hello {
   char name[SW_PROTO_NAME_MAX + 1];    /* 1..64 printable bytes */
   uint16_t cores, threads;             /* >= 1 */
   double slow;                         /* test slow-down factor, in [1, 1000] */
+  uint8_t nonce[SW_PROTO_NONCE_SIZE];  /* the worker's (connector's) nonce */
 } sw_msg_hello;
 
 typedef struct sw_msg_challenge {
   uint8_t nonce[SW_PROTO_NONCE_SIZE];
 } sw_msg_challenge;
 
+/* AUTH (the worker's proof) and AUTH_OK (the coordinator's, sent only after
+ * the worker's has verified): sw_auth_proof over (HELLO's nonce,
+ * CHALLENGE's nonce) in the sender's role (sw_auth.h). */
 typedef struct sw_msg_auth {
-  uint8_t mac[SW_PROTO_MAC_SIZE];      /* sw_auth_response (sw_auth.h) */
+  uint8_t mac[SW_PROTO_MAC_SIZE];
 } sw_msg_auth;
 
 /* The scene: the volume's shape, the classifier's per-bin transfer function
@@ -334,12 +339,12 @@ typedef struct sw_msg_peers {
   sw_peer_addr *peers;     /* n, ids distinct; owned when decoded */
 } sw_msg_peers;
 
-/* Peer handshake, mutual (sw_auth_peer_response): the connecting worker
- * sends PEER_HELLO with its id and a fresh nonce; the accepting one answers
- * PEER_AUTH with its id, its own nonce and its MAC over the first nonce;
- * the connecting one answers PEER_AUTH with its id, a zero nonce and its
- * MAC over the second.  Payloads: u32 id, nonce (32); u32 id, nonce (32),
- * mac (32). */
+/* Peer handshake, mutual (sw_auth_proof over both nonces, sw_auth.h): the
+ * connecting worker sends PEER_HELLO with its id and a fresh nonce; the
+ * accepting one answers PEER_CHALLENGE with its id and its own nonce (the
+ * same layout, sw_msg_peer_hello); the connecting one sends PEER_AUTH with
+ * its proof; only once that has verified does the accepting one send its
+ * PEER_AUTH.  Payloads: u32 id, nonce (32); u32 id, mac (32). */
 typedef struct sw_msg_peer_hello {
   uint32_t id;
   uint8_t nonce[SW_PROTO_NONCE_SIZE];
@@ -347,7 +352,6 @@ typedef struct sw_msg_peer_hello {
 
 typedef struct sw_msg_peer_auth {
   uint32_t id;
-  uint8_t nonce[SW_PROTO_NONCE_SIZE];
   uint8_t mac[SW_PROTO_MAC_SIZE];
 } sw_msg_peer_auth;
 
@@ -356,7 +360,8 @@ typedef struct sw_msg_peer_auth {
 int sw_proto_encode_hello(sw_msgbuf *b, uint32_t id, const sw_msg_hello *m, sw_diag *diag);
 int sw_proto_encode_challenge(sw_msgbuf *b, uint32_t id, const sw_msg_challenge *m, sw_diag *diag);
 int sw_proto_encode_auth(sw_msgbuf *b, uint32_t id, const sw_msg_auth *m, sw_diag *diag);
-/* AUTH_OK, AUTH_FAIL and BYE carry no payload. */
+int sw_proto_encode_auth_ok(sw_msgbuf *b, uint32_t id, const sw_msg_auth *m, sw_diag *diag);
+/* AUTH_FAIL and BYE carry no payload. */
 int sw_proto_encode_empty(sw_msgbuf *b, int type, uint32_t id, sw_diag *diag);
 int sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag *diag);
 /* Rows index[0..count) (strictly increasing) of e, with gradients when
@@ -379,6 +384,8 @@ int sw_proto_encode_peer_port(sw_msgbuf *b, uint32_t id, const sw_msg_peer_port 
 int sw_proto_encode_peers(sw_msgbuf *b, uint32_t id, const sw_msg_peers *m, sw_diag *diag);
 int sw_proto_encode_peer_hello(sw_msgbuf *b, uint32_t id, const sw_msg_peer_hello *m,
                                sw_diag *diag);
+int sw_proto_encode_peer_challenge(sw_msgbuf *b, uint32_t id, const sw_msg_peer_hello *m,
+                                   sw_diag *diag);
 int sw_proto_encode_peer_auth(sw_msgbuf *b, uint32_t id, const sw_msg_peer_auth *m,
                               sw_diag *diag);
 
@@ -416,7 +423,7 @@ typedef struct sw_msg {
   union {
     sw_msg_hello hello;
     sw_msg_challenge challenge;
-    sw_msg_auth auth;
+    sw_msg_auth auth;             /* AUTH and AUTH_OK */
     sw_msg_scene scene;
     sw_msg_rows rows;
     sw_msg_drop_rows drop_rows;
@@ -428,7 +435,7 @@ typedef struct sw_msg {
     sw_msg_error error;
     sw_msg_peer_port peer_port;
     sw_msg_peers peers;
-    sw_msg_peer_hello peer_hello;
+    sw_msg_peer_hello peer_hello; /* PEER_HELLO and PEER_CHALLENGE */
     sw_msg_peer_auth peer_auth;
   } u;
 } sw_msg;
@@ -441,7 +448,8 @@ void sw_msg_free(sw_msg *m);   /* accepts a zeroed message */
 /* ---- Connection state ----------------------------------------------------- */
 
 /* The order of a conversation, the same on both ends:
- *   HELLO (W) -> CHALLENGE (C) -> AUTH (W) -> AUTH_OK or AUTH_FAIL (C),
+ *   HELLO (W) -> CHALLENGE (C) -> AUTH (W) -> AUTH_OK or AUTH_FAIL (C)
+ * (the worker checks AUTH_OK's proof and closes when it is wrong),
  * then, authenticated: SCENE, ROWS, DROP_ROWS, FRAME, CALIBRATE, PEERS from
  * the coordinator, STRIP, CALIBRATE_RESULT, PEER_PORT from the worker,
  * HEARTBEAT both ways.  ERROR and BYE are legal at any time; BYE, AUTH_FAIL and an ERROR
@@ -452,7 +460,8 @@ typedef enum {
   SW_ROLE_COORDINATOR = 1,
   SW_ROLE_WORKER = 2,
   /* A worker-to-worker connection (m1's binary swap), each end's role:
-   *   PEER_HELLO (connector) -> PEER_AUTH (acceptor) -> PEER_AUTH (connector),
+   *   PEER_HELLO (connector) -> PEER_CHALLENGE (acceptor) -> PEER_AUTH
+   *   (connector) -> PEER_AUTH (acceptor),
    * then STRIP (the halves of each round) and HEARTBEAT both ways; ERROR
    * and BYE at any time, ERROR before the handshake ends ending it.  No
    * coordinator message is legal here, and no peer message on a

@@ -25,22 +25,45 @@ sw_auth_nonce(uint8_t out[SW_AUTH_NONCE_SIZE])
   return 0;
 }
 
+static const char *
+sw__role_name(sw_auth_role role)
+{
+  switch (role) {
+  case SW_AUTH_WORKER: return "worker";
+  case SW_AUTH_COORDINATOR: return "coordinator";
+  case SW_AUTH_PEER_CONNECTOR: return "peer-connector";
+  case SW_AUTH_PEER_ACCEPTOR: return "peer-acceptor";
+  }
+  return NULL;
+}
+
 int
-sw_auth_response(uint8_t out[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
-                 const uint8_t nonce[SW_AUTH_NONCE_SIZE], const char *name)
+sw_auth_proof(uint8_t out[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
+              sw_auth_role role, const uint8_t connector_nonce[SW_AUTH_NONCE_SIZE],
+              const uint8_t acceptor_nonce[SW_AUTH_NONCE_SIZE])
 {
   int err = sw_auth_init(NULL);
   if (err)
     return err;
-  if (secret == NULL || secret_len == 0 || name == NULL)
+  const char *name = sw__role_name(role);
+  if (secret == NULL || secret_len == 0 || name == NULL || connector_nonce == NULL ||
+      acceptor_nonce == NULL)
     return SW_EINVAL;
+  /* A nonce sent back as the other side's would make both proofs over the
+   * same pair whoever chose it: refuse it outright. */
+  if (sodium_memcmp(connector_nonce, acceptor_nonce, SW_AUTH_NONCE_SIZE) == 0)
+    return SW_EINVAL;
+  static const unsigned char zero = 0;
   crypto_auth_hmacsha256_state st;
-  /* The _init form takes a key of any length (hashed when over 64 bytes). */
+  /* The _init form takes a key of any length (hashed when over 64 bytes).
+   * The role ends with a NUL, so no role is a prefix of another's input. */
   if (crypto_auth_hmacsha256_init(&st, secret, secret_len) != 0 ||
-      crypto_auth_hmacsha256_update(&st, nonce, SW_AUTH_NONCE_SIZE) != 0 ||
       crypto_auth_hmacsha256_update(&st, (const unsigned char *)SW_AUTH_LABEL,
                                     sizeof SW_AUTH_LABEL - 1) != 0 ||
       crypto_auth_hmacsha256_update(&st, (const unsigned char *)name, strlen(name)) != 0 ||
+      crypto_auth_hmacsha256_update(&st, &zero, 1) != 0 ||
+      crypto_auth_hmacsha256_update(&st, connector_nonce, SW_AUTH_NONCE_SIZE) != 0 ||
+      crypto_auth_hmacsha256_update(&st, acceptor_nonce, SW_AUTH_NONCE_SIZE) != 0 ||
       crypto_auth_hmacsha256_final(&st, out) != 0) {
     sodium_memzero(&st, sizeof st);
     return SW_EIO;
@@ -50,11 +73,14 @@ sw_auth_response(uint8_t out[SW_AUTH_MAC_SIZE], const void *secret, size_t secre
 }
 
 int
-sw_auth_verify(const uint8_t mac[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
-               const uint8_t nonce[SW_AUTH_NONCE_SIZE], const char *name)
+sw_auth_check(const uint8_t mac[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
+              sw_auth_role role, const uint8_t connector_nonce[SW_AUTH_NONCE_SIZE],
+              const uint8_t acceptor_nonce[SW_AUTH_NONCE_SIZE])
 {
   uint8_t want[SW_AUTH_MAC_SIZE];
-  int err = sw_auth_response(want, secret, secret_len, nonce, name);
+  int err = sw_auth_proof(want, secret, secret_len, role, connector_nonce, acceptor_nonce);
+  if (err == SW_EINVAL && secret != NULL && secret_len > 0 && sw__role_name(role) != NULL)
+    return SW_EAUTH;   /* equal nonces: not a proof */
   if (err)
     return err;
   int same = sodium_memcmp(want, mac, SW_AUTH_MAC_SIZE) == 0;
@@ -122,28 +148,4 @@ sw_auth_read_secret(FILE *f, char *buf, size_t cap, sw_diag *diag)
   }
   buf[n] = '\0';
   return (int)n;
-}
-
-static void
-sw__peer_name(char out[40], int acceptor, uint32_t id)
-{
-  snprintf(out, 40, "%s:%lu", acceptor ? "peer-accept" : "peer-connect", (unsigned long)id);
-}
-
-int
-sw_auth_peer_response(uint8_t out[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
-                      const uint8_t nonce[SW_AUTH_NONCE_SIZE], int acceptor, uint32_t id)
-{
-  char name[40];
-  sw__peer_name(name, acceptor, id);
-  return sw_auth_response(out, secret, secret_len, nonce, name);
-}
-
-int
-sw_auth_peer_verify(const uint8_t mac[SW_AUTH_MAC_SIZE], const void *secret, size_t secret_len,
-                    const uint8_t nonce[SW_AUTH_NONCE_SIZE], int acceptor, uint32_t id)
-{
-  char name[40];
-  sw__peer_name(name, acceptor, id);
-  return sw_auth_verify(mac, secret, secret_len, nonce, name);
 }

@@ -27,7 +27,7 @@
 #define MIB (1024u * 1024u)
 
 /* Fixed parts of the variable-length payloads. */
-#define HELLO_FIXED 15u    /* u16 version, u8 len, u16 cores, u16 threads, f64 slow */
+#define HELLO_FIXED 47u    /* u16 version, u8 len, u16 cores, u16 threads, f64 slow, nonce */
 #define SCENE_FIXED 86u
 #define ROWS_FIXED 24u
 #define DROP_FIXED 8u
@@ -51,7 +51,7 @@ static const struct {
   [SW_MSG_HELLO] = { "HELLO", W, HELLO_FIXED + 1, 256 },
   [SW_MSG_CHALLENGE] = { "CHALLENGE", C, SW_PROTO_NONCE_SIZE, SW_PROTO_NONCE_SIZE },
   [SW_MSG_AUTH] = { "AUTH", W, SW_PROTO_MAC_SIZE, SW_PROTO_MAC_SIZE },
-  [SW_MSG_AUTH_OK] = { "AUTH_OK", C, 0, 0 },
+  [SW_MSG_AUTH_OK] = { "AUTH_OK", C, SW_PROTO_MAC_SIZE, SW_PROTO_MAC_SIZE },
   [SW_MSG_AUTH_FAIL] = { "AUTH_FAIL", C, 0, 0 },
   [SW_MSG_SCENE] = { "SCENE", C, SCENE_FIXED, 2 * MIB },
   [SW_MSG_ROWS] = { "ROWS", C, ROWS_FIXED, 1024 * MIB },
@@ -66,8 +66,9 @@ static const struct {
   [SW_MSG_PEER_PORT] = { "PEER_PORT", W, 4, 4 },
   [SW_MSG_PEERS] = { "PEERS", C, PEERS_FIXED, PEERS_MAX },
   [SW_MSG_PEER_HELLO] = { "PEER_HELLO", PC, 4 + SW_PROTO_NONCE_SIZE, 4 + SW_PROTO_NONCE_SIZE },
-  [SW_MSG_PEER_AUTH] = { "PEER_AUTH", PC | PA, 4 + SW_PROTO_NONCE_SIZE + SW_PROTO_MAC_SIZE,
-                         4 + SW_PROTO_NONCE_SIZE + SW_PROTO_MAC_SIZE },
+  [SW_MSG_PEER_AUTH] = { "PEER_AUTH", PC | PA, 4 + SW_PROTO_MAC_SIZE, 4 + SW_PROTO_MAC_SIZE },
+  [SW_MSG_PEER_CHALLENGE] = { "PEER_CHALLENGE", PA, 4 + SW_PROTO_NONCE_SIZE,
+                              4 + SW_PROTO_NONCE_SIZE },
 };
 
 #undef W
@@ -730,6 +731,7 @@ sw_proto_encode_hello(sw_msgbuf *b, uint32_t id, const sw_msg_hello *m, sw_diag 
   sw_proto_put_u16(b, m->cores);
   sw_proto_put_u16(b, m->threads);
   sw_proto_put_f64(b, m->slow);
+  sw_proto_put_bytes(b, m->nonce, sizeof m->nonce);
   return sw__finish(b, diag);
 }
 
@@ -749,6 +751,7 @@ sw_proto_decode_hello(sw_msg_hello *out, const uint8_t *p, size_t n, sw_diag *di
   sw_proto_get_u16(&r, &out->cores);
   sw_proto_get_u16(&r, &out->threads);
   sw_proto_get_f64(&r, &out->slow);
+  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
   int err = sw__rd_end(&r, "HELLO", diag);
   if (err)
     return err;
@@ -792,9 +795,15 @@ sw_proto_encode_auth(sw_msgbuf *b, uint32_t id, const sw_msg_auth *m, sw_diag *d
 }
 
 int
+sw_proto_encode_auth_ok(sw_msgbuf *b, uint32_t id, const sw_msg_auth *m, sw_diag *diag)
+{
+  return sw__encode_fixed(b, SW_MSG_AUTH_OK, id, m->mac, sizeof m->mac, diag);
+}
+
+int
 sw_proto_encode_empty(sw_msgbuf *b, int type, uint32_t id, sw_diag *diag)
 {
-  if (type != SW_MSG_AUTH_OK && type != SW_MSG_AUTH_FAIL && type != SW_MSG_BYE)
+  if (type != SW_MSG_AUTH_FAIL && type != SW_MSG_BYE)
     return sw_diag_set(diag, SW_EINVAL, "proto: %s is not an empty message",
                        sw_msg_name(type));
   return sw__encode_fixed(b, type, id, NULL, 0, diag);
@@ -1958,28 +1967,50 @@ fail:
   return err;
 }
 
-int
-sw_proto_encode_peer_hello(sw_msgbuf *b, uint32_t id, const sw_msg_peer_hello *m,
-                           sw_diag *diag)
+/* PEER_HELLO and PEER_CHALLENGE: an id and a nonce. */
+static int
+sw__encode_id_nonce(sw_msgbuf *b, int type, uint32_t id, const sw_msg_peer_hello *m,
+                    sw_diag *diag)
 {
-  int err = sw_proto_begin(b, SW_MSG_PEER_HELLO, id);
+  int err = sw_proto_begin(b, type, id);
   if (err)
-    return sw_diag_set(diag, err, "proto: PEER_HELLO: %s", sw_strerror(err));
+    return sw_diag_set(diag, err, "proto: %s: %s", sw_msg_name(type), sw_strerror(err));
   sw_proto_put_u32(b, m->id);
   sw_proto_put_bytes(b, m->nonce, sizeof m->nonce);
   return sw__finish(b, diag);
 }
 
 int
-sw_proto_decode_peer_hello(sw_msg_peer_hello *out, const uint8_t *p, size_t n,
+sw_proto_encode_peer_hello(sw_msgbuf *b, uint32_t id, const sw_msg_peer_hello *m,
                            sw_diag *diag)
+{
+  return sw__encode_id_nonce(b, SW_MSG_PEER_HELLO, id, m, diag);
+}
+
+int
+sw_proto_encode_peer_challenge(sw_msgbuf *b, uint32_t id, const sw_msg_peer_hello *m,
+                               sw_diag *diag)
+{
+  return sw__encode_id_nonce(b, SW_MSG_PEER_CHALLENGE, id, m, diag);
+}
+
+static int
+sw__decode_id_nonce(sw_msg_peer_hello *out, const char *what, const uint8_t *p, size_t n,
+                    sw_diag *diag)
 {
   sw_rd r;
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
   sw_proto_get_u32(&r, &out->id);
   sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
-  return sw__rd_end(&r, "PEER_HELLO", diag);
+  return sw__rd_end(&r, what, diag);
+}
+
+int
+sw_proto_decode_peer_hello(sw_msg_peer_hello *out, const uint8_t *p, size_t n,
+                           sw_diag *diag)
+{
+  return sw__decode_id_nonce(out, "PEER_HELLO", p, n, diag);
 }
 
 int
@@ -1990,7 +2021,6 @@ sw_proto_encode_peer_auth(sw_msgbuf *b, uint32_t id, const sw_msg_peer_auth *m,
   if (err)
     return sw_diag_set(diag, err, "proto: PEER_AUTH: %s", sw_strerror(err));
   sw_proto_put_u32(b, m->id);
-  sw_proto_put_bytes(b, m->nonce, sizeof m->nonce);
   sw_proto_put_bytes(b, m->mac, sizeof m->mac);
   return sw__finish(b, diag);
 }
@@ -2002,7 +2032,6 @@ sw_proto_decode_peer_auth(sw_msg_peer_auth *out, const uint8_t *p, size_t n, sw_
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
   sw_proto_get_u32(&r, &out->id);
-  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
   sw_proto_get_bytes(&r, out->mac, sizeof out->mac);
   return sw__rd_end(&r, "PEER_AUTH", diag);
 }
@@ -2027,8 +2056,8 @@ sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *
   switch ((sw_msg_type)h->type) {
   case SW_MSG_HELLO: err = sw_proto_decode_hello(&out->u.hello, p, n, diag); break;
   case SW_MSG_CHALLENGE: err = sw_proto_decode_challenge(&out->u.challenge, p, n, diag); break;
-  case SW_MSG_AUTH: err = sw_proto_decode_auth(&out->u.auth, p, n, diag); break;
-  case SW_MSG_AUTH_OK:
+  case SW_MSG_AUTH:
+  case SW_MSG_AUTH_OK: err = sw_proto_decode_auth(&out->u.auth, p, n, diag); break;
   case SW_MSG_AUTH_FAIL:
   case SW_MSG_BYE: err = sw__decode_empty(sw_msg_name(h->type), n, diag); break;
   case SW_MSG_SCENE: err = sw_proto_decode_scene(&out->u.scene, p, n, diag); break;
@@ -2048,6 +2077,9 @@ sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *
     err = sw_proto_decode_peer_hello(&out->u.peer_hello, p, n, diag);
     break;
   case SW_MSG_PEER_AUTH: err = sw_proto_decode_peer_auth(&out->u.peer_auth, p, n, diag); break;
+  case SW_MSG_PEER_CHALLENGE:
+    err = sw__decode_id_nonce(&out->u.peer_hello, "PEER_CHALLENGE", p, n, diag);
+    break;
   default: err = sw_diag_set(diag, SW_EPARSE, "proto: unknown message type %u", (unsigned)h->type);
   }
   if (err)
@@ -2095,10 +2127,11 @@ static const char *const sw__state_next[] = {
 /* One step of a peer conversation (SW_ROLE_PEER_*); `from` is the sender's
  * SW__FROM_CONNECTOR or SW__FROM_ACCEPTOR bit.
  * The handshake reuses the first states: SW_PS_HELLO waits for PEER_HELLO
- * from the connector, SW_PS_CHALLENGE for PEER_AUTH from the acceptor,
- * SW_PS_AUTH for PEER_AUTH from the connector; then SW_PS_READY (STRIP and
- * HEARTBEAT both ways, a STRIP needing no FRAME here) until BYE.  An ERROR
- * before READY ends it. */
+ * from the connector, SW_PS_CHALLENGE for PEER_CHALLENGE from the acceptor,
+ * SW_PS_AUTH for PEER_AUTH from the connector, SW_PS_VERDICT for PEER_AUTH
+ * from the acceptor (so the acceptor cannot send its proof before the
+ * connector's); then SW_PS_READY (STRIP and HEARTBEAT both ways, a STRIP
+ * needing no FRAME here) until BYE.  An ERROR before READY ends it. */
 static int
 sw__peer_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
 {
@@ -2126,16 +2159,19 @@ sw__peer_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
   static const struct { int type, from; const char *what; } next_of[] = {
     [SW_PS_HELLO] = { SW_MSG_PEER_HELLO, SW__FROM_CONNECTOR,
                       "PEER_HELLO from the connecting peer" },
-    [SW_PS_CHALLENGE] = { SW_MSG_PEER_AUTH, SW__FROM_ACCEPTOR,
-                          "PEER_AUTH from the accepting peer" },
+    [SW_PS_CHALLENGE] = { SW_MSG_PEER_CHALLENGE, SW__FROM_ACCEPTOR,
+                          "PEER_CHALLENGE from the accepting peer" },
     [SW_PS_AUTH] = { SW_MSG_PEER_AUTH, SW__FROM_CONNECTOR, "PEER_AUTH from the connecting peer" },
+    [SW_PS_VERDICT] = { SW_MSG_PEER_AUTH, SW__FROM_ACCEPTOR,
+                        "PEER_AUTH from the accepting peer" },
   };
   switch (c->state) {
   case SW_PS_HELLO:
   case SW_PS_CHALLENGE:
   case SW_PS_AUTH:
+  case SW_PS_VERDICT:
     if (type == next_of[c->state].type && from == next_of[c->state].from) {
-      c->state = c->state == SW_PS_AUTH ? SW_PS_READY : (sw_proto_state)(c->state + 1);
+      c->state = (sw_proto_state)(c->state + 1);
       return 0;
     }
     if (type == SW_MSG_STRIP || type == SW_MSG_HEARTBEAT)
@@ -2147,7 +2183,6 @@ sw__peer_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
     if (type == SW_MSG_STRIP || type == SW_MSG_HEARTBEAT)
       return 0;
     return sw_diag_set(diag, SW_EPROTO, "proto: %s after the peer handshake", name);
-  case SW_PS_VERDICT:
   case SW_PS_CLOSED:
     break;
   }

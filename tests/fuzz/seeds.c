@@ -81,7 +81,8 @@ main(void)
 
   /* A coordinator-side conversation as a worker would send it, and one a
    * coordinator would send (first byte: chunking and role). */
-  sw_msg_hello h = { SW_PROTO_VERSION, "seed", 2, 2, 1.0 };
+  sw_msg_hello h = { SW_PROTO_VERSION, "seed", 2, 2, 1.0, { 0 } };
+  memset(h.nonce, 4, sizeof h.nonce);
   sw_msg_auth a;
   memset(a.mac, 7, sizeof a.mac);
   uint8_t lead = 3;
@@ -98,7 +99,7 @@ main(void)
   sw_msg_challenge ch;
   memset(ch.nonce, 3, sizeof ch.nonce);
   sw_proto_encode_challenge(&all, 0, &ch, &d);
-  sw_proto_encode_empty(&all, SW_MSG_AUTH_OK, 0, &d);
+  sw_proto_encode_auth_ok(&all, 0, &a, &d);
   sw_msg_scene sc;
   memset(&sc, 0, sizeof sc);
   sw_msg_scene_set_classifier(&sc, sw_renderer_classifier(r));
@@ -134,7 +135,7 @@ main(void)
   sw_msgbuf_reserve(&all, 1);
   all.p[all.n++] = 0x80 | 6;
   sw_proto_encode_challenge(&all, 0, &ch, &d);
-  sw_proto_encode_empty(&all, SW_MSG_AUTH_OK, 0, &d);
+  sw_proto_encode_auth_ok(&all, 0, &a, &d);
   sw_peer_addr pa[3] = { { 1, 40001, "10.0.0.1" }, { 2, 40002, "10.0.0.2" },
                          { 4, 40004, "::1" } };
   sw_msg_peers peers = { 2, 3, pa };
@@ -152,7 +153,7 @@ main(void)
   sw_msg_peer_hello ph = { 2, { 0 } };
   memset(ph.nonce, 5, sizeof ph.nonce);
   sw_proto_encode_peer_hello(&all, 0, &ph, &d);
-  sw_msg_peer_auth pauth = { 2, { 0 }, { 0 } };
+  sw_msg_peer_auth pauth = { 2, { 0 } };
   memset(pauth.mac, 9, sizeof pauth.mac);
   sw_proto_encode_peer_auth(&all, 0, &pauth, &d);
   sw_proto_encode_strip(&all, 2, &st, 6, &d);
@@ -163,13 +164,34 @@ main(void)
   sw_msgbuf_reserve(&all, 1);
   all.p[all.n++] = 0x20 | 7;
   pauth.id = 4;
-  memset(pauth.nonce, 6, sizeof pauth.nonce);
+  ph.id = 4;
+  memset(ph.nonce, 6, sizeof ph.nonce);
+  sw_proto_encode_peer_challenge(&all, 0, &ph, &d);
   sw_proto_encode_peer_auth(&all, 0, &pauth, &d);
   sw_proto_encode_strip(&all, 2, &st, 6, &d);
   sw_msg_error er = { SW_EPROTO, "peer: round 1 strip of the wrong size" };
   sw_proto_encode_error(&all, 0, &er, &d);
   sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
   put("fuzz_proto", "peer-from-acceptor", all.p, all.n);
+  /* The reflection once reported: a stranger's HELLO named as a peer
+   * label, its AUTH a peer port's answer; and an acceptor proving itself
+   * before its challenge. */
+  sw_msgbuf_clear(&all);
+  sw_msgbuf_reserve(&all, 1);
+  all.p[all.n++] = 3;
+  sw_msg_hello hr = h;
+  snprintf(hr.name, sizeof hr.name, "peer-accept:0");
+  sw_proto_encode_hello(&all, 0, &hr, &d);
+  sw_proto_encode_auth(&all, 0, &a, &d);
+  sw_proto_encode_peer_port(&all, 0, &pp, &d);
+  put("fuzz_proto", "reflection-hello", all.p, all.n);
+  sw_msgbuf_clear(&all);
+  sw_msgbuf_reserve(&all, 1);
+  all.p[all.n++] = 0x20 | 7;
+  sw_proto_encode_peer_auth(&all, 0, &pauth, &d);
+  sw_proto_encode_peer_challenge(&all, 0, &ph, &d);
+  sw_proto_encode_strip(&all, 2, &st, 6, &d);
+  put("fuzz_proto", "peer-proof-first", all.p, all.n);
 
   /* NRRD: attached raw and gzip; MetaImage: attached raw and zlib. */
   unsigned char vox[2 * 3 * 2];
