@@ -4,7 +4,7 @@
 #   make test       all cmocka tests
 #   make check-asan the same tests under AddressSanitizer + UBSan
 #   make demo       install what is missing, build, render the demo scene
-#   make deps       install libuv, zlib, libsodium and cmocka (Debian packages) if missing
+#   make deps       install libuv, zlib, libsodium, cmocka and gnuplot (Debian packages) if missing
 #   make CC=clang   the same with clang
 #   make bench-volpack  bin/coordinator with VolPack (bench --with-volpack), VolPack alignment test
 
@@ -17,6 +17,10 @@ PKG_CONFIG ?= pkg-config
 DEPS_PKGS  = libuv zlib libsodium
 TEST_PKGS  = cmocka
 DEB_PKGS   = libuv1-dev zlib1g-dev libsodium-dev libcmocka-dev pkg-config
+# Programs the README's features run: gnuplot draws bench --sweep's PNG plot
+# (without it the plot is an SVG of our own).
+DEB_TOOLS  = gnuplot-nox
+TOOLS      = gnuplot
 
 PKG_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(DEPS_PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell $(PKG_CONFIG) --libs $(DEPS_PKGS) 2>/dev/null)
@@ -121,12 +125,13 @@ deps:
 	for p in $(DEPS_PKGS) $(TEST_PKGS); do \
 	  $(PKG_CONFIG) --exists $$p 2>/dev/null || missing="$$missing $$p"; \
 	done; \
-	if [ -z "$$missing" ]; then echo "deps: libuv, zlib, libsodium and cmocka are installed"; \
+	for t in $(TOOLS); do command -v $$t >/dev/null 2>&1 || missing="$$missing $$t"; done; \
+	if [ -z "$$missing" ]; then echo "deps: libuv, zlib, libsodium, cmocka and gnuplot are installed"; \
 	elif [ "$$(id -u)" = 0 ]; then \
 	  echo "deps: installing$$missing"; \
-	  apt-get update && apt-get install -y $(DEB_PKGS); \
+	  apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $(DEB_PKGS) $(DEB_TOOLS); \
 	else \
-	  echo "deps: missing$$missing; run: sudo apt-get install -y $(DEB_PKGS)"; exit 1; \
+	  echo "deps: missing$$missing; run: sudo apt-get install -y $(DEB_PKGS) $(DEB_TOOLS)"; exit 1; \
 	fi
 
 DEMO_OUT ?= demo.png

@@ -20,6 +20,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -1174,6 +1175,7 @@ sw__plot_gnuplot(const sw__plot *p, const char *path, int quiet)
   if (gp == NULL || gp[0] == '\0')
     gp = "gnuplot";
   fflush(NULL);
+  remove(path);   /* so that an old plot is not taken for this one */
   pid_t pid = fork();
   if (pid < 0) {
     remove(script);
@@ -1191,6 +1193,13 @@ sw__plot_gnuplot(const sw__plot *p, const char *path, int quiet)
     if (!quiet)
       fprintf(stderr, "coordinator bench: %s %s\n", gp,
               WIFEXITED(wst) && WEXITSTATUS(wst) == 127 ? "not found" : "failed");
+    return -1;
+  }
+  /* A gnuplot without the pngcairo terminal says so and exits 0. */
+  struct stat sb;
+  if (stat(path, &sb) != 0 || sb.st_size == 0) {
+    if (!quiet)
+      fprintf(stderr, "coordinator bench: %s wrote no %s (no pngcairo terminal?)\n", gp, path);
     return -1;
   }
   return 0;

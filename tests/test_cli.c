@@ -423,11 +423,29 @@ static void
 test_bench_sweep(void **state)
 {
   (void)state;
-  char csv[1200], plot[1200], svg[1200];
+  char csv[1200], plot[1200], svg[1200], gp[1200], stub[1200];
   snprintf(csv, sizeof csv, "%s/sweep.csv", g_dir);
   snprintf(plot, sizeof plot, "%s/sweep.png", g_dir);
+  /* The PNG path: through the real gnuplot where there is one, else through
+   * a stand-in that writes what gnuplot's pngcairo terminal would (a PNG
+   * signature at the script's `set output`), so the driver is tested on
+   * every machine whatever is installed. */
+  int real_gp = system("command -v gnuplot >/dev/null 2>&1") == 0;
+  snprintf(stub, sizeof stub, "%s/gnuplot-stub", g_dir);
+  FILE *sf = fopen(stub, "w");
+  assert_non_null(sf);
+  fputs("#!/bin/sh\n"
+        "out=$(sed -n \"s/^set output '\\(.*\\)'\\$/\\1/p\" \"$1\")\n"
+        "[ -n \"$out\" ] || exit 1\n"
+        "printf '\\211PNG\\r\\n\\032\\n' > \"$out\"\n", sf);
+  fclose(sf);
+  assert_int_equal(chmod(stub, 0700), 0);
+  snprintf(gp, sizeof gp, "%s", real_gp ? "gnuplot" : stub);
+  print_message("  the PNG plot through %s\n", real_gp ? "gnuplot" : "a stand-in for gnuplot");
+  setenv("SW_GNUPLOT", gp, 1);
   run_result r = run("bench --volume phantom:16 --tf ramp --size 20x20 --views 3 --sweep "
                      "--cache %s/cache --csv %s --plot %s --quiet", g_dir, csv, plot);
+  unsetenv("SW_GNUPLOT");
   expect_status(&r, 0);
   run_free(&r);
   char *text = slurp(csv, NULL);
@@ -454,7 +472,12 @@ test_bench_sweep(void **state)
   assert_true(sw_rows >= 10);
   assert_true(rows > sw_rows);   /* and the reference's own row */
   free(text);
-  assert_true(file_size(plot) > 0);
+  size_t plen = 0;
+  char *png = slurp(plot, &plen);
+  assert_non_null(png);
+  assert_true(plen >= 8);
+  assert_memory_equal(png, "\x89PNG\r\n\x1a\n", 8);
+  free(png);
 
   /* Without gnuplot, the plot is our own SVG. */
   snprintf(plot, sizeof plot, "%s/nognuplot.png", g_dir);
@@ -471,6 +494,20 @@ test_bench_sweep(void **state)
   assert_non_null(strstr(text, "reference (exact)"));
   assert_non_null(strstr(text, "</svg>"));
   free(text);
+
+  /* A gnuplot that exits 0 but writes nothing (no pngcairo terminal, say)
+   * falls back to the SVG too, rather than leaving no plot. */
+  remove(svg);
+  snprintf(cmd, sizeof cmd, "SW_GNUPLOT=true %s/coordinator bench --volume phantom:16 "
+           "--tf ramp --size 20x20 --views 3 --sweep --cache '%s/cache' --csv '%s' --plot '%s' "
+           ">/dev/null 2>&1", g_bin, g_dir, csv, plot);
+  st = system(cmd);
+  assert_true(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+  text = slurp(svg, NULL);
+  assert_non_null(text);
+  assert_non_null(strstr(text, "<svg"));
+  free(text);
+  remove(stub);
 }
 
 int
