@@ -7,6 +7,7 @@
  * only complete once its record is in place; anything that does not check
  * out is recomputed and overwritten.
  */
+#include "sw_file.h"
 #include "refcache.h"
 
 #include <errno.h>
@@ -234,10 +235,10 @@ sw_refcache_load(const char *dir, const sw_refkey *key, int width, int height,
   if (stat(path, &st) != 0)
     return SW_ENOTFOUND;   /* absent, or in a folder we cannot reach: no entry */
 
-  FILE *f = fopen(rec, "r");
-  if (f == NULL)
-    return sw_diag_set(diag, SW_EIO, "%s: no readable record beside it (%s)", path,
-                       strerror(errno));
+  FILE *f;
+  sw_diag od;
+  if (sw_file_open_read(&f, rec, NULL, &od) != 0)
+    return sw_diag_set(diag, SW_EIO, "%s: no readable record beside it (%s)", path, od.msg);
   char text[1024];
   size_t n = fread(text, 1, sizeof text - 1, f);
   fclose(f);

@@ -525,7 +525,8 @@ test_pfm_errors(void **state)
 
   assert_int_equal(sw_image_read_pfm(&img, path, &d), SW_ENOTFOUND);
   assert_non_null(strstr(d.msg, path));
-  assert_int_equal(sw_image_read_pfm(&img, "/", &d), SW_EPARSE);
+  assert_int_equal(sw_image_read_pfm(&img, "/", &d), SW_EIO);   /* not a regular file */
+  assert_non_null(strstr(d.msg, "is a directory"));
   img = make_image(1, 1, 1);
   assert_int_equal(sw_image_write_pfm(img, "/nonexistent-dir/x.pfm", &d), SW_EIO);
   assert_non_null(strstr(d.msg, "/nonexistent-dir/x.pfm"));

@@ -6,6 +6,7 @@
  * bottom to top.  We write little-endian; we read either order, check every
  * header field before touching the data, and insist on the exact data length.
  */
+#include "sw_file.h"
 #include "sw_image.h"
 
 #include <errno.h>
@@ -127,12 +128,10 @@ sw_image_read_pfm(sw_image **out, const char *path, sw_diag *diag)
   if (out == NULL || path == NULL)
     return sw_diag_set(diag, SW_EINVAL, "sw_image_read_pfm: NULL argument");
   *out = NULL;
-  FILE *f = fopen(path, "rb");
-  if (f == NULL) {
-    int e = errno;
-    return sw_diag_set(diag, e == ENOENT ? SW_ENOTFOUND : SW_EIO,
-                       "%s: cannot open: %s", path, strerror(e));
-  }
+  FILE *f;
+  int oerr = sw_file_open_read(&f, path, NULL, diag);
+  if (oerr != 0)
+    return oerr;
   sw_image *img = NULL;
   unsigned char *row = NULL;
   char tok[SW__PFM_MAX_TOKEN + 1];
