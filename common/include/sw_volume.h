@@ -35,6 +35,26 @@ typedef struct sw_volume {
   double vmin, vmax;    /* smallest and largest sample, set by the readers */
 } sw_volume;
 
+/* The spacings a scene may have.  Alpha is per world unit, so a spacing is
+ * a voxel's size in the transfer function's units: a millionth to a million
+ * keeps every derived quantity (box diagonal, slice step, shading gradients
+ * in single precision) far from overflow and underflow.  The ratio of the
+ * largest to the smallest spacing is bounded because the shear-warp
+ * intermediate image has square pixels at the smallest spacing: each side
+ * grows with the ratio, the work per frame with its square, while the final
+ * image gains nothing.  100 is 45 times the most anisotropic shared scan
+ * (headsq, 3.2 : 1.5) and beyond clinical CT and MR (0.5 mm pixels, 10 mm
+ * slices is 20). */
+#define SW_SPACING_MIN 1e-6
+#define SW_SPACING_MAX 1e6
+#define SW_SPACING_MAX_RATIO 100.0
+
+/* Checks three spacings: each a normal number (no NaN, infinity, zero,
+ * negative or subnormal value) in [SW_SPACING_MIN, SW_SPACING_MAX], and
+ * largest / smallest <= SW_SPACING_MAX_RATIO.  SW_ERANGE with diag saying
+ * what is wrong, without a prefix (callers name the file, line and field). */
+int sw_spacing_check(const double spacing[3], sw_diag *diag);
+
 /* Default cap on nx*ny*nz for the readers; raise it with opts.max_voxels. */
 #define SW_VOLUME_DEFAULT_MAX_VOXELS ((uint64_t)1 << 30)
 

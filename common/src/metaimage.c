@@ -12,8 +12,11 @@
  * and the line.  ElementDataFile ends the header, as MetaIO requires.
  */
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <sys/types.h>
 
 #include "volume_internal.h"
 
@@ -86,6 +89,7 @@ typedef struct {
   double spacing[3], size[3];
   int compressed, big_endian;
   long long header_size;
+  size_t compressed_size;   /* CompressedDataSize, when its line is set */
   char *data_file;     /* NULL for LOCAL */
 } sw__mha;
 
@@ -160,6 +164,10 @@ sw__mha_value(sw__mha *h, sw__mha_field fld, const char *name, char *v,
       if (!(dst[a] > 0.0) || !isfinite(dst[a]))
         return sw_diag_set(d, SW_EPARSE, "%s:%d: %s: %g must be finite and "
                            "> 0", h->path, ln, name, dst[a]);
+    sw_diag sd;
+    int rc = sw_spacing_check(dst, &sd);
+    if (rc != 0)
+      return sw_diag_set(d, rc, "%s:%d: %s: %s", h->path, ln, name, sd.msg);
     return 0;
   }
   case SW__MF_BINARY_DATA:
@@ -182,9 +190,8 @@ sw__mha_value(sw__mha *h, sw__mha_field fld, const char *name, char *v,
                          "neither True nor False", h->path, ln, v);
     return 0;
   case SW__MF_COMPRESSED_SIZE: {
-    /* Only checked for form: the zlib stream delimits itself. */
-    size_t n;
-    if (sw__parse_size(&s, &n) != 0 || !sw__at_end(s))
+    /* Checked against the file once it is open (sw__mha_check_csize). */
+    if (sw__parse_size(&s, &h->compressed_size) != 0 || !sw__at_end(s))
       return sw_diag_set(d, SW_EPARSE, "%s:%d: CompressedDataSize: '%s' is "
                          "not a byte count", h->path, ln, v);
     return 0;
@@ -301,6 +308,28 @@ sw__mha_check(const sw__mha *h, sw_diag *d)
   return 0;
 }
 
+/* The zlib stream delimits itself and nothing may follow it, so the bytes
+ * from the data's start to the end of the file are the compressed data: a
+ * CompressedDataSize that says otherwise describes some other file. */
+static int
+sw__mha_check_csize(const sw__mha *h, FILE *in, const char *src, sw_diag *d)
+{
+  if (!h->compressed || h->line[SW__MF_COMPRESSED_SIZE] == 0)
+    return 0;
+  struct stat st;
+  off_t pos = ftello(in);
+  if (fstat(fileno(in), &st) != 0 || !S_ISREG(st.st_mode) || pos < 0)
+    return 0;   /* not measurable here; the stream is still checked */
+  long long skip = h->header_size > 0 ? h->header_size : 0;
+  long long left = (long long)st.st_size - (long long)pos - skip;
+  if (left < 0 || (unsigned long long)left != (unsigned long long)h->compressed_size)
+    return sw_diag_set(d, SW_EPARSE, "%s:%d: CompressedDataSize: %zu bytes, but %s holds "
+                       "%lld bytes of compressed data", h->path,
+                       h->line[SW__MF_COMPRESSED_SIZE], h->compressed_size, src,
+                       left < 0 ? 0LL : left);
+  return 0;
+}
+
 int
 sw_volume_read_metaimage(sw_volume **out, const char *path,
                          const sw_volume_opts *opts, sw_diag *diag)
@@ -352,6 +381,9 @@ sw_volume_read_metaimage(sw_volume **out, const char *path,
     src = data_path;
     in = df;
   }
+  rc = sw__mha_check_csize(&h, in, src, diag);
+  if (rc != 0)
+    goto done;
   sw__payload p;
   memcpy(p.dims, h.dims, sizeof p.dims);
   for (int a = 0; a < 3; a++)

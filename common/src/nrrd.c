@@ -129,6 +129,17 @@ sw__nrrd_type(sw__nrrd *h, const char *v, int ln, sw_diag *d)
                      "uint16 or float)", h->path, ln, v);
 }
 
+/* The scene's bounds on spacing (sw_spacing_check), at the field's line. */
+static int
+sw__nrrd_spacing_ok(const sw__nrrd *h, const char *field, int ln, sw_diag *d)
+{
+  sw_diag sd;
+  int rc = sw_spacing_check(h->spacing, &sd);
+  if (rc != 0)
+    return sw_diag_set(d, rc, "%s:%d: %s: %s", h->path, ln, field, sd.msg);
+  return 0;
+}
+
 /* Three values of a per-axis field, with NaN meaning "unknown". */
 static int
 sw__nrrd_spacings(sw__nrrd *h, const char *v, int ln, sw_diag *d)
@@ -152,7 +163,7 @@ sw__nrrd_spacings(sw__nrrd *h, const char *v, int ln, sw_diag *d)
     return sw_diag_set(d, SW_EPARSE,
                        "%s:%d: spacings: expected 3 numbers, got '%s'",
                        h->path, ln, v);
-  return 0;
+  return sw__nrrd_spacing_ok(h, "spacings", ln, d);
 }
 
 /* `space directions`: one "(x,y,...)" vector or "none" per axis.  Only
@@ -216,7 +227,7 @@ sw__nrrd_space_directions(sw__nrrd *h, const char *v, int ln, sw_diag *d)
   }
   if (!sw__at_end(s))
     goto bad;
-  return 0;
+  return sw__nrrd_spacing_ok(h, "space directions", ln, d);
 bad:
   return sw_diag_set(d, SW_EPARSE,
                      "%s:%d: space directions: expected 3 vectors like "

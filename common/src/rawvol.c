@@ -23,6 +23,7 @@ sw_volume_read_raw(sw_volume **out, const char *path,
                        "%s: raw input needs its scalar type (--type uint8, "
                        "int16, uint16 or float32)", path);
   sw__payload p;
+  int rc0;
   for (int a = 0; a < 3; a++) {
     p.dims[a] = opts->raw_dims[a];
     if (p.dims[a] == 0)
@@ -39,6 +40,9 @@ sw_volume_read_raw(sw_volume **out, const char *path,
                          path, opts->raw_spacing[a], a);
     p.spacing[a] = s;
   }
+  sw_diag sd;
+  if ((rc0 = sw_spacing_check(p.spacing, &sd)) != 0)
+    return sw_diag_set(diag, rc0, "%s: --spacing: %s", path, sd.msg);
   p.type = opts->raw_type;
   p.big_endian = opts->raw_big_endian != 0;
   p.skip = 0;

@@ -12,6 +12,7 @@
  *   the first such voxel): the scene contract gives it no meaning.
  */
 #include "volume_internal.h"
+#include "sw_file.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -174,6 +175,30 @@ sw_volume_update_range(sw_volume *vol, sw_diag *diag)
   return sw__volume_update_range_named(vol, "volume", diag);
 }
 
+int
+sw_spacing_check(const double spacing[3], sw_diag *diag)
+{
+  for (int a = 0; a < 3; a++) {
+    double s = spacing[a];
+    /* isnormal: NaN, infinities, zero and subnormals are not spacings. */
+    if (!isnormal(s) || s < 0.0)
+      return sw_diag_set(diag, SW_ERANGE, "spacing %g of axis %c must be a positive, finite, "
+                         "normal number", s, "xyz"[a]);
+    if (s < SW_SPACING_MIN || s > SW_SPACING_MAX)
+      return sw_diag_set(diag, SW_ERANGE, "spacing %g of axis %c is outside [%g, %g]", s,
+                         "xyz"[a], SW_SPACING_MIN, SW_SPACING_MAX);
+  }
+  double lo = fmin(spacing[0], fmin(spacing[1], spacing[2]));
+  double hi = fmax(spacing[0], fmax(spacing[1], spacing[2]));
+  /* A hair of slack, so that 1e-6 : 1e-4 is 100 whatever the rounding. */
+  if (hi / lo > SW_SPACING_MAX_RATIO * (1.0 + 1e-12))
+    return sw_diag_set(diag, SW_ERANGE, "spacings %g %g %g: largest / smallest is %g, more "
+                       "than %g (anisotropy this strong is not supported; resample the "
+                       "volume)", spacing[0], spacing[1], spacing[2], hi / lo,
+                       SW_SPACING_MAX_RATIO);
+  return 0;
+}
+
 /* ---- Dispatch ---------------------------------------------------------- */
 
 /* 1 when path ends in ext (which includes the dot), ignoring case. */
@@ -331,20 +356,8 @@ sw__parse_double(const char **s, double *out)
 int
 sw__open(FILE **out, const char *path, const char *what, sw_diag *d)
 {
-  *out = fopen(path, "rb");
-  if (*out == NULL) {
-    int e = errno;
-    return sw_diag_set(d, e == ENOENT ? SW_ENOTFOUND : SW_EIO,
-                       "%s: cannot open %s: %s", path, what, strerror(e));
-  }
-  struct stat st;
-  if (fstat(fileno(*out), &st) == 0 && S_ISDIR(st.st_mode)) {
-    fclose(*out);
-    *out = NULL;
-    return sw_diag_set(d, SW_EIO, "%s: cannot open %s: is a directory", path,
-                       what);
-  }
-  return 0;
+  /* Regular files only: a FIFO named as a header or data file would hang. */
+  return sw_file_open_read(out, path, what, d);
 }
 
 int
@@ -685,11 +698,10 @@ sw__volume_load_payload(sw_volume **out, FILE *f, const char *path,
                           "sizes", d);
   if (rc != 0)
     return rc;
-  for (int a = 0; a < 3; a++)
-    if (!(p->spacing[a] > 0.0) || !isfinite(p->spacing[a]))
-      return sw_diag_set(d, SW_EPARSE,
-                         "%s: spacing %g of axis %d must be finite and > 0",
-                         path, p->spacing[a], a);
+  /* The readers check at the field's line; this covers every reader. */
+  sw_diag sd;
+  if (sw_spacing_check(p->spacing, &sd) != 0)
+    return sw_diag_set(d, SW_ERANGE, "%s: %s", path, sd.msg);
   rc = sw__seek_payload(f, path, p, nbytes, d);
   if (rc != 0)
     return rc;
