@@ -61,7 +61,7 @@ static const char sw__bench_help[] =
   "  --shade             headlight shading (SCENE.md)\n"
   "Orbit:\n"
   "  --size WxH          image size in pixels, default 256x256\n"
-  "  --zoom Z            > 0, default 1\n"
+  "  --zoom Z            0.001 .. 1000, default 1\n"
   "  --views N           views, azimuth 360*i/N, default 12\n"
   "  --elevations LIST   elevations cycled through view by view, default 0,30,60,-30\n"
   "Renderer:\n"
@@ -240,8 +240,7 @@ sw__parse(int argc, char **argv, sw__bench_args *a)
       if (sw_cli_size2(cmd, "--size", arg, &a->view.width, &a->view.height)) return -1;
       break;
     case OPT_ZOOM:
-      if (sw_cli_double(cmd, "--zoom", arg, &a->view.zoom)) return -1;
-      if (!(a->view.zoom > 0)) return sw__usage_error("--zoom: must be positive, got '%s'", arg);
+      if (sw_cli_zoom(cmd, "--zoom", arg, &a->view.zoom)) return -1;
       break;
     case OPT_VIEWS: if (sw_cli_int(cmd, "--views", arg, 1, 100000, &l)) return -1; a->views = (int)l; break;
     case OPT_ELEV: if (sw__parse_elevations(arg, a->elev, &a->nelev)) return -1; break;
@@ -602,7 +601,8 @@ sw__run_orbit(sw__ctx *c, const sw__knobs *k, int with_vp, const char *label,
     sw_factor f;
     if ((err = sw_camera_setup(&cam, &c->views[i], c->vol->dims, c->vol->spacing, d)) != 0)
       goto done;
-    sw_factor_view(&f, &cam, c->vol->dims, c->vol->spacing, k->supersample);
+    if ((err = sw_factor_view(&f, &cam, c->vol->dims, c->vol->spacing, k->supersample, d)) != 0)
+      goto done;
     need[f.axis] = 1;
   }
   for (int ax = 0; ax < 3; ax++)

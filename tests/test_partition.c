@@ -137,7 +137,8 @@ frame_init(frame *fr, scene *sc, double az, double el, int size, double supersam
     fail_msg("camera: %s", d.msg);
   memset(fr, 0, sizeof *fr);
   fr->sc = sc;
-  sw_factor_view(&fr->f, &cam, sc->vol->dims, sc->vol->spacing, supersample);
+  if (sw_factor_view(&fr->f, &cam, sc->vol->dims, sc->vol->spacing, supersample, &d) != 0)
+    fail_msg("%s", d.msg);
   int axis = fr->f.axis;
   if (sc->enc[axis] == NULL &&
       sw_encoding_build(&sc->enc[axis], sc->vol, &sc->cls, axis, sc->depth, sc->shade, &d) != 0)

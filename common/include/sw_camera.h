@@ -28,7 +28,22 @@ typedef struct sw_camera {
   double extent_w, extent_h;   /* world units covered by the image */
 } sw_camera;
 
-/* Checks the view (finite angles, sizes >= 1, zoom > 0) and fills cam. */
+/* What a view may ask for.  At zoom 1e-3 the whole volume covers a
+ * thousandth of the image (33 pixels of the widest image); at 1e3 the image
+ * spans a thousandth of the volume's diagonal.  Beyond these nothing more is
+ * seen, and the warp's coordinates only grow toward overflow. */
+#define SW_VIEW_MAX_SIDE 32768
+#define SW_VIEW_ZOOM_MIN 1e-3
+#define SW_VIEW_ZOOM_MAX 1e3
+
+/* Checks a view: finite angles, elevation in [-90, 90], sizes in
+ * 1..SW_VIEW_MAX_SIDE, zoom in [SW_VIEW_ZOOM_MIN, SW_VIEW_ZOOM_MAX].  The
+ * command line calls it before loading anything; sw_camera_setup again. */
+int sw_view_check(const sw_view *view, sw_diag *diag);
+
+/* Checks the view (sw_view_check), the dims (each >= 1) and the spacing
+ * (sw_spacing_check), and fills cam.  Every renderer, the reference ray
+ * caster and both ends of the cluster set their camera up here. */
 int sw_camera_setup(sw_camera *cam, const sw_view *view, const size_t dims[3],
                     const double spacing[3], sw_diag *diag);
 

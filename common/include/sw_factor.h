@@ -37,10 +37,20 @@ typedef struct sw_factor {
   double eye[3];     /* c, toward the eye, world space (for shading) */
 } sw_factor;
 
-/* Factors cam's view of a volume with these dims and spacing; supersample
- * (>= 1, 1 by default) multiplies the intermediate image's resolution. */
-void sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
-                    const double spacing[3], double supersample);
+/* The largest intermediate image, in pixels: 16384^2, a 1024^3 volume at
+ * supersample 8 (the command line's largest).  Its size follows the volume,
+ * the spacing ratio and the supersampling, not the final image, so it is
+ * bounded on its own. */
+#define SW_FACTOR_MAX_PIXELS ((double)(1 << 28))
+#define SW_FACTOR_MAX_SUPERSAMPLE 16.0
+
+/* Factors cam's view of a volume with these dims and spacing (cam from
+ * sw_camera_setup, which checked them); supersample (1 by default, at most
+ * SW_FACTOR_MAX_SUPERSAMPLE) multiplies the intermediate image's resolution.
+ * 0, or SW_ERANGE / SW_ETOOBIG with diag saying why (an intermediate image
+ * over SW_FACTOR_MAX_PIXELS); *f is then unusable. */
+int sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
+                   const double spacing[3], double supersample, sw_diag *diag);
 
 /* Slice k's placement: intermediate pixel (u, v) sees index
  * (u * inv[0] + o[0], v * inv[1] + o[1]) of that slice. */

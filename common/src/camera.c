@@ -29,19 +29,39 @@ sw__sincos_deg(double deg, double *s, double *c)
 }
 
 int
-sw_camera_setup(sw_camera *cam, const sw_view *view, const size_t dims[3],
-                const double spacing[3], sw_diag *diag)
+sw_view_check(const sw_view *view, sw_diag *diag)
 {
   if (!isfinite(view->azimuth) || !isfinite(view->elevation))
     return sw_diag_set(diag, SW_EINVAL, "view: azimuth and elevation must be finite");
   if (view->elevation < -90.0 || view->elevation > 90.0)
     return sw_diag_set(diag, SW_ERANGE, "view: elevation %g is outside [-90, 90]",
                        view->elevation);
-  if (view->width < 1 || view->height < 1)
-    return sw_diag_set(diag, SW_EINVAL, "view: image size %dx%d must be at least 1x1",
-                       view->width, view->height);
+  if (view->width < 1 || view->height < 1 || view->width > SW_VIEW_MAX_SIDE ||
+      view->height > SW_VIEW_MAX_SIDE)
+    return sw_diag_set(diag, SW_EINVAL, "view: image size %dx%d is outside 1x1 .. %dx%d",
+                       view->width, view->height, SW_VIEW_MAX_SIDE, SW_VIEW_MAX_SIDE);
   if (!(view->zoom > 0.0) || !isfinite(view->zoom))
     return sw_diag_set(diag, SW_EINVAL, "view: zoom %g must be positive", view->zoom);
+  if (view->zoom < SW_VIEW_ZOOM_MIN || view->zoom > SW_VIEW_ZOOM_MAX)
+    return sw_diag_set(diag, SW_ERANGE, "view: zoom %g is outside [%g, %g]", view->zoom,
+                       SW_VIEW_ZOOM_MIN, SW_VIEW_ZOOM_MAX);
+  return 0;
+}
+
+int
+sw_camera_setup(sw_camera *cam, const sw_view *view, const size_t dims[3],
+                const double spacing[3], sw_diag *diag)
+{
+  int err = sw_view_check(view, diag);
+  if (err != 0)
+    return err;
+  for (int a = 0; a < 3; a++)
+    if (dims[a] < 1)
+      return sw_diag_set(diag, SW_EINVAL, "view: volume size %zux%zux%zu has an empty axis",
+                         dims[0], dims[1], dims[2]);
+  sw_diag sd;
+  if ((err = sw_spacing_check(spacing, &sd)) != 0)
+    return sw_diag_set(diag, err, "view: volume %s", sd.msg);
 
   double sa, ca, se, ce;
   sw__sincos_deg(view->azimuth, &sa, &ca);

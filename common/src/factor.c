@@ -4,12 +4,15 @@
 #include <math.h>
 
 
-void
+int
 sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
-               const double spacing[3], double supersample)
+               const double spacing[3], double supersample, sw_diag *diag)
 {
   if (!(supersample >= 1.0))
     supersample = 1.0;
+  if (supersample > SW_FACTOR_MAX_SUPERSAMPLE)
+    return sw_diag_set(diag, SW_ERANGE, "factor: supersample %g is more than %g", supersample,
+                       SW_FACTOR_MAX_SUPERSAMPLE);
   double di[3];
   for (int a = 0; a < 3; a++)
     di[a] = cam->d[a] / spacing[a];
@@ -35,17 +38,23 @@ sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
 
   double span_k = (double)(f->n[2] - 1);
   double smin = fmin(spacing[0], fmin(spacing[1], spacing[2]));
-  int size[2];
+  double size[2];
   for (int a = 0; a < 2; a++) {
     f->scale[a] = supersample * spacing[f->perm[a]] / smin;
     /* i - k*sh over the box; pixel 0 sits one margin pixel before its min. */
     double lo = fmin(0.0, -span_k * f->sh[a]);
     double hi = (double)(f->n[a] - 1) + fmax(0.0, -span_k * f->sh[a]);
     f->org[a] = lo - 1.0 / f->scale[a];
-    size[a] = (int)ceil((hi - lo) * f->scale[a] - SW_FACTOR_SNAP) + 3;
+    size[a] = ceil((hi - lo) * f->scale[a] - SW_FACTOR_SNAP) + 3.0;
   }
-  f->width = size[0];
-  f->height = size[1];
+  /* Checked as doubles, before anything becomes an int (NaN fails too). */
+  if (!(size[0] * size[1] <= SW_FACTOR_MAX_PIXELS))
+    return sw_diag_set(diag, SW_ETOOBIG,
+                       "factor: the view needs a %.0fx%.0f intermediate image, more than %.0f "
+                       "pixels (the volume's size, spacing ratio and supersampling set it)",
+                       size[0], size[1], SW_FACTOR_MAX_PIXELS);
+  f->width = (int)size[0];
+  f->height = (int)size[1];
 
   /* Warp: final-image point -> world ray origin -> render index -> slice 0. */
   for (int row = 0; row < 3; row++) {
@@ -70,6 +79,7 @@ sw_factor_view(sw_factor *f, const sw_camera *cam, const size_t dims[3],
     f->warp[a][0] -= f->warp[a][2];
     f->warp[a][1] -= f->warp[a][2];
   }
+  return 0;
 }
 
 void

@@ -180,7 +180,9 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   if (err)
     return err;
   sw_factor f;
-  sw_factor_view(&f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample);
+  if ((err = sw_factor_view(&f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample,
+                            diag)) != 0)
+    return err;
   if ((err = sw_renderer_prepare_axis(r, f.axis, diag)) != 0)
     return err;
   double step = r->depth == 2 ? f.delta / r->opts.substeps : f.delta;
@@ -272,7 +274,9 @@ sw_renderer_factor(const sw_renderer *r, const sw_view *view, sw_factor *f,
   int err = sw_camera_setup(&cam, view, r->vol->dims, r->vol->spacing, diag);
   if (err)
     return err;
-  sw_factor_view(f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample);
+  if ((err = sw_factor_view(f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample,
+                            diag)) != 0)
+    return err;
   if (place != NULL)
     for (size_t k = 0; k < f->n[2]; k++)
       sw_factor_slice(f, k, &place[k]);

@@ -23,6 +23,17 @@ static inline void
 sw__warp_pixel(const float *inter, int W, int H, int channels, double u, double v,
                float *dst)
 {
+  /* Beyond a pixel outside the image every neighbour is empty, so clamping
+   * there changes nothing; it keeps a huge or NaN coordinate (an extreme
+   * view) from reaching the conversion to long, which it would overflow. */
+  if (!(u >= -2.0))
+    u = -2.0;
+  else if (u > W + 1.0)
+    u = W + 1.0;
+  if (!(v >= -2.0))
+    v = -2.0;
+  else if (v > H + 1.0)
+    v = H + 1.0;
   long iu = (long)u, iv = (long)v;   /* floor, for the range of image coordinates */
   iu -= u < (double)iu;
   iv -= v < (double)iv;

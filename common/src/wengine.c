@@ -510,7 +510,8 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
   if (err)
     return err;
   sw_factor f;
-  sw_factor_view(&f, &cam, w->dims, sp, w->scene.supersample);
+  if ((err = sw_factor_view(&f, &cam, w->dims, sp, w->scene.supersample, diag)) != 0)
+    return err;
   if (f.axis != m->axis)
     return sw_diag_set(diag, SW_EPROTO, "worker: frame %u factored to axis %d, the coordinator said %d",
                        id, f.axis, m->axis);
