@@ -7,6 +7,7 @@
  * offending line in every error.
  */
 #include "sw_tf.h"
+#include "sw_file.h"
 
 #include <errno.h>
 #include <math.h>
@@ -302,14 +303,12 @@ sw_tf_load(sw_tf **out, const char *path, sw_diag *diag)
   if (out == NULL || path == NULL)
     return sw_diag_set(diag, SW_EINVAL, "sw_tf_load: NULL argument");
   *out = NULL;
-  FILE *f = fopen(path, "rb");
-  if (f == NULL) {
-    int e = errno;
-    return sw_diag_set(diag, e == ENOENT ? SW_ENOTFOUND : SW_EIO,
-                       "%s: cannot open: %s", path, strerror(e));
-  }
-  /* Read in growing chunks, so that pipes and special files work too, and
-   * stop one byte past the limit to tell "too large" from "exactly full". */
+  FILE *f;
+  int oerr = sw_file_open_read(&f, path, NULL, diag);
+  if (oerr != 0)
+    return oerr;
+  /* Read in growing chunks, and stop one byte past the limit to tell "too
+   * large" from "exactly full". */
   size_t cap = 4096, len = 0;
   char *buf = malloc(cap);
   int err = 0;
@@ -531,6 +530,19 @@ sw__lerp(double a, double b, double t)
   return r < lo ? lo : r > hi ? hi : r;
 }
 
+/* Where v lies between a < b, in [0, 1].  Any two finite control points
+ * are allowed, so b - a may overflow (-1e308 to 1e308): then the halves,
+ * which cannot, give the same fraction.  In range, the arithmetic is the
+ * plain one, bit for bit. */
+static double
+sw__tf_frac(double v, double a, double b)
+{
+  double span = b - a;
+  if (isinf(span))
+    return (v * 0.5 - a * 0.5) / (b * 0.5 - a * 0.5);
+  return (v - a) / span;
+}
+
 /* A NaN scalar emits and absorbs nothing. */
 void
 sw_tf_eval(const sw_tf *tf, double v, double *alpha, double *color)
@@ -555,7 +567,7 @@ sw_tf_eval(const sw_tf *tf, double v, double *alpha, double *color)
       *alpha = tf->alpha[n - 1];
   } else {
     size_t i = sw__tf_segment(tf, v);
-    double t = (v - tf->value[i]) / (tf->value[i + 1] - tf->value[i]);
+    double t = sw__tf_frac(v, tf->value[i], tf->value[i + 1]);
     if (alpha != NULL)
       *alpha = sw__lerp(tf->alpha[i], tf->alpha[i + 1], t);
     if (color != NULL) {
