@@ -7,6 +7,7 @@
  * the file and the line.
  */
 #include "hosts.h"
+#include "sw_file.h"
 
 #include <arpa/inet.h>
 #include <errno.h>
@@ -290,6 +291,7 @@ sw_hosts_parse(sw_host **out, size_t *n, const char *text, size_t len, const cha
   sw_host *hosts = NULL;
   int *lines = NULL;   /* each host's line, for the duplicate error */
   size_t count = 0, cap = 0;
+  long workers = 0;
   int line = 0, err = 0;
   size_t off = 0;
   while (off < len) {
@@ -330,6 +332,13 @@ sw_hosts_parse(sw_host **out, size_t *n, const char *text, size_t len, const cha
                           "there)", fname, line, h.name, lines[k]);
         goto fail;
       }
+    }
+    workers += h.slots;
+    if (workers > SW_HOSTS_MAX_WORKERS) {
+      err = sw_diag_set(diag, SW_ETOOBIG,
+                        "%s:%d: %ld workers in all with this line's %d, more than the %d a run "
+                        "may have", fname, line, workers, h.slots, SW_HOSTS_MAX_WORKERS);
+      goto fail;
     }
     if (count == SW_HOSTS_MAX_HOSTS) {
       err = sw_diag_set(diag, SW_ETOOBIG, "%s:%d: more than %d hosts", fname, line,
@@ -375,15 +384,11 @@ sw_hosts_load(sw_host **out, size_t *n, const char *path, sw_diag *diag)
 {
   *out = NULL;
   *n = 0;
-  FILE *f = fopen(path, "rb");
-  if (f == NULL)
-    return sw_diag_set(diag, errno == ENOENT ? SW_ENOTFOUND : SW_EIO, "%s: %s", path,
-                       strerror(errno));
-  struct stat st;
-  if (fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode)) {
-    fclose(f);
-    return sw_diag_set(diag, SW_EIO, "%s: is a directory", path);
-  }
+  FILE *f;
+  /* Regular files only: a FIFO would hang the coordinator before any worker. */
+  int oerr = sw_file_open_read(&f, path, "hosts file", diag);
+  if (oerr != 0)
+    return oerr;
   /* Read one byte past the limit to tell "at the limit" from "over it". */
   char *buf = malloc(SW_HOSTS_MAX_FILE + 1);
   if (buf == NULL) {

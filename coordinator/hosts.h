@@ -12,7 +12,8 @@
  * in them (no shell metacharacters, no "user@host": say user=NAME).  Slots
  * run 1..SW_HOSTS_MAX_SLOTS; a key may be given once per line.  A host may
  * be listed only once (a repeat is an error naming the earlier line: give
- * it more slots instead).  Errors read "FILE:LINE: what is wrong" (SW_EPARSE).
+ * it more slots instead), and the slots of the whole file add up to at most
+ * SW_HOSTS_MAX_WORKERS (an error naming the line that passes it).  Errors read "FILE:LINE: what is wrong" (SW_EPARSE).
  * Nothing here depends on the rest of the coordinator, so tests/test_hosts.c
  * compiles hosts.c in directly.
  */
@@ -21,12 +22,18 @@
 
 #include <stddef.h>
 
+#include "sw_cengine.h"
 #include "sw_error.h"
 
 #define SW_HOSTS_MAX_FILE (1u << 20)   /* bytes of a hosts file */
 #define SW_HOSTS_MAX_LINE 1024         /* bytes of one line, without its end */
-#define SW_HOSTS_MAX_HOSTS 4096        /* lines naming a host */
 #define SW_HOSTS_MAX_SLOTS 256         /* workers on one host */
+/* Workers in the whole file: the cluster engine's limit, as for --workers.
+ * Each is an ssh process and a connection, so the file may not ask for
+ * more than the coordinator can use. */
+#define SW_HOSTS_MAX_WORKERS SW_CENGINE_MAX_WORKERS
+/* Lines naming a host: each has a slot at least. */
+#define SW_HOSTS_MAX_HOSTS SW_HOSTS_MAX_WORKERS
 
 typedef struct sw_host {
   char name[256];   /* host name or address; an IPv6 address without its brackets */

@@ -59,7 +59,7 @@ test_forms(void **state)
                         "beta slots=2\n"
                         "gamma:4\n"
                         "delta user=viz\n"
-                        "eps user=a.b-c_d slots=256\n"
+                        "eps user=a.b-c_d slots=200\n"
                         "zeta slots=3 user=x\n"
                         "10.0.0.7\n"
                         "10.0.0.8:2 user=root\n"
@@ -70,7 +70,7 @@ test_forms(void **state)
   assert_int_equal(n, 11);
   const struct { const char *name, *user; int slots; } want[] = {
     { "alpha", "", 1 },    { "beta", "", 2 },        { "gamma", "", 4 },
-    { "delta", "viz", 1 }, { "eps", "a.b-c_d", 256 }, { "zeta", "x", 3 },
+    { "delta", "viz", 1 }, { "eps", "a.b-c_d", 200 }, { "zeta", "x", 3 },
     { "10.0.0.7", "", 1 }, { "10.0.0.8", "root", 2 }, { "::1", "", 1 },
     { "fe80::1%eth0", "", 3 }, { "lab_ws-9.cs.example.edu", "", 1 },
   };
@@ -247,8 +247,29 @@ test_limits(void **state)
   for (int i = 0; i <= SW_HOSTS_MAX_HOSTS; i++)
     off += (size_t)snprintf(many + off, cap - off, "h%d\n", i);
   assert_int_equal(sw_hosts_parse(&h, &count, many, off, "many", &d), SW_ETOOBIG);
-  assert_non_null(strstr(d.msg, "many:4097: more than 4096 hosts"));
+  assert_non_null(strstr(d.msg, "many:257: 257 workers in all"));
   free(many);
+
+  /* Too many workers: the line where the total passes 256 is named (ten
+   * lines of 64 launched 640 ssh processes before). */
+  char ten[256];
+  off = 0;
+  for (int i = 0; i < 10; i++)
+    off += (size_t)snprintf(ten + off, sizeof ten - off, "h%d:64\n", i);
+  assert_int_equal(sw_hosts_parse(&h, &count, ten, off, "ten", &d), SW_ETOOBIG);
+  assert_null(h);
+  assert_non_null(strstr(d.msg, "ten:5: 320 workers in all"));
+  assert_non_null(strstr(d.msg, "256"));
+  /* Exactly 256 in all is a run's full size. */
+  h = parse_ok("a:256\n", &count);
+  assert_int_equal(h[0].slots, 256);
+  sw_hosts_free(h);
+  h = parse_ok("# full\na:200\nb slots=55\nc\n", &count);
+  assert_int_equal(count, 3);
+  sw_hosts_free(h);
+  const char *over = "a:200\nb slots=55\nc\nd\n";
+  assert_int_equal(sw_hosts_parse(&h, &count, over, strlen(over), "h.txt", &d), SW_ETOOBIG);
+  assert_non_null(strstr(d.msg, "h.txt:4: 257 workers in all"));
 }
 
 static void
