@@ -1,5 +1,6 @@
 /* cli.c: argument parsing helpers. */
 #include "cli.h"
+#include "sw_camera.h"
 
 #include <errno.h>
 #include <math.h>
@@ -23,6 +24,23 @@ sw_cli_double(const char *cmd, const char *opt, const char *s, double *out)
   if (end == s || *end != '\0' || errno == ERANGE || !isfinite(v))
     return sw__bad(cmd, opt, "expected a finite number", s);
   *out = v;
+  return 0;
+}
+
+int
+sw_cli_zoom(const char *cmd, const char *opt, const char *s, double *out)
+{
+  double z;
+  if (sw_cli_double(cmd, opt, s, &z))
+    return -1;
+  /* sw_view_check's bounds, said as a usage error before anything loads. */
+  if (!(z >= SW_VIEW_ZOOM_MIN && z <= SW_VIEW_ZOOM_MAX)) {
+    char what[96];
+    snprintf(what, sizeof what, "expected a zoom in [%g, %g]", SW_VIEW_ZOOM_MIN,
+             SW_VIEW_ZOOM_MAX);
+    return sw__bad(cmd, opt, what, s);
+  }
+  *out = z;
   return 0;
 }
 
@@ -82,8 +100,11 @@ int
 sw_cli_size2(const char *cmd, const char *opt, const char *s, int *w, int *h)
 {
   unsigned long long v[2];
-  if (sw__parse_xlist(s, 2, 32768, v) != 0)
-    return sw__bad(cmd, opt, "expected WxH with 1 <= W, H <= 32768", s);
+  if (sw__parse_xlist(s, 2, SW_VIEW_MAX_SIDE, v) != 0) {
+    char what[96];
+    snprintf(what, sizeof what, "expected WxH with 1 <= W, H <= %d", SW_VIEW_MAX_SIDE);
+    return sw__bad(cmd, opt, what, s);
+  }
   *w = (int)v[0];
   *h = (int)v[1];
   return 0;
@@ -108,7 +129,9 @@ sw_cli_spacing3(const char *cmd, const char *opt, const char *s, double sp[3])
     char *end;
     errno = 0;
     sp[a] = strtod(p, &end);
-    if (end == p || errno == ERANGE || !isfinite(sp[a]) || !(sp[a] > 0))
+    /* An underflow (ERANGE with a subnormal or 0) is left to
+     * sw_spacing_check below, which says what is wrong with it. */
+    if (end == p || !isfinite(sp[a]) || !(sp[a] > 0))
       return sw__bad(cmd, opt, "expected SX,SY,SZ, three positive numbers", s);
     p = end;
     if (a < 2) {
@@ -119,6 +142,12 @@ sw_cli_spacing3(const char *cmd, const char *opt, const char *s, double sp[3])
   }
   if (*p != '\0')
     return sw__bad(cmd, opt, "expected SX,SY,SZ, three positive numbers", s);
+  /* The same bounds as every reader's (sw_spacing_check). */
+  sw_diag d;
+  if (sw_spacing_check(sp, &d) != 0) {
+    fprintf(stderr, "coordinator %s: %s: %s\n", cmd, opt, d.msg);
+    return -1;
+  }
   return 0;
 }
 

@@ -14,6 +14,8 @@
 enum { SW_EXIT_OK = 0, SW_EXIT_FAIL = 1, SW_EXIT_USAGE = 2 };
 
 int sw_cli_double(const char *cmd, const char *opt, const char *s, double *out);
+/* A zoom in [SW_VIEW_ZOOM_MIN, SW_VIEW_ZOOM_MAX] (sw_camera.h). */
+int sw_cli_zoom(const char *cmd, const char *opt, const char *s, double *out);
 int sw_cli_int(const char *cmd, const char *opt, const char *s, long lo, long hi, long *out);
 int sw_cli_u64(const char *cmd, const char *opt, const char *s, uint64_t *out);
 /* "WxH" */

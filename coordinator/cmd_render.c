@@ -38,7 +38,7 @@ static const char sw__render_help[] =
   "  --azimuth DEG      default 0\n"
   "  --elevation DEG    in [-90, 90], default 0\n"
   "  --size WxH         image size in pixels, default 256x256\n"
-  "  --zoom Z           > 0, default 1 (the whole volume in view)\n"
+  "  --zoom Z           0.001 .. 1000, default 1 (the whole volume in view)\n"
   "  --shade            headlight shading (SCENE.md)\n"
   "  --orbit N          N views, azimuth stepping by 360/N from --azimuth;\n"
   "                     writes OUT_000.png, OUT_001.png, ...\n"
@@ -161,11 +161,7 @@ sw__parse(int argc, char **argv, sw__render_args *a)
       if (sw_cli_size2(cmd, "--size", arg, &a->view.width, &a->view.height)) return -1;
       break;
     case OPT_ZOOM:
-      if (sw_cli_double(cmd, "--zoom", arg, &a->view.zoom)) return -1;
-      if (!(a->view.zoom > 0)) {
-        fprintf(stderr, "coordinator render: --zoom: must be positive, got '%s'\n", arg);
-        return -1;
-      }
+      if (sw_cli_zoom(cmd, "--zoom", arg, &a->view.zoom)) return -1;
       break;
     case OPT_SHADE: a->shade = 1; break;
     case OPT_RENDERER:
@@ -211,12 +207,12 @@ sw__parse(int argc, char **argv, sw__render_args *a)
       }
       break;
     case OPT_BITS:
-      if (sw_cli_int(cmd, "--bits", arg, 8, 16, &l) || (l != 8 && l != 16)) {
-        if (l != 8 && l != 16)
-          fprintf(stderr, "coordinator render: --bits: expected 8 or 16, got '%s'\n", arg);
+      /* One message for every bad value (sw_cli_int would add its own). */
+      if (strcmp(arg, "8") != 0 && strcmp(arg, "16") != 0) {
+        fprintf(stderr, "coordinator render: --bits: expected 8 or 16, got '%s'\n", arg);
         return -1;
       }
-      a->bits = (int)l;
+      a->bits = arg[0] == '8' ? 8 : 16;
       break;
     case OPT_COMPARE: a->compare = 1; break;
     case OPT_JSON: a->json = 1; break;
