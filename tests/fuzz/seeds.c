@@ -212,6 +212,45 @@ main(void)
   compress2(file + hn, &dn, vox, 12, 6);
   put("fuzz_mhd", "zlib.mha", file, (size_t)hn + dn);
 
+  /* Issue 9's hostile inputs (tests/hostile has them as files too): spacings
+   * the factorization cannot use, a CompressedDataSize that disagrees with
+   * the data, value spans that overflow, more workers than a run may have. */
+  static const char *const sp_nrrd[] = {
+    "spacings: 1e-320 1 1\n", "spacings: 1e-30 1 1e30\n", "spacings: 1 1 101\n",
+    "space directions: (1e-30,0,0) (0,1,0) (0,0,1e30)\n",
+  };
+  for (size_t i = 0; i < sizeof sp_nrrd / sizeof sp_nrrd[0]; i++) {
+    char name[32];
+    hn = snprintf(hdr, sizeof hdr, "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 3 2\n%s"
+                  "encoding: raw\n\n", sp_nrrd[i]);
+    memcpy(file, hdr, (size_t)hn);
+    memcpy(file + hn, vox, sizeof vox);
+    snprintf(name, sizeof name, "hostile-spacing-%zu.nrrd", i);
+    put("fuzz_nrrd", name, file, (size_t)hn + sizeof vox);
+  }
+  hn = snprintf(hdr, sizeof hdr,
+                "ObjectType = Image\nNDims = 3\nDimSize = 2 3 2\nElementType = MET_UCHAR\n"
+                "ElementSpacing = 1e-320 1 1e30\nElementDataFile = LOCAL\n");
+  memcpy(file, hdr, (size_t)hn);
+  memcpy(file + hn, vox, sizeof vox);
+  put("fuzz_mhd", "hostile-spacing.mha", file, (size_t)hn + sizeof vox);
+  hn = snprintf(hdr, sizeof hdr,
+                "ObjectType = Image\nNDims = 3\nDimSize = 2 3 2\nElementType = MET_UCHAR\n"
+                "CompressedData = True\nCompressedDataSize = 999\nElementDataFile = LOCAL\n");
+  memcpy(file, hdr, (size_t)hn);
+  dn = sizeof file - (uLongf)hn;
+  compress2(file + hn, &dn, vox, 12, 6);
+  put("fuzz_mhd", "hostile-csize.mha", file, (size_t)hn + dn);
+  const char *tf308 = "-1e308 0 0\n1e308 1 1\n";
+  put("fuzz_tf", "hostile-1e308.tf", tf308, strlen(tf308));
+  const char *tfmax = "-1.7976931348623157e308 0 0 0 0\n1.7976931348623157e308 1 1 1 1\n";
+  put("fuzz_tf", "hostile-max.tf", tfmax, strlen(tfmax));
+  char hosts[256];
+  size_t hl = 0;
+  for (int i = 0; i < 10; i++)
+    hl += (size_t)snprintf(hosts + hl, sizeof hosts - hl, "h%d:64\n", i);
+  put("fuzz_hosts", "hostile-640-workers", hosts, hl);
+
   sw_msgbuf_free(&b);
   sw_msgbuf_free(&all);
   sw_renderer_free(r);
