@@ -232,7 +232,7 @@ pfm_finite(const char *path, float *max, char *why, size_t cap)
   /* sw_image_read_pfm refuses non-finite pixels itself (SW_ERANGE). */
   int err = sw_image_read_pfm(&img, path, &d);
   if (err != 0) {
-    snprintf(why, cap, "%s", d.msg);
+    snprintf(why, cap, "%.400s", d.msg);
     return 0;
   }
   size_t n = (size_t)img->width * (size_t)img->height * (size_t)img->channels;
