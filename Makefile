@@ -4,7 +4,8 @@
 #   make test       all cmocka tests
 #   make check-asan the same tests under AddressSanitizer + UBSan
 #   make demo       install what is missing, build, render the demo scene
-#   make deps       install libuv, zlib, libsodium, cmocka and gnuplot (Debian packages) if missing
+#   make deps       install libuv, zlib, libsodium, cmocka and gnuplot (Debian packages) if missing,
+#                   and as root the lab test bed's openssh-server and iproute2
 #   make CC=clang   the same with clang
 #   make bench-volpack  bin/coordinator with VolPack (bench --with-volpack), VolPack alignment test
 
@@ -21,6 +22,11 @@ DEB_PKGS   = libuv1-dev zlib1g-dev libsodium-dev libcmocka-dev pkg-config
 # (without it the plot is an SVG of our own).
 DEB_TOOLS  = gnuplot-nox
 TOOLS      = gnuplot
+# The lab test bed (scripts/lab, tests/lab.sh): an sshd per workstation, ip
+# and tc for the namespaces and links.  It runs as root only, so `make deps`
+# installs these only when run as root.
+DEB_LAB    = openssh-server iproute2
+LAB_TOOLS  = /usr/sbin/sshd /usr/bin/ssh /usr/sbin/ip /usr/sbin/tc
 
 PKG_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(DEPS_PKGS) 2>/dev/null)
 PKG_LIBS   := $(shell $(PKG_CONFIG) --libs $(DEPS_PKGS) 2>/dev/null)
@@ -105,10 +111,13 @@ tests-build: $(TEST_BIN) $(BINDIR)/coordinator $(BINDIR)/worker
 
 # Runs every test binary; tests/run.sh prints each suite and a total line.
 # The fuzz smoke run comes first so that the test summary is the last line.
+# The lab test (tests/lab.sh, after the binaries) counts in that line too; it
+# skips itself where the machine does not allow it (not root, ...).
 FUZZ_SMOKE ?= 1
+LAB_TEST   ?= tests/lab.sh
 test: tests-build
 	@if [ "$(FUZZ_SMOKE)" = 1 ]; then $(MAKE) --no-print-directory fuzz-smoke; fi
-	SW_BIN=$(BINDIR) ./tests/run.sh $(TEST_BIN)
+	SW_BIN=$(BINDIR) ./tests/run.sh $(TEST_BIN) $(LAB_TEST)
 
 # check-asan builds in build/asan, or build/asan-NAME for another compiler
 # (make CC=clang check-asan: build/asan-clang), or in BUILD when it is given
@@ -117,7 +126,7 @@ ASAN_BUILD ?= $(if $(filter command line,$(origin BUILD)),$(BUILD),build/asan$(i
 check-asan:
 	$(MAKE) BUILD=$(ASAN_BUILD) CC=$(CC) \
 	  CFLAGS="-O1 -g -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" \
-	  LDFLAGS="-fsanitize=address,undefined" FUZZ_SMOKE=0 test
+	  LDFLAGS="-fsanitize=address,undefined" FUZZ_SMOKE=0 LAB_TEST= test
 
 deps:
 	@missing=""; \
@@ -126,10 +135,14 @@ deps:
 	  $(PKG_CONFIG) --exists $$p 2>/dev/null || missing="$$missing $$p"; \
 	done; \
 	for t in $(TOOLS); do command -v $$t >/dev/null 2>&1 || missing="$$missing $$t"; done; \
+	lab=""; \
+	if [ "$$(id -u)" = 0 ]; then \
+	  for t in $(LAB_TOOLS); do [ -x $$t ] || { missing="$$missing $$t"; lab="$(DEB_LAB)"; }; done; \
+	fi; \
 	if [ -z "$$missing" ]; then echo "deps: libuv, zlib, libsodium, cmocka and gnuplot are installed"; \
 	elif [ "$$(id -u)" = 0 ]; then \
 	  echo "deps: installing$$missing"; \
-	  apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $(DEB_PKGS) $(DEB_TOOLS); \
+	  apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y $(DEB_PKGS) $(DEB_TOOLS) $$lab; \
 	else \
 	  echo "deps: missing$$missing; run: sudo apt-get install -y $(DEB_PKGS) $(DEB_TOOLS)"; exit 1; \
 	fi
