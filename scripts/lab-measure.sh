@@ -1,0 +1,211 @@
+#!/usr/bin/env bash
+# scripts/lab-measure.sh: issue 11's measurements on the lab test bed
+# (scripts/lab), not part of `make test`.  Root only; a few minutes.  It
+# builds its own lab (3 workstations, SWLAB_PREFIX swlm on 10.77.2.0/24) and
+# removes it at the end, and prints one JSON object per line per measurement:
+#
+#   link      the shaped rate as measured (scripts/lab probe), each way
+#   login     one `ssh labI true` (the part of joining that is ssh's and the login shell's)
+#   scene     cthead ct-bone 256x256 and bonsai ct-skin shaded 1024x1024 at 1 Gbit/s and
+#             100 Mbit/s on 1-3 workstations: join, frame times, bytes per frame
+#             (first frame and the rest), drops (summary and per frame), frames by the
+#             coordinator alone, identical frames
+#   method    weighted, m3, m4 with CPU quotas 100/25 and 100/50/25 (cthead, 1 Gbit/s):
+#             median frame, imbalance, each worker's share of the scanlines
+#   quota     a quota change mid-run (lab1 100% -> 25%, weighted): frames until the
+#             shares are within 10% of the new speeds
+#   fault     link cut (partition) and SIGKILL of lab1's worker mid-run, 3 workstations:
+#             time from the fault to the drop, slow frames, frames right, whether the
+#             cut-off worker is still alive after 5 s
+#
+# VIEWS_CTHEAD (24), VIEWS_BONSAI (12), DATA (${SHEARWARP_DATA:-../shared/data}),
+# SW_BIN (bin), OUT (build/lab-measure: each run's JSON and stderr).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+[ "$(id -u)" = 0 ] || { echo "lab-measure: needs root (scripts/lab)" >&2; exit 1; }
+export SWLAB_PREFIX=swlm SWLAB_NET=10.77.2 SWLAB_STATE=/run/swlm
+lab=scripts/lab
+bin=${SW_BIN:-bin}
+data=${DATA:-${SHEARWARP_DATA:-../shared/data}}
+out=${OUT:-build/lab-measure}
+vc=${VIEWS_CTHEAD:-24}
+vb=${VIEWS_BONSAI:-12}
+py=/usr/bin/python3
+[ -x "$py" ] || py=python3
+for f in "$data/cthead.nhdr" "$data/bonsai.nhdr" "$bin/coordinator" "$bin/worker"; do
+  [ -e "$f" ] || { echo "lab-measure: no $f" >&2; exit 1; }
+done
+mkdir -p "$out"
+$lab down > /dev/null 2>&1 || true
+trap '$lab down > /dev/null 2>&1 || true' EXIT
+$lab up --hosts 3 --rate 1gbit > "$out/up.log"
+for n in 1 2 3; do
+  : > "$out/hosts$n"
+  for ((i = 0; i < n; i++)); do echo "lab$i" >> "$out/hosts$n"; done
+done
+
+CTHEAD=(--volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views "$vc")
+LONG=(--volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 600)
+BONSAI=(--volume "$data/bonsai.nhdr" --tf ct-skin --shade --size 1024x1024 --views "$vb")
+COMMON=(--threads 1 --no-reference --json --quiet)
+
+rate_all() { local i; for i in 0 1 2; do $lab set "lab$i" --rate "$1" > /dev/null; done; }
+cpu_all() { local i=0 p; for p in "$@"; do $lab set "lab$i" --cpu "$p" > /dev/null; i=$((i + 1)); done; }
+
+# Runs a bench on the lab: name, hosts count, then bench arguments.  The
+# coordinator's stderr lines get a wall-clock stamp.
+bench() {
+  local name=$1 n=$2
+  shift 2
+  { $lab run -- "$bin/coordinator" bench "$@" "${COMMON[@]}" --hosts "$out/hosts$n" 2>&1 1>&3 3>&- |
+      while IFS= read -r l; do echo "$(date +%s.%N) $l"; done > "$out/$name.err"; } 3> "$out/$name.jsonl" || true
+}
+
+# One JSON line from a run: kind, name, extra JSON fields, [fault time].
+emit() {
+  "$py" - "$out/$2.jsonl" "$out/$2.err" "$1" "$3" "${4:-}" <<'PY'
+import json, sys, statistics as st
+path, errp, kind, extra, tfault = sys.argv[1:6]
+objs = []
+for l in open(path):
+    try: objs.append(json.loads(l))
+    except ValueError: pass
+fr = [o for o in objs if o.get("type") == "frame"]
+su = ([o for o in objs if o.get("type") == "summary"] or [{}])[0]
+r = {"type": kind}
+r.update(json.loads(extra))
+r.update({k: su.get(k) for k in ("workers", "join_ms", "ms_min", "ms_median", "ms_max",
+          "serial_ms_median", "ratio_median", "imbalance_median", "bytes_to_first",
+          "bytes_to_median", "bytes_from_mean", "dropped", "serial_fallback_frames",
+          "identical_frames")})
+r["frames"] = len(fr)
+r["drops_in_frames"] = sum(f.get("dropped", 0) for f in fr)
+if kind == "method" and fr:
+    names = sorted({w["name"] for f in fr for w in f["workers"]})
+    share = {n: [] for n in names}
+    for f in fr:
+        tot = sum(w["rows"] for w in f["workers"]) or 1
+        for w in f["workers"]:
+            share[w["name"]].append(w["rows"] / tot)
+    r["row_share_median"] = {n: round(st.median(v), 3) for n, v in share.items() if v}
+if tfault:
+    t0 = float(tfault)
+    drops = []
+    for l in open(errp):
+        ts, _, msg = l.partition(" ")
+        if ("dropping worker" in msg or "lost" in msg) and float(ts) >= t0:
+            drops.append((round((float(ts) - t0) * 1000), msg.strip()[:160]))
+    r["drop_after_fault_ms"] = drops[0][0] if drops else None
+    r["drop_reason"] = drops[0][1] if drops else None
+    med = su.get("ms_median") or 0
+    r["slow_frames"] = sum(1 for f in fr if med and f["ms"] > 3 * med)
+print(json.dumps(r))
+PY
+}
+
+# ---- the links and the logins ----
+for rate in 1gbit 100mbit; do
+  rate_all "$rate"
+  $lab probe lab0 10 | "$py" -c "import json,sys; r=json.load(sys.stdin); r.update(type='link', rate='$rate'); print(json.dumps(r))"
+done
+rate_all 1gbit
+for i in 0 1 2; do
+  t0=$(date +%s%N); "$SWLAB_STATE/ssh" "lab$i" true; t1=$(date +%s%N)
+  echo "{\"type\":\"login\",\"host\":\"lab$i\",\"ms\":$(( (t1 - t0) / 1000000 ))}"
+done
+
+# ---- scenes: 1-3 workstations at 1 Gbit/s and 100 Mbit/s ----
+for rate in 1gbit 100mbit; do
+  rate_all "$rate"
+  for n in 1 2 3; do
+    bench "cthead-$rate-$n" "$n" "${CTHEAD[@]}"
+    emit scene "cthead-$rate-$n" "{\"scene\":\"cthead ct-bone 256x256\",\"rate\":\"$rate\",\"hosts\":$n}"
+    bench "bonsai-$rate-$n" "$n" "${BONSAI[@]}"
+    emit scene "bonsai-$rate-$n" "{\"scene\":\"bonsai ct-skin shaded 1024x1024\",\"rate\":\"$rate\",\"hosts\":$n}"
+  done
+done
+rate_all 1gbit
+
+# ---- weighted against m3 and m4 under CPU quotas ----
+for q in 100,25 100,50,25; do
+  IFS=, read -r -a qs <<< "$q"
+  cpu_all "${qs[@]}"
+  for m in weighted m3 m4; do
+    bench "method-$m-${q//,/-}" "${#qs[@]}" "${CTHEAD[@]}" --partition "$m"
+    emit method "method-$m-${q//,/-}" "{\"partition\":\"$m\",\"cpu\":\"$q\",\"hosts\":${#qs[@]}}"
+  done
+done
+cpu_all 100 100 100
+
+# ---- a quota change mid-run ----
+wait_worker() {   # namespace index: waits until a worker runs there
+  local t
+  for ((t = 0; t < 300; t++)); do
+    ip netns pids "swlm$1" 2>/dev/null | paste -sd, | xargs -r ps -o comm= -p 2>/dev/null | grep -qx worker && return 0
+    sleep 0.1
+  done
+  return 1
+}
+worker_pid() {
+  local p
+  for p in $(ip netns pids "swlm$1" 2>/dev/null); do
+    [ "$(ps -o comm= -p "$p" 2>/dev/null)" = worker ] && { echo "$p"; return 0; }
+  done
+  return 1
+}
+bench quota 2 --volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 400 &
+b=$!
+wait_worker 1 || true; sleep 4
+$lab set lab1 --cpu 25 > /dev/null
+wait "$b" || true
+cpu_all 100 100 100
+"$py" - "$out/quota.jsonl" <<'PY'
+import json, sys, statistics as st
+fr = [o for o in map(json.loads, open(sys.argv[1])) if o.get("type") == "frame"]
+def speed(f, name):
+    w = [w for w in f["workers"] if w["name"] == name and w["render_ms"] > 0]
+    return w[0]["cost"] / w[0]["render_ms"] if w else None
+def share(f, name):
+    tot = sum(w["cost"] for w in f["workers"]) or 1
+    return sum(w["cost"] for w in f["workers"] if w["name"] == name) / tot
+r = {"type": "quota", "change": "lab1 100% -> 25% mid-run", "frames": len(fr)}
+s1 = [speed(f, "lab1#0") for f in fr]
+base = st.median([s for s in s1[:30] if s]) if any(s1[:30]) else None
+k0 = next((i for i, s in enumerate(s1) if base and s and s < 0.6 * base and i >= 5), None)
+r["change_frame"] = k0
+if k0 is not None and k0 + 20 < len(fr):
+    later = fr[k0 + 10:]
+    v0 = st.median([speed(f, "lab0#0") for f in later if speed(f, "lab0#0")])
+    v1 = st.median([speed(f, "lab1#0") for f in later if speed(f, "lab1#0")])
+    target = v1 / (v0 + v1)
+    r["speed_ratio_after"] = round(v1 / v0, 3)
+    r["target_share_lab1"] = round(target, 3)
+    r["share_lab1_before"] = round(st.median([share(f, "lab1#0") for f in fr[:k0]]), 3)
+    r["share_lab1_after"] = round(st.median([share(f, "lab1#0") for f in later]), 3)
+    k = next((i for i in range(k0, len(fr)) if abs(share(fr[i], "lab1#0") - target) <= 0.1 * target), None)
+    r["frames_until_within_10pct"] = None if k is None else k - k0
+    r["ms_median_before"] = st.median(f["ms"] for f in fr[:k0])
+    r["ms_median_after"] = st.median(f["ms"] for f in later)
+r["dropped"] = sum(f["dropped"] for f in fr)
+print(json.dumps(r))
+PY
+
+# ---- faults: a link cut and a SIGKILL, 3 workstations ----
+bench partition 3 "${LONG[@]}" &
+b=$!
+wait_worker 1 || true; sleep 4
+t=$(date +%s.%N)
+$lab set lab1 --link down > /dev/null
+sleep 5
+alive=false; worker_pid 1 > /dev/null && alive=true
+$lab set lab1 --link up > /dev/null
+wait "$b" || true
+emit fault partition "{\"fault\":\"ip link set DEV down on lab1 for 5 s\",\"worker_alive_after_5s\":$alive}" "$t"
+
+bench kill 3 "${LONG[@]}" &
+b=$!
+wait_worker 1 || true; sleep 4
+t=$(date +%s.%N)
+kill -KILL "$(worker_pid 1)" 2>/dev/null || true
+wait "$b" || true
+emit fault kill "{\"fault\":\"SIGKILL of lab1's worker\"}" "$t"
