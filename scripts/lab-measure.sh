@@ -8,7 +8,8 @@
 #   login     one `ssh labI true` (the part of joining that is ssh's and the login shell's)
 #   scene     cthead ct-bone 256x256 and bonsai ct-skin shaded 1024x1024 at 1 Gbit/s and
 #             100 Mbit/s on 1-3 workstations: join, frame times, bytes per frame
-#             (first frame and the rest), drops (summary and per frame), frames by the
+#             (first frame and the rest), drops (summary, per frame, and as logged on
+#             stderr, which counts the warm-up frame's), frames by the
 #             coordinator alone, identical frames
 #   method    weighted, m3, m4 with CPU quotas 100/25 and 100/50/25 (cthead, 1 Gbit/s):
 #             median frame, imbalance, each worker's share of the scanlines
@@ -80,6 +81,11 @@ r.update({k: su.get(k) for k in ("workers", "join_ms", "ms_min", "ms_median", "m
           "identical_frames")})
 r["frames"] = len(fr)
 r["drops_in_frames"] = sum(f.get("dropped", 0) for f in fr)
+# The summary does not count drops in the warm-up frame; the coordinator's stderr does.
+try:
+    r["drops_logged"] = sum(1 for l in open(errp) if "dropping worker" in l)
+except OSError:
+    r["drops_logged"] = None
 if kind == "method" and fr:
     names = sorted({w["name"] for f in fr for w in f["workers"]})
     share = {n: [] for n in names}
@@ -155,7 +161,7 @@ worker_pid() {
 }
 bench quota 2 --volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 400 &
 b=$!
-wait_worker 1 || true; sleep 4
+wait_worker 1 || true; sleep 8   # past the join (ssh logins) and the warm-up frame
 $lab set lab1 --cpu 25 > /dev/null
 wait "$b" || true
 cpu_all 100 100 100
@@ -193,7 +199,7 @@ PY
 # ---- faults: a link cut and a SIGKILL, 3 workstations ----
 bench partition 3 "${LONG[@]}" &
 b=$!
-wait_worker 1 || true; sleep 4
+wait_worker 1 || true; sleep 8   # past the join (ssh logins) and the warm-up frame
 t=$(date +%s.%N)
 $lab set lab1 --link down > /dev/null
 sleep 5
@@ -204,7 +210,7 @@ emit fault partition "{\"fault\":\"ip link set DEV down on lab1 for 5 s\",\"work
 
 bench kill 3 "${LONG[@]}" &
 b=$!
-wait_worker 1 || true; sleep 4
+wait_worker 1 || true; sleep 8   # past the join (ssh logins) and the warm-up frame
 t=$(date +%s.%N)
 kill -KILL "$(worker_pid 1)" 2>/dev/null || true
 wait "$b" || true
