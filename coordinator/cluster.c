@@ -1537,7 +1537,7 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
     }
     cl->fs.nworkers++;
     /* Its first frame was planned on the calibration; its strips' timings
-     * replace that as they are (sw_speed_update takes a first measurement
+     * replace that as they are (sw_partition_speed_update takes a first measurement
      * when the speed is 0).  m4 does not measure speeds: keep it. */
     if (c->frames == 0 && cl->o.method != SW_PARTITION_M4) {
       c->first_speed = sw_cengine_speed(cl->ce, c->id);

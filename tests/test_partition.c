@@ -10,6 +10,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include "m4_paper.h"
 #include "sw_test.h"
 
 #include <math.h>
@@ -21,6 +22,7 @@
 #include "sw_classify.h"
 #include "sw_composite.h"
 #include "sw_factor.h"
+#include "sw_bswap.h"
 #include "sw_partition.h"
 #include "sw_tf.h"
 #include "sw_volume.h"
@@ -418,14 +420,14 @@ test_strip_partitions(void **state)
       for (int w = 0; w < p; w++)
         speed[w] = 1.0 + w % 3;
       assert_int_equal(sw_partition_equal(s, p, H), 0);
-      assert_int_equal(sw_strips_check(s, p, H), 0);
+      assert_int_equal(sw_partition_strips_check(s, p, H), 0);
       for (int w = 0; w < p; w++)
         assert_true(abs((s[w].v1 - s[w].v0) - H / p) <= 1);
       assert_int_equal(sw_partition_weighted(s, p, area, H, NULL), 0);   /* m4 */
-      assert_int_equal(sw_strips_check(s, p, H), 0);
+      assert_int_equal(sw_partition_strips_check(s, p, H), 0);
       assert_int_equal(sw_partition_weighted(s, p, cost, H, speed), 0);
-      assert_int_equal(sw_strips_check(s, p, H), 0);
-      assert_int_equal(sw_strips_cover_once(s, (size_t)p, H), 0);
+      assert_int_equal(sw_partition_strips_check(s, p, H), 0);
+      assert_int_equal(sw_partition_strips_cover_once(s, (size_t)p, H), 0);
       if (p == 1)
         assert_true(s[0].v0 == 0 && s[0].v1 == H);
       /* Each boundary is the nearest prefix: a share is off by at most one
@@ -446,7 +448,7 @@ test_strip_partitions(void **state)
         for (int w = 0; w < p; w++)
           sp[w] = w == z ? 0.0 : speed[w];
         assert_int_equal(sw_partition_weighted(s, p, cost, H, sp), 0);
-        assert_int_equal(sw_strips_check(s, p, H), 0);
+        assert_int_equal(sw_partition_strips_check(s, p, H), 0);
         assert_int_equal(s[z].v0, s[z].v1);
       }
       /* Deterministic. */
@@ -480,16 +482,16 @@ test_weighted_edge_cases(void **state)
   double margin[10] = { 0, 0, 0, 4, 4, 4, 4, 0, 0, 0 };
   assert_int_equal(sw_partition_weighted(s, 2, margin, 10, NULL), 0);
   assert_int_equal(s[0].v1, 5);
-  assert_int_equal(sw_strips_check(s, 2, 10), 0);
+  assert_int_equal(sw_partition_strips_check(s, 2, 10), 0);
   /* More workers than scanlines: some strips are empty, still a partition. */
   double three[3] = { 1, 1, 1 };
   assert_int_equal(sw_partition_weighted(s, 8, three, 3, NULL), 0);
-  assert_int_equal(sw_strips_check(s, 8, 3), 0);
+  assert_int_equal(sw_partition_strips_check(s, 8, 3), 0);
   assert_int_equal(sw_partition_equal(s, 8, 3), 0);
-  assert_int_equal(sw_strips_check(s, 8, 3), 0);
+  assert_int_equal(sw_partition_strips_check(s, 8, 3), 0);
   /* A height of 0. */
   assert_int_equal(sw_partition_weighted(s, 3, NULL, 0, NULL), 0);
-  assert_int_equal(sw_strips_check(s, 3, 0), 0);
+  assert_int_equal(sw_partition_strips_check(s, 3, 0), 0);
   /* Bad arguments. */
   double bad[3] = { 1, -1, 1 }, nan3[3] = { 1, NAN, 1 }, zs[2] = { 0, 0 }, neg[2] = { 1, -2 };
   assert_int_equal(sw_partition_weighted(s, 0, three, 3, NULL), SW_EINVAL);
@@ -501,16 +503,16 @@ test_weighted_edge_cases(void **state)
   /* The checks reject gaps, overlaps, disorder and overruns. */
   sw_strip gapped[2] = { { 0, 4 }, { 5, 10 } }, over[2] = { { 0, 6 }, { 5, 10 } };
   sw_strip swapped[2] = { { 5, 10 }, { 0, 5 } }, beyond[2] = { { 0, 5 }, { 5, 11 } };
-  assert_int_equal(sw_strips_check(gapped, 2, 10), SW_EINVAL);
-  assert_int_equal(sw_strips_check(over, 2, 10), SW_EINVAL);
-  assert_int_equal(sw_strips_check(swapped, 2, 10), SW_EINVAL);
-  assert_int_equal(sw_strips_check(beyond, 2, 10), SW_EINVAL);
-  assert_int_equal(sw_strips_cover_once(swapped, 2, 10), 0);   /* any order */
-  assert_int_equal(sw_strips_cover_once(gapped, 2, 10), SW_EINVAL);
-  assert_int_equal(sw_strips_cover_once(over, 2, 10), SW_EINVAL);
-  assert_int_equal(sw_strips_cover_once(beyond, 2, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_check(gapped, 2, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_check(over, 2, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_check(swapped, 2, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_check(beyond, 2, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_cover_once(swapped, 2, 10), 0);   /* any order */
+  assert_int_equal(sw_partition_strips_cover_once(gapped, 2, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_cover_once(over, 2, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_cover_once(beyond, 2, 10), SW_EINVAL);
   sw_strip dup[3] = { { 0, 5 }, { 5, 10 }, { 0, 5 } };
-  assert_int_equal(sw_strips_cover_once(dup, 3, 10), SW_EINVAL);
+  assert_int_equal(sw_partition_strips_cover_once(dup, 3, 10), SW_EINVAL);
   /* Method names. */
   for (int m = SW_PARTITION_M1; m < SW_PARTITION_LAST; m++)
     assert_int_equal(sw_partition_method_from_name(sw_partition_method_name(m)), m);
@@ -554,22 +556,22 @@ test_speed_update(void **state)
 {
   (void)state;
   double s = 0.0;
-  sw_speed_update(&s, 1000.0, 0.0, 0.5);   /* no time: no information */
+  sw_partition_speed_update(&s, 1000.0, 0.0, 0.5);   /* no time: no information */
   assert_true(s == 0.0);
-  sw_speed_update(&s, 0.0, 3.0, 0.5);      /* empty strip */
+  sw_partition_speed_update(&s, 0.0, 3.0, 0.5);      /* empty strip */
   assert_true(s == 0.0);
-  sw_speed_update(&s, 1000.0, 4.0, 0.5);   /* calibration: taken as is */
+  sw_partition_speed_update(&s, 1000.0, 4.0, 0.5);   /* calibration: taken as is */
   assert_true(s == 250.0);
-  sw_speed_update(&s, 1000.0, 2.0, 0.5);   /* 500 measured: halfway */
+  sw_partition_speed_update(&s, 1000.0, 2.0, 0.5);   /* 500 measured: halfway */
   assert_true(s == 375.0);
-  sw_speed_update(&s, 1000.0, 2.0, 7.0);   /* bad alpha: the default */
+  sw_partition_speed_update(&s, 1000.0, 2.0, 7.0);   /* bad alpha: the default */
   assert_true(fabs(s - (375.0 + SW_SPEED_ALPHA * 125.0)) < 1e-12);
-  sw_speed_update(&s, NAN, 2.0, 0.5);
-  sw_speed_update(&s, 10.0, INFINITY, 0.5);
+  sw_partition_speed_update(&s, NAN, 2.0, 0.5);
+  sw_partition_speed_update(&s, 10.0, INFINITY, 0.5);
   assert_true(isfinite(s) && s > 375.0);
   /* Converges to a steady measurement. */
   for (int i = 0; i < 100; i++)
-    sw_speed_update(&s, 300.0, 1.0, SW_SPEED_ALPHA);
+    sw_partition_speed_update(&s, 300.0, 1.0, SW_SPEED_ALPHA);
   assert_true(fabs(s - 300.0) < 1e-6);
 }
 
@@ -609,7 +611,7 @@ check_merge(scene *sc, double az, double el)
         sw_partition_merge_strip(merged, fr.f.width, sc->cls.channels, s[w].v0, s[w].v1,
                                  tmp + (size_t)s[w].v0 * fr.row_floats);
       }
-      assert_int_equal(sw_strips_cover_once(s, (size_t)p, H), 0);
+      assert_int_equal(sw_partition_strips_cover_once(s, (size_t)p, H), 0);
       if (memcmp(merged, full, fr.inter_floats * sizeof *full) != 0)
         fail_msg("az %g el %g p %d %s: merged strips differ from the full frame", az, el, p,
                  method ? "weighted" : "m3");
@@ -757,7 +759,7 @@ test_m4_footprint(void **state)
       assert_int_equal(sw_partition_weighted(s, p, area, H, NULL), 0);
       assert_int_equal(sw_partition_weighted(sx, p, ext, H, NULL), 0);
       assert_int_equal(sw_partition_equal(m3, p, H), 0);
-      assert_int_equal(sw_strips_check(sx, p, H), 0);
+      assert_int_equal(sw_partition_strips_check(sx, p, H), 0);
       sw_m4_exact_sizes(ex, p, n, t);
       double x = (double)first;
       for (int w = 0; w < p - 1; w++) {
@@ -906,7 +908,7 @@ binary_swap(int p, int width, int height, int ch, float **C, float **A, float *o
     memcpy(outC + off * (size_t)ch, C[w] + off * (size_t)ch, len * (size_t)ch * sizeof(float));
     memcpy(outA + off, A[w] + off, len * sizeof(float));
   }
-  assert_int_equal(sw_strips_cover_once(reg, (size_t)p, height), 0);
+  assert_int_equal(sw_partition_strips_cover_once(reg, (size_t)p, height), 0);
   /* Ordering of final regions follows bitreverse(w). */
   for (int w = 0; w < p; w++)
     for (int w2 = 0; w2 < p; w2++) {
@@ -1049,7 +1051,7 @@ test_m1_rendered(void **state)
       /* Contiguous, covering, front to back in ray order. */
       sw_strip lr[8];
       memcpy(lr, sl, sizeof sl);
-      assert_int_equal(sw_strips_cover_once(lr, (size_t)p, (int)e->layers), 0);
+      assert_int_equal(sw_partition_strips_cover_once(lr, (size_t)p, (int)e->layers), 0);
       for (int w = 1; w < p; w++) {
         if (fr.f.k_step > 0)
           assert_true(sl[w].v0 == sl[w - 1].v1);

@@ -14,48 +14,13 @@
  * are composited with "over" in depth order: binary swap for m1, overlapping
  * scanline ranges for m2.
  *
- * m4 and the paper's formulas (Yang, Lin & Chung, section 4.1, (1)-(7)).
- * Their figure 5 is the side view of the sheared volume: n slices of width n,
- * slice k shifted by k tan(theta), a parallelogram of base n and total shift
- * s = n t (t = tan theta).  Along the image axis x its cross-section h(x)
- * (the number of slices over x) ramps up over [0, min(n, s)], is flat, and
- * ramps down; under uniform density the work of a strip is its area.  The
- * equal-area partition is computed here exactly (sw_m4_exact_sizes, by
- * inverting the closed-form cumulative area) and, on a real view, from the
- * factorization itself (sw_partition_footprint, SW_FOOTPRINT_DENSITY: the
- * samples the compositor would take if every cell of the box were stored).
- * The printed formulas (sw_m4_paper_sizes evaluates them as printed) do not
- * describe that partition:
- *  - The case split.  The end strip is exactly the corner triangle when the
- *    triangle's area n^2 t / 2 is one strip's n^2 / p, i.e. at t = 2/p; more
- *    strips fit into each ramp at t = 4/p, 6/p, ...  The printed threshold
- *    cbrt(2/p) has no such meaning (at p = 8 it is 0.63, where the exact
- *    partition already has two strips inside each ramp).
- *  - (6)-(7), printed for "case 3, tan theta > cbrt(2/p)", are the small-shear
- *    case t <= 2/p: there (6) n (t/2 + 1/p) is exact, and the middle
- *    rectangles are n/p, whereas (7) prints n (1 + 2/p - 3t) / (p - 2).  The
- *    printed sizes sum to n (1 + 4/p - 2t), not to the footprint n (1 + t),
- *    agreeing with the exact partition only at t = 4/(3p) (outside the range
- *    the paper gives them), and (7) is negative for t > (1 + 2/p) / 3.
- *  - (4) n t is the corner triangle exactly at t = 2/p, not at cbrt(2/p).
- *    (5), for the p - 2 middle rectangles of case 2, repeats (3) and divides
- *    by p - 4: undefined at p = 4, of the wrong sign for p < 4, and negative
- *    for every t < 2 + 8/p; the exact size is n/p.
- *  - (3), case 1's p - 4 middle rectangles, has the same problems: division
- *    by p - 4 (undefined at p = 4) and negative for t < 2 + 8/p, which under
- *    shear-warp (|t| <= 1 for a cube) is every view; exact: n/p.
- *  - (1) uses p' = n / tan theta, a length over a slope where a count (of
- *    strips inside the ramp) belongs: it makes (1) grow like n^(3/2), larger
- *    than the whole footprint for n >= 16 or so.  The exact end strip of
- *    case 1 (2/p <= t <= 4/p) is n sqrt(2t/p); (2) prints
- *    n (2/p - t/2 + 1 - sqrt(2/(p t))) where the exact trapezoid is
- *    n (2/p + t/2 - sqrt(2t/p)): t and 1/t exchanged under the root.
- *  - Case 1 and case 2 do not meet: at t -> cbrt(2/p) case 1's end sizes do
- *    not tend to (4), so the sizes jump at the threshold.
- *  - No case covers t > 4/p (two or more strips inside each ramp), the usual
- *    case for the paper's p = 16 or 32, nor t > 1 (ramps longer than the
- *    plateau: anisotropic or non-cubic volumes).
- * The test test_m4_formulas prints the comparison table.
+ * m4 is the paper's equal-area partition of the sheared footprint (Yang, Lin
+ * & Chung, section 4.1), computed from the factorization itself
+ * (sw_partition_footprint, SW_FOOTPRINT_DENSITY).  The paper's printed
+ * formulas and the exact equal-area sizes they are compared with live with
+ * their test (tests/m4_paper.h), since nothing else uses them.
+ *
+ * m1's binary-swap schedule is sw_bswap.h.
  */
 #ifndef SW_PARTITION_H
 #define SW_PARTITION_H
@@ -223,9 +188,9 @@ int sw_partition_weighted(sw_strip *out, int p, const double *cost, int n, const
 
 /* 0 if strips out[0..p) are in order, contiguous and cover [0, height)
  * exactly once (empty strips allowed); SW_EINVAL otherwise. */
-int sw_strips_check(const sw_strip *s, int p, int height);
+int sw_partition_strips_check(const sw_strip *s, int p, int height);
 /* The same for n strips in any order (e.g. as they arrive). */
-int sw_strips_cover_once(const sw_strip *s, size_t n, int height);
+int sw_partition_strips_cover_once(const sw_strip *s, size_t n, int height);
 
 /* m4's geometry, per scanline (f->height entries). */
 typedef enum {
@@ -245,21 +210,6 @@ void sw_partition_footprint(const sw_encoding *e, const sw_factor *f,
                             const sw_slice_place *place, int substeps, sw_footprint_kind kind,
                             double *area);
 
-/* The paper's parameters for a view: n the slice width along v in pixels,
- * t = tan theta the total shift along v over the slices, in units of n. */
-void sw_m4_params(const sw_factor *f, double *n, double *t);
-/* Exact equal-area strip sizes (p of them, along the image axis, summing to
- * n (1 + |t|)) for the paper's parallelogram. */
-void sw_m4_exact_sizes(double *size, int p, double n, double t);
-/* The paper's case for (p, t): 1, 2 (t within 1e-9 of cbrt(2/p)) or 3. */
-int sw_m4_paper_case(int p, double t);
-/* Sizes from formulas (1)-(7) as printed, in strip order: case 1
- * [(1), (2), (3) x (p-4), (2), (1)], case 2 [(4), (5) x (p-2), (4)], case 3
- * [(6), (7) x (p-2), (6)]; p = 1 is the whole footprint.  Returns SW_ERANGE
- * where they are undefined (a division by zero, or fewer strips than the
- * case's parts), SW_EINVAL for p < 1. */
-int sw_m4_paper_sizes(double *size, int p, double n, double t);
-
 /* ---- Worker speed ----
  *
  * A speed is samples (sw_partition_costs units) per millisecond of render
@@ -271,7 +221,7 @@ int sw_m4_paper_sizes(double *size, int p, double n, double t);
  * nothing.  Only ratios matter to sw_partition_weighted.
  */
 #define SW_SPEED_ALPHA 0.3
-void sw_speed_update(double *speed, double samples, double ms, double alpha);
+void sw_partition_speed_update(double *speed, double samples, double ms, double alpha);
 
 /* ---- Merging strips ---- */
 
@@ -304,28 +254,6 @@ void sw_partition_over_rows(float *dst_c, float *dst_a, const float *fc, const f
  * nothing: skip it, since layer_hi 0 means every layer). */
 int sw_partition_slices(sw_strip *out, int p, int nlayers, int k_step, const double *layer_cost,
                         const double *speed);
-
-/* Binary swap among p = 2^m workers, worker w holding slice range w (0 the
- * front).  In round r (0 <= r < m) w exchanges with partner w ^ (1 << r):
- * both split their current region (the same rows) in halves, the worker whose
- * bit r is 0 keeps the first half and is the front (its group of layers is
- * nearer the eye), the other keeps the second; each sends the half it does
- * not keep and composites the half it receives with its own, in that order.
- * After m rounds worker w owns region bitreverse(w) of p, disjoint. */
-typedef struct sw_bswap_step {
-  int partner;
-  int front;       /* 1: w's partial goes over the partner's */
-  sw_strip keep;   /* rows w keeps and composites this round */
-  sw_strip send;   /* rows w sends to the partner */
-} sw_bswap_step;
-
-/* m for p = 2^m, or SW_EINVAL when p is not a power of two. */
-int sw_bswap_rounds(int p);
-/* Round r's step for worker w over an image of height rows; SW_EINVAL for a
- * bad p, w or r. */
-int sw_bswap_step_at(sw_bswap_step *out, int p, int height, int w, int r);
-/* w's region after `rounds` rounds (0: the whole image). */
-int sw_bswap_region(sw_strip *out, int p, int height, int w, int rounds);
 
 /* m2: worker w holds cell rows [j0, j1) of every layer.  The scanlines whose
  * rays sample any of those rows (its partial image; neighbours overlap by

@@ -1,6 +1,8 @@
 /* cengine.c: the coordinator's side of a cluster frame (see sw_cengine.h). */
 #include "sw_cengine.h"
 
+#include "sw_bswap.h"
+
 #include <stdlib.h>
 #include <string.h>
 
@@ -717,7 +719,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       for (int v = dup->v0; v < dup->v1; v++)
         samples += ce->cost[v];
       if (ce->method != SW_PARTITION_M4)
-        sw_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+        sw_partition_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
     }
     return ce->remaining == 0;
   }
@@ -773,7 +775,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
     for (int v = hit->v0; v < hit->v1; v++)
       samples += ce->cost[v];
   if (ce->method != SW_PARTITION_M4)
-    sw_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+    sw_partition_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
   return ce->remaining == 0;
 }
 

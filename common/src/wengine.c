@@ -8,6 +8,7 @@
 
 #include "sw_camera.h"
 #include "sw_factor.h"
+#include "sw_bswap.h"
 #include "sw_partition.h"
 #include "sw_pool.h"
 #include "sw_shearwarp.h"
