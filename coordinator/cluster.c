@@ -297,7 +297,7 @@ sw__on_write(uv_write_t *req, int status)
     sw__drop(c, "write failed: %s", uv_strerror(status));
 }
 
-/* Checks every message in b against the conversation (sw_proto_sending)
+/* Checks every message in b against the conversation (sw_proto_conn_sending)
  * and counts the strips each FRAME asks for and their expected time. */
 static int sw__account(sw__conn *c, const sw_msgbuf *b);
 
@@ -441,9 +441,9 @@ sw__account(sw__conn *c, const sw_msgbuf *b)
   while (off + SW_PROTO_HEADER_SIZE <= b->n) {
     sw_msg_header h;
     sw_diag d = { "" };
-    int err = sw_proto_parse_header(b->p + off, &h, &d);
+    int err = sw_wire_parse_header(b->p + off, &h, &d);
     if (!err)
-      err = sw_proto_sending(&c->pc, h.type, &d);
+      err = sw_proto_conn_sending(&c->pc, h.type, &d);
     if (err) {
       sw__drop(c, "cannot send: %s", d.msg);
       return err;
@@ -463,7 +463,7 @@ sw__account(sw__conn *c, const sw_msgbuf *b)
         c->due_ms = fmax(c->due_ms, now) + e;
         c->pending += (int)fm.nstrips;
         c->expected_ms += e;
-        sw_msg_frame_free(&fm);
+        sw_proto_frame_free(&fm);
         frames++;
       }
     }
@@ -525,8 +525,8 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
   memset(&m, 0, sizeof m);
   double t0 = sw_now_ms();
   if (sw_proto_decode(&m, h, payload != NULL ? payload : none, &d) != 0) {
-    sw__drop(c, "malformed %s: %s", sw_msg_name(h->type), d.msg);
-    sw_msg_free(&m);
+    sw__drop(c, "malformed %s: %s", sw_wire_type_name(h->type), d.msg);
+    sw_proto_msg_free(&m);
     return;
   }
   switch ((sw_msg_type)h->type) {
@@ -683,11 +683,11 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     sw__drop(c, "worker said BYE");
     break;
   default:
-    /* sw_proto_expect lets nothing else through from a worker. */
-    sw__drop(c, "unexpected %s", sw_msg_name(h->type));
+    /* sw_proto_conn_expect lets nothing else through from a worker. */
+    sw__drop(c, "unexpected %s", sw_wire_type_name(h->type));
     break;
   }
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
 }
 
 static void
@@ -706,7 +706,9 @@ sw__on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf)
     int partial = c->ps.hn > 0 && !c->ps.ready;
     if (nread == UV_EOF)
       sw__drop(c, "connection closed%s%s", partial ? " in the middle of a " : "",
-               partial ? (c->ps.have_header ? sw_msg_name(c->ps.hdr.type) : "message header") : "");
+               partial ? (c->ps.have_header ? sw_wire_type_name(c->ps.hdr.type)
+                                            : "message header")
+                       : "");
     else
       sw__drop(c, "read failed: %s", uv_strerror((int)nread));
     return;
@@ -1348,7 +1350,7 @@ sw_cluster_free(sw_cluster *cl)
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     if (c->state == SW__CONN_CLOSING)
       continue;
-    if (sw_proto_authenticated(&c->pc) &&
+    if (sw_proto_conn_authenticated(&c->pc) &&
         sw_proto_encode_empty(&cl->out, SW_MSG_BYE, 0, &d) == 0)
       sw__send(c, &cl->out);
     sw__close_after_flush(c);

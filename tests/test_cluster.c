@@ -954,13 +954,13 @@ fake_worker(int port, const char *secret, fake_mode mode)
     } else if (type == SW_MSG_FRAME) {
       break;   /* m is freed below */
     }
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
     if (err || (b.n > 0 && fake_send(fd, &b, b.n) != 0))
       _exit(5);
   }
   uint32_t frame = m.h.id;
   uint32_t v0 = m.u.frame.strips[0].v0, v1 = m.u.frame.strips[0].v1;
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   size_t nf = (size_t)(v1 - v0) * 4;
   float *px = calloc(nf ? nf : 1, sizeof *px);
   sw_msg_strip st = { v0, v1, 1, 4, 1.0, 1, px };   /* 1 pixel wide: the wrong size */

@@ -38,14 +38,14 @@ each_message(sw_msgbuf *b, void (*fn)(void *ctx, sw_msg *m), void *ctx)
   while (off < b->n) {
     sw_msg_header h;
     assert_true(b->n - off >= SW_PROTO_HEADER_SIZE);
-    if (sw_proto_parse_header(b->p + off, &h, &d) != 0)
+    if (sw_wire_parse_header(b->p + off, &h, &d) != 0)
       fail_msg("header: %s", d.msg);
     sw_msg m;
     memset(&m, 0, sizeof m);
     if (sw_proto_decode(&m, &h, b->p + off + SW_PROTO_HEADER_SIZE, &d) != 0)
-      fail_msg("decode %s: %s", sw_msg_name(h.type), d.msg);
+      fail_msg("decode %s: %s", sw_wire_type_name(h.type), d.msg);
     fn(ctx, &m);
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
     off += SW_PROTO_HEADER_SIZE + h.length;
   }
   sw_msgbuf_clear(b);
@@ -160,7 +160,7 @@ route_peers(cluster *c)
         assert_true(k >= 0 && k != j);
         if (c->w[k] != NULL) {
           sw_msg_header h;
-          assert_int_equal(sw_proto_parse_header(msg.p, &h, &d), 0);
+          assert_int_equal(sw_wire_parse_header(msg.p, &h, &d), 0);
           assert_int_equal(h.type, SW_MSG_STRIP);
           sw_msg m;
           memset(&m, 0, sizeof m);
@@ -169,7 +169,7 @@ route_peers(cluster *c)
           sw_msgbuf_init(&replies);
           if (sw_wengine_handle_peer(c->w[k], (uint32_t)c->id[j], &m, &replies, &d) != 0)
             fail_msg("worker %d from %d: %s", k, j, d.msg);
-          sw_msg_free(&m);
+          sw_proto_msg_free(&m);
           deliver_ctx dc = { c, k, 0, &replies };
           each_message(&replies, to_coordinator, &dc);
           done |= dc.done;

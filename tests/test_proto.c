@@ -62,7 +62,7 @@ scene_of(sw_msg_scene *m, const fixture *fx, int shade, int depth)
     m->spacing[a] = 1.0 + 0.25 * a;
   }
   m->type = fx->vol->type;
-  sw_msg_scene_set_classifier(m, &fx->cls);
+  sw_proto_scene_set_classifier(m, &fx->cls);
   m->shade = shade;
   m->depth = depth;
   m->substeps = depth == 2 ? 3 : 1;
@@ -76,7 +76,7 @@ only_message(const sw_msgbuf *b, sw_msg_header *h)
 {
   sw_diag d = { "" };
   assert_true(b->n >= SW_PROTO_HEADER_SIZE);
-  int err = sw_proto_parse_header(b->p, h, &d);
+  int err = sw_wire_parse_header(b->p, h, &d);
   if (err)
     fail_msg("header: %s", d.msg);
   assert_int_equal(b->n, SW_PROTO_HEADER_SIZE + h->length);
@@ -91,7 +91,7 @@ decode_ok(const sw_msgbuf *b, sw_msg *m)
   sw_diag d = { "" };
   int err = sw_proto_decode(m, &h, p, &d);
   if (err)
-    fail_msg("decode %s: %s (%s)", sw_msg_name(h.type), sw_err_name(err), d.msg);
+    fail_msg("decode %s: %s (%s)", sw_wire_type_name(h.type), sw_err_name(err), d.msg);
 }
 
 /* Decodes the payload of b cut to every shorter length, each prefix in its
@@ -112,7 +112,7 @@ check_truncations(const sw_msgbuf *b, size_t step)
     sw_diag d = { "" };
     int err = sw_proto_decode(&m, &hc, cut, &d);
     if (err != SW_ETRUNC && err != SW_EPARSE)
-      fail_msg("%s cut to %zu of %lu bytes: %s (%s)", sw_msg_name(h.type), len,
+      fail_msg("%s cut to %zu of %lu bytes: %s (%s)", sw_wire_type_name(h.type), len,
                (unsigned long)h.length, sw_err_name(err), d.msg);
     free(cut);
   }
@@ -144,46 +144,46 @@ test_header(void **state)
   /* The magic is "SWP1" on the wire. */
   put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_BYE, 0);
   assert_memory_equal(hdr, "SWP1", 4);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), 0);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), 0);
   assert_int_equal(h.type, SW_MSG_BYE);
   assert_int_equal(h.id, 7);
 
   put_header(hdr, 0x31505754, 1, SW_MSG_BYE, 0);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_EPROTO);
   put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION + 1, SW_MSG_BYE, 0);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_EPROTO);
   /* Version 1 (the handshake whose proofs could be reflected) is refused. */
   put_header(hdr, SW_PROTO_MAGIC, 1, SW_MSG_BYE, 0);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_EPROTO);
   put_header(hdr, SW_PROTO_MAGIC, 0, SW_MSG_BYE, 0);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPROTO);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_EPROTO);
   const uint16_t bad_types[] = { SW_MSG_UNKNOWN, SW_MSG_LAST, SW_MSG_LAST + 1, 0xffff };
   for (size_t i = 0; i < sizeof bad_types / sizeof *bad_types; i++) {
     put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, bad_types[i], 0);
-    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
+    assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_EPARSE);
   }
   /* Each type's maximum is accepted and one more byte is not; lengths under
    * the minimum (a short AUTH) are refused too. */
   for (int t = SW_MSG_UNKNOWN + 1; t < SW_MSG_LAST; t++) {
-    uint32_t max = sw_proto_max_payload(t);
+    uint32_t max = sw_wire_max_payload(t);
     put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, max);
-    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), 0);
+    assert_int_equal(sw_wire_parse_header(hdr, &h, &d), 0);
     put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, max + 1);
-    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
+    assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_ETOOBIG);
     put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, 0xffffffffu);
-    assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
-    if (sw_proto_min_payload(t) > 0) {
-      put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, sw_proto_min_payload(t) - 1);
-      assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
+    assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_ETOOBIG);
+    if (sw_wire_min_payload(t) > 0) {
+      put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, (uint16_t)t, sw_wire_min_payload(t) - 1);
+      assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_EPARSE);
     }
-    assert_string_not_equal(sw_msg_name(t), "UNKNOWN");
+    assert_string_not_equal(sw_wire_type_name(t), "UNKNOWN");
   }
-  assert_true(sw_proto_max_payload(SW_MSG_HELLO) <= 256);
-  assert_true(sw_proto_max_payload(SW_MSG_FRAME) <= 1024 * 1024);
-  assert_true(sw_proto_max_payload(SW_MSG_STRIP) <= 256u * 1024 * 1024);
-  assert_true(sw_proto_max_payload(SW_MSG_ROWS) <= 1024u * 1024 * 1024);
-  assert_int_equal(sw_proto_max_payload(SW_MSG_LAST), 0);
-  assert_string_equal(sw_msg_name(-1), "UNKNOWN");
+  assert_true(sw_wire_max_payload(SW_MSG_HELLO) <= 256);
+  assert_true(sw_wire_max_payload(SW_MSG_FRAME) <= 1024 * 1024);
+  assert_true(sw_wire_max_payload(SW_MSG_STRIP) <= 256u * 1024 * 1024);
+  assert_true(sw_wire_max_payload(SW_MSG_ROWS) <= 1024u * 1024 * 1024);
+  assert_int_equal(sw_wire_max_payload(SW_MSG_LAST), 0);
+  assert_string_equal(sw_wire_type_name(-1), "UNKNOWN");
 }
 
 static void
@@ -194,35 +194,35 @@ test_writer_reader(void **state)
   sw_diag d = { "" };
   sw_msgbuf_init(&b);
   /* A put outside a message is an error; so is finish without begin. */
-  assert_int_equal(sw_proto_put_u8(&b, 1), SW_EINVAL);
+  assert_int_equal(sw_msgbuf_put_u8(&b, 1), SW_EINVAL);
   b.err = 0;
-  assert_int_equal(sw_proto_finish(&b, &d), SW_EINVAL);
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_LAST, 0), SW_EINVAL);
+  assert_int_equal(sw_msgbuf_finish(&b, &d), SW_EINVAL);
+  assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_LAST, 0), SW_EINVAL);
 
   /* A payload over the type's bounds is refused and leaves nothing behind. */
   assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_BYE, 1, &d), 0);
   size_t one = b.n;
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_AUTH_FAIL, 2), 0);
-  sw_proto_put_u32(&b, 5);
-  assert_int_equal(sw_proto_finish(&b, &d), SW_ETOOBIG);
+  assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_AUTH_FAIL, 2), 0);
+  sw_msgbuf_put_u32(&b, 5);
+  assert_int_equal(sw_msgbuf_finish(&b, &d), SW_ETOOBIG);
   assert_int_equal(b.n, one);
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_AUTH, 3), 0);
-  sw_proto_put_u32(&b, 5);
-  assert_int_equal(sw_proto_finish(&b, &d), SW_EINVAL);
+  assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_AUTH, 3), 0);
+  sw_msgbuf_put_u32(&b, 5);
+  assert_int_equal(sw_msgbuf_finish(&b, &d), SW_EINVAL);
   assert_int_equal(b.n, one);
 
   /* Values round trip through put and get, little-endian. */
   sw_msgbuf_clear(&b);
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_ROWS, 9), 0);
-  sw_proto_put_u8(&b, 0xab);
-  sw_proto_put_u16(&b, 0x1234);
-  sw_proto_put_u32(&b, 0xdeadbeef);
-  sw_proto_put_u64(&b, 0x0102030405060708ull);
-  sw_proto_put_i32(&b, -5);
-  sw_proto_put_f32(&b, -1.5f);
-  sw_proto_put_f64(&b, 3.25);
-  sw_proto_put_bytes(&b, "xyz", 3);
-  assert_int_equal(sw_proto_finish(&b, &d), 0);
+  assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_ROWS, 9), 0);
+  sw_msgbuf_put_u8(&b, 0xab);
+  sw_msgbuf_put_u16(&b, 0x1234);
+  sw_msgbuf_put_u32(&b, 0xdeadbeef);
+  sw_msgbuf_put_u64(&b, 0x0102030405060708ull);
+  sw_msgbuf_put_i32(&b, -5);
+  sw_msgbuf_put_f32(&b, -1.5f);
+  sw_msgbuf_put_f64(&b, 3.25);
+  sw_msgbuf_put_bytes(&b, "xyz", 3);
+  assert_int_equal(sw_msgbuf_finish(&b, &d), 0);
   assert_int_equal(b.p[16 + 1], 0x34);
   assert_int_equal(b.p[16 + 3], 0xef);
   sw_rd r;
@@ -235,26 +235,26 @@ test_writer_reader(void **state)
   float f32;
   double f64;
   char xyz[3];
-  sw_proto_get_u8(&r, &u8);
-  sw_proto_get_u16(&r, &u16);
-  sw_proto_get_u32(&r, &u32);
-  sw_proto_get_u64(&r, &u64);
-  sw_proto_get_i32(&r, &i32);
-  sw_proto_get_f32(&r, &f32);
-  sw_proto_get_f64(&r, &f64);
-  sw_proto_get_bytes(&r, xyz, 3);
+  sw_rd_get_u8(&r, &u8);
+  sw_rd_get_u16(&r, &u16);
+  sw_rd_get_u32(&r, &u32);
+  sw_rd_get_u64(&r, &u64);
+  sw_rd_get_i32(&r, &i32);
+  sw_rd_get_f32(&r, &f32);
+  sw_rd_get_f64(&r, &f64);
+  sw_rd_get_bytes(&r, xyz, 3);
   assert_int_equal(r.err, 0);
   assert_int_equal(sw_rd_left(&r), 0);
   assert_true(u8 == 0xab && u16 == 0x1234 && u32 == 0xdeadbeef);
   assert_true(u64 == 0x0102030405060708ull && i32 == -5 && f32 == -1.5f && f64 == 3.25);
   assert_memory_equal(xyz, "xyz", 3);
   /* Past the end: SW_ETRUNC, zero, and it sticks. */
-  assert_int_equal(sw_proto_get_u32(&r, &u32), SW_ETRUNC);
+  assert_int_equal(sw_rd_get_u32(&r, &u32), SW_ETRUNC);
   assert_int_equal(u32, 0);
-  assert_null(sw_proto_get_ptr(&r, 0));
+  assert_null(sw_rd_get_ptr(&r, 0));
   sw_rd_init(&r, b.p + 16, 3);
-  assert_int_equal(sw_proto_get_u32(&r, &u32), SW_ETRUNC);
-  assert_int_equal(sw_proto_get_u8(&r, &u8), SW_ETRUNC);
+  assert_int_equal(sw_rd_get_u32(&r, &u32), SW_ETRUNC);
+  assert_int_equal(sw_rd_get_u8(&r, &u8), SW_ETRUNC);
   assert_int_equal(u8, 0);
   sw_msgbuf_free(&b);
 }
@@ -280,7 +280,7 @@ test_small_messages(void **state)
   assert_true(m.u.hello.cores == 4 && m.u.hello.threads == 8 && m.u.hello.slow == 2.5);
   assert_memory_equal(m.u.hello.nonce, hello.nonce, SW_PROTO_NONCE_SIZE);
   check_truncations(&b, 1);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   sw_msgbuf_clear(&b);
   /* A longest name fits the HELLO bound. */
   memset(hello.name, 'n', SW_PROTO_NAME_MAX);
@@ -401,7 +401,7 @@ test_scene(void **state)
   assert_memory_equal(c2.nz_lo, fx.cls.nz_lo, (fx.cls.qmax + 1) * sizeof *c2.nz_lo);
   assert_memory_equal(c2.nz_hi, fx.cls.nz_hi, (fx.cls.qmax + 1) * sizeof *c2.nz_hi);
   sw_classifier_destroy(&c2);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 7);
 
   /* Field validation on the wire: patch the encoded payload. */
@@ -511,7 +511,7 @@ test_rows(void **state)
           sc.dims[axis] -= 1;
           sc.qmax = 10;   /* codes above it would index past the tables */
           assert_int_equal(sw_proto_rows_check(&m.u.rows, &sc, &d), SW_ERANGE);
-          sw_msg_free(&m);
+          sw_proto_msg_free(&m);
         }
         /* Truncations of a small set of rows, at every length. */
         size_t count = 0;
@@ -542,7 +542,7 @@ test_rows(void **state)
   sw_msg m;
   decode_ok(&b, &m);
   assert_int_equal(m.u.rows.count, 0);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   sw_encoding_free(e);
   sw_msgbuf_free(&b);
   fixture_free(&fx);
@@ -564,7 +564,7 @@ test_drop_frame_strip(void **state)
   assert_int_equal(m.u.drop_rows.axis, 1);
   assert_int_equal(m.u.drop_rows.count, 4);
   assert_memory_equal(m.u.drop_rows.index, idx, sizeof idx);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
   idx[2] = 5;
@@ -581,7 +581,7 @@ test_drop_frame_strip(void **state)
   assert_true(m.u.frame.view.zoom == 1.25 && m.u.frame.axis == 2);
   assert_int_equal(m.u.frame.nstrips, 3);
   assert_memory_equal(m.u.frame.strips, strips, sizeof strips);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
   strips[1].v0 = 9;   /* overlaps the first */
@@ -596,7 +596,7 @@ test_drop_frame_strip(void **state)
   assert_int_equal(sw_proto_encode_frame(&b, 78, &fr, &d), 0);
   decode_ok(&b, &m);
   assert_int_equal(m.u.frame.nstrips, 0);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   sw_msgbuf_clear(&b);
   /* Partial frames (m1 layers, m2 rows) carry their range. */
   fr.nstrips = 1;
@@ -606,7 +606,7 @@ test_drop_frame_strip(void **state)
   assert_int_equal(sw_proto_encode_frame(&b, 79, &fr, &d), 0);
   decode_ok(&b, &m);
   assert_true(m.u.frame.mode == SW_FRAME_LAYERS && m.u.frame.lo == 3 && m.u.frame.hi == 9);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
   fr.mode = SW_FRAME_ROWS;
@@ -629,7 +629,7 @@ test_drop_frame_strip(void **state)
   assert_true(m.u.strip.channels == CH && m.u.strip.render_ms == 3.75);
   assert_true(m.u.strip.samples == 987654321ull);
   assert_memory_equal(m.u.strip.data, px, sizeof(float) * W * CH * (V1 - V0));
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
   px[3] = INFINITY;
@@ -659,17 +659,17 @@ make_strip(sw_msgbuf *b, uint32_t v0, uint32_t v1, uint32_t width, uint8_t ch,
   assert_non_null(z);
   assert_int_equal(compress2(z, &zn, raw, raw_n, 9), Z_OK);
   sw_msgbuf_clear(b);
-  assert_int_equal(sw_proto_begin(b, SW_MSG_STRIP, 1), 0);
-  sw_proto_put_u32(b, v0);
-  sw_proto_put_u32(b, v1);
-  sw_proto_put_u32(b, width);
-  sw_proto_put_u8(b, ch);
-  sw_proto_put_u8(b, 0);
-  sw_proto_put_u16(b, 0);
-  sw_proto_put_f64(b, 1.0);
-  sw_proto_put_u64(b, 0);
-  sw_proto_put_bytes(b, z, zn);
-  assert_int_equal(sw_proto_finish(b, NULL), 0);
+  assert_int_equal(sw_msgbuf_begin(b, SW_MSG_STRIP, 1), 0);
+  sw_msgbuf_put_u32(b, v0);
+  sw_msgbuf_put_u32(b, v1);
+  sw_msgbuf_put_u32(b, width);
+  sw_msgbuf_put_u8(b, ch);
+  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_f64(b, 1.0);
+  sw_msgbuf_put_u64(b, 0);
+  sw_msgbuf_put_bytes(b, z, zn);
+  assert_int_equal(sw_msgbuf_finish(b, NULL), 0);
   free(z);
 }
 
@@ -683,17 +683,17 @@ make_rows(sw_msgbuf *b, int axis, int depth, int grad, const uint32_t n[3], uint
   assert_non_null(z);
   assert_int_equal(compress2(z, &zn, raw, raw_n, 9), Z_OK);
   sw_msgbuf_clear(b);
-  assert_int_equal(sw_proto_begin(b, SW_MSG_ROWS, 1), 0);
-  sw_proto_put_u8(b, (uint8_t)axis);
-  sw_proto_put_u8(b, (uint8_t)depth);
-  sw_proto_put_u8(b, (uint8_t)grad);
-  sw_proto_put_u8(b, 0);
+  assert_int_equal(sw_msgbuf_begin(b, SW_MSG_ROWS, 1), 0);
+  sw_msgbuf_put_u8(b, (uint8_t)axis);
+  sw_msgbuf_put_u8(b, (uint8_t)depth);
+  sw_msgbuf_put_u8(b, (uint8_t)grad);
+  sw_msgbuf_put_u8(b, 0);
   for (int a = 0; a < 3; a++)
-    sw_proto_put_u32(b, n[a]);
-  sw_proto_put_u32(b, count);
-  sw_proto_put_u32(b, raw_len);
-  sw_proto_put_bytes(b, z, zn);
-  assert_int_equal(sw_proto_finish(b, NULL), 0);
+    sw_msgbuf_put_u32(b, n[a]);
+  sw_msgbuf_put_u32(b, count);
+  sw_msgbuf_put_u32(b, raw_len);
+  sw_msgbuf_put_bytes(b, z, zn);
+  assert_int_equal(sw_msgbuf_finish(b, NULL), 0);
   free(z);
 }
 
@@ -709,7 +709,7 @@ decode_err(const sw_msgbuf *b, sw_diag *d)
   sw_msg m;
   int err = sw_proto_decode(&m, &h, copy, d);
   if (err == 0)
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
   free(copy);
   return err;
 }
@@ -745,17 +745,17 @@ test_zlib_bodies(void **state)
   }
   /* Not compressed at all. */
   sw_msgbuf_clear(&b);
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_STRIP, 1), 0);
-  sw_proto_put_u32(&b, 0);
-  sw_proto_put_u32(&b, 2);
-  sw_proto_put_u32(&b, 4);
-  sw_proto_put_u8(&b, 1);
-  sw_proto_put_u8(&b, 0);
-  sw_proto_put_u16(&b, 0);
-  sw_proto_put_f64(&b, 1.0);
-  sw_proto_put_u64(&b, 0);
-  sw_proto_put_bytes(&b, px, sizeof px);
-  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+  assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_STRIP, 1), 0);
+  sw_msgbuf_put_u32(&b, 0);
+  sw_msgbuf_put_u32(&b, 2);
+  sw_msgbuf_put_u32(&b, 4);
+  sw_msgbuf_put_u8(&b, 1);
+  sw_msgbuf_put_u8(&b, 0);
+  sw_msgbuf_put_u16(&b, 0);
+  sw_msgbuf_put_f64(&b, 1.0);
+  sw_msgbuf_put_u64(&b, 0);
+  sw_msgbuf_put_bytes(&b, px, sizeof px);
+  assert_int_equal(sw_msgbuf_finish(&b, NULL), 0);
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
 
   /* Inflates to fewer floats than the shape needs, and to more. */
@@ -891,31 +891,31 @@ test_text_fields(void **state)
   };
   for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
     sw_msgbuf_clear(&b);
-    sw_proto_begin(&b, SW_MSG_HELLO, 0);
-    sw_proto_put_u16(&b, 1);
-    sw_proto_put_u8(&b, (uint8_t)bad[i].len);
-    sw_proto_put_bytes(&b, bad[i].name, bad[i].len);
-    sw_proto_put_u16(&b, 1);
-    sw_proto_put_u16(&b, 1);
-    sw_proto_put_f64(&b, 1.0);
+    sw_msgbuf_begin(&b, SW_MSG_HELLO, 0);
+    sw_msgbuf_put_u16(&b, 1);
+    sw_msgbuf_put_u8(&b, (uint8_t)bad[i].len);
+    sw_msgbuf_put_bytes(&b, bad[i].name, bad[i].len);
+    sw_msgbuf_put_u16(&b, 1);
+    sw_msgbuf_put_u16(&b, 1);
+    sw_msgbuf_put_f64(&b, 1.0);
     for (int k = 0; k < SW_PROTO_NONCE_SIZE; k++)
-      sw_proto_put_u8(&b, 1);
+      sw_msgbuf_put_u8(&b, 1);
     if (bad[i].len == 0) {
-      sw_proto_put_u8(&b, 0);   /* keep the HELLO minimum length */
+      sw_msgbuf_put_u8(&b, 0);   /* keep the HELLO minimum length */
     }
-    assert_int_equal(sw_proto_finish(&b, NULL), 0);
+    assert_int_equal(sw_msgbuf_finish(&b, NULL), 0);
     assert_int_equal(decode_err(&b, &d), SW_EPARSE);
   }
   sw_msgbuf_clear(&b);
-  sw_proto_begin(&b, SW_MSG_HELLO, 0);
-  sw_proto_put_u16(&b, 1);
-  sw_proto_put_u8(&b, 65);
+  sw_msgbuf_begin(&b, SW_MSG_HELLO, 0);
+  sw_msgbuf_put_u16(&b, 1);
+  sw_msgbuf_put_u8(&b, 65);
   for (int i = 0; i < 65; i++)
-    sw_proto_put_u8(&b, 'a');
-  sw_proto_put_u16(&b, 1);
-  sw_proto_put_u16(&b, 1);
-  sw_proto_put_f64(&b, 1.0);
-  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+    sw_msgbuf_put_u8(&b, 'a');
+  sw_msgbuf_put_u16(&b, 1);
+  sw_msgbuf_put_u16(&b, 1);
+  sw_msgbuf_put_f64(&b, 1.0);
+  assert_int_equal(sw_msgbuf_finish(&b, NULL), 0);
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
   /* AUTH_OK carries the coordinator's proof: exactly one MAC. */
   sw_msg_auth ok;
@@ -945,23 +945,23 @@ test_text_fields(void **state)
   }
   /* ERROR text: declared longer than 256, and with an escape. */
   sw_msgbuf_clear(&b);
-  sw_proto_begin(&b, SW_MSG_ERROR, 0);
-  sw_proto_put_i32(&b, -1);
-  sw_proto_put_u16(&b, 257);
-  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+  sw_msgbuf_begin(&b, SW_MSG_ERROR, 0);
+  sw_msgbuf_put_i32(&b, -1);
+  sw_msgbuf_put_u16(&b, 257);
+  assert_int_equal(sw_msgbuf_finish(&b, NULL), 0);
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
   sw_msgbuf_clear(&b);
-  sw_proto_begin(&b, SW_MSG_ERROR, 0);
-  sw_proto_put_i32(&b, -1);
-  sw_proto_put_u16(&b, 3);
-  sw_proto_put_bytes(&b, "a\rb", 3);
-  assert_int_equal(sw_proto_finish(&b, NULL), 0);
+  sw_msgbuf_begin(&b, SW_MSG_ERROR, 0);
+  sw_msgbuf_put_i32(&b, -1);
+  sw_msgbuf_put_u16(&b, 3);
+  sw_msgbuf_put_bytes(&b, "a\rb", 3);
+  assert_int_equal(sw_msgbuf_finish(&b, NULL), 0);
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
   /* Empty messages with a payload are refused from the header already. */
   uint8_t hdr[16];
   sw_msg_header mh;
   put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_BYE, 1);
-  assert_int_equal(sw_proto_parse_header(hdr, &mh, &d), SW_ETOOBIG);
+  assert_int_equal(sw_wire_parse_header(hdr, &mh, &d), SW_ETOOBIG);
   sw_msgbuf_free(&b);
 }
 
@@ -971,11 +971,11 @@ test_text_fields(void **state)
 static void
 put_peer(sw_msgbuf *b, uint32_t id, uint16_t port, uint8_t len, uint8_t pad, const char *host)
 {
-  sw_proto_put_u32(b, id);
-  sw_proto_put_u16(b, port);
-  sw_proto_put_u8(b, len);
-  sw_proto_put_u8(b, pad);
-  sw_proto_put_bytes(b, host, len);
+  sw_msgbuf_put_u32(b, id);
+  sw_msgbuf_put_u16(b, port);
+  sw_msgbuf_put_u8(b, len);
+  sw_msgbuf_put_u8(b, pad);
+  sw_msgbuf_put_bytes(b, host, len);
 }
 
 static void
@@ -988,25 +988,25 @@ test_peer_messages(void **state)
   sw_msgbuf_init(&b);
 
   /* The type table: exact sizes, and who sends them. */
-  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_PORT), 4);
-  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_PORT), 4);
-  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_HELLO), 36);
-  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_HELLO), 36);
-  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_CHALLENGE), 36);
-  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_CHALLENGE), 36);
-  assert_int_equal(sw_proto_min_payload(SW_MSG_PEER_AUTH), 36);
-  assert_int_equal(sw_proto_max_payload(SW_MSG_PEER_AUTH), 36);
-  assert_int_equal(sw_proto_min_payload(SW_MSG_PEERS), 8);
-  assert_int_equal(sw_proto_max_payload(SW_MSG_PEERS), 8 + 256 * (8 + 64));
-  assert_int_equal(sw_proto_direction(SW_MSG_PEER_PORT), SW_PROTO_FROM_WORKER);
-  assert_int_equal(sw_proto_direction(SW_MSG_PEERS), SW_PROTO_FROM_COORDINATOR);
-  assert_int_equal(sw_proto_direction(SW_MSG_PEER_HELLO), SW_PROTO_FROM_WORKER);
-  assert_int_equal(sw_proto_direction(SW_MSG_PEER_AUTH), SW_PROTO_FROM_WORKER);
-  assert_int_equal(sw_proto_direction(SW_MSG_PEER_CHALLENGE), SW_PROTO_FROM_WORKER);
-  assert_int_equal(sw_proto_direction(SW_MSG_STRIP), SW_PROTO_FROM_WORKER);
-  assert_int_equal(sw_proto_direction(SW_MSG_HEARTBEAT),
+  assert_int_equal(sw_wire_min_payload(SW_MSG_PEER_PORT), 4);
+  assert_int_equal(sw_wire_max_payload(SW_MSG_PEER_PORT), 4);
+  assert_int_equal(sw_wire_min_payload(SW_MSG_PEER_HELLO), 36);
+  assert_int_equal(sw_wire_max_payload(SW_MSG_PEER_HELLO), 36);
+  assert_int_equal(sw_wire_min_payload(SW_MSG_PEER_CHALLENGE), 36);
+  assert_int_equal(sw_wire_max_payload(SW_MSG_PEER_CHALLENGE), 36);
+  assert_int_equal(sw_wire_min_payload(SW_MSG_PEER_AUTH), 36);
+  assert_int_equal(sw_wire_max_payload(SW_MSG_PEER_AUTH), 36);
+  assert_int_equal(sw_wire_min_payload(SW_MSG_PEERS), 8);
+  assert_int_equal(sw_wire_max_payload(SW_MSG_PEERS), 8 + 256 * (8 + 64));
+  assert_int_equal(sw_wire_direction(SW_MSG_PEER_PORT), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_wire_direction(SW_MSG_PEERS), SW_PROTO_FROM_COORDINATOR);
+  assert_int_equal(sw_wire_direction(SW_MSG_PEER_HELLO), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_wire_direction(SW_MSG_PEER_AUTH), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_wire_direction(SW_MSG_PEER_CHALLENGE), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_wire_direction(SW_MSG_STRIP), SW_PROTO_FROM_WORKER);
+  assert_int_equal(sw_wire_direction(SW_MSG_HEARTBEAT),
                    SW_PROTO_FROM_WORKER | SW_PROTO_FROM_COORDINATOR);
-  assert_string_equal(sw_msg_name(SW_MSG_PEERS), "PEERS");
+  assert_string_equal(sw_wire_type_name(SW_MSG_PEERS), "PEERS");
 
   /* PEER_PORT: u16 port, u16 0. */
   sw_msg_peer_port pp = { 40123 };
@@ -1018,7 +1018,7 @@ test_peer_messages(void **state)
   assert_int_equal(m.h.type, SW_MSG_PEER_PORT);
   assert_int_equal(m.h.id, 41);
   assert_int_equal(m.u.peer_port.port, 40123);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   b.p[SW_PROTO_HEADER_SIZE + 3] = 1;   /* padding */
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
@@ -1043,13 +1043,13 @@ test_peer_messages(void **state)
   assert_int_equal(sw_proto_encode_peers(&b, 42, &pl, &d), 0);
   sw_msgbuf want;
   sw_msgbuf_init(&want);
-  assert_int_equal(sw_proto_begin(&want, SW_MSG_PEERS, 42), 0);
-  sw_proto_put_u32(&want, 2);
-  sw_proto_put_u32(&want, 3);
+  assert_int_equal(sw_msgbuf_begin(&want, SW_MSG_PEERS, 42), 0);
+  sw_msgbuf_put_u32(&want, 2);
+  sw_msgbuf_put_u32(&want, 3);
   for (int i = 0; i < 3; i++)
     put_peer(&want, addrs[i].id, addrs[i].port, (uint8_t)strlen(addrs[i].host), 0,
              addrs[i].host);
-  assert_int_equal(sw_proto_finish(&want, &d), 0);
+  assert_int_equal(sw_msgbuf_finish(&want, &d), 0);
   assert_int_equal(b.n, want.n);
   assert_memory_equal(b.p, want.p, b.n);
   decode_ok(&b, &m);
@@ -1061,7 +1061,7 @@ test_peer_messages(void **state)
     assert_int_equal(m.u.peers.peers[i].port, addrs[i].port);
     assert_string_equal(m.u.peers.peers[i].host, addrs[i].host);
   }
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
   /* No peers at all (a one-worker cluster), self not listed. */
@@ -1070,7 +1070,7 @@ test_peer_messages(void **state)
   decode_ok(&b, &m);
   assert_int_equal(m.u.peers.self, 5);
   assert_int_equal(m.u.peers.n, 0);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
   /* The most peers, each with the longest host, fills the bound exactly. */
@@ -1083,11 +1083,11 @@ test_peer_messages(void **state)
   }
   sw_msg_peers full = { 0, SW_PROTO_MAX_PEERS, many };
   assert_int_equal(sw_proto_encode_peers(&b, 44, &full, &d), 0);
-  assert_int_equal(b.n - SW_PROTO_HEADER_SIZE, sw_proto_max_payload(SW_MSG_PEERS));
+  assert_int_equal(b.n - SW_PROTO_HEADER_SIZE, sw_wire_max_payload(SW_MSG_PEERS));
   decode_ok(&b, &m);
   assert_int_equal(m.u.peers.n, SW_PROTO_MAX_PEERS);
   assert_string_equal(m.u.peers.peers[255].host, many[255].host);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 97);
   sw_msgbuf_clear(&b);
   full.n = SW_PROTO_MAX_PEERS + 1;
@@ -1144,26 +1144,26 @@ test_peer_messages(void **state)
   memset(long_host, 'h', sizeof long_host);
   for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
     sw_msgbuf_clear(&b);
-    assert_int_equal(sw_proto_begin(&b, SW_MSG_PEERS, 1), 0);
-    sw_proto_put_u32(&b, 3);
-    sw_proto_put_u32(&b, cases[i].n);
+    assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_PEERS, 1), 0);
+    sw_msgbuf_put_u32(&b, 3);
+    sw_msgbuf_put_u32(&b, cases[i].n);
     put_peer(&b, 7, cases[i].port, cases[i].len, cases[i].pad,
              cases[i].len > 4 ? long_host : cases[i].host);
     if (cases[i].second)
       put_peer(&b, 7, 81, 3, 0, "c.d");
-    assert_int_equal(sw_proto_finish(&b, &d), 0);
+    assert_int_equal(sw_msgbuf_finish(&b, &d), 0);
     int err = decode_err(&b, &d);
     if (err != cases[i].err)
       fail_msg("PEERS %s: %s (%s)", cases[i].what, sw_err_name(err), d.msg);
   }
   /* Distinct ids decode; the same entry with a second id does too. */
   sw_msgbuf_clear(&b);
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_PEERS, 1), 0);
-  sw_proto_put_u32(&b, 3);
-  sw_proto_put_u32(&b, 2);
+  assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_PEERS, 1), 0);
+  sw_msgbuf_put_u32(&b, 3);
+  sw_msgbuf_put_u32(&b, 2);
   put_peer(&b, 7, 80, 4, 0, "a.b1");
   put_peer(&b, 8, 80, 4, 0, "a.b1");
-  assert_int_equal(sw_proto_finish(&b, &d), 0);
+  assert_int_equal(sw_msgbuf_finish(&b, &d), 0);
   assert_int_equal(decode_err(&b, &d), 0);
   sw_msgbuf_clear(&b);
 
@@ -1180,7 +1180,7 @@ test_peer_messages(void **state)
   assert_int_equal(m.h.type, SW_MSG_PEER_HELLO);
   assert_int_equal(m.u.peer_hello.id, ph.id);
   assert_memory_equal(m.u.peer_hello.nonce, ph.nonce, 32);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
   /* PEER_CHALLENGE: the same layout, its own type. */
@@ -1190,7 +1190,7 @@ test_peer_messages(void **state)
   assert_int_equal(m.h.type, SW_MSG_PEER_CHALLENGE);
   assert_int_equal(m.u.peer_hello.id, ph.id);
   assert_memory_equal(m.u.peer_hello.nonce, ph.nonce, 32);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
 
@@ -1203,7 +1203,7 @@ test_peer_messages(void **state)
   decode_ok(&b, &m);
   assert_int_equal(m.u.peer_auth.id, pa.id);
   assert_memory_equal(m.u.peer_auth.mac, pa.mac, 32);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   /* A longer payload is refused from the header; by the decoder too. */
   sw_msg_header h;
@@ -1214,11 +1214,11 @@ test_peer_messages(void **state)
   assert_int_equal(sw_proto_decode_peer_hello(&m.u.peer_hello, longer, 37, &d), SW_EPARSE);
   uint8_t hdr[16];
   put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_PEER_HELLO, 37);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_ETOOBIG);
   put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_PEER_AUTH, 35);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_EPARSE);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_EPARSE);
   put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_PEER_CHALLENGE, 37);
-  assert_int_equal(sw_proto_parse_header(hdr, &h, &d), SW_ETOOBIG);
+  assert_int_equal(sw_wire_parse_header(hdr, &h, &d), SW_ETOOBIG);
   sw_msgbuf_free(&want);
   sw_msgbuf_free(&b);
 }
@@ -1241,27 +1241,27 @@ test_swap_frame(void **state)
                       .strips = strips, .nranks = 4, .ranks = ranks };
   assert_int_equal(sw_proto_encode_frame(&b, 90, &fr, &d), 0);
   /* The layout: the LAYERS frame's bytes, then u32 nranks and the ids. */
-  assert_int_equal(sw_proto_begin(&want, SW_MSG_FRAME, 90), 0);
-  sw_proto_put_f64(&want, 15);
-  sw_proto_put_f64(&want, 25.5);
-  sw_proto_put_u32(&want, 320);
-  sw_proto_put_u32(&want, 240);
-  sw_proto_put_f64(&want, 1.5);
-  sw_proto_put_u8(&want, 1);
-  sw_proto_put_u8(&want, SW_FRAME_SWAP);
-  sw_proto_put_u16(&want, 0);
-  sw_proto_put_u32(&want, 4);
-  sw_proto_put_u32(&want, 11);
-  sw_proto_put_u32(&want, 2);
+  assert_int_equal(sw_msgbuf_begin(&want, SW_MSG_FRAME, 90), 0);
+  sw_msgbuf_put_f64(&want, 15);
+  sw_msgbuf_put_f64(&want, 25.5);
+  sw_msgbuf_put_u32(&want, 320);
+  sw_msgbuf_put_u32(&want, 240);
+  sw_msgbuf_put_f64(&want, 1.5);
+  sw_msgbuf_put_u8(&want, 1);
+  sw_msgbuf_put_u8(&want, SW_FRAME_SWAP);
+  sw_msgbuf_put_u16(&want, 0);
+  sw_msgbuf_put_u32(&want, 4);
+  sw_msgbuf_put_u32(&want, 11);
+  sw_msgbuf_put_u32(&want, 2);
   for (int i = 0; i < 2; i++) {
-    sw_proto_put_u32(&want, strips[i].v0);
-    sw_proto_put_u32(&want, strips[i].v1);
+    sw_msgbuf_put_u32(&want, strips[i].v0);
+    sw_msgbuf_put_u32(&want, strips[i].v1);
   }
   size_t layers_n = want.n;
-  sw_proto_put_u32(&want, 4);
+  sw_msgbuf_put_u32(&want, 4);
   for (int i = 0; i < 4; i++)
-    sw_proto_put_u32(&want, ranks[i]);
-  assert_int_equal(sw_proto_finish(&want, &d), 0);
+    sw_msgbuf_put_u32(&want, ranks[i]);
+  assert_int_equal(sw_msgbuf_finish(&want, &d), 0);
   assert_int_equal(b.n, want.n);
   assert_memory_equal(b.p, want.p, b.n);
   decode_ok(&b, &m);
@@ -1273,7 +1273,7 @@ test_swap_frame(void **state)
   assert_memory_equal(o->strips, strips, sizeof strips);
   assert_int_equal(o->nranks, 4);
   assert_memory_equal(o->ranks, ranks, 4 * sizeof *ranks);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   check_truncations(&b, 1);
   sw_msgbuf_clear(&b);
 
@@ -1290,7 +1290,7 @@ test_swap_frame(void **state)
   decode_ok(&b, &m);
   assert_int_equal(m.u.frame.nranks, 0);
   assert_null(m.u.frame.ranks);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   /* A LAYERS frame with a rank list after its strips has trailing bytes. */
   want.p[SW_PROTO_HEADER_SIZE + 33] = SW_FRAME_LAYERS;
   assert_int_equal(decode_err(&want, &d), SW_EPARSE);
@@ -1310,7 +1310,7 @@ test_swap_frame(void **state)
     decode_ok(&b, &m);
     assert_int_equal(m.u.frame.nranks, 0);
     assert_null(m.u.frame.ranks);
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
     sw_msgbuf_clear(&b);
   }
 
@@ -1338,7 +1338,7 @@ test_swap_frame(void **state)
       if (ranges[i].err[k] == 0) {
         decode_ok(&b, &m);
         assert_true(m.u.frame.lo == ranges[i].lo && m.u.frame.hi == ranges[i].hi);
-        sw_msg_free(&m);
+        sw_proto_msg_free(&m);
       }
       sw_msgbuf_clear(&b);
     }
@@ -1369,7 +1369,7 @@ test_swap_frame(void **state)
       decode_ok(&b, &m);
       assert_int_equal(m.u.frame.nranks, nr);
       assert_memory_equal(m.u.frame.ranks, big, nr * sizeof *big);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
     }
     sw_msgbuf_clear(&b);
   }
@@ -1388,7 +1388,7 @@ test_swap_frame(void **state)
   assert_int_equal(sw_proto_encode_frame(&b, 94, &fr, &d), 0);
   decode_ok(&b, &m);
   assert_int_equal(m.u.frame.nranks, SW_PROTO_MAX_PEERS);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   sw_msgbuf_clear(&b);
   free(all);
   fr.nstrips = 2;
@@ -1421,21 +1421,21 @@ test_swap_frame(void **state)
   for (size_t i = 0; i < sizeof rc / sizeof *rc; i++) {
     sw_msgbuf_clear(&b);
     /* want up to the strips, with a fresh rank list. */
-    assert_int_equal(sw_proto_begin(&b, SW_MSG_FRAME, 96), 0);
-    sw_proto_put_bytes(&b, want.p + SW_PROTO_HEADER_SIZE, layers_n - SW_PROTO_HEADER_SIZE);
-    sw_proto_put_u32(&b, rc[i].nranks);
+    assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_FRAME, 96), 0);
+    sw_msgbuf_put_bytes(&b, want.p + SW_PROTO_HEADER_SIZE, layers_n - SW_PROTO_HEADER_SIZE);
+    sw_msgbuf_put_u32(&b, rc[i].nranks);
     for (int k = 0; k < rc[i].nids; k++)
-      sw_proto_put_u32(&b, rc[i].dup && k == 3 ? 10 : 10u + (uint32_t)k);
-    assert_int_equal(sw_proto_finish(&b, &d), 0);
+      sw_msgbuf_put_u32(&b, rc[i].dup && k == 3 ? 10 : 10u + (uint32_t)k);
+    assert_int_equal(sw_msgbuf_finish(&b, &d), 0);
     int err = decode_err(&b, &d);
     if (err != rc[i].err)
       fail_msg("SWAP FRAME %s: %s (%s)", rc[i].what, sw_err_name(err), d.msg);
   }
   /* A SWAP frame that ends right after its strips (no nranks). */
   sw_msgbuf_clear(&b);
-  assert_int_equal(sw_proto_begin(&b, SW_MSG_FRAME, 97), 0);
-  sw_proto_put_bytes(&b, want.p + SW_PROTO_HEADER_SIZE, layers_n - SW_PROTO_HEADER_SIZE);
-  assert_int_equal(sw_proto_finish(&b, &d), 0);
+  assert_int_equal(sw_msgbuf_begin(&b, SW_MSG_FRAME, 97), 0);
+  sw_msgbuf_put_bytes(&b, want.p + SW_PROTO_HEADER_SIZE, layers_n - SW_PROTO_HEADER_SIZE);
+  assert_int_equal(sw_msgbuf_finish(&b, &d), 0);
   assert_int_equal(decode_err(&b, &d), SW_ETRUNC);
   /* Mode 4 is still unknown. */
   fr.mode = 4;
@@ -1546,7 +1546,7 @@ test_stream(void **state)
   assert_int_equal(a[4].h.type, SW_MSG_ROWS);
   assert_int_equal(sw_proto_decode(&m, &a[4].h, a[4].payload, &d), 0);
   check_rows_equal(&m.u.rows, e, index, e->nrows, 1);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   for (size_t i = 0; i < NMSG; i++)
     free(a[i].payload);
 
@@ -1645,27 +1645,27 @@ test_state_machine(void **state)
   for (size_t i = 0; i < sizeof conv / sizeof *conv; i++) {
     int t = conv[i].type;
     if (conv[i].from_worker) {
-      assert_int_equal(sw_proto_sending(&w, t, &d), 0);
-      assert_int_equal(sw_proto_expect(&c, t, &d), 0);
+      assert_int_equal(sw_proto_conn_sending(&w, t, &d), 0);
+      assert_int_equal(sw_proto_conn_expect(&c, t, &d), 0);
     } else {
-      assert_int_equal(sw_proto_sending(&c, t, &d), 0);
-      assert_int_equal(sw_proto_expect(&w, t, &d), 0);
+      assert_int_equal(sw_proto_conn_sending(&c, t, &d), 0);
+      assert_int_equal(sw_proto_conn_expect(&w, t, &d), 0);
     }
     if (t == SW_MSG_AUTH_OK) {
-      assert_true(sw_proto_authenticated(&c));
-      assert_true(sw_proto_authenticated(&w));
+      assert_true(sw_proto_conn_authenticated(&c));
+      assert_true(sw_proto_conn_authenticated(&w));
     }
   }
   assert_int_equal(c.state, SW_PS_CLOSED);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_HEARTBEAT, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_FRAME, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_HEARTBEAT, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_FRAME, &d), SW_EPROTO);
 
   /* Coordinator side: every type other than HELLO (and ERROR, BYE) is
    * refused as a first message, and every authenticated-only type is refused
    * at every handshake step. */
   for (int t = SW_MSG_UNKNOWN; t <= SW_MSG_LAST; t++) {
     sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
-    int r = sw_proto_expect(&c, t, &d);
+    int r = sw_proto_conn_expect(&c, t, &d);
     if (t == SW_MSG_HELLO || t == SW_MSG_ERROR || t == SW_MSG_BYE)
       assert_int_equal(r, 0);
     else
@@ -1676,12 +1676,12 @@ test_state_machine(void **state)
     for (size_t k = 0; k < 3; k++) {
       sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
       if (step >= 1)
-        assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), 0);
+        assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_HELLO, &d), 0);
       if (step >= 2) {
-        assert_int_equal(sw_proto_sending(&c, SW_MSG_CHALLENGE, &d), 0);
-        assert_int_equal(sw_proto_expect(&c, SW_MSG_AUTH, &d), 0);
+        assert_int_equal(sw_proto_conn_sending(&c, SW_MSG_CHALLENGE, &d), 0);
+        assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_AUTH, &d), 0);
       }
-      assert_int_equal(sw_proto_expect(&c, auth_only[k], &d), SW_EPROTO);
+      assert_int_equal(sw_proto_conn_expect(&c, auth_only[k], &d), SW_EPROTO);
       assert_non_null(strstr(d.msg, "before authentication"));
     }
   }
@@ -1689,27 +1689,27 @@ test_state_machine(void **state)
   /* Out of order: AUTH before CHALLENGE, a second HELLO, AUTH from the
    * coordinator's own direction, a worker sending a coordinator message. */
   sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), 0);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_AUTH, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "out of order"));
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_CHALLENGE, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_CHALLENGE, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "only the coordinator"));
-  assert_int_equal(sw_proto_sending(&c, SW_MSG_AUTH_OK, &d), SW_EPROTO);   /* not yet */
+  assert_int_equal(sw_proto_conn_sending(&c, SW_MSG_AUTH_OK, &d), SW_EPROTO);   /* not yet */
 
   /* AUTH_FAIL ends it. */
   sw_proto_conn_init(&w, SW_ROLE_WORKER);
-  assert_int_equal(sw_proto_sending(&w, SW_MSG_HELLO, &d), 0);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_CHALLENGE, &d), 0);
-  assert_int_equal(sw_proto_sending(&w, SW_MSG_AUTH, &d), 0);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_AUTH_FAIL, &d), 0);
-  assert_false(sw_proto_authenticated(&w));
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_AUTH_OK, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&w, SW_MSG_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&w, SW_MSG_AUTH, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_AUTH_FAIL, &d), 0);
+  assert_false(sw_proto_conn_authenticated(&w));
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_AUTH_OK, &d), SW_EPROTO);
   /* An ERROR during the handshake ends it too. */
   sw_proto_conn_init(&w, SW_ROLE_WORKER);
-  assert_int_equal(sw_proto_sending(&w, SW_MSG_HELLO, &d), 0);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_ERROR, &d), 0);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_CHALLENGE, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&w, SW_MSG_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_ERROR, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_CHALLENGE, &d), SW_EPROTO);
 
   /* Authenticated, but in the wrong order: rows before a scene, a strip
    * before any frame, a calibration result nobody asked for, a second
@@ -1718,25 +1718,27 @@ test_state_machine(void **state)
   sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
   const int hs[] = { SW_MSG_HELLO, SW_MSG_CHALLENGE, SW_MSG_AUTH, SW_MSG_AUTH_OK };
   for (int i = 0; i < 4; i++) {
-    assert_int_equal(i % 2 ? sw_proto_expect(&w, hs[i], &d) : sw_proto_sending(&w, hs[i], &d), 0);
-    assert_int_equal(i % 2 ? sw_proto_sending(&c, hs[i], &d) : sw_proto_expect(&c, hs[i], &d), 0);
+    assert_int_equal(i % 2 ? sw_proto_conn_expect(&w, hs[i], &d)
+                           : sw_proto_conn_sending(&w, hs[i], &d), 0);
+    assert_int_equal(i % 2 ? sw_proto_conn_sending(&c, hs[i], &d)
+                           : sw_proto_conn_expect(&c, hs[i], &d), 0);
   }
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_ROWS, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_ROWS, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "before SCENE"));
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_FRAME, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_DROP_ROWS, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_STRIP, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_CALIBRATE_RESULT, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_HELLO, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_AUTH, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_AUTH_OK, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_STRIP, &d), SW_EPROTO);   /* wrong way */
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_SCENE, &d), SW_EPROTO);   /* wrong way */
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_LAST, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&c, 0x7fff, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_FRAME, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_DROP_ROWS, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_CALIBRATE_RESULT, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_AUTH_OK, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_STRIP, &d), SW_EPROTO);   /* wrong way */
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_SCENE, &d), SW_EPROTO);   /* wrong way */
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_LAST, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, 0x7fff, &d), SW_EPROTO);
   /* Errors after authentication are reports, not the end. */
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_ERROR, &d), 0);
-  assert_true(sw_proto_authenticated(&c));
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_ERROR, &d), 0);
+  assert_true(sw_proto_conn_authenticated(&c));
 }
 
 /* Both ends of a peer connection through the handshake: k connects, a
@@ -1747,18 +1749,18 @@ peer_handshake(sw_proto_conn *k, sw_proto_conn *a)
   sw_diag d = { "" };
   sw_proto_conn_init(k, SW_ROLE_PEER_CONNECT);
   sw_proto_conn_init(a, SW_ROLE_PEER_ACCEPT);
-  assert_int_equal(sw_proto_sending(k, SW_MSG_PEER_HELLO, &d), 0);
-  assert_int_equal(sw_proto_expect(a, SW_MSG_PEER_HELLO, &d), 0);
-  assert_int_equal(sw_proto_sending(a, SW_MSG_PEER_CHALLENGE, &d), 0);
-  assert_int_equal(sw_proto_expect(k, SW_MSG_PEER_CHALLENGE, &d), 0);
-  assert_int_equal(sw_proto_sending(k, SW_MSG_PEER_AUTH, &d), 0);
-  assert_int_equal(sw_proto_expect(a, SW_MSG_PEER_AUTH, &d), 0);
-  assert_false(sw_proto_authenticated(k));
-  assert_false(sw_proto_authenticated(a));
-  assert_int_equal(sw_proto_sending(a, SW_MSG_PEER_AUTH, &d), 0);
-  assert_int_equal(sw_proto_expect(k, SW_MSG_PEER_AUTH, &d), 0);
-  assert_true(sw_proto_authenticated(k));
-  assert_true(sw_proto_authenticated(a));
+  assert_int_equal(sw_proto_conn_sending(k, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(a, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(a, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(k, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_false(sw_proto_conn_authenticated(k));
+  assert_false(sw_proto_conn_authenticated(a));
+  assert_int_equal(sw_proto_conn_sending(a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_true(sw_proto_conn_authenticated(k));
+  assert_true(sw_proto_conn_authenticated(a));
 }
 
 /* Peer connections (SW_ROLE_PEER_CONNECT / _ACCEPT), and the peer messages
@@ -1780,26 +1782,26 @@ test_peer_state_machine(void **state)
   for (size_t i = 0; i < sizeof conv / sizeof *conv; i++) {
     sw_proto_conn *from = conv[i].from_connector ? &k : &a;
     sw_proto_conn *to = conv[i].from_connector ? &a : &k;
-    if (sw_proto_sending(from, conv[i].type, &d) || sw_proto_expect(to, conv[i].type, &d))
-      fail_msg("step %zu (%s): %s", i, sw_msg_name(conv[i].type), d.msg);
+    if (sw_proto_conn_sending(from, conv[i].type, &d) || sw_proto_conn_expect(to, conv[i].type, &d))
+      fail_msg("step %zu (%s): %s", i, sw_wire_type_name(conv[i].type), d.msg);
   }
   assert_int_equal(k.state, SW_PS_CLOSED);
   assert_int_equal(a.state, SW_PS_CLOSED);
-  assert_false(sw_proto_authenticated(&a));
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_false(sw_proto_conn_authenticated(&a));
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_STRIP, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "ended"));
 
   /* First message: only PEER_HELLO from the connector (and ERROR, BYE). */
   for (int t = SW_MSG_UNKNOWN; t <= SW_MSG_LAST; t++) {
     sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
-    int r = sw_proto_expect(&a, t, &d);
+    int r = sw_proto_conn_expect(&a, t, &d);
     if (t == SW_MSG_PEER_HELLO || t == SW_MSG_ERROR || t == SW_MSG_BYE)
       assert_int_equal(r, 0);
     else
       assert_int_equal(r, SW_EPROTO);
     /* The connector receives nothing but ERROR or BYE before it spoke. */
     sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
-    r = sw_proto_expect(&k, t, &d);
+    r = sw_proto_conn_expect(&k, t, &d);
     if (t == SW_MSG_ERROR || t == SW_MSG_BYE)
       assert_int_equal(r, 0);
     else
@@ -1820,12 +1822,12 @@ test_peer_state_machine(void **state)
                              SW_MSG_PEER_AUTH };
           for (int i = 0; i < step; i++) {
             sw_proto_conn *from = i % 2 ? &a : &k, *to = i % 2 ? &k : &a;
-            assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
-            assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+            assert_int_equal(sw_proto_conn_sending(from, hs[i], &d), 0);
+            assert_int_equal(sw_proto_conn_expect(to, hs[i], &d), 0);
           }
         }
         sw_proto_conn *rx = side ? &k : &a;
-        int r = sw_proto_expect(rx, t, &d);
+        int r = sw_proto_conn_expect(rx, t, &d);
         int peer_type = t == SW_MSG_STRIP || t == SW_MSG_HEARTBEAT || t == SW_MSG_ERROR ||
                         t == SW_MSG_BYE || t == SW_MSG_PEER_HELLO || t == SW_MSG_PEER_AUTH ||
                         t == SW_MSG_PEER_CHALLENGE;
@@ -1840,65 +1842,66 @@ test_peer_state_machine(void **state)
         /* Sending is checked the same way. */
         sw_proto_conn *tx = side ? &a : &k;
         if (!peer_type) {
-          assert_int_equal(sw_proto_sending(tx, t, &d), SW_EPROTO);
+          assert_int_equal(sw_proto_conn_sending(tx, t, &d), SW_EPROTO);
           assert_non_null(strstr(d.msg, "on a peer connection"));
         }
       }
     }
   }
   sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_FRAME, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_FRAME, &d), SW_EPROTO);
   assert_string_equal(d.msg, "proto: FRAME on a peer connection");
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_SCENE, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_HELLO, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEERS, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_PORT, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_STRIP, &d), SW_EPROTO);   /* before the handshake */
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_LAST, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, 0x7fff, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_SCENE, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEERS, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+  /* Before the handshake: */
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_LAST, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, 0x7fff, &d), SW_EPROTO);
   /* None of those moved it: the handshake still goes through. */
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
 
   /* Out of order: the acceptor sending PEER_HELLO, the connector answering
    * before the acceptor did, a second PEER_HELLO, PEER_AUTH after ready.
    * Above all, the acceptor cannot send its proof before the connector's
    * has come: it proves nothing to a party that has not proved itself. */
   sw_proto_conn_init(&a, SW_ROLE_PEER_ACCEPT);
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "only the connecting peer"));
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "out of order"));
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);    /* a's turn */
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* no proof yet */
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_CHALLENGE, &d), 0);
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_CHALLENGE, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* k's turn */
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_CHALLENGE, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), 0);
-  assert_false(sw_proto_authenticated(&a));
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);    /* a's turn */
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_STRIP, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
-  assert_true(sw_proto_authenticated(&a));
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);    /* a's turn */
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* no proof yet */
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_CHALLENGE, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);   /* k's turn */
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_CHALLENGE, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_false(sw_proto_conn_authenticated(&a));
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);    /* a's turn */
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_true(sw_proto_conn_authenticated(&a));
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "after the peer handshake"));
   sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&k, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_STRIP, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "before authentication"));
   /* The connector: an acceptor's proof before its challenge is refused;
    * after its own proof it still waits for the acceptor's. */
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_HELLO, &d), 0);
-  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_CHALLENGE, &d), 0);
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_AUTH, &d), 0);
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_STRIP, &d), SW_EPROTO);
-  assert_int_equal(sw_proto_expect(&k, SW_MSG_PEER_AUTH, &d), 0);
-  assert_true(sw_proto_authenticated(&k));
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&k, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&k, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_true(sw_proto_conn_authenticated(&k));
 
   /* An ERROR before the handshake ends closes the connection, at every
    * step and either way; after it, it is a report. */
@@ -1909,31 +1912,31 @@ test_peer_state_machine(void **state)
       const int hs[] = { SW_MSG_PEER_HELLO, SW_MSG_PEER_CHALLENGE, SW_MSG_PEER_AUTH };
       for (int i = 0; i < step; i++) {
         sw_proto_conn *from = i % 2 ? &a : &k, *to = i % 2 ? &k : &a;
-        assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
-        assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+        assert_int_equal(sw_proto_conn_sending(from, hs[i], &d), 0);
+        assert_int_equal(sw_proto_conn_expect(to, hs[i], &d), 0);
       }
       sw_proto_conn *rx = side ? &k : &a;
-      assert_int_equal(sw_proto_expect(rx, SW_MSG_ERROR, &d), 0);
+      assert_int_equal(sw_proto_conn_expect(rx, SW_MSG_ERROR, &d), 0);
       assert_int_equal(rx->state, SW_PS_CLOSED);
-      assert_int_equal(sw_proto_expect(rx, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
-      assert_int_equal(sw_proto_expect(rx, SW_MSG_ERROR, &d), SW_EPROTO);
-      assert_false(sw_proto_authenticated(rx));
+      assert_int_equal(sw_proto_conn_expect(rx, SW_MSG_PEER_AUTH, &d), SW_EPROTO);
+      assert_int_equal(sw_proto_conn_expect(rx, SW_MSG_ERROR, &d), SW_EPROTO);
+      assert_false(sw_proto_conn_authenticated(rx));
     }
   }
   peer_handshake(&k, &a);
-  assert_int_equal(sw_proto_expect(&k, SW_MSG_ERROR, &d), 0);
-  assert_true(sw_proto_authenticated(&k));
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_ERROR, &d), 0);
-  assert_true(sw_proto_authenticated(&k));
+  assert_int_equal(sw_proto_conn_expect(&k, SW_MSG_ERROR, &d), 0);
+  assert_true(sw_proto_conn_authenticated(&k));
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_ERROR, &d), 0);
+  assert_true(sw_proto_conn_authenticated(&k));
   /* BYE closes, before the handshake too, sent or received. */
   sw_proto_conn_init(&k, SW_ROLE_PEER_CONNECT);
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_BYE, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_BYE, &d), 0);
   assert_int_equal(k.state, SW_PS_CLOSED);
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_PEER_HELLO, &d), SW_EPROTO);
   peer_handshake(&k, &a);
-  assert_int_equal(sw_proto_expect(&a, SW_MSG_BYE, &d), 0);
+  assert_int_equal(sw_proto_conn_expect(&a, SW_MSG_BYE, &d), 0);
   assert_int_equal(a.state, SW_PS_CLOSED);
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_STRIP, &d), SW_EPROTO);
 
   /* Coordinator-worker connections: no peer handshake message, at any
    * step, either way. */
@@ -1944,14 +1947,14 @@ test_peer_state_machine(void **state)
       sw_proto_conn_init(&w, SW_ROLE_WORKER);
       for (int i = 0; i < step; i++) {
         sw_proto_conn *from = i % 2 ? &c : &w, *to = i % 2 ? &w : &c;
-        assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
-        assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+        assert_int_equal(sw_proto_conn_sending(from, hs[i], &d), 0);
+        assert_int_equal(sw_proto_conn_expect(to, hs[i], &d), 0);
       }
       sw_proto_conn *ends[] = { &c, &w };
       for (int e = 0; e < 2; e++) {
-        assert_int_equal(sw_proto_expect(ends[e], t, &d), SW_EPROTO);
+        assert_int_equal(sw_proto_conn_expect(ends[e], t, &d), SW_EPROTO);
         assert_non_null(strstr(d.msg, "on a coordinator connection"));
-        assert_int_equal(sw_proto_sending(ends[e], t, &d), SW_EPROTO);
+        assert_int_equal(sw_proto_conn_sending(ends[e], t, &d), SW_EPROTO);
         assert_non_null(strstr(d.msg, "on a coordinator connection"));
       }
     }
@@ -1964,43 +1967,43 @@ test_peer_state_machine(void **state)
     sw_proto_conn_init(&w, SW_ROLE_WORKER);
     for (int i = 0; i < step; i++) {
       sw_proto_conn *from = i % 2 ? &c : &w, *to = i % 2 ? &w : &c;
-      assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
-      assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+      assert_int_equal(sw_proto_conn_sending(from, hs[i], &d), 0);
+      assert_int_equal(sw_proto_conn_expect(to, hs[i], &d), 0);
     }
-    assert_int_equal(sw_proto_expect(&c, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+    assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_PEER_PORT, &d), SW_EPROTO);
     assert_non_null(strstr(d.msg, "before authentication"));
-    assert_int_equal(sw_proto_sending(&w, SW_MSG_PEER_PORT, &d), SW_EPROTO);
-    assert_int_equal(sw_proto_expect(&w, SW_MSG_PEERS, &d), SW_EPROTO);
+    assert_int_equal(sw_proto_conn_sending(&w, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+    assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_PEERS, &d), SW_EPROTO);
     assert_non_null(strstr(d.msg, "before authentication"));
-    assert_int_equal(sw_proto_sending(&c, SW_MSG_PEERS, &d), SW_EPROTO);
+    assert_int_equal(sw_proto_conn_sending(&c, SW_MSG_PEERS, &d), SW_EPROTO);
   }
   sw_proto_conn_init(&c, SW_ROLE_COORDINATOR);
   sw_proto_conn_init(&w, SW_ROLE_WORKER);
   for (int i = 0; i < 4; i++) {
     sw_proto_conn *from = i % 2 ? &c : &w, *to = i % 2 ? &w : &c;
-    assert_int_equal(sw_proto_sending(from, hs[i], &d), 0);
-    assert_int_equal(sw_proto_expect(to, hs[i], &d), 0);
+    assert_int_equal(sw_proto_conn_sending(from, hs[i], &d), 0);
+    assert_int_equal(sw_proto_conn_expect(to, hs[i], &d), 0);
   }
   for (int rep = 0; rep < 2; rep++) {
-    assert_int_equal(sw_proto_sending(&w, SW_MSG_PEER_PORT, &d), 0);
-    assert_int_equal(sw_proto_expect(&c, SW_MSG_PEER_PORT, &d), 0);
-    assert_int_equal(sw_proto_sending(&c, SW_MSG_PEERS, &d), 0);
-    assert_int_equal(sw_proto_expect(&w, SW_MSG_PEERS, &d), 0);
+    assert_int_equal(sw_proto_conn_sending(&w, SW_MSG_PEER_PORT, &d), 0);
+    assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_PEER_PORT, &d), 0);
+    assert_int_equal(sw_proto_conn_sending(&c, SW_MSG_PEERS, &d), 0);
+    assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_PEERS, &d), 0);
   }
   /* Each only its own way. */
-  assert_int_equal(sw_proto_expect(&w, SW_MSG_PEER_PORT, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&w, SW_MSG_PEER_PORT, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "only the worker"));
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_PEERS, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_PEERS, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "only the coordinator"));
-  assert_true(sw_proto_authenticated(&c));
-  assert_true(sw_proto_authenticated(&w));
+  assert_true(sw_proto_conn_authenticated(&c));
+  assert_true(sw_proto_conn_authenticated(&w));
   /* And the coordinator connection still needs its FRAME for a STRIP. */
-  assert_int_equal(sw_proto_expect(&c, SW_MSG_STRIP, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_expect(&c, SW_MSG_STRIP, &d), SW_EPROTO);
 }
 
 /* The stream decoder with a peer connection's state: the handshake and
  * strips pass, a coordinator message is refused on its header. */
-/* sw_proto_sending_all: every message of a buffer, in order, against the
+/* sw_proto_conn_sending_all: every message of a buffer, in order, against the
  * conversation; the first that may not go stops it. */
 static void
 test_sending_all(void **state)
@@ -2018,18 +2021,18 @@ test_sending_all(void **state)
   assert_int_equal(sw_proto_encode_hello(&b, 0, &h, &d), 0);
   sw_proto_conn c;
   sw_proto_conn_init(&c, SW_ROLE_WORKER);
-  assert_int_equal(sw_proto_sending_all(&c, &b, &d), 0);
+  assert_int_equal(sw_proto_conn_sending_all(&c, &b, &d), 0);
   assert_int_equal(c.state, SW_PS_CHALLENGE);
   /* An AUTH before the coordinator's CHALLENGE may not go. */
   sw_msg_auth a;
   memset(&a, 0, sizeof a);
   assert_int_equal(sw_proto_encode_auth(&b, 0, &a, &d), 0);
   sw_proto_conn_init(&c, SW_ROLE_WORKER);
-  assert_int_equal(sw_proto_sending_all(&c, &b, &d), SW_EPROTO);
+  assert_int_equal(sw_proto_conn_sending_all(&c, &b, &d), SW_EPROTO);
   assert_non_null(strstr(d.msg, "AUTH"));
   /* An empty buffer is nothing to check. */
   sw_msgbuf_clear(&b);
-  assert_int_equal(sw_proto_sending_all(&c, &b, &d), 0);
+  assert_int_equal(sw_proto_conn_sending_all(&c, &b, &d), 0);
   sw_msgbuf_free(&b);
 }
 
@@ -2049,7 +2052,7 @@ test_peer_stream(void **state)
   size_t used;
 
   sw_msg_peer_hello ph = { 3, { 9 } };
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_HELLO, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_PEER_HELLO, &d), 0);
   assert_int_equal(sw_proto_encode_peer_hello(&b, 0, &ph, &d), 0);
   /* Byte by byte. */
   for (size_t i = 0; i < b.n; i++) {
@@ -2064,27 +2067,27 @@ test_peer_stream(void **state)
   sw_msgbuf_clear(&b);
 
   sw_msg_peer_hello pc = { 4, { 1 } };
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_CHALLENGE, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_CHALLENGE, &d), 0);
   assert_int_equal(sw_proto_encode_peer_challenge(&b, 0, &pc, &d), 0);
   assert_int_equal(sw_proto_stream_feed(&sk, b.p, b.n, &used, &d), 1);
   assert_int_equal(used, b.n);
   sw_msgbuf_clear(&b);
   sw_msg_peer_auth pa = { 3, { 2 } };
-  assert_int_equal(sw_proto_sending(&k, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&k, SW_MSG_PEER_AUTH, &d), 0);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
   assert_int_equal(sw_proto_stream_feed(&sa, b.p, b.n, &used, &d), 1);
   sw_msgbuf_clear(&b);
 
   /* The acceptor's proof, then a strip and a heartbeat, in one read. */
   pa.id = 4;
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
   float px[2 * 4] = { 0.5f, 0.25f, 0, 1, 0.5f, 0.25f, 0, 1 };
   sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px };
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_STRIP, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_STRIP, &d), 0);
   assert_int_equal(sw_proto_encode_strip(&b, 12, &st, 1, &d), 0);
   sw_msg_heartbeat hb = { 1, 0 };
-  assert_int_equal(sw_proto_sending(&a, SW_MSG_HEARTBEAT, &d), 0);
+  assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_HEARTBEAT, &d), 0);
   assert_int_equal(sw_proto_encode_heartbeat(&b, 0, &hb, &d), 0);
   const int types[] = { SW_MSG_PEER_AUTH, SW_MSG_STRIP, SW_MSG_HEARTBEAT };
   size_t off = 0;
@@ -2096,8 +2099,8 @@ test_peer_stream(void **state)
     off += used;
   }
   assert_int_equal(off, b.n);
-  assert_true(sw_proto_authenticated(&a));
-  assert_true(sw_proto_authenticated(&k));
+  assert_true(sw_proto_conn_authenticated(&a));
+  assert_true(sw_proto_conn_authenticated(&k));
   sw_msgbuf_clear(&b);
 
   /* A FRAME on the peer connection: refused on its header, nothing read. */

@@ -171,7 +171,7 @@ fake_recv_any(fake *f, sw_msg *m, int timeout_ms)
       if (r == 1) {
         static const uint8_t none[1];
         if (sw_proto_decode(m, &f->st.hdr, f->st.buf ? f->st.buf : none, &d) != 0)
-          FAKE_FAIL(f, "decoding the worker's %s: %s", sw_msg_name(f->st.hdr.type), d.msg);
+          FAKE_FAIL(f, "decoding the worker's %s: %s", sw_wire_type_name(f->st.hdr.type), d.msg);
         return 1;
       }
       continue;
@@ -197,7 +197,7 @@ fake_recv(fake *f, sw_msg *m, int timeout_ms)
     if (r == 0 || m->h.type != SW_MSG_HEARTBEAT)
       return r;
     f->heartbeats++;
-    sw_msg_free(m);
+    sw_proto_msg_free(m);
   }
 }
 
@@ -222,8 +222,8 @@ fake_send(fake *f, sw_msgbuf *b)
   sw_diag d = { "" };
   for (size_t off = 0; off < b->n;) {
     sw_msg_header h;
-    assert_int_equal(sw_proto_parse_header(b->p + off, &h, &d), 0);
-    if (sw_proto_sending(&f->conn, h.type, &d) != 0)
+    assert_int_equal(sw_wire_parse_header(b->p + off, &h, &d), 0);
+    if (sw_proto_conn_sending(&f->conn, h.type, &d) != 0)
       FAKE_FAIL(f, "the fake coordinator may not send that: %s", d.msg);
     off += SW_PROTO_HEADER_SIZE + h.length;
   }
@@ -293,7 +293,7 @@ fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof ho
     assert_non_null(strchr(m.u.hello.name, ':'));   /* hostname:pid */
   uint8_t wn[SW_PROTO_NONCE_SIZE];
   memcpy(wn, m.u.hello.nonce, sizeof wn);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
 
   sw_msgbuf b;
   sw_msgbuf_init(&b);
@@ -307,7 +307,7 @@ fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof ho
     /* The worker will not prove anything over a pair of equal nonces. */
     if (fake_recv(f, &m, 3000) == 1) {
       assert_int_not_equal(m.h.type, SW_MSG_AUTH);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
     }
     sw_msgbuf_free(&b);
     return 0;
@@ -318,7 +318,7 @@ fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof ho
   int ok = sw_auth_check(m.u.auth.mac, key, strlen(key), SW_AUTH_WORKER, wn, c.nonce) == 0;
   sw_msg_auth proof;
   memcpy(proof.mac, m.u.auth.mac, sizeof proof.mac);   /* FAKE_PROOF_REFLECTED */
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   if (how == FAKE_PROOF_RIGHT)
     assert_int_equal(sw_auth_proof(proof.mac, key, strlen(key), SW_AUTH_COORDINATOR, wn,
                                    c.nonce), 0);
@@ -340,7 +340,7 @@ fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof ho
      * listener, the worker leaves. */
     if (fake_recv(f, &m, 2000) == 1) {
       assert_int_not_equal(m.h.type, SW_MSG_PEER_PORT);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
     }
     return 0;
   }
@@ -351,7 +351,7 @@ fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof ho
     assert_int_equal(m.h.type, SW_MSG_PEER_PORT);
     assert_true(m.u.peer_port.port != 0);
     f->peer_port = m.u.peer_port.port;
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
   }
   return ok;
 }
@@ -436,13 +436,13 @@ scene_frame(scene *s, fake *f, int nw, const sw_view *v, uint32_t frame)
     /* The FRAME is the last message; count the strips it asks for. */
     for (size_t off = 0; off < b.n;) {
       sw_msg_header h;
-      assert_int_equal(sw_proto_parse_header(b.p + off, &h, &d), 0);
+      assert_int_equal(sw_wire_parse_header(b.p + off, &h, &d), 0);
       if (h.type == SW_MSG_FRAME) {
         sw_msg_frame fr;
         assert_int_equal(sw_proto_decode_frame(&fr, b.p + off + SW_PROTO_HEADER_SIZE, h.length,
                                                &d), 0);
         want[k] += (int)fr.nstrips;
-        sw_msg_frame_free(&fr);
+        sw_proto_frame_free(&fr);
       }
       off += SW_PROTO_HEADER_SIZE + h.length;
     }
@@ -456,11 +456,11 @@ scene_frame(scene *s, fake *f, int nw, const sw_view *v, uint32_t frame)
       if (fake_recv(&f[k], &m, 5000) != 1)
         FAKE_FAIL(&f[k], "the worker closed the connection mid-frame");
       if (m.h.type != SW_MSG_STRIP)
-        FAKE_FAIL(&f[k], "expected a STRIP, got %s (%s)", sw_msg_name(m.h.type),
+        FAKE_FAIL(&f[k], "expected a STRIP, got %s (%s)", sw_wire_type_name(m.h.type),
                   m.h.type == SW_MSG_ERROR ? m.u.error.text : "");
       assert_int_equal(m.h.id, frame);
       int r = sw_cengine_strip(s->ce, s->id[k], m.h.id, &m.u.strip, &d);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
       if (r < 0)
         FAKE_FAIL(&f[k], "strip: %s", d.msg);
       done |= r;
@@ -515,7 +515,7 @@ test_frames_bit_identical(void **state)
   sw_msg m;
   assert_int_equal(fake_recv_any(&f[0], &m, 2000), 1);
   assert_int_equal(m.h.type, SW_MSG_HEARTBEAT);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
 
   scene s;
   scene_init(&s, f, NW);
@@ -538,7 +538,7 @@ test_frames_bit_identical(void **state)
     assert_int_equal(fake_recv_any(&f[0], &m, 2000), 1);
     assert_int_equal(m.h.type, SW_MSG_HEARTBEAT);
     echoed = m.u.heartbeat.echo_ms == 1234.5;
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
   }
   assert_true(echoed);
 
@@ -560,7 +560,7 @@ test_frames_bit_identical(void **state)
   assert_int_equal(m.h.id, 99);
   assert_int_equal(m.u.error.code, SW_EPROTO);
   print_message("  engine error answered: %s\n", m.u.error.text);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   sw_view v4 = { 200, 10, 64, 64, 1.0 };
   scene_frame(&s, f, NW, &v4, 4);
   sw_msgbuf_free(&b);
@@ -624,7 +624,7 @@ test_garbage_before_auth(void **state)
       sw_msg m;
       assert_int_equal(fake_recv(&f, &m, 3000), 1);
       assert_int_equal(m.h.type, SW_MSG_HELLO);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
     }
     if (round < 2) {
       send_raw(&f, junk, sizeof junk);
@@ -681,7 +681,7 @@ test_hostile_after_auth(void **state)
     if (r == 1) {
       assert_int_equal(m.h.type, SW_MSG_ERROR);
       print_message("  round %d: the worker says: %s\n", round, m.u.error.text);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
     }
     assert_int_equal(fake_wait(&f, 3000), 1);
     fake_close(&f);
@@ -739,7 +739,7 @@ test_bye_and_eof(void **state)
     } else {
       sw_msg m;
       assert_int_equal(fake_recv(&f, &m, 3000), 1);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
       shutdown(f.fd, SHUT_WR);
       assert_int_equal(fake_wait(&f, 3000), 1);
     }
@@ -846,7 +846,7 @@ test_peer_intruders(void **state)
   /* ... and a proof that is not ours (its own nonce sent back) closes it. */
   sw_msg_peer_auth bad = { .id = 9 };
   memcpy(bad.mac, m.u.peer_hello.nonce, sizeof bad.mac);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &bad, &d), 0);
   peer_send(early, &b);
   assert_int_equal(peer_closed(early, 2000), 1);
@@ -877,7 +877,7 @@ test_peer_intruders(void **state)
   assert_int_equal(m.u.peer_hello.id, 5);
   uint8_t nb[SW_PROTO_NONCE_SIZE];
   memcpy(nb, m.u.peer_hello.nonce, sizeof nb);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   sw_msg_peer_auth good = { .id = 7 };
   assert_int_equal(sw_auth_proof(good.mac, secret, strlen(secret), SW_AUTH_PEER_CONNECTOR,
                                  h.nonce, nb), 0);
@@ -889,7 +889,7 @@ test_peer_intruders(void **state)
   assert_int_equal(m.u.peer_auth.id, 5);
   assert_int_equal(sw_auth_check(m.u.peer_auth.mac, secret, strlen(secret),
                                  SW_AUTH_PEER_ACCEPTOR, h.nonce, nb), 0);
-  sw_msg_free(&m);
+  sw_proto_msg_free(&m);
   assert_int_equal(peer_closed(ok, 300), 0);
   close(ok);
 
@@ -901,7 +901,7 @@ test_peer_intruders(void **state)
   for (int i = 0; i < 10 && !echoed; i++) {
     assert_int_equal(fake_recv_any(&f, &m, 2000), 1);
     echoed = m.h.type == SW_MSG_HEARTBEAT && m.u.heartbeat.echo_ms == hb.time_ms;
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
   }
   assert_true(echoed);
   /* The silent one is closed once its handshake is 5 s overdue. */

@@ -51,7 +51,7 @@ enum { SW_EXIT_OK = 0, SW_EXIT_FAIL = 1, SW_EXIT_USAGE = 2 };
 #define SW_WORKER_READ_CHUNK (256 * 1024)
 /* The largest payload this connection accepts: the largest inflated body
  * the protocol allows, plus room for a message's fixed fields.  The per-type
- * maxima (sw_proto_max_payload) are tighter for every type but ROWS. */
+ * maxima (sw_wire_max_payload) are tighter for every type but ROWS. */
 #define SW_WORKER_CONN_CAP (SW_PROTO_MAX_RAW + 64 * 1024)
 
 typedef struct sw_worker_opts {
@@ -478,7 +478,7 @@ sw__finish(sw_worker *w, int status)
 static int
 sw__flush(sw_worker *w, sw_diag *d)
 {
-  int err = sw_proto_sending_all(&w->conn, &w->out, d);
+  int err = sw_proto_conn_sending_all(&w->conn, &w->out, d);
   if (!err)
     err = sw__write_all(w->fd, &w->out, d);
   sw_msgbuf_clear(&w->out);
@@ -609,19 +609,19 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
   case SW_MSG_CALIBRATE:
     break;
   default:
-    /* sw_proto_expect lets nothing else through from a coordinator. */
-    return sw_diag_set(d, SW_EPROTO, "unexpected %s", sw_msg_name(m->h.type));
+    /* sw_proto_conn_expect lets nothing else through from a coordinator. */
+    return sw_diag_set(d, SW_EPROTO, "unexpected %s", sw_wire_type_name(m->h.type));
   }
   double t0 = sw_now_ms();
   sw_diag ed = { "" };
   int herr = sw_wengine_handle(w->engine, m, &w->out, &ed);
   if (m->h.type != SW_MSG_HEARTBEAT)
-    sw__info("%s %u handled in %.1f ms%s%s", sw_msg_name(m->h.type), (unsigned)m->h.id,
+    sw__info("%s %u handled in %.1f ms%s%s", sw_wire_type_name(m->h.type), (unsigned)m->h.id,
              sw_now_ms() - t0, herr ? ": " : "", herr ? ed.msg : "");
   if (herr) {
     /* The engine's errors are the coordinator's to hear; the connection
      * stays up.  Replies already appended (complete messages) go too. */
-    sw__err("%s %u failed: %s", sw_msg_name(m->h.type), (unsigned)m->h.id, ed.msg);
+    sw__err("%s %u failed: %s", sw_wire_type_name(m->h.type), (unsigned)m->h.id, ed.msg);
     if ((err = sw__encode_error(&w->out, m->h.id, herr, ed.msg, d)) != 0)
       return err;
   }
@@ -649,7 +649,7 @@ sw__on_bytes(sw_worker *w, const uint8_t *p, size_t n, sw_diag *d)
     if (err)
       return err;
     err = sw__on_message(w, &m, d);
-    sw_msg_free(&m);
+    sw_proto_msg_free(&m);
     if (err)
       return err;
   }
@@ -689,7 +689,7 @@ sw__run(sw_worker *w)
   w->deadline = w->last_rx + SW_WORKER_HANDSHAKE_MS;
   while (!w->done) {
     double now = sw_now_ms();
-    int authed = sw_proto_authenticated(&w->conn);
+    int authed = sw_proto_conn_authenticated(&w->conn);
     double until = authed ? w->next_hb : w->deadline;
     if (!authed && now >= w->deadline) {
       sw__err("no AUTH_OK from the coordinator within %d ms", SW_WORKER_HANDSHAKE_MS);
@@ -754,7 +754,7 @@ sw__run(sw_worker *w)
       }
       if (partial)
         sw__err("the coordinator closed the connection in the middle of a %s",
-                w->stream.have_header ? sw_msg_name(w->stream.hdr.type) : "message header");
+                w->stream.have_header ? sw_wire_type_name(w->stream.hdr.type) : "message header");
       else
         sw__info("the coordinator closed the connection");
       return SW_EXIT_OK;
@@ -763,7 +763,7 @@ sw__run(sw_worker *w)
     if (sw__on_bytes(w, w->rbuf, (size_t)got, &d) != 0) {
       sw__err("closing the connection: %s", d.msg);
       /* Once authenticated, tell the coordinator why (best effort). */
-      if (sw_proto_authenticated(&w->conn)) {
+      if (sw_proto_conn_authenticated(&w->conn)) {
         sw_diag ignore;
         sw_msgbuf_clear(&w->out);
         if (sw__encode_error(&w->out, 0, SW_EPROTO, d.msg, &ignore) == 0)

@@ -200,7 +200,7 @@ sw__pconn_new(sw_peers *p, int fd, int role)
 static int
 sw__queue(sw__pconn *c, const sw_msgbuf *b, sw_diag *diag)
 {
-  int err = sw_proto_sending_all(&c->pc, b, diag);
+  int err = sw_proto_conn_sending_all(&c->pc, b, diag);
   if (err)
     return err;
   if (sw_msgbuf_reserve(&c->out, b->n) != 0)
@@ -340,7 +340,7 @@ sw_peers_send(sw_peers *p, uint32_t dest, sw_msgbuf *msg, sw_diag *diag)
     sw__pconn *k = p->c[i];
     if (k->dead || !k->have_id || k->id != dest)
       continue;
-    if (c == NULL || (sw_proto_authenticated(&k->pc) && !sw_proto_authenticated(&c->pc)))
+    if (c == NULL || (sw_proto_conn_authenticated(&k->pc) && !sw_proto_conn_authenticated(&c->pc)))
       c = k;
   }
   if (c == NULL && (c = sw__connect(p, dest, diag)) == NULL) {
@@ -348,7 +348,7 @@ sw_peers_send(sw_peers *p, uint32_t dest, sw_msgbuf *msg, sw_diag *diag)
     return SW_EPEER;
   }
   int err;
-  if (sw_proto_authenticated(&c->pc)) {
+  if (sw_proto_conn_authenticated(&c->pc)) {
     err = sw__queue(c, msg, diag);
   } else {
     err = sw_msgbuf_reserve(&c->pend, msg->n);
@@ -462,7 +462,7 @@ sw__read(sw_peers *p, sw__pconn *c, sw_peers_msg_fn on_msg, void *arg, sw_diag *
       if (err)
         return err;
       err = sw__on_msg(p, c, &m, on_msg, arg, diag);
-      sw_msg_free(&m);
+      sw_proto_msg_free(&m);
       if (err)
         return err;
     }
@@ -550,7 +550,8 @@ sw_peers_service(sw_peers *p, const struct pollfd *fds, int n, sw_peers_msg_fn o
   double now = sw_now_ms();
   for (int i = 0; i < p->nc; i++) {
     sw__pconn *c = p->c[i];
-    if (!c->dead && !sw_proto_authenticated(&c->pc) && now - c->opened > SW__PEERS_HANDSHAKE_MS) {
+    if (!c->dead && !sw_proto_conn_authenticated(&c->pc) &&
+        now - c->opened > SW__PEERS_HANDSHAKE_MS) {
       SW__LOG(p->err, "closing a peer connection %s worker %u: no handshake within %.0f ms",
               c->role == SW_ROLE_PEER_CONNECT ? "to" : "from", (unsigned)c->id,
               SW__PEERS_HANDSHAKE_MS);

@@ -13,7 +13,7 @@
  * buffers out.
  *
  * Every length read from the wire is bounded before anything is allocated:
- * the header against a per-type maximum (sw_proto_max_payload) and the
+ * the header against a per-type maximum (sw_wire_max_payload) and the
  * connection's cap, counts against the bytes that remain and against the
  * declared dimensions, compressed bodies against the size their fields imply,
  * inflated with a hard output cap.  Decoders fail with SW_ETRUNC when the
@@ -76,12 +76,12 @@ typedef enum {
 #define SW_PROTO_FROM_COORDINATOR 2
 
 /* "HELLO", ...; "UNKNOWN" for a value out of range. */
-const char *sw_msg_name(int type);
+const char *sw_wire_type_name(int type);
 /* Largest and smallest payload a type may declare; 0 for an invalid type. */
-uint32_t sw_proto_max_payload(int type);
-uint32_t sw_proto_min_payload(int type);
+uint32_t sw_wire_max_payload(int type);
+uint32_t sw_wire_min_payload(int type);
 /* SW_PROTO_FROM_* bits of a type; 0 for an invalid type. */
-int sw_proto_direction(int type);
+int sw_wire_direction(int type);
 
 typedef struct sw_msg_header {
   uint32_t magic;
@@ -94,8 +94,8 @@ typedef struct sw_msg_header {
 /* Checks magic, version, type range and the type's payload bounds; nothing
  * is allocated.  SW_EPROTO for a foreign magic or version, SW_EPARSE for an
  * unknown type, SW_ETOOBIG / SW_EPARSE for a length outside the bounds. */
-int sw_proto_parse_header(const uint8_t hdr[SW_PROTO_HEADER_SIZE],
-                          sw_msg_header *out, sw_diag *diag);
+int sw_wire_parse_header(const uint8_t hdr[SW_PROTO_HEADER_SIZE],
+                         sw_msg_header *out, sw_diag *diag);
 
 /* ---- Writing -------------------------------------------------------------- */
 
@@ -115,21 +115,21 @@ void sw_msgbuf_clear(sw_msgbuf *b);   /* drops the contents, keeps the memory */
 int sw_msgbuf_reserve(sw_msgbuf *b, size_t extra);
 
 /* Appends a header (length filled in by finish).  The put functions record
- * the first failure in b->err and return it; sw_proto_finish reports it,
+ * the first failure in b->err and return it; sw_msgbuf_finish reports it,
  * checks the payload against the type's bounds and fills the length.  On any
  * failure the open message is removed, so b holds only complete messages. */
-int sw_proto_begin(sw_msgbuf *b, int type, uint32_t id);
-int sw_proto_put_u8(sw_msgbuf *b, uint8_t v);
-int sw_proto_put_u16(sw_msgbuf *b, uint16_t v);
-int sw_proto_put_u32(sw_msgbuf *b, uint32_t v);
-int sw_proto_put_u64(sw_msgbuf *b, uint64_t v);
-int sw_proto_put_i32(sw_msgbuf *b, int32_t v);
-int sw_proto_put_f32(sw_msgbuf *b, float v);
-int sw_proto_put_f64(sw_msgbuf *b, double v);
-int sw_proto_put_bytes(sw_msgbuf *b, const void *p, size_t n);
-int sw_proto_finish(sw_msgbuf *b, sw_diag *diag);
+int sw_msgbuf_begin(sw_msgbuf *b, int type, uint32_t id);
+int sw_msgbuf_put_u8(sw_msgbuf *b, uint8_t v);
+int sw_msgbuf_put_u16(sw_msgbuf *b, uint16_t v);
+int sw_msgbuf_put_u32(sw_msgbuf *b, uint32_t v);
+int sw_msgbuf_put_u64(sw_msgbuf *b, uint64_t v);
+int sw_msgbuf_put_i32(sw_msgbuf *b, int32_t v);
+int sw_msgbuf_put_f32(sw_msgbuf *b, float v);
+int sw_msgbuf_put_f64(sw_msgbuf *b, double v);
+int sw_msgbuf_put_bytes(sw_msgbuf *b, const void *p, size_t n);
+int sw_msgbuf_finish(sw_msgbuf *b, sw_diag *diag);
 /* Abandons the open message, if any. */
-void sw_proto_abort(sw_msgbuf *b);
+void sw_msgbuf_abort(sw_msgbuf *b);
 
 /* ---- Reading -------------------------------------------------------------- */
 
@@ -143,16 +143,16 @@ typedef struct sw_rd {
 
 void sw_rd_init(sw_rd *r, const void *p, size_t n);
 size_t sw_rd_left(const sw_rd *r);
-int sw_proto_get_u8(sw_rd *r, uint8_t *v);
-int sw_proto_get_u16(sw_rd *r, uint16_t *v);
-int sw_proto_get_u32(sw_rd *r, uint32_t *v);
-int sw_proto_get_u64(sw_rd *r, uint64_t *v);
-int sw_proto_get_i32(sw_rd *r, int32_t *v);
-int sw_proto_get_f32(sw_rd *r, float *v);
-int sw_proto_get_f64(sw_rd *r, double *v);
-int sw_proto_get_bytes(sw_rd *r, void *out, size_t n);
+int sw_rd_get_u8(sw_rd *r, uint8_t *v);
+int sw_rd_get_u16(sw_rd *r, uint16_t *v);
+int sw_rd_get_u32(sw_rd *r, uint32_t *v);
+int sw_rd_get_u64(sw_rd *r, uint64_t *v);
+int sw_rd_get_i32(sw_rd *r, int32_t *v);
+int sw_rd_get_f32(sw_rd *r, float *v);
+int sw_rd_get_f64(sw_rd *r, double *v);
+int sw_rd_get_bytes(sw_rd *r, void *out, size_t n);
 /* Points at the next n bytes in place; NULL (and SW_ETRUNC) if fewer remain. */
-const uint8_t *sw_proto_get_ptr(sw_rd *r, size_t n);
+const uint8_t *sw_rd_get_ptr(sw_rd *r, size_t n);
 
 /* ---- Messages ------------------------------------------------------------- */
 
@@ -203,7 +203,7 @@ typedef struct sw_msg_scene {
 
 /* Fills the classifier fields of m from c; alpha and color point at c's
  * arrays (for encoding; do not free m afterwards). */
-void sw_msg_scene_set_classifier(sw_msg_scene *m, const sw_classifier *c);
+void sw_proto_scene_set_classifier(sw_msg_scene *m, const sw_classifier *c);
 /* Builds a full classifier (with its nz tables) from a decoded scene;
  * release it with sw_classifier_destroy. */
 int sw_proto_scene_classifier(sw_classifier *out, const sw_msg_scene *m,
@@ -216,7 +216,7 @@ int sw_proto_scene_classifier(sw_classifier *out, const sw_msg_scene *m,
  * f32 grad * (ncols * 6 * depth) when grad is set.
  * Decoded rows point into body (4-byte aligned, host byte order), which the
  * message owns; a receiver may keep the body by taking the pointer and
- * setting it to NULL before sw_msg_rows_free. */
+ * setting it to NULL before sw_proto_rows_free. */
 typedef struct sw_msg_rows {
   int axis, depth, grad;
   uint32_t n[3];           /* render-grid sizes (sw_encoding n), 2..SW_PROTO_MAX_DIM */
@@ -410,12 +410,12 @@ int sw_proto_decode_peer_hello(sw_msg_peer_hello *out, const uint8_t *p, size_t 
                                sw_diag *diag);
 int sw_proto_decode_peer_auth(sw_msg_peer_auth *out, const uint8_t *p, size_t n, sw_diag *diag);
 
-void sw_msg_scene_free(sw_msg_scene *m);           /* accept zeroed structs */
-void sw_msg_rows_free(sw_msg_rows *m);
-void sw_msg_drop_rows_free(sw_msg_drop_rows *m);
-void sw_msg_frame_free(sw_msg_frame *m);
-void sw_msg_strip_free(sw_msg_strip *m);
-void sw_msg_peers_free(sw_msg_peers *m);
+void sw_proto_scene_free(sw_msg_scene *m);           /* accept zeroed structs */
+void sw_proto_rows_free(sw_msg_rows *m);
+void sw_proto_drop_rows_free(sw_msg_drop_rows *m);
+void sw_proto_frame_free(sw_msg_frame *m);
+void sw_proto_strip_free(sw_msg_strip *m);
+void sw_proto_peers_free(sw_msg_peers *m);
 
 /* Any message, decoded by its header's type. */
 typedef struct sw_msg {
@@ -441,9 +441,9 @@ typedef struct sw_msg {
 } sw_msg;
 
 /* Decodes payload p (h->length bytes) by h->type, which must be valid
- * (sw_proto_parse_header). */
+ * (sw_wire_parse_header). */
 int sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *diag);
-void sw_msg_free(sw_msg *m);   /* accepts a zeroed message */
+void sw_proto_msg_free(sw_msg *m);   /* accepts a zeroed message */
 
 /* ---- Connection state ----------------------------------------------------- */
 
@@ -490,27 +490,27 @@ typedef struct sw_proto_conn {
 void sw_proto_conn_init(sw_proto_conn *c, sw_proto_role role);
 /* A message of this type arrived from the peer: 0 and the state advances, or
  * SW_EPROTO with the reason in diag (the transport closes the connection). */
-int sw_proto_expect(sw_proto_conn *c, int type, sw_diag *diag);
+int sw_proto_conn_expect(sw_proto_conn *c, int type, sw_diag *diag);
 /* This end is about to send a type: the same check from the other side. */
-int sw_proto_sending(sw_proto_conn *c, int type, sw_diag *diag);
-/* sw_proto_sending for every complete message in b, in order (a transport
+int sw_proto_conn_sending(sw_proto_conn *c, int type, sw_diag *diag);
+/* sw_proto_conn_sending for every complete message in b, in order (a transport
  * about to write b); stops at the first that may not go. */
-int sw_proto_sending_all(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *diag);
+int sw_proto_conn_sending_all(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *diag);
 /* True once authenticated (and not closed). */
-int sw_proto_authenticated(const sw_proto_conn *c);
+int sw_proto_conn_authenticated(const sw_proto_conn *c);
 
 /* ---- Stream decoding ------------------------------------------------------ */
 
 /* Reassembles messages from bytes in arbitrary chunks (a read callback may
  * deliver one byte or many messages).  The header is checked as soon as its
  * 16 bytes are in, against the type's maximum and the connection's cap, and
- * (when conn is set) against the connection state through sw_proto_expect,
+ * (when conn is set) against the connection state through sw_proto_conn_expect,
  * so an oversized, unauthenticated or out-of-order message is refused before
  * its payload is buffered.  The payload buffer grows with the bytes that
  * actually arrive, not with the declared length. */
 typedef struct sw_proto_stream {
   size_t cap;              /* largest payload this connection accepts; 0: the type table's */
-  sw_proto_conn *conn;     /* optional; the stream then calls sw_proto_expect itself */
+  sw_proto_conn *conn;     /* optional; the stream then calls sw_proto_conn_expect itself */
   uint8_t hbuf[SW_PROTO_HEADER_SIZE];
   size_t hn;
   int have_header, ready;
@@ -522,7 +522,7 @@ typedef struct sw_proto_stream {
 
 /* cap 0 leaves only the per-type maximum; conn may be NULL.  When conn is
  * set, every accepted header has already advanced it (do not call
- * sw_proto_expect again for received messages). */
+ * sw_proto_conn_expect again for received messages). */
 void sw_proto_stream_init(sw_proto_stream *s, size_t cap, sw_proto_conn *conn);
 void sw_proto_stream_destroy(sw_proto_stream *s);
 /* Consumes bytes from data[0..n) and stores how many in *used; stops after

@@ -111,7 +111,7 @@ sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag)
   const sw_render_opts *o = sw_renderer_opts(ce->r);
   sw_msg_scene m;
   memset(&m, 0, sizeof m);
-  sw_msg_scene_set_classifier(&m, c);
+  sw_proto_scene_set_classifier(&m, c);
   const sw_volume *v = sw_renderer_volume(ce->r);
   for (int a = 0; a < 3; a++) {
     m.dims[a] = (uint32_t)v->dims[a];

@@ -83,19 +83,19 @@ sw__type_ok(int type)
 }
 
 const char *
-sw_msg_name(int type)
+sw_wire_type_name(int type)
 {
   return sw__type_ok(type) ? sw__msg_info[type].name : "UNKNOWN";
 }
 
 uint32_t
-sw_proto_max_payload(int type)
+sw_wire_max_payload(int type)
 {
   return sw__type_ok(type) ? sw__msg_info[type].max : 0;
 }
 
 uint32_t
-sw_proto_min_payload(int type)
+sw_wire_min_payload(int type)
 {
   return sw__type_ok(type) ? sw__msg_info[type].min : 0;
 }
@@ -103,7 +103,7 @@ sw_proto_min_payload(int type)
 /* The public bits: peer messages travel from worker to worker, so a worker
  * is their sender. */
 int
-sw_proto_direction(int type)
+sw_wire_direction(int type)
 {
   if (!sw__type_ok(type))
     return 0;
@@ -171,8 +171,8 @@ sw__bits_f32(uint32_t u)
 /* ---- Header ---------------------------------------------------------------- */
 
 int
-sw_proto_parse_header(const uint8_t hdr[SW_PROTO_HEADER_SIZE], sw_msg_header *out,
-                      sw_diag *diag)
+sw_wire_parse_header(const uint8_t hdr[SW_PROTO_HEADER_SIZE], sw_msg_header *out,
+                     sw_diag *diag)
 {
   sw_msg_header h;
   h.magic = sw__ld32(hdr);
@@ -264,10 +264,10 @@ sw__put(sw_msgbuf *b, size_t n)
 }
 
 int
-sw_proto_begin(sw_msgbuf *b, int type, uint32_t id)
+sw_msgbuf_begin(sw_msgbuf *b, int type, uint32_t id)
 {
   if (b->open)
-    sw_proto_abort(b);
+    sw_msgbuf_abort(b);
   if (!sw__type_ok(type))
     return SW_EINVAL;
   int err = sw_msgbuf_reserve(b, SW_PROTO_HEADER_SIZE);
@@ -287,7 +287,7 @@ sw_proto_begin(sw_msgbuf *b, int type, uint32_t id)
 }
 
 int
-sw_proto_put_u8(sw_msgbuf *b, uint8_t v)
+sw_msgbuf_put_u8(sw_msgbuf *b, uint8_t v)
 {
   uint8_t *p = sw__put(b, 1);
   if (p)
@@ -296,7 +296,7 @@ sw_proto_put_u8(sw_msgbuf *b, uint8_t v)
 }
 
 int
-sw_proto_put_u16(sw_msgbuf *b, uint16_t v)
+sw_msgbuf_put_u16(sw_msgbuf *b, uint16_t v)
 {
   uint8_t *p = sw__put(b, 2);
   if (p)
@@ -305,7 +305,7 @@ sw_proto_put_u16(sw_msgbuf *b, uint16_t v)
 }
 
 int
-sw_proto_put_u32(sw_msgbuf *b, uint32_t v)
+sw_msgbuf_put_u32(sw_msgbuf *b, uint32_t v)
 {
   uint8_t *p = sw__put(b, 4);
   if (p)
@@ -314,7 +314,7 @@ sw_proto_put_u32(sw_msgbuf *b, uint32_t v)
 }
 
 int
-sw_proto_put_u64(sw_msgbuf *b, uint64_t v)
+sw_msgbuf_put_u64(sw_msgbuf *b, uint64_t v)
 {
   uint8_t *p = sw__put(b, 8);
   if (p)
@@ -323,27 +323,27 @@ sw_proto_put_u64(sw_msgbuf *b, uint64_t v)
 }
 
 int
-sw_proto_put_i32(sw_msgbuf *b, int32_t v)
+sw_msgbuf_put_i32(sw_msgbuf *b, int32_t v)
 {
-  return sw_proto_put_u32(b, (uint32_t)v);
+  return sw_msgbuf_put_u32(b, (uint32_t)v);
 }
 
 int
-sw_proto_put_f32(sw_msgbuf *b, float v)
+sw_msgbuf_put_f32(sw_msgbuf *b, float v)
 {
-  return sw_proto_put_u32(b, sw__f32_bits(v));
+  return sw_msgbuf_put_u32(b, sw__f32_bits(v));
 }
 
 int
-sw_proto_put_f64(sw_msgbuf *b, double v)
+sw_msgbuf_put_f64(sw_msgbuf *b, double v)
 {
   uint64_t u;
   memcpy(&u, &v, sizeof u);
-  return sw_proto_put_u64(b, u);
+  return sw_msgbuf_put_u64(b, u);
 }
 
 int
-sw_proto_put_bytes(sw_msgbuf *b, const void *src, size_t n)
+sw_msgbuf_put_bytes(sw_msgbuf *b, const void *src, size_t n)
 {
   uint8_t *p = sw__put(b, n);
   if (p && n)
@@ -352,7 +352,7 @@ sw_proto_put_bytes(sw_msgbuf *b, const void *src, size_t n)
 }
 
 void
-sw_proto_abort(sw_msgbuf *b)
+sw_msgbuf_abort(sw_msgbuf *b)
 {
   if (b->open)
     b->n = b->start;
@@ -361,7 +361,7 @@ sw_proto_abort(sw_msgbuf *b)
 }
 
 int
-sw_proto_finish(sw_msgbuf *b, sw_diag *diag)
+sw_msgbuf_finish(sw_msgbuf *b, sw_diag *diag)
 {
   if (!b->open)
     return sw_diag_set(diag, SW_EINVAL, "proto: finish without begin");
@@ -370,15 +370,15 @@ sw_proto_finish(sw_msgbuf *b, sw_diag *diag)
   int type = sw__ld16(h + 6);
   size_t len = b->n - b->start - SW_PROTO_HEADER_SIZE;
   if (err) {
-    sw_proto_abort(b);
-    return sw_diag_set(diag, err, "proto: building %s: %s", sw_msg_name(type),
+    sw_msgbuf_abort(b);
+    return sw_diag_set(diag, err, "proto: building %s: %s", sw_wire_type_name(type),
                        sw_strerror(err));
   }
   if (len > sw__msg_info[type].max || len < sw__msg_info[type].min) {
-    sw_proto_abort(b);
+    sw_msgbuf_abort(b);
     return sw_diag_set(diag, len > sw__msg_info[type].max ? SW_ETOOBIG : SW_EINVAL,
                        "proto: %s payload of %zu bytes is outside [%lu, %lu]",
-                       sw_msg_name(type), len, (unsigned long)sw__msg_info[type].min,
+                       sw_wire_type_name(type), len, (unsigned long)sw__msg_info[type].min,
                        (unsigned long)sw__msg_info[type].max);
   }
   sw__st32(h + 8, (uint32_t)len);
@@ -404,7 +404,7 @@ sw_rd_left(const sw_rd *r)
 }
 
 const uint8_t *
-sw_proto_get_ptr(sw_rd *r, size_t n)
+sw_rd_get_ptr(sw_rd *r, size_t n)
 {
   if (r->err)
     return NULL;
@@ -418,69 +418,69 @@ sw_proto_get_ptr(sw_rd *r, size_t n)
 }
 
 int
-sw_proto_get_u8(sw_rd *r, uint8_t *v)
+sw_rd_get_u8(sw_rd *r, uint8_t *v)
 {
-  const uint8_t *p = sw_proto_get_ptr(r, 1);
+  const uint8_t *p = sw_rd_get_ptr(r, 1);
   *v = p ? p[0] : 0;
   return r->err;
 }
 
 int
-sw_proto_get_u16(sw_rd *r, uint16_t *v)
+sw_rd_get_u16(sw_rd *r, uint16_t *v)
 {
-  const uint8_t *p = sw_proto_get_ptr(r, 2);
+  const uint8_t *p = sw_rd_get_ptr(r, 2);
   *v = p ? sw__ld16(p) : 0;
   return r->err;
 }
 
 int
-sw_proto_get_u32(sw_rd *r, uint32_t *v)
+sw_rd_get_u32(sw_rd *r, uint32_t *v)
 {
-  const uint8_t *p = sw_proto_get_ptr(r, 4);
+  const uint8_t *p = sw_rd_get_ptr(r, 4);
   *v = p ? sw__ld32(p) : 0;
   return r->err;
 }
 
 int
-sw_proto_get_u64(sw_rd *r, uint64_t *v)
+sw_rd_get_u64(sw_rd *r, uint64_t *v)
 {
-  const uint8_t *p = sw_proto_get_ptr(r, 8);
+  const uint8_t *p = sw_rd_get_ptr(r, 8);
   *v = p ? sw__ld64(p) : 0;
   return r->err;
 }
 
 int
-sw_proto_get_i32(sw_rd *r, int32_t *v)
+sw_rd_get_i32(sw_rd *r, int32_t *v)
 {
   uint32_t u;
-  sw_proto_get_u32(r, &u);
+  sw_rd_get_u32(r, &u);
   /* Two's complement without implementation-defined conversion. */
   *v = u <= INT32_MAX ? (int32_t)u : (int32_t)(u - 2147483648u) - INT32_MAX - 1;
   return r->err;
 }
 
 int
-sw_proto_get_f32(sw_rd *r, float *v)
+sw_rd_get_f32(sw_rd *r, float *v)
 {
   uint32_t u;
-  sw_proto_get_u32(r, &u);
+  sw_rd_get_u32(r, &u);
   *v = sw__bits_f32(u);
   return r->err;
 }
 
 int
-sw_proto_get_f64(sw_rd *r, double *v)
+sw_rd_get_f64(sw_rd *r, double *v)
 {
   uint64_t u;
-  sw_proto_get_u64(r, &u);
+  sw_rd_get_u64(r, &u);
   memcpy(v, &u, sizeof *v);
   return r->err;
 }
 
 int
-sw_proto_get_bytes(sw_rd *r, void *out, size_t n)
+sw_rd_get_bytes(sw_rd *r, void *out, size_t n)
 {
-  const uint8_t *p = sw_proto_get_ptr(r, n);
+  const uint8_t *p = sw_rd_get_ptr(r, n);
   if (p && n)
     memcpy(out, p, n);
   else if (n)
@@ -490,7 +490,7 @@ sw_proto_get_bytes(sw_rd *r, void *out, size_t n)
 
 /* Decoders end here: a short payload is SW_ETRUNC, a long one SW_EPARSE. */
 static int
-sw__rd_end(const sw_rd *r, const char *what, sw_diag *diag)
+sw_rd_end(const sw_rd *r, const char *what, sw_diag *diag)
 {
   if (r->err)
     return sw_diag_set(diag, r->err, "proto: %s payload ends early (%zu bytes)", what, r->n);
@@ -712,7 +712,7 @@ done:
 static int
 sw__finish(sw_msgbuf *b, sw_diag *diag)
 {
-  return sw_proto_finish(b, diag);
+  return sw_msgbuf_finish(b, diag);
 }
 
 int
@@ -722,16 +722,16 @@ sw_proto_encode_hello(sw_msgbuf *b, uint32_t id, const sw_msg_hello *m, sw_diag 
   if (len == 0 || len > SW_PROTO_NAME_MAX || !sw__text_ok((const uint8_t *)m->name, len))
     return sw_diag_set(diag, SW_EINVAL, "proto: HELLO name must be 1..%d printable bytes",
                        SW_PROTO_NAME_MAX);
-  int err = sw_proto_begin(b, SW_MSG_HELLO, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_HELLO, id);
   if (err)
     return sw_diag_set(diag, err, "proto: HELLO: %s", sw_strerror(err));
-  sw_proto_put_u16(b, m->version);
-  sw_proto_put_u8(b, (uint8_t)len);
-  sw_proto_put_bytes(b, m->name, len);
-  sw_proto_put_u16(b, m->cores);
-  sw_proto_put_u16(b, m->threads);
-  sw_proto_put_f64(b, m->slow);
-  sw_proto_put_bytes(b, m->nonce, sizeof m->nonce);
+  sw_msgbuf_put_u16(b, m->version);
+  sw_msgbuf_put_u8(b, (uint8_t)len);
+  sw_msgbuf_put_bytes(b, m->name, len);
+  sw_msgbuf_put_u16(b, m->cores);
+  sw_msgbuf_put_u16(b, m->threads);
+  sw_msgbuf_put_f64(b, m->slow);
+  sw_msgbuf_put_bytes(b, m->nonce, sizeof m->nonce);
   return sw__finish(b, diag);
 }
 
@@ -742,17 +742,17 @@ sw_proto_decode_hello(sw_msg_hello *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
   uint8_t len = 0;
-  sw_proto_get_u16(&r, &out->version);
-  sw_proto_get_u8(&r, &len);
+  sw_rd_get_u16(&r, &out->version);
+  sw_rd_get_u8(&r, &len);
   if (!r.err && (len == 0 || len > SW_PROTO_NAME_MAX))
     return sw_diag_set(diag, SW_EPARSE, "proto: HELLO name of %u bytes (1..%d)",
                        (unsigned)len, SW_PROTO_NAME_MAX);
-  const uint8_t *name = sw_proto_get_ptr(&r, len);
-  sw_proto_get_u16(&r, &out->cores);
-  sw_proto_get_u16(&r, &out->threads);
-  sw_proto_get_f64(&r, &out->slow);
-  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
-  int err = sw__rd_end(&r, "HELLO", diag);
+  const uint8_t *name = sw_rd_get_ptr(&r, len);
+  sw_rd_get_u16(&r, &out->cores);
+  sw_rd_get_u16(&r, &out->threads);
+  sw_rd_get_f64(&r, &out->slow);
+  sw_rd_get_bytes(&r, out->nonce, sizeof out->nonce);
+  int err = sw_rd_end(&r, "HELLO", diag);
   if (err)
     return err;
   if (!sw__text_ok(name, len))
@@ -775,10 +775,10 @@ static int
 sw__encode_fixed(sw_msgbuf *b, int type, uint32_t id, const void *p, size_t n,
                  sw_diag *diag)
 {
-  int err = sw_proto_begin(b, type, id);
+  int err = sw_msgbuf_begin(b, type, id);
   if (err)
-    return sw_diag_set(diag, err, "proto: %s: %s", sw_msg_name(type), sw_strerror(err));
-  sw_proto_put_bytes(b, p, n);
+    return sw_diag_set(diag, err, "proto: %s: %s", sw_wire_type_name(type), sw_strerror(err));
+  sw_msgbuf_put_bytes(b, p, n);
   return sw__finish(b, diag);
 }
 
@@ -805,7 +805,7 @@ sw_proto_encode_empty(sw_msgbuf *b, int type, uint32_t id, sw_diag *diag)
 {
   if (type != SW_MSG_AUTH_FAIL && type != SW_MSG_BYE)
     return sw_diag_set(diag, SW_EINVAL, "proto: %s is not an empty message",
-                       sw_msg_name(type));
+                       sw_wire_type_name(type));
   return sw__encode_fixed(b, type, id, NULL, 0, diag);
 }
 
@@ -814,8 +814,8 @@ sw_proto_decode_challenge(sw_msg_challenge *out, const uint8_t *p, size_t n, sw_
 {
   sw_rd r;
   sw_rd_init(&r, p, n);
-  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
-  return sw__rd_end(&r, "CHALLENGE", diag);
+  sw_rd_get_bytes(&r, out->nonce, sizeof out->nonce);
+  return sw_rd_end(&r, "CHALLENGE", diag);
 }
 
 int
@@ -823,14 +823,14 @@ sw_proto_decode_auth(sw_msg_auth *out, const uint8_t *p, size_t n, sw_diag *diag
 {
   sw_rd r;
   sw_rd_init(&r, p, n);
-  sw_proto_get_bytes(&r, out->mac, sizeof out->mac);
-  return sw__rd_end(&r, "AUTH", diag);
+  sw_rd_get_bytes(&r, out->mac, sizeof out->mac);
+  return sw_rd_end(&r, "AUTH", diag);
 }
 
 /* ---- SCENE ----------------------------------------------------------------- */
 
 void
-sw_msg_scene_set_classifier(sw_msg_scene *m, const sw_classifier *c)
+sw_proto_scene_set_classifier(sw_msg_scene *m, const sw_classifier *c)
 {
   m->channels = c->channels;
   m->bins = (uint32_t)c->bins;
@@ -892,35 +892,35 @@ sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag 
   int err = sw__scene_check(m, diag);
   if (err)
     return err;
-  err = sw_proto_begin(b, SW_MSG_SCENE, id);
+  err = sw_msgbuf_begin(b, SW_MSG_SCENE, id);
   if (err)
     return sw_diag_set(diag, err, "proto: SCENE: %s", sw_strerror(err));
   for (int a = 0; a < 3; a++)
-    sw_proto_put_u32(b, m->dims[a]);
+    sw_msgbuf_put_u32(b, m->dims[a]);
   for (int a = 0; a < 3; a++)
-    sw_proto_put_f64(b, m->spacing[a]);
-  sw_proto_put_u8(b, (uint8_t)m->type);
-  sw_proto_put_u8(b, (uint8_t)m->channels);
-  sw_proto_put_u8(b, (uint8_t)m->shade);
-  sw_proto_put_u8(b, (uint8_t)m->depth);
-  sw_proto_put_u16(b, (uint16_t)m->substeps);
-  sw_proto_put_u32(b, m->bins);
-  sw_proto_put_u32(b, m->qmax);
-  sw_proto_put_f32(b, m->tscale);
-  sw_proto_put_f64(b, m->vmin);
-  sw_proto_put_f64(b, m->qscale);
-  sw_proto_put_f64(b, m->stop_alpha);
-  sw_proto_put_f64(b, m->supersample);
+    sw_msgbuf_put_f64(b, m->spacing[a]);
+  sw_msgbuf_put_u8(b, (uint8_t)m->type);
+  sw_msgbuf_put_u8(b, (uint8_t)m->channels);
+  sw_msgbuf_put_u8(b, (uint8_t)m->shade);
+  sw_msgbuf_put_u8(b, (uint8_t)m->depth);
+  sw_msgbuf_put_u16(b, (uint16_t)m->substeps);
+  sw_msgbuf_put_u32(b, m->bins);
+  sw_msgbuf_put_u32(b, m->qmax);
+  sw_msgbuf_put_f32(b, m->tscale);
+  sw_msgbuf_put_f64(b, m->vmin);
+  sw_msgbuf_put_f64(b, m->qscale);
+  sw_msgbuf_put_f64(b, m->stop_alpha);
+  sw_msgbuf_put_f64(b, m->supersample);
   sw_msgbuf_reserve(b, (size_t)m->bins * (8 + 4 * (size_t)m->channels));
   for (uint32_t i = 0; i < m->bins; i++)
-    sw_proto_put_f64(b, m->alpha[i]);
+    sw_msgbuf_put_f64(b, m->alpha[i]);
   for (size_t i = 0; i < (size_t)m->bins * (size_t)m->channels; i++)
-    sw_proto_put_f32(b, m->color[i]);
+    sw_msgbuf_put_f32(b, m->color[i]);
   return sw__finish(b, diag);
 }
 
 void
-sw_msg_scene_free(sw_msg_scene *m)
+sw_proto_scene_free(sw_msg_scene *m)
 {
   free(m->alpha);
   free(m->color);
@@ -937,23 +937,23 @@ sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *di
   uint8_t type, channels, shade, depth;
   uint16_t substeps;
   for (int a = 0; a < 3; a++)
-    sw_proto_get_u32(&r, &out->dims[a]);
+    sw_rd_get_u32(&r, &out->dims[a]);
   for (int a = 0; a < 3; a++)
-    sw_proto_get_f64(&r, &out->spacing[a]);
-  sw_proto_get_u8(&r, &type);
-  sw_proto_get_u8(&r, &channels);
-  sw_proto_get_u8(&r, &shade);
-  sw_proto_get_u8(&r, &depth);
-  sw_proto_get_u16(&r, &substeps);
-  sw_proto_get_u32(&r, &out->bins);
-  sw_proto_get_u32(&r, &out->qmax);
-  sw_proto_get_f32(&r, &out->tscale);
-  sw_proto_get_f64(&r, &out->vmin);
-  sw_proto_get_f64(&r, &out->qscale);
-  sw_proto_get_f64(&r, &out->stop_alpha);
-  sw_proto_get_f64(&r, &out->supersample);
+    sw_rd_get_f64(&r, &out->spacing[a]);
+  sw_rd_get_u8(&r, &type);
+  sw_rd_get_u8(&r, &channels);
+  sw_rd_get_u8(&r, &shade);
+  sw_rd_get_u8(&r, &depth);
+  sw_rd_get_u16(&r, &substeps);
+  sw_rd_get_u32(&r, &out->bins);
+  sw_rd_get_u32(&r, &out->qmax);
+  sw_rd_get_f32(&r, &out->tscale);
+  sw_rd_get_f64(&r, &out->vmin);
+  sw_rd_get_f64(&r, &out->qscale);
+  sw_rd_get_f64(&r, &out->stop_alpha);
+  sw_rd_get_f64(&r, &out->supersample);
   if (r.err)
-    return sw__rd_end(&r, "SCENE", diag);
+    return sw_rd_end(&r, "SCENE", diag);
   out->type = (sw_scalar_type)type;
   out->channels = channels;
   out->shade = shade;
@@ -970,11 +970,11 @@ sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *di
   out->alpha = malloc((size_t)out->bins * sizeof *out->alpha);
   out->color = malloc((size_t)out->bins * (size_t)out->channels * sizeof *out->color);
   if (out->alpha == NULL || out->color == NULL) {
-    sw_msg_scene_free(out);
+    sw_proto_scene_free(out);
     return sw_diag_set(diag, SW_ENOMEM, "proto: SCENE: out of memory");
   }
   for (uint32_t i = 0; i < out->bins; i++) {
-    sw_proto_get_f64(&r, &out->alpha[i]);
+    sw_rd_get_f64(&r, &out->alpha[i]);
     if (!(out->alpha[i] >= 0 && out->alpha[i] <= 1)) {
       err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE alpha[%lu] = %g", (unsigned long)i,
                         out->alpha[i]);
@@ -982,19 +982,19 @@ sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *di
     }
   }
   for (size_t i = 0; i < (size_t)out->bins * (size_t)out->channels; i++) {
-    sw_proto_get_f32(&r, &out->color[i]);
+    sw_rd_get_f32(&r, &out->color[i]);
     if (!(out->color[i] >= 0 && out->color[i] <= 1)) {
       err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE color[%zu] = %g", i,
                         (double)out->color[i]);
       goto fail;
     }
   }
-  err = sw__rd_end(&r, "SCENE", diag);
+  err = sw_rd_end(&r, "SCENE", diag);
   if (err)
     goto fail;
   return 0;
 fail:
-  sw_msg_scene_free(out);
+  sw_proto_scene_free(out);
   return err;
 }
 
@@ -1083,22 +1083,22 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
   if (raw > SW_PROTO_MAX_RAW || raw > UINT32_MAX)
     return sw_diag_set(diag, SW_ETOOBIG, "proto: ROWS body of %zu bytes; send fewer rows", raw);
 
-  int err = sw_proto_begin(b, SW_MSG_ROWS, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_ROWS, id);
   if (err)
     return sw_diag_set(diag, err, "proto: ROWS: %s", sw_strerror(err));
-  sw_proto_put_u8(b, (uint8_t)e->axis);
-  sw_proto_put_u8(b, (uint8_t)e->depth);
-  sw_proto_put_u8(b, (uint8_t)(with_grad != 0));
-  sw_proto_put_u8(b, 0);
+  sw_msgbuf_put_u8(b, (uint8_t)e->axis);
+  sw_msgbuf_put_u8(b, (uint8_t)e->depth);
+  sw_msgbuf_put_u8(b, (uint8_t)(with_grad != 0));
+  sw_msgbuf_put_u8(b, 0);
   for (int a = 0; a < 3; a++)
-    sw_proto_put_u32(b, n[a]);
-  sw_proto_put_u32(b, (uint32_t)count);
-  sw_proto_put_u32(b, (uint32_t)raw);
+    sw_msgbuf_put_u32(b, n[a]);
+  sw_msgbuf_put_u32(b, (uint32_t)count);
+  sw_msgbuf_put_u32(b, (uint32_t)raw);
   if (b->err)
     return sw__finish(b, diag);
   sw__zw w;
   if (sw__zw_init(&w, b, level)) {
-    sw_proto_abort(b);
+    sw_msgbuf_abort(b);
     return sw_diag_set(diag, w.err, "proto: ROWS: zlib level %d", level);
   }
   for (size_t i = 0; i < count && !w.err; i++) {
@@ -1124,7 +1124,7 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
 }
 
 void
-sw_msg_rows_free(sw_msg_rows *m)
+sw_proto_rows_free(sw_msg_rows *m)
 {
   free(m->index);
   free(m->rows);
@@ -1143,16 +1143,16 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
   memset(out, 0, sizeof *out);
   uint8_t axis, depth, grad, zero;
   uint32_t raw_len;
-  sw_proto_get_u8(&r, &axis);
-  sw_proto_get_u8(&r, &depth);
-  sw_proto_get_u8(&r, &grad);
-  sw_proto_get_u8(&r, &zero);
+  sw_rd_get_u8(&r, &axis);
+  sw_rd_get_u8(&r, &depth);
+  sw_rd_get_u8(&r, &grad);
+  sw_rd_get_u8(&r, &zero);
   for (int a = 0; a < 3; a++)
-    sw_proto_get_u32(&r, &out->n[a]);
-  sw_proto_get_u32(&r, &out->count);
-  sw_proto_get_u32(&r, &raw_len);
+    sw_rd_get_u32(&r, &out->n[a]);
+  sw_rd_get_u32(&r, &out->count);
+  sw_rd_get_u32(&r, &raw_len);
   if (r.err)
-    return sw__rd_end(&r, "ROWS", diag);
+    return sw_rd_end(&r, "ROWS", diag);
   if (axis > 2 || (depth != 1 && depth != 2) || grad > 1 || zero != 0)
     return sw_diag_set(diag, SW_EPARSE, "proto: ROWS axis %u, depth %u, grad %u, pad %u",
                        (unsigned)axis, (unsigned)depth, (unsigned)grad, (unsigned)zero);
@@ -1178,7 +1178,7 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
                        (unsigned long)raw_len, (unsigned long)out->count,
                        (unsigned long)out->n[0]);
   size_t zn = sw_rd_left(&r);
-  const uint8_t *z = sw_proto_get_ptr(&r, zn);
+  const uint8_t *z = sw_rd_get_ptr(&r, zn);
   uint8_t *body = NULL;
   int err = sw__inflate(&body, raw_len, z, zn, "ROWS", diag);
   if (err)
@@ -1188,7 +1188,7 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
   out->index = malloc(((size_t)out->count + 1) * sizeof *out->index);
   out->rows = calloc((size_t)out->count + 1, sizeof *out->rows);
   if (out->index == NULL || out->rows == NULL) {
-    sw_msg_rows_free(out);
+    sw_proto_rows_free(out);
     return sw_diag_set(diag, SW_ENOMEM, "proto: ROWS: out of memory");
   }
 
@@ -1278,7 +1278,7 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
   }
   return 0;
 fail:
-  sw_msg_rows_free(out);
+  sw_proto_rows_free(out);
   return err;
 }
 
@@ -1318,21 +1318,21 @@ sw_proto_encode_drop_rows(sw_msgbuf *b, uint32_t id, const sw_msg_drop_rows *m, 
   for (uint32_t i = 1; i < m->count; i++)
     if (m->index[i] <= m->index[i - 1])
       return sw_diag_set(diag, SW_EINVAL, "proto: DROP_ROWS indices not increasing");
-  int err = sw_proto_begin(b, SW_MSG_DROP_ROWS, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_DROP_ROWS, id);
   if (err)
     return sw_diag_set(diag, err, "proto: DROP_ROWS: %s", sw_strerror(err));
-  sw_proto_put_u8(b, (uint8_t)m->axis);
-  sw_proto_put_u8(b, 0);
-  sw_proto_put_u16(b, 0);
-  sw_proto_put_u32(b, m->count);
+  sw_msgbuf_put_u8(b, (uint8_t)m->axis);
+  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_u32(b, m->count);
   sw_msgbuf_reserve(b, 4 * (size_t)m->count);
   for (uint32_t i = 0; i < m->count; i++)
-    sw_proto_put_u32(b, m->index[i]);
+    sw_msgbuf_put_u32(b, m->index[i]);
   return sw__finish(b, diag);
 }
 
 void
-sw_msg_drop_rows_free(sw_msg_drop_rows *m)
+sw_proto_drop_rows_free(sw_msg_drop_rows *m)
 {
   free(m->index);
   m->index = NULL;
@@ -1348,12 +1348,12 @@ sw_proto_decode_drop_rows(sw_msg_drop_rows *out, const uint8_t *p, size_t n, sw_
   uint8_t axis, z8;
   uint16_t z16;
   uint32_t count;
-  sw_proto_get_u8(&r, &axis);
-  sw_proto_get_u8(&r, &z8);
-  sw_proto_get_u16(&r, &z16);
-  sw_proto_get_u32(&r, &count);
+  sw_rd_get_u8(&r, &axis);
+  sw_rd_get_u8(&r, &z8);
+  sw_rd_get_u16(&r, &z16);
+  sw_rd_get_u32(&r, &count);
   if (r.err)
-    return sw__rd_end(&r, "DROP_ROWS", diag);
+    return sw_rd_end(&r, "DROP_ROWS", diag);
   if (axis > 2 || z8 || z16)
     return sw_diag_set(diag, SW_EPARSE, "proto: DROP_ROWS axis %u", (unsigned)axis);
   if (sw_rd_left(&r) / 4 != count || sw_rd_left(&r) % 4)
@@ -1366,13 +1366,13 @@ sw_proto_decode_drop_rows(sw_msg_drop_rows *out, const uint8_t *p, size_t n, sw_
   out->axis = axis;
   out->count = count;
   for (uint32_t i = 0; i < count; i++) {
-    sw_proto_get_u32(&r, &out->index[i]);
+    sw_rd_get_u32(&r, &out->index[i]);
     if (i > 0 && out->index[i] <= out->index[i - 1]) {
-      sw_msg_drop_rows_free(out);
+      sw_proto_drop_rows_free(out);
       return sw_diag_set(diag, SW_EPARSE, "proto: DROP_ROWS indices not increasing");
     }
   }
-  return sw__rd_end(&r, "DROP_ROWS", diag);
+  return sw_rd_end(&r, "DROP_ROWS", diag);
 }
 
 /* ---- FRAME ----------------------------------------------------------------- */
@@ -1432,35 +1432,35 @@ sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw
   int err = sw__frame_check(m, diag);
   if (err)
     return err;
-  err = sw_proto_begin(b, SW_MSG_FRAME, frame_id);
+  err = sw_msgbuf_begin(b, SW_MSG_FRAME, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: FRAME: %s", sw_strerror(err));
-  sw_proto_put_f64(b, m->view.azimuth);
-  sw_proto_put_f64(b, m->view.elevation);
-  sw_proto_put_u32(b, (uint32_t)m->view.width);
-  sw_proto_put_u32(b, (uint32_t)m->view.height);
-  sw_proto_put_f64(b, m->view.zoom);
-  sw_proto_put_u8(b, (uint8_t)m->axis);
-  sw_proto_put_u8(b, (uint8_t)m->mode);
-  sw_proto_put_u16(b, 0);
-  sw_proto_put_u32(b, m->lo);
-  sw_proto_put_u32(b, m->hi);
-  sw_proto_put_u32(b, m->nstrips);
+  sw_msgbuf_put_f64(b, m->view.azimuth);
+  sw_msgbuf_put_f64(b, m->view.elevation);
+  sw_msgbuf_put_u32(b, (uint32_t)m->view.width);
+  sw_msgbuf_put_u32(b, (uint32_t)m->view.height);
+  sw_msgbuf_put_f64(b, m->view.zoom);
+  sw_msgbuf_put_u8(b, (uint8_t)m->axis);
+  sw_msgbuf_put_u8(b, (uint8_t)m->mode);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_u32(b, m->lo);
+  sw_msgbuf_put_u32(b, m->hi);
+  sw_msgbuf_put_u32(b, m->nstrips);
   for (uint32_t i = 0; i < m->nstrips; i++) {
-    sw_proto_put_u32(b, m->strips[i].v0);
-    sw_proto_put_u32(b, m->strips[i].v1);
+    sw_msgbuf_put_u32(b, m->strips[i].v0);
+    sw_msgbuf_put_u32(b, m->strips[i].v1);
   }
   /* Only SWAP frames carry ranks: the other modes' bytes are as before. */
   if (m->mode == SW_FRAME_SWAP) {
-    sw_proto_put_u32(b, m->nranks);
+    sw_msgbuf_put_u32(b, m->nranks);
     for (uint32_t i = 0; i < m->nranks; i++)
-      sw_proto_put_u32(b, m->ranks[i]);
+      sw_msgbuf_put_u32(b, m->ranks[i]);
   }
   return sw__finish(b, diag);
 }
 
 void
-sw_msg_frame_free(sw_msg_frame *m)
+sw_proto_frame_free(sw_msg_frame *m)
 {
   free(m->strips);
   free(m->ranks);
@@ -1479,19 +1479,19 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
   uint32_t w, h, nstrips, lo, hi;
   uint8_t axis, mode;
   uint16_t z16;
-  sw_proto_get_f64(&r, &out->view.azimuth);
-  sw_proto_get_f64(&r, &out->view.elevation);
-  sw_proto_get_u32(&r, &w);
-  sw_proto_get_u32(&r, &h);
-  sw_proto_get_f64(&r, &out->view.zoom);
-  sw_proto_get_u8(&r, &axis);
-  sw_proto_get_u8(&r, &mode);
-  sw_proto_get_u16(&r, &z16);
-  sw_proto_get_u32(&r, &lo);
-  sw_proto_get_u32(&r, &hi);
-  sw_proto_get_u32(&r, &nstrips);
+  sw_rd_get_f64(&r, &out->view.azimuth);
+  sw_rd_get_f64(&r, &out->view.elevation);
+  sw_rd_get_u32(&r, &w);
+  sw_rd_get_u32(&r, &h);
+  sw_rd_get_f64(&r, &out->view.zoom);
+  sw_rd_get_u8(&r, &axis);
+  sw_rd_get_u8(&r, &mode);
+  sw_rd_get_u16(&r, &z16);
+  sw_rd_get_u32(&r, &lo);
+  sw_rd_get_u32(&r, &hi);
+  sw_rd_get_u32(&r, &nstrips);
   if (r.err)
-    return sw__rd_end(&r, "FRAME", diag);
+    return sw_rd_end(&r, "FRAME", diag);
   if (z16)
     return sw_diag_set(diag, SW_EPARSE, "proto: FRAME padding is not zero");
   out->mode = mode;
@@ -1516,13 +1516,13 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
     return sw_diag_set(diag, SW_ENOMEM, "proto: FRAME: out of memory");
   out->nstrips = nstrips;
   for (uint32_t i = 0; i < nstrips; i++) {
-    sw_proto_get_u32(&r, &out->strips[i].v0);
-    sw_proto_get_u32(&r, &out->strips[i].v1);
+    sw_rd_get_u32(&r, &out->strips[i].v0);
+    sw_rd_get_u32(&r, &out->strips[i].v1);
   }
   int err = 0;
   if (swap) {
     uint32_t nranks;
-    sw_proto_get_u32(&r, &nranks);
+    sw_rd_get_u32(&r, &nranks);
     if (nranks > SW_PROTO_MAX_PEERS) {
       err = sw_diag_set(diag, SW_ERANGE, "proto: SWAP FRAME with %lu ranks (at most %d)",
                         (unsigned long)nranks, SW_PROTO_MAX_PEERS);
@@ -1537,16 +1537,16 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
       } else {
         out->nranks = nranks;
         for (uint32_t i = 0; i < nranks; i++)
-          sw_proto_get_u32(&r, &out->ranks[i]);
+          sw_rd_get_u32(&r, &out->ranks[i]);
       }
     }
   }
   if (!err)
-    err = sw__rd_end(&r, "FRAME", diag);
+    err = sw_rd_end(&r, "FRAME", diag);
   if (!err)
     err = sw__frame_check(out, diag);
   if (err)
-    sw_msg_frame_free(out);
+    sw_proto_frame_free(out);
   return err;
 }
 
@@ -1579,22 +1579,22 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
   int err = sw__strip_check(m, &nf, diag);
   if (err)
     return err;
-  err = sw_proto_begin(b, SW_MSG_STRIP, frame_id);
+  err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
-  sw_proto_put_u32(b, m->v0);
-  sw_proto_put_u32(b, m->v1);
-  sw_proto_put_u32(b, m->width);
-  sw_proto_put_u8(b, (uint8_t)m->channels);
-  sw_proto_put_u8(b, 0);
-  sw_proto_put_u16(b, 0);
-  sw_proto_put_f64(b, m->render_ms);
-  sw_proto_put_u64(b, m->samples);
+  sw_msgbuf_put_u32(b, m->v0);
+  sw_msgbuf_put_u32(b, m->v1);
+  sw_msgbuf_put_u32(b, m->width);
+  sw_msgbuf_put_u8(b, (uint8_t)m->channels);
+  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_f64(b, m->render_ms);
+  sw_msgbuf_put_u64(b, m->samples);
   if (b->err)
     return sw__finish(b, diag);
   sw__zw w;
   if (sw__zw_init(&w, b, level)) {
-    sw_proto_abort(b);
+    sw_msgbuf_abort(b);
     return sw_diag_set(diag, w.err, "proto: STRIP: zlib level %d", level);
   }
   for (size_t i = 0; i < nf && !w.err; i++)
@@ -1607,7 +1607,7 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
 }
 
 void
-sw_msg_strip_free(sw_msg_strip *m)
+sw_proto_strip_free(sw_msg_strip *m)
 {
   free(m->data);
   m->data = NULL;
@@ -1621,16 +1621,16 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   memset(out, 0, sizeof *out);
   uint8_t channels, z8;
   uint16_t z16;
-  sw_proto_get_u32(&r, &out->v0);
-  sw_proto_get_u32(&r, &out->v1);
-  sw_proto_get_u32(&r, &out->width);
-  sw_proto_get_u8(&r, &channels);
-  sw_proto_get_u8(&r, &z8);
-  sw_proto_get_u16(&r, &z16);
-  sw_proto_get_f64(&r, &out->render_ms);
-  sw_proto_get_u64(&r, &out->samples);
+  sw_rd_get_u32(&r, &out->v0);
+  sw_rd_get_u32(&r, &out->v1);
+  sw_rd_get_u32(&r, &out->width);
+  sw_rd_get_u8(&r, &channels);
+  sw_rd_get_u8(&r, &z8);
+  sw_rd_get_u16(&r, &z16);
+  sw_rd_get_f64(&r, &out->render_ms);
+  sw_rd_get_u64(&r, &out->samples);
   if (r.err)
-    return sw__rd_end(&r, "STRIP", diag);
+    return sw_rd_end(&r, "STRIP", diag);
   if (z8 || z16)
     return sw_diag_set(diag, SW_EPARSE, "proto: STRIP padding is not zero");
   out->channels = channels;
@@ -1639,7 +1639,7 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   if (err)
     return err;
   size_t zn = sw_rd_left(&r);
-  const uint8_t *z = sw_proto_get_ptr(&r, zn);
+  const uint8_t *z = sw_rd_get_ptr(&r, zn);
   uint8_t *raw = NULL;
   err = sw__inflate(&raw, 4 * nf, z, zn, "STRIP", diag);
   if (err)
@@ -1664,11 +1664,11 @@ sw_proto_encode_heartbeat(sw_msgbuf *b, uint32_t id, const sw_msg_heartbeat *m, 
 {
   if (!isfinite(m->time_ms) || !isfinite(m->echo_ms))
     return sw_diag_set(diag, SW_EINVAL, "proto: HEARTBEAT times must be finite");
-  int err = sw_proto_begin(b, SW_MSG_HEARTBEAT, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_HEARTBEAT, id);
   if (err)
     return sw_diag_set(diag, err, "proto: HEARTBEAT: %s", sw_strerror(err));
-  sw_proto_put_f64(b, m->time_ms);
-  sw_proto_put_f64(b, m->echo_ms);
+  sw_msgbuf_put_f64(b, m->time_ms);
+  sw_msgbuf_put_f64(b, m->echo_ms);
   return sw__finish(b, diag);
 }
 
@@ -1677,9 +1677,9 @@ sw_proto_decode_heartbeat(sw_msg_heartbeat *out, const uint8_t *p, size_t n, sw_
 {
   sw_rd r;
   sw_rd_init(&r, p, n);
-  sw_proto_get_f64(&r, &out->time_ms);
-  sw_proto_get_f64(&r, &out->echo_ms);
-  int err = sw__rd_end(&r, "HEARTBEAT", diag);
+  sw_rd_get_f64(&r, &out->time_ms);
+  sw_rd_get_f64(&r, &out->echo_ms);
+  int err = sw_rd_end(&r, "HEARTBEAT", diag);
   if (!err && (!isfinite(out->time_ms) || !isfinite(out->echo_ms)))
     err = sw_diag_set(diag, SW_ERANGE, "proto: HEARTBEAT times are not finite");
   return err;
@@ -1706,18 +1706,18 @@ sw_proto_encode_calibrate(sw_msgbuf *b, uint32_t id, const sw_msg_calibrate *m, 
   int err = sw__calibrate_check(m, diag);
   if (err)
     return err;
-  err = sw_proto_begin(b, SW_MSG_CALIBRATE, id);
+  err = sw_msgbuf_begin(b, SW_MSG_CALIBRATE, id);
   if (err)
     return sw_diag_set(diag, err, "proto: CALIBRATE: %s", sw_strerror(err));
-  sw_proto_put_u32(b, m->phantom_n);
-  sw_proto_put_u32(b, m->width);
-  sw_proto_put_u32(b, m->height);
-  sw_proto_put_u32(b, m->repeats);
-  sw_proto_put_f64(b, m->azimuth);
-  sw_proto_put_f64(b, m->elevation);
-  sw_proto_put_u8(b, (uint8_t)m->shade);
-  sw_proto_put_u8(b, 0);
-  sw_proto_put_u16(b, 0);
+  sw_msgbuf_put_u32(b, m->phantom_n);
+  sw_msgbuf_put_u32(b, m->width);
+  sw_msgbuf_put_u32(b, m->height);
+  sw_msgbuf_put_u32(b, m->repeats);
+  sw_msgbuf_put_f64(b, m->azimuth);
+  sw_msgbuf_put_f64(b, m->elevation);
+  sw_msgbuf_put_u8(b, (uint8_t)m->shade);
+  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u16(b, 0);
   return sw__finish(b, diag);
 }
 
@@ -1729,16 +1729,16 @@ sw_proto_decode_calibrate(sw_msg_calibrate *out, const uint8_t *p, size_t n, sw_
   memset(out, 0, sizeof *out);
   uint8_t shade, z8;
   uint16_t z16;
-  sw_proto_get_u32(&r, &out->phantom_n);
-  sw_proto_get_u32(&r, &out->width);
-  sw_proto_get_u32(&r, &out->height);
-  sw_proto_get_u32(&r, &out->repeats);
-  sw_proto_get_f64(&r, &out->azimuth);
-  sw_proto_get_f64(&r, &out->elevation);
-  sw_proto_get_u8(&r, &shade);
-  sw_proto_get_u8(&r, &z8);
-  sw_proto_get_u16(&r, &z16);
-  int err = sw__rd_end(&r, "CALIBRATE", diag);
+  sw_rd_get_u32(&r, &out->phantom_n);
+  sw_rd_get_u32(&r, &out->width);
+  sw_rd_get_u32(&r, &out->height);
+  sw_rd_get_u32(&r, &out->repeats);
+  sw_rd_get_f64(&r, &out->azimuth);
+  sw_rd_get_f64(&r, &out->elevation);
+  sw_rd_get_u8(&r, &shade);
+  sw_rd_get_u8(&r, &z8);
+  sw_rd_get_u16(&r, &z16);
+  int err = sw_rd_end(&r, "CALIBRATE", diag);
   if (err)
     return err;
   if (z8 || z16)
@@ -1753,11 +1753,11 @@ sw_proto_encode_calibrate_result(sw_msgbuf *b, uint32_t id, const sw_msg_calibra
 {
   if (!(isfinite(m->ms) && m->ms >= 0))
     return sw_diag_set(diag, SW_EINVAL, "proto: CALIBRATE_RESULT time %g", m->ms);
-  int err = sw_proto_begin(b, SW_MSG_CALIBRATE_RESULT, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_CALIBRATE_RESULT, id);
   if (err)
     return sw_diag_set(diag, err, "proto: CALIBRATE_RESULT: %s", sw_strerror(err));
-  sw_proto_put_f64(b, m->ms);
-  sw_proto_put_u64(b, m->samples);
+  sw_msgbuf_put_f64(b, m->ms);
+  sw_msgbuf_put_u64(b, m->samples);
   return sw__finish(b, diag);
 }
 
@@ -1767,9 +1767,9 @@ sw_proto_decode_calibrate_result(sw_msg_calibrate_result *out, const uint8_t *p,
 {
   sw_rd r;
   sw_rd_init(&r, p, n);
-  sw_proto_get_f64(&r, &out->ms);
-  sw_proto_get_u64(&r, &out->samples);
-  int err = sw__rd_end(&r, "CALIBRATE_RESULT", diag);
+  sw_rd_get_f64(&r, &out->ms);
+  sw_rd_get_u64(&r, &out->samples);
+  int err = sw_rd_end(&r, "CALIBRATE_RESULT", diag);
   if (!err && !(isfinite(out->ms) && out->ms >= 0))
     err = sw_diag_set(diag, SW_ERANGE, "proto: CALIBRATE_RESULT time %g", out->ms);
   return err;
@@ -1782,12 +1782,12 @@ sw_proto_encode_error(sw_msgbuf *b, uint32_t id, const sw_msg_error *m, sw_diag 
   if (len > SW_PROTO_TEXT_MAX || !sw__text_ok((const uint8_t *)m->text, len))
     return sw_diag_set(diag, SW_EINVAL, "proto: ERROR text must be 0..%d printable bytes",
                        SW_PROTO_TEXT_MAX);
-  int err = sw_proto_begin(b, SW_MSG_ERROR, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_ERROR, id);
   if (err)
     return sw_diag_set(diag, err, "proto: ERROR: %s", sw_strerror(err));
-  sw_proto_put_i32(b, m->code);
-  sw_proto_put_u16(b, (uint16_t)len);
-  sw_proto_put_bytes(b, m->text, len);
+  sw_msgbuf_put_i32(b, m->code);
+  sw_msgbuf_put_u16(b, (uint16_t)len);
+  sw_msgbuf_put_bytes(b, m->text, len);
   return sw__finish(b, diag);
 }
 
@@ -1798,13 +1798,13 @@ sw_proto_decode_error(sw_msg_error *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
   uint16_t len;
-  sw_proto_get_i32(&r, &out->code);
-  sw_proto_get_u16(&r, &len);
+  sw_rd_get_i32(&r, &out->code);
+  sw_rd_get_u16(&r, &len);
   if (!r.err && len > SW_PROTO_TEXT_MAX)
     return sw_diag_set(diag, SW_EPARSE, "proto: ERROR text of %u bytes (at most %d)",
                        (unsigned)len, SW_PROTO_TEXT_MAX);
-  const uint8_t *text = sw_proto_get_ptr(&r, len);
-  int err = sw__rd_end(&r, "ERROR", diag);
+  const uint8_t *text = sw_rd_get_ptr(&r, len);
+  int err = sw_rd_end(&r, "ERROR", diag);
   if (err)
     return err;
   if (!sw__text_ok(text, len))
@@ -1823,11 +1823,11 @@ sw_proto_encode_peer_port(sw_msgbuf *b, uint32_t id, const sw_msg_peer_port *m,
 {
   if (m->port == 0)
     return sw_diag_set(diag, SW_ERANGE, "proto: PEER_PORT port 0");
-  int err = sw_proto_begin(b, SW_MSG_PEER_PORT, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_PEER_PORT, id);
   if (err)
     return sw_diag_set(diag, err, "proto: PEER_PORT: %s", sw_strerror(err));
-  sw_proto_put_u16(b, m->port);
-  sw_proto_put_u16(b, 0);
+  sw_msgbuf_put_u16(b, m->port);
+  sw_msgbuf_put_u16(b, 0);
   return sw__finish(b, diag);
 }
 
@@ -1838,9 +1838,9 @@ sw_proto_decode_peer_port(sw_msg_peer_port *out, const uint8_t *p, size_t n, sw_
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
   uint16_t z16;
-  sw_proto_get_u16(&r, &out->port);
-  sw_proto_get_u16(&r, &z16);
-  int err = sw__rd_end(&r, "PEER_PORT", diag);
+  sw_rd_get_u16(&r, &out->port);
+  sw_rd_get_u16(&r, &z16);
+  int err = sw_rd_end(&r, "PEER_PORT", diag);
   if (err)
     return err;
   if (z16)
@@ -1888,25 +1888,25 @@ sw_proto_encode_peers(sw_msgbuf *b, uint32_t id, const sw_msg_peers *m, sw_diag 
     if (err)
       return err;
   }
-  int err = sw_proto_begin(b, SW_MSG_PEERS, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_PEERS, id);
   if (err)
     return sw_diag_set(diag, err, "proto: PEERS: %s", sw_strerror(err));
-  sw_proto_put_u32(b, m->self);
-  sw_proto_put_u32(b, m->n);
+  sw_msgbuf_put_u32(b, m->self);
+  sw_msgbuf_put_u32(b, m->n);
   for (uint32_t i = 0; i < m->n; i++) {
     const sw_peer_addr *a = &m->peers[i];
     size_t len = strlen(a->host);   /* checked above: 1..SW_PROTO_HOST_MAX */
-    sw_proto_put_u32(b, a->id);
-    sw_proto_put_u16(b, a->port);
-    sw_proto_put_u8(b, (uint8_t)len);
-    sw_proto_put_u8(b, 0);
-    sw_proto_put_bytes(b, a->host, len);
+    sw_msgbuf_put_u32(b, a->id);
+    sw_msgbuf_put_u16(b, a->port);
+    sw_msgbuf_put_u8(b, (uint8_t)len);
+    sw_msgbuf_put_u8(b, 0);
+    sw_msgbuf_put_bytes(b, a->host, len);
   }
   return sw__finish(b, diag);
 }
 
 void
-sw_msg_peers_free(sw_msg_peers *m)
+sw_proto_peers_free(sw_msg_peers *m)
 {
   free(m->peers);
   m->peers = NULL;
@@ -1920,10 +1920,10 @@ sw_proto_decode_peers(sw_msg_peers *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
   uint32_t self, count;
-  sw_proto_get_u32(&r, &self);
-  sw_proto_get_u32(&r, &count);
+  sw_rd_get_u32(&r, &self);
+  sw_rd_get_u32(&r, &count);
   if (r.err)
-    return sw__rd_end(&r, "PEERS", diag);
+    return sw_rd_end(&r, "PEERS", diag);
   if (count > SW_PROTO_MAX_PEERS)
     return sw_diag_set(diag, SW_ERANGE, "proto: PEERS with %lu peers (at most %d)",
                        (unsigned long)count, SW_PROTO_MAX_PEERS);
@@ -1941,13 +1941,13 @@ sw_proto_decode_peers(sw_msg_peers *out, const uint8_t *p, size_t n, sw_diag *di
   for (uint32_t i = 0; i < count; i++) {
     sw_peer_addr *a = &out->peers[i];
     uint8_t len, z8;
-    sw_proto_get_u32(&r, &a->id);
-    sw_proto_get_u16(&r, &a->port);
-    sw_proto_get_u8(&r, &len);
-    sw_proto_get_u8(&r, &z8);
-    const uint8_t *h = sw_proto_get_ptr(&r, len);
+    sw_rd_get_u32(&r, &a->id);
+    sw_rd_get_u16(&r, &a->port);
+    sw_rd_get_u8(&r, &len);
+    sw_rd_get_u8(&r, &z8);
+    const uint8_t *h = sw_rd_get_ptr(&r, len);
     if (r.err) {
-      err = sw__rd_end(&r, "PEERS", diag);
+      err = sw_rd_end(&r, "PEERS", diag);
       goto fail;
     }
     if (z8) {
@@ -1959,11 +1959,11 @@ sw_proto_decode_peers(sw_msg_peers *out, const uint8_t *p, size_t n, sw_diag *di
     memcpy(a->host, h, len);
     a->host[len] = '\0';
   }
-  if ((err = sw__rd_end(&r, "PEERS", diag)) != 0)
+  if ((err = sw_rd_end(&r, "PEERS", diag)) != 0)
     goto fail;
   return 0;
 fail:
-  sw_msg_peers_free(out);
+  sw_proto_peers_free(out);
   return err;
 }
 
@@ -1972,11 +1972,11 @@ static int
 sw__encode_id_nonce(sw_msgbuf *b, int type, uint32_t id, const sw_msg_peer_hello *m,
                     sw_diag *diag)
 {
-  int err = sw_proto_begin(b, type, id);
+  int err = sw_msgbuf_begin(b, type, id);
   if (err)
-    return sw_diag_set(diag, err, "proto: %s: %s", sw_msg_name(type), sw_strerror(err));
-  sw_proto_put_u32(b, m->id);
-  sw_proto_put_bytes(b, m->nonce, sizeof m->nonce);
+    return sw_diag_set(diag, err, "proto: %s: %s", sw_wire_type_name(type), sw_strerror(err));
+  sw_msgbuf_put_u32(b, m->id);
+  sw_msgbuf_put_bytes(b, m->nonce, sizeof m->nonce);
   return sw__finish(b, diag);
 }
 
@@ -2001,9 +2001,9 @@ sw__decode_id_nonce(sw_msg_peer_hello *out, const char *what, const uint8_t *p, 
   sw_rd r;
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
-  sw_proto_get_u32(&r, &out->id);
-  sw_proto_get_bytes(&r, out->nonce, sizeof out->nonce);
-  return sw__rd_end(&r, what, diag);
+  sw_rd_get_u32(&r, &out->id);
+  sw_rd_get_bytes(&r, out->nonce, sizeof out->nonce);
+  return sw_rd_end(&r, what, diag);
 }
 
 int
@@ -2017,11 +2017,11 @@ int
 sw_proto_encode_peer_auth(sw_msgbuf *b, uint32_t id, const sw_msg_peer_auth *m,
                           sw_diag *diag)
 {
-  int err = sw_proto_begin(b, SW_MSG_PEER_AUTH, id);
+  int err = sw_msgbuf_begin(b, SW_MSG_PEER_AUTH, id);
   if (err)
     return sw_diag_set(diag, err, "proto: PEER_AUTH: %s", sw_strerror(err));
-  sw_proto_put_u32(b, m->id);
-  sw_proto_put_bytes(b, m->mac, sizeof m->mac);
+  sw_msgbuf_put_u32(b, m->id);
+  sw_msgbuf_put_bytes(b, m->mac, sizeof m->mac);
   return sw__finish(b, diag);
 }
 
@@ -2031,9 +2031,9 @@ sw_proto_decode_peer_auth(sw_msg_peer_auth *out, const uint8_t *p, size_t n, sw_
   sw_rd r;
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
-  sw_proto_get_u32(&r, &out->id);
-  sw_proto_get_bytes(&r, out->mac, sizeof out->mac);
-  return sw__rd_end(&r, "PEER_AUTH", diag);
+  sw_rd_get_u32(&r, &out->id);
+  sw_rd_get_bytes(&r, out->mac, sizeof out->mac);
+  return sw_rd_end(&r, "PEER_AUTH", diag);
 }
 
 /* ---- Any message ----------------------------------------------------------- */
@@ -2059,7 +2059,7 @@ sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *
   case SW_MSG_AUTH:
   case SW_MSG_AUTH_OK: err = sw_proto_decode_auth(&out->u.auth, p, n, diag); break;
   case SW_MSG_AUTH_FAIL:
-  case SW_MSG_BYE: err = sw__decode_empty(sw_msg_name(h->type), n, diag); break;
+  case SW_MSG_BYE: err = sw__decode_empty(sw_wire_type_name(h->type), n, diag); break;
   case SW_MSG_SCENE: err = sw_proto_decode_scene(&out->u.scene, p, n, diag); break;
   case SW_MSG_ROWS: err = sw_proto_decode_rows(&out->u.rows, p, n, diag); break;
   case SW_MSG_DROP_ROWS: err = sw_proto_decode_drop_rows(&out->u.drop_rows, p, n, diag); break;
@@ -2088,15 +2088,15 @@ sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *
 }
 
 void
-sw_msg_free(sw_msg *m)
+sw_proto_msg_free(sw_msg *m)
 {
   switch (m->h.type) {
-  case SW_MSG_SCENE: sw_msg_scene_free(&m->u.scene); break;
-  case SW_MSG_ROWS: sw_msg_rows_free(&m->u.rows); break;
-  case SW_MSG_DROP_ROWS: sw_msg_drop_rows_free(&m->u.drop_rows); break;
-  case SW_MSG_FRAME: sw_msg_frame_free(&m->u.frame); break;
-  case SW_MSG_STRIP: sw_msg_strip_free(&m->u.strip); break;
-  case SW_MSG_PEERS: sw_msg_peers_free(&m->u.peers); break;
+  case SW_MSG_SCENE: sw_proto_scene_free(&m->u.scene); break;
+  case SW_MSG_ROWS: sw_proto_rows_free(&m->u.rows); break;
+  case SW_MSG_DROP_ROWS: sw_proto_drop_rows_free(&m->u.drop_rows); break;
+  case SW_MSG_FRAME: sw_proto_frame_free(&m->u.frame); break;
+  case SW_MSG_STRIP: sw_proto_strip_free(&m->u.strip); break;
+  case SW_MSG_PEERS: sw_proto_peers_free(&m->u.peers); break;
   default: break;
   }
   memset(m, 0, sizeof *m);
@@ -2113,7 +2113,7 @@ sw_proto_conn_init(sw_proto_conn *c, sw_proto_role role)
 }
 
 int
-sw_proto_authenticated(const sw_proto_conn *c)
+sw_proto_conn_authenticated(const sw_proto_conn *c)
 {
   return c->state == SW_PS_READY;
 }
@@ -2292,26 +2292,26 @@ sw__sender(const sw_proto_conn *c, int remote)
 }
 
 int
-sw_proto_expect(sw_proto_conn *c, int type, sw_diag *diag)
+sw_proto_conn_expect(sw_proto_conn *c, int type, sw_diag *diag)
 {
   return sw__conn_step(c, type, sw__sender(c, 1), diag);
 }
 
 int
-sw_proto_sending(sw_proto_conn *c, int type, sw_diag *diag)
+sw_proto_conn_sending(sw_proto_conn *c, int type, sw_diag *diag)
 {
   return sw__conn_step(c, type, sw__sender(c, 0), diag);
 }
 
 int
-sw_proto_sending_all(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *diag)
+sw_proto_conn_sending_all(sw_proto_conn *c, const sw_msgbuf *b, sw_diag *diag)
 {
   size_t off = 0;
   while (off + SW_PROTO_HEADER_SIZE <= b->n) {
     sw_msg_header h;
-    int err = sw_proto_parse_header(b->p + off, &h, diag);
+    int err = sw_wire_parse_header(b->p + off, &h, diag);
     if (!err)
-      err = sw_proto_sending(c, h.type, diag);
+      err = sw_proto_conn_sending(c, h.type, diag);
     if (err)
       return err;
     off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
@@ -2359,7 +2359,7 @@ sw_proto_stream_decode(sw_proto_stream *s, sw_msg *out, sw_diag *diag)
   int err = sw_proto_decode(out, &h, payload != NULL ? payload : none, diag);
   free(payload);
   if (err)
-    sw_msg_free(out);
+    sw_proto_msg_free(out);
   return err;
 }
 
@@ -2388,13 +2388,13 @@ sw_proto_stream_feed(sw_proto_stream *s, const void *data, size_t n, size_t *use
     *used = off;
     if (s->hn < SW_PROTO_HEADER_SIZE)
       return 0;
-    int err = sw_proto_parse_header(s->hbuf, &s->hdr, diag);
+    int err = sw_wire_parse_header(s->hbuf, &s->hdr, diag);
     if (!err && s->cap != 0 && s->hdr.length > s->cap)
       err = sw_diag_set(diag, SW_ETOOBIG,
                         "proto: %s declares %lu payload bytes, this connection takes %zu",
-                        sw_msg_name(s->hdr.type), (unsigned long)s->hdr.length, s->cap);
+                        sw_wire_type_name(s->hdr.type), (unsigned long)s->hdr.length, s->cap);
     if (!err && s->conn != NULL)
-      err = sw_proto_expect(s->conn, s->hdr.type, diag);
+      err = sw_proto_conn_expect(s->conn, s->hdr.type, diag);
     if (err)
       return s->err = err;
     s->have_header = 1;
@@ -2413,7 +2413,7 @@ sw_proto_stream_feed(sw_proto_stream *s, const void *data, size_t n, size_t *use
       uint8_t *nb = realloc(s->buf, ncap);
       if (nb == NULL)
         return s->err = sw_diag_set(diag, SW_ENOMEM, "proto: out of memory for a %s",
-                                    sw_msg_name(s->hdr.type));
+                                    sw_wire_type_name(s->hdr.type));
       s->buf = nb;
       s->bcap = ncap;
     }

@@ -144,7 +144,7 @@ sw_wengine_free(sw_wengine *w)
   free(w->pack);
   free(w->place);
   for (int i = 0; i < w->nheld; i++)
-    sw_msg_strip_free(&w->held[i].strip);
+    sw_proto_strip_free(&w->held[i].strip);
   for (int i = 0; i < SW__PEER_QUEUE; i++)
     sw_msgbuf_free(&w->queue[i].buf);
   free(w->half_c);
@@ -311,7 +311,7 @@ sw__pack_partial(sw_wengine *w, int width, int v0, int v1, sw_diag *diag)
 static void
 sw__held_remove(sw_wengine *w, int i)
 {
-  sw_msg_strip_free(&w->held[i].strip);
+  sw_proto_strip_free(&w->held[i].strip);
   w->held[i] = w->held[--w->nheld];
 }
 

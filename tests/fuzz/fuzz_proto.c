@@ -40,7 +40,7 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t n)
       sw_msg m;
       memset(&m, 0, sizeof m);
       if (sw_proto_decode(&m, &s.hdr, s.buf, &d) == 0)
-        sw_msg_free(&m);
+        sw_proto_msg_free(&m);
     } else if (used == 0) {
       break;
     }

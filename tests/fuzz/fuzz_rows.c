@@ -38,6 +38,6 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t n)
   sc.stop_alpha = 1;
   sc.supersample = 1;
   (void)sw_proto_rows_check(&m, &sc, &d);
-  sw_msg_rows_free(&m);
+  sw_proto_rows_free(&m);
   return 0;
 }

@@ -11,6 +11,6 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t n)
   sw_msg_strip m;
   sw_diag d;
   if (sw_proto_decode_strip(&m, data, n, &d) == 0)
-    sw_msg_strip_free(&m);
+    sw_proto_strip_free(&m);
   return 0;
 }

@@ -102,7 +102,7 @@ main(void)
   sw_proto_encode_auth_ok(&all, 0, &a, &d);
   sw_msg_scene sc;
   memset(&sc, 0, sizeof sc);
-  sw_msg_scene_set_classifier(&sc, sw_renderer_classifier(r));
+  sw_proto_scene_set_classifier(&sc, sw_renderer_classifier(r));
   sc.dims[0] = sc.dims[1] = sc.dims[2] = 12;
   sc.spacing[0] = sc.spacing[1] = sc.spacing[2] = 1;
   sc.type = SW_TYPE_UINT8;
