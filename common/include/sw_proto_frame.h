@@ -1,0 +1,85 @@
+/* sw_proto_frame.h: a frame's job and its answer (proto_frame.c): FRAME,
+ * from the coordinator, and STRIP, from a worker (to the coordinator, or to
+ * its binary-swap partner).
+ *
+ * A decoded message owns what it points to (free it with its sw_proto_*_free);
+ * a message built for encoding points at the caller's data and is not freed.
+ */
+#ifndef SW_PROTO_FRAME_H
+#define SW_PROTO_FRAME_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_camera.h"
+#include "sw_error.h"
+#include "sw_msgbuf.h"
+#include "sw_wire.h"
+
+typedef struct sw_strip_range {
+  uint32_t v0, v1;         /* intermediate scanlines [v0, v1), v0 < v1 */
+} sw_strip_range;
+
+/* What a FRAME asks for: strips of the final intermediate image (sheared
+ * partitions, merged), or partial images with opacity over a range of the
+ * encoding's layers (m1: slice partition) or of its cell rows (m2: volume
+ * partition), which the coordinator composites with "over".  Partial
+ * strips carry channels + 1 values per pixel: the colour, then A. */
+typedef enum {
+  SW_FRAME_SHEARED = 0,
+  SW_FRAME_LAYERS = 1,
+  SW_FRAME_ROWS = 2,
+  /* m1 with binary swap: a partial image over layers [lo, hi), composited
+   * among the workers `ranks` (rank 0 nearest the eye) over their peer
+   * connections; the worker answers one partial STRIP, the region it owns
+   * after the last round (sw_bswap_region). */
+  SW_FRAME_SWAP = 3
+} sw_frame_mode;
+
+/* A frame to render (the header id is the frame id).  Payload: f64
+ * azimuth, f64 elevation, u32 width, u32 height, f64 zoom, u8 axis, u8 mode,
+ * u16 0, u32 lo, u32 hi (the layer or row range; 0 for sheared), u32
+ * nstrips, (u32 v0, u32 v1) * nstrips; for SW_FRAME_SWAP only, then u32
+ * nranks, u32 worker id * nranks. */
+typedef struct sw_msg_frame {
+  sw_view view;            /* finite angles, 1..65536 pixels, zoom > 0 */
+  int axis;                /* principal axis the coordinator factored */
+  int mode;                /* sw_frame_mode */
+  uint32_t lo, hi;         /* [lo, hi) for SW_FRAME_LAYERS and SW_FRAME_ROWS */
+  uint32_t nstrips;        /* <= SW_PROTO_MAX_STRIPS */
+  sw_strip_range *strips;  /* increasing and disjoint; owned when decoded */
+  /* SW_FRAME_SWAP only (else 0 and NULL): the worker ids (as in PEERS) in
+   * depth order; nranks a power of two in 1..SW_PROTO_MAX_PEERS, ids
+   * distinct; owned when decoded. */
+  uint32_t nranks;
+  uint32_t *ranks;
+} sw_msg_frame;
+
+/* A rendered strip of the intermediate image (the header id is the frame id).
+ * Payload: u32 v0, v1, width, u8 channels, 3 zero bytes, f64 render_ms,
+ * u64 samples, then a zlib stream of width*channels*(v1-v0) f32. */
+typedef struct sw_msg_strip {
+  uint32_t v0, v1, width;
+  int channels;            /* 1..4 */
+  double render_ms;        /* >= 0, finite */
+  uint64_t samples;
+  float *data;             /* width*channels*(v1-v0), rows v0..v1-1, finite;
+                              owned when decoded */
+} sw_msg_strip;
+
+/* Encoders append one complete message to b (nothing on failure).  level is
+ * a zlib level (-1 default, 0..9).  Decoders read exactly one payload of n
+ * bytes (trailing bytes are an error) and fill *out; on failure *out holds
+ * nothing to free.  The frees accept zeroed structs. */
+int sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw_diag *diag);
+/* m->data holds the strip's rows contiguously (width*channels floats each). */
+int sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m,
+                          int level, sw_diag *diag);
+
+int sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *diag);
+int sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *diag);
+
+void sw_proto_frame_free(sw_msg_frame *m);
+void sw_proto_strip_free(sw_msg_strip *m);
+
+#endif

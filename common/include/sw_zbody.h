@@ -1,0 +1,86 @@
+/* sw_zbody.h: the zlib bodies of ROWS and STRIP (zbody.c), used only by
+ * their codecs (sw_proto_scene.h, sw_proto_frame.h).
+ *
+ * The writer streams little-endian values through deflate straight into the
+ * open message of a sw_msgbuf (it owns its z_stream until sw_zbody_end, the
+ * buffer stays the caller's).  sw_zbody_inflate returns a fresh buffer the
+ * caller owns, never larger than the size the message's fields imply.
+ */
+#ifndef SW_ZBODY_H
+#define SW_ZBODY_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include <zlib.h>
+
+#include "sw_error.h"
+#include "sw_le.h"
+#include "sw_msgbuf.h"
+
+/* Streams little-endian values through deflate into a message buffer. */
+typedef struct sw_zbody {
+  z_stream z;
+  sw_msgbuf *b;
+  uint8_t tmp[16384];
+  size_t tn;
+  int err;
+  int live;
+} sw_zbody;
+
+/* Begins a body at zlib level (-1 default, 0..9): SW_EINVAL for another
+ * level, SW_ENOMEM when deflate cannot start (w->err holds it too). */
+int sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level);
+/* Releases the deflate state (sw_zbody_finish calls it; call it alone only
+ * to abandon a body). */
+void sw_zbody_end(sw_zbody *w);
+/* Deflates the staged bytes into the message (and finishes the stream when
+ * `final`); a failure sticks in w->err and in the buffer's err. */
+int sw_zbody_flush(sw_zbody *w, int final);
+/* Ends the body: the final flush, then sw_zbody_end; a failure is left in
+ * the buffer's err, which sw_msgbuf_finish reports. */
+int sw_zbody_finish(sw_zbody *w);
+
+/* Inflates exactly `want` bytes from src[0..n) into a fresh buffer *out
+ * (free() it).  SW_EPARSE for a body that inflates to less, or that claims
+ * more than deflate can expand, SW_ETOOBIG for one that inflates to more,
+ * SW_ETRUNC for one that ends early; `what` names the message. */
+int sw_zbody_inflate(uint8_t **out, size_t want, const uint8_t *src, size_t n,
+                     const char *what, sw_diag *diag);
+
+/* Staging the body's values, inline: the writer's inner loop. */
+static inline uint8_t *
+sw_zbody_room(sw_zbody *w, size_t n)
+{
+  if (w->tn + n > sizeof w->tmp && sw_zbody_flush(w, 0))
+    return NULL;
+  if (w->err)
+    return NULL;
+  uint8_t *p = w->tmp + w->tn;
+  w->tn += n;
+  return p;
+}
+
+static inline void
+sw_zbody_u16(sw_zbody *w, uint16_t v)
+{
+  uint8_t *p = sw_zbody_room(w, 2);
+  if (p)
+    sw_le_st16(p, v);
+}
+
+static inline void
+sw_zbody_u32(sw_zbody *w, uint32_t v)
+{
+  uint8_t *p = sw_zbody_room(w, 4);
+  if (p)
+    sw_le_st32(p, v);
+}
+
+static inline void
+sw_zbody_f32(sw_zbody *w, float v)
+{
+  sw_zbody_u32(w, sw_le_f32_bits(v));
+}
+
+#endif

@@ -1,0 +1,291 @@
+/* proto_frame.c: a frame's job and its answer (sw_proto_frame.h): FRAME (the
+ * view, the mode and the strips or range a worker renders) and STRIP (a
+ * rendered strip in a zlib body). */
+#include "sw_proto_frame.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "sw_le.h"
+#include "sw_rd.h"
+#include "sw_zbody.h"
+
+/* ---- FRAME ----------------------------------------------------------------- */
+
+static int
+sw__frame_check(const sw_msg_frame *m, sw_diag *diag)
+{
+  const sw_view *v = &m->view;
+  if (!isfinite(v->azimuth) || !isfinite(v->elevation) || !(isfinite(v->zoom) && v->zoom > 0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME view azimuth %g, elevation %g, zoom %g",
+                       v->azimuth, v->elevation, v->zoom);
+  if (v->width < 1 || v->width > 65536 || v->height < 1 || v->height > 65536)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %dx%d", v->width, v->height);
+  if (m->axis < 0 || m->axis > 2)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME axis %d", m->axis);
+  if (m->mode < SW_FRAME_SHEARED || m->mode > SW_FRAME_SWAP)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME mode %d", m->mode);
+  /* A SWAP rank may have no layers (it still takes part in the rounds). */
+  if (m->mode != SW_FRAME_SHEARED &&
+      !((m->mode == SW_FRAME_SWAP ? m->lo <= m->hi : m->lo < m->hi) && m->hi <= SW_PROTO_MAX_DIM))
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME %s range [%lu, %lu)",
+                       m->mode == SW_FRAME_ROWS ? "row" : "layer", (unsigned long)m->lo,
+                       (unsigned long)m->hi);
+  if (m->mode != SW_FRAME_SWAP) {
+    if (m->nranks != 0 || m->ranks != NULL)
+      return sw_diag_set(diag, SW_EINVAL, "proto: FRAME mode %d with ranks (SWAP only)",
+                         m->mode);
+  } else {
+    if (m->nranks < 1 || m->nranks > SW_PROTO_MAX_PEERS || (m->nranks & (m->nranks - 1)))
+      return sw_diag_set(diag, SW_ERANGE,
+                         "proto: SWAP FRAME with %lu ranks (a power of two, 1..%d)",
+                         (unsigned long)m->nranks, SW_PROTO_MAX_PEERS);
+    if (m->ranks == NULL)
+      return sw_diag_set(diag, SW_EINVAL, "proto: SWAP FRAME without its ranks");
+    for (uint32_t i = 1; i < m->nranks; i++)
+      for (uint32_t k = 0; k < i; k++)
+        if (m->ranks[i] == m->ranks[k])
+          return sw_diag_set(diag, SW_EPARSE, "proto: SWAP FRAME lists worker %lu twice",
+                             (unsigned long)m->ranks[i]);
+  }
+  if (m->nstrips > SW_PROTO_MAX_STRIPS)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: FRAME with %lu strips",
+                       (unsigned long)m->nstrips);
+  for (uint32_t i = 0; i < m->nstrips; i++) {
+    const sw_strip_range *s = &m->strips[i];
+    if (s->v0 >= s->v1 || s->v1 > SW_PROTO_MAX_SCANLINE || (i > 0 && s->v0 < m->strips[i - 1].v1))
+      return sw_diag_set(diag, SW_EPARSE,
+                         "proto: FRAME strip %lu [%lu, %lu) is empty, too far or overlaps",
+                         (unsigned long)i, (unsigned long)s->v0, (unsigned long)s->v1);
+  }
+  return 0;
+}
+
+int
+sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw_diag *diag)
+{
+  int err = sw__frame_check(m, diag);
+  if (err)
+    return err;
+  err = sw_msgbuf_begin(b, SW_MSG_FRAME, frame_id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: FRAME: %s", sw_strerror(err));
+  sw_msgbuf_put_f64(b, m->view.azimuth);
+  sw_msgbuf_put_f64(b, m->view.elevation);
+  sw_msgbuf_put_u32(b, (uint32_t)m->view.width);
+  sw_msgbuf_put_u32(b, (uint32_t)m->view.height);
+  sw_msgbuf_put_f64(b, m->view.zoom);
+  sw_msgbuf_put_u8(b, (uint8_t)m->axis);
+  sw_msgbuf_put_u8(b, (uint8_t)m->mode);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_u32(b, m->lo);
+  sw_msgbuf_put_u32(b, m->hi);
+  sw_msgbuf_put_u32(b, m->nstrips);
+  for (uint32_t i = 0; i < m->nstrips; i++) {
+    sw_msgbuf_put_u32(b, m->strips[i].v0);
+    sw_msgbuf_put_u32(b, m->strips[i].v1);
+  }
+  /* Only SWAP frames carry ranks: the other modes' bytes are as before. */
+  if (m->mode == SW_FRAME_SWAP) {
+    sw_msgbuf_put_u32(b, m->nranks);
+    for (uint32_t i = 0; i < m->nranks; i++)
+      sw_msgbuf_put_u32(b, m->ranks[i]);
+  }
+  return sw_msgbuf_finish(b, diag);
+}
+
+void
+sw_proto_frame_free(sw_msg_frame *m)
+{
+  free(m->strips);
+  free(m->ranks);
+  m->strips = NULL;
+  m->nstrips = 0;
+  m->ranks = NULL;
+  m->nranks = 0;
+}
+
+int
+sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint32_t w, h, nstrips, lo, hi;
+  uint8_t axis, mode;
+  uint16_t z16;
+  sw_rd_get_f64(&r, &out->view.azimuth);
+  sw_rd_get_f64(&r, &out->view.elevation);
+  sw_rd_get_u32(&r, &w);
+  sw_rd_get_u32(&r, &h);
+  sw_rd_get_f64(&r, &out->view.zoom);
+  sw_rd_get_u8(&r, &axis);
+  sw_rd_get_u8(&r, &mode);
+  sw_rd_get_u16(&r, &z16);
+  sw_rd_get_u32(&r, &lo);
+  sw_rd_get_u32(&r, &hi);
+  sw_rd_get_u32(&r, &nstrips);
+  if (r.err)
+    return sw_rd_end(&r, "FRAME", diag);
+  if (z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: FRAME padding is not zero");
+  out->mode = mode;
+  out->lo = lo;
+  out->hi = hi;
+  if (w > 65536 || h > 65536 || nstrips > SW_PROTO_MAX_STRIPS)
+    return sw_diag_set(diag, SW_ERANGE, "proto: FRAME image %lux%lu, %lu strips",
+                       (unsigned long)w, (unsigned long)h, (unsigned long)nstrips);
+  /* A SWAP frame's rank list follows the strips (at least its count). */
+  const int swap = mode == SW_FRAME_SWAP;
+  size_t strip_bytes = 8 * (size_t)nstrips;
+  size_t need = strip_bytes + (swap ? 4 : 0);
+  if (sw_rd_left(&r) < need || (!swap && sw_rd_left(&r) != need))
+    return sw_diag_set(diag, sw_rd_left(&r) < need ? SW_ETRUNC : SW_EPARSE,
+                       "proto: FRAME lists %lu strips in %zu bytes", (unsigned long)nstrips,
+                       sw_rd_left(&r));
+  out->view.width = (int)w;
+  out->view.height = (int)h;
+  out->axis = axis;
+  out->strips = malloc(((size_t)nstrips + 1) * sizeof *out->strips);
+  if (out->strips == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: FRAME: out of memory");
+  out->nstrips = nstrips;
+  for (uint32_t i = 0; i < nstrips; i++) {
+    sw_rd_get_u32(&r, &out->strips[i].v0);
+    sw_rd_get_u32(&r, &out->strips[i].v1);
+  }
+  int err = 0;
+  if (swap) {
+    uint32_t nranks;
+    sw_rd_get_u32(&r, &nranks);
+    if (nranks > SW_PROTO_MAX_PEERS) {
+      err = sw_diag_set(diag, SW_ERANGE, "proto: SWAP FRAME with %lu ranks (at most %d)",
+                        (unsigned long)nranks, SW_PROTO_MAX_PEERS);
+    } else if (sw_rd_left(&r) != 4 * (size_t)nranks) {
+      err = sw_diag_set(diag, sw_rd_left(&r) < 4 * (size_t)nranks ? SW_ETRUNC : SW_EPARSE,
+                        "proto: SWAP FRAME lists %lu ranks in %zu bytes",
+                        (unsigned long)nranks, sw_rd_left(&r));
+    } else {
+      out->ranks = malloc(((size_t)nranks + 1) * sizeof *out->ranks);
+      if (out->ranks == NULL) {
+        err = sw_diag_set(diag, SW_ENOMEM, "proto: FRAME: out of memory");
+      } else {
+        out->nranks = nranks;
+        for (uint32_t i = 0; i < nranks; i++)
+          sw_rd_get_u32(&r, &out->ranks[i]);
+      }
+    }
+  }
+  if (!err)
+    err = sw_rd_end(&r, "FRAME", diag);
+  if (!err)
+    err = sw__frame_check(out, diag);
+  if (err)
+    sw_proto_frame_free(out);
+  return err;
+}
+
+/* ---- STRIP ----------------------------------------------------------------- */
+
+/* Floats in a strip, or 0 (with diag set) when its shape is invalid. */
+static int
+sw__strip_check(const sw_msg_strip *m, size_t *nfloats, sw_diag *diag)
+{
+  if (m->v0 >= m->v1 || m->v1 > SW_PROTO_MAX_SCANLINE || m->width < 1 ||
+      m->width > SW_PROTO_MAX_SCANLINE || m->channels < 1 || m->channels > 4)
+    return sw_diag_set(diag, SW_ERANGE, "proto: STRIP [%lu, %lu) of width %lu, %d channels",
+                       (unsigned long)m->v0, (unsigned long)m->v1, (unsigned long)m->width,
+                       m->channels);
+  if (!(isfinite(m->render_ms) && m->render_ms >= 0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: STRIP render time %g", m->render_ms);
+  uint64_t nf = (uint64_t)m->width * (uint64_t)m->channels * (m->v1 - m->v0);
+  if (nf > SW_PROTO_MAX_RAW / 4)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: STRIP of %llu floats",
+                       (unsigned long long)nf);
+  *nfloats = (size_t)nf;
+  return 0;
+}
+
+int
+sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, int level,
+                      sw_diag *diag)
+{
+  size_t nf;
+  int err = sw__strip_check(m, &nf, diag);
+  if (err)
+    return err;
+  err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
+  sw_msgbuf_put_u32(b, m->v0);
+  sw_msgbuf_put_u32(b, m->v1);
+  sw_msgbuf_put_u32(b, m->width);
+  sw_msgbuf_put_u8(b, (uint8_t)m->channels);
+  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_f64(b, m->render_ms);
+  sw_msgbuf_put_u64(b, m->samples);
+  if (b->err)
+    return sw_msgbuf_finish(b, diag);
+  sw_zbody w;
+  if (sw_zbody_init(&w, b, level)) {
+    sw_msgbuf_abort(b);
+    return sw_diag_set(diag, w.err, "proto: STRIP: zlib level %d", level);
+  }
+  for (size_t i = 0; i < nf && !w.err; i++)
+    sw_zbody_f32(&w, m->data[i]);
+  sw_zbody_finish(&w);
+  return sw_msgbuf_finish(b, diag);
+}
+
+void
+sw_proto_strip_free(sw_msg_strip *m)
+{
+  free(m->data);
+  m->data = NULL;
+}
+
+int
+sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t channels, z8;
+  uint16_t z16;
+  sw_rd_get_u32(&r, &out->v0);
+  sw_rd_get_u32(&r, &out->v1);
+  sw_rd_get_u32(&r, &out->width);
+  sw_rd_get_u8(&r, &channels);
+  sw_rd_get_u8(&r, &z8);
+  sw_rd_get_u16(&r, &z16);
+  sw_rd_get_f64(&r, &out->render_ms);
+  sw_rd_get_u64(&r, &out->samples);
+  if (r.err)
+    return sw_rd_end(&r, "STRIP", diag);
+  if (z8 || z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: STRIP padding is not zero");
+  out->channels = channels;
+  size_t nf;
+  int err = sw__strip_check(out, &nf, diag);
+  if (err)
+    return err;
+  size_t zn = sw_rd_left(&r);
+  const uint8_t *z = sw_rd_get_ptr(&r, zn);
+  uint8_t *raw = NULL;
+  err = sw_zbody_inflate(&raw, 4 * nf, z, zn, "STRIP", diag);
+  if (err)
+    return err;
+  /* In place: each float is read little-endian and stored in host order. */
+  for (size_t i = 0; i < nf; i++) {
+    float f = sw_le_bits_f32(sw_le_ld32(raw + 4 * i));
+    if (!isfinite(f)) {
+      free(raw);
+      return sw_diag_set(diag, SW_ERANGE, "proto: STRIP has a non-finite value at %zu", i);
+    }
+    memcpy(raw + 4 * i, &f, sizeof f);
+  }
+  out->data = (float *)(void *)raw;
+  return 0;
+}

@@ -1,0 +1,557 @@
+/* proto_scene.c: the messages that give a worker its data (sw_proto_scene.h):
+ * SCENE (the volume's shape, the classifier, the render settings), ROWS
+ * (encoding rows in a zlib body) and DROP_ROWS. */
+#include "sw_proto_scene.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "sw_le.h"
+#include "sw_rd.h"
+#include "sw_zbody.h"
+
+/* ---- SCENE ----------------------------------------------------------------- */
+
+void
+sw_proto_scene_set_classifier(sw_msg_scene *m, const sw_classifier *c)
+{
+  m->channels = c->channels;
+  m->bins = (uint32_t)c->bins;
+  m->vmin = c->vmin;
+  m->qscale = c->qscale;
+  m->qmax = c->qmax;
+  m->tscale = c->tscale;
+  m->alpha = c->alpha;
+  m->color = c->color;
+}
+
+/* The scene's scalar checks, shared by the encoder and the decoder. */
+static int
+sw__scene_check(const sw_msg_scene *m, sw_diag *diag)
+{
+  uint64_t voxels = 1;
+  for (int a = 0; a < 3; a++) {
+    if (m->dims[a] < 1 || m->dims[a] > SW_PROTO_MAX_DIM)
+      return sw_diag_set(diag, SW_ERANGE, "proto: SCENE dimension %d is %lu (1..%d)", a,
+                         (unsigned long)m->dims[a], SW_PROTO_MAX_DIM);
+    voxels *= m->dims[a];
+    if (!(isfinite(m->spacing[a]) && m->spacing[a] > 0))
+      return sw_diag_set(diag, SW_ERANGE, "proto: SCENE spacing %d is %g", a, m->spacing[a]);
+  }
+  if (voxels > ((uint64_t)1 << 32))
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: SCENE of %llu voxels",
+                       (unsigned long long)voxels);
+  if (m->type <= SW_TYPE_UNKNOWN || m->type >= SW_TYPE_LAST)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE scalar type %d", (int)m->type);
+  if (m->channels != 1 && m->channels != 3)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE with %d channels", m->channels);
+  if (m->qmax > 65535)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE qmax %lu", (unsigned long)m->qmax);
+  if (m->bins < 1 || m->bins > SW_CLASSIFY_MAX_BINS || (m->qmax == 0) != (m->bins == 1))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE with %lu bins for qmax %lu",
+                       (unsigned long)m->bins, (unsigned long)m->qmax);
+  float ts = m->qmax ? (float)((double)(m->bins - 1) / m->qmax) : 0.0f;
+  if (sw_le_f32_bits(ts) != sw_le_f32_bits(m->tscale))
+    return sw_diag_set(diag, SW_EPARSE, "proto: SCENE tscale %.9g, bins and qmax give %.9g",
+                       (double)m->tscale, (double)ts);
+  if (!isfinite(m->vmin) || !(isfinite(m->qscale) && m->qscale > 0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE vmin %g, qscale %g", m->vmin, m->qscale);
+  if ((m->shade != 0 && m->shade != 1) || (m->depth != 1 && m->depth != 2))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE shade %d, depth %d", m->shade, m->depth);
+  if (m->substeps < 1 || m->substeps > 256)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE substeps %d (1..256)", m->substeps);
+  if (!(m->stop_alpha > 0 && m->stop_alpha <= 1))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE stop_alpha %g outside (0, 1]",
+                       m->stop_alpha);
+  if (!(m->supersample >= 1 && m->supersample <= 64))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE supersample %g outside [1, 64]",
+                       m->supersample);
+  return 0;
+}
+
+int
+sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag *diag)
+{
+  int err = sw__scene_check(m, diag);
+  if (err)
+    return err;
+  err = sw_msgbuf_begin(b, SW_MSG_SCENE, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: SCENE: %s", sw_strerror(err));
+  for (int a = 0; a < 3; a++)
+    sw_msgbuf_put_u32(b, m->dims[a]);
+  for (int a = 0; a < 3; a++)
+    sw_msgbuf_put_f64(b, m->spacing[a]);
+  sw_msgbuf_put_u8(b, (uint8_t)m->type);
+  sw_msgbuf_put_u8(b, (uint8_t)m->channels);
+  sw_msgbuf_put_u8(b, (uint8_t)m->shade);
+  sw_msgbuf_put_u8(b, (uint8_t)m->depth);
+  sw_msgbuf_put_u16(b, (uint16_t)m->substeps);
+  sw_msgbuf_put_u32(b, m->bins);
+  sw_msgbuf_put_u32(b, m->qmax);
+  sw_msgbuf_put_f32(b, m->tscale);
+  sw_msgbuf_put_f64(b, m->vmin);
+  sw_msgbuf_put_f64(b, m->qscale);
+  sw_msgbuf_put_f64(b, m->stop_alpha);
+  sw_msgbuf_put_f64(b, m->supersample);
+  sw_msgbuf_reserve(b, (size_t)m->bins * (8 + 4 * (size_t)m->channels));
+  for (uint32_t i = 0; i < m->bins; i++)
+    sw_msgbuf_put_f64(b, m->alpha[i]);
+  for (size_t i = 0; i < (size_t)m->bins * (size_t)m->channels; i++)
+    sw_msgbuf_put_f32(b, m->color[i]);
+  return sw_msgbuf_finish(b, diag);
+}
+
+void
+sw_proto_scene_free(sw_msg_scene *m)
+{
+  free(m->alpha);
+  free(m->color);
+  m->alpha = NULL;
+  m->color = NULL;
+}
+
+int
+sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t type, channels, shade, depth;
+  uint16_t substeps;
+  for (int a = 0; a < 3; a++)
+    sw_rd_get_u32(&r, &out->dims[a]);
+  for (int a = 0; a < 3; a++)
+    sw_rd_get_f64(&r, &out->spacing[a]);
+  sw_rd_get_u8(&r, &type);
+  sw_rd_get_u8(&r, &channels);
+  sw_rd_get_u8(&r, &shade);
+  sw_rd_get_u8(&r, &depth);
+  sw_rd_get_u16(&r, &substeps);
+  sw_rd_get_u32(&r, &out->bins);
+  sw_rd_get_u32(&r, &out->qmax);
+  sw_rd_get_f32(&r, &out->tscale);
+  sw_rd_get_f64(&r, &out->vmin);
+  sw_rd_get_f64(&r, &out->qscale);
+  sw_rd_get_f64(&r, &out->stop_alpha);
+  sw_rd_get_f64(&r, &out->supersample);
+  if (r.err)
+    return sw_rd_end(&r, "SCENE", diag);
+  out->type = (sw_scalar_type)type;
+  out->channels = channels;
+  out->shade = shade;
+  out->depth = depth;
+  out->substeps = substeps;
+  int err = sw__scene_check(out, diag);
+  if (err)
+    return err;
+  size_t tables = (size_t)out->bins * (8 + 4 * (size_t)out->channels);
+  if (sw_rd_left(&r) != tables)
+    return sw_diag_set(diag, sw_rd_left(&r) < tables ? SW_ETRUNC : SW_EPARSE,
+                       "proto: SCENE has %zu table bytes, %lu bins need %zu", sw_rd_left(&r),
+                       (unsigned long)out->bins, tables);
+  out->alpha = malloc((size_t)out->bins * sizeof *out->alpha);
+  out->color = malloc((size_t)out->bins * (size_t)out->channels * sizeof *out->color);
+  if (out->alpha == NULL || out->color == NULL) {
+    sw_proto_scene_free(out);
+    return sw_diag_set(diag, SW_ENOMEM, "proto: SCENE: out of memory");
+  }
+  for (uint32_t i = 0; i < out->bins; i++) {
+    sw_rd_get_f64(&r, &out->alpha[i]);
+    if (!(out->alpha[i] >= 0 && out->alpha[i] <= 1)) {
+      err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE alpha[%lu] = %g", (unsigned long)i,
+                        out->alpha[i]);
+      goto fail;
+    }
+  }
+  for (size_t i = 0; i < (size_t)out->bins * (size_t)out->channels; i++) {
+    sw_rd_get_f32(&r, &out->color[i]);
+    if (!(out->color[i] >= 0 && out->color[i] <= 1)) {
+      err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE color[%zu] = %g", i,
+                        (double)out->color[i]);
+      goto fail;
+    }
+  }
+  err = sw_rd_end(&r, "SCENE", diag);
+  if (err)
+    goto fail;
+  return 0;
+fail:
+  sw_proto_scene_free(out);
+  return err;
+}
+
+int
+sw_proto_scene_classifier(sw_classifier *c, const sw_msg_scene *m, sw_diag *diag)
+{
+  memset(c, 0, sizeof *c);
+  int err = sw__scene_check(m, diag);
+  if (err)
+    return err;
+  if (m->alpha == NULL || m->color == NULL)
+    return sw_diag_set(diag, SW_EINVAL, "proto: scene without tables");
+  size_t bins = m->bins;
+  c->channels = m->channels;
+  c->bins = bins;
+  c->vmin = m->vmin;
+  c->qscale = m->qscale;
+  c->qmax = m->qmax;
+  c->tscale = m->tscale;
+  c->alpha = malloc(bins * sizeof *c->alpha);
+  c->color = malloc(bins * (size_t)c->channels * sizeof *c->color);
+  if (!c->alpha || !c->color) {
+    sw_classifier_destroy(c);
+    return sw_diag_set(diag, SW_ENOMEM, "proto: out of memory for %zu bins", bins);
+  }
+  memcpy(c->alpha, m->alpha, bins * sizeof *c->alpha);
+  memcpy(c->color, m->color, bins * (size_t)c->channels * sizeof *c->color);
+  return sw_classifier_finish(c, diag);
+}
+
+/* ---- ROWS ------------------------------------------------------------------ */
+
+uint64_t
+sw_proto_rows_nrows(const uint32_t n[3], int depth)
+{
+  if (n[2] < 2 || (depth != 1 && depth != 2))
+    return 0;
+  return (uint64_t)n[1] * (depth == 1 ? n[2] : n[2] - 1u);
+}
+
+/* Largest raw row for rows of n[0] cells: nruns <= n[0] runs of length >= 1
+ * and ncols = sum(len + 1) <= 2 * n[0] columns. */
+static uint64_t
+sw__row_max(uint32_t ni, int depth, int grad)
+{
+  uint64_t col = 4u * (uint64_t)depth + (grad ? 24u * (uint64_t)depth : 0);
+  return 12 + 8 * (uint64_t)ni + 2 * (uint64_t)ni * col;
+}
+
+static size_t
+sw__row_raw(const sw_enc_row *row, int depth, int grad)
+{
+  size_t col = 4u * (size_t)depth + (grad ? 24u * (size_t)depth : 0);
+  return 12 + 8 * (size_t)row->nruns + (size_t)row->ncols * col;
+}
+
+int
+sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint32_t *index,
+                     size_t count, int with_grad, int level, sw_diag *diag)
+{
+  if (e->axis < 0 || e->axis > 2 || (e->depth != 1 && e->depth != 2))
+    return sw_diag_set(diag, SW_EINVAL, "proto: ROWS of an encoding with axis %d, depth %d",
+                       e->axis, e->depth);
+  uint32_t n[3];
+  for (int a = 0; a < 3; a++) {
+    if (e->n[a] < 2 || e->n[a] > SW_PROTO_MAX_DIM)
+      return sw_diag_set(diag, SW_ERANGE, "proto: ROWS n[%d] = %zu", a, e->n[a]);
+    n[a] = (uint32_t)e->n[a];
+  }
+  if (count > UINT32_MAX)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: %zu ROWS", count);
+  const int cw = 2 * e->depth;
+  size_t raw = 0;
+  for (size_t i = 0; i < count; i++) {
+    if (index[i] >= e->nrows || (i > 0 && index[i] <= index[i - 1]))
+      return sw_diag_set(diag, SW_EINVAL,
+                         "proto: ROWS index %lu out of range or not increasing",
+                         (unsigned long)index[i]);
+    const sw_enc_row *row = &e->rows[index[i]];
+    if (with_grad && row->ncols && row->grad == NULL)
+      return sw_diag_set(diag, SW_EINVAL, "proto: ROWS row %lu has no gradients",
+                         (unsigned long)index[i]);
+    if (sw_size_add(&raw, raw, sw__row_raw(row, e->depth, with_grad)))
+      return sw_diag_set(diag, SW_ETOOBIG, "proto: ROWS too large");
+  }
+  if (raw > SW_PROTO_MAX_RAW || raw > UINT32_MAX)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: ROWS body of %zu bytes; send fewer rows", raw);
+
+  int err = sw_msgbuf_begin(b, SW_MSG_ROWS, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: ROWS: %s", sw_strerror(err));
+  sw_msgbuf_put_u8(b, (uint8_t)e->axis);
+  sw_msgbuf_put_u8(b, (uint8_t)e->depth);
+  sw_msgbuf_put_u8(b, (uint8_t)(with_grad != 0));
+  sw_msgbuf_put_u8(b, 0);
+  for (int a = 0; a < 3; a++)
+    sw_msgbuf_put_u32(b, n[a]);
+  sw_msgbuf_put_u32(b, (uint32_t)count);
+  sw_msgbuf_put_u32(b, (uint32_t)raw);
+  if (b->err)
+    return sw_msgbuf_finish(b, diag);
+  sw_zbody w;
+  if (sw_zbody_init(&w, b, level)) {
+    sw_msgbuf_abort(b);
+    return sw_diag_set(diag, w.err, "proto: ROWS: zlib level %d", level);
+  }
+  for (size_t i = 0; i < count && !w.err; i++) {
+    const sw_enc_row *row = &e->rows[index[i]];
+    sw_zbody_u32(&w, index[i]);
+    sw_zbody_u32(&w, row->nruns);
+    sw_zbody_u32(&w, row->ncols);
+    for (uint32_t k = 0; k < row->nruns; k++) {
+      sw_zbody_u32(&w, row->runs[k].start);
+      sw_zbody_u32(&w, row->runs[k].len);
+    }
+    for (size_t k = 0; k < (size_t)row->ncols * (size_t)cw; k++)
+      sw_zbody_u16(&w, row->codes[k]);
+    if (with_grad)
+      for (size_t k = 0; k < (size_t)row->ncols * 3u * (size_t)cw; k++)
+        sw_zbody_f32(&w, row->grad[k]);
+  }
+  sw_zbody_finish(&w);
+  return sw_msgbuf_finish(b, diag);
+}
+
+void
+sw_proto_rows_free(sw_msg_rows *m)
+{
+  free(m->index);
+  free(m->rows);
+  free(m->body);
+  m->index = NULL;
+  m->rows = NULL;
+  m->body = NULL;
+  m->count = 0;
+}
+
+int
+sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t axis, depth, grad, zero;
+  uint32_t raw_len;
+  sw_rd_get_u8(&r, &axis);
+  sw_rd_get_u8(&r, &depth);
+  sw_rd_get_u8(&r, &grad);
+  sw_rd_get_u8(&r, &zero);
+  for (int a = 0; a < 3; a++)
+    sw_rd_get_u32(&r, &out->n[a]);
+  sw_rd_get_u32(&r, &out->count);
+  sw_rd_get_u32(&r, &raw_len);
+  if (r.err)
+    return sw_rd_end(&r, "ROWS", diag);
+  if (axis > 2 || (depth != 1 && depth != 2) || grad > 1 || zero != 0)
+    return sw_diag_set(diag, SW_EPARSE, "proto: ROWS axis %u, depth %u, grad %u, pad %u",
+                       (unsigned)axis, (unsigned)depth, (unsigned)grad, (unsigned)zero);
+  for (int a = 0; a < 3; a++)
+    if (out->n[a] < 2 || out->n[a] > SW_PROTO_MAX_DIM)
+      return sw_diag_set(diag, SW_ERANGE, "proto: ROWS n[%d] = %lu (2..%d)", a,
+                         (unsigned long)out->n[a], SW_PROTO_MAX_DIM);
+  out->axis = axis;
+  out->depth = depth;
+  out->grad = grad;
+  uint64_t nrows = sw_proto_rows_nrows(out->n, depth);
+  if (out->count > nrows)
+    return sw_diag_set(diag, SW_EPARSE, "proto: ROWS sends %lu rows of %llu",
+                       (unsigned long)out->count, (unsigned long long)nrows);
+  /* What the fields imply bounds the inflated size before anything is
+   * allocated for it. */
+  uint64_t cap = (uint64_t)out->count * sw__row_max(out->n[0], depth, grad);
+  if (cap > SW_PROTO_MAX_RAW)
+    cap = SW_PROTO_MAX_RAW;
+  if (raw_len > cap || raw_len < 12ull * out->count)
+    return sw_diag_set(diag, raw_len > cap ? SW_ETOOBIG : SW_EPARSE,
+                       "proto: ROWS body of %lu bytes for %lu rows of %lu cells",
+                       (unsigned long)raw_len, (unsigned long)out->count,
+                       (unsigned long)out->n[0]);
+  size_t zn = sw_rd_left(&r);
+  const uint8_t *z = sw_rd_get_ptr(&r, zn);
+  uint8_t *body = NULL;
+  int err = sw_zbody_inflate(&body, raw_len, z, zn, "ROWS", diag);
+  if (err)
+    return err;
+  out->body = body;
+  out->body_len = raw_len;
+  out->index = malloc(((size_t)out->count + 1) * sizeof *out->index);
+  out->rows = calloc((size_t)out->count + 1, sizeof *out->rows);
+  if (out->index == NULL || out->rows == NULL) {
+    sw_proto_rows_free(out);
+    return sw_diag_set(diag, SW_ENOMEM, "proto: ROWS: out of memory");
+  }
+
+  /* Walk the body, checking every count against the bytes that remain and
+   * the dims, and rewrite each value in host order in place (a no-op on
+   * little-endian hosts), so that the rows can point into the body. */
+  const size_t cw = 2 * (size_t)depth;
+  size_t off = 0, left = raw_len;
+  for (uint32_t i = 0; i < out->count; i++) {
+    if (left < 12) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)i);
+      goto fail;
+    }
+    uint8_t *h = body + off;
+    uint32_t idx = sw_le_ld32(h), nruns = sw_le_ld32(h + 4), ncols = sw_le_ld32(h + 8);
+    if (idx >= nrows || (i > 0 && idx <= out->index[i - 1])) {
+      err = sw_diag_set(diag, SW_EPARSE,
+                        "proto: ROWS row index %lu out of range (%llu) or not increasing",
+                        (unsigned long)idx, (unsigned long long)nrows);
+      goto fail;
+    }
+    if (nruns > out->n[0] || ncols > 2 * out->n[0] || (nruns == 0) != (ncols == 0)) {
+      err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS row %lu has %lu runs, %lu columns",
+                        (unsigned long)idx, (unsigned long)nruns, (unsigned long)ncols);
+      goto fail;
+    }
+    if (12 + 8 * (size_t)nruns > left) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)idx);
+      goto fail;
+    }
+    uint32_t v[3] = { idx, nruns, ncols };
+    memcpy(h, v, sizeof v);
+    out->index[i] = idx;
+    sw_enc_row *row = &out->rows[i];
+    row->nruns = nruns;
+    row->ncols = ncols;
+    uint8_t *q = h + 12;
+    uint64_t end = 0, cols = 0;
+    for (uint32_t k = 0; k < nruns; k++, q += 8) {
+      sw_run run = { sw_le_ld32(q), sw_le_ld32(q + 4) };
+      if (run.len == 0 || run.start < end || (uint64_t)run.start + run.len > out->n[0]) {
+        err = sw_diag_set(diag, SW_EPARSE,
+                          "proto: ROWS row %lu run %lu [%lu, +%lu) is empty, overlapping "
+                          "or past %lu cells",
+                          (unsigned long)idx, (unsigned long)k, (unsigned long)run.start,
+                          (unsigned long)run.len, (unsigned long)out->n[0]);
+        goto fail;
+      }
+      end = (uint64_t)run.start + run.len;
+      cols += (uint64_t)run.len + 1;
+      memcpy(q, &run, sizeof run);
+    }
+    if (cols != ncols) {
+      err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS row %lu has %lu columns, its runs %llu",
+                        (unsigned long)idx, (unsigned long)ncols, (unsigned long long)cols);
+      goto fail;
+    }
+    size_t need = 12 + 8 * (size_t)nruns + (size_t)ncols * (2 * cw + (grad ? 12 * cw : 0));
+    if (need > left) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)idx);
+      goto fail;
+    }
+    row->runs = nruns ? (const sw_run *)(void *)(h + 12) : NULL;
+    row->codes = ncols ? (const uint16_t *)(void *)q : NULL;
+    for (size_t k = 0; k < (size_t)ncols * cw; k++, q += 2) {
+      uint16_t c = sw_le_ld16(q);
+      memcpy(q, &c, sizeof c);
+    }
+    if (grad) {
+      row->grad = ncols ? (const float *)(void *)q : NULL;
+      for (size_t k = 0; k < (size_t)ncols * 3 * cw; k++, q += 4) {
+        float g = sw_le_bits_f32(sw_le_ld32(q));
+        if (!isfinite(g)) {
+          err = sw_diag_set(diag, SW_ERANGE, "proto: ROWS row %lu has a non-finite gradient",
+                            (unsigned long)idx);
+          goto fail;
+        }
+        memcpy(q, &g, sizeof g);
+      }
+    }
+    off += need;
+    left -= need;
+  }
+  if (left != 0) {
+    err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS body has %zu bytes after its rows", left);
+    goto fail;
+  }
+  return 0;
+fail:
+  sw_proto_rows_free(out);
+  return err;
+}
+
+int
+sw_proto_rows_check(const sw_msg_rows *m, const sw_msg_scene *scene, sw_diag *diag)
+{
+  for (int a = 0; a < 3; a++) {
+    uint32_t d = scene->dims[(m->axis + 1 + a) % 3];
+    uint32_t want = d > 1 ? d : 2;
+    if (m->n[a] != want)
+      return sw_diag_set(diag, SW_EPARSE, "proto: ROWS n[%d] = %lu, the scene's axis %d gives %lu",
+                         a, (unsigned long)m->n[a], m->axis, (unsigned long)want);
+  }
+  if (m->depth != scene->depth || m->grad != scene->shade)
+    return sw_diag_set(diag, SW_EPARSE,
+                       "proto: ROWS depth %d, gradients %d; scene depth %d, shade %d",
+                       m->depth, m->grad, scene->depth, scene->shade);
+  const size_t cw = 2 * (size_t)m->depth;
+  for (uint32_t i = 0; i < m->count; i++) {
+    const sw_enc_row *row = &m->rows[i];
+    for (size_t k = 0; k < (size_t)row->ncols * cw; k++)
+      if (row->codes[k] > scene->qmax)
+        return sw_diag_set(diag, SW_ERANGE, "proto: ROWS row %lu has code %u > qmax %lu",
+                           (unsigned long)m->index[i], (unsigned)row->codes[k],
+                           (unsigned long)scene->qmax);
+  }
+  return 0;
+}
+
+/* ---- DROP_ROWS ------------------------------------------------------------- */
+
+int
+sw_proto_encode_drop_rows(sw_msgbuf *b, uint32_t id, const sw_msg_drop_rows *m, sw_diag *diag)
+{
+  if (m->axis < 0 || m->axis > 2)
+    return sw_diag_set(diag, SW_EINVAL, "proto: DROP_ROWS axis %d", m->axis);
+  for (uint32_t i = 1; i < m->count; i++)
+    if (m->index[i] <= m->index[i - 1])
+      return sw_diag_set(diag, SW_EINVAL, "proto: DROP_ROWS indices not increasing");
+  int err = sw_msgbuf_begin(b, SW_MSG_DROP_ROWS, id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: DROP_ROWS: %s", sw_strerror(err));
+  sw_msgbuf_put_u8(b, (uint8_t)m->axis);
+  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_u32(b, m->count);
+  sw_msgbuf_reserve(b, 4 * (size_t)m->count);
+  for (uint32_t i = 0; i < m->count; i++)
+    sw_msgbuf_put_u32(b, m->index[i]);
+  return sw_msgbuf_finish(b, diag);
+}
+
+void
+sw_proto_drop_rows_free(sw_msg_drop_rows *m)
+{
+  free(m->index);
+  m->index = NULL;
+  m->count = 0;
+}
+
+int
+sw_proto_decode_drop_rows(sw_msg_drop_rows *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  uint8_t axis, z8;
+  uint16_t z16;
+  uint32_t count;
+  sw_rd_get_u8(&r, &axis);
+  sw_rd_get_u8(&r, &z8);
+  sw_rd_get_u16(&r, &z16);
+  sw_rd_get_u32(&r, &count);
+  if (r.err)
+    return sw_rd_end(&r, "DROP_ROWS", diag);
+  if (axis > 2 || z8 || z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: DROP_ROWS axis %u", (unsigned)axis);
+  if (sw_rd_left(&r) / 4 != count || sw_rd_left(&r) % 4)
+    return sw_diag_set(diag, sw_rd_left(&r) / 4 < count ? SW_ETRUNC : SW_EPARSE,
+                       "proto: DROP_ROWS lists %lu rows in %zu bytes", (unsigned long)count,
+                       sw_rd_left(&r));
+  out->index = malloc(((size_t)count + 1) * sizeof *out->index);
+  if (out->index == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: DROP_ROWS: out of memory");
+  out->axis = axis;
+  out->count = count;
+  for (uint32_t i = 0; i < count; i++) {
+    sw_rd_get_u32(&r, &out->index[i]);
+    if (i > 0 && out->index[i] <= out->index[i - 1]) {
+      sw_proto_drop_rows_free(out);
+      return sw_diag_set(diag, SW_EPARSE, "proto: DROP_ROWS indices not increasing");
+    }
+  }
+  return sw_rd_end(&r, "DROP_ROWS", diag);
+}

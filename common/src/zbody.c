@@ -1,0 +1,168 @@
+/* zbody.c: the zlib bodies of ROWS and STRIP (sw_zbody.h): a deflate
+ * writer into a message buffer and an inflate with a hard output cap. */
+#include "sw_zbody.h"
+
+#include <limits.h>
+#include <stdlib.h>
+#include <string.h>
+
+int
+sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level)
+{
+  memset(&w->z, 0, sizeof w->z);
+  w->b = b;
+  w->tn = 0;
+  w->err = 0;
+  w->live = 0;
+  if (level < -1 || level > 9)
+    return w->err = SW_EINVAL;
+  /* Z_RLE: the bodies are float scanlines and 16-bit codes, whose
+   * redundancy is runs (empty margins, transparent space).  It is the
+   * fastest strategy and, on rendered strips, compresses as well as the
+   * default (a 1.4 MB CT strip: 275 KB in 4.3 ms against 285 KB in 9.1 ms). */
+  if (deflateInit2(&w->z, level, Z_DEFLATED, 15, 8, Z_RLE) != Z_OK)
+    return w->err = SW_ENOMEM;
+  w->live = 1;
+  return 0;
+}
+
+void
+sw_zbody_end(sw_zbody *w)
+{
+  if (w->live)
+    deflateEnd(&w->z);
+  w->live = 0;
+}
+
+/* Deflates the staged bytes (and finishes the stream when `final`). */
+int
+sw_zbody_flush(sw_zbody *w, int final)
+{
+  if (w->err)
+    return w->err;
+  sw_msgbuf *b = w->b;
+  w->z.next_in = w->tmp;
+  w->z.avail_in = (uInt)w->tn;
+  for (;;) {
+    int err = sw_msgbuf_reserve(b, 65536);
+    if (err)
+      return w->err = b->err = err;
+    size_t room = b->cap - b->n;
+    if (room > UINT_MAX)
+      room = UINT_MAX;
+    w->z.next_out = b->p + b->n;
+    w->z.avail_out = (uInt)room;
+    int ret = deflate(&w->z, final ? Z_FINISH : Z_NO_FLUSH);
+    b->n += room - w->z.avail_out;
+    if (ret == Z_STREAM_END)
+      break;
+    if (ret != Z_OK && ret != Z_BUF_ERROR)
+      return w->err = b->err = SW_EINVAL;
+    if (!final && w->z.avail_in == 0)
+      break;
+  }
+  w->tn = 0;
+  return 0;
+}
+
+int
+sw_zbody_finish(sw_zbody *w)
+{
+  sw_zbody_flush(w, 1);
+  sw_zbody_end(w);
+  if (w->err)
+    w->b->err = w->err;
+  return w->err;
+}
+
+/* Inflates exactly `want` bytes from src into a fresh buffer.  The buffer
+ * grows with the output actually produced (never beyond want + 1, the one
+ * extra byte detecting a stream that inflates past what the fields imply),
+ * so a small hostile stream cannot make us allocate its declared size. */
+int
+sw_zbody_inflate(uint8_t **out, size_t want, const uint8_t *src, size_t n,
+            const char *what, sw_diag *diag)
+{
+  *out = NULL;
+  /* Deflate cannot expand more than about 1032:1; a body declaring more is
+   * lying, and we refuse before allocating. */
+  if (want / 1032 > n + 64)
+    return sw_diag_set(diag, SW_EPARSE,
+                       "proto: %s declares %zu inflated bytes from a %zu-byte body",
+                       what, want, n);
+  if (n > UINT_MAX || want >= SIZE_MAX)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: %s body too large", what);
+  z_stream z;
+  memset(&z, 0, sizeof z);
+  if (inflateInit(&z) != Z_OK)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: %s: inflateInit failed", what);
+  size_t limit = want + 1;
+  size_t cap = 4 * n + 65536;
+  if (cap > limit)
+    cap = limit;
+  uint8_t *buf = malloc(cap);
+  int err = 0;
+  size_t got = 0;
+  if (buf == NULL) {
+    err = sw_diag_set(diag, SW_ENOMEM, "proto: %s: out of memory", what);
+    goto done;
+  }
+  z.next_in = (Bytef *)(uintptr_t)src;   /* zlib does not write its input */
+  z.avail_in = (uInt)n;
+  for (;;) {
+    if (got == cap) {
+      if (cap == limit) {
+        err = sw_diag_set(diag, SW_ETOOBIG, "proto: %s inflates past its %zu declared bytes",
+                          what, want);
+        goto done;
+      }
+      size_t ncap = cap > limit / 2 ? limit : 2 * cap;
+      uint8_t *nb = realloc(buf, ncap);
+      if (nb == NULL) {
+        err = sw_diag_set(diag, SW_ENOMEM, "proto: %s: out of memory", what);
+        goto done;
+      }
+      buf = nb;
+      cap = ncap;
+    }
+    size_t room = cap - got;
+    if (room > UINT_MAX)
+      room = UINT_MAX;
+    z.next_out = buf + got;
+    z.avail_out = (uInt)room;
+    int ret = inflate(&z, Z_NO_FLUSH);
+    got += room - z.avail_out;
+    if (ret == Z_STREAM_END)
+      break;
+    if (ret == Z_OK)
+      continue;
+    if (ret == Z_BUF_ERROR && z.avail_in == 0) {
+      err = sw_diag_set(diag, SW_ETRUNC, "proto: %s compressed body ends early", what);
+      goto done;
+    }
+    if (ret == Z_BUF_ERROR)
+      continue;   /* output full: grow and retry */
+    err = sw_diag_set(diag, ret == Z_MEM_ERROR ? SW_ENOMEM : SW_EPARSE,
+                      "proto: %s compressed body is corrupt (%s)", what,
+                      z.msg ? z.msg : "zlib error");
+    goto done;
+  }
+  if (got > want) {
+    err = sw_diag_set(diag, SW_ETOOBIG, "proto: %s inflates past its %zu declared bytes",
+                      what, want);
+  } else if (got < want) {
+    err = sw_diag_set(diag, SW_EPARSE, "proto: %s inflates to %zu bytes, %zu declared",
+                      what, got, want);
+  } else if (z.avail_in != 0) {
+    err = sw_diag_set(diag, SW_EPARSE, "proto: %s has %u bytes after its compressed body",
+                      what, (unsigned)z.avail_in);
+  }
+done:
+  inflateEnd(&z);
+  if (err) {
+    free(buf);
+    return err;
+  }
+  *out = buf;
+  return 0;
+}
