@@ -1,6 +1,8 @@
 /* cengine.c: the coordinator's side of a cluster frame (see sw_cengine.h). */
 #include "sw_cengine.h"
 
+#include "sw_bswap.h"
+
 #include <stdlib.h>
 #include <string.h>
 
@@ -109,7 +111,7 @@ sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag)
   const sw_render_opts *o = sw_renderer_opts(ce->r);
   sw_msg_scene m;
   memset(&m, 0, sizeof m);
-  sw_msg_scene_set_classifier(&m, c);
+  sw_proto_scene_set_classifier(&m, c);
   const sw_volume *v = sw_renderer_volume(ce->r);
   for (int a = 0; a < 3; a++) {
     m.dims[a] = (uint32_t)v->dims[a];
@@ -717,7 +719,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       for (int v = dup->v0; v < dup->v1; v++)
         samples += ce->cost[v];
       if (ce->method != SW_PARTITION_M4)
-        sw_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+        sw_partition_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
     }
     return ce->remaining == 0;
   }
@@ -773,7 +775,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
     for (int v = hit->v0; v < hit->v1; v++)
       samples += ce->cost[v];
   if (ce->method != SW_PARTITION_M4)
-    sw_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+    sw_partition_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
   return ce->remaining == 0;
 }
 
