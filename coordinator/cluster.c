@@ -23,6 +23,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/ioctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -32,6 +33,10 @@
 
 #define SW__READ_CHUNK (64 * 1024)
 #define SW__TICK_MS 10
+/* A gap between two checks longer than this is the coordinator's own time
+ * (blocked encoding or merging, a sleep, SIGSTOP): not counted against the
+ * workers (sw__discount). */
+#define SW__STALL_MS 50.0
 #define SW__CLOSE_GRACE_MS 1000.0   /* BYE and shutdown before handles are forced shut */
 #define SW__REAP_GRACE_MS 2000.0    /* children's time to exit after BYE */
 
@@ -64,6 +69,10 @@ struct sw__conn {
   uint8_t *rbuf;
   size_t inflight;          /* bytes held by unfinished uv_write requests */
   double deadline;          /* handshake, calibration, or strips overdue */
+  double armed;             /* when the deadline was set */
+  int unsent;               /* strips of FRAMEs queued whose write has not completed */
+  double progress;          /* our last write to it that completed or moved on */
+  size_t wq_seen;           /* its write queue's size at the last check */
   double calib_speed;       /* samples per ms in CALIBRATE_RESULT, 0 if none */
   double first_speed;       /* its speed for deadlines while the engine's is 0 */
   int pending;              /* strips asked of it this frame, not yet back */
@@ -75,8 +84,8 @@ struct sw__conn {
   double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
   double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
   /* Straggler re-issue, this frame: */
-  double start_ms;          /* its first FRAME of this frame was queued */
-  double due_ms;            /* when its work should be done (queued expected times) */
+  double start_ms;          /* its first FRAME of this frame had left (0: not yet) */
+  double due_ms;            /* when its work should be done (expected times since) */
   int reissued;             /* its strips were re-issued (once per frame) */
   /* Strips of earlier frames it still owes (re-issued, so those frames
    * completed without them): they are ignored when they come. */
@@ -89,6 +98,8 @@ typedef struct sw__wreq {
   sw__conn *c;
   uint8_t *data;            /* a sw_msgbuf's memory, taken over */
   size_t len;
+  int strips;               /* strips its FRAMEs ask for: their clock starts when it is written */
+  double expected;          /* their expected render time */
 } sw__wreq;
 
 typedef struct sw__child {
@@ -108,7 +119,10 @@ struct sw_cluster {
   sw_cluster_opts o;
   uv_tcp_t listener;
   uv_timer_t timer;
-  int have_listener, have_timer;
+  uv_check_t check;         /* deadlines are judged here, after the loop has read */
+  int have_listener, have_timer, have_check;
+  int tick_due;             /* the timer has fired since the last judgement */
+  double last_check;        /* the last check's time (stalls: sw__discount) */
   int handles;              /* open handles of ours, closed ones not yet called back */
   sw__conn *conns;
   int nconns;
@@ -271,6 +285,7 @@ sw__close_after_flush(sw__conn *c)
   c->state = SW__CONN_CLOSING;
   c->draining = 1;
   c->deadline = sw_now_ms() + SW__CLOSE_GRACE_MS;
+  c->armed = sw_now_ms();
   uv_shutdown_t *req = malloc(sizeof *req);
   if (req != NULL) {
     req->data = c;
@@ -284,21 +299,35 @@ sw__close_after_flush(sw__conn *c)
 
 /* ---- connections: writing ---- */
 
+static void sw__frame_left(sw__conn *c, int strips, double expected);
+
 static void
 sw__on_write(uv_write_t *req, int status)
 {
   sw__wreq *w = (sw__wreq *)req;
   sw__conn *c = w->c;
+  int strips = w->strips;
+  double expected = w->expected;
   c->inflight -= w->len;
+  c->unsent -= strips;
+  if (c->unsent < 0)
+    c->unsent = 0;
   free(w->data);
   free(w);
-  if (status < 0 && status != UV_ECANCELED)
+  if (status < 0 && status != UV_ECANCELED) {
     sw__drop(c, "write failed: %s", uv_strerror(status));
+    return;
+  }
+  if (status == 0 && c->state != SW__CONN_CLOSING) {
+    c->progress = sw_now_ms();
+    if (strips > 0)
+      sw__frame_left(c, strips, expected);
+  }
 }
 
 /* Checks every message in b against the conversation (sw_proto_sending)
  * and counts the strips each FRAME asks for and their expected time. */
-static int sw__account(sw__conn *c, const sw_msgbuf *b);
+static int sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected);
 
 /* Queues b's messages on c, taking b's memory over (b is left empty).
  * Over the write cap, or on a failed write, c is dropped. */
@@ -310,7 +339,9 @@ sw__send_counted(sw__conn *c, sw_msgbuf *b, int count)
     sw_msgbuf_clear(b);
     return 0;
   }
-  if (sw__account(c, b) != 0) {
+  int strips = 0;
+  double expected = 0.0;
+  if (sw__account(c, b, &strips, &expected) != 0) {
     sw_msgbuf_clear(b);
     return SW_EPROTO;
   }
@@ -329,6 +360,8 @@ sw__send_counted(sw__conn *c, sw_msgbuf *b, int count)
   w->c = c;
   w->data = b->p;
   w->len = b->n;
+  w->strips = strips;
+  w->expected = expected;
   sw_msgbuf_init(b);
   uv_buf_t buf = uv_buf_init((char *)w->data, (unsigned)w->len);
   int r = uv_write(&w->req, (uv_stream_t *)&c->tcp, &buf, 1, sw__on_write);
@@ -339,6 +372,9 @@ sw__send_counted(sw__conn *c, sw_msgbuf *b, int count)
     return SW_EIO;
   }
   c->inflight += w->len;
+  if (strips > 0 && c->unsent == 0)
+    c->progress = sw_now_ms();   /* the receiving rule's clock starts with the FRAME */
+  c->unsent += strips;
   if (count && cl->in_frame && c->rep >= 0)
     cl->fs.w[c->rep].bytes_to += w->len;
   if (count && cl->in_frame)
@@ -383,7 +419,8 @@ sw__arm_deadline(sw__conn *c)
   double wait = o->deadline_factor * c->expected_ms;
   if (!(wait >= o->deadline_min_ms))
     wait = o->deadline_min_ms;
-  c->deadline = sw_now_ms() + wait;
+  c->armed = sw_now_ms();
+  c->deadline = c->armed + wait;
 }
 
 /* New work for a worker that still owes strips of earlier frames does not
@@ -392,10 +429,36 @@ sw__arm_deadline(sw__conn *c)
 static void
 sw__arm_deadline_for_work(sw__conn *c)
 {
-  double before = c->deadline;
+  double before = c->deadline, armed = c->armed;
   sw__arm_deadline(c);
-  if (c->late_owed > 0 && before > 0 && before < c->deadline)
+  if (c->late_owed > 0 && before > 0 && before < c->deadline) {
     c->deadline = before;
+    c->armed = armed;
+  }
+}
+
+/* Strips asked of c in FRAMEs that have left (written to its socket) and
+ * not come back: what its deadline covers. */
+static int
+sw__out(const sw__conn *c)
+{
+  int owed = (c->cl->in_frame ? c->pending : 0) + c->late_owed;
+  return owed > c->unsent ? owed - c->unsent : 0;
+}
+
+/* A write holding FRAMEs has been written to c's socket: their clock starts
+ * now, not when they were queued (the coordinator may have spent a second
+ * encoding the other workers' rows since, and the bytes their time on the
+ * link). */
+static void
+sw__frame_left(sw__conn *c, int strips, double expected)
+{
+  double now = sw_now_ms();
+  if (sw__out(c) <= strips || !(c->start_ms > 0))
+    c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
+  /* It renders its FRAMEs one after the other. */
+  c->due_ms = fmax(c->due_ms, now) + expected;
+  sw__arm_deadline_for_work(c);
 }
 
 /* The engine's strip index that matches c's range [v0, v1) (any range of
@@ -432,11 +495,10 @@ sw__expected(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
 }
 
 static int
-sw__account(sw__conn *c, const sw_msgbuf *b)
+sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected)
 {
   sw_cluster *cl = c->cl;
   size_t off = 0;
-  int frames = 0;
   while (off + SW_PROTO_HEADER_SIZE <= b->n) {
     sw_msg_header h;
     sw_diag d = { "" };
@@ -450,26 +512,22 @@ sw__account(sw__conn *c, const sw_msgbuf *b)
     if (h.type == SW_MSG_FRAME) {
       sw_msg_frame fm;
       if (sw_proto_decode_frame(&fm, b->p + off + SW_PROTO_HEADER_SIZE, h.length, &d) == 0) {
-        double now = sw_now_ms(), e = 0.0;
+        double e = 0.0;
         if (fm.mode == SW_FRAME_SWAP)   /* it answers its region after the rounds */
           e = sw__expected_at(cl, c, sw__strip_index(cl, c, 0, 0, 1));
         else
           for (uint32_t k = 0; k < fm.nstrips; k++)
             e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
-        if (c->pending == 0)
-          c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
-        /* It renders its FRAMEs one after the other. */
-        c->due_ms = fmax(c->due_ms, now) + e;
+        /* The deadline is armed when the write completes (sw__frame_left). */
         c->pending += (int)fm.nstrips;
         c->expected_ms += e;
+        *strips += (int)fm.nstrips;
+        *expected += e;
         sw_msg_frame_free(&fm);
-        frames++;
       }
     }
     off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
   }
-  if (frames)
-    sw__arm_deadline_for_work(c);
   return 0;
 }
 
@@ -575,7 +633,8 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
         break;
       }
       c->state = SW__CONN_CALIBRATE;
-      c->deadline = sw_now_ms() + SW_CLUSTER_CALIBRATE_MS;
+      c->armed = sw_now_ms();
+      c->deadline = c->armed + SW_CLUSTER_CALIBRATE_MS;
       sw__send(c, &cl->out);
     }
     break;
@@ -785,8 +844,8 @@ sw__on_connection(uv_stream_t *server, int status)
     return;
   }
   uv_tcp_nodelay(&c->tcp, 1);
-  c->deadline = sw_now_ms() + SW_CLUSTER_HANDSHAKE_MS;
-  c->heard = sw_now_ms();
+  c->armed = c->heard = c->progress = sw_now_ms();
+  c->deadline = c->armed + SW_CLUSTER_HANDSHAKE_MS;
   if ((r = uv_read_start((uv_stream_t *)&c->tcp, sw__alloc, sw__on_read)) != 0)
     sw__drop(c, "cannot read: %s", uv_strerror(r));
 }
@@ -938,18 +997,101 @@ sw__swap_reset(sw_cluster *cl)
       continue;
     c->pending = 0;
     c->expected_ms = 0;
-    c->deadline = sw_now_ms() + cl->o.deadline_min_ms;
+    c->armed = sw_now_ms();
+    c->deadline = c->armed + cl->o.deadline_min_ms;
   }
   cl->need_dispatch = 1;
 }
 
+/* Bytes waiting in c's socket that the loop has not read yet. */
+static int
+sw__unread(const sw__conn *c)
+{
+  uv_os_fd_t fd;
+  int n = 0;
+  if (uv_fileno((const uv_handle_t *)&c->tcp, &fd) != 0 || ioctl(fd, FIONREAD, &n) != 0)
+    return 0;
+  return n > 0;
+}
+
+/* t moved later by the part of a stall of `stall` ms (ending now) that came
+ * after `since`: time the coordinator did not run its loop is not the
+ * worker's. */
+static double
+sw__later(double t, double since, double now, double stall)
+{
+  return t > 0 ? t + fmin(stall, fmax(0.0, now - since)) : t;
+}
+
+/* The loop did not get round for `stall` ms (our own work, a sleep, a
+ * SIGSTOP): every clock that ran during it is pushed back by it. */
+static void
+sw__discount(sw_cluster *cl, double now, double stall)
+{
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state == SW__CONN_CLOSING)
+      continue;
+    c->deadline = sw__later(c->deadline, c->armed, now, stall);
+    double start = c->start_ms;
+    c->start_ms = sw__later(c->start_ms, start, now, stall);
+    c->due_ms = sw__later(c->due_ms, start, now, stall);
+    c->heard = sw__later(c->heard, c->heard, now, stall);
+    c->progress = sw__later(c->progress, c->progress, now, stall);
+  }
+  if (cl->in_frame)
+    cl->frame_t0 = sw__later(cl->frame_t0, cl->frame_t0, now, stall);
+}
+
+/* The timer only wakes the loop and sends heartbeats; deadlines are judged
+ * in the check phase (sw__on_check), after the poll has read what the
+ * sockets hold. */
 static void
 sw__on_tick(uv_timer_t *t)
 {
   sw_cluster *cl = t->data;
+  cl->tick_due = 1;
+  sw__heartbeats(cl, sw_now_ms());
+}
+
+static void sw__judge(sw_cluster *cl, double now);
+
+static void
+sw__on_check(uv_check_t *h)
+{
+  sw_cluster *cl = h->data;
   double now = sw_now_ms();
+  if (cl->last_check > 0 && now - cl->last_check > SW__STALL_MS)
+    sw__discount(cl, now, now - cl->last_check - SW__TICK_MS);
+  cl->last_check = now;
+  if (!cl->tick_due)
+    return;
+  cl->tick_due = 0;
+  sw__judge(cl, now);
+}
+
+/* The timer and the check handle run while the cluster runs the loop. */
+static void
+sw__ticks_start(sw_cluster *cl)
+{
+  uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
+  if (cl->have_check)
+    uv_check_start(&cl->check, sw__on_check);
+}
+
+static void
+sw__ticks_stop(sw_cluster *cl)
+{
+  uv_timer_stop(&cl->timer);
+  if (cl->have_check)
+    uv_check_stop(&cl->check);
+}
+
+/* Every deadline and the silence rule.  Nothing is judged on a connection
+ * with bytes still unread in its socket: they may be what it owes. */
+static void
+sw__judge(sw_cluster *cl, double now)
+{
   int stuck = 0, swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
-  sw__heartbeats(cl, now);
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     switch (c->state) {
     case SW__CONN_HELLO:
@@ -962,15 +1104,29 @@ sw__on_tick(uv_timer_t *t)
         sw__drop(c, "no calibration result within %.0f ms", SW_CLUSTER_CALIBRATE_MS);
       break;
     case SW__CONN_JOINED: {
-      int busy = (cl->in_frame && c->pending > 0) || c->late_owed > 0;
+      /* busy: it has FRAMEs whose strips are not back; receiving: our
+       * FRAME is still on its way (the worker reads, so it is idle). */
+      int out = sw__out(c), busy = out > 0, receiving = !busy && c->unsent > 0;
       double quiet = cl->o.silence_ms > 0 ? cl->o.silence_ms : 500.0;
-      if (busy && now > c->deadline && swapping && now - c->heard < quiet) {
+      if (sw__unread(c))
+        break;   /* read first */
+      if (receiving) {
+        /* Not reading what we send, and saying nothing: hung or cut off. */
+        size_t q = uv_stream_get_write_queue_size((uv_stream_t *)&c->tcp);
+        if (q < c->wq_seen)
+          c->progress = now;
+        c->wq_seen = q;
+        double since = fmax(c->heard, c->progress);
+        if (now - since > cl->o.deadline_min_ms)
+          sw__drop(c, "not reading: %zu bytes queued for it, nothing read or heard for %.0f ms",
+                   q, now - since);
+      } else if (busy && now > c->deadline && swapping && now - c->heard < quiet) {
         /* Overdue in a binary swap but still answering: it waits for a
          * partner.  The silent one is dropped (which gives the swap up);
          * if none is, the swap is given up for this frame below. */
         stuck = 1;
       } else if (busy && now > c->deadline) {
-        int n = (cl->in_frame ? c->pending : 0) + c->late_owed;
+        int n = out;
         sw__drop(c, "%d strip%s overdue (expected %.1f ms; deadline max(%.0f ms, %g x expected))",
                  n, n == 1 ? "" : "s", c->expected_ms, cl->o.deadline_min_ms,
                  cl->o.deadline_factor);
@@ -979,7 +1135,7 @@ sw__on_tick(uv_timer_t *t)
          * (A busy one renders without reading; the deadline covers it.) */
         sw__drop(c, "silent for %.0f ms (idle; limit %.0f ms)", now - c->heard,
                  cl->o.silence_ms);
-      } else if (cl->in_frame && c->pending > 0 && c->id >= 0 && !c->reissued &&
+      } else if (cl->in_frame && c->pending > 0 && c->start_ms > 0 && c->id >= 0 && !c->reissued &&
                  cl->o.reissue_factor > 0 && c->frames > 1 &&
                  now - cl->frame_t0 >= cl->o.reissue_min_ms &&
                  now - c->start_ms > cl->o.reissue_factor * (c->due_ms - c->start_ms)) {
@@ -1035,7 +1191,7 @@ int
 sw_cluster_wait(sw_cluster *cl, int n, double ms)
 {
   double end = sw_now_ms() + ms;
-  uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
+  sw__ticks_start(cl);
   while (sw__joined(cl) < n && sw_now_ms() < end) {
     uv_run(cl->loop, UV_RUN_ONCE);
     sw__reap(cl, 0);
@@ -1043,7 +1199,7 @@ sw_cluster_wait(sw_cluster *cl, int n, double ms)
     if (cl->nkids > 0 && sw__kids_running(cl) == 0 && sw__handshaking(cl) == 0)
       break;
   }
-  uv_timer_stop(&cl->timer);
+  sw__ticks_stop(cl);
   return sw__joined(cl);
 }
 
@@ -1297,6 +1453,13 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
   cl->timer.data = cl;
   cl->have_timer = 1;
   cl->handles++;
+  if ((err = uv_check_init(loop, &cl->check)) != 0) {
+    err = sw_diag_set(diag, SW_EIO, "cluster: %s", uv_strerror(err));
+    goto fail;
+  }
+  cl->check.data = cl;
+  cl->have_check = 1;
+  cl->handles++;
   if ((err = sw__listen(cl, diag)) != 0 || (err = sw__launch_all(cl, &expected, diag)) != 0)
     goto fail;
   sw__note(cl, "listening on %s, port %d (workers connect to %s); waiting for %d worker%s",
@@ -1339,15 +1502,17 @@ sw_cluster_free(sw_cluster *cl)
   /* Give the BYEs a moment to leave, then force what is left shut. */
   if (cl->have_timer) {
     double end = sw_now_ms() + SW__CLOSE_GRACE_MS;
-    uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
-    while (cl->handles > 1 && sw_now_ms() < end)
+    sw__ticks_start(cl);
+    while (cl->handles > 1 + cl->have_check && sw_now_ms() < end)
       uv_run(cl->loop, UV_RUN_ONCE);
-    uv_timer_stop(&cl->timer);
+    sw__ticks_stop(cl);
     for (sw__conn *c = cl->conns; c != NULL; c = c->next)
       if (!uv_is_closing((uv_handle_t *)&c->tcp))
         uv_close((uv_handle_t *)&c->tcp, sw__on_close);
     uv_close((uv_handle_t *)&cl->timer, sw__on_handle_close);
   }
+  if (cl->have_check)
+    uv_close((uv_handle_t *)&cl->check, sw__on_handle_close);
   while (cl->handles > 0)
     uv_run(cl->loop, UV_RUN_ONCE);
   /* Children exit on BYE or on the closed connection. */
@@ -1531,7 +1696,7 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
   cl->fs.plan_ms = sw_now_ms() - t0;
   if (cl->o.frame_hook != NULL)
     cl->o.frame_hook(cl->o.hook_arg, cl, cl->fs.frame);
-  uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
+  sw__ticks_start(cl);
   while (!cl->frame_done && !cl->frame_err) {
     if (cl->need_dispatch)
       sw__dispatch(cl);
@@ -1539,7 +1704,7 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
       break;
     uv_run(cl->loop, UV_RUN_ONCE);
   }
-  uv_timer_stop(&cl->timer);
+  sw__ticks_stop(cl);
   cl->in_frame = 0;
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     /* Strips still out (re-issued; others delivered them) come later. */

@@ -1052,6 +1052,92 @@ test_detection_times(void **state)
   fixture_free(&fx);
 }
 
+typedef struct {
+  uint32_t frame;   /* 0: every frame */
+  int ms;
+} sleep_ctx;
+
+/* The coordinator's own work blocking its loop right after the FRAMEs are
+ * queued (a heavy first frame encodes and writes tens of megabytes). */
+static void
+sleep_hook(void *arg, sw_cluster *cl, uint32_t frame)
+{
+  (void)cl;
+  sleep_ctx *h = arg;
+  if (h->frame == 0 || frame == h->frame)
+    usleep((useconds_t)h->ms * 1000);
+}
+
+/* A coordinator blocked for 4x the deadline minimum after queueing a frame
+ * (the first, then a later one): the workers did their part in time, their
+ * strips wait in the sockets; nobody is dropped, every frame is serial's. */
+static void
+test_coordinator_blocked(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 64, 1, 1);
+  sleep_ctx h = { 0, 400 };
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 3, .deadline_min_ms = 100,
+                        .silence_ms = 100, .heartbeat_ms = 20, .frame_hook = sleep_hook,
+                        .hook_arg = &h };
+  fixture_start(&fx, &o);
+  sw_view v = { 20, 10, 96, 80, 1.0 };
+  sw_cluster_frame_stats st;
+  for (int f = 1; f <= 4; f++) {
+    h.frame = f == 1 || f == 3 ? (uint32_t)f : 1000;
+    v.azimuth += 40;   /* every axis: the frames ship rows */
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.serial, 0);
+    assert_int_equal(st.dropped, 0);
+    assert_int_equal(st.nworkers, 3);
+  }
+  fixture_free(&fx);
+}
+
+/* A paused coordinator (the loop not run for 1 s, 10x the silence limit):
+ * between frames, with idle workers whose heartbeats sit in the sockets,
+ * and in the middle of a frame, with their strips there.  Nobody is
+ * dropped; a worker stopped for real is still dropped afterwards. */
+static void
+test_coordinator_paused(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 0, 1);
+  sleep_ctx h = { 1000, 1000 };
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 2, .deadline_min_ms = 150,
+                        .silence_ms = 100, .heartbeat_ms = 20, .frame_hook = sleep_hook,
+                        .hook_arg = &h };
+  fixture_start(&fx, &o);
+  sw_view v = { 20, 10, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  usleep(1000 * 1000);   /* between frames */
+  for (int f = 0; f < 2; f++) {
+    v.azimuth += 7;
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.dropped, 0);
+    assert_int_equal(st.nworkers, 2);
+  }
+  h.frame = fx.cl->frame_id + 1;   /* in the middle of the next one */
+  v.azimuth += 7;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.dropped, 0);
+  v.azimuth += 7;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.dropped, 0);
+  assert_int_equal(sw_cluster_workers(fx.cl), 2);
+  /* The rules still work: a stopped worker goes within the silence limit. */
+  kill_and_reap(&fx, 0, SIGSTOP);
+  double ms = time_to_drop(&fx, 2, 3000);
+  print_message("  a worker stopped after the pauses was dropped after %.0f ms\n", ms);
+  assert_int_equal(sw_cluster_workers(fx.cl), 1);
+  kill(sw_cluster_pid(fx.cl, 0), SIGKILL);
+  kill(sw_cluster_pid(fx.cl, 0), SIGCONT);
+  fixture_free(&fx);
+}
+
 static void
 test_parse_listen(void **state)
 {
@@ -1091,6 +1177,8 @@ main(void)
     cmocka_unit_test(test_straggler),
     cmocka_unit_test(test_orbit_faults),
     cmocka_unit_test(test_detection_times),
+    cmocka_unit_test(test_coordinator_blocked),
+    cmocka_unit_test(test_coordinator_paused),
   };
   return cmocka_run_group_tests_name("cluster (sockets)", tests, NULL, NULL);
 }
