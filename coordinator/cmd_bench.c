@@ -1360,6 +1360,8 @@ done:
 typedef struct sw__cframe {
   sw_view view;
   int axis, identical;
+  int matches;              /* identical, or for m1/m2 within their tolerance */
+  int by_workers;           /* some worker rendered scanlines of it */
   double max_diff;          /* largest |cluster - serial| over the pixels */
   double serial_ms, ms;     /* ms: request to image, as the caller sees it */
   sw_image_error err;
@@ -1454,12 +1456,21 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
   if ((err = sw_cluster_create(&cl, &loop, coord, &a->cluster, d)) != 0)
     goto done;
   double join_ms = sw_now_ms() - j0;
-  /* Warm-up, not counted: view 0 on both; the workers get their first rows. */
+  /* Warm-up, not timed: view 0 on both; the workers get their first rows.
+   * Its drops and fallback are counted all the same. */
   sw_cluster_frame_stats first;
   if ((err = sw_renderer_render(serial, &c->views[0], &simg, d)) != 0 ||
       (err = sw_cluster_render(cl, &c->views[0], &cimg, &first, d)) != 0)
     goto done;
-  int identical = 0, prev_axis = first.axis;
+  /* The sheared methods must be the serial image bit for bit; m1/m2
+   * partials cannot be across early ray termination (README): each side
+   * may miss up to 1 - stop_alpha of a ray. */
+  double sa = sw_renderer_opts(serial)->stop_alpha;
+  if (!(sa > 0))
+    sa = SW_DEFAULT_STOP_ALPHA;
+  int partial = a->cluster.method == SW_PARTITION_M1 || a->cluster.method == SW_PARTITION_M2;
+  double tol = partial ? 2.0 * (1.0 - sa) + 1e-6 : 0.0;
+  int identical = 0, matching = 0, by_workers = 0, prev_axis = first.axis;
   for (int i = 0; i < n; i++) {
     sw__cframe *f = &fr[i];
     f->view = c->views[i];
@@ -1482,6 +1493,11 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
       f->max_diff = e > f->max_diff ? e : f->max_diff;
     }
     identical += f->identical;
+    f->matches = same_shape && (f->identical || f->max_diff <= tol);
+    matching += f->matches;
+    for (int k = 0; k < f->st.nworkers && k < SW_CLUSTER_REPORT_MAX && !f->st.serial; k++)
+      f->by_workers |= f->st.w[k].rows > 0;
+    by_workers += f->by_workers;
     f->rss = sw__rss_bytes();
     f->err = (sw_image_error){ NAN, NAN, NAN };
     if (c->refs != NULL && (err = sw_image_compare(cimg, c->refs[i], &f->err, d)) != 0)
@@ -1507,7 +1523,7 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
     tmp[i] = (double)fr[i].st.bytes_to;
   double to_med = sw__median(tmp, n);
   double to_sum = 0, from_sum = 0, share_all = 0, share_steady = 0;
-  int steady = 0, serial_frames = 0, drops = 0;
+  int steady = 0, serial_frames = 0, drops = first.dropped;
   for (int i = 0; i < n; i++) {
     double share = vol_bytes[fr[i].axis] ? (double)fr[i].st.bytes_to / (double)vol_bytes[fr[i].axis] : 0;
     to_sum += (double)fr[i].st.bytes_to;
@@ -1534,14 +1550,15 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
              "\"width\":%d,\"height\":%d,\"axis\":%d,\"ms\":%.3f,\"serial_ms\":%.3f,"
              "\"request_ms\":%.3f,\"plan_ms\":%.3f,\"merge_ms\":%.3f,\"warp_ms\":%.3f,"
              "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"identical\":%s,"
-             "\"max_diff\":%.3g,\"dropped\":%d,\"serial_fallback\":%s,\"swapped\":%s,"
-             "\"rss_bytes\":%.0f",
+             "\"max_diff\":%.3g,\"matches\":%s,\"dropped\":%d,\"serial_fallback\":%s,"
+             "\"by_workers\":%s,\"swapped\":%s,\"rss_bytes\":%.0f",
              i, f->view.azimuth, f->view.elevation, f->view.width, f->view.height, f->axis,
              f->ms, f->serial_ms, f->st.total_ms, f->st.plan_ms, f->st.merge_ms, f->st.warp_ms,
              f->st.imbalance, (unsigned long long)f->st.bytes_to,
              (unsigned long long)f->st.bytes_from, f->identical ? "true" : "false",
-             f->max_diff, f->st.dropped, f->st.serial ? "true" : "false", f->st.swapped ? "true" : "false",
-             f->rss);
+             f->max_diff, f->matches ? "true" : "false", f->st.dropped,
+             f->st.serial ? "true" : "false", f->by_workers ? "true" : "false",
+             f->st.swapped ? "true" : "false", f->rss);
       sw__json_num(stdout, "volume_share",
                    vol_bytes[f->axis] ? (double)f->st.bytes_to / (double)vol_bytes[f->axis] : NAN,
                    "%.6f");
@@ -1580,9 +1597,14 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
     sw__json_num(stdout, "volume_share_same_axis", share_steady, "%.6f");
     /* frame_record_bytes: what this benchmark keeps per frame for its report,
      * which the resident memory grows by over an orbit. */
-    printf(",\"identical_frames\":%d,\"serial_fallback_frames\":%d,\"dropped\":%d,"
+    /* dropped counts every frame, the warm-up included (warmup_dropped). */
+    printf(",\"frames\":%d,\"identical_frames\":%d,\"matching_frames\":%d,"
+           "\"serial_fallback_frames\":%d,\"worker_frames\":%d,\"dropped\":%d,"
+           "\"warmup_dropped\":%d,\"warmup_serial_fallback\":%s,\"ok\":%s,"
            "\"peak_rss_bytes\":%.0f,\"frame_record_bytes\":%zu",
-           identical, serial_frames, drops, sw__peak_rss_bytes(), sizeof(sw__cframe));
+           n, identical, matching, serial_frames, by_workers, drops, first.dropped,
+           first.serial ? "true" : "false", matching == n && by_workers > 0 ? "true" : "false",
+           sw__peak_rss_bytes(), sizeof(sw__cframe));
     if (c->refs != NULL) {
       for (int i = 0; i < n; i++)
         tmp[i] = fr[i].err.psnr;
@@ -1609,7 +1631,7 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
       printf("%5d  %7.1f %5.1f     %c %10.2f %11.2f %6.2f %6.2f %9.2f %8.1f %9.1f  %4s", i,
              f->view.azimuth, f->view.elevation, "xyz"[f->axis], f->serial_ms, f->ms,
              f->ms / f->serial_ms, f->st.imbalance, f->st.merge_ms, f->st.bytes_to / 1024.0,
-             f->st.bytes_from / 1024.0, f->identical ? "yes" : "NO");
+             f->st.bytes_from / 1024.0, f->identical ? "yes" : f->matches ? "~" : "NO");
       for (int k = 0; k < show && k < f->st.nworkers; k++)
         printf("  %7d %6.2f", f->st.w[k].rows, f->st.w[k].render_ms);
       if (f->st.serial)
@@ -1633,15 +1655,24 @@ sw__run_cluster(sw__ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
     printf("; sent per frame: %.2f%% of it on average, %.2f%% over the %d frames that kept "
            "the previous frame's axis\n", 100.0 * share_all, 100.0 * share_steady, steady);
     printf("identical:      %d of %d frames bit-identical to the serial renderer", identical, n);
-    if (serial_frames || drops)
-      printf("; %d worker%s lost, %d frame%s rendered by the coordinator", drops,
-             drops == 1 ? "" : "s", serial_frames, serial_frames == 1 ? "" : "s");
-    printf("\nworkers:        joined in %.0f ms; peak RSS of the coordinator %.1f MiB\n", join_ms,
+    if (partial)
+      printf(", %d within %.3g (m1/m2 partials)", matching, tol);
+    printf("\nworkers:        %d of %d frames rendered by the workers, %d by the coordinator "
+           "alone; %d worker%s lost (%d in the warm-up frame%s)", by_workers, n, serial_frames,
+           drops, drops == 1 ? "" : "s", first.dropped,
+           first.serial ? ", which the coordinator rendered" : "");
+    printf("\n                joined in %.0f ms; peak RSS of the coordinator %.1f MiB\n", join_ms,
            sw__mib(sw__peak_rss_bytes()));
   }
-  if (identical != n && !a->quiet)
-    fprintf(stderr, "coordinator bench: %d frame(s) differ from the serial renderer\n",
-            n - identical);
+  /* A run that did not measure what it claims fails (exit 1), whatever
+   * --quiet says: wrong frames, or a cluster that rendered nothing. */
+  if (matching != n)
+    err = sw_diag_set(d, SW_EIO, "%d of %d frames differ from the serial renderer", n - matching,
+                      n);
+  else if (by_workers == 0)
+    err = sw_diag_set(d, SW_EIO, "the cluster did not render: all %d frames were rendered by the "
+                      "coordinator alone (%d worker%s lost, %d in the warm-up frame)", n, drops,
+                      drops == 1 ? "" : "s", first.dropped);
 done:
   sw_cluster_free(cl);
   if (have_loop)

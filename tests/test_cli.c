@@ -473,6 +473,127 @@ test_bench_sweep(void **state)
   free(text);
 }
 
+/* The summary line of bench --json (the last line of stdout). */
+static const char *
+summary_line(const run_result *r)
+{
+  const char *s = strstr(r->out, "{\"type\":\"summary\"");
+  if (s == NULL)
+    fail_msg("no summary line\nstdout: %s\nstderr: %s", r->out, r->err);
+  return s;
+}
+
+/* Writes an executable shell script. */
+static void
+write_script(const char *path, const char *text)
+{
+  FILE *f = fopen(path, "w");
+  assert_non_null(f);
+  fputs(text, f);
+  fclose(f);
+  assert_int_equal(chmod(path, 0755), 0);
+}
+
+/* bench on a cluster says what happened: the counts in the JSON summary,
+ * exit 0 when every frame is serial's and the workers rendered. */
+static void
+test_bench_cluster(void **state)
+{
+  (void)state;
+  run_result r = run("bench --volume phantom:32 --tf ramp --size 64x64 --views 3 --no-reference "
+                     "--workers 2 --threads 1 --json");
+  expect_status(&r, 0);
+  const char *s = summary_line(&r);
+  assert_int_equal((int)json_num(s, "frames"), 3);
+  assert_int_equal((int)json_num(s, "identical_frames"), 3);
+  assert_int_equal((int)json_num(s, "worker_frames"), 3);
+  assert_int_equal((int)json_num(s, "serial_fallback_frames"), 0);
+  assert_int_equal((int)json_num(s, "dropped"), 0);
+  assert_int_equal((int)json_num(s, "warmup_dropped"), 0);
+  assert_non_null(strstr(s, "\"ok\":true"));
+  run_free(&r);
+}
+
+/* Every worker lost in the warm-up frame (killed once it has its first
+ * rows, while its slowed FRAME renders): every frame is the coordinator's
+ * own, so the images match, but the cluster did not render: the drops are
+ * counted, and bench exits 1 saying why. */
+static void
+test_bench_cluster_not_rendered(void **state)
+{
+  (void)state;
+  char wrapper[1200], text[4096];
+  snprintf(wrapper, sizeof wrapper, "%s/dying-worker", g_dir);
+  snprintf(text, sizeof text,
+           "#!/bin/sh\n"
+           "f=\"%s/fifo.$$\"\n"
+           "mkfifo \"$f\" || exit 1\n"
+           "exec 3<&0\n"
+           "'%s/worker' \"$@\" --slow 200 --verbose <&3 2>\"$f\" 3<&- &\n"
+           "pid=$!\n"
+           "exec 3<&-\n"
+           "while read -r line; do case \"$line\" in *ROWS*) kill -9 $pid;; esac; done <\"$f\"\n"
+           "rm -f \"$f\"\n"
+           "wait $pid\n", g_dir, g_bin);
+  write_script(wrapper, text);
+  run_result r = run("bench --volume phantom:64 --tf ramp --size 128x128 --views 3 --no-reference "
+                     "--workers 2 --threads 1 --json --worker-path '%s'", wrapper);
+  expect_status(&r, 1);
+  const char *s = summary_line(&r);
+  assert_int_equal((int)json_num(s, "warmup_dropped"), 2);
+  assert_int_equal((int)json_num(s, "dropped"), 2);
+  assert_int_equal((int)json_num(s, "serial_fallback_frames"), 3);
+  assert_int_equal((int)json_num(s, "worker_frames"), 0);
+  assert_non_null(strstr(s, "\"ok\":false"));
+  assert_non_null(strstr(r.err, "the cluster did not render"));
+  run_free(&r);
+  /* The table says so too. */
+  r = run("bench --volume phantom:64 --tf ramp --size 128x128 --views 3 --no-reference "
+          "--workers 2 --threads 1 --worker-path '%s'", wrapper);
+  expect_status(&r, 1);
+  assert_non_null(strstr(r.out, "0 of 3 frames rendered by the workers"));
+  assert_non_null(strstr(r.out, "2 workers lost (2 in the warm-up frame"));
+  assert_non_null(strstr(r.err, "the cluster did not render"));
+  run_free(&r);
+}
+
+/* The coordinator stopped for 3 s (SIGSTOP, SIGCONT) in the middle of a
+ * bench on 2 workers, default deadlines (1 s) and silence rule (500 ms):
+ * their strips and heartbeats wait in its sockets, nobody is dropped. */
+static void
+test_bench_cluster_sigstop(void **state)
+{
+  (void)state;
+  char cmd[16384];
+  snprintf(cmd, sizeof cmd,
+           "D='%s'; rm -f \"$D/stopped\"; { '%s/coordinator' bench --volume phantom:64 --tf ramp "
+           "--size 128x128 --views 600 --no-reference --workers 2 --threads 1 --json "
+           ">\"$D/stop.out\" 2>\"$D/stop.err\" </dev/null & pid=$!; "
+           "i=0; until [ \"$(grep -c joined \"$D/stop.err\")\" -ge 2 ] || [ $i -ge 400 ]; do "
+           "sleep 0.05; i=$((i+1)); done; sleep 0.3; kill -STOP $pid && touch \"$D/stopped\"; "
+           "sleep 3; kill -CONT $pid; wait $pid; }", g_dir, g_bin);
+  int st = system(cmd);
+  char path[1300];
+  snprintf(path, sizeof path, "%s/stopped", g_dir);
+  if (access(path, F_OK) != 0)
+    fail_msg("the bench ended before the SIGSTOP: make it longer");
+  run_result r;
+  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128;
+  snprintf(path, sizeof path, "%s/stop.out", g_dir);
+  r.out = slurp(path, NULL);
+  snprintf(path, sizeof path, "%s/stop.err", g_dir);
+  r.err = slurp(path, NULL);
+  assert_non_null(r.out);
+  assert_non_null(r.err);
+  expect_status(&r, 0);
+  const char *s = summary_line(&r);
+  if ((int)json_num(s, "dropped") != 0)
+    fail_msg("dropped after the pause:\n%s", r.err);
+  assert_int_equal((int)json_num(s, "serial_fallback_frames"), 0);
+  assert_int_equal((int)json_num(s, "identical_frames"), 600);
+  run_free(&r);
+}
+
 int
 main(void)
 {
@@ -484,6 +605,9 @@ main(void)
     cmocka_unit_test(test_bench_cache),
     cmocka_unit_test(test_bench_volpack),
     cmocka_unit_test(test_bench_sweep),
+    cmocka_unit_test(test_bench_cluster),
+    cmocka_unit_test(test_bench_cluster_not_rendered),
+    cmocka_unit_test(test_bench_cluster_sigstop),
   };
   return cmocka_run_group_tests(tests, group_setup, group_teardown);
 }
