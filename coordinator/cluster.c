@@ -37,6 +37,11 @@
  * (blocked encoding or merging, a sleep, SIGSTOP): not counted against the
  * workers (sw__discount). */
 #define SW__STALL_MS 50.0
+/* A completed write may still sit unread in the worker's socket buffer (on
+ * loopback, Linux lets it grow to tens of MB: a whole axis of rows), and
+ * reading and inflating it is not rendering: its strips' deadline allows
+ * this many bytes per ms for it (measured here: 30 MB took about 1 s). */
+#define SW__DRAIN_BYTES_PER_MS 10000.0
 #define SW__CLOSE_GRACE_MS 1000.0   /* BYE and shutdown before handles are forced shut */
 #define SW__REAP_GRACE_MS 2000.0    /* children's time to exit after BYE */
 
@@ -70,6 +75,7 @@ struct sw__conn {
   size_t inflight;          /* bytes held by unfinished uv_write requests */
   double deadline;          /* handshake, calibration, or strips overdue */
   double armed;             /* when the deadline was set */
+  double left_ms;           /* when the last write holding FRAMEs completed */
   int unsent;               /* strips of FRAMEs queued whose write has not completed */
   double progress;          /* our last write to it that completed or moved on */
   size_t wq_seen;           /* its write queue's size at the last check */
@@ -299,7 +305,7 @@ sw__close_after_flush(sw__conn *c)
 
 /* ---- connections: writing ---- */
 
-static void sw__frame_left(sw__conn *c, int strips, double expected);
+static void sw__frame_left(sw__conn *c, int strips, double expected, double drain_ms);
 
 static void
 sw__on_write(uv_write_t *req, int status)
@@ -308,6 +314,7 @@ sw__on_write(uv_write_t *req, int status)
   sw__conn *c = w->c;
   int strips = w->strips;
   double expected = w->expected;
+  size_t len = w->len;
   c->inflight -= w->len;
   c->unsent -= strips;
   if (c->unsent < 0)
@@ -321,7 +328,7 @@ sw__on_write(uv_write_t *req, int status)
   if (status == 0 && c->state != SW__CONN_CLOSING) {
     c->progress = sw_now_ms();
     if (strips > 0)
-      sw__frame_left(c, strips, expected);
+      sw__frame_left(c, strips, expected, (double)len / SW__DRAIN_BYTES_PER_MS);
   }
 }
 
@@ -451,14 +458,17 @@ sw__out(const sw__conn *c)
  * encoding the other workers' rows since, and the bytes their time on the
  * link). */
 static void
-sw__frame_left(sw__conn *c, int strips, double expected)
+sw__frame_left(sw__conn *c, int strips, double expected, double drain_ms)
 {
   double now = sw_now_ms();
+  c->left_ms = now;
   if (sw__out(c) <= strips || !(c->start_ms > 0))
     c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
   /* It renders its FRAMEs one after the other. */
   c->due_ms = fmax(c->due_ms, now) + expected;
   sw__arm_deadline_for_work(c);
+  if (c->late_owed == 0)
+    c->deadline += drain_ms;
 }
 
 /* The engine's strip index that matches c's range [v0, v1) (any range of
@@ -691,6 +701,13 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     c->peer_time = m.u.heartbeat.time_ms;
     if (m.u.heartbeat.echo_ms > 0 && m.u.heartbeat.echo_ms <= t0)
       c->rtt_ms = t0 - m.u.heartbeat.echo_ms;
+    /* A worker renders without running its loop, so a heartbeat while its
+     * strips are out says it is still reading what we sent (tens of MB of
+     * rows can sit in its socket buffer when our write completes): its
+     * strips' clock starts again, for at most SW_CLUSTER_CALIBRATE_MS after
+     * the FRAME left, so a worker that never renders is still dropped. */
+    if (sw__out(c) > 0 && c->left_ms > 0 && t0 - c->left_ms < SW_CLUSTER_CALIBRATE_MS)
+      sw__arm_deadline_for_work(c);
     break;
   case SW_MSG_PEER_PORT:
     /* Where it listens for m1's binary swap (the address is the one it
@@ -1037,6 +1054,7 @@ sw__discount(sw_cluster *cl, double now, double stall)
     c->due_ms = sw__later(c->due_ms, start, now, stall);
     c->heard = sw__later(c->heard, c->heard, now, stall);
     c->progress = sw__later(c->progress, c->progress, now, stall);
+    c->left_ms = sw__later(c->left_ms, c->left_ms, now, stall);
   }
   if (cl->in_frame)
     cl->frame_t0 = sw__later(cl->frame_t0, cl->frame_t0, now, stall);
