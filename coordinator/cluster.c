@@ -111,6 +111,7 @@ typedef struct sw__wreq {
 typedef struct sw__child {
   pid_t pid;
   int reaped;
+  int status;       /* its wait status, once reaped */
   int joined;
   int local;        /* launched here (sw_cluster_launch), so it can be respawned */
   double slow;
@@ -856,8 +857,26 @@ sw__on_connection(uv_stream_t *server, int status)
       snprintf(c->ip, sizeof c->ip, "%s", ip);
     }
   }
-  if (cl->nconns > SW_CLUSTER_MAX_CONNS || cl->closing) {
-    sw__drop(c, "too many connections (%d)", cl->nconns);
+  /* A flood of idle connections must not keep the run's own workers out
+   * (a respawned one must rejoin): the unauthenticated ones have their own
+   * cap, and when it or the total cap is reached the oldest of them goes,
+   * not the newcomer. */
+  int live = 0, unauth = 0;
+  sw__conn *oldest = NULL;
+  for (sw__conn *o = cl->conns; o != NULL; o = o->next) {
+    live += o->state != SW__CONN_CLOSING;
+    if (o != c && (o->state == SW__CONN_HELLO || o->state == SW__CONN_AUTH)) {
+      unauth++;
+      oldest = o;   /* the list is newest first */
+    }
+  }
+  if (oldest != NULL && (unauth >= SW_CLUSTER_MAX_UNAUTH || live > SW_CLUSTER_MAX_CONNS)) {
+    sw__drop(oldest, "not authenticated, and %d connections wait (cap %d): the oldest goes",
+             unauth + 1, SW_CLUSTER_MAX_UNAUTH);
+    live--;
+  }
+  if (live > SW_CLUSTER_MAX_CONNS || cl->closing) {
+    sw__drop(c, "too many connections (%d)", live);
     return;
   }
   uv_tcp_nodelay(&c->tcp, 1);
@@ -881,6 +900,7 @@ sw__reap(sw_cluster *cl, int wait)
     if (r == 0)
       continue;
     k->reaped = 1;
+    k->status = r == 1 ? st : 0;
     if (r == 1 && !cl->closing && !(WIFEXITED(st) && WEXITSTATUS(st) == 0)) {
       char how[128];
       sw_launch_describe(how, sizeof how, st);
@@ -1484,6 +1504,20 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
            cl->o.listen ? cl->o.listen : SW_CLUSTER_DEFAULT_LISTEN, cl->port, cl->connect, expected,
            expected == 1 ? "" : "s");
   int joined = sw_cluster_wait(cl, expected, cl->o.join_ms);
+  if (joined == 0 && cl->nkids > 0 && sw__kids_running(cl) == 0) {
+    /* Not a timeout: they are gone; say so at once, and how. */
+    char how[640] = "";
+    size_t n = 0;
+    for (int i = 0; i < cl->nkids && n + 80 < sizeof how; i++) {
+      char one[128];
+      sw_launch_describe(one, sizeof one, cl->kids[i].status);
+      n += (size_t)snprintf(how + n, sizeof how - n, "%s%s %s", i ? "; " : "", cl->kids[i].name,
+                            one);
+    }
+    err = sw_diag_set(diag, SW_EIO, "cluster: all %d worker%s exited before joining (%s; see "
+                      "their messages above)", cl->nkids, cl->nkids == 1 ? "" : "s", how);
+    goto fail;
+  }
   if (joined == 0) {
     err = sw_diag_set(diag, SW_EIO, "cluster: none of the %d worker%s joined within %.0f ms "
                       "(see the messages above)", expected, expected == 1 ? "" : "s",

@@ -48,6 +48,7 @@
 #define SW_CLUSTER_WRITE_CAP ((size_t)256 << 20)  /* bytes in flight per connection */
 #define SW_CLUSTER_READ_CAP ((size_t)256 << 20)   /* largest message a worker may send */
 #define SW_CLUSTER_MAX_CONNS 512          /* connections open at once */
+#define SW_CLUSTER_MAX_UNAUTH 64          /* of them before AUTH; over it the oldest goes */
 #define SW_CLUSTER_REPORT_MAX 64          /* workers reported per frame */
 
 typedef struct sw_cluster sw_cluster;

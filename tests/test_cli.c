@@ -19,6 +19,7 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 static char g_dir[1024];   /* this run's scratch folder */
@@ -494,6 +495,32 @@ write_script(const char *path, const char *text)
   assert_int_equal(chmod(path, 0755), 0);
 }
 
+/* Workers that exit at once: the coordinator says so at once (not after
+ * the 10 s join timeout), with how they exited and their own words. */
+static void
+test_workers_exit(void **state)
+{
+  (void)state;
+  char wrapper[1200];
+  snprintf(wrapper, sizeof wrapper, "%s/failing-worker", g_dir);
+  write_script(wrapper, "#!/bin/sh\necho \"worker: cannot start: no GPU here\" >&2\nexit 3\n");
+  double t0 = 0;
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  t0 = ts.tv_sec + ts.tv_nsec * 1e-9;
+  run_result r = run("bench --volume phantom:16 --tf ramp --size 16x16 --views 2 --no-reference "
+                     "--workers 2 --worker-path '%s'", wrapper);
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  double secs = ts.tv_sec + ts.tv_nsec * 1e-9 - t0;
+  expect_status(&r, 1);
+  assert_true(secs < 5.0);
+  assert_non_null(strstr(r.err, "all 2 workers exited before joining"));
+  assert_non_null(strstr(r.err, "exited with status 3"));
+  assert_non_null(strstr(r.err, "no GPU here"));
+  assert_null(strstr(r.err, "within 10000 ms"));
+  run_free(&r);
+}
+
 /* bench on a cluster says what happened: the counts in the JSON summary,
  * exit 0 when every frame is serial's and the workers rendered. */
 static void
@@ -605,6 +632,7 @@ main(void)
     cmocka_unit_test(test_bench_cache),
     cmocka_unit_test(test_bench_volpack),
     cmocka_unit_test(test_bench_sweep),
+    cmocka_unit_test(test_workers_exit),
     cmocka_unit_test(test_bench_cluster),
     cmocka_unit_test(test_bench_cluster_not_rendered),
     cmocka_unit_test(test_bench_cluster_sigstop),

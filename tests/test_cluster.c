@@ -28,6 +28,7 @@
 #include <string.h>
 #include <sys/socket.h>
 #include <fcntl.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -1138,6 +1139,84 @@ test_coordinator_paused(void **state)
   fixture_free(&fx);
 }
 
+/* 600 idle TCP connections to the coordinator's port (more than
+ * SW_CLUSTER_MAX_CONNS): a --respawn worker killed then must still rejoin at
+ * once, the flood's oldest connections making room for it. */
+static void
+test_flood_respawn(void **state)
+{
+  (void)state;
+  struct rlimit rl;
+  assert_int_equal(getrlimit(RLIMIT_NOFILE, &rl), 0);
+  if (rl.rlim_cur < 2000 && rl.rlim_max >= 2000) {
+    rl.rlim_cur = 2000;
+    assert_int_equal(setrlimit(RLIMIT_NOFILE, &rl), 0);
+  }
+  if (rl.rlim_cur < 2000) {
+    print_message("  fewer than 2000 file descriptors; skipped\n");
+    skip();
+  }
+  fixture fx;
+  fixture_scene(&fx, 32, 0, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 2, .respawn = 1 };
+  fixture_start(&fx, &o);
+  sw_view v = { 20, 10, 48, 40, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  enum { N = 600 };
+  static int fds[N];
+  struct sockaddr_in a;
+  memset(&a, 0, sizeof a);
+  a.sin_family = AF_INET;
+  a.sin_port = htons((uint16_t)sw_cluster_port(fx.cl));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  int opened = 0;
+  for (int i = 0; i < N; i++) {
+    fds[i] = socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK, 0);
+    assert_true(fds[i] >= 0);
+    if (connect(fds[i], (struct sockaddr *)&a, sizeof a) == 0 || errno == EINPROGRESS)
+      opened++;
+    if (i % 50 == 49)
+      sw_cluster_wait(fx.cl, 1000, 5);   /* the coordinator accepts them */
+  }
+  /* Let the coordinator accept them (SYNs over the listen backlog are
+   * retried after a second). */
+  double w0 = sw_now_ms();
+  while (sw_now_ms() - w0 < 1500)
+    sw_cluster_wait(fx.cl, 1000, 20);
+  print_message("  %d connections open at the coordinator\n", fx.cl->nconns);
+  /* The flood goes on after the kill: new connections race the respawned
+   * worker for the slot its predecessor left. */
+  enum { M = 400 };
+  static int more[M];
+  int nmore = 0;
+  kill_and_reap(&fx, 0, SIGKILL);
+  double t0 = sw_now_ms();
+  while (sw_cluster_workers(fx.cl) < 2 || sw_cluster_worker_id(fx.cl, 0) >= 0) {
+    for (int k = 0; k < 4 && nmore < M; k++, nmore++) {
+      more[nmore] = socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK, 0);
+      assert_true(more[nmore] >= 0);
+      (void)connect(more[nmore], (struct sockaddr *)&a, sizeof a);
+    }
+    sw_cluster_wait(fx.cl, 1000, 10);
+    if (sw_now_ms() - t0 > 4000)
+      break;
+  }
+  double ms = sw_now_ms() - t0;
+  print_message("  %d idle connections; the respawned worker rejoined %.0f ms after the kill\n",
+                opened, ms);
+  assert_int_equal(sw_cluster_workers(fx.cl), 2);
+  assert_true(ms < 2000);
+  v.azimuth += 10;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.nworkers, 2);
+  for (int i = 0; i < N; i++)
+    close(fds[i]);
+  for (int i = 0; i < nmore; i++)
+    close(more[i]);
+  fixture_free(&fx);
+}
+
 static void
 test_parse_listen(void **state)
 {
@@ -1179,6 +1258,7 @@ main(void)
     cmocka_unit_test(test_detection_times),
     cmocka_unit_test(test_coordinator_blocked),
     cmocka_unit_test(test_coordinator_paused),
+    cmocka_unit_test(test_flood_respawn),
   };
   return cmocka_run_group_tests_name("cluster (sockets)", tests, NULL, NULL);
 }
