@@ -29,6 +29,7 @@
 #include <string.h>
 #include <sys/socket.h>
 #include <fcntl.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -1315,6 +1316,170 @@ test_detection_times(void **state)
   fixture_free(&fx);
 }
 
+typedef struct {
+  uint32_t frame;   /* 0: every frame */
+  int ms;
+} sleep_ctx;
+
+/* The coordinator's own work blocking its loop right after the FRAMEs are
+ * queued (a heavy first frame encodes and writes tens of megabytes). */
+static void
+sleep_hook(void *arg, sw_cluster *cl, uint32_t frame)
+{
+  (void)cl;
+  sleep_ctx *h = arg;
+  if (h->frame == 0 || frame == h->frame)
+    usleep((useconds_t)h->ms * 1000);
+}
+
+/* A coordinator blocked for 4x the deadline minimum after queueing a frame
+ * (the first, then a later one): the workers did their part in time, their
+ * strips wait in the sockets; nobody is dropped, every frame is serial's. */
+static void
+test_coordinator_blocked(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 64, 1, 1);
+  sleep_ctx h = { 0, 400 };
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 3, .deadline_min_ms = 100,
+                        .silence_ms = 100, .heartbeat_ms = 20, .frame_hook = sleep_hook,
+                        .hook_arg = &h };
+  fixture_start(&fx, &o);
+  sw_view v = { 20, 10, 96, 80, 1.0 };
+  sw_cluster_frame_stats st;
+  for (int f = 1; f <= 4; f++) {
+    h.frame = f == 1 || f == 3 ? (uint32_t)f : 1000;
+    v.azimuth += 40;   /* every axis: the frames ship rows */
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.serial, 0);
+    assert_int_equal(st.dropped, 0);
+    assert_int_equal(st.nworkers, 3);
+  }
+  fixture_free(&fx);
+}
+
+/* A paused coordinator (the loop not run for 1 s, 10x the silence limit):
+ * between frames, with idle workers whose heartbeats sit in the sockets,
+ * and in the middle of a frame, with their strips there.  Nobody is
+ * dropped; a worker stopped for real is still dropped afterwards. */
+static void
+test_coordinator_paused(void **state)
+{
+  (void)state;
+  fixture fx;
+  fixture_scene(&fx, 40, 0, 1);
+  sleep_ctx h = { 1000, 1000 };
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 2, .deadline_min_ms = 150,
+                        .silence_ms = 100, .heartbeat_ms = 20, .frame_hook = sleep_hook,
+                        .hook_arg = &h };
+  fixture_start(&fx, &o);
+  sw_view v = { 20, 10, 64, 48, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  usleep(1000 * 1000);   /* between frames */
+  for (int f = 0; f < 2; f++) {
+    v.azimuth += 7;
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.dropped, 0);
+    assert_int_equal(st.nworkers, 2);
+  }
+  h.frame = fx.cl->frame_id + 1;   /* in the middle of the next one */
+  v.azimuth += 7;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.dropped, 0);
+  v.azimuth += 7;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.dropped, 0);
+  assert_int_equal(sw_cluster_workers(fx.cl), 2);
+  /* The rules still work: a stopped worker goes within the silence limit. */
+  kill_and_reap(&fx, 0, SIGSTOP);
+  double ms = time_to_drop(&fx, 2, 3000);
+  print_message("  a worker stopped after the pauses was dropped after %.0f ms\n", ms);
+  assert_int_equal(sw_cluster_workers(fx.cl), 1);
+  kill(sw_cluster_pid(fx.cl, 0), SIGKILL);
+  kill(sw_cluster_pid(fx.cl, 0), SIGCONT);
+  fixture_free(&fx);
+}
+
+/* 600 idle TCP connections to the coordinator's port (more than
+ * SW_CLUSTER_MAX_CONNS): a --respawn worker killed then must still rejoin at
+ * once, the flood's oldest connections making room for it. */
+static void
+test_flood_respawn(void **state)
+{
+  (void)state;
+  struct rlimit rl;
+  assert_int_equal(getrlimit(RLIMIT_NOFILE, &rl), 0);
+  if (rl.rlim_cur < 2000 && rl.rlim_max >= 2000) {
+    rl.rlim_cur = 2000;
+    assert_int_equal(setrlimit(RLIMIT_NOFILE, &rl), 0);
+  }
+  if (rl.rlim_cur < 2000) {
+    print_message("  fewer than 2000 file descriptors; skipped\n");
+    skip();
+  }
+  fixture fx;
+  fixture_scene(&fx, 32, 0, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 2, .respawn = 1 };
+  fixture_start(&fx, &o);
+  sw_view v = { 20, 10, 48, 40, 1.0 };
+  sw_cluster_frame_stats st;
+  frame_ok(&fx, &v, &st);
+  enum { N = 600 };
+  static int fds[N];
+  struct sockaddr_in a;
+  memset(&a, 0, sizeof a);
+  a.sin_family = AF_INET;
+  a.sin_port = htons((uint16_t)sw_cluster_port(fx.cl));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  int opened = 0;
+  for (int i = 0; i < N; i++) {
+    fds[i] = socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK, 0);
+    assert_true(fds[i] >= 0);
+    if (connect(fds[i], (struct sockaddr *)&a, sizeof a) == 0 || errno == EINPROGRESS)
+      opened++;
+    if (i % 50 == 49)
+      sw_cluster_wait(fx.cl, 1000, 5);   /* the coordinator accepts them */
+  }
+  /* Let the coordinator accept them (SYNs over the listen backlog are
+   * retried after a second). */
+  double w0 = sw_now_ms();
+  while (sw_now_ms() - w0 < 1500)
+    sw_cluster_wait(fx.cl, 1000, 20);
+  print_message("  %d connections open at the coordinator\n", fx.cl->nconns);
+  /* The flood goes on after the kill: new connections race the respawned
+   * worker for the slot its predecessor left. */
+  enum { M = 400 };
+  static int more[M];
+  int nmore = 0;
+  kill_and_reap(&fx, 0, SIGKILL);
+  double t0 = sw_now_ms();
+  while (sw_cluster_workers(fx.cl) < 2 || sw_cluster_worker_id(fx.cl, 0) >= 0) {
+    for (int k = 0; k < 4 && nmore < M; k++, nmore++) {
+      more[nmore] = socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK, 0);
+      assert_true(more[nmore] >= 0);
+      (void)connect(more[nmore], (struct sockaddr *)&a, sizeof a);
+    }
+    sw_cluster_wait(fx.cl, 1000, 10);
+    if (sw_now_ms() - t0 > 4000)
+      break;
+  }
+  double ms = sw_now_ms() - t0;
+  print_message("  %d idle connections; the respawned worker rejoined %.0f ms after the kill\n",
+                opened, ms);
+  assert_int_equal(sw_cluster_workers(fx.cl), 2);
+  assert_true(ms < 2000);
+  v.azimuth += 10;
+  frame_ok(&fx, &v, &st);
+  assert_int_equal(st.nworkers, 2);
+  for (int i = 0; i < N; i++)
+    close(fds[i]);
+  for (int i = 0; i < nmore; i++)
+    close(more[i]);
+  fixture_free(&fx);
+}
+
 static void
 test_parse_listen(void **state)
 {
@@ -1355,6 +1520,9 @@ main(void)
     cmocka_unit_test(test_straggler),
     cmocka_unit_test(test_orbit_faults),
     cmocka_unit_test(test_detection_times),
+    cmocka_unit_test(test_coordinator_blocked),
+    cmocka_unit_test(test_coordinator_paused),
+    cmocka_unit_test(test_flood_respawn),
   };
   return cmocka_run_group_tests_name("cluster (sockets)", tests, NULL, NULL);
 }
