@@ -30,7 +30,7 @@
 
 #include "sw_cengine.h"
 #include "sw_partition.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 
 #define SW_CLUSTER_DEFAULT_LISTEN "127.0.0.1:0"
 /* The worker's path on a remote machine, relative to the login's home

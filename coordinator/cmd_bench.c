@@ -30,7 +30,7 @@
 #include "sw_image.h"
 #include "sw_raycast.h"
 #include "sw_partition.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 #include "sw_tf.h"
 #include "sw_volume.h"
 #ifdef SW_WITH_VOLPACK

@@ -17,7 +17,7 @@
 #include "commands.h"
 #include "sw_image.h"
 #include "sw_raycast.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 #include "sw_tf.h"
 #include "sw_volume.h"
 

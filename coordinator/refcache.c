@@ -17,7 +17,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 
 #define SW__FNV_OFFSET 0xcbf29ce484222325ull
 #define SW__FNV_PRIME 0x100000001b3ull

@@ -104,7 +104,7 @@
 #include <volpack.h>
 #pragma GCC diagnostic pop
 
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 #include "sw_volpack.h"
 
 #define SW__VP_LEVELS_MAX 65535u   /* largest 16-bit scalar level */

@@ -14,7 +14,7 @@
 #include <string.h>
 
 #include "sw_raycast.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 #include "sw_test.h"
 
 typedef struct {

@@ -98,7 +98,7 @@ scene_free(scene *sc)
   free(sc);
 }
 
-/* The renderer's opacity-corrected tables (shearwarp.c's sw__build_tables). */
+/* The renderer's opacity-corrected tables (frame.c's sw__frame_tables). */
 static void
 scene_tables(scene *sc, double delta)
 {

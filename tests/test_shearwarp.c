@@ -13,7 +13,7 @@
 #include <string.h>
 
 #include "sw_raycast.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 #include "sw_test.h"
 
 static sw_tf *

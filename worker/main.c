@@ -38,7 +38,7 @@
 #include "sw_auth.h"
 #include "sw_error.h"
 #include "sw_proto.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 #include "sw_wengine.h"
 
 #include "peers.h"

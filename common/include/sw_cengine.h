@@ -19,7 +19,7 @@
 
 #include "sw_partition.h"
 #include "sw_proto.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 
 typedef struct sw_cengine sw_cengine;
 

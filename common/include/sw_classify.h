@@ -101,6 +101,10 @@ typedef struct sw_encoding {
   size_t active_cells;
 } sw_encoding;
 
+/* The shape of an encoding of a volume of these sizes: axis, depth, perm,
+ * n, layers and nrows (rows and storage untouched).  The renderer's
+ * encodings and a cluster worker's partial ones share it. */
+void sw_encoding_shape(sw_encoding *e, const size_t dims[3], int axis, int depth);
 /* Builds the encoding of vol for principal axis `axis` at depth 1 or 2,
  * with gradients when with_grad is set. */
 int sw_encoding_build(sw_encoding **out, const sw_volume *vol,

@@ -525,6 +525,21 @@ done:
   return NULL;
 }
 
+void
+sw_encoding_shape(sw_encoding *e, const size_t dims[3], int axis, int depth)
+{
+  e->axis = axis;
+  e->depth = depth;
+  e->perm[0] = (axis + 1) % 3;
+  e->perm[1] = (axis + 2) % 3;
+  e->perm[2] = axis;
+  /* A single-sample axis is a slab one spacing thick: two samples. */
+  for (int a = 0; a < 3; a++)
+    e->n[a] = dims[e->perm[a]] > 1 ? dims[e->perm[a]] : 2;
+  e->layers = depth == 1 ? e->n[2] : e->n[2] - 1;
+  e->nrows = e->layers * e->n[1];
+}
+
 int
 sw_encoding_build(sw_encoding **out, const sw_volume *vol,
                   const sw_classifier *c, int axis, int depth, int with_grad,
@@ -544,16 +559,7 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   sw_encoding *e = calloc(1, sizeof *e);
   if (e == NULL)
     return sw_diag_set(diag, SW_ENOMEM, "encode: out of memory");
-  e->axis = axis;
-  e->depth = depth;
-  e->perm[0] = (axis + 1) % 3;
-  e->perm[1] = (axis + 2) % 3;
-  e->perm[2] = axis;
-  for (int a = 0; a < 3; a++)
-    e->n[a] = vol->dims[e->perm[a]] > 1 ? vol->dims[e->perm[a]] : 2;
-  const size_t nj = e->n[1];
-  e->layers = depth == 1 ? e->n[2] : e->n[2] - 1;
-  e->nrows = nj * e->layers;
+  sw_encoding_shape(e, vol->dims, axis, depth);
   const size_t cw = 2 * (size_t)depth;   /* codes per column */
   if (threads < 1)
     threads = 1;

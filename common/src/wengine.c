@@ -6,11 +6,10 @@
 #include <string.h>
 #include <time.h>
 
-#include "sw_camera.h"
-#include "sw_factor.h"
+#include "sw_frame.h"
 #include "sw_partition.h"
 #include "sw_pool.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 
 /* The rows of one axis: a partial encoding whose rows point into the bodies
  * of the ROWS messages that brought them. */
@@ -22,7 +21,7 @@ typedef struct {
 } sw__axis_rows;
 
 /* m1's binary swap (sw_partition.h, sw_bswap_step_at): the frame's partial
- * image stays here (w->inter, w->alpha) while the rounds go on.  Round r
+ * image stays here (w->fr.inter, w->alpha) while the rounds go on.  Round r
  * sends the half this worker does not keep to its partner and composites
  * the partner's copy of the half it keeps; a half may arrive before its
  * round (a partner further on), or before its FRAME (a partner that got
@@ -59,14 +58,11 @@ struct sw_wengine {
   int have_scene;
   sw_msg_scene scene;    /* owned copy */
   sw_classifier cls;
-  size_t dims[3];
+  sw_frame_scene fscene; /* what of the scene shapes its frames */
   sw__axis_rows ax[3];
-  float *tab_full, *tab_half;
-  double tab_step;
-  float *inter, *alpha, *pack;
-  size_t inter_cap, alpha_cap, pack_cap;
-  sw_slice_place *place;
-  size_t place_cap;
+  sw_frame fr;           /* factorization, tables, intermediate image, job */
+  float *alpha, *pack;   /* partial images' opacity; STRIP payloads */
+  size_t alpha_cap, pack_cap;
   /* Binary swap. */
   int have_self;
   uint32_t self;
@@ -108,7 +104,7 @@ sw_wengine_create(sw_wengine **out, int threads, double slow, sw_diag *diag)
   w->threads = sw_pool_threads(w->pool);
   w->slow = slow;
   w->strip_level = 1;
-  w->tab_step = -1.0;
+  sw_frame_init(&w->fr);
   *out = w;
   return 0;
 }
@@ -124,10 +120,7 @@ sw__scene_reset(sw_wengine *w)
     free(w->scene.color);
   }
   memset(&w->scene, 0, sizeof w->scene);
-  free(w->tab_full);
-  free(w->tab_half);
-  w->tab_full = w->tab_half = NULL;
-  w->tab_step = -1.0;
+  sw_frame_new_scene(&w->fr);
   w->have_scene = 0;
 }
 
@@ -138,10 +131,9 @@ sw_wengine_free(sw_wengine *w)
     return;
   sw__scene_reset(w);
   sw_pool_free(w->pool);
-  free(w->inter);
+  sw_frame_destroy(&w->fr);
   free(w->alpha);
   free(w->pack);
-  free(w->place);
   for (int i = 0; i < w->nheld; i++)
     sw_msg_strip_free(&w->held[i].strip);
   for (int i = 0; i < SW__PEER_QUEUE; i++)
@@ -181,15 +173,13 @@ sw__on_scene(sw_wengine *w, sw_msg_scene *m, sw_diag *diag)
   w->scene = *m;
   m->alpha = NULL;
   m->color = NULL;
-  for (int a = 0; a < 3; a++)
-    w->dims[a] = w->scene.dims[a];
-  size_t stride = 1 + (size_t)w->cls.channels;
-  w->tab_full = malloc(w->cls.bins * stride * sizeof(float));
-  w->tab_half = malloc(w->cls.bins * stride * sizeof(float));
-  if (!w->tab_full || !w->tab_half) {
-    sw__scene_reset(w);
-    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for tables");
-  }
+  const sw_msg_scene *sc = &w->scene;
+  w->fscene = (sw_frame_scene){
+    .dims = { sc->dims[0], sc->dims[1], sc->dims[2] },
+    .spacing = { sc->spacing[0], sc->spacing[1], sc->spacing[2] },
+    .cls = &w->cls, .depth = sc->depth, .substeps = sc->substeps, .shade = sc->shade,
+    .supersample = sc->supersample, .stop_alpha = sc->stop_alpha,
+  };
   w->have_scene = 1;
   return 0;
 }
@@ -202,15 +192,7 @@ sw__axis_init(sw_wengine *w, int axis, sw_diag *diag)
   if (a->enc.rows != NULL)
     return 0;
   sw_encoding *e = &a->enc;
-  e->axis = axis;
-  e->depth = w->scene.depth;
-  e->perm[0] = (axis + 1) % 3;
-  e->perm[1] = (axis + 2) % 3;
-  e->perm[2] = axis;
-  for (int d = 0; d < 3; d++)
-    e->n[d] = w->dims[e->perm[d]] > 1 ? w->dims[e->perm[d]] : 2;
-  e->layers = e->depth == 1 ? e->n[2] : e->n[2] - 1;
-  e->nrows = e->layers * e->n[1];
+  sw_encoding_shape(e, w->fscene.dims, axis, w->scene.depth);
   e->rows = calloc(e->nrows, sizeof *e->rows);
   if (e->rows == NULL)
     return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for %zu rows", e->nrows);
@@ -297,7 +279,7 @@ sw__pack_partial(sw_wengine *w, int width, int v0, int v1, sw_diag *diag)
   size_t npix = (size_t)width * (size_t)(v1 - v0);
   if (sw_grow((void **)&w->pack, &w->pack_cap, npix * (size_t)(ch + 1), sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
-  const float *c = w->inter + (size_t)v0 * (size_t)width * (size_t)ch;
+  const float *c = w->fr.inter + (size_t)v0 * (size_t)width * (size_t)ch;
   const float *a = w->alpha + (size_t)v0 * (size_t)width;
   for (size_t i = 0; i < npix; i++) {
     for (int k = 0; k < ch; k++)
@@ -392,7 +374,7 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
         w->half_a[x] = h->data[x * (size_t)(ch + 1) + (size_t)ch];
       }
       const size_t pix = (size_t)st.keep.v0 * (size_t)sw->width;
-      float *mc = w->inter + pix * (size_t)ch, *ma = w->alpha + pix;
+      float *mc = w->fr.inter + pix * (size_t)ch, *ma = w->alpha + pix;
       if (st.front)
         sw_partition_over(mc, ma, mc, ma, w->half_c, w->half_a, npix, ch);
       else
@@ -503,116 +485,79 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     if (m->nstrips != 1)
       return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u must list one strip", id);
   }
-  double t0 = sw_now_ms();
-  sw_camera cam;
-  double sp[3] = { w->scene.spacing[0], w->scene.spacing[1], w->scene.spacing[2] };
-  int err = sw_camera_setup(&cam, &m->view, w->dims, sp, diag);
+  sw_frame *fr = &w->fr;
+  const sw_factor *f = &fr->f;
+  int err = sw_frame_begin(fr, &w->fscene, &m->view, diag);
   if (err)
     return err;
-  sw_factor f;
-  sw_factor_view(&f, &cam, w->dims, sp, w->scene.supersample);
-  if (f.axis != m->axis)
+  if (f->axis != m->axis)
     return sw_diag_set(diag, SW_EPROTO, "worker: frame %u factored to axis %d, the coordinator said %d",
-                       id, f.axis, m->axis);
-  if ((err = sw__axis_init(w, f.axis, diag)) != 0)
+                       id, f->axis, m->axis);
+  if ((err = sw__axis_init(w, f->axis, diag)) != 0 ||
+      (err = sw_frame_prepare(fr, &w->fscene, &w->ax[f->axis].enc, diag)) != 0)
     return err;
-  int ch = w->cls.channels;
-  double step = w->scene.depth == 2 ? f.delta / w->scene.substeps : f.delta;
-  if (step != w->tab_step) {
-    sw_classifier_tables(&w->cls, step, w->tab_full, w->tab_half);
-    w->tab_step = step;
-  }
-  size_t inter_n = (size_t)f.width * (size_t)f.height * (size_t)ch;
-  if (inter_n > w->inter_cap) {
-    float *p = realloc(w->inter, inter_n * sizeof *p);
-    if (p == NULL)
-      return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a %dx%d image", f.width, f.height);
-    w->inter = p;
-    w->inter_cap = inter_n;
-  }
-  if (f.n[2] > w->place_cap) {
-    sw_slice_place *p = realloc(w->place, f.n[2] * sizeof *p);
-    if (p == NULL)
-      return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
-    w->place = p;
-    w->place_cap = f.n[2];
-  }
-  for (size_t k = 0; k < f.n[2]; k++)
-    sw_factor_slice(&f, k, &w->place[k]);
-  sw_composite_job job = {
-    .enc = &w->ax[f.axis].enc, .f = &f, .place = w->place,
-    .tab_full = w->tab_full, .tab_half = w->tab_half,
-    .channels = ch, .shade = w->scene.shade, .substeps = w->scene.substeps,
-    .tscale = w->cls.tscale, .stop_alpha = (float)w->scene.stop_alpha,
-    .eye = { (float)f.eye[0], (float)f.eye[1], (float)f.eye[2] },
-  };
+  const int ch = w->cls.channels;
+  sw_composite_job *job = &fr->job;
   /* Partial images (m1 layers, m2 rows) also carry their opacity. */
   const int partial = m->mode != SW_FRAME_SHEARED;
   if (m->mode == SW_FRAME_LAYERS || m->mode == SW_FRAME_SWAP) {
-    if (m->hi > w->ax[f.axis].enc.layers)
+    if (m->hi > w->ax[f->axis].enc.layers)
       return sw_diag_set(diag, SW_EPROTO, "worker: layers [%u, %u) beyond the %zu of axis %d",
-                         m->lo, m->hi, w->ax[f.axis].enc.layers, f.axis);
-    job.layer_lo = m->lo;
-    job.layer_hi = m->hi;
+                         m->lo, m->hi, w->ax[f->axis].enc.layers, f->axis);
+    job->layer_lo = m->lo;
+    job->layer_hi = m->hi;
   } else if (m->mode == SW_FRAME_ROWS) {
-    if (m->hi > f.n[1])
+    if (m->hi > f->n[1])
       return sw_diag_set(diag, SW_EPROTO, "worker: rows [%u, %u) beyond the %zu of axis %d",
-                         m->lo, m->hi, f.n[1], f.axis);
-    job.row_lo = m->lo;
-    job.row_hi = m->hi;
+                         m->lo, m->hi, f->n[1], f->axis);
+    job->row_lo = m->lo;
+    job->row_hi = m->hi;
   }
-  if (partial) {
-    size_t an = (size_t)f.width * (size_t)f.height;
-    if (an > w->alpha_cap) {
-      float *p = realloc(w->alpha, an * sizeof *p);
-      if (p == NULL)
-        return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
-      w->alpha = p;
-      w->alpha_cap = an;
-    }
-  }
+  if (partial && sw_grow((void **)&w->alpha, &w->alpha_cap, (size_t)f->width * (size_t)f->height,
+                         sizeof(float)))
+    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a %dx%d opacity image",
+                       f->width, f->height);
   for (uint32_t s = 0; s < m->nstrips; s++) {
     int v0 = (int)m->strips[s].v0, v1 = (int)m->strips[s].v1;
-    if (v1 > f.height)
+    if (v1 > f->height)
       return sw_diag_set(diag, SW_EPROTO, "worker: strip [%d, %d) beyond the %d scanlines of frame %u",
-                         v0, v1, f.height, id);
+                         v0, v1, f->height, id);
     double s0 = sw_now_ms();
     sw_composite_stats st;
-    if ((err = sw_pool_composite(w->pool, &job, v0, v1, w->inter, partial ? w->alpha : NULL,
+    if ((err = sw_pool_composite(w->pool, job, v0, v1, fr->inter, partial ? w->alpha : NULL,
                                  &st, diag)) != 0)
       return err;
     double ms = sw_now_ms() - s0;
     sw__sleep_ms((w->slow - 1.0) * ms);
     ms = sw_now_ms() - s0;
     if (m->mode == SW_FRAME_SWAP) {
-      if (v0 != 0 || v1 != f.height)
+      if (v0 != 0 || v1 != f->height)
         return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u covers [%d, %d), not [0, %d)",
-                           id, v0, v1, f.height);
+                           id, v0, v1, f->height);
       sw__swap *sw = &w->swap;
       *sw = (sw__swap){ .active = 1, .frame = id, .p = (int)m->nranks, .rank = rank,
-                        .rounds = sw_bswap_rounds((int)m->nranks), .width = f.width,
-                        .height = f.height, .render_ms = ms, .samples = st.samples };
+                        .rounds = sw_bswap_rounds((int)m->nranks), .width = f->width,
+                        .height = f->height, .render_ms = ms, .samples = st.samples };
       memcpy(sw->ranks, m->ranks, m->nranks * sizeof *m->ranks);
       if (sw->rounds < 0)
         return sw_diag_set(diag, SW_EPROTO, "worker: %u ranks is not a power of two",
                            (unsigned)m->nranks);
       return sw__swap_advance(w, out, diag);
     }
-    const float *data = w->inter + (size_t)v0 * (size_t)f.width * (size_t)ch;
+    const float *data = fr->inter + (size_t)v0 * (size_t)f->width * (size_t)ch;
     if (partial) {
-      if ((err = sw__pack_partial(w, f.width, v0, v1, diag)) != 0)
+      if ((err = sw__pack_partial(w, f->width, v0, v1, diag)) != 0)
         return err;
       data = w->pack;
     }
     sw_msg_strip sm = {
-      .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width,
+      .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f->width,
       .channels = partial ? ch + 1 : ch, .render_ms = ms, .samples = st.samples,
       .data = (float *)data,
     };
     if ((err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag)) != 0)
       return err;
   }
-  (void)t0;
   return 0;
 }
 

@@ -8,7 +8,7 @@
 #include <zlib.h>
 
 #include "sw_proto.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 
 static void
 put(const char *target, const char *name, const void *p, size_t n)

@@ -21,7 +21,7 @@
 
 #include "sw_image.h"
 #include "sw_raycast.h"
-#include "sw_shearwarp.h"
+#include "sw_renderer.h"
 #include "sw_test.h"
 #include "sw_tf.h"
 #include "sw_volpack.h"

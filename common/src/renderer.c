@@ -1,5 +1,8 @@
-/* shearwarp.c: the renderer context: lazy encodings, per-view tables, threads. */
-#include "sw_shearwarp.h"
+/* renderer.c: the serial (multithreaded) renderer: the classifier, the
+ * lazily built encodings, the frame's buffers (sw_frame.h) and the threads
+ * that composite and warp (see sw_renderer.h). */
+#include "sw_renderer.h"
+#include "sw_frame.h"
 #include "sw_pool.h"
 
 #include <math.h>
@@ -19,14 +22,8 @@ struct sw_renderer {
   uint16_t *codes;       /* the volume's codes while some axis is still to encode */
   int depth;
   sw_render_stats stats;
-  /* Per-view tables, rebuilt only when the slice step changes. */
-  float *tab_full, *tab_half;
-  double tab_delta;
-  /* Per-frame buffers, grown on demand and kept. */
-  float *inter;
-  size_t inter_cap;
-  sw_slice_place *place;
-  size_t place_cap;
+  sw_frame_scene scene;  /* what shapes its frames */
+  sw_frame fr;           /* the frame's buffers, kept from frame to frame */
   sw_pool *pool;
 };
 
@@ -90,8 +87,14 @@ sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
     return err;
   }
   r->stats.classify_ms = sw_now_ms() - t0;
-  r->tab_delta = -1.0;
   r->stats.axis = -1;
+  r->scene = (sw_frame_scene){
+    .dims = { vol->dims[0], vol->dims[1], vol->dims[2] },
+    .spacing = { vol->spacing[0], vol->spacing[1], vol->spacing[2] },
+    .cls = &r->cls, .depth = r->depth, .substeps = r->opts.substeps, .shade = r->opts.shade,
+    .supersample = r->opts.supersample, .stop_alpha = r->opts.stop_alpha,
+  };
+  sw_frame_init(&r->fr);
   *out = r;
   return 0;
 }
@@ -105,10 +108,7 @@ sw_renderer_free(sw_renderer *r)
     sw_encoding_free(r->enc[a]);
   sw_classifier_destroy(&r->cls);
   free(r->codes);
-  free(r->tab_full);
-  free(r->tab_half);
-  free(r->inter);
-  free(r->place);
+  sw_frame_destroy(&r->fr);
   sw_pool_free(r->pool);
   free(r);
 }
@@ -151,22 +151,19 @@ sw_renderer_threads(const sw_renderer *r)
   return r->threads;
 }
 
-/* The tables for a sample step of delta world units, rebuilt only when the
- * step changes. */
+/* *out with the view's size and the classifier's channels: reused when it
+ * has them, else created. */
 static int
-sw__build_tables(sw_renderer *r, double delta, sw_diag *diag)
+sw__output(sw_renderer *r, const sw_view *view, sw_image **out, sw_diag *diag)
 {
-  if (r->tab_full != NULL && r->tab_delta == delta)
-    return 0;
-  size_t bins = r->cls.bins, stride = 1 + (size_t)r->cls.channels;
-  if (r->tab_full == NULL) {
-    r->tab_full = malloc(bins * stride * sizeof(float));
-    r->tab_half = malloc(bins * stride * sizeof(float));
-    if (!r->tab_full || !r->tab_half)
-      return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for tables");
+  int ch = r->cls.channels;
+  if (*out != NULL && ((*out)->width != view->width || (*out)->height != view->height ||
+                       (*out)->channels != ch)) {
+    sw_image_free(*out);
+    *out = NULL;
   }
-  sw_classifier_tables(&r->cls, delta, r->tab_full, r->tab_half);
-  r->tab_delta = delta;
+  if (*out == NULL)
+    return sw_image_create(out, view->width, view->height, ch, diag);
   return 0;
 }
 
@@ -175,55 +172,29 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
                    sw_diag *diag)
 {
   double t0 = sw_now_ms();
-  sw_camera cam;
-  int err = sw_camera_setup(&cam, view, r->vol->dims, r->vol->spacing, diag);
+  sw_frame *fr = &r->fr;
+  int err = sw_frame_begin(fr, &r->scene, view, diag);
   if (err)
     return err;
-  sw_factor f;
-  sw_factor_view(&f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample);
-  if ((err = sw_renderer_prepare_axis(r, f.axis, diag)) != 0)
+  const int axis = fr->f.axis;
+  if ((err = sw_renderer_prepare_axis(r, axis, diag)) != 0 ||
+      (err = sw_frame_prepare(fr, &r->scene, r->enc[axis], diag)) != 0 ||
+      (err = sw__output(r, view, out, diag)) != 0)
     return err;
-  double step = r->depth == 2 ? f.delta / r->opts.substeps : f.delta;
-  if ((err = sw__build_tables(r, step, diag)) != 0)
-    return err;
-
-  int ch = r->cls.channels;
-  if (*out != NULL && ((*out)->width != view->width || (*out)->height != view->height ||
-                       (*out)->channels != ch)) {
-    sw_image_free(*out);
-    *out = NULL;
-  }
-  if (*out == NULL && (err = sw_image_create(out, view->width, view->height, ch, diag)) != 0)
-    return err;
-
-  size_t inter_n = (size_t)f.width * (size_t)f.height * (size_t)ch;
-  if (sw_grow((void **)&r->inter, &r->inter_cap, inter_n, sizeof(float)) ||
-      sw_grow((void **)&r->place, &r->place_cap, f.n[2], sizeof(sw_slice_place)))
-    return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for a %dx%d intermediate image",
-                       f.width, f.height);
-  for (size_t k = 0; k < f.n[2]; k++)
-    sw_factor_slice(&f, k, &r->place[k]);
   double t1 = sw_now_ms();
 
-  sw_composite_job job = {
-    .enc = r->enc[f.axis], .f = &f, .place = r->place,
-    .tab_full = r->tab_full, .tab_half = r->tab_half,
-    .channels = ch, .shade = r->opts.shade, .substeps = r->opts.substeps,
-    .tscale = r->cls.tscale,
-    .stop_alpha = (float)r->opts.stop_alpha,
-    .eye = { (float)f.eye[0], (float)f.eye[1], (float)f.eye[2] },
-  };
   sw_composite_stats total;
-  if ((err = sw_pool_composite(r->pool, &job, 0, f.height, r->inter, NULL, &total, diag)) != 0)
+  if ((err = sw_pool_composite(r->pool, &fr->job, 0, fr->f.height, fr->inter, NULL, &total,
+                               diag)) != 0)
     return err;
   double t2 = sw_now_ms();
 
-  sw_pool_warp(r->pool, &f, r->inter, ch, *out);
+  sw_pool_warp(r->pool, &fr->f, fr->inter, r->cls.channels, *out);
   double t3 = sw_now_ms();
 
-  r->stats.axis = f.axis;
-  r->stats.inter_width = f.width;
-  r->stats.inter_height = f.height;
+  r->stats.axis = axis;
+  r->stats.inter_width = fr->f.width;
+  r->stats.inter_height = fr->f.height;
   r->stats.factor_ms = t1 - t0;
   r->stats.composite_ms = t2 - t1;
   r->stats.warp_ms = t3 - t2;
@@ -268,30 +239,16 @@ int
 sw_renderer_factor(const sw_renderer *r, const sw_view *view, sw_factor *f,
                    sw_slice_place *place, sw_diag *diag)
 {
-  sw_camera cam;
-  int err = sw_camera_setup(&cam, view, r->vol->dims, r->vol->spacing, diag);
-  if (err)
-    return err;
-  sw_factor_view(f, &cam, r->vol->dims, r->vol->spacing, r->opts.supersample);
-  if (place != NULL)
-    for (size_t k = 0; k < f->n[2]; k++)
-      sw_factor_slice(f, k, &place[k]);
-  return 0;
+  return sw_frame_factor(f, place, &r->scene, view, diag);
 }
 
 int
 sw_renderer_warp(sw_renderer *r, const sw_view *view, const sw_factor *f,
                  const float *inter, sw_image **out, sw_diag *diag)
 {
-  int ch = r->cls.channels;
-  if (*out != NULL && ((*out)->width != view->width || (*out)->height != view->height ||
-                       (*out)->channels != ch)) {
-    sw_image_free(*out);
-    *out = NULL;
-  }
-  int err = 0;
-  if (*out == NULL && (err = sw_image_create(out, view->width, view->height, ch, diag)) != 0)
+  int err = sw__output(r, view, out, diag);
+  if (err)
     return err;
-  sw_pool_warp(r->pool, f, inter, ch, *out);
+  sw_pool_warp(r->pool, f, inter, r->cls.channels, *out);
   return 0;
 }

@@ -1,4 +1,4 @@
-/* sw_shearwarp.h: the serial (and multithreaded) shear-warp renderer.
+/* sw_renderer.h: the serial (and multithreaded) shear-warp renderer.
  *
  * A renderer binds a volume and a transfer function.  It classifies once
  * (sw_classify.h), builds the run-length encoding of a principal axis the
@@ -7,8 +7,8 @@
  * frame after frame.  The volume must outlive the renderer; the transfer
  * function is copied into the classifier's tables and may be freed.
  */
-#ifndef SW_SHEARWARP_H
-#define SW_SHEARWARP_H
+#ifndef SW_RENDERER_H
+#define SW_RENDERER_H
 
 #include <stddef.h>
 #include <stdint.h>
