@@ -1306,7 +1306,8 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
     err = sw_diag_set(diag, err ? err : SW_EIO, "cluster: cannot make a secret");
     goto fail;
   }
-  if ((err = sw_cengine_create(&cl->ce, r, cl->o.method, diag)) != 0 ||
+  sw_cengine_opts eo = { .row_cache = cl->o.row_cache };
+  if ((err = sw_cengine_create(&cl->ce, r, cl->o.method, &eo, diag)) != 0 ||
       (err = sw_cengine_scene(cl->ce, &cl->scene, diag)) != 0)
     goto fail;
   if ((err = uv_timer_init(loop, &cl->timer)) != 0) {

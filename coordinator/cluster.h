@@ -66,6 +66,8 @@ typedef struct sw_cluster_opts {
   double deadline_min_ms;       /* 0: SW_CLUSTER_DEADLINE_MIN_MS */
   double deadline_factor;       /* 0: SW_CLUSTER_DEADLINE_FACTOR */
   size_t write_cap;             /* 0: SW_CLUSTER_WRITE_CAP */
+  size_t row_cache;             /* bytes of rows a worker caches beyond the frame's
+                                   (sw_cengine_opts.row_cache); 0: SW_CENGINE_ROW_CACHE */
   double heartbeat_ms;          /* 0: SW_CLUSTER_HEARTBEAT_MS; < 0: none sent */
   double silence_ms;            /* 0: SW_CLUSTER_SILENCE_MS; < 0: no silence rule */
   double reissue_factor;        /* 0: SW_CLUSTER_REISSUE_FACTOR; < 0: no re-issue */

@@ -7,7 +7,7 @@
 #
 # The set: phantom:64 and real scans from ../shared/data (cthead, headsq,
 # brainsmall), shaded and unshaded, at views whose principal axis is x, y
-# or z, serial and on 2 local workers with each partition method. PFM
+# or z, serial and on 2 local workers (weighted, m3, m4), and an orbit. PFM
 # output, so that every float of the image is hashed.
 set -eu
 
@@ -41,9 +41,12 @@ scene cthead --volume "$data/cthead.nhdr" --tf ct-skin
 scene headsq --volume "$data/headsq.nhdr" --tf ct-bone
 scene brainsmall --volume "$data/brainsmall.nhdr" --tf mr
 
-# The cluster: every partition method on 2 workers, shaded and not, at
-# views crossing the three axes.
-for p in weighted m3 m4 m1 m2; do
+# The cluster: the sheared partition methods on 2 workers, shaded and not,
+# at views crossing the three axes; their images are the serial renderer's
+# bit for bit.  m1 and m2 are left out: their split follows the workers'
+# measured speeds and their partials agree to 1e-6 only, so their hashes
+# differ from run to run of the same binary.
+for p in weighted m3 m4; do
     for v in a0:0:0 a90:90:0 e70:45:70; do
         vn=${v%%:*}; rest=${v#*:}; az=${rest%%:*}; el=${rest#*:}
         for vol in phantom64:phantom:64:ramp cthead:$data/cthead.nhdr:ct-skin; do

@@ -80,8 +80,8 @@ to_coordinator(void *ctx, sw_msg *m)
 }
 
 static void
-cluster_init_stop(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
-                  const double *slow, double stop)
+cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
+                   const double *slow, double stop, size_t row_cache)
 {
   memset(c, 0, sizeof *c);
   sw_diag d = { "" };
@@ -92,7 +92,8 @@ cluster_init_stop(cluster *c, int nw, sw_partition_method method, int shade, int
                        .stop_alpha = stop };
   assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
-  assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &d), 0);
+  sw_cengine_opts eo = { .row_cache = row_cache };
+  assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &eo, &d), 0);
   sw_msgbuf scene;
   sw_msgbuf_init(&scene);
   assert_int_equal(sw_cengine_scene(c->ce, &scene, &d), 0);
@@ -114,6 +115,13 @@ cluster_init_stop(cluster *c, int nw, sw_partition_method method, int shade, int
     sw_msgbuf_free(&replies);
   }
   sw_msgbuf_free(&scene);
+}
+
+static void
+cluster_init_stop(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
+                  const double *slow, double stop)
+{
+  cluster_init_cache(c, nw, method, shade, substeps, slow, stop, 0);
 }
 
 static void
@@ -686,6 +694,82 @@ test_reissue_then_drop(void **state)
   cluster_free(&c);
 }
 
+/* Bytes worker k's rows take in a ROWS body (12-byte header each) for the
+ * strips it owns in the current frame of view v. */
+static size_t
+frame_need_bytes(cluster *c, int k, const sw_view *v)
+{
+  sw_diag d = { "" };
+  sw_factor f;
+  sw_slice_place place[64];
+  const sw_encoding *e = NULL;
+  assert_int_equal(sw_renderer_factor(c->coord, v, &f, place, &d), 0);
+  assert_int_equal(sw_renderer_encoding(c->coord, f.axis, &e, &d), 0);
+  uint8_t *need = malloc(e->nrows), *all = calloc(e->nrows, 1);
+  assert_true(need != NULL && all != NULL);
+  for (int i = 0; i < sw_cengine_strip_count(c->ce); i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
+    if (owner != c->id[k])
+      continue;
+    sw_partition_rows_for_strip(e, &f, place, 1, v0, v1, need);
+    for (size_t r = 0; r < e->nrows; r++)
+      all[r] |= need[r];
+  }
+  size_t bytes = 0;
+  for (size_t r = 0; r < e->nrows; r++)
+    if (all[r])
+      bytes += 12 + sw_encoding_row_bytes(&e->rows[r], e->depth);
+  free(need);
+  free(all);
+  return bytes;
+}
+
+/* DROP_ROWS: over an orbit that crosses all three principal axes, a worker
+ * holds what its strips need plus at most the cache (each cached row's
+ * 12-byte header at most 3/4 of its bytes, and the store's dead bytes at
+ * most a quarter of its live ones), while without a bound it keeps every
+ * row it was ever sent; the images are the serial renderer's either way. */
+static void
+test_rows_bounded(void **state)
+{
+  (void)state;
+  const size_t caches[] = { SIZE_MAX, 16 << 10, 1 };
+  size_t peak[3] = { 0, 0, 0 }, need_peak = 0;
+  for (int ci = 0; ci < 3; ci++) {
+    cluster c;
+    cluster_init_cache(&c, 2, SW_PARTITION_WEIGHTED, 1, 1, NULL, 0.0, caches[ci]);
+    int axes[3] = { 0, 0, 0 };
+    for (int fi = 0; fi < 36; fi++) {
+      sw_view v = { 10.0 * fi, fi % 12 < 4 ? 65.0 : 15.0, 64, 64, 1.0 };
+      sw_image *img = cluster_frame(&c, &v, (uint32_t)(fi + 1), -1);
+      expect_serial(&c, &v, img);
+      sw_image_free(img);
+      axes[sw_renderer_stats(c.serial)->axis]++;
+      for (int k = 0; k < c.nw; k++) {
+        size_t held = sw_wengine_bytes_held(c.w[k]), need = frame_need_bytes(&c, k, &v);
+        need_peak = need > need_peak ? need : need_peak;
+        if (caches[ci] != SIZE_MAX) {
+          double bound = 1.25 * ((double)need + 1.75 * (double)caches[ci]);
+          if ((double)held > bound)
+            fail_msg("cache %zu, frame %d, worker %d: %zu bytes held, bound %.0f", caches[ci],
+                     fi, k, held, bound);
+        }
+        peak[ci] = held > peak[ci] ? held : peak[ci];
+      }
+    }
+    assert_true(axes[0] > 0 && axes[1] > 0 && axes[2] > 0);
+    print_message("  row cache %s: a worker held at most %zu bytes (views per axis x y z: %d %d %d)\n",
+                  caches[ci] == SIZE_MAX ? "unbounded" : caches[ci] == 1 ? "none" : "16 KiB",
+                  peak[ci], axes[0], axes[1], axes[2]);
+    cluster_free(&c);
+  }
+  print_message("  a worker's strips needed at most %zu bytes in one frame\n", need_peak);
+  assert_true(peak[1] < peak[0] / 2 && peak[2] < peak[0] / 2);
+}
+
 int
 main(void)
 {
@@ -700,6 +784,7 @@ main(void)
     cmocka_unit_test(test_partial_reassigned),
     cmocka_unit_test(test_reissue_then_drop),
     cmocka_unit_test(test_reissue),
+    cmocka_unit_test(test_rows_bounded),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }

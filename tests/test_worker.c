@@ -399,7 +399,7 @@ scene_init(scene *s, fake *f, int nw)
   sw_render_opts o = { .shade = 1, .substeps = 1, .supersample = 1.5, .threads = 2 };
   assert_int_equal(sw_renderer_create(&s->serial, s->vol, s->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&s->coord, s->vol, s->tf, &o, &d), 0);
-  assert_int_equal(sw_cengine_create(&s->ce, s->coord, SW_PARTITION_WEIGHTED, &d), 0);
+  assert_int_equal(sw_cengine_create(&s->ce, s->coord, SW_PARTITION_WEIGHTED, NULL, &d), 0);
   for (int k = 0; k < nw; k++) {
     s->id[k] = sw_cengine_add_worker(s->ce, 0.0);
     assert_true(s->id[k] >= 0);
@@ -704,7 +704,7 @@ test_close_mid_message(void **state)
   assert_int_equal(sw_tf_parse(&s.tf, t, strlen(t), "t.tf", &d), 0);
   sw_render_opts o = { .threads = 1 };
   assert_int_equal(sw_renderer_create(&s.coord, s.vol, s.tf, &o, &d), 0);
-  assert_int_equal(sw_cengine_create(&s.ce, s.coord, SW_PARTITION_M3, &d), 0);
+  assert_int_equal(sw_cengine_create(&s.ce, s.coord, SW_PARTITION_M3, NULL, &d), 0);
   sw_msgbuf b;
   sw_msgbuf_init(&b);
   assert_int_equal(sw_cengine_scene(s.ce, &b, &d), 0);

@@ -5,12 +5,14 @@
  * partitions the intermediate image into strips over the workers that are
  * alive (sheared partitions: m3 equal, m4 the paper's equal footprint area,
  * weighted by measured cost against measured speed), tells each worker the
- * encoding rows it lacks (and remembers what it holds) and its strips, merges
+ * encoding rows it lacks and those it may drop (sw_rowplan.h: it keeps what
+ * its strips need plus a bounded cache) and its strips, merges
  * the strips that come back and warps the result.  When a worker is lost,
  * its strips that have not come back are planned again over the others; a
  * straggler's are planned again too (sw_cengine_reissue) while it keeps
  * its own; the first copy of each scanline to arrive wins, so a frame
- * always completes with the same image.  The libuv coordinator drives it; the tests drive it directly.
+ * always completes with the same image.  The libuv coordinator drives it;
+ * the tests drive it directly.
  */
 #ifndef SW_CENGINE_H
 #define SW_CENGINE_H
@@ -24,6 +26,19 @@
 typedef struct sw_cengine sw_cengine;
 
 #define SW_CENGINE_MAX_WORKERS 256
+/* The default row_cache: 128 MiB. */
+#define SW_CENGINE_ROW_CACHE ((size_t)128 << 20)
+
+/* Settings; zero means the default. */
+typedef struct sw_cengine_opts {
+  /* A worker keeps the encoding rows its strips of the current frame read,
+   * and at most this many bytes (sw_encoding_row_bytes) of rows no strip of
+   * the current frame needs, kept in case a later view needs them again.
+   * Past it, the rows needed longest ago are dropped (DROP_ROWS), down to
+   * 3/4 of it.  0: SW_CENGINE_ROW_CACHE; SIZE_MAX: never drop; 1: keep
+   * only what the current frame needs. */
+  size_t row_cache;
+} sw_cengine_opts;
 
 /* The renderer r (owned by the caller, outliving the engine) supplies the
  * classifier, the encodings, the factorization and the warp.  Methods m3,
@@ -33,7 +48,7 @@ typedef struct sw_cengine sw_cengine;
  * with "over" in depth order; both agree with the serial renderer to 1e-6
  * when early ray termination is off (stop_alpha 1). */
 int sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
-                      sw_diag *diag);
+                      const sw_cengine_opts *opts, sw_diag *diag);
 void sw_cengine_free(sw_cengine *ce);   /* accepts NULL */
 
 /* The SCENE message every worker gets first. */
@@ -87,6 +102,7 @@ int sw_cengine_swapping(const sw_cengine *ce);
 int sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id,
                      sw_diag *diag);
 /* Appends to out what worker id must get now for the current frame: the
+ * DROP_ROWS that keep its rows within the cache bound (opts.row_cache), the
  * ROWS it lacks, then a FRAME with its strips not yet sent (nothing when it
  * has none).  *bytes (if not NULL) is increased by what was appended. */
 int sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes,

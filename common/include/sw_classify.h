@@ -125,5 +125,8 @@ uint16_t *sw_classifier_code_volume(const sw_volume *vol, const sw_classifier *c
 int sw_classifier_direct(const sw_volume *vol, const sw_classifier *c);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
 size_t sw_encoding_bytes(const sw_encoding *e);
+/* Bytes of one row's runs, codes and gradients (a cluster worker's memory
+ * for it, and the coordinator's measure of what a worker holds). */
+size_t sw_encoding_row_bytes(const sw_enc_row *r, int depth);
 
 #endif

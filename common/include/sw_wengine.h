@@ -2,8 +2,8 @@
  *
  * The engine keeps what the coordinator sent: the scene (volume shape,
  * classifier, settings) and, per principal axis, the encoding rows it was
- * given, which stay until the coordinator drops them, so an orbit resends
- * only what a new view adds.  A FRAME renders the strips it names with this
+ * given (sw_rowstore.h), which stay until the coordinator drops them
+ * (DROP_ROWS), so an orbit resends only what a new view adds.  A FRAME renders the strips it names with this
  * process's threads and answers one STRIP per strip.  bin/worker feeds it
  * from a socket; the tests feed it directly.
  */
@@ -47,16 +47,14 @@ int sw_wengine_handle(sw_wengine *w, sw_msg *m, sw_msgbuf *out, sw_diag *diag);
 int sw_wengine_handle_peer(sw_wengine *w, uint32_t from, sw_msg *m, sw_msgbuf *out,
                            sw_diag *diag);
 int sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out);
-/* The id PEERS gave this worker: 1 and *id, or 0 before PEERS. */
-int sw_wengine_self(const sw_wengine *w, uint32_t *id);
 
 /* The zlib level (0..9) of the strips it answers, 1 by default.  0 (stored
  * blocks: still a zlib stream, checked by its Adler-32) suits a loopback
  * link, where compressing costs more time than the bytes it saves. */
 void sw_wengine_set_strip_level(sw_wengine *w, int level);
 
-/* Rows held for an axis (0 when it has none), and bytes of row data held. */
-size_t sw_wengine_rows_held(const sw_wengine *w, int axis);
+/* Bytes of encoding rows held, all axes (sw_rowstore.h): what the
+ * coordinator's DROP_ROWS bound (sw_cengine_opts.row_cache) keeps in check. */
 size_t sw_wengine_bytes_held(const sw_wengine *w);
 
 #endif

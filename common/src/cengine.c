@@ -1,5 +1,6 @@
 /* cengine.c: the coordinator's side of a cluster frame (see sw_cengine.h). */
 #include "sw_cengine.h"
+#include "sw_rowplan.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -20,6 +21,7 @@ typedef struct {
   int order;      /* compositing position, 0 nearest the eye */
   uint64_t seq;   /* when its FRAME was queued: a worker answers in that order */
   float *part;    /* (v1 - v0) * width * (channels + 1): colour, then A */
+  size_t part_cap;
   double work;    /* m1: the samples of its layers (sheared: see cost) */
 } sw__strip;
 
@@ -27,12 +29,15 @@ typedef struct {
   int alive;
   int can_swap;      /* its peer listener is known (m1's binary swap) */
   double speed;
-  uint8_t *has[3];   /* rows held, per axis (nrows of that axis's encoding) */
+  sw_rowplan rows;   /* the encoding rows it holds */
 } sw__cworker;
 
 struct sw_cengine {
   sw_renderer *r;
   sw_partition_method method;
+  sw_cengine_opts o;
+  const sw_encoding *encs[3];  /* the axes planned so far */
+  uint32_t frames;             /* frames begun, the stamp of the current one */
   sw__cworker w[SW_CENGINE_MAX_WORKERS];
   int nworkers;
   /* Current frame: */
@@ -46,7 +51,7 @@ struct sw_cengine {
   size_t cost_cap;
   float *inter;
   size_t inter_cap;
-  uint8_t *need, *missing;
+  uint8_t *need, *want, *missing;   /* one strip's rows, a worker's, those it lacks */
   uint32_t *index;
   size_t need_cap;
   sw__strip *strips;
@@ -67,7 +72,7 @@ struct sw_cengine {
 
 int
 sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
-                  sw_diag *diag)
+                  const sw_cengine_opts *opts, sw_diag *diag)
 {
   *out = NULL;
   if (method <= SW_PARTITION_UNKNOWN || method >= SW_PARTITION_LAST)
@@ -77,6 +82,10 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   ce->r = r;
   ce->method = method;
+  if (opts != NULL)
+    ce->o = *opts;
+  if (ce->o.row_cache == 0)
+    ce->o.row_cache = SW_CENGINE_ROW_CACHE;
   *out = ce;
   return 0;
 }
@@ -87,12 +96,12 @@ sw_cengine_free(sw_cengine *ce)
   if (ce == NULL)
     return;
   for (int i = 0; i < ce->nworkers; i++)
-    for (int a = 0; a < 3; a++)
-      free(ce->w[i].has[a]);
+    sw_rowplan_forget(&ce->w[i].rows);
   free(ce->place);
   free(ce->cost);
   free(ce->inter);
   free(ce->need);
+  free(ce->want);
   free(ce->missing);
   free(ce->index);
   free(ce->covered);
@@ -139,10 +148,7 @@ sw_cengine_add_worker(sw_cengine *ce, double speed)
     id = ce->nworkers++;
   }
   sw__cworker *w = &ce->w[id];
-  for (int a = 0; a < 3; a++) {
-    free(w->has[a]);
-    w->has[a] = NULL;
-  }
+  sw_rowplan_forget(&w->rows);
   w->alive = 1;
   w->can_swap = 0;
   w->speed = speed;
@@ -171,25 +177,23 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
     ce->w[id].speed = speed;
 }
 
-/* Splits scanlines [v0, v1) over the live workers (their ids in order) by
- * the engine's method, appending one strip per worker that gets scanlines. */
 /* Appends a strip (zeroed partial fields). */
 static sw__strip *
 sw__add_strip(sw_cengine *ce, int v0, int v1, int owner)
 {
   if (ce->nstrips == ce->strip_cap) {
-    int cap = ce->strip_cap ? 2 * ce->strip_cap : 64;
-    sw__strip *s = realloc(ce->strips, (size_t)cap * sizeof *s);
-    if (s == NULL)
+    size_t old = (size_t)ce->strip_cap, cap = old;
+    if (sw_grow((void **)&ce->strips, &cap, old ? 2 * old : 64, sizeof *ce->strips))
       return NULL;
-    memset(s + ce->strip_cap, 0, (size_t)(cap - ce->strip_cap) * sizeof *s);
-    ce->strips = s;
-    ce->strip_cap = cap;
+    memset(ce->strips + old, 0, (cap - old) * sizeof *ce->strips);
+    ce->strip_cap = (int)cap;
   }
   sw__strip *st = &ce->strips[ce->nstrips++];
   float *keep = st->part;   /* buffers are kept for reuse */
+  size_t keep_cap = st->part_cap;
   memset(st, 0, sizeof *st);
   st->part = keep;
+  st->part_cap = keep_cap;
   st->v0 = v0;
   st->v1 = v1;
   st->owner = owner;
@@ -197,6 +201,9 @@ sw__add_strip(sw_cengine *ce, int v0, int v1, int owner)
   return st;
 }
 
+/* Splits scanlines [v0, v1) over the live workers other than exclude (their
+ * ids in order) by the engine's method, appending one strip per worker that
+ * gets scanlines. */
 static int
 sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
 {
@@ -361,6 +368,8 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
     return err;
   if ((err = sw_renderer_encoding(ce->r, ce->f.axis, &ce->enc, diag)) != 0)
     return err;
+  ce->encs[ce->f.axis] = ce->enc;
+  ce->frames++;
   int ch = sw_renderer_classifier(ce->r)->channels;
   size_t inter_n = (size_t)ce->f.width * (size_t)ce->f.height * (size_t)ch;
   if (sw_grow((void **)&ce->inter, &ce->inter_cap, inter_n, sizeof(float)) ||
@@ -373,6 +382,8 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   if (nr > ce->need_cap) {
     size_t cap = 0;
     int bad = sw_grow((void **)&ce->need, &cap, nr, 1);
+    cap = 0;
+    bad |= sw_grow((void **)&ce->want, &cap, nr, 1);
     cap = 0;
     bad |= sw_grow((void **)&ce->missing, &cap, nr, 1);
     cap = 0;
@@ -399,24 +410,14 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   return sw__partial(ce) ? sw__plan_partial(ce, 1, diag) : sw__plan(ce, 0, ce->f.height, -1, diag);
 }
 
-int
-sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_diag *diag)
+/* want: every row that worker id's strips not yet sent read. */
+static void
+sw__rows_wanted(sw_cengine *ce, int id)
 {
-  if (!ce->active || id < 0 || id >= ce->nworkers || !ce->w[id].alive)
-    return 0;
-  size_t n0 = out->n;
-  sw__cworker *w = &ce->w[id];
-  int axis = ce->f.axis;
-  size_t nr = ce->enc->nrows;
-  if (w->has[axis] == NULL && (w->has[axis] = calloc(nr, 1)) == NULL)
-    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-  sw_strip_range ranges[64];
-  uint32_t nranges = 0;
-  int err = 0;
-  memset(ce->missing, 0, nr);
-  const size_t nj = ce->enc->n[1];
+  const size_t nr = ce->enc->nrows, nj = ce->enc->n[1];
+  memset(ce->want, 0, nr);
   for (int i = 0; i < ce->nstrips; i++) {
-    sw__strip *s = &ce->strips[i];
+    const sw__strip *s = &ce->strips[i];
     if (s->owner != id || s->sent || s->done)
       continue;
     if (s->mode == SW_FRAME_SHEARED) {
@@ -431,20 +432,27 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
       }
     }
     for (size_t k = 0; k < nr; k++)
-      ce->missing[k] |= ce->need[k] && !w->has[axis][k];
+      ce->want[k] |= ce->need[k];
   }
-  size_t count = 0;
-  for (size_t k = 0; k < nr; k++)
-    if (ce->missing[k])
-      ce->index[count++] = (uint32_t)k;
-  if (count > 0) {
-    err = sw_proto_encode_rows(out, ce->frame_id, ce->enc, ce->index, count,
-                               sw_renderer_opts(ce->r)->shade, 1, diag);
-    if (err)
-      return err;
-    for (size_t k = 0; k < count; k++)
-      w->has[axis][ce->index[k]] = 1;
-  }
+}
+
+int
+sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_diag *diag)
+{
+  if (!ce->active || id < 0 || id >= ce->nworkers || !ce->w[id].alive)
+    return 0;
+  size_t n0 = out->n;
+  sw__rows_wanted(ce, id);
+  sw_rowplan_frame rf = {
+    .encs = { ce->encs[0], ce->encs[1], ce->encs[2] }, .axis = ce->f.axis, .want = ce->want,
+    .stamp = ce->frames, .id = ce->frame_id, .cache = ce->o.row_cache,
+    .shade = sw_renderer_opts(ce->r)->shade, .missing = ce->missing, .index = ce->index,
+  };
+  int err = sw_rowplan_messages(&ce->w[id].rows, &rf, out, diag);
+  if (err)
+    return err;
+  sw_strip_range ranges[64];
+  uint32_t nranges = 0;
   for (int i = 0; i < ce->nstrips; i++) {
     sw__strip *s = &ce->strips[i];
     if (s->owner != id || s->sent || s->done)
@@ -613,10 +621,7 @@ sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
   if (id < 0 || id >= ce->nworkers || !ce->w[id].alive)
     return 0;
   ce->w[id].alive = 0;
-  for (int a = 0; a < 3; a++) {
-    free(ce->w[id].has[a]);
-    ce->w[id].has[a] = NULL;
-  }
+  sw_rowplan_forget(&ce->w[id].rows);
   if (!ce->active)
     return 0;
   if (ce->swapping)
@@ -737,11 +742,9 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
     ce->remaining--;
   } else if (hit->mode != SW_FRAME_SHEARED) {
     size_t n = (size_t)(hit->v1 - hit->v0) * (size_t)ce->f.width * (size_t)want;
-    float *p = realloc(hit->part, n * sizeof *p);
-    if (p == NULL)
+    if (sw_grow((void **)&hit->part, &hit->part_cap, n, sizeof *hit->part))
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for a partial image");
-    hit->part = p;
-    memcpy(p, m->data, n * sizeof *p);
+    memcpy(hit->part, m->data, n * sizeof *hit->part);
     hit->merged = hit->v1 - hit->v0;
     hit->done = 1;
     ce->remaining--;

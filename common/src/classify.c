@@ -662,6 +662,14 @@ sw_encoding_free(sw_encoding *e)
 }
 
 size_t
+sw_encoding_row_bytes(const sw_enc_row *r, int depth)
+{
+  size_t cw = 2 * (size_t)depth;
+  return r->nruns * sizeof(sw_run) + r->ncols * cw * sizeof(uint16_t) +
+         (r->grad ? r->ncols * 3 * cw * sizeof(float) : 0);
+}
+
+size_t
 sw_encoding_bytes(const sw_encoding *e)
 {
   if (e == NULL)

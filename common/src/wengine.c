@@ -10,15 +10,7 @@
 #include "sw_partition.h"
 #include "sw_pool.h"
 #include "sw_renderer.h"
-
-/* The rows of one axis: a partial encoding whose rows point into the bodies
- * of the ROWS messages that brought them. */
-typedef struct {
-  sw_encoding enc;      /* shape and rows; storage pointers stay NULL */
-  void **bodies;
-  size_t nbodies, cap;
-  size_t held, bytes;
-} sw__axis_rows;
+#include "sw_rowstore.h"
 
 /* m1's binary swap (sw_partition.h, sw_bswap_step_at): the frame's partial
  * image stays here (w->fr.inter, w->alpha) while the rounds go on.  Round r
@@ -59,7 +51,7 @@ struct sw_wengine {
   sw_msg_scene scene;    /* owned copy */
   sw_classifier cls;
   sw_frame_scene fscene; /* what of the scene shapes its frames */
-  sw__axis_rows ax[3];
+  sw_rowstore ax[3];     /* the rows it was sent, per axis */
   sw_frame fr;           /* factorization, tables, intermediate image, job */
   float *alpha, *pack;   /* partial images' opacity; STRIP payloads */
   size_t alpha_cap, pack_cap;
@@ -76,16 +68,6 @@ struct sw_wengine {
   sw__peer_msg queue[SW__PEER_QUEUE];
   int qhead, qn;
 };
-
-static void
-sw__axis_clear(sw__axis_rows *a)
-{
-  for (size_t i = 0; i < a->nbodies; i++)
-    free(a->bodies[i]);
-  free(a->bodies);
-  free(a->enc.rows);
-  memset(a, 0, sizeof *a);
-}
 
 int
 sw_wengine_create(sw_wengine **out, int threads, double slow, sw_diag *diag)
@@ -113,7 +95,7 @@ static void
 sw__scene_reset(sw_wengine *w)
 {
   for (int a = 0; a < 3; a++)
-    sw__axis_clear(&w->ax[a]);
+    sw_rowstore_clear(&w->ax[a]);
   if (w->have_scene) {
     sw_classifier_destroy(&w->cls);
     free(w->scene.alpha);
@@ -151,12 +133,6 @@ sw_wengine_set_strip_level(sw_wengine *w, int level)
 }
 
 size_t
-sw_wengine_rows_held(const sw_wengine *w, int axis)
-{
-  return axis >= 0 && axis < 3 ? w->ax[axis].held : 0;
-}
-
-size_t
 sw_wengine_bytes_held(const sw_wengine *w)
 {
   return w->ax[0].bytes + w->ax[1].bytes + w->ax[2].bytes;
@@ -188,15 +164,9 @@ sw__on_scene(sw_wengine *w, sw_msg_scene *m, sw_diag *diag)
 static int
 sw__axis_init(sw_wengine *w, int axis, sw_diag *diag)
 {
-  sw__axis_rows *a = &w->ax[axis];
-  if (a->enc.rows != NULL)
+  if (w->ax[axis].enc.rows != NULL)
     return 0;
-  sw_encoding *e = &a->enc;
-  sw_encoding_shape(e, w->fscene.dims, axis, w->scene.depth);
-  e->rows = calloc(e->nrows, sizeof *e->rows);
-  if (e->rows == NULL)
-    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for %zu rows", e->nrows);
-  return 0;
+  return sw_rowstore_init(&w->ax[axis], w->fscene.dims, axis, w->scene.depth, diag);
 }
 
 static int
@@ -209,47 +179,12 @@ sw__on_rows(sw_wengine *w, sw_msg_rows *m, sw_diag *diag)
     return err;
   if ((err = sw__axis_init(w, m->axis, diag)) != 0)
     return err;
-  sw__axis_rows *a = &w->ax[m->axis];
+  sw_rowstore *a = &w->ax[m->axis];
   for (int d = 0; d < 3; d++)
     if (m->n[d] != a->enc.n[d])
       return sw_diag_set(diag, SW_EPROTO, "worker: ROWS for a %ux%ux%u grid, the scene has %zux%zux%zu",
                          m->n[0], m->n[1], m->n[2], a->enc.n[0], a->enc.n[1], a->enc.n[2]);
-  if (a->nbodies == a->cap) {
-    size_t cap = a->cap ? 2 * a->cap : 16;
-    void **b = realloc(a->bodies, cap * sizeof *b);
-    if (b == NULL)
-      return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory");
-    a->bodies = b;
-    a->cap = cap;
-  }
-  for (uint32_t i = 0; i < m->count; i++) {
-    sw_enc_row *dst = &a->enc.rows[m->index[i]];
-    a->held += dst->nruns == 0 && m->rows[i].nruns != 0;
-    *dst = m->rows[i];
-  }
-  a->bytes += m->body_len;
-  a->bodies[a->nbodies++] = m->body;
-  m->body = NULL;
-  return 0;
-}
-
-static int
-sw__on_drop(sw_wengine *w, const sw_msg_drop_rows *m)
-{
-  sw__axis_rows *a = &w->ax[m->axis];
-  if (a->enc.rows == NULL)
-    return 0;
-  for (uint32_t i = 0; i < m->count; i++) {
-    if (m->index[i] < a->enc.nrows && a->enc.rows[m->index[i]].nruns) {
-      memset(&a->enc.rows[m->index[i]], 0, sizeof a->enc.rows[0]);
-      a->held--;
-    }
-  }
-  /* Bodies are freed with the scene or the axis: a dropped row's bytes stay
-   * until then (the coordinator drops whole axes on a change of axis). */
-  if (a->held == 0)
-    sw__axis_clear(a);
-  return 0;
+  return sw_rowstore_add(a, m, diag);
 }
 
 /* The --slow stretch.  A sleep overshoots by some 50-100 us, which on a
@@ -449,15 +384,6 @@ sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out)
   return 1;
 }
 
-int
-sw_wengine_self(const sw_wengine *w, uint32_t *id)
-{
-  if (!w->have_self)
-    return 0;
-  *id = w->self;
-  return 1;
-}
-
 static int
 sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
              sw_diag *diag)
@@ -608,7 +534,8 @@ sw_wengine_handle(sw_wengine *w, sw_msg *m, sw_msgbuf *out, sw_diag *diag)
   case SW_MSG_ROWS:
     return sw__on_rows(w, &m->u.rows, diag);
   case SW_MSG_DROP_ROWS:
-    return sw__on_drop(w, &m->u.drop_rows);
+    sw_rowstore_drop(&w->ax[m->u.drop_rows.axis], m->u.drop_rows.index, m->u.drop_rows.count);
+    return 0;
   case SW_MSG_FRAME:
     return sw__on_frame(w, m->h.id, &m->u.frame, out, diag);
   case SW_MSG_CALIBRATE:

@@ -1,0 +1,51 @@
+/* sw_rowplan.h: the coordinator's record of the encoding rows one worker
+ * holds, and the messages that keep it: ROWS for the rows a frame needs
+ * that the worker lacks, DROP_ROWS for the rows needed longest ago once
+ * what it holds beyond the current frame's rows passes a bound.
+ *
+ * Each row held carries the stamp of the last frame that needed it.  Past
+ * the bound, rows go in stamp order, oldest first (in axis and index order
+ * within a stamp), down to 3/4 of the bound, so that drops come in batches
+ * rather than every frame.  A row the current frame needs is never dropped.
+ * Sizes are sw_encoding_row_bytes.  sw_cengine.h plans with it.
+ */
+#ifndef SW_ROWPLAN_H
+#define SW_ROWPLAN_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_classify.h"
+#include "sw_error.h"
+#include "sw_proto.h"
+
+typedef struct sw_rowplan {
+  uint8_t *has[3];      /* rows held, per axis (nrows of that axis) */
+  uint32_t *used[3];    /* per row held: the stamp of the last frame that needed it */
+  size_t held;          /* bytes of the rows held, all axes */
+  size_t needed;        /* of those, the current frame's */
+  uint32_t needed_frame;
+} sw_rowplan;
+
+/* One call's frame: what it reads and the scratch it may use. */
+typedef struct sw_rowplan_frame {
+  const sw_encoding *encs[3]; /* the coordinator's, each axis the worker holds rows of */
+  int axis;                   /* the frame's: want and missing are encs[axis]->nrows long */
+  const uint8_t *want;        /* rows the worker's strips read */
+  uint32_t stamp;             /* frames begun so far: >= 1, increasing */
+  uint32_t id;                /* the frame id the messages carry */
+  size_t cache;               /* bytes held beyond the frame's rows; SIZE_MAX: no bound */
+  int shade;                  /* rows carry gradients */
+  uint8_t *missing;           /* scratch: encs[axis]->nrows */
+  uint32_t *index;            /* scratch: the most rows of any axis in encs */
+} sw_rowplan_frame;
+
+/* Forgets every row (a worker lost, or a new one in its slot); accepts a
+ * zeroed plan. */
+void sw_rowplan_forget(sw_rowplan *p);
+/* Appends to out the DROP_ROWS (one per axis) and ROWS that give the worker
+ * fr->want within the bound, and records them as sent. */
+int sw_rowplan_messages(sw_rowplan *p, const sw_rowplan_frame *fr, sw_msgbuf *out,
+                        sw_diag *diag);
+
+#endif
