@@ -30,6 +30,7 @@
 #include "hosts.h"
 #include "launch.h"
 #include "sw_auth.h"
+#include "sw_now.h"
 
 #define SW__READ_CHUNK (64 * 1024)
 #define SW__TICK_MS 10

@@ -29,6 +29,7 @@
 #include "commands.h"
 #include "refcache.h"
 #include "sw_image.h"
+#include "sw_now.h"
 #include "sw_raycast.h"
 #include "sw_partition.h"
 #include "sw_renderer.h"

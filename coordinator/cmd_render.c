@@ -20,6 +20,7 @@
 #include "sw_renderer.h"
 #include "sw_tf.h"
 #include "sw_volume.h"
+#include "sw_now.h"
 
 static const char sw__render_help[] =
   "usage: coordinator render --volume FILE|phantom:N --tf FILE|PRESET --out FILE.png|FILE.pfm\n"

@@ -19,6 +19,7 @@
 #include <unistd.h>
 
 #include "sw_renderer.h"
+#include "sw_now.h"
 
 #define SW__FNV_OFFSET 0xcbf29ce484222325ull
 #define SW__FNV_PRIME 0x100000001b3ull

@@ -106,6 +106,7 @@
 
 #include "sw_renderer.h"
 #include "sw_volpack.h"
+#include "sw_now.h"
 
 #define SW__VP_LEVELS_MAX 65535u   /* largest 16-bit scalar level */
 

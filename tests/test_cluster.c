@@ -39,6 +39,7 @@
 #include "../coordinator/cluster.c"
 
 #include "sw_test.h"
+#include "sw_now.h"
 
 typedef struct {
   sw_volume *vol;

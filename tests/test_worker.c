@@ -40,6 +40,7 @@
 
 #include "../coordinator/hosts.c"
 #include "../coordinator/launch.c"
+#include "sw_now.h"
 
 static const char *const secret = "0123456789abcdef-test-secret";
 

@@ -40,6 +40,7 @@
 #include "sw_proto.h"
 #include "sw_renderer.h"
 #include "sw_wengine.h"
+#include "sw_now.h"
 
 #include "peers.h"
 

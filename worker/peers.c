@@ -14,7 +14,7 @@
 #include <unistd.h>
 
 #include "sw_auth.h"
-#include "sw_renderer.h"
+#include "sw_now.h"
 
 #define SW__PEERS_MAX_CONNS (2 * SW_PROTO_MAX_PEERS)
 #define SW__PEERS_READ_CHUNK (256 * 1024)

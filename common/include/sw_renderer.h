@@ -81,7 +81,4 @@ int sw_renderer_warp(sw_renderer *r, const sw_view *view, const sw_factor *f,
                      const float *inter, sw_image **out, sw_diag *diag);
 int sw_renderer_threads(const sw_renderer *r);
 
-/* Milliseconds on a monotonic clock, for timing. */
-double sw_now_ms(void);
-
 #endif

@@ -4,6 +4,7 @@
 #include "sw_renderer.h"
 #include "sw_frame.h"
 #include "sw_pool.h"
+#include "sw_now.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -26,14 +27,6 @@ struct sw_renderer {
   sw_frame fr;           /* the frame's buffers, kept from frame to frame */
   sw_pool *pool;
 };
-
-double
-sw_now_ms(void)
-{
-  struct timespec ts;
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
-}
 
 int
 sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,

@@ -12,6 +12,7 @@
 #include "sw_pool.h"
 #include "sw_renderer.h"
 #include "sw_rowstore.h"
+#include "sw_now.h"
 
 /* m1's binary swap (sw_partition.h, sw_bswap_step_at): the frame's partial
  * image stays here (w->fr.inter, w->alpha) while the rounds go on.  Round r

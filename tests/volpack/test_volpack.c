@@ -26,6 +26,7 @@
 #include "sw_tf.h"
 #include "sw_volpack.h"
 #include "sw_volume.h"
+#include "sw_now.h"
 
 static const double sw__views[][2] = {
   {0, 0}, {30, 20}, {120, -40}, {250, 70}, {90, 0}, {0, 90}, {200, 10},

@@ -1,0 +1,12 @@
+/* now.c: the monotonic clock (sw_now.h). */
+#include "sw_now.h"
+
+#include <time.h>
+
+double
+sw_now_ms(void)
+{
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
