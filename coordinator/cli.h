@@ -9,9 +9,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "sw_exit.h"
 #include "sw_volume.h"
-
-enum { SW_EXIT_OK = 0, SW_EXIT_FAIL = 1, SW_EXIT_USAGE = 2 };
 
 int sw_cli_double(const char *cmd, const char *opt, const char *s, double *out);
 /* A zoom in [SW_VIEW_ZOOM_MIN, SW_VIEW_ZOOM_MAX] (sw_camera.h). */

@@ -7,7 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "cli.h"
+#include "sw_exit.h"
 #include "commands.h"
 
 static void

@@ -37,13 +37,12 @@
 
 #include "sw_auth.h"
 #include "sw_error.h"
+#include "sw_exit.h"
 #include "sw_proto.h"
 #include "sw_shearwarp.h"
 #include "sw_wengine.h"
 
 #include "peers.h"
-
-enum { SW_EXIT_OK = 0, SW_EXIT_FAIL = 1, SW_EXIT_USAGE = 2 };
 
 #define SW_WORKER_CONNECT_MS 10000      /* connect() to the coordinator */
 #define SW_WORKER_HANDSHAKE_MS 15000    /* from connected to AUTH_OK */
