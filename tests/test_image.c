@@ -343,7 +343,7 @@ test_write_ext(void **state)
   unsigned char *buf;
 
   const char *png = sw_test_tmp_path(".PNG");
-  assert_int_equal(sw_image_write(img, png, &d), 0);
+  assert_int_equal(sw_image_write(img, png, 8, &d), 0);
   buf = read_file(png, &len);
   assert_true(len > 8 && buf[1] == 'P' && buf[2] == 'N' && buf[3] == 'G');
   free(buf);
@@ -354,15 +354,15 @@ test_write_ext(void **state)
   assert_int_equal(remove(png), 0);
 
   const char *pfm = sw_test_tmp_path(".pfm");
-  assert_int_equal(sw_image_write(img, pfm, &d), 0);
+  assert_int_equal(sw_image_write(img, pfm, 8, &d), 0);
   buf = read_file(pfm, &len);
   assert_true(len > 2 && buf[0] == 'P' && buf[1] == 'f');
   free(buf);
   assert_int_equal(remove(pfm), 0);
 
-  assert_int_equal(sw_image_write(img, "/tmp/x.jpg", &d), SW_EINVAL);
+  assert_int_equal(sw_image_write(img, "/tmp/x.jpg", 8, &d), SW_EINVAL);
   assert_non_null(strstr(d.msg, "/tmp/x.jpg"));
-  assert_int_equal(sw_image_write(img, ".png", &d), SW_EINVAL);
+  assert_int_equal(sw_image_write(img, ".png", 8, &d), SW_EINVAL);
   sw_image_free(img);
 }
 

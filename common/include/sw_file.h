@@ -21,4 +21,10 @@
  * SW_EIO when it cannot be opened or is not a regular file. */
 int sw_file_open_read(FILE **out, const char *path, const char *what, sw_diag *diag);
 
+/* 1 when path ends in ext (which includes the dot, ".png") after at least
+ * one other character, ignoring ASCII case; else 0.  Every choice made by a
+ * file's name (the volume readers, the image writers, the commands' output
+ * paths) is made with this one test. */
+int sw_file_has_ext(const char *path, const char *ext);
+
 #endif

@@ -27,8 +27,10 @@ int sw_image_write_png(const sw_image *img, const char *path, int bits,
                        sw_diag *diag);
 int sw_image_write_pfm(const sw_image *img, const char *path, sw_diag *diag);
 int sw_image_read_pfm(sw_image **out, const char *path, sw_diag *diag);
-/* Picks the writer from the extension (.png or .pfm). */
-int sw_image_write(const sw_image *img, const char *path, sw_diag *diag);
+/* Picks the writer from the extension (.png or .pfm, any case).  bits is
+ * the PNG depth, 8 or 16; a colour image is written with 8 whatever it says
+ * (16 bits are for gray only), and a PFM ignores it. */
+int sw_image_write(const sw_image *img, const char *path, int bits, sw_diag *diag);
 
 typedef struct sw_image_error {
   double rmse;      /* over all pixels, luminance for colour */

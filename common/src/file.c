@@ -1,9 +1,11 @@
-/* file.c: opening input files (regular files only; see sw_file.h). */
+/* file.c: opening input files (regular files only; see sw_file.h), and the
+ * test of a file name's extension. */
 #include "sw_file.h"
 
 #include <errno.h>
 #include <fcntl.h>
 #include <string.h>
+#include <strings.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -58,4 +60,11 @@ sw_file_open_read(FILE **out, const char *path, const char *what, sw_diag *diag)
   }
   *out = f;
   return 0;
+}
+
+int
+sw_file_has_ext(const char *path, const char *ext)
+{
+  size_t n = strlen(path), e = strlen(ext);
+  return n > e && strcasecmp(path + n - e, ext) == 0;
 }

@@ -3,11 +3,11 @@
  * The file formats live in png.c and pfm.c.
  */
 #include "sw_image.h"
+#include "sw_file.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
 
 /* Largest accepted width or height, for created and read images alike. */
 #define SW_IMAGE_MAX_SIDE 32768
@@ -61,21 +61,14 @@ sw_image_free(sw_image *img)
   free(img);
 }
 
-static int
-sw__has_ext(const char *path, const char *ext)
-{
-  size_t n = strlen(path), e = strlen(ext);
-  return n > e && strcasecmp(path + n - e, ext) == 0;
-}
-
 int
-sw_image_write(const sw_image *img, const char *path, sw_diag *diag)
+sw_image_write(const sw_image *img, const char *path, int bits, sw_diag *diag)
 {
   if (img == NULL || path == NULL)
     return sw_diag_set(diag, SW_EINVAL, "sw_image_write: NULL argument");
-  if (sw__has_ext(path, ".png"))
-    return sw_image_write_png(img, path, 8, diag);
-  if (sw__has_ext(path, ".pfm"))
+  if (sw_file_has_ext(path, ".png"))
+    return sw_image_write_png(img, path, img->channels == 1 ? bits : 8, diag);
+  if (sw_file_has_ext(path, ".pfm"))
     return sw_image_write_pfm(img, path, diag);
   return sw_diag_set(diag, SW_EINVAL,
                      "%s: unknown image type (the name must end in .png or .pfm)",

@@ -201,14 +201,6 @@ sw_spacing_check(const double spacing[3], sw_diag *diag)
 
 /* ---- Dispatch ---------------------------------------------------------- */
 
-/* 1 when path ends in ext (which includes the dot), ignoring case. */
-static int
-sw__has_ext(const char *path, const char *ext)
-{
-  size_t lp = strlen(path), le = strlen(ext);
-  return lp > le && sw__streq_nocase(path + lp - le, ext);
-}
-
 static int
 sw__load_phantom(sw_volume **out, const char *spec, const sw_volume_opts *opts,
                  sw_diag *d)
@@ -247,9 +239,9 @@ sw_volume_load(sw_volume **out, const char *spec, const sw_volume_opts *opts,
    * read the file. */
   if (opts != NULL && opts->raw_dims[0] != 0)
     return sw_volume_read_raw(out, spec, opts, diag);
-  if (sw__has_ext(spec, ".nrrd") || sw__has_ext(spec, ".nhdr"))
+  if (sw_file_has_ext(spec, ".nrrd") || sw_file_has_ext(spec, ".nhdr"))
     return sw_volume_read_nrrd(out, spec, opts, diag);
-  if (sw__has_ext(spec, ".mhd") || sw__has_ext(spec, ".mha"))
+  if (sw_file_has_ext(spec, ".mhd") || sw_file_has_ext(spec, ".mha"))
     return sw_volume_read_metaimage(out, spec, opts, diag);
   return sw_diag_set(diag, SW_EUNSUPPORTED,
                      "%s: unknown volume file extension (expected .nrrd, "
