@@ -5,16 +5,17 @@
  * --workers N or --hosts FILE the frames are rendered by a cluster
  * (cluster.h); the images are the same, bit for bit.
  */
-#include <getopt.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <unistd.h>
 
+#include "args.h"
 #include "cli.h"
 #include "cluster.h"
 #include "commands.h"
+#include "sw_file.h"
 #include "sw_image.h"
 #include "sw_raycast.h"
 #include "sw_shearwarp.h"
@@ -74,205 +75,84 @@ static const char sw__render_help[] =
   "Exit status: 0 success, 1 failure, 2 usage error.\n";
 
 enum {
-  OPT_VOLUME = 256, OPT_TF, OPT_AZ, OPT_EL, OPT_SIZE, OPT_ZOOM, OPT_SHADE,
-  OPT_RENDERER, OPT_OUT, OPT_ORBIT, OPT_DIMS, OPT_TYPE, OPT_SPACING, OPT_ENDIAN,
-  OPT_MAXVOX, OPT_THREADS, OPT_STOP, OPT_BINS, OPT_REFSTEP, OPT_BITS, OPT_COMPARE,
-  OPT_JSON, OPT_QUIET, OPT_SUPER, OPT_SUBSTEPS, OPT_WORKERS, OPT_HOSTS, OPT_PARTITION,
-  OPT_LISTEN, OPT_WORKER_PATH, OPT_REMOTE_WORKER, OPT_SLOW_WORKER, OPT_RESPAWN, OPT_HEARTBEAT, OPT_HELP
+  OPT_AZ = SW_ARGS_OWN, OPT_EL, OPT_RENDERER, OPT_OUT, OPT_ORBIT, OPT_BITS, OPT_COMPARE
 };
 
+/* render's own options; the rest are args.h's. */
 static const struct option sw__render_opts[] = {
-  { "volume", required_argument, NULL, OPT_VOLUME },
-  { "tf", required_argument, NULL, OPT_TF },
   { "azimuth", required_argument, NULL, OPT_AZ },
   { "elevation", required_argument, NULL, OPT_EL },
-  { "size", required_argument, NULL, OPT_SIZE },
-  { "zoom", required_argument, NULL, OPT_ZOOM },
-  { "shade", no_argument, NULL, OPT_SHADE },
   { "renderer", required_argument, NULL, OPT_RENDERER },
   { "out", required_argument, NULL, OPT_OUT },
   { "orbit", required_argument, NULL, OPT_ORBIT },
-  { "dims", required_argument, NULL, OPT_DIMS },
-  { "type", required_argument, NULL, OPT_TYPE },
-  { "spacing", required_argument, NULL, OPT_SPACING },
-  { "endian", required_argument, NULL, OPT_ENDIAN },
-  { "max-voxels", required_argument, NULL, OPT_MAXVOX },
-  { "threads", required_argument, NULL, OPT_THREADS },
-  { "stop-alpha", required_argument, NULL, OPT_STOP },
-  { "tf-bins", required_argument, NULL, OPT_BINS },
-  { "ref-step", required_argument, NULL, OPT_REFSTEP },
   { "bits", required_argument, NULL, OPT_BITS },
   { "compare", no_argument, NULL, OPT_COMPARE },
-  { "json", no_argument, NULL, OPT_JSON },
-  { "quiet", no_argument, NULL, OPT_QUIET },
-  { "supersample", required_argument, NULL, OPT_SUPER },
-  { "substeps", required_argument, NULL, OPT_SUBSTEPS },
-  { "workers", required_argument, NULL, OPT_WORKERS },
-  { "hosts", required_argument, NULL, OPT_HOSTS },
-  { "partition", required_argument, NULL, OPT_PARTITION },
-  { "listen", required_argument, NULL, OPT_LISTEN },
-  { "worker-path", required_argument, NULL, OPT_WORKER_PATH },
-  { "remote-worker", required_argument, NULL, OPT_REMOTE_WORKER },
-  { "slow-worker", required_argument, NULL, OPT_SLOW_WORKER },
-  { "respawn", no_argument, NULL, OPT_RESPAWN },
-  { "heartbeat-ms", required_argument, NULL, OPT_HEARTBEAT },
-  { "help", no_argument, NULL, OPT_HELP },
   { NULL, 0, NULL, 0 },
 };
 
 typedef struct {
-  sw_cli_volume vol;
-  const char *tf, *out;
-  sw_view view;
-  int shade, reference, orbit, threads, bits, compare, json, quiet, substeps;
-  double stop_alpha, ref_step, supersample;
-  long tf_bins;
-  sw_cluster_opts cluster;
-  int cluster_on, have_partition;
+  sw_args s;                /* the shared options; s.view has the azimuth and elevation */
+  const char *out;
+  int reference, orbit, bits, compare;
 } sw__render_args;
+
+static int
+sw__render_option(void *ctx, int id, const char *arg)
+{
+  sw__render_args *a = ctx;
+  const char *cmd = a->s.cmd;
+  long l;
+  switch (id) {
+  case OPT_AZ: return sw_cli_double(cmd, "--azimuth", arg, &a->s.view.azimuth);
+  case OPT_EL:
+    if (sw_cli_double(cmd, "--elevation", arg, &a->s.view.elevation)) return -1;
+    if (a->s.view.elevation < -90 || a->s.view.elevation > 90)
+      return sw_args_error(&a->s, "--elevation: must be in [-90, 90], got '%s'", arg);
+    return 0;
+  case OPT_RENDERER:
+    if (strcmp(arg, "shearwarp") == 0) a->reference = 0;
+    else if (strcmp(arg, "reference") == 0) a->reference = 1;
+    else return sw_args_error(&a->s, "--renderer: expected shearwarp or reference, got '%s'", arg);
+    return 0;
+  case OPT_OUT: a->out = arg; return 0;
+  case OPT_ORBIT:
+    if (sw_cli_int(cmd, "--orbit", arg, 1, 100000, &l)) return -1;
+    a->orbit = (int)l;
+    return 0;
+  case OPT_BITS:
+    /* One message for every bad value (sw_cli_int would add its own). */
+    if (strcmp(arg, "8") != 0 && strcmp(arg, "16") != 0)
+      return sw_args_error(&a->s, "--bits: expected 8 or 16, got '%s'", arg);
+    a->bits = arg[0] == '8' ? 8 : 16;
+    return 0;
+  case OPT_COMPARE: a->compare = 1; return 0;
+  default: return -1;
+  }
+}
 
 static int
 sw__parse(int argc, char **argv, sw__render_args *a)
 {
-  const char *cmd = "render";
   memset(a, 0, sizeof *a);
-  a->view = (sw_view){ 0.0, 0.0, 256, 256, 1.0 };
+  sw_args_init(&a->s, "render");
   a->orbit = 1;
   a->bits = 8;
-  optind = 1;
-  opterr = 0;
-  int c;
-  long l;
-  int idx = 0;
-  while ((c = getopt_long(argc, argv, "h", sw__render_opts, &idx)) != -1) {
-    const char *arg = optarg;
-    switch (c) {
-    case OPT_VOLUME: a->vol.spec = arg; break;
-    case OPT_TF: a->tf = arg; break;
-    case OPT_AZ: if (sw_cli_double(cmd, "--azimuth", arg, &a->view.azimuth)) return -1; break;
-    case OPT_EL:
-      if (sw_cli_double(cmd, "--elevation", arg, &a->view.elevation)) return -1;
-      if (a->view.elevation < -90 || a->view.elevation > 90) {
-        fprintf(stderr, "coordinator render: --elevation: must be in [-90, 90], got '%s'\n", arg);
-        return -1;
-      }
-      break;
-    case OPT_SIZE:
-      if (sw_cli_size2(cmd, "--size", arg, &a->view.width, &a->view.height)) return -1;
-      break;
-    case OPT_ZOOM:
-      if (sw_cli_zoom(cmd, "--zoom", arg, &a->view.zoom)) return -1;
-      break;
-    case OPT_SHADE: a->shade = 1; break;
-    case OPT_RENDERER:
-      if (strcmp(arg, "shearwarp") == 0) a->reference = 0;
-      else if (strcmp(arg, "reference") == 0) a->reference = 1;
-      else {
-        fprintf(stderr, "coordinator render: --renderer: expected shearwarp or reference, got '%s'\n", arg);
-        return -1;
-      }
-      break;
-    case OPT_OUT: a->out = arg; break;
-    case OPT_ORBIT: if (sw_cli_int(cmd, "--orbit", arg, 1, 100000, &l)) return -1; a->orbit = (int)l; break;
-    case OPT_DIMS: case OPT_TYPE: case OPT_SPACING: case OPT_ENDIAN: case OPT_MAXVOX: {
-      const char *name = sw__render_opts[c - OPT_VOLUME].name;
-      if (sw_cli_volume_option(cmd, &a->vol, name, arg) < 0) return -1;
-      break;
-    }
-    case OPT_THREADS: if (sw_cli_int(cmd, "--threads", arg, 1, 64, &l)) return -1; a->threads = (int)l; break;
-    case OPT_STOP:
-      if (sw_cli_double(cmd, "--stop-alpha", arg, &a->stop_alpha)) return -1;
-      if (!(a->stop_alpha > 0 && a->stop_alpha <= 1)) {
-        fprintf(stderr, "coordinator render: --stop-alpha: must be in (0, 1], got '%s'\n", arg);
-        return -1;
-      }
-      break;
-    case OPT_SUPER:
-      if (sw_cli_double(cmd, "--supersample", arg, &a->supersample)) return -1;
-      if (!(a->supersample >= 1 && a->supersample <= 8)) {
-        fprintf(stderr, "coordinator render: --supersample: must be in [1, 8], got '%s'\n", arg);
-        return -1;
-      }
-      break;
-    case OPT_SUBSTEPS:
-      if (sw_cli_int(cmd, "--substeps", arg, 1, 16, &l)) return -1;
-      a->substeps = (int)l;
-      break;
-    case OPT_BINS: if (sw_cli_int(cmd, "--tf-bins", arg, 2, SW_CLASSIFY_MAX_BINS, &a->tf_bins)) return -1; break;
-    case OPT_REFSTEP:
-      if (sw_cli_double(cmd, "--ref-step", arg, &a->ref_step)) return -1;
-      if (!(a->ref_step > 0)) {
-        fprintf(stderr, "coordinator render: --ref-step: must be positive, got '%s'\n", arg);
-        return -1;
-      }
-      break;
-    case OPT_BITS:
-      /* One message for every bad value (sw_cli_int would add its own). */
-      if (strcmp(arg, "8") != 0 && strcmp(arg, "16") != 0) {
-        fprintf(stderr, "coordinator render: --bits: expected 8 or 16, got '%s'\n", arg);
-        return -1;
-      }
-      a->bits = arg[0] == '8' ? 8 : 16;
-      break;
-    case OPT_COMPARE: a->compare = 1; break;
-    case OPT_JSON: a->json = 1; break;
-    case OPT_QUIET: a->quiet = 1; break;
-    case OPT_WORKERS: case OPT_HOSTS: case OPT_PARTITION: case OPT_LISTEN:
-    case OPT_WORKER_PATH: case OPT_REMOTE_WORKER: case OPT_RESPAWN: case OPT_HEARTBEAT:
-    case OPT_SLOW_WORKER:
-      if (sw_cluster_cli_option(cmd, &a->cluster, &a->have_partition, sw__render_opts[idx].name, arg) < 0)
-        return -1;
-      break;
-    case OPT_HELP: case 'h': return 1;
-    default:
-      if (optopt != 0 || c == '?') {
-        const char *bad = argv[optind - 1];
-        fprintf(stderr, "coordinator render: unknown or incomplete option '%s' (see --help)\n", bad);
-      }
-      return -1;
-    }
-  }
-  if (optind < argc) {
-    fprintf(stderr, "coordinator render: unexpected argument '%s' (see --help)\n", argv[optind]);
+  int pr = sw_args_parse(&a->s, sw__render_opts, sw__render_option, a, argc, argv);
+  if (pr != 0)
+    return pr;
+  if (a->s.vol.spec == NULL || a->s.tf == NULL || a->out == NULL)
+    return sw_args_error(&a->s, "--volume, --tf and --out are required (see --help)");
+  int is_png = sw_file_has_ext(a->out, ".png");
+  if (!is_png && !sw_file_has_ext(a->out, ".pfm"))
+    return sw_args_error(&a->s, "--out: expected a .png or .pfm path, got '%s'", a->out);
+  if (a->bits == 16 && !is_png)
+    return sw_args_error(&a->s, "--bits 16 applies to PNG output only");
+  if (sw_args_finish(&a->s) != 0)
     return -1;
-  }
-  if (a->vol.spec == NULL || a->tf == NULL || a->out == NULL) {
-    fprintf(stderr, "coordinator render: --volume, --tf and --out are required (see --help)\n");
-    return -1;
-  }
-  size_t olen = strlen(a->out);
-  int is_png = olen >= 4 && strcmp(a->out + olen - 4, ".png") == 0;
-  int is_pfm = olen >= 4 && strcmp(a->out + olen - 4, ".pfm") == 0;
-  if (!is_png && !is_pfm) {
-    fprintf(stderr, "coordinator render: --out: expected a .png or .pfm path, got '%s'\n", a->out);
-    return -1;
-  }
-  if (a->bits == 16 && !is_png) {
-    fprintf(stderr, "coordinator render: --bits 16 applies to PNG output only\n");
-    return -1;
-  }
-  if (sw_cluster_cli_check(cmd, &a->cluster, a->have_partition) != 0)
-    return -1;
-  a->cluster_on = a->cluster.workers > 0 || a->cluster.hosts_file != NULL;
-  if (a->cluster_on && a->reference) {
-    fprintf(stderr, "coordinator render: --renderer reference runs in this process; drop "
-                    "--workers/--hosts\n");
-    return -1;
-  }
-  a->cluster.threads = a->threads;
-  a->cluster.quiet = a->quiet;
-  if (a->vol.have_raw && a->vol.opts.raw_type == SW_TYPE_UNKNOWN)
-    a->vol.opts.raw_type = SW_TYPE_UINT8;
+  if (a->s.cluster_on && a->reference)
+    return sw_args_error(&a->s, "--renderer reference runs in this process; drop "
+                                "--workers/--hosts");
   return 0;
-}
-
-static int
-sw__write(const sw_image *img, const char *path, int bits, sw_diag *d)
-{
-  size_t n = strlen(path);
-  if (n >= 4 && strcmp(path + n - 4, ".pfm") == 0)
-    return sw_image_write_pfm(img, path, d);
-  return sw_image_write_png(img, path, img->channels == 1 ? bits : 8, d);
 }
 
 int
@@ -280,12 +160,9 @@ sw_cmd_render(int argc, char **argv)
 {
   sw__render_args a;
   int pr = sw__parse(argc, argv, &a);
-  if (pr == 1) {
-    fputs(sw__render_help, stdout);
-    return SW_EXIT_OK;
-  }
   if (pr != 0)
-    return SW_EXIT_USAGE;
+    return sw_args_exit(pr, sw__render_help);
+  const sw_args *s = &a.s;
 
   int status = SW_EXIT_FAIL;
   sw_diag d = { "" };
@@ -293,7 +170,7 @@ sw_cmd_render(int argc, char **argv)
   sw_tf *tf = NULL;
   sw_renderer *sw = NULL;
   sw_image *img = NULL, *ref = NULL;
-  int progress = !a.quiet && isatty(STDERR_FILENO);
+  int progress = !s->quiet && isatty(STDERR_FILENO);
   uv_loop_t loop;
   int have_loop = 0;
   sw_cluster *cl = NULL;
@@ -301,10 +178,10 @@ sw_cmd_render(int argc, char **argv)
   memset(&fst, 0, sizeof fst);
 
   double t0 = sw_now_ms();
-  if (sw_volume_load(&vol, a.vol.spec, &a.vol.opts, &d) != 0)
+  if (sw_volume_load(&vol, s->vol.spec, &s->vol.opts, &d) != 0)
     goto fail;
   double t_load = sw_now_ms() - t0;
-  if (sw_tf_from_spec(&tf, a.tf, vol->vmin, vol->vmax, &d) != 0)
+  if (sw_tf_from_spec(&tf, s->tf, vol->vmin, vol->vmax, &d) != 0)
     goto fail;
   if (a.bits == 16 && tf->channels != 1) {
     fprintf(stderr, "coordinator render: --bits 16 needs a gray transfer function; writing 8-bit RGB\n");
@@ -312,26 +189,26 @@ sw_cmd_render(int argc, char **argv)
   /* With workers, --threads is theirs; the coordinator's renderer (the
    * encodings, the warp, and frames when every worker is gone) uses all
    * cores. */
-  sw_render_opts ro = { .shade = a.shade, .stop_alpha = a.stop_alpha, .tf_bins = (size_t)a.tf_bins,
-                        .threads = a.cluster_on ? 0 : a.threads, .supersample = a.supersample,
-                        .substeps = a.substeps };
-  sw_raycast_opts rco = { a.ref_step, 0.0, a.shade, a.threads };
+  sw_render_opts ro = { .shade = s->shade, .stop_alpha = s->stop_alpha, .tf_bins = (size_t)s->tf_bins,
+                        .threads = s->cluster_on ? 0 : s->threads, .supersample = s->supersample,
+                        .substeps = s->substeps };
+  sw_raycast_opts rco = { s->ref_step, 0.0, s->shade, s->threads };
   if (!a.reference && sw_renderer_create(&sw, vol, tf, &ro, &d) != 0)
     goto fail;
-  if (a.cluster_on) {
+  if (s->cluster_on) {
     int uerr = uv_loop_init(&loop);
     if (uerr != 0) {
       sw_diag_set(&d, SW_EIO, "cannot start the event loop: %s", uv_strerror(uerr));
       goto fail;
     }
     have_loop = 1;
-    if (sw_cluster_create(&cl, &loop, sw, &a.cluster, &d) != 0)
+    if (sw_cluster_create(&cl, &loop, sw, &s->cluster, &d) != 0)
       goto fail;
   }
 
   for (int i = 0; i < a.orbit; i++) {
-    sw_view v = a.view;
-    v.azimuth = a.view.azimuth + 360.0 * i / a.orbit;
+    sw_view v = s->view;
+    v.azimuth = s->view.azimuth + 360.0 * i / a.orbit;
     double f0 = sw_now_ms();
     int err;
     if (a.reference) {
@@ -348,7 +225,7 @@ sw_cmd_render(int argc, char **argv)
     double ms = sw_now_ms() - f0;
     char path[4096];
     sw_cli_frame_path(path, sizeof path, a.out, i, a.orbit);
-    if (sw__write(img, path, a.bits, &d) != 0)
+    if (sw_image_write(img, path, a.bits, &d) != 0)
       goto fail;
     sw_image_error e = { 0, 0, 0 };
     if (a.compare) {
@@ -358,7 +235,7 @@ sw_cmd_render(int argc, char **argv)
           sw_image_compare(img, ref, &e, &d) != 0)
         goto fail;
     }
-    if (a.json) {
+    if (s->json) {
       printf("{\"frame\":%d,\"azimuth\":%.6g,\"elevation\":%.6g,\"width\":%d,\"height\":%d,"
              "\"renderer\":\"%s\",\"ms\":%.3f,\"out\":\"%s\"",
              i, v.azimuth, v.elevation, v.width, v.height,
@@ -376,7 +253,7 @@ sw_cmd_render(int argc, char **argv)
                "\"swapped\":%s,"
                "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"merge_ms\":%.3f,"
                "\"cluster_warp_ms\":%.3f,\"request_ms\":%.3f,\"strips\":[",
-               sw_partition_method_name(a.cluster.method ? a.cluster.method : SW_PARTITION_WEIGHTED),
+               sw_partition_method_name(s->cluster.method ? s->cluster.method : SW_PARTITION_WEIGHTED),
                fst.nworkers, fst.dropped, fst.serial ? "true" : "false",
                fst.swapped ? "true" : "false", fst.imbalance,
                (unsigned long long)fst.bytes_to, (unsigned long long)fst.bytes_from,
@@ -396,7 +273,7 @@ sw_cmd_render(int argc, char **argv)
     }
     if (progress && a.orbit > 1)
       fprintf(stderr, "\rframe %d/%d  %.1f ms", i + 1, a.orbit, ms);
-    else if (!a.quiet && !a.json) {
+    else if (!s->quiet && !s->json) {
       fprintf(stderr, "%s: az %.3g el %.3g, %dx%d, %.1f ms", path, v.azimuth, v.elevation,
               v.width, v.height, ms);
       if (cl != NULL && fst.serial)
@@ -412,7 +289,7 @@ sw_cmd_render(int argc, char **argv)
   }
   if (progress && a.orbit > 1)
     fputc('\n', stderr);
-  if (!a.quiet && !a.json && sw != NULL) {
+  if (!s->quiet && !s->json && sw != NULL) {
     const sw_render_stats *st = sw_renderer_stats(sw);
     fprintf(stderr, "volume %zux%zux%zu loaded in %.0f ms; classification %.1f ms;", vol->dims[0],
             vol->dims[1], vol->dims[2], t_load, st->classify_ms);

@@ -184,6 +184,43 @@ test_usage(void **state)
   run_free(&r);
 }
 
+/* The option loop both commands share (coordinator/args.c): the same
+ * shared options, messages and statuses in each, --opt=value and --opt value,
+ * abbreviations only when they name one option. */
+static void
+test_shared_options(void **state)
+{
+  (void)state;
+  static const char *const cmds[] = { "render --out %s/s.png", "bench --no-reference --views 1" };
+  for (int k = 0; k < 2; k++) {
+    char base[1400];
+    snprintf(base, sizeof base, cmds[k], g_dir);
+    const char *name = k == 0 ? "render" : "bench";
+    char want[64];
+    run_result r = run("%s --volume phantom:8 --tf ramp --stop-alpha 2", base);
+    expect_status(&r, 2);
+    snprintf(want, sizeof want, "coordinator %s: --stop-alpha: must be in (0, 1]", name);
+    assert_non_null(strstr(r.err, want));
+    run_free(&r);
+    /* --wor is both --workers and --worker-path. */
+    r = run("%s --volume phantom:8 --tf ramp --wor 2", base);
+    expect_status(&r, 2);
+    assert_non_null(strstr(r.err, "unknown or incomplete option '--wor'"));
+    run_free(&r);
+    r = run("%s --volume phantom:8 --tf ramp --size", base);
+    expect_status(&r, 2);
+    assert_non_null(strstr(r.err, "unknown or incomplete option '--size'"));
+    run_free(&r);
+    r = run("%s --volume phantom:8 --tf ramp stray", base);
+    expect_status(&r, 2);
+    assert_non_null(strstr(r.err, "unexpected argument 'stray'"));
+    run_free(&r);
+    r = run("%s --vol=phantom:8 --tf=ramp --size=16x8 --thr 1 --quiet", base);
+    expect_status(&r, 0);
+    run_free(&r);
+  }
+}
+
 static void
 test_missing_volume(void **state)
 {
@@ -663,6 +700,7 @@ main(void)
 {
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_usage),
+    cmocka_unit_test(test_shared_options),
     cmocka_unit_test(test_missing_volume),
     cmocka_unit_test(test_render_png),
     cmocka_unit_test(test_render_orbit),

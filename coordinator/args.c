@@ -1,0 +1,168 @@
+/* args.c: the option loop of render and bench (args.h). */
+#include "args.h"
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "sw_classify.h"
+
+/* The shared options; with a command's own they stay under this many. */
+#define SW__ARGS_MAX 64
+
+static const struct option sw__args_common[] = {
+  { "volume", required_argument, NULL, SW_ARGS_VOLUME },
+  { "tf", required_argument, NULL, SW_ARGS_TF },
+  { "size", required_argument, NULL, SW_ARGS_SIZE },
+  { "zoom", required_argument, NULL, SW_ARGS_ZOOM },
+  { "shade", no_argument, NULL, SW_ARGS_SHADE },
+  { "dims", required_argument, NULL, SW_ARGS_DIMS },
+  { "type", required_argument, NULL, SW_ARGS_TYPE },
+  { "spacing", required_argument, NULL, SW_ARGS_SPACING },
+  { "endian", required_argument, NULL, SW_ARGS_ENDIAN },
+  { "max-voxels", required_argument, NULL, SW_ARGS_MAXVOX },
+  { "threads", required_argument, NULL, SW_ARGS_THREADS },
+  { "supersample", required_argument, NULL, SW_ARGS_SUPER },
+  { "substeps", required_argument, NULL, SW_ARGS_SUBSTEPS },
+  { "stop-alpha", required_argument, NULL, SW_ARGS_STOP },
+  { "tf-bins", required_argument, NULL, SW_ARGS_BINS },
+  { "ref-step", required_argument, NULL, SW_ARGS_REFSTEP },
+  { "json", no_argument, NULL, SW_ARGS_JSON },
+  { "quiet", no_argument, NULL, SW_ARGS_QUIET },
+  { "workers", required_argument, NULL, SW_ARGS_WORKERS },
+  { "hosts", required_argument, NULL, SW_ARGS_HOSTS },
+  { "partition", required_argument, NULL, SW_ARGS_PARTITION },
+  { "listen", required_argument, NULL, SW_ARGS_LISTEN },
+  { "worker-path", required_argument, NULL, SW_ARGS_WORKER_PATH },
+  { "remote-worker", required_argument, NULL, SW_ARGS_REMOTE_WORKER },
+  { "slow-worker", required_argument, NULL, SW_ARGS_SLOW_WORKER },
+  { "respawn", no_argument, NULL, SW_ARGS_RESPAWN },
+  { "heartbeat-ms", required_argument, NULL, SW_ARGS_HEARTBEAT },
+  { "help", no_argument, NULL, SW_ARGS_HELP },
+};
+#define SW__ARGS_NCOMMON (sizeof sw__args_common / sizeof sw__args_common[0])
+
+void
+sw_args_init(sw_args *a, const char *cmd)
+{
+  memset(a, 0, sizeof *a);
+  a->cmd = cmd;
+  a->view = (sw_view){ 0.0, 0.0, 256, 256, 1.0 };
+}
+
+int
+sw_args_error(const sw_args *a, const char *fmt, ...)
+{
+  va_list ap;
+  fprintf(stderr, "coordinator %s: ", a->cmd);
+  va_start(ap, fmt);
+  vfprintf(stderr, fmt, ap);
+  va_end(ap);
+  fputc('\n', stderr);
+  return -1;
+}
+
+/* One shared option; name is its long name. */
+static int
+sw__args_common_option(sw_args *a, int id, const char *name, const char *arg)
+{
+  const char *cmd = a->cmd;
+  long l;
+  switch (id) {
+  case SW_ARGS_VOLUME: a->vol.spec = arg; return 0;
+  case SW_ARGS_TF: a->tf = arg; return 0;
+  case SW_ARGS_SIZE: return sw_cli_size2(cmd, "--size", arg, &a->view.width, &a->view.height);
+  case SW_ARGS_ZOOM: return sw_cli_zoom(cmd, "--zoom", arg, &a->view.zoom);
+  case SW_ARGS_SHADE: a->shade = 1; return 0;
+  case SW_ARGS_THREADS:
+    if (sw_cli_int(cmd, "--threads", arg, 1, 64, &l)) return -1;
+    a->threads = (int)l;
+    return 0;
+  case SW_ARGS_SUPER:
+    if (sw_cli_double(cmd, "--supersample", arg, &a->supersample)) return -1;
+    if (!(a->supersample >= 1 && a->supersample <= 8))
+      return sw_args_error(a, "--supersample: must be in [1, 8], got '%s'", arg);
+    return 0;
+  case SW_ARGS_SUBSTEPS:
+    if (sw_cli_int(cmd, "--substeps", arg, 1, 16, &l)) return -1;
+    a->substeps = (int)l;
+    return 0;
+  case SW_ARGS_STOP:
+    if (sw_cli_double(cmd, "--stop-alpha", arg, &a->stop_alpha)) return -1;
+    if (!(a->stop_alpha > 0 && a->stop_alpha <= 1))
+      return sw_args_error(a, "--stop-alpha: must be in (0, 1], got '%s'", arg);
+    return 0;
+  case SW_ARGS_BINS: return sw_cli_int(cmd, "--tf-bins", arg, 2, SW_CLASSIFY_MAX_BINS, &a->tf_bins);
+  case SW_ARGS_REFSTEP:
+    if (sw_cli_double(cmd, "--ref-step", arg, &a->ref_step)) return -1;
+    if (!(a->ref_step > 0))
+      return sw_args_error(a, "--ref-step: must be positive, got '%s'", arg);
+    return 0;
+  case SW_ARGS_JSON: a->json = 1; return 0;
+  case SW_ARGS_QUIET: a->quiet = 1; return 0;
+  default: break;
+  }
+  if (id >= SW_ARGS_DIMS && id <= SW_ARGS_MAXVOX)
+    return sw_cli_volume_option(cmd, &a->vol, name, arg) < 0 ? -1 : 0;
+  if (id >= SW_ARGS_WORKERS && id <= SW_ARGS_HEARTBEAT)
+    return sw_cluster_cli_option(cmd, &a->cluster, &a->have_partition, name, arg) < 0 ? -1 : 0;
+  return -1;
+}
+
+int
+sw_args_parse(sw_args *a, const struct option *own, sw_args_own_fn own_fn, void *ctx,
+              int argc, char **argv)
+{
+  struct option all[SW__ARGS_MAX + 1];
+  size_t n = 0;
+  for (size_t i = 0; i < SW__ARGS_NCOMMON; i++)
+    all[n++] = sw__args_common[i];
+  for (; own != NULL && own->name != NULL && n < SW__ARGS_MAX; own++)
+    all[n++] = *own;
+  all[n] = (struct option){ NULL, 0, NULL, 0 };
+
+  optind = 1;
+  opterr = 0;
+  int c, idx = 0;
+  while ((c = getopt_long(argc, argv, "h", all, &idx)) != -1) {
+    if (c == 'h' || c == SW_ARGS_HELP)
+      return 1;
+    if (c >= SW_ARGS_OWN) {
+      if (own_fn(ctx, c, optarg) < 0)
+        return -1;
+    } else if (c >= SW_ARGS_VOLUME) {
+      if (sw__args_common_option(a, c, all[idx].name, optarg) < 0)
+        return -1;
+    } else {
+      if (optopt != 0 || c == '?')
+        sw_args_error(a, "unknown or incomplete option '%s' (see --help)", argv[optind - 1]);
+      return -1;
+    }
+  }
+  if (optind < argc)
+    return sw_args_error(a, "unexpected argument '%s' (see --help)", argv[optind]);
+  return 0;
+}
+
+int
+sw_args_finish(sw_args *a)
+{
+  if (sw_cluster_cli_check(a->cmd, &a->cluster, a->have_partition) != 0)
+    return -1;
+  a->cluster_on = a->cluster.workers > 0 || a->cluster.hosts_file != NULL;
+  a->cluster.threads = a->threads;
+  a->cluster.quiet = a->quiet;
+  if (a->vol.have_raw && a->vol.opts.raw_type == SW_TYPE_UNKNOWN)
+    a->vol.opts.raw_type = SW_TYPE_UINT8;
+  return 0;
+}
+
+int
+sw_args_exit(int parsed, const char *help)
+{
+  if (parsed == 1) {
+    fputs(help, stdout);
+    return SW_EXIT_OK;
+  }
+  return SW_EXIT_USAGE;
+}
