@@ -1,0 +1,335 @@
+/* bench_cluster.c: `bench --workers N` / `--hosts FILE`, the orbit on a
+ * cluster (cluster.h).
+ *
+ * Every view is rendered by the serial renderer in this process, then by the
+ * cluster; each cluster frame is checked against the serial one (bit for bit,
+ * or for m1/m2 within what early termination allows) and counted: identical
+ * and matching frames, frames the workers rendered, frames the coordinator
+ * rendered alone, workers lost.  The report adds each frame's per-worker
+ * figures, load imbalance, traffic and merge time.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "bench.h"
+#include "cluster.h"
+#include "sw_msgbuf.h"
+#include "sw_partition.h"
+#include "sw_proto.h"
+
+typedef struct sw__cframe {
+  sw_view view;
+  int axis, identical;
+  int matches;              /* identical, or for m1/m2 within their tolerance */
+  int by_workers;           /* some worker rendered scanlines of it */
+  double max_diff;          /* largest |cluster - serial| over the pixels */
+  double serial_ms, ms;     /* ms: request to image, as the caller sees it */
+  sw_image_error err;
+  sw_cluster_frame_stats st;
+  double rss;               /* the coordinator's resident memory after the frame */
+} sw__cframe;
+
+/* Bytes of the whole classified volume for an axis as the cluster sends it:
+ * every non-empty row of the encoding in one compressed ROWS message. */
+static int
+sw__volume_bytes(sw_renderer *r, int axis, size_t *out, sw_diag *d)
+{
+  const sw_encoding *e;
+  int err = sw_renderer_encoding(r, axis, &e, d);
+  if (err)
+    return err;
+  uint32_t *index = malloc((e->nrows ? e->nrows : 1) * sizeof *index);
+  if (index == NULL)
+    return sw_diag_set(d, SW_ENOMEM, "out of memory");
+  size_t count = 0;
+  for (size_t i = 0; i < e->nrows; i++)
+    if (e->rows[i].nruns)
+      index[count++] = (uint32_t)i;
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  err = sw_proto_encode_rows(&b, 0, e, index, count, sw_renderer_opts(r)->shade, 1, d);
+  *out = b.n;
+  sw_msgbuf_free(&b);
+  free(index);
+  return err;
+}
+
+
+int
+sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_diag *d)
+{
+  const sw_bench_args *a = c->a;
+  sw_renderer *serial = NULL, *coord = NULL;
+  sw_image *simg = NULL, *cimg = NULL;
+  sw_cluster *cl = NULL;
+  uv_loop_t loop;
+  int have_loop = 0, err;
+  int n = c->n;
+  sw__cframe *fr = calloc((size_t)n, sizeof *fr);
+  double *tmp = malloc((size_t)(n + 1) * sizeof *tmp);
+  if (fr == NULL || tmp == NULL) {
+    err = sw_diag_set(d, SW_ENOMEM, "out of memory");
+    goto done;
+  }
+  sw_render_opts ro = {
+    .shade = a->s.shade, .stop_alpha = a->knobs.stop_alpha, .tf_bins = (size_t)a->knobs.tf_bins,
+    .threads = a->s.threads, .supersample = a->knobs.supersample, .substeps = a->knobs.substeps,
+  };
+  if ((err = sw_renderer_create(&serial, c->vol, c->tf, &ro, d)) != 0)
+    goto done;
+  ro.threads = 0;   /* the coordinator's encodings, warp and fallback: all cores */
+  if ((err = sw_renderer_create(&coord, c->vol, c->tf, &ro, d)) != 0)
+    goto done;
+  /* Preprocessing, untimed: every axis the orbit needs, on both. */
+  size_t vol_bytes[3] = { 0, 0, 0 };
+  for (int i = 0; i < n; i++) {
+    sw_factor f;
+    if ((err = sw_renderer_factor(coord, &c->views[i], &f, NULL, d)) != 0)
+      goto done;
+    if (vol_bytes[f.axis] == 0) {
+      if ((err = sw_renderer_prepare_axis(serial, f.axis, d)) != 0 ||
+          (err = sw__volume_bytes(coord, f.axis, &vol_bytes[f.axis], d)) != 0)
+        goto done;
+    }
+  }
+  if ((err = uv_loop_init(&loop)) != 0) {
+    err = sw_diag_set(d, SW_EIO, "cannot start the event loop: %s", uv_strerror(err));
+    goto done;
+  }
+  have_loop = 1;
+  double j0 = sw_now_ms();
+  if ((err = sw_cluster_create(&cl, &loop, coord, &a->s.cluster, d)) != 0)
+    goto done;
+  double join_ms = sw_now_ms() - j0;
+  /* Warm-up, not timed: view 0 on both; the workers get their first rows.
+   * Its drops and fallback are counted all the same. */
+  sw_cluster_frame_stats first;
+  if ((err = sw_renderer_render(serial, &c->views[0], &simg, d)) != 0 ||
+      (err = sw_cluster_render(cl, &c->views[0], &cimg, &first, d)) != 0)
+    goto done;
+  /* The sheared methods must be the serial image bit for bit; m1/m2
+   * partials cannot be across early ray termination (README): each side
+   * may miss up to 1 - stop_alpha of a ray. */
+  double sa = sw_renderer_opts(serial)->stop_alpha;
+  if (!(sa > 0))
+    sa = SW_DEFAULT_STOP_ALPHA;
+  int partial = a->s.cluster.method == SW_PARTITION_M1 || a->s.cluster.method == SW_PARTITION_M2;
+  double tol = partial ? 2.0 * (1.0 - sa) + 1e-6 : 0.0;
+  int identical = 0, matching = 0, by_workers = 0, prev_axis = first.axis;
+  for (int i = 0; i < n; i++) {
+    sw__cframe *f = &fr[i];
+    f->view = c->views[i];
+    double t0 = sw_now_ms();
+    if ((err = sw_renderer_render(serial, &c->views[i], &simg, d)) != 0)
+      goto done;
+    f->serial_ms = sw_now_ms() - t0;
+    t0 = sw_now_ms();
+    if ((err = sw_cluster_render(cl, &c->views[i], &cimg, &f->st, d)) != 0)
+      goto done;
+    f->ms = sw_now_ms() - t0;
+    f->axis = f->st.axis;
+    size_t np = (size_t)simg->width * (size_t)simg->height * (size_t)simg->channels;
+    const int same_shape = simg->width == cimg->width && simg->height == cimg->height &&
+                           simg->channels == cimg->channels;
+    f->identical = same_shape && memcmp(simg->px, cimg->px, np * sizeof(float)) == 0;
+    f->max_diff = 0.0;
+    for (size_t k = 0; k < np && same_shape && !f->identical; k++) {
+      double e = fabs((double)simg->px[k] - (double)cimg->px[k]);
+      f->max_diff = e > f->max_diff ? e : f->max_diff;
+    }
+    identical += f->identical;
+    f->matches = same_shape && (f->identical || f->max_diff <= tol);
+    matching += f->matches;
+    for (int k = 0; k < f->st.nworkers && k < SW_CLUSTER_REPORT_MAX && !f->st.serial; k++)
+      f->by_workers |= f->st.w[k].rows > 0;
+    by_workers += f->by_workers;
+    f->rss = sw_bench_rss();
+    f->err = (sw_image_error){ NAN, NAN, NAN };
+    if (c->refs != NULL && (err = sw_image_compare(cimg, c->refs[i], &f->err, d)) != 0)
+      goto done;
+    sw_bench_progress(c, "frame", i + 1, n);
+  }
+  sw_bench_progress_end(c);
+
+  /* Summaries. */
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].ms;
+  double ms_med = sw_bench_median(tmp, n), ms_min = tmp[0], ms_max = tmp[n - 1];
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].serial_ms;
+  double serial_med = sw_bench_median(tmp, n);
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].st.imbalance;
+  double imb_med = sw_bench_median(tmp, n), imb_max = tmp[n - 1];
+  for (int i = 0; i < n; i++)
+    tmp[i] = fr[i].st.merge_ms;
+  double merge_med = sw_bench_median(tmp, n);
+  for (int i = 0; i < n; i++)
+    tmp[i] = (double)fr[i].st.bytes_to;
+  double to_med = sw_bench_median(tmp, n);
+  double to_sum = 0, from_sum = 0, share_all = 0, share_steady = 0;
+  int steady = 0, serial_frames = 0, drops = first.dropped;
+  for (int i = 0; i < n; i++) {
+    double share = vol_bytes[fr[i].axis] ? (double)fr[i].st.bytes_to / (double)vol_bytes[fr[i].axis] : 0;
+    to_sum += (double)fr[i].st.bytes_to;
+    from_sum += (double)fr[i].st.bytes_from;
+    share_all += share;
+    if (fr[i].axis == prev_axis) {
+      share_steady += share;
+      steady++;
+    }
+    prev_axis = fr[i].axis;
+    serial_frames += fr[i].st.serial;
+    drops += fr[i].st.dropped;
+  }
+  share_all /= n;
+  share_steady = steady ? share_steady / steady : NAN;
+  double ratio = ms_med / serial_med;
+  const char *method = sw_partition_method_name(a->s.cluster.method);
+  int nw = sw_cluster_workers(cl);
+
+  if (a->s.json) {
+    for (int i = 0; i < n; i++) {
+      const sw__cframe *f = &fr[i];
+      printf("{\"type\":\"frame\",\"view\":%d,\"azimuth\":%.6g,\"elevation\":%.6g,"
+             "\"width\":%d,\"height\":%d,\"axis\":%d,\"ms\":%.3f,\"serial_ms\":%.3f,"
+             "\"request_ms\":%.3f,\"plan_ms\":%.3f,\"merge_ms\":%.3f,\"warp_ms\":%.3f,"
+             "\"imbalance\":%.4f,\"bytes_to\":%llu,\"bytes_from\":%llu,\"identical\":%s,"
+             "\"max_diff\":%.3g,\"matches\":%s,\"dropped\":%d,\"serial_fallback\":%s,"
+             "\"by_workers\":%s,\"swapped\":%s,\"rss_bytes\":%.0f",
+             i, f->view.azimuth, f->view.elevation, f->view.width, f->view.height, f->axis,
+             f->ms, f->serial_ms, f->st.total_ms, f->st.plan_ms, f->st.merge_ms, f->st.warp_ms,
+             f->st.imbalance, (unsigned long long)f->st.bytes_to,
+             (unsigned long long)f->st.bytes_from, f->identical ? "true" : "false",
+             f->max_diff, f->matches ? "true" : "false", f->st.dropped,
+             f->st.serial ? "true" : "false", f->by_workers ? "true" : "false",
+             f->st.swapped ? "true" : "false", f->rss);
+      sw_bench_report_json_num(stdout, "volume_share",
+                   vol_bytes[f->axis] ? (double)f->st.bytes_to / (double)vol_bytes[f->axis] : NAN,
+                   "%.6f");
+      if (c->refs != NULL) {
+        sw_bench_report_json_num(stdout, "psnr", f->err.psnr, "%.4f");
+        sw_bench_report_json_num(stdout, "maxdiff", f->err.maxdiff, "%.6g");
+      }
+      printf(",\"workers\":[");
+      int nrep = f->st.nworkers < SW_CLUSTER_REPORT_MAX ? f->st.nworkers : SW_CLUSTER_REPORT_MAX;
+      for (int k = 0; k < nrep; k++) {
+        const sw_cluster_worker_stats *w = &f->st.w[k];
+        printf("%s{\"name\":", k ? "," : "");
+        sw_bench_report_json_str(stdout, w->name);
+        printf(",\"strips\":%d,\"rows\":%d,\"render_ms\":%.3f,\"cost\":%.0f,\"bytes_to\":%llu,"
+               "\"bytes_from\":%llu,\"dropped\":%s}",
+               w->strips, w->rows, w->render_ms, w->cost, (unsigned long long)w->bytes_to,
+               (unsigned long long)w->bytes_from, w->dropped ? "true" : "false");
+      }
+      printf("]}\n");
+    }
+    printf("{\"type\":\"summary\",\"volume\":");
+    sw_bench_report_json_str(stdout, a->s.vol.spec);
+    printf(",\"tf\":");
+    sw_bench_report_json_str(stdout, a->s.tf);
+    printf(",\"width\":%d,\"height\":%d,\"views\":%d,\"shade\":%s,\"partition\":\"%s\","
+           "\"workers\":%d,\"threads\":%d,\"load_ms\":%.3f,\"join_ms\":%.3f,"
+           "\"ms_min\":%.3f,\"ms_median\":%.3f,\"ms_max\":%.3f,\"serial_ms_median\":%.3f,"
+           "\"ratio_median\":%.4f,\"imbalance_median\":%.4f,\"imbalance_max\":%.4f,"
+           "\"merge_ms_median\":%.3f,\"bytes_to_first\":%llu,\"bytes_to_median\":%.0f,"
+           "\"bytes_to_mean\":%.0f,\"bytes_from_mean\":%.0f,\"volume_bytes\":[%zu,%zu,%zu],"
+           "\"volume_share_mean\":%.6f",
+           a->s.view.width, a->s.view.height, n, a->s.shade ? "true" : "false", method, nw,
+           a->s.threads, load_ms, join_ms, ms_min, ms_med, ms_max, serial_med, ratio, imb_med,
+           imb_max, merge_med, (unsigned long long)first.bytes_to, to_med, to_sum / n,
+           from_sum / n, vol_bytes[0], vol_bytes[1], vol_bytes[2], share_all);
+    sw_bench_report_json_num(stdout, "volume_share_same_axis", share_steady, "%.6f");
+    /* frame_record_bytes: what this benchmark keeps per frame for its report,
+     * which the resident memory grows by over an orbit. */
+    /* dropped counts every frame, the warm-up included (warmup_dropped). */
+    printf(",\"frames\":%d,\"identical_frames\":%d,\"matching_frames\":%d,"
+           "\"serial_fallback_frames\":%d,\"worker_frames\":%d,\"dropped\":%d,"
+           "\"warmup_dropped\":%d,\"warmup_serial_fallback\":%s,\"ok\":%s,"
+           "\"peak_rss_bytes\":%.0f,\"frame_record_bytes\":%zu",
+           n, identical, matching, serial_frames, by_workers, drops, first.dropped,
+           first.serial ? "true" : "false", matching == n && by_workers > 0 ? "true" : "false",
+           sw_bench_peak_rss(), sizeof(sw__cframe));
+    if (c->refs != NULL) {
+      for (int i = 0; i < n; i++)
+        tmp[i] = fr[i].err.psnr;
+      sw_bench_report_json_num(stdout, "psnr_median", sw_bench_median(tmp, n), "%.4f");
+      printf(",\"ref_cached\":%d,\"ref_computed\":%d", rc->cached, rc->computed);
+    }
+    printf("}\n");
+  } else {
+    int show = nw < 8 ? nw : 8;
+    printf("bench: %s, %zux%zux%zu %s; tf %s%s; %dx%d, %d views\n", a->s.vol.spec, c->vol->dims[0],
+           c->vol->dims[1], c->vol->dims[2], sw_scalar_name(c->vol->type), a->s.tf,
+           a->s.shade ? ", shaded" : "", a->s.view.width, a->s.view.height, n);
+    printf("       cluster: %d worker%s (%s), %s, %d thread%s each; the serial renderer with "
+           "%d thread%s alternates with it\n",
+           nw, nw == 1 ? "" : "s", a->s.cluster.hosts_file ? a->s.cluster.hosts_file : "local", method,
+           a->s.threads, a->s.threads == 1 ? "" : "s", a->s.threads, a->s.threads == 1 ? "" : "s");
+    printf("\n view  azimuth  elev  axis  serial ms  cluster ms  ratio  imbal  merge ms   KiB to  "
+           "KiB from  same");
+    for (int k = 0; k < show; k++)
+      printf("  w%d rows     ms", k);
+    printf("\n");
+    for (int i = 0; i < n; i++) {
+      const sw__cframe *f = &fr[i];
+      printf("%5d  %7.1f %5.1f     %c %10.2f %11.2f %6.2f %6.2f %9.2f %8.1f %9.1f  %4s", i,
+             f->view.azimuth, f->view.elevation, "xyz"[f->axis], f->serial_ms, f->ms,
+             f->ms / f->serial_ms, f->st.imbalance, f->st.merge_ms, f->st.bytes_to / 1024.0,
+             f->st.bytes_from / 1024.0, f->identical ? "yes" : f->matches ? "~" : "NO");
+      for (int k = 0; k < show && k < f->st.nworkers; k++)
+        printf("  %7d %6.2f", f->st.w[k].rows, f->st.w[k].render_ms);
+      if (f->st.serial)
+        printf("  (rendered by the coordinator)");
+      else if (f->st.dropped)
+        printf("  (%d worker%s lost)", f->st.dropped, f->st.dropped == 1 ? "" : "s");
+      printf("\n");
+    }
+    printf("\nframe time:     cluster min %.2f  median %.2f  max %.2f ms (request to image); "
+           "serial median %.2f ms\n", ms_min, ms_med, ms_max, serial_med);
+    printf("ratio:          cluster/serial %.3fx (medians)\n", ratio);
+    printf("load:           imbalance (max/mean render time) median %.2f, max %.2f; merge "
+           "median %.2f ms\n", imb_med, imb_max, merge_med);
+    printf("traffic:        first frame %.1f KiB to the workers; then median %.1f KiB, mean "
+           "%.1f KiB per frame to them, %.1f KiB back\n",
+           first.bytes_to / 1024.0, to_med / 1024.0, to_sum / n / 1024.0, from_sum / n / 1024.0);
+    printf("                compressed classified volume");
+    for (int ax = 0; ax < 3; ax++)
+      if (vol_bytes[ax])
+        printf(" %c %.1f KiB", "xyz"[ax], vol_bytes[ax] / 1024.0);
+    printf("; sent per frame: %.2f%% of it on average, %.2f%% over the %d frames that kept "
+           "the previous frame's axis\n", 100.0 * share_all, 100.0 * share_steady, steady);
+    printf("identical:      %d of %d frames bit-identical to the serial renderer", identical, n);
+    if (partial)
+      printf(", %d within %.3g (m1/m2 partials)", matching, tol);
+    printf("\nworkers:        %d of %d frames rendered by the workers, %d by the coordinator "
+           "alone; %d worker%s lost (%d in the warm-up frame%s)", by_workers, n, serial_frames,
+           drops, drops == 1 ? "" : "s", first.dropped,
+           first.serial ? ", which the coordinator rendered" : "");
+    printf("\n                joined in %.0f ms; peak RSS of the coordinator %.1f MiB\n", join_ms,
+           sw_bench_mib(sw_bench_peak_rss()));
+  }
+  /* A run that did not measure what it claims fails (exit 1), whatever
+   * --quiet says: wrong frames, or a cluster that rendered nothing. */
+  if (matching != n)
+    err = sw_diag_set(d, SW_EIO, "%d of %d frames differ from the serial renderer", n - matching,
+                      n);
+  else if (by_workers == 0)
+    err = sw_diag_set(d, SW_EIO, "the cluster did not render: all %d frames were rendered by the "
+                      "coordinator alone (%d worker%s lost, %d in the warm-up frame)", n, drops,
+                      drops == 1 ? "" : "s", first.dropped);
+done:
+  sw_cluster_free(cl);
+  if (have_loop)
+    uv_loop_close(&loop);
+  sw_image_free(simg);
+  sw_image_free(cimg);
+  sw_renderer_free(serial);
+  sw_renderer_free(coord);
+  free(fr);
+  free(tmp);
+  return err;
+}
+
