@@ -50,6 +50,11 @@ else
 COORD_SRC := $(filter-out coordinator/volpack.c,$(COORD_SRC))
 endif
 COORD_OBJ := $(patsubst coordinator/%.c,$(BUILD)/coordinator/%.o,$(COORD_SRC))
+# Everything of the coordinator but main.c and the conditional volpack.c is
+# a library, which bin/coordinator and the tests link.
+COORD_LIB_OBJ := $(filter-out $(BUILD)/coordinator/main.o $(BUILD)/coordinator/volpack.o,$(COORD_OBJ))
+COORD_LIB := $(BUILD)/libcoordinator.a
+COORD_MAIN_OBJ := $(filter-out $(COORD_LIB_OBJ),$(COORD_OBJ))
 WORKER_SRC := $(wildcard worker/*.c)
 WORKER_OBJ := $(patsubst worker/%.c,$(BUILD)/worker/%.o,$(WORKER_SRC))
 TEST_SRC := $(wildcard tests/test_*.c)
@@ -87,9 +92,14 @@ $(BUILD)/coordinator/%.o: coordinator/%.c $(wildcard common/include/*.h coordina
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) -Icoordinator -c -o $@ $<
 
-$(BINDIR)/coordinator: $(COORD_OBJ) $(LIB) $(FLAGS_STAMP)
+$(COORD_LIB): $(COORD_LIB_OBJ)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -o $@ $(COORD_OBJ) $(LIB) $(LDFLAGS) $(LDLIBS)
+	rm -f $@
+	$(AR) rcs $@ $^
+
+$(BINDIR)/coordinator: $(COORD_MAIN_OBJ) $(COORD_LIB) $(LIB) $(FLAGS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -o $@ $(COORD_MAIN_OBJ) $(COORD_LIB) $(LIB) $(LDFLAGS) $(LDLIBS)
 
 $(BUILD)/worker/%.o: worker/%.c $(wildcard common/include/*.h worker/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
@@ -100,12 +110,13 @@ $(BINDIR)/worker: $(WORKER_OBJ) $(LIB) $(FLAGS_STAMP)
 	$(CC) $(CFLAGS) -o $@ $(WORKER_OBJ) $(LIB) $(LDFLAGS) $(LDLIBS)
 
 # Test objects go in tests/obj, so that $(BUILD)/tests/test_* are the binaries only.
-$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h coordinator/*.h coordinator/refcache.c coordinator/hosts.c coordinator/launch.c coordinator/cluster.c) $(FLAGS_STAMP)
+# Tests link the coordinator's library (its headers are under -Icoordinator).
+$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h coordinator/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -c -o $@ $<
+	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -Icoordinator -c -o $@ $<
 
-$(BUILD)/tests/test_%: $(BUILD)/tests/obj/test_%.o $(TEST_HELPER_OBJ) $(LIB) $(FLAGS_STAMP)
-	$(CC) $(CFLAGS) -o $@ $< $(TEST_HELPER_OBJ) $(LIB) $(LDFLAGS) $(TEST_LIBS) $(LDLIBS)
+$(BUILD)/tests/test_%: $(BUILD)/tests/obj/test_%.o $(TEST_HELPER_OBJ) $(COORD_LIB) $(LIB) $(FLAGS_STAMP)
+	$(CC) $(CFLAGS) -o $@ $< $(TEST_HELPER_OBJ) $(COORD_LIB) $(LIB) $(LDFLAGS) $(TEST_LIBS) $(LDLIBS)
 
 tests-build: $(TEST_BIN) $(BINDIR)/coordinator $(BINDIR)/worker
 
@@ -202,9 +213,11 @@ fuzz-lib:
 	@$(MAKE) --no-print-directory BUILD=$(FUZZ_BUILD) CC=$(FUZZ_CC) \
 	  CFLAGS="$(FUZZ_FLAGS) -fsanitize=fuzzer-no-link" $(FUZZ_BUILD)/libshearwarp.a
 
+# A target that tests a coordinator file (fuzz_hosts: hosts.c) is built with it.
+FUZZ_COORD_hosts := coordinator/hosts.c
 $(FUZZ_BUILD)/fuzz_%: tests/fuzz/fuzz_%.c $(wildcard tests/fuzz/*.h coordinator/*.c coordinator/*.h) fuzz-lib
 	$(FUZZ_CC) $(SW_CFLAGS) $(CPPFLAGS) -Icoordinator $(FUZZ_FLAGS) -fsanitize=fuzzer -o $@ $< \
-	  $(FUZZ_BUILD)/libshearwarp.a $(PKG_LIBS) -lm -pthread
+	  $(FUZZ_COORD_$*) $(FUZZ_BUILD)/libshearwarp.a $(PKG_LIBS) -lm -pthread
 
 fuzz-build: $(FUZZ_BINS)
 

@@ -29,19 +29,11 @@
 
 #include "hosts.h"
 #include "launch.h"
+#include "policy.h"
 #include "sw_auth.h"
 
 #define SW__READ_CHUNK (64 * 1024)
 #define SW__TICK_MS 10
-/* A gap between two checks longer than this is the coordinator's own time
- * (blocked encoding or merging, a sleep, SIGSTOP): not counted against the
- * workers (sw__discount). */
-#define SW__STALL_MS 50.0
-/* A completed write may still sit unread in the worker's socket buffer (on
- * loopback, Linux lets it grow to tens of MB: a whole axis of rows), and
- * reading and inflating it is not rendering: its strips' deadline allows
- * this many bytes per ms for it (measured here: 30 MB took about 1 s). */
-#define SW__DRAIN_BYTES_PER_MS 10000.0
 #define SW__CLOSE_GRACE_MS 1000.0   /* BYE and shutdown before handles are forced shut */
 #define SW__REAP_GRACE_MS 2000.0    /* children's time to exit after BYE */
 
@@ -74,30 +66,13 @@ struct sw__conn {
   uint8_t worker_nonce[SW_AUTH_NONCE_SIZE]; /* its (HELLO) */
   uint8_t *rbuf;
   size_t inflight;          /* bytes held by unfinished uv_write requests */
-  double deadline;          /* handshake, calibration, or strips overdue */
-  double armed;             /* when the deadline was set */
-  double left_ms;           /* when the last write holding FRAMEs completed */
-  int unsent;               /* strips of FRAMEs queued whose write has not completed */
-  double progress;          /* our last write to it that completed or moved on */
-  size_t wq_seen;           /* its write queue's size at the last check */
+  sw_policy_worker pw;      /* its deadlines and clocks (policy.h) */
   double calib_speed;       /* samples per ms in CALIBRATE_RESULT, 0 if none */
   double first_speed;       /* its speed for deadlines while the engine's is 0 */
-  int pending;              /* strips asked of it this frame, not yet back */
-  double expected_ms;       /* their expected render time */
   int rep;                  /* index in the frame report, -1 */
   int draining;             /* closing after a last message: read until the peer's EOF */
-  /* Liveness: */
-  double heard;             /* when its last byte arrived */
   double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
   double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
-  /* Straggler re-issue, this frame: */
-  double start_ms;          /* its first FRAME of this frame had left (0: not yet) */
-  double due_ms;            /* when its work should be done (expected times since) */
-  int reissued;             /* its strips were re-issued (once per frame) */
-  /* Strips of earlier frames it still owes (re-issued, so those frames
-   * completed without them): they are ignored when they come. */
-  int late_owed;
-  uint32_t late_lo;         /* the earliest frame they belong to */
 };
 
 typedef struct sw__wreq {
@@ -130,7 +105,7 @@ struct sw_cluster {
   uv_check_t check;         /* deadlines are judged here, after the loop has read */
   int have_listener, have_timer, have_check;
   int tick_due;             /* the timer has fired since the last judgement */
-  double last_check;        /* the last check's time (stalls: sw__discount) */
+  sw_policy pol;            /* the rules, and the frame under way (in_frame, frame) */
   int handles;              /* open handles of ours, closed ones not yet called back */
   sw__conn *conns;
   int nconns;
@@ -144,12 +119,10 @@ struct sw_cluster {
   int nkids, kids_cap;
   sw_msgbuf scene, out;
   /* The frame under way. */
-  int in_frame, frame_done, frame_err, need_dispatch;
-  uint32_t frame_id;
+  int frame_done, frame_err, need_dispatch;
   sw_diag frame_diag;
   sw_cluster_frame_stats fs;
   int rep_of[SW_CENGINE_MAX_WORKERS];
-  double frame_t0;          /* the frame's start */
   double next_hb;           /* our next HEARTBEAT round */
   int closing;              /* sw_cluster_free is running */
 };
@@ -217,14 +190,14 @@ sw__close(sw__conn *c)
   if (c->launch >= 0 && c->launch < cl->nkids)
     cl->kids[c->launch].joined = 0;
   if (c->id >= 0) {
-    if (cl->in_frame) {
+    if (cl->pol.in_frame) {
       cl->fs.dropped++;
       if (c->rep >= 0)
         cl->fs.w[c->rep].dropped = 1;
     }
     sw_diag d = { "" };
-    int swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
-    if (sw_cengine_drop_worker(cl->ce, c->id, &d) != 0 && cl->in_frame && !cl->frame_err) {
+    int swapping = cl->pol.in_frame && sw_cengine_swapping(cl->ce);
+    if (sw_cengine_drop_worker(cl->ce, c->id, &d) != 0 && cl->pol.in_frame && !cl->frame_err) {
       cl->frame_err = SW_ENOMEM;
       cl->frame_diag = d;
     }
@@ -292,8 +265,7 @@ sw__close_after_flush(sw__conn *c)
     cl->kids[c->launch].joined = 0;
   c->state = SW__CONN_CLOSING;
   c->draining = 1;
-  c->deadline = sw_now_ms() + SW__CLOSE_GRACE_MS;
-  c->armed = sw_now_ms();
+  sw_policy_arm(&c->pw, sw_now_ms(), SW__CLOSE_GRACE_MS);
   uv_shutdown_t *req = malloc(sizeof *req);
   if (req != NULL) {
     req->data = c;
@@ -307,8 +279,6 @@ sw__close_after_flush(sw__conn *c)
 
 /* ---- connections: writing ---- */
 
-static void sw__frame_left(sw__conn *c, int strips, double expected, double drain_ms);
-
 static void
 sw__on_write(uv_write_t *req, int status)
 {
@@ -318,20 +288,12 @@ sw__on_write(uv_write_t *req, int status)
   double expected = w->expected;
   size_t len = w->len;
   c->inflight -= w->len;
-  c->unsent -= strips;
-  if (c->unsent < 0)
-    c->unsent = 0;
   free(w->data);
   free(w);
-  if (status < 0 && status != UV_ECANCELED) {
+  sw_policy_write_done(&c->cl->pol, &c->pw, sw_now_ms(),
+                       status == 0 && c->state != SW__CONN_CLOSING, strips, expected, len);
+  if (status < 0 && status != UV_ECANCELED)
     sw__drop(c, "write failed: %s", uv_strerror(status));
-    return;
-  }
-  if (status == 0 && c->state != SW__CONN_CLOSING) {
-    c->progress = sw_now_ms();
-    if (strips > 0)
-      sw__frame_left(c, strips, expected, (double)len / SW__DRAIN_BYTES_PER_MS);
-  }
 }
 
 /* Checks every message in b against the conversation (sw_proto_conn_sending)
@@ -381,12 +343,10 @@ sw__send_counted(sw__conn *c, sw_msgbuf *b, int count)
     return SW_EIO;
   }
   c->inflight += w->len;
-  if (strips > 0 && c->unsent == 0)
-    c->progress = sw_now_ms();   /* the receiving rule's clock starts with the FRAME */
-  c->unsent += strips;
-  if (count && cl->in_frame && c->rep >= 0)
+  sw_policy_write_queued(&c->pw, sw_now_ms(), strips);
+  if (count && cl->pol.in_frame && c->rep >= 0)
     cl->fs.w[c->rep].bytes_to += w->len;
-  if (count && cl->in_frame)
+  if (count && cl->pol.in_frame)
     cl->fs.bytes_to += w->len;
   return 0;
 }
@@ -400,16 +360,13 @@ sw__send(sw__conn *c, sw_msgbuf *b)
 
 /* ---- speeds and deadlines ---- */
 
-/* Samples per ms for c's deadlines: the engine's estimate, else its first
- * one, else the mean of the others'; 0 when nobody knows. */
+/* Samples per ms for c's deadlines (sw_policy_deadline_speed). */
 static double
 sw__deadline_speed(const sw_cluster *cl, const sw__conn *c)
 {
   double s = c->id >= 0 ? sw_cengine_speed(cl->ce, c->id) : 0.0;
-  if (s > 0)
-    return s;
-  if (c->first_speed > 0)
-    return c->first_speed;
+  if (s > 0 || c->first_speed > 0)
+    return sw_policy_deadline_speed(s, c->first_speed, 0.0);
   double sum = 0;
   int n = 0;
   for (const sw__conn *o = cl->conns; o != NULL; o = o->next)
@@ -417,60 +374,7 @@ sw__deadline_speed(const sw_cluster *cl, const sw__conn *c)
       sum += sw_cengine_speed(cl->ce, o->id);
       n++;
     }
-  return n ? sum / n : 0.0;
-}
-
-/* From now, c's strips are overdue after max(MIN, FACTOR x expected). */
-static void
-sw__arm_deadline(sw__conn *c)
-{
-  const sw_cluster_opts *o = &c->cl->o;
-  double wait = o->deadline_factor * c->expected_ms;
-  if (!(wait >= o->deadline_min_ms))
-    wait = o->deadline_min_ms;
-  c->armed = sw_now_ms();
-  c->deadline = c->armed + wait;
-}
-
-/* New work for a worker that still owes strips of earlier frames does not
- * move its deadline later: a hung worker given a FRAME every frame must
- * still be dropped. */
-static void
-sw__arm_deadline_for_work(sw__conn *c)
-{
-  double before = c->deadline, armed = c->armed;
-  sw__arm_deadline(c);
-  if (c->late_owed > 0 && before > 0 && before < c->deadline) {
-    c->deadline = before;
-    c->armed = armed;
-  }
-}
-
-/* Strips asked of c in FRAMEs that have left (written to its socket) and
- * not come back: what its deadline covers. */
-static int
-sw__out(const sw__conn *c)
-{
-  int owed = (c->cl->in_frame ? c->pending : 0) + c->late_owed;
-  return owed > c->unsent ? owed - c->unsent : 0;
-}
-
-/* A write holding FRAMEs has been written to c's socket: their clock starts
- * now, not when they were queued (the coordinator may have spent a second
- * encoding the other workers' rows since, and the bytes their time on the
- * link). */
-static void
-sw__frame_left(sw__conn *c, int strips, double expected, double drain_ms)
-{
-  double now = sw_now_ms();
-  c->left_ms = now;
-  if (sw__out(c) <= strips || !(c->start_ms > 0))
-    c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
-  /* It renders its FRAMEs one after the other. */
-  c->due_ms = fmax(c->due_ms, now) + expected;
-  sw__arm_deadline_for_work(c);
-  if (c->late_owed == 0)
-    c->deadline += drain_ms;
+  return sw_policy_deadline_speed(0.0, 0.0, n ? sum / n : 0.0);
 }
 
 /* The engine's strip index that matches c's range [v0, v1) (any range of
@@ -494,10 +398,8 @@ sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v
 static double
 sw__expected_at(const sw_cluster *cl, const sw__conn *c, int i)
 {
-  double speed = sw__deadline_speed(cl, c);
-  if (i < 0 || !(speed > 0))
-    return SW_CLUSTER_CALIBRATE_MS / c->cl->o.deadline_factor;   /* unknown: generous */
-  return sw_cengine_strip_cost(cl->ce, i) / speed;
+  return sw_policy_expected(&cl->pol, i >= 0 ? sw_cengine_strip_cost(cl->ce, i) : -1.0,
+                            sw__deadline_speed(cl, c));
 }
 
 static double
@@ -531,8 +433,7 @@ sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected)
           for (uint32_t k = 0; k < fm.nstrips; k++)
             e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
         /* The deadline is armed when the write completes (sw__frame_left). */
-        c->pending += (int)fm.nstrips;
-        c->expected_ms += e;
+        sw_policy_frame_queued(&c->pw, (int)fm.nstrips, e);
         *strips += (int)fm.nstrips;
         *expected += e;
         sw_proto_frame_free(&fm);
@@ -564,7 +465,7 @@ sw__enter(sw_cluster *cl, sw__conn *c)
   int n = 0;
   for (const sw__conn *o = cl->conns; o != NULL; o = o->next) {
     double s = o->id >= 0 ? sw_cengine_speed(cl->ce, o->id) : 0.0;
-    if (o->frames > 0 && o->calib_speed > 0 && s > 0) {
+    if (o->pw.frames > 0 && o->calib_speed > 0 && s > 0) {
       ratio += s / o->calib_speed;
       n++;
     }
@@ -576,7 +477,7 @@ sw__enter(sw_cluster *cl, sw__conn *c)
     return;
   }
   c->id = id;
-  c->frames = 0;
+  c->pw.frames = 0;
   c->first_speed = speed;
   if (c->peer_port != 0) {
     sw_cengine_set_can_swap(cl->ce, id, 1);
@@ -654,8 +555,7 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
         break;
       }
       c->state = SW__CONN_CALIBRATE;
-      c->armed = sw_now_ms();
-      c->deadline = c->armed + SW_CLUSTER_CALIBRATE_MS;
+      sw_policy_arm(&c->pw, sw_now_ms(), SW_CLUSTER_CALIBRATE_MS);
       sw__send(c, &cl->out);
     }
     break;
@@ -667,7 +567,7 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     c->state = SW__CONN_JOINED;
     if (c->launch >= 0)
       cl->kids[c->launch].joined = 1;
-    if (cl->in_frame)
+    if (cl->pol.in_frame)
       cl->fs.joined++;
     else
       sw__enter(cl, c);
@@ -676,15 +576,10 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     break;
   }
   case SW_MSG_STRIP: {
-    /* A strip of an earlier frame that completed without it (its strips
-     * were re-issued): the worker is catching up; ignored. */
-    if (c->late_owed > 0 && h->id >= c->late_lo &&
-        (cl->in_frame ? h->id < cl->fs.frame : h->id <= cl->frame_id)) {
-      c->late_owed--;
-      sw__arm_deadline(c);
+    /* A strip of an earlier frame that completed without it: ignored. */
+    if (sw_policy_strip_late(&cl->pol, &c->pw, sw_now_ms(), h->id))
       break;
-    }
-    if (c->id < 0 || !cl->in_frame) {
+    if (c->id < 0 || !cl->pol.in_frame) {
       sw__drop(c, "STRIP for frame %u outside a frame", (unsigned)h->id);
       break;
     }
@@ -695,30 +590,22 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
       break;
     }
     cl->fs.merge_ms += sw_now_ms() - t0;
-    if (c->pending > 0) {
-      double e = sw__expected(cl, c, m.u.strip.v0, m.u.strip.v1);
-      c->pending--;
-      c->expected_ms = c->pending ? fmax(0.0, c->expected_ms - e) : 0.0;
-      sw__arm_deadline(c);
-    }
+    if (c->pw.pending > 0)
+      sw_policy_strip_merged(&cl->pol, &c->pw, sw_now_ms(),
+                             sw__expected(cl, c, m.u.strip.v0, m.u.strip.v1));
     if (r == 1)
       cl->frame_done = 1;
     break;
   }
   case SW_MSG_HEARTBEAT:
     /* Its own (idle) heartbeats and its echoes of ours: either shows it
-     * alive (c->heard, set on every read); an echo also gives the round
+     * alive (heard on every read); an echo also gives the round
      * trip. */
     c->peer_time = m.u.heartbeat.time_ms;
     if (m.u.heartbeat.echo_ms > 0 && m.u.heartbeat.echo_ms <= t0)
       c->rtt_ms = t0 - m.u.heartbeat.echo_ms;
-    /* A worker renders without running its loop, so a heartbeat while its
-     * strips are out says it is still reading what we sent (tens of MB of
-     * rows can sit in its socket buffer when our write completes): its
-     * strips' clock starts again, for at most SW_CLUSTER_CALIBRATE_MS after
-     * the FRAME left, so a worker that never renders is still dropped. */
-    if (sw__out(c) > 0 && c->left_ms > 0 && t0 - c->left_ms < SW_CLUSTER_CALIBRATE_MS)
-      sw__arm_deadline_for_work(c);
+    /* While its strips are out: still reading what we sent (policy.h). */
+    sw_policy_heartbeat(&cl->pol, &c->pw, t0);
     break;
   case SW_MSG_PEER_PORT:
     /* Where it listens for m1's binary swap (the address is the one it
@@ -735,7 +622,7 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     if (m.u.error.code == SW_EPEER && c->state == SW__CONN_JOINED) {
       /* It cannot reach another worker (a firewall, a peer gone): the
        * coordinator composites m1 from now on, this frame included. */
-      int swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
+      int swapping = cl->pol.in_frame && sw_cengine_swapping(cl->ce);
       int was_off = sw_cengine_swap_off(cl->ce);
       int err = sw_cengine_swap_failed(cl->ce, &d);
       if (sw_cengine_swap_off(cl->ce) && !was_off)
@@ -790,8 +677,8 @@ sw__on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf)
       sw__drop(c, "read failed: %s", uv_strerror((int)nread));
     return;
   }
-  c->heard = sw_now_ms();
-  if (cl->in_frame) {
+  sw_policy_heard(&c->pw, sw_now_ms());
+  if (cl->pol.in_frame) {
     cl->fs.bytes_from += (uint64_t)nread;
     if (c->rep >= 0)
       cl->fs.w[c->rep].bytes_from += (uint64_t)nread;
@@ -892,8 +779,7 @@ sw__on_connection(uv_stream_t *server, int status)
     return;
   }
   uv_tcp_nodelay(&c->tcp, 1);
-  c->armed = c->heard = c->progress = sw_now_ms();
-  c->deadline = c->armed + SW_CLUSTER_HANDSHAKE_MS;
+  sw_policy_worker_init(&c->pw, sw_now_ms(), SW_CLUSTER_HANDSHAKE_MS);
   if ((r = uv_read_start((uv_stream_t *)&c->tcp, sw__alloc, sw__on_read)) != 0)
     sw__drop(c, "cannot read: %s", uv_strerror(r));
 }
@@ -994,7 +880,6 @@ sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag)
 static void
 sw__reissue(sw_cluster *cl, sw__conn *c, double now)
 {
-  c->reissued = 1;
   sw_diag d = { "" };
   int r = sw_cengine_reissue(cl->ce, c->id, &d);
   if (r < 0) {
@@ -1011,8 +896,8 @@ sw__reissue(sw_cluster *cl, sw__conn *c, double now)
     cl->fs.w[c->rep].reissued = 1;
   cl->need_dispatch = 1;
   sw__note(cl, "worker %s (%s) is a straggler: %.0f ms on work expected to take %.1f ms; "
-           "%d scanline%s re-issued to the others", sw__who(c), c->peer, now - c->start_ms,
-           c->due_ms - c->start_ms, r, r == 1 ? "" : "s");
+           "%d scanline%s re-issued to the others", sw__who(c), c->peer, now - c->pw.start_ms,
+           c->pw.due_ms - c->pw.start_ms, r, r == 1 ? "" : "s");
 }
 
 /* Our HEARTBEAT to every joined worker (its echo, or its own idle ones,
@@ -1044,10 +929,7 @@ sw__swap_reset(sw_cluster *cl)
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     if (c->state != SW__CONN_JOINED)
       continue;
-    c->pending = 0;
-    c->expected_ms = 0;
-    c->armed = sw_now_ms();
-    c->deadline = c->armed + cl->o.deadline_min_ms;
+    sw_policy_swap_reset(&cl->pol, &c->pw, sw_now_ms());
   }
   cl->need_dispatch = 1;
 }
@@ -1063,33 +945,17 @@ sw__unread(const sw__conn *c)
   return n > 0;
 }
 
-/* t moved later by the part of a stall of `stall` ms (ending now) that came
- * after `since`: time the coordinator did not run its loop is not the
- * worker's. */
-static double
-sw__later(double t, double since, double now, double stall)
-{
-  return t > 0 ? t + fmin(stall, fmax(0.0, now - since)) : t;
-}
-
 /* The loop did not get round for `stall` ms (our own work, a sleep, a
  * SIGSTOP): every clock that ran during it is pushed back by it. */
 static void
-sw__discount(sw_cluster *cl, double now, double stall)
+sw__discount(sw_cluster *cl, double now)
 {
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    if (c->state == SW__CONN_CLOSING)
-      continue;
-    c->deadline = sw__later(c->deadline, c->armed, now, stall);
-    double start = c->start_ms;
-    c->start_ms = sw__later(c->start_ms, start, now, stall);
-    c->due_ms = sw__later(c->due_ms, start, now, stall);
-    c->heard = sw__later(c->heard, c->heard, now, stall);
-    c->progress = sw__later(c->progress, c->progress, now, stall);
-    c->left_ms = sw__later(c->left_ms, c->left_ms, now, stall);
-  }
-  if (cl->in_frame)
-    cl->frame_t0 = sw__later(cl->frame_t0, cl->frame_t0, now, stall);
+  double stall = sw_policy_stall(&cl->pol, now);
+  if (!(stall > 0))
+    return;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+    if (c->state != SW__CONN_CLOSING)
+      sw_policy_discount(&c->pw, now, stall);
 }
 
 /* The timer only wakes the loop and sends heartbeats; deadlines are judged
@@ -1110,9 +976,7 @@ sw__on_check(uv_check_t *h)
 {
   sw_cluster *cl = h->data;
   double now = sw_now_ms();
-  if (cl->last_check > 0 && now - cl->last_check > SW__STALL_MS)
-    sw__discount(cl, now, now - cl->last_check - SW__TICK_MS);
-  cl->last_check = now;
+  sw__discount(cl, now);
   if (!cl->tick_due)
     return;
   cl->tick_due = 0;
@@ -1136,70 +1000,35 @@ sw__ticks_stop(sw_cluster *cl)
     uv_check_stop(&cl->check);
 }
 
-/* Every deadline and the silence rule.  Nothing is judged on a connection
- * with bytes still unread in its socket: they may be what it owes. */
+/* Every deadline and the silence rule (sw_policy_judge), and what they
+ * decide. */
 static void
 sw__judge(sw_cluster *cl, double now)
 {
-  int stuck = 0, swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
+  int stuck = 0, swapping = cl->pol.in_frame && sw_cengine_swapping(cl->ce);
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    switch (c->state) {
-    case SW__CONN_HELLO:
-    case SW__CONN_AUTH:
-      if (now > c->deadline)
-        sw__drop(c, "not authenticated within %.0f ms", SW_CLUSTER_HANDSHAKE_MS);
-      break;
-    case SW__CONN_CALIBRATE:
-      if (now > c->deadline)
-        sw__drop(c, "no calibration result within %.0f ms", SW_CLUSTER_CALIBRATE_MS);
-      break;
-    case SW__CONN_JOINED: {
-      /* busy: it has FRAMEs whose strips are not back; receiving: our
-       * FRAME is still on its way (the worker reads, so it is idle). */
-      int out = sw__out(c), busy = out > 0, receiving = !busy && c->unsent > 0;
-      double quiet = cl->o.silence_ms > 0 ? cl->o.silence_ms : 500.0;
-      if (sw__unread(c))
-        break;   /* read first */
-      if (receiving) {
-        /* Not reading what we send, and saying nothing: hung or cut off. */
-        size_t q = uv_stream_get_write_queue_size((uv_stream_t *)&c->tcp);
-        if (q < c->wq_seen)
-          c->progress = now;
-        c->wq_seen = q;
-        double since = fmax(c->heard, c->progress);
-        if (now - since > cl->o.deadline_min_ms)
-          sw__drop(c, "not reading: %zu bytes queued for it, nothing read or heard for %.0f ms",
-                   q, now - since);
-      } else if (busy && now > c->deadline && swapping && now - c->heard < quiet) {
-        /* Overdue in a binary swap but still answering: it waits for a
-         * partner.  The silent one is dropped (which gives the swap up);
-         * if none is, the swap is given up for this frame below. */
-        stuck = 1;
-      } else if (busy && now > c->deadline) {
-        int n = out;
-        sw__drop(c, "%d strip%s overdue (expected %.1f ms; deadline max(%.0f ms, %g x expected))",
-                 n, n == 1 ? "" : "s", c->expected_ms, cl->o.deadline_min_ms,
-                 cl->o.deadline_factor);
-      } else if (!busy && cl->o.silence_ms > 0 && now - c->heard > cl->o.silence_ms) {
-        /* Idle, so it answers heartbeats: silence means hung or cut off.
-         * (A busy one renders without reading; the deadline covers it.) */
-        sw__drop(c, "silent for %.0f ms (idle; limit %.0f ms)", now - c->heard,
-                 cl->o.silence_ms);
-      } else if (cl->in_frame && c->pending > 0 && c->start_ms > 0 && c->id >= 0 && !c->reissued &&
-                 cl->o.reissue_factor > 0 && c->frames > 1 &&
-                 now - cl->frame_t0 >= cl->o.reissue_min_ms &&
-                 now - c->start_ms > cl->o.reissue_factor * (c->due_ms - c->start_ms)) {
-        /* Its speed was measured on earlier frames (c->frames > 1): it
-         * runs well past what that predicts. */
-        sw__reissue(cl, c, now);
-      }
-      break;
-    }
-    case SW__CONN_CLOSING:
-      if (c->draining && now > c->deadline && !uv_is_closing((uv_handle_t *)&c->tcp))
+    if (c->state == SW__CONN_CLOSING) {
+      if (c->draining && now > c->pw.deadline && !uv_is_closing((uv_handle_t *)&c->tcp))
         uv_close((uv_handle_t *)&c->tcp, sw__on_close);
-      break;
+      continue;
     }
+    sw_policy_seen seen = { SW_POLICY_JOINED, 0, 0, swapping, c->id >= 0 };
+    if (c->state == SW__CONN_HELLO || c->state == SW__CONN_AUTH)
+      seen.phase = SW_POLICY_HANDSHAKE;
+    else if (c->state == SW__CONN_CALIBRATE)
+      seen.phase = SW_POLICY_CALIBRATING;
+    else {
+      seen.unread = sw__unread(c);
+      seen.write_queue = uv_stream_get_write_queue_size((uv_stream_t *)&c->tcp);
+    }
+    sw_policy_action act;
+    sw_policy_judge(&cl->pol, &c->pw, now, &seen, &act);
+    if (act.verb == SW_POLICY_DROP)
+      sw__drop(c, "%s", act.why);
+    else if (act.verb == SW_POLICY_STUCK)
+      stuck = 1;
+    else if (act.verb == SW_POLICY_REISSUE)
+      sw__reissue(cl, c, now);
   }
   if (swapping && stuck && sw_cengine_swapping(cl->ce)) {
     sw_diag d = { "" };
@@ -1290,9 +1119,29 @@ sw_cluster_port(const sw_cluster *cl)
 }
 
 const char *
-sw_cluster_connect_address(const sw_cluster *cl)
+sw_cluster_secret(const sw_cluster *cl)
 {
-  return cl->connect;
+  return cl->secret;
+}
+
+uint32_t
+sw_cluster_frame(const sw_cluster *cl)
+{
+  return cl->pol.frame;
+}
+
+int
+sw_cluster_connections(const sw_cluster *cl)
+{
+  return cl->nconns;
+}
+
+void
+sw_cluster_set_hook(sw_cluster *cl, void (*hook)(void *arg, sw_cluster *cl, uint32_t frame),
+                    void *arg)
+{
+  cl->o.frame_hook = hook;
+  cl->o.hook_arg = arg;
 }
 
 sw_cengine *
@@ -1487,6 +1336,10 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
     cl->o.reissue_factor = SW_CLUSTER_REISSUE_FACTOR;
   if (!(cl->o.reissue_min_ms > 0))
     cl->o.reissue_min_ms = SW_CLUSTER_REISSUE_MIN_MS;
+  sw_policy_opts po = { cl->o.deadline_min_ms, cl->o.deadline_factor, cl->o.silence_ms,
+                        cl->o.reissue_factor, cl->o.reissue_min_ms, SW_CLUSTER_HANDSHAKE_MS,
+                        SW_CLUSTER_CALIBRATE_MS, SW__TICK_MS };
+  sw_policy_init(&cl->pol, &po);
   sw_msgbuf_init(&cl->scene);
   sw_msgbuf_init(&cl->out);
   for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
@@ -1717,7 +1570,7 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
 {
   double t0 = sw_now_ms();
   memset(&cl->fs, 0, sizeof cl->fs);
-  cl->fs.frame = ++cl->frame_id;
+  cl->fs.frame = ++cl->pol.frame;
   cl->fs.axis = -1;
   cl->frame_done = 0;
   cl->frame_err = 0;
@@ -1734,17 +1587,12 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
   }
   if ((err = sw_cengine_begin(cl->ce, view, cl->fs.frame, diag)) != 0)
     goto done;
-  cl->in_frame = 1;
-  cl->frame_t0 = sw_now_ms();
+  sw_policy_frame_begin(&cl->pol, sw_now_ms(), cl->fs.frame);
   for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
     cl->rep_of[i] = -1;
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     c->rep = -1;
-    c->pending = 0;
-    c->expected_ms = 0;
-    c->start_ms = 0;
-    c->due_ms = 0;
-    c->reissued = 0;
+    sw_policy_worker_begin(&c->pw);
     if (c->state != SW__CONN_JOINED || c->id < 0)
       continue;
     if (cl->fs.nworkers < SW_CLUSTER_REPORT_MAX) {
@@ -1758,11 +1606,11 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
     /* Its first frame was planned on the calibration; its strips' timings
      * replace that as they are (sw_partition_speed_update takes a first measurement
      * when the speed is 0).  m4 does not measure speeds: keep it. */
-    if (c->frames == 0 && cl->o.method != SW_PARTITION_M4) {
+    if (c->pw.frames == 0 && cl->o.method != SW_PARTITION_M4) {
       c->first_speed = sw_cengine_speed(cl->ce, c->id);
       sw_cengine_set_speed(cl->ce, c->id, 0.0);
     }
-    c->frames++;
+    c->pw.frames++;
   }
   cl->fs.swapped = sw_cengine_swapping(cl->ce);
   sw__dispatch(cl);
@@ -1778,16 +1626,9 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
     uv_run(cl->loop, UV_RUN_ONCE);
   }
   sw__ticks_stop(cl);
-  cl->in_frame = 0;
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    /* Strips still out (re-issued; others delivered them) come later. */
-    if (c->pending > 0 && c->state == SW__CONN_JOINED) {
-      if (c->late_owed == 0)
-        c->late_lo = cl->fs.frame;
-      c->late_owed += c->pending;
-    }
-    c->pending = 0;
-  }
+  sw_policy_frame_end(&cl->pol);
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+    sw_policy_worker_end(&cl->pol, &c->pw, c->state == SW__CONN_JOINED);
   if (cl->frame_err) {
     err = sw_diag_set(diag, cl->frame_err, "%s", cl->frame_diag.msg);
     goto done;
@@ -1802,7 +1643,7 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
   cl->fs.warp_ms = sw_now_ms() - w0;
   sw__frame_report(cl);
 done:
-  cl->in_frame = 0;
+  sw_policy_frame_end(&cl->pol);
   cl->fs.total_ms = sw_now_ms() - t0;
   if (cl->fs.axis < 0) {
     sw_factor f;

@@ -141,10 +141,19 @@ pid_t sw_cluster_pid(const sw_cluster *cl, int i);
 int sw_cluster_peer_port(const sw_cluster *cl, int i);
 /* The engine slot of launch index i's connection, or -1 when not joined. */
 int sw_cluster_worker_id(const sw_cluster *cl, int i);
-/* The port listened on, and the address workers are told to connect to. */
+/* The port listened on. */
 int sw_cluster_port(const sw_cluster *cl);
-const char *sw_cluster_connect_address(const sw_cluster *cl);
 sw_cengine *sw_cluster_engine(sw_cluster *cl);
+/* The shared secret the workers authenticate with (hex): for a test's
+ * stand-in worker, which must pass the handshake as a launched one does. */
+const char *sw_cluster_secret(const sw_cluster *cl);
+/* The last frame's number (the next sw_cluster_render's is one more). */
+uint32_t sw_cluster_frame(const sw_cluster *cl);
+/* Connections open, joined or not (closed ones not yet called back count). */
+int sw_cluster_connections(const sw_cluster *cl);
+/* Replaces opts.frame_hook and hook_arg (NULL: none). */
+void sw_cluster_set_hook(sw_cluster *cl, void (*hook)(void *arg, sw_cluster *cl, uint32_t frame),
+                         void *arg);
 
 /* "ADDR:PORT" (ADDR an IPv4 address, or an IPv6 one in brackets) into
  * addr; SW_EINVAL with the reason otherwise. */

@@ -1,7 +1,6 @@
 /* test_cluster.c: the cluster over real sockets on localhost.
  *
- * The coordinator's cluster (coordinator/cluster.c, with launch.c and
- * hosts.c, compiled in directly: the test binaries link only libshearwarp)
+ * The coordinator's cluster (libcoordinator, coordinator/cluster.h)
  * listens on 127.0.0.1 port 0 and forks real workers from $SW_BIN/worker
  * (tests/run.sh sets SW_BIN).  Every image must be the serial renderer's bit
  * for bit: for 1-8 workers and each sheared method, with a worker slowed,
@@ -10,7 +9,7 @@
  * with garbage on the port.
  */
 #ifndef _GNU_SOURCE
-#define _GNU_SOURCE   /* launch.c's pipe2 */
+#define _GNU_SOURCE   /* pipe2 */
 #endif
 #include <setjmp.h>
 #include <stdarg.h>
@@ -34,9 +33,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "../coordinator/launch.c"
-#include "../coordinator/hosts.c"
-#include "../coordinator/cluster.c"
+#include "cluster.h"
+#include "launch.h"
+#include "sw_auth.h"
 
 #include "sw_test.h"
 
@@ -1050,7 +1049,7 @@ test_faulty_peer(void **state)
     pid_t pid = fork();
     assert_true(pid >= 0);
     if (pid == 0)
-      fake_worker(sw_cluster_port(fx.cl), fx.cl->secret, cases[i].mode);
+      fake_worker(sw_cluster_port(fx.cl), sw_cluster_secret(fx.cl), cases[i].mode);
     assert_int_equal(sw_cluster_wait(fx.cl, 3, 3000), 3);
     sw_view v = { 25.0 + 10.0 * (double)i, 15, 64, 48, 1.0 };
     sw_cluster_frame_stats st;
@@ -1265,12 +1264,11 @@ test_detection_times(void **state)
     int victim = 0;
     while (sw_cluster_worker_id(fx.cl, victim) < 0)
       victim++;
-    hook_ctx h = { &fx, victim, SIGKILL, fx.cl->frame_id + 1 };
-    fx.cl->o.frame_hook = kill_hook;
-    fx.cl->o.hook_arg = &h;
+    hook_ctx h = { &fx, victim, SIGKILL, sw_cluster_frame(fx.cl) + 1 };
+    sw_cluster_set_hook(fx.cl, kill_hook, &h);
     v.azimuth += 1;
     frame_ok(&fx, &v, &st);
-    fx.cl->o.frame_hook = NULL;
+    sw_cluster_set_hook(fx.cl, NULL, NULL);
     /* (On a loaded machine the victim may have sent its strips before the
      * signal: then it is dropped after the frame and the sample is left
      * out.) */
@@ -1286,13 +1284,12 @@ test_detection_times(void **state)
   int sv = 0;   /* the oldest worker: dispatched to last */
   while (sw_cluster_worker_id(fx.cl, sv) < 0)
     sv++;
-  hook_ctx hs = { &fx, sv, SIGSTOP, fx.cl->frame_id + 1 };
-  fx.cl->o.frame_hook = kill_hook;
-  fx.cl->o.hook_arg = &hs;
+  hook_ctx hs = { &fx, sv, SIGSTOP, sw_cluster_frame(fx.cl) + 1 };
+  sw_cluster_set_hook(fx.cl, kill_hook, &hs);
   v.azimuth += 1;
   double t0 = sw_now_ms();
   frame_ok(&fx, &v, &st);
-  fx.cl->o.frame_hook = NULL;
+  sw_cluster_set_hook(fx.cl, NULL, NULL);
   double stopped_frame = st.total_ms;
   int stopped_reissued = st.reissued;
   int n = sw_cluster_workers(fx.cl);
@@ -1384,7 +1381,7 @@ test_coordinator_paused(void **state)
     assert_int_equal(st.dropped, 0);
     assert_int_equal(st.nworkers, 2);
   }
-  h.frame = fx.cl->frame_id + 1;   /* in the middle of the next one */
+  h.frame = sw_cluster_frame(fx.cl) + 1;   /* in the middle of the next one */
   v.azimuth += 7;
   frame_ok(&fx, &v, &st);
   assert_int_equal(st.dropped, 0);
@@ -1447,7 +1444,7 @@ test_flood_respawn(void **state)
   double w0 = sw_now_ms();
   while (sw_now_ms() - w0 < 1500)
     sw_cluster_wait(fx.cl, 1000, 20);
-  print_message("  %d connections open at the coordinator\n", fx.cl->nconns);
+  print_message("  %d connections open at the coordinator\n", sw_cluster_connections(fx.cl));
   /* The flood goes on after the kill: new connections race the respawned
    * worker for the slot its predecessor left. */
   enum { M = 400 };

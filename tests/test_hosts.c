@@ -19,7 +19,7 @@
 
 #include "sw_test.h"
 
-#include "../coordinator/hosts.c"
+#include "hosts.h"
 
 static sw_host *
 parse_ok(const char *text, size_t *n)

@@ -20,7 +20,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "../coordinator/refcache.c"
+#include "refcache.h"
 
 /* A fresh folder under $TMPDIR; rm_dir removes it and what it holds. */
 static char *

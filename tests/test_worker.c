@@ -38,8 +38,8 @@
 #include "sw_proto.h"
 #include "sw_test.h"
 
-#include "../coordinator/hosts.c"
-#include "../coordinator/launch.c"
+#include "hosts.h"
+#include "launch.h"
 
 static const char *const secret = "0123456789abcdef-test-secret";
 

@@ -1,7 +1,7 @@
 /* fuzz_hosts.c: the hosts-file parser. */
 #include <stdint.h>
 
-#include "../../coordinator/hosts.c"
+#include "hosts.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t n);
 
