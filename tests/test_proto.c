@@ -1569,6 +1569,102 @@ test_stream(void **state)
   fixture_free(&fx);
 }
 
+/* ---- sw_proto_stream_feed_all: the read loop ---- */
+
+typedef struct feed_ctx {
+  int n;              /* messages called back */
+  uint32_t ids[16];
+  int stop_at;        /* return 1 after this many (0: never) */
+  int fail_at;        /* return SW_EIO after this many (0: never) */
+} feed_ctx;
+
+static int
+feed_cb(void *arg, sw_msg *m, sw_diag *d)
+{
+  feed_ctx *f = arg;
+  assert_true(f->n < 16);
+  f->ids[f->n++] = m->h.id;
+  if (f->fail_at && f->n == f->fail_at)
+    return sw_diag_set(d, SW_EIO, "callback failed");
+  return f->stop_at && f->n == f->stop_at;
+}
+
+static void
+test_stream_feed_all(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_msg_heartbeat hb = { 1, 2 };
+  for (uint32_t i = 1; i <= 5; i++)
+    assert_int_equal(sw_proto_encode_heartbeat(&b, i, &hb, &d), 0);
+  assert_int_equal(sw_proto_encode_empty(&b, SW_MSG_BYE, 6, &d), 0);
+
+  /* Whole, and in every chunking: each message once, in order. */
+  const size_t chunks[] = { 1, 7, 16, 17, 1000 };
+  for (size_t k = 0; k < sizeof chunks / sizeof *chunks; k++) {
+    sw_proto_stream s;
+    sw_proto_stream_init(&s, 0, NULL);
+    feed_ctx f = { 0 };
+    for (size_t off = 0; off < b.n; off += chunks[k]) {
+      size_t c = b.n - off < chunks[k] ? b.n - off : chunks[k];
+      assert_int_equal(sw_proto_stream_feed_all(&s, b.p + off, c, feed_cb, &f, &d), 0);
+    }
+    assert_int_equal(f.n, 6);
+    for (int i = 0; i < 6; i++)
+      assert_int_equal(f.ids[i], (uint32_t)i + 1);
+    sw_proto_stream_destroy(&s);
+  }
+
+  /* The callback stops it: the rest is not fed. */
+  sw_proto_stream s;
+  sw_proto_stream_init(&s, 0, NULL);
+  feed_ctx f = { .stop_at = 2 };
+  assert_int_equal(sw_proto_stream_feed_all(&s, b.p, b.n, feed_cb, &f, &d), 0);
+  assert_int_equal(f.n, 2);
+  sw_proto_stream_destroy(&s);
+
+  /* Its error is returned, with its reason. */
+  sw_proto_stream_init(&s, 0, NULL);
+  feed_ctx g = { .fail_at = 3 };
+  assert_int_equal(sw_proto_stream_feed_all(&s, b.p, b.n, feed_cb, &g, &d), SW_EIO);
+  assert_string_equal(d.msg, "callback failed");
+  assert_int_equal(g.n, 3);
+  sw_proto_stream_destroy(&s);
+
+  /* A message that does not decode: its error, and the header still names
+   * it (s.ready, s.hdr); nothing called back for it. */
+  sw_msgbuf bad;
+  sw_msgbuf_init(&bad);
+  assert_int_equal(sw_proto_encode_heartbeat(&bad, 1, &hb, &d), 0);
+  uint8_t hdr[16];
+  put_header(hdr, SW_PROTO_MAGIC, SW_PROTO_VERSION, SW_MSG_HEARTBEAT, 16);
+  assert_int_equal(sw_msgbuf_reserve(&bad, 32), 0);
+  memcpy(bad.p + bad.n, hdr, 16);
+  memset(bad.p + bad.n + 16, 0xff, 16);   /* NaN times: the header passes, the decoder not */
+  bad.n += 32;
+  sw_proto_stream_init(&s, 0, NULL);
+  feed_ctx h = { 0 };
+  int err = sw_proto_stream_feed_all(&s, bad.p, bad.n, feed_cb, &h, &d);
+  assert_true(err < 0);
+  assert_int_equal(h.n, 1);
+  assert_true(s.ready);
+  assert_int_equal(s.hdr.type, SW_MSG_HEARTBEAT);
+  sw_proto_stream_destroy(&s);
+
+  /* A stream error (not our magic): returned, nothing called back. */
+  sw_proto_stream_init(&s, 0, NULL);
+  feed_ctx j = { 0 };
+  const char junk[] = "GET / HTTP/1.1\r\nHost: x\r\n\r\n";
+  assert_true(sw_proto_stream_feed_all(&s, junk, sizeof junk - 1, feed_cb, &j, &d) < 0);
+  assert_int_equal(j.n, 0);
+  assert_false(s.ready);
+  sw_proto_stream_destroy(&s);
+  sw_msgbuf_free(&bad);
+  sw_msgbuf_free(&b);
+}
+
 static void
 test_stream_hostile(void **state)
 {
@@ -2146,6 +2242,7 @@ main(void)
     cmocka_unit_test(test_peer_state_machine),
     cmocka_unit_test(test_sending_all),
     cmocka_unit_test(test_peer_stream),
+    cmocka_unit_test(test_stream_feed_all),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

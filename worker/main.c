@@ -633,27 +633,19 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
 /* Feeds n received bytes through the stream; every complete message is
  * decoded and handled.  Fails when the connection must close. */
 static int
+sw__on_stream_msg(void *arg, sw_msg *m, sw_diag *d)
+{
+  sw_worker *w = arg;
+  int err = sw__on_message(w, m, d);
+  return err ? err : w->done;
+}
+
+static int
 sw__on_bytes(sw_worker *w, const uint8_t *p, size_t n, sw_diag *d)
 {
-  size_t off = 0;
-  while (off < n && !w->done) {
-    size_t used = 0;
-    int r = sw_proto_stream_feed(&w->stream, p + off, n - off, &used, d);
-    off += used;
-    if (r < 0)
-      return r;
-    if (r == 0)
-      continue;
-    sw_msg m;
-    int err = sw_proto_stream_decode(&w->stream, &m, d);
-    if (err)
-      return err;
-    err = sw__on_message(w, &m, d);
-    sw_proto_msg_free(&m);
-    if (err)
-      return err;
-  }
-  return 0;
+  if (w->done)
+    return 0;
+  return sw_proto_stream_feed_all(&w->stream, p, n, sw__on_stream_msg, w, d);
 }
 
 /* The conversation, until it ends; returns the exit status. */

@@ -435,6 +435,21 @@ sw__on_msg(sw_peers *p, sw__pconn *c, sw_msg *m, sw_peers_msg_fn on_msg, void *a
   }
 }
 
+typedef struct sw__read_ctx {
+  sw_peers *p;
+  sw__pconn *c;
+  sw_peers_msg_fn on_msg;
+  void *arg;
+} sw__read_ctx;
+
+static int
+sw__on_stream_msg(void *arg, sw_msg *m, sw_diag *diag)
+{
+  sw__read_ctx *rc = arg;
+  int err = sw__on_msg(rc->p, rc->c, m, rc->on_msg, rc->arg, diag);
+  return err ? err : rc->c->dead;
+}
+
 static int
 sw__read(sw_peers *p, sw__pconn *c, sw_peers_msg_fn on_msg, void *arg, sw_diag *diag)
 {
@@ -448,21 +463,10 @@ sw__read(sw_peers *p, sw__pconn *c, sw_peers_msg_fn on_msg, void *arg, sw_diag *
       return sw_diag_set(diag, SW_EIO, "peers: connection %s worker %u %s",
                          c->role == SW_ROLE_PEER_CONNECT ? "to" : "from", (unsigned)c->id,
                          got == 0 ? "closed" : strerror(errno));
-    size_t off = 0;
-    while (off < (size_t)got && !c->dead) {
-      size_t used = 0;
-      int r = sw_proto_stream_feed(&c->ps, p->rbuf + off, (size_t)got - off, &used, diag);
-      off += used;
-      if (r < 0)
-        return r;
-      if (r == 0)
-        continue;
-      sw_msg m;
-      int err = sw_proto_stream_decode(&c->ps, &m, diag);
-      if (err)
-        return err;
-      err = sw__on_msg(p, c, &m, on_msg, arg, diag);
-      sw_proto_msg_free(&m);
+    if (!c->dead) {
+      sw__read_ctx rc = { p, c, on_msg, arg };
+      int err = sw_proto_stream_feed_all(&c->ps, p->rbuf, (size_t)got, sw__on_stream_msg, &rc,
+                                         diag);
       if (err)
         return err;
     }

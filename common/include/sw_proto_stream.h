@@ -54,4 +54,16 @@ uint8_t *sw_proto_stream_take(sw_proto_stream *s);
  * On failure *out holds nothing to free. */
 int sw_proto_stream_decode(sw_proto_stream *s, struct sw_msg *out, sw_diag *diag);
 
+/* Called by sw_proto_stream_feed_all for each complete message, decoded
+ * (it is freed when the call returns).  Returns 0 to go on, > 0 to stop
+ * feeding (the connection is closing), or a negative error. */
+typedef int (*sw_proto_stream_fn)(void *arg, struct sw_msg *m, sw_diag *diag);
+/* Feeds data[0..n) through s, decoding every complete message and calling
+ * fn on it: the read loop of every connection.  Returns 0 when every byte
+ * was fed or fn asked to stop, else the first error: the stream's (see
+ * sw_proto_stream_feed), the decoder's (then s->ready is still set and
+ * s->hdr names the message that failed) or fn's. */
+int sw_proto_stream_feed_all(sw_proto_stream *s, const void *data, size_t n,
+                             sw_proto_stream_fn fn, void *arg, sw_diag *diag);
+
 #endif

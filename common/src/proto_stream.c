@@ -112,3 +112,31 @@ sw_proto_stream_feed(sw_proto_stream *s, const void *data, size_t n, size_t *use
   s->ready = 1;
   return 1;
 }
+
+int
+sw_proto_stream_feed_all(sw_proto_stream *s, const void *data, size_t n, sw_proto_stream_fn fn,
+                         void *arg, sw_diag *diag)
+{
+  const uint8_t *p = data;
+  size_t off = 0;
+  while (off < n) {
+    size_t used = 0;
+    int r = sw_proto_stream_feed(s, p + off, n - off, &used, diag);
+    off += used;
+    if (r < 0)
+      return r;
+    if (r == 0)
+      continue;
+    sw_msg m;
+    int err = sw_proto_stream_decode(s, &m, diag);
+    if (err)
+      return err;
+    err = fn(arg, &m, diag);
+    sw_proto_msg_free(&m);
+    if (err < 0)
+      return err;
+    if (err > 0)
+      break;
+  }
+  return 0;
+}
