@@ -23,16 +23,15 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/ioctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "conn.h"
 #include "hosts.h"
 #include "launch.h"
 #include "policy.h"
 #include "sw_auth.h"
 
-#define SW__READ_CHUNK (64 * 1024)
 #define SW__TICK_MS 10
 #define SW__CLOSE_GRACE_MS 1000.0   /* BYE and shutdown before handles are forced shut */
 #define SW__REAP_GRACE_MS 2000.0    /* children's time to exit after BYE */
@@ -48,7 +47,7 @@ typedef enum {
 typedef struct sw__conn sw__conn;
 
 struct sw__conn {
-  uv_tcp_t tcp;             /* tcp.data is this connection */
+  sw_conn io;               /* the socket (conn.h); io.data is this */
   sw_cluster *cl;
   sw__conn *next;
   sw__conn_state state;
@@ -56,33 +55,17 @@ struct sw__conn {
   int launch;               /* launch index its name matched, -1 if none */
   int frames;               /* frames it was planned in */
   char name[SW_PROTO_NAME_MAX + 1];
-  char peer[80];
-  char ip[64];              /* its address alone, for the other workers */
   uint16_t peer_port;       /* where it listens for other workers, 0 if not */
   uint32_t peers_gen;       /* the worker table it was last sent */
-  sw_proto_conn pc;
-  sw_proto_stream ps;
   uint8_t nonce[SW_AUTH_NONCE_SIZE];        /* ours (CHALLENGE) */
   uint8_t worker_nonce[SW_AUTH_NONCE_SIZE]; /* its (HELLO) */
-  uint8_t *rbuf;
-  size_t inflight;          /* bytes held by unfinished uv_write requests */
   sw_policy_worker pw;      /* its deadlines and clocks (policy.h) */
   double calib_speed;       /* samples per ms in CALIBRATE_RESULT, 0 if none */
   double first_speed;       /* its speed for deadlines while the engine's is 0 */
   int rep;                  /* index in the frame report, -1 */
-  int draining;             /* closing after a last message: read until the peer's EOF */
   double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
   double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
 };
-
-typedef struct sw__wreq {
-  uv_write_t req;
-  sw__conn *c;
-  uint8_t *data;            /* a sw_msgbuf's memory, taken over */
-  size_t len;
-  int strips;               /* strips its FRAMEs ask for: their clock starts when it is written */
-  double expected;          /* their expected render time */
-} sw__wreq;
 
 typedef struct sw__child {
   pid_t pid;
@@ -120,6 +103,7 @@ struct sw_cluster {
   sw_msgbuf scene, out;
   /* The frame under way. */
   int frame_done, frame_err, need_dispatch;
+  double t_msg;             /* the last message's handling ended (or its bytes came) */
   sw_diag frame_diag;
   sw_cluster_frame_stats fs;
   int rep_of[SW_CENGINE_MAX_WORKERS];
@@ -159,9 +143,9 @@ sw__who(const sw__conn *c)
 /* ---- connections: closing ---- */
 
 static void
-sw__on_close(uv_handle_t *h)
+sw__on_closed(sw_conn *io)
 {
-  sw__conn *c = h->data;
+  sw__conn *c = io->data;
   sw_cluster *cl = c->cl;
   for (sw__conn **p = &cl->conns; *p != NULL; p = &(*p)->next)
     if (*p == c) {
@@ -170,8 +154,6 @@ sw__on_close(uv_handle_t *h)
     }
   cl->nconns--;
   cl->handles--;
-  sw_proto_stream_destroy(&c->ps);
-  free(c->rbuf);
   free(c);
 }
 
@@ -207,9 +189,7 @@ sw__close(sw__conn *c)
     cl->need_dispatch = 1;
     cl->peers_gen++;
   }
-  uv_read_stop((uv_stream_t *)&c->tcp);
-  if (!uv_is_closing((uv_handle_t *)&c->tcp))
-    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+  sw_conn_close(&c->io);
 }
 
 static void sw__drop(sw__conn *c, const char *fmt, ...)
@@ -230,24 +210,19 @@ sw__drop(sw__conn *c, const char *fmt, ...)
   vsnprintf(why, sizeof why, fmt, ap);
   va_end(ap);
   if (!c->cl->closing)
-    fprintf(stderr, "cluster: dropping worker %s (%s): %s\n", sw__who(c), c->peer, why);
+    fprintf(stderr, "cluster: dropping worker %s (%s): %s\n", sw__who(c), c->io.peer, why);
   sw__close(c);
 }
 
-/* After our last message is written the peer closes its end; the handle is
- * closed on its EOF (sw__on_read) or when the deadline passes (sw__on_tick),
- * so its unread heartbeats do not turn our close into a reset that could
- * overtake the BYE. */
 static void
-sw__on_shutdown(uv_shutdown_t *req, int status)
+sw__on_failed(sw_conn *io, const char *why)
 {
-  sw__conn *c = req->data;
-  free(req);
-  if (status < 0 && !uv_is_closing((uv_handle_t *)&c->tcp))
-    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+  sw__drop(io->data, "%s", why);
 }
 
-/* Closes c once what is queued has been written (AUTH_FAIL, BYE). */
+/* Closes c once what is queued has been written (AUTH_FAIL, BYE); the
+ * handle is closed on the peer's EOF or when the deadline passes
+ * (sw__judge). */
 static void
 sw__close_after_flush(sw__conn *c)
 {
@@ -264,36 +239,17 @@ sw__close_after_flush(sw__conn *c)
   if (c->launch >= 0 && c->launch < cl->nkids)
     cl->kids[c->launch].joined = 0;
   c->state = SW__CONN_CLOSING;
-  c->draining = 1;
   sw_policy_arm(&c->pw, sw_now_ms(), SW__CLOSE_GRACE_MS);
-  uv_shutdown_t *req = malloc(sizeof *req);
-  if (req != NULL) {
-    req->data = c;
-    if (uv_shutdown(req, (uv_stream_t *)&c->tcp, sw__on_shutdown) == 0)
-      return;
-    free(req);
-  }
-  if (!uv_is_closing((uv_handle_t *)&c->tcp))
-    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+  sw_conn_shutdown(&c->io);
 }
 
 /* ---- connections: writing ---- */
 
 static void
-sw__on_write(uv_write_t *req, int status)
+sw__on_written(sw_conn *io, int ok, size_t len, int strips, double expected)
 {
-  sw__wreq *w = (sw__wreq *)req;
-  sw__conn *c = w->c;
-  int strips = w->strips;
-  double expected = w->expected;
-  size_t len = w->len;
-  c->inflight -= w->len;
-  free(w->data);
-  free(w);
-  sw_policy_write_done(&c->cl->pol, &c->pw, sw_now_ms(),
-                       status == 0 && c->state != SW__CONN_CLOSING, strips, expected, len);
-  if (status < 0 && status != UV_ECANCELED)
-    sw__drop(c, "write failed: %s", uv_strerror(status));
+  sw__conn *c = io->data;
+  sw_policy_write_done(&c->cl->pol, &c->pw, sw_now_ms(), ok, strips, expected, len);
 }
 
 /* Checks every message in b against the conversation (sw_proto_conn_sending)
@@ -316,38 +272,15 @@ sw__send_counted(sw__conn *c, sw_msgbuf *b, int count)
     sw_msgbuf_clear(b);
     return SW_EPROTO;
   }
-  if (c->inflight + b->n > cl->o.write_cap) {
-    sw__drop(c, "write queue over its cap: %zu bytes in flight, %zu more, cap %zu", c->inflight,
-             b->n, cl->o.write_cap);
-    sw_msgbuf_clear(b);
-    return SW_ETOOBIG;
-  }
-  sw__wreq *w = malloc(sizeof *w);
-  if (w == NULL) {
-    sw__drop(c, "out of memory for a write");
-    sw_msgbuf_clear(b);
-    return SW_ENOMEM;
-  }
-  w->c = c;
-  w->data = b->p;
-  w->len = b->n;
-  w->strips = strips;
-  w->expected = expected;
-  sw_msgbuf_init(b);
-  uv_buf_t buf = uv_buf_init((char *)w->data, (unsigned)w->len);
-  int r = uv_write(&w->req, (uv_stream_t *)&c->tcp, &buf, 1, sw__on_write);
-  if (r != 0) {
-    free(w->data);
-    free(w);
-    sw__drop(c, "write failed: %s", uv_strerror(r));
-    return SW_EIO;
-  }
-  c->inflight += w->len;
+  size_t len = b->n;
+  int err = sw_conn_write(&c->io, b, strips, expected);
+  if (err)
+    return err;
   sw_policy_write_queued(&c->pw, sw_now_ms(), strips);
   if (count && cl->pol.in_frame && c->rep >= 0)
-    cl->fs.w[c->rep].bytes_to += w->len;
+    cl->fs.w[c->rep].bytes_to += len;
   if (count && cl->pol.in_frame)
-    cl->fs.bytes_to += w->len;
+    cl->fs.bytes_to += len;
   return 0;
 }
 
@@ -418,7 +351,7 @@ sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected)
     sw_diag d = { "" };
     int err = sw_wire_parse_header(b->p + off, &h, &d);
     if (!err)
-      err = sw_proto_conn_sending(&c->pc, h.type, &d);
+      err = sw_proto_conn_sending(&c->io.pc, h.type, &d);
     if (err) {
       sw__drop(c, "cannot send: %s", d.msg);
       return err;
@@ -445,14 +378,6 @@ sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected)
 }
 
 /* ---- connections: reading ---- */
-
-static void
-sw__alloc(uv_handle_t *h, size_t suggested, uv_buf_t *buf)
-{
-  (void)suggested;
-  sw__conn *c = h->data;
-  *buf = uv_buf_init((char *)c->rbuf, SW__READ_CHUNK);
-}
 
 /* A joined worker enters the engine (between frames only, so that it takes
  * part from the next frame and slot ids stay fixed within a frame). */
@@ -486,19 +411,15 @@ sw__enter(sw_cluster *cl, sw__conn *c)
 }
 
 static void
-sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
+sw__on_message(sw_conn *io, sw_msg *mp)
 {
+  sw__conn *c = io->data;
   sw_cluster *cl = c->cl;
   sw_diag d = { "" };
-  static const uint8_t none[1] = { 0 };
-  sw_msg m;
-  memset(&m, 0, sizeof m);
-  double t0 = sw_now_ms();
-  if (sw_proto_decode(&m, h, payload != NULL ? payload : none, &d) != 0) {
-    sw__drop(c, "malformed %s: %s", sw_wire_type_name(h->type), d.msg);
-    sw_proto_msg_free(&m);
-    return;
-  }
+  sw_msg m = *mp;   /* freed by the caller */
+  const sw_msg_header *h = &mp->h;
+  /* Since the last message: this one's bytes fed and decoded (inflated). */
+  double t0 = cl->t_msg;
   switch ((sw_msg_type)h->type) {
   case SW_MSG_HELLO: {
     snprintf(c->name, sizeof c->name, "%s", m.u.hello.name);
@@ -526,7 +447,7 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     if (sw_auth_check(m.u.auth.mac, cl->secret, strlen(cl->secret), SW_AUTH_WORKER,
                       c->worker_nonce, c->nonce) != 0) {
       fprintf(stderr, "cluster: refusing %s (%s): wrong answer to the challenge (not our secret)\n",
-              sw__who(c), c->peer);
+              sw__who(c), c->io.peer);
       if (sw_proto_encode_empty(&cl->out, SW_MSG_AUTH_FAIL, 0, &d) == 0)
         sw__send(c, &cl->out);
       sw__close_after_flush(c);
@@ -571,7 +492,7 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
       cl->fs.joined++;
     else
       sw__enter(cl, c);
-    sw__note(cl, "worker %s (%s) joined; calibration %.0f samples/ms", sw__who(c), c->peer,
+    sw__note(cl, "worker %s (%s) joined; calibration %.0f samples/ms", sw__who(c), c->io.peer,
              c->calib_speed);
     break;
   }
@@ -610,7 +531,7 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
   case SW_MSG_PEER_PORT:
     /* Where it listens for m1's binary swap (the address is the one it
      * connected from).  Without an address of its own it cannot swap. */
-    if (c->ip[0] != '\0' && strlen(c->ip) <= SW_PROTO_HOST_MAX) {
+    if (c->io.ip[0] != '\0' && strlen(c->io.ip) <= SW_PROTO_HOST_MAX) {
       c->peer_port = m.u.peer_port.port;
       if (c->id >= 0) {
         sw_cengine_set_can_swap(cl->ce, c->id, 1);
@@ -651,55 +572,26 @@ sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
     sw__drop(c, "unexpected %s", sw_wire_type_name(h->type));
     break;
   }
-  sw_proto_msg_free(&m);
+  cl->t_msg = sw_now_ms();
 }
 
 static void
-sw__on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf)
+sw__on_received(sw_conn *io, size_t n)
 {
-  sw__conn *c = s->data;
+  sw__conn *c = io->data;
   sw_cluster *cl = c->cl;
-  if (c->state == SW__CONN_CLOSING) {
-    if (c->draining && nread < 0 && !uv_is_closing((uv_handle_t *)&c->tcp))
-      uv_close((uv_handle_t *)&c->tcp, sw__on_close);
-    return;   /* what a closing connection sends is not read */
-  }
-  if (nread == 0)
-    return;   /* nothing read this time (EAGAIN) */
-  if (nread < 0) {
-    int partial = c->ps.hn > 0 && !c->ps.ready;
-    if (nread == UV_EOF)
-      sw__drop(c, "connection closed%s%s", partial ? " in the middle of a " : "",
-               partial ? (c->ps.have_header ? sw_wire_type_name(c->ps.hdr.type)
-                                            : "message header")
-                       : "");
-    else
-      sw__drop(c, "read failed: %s", uv_strerror((int)nread));
-    return;
-  }
-  sw_policy_heard(&c->pw, sw_now_ms());
+  cl->t_msg = sw_now_ms();
+  sw_policy_heard(&c->pw, cl->t_msg);
   if (cl->pol.in_frame) {
-    cl->fs.bytes_from += (uint64_t)nread;
+    cl->fs.bytes_from += (uint64_t)n;
     if (c->rep >= 0)
-      cl->fs.w[c->rep].bytes_from += (uint64_t)nread;
-  }
-  const uint8_t *p = (const uint8_t *)buf->base;
-  size_t off = 0, n = (size_t)nread;
-  while (off < n && c->state != SW__CONN_CLOSING) {
-    size_t used = 0;
-    sw_diag d = { "" };
-    int r = sw_proto_stream_feed(&c->ps, p + off, n - off, &used, &d);
-    off += used;
-    if (r < 0) {
-      sw__drop(c, "%s", d.msg);
-      return;
-    }
-    if (r == 1) {
-      sw_msg_header h = c->ps.hdr;
-      sw__on_message(c, &h, c->ps.buf);
-    }
+      cl->fs.w[c->rep].bytes_from += (uint64_t)n;
   }
 }
+
+static const sw_conn_cbs sw__conn_cbs = {
+  sw__on_message, sw__on_received, sw__on_written, sw__on_failed, sw__on_closed,
+};
 
 static void
 sw__on_connection(uv_stream_t *server, int status)
@@ -719,42 +611,20 @@ sw__on_connection(uv_stream_t *server, int status)
   c->launch = -1;
   c->rep = -1;
   c->state = SW__CONN_HELLO;
-  snprintf(c->peer, sizeof c->peer, "?");
-  sw_proto_conn_init(&c->pc, SW_ROLE_COORDINATOR);
-  sw_proto_stream_init(&c->ps, SW_CLUSTER_READ_CAP, &c->pc);
-  if (uv_tcp_init(cl->loop, &c->tcp) != 0) {
+  if (sw_conn_init(&c->io, cl->loop, &sw__conn_cbs, c, SW_ROLE_COORDINATOR, SW_CLUSTER_READ_CAP,
+                   cl->o.write_cap) != 0) {
     free(c);
     return;
   }
-  c->tcp.data = c;
   c->next = cl->conns;
   cl->conns = c;
   cl->nconns++;
   cl->handles++;
-  int r = uv_accept(server, (uv_stream_t *)&c->tcp);
-  c->rbuf = malloc(SW__READ_CHUNK);
-  if (r != 0 || c->rbuf == NULL) {
-    fprintf(stderr, "cluster: accepting a connection failed: %s\n",
-            r ? uv_strerror(r) : "out of memory");
+  const char *why = "";
+  if (sw_conn_accept(&c->io, server, &why) != 0) {
+    fprintf(stderr, "cluster: accepting a connection failed: %s\n", why);
     sw__close(c);
     return;
-  }
-  struct sockaddr_storage peer;
-  int len = (int)sizeof peer;
-  if (uv_tcp_getpeername(&c->tcp, (struct sockaddr *)&peer, &len) == 0) {
-    char ip[64] = "?";
-    int port = 0;
-    if (peer.ss_family == AF_INET) {
-      uv_ip4_name((const struct sockaddr_in *)&peer, ip, sizeof ip);
-      port = ntohs(((const struct sockaddr_in *)&peer)->sin_port);
-      snprintf(c->peer, sizeof c->peer, "%s:%d", ip, port);
-      snprintf(c->ip, sizeof c->ip, "%s", ip);
-    } else if (peer.ss_family == AF_INET6) {
-      uv_ip6_name((const struct sockaddr_in6 *)&peer, ip, sizeof ip);
-      port = ntohs(((const struct sockaddr_in6 *)&peer)->sin6_port);
-      snprintf(c->peer, sizeof c->peer, "[%s]:%d", ip, port);
-      snprintf(c->ip, sizeof c->ip, "%s", ip);
-    }
   }
   /* A flood of idle connections must not keep the run's own workers out
    * (a respawned one must rejoin): the unauthenticated ones have their own
@@ -778,10 +648,9 @@ sw__on_connection(uv_stream_t *server, int status)
     sw__drop(c, "too many connections (%d)", live);
     return;
   }
-  uv_tcp_nodelay(&c->tcp, 1);
   sw_policy_worker_init(&c->pw, sw_now_ms(), SW_CLUSTER_HANDSHAKE_MS);
-  if ((r = uv_read_start((uv_stream_t *)&c->tcp, sw__alloc, sw__on_read)) != 0)
-    sw__drop(c, "cannot read: %s", uv_strerror(r));
+  if (sw_conn_start(&c->io, &why) != 0)
+    sw__drop(c, "cannot read: %s", why);
 }
 
 /* ---- children ---- */
@@ -896,7 +765,7 @@ sw__reissue(sw_cluster *cl, sw__conn *c, double now)
     cl->fs.w[c->rep].reissued = 1;
   cl->need_dispatch = 1;
   sw__note(cl, "worker %s (%s) is a straggler: %.0f ms on work expected to take %.1f ms; "
-           "%d scanline%s re-issued to the others", sw__who(c), c->peer, now - c->pw.start_ms,
+           "%d scanline%s re-issued to the others", sw__who(c), c->io.peer, now - c->pw.start_ms,
            c->pw.due_ms - c->pw.start_ms, r, r == 1 ? "" : "s");
 }
 
@@ -932,17 +801,6 @@ sw__swap_reset(sw_cluster *cl)
     sw_policy_swap_reset(&cl->pol, &c->pw, sw_now_ms());
   }
   cl->need_dispatch = 1;
-}
-
-/* Bytes waiting in c's socket that the loop has not read yet. */
-static int
-sw__unread(const sw__conn *c)
-{
-  uv_os_fd_t fd;
-  int n = 0;
-  if (uv_fileno((const uv_handle_t *)&c->tcp, &fd) != 0 || ioctl(fd, FIONREAD, &n) != 0)
-    return 0;
-  return n > 0;
 }
 
 /* The loop did not get round for `stall` ms (our own work, a sleep, a
@@ -1008,8 +866,8 @@ sw__judge(sw_cluster *cl, double now)
   int stuck = 0, swapping = cl->pol.in_frame && sw_cengine_swapping(cl->ce);
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     if (c->state == SW__CONN_CLOSING) {
-      if (c->draining && now > c->pw.deadline && !uv_is_closing((uv_handle_t *)&c->tcp))
-        uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+      if (c->io.draining && now > c->pw.deadline)
+        sw_conn_force_close(&c->io);
       continue;
     }
     sw_policy_seen seen = { SW_POLICY_JOINED, 0, 0, swapping, c->id >= 0 };
@@ -1018,8 +876,8 @@ sw__judge(sw_cluster *cl, double now)
     else if (c->state == SW__CONN_CALIBRATE)
       seen.phase = SW_POLICY_CALIBRATING;
     else {
-      seen.unread = sw__unread(c);
-      seen.write_queue = uv_stream_get_write_queue_size((uv_stream_t *)&c->tcp);
+      seen.unread = sw_conn_unread(&c->io);
+      seen.write_queue = sw_conn_write_queue(&c->io);
     }
     sw_policy_action act;
     sw_policy_judge(&cl->pol, &c->pw, now, &seen, &act);
@@ -1418,7 +1276,7 @@ sw_cluster_free(sw_cluster *cl)
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     if (c->state == SW__CONN_CLOSING)
       continue;
-    if (sw_proto_conn_authenticated(&c->pc) &&
+    if (sw_proto_conn_authenticated(&c->io.pc) &&
         sw_proto_encode_empty(&cl->out, SW_MSG_BYE, 0, &d) == 0)
       sw__send(c, &cl->out);
     sw__close_after_flush(c);
@@ -1433,8 +1291,7 @@ sw_cluster_free(sw_cluster *cl)
       uv_run(cl->loop, UV_RUN_ONCE);
     sw__ticks_stop(cl);
     for (sw__conn *c = cl->conns; c != NULL; c = c->next)
-      if (!uv_is_closing((uv_handle_t *)&c->tcp))
-        uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+      sw_conn_force_close(&c->io);
     uv_close((uv_handle_t *)&cl->timer, sw__on_handle_close);
   }
   if (cl->have_check)
@@ -1476,7 +1333,7 @@ sw__encode_peers(sw_cluster *cl, sw__conn *c)
       continue;
     t[n].id = (uint32_t)o->id;
     t[n].port = o->peer_port;
-    snprintf(t[n].host, sizeof t[n].host, "%s", o->ip);
+    snprintf(t[n].host, sizeof t[n].host, "%s", o->io.ip);
     n++;
   }
   sw_msg_peers pm = { (uint32_t)c->id, n, t };
