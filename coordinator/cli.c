@@ -1,5 +1,7 @@
-/* cli.c: argument parsing helpers. */
+/* cli.c: argument parsing helpers (cli.h), and the cluster options' of
+ * render and bench (sw_cluster_cli_*, declared in cluster.h). */
 #include "cli.h"
+#include "cluster.h"
 #include "sw_camera.h"
 
 #include <errno.h>
@@ -204,4 +206,140 @@ sw_cli_frame_path(char *buf, size_t len, const char *path, int i, int n)
   if (dot == NULL || (slash != NULL && dot < slash))
     dot = path + strlen(path);
   snprintf(buf, len, "%.*s_%0*d%s", (int)(dot - path), path, digits, i, dot);
+}
+
+/* ---- the cluster's options (declared in cluster.h) ---- */
+
+
+int
+sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out)
+{
+  sw_partition_method m = sw_partition_method_from_name(arg);
+  if (m == SW_PARTITION_UNKNOWN) {
+    fprintf(stderr, "coordinator %s: --partition: expected m1, m2, m3, m4 or weighted, got '%s'\n",
+            cmd, arg);
+    return -1;
+  }
+  *out = m;
+  return 0;
+}
+
+int
+sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor)
+{
+  char *end;
+  long i = strtol(arg, &end, 10);
+  double f = 0;
+  int ok = arg[0] >= '0' && arg[0] <= '9' && *end == ':' && i >= 0 && i < 4096;
+  if (ok) {
+    const char *fs = end + 1;
+    f = strtod(fs, &end);
+    ok = fs[0] != '\0' && *end == '\0' && f >= 1.0 && f <= 1000.0;
+  }
+  if (!ok) {
+    fprintf(stderr, "coordinator %s: --slow-worker: expected I:F (worker index from 0, factor "
+                    "in [1, 1000]), got '%s'\n", cmd, arg);
+    return -1;
+  }
+  *index = (int)i;
+  *factor = f;
+  return 0;
+}
+
+int
+sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms)
+{
+  char *end;
+  double v = strtod(arg, &end);
+  if (arg[0] == '\0' || *end != '\0' || !(v > 0 && v <= 600000)) {
+    fprintf(stderr, "coordinator %s: %s: expected milliseconds in (0, 600000], got '%s'\n", cmd,
+            opt, arg);
+    return -1;
+  }
+  *ms = v;
+  return 0;
+}
+
+int
+sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partition)
+{
+  int cluster = o->workers > 0 || o->hosts_file != NULL;
+  if (o->workers > 0 && o->hosts_file != NULL) {
+    fprintf(stderr, "coordinator %s: --workers and --hosts exclude each other\n", cmd);
+    return -1;
+  }
+  if (!cluster && (have_partition || o->listen != NULL || o->worker_path != NULL ||
+                   o->remote_worker != NULL || o->slow_factor > 0)) {
+    fprintf(stderr, "coordinator %s: --partition, --listen, --worker-path, --remote-worker and "
+                    "--slow-worker need --workers N or --hosts FILE\n", cmd);
+    return -1;
+  }
+  if (o->method == SW_PARTITION_M1 && o->workers > 0 && (o->workers & (o->workers - 1)) != 0) {
+    fprintf(stderr, "coordinator %s: --partition m1 (binary swap) needs a power-of-two number "
+                    "of workers, not %d\n", cmd, o->workers);
+    return -1;
+  }
+  if (o->hosts_file != NULL && o->listen == NULL) {
+    fprintf(stderr, "coordinator %s: --hosts needs --listen ADDR:PORT with an address the "
+                    "hosts can reach (the default, 127.0.0.1, is this machine only)\n", cmd);
+    return -1;
+  }
+  if (o->hosts_file != NULL && o->slow_factor > 0) {
+    fprintf(stderr, "coordinator %s: --slow-worker applies to local workers (--workers) only\n",
+            cmd);
+    return -1;
+  }
+  if (o->workers > 0 && o->slow_factor > 0 && o->slow_index >= o->workers) {
+    fprintf(stderr, "coordinator %s: --slow-worker: worker %d of %d (they count from 0)\n", cmd,
+            o->slow_index, o->workers);
+    return -1;
+  }
+  if (o->listen != NULL) {
+    struct sockaddr_storage a;
+    sw_diag d = { "" };
+    if (sw_cluster_parse_listen(&a, o->listen, &d) != 0) {
+      fprintf(stderr, "coordinator %s: %s\n", cmd, d.msg);
+      return -1;
+    }
+  }
+  return 0;
+}
+
+int
+sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
+                      const char *name, const char *arg)
+{
+  if (strcmp(name, "workers") == 0) {
+    char *end;
+    long l = strtol(arg, &end, 10);
+    if (end == arg || *end != '\0' || l < 1 || l > SW_CENGINE_MAX_WORKERS) {
+      fprintf(stderr, "coordinator %s: --workers: expected an integer in [1, %d], got '%s'\n",
+              cmd, SW_CENGINE_MAX_WORKERS, arg);
+      return -1;
+    }
+    o->workers = (int)l;
+  } else if (strcmp(name, "hosts") == 0) {
+    o->hosts_file = arg;
+  } else if (strcmp(name, "partition") == 0) {
+    if (sw_cluster_cli_partition(cmd, arg, &o->method))
+      return -1;
+    *have_partition = 1;
+  } else if (strcmp(name, "listen") == 0) {
+    o->listen = arg;
+  } else if (strcmp(name, "worker-path") == 0) {
+    o->worker_path = arg;
+  } else if (strcmp(name, "remote-worker") == 0) {
+    o->remote_worker = arg;
+  } else if (strcmp(name, "respawn") == 0) {
+    o->respawn = 1;
+  } else if (strcmp(name, "heartbeat-ms") == 0) {
+    if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &o->heartbeat_ms))
+      return -1;
+  } else if (strcmp(name, "slow-worker") == 0) {
+    if (sw_cluster_cli_slow(cmd, arg, &o->slow_index, &o->slow_factor))
+      return -1;
+  } else {
+    return 0;
+  }
+  return 1;
 }

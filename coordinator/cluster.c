@@ -67,16 +67,6 @@ struct sw__conn {
   double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
 };
 
-typedef struct sw__child {
-  pid_t pid;
-  int reaped;
-  int status;       /* its wait status, once reaped */
-  int joined;
-  int local;        /* launched here (sw_cluster_launch), so it can be respawned */
-  double slow;
-  char name[SW_PROTO_NAME_MAX + 1];
-} sw__child;
-
 struct sw_cluster {
   uint32_t peers_gen;       /* changes whenever the table of peer addresses does */
   uv_loop_t *loop;
@@ -95,11 +85,9 @@ struct sw_cluster {
   char secret[SW_AUTH_SECRET_HEX + 1];
   char connect[320];        /* what workers are told to connect to */
   int port;
-  char worker_path[4096];
   sw_host *hosts;
   size_t nhosts;
-  sw__child *kids;
-  int nkids, kids_cap;
+  sw_launch_children ch;     /* the workers started here (launch.h) */
   sw_msgbuf scene, out;
   /* The frame under way. */
   int frame_done, frame_err, need_dispatch;
@@ -169,8 +157,8 @@ sw__close(sw__conn *c)
   if (c->state == SW__CONN_CLOSING)
     return;
   c->state = SW__CONN_CLOSING;
-  if (c->launch >= 0 && c->launch < cl->nkids)
-    cl->kids[c->launch].joined = 0;
+  if (c->launch >= 0 && c->launch < cl->ch.n)
+    cl->ch.kids[c->launch].joined = 0;
   if (c->id >= 0) {
     if (cl->pol.in_frame) {
       cl->fs.dropped++;
@@ -236,8 +224,8 @@ sw__close_after_flush(sw__conn *c)
     c->id = -1;
     cl->need_dispatch = 1;
   }
-  if (c->launch >= 0 && c->launch < cl->nkids)
-    cl->kids[c->launch].joined = 0;
+  if (c->launch >= 0 && c->launch < cl->ch.n)
+    cl->ch.kids[c->launch].joined = 0;
   c->state = SW__CONN_CLOSING;
   sw_policy_arm(&c->pw, sw_now_ms(), SW__CLOSE_GRACE_MS);
   sw_conn_shutdown(&c->io);
@@ -423,11 +411,7 @@ sw__on_message(sw_conn *io, sw_msg *mp)
   switch ((sw_msg_type)h->type) {
   case SW_MSG_HELLO: {
     snprintf(c->name, sizeof c->name, "%s", m.u.hello.name);
-    for (int i = 0; i < cl->nkids; i++)
-      if (!cl->kids[i].joined && strcmp(cl->kids[i].name, c->name) == 0) {
-        c->launch = i;
-        break;
-      }
+    c->launch = sw_launch_find(&cl->ch, c->name);
     sw_msg_challenge ch;
     if (sw_auth_nonce(ch.nonce) != 0) {
       sw__drop(c, "no random nonce");
@@ -487,7 +471,7 @@ sw__on_message(sw_conn *io, sw_msg *mp)
       break;   /* a later calibration: the speed is the engine's by now */
     c->state = SW__CONN_JOINED;
     if (c->launch >= 0)
-      cl->kids[c->launch].joined = 1;
+      cl->ch.kids[c->launch].joined = 1;
     if (cl->pol.in_frame)
       cl->fs.joined++;
     else
@@ -655,91 +639,10 @@ sw__on_connection(uv_stream_t *server, int status)
 
 /* ---- children ---- */
 
-static void
-sw__reap(sw_cluster *cl, int wait)
-{
-  for (int i = 0; i < cl->nkids; i++) {
-    sw__child *k = &cl->kids[i];
-    if (k->reaped || k->pid <= 0)
-      continue;
-    int st = 0;
-    int r = sw_launch_reap(k->pid, &st, wait);
-    if (r == 0)
-      continue;
-    k->reaped = 1;
-    k->status = r == 1 ? st : 0;
-    if (r == 1 && !cl->closing && !(WIFEXITED(st) && WEXITSTATUS(st) == 0)) {
-      char how[128];
-      sw_launch_describe(how, sizeof how, st);
-      fprintf(stderr, "cluster: worker %s (pid %ld) %s\n", k->name, (long)k->pid, how);
-    }
-    if (cl->o.respawn && k->local && !cl->closing) {
-      /* A lost local worker is started again; it authenticates and takes
-       * part from the next frame like any joining worker. */
-      double slow = k->slow;
-      sw_diag d = { "" };
-      if (sw_cluster_launch(cl, slow, &d) < 0)
-        fprintf(stderr, "cluster: cannot respawn a worker: %s\n", d.msg);
-      else if (!cl->o.quiet)
-        fprintf(stderr, "cluster: worker respawned\n");
-      k = &cl->kids[i];   /* the array may have moved */
-    }
-  }
-}
-
-static int
-sw__kids_running(const sw_cluster *cl)
-{
-  int n = 0;
-  for (int i = 0; i < cl->nkids; i++)
-    n += !cl->kids[i].reaped;
-  return n;
-}
-
-static int
-sw__add_kid(sw_cluster *cl, pid_t pid, const char *name)
-{
-  if (cl->nkids == cl->kids_cap) {
-    int cap = cl->kids_cap ? 2 * cl->kids_cap : 16;
-    sw__child *k = realloc(cl->kids, (size_t)cap * sizeof *k);
-    if (k == NULL)
-      return SW_ENOMEM;
-    cl->kids = k;
-    cl->kids_cap = cap;
-  }
-  sw__child *k = &cl->kids[cl->nkids++];
-  memset(k, 0, sizeof *k);
-  k->pid = pid;
-  snprintf(k->name, sizeof k->name, "%s", name);
-  return 0;
-}
-
 int
 sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag)
 {
-  char name[SW_PROTO_NAME_MAX + 1];
-  int i = cl->nkids;
-  snprintf(name, sizeof name, "local#%d", i);
-  int threads = cl->o.threads;
-  if (threads <= 0) {
-    long cores = sysconf(_SC_NPROCESSORS_ONLN);
-    int nw = cl->o.workers > 0 ? cl->o.workers : 1;
-    threads = cores > nw ? (int)(cores / nw) : 1;
-  }
-  pid_t pid;
-  int err = sw_launch_local(&pid, cl->worker_path, cl->connect, name, threads,
-                            slow > 1 ? slow : 1.0, cl->secret, diag);
-  if (err)
-    return err;
-  if ((err = sw__add_kid(cl, pid, name)) != 0) {
-    kill(pid, SIGKILL);
-    int st;
-    sw_launch_reap(pid, &st, 1);
-    return sw_diag_set(diag, err, "cluster: out of memory");
-  }
-  cl->kids[i].local = 1;
-  cl->kids[i].slow = slow > 1 ? slow : 1.0;
-  return i;
+  return sw_launch_spawn(&cl->ch, slow, diag);
 }
 
 /* ---- the timer: every deadline ---- */
@@ -900,7 +803,7 @@ sw__judge(sw_cluster *cl, double now)
   }
   if (swapping && !sw_cengine_swapping(cl->ce))
     sw__swap_reset(cl);
-  sw__reap(cl, 0);
+  sw_launch_reap_all(&cl->ch, 0);
 }
 
 /* ---- running the loop ---- */
@@ -931,9 +834,9 @@ sw_cluster_wait(sw_cluster *cl, int n, double ms)
   sw__ticks_start(cl);
   while (sw__joined(cl) < n && sw_now_ms() < end) {
     uv_run(cl->loop, UV_RUN_ONCE);
-    sw__reap(cl, 0);
+    sw_launch_reap_all(&cl->ch, 0);
     /* Every child gone and nobody half-way: nothing more will come. */
-    if (cl->nkids > 0 && sw__kids_running(cl) == 0 && sw__handshaking(cl) == 0)
+    if (cl->ch.n > 0 && sw_launch_running(&cl->ch) == 0 && sw__handshaking(cl) == 0)
       break;
   }
   sw__ticks_stop(cl);
@@ -949,7 +852,7 @@ sw_cluster_workers(const sw_cluster *cl)
 pid_t
 sw_cluster_pid(const sw_cluster *cl, int i)
 {
-  return i >= 0 && i < cl->nkids ? cl->kids[i].pid : -1;
+  return i >= 0 && i < cl->ch.n ? cl->ch.kids[i].pid : -1;
 }
 
 int
@@ -1131,28 +1034,15 @@ sw__launch_all(sw_cluster *cl, int *expected, sw_diag *diag)
                          "workers; %s has %ld slots", cl->o.hosts_file, slots);
     const char *remote = cl->o.remote_worker ? cl->o.remote_worker
                                              : SW_CLUSTER_DEFAULT_REMOTE_WORKER;
-    for (size_t h = 0; h < cl->nhosts; h++)
-      for (int s = 0; s < cl->hosts[h].slots; s++) {
-        pid_t pid;
-        sw_diag d = { "" };
-        if (sw_launch_ssh(&pid, &cl->hosts[h], s, remote, cl->connect, cl->o.threads,
-                          cl->secret, &d) != 0) {
-          fprintf(stderr, "cluster: cannot start a worker on %s: %s\n", cl->hosts[h].name, d.msg);
-          continue;
-        }
-        char name[SW_PROTO_NAME_MAX + 1];
-        snprintf(name, sizeof name, "%.50s#%d", cl->hosts[h].name, s);
-        if ((err = sw__add_kid(cl, pid, name)) != 0)
-          return sw_diag_set(diag, err, "cluster: out of memory");
-        (*expected)++;
-      }
+    if ((err = sw_launch_spawn_hosts(&cl->ch, cl->hosts, cl->nhosts, remote, expected, diag)) != 0)
+      return err;
     if (*expected == 0)
       return sw_diag_set(diag, SW_EIO, "cluster: no worker of %s could be started",
                          cl->o.hosts_file);
     return 0;
   }
-  if ((err = sw_launch_worker_path(cl->worker_path, sizeof cl->worker_path, cl->o.worker_path,
-                                   diag)) != 0)
+  if ((err = sw_launch_worker_path(cl->ch.worker_path, sizeof cl->ch.worker_path,
+                                   cl->o.worker_path, diag)) != 0)
     return err;
   for (int i = 0; i < cl->o.workers; i++) {
     double slow = i == cl->o.slow_index && cl->o.slow_factor > 1 ? cl->o.slow_factor : 1.0;
@@ -1198,6 +1088,12 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
                         cl->o.reissue_factor, cl->o.reissue_min_ms, SW_CLUSTER_HANDSHAKE_MS,
                         SW_CLUSTER_CALIBRATE_MS, SW__TICK_MS };
   sw_policy_init(&cl->pol, &po);
+  cl->ch.connect = cl->connect;
+  cl->ch.secret = cl->secret;
+  cl->ch.threads = cl->o.threads;
+  cl->ch.workers = cl->o.workers;
+  cl->ch.respawn = cl->o.respawn;
+  cl->ch.quiet = cl->o.quiet;
   sw_msgbuf_init(&cl->scene);
   sw_msgbuf_init(&cl->out);
   for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
@@ -1236,18 +1132,12 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
            cl->o.listen ? cl->o.listen : SW_CLUSTER_DEFAULT_LISTEN, cl->port, cl->connect, expected,
            expected == 1 ? "" : "s");
   int joined = sw_cluster_wait(cl, expected, cl->o.join_ms);
-  if (joined == 0 && cl->nkids > 0 && sw__kids_running(cl) == 0) {
+  if (joined == 0 && cl->ch.n > 0 && sw_launch_running(&cl->ch) == 0) {
     /* Not a timeout: they are gone; say so at once, and how. */
-    char how[640] = "";
-    size_t n = 0;
-    for (int i = 0; i < cl->nkids && n + 80 < sizeof how; i++) {
-      char one[128];
-      sw_launch_describe(one, sizeof one, cl->kids[i].status);
-      n += (size_t)snprintf(how + n, sizeof how - n, "%s%s %s", i ? "; " : "", cl->kids[i].name,
-                            one);
-    }
+    char how[640];
+    sw_launch_describe_all(&cl->ch, how, sizeof how);
     err = sw_diag_set(diag, SW_EIO, "cluster: all %d worker%s exited before joining (%s; see "
-                      "their messages above)", cl->nkids, cl->nkids == 1 ? "" : "s", how);
+                      "their messages above)", cl->ch.n, cl->ch.n == 1 ? "" : "s", how);
     goto fail;
   }
   if (joined == 0) {
@@ -1272,6 +1162,7 @@ sw_cluster_free(sw_cluster *cl)
   if (cl == NULL)
     return;
   cl->closing = 1;
+  cl->ch.closing = 1;
   sw_diag d = { "" };
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     if (c->state == SW__CONN_CLOSING)
@@ -1298,23 +1189,13 @@ sw_cluster_free(sw_cluster *cl)
     uv_close((uv_handle_t *)&cl->check, sw__on_handle_close);
   while (cl->handles > 0)
     uv_run(cl->loop, UV_RUN_ONCE);
-  /* Children exit on BYE or on the closed connection. */
-  double end = sw_now_ms() + SW__REAP_GRACE_MS;
-  sw__reap(cl, 0);
-  while (sw__kids_running(cl) > 0 && sw_now_ms() < end) {
-    usleep(5000);
-    sw__reap(cl, 0);
-  }
-  for (int i = 0; i < cl->nkids; i++)
-    if (!cl->kids[i].reaped && cl->kids[i].pid > 0)
-      kill(cl->kids[i].pid, SIGKILL);
-  sw__reap(cl, 1);
+  sw_launch_stop_all(&cl->ch, SW__REAP_GRACE_MS);
   memset(cl->secret, 0, sizeof cl->secret);
   sw_cengine_free(cl->ce);
   sw_msgbuf_free(&cl->scene);
   sw_msgbuf_free(&cl->out);
   sw_hosts_free(cl->hosts);
-  free(cl->kids);
+  sw_launch_children_free(&cl->ch);
   free(cl);
 }
 
@@ -1433,7 +1314,7 @@ sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
   cl->frame_err = 0;
   /* What happened since the last frame: joins, and workers that went. */
   uv_run(cl->loop, UV_RUN_NOWAIT);
-  sw__reap(cl, 0);
+  sw_launch_reap_all(&cl->ch, 0);
   for (sw__conn *c = cl->conns; c != NULL; c = c->next)
     if (c->state == SW__CONN_JOINED && c->id < 0)
       sw__enter(cl, c);
@@ -1510,139 +1391,4 @@ done:
   if (st != NULL)
     *st = cl->fs;
   return err;
-}
-
-/* ---- command-line helpers ---- */
-
-int
-sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out)
-{
-  sw_partition_method m = sw_partition_method_from_name(arg);
-  if (m == SW_PARTITION_UNKNOWN) {
-    fprintf(stderr, "coordinator %s: --partition: expected m1, m2, m3, m4 or weighted, got '%s'\n",
-            cmd, arg);
-    return -1;
-  }
-  *out = m;
-  return 0;
-}
-
-int
-sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor)
-{
-  char *end;
-  long i = strtol(arg, &end, 10);
-  double f = 0;
-  int ok = arg[0] >= '0' && arg[0] <= '9' && *end == ':' && i >= 0 && i < 4096;
-  if (ok) {
-    const char *fs = end + 1;
-    f = strtod(fs, &end);
-    ok = fs[0] != '\0' && *end == '\0' && f >= 1.0 && f <= 1000.0;
-  }
-  if (!ok) {
-    fprintf(stderr, "coordinator %s: --slow-worker: expected I:F (worker index from 0, factor "
-                    "in [1, 1000]), got '%s'\n", cmd, arg);
-    return -1;
-  }
-  *index = (int)i;
-  *factor = f;
-  return 0;
-}
-
-int
-sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms)
-{
-  char *end;
-  double v = strtod(arg, &end);
-  if (arg[0] == '\0' || *end != '\0' || !(v > 0 && v <= 600000)) {
-    fprintf(stderr, "coordinator %s: %s: expected milliseconds in (0, 600000], got '%s'\n", cmd,
-            opt, arg);
-    return -1;
-  }
-  *ms = v;
-  return 0;
-}
-
-int
-sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partition)
-{
-  int cluster = o->workers > 0 || o->hosts_file != NULL;
-  if (o->workers > 0 && o->hosts_file != NULL) {
-    fprintf(stderr, "coordinator %s: --workers and --hosts exclude each other\n", cmd);
-    return -1;
-  }
-  if (!cluster && (have_partition || o->listen != NULL || o->worker_path != NULL ||
-                   o->remote_worker != NULL || o->slow_factor > 0)) {
-    fprintf(stderr, "coordinator %s: --partition, --listen, --worker-path, --remote-worker and "
-                    "--slow-worker need --workers N or --hosts FILE\n", cmd);
-    return -1;
-  }
-  if (o->method == SW_PARTITION_M1 && o->workers > 0 && (o->workers & (o->workers - 1)) != 0) {
-    fprintf(stderr, "coordinator %s: --partition m1 (binary swap) needs a power-of-two number "
-                    "of workers, not %d\n", cmd, o->workers);
-    return -1;
-  }
-  if (o->hosts_file != NULL && o->listen == NULL) {
-    fprintf(stderr, "coordinator %s: --hosts needs --listen ADDR:PORT with an address the "
-                    "hosts can reach (the default, 127.0.0.1, is this machine only)\n", cmd);
-    return -1;
-  }
-  if (o->hosts_file != NULL && o->slow_factor > 0) {
-    fprintf(stderr, "coordinator %s: --slow-worker applies to local workers (--workers) only\n",
-            cmd);
-    return -1;
-  }
-  if (o->workers > 0 && o->slow_factor > 0 && o->slow_index >= o->workers) {
-    fprintf(stderr, "coordinator %s: --slow-worker: worker %d of %d (they count from 0)\n", cmd,
-            o->slow_index, o->workers);
-    return -1;
-  }
-  if (o->listen != NULL) {
-    struct sockaddr_storage a;
-    sw_diag d = { "" };
-    if (sw_cluster_parse_listen(&a, o->listen, &d) != 0) {
-      fprintf(stderr, "coordinator %s: %s\n", cmd, d.msg);
-      return -1;
-    }
-  }
-  return 0;
-}
-
-int
-sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
-                      const char *name, const char *arg)
-{
-  if (strcmp(name, "workers") == 0) {
-    char *end;
-    long l = strtol(arg, &end, 10);
-    if (end == arg || *end != '\0' || l < 1 || l > SW_CENGINE_MAX_WORKERS) {
-      fprintf(stderr, "coordinator %s: --workers: expected an integer in [1, %d], got '%s'\n",
-              cmd, SW_CENGINE_MAX_WORKERS, arg);
-      return -1;
-    }
-    o->workers = (int)l;
-  } else if (strcmp(name, "hosts") == 0) {
-    o->hosts_file = arg;
-  } else if (strcmp(name, "partition") == 0) {
-    if (sw_cluster_cli_partition(cmd, arg, &o->method))
-      return -1;
-    *have_partition = 1;
-  } else if (strcmp(name, "listen") == 0) {
-    o->listen = arg;
-  } else if (strcmp(name, "worker-path") == 0) {
-    o->worker_path = arg;
-  } else if (strcmp(name, "remote-worker") == 0) {
-    o->remote_worker = arg;
-  } else if (strcmp(name, "respawn") == 0) {
-    o->respawn = 1;
-  } else if (strcmp(name, "heartbeat-ms") == 0) {
-    if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &o->heartbeat_ms))
-      return -1;
-  } else if (strcmp(name, "slow-worker") == 0) {
-    if (sw_cluster_cli_slow(cmd, arg, &o->slow_index, &o->slow_factor))
-      return -1;
-  } else {
-    return 0;
-  }
-  return 1;
 }

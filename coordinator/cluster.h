@@ -14,6 +14,10 @@
  * scanline wins), and renders a frame itself when no worker is left.  The image is always the serial
  * renderer's, bit for bit.
  *
+ * The module's parts: policy.c decides (deadlines, drops, re-issue) on a
+ * clock and decoded events; conn.c is one worker's socket; launch.c starts,
+ * reaps and respawns the workers; cli.c parses the options below.
+ *
  * Handles follow libuv's rules: a connection is closed explicitly and freed
  * in its close callback; its pending writes end with UV_ECANCELED first.
  * Everything runs on the caller's loop, and only inside sw_cluster_create,
@@ -54,7 +58,7 @@
 typedef struct sw_cluster sw_cluster;
 
 typedef struct sw_cluster_opts {
-  sw_partition_method method;   /* m3, m4 or weighted (0: weighted) */
+  sw_partition_method method;   /* m1, m2, m3, m4 or weighted (0: weighted) */
   int workers;                  /* local workers to launch */
   const char *hosts_file;       /* or: ssh to every slot of this hosts file */
   const char *worker_path;      /* local worker binary; NULL: found beside the coordinator */
@@ -160,10 +164,10 @@ void sw_cluster_set_hook(sw_cluster *cl, void (*hook)(void *arg, sw_cluster *cl,
 int sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec,
                             sw_diag *diag);
 
-/* Command-line helpers shared by render and bench; each returns 0, or -1
- * after printing "coordinator CMD: --OPT: what is wrong" (exit status 2). */
-/* --partition: m3, m4 or weighted (m1 and m2: "not available in this build
- * yet"). */
+/* Command-line helpers shared by render and bench (cli.c); each returns 0,
+ * or -1 after printing "coordinator CMD: --OPT: what is wrong" (exit status
+ * 2). */
+/* --partition: m1, m2, m3, m4 or weighted. */
 int sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out);
 /* --slow-worker I:F: worker I (0-based) renders F times slower, F in [1, 1000]. */
 int sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor);

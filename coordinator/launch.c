@@ -24,6 +24,7 @@
 #include <sys/stat.h>
 #include <sys/types.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "sw_auth.h"
@@ -398,4 +399,170 @@ sw_launch_worker_path(char *out, size_t cap, const char *option, sw_diag *diag)
     return sw_diag_set(diag, SW_ENOTFOUND, "worker %s (%s) is not an executable file%s", out,
                        from, from[0] == 'b' ? "; build it with `make` or give --worker-path" : "");
   return 0;
+}
+
+/* ---- the cluster's children ---- */
+
+static double
+sw__now_ms(void)
+{
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
+}
+
+static int
+sw__add_kid(sw_launch_children *ch, pid_t pid, const char *name)
+{
+  if (ch->n == ch->cap) {
+    int cap = ch->cap ? 2 * ch->cap : 16;
+    sw_launch_child *k = realloc(ch->kids, (size_t)cap * sizeof *k);
+    if (k == NULL)
+      return SW_ENOMEM;
+    ch->kids = k;
+    ch->cap = cap;
+  }
+  sw_launch_child *k = &ch->kids[ch->n++];
+  memset(k, 0, sizeof *k);
+  k->pid = pid;
+  snprintf(k->name, sizeof k->name, "%s", name);
+  return 0;
+}
+
+int
+sw_launch_spawn(sw_launch_children *ch, double slow, sw_diag *diag)
+{
+  char name[SW_PROTO_NAME_MAX + 1];
+  int i = ch->n;
+  snprintf(name, sizeof name, "local#%d", i);
+  int threads = ch->threads;
+  if (threads <= 0) {
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    int nw = ch->workers > 0 ? ch->workers : 1;
+    threads = cores > nw ? (int)(cores / nw) : 1;
+  }
+  pid_t pid;
+  int err = sw_launch_local(&pid, ch->worker_path, ch->connect, name, threads,
+                            slow > 1 ? slow : 1.0, ch->secret, diag);
+  if (err)
+    return err;
+  if ((err = sw__add_kid(ch, pid, name)) != 0) {
+    kill(pid, SIGKILL);
+    int st;
+    sw_launch_reap(pid, &st, 1);
+    return sw_diag_set(diag, err, "cluster: out of memory");
+  }
+  ch->kids[i].local = 1;
+  ch->kids[i].slow = slow > 1 ? slow : 1.0;
+  return i;
+}
+
+int
+sw_launch_spawn_hosts(sw_launch_children *ch, const sw_host *hosts, size_t n,
+                      const char *remote_worker, int *started, sw_diag *diag)
+{
+  *started = 0;
+  for (size_t h = 0; h < n; h++)
+    for (int s = 0; s < hosts[h].slots; s++) {
+      pid_t pid;
+      sw_diag d = { "" };
+      if (sw_launch_ssh(&pid, &hosts[h], s, remote_worker, ch->connect, ch->threads, ch->secret,
+                        &d) != 0) {
+        fprintf(stderr, "cluster: cannot start a worker on %s: %s\n", hosts[h].name, d.msg);
+        continue;
+      }
+      char name[SW_PROTO_NAME_MAX + 1];
+      snprintf(name, sizeof name, "%.50s#%d", hosts[h].name, s);
+      int err = sw__add_kid(ch, pid, name);
+      if (err != 0)
+        return sw_diag_set(diag, err, "cluster: out of memory");
+      (*started)++;
+    }
+  return 0;
+}
+
+void
+sw_launch_reap_all(sw_launch_children *ch, int wait)
+{
+  for (int i = 0; i < ch->n; i++) {
+    sw_launch_child *k = &ch->kids[i];
+    if (k->reaped || k->pid <= 0)
+      continue;
+    int st = 0;
+    int r = sw_launch_reap(k->pid, &st, wait);
+    if (r == 0)
+      continue;
+    k->reaped = 1;
+    k->status = r == 1 ? st : 0;
+    if (r == 1 && !ch->closing && !(WIFEXITED(st) && WEXITSTATUS(st) == 0)) {
+      char how[128];
+      sw_launch_describe(how, sizeof how, st);
+      fprintf(stderr, "cluster: worker %s (pid %ld) %s\n", k->name, (long)k->pid, how);
+    }
+    if (ch->respawn && k->local && !ch->closing) {
+      /* A lost local worker is started again; it authenticates and takes
+       * part from the next frame like any joining worker. */
+      double slow = k->slow;
+      sw_diag d = { "" };
+      if (sw_launch_spawn(ch, slow, &d) < 0)
+        fprintf(stderr, "cluster: cannot respawn a worker: %s\n", d.msg);
+      else if (!ch->quiet)
+        fprintf(stderr, "cluster: worker respawned\n");
+      k = &ch->kids[i];   /* the array may have moved */
+    }
+  }
+}
+
+int
+sw_launch_running(const sw_launch_children *ch)
+{
+  int n = 0;
+  for (int i = 0; i < ch->n; i++)
+    n += !ch->kids[i].reaped;
+  return n;
+}
+
+int
+sw_launch_find(const sw_launch_children *ch, const char *name)
+{
+  for (int i = 0; i < ch->n; i++)
+    if (!ch->kids[i].joined && strcmp(ch->kids[i].name, name) == 0)
+      return i;
+  return -1;
+}
+
+void
+sw_launch_describe_all(const sw_launch_children *ch, char *buf, size_t cap)
+{
+  size_t n = 0;
+  buf[0] = '\0';
+  for (int i = 0; i < ch->n && n + 80 < cap; i++) {
+    char one[128];
+    sw_launch_describe(one, sizeof one, ch->kids[i].status);
+    n += (size_t)snprintf(buf + n, cap - n, "%s%s %s", i ? "; " : "", ch->kids[i].name, one);
+  }
+}
+
+void
+sw_launch_stop_all(sw_launch_children *ch, double grace_ms)
+{
+  /* Children exit on BYE or on the closed connection. */
+  double end = sw__now_ms() + grace_ms;
+  sw_launch_reap_all(ch, 0);
+  while (sw_launch_running(ch) > 0 && sw__now_ms() < end) {
+    usleep(5000);
+    sw_launch_reap_all(ch, 0);
+  }
+  for (int i = 0; i < ch->n; i++)
+    if (!ch->kids[i].reaped && ch->kids[i].pid > 0)
+      kill(ch->kids[i].pid, SIGKILL);
+  sw_launch_reap_all(ch, 1);
+}
+
+void
+sw_launch_children_free(sw_launch_children *ch)
+{
+  free(ch->kids);
+  ch->kids = NULL;
+  ch->n = ch->cap = 0;
 }

@@ -13,8 +13,11 @@
  *
  * Every function here may be called from a program with other threads: the
  * child runs only async-signal-safe calls between fork and exec.  Nothing
- * here depends on the rest of the coordinator (tests/test_worker.c compiles
- * launch.c in directly).
+ * here depends on the rest of the coordinator.
+ *
+ * sw_launch_children is the cluster's table of the workers it started: it
+ * reaps them, says how a lost one ended, starts a lost local one again
+ * (respawn), and stops them all at the end.
  */
 #ifndef SW_LAUNCH_H
 #define SW_LAUNCH_H
@@ -24,6 +27,7 @@
 
 #include "hosts.h"
 #include "sw_error.h"
+#include "sw_wire.h"
 
 /* Starts argv[0] (a path, or a name looked up in $PATH) with argv and the
  * secret's line on its standard input.  *pid is the child. */
@@ -56,5 +60,50 @@ void sw_launch_describe(char *buf, size_t cap, int status);
  * executable (/proc/self/exe).  Fails with SW_ENOTFOUND, naming the path
  * and where it came from, when that is not an executable file. */
 int sw_launch_worker_path(char *out, size_t cap, const char *option, sw_diag *diag);
+
+typedef struct sw_launch_child {
+  pid_t pid;
+  int reaped;
+  int status;       /* its wait status, once reaped */
+  int joined;       /* its connection has joined (the cluster's to set) */
+  int local;        /* started by sw_launch_spawn, so it can be respawned */
+  double slow;
+  char name[SW_PROTO_NAME_MAX + 1];
+} sw_launch_child;
+
+typedef struct sw_launch_children {
+  sw_launch_child *kids;    /* by launch index */
+  int n, cap;
+  char worker_path[4096];   /* the local worker binary (sw_launch_worker_path) */
+  const char *connect;      /* what workers connect to (borrowed) */
+  const char *secret;       /* the shared secret (borrowed) */
+  int threads;              /* each local worker's threads; 0: cores / workers */
+  int workers;              /* local workers planned, for that share */
+  int respawn;              /* start a lost local worker again */
+  int quiet;                /* no notes on stderr (losses are still said) */
+  int closing;              /* stopping: losses are neither said nor respawned */
+} sw_launch_children;
+
+/* Starts one more local worker, "local#I" (slow >= 1) at the next launch
+ * index I, which it returns; or an error. */
+int sw_launch_spawn(sw_launch_children *ch, double slow, sw_diag *diag);
+/* Starts a worker over ssh on every slot of hosts[0..n), named HOST#SLOT;
+ * a host that cannot be started is said on stderr and skipped.  *started
+ * counts them; SW_EIO when none was. */
+int sw_launch_spawn_hosts(sw_launch_children *ch, const sw_host *hosts, size_t n,
+                          const char *remote_worker, int *started, sw_diag *diag);
+/* Reaps the children that have ended (wait: blocks for each), saying how a
+ * lost one ended and respawning a lost local one when asked to. */
+void sw_launch_reap_all(sw_launch_children *ch, int wait);
+/* Children not yet reaped. */
+int sw_launch_running(const sw_launch_children *ch);
+/* The launch index of the child named name that has not joined, or -1. */
+int sw_launch_find(const sw_launch_children *ch, const char *name);
+/* "NAME how; NAME how" for every child, into buf (for "all exited"). */
+void sw_launch_describe_all(const sw_launch_children *ch, char *buf, size_t cap);
+/* Waits up to grace_ms for every child to exit, kills what is left and
+ * reaps it. */
+void sw_launch_stop_all(sw_launch_children *ch, double grace_ms);
+void sw_launch_children_free(sw_launch_children *ch);
 
 #endif
