@@ -1,0 +1,366 @@
+/* cluster_frame.c: the cluster's frames (see cluster_int.h): the loop that
+ * runs one through the engine, and the ticks during it that judge every
+ * connection (sw_policy_judge decides; this file drops, re-issues or gives
+ * a binary swap up), send our heartbeats and discount our own stalls.
+ */
+#include "cluster_int.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- the timer: every deadline ---- */
+
+/* A straggler: its strips' uncovered scanlines go to the others as well
+ * (sw_cengine_reissue); it keeps its own, and the first copy wins. */
+static void
+sw__reissue(sw_cluster *cl, sw__conn *c, double now)
+{
+  sw_diag d = { "" };
+  int r = sw_cengine_reissue(cl->ce, c->id, &d);
+  if (r < 0) {
+    if (!cl->frame_err) {
+      cl->frame_err = -r;
+      cl->frame_diag = d;
+    }
+    return;
+  }
+  if (r == 0)
+    return;
+  cl->fs.reissued++;
+  if (c->rep >= 0)
+    cl->fs.w[c->rep].reissued = 1;
+  cl->need_dispatch = 1;
+  sw__cluster_note(cl, "worker %s (%s) is a straggler: %.0f ms on work expected to take %.1f ms; "
+           "%d scanline%s re-issued to the others", sw__cluster_who(c), c->io.peer, now - c->pw.start_ms,
+           c->pw.due_ms - c->pw.start_ms, r, r == 1 ? "" : "s");
+}
+
+/* Our HEARTBEAT to every joined worker (its echo, or its own idle ones,
+ * keep it heard from). */
+static void
+sw__heartbeats(sw_cluster *cl, double now)
+{
+  if (!(cl->o.heartbeat_ms > 0) || now < cl->next_hb)
+    return;
+  cl->next_hb = now + cl->o.heartbeat_ms;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state != SW__CONN_JOINED)
+      continue;
+    sw_msg_heartbeat hb = { now, c->peer_time };
+    sw_diag d = { "" };
+    if (sw_proto_encode_heartbeat(&cl->out, 0, &hb, &d) != 0) {
+      sw_msgbuf_clear(&cl->out);
+      continue;
+    }
+    sw__cluster_send_counted(c, &cl->out, 0);
+  }
+}
+
+/* A swap given up: the strips asked for are no longer awaited (a late one
+ * is ignored), the new plan's FRAMEs arm new deadlines. */
+void
+sw__cluster_swap_reset(sw_cluster *cl)
+{
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state != SW__CONN_JOINED)
+      continue;
+    sw_policy_swap_reset(&cl->pol, &c->pw, sw_now_ms());
+  }
+  cl->need_dispatch = 1;
+}
+
+/* The loop did not get round for `stall` ms (our own work, a sleep, a
+ * SIGSTOP): every clock that ran during it is pushed back by it. */
+static void
+sw__discount(sw_cluster *cl, double now)
+{
+  double stall = sw_policy_stall(&cl->pol, now);
+  if (!(stall > 0))
+    return;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+    if (c->state != SW__CONN_CLOSING)
+      sw_policy_discount(&c->pw, now, stall);
+}
+
+/* The timer only wakes the loop and sends heartbeats; deadlines are judged
+ * in the check phase (sw__on_check), after the poll has read what the
+ * sockets hold. */
+static void
+sw__on_tick(uv_timer_t *t)
+{
+  sw_cluster *cl = t->data;
+  cl->tick_due = 1;
+  sw__heartbeats(cl, sw_now_ms());
+}
+
+static void sw__judge(sw_cluster *cl, double now);
+
+static void
+sw__on_check(uv_check_t *h)
+{
+  sw_cluster *cl = h->data;
+  double now = sw_now_ms();
+  sw__discount(cl, now);
+  if (!cl->tick_due)
+    return;
+  cl->tick_due = 0;
+  sw__judge(cl, now);
+}
+
+/* The timer and the check handle run while the cluster runs the loop. */
+void
+sw__cluster_ticks_start(sw_cluster *cl)
+{
+  uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
+  if (cl->have_check)
+    uv_check_start(&cl->check, sw__on_check);
+}
+
+void
+sw__cluster_ticks_stop(sw_cluster *cl)
+{
+  uv_timer_stop(&cl->timer);
+  if (cl->have_check)
+    uv_check_stop(&cl->check);
+}
+
+/* Every deadline and the silence rule (sw_policy_judge), and what they
+ * decide. */
+static void
+sw__judge(sw_cluster *cl, double now)
+{
+  int stuck = 0, swapping = cl->pol.in_frame && sw_cengine_swapping(cl->ce);
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state == SW__CONN_CLOSING) {
+      if (c->io.draining && now > c->pw.deadline)
+        sw_conn_force_close(&c->io);
+      continue;
+    }
+    sw_policy_seen seen = { SW_POLICY_JOINED, 0, 0, swapping, c->id >= 0 };
+    if (c->state == SW__CONN_HELLO || c->state == SW__CONN_AUTH)
+      seen.phase = SW_POLICY_HANDSHAKE;
+    else if (c->state == SW__CONN_CALIBRATE)
+      seen.phase = SW_POLICY_CALIBRATING;
+    else {
+      seen.unread = sw_conn_unread(&c->io);
+      seen.write_queue = sw_conn_write_queue(&c->io);
+    }
+    sw_policy_action act;
+    sw_policy_judge(&cl->pol, &c->pw, now, &seen, &act);
+    if (act.verb == SW_POLICY_DROP)
+      sw__cluster_drop(c, "%s", act.why);
+    else if (act.verb == SW_POLICY_STUCK)
+      stuck = 1;
+    else if (act.verb == SW_POLICY_REISSUE)
+      sw__reissue(cl, c, now);
+  }
+  if (swapping && stuck && sw_cengine_swapping(cl->ce)) {
+    sw_diag d = { "" };
+    sw__cluster_note(cl, "frame %u: the binary swap is stuck with every worker answering; the "
+                 "coordinator composites this frame", (unsigned)cl->fs.frame);
+    int err = sw_cengine_swap_abandon(cl->ce, &d);
+    if (err && !cl->frame_err) {
+      cl->frame_err = err;
+      cl->frame_diag = d;
+    }
+  }
+  if (swapping && !sw_cengine_swapping(cl->ce))
+    sw__cluster_swap_reset(cl);
+  sw_launch_reap_all(&cl->ch, 0);
+}
+
+/* ---- frames ---- */
+
+/* Sends every worker in the engine what it must get now for the frame. */
+/* The table of the others' peer addresses, with c's own id, before c's
+ * first binary-swap FRAME after a change. */
+static int
+sw__encode_peers(sw_cluster *cl, sw__conn *c)
+{
+  sw_peer_addr t[SW_PROTO_MAX_PEERS];
+  uint32_t n = 0;
+  for (const sw__conn *o = cl->conns; o != NULL && n < SW_PROTO_MAX_PEERS; o = o->next) {
+    if (o == c || o->state != SW__CONN_JOINED || o->id < 0 || o->peer_port == 0)
+      continue;
+    t[n].id = (uint32_t)o->id;
+    t[n].port = o->peer_port;
+    snprintf(t[n].host, sizeof t[n].host, "%s", o->io.ip);
+    n++;
+  }
+  sw_msg_peers pm = { (uint32_t)c->id, n, t };
+  sw_diag d = { "" };
+  if (sw_proto_encode_peers(&cl->out, 0, &pm, &d) != 0) {
+    sw_msgbuf_clear(&cl->out);
+    sw__cluster_drop(c, "cannot send the worker table: %s", d.msg);
+    return -1;
+  }
+  c->peers_gen = cl->peers_gen;
+  return 0;
+}
+
+void
+sw__cluster_dispatch(sw_cluster *cl)
+{
+  cl->need_dispatch = 0;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    if (c->state != SW__CONN_JOINED || c->id < 0)
+      continue;
+    if (sw_cengine_swapping(cl->ce) && c->peers_gen != cl->peers_gen &&
+        sw__encode_peers(cl, c) != 0)
+      break;
+    /* A FRAME carries at most 64 strips; call until nothing more comes. */
+    for (;;) {
+      sw_diag d = { "" };
+      size_t n0 = cl->out.n;
+      if (sw_cengine_messages(cl->ce, c->id, &cl->out, NULL, &d) != 0) {
+        sw_msgbuf_clear(&cl->out);
+        sw__cluster_drop(c, "cannot plan its messages: %s", d.msg);
+        break;
+      }
+      if (cl->out.n == n0)
+        break;
+    }
+    if (c->state != SW__CONN_CLOSING)
+      sw__cluster_send(c, &cl->out);
+  }
+}
+
+static int
+sw__serial(sw_cluster *cl, const sw_view *view, sw_image **out, sw_diag *diag)
+{
+  if (cl->o.no_fallback)
+    return sw_diag_set(diag, SW_ECANCELED, "cluster: no worker left for frame %u",
+                       (unsigned)cl->fs.frame);
+  fprintf(stderr, "cluster: no worker left; the coordinator renders frame %u itself\n",
+          (unsigned)cl->fs.frame);
+  cl->fs.serial = 1;
+  return sw_renderer_render(cl->r, view, out, diag);
+}
+
+/* Per-worker figures from the engine's strips, and the load imbalance. */
+static void
+sw__frame_report(sw_cluster *cl)
+{
+  sw_cluster_frame_stats *fs = &cl->fs;
+  int n = sw_cengine_strip_count(cl->ce);
+  for (int i = 0; i < n; i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(cl->ce, i, &v0, &v1, &owner, &ms, &samples);
+    if (owner < 0 || owner >= SW_CENGINE_MAX_WORKERS || cl->rep_of[owner] < 0)
+      continue;
+    sw_cluster_worker_stats *w = &fs->w[cl->rep_of[owner]];
+    int merged = sw_cengine_strip_merged(cl->ce, i);
+    if (w->dropped || (merged == 0 && ms == 0))
+      continue;
+    w->strips++;
+    w->rows += merged;
+    w->render_ms += ms;
+    w->cost += sw_cengine_strip_cost(cl->ce, i);
+  }
+  double max = 0, sum = 0;
+  int k = 0;
+  int nrep = fs->nworkers < SW_CLUSTER_REPORT_MAX ? fs->nworkers : SW_CLUSTER_REPORT_MAX;
+  for (int i = 0; i < nrep; i++) {
+    if (fs->w[i].dropped)
+      continue;
+    max = fmax(max, fs->w[i].render_ms);
+    sum += fs->w[i].render_ms;
+    k++;
+  }
+  fs->imbalance = k > 0 && sum > 0 ? max / (sum / k) : 1.0;
+}
+
+int
+sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
+                  sw_cluster_frame_stats *st, sw_diag *diag)
+{
+  double t0 = sw_now_ms();
+  memset(&cl->fs, 0, sizeof cl->fs);
+  cl->fs.frame = ++cl->pol.frame;
+  cl->fs.axis = -1;
+  cl->frame_done = 0;
+  cl->frame_err = 0;
+  /* What happened since the last frame: joins, and workers that went. */
+  uv_run(cl->loop, UV_RUN_NOWAIT);
+  sw_launch_reap_all(&cl->ch, 0);
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+    if (c->state == SW__CONN_JOINED && c->id < 0)
+      sw__cluster_enter(cl, c);
+  int err = 0;
+  if (sw_cengine_alive(cl->ce) == 0) {
+    err = sw__serial(cl, view, out, diag);
+    goto done;
+  }
+  if ((err = sw_cengine_begin(cl->ce, view, cl->fs.frame, diag)) != 0)
+    goto done;
+  sw_policy_frame_begin(&cl->pol, sw_now_ms(), cl->fs.frame);
+  for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
+    cl->rep_of[i] = -1;
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
+    c->rep = -1;
+    sw_policy_worker_begin(&c->pw);
+    if (c->state != SW__CONN_JOINED || c->id < 0)
+      continue;
+    if (cl->fs.nworkers < SW_CLUSTER_REPORT_MAX) {
+      c->rep = cl->fs.nworkers;
+      sw_cluster_worker_stats *w = &cl->fs.w[c->rep];
+      snprintf(w->name, sizeof w->name, "%s", c->name);
+      w->id = c->id;
+      cl->rep_of[c->id] = c->rep;
+    }
+    cl->fs.nworkers++;
+    /* Its first frame was planned on the calibration; its strips' timings
+     * replace that as they are (sw_partition_speed_update takes a first measurement
+     * when the speed is 0).  m4 does not measure speeds: keep it. */
+    if (c->pw.frames == 0 && cl->o.method != SW_PARTITION_M4) {
+      c->first_speed = sw_cengine_speed(cl->ce, c->id);
+      sw_cengine_set_speed(cl->ce, c->id, 0.0);
+    }
+    c->pw.frames++;
+  }
+  cl->fs.swapped = sw_cengine_swapping(cl->ce);
+  sw__cluster_dispatch(cl);
+  cl->fs.plan_ms = sw_now_ms() - t0;
+  if (cl->o.frame_hook != NULL)
+    cl->o.frame_hook(cl->o.hook_arg, cl, cl->fs.frame);
+  sw__cluster_ticks_start(cl);
+  while (!cl->frame_done && !cl->frame_err) {
+    if (cl->need_dispatch)
+      sw__cluster_dispatch(cl);
+    if (cl->frame_done || sw_cengine_alive(cl->ce) == 0)
+      break;
+    uv_run(cl->loop, UV_RUN_ONCE);
+  }
+  sw__cluster_ticks_stop(cl);
+  sw_policy_frame_end(&cl->pol);
+  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
+    sw_policy_worker_end(&cl->pol, &c->pw, c->state == SW__CONN_JOINED);
+  if (cl->frame_err) {
+    err = sw_diag_set(diag, cl->frame_err, "%s", cl->frame_diag.msg);
+    goto done;
+  }
+  if (!cl->frame_done) {
+    err = sw__serial(cl, view, out, diag);
+    goto done;
+  }
+  double w0 = sw_now_ms();
+  if ((err = sw_cengine_finish(cl->ce, out, diag)) != 0)
+    goto done;
+  cl->fs.warp_ms = sw_now_ms() - w0;
+  sw__frame_report(cl);
+done:
+  sw_policy_frame_end(&cl->pol);
+  cl->fs.total_ms = sw_now_ms() - t0;
+  if (cl->fs.axis < 0) {
+    sw_factor f;
+    if (sw_renderer_factor(cl->r, view, &f, NULL, NULL) == 0)
+      cl->fs.axis = f.axis;
+  }
+  if (st != NULL)
+    *st = cl->fs;
+  return err;
+}

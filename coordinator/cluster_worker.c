@@ -1,0 +1,352 @@
+/* cluster_worker.c: one worker's conversation with the coordinator (see
+ * cluster_int.h): what we send it, checked against the conversation and
+ * counted for its deadlines (the strips each FRAME asks for and their
+ * expected time), and what it says: the handshake, its calibration, strips,
+ * heartbeats, where it listens for the other workers, errors and BYE.
+ */
+#include "cluster_int.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- connections: writing ---- */
+
+void
+sw__cluster_on_written(sw_conn *io, int ok, size_t len, int strips, double expected)
+{
+  sw__conn *c = io->data;
+  sw_policy_write_done(&c->cl->pol, &c->pw, sw_now_ms(), ok, strips, expected, len);
+}
+
+static int sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected);
+
+/* Queues b's messages on c, taking b's memory over (b is left empty).
+ * Over the write cap, or on a failed write, c is dropped. */
+int
+sw__cluster_send_counted(sw__conn *c, sw_msgbuf *b, int count)
+{
+  sw_cluster *cl = c->cl;
+  if (b->n == 0 || c->state == SW__CONN_CLOSING) {
+    sw_msgbuf_clear(b);
+    return 0;
+  }
+  int strips = 0;
+  double expected = 0.0;
+  if (sw__account(c, b, &strips, &expected) != 0) {
+    sw_msgbuf_clear(b);
+    return SW_EPROTO;
+  }
+  size_t len = b->n;
+  int err = sw_conn_write(&c->io, b, strips, expected);
+  if (err)
+    return err;
+  sw_policy_write_queued(&c->pw, sw_now_ms(), strips);
+  if (count && cl->pol.in_frame && c->rep >= 0)
+    cl->fs.w[c->rep].bytes_to += len;
+  if (count && cl->pol.in_frame)
+    cl->fs.bytes_to += len;
+  return 0;
+}
+
+/* Frame traffic: counted in the frame's figures (heartbeats are not). */
+int
+sw__cluster_send(sw__conn *c, sw_msgbuf *b)
+{
+  return sw__cluster_send_counted(c, b, 1);
+}
+
+/* ---- speeds and deadlines ---- */
+
+/* Samples per ms for c's deadlines (sw_policy_deadline_speed). */
+static double
+sw__deadline_speed(const sw_cluster *cl, const sw__conn *c)
+{
+  double s = c->id >= 0 ? sw_cengine_speed(cl->ce, c->id) : 0.0;
+  if (s > 0 || c->first_speed > 0)
+    return sw_policy_deadline_speed(s, c->first_speed, 0.0);
+  double sum = 0;
+  int n = 0;
+  for (const sw__conn *o = cl->conns; o != NULL; o = o->next)
+    if (o->id >= 0 && sw_cengine_speed(cl->ce, o->id) > 0) {
+      sum += sw_cengine_speed(cl->ce, o->id);
+      n++;
+    }
+  return sw_policy_deadline_speed(0.0, 0.0, n ? sum / n : 0.0);
+}
+
+/* The engine's strip index that matches c's range [v0, v1) (any range of
+ * c's when any is set), or -1. */
+static int
+sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1, int any)
+{
+  int n = sw_cengine_strip_count(cl->ce);
+  for (int i = 0; i < n; i++) {
+    int a, b, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(cl->ce, i, &a, &b, &owner, &ms, &samples);
+    if (owner == c->id && (any || ((uint32_t)a == v0 && (uint32_t)b == v1)))
+      return i;
+  }
+  return -1;
+}
+
+/* The expected time of c's strip i (-1: unknown). */
+static double
+sw__expected_at(const sw_cluster *cl, const sw__conn *c, int i)
+{
+  return sw_policy_expected(&cl->pol, i >= 0 ? sw_cengine_strip_cost(cl->ce, i) : -1.0,
+                            sw__deadline_speed(cl, c));
+}
+
+static double
+sw__expected(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
+{
+  return sw__expected_at(cl, c, sw__strip_index(cl, c, v0, v1, 0));
+}
+
+static int
+sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected)
+{
+  sw_cluster *cl = c->cl;
+  size_t off = 0;
+  while (off + SW_PROTO_HEADER_SIZE <= b->n) {
+    sw_msg_header h;
+    sw_diag d = { "" };
+    int err = sw_wire_parse_header(b->p + off, &h, &d);
+    if (!err)
+      err = sw_proto_conn_sending(&c->io.pc, h.type, &d);
+    if (err) {
+      sw__cluster_drop(c, "cannot send: %s", d.msg);
+      return err;
+    }
+    if (h.type == SW_MSG_FRAME) {
+      sw_msg_frame fm;
+      if (sw_proto_decode_frame(&fm, b->p + off + SW_PROTO_HEADER_SIZE, h.length, &d) == 0) {
+        double e = 0.0;
+        if (fm.mode == SW_FRAME_SWAP)   /* it answers its region after the rounds */
+          e = sw__expected_at(cl, c, sw__strip_index(cl, c, 0, 0, 1));
+        else
+          for (uint32_t k = 0; k < fm.nstrips; k++)
+            e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
+        /* The deadline is armed when the write completes (sw__frame_left). */
+        sw_policy_frame_queued(&c->pw, (int)fm.nstrips, e);
+        *strips += (int)fm.nstrips;
+        *expected += e;
+        sw_proto_frame_free(&fm);
+      }
+    }
+    off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
+  }
+  return 0;
+}
+
+/* ---- connections: reading ---- */
+
+/* A joined worker enters the engine (between frames only, so that it takes
+ * part from the next frame and slot ids stay fixed within a frame). */
+void
+sw__cluster_enter(sw_cluster *cl, sw__conn *c)
+{
+  /* Calibration samples per ms into the engine's units, by the ratio seen
+   * on workers that have both. */
+  double ratio = 0;
+  int n = 0;
+  for (const sw__conn *o = cl->conns; o != NULL; o = o->next) {
+    double s = o->id >= 0 ? sw_cengine_speed(cl->ce, o->id) : 0.0;
+    if (o->pw.frames > 0 && o->calib_speed > 0 && s > 0) {
+      ratio += s / o->calib_speed;
+      n++;
+    }
+  }
+  double speed = c->calib_speed * (n ? ratio / n : 1.0);
+  int id = sw_cengine_add_worker(cl->ce, speed);
+  if (id < 0) {
+    sw__cluster_drop(c, "the engine takes at most %d workers", SW_CENGINE_MAX_WORKERS);
+    return;
+  }
+  c->id = id;
+  c->pw.frames = 0;
+  c->first_speed = speed;
+  if (c->peer_port != 0) {
+    sw_cengine_set_can_swap(cl->ce, id, 1);
+    cl->peers_gen++;
+  }
+}
+
+void
+sw__cluster_on_message(sw_conn *io, sw_msg *mp)
+{
+  sw__conn *c = io->data;
+  sw_cluster *cl = c->cl;
+  sw_diag d = { "" };
+  sw_msg m = *mp;   /* freed by the caller */
+  const sw_msg_header *h = &mp->h;
+  /* Since the last message: this one's bytes fed and decoded (inflated). */
+  double t0 = cl->t_msg;
+  switch ((sw_msg_type)h->type) {
+  case SW_MSG_HELLO: {
+    snprintf(c->name, sizeof c->name, "%s", m.u.hello.name);
+    c->launch = sw_launch_find(&cl->ch, c->name);
+    sw_msg_challenge ch;
+    if (sw_auth_nonce(ch.nonce) != 0) {
+      sw__cluster_drop(c, "no random nonce");
+      break;
+    }
+    memcpy(c->nonce, ch.nonce, sizeof c->nonce);
+    memcpy(c->worker_nonce, m.u.hello.nonce, sizeof c->worker_nonce);
+    if (sw_proto_encode_challenge(&cl->out, 0, &ch, &d) != 0) {
+      sw__cluster_drop(c, "%s", d.msg);
+      break;
+    }
+    c->state = SW__CONN_AUTH;
+    sw__cluster_send(c, &cl->out);
+    break;
+  }
+  case SW_MSG_AUTH:
+    if (sw_auth_check(m.u.auth.mac, cl->secret, strlen(cl->secret), SW_AUTH_WORKER,
+                      c->worker_nonce, c->nonce) != 0) {
+      fprintf(stderr, "cluster: refusing %s (%s): wrong answer to the challenge (not our secret)\n",
+              sw__cluster_who(c), c->io.peer);
+      if (sw_proto_encode_empty(&cl->out, SW_MSG_AUTH_FAIL, 0, &d) == 0)
+        sw__cluster_send(c, &cl->out);
+      sw__cluster_close_after_flush(c);
+      break;
+    }
+    {
+      sw_msg_calibrate cal = { 48, 64, 64, 3, 30.0, 20.0, 0 };
+      /* Our proof only now, after the worker's has verified. */
+      sw_msg_auth ok;
+      int err = sw_auth_proof(ok.mac, cl->secret, strlen(cl->secret), SW_AUTH_COORDINATOR,
+                              c->worker_nonce, c->nonce);
+      if (err)
+        sw_diag_set(&d, err, "cannot compute the coordinator's proof");
+      if (!err)
+        err = sw_proto_encode_auth_ok(&cl->out, 0, &ok, &d);
+      if (!err)
+        err = sw_msgbuf_reserve(&cl->out, cl->scene.n);
+      if (!err) {
+        memcpy(cl->out.p + cl->out.n, cl->scene.p, cl->scene.n);
+        cl->out.n += cl->scene.n;
+        err = sw_proto_encode_calibrate(&cl->out, 1, &cal, &d);
+      }
+      if (err) {
+        sw_msgbuf_clear(&cl->out);
+        sw__cluster_drop(c, "cannot send the scene: %s", d.msg[0] ? d.msg : sw_strerror(err));
+        break;
+      }
+      c->state = SW__CONN_CALIBRATE;
+      sw_policy_arm(&c->pw, sw_now_ms(), SW_CLUSTER_CALIBRATE_MS);
+      sw__cluster_send(c, &cl->out);
+    }
+    break;
+  case SW_MSG_CALIBRATE_RESULT: {
+    const sw_msg_calibrate_result *res = &m.u.calibrate_result;
+    c->calib_speed = res->ms > 0 && res->samples > 0 ? (double)res->samples / res->ms : 0.0;
+    if (c->state != SW__CONN_CALIBRATE)
+      break;   /* a later calibration: the speed is the engine's by now */
+    c->state = SW__CONN_JOINED;
+    if (c->launch >= 0)
+      cl->ch.kids[c->launch].joined = 1;
+    if (cl->pol.in_frame)
+      cl->fs.joined++;
+    else
+      sw__cluster_enter(cl, c);
+    sw__cluster_note(cl, "worker %s (%s) joined; calibration %.0f samples/ms", sw__cluster_who(c), c->io.peer,
+             c->calib_speed);
+    break;
+  }
+  case SW_MSG_STRIP: {
+    /* A strip of an earlier frame that completed without it: ignored. */
+    if (sw_policy_strip_late(&cl->pol, &c->pw, sw_now_ms(), h->id))
+      break;
+    if (c->id < 0 || !cl->pol.in_frame) {
+      sw__cluster_drop(c, "STRIP for frame %u outside a frame", (unsigned)h->id);
+      break;
+    }
+    int r = sw_cengine_strip(cl->ce, c->id, h->id, &m.u.strip, &d);
+    if (r < 0) {
+      sw__cluster_drop(c, "bad strip [%u, %u) for frame %u: %s", m.u.strip.v0, m.u.strip.v1,
+               (unsigned)h->id, d.msg);
+      break;
+    }
+    cl->fs.merge_ms += sw_now_ms() - t0;
+    if (c->pw.pending > 0)
+      sw_policy_strip_merged(&cl->pol, &c->pw, sw_now_ms(),
+                             sw__expected(cl, c, m.u.strip.v0, m.u.strip.v1));
+    if (r == 1)
+      cl->frame_done = 1;
+    break;
+  }
+  case SW_MSG_HEARTBEAT:
+    /* Its own (idle) heartbeats and its echoes of ours: either shows it
+     * alive (heard on every read); an echo also gives the round
+     * trip. */
+    c->peer_time = m.u.heartbeat.time_ms;
+    if (m.u.heartbeat.echo_ms > 0 && m.u.heartbeat.echo_ms <= t0)
+      c->rtt_ms = t0 - m.u.heartbeat.echo_ms;
+    /* While its strips are out: still reading what we sent (policy.h). */
+    sw_policy_heartbeat(&cl->pol, &c->pw, t0);
+    break;
+  case SW_MSG_PEER_PORT:
+    /* Where it listens for m1's binary swap (the address is the one it
+     * connected from).  Without an address of its own it cannot swap. */
+    if (c->io.ip[0] != '\0' && strlen(c->io.ip) <= SW_PROTO_HOST_MAX) {
+      c->peer_port = m.u.peer_port.port;
+      if (c->id >= 0) {
+        sw_cengine_set_can_swap(cl->ce, c->id, 1);
+        cl->peers_gen++;
+      }
+    }
+    break;
+  case SW_MSG_ERROR:
+    if (m.u.error.code == SW_EPEER && c->state == SW__CONN_JOINED) {
+      /* It cannot reach another worker (a firewall, a peer gone): the
+       * coordinator composites m1 from now on, this frame included. */
+      int swapping = cl->pol.in_frame && sw_cengine_swapping(cl->ce);
+      int was_off = sw_cengine_swap_off(cl->ce);
+      int err = sw_cengine_swap_failed(cl->ce, &d);
+      if (sw_cengine_swap_off(cl->ce) && !was_off)
+        sw__cluster_note(cl, "worker %s cannot reach another worker (%s); %d frames in a row: the "
+                     "coordinator composites m1 from now on", sw__cluster_who(c), m.u.error.text,
+                 SW_CENGINE_SWAP_TRIES);
+      else
+        sw__cluster_note(cl, "worker %s cannot reach another worker (%s); the coordinator composites "
+                     "this frame", sw__cluster_who(c), m.u.error.text);
+      if (err != 0) {
+        cl->frame_err = err;
+        cl->frame_diag = d;
+      }
+      if (swapping)
+        sw__cluster_swap_reset(cl);
+      cl->need_dispatch = 1;
+      break;
+    }
+    sw__cluster_drop(c, "worker reports error %d: %s", (int)m.u.error.code, m.u.error.text);
+    break;
+  case SW_MSG_BYE:
+    sw__cluster_drop(c, "worker said BYE");
+    break;
+  default:
+    /* sw_proto_conn_expect lets nothing else through from a worker. */
+    sw__cluster_drop(c, "unexpected %s", sw_wire_type_name(h->type));
+    break;
+  }
+  cl->t_msg = sw_now_ms();
+}
+
+void
+sw__cluster_on_received(sw_conn *io, size_t n)
+{
+  sw__conn *c = io->data;
+  sw_cluster *cl = c->cl;
+  cl->t_msg = sw_now_ms();
+  sw_policy_heard(&c->pw, cl->t_msg);
+  if (cl->pol.in_frame) {
+    cl->fs.bytes_from += (uint64_t)n;
+    if (c->rep >= 0)
+      cl->fs.w[c->rep].bytes_from += (uint64_t)n;
+  }
+}
