@@ -1,11 +1,11 @@
-/* cluster.c: the coordinator's cluster mode over libuv TCP (see cluster.h).
+/* cluster.c: the coordinator's cluster mode over libuv TCP (see cluster.h):
+ * setting up and tearing down.
  *
- * It owns the listening socket, one connection object per worker (a libuv
- * TCP handle, the protocol state machine, the incremental stream decoder,
- * the count of bytes its writes hold in flight, its deadlines), the
- * launched children and one timer that checks every deadline.  Frames are
- * sw_cengine's: this file only carries its messages and tells it which
- * workers were lost.
+ * The cluster owns the listening socket, one connection per worker (its
+ * socket in conn.c, its clocks in policy.h), the launched children
+ * (launch.c) and one timer that checks every deadline (cluster_frame.c).
+ * Frames are sw_cengine's: the cluster only carries its messages
+ * (cluster_worker.c) and tells it which workers were lost.
  *
  * A worker's speed: CALIBRATE, answered when it joins, gives samples per
  * millisecond on a calibration phantom.  That number decides its share of
@@ -15,158 +15,19 @@
  * frame's strip timings then replace it as is, and every later frame moves
  * it by SW_SPEED_ALPHA (sw_partition.h).
  */
-#include "cluster.h"
+#include "cluster_int.h"
 
-#include <math.h>
 #include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/ioctl.h>
-#include <sys/wait.h>
 #include <unistd.h>
-
-#include "hosts.h"
-#include "launch.h"
-#include "sw_auth.h"
-#include "sw_now.h"
-
-#define SW__READ_CHUNK (64 * 1024)
-#define SW__TICK_MS 10
-/* A gap between two checks longer than this is the coordinator's own time
- * (blocked encoding or merging, a sleep, SIGSTOP): not counted against the
- * workers (sw__discount). */
-#define SW__STALL_MS 50.0
-/* A completed write may still sit unread in the worker's socket buffer (on
- * loopback, Linux lets it grow to tens of MB: a whole axis of rows), and
- * reading and inflating it is not rendering: its strips' deadline allows
- * this many bytes per ms for it (measured here: 30 MB took about 1 s). */
-#define SW__DRAIN_BYTES_PER_MS 10000.0
-#define SW__CLOSE_GRACE_MS 1000.0   /* BYE and shutdown before handles are forced shut */
-#define SW__REAP_GRACE_MS 2000.0    /* children's time to exit after BYE */
-
-typedef enum {
-  SW__CONN_HELLO = 0,   /* accepted; waiting for HELLO */
-  SW__CONN_AUTH,        /* CHALLENGE sent; waiting for AUTH */
-  SW__CONN_CALIBRATE,   /* AUTH_OK, SCENE and CALIBRATE sent */
-  SW__CONN_JOINED,      /* calibrated: in the engine, or entering it at the next frame */
-  SW__CONN_CLOSING      /* closed or closing: nothing more is read or sent */
-} sw__conn_state;
-
-typedef struct sw__conn sw__conn;
-
-struct sw__conn {
-  uv_tcp_t tcp;             /* tcp.data is this connection */
-  sw_cluster *cl;
-  sw__conn *next;
-  sw__conn_state state;
-  int id;                   /* engine slot, -1 while not in the engine */
-  int launch;               /* launch index its name matched, -1 if none */
-  int frames;               /* frames it was planned in */
-  char name[SW_PROTO_NAME_MAX + 1];
-  char peer[80];
-  char ip[64];              /* its address alone, for the other workers */
-  uint16_t peer_port;       /* where it listens for other workers, 0 if not */
-  uint32_t peers_gen;       /* the worker table it was last sent */
-  sw_proto_conn pc;
-  sw_proto_stream ps;
-  uint8_t nonce[SW_AUTH_NONCE_SIZE];        /* ours (CHALLENGE) */
-  uint8_t worker_nonce[SW_AUTH_NONCE_SIZE]; /* its (HELLO) */
-  uint8_t *rbuf;
-  size_t inflight;          /* bytes held by unfinished uv_write requests */
-  double deadline;          /* handshake, calibration, or strips overdue */
-  double armed;             /* when the deadline was set */
-  double left_ms;           /* when the last write holding FRAMEs completed */
-  int unsent;               /* strips of FRAMEs queued whose write has not completed */
-  double progress;          /* our last write to it that completed or moved on */
-  size_t wq_seen;           /* its write queue's size at the last check */
-  double calib_speed;       /* samples per ms in CALIBRATE_RESULT, 0 if none */
-  double first_speed;       /* its speed for deadlines while the engine's is 0 */
-  int pending;              /* strips asked of it this frame, not yet back */
-  double expected_ms;       /* their expected render time */
-  int rep;                  /* index in the frame report, -1 */
-  int draining;             /* closing after a last message: read until the peer's EOF */
-  /* Liveness: */
-  double heard;             /* when its last byte arrived */
-  double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
-  double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
-  /* Straggler re-issue, this frame: */
-  double start_ms;          /* its first FRAME of this frame had left (0: not yet) */
-  double due_ms;            /* when its work should be done (expected times since) */
-  int reissued;             /* its strips were re-issued (once per frame) */
-  /* Strips of earlier frames it still owes (re-issued, so those frames
-   * completed without them): they are ignored when they come. */
-  int late_owed;
-  uint32_t late_lo;         /* the earliest frame they belong to */
-};
-
-typedef struct sw__wreq {
-  uv_write_t req;
-  sw__conn *c;
-  uint8_t *data;            /* a sw_msgbuf's memory, taken over */
-  size_t len;
-  int strips;               /* strips its FRAMEs ask for: their clock starts when it is written */
-  double expected;          /* their expected render time */
-} sw__wreq;
-
-typedef struct sw__child {
-  pid_t pid;
-  int reaped;
-  int status;       /* its wait status, once reaped */
-  int joined;
-  int local;        /* launched here (sw_cluster_launch), so it can be respawned */
-  double slow;
-  char name[SW_PROTO_NAME_MAX + 1];
-} sw__child;
-
-struct sw_cluster {
-  uint32_t peers_gen;       /* changes whenever the table of peer addresses does */
-  uv_loop_t *loop;
-  sw_renderer *r;
-  sw_cengine *ce;
-  sw_cluster_opts o;
-  uv_tcp_t listener;
-  uv_timer_t timer;
-  uv_check_t check;         /* deadlines are judged here, after the loop has read */
-  int have_listener, have_timer, have_check;
-  int tick_due;             /* the timer has fired since the last judgement */
-  double last_check;        /* the last check's time (stalls: sw__discount) */
-  int handles;              /* open handles of ours, closed ones not yet called back */
-  sw__conn *conns;
-  int nconns;
-  char secret[SW_AUTH_SECRET_HEX + 1];
-  char connect[320];        /* what workers are told to connect to */
-  int port;
-  char worker_path[4096];
-  sw_host *hosts;
-  size_t nhosts;
-  sw__child *kids;
-  int nkids, kids_cap;
-  sw_msgbuf scene, out;
-  /* The frame under way. */
-  int in_frame, frame_done, frame_err, need_dispatch;
-  uint32_t frame_id;
-  sw_diag frame_diag;
-  sw_cluster_frame_stats fs;
-  int rep_of[SW_CENGINE_MAX_WORKERS];
-  double frame_t0;          /* the frame's start */
-  double next_hb;           /* our next HEARTBEAT round */
-  int closing;              /* sw_cluster_free is running */
-};
-
-static void sw__dispatch(sw_cluster *cl);
 
 /* ---- logging ---- */
 
-static void sw__note(const sw_cluster *cl, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
-#endif
-    ;
-
-static void
-sw__note(const sw_cluster *cl, const char *fmt, ...)
+void
+sw__cluster_note(const sw_cluster *cl, const char *fmt, ...)
 {
   if (cl->o.quiet)
     return;
@@ -178,8 +39,8 @@ sw__note(const sw_cluster *cl, const char *fmt, ...)
   fprintf(stderr, "cluster: %s\n", line);
 }
 
-static const char *
-sw__who(const sw__conn *c)
+const char *
+sw__cluster_who(const sw__conn *c)
 {
   return c->name[0] ? c->name : "(unnamed)";
 }
@@ -187,9 +48,9 @@ sw__who(const sw__conn *c)
 /* ---- connections: closing ---- */
 
 static void
-sw__on_close(uv_handle_t *h)
+sw__on_closed(sw_conn *io)
 {
-  sw__conn *c = h->data;
+  sw__conn *c = io->data;
   sw_cluster *cl = c->cl;
   for (sw__conn **p = &cl->conns; *p != NULL; p = &(*p)->next)
     if (*p == c) {
@@ -198,57 +59,45 @@ sw__on_close(uv_handle_t *h)
     }
   cl->nconns--;
   cl->handles--;
-  sw_proto_stream_destroy(&c->ps);
-  free(c->rbuf);
   free(c);
 }
 
 /* Takes c out of the engine (its unfinished strips are planned again over
  * the others) and closes it.  Pending writes end with UV_ECANCELED before
  * the close callback frees c. */
-static void sw__swap_reset(sw_cluster *cl);
-
-static void
-sw__close(sw__conn *c)
+void
+sw__cluster_close(sw__conn *c)
 {
   sw_cluster *cl = c->cl;
   if (c->state == SW__CONN_CLOSING)
     return;
   c->state = SW__CONN_CLOSING;
-  if (c->launch >= 0 && c->launch < cl->nkids)
-    cl->kids[c->launch].joined = 0;
+  if (c->launch >= 0 && c->launch < cl->ch.n)
+    cl->ch.kids[c->launch].joined = 0;
   if (c->id >= 0) {
-    if (cl->in_frame) {
+    if (cl->pol.in_frame) {
       cl->fs.dropped++;
       if (c->rep >= 0)
         cl->fs.w[c->rep].dropped = 1;
     }
     sw_diag d = { "" };
-    int swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
-    if (sw_cengine_drop_worker(cl->ce, c->id, &d) != 0 && cl->in_frame && !cl->frame_err) {
+    int swapping = cl->pol.in_frame && sw_cengine_swapping(cl->ce);
+    if (sw_cengine_drop_worker(cl->ce, c->id, &d) != 0 && cl->pol.in_frame && !cl->frame_err) {
       cl->frame_err = SW_ENOMEM;
       cl->frame_diag = d;
     }
     if (swapping && !sw_cengine_swapping(cl->ce))
-      sw__swap_reset(cl);   /* the others wait for it in vain: new plan */
+      sw__cluster_swap_reset(cl);   /* the others wait for it in vain: new plan */
     c->id = -1;
     cl->need_dispatch = 1;
     cl->peers_gen++;
   }
-  uv_read_stop((uv_stream_t *)&c->tcp);
-  if (!uv_is_closing((uv_handle_t *)&c->tcp))
-    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+  sw_conn_close(&c->io);
 }
 
-static void sw__drop(sw__conn *c, const char *fmt, ...)
-#if defined(__GNUC__)
-    __attribute__((format(printf, 2, 3)))
-#endif
-    ;
-
 /* Drops a worker with one logged line saying why (always printed). */
-static void
-sw__drop(sw__conn *c, const char *fmt, ...)
+void
+sw__cluster_drop(sw__conn *c, const char *fmt, ...)
 {
   if (c->state == SW__CONN_CLOSING)
     return;
@@ -258,562 +107,43 @@ sw__drop(sw__conn *c, const char *fmt, ...)
   vsnprintf(why, sizeof why, fmt, ap);
   va_end(ap);
   if (!c->cl->closing)
-    fprintf(stderr, "cluster: dropping worker %s (%s): %s\n", sw__who(c), c->peer, why);
-  sw__close(c);
+    fprintf(stderr, "cluster: dropping worker %s (%s): %s\n", sw__cluster_who(c), c->io.peer, why);
+  sw__cluster_close(c);
 }
 
-/* After our last message is written the peer closes its end; the handle is
- * closed on its EOF (sw__on_read) or when the deadline passes (sw__on_tick),
- * so its unread heartbeats do not turn our close into a reset that could
- * overtake the BYE. */
 static void
-sw__on_shutdown(uv_shutdown_t *req, int status)
+sw__on_failed(sw_conn *io, const char *why)
 {
-  sw__conn *c = req->data;
-  free(req);
-  if (status < 0 && !uv_is_closing((uv_handle_t *)&c->tcp))
-    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+  sw__cluster_drop(io->data, "%s", why);
 }
 
-/* Closes c once what is queued has been written (AUTH_FAIL, BYE). */
-static void
-sw__close_after_flush(sw__conn *c)
+/* Closes c once what is queued has been written (AUTH_FAIL, BYE); the
+ * handle is closed on the peer's EOF or when the deadline passes
+ * (sw__judge). */
+void
+sw__cluster_close_after_flush(sw__conn *c)
 {
   sw_cluster *cl = c->cl;
   if (c->state == SW__CONN_CLOSING)
     return;
   if (c->id >= 0) {
-    /* Leaving the engine first, as sw__close does. */
+    /* Leaving the engine first, as sw__cluster_close does. */
     sw_diag d = { "" };
     (void)sw_cengine_drop_worker(cl->ce, c->id, &d);
     c->id = -1;
     cl->need_dispatch = 1;
   }
-  if (c->launch >= 0 && c->launch < cl->nkids)
-    cl->kids[c->launch].joined = 0;
+  if (c->launch >= 0 && c->launch < cl->ch.n)
+    cl->ch.kids[c->launch].joined = 0;
   c->state = SW__CONN_CLOSING;
-  c->draining = 1;
-  c->deadline = sw_now_ms() + SW__CLOSE_GRACE_MS;
-  c->armed = sw_now_ms();
-  uv_shutdown_t *req = malloc(sizeof *req);
-  if (req != NULL) {
-    req->data = c;
-    if (uv_shutdown(req, (uv_stream_t *)&c->tcp, sw__on_shutdown) == 0)
-      return;
-    free(req);
-  }
-  if (!uv_is_closing((uv_handle_t *)&c->tcp))
-    uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+  sw_policy_arm(&c->pw, sw_now_ms(), SW__CLOSE_GRACE_MS);
+  sw_conn_shutdown(&c->io);
 }
 
-/* ---- connections: writing ---- */
-
-static void sw__frame_left(sw__conn *c, int strips, double expected, double drain_ms);
-
-static void
-sw__on_write(uv_write_t *req, int status)
-{
-  sw__wreq *w = (sw__wreq *)req;
-  sw__conn *c = w->c;
-  int strips = w->strips;
-  double expected = w->expected;
-  size_t len = w->len;
-  c->inflight -= w->len;
-  c->unsent -= strips;
-  if (c->unsent < 0)
-    c->unsent = 0;
-  free(w->data);
-  free(w);
-  if (status < 0 && status != UV_ECANCELED) {
-    sw__drop(c, "write failed: %s", uv_strerror(status));
-    return;
-  }
-  if (status == 0 && c->state != SW__CONN_CLOSING) {
-    c->progress = sw_now_ms();
-    if (strips > 0)
-      sw__frame_left(c, strips, expected, (double)len / SW__DRAIN_BYTES_PER_MS);
-  }
-}
-
-/* Checks every message in b against the conversation (sw_proto_conn_sending)
- * and counts the strips each FRAME asks for and their expected time. */
-static int sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected);
-
-/* Queues b's messages on c, taking b's memory over (b is left empty).
- * Over the write cap, or on a failed write, c is dropped. */
-static int
-sw__send_counted(sw__conn *c, sw_msgbuf *b, int count)
-{
-  sw_cluster *cl = c->cl;
-  if (b->n == 0 || c->state == SW__CONN_CLOSING) {
-    sw_msgbuf_clear(b);
-    return 0;
-  }
-  int strips = 0;
-  double expected = 0.0;
-  if (sw__account(c, b, &strips, &expected) != 0) {
-    sw_msgbuf_clear(b);
-    return SW_EPROTO;
-  }
-  if (c->inflight + b->n > cl->o.write_cap) {
-    sw__drop(c, "write queue over its cap: %zu bytes in flight, %zu more, cap %zu", c->inflight,
-             b->n, cl->o.write_cap);
-    sw_msgbuf_clear(b);
-    return SW_ETOOBIG;
-  }
-  sw__wreq *w = malloc(sizeof *w);
-  if (w == NULL) {
-    sw__drop(c, "out of memory for a write");
-    sw_msgbuf_clear(b);
-    return SW_ENOMEM;
-  }
-  w->c = c;
-  w->data = b->p;
-  w->len = b->n;
-  w->strips = strips;
-  w->expected = expected;
-  sw_msgbuf_init(b);
-  uv_buf_t buf = uv_buf_init((char *)w->data, (unsigned)w->len);
-  int r = uv_write(&w->req, (uv_stream_t *)&c->tcp, &buf, 1, sw__on_write);
-  if (r != 0) {
-    free(w->data);
-    free(w);
-    sw__drop(c, "write failed: %s", uv_strerror(r));
-    return SW_EIO;
-  }
-  c->inflight += w->len;
-  if (strips > 0 && c->unsent == 0)
-    c->progress = sw_now_ms();   /* the receiving rule's clock starts with the FRAME */
-  c->unsent += strips;
-  if (count && cl->in_frame && c->rep >= 0)
-    cl->fs.w[c->rep].bytes_to += w->len;
-  if (count && cl->in_frame)
-    cl->fs.bytes_to += w->len;
-  return 0;
-}
-
-/* Frame traffic: counted in the frame's figures (heartbeats are not). */
-static int
-sw__send(sw__conn *c, sw_msgbuf *b)
-{
-  return sw__send_counted(c, b, 1);
-}
-
-/* ---- speeds and deadlines ---- */
-
-/* Samples per ms for c's deadlines: the engine's estimate, else its first
- * one, else the mean of the others'; 0 when nobody knows. */
-static double
-sw__deadline_speed(const sw_cluster *cl, const sw__conn *c)
-{
-  double s = c->id >= 0 ? sw_cengine_speed(cl->ce, c->id) : 0.0;
-  if (s > 0)
-    return s;
-  if (c->first_speed > 0)
-    return c->first_speed;
-  double sum = 0;
-  int n = 0;
-  for (const sw__conn *o = cl->conns; o != NULL; o = o->next)
-    if (o->id >= 0 && sw_cengine_speed(cl->ce, o->id) > 0) {
-      sum += sw_cengine_speed(cl->ce, o->id);
-      n++;
-    }
-  return n ? sum / n : 0.0;
-}
-
-/* From now, c's strips are overdue after max(MIN, FACTOR x expected). */
-static void
-sw__arm_deadline(sw__conn *c)
-{
-  const sw_cluster_opts *o = &c->cl->o;
-  double wait = o->deadline_factor * c->expected_ms;
-  if (!(wait >= o->deadline_min_ms))
-    wait = o->deadline_min_ms;
-  c->armed = sw_now_ms();
-  c->deadline = c->armed + wait;
-}
-
-/* New work for a worker that still owes strips of earlier frames does not
- * move its deadline later: a hung worker given a FRAME every frame must
- * still be dropped. */
-static void
-sw__arm_deadline_for_work(sw__conn *c)
-{
-  double before = c->deadline, armed = c->armed;
-  sw__arm_deadline(c);
-  if (c->late_owed > 0 && before > 0 && before < c->deadline) {
-    c->deadline = before;
-    c->armed = armed;
-  }
-}
-
-/* Strips asked of c in FRAMEs that have left (written to its socket) and
- * not come back: what its deadline covers. */
-static int
-sw__out(const sw__conn *c)
-{
-  int owed = (c->cl->in_frame ? c->pending : 0) + c->late_owed;
-  return owed > c->unsent ? owed - c->unsent : 0;
-}
-
-/* A write holding FRAMEs has been written to c's socket: their clock starts
- * now, not when they were queued (the coordinator may have spent a second
- * encoding the other workers' rows since, and the bytes their time on the
- * link). */
-static void
-sw__frame_left(sw__conn *c, int strips, double expected, double drain_ms)
-{
-  double now = sw_now_ms();
-  c->left_ms = now;
-  if (sw__out(c) <= strips || !(c->start_ms > 0))
-    c->start_ms = c->due_ms = now;   /* it was idle: its work starts now */
-  /* It renders its FRAMEs one after the other. */
-  c->due_ms = fmax(c->due_ms, now) + expected;
-  sw__arm_deadline_for_work(c);
-  if (c->late_owed == 0)
-    c->deadline += drain_ms;
-}
-
-/* The engine's strip index that matches c's range [v0, v1) (any range of
- * c's when any is set), or -1. */
-static int
-sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1, int any)
-{
-  int n = sw_cengine_strip_count(cl->ce);
-  for (int i = 0; i < n; i++) {
-    int a, b, owner;
-    double ms;
-    uint64_t samples;
-    sw_cengine_strip_info(cl->ce, i, &a, &b, &owner, &ms, &samples);
-    if (owner == c->id && (any || ((uint32_t)a == v0 && (uint32_t)b == v1)))
-      return i;
-  }
-  return -1;
-}
-
-/* The expected time of c's strip i (-1: unknown). */
-static double
-sw__expected_at(const sw_cluster *cl, const sw__conn *c, int i)
-{
-  double speed = sw__deadline_speed(cl, c);
-  if (i < 0 || !(speed > 0))
-    return SW_CLUSTER_CALIBRATE_MS / c->cl->o.deadline_factor;   /* unknown: generous */
-  return sw_cengine_strip_cost(cl->ce, i) / speed;
-}
-
-static double
-sw__expected(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v1)
-{
-  return sw__expected_at(cl, c, sw__strip_index(cl, c, v0, v1, 0));
-}
-
-static int
-sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected)
-{
-  sw_cluster *cl = c->cl;
-  size_t off = 0;
-  while (off + SW_PROTO_HEADER_SIZE <= b->n) {
-    sw_msg_header h;
-    sw_diag d = { "" };
-    int err = sw_wire_parse_header(b->p + off, &h, &d);
-    if (!err)
-      err = sw_proto_conn_sending(&c->pc, h.type, &d);
-    if (err) {
-      sw__drop(c, "cannot send: %s", d.msg);
-      return err;
-    }
-    if (h.type == SW_MSG_FRAME) {
-      sw_msg_frame fm;
-      if (sw_proto_decode_frame(&fm, b->p + off + SW_PROTO_HEADER_SIZE, h.length, &d) == 0) {
-        double e = 0.0;
-        if (fm.mode == SW_FRAME_SWAP)   /* it answers its region after the rounds */
-          e = sw__expected_at(cl, c, sw__strip_index(cl, c, 0, 0, 1));
-        else
-          for (uint32_t k = 0; k < fm.nstrips; k++)
-            e += sw__expected(cl, c, fm.strips[k].v0, fm.strips[k].v1);
-        /* The deadline is armed when the write completes (sw__frame_left). */
-        c->pending += (int)fm.nstrips;
-        c->expected_ms += e;
-        *strips += (int)fm.nstrips;
-        *expected += e;
-        sw_proto_frame_free(&fm);
-      }
-    }
-    off += SW_PROTO_HEADER_SIZE + (size_t)h.length;
-  }
-  return 0;
-}
-
-/* ---- connections: reading ---- */
-
-static void
-sw__alloc(uv_handle_t *h, size_t suggested, uv_buf_t *buf)
-{
-  (void)suggested;
-  sw__conn *c = h->data;
-  *buf = uv_buf_init((char *)c->rbuf, SW__READ_CHUNK);
-}
-
-/* A joined worker enters the engine (between frames only, so that it takes
- * part from the next frame and slot ids stay fixed within a frame). */
-static void
-sw__enter(sw_cluster *cl, sw__conn *c)
-{
-  /* Calibration samples per ms into the engine's units, by the ratio seen
-   * on workers that have both. */
-  double ratio = 0;
-  int n = 0;
-  for (const sw__conn *o = cl->conns; o != NULL; o = o->next) {
-    double s = o->id >= 0 ? sw_cengine_speed(cl->ce, o->id) : 0.0;
-    if (o->frames > 0 && o->calib_speed > 0 && s > 0) {
-      ratio += s / o->calib_speed;
-      n++;
-    }
-  }
-  double speed = c->calib_speed * (n ? ratio / n : 1.0);
-  int id = sw_cengine_add_worker(cl->ce, speed);
-  if (id < 0) {
-    sw__drop(c, "the engine takes at most %d workers", SW_CENGINE_MAX_WORKERS);
-    return;
-  }
-  c->id = id;
-  c->frames = 0;
-  c->first_speed = speed;
-  if (c->peer_port != 0) {
-    sw_cengine_set_can_swap(cl->ce, id, 1);
-    cl->peers_gen++;
-  }
-}
-
-static void
-sw__on_message(sw__conn *c, const sw_msg_header *h, const uint8_t *payload)
-{
-  sw_cluster *cl = c->cl;
-  sw_diag d = { "" };
-  static const uint8_t none[1] = { 0 };
-  sw_msg m;
-  memset(&m, 0, sizeof m);
-  double t0 = sw_now_ms();
-  if (sw_proto_decode(&m, h, payload != NULL ? payload : none, &d) != 0) {
-    sw__drop(c, "malformed %s: %s", sw_wire_type_name(h->type), d.msg);
-    sw_proto_msg_free(&m);
-    return;
-  }
-  switch ((sw_msg_type)h->type) {
-  case SW_MSG_HELLO: {
-    snprintf(c->name, sizeof c->name, "%s", m.u.hello.name);
-    for (int i = 0; i < cl->nkids; i++)
-      if (!cl->kids[i].joined && strcmp(cl->kids[i].name, c->name) == 0) {
-        c->launch = i;
-        break;
-      }
-    sw_msg_challenge ch;
-    if (sw_auth_nonce(ch.nonce) != 0) {
-      sw__drop(c, "no random nonce");
-      break;
-    }
-    memcpy(c->nonce, ch.nonce, sizeof c->nonce);
-    memcpy(c->worker_nonce, m.u.hello.nonce, sizeof c->worker_nonce);
-    if (sw_proto_encode_challenge(&cl->out, 0, &ch, &d) != 0) {
-      sw__drop(c, "%s", d.msg);
-      break;
-    }
-    c->state = SW__CONN_AUTH;
-    sw__send(c, &cl->out);
-    break;
-  }
-  case SW_MSG_AUTH:
-    if (sw_auth_check(m.u.auth.mac, cl->secret, strlen(cl->secret), SW_AUTH_WORKER,
-                      c->worker_nonce, c->nonce) != 0) {
-      fprintf(stderr, "cluster: refusing %s (%s): wrong answer to the challenge (not our secret)\n",
-              sw__who(c), c->peer);
-      if (sw_proto_encode_empty(&cl->out, SW_MSG_AUTH_FAIL, 0, &d) == 0)
-        sw__send(c, &cl->out);
-      sw__close_after_flush(c);
-      break;
-    }
-    {
-      sw_msg_calibrate cal = { 48, 64, 64, 3, 30.0, 20.0, 0 };
-      /* Our proof only now, after the worker's has verified. */
-      sw_msg_auth ok;
-      int err = sw_auth_proof(ok.mac, cl->secret, strlen(cl->secret), SW_AUTH_COORDINATOR,
-                              c->worker_nonce, c->nonce);
-      if (err)
-        sw_diag_set(&d, err, "cannot compute the coordinator's proof");
-      if (!err)
-        err = sw_proto_encode_auth_ok(&cl->out, 0, &ok, &d);
-      if (!err)
-        err = sw_msgbuf_reserve(&cl->out, cl->scene.n);
-      if (!err) {
-        memcpy(cl->out.p + cl->out.n, cl->scene.p, cl->scene.n);
-        cl->out.n += cl->scene.n;
-        err = sw_proto_encode_calibrate(&cl->out, 1, &cal, &d);
-      }
-      if (err) {
-        sw_msgbuf_clear(&cl->out);
-        sw__drop(c, "cannot send the scene: %s", d.msg[0] ? d.msg : sw_strerror(err));
-        break;
-      }
-      c->state = SW__CONN_CALIBRATE;
-      c->armed = sw_now_ms();
-      c->deadline = c->armed + SW_CLUSTER_CALIBRATE_MS;
-      sw__send(c, &cl->out);
-    }
-    break;
-  case SW_MSG_CALIBRATE_RESULT: {
-    const sw_msg_calibrate_result *res = &m.u.calibrate_result;
-    c->calib_speed = res->ms > 0 && res->samples > 0 ? (double)res->samples / res->ms : 0.0;
-    if (c->state != SW__CONN_CALIBRATE)
-      break;   /* a later calibration: the speed is the engine's by now */
-    c->state = SW__CONN_JOINED;
-    if (c->launch >= 0)
-      cl->kids[c->launch].joined = 1;
-    if (cl->in_frame)
-      cl->fs.joined++;
-    else
-      sw__enter(cl, c);
-    sw__note(cl, "worker %s (%s) joined; calibration %.0f samples/ms", sw__who(c), c->peer,
-             c->calib_speed);
-    break;
-  }
-  case SW_MSG_STRIP: {
-    /* A strip of an earlier frame that completed without it (its strips
-     * were re-issued): the worker is catching up; ignored. */
-    if (c->late_owed > 0 && h->id >= c->late_lo &&
-        (cl->in_frame ? h->id < cl->fs.frame : h->id <= cl->frame_id)) {
-      c->late_owed--;
-      sw__arm_deadline(c);
-      break;
-    }
-    if (c->id < 0 || !cl->in_frame) {
-      sw__drop(c, "STRIP for frame %u outside a frame", (unsigned)h->id);
-      break;
-    }
-    int r = sw_cengine_strip(cl->ce, c->id, h->id, &m.u.strip, &d);
-    if (r < 0) {
-      sw__drop(c, "bad strip [%u, %u) for frame %u: %s", m.u.strip.v0, m.u.strip.v1,
-               (unsigned)h->id, d.msg);
-      break;
-    }
-    cl->fs.merge_ms += sw_now_ms() - t0;
-    if (c->pending > 0) {
-      double e = sw__expected(cl, c, m.u.strip.v0, m.u.strip.v1);
-      c->pending--;
-      c->expected_ms = c->pending ? fmax(0.0, c->expected_ms - e) : 0.0;
-      sw__arm_deadline(c);
-    }
-    if (r == 1)
-      cl->frame_done = 1;
-    break;
-  }
-  case SW_MSG_HEARTBEAT:
-    /* Its own (idle) heartbeats and its echoes of ours: either shows it
-     * alive (c->heard, set on every read); an echo also gives the round
-     * trip. */
-    c->peer_time = m.u.heartbeat.time_ms;
-    if (m.u.heartbeat.echo_ms > 0 && m.u.heartbeat.echo_ms <= t0)
-      c->rtt_ms = t0 - m.u.heartbeat.echo_ms;
-    /* A worker renders without running its loop, so a heartbeat while its
-     * strips are out says it is still reading what we sent (tens of MB of
-     * rows can sit in its socket buffer when our write completes): its
-     * strips' clock starts again, for at most SW_CLUSTER_CALIBRATE_MS after
-     * the FRAME left, so a worker that never renders is still dropped. */
-    if (sw__out(c) > 0 && c->left_ms > 0 && t0 - c->left_ms < SW_CLUSTER_CALIBRATE_MS)
-      sw__arm_deadline_for_work(c);
-    break;
-  case SW_MSG_PEER_PORT:
-    /* Where it listens for m1's binary swap (the address is the one it
-     * connected from).  Without an address of its own it cannot swap. */
-    if (c->ip[0] != '\0' && strlen(c->ip) <= SW_PROTO_HOST_MAX) {
-      c->peer_port = m.u.peer_port.port;
-      if (c->id >= 0) {
-        sw_cengine_set_can_swap(cl->ce, c->id, 1);
-        cl->peers_gen++;
-      }
-    }
-    break;
-  case SW_MSG_ERROR:
-    if (m.u.error.code == SW_EPEER && c->state == SW__CONN_JOINED) {
-      /* It cannot reach another worker (a firewall, a peer gone): the
-       * coordinator composites m1 from now on, this frame included. */
-      int swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
-      int was_off = sw_cengine_swap_off(cl->ce);
-      int err = sw_cengine_swap_failed(cl->ce, &d);
-      if (sw_cengine_swap_off(cl->ce) && !was_off)
-        sw__note(cl, "worker %s cannot reach another worker (%s); %d frames in a row: the "
-                     "coordinator composites m1 from now on", sw__who(c), m.u.error.text,
-                 SW_CENGINE_SWAP_TRIES);
-      else
-        sw__note(cl, "worker %s cannot reach another worker (%s); the coordinator composites "
-                     "this frame", sw__who(c), m.u.error.text);
-      if (err != 0) {
-        cl->frame_err = err;
-        cl->frame_diag = d;
-      }
-      if (swapping)
-        sw__swap_reset(cl);
-      cl->need_dispatch = 1;
-      break;
-    }
-    sw__drop(c, "worker reports error %d: %s", (int)m.u.error.code, m.u.error.text);
-    break;
-  case SW_MSG_BYE:
-    sw__drop(c, "worker said BYE");
-    break;
-  default:
-    /* sw_proto_conn_expect lets nothing else through from a worker. */
-    sw__drop(c, "unexpected %s", sw_wire_type_name(h->type));
-    break;
-  }
-  sw_proto_msg_free(&m);
-}
-
-static void
-sw__on_read(uv_stream_t *s, ssize_t nread, const uv_buf_t *buf)
-{
-  sw__conn *c = s->data;
-  sw_cluster *cl = c->cl;
-  if (c->state == SW__CONN_CLOSING) {
-    if (c->draining && nread < 0 && !uv_is_closing((uv_handle_t *)&c->tcp))
-      uv_close((uv_handle_t *)&c->tcp, sw__on_close);
-    return;   /* what a closing connection sends is not read */
-  }
-  if (nread == 0)
-    return;   /* nothing read this time (EAGAIN) */
-  if (nread < 0) {
-    int partial = c->ps.hn > 0 && !c->ps.ready;
-    if (nread == UV_EOF)
-      sw__drop(c, "connection closed%s%s", partial ? " in the middle of a " : "",
-               partial ? (c->ps.have_header ? sw_wire_type_name(c->ps.hdr.type)
-                                            : "message header")
-                       : "");
-    else
-      sw__drop(c, "read failed: %s", uv_strerror((int)nread));
-    return;
-  }
-  c->heard = sw_now_ms();
-  if (cl->in_frame) {
-    cl->fs.bytes_from += (uint64_t)nread;
-    if (c->rep >= 0)
-      cl->fs.w[c->rep].bytes_from += (uint64_t)nread;
-  }
-  const uint8_t *p = (const uint8_t *)buf->base;
-  size_t off = 0, n = (size_t)nread;
-  while (off < n && c->state != SW__CONN_CLOSING) {
-    size_t used = 0;
-    sw_diag d = { "" };
-    int r = sw_proto_stream_feed(&c->ps, p + off, n - off, &used, &d);
-    off += used;
-    if (r < 0) {
-      sw__drop(c, "%s", d.msg);
-      return;
-    }
-    if (r == 1) {
-      sw_msg_header h = c->ps.hdr;
-      sw__on_message(c, &h, c->ps.buf);
-    }
-  }
-}
+static const sw_conn_cbs sw__cluster_conn_cbs = {
+  sw__cluster_on_message, sw__cluster_on_received, sw__cluster_on_written, sw__on_failed,
+  sw__on_closed,
+};
 
 static void
 sw__on_connection(uv_stream_t *server, int status)
@@ -833,42 +163,20 @@ sw__on_connection(uv_stream_t *server, int status)
   c->launch = -1;
   c->rep = -1;
   c->state = SW__CONN_HELLO;
-  snprintf(c->peer, sizeof c->peer, "?");
-  sw_proto_conn_init(&c->pc, SW_ROLE_COORDINATOR);
-  sw_proto_stream_init(&c->ps, SW_CLUSTER_READ_CAP, &c->pc);
-  if (uv_tcp_init(cl->loop, &c->tcp) != 0) {
+  if (sw_conn_init(&c->io, cl->loop, &sw__cluster_conn_cbs, c, SW_ROLE_COORDINATOR, SW_CLUSTER_READ_CAP,
+                   cl->o.write_cap) != 0) {
     free(c);
     return;
   }
-  c->tcp.data = c;
   c->next = cl->conns;
   cl->conns = c;
   cl->nconns++;
   cl->handles++;
-  int r = uv_accept(server, (uv_stream_t *)&c->tcp);
-  c->rbuf = malloc(SW__READ_CHUNK);
-  if (r != 0 || c->rbuf == NULL) {
-    fprintf(stderr, "cluster: accepting a connection failed: %s\n",
-            r ? uv_strerror(r) : "out of memory");
-    sw__close(c);
+  const char *why = "";
+  if (sw_conn_accept(&c->io, server, &why) != 0) {
+    fprintf(stderr, "cluster: accepting a connection failed: %s\n", why);
+    sw__cluster_close(c);
     return;
-  }
-  struct sockaddr_storage peer;
-  int len = (int)sizeof peer;
-  if (uv_tcp_getpeername(&c->tcp, (struct sockaddr *)&peer, &len) == 0) {
-    char ip[64] = "?";
-    int port = 0;
-    if (peer.ss_family == AF_INET) {
-      uv_ip4_name((const struct sockaddr_in *)&peer, ip, sizeof ip);
-      port = ntohs(((const struct sockaddr_in *)&peer)->sin_port);
-      snprintf(c->peer, sizeof c->peer, "%s:%d", ip, port);
-      snprintf(c->ip, sizeof c->ip, "%s", ip);
-    } else if (peer.ss_family == AF_INET6) {
-      uv_ip6_name((const struct sockaddr_in6 *)&peer, ip, sizeof ip);
-      port = ntohs(((const struct sockaddr_in6 *)&peer)->sin6_port);
-      snprintf(c->peer, sizeof c->peer, "[%s]:%d", ip, port);
-      snprintf(c->ip, sizeof c->ip, "%s", ip);
-    }
   }
   /* A flood of idle connections must not keep the run's own workers out
    * (a respawned one must rejoin): the unauthenticated ones have their own
@@ -884,337 +192,25 @@ sw__on_connection(uv_stream_t *server, int status)
     }
   }
   if (oldest != NULL && (unauth >= SW_CLUSTER_MAX_UNAUTH || live > SW_CLUSTER_MAX_CONNS)) {
-    sw__drop(oldest, "not authenticated, and %d connections wait (cap %d): the oldest goes",
+    sw__cluster_drop(oldest, "not authenticated, and %d connections wait (cap %d): the oldest goes",
              unauth + 1, SW_CLUSTER_MAX_UNAUTH);
     live--;
   }
   if (live > SW_CLUSTER_MAX_CONNS || cl->closing) {
-    sw__drop(c, "too many connections (%d)", live);
+    sw__cluster_drop(c, "too many connections (%d)", live);
     return;
   }
-  uv_tcp_nodelay(&c->tcp, 1);
-  c->armed = c->heard = c->progress = sw_now_ms();
-  c->deadline = c->armed + SW_CLUSTER_HANDSHAKE_MS;
-  if ((r = uv_read_start((uv_stream_t *)&c->tcp, sw__alloc, sw__on_read)) != 0)
-    sw__drop(c, "cannot read: %s", uv_strerror(r));
+  sw_policy_worker_init(&c->pw, sw_now_ms(), SW_CLUSTER_HANDSHAKE_MS);
+  if (sw_conn_start(&c->io, &why) != 0)
+    sw__cluster_drop(c, "cannot read: %s", why);
 }
 
 /* ---- children ---- */
 
-static void
-sw__reap(sw_cluster *cl, int wait)
-{
-  for (int i = 0; i < cl->nkids; i++) {
-    sw__child *k = &cl->kids[i];
-    if (k->reaped || k->pid <= 0)
-      continue;
-    int st = 0;
-    int r = sw_launch_reap(k->pid, &st, wait);
-    if (r == 0)
-      continue;
-    k->reaped = 1;
-    k->status = r == 1 ? st : 0;
-    if (r == 1 && !cl->closing && !(WIFEXITED(st) && WEXITSTATUS(st) == 0)) {
-      char how[128];
-      sw_launch_describe(how, sizeof how, st);
-      fprintf(stderr, "cluster: worker %s (pid %ld) %s\n", k->name, (long)k->pid, how);
-    }
-    if (cl->o.respawn && k->local && !cl->closing) {
-      /* A lost local worker is started again; it authenticates and takes
-       * part from the next frame like any joining worker. */
-      double slow = k->slow;
-      sw_diag d = { "" };
-      if (sw_cluster_launch(cl, slow, &d) < 0)
-        fprintf(stderr, "cluster: cannot respawn a worker: %s\n", d.msg);
-      else if (!cl->o.quiet)
-        fprintf(stderr, "cluster: worker respawned\n");
-      k = &cl->kids[i];   /* the array may have moved */
-    }
-  }
-}
-
-static int
-sw__kids_running(const sw_cluster *cl)
-{
-  int n = 0;
-  for (int i = 0; i < cl->nkids; i++)
-    n += !cl->kids[i].reaped;
-  return n;
-}
-
-static int
-sw__add_kid(sw_cluster *cl, pid_t pid, const char *name)
-{
-  if (cl->nkids == cl->kids_cap) {
-    int cap = cl->kids_cap ? 2 * cl->kids_cap : 16;
-    sw__child *k = realloc(cl->kids, (size_t)cap * sizeof *k);
-    if (k == NULL)
-      return SW_ENOMEM;
-    cl->kids = k;
-    cl->kids_cap = cap;
-  }
-  sw__child *k = &cl->kids[cl->nkids++];
-  memset(k, 0, sizeof *k);
-  k->pid = pid;
-  snprintf(k->name, sizeof k->name, "%s", name);
-  return 0;
-}
-
 int
 sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag)
 {
-  char name[SW_PROTO_NAME_MAX + 1];
-  int i = cl->nkids;
-  snprintf(name, sizeof name, "local#%d", i);
-  int threads = cl->o.threads;
-  if (threads <= 0) {
-    long cores = sysconf(_SC_NPROCESSORS_ONLN);
-    int nw = cl->o.workers > 0 ? cl->o.workers : 1;
-    threads = cores > nw ? (int)(cores / nw) : 1;
-  }
-  pid_t pid;
-  int err = sw_launch_local(&pid, cl->worker_path, cl->connect, name, threads,
-                            slow > 1 ? slow : 1.0, cl->secret, diag);
-  if (err)
-    return err;
-  if ((err = sw__add_kid(cl, pid, name)) != 0) {
-    kill(pid, SIGKILL);
-    int st;
-    sw_launch_reap(pid, &st, 1);
-    return sw_diag_set(diag, err, "cluster: out of memory");
-  }
-  cl->kids[i].local = 1;
-  cl->kids[i].slow = slow > 1 ? slow : 1.0;
-  return i;
-}
-
-/* ---- the timer: every deadline ---- */
-
-/* A straggler: its strips' uncovered scanlines go to the others as well
- * (sw_cengine_reissue); it keeps its own, and the first copy wins. */
-static void
-sw__reissue(sw_cluster *cl, sw__conn *c, double now)
-{
-  c->reissued = 1;
-  sw_diag d = { "" };
-  int r = sw_cengine_reissue(cl->ce, c->id, &d);
-  if (r < 0) {
-    if (!cl->frame_err) {
-      cl->frame_err = -r;
-      cl->frame_diag = d;
-    }
-    return;
-  }
-  if (r == 0)
-    return;
-  cl->fs.reissued++;
-  if (c->rep >= 0)
-    cl->fs.w[c->rep].reissued = 1;
-  cl->need_dispatch = 1;
-  sw__note(cl, "worker %s (%s) is a straggler: %.0f ms on work expected to take %.1f ms; "
-           "%d scanline%s re-issued to the others", sw__who(c), c->peer, now - c->start_ms,
-           c->due_ms - c->start_ms, r, r == 1 ? "" : "s");
-}
-
-/* Our HEARTBEAT to every joined worker (its echo, or its own idle ones,
- * keep it heard from). */
-static void
-sw__heartbeats(sw_cluster *cl, double now)
-{
-  if (!(cl->o.heartbeat_ms > 0) || now < cl->next_hb)
-    return;
-  cl->next_hb = now + cl->o.heartbeat_ms;
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    if (c->state != SW__CONN_JOINED)
-      continue;
-    sw_msg_heartbeat hb = { now, c->peer_time };
-    sw_diag d = { "" };
-    if (sw_proto_encode_heartbeat(&cl->out, 0, &hb, &d) != 0) {
-      sw_msgbuf_clear(&cl->out);
-      continue;
-    }
-    sw__send_counted(c, &cl->out, 0);
-  }
-}
-
-/* A swap given up: the strips asked for are no longer awaited (a late one
- * is ignored), the new plan's FRAMEs arm new deadlines. */
-static void
-sw__swap_reset(sw_cluster *cl)
-{
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    if (c->state != SW__CONN_JOINED)
-      continue;
-    c->pending = 0;
-    c->expected_ms = 0;
-    c->armed = sw_now_ms();
-    c->deadline = c->armed + cl->o.deadline_min_ms;
-  }
-  cl->need_dispatch = 1;
-}
-
-/* Bytes waiting in c's socket that the loop has not read yet. */
-static int
-sw__unread(const sw__conn *c)
-{
-  uv_os_fd_t fd;
-  int n = 0;
-  if (uv_fileno((const uv_handle_t *)&c->tcp, &fd) != 0 || ioctl(fd, FIONREAD, &n) != 0)
-    return 0;
-  return n > 0;
-}
-
-/* t moved later by the part of a stall of `stall` ms (ending now) that came
- * after `since`: time the coordinator did not run its loop is not the
- * worker's. */
-static double
-sw__later(double t, double since, double now, double stall)
-{
-  return t > 0 ? t + fmin(stall, fmax(0.0, now - since)) : t;
-}
-
-/* The loop did not get round for `stall` ms (our own work, a sleep, a
- * SIGSTOP): every clock that ran during it is pushed back by it. */
-static void
-sw__discount(sw_cluster *cl, double now, double stall)
-{
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    if (c->state == SW__CONN_CLOSING)
-      continue;
-    c->deadline = sw__later(c->deadline, c->armed, now, stall);
-    double start = c->start_ms;
-    c->start_ms = sw__later(c->start_ms, start, now, stall);
-    c->due_ms = sw__later(c->due_ms, start, now, stall);
-    c->heard = sw__later(c->heard, c->heard, now, stall);
-    c->progress = sw__later(c->progress, c->progress, now, stall);
-    c->left_ms = sw__later(c->left_ms, c->left_ms, now, stall);
-  }
-  if (cl->in_frame)
-    cl->frame_t0 = sw__later(cl->frame_t0, cl->frame_t0, now, stall);
-}
-
-/* The timer only wakes the loop and sends heartbeats; deadlines are judged
- * in the check phase (sw__on_check), after the poll has read what the
- * sockets hold. */
-static void
-sw__on_tick(uv_timer_t *t)
-{
-  sw_cluster *cl = t->data;
-  cl->tick_due = 1;
-  sw__heartbeats(cl, sw_now_ms());
-}
-
-static void sw__judge(sw_cluster *cl, double now);
-
-static void
-sw__on_check(uv_check_t *h)
-{
-  sw_cluster *cl = h->data;
-  double now = sw_now_ms();
-  if (cl->last_check > 0 && now - cl->last_check > SW__STALL_MS)
-    sw__discount(cl, now, now - cl->last_check - SW__TICK_MS);
-  cl->last_check = now;
-  if (!cl->tick_due)
-    return;
-  cl->tick_due = 0;
-  sw__judge(cl, now);
-}
-
-/* The timer and the check handle run while the cluster runs the loop. */
-static void
-sw__ticks_start(sw_cluster *cl)
-{
-  uv_timer_start(&cl->timer, sw__on_tick, SW__TICK_MS, SW__TICK_MS);
-  if (cl->have_check)
-    uv_check_start(&cl->check, sw__on_check);
-}
-
-static void
-sw__ticks_stop(sw_cluster *cl)
-{
-  uv_timer_stop(&cl->timer);
-  if (cl->have_check)
-    uv_check_stop(&cl->check);
-}
-
-/* Every deadline and the silence rule.  Nothing is judged on a connection
- * with bytes still unread in its socket: they may be what it owes. */
-static void
-sw__judge(sw_cluster *cl, double now)
-{
-  int stuck = 0, swapping = cl->in_frame && sw_cengine_swapping(cl->ce);
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    switch (c->state) {
-    case SW__CONN_HELLO:
-    case SW__CONN_AUTH:
-      if (now > c->deadline)
-        sw__drop(c, "not authenticated within %.0f ms", SW_CLUSTER_HANDSHAKE_MS);
-      break;
-    case SW__CONN_CALIBRATE:
-      if (now > c->deadline)
-        sw__drop(c, "no calibration result within %.0f ms", SW_CLUSTER_CALIBRATE_MS);
-      break;
-    case SW__CONN_JOINED: {
-      /* busy: it has FRAMEs whose strips are not back; receiving: our
-       * FRAME is still on its way (the worker reads, so it is idle). */
-      int out = sw__out(c), busy = out > 0, receiving = !busy && c->unsent > 0;
-      double quiet = cl->o.silence_ms > 0 ? cl->o.silence_ms : 500.0;
-      if (sw__unread(c))
-        break;   /* read first */
-      if (receiving) {
-        /* Not reading what we send, and saying nothing: hung or cut off. */
-        size_t q = uv_stream_get_write_queue_size((uv_stream_t *)&c->tcp);
-        if (q < c->wq_seen)
-          c->progress = now;
-        c->wq_seen = q;
-        double since = fmax(c->heard, c->progress);
-        if (now - since > cl->o.deadline_min_ms)
-          sw__drop(c, "not reading: %zu bytes queued for it, nothing read or heard for %.0f ms",
-                   q, now - since);
-      } else if (busy && now > c->deadline && swapping && now - c->heard < quiet) {
-        /* Overdue in a binary swap but still answering: it waits for a
-         * partner.  The silent one is dropped (which gives the swap up);
-         * if none is, the swap is given up for this frame below. */
-        stuck = 1;
-      } else if (busy && now > c->deadline) {
-        int n = out;
-        sw__drop(c, "%d strip%s overdue (expected %.1f ms; deadline max(%.0f ms, %g x expected))",
-                 n, n == 1 ? "" : "s", c->expected_ms, cl->o.deadline_min_ms,
-                 cl->o.deadline_factor);
-      } else if (!busy && cl->o.silence_ms > 0 && now - c->heard > cl->o.silence_ms) {
-        /* Idle, so it answers heartbeats: silence means hung or cut off.
-         * (A busy one renders without reading; the deadline covers it.) */
-        sw__drop(c, "silent for %.0f ms (idle; limit %.0f ms)", now - c->heard,
-                 cl->o.silence_ms);
-      } else if (cl->in_frame && c->pending > 0 && c->start_ms > 0 && c->id >= 0 && !c->reissued &&
-                 cl->o.reissue_factor > 0 && c->frames > 1 &&
-                 now - cl->frame_t0 >= cl->o.reissue_min_ms &&
-                 now - c->start_ms > cl->o.reissue_factor * (c->due_ms - c->start_ms)) {
-        /* Its speed was measured on earlier frames (c->frames > 1): it
-         * runs well past what that predicts. */
-        sw__reissue(cl, c, now);
-      }
-      break;
-    }
-    case SW__CONN_CLOSING:
-      if (c->draining && now > c->deadline && !uv_is_closing((uv_handle_t *)&c->tcp))
-        uv_close((uv_handle_t *)&c->tcp, sw__on_close);
-      break;
-    }
-  }
-  if (swapping && stuck && sw_cengine_swapping(cl->ce)) {
-    sw_diag d = { "" };
-    sw__note(cl, "frame %u: the binary swap is stuck with every worker answering; the "
-                 "coordinator composites this frame", (unsigned)cl->fs.frame);
-    int err = sw_cengine_swap_abandon(cl->ce, &d);
-    if (err && !cl->frame_err) {
-      cl->frame_err = err;
-      cl->frame_diag = d;
-    }
-  }
-  if (swapping && !sw_cengine_swapping(cl->ce))
-    sw__swap_reset(cl);
-  sw__reap(cl, 0);
+  return sw_launch_spawn(&cl->ch, slow, diag);
 }
 
 /* ---- running the loop ---- */
@@ -1242,15 +238,15 @@ int
 sw_cluster_wait(sw_cluster *cl, int n, double ms)
 {
   double end = sw_now_ms() + ms;
-  sw__ticks_start(cl);
+  sw__cluster_ticks_start(cl);
   while (sw__joined(cl) < n && sw_now_ms() < end) {
     uv_run(cl->loop, UV_RUN_ONCE);
-    sw__reap(cl, 0);
+    sw_launch_reap_all(&cl->ch, 0);
     /* Every child gone and nobody half-way: nothing more will come. */
-    if (cl->nkids > 0 && sw__kids_running(cl) == 0 && sw__handshaking(cl) == 0)
+    if (cl->ch.n > 0 && sw_launch_running(&cl->ch) == 0 && sw__handshaking(cl) == 0)
       break;
   }
-  sw__ticks_stop(cl);
+  sw__cluster_ticks_stop(cl);
   return sw__joined(cl);
 }
 
@@ -1263,7 +259,7 @@ sw_cluster_workers(const sw_cluster *cl)
 pid_t
 sw_cluster_pid(const sw_cluster *cl, int i)
 {
-  return i >= 0 && i < cl->nkids ? cl->kids[i].pid : -1;
+  return i >= 0 && i < cl->ch.n ? cl->ch.kids[i].pid : -1;
 }
 
 int
@@ -1291,9 +287,29 @@ sw_cluster_port(const sw_cluster *cl)
 }
 
 const char *
-sw_cluster_connect_address(const sw_cluster *cl)
+sw_cluster_secret(const sw_cluster *cl)
 {
-  return cl->connect;
+  return cl->secret;
+}
+
+uint32_t
+sw_cluster_frame(const sw_cluster *cl)
+{
+  return cl->pol.frame;
+}
+
+int
+sw_cluster_connections(const sw_cluster *cl)
+{
+  return cl->nconns;
+}
+
+void
+sw_cluster_set_hook(sw_cluster *cl, void (*hook)(void *arg, sw_cluster *cl, uint32_t frame),
+                    void *arg)
+{
+  cl->o.frame_hook = hook;
+  cl->o.hook_arg = arg;
 }
 
 sw_cengine *
@@ -1425,28 +441,15 @@ sw__launch_all(sw_cluster *cl, int *expected, sw_diag *diag)
                          "workers; %s has %ld slots", cl->o.hosts_file, slots);
     const char *remote = cl->o.remote_worker ? cl->o.remote_worker
                                              : SW_CLUSTER_DEFAULT_REMOTE_WORKER;
-    for (size_t h = 0; h < cl->nhosts; h++)
-      for (int s = 0; s < cl->hosts[h].slots; s++) {
-        pid_t pid;
-        sw_diag d = { "" };
-        if (sw_launch_ssh(&pid, &cl->hosts[h], s, remote, cl->connect, cl->o.threads,
-                          cl->secret, &d) != 0) {
-          fprintf(stderr, "cluster: cannot start a worker on %s: %s\n", cl->hosts[h].name, d.msg);
-          continue;
-        }
-        char name[SW_PROTO_NAME_MAX + 1];
-        snprintf(name, sizeof name, "%.50s#%d", cl->hosts[h].name, s);
-        if ((err = sw__add_kid(cl, pid, name)) != 0)
-          return sw_diag_set(diag, err, "cluster: out of memory");
-        (*expected)++;
-      }
+    if ((err = sw_launch_spawn_hosts(&cl->ch, cl->hosts, cl->nhosts, remote, expected, diag)) != 0)
+      return err;
     if (*expected == 0)
       return sw_diag_set(diag, SW_EIO, "cluster: no worker of %s could be started",
                          cl->o.hosts_file);
     return 0;
   }
-  if ((err = sw_launch_worker_path(cl->worker_path, sizeof cl->worker_path, cl->o.worker_path,
-                                   diag)) != 0)
+  if ((err = sw_launch_worker_path(cl->ch.worker_path, sizeof cl->ch.worker_path,
+                                   cl->o.worker_path, diag)) != 0)
     return err;
   for (int i = 0; i < cl->o.workers; i++) {
     double slow = i == cl->o.slow_index && cl->o.slow_factor > 1 ? cl->o.slow_factor : 1.0;
@@ -1488,6 +491,16 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
     cl->o.reissue_factor = SW_CLUSTER_REISSUE_FACTOR;
   if (!(cl->o.reissue_min_ms > 0))
     cl->o.reissue_min_ms = SW_CLUSTER_REISSUE_MIN_MS;
+  sw_policy_opts po = { cl->o.deadline_min_ms, cl->o.deadline_factor, cl->o.silence_ms,
+                        cl->o.reissue_factor, cl->o.reissue_min_ms, SW_CLUSTER_HANDSHAKE_MS,
+                        SW_CLUSTER_CALIBRATE_MS, SW__TICK_MS };
+  sw_policy_init(&cl->pol, &po);
+  cl->ch.connect = cl->connect;
+  cl->ch.secret = cl->secret;
+  cl->ch.threads = cl->o.threads;
+  cl->ch.workers = cl->o.workers;
+  cl->ch.respawn = cl->o.respawn;
+  cl->ch.quiet = cl->o.quiet;
   sw_msgbuf_init(&cl->scene);
   sw_msgbuf_init(&cl->out);
   for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
@@ -1523,22 +536,16 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
   cl->handles++;
   if ((err = sw__listen(cl, diag)) != 0 || (err = sw__launch_all(cl, &expected, diag)) != 0)
     goto fail;
-  sw__note(cl, "listening on %s, port %d (workers connect to %s); waiting for %d worker%s",
+  sw__cluster_note(cl, "listening on %s, port %d (workers connect to %s); waiting for %d worker%s",
            cl->o.listen ? cl->o.listen : SW_CLUSTER_DEFAULT_LISTEN, cl->port, cl->connect, expected,
            expected == 1 ? "" : "s");
   int joined = sw_cluster_wait(cl, expected, cl->o.join_ms);
-  if (joined == 0 && cl->nkids > 0 && sw__kids_running(cl) == 0) {
+  if (joined == 0 && cl->ch.n > 0 && sw_launch_running(&cl->ch) == 0) {
     /* Not a timeout: they are gone; say so at once, and how. */
-    char how[640] = "";
-    size_t n = 0;
-    for (int i = 0; i < cl->nkids && n + 80 < sizeof how; i++) {
-      char one[128];
-      sw_launch_describe(one, sizeof one, cl->kids[i].status);
-      n += (size_t)snprintf(how + n, sizeof how - n, "%s%s %s", i ? "; " : "", cl->kids[i].name,
-                            one);
-    }
+    char how[640];
+    sw_launch_describe_all(&cl->ch, how, sizeof how);
     err = sw_diag_set(diag, SW_EIO, "cluster: all %d worker%s exited before joining (%s; see "
-                      "their messages above)", cl->nkids, cl->nkids == 1 ? "" : "s", how);
+                      "their messages above)", cl->ch.n, cl->ch.n == 1 ? "" : "s", how);
     goto fail;
   }
   if (joined == 0) {
@@ -1563,390 +570,39 @@ sw_cluster_free(sw_cluster *cl)
   if (cl == NULL)
     return;
   cl->closing = 1;
+  cl->ch.closing = 1;
   sw_diag d = { "" };
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
     if (c->state == SW__CONN_CLOSING)
       continue;
-    if (sw_proto_conn_authenticated(&c->pc) &&
+    if (sw_proto_conn_authenticated(&c->io.pc) &&
         sw_proto_encode_empty(&cl->out, SW_MSG_BYE, 0, &d) == 0)
-      sw__send(c, &cl->out);
-    sw__close_after_flush(c);
+      sw__cluster_send(c, &cl->out);
+    sw__cluster_close_after_flush(c);
   }
   if (cl->have_listener)
     uv_close((uv_handle_t *)&cl->listener, sw__on_handle_close);
   /* Give the BYEs a moment to leave, then force what is left shut. */
   if (cl->have_timer) {
     double end = sw_now_ms() + SW__CLOSE_GRACE_MS;
-    sw__ticks_start(cl);
+    sw__cluster_ticks_start(cl);
     while (cl->handles > 1 + cl->have_check && sw_now_ms() < end)
       uv_run(cl->loop, UV_RUN_ONCE);
-    sw__ticks_stop(cl);
+    sw__cluster_ticks_stop(cl);
     for (sw__conn *c = cl->conns; c != NULL; c = c->next)
-      if (!uv_is_closing((uv_handle_t *)&c->tcp))
-        uv_close((uv_handle_t *)&c->tcp, sw__on_close);
+      sw_conn_force_close(&c->io);
     uv_close((uv_handle_t *)&cl->timer, sw__on_handle_close);
   }
   if (cl->have_check)
     uv_close((uv_handle_t *)&cl->check, sw__on_handle_close);
   while (cl->handles > 0)
     uv_run(cl->loop, UV_RUN_ONCE);
-  /* Children exit on BYE or on the closed connection. */
-  double end = sw_now_ms() + SW__REAP_GRACE_MS;
-  sw__reap(cl, 0);
-  while (sw__kids_running(cl) > 0 && sw_now_ms() < end) {
-    usleep(5000);
-    sw__reap(cl, 0);
-  }
-  for (int i = 0; i < cl->nkids; i++)
-    if (!cl->kids[i].reaped && cl->kids[i].pid > 0)
-      kill(cl->kids[i].pid, SIGKILL);
-  sw__reap(cl, 1);
+  sw_launch_stop_all(&cl->ch, SW__REAP_GRACE_MS);
   memset(cl->secret, 0, sizeof cl->secret);
   sw_cengine_free(cl->ce);
   sw_msgbuf_free(&cl->scene);
   sw_msgbuf_free(&cl->out);
   sw_hosts_free(cl->hosts);
-  free(cl->kids);
+  sw_launch_children_free(&cl->ch);
   free(cl);
-}
-
-/* ---- frames ---- */
-
-/* Sends every worker in the engine what it must get now for the frame. */
-/* The table of the others' peer addresses, with c's own id, before c's
- * first binary-swap FRAME after a change. */
-static int
-sw__encode_peers(sw_cluster *cl, sw__conn *c)
-{
-  sw_peer_addr t[SW_PROTO_MAX_PEERS];
-  uint32_t n = 0;
-  for (const sw__conn *o = cl->conns; o != NULL && n < SW_PROTO_MAX_PEERS; o = o->next) {
-    if (o == c || o->state != SW__CONN_JOINED || o->id < 0 || o->peer_port == 0)
-      continue;
-    t[n].id = (uint32_t)o->id;
-    t[n].port = o->peer_port;
-    snprintf(t[n].host, sizeof t[n].host, "%s", o->ip);
-    n++;
-  }
-  sw_msg_peers pm = { (uint32_t)c->id, n, t };
-  sw_diag d = { "" };
-  if (sw_proto_encode_peers(&cl->out, 0, &pm, &d) != 0) {
-    sw_msgbuf_clear(&cl->out);
-    sw__drop(c, "cannot send the worker table: %s", d.msg);
-    return -1;
-  }
-  c->peers_gen = cl->peers_gen;
-  return 0;
-}
-
-static void
-sw__dispatch(sw_cluster *cl)
-{
-  cl->need_dispatch = 0;
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    if (c->state != SW__CONN_JOINED || c->id < 0)
-      continue;
-    if (sw_cengine_swapping(cl->ce) && c->peers_gen != cl->peers_gen &&
-        sw__encode_peers(cl, c) != 0)
-      break;
-    /* A FRAME carries at most 64 strips; call until nothing more comes. */
-    for (;;) {
-      sw_diag d = { "" };
-      size_t n0 = cl->out.n;
-      if (sw_cengine_messages(cl->ce, c->id, &cl->out, NULL, &d) != 0) {
-        sw_msgbuf_clear(&cl->out);
-        sw__drop(c, "cannot plan its messages: %s", d.msg);
-        break;
-      }
-      if (cl->out.n == n0)
-        break;
-    }
-    if (c->state != SW__CONN_CLOSING)
-      sw__send(c, &cl->out);
-  }
-}
-
-static int
-sw__serial(sw_cluster *cl, const sw_view *view, sw_image **out, sw_diag *diag)
-{
-  if (cl->o.no_fallback)
-    return sw_diag_set(diag, SW_ECANCELED, "cluster: no worker left for frame %u",
-                       (unsigned)cl->fs.frame);
-  fprintf(stderr, "cluster: no worker left; the coordinator renders frame %u itself\n",
-          (unsigned)cl->fs.frame);
-  cl->fs.serial = 1;
-  return sw_renderer_render(cl->r, view, out, diag);
-}
-
-/* Per-worker figures from the engine's strips, and the load imbalance. */
-static void
-sw__frame_report(sw_cluster *cl)
-{
-  sw_cluster_frame_stats *fs = &cl->fs;
-  int n = sw_cengine_strip_count(cl->ce);
-  for (int i = 0; i < n; i++) {
-    int v0, v1, owner;
-    double ms;
-    uint64_t samples;
-    sw_cengine_strip_info(cl->ce, i, &v0, &v1, &owner, &ms, &samples);
-    if (owner < 0 || owner >= SW_CENGINE_MAX_WORKERS || cl->rep_of[owner] < 0)
-      continue;
-    sw_cluster_worker_stats *w = &fs->w[cl->rep_of[owner]];
-    int merged = sw_cengine_strip_merged(cl->ce, i);
-    if (w->dropped || (merged == 0 && ms == 0))
-      continue;
-    w->strips++;
-    w->rows += merged;
-    w->render_ms += ms;
-    w->cost += sw_cengine_strip_cost(cl->ce, i);
-  }
-  double max = 0, sum = 0;
-  int k = 0;
-  int nrep = fs->nworkers < SW_CLUSTER_REPORT_MAX ? fs->nworkers : SW_CLUSTER_REPORT_MAX;
-  for (int i = 0; i < nrep; i++) {
-    if (fs->w[i].dropped)
-      continue;
-    max = fmax(max, fs->w[i].render_ms);
-    sum += fs->w[i].render_ms;
-    k++;
-  }
-  fs->imbalance = k > 0 && sum > 0 ? max / (sum / k) : 1.0;
-}
-
-int
-sw_cluster_render(sw_cluster *cl, const sw_view *view, sw_image **out,
-                  sw_cluster_frame_stats *st, sw_diag *diag)
-{
-  double t0 = sw_now_ms();
-  memset(&cl->fs, 0, sizeof cl->fs);
-  cl->fs.frame = ++cl->frame_id;
-  cl->fs.axis = -1;
-  cl->frame_done = 0;
-  cl->frame_err = 0;
-  /* What happened since the last frame: joins, and workers that went. */
-  uv_run(cl->loop, UV_RUN_NOWAIT);
-  sw__reap(cl, 0);
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next)
-    if (c->state == SW__CONN_JOINED && c->id < 0)
-      sw__enter(cl, c);
-  int err = 0;
-  if (sw_cengine_alive(cl->ce) == 0) {
-    err = sw__serial(cl, view, out, diag);
-    goto done;
-  }
-  if ((err = sw_cengine_begin(cl->ce, view, cl->fs.frame, diag)) != 0)
-    goto done;
-  cl->in_frame = 1;
-  cl->frame_t0 = sw_now_ms();
-  for (int i = 0; i < SW_CENGINE_MAX_WORKERS; i++)
-    cl->rep_of[i] = -1;
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    c->rep = -1;
-    c->pending = 0;
-    c->expected_ms = 0;
-    c->start_ms = 0;
-    c->due_ms = 0;
-    c->reissued = 0;
-    if (c->state != SW__CONN_JOINED || c->id < 0)
-      continue;
-    if (cl->fs.nworkers < SW_CLUSTER_REPORT_MAX) {
-      c->rep = cl->fs.nworkers;
-      sw_cluster_worker_stats *w = &cl->fs.w[c->rep];
-      snprintf(w->name, sizeof w->name, "%s", c->name);
-      w->id = c->id;
-      cl->rep_of[c->id] = c->rep;
-    }
-    cl->fs.nworkers++;
-    /* Its first frame was planned on the calibration; its strips' timings
-     * replace that as they are (sw_partition_speed_update takes a first measurement
-     * when the speed is 0).  m4 does not measure speeds: keep it. */
-    if (c->frames == 0 && cl->o.method != SW_PARTITION_M4) {
-      c->first_speed = sw_cengine_speed(cl->ce, c->id);
-      sw_cengine_set_speed(cl->ce, c->id, 0.0);
-    }
-    c->frames++;
-  }
-  cl->fs.swapped = sw_cengine_swapping(cl->ce);
-  sw__dispatch(cl);
-  cl->fs.plan_ms = sw_now_ms() - t0;
-  if (cl->o.frame_hook != NULL)
-    cl->o.frame_hook(cl->o.hook_arg, cl, cl->fs.frame);
-  sw__ticks_start(cl);
-  while (!cl->frame_done && !cl->frame_err) {
-    if (cl->need_dispatch)
-      sw__dispatch(cl);
-    if (cl->frame_done || sw_cengine_alive(cl->ce) == 0)
-      break;
-    uv_run(cl->loop, UV_RUN_ONCE);
-  }
-  sw__ticks_stop(cl);
-  cl->in_frame = 0;
-  for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    /* Strips still out (re-issued; others delivered them) come later. */
-    if (c->pending > 0 && c->state == SW__CONN_JOINED) {
-      if (c->late_owed == 0)
-        c->late_lo = cl->fs.frame;
-      c->late_owed += c->pending;
-    }
-    c->pending = 0;
-  }
-  if (cl->frame_err) {
-    err = sw_diag_set(diag, cl->frame_err, "%s", cl->frame_diag.msg);
-    goto done;
-  }
-  if (!cl->frame_done) {
-    err = sw__serial(cl, view, out, diag);
-    goto done;
-  }
-  double w0 = sw_now_ms();
-  if ((err = sw_cengine_finish(cl->ce, out, diag)) != 0)
-    goto done;
-  cl->fs.warp_ms = sw_now_ms() - w0;
-  sw__frame_report(cl);
-done:
-  cl->in_frame = 0;
-  cl->fs.total_ms = sw_now_ms() - t0;
-  if (cl->fs.axis < 0) {
-    sw_factor f;
-    if (sw_renderer_factor(cl->r, view, &f, NULL, NULL) == 0)
-      cl->fs.axis = f.axis;
-  }
-  if (st != NULL)
-    *st = cl->fs;
-  return err;
-}
-
-/* ---- command-line helpers ---- */
-
-int
-sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out)
-{
-  sw_partition_method m = sw_partition_method_from_name(arg);
-  if (m == SW_PARTITION_UNKNOWN) {
-    fprintf(stderr, "coordinator %s: --partition: expected m1, m2, m3, m4 or weighted, got '%s'\n",
-            cmd, arg);
-    return -1;
-  }
-  *out = m;
-  return 0;
-}
-
-int
-sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor)
-{
-  char *end;
-  long i = strtol(arg, &end, 10);
-  double f = 0;
-  int ok = arg[0] >= '0' && arg[0] <= '9' && *end == ':' && i >= 0 && i < 4096;
-  if (ok) {
-    const char *fs = end + 1;
-    f = strtod(fs, &end);
-    ok = fs[0] != '\0' && *end == '\0' && f >= 1.0 && f <= 1000.0;
-  }
-  if (!ok) {
-    fprintf(stderr, "coordinator %s: --slow-worker: expected I:F (worker index from 0, factor "
-                    "in [1, 1000]), got '%s'\n", cmd, arg);
-    return -1;
-  }
-  *index = (int)i;
-  *factor = f;
-  return 0;
-}
-
-int
-sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms)
-{
-  char *end;
-  double v = strtod(arg, &end);
-  if (arg[0] == '\0' || *end != '\0' || !(v > 0 && v <= 600000)) {
-    fprintf(stderr, "coordinator %s: %s: expected milliseconds in (0, 600000], got '%s'\n", cmd,
-            opt, arg);
-    return -1;
-  }
-  *ms = v;
-  return 0;
-}
-
-int
-sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partition)
-{
-  int cluster = o->workers > 0 || o->hosts_file != NULL;
-  if (o->workers > 0 && o->hosts_file != NULL) {
-    fprintf(stderr, "coordinator %s: --workers and --hosts exclude each other\n", cmd);
-    return -1;
-  }
-  if (!cluster && (have_partition || o->listen != NULL || o->worker_path != NULL ||
-                   o->remote_worker != NULL || o->slow_factor > 0)) {
-    fprintf(stderr, "coordinator %s: --partition, --listen, --worker-path, --remote-worker and "
-                    "--slow-worker need --workers N or --hosts FILE\n", cmd);
-    return -1;
-  }
-  if (o->method == SW_PARTITION_M1 && o->workers > 0 && (o->workers & (o->workers - 1)) != 0) {
-    fprintf(stderr, "coordinator %s: --partition m1 (binary swap) needs a power-of-two number "
-                    "of workers, not %d\n", cmd, o->workers);
-    return -1;
-  }
-  if (o->hosts_file != NULL && o->listen == NULL) {
-    fprintf(stderr, "coordinator %s: --hosts needs --listen ADDR:PORT with an address the "
-                    "hosts can reach (the default, 127.0.0.1, is this machine only)\n", cmd);
-    return -1;
-  }
-  if (o->hosts_file != NULL && o->slow_factor > 0) {
-    fprintf(stderr, "coordinator %s: --slow-worker applies to local workers (--workers) only\n",
-            cmd);
-    return -1;
-  }
-  if (o->workers > 0 && o->slow_factor > 0 && o->slow_index >= o->workers) {
-    fprintf(stderr, "coordinator %s: --slow-worker: worker %d of %d (they count from 0)\n", cmd,
-            o->slow_index, o->workers);
-    return -1;
-  }
-  if (o->listen != NULL) {
-    struct sockaddr_storage a;
-    sw_diag d = { "" };
-    if (sw_cluster_parse_listen(&a, o->listen, &d) != 0) {
-      fprintf(stderr, "coordinator %s: %s\n", cmd, d.msg);
-      return -1;
-    }
-  }
-  return 0;
-}
-
-int
-sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
-                      const char *name, const char *arg)
-{
-  if (strcmp(name, "workers") == 0) {
-    char *end;
-    long l = strtol(arg, &end, 10);
-    if (end == arg || *end != '\0' || l < 1 || l > SW_CENGINE_MAX_WORKERS) {
-      fprintf(stderr, "coordinator %s: --workers: expected an integer in [1, %d], got '%s'\n",
-              cmd, SW_CENGINE_MAX_WORKERS, arg);
-      return -1;
-    }
-    o->workers = (int)l;
-  } else if (strcmp(name, "hosts") == 0) {
-    o->hosts_file = arg;
-  } else if (strcmp(name, "partition") == 0) {
-    if (sw_cluster_cli_partition(cmd, arg, &o->method))
-      return -1;
-    *have_partition = 1;
-  } else if (strcmp(name, "listen") == 0) {
-    o->listen = arg;
-  } else if (strcmp(name, "worker-path") == 0) {
-    o->worker_path = arg;
-  } else if (strcmp(name, "remote-worker") == 0) {
-    o->remote_worker = arg;
-  } else if (strcmp(name, "respawn") == 0) {
-    o->respawn = 1;
-  } else if (strcmp(name, "heartbeat-ms") == 0) {
-    if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &o->heartbeat_ms))
-      return -1;
-  } else if (strcmp(name, "slow-worker") == 0) {
-    if (sw_cluster_cli_slow(cmd, arg, &o->slow_index, &o->slow_factor))
-      return -1;
-  } else {
-    return 0;
-  }
-  return 1;
 }

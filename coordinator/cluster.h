@@ -14,6 +14,10 @@
  * scanline wins), and renders a frame itself when no worker is left.  The image is always the serial
  * renderer's, bit for bit.
  *
+ * The module's parts: policy.c decides (deadlines, drops, re-issue) on a
+ * clock and decoded events; conn.c is one worker's socket; launch.c starts,
+ * reaps and respawns the workers; cli.c parses the options below.
+ *
  * Handles follow libuv's rules: a connection is closed explicitly and freed
  * in its close callback; its pending writes end with UV_ECANCELED first.
  * Everything runs on the caller's loop, and only inside sw_cluster_create,
@@ -54,7 +58,7 @@
 typedef struct sw_cluster sw_cluster;
 
 typedef struct sw_cluster_opts {
-  sw_partition_method method;   /* m3, m4 or weighted (0: weighted) */
+  sw_partition_method method;   /* m1, m2, m3, m4 or weighted (0: weighted) */
   int workers;                  /* local workers to launch */
   const char *hosts_file;       /* or: ssh to every slot of this hosts file */
   const char *worker_path;      /* local worker binary; NULL: found beside the coordinator */
@@ -143,20 +147,29 @@ pid_t sw_cluster_pid(const sw_cluster *cl, int i);
 int sw_cluster_peer_port(const sw_cluster *cl, int i);
 /* The engine slot of launch index i's connection, or -1 when not joined. */
 int sw_cluster_worker_id(const sw_cluster *cl, int i);
-/* The port listened on, and the address workers are told to connect to. */
+/* The port listened on. */
 int sw_cluster_port(const sw_cluster *cl);
-const char *sw_cluster_connect_address(const sw_cluster *cl);
 sw_cengine *sw_cluster_engine(sw_cluster *cl);
+/* The shared secret the workers authenticate with (hex): for a test's
+ * stand-in worker, which must pass the handshake as a launched one does. */
+const char *sw_cluster_secret(const sw_cluster *cl);
+/* The last frame's number (the next sw_cluster_render's is one more). */
+uint32_t sw_cluster_frame(const sw_cluster *cl);
+/* Connections open, joined or not (closed ones not yet called back count). */
+int sw_cluster_connections(const sw_cluster *cl);
+/* Replaces opts.frame_hook and hook_arg (NULL: none). */
+void sw_cluster_set_hook(sw_cluster *cl, void (*hook)(void *arg, sw_cluster *cl, uint32_t frame),
+                         void *arg);
 
 /* "ADDR:PORT" (ADDR an IPv4 address, or an IPv6 one in brackets) into
  * addr; SW_EINVAL with the reason otherwise. */
 int sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec,
                             sw_diag *diag);
 
-/* Command-line helpers shared by render and bench; each returns 0, or -1
- * after printing "coordinator CMD: --OPT: what is wrong" (exit status 2). */
-/* --partition: m3, m4 or weighted (m1 and m2: "not available in this build
- * yet"). */
+/* Command-line helpers shared by render and bench (cli.c); each returns 0,
+ * or -1 after printing "coordinator CMD: --OPT: what is wrong" (exit status
+ * 2). */
+/* --partition: m1, m2, m3, m4 or weighted. */
 int sw_cluster_cli_partition(const char *cmd, const char *arg, sw_partition_method *out);
 /* --slow-worker I:F: worker I (0-based) renders F times slower, F in [1, 1000]. */
 int sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *factor);

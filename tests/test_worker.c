@@ -36,11 +36,11 @@
 #include "sw_auth.h"
 #include "sw_cengine.h"
 #include "sw_proto.h"
+#include "sw_now.h"
 #include "sw_test.h"
 
-#include "../coordinator/hosts.c"
-#include "../coordinator/launch.c"
-#include "sw_now.h"
+#include "hosts.h"
+#include "launch.h"
 
 static const char *const secret = "0123456789abcdef-test-secret";
 
