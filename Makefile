@@ -33,12 +33,18 @@ PKG_LIBS   := $(shell $(PKG_CONFIG) --libs $(DEPS_PKGS) 2>/dev/null)
 TEST_CFLAGS := $(shell $(PKG_CONFIG) --cflags $(TEST_PKGS) 2>/dev/null)
 TEST_LIBS   := $(shell $(PKG_CONFIG) --libs $(TEST_PKGS) 2>/dev/null)
 
-CPPFLAGS += -Icommon/include
+# The library, one folder a layer, each using only the ones before it:
+# base (errors, files, the clock, images), data (volumes, readers,
+# transfer functions), render (shear-warp, the reference), cluster (the
+# wire protocol, authentication, partitions, the two engines).
+LAYERS   := base data render cluster
+CPPFLAGS += $(addprefix -Icommon/,$(LAYERS))
+LIB_HDR  := $(wildcard $(addsuffix /*.h,$(addprefix common/,$(LAYERS))))
 ALL_CFLAGS = $(SW_CFLAGS) $(CPPFLAGS) $(PKG_CFLAGS) $(CFLAGS)
 LDLIBS  += $(PKG_LIBS) -lm -pthread
 
-LIB_SRC  := $(wildcard common/src/*.c)
-LIB_OBJ  := $(patsubst common/src/%.c,$(BUILD)/common/%.o,$(LIB_SRC))
+LIB_SRC  := $(wildcard $(addsuffix /*.c,$(addprefix common/,$(LAYERS))))
+LIB_OBJ  := $(patsubst common/%.c,$(BUILD)/common/%.o,$(LIB_SRC))
 LIB      := $(BUILD)/libshearwarp.a
 COORD_SRC := $(wildcard coordinator/*.c)
 # VolPack side by side exists only in `make bench-volpack` (SW_WITH_VOLPACK=1).
@@ -79,7 +85,7 @@ $(FLAGS_STAMP): FORCE
 	@mkdir -p $(dir $@)
 	@echo '$(FLAGS_NOW)' | cmp -s - $@ || echo '$(FLAGS_NOW)' > $@
 
-$(BUILD)/common/%.o: common/src/%.c $(wildcard common/include/*.h common/src/*.h) $(FLAGS_STAMP)
+$(BUILD)/common/%.o: common/%.c $(LIB_HDR) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) -c -o $@ $<
 
@@ -88,7 +94,7 @@ $(LIB): $(LIB_OBJ)
 	rm -f $@
 	$(AR) rcs $@ $^
 
-$(BUILD)/coordinator/%.o: coordinator/%.c $(wildcard common/include/*.h coordinator/*.h) $(FLAGS_STAMP)
+$(BUILD)/coordinator/%.o: coordinator/%.c $(LIB_HDR) $(wildcard coordinator/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) -Icoordinator -c -o $@ $<
 
@@ -101,7 +107,7 @@ $(BINDIR)/coordinator: $(COORD_MAIN_OBJ) $(COORD_LIB) $(LIB) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -o $@ $(COORD_MAIN_OBJ) $(COORD_LIB) $(LIB) $(LDFLAGS) $(LDLIBS)
 
-$(BUILD)/worker/%.o: worker/%.c $(wildcard common/include/*.h worker/*.h) $(FLAGS_STAMP)
+$(BUILD)/worker/%.o: worker/%.c $(LIB_HDR) $(wildcard worker/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) -c -o $@ $<
 
@@ -111,7 +117,7 @@ $(BINDIR)/worker: $(WORKER_OBJ) $(LIB) $(FLAGS_STAMP)
 
 # Test objects go in tests/obj, so that $(BUILD)/tests/test_* are the binaries only.
 # Tests link the coordinator's library (its headers are under -Icoordinator).
-$(BUILD)/tests/obj/%.o: tests/%.c $(wildcard common/include/*.h tests/*.h coordinator/*.h) $(FLAGS_STAMP)
+$(BUILD)/tests/obj/%.o: tests/%.c $(LIB_HDR) $(wildcard tests/*.h coordinator/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -Icoordinator -c -o $@ $<
 
@@ -184,7 +190,7 @@ bench-volpack:
 	@mkdir -p bin
 	cp $(VP_BUILD)/bin/coordinator bin/coordinator
 
-$(BUILD)/tests/obj/volpack/test_volpack.o: tests/volpack/test_volpack.c $(wildcard common/include/*.h coordinator/*.h tests/*.h) $(FLAGS_STAMP)
+$(BUILD)/tests/obj/volpack/test_volpack.o: tests/volpack/test_volpack.c $(LIB_HDR) $(wildcard coordinator/*.h tests/*.h) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(ALL_CFLAGS) $(TEST_CFLAGS) -Icoordinator -Itests -c -o $@ $<
 

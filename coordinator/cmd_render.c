@@ -17,6 +17,7 @@
 #include "commands.h"
 #include "sw_file.h"
 #include "sw_image.h"
+#include "sw_imagefile.h"
 #include "sw_raycast.h"
 #include "sw_renderer.h"
 #include "sw_tf.h"
@@ -226,7 +227,7 @@ sw_cmd_render(int argc, char **argv)
     double ms = sw_now_ms() - f0;
     char path[4096];
     sw_cli_frame_path(path, sizeof path, a.out, i, a.orbit);
-    if (sw_image_write(img, path, a.bits, &d) != 0)
+    if (sw_imagefile_write(img, path, a.bits, &d) != 0)
       goto fail;
     sw_image_error e = { 0, 0, 0 };
     if (a.compare) {

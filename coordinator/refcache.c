@@ -18,6 +18,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "sw_pfm.h"
 #include "sw_renderer.h"
 #include "sw_now.h"
 
@@ -258,7 +259,7 @@ sw_refcache_load(const char *dir, const sw_refkey *key, int width, int height,
                        w, h, c, width, height, channels);
 
   sw_image *img = NULL;
-  int err = sw_image_read_pfm(&img, path, diag);
+  int err = sw_pfm_read(&img, path, diag);
   if (err)
     return err;
   if (img->width != width || img->height != height || img->channels != channels) {
@@ -314,7 +315,7 @@ sw_refcache_store(const char *dir, const sw_refkey *key, const sw_image *img,
 
   /* The image first: an image without its record is not an entry yet. */
   snprintf(tmp, sizeof tmp, "%s/.%s.%ld.pfm.tmp", dir, hex, (long)getpid());
-  if ((err = sw_image_write_pfm(img, tmp, diag)) != 0) {
+  if ((err = sw_pfm_write(img, tmp, diag)) != 0) {
     remove(tmp);
     return err;
   }

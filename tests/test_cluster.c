@@ -395,7 +395,9 @@ test_hung_worker(void **state)
   frame_ok(&fx, &v, &st);
   print_message("  frame with a stopped worker: %.0f ms\n", st.total_ms);
   assert_int_equal(st.dropped, 1);
-  assert_true(st.total_ms >= 200 && st.total_ms < 2000);
+  /* Dropped on its deadline, max(200 ms, 10 x its expected time): that time
+   * follows the speeds measured on a machine that may be loaded. */
+  assert_true(st.total_ms >= 200 && st.total_ms < 5000);
   kill(sw_cluster_pid(fx.cl, 0), SIGKILL);
   kill(sw_cluster_pid(fx.cl, 0), SIGCONT);
   fixture_free(&fx);

@@ -39,6 +39,7 @@
 #include "sw_composite.h"
 #include "sw_factor.h"
 #include "sw_image.h"
+#include "sw_imagefile.h"
 #include "sw_test.h"
 #include "sw_tf.h"
 #include "sw_volume.h"
@@ -229,8 +230,8 @@ pfm_finite(const char *path, float *max, char *why, size_t cap)
 {
   sw_image *img = NULL;
   sw_diag d = { "" };
-  /* sw_image_read_pfm refuses non-finite pixels itself (SW_ERANGE). */
-  int err = sw_image_read_pfm(&img, path, &d);
+  /* sw_pfm_read refuses non-finite pixels itself (SW_ERANGE). */
+  int err = sw_pfm_read(&img, path, &d);
   if (err != 0) {
     snprintf(why, cap, "%.400s", d.msg);
     return 0;

@@ -14,6 +14,7 @@
 #include <zlib.h>
 
 #include "sw_image.h"
+#include "sw_imagefile.h"
 #include "sw_test.h"
 
 #define assert_close(a, b, eps) check_close((a), (b), (eps), __FILE__, __LINE__)
@@ -232,7 +233,7 @@ check_png(int w, int h, int ch, int bits)
   fill_test_pattern(img, (unsigned)(w * 31 + h + bits));
   const char *path = sw_test_tmp_path(".png");
   sw_diag d;
-  if (sw_image_write_png(img, path, bits, &d) != 0)
+  if (sw_png_write(img, path, bits, &d) != 0)
     fail_msg("write_png: %s", d.msg);
   png_info info;
   png_decode(path, &info);
@@ -304,7 +305,7 @@ test_png_multi_idat(void **state)
     img->px[i] = (float)rand() / (float)RAND_MAX;
   const char *path = sw_test_tmp_path(".png");
   sw_diag d;
-  assert_int_equal(sw_image_write_png(img, path, 8, &d), 0);
+  assert_int_equal(sw_png_write(img, path, 8, &d), 0);
   png_info info;
   png_decode(path, &info);
   assert_true(info.idat_chunks >= 7);
@@ -322,11 +323,11 @@ test_png_errors(void **state)
   sw_image *img = make_image(4, 4, 3);
   sw_diag d;
   const char *path = sw_test_tmp_path(".png");
-  assert_int_equal(sw_image_write_png(img, path, 16, &d), SW_EUNSUPPORTED);
-  assert_int_equal(sw_image_write_png(img, path, 12, &d), SW_EINVAL);
+  assert_int_equal(sw_png_write(img, path, 16, &d), SW_EUNSUPPORTED);
+  assert_int_equal(sw_png_write(img, path, 12, &d), SW_EINVAL);
   assert_non_null(strstr(d.msg, path));
-  assert_int_equal(sw_image_write_png(NULL, path, 8, &d), SW_EINVAL);
-  assert_int_equal(sw_image_write_png(img, "/nonexistent-dir/x.png", 8, &d), SW_EIO);
+  assert_int_equal(sw_png_write(NULL, path, 8, &d), SW_EINVAL);
+  assert_int_equal(sw_png_write(img, "/nonexistent-dir/x.png", 8, &d), SW_EIO);
   assert_non_null(strstr(d.msg, "/nonexistent-dir/x.png"));
   sw_image_free(img);
 }
@@ -343,7 +344,7 @@ test_write_ext(void **state)
   unsigned char *buf;
 
   const char *png = sw_test_tmp_path(".PNG");
-  assert_int_equal(sw_image_write(img, png, 8, &d), 0);
+  assert_int_equal(sw_imagefile_write(img, png, 8, &d), 0);
   buf = read_file(png, &len);
   assert_true(len > 8 && buf[1] == 'P' && buf[2] == 'N' && buf[3] == 'G');
   free(buf);
@@ -354,15 +355,15 @@ test_write_ext(void **state)
   assert_int_equal(remove(png), 0);
 
   const char *pfm = sw_test_tmp_path(".pfm");
-  assert_int_equal(sw_image_write(img, pfm, 8, &d), 0);
+  assert_int_equal(sw_imagefile_write(img, pfm, 8, &d), 0);
   buf = read_file(pfm, &len);
   assert_true(len > 2 && buf[0] == 'P' && buf[1] == 'f');
   free(buf);
   assert_int_equal(remove(pfm), 0);
 
-  assert_int_equal(sw_image_write(img, "/tmp/x.jpg", 8, &d), SW_EINVAL);
+  assert_int_equal(sw_imagefile_write(img, "/tmp/x.jpg", 8, &d), SW_EINVAL);
   assert_non_null(strstr(d.msg, "/tmp/x.jpg"));
-  assert_int_equal(sw_image_write(img, ".png", 8, &d), SW_EINVAL);
+  assert_int_equal(sw_imagefile_write(img, ".png", 8, &d), SW_EINVAL);
   sw_image_free(img);
 }
 
@@ -380,7 +381,7 @@ check_pfm_roundtrip(int w, int h, int ch)
   img->px[n - 1] = -0.0f;
   const char *path = sw_test_tmp_path(".pfm");
   sw_diag d;
-  assert_int_equal(sw_image_write_pfm(img, path, &d), 0);
+  assert_int_equal(sw_pfm_write(img, path, &d), 0);
 
   /* The file itself: header, then the bottom row first, little-endian. */
   size_t len;
@@ -398,7 +399,7 @@ check_pfm_roundtrip(int w, int h, int ch)
   free(buf);
 
   sw_image *back = NULL;
-  assert_int_equal(sw_image_read_pfm(&back, path, &d), 0);
+  assert_int_equal(sw_pfm_read(&back, path, &d), 0);
   assert_int_equal(back->width, w);
   assert_int_equal(back->height, h);
   assert_int_equal(back->channels, ch);
@@ -443,7 +444,7 @@ test_pfm_big_endian(void **state)
   sw_test_write_file(path, buf, sizeof buf);
   sw_image *img = NULL;
   sw_diag d;
-  if (sw_image_read_pfm(&img, path, &d) != 0)
+  if (sw_pfm_read(&img, path, &d) != 0)
     fail_msg("%s", d.msg);
   assert_int_equal(img->channels, 3);
   /* File rows are bottom first: file values 0..5 are image row 1. */
@@ -501,7 +502,7 @@ test_pfm_errors(void **state)
     free(buf);
     sw_image *img = (sw_image *)&img;
     sw_diag d = { "" };
-    int err = sw_image_read_pfm(&img, path, &d);
+    int err = sw_pfm_read(&img, path, &d);
     if (err != cases[i].err || strstr(d.msg, cases[i].what) == NULL ||
         strncmp(d.msg, path, strlen(path)) != 0)
       fail_msg("case %zu: got %d '%s', want %d '...%s'", i, err, d.msg,
@@ -518,17 +519,17 @@ test_pfm_errors(void **state)
   sw_test_write_file(path, buf, sizeof buf);
   sw_image *img = NULL;
   sw_diag d;
-  assert_int_equal(sw_image_read_pfm(&img, path, &d), SW_ERANGE);
+  assert_int_equal(sw_pfm_read(&img, path, &d), SW_ERANGE);
   assert_non_null(strstr(d.msg, "(1, 0)"));
   assert_null(img);
   assert_int_equal(remove(path), 0);
 
-  assert_int_equal(sw_image_read_pfm(&img, path, &d), SW_ENOTFOUND);
+  assert_int_equal(sw_pfm_read(&img, path, &d), SW_ENOTFOUND);
   assert_non_null(strstr(d.msg, path));
-  assert_int_equal(sw_image_read_pfm(&img, "/", &d), SW_EIO);   /* not a regular file */
+  assert_int_equal(sw_pfm_read(&img, "/", &d), SW_EIO);   /* not a regular file */
   assert_non_null(strstr(d.msg, "is a directory"));
   img = make_image(1, 1, 1);
-  assert_int_equal(sw_image_write_pfm(img, "/nonexistent-dir/x.pfm", &d), SW_EIO);
+  assert_int_equal(sw_pfm_write(img, "/nonexistent-dir/x.pfm", &d), SW_EIO);
   assert_non_null(strstr(d.msg, "/nonexistent-dir/x.pfm"));
   sw_image_free(img);
 }

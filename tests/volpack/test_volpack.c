@@ -20,6 +20,7 @@
 #include <string.h>
 
 #include "sw_image.h"
+#include "sw_imagefile.h"
 #include "sw_raycast.h"
 #include "sw_renderer.h"
 #include "sw_test.h"
@@ -183,9 +184,9 @@ compare_views(const char *label, const sw_volume *vol, const sw_tf *tf,
       for (char *c = path + strlen(dump) + 1; *c; c++)
         if (*c == ' ' || *c == '/' || *c == ':')
           *c = '_';
-      check_ok(sw_image_write_png(a, path, 8, &d), &d);
+      check_ok(sw_png_write(a, path, 8, &d), &d);
       memcpy(strstr(path, "_volpack.png"), "_ref.png", sizeof("_ref.png"));
-      check_ok(sw_image_write_png(b, path, 8, &d), &d);
+      check_ok(sw_png_write(b, path, 8, &d), &d);
     }
     printf("  %s%s view (%g, %g): PSNR %.2f dB, max diff %.3f, %.1f ms\n",
            label, shade ? " shaded" : "", view.azimuth, view.elevation,

@@ -15,7 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "volume_internal.h"
+#include "reader.h"
 
 typedef enum {
   SW__NF_IGNORED = 0,

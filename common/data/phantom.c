@@ -34,7 +34,7 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "volume_internal.h"
+#include "reader.h"
 
 typedef struct {
   double amp;             /* additive density */

@@ -7,7 +7,7 @@
  * header field before touching the data, and insist on the exact data length.
  */
 #include "sw_file.h"
-#include "sw_image.h"
+#include "sw_pfm.h"
 
 #include <errno.h>
 #include <math.h>
@@ -37,10 +37,10 @@ sw__bits_float(uint32_t u)
 }
 
 int
-sw_image_write_pfm(const sw_image *img, const char *path, sw_diag *diag)
+sw_pfm_write(const sw_image *img, const char *path, sw_diag *diag)
 {
   if (img == NULL || path == NULL || img->px == NULL)
-    return sw_diag_set(diag, SW_EINVAL, "sw_image_write_pfm: NULL argument");
+    return sw_diag_set(diag, SW_EINVAL, "sw_pfm_write: NULL argument");
   if (img->width < 1 || img->height < 1 ||
       (img->channels != 1 && img->channels != 3))
     return sw_diag_set(diag, SW_EINVAL, "%s: bad image %dx%d with %d channels",
@@ -123,10 +123,10 @@ sw__pfm_side(const char *s, long *out)
 }
 
 int
-sw_image_read_pfm(sw_image **out, const char *path, sw_diag *diag)
+sw_pfm_read(sw_image **out, const char *path, sw_diag *diag)
 {
   if (out == NULL || path == NULL)
-    return sw_diag_set(diag, SW_EINVAL, "sw_image_read_pfm: NULL argument");
+    return sw_diag_set(diag, SW_EINVAL, "sw_pfm_read: NULL argument");
   *out = NULL;
   FILE *f;
   int oerr = sw_file_open_read(&f, path, NULL, diag);

@@ -91,6 +91,8 @@ sw_volume_index(const sw_volume *vol, size_t i, size_t j, size_t k)
 /* Recomputes vmin/vmax.  For float32 volumes a NaN or infinite sample is an
  * error (SW_ERANGE naming the voxel): the scene has no meaning for it. */
 int sw_volume_update_range(sw_volume *vol, sw_diag *diag);
+/* The same, naming the file (or what the volume is) in its message. */
+int sw_volume_update_range_as(sw_volume *vol, const char *name, sw_diag *diag);
 
 /* Loads `spec`: "phantom:N", or a path whose extension picks the reader
  * (.nrrd/.nhdr, .mhd/.mha), or any path read as raw when opts->raw_dims[0]

@@ -1,4 +1,4 @@
-/* volume_internal.h: helpers shared by the volume readers (not public).
+/* reader.h: what the volume readers share (reader.c; not public).
  *
  * The readers parse their own headers, then hand the voxel payload to
  * sw__volume_load_payload, which checks the sizes against the limits, places
@@ -7,8 +7,8 @@
  * computes the value range.  Header lines are read with sw__read_line, which
  * caps their length.
  */
-#ifndef SW_VOLUME_INTERNAL_H
-#define SW_VOLUME_INTERNAL_H
+#ifndef SW_DATA_READER_H
+#define SW_DATA_READER_H
 
 #include <stdio.h>
 
@@ -69,10 +69,6 @@ int sw__check_dims(size_t *nvoxels, size_t *nbytes, const size_t dims[3],
 int sw__volume_load_payload(sw_volume **out, FILE *f, const char *path,
                             const sw__payload *p, const sw_volume_opts *opts,
                             sw_diag *d);
-
-/* sw_volume_update_range, naming the file in its message. */
-int sw__volume_update_range_named(sw_volume *vol, const char *path,
-                                  sw_diag *d);
 
 /* Reverses the bytes of each of the n samples of `size` bytes at data. */
 void sw__swap_bytes(void *data, size_t n, size_t size);

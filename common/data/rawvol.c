@@ -8,7 +8,7 @@
 #include <math.h>
 #include <stdlib.h>
 
-#include "volume_internal.h"
+#include "reader.h"
 
 int
 sw_volume_read_raw(sw_volume **out, const char *path,

@@ -6,7 +6,7 @@
  * one deflate stream; compressed output is written as IDAT chunks of up to
  * 64 KiB as it comes, so memory stays a few rows whatever the image size.
  */
-#include "sw_image.h"
+#include "sw_png.h"
 
 #include <errno.h>
 #include <stdint.h>
@@ -128,11 +128,11 @@ sw__png_deflate(FILE *f, z_stream *zs, unsigned char *obuf, int flush)
 }
 
 int
-sw_image_write_png(const sw_image *img, const char *path, int bits,
+sw_png_write(const sw_image *img, const char *path, int bits,
                    sw_diag *diag)
 {
   if (img == NULL || path == NULL || img->px == NULL)
-    return sw_diag_set(diag, SW_EINVAL, "sw_image_write_png: NULL argument");
+    return sw_diag_set(diag, SW_EINVAL, "sw_png_write: NULL argument");
   if (img->width < 1 || img->height < 1 ||
       (img->channels != 1 && img->channels != 3))
     return sw_diag_set(diag, SW_EINVAL, "%s: bad image %dx%d with %d channels",

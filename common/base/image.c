@@ -3,7 +3,6 @@
  * The file formats live in png.c and pfm.c.
  */
 #include "sw_image.h"
-#include "sw_file.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -59,20 +58,6 @@ sw_image_free(sw_image *img)
     return;
   free(img->px);
   free(img);
-}
-
-int
-sw_image_write(const sw_image *img, const char *path, int bits, sw_diag *diag)
-{
-  if (img == NULL || path == NULL)
-    return sw_diag_set(diag, SW_EINVAL, "sw_image_write: NULL argument");
-  if (sw_file_has_ext(path, ".png"))
-    return sw_image_write_png(img, path, img->channels == 1 ? bits : 8, diag);
-  if (sw_file_has_ext(path, ".pfm"))
-    return sw_image_write_pfm(img, path, diag);
-  return sw_diag_set(diag, SW_EINVAL,
-                     "%s: unknown image type (the name must end in .png or .pfm)",
-                     path);
 }
 
 /* Pixel i of img as one number: its value, or luminance for colour. */

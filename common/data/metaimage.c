@@ -18,7 +18,7 @@
 #include <sys/stat.h>
 #include <sys/types.h>
 
-#include "volume_internal.h"
+#include "reader.h"
 
 typedef enum {
   SW__MF_IGNORED = 0,

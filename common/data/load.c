@@ -1,0 +1,57 @@
+/* load.c: a volume by its name: phantom:N, raw with --dims, or a reader
+ * chosen by the file's extension (sw_volume_load, sw_volume.h). */
+#include "reader.h"
+#include "sw_file.h"
+
+#include <ctype.h>
+#include <string.h>
+
+static int
+sw__load_phantom(sw_volume **out, const char *spec, const sw_volume_opts *opts,
+                 sw_diag *d)
+{
+  const char *s = spec + strlen("phantom:");
+  size_t n = 0;
+  int bad = (*s == '\0');
+  for (const char *c = s; *c != '\0' && !bad; c++) {
+    if (!isdigit((unsigned char)*c) || n > 100000)
+      bad = 1;
+    else
+      n = n * 10 + (size_t)(*c - '0');
+  }
+  if (bad || n < 1 || n > 1024)
+    return sw_diag_set(d, SW_EINVAL,
+                       "%s: expected phantom:N with N an integer from 1 to "
+                       "1024", spec);
+  size_t dims[3] = {n, n, n}, nvox, nbytes;
+  int rc = sw__check_dims(&nvox, &nbytes, dims, SW_TYPE_UINT8, opts, spec, 0,
+                          "N", d);
+  if (rc != 0)
+    return rc;
+  return sw_volume_phantom(out, n, d);
+}
+
+int
+sw_volume_load(sw_volume **out, const char *spec, const sw_volume_opts *opts,
+               sw_diag *diag)
+{
+  *out = NULL;
+  if (spec == NULL || spec[0] == '\0')
+    return sw_diag_set(diag, SW_EINVAL, "volume: empty file name");
+  if (strncmp(spec, "phantom:", 8) == 0)
+    return sw__load_phantom(out, spec, opts, diag);
+  /* Explicit raw geometry wins over the extension: the user said how to
+   * read the file. */
+  if (opts != NULL && opts->raw_dims[0] != 0)
+    return sw_volume_read_raw(out, spec, opts, diag);
+  if (sw_file_has_ext(spec, ".nrrd") || sw_file_has_ext(spec, ".nhdr"))
+    return sw_volume_read_nrrd(out, spec, opts, diag);
+  if (sw_file_has_ext(spec, ".mhd") || sw_file_has_ext(spec, ".mha"))
+    return sw_volume_read_metaimage(out, spec, opts, diag);
+  return sw_diag_set(diag, SW_EUNSUPPORTED,
+                     "%s: unknown volume file extension (expected .nrrd, "
+                     ".nhdr, .mhd or .mha, or phantom:N); to read a headerless "
+                     "raw file give its size and type with --dims NXxNYxNZ "
+                     "and --type uint8|int16|uint16|float32", spec);
+}
+
