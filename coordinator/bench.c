@@ -24,7 +24,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
-#include "bench.h"
+#include "bench_int.h"
 #include "commands.h"
 #include "sw_file.h"
 #include "sw_raycast.h"
@@ -212,79 +212,6 @@ sw__parse(int argc, char **argv, sw_bench_args *a)
     if (a->plot == NULL) a->plot = "sweep.png";
   }
   return 0;
-}
-
-/* ---- statistics and progress, for every run ---- */
-
-static int
-sw__cmp_double(const void *pa, const void *pb)
-{
-  double a = *(const double *)pa, b = *(const double *)pb;
-  return a < b ? -1 : a > b ? 1 : 0;
-}
-
-double
-sw_bench_median(double *v, int n)
-{
-  if (n <= 0)
-    return NAN;
-  qsort(v, (size_t)n, sizeof *v, sw__cmp_double);
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-int
-sw_bench_spread_of(const double *v, int n, sw_bench_spread *s)
-{
-  double *t = malloc((size_t)n * sizeof *t);
-  if (t == NULL)
-    return SW_ENOMEM;
-  memcpy(t, v, (size_t)n * sizeof *t);
-  s->median = sw_bench_median(t, n);
-  s->min = t[0];
-  s->max = t[n - 1];
-  free(t);
-  return 0;
-}
-
-double
-sw_bench_peak_rss(void)
-{
-  struct rusage ru;
-  if (getrusage(RUSAGE_SELF, &ru) != 0)
-    return 0.0;
-  return (double)ru.ru_maxrss * 1024.0;   /* Linux reports KiB */
-}
-
-double
-sw_bench_rss(void)
-{
-  FILE *f = fopen("/proc/self/statm", "r");
-  long pages = 0, resident = 0;
-  if (f == NULL)
-    return 0.0;
-  int n = fscanf(f, "%ld %ld", &pages, &resident);
-  fclose(f);
-  return n == 2 ? (double)resident * (double)sysconf(_SC_PAGESIZE) : 0.0;
-}
-
-double
-sw_bench_mib(double bytes)
-{
-  return bytes / 1048576.0;
-}
-
-void
-sw_bench_progress(const sw_bench_ctx *c, const char *what, int i, int n)
-{
-  if (c->progress)
-    fprintf(stderr, "\rbench: %s %d/%d   ", what, i, n);
-}
-
-void
-sw_bench_progress_end(const sw_bench_ctx *c)
-{
-  if (c->progress)
-    fputs("\r                                                              \r", stderr);
 }
 
 /* ---- the command ---- */

@@ -13,7 +13,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "bench.h"
+#include "bench_int.h"
 #include "cluster.h"
 #include "sw_msgbuf.h"
 #include "sw_partition.h"

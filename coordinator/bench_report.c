@@ -5,7 +5,7 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "bench.h"
+#include "bench_int.h"
 
 /* ---- formatting ---- */
 

@@ -11,7 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "bench.h"
+#include "bench_int.h"
 #include "plot.h"
 
 /* Where the exact reference sits on the plot's PSNR axis, at least. */

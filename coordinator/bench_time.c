@@ -12,7 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "bench.h"
+#include "bench_int.h"
 #include "sw_partition.h"
 
 /* Samples a view takes without early termination: the sum of

@@ -1,14 +1,15 @@
-/* bench.h: what the files of `coordinator bench` share (private).
+/* bench_int.h: what the files of `coordinator bench` share (private).
  *
  *   bench.c          the command: its options, the orbit, the references, and
- *                    which run it makes; small statistics and progress helpers
+ *                    which run it makes
+ *   bench_util.c     small statistics, memory and progress helpers
  *   bench_time.c     the timed orbit of one renderer setting (serial)
  *   bench_report.c   its report: the table, the JSON lines, the CSV files
  *   bench_sweep.c    the sweep over the quality settings, with its plot (plot.h)
  *   bench_cluster.c  the orbit on a cluster, against the serial renderer
  */
-#ifndef SW_BENCH_H
-#define SW_BENCH_H
+#ifndef SW_BENCH_INT_H
+#define SW_BENCH_INT_H
 
 #include <stdio.h>
 
