@@ -312,8 +312,9 @@ sw__mha_check(const sw__mha *h, sw_diag *d)
  * from the data's start to the end of the file are the compressed data: a
  * CompressedDataSize that says otherwise describes some other file. */
 static int
-sw__mha_check_csize(const sw__mha *h, FILE *in, const char *src, sw_diag *d)
+sw__mha_check_csize(void *arg, FILE *in, const char *src, sw_diag *d)
 {
+  const sw__mha *h = arg;
   if (!h->compressed || h->line[SW__MF_COMPRESSED_SIZE] == 0)
     return 0;
   struct stat st;
@@ -338,8 +339,7 @@ sw_volume_read_metaimage(sw_volume **out, const char *path,
   sw__mha h;
   memset(&h, 0, sizeof h);
   h.path = path;
-  FILE *f = NULL, *df = NULL;
-  char *data_path = NULL;
+  FILE *f = NULL;
   char *line = malloc(SW__LINE_MAX);
   int ln = 0, rc;
   if (line == NULL)
@@ -366,24 +366,6 @@ sw_volume_read_metaimage(sw_volume **out, const char *path,
   if (rc != 0)
     goto done;
 
-  size_t nvox, nbytes;
-  rc = sw__check_dims(&nvox, &nbytes, h.dims, h.type, opts, path,
-                      h.line[SW__MF_DIM_SIZE], "DimSize", diag);
-  if (rc != 0)
-    goto done;
-
-  const char *src = path;
-  FILE *in = f;
-  if (h.data_file != NULL) {
-    rc = sw__open_data_file(&data_path, &df, path, h.data_file, h.line[SW__MF_DATA_FILE], "ElementDataFile", diag);
-    if (rc != 0)
-      goto done;
-    src = data_path;
-    in = df;
-  }
-  rc = sw__mha_check_csize(&h, in, src, diag);
-  if (rc != 0)
-    goto done;
   sw__payload p;
   memcpy(p.dims, h.dims, sizeof p.dims);
   for (int a = 0; a < 3; a++)
@@ -394,13 +376,12 @@ sw_volume_read_metaimage(sw_volume **out, const char *path,
   p.big_endian = h.big_endian;
   p.encoding = h.compressed ? SW__ENC_ZLIB : SW__ENC_RAW;
   p.skip = h.header_size;
-  rc = sw__volume_load_payload(out, in, src, &p, opts, diag);
+  sw__described where = { h.line[SW__MF_DIM_SIZE], "DimSize", h.data_file,
+                          h.line[SW__MF_DATA_FILE], "ElementDataFile", sw__mha_check_csize, &h };
+  rc = sw__load_described(out, f, path, &p, &where, opts, diag);
 done:
-  if (df != NULL)
-    fclose(df);
   if (f != NULL)
     fclose(f);
-  free(data_path);
   free(h.data_file);
   free(line);
   return rc;

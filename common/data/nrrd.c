@@ -379,9 +379,11 @@ sw__nrrd_check(const sw__nrrd *h, sw_diag *d)
   return 0;
 }
 
+/* The header's `line skip` lines before the payload (a sw__described prep). */
 static int
-sw__skip_lines(FILE *f, long long n, const char *path, sw_diag *d)
+sw__skip_lines(void *arg, FILE *f, const char *path, sw_diag *d)
 {
+  long long n = ((const sw__nrrd *)arg)->line_skip;
   for (long long i = 0; i < n; i++) {
     int c;
     while ((c = getc(f)) != EOF && c != '\n')
@@ -404,8 +406,7 @@ sw_volume_read_nrrd(sw_volume **out, const char *path,
   h.type = SW_TYPE_UNKNOWN;
   h.spacing[0] = h.spacing[1] = h.spacing[2] = 1.0;
 
-  FILE *f = NULL, *df = NULL;
-  char *data_path = NULL;
+  FILE *f = NULL;
   char *line = malloc(SW__LINE_MAX);
   int ln = 0, rc;
   if (line == NULL)
@@ -439,24 +440,6 @@ sw_volume_read_nrrd(sw_volume **out, const char *path,
   if (rc != 0)
     goto done;
 
-  size_t nvox, nbytes;
-  rc = sw__check_dims(&nvox, &nbytes, h.sizes, h.type, opts, path,
-                      h.line[SW__NF_SIZES], "sizes", diag);
-  if (rc != 0)
-    goto done;
-
-  const char *src = path;
-  FILE *in = f;
-  if (h.data_file != NULL) {
-    rc = sw__open_data_file(&data_path, &df, path, h.data_file, h.line[SW__NF_DATA_FILE], "data file", diag);
-    if (rc != 0)
-      goto done;
-    src = data_path;
-    in = df;
-  }
-  rc = sw__skip_lines(in, h.line_skip, src, diag);
-  if (rc != 0)
-    goto done;
   sw__payload p;
   memcpy(p.dims, h.sizes, sizeof p.dims);
   memcpy(p.spacing, h.spacing, sizeof p.spacing);
@@ -464,13 +447,12 @@ sw_volume_read_nrrd(sw_volume **out, const char *path,
   p.big_endian = h.big_endian;
   p.encoding = (sw__encoding)h.encoding;
   p.skip = h.byte_skip;
-  rc = sw__volume_load_payload(out, in, src, &p, opts, diag);
+  sw__described where = { h.line[SW__NF_SIZES], "sizes", h.data_file,
+                          h.line[SW__NF_DATA_FILE], "data file", sw__skip_lines, &h };
+  rc = sw__load_described(out, f, path, &p, &where, opts, diag);
 done:
-  if (df != NULL)
-    fclose(df);
   if (f != NULL)
     fclose(f);
-  free(data_path);
   free(h.data_file);
   free(line);
   return rc;

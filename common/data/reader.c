@@ -534,3 +534,33 @@ sw__parse_sizes3(size_t out[3], const char *v, const char *path, int ln,
                        path, ln, field, trailing_hint, v);
   return 0;
 }
+
+int
+sw__load_described(sw_volume **out, FILE *f, const char *path, const sw__payload *p,
+                   const sw__described *where, const sw_volume_opts *opts, sw_diag *d)
+{
+  size_t nvox, nbytes;
+  int rc = sw__check_dims(&nvox, &nbytes, p->dims, p->type, opts, path, where->dims_line,
+                          where->dims_field, d);
+  if (rc != 0)
+    return rc;
+  char *data_path = NULL;
+  FILE *df = NULL, *in = f;
+  const char *src = path;
+  if (where->data_file != NULL) {
+    rc = sw__open_data_file(&data_path, &df, path, where->data_file, where->data_line,
+                            where->data_field, d);
+    if (rc != 0)
+      return rc;
+    src = data_path;
+    in = df;
+  }
+  if (where->prep != NULL)
+    rc = where->prep(where->arg, in, src, d);
+  if (rc == 0)
+    rc = sw__volume_load_payload(out, in, src, p, opts, d);
+  if (df != NULL)
+    fclose(df);
+  free(data_path);
+  return rc;
+}

@@ -95,4 +95,24 @@ int sw__at_end(const char *s);
 int sw__parse_sizes3(size_t out[3], const char *v, const char *path, int ln,
                      const char *field, const char *trailing_hint, sw_diag *d);
 
+/* Where a header said its payload lies, for sw__load_described. */
+typedef struct sw__described {
+  int dims_line;             /* the header line of the sizes, for messages */
+  const char *dims_field;    /* its field name ("sizes", "DimSize") */
+  const char *data_file;     /* a detached payload, relative to the header; NULL: attached */
+  int data_line;
+  const char *data_field;    /* "data file", "ElementDataFile" */
+  /* Run on the payload's stream before it is read (NRRD's line skip,
+   * MetaImage's compressed-size check); may be NULL. */
+  int (*prep)(void *arg, FILE *in, const char *src, sw_diag *d);
+  void *arg;
+} sw__described;
+
+/* The rest of every reader once its header is parsed: the sizes checked
+ * against the limits, the detached data file opened (beside the header),
+ * prep run, and the payload p streamed into *out.  f (the header's stream,
+ * holding an attached payload) stays the caller's to close. */
+int sw__load_described(sw_volume **out, FILE *f, const char *path, const sw__payload *p,
+                       const sw__described *where, const sw_volume_opts *opts, sw_diag *d);
+
 #endif
