@@ -182,7 +182,7 @@ restricted(const sw_encoding *e, const uint8_t *keep, sw_enc_row *rows)
 {
   sw_encoding r = *e;
   for (size_t i = 0; i < e->nrows; i++)
-    rows[i] = keep[i] ? e->rows[i] : (sw_enc_row){ NULL, NULL, NULL, 0, 0 };
+    rows[i] = keep[i] ? e->rows[i] : (sw_enc_row){ 0 };
   r.rows = rows;
   return r;
 }
@@ -299,7 +299,7 @@ static void
 test_rows_for_strip(void **state)
 {
   (void)state;
-  scene *sc = scene_phantom(48, RGB_TF, 1, 1);   /* shaded RGB: codes and gradients */
+  scene *sc = scene_phantom(48, RGB_TF, 1, 1);   /* shaded RGB: codes and gradient codes */
   for (size_t i = 0; i < NVIEWS; i++) {
     frame fr;
     frame_init(&fr, sc, VIEWS[i][0], VIEWS[i][1], 64, 1.0, 0.995f);

@@ -460,15 +460,19 @@ check_rows_equal(const sw_msg_rows *o, const sw_encoding *e, const uint32_t *ind
     if (x->nruns == 0) {
       assert_null(a->runs);
       assert_null(a->codes);
-      assert_null(a->grad);
+      assert_null(a->norm);
+      assert_null(a->glen);
       continue;
     }
     assert_memory_equal(a->runs, x->runs, x->nruns * sizeof *x->runs);
     assert_memory_equal(a->codes, x->codes, x->ncols * cw * sizeof *x->codes);
-    if (grad)
-      assert_memory_equal(a->grad, x->grad, x->ncols * 3 * cw * sizeof *x->grad);
-    else
-      assert_null(a->grad);
+    if (grad) {
+      assert_memory_equal(a->norm, x->norm, x->ncols * cw * sizeof *x->norm);
+      assert_memory_equal(a->glen, x->glen, x->ncols * cw);
+    } else {
+      assert_null(a->norm);
+      assert_null(a->glen);
+    }
   }
 }
 
@@ -783,7 +787,7 @@ test_zlib_bodies(void **state)
   make_rows(&b, 2, 1, 0, n, 2, bomb, 64, 100000);
   assert_int_equal(decode_err(&b, &d), SW_ETOOBIG);
   const uint32_t wide[3] = { 65536, 65536, 4 };
-  make_rows(&b, 2, 1, 1, wide, 200, bomb, 64, 800000000u);
+  make_rows(&b, 2, 1, 1, wide, 200, bomb, 64, 300000000u);
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
   assert_non_null(strstr(d.msg, "inflated bytes from"));
   make_rows(&b, 2, 1, 0, n, 1000, bomb, 64, 12000);   /* more rows than the grid has */
@@ -862,19 +866,23 @@ test_rows_validation(void **state)
   const uint32_t n1[3] = { 10, 4, 1 };
   make_rows(&b, 0, 1, 0, n1, 1, good, sizeof good, sizeof good);
   assert_int_equal(decode_err(&b, &d), SW_ERANGE);
-  /* Shaded: a NaN gradient. */
-  uint32_t shaded[16 + 9 * 6];
+  /* Shaded: 9 columns of 2 direction codes (9 words), then 18 length codes
+   * and 2 bytes of zero padding (5 words); any value is a code. */
+  uint32_t shaded[16 + 9 + 5];
   memcpy(shaded, good, sizeof good);
-  for (int i = 0; i < 9 * 6; i++) {
-    float g = 0.5f;
-    memcpy(&shaded[16 + i], &g, 4);
-  }
+  for (int i = 0; i < 9; i++)
+    shaded[16 + i] = 0xffff0000u + (uint32_t)(i * 4099);
+  for (int i = 0; i < 4; i++)
+    shaded[25 + i] = 0xff00ff01u + (uint32_t)i;
+  shaded[29] = 0x00000cffu;
   make_rows(&b, 0, 1, 1, n, 1, shaded, sizeof shaded, sizeof shaded);
   assert_int_equal(decode_err(&b, &d), 0);
-  float nan = NAN;
-  memcpy(&shaded[40], &nan, 4);
+  shaded[29] = 0x00010cffu;   /* non-zero padding */
   make_rows(&b, 0, 1, 1, n, 1, shaded, sizeof shaded, sizeof shaded);
-  assert_int_equal(decode_err(&b, &d), SW_ERANGE);
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  shaded[29] = 0x00000cffu;   /* the lengths cut short */
+  make_rows(&b, 0, 1, 1, n, 1, shaded, sizeof shaded - 4, sizeof shaded - 4);
+  assert_int_equal(decode_err(&b, &d), SW_ETRUNC);
   sw_msgbuf_free(&b);
 }
 

@@ -12,7 +12,9 @@
  * somewhere on the range of its corner samples, so every sample the renderer
  * can draw from it is non-transparent or at least could be, and everything
  * skipped is exactly transparent.  Runs of stored cells carry their columns
- * of codes, and the world-space gradients when shading.
+ * of codes, and when shading the gradient code of each of those samples
+ * (sw_grad_code: the world-space gradient's direction and length, in three
+ * bytes).
  * Encodings depend only on the volume and the transfer function; they are
  * built once per axis and reused by every view along that axis.
  */
@@ -67,6 +69,40 @@ sw_classifier_any(const sw_classifier *c, unsigned qlo, unsigned qhi)
   return c->nz_hi[qhi] != c->nz_lo[qlo];
 }
 
+/* Gradient codes.  When shading, each sample's gradient g (SCENE.md:
+ * central differences, value units per world unit) is kept in three bytes:
+ * its direction as a 16-bit octahedral code (g / |g|_1 folded onto the
+ * square [-1, 1]^2, 256 x 256 points) and its L1 length as an 8-bit log code
+ * (SW_GRAD_STEPS codes per octave, of the length in classifier codes per
+ * world unit; 0 is a zero gradient).  Every 16-bit direction and every 8-bit
+ * length is a valid code.  The compositor decodes the corners' gradients
+ * (sw_grad_decode, sw_grad_len), interpolates them as SCENE.md does
+ * and normalises with a reciprocal square root made of multiplications, so
+ * shading takes no square root and no division.  The gradient's scale is
+ * common to all samples and cancels in n = g / |g|. */
+#define SW_GRAD_STEPS 8     /* length codes per octave (about 4.4% apart at worst) */
+#define SW_GRAD_BIAS 96     /* length code of 1 code per world unit */
+
+/* Codes of gradient (gx, gy, gz), in value units per world unit, of a
+ * volume whose classifier has qscale codes per value unit. */
+void sw_grad_code(float gx, float gy, float gz, double qscale, uint16_t *dir,
+                  uint8_t *len);
+/* sw_grad_len[c] = the L1 length of length code c, on the codes' scale,
+ * 2^((c - SW_GRAD_BIAS) / SW_GRAD_STEPS); 0 for c = 0. */
+extern const float sw_grad_len[256];
+/* The unit-L1 direction of direction code c. */
+static inline void
+sw_grad_decode(unsigned c, float v[3])
+{
+  float u = (float)(c & 255u) * (1.0f / 127.5f) - 1.0f;
+  float w = (float)(c >> 8) * (1.0f / 127.5f) - 1.0f;
+  float z = 1.0f - (u < 0 ? -u : u) - (w < 0 ? -w : w);
+  float t = z < 0.0f ? -z : 0.0f;   /* the lower half is folded over the corners */
+  v[0] = u < 0.0f ? u + t : u - t;
+  v[1] = w < 0.0f ? w + t : w - t;
+  v[2] = z;
+}
+
 typedef struct sw_run {
   uint32_t start, len; /* cells start .. start+len-1; columns start .. start+len */
 } sw_run;
@@ -80,7 +116,8 @@ typedef struct sw_run {
 typedef struct sw_enc_row {
   const sw_run *runs;      /* nruns */
   const uint16_t *codes;   /* ncols * 2*depth codes */
-  const float *grad;       /* ncols * 6*depth floats (xyz per code), or NULL */
+  const uint16_t *norm;    /* ncols * 2*depth gradient direction codes, beside codes, or NULL */
+  const uint8_t *glen;     /* ncols * 2*depth gradient length codes, with norm */
   uint32_t nruns, ncols;   /* ncols = sum of (len + 1) over the runs */
 } sw_enc_row;
 
@@ -96,7 +133,7 @@ typedef struct sw_encoding {
    * released by sw_encoding_free); a cluster worker's partial encoding
    * leaves it NULL and owns its rows' memory. */
   void *store;
-  int grad;            /* rows carry gradients */
+  int grad;            /* rows carry gradient codes (shading) */
   size_t nruns, ncols;
   size_t active_cells;
 } sw_encoding;
@@ -125,7 +162,8 @@ uint16_t *sw_classifier_code_volume(const sw_volume *vol, const sw_classifier *c
 int sw_classifier_direct(const sw_volume *vol, const sw_classifier *c);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
 size_t sw_encoding_bytes(const sw_encoding *e);
-/* Bytes of one row's runs, codes and gradients (a cluster worker's memory
+/* Bytes of one row's runs, codes and gradient codes (the length codes padded
+ * to a multiple of 4 bytes) (a cluster worker's memory
  * for it, and the coordinator's measure of what a worker holds). */
 size_t sw_encoding_row_bytes(const sw_enc_row *r, int depth);
 

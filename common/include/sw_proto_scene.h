@@ -50,7 +50,9 @@ int sw_proto_scene_classifier(sw_classifier *out, const sw_msg_scene *m,
  * u32 n[3], u32 count, u32 raw_len, then a zlib stream of raw_len bytes
  * holding, per row in strictly increasing index order: u32 index, u32 nruns,
  * u32 ncols, (u32 start, u32 len) * nruns, u16 codes * (ncols * 2 * depth),
- * f32 grad * (ncols * 6 * depth) when grad is set.
+ * when grad is set (shading) u16 gradient direction codes * (ncols * 2 *
+ * depth), then u8 gradient length codes * (ncols * 2 * depth) padded with
+ * zeros to a multiple of 4 bytes (sw_classify.h: every value is a code).
  * Decoded rows point into body (4-byte aligned, host byte order), which the
  * message owns; a receiver may keep the body by taking the pointer and
  * setting it to NULL before sw_proto_rows_free. */
@@ -67,7 +69,7 @@ typedef struct sw_msg_rows {
 /* Rows of an axis-`axis` encoding at this depth and n (the encoding's nrows). */
 uint64_t sw_proto_rows_nrows(const uint32_t n[3], int depth);
 /* Checks decoded rows against the scene they belong to: n against the dims
- * for their axis, depth, gradients against shading, and every code against
+ * for their axis, depth, gradient codes against shading, and every code against
  * the classifier's qmax (so table lookups stay in bounds). */
 int sw_proto_rows_check(const sw_msg_rows *m, const sw_msg_scene *scene,
                         sw_diag *diag);
@@ -83,7 +85,7 @@ typedef struct sw_msg_drop_rows {
  * bytes (trailing bytes are an error) and fill *out; on failure *out holds
  * nothing to free.  The frees accept zeroed structs. */
 int sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag *diag);
-/* Rows index[0..count) (strictly increasing) of e, with gradients when
+/* Rows index[0..count) (strictly increasing) of e, with gradient codes when
  * with_grad is set (every non-empty row must then have them). */
 int sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e,
                          const uint32_t *index, size_t count, int with_grad,

@@ -120,6 +120,121 @@ sw_classifier_tables(const sw_classifier *c, double delta, float *full, float *h
   }
 }
 
+void
+sw_grad_code(float gx, float gy, float gz, double qscale, uint16_t *dir, uint8_t *len)
+{
+  float l1 = fabsf(gx) + fabsf(gy) + fabsf(gz);
+  if (!(l1 > 0.0f)) {
+    *dir = 0;
+    *len = 0;
+    return;
+  }
+  float x = gx / l1, y = gy / l1;
+  if (gz < 0.0f) {   /* the lower half folds over the diamond's corners */
+    float fx = (1.0f - fabsf(y)) * (x < 0.0f ? -1.0f : 1.0f);
+    float fy = (1.0f - fabsf(x)) * (y < 0.0f ? -1.0f : 1.0f);
+    x = fx;
+    y = fy;
+  }
+  long iu = lrintf((x + 1.0f) * 127.5f), iv = lrintf((y + 1.0f) * 127.5f);
+  iu = iu < 0 ? 0 : (iu > 255 ? 255 : iu);
+  iv = iv < 0 ? 0 : (iv > 255 ? 255 : iv);
+  *dir = (uint16_t)(iu | iv << 8);
+  /* Length in codes per world unit, to the nearest of SW_GRAD_STEPS log steps
+   * per octave: the exponent, and the mantissa against the steps' midpoints. */
+  static const float mid[SW_GRAD_STEPS] = {
+    1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
+    1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
+  };
+  float lq = (float)(l1 * qscale);
+  long code;
+  if (!(lq >= 1.17549435e-38f)) {   /* below the normal floats: the smallest code */
+    code = 1;
+  } else if (!(lq < 3.0e38f)) {
+    code = 255;
+  } else {
+    uint32_t bits;
+    memcpy(&bits, &lq, sizeof bits);
+    long e = (long)(bits >> 23) - 127;
+    uint32_t mb = (bits & 0x7fffffu) | 0x3f800000u;
+    float m;
+    memcpy(&m, &mb, sizeof m);
+    long k = 0;
+    for (int i = 0; i < SW_GRAD_STEPS; i++)
+      k += m >= mid[i];
+    code = SW_GRAD_STEPS * e + k + SW_GRAD_BIAS;
+  }
+  *len = (uint8_t)(code < 1 ? 1 : (code > 255 ? 255 : code));
+}
+
+/* 2^((c - SW_GRAD_BIAS) / SW_GRAD_STEPS), rounded to float; 0 for code 0. */
+const float sw_grad_len[256] = {
+  0.0f, 0.000266237243f, 0.000290333759f, 0.000316611229f,
+  0.000345266977f, 0.000376516313f, 0.000410593959f, 0.000447755883f,
+  0.00048828125f, 0.000532474485f, 0.000580667518f, 0.000633222458f,
+  0.000690533954f, 0.000753032626f, 0.000821187918f, 0.000895511766f,
+  0.0009765625f, 0.00106494897f, 0.00116133504f, 0.00126644492f,
+  0.00138106791f, 0.00150606525f, 0.00164237584f, 0.00179102353f,
+  0.001953125f, 0.00212989794f, 0.00232267007f, 0.00253288983f,
+  0.00276213582f, 0.0030121305f, 0.00328475167f, 0.00358204707f,
+  0.00390625f, 0.00425979588f, 0.00464534014f, 0.00506577967f,
+  0.00552427163f, 0.00602426101f, 0.00656950334f, 0.00716409413f,
+  0.0078125f, 0.00851959176f, 0.00929068029f, 0.0101315593f,
+  0.0110485433f, 0.012048522f, 0.0131390067f, 0.0143281883f,
+  0.015625f, 0.0170391835f, 0.0185813606f, 0.0202631187f,
+  0.0220970865f, 0.024097044f, 0.0262780134f, 0.0286563765f,
+  0.03125f, 0.0340783671f, 0.0371627212f, 0.0405262373f,
+  0.0441941731f, 0.048194088f, 0.0525560267f, 0.0573127531f,
+  0.0625f, 0.0681567341f, 0.0743254423f, 0.0810524747f,
+  0.0883883461f, 0.0963881761f, 0.105112053f, 0.114625506f,
+  0.125f, 0.136313468f, 0.148650885f, 0.162104949f,
+  0.176776692f, 0.192776352f, 0.210224107f, 0.229251012f,
+  0.25f, 0.272626936f, 0.297301769f, 0.324209899f,
+  0.353553385f, 0.385552704f, 0.420448214f, 0.458502024f,
+  0.5f, 0.545253873f, 0.594603539f, 0.648419797f,
+  0.707106769f, 0.771105409f, 0.840896428f, 0.917004049f,
+  1.0f, 1.09050775f, 1.18920708f, 1.29683959f,
+  1.41421354f, 1.54221082f, 1.68179286f, 1.8340081f,
+  2.0f, 2.18101549f, 2.37841415f, 2.59367919f,
+  2.82842708f, 3.08442163f, 3.36358571f, 3.6680162f,
+  4.0f, 4.36203098f, 4.75682831f, 5.18735838f,
+  5.65685415f, 6.16884327f, 6.72717142f, 7.33603239f,
+  8.0f, 8.72406197f, 9.51365662f, 10.3747168f,
+  11.3137083f, 12.3376865f, 13.4543428f, 14.6720648f,
+  16.0f, 17.4481239f, 19.0273132f, 20.7494335f,
+  22.6274166f, 24.6753731f, 26.9086857f, 29.3441296f,
+  32.0f, 34.8962479f, 38.0546265f, 41.498867f,
+  45.2548332f, 49.3507462f, 53.8173714f, 58.6882591f,
+  64.0f, 69.7924957f, 76.1092529f, 82.9977341f,
+  90.5096664f, 98.7014923f, 107.634743f, 117.376518f,
+  128.0f, 139.584991f, 152.218506f, 165.995468f,
+  181.019333f, 197.402985f, 215.269485f, 234.753036f,
+  256.0f, 279.169983f, 304.437012f, 331.990936f,
+  362.038666f, 394.805969f, 430.538971f, 469.506073f,
+  512.0f, 558.339966f, 608.874023f, 663.981873f,
+  724.077332f, 789.611938f, 861.077942f, 939.012146f,
+  1024.0f, 1116.67993f, 1217.74805f, 1327.96375f,
+  1448.15466f, 1579.22388f, 1722.15588f, 1878.02429f,
+  2048.0f, 2233.35986f, 2435.49609f, 2655.92749f,
+  2896.30933f, 3158.44775f, 3444.31177f, 3756.04858f,
+  4096.0f, 4466.71973f, 4870.99219f, 5311.85498f,
+  5792.61865f, 6316.89551f, 6888.62354f, 7512.09717f,
+  8192.0f, 8933.43945f, 9741.98438f, 10623.71f,
+  11585.2373f, 12633.791f, 13777.2471f, 15024.1943f,
+  16384.0f, 17866.8789f, 19483.9688f, 21247.4199f,
+  23170.4746f, 25267.582f, 27554.4941f, 30048.3887f,
+  32768.0f, 35733.7578f, 38967.9375f, 42494.8398f,
+  46340.9492f, 50535.1641f, 55108.9883f, 60096.7773f,
+  65536.0f, 71467.5156f, 77935.875f, 84989.6797f,
+  92681.8984f, 101070.328f, 110217.977f, 120193.555f,
+  131072.0f, 142935.031f, 155871.75f, 169979.359f,
+  185363.797f, 202140.656f, 220435.953f, 240387.109f,
+  262144.0f, 285870.062f, 311743.5f, 339958.719f,
+  370727.594f, 404281.312f, 440871.906f, 480774.219f,
+  524288.0f, 571740.125f, 623487.0f, 679917.438f,
+  741455.188f, 808562.625f, 881743.812f, 961548.438f,
+};
+
 uint16_t
 sw_classifier_code(const sw_classifier *c, double v)
 {
@@ -131,7 +246,7 @@ sw_classifier_code(const sw_classifier *c, double v)
   return (uint16_t)lrint(q);
 }
 
-/* The encoding's storage: runs, code columns and gradients appended in
+/* The encoding's storage: runs, code columns and gradient codes appended in
  * chunks of about SW__CHUNK_BYTES, which the rows point into.  A row is
  * written into one chunk (sw__vec_room first), so nothing is ever copied or
  * grown in place, and no more memory is touched than the encoding holds. */
@@ -196,7 +311,7 @@ sw__vec_push(sw__vec *v)
 #define SW__ENC_MAX_THREADS 64
 typedef struct {
   int n;
-  sw__vec v[3 * SW__ENC_MAX_THREADS];
+  sw__vec v[4 * SW__ENC_MAX_THREADS];
 } sw__store;
 
 static void
@@ -212,7 +327,8 @@ sw__vec_free(sw__vec *v)
 typedef struct {
   size_t ni, nj;
   uint16_t *q;   /* ni*nj codes */
-  float *g;      /* ni*nj*3 gradients, or NULL */
+  uint16_t *n;   /* ni*nj gradient direction codes, or NULL */
+  uint8_t *l;    /* ni*nj gradient length codes, with n */
 } sw__plane;
 
 static uint16_t *sw__code_volume(const sw_volume *vol, const sw_classifier *c);
@@ -353,7 +469,7 @@ sw__code_volume(const sw_volume *vol, const sw_classifier *c)
 /* Central difference along world axis a at sample x, in value units per
  * world unit (one-sided on the border, zero along a single-sample axis).
  * Computed on the codes, which are exact for integer data. */
-static float
+static double
 sw__diff(const sw_volume *vol, const sw__src *q, const size_t x[3], const size_t st[3],
          int a, double qscale)
 {
@@ -373,8 +489,8 @@ sw__diff(const sw_volume *vol, const sw__src *q, const size_t x[3], const size_t
     lo -= st[a];
     hi += st[a];
   }
-  return (float)(((double)sw__src_at(q, hi) - (double)sw__src_at(q, lo)) /
-                 (h * vol->spacing[a] * qscale));
+  return ((double)sw__src_at(q, hi) - (double)sw__src_at(q, lo)) /
+         (h * vol->spacing[a] * qscale);
 }
 
 static void
@@ -389,7 +505,7 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const sw__src *q, double qscale,
     sr[a] = vol->dims[perm[a]] > 1 ? st[perm[a]] : 0;
   for (size_t j = 0; j < pl->nj; j++)
     sw__src_row(q, k * sr[2] + j * sr[1], sr[0], pl->ni, pl->q + j * pl->ni);
-  if (pl->g == NULL)
+  if (pl->n == NULL)
     return;
   for (size_t j = 0; j < pl->nj; j++) {
     for (size_t i = 0; i < pl->ni; i++) {
@@ -399,9 +515,11 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const sw__src *q, double qscale,
         size_t n = vol->dims[perm[a]];
         x[perm[a]] = r[a] < n ? r[a] : n - 1;   /* single samples are doubled */
       }
-      float *g = pl->g + 3 * (j * pl->ni + i);
+      /* The gradient as the float the compositor used to interpolate. */
+      float g[3];
       for (int a = 0; a < 3; a++)
-        g[a] = sw__diff(vol, q, x, st, a, qscale);
+        g[a] = (float)sw__diff(vol, q, x, st, a, qscale);
+      sw_grad_code(g[0], g[1], g[2], qscale, &pl->n[j * pl->ni + i], &pl->l[j * pl->ni + i]);
     }
   }
 }
@@ -416,7 +534,7 @@ typedef struct {
   int with_grad;
   size_t k0, k1;
   sw_enc_row *rows;            /* the encoding's, written for layers [k0, k1) */
-  sw__vec runs, cols, grad;    /* handed to the encoding's store afterwards */
+  sw__vec runs, cols, norm, glen;   /* handed to the encoding's store afterwards */
   size_t active_cells;
   int err;
 } sw__enc_part;
@@ -429,14 +547,17 @@ sw__encode_part(void *arg)
   const sw_classifier *c = pt->c;
   const int depth = e->depth, with_grad = pt->with_grad;
   const size_t ni = e->n[0], nj = e->n[1], plane_n = ni * nj;
-  sw__plane pl[2] = { { ni, nj, NULL, NULL }, { ni, nj, NULL, NULL } };
+  sw__plane pl[2] = { { ni, nj, NULL, NULL, NULL }, { ni, nj, NULL, NULL, NULL } };
   int32_t *zc = malloc(ni * sizeof *zc);
   int ok = zc != NULL;
   for (int d = 0; d < depth && ok; d++) {
     pl[d].q = malloc(plane_n * sizeof *pl[d].q);
     if (with_grad)
-      pl[d].g = malloc(plane_n * 3 * sizeof *pl[d].g);
-    ok = pl[d].q && (!with_grad || pl[d].g);
+    if (with_grad) {
+      pl[d].n = malloc(plane_n * sizeof *pl[d].n);
+      pl[d].l = malloc(plane_n * sizeof *pl[d].l);
+    }
+    ok = pl[d].q && (!with_grad || (pl[d].n && pl[d].l));
   }
   if (!ok)
     goto fail;
@@ -456,13 +577,14 @@ sw__encode_part(void *arg)
       size_t jb = j + 1 < nj ? j + 1 : j;
       /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
       if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
-          (with_grad && sw__vec_room(&pt->grad, 2 * ni)))
+          (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
         goto fail;
       sw_enc_row *er = &pt->rows[k * nj + j];
       const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
       er->runs = sw__vec_next(&pt->runs);
       er->codes = sw__vec_next(&pt->cols);
-      er->grad = with_grad ? sw__vec_next(&pt->grad) : NULL;
+      er->norm = with_grad ? sw__vec_next(&pt->norm) : NULL;
+      er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
       const uint16_t *t[2] = { pl[0].q + j * ni, pl[depth - 1].q + j * ni };
       const uint16_t *b[2] = { pl[0].q + jb * ni, pl[depth - 1].q + jb * ni };
       /* A column's zero run, or -1: the zero-alpha run of bins that holds
@@ -489,13 +611,16 @@ sw__encode_part(void *arg)
           for (size_t x = start; x <= start + len; x++) {
             size_t xc = x < ni ? x : ni - 1;
             uint16_t *q = sw__vec_push(&pt->cols);
-            float *g = with_grad ? sw__vec_push(&pt->grad) : NULL;
+            uint16_t *nc = with_grad ? sw__vec_push(&pt->norm) : NULL;
+            uint8_t *lc = with_grad ? sw__vec_push(&pt->glen) : NULL;
             for (int d = 0; d < depth; d++) {
               q[2 * d] = t[d][xc];
               q[2 * d + 1] = b[d][xc];
-              if (g != NULL) {
-                memcpy(g + 6 * d, pl[d].g + 3 * (j * ni + xc), 3 * sizeof *g);
-                memcpy(g + 6 * d + 3, pl[d].g + 3 * (jb * ni + xc), 3 * sizeof *g);
+              if (nc != NULL) {
+                nc[2 * d] = pl[d].n[j * ni + xc];
+                nc[2 * d + 1] = pl[d].n[jb * ni + xc];
+                lc[2 * d] = pl[d].l[j * ni + xc];
+                lc[2 * d + 1] = pl[d].l[jb * ni + xc];
               }
             }
           }
@@ -506,10 +631,15 @@ sw__encode_part(void *arg)
       }
       er->nruns = (uint32_t)(pt->runs.n - runs0);
       er->ncols = (uint32_t)(pt->cols.n - cols0);
+      /* Length codes are padded to 4 bytes, as sw_encoding_row_bytes counts
+       * them (depth 1 with an odd column count: one more column). */
+      if (with_grad && depth == 1 && (er->ncols & 1u))
+        memset(sw__vec_push(&pt->glen), 0, 2);
       if (er->nruns == 0) {
         er->runs = NULL;
         er->codes = NULL;
-        er->grad = NULL;
+        er->norm = NULL;
+        er->glen = NULL;
       }
     }
   }
@@ -520,7 +650,8 @@ done:
   free(zc);
   for (int d = 0; d < 2; d++) {
     free(pl[d].q);
-    free(pl[d].g);
+    free(pl[d].n);
+    free(pl[d].l);
   }
   return NULL;
 }
@@ -595,7 +726,8 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     pt->rows = e->rows;
     pt->runs = (sw__vec){ .elem = sizeof(sw_run) };
     pt->cols = (sw__vec){ .elem = cw * sizeof(uint16_t) };
-    pt->grad = (sw__vec){ .elem = 3 * cw * sizeof(float) };
+    pt->norm = (sw__vec){ .elem = cw * sizeof(uint16_t) };
+    pt->glen = (sw__vec){ .elem = cw };
   }
   for (int t = 1; t < threads; t++) {
     if (pthread_create(&tids[t], NULL, sw__encode_part, &parts[t]) != 0)
@@ -622,10 +754,12 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     if (st != NULL) {
       st->v[st->n++] = pt->runs;
       st->v[st->n++] = pt->cols;
-      st->v[st->n++] = pt->grad;
+      st->v[st->n++] = pt->norm;
+      st->v[st->n++] = pt->glen;
       memset(&pt->runs, 0, sizeof pt->runs);
       memset(&pt->cols, 0, sizeof pt->cols);
-      memset(&pt->grad, 0, sizeof pt->grad);
+      memset(&pt->norm, 0, sizeof pt->norm);
+      memset(&pt->glen, 0, sizeof pt->glen);
     }
   }
   e->store = st;
@@ -636,7 +770,8 @@ done:
   for (int t = 0; t < threads; t++) {
     sw__vec_free(&parts[t].runs);
     sw__vec_free(&parts[t].cols);
-    sw__vec_free(&parts[t].grad);
+    sw__vec_free(&parts[t].norm);
+    sw__vec_free(&parts[t].glen);
   }
   if (err) {
     sw_encoding_free(e);
@@ -666,7 +801,7 @@ sw_encoding_row_bytes(const sw_enc_row *r, int depth)
 {
   size_t cw = 2 * (size_t)depth;
   return r->nruns * sizeof(sw_run) + r->ncols * cw * sizeof(uint16_t) +
-         (r->grad ? r->ncols * 3 * cw * sizeof(float) : 0);
+         (r->norm ? r->ncols * cw * sizeof(uint16_t) + ((r->ncols * cw + 3) & ~(size_t)3) : 0);
 }
 
 size_t
@@ -674,7 +809,8 @@ sw_encoding_bytes(const sw_encoding *e)
 {
   if (e == NULL)
     return 0;
-  size_t cw = 2 * (size_t)e->depth;
-  return sizeof *e + e->nrows * sizeof(sw_enc_row) + e->nruns * sizeof(sw_run) +
-         e->ncols * cw * sizeof(uint16_t) + (e->grad ? e->ncols * 3 * cw * sizeof(float) : 0);
+  size_t n = sizeof *e + e->nrows * sizeof(sw_enc_row);
+  for (size_t k = 0; k < e->nrows; k++)
+    n += sw_encoding_row_bytes(&e->rows[k], e->depth);
+  return n;
 }

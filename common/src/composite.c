@@ -36,29 +36,55 @@ sw__bilerp(const uint16_t *p, size_t stride, float wi, float wj)
   return top + wj * (bot - top);
 }
 
-/* Headlight shading factor from gradients stored beside the codes: per
- * column and per plane (top xyz, bottom xyz); wk blends the two planes of a
- * slab (depth 2). */
+/* 1 / sqrt(x) for a positive normal float, without a square root or a
+ * division: the classic estimate from the bits, then three Newton steps
+ * (relative error below 1e-6). */
 SW__INLINE float
-sw__shade_factor(const float *g0, size_t stride, int depth, float wi, float wj,
-                 float wk, const float eye[3])
+sw__rsqrt(float x)
 {
-  float g[3];
-  for (int a = 0; a < 3; a++) {
-    float v[2] = { 0.0f, 0.0f };
-    for (int d = 0; d < depth; d++) {
-      const float *p = g0 + 6 * d;
-      float top = p[a] + wi * (p[stride + a] - p[a]);
-      float bot = p[3 + a] + wi * (p[stride + 3 + a] - p[3 + a]);
-      v[d] = top + wj * (bot - top);
+  uint32_t i;
+  memcpy(&i, &x, sizeof i);
+  i = 0x5f375a86u - (i >> 1);
+  float y;
+  memcpy(&y, &i, sizeof y);
+  const float h = 0.5f * x;
+  y = y * (1.5f - h * y * y);
+  y = y * (1.5f - h * y * y);
+  y = y * (1.5f - h * y * y);
+  return y;
+}
+
+/* Headlight shading factor from the gradient codes stored beside the codes
+ * (same layout): the corners' gradients are decoded (direction times
+ * length, sw_classify.h), interpolated with the sample's weights exactly as
+ * SCENE.md interpolates the gradient, and normalised; wk blends the two
+ * planes of a slab (depth 2).  A zero interpolated gradient gives 1. */
+SW__INLINE float
+sw__shade_factor(const uint16_t *n, const uint8_t *l, size_t stride, int depth, float wi,
+                 float wj, float wk, const float eye[3])
+{
+  float g[3] = { 0.0f, 0.0f, 0.0f };
+  for (int d = 0; d < depth; d++) {
+    const float wd = depth == 1 ? 1.0f : (d == 0 ? 1.0f - wk : wk);
+    /* top and bottom of column c, then of column c + 1 */
+    const size_t at[4] = { 2 * (size_t)d, 2 * (size_t)d + 1, stride + 2 * (size_t)d,
+                           stride + 2 * (size_t)d + 1 };
+    const float w[4] = { (1.0f - wi) * (1.0f - wj), (1.0f - wi) * wj, wi * (1.0f - wj),
+                         wi * wj };
+    for (int c = 0; c < 4; c++) {
+      float v[3];
+      sw_grad_decode(n[at[c]], v);
+      const float s = wd * w[c] * sw_grad_len[l[at[c]]];
+      g[0] += s * v[0];
+      g[1] += s * v[1];
+      g[2] += s * v[2];
     }
-    g[a] = depth == 2 ? v[0] + wk * (v[1] - v[0]) : v[0];
   }
   float len2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
-  if (!(len2 > 0.0f))
+  if (!(len2 > 1e-30f))
     return 1.0f;
   float dot = g[0] * eye[0] + g[1] * eye[1] + g[2] * eye[2];
-  return 0.3f + 0.7f * fabsf(dot) / sqrtf(len2);
+  return 0.3f + 0.7f * fabsf(dot) * sw__rsqrt(len2);
 }
 
 /* Scanlines [v0, v0 + nv) (nv <= SW_COMPOSITE_BLOCK) through every layer,
@@ -190,7 +216,8 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
           run_pixels += (uint64_t)(ub - ua) + 1;
           /* Columns of this run: cell c uses columns c - c0 and c - c0 + 1. */
           const uint16_t *col = er->codes + cw * colx;
-          const float *grad = SHADE ? er->grad + 3 * cw * colx : NULL;
+          const uint16_t *norm = SHADE ? er->norm + cw * colx : NULL;
+          const uint8_t *glen = SHADE ? er->glen + cw * colx : NULL;
           uint32_t u = sw__next_open(next, (uint32_t)ua);
           const uint32_t u1 = (uint32_t)ub;
           while (u <= u1) {
@@ -224,8 +251,8 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
               float T = 1.0f - A[u];
               float fac = 1.0f;
               if (SHADE)
-                fac = sw__shade_factor(grad + 3 * cw * (size_t)(c - c0), 3 * cw, DEPTH, wi, wj,
-                                       wk, job->eye);
+                fac = sw__shade_factor(norm + cw * (size_t)(c - c0), glen + cw * (size_t)(c - c0),
+                                       cw, DEPTH, wi, wj, wk, job->eye);
               for (int ch = 0; ch < CH; ch++)
                 C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
               A[u] += T * t[0];

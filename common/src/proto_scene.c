@@ -221,18 +221,27 @@ sw_proto_rows_nrows(const uint32_t n[3], int depth)
 
 /* Largest raw row for rows of n[0] cells: nruns <= n[0] runs of length >= 1
  * and ncols = sum(len + 1) <= 2 * n[0] columns. */
+/* Bytes of a row's gradient codes: u16 directions, then u8 lengths padded
+ * with zeros to a multiple of 4. */
+static uint64_t
+sw__grad_raw(uint64_t ncols, int depth)
+{
+  uint64_t n = ncols * 2u * (uint64_t)depth;
+  return 2 * n + ((n + 3) & ~(uint64_t)3);
+}
+
 static uint64_t
 sw__row_max(uint32_t ni, int depth, int grad)
 {
-  uint64_t col = 4u * (uint64_t)depth + (grad ? 24u * (uint64_t)depth : 0);
-  return 12 + 8 * (uint64_t)ni + 2 * (uint64_t)ni * col;
+  return 12 + 8 * (uint64_t)ni + 2 * (uint64_t)ni * 4u * (uint64_t)depth +
+         (grad ? sw__grad_raw(2 * (uint64_t)ni, depth) : 0);
 }
 
 static size_t
 sw__row_raw(const sw_enc_row *row, int depth, int grad)
 {
-  size_t col = 4u * (size_t)depth + (grad ? 24u * (size_t)depth : 0);
-  return 12 + 8 * (size_t)row->nruns + (size_t)row->ncols * col;
+  return 12 + 8 * (size_t)row->nruns + (size_t)row->ncols * 4u * (size_t)depth +
+         (grad ? (size_t)sw__grad_raw(row->ncols, depth) : 0);
 }
 
 int
@@ -258,8 +267,8 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
                          "proto: ROWS index %lu out of range or not increasing",
                          (unsigned long)index[i]);
     const sw_enc_row *row = &e->rows[index[i]];
-    if (with_grad && row->ncols && row->grad == NULL)
-      return sw_diag_set(diag, SW_EINVAL, "proto: ROWS row %lu has no gradients",
+    if (with_grad && row->ncols && (row->norm == NULL || row->glen == NULL))
+      return sw_diag_set(diag, SW_EINVAL, "proto: ROWS row %lu has no gradient codes",
                          (unsigned long)index[i]);
     if (sw_size_add(&raw, raw, sw__row_raw(row, e->depth, with_grad)))
       return sw_diag_set(diag, SW_ETOOBIG, "proto: ROWS too large");
@@ -296,9 +305,17 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
     }
     for (size_t k = 0; k < (size_t)row->ncols * (size_t)cw; k++)
       sw_zbody_u16(&w, row->codes[k]);
-    if (with_grad)
-      for (size_t k = 0; k < (size_t)row->ncols * 3u * (size_t)cw; k++)
-        sw_zbody_f32(&w, row->grad[k]);
+    if (with_grad) {
+      const size_t ng = (size_t)row->ncols * (size_t)cw;
+      for (size_t k = 0; k < ng; k++)
+        sw_zbody_u16(&w, row->norm[k]);
+      const size_t pad = ((ng + 3) & ~(size_t)3) - ng;
+      uint8_t *p = sw_zbody_room(&w, ng + pad);
+      if (p) {
+        memcpy(p, row->glen, ng);
+        memset(p + ng, 0, pad);
+      }
+    }
   }
   sw_zbody_finish(&w);
   return sw_msgbuf_finish(b, diag);
@@ -427,7 +444,8 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
                         (unsigned long)idx, (unsigned long)ncols, (unsigned long long)cols);
       goto fail;
     }
-    size_t need = 12 + 8 * (size_t)nruns + (size_t)ncols * (2 * cw + (grad ? 12 * cw : 0));
+    size_t need = 12 + 8 * (size_t)nruns + (size_t)ncols * 2 * cw +
+                  (grad ? (size_t)sw__grad_raw(ncols, depth) : 0);
     if (need > left) {
       err = sw_diag_set(diag, SW_ETRUNC, "proto: ROWS body ends in row %lu", (unsigned long)idx);
       goto fail;
@@ -439,16 +457,22 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
       memcpy(q, &c, sizeof c);
     }
     if (grad) {
-      row->grad = ncols ? (const float *)(void *)q : NULL;
-      for (size_t k = 0; k < (size_t)ncols * 3 * cw; k++, q += 4) {
-        float g = sw_le_bits_f32(sw_le_ld32(q));
-        if (!isfinite(g)) {
-          err = sw_diag_set(diag, SW_ERANGE, "proto: ROWS row %lu has a non-finite gradient",
+      /* Every u16 is a direction code and every u8 a length code (the
+       * compositor's length table has 256 entries): only the padding is
+       * checked. */
+      const size_t ng = (size_t)ncols * cw, pad = ((ng + 3) & ~(size_t)3) - ng;
+      row->norm = ncols ? (const uint16_t *)(void *)q : NULL;
+      for (size_t k = 0; k < ng; k++, q += 2) {
+        uint16_t c = sw_le_ld16(q);
+        memcpy(q, &c, sizeof c);
+      }
+      row->glen = ncols ? (const uint8_t *)q : NULL;
+      for (size_t k = 0; k < pad; k++)
+        if (q[ng + k] != 0) {
+          err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS row %lu has non-zero padding",
                             (unsigned long)idx);
           goto fail;
         }
-        memcpy(q, &g, sizeof g);
-      }
     }
     off += need;
     left -= need;

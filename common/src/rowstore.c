@@ -109,7 +109,7 @@ sw__move(uint8_t **dst, const void **src, size_t n, size_t elem)
   *dst += n * elem;
 }
 
-/* Every held row into one body, without headers (runs, codes, gradients:
+/* Every held row into one body, without headers (runs, codes, gradient codes:
  * each a multiple of 4 bytes, so every array stays aligned). */
 static void
 sw__compact(sw_rowstore *s)
@@ -127,7 +127,8 @@ sw__compact(sw_rowstore *s)
       continue;
     sw__move(&q, (const void **)&r->runs, r->nruns, sizeof *r->runs);
     sw__move(&q, (const void **)&r->codes, r->ncols * cw, sizeof *r->codes);
-    sw__move(&q, (const void **)&r->grad, r->ncols * 3 * cw, sizeof *r->grad);
+    sw__move(&q, (const void **)&r->norm, r->ncols * cw, sizeof *r->norm);
+    sw__move(&q, (const void **)&r->glen, (r->ncols * cw + 3) & ~(size_t)3, 1);   /* padded */
     s->from[k] = 0;
   }
   for (size_t i = 0; i < s->nbodies; i++)
