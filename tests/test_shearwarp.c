@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "sw_classify.h"
 #include "sw_raycast.h"
 #include "sw_renderer.h"
 #include "sw_test.h"
@@ -439,6 +440,59 @@ test_bad_views(void **state)
   sw_volume_free(vol);
 }
 
+/* Gradient codes (sw_classify.h): the direction comes back within the
+ * octahedral grid's spacing, the length within half a log step, a zero
+ * gradient as length 0, and the length table is 2^((c - bias) / steps). */
+static void
+test_grad_codes(void **state)
+{
+  (void)state;
+  uint16_t dir;
+  uint8_t len;
+  sw_grad_code(0.0f, 0.0f, 0.0f, 1.0, &dir, &len);
+  assert_int_equal(len, 0);
+  assert_true(sw_grad_len[0] == 0.0f);
+  for (int c = 1; c < 256; c++)
+    assert_true(fabs(sw_grad_len[c] / exp2((double)(c - SW_GRAD_BIAS) / SW_GRAD_STEPS) - 1.0) <
+                1e-6);
+  unsigned seed = 12345;
+  double worst = 0.0;
+  for (int i = 0; i < 20000; i++) {
+    float g[3];
+    for (int a = 0; a < 3; a++) {
+      seed = seed * 1103515245u + 12345u;
+      g[a] = (float)((double)(seed >> 8) / (1 << 24) * 2.0 - 1.0);
+    }
+    if (i % 7 == 0)
+      g[i % 3] = 0.0f;   /* on the octahedron's edges */
+    double scale = exp2((double)(i % 30) - 10.0);
+    sw_grad_code(g[0], g[1], g[2], scale, &dir, &len);
+    float v[3];
+    sw_grad_decode(dir, v);
+    double l1 = fabs(g[0]) + fabs(g[1]) + fabs(g[2]);
+    if (!(l1 > 0))
+      continue;
+    double dn = sqrt((double)v[0] * v[0] + (double)v[1] * v[1] + (double)v[2] * v[2]);
+    double gn = sqrt((double)g[0] * g[0] + (double)g[1] * g[1] + (double)g[2] * g[2]);
+    double cosang = (v[0] * g[0] + v[1] * g[1] + v[2] * g[2]) / (dn * gn);
+    double ang = acos(cosang > 1 ? 1 : cosang) * 180.0 / M_PI;
+    if (ang > worst)
+      worst = ang;
+    assert_true(fabs(fabs(v[0]) + fabs(v[1]) + fabs(v[2]) - 1.0) < 1e-6);
+    double want = l1 * scale;
+    if (want < exp2(-11.8) || want > exp2(19.8)) {   /* clamped to the codes' range */
+      if (want < exp2(-12.0) || want > exp2(20.0))
+        assert_int_equal(len, want < 1 ? 1 : 255);
+      continue;
+    }
+    double ratio = sw_grad_len[len] / want;
+    assert_true(ratio < exp2(0.5 / SW_GRAD_STEPS) * 1.0001 &&
+                ratio > exp2(-0.5 / SW_GRAD_STEPS) / 1.0001);
+  }
+  print_message("  worst direction error %.3f degrees\n", worst);
+  assert_true(worst < 1.0);
+}
+
 int
 main(void)
 {
@@ -456,6 +510,7 @@ main(void)
     cmocka_unit_test(test_quality_settings),
     cmocka_unit_test(test_substeps_invariants),
     cmocka_unit_test(test_bad_views),
+    cmocka_unit_test(test_grad_codes),
   };
   return cmocka_run_group_tests_name("shearwarp", tests, NULL, NULL);
 }

@@ -21,6 +21,7 @@
 #ifndef SW_CLASSIFY_H
 #define SW_CLASSIFY_H
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -74,7 +75,8 @@ sw_classifier_any(const sw_classifier *c, unsigned qlo, unsigned qhi)
  * its direction as a 16-bit octahedral code (g / |g|_1 folded onto the
  * square [-1, 1]^2, 256 x 256 points) and its L1 length as an 8-bit log code
  * (SW_GRAD_STEPS codes per octave, of the length in classifier codes per
- * world unit; 0 is a zero gradient).  Every 16-bit direction and every 8-bit
+ * world unit times the smallest spacing, 2^-11.9 to 2^19.9; 0 is a zero
+ * gradient).  Every 16-bit direction and every 8-bit
  * length is a valid code.  The compositor decodes the corners' gradients
  * (sw_grad_decode, sw_grad_len), interpolates them as SCENE.md does
  * and normalises with a reciprocal square root made of multiplications, so
@@ -83,9 +85,9 @@ sw_classifier_any(const sw_classifier *c, unsigned qlo, unsigned qhi)
 #define SW_GRAD_STEPS 8     /* length codes per octave (about 4.4% apart at worst) */
 #define SW_GRAD_BIAS 96     /* length code of 1 code per world unit */
 
-/* Codes of gradient (gx, gy, gz), in value units per world unit, of a
- * volume whose classifier has qscale codes per value unit. */
-void sw_grad_code(float gx, float gy, float gz, double qscale, uint16_t *dir,
+/* Codes of gradient (gx, gy, gz), its length measured as |g|_1 * scale
+ * (lengths outside the codes' range are clamped to it). */
+void sw_grad_code(float gx, float gy, float gz, double scale, uint16_t *dir,
                   uint8_t *len);
 /* sw_grad_len[c] = the L1 length of length code c, on the codes' scale,
  * 2^((c - SW_GRAD_BIAS) / SW_GRAD_STEPS); 0 for c = 0. */
@@ -96,10 +98,11 @@ sw_grad_decode(unsigned c, float v[3])
 {
   float u = (float)(c & 255u) * (1.0f / 127.5f) - 1.0f;
   float w = (float)(c >> 8) * (1.0f / 127.5f) - 1.0f;
-  float z = 1.0f - (u < 0 ? -u : u) - (w < 0 ? -w : w);
-  float t = z < 0.0f ? -z : 0.0f;   /* the lower half is folded over the corners */
-  v[0] = u < 0.0f ? u + t : u - t;
-  v[1] = w < 0.0f ? w + t : w - t;
+  float au = fabsf(u), aw = fabsf(w);
+  float z = 1.0f - au - aw;
+  float t = -z > 0.0f ? -z : 0.0f;   /* the lower half is folded over the corners */
+  v[0] = copysignf(au - t, u);
+  v[1] = copysignf(aw - t, w);
   v[2] = z;
 }
 

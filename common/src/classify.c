@@ -121,7 +121,7 @@ sw_classifier_tables(const sw_classifier *c, double delta, float *full, float *h
 }
 
 void
-sw_grad_code(float gx, float gy, float gz, double qscale, uint16_t *dir, uint8_t *len)
+sw_grad_code(float gx, float gy, float gz, double scale, uint16_t *dir, uint8_t *len)
 {
   float l1 = fabsf(gx) + fabsf(gy) + fabsf(gz);
   if (!(l1 > 0.0f)) {
@@ -140,13 +140,13 @@ sw_grad_code(float gx, float gy, float gz, double qscale, uint16_t *dir, uint8_t
   iu = iu < 0 ? 0 : (iu > 255 ? 255 : iu);
   iv = iv < 0 ? 0 : (iv > 255 ? 255 : iv);
   *dir = (uint16_t)(iu | iv << 8);
-  /* Length in codes per world unit, to the nearest of SW_GRAD_STEPS log steps
+  /* Length on the caller's scale, to the nearest of SW_GRAD_STEPS log steps
    * per octave: the exponent, and the mantissa against the steps' midpoints. */
   static const float mid[SW_GRAD_STEPS] = {
     1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
     1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
   };
-  float lq = (float)(l1 * qscale);
+  float lq = (float)(l1 * scale);
   long code;
   if (!(lq >= 1.17549435e-38f)) {   /* below the normal floats: the smallest code */
     code = 1;
@@ -507,6 +507,14 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const sw__src *q, double qscale,
     sw__src_row(q, k * sr[2] + j * sr[1], sr[0], pl->ni, pl->q + j * pl->ni);
   if (pl->n == NULL)
     return;
+  /* Lengths in codes per smallest spacing: a central difference of one
+   * code is then 1/2 or more (less only across anisotropic spacings), a
+   * full-range jump below 3 * 2^16, both well inside the length codes. */
+  double minsp = vol->spacing[0];
+  for (int a = 1; a < 3; a++)
+    if (vol->spacing[a] < minsp)
+      minsp = vol->spacing[a];
+  const double gscale = qscale * minsp;
   for (size_t j = 0; j < pl->nj; j++) {
     for (size_t i = 0; i < pl->ni; i++) {
       size_t r[3] = { i, j, k };   /* render-grid (i, j, k) */
@@ -519,7 +527,7 @@ sw__gather(sw__plane *pl, const sw_volume *vol, const sw__src *q, double qscale,
       float g[3];
       for (int a = 0; a < 3; a++)
         g[a] = (float)sw__diff(vol, q, x, st, a, qscale);
-      sw_grad_code(g[0], g[1], g[2], qscale, &pl->n[j * pl->ni + i], &pl->l[j * pl->ni + i]);
+      sw_grad_code(g[0], g[1], g[2], gscale, &pl->n[j * pl->ni + i], &pl->l[j * pl->ni + i]);
     }
   }
 }

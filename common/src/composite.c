@@ -37,8 +37,8 @@ sw__bilerp(const uint16_t *p, size_t stride, float wi, float wj)
 }
 
 /* 1 / sqrt(x) for a positive normal float, without a square root or a
- * division: the classic estimate from the bits, then three Newton steps
- * (relative error below 1e-6). */
+ * division: the classic estimate from the bits (within 0.18%), then one
+ * Newton step (within 5e-6, so a shading factor within 4e-6). */
 SW__INLINE float
 sw__rsqrt(float x)
 {
@@ -48,42 +48,54 @@ sw__rsqrt(float x)
   float y;
   memcpy(&y, &i, sizeof y);
   const float h = 0.5f * x;
-  y = y * (1.5f - h * y * y);
-  y = y * (1.5f - h * y * y);
-  y = y * (1.5f - h * y * y);
-  return y;
+  return y * (1.5f - h * y * y);
 }
 
-/* Headlight shading factor from the gradient codes stored beside the codes
- * (same layout): the corners' gradients are decoded (direction times
- * length, sw_classify.h), interpolated with the sample's weights exactly as
- * SCENE.md interpolates the gradient, and normalised; wk blends the two
- * planes of a slab (depth 2).  A zero interpolated gradient gives 1. */
-SW__INLINE float
-sw__shade_factor(const uint16_t *n, const uint8_t *l, size_t stride, int depth, float wi,
-                 float wj, float wk, const float eye[3])
+/* The gradient of one column at the sample's row and plane: its 2 * depth
+ * samples' gradient codes (top and bottom of each plane, beside the codes)
+ * decoded (direction times length, sw_classify.h) and blended with weights
+ * w (top, bottom of the first plane, then of the second). */
+typedef struct {
+  float x, y, z;
+} sw__vec3;
+
+/* One sample's gradient, weighted, added to g. */
+SW__INLINE void
+sw__grad_add(sw__vec3 *g, uint16_t n, uint8_t l, float w)
 {
-  float g[3] = { 0.0f, 0.0f, 0.0f };
-  for (int d = 0; d < depth; d++) {
-    const float wd = depth == 1 ? 1.0f : (d == 0 ? 1.0f - wk : wk);
-    /* top and bottom of column c, then of column c + 1 */
-    const size_t at[4] = { 2 * (size_t)d, 2 * (size_t)d + 1, stride + 2 * (size_t)d,
-                           stride + 2 * (size_t)d + 1 };
-    const float w[4] = { (1.0f - wi) * (1.0f - wj), (1.0f - wi) * wj, wi * (1.0f - wj),
-                         wi * wj };
-    for (int c = 0; c < 4; c++) {
-      float v[3];
-      sw_grad_decode(n[at[c]], v);
-      const float s = wd * w[c] * sw_grad_len[l[at[c]]];
-      g[0] += s * v[0];
-      g[1] += s * v[1];
-      g[2] += s * v[2];
-    }
+  float v[3];
+  sw_grad_decode(n, v);
+  const float s = w * sw_grad_len[l];
+  g->x += s * v[0];
+  g->y += s * v[1];
+  g->z += s * v[2];
+}
+
+SW__INLINE sw__vec3
+sw__col_grad(const uint16_t *n, const uint8_t *l, int depth, const float w[4])
+{
+  sw__vec3 g = { 0.0f, 0.0f, 0.0f };
+  sw__grad_add(&g, n[0], l[0], w[0]);
+  sw__grad_add(&g, n[1], l[1], w[1]);
+  if (depth == 2) {
+    sw__grad_add(&g, n[2], l[2], w[2]);
+    sw__grad_add(&g, n[3], l[3], w[3]);
   }
-  float len2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+  return g;
+}
+
+/* The headlight's factor for the gradient interpolated between the cell's
+ * two columns (g0, g1) with weight wi, as SCENE.md interpolates it; a zero
+ * gradient gives 1. */
+SW__INLINE float
+sw__shade_factor(sw__vec3 g0, sw__vec3 g1, float wi, const float eye[3])
+{
+  const float gx = g0.x + wi * (g1.x - g0.x), gy = g0.y + wi * (g1.y - g0.y),
+              gz = g0.z + wi * (g1.z - g0.z);
+  float len2 = gx * gx + gy * gy + gz * gz;
   if (!(len2 > 1e-30f))
     return 1.0f;
-  float dot = g[0] * eye[0] + g[1] * eye[1] + g[2] * eye[2];
+  float dot = gx * eye[0] + gy * eye[1] + gz * eye[2];
   return 0.3f + 0.7f * fabsf(dot) * sw__rsqrt(len2);
 }
 
@@ -218,6 +230,12 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
           const uint16_t *col = er->codes + cw * colx;
           const uint16_t *norm = SHADE ? er->norm + cw * colx : NULL;
           const uint8_t *glen = SHADE ? er->glen + cw * colx : NULL;
+          /* Column gradients at this row and plane: a pixel's right column
+           * is the next pixel's left one, so each is decoded once. */
+          long gc = -2;           /* cell whose columns g0, g1 hold */
+          const float gw[4] = { DEPTH == 1 ? 1.0f - wj : (1.0f - wk) * (1.0f - wj),
+                                DEPTH == 1 ? wj : (1.0f - wk) * wj, wk * (1.0f - wj), wk * wj };
+          sw__vec3 g0 = { 0.0f, 0.0f, 0.0f }, g1 = { 0.0f, 0.0f, 0.0f };
           uint32_t u = sw__next_open(next, (uint32_t)ua);
           const uint32_t u1 = (uint32_t)ub;
           while (u <= u1) {
@@ -250,9 +268,15 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
             if (!SHADE || t[0] > 0.0f) {
               float T = 1.0f - A[u];
               float fac = 1.0f;
-              if (SHADE)
-                fac = sw__shade_factor(norm + cw * (size_t)(c - c0), glen + cw * (size_t)(c - c0),
-                                       cw, DEPTH, wi, wj, wk, job->eye);
+              if (SHADE) {
+                if (c != gc) {
+                  const size_t x = cw * (size_t)(c - c0);
+                  g0 = c == gc + 1 ? g1 : sw__col_grad(norm + x, glen + x, DEPTH, gw);
+                  g1 = sw__col_grad(norm + x + cw, glen + x + cw, DEPTH, gw);
+                  gc = c;
+                }
+                fac = sw__shade_factor(g0, g1, wi, job->eye);
+              }
               for (int ch = 0; ch < CH; ch++)
                 C[(size_t)u * CH + ch] += T * t[1 + ch] * fac;
               A[u] += T * t[0];
