@@ -305,7 +305,7 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
     }
     for (size_t k = 0; k < (size_t)row->ncols * (size_t)cw; k++)
       sw_zbody_u16(&w, row->codes[k]);
-    if (with_grad) {
+    if (with_grad && row->ncols > 0) {
       const size_t ng = (size_t)row->ncols * (size_t)cw;
       for (size_t k = 0; k < ng; k++)
         sw_zbody_u16(&w, row->norm[k]);
