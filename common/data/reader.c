@@ -550,8 +550,10 @@ sw__load_described(sw_volume **out, FILE *f, const char *path, const sw__payload
   if (where->data_file != NULL) {
     rc = sw__open_data_file(&data_path, &df, path, where->data_file, where->data_line,
                             where->data_field, d);
-    if (rc != 0)
+    if (rc != 0) {
+      free(data_path);   /* made even when the open failed */
       return rc;
+    }
     src = data_path;
     in = df;
   }
