@@ -260,8 +260,14 @@ sw__cluster_on_message(sw_conn *io, sw_msg *mp)
   }
   case SW_MSG_STRIP: {
     /* A strip of an earlier frame that completed without it: ignored. */
-    if (sw_policy_strip_late(&cl->pol, &c->pw, sw_now_ms(), h->id))
+    if (sw_policy_strip_late(&cl->pol, &c->pw, sw_now_ms(), h->id)) {
+      /* Its time still measures this worker: without it a straggler whose
+       * strips are always re-issued would never be seen slow. */
+      if (c->id >= 0)
+        sw_cengine_late_strip(cl->ce, c->id, h->id, m.u.strip.v0, m.u.strip.v1,
+                              m.u.strip.render_ms);
       break;
+    }
     if (c->id < 0 || !cl->pol.in_frame) {
       sw__cluster_drop(c, "STRIP for frame %u outside a frame", (unsigned)h->id);
       break;

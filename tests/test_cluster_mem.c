@@ -770,6 +770,193 @@ test_rows_bounded(void **state)
   assert_true(peak[1] < peak[0] / 2 && peak[2] < peak[0] / 2);
 }
 
+/* Fake strips: every strip of the current frame is sent, then those not
+ * answered yet of owner only (-1: every owner) are answered with render_ms
+ * = cost / truth[owner] (times noise for owner noisy) and zero pixels.
+ * Returns 1 when the frame is complete. */
+static int
+fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, double noise,
+            int noisy, int only)
+{
+  sw_diag d = { "" };
+  sw_msgbuf out;
+  sw_msgbuf_init(&out);
+  for (int k = 0; k < 2; k++)
+    assert_int_equal(sw_cengine_messages(c->ce, k, &out, NULL, &d), 0);
+  sw_msgbuf_free(&out);
+  const int ch = sw_renderer_classifier(c->coord)->channels;
+  sw_factor f;
+  sw_slice_place place[64];
+  assert_int_equal(sw_renderer_factor(c->coord, v, &f, place, &d), 0);
+  int n = sw_cengine_strip_count(c->ce), done = 0;
+  for (int i = 0; i < n; i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
+    if (owner < 0 || ms > 0 || (only >= 0 && owner != only))
+      continue;
+    double cost = sw_cengine_strip_cost(c->ce, i);
+    sw_msg_strip m = { .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width,
+                       .channels = ch,
+                       .render_ms = cost / truth[owner] * (owner == noisy ? noise : 1.0),
+                       .samples = (uint64_t)cost };
+    float *data = calloc((size_t)f.width * (size_t)(v1 - v0) * (size_t)ch, sizeof *data);
+    assert_non_null(data);
+    m.data = data;
+    int r = sw_cengine_strip(c->ce, owner, id, &m, &d);
+    free(data);
+    if (r < 0)
+      fail_msg("strip: %s", d.msg);
+    done |= r;
+  }
+  return done;
+}
+
+static void
+fake_frame_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, int only)
+{
+  (void)fake_answer(c, v, id, truth, 1.0, -1, only);
+}
+
+/* One frame over workers 0 and 1 with fake strips (fake_answer; skip's
+ * are not answered and the frame is left open); share: each worker's part
+ * of the frame's cost. */
+static void
+fake_frame(cluster *c, const sw_view *v, uint32_t id, const double *truth, int nids,
+           double noise, int noisy, int skip, double *share)
+{
+  sw_diag d = { "" };
+  assert_int_equal(sw_cengine_begin(c->ce, v, id, &d), 0);
+  double total = 0.0;
+  for (int k = 0; k < nids; k++)
+    share[k] = 0.0;
+  int n = sw_cengine_strip_count(c->ce);
+  for (int i = 0; i < n; i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
+    double cost = sw_cengine_strip_cost(c->ce, i);
+    share[owner] += cost;
+    total += cost;
+  }
+  for (int k = 0; k < nids; k++)
+    share[k] /= total;
+  int done = fake_answer(c, v, id, truth, noise, noisy, skip < 0 ? -1 : 1 - skip);
+  if (skip < 0) {
+    assert_true(done);
+    sw_image *img = NULL;
+    assert_int_equal(sw_cengine_finish(c->ce, &img, &d), 0);
+    sw_image_free(img);
+  }
+}
+
+/* The shares follow the speeds measured on the frames' own strips: seeded
+ * equal (a calibration that fits in a CPU quota slice), a worker 4x slower
+ * gets its fifth within 5 frames, a noisy frame does not move the shares,
+ * and when its quota goes back to 100% the shares follow within 5 frames
+ * (issue 11: with a 0.3 per-strip average they were still 30% off). */
+static void
+test_speed_sustained(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_init(&c, 0, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  assert_int_equal(sw_cengine_add_worker(c.ce, 150.0), 0);
+  assert_int_equal(sw_cengine_add_worker(c.ce, 150.0), 1);
+  double truth[2] = { 40.0, 10.0 }, share[2];
+  sw_view v = { 30, 20, 64, 64, 1.0 };
+  uint32_t id = 1;
+  int frames = 0;
+  for (int f = 0; f < 6; f++) {
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+    frames++;
+    if (fabs(share[1] - 0.2) <= 0.02 && fabs(share[0] - 0.8) <= 0.08)
+      break;
+  }
+  print_message("  100/25: shares %.3f %.3f after %d frames\n", share[0], share[1], frames);
+  assert_true(fabs(share[1] - 0.2) <= 0.02 && frames <= 6);   /* the first on the seed */
+  /* One frame 3x slower on worker 0 (noise): the next frames' shares stay. */
+  fake_frame(&c, &v, id++, truth, 2, 3.0, 0, -1, share);
+  fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+  print_message("  after a noisy frame: %.3f %.3f\n", share[0], share[1]);
+  assert_true(fabs(share[1] - 0.2) <= 0.02);
+  /* The quota goes to 100%. */
+  truth[1] = 40.0;
+  frames = 0;
+  for (int f = 0; f < 5; f++) {
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+    frames++;
+    if (fabs(share[1] - 0.5) <= 0.05)
+      break;
+  }
+  print_message("  100/100: shares %.3f %.3f after %d frames\n", share[0], share[1], frames);
+  assert_true(fabs(share[1] - 0.5) <= 0.05 && frames <= 5);
+  cluster_free(&c);
+}
+
+/* A straggler's strips re-issued and its copy coming after the frame
+ * completed: its time still counts (sw_cengine_late_strip), so its speed
+ * falls and the next frames give it less, instead of re-issuing its strips
+ * frame after frame at the burst speed it calibrated at. */
+static void
+test_speed_late_strip(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_init(&c, 0, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  assert_int_equal(sw_cengine_add_worker(c.ce, 100.0), 0);
+  assert_int_equal(sw_cengine_add_worker(c.ce, 100.0), 1);
+  double truth[2] = { 40.0, 40.0 }, share[2];
+  sw_view v = { 30, 20, 64, 64, 1.0 };
+  fake_frame(&c, &v, 1, truth, 2, 1.0, -1, -1, share);
+  fake_frame(&c, &v, 2, truth, 2, 1.0, -1, -1, share);
+  double before = sw_cengine_speed(c.ce, 1);
+  /* From frame 3 worker 1 is 4x slower and answers each frame's strips only
+   * after the frame completed without them (re-issued to worker 0). */
+  sw_diag d = { "" };
+  int v0 = -1, v1 = -1;
+  double cost = 0.0;
+  for (uint32_t id = 3; id <= 7; id++) {
+    assert_int_equal(sw_cengine_begin(c.ce, &v, id, &d), 0);
+    if (v0 >= 0)
+      assert_int_equal(sw_cengine_late_strip(c.ce, 1, id - 1, (uint32_t)v0, (uint32_t)v1,
+                                             cost / 10.0), 1);
+    v0 = -1;
+    share[1] = 0.0;
+    double total = 0.0;
+    int n = sw_cengine_strip_count(c.ce);
+    for (int i = 0; i < n; i++) {
+      int sa, sb, owner;
+      double ms;
+      uint64_t samples;
+      sw_cengine_strip_info(c.ce, i, &sa, &sb, &owner, &ms, &samples);
+      total += sw_cengine_strip_cost(c.ce, i);
+      if (owner == 1) {
+        v0 = sa;
+        v1 = sb;
+        cost = sw_cengine_strip_cost(c.ce, i);
+        share[1] += cost;
+      }
+    }
+    share[1] /= total;
+    fake_frame_answer(&c, &v, id, truth, 0);
+    if (v0 >= 0) {
+      assert_true(sw_cengine_reissue(c.ce, 1, &d) > 0);
+      fake_frame_answer(&c, &v, id, truth, 0);
+    }
+    sw_image *img = NULL;
+    assert_int_equal(sw_cengine_finish(c.ce, &img, &d), 0);
+    sw_image_free(img);
+  }
+  print_message("  speed of the straggler %.1f -> %.1f, share %.3f\n", before,
+                sw_cengine_speed(c.ce, 1), share[1]);
+  assert_true(sw_cengine_speed(c.ce, 1) < 0.5 * before);
+  assert_true(share[1] < 0.3);
+  cluster_free(&c);
+}
+
 int
 main(void)
 {
@@ -785,6 +972,8 @@ main(void)
     cmocka_unit_test(test_reissue_then_drop),
     cmocka_unit_test(test_reissue),
     cmocka_unit_test(test_rows_bounded),
+    cmocka_unit_test(test_speed_sustained),
+    cmocka_unit_test(test_speed_late_strip),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }

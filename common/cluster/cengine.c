@@ -4,6 +4,7 @@
 
 #include "sw_bswap.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -30,9 +31,25 @@ typedef struct {
 typedef struct {
   int alive;
   int can_swap;      /* its peer listener is known (m1's binary swap) */
-  double speed;
+  double speed;      /* what plans and deadlines use: the median of rate[] */
+  /* The sustained rate: the cost its strips of a frame took per ms of
+   * their render time, one sample a frame (the strips' sums, late copies
+   * included), the last SW_CENGINE_RATES of them; the calibration only
+   * seeds speed until the first. */
+  double rate[SW_CENGINE_RATES];
+  int nrate;
+  double fcost, fms;   /* the frame being measured */
   sw_rowplan rows;   /* the encoding rows it holds */
 } sw__cworker;
+
+/* A strip of the previous frame that had not come back when it completed
+ * (its scanlines were re-issued): its time, when it comes, is still the
+ * owner's rate. */
+typedef struct {
+  uint32_t frame;
+  int owner, v0, v1;
+  double cost;
+} sw__late;
 
 struct sw_cengine {
   sw_renderer *r;
@@ -70,6 +87,8 @@ struct sw_cengine {
   int swap_fails;    /* swapping frames in a row that a worker could not reach another in */
   uint32_t ranks[SW_CENGINE_MAX_WORKERS];
   int nranks;
+  sw__late *late;
+  int nlate, late_cap;
 };
 
 int
@@ -107,6 +126,7 @@ sw_cengine_free(sw_cengine *ce)
   free(ce->missing);
   free(ce->index);
   free(ce->covered);
+  free(ce->late);
   for (int i = 0; i < ce->strip_cap && ce->strips; i++)
     free(ce->strips[i].part);
   free(ce->strips);
@@ -154,6 +174,8 @@ sw_cengine_add_worker(sw_cengine *ce, double speed)
   w->alive = 1;
   w->can_swap = 0;
   w->speed = speed;
+  w->nrate = 0;
+  w->fcost = w->fms = 0.0;
   return id;
 }
 
@@ -175,8 +197,94 @@ sw_cengine_speed(const sw_cengine *ce, int id)
 void
 sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
 {
-  if (id >= 0 && id < ce->nworkers)
-    ce->w[id].speed = speed;
+  if (id >= 0 && id < ce->nworkers) {
+    ce->w[id].speed = speed;   /* a seed: measurements start again */
+    ce->w[id].nrate = 0;
+    ce->w[id].fcost = ce->w[id].fms = 0.0;
+  }
+}
+
+/* One more strip's timing of worker id for the frame being measured. */
+static void
+sw__measure(sw_cengine *ce, int id, double cost, double ms)
+{
+  if (ce->method == SW_PARTITION_M4 || !(cost > 0.0) || !(ms > 0.0) || !isfinite(cost) ||
+      !isfinite(ms))
+    return;   /* m4 does not weigh by speed; no samples or no time says nothing */
+  ce->w[id].fcost += cost;
+  ce->w[id].fms += ms;
+}
+
+static int
+sw__cmp_double(const void *a, const void *b)
+{
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+/* The frame measured so far becomes one rate sample of each worker that
+ * rendered in it; its speed is the median of its last samples (one
+ * frame's noise moves nothing, a lasting change wins in two frames). */
+static void
+sw__fold_rates(sw_cengine *ce)
+{
+  for (int i = 0; i < ce->nworkers; i++) {
+    sw__cworker *w = &ce->w[i];
+    if (!(w->fms > 0.0))
+      continue;
+    double r = w->fcost / w->fms;
+    w->fcost = w->fms = 0.0;
+    if (w->nrate == SW_CENGINE_RATES) {
+      memmove(w->rate, w->rate + 1, (SW_CENGINE_RATES - 1) * sizeof *w->rate);
+      w->nrate--;
+    }
+    w->rate[w->nrate++] = r;
+    double sorted[SW_CENGINE_RATES];
+    memcpy(sorted, w->rate, (size_t)w->nrate * sizeof *sorted);
+    qsort(sorted, (size_t)w->nrate, sizeof *sorted, sw__cmp_double);
+    w->speed = w->nrate % 2 ? sorted[w->nrate / 2]
+                            : 0.5 * (sorted[w->nrate / 2 - 1] + sorted[w->nrate / 2]);
+  }
+}
+
+/* The strips of the frame that ends that have not come back: remembered
+ * (sw_cengine_late_strip), the older ones forgotten. */
+static int
+sw__keep_late(sw_cengine *ce)
+{
+  ce->nlate = 0;
+  for (int i = 0; i < ce->nstrips; i++) {
+    const sw__strip *s = &ce->strips[i];
+    if (!s->sent || s->arrived || s->owner < 0 || s->mode != SW_FRAME_SHEARED)
+      continue;
+    if (ce->nlate == ce->late_cap) {
+      size_t cap = (size_t)ce->late_cap;
+      if (sw_grow((void **)&ce->late, &cap, cap ? 2 * cap : 16, sizeof *ce->late))
+        return SW_ENOMEM;
+      ce->late_cap = (int)cap;
+    }
+    double c = 0.0;
+    for (int v = s->v0; v < s->v1; v++)
+      c += ce->cost[v];
+    ce->late[ce->nlate++] = (sw__late){ ce->frame_id, s->owner, s->v0, s->v1, c };
+  }
+  return 0;
+}
+
+int
+sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0, uint32_t v1,
+                      double render_ms)
+{
+  for (int i = 0; i < ce->nlate; i++) {
+    sw__late *l = &ce->late[i];
+    if (l->owner == id && l->frame == frame_id && l->v0 == (int)v0 && l->v1 == (int)v1) {
+      if (id >= 0 && id < ce->nworkers && ce->w[id].alive)
+        sw__measure(ce, id, l->cost, render_ms);
+      *l = ce->late[--ce->nlate];
+      return 1;
+    }
+  }
+  return 0;
 }
 
 /* Appends a strip (zeroed partial fields). */
@@ -723,8 +831,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       double samples = 0.0;
       for (int v = dup->v0; v < dup->v1; v++)
         samples += ce->cost[v];
-      if (ce->method != SW_PARTITION_M4)
-        sw_partition_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+      sw__measure(ce, id, samples, m->render_ms);
     }
     return ce->remaining == 0;
   }
@@ -777,8 +884,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
   else
     for (int v = hit->v0; v < hit->v1; v++)
       samples += ce->cost[v];
-  if (ce->method != SW_PARTITION_M4)
-    sw_partition_speed_update(&ce->w[id].speed, samples, m->render_ms, SW_SPEED_ALPHA);
+  sw__measure(ce, id, samples, m->render_ms);
   return ce->remaining == 0;
 }
 
@@ -788,6 +894,11 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
   if (!ce->active || ce->remaining != 0)
     return sw_diag_set(diag, SW_EINVAL, "cluster: frame %u is not complete", ce->frame_id);
   ce->active = 0;
+  /* The frame's timings become each worker's next speed sample; the
+   * strips that did not come back may still (sw_cengine_late_strip). */
+  if (sw__keep_late(ce) != 0)
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  sw__fold_rates(ce);
   if (sw__partial(ce) && !ce->swapping) {
     /* "over", front to back: the accumulated image is the front. */
     int ch = sw_renderer_classifier(ce->r)->channels;

@@ -54,7 +54,16 @@ void sw_cengine_free(sw_cengine *ce);   /* accepts NULL */
 /* The SCENE message every worker gets first. */
 int sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag);
 
-/* Workers, by slot id.  speed: samples per ms, <= 0 when not yet measured. */
+/* Workers, by slot id.  speed: samples per ms, <= 0 when not yet measured.
+ * It only seeds the worker's speed (sw_cengine_set_speed too): from then on
+ * each frame a worker rendered in gives one sample, the cost of its strips
+ * (late copies included) per ms of their reported render time, and its
+ * speed is the median of its last SW_CENGINE_RATES samples, taken when the
+ * frame finishes (sw_cengine_finish; a late copy counts in the next one):
+ * one noisy frame does not move the shares, a lasting change (a CPU quota)
+ * is followed within two frames, and the plan, the deadlines and the
+ * straggler rule all see the same speed through a frame. */
+#define SW_CENGINE_RATES 3
 int sw_cengine_add_worker(sw_cengine *ce, double speed);
 /* A lost worker: its unfinished strips of the current frame are planned
  * again over the others (sw_cengine_messages then has work for them). */
@@ -113,6 +122,11 @@ int sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes,
  * drops that worker).  A duplicate of a strip already merged is ignored. */
 int sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id,
                      const sw_msg_strip *s, sw_diag *diag);
+/* A STRIP of the previous frame that completed without it (re-issued to
+ * others): nothing to merge, but its render time is worker id's rate on
+ * that work.  Returns 1 when it matched such a strip, 0 otherwise. */
+int sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0, uint32_t v1,
+                          double render_ms);
 /* Warps the merged intermediate image into *out. */
 int sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag);
 
