@@ -27,6 +27,7 @@ typedef struct {
   int id[8];
   int nw;
   size_t bytes;
+  size_t rows_raw;   /* inflated bytes of every ROWS a worker was sent */
 } cluster;
 
 /* Calls fn on every message in b (decoded), then empties b. */
@@ -63,6 +64,8 @@ to_worker(void *ctx, sw_msg *m)
 {
   deliver_ctx *dc = ctx;
   sw_diag d = { "" };
+  if (m->h.type == SW_MSG_ROWS)
+    dc->c->rows_raw += m->u.rows.body_len;
   if (sw_wengine_handle(dc->c->w[dc->k], m, dc->replies, &d) != 0)
     fail_msg("worker %d: %s", dc->k, d.msg);
 }
@@ -957,6 +960,42 @@ test_speed_late_strip(void **state)
   cluster_free(&c);
 }
 
+/* Rows compressed once per axis (issue 11): over an orbit with 4 workers
+ * that cross all three axes, every ROWS sent is inflated by the workers to
+ * the same rows (images bit-identical), but the coordinator deflates each
+ * row at most once: what it deflated is at most the raw bytes of every
+ * row of the three axes, and well under what it sent (each row going to
+ * several workers). */
+static void
+test_rows_deflated_once(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_init(&c, 4, SW_PARTITION_WEIGHTED, 1, 1, NULL);
+  size_t all = 0;
+  for (int a = 0; a < 3; a++) {
+    const sw_encoding *e = NULL;
+    sw_diag d = { "" };
+    assert_int_equal(sw_renderer_encoding(c.coord, a, &e, &d), 0);
+    for (size_t r = 0; r < e->nrows; r++)
+      if (e->rows[r].nruns || e->rows[r].ncols)
+        all += 12 + 8 * (size_t)e->rows[r].nruns + (size_t)e->rows[r].ncols * 28u * (size_t)e->depth;
+  }
+  for (int f = 0; f < 12; f++) {
+    sw_view v = { 30.0 * f, 20 - 5 * (f % 3), 64, 48, 1.0 };
+    sw_image *img = cluster_frame(&c, &v, (uint32_t)(f + 1), -1);
+    expect_serial(&c, &v, img);
+    sw_image_free(img);
+  }
+  uint64_t deflated = sw_cengine_rows_deflated(c.ce);
+  print_message("  rows sent %zu raw bytes, deflated %llu (every row of the 3 axes: %zu)\n",
+                c.rows_raw, (unsigned long long)deflated, all);
+  assert_true(deflated > 0);
+  assert_true(deflated <= all);
+  assert_true((double)deflated < 0.7 * (double)c.rows_raw);
+  cluster_free(&c);
+}
+
 int
 main(void)
 {
@@ -974,6 +1013,7 @@ main(void)
     cmocka_unit_test(test_rows_bounded),
     cmocka_unit_test(test_speed_sustained),
     cmocka_unit_test(test_speed_late_strip),
+    cmocka_unit_test(test_rows_deflated_once),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }

@@ -1,6 +1,7 @@
 /* cengine.c: the coordinator's side of a cluster frame (see sw_cengine.h). */
 #include "sw_cengine.h"
 #include "sw_rowplan.h"
+#include "sw_rowz.h"
 
 #include "sw_bswap.h"
 
@@ -89,6 +90,7 @@ struct sw_cengine {
   int nranks;
   sw__late *late;
   int nlate, late_cap;
+  sw_rowz rowz;      /* the rows deflated once, for every worker */
 };
 
 int
@@ -107,6 +109,7 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
     ce->o = *opts;
   if (ce->o.row_cache == 0)
     ce->o.row_cache = SW_CENGINE_ROW_CACHE;
+  ce->rowz.cap = ce->o.zrow_cache;
   *out = ce;
   return 0;
 }
@@ -127,6 +130,7 @@ sw_cengine_free(sw_cengine *ce)
   free(ce->index);
   free(ce->covered);
   free(ce->late);
+  sw_rowz_free(&ce->rowz);
   for (int i = 0; i < ce->strip_cap && ce->strips; i++)
     free(ce->strips[i].part);
   free(ce->strips);
@@ -557,6 +561,7 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
     .encs = { ce->encs[0], ce->encs[1], ce->encs[2] }, .axis = ce->f.axis, .want = ce->want,
     .stamp = ce->frames, .id = ce->frame_id, .cache = ce->o.row_cache,
     .shade = sw_renderer_opts(ce->r)->shade, .missing = ce->missing, .index = ce->index,
+    .z = &ce->rowz,
   };
   int err = sw_rowplan_messages(&ce->w[id].rows, &rf, out, diag);
   if (err)
@@ -930,6 +935,12 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
     free(acc_a);
   }
   return sw_renderer_warp(ce->r, &ce->view, &ce->f, ce->inter, out, diag);
+}
+
+uint64_t
+sw_cengine_rows_deflated(const sw_cengine *ce)
+{
+  return ce->rowz.deflated;
 }
 
 int

@@ -9,7 +9,10 @@
 
 #include "sw_le.h"
 #include "sw_rd.h"
+#include "sw_rowz.h"
 #include "sw_zbody.h"
+
+#include <zlib.h>
 
 /* ---- SCENE ----------------------------------------------------------------- */
 
@@ -235,9 +238,11 @@ sw__row_raw(const sw_enc_row *row, int depth, int grad)
   return 12 + 8 * (size_t)row->nruns + (size_t)row->ncols * col;
 }
 
-int
-sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint32_t *index,
-                     size_t count, int with_grad, int level, sw_diag *diag)
+/* Checks the rows, begins the ROWS message and writes its fields up to the
+ * compressed body; *raw: the body's inflated size. */
+static int
+sw__rows_begin(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint32_t *index,
+               size_t count, int with_grad, size_t *raw_out, sw_diag *diag)
 {
   if (e->axis < 0 || e->axis > 2 || (e->depth != 1 && e->depth != 2))
     return sw_diag_set(diag, SW_EINVAL, "proto: ROWS of an encoding with axis %d, depth %d",
@@ -250,7 +255,6 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
   }
   if (count > UINT32_MAX)
     return sw_diag_set(diag, SW_ETOOBIG, "proto: %zu ROWS", count);
-  const int cw = 2 * e->depth;
   size_t raw = 0;
   for (size_t i = 0; i < count; i++) {
     if (index[i] >= e->nrows || (i > 0 && index[i] <= index[i - 1]))
@@ -278,8 +282,43 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
     sw_msgbuf_put_u32(b, n[a]);
   sw_msgbuf_put_u32(b, (uint32_t)count);
   sw_msgbuf_put_u32(b, (uint32_t)raw);
-  if (b->err)
-    return sw_msgbuf_finish(b, diag);
+  *raw_out = raw;
+  if (b->err) {
+    int e2 = sw_msgbuf_finish(b, diag);
+    return e2 ? e2 : SW_ENOMEM;
+  }
+  return 0;
+}
+
+/* Row r's raw bytes, as the ROWS body carries them, at p (sw__row_raw). */
+static void
+sw__row_put(uint8_t *p, uint32_t index, const sw_enc_row *row, int depth, int with_grad)
+{
+  const size_t cw = 2 * (size_t)depth;
+  sw_le_st32(p, index);
+  sw_le_st32(p + 4, row->nruns);
+  sw_le_st32(p + 8, row->ncols);
+  p += 12;
+  for (uint32_t k = 0; k < row->nruns; k++, p += 8) {
+    sw_le_st32(p, row->runs[k].start);
+    sw_le_st32(p + 4, row->runs[k].len);
+  }
+  for (size_t k = 0; k < (size_t)row->ncols * cw; k++, p += 2)
+    sw_le_st16(p, row->codes[k]);
+  if (with_grad)
+    for (size_t k = 0; k < (size_t)row->ncols * 3u * cw; k++, p += 4)
+      sw_le_st32(p, sw_le_f32_bits(row->grad[k]));
+}
+
+int
+sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint32_t *index,
+                     size_t count, int with_grad, int level, sw_diag *diag)
+{
+  size_t raw;
+  int err = sw__rows_begin(b, id, e, index, count, with_grad, &raw, diag);
+  if (err)
+    return err;
+  const int cw = 2 * e->depth;
   sw_zbody w;
   if (sw_zbody_init(&w, b, level)) {
     sw_msgbuf_abort(b);
@@ -301,6 +340,155 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
         sw_zbody_f32(&w, row->grad[k]);
   }
   sw_zbody_finish(&w);
+  return sw_msgbuf_finish(b, diag);
+}
+
+/* ---- ROWS from rows deflated once (sw_rowz.h) ---- */
+
+static void
+sw__rowz_drop_axis(sw_rowz *c, int a)
+{
+  for (size_t k = 0; k < c->nrows[a] && c->rows[a]; k++)
+    if (c->rows[a][k].z != NULL) {
+      c->bytes -= c->rows[a][k].zn;
+      free(c->rows[a][k].z);
+    }
+  free(c->rows[a]);
+  c->rows[a] = NULL;
+  c->nrows[a] = 0;
+  c->enc[a] = NULL;
+}
+
+void
+sw_rowz_clear(sw_rowz *c)
+{
+  for (int a = 0; a < 3; a++)
+    sw__rowz_drop_axis(c, a);
+  c->bytes = 0;
+}
+
+void
+sw_rowz_free(sw_rowz *c)
+{
+  if (c == NULL)
+    return;
+  sw_rowz_clear(c);
+  if (c->zs != NULL) {
+    deflateEnd(c->zs);
+    free(c->zs);
+  }
+  free(c->raw);
+  free(c->tmp);
+  memset(c, 0, sizeof *c);
+}
+
+/* Row k of e deflated alone into c->tmp (*zn bytes, ending in a sync
+ * flush) with the adler-32 of its raw bytes. */
+static int
+sw__rowz_deflate(sw_rowz *c, const sw_encoding *e, uint32_t k, int with_grad, uint32_t *zn,
+                 uint32_t *adler)
+{
+  const sw_enc_row *row = &e->rows[k];
+  size_t raw = sw__row_raw(row, e->depth, with_grad);
+  if (sw_grow((void **)&c->raw, &c->raw_cap, raw, 1))
+    return SW_ENOMEM;
+  sw__row_put(c->raw, k, row, e->depth, with_grad);
+  if (c->zs == NULL) {
+    z_stream *z = calloc(1, sizeof *z);
+    if (z == NULL)
+      return SW_ENOMEM;
+    /* Raw deflate, as sw_zbody: level 1 and Z_RLE. */
+    if (deflateInit2(z, 1, Z_DEFLATED, -15, 8, Z_RLE) != Z_OK) {
+      free(z);
+      return SW_ENOMEM;
+    }
+    c->zs = z;
+  } else if (deflateReset(c->zs) != Z_OK) {
+    return SW_EINVAL;
+  }
+  z_stream *z = c->zs;
+  size_t bound = deflateBound(z, (uLong)raw) + 16;   /* + the sync flush's empty block */
+  if (sw_grow((void **)&c->tmp, &c->tmp_cap, bound, 1))
+    return SW_ENOMEM;
+  z->next_in = c->raw;
+  z->avail_in = (uInt)raw;
+  z->next_out = c->tmp;
+  z->avail_out = (uInt)bound;
+  int ret = deflate(z, Z_SYNC_FLUSH);
+  if ((ret != Z_OK && ret != Z_BUF_ERROR) || z->avail_in != 0 || z->avail_out == 0)
+    return SW_EINVAL;
+  *zn = (uint32_t)(bound - z->avail_out);
+  *adler = (uint32_t)adler32(adler32(0L, Z_NULL, 0), c->raw, (uInt)raw);
+  c->deflated += raw;
+  return 0;
+}
+
+int
+sw_proto_encode_rows_cached(sw_msgbuf *b, uint32_t id, const sw_encoding *e,
+                            const uint32_t *index, size_t count, int with_grad, sw_rowz *c,
+                            sw_diag *diag)
+{
+  size_t raw;
+  int err = sw__rows_begin(b, id, e, index, count, with_grad, &raw, diag);
+  if (err)
+    return err;
+  const int a = e->axis;
+  const size_t cap = c->cap ? c->cap : SW_ROWZ_CACHE;
+  if (c->enc[a] != e || c->grad[a] != (with_grad != 0) || c->nrows[a] != e->nrows) {
+    sw__rowz_drop_axis(c, a);   /* another scene, or gradients on or off */
+    c->rows[a] = calloc(e->nrows ? e->nrows : 1, sizeof *c->rows[a]);
+    if (c->rows[a] == NULL) {
+      sw_msgbuf_abort(b);
+      return sw_diag_set(diag, SW_ENOMEM, "proto: ROWS: out of memory");
+    }
+    c->enc[a] = e;
+    c->grad[a] = with_grad != 0;
+    c->nrows[a] = e->nrows;
+  }
+  c->used[a] = ++c->clock;
+  /* A zlib header (level 1: 0x78 0x01), the rows' blocks, an empty final
+   * block and the adler-32 of the whole body, big-endian. */
+  sw_msgbuf_put_u8(b, 0x78);
+  sw_msgbuf_put_u8(b, 0x01);
+  uint32_t adler = (uint32_t)adler32(0L, Z_NULL, 0);
+  for (size_t i = 0; i < count && !b->err; i++) {
+    sw_rowz_row *r = &c->rows[a][index[i]];
+    const uint8_t *z = r->z;
+    uint32_t zn = r->zn, ad = r->adler;
+    if (z == NULL) {
+      if ((err = sw__rowz_deflate(c, e, index[i], with_grad, &zn, &ad)) != 0) {
+        sw_msgbuf_abort(b);
+        return sw_diag_set(diag, err, "proto: ROWS: deflating row %lu failed",
+                           (unsigned long)index[i]);
+      }
+      z = c->tmp;
+      /* Kept within the bound: the axes used longest ago go first. */
+      while (c->bytes + zn > cap) {
+        int old = -1;
+        for (int o = 0; o < 3; o++)
+          if (o != a && c->bytes > 0 && c->rows[o] != NULL && (old < 0 || c->used[o] < c->used[old]))
+            old = o;
+        if (old < 0)
+          break;
+        sw__rowz_drop_axis(c, old);
+      }
+      if (c->bytes + zn <= cap && (r->z = malloc(zn ? zn : 1)) != NULL) {
+        memcpy(r->z, c->tmp, zn);
+        r->zn = zn;
+        r->adler = ad;
+        c->bytes += zn;
+      }
+    }
+    size_t rn = sw__row_raw(&e->rows[index[i]], e->depth, with_grad);
+    adler = (uint32_t)adler32_combine(adler, ad, (z_off_t)rn);
+    sw_msgbuf_put_bytes(b, z, zn);
+  }
+  static const uint8_t last[2] = { 0x03, 0x00 };   /* an empty final fixed block */
+  sw_msgbuf_put_bytes(b, last, 2);
+  sw_msgbuf_put_u8(b, (uint8_t)(adler >> 24));
+  sw_msgbuf_put_u8(b, (uint8_t)(adler >> 16));
+  sw_msgbuf_put_u8(b, (uint8_t)(adler >> 8));
+  sw_msgbuf_put_u8(b, (uint8_t)adler);
   return sw_msgbuf_finish(b, diag);
 }
 

@@ -120,7 +120,10 @@ sw_rowplan_messages(sw_rowplan *p, const sw_rowplan_frame *fr, sw_msgbuf *out, s
   for (size_t k = 0; k < nr; k++)
     if (fr->missing[k])
       fr->index[count++] = (uint32_t)k;
-  if ((err = sw_proto_encode_rows(out, fr->id, e, fr->index, count, fr->shade, 1, diag)) != 0)
+  err = fr->z != NULL
+            ? sw_proto_encode_rows_cached(out, fr->id, e, fr->index, count, fr->shade, fr->z, diag)
+            : sw_proto_encode_rows(out, fr->id, e, fr->index, count, fr->shade, 1, diag);
+  if (err)
     return err;
   for (size_t k = 0; k < count; k++)
     p->has[axis][fr->index[k]] = 1;

@@ -38,6 +38,10 @@ typedef struct sw_cengine_opts {
    * 3/4 of it.  0: SW_CENGINE_ROW_CACHE; SIZE_MAX: never drop; 1: keep
    * only what the current frame needs. */
   size_t row_cache;
+  /* Each encoding row is deflated once and its bytes reused for every
+   * worker and frame that is sent it (sw_rowz.h), at most this many bytes
+   * of them kept.  0: SW_ROWZ_CACHE (256 MiB). */
+  size_t zrow_cache;
 } sw_cengine_opts;
 
 /* The renderer r (owned by the caller, outliving the engine) supplies the
@@ -127,6 +131,8 @@ int sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id,
  * that work.  Returns 1 when it matched such a strip, 0 otherwise. */
 int sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0, uint32_t v1,
                           double render_ms);
+/* Raw bytes of encoding rows deflated so far (each row once while cached). */
+uint64_t sw_cengine_rows_deflated(const sw_cengine *ce);
 /* Warps the merged intermediate image into *out. */
 int sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag);
 

@@ -88,6 +88,12 @@ int sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_d
 int sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e,
                          const uint32_t *index, size_t count, int with_grad,
                          int level, sw_diag *diag);
+/* The same message, its body joined from rows deflated once and kept in c
+ * (sw_rowz.h). */
+struct sw_rowz;
+int sw_proto_encode_rows_cached(sw_msgbuf *b, uint32_t id, const sw_encoding *e,
+                                const uint32_t *index, size_t count, int with_grad,
+                                struct sw_rowz *c, sw_diag *diag);
 int sw_proto_encode_drop_rows(sw_msgbuf *b, uint32_t id, const sw_msg_drop_rows *m, sw_diag *diag);
 
 int sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *diag);

@@ -38,6 +38,7 @@ typedef struct sw_rowplan_frame {
   int shade;                  /* rows carry gradients */
   uint8_t *missing;           /* scratch: encs[axis]->nrows */
   uint32_t *index;            /* scratch: the most rows of any axis in encs */
+  struct sw_rowz *z;          /* rows deflated once (sw_rowz.h); NULL: deflate each time */
 } sw_rowplan_frame;
 
 /* Forgets every row (a worker lost, or a new one in its slot); accepts a
