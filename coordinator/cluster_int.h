@@ -50,6 +50,7 @@ struct sw__conn {
   sw_policy_worker pw;      /* its deadlines and clocks (policy.h) */
   double calib_speed;       /* samples per ms in CALIBRATE_RESULT, 0 if none */
   double first_speed;       /* its speed for deadlines while the engine's is 0 */
+  double strip_ms;          /* when its last STRIP arrived (sw_now_ms) */
   int rep;                  /* index in the frame report, -1 */
   double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
   double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */

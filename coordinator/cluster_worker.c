@@ -272,6 +272,17 @@ sw__cluster_on_message(sw_conn *io, sw_msg *mp)
       sw__cluster_drop(c, "STRIP for frame %u outside a frame", (unsigned)h->id);
       break;
     }
+    /* Its speed is measured on the time the strip really took it: from
+     * when its FRAME had left (or its previous strip came) to now, when
+     * that is longer than the render time it reports.  Under a CPU quota
+     * a strip that fits in one slice reports full speed while the worker
+     * then stalls (issue 11); the wall time also counts its compressing
+     * and sending the strip. */
+    double now = sw_now_ms();
+    double from = fmax(c->pw.start_ms, c->strip_ms);
+    c->strip_ms = now;
+    if (from > 0 && now - from > m.u.strip.render_ms)
+      m.u.strip.render_ms = now - from;
     int r = sw_cengine_strip(cl->ce, c->id, h->id, &m.u.strip, &d);
     if (r < 0) {
       sw__cluster_drop(c, "bad strip [%u, %u) for frame %u: %s", m.u.strip.v0, m.u.strip.v1,
