@@ -314,9 +314,16 @@ sw__row_put(uint8_t *p, uint32_t index, const sw_enc_row *row, int depth, int wi
   }
   for (size_t k = 0; k < (size_t)row->ncols * cw; k++, p += 2)
     sw_le_st16(p, row->codes[k]);
-  if (with_grad)
-    for (size_t k = 0; k < (size_t)row->ncols * 3u * cw; k++, p += 4)
-      sw_le_st32(p, sw_le_f32_bits(row->grad[k]));
+  if (with_grad && row->ncols > 0) {
+    /* As sw_proto_encode_rows writes them: directions, then lengths padded
+     * with zeros to a multiple of 4 (sw__grad_raw). */
+    const size_t ng = (size_t)row->ncols * cw;
+    for (size_t k = 0; k < ng; k++, p += 2)
+      sw_le_st16(p, row->norm[k]);
+    const size_t pad = ((ng + 3) & ~(size_t)3) - ng;
+    memcpy(p, row->glen, ng);
+    memset(p + ng, 0, pad);
+  }
 }
 
 int
