@@ -87,6 +87,9 @@ typedef struct fake {
   int heartbeats;
   int exited;
   uint16_t peer_port;   /* from its PEER_PORT */
+  double slow;          /* its --slow (0: 1) */
+  double last_msg;      /* when its last message arrived (0: none yet) */
+  double max_gap;       /* the longest time between two of its messages */
 } fake;
 
 static void
@@ -146,7 +149,8 @@ static void
 fake_start(fake *f, const char *key, const char *name)
 {
   sw_diag d = { "" };
-  if (sw_launch_local(&f->pid, worker_path(), f->connect, name, 2, 1.0, key, &d) != 0)
+  if (sw_launch_local(&f->pid, worker_path(), f->connect, name, 2, f->slow > 0 ? f->slow : 1.0,
+                      key, &d) != 0)
     fail_msg("launch: %s", d.msg);
   struct pollfd p = { f->lfd, POLLIN, 0 };
   if (poll(&p, 1, 5000 * scale()) != 1)
@@ -173,6 +177,10 @@ fake_recv_any(fake *f, sw_msg *m, int timeout_ms)
         static const uint8_t none[1];
         if (sw_proto_decode(m, &f->st.hdr, f->st.buf ? f->st.buf : none, &d) != 0)
           FAKE_FAIL(f, "decoding the worker's %s: %s", sw_wire_type_name(f->st.hdr.type), d.msg);
+        double t = sw_now_ms();
+        if (f->last_msg > 0 && t - f->last_msg > f->max_gap)
+          f->max_gap = t - f->last_msg;
+        f->last_msg = t;
         return 1;
       }
       continue;
@@ -287,7 +295,7 @@ fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof ho
   assert_int_equal(m.u.hello.version, SW_PROTO_VERSION);
   assert_int_equal(m.u.hello.threads, 2);
   assert_true(m.u.hello.cores >= 1);
-  assert_true(m.u.hello.slow == 1.0);
+  assert_true(m.u.hello.slow == (f->slow > 0 ? f->slow : 1.0));
   if (want_name != NULL)
     assert_string_equal(m.u.hello.name, want_name);
   else
@@ -573,6 +581,35 @@ test_frames_bit_identical(void **state)
   scene_free(&s);
   for (int k = 0; k < NW; k++)
     fake_close(&f[k]);
+}
+
+/* A worker keeps sending heartbeats while it renders (issue 11): a FRAME
+ * that takes over a second still leaves no gap in its messages longer than
+ * the coordinator's 500 ms silence rule. */
+static void
+test_heartbeats_while_rendering(void **state)
+{
+  (void)state;
+  fake f[1];
+  fake_listen(&f[0]);
+  f[0].slow = 1000.0;
+  fake_start(&f[0], secret, "slow-worker");
+  assert_int_equal(fake_handshake(&f[0], secret, "slow-worker"), 1);
+  scene s;
+  scene_init(&s, f, 1);
+  sw_view v = { 30, 20, 64, 48, 1.0 };
+  double t0 = sw_now_ms();
+  f[0].max_gap = 0;
+  f[0].last_msg = t0;
+  scene_frame(&s, f, 1, &v, 1);
+  double took = sw_now_ms() - t0;
+  print_message("  frame took %.0f ms; longest silence %.0f ms\n", took, f[0].max_gap);
+  assert_true(took > 1000.0);
+  assert_true(f[0].max_gap < 450.0 * scale());
+  send_bye(&f[0]);
+  assert_int_equal(fake_wait(&f[0], 3000), 0);
+  scene_free(&s);
+  fake_close(&f[0]);
 }
 
 static void
@@ -1072,6 +1109,7 @@ main(void)
 {
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_frames_bit_identical),
+    cmocka_unit_test(test_heartbeats_while_rendering),
     cmocka_unit_test(test_wrong_secret),
     cmocka_unit_test(test_garbage_before_auth),
     cmocka_unit_test(test_hostile_after_auth),

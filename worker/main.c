@@ -23,6 +23,7 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
 #include <signal.h>
 #include <stdarg.h>
 #include <stdint.h>
@@ -459,8 +460,19 @@ typedef struct sw_worker {
   sw_proto_stream stream;
   sw_msgbuf out;
   uint8_t *rbuf;
+  /* Heartbeats come from a thread (sw__hb_main), so that they go on while
+   * this one renders a FRAME or inflates ROWS: the coordinator's silence
+   * rule holds for a busy worker too.  hb_lock guards the fields below it
+   * up to last_rx; wlock serialises writes to fd. */
+  pthread_mutex_t hb_lock, wlock;
+  pthread_cond_t hb_cond;
+  pthread_t hb_thread;
+  int hb_started;
+  int hb_on;           /* authenticated: heartbeats go */
+  int hb_stop;
+  int timed_out;       /* the peer timeout shut the socket down */
   double peer_time;    /* the coordinator's last heartbeat time, for the echo */
-  double next_hb;      /* when the next idle heartbeat is due */
+  double next_hb;      /* when the next heartbeat is due */
   double last_rx;      /* when the last byte arrived */
   double deadline;     /* the handshake's end */
   int done;            /* set with the exit status once the conversation is over */
@@ -479,21 +491,96 @@ static int
 sw__flush(sw_worker *w, sw_diag *d)
 {
   int err = sw_proto_conn_sending_all(&w->conn, &w->out, d);
-  if (!err)
+  if (!err) {
+    pthread_mutex_lock(&w->wlock);
     err = sw__write_all(w->fd, &w->out, d);
+    pthread_mutex_unlock(&w->wlock);
+  }
   sw_msgbuf_clear(&w->out);
   return err;
 }
 
-static int
-sw__send_heartbeat(sw_worker *w, sw_diag *d)
+/* One HEARTBEAT, from the heartbeat thread.  It never blocks on a full
+ * socket: when our own writes hold the socket, or its buffer is full (the
+ * coordinator does not read), this one is skipped; the bytes on their way
+ * say we are alive as well as it would. */
+static void
+sw__hb_send(sw_worker *w, double echo)
 {
-  sw_msg_heartbeat hb = { sw_now_ms(), w->peer_time };
-  int err = sw_proto_encode_heartbeat(&w->out, 0, &hb, d);
-  if (!err)
-    err = sw__flush(w, d);
-  w->next_hb = sw_now_ms() + w->o.heartbeat_ms;
-  return err;
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_msg_heartbeat hb = { sw_now_ms(), echo };
+  sw_diag d = { "" };
+  if (sw_proto_encode_heartbeat(&b, 0, &hb, &d) == 0 && pthread_mutex_trylock(&w->wlock) == 0) {
+    size_t off = 0;
+    int tries = 0;
+    while (off < b.n && tries < 50) {
+      ssize_t n = send(w->fd, b.p + off, b.n - off, MSG_NOSIGNAL | MSG_DONTWAIT);
+      if (n > 0) {
+        off += (size_t)n;
+      } else if (n < 0 && errno != EINTR && errno != EAGAIN && errno != EWOULDBLOCK) {
+        break;
+      } else if (off == 0 && n < 0 && errno != EINTR) {
+        break;   /* nothing written: skip this one */
+      } else {
+        /* Part of it went: the rest must follow (framing), briefly. */
+        struct pollfd p = { w->fd, POLLOUT, 0 };
+        (void)poll(&p, 1, 20);
+        tries++;
+      }
+    }
+    if (off > 0 && off < b.n)
+      shutdown(w->fd, SHUT_RDWR);   /* a torn message: the stream is lost */
+    pthread_mutex_unlock(&w->wlock);
+  }
+  sw_msgbuf_free(&b);
+}
+
+/* The heartbeat thread: a HEARTBEAT every heartbeat_ms once authenticated,
+ * whatever the main thread does; and the peer timeout: after
+ * peer_timeout_ms without a byte from the coordinator the socket is shut
+ * down, which ends a render's write or read at once and the worker exits 1. */
+static void *
+sw__hb_main(void *arg)
+{
+  sw_worker *w = arg;
+  pthread_mutex_lock(&w->hb_lock);
+  while (!w->hb_stop) {
+    double now = sw_now_ms(), until = now + 1000.0;
+    if (w->hb_on) {
+      if (w->o.peer_timeout_ms > 0 && !w->timed_out) {
+        double limit = w->last_rx + w->o.peer_timeout_ms;
+        if (now >= limit) {
+          w->timed_out = 1;
+          sw__err("nothing from the coordinator for %d ms; giving up", w->o.peer_timeout_ms);
+          shutdown(w->fd, SHUT_RDWR);
+        } else if (limit < until) {
+          until = limit;
+        }
+      }
+      if (now >= w->next_hb && !w->timed_out) {
+        double echo = w->peer_time;
+        w->next_hb = now + w->o.heartbeat_ms;
+        pthread_mutex_unlock(&w->hb_lock);
+        sw__hb_send(w, echo);
+        pthread_mutex_lock(&w->hb_lock);
+        continue;
+      }
+      if (w->next_hb < until)
+        until = w->next_hb;
+    }
+    double wait = until - now;
+    if (wait < 1.0)
+      wait = 1.0;
+    struct timespec ts;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    long long ns = (long long)ts.tv_nsec + (long long)(wait * 1e6);
+    ts.tv_sec += (time_t)(ns / 1000000000LL);
+    ts.tv_nsec = (long)(ns % 1000000000LL);
+    pthread_cond_timedwait(&w->hb_cond, &w->hb_lock, &ts);
+  }
+  pthread_mutex_unlock(&w->hb_lock);
+  return NULL;
 }
 
 /* Hands the engine's messages for other workers to the peer connections.
@@ -566,7 +653,11 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
       return SW_EAUTH;
     }
     sw__info("authenticated");
+    pthread_mutex_lock(&w->hb_lock);
+    w->hb_on = 1;
     w->next_hb = sw_now_ms() + w->o.heartbeat_ms;
+    pthread_cond_signal(&w->hb_cond);
+    pthread_mutex_unlock(&w->hb_lock);
     /* A peer listener for m1's binary swap.  Without one this worker just
      * never says where it listens, and the coordinator composites m1 itself. */
     sw_diag pd = { "" };
@@ -600,7 +691,9 @@ sw__on_message(sw_worker *w, sw_msg *m, sw_diag *d)
       sw__finish(w, SW_EXIT_FAIL);
     return 0;
   case SW_MSG_HEARTBEAT:
+    pthread_mutex_lock(&w->hb_lock);
     w->peer_time = m->u.heartbeat.time_ms;
+    pthread_mutex_unlock(&w->hb_lock);
     break;
   case SW_MSG_SCENE:
   case SW_MSG_ROWS:
@@ -679,30 +772,26 @@ sw__run(sw_worker *w)
            w->o.slow > 1.0 ? " (slowed for tests)" : "");
   w->last_rx = sw_now_ms();
   w->deadline = w->last_rx + SW_WORKER_HANDSHAKE_MS;
+  if (pthread_create(&w->hb_thread, NULL, sw__hb_main, w) != 0) {
+    sw__err("no heartbeat thread");
+    return SW_EXIT_FAIL;
+  }
+  w->hb_started = 1;
   while (!w->done) {
     double now = sw_now_ms();
     int authed = sw_proto_conn_authenticated(&w->conn);
-    double until = authed ? w->next_hb : w->deadline;
+    /* Heartbeats and the peer timeout are the heartbeat thread's; this
+     * loop wakes now and then to see whether it shut the socket down. */
+    double until = authed ? now + 250.0 : w->deadline;
     if (!authed && now >= w->deadline) {
       sw__err("no AUTH_OK from the coordinator within %d ms", SW_WORKER_HANDSHAKE_MS);
       return SW_EXIT_FAIL;
     }
-    if (authed && w->o.peer_timeout_ms > 0) {
-      double limit = w->last_rx + w->o.peer_timeout_ms;
-      if (now >= limit) {
-        sw__err("nothing from the coordinator for %d ms; giving up", w->o.peer_timeout_ms);
-        return SW_EXIT_FAIL;
-      }
-      if (limit < until)
-        until = limit;
-    }
-    if (authed && now >= w->next_hb) {
-      if (sw__send_heartbeat(w, &d) != 0) {
-        sw__err("%s", d.msg);
-        return SW_EXIT_FAIL;
-      }
-      continue;
-    }
+    pthread_mutex_lock(&w->hb_lock);
+    int timed_out = w->timed_out;
+    pthread_mutex_unlock(&w->hb_lock);
+    if (timed_out)
+      return SW_EXIT_FAIL;
     double wait = until - now;
     int timeout = wait < 0 ? 0 : wait > 60000 ? 60000 : (int)ceil(wait);
     struct pollfd pfd[1 + 1 + 2 * SW_PROTO_MAX_PEERS];
@@ -734,6 +823,13 @@ sw__run(sw_worker *w)
     ssize_t got = recv(w->fd, w->rbuf, SW_WORKER_READ_CHUNK, 0);
     if (got < 0 && (errno == EINTR || errno == EAGAIN || errno == EWOULDBLOCK))
       continue;
+    if (got <= 0) {
+      pthread_mutex_lock(&w->hb_lock);
+      timed_out = w->timed_out;
+      pthread_mutex_unlock(&w->hb_lock);
+      if (timed_out)
+        return SW_EXIT_FAIL;   /* the heartbeat thread said why */
+    }
     if (got < 0) {
       sw__err("reading from the coordinator: %s", strerror(errno));
       return authed ? SW_EXIT_OK : SW_EXIT_FAIL;
@@ -751,7 +847,9 @@ sw__run(sw_worker *w)
         sw__info("the coordinator closed the connection");
       return SW_EXIT_OK;
     }
+    pthread_mutex_lock(&w->hb_lock);
     w->last_rx = sw_now_ms();
+    pthread_mutex_unlock(&w->hb_lock);
     if (sw__on_bytes(w, w->rbuf, (size_t)got, &d) != 0) {
       sw__err("closing the connection: %s", d.msg);
       /* Once authenticated, tell the coordinator why (best effort). */
@@ -793,6 +891,9 @@ main(int argc, char **argv)
     sw__err("reading the shared secret from standard input: %s", d.msg);
     return SW_EXIT_FAIL;
   }
+  pthread_mutex_init(&w.hb_lock, NULL);
+  pthread_mutex_init(&w.wlock, NULL);
+  pthread_cond_init(&w.hb_cond, NULL);
   sw_proto_conn_init(&w.conn, SW_ROLE_WORKER);
   sw_proto_stream_init(&w.stream, SW_WORKER_CONN_CAP, &w.conn);
   sw_msgbuf_init(&w.out);
@@ -812,6 +913,13 @@ main(int argc, char **argv)
   sw_wengine_set_strip_level(w.engine, w.o.strip_level >= 0 ? w.o.strip_level
                                        : sw__loopback(w.fd) ? 0 : 1);
   status = sw__run(&w);
+  if (w.hb_started) {
+    pthread_mutex_lock(&w.hb_lock);
+    w.hb_stop = 1;
+    pthread_cond_signal(&w.hb_cond);
+    pthread_mutex_unlock(&w.hb_lock);
+    pthread_join(w.hb_thread, NULL);
+  }
 done:
   sodium_munlock(w.secret, sizeof w.secret);   /* wipes it too */
   if (w.fd >= 0)
