@@ -37,8 +37,9 @@ sw__reissue(sw_cluster *cl, sw__conn *c, double now)
            c->pw.due_ms - c->pw.start_ms, r, r == 1 ? "" : "s");
 }
 
-/* Our HEARTBEAT to every joined worker (its echo, or its own idle ones,
- * keep it heard from). */
+/* Our HEARTBEAT to every authenticated worker (its echo, or its own ones,
+ * keep it heard from; ours keep its peer timeout from firing, also while
+ * it calibrates). */
 static void
 sw__heartbeats(sw_cluster *cl, double now)
 {
@@ -46,7 +47,7 @@ sw__heartbeats(sw_cluster *cl, double now)
     return;
   cl->next_hb = now + cl->o.heartbeat_ms;
   for (sw__conn *c = cl->conns; c != NULL; c = c->next) {
-    if (c->state != SW__CONN_JOINED)
+    if (c->state != SW__CONN_JOINED && c->state != SW__CONN_CALIBRATE)
       continue;
     sw_msg_heartbeat hb = { now, c->peer_time };
     sw_diag d = { "" };

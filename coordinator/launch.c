@@ -209,11 +209,15 @@ sw_launch_local(pid_t *pid, const char *worker_path, const char *connect, const 
   if (err)
     return err;
   char tbuf[16], sbuf[32];
-  char *argv[12];
+  char *argv[16];
   int k = 0;
   argv[k++] = (char *)worker_path;
   argv[k++] = "--connect";
   argv[k++] = (char *)connect;
+  argv[k++] = "--heartbeat-ms";
+  argv[k++] = SW_LAUNCH_WORKER_HEARTBEAT_MS;
+  argv[k++] = "--peer-timeout-ms";
+  argv[k++] = SW_LAUNCH_PEER_TIMEOUT_MS;
   if (name != NULL) {
     argv[k++] = "--name";
     argv[k++] = (char *)name;
@@ -310,6 +314,10 @@ sw_launch_ssh(pid_t *pid, const sw_host *h, int slot, const char *remote_worker_
   int bad = sw__sq_append(cmd, sizeof cmd, &len, remote_worker_path) ||
             sw__sq_append(cmd, sizeof cmd, &len, "--connect") ||
             sw__sq_append(cmd, sizeof cmd, &len, connect) ||
+            sw__sq_append(cmd, sizeof cmd, &len, "--heartbeat-ms") ||
+            sw__sq_append(cmd, sizeof cmd, &len, SW_LAUNCH_WORKER_HEARTBEAT_MS) ||
+            sw__sq_append(cmd, sizeof cmd, &len, "--peer-timeout-ms") ||
+            sw__sq_append(cmd, sizeof cmd, &len, SW_LAUNCH_PEER_TIMEOUT_MS) ||
             sw__sq_append(cmd, sizeof cmd, &len, "--name") ||
             sw__sq_append(cmd, sizeof cmd, &len, name);
   if (!bad && threads > 0)

@@ -301,6 +301,13 @@ sw_policy_judge(const sw_policy *p, sw_policy_worker *w, double now, const sw_po
   double quiet = o->silence_ms > 0 ? o->silence_ms : SW__QUIET_MS;
   if (seen->unread)
     return;   /* read first */
+  if (o->silence_ms > 0 && now - w->heard > o->silence_ms) {
+    /* A worker sends heartbeats whatever it does (from a thread while it
+     * renders or reads): silence means hung or cut off, mid-frame too. */
+    sw__drop(act, "silent for %.0f ms (%s; limit %.0f ms)", now - w->heard,
+             busy ? "busy" : receiving ? "receiving" : "idle", o->silence_ms);
+    return;
+  }
   if (receiving) {
     /* Not reading what we send, and saying nothing: hung or cut off. */
     size_t q = seen->write_queue;
@@ -319,10 +326,6 @@ sw_policy_judge(const sw_policy *p, sw_policy_worker *w, double now, const sw_po
   } else if (busy && now > w->deadline) {
     sw__drop(act, "%d strip%s overdue (expected %.1f ms; deadline max(%.0f ms, %g x expected))",
              out, out == 1 ? "" : "s", w->expected_ms, o->deadline_min_ms, o->deadline_factor);
-  } else if (!busy && o->silence_ms > 0 && now - w->heard > o->silence_ms) {
-    /* Idle, so it answers heartbeats: silence means hung or cut off.  (A
-     * busy one renders without reading; the deadline covers it.) */
-    sw__drop(act, "silent for %.0f ms (idle; limit %.0f ms)", now - w->heard, o->silence_ms);
   } else if (p->in_frame && w->pending > 0 && w->start_ms > 0 && seen->in_engine &&
              !w->reissued && o->reissue_factor > 0 && w->frames > 1 &&
              now - p->frame_t0 >= o->reissue_min_ms &&

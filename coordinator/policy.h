@@ -23,7 +23,7 @@
 typedef struct sw_policy_opts {
   double deadline_min_ms;   /* strips are overdue after max(MIN, FACTOR x expected) */
   double deadline_factor;
-  double silence_ms;        /* an idle worker heard from nothing for longer: dropped; <= 0: never */
+  double silence_ms;        /* a worker heard from nothing for longer, busy or idle: dropped; <= 0: never */
   double reissue_factor;    /* a straggler's strips are re-issued past FACTOR x expected; <= 0: never */
   double reissue_min_ms;    /* ... and MIN ms into the frame */
   double handshake_ms;      /* HELLO to AUTH (the reason given when it passes) */

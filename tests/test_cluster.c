@@ -1283,7 +1283,9 @@ test_detection_times(void **state)
     frame_ok(&fx, &v, &st);   /* the newcomer's first frame (calibrated speed) */
   }
   double mn = median(normal, nn), mf = nf ? median(faulty, nf) : 0.0;
-  /* SIGSTOP during a frame: re-issued; then the deadline drops it. */
+  /* SIGSTOP during a frame (as a partition looks: no byte, no heartbeat):
+   * re-issued; then the silence rule drops it, busy as it is (issue 11),
+   * before the 1 s deadline would. */
   int sv = 0;   /* the oldest worker: dispatched to last */
   while (sw_cluster_worker_id(fx.cl, sv) < 0)
     sv++;
@@ -1304,13 +1306,13 @@ test_detection_times(void **state)
   print_message("  SIGKILL, idle: dropped after %.1f ms (socket EOF)\n", kill_ms);
   print_message("  SIGSTOP, idle: dropped after %.0f ms (silence rule, 500 ms)\n", stop_ms);
   print_message("  SIGSTOP during a frame: that frame took %.0f ms (%d re-issue), the worker "
-                "was dropped %.0f ms after the frame began (deadline)\n", stopped_frame,
+                "was dropped %.0f ms after the frame began (silence rule)\n", stopped_frame,
                 stopped_reissued, stopped_drop);
   print_message("  SIGKILL during a frame: median frame %.1f ms, with the kill %.1f ms "
                 "(+%.1f ms; %d of 4 kills landed mid-frame)\n", mn, mf, mf - mn, nf);
   assert_true(kill_ms < 100);
   /* (stopped_reissued is 0 when the signal landed after its strips.) */
-  assert_true(stopped_drop < 2000);
+  assert_true(stopped_drop < 900);
   kill(sw_cluster_pid(fx.cl, hs.victim), SIGKILL);
   kill(sw_cluster_pid(fx.cl, hs.victim), SIGCONT);
   fixture_free(&fx);

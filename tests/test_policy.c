@@ -19,6 +19,12 @@ static const sw_policy_opts opts = {
   .reissue_min_ms = 50, .handshake_ms = 5000, .calibrate_ms = 10000, .tick_ms = 10,
 };
 
+/* The same without the silence rule: the deadline rules alone. */
+static const sw_policy_opts deadlines_only = {
+  .deadline_min_ms = 1000, .deadline_factor = 10, .silence_ms = -1, .reissue_factor = 3,
+  .reissue_min_ms = 50, .handshake_ms = 5000, .calibrate_ms = 10000, .tick_ms = 10,
+};
+
 static sw_policy p;
 static sw_policy_worker w;
 static const sw_policy_seen joined = { SW_POLICY_JOINED, 0, 0, 0, 1 };
@@ -98,7 +104,7 @@ test_overdue(void **state)
 {
   (void)state;
   char why[256];
-  setup(&opts);
+  setup(&deadlines_only);
   frame_with_work(1, 100, 2, 20);   /* 10 x 20 ms < MIN: 1000 ms */
   assert_int_equal(sw_policy_out(&p, &w), 2);
   w.heard = 1050;
@@ -106,14 +112,14 @@ test_overdue(void **state)
   assert_int_equal(judge_at(1101, &joined, why, sizeof why), SW_POLICY_DROP);
   assert_string_equal(why, "2 strips overdue (expected 20.0 ms; deadline max(1000 ms, 10 x expected))");
 
-  setup(&opts);
+  setup(&deadlines_only);
   frame_with_work(1, 100, 1, 500);   /* 10 x 500 ms */
   assert_int_equal(judge(5100), SW_POLICY_NONE);
   assert_int_equal(judge(5101), SW_POLICY_DROP);
 
   /* A strip back re-arms the clock on what is left; the last one leaves it
    * idle, so no deadline applies. */
-  setup(&opts);
+  setup(&deadlines_only);
   frame_with_work(1, 100, 2, 400);
   sw_policy_strip_merged(&p, &w, 3000, 200);
   assert_true(w.expected_ms == 200);
@@ -124,7 +130,7 @@ test_overdue(void **state)
   assert_int_equal(judge(5600), SW_POLICY_NONE);
 
   /* The bytes of the write get time to be read: 10000 per ms. */
-  setup(&opts);
+  setup(&deadlines_only);
   sw_policy_frame_begin(&p, 100, 1);
   sw_policy_frame_queued(&w, 1, 10);
   sw_policy_write_queued(&w, 100, 1);
@@ -132,7 +138,7 @@ test_overdue(void **state)
   assert_true(w.deadline == 100 + 1000 + 2000);
 }
 
-/* An idle worker answers heartbeats: silent past silence_ms, it goes. */
+/* A worker heartbeats, idle or busy: silent past silence_ms, it goes. */
 static void
 test_silence(void **state)
 {
@@ -144,9 +150,28 @@ test_silence(void **state)
   assert_string_equal(why, "silent for 501 ms (idle; limit 500 ms)");
   sw_policy_heard(&w, 400);
   assert_int_equal(judge(900), SW_POLICY_NONE);
-  /* Busy, it renders without reading: the deadline covers it, not silence. */
-  frame_with_work(1, 400, 1, 10);
-  assert_int_equal(judge(1300), SW_POLICY_NONE);
+  /* Busy too (issue 11): it sends heartbeats while it renders, so silence
+   * past silence_ms is a partition, found long before the deadline. */
+  frame_with_work(1, 400, 1, 10);   /* deadline 1400 */
+  sw_policy_heard(&w, 600);
+  assert_int_equal(judge(1100), SW_POLICY_NONE);
+  assert_int_equal(judge_at(1101, &joined, why, sizeof why), SW_POLICY_DROP);
+  assert_string_equal(why, "silent for 501 ms (busy; limit 500 ms)");
+  /* Bytes unread still come first, and a stall of ours is not its silence. */
+  sw_policy_seen s = joined;
+  s.unread = 1;
+  assert_int_equal(judge_at(1101, &s, NULL, 0), SW_POLICY_NONE);
+  sw_policy_discount(&w, 1101, 300);
+  assert_int_equal(judge(1101), SW_POLICY_NONE);
+  /* Receiving: our FRAME still on its way; it reads, so it heartbeats. */
+  setup(&opts);
+  sw_policy_frame_begin(&p, 100, 1);
+  sw_policy_frame_queued(&w, 1, 10);
+  sw_policy_write_queued(&w, 100, 1);
+  s = joined;
+  s.write_queue = 5000;
+  assert_int_equal(judge_at(502, &s, why, sizeof why), SW_POLICY_DROP);
+  assert_string_equal(why, "silent for 501 ms (receiving; limit 500 ms)");
   /* The rule off. */
   sw_policy_opts o = opts;
   o.silence_ms = -1;
@@ -160,7 +185,7 @@ test_not_reading(void **state)
 {
   (void)state;
   char why[256];
-  setup(&opts);
+  setup(&deadlines_only);
   sw_policy_frame_begin(&p, 100, 1);
   sw_policy_frame_queued(&w, 1, 10);
   sw_policy_write_queued(&w, 100, 1);   /* not written yet */
@@ -304,7 +329,7 @@ static void
 test_heartbeat_cap(void **state)
 {
   (void)state;
-  setup(&opts);
+  setup(&deadlines_only);
   frame_with_work(1, 100, 1, 10);   /* left at 100, deadline 1100 */
   double t;
   for (t = 1000; t - 100 < opts.calibrate_ms; t += 900) {
@@ -321,7 +346,7 @@ test_heartbeat_cap(void **state)
   w.heard = deadline;
   assert_int_equal(judge(deadline + 1), SW_POLICY_DROP);
   /* An idle worker's heartbeats move nothing. */
-  setup(&opts);
+  setup(&deadlines_only);
   double d0 = w.deadline;
   sw_policy_heartbeat(&p, &w, 300);
   assert_true(w.deadline == d0);

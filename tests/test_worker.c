@@ -88,6 +88,7 @@ typedef struct fake {
   int exited;
   uint16_t peer_port;   /* from its PEER_PORT */
   double slow;          /* its --slow (0: 1) */
+  int no_peer_timeout;  /* started without the peer timeout the coordinator gives */
   double last_msg;      /* when its last message arrived (0: none yet) */
   double max_gap;       /* the longest time between two of its messages */
 } fake;
@@ -149,9 +150,18 @@ static void
 fake_start(fake *f, const char *key, const char *name)
 {
   sw_diag d = { "" };
-  if (sw_launch_local(&f->pid, worker_path(), f->connect, name, 2, f->slow > 0 ? f->slow : 1.0,
-                      key, &d) != 0)
+  if (f->slow > 1.0 || f->no_peer_timeout) {
+    /* Slowed, it renders for seconds while this fake sends nothing: no
+     * peer timeout. */
+    char sbuf[32];
+    snprintf(sbuf, sizeof sbuf, "%g", f->slow > 1.0 ? f->slow : 1.0);
+    char *argv[] = { (char *)worker_path(), "--connect", f->connect, "--name", (char *)name,
+                     "--threads", "2", "--slow", sbuf, "--peer-timeout-ms", "0", NULL };
+    if (sw_launch_argv(&f->pid, argv, key, &d) != 0)
+      fail_msg("launch: %s", d.msg);
+  } else if (sw_launch_local(&f->pid, worker_path(), f->connect, name, 2, 1.0, key, &d) != 0) {
     fail_msg("launch: %s", d.msg);
+  }
   struct pollfd p = { f->lfd, POLLIN, 0 };
   if (poll(&p, 1, 5000 * scale()) != 1)
     FAKE_FAIL(f, "the worker did not connect within 5 s");
@@ -612,6 +622,25 @@ test_heartbeats_while_rendering(void **state)
   fake_close(&f[0]);
 }
 
+/* A worker we start is given a peer timeout (issue 11): cut off from its
+ * coordinator (this fake goes silent after the handshake), it exits 1 on
+ * its own within a few seconds, not when the link comes back. */
+static void
+test_peer_timeout_given(void **state)
+{
+  (void)state;
+  fake f;
+  fake_listen(&f);
+  double t0 = sw_now_ms();
+  fake_start(&f, secret, "cut-off");
+  assert_int_equal(fake_handshake(&f, secret, "cut-off"), 1);
+  assert_int_equal(fake_wait(&f, 8000), 1);
+  double took = sw_now_ms() - t0;
+  print_message("  silent coordinator: the worker left after %.0f ms\n", took);
+  assert_true(took > 2500.0);
+  fake_close(&f);
+}
+
 static void
 test_wrong_secret(void **state)
 {
@@ -855,6 +884,7 @@ test_peer_intruders(void **state)
   (void)state;
   fake f;
   fake_listen(&f);
+  f.no_peer_timeout = 1;   /* this fake stays silent for over 5 s */
   fake_start(&f, secret, "peer-test");
   assert_int_equal(fake_handshake(&f, secret, "peer-test"), 1);
   sw_diag d = { "" };
@@ -1059,6 +1089,7 @@ test_ssh_argv(void **state)
   char *args = slurp(p);
   assert_string_equal(args, "-o\nBatchMode=yes\n-l\nviz\n--\nlab-ws01\n"
                             "'/opt/it'\\''s here/worker' '--connect' '10.0.0.1:7000' "
+                            "'--heartbeat-ms' '100' '--peer-timeout-ms' '3000' "
                             "'--name' 'lab-ws01#1' '--threads' '3'\n");
   assert_null(strstr(args, secret));
   free(args);
@@ -1072,7 +1103,8 @@ test_ssh_argv(void **state)
   remove(p);
   snprintf(p, sizeof p, "%s.words", out);
   char *words = slurp(p);
-  assert_string_equal(words, "/opt/it's here/worker\n--connect\n10.0.0.1:7000\n--name\n"
+  assert_string_equal(words, "/opt/it's here/worker\n--connect\n10.0.0.1:7000\n"
+                             "--heartbeat-ms\n100\n--peer-timeout-ms\n3000\n--name\n"
                              "lab-ws01#1\n--threads\n3\n");
   free(words);
   remove(p);
@@ -1084,7 +1116,8 @@ test_ssh_argv(void **state)
   snprintf(p, sizeof p, "%s.args", out);
   args = slurp(p);
   assert_string_equal(args, "-o\nBatchMode=yes\n--\nfe80::1\n"
-                            "'worker' '--connect' '[fe80::2]:7000' '--name' 'fe80::1#0'\n");
+                            "'worker' '--connect' '[fe80::2]:7000' '--heartbeat-ms' '100' "
+                            "'--peer-timeout-ms' '3000' '--name' 'fe80::1#0'\n");
   free(args);
   remove(p);
   snprintf(p, sizeof p, "%s.stdin", out);
@@ -1110,6 +1143,7 @@ main(void)
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_frames_bit_identical),
     cmocka_unit_test(test_heartbeats_while_rendering),
+    cmocka_unit_test(test_peer_timeout_given),
     cmocka_unit_test(test_wrong_secret),
     cmocka_unit_test(test_garbage_before_auth),
     cmocka_unit_test(test_hostile_after_auth),

@@ -30,6 +30,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/ioctl.h>
 #include <sys/socket.h>
 #include <sys/types.h>
 #include <unistd.h>
@@ -127,9 +128,10 @@ sw__usage(FILE *f)
           "  --name NAME           name in the coordinator's logs (default hostname:pid;\n"
           "                        1..64 printable characters)\n"
           "  --threads K           render threads, 1..1024 (default all cores)\n"
-          "  --heartbeat-ms MS     heartbeat interval while idle, 10..600000 (default 250)\n"
+          "  --heartbeat-ms MS     heartbeat interval, also while rendering, 10..600000\n"
+          "                        (default 250; the coordinator passes 100)\n"
           "  --peer-timeout-ms MS  exit 1 after MS without a byte from the coordinator\n"
-          "                        (default 0: never)\n"
+          "                        (default 0: never; the coordinator passes 3000)\n"
           "  --strip-level L       zlib level of the strips it sends, 0..9, or auto\n"
           "                        (default: 0, stored, over loopback, where compressing\n"
           "                        costs more than it saves; else 1)\n"
@@ -471,6 +473,7 @@ typedef struct sw_worker {
   int hb_on;           /* authenticated: heartbeats go */
   int hb_stop;
   int timed_out;       /* the peer timeout shut the socket down */
+  int rx_queued;       /* bytes unread in fd at the thread's last look */
   double peer_time;    /* the coordinator's last heartbeat time, for the echo */
   double next_hb;      /* when the next heartbeat is due */
   double last_rx;      /* when the last byte arrived */
@@ -549,6 +552,14 @@ sw__hb_main(void *arg)
     double now = sw_now_ms(), until = now + 1000.0;
     if (w->hb_on) {
       if (w->o.peer_timeout_ms > 0 && !w->timed_out) {
+        /* Bytes that arrived while this thread renders count too: more of
+         * them unread than at the last look. */
+        int q = 0;
+        if (ioctl(w->fd, FIONREAD, &q) == 0) {
+          if (q > w->rx_queued)
+            w->last_rx = now;
+          w->rx_queued = q;
+        }
         double limit = w->last_rx + w->o.peer_timeout_ms;
         if (now >= limit) {
           w->timed_out = 1;
