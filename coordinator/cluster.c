@@ -17,6 +17,9 @@
  */
 #include "cluster_int.h"
 
+#include <ifaddrs.h>
+#include <net/if.h>
+#include <netdb.h>
 #include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -359,35 +362,103 @@ sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec, sw_diag
                      "every interface)", host);
 }
 
-/* What workers connect to: the listening address, or this machine's name
- * when listening on every interface. */
+/* The numeric address of sa, IPv6 in brackets. */
+static void
+sw__addr_name(const struct sockaddr *sa, char *out, size_t cap)
+{
+  char ip[64] = "";
+  if (sa->sa_family == AF_INET6) {
+    uv_ip6_name((const struct sockaddr_in6 *)sa, ip, sizeof ip);
+    snprintf(out, cap, "[%s]", ip);
+  } else {
+    uv_ip4_name((const struct sockaddr_in *)sa, ip, sizeof ip);
+    snprintf(out, cap, "%s", ip);
+  }
+}
+
+static int
+sw__is_loopback(const struct sockaddr *sa)
+{
+  if (sa->sa_family == AF_INET)
+    return (ntohl(((const struct sockaddr_in *)sa)->sin_addr.s_addr) >> 24) == 127;
+  return IN6_IS_ADDR_LOOPBACK(&((const struct sockaddr_in6 *)sa)->sin6_addr);
+}
+
+int
+sw_cluster_address_for(const char *host, int family, char *out, size_t cap, sw_diag *diag)
+{
+  /* The local end of the route to the host: a UDP socket connected to it
+   * (nothing is sent) and getsockname. */
+  struct addrinfo hints, *res = NULL;
+  memset(&hints, 0, sizeof hints);
+  hints.ai_family = family;
+  hints.ai_socktype = SOCK_DGRAM;
+  if (host != NULL && getaddrinfo(host, "9", &hints, &res) == 0) {
+    for (struct addrinfo *ai = res; ai != NULL; ai = ai->ai_next) {
+      int fd = socket(ai->ai_family, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+      if (fd < 0)
+        continue;
+      struct sockaddr_storage local;
+      socklen_t len = sizeof local;
+      int ok = connect(fd, ai->ai_addr, ai->ai_addrlen) == 0 &&
+               getsockname(fd, (struct sockaddr *)&local, &len) == 0;
+      close(fd);
+      if (ok) {
+        sw__addr_name((const struct sockaddr *)&local, out, cap);
+        freeaddrinfo(res);
+        return 0;
+      }
+    }
+    freeaddrinfo(res);
+  }
+  /* The host's name does not resolve here (an ssh config alias): the first
+   * address of an interface that is up and not loopback. */
+  struct ifaddrs *ifs = NULL;
+  if (getifaddrs(&ifs) == 0) {
+    for (struct ifaddrs *i = ifs; i != NULL; i = i->ifa_next) {
+      if (i->ifa_addr == NULL || i->ifa_addr->sa_family != family || !(i->ifa_flags & IFF_UP) ||
+          sw__is_loopback(i->ifa_addr))
+        continue;
+      if (family == AF_INET6 &&
+          IN6_IS_ADDR_LINKLOCAL(&((const struct sockaddr_in6 *)i->ifa_addr)->sin6_addr))
+        continue;
+      sw__addr_name(i->ifa_addr, out, cap);
+      freeifaddrs(ifs);
+      return 0;
+    }
+    freeifaddrs(ifs);
+  }
+  return sw_diag_set(diag, SW_ENOTFOUND,
+                     "cluster: listening on every interface, and no address of this machine "
+                     "that %s can reach was found: give --listen ADDR:PORT with one it can reach",
+                     host ? host : "a worker");
+}
+
+/* What workers connect to: the listening address; when listening on every
+ * interface, loopback for local workers (each host of --hosts is given the
+ * address of its route in sw__launch_all), never this machine's name,
+ * which may resolve to 127.0.0.1. */
 static int
 sw__connect_address(sw_cluster *cl, const struct sockaddr_storage *bound, sw_diag *diag)
 {
-  char ip[64] = "";
+  (void)diag;
+  char ip[80] = "";
   int wildcard = 0;
   if (bound->ss_family == AF_INET) {
     const struct sockaddr_in *a = (const struct sockaddr_in *)bound;
-    uv_ip4_name(a, ip, sizeof ip);
     wildcard = a->sin_addr.s_addr == htonl(INADDR_ANY);
   } else {
     const struct sockaddr_in6 *a = (const struct sockaddr_in6 *)bound;
-    uv_ip6_name(a, ip, sizeof ip);
     static const struct in6_addr any = IN6ADDR_ANY_INIT;
     wildcard = memcmp(&a->sin6_addr, &any, sizeof any) == 0;
   }
-  if (wildcard) {
-    char host[256];
-    if (gethostname(host, sizeof host) != 0)
-      return sw_diag_set(diag, SW_EIO, "cluster: listening on every interface, and this "
-                                       "machine's name is unknown");
-    host[sizeof host - 1] = '\0';
-    snprintf(cl->connect, sizeof cl->connect, "%s:%d", host, cl->port);
-  } else if (bound->ss_family == AF_INET6) {
-    snprintf(cl->connect, sizeof cl->connect, "[%s]:%d", ip, cl->port);
-  } else {
-    snprintf(cl->connect, sizeof cl->connect, "%s:%d", ip, cl->port);
-  }
+  cl->listen_any = wildcard;
+  cl->listen_family = bound->ss_family;
+  if (wildcard)
+    snprintf(ip, sizeof ip, "%s", bound->ss_family == AF_INET6 ? "[::1]" : "127.0.0.1");
+  else
+    sw__addr_name((const struct sockaddr *)bound, ip, sizeof ip);
+  snprintf(cl->connect, sizeof cl->connect, "%s:%d", ip, cl->port);
   return 0;
 }
 
@@ -441,8 +512,22 @@ sw__launch_all(sw_cluster *cl, int *expected, sw_diag *diag)
                          "workers; %s has %ld slots", cl->o.hosts_file, slots);
     const char *remote = cl->o.remote_worker ? cl->o.remote_worker
                                              : SW_CLUSTER_DEFAULT_REMOTE_WORKER;
-    if ((err = sw_launch_spawn_hosts(&cl->ch, cl->hosts, cl->nhosts, remote, expected, diag)) != 0)
-      return err;
+    for (size_t h = 0; h < cl->nhosts; h++) {
+      char conn[sizeof cl->connect], ip[80];
+      if (cl->listen_any) {
+        if ((err = sw_cluster_address_for(cl->hosts[h].name, cl->listen_family, ip, sizeof ip,
+                                          diag)) != 0)
+          return err;
+        snprintf(conn, sizeof conn, "%s:%d", ip, cl->port);
+        cl->ch.connect = conn;
+      }
+      int started = 0;
+      err = sw_launch_spawn_hosts(&cl->ch, &cl->hosts[h], 1, remote, &started, diag);
+      cl->ch.connect = cl->connect;
+      if (err != 0)
+        return err;
+      *expected += started;
+    }
     if (*expected == 0)
       return sw_diag_set(diag, SW_EIO, "cluster: no worker of %s could be started",
                          cl->o.hosts_file);

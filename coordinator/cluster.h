@@ -163,6 +163,12 @@ void sw_cluster_set_hook(sw_cluster *cl, void (*hook)(void *arg, sw_cluster *cl,
 
 /* "ADDR:PORT" (ADDR an IPv4 address, or an IPv6 one in brackets) into
  * addr; SW_EINVAL with the reason otherwise. */
+/* Listening on every interface (--listen 0.0.0.0:PORT or [::]:PORT), what a
+ * worker on `host` is told to connect to: the local address of the route to
+ * it (family AF_INET or AF_INET6; IPv6 in brackets), or, when the name does
+ * not resolve here, the first non-loopback interface address; SW_ENOTFOUND
+ * with a message asking for --listen ADDR:PORT when there is none. */
+int sw_cluster_address_for(const char *host, int family, char *out, size_t cap, sw_diag *diag);
 int sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec,
                             sw_diag *diag);
 

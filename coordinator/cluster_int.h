@@ -72,6 +72,8 @@ struct sw_cluster {
   int nconns;
   char secret[SW_AUTH_SECRET_HEX + 1];
   char connect[320];        /* what workers are told to connect to */
+  int listen_any;           /* listening on every interface: hosts get the address of their route */
+  int listen_family;        /* AF_INET or AF_INET6 */
   int port;
   sw_host *hosts;
   size_t nhosts;

@@ -1502,11 +1502,70 @@ test_parse_listen(void **state)
   assert_int_equal(sw_cluster_parse_listen(&a, "1.2.3.4:-1", &d), SW_EINVAL);
 }
 
+/* --listen 0.0.0.0 with --hosts (issue 11): each host is told the address
+ * of this machine's route to it, not this machine's name (which may
+ * resolve to 127.0.0.1 on the host).  A fake ssh records the command and
+ * runs it here. */
+static void
+test_listen_any_hosts(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  char ip[80];
+  assert_int_equal(sw_cluster_address_for("127.0.0.1", AF_INET, ip, sizeof ip, &d), 0);
+  assert_string_equal(ip, "127.0.0.1");
+  /* A name that does not resolve here (an ssh alias): an interface's
+   * address, or an error asking for --listen ADDR:PORT. */
+  int r = sw_cluster_address_for("no-such-host.invalid", AF_INET, ip, sizeof ip, &d);
+  if (r == 0)
+    assert_true(strncmp(ip, "127.", 4) != 0);
+  else
+    assert_non_null(strstr(d.msg, "--listen ADDR:PORT"));
+
+  char out[4096], ssh[4096], hosts[4096], script[9000];
+  snprintf(out, sizeof out, "%s", sw_test_tmp_path(".ssh-cmd"));
+  snprintf(ssh, sizeof ssh, "%s", sw_test_tmp_path(".fake-ssh"));
+  snprintf(hosts, sizeof hosts, "%s", sw_test_tmp_path(".hosts"));
+  int n = snprintf(script, sizeof script,
+                   "#!/bin/sh\nfor last; do :; done\nprintf '%%s\\n' \"$last\" > '%s'\n"
+                   "eval \"set -- $last\"\nexec \"$@\"\n", out);
+  sw_test_write_file(ssh, script, (size_t)n);
+  chmod(ssh, 0700);
+  sw_test_write_file(hosts, "127.0.0.1\n", 10);
+  setenv("SHEARWARP_SSH", ssh, 1);
+  fixture fx;
+  fixture_scene(&fx, 32, 0, 1);
+  sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .hosts_file = hosts,
+                        .listen = "0.0.0.0:0", .threads = 1 };
+  o.remote_worker = find_worker();
+  o.quiet = 1;
+  if (sw_cluster_create(&fx.cl, &fx.loop, fx.coord, &o, &d) != 0)
+    fail_msg("cluster: %s", d.msg);
+  unsetenv("SHEARWARP_SSH");
+  FILE *fp = fopen(out, "r");
+  assert_non_null(fp);
+  char line[8192] = "";
+  assert_non_null(fgets(line, sizeof line, fp));
+  fclose(fp);
+  print_message("  the host was told: %s", line);
+  char want[64];
+  snprintf(want, sizeof want, "'--connect' '127.0.0.1:%d'", sw_cluster_port(fx.cl));
+  assert_non_null(strstr(line, want));
+  assert_int_equal(sw_cluster_wait(fx.cl, 1, 5000), 1);
+  sw_view v = { 10, 20, 64, 64, 1.0 };
+  frame_ok(&fx, &v, NULL);
+  fixture_free(&fx);
+  remove(out);
+  remove(ssh);
+  remove(hosts);
+}
+
 int
 main(void)
 {
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_parse_listen),
+    cmocka_unit_test(test_listen_any_hosts),
     cmocka_unit_test(test_bit_identical),
     cmocka_unit_test(test_partial_methods),
     cmocka_unit_test(test_heterogeneous),
