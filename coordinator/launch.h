@@ -35,22 +35,23 @@ int sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *
 
 /* What every worker we start is told about liveness: a heartbeat every
  * 100 ms, also while it renders (the coordinator's silence rule drops one
- * silent for 500 ms), and to exit after 3 s without a byte from us (we
+ * silent for 500 ms), and to exit after 4 s without a byte from us (we
  * heartbeat every 100 ms), so that a worker cut off by a partition, and
  * its ssh session, go on their own. */
 #define SW_LAUNCH_WORKER_HEARTBEAT_MS "100"
-#define SW_LAUNCH_PEER_TIMEOUT_MS "3000"
+#define SW_LAUNCH_PEER_TIMEOUT_MS "4000"
 
 /* Starts a local worker: WORKER_PATH --connect CONNECT --heartbeat-ms 100
- * --peer-timeout-ms 3000 [--name NAME] [--threads K] [--slow F].  name NULL: the worker's default (hostname:pid);
- * threads <= 0: all cores; slow <= 1: not slowed. */
+ * --peer-timeout-ms 4000 [--name NAME] [--threads K] [--slow F].  name NULL:
+ * the worker's default (hostname:pid); threads <= 0: all cores; slow <= 1:
+ * not slowed. */
 int sw_launch_local(pid_t *pid, const char *worker_path, const char *connect,
                     const char *name, int threads, double slow, const char *secret,
                     sw_diag *diag);
 
 /* Starts worker number `slot` of host h over ssh:
  *   ssh -o BatchMode=yes [-l USER] -- HOST 'REMOTE_PATH' '--connect' 'CONNECT'
- *       '--heartbeat-ms' '100' '--peer-timeout-ms' '3000' '--name' 'HOST#SLOT'
+ *       '--heartbeat-ms' '100' '--peer-timeout-ms' '4000' '--name' 'HOST#SLOT'
  *       ['--threads' 'K']
  * The ssh binary is $SHEARWARP_SSH when set, else "ssh" from $PATH.  The
  * host, the user, CONNECT and REMOTE_PATH are checked first (SW_EINVAL). */

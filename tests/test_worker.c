@@ -1089,7 +1089,7 @@ test_ssh_argv(void **state)
   char *args = slurp(p);
   assert_string_equal(args, "-o\nBatchMode=yes\n-l\nviz\n--\nlab-ws01\n"
                             "'/opt/it'\\''s here/worker' '--connect' '10.0.0.1:7000' "
-                            "'--heartbeat-ms' '100' '--peer-timeout-ms' '3000' "
+                            "'--heartbeat-ms' '100' '--peer-timeout-ms' '4000' "
                             "'--name' 'lab-ws01#1' '--threads' '3'\n");
   assert_null(strstr(args, secret));
   free(args);
@@ -1104,7 +1104,7 @@ test_ssh_argv(void **state)
   snprintf(p, sizeof p, "%s.words", out);
   char *words = slurp(p);
   assert_string_equal(words, "/opt/it's here/worker\n--connect\n10.0.0.1:7000\n"
-                             "--heartbeat-ms\n100\n--peer-timeout-ms\n3000\n--name\n"
+                             "--heartbeat-ms\n100\n--peer-timeout-ms\n4000\n--name\n"
                              "lab-ws01#1\n--threads\n3\n");
   free(words);
   remove(p);
@@ -1117,7 +1117,7 @@ test_ssh_argv(void **state)
   args = slurp(p);
   assert_string_equal(args, "-o\nBatchMode=yes\n--\nfe80::1\n"
                             "'worker' '--connect' '[fe80::2]:7000' '--heartbeat-ms' '100' "
-                            "'--peer-timeout-ms' '3000' '--name' 'fe80::1#0'\n");
+                            "'--peer-timeout-ms' '4000' '--name' 'fe80::1#0'\n");
   free(args);
   remove(p);
   snprintf(p, sizeof p, "%s.stdin", out);

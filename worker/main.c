@@ -131,7 +131,7 @@ sw__usage(FILE *f)
           "  --heartbeat-ms MS     heartbeat interval, also while rendering, 10..600000\n"
           "                        (default 250; the coordinator passes 100)\n"
           "  --peer-timeout-ms MS  exit 1 after MS without a byte from the coordinator\n"
-          "                        (default 0: never; the coordinator passes 3000)\n"
+          "                        (default 0: never; the coordinator passes 4000)\n"
           "  --strip-level L       zlib level of the strips it sends, 0..9, or auto\n"
           "                        (default: 0, stored, over loopback, where compressing\n"
           "                        costs more than it saves; else 1)\n"
