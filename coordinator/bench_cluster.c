@@ -264,10 +264,19 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
     printf("bench: %s, %zux%zux%zu %s; tf %s%s; %dx%d, %d views\n", a->s.vol.spec, c->vol->dims[0],
            c->vol->dims[1], c->vol->dims[2], sw_scalar_name(c->vol->type), a->s.tf,
            a->s.shade ? ", shaded" : "", a->s.view.width, a->s.view.height, n);
-    printf("       cluster: %d worker%s (%s), %s, %d thread%s each; the serial renderer with "
-           "%d thread%s alternates with it\n",
+    char each[64], serial_th[64];
+    /* No --threads (with --hosts): each worker picks its own. */
+    if (a->s.threads > 0) {
+      snprintf(each, sizeof each, "%d thread%s each", a->s.threads, a->s.threads == 1 ? "" : "s");
+      snprintf(serial_th, sizeof serial_th, "%d thread%s", a->s.threads, a->s.threads == 1 ? "" : "s");
+    } else {
+      snprintf(each, sizeof each, "threads: as each worker's CPUs allow");
+      snprintf(serial_th, sizeof serial_th, "all cores");
+    }
+    printf("       cluster: %d worker%s (%s), %s, %s; the serial renderer with %s alternates "
+           "with it\n",
            nw, nw == 1 ? "" : "s", a->s.cluster.hosts_file ? a->s.cluster.hosts_file : "local", method,
-           a->s.threads, a->s.threads == 1 ? "" : "s", a->s.threads, a->s.threads == 1 ? "" : "s");
+           each, serial_th);
     printf("\n view  azimuth  elev  axis  serial ms  cluster ms  ratio  imbal  merge ms   KiB to  "
            "KiB from  same");
     for (int k = 0; k < show; k++)

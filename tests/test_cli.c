@@ -695,6 +695,32 @@ test_bench_cluster_sigstop(void **state)
   run_free(&r);
 }
 
+/* bench --hosts without --threads (issue 11): the header says each worker
+ * picks its threads, not "0 threads each".  A fake ssh runs the command
+ * here. */
+static void
+test_bench_hosts_threads(void **state)
+{
+  (void)state;
+  char ssh[1200], hosts[1200];
+  snprintf(ssh, sizeof ssh, "%s/fake-ssh", g_dir);
+  snprintf(hosts, sizeof hosts, "%s/hosts", g_dir);
+  write_script(ssh, "#!/bin/sh\nfor last; do :; done\neval \"set -- $last\"\nexec \"$@\"\n");
+  FILE *fp = fopen(hosts, "w");
+  assert_non_null(fp);
+  fputs("127.0.0.1\n", fp);
+  fclose(fp);
+  setenv("SHEARWARP_SSH", ssh, 1);
+  run_result r = run("bench --volume phantom:32 --tf ramp --size 64x64 --views 2 --no-reference "
+                     "--hosts '%s' --listen 127.0.0.1:0 --remote-worker '%s/worker'", hosts,
+                     g_bin);
+  unsetenv("SHEARWARP_SSH");
+  expect_status(&r, 0);
+  assert_non_null(strstr(r.out, "threads: as each worker's CPUs allow"));
+  assert_null(strstr(r.out, "0 threads"));
+  run_free(&r);
+}
+
 int
 main(void)
 {
@@ -709,6 +735,7 @@ main(void)
     cmocka_unit_test(test_bench_sweep),
     cmocka_unit_test(test_workers_exit),
     cmocka_unit_test(test_bench_cluster),
+    cmocka_unit_test(test_bench_hosts_threads),
     cmocka_unit_test(test_bench_cluster_not_rendered),
     cmocka_unit_test(test_bench_cluster_sigstop),
   };
