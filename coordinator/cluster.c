@@ -510,8 +510,13 @@ sw__launch_all(sw_cluster *cl, int *expected, sw_diag *diag)
       return sw_diag_set(diag, SW_EINVAL,
                          "cluster: --partition m1 (binary swap) needs a power-of-two number of "
                          "workers; %s has %ld slots", cl->o.hosts_file, slots);
-    const char *remote = cl->o.remote_worker ? cl->o.remote_worker
-                                             : SW_CLUSTER_DEFAULT_REMOTE_WORKER;
+    char self_worker[4096];
+    const char *remote = cl->o.remote_worker;
+    if (remote == NULL) {
+      if ((err = sw_launch_self_worker(self_worker, sizeof self_worker, diag)) != 0)
+        return err;
+      remote = self_worker;
+    }
     for (size_t h = 0; h < cl->nhosts; h++) {
       char conn[sizeof cl->connect], ip[80];
       if (cl->listen_any) {

@@ -39,7 +39,6 @@
 #define SW_CLUSTER_DEFAULT_LISTEN "127.0.0.1:0"
 /* The worker's path on a remote machine, relative to the login's home
  * (ssh runs the command there): a checkout of shearwarp in ~/shearwarp. */
-#define SW_CLUSTER_DEFAULT_REMOTE_WORKER "shearwarp/bin/worker"
 #define SW_CLUSTER_JOIN_MS 10000.0        /* workers' time to join at start */
 #define SW_CLUSTER_HANDSHAKE_MS 5000.0    /* HELLO to AUTH, per connection */
 #define SW_CLUSTER_CALIBRATE_MS 10000.0   /* CALIBRATE to its result */
@@ -62,7 +61,8 @@ typedef struct sw_cluster_opts {
   int workers;                  /* local workers to launch */
   const char *hosts_file;       /* or: ssh to every slot of this hosts file */
   const char *worker_path;      /* local worker binary; NULL: found beside the coordinator */
-  const char *remote_worker;    /* remote path; NULL: SW_CLUSTER_DEFAULT_REMOTE_WORKER */
+  const char *remote_worker;    /* remote path; NULL: the worker beside this coordinator,
+                                 * absolute (sw_launch_self_worker) */
   const char *listen;           /* "ADDR:PORT"; NULL: SW_CLUSTER_DEFAULT_LISTEN */
   int threads;                  /* each local worker's threads; 0: cores / workers, at least 1 */
   int slow_index;               /* --slow-worker I:F: worker I (0-based launch order) */

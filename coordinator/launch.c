@@ -374,6 +374,27 @@ sw_launch_describe(char *buf, size_t cap, int status)
 }
 
 int
+sw_launch_self_worker(char *out, size_t cap, sw_diag *diag)
+{
+  char self[SW__PATH_MAX], dir[SW__PATH_MAX];
+  ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0 || (size_t)n >= sizeof self - 1)
+    return sw_diag_set(diag, SW_ENOTFOUND, "cannot tell where the coordinator is "
+                                           "(/proc/self/exe unreadable): give --remote-worker");
+  self[n] = '\0';
+  char *slash = strrchr(self, '/');
+  if (slash == NULL)
+    return sw_diag_set(diag, SW_ENOTFOUND, "cannot tell the folder of %s: give --remote-worker",
+                       self);
+  *slash = '\0';
+  if (realpath(self[0] ? self : "/", dir) == NULL)
+    return sw_diag_set(diag, SW_ENOTFOUND, "%s: %s (give --remote-worker)", self, strerror(errno));
+  if (snprintf(out, cap, "%s/worker", strcmp(dir, "/") == 0 ? "" : dir) >= (int)cap)
+    return sw_diag_set(diag, SW_EINVAL, "worker path too long: give --remote-worker");
+  return 0;
+}
+
+int
 sw_launch_worker_path(char *out, size_t cap, const char *option, sw_diag *diag)
 {
   const char *from;

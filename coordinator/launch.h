@@ -65,6 +65,12 @@ int sw_launch_reap(pid_t pid, int *status, int wait);
 /* "exited with status 1", "killed by signal 9 (Killed)". */
 void sw_launch_describe(char *buf, size_t cap, int status);
 
+/* The default --remote-worker: the absolute path of "worker" beside the
+ * running coordinator (realpath of /proc/self/exe's folder), for hosts
+ * that see the same file system path (a shared home or an identical
+ * install); SW_ENOTFOUND asking for --remote-worker when it cannot tell. */
+int sw_launch_self_worker(char *out, size_t cap, sw_diag *diag);
+
 /* The worker binary to run: `option` (the coordinator's --worker-path) when
  * set, else $SHEARWARP_WORKER when set, else "worker" beside the running
  * executable (/proc/self/exe).  Fails with SW_ENOTFOUND, naming the path

@@ -1528,7 +1528,8 @@ test_listen_any_hosts(void **state)
   snprintf(hosts, sizeof hosts, "%s", sw_test_tmp_path(".hosts"));
   int n = snprintf(script, sizeof script,
                    "#!/bin/sh\nfor last; do :; done\nprintf '%%s\\n' \"$last\" > '%s'\n"
-                   "eval \"set -- $last\"\nexec \"$@\"\n", out);
+                   "eval \"set -- $last\"\nw=$1; shift\nexec \"${FAKE_WORKER:-$w}\" \"$@\"\n",
+                   out);
   sw_test_write_file(ssh, script, (size_t)n);
   chmod(ssh, 0700);
   sw_test_write_file(hosts, "127.0.0.1\n", 10);
@@ -1537,11 +1538,14 @@ test_listen_any_hosts(void **state)
   fixture_scene(&fx, 32, 0, 1);
   sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .hosts_file = hosts,
                         .listen = "0.0.0.0:0", .threads = 1 };
-  o.remote_worker = find_worker();
+  /* No --remote-worker: the absolute path beside this program (the fake
+   * ssh runs the real worker instead). */
+  setenv("FAKE_WORKER", find_worker(), 1);
   o.quiet = 1;
   if (sw_cluster_create(&fx.cl, &fx.loop, fx.coord, &o, &d) != 0)
     fail_msg("cluster: %s", d.msg);
   unsetenv("SHEARWARP_SSH");
+  unsetenv("FAKE_WORKER");
   FILE *fp = fopen(out, "r");
   assert_non_null(fp);
   char line[8192] = "";
@@ -1551,6 +1555,14 @@ test_listen_any_hosts(void **state)
   char want[64];
   snprintf(want, sizeof want, "'--connect' '127.0.0.1:%d'", sw_cluster_port(fx.cl));
   assert_non_null(strstr(line, want));
+  char self[4096], dir[4096], path[4200];
+  ssize_t sn = readlink("/proc/self/exe", self, sizeof self - 1);
+  assert_true(sn > 0);
+  self[sn] = '\0';
+  *strrchr(self, '/') = '\0';
+  assert_non_null(realpath(self, dir));
+  snprintf(path, sizeof path, "'%s/worker' ", dir);
+  assert_true(strncmp(line, path, strlen(path)) == 0);
   assert_int_equal(sw_cluster_wait(fx.cl, 1, 5000), 1);
   sw_view v = { 10, 20, 64, 64, 1.0 };
   frame_ok(&fx, &v, NULL);
