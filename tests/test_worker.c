@@ -34,6 +34,7 @@
 #include <unistd.h>
 
 #include "sw_auth.h"
+#include "sw_cpus.h"
 #include "sw_cengine.h"
 #include "sw_proto.h"
 #include "sw_now.h"
@@ -1137,6 +1138,65 @@ test_ssh_argv(void **state)
   remove(script_path);
 }
 
+/* A worker's default threads follow its CPU quota (issue 11): cgroup v2
+ * cpu.max and v1 cpu.cfs_quota_us / cpu.cfs_period_us of its own cgroup
+ * and its parents, rounded up, never above the CPUs it has, at least 1. */
+static void
+mkdirs(const char *root, const char *rel)
+{
+  char p[8400], cmd[8500];
+  snprintf(p, sizeof p, "%s/%s", root, rel);
+  snprintf(cmd, sizeof cmd, "mkdir -p '%s'", p);
+  assert_int_equal(system(cmd), 0);
+}
+
+static void
+put(const char *root, const char *rel, const char *text)
+{
+  char p[8400];
+  snprintf(p, sizeof p, "%s/%s", root, rel);
+  sw_test_write_file(p, text, strlen(text));
+}
+
+static void
+test_cpu_quota_threads(void **state)
+{
+  (void)state;
+  long cores = sysconf(_SC_NPROCESSORS_ONLN);
+  char root[4096];
+  snprintf(root, sizeof root, "%s", sw_test_tmp_path(".cgroot"));
+  mkdirs(root, "proc/self");
+  /* No cgroup file: the cores. */
+  assert_int_equal(sw_cpus_allowed(root), (int)cores);
+  /* v2, half a core: 1. */
+  mkdirs(root, "sys/fs/cgroup/lab/ws1");
+  put(root, "proc/self/cgroup", "0::/lab/ws1\n");
+  put(root, "sys/fs/cgroup/lab/ws1/cpu.max", "50000 100000\n");
+  assert_int_equal(sw_cpus_allowed(root), 1);
+  /* No limit there, but 1.5 cores on the parent: 2 (or the cores). */
+  put(root, "sys/fs/cgroup/lab/ws1/cpu.max", "max 100000\n");
+  put(root, "sys/fs/cgroup/lab/cpu.max", "150000 100000\n");
+  assert_int_equal(sw_cpus_allowed(root), cores < 2 ? (int)cores : 2);
+  /* v1 (the lab test bed's): 25% over a 4 ms period. */
+  mkdirs(root, "sys/fs/cgroup/cpu/swlab1");
+  put(root, "proc/self/cgroup", "4:memory:/x\n1:cpu:/swlab1\n0::/\n");
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "1000\n");
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_period_us", "4000\n");
+  assert_int_equal(sw_cpus_allowed(root), 1);
+  /* v1 "cpu,cpuacct", no quota (-1): the cores. */
+  mkdirs(root, "sys/fs/cgroup/cpu,cpuacct/a");
+  put(root, "proc/self/cgroup", "2:cpu,cpuacct:/a\n");
+  put(root, "sys/fs/cgroup/cpu,cpuacct/a/cpu.cfs_quota_us", "-1\n");
+  put(root, "sys/fs/cgroup/cpu,cpuacct/a/cpu.cfs_period_us", "100000\n");
+  assert_int_equal(sw_cpus_allowed(root), (int)cores);
+  /* This process, for real: at least 1, at most the cores. */
+  int n = sw_cpus_allowed(NULL);
+  assert_true(n >= 1 && n <= cores);
+  char cmd[8300];
+  snprintf(cmd, sizeof cmd, "rm -rf '%s'", root);
+  assert_int_equal(system(cmd), 0);
+}
+
 int
 main(void)
 {
@@ -1153,6 +1213,7 @@ main(void)
     cmocka_unit_test(test_coordinator_proof),
     cmocka_unit_test(test_launch_errors),
     cmocka_unit_test(test_ssh_argv),
+    cmocka_unit_test(test_cpu_quota_threads),
   };
   return cmocka_run_group_tests_name("worker (bin/worker over loopback)", tests, NULL, NULL);
 }

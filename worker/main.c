@@ -38,6 +38,7 @@
 #include <sodium.h>
 
 #include "sw_auth.h"
+#include "sw_cpus.h"
 #include "sw_error.h"
 #include "sw_exit.h"
 #include "sw_proto.h"
@@ -59,7 +60,7 @@
 typedef struct sw_worker_opts {
   const char *connect;
   char name[SW_PROTO_NAME_MAX + 1];
-  int threads;          /* 0: all cores */
+  int threads;          /* 0: what the CPU quota and affinity allow (sw_cpus_allowed) */
   double slow;
   int heartbeat_ms;
   int peer_timeout_ms;  /* 0: never give up on a silent coordinator */
@@ -127,7 +128,8 @@ sw__usage(FILE *f)
           "  --connect HOST:PORT   the coordinator's address (IPv6 as [ADDR]:PORT)\n"
           "  --name NAME           name in the coordinator's logs (default hostname:pid;\n"
           "                        1..64 printable characters)\n"
-          "  --threads K           render threads, 1..1024 (default all cores)\n"
+          "  --threads K           render threads, 1..1024 (default: the CPUs its cgroup's\n"
+          "                        quota and its affinity allow, at least 1)\n"
           "  --heartbeat-ms MS     heartbeat interval, also while rendering, 10..600000\n"
           "                        (default 250; the coordinator passes 100)\n"
           "  --peer-timeout-ms MS  exit 1 after MS without a byte from the coordinator\n"
@@ -912,6 +914,13 @@ main(int argc, char **argv)
   if (w.rbuf == NULL) {
     sw__err("out of memory");
     goto done;
+  }
+  /* No --threads: what the CPU quota and affinity allow, not every core
+   * (under a one-core quota, more threads only stall in turn). */
+  if (w.o.threads <= 0) {
+    w.o.threads = sw_cpus_allowed(NULL);
+    if (w.o.threads > 1024)
+      w.o.threads = 1024;
   }
   if (sw_wengine_create(&w.engine, w.o.threads, w.o.slow, &d) != 0) {
     sw__err("%s", d.msg);
