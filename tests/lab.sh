@@ -145,10 +145,10 @@ result lab_bench "$why"
 
 # ---- lab_faults ----
 echo "[ RUN      ] lab_faults"
-# At least 6 s of frames by lab_bench's fastest (cluster and serial frames
+# At least 10 s of frames by lab_bench's fastest (cluster and serial frames
 # alternate), so that the faults fall inside the orbit on a fast machine too.
 views=$(awk -v a="$(sfield "$out/bench.jsonl" ms_min)" -v b="$(sfield "$out/bench.jsonl" serial_ms_median)" \
-  'BEGIN { p = a + b; if (p < 0.1) p = 0.1; v = int(6000 / p); if (v < 600) v = 600; if (v > 6000) v = 6000; print v }')
+  'BEGIN { p = a + b; if (p < 0.1) p = 0.1; v = int(10000 / p); if (v < 1000) v = 1000; if (v > 10000) v = 10000; print v }')
 $lab run -- "$bin/coordinator" bench "${B[@]}" --size 192x192 --views "$views" \
   > "$out/faults.jsonl" 2> "$out/faults.err" &
 bench=$!
@@ -159,11 +159,16 @@ else
   sleep 0.5
   $lab set lab1 --link down > /dev/null
   sleep 1.5
-  $lab set lab1 --link up > /dev/null
-  sleep 0.3
   $lab set lab0 --cpu 50 > /dev/null
   sleep 0.7
   $lab set lab0 --cpu 100 > /dev/null
+  # Issue 11: 5 s after the cut, with the link still down, lab1's worker
+  # (its peer timeout, 4 s) and its ssh session are gone.
+  sleep 2.8
+  left=$(ip netns pids swlt1 2>/dev/null | paste -sd, | xargs -r ps -o comm= -p 2>/dev/null |
+    grep -c -e '^worker$' -e '^sshd$')
+  [ "$left" -le 1 ] || why="lab1's cut-off worker or ssh session still runs 5 s after the cut"
+  $lab set lab1 --link up > /dev/null
   kill -0 "$bench" 2>/dev/null || why="the orbit ended before the faults were over (make it longer)"
 fi
 wait "$bench"
@@ -174,6 +179,11 @@ if ip netns pids swlt1 2>/dev/null | paste -sd, | xargs -r ps -o comm= -p 2>/dev
   echo "lab:   lab1's cut-off worker is still running 0.5 s after the run"
 fi
 if [ "$why" = 0 ]; then why=$(check_bench "$out/faults.jsonl" "$views" "$rc"); fi
+# The cut is found by the silence rule (500 ms), busy or not, not by a
+# strip deadline (issue 11).
+if [ "$why" = 0 ] && ! grep -q "dropping worker lab1#0.*silent for" "$out/faults.err"; then
+  why="lab1's cut was not found by the silence rule: $(grep -m1 'dropping worker lab1' "$out/faults.err")"
+fi
 [ "$why" = 0 ] || tail -5 "$out/faults.err"
 summary "$out/faults.jsonl" 2>/dev/null
 grep -E "dropped|lost|silent|overdue" "$out/faults.err" | head -3 | sed 's/^/lab:   /'
