@@ -39,7 +39,6 @@
 #define SW_CLUSTER_DEFAULT_LISTEN "127.0.0.1:0"
 /* The worker's path on a remote machine, relative to the login's home
  * (ssh runs the command there): a checkout of shearwarp in ~/shearwarp. */
-#define SW_CLUSTER_DEFAULT_REMOTE_WORKER "shearwarp/bin/worker"
 #define SW_CLUSTER_JOIN_MS 10000.0        /* workers' time to join at start */
 #define SW_CLUSTER_HANDSHAKE_MS 5000.0    /* HELLO to AUTH, per connection */
 #define SW_CLUSTER_CALIBRATE_MS 10000.0   /* CALIBRATE to its result */
@@ -62,7 +61,8 @@ typedef struct sw_cluster_opts {
   int workers;                  /* local workers to launch */
   const char *hosts_file;       /* or: ssh to every slot of this hosts file */
   const char *worker_path;      /* local worker binary; NULL: found beside the coordinator */
-  const char *remote_worker;    /* remote path; NULL: SW_CLUSTER_DEFAULT_REMOTE_WORKER */
+  const char *remote_worker;    /* remote path; NULL: the worker beside this coordinator,
+                                 * absolute (sw_launch_self_worker) */
   const char *listen;           /* "ADDR:PORT"; NULL: SW_CLUSTER_DEFAULT_LISTEN */
   int threads;                  /* each local worker's threads; 0: cores / workers, at least 1 */
   int slow_index;               /* --slow-worker I:F: worker I (0-based launch order) */
@@ -163,6 +163,12 @@ void sw_cluster_set_hook(sw_cluster *cl, void (*hook)(void *arg, sw_cluster *cl,
 
 /* "ADDR:PORT" (ADDR an IPv4 address, or an IPv6 one in brackets) into
  * addr; SW_EINVAL with the reason otherwise. */
+/* Listening on every interface (--listen 0.0.0.0:PORT or [::]:PORT), what a
+ * worker on `host` is told to connect to: the local address of the route to
+ * it (family AF_INET or AF_INET6; IPv6 in brackets), or, when the name does
+ * not resolve here, the first non-loopback interface address; SW_ENOTFOUND
+ * with a message asking for --listen ADDR:PORT when there is none. */
+int sw_cluster_address_for(const char *host, int family, char *out, size_t cap, sw_diag *diag);
 int sw_cluster_parse_listen(struct sockaddr_storage *addr, const char *spec,
                             sw_diag *diag);
 

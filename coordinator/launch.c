@@ -209,11 +209,15 @@ sw_launch_local(pid_t *pid, const char *worker_path, const char *connect, const 
   if (err)
     return err;
   char tbuf[16], sbuf[32];
-  char *argv[12];
+  char *argv[16];
   int k = 0;
   argv[k++] = (char *)worker_path;
   argv[k++] = "--connect";
   argv[k++] = (char *)connect;
+  argv[k++] = "--heartbeat-ms";
+  argv[k++] = SW_LAUNCH_WORKER_HEARTBEAT_MS;
+  argv[k++] = "--peer-timeout-ms";
+  argv[k++] = SW_LAUNCH_PEER_TIMEOUT_MS;
   if (name != NULL) {
     argv[k++] = "--name";
     argv[k++] = (char *)name;
@@ -310,6 +314,10 @@ sw_launch_ssh(pid_t *pid, const sw_host *h, int slot, const char *remote_worker_
   int bad = sw__sq_append(cmd, sizeof cmd, &len, remote_worker_path) ||
             sw__sq_append(cmd, sizeof cmd, &len, "--connect") ||
             sw__sq_append(cmd, sizeof cmd, &len, connect) ||
+            sw__sq_append(cmd, sizeof cmd, &len, "--heartbeat-ms") ||
+            sw__sq_append(cmd, sizeof cmd, &len, SW_LAUNCH_WORKER_HEARTBEAT_MS) ||
+            sw__sq_append(cmd, sizeof cmd, &len, "--peer-timeout-ms") ||
+            sw__sq_append(cmd, sizeof cmd, &len, SW_LAUNCH_PEER_TIMEOUT_MS) ||
             sw__sq_append(cmd, sizeof cmd, &len, "--name") ||
             sw__sq_append(cmd, sizeof cmd, &len, name);
   if (!bad && threads > 0)
@@ -363,6 +371,27 @@ sw_launch_describe(char *buf, size_t cap, int status)
     snprintf(buf, cap, "killed by signal %d (%s)", WTERMSIG(status), strsignal(WTERMSIG(status)));
   else
     snprintf(buf, cap, "wait status 0x%x", (unsigned)status);
+}
+
+int
+sw_launch_self_worker(char *out, size_t cap, sw_diag *diag)
+{
+  char self[SW__PATH_MAX], dir[SW__PATH_MAX];
+  ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0 || (size_t)n >= sizeof self - 1)
+    return sw_diag_set(diag, SW_ENOTFOUND, "cannot tell where the coordinator is "
+                                           "(/proc/self/exe unreadable): give --remote-worker");
+  self[n] = '\0';
+  char *slash = strrchr(self, '/');
+  if (slash == NULL)
+    return sw_diag_set(diag, SW_ENOTFOUND, "cannot tell the folder of %s: give --remote-worker",
+                       self);
+  *slash = '\0';
+  if (realpath(self[0] ? self : "/", dir) == NULL)
+    return sw_diag_set(diag, SW_ENOTFOUND, "%s: %s (give --remote-worker)", self, strerror(errno));
+  if (snprintf(out, cap, "%s/worker", strcmp(dir, "/") == 0 ? "" : dir) >= (int)cap)
+    return sw_diag_set(diag, SW_EINVAL, "worker path too long: give --remote-worker");
+  return 0;
 }
 
 int

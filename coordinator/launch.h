@@ -33,16 +33,26 @@
  * secret's line on its standard input.  *pid is the child. */
 int sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *diag);
 
-/* Starts a local worker: WORKER_PATH --connect CONNECT [--name NAME]
- * [--threads K] [--slow F].  name NULL: the worker's default (hostname:pid);
- * threads <= 0: all cores; slow <= 1: not slowed. */
+/* What every worker we start is told about liveness: a heartbeat every
+ * 100 ms, also while it renders (the coordinator's silence rule drops one
+ * silent for 500 ms), and to exit after 4 s without a byte from us (we
+ * heartbeat every 100 ms), so that a worker cut off by a partition, and
+ * its ssh session, go on their own. */
+#define SW_LAUNCH_WORKER_HEARTBEAT_MS "100"
+#define SW_LAUNCH_PEER_TIMEOUT_MS "4000"
+
+/* Starts a local worker: WORKER_PATH --connect CONNECT --heartbeat-ms 100
+ * --peer-timeout-ms 4000 [--name NAME] [--threads K] [--slow F].  name NULL:
+ * the worker's default (hostname:pid); threads <= 0: all cores; slow <= 1:
+ * not slowed. */
 int sw_launch_local(pid_t *pid, const char *worker_path, const char *connect,
                     const char *name, int threads, double slow, const char *secret,
                     sw_diag *diag);
 
 /* Starts worker number `slot` of host h over ssh:
  *   ssh -o BatchMode=yes [-l USER] -- HOST 'REMOTE_PATH' '--connect' 'CONNECT'
- *       '--name' 'HOST#SLOT' ['--threads' 'K']
+ *       '--heartbeat-ms' '100' '--peer-timeout-ms' '4000' '--name' 'HOST#SLOT'
+ *       ['--threads' 'K']
  * The ssh binary is $SHEARWARP_SSH when set, else "ssh" from $PATH.  The
  * host, the user, CONNECT and REMOTE_PATH are checked first (SW_EINVAL). */
 int sw_launch_ssh(pid_t *pid, const sw_host *h, int slot, const char *remote_worker_path,
@@ -54,6 +64,12 @@ int sw_launch_ssh(pid_t *pid, const sw_host *h, int slot, const char *remote_wor
 int sw_launch_reap(pid_t pid, int *status, int wait);
 /* "exited with status 1", "killed by signal 9 (Killed)". */
 void sw_launch_describe(char *buf, size_t cap, int status);
+
+/* The default --remote-worker: the absolute path of "worker" beside the
+ * running coordinator (realpath of /proc/self/exe's folder), for hosts
+ * that see the same file system path (a shared home or an identical
+ * install); SW_ENOTFOUND asking for --remote-worker when it cannot tell. */
+int sw_launch_self_worker(char *out, size_t cap, sw_diag *diag);
 
 /* The worker binary to run: `option` (the coordinator's --worker-path) when
  * set, else $SHEARWARP_WORKER when set, else "worker" beside the running

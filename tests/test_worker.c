@@ -34,6 +34,7 @@
 #include <unistd.h>
 
 #include "sw_auth.h"
+#include "sw_cpus.h"
 #include "sw_cengine.h"
 #include "sw_proto.h"
 #include "sw_now.h"
@@ -87,6 +88,10 @@ typedef struct fake {
   int heartbeats;
   int exited;
   uint16_t peer_port;   /* from its PEER_PORT */
+  double slow;          /* its --slow (0: 1) */
+  int no_peer_timeout;  /* started without the peer timeout the coordinator gives */
+  double last_msg;      /* when its last message arrived (0: none yet) */
+  double max_gap;       /* the longest time between two of its messages */
 } fake;
 
 static void
@@ -146,8 +151,18 @@ static void
 fake_start(fake *f, const char *key, const char *name)
 {
   sw_diag d = { "" };
-  if (sw_launch_local(&f->pid, worker_path(), f->connect, name, 2, 1.0, key, &d) != 0)
+  if (f->slow > 1.0 || f->no_peer_timeout) {
+    /* Slowed, it renders for seconds while this fake sends nothing: no
+     * peer timeout. */
+    char sbuf[32];
+    snprintf(sbuf, sizeof sbuf, "%g", f->slow > 1.0 ? f->slow : 1.0);
+    char *argv[] = { (char *)worker_path(), "--connect", f->connect, "--name", (char *)name,
+                     "--threads", "2", "--slow", sbuf, "--peer-timeout-ms", "0", NULL };
+    if (sw_launch_argv(&f->pid, argv, key, &d) != 0)
+      fail_msg("launch: %s", d.msg);
+  } else if (sw_launch_local(&f->pid, worker_path(), f->connect, name, 2, 1.0, key, &d) != 0) {
     fail_msg("launch: %s", d.msg);
+  }
   struct pollfd p = { f->lfd, POLLIN, 0 };
   if (poll(&p, 1, 5000 * scale()) != 1)
     FAKE_FAIL(f, "the worker did not connect within 5 s");
@@ -173,6 +188,10 @@ fake_recv_any(fake *f, sw_msg *m, int timeout_ms)
         static const uint8_t none[1];
         if (sw_proto_decode(m, &f->st.hdr, f->st.buf ? f->st.buf : none, &d) != 0)
           FAKE_FAIL(f, "decoding the worker's %s: %s", sw_wire_type_name(f->st.hdr.type), d.msg);
+        double t = sw_now_ms();
+        if (f->last_msg > 0 && t - f->last_msg > f->max_gap)
+          f->max_gap = t - f->last_msg;
+        f->last_msg = t;
         return 1;
       }
       continue;
@@ -287,7 +306,7 @@ fake_handshake_as(fake *f, const char *key, const char *want_name, fake_proof ho
   assert_int_equal(m.u.hello.version, SW_PROTO_VERSION);
   assert_int_equal(m.u.hello.threads, 2);
   assert_true(m.u.hello.cores >= 1);
-  assert_true(m.u.hello.slow == 1.0);
+  assert_true(m.u.hello.slow == (f->slow > 0 ? f->slow : 1.0));
   if (want_name != NULL)
     assert_string_equal(m.u.hello.name, want_name);
   else
@@ -575,6 +594,54 @@ test_frames_bit_identical(void **state)
     fake_close(&f[k]);
 }
 
+/* A worker keeps sending heartbeats while it renders (issue 11): a FRAME
+ * that takes over a second still leaves no gap in its messages longer than
+ * the coordinator's 500 ms silence rule. */
+static void
+test_heartbeats_while_rendering(void **state)
+{
+  (void)state;
+  fake f[1];
+  fake_listen(&f[0]);
+  f[0].slow = 1000.0;
+  fake_start(&f[0], secret, "slow-worker");
+  assert_int_equal(fake_handshake(&f[0], secret, "slow-worker"), 1);
+  scene s;
+  scene_init(&s, f, 1);
+  sw_view v = { 30, 20, 64, 48, 1.0 };
+  double t0 = sw_now_ms();
+  f[0].max_gap = 0;
+  f[0].last_msg = t0;
+  scene_frame(&s, f, 1, &v, 1);
+  double took = sw_now_ms() - t0;
+  print_message("  frame took %.0f ms; longest silence %.0f ms\n", took, f[0].max_gap);
+  assert_true(took > 1000.0);
+  assert_true(f[0].max_gap < 450.0 * scale());
+  send_bye(&f[0]);
+  assert_int_equal(fake_wait(&f[0], 3000), 0);
+  scene_free(&s);
+  fake_close(&f[0]);
+}
+
+/* A worker we start is given a peer timeout (issue 11): cut off from its
+ * coordinator (this fake goes silent after the handshake), it exits 1 on
+ * its own within a few seconds, not when the link comes back. */
+static void
+test_peer_timeout_given(void **state)
+{
+  (void)state;
+  fake f;
+  fake_listen(&f);
+  double t0 = sw_now_ms();
+  fake_start(&f, secret, "cut-off");
+  assert_int_equal(fake_handshake(&f, secret, "cut-off"), 1);
+  assert_int_equal(fake_wait(&f, 8000), 1);
+  double took = sw_now_ms() - t0;
+  print_message("  silent coordinator: the worker left after %.0f ms\n", took);
+  assert_true(took > 2500.0);
+  fake_close(&f);
+}
+
 static void
 test_wrong_secret(void **state)
 {
@@ -818,6 +885,7 @@ test_peer_intruders(void **state)
   (void)state;
   fake f;
   fake_listen(&f);
+  f.no_peer_timeout = 1;   /* this fake stays silent for over 5 s */
   fake_start(&f, secret, "peer-test");
   assert_int_equal(fake_handshake(&f, secret, "peer-test"), 1);
   sw_diag d = { "" };
@@ -1022,6 +1090,7 @@ test_ssh_argv(void **state)
   char *args = slurp(p);
   assert_string_equal(args, "-o\nBatchMode=yes\n-l\nviz\n--\nlab-ws01\n"
                             "'/opt/it'\\''s here/worker' '--connect' '10.0.0.1:7000' "
+                            "'--heartbeat-ms' '100' '--peer-timeout-ms' '4000' "
                             "'--name' 'lab-ws01#1' '--threads' '3'\n");
   assert_null(strstr(args, secret));
   free(args);
@@ -1035,7 +1104,8 @@ test_ssh_argv(void **state)
   remove(p);
   snprintf(p, sizeof p, "%s.words", out);
   char *words = slurp(p);
-  assert_string_equal(words, "/opt/it's here/worker\n--connect\n10.0.0.1:7000\n--name\n"
+  assert_string_equal(words, "/opt/it's here/worker\n--connect\n10.0.0.1:7000\n"
+                             "--heartbeat-ms\n100\n--peer-timeout-ms\n4000\n--name\n"
                              "lab-ws01#1\n--threads\n3\n");
   free(words);
   remove(p);
@@ -1047,7 +1117,8 @@ test_ssh_argv(void **state)
   snprintf(p, sizeof p, "%s.args", out);
   args = slurp(p);
   assert_string_equal(args, "-o\nBatchMode=yes\n--\nfe80::1\n"
-                            "'worker' '--connect' '[fe80::2]:7000' '--name' 'fe80::1#0'\n");
+                            "'worker' '--connect' '[fe80::2]:7000' '--heartbeat-ms' '100' "
+                            "'--peer-timeout-ms' '4000' '--name' 'fe80::1#0'\n");
   free(args);
   remove(p);
   snprintf(p, sizeof p, "%s.stdin", out);
@@ -1067,11 +1138,72 @@ test_ssh_argv(void **state)
   remove(script_path);
 }
 
+/* A worker's default threads follow its CPU quota (issue 11): cgroup v2
+ * cpu.max and v1 cpu.cfs_quota_us / cpu.cfs_period_us of its own cgroup
+ * and its parents, rounded up, never above the CPUs it has, at least 1. */
+static void
+mkdirs(const char *root, const char *rel)
+{
+  char p[8400], cmd[8500];
+  snprintf(p, sizeof p, "%s/%s", root, rel);
+  snprintf(cmd, sizeof cmd, "mkdir -p '%s'", p);
+  assert_int_equal(system(cmd), 0);
+}
+
+static void
+put(const char *root, const char *rel, const char *text)
+{
+  char p[8400];
+  snprintf(p, sizeof p, "%s/%s", root, rel);
+  sw_test_write_file(p, text, strlen(text));
+}
+
+static void
+test_cpu_quota_threads(void **state)
+{
+  (void)state;
+  long cores = sysconf(_SC_NPROCESSORS_ONLN);
+  char root[4096];
+  snprintf(root, sizeof root, "%s", sw_test_tmp_path(".cgroot"));
+  mkdirs(root, "proc/self");
+  /* No cgroup file: the cores. */
+  assert_int_equal(sw_cpus_allowed(root), (int)cores);
+  /* v2, half a core: 1. */
+  mkdirs(root, "sys/fs/cgroup/lab/ws1");
+  put(root, "proc/self/cgroup", "0::/lab/ws1\n");
+  put(root, "sys/fs/cgroup/lab/ws1/cpu.max", "50000 100000\n");
+  assert_int_equal(sw_cpus_allowed(root), 1);
+  /* No limit there, but 1.5 cores on the parent: 2 (or the cores). */
+  put(root, "sys/fs/cgroup/lab/ws1/cpu.max", "max 100000\n");
+  put(root, "sys/fs/cgroup/lab/cpu.max", "150000 100000\n");
+  assert_int_equal(sw_cpus_allowed(root), cores < 2 ? (int)cores : 2);
+  /* v1 (the lab test bed's): 25% over a 4 ms period. */
+  mkdirs(root, "sys/fs/cgroup/cpu/swlab1");
+  put(root, "proc/self/cgroup", "4:memory:/x\n1:cpu:/swlab1\n0::/\n");
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "1000\n");
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_period_us", "4000\n");
+  assert_int_equal(sw_cpus_allowed(root), 1);
+  /* v1 "cpu,cpuacct", no quota (-1): the cores. */
+  mkdirs(root, "sys/fs/cgroup/cpu,cpuacct/a");
+  put(root, "proc/self/cgroup", "2:cpu,cpuacct:/a\n");
+  put(root, "sys/fs/cgroup/cpu,cpuacct/a/cpu.cfs_quota_us", "-1\n");
+  put(root, "sys/fs/cgroup/cpu,cpuacct/a/cpu.cfs_period_us", "100000\n");
+  assert_int_equal(sw_cpus_allowed(root), (int)cores);
+  /* This process, for real: at least 1, at most the cores. */
+  int n = sw_cpus_allowed(NULL);
+  assert_true(n >= 1 && n <= cores);
+  char cmd[8300];
+  snprintf(cmd, sizeof cmd, "rm -rf '%s'", root);
+  assert_int_equal(system(cmd), 0);
+}
+
 int
 main(void)
 {
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_frames_bit_identical),
+    cmocka_unit_test(test_heartbeats_while_rendering),
+    cmocka_unit_test(test_peer_timeout_given),
     cmocka_unit_test(test_wrong_secret),
     cmocka_unit_test(test_garbage_before_auth),
     cmocka_unit_test(test_hostile_after_auth),
@@ -1081,6 +1213,7 @@ main(void)
     cmocka_unit_test(test_coordinator_proof),
     cmocka_unit_test(test_launch_errors),
     cmocka_unit_test(test_ssh_argv),
+    cmocka_unit_test(test_cpu_quota_threads),
   };
   return cmocka_run_group_tests_name("worker (bin/worker over loopback)", tests, NULL, NULL);
 }
