@@ -1,97 +1,9 @@
 /* cengine.c: the coordinator's side of a cluster frame (see sw_cengine.h). */
-#include "sw_cengine.h"
-#include "sw_rowplan.h"
-#include "sw_rowz.h"
-
-#include "sw_bswap.h"
+#include "cengine_int.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
-
-typedef struct {
-  int v0, v1;
-  int owner;      /* worker slot, -1 while unassigned */
-  int sent;       /* its FRAME went to the owner */
-  int done;       /* arrived, replaced (lost owner), or every scanline covered */
-  int arrived;    /* its STRIP came back (its timing is known) */
-  int reissued;   /* its uncovered scanlines were planned again over others */
-  int merged;     /* scanlines merged from it (first copy of each) */
-  double ms;
-  uint64_t samples;
-  /* m1/m2 partial images: */
-  int mode;       /* sw_frame_mode */
-  int lo, hi;     /* layer or cell-row range */
-  int order;      /* compositing position, 0 nearest the eye */
-  uint64_t seq;   /* when its FRAME was queued: a worker answers in that order */
-  float *part;    /* (v1 - v0) * width * (channels + 1): colour, then A */
-  size_t part_cap;
-  double work;    /* m1: the samples of its layers (sheared: see cost) */
-} sw__strip;
-
-typedef struct {
-  int alive;
-  int can_swap;      /* its peer listener is known (m1's binary swap) */
-  double speed;      /* what plans and deadlines use: the median of rate[] */
-  /* The sustained rate: the cost its strips of a frame took per ms of
-   * their render time, one sample a frame (the strips' sums, late copies
-   * included), the last SW_CENGINE_RATES of them; the calibration only
-   * seeds speed until the first. */
-  double rate[SW_CENGINE_RATES];
-  int nrate;
-  double fcost, fms;   /* the frame being measured */
-  sw_rowplan rows;   /* the encoding rows it holds */
-} sw__cworker;
-
-/* A strip of the previous frame that had not come back when it completed
- * (its scanlines were re-issued): its time, when it comes, is still the
- * owner's rate. */
-typedef struct {
-  uint32_t frame;
-  int owner, v0, v1;
-  double cost;
-} sw__late;
-
-struct sw_cengine {
-  sw_renderer *r;
-  sw_partition_method method;
-  sw_cengine_opts o;
-  const sw_encoding *encs[3];  /* the axes planned so far */
-  uint32_t frames;             /* frames begun, the stamp of the current one */
-  sw__cworker w[SW_CENGINE_MAX_WORKERS];
-  int nworkers;
-  /* Current frame: */
-  uint32_t frame_id;
-  sw_view view;
-  sw_factor f;
-  const sw_encoding *enc;
-  sw_slice_place *place;
-  size_t place_cap;
-  double *cost;
-  size_t cost_cap;
-  float *inter;
-  size_t inter_cap;
-  uint8_t *need, *want, *missing;   /* one strip's rows, a worker's, those it lacks */
-  uint32_t *index;
-  size_t need_cap;
-  sw__strip *strips;
-  int nstrips, strip_cap, remaining;
-  int active;
-  /* Sheared methods: which scanlines have been merged (first copy wins). */
-  uint8_t *covered;
-  size_t covered_cap;
-  /* m1: the current frame swaps among the workers; swapping has failed
-   * once this session (the coordinator composites from then on). */
-  int swapping;
-  int swap_broken;
-  uint64_t seq;      /* FRAMEs queued so far (sw__strip.seq) */
-  int swap_fails;    /* swapping frames in a row that a worker could not reach another in */
-  uint32_t ranks[SW_CENGINE_MAX_WORKERS];
-  int nranks;
-  sw__late *late;
-  int nlate, late_cap;
-  sw_rowz rowz;      /* the rows deflated once, for every worker */
-};
 
 int
 sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
@@ -192,108 +104,9 @@ sw_cengine_alive(const sw_cengine *ce)
   return n;
 }
 
-double
-sw_cengine_speed(const sw_cengine *ce, int id)
-{
-  return id >= 0 && id < ce->nworkers ? ce->w[id].speed : 0.0;
-}
-
-void
-sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
-{
-  if (id >= 0 && id < ce->nworkers) {
-    ce->w[id].speed = speed;   /* a seed: measurements start again */
-    ce->w[id].nrate = 0;
-    ce->w[id].fcost = ce->w[id].fms = 0.0;
-  }
-}
-
-/* One more strip's timing of worker id for the frame being measured. */
-static void
-sw__measure(sw_cengine *ce, int id, double cost, double ms)
-{
-  if (ce->method == SW_PARTITION_M4 || !(cost > 0.0) || !(ms > 0.0) || !isfinite(cost) ||
-      !isfinite(ms))
-    return;   /* m4 does not weigh by speed; no samples or no time says nothing */
-  ce->w[id].fcost += cost;
-  ce->w[id].fms += ms;
-}
-
-static int
-sw__cmp_double(const void *a, const void *b)
-{
-  double x = *(const double *)a, y = *(const double *)b;
-  return (x > y) - (x < y);
-}
-
-/* The frame measured so far becomes one rate sample of each worker that
- * rendered in it; its speed is the median of its last samples (one
- * frame's noise moves nothing, a lasting change wins in two frames). */
-static void
-sw__fold_rates(sw_cengine *ce)
-{
-  for (int i = 0; i < ce->nworkers; i++) {
-    sw__cworker *w = &ce->w[i];
-    if (!(w->fms > 0.0))
-      continue;
-    double r = w->fcost / w->fms;
-    w->fcost = w->fms = 0.0;
-    if (w->nrate == SW_CENGINE_RATES) {
-      memmove(w->rate, w->rate + 1, (SW_CENGINE_RATES - 1) * sizeof *w->rate);
-      w->nrate--;
-    }
-    w->rate[w->nrate++] = r;
-    double sorted[SW_CENGINE_RATES];
-    memcpy(sorted, w->rate, (size_t)w->nrate * sizeof *sorted);
-    qsort(sorted, (size_t)w->nrate, sizeof *sorted, sw__cmp_double);
-    w->speed = w->nrate % 2 ? sorted[w->nrate / 2]
-                            : 0.5 * (sorted[w->nrate / 2 - 1] + sorted[w->nrate / 2]);
-  }
-}
-
-/* The strips of the frame that ends that have not come back: remembered
- * (sw_cengine_late_strip), the older ones forgotten. */
-static int
-sw__keep_late(sw_cengine *ce)
-{
-  ce->nlate = 0;
-  for (int i = 0; i < ce->nstrips; i++) {
-    const sw__strip *s = &ce->strips[i];
-    if (!s->sent || s->arrived || s->owner < 0 || s->mode != SW_FRAME_SHEARED)
-      continue;
-    if (ce->nlate == ce->late_cap) {
-      size_t cap = (size_t)ce->late_cap;
-      if (sw_grow((void **)&ce->late, &cap, cap ? 2 * cap : 16, sizeof *ce->late))
-        return SW_ENOMEM;
-      ce->late_cap = (int)cap;
-    }
-    double c = 0.0;
-    for (int v = s->v0; v < s->v1; v++)
-      c += ce->cost[v];
-    ce->late[ce->nlate++] = (sw__late){ ce->frame_id, s->owner, s->v0, s->v1, c };
-  }
-  return 0;
-}
-
-int
-sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0, uint32_t v1,
-                      double render_ms)
-{
-  for (int i = 0; i < ce->nlate; i++) {
-    sw__late *l = &ce->late[i];
-    if (l->owner == id && l->frame == frame_id && l->v0 == (int)v0 && l->v1 == (int)v1) {
-      if (id >= 0 && id < ce->nworkers && ce->w[id].alive)
-        sw__measure(ce, id, l->cost, render_ms);
-      *l = ce->late[--ce->nlate];
-      return 1;
-    }
-  }
-  return 0;
-}
-
 /* Appends a strip (zeroed partial fields). */
-static sw__strip *
-sw__add_strip(sw_cengine *ce, int v0, int v1, int owner)
+sw__strip *
+sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner)
 {
   if (ce->nstrips == ce->strip_cap) {
     size_t old = (size_t)ce->strip_cap, cap = old;
@@ -355,117 +168,10 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
   for (int k = 0; k < p; k++) {
     if (parts[k].v1 <= parts[k].v0)
       continue;
-    if (sw__add_strip(ce, v0 + parts[k].v0, v0 + parts[k].v1, ids[k]) == NULL)
+    if (sw__cengine_add_strip(ce, v0 + parts[k].v0, v0 + parts[k].v1, ids[k]) == NULL)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   }
   return 0;
-}
-
-/* m1 and m2: one partial image per live worker, over a range of layers (m1,
- * slice partition) or of cell rows (m2, volume partition), with the order
- * in which they are composited. */
-static int
-sw__plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
-{
-  int ids[SW_CENGINE_MAX_WORKERS], p = 0;
-  double speed[SW_CENGINE_MAX_WORKERS];
-  for (int i = 0; i < ce->nworkers; i++)
-    if (ce->w[i].alive) {
-      ids[p] = i;
-      speed[p++] = ce->w[i].speed > 0 ? ce->w[i].speed : 1.0;
-    }
-  if (p == 0)
-    return 0;
-  const sw_encoding *e = ce->enc;
-  const int substeps = sw_renderer_opts(ce->r)->substeps;
-  sw_strip parts[SW_CENGINE_MAX_WORKERS];
-  if (ce->method == SW_PARTITION_M1) {
-    /* Binary swap when every worker can reach the others (and each ends
-     * with a region of its own); else the coordinator composites, which
-     * also takes any number of workers (after a loss). */
-    int all = 1;
-    for (int k = 0; k < p; k++)
-      all &= ce->w[ids[k]].can_swap;
-    ce->swapping = may_swap && all && !ce->swap_broken && sw_bswap_rounds(p) >= 0 &&
-                   ce->f.height >= p;
-    double *lc = malloc(e->layers * sizeof *lc);
-    if (lc == NULL)
-      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-    sw_partition_layer_costs(e, &ce->f, ce->place, substeps, lc);
-    int err = sw_partition_slices(parts, p, (int)e->layers, ce->f.k_step, lc, speed);
-    double work[SW_CENGINE_MAX_WORKERS];
-    for (int k = 0; k < p && !err; k++) {
-      work[k] = 0.0;
-      for (int l = parts[k].v0; l < parts[k].v1; l++)
-        work[k] += lc[l];
-    }
-    free(lc);
-    if (err)
-      return sw_diag_set(diag, err, "cluster: slice partition over %d workers failed", p);
-    /* Swapping, rank k renders parts[k] (even an empty range: it still
-     * swaps) and answers with the region it owns after the last round;
-     * else each non-empty range is a partial over the whole image,
-     * composited here (parts[0] is nearest the eye). */
-    const int m = ce->swapping ? sw_bswap_rounds(p) : 0;
-    ce->nranks = ce->swapping ? p : 0;
-    for (int k = 0; k < p; k++) {
-      if (!ce->swapping && parts[k].v1 <= parts[k].v0)
-        continue;
-      sw_strip reg = { 0, ce->f.height };
-      if (ce->swapping) {
-        ce->ranks[k] = (uint32_t)ids[k];
-        sw_bswap_region(&reg, p, ce->f.height, k, m);
-      }
-      sw__strip *s = sw__add_strip(ce, reg.v0, reg.v1, ids[k]);
-      if (s == NULL)
-        return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-      s->mode = ce->swapping ? SW_FRAME_SWAP : SW_FRAME_LAYERS;
-      s->lo = parts[k].v0;
-      s->hi = parts[k].v1;
-      s->order = k;
-      s->work = work[k];
-    }
-    return 0;
-  }
-  /* m2: cell rows j split by their cost over all layers. */
-  size_t nj = e->n[1];
-  double *rc = calloc(nj, sizeof *rc);
-  if (rc == NULL)
-    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-  for (size_t l = 0; l < e->layers; l++)
-    for (size_t j = 0; j < nj; j++) {
-      const sw_enc_row *er = &e->rows[l * nj + j];
-      rc[j] += (double)(er->ncols - er->nruns);
-    }
-  int err = sw_partition_weighted(parts, p, rc, (int)nj, speed);
-  free(rc);
-  if (err)
-    return sw_diag_set(diag, err, "cluster: volume partition over %d workers failed", p);
-  int order[SW_CENGINE_MAX_WORKERS];
-  sw_partition_volume_order(order, p, &ce->f);
-  for (int k = 0; k < p; k++) {
-    int w = order[k];   /* k-th nearest the eye */
-    if (parts[w].v1 <= parts[w].v0)
-      continue;
-    sw_strip sv;
-    sw_partition_volume_strip(&sv, e, &ce->f, ce->place, substeps, parts[w].v0, parts[w].v1);
-    if (sv.v1 <= sv.v0)
-      continue;   /* its rows are seen by no ray */
-    sw__strip *s = sw__add_strip(ce, sv.v0, sv.v1, ids[w]);
-    if (s == NULL)
-      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-    s->mode = SW_FRAME_ROWS;
-    s->lo = parts[w].v0;
-    s->hi = parts[w].v1;
-    s->order = k;
-  }
-  return 0;
-}
-
-static int
-sw__partial(const sw_cengine *ce)
-{
-  return ce->method == SW_PARTITION_M1 || ce->method == SW_PARTITION_M2;
 }
 
 int
@@ -516,12 +222,12 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   ce->remaining = 0;
   ce->active = 1;
   ce->swapping = 0;
-  if (!sw__partial(ce)) {
+  if (!sw__cengine_partial(ce)) {
     if (sw_grow((void **)&ce->covered, &ce->covered_cap, (size_t)ce->f.height, 1))
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     memset(ce->covered, 0, (size_t)ce->f.height);
   }
-  return sw__partial(ce) ? sw__plan_partial(ce, 1, diag) : sw__plan(ce, 0, ce->f.height, -1, diag);
+  return sw__cengine_partial(ce) ? sw__cengine_plan_partial(ce, 1, diag) : sw__plan(ce, 0, ce->f.height, -1, diag);
 }
 
 /* want: every row that worker id's strips not yet sent read. */
@@ -665,71 +371,6 @@ sw__mark_covered(sw_cengine *ce)
   }
 }
 
-/* A swap that cannot complete: its strips are given up (a late copy is
- * ignored) and the frame is planned again over the live workers with the
- * coordinator compositing.  A FRAME with the same id tells each worker to
- * stop waiting for its partners. */
-static int
-sw__swap_abandon(sw_cengine *ce, sw_diag *diag)
-{
-  for (int i = 0; i < ce->nstrips; i++) {
-    sw__strip *s = &ce->strips[i];
-    if (s->done)
-      continue;
-    s->done = 1;
-    s->sent = 1;
-    ce->remaining--;
-  }
-  /* Only strips that came back are worth keeping in the image: with the
-   * new plan every scanline is composited again. */
-  memset(ce->inter, 0, (size_t)ce->f.width * (size_t)ce->f.height *
-                           (size_t)sw_renderer_classifier(ce->r)->channels * sizeof(float));
-  int keep = ce->nstrips;
-  int err = sw__plan_partial(ce, 0, diag);
-  /* The abandoned strips stay listed (owner kept) so their late copies are
-   * recognised and ignored, but they are no longer partials to composite. */
-  for (int i = 0; i < keep; i++)
-    ce->strips[i].order = -1;
-  return err;
-}
-
-int
-sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag)
-{
-  int counted = ce->active && ce->swapping;
-  int err = sw_cengine_swap_abandon(ce, diag);
-  if (counted && ++ce->swap_fails >= SW_CENGINE_SWAP_TRIES)
-    ce->swap_broken = 1;
-  return err;
-}
-
-int
-sw_cengine_swap_off(const sw_cengine *ce)
-{
-  return ce->swap_broken;
-}
-
-int
-sw_cengine_swap_abandon(sw_cengine *ce, sw_diag *diag)
-{
-  if (!ce->active || !ce->swapping)
-    return 0;
-  return sw__swap_abandon(ce, diag);
-}
-
-int
-sw_cengine_swapping(const sw_cengine *ce)
-{
-  return ce->active && ce->swapping;
-}
-
-void
-sw_cengine_set_can_swap(sw_cengine *ce, int id, int can)
-{
-  if (id >= 0 && id < ce->nworkers)
-    ce->w[id].can_swap = can != 0;
-}
-
 int
 sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
 {
@@ -740,7 +381,7 @@ sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
   if (!ce->active)
     return 0;
   if (ce->swapping)
-    return sw__swap_abandon(ce, diag);   /* its partners wait for it in vain */
+    return sw__cengine_swap_abandon(ce, diag);   /* its partners wait for it in vain */
   /* Its unfinished strips are planned again over the live workers. */
   int n = ce->nstrips;
   for (int i = 0; i < n; i++) {
@@ -775,7 +416,7 @@ sw_cengine_drop_worker(sw_cengine *ce, int id, sw_diag *diag)
 int
 sw_cengine_reissue(sw_cengine *ce, int id, sw_diag *diag)
 {
-  if (!ce->active || sw__partial(ce) || id < 0 || id >= ce->nworkers || !ce->w[id].alive)
+  if (!ce->active || sw__cengine_partial(ce) || id < 0 || id >= ce->nworkers || !ce->w[id].alive)
     return 0;
   int others = 0;
   for (int k = 0; k < ce->nworkers; k++)
@@ -805,7 +446,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip for frame %u, the frame is %u",
                        frame_id, ce->frame_id);
   int ch = sw_renderer_classifier(ce->r)->channels;
-  int want = sw__partial(ce) ? ch + 1 : ch;
+  int want = sw__cengine_partial(ce) ? ch + 1 : ch;
   if ((int)m->width != ce->f.width || m->channels != want)
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip %ux%d channels, the frame is %dx%d",
                        m->width, m->channels, ce->f.width, want);
@@ -836,7 +477,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       double samples = 0.0;
       for (int v = dup->v0; v < dup->v1; v++)
         samples += ce->cost[v];
-      sw__measure(ce, id, samples, m->render_ms);
+      sw__cengine_measure(ce, id, samples, m->render_ms);
     }
     return ce->remaining == 0;
   }
@@ -889,7 +530,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
   else
     for (int v = hit->v0; v < hit->v1; v++)
       samples += ce->cost[v];
-  sw__measure(ce, id, samples, m->render_ms);
+  sw__cengine_measure(ce, id, samples, m->render_ms);
   return ce->remaining == 0;
 }
 
@@ -901,10 +542,10 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
   ce->active = 0;
   /* The frame's timings become each worker's next speed sample; the
    * strips that did not come back may still (sw_cengine_late_strip). */
-  if (sw__keep_late(ce) != 0)
+  if (sw__cengine_keep_late(ce) != 0)
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-  sw__fold_rates(ce);
-  if (sw__partial(ce) && !ce->swapping) {
+  sw__cengine_fold_rates(ce);
+  if (sw__cengine_partial(ce) && !ce->swapping) {
     /* "over", front to back: the accumulated image is the front. */
     int ch = sw_renderer_classifier(ce->r)->channels;
     size_t W = (size_t)ce->f.width, npix = W * (size_t)ce->f.height;

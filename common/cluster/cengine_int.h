@@ -1,0 +1,114 @@
+/* cengine_int.h: what cengine.c, cengine_speed.c and cengine_swap.c share:
+ * the engine's state (private; sw_cengine.h is the interface).
+ *
+ *   cengine.c        creating the engine, workers, planning a frame's
+ *                    sheared strips, the messages, merging, re-issue, finish
+ *   cengine_speed.c  the worker-speed bookkeeping: each frame's timings
+ *                    folded into a median rate, late strips still measured
+ *   cengine_swap.c   m1/m2 partial planning and m1's binary-swap state
+ */
+#ifndef SW_CENGINE_INT_H
+#define SW_CENGINE_INT_H
+
+#include "sw_cengine.h"
+#include "sw_rowplan.h"
+#include "sw_rowz.h"
+
+typedef struct {
+  int v0, v1;
+  int owner;      /* worker slot, -1 while unassigned */
+  int sent;       /* its FRAME went to the owner */
+  int done;       /* arrived, replaced (lost owner), or every scanline covered */
+  int arrived;    /* its STRIP came back (its timing is known) */
+  int reissued;   /* its uncovered scanlines were planned again over others */
+  int merged;     /* scanlines merged from it (first copy of each) */
+  double ms;
+  uint64_t samples;
+  /* m1/m2 partial images: */
+  int mode;       /* sw_frame_mode */
+  int lo, hi;     /* layer or cell-row range */
+  int order;      /* compositing position, 0 nearest the eye */
+  uint64_t seq;   /* when its FRAME was queued: a worker answers in that order */
+  float *part;    /* (v1 - v0) * width * (channels + 1): colour, then A */
+  size_t part_cap;
+  double work;    /* m1: the samples of its layers (sheared: see cost) */
+} sw__strip;
+
+typedef struct {
+  int alive;
+  int can_swap;      /* its peer listener is known (m1's binary swap) */
+  double speed;      /* what plans and deadlines use: the median of rate[] */
+  /* The sustained rate: the cost its strips of a frame took per ms of
+   * their render time, one sample a frame (the strips' sums, late copies
+   * included), the last SW_CENGINE_RATES of them; the calibration only
+   * seeds speed until the first. */
+  double rate[SW_CENGINE_RATES];
+  int nrate;
+  double fcost, fms;   /* the frame being measured */
+  sw_rowplan rows;   /* the encoding rows it holds */
+} sw__cworker;
+
+/* A strip of the previous frame that had not come back when it completed
+ * (its scanlines were re-issued): its time, when it comes, is still the
+ * owner's rate. */
+typedef struct {
+  uint32_t frame;
+  int owner, v0, v1;
+  double cost;
+} sw__late;
+
+struct sw_cengine {
+  sw_renderer *r;
+  sw_partition_method method;
+  sw_cengine_opts o;
+  const sw_encoding *encs[3];  /* the axes planned so far */
+  uint32_t frames;             /* frames begun, the stamp of the current one */
+  sw__cworker w[SW_CENGINE_MAX_WORKERS];
+  int nworkers;
+  /* Current frame: */
+  uint32_t frame_id;
+  sw_view view;
+  sw_factor f;
+  const sw_encoding *enc;
+  sw_slice_place *place;
+  size_t place_cap;
+  double *cost;
+  size_t cost_cap;
+  float *inter;
+  size_t inter_cap;
+  uint8_t *need, *want, *missing;   /* one strip's rows, a worker's, those it lacks */
+  uint32_t *index;
+  size_t need_cap;
+  sw__strip *strips;
+  int nstrips, strip_cap, remaining;
+  int active;
+  /* Sheared methods: which scanlines have been merged (first copy wins). */
+  uint8_t *covered;
+  size_t covered_cap;
+  /* m1: the current frame swaps among the workers; swapping has failed
+   * once this session (the coordinator composites from then on). */
+  int swapping;
+  int swap_broken;
+  uint64_t seq;      /* FRAMEs queued so far (sw__strip.seq) */
+  int swap_fails;    /* swapping frames in a row that a worker could not reach another in */
+  uint32_t ranks[SW_CENGINE_MAX_WORKERS];
+  int nranks;
+  sw__late *late;
+  int nlate, late_cap;
+  sw_rowz rowz;      /* the rows deflated once, for every worker */
+};
+
+/* cengine.c */
+sw__strip *sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner);
+
+/* cengine_speed.c */
+void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms);
+void sw__cengine_fold_rates(sw_cengine *ce);
+int sw__cengine_keep_late(sw_cengine *ce);
+
+/* cengine_swap.c */
+int sw__cengine_partial(const sw_cengine *ce);
+int sw__cengine_plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag);
+int sw__cengine_swap_abandon(sw_cengine *ce, sw_diag *diag);
+
+#endif

@@ -1,0 +1,181 @@
+/* cengine_swap.c: the coordinator engine's m1/m2 partial images (see
+ * sw_cengine.h, cengine_int.h): planning them, and m1's binary swap among
+ * the workers (given up for the coordinator compositing when it fails). */
+#include "cengine_int.h"
+
+#include "sw_bswap.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+/* m1 and m2: one partial image per live worker, over a range of layers (m1,
+ * slice partition) or of cell rows (m2, volume partition), with the order
+ * in which they are composited. */
+int
+sw__cengine_plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
+{
+  int ids[SW_CENGINE_MAX_WORKERS], p = 0;
+  double speed[SW_CENGINE_MAX_WORKERS];
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].alive) {
+      ids[p] = i;
+      speed[p++] = ce->w[i].speed > 0 ? ce->w[i].speed : 1.0;
+    }
+  if (p == 0)
+    return 0;
+  const sw_encoding *e = ce->enc;
+  const int substeps = sw_renderer_opts(ce->r)->substeps;
+  sw_strip parts[SW_CENGINE_MAX_WORKERS];
+  if (ce->method == SW_PARTITION_M1) {
+    /* Binary swap when every worker can reach the others (and each ends
+     * with a region of its own); else the coordinator composites, which
+     * also takes any number of workers (after a loss). */
+    int all = 1;
+    for (int k = 0; k < p; k++)
+      all &= ce->w[ids[k]].can_swap;
+    ce->swapping = may_swap && all && !ce->swap_broken && sw_bswap_rounds(p) >= 0 &&
+                   ce->f.height >= p;
+    double *lc = malloc(e->layers * sizeof *lc);
+    if (lc == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    sw_partition_layer_costs(e, &ce->f, ce->place, substeps, lc);
+    int err = sw_partition_slices(parts, p, (int)e->layers, ce->f.k_step, lc, speed);
+    double work[SW_CENGINE_MAX_WORKERS];
+    for (int k = 0; k < p && !err; k++) {
+      work[k] = 0.0;
+      for (int l = parts[k].v0; l < parts[k].v1; l++)
+        work[k] += lc[l];
+    }
+    free(lc);
+    if (err)
+      return sw_diag_set(diag, err, "cluster: slice partition over %d workers failed", p);
+    /* Swapping, rank k renders parts[k] (even an empty range: it still
+     * swaps) and answers with the region it owns after the last round;
+     * else each non-empty range is a partial over the whole image,
+     * composited here (parts[0] is nearest the eye). */
+    const int m = ce->swapping ? sw_bswap_rounds(p) : 0;
+    ce->nranks = ce->swapping ? p : 0;
+    for (int k = 0; k < p; k++) {
+      if (!ce->swapping && parts[k].v1 <= parts[k].v0)
+        continue;
+      sw_strip reg = { 0, ce->f.height };
+      if (ce->swapping) {
+        ce->ranks[k] = (uint32_t)ids[k];
+        sw_bswap_region(&reg, p, ce->f.height, k, m);
+      }
+      sw__strip *s = sw__cengine_add_strip(ce, reg.v0, reg.v1, ids[k]);
+      if (s == NULL)
+        return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+      s->mode = ce->swapping ? SW_FRAME_SWAP : SW_FRAME_LAYERS;
+      s->lo = parts[k].v0;
+      s->hi = parts[k].v1;
+      s->order = k;
+      s->work = work[k];
+    }
+    return 0;
+  }
+  /* m2: cell rows j split by their cost over all layers. */
+  size_t nj = e->n[1];
+  double *rc = calloc(nj, sizeof *rc);
+  if (rc == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  for (size_t l = 0; l < e->layers; l++)
+    for (size_t j = 0; j < nj; j++) {
+      const sw_enc_row *er = &e->rows[l * nj + j];
+      rc[j] += (double)(er->ncols - er->nruns);
+    }
+  int err = sw_partition_weighted(parts, p, rc, (int)nj, speed);
+  free(rc);
+  if (err)
+    return sw_diag_set(diag, err, "cluster: volume partition over %d workers failed", p);
+  int order[SW_CENGINE_MAX_WORKERS];
+  sw_partition_volume_order(order, p, &ce->f);
+  for (int k = 0; k < p; k++) {
+    int w = order[k];   /* k-th nearest the eye */
+    if (parts[w].v1 <= parts[w].v0)
+      continue;
+    sw_strip sv;
+    sw_partition_volume_strip(&sv, e, &ce->f, ce->place, substeps, parts[w].v0, parts[w].v1);
+    if (sv.v1 <= sv.v0)
+      continue;   /* its rows are seen by no ray */
+    sw__strip *s = sw__cengine_add_strip(ce, sv.v0, sv.v1, ids[w]);
+    if (s == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    s->mode = SW_FRAME_ROWS;
+    s->lo = parts[w].v0;
+    s->hi = parts[w].v1;
+    s->order = k;
+  }
+  return 0;
+}
+
+int
+sw__cengine_partial(const sw_cengine *ce)
+{
+  return ce->method == SW_PARTITION_M1 || ce->method == SW_PARTITION_M2;
+}
+
+/* A swap that cannot complete: its strips are given up (a late copy is
+ * ignored) and the frame is planned again over the live workers with the
+ * coordinator compositing.  A FRAME with the same id tells each worker to
+ * stop waiting for its partners. */
+int
+sw__cengine_swap_abandon(sw_cengine *ce, sw_diag *diag)
+{
+  for (int i = 0; i < ce->nstrips; i++) {
+    sw__strip *s = &ce->strips[i];
+    if (s->done)
+      continue;
+    s->done = 1;
+    s->sent = 1;
+    ce->remaining--;
+  }
+  /* Only strips that came back are worth keeping in the image: with the
+   * new plan every scanline is composited again. */
+  memset(ce->inter, 0, (size_t)ce->f.width * (size_t)ce->f.height *
+                           (size_t)sw_renderer_classifier(ce->r)->channels * sizeof(float));
+  int keep = ce->nstrips;
+  int err = sw__cengine_plan_partial(ce, 0, diag);
+  /* The abandoned strips stay listed (owner kept) so their late copies are
+   * recognised and ignored, but they are no longer partials to composite. */
+  for (int i = 0; i < keep; i++)
+    ce->strips[i].order = -1;
+  return err;
+}
+
+int
+sw_cengine_swap_failed(sw_cengine *ce, sw_diag *diag)
+{
+  int counted = ce->active && ce->swapping;
+  int err = sw_cengine_swap_abandon(ce, diag);
+  if (counted && ++ce->swap_fails >= SW_CENGINE_SWAP_TRIES)
+    ce->swap_broken = 1;
+  return err;
+}
+
+int
+sw_cengine_swap_off(const sw_cengine *ce)
+{
+  return ce->swap_broken;
+}
+
+int
+sw_cengine_swap_abandon(sw_cengine *ce, sw_diag *diag)
+{
+  if (!ce->active || !ce->swapping)
+    return 0;
+  return sw__cengine_swap_abandon(ce, diag);
+}
+
+int
+sw_cengine_swapping(const sw_cengine *ce)
+{
+  return ce->active && ce->swapping;
+}
+
+void
+sw_cengine_set_can_swap(sw_cengine *ce, int id, int can)
+{
+  if (id >= 0 && id < ce->nworkers)
+    ce->w[id].can_swap = can != 0;
+}
