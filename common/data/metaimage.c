@@ -269,13 +269,8 @@ sw__mha_line(sw__mha *h, char *line, int ln, sw_diag *d)
     if (!sw__streq_nocase(name, sw__mha_fields[i].name))
       continue;
     sw__mha_field fld = sw__mha_fields[i].field;
-    if (fld != SW__MF_IGNORED) {
-      if (h->line[fld] != 0)
-        return sw_diag_set(d, SW_EPARSE, "%s:%d: field '%s' given twice "
-                           "(first on line %d)", h->path, ln, name,
-                           h->line[fld]);
-      h->line[fld] = ln;
-    }
+    if (fld != SW__MF_IGNORED && sw__field_once(&h->line[fld], ln, h->path, name, d) != 0)
+      return SW_EPARSE;
     return sw__mha_value(h, fld, name, value, ln, d);
   }
   return sw_diag_set(d, SW_EPARSE, "%s:%d: unknown MetaImage field '%.60s'",
@@ -285,22 +280,11 @@ sw__mha_line(sw__mha *h, char *line, int ln, sw_diag *d)
 static int
 sw__mha_check(const sw__mha *h, sw_diag *d)
 {
-  static const struct {
-    sw__mha_field f;
-    const char *name;
-  } req[] = {{SW__MF_NDIMS, "NDims"}, {SW__MF_DIM_SIZE, "DimSize"},
-             {SW__MF_ELEMENT_TYPE, "ElementType"},
-             {SW__MF_DATA_FILE, "ElementDataFile"}};
-  char missing[128] = "";
-  for (size_t i = 0; i < sizeof req / sizeof req[0]; i++)
-    if (h->line[req[i].f] == 0) {
-      if (missing[0] != '\0')
-        strcat(missing, ", ");
-      strcat(missing, req[i].name);
-    }
-  if (missing[0] != '\0')
-    return sw_diag_set(d, SW_EPARSE, "%s: missing required MetaImage "
-                       "field(s): %s", h->path, missing);
+  static const sw__required req[] = {
+    {SW__MF_NDIMS, "NDims"}, {SW__MF_DIM_SIZE, "DimSize"},
+    {SW__MF_ELEMENT_TYPE, "ElementType"}, {SW__MF_DATA_FILE, "ElementDataFile"}};
+  if (sw__fields_required(h->line, req, sizeof req / sizeof req[0], h->path, "MetaImage", d))
+    return SW_EPARSE;
   if (h->compressed && h->header_size == -1)
     return sw_diag_set(d, SW_EUNSUPPORTED, "%s:%d: HeaderSize: -1 is not "
                        "supported with CompressedData", h->path,

@@ -330,13 +330,8 @@ sw__nrrd_line(sw__nrrd *h, char *line, int ln, sw_diag *d)
     if (!sw__streq_nocase(name, sw__nrrd_fields[i].name))
       continue;
     sw__nrrd_field fld = sw__nrrd_fields[i].field;
-    if (fld != SW__NF_IGNORED) {
-      if (h->line[fld] != 0)
-        return sw_diag_set(d, SW_EPARSE,
-                           "%s:%d: field '%s' given twice (first on line %d)",
-                           h->path, ln, name, h->line[fld]);
-      h->line[fld] = ln;
-    }
+    if (fld != SW__NF_IGNORED && sw__field_once(&h->line[fld], ln, h->path, name, d) != 0)
+      return SW_EPARSE;
     return sw__nrrd_field_value(h, fld, name, value, ln, d);
   }
   return sw_diag_set(d, SW_EPARSE, "%s:%d: unknown NRRD field '%.60s'",
@@ -347,21 +342,11 @@ sw__nrrd_line(sw__nrrd *h, char *line, int ln, sw_diag *d)
 static int
 sw__nrrd_check(const sw__nrrd *h, sw_diag *d)
 {
-  static const struct {
-    sw__nrrd_field f;
-    const char *name;
-  } req[] = {{SW__NF_TYPE, "type"}, {SW__NF_DIMENSION, "dimension"},
-             {SW__NF_SIZES, "sizes"}, {SW__NF_ENCODING, "encoding"}};
-  char missing[128] = "";
-  for (size_t i = 0; i < sizeof req / sizeof req[0]; i++)
-    if (h->line[req[i].f] == 0) {
-      if (missing[0] != '\0')
-        strcat(missing, ", ");
-      strcat(missing, req[i].name);
-    }
-  if (missing[0] != '\0')
-    return sw_diag_set(d, SW_EPARSE, "%s: missing required NRRD field(s): %s",
-                       h->path, missing);
+  static const sw__required req[] = {
+    {SW__NF_TYPE, "type"}, {SW__NF_DIMENSION, "dimension"},
+    {SW__NF_SIZES, "sizes"}, {SW__NF_ENCODING, "encoding"}};
+  if (sw__fields_required(h->line, req, sizeof req / sizeof req[0], h->path, "NRRD", d))
+    return SW_EPARSE;
   if (sw_scalar_size(h->type) > 1 && h->line[SW__NF_ENDIAN] == 0)
     return sw_diag_set(d, SW_EPARSE,
                        "%s: missing required NRRD field 'endian' (needed for "

@@ -566,3 +566,30 @@ sw__load_described(sw_volume **out, FILE *f, const char *path, const sw__payload
   free(data_path);
   return rc;
 }
+
+int
+sw__field_once(int *line, int ln, const char *path, const char *name, sw_diag *d)
+{
+  if (*line != 0)
+    return sw_diag_set(d, SW_EPARSE, "%s:%d: field '%s' given twice (first on line %d)",
+                       path, ln, name, *line);
+  *line = ln;
+  return 0;
+}
+
+int
+sw__fields_required(const int *line, const sw__required *req, size_t n, const char *path,
+                    const char *format, sw_diag *d)
+{
+  char missing[128] = "";
+  for (size_t i = 0; i < n; i++)
+    if (line[req[i].field] == 0) {
+      if (missing[0] != '\0')
+        strcat(missing, ", ");
+      strcat(missing, req[i].name);
+    }
+  if (missing[0] != '\0')
+    return sw_diag_set(d, SW_EPARSE, "%s: missing required %s field(s): %s", path, format,
+                       missing);
+  return 0;
+}

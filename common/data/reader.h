@@ -115,4 +115,19 @@ typedef struct sw__described {
 int sw__load_described(sw_volume **out, FILE *f, const char *path, const sw__payload *p,
                        const sw__described *where, const sw_volume_opts *opts, sw_diag *d);
 
+/* A header field seen on line ln: recorded in *line, or SW_EPARSE when it
+ * was given before ("PATH:LN: field 'NAME' given twice (first on line N)"). */
+int sw__field_once(int *line, int ln, const char *path, const char *name, sw_diag *d);
+
+/* A required field: its slot in the reader's line table and its name. */
+typedef struct sw__required {
+  int field;
+  const char *name;
+} sw__required;
+
+/* SW_EPARSE naming every required field whose line is 0 ("PATH: missing
+ * required FORMAT field(s): a, b"), else 0. */
+int sw__fields_required(const int *line, const sw__required *req, size_t n,
+                        const char *path, const char *format, sw_diag *d);
+
 #endif
