@@ -28,6 +28,7 @@ tables the plots read (FIGS/fig-*.dat, FIGS defaulting to DATA).
 """
 import math
 import os
+import random
 import statistics
 import sys
 from collections import defaultdict
@@ -48,6 +49,8 @@ LINKS = {
     "sp2": (1.0 / 40e3, 0.040, "IBM SP2 High Performance Switch under MPL (40 MB/s, 40 us)"),
 }
 LAB = "1g"
+# Draws of the rows a moving partition sends again (Model.predict).
+DRAWS = 64
 
 
 def family(m):
@@ -233,14 +236,37 @@ class Model:
         X = [[w["cost"], w["rows"], 1.0] for w in ws if w["cost"] > 0]
         y = [w["render"] for w in ws if w["cost"] > 0]
         self.r = robust(nnls, X, y)
-        # Worker CPU on the messages.
+        # Worker CPU on the messages: per byte received (encoding rows
+        # inflated and stored), per byte sent (its strips deflated), fixed.
         X = [[w["bto"] + w["bfrom"], 1.0] for w in ws]
         y = [max(w["handle"] - w["render"], 0.0) for w in ws]
         self.c = robust(nnls, X, y)
+        # Rows inflated and stored, apart from the strips deflated: per
+        # byte received (what rows sent again cost the worker).  The same
+        # code for every method, so fitted where the workers' time is
+        # cleanest and rows were sent again most, the sheared methods' frames.
+        sh = median_rows(name, [m for m in METHODS if family(m) == "sheared"], fit_p)
+        self.c_rows = robust(nnls, [[w["bto"], w["bfrom"], 1.0] for w in sh],
+                             [max(w["handle"] - w["render"], 0.0) for w in sh])[0]
         # Bytes: to a worker (per worker), from it (per scanline x width for
         # sheared and m2; per image for m1).
         self.bto = med([w["bto"] for w in ws])
         self.mto = med([w["mto"] for w in ws])
+        # Rows sent again (churn), per method: a partition that moves from
+        # frame to frame (weighted's, whose speeds are re-estimated every
+        # frame) sends a worker the rows of the scanlines it gained and did
+        # not hold.  Each boundary between two workers moves on its own, so
+        # the traffic is fitted per boundary and per frame (the mean over
+        # the frames with p = 2, 3), with the distribution of what one
+        # worker receives, for the busiest one (churn_max).
+        self.churn = {}
+        for m in methods:
+            fm = [k for k in W if k[0] == name and k[1] == m and k[2] in fit_p and k[2] > 1]
+            nb = sum(k[2] - 1 for k in fm)
+            per = [(max(w["bto"] - self.bto, 0.0) * k[2] / (k[2] - 1), max(w["mto"] - self.mto, 0.0))
+                   for k in fm for w in W[k]]
+            mean = sum(max(w["bto"] - self.bto, 0.0) for k in fm for w in W[k]) / nb if nb else 0.0
+            self.churn[m] = (mean, per if any(x[0] > 0 for x in per) else [])
         iw = {(f["method"], int(f["p"]), int(f["view"])): (f["iw"], f["ih"], f["swapped"]) for f in fr}
         ratios, pratios = [], []
         for w in ws:
@@ -275,9 +301,22 @@ class Model:
         # Planning: a line in p through the medians of each (method, p), by
         # Theil-Sen (the median of the pairwise slopes), which one noisy
         # p cannot tilt the way least squares lets it.
+        # The rows it sends cost the plan too (copied into the ROWS
+        # messages): per byte, fitted within each (method, p), and taken
+        # out before the line is drawn.
+        groups = sorted({(f["method"], int(f["p"])) for f in fr})
+        X, y = [], []
+        for f in fr:
+            key = (name, f["method"], int(f["p"]), int(f["view"]))
+            g = (f["method"], int(f["p"]))
+            X.append([sum(w["bto"] for w in W[key])] + [1.0 if g == h else 0.0 for h in groups])
+            y.append(f["plan"])
+        self.plan_b = robust(nnls, X, y)[0]
         pts = defaultdict(list)
         for f in fr:
-            pts[(f["method"], int(f["p"]))].append(f["plan"])
+            key = (name, f["method"], int(f["p"]), int(f["view"]))
+            pts[(f["method"], int(f["p"]))].append(
+                f["plan"] - self.plan_b * sum(w["bto"] for w in W[key]))
         xy = [(k[1], med(v)) for k, v in pts.items()]
         slopes = [(y2 - y1) / (x2 - x1) for i, (x1, y1) in enumerate(xy) for (x2, y2) in xy[i + 1:]
                   if x2 != x1]
@@ -289,14 +328,16 @@ class Model:
         return max(self.r[0] * cost + self.r[1] * rows + self.r[2], 0.0) if cost > 0 else 0.0
 
     def predict(self, method, p, view, link=LAB, cpu=1.0):
-        """Predicted components for one frame from the partition alone."""
+        """Predicted components of one frame from the partition alone: one
+        dict, or DRAWS of them when the method sends rows again (each a
+        draw of what every worker is sent again, below)."""
         beta, alpha, _ = LINKS[link]
         pf, pws = PF.get((self.name, method, p, view)), PW.get((self.name, method, p, view))
         if pf is None:
             return None
         wi, hi, swp = pf["iw"], pf["ih"], pf["swapped"]
         paths, renders, cpus, swaps = [], [], [], []
-        btot = mtot = bfrom_tot = 0.0
+        btot = mtot = 0.0
         for w in pws:
             rend = self.render(w["cost"], w["rows"]) * cpu
             if self.fam == "m1":
@@ -320,25 +361,51 @@ class Model:
             swaps.append(swap)
             btot += bto + bfrom
             mtot += self.mto + mfrom
-            bfrom_tot += bfrom
-        link_coord = btot * beta + mtot * alpha
         px = recv_pixels(self.fam, p, wi, hi, swp, [w["rows"] for w in pws])
         nstrips = sum(1 for w in pws if w["cost"] > 0 or w["rows"] > 0)
         merge = max(self.m[0] * px + self.m[1] * nstrips + self.m[2], 0.0) * cpu
         plan = max(self.plan[0] * p + self.plan[1], 0.0) * cpu
         warp = self.warp * cpu
-        total = plan + max(paths) + link_coord + merge + warp
-        return dict(sw=max(renders) + warp, comp=merge + max(swaps), comm=link_coord + max(cpus),
-                    total=total, plan=plan, link=link_coord, merge=merge, warp=warp,
-                    maxrender=max(renders), meanrender=sum(renders) / len(renders),
-                    swap=max(swaps), wcomm=max(cpus))
+
+        def frame(resent):
+            """The frame with resent[k] = (bytes, messages) of rows sent
+            again to worker k: on the coordinator's link, in its plan
+            (copied into the messages) and in the worker's time (inflated)."""
+            rb = sum(x[0] for x in resent)
+            link_coord = (btot + rb) * beta + (mtot + sum(x[1] for x in resent)) * alpha
+            extra = [self.c_rows * x[0] * cpu for x in resent] or [0.0] * p
+            path = max(a + b for a, b in zip(paths, extra))
+            pl = plan + self.plan_b * rb * cpu
+            wc = max(a + b for a, b in zip(cpus, extra))
+            return dict(sw=max(renders) + warp, comp=merge + max(swaps), comm=link_coord + wc,
+                        total=pl + path + link_coord + merge + warp, plan=pl, link=link_coord,
+                        merge=merge, warp=warp, maxrender=max(renders),
+                        meanrender=sum(renders) / len(renders), swap=max(swaps), wcomm=wc,
+                        resent=rb)
+
+        per = self.churn.get(method, (0.0, []))[1]
+        if p < 2 or not per:
+            return frame([(0.0, 0.0)] * p)
+        # What each worker is sent again, drawn from what one worker was at
+        # p <= 3 (per boundary it shares, scaled to its share of p - 1),
+        # with a seed of the frame's own: the same numbers every run.
+        rng = random.Random("%s %s %d %d" % (self.name, method, p, view))
+        scale = (p - 1) / p
+        return [frame([(x[0] * scale, x[1]) for x in (rng.choice(per) for _ in range(p))])
+                for _ in range(DRAWS)]
 
     def predict_median(self, method, p, link=LAB, cpu=1.0):
+        """The median over the orbit, as measured: with rows sent again,
+        the mean over the draws of the orbit's median (each draw one frame
+        a view, as a measured orbit is)."""
         comps = [self.predict(method, p, v, link, cpu) for v in VIEWS]
         comps = [c for c in comps if c]
         if not comps:
             return None
-        return {k: med([c[k] for c in comps]) for k in comps[0]}
+        if isinstance(comps[0], dict):
+            return {k: med([c[k] for c in comps]) for k in comps[0]}
+        keys = comps[0][0].keys()
+        return {k: statistics.mean(med([c[d][k] for c in comps]) for d in range(DRAWS)) for k in keys}
 
 
 # Two fits: on p <= 3, to be checked on p = 4, 6, 8 (the validation); and on
@@ -495,15 +562,21 @@ P("m4 is fastest in %d of %d cases with p > 1. Weighted beats m4 in %d: %s.\n" %
 # ---- Validation ----
 P("## The cost model: fitted on p <= 3, checked on p = 4, 6, 8\n")
 P("Coefficients (CPU time of one core here; least squares with every term >= 0, on p <= 3):\n")
-P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed | warp |")
+P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed; rows: per KiB | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed, per KiB of rows | warp |")
 P("|---|---|---|---|---|---|---|---|")
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
         mo = models[(n, fam)]
-        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %.3g us, %.3g ms | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %.3g ms | %.2f ms |" % (
-            n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], mo.c[0] * 1024e3, mo.c[1],
-            mo.m[0] * 1e6, mo.m[1] * 1e3, mo.m[2], mo.s[0] * 1024e3, mo.plan[0], mo.plan[1], mo.warp))
+        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %.3g us, %.3g ms; %.3g us | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %.3g ms, %.3g us | %.2f ms |" % (
+            n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3,
+            mo.m[0] * 1e6, mo.m[1] * 1e3, mo.m[2], mo.s[0] * 1024e3, mo.plan[0], mo.plan[1],
+            mo.plan_b * 1024e3, mo.warp))
 P("")
+P("Rows sent again (a partition that moves between frames), per boundary between two workers and per "
+  "frame, fitted on p = 2, 3: " + "; ".join(
+      "%s %s" % (n, ", ".join("%s %.0f KiB" % (m, models[(n, "sheared")].churn[m][0] / 1024)
+                              for m in ("m3", "m4", "weighted")))
+      for n in DATASETS) + ".\n")
 errs = []
 val = open(os.path.join(FIGS, "fig-validate.dat"), "w")
 val.write("# dataset method p measured predicted err%\n")
