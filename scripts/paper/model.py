@@ -51,6 +51,9 @@ LINKS = {
 LAB = "1g"
 # Draws of the rows a moving partition sends again (Model.predict).
 DRAWS = 64
+# The methods whose partition weighs the workers by their measured speeds
+# (cengine.c, cengine_swap.c); m3 and m4 do not.
+SPEED_WEIGHTED = ("m1", "m2", "weighted")
 
 
 def family(m):
@@ -261,12 +264,15 @@ class Model:
         # worker receives, for the busiest one (churn_max).
         self.churn = {}
         for m in methods:
+            if m not in SPEED_WEIGHTED:
+                self.churn[m] = (0.0, [])
+                continue
             fm = [k for k in W if k[0] == name and k[1] == m and k[2] in fit_p and k[2] > 1]
             nb = sum(k[2] - 1 for k in fm)
             per = [(max(w["bto"] - self.bto, 0.0) * k[2] / (k[2] - 1), max(w["mto"] - self.mto, 0.0))
                    for k in fm for w in W[k]]
             mean = sum(max(w["bto"] - self.bto, 0.0) for k in fm for w in W[k]) / nb if nb else 0.0
-            self.churn[m] = (mean, per if any(x[0] > 0 for x in per) else [])
+            self.churn[m] = (mean, per)
         iw = {(f["method"], int(f["p"]), int(f["view"])): (f["iw"], f["ih"], f["swapped"]) for f in fr}
         ratios, pratios = [], []
         for w in ws:
@@ -317,11 +323,15 @@ class Model:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
             pts[(f["method"], int(f["p"]))].append(
                 f["plan"] - self.plan_b * sum(w["bto"] for w in W[key]))
-        xy = [(k[1], med(v)) for k, v in pts.items()]
-        slopes = [(y2 - y1) / (x2 - x1) for i, (x1, y1) in enumerate(xy) for (x2, y2) in xy[i + 1:]
-                  if x2 != x1]
+        # One slope (pairs within a method), an intercept per method: m4
+        # computes footprint areas that the others do not.
+        xy = {m: [(k[1], med(v)) for k, v in pts.items() if k[0] == m] for m in methods}
+        slopes = [(y2 - y1) / (x2 - x1) for ps in xy.values() for i, (x1, y1) in enumerate(ps)
+                  for (x2, y2) in ps[i + 1:] if x2 != x1]
         slope = max(med(slopes), 0.0) if slopes else 0.0
-        self.plan = [slope, max(med([y - slope * x for x, y in xy]), 0.0)]
+        self.plans = {m: [slope, max(med([y - slope * x for x, y in ps]), 0.0)]
+                      for m, ps in xy.items() if ps}
+        self.plan = [slope, med([v[1] for v in self.plans.values()])]
         self.warp = med([f["warp"] for f in fr])
 
     def render(self, cost, rows):
@@ -336,7 +346,7 @@ class Model:
         if pf is None:
             return None
         wi, hi, swp = pf["iw"], pf["ih"], pf["swapped"]
-        paths, renders, cpus, swaps = [], [], [], []
+        rests, renders, cpus, swaps = [], [], [], []
         btot = mtot = 0.0
         for w in pws:
             rend = self.render(w["cost"], w["rows"]) * cpu
@@ -355,7 +365,7 @@ class Model:
             wcpu = max(self.c[0] * (bto + bfrom) + self.c[1], 0.0) * cpu
             swap = max(self.s[0] * bpeer + self.s[1] * mpeer, 0.0) * cpu
             peer = bpeer * beta + mpeer * alpha
-            paths.append(rend + wcpu + swap + peer)
+            rests.append(wcpu + swap + peer)
             renders.append(rend)
             cpus.append(wcpu + peer)
             swaps.append(swap)
@@ -364,17 +374,18 @@ class Model:
         px = recv_pixels(self.fam, p, wi, hi, swp, [w["rows"] for w in pws])
         nstrips = sum(1 for w in pws if w["cost"] > 0 or w["rows"] > 0)
         merge = max(self.m[0] * px + self.m[1] * nstrips + self.m[2], 0.0) * cpu
-        plan = max(self.plan[0] * p + self.plan[1], 0.0) * cpu
+        pm = self.plans.get(method, self.plan)
+        plan = max(pm[0] * p + pm[1], 0.0) * cpu
         warp = self.warp * cpu
 
-        def frame(resent):
-            """The frame with resent[k] = (bytes, messages) of rows sent
+        def frame(drawn):
+            """The frame with drawn[k] = (bytes, messages) of the rows sent
             again to worker k: on the coordinator's link, in its plan
             (copied into the messages) and in the worker's time (inflated)."""
-            rb = sum(x[0] for x in resent)
-            link_coord = (btot + rb) * beta + (mtot + sum(x[1] for x in resent)) * alpha
-            extra = [self.c_rows * x[0] * cpu for x in resent] or [0.0] * p
-            path = max(a + b for a, b in zip(paths, extra))
+            rb = sum(x[0] for x in drawn)
+            link_coord = (btot + rb) * beta + (mtot + sum(x[1] for x in drawn)) * alpha
+            extra = [self.c_rows * x[0] * cpu for x in drawn]
+            path = max(r + a + b for r, a, b in zip(renders, rests, extra))
             pl = plan + self.plan_b * rb * cpu
             wc = max(a + b for a, b in zip(cpus, extra))
             return dict(sw=max(renders) + warp, comp=merge + max(swaps), comm=link_coord + wc,
@@ -386,9 +397,10 @@ class Model:
         per = self.churn.get(method, (0.0, []))[1]
         if p < 2 or not per:
             return frame([(0.0, 0.0)] * p)
-        # What each worker is sent again, drawn from what one worker was at
-        # p <= 3 (per boundary it shares, scaled to its share of p - 1),
-        # with a seed of the frame's own: the same numbers every run.
+        # A method that weighs by measured speed: what each worker is sent
+        # again, drawn from what one worker of a frame at p <= 3 was (the
+        # bytes per boundary it shares, scaled to its share of p - 1), with
+        # a seed of the frame's own: the same numbers every run.
         rng = random.Random("%s %s %d %d" % (self.name, method, p, view))
         scale = (p - 1) / p
         return [frame([(x[0] * scale, x[1]) for x in (rng.choice(per) for _ in range(p))])
