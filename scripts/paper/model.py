@@ -288,10 +288,15 @@ class Model:
                     ratios.append(w["bfrom"] / (w["rows"] * wi))
         self.bpx = med(ratios)
         self.ppx = med(pratios) if pratios else self.bpx
-        # Swap rounds (m1 with p a power of two): per peer byte and message.
+        # Swap rounds (m1 with p a power of two): per peer byte and message,
+        # the per-message cost only where more than one round was measured
+        # (at p = 2 every worker has one message: a per-message cost there
+        # is an intercept, which log2(p) rounds would multiply).
         sw = [w for w in ws if w["mpeer"] > 0]
-        if sw:
+        if sw and len({w["mpeer"] for w in sw}) > 1:
             self.s = robust(nnls, [[w["bpeer"], w["mpeer"]] for w in sw], [w["swap"] for w in sw])
+        elif sw:
+            self.s = [robust(nnls, [[w["bpeer"]] for w in sw], [w["swap"] for w in sw])[0], 0.0]
         else:
             self.s = [0.0, 0.0]
         # Merge at the coordinator: per pixel received (copied, or put
