@@ -20,8 +20,14 @@ tables the plots read (FIGS/fig-*.dat, FIGS defaulting to DATA).
        wcpu_k    = e * bytes_k + f                      (decode + encode)
        merge     = mu * bytes_from + nu * p + kappa
        swap_k    = s * peer_bytes_k + t * peer_msgs_k
-       plan      = pi0 + pi1 * p,  warp = its median
+       plan      = pi0[method] + pi1 * p + pi2 * rows_resent,  warp = its median
        bytes     = per scanline and per worker, fitted the same way
+   and, for the methods that weigh the workers by measured speed (m1, m2,
+   weighted), the rows a moving partition sends again: per worker, drawn
+   from what one worker was sent at p = 2, 3 (per boundary it shares),
+   on the coordinator's link, in its plan and in the worker's time
+   (inflating them: per byte received).  Their medians over the orbit
+   are averaged over DRAWS draws of a whole orbit.
    It predicts p = 4, 6, 8 from the partitions alone (plan-*.tsv: each
    worker's cost and scanlines, exactly as the engine plans them) and is
    compared with the measured frames; then p = 16 .. 256.
@@ -579,21 +585,32 @@ P("m4 is fastest in %d of %d cases with p > 1. Weighted beats m4 in %d: %s.\n" %
 # ---- Validation ----
 P("## The cost model: fitted on p <= 3, checked on p = 4, 6, 8\n")
 P("Coefficients (CPU time of one core here; least squares with every term >= 0, on p <= 3):\n")
-P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed; rows: per KiB | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed, per KiB of rows | warp |")
+P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed; rows: per KiB | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed (per method), per KiB of rows | warp |")
 P("|---|---|---|---|---|---|---|---|")
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
         mo = models[(n, fam)]
-        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %.3g us, %.3g ms; %.3g us | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %.3g ms, %.3g us | %.2f ms |" % (
+        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %.3g us, %.3g ms; %.3g us | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %s, %.3g us | %.2f ms |" % (
             n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3,
-            mo.m[0] * 1e6, mo.m[1] * 1e3, mo.m[2], mo.s[0] * 1024e3, mo.plan[0], mo.plan[1],
+            mo.m[0] * 1e6, mo.m[1] * 1e3, mo.m[2], mo.s[0] * 1024e3, mo.plan[0],
+            " ".join("%s %.3g ms" % (m, v[1]) for m, v in mo.plans.items()),
             mo.plan_b * 1024e3, mo.warp))
 P("")
-P("Rows sent again (a partition that moves between frames), per boundary between two workers and per "
-  "frame, fitted on p = 2, 3: " + "; ".join(
-      "%s %s" % (n, ", ".join("%s %.0f KiB" % (m, models[(n, "sheared")].churn[m][0] / 1024)
-                              for m in ("m3", "m4", "weighted")))
+P("**Rows sent again.** m1, m2 and weighted plan with each worker's speed, re-estimated every frame as "
+  "RLE samples per ms of its last strips; samples per ms depend on the part of the volume a worker got "
+  "(empty runs, early termination), so even on identical machines the speeds differ and the partition "
+  "moves from frame to frame, and a worker is sent the rows of the scanlines (m1: layers, m2: rows) it "
+  "gained and did not hold.  m3 and m4 do not move.  Fitted on p = 2, 3, per boundary between two "
+  "workers and per frame (mean): " + "; ".join(
+      "%s %s" % (n, ", ".join("%s %.0f KiB" % (m, models[(n, family(m))].churn[m][0] / 1024)
+                              for m in SPEED_WEIGHTED))
       for n in DATASETS) + ".\n")
+P("Measured spread of weighted's speeds (the largest samples per ms of a frame's workers over the "
+  "smallest, median over the orbit), head (big): " + ", ".join(
+      "p=%d %.2f" % (p, med([max(r) / min(r) for r in (
+          [w["cost"] / w["render"] for w in W[("head-big", "weighted", p, v)] if w["cost"] > 0 and w["render"] > 0]
+          for v in VIEWS) if len(r) > 1]))
+      for p in MEASURED_P[1:]) + ".\n" if "head-big" in DATASETS else "")
 errs = []
 val = open(os.path.join(FIGS, "fig-validate.dat"), "w")
 val.write("# dataset method p measured predicted err%\n")
@@ -629,6 +646,18 @@ if errs:
     ex = sorted(e[0] for e in errs if e[2] != "weighted")
     P("- every method but weighted: median %.1f%%, %d of %d within 15%%" % (
         statistics.median(ex), sum(1 for e in ex if e <= 15), len(ex)))
+    P("")
+    P("Rows sent again per frame, KiB, measured / predicted (medians over the orbit):\n")
+    P("| dataset | method | " + " | ".join("p=%d" % p for p in CHECK_P) + " |")
+    P("|---|---|" + "---|" * len(CHECK_P))
+    for n in DATASETS:
+        for m in SPEED_WEIGHTED:
+            cells = []
+            for p in CHECK_P:
+                pr = model_for(n, m).predict_median(m, p)
+                ms = [sum(w["bto"] for w in W[(n, m, p, v)]) for v in VIEWS if (n, m, p, v) in W]
+                cells.append("%.0f / %.0f" % (med(ms) / 1024, pr["resent"] / 1024) if pr and ms else "-")
+            P("| %s | %s | %s |" % (n, m, " | ".join(cells)))
     P("")
 
 if BEYOND_P:
