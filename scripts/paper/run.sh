@@ -9,6 +9,9 @@
 #     Head (big) is also measured the same way at p = BEYOND (16, 32, 64;
 #     one run of each frame), to check the model beyond the range it is
 #     validated on (beyond-*.tsv).
+#     And head (big), m3/m4/weighted at p = 1, 2, 3, on the 48-view orbit of
+#     the lab cross-check (scripts/paper/lab.sh, run by hand as root: its
+#     lab.tsv and lab-calibration.txt are kept in docs/paper/data).
 #     The tables are kept, gzipped, in docs/paper/data (the study's data).
 #  3. model.py: the frame times on a network, the cost model's fit on p <= 3,
 #     its check on p = 4, 6, 8, the extrapolation: docs/paper/results.md.
@@ -28,7 +31,7 @@ BIG=${BIG:-1,2,3,4,6,8,16,32,64,128,256}
 BEYOND=${BEYOND:-16,32,64}
 METHODS=${METHODS:-m1,m2,m3,m4,weighted}
 KEEP=${KEEP:-docs/paper/data}
-TABLES="frames workers plan-frames plan-workers formulas beyond-frames beyond-workers"
+TABLES="frames workers plan-frames plan-workers formulas beyond-frames beyond-workers lab-iso-frames lab-iso-workers"
 mkdir -p "$OUT" "$KEEP"
 
 if [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
@@ -46,6 +49,9 @@ if [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   echo "paper: measuring head-big at p = $BEYOND" >&2
   "$MEASURE" --volume "$OUT/data/head-big.nhdr" --tf ct-bone --shade --name head-big --methods "$METHODS" \
     --workers "$BEYOND" --views "$VIEWS" --runs 1 "$OUT/beyond-frames.tsv.tmp" "$OUT/beyond-workers.tsv.tmp"
+  echo "paper: measuring head-big on the lab cross-check's orbit" >&2
+  "$MEASURE" --volume "$OUT/data/head-big.nhdr" --tf ct-bone --shade --name head-big --methods m3,m4,weighted \
+    --workers 1,2,3 --views 48 --runs "$RUNS" "$OUT/lab-iso-frames.tsv.tmp" "$OUT/lab-iso-workers.tsv.tmp"
   echo "# uptime at end: $(uptime)" >> "$OUT/machine.txt"
   for f in $TABLES; do
     mv "$OUT/$f.tsv.tmp" "$OUT/$f.tsv"
