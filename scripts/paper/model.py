@@ -455,7 +455,8 @@ def pct(a, b):
 
 PARTS = {"maxrender": "the busiest worker's render (load balance)",
          "link": "the coordinator's link", "merge": "the coordinator's merge",
-         "plan": "the coordinator's planning per worker", "swap": "the swap rounds",
+         "plan": "the coordinator's planning (per worker, and copying the rows it sends again)",
+         "swap": "the swap rounds",
          "wcomm": "the workers' message handling"}
 
 
