@@ -25,6 +25,7 @@
 #include "sw_bswap.h"
 #include "sw_partition.h"
 #include "sw_tf.h"
+#include "sw_planes.h"
 #include "sw_volume.h"
 
 /* ---- Fixtures: a classified volume and one view's compositing job ---- */
@@ -348,6 +349,122 @@ test_rows_for_strip(void **state)
     free(rows);
     frame_free(&fr);
   }
+  scene_free(sc);
+}
+
+/* ---- 2b. Planning by row intervals (sw_planes.h) equals the full pass ---- */
+
+/* On every view of an orbit: the cost of every prefix and of ranges, the
+ * rows of strips, and the weighted strips (whole image and sub-ranges, as
+ * a re-plan asks), from sw_planes against sw_partition's full pass over
+ * every scanline and plane.  Returns the frames planned by prefix sums. */
+static int
+check_planes_orbit(scene *sc, double ss, int nviews)
+{
+  static const double EL[] = { 0, 30, 60, -30, 89, -75 };
+  static const double SPEEDS[][5] = { { 1, 1, 1, 1, 1 }, { 3, 1, 0.5, 2, 1 }, { 1, 0, 2, 0, 1 } };
+  sw_planes_axis ax[3];
+  memset(ax, 0, sizeof ax);
+  sw_planes_frame pf;
+  memset(&pf, 0, sizeof pf);
+  sw_diag d = { "" };
+  int unit = 0;
+  for (int i = 0; i < nviews; i++) {
+    frame fr;
+    frame_init(&fr, sc, 360.0 * i / nviews + 7.5, EL[i % 6], 64, ss, 0.995f);
+    const sw_encoding *e = frame_enc(&fr);
+    const int H = fr.f.height, a = fr.f.axis;
+    if (ax[a].enc != e)
+      assert_int_equal(sw_planes_axis_build(&ax[a], e, &d), 0);
+    double *cost = xcalloc((size_t)H, sizeof *cost);
+    sw_partition_costs(e, &fr.f, fr.place, sc->substeps, cost);
+    uint8_t *need = xcalloc(e->nrows, 1);
+    sw_rowspan *span = xcalloc(e->layers, sizeof *span);
+    for (int m4 = 0; m4 <= 1; m4++) {
+      if (m4)
+        sw_partition_footprint(e, &fr.f, fr.place, sc->substeps, SW_FOOTPRINT_DENSITY, cost);
+      assert_int_equal(sw_planes_frame_set(&pf, &ax[a], &fr.f, fr.place, sc->substeps,
+                                           m4 ? cost : NULL, &d), 0);
+      unit += pf.unit;
+      double pre = 0.0;
+      for (int v = 0; v <= H; v++) {
+        if (sw_planes_cost(&pf, 0, v) != pre)
+          fail_msg("view %d m4 %d: the cost of [0, %d) is %.0f, the full pass %.0f", i, m4, v,
+                   sw_planes_cost(&pf, 0, v), pre);
+        if (v < H)
+          pre += cost[v];
+      }
+      for (int v0 = 0; v0 < H; v0 += 7)
+        assert_true(sw_planes_cost(&pf, v0, v0 + 13) == sum_range(cost, v0, v0 + 13 < H ? v0 + 13 : H));
+      for (size_t pi = 0; pi < NPS; pi++)
+        for (size_t si = 0; si < 3; si++) {
+          const int p = PS[pi] < 5 ? PS[pi] : 5;
+          const int ranges[3][2] = { { 0, H }, { H / 5, H - H / 3 }, { H / 2, H / 2 + 1 } };
+          for (int r = 0; r < 3; r++) {
+            sw_strip want[8], got[8];
+            int v0 = ranges[r][0], v1 = ranges[r][1];
+            assert_int_equal(sw_partition_weighted(want, p, cost + v0, v1 - v0, SPEEDS[si]), 0);
+            assert_int_equal(sw_planes_weighted(got, p, &pf, v0, v1, SPEEDS[si]), 0);
+            for (int w = 0; w < p; w++)
+              if (got[w].v0 != want[w].v0 || got[w].v1 != want[w].v1)
+                fail_msg("view %d m4 %d p %d speeds %zu range %d: strip %d is [%d, %d), the full "
+                         "split [%d, %d)", i, m4, p, si, r, w, got[w].v0, got[w].v1, want[w].v0,
+                         want[w].v1);
+          }
+        }
+    }
+    /* Rows of strips: the weighted ones and single scanlines. */
+    sw_strip s[5];
+    assert_int_equal(sw_partition_weighted(s, 5, cost, H, NULL), 0);
+    for (int t = 0; t < 5 + H; t += 1) {
+      int v0 = t < 5 ? s[t].v0 : t - 5, v1 = t < 5 ? s[t].v1 : t - 4;
+      sw_partition_rows_for_strip(e, &fr.f, fr.place, sc->substeps, v0, v1, need);
+      sw_planes_strip_rows(&pf, v0, v1, span);
+      const size_t nj = e->n[1];
+      for (size_t k = 0; k < e->layers; k++)
+        for (size_t j = 0; j < nj; j++) {
+          size_t row = k * nj + j;
+          int in = (long)j >= span[k].lo && (long)j < span[k].hi && e->rows[row].nruns != 0;
+          if (in != need[row])
+            fail_msg("view %d strip [%d, %d): row %zu of layer %zu is %s by the intervals, %s "
+                     "by the full pass", i, v0, v1, j, k, in ? "read" : "not read",
+                     need[row] ? "read" : "not read");
+        }
+    }
+    free(cost);
+    free(need);
+    free(span);
+    frame_free(&fr);
+  }
+  sw_planes_frame_free(&pf);
+  for (int a = 0; a < 3; a++)
+    sw_planes_axis_free(&ax[a]);
+  return unit;
+}
+
+static void
+test_planes_equal_full(void **state)
+{
+  (void)state;
+  /* One pixel per voxel (by prefix sums), slices and slabs. */
+  scene *sc = scene_phantom(40, RAMP_TF, 1, 0);
+  int unit = check_planes_orbit(sc, 1.0, 36);
+  scene_free(sc);
+  sc = scene_phantom(33, RGB_TF, 3, 1);
+  unit += check_planes_orbit(sc, 1.0, 24);
+  scene_free(sc);
+  /* Every voxel visible: runs reach the last cell, which a fractional
+   * offset leaves out. */
+  sc = scene_phantom(30, "0 0.05 0.4\n255 0.8 1\n", 1, 0);
+  unit += check_planes_orbit(sc, 1.0, 24);
+  scene_free(sc);
+  print_message("  unit pixel scale: %d of 84 frames by prefix sums\n", unit);
+  assert_true(unit >= 70);
+  /* Pixel scales other than 1: the per-scanline path, same answers. */
+  sc = scene_phantom(32, RAMP_TF, 2, 0);
+  sc->vol->spacing[2] = 2.0;
+  check_planes_orbit(sc, 1.0, 12);
+  check_planes_orbit(sc, 1.3, 12);
   scene_free(sc);
 }
 
@@ -1251,6 +1368,7 @@ main(void)
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_costs_match_run_pixels),
     cmocka_unit_test(test_rows_for_strip),
+    cmocka_unit_test(test_planes_equal_full),
     cmocka_unit_test(test_rows_missing_orbit),
     cmocka_unit_test(test_strip_partitions),
     cmocka_unit_test(test_weighted_edge_cases),

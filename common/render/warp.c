@@ -13,6 +13,7 @@
 #include "sw_composite.h"
 
 #include <math.h>
+#include <string.h>
 
 static inline float
 sw__fetch(const float *inter, int w, int h, int ch, long x, long y, int c)
@@ -140,9 +141,9 @@ sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_im
     if (hi <= -2 || lo >= H) {
       /* Every neighbour outside: sw__warp_pixel gives +0 (its weights are
        * >= 0), which a store of zeros is, bit for bit, and far cheaper. */
-      for (int px = a; px < b; px++)
-        for (int c = 0; c < channels; c++)
-          dst[(size_t)px * (size_t)channels + (size_t)c] = 0.0f;
+      if (b > a)   /* one store for the run: per pixel it was a call each */
+        memset(dst + (size_t)a * (size_t)channels, 0,
+               (size_t)(b - a) * (size_t)channels * sizeof *dst);
       continue;
     }
     for (int px = a; px < b; px++) {

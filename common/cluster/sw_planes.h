@@ -1,0 +1,99 @@
+/* sw_planes.h: a frame's sample planes as row intervals, so that planing a
+ * frame costs what changes, not the volume.
+ *
+ * Every sample plane (a layer, or a sub-sample of a slab, in ray order, as
+ * composite.c walks them) maps scanline v to row floor(v * inv1 + o1) of
+ * its layer, a monotone map with steps of at most one row (scale >= 1).  So
+ * the scanlines that sample a plane are one range [va, vb), and the rows a
+ * strip [v0, v1) reads on it are one interval, found from the range's ends:
+ * O(layers) a strip, not O(layers * scanlines) (sw_planes_strip_rows).
+ *
+ * Costs: where every plane has one pixel per voxel and the layer's runs lie
+ * inside the scanline (bonsai on every axis, cthead along z), a plane maps
+ * scanline v to row v + c and each row's pixels are the same at every
+ * scanline (sw_partition.h's clipping, less the last cell at a fractional
+ * offset), so the cost of scanlines [v0, v1) is a difference of per-layer
+ * prefix sums over rows, built once per encoding (sw_planes_axis), shifted
+ * by each plane's c: O(planes) a query, exact integers, the very sums of
+ * sw_partition_costs.  Elsewhere (a finer intermediate image, or m4's
+ * footprint) the frame keeps the per-scanline costs and their prefix.
+ * sw_planes_weighted is sw_partition_weighted on those costs, by binary
+ * search on the prefix: the same strips, bit for bit (test_partition).
+ *
+ * The caller (cengine.c) owns both structures; the axis table borrows its
+ * encoding, which must outlive it.
+ */
+#ifndef SW_PLANES_H
+#define SW_PLANES_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_classify.h"
+#include "sw_error.h"
+#include "sw_factor.h"
+#include "sw_partition.h"
+
+/* Rows [lo, hi) of one layer; empty when lo >= hi. */
+typedef struct sw_rowspan {
+  int32_t lo, hi;
+} sw_rowspan;
+
+/* Per encoding, built once: per layer, prefix sums over its rows j (n[1] + 1
+ * entries a layer) of the pixels of the row's runs in a unit plane
+ * (ncols - nruns), of the rows whose runs reach the last cell, and of the
+ * bytes of non-empty rows (sw_encoding_row_bytes); and per layer the cells
+ * its runs span, for the check that a plane holds them all. */
+typedef struct sw_planes_axis {
+  const sw_encoding *enc;
+  int64_t *pix, *last;
+  uint64_t *bytes;
+  long *cmin, *cmax;   /* per layer: first cell of any run, last cell (may pass n[0]-1) */
+} sw_planes_axis;
+
+int sw_planes_axis_build(sw_planes_axis *ax, const sw_encoding *e, sw_diag *diag);
+void sw_planes_axis_free(sw_planes_axis *ax);   /* accepts a zeroed table */
+/* Bytes of the non-empty rows [lo, hi) of layer k. */
+uint64_t sw_planes_bytes(const sw_planes_axis *ax, size_t k, long lo, long hi);
+
+/* One sample plane of a frame. */
+typedef struct sw_planes_one {
+  int32_t k;        /* its layer */
+  int32_t va, vb;   /* the scanlines that sample it */
+  double inv1, o1;  /* scanline v reads row sw_partition_row_at(v, inv1, o1, nj) */
+  long c;           /* unit frames: row = v + c on [va, vb) */
+  int dlast;        /* unit frames: 1 when a run reaching the last cell loses it */
+} sw_planes_one;
+
+/* A frame's planes and its costs (reused frame after frame). */
+typedef struct sw_planes_frame {
+  const sw_planes_axis *ax;
+  int height;
+  sw_planes_one *pl;
+  size_t npl, pl_cap;
+  int unit;           /* costs from the axis's prefix sums */
+  double *cost;       /* otherwise: per scanline (height), and */
+  double *prefix;     /* its prefix (height + 1) */
+  size_t cost_cap, prefix_cap;
+} sw_planes_frame;
+
+/* Sets the frame up for factorization f (place: its slices) on ax's
+ * encoding.  cost NULL: the samples of sw_partition_costs, by prefix sums
+ * where the frame allows (above), else computed per scanline; otherwise
+ * cost[v] (height entries, copied: m4's footprint). */
+int sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_factor *f,
+                        const sw_slice_place *place, int substeps, const double *cost,
+                        sw_diag *diag);
+void sw_planes_frame_free(sw_planes_frame *fr);   /* accepts a zeroed frame */
+/* Cost of scanlines [v0, v1) (clamped to the image). */
+double sw_planes_cost(const sw_planes_frame *fr, int v0, int v1);
+/* span[k] (one per layer) = the rows of layer k that scanlines [v0, v1)
+ * read, empty rows included; their non-empty rows are exactly those of
+ * sw_partition_rows_for_strip. */
+void sw_planes_strip_rows(const sw_planes_frame *fr, int v0, int v1, sw_rowspan *span);
+/* sw_partition_weighted over scanlines [v0, v1) with this frame's costs;
+ * out's ranges are relative to v0, as sw_partition_weighted's. */
+int sw_planes_weighted(sw_strip *out, int p, const sw_planes_frame *fr, int v0, int v1,
+                       const double *speed);
+
+#endif
