@@ -357,6 +357,187 @@ test_lost_worker(void **state)
   cluster_free(&c);
 }
 
+/* ---- The plan that costs what changes equals the full pass ---- */
+
+/* What the test sees a worker hold, from the ROWS and DROP_ROWS it is sent
+ * (axis by axis), and what its FRAMEs need by the full pass. */
+typedef struct {
+  cluster *c;
+  int k;
+  uint8_t *has[3];
+  int framed;        /* a FRAME was seen in this batch */
+  size_t sent_now;   /* rows of the frame's axis sent before its FRAME */
+  size_t resent;     /* rows sent that it held already */
+  sw_msgbuf *replies;
+} plan_watch;
+
+static double
+sum_costs(const double *cost, int v0, int v1)
+{
+  double s = 0.0;
+  for (int v = v0; v < v1; v++)
+    s += cost[v];
+  return s;
+}
+
+static void
+plan_to_worker(void *ctx, sw_msg *m)
+{
+  plan_watch *pw = ctx;
+  sw_diag d = { "" };
+  if (m->h.type == SW_MSG_ROWS) {
+    const sw_msg_rows *r = &m->u.rows;
+    for (uint32_t i = 0; i < r->count; i++) {
+      pw->resent += pw->has[r->axis][r->index[i]];
+      pw->has[r->axis][r->index[i]] = 1;
+    }
+    if (!pw->framed)
+      pw->sent_now += r->count;
+  } else if (m->h.type == SW_MSG_DROP_ROWS) {
+    pw->c->drops++;
+    for (uint32_t i = 0; i < m->u.drop_rows.count; i++)
+      pw->has[m->u.drop_rows.axis][m->u.drop_rows.index[i]] = 0;
+  } else if (m->h.type == SW_MSG_FRAME) {
+    /* Every row its strips read by the full pass is there, and the rows of
+     * this axis sent with it were all needed. */
+    const sw_msg_frame *fm = &m->u.frame;
+    sw_factor f;
+    const sw_volume *vol = sw_renderer_volume(pw->c->coord);
+    sw_slice_place *place = calloc(vol->dims[0] + vol->dims[1] + vol->dims[2] + 2, sizeof *place);
+    const sw_encoding *e = NULL;
+    assert_int_equal(sw_renderer_factor(pw->c->coord, &fm->view, &f, place, &d), 0);
+    assert_int_equal(sw_renderer_encoding(pw->c->coord, f.axis, &e, &d), 0);
+    uint8_t *need = calloc(e->nrows, 1), *all = calloc(e->nrows, 1);
+    size_t want = 0;
+    for (uint32_t s = 0; s < fm->nstrips; s++) {
+      sw_partition_rows_for_strip(e, &f, place, sw_renderer_opts(pw->c->coord)->substeps,
+                                  (int)fm->strips[s].v0, (int)fm->strips[s].v1, need);
+      for (size_t row = 0; row < e->nrows; row++)
+        all[row] |= need[row];
+    }
+    for (size_t row = 0; row < e->nrows; row++) {
+      want += all[row];
+      if (all[row] && !pw->has[f.axis][row])
+        fail_msg("worker %d, frame %u: row %zu of axis %d is needed (full pass) and was not sent",
+                 pw->k, m->h.id, row, f.axis);
+    }
+    assert_true(pw->sent_now <= want);
+    pw->framed = 1;
+    free(need);
+    free(all);
+    free(place);
+  }
+  if (sw_wengine_handle(pw->c->w[pw->k], m, pw->replies, &d) != 0)
+    fail_msg("worker %d: %s", pw->k, d.msg);
+}
+
+/* An orbit over all three axes through 3 workers of different speeds:
+ * each frame's strips are the full pass's weighted split of the full
+ * per-scanline costs at the speeds the engine planned with, each worker is
+ * sent every row its strips read by the full pass and none it holds, and
+ * the images are the serial renderer's; with a small row cache (drops)
+ * and with rows ahead of need too. */
+static void
+test_plan_equals_full(void **state)
+{
+  (void)state;
+  const double slow[] = { 1.0, 2.5, 1.0 };
+  for (int run = 0; run < 3; run++) {
+    cluster c;
+    cluster_init_cache(&c, 3, SW_PARTITION_WEIGHTED, run == 1, run == 2 ? 2 : 1, slow, 0.0,
+                       run == 1 ? (size_t)40000 : 0);
+    c.prefetch = run == 2 ? (size_t)20000 : 0;
+    plan_watch pw[3];
+    for (int k = 0; k < 3; k++) {
+      memset(&pw[k], 0, sizeof pw[k]);
+      pw[k].c = &c;
+      pw[k].k = k;
+      for (int a = 0; a < 3; a++) {
+        const sw_encoding *e = NULL;
+        sw_diag d = { "" };
+        assert_int_equal(sw_renderer_encoding(c.coord, a, &e, &d), 0);
+        pw[k].has[a] = calloc(e->nrows, 1);
+      }
+    }
+    const double el[] = { 0, 30, 60, -30, 80 };
+    for (int i = 0; i < 20; i++) {
+      sw_view v = { 360.0 * i / 20 + 3.0, el[i % 5], 64, 48, 1.0 };
+      sw_diag d = { "" };
+      assert_int_equal(sw_cengine_begin(c.ce, &v, (uint32_t)(i + 1), &d), 0);
+      /* The strips against the full pass. */
+      sw_factor f;
+      sw_slice_place place[128];
+      const sw_encoding *e = NULL;
+      assert_int_equal(sw_renderer_factor(c.coord, &v, &f, place, &d), 0);
+      assert_int_equal(sw_renderer_encoding(c.coord, f.axis, &e, &d), 0);
+      double *cost = calloc((size_t)f.height, sizeof *cost), speed[3], known = 0.0;
+      sw_partition_costs(e, &f, place, sw_renderer_opts(c.coord)->substeps, cost);
+      int nknown = 0;
+      for (int k = 0; k < 3; k++)
+        if (sw_cengine_speed(c.ce, c.id[k]) > 0) {
+          known += sw_cengine_speed(c.ce, c.id[k]);
+          nknown++;
+        }
+      for (int k = 0; k < 3; k++) {
+        double sp = sw_cengine_speed(c.ce, c.id[k]);
+        speed[k] = sp > 0 ? sp : (nknown ? known / nknown : 1.0);
+      }
+      sw_strip parts[3];
+      assert_int_equal(sw_partition_weighted(parts, 3, cost, f.height, speed), 0);
+      int ns = 0;
+      for (int k = 0; k < 3; k++) {
+        if (parts[k].v1 <= parts[k].v0)
+          continue;
+        int v0, v1, owner;
+        double ms;
+        uint64_t samples;
+        assert_true(ns < sw_cengine_strip_count(c.ce));
+        sw_cengine_strip_info(c.ce, ns, &v0, &v1, &owner, &ms, &samples);
+        if (v0 != parts[k].v0 || v1 != parts[k].v1 || owner != c.id[k])
+          fail_msg("run %d view %d: strip %d is [%d, %d) of %d, the full pass [%d, %d) of %d", run,
+                   i, ns, v0, v1, owner, parts[k].v0, parts[k].v1, c.id[k]);
+        assert_true(sw_cengine_strip_cost(c.ce, ns) == sum_costs(cost, v0, v1));
+        ns++;
+      }
+      assert_int_equal(ns, sw_cengine_strip_count(c.ce));
+      free(cost);
+      /* The messages, watched. */
+      int done = 0;
+      for (int k = 0; k < 3; k++) {
+        sw_msgbuf to, replies;
+        sw_msgbuf_init(&to);
+        sw_msgbuf_init(&replies);
+        assert_int_equal(sw_cengine_messages(c.ce, c.id[k], &to, &c.bytes, &d), 0);
+        if (c.prefetch > 0)
+          assert_int_equal(sw_cengine_prefetch(c.ce, c.id[k], c.prefetch, &to, NULL, &d), 0);
+        pw[k].framed = 0;
+        pw[k].sent_now = 0;
+        pw[k].replies = &replies;
+        each_message(&to, plan_to_worker, &pw[k]);
+        deliver_ctx dc = { &c, k, 0, &replies };
+        each_message(&replies, to_coordinator, &dc);
+        done |= dc.done;
+        sw_msgbuf_free(&to);
+        sw_msgbuf_free(&replies);
+      }
+      assert_true(done);
+      sw_image *img = NULL;
+      assert_int_equal(sw_cengine_finish(c.ce, &img, &d), 0);
+      expect_serial(&c, &v, img);
+      sw_image_free(img);
+    }
+    for (int k = 0; k < 3; k++) {
+      assert_int_equal(pw[k].resent, 0);
+      for (int a = 0; a < 3; a++)
+        free(pw[k].has[a]);
+    }
+    print_message("  run %d: %d drops, %zu bytes to the workers\n", run, c.drops, c.bytes);
+    if (run == 1)
+      assert_true(c.drops > 0);
+    cluster_free(&c);
+  }
+}
+
 /* After the first frame of an orbit in 1-degree steps, the rows sent per
  * frame are a small fraction of the first frame's. */
 static void
@@ -1365,6 +1546,7 @@ main(void)
     cmocka_unit_test(test_patient_frame),
     cmocka_unit_test(test_lost_worker),
     cmocka_unit_test(test_orbit_resends_little),
+    cmocka_unit_test(test_plan_equals_full),
     cmocka_unit_test(test_weighted_speeds),
     cmocka_unit_test(test_partial_methods),
     cmocka_unit_test(test_partial_lost_worker),

@@ -43,6 +43,7 @@ sw_cengine_free(sw_cengine *ce)
     sw__cframe *F = &ce->slot[k];
     free(F->place);
     free(F->cost);
+    sw_planes_frame_free(&F->pf);
     free(F->inter);
     free(F->covered);
     sw_image_free(F->img);
@@ -50,10 +51,11 @@ sw_cengine_free(sw_cengine *ce)
       free(F->strips[i].part);
     free(F->strips);
   }
-  free(ce->need);
-  free(ce->want);
-  free(ce->missing);
+  for (int a = 0; a < 3; a++)
+    sw_planes_axis_free(&ce->pax[a]);
+  free(ce->spans);
   free(ce->index);
+  free(ce->dropped);
   free(ce->late);
   sw_rowz_free(&ce->rowz);
   free(ce);
@@ -169,14 +171,11 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
     return 0;
   sw_strip parts[SW_CENGINE_MAX_WORKERS];
   int n = v1 - v0, err;
-  const double *cost = ce->fr->cost + v0;
-  if (ce->method == SW_PARTITION_M3) {
+  if (ce->method == SW_PARTITION_M3)
     err = sw_partition_equal(parts, p, n);
-  } else if (ce->method == SW_PARTITION_M4) {
-    err = sw_partition_weighted(parts, p, cost, n, NULL);
-  } else {
-    err = sw_partition_weighted(parts, p, cost, n, speed);
-  }
+  else
+    err = sw_planes_weighted(parts, p, &ce->fr->pf, v0, v1,
+                             ce->method == SW_PARTITION_M4 ? NULL : speed);
   if (err)
     return sw_diag_set(diag, err, "cluster: partitioning %d scanlines over %d workers failed", n, p);
   for (int k = 0; k < p; k++) {
@@ -211,8 +210,7 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
   sw__cengine_speeds_for(ce, ce->fr->f.axis);
   int ch = sw_renderer_classifier(ce->r)->channels;
   size_t inter_n = (size_t)ce->fr->f.width * (size_t)ce->fr->f.height * (size_t)ch;
-  if (sw_grow((void **)&ce->fr->inter, &ce->fr->inter_cap, inter_n, sizeof(float)) ||
-      sw_grow((void **)&ce->fr->cost, &ce->fr->cost_cap, (size_t)ce->fr->f.height, sizeof(double)))
+  if (sw_grow((void **)&ce->fr->inter, &ce->fr->inter_cap, inter_n, sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for a %dx%d image",
                        ce->fr->f.width, ce->fr->f.height);
   /* Scanlines nobody renders (outside every strip) are empty. */
@@ -220,21 +218,32 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
   size_t nr = ce->fr->enc->nrows;
   if (nr > ce->need_cap) {
     size_t cap = 0;
-    int bad = sw_grow((void **)&ce->need, &cap, nr, 1);
+    int bad = sw_grow((void **)&ce->index, &cap, nr, sizeof(uint32_t));
     cap = 0;
-    bad |= sw_grow((void **)&ce->want, &cap, nr, 1);
-    cap = 0;
-    bad |= sw_grow((void **)&ce->missing, &cap, nr, 1);
-    cap = 0;
-    bad |= sw_grow((void **)&ce->index, &cap, nr, sizeof(uint32_t));
+    bad |= sw_grow((void **)&ce->dropped, &cap, nr, sizeof(uint32_t));
     if (bad)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     ce->need_cap = nr;
   }
-  sw_partition_costs(ce->fr->enc, &ce->fr->f, ce->fr->place, sw_renderer_opts(ce->r)->substeps, ce->fr->cost);
-  if (ce->method == SW_PARTITION_M4)
-    sw_partition_footprint(ce->fr->enc, &ce->fr->f, ce->fr->place, sw_renderer_opts(ce->r)->substeps,
+  /* The axis's prefix sums once (again if its encoding was rebuilt), then
+   * the frame's planes: what a frame costs to plan from here is per layer
+   * and per strip, not per row (sw_planes.h). */
+  const int axis = ce->fr->f.axis, substeps = sw_renderer_opts(ce->r)->substeps;
+  if (ce->pax[axis].enc != ce->fr->enc &&
+      (err = sw_planes_axis_build(&ce->pax[axis], ce->fr->enc, diag)) != 0)
+    return err;
+  const double *fixed = NULL;
+  if (ce->method == SW_PARTITION_M4) {
+    if (sw_grow((void **)&ce->fr->cost, &ce->fr->cost_cap, (size_t)ce->fr->f.height,
+                sizeof(double)))
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    sw_partition_footprint(ce->fr->enc, &ce->fr->f, ce->fr->place, substeps,
                            SW_FOOTPRINT_DENSITY, ce->fr->cost);
+    fixed = ce->fr->cost;
+  }
+  if ((err = sw_planes_frame_set(&ce->fr->pf, &ce->pax[axis], &ce->fr->f, ce->fr->place,
+                                 substeps, fixed, diag)) != 0)
+    return err;
   ce->fr->frame_id = frame_id;
   ce->fr->view = *view;
   ce->fr->nstrips = 0;
@@ -329,30 +338,41 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
   return 0;
 }
 
-/* want: every row that worker id's strips not yet sent read. */
-static void
-sw__rows_wanted(sw_cengine *ce, int id)
+/* The rows worker id's strips not yet sent read: one set of intervals (a
+ * layer each) per strip, in ce->spans; returns how many sets. */
+static int
+sw__rows_wanted(sw_cengine *ce, int id, size_t *nsets, sw_diag *diag)
 {
-  const size_t nr = ce->fr->enc->nrows, nj = ce->fr->enc->n[1];
-  memset(ce->want, 0, nr);
+  const sw_encoding *e = ce->fr->enc;
+  const size_t L = e->layers, nj = e->n[1];
+  size_t n = 0;
+  for (int i = 0; i < ce->fr->nstrips; i++) {
+    const sw__strip *s = &ce->fr->strips[i];
+    n += s->owner == id && !s->sent && !s->done;
+  }
+  *nsets = 0;
+  if (sw_grow((void **)&ce->spans, &ce->spans_cap, (n ? n : 1) * L, sizeof *ce->spans))
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   for (int i = 0; i < ce->fr->nstrips; i++) {
     const sw__strip *s = &ce->fr->strips[i];
     if (s->owner != id || s->sent || s->done)
       continue;
+    sw_rowspan *span = ce->spans + *nsets * L;
+    (*nsets)++;
     if (s->mode == SW_FRAME_SHEARED) {
-      sw_partition_rows_for_strip(ce->fr->enc, &ce->fr->f, ce->fr->place, sw_renderer_opts(ce->r)->substeps,
-                                  s->v0, s->v1, ce->need);
-    } else {
-      /* A partial reads every non-empty row of its layers or cell rows. */
-      for (size_t k = 0; k < nr; k++) {
-        size_t l = k / nj, j = k % nj;
-        size_t x = s->mode == SW_FRAME_ROWS ? j : l;
-        ce->need[k] = x >= (size_t)s->lo && x < (size_t)s->hi && ce->fr->enc->rows[k].nruns;
-      }
+      sw_planes_strip_rows(&ce->fr->pf, s->v0, s->v1, span);
+      continue;
     }
-    for (size_t k = 0; k < nr; k++)
-      ce->want[k] |= ce->need[k];
+    /* A partial reads every row of its layers (m1) or its cell rows of
+     * every layer (m2). */
+    for (size_t k = 0; k < L; k++) {
+      int in = k >= (size_t)s->lo && k < (size_t)s->hi;
+      span[k] = s->mode == SW_FRAME_ROWS ? (sw_rowspan){ (int32_t)s->lo, (int32_t)s->hi }
+                : in                     ? (sw_rowspan){ 0, (int32_t)nj }
+                                         : (sw_rowspan){ 0, 0 };
+    }
   }
+  return 0;
 }
 
 /* Worker id has strips of the selected frame not sent yet. */
@@ -374,14 +394,18 @@ sw__messages(sw_cengine *ce, int id, sw_msgbuf *out, sw_diag *diag)
 {
   if (!sw__unsent(ce, id))
     return 0;
-  sw__rows_wanted(ce, id);
+  size_t nsets = 0;
+  int err = sw__rows_wanted(ce, id, &nsets, diag);
+  if (err)
+    return err;
   sw_rowplan_frame rf = {
-    .encs = { ce->encs[0], ce->encs[1], ce->encs[2] }, .axis = ce->fr->f.axis, .want = ce->want,
+    .encs = { ce->encs[0], ce->encs[1], ce->encs[2] }, .axis = ce->fr->f.axis, .want = ce->spans,
+    .nwant = nsets, .pax = &ce->pax[ce->fr->f.axis],
     .stamp = ce->fr->stamp, .id = ce->fr->frame_id, .cache = ce->o.row_cache,
-    .shade = sw_renderer_opts(ce->r)->shade, .missing = ce->missing, .index = ce->index,
+    .shade = sw_renderer_opts(ce->r)->shade, .index = ce->index, .dropped = ce->dropped,
     .z = &ce->rowz, .store = sw__cengine_store(ce, id),
   };
-  int err = sw_rowplan_messages(&ce->w[id].rows, &rf, out, diag);
+  err = sw_rowplan_messages(&ce->w[id].rows, &rf, out, diag);
   if (err)
     return err;
   sw_strip_range ranges[64];
@@ -658,9 +682,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       dup->arrived = 1;
       dup->ms = m->render_ms;
       dup->samples = m->samples;
-      double samples = 0.0;
-      for (int v = dup->v0; v < dup->v1; v++)
-        samples += ce->fr->cost[v];
+      double samples = sw_planes_cost(&ce->fr->pf, dup->v0, dup->v1);
       sw__cengine_measure(ce, id, samples, m->render_ms);
     }
     return ce->fr->remaining == 0;
@@ -714,8 +736,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
   if (hit->mode == SW_FRAME_SWAP || hit->mode == SW_FRAME_LAYERS)
     samples = (double)m->samples;   /* its layers, over the whole image */
   else
-    for (int v = hit->v0; v < hit->v1; v++)
-      samples += ce->fr->cost[v];
+    samples = sw_planes_cost(&ce->fr->pf, hit->v0, hit->v1);
   sw__cengine_measure(ce, id, samples, m->render_ms);
   return ce->fr->remaining == 0;
 }

@@ -163,9 +163,6 @@ sw_cengine_strip_cost(const sw_cengine *ce, int i)
   const sw__strip *s = &ce->fr->strips[i];
   if (s->mode == SW_FRAME_LAYERS || s->mode == SW_FRAME_SWAP)
     return s->work;
-  double c = 0.0;
-  for (int v = ce->fr->strips[i].v0; v < ce->fr->strips[i].v1; v++)
-    c += ce->fr->cost[v];
-  return c;
+  return sw_planes_cost(&ce->fr->pf, s->v0, s->v1);
 }
 

@@ -13,6 +13,7 @@
 #define SW_CENGINE_INT_H
 
 #include "sw_cengine.h"
+#include "sw_planes.h"
 #include "sw_rowplan.h"
 #include "sw_rowz.h"
 
@@ -72,8 +73,9 @@ typedef struct sw__cframe {
   const sw_encoding *enc;
   sw_slice_place *place;
   size_t place_cap;
-  double *cost;
+  double *cost;      /* m4: the footprint, which pf copies */
   size_t cost_cap;
+  sw_planes_frame pf;   /* its planes: the cost of scanlines, the rows of strips */
   float *inter;
   size_t inter_cap;
   sw__strip *strips;
@@ -108,8 +110,10 @@ struct sw_cengine {
   sw__cframe slot[SW_CENGINE_MAX_DEPTH + 1];
   sw__cframe *flight[SW_CENGINE_MAX_DEPTH];
   int nflight, depth;
-  uint8_t *need, *want, *missing;   /* one strip's rows, a worker's, those it lacks */
-  uint32_t *index;
+  sw_planes_axis pax[3];       /* per axis planned: prefix sums over its rows */
+  sw_rowspan *spans;           /* a worker's strips' rows, one interval a layer */
+  size_t spans_cap;
+  uint32_t *index, *dropped;   /* rows to send, to drop */
   size_t need_cap;
   /* m1: swapping has failed once this session (the coordinator composites
    * from then on). */

@@ -146,9 +146,7 @@ sw__cengine_keep_late(sw_cengine *ce)
         return SW_ENOMEM;
       ce->late_cap = (int)cap;
     }
-    double c = 0.0;
-    for (int v = s->v0; v < s->v1; v++)
-      c += ce->fr->cost[v];
+    double c = sw_planes_cost(&ce->fr->pf, s->v0, s->v1);
     ce->late[ce->nlate++] = (sw__late){ ce->fr->frame_id, s->owner, s->v0, s->v1, c };
   }
   return 0;

@@ -13,8 +13,30 @@ sw_rowplan_forget(sw_rowplan *p)
   for (int a = 0; a < 3; a++) {
     free(p->has[a]);
     free(p->used[a]);
+    free(p->live[a]);
+    free(p->live_t[a]);
+    free(p->whole[a]);
   }
   memset(p, 0, sizeof *p);
+}
+
+/* Every row's stamp written out (the live intervals' too), for the rare
+ * passes over every row: drops. */
+static void
+sw__flush(sw_rowplan *p, const sw_rowplan_frame *fr)
+{
+  for (int a = 0; a < 3; a++) {
+    if (p->has[a] == NULL)
+      continue;
+    const size_t nj = fr->encs[a]->n[1];
+    for (size_t k = 0; k < fr->encs[a]->layers; k++) {
+      const uint32_t t = p->live_t[a][k];
+      for (long j = p->live[a][k].lo; j < p->live[a][k].hi; j++) {
+        uint32_t *u = &p->used[a][k * nj + (size_t)j];
+        *u = *u > t ? *u : t;
+      }
+    }
+  }
 }
 
 /* Bytes of the rows held that no frame after stamp t needed. */
@@ -40,6 +62,7 @@ sw__drop(sw_rowplan *p, const sw_rowplan_frame *fr, size_t spare, size_t keep, s
          sw_diag *diag)
 {
   const size_t excess = spare - keep;
+  sw__flush(p, fr);
   /* The oldest stamp t whose rows (needed last at t or before) cover the
    * excess: every row before t goes, then rows of t in order until it is
    * met.  Rows of the current stamp cover it all (spare is theirs). */
@@ -66,10 +89,13 @@ sw__drop(sw_rowplan *p, const sw_rowplan_frame *fr, size_t spare, size_t keep, s
         dropped += b;
       p->held -= b;
       p->has[a][k] = 0;
-      fr->index[count++] = (uint32_t)k;
+      fr->dropped[count++] = (uint32_t)k;
     }
     if (count > 0) {
-      sw_msg_drop_rows m = { a, count, fr->index };
+      /* What is held whole is not known any more: found again as needed. */
+      memset(p->whole[a], 0, fr->encs[a]->layers * sizeof *p->whole[a]);
+      p->ahead[a] = 0;
+      sw_msg_drop_rows m = { a, count, fr->dropped };
       int err = sw_proto_encode_drop_rows(out, fr->id, &m, diag);
       if (err)
         return err;
@@ -80,17 +106,29 @@ sw__drop(sw_rowplan *p, const sw_rowplan_frame *fr, size_t spare, size_t keep, s
 
 /* The record of axis's rows (nr of them), made when it has none. */
 static int
-sw__axis(sw_rowplan *p, int axis, size_t nr, sw_diag *diag)
+sw__axis(sw_rowplan *p, int axis, const sw_encoding *e, sw_diag *diag)
 {
   if (p->has[axis] != NULL)
     return 0;
-  p->has[axis] = calloc(nr ? nr : 1, 1);
-  p->used[axis] = calloc(nr ? nr : 1, sizeof *p->used[axis]);
-  if (p->has[axis] == NULL || p->used[axis] == NULL) {
+  const size_t nr = e->nrows ? e->nrows : 1, nl = e->layers ? e->layers : 1;
+  p->has[axis] = calloc(nr, 1);
+  p->used[axis] = calloc(nr, sizeof *p->used[axis]);
+  p->live[axis] = calloc(nl, sizeof *p->live[axis]);
+  p->live_t[axis] = calloc(nl, sizeof *p->live_t[axis]);
+  p->whole[axis] = calloc(nl, sizeof *p->whole[axis]);
+  p->ahead[axis] = 0;
+  if (!p->has[axis] || !p->used[axis] || !p->live[axis] || !p->live_t[axis] ||
+      !p->whole[axis]) {
     free(p->has[axis]);
     free(p->used[axis]);
+    free(p->live[axis]);
+    free(p->live_t[axis]);
+    free(p->whole[axis]);
     p->has[axis] = NULL;
     p->used[axis] = NULL;
+    p->live[axis] = NULL;
+    p->live_t[axis] = NULL;
+    p->whole[axis] = NULL;
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   }
   return 0;
@@ -116,16 +154,21 @@ sw_rowplan_prefetch(sw_rowplan *p, const sw_rowplan_frame *fr, int axis, size_t 
   if (axis < 0 || axis > 2 || e == NULL)
     return 0;
   const size_t nr = e->nrows;
-  int err = sw__axis(p, axis, nr, diag);
+  int err = sw__axis(p, axis, e, diag);
   if (err)
     return err;
   sw__stamp(p, fr->stamp);
+  /* Rows below the cursor are there (or empty): not looked at again. */
+  size_t k0 = p->ahead[axis];
+  while (k0 < nr && (p->has[axis][k0] || e->rows[k0].nruns == 0))
+    k0++;
+  p->ahead[axis] = k0;
   /* What it may hold beyond the frame's rows without a drop. */
   const size_t room = fr->cache / 4 * 3;
   size_t spare = p->held > p->needed ? p->held - p->needed : 0, bytes = 0, count = 0;
   uint32_t *index = NULL;
   size_t cap = 0;
-  for (size_t k = 0; k < nr; k++) {
+  for (size_t k = k0; k < nr; k++) {
     if (p->has[axis][k] || e->rows[k].nruns == 0)
       continue;
     size_t b = sw_encoding_row_bytes(&e->rows[k], e->depth);
@@ -158,44 +201,130 @@ sw_rowplan_prefetch(sw_rowplan *p, const sw_rowplan_frame *fr, int axis, size_t 
   return err;
 }
 
+/* Rows [a, b) of layer k (axis fr->axis) are needed by the frame of
+ * fr->stamp: their stamp, and the bytes the frame needs, counting each row
+ * once a frame. */
+static void
+sw__use(sw_rowplan *p, const sw_rowplan_frame *fr, size_t k, long a, long b)
+{
+  const int axis = fr->axis;
+  const sw_encoding *e = fr->encs[axis];
+  const size_t nj = e->n[1];
+  const uint32_t t = fr->stamp;
+  sw_rowspan *lv = &p->live[axis][k];
+  uint32_t *lt = &p->live_t[axis][k];
+  if (*lt < t) {
+    /* The layer's first interval of this frame: the rows leaving the last
+     * one keep its stamp, those inside this one get t without a write. */
+    for (long j = lv->lo; j < lv->hi; j++)
+      if (j < a || j >= b) {
+        uint32_t *u = &p->used[axis][k * nj + (size_t)j];
+        *u = *u > *lt ? *u : *lt;
+      }
+    *lv = (sw_rowspan){ (int32_t)a, (int32_t)b };
+    *lt = t;
+    p->needed += sw_planes_bytes(fr->pax, k, a, b);
+    return;
+  }
+  /* Another interval of the same frame (or of an older one, re-planned):
+   * only its rows outside the live interval are looked at, one by one. */
+  const int same = *lt == t, touch = same && a <= lv->hi && b >= lv->lo;
+  for (long j = a; j < b; j++) {
+    if (same && j >= lv->lo && j < lv->hi)
+      continue;
+    uint32_t *u = &p->used[axis][k * nj + (size_t)j];
+    if (*u == t)
+      continue;
+    if (*u < t)
+      *u = t;
+    if (e->rows[k * nj + (size_t)j].nruns != 0)
+      p->needed += sw_encoding_row_bytes(&e->rows[k * nj + (size_t)j], e->depth);
+  }
+  if (touch) {
+    lv->lo = a < lv->lo ? (int32_t)a : lv->lo;
+    lv->hi = b > lv->hi ? (int32_t)b : lv->hi;
+  }
+}
+
+/* Appends to fr->index the non-empty rows of [a, b) of layer k the worker
+ * lacks (marking them held) and returns their bytes: only the rows outside
+ * the interval known to be held whole are looked at. */
+static size_t
+sw__lacks(sw_rowplan *p, const sw_rowplan_frame *fr, size_t k, long a, long b, size_t *count)
+{
+  const int axis = fr->axis;
+  const sw_encoding *e = fr->encs[axis];
+  const size_t nj = e->n[1];
+  sw_rowspan *h = &p->whole[axis][k];
+  const int known = h->hi > h->lo;
+  /* [a, b) less the whole interval: below it and above it. */
+  long piece[2][2] = { { a, b }, { b, b } };
+  if (known) {
+    piece[0][1] = h->lo < b ? h->lo : b;
+    piece[1][0] = h->hi > a ? h->hi : a;
+  }
+  size_t adding = 0;
+  for (int q = 0; q < 2; q++)
+    for (long j = piece[q][0]; j < piece[q][1]; j++) {
+      const size_t row = k * nj + (size_t)j;
+      if (p->has[axis][row] || e->rows[row].nruns == 0)
+        continue;
+      p->has[axis][row] = 1;
+      fr->index[(*count)++] = (uint32_t)row;
+      adding += sw_encoding_row_bytes(&e->rows[row], e->depth);
+    }
+  /* [a, b) is held whole now, and with it what it touches. */
+  if (known && a <= h->hi && b >= h->lo) {
+    h->lo = a < h->lo ? (int32_t)a : h->lo;
+    h->hi = b > h->hi ? (int32_t)b : h->hi;
+  } else {
+    *h = (sw_rowspan){ (int32_t)a, (int32_t)b };
+  }
+  return adding;
+}
+
+static int
+sw__cmp_u32(const void *x, const void *y)
+{
+  uint32_t a = *(const uint32_t *)x, b = *(const uint32_t *)y;
+  return (a > b) - (a < b);
+}
+
 int
 sw_rowplan_messages(sw_rowplan *p, const sw_rowplan_frame *fr, sw_msgbuf *out, sw_diag *diag)
 {
   const int axis = fr->axis;
   const sw_encoding *e = fr->encs[axis];
-  const size_t nr = e->nrows;
-  int err = sw__axis(p, axis, nr, diag);
+  int err = sw__axis(p, axis, e, diag);
   if (err)
     return err;
   sw__stamp(p, fr->stamp);
-  size_t count = sw_partition_rows_missing(fr->missing, fr->want, p->has[axis], nr);
-  size_t adding = 0;
-  for (size_t k = 0; k < nr; k++) {
-    if (!fr->want[k] || p->used[axis][k] == fr->stamp)
-      continue;
-    size_t b = sw_encoding_row_bytes(&e->rows[k], e->depth);
-    p->needed += b;
-    if (fr->missing[k])
-      adding += b;
-    p->used[axis][k] = fr->stamp;
-  }
-  const size_t spare = p->held + adding - p->needed;   /* what it would cache */
+  const size_t L = e->layers, nj = e->n[1];
+  size_t count = 0, adding = 0;
+  for (size_t s = 0; s < fr->nwant; s++)
+    for (size_t k = 0; k < L; k++) {
+      const sw_rowspan *w = &fr->want[s * L + k];
+      long a = w->lo < 0 ? 0 : w->lo, b = w->hi > (long)nj ? (long)nj : w->hi;
+      if (b <= a)
+        continue;
+      sw__use(p, fr, k, a, b);
+      adding += sw__lacks(p, fr, k, a, b, &count);
+    }
+  /* Several strips' rows: the ROWS lists them in index order all the same. */
+  if (fr->nwant > 1 && count > 1)
+    qsort(fr->index, count, sizeof *fr->index, sw__cmp_u32);
+  /* What it would cache. */
+  const size_t spare = p->held + adding > p->needed ? p->held + adding - p->needed : 0;
   if (spare > fr->cache && (err = sw__drop(p, fr, spare, fr->cache / 4 * 3, out, diag)) != 0)
     return err;
   if (count == 0)
     return 0;
-  count = 0;
-  for (size_t k = 0; k < nr; k++)
-    if (fr->missing[k])
-      fr->index[count++] = (uint32_t)k;
   err = fr->z != NULL
             ? sw_proto_encode_rows_cached(out, fr->id, e, fr->index, count, fr->shade, fr->store,
                                           fr->z, diag)
             : sw_proto_encode_rows(out, fr->id, e, fr->index, count, fr->shade, 1, diag);
   if (err)
-    return err;
-  for (size_t k = 0; k < count; k++)
-    p->has[axis][fr->index[k]] = 1;
+    return err;   /* the caller drops the worker, and this record with it */
   p->held += adding;
   return 0;
 }

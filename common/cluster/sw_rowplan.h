@@ -3,6 +3,13 @@
  * that the worker lacks, DROP_ROWS for the rows needed longest ago once
  * what it holds beyond the current frame's rows passes a bound.
  *
+ * What a frame needs comes as row intervals, one per layer and strip
+ * (sw_planes.h), and the plan costs what changes from frame to frame, not
+ * the volume: per layer it keeps the interval the last frame needed (whose
+ * rows carry that frame's stamp without being written one by one) and an
+ * interval known to be held whole, so only rows entering a frame's
+ * intervals are looked at; rows leaving take their stamp then.
+ *
  * Each row held carries the stamp of the last frame that needed it.  Past
  * the bound, rows go in stamp order, oldest first (in axis and index order
  * within a stamp), down to 3/4 of the bound, so that drops come in batches
@@ -17,11 +24,18 @@
 
 #include "sw_classify.h"
 #include "sw_error.h"
+#include "sw_planes.h"
 #include "sw_proto.h"
 
 typedef struct sw_rowplan {
   uint8_t *has[3];      /* rows held, per axis (nrows of that axis) */
-  uint32_t *used[3];    /* per row held: the stamp of the last frame that needed it */
+  /* Per row held: the stamp of the last frame that needed it, but for the
+   * rows inside live[a][k], whose stamp is live_t[a][k] when that is more. */
+  uint32_t *used[3];
+  sw_rowspan *live[3];  /* per layer: the rows the last frame to need the layer needed */
+  uint32_t *live_t[3];  /* its stamp */
+  sw_rowspan *whole[3]; /* per layer: rows every non-empty one of which is held */
+  size_t ahead[3];      /* rows below it are held or empty (rows ahead of need) */
   size_t held;          /* bytes of the rows held, all axes */
   size_t needed;        /* of those, the current frame's */
   uint32_t needed_frame;
@@ -30,14 +44,18 @@ typedef struct sw_rowplan {
 /* One call's frame: what it reads and the scratch it may use. */
 typedef struct sw_rowplan_frame {
   const sw_encoding *encs[3]; /* the coordinator's, each axis the worker holds rows of */
-  int axis;                   /* the frame's: want and missing are encs[axis]->nrows long */
-  const uint8_t *want;        /* rows the worker's strips read */
+  int axis;                   /* the frame's */
+  /* The rows the worker's strips read: nwant sets of encs[axis]->layers
+   * intervals (one a layer), empty rows included; pax[axis] their bytes. */
+  const sw_rowspan *want;
+  size_t nwant;
+  const sw_planes_axis *pax;
   uint32_t stamp;             /* frames begun so far: >= 1, increasing */
   uint32_t id;                /* the frame id the messages carry */
   size_t cache;               /* bytes held beyond the frame's rows; SIZE_MAX: no bound */
   int shade;                  /* rows carry gradients */
-  uint8_t *missing;           /* scratch: encs[axis]->nrows */
   uint32_t *index;            /* scratch: the most rows of any axis in encs */
+  uint32_t *dropped;          /* scratch, as long */
   struct sw_rowz *z;          /* rows deflated once (sw_rowz.h); NULL: deflate each time */
   int store;                  /* with z: rows not deflated yet go stored, not deflated */
 } sw_rowplan_frame;
@@ -46,15 +64,15 @@ typedef struct sw_rowplan_frame {
  * zeroed plan. */
 void sw_rowplan_forget(sw_rowplan *p);
 /* Appends to out the DROP_ROWS (one per axis) and ROWS that give the worker
- * fr->want within the bound, and records them as sent. */
+ * the non-empty rows of fr->want within the bound (the ROWS in index
+ * order), and records them as sent. */
 int sw_rowplan_messages(sw_rowplan *p, const sw_rowplan_frame *fr, sw_msgbuf *out,
                         sw_diag *diag);
 /* Rows ahead of need: appends one ROWS of the non-empty rows of axis
  * (fr->encs[axis], not the frame's) that the worker lacks, in index order,
  * at most `budget` bytes of them and no more than keeps what it holds
  * beyond the frame's rows within 3/4 of fr->cache (so that no DROP_ROWS
- * follows), stamped with the frame; fr->want, missing and index are not
- * used.  *added (may be NULL) gets the rows' bytes. */
+ * follows), stamped with the frame; fr->want and index are not used.  *added (may be NULL) gets the rows' bytes. */
 int sw_rowplan_prefetch(sw_rowplan *p, const sw_rowplan_frame *fr, int axis, size_t budget,
                         sw_msgbuf *out, size_t *added, sw_diag *diag);
 
