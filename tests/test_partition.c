@@ -460,12 +460,20 @@ test_planes_equal_full(void **state)
   scene_free(sc);
   print_message("  unit pixel scale: %d of 84 frames by prefix sums\n", unit);
   assert_true(unit >= 70);
-  /* Pixel scales other than 1: the per-scanline path, same answers. */
+  /* Two pixels a voxel along one axis (spacing 1:1:2, as cthead): by prefix
+   * sums on whole scales, every voxel visible too; a fractional supersample
+   * takes the per-scanline path.  Same answers. */
   sc = scene_phantom(32, RAMP_TF, 2, 0);
   sc->vol->spacing[2] = 2.0;
-  check_planes_orbit(sc, 1.0, 12);
-  check_planes_orbit(sc, 1.3, 12);
+  int two = check_planes_orbit(sc, 1.0, 12);
+  assert_int_equal(check_planes_orbit(sc, 1.3, 12), 0);
   scene_free(sc);
+  sc = scene_phantom(30, "0 0.05 0.4\n255 0.8 1\n", 1, 0);
+  sc->vol->spacing[2] = 2.0;
+  two += check_planes_orbit(sc, 1.0, 24);
+  scene_free(sc);
+  print_message("  spacing 1:1:2: %d of 36 frames by prefix sums\n", two);
+  assert_true(two >= 30);
 }
 
 /* In an orbit of 1-degree steps a worker keeping its rows is sent little. */

@@ -100,32 +100,71 @@ sw__first(const sw_planes_one *p, long nj, int32_t lo, int32_t hi, int high)
   return lo;
 }
 
-/* Whether plane p maps [va, vb) to rows v + c exactly and its layer's runs
- * lie inside the scanline: the unit case of sw_planes.h. */
+/* Whether x is this far from a whole number: then rounding (positions
+ * below 2^20, errors below 2^-30) cannot move a floor or a ceiling. */
 static int
-sw__unit_plane(sw_planes_one *p, const sw_planes_axis *ax, const sw_factor *f, double o0)
+sw__clear(double x)
 {
-  if (p->inv1 != 1.0 || f->scale[0] != 1.0)
+  const double ph = x - floor(x);
+  return fabs(x) < 1048576.0 && ph > 1e-9 && ph < 1.0 - 1e-9;
+}
+
+/* Whether plane p is planned by prefix sums (sw_planes_one): sets s0, s1,
+ * c and dlast.  o0 is its horizontal offset. */
+static int
+sw__fast_plane(sw_planes_one *p, const sw_planes_axis *ax, const sw_factor *f, double o0)
+{
+  const double S0 = f->scale[0], S1 = f->scale[1];
+  if (S0 != floor(S0) || S1 != floor(S1) || S0 > 64.0 || S1 > SW_PLANES_MAX_SCALE ||
+      p->inv1 != 1.0 / S1)
     return 0;
+  p->s0 = (int)S0;
+  p->s1 = (int)S1;
   if (p->va >= p->vb)
     return 1;   /* samples nothing */
-  /* Rounding cannot move a row when the offset is this far from a row
-   * boundary (positions are below 2^20, errors below 2^-30). */
-  const double t = p->o1 + SW_FACTOR_SNAP, ph = t - floor(t);
-  if (!(fabs(t) < 1048576.0) || ph < 1e-9 || ph > 1.0 - 1e-9)
-    return 0;
   const long nj = (long)f->n[1];
-  p->c = sw_partition_row_at(p->va, 1.0, p->o1, nj) - p->va;
-  if (sw_partition_row_at(p->vb - 1, 1.0, p->o1, nj) != p->vb - 1 + p->c)
-    return 0;
-  sw_partition_span sp;
-  sw_partition_span_init(&sp, o0, 1.0);
+  for (int rho = 0; rho < p->s1; rho++) {
+    if (!sw__clear((double)rho * p->inv1 + p->o1 + SW_FACTOR_SNAP))
+      return 0;
+    const int32_t v = p->va + ((rho - p->va % p->s1) % p->s1 + p->s1) % p->s1;
+    if (v >= p->vb)
+      continue;   /* no scanline of this class samples it */
+    const int32_t w = v + (p->vb - 1 - v) / p->s1 * p->s1;   /* its last */
+    p->c[rho] = sw_partition_row_at(v, p->inv1, p->o1, nj) - (v - rho) / p->s1;
+    if (sw_partition_row_at(w, p->inv1, p->o1, nj) != (w - rho) / p->s1 + p->c[rho])
+      return 0;
+  }
   const long ni = (long)f->n[0], cmin = ax->cmin[p->k], cmax = ax->cmax[p->k];
   if (cmin > cmax)
     return 1;   /* an empty layer */
-  if (cmin - sp.ubase < 0 || cmax > ni - 1 || cmax - sp.ubase > (long)f->width - 1)
+  if (cmax > ni - 1)
     return 0;
-  p->dlast = sp.uw > 0.0f;
+  sw_partition_span sp;
+  sw_partition_span_init(&sp, o0, S0);
+  if (sp.unit) {
+    if (cmin - sp.ubase < 0 || cmax - sp.ubase > (long)f->width - 1)
+      return 0;
+    p->dlast = sp.uw > 0.0f;
+    return 1;
+  }
+  /* s0 pixels a cell (sw_partition_run_span's ceilings are then whole
+   * steps apart), the runs' first and last pixels inside the scanline. */
+  if (!sw__clear((-SW_FACTOR_SNAP - o0) * S0) || !sw__clear((SW_FACTOR_SNAP - o0) * S0))
+    return 0;
+  if (ceil(((double)cmin - SW_FACTOR_SNAP - o0) * S0) < 0.0)
+    return 0;
+  uint32_t ua, ub;
+  /* Every cell but the last inside the scanline; the last one's pixels,
+   * clipped to it as they may be, are counted on their own (nlast). */
+  const long cin = cmax < ni - 2 ? cmax : ni - 2;
+  if (cin >= cmin && (long)ceil(((double)cin + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1 >
+                         (long)f->width - 1)
+    return 0;
+  /* A run that reaches the last cell ends at its floor, not a whole cell. */
+  uint32_t nlast = ni >= 2 ? sw_partition_run_span(&sp, ni - 1, ni - 1, ni, (uint32_t)f->width,
+                                                   &ua, &ub)
+                           : 0;
+  p->dlast = (long)p->s0 - (long)nlast;
   return 1;
 }
 
@@ -158,7 +197,7 @@ sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_fact
       p->o1 = place[k].o[1] + fk * f->sh[1];
       p->va = sw__first(p, nj, 0, f->height, 0);
       p->vb = sw__first(p, nj, p->va, f->height, 1);
-      if (fr->unit && !sw__unit_plane(p, ax, f, place[k].o[0] + fk * f->sh[0]))
+      if (fr->unit && !sw__fast_plane(p, ax, f, place[k].o[0] + fk * f->sh[0]))
         fr->unit = 0;
     }
   }
@@ -200,10 +239,15 @@ sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
     if (a >= b)
       continue;
     const int64_t *pix = fr->ax->pix + (size_t)p->k * stride;
-    sum += pix[b + p->c] - pix[a + p->c];
-    if (p->dlast) {
-      const int64_t *last = fr->ax->last + (size_t)p->k * stride;
-      sum -= last[b + p->c] - last[a + p->c];
+    const int64_t *last = fr->ax->last + (size_t)p->k * stride;
+    for (int rho = 0; rho < p->s1; rho++) {
+      /* The scanlines s1 * q + rho in [a, b): q in [q0, q1). */
+      const long q0 = a - rho > 0 ? (a - rho + p->s1 - 1) / p->s1 : 0;
+      const long q1 = b - rho > 0 ? (b - rho + p->s1 - 1) / p->s1 : 0;
+      if (q0 >= q1)
+        continue;
+      const long r0 = q0 + p->c[rho], r1 = q1 + p->c[rho];
+      sum += p->s0 * (pix[r1] - pix[r0]) - p->dlast * (last[r1] - last[r0]);
     }
   }
   return (double)sum;

@@ -216,8 +216,10 @@ sw__use(sw_rowplan *p, const sw_rowplan_frame *fr, size_t k, long a, long b)
   if (*lt < t) {
     /* The layer's first interval of this frame: the rows leaving the last
      * one keep its stamp, those inside this one get t without a write. */
-    for (long j = lv->lo; j < lv->hi; j++)
-      if (j < a || j >= b) {
+    const long leave[2][2] = { { lv->lo, lv->hi < a ? lv->hi : a },
+                               { lv->lo > b ? lv->lo : b, lv->hi } };
+    for (int q = 0; q < 2; q++)
+      for (long j = leave[q][0]; j < leave[q][1]; j++) {
         uint32_t *u = &p->used[axis][k * nj + (size_t)j];
         *u = *u > *lt ? *u : *lt;
       }

@@ -8,15 +8,17 @@
  * strip [v0, v1) reads on it are one interval, found from the range's ends:
  * O(layers) a strip, not O(layers * scanlines) (sw_planes_strip_rows).
  *
- * Costs: where every plane has one pixel per voxel and the layer's runs lie
- * inside the scanline (bonsai on every axis, cthead along z), a plane maps
- * scanline v to row v + c and each row's pixels are the same at every
- * scanline (sw_partition.h's clipping, less the last cell at a fractional
- * offset), so the cost of scanlines [v0, v1) is a difference of per-layer
- * prefix sums over rows, built once per encoding (sw_planes_axis), shifted
- * by each plane's c: O(planes) a query, exact integers, the very sums of
- * sw_partition_costs.  Elsewhere (a finer intermediate image, or m4's
- * footprint) the frame keeps the per-scanline costs and their prefix.
+ * Costs: where the intermediate image has a whole number of pixels per
+ * voxel (1 for bonsai, 1 or 2 for cthead's 1:1:2) and each layer's runs lie
+ * inside the scanline, a plane maps scanline v = s1 * q + rho to row
+ * q + c[rho], and each row's pixels are the same at every scanline
+ * (sw_partition.h's clipping: s0 per cell, less a constant where the runs
+ * reach the last cell), so the cost of scanlines [v0, v1) is a difference
+ * of per-layer prefix sums over rows, built once per encoding
+ * (sw_planes_axis), shifted by each plane's c: O(planes) a query, exact
+ * integers, the very sums of sw_partition_costs.  Elsewhere (a fractional
+ * supersample, or m4's footprint) the frame keeps the per-scanline costs
+ * and their prefix.
  * sw_planes_weighted is sw_partition_weighted on those costs, by binary
  * search on the prefix: the same strips, bit for bit (test_partition).
  *
@@ -56,13 +58,22 @@ void sw_planes_axis_free(sw_planes_axis *ax);   /* accepts a zeroed table */
 /* Bytes of the non-empty rows [lo, hi) of layer k. */
 uint64_t sw_planes_bytes(const sw_planes_axis *ax, size_t k, long lo, long hi);
 
+/* The largest whole pixel scale planned by prefix sums (cthead's 1:1:2 is
+ * 2); finer scales go the per-scanline way. */
+#define SW_PLANES_MAX_SCALE 4
+
 /* One sample plane of a frame. */
 typedef struct sw_planes_one {
   int32_t k;        /* its layer */
   int32_t va, vb;   /* the scanlines that sample it */
   double inv1, o1;  /* scanline v reads row sw_partition_row_at(v, inv1, o1, nj) */
-  long c;           /* unit frames: row = v + c on [va, vb) */
-  int dlast;        /* unit frames: 1 when a run reaching the last cell loses it */
+  /* Frames by prefix sums: s1 scanlines a row and s0 pixels a cell (whole
+   * numbers); scanline v = s1 * q + rho reads row q + c[rho] on [va, vb);
+   * a row's pixels are s0 * (ncols - nruns), less dlast when its runs
+   * reach the last cell. */
+  int s0, s1;
+  long c[SW_PLANES_MAX_SCALE];
+  long dlast;
 } sw_planes_one;
 
 /* A frame's planes and its costs (reused frame after frame). */
