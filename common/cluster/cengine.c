@@ -213,8 +213,11 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
   if (sw_grow((void **)&ce->fr->inter, &ce->fr->inter_cap, inter_n, sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for a %dx%d image",
                        ce->fr->f.width, ce->fr->f.height);
-  /* Scanlines nobody renders (outside every strip) are empty. */
-  memset(ce->fr->inter, 0, inter_n * sizeof(float));
+  /* The partials are composited onto an empty image; a sheared frame's
+   * strips cover every scanline and each is copied whole before anything
+   * reads it, so that clearing (2 MiB a bonsai frame) is not needed. */
+  if (sw__cengine_partial(ce))
+    memset(ce->fr->inter, 0, inter_n * sizeof(float));
   size_t nr = ce->fr->enc->nrows;
   if (nr > ce->need_cap) {
     size_t cap = 0;
@@ -267,8 +270,11 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
       if (ce->fr->img == NULL &&
           (err = sw_image_create(&ce->fr->img, view->width, view->height, ch, diag)) != 0)
         return err;
+      /* The pixels that read no row are warped when the first strip
+       * comes (or at the end), while the workers render, not before the
+       * FRAMEs go. */
       ce->fr->warp_ready = 1;
-      sw__warp_outside(ce);
+      ce->fr->outside_done = 0;
     }
   }
   /* A binary swap holds every worker within its frame: only with no other
@@ -280,12 +286,16 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
 /* Warping as the scanlines come (sw_cengine_opts.warp_late off): a final
  * pixel whose footprint starts on intermediate row r reads rows r and r + 1
  * (those inside the image), so it can be warped once both are merged.
- * Each pixel is warped exactly once: in the frame's first call when it
- * reads no row at all, else when the last of its rows comes. */
+ * Each pixel is warped exactly once: when the frame's first strip is
+ * merged (or at its end) when it reads no row at all, else when the last
+ * of its rows comes. */
 static void
 sw__warp_outside(sw_cengine *ce)
 {
   sw__cframe *F = ce->fr;
+  if (F->outside_done)
+    return;
+  F->outside_done = 1;
   int ch = sw_renderer_classifier(ce->r)->channels;
   double t0 = sw_now_ms();
   sw_warp_rows_reading(&F->f, F->inter, ch, F->img, 0, F->img->height, LONG_MIN, -2);
@@ -722,8 +732,10 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
         ce->fr->covered[e++] = 1;
       sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, e,
                                m->data + (size_t)(v - hit->v0) * row);
-      if (ce->fr->warp_ready)
+      if (ce->fr->warp_ready) {
+        sw__warp_outside(ce);
         sw__warp_run(ce, v, e);
+      }
       hit->merged += e - v;
       v = e;
     }
@@ -784,6 +796,7 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
     free(acc_a);
   }
   if (ce->fr->warp_ready) {
+    sw__warp_outside(ce);
     /* Every pixel was warped as its scanlines came: hand the image over,
      * and keep the caller's for a later frame. */
     sw_image *t = *out;

@@ -93,6 +93,7 @@ typedef struct sw__cframe {
    * image, and its rows not yet warped at all. */
   sw_image *img;
   int warp_ready;    /* img is this frame's and every pixel ready so far is warped */
+  int outside_done;  /* with warp_ready: the pixels reading no row are */
   double warp_ms;    /* spent on that */
 } sw__cframe;
 
