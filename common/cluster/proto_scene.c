@@ -336,14 +336,14 @@ sw_proto_row_put(uint8_t *p, uint32_t index, const sw_enc_row *row, int depth, i
     sw_le_st32(p, row->runs[k].start);
     sw_le_st32(p + 4, row->runs[k].len);
   }
-  for (size_t k = 0; k < (size_t)row->ncols * cw; k++, p += 2)
-    sw_le_st16(p, row->codes[k]);
+  sw_le_st16s(p, row->codes, (size_t)row->ncols * cw);
+  p += 2 * (size_t)row->ncols * cw;
   if (with_grad && row->ncols > 0) {
     /* As sw_proto_encode_rows writes them: directions, then lengths padded
      * with zeros to a multiple of 4 (sw__grad_raw). */
     const size_t ng = (size_t)row->ncols * cw;
-    for (size_t k = 0; k < ng; k++, p += 2)
-      sw_le_st16(p, row->norm[k]);
+    sw_le_st16s(p, row->norm, ng);
+    p += 2 * ng;
     const size_t pad = ((ng + 3) & ~(size_t)3) - ng;
     memcpy(p, row->glen, ng);
     memset(p + ng, 0, pad);

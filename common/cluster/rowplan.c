@@ -144,6 +144,28 @@ sw__stamp(sw_rowplan *p, uint32_t stamp)
   }
 }
 
+/* ROWS for rows index[0 .. count) (index order), in messages of at most
+ * SW_ROWPLAN_CHUNK bytes of rows each: the worker decodes each one as soon
+ * as it has come, while the next are still on the link, instead of after
+ * the whole frame's rows (a first frame's 13 MiB on bonsai). */
+static int
+sw__encode(const sw_rowplan_frame *fr, const sw_encoding *e, const uint32_t *index, size_t count,
+           sw_msgbuf *out, sw_diag *diag)
+{
+  for (size_t i = 0; i < count;) {
+    size_t n = 0, bytes = 0;
+    while (i + n < count && (n == 0 || bytes < SW_ROWPLAN_CHUNK))
+      bytes += sw_encoding_row_bytes(&e->rows[index[i + n++]], e->depth);
+    int err = fr->z != NULL ? sw_proto_encode_rows_cached(out, fr->id, e, index + i, n, fr->shade,
+                                                          fr->store, fr->z, diag)
+                            : sw_proto_encode_rows(out, fr->id, e, index + i, n, fr->shade, 1, diag);
+    if (err)
+      return err;
+    i += n;
+  }
+  return 0;
+}
+
 int
 sw_rowplan_prefetch(sw_rowplan *p, const sw_rowplan_frame *fr, int axis, size_t budget,
                     sw_msgbuf *out, size_t *added, sw_diag *diag)
@@ -183,10 +205,7 @@ sw_rowplan_prefetch(sw_rowplan *p, const sw_rowplan_frame *fr, int axis, size_t 
     spare += b;
   }
   if (count > 0) {
-    err = fr->z != NULL
-              ? sw_proto_encode_rows_cached(out, fr->id, e, index, count, fr->shade, fr->store,
-                                            fr->z, diag)
-              : sw_proto_encode_rows(out, fr->id, e, index, count, fr->shade, 1, diag);
+    err = sw__encode(fr, e, index, count, out, diag);
     if (err == 0) {
       for (size_t i = 0; i < count; i++) {
         p->has[axis][index[i]] = 1;
@@ -321,10 +340,7 @@ sw_rowplan_messages(sw_rowplan *p, const sw_rowplan_frame *fr, sw_msgbuf *out, s
     return err;
   if (count == 0)
     return 0;
-  err = fr->z != NULL
-            ? sw_proto_encode_rows_cached(out, fr->id, e, fr->index, count, fr->shade, fr->store,
-                                          fr->z, diag)
-            : sw_proto_encode_rows(out, fr->id, e, fr->index, count, fr->shade, 1, diag);
+  err = sw__encode(fr, e, fr->index, count, out, diag);
   if (err)
     return err;   /* the caller drops the worker, and this record with it */
   p->held += adding;

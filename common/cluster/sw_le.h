@@ -9,6 +9,7 @@
 #ifndef SW_LE_H
 #define SW_LE_H
 
+#include <stddef.h>
 #include <stdint.h>
 #include <string.h>
 
@@ -35,6 +36,19 @@ sw_le_st16(uint8_t *p, uint16_t v)
 {
   p[0] = (uint8_t)v;
   p[1] = (uint8_t)(v >> 8);
+}
+
+/* n values: a copy where the host is little-endian (a frame's rows are
+ * megabytes of codes), else one by one. */
+static inline void
+sw_le_st16s(uint8_t *p, const uint16_t *v, size_t n)
+{
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  memcpy(p, v, n * sizeof *v);
+#else
+  for (size_t k = 0; k < n; k++)
+    sw_le_st16(p + 2 * k, v[k]);
+#endif
 }
 
 static inline void

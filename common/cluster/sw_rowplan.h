@@ -60,15 +60,19 @@ typedef struct sw_rowplan_frame {
   int store;                  /* with z: rows not deflated yet go stored, not deflated */
 } sw_rowplan_frame;
 
+/* A ROWS message carries about this many bytes of rows at most (one row
+ * more), so that a worker decodes a frame's rows as they come. */
+#define SW_ROWPLAN_CHUNK ((size_t)1 << 20)
+
 /* Forgets every row (a worker lost, or a new one in its slot); accepts a
  * zeroed plan. */
 void sw_rowplan_forget(sw_rowplan *p);
 /* Appends to out the DROP_ROWS (one per axis) and ROWS that give the worker
  * the non-empty rows of fr->want within the bound (the ROWS in index
- * order), and records them as sent. */
+ * order, SW_ROWPLAN_CHUNK at a time), and records them as sent. */
 int sw_rowplan_messages(sw_rowplan *p, const sw_rowplan_frame *fr, sw_msgbuf *out,
                         sw_diag *diag);
-/* Rows ahead of need: appends one ROWS of the non-empty rows of axis
+/* Rows ahead of need: appends ROWS (as above) of the non-empty rows of axis
  * (fr->encs[axis], not the frame's) that the worker lacks, in index order,
  * at most `budget` bytes of them and no more than keeps what it holds
  * beyond the frame's rows within 3/4 of fr->cache (so that no DROP_ROWS
