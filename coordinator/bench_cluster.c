@@ -27,6 +27,7 @@ typedef struct sw__cframe {
   double max_diff;          /* largest |cluster - serial| over the pixels */
   double serial_ms, ms;     /* ms: request to image, as the caller sees it; pipelined,
                              * the time since the previous frame's image */
+  double t_end;             /* when its image came (sw_now_ms); it began total_ms before */
   sw_image_error err;
   sw_cluster_frame_stats st;
   double rss;               /* the coordinator's resident memory after the frame */
@@ -134,6 +135,7 @@ sw__run_pipelined(sw_bench_ctx *c, sw_renderer *serial, sw_cluster *cl, sw__cfra
       if (err || (err = sw_cluster_collect(cl, &cimg, &fr[i].st, d)) != 0)
         break;
       double now = sw_now_ms();
+      fr[i].t_end = now;
       fr[i].ms = now - t_prev;
       t_prev = now;
       fr[i].view = c->views[i];
@@ -194,7 +196,8 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
     goto done;
   }
   have_loop = 1;
-  double j0 = sw_now_ms();
+  /* The run's clock: the per-frame records' times count from here. */
+  double j0 = sw_now_ms(), j0_unix = sw_bench_unix_ms();
   if ((err = sw_cluster_create(&cl, &loop, coord, &a->s.cluster, d)) != 0)
     goto done;
   double join_ms = sw_now_ms() - j0;
@@ -226,7 +229,8 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
     t0 = sw_now_ms();
     if ((err = sw_cluster_render(cl, &c->views[i], &cimg, &f->st, d)) != 0)
       goto done;
-    f->ms = sw_now_ms() - t0;
+    f->t_end = sw_now_ms();
+    f->ms = f->t_end - t0;
     if ((err = sw__check(c, f, i, simg, cimg, tol, d)) != 0)
       goto done;
     sw_bench_progress(c, "frame", i + 1, n);
@@ -312,6 +316,8 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
              f->st.serial ? "true" : "false", f->by_workers ? "true" : "false",
              f->st.swapped ? "true" : "false", f->rss);
       printf(",\"reissued\":%d", f->st.reissued);   /* stragglers re-issued */
+      printf(",\"t_start_ms\":%.3f,\"t_end_ms\":%.3f", f->t_end - f->st.total_ms - j0,
+             f->t_end - j0);
       sw_bench_report_json_num(stdout, "volume_share",
                    vol_bytes[f->axis] ? (double)f->st.bytes_to / (double)vol_bytes[f->axis] : NAN,
                    "%.6f");
@@ -326,9 +332,15 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
         printf("%s{\"name\":", k ? "," : "");
         sw_bench_report_json_str(stdout, w->name);
         printf(",\"strips\":%d,\"rows\":%d,\"render_ms\":%.3f,\"cost\":%.0f,\"bytes_to\":%llu,"
-               "\"bytes_from\":%llu,\"dropped\":%s}",
+               "\"bytes_from\":%llu,\"dropped\":%s,\"reissued\":%s,\"planned_share\":%.5f,"
+               "\"speed\":%.2f,\"rate_cost\":%.0f,\"rate_ms\":%.3f",
                w->strips, w->rows, w->render_ms, w->cost, (unsigned long long)w->bytes_to,
-               (unsigned long long)w->bytes_from, w->dropped ? "true" : "false");
+               (unsigned long long)w->bytes_from, w->dropped ? "true" : "false",
+               w->reissued ? "true" : "false", w->planned_share, w->speed, w->rate_cost,
+               w->rate_ms);
+        sw_bench_report_json_num(stdout, "rate", w->rate_ms > 0 ? w->rate_cost / w->rate_ms : NAN,
+                                 "%.2f");
+        printf(",\"general\":%.2f}", w->general);
       }
       printf("]}\n");
     }
@@ -363,6 +375,10 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
            sw_bench_peak_rss(), sizeof(sw__cframe));
     printf(",\"reissued\":%d", reissues);   /* over the timed frames */
     printf(",\"first_ms\":%.3f", first.total_ms);   /* the warm-up frame, bytes_to_first's */
+    /* Where the frames' t_start_ms and t_end_ms count from, on this
+     * process's monotonic clock and on the wall clock (to place outside
+     * events, a quota change, among the frames). */
+    printf(",\"clock_t0_ms\":%.3f,\"clock_t0_unix_ms\":%.3f", j0, j0_unix);
     if (c->refs != NULL) {
       for (int i = 0; i < n; i++)
         tmp[i] = fr[i].err.psnr;

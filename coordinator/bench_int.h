@@ -104,6 +104,9 @@ double sw_bench_median(double *v, int n);
 double sw_bench_peak_rss(void);
 double sw_bench_rss(void);
 double sw_bench_mib(double bytes);
+/* The wall clock (CLOCK_REALTIME) in ms since 1970: to place outside events
+ * (a `date` in a script) on a run's sw_now_ms times. */
+double sw_bench_unix_ms(void);
 /* "bench: WHAT I/N" on a terminal's stderr, rewritten in place; and its end. */
 void sw_bench_progress(const sw_bench_ctx *c, const char *what, int i, int n);
 void sw_bench_progress_end(const sw_bench_ctx *c);

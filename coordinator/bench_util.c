@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
+#include <time.h>
 #include <unistd.h>
 
 static int
@@ -80,3 +81,12 @@ sw_bench_progress_end(const sw_bench_ctx *c)
     fputs("\r                                                              \r", stderr);
 }
 
+
+double
+sw_bench_unix_ms(void)
+{
+  struct timespec ts;
+  if (clock_gettime(CLOCK_REALTIME, &ts) != 0)
+    return 0.0;
+  return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}

@@ -104,6 +104,11 @@ typedef struct sw_cluster_worker_stats {
   uint64_t bytes_to, bytes_from;
   int dropped;                  /* lost during this frame */
   int reissued;                 /* its strips were re-issued to others this frame */
+  /* The speed model (sw_cengine_speed_rec): its planned share of the
+   * frame's cost, the speed it was planned with, the timings folded into
+   * its speed when the frame finished (cost per ms: the rate measured),
+   * and its general speed after them. */
+  double planned_share, speed, rate_cost, rate_ms, general;
 } sw_cluster_worker_stats;
 
 typedef struct sw_cluster_frame_stats {

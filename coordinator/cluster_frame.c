@@ -288,10 +288,19 @@ sw__frame_report(sw_cluster *cl, sw__flight *f)
     w->render_ms += ms;
     w->cost += sw_cengine_strip_cost(cl->ce, i);
   }
-  double max = 0, sum = 0;
+  double max = 0, sum = 0, planned = sw_cengine_planned(cl->ce);
   int k = 0;
   int nrep = fs->nworkers < SW_CLUSTER_REPORT_MAX ? fs->nworkers : SW_CLUSTER_REPORT_MAX;
   for (int i = 0; i < nrep; i++) {
+    sw_cluster_worker_stats *w = &fs->w[i];
+    sw_cengine_speed_rec rec;
+    if (sw_cengine_speed_record(cl->ce, w->id, &rec) == 0) {
+      w->planned_share = planned > 0 ? rec.planned / planned : 0.0;
+      w->speed = rec.speed;
+      w->rate_cost = rec.cost;
+      w->rate_ms = rec.ms;
+      w->general = rec.general;
+    }
     if (fs->w[i].dropped)
       continue;
     max = fmax(max, fs->w[i].render_ms);

@@ -325,6 +325,7 @@ sw_cengine_begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag
     F->active = 0;
     return err;
   }
+  sw__cengine_note_plan(ce);
   ce->flight[ce->nflight++] = F;
   return 0;
 }

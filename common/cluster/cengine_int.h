@@ -92,6 +92,9 @@ typedef struct sw__cframe {
   sw_image *img;
   int warp_ready;    /* img is this frame's and every pixel ready so far is warped */
   double warp_ms;    /* spent on that */
+  /* The speed model's record of it (sw_cengine_speed_record). */
+  sw_cengine_speed_rec rec[SW_CENGINE_MAX_WORKERS];
+  double planned;    /* the planned cost of every worker */
 } sw__cframe;
 
 struct sw_cengine {
@@ -137,6 +140,8 @@ sw__strip *sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner);
 /* cengine_speed.c */
 void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms);
 void sw__cengine_fold_rates(sw_cengine *ce);
+/* The frame just planned: each worker's planned cost and speed, for its record. */
+void sw__cengine_note_plan(sw_cengine *ce);
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
 /* Whether rows not deflated yet go to worker id stored: its link takes

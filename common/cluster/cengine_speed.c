@@ -121,13 +121,49 @@ sw__cengine_fold_rates(sw_cengine *ce)
   const double k = ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
   for (int i = 0; i < ce->nworkers; i++) {
     sw__cworker *w = &ce->w[i];
+    sw_cengine_speed_rec *rec = &ce->fr->rec[i];
+    rec->cost = w->fcost;
+    rec->ms = w->fms;
+    rec->general = w->general;
     if (!(w->fms > 0.0))
       continue;
     sw__push(w->rate, &w->nrate, w->fcost / w->fms / k);
     w->fcost = w->fms = 0.0;
-    w->general = sw__median_of(w->rate, w->nrate);
+    w->general = rec->general = sw__median_of(w->rate, w->nrate);
   }
   sw__cengine_speeds_for(ce, axis);
+}
+
+void
+sw__cengine_note_plan(sw_cengine *ce)
+{
+  sw__cframe *F = ce->fr;
+  memset(F->rec, 0, sizeof F->rec);
+  F->planned = 0.0;
+  for (int i = 0; i < ce->nworkers; i++)
+    F->rec[i].speed = ce->w[i].alive ? ce->w[i].speed : 0.0;
+  for (int i = 0; i < F->nstrips; i++) {
+    double c = sw_cengine_strip_cost(ce, i);
+    if (F->strips[i].owner >= 0)
+      F->rec[F->strips[i].owner].planned += c;
+    F->planned += c;
+  }
+}
+
+int
+sw_cengine_speed_record(const sw_cengine *ce, int id, sw_cengine_speed_rec *out)
+{
+  memset(out, 0, sizeof *out);
+  if (id < 0 || id >= ce->nworkers || ce->fr == NULL)
+    return SW_EINVAL;
+  *out = ce->fr->rec[id];
+  return 0;
+}
+
+double
+sw_cengine_planned(const sw_cengine *ce)
+{
+  return ce->fr != NULL ? ce->fr->planned : 0.0;
 }
 
 /* The strips of the frame that ends that have not come back: remembered

@@ -209,4 +209,20 @@ double sw_cengine_strip_cost(const sw_cengine *ce, int i);
  * came after others had delivered its scanlines). */
 int sw_cengine_strip_merged(const sw_cengine *ce, int i);
 
+/* What the speed model did for worker id in the selected frame, for
+ * reports (bench --json's per-frame records; README, "Speeds"). */
+typedef struct sw_cengine_speed_rec {
+  double planned;   /* the cost of its strips as planned (before any re-issue or loss) */
+  double speed;     /* the speed it was planned with (samples per ms, for the frame's axis) */
+  /* The timings folded into its speed when the frame finished: the cost of
+   * its strips that came since the previous frame finished (of any frame in
+   * flight) and the ms they took it (0, 0: none). */
+  double cost, ms;
+  double general;   /* its general speed after that (all kinds of work) */
+} sw_cengine_speed_rec;
+/* Worker id's record; 0, or SW_EINVAL for an id out of range (*out zeroed). */
+int sw_cengine_speed_record(const sw_cengine *ce, int id, sw_cengine_speed_rec *out);
+/* The selected frame's planned cost, every worker's. */
+double sw_cengine_planned(const sw_cengine *ce);
+
 #endif
