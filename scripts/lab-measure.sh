@@ -25,7 +25,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ "$(id -u)" = 0 ] || { echo "lab-measure: needs root (scripts/lab)" >&2; exit 1; }
-export SWLAB_PREFIX=swlm SWLAB_NET=10.77.2 SWLAB_STATE=/run/swlm
+export SWLAB_PREFIX=${SWLAB_PREFIX:-swlm} SWLAB_NET=${SWLAB_NET:-10.77.2}
+export SWLAB_STATE=${SWLAB_STATE:-/run/$SWLAB_PREFIX}
 lab=scripts/lab
 bin=${SW_BIN:-bin}
 data=${DATA:-${SHEARWARP_DATA:-../shared/data}}
@@ -168,66 +169,113 @@ fi
 wait_worker() {   # namespace index: waits until a worker runs there
   local t
   for ((t = 0; t < 300; t++)); do
-    ip netns pids "swlm$1" 2>/dev/null | paste -sd, | xargs -r ps -o comm= -p 2>/dev/null | grep -qx worker && return 0
+    ip netns pids "$SWLAB_PREFIX$1" 2>/dev/null | paste -sd, | xargs -r ps -o comm= -p 2>/dev/null | grep -qx worker && return 0
     sleep 0.1
   done
   return 1
 }
 worker_pid() {
   local p
-  for p in $(ip netns pids "swlm$1" 2>/dev/null); do
+  for p in $(ip netns pids "$SWLAB_PREFIX$1" 2>/dev/null); do
     [ "$(ps -o comm= -p "$p" 2>/dev/null)" = worker ] && { echo "$p"; return 0; }
   done
   return 1
 }
-# NAME SCENE-LABEL bench-args...: lab1 goes from 100% to 25% mid-run.
+# NAME SCENE-LABEL bench-args...: lab1 goes from 100% to 25% a few seconds
+# into the run and back to 100% QUOTA_BACK seconds later (0: not back).
+# Each change's wall-clock time, before and after `scripts/lab set`, is
+# placed among the frames by their t_start_ms / t_end_ms (the run's clock,
+# clock_t0_unix_ms in the summary).
 quota_run() {
-  local name=$1 label=$2
+  local name=$1 label=$2 back=${QUOTA_BACK:-8}
   shift 2
   bench "$name" 2 "$@" &
   local b=$!
-  wait_worker 1 || true; sleep 6   # past the joins and the warm-up frame (bench writes its JSON at the end)
-  $lab set lab1 --cpu 25 > /dev/null
+  wait_worker 1 || true; sleep 6   # past the joins and the warm-up frame
+  local c1a c1b c2a=0 c2b=0
+  c1a=$(date +%s.%N); $lab set lab1 --cpu 25 > /dev/null; c1b=$(date +%s.%N)
+  if [ "$back" != 0 ]; then
+    sleep "$back"
+    c2a=$(date +%s.%N); $lab set lab1 --cpu 100 > /dev/null; c2b=$(date +%s.%N)
+  fi
   wait "$b" || true
   cpu_all 100 100 100
-  "$py" - "$out/$name.jsonl" "$label" <<'PY'
+  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" <<'PY'
 import json, sys, statistics as st
-fr = [o for o in map(json.loads, open(sys.argv[1])) if o.get("type") == "frame"]
-def speed(f, name):
-    w = [w for w in f["workers"] if w["name"] == name and w["render_ms"] > 0]
-    return w[0]["cost"] / w[0]["render_ms"] if w else None
+objs = []
+for l in open(sys.argv[1]):
+    try: objs.append(json.loads(l))
+    except ValueError: pass
+fr = [o for o in objs if o.get("type") == "frame"]
+su = ([o for o in objs if o.get("type") == "summary"] or [{}])[0]
+label, c1a, c1b, c2a, c2b = sys.argv[2], *map(float, sys.argv[3:7])
+t0 = su.get("clock_t0_unix_ms")
+r = {"type": "quota", "scene": label, "frames": len(fr), "dropped": su.get("dropped"),
+     "reissued": su.get("reissued"), "identical_frames": su.get("identical_frames"),
+     "ms_median": su.get("ms_median")}
+def wk(f, name):
+    return next((w for w in f["workers"] if w["name"] == name), None)
 def share(f, name):
-    tot = sum(w["cost"] for w in f["workers"]) or 1
-    return sum(w["cost"] for w in f["workers"] if w["name"] == name) / tot
-r = {"type": "quota", "scene": sys.argv[2], "change": "lab1 100% -> 25% mid-run", "frames": len(fr)}
-s1 = [speed(f, "lab1#0") for f in fr]
-base = st.median([s for s in s1[:30] if s]) if any(s1[:30]) else None
-k0 = next((i for i, s in enumerate(s1) if base and s and s < 0.6 * base and i >= 5), None)
-r["change_frame"] = k0
-if k0 is not None and k0 + 15 < len(fr):
-    later = fr[k0 + 10:]
-    v0 = st.median([speed(f, "lab0#0") for f in later if speed(f, "lab0#0")])
-    v1 = st.median([speed(f, "lab1#0") for f in later if speed(f, "lab1#0")])
-    target = v1 / (v0 + v1)
-    r["speed_ratio_after"] = round(v1 / v0, 3)
-    r["target_share_lab1"] = round(target, 3)
-    r["share_lab1_before"] = round(st.median([share(f, "lab1#0") for f in fr[:k0]]), 3)
-    r["share_lab1_after"] = round(st.median([share(f, "lab1#0") for f in later]), 3)
-    # The first frame from which the share stays within 10% for 5 frames.
-    ok = [abs(share(f, "lab1#0") - target) <= 0.1 * target for f in fr]
-    k = next((i for i in range(k0, len(fr) - 4) if all(ok[i:i + 5])), None)
-    r["frames_until_within_10pct"] = None if k is None else k - k0
-    r["ms_median_before"] = st.median(f["ms"] for f in fr[:k0])
-    r["ms_median_after"] = st.median(f["ms"] for f in later)
-r["dropped"] = sum(f["dropped"] for f in fr)
+    w = wk(f, name)
+    return w["planned_share"] if w else 0.0
+def sustained(frames, name):
+    # The sustained rate: the cost of every strip folded over those frames
+    # per ms they took (a sum of samples over a sum of ms, not a median).
+    ws = [wk(f, name) for f in frames]
+    c = sum(w["rate_cost"] for w in ws if w)
+    m = sum(w["rate_ms"] for w in ws if w)
+    return c / m if m > 0 else None
+names = ["lab0#0", "lab1#0"]
+def change(tag, ta, tb, t_next):
+    """The frame the change hit: the first whose end comes after the change
+    command started.  The new speeds: each worker's sustained rate over the
+    frames from 10 after it to the next change (or the end)."""
+    ta_ms, tb_ms = ta * 1000 - t0, tb * 1000 - t0
+    k0 = next((i for i, f in enumerate(fr) if f["t_end_ms"] > ta_ms), None)
+    if k0 is None:
+        return
+    k1 = next((i for i, f in enumerate(fr) if t_next and f["t_start_ms"] > t_next * 1000 - t0), len(fr))
+    after = fr[k0 + 10:k1]
+    c = {"frame": k0, "t_ms": round(ta_ms, 1), "command_ms": round(tb_ms - ta_ms, 1),
+         "frames_in_window": len(after)}
+    if len(after) < 10:
+        r[tag] = c
+        return
+    v = {n: sustained(after, n) for n in names}
+    if not all(v.values()):
+        r[tag] = c
+        return
+    tot = sum(v.values())
+    before = fr[max(0, k0 - 30):k0]
+    for n in names:
+        target = v[n] / tot
+        ok = [abs(share(f, n) - target) <= 0.1 * target for f in fr[:k1]]
+        # The first frame from which the share stays within 10% for 5 frames.
+        k = next((i for i in range(k0, k1 - 4) if all(ok[i:i + 5])), None)
+        sh = [share(f, n) for f in after]
+        c[n] = {"new_speed": round(v[n], 1), "target_share": round(target, 4),
+                "share_before": round(st.median(share(f, n) for f in before), 4) if before else None,
+                "share_after_median": round(st.median(sh), 4),
+                "share_after_min": round(min(sh), 4), "share_after_max": round(max(sh), 4),
+                "within_10pct_after": round(sum(ok[k0 + 10:k1]) / len(after), 3),
+                "frames_until_within_10pct": None if k is None else k - k0}
+    c["ms_median_before"] = st.median(f["ms"] for f in before) if before else None
+    c["ms_median_after"] = st.median(f["ms"] for f in after)
+    r[tag] = c
+if t0:
+    change("to25", c1a, c1b, c2a if c2a > 0 else None)
+    if c2a > 0:
+        change("to100", c2a, c2b, None)
 print(json.dumps(r))
 PY
 
 }
 if want quota; then
-quota_run quota-cthead "cthead ct-bone 256x256" --volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 2000
-quota_run quota-bonsai "bonsai ct-skin shaded 1024x1024" --volume "$data/bonsai.nhdr" --tf ct-skin --shade \
-  --size 1024x1024 --views 300 --elevations 0
+for ((run = 1; run <= ${RUNS:-3}; run++)); do
+quota_run "quota-cthead-$run" "cthead ct-bone 256x256" --volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 2500
+quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" --volume "$data/bonsai.nhdr" --tf ct-skin --shade \
+  --size 1024x1024 --views 400 --elevations 0
+done
 fi
 
 # ---- faults: a link cut and a SIGKILL, 3 workstations ----

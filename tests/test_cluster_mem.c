@@ -920,7 +920,7 @@ cluster_two_fake(cluster *c)
 
 /* The shares follow the speeds measured on the frames' own strips: seeded
  * equal (a calibration that fits in a CPU quota slice), a worker 4x slower
- * gets its fifth within 5 frames, a noisy frame does not move the shares,
+ * gets its fifth within 6 frames, a noisy frame does not move the shares,
  * and when its quota goes back to 100% the shares follow within 5 frames
  * (issue 11: with a 0.3 per-strip average they were still 30% off). */
 static void
@@ -929,7 +929,9 @@ test_speed_sustained(void **state)
   (void)state;
   cluster c;
   cluster_two_fake(&c);
-  double truth[2] = { 40.0, 10.0 }, share[2];
+  /* Samples per ms as the lab's workers run them (the speed's window is
+   * in ms of work: sw_speed.h). */
+  double truth[2] = { 40000.0, 10000.0 }, share[2];
   sw_view v = { 30, 20, 64, 64, 1.0 };
   uint32_t id = 1;
   int frames = 0;
@@ -941,13 +943,18 @@ test_speed_sustained(void **state)
   }
   print_message("  100/25: shares %.3f %.3f after %d frames\n", share[0], share[1], frames);
   assert_true(fabs(share[1] - 0.2) <= 0.02 && frames <= 6);   /* the first on the seed */
-  /* One frame 3x slower on worker 0 (noise): the next frames' shares stay. */
+  /* Steady frames, then one frame 3x slower on worker 0 (noise): the next
+   * frames' shares stay. */
+  for (int f = 0; f < 30; f++) {
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+    assert_true(fabs(share[1] - 0.2) <= 0.02);
+  }
   fake_frame(&c, &v, id++, truth, 2, 3.0, 0, -1, share);
   fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
   print_message("  after a noisy frame: %.3f %.3f\n", share[0], share[1]);
   assert_true(fabs(share[1] - 0.2) <= 0.02);
   /* The quota goes to 100%. */
-  truth[1] = 40.0;
+  truth[1] = 40000.0;
   frames = 0;
   for (int f = 0; f < 5; f++) {
     fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);

@@ -4,8 +4,9 @@
  *   cengine.c        creating the engine, workers, planning a frame's
  *                    sheared strips, the messages, merging, re-issue, finish
  *   cengine_speed.c  the worker-speed bookkeeping: each frame's timings
- *                    folded into a median rate and a factor for the kind
- *                    of work (the axis), late strips still measured
+ *                    folded into a windowed rate (sw_speed.h) and a factor
+ *                    for the kind of work (the axis), late strips still
+ *                    measured
  *   cengine_swap.c   m1/m2 partial planning and m1's binary-swap state
  *   cengine_prefetch.c  the other axes' rows, ahead of need
  */
@@ -15,6 +16,7 @@
 #include "sw_cengine.h"
 #include "sw_rowplan.h"
 #include "sw_rowz.h"
+#include "sw_speed.h"
 
 typedef struct {
   int v0, v1;
@@ -39,14 +41,12 @@ typedef struct {
 typedef struct {
   int alive;
   int can_swap;      /* its peer listener is known (m1's binary swap) */
-  double speed;      /* what plans and deadlines use: the median of rate[] */
-  /* The sustained rate: the cost its strips of a frame took per ms of
-   * their render time, one sample a frame (the strips' sums, late copies
-   * included), the last SW_CENGINE_RATES of them; the calibration only
-   * seeds speed until the first. */
-  double rate[SW_CENGINE_RATES];
-  int nrate;
-  double general;    /* the median of rate[] (or the seed): all kinds of work */
+  double speed;      /* what plans and deadlines use: general times the kind's factor */
+  /* The sustained rate (sw_speed.h): each frame's sample is the cost its
+   * strips took per wall ms (late copies included), the cost divided by
+   * the kind's factor; the calibration only seeds it until the first. */
+  sw_speed est;
+  double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
   double link;       /* bytes per ms its link takes (sw_cengine_set_link), 0: unknown */
   sw_rowplan rows;   /* the encoding rows it holds */
@@ -124,9 +124,10 @@ struct sw_cengine {
   sw_rowz rowz;      /* the rows deflated once, for every worker */
   double warp_total_ms;   /* spent warping as strips came, every frame */
   /* The kind of work (cengine_speed.c): per principal axis, the last
-   * frames' rates over the workers' general speeds (the median over the
-   * workers of each frame), common to all workers. */
-  double kind[3][SW_CENGINE_RATES];
+   * frames' rates over the workers' general speeds (the workers' costs
+   * over their ms times those speeds), common to all workers; the
+   * factor is their median. */
+  double kind[3][SW_CENGINE_KINDS];
   int nkind[3];
 };
 

@@ -1,7 +1,8 @@
 /* cengine_speed.c: the coordinator engine's worker speeds (see sw_cengine.h,
- * cengine_int.h): each frame's strip timings become one rate sample per
- * worker, its general speed the median of the last ones; the speed a frame
- * is planned and judged with is that times the factor of its kind of work.
+ * cengine_int.h): each frame's strip timings become one sample per worker,
+ * its general speed the sustained rate over a window of its recent work
+ * (sw_speed.h); the speed a frame is planned and judged with is that times
+ * the factor of its kind of work.
  *
  * The kind: everything that sets the time per counted sample and is fixed
  * for a scene (shading, substeps, supersampling, stop opacity: the engine
@@ -9,11 +10,11 @@
  * principal axis (another encoding: other runs, other early termination),
  * and the output size does not reach the workers (they render the
  * intermediate image).  So the engine keeps, per axis, the last frames'
- * rates over each worker's general speed before them (the median over the
- * workers): a factor common to every worker, which calibrates expected
- * times (deadlines, the straggler rule) and never moves the shares, while
- * a quota that slows one worker moves its general speed, for every axis,
- * within two frames.
+ * rates over the workers' general speeds before them (the workers' costs
+ * over their ms weighted by those speeds): a factor common to every
+ * worker, which calibrates expected times (deadlines, the straggler rule)
+ * and never moves the shares, while a quota that slows one worker moves
+ * its general speed, for every axis (the change detector of sw_speed.h).
  */
 #include "cengine_int.h"
 
@@ -35,7 +36,7 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
   if (id >= 0 && id < ce->nworkers) {
     sw__cworker *w = &ce->w[id];
     w->speed = w->general = speed;   /* a seed: measurements start again */
-    w->nrate = 0;
+    sw_speed_init(&w->est, speed);
     w->fcost = w->fms = 0.0;
   }
 }
@@ -58,29 +59,22 @@ sw__cmp_double(const void *a, const void *b)
   return (x > y) - (x < y);
 }
 
-/* The median of n values (n >= 1); v is reordered. */
-static double
-sw__median(double *v, int n)
-{
-  qsort(v, (size_t)n, sizeof *v, sw__cmp_double);
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-/* The median of the last samples v[0..n), left in order. */
+/* The median of the last samples v[0..n) (n >= 1), left in order. */
 static double
 sw__median_of(const double *v, int n)
 {
-  double sorted[SW_CENGINE_RATES];
+  double sorted[SW_CENGINE_KINDS];
   memcpy(sorted, v, (size_t)n * sizeof *sorted);
-  return sw__median(sorted, n);
+  qsort(sorted, (size_t)n, sizeof *sorted, sw__cmp_double);
+  return n % 2 ? sorted[n / 2] : 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]);
 }
 
-/* Appends x to the last SW_CENGINE_RATES values v[0..*n). */
+/* Appends x to the last SW_CENGINE_KINDS values v[0..*n). */
 static void
 sw__push(double *v, int *n, double x)
 {
-  if (*n == SW_CENGINE_RATES) {
-    memmove(v, v + 1, (SW_CENGINE_RATES - 1) * sizeof *v);
+  if (*n == SW_CENGINE_KINDS) {
+    memmove(v, v + 1, (SW_CENGINE_KINDS - 1) * sizeof *v);
     (*n)--;
   }
   v[(*n)++] = x;
@@ -98,26 +92,26 @@ sw__cengine_speeds_for(sw_cengine *ce, int axis)
 }
 
 /* The frame measured so far becomes one sample of the kind of work (the
- * frame's axis): the median over the workers of their rate over their
- * general speed before it (a measured one, not a calibration seed); then
- * one rate sample of each worker that rendered in it, divided by the
- * kind's factor, so that the general speed does not swing as frames change
- * axis.  A worker's general speed is the median of its last samples (one
- * frame's noise moves nothing, a lasting change wins in two frames); the
- * factor, common to all, never moves the shares. */
+ * frame's axis): the workers' costs over their ms times their general
+ * speeds before it (measured ones, not calibration seeds), so a worker
+ * with little work, whose few ms swing most under a quota, weighs little;
+ * then one sample of each worker that rendered in it, its cost divided by
+ * the kind's factor, so that the general speed does not swing as frames
+ * change axis.  The factor, common to all, never moves the shares. */
 void
 sw__cengine_fold_rates(sw_cengine *ce)
 {
   const int axis = ce->fr->f.axis;
-  double over[SW_CENGINE_MAX_WORKERS];
-  int nover = 0;
+  double cost = 0.0, expect = 0.0;
   for (int i = 0; i < ce->nworkers; i++) {
     const sw__cworker *w = &ce->w[i];
-    if (w->fms > 0.0 && w->nrate > 0 && w->general > 0)
-      over[nover++] = w->fcost / w->fms / w->general;
+    if (w->fms > 0.0 && w->est.n > 0 && w->general > 0) {
+      cost += w->fcost;
+      expect += w->fms * w->general;
+    }
   }
-  if (nover > 0)
-    sw__push(ce->kind[axis], &ce->nkind[axis], sw__median(over, nover));
+  if (expect > 0)
+    sw__push(ce->kind[axis], &ce->nkind[axis], cost / expect);
   const double k = ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
   for (int i = 0; i < ce->nworkers; i++) {
     sw__cworker *w = &ce->w[i];
@@ -127,9 +121,9 @@ sw__cengine_fold_rates(sw_cengine *ce)
     rec->general = w->general;
     if (!(w->fms > 0.0))
       continue;
-    sw__push(w->rate, &w->nrate, w->fcost / w->fms / k);
+    sw_speed_add(&w->est, w->fcost / k, w->fms);
     w->fcost = w->fms = 0.0;
-    w->general = rec->general = sw__median_of(w->rate, w->nrate);
+    w->general = rec->general = sw_speed_get(&w->est);
   }
   sw__cengine_speeds_for(ce, axis);
 }

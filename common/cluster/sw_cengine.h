@@ -68,16 +68,18 @@ int sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag);
 /* Workers, by slot id.  speed: samples per ms, <= 0 when not yet measured.
  * It only seeds the worker's speed (sw_cengine_set_speed too): from then on
  * each frame a worker rendered in gives one sample, the cost of its strips
- * (late copies included) per ms of their reported render time, and its
- * speed is the median of its last SW_CENGINE_RATES samples, taken when the
- * frame finishes (sw_cengine_finish; a late copy counts in the next one):
- * one noisy frame does not move the shares, a lasting change (a CPU quota)
- * is followed within two frames, and the plan, the deadlines and the
- * straggler rule all see the same speed through a frame.  That general
- * speed is scaled for the kind of work of the frame (its principal axis:
- * cengine_speed.c) by the worker's own measured factor for that axis, or
- * the other workers' when it has none yet. */
-#define SW_CENGINE_RATES 3
+ * (late copies included) and the wall ms they took it, and its speed is the
+ * sustained rate over a window of its recent work (sw_speed.h: the sum of
+ * the costs over the sum of the ms, about 200 ms of its time, with a change
+ * detector that drops the older samples when the newest agree on another
+ * level), taken when the frame finishes (sw_cengine_finish; a late copy
+ * counts in the next one): a CPU quota's on/off stalls do not swing the
+ * shares, a lasting change is followed within a few frames, and the plan,
+ * the deadlines and the straggler rule all see the same speed through a
+ * frame.  That general speed is scaled for the kind of work of the frame
+ * (its principal axis: cengine_speed.c) by a factor common to the workers,
+ * the median of the last SW_CENGINE_KINDS frames' of that axis. */
+#define SW_CENGINE_KINDS 3
 int sw_cengine_add_worker(sw_cengine *ce, double speed);
 /* A lost worker: its unfinished strips of the current frame are planned
  * again over the others (sw_cengine_messages then has work for them). */

@@ -1,0 +1,144 @@
+/* speed.c: a worker's sustained speed over a window of its recent work,
+ * with a change detector (sw_speed.h). */
+#include "sw_speed.h"
+
+#include <math.h>
+#include <string.h>
+
+void
+sw_speed_init(sw_speed *s, double seed)
+{
+  memset(s, 0, sizeof *s);
+  s->seed = seed > 0 && isfinite(seed) ? seed : 0.0;
+}
+
+/* Sample k counted from the newest (0). */
+static int
+sw__at(const sw_speed *s, int k)
+{
+  return (s->head + s->n - 1 - k) % SW_SPEED_SAMPLES;
+}
+
+/* Sums samples from the k-th newest towards the oldest until they span
+ * min_ms and number min_n, or run out; returns the index past the last
+ * one summed. */
+static int
+sw__sum(const sw_speed *s, int k, double min_ms, int min_n, double *cost, double *ms)
+{
+  *cost = *ms = 0.0;
+  int first = k;
+  while (k < s->n && (*ms < min_ms || k - first < min_n)) {
+    int i = sw__at(s, k++);
+    *cost += s->cost[i];
+    *ms += s->ms[i];
+  }
+  return k;
+}
+
+/* The rate of the window before the k newest samples (which span
+ * recent_ms); 0 when it holds too little to call them a change: fewer
+ * than SW_SPEED_BEFORE_N samples, or less than twice their time. */
+static double
+sw__before(const sw_speed *s, int k, double recent_ms)
+{
+  double oc, om;
+  int end = sw__sum(s, k, SW_SPEED_WINDOW_MS, 1, &oc, &om);
+  return end - k >= SW_SPEED_BEFORE_N && om >= 2 * recent_ms && oc > 0 ? oc / om : 0.0;
+}
+
+/* A slowdown: the newest samples over SW_SPEED_DOWN_MS, at least 2 of
+ * them, ran SW_SPEED_JUMP times slower than the window before them, and so
+ * did the newest alone (one slow frame followed by a normal one is noise).
+ * Returns how many newest samples that was, 0 for none. */
+static int
+sw__slower(const sw_speed *s)
+{
+  double rc, rm;
+  int k = sw__sum(s, 0, SW_SPEED_DOWN_MS, 2, &rc, &rm);
+  if (rm < SW_SPEED_DOWN_MS || k < 2 || k >= s->n)
+    return 0;
+  double before = sw__before(s, k, rm);
+  int i = sw__at(s, 0);
+  return before > 0 && rc / rm * SW_SPEED_JUMP < before &&
+                 s->cost[i] / s->ms[i] * SW_SPEED_JUMP < before
+             ? k
+             : 0;
+}
+
+/* A speed-up: each of the newest SW_SPEED_UP_N samples ran SW_SPEED_JUMP
+ * times faster than the window before them (a worker with a small share
+ * has little time to judge on; a single strip that fits in a quota
+ * period is fast by itself, and a worker busy under a quota stalls in one
+ * of a few strips in a row). */
+static int
+sw__faster(const sw_speed *s)
+{
+  const int k = SW_SPEED_UP_N;
+  if (s->n <= k)
+    return 0;
+  double ms = 0.0;
+  for (int j = 0; j < k; j++)
+    ms += s->ms[sw__at(s, j)];
+  double before = sw__before(s, k, ms);
+  if (!(before > 0))
+    return 0;
+  for (int j = 0; j < k; j++) {
+    int i = sw__at(s, j);
+    if (!(s->cost[i] > SW_SPEED_JUMP * before * s->ms[i]))
+      return 0;
+  }
+  return k;
+}
+
+int
+sw_speed_add(sw_speed *s, double cost, double ms)
+{
+  if (!(cost > 0) || !(ms > 0) || !isfinite(cost) || !isfinite(ms))
+    return 0;
+  if (s->n == SW_SPEED_SAMPLES) {
+    s->head = (s->head + 1) % SW_SPEED_SAMPLES;
+    s->n--;
+  }
+  int i = (s->head + s->n) % SW_SPEED_SAMPLES;
+  s->cost[i] = cost;
+  s->ms[i] = ms;
+  s->n++;
+  int keep = sw__slower(s);
+  if (keep == 0)
+    keep = sw__faster(s);
+  if (keep > 0) {
+    /* A new level: the samples before it describe another machine.  The
+     * level judged on the newest stands for SW_SPEED_PRIOR_MS until that
+     * much time has been measured at it, so that one strip that fits in a
+     * quota slice does not swing a window of a few ms. */
+    s->head = (s->head + s->n - keep) % SW_SPEED_SAMPLES;
+    s->n = keep;
+    s->changes++;
+    s->prior = 0.0;
+    s->prior = sw_speed_get(s);
+    return 1;
+  }
+  return 0;
+}
+
+double
+sw_speed_get(const sw_speed *s)
+{
+  if (s->n == 0)
+    return s->seed;
+  double cost, ms;
+  sw__sum(s, 0, SW_SPEED_WINDOW_MS, 1, &cost, &ms);
+  if (s->prior > 0 && ms < SW_SPEED_PRIOR_MS) {
+    cost += s->prior * (SW_SPEED_PRIOR_MS - ms);
+    ms = SW_SPEED_PRIOR_MS;
+  }
+  return ms > 0 ? cost / ms : s->seed;
+}
+
+double
+sw_speed_window_ms(const sw_speed *s)
+{
+  double cost, ms;
+  sw__sum(s, 0, SW_SPEED_WINDOW_MS, 1, &cost, &ms);
+  return ms;
+}

@@ -1,0 +1,60 @@
+/* sw_speed.h: one worker's sustained speed, from the timings of its work.
+ *
+ * Each frame gives one sample: the cost of the worker's strips that came
+ * back since the previous frame finished and the wall ms they took it (so a
+ * CPU quota's stalls count).  Under a quota with a period of a few ms, a
+ * strip shorter than a period runs at full speed or waits for the next
+ * period, so one frame's cost per ms swings 5-10x (issue 11): a median of
+ * per-frame ratios swings with it.  The speed is instead a sum of costs over
+ * a sum of ms: the newest samples back to SW_SPEED_WINDOW_MS of the worker's
+ * time, long enough to span many quota periods.
+ *
+ * A lasting change (a quota set mid-run, another job on that machine) would
+ * take a whole window to show, so a change detector drops the older samples
+ * when the newest ones agree on another level: a slowdown when the newest
+ * samples over at least SW_SPEED_DOWN_MS, at least 2 of them, and the
+ * newest alone, run SW_SPEED_JUMP times slower than the window before them
+ * (under a quota no stretch that long can run that much slower than the
+ * quota's average, and one slow frame is noise), a speed-up when each of the
+ * newest SW_SPEED_UP_N samples ran SW_SPEED_JUMP times faster (a single
+ * strip that fits in a quota period is fast by itself, but a worker kept
+ * busy under a quota stalls in one of a few strips in a row; and a worker
+ * with a small share has too little time to judge a sum on).  After a
+ * change the level judged on the newest samples weighs as SW_SPEED_PRIOR_MS
+ * of time until that much has been measured: a window of a few ms would
+ * swing with every strip.
+ *
+ * The caller owns the struct (no allocation); every function is O(samples)
+ * at most.  tests/test_speed.c drives it with synthetic quota timings.
+ */
+#ifndef SW_SPEED_H
+#define SW_SPEED_H
+
+#define SW_SPEED_SAMPLES 96         /* samples kept (a window of small frames needs many) */
+#define SW_SPEED_WINDOW_MS 200.0    /* the speed's window of the worker's time */
+#define SW_SPEED_DOWN_MS 8.0        /* the newest time a slowdown is judged on */
+#define SW_SPEED_UP_N 3             /* the newest samples a speed-up is judged on */
+#define SW_SPEED_JUMP 2.0           /* how far the newest must be off the window */
+#define SW_SPEED_BEFORE_N 4         /* samples before them a change needs (and twice their ms) */
+#define SW_SPEED_PRIOR_MS 50.0      /* after a change, its level stands for this much time */
+
+typedef struct sw_speed {
+  double cost[SW_SPEED_SAMPLES], ms[SW_SPEED_SAMPLES];   /* a ring, oldest at head */
+  int head, n;
+  double seed;      /* the speed before any sample (a calibration), 0: none */
+  double prior;     /* the level judged at the last change, 0: none */
+  int changes;      /* times the detector dropped the older samples */
+} sw_speed;
+
+/* Empty, with `seed` (<= 0: none) as the speed until the first sample. */
+void sw_speed_init(sw_speed *s, double seed);
+/* One frame's sample: `cost` done in `ms`.  A sample with no time, no cost
+ * or a value that is not finite is ignored.  Returns 1 when it made the
+ * detector drop the older samples, 0 otherwise. */
+int sw_speed_add(sw_speed *s, double cost, double ms);
+/* Cost per ms: over the window, or the seed before the first sample. */
+double sw_speed_get(const sw_speed *s);
+/* The ms the samples in the window span (0 before the first). */
+double sw_speed_window_ms(const sw_speed *s);
+
+#endif

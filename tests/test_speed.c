@@ -1,0 +1,255 @@
+/* test_speed.c: a worker's sustained speed (common/cluster/sw_speed.h)
+ * on synthetic timings: two workers kept busy frame after frame, one of
+ * them under a CPU quota simulated as the kernel's CFS bandwidth control
+ * does it (a runtime per period; a strip that does not fit in what is left
+ * of it waits for the next period), the shares planned from the two
+ * estimates as the weighted partition does.  No engine, no sockets. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include <math.h>
+#include <stdio.h>
+
+#include "sw_speed.h"
+
+/* One worker's CPU: full speed `rate` samples per ms of CPU, a quota of
+ * `quota` ms of runtime per `period` ms (quota >= period: none), and its
+ * clock t (ms), kept busy. */
+typedef struct {
+  double rate, period, quota;
+  double t, left, pstart;
+} cpu;
+
+static void
+cpu_init(cpu *c, double rate, double period)
+{
+  *c = (cpu){ rate, period, period, 0.0, period, 0.0 };
+}
+
+/* The quota as a share of a core, from now. */
+static void
+cpu_quota(cpu *c, double share)
+{
+  c->quota = share * c->period;
+  if (c->left > c->quota)
+    c->left = c->quota;
+}
+
+/* Runs `work` samples from its clock on; returns the wall ms they took. */
+static double
+cpu_run(cpu *c, double work)
+{
+  double t0 = c->t, left_cpu = work / c->rate;
+  while (left_cpu > 1e-12) {
+    if (c->t >= c->pstart + c->period) {
+      c->pstart = floor(c->t / c->period) * c->period;
+      c->left = c->quota;
+    }
+    if (c->quota >= c->period) {
+      c->t += left_cpu;   /* no throttling */
+      break;
+    }
+    if (c->left <= 1e-12) {
+      c->t = c->pstart + c->period;
+      continue;
+    }
+    double d = fmin(left_cpu, fmin(c->left, c->pstart + c->period - c->t));
+    c->t += d;
+    left_cpu -= d;
+    c->left -= d;
+  }
+  return c->t - t0;
+}
+
+typedef struct {
+  cpu c[2];
+  sw_speed s[2];
+  double work;        /* a frame's samples */
+  double lo1, hi1;    /* worker 1's per-frame rate: the noise the estimate must not follow */
+} pair;
+
+static void
+pair_init(pair *p, double work)
+{
+  for (int i = 0; i < 2; i++) {
+    cpu_init(&p->c[i], 1000.0, 5.0);   /* 1000 samples/ms, a 5 ms period, as scripts/lab */
+    sw_speed_init(&p->s[i], 150000.0);   /* a calibration far off, as a quota slice gives */
+  }
+  p->work = work;
+  p->lo1 = INFINITY;
+  p->hi1 = 0.0;
+}
+
+/* Worker 1's share as planned from the speeds now. */
+static double
+pair_share(const pair *p)
+{
+  double a = sw_speed_get(&p->s[0]), b = sw_speed_get(&p->s[1]);
+  return b / (a + b);
+}
+
+/* One frame: planned on the speeds now, rendered, each worker's timing one
+ * sample.  Returns worker 1's share of it. */
+static double
+pair_frame(pair *p)
+{
+  double share1 = pair_share(p), part[2] = { (1.0 - share1) * p->work, share1 * p->work };
+  for (int i = 0; i < 2; i++) {
+    double ms = cpu_run(&p->c[i], part[i]);
+    sw_speed_add(&p->s[i], part[i], ms);
+    if (i == 1) {
+      p->lo1 = fmin(p->lo1, part[i] / ms);
+      p->hi1 = fmax(p->hi1, part[i] / ms);
+    }
+  }
+  return share1;
+}
+
+/* Frames until worker 1's share is within 10% of `want` and stays there
+ * for `hold` more frames: counted from the first frame planned after the
+ * change (0: that one); -1 when not within max frames. */
+static int
+follow(pair *p, double want, int max, int hold)
+{
+  int run = 0;
+  for (int f = 0; f < max + hold; f++) {
+    run = fabs(pair_frame(p) - want) <= 0.1 * want ? run + 1 : 0;
+    if (run > hold)
+      return f - hold <= max ? f - hold : -1;
+  }
+  return -1;
+}
+
+/* Over n frames, the farthest worker 1's share went from want, relative. */
+static double
+swing(pair *p, double want, int n)
+{
+  double worst = 0.0;
+  for (int f = 0; f < n; f++)
+    worst = fmax(worst, fabs(pair_frame(p) - want) / want);
+  return worst;
+}
+
+/* A quota of 25% (1.25 ms a 5 ms period) on one of two workers, then back
+ * to 100%, with frames of `work` samples: the shares follow each change in
+ * at most max_frames frames, and once the window is full stay within 10% of
+ * the speeds (0.2 and 0.5),
+ * while worker 1's own per-frame rate swings (asserted, so that the noise
+ * is there to be ignored). */
+static void
+quota_steps(double work, double min_noise, int max_frames)
+{
+  pair p;
+  pair_init(&p, work);
+  int f = follow(&p, 0.5, 20, 30);
+  print_message("  %.0f samples a frame: 100/100 from a burst calibration: %d frames\n", work, f);
+  assert_true(f >= 0 && f <= 5);
+  cpu_quota(&p.c[1], 0.25);
+  f = follow(&p, 0.2, 20, 5);
+  /* The noise, once the window holds SW_SPEED_WINDOW_MS after the change
+   * (right after it, the estimate stands on the few ms since). */
+  for (int k = 0; k < 100; k++)
+    pair_frame(&p);
+  double sw = swing(&p, 0.2, 300);
+  print_message("  100/25: followed in %d frames; then 300 frames within %.1f%% of 0.2; "
+                "worker 1's per-frame rate %.0f..%.0f samples/ms (%.1fx); detector %d/%d\n", f,
+                100 * sw, p.lo1, p.hi1, p.hi1 / p.lo1, p.s[0].changes, p.s[1].changes);
+  assert_true(f >= 0 && f <= max_frames);
+  assert_true(sw <= 0.1);
+  assert_true(p.hi1 / p.lo1 >= min_noise);
+  cpu_quota(&p.c[1], 1.0);
+  f = follow(&p, 0.5, 20, 5);
+  for (int k = 0; k < 100; k++)
+    pair_frame(&p);
+  sw = swing(&p, 0.5, 300);
+  print_message("  100/100 again: followed in %d frames; then within %.1f%% of 0.5\n", f,
+                100 * sw);
+  assert_true(f >= 0 && f <= max_frames);
+  assert_true(sw <= 0.1);
+}
+
+/* cthead-like frames: 4 ms of work, worker 1's strips (0.8 ms under the
+ * quota) shorter than its 1.25 ms slice: each runs at full speed or waits
+ * out the period.  Five such frames after the change hold 15-25 ms of its
+ * time, 3-5 quota periods, and where those periods fall alone makes the
+ * rate over them 10-20% off: the share is within 10% in 1 to 10 frames,
+ * as the change falls (measured over phases here), and then stays. */
+static void
+test_quota_small_frames(void **state)
+{
+  (void)state;
+  quota_steps(4000.0, 3.0, 10);
+}
+
+/* bonsai-like frames: 40 ms of work, strips spanning several periods:
+ * followed in at most 5 frames. */
+static void
+test_quota_large_frames(void **state)
+{
+  (void)state;
+  quota_steps(40000.0, 1.0, 5);
+}
+
+/* The window and the detector on chosen samples: the sum over the sum,
+ * not a median; a single fast sample (a strip inside one quota slice)
+ * moves nothing much, a slowdown over 8 ms drops the older samples, bad
+ * samples are ignored, and the ring keeps the newest. */
+static void
+test_window_rules(void **state)
+{
+  (void)state;
+  sw_speed s;
+  sw_speed_init(&s, 0.0);
+  assert_true(sw_speed_get(&s) == 0.0);
+  assert_int_equal(sw_speed_add(&s, 0.0, 1.0), 0);
+  assert_int_equal(sw_speed_add(&s, 1.0, NAN), 0);
+  assert_int_equal(sw_speed_add(&s, -1.0, 1.0), 0);
+  assert_int_equal(s.n, 0);
+  for (int i = 0; i < 20; i++)
+    sw_speed_add(&s, 100.0, 10.0);   /* 10 per ms, 200 ms */
+  assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
+  /* A sum, not a median: one sample at 6 per ms over 20 ms, the window
+   * 200 ms (a median of the last samples would stay at 10). */
+  assert_int_equal(sw_speed_add(&s, 120.0, 20.0), 0);
+  assert_true(fabs(sw_speed_get(&s) - (120.0 + 1800.0) / 200.0) < 1e-9);
+  /* Over 8 ms and 2 samples at under half the window's rate, the newest
+   * too: a slowdown, the older dropped; one slow sample then a normal one
+   * is not. */
+  assert_int_equal(sw_speed_add(&s, 30.0, 10.0), 0);
+  assert_int_equal(sw_speed_add(&s, 100.0, 10.0), 0);
+  assert_int_equal(sw_speed_add(&s, 30.0, 10.0), 0);
+  assert_int_equal(sw_speed_add(&s, 30.0, 10.0), 1);
+  assert_int_equal(s.changes, 1);
+  assert_true(fabs(sw_speed_get(&s) - 3.0) < 1e-9);
+  /* Two fast samples are not a speed-up; three are. */
+  sw_speed_init(&s, 0.0);
+  for (int i = 0; i < 40; i++)
+    sw_speed_add(&s, 10.0, 10.0);   /* 1 per ms */
+  assert_int_equal(sw_speed_add(&s, 10.0, 1.0), 0);
+  assert_int_equal(sw_speed_add(&s, 10.0, 1.0), 0);
+  assert_true(sw_speed_get(&s) < 1.2);
+  assert_int_equal(sw_speed_add(&s, 10.0, 1.0), 1);
+  assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
+  /* The ring: more samples than it holds, the newest kept. */
+  sw_speed_init(&s, 5.0);
+  assert_true(sw_speed_get(&s) == 5.0);
+  for (int i = 0; i < 3 * SW_SPEED_SAMPLES; i++)
+    sw_speed_add(&s, 30.0, 1.0);
+  assert_int_equal(s.n, SW_SPEED_SAMPLES);
+  assert_true(fabs(sw_speed_get(&s) - 30.0) < 1e-9);
+  assert_true(fabs(sw_speed_window_ms(&s) - SW_SPEED_SAMPLES) < 1e-9);
+}
+
+int
+main(void)
+{
+  const struct CMUnitTest tests[] = {
+    cmocka_unit_test(test_window_rules),
+    cmocka_unit_test(test_quota_small_frames),
+    cmocka_unit_test(test_quota_large_frames),
+  };
+  return cmocka_run_group_tests_name("speed (sustained, with a change detector)", tests, NULL, NULL);
+}
