@@ -333,7 +333,7 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
         sw_bench_report_json_str(stdout, w->name);
         printf(",\"strips\":%d,\"rows\":%d,\"render_ms\":%.3f,\"cost\":%.0f,\"bytes_to\":%llu,"
                "\"bytes_from\":%llu,\"dropped\":%s,\"reissued\":%s,\"planned_share\":%.5f,"
-               "\"speed\":%.2f,\"rate_cost\":%.0f,\"rate_ms\":%.3f",
+               "\"speed\":%.2f,\"rate_cost\":%.0f,\"rate_ms\":%.6f",
                w->strips, w->rows, w->render_ms, w->cost, (unsigned long long)w->bytes_to,
                (unsigned long long)w->bytes_from, w->dropped ? "true" : "false",
                w->reissued ? "true" : "false", w->planned_share, w->speed, w->rate_cost,

@@ -597,17 +597,76 @@ test_workers_exit(void **state)
 
 /* bench on a cluster says what happened: the counts in the JSON summary,
  * exit 0 when every frame is serial's and the workers rendered. */
+/* A cluster frame line's per-frame records (README, "bench with
+ * workers"): its times on the run's clock, after the previous frame's
+ * image; each worker's planned share (summing to 1), the speed it was
+ * planned with, and the rate measured (rate_cost / rate_ms, or null). */
+static void
+check_frame_records(const char *line, double *t_prev)
+{
+  double t0 = json_num(line, "t_start_ms"), t1 = json_num(line, "t_end_ms");
+  assert_true(t0 >= 0 && t1 > t0 && t1 >= *t_prev);
+  *t_prev = t1;
+  assert_true(json_num(line, "reissued") >= 0 && json_num(line, "dropped") >= 0);
+  const char *w = strstr(line, "\"workers\":[");
+  assert_non_null(w);
+  double shares = 0.0;
+  int n = 0;
+  for (const char *o = strstr(w, "{\"name\":"); o != NULL; o = strstr(o + 1, "{\"name\":")) {
+    const char *end = strchr(o, '}');
+    assert_non_null(end);
+    char obj[1024];
+    size_t len = (size_t)(end - o + 1);
+    assert_true(len < sizeof obj);
+    memcpy(obj, o, len);
+    obj[len] = '\0';
+    double share = json_num(obj, "planned_share"), cost = json_num(obj, "rate_cost");
+    double ms = json_num(obj, "rate_ms");
+    assert_true(share >= 0 && share <= 1);
+    assert_true(json_num(obj, "speed") > 0 && json_num(obj, "general") > 0);
+    assert_true(cost >= 0 && ms >= 0);
+    if (ms > 0)
+      assert_true(fabs(json_num(obj, "rate") - cost / ms) <= 0.01 + 1e-3 * cost / ms);
+    else
+      assert_non_null(strstr(obj, "\"rate\":null"));
+    assert_true(strstr(obj, "\"reissued\":false") != NULL || strstr(obj, "\"reissued\":true") != NULL);
+    shares += share;
+    n++;
+  }
+  assert_int_equal(n, 2);
+  assert_true(fabs(shares - 1.0) < 1e-4);
+}
+
 static void
 test_bench_cluster(void **state)
 {
   (void)state;
-  run_result r = run("bench --volume phantom:32 --tf ramp --size 64x64 --views 3 --no-reference "
+  run_result r = run("bench --volume phantom:32 --tf ramp --size 64x64 --views 6 --no-reference "
                      "--workers 2 --threads 1 --json");
   expect_status(&r, 0);
   const char *s = summary_line(&r);
-  assert_int_equal((int)json_num(s, "frames"), 3);
-  assert_int_equal((int)json_num(s, "identical_frames"), 3);
-  assert_int_equal((int)json_num(s, "worker_frames"), 3);
+  double t_prev = 0.0;
+  int frames = 0;
+  for (const char *l = strstr(r.out, "{\"type\":\"frame\""); l != NULL && l < s;
+       l = strstr(l + 1, "{\"type\":\"frame\"")) {
+    const char *eol = strchr(l, '\n');
+    assert_non_null(eol);
+    char line[8192];
+    size_t len = (size_t)(eol - l);
+    assert_true(len < sizeof line);
+    memcpy(line, l, len);
+    line[len] = '\0';
+    check_frame_records(line, &t_prev);
+    frames++;
+  }
+  assert_int_equal(frames, 6);
+  /* The clock the frames' times count from, and where it is on the wall
+   * clock (after 2026). */
+  assert_true(json_num(s, "clock_t0_ms") > 0);
+  assert_true(json_num(s, "clock_t0_unix_ms") > 1.7e12);
+  assert_int_equal((int)json_num(s, "frames"), 6);
+  assert_int_equal((int)json_num(s, "identical_frames"), 6);
+  assert_int_equal((int)json_num(s, "worker_frames"), 6);
   assert_int_equal((int)json_num(s, "serial_fallback_frames"), 0);
   assert_int_equal((int)json_num(s, "dropped"), 0);
   assert_int_equal((int)json_num(s, "warmup_dropped"), 0);
