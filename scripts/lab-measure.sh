@@ -13,13 +13,18 @@
 #             coordinator alone, identical frames
 #   method    weighted, m3, m4 with CPU quotas 100/25 and 100/50/25 (cthead and bonsai, 1 Gbit/s):
 #             median frame, imbalance, each worker's share of the scanlines
-#   quota     a quota change mid-run (lab1 100% -> 25%, weighted; cthead and bonsai):
-#             frames until the shares stay within 10% of the new speeds
+#   quota     a quota change mid-run (lab1 100% -> 25% -> 100%, weighted; cthead and
+#             bonsai, RUNS times each, default 3): from bench's per-frame records, the
+#             frame each change hit and the frames until lab1's planned share stays
+#             within 10% (and 20%) of the new speeds for 5 frames, and how it swings
+#             after; then the medians over the runs
 #   fault     link cut (partition) and SIGKILL of lab1's worker mid-run, 3 workstations:
 #             time from the fault to the drop, slow frames, frames right, whether the
 #             cut-off worker is still alive after 5 s
 #
 # ONLY=method,quota runs just those parts (link, scene, method, quota, fault).
+# SWLAB_PREFIX, SWLAB_NET and SWLAB_STATE give it a lab of its own name (default
+# swlm, 10.77.2, /run/swlm); QUOTA_BACK the seconds lab1 stays at 25% (8; 0: not back).
 # VIEWS_CTHEAD (24), VIEWS_BONSAI (12), DATA (${SHEARWARP_DATA:-../shared/data}),
 # SW_BIN (bin), OUT (build/lab-measure: each run's JSON and stderr).
 set -euo pipefail
@@ -200,7 +205,7 @@ quota_run() {
   fi
   wait "$b" || true
   cpu_all 100 100 100
-  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" <<'PY'
+  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" <<'PY' | tee -a "$out/quota.jsonl"
 import json, sys, statistics as st
 objs = []
 for l in open(sys.argv[1]):
@@ -220,45 +225,49 @@ def share(f, name):
     return w["planned_share"] if w else 0.0
 def sustained(frames, name):
     # The sustained rate: the cost of every strip folded over those frames
-    # per ms they took (a sum of samples over a sum of ms, not a median).
+    # per ms they took (a sum over a sum, not a median of per-frame rates).
     ws = [wk(f, name) for f in frames]
     c = sum(w["rate_cost"] for w in ws if w)
     m = sum(w["rate_ms"] for w in ws if w)
     return c / m if m > 0 else None
+def pct(v, p):
+    v = sorted(v)
+    return v[min(len(v) - 1, int(p * len(v)))]
 names = ["lab0#0", "lab1#0"]
 def change(tag, ta, tb, t_next):
-    """The frame the change hit: the first whose end comes after the change
-    command started.  The new speeds: each worker's sustained rate over the
+    """The frame the change hit: the first whose image came after `scripts/lab
+    set` returned (its quota write is its last step; the command itself takes
+    200-450 ms here).  The new speeds: each worker's sustained rate over the
     frames from 10 after it to the next change (or the end)."""
-    ta_ms, tb_ms = ta * 1000 - t0, tb * 1000 - t0
-    k0 = next((i for i, f in enumerate(fr) if f["t_end_ms"] > ta_ms), None)
+    tb_ms = tb * 1000 - t0
+    k0 = next((i for i, f in enumerate(fr) if f["t_end_ms"] > tb_ms), None)
     if k0 is None:
         return
     k1 = next((i for i, f in enumerate(fr) if t_next and f["t_start_ms"] > t_next * 1000 - t0), len(fr))
     after = fr[k0 + 10:k1]
-    c = {"frame": k0, "t_ms": round(ta_ms, 1), "command_ms": round(tb_ms - ta_ms, 1),
+    c = {"frame": k0, "t_ms": round(tb_ms, 1), "command_ms": round((tb - ta) * 1000, 1),
          "frames_in_window": len(after)}
-    if len(after) < 10:
-        r[tag] = c
-        return
     v = {n: sustained(after, n) for n in names}
-    if not all(v.values()):
+    if len(after) < 10 or not all(v.values()):
         r[tag] = c
         return
     tot = sum(v.values())
     before = fr[max(0, k0 - 30):k0]
     for n in names:
         target = v[n] / tot
-        ok = [abs(share(f, n) - target) <= 0.1 * target for f in fr[:k1]]
-        # The first frame from which the share stays within 10% for 5 frames.
-        k = next((i for i in range(k0, k1 - 4) if all(ok[i:i + 5])), None)
-        sh = [share(f, n) for f in after]
+        sh = [share(f, n) for f in fr[:k1]]
+        def until(tol):
+            # The first frame from which the share stays within tol for 5 frames.
+            ok = [abs(x - target) <= tol * target for x in sh]
+            k = next((i for i in range(k0, k1 - 4) if all(ok[i:i + 5])), None)
+            return None if k is None else k - k0
+        a = sh[k0 + 10:k1]
         c[n] = {"new_speed": round(v[n], 1), "target_share": round(target, 4),
                 "share_before": round(st.median(share(f, n) for f in before), 4) if before else None,
-                "share_after_median": round(st.median(sh), 4),
-                "share_after_min": round(min(sh), 4), "share_after_max": round(max(sh), 4),
-                "within_10pct_after": round(sum(ok[k0 + 10:k1]) / len(after), 3),
-                "frames_until_within_10pct": None if k is None else k - k0}
+                "frames_until_within_10pct": until(0.1), "frames_until_within_20pct": until(0.2),
+                "within_10pct_after": round(sum(abs(x - target) <= 0.1 * target for x in a) / len(a), 3),
+                "share_after_p10_p50_p90": [round(pct(a, q), 4) for q in (0.1, 0.5, 0.9)],
+                "share_step_mean": round(st.mean(abs(a[i + 1] - a[i]) for i in range(len(a) - 1)), 4)}
     c["ms_median_before"] = st.median(f["ms"] for f in before) if before else None
     c["ms_median_after"] = st.median(f["ms"] for f in after)
     r[tag] = c
@@ -270,12 +279,36 @@ print(json.dumps(r))
 PY
 
 }
+# The medians over the runs of each scene and change (lab1's share).
+quota_summary() {
+  "$py" - "$out/quota.jsonl" <<'PY'
+import json, sys, statistics as st
+runs = [json.loads(l) for l in open(sys.argv[1])]
+for scene in sorted({r["scene"] for r in runs}):
+    for tag in ("to25", "to100"):
+        cs = [r[tag]["lab1#0"] for r in runs if r["scene"] == scene and "lab1#0" in r.get(tag, {})]
+        if not cs:
+            continue
+        def med(k):
+            v = [c[k] if c[k] is not None else 10**6 for c in cs]
+            m = st.median(v)
+            return None if m >= 10**6 else m
+        print(json.dumps({"type": "quota_median", "scene": scene, "change": tag, "runs": len(cs),
+                          "frames_until_within_10pct": med("frames_until_within_10pct"),
+                          "frames_until_within_20pct": med("frames_until_within_20pct"),
+                          "within_10pct_after": med("within_10pct_after"),
+                          "share_step_mean": med("share_step_mean"),
+                          "target_share": med("target_share")}))
+PY
+}
 if want quota; then
+: > "$out/quota.jsonl"
 for ((run = 1; run <= ${RUNS:-3}; run++)); do
 quota_run "quota-cthead-$run" "cthead ct-bone 256x256" --volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 2500
 quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" --volume "$data/bonsai.nhdr" --tf ct-skin --shade \
   --size 1024x1024 --views 400 --elevations 0
 done
+quota_summary
 fi
 
 # ---- faults: a link cut and a SIGKILL, 3 workstations ----
