@@ -224,6 +224,15 @@ test_window_rules(void **state)
   assert_int_equal(sw_speed_add(&s, 30.0, 10.0), 1);
   assert_int_equal(s.changes, 1);
   assert_true(fabs(sw_speed_get(&s) - 3.0) < 1e-9);
+  /* That level weighs as 50 ms until 50 ms are measured since, then not
+   * at all, even when the ring holds less time than that. */
+  sw_speed_add(&s, 0.4, 0.1);
+  assert_true(fabs(sw_speed_get(&s) - (60.4 + 3.0 * (SW_SPEED_PRIOR_MS - 20.1)) /
+                                       SW_SPEED_PRIOR_MS) < 1e-9);
+  for (int i = 0; i < 600; i++)
+    sw_speed_add(&s, 0.4, 0.1);
+  assert_int_equal(s.changes, 1);
+  assert_true(fabs(sw_speed_get(&s) - 4.0) < 1e-9);
   /* Two fast samples are not a speed-up; three are. */
   sw_speed_init(&s, 0.0);
   for (int i = 0; i < 40; i++)

@@ -103,6 +103,7 @@ sw_speed_add(sw_speed *s, double cost, double ms)
   s->cost[i] = cost;
   s->ms[i] = ms;
   s->n++;
+  s->since_ms += ms;
   int keep = sw__slower(s);
   if (keep == 0)
     keep = sw__faster(s);
@@ -114,8 +115,9 @@ sw_speed_add(sw_speed *s, double cost, double ms)
     s->head = (s->head + s->n - keep) % SW_SPEED_SAMPLES;
     s->n = keep;
     s->changes++;
-    s->prior = 0.0;
-    s->prior = sw_speed_get(s);
+    double kc;
+    sw__sum(s, 0, SW_SPEED_WINDOW_MS, 1, &kc, &s->since_ms);
+    s->prior = kc / s->since_ms;
     return 1;
   }
   return 0;
@@ -128,9 +130,11 @@ sw_speed_get(const sw_speed *s)
     return s->seed;
   double cost, ms;
   sw__sum(s, 0, SW_SPEED_WINDOW_MS, 1, &cost, &ms);
-  if (s->prior > 0 && ms < SW_SPEED_PRIOR_MS) {
-    cost += s->prior * (SW_SPEED_PRIOR_MS - ms);
-    ms = SW_SPEED_PRIOR_MS;
+  /* The level of the last change, for the time not yet measured since. */
+  double w = SW_SPEED_PRIOR_MS - s->since_ms;
+  if (s->prior > 0 && w > 0) {
+    cost += s->prior * w;
+    ms += w;
   }
   return ms > 0 ? cost / ms : s->seed;
 }

@@ -43,6 +43,7 @@ typedef struct sw_speed {
   int head, n;
   double seed;      /* the speed before any sample (a calibration), 0: none */
   double prior;     /* the level judged at the last change, 0: none */
+  double since_ms;  /* the time measured since it (the samples it kept, and later ones) */
   int changes;      /* times the detector dropped the older samples */
 } sw_speed;
 
