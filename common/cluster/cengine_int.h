@@ -4,8 +4,9 @@
  *   cengine.c        creating the engine, workers, planning a frame's
  *                    sheared strips, the messages, merging, re-issue, finish
  *   cengine_speed.c  the worker-speed bookkeeping: each frame's timings
- *                    folded into a median rate and a factor for the kind
- *                    of work (the axis), late strips still measured
+ *                    folded into a windowed rate (sw_speed.h) and a factor
+ *                    for the kind of work (the axis), late strips still
+ *                    measured
  *   cengine_swap.c   m1/m2 partial planning and m1's binary-swap state
  *   cengine_prefetch.c  the other axes' rows, ahead of need
  */
@@ -16,6 +17,7 @@
 #include "sw_planes.h"
 #include "sw_rowplan.h"
 #include "sw_rowz.h"
+#include "sw_speed.h"
 
 typedef struct {
   int v0, v1;
@@ -40,14 +42,12 @@ typedef struct {
 typedef struct {
   int alive;
   int can_swap;      /* its peer listener is known (m1's binary swap) */
-  double speed;      /* what plans and deadlines use: the median of rate[] */
-  /* The sustained rate: the cost its strips of a frame took per ms of
-   * their render time, one sample a frame (the strips' sums, late copies
-   * included), the last SW_CENGINE_RATES of them; the calibration only
-   * seeds speed until the first. */
-  double rate[SW_CENGINE_RATES];
-  int nrate;
-  double general;    /* the median of rate[] (or the seed): all kinds of work */
+  double speed;      /* what plans and deadlines use: general times the kind's factor */
+  /* The sustained rate (sw_speed.h): each frame's sample is the cost its
+   * strips took per wall ms (late copies included), the cost divided by
+   * the kind's factor; the calibration only seeds it until the first. */
+  sw_speed est;
+  double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
   double link;       /* bytes per ms its link takes (sw_cengine_set_link), 0: unknown */
   sw_rowplan rows;   /* the encoding rows it holds */
@@ -95,6 +95,9 @@ typedef struct sw__cframe {
   int warp_ready;    /* img is this frame's and every pixel ready so far is warped */
   int outside_done;  /* with warp_ready: the pixels reading no row are */
   double warp_ms;    /* spent on that */
+  /* The speed model's record of it (sw_cengine_speed_record). */
+  sw_cengine_speed_rec rec[SW_CENGINE_MAX_WORKERS];
+  double planned;    /* the planned cost of every worker */
 } sw__cframe;
 
 struct sw_cengine {
@@ -126,9 +129,10 @@ struct sw_cengine {
   sw_rowz rowz;      /* the rows deflated once, for every worker */
   double warp_total_ms;   /* spent warping as strips came, every frame */
   /* The kind of work (cengine_speed.c): per principal axis, the last
-   * frames' rates over the workers' general speeds (the median over the
-   * workers of each frame), common to all workers. */
-  double kind[3][SW_CENGINE_RATES];
+   * frames' rates over the workers' general speeds (the workers' costs
+   * over their ms times those speeds), common to all workers; the
+   * factor is their median. */
+  double kind[3][SW_CENGINE_KINDS];
   int nkind[3];
 };
 
@@ -142,6 +146,8 @@ sw__strip *sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner);
 /* cengine_speed.c */
 void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms);
 void sw__cengine_fold_rates(sw_cengine *ce);
+/* The frame just planned: each worker's planned cost and speed, for its record. */
+void sw__cengine_note_plan(sw_cengine *ce);
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
 /* Whether rows not deflated yet go to worker id stored: its link takes
