@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "sw_classify.h"
+#include "sw_mip.h"
 #include "sw_orient.h"
 
 /* The shared options; with a command's own they stay under this many. */
@@ -48,6 +49,7 @@ static const struct option sw__args_common[] = {
   { "window", required_argument, NULL, SW_ARGS_WINDOW },
   { "level", required_argument, NULL, SW_ARGS_LEVEL },
   { "crop", required_argument, NULL, SW_ARGS_CROP },
+  { "mode", required_argument, NULL, SW_ARGS_MODE },
   { "help", no_argument, NULL, SW_ARGS_HELP },
 };
 #define SW__ARGS_NCOMMON (sizeof sw__args_common / sizeof sw__args_common[0])
@@ -155,6 +157,12 @@ sw__args_common_option(sw_args *a, int id, const char *name, const char *arg)
     a->has_crop = 1;
     return 0;
   }
+  case SW_ARGS_MODE: {
+    sw_diag d;
+    if (sw_mode_parse(arg, &a->mode, &d) != 0)
+      return sw_args_error(a, "--mode: %s", d.msg);
+    return 0;
+  }
   case SW_ARGS_JSON: a->json = 1; return 0;
   case SW_ARGS_QUIET: a->quiet = 1; return 0;
   default: break;
@@ -211,6 +219,9 @@ sw_args_finish(sw_args *a)
   a->cluster.quiet = a->quiet;
   if (a->vol.have_raw && a->vol.opts.raw_type == SW_TYPE_UNKNOWN)
     a->vol.opts.raw_type = SW_TYPE_UINT8;
+  if (a->mode != SW_MODE_COMPOSITE && a->shade)
+    return sw_args_error(a, "--shade does not apply to --mode %s (SCENE.md: a projection "
+                            "has no surface to light); give one of them", sw_mode_name(a->mode));
   if (a->has_window != a->has_level)
     return sw_args_error(a, "--window and --level go together");
   if (a->has_window) {
@@ -248,8 +259,14 @@ sw_args_load_volume(const sw_args *a, sw_volume **out, sw_diag *d)
 int
 sw_args_tf(const sw_args *a, const sw_volume *vol, sw_tf **out, sw_diag *d)
 {
-  if (a->has_window)
-    return sw_tf_window(out, a->window, a->level, d);
+  if (a->has_window) {
+    int err = sw_tf_window(out, a->window, a->level, d);
+    /* A projection's window is opaque throughout: the gray is the image. */
+    if (err == 0 && a->mode != SW_MODE_COMPOSITE)
+      for (size_t i = 0; i < (*out)->npoints; i++)
+        (*out)->alpha[i] = 1.0;
+    return err;
+  }
   return sw_tf_from_spec(out, a->tf, vol->vmin, vol->vmax, d);
 }
 

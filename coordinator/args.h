@@ -34,6 +34,7 @@ enum {
   SW_ARGS_WARP_LATE, SW_ARGS_HEARTBEAT,
   /* the patient frame and window/level (issue 14) */
   SW_ARGS_ORIENT, SW_ARGS_UP, SW_ARGS_WINDOW, SW_ARGS_LEVEL, SW_ARGS_CROP,
+  SW_ARGS_MODE,
   SW_ARGS_HELP,
   SW_ARGS_OWN = 512
 };
@@ -58,6 +59,7 @@ typedef struct sw_args {
   char tf_name[64];         /* "window W level L", a->tf then points here */
   int has_crop;             /* --crop x0:x1,y0:y1,z0:z1 (voxels, inclusive) */
   size_t crop_lo[3], crop_hi[3];
+  int mode;                 /* --mode composite|mip|minip (sw_mip.h's sw_mode) */
 } sw_args;
 
 /* A command's own option `id` (its table's val) with its value (NULL for a
@@ -83,7 +85,8 @@ int sw_args_finish(sw_args *a);
 /* Loads a->vol.spec and applies --orientation, --up and --crop to it. */
 int sw_args_load_volume(const sw_args *a, sw_volume **out, sw_diag *d);
 
-/* The transfer function: --window/--level, else --tf (a preset or file). */
+/* The transfer function: --window/--level, else --tf (a preset or file).
+ * In MIP and MinIP the window's alpha is 1 (SCENE.md, "Projection modes"). */
 int sw_args_tf(const sw_args *a, const sw_volume *vol, sw_tf **out, sw_diag *d);
 
 /* Prints "coordinator CMD: " and the formatted message on stderr; returns -1. */

@@ -47,6 +47,8 @@ static const char sw__bench_help[] =
   "  --max-voxels N      raise the reader's voxel limit (default 2^30)\n"
   "  --tf SPEC           a .tf file or a preset: ct-bone, ct-skin, mr, ramp\n"
   "  --shade             headlight shading (SCENE.md)\n"
+  "  --window W --level L  instead of --tf: a gray ramp from L-W/2 to L+W/2\n"
+  "  --mode M            composite (default), mip or minip (not with --shade)\n"
   "Orbit:\n"
   "  --size WxH          image size in pixels, default 256x256\n"
   "  --zoom Z            0.001 .. 1000, default 1\n"
@@ -188,6 +190,8 @@ sw__parse(int argc, char **argv, sw_bench_args *a)
   if (s->vol.spec == NULL || (s->tf == NULL && !s->has_window))
     return sw_args_error(s, "--volume and --tf (or --window and --level) are required "
                             "(see --help)");
+  if (s->mode != 0 && a->with_volpack)
+    return sw_args_error(s, "--with-volpack compares the composite mode only; drop --mode");
   if (a->plot != NULL && !a->sweep)
     return sw_args_error(s, "--plot needs --sweep");
   if (a->sweep && a->no_reference)
@@ -264,7 +268,7 @@ sw_cmd_bench(int argc, char **argv)
   }
 
   if (!a.no_reference) {
-    sw_raycast_opts rco = { a.s.ref_step, 0.0, a.s.shade, a.s.threads };
+    sw_raycast_opts rco = { a.s.ref_step, 0.0, a.s.shade, a.s.threads, a.s.mode };
     sw_refhash scene;
     sw_refkey_scene(&scene, c.vol, c.tf, &rco);
     if (a.cache != NULL)

@@ -171,6 +171,7 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
   sw_render_opts ro = {
     .shade = a->s.shade, .stop_alpha = a->knobs.stop_alpha, .tf_bins = (size_t)a->knobs.tf_bins,
     .threads = a->s.threads, .supersample = a->knobs.supersample, .substeps = a->knobs.substeps,
+    .mode = a->s.mode,
   };
   if ((err = sw_renderer_create(&serial, c->vol, c->tf, &ro, d)) != 0)
     goto done;

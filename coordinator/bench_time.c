@@ -114,6 +114,7 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
   sw_render_opts ro = {
     .shade = a->s.shade, .stop_alpha = k->stop_alpha, .tf_bins = (size_t)k->tf_bins,
     .threads = a->s.threads, .supersample = k->supersample, .substeps = k->substeps,
+    .mode = a->s.mode,
   };
   double t0 = sw_now_ms();
   if ((err = sw_renderer_create(&r, c->vol, c->tf, &ro, d)) != 0)

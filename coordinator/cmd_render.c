@@ -39,6 +39,8 @@ static const char sw__render_help[] =
   "  --max-voxels N     raise the reader's voxel limit (default 2^30)\n"
   "  --tf SPEC          a .tf file or a preset: ct-bone, ct-skin, mr, ramp\n"
   "  --window W --level L  instead of --tf: a gray ramp from L-W/2 to L+W/2\n"
+  "  --mode M           composite (default), mip or minip: the maximum (minimum)\n"
+  "                     intensity projection; not with --shade\n"
   "  --orientation XYZ  declare where index axes i, j, k point (L/R, P/A, S/I:\n"
   "                     LPS, RAS, LAI, ...); replaces the file's own frame\n"
   "  --crop x0:x1,y0:y1,z0:z1  keep only these voxels (inclusive); the view\n"
@@ -222,8 +224,8 @@ sw_cmd_render(int argc, char **argv)
    * cores. */
   sw_render_opts ro = { .shade = s->shade, .stop_alpha = s->stop_alpha, .tf_bins = (size_t)s->tf_bins,
                         .threads = s->cluster_on ? 0 : s->threads, .supersample = s->supersample,
-                        .substeps = s->substeps };
-  sw_raycast_opts rco = { s->ref_step, 0.0, s->shade, s->threads };
+                        .substeps = s->substeps, .mode = s->mode };
+  sw_raycast_opts rco = { s->ref_step, 0.0, s->shade, s->threads, s->mode };
   if (!a.reference && sw_renderer_create(&sw, vol, tf, &ro, &d) != 0)
     goto fail;
   if (s->cluster_on) {

@@ -164,6 +164,11 @@ sw_refkey_scene(sw_refhash *h, const sw_volume *vol, const sw_tf *tf,
   sw_refhash_u64(h, ropts->shade ? 1 : 0);
   sw_refhash_double(h, ropts->step);
   sw_refhash_double(h, ropts->stop_alpha);
+  /* A projection is another image; a composite's key is as it was. */
+  if (ropts->mode != 0) {
+    sw_refhash_u64(h, 0x6d6f6465u);
+    sw_refhash_u64(h, (uint64_t)ropts->mode);
+  }
 }
 
 void

@@ -129,7 +129,7 @@ render(const sw_volume *v, const sw_tf *tf, double az, double el, int size, int 
   sw_image *img = NULL;
   sw_diag d = { "" };
   if (reference) {
-    sw_raycast_opts ro = { 0.25, 0.0, 0, 0 };
+    sw_raycast_opts ro = { 0.25, 0.0, 0, 0, 0 };
     if (sw_raycast_render(&img, v, tf, &view, &ro, &d) != 0)
       fail_msg("reference: %s", d.msg);
     return img;

@@ -66,7 +66,7 @@ test_dataset(void **state)
   for (size_t i = 0; i < sizeof VIEWS / sizeof VIEWS[0]; i++) {
     sw_view v = { VIEWS[i][0], VIEWS[i][1], IMG, IMG, 1.0 };
     sw_image *a = NULL, *b = NULL;
-    sw_raycast_opts ro = { 0, 0, ds->shade, 0 };
+    sw_raycast_opts ro = { 0, 0, ds->shade, 0, 0 };
     if (sw_renderer_render(r, &v, &a, &d) != 0 || sw_raycast_render(&b, vol, tf, &v, &ro, &d) != 0)
       fail_msg("%s: %s", ds->file, d.msg);
     sw_image_error e;

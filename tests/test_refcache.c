@@ -147,7 +147,7 @@ test_key_inputs(void **state)
   (void)state;
   sw_volume *vol = small_volume();
   sw_tf *tf = small_tf(vol);
-  sw_raycast_opts ro = { 0.0, 0.0, 0, 0 };
+  sw_raycast_opts ro = { 0.0, 0.0, 0, 0, 0 };
   sw_view v = { 30.0, 20.0, 16, 12, 1.0 };
   sw_refkey base = key_of(vol, tf, &ro, &v);
   assert_true(key_eq(base, key_of(vol, tf, &ro, &v)));
@@ -329,7 +329,7 @@ test_get_and_corruption(void **state)
   char *dir = make_dir();
   sw_volume *vol = small_volume();
   sw_tf *tf = small_tf(vol);
-  sw_raycast_opts ro = { 0.0, 0.0, 0, 1 };
+  sw_raycast_opts ro = { 0.0, 0.0, 0, 1, 0 };
   sw_view v = { 30.0, 20.0, 16, 12, 1.0 };
   sw_refhash scene;
   sw_refkey_scene(&scene, vol, tf, &ro);

@@ -57,7 +57,7 @@ render_ref(const sw_volume *vol, const sw_tf *tf, const sw_view *view, int shade
 {
   sw_image *img = NULL;
   sw_diag d = { "" };
-  sw_raycast_opts o = { 0, 0, shade, 0 };
+  sw_raycast_opts o = { 0, 0, shade, 0, 0 };
   if (sw_raycast_render(&img, vol, tf, view, &o, &d) != 0)
     fail_msg("reference: %s", d.msg);
   return img;

@@ -1,6 +1,7 @@
 /* frame.c: one frame's camera, factorization, step, tables, slice
  * placements and composite job (see sw_frame.h). */
 #include "sw_frame.h"
+#include "sw_mip.h"
 
 #include <stdlib.h>
 #include <string.h>
@@ -59,18 +60,26 @@ sw_frame_begin(sw_frame *fr, const sw_frame_scene *sc, const sw_view *view, sw_d
   return 0;
 }
 
+/* tab_step of a projection's table (steps are positive, -1 is none yet). */
+#define SW__TAB_PROJECTION (-2.0)
+
 /* The tables for the frame's step, rebuilt only when the step changes. */
 static int
-sw__frame_tables(sw_frame *fr, const sw_classifier *cls, sw_diag *diag)
+sw__frame_tables(sw_frame *fr, const sw_classifier *cls, int mode, sw_diag *diag)
 {
-  if (fr->tab_step == fr->step)
+  /* A projection's table does not depend on the step: built once a scene. */
+  const double key = mode != SW_MODE_COMPOSITE ? SW__TAB_PROJECTION : fr->step;
+  if (fr->tab_step == key)
     return 0;
   size_t n = cls->bins * (1 + (size_t)cls->channels), cap = fr->tab_cap;
   if (sw_grow((void **)&fr->tab_full, &cap, n, sizeof(float)) ||
       sw_grow((void **)&fr->tab_half, &fr->tab_cap, n, sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "frame: out of memory for tables");
-  sw_classifier_tables(cls, fr->step, fr->tab_full, fr->tab_half);
-  fr->tab_step = fr->step;
+  if (mode != SW_MODE_COMPOSITE)
+    sw_mip_table(cls, fr->tab_full);
+  else
+    sw_classifier_tables(cls, fr->step, fr->tab_full, fr->tab_half);
+  fr->tab_step = key;
   return 0;
 }
 
@@ -80,7 +89,7 @@ sw_frame_prepare(sw_frame *fr, const sw_frame_scene *sc, const sw_encoding *enc,
   const sw_factor *f = &fr->f;
   const int ch = sc->cls->channels;
   fr->step = sc->depth == 2 ? f->delta / sc->substeps : f->delta;
-  int err = sw__frame_tables(fr, sc->cls, diag);
+  int err = sw__frame_tables(fr, sc->cls, sc->mode, diag);
   if (err)
     return err;
   size_t inter_n = (size_t)f->width * (size_t)f->height * (size_t)ch;
@@ -93,6 +102,7 @@ sw_frame_prepare(sw_frame *fr, const sw_frame_scene *sc, const sw_encoding *enc,
     .channels = ch, .shade = sc->shade, .substeps = sc->substeps,
     .tscale = sc->cls->tscale, .stop_alpha = (float)sc->stop_alpha,
     .eye = { (float)f->eye[0], (float)f->eye[1], (float)f->eye[2] },
+    .mode = sc->mode,
   };
   return 0;
 }

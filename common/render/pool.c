@@ -1,5 +1,6 @@
 /* pool.c: compositing and warping over the threads of one process. */
 #include "sw_pool.h"
+#include "sw_mip.h"
 
 #include <pthread.h>
 #include <stdatomic.h>
@@ -84,7 +85,9 @@ sw__pass_run(void *arg)
     if (v0 >= ps->v1)
       break;
     int v1 = v0 + ps->block < ps->v1 ? v0 + ps->block : ps->v1;
-    if (ps->job != NULL)
+    if (ps->job != NULL && ps->job->mode != SW_MODE_COMPOSITE)
+      sw_mip_rows(ps->job, v0, v1, ps->inter, ps->alpha, &scr, &ps->st[pa->id]);
+    else if (ps->job != NULL)
       sw_composite_rows(ps->job, v0, v1, ps->inter, ps->alpha, &scr, &ps->st[pa->id]);
     else
       sw_warp_rows(ps->f, ps->inter_in, ps->channels, ps->out, v0, v1);

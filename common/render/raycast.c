@@ -11,8 +11,15 @@
  * jumps over them, but only ever to sample positions of the same regular
  * sequence, so skipping changes no sample.  Rows are shared out to threads;
  * every pixel is computed by the same code whichever thread takes it.
+ *
+ * MIP and MinIP take no steps: the ray is walked cell by cell (the
+ * crossings of the integer planes, in index space), and in each cell the
+ * trilinear field along the segment is a cubic in t whose extremes lie at
+ * the segment's ends or at the real roots of its derivative, a quadratic.
+ * The exact supremum (infimum) is the best of those candidates.
  */
 #include "sw_raycast.h"
+#include "sw_mip.h"
 #include "sw_orient.h"
 
 #include <math.h>
@@ -36,6 +43,7 @@ typedef struct sw__rc {
   double step;
   double stop_alpha;
   int shade;
+  int mode;           /* sw_mode */
   int channels;
   int threads;
 
@@ -311,6 +319,152 @@ sw__cast(const sw__rc *rc, int px, int py, double *out)
     out[k] = acc[k];
 }
 
+/* Candidate s (segment parameter, world units from the start) in cell c:
+ * the trilinear value at the point, its fractions clamped to the cell. */
+static double
+sw__mip_at(const double v[8], const double F[3], const double G[3], double s)
+{
+  double f[3];
+  for (int a = 0; a < 3; a++) {
+    double x = F[a] + G[a] * s;
+    f[a] = x > 0.0 ? (x < 1.0 ? x : 1.0) : 0.0;
+  }
+  return sw__trilerp(v, f);
+}
+
+static inline double
+sw__mip_better(int minip, double a, double b)
+{
+  return minip ? (b < a ? b : a) : (b > a ? b : a);
+}
+
+/* The extreme of the field over one cell's segment: fractions F + G s for s
+ * in [0, len].  The trilinear form's coefficients (a0 + a1 x + ... + a7 xyz)
+ * composed with the lines make a cubic c0 + c1 s + c2 s^2 + c3 s^3, whose
+ * derivative's roots in (0, len) are the interior candidates. */
+static double
+sw__mip_segment(const double v[8], const double F[3], const double G[3], double len,
+                int minip, double best)
+{
+  best = sw__mip_better(minip, best, sw__mip_at(v, F, G, 0.0));
+  if (!(len > 0.0))
+    return best;
+  best = sw__mip_better(minip, best, sw__mip_at(v, F, G, len));
+  const double a1 = v[1] - v[0], a2 = v[2] - v[0], a3 = v[4] - v[0];
+  const double a4 = v[3] - v[2] - v[1] + v[0], a5 = v[5] - v[4] - v[1] + v[0];
+  const double a6 = v[6] - v[4] - v[2] + v[0];
+  const double a7 = v[7] - v[6] - v[5] - v[3] + v[4] + v[2] + v[1] - v[0];
+  const double Fx = F[0], Fy = F[1], Fz = F[2], Gx = G[0], Gy = G[1], Gz = G[2];
+  /* Products of the lines, as polynomials in s. */
+  const double xy[3] = { Fx * Fy, Fx * Gy + Gx * Fy, Gx * Gy };
+  const double xz[3] = { Fx * Fz, Fx * Gz + Gx * Fz, Gx * Gz };
+  const double yz[3] = { Fy * Fz, Fy * Gz + Gy * Fz, Gy * Gz };
+  const double xyz[4] = { xy[0] * Fz, xy[0] * Gz + xy[1] * Fz, xy[1] * Gz + xy[2] * Fz,
+                          xy[2] * Gz };
+  const double c1 = a1 * Gx + a2 * Gy + a3 * Gz + a4 * xy[1] + a5 * xz[1] + a6 * yz[1] +
+                    a7 * xyz[1];
+  const double c2 = a4 * xy[2] + a5 * xz[2] + a6 * yz[2] + a7 * xyz[2];
+  const double c3 = a7 * xyz[3];
+  /* 3 c3 s^2 + 2 c2 s + c1 = 0, in the form that loses no digits. */
+  const double A = 3.0 * c3, B = 2.0 * c2, C = c1;
+  double roots[2];
+  int nr = 0;
+  if (A == 0.0) {
+    if (B != 0.0)
+      roots[nr++] = -C / B;
+  } else {
+    const double disc = B * B - 4.0 * A * C;
+    if (disc >= 0.0) {
+      const double q = -0.5 * (B + copysign(sqrt(disc), B));
+      roots[nr++] = q / A;
+      if (q != 0.0)
+        roots[nr++] = C / q;
+    }
+  }
+  for (int i = 0; i < nr; i++)
+    if (roots[i] > 0.0 && roots[i] < len)
+      best = sw__mip_better(minip, best, sw__mip_at(v, F, G, roots[i]));
+  return best;
+}
+
+/* MIP / MinIP of pixel (px, py): the exact extreme of the trilinear field
+ * over the ray's chord through the closed box, cell by cell. */
+static void
+sw__cast_mip(const sw__rc *rc, int px, int py, double *out)
+{
+  const int ch = rc->channels, minip = rc->mode == SW_MODE_MINIP;
+  for (int k = 0; k < ch; k++)
+    out[k] = 0.0;
+  double p[3];
+  sw_camera_ray_origin(&rc->cam, px + 0.5, py + 0.5, p);
+  const double *d = rc->cam.d;
+  double t0 = -INFINITY, t1 = INFINITY;
+  for (int a = 0; a < 3; a++) {
+    double b = rc->bound[a];
+    if (d[a] == 0.0) {
+      if (p[a] < -b || p[a] > b)
+        return;
+      continue;
+    }
+    double ta = (-b - p[a]) / d[a], tb = (b - p[a]) / d[a];
+    if (ta > tb) {
+      double tmp = ta;
+      ta = tb;
+      tb = tmp;
+    }
+    t0 = ta > t0 ? ta : t0;
+    t1 = tb < t1 ? tb : t1;
+  }
+  if (!(t1 >= t0))
+    return;   /* a miss (a chord of one point, a grazed edge, still counts) */
+  /* Index space: x(t) = X + D t; a single-sample axis has no planes and a
+   * fraction of 0 throughout. */
+  double X[3], D[3];
+  for (int a = 0; a < 3; a++) {
+    X[a] = p[a] * rc->inv_s[a] + rc->half[a];
+    D[a] = rc->n[a] > 1 ? d[a] * rc->inv_s[a] : 0.0;
+  }
+  double best = minip ? INFINITY : -INFINITY;
+  double v[8];
+  sw__cell c;
+  /* Each segment crosses into a new cell; the count is bounded by the
+   * planes, and the bound guards against rounding ever stalling the walk. */
+  long guard = 2 * (long)(rc->n[0] + rc->n[1] + rc->n[2]) + 16;
+  for (double t = t0; guard-- > 0;) {
+    double tn = t1;
+    for (int a = 0; a < 3; a++) {
+      if (D[a] == 0.0)
+        continue;
+      const double xa = X[a] + D[a] * t;
+      double m = D[a] > 0.0 ? floor(xa) + 1.0 : ceil(xa) - 1.0;
+      double ta = (m - X[a]) / D[a];
+      if (!(ta > t)) {
+        m += D[a] > 0.0 ? 1.0 : -1.0;
+        ta = (m - X[a]) / D[a];
+      }
+      tn = ta < tn ? ta : tn;
+    }
+    /* The segment's cell is the one holding its midpoint. */
+    const double tm = 0.5 * (t + tn);
+    double x[3];
+    for (int a = 0; a < 3; a++)
+      x[a] = X[a] + D[a] * tm;
+    sw__locate(rc, x, &c);
+    sw__corners(rc, &c, v);
+    double F[3];
+    for (int a = 0; a < 3; a++)
+      F[a] = rc->n[a] > 1 ? X[a] + D[a] * t - (double)c.ic[a] : 0.0;
+    best = sw__mip_segment(v, F, D, tn - t, minip, best);
+    if (!(tn < t1))
+      break;
+    t = tn;
+  }
+  double alpha, col[3];
+  sw_tf_eval(rc->tf, best, &alpha, col);
+  for (int k = 0; k < ch; k++)
+    out[k] = alpha * col[k];
+}
+
 static void *
 sw__worker(void *arg)
 {
@@ -324,7 +478,10 @@ sw__worker(void *arg)
       break;
     float *row = img->px + (size_t)py * (size_t)img->width * (size_t)ch;
     for (int px = 0; px < img->width; px++) {
-      sw__cast(rc, px, py, out);
+      if (rc->mode != SW_MODE_COMPOSITE)
+        sw__cast_mip(rc, px, py, out);
+      else
+        sw__cast(rc, px, py, out);
       for (int k = 0; k < ch; k++)
         row[(size_t)px * (size_t)ch + (size_t)k] = (float)out[k];
     }
@@ -442,12 +599,18 @@ sw__prepare(sw__rc *rc, const sw_volume *vol, const sw_tf *tf,
                        o.stop_alpha);
   if (o.threads < 0)
     return sw_diag_set(diag, SW_EINVAL, "raycast: thread count %d is negative", o.threads);
+  if (o.mode < 0 || o.mode >= SW_MODE_LAST)
+    return sw_diag_set(diag, SW_EINVAL, "raycast: projection mode %d is unknown", o.mode);
+  if (o.mode != SW_MODE_COMPOSITE && o.shade)
+    return sw_diag_set(diag, SW_EINVAL, "raycast: shading does not apply to %s (SCENE.md)",
+                       sw_mode_name(o.mode));
 
   memset(rc, 0, sizeof *rc);
   rc->vol = vol;
   rc->tf = tf;
   rc->channels = tf->channels;
   rc->shade = o.shade != 0;
+  rc->mode = o.mode;
   double rot[3][3];
   sw_orient_rotation(vol, rot);
   err = sw_camera_setup_place(&rc->cam, view, vol->dims, vol->spacing,

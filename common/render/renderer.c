@@ -3,6 +3,7 @@
  * that composite and warp (see sw_renderer.h). */
 #include "sw_renderer.h"
 #include "sw_frame.h"
+#include "sw_mip.h"
 #include "sw_pool.h"
 #include "sw_now.h"
 #include "sw_orient.h"
@@ -57,6 +58,16 @@ sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
     free(r);
     return sw_diag_set(diag, SW_ERANGE, "renderer: supersample %g is outside [1, 16]", ss);
   }
+  const int mode = r->opts.mode;
+  if (mode < 0 || mode >= SW_MODE_LAST) {
+    free(r);
+    return sw_diag_set(diag, SW_EINVAL, "renderer: projection mode %d is unknown", mode);
+  }
+  if (mode != SW_MODE_COMPOSITE && r->opts.shade) {
+    free(r);
+    return sw_diag_set(diag, SW_EINVAL, "renderer: shading does not apply to %s (SCENE.md); "
+                       "drop --shade or the mode", sw_mode_name(mode));
+  }
   double stop = r->opts.stop_alpha;
   if (!(stop > 0.0 && stop <= 1.0)) {
     free(r);
@@ -87,6 +98,7 @@ sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
     .spacing = { vol->spacing[0], vol->spacing[1], vol->spacing[2] },
     .cls = &r->cls, .depth = r->depth, .substeps = r->opts.substeps, .shade = r->opts.shade,
     .supersample = r->opts.supersample, .stop_alpha = r->opts.stop_alpha,
+    .mode = r->opts.mode,
   };
   /* clinical: the patient frame (sw_orient.h) turns the camera. */
   r->scene.rotated = sw_orient_rotated(vol);
@@ -126,8 +138,11 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
   if (r->codes == NULL && !sw_classifier_direct(r->vol, &r->cls) &&
       (r->codes = sw_classifier_code_volume(r->vol, &r->cls)) == NULL)
     return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for the code volume");
-  int err = sw_encoding_build_mt(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
-                                 r->opts.shade, r->threads, r->codes, diag);
+  int err = r->opts.mode != SW_MODE_COMPOSITE
+                ? sw_mip_encoding_build(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
+                                        r->threads, r->codes, diag)
+                : sw_encoding_build_mt(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
+                                       r->opts.shade, r->threads, r->codes, diag);
   if (r->enc[0] && r->enc[1] && r->enc[2]) {
     free(r->codes);
     r->codes = NULL;

@@ -45,6 +45,9 @@ typedef struct sw_composite_job {
   /* Partial renders of cluster method m2: only cell rows j in [row_lo,
    * row_hi) of every layer; row_hi == 0 means all. */
   size_t row_lo, row_hi;
+  /* Projection mode (sw_mip.h's sw_mode): 0 composites; MIP and MinIP are
+   * sw_mip_rows' (sw_pool_composite dispatches), with tab_full its table. */
+  int mode;
 } sw_composite_job;
 
 typedef struct sw_composite_stats {

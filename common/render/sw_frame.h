@@ -34,6 +34,7 @@ typedef struct sw_frame_scene {
   double rot[3][3];           /* then the world rotation, sw_orient_rotation */
   int cropped;                /* a crop (sw_volume_crop): its placement */
   double crop_centre[3], crop_diag;
+  int mode;                   /* sw_mip.h's sw_mode: 0 composites */
 } sw_frame_scene;
 
 typedef struct sw_frame {

@@ -23,6 +23,9 @@ typedef struct sw_raycast_opts {
   double stop_alpha;  /* early termination; 0 means 1 - 1e-6 */
   int shade;          /* SCENE.md headlight shading */
   int threads;        /* 0 means all cores */
+  int mode;           /* sw_mip.h's sw_mode: 0 composites; MIP (MinIP) takes
+                         the exact supremum (infimum) of the trilinear field
+                         along the ray, cell by cell (no step; not with shade) */
 } sw_raycast_opts;
 
 /* Renders the view into a new image of tf->channels channels. */

@@ -32,6 +32,9 @@ typedef struct sw_render_opts {
   int substeps;       /* ray samples per slice interval (1 or more; 0 means 1):
                          extra samples interpolate between adjacent slices,
                          as in Shear-Warp Deluxe */
+  int mode;           /* sw_mip.h's sw_mode: 0 composites (SCENE.md's optical
+                         model); MIP and MinIP keep each pixel's extreme
+                         sample (not with shade; stop_alpha is unused) */
 } sw_render_opts;
 
 typedef struct sw_render_stats {
@@ -67,7 +70,8 @@ const sw_classifier *sw_renderer_classifier(const sw_renderer *r);
 const sw_volume *sw_renderer_volume(const sw_renderer *r);
 const sw_render_opts *sw_renderer_opts(const sw_renderer *r);
 int sw_renderer_depth(const sw_renderer *r);
-/* The encoding of an axis, built on first use. */
+/* The encoding of an axis, built on first use (in MIP and MinIP every cell's,
+ * sw_mip_encoding_build). */
 int sw_renderer_encoding(sw_renderer *r, int axis, const sw_encoding **out,
                          sw_diag *diag);
 /* Factors a view as render does; place receives f->n[2] slice placements
