@@ -1,5 +1,6 @@
 /* cengine.c: the coordinator's side of a cluster frame (see sw_cengine.h). */
 #include "cengine_int.h"
+#include "sw_mip.h"
 
 #include <limits.h>
 #include <math.h>
@@ -83,6 +84,7 @@ sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag)
   m.cropped = v->cropped;             /* clinical: a crop's placement */
   memcpy(m.crop_centre, v->crop_centre, sizeof m.crop_centre);
   m.crop_diag = v->crop_diag;
+  m.mode = o->mode;                   /* MIP, MinIP (sw_mip.h) */
   return sw_proto_encode_scene(out, 0, &m, diag);
 }
 
@@ -736,9 +738,15 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
     /* "over", front to back: the accumulated image is the front. */
     int ch = sw_renderer_classifier(ce->r)->channels;
     size_t W = (size_t)ce->fr->f.width, npix = W * (size_t)ce->fr->f.height;
+    const int mode = sw_renderer_opts(ce->r)->mode;
     float *acc_a = calloc(npix, sizeof *acc_a);
     if (acc_a == NULL)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    /* A projection's partials carry each pixel's extreme code instead of
+     * its opacity, and the better code wins (sw_mip.h): none yet. */
+    if (mode != SW_MODE_COMPOSITE)
+      for (size_t i = 0; i < npix; i++)
+        acc_a[i] = SW_MIP_NONE;
     /* Positions may have gaps (a worker with an empty range has none), so
      * go up to the largest position, not the number of partials. */
     int last = -1;
@@ -749,6 +757,12 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
         const sw__strip *s = &ce->fr->strips[i];
         if (s->order != pos || s->owner < 0 || s->part == NULL)
           continue;
+        if (mode != SW_MODE_COMPOSITE) {
+          const size_t px0 = (size_t)s->v0 * W;
+          sw_mip_select_packed(mode, ce->fr->inter + px0 * (size_t)ch, acc_a + px0, s->part,
+                               (size_t)(s->v1 - s->v0) * W, ch);
+          continue;
+        }
         for (int v = s->v0; v < s->v1; v++)
           for (size_t x = 0; x < W; x++) {
             size_t px = (size_t)v * W + x;

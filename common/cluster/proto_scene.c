@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "sw_le.h"
+#include "sw_mip.h"
 #include "sw_rd.h"
 #include "sw_rowz.h"
 #include "sw_zbody.h"
@@ -15,6 +16,11 @@
 #include <zlib.h>
 
 /* ---- SCENE ----------------------------------------------------------------- */
+
+/* The projection mode's trailer: a tag, so that a stray length cannot pass
+ * for it, and the mode. */
+#define SW__SCENE_MODE_TAG 0x4d4f4445u
+#define SW__SCENE_MODE_BYTES 8u
 
 void
 sw_proto_scene_set_classifier(sw_msg_scene *m, const sw_classifier *c)
@@ -70,6 +76,9 @@ sw__scene_check(const sw_msg_scene *m, sw_diag *diag)
   if (!(m->supersample >= 1 && m->supersample <= 64))
     return sw_diag_set(diag, SW_ERANGE, "proto: SCENE supersample %g outside [1, 64]",
                        m->supersample);
+  if (m->mode < 0 || m->mode >= SW_MODE_LAST || (m->mode != SW_MODE_COMPOSITE && m->shade))
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE mode %d%s", m->mode,
+                       m->mode > 0 && m->mode < SW_MODE_LAST ? " with shading" : "");
   return 0;
 }
 
@@ -110,6 +119,10 @@ sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag 
     for (int a = 0; a < 3; a++)
       sw_msgbuf_put_f64(b, m->crop_centre[a]);
     sw_msgbuf_put_f64(b, m->crop_diag);
+  }
+  if (m->mode != SW_MODE_COMPOSITE) {
+    sw_msgbuf_put_u32(b, SW__SCENE_MODE_TAG);
+    sw_msgbuf_put_u32(b, (uint32_t)m->mode);
   }
   return sw_msgbuf_finish(b, diag);
 }
@@ -158,11 +171,15 @@ sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *di
   if (err)
     return err;
   size_t tables = (size_t)out->bins * (8 + 4 * (size_t)out->channels);
-  /* A rotated scene's 9 doubles follow the tables, then a crop's 4. */
+  /* A rotated scene's 9 doubles follow the tables, then a crop's 4, then
+   * a projection's mode; the lengths tell which are there. */
   size_t extra = sw_rd_left(&r) >= tables ? sw_rd_left(&r) - tables : 0;
+  const int has_mode = extra == 8 || extra == 40 || extra == 80 || extra == 112;
+  extra -= has_mode ? SW__SCENE_MODE_BYTES : 0;
   out->rotated = extra == 72 || extra == 104;
   out->cropped = extra == 32 || extra == 104;
-  if (sw_rd_left(&r) != tables + (out->rotated ? 72u : 0u) + (out->cropped ? 32u : 0u))
+  if (sw_rd_left(&r) != tables + (out->rotated ? 72u : 0u) + (out->cropped ? 32u : 0u) +
+                        (has_mode ? SW__SCENE_MODE_BYTES : 0u))
     return sw_diag_set(diag, sw_rd_left(&r) < tables ? SW_ETRUNC : SW_EPARSE,
                        "proto: SCENE has %zu table bytes, %lu bins need %zu", sw_rd_left(&r),
                        (unsigned long)out->bins, tables);
@@ -200,6 +217,20 @@ sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *di
       err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE crop placement is not finite");
       goto fail;
     }
+  }
+  if (has_mode) {
+    uint32_t tag, mode;
+    sw_rd_get_u32(&r, &tag);
+    sw_rd_get_u32(&r, &mode);
+    /* Composite is never sent: a trailer naming it is not ours. */
+    if (tag != SW__SCENE_MODE_TAG || mode == SW_MODE_COMPOSITE || mode >= SW_MODE_LAST) {
+      err = sw_diag_set(diag, SW_EPARSE, "proto: SCENE mode trailer (tag 0x%08lx, mode %lu) "
+                        "is not a projection mode", (unsigned long)tag, (unsigned long)mode);
+      goto fail;
+    }
+    out->mode = (int)mode;
+    if ((err = sw__scene_check(out, diag)) != 0)
+      goto fail;
   }
   err = sw_rd_end(&r, "SCENE", diag);
   if (err)

@@ -44,6 +44,10 @@ typedef struct sw_msg_scene {
    * when cropped: */
   int cropped;
   double crop_centre[3], crop_diag;   /* finite; crop_diag > 0 */
+  /* The projection mode (sw_mip.h's sw_mode), after the crop only when it
+   * is not composite: u32 tag "MODE" (0x4d4f4445), u32 mode (1 MIP, 2
+   * MinIP); a projection has no shading. */
+  int mode;
 } sw_msg_scene;
 
 /* Fills the classifier fields of m from c; alpha and color point at c's

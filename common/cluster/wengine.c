@@ -8,6 +8,7 @@
 
 #include "sw_bswap.h"
 #include "sw_frame.h"
+#include "sw_mip.h"
 #include "sw_partition.h"
 #include "sw_pool.h"
 #include "sw_renderer.h"
@@ -158,6 +159,7 @@ sw__on_scene(sw_wengine *w, sw_msg_scene *m, sw_diag *diag)
     .cls = &w->cls, .depth = sc->depth, .substeps = sc->substeps, .shade = sc->shade,
     .supersample = sc->supersample, .stop_alpha = sc->stop_alpha,
     .rotated = sc->rotated, .cropped = sc->cropped, .crop_diag = sc->crop_diag,
+    .mode = sc->mode,
   };
   memcpy(w->fscene.crop_centre, sc->crop_centre, sizeof w->fscene.crop_centre);
   memcpy(w->fscene.rot, sc->rot, sizeof w->fscene.rot);   /* clinical: patient frame */
@@ -315,7 +317,9 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
       }
       const size_t pix = (size_t)st.keep.v0 * (size_t)sw->width;
       float *mc = w->fr.inter + pix * (size_t)ch, *ma = w->alpha + pix;
-      if (st.front)
+      if (w->scene.mode != SW_MODE_COMPOSITE)   /* max (min) is exact in any order */
+        sw_mip_select(w->scene.mode, mc, ma, mc, ma, w->half_c, w->half_a, npix, ch);
+      else if (st.front)
         sw_partition_over(mc, ma, mc, ma, w->half_c, w->half_a, npix, ch);
       else
         sw_partition_over(mc, ma, w->half_c, w->half_a, mc, ma, npix, ch);
