@@ -36,6 +36,7 @@
 #include "cluster.h"
 #include "launch.h"
 #include "sw_auth.h"
+#include "sw_mip.h"
 
 #include "sw_test.h"
 #include "sw_now.h"
@@ -1782,6 +1783,51 @@ test_listen_any_hosts(void **state)
   remove(hosts);
 }
 
+/* MIP and MinIP (sw_mip.h): every method, sheared strips merged and m1/m2's
+ * partials combined by the better code (in the binary swap and at the
+ * coordinator), gives the serial image bit for bit.  MinIP sees the phantom
+ * inverted, so that its minima are more than the background. */
+static void
+test_projection_methods(void **state)
+{
+  (void)state;
+  const sw_partition_method methods[] = { SW_PARTITION_M1, SW_PARTITION_M2, SW_PARTITION_M3,
+                                          SW_PARTITION_M4, SW_PARTITION_WEIGHTED };
+  const double views[][2] = { { 30, 20 }, { 135, -50 }, { 45, 90 } };
+  for (int mode = SW_MODE_MIP; mode <= SW_MODE_MINIP; mode++)
+    for (size_t mi = 0; mi < 5; mi++)
+      for (int workers = 2; workers <= 4; workers++) {
+        if (methods[mi] == SW_PARTITION_M1 ? workers == 3 : workers != 3)
+          continue;   /* m1's swap: powers of two; the others: an odd split */
+        fixture fx;
+        memset(&fx, 0, sizeof fx);
+        sw_diag d = { "" };
+        assert_int_equal(sw_volume_phantom(&fx.vol, 40, &d), 0);
+        if (mode == SW_MODE_MINIP) {
+          uint8_t *p = fx.vol->data;
+          for (size_t i = 0; i < fx.vol->nvoxels; i++)
+            p[i] = (uint8_t)(255 - p[i]);
+          assert_int_equal(sw_volume_update_range(fx.vol, &d), 0);
+        }
+        const char *t = "0 0 0 0 0\n30 0.2 0.2 0.3 0.9\n160 0.1 1 0.7 0.3\n255 0.6 1 1 1\n";
+        assert_int_equal(sw_tf_parse(&fx.tf, t, strlen(t), "t.tf", &d), 0);
+        sw_render_opts ro = { .mode = mode, .supersample = 1.5, .threads = 1,
+                              .substeps = workers == 4 ? 2 : 1 };
+        fixture_renderers(&fx, &ro, 0);
+        sw_cluster_opts o = { .method = methods[mi], .workers = workers };
+        fixture_start(&fx, &o);
+        for (size_t vi = 0; vi < 3; vi++) {
+          sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
+          sw_cluster_frame_stats st;
+          frame_ok(&fx, &v, &st);
+          assert_int_equal(st.serial, 0);
+          assert_int_equal(st.dropped, 0);
+          assert_int_equal(st.swapped, methods[mi] == SW_PARTITION_M1);
+        }
+        fixture_free(&fx);
+      }
+}
+
 int
 main(void)
 {
@@ -1790,6 +1836,7 @@ main(void)
     cmocka_unit_test(test_listen_any_hosts),
     cmocka_unit_test(test_bit_identical),
     cmocka_unit_test(test_partial_methods),
+    cmocka_unit_test(test_projection_methods),
     cmocka_unit_test(test_heterogeneous),
     cmocka_unit_test(test_kill_between_frames),
     cmocka_unit_test(test_kill_during_frame),
