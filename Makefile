@@ -128,6 +128,12 @@ $(BUILD)/common/render/composite_avx512.o: ALL_CFLAGS += -mavx512f -mavx512bw -m
   -mavx512dq -mbmi2 -ffp-contract=off
 endif
 
+# The MIP loop's passes over columns are plain max/min and lerps, which the
+# vectorizer turns into SSE2 only with its full cost model; no fused
+# multiply-adds either way (x86-64's baseline has none), so the image is the
+# same bit for bit.
+$(BUILD)/common/render/mip.o: ALL_CFLAGS += -ftree-vectorize -fvect-cost-model=dynamic
+
 $(BUILD)/common/%.o: common/%.cpp $(LIB_HDR) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CXX) $(SW_CXXFLAGS) $(CPPFLAGS) $(CFLAGS) $(SW_CXX_NOSAN) -c -o $@ $<

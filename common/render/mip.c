@@ -86,6 +86,9 @@ sw__mip_bilerp(const uint16_t *p, size_t stride, float wi, float wj)
 /* One sample plane's placement in a row: what the pixels of a run read. */
 typedef struct {
   double o0, inv0;
+  int unit;            /* one intermediate pixel per voxel along i: */
+  long ubase;          /* pixel u reads cell u + ubase */
+  float uw;            /* at this weight */
   long c0, c1;
   float wj, wk;
   int depth;
@@ -114,37 +117,67 @@ sw__mip_bound(const sw__mip_span *s, const uint16_t *col, long a, long e)
 {
   float w;
   const size_t cw = 2 * (size_t)s->depth;
-  const long ca = sw__mip_cell(s, a, &w), ce = sw__mip_cell(s, e, &w);
+  const long ca = s->unit ? a + s->ubase : sw__mip_cell(s, a, &w);
+  const long ce = s->unit ? e + s->ubase : sw__mip_cell(s, e, &w);
   const uint16_t *p = col + cw * (size_t)(ca - s->c0);
   const size_t n = cw * (size_t)(ce - ca + 2);
-  unsigned hi = 0, lo = 65535;
-  for (size_t i = 0; i < n; i++) {
-    hi = p[i] > hi ? p[i] : hi;
-    lo = p[i] < lo ? p[i] : lo;
+  uint16_t b = 0;
+  if (s->sgn > 0) {
+    for (size_t i = 0; i < n; i++)
+      b = p[i] > b ? p[i] : b;
+    return (float)b;
   }
-  return s->sgn > 0 ? (float)hi : -(float)lo;
+  b = 65535;
+  for (size_t i = 0; i < n; i++)
+    b = p[i] < b ? p[i] : b;
+  return -(float)b;
 }
 
 /* Pixels [a, e] of one run: each key raised to its sample's; returns the
- * smallest key among them. */
-static float
-sw__mip_pixels(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K)
+ * smallest key among them.  DEPTH is a constant in each caller, and with
+ * one pixel per voxel (unit) every pixel reads the cell u + ubase at the
+ * plane's one weight uw, so the loop is a plain pass over the columns. */
+static inline __attribute__((always_inline)) float
+sw__mip_pixels_d(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K,
+                 const int DEPTH)
 {
-  const size_t cw = 2 * (size_t)s->depth;
+  const size_t cw = 2 * (size_t)DEPTH;
+  const float sgn = s->sgn, wj = s->wj, wk = s->wk;
   float mn = INFINITY;
+  if (s->unit) {
+    const uint16_t *cp = col + cw * (size_t)(a + s->ubase - s->c0);
+    const float wi = s->uw;
+    for (long u = a; u <= e; u++, cp += cw) {
+      float q = sw__mip_bilerp(cp, cw, wi, wj);
+      if (DEPTH == 2)
+        q += wk * (sw__mip_bilerp(cp + 2, cw, wi, wj) - q);
+      const float key = sgn * q;
+      const float k = key > K[u] ? key : K[u];
+      K[u] = k;
+      mn = k < mn ? k : mn;
+    }
+    return mn;
+  }
   for (long u = a; u <= e; u++) {
     float wi;
     const long c = sw__mip_cell(s, u, &wi);
     const uint16_t *cp = col + cw * (size_t)(c - s->c0);
-    float q = sw__mip_bilerp(cp, cw, wi, s->wj);
-    if (s->depth == 2)
-      q += s->wk * (sw__mip_bilerp(cp + 2, cw, wi, s->wj) - q);
-    const float key = s->sgn * q;
-    if (key > K[u])
-      K[u] = key;
-    mn = K[u] < mn ? K[u] : mn;
+    float q = sw__mip_bilerp(cp, cw, wi, wj);
+    if (DEPTH == 2)
+      q += wk * (sw__mip_bilerp(cp + 2, cw, wi, wj) - q);
+    const float key = sgn * q;
+    const float k = key > K[u] ? key : K[u];
+    K[u] = k;
+    mn = k < mn ? k : mn;
   }
   return mn;
+}
+
+static float
+sw__mip_pixels(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K)
+{
+  return s->depth == 2 ? sw__mip_pixels_d(s, col, a, e, K, 2)
+                       : sw__mip_pixels_d(s, col, a, e, K, 1);
 }
 
 /* Scanlines [v0, v0 + nv) through every layer in range: keys into K (nv *
@@ -174,6 +207,7 @@ sw__mip_block(const sw_composite_job *job, long v0, int nv, float *K, float *fl,
   memset(&s, 0, sizeof s);
   s.depth = depth;
   s.sgn = job->mode == SW_MODE_MINIP ? -1.0f : 1.0f;
+  s.unit = S0 == 1.0;
   const long lo = (long)job->layer_lo, hi = job->layer_hi ? (long)job->layer_hi : layers;
   const long rlo = (long)job->row_lo, rhi = job->row_hi ? (long)job->row_hi : nj;
   /* The order of the layers does not matter to a maximum: ascending. */
@@ -187,6 +221,11 @@ sw__mip_block(const sw_composite_job *job, long v0, int nv, float *K, float *fl,
       s.o0 = o0;
       s.inv0 = p->inv[0];
       s.wk = (float)fk;
+      if (s.unit) {
+        s.ubase = (long)floor(o0 + SW_FACTOR_SNAP);
+        const double wd = o0 - (double)s.ubase;
+        s.uw = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+      }
       for (int b = 0; b < nv; b++) {
         const long v = v0 + b;
         /* Cell row r, as the compositing loop finds it: r = nj-1 is the
@@ -211,6 +250,11 @@ sw__mip_block(const sw_composite_job *job, long v0, int nv, float *K, float *fl,
           long ua = (long)ceil(((double)s.c0 - SW_FACTOR_SNAP - o0) * S0);
           long ub = s.c1 == ni - 1 ? (long)floor(((double)s.c1 + SW_FACTOR_SNAP - o0) * S0)
                                    : (long)ceil(((double)s.c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1;
+          if (s.unit) {
+            /* Rounding must never take u + ubase out of the run's cells. */
+            ua = ua < s.c0 - s.ubase ? s.c0 - s.ubase : ua;
+            ub = ub > s.c1 - s.ubase ? s.c1 - s.ubase : ub;
+          }
           ua = ua < 0 ? 0 : ua;
           ub = ub > W - 1 ? W - 1 : ub;
           if (ua > ub)
