@@ -134,33 +134,19 @@ sw__mip_bound(const sw__mip_span *s, const uint16_t *col, long a, long e)
 }
 
 /* Pixels [a, e] of one run: each key raised to its sample's; returns the
- * smallest key among them.  DEPTH is a constant in each caller, and with
- * one pixel per voxel (unit) every pixel reads the cell u + ubase at the
+ * smallest key among them.  DEPTH and UNIT are constants in each caller:
+ * with one pixel per voxel (UNIT) every pixel reads cell u + ubase at the
  * plane's one weight uw, so the loop is a plain pass over the columns. */
 static inline __attribute__((always_inline)) float
 sw__mip_pixels_d(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K,
-                 const int DEPTH)
+                 const int DEPTH, const int UNIT)
 {
   const size_t cw = 2 * (size_t)DEPTH;
   const float sgn = s->sgn, wj = s->wj, wk = s->wk;
   float mn = INFINITY;
-  if (s->unit) {
-    const uint16_t *cp = col + cw * (size_t)(a + s->ubase - s->c0);
-    const float wi = s->uw;
-    for (long u = a; u <= e; u++, cp += cw) {
-      float q = sw__mip_bilerp(cp, cw, wi, wj);
-      if (DEPTH == 2)
-        q += wk * (sw__mip_bilerp(cp + 2, cw, wi, wj) - q);
-      const float key = sgn * q;
-      const float k = key > K[u] ? key : K[u];
-      K[u] = k;
-      mn = k < mn ? k : mn;
-    }
-    return mn;
-  }
   for (long u = a; u <= e; u++) {
-    float wi;
-    const long c = sw__mip_cell(s, u, &wi);
+    float wi = s->uw;
+    const long c = UNIT ? u + s->ubase : sw__mip_cell(s, u, &wi);
     const uint16_t *cp = col + cw * (size_t)(c - s->c0);
     float q = sw__mip_bilerp(cp, cw, wi, wj);
     if (DEPTH == 2)
@@ -176,8 +162,11 @@ sw__mip_pixels_d(const sw__mip_span *s, const uint16_t *col, long a, long e, flo
 static float
 sw__mip_pixels(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K)
 {
-  return s->depth == 2 ? sw__mip_pixels_d(s, col, a, e, K, 2)
-                       : sw__mip_pixels_d(s, col, a, e, K, 1);
+  if (s->unit)
+    return s->depth == 2 ? sw__mip_pixels_d(s, col, a, e, K, 2, 1)
+                         : sw__mip_pixels_d(s, col, a, e, K, 1, 1);
+  return s->depth == 2 ? sw__mip_pixels_d(s, col, a, e, K, 2, 0)
+                       : sw__mip_pixels_d(s, col, a, e, K, 1, 0);
 }
 
 /* Scanlines [v0, v0 + nv) through every layer in range: keys into K (nv *

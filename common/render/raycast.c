@@ -238,27 +238,23 @@ sw__skip(const sw__rc *rc, const sw__cell *c, const double p[3], double t0,
   return (int64_t)mf;
 }
 
-/* Casts pixel (px, py)'s ray; writes rc->channels values into out. */
-static void
-sw__cast(const sw__rc *rc, int px, int py, double *out)
+/* Pixel (px, py)'s ray: its origin p and its chord [*t0, *t1] through the
+ * closed world box (slab intersection); 0 when it misses on an axis it runs
+ * parallel to.  That axis is a test on the origin, inclusive, so a ray
+ * along a face is inside and nothing is divided by zero.  *t1 < *t0 is a
+ * miss too. */
+static int
+sw__chord(const sw__rc *rc, int px, int py, double p[3], double *t0, double *t1)
 {
-  int ch = rc->channels;
-  for (int k = 0; k < ch; k++)
-    out[k] = 0.0;
-
-  double p[3];
   sw_camera_ray_origin(&rc->cam, px + 0.5, py + 0.5, p);
   const double *d = rc->cam.d;
-
-  /* Slab intersection with the closed world box.  An axis the ray runs
-   * parallel to is a test on the origin, inclusive, so a ray along a face
-   * is inside and nothing is divided by zero. */
-  double t0 = -INFINITY, t1 = INFINITY;
+  *t0 = -INFINITY;
+  *t1 = INFINITY;
   for (int a = 0; a < 3; a++) {
     double b = rc->bound[a];
     if (d[a] == 0.0) {
       if (p[a] < -b || p[a] > b)
-        return;
+        return 0;
       continue;
     }
     double ta = (-b - p[a]) / d[a];
@@ -268,12 +264,25 @@ sw__cast(const sw__rc *rc, int px, int py, double *out)
       ta = tb;
       tb = tmp;
     }
-    if (ta > t0)
-      t0 = ta;
-    if (tb < t1)
-      t1 = tb;
+    if (ta > *t0)
+      *t0 = ta;
+    if (tb < *t1)
+      *t1 = tb;
   }
-  if (!(t1 > t0))
+  return 1;
+}
+
+/* Casts pixel (px, py)'s ray; writes rc->channels values into out. */
+static void
+sw__cast(const sw__rc *rc, int px, int py, double *out)
+{
+  int ch = rc->channels;
+  for (int k = 0; k < ch; k++)
+    out[k] = 0.0;
+
+  double p[3], t0, t1;
+  const double *d = rc->cam.d;
+  if (!sw__chord(rc, px, py, p, &t0, &t1) || !(t1 > t0))
     return;   /* a miss, or a chord of length zero: nothing to composite */
 
   double len = t1 - t0;
@@ -395,27 +404,9 @@ sw__cast_mip(const sw__rc *rc, int px, int py, double *out)
   const int ch = rc->channels, minip = rc->mode == SW_MODE_MINIP;
   for (int k = 0; k < ch; k++)
     out[k] = 0.0;
-  double p[3];
-  sw_camera_ray_origin(&rc->cam, px + 0.5, py + 0.5, p);
+  double p[3], t0, t1;
   const double *d = rc->cam.d;
-  double t0 = -INFINITY, t1 = INFINITY;
-  for (int a = 0; a < 3; a++) {
-    double b = rc->bound[a];
-    if (d[a] == 0.0) {
-      if (p[a] < -b || p[a] > b)
-        return;
-      continue;
-    }
-    double ta = (-b - p[a]) / d[a], tb = (b - p[a]) / d[a];
-    if (ta > tb) {
-      double tmp = ta;
-      ta = tb;
-      tb = tmp;
-    }
-    t0 = ta > t0 ? ta : t0;
-    t1 = tb < t1 ? tb : t1;
-  }
-  if (!(t1 >= t0))
+  if (!sw__chord(rc, px, py, p, &t0, &t1) || !(t1 >= t0))
     return;   /* a miss (a chord of one point, a grazed edge, still counts) */
   /* Index space: x(t) = X + D t; a single-sample axis has no planes and a
    * fraction of 0 throughout. */
