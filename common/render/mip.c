@@ -18,6 +18,9 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #define SW__MIP_TILE 32
 
@@ -159,9 +162,51 @@ sw__mip_pixels_d(const sw__mip_span *s, const uint16_t *col, long a, long e, flo
   return mn;
 }
 
+#if defined(__SSE2__)
+/* The unit, depth-1 loop four pixels at a time: the same operations in the
+ * same order as sw__mip_pixels_d, lane by lane (max and min are exact, and
+ * _mm_max_ps (x, y) is x > y ? x : y), so the image is the scalar loop's bit
+ * for bit.  A column is (top, bottom) as two uint16 in one 32-bit lane. */
+static float
+sw__mip_pixels_sse2(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K)
+{
+  const uint16_t *cp = col + 2 * (size_t)(a + s->ubase - s->c0);
+  const __m128 wi = _mm_set1_ps(s->uw), wj = _mm_set1_ps(s->wj), sgn = _mm_set1_ps(s->sgn);
+  const __m128i lo16 = _mm_set1_epi32(0xffff);
+  __m128 mn4 = _mm_set1_ps(INFINITY);
+  long u = a;
+  for (; u + 3 <= e; u += 4, cp += 8) {
+    const __m128i L = _mm_loadu_si128((const __m128i *)(const void *)cp);
+    const __m128i R = _mm_loadu_si128((const __m128i *)(const void *)(cp + 2));
+    const __m128 tl = _mm_cvtepi32_ps(_mm_and_si128(L, lo16));
+    const __m128 bl = _mm_cvtepi32_ps(_mm_srli_epi32(L, 16));
+    const __m128 tr = _mm_cvtepi32_ps(_mm_and_si128(R, lo16));
+    const __m128 br = _mm_cvtepi32_ps(_mm_srli_epi32(R, 16));
+    const __m128 top = _mm_add_ps(tl, _mm_mul_ps(wi, _mm_sub_ps(tr, tl)));
+    const __m128 bot = _mm_add_ps(bl, _mm_mul_ps(wi, _mm_sub_ps(br, bl)));
+    const __m128 q = _mm_add_ps(top, _mm_mul_ps(wj, _mm_sub_ps(bot, top)));
+    const __m128 k = _mm_max_ps(_mm_mul_ps(sgn, q), _mm_loadu_ps(K + u));
+    _mm_storeu_ps(K + u, k);
+    mn4 = _mm_min_ps(k, mn4);
+  }
+  float m[4];
+  _mm_storeu_ps(m, mn4);
+  float mn = fminf(fminf(m[0], m[1]), fminf(m[2], m[3]));
+  if (u <= e) {
+    const float t = sw__mip_pixels_d(s, col, u, e, K, 1, 1);
+    mn = t < mn ? t : mn;
+  }
+  return mn;
+}
+#endif
+
 static float
 sw__mip_pixels(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K)
 {
+#if defined(__SSE2__)
+  if (s->unit && s->depth == 1)
+    return sw__mip_pixels_sse2(s, col, a, e, K);
+#endif
   if (s->unit)
     return s->depth == 2 ? sw__mip_pixels_d(s, col, a, e, K, 2, 1)
                          : sw__mip_pixels_d(s, col, a, e, K, 1, 1);
