@@ -128,11 +128,10 @@ $(BUILD)/common/render/composite_avx512.o: ALL_CFLAGS += -mavx512f -mavx512bw -m
   -mavx512dq -mbmi2 -ffp-contract=off
 endif
 
-# The MIP loop's passes over columns are plain max/min and lerps, which the
-# vectorizer turns into SSE2 only with its full cost model; no fused
-# multiply-adds either way (x86-64's baseline has none), so the image is the
-# same bit for bit.
-$(BUILD)/common/render/mip.o: ALL_CFLAGS += -ftree-vectorize -fvect-cost-model=dynamic
+# The MIP loop's bound over a tile's columns is a plain max (min), which
+# gcc vectorizes only with its full cost model (clang does at -O2 and has
+# no such option); the image does not depend on it.
+$(BUILD)/common/render/mip.o: ALL_CFLAGS += $(if $(findstring clang,$(notdir $(CC))),,-fvect-cost-model=dynamic)
 
 $(BUILD)/common/%.o: common/%.cpp $(LIB_HDR) $(FLAGS_STAMP)
 	@mkdir -p $(dir $@)

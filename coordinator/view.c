@@ -490,6 +490,10 @@ sw__parse(int argc, char **argv, sw__view_args *a)
     return sw_args_error(&a->s, "--volume and --tf are required (see --help)");
   if (sw_args_finish(&a->s) != 0)
     return -1;
+  /* The page toggles shading, which a projection refuses: composite only. */
+  if (a->s.mode != 0)
+    return sw_args_error(&a->s, "--mode: the viewer shows the composite mode only; use "
+                                "`coordinator render --mode` for MIP and MinIP");
   if (a->high_on_cluster && !a->s.cluster_on)
     return sw_args_error(&a->s, "--high-on-cluster needs --workers or --hosts");
   if (a->http == NULL)
