@@ -98,7 +98,9 @@ typedef struct {
   float sgn;
 } sw__mip_span;
 
-/* The cell pixel u reads and its weight, clamped to the run (rounding). */
+/* The cell pixel u reads and its weight, clamped to the run (rounding):
+ * the compositing loop's own rule (its sw__cell, in composite_int.h, which
+ * is private to the compositing kernels), so both modes sample alike. */
 static inline long
 sw__mip_cell(const sw__mip_span *s, long u, float *wi)
 {
