@@ -21,7 +21,7 @@ struct sw_renderer {
   int threads;
   sw_classifier cls;
   sw_encoding *enc[3];   /* this renderer's depth: 1, or 2 when substeps > 1 */
-  uint16_t *codes;       /* the volume's codes while some axis is still to encode */
+  sw_encode_cache cache; /* the volume's codes and gradients while some axis is still to encode */
   int depth;
   sw_render_stats stats;
   sw_frame_scene scene;  /* what shapes its frames */
@@ -107,7 +107,7 @@ sw_renderer_free(sw_renderer *r)
   for (int a = 0; a < 3; a++)
     sw_encoding_free(r->enc[a]);
   sw_classifier_destroy(&r->cls);
-  free(r->codes);
+  sw_encode_cache_free(&r->cache);
   sw_frame_destroy(&r->fr);
   sw_pool_free(r->pool);
   free(r);
@@ -121,17 +121,11 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
   if (r->enc[axis] != NULL)
     return 0;
   double t0 = sw_now_ms();
-  /* A code volume serves every axis (it goes once all three are built);
-   * samples that are their own codes need none. */
-  if (r->codes == NULL && !sw_classifier_direct(r->vol, &r->cls) &&
-      (r->codes = sw_classifier_code_volume(r->vol, &r->cls)) == NULL)
-    return sw_diag_set(diag, SW_ENOMEM, "renderer: out of memory for the code volume");
+  /* The cache serves every axis; it goes once all three are built. */
   int err = sw_encoding_build_mt(&r->enc[axis], r->vol, &r->cls, axis, r->depth,
-                                 r->opts.shade, r->threads, r->codes, diag);
-  if (r->enc[0] && r->enc[1] && r->enc[2]) {
-    free(r->codes);
-    r->codes = NULL;
-  }
+                                 r->opts.shade, r->threads, &r->cache, diag);
+  if (r->enc[0] && r->enc[1] && r->enc[2])
+    sw_encode_cache_free(&r->cache);
   if (err)
     return err;
   r->stats.encode_ms[axis] = sw_now_ms() - t0;

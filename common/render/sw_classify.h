@@ -150,18 +150,30 @@ void sw_encoding_shape(sw_encoding *e, const size_t dims[3], int axis, int depth
 int sw_encoding_build(sw_encoding **out, const sw_volume *vol,
                       const sw_classifier *c, int axis, int depth,
                       int with_grad, sw_diag *diag);
-/* The same, splitting the layers over `threads` threads (same result).
- * codes, if not NULL, is the volume's code volume
- * (sw_classifier_code_volume), kept by a caller that builds several axes. */
+/* What a caller that builds several axes of one volume keeps between the
+ * builds, so that each voxel is converted and its gradient coded once for
+ * all three (VolPack's rule: it shades a voxel once for its three copies).
+ * Zeroed before the first build; the builds fill it as they need (codes
+ * only when the samples are not their own codes, grads only when shading);
+ * released by sw_encode_cache_free once the caller builds no more axes.
+ * grads holds a voxel's gradient codes (direction | length << 16 | 1 << 24)
+ * once some build stored the voxel, 0 before: 4 bytes a voxel for as long
+ * as the cache lives. */
+typedef struct sw_encode_cache {
+  uint16_t *codes;    /* nvoxels codes, i + nx*(j + ny*k), or NULL */
+  uint32_t *grads;    /* nvoxels packed gradient codes, or NULL */
+  size_t nvoxels;
+} sw_encode_cache;
+void sw_encode_cache_free(sw_encode_cache *c);   /* accepts NULL and a zeroed cache */
+/* The same, splitting the layers over `threads` threads (same result),
+ * with the caller's cache (NULL: one of its own, for this build only). */
 int sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
                          const sw_classifier *c, int axis, int depth,
-                         int with_grad, int threads, const uint16_t *codes,
+                         int with_grad, int threads, sw_encode_cache *cache,
                          sw_diag *diag);
-/* Every sample's code, i + nx*(j + ny*k) (malloc'd; NULL when out of memory). */
-uint16_t *sw_classifier_code_volume(const sw_volume *vol, const sw_classifier *c);
 /* True when every code is the sample less vmin exactly (integer samples
  * whose range fits the codes): the encodings then read the samples and need
- * no code volume (pass codes NULL). */
+ * no code volume. */
 int sw_classifier_direct(const sw_volume *vol, const sw_classifier *c);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
 size_t sw_encoding_bytes(const sw_encoding *e);

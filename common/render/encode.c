@@ -1,0 +1,790 @@
+/* encode.c: the per-axis cell encodings of sw_classify.h.
+ *
+ * A part (one thread's layers) gathers the slices it needs a block at a
+ * time, reading the volume along its contiguous axis whatever the encoding's
+ * axis; looks up each sample's zero run once; finds each row's runs from
+ * them; and copies the runs' columns.  When shading, a voxel's gradient
+ * codes are made the first time any axis stores it, into the caller's
+ * gradient volume (sw_encode_cache), so that all three axes share them.
+ * Large arrays are mapped in huge pages: a fresh 4 KiB page costs about
+ * 10 us to touch on the machines measured, which made page faults a
+ * quarter of a shaded encoding's time.
+ */
+#include "sw_classify.h"
+
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+
+/* Memory of large arrays: mapped directly, 2 MiB aligned and, where the
+ * kernel offers it, in 2 MiB pages; zero-filled.  Sizes below
+ * SW__MAP_MIN come from malloc (not zeroed). */
+#define SW__HUGE ((size_t)2 << 20)
+#define SW__MAP_MIN ((size_t)1 << 20)
+
+static size_t
+sw__map_len(size_t bytes)
+{
+  return (bytes + SW__HUGE - 1) & ~(SW__HUGE - 1);
+}
+
+static void *
+sw__map(size_t bytes)
+{
+  size_t len = sw__map_len(bytes);
+  if (len < bytes)
+    return NULL;
+  char *p = mmap(NULL, len + SW__HUGE, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS,
+                 -1, 0);
+  if (p == MAP_FAILED)
+    return NULL;
+  char *a = (char *)(((uintptr_t)p + SW__HUGE - 1) & ~(uintptr_t)(SW__HUGE - 1));
+  if (a > p)
+    munmap(p, (size_t)(a - p));
+  if (p + len + SW__HUGE > a + len)
+    munmap(a + len, (size_t)(p + len + SW__HUGE - (a + len)));
+#ifdef MADV_HUGEPAGE
+  madvise(a, len, MADV_HUGEPAGE);   /* a hint: without it, small pages */
+#endif
+  return a;
+}
+
+static void
+sw__unmap(void *p, size_t bytes)
+{
+  if (p != NULL)
+    munmap(p, sw__map_len(bytes));
+}
+
+/* The encoding's storage: runs, code columns and gradient codes appended in
+ * chunks, which the rows point into.  A row is written into one chunk
+ * (sw__vec_room first), so nothing is ever copied or grown in place, and no
+ * more memory is touched than the encoding holds.  Chunks start small (a
+ * small volume's encoding stays small) and double up to SW__HUGE, from
+ * which on they are mapped. */
+#define SW__CHUNK0 ((size_t)64 << 10)
+typedef struct {
+  char *base;
+  size_t used, cap;   /* elements */
+  int mapped;
+} sw__chunk;
+
+typedef struct {
+  sw__chunk *chunk;
+  size_t nchunk, cap;
+  size_t n;       /* elements in all chunks */
+  size_t elem;    /* bytes each */
+  size_t next;    /* bytes of the next chunk */
+} sw__vec;
+
+/* Room for m more elements in the current chunk (a new one if needed). */
+static int
+sw__vec_room(sw__vec *v, size_t m)
+{
+  if (v->nchunk > 0) {
+    const sw__chunk *c = &v->chunk[v->nchunk - 1];
+    if (c->cap - c->used >= m)
+      return 0;
+  }
+  if (v->nchunk == v->cap) {
+    size_t cap = v->cap ? 2 * v->cap : 16;
+    sw__chunk *p = realloc(v->chunk, cap * sizeof *p);
+    if (p == NULL)
+      return SW_ENOMEM;
+    v->chunk = p;
+    v->cap = cap;
+  }
+  size_t bytes = v->next < SW__CHUNK0 ? SW__CHUNK0 : v->next;
+  size_t per = bytes / v->elem;
+  if (per < m)
+    per = m;
+  int mapped = per * v->elem >= SW__HUGE;
+  char *base = mapped ? sw__map(per * v->elem) : malloc(per * v->elem);
+  if (base == NULL)
+    return SW_ENOMEM;
+  v->next = bytes < SW__HUGE ? 2 * bytes : SW__HUGE;
+  v->chunk[v->nchunk++] = (sw__chunk){ base, 0, per, mapped };
+  return 0;
+}
+
+/* Where the next element goes (after sw__vec_room). */
+static void *
+sw__vec_next(const sw__vec *v)
+{
+  const sw__chunk *c = &v->chunk[v->nchunk - 1];
+  return c->base + c->used * v->elem;
+}
+
+/* The next n elements' slots, within the room made. */
+static void *
+sw__vec_take(sw__vec *v, size_t n)
+{
+  sw__chunk *c = &v->chunk[v->nchunk - 1];
+  void *p = c->base + c->used * v->elem;
+  v->n += n;
+  c->used += n;
+  return p;
+}
+
+static void
+sw__vec_free(sw__vec *v)
+{
+  for (size_t c = 0; c < v->nchunk; c++) {
+    if (v->chunk[c].mapped)
+      sw__unmap(v->chunk[c].base, v->chunk[c].cap * v->elem);
+    else
+      free(v->chunk[c].base);
+  }
+  free(v->chunk);
+  memset(v, 0, sizeof *v);
+}
+
+/* What a built encoding owns (sw_encoding.store): the parts' vectors, and
+ * the rows when they were mapped. */
+#define SW__ENC_MAX_THREADS 64
+typedef struct {
+  int n;
+  sw__vec v[4 * SW__ENC_MAX_THREADS];
+  size_t rows_mapped;   /* bytes of e->rows when mapped, else 0 */
+} sw__store;
+
+/* Where the gathers read codes: a code volume, or, when the codes are the
+ * samples less vmin exactly (sw_classifier_direct), the samples themselves,
+ * which saves the code volume's two bytes per sample. */
+typedef struct {
+  const uint16_t *q;    /* the code volume, or NULL */
+  const void *raw;      /* else the samples, of type `type` */
+  sw_scalar_type type;
+  long off;             /* code = sample - off */
+  int kind;             /* 0 the code volume, 1 uint8, 2 int16, 3 uint16 */
+} sw__src;
+
+/* Sample idx's code, the source's kind a constant where this is inlined, so
+ * that each loop below compiles once per kind with no switch inside. */
+static inline __attribute__((always_inline)) uint16_t
+sw__code_at(const sw__src *s, size_t idx, const int kind)
+{
+  switch (kind) {
+  case 0: return s->q[idx];
+  case 1: return (uint16_t)((long)((const uint8_t *)s->raw)[idx] - s->off);
+  case 2: return (uint16_t)((long)((const int16_t *)s->raw)[idx] - s->off);
+  default: return (uint16_t)((long)((const uint16_t *)s->raw)[idx] - s->off);
+  }
+}
+
+/* The difference of two samples' codes (their offset cancels). */
+static inline __attribute__((always_inline)) double
+sw__dval(const sw__src *s, size_t hi, size_t lo, const int kind)
+{
+  switch (kind) {
+  case 0: return (double)((long)s->q[hi] - (long)s->q[lo]);
+  case 1: return (double)((long)((const uint8_t *)s->raw)[hi] - (long)((const uint8_t *)s->raw)[lo]);
+  case 2: return (double)((long)((const int16_t *)s->raw)[hi] - (long)((const int16_t *)s->raw)[lo]);
+  default:
+    return (double)((long)((const uint16_t *)s->raw)[hi] - (long)((const uint16_t *)s->raw)[lo]);
+  }
+}
+
+int
+sw_classifier_direct(const sw_volume *vol, const sw_classifier *c)
+{
+  return c->qscale == 1.0 && vol->type != SW_TYPE_FLOAT32;
+}
+
+/* The whole volume as codes (for samples that are not their own codes),
+ * once for all the axes a caller builds (sw_encode_cache). */
+static uint16_t *
+sw__code_volume(const sw_volume *vol, const sw_classifier *c)
+{
+  size_t n = vol->nvoxels;
+  if (n > SIZE_MAX / sizeof(uint16_t))
+    return NULL;
+  uint16_t *q = sw__map(n * sizeof *q);
+  if (q == NULL)
+    return NULL;
+  switch (vol->type) {
+  case SW_TYPE_UINT8: {
+    const uint8_t *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  case SW_TYPE_INT16: {
+    const int16_t *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  case SW_TYPE_UINT16: {
+    const uint16_t *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  default: {
+    const float *p = vol->data;
+    for (size_t i = 0; i < n; i++)
+      q[i] = sw_classifier_code(c, p[i]);
+    break;
+  }
+  }
+  return q;
+}
+
+void
+sw_encode_cache_free(sw_encode_cache *c)
+{
+  if (c == NULL)
+    return;
+  sw__unmap(c->codes, c->nvoxels * sizeof *c->codes);
+  sw__unmap(c->grads, c->nvoxels * sizeof *c->grads);
+  memset(c, 0, sizeof *c);
+}
+
+/* The slices a part has gathered: slices k0 .. k0+n-1 in pl[0 .. n-1], in
+ * (i, j) order.  Slices come a block at a time, in the loop order that
+ * reads the volume along its contiguous axis: rows when that is i, a plane
+ * transposed when it is j, and up to SW__BLK slices at once when it is the
+ * encoding's own axis (the x-axis encoding), which would otherwise read one
+ * sample of each cache line per slice. */
+#define SW__BLK 16
+typedef struct {
+  const sw__src *src;
+  size_t ni, nj;
+  size_t sr[3];          /* source strides of i, j, k (0: a doubled single sample) */
+  size_t blk;            /* slices a block */
+  size_t kend;           /* slices from here on are never needed */
+  uint16_t *pl[SW__BLK + 1];
+  size_t k0, n;
+} sw__slices;
+
+static inline __attribute__((always_inline)) void
+sw__gather_kind(sw__slices *sl, size_t ks, size_t nb, size_t o, const int kind)
+{
+  const sw__src *s = sl->src;
+  const size_t ni = sl->ni, nj = sl->nj, s0 = sl->sr[0], s1 = sl->sr[1], s2 = sl->sr[2];
+  if (s0 == 1) {
+    for (size_t b = 0; b < nb; b++) {
+      uint16_t *d = sl->pl[o + b];
+      for (size_t j = 0; j < nj; j++) {
+        const size_t x = (ks + b) * s2 + j * s1;
+        if (kind == 0) {
+          memcpy(d + j * ni, s->q + x, ni * sizeof *d);
+        } else {
+          for (size_t i = 0; i < ni; i++)
+            d[j * ni + i] = sw__code_at(s, x + i, kind);
+        }
+      }
+    }
+  } else if (s1 == 1) {
+    for (size_t b = 0; b < nb; b++) {
+      uint16_t *d = sl->pl[o + b];
+      for (size_t i = 0; i < ni; i++) {
+        const size_t x = (ks + b) * s2 + i * s0;
+        for (size_t j = 0; j < nj; j++)
+          d[j * ni + i] = sw__code_at(s, x + j, kind);
+      }
+    }
+  } else {
+    for (size_t j = 0; j < nj; j++)
+      for (size_t i = 0; i < ni; i++) {
+        const size_t x = ks * s2 + j * s1 + i * s0;
+        for (size_t b = 0; b < nb; b++)
+          sl->pl[o + b][j * ni + i] = sw__code_at(s, x + b * s2, kind);
+      }
+  }
+}
+
+/* Slice k, gathered with the block from it on if not held: parts ask for
+ * their slices in increasing order, and the last one held is kept (a slab
+ * needs slices k and k+1). */
+static const uint16_t *
+sw__slice(sw__slices *sl, size_t k)
+{
+  if (k >= sl->k0 && k < sl->k0 + sl->n)
+    return sl->pl[k - sl->k0];
+  size_t o = 0;
+  if (sl->n > 0 && sl->k0 + sl->n == k) {
+    uint16_t *last = sl->pl[sl->n - 1];
+    sl->pl[sl->n - 1] = sl->pl[0];
+    sl->pl[0] = last;
+    sl->k0 = k - 1;
+    o = 1;
+  } else {
+    sl->k0 = k;
+  }
+  size_t nb = sl->kend - k < sl->blk ? sl->kend - k : sl->blk;
+  switch (sl->src->kind) {
+  case 0: sw__gather_kind(sl, k, nb, o, 0); break;
+  case 1: sw__gather_kind(sl, k, nb, o, 1); break;
+  case 2: sw__gather_kind(sl, k, nb, o, 2); break;
+  default: sw__gather_kind(sl, k, nb, o, 3); break;
+  }
+  sl->n = o + nb;
+  return sl->pl[k - sl->k0];
+}
+
+/* What a gradient needs of the volume, once per encoding part. */
+typedef struct {
+  const sw_volume *vol;
+  const sw__src *q;
+  size_t st[3];         /* world-axis strides */
+  double f1[3], f2[3];  /* one-sided and central factors */
+  double gscale;        /* the length codes' scale */
+  uint32_t *grads;      /* the shared gradient volume (sw_encode_cache) */
+} sw__gctx;
+
+static void
+sw__gctx_init(sw__gctx *g, const sw_volume *vol, const sw__src *q, double qscale,
+              uint32_t *grads)
+{
+  g->vol = vol;
+  g->q = q;
+  g->grads = grads;
+  g->st[0] = 1;
+  g->st[1] = vol->dims[0];
+  g->st[2] = vol->dims[0] * vol->dims[1];
+  /* SCENE.md: central differences divided by the spacing (qscale codes per
+   * value unit), one-sided on the border, zero along a single-sample axis. */
+  for (int a = 0; a < 3; a++) {
+    double sp = vol->spacing[a];
+    g->f1[a] = vol->dims[a] < 2 ? 0.0 : 1.0 / (sp * qscale);
+    g->f2[a] = vol->dims[a] < 2 ? 0.0 : 1.0 / (2.0 * sp * qscale);
+  }
+  /* Lengths in codes per smallest spacing: a central difference of one
+   * code is then 1/2 or more (less only across anisotropic spacings), a
+   * full-range jump below 3 * 2^16, both well inside the length codes. */
+  double minsp = vol->spacing[0];
+  for (int a = 1; a < 3; a++)
+    if (vol->spacing[a] < minsp)
+      minsp = vol->spacing[a];
+  g->gscale = qscale * minsp;
+}
+
+/* The gradient codes of voxel x (world axes; index base), packed as the
+ * gradient volume holds them: made the first time and kept.  Several
+ * threads may make the same voxel's: they store the same value. */
+#define SW__GRAD_MADE (1u << 24)
+static inline uint32_t
+sw__grad(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
+{
+  uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
+  if (v & SW__GRAD_MADE)
+    return v;
+  const size_t *dims = g->vol->dims;
+  float gv[3];
+  for (int a = 0; a < 3; a++) {
+    size_t lo = g->st[a], hi = g->st[a];
+    double f = g->f2[a];
+    if (x[a] == 0 || x[a] == dims[a] - 1) {
+      f = g->f1[a];
+      lo = x[a] == 0 ? 0 : lo;
+      hi = x[a] == dims[a] - 1 ? 0 : hi;
+    }
+    gv[a] = dims[a] < 2 ? 0.0f : (float)(sw__dval(g->q, base + hi, base - lo, kind) * f);
+  }
+  uint16_t dir;
+  uint8_t len;
+  sw_grad_code(gv[0], gv[1], gv[2], g->gscale, &dir, &len);
+  v = (uint32_t)dir | (uint32_t)len << 16 | SW__GRAD_MADE;
+  __atomic_store_n(&g->grads[base], v, __ATOMIC_RELAXED);
+  return v;
+}
+
+/* One thread's share of an encoding: layers [k0, k1) into its own arrays,
+ * with row offsets relative to them; merged in layer order afterwards. */
+typedef struct {
+  const sw_volume *vol;
+  const sw_classifier *c;
+  const sw__src *src;
+  const sw_encoding *e;    /* shape only */
+  uint32_t *grads;         /* with gradients: the shared gradient volume */
+  size_t k0, k1;
+  sw_enc_row *rows;            /* the encoding's, written for layers [k0, k1) */
+  sw__vec runs, cols, norm, glen;   /* handed to the encoding's store afterwards */
+  size_t active_cells;
+  int err;
+} sw__enc_part;
+
+/* The gradient codes of a run's columns [x0, x1] (x1 may be ni: the last
+ * column doubled) of rows j and jb of the planes at layer k. */
+static void
+sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, size_t jb,
+              size_t x0, size_t x1, uint16_t *nc, uint8_t *lc)
+{
+  const sw_encoding *e = pt->e;
+  const int depth = e->depth;
+  const size_t ni = e->n[0];
+  const size_t *dims = pt->vol->dims;
+  const size_t n0 = dims[e->perm[0]], n1 = dims[e->perm[1]], n2 = dims[e->perm[2]];
+  const size_t cw = 2 * (size_t)depth;
+  for (int d = 0; d < depth; d++) {
+    for (int r = 0; r < 2; r++) {
+      size_t x[3];
+      const size_t jr = r ? jb : j, kr = k + (size_t)d;
+      x[e->perm[1]] = jr < n1 ? jr : n1 - 1;   /* single samples are doubled */
+      x[e->perm[2]] = kr < n2 ? kr : n2 - 1;
+      const size_t rowbase = x[e->perm[1]] * g->st[e->perm[1]] + x[e->perm[2]] * g->st[e->perm[2]];
+      const size_t si = g->st[e->perm[0]];
+      const int slot = 2 * d + r;
+      for (size_t xx = x0; xx <= x1; xx++) {
+        size_t xc = xx < ni ? xx : ni - 1;
+        x[e->perm[0]] = xc < n0 ? xc : n0 - 1;
+        size_t base = rowbase + x[e->perm[0]] * si;
+        uint32_t v;
+        switch (pt->src->kind) {
+        case 0: v = sw__grad(g, x, base, 0); break;
+        case 1: v = sw__grad(g, x, base, 1); break;
+        case 2: v = sw__grad(g, x, base, 2); break;
+        default: v = sw__grad(g, x, base, 3); break;
+        }
+        nc[(xx - x0) * cw + (size_t)slot] = (uint16_t)v;
+        lc[(xx - x0) * cw + (size_t)slot] = (uint8_t)(v >> 16);
+      }
+    }
+  }
+}
+
+/* The zero runs of one row of codes (sw_classifier.zrun). */
+static void
+sw__zrow(const sw_classifier *c, const uint16_t *q, size_t n, int32_t *z)
+{
+  const int32_t *zr = c->zrun;
+  for (size_t x = 0; x < n; x++)
+    z[x] = zr[q[x]];
+}
+
+static void *
+sw__encode_part(void *arg)
+{
+  sw__enc_part *pt = arg;
+  const sw_encoding *e = pt->e;
+  const sw_classifier *c = pt->c;
+  const int depth = e->depth, with_grad = pt->grads != NULL;
+  const size_t ni = e->n[0], nj = e->n[1], plane_n = ni * nj;
+  const size_t cw = 2 * (size_t)depth;
+  sw__gctx gctx;
+  sw__gctx_init(&gctx, pt->vol, pt->src, c->qscale, pt->grads);
+
+  /* The slices, gathered along the volume's contiguous axis. */
+  sw__slices sl;
+  memset(&sl, 0, sizeof sl);
+  sl.src = pt->src;
+  sl.ni = ni;
+  sl.nj = nj;
+  const size_t st[3] = { 1, pt->vol->dims[0], pt->vol->dims[0] * pt->vol->dims[1] };
+  for (int a = 0; a < 3; a++)
+    sl.sr[a] = pt->vol->dims[e->perm[a]] > 1 ? st[e->perm[a]] : 0;
+  sl.blk = 1;
+  if (sl.sr[2] == 1 && sl.sr[0] != 1 && sl.sr[1] != 1) {
+    /* The x-axis encoding: a block of slices per pass over the volume, as
+     * many as about 512 KiB holds. */
+    size_t b = ((size_t)512 << 10) / (plane_n * sizeof(uint16_t));
+    sl.blk = b < 1 ? 1 : (b > SW__BLK ? SW__BLK : b);
+  }
+  sl.kend = pt->k1 + (size_t)depth - 1;
+  uint16_t *slbuf = NULL;
+  int32_t *zbuf = malloc((ni * (2 * (size_t)depth + 1) + 1) * sizeof *zbuf);
+  int ok = zbuf != NULL;
+  if (ok && plane_n > SIZE_MAX / sizeof(uint16_t) / (sl.blk + 1))
+    ok = 0;
+  if (ok) {
+    slbuf = malloc((sl.blk + 1) * plane_n * sizeof *slbuf);
+    ok = slbuf != NULL;
+  }
+  if (!ok)
+    goto fail;
+  for (size_t b = 0; b <= sl.blk; b++)
+    sl.pl[b] = slbuf + b * plane_n;
+  if (depth == 2)
+    sw__slice(&sl, pt->k0);
+  int32_t *zt[2], *zb[2], *zc = zbuf + 2 * (size_t)depth * ni;
+  for (int d = 0; d < depth; d++) {
+    zt[d] = zbuf + (2 * (size_t)d) * ni;
+    zb[d] = zbuf + (2 * (size_t)d + 1) * ni;
+  }
+
+  for (size_t k = pt->k0; k < pt->k1; k++) {
+    /* Slice k+1 first: gathering it keeps slice k. */
+    const uint16_t *pl[2];
+    pl[1] = depth == 2 ? sw__slice(&sl, k + 1) : NULL;
+    pl[0] = sw__slice(&sl, k);
+    if (depth == 1)
+      pl[1] = pl[0];
+    /* Each sample's zero run once: row j's bottom is row j+1's top. */
+    for (int d = 0; d < depth; d++)
+      sw__zrow(c, pl[d], ni, zb[d]);
+    for (size_t j = 0; j < nj; j++) {
+      size_t jb = j + 1 < nj ? j + 1 : j;
+      for (int d = 0; d < depth; d++) {
+        int32_t *tmp = zt[d];
+        zt[d] = zb[d];
+        zb[d] = tmp;
+        if (jb != j)
+          sw__zrow(c, pl[d] + jb * ni, ni, zb[d]);
+        else
+          memcpy(zb[d], zt[d], ni * sizeof *zb[d]);
+      }
+      /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
+      if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
+          (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
+        goto fail;
+      sw_enc_row *er = &pt->rows[k * nj + j];
+      const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
+      er->runs = sw__vec_next(&pt->runs);
+      er->codes = sw__vec_next(&pt->cols);
+      er->norm = with_grad ? sw__vec_next(&pt->norm) : NULL;
+      er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
+      const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
+      const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
+      /* A column's zero run, or -1: the zero-alpha run of bins that holds
+       * all of its codes (over its two rows and planes), if there is one.
+       * Cell i (columns i and i+1; the last cell doubles column ni-1) is
+       * transparent exactly when both columns sit in the same zero run:
+       * then no bin between its smallest and largest code has alpha. */
+      if (depth == 1) {
+        for (size_t x = 0; x < ni; x++)
+          zc[x] = zt[0][x] == zb[0][x] ? zt[0][x] : -1;
+      } else {
+        for (size_t x = 0; x < ni; x++) {
+          int32_t z = zt[0][x];
+          zc[x] = (zb[0][x] == z) & (zt[1][x] == z) & (zb[1][x] == z) ? z : -1;
+        }
+      }
+      /* Cell x is skipped when zc[x] >= 0 and zc[x] == zc[x+1]; the
+       * last cell's right column is its left one again. */
+      zc[ni] = zc[ni - 1];
+      size_t i = 0;
+      while (i < ni) {
+        size_t start = i;
+        while (i < ni && (zc[i] < 0 || zc[i] != zc[i + 1]))
+          i++;
+        if (i > start) {
+          size_t len = i - start;
+          sw_run *run = sw__vec_take(&pt->runs, 1);
+          *run = (sw_run){ (uint32_t)start, (uint32_t)len };
+          /* Columns start .. start+len; past the last, the last again. */
+          const size_t x1 = start + len, xe = x1 < ni ? x1 : ni - 1;
+          uint16_t *q = sw__vec_take(&pt->cols, len + 1);
+          if (depth == 1) {
+            for (size_t x = start; x <= xe; x++) {
+              q[2 * (x - start)] = t[0][x];
+              q[2 * (x - start) + 1] = b[0][x];
+            }
+          } else {
+            for (size_t x = start; x <= xe; x++) {
+              q[4 * (x - start)] = t[0][x];
+              q[4 * (x - start) + 1] = b[0][x];
+              q[4 * (x - start) + 2] = t[1][x];
+              q[4 * (x - start) + 3] = b[1][x];
+            }
+          }
+          if (x1 == ni)
+            memcpy(q + cw * len, q + cw * (len - 1), cw * sizeof *q);
+          if (with_grad)
+            sw__run_grads(pt, &gctx, k, j, jb, start, x1, sw__vec_take(&pt->norm, len + 1),
+                          sw__vec_take(&pt->glen, len + 1));
+          pt->active_cells += len;
+        }
+        while (i < ni && zc[i] >= 0 && zc[i] == zc[i + 1])
+          i++;
+      }
+      er->nruns = (uint32_t)(pt->runs.n - runs0);
+      er->ncols = (uint32_t)(pt->cols.n - cols0);
+      /* Length codes are padded to 4 bytes, as sw_encoding_row_bytes counts
+       * them (depth 1 with an odd column count: one more column). */
+      if (with_grad && depth == 1 && (er->ncols & 1u))
+        memset(sw__vec_take(&pt->glen, 1), 0, 2);
+      if (er->nruns == 0) {
+        er->runs = NULL;
+        er->codes = NULL;
+        er->norm = NULL;
+        er->glen = NULL;
+      }
+    }
+  }
+  goto done;
+fail:
+  pt->err = SW_ENOMEM;
+done:
+  free(zbuf);
+  free(slbuf);
+  return NULL;
+}
+
+void
+sw_encoding_shape(sw_encoding *e, const size_t dims[3], int axis, int depth)
+{
+  e->axis = axis;
+  e->depth = depth;
+  e->perm[0] = (axis + 1) % 3;
+  e->perm[1] = (axis + 2) % 3;
+  e->perm[2] = axis;
+  /* A single-sample axis is a slab one spacing thick: two samples. */
+  for (int a = 0; a < 3; a++)
+    e->n[a] = dims[e->perm[a]] > 1 ? dims[e->perm[a]] : 2;
+  e->layers = depth == 1 ? e->n[2] : e->n[2] - 1;
+  e->nrows = e->layers * e->n[1];
+}
+
+int
+sw_encoding_build(sw_encoding **out, const sw_volume *vol,
+                  const sw_classifier *c, int axis, int depth, int with_grad,
+                  sw_diag *diag)
+{
+  return sw_encoding_build_mt(out, vol, c, axis, depth, with_grad, 1, NULL, diag);
+}
+
+int
+sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
+                     const sw_classifier *c, int axis, int depth, int with_grad,
+                     int threads, sw_encode_cache *cache, sw_diag *diag)
+{
+  *out = NULL;
+  if (axis < 0 || axis > 2 || depth < 1 || depth > 2)
+    return sw_diag_set(diag, SW_EINVAL, "encode: axis %d, depth %d", axis, depth);
+  sw_encoding *e = calloc(1, sizeof *e);
+  if (e == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "encode: out of memory");
+  sw_encoding_shape(e, vol->dims, axis, depth);
+  const size_t cw = 2 * (size_t)depth;   /* codes per column */
+  if (threads < 1)
+    threads = 1;
+  if (threads > SW__ENC_MAX_THREADS)
+    threads = SW__ENC_MAX_THREADS;
+  if ((size_t)threads > e->layers)
+    threads = (int)e->layers;
+
+  sw__enc_part parts[SW__ENC_MAX_THREADS];
+  pthread_t tids[SW__ENC_MAX_THREADS];
+  memset(parts, 0, sizeof parts);
+  int err = 0, started = 0;
+  /* The caller's cache when it keeps one across axes, else one of ours for
+   * this build. */
+  sw_encode_cache own = { 0 };
+  if (cache == NULL)
+    cache = &own;
+  cache->nvoxels = vol->nvoxels;
+  if (cache->codes == NULL && !sw_classifier_direct(vol, c) &&
+      (cache->codes = sw__code_volume(vol, c)) == NULL)
+    err = SW_ENOMEM;
+  if (!err && with_grad && cache->grads == NULL &&
+      (vol->nvoxels > SIZE_MAX / sizeof(uint32_t) ||
+       (cache->grads = sw__map(vol->nvoxels * sizeof(uint32_t))) == NULL))
+    err = SW_ENOMEM;
+  sw__src src = { cache->codes, vol->data, vol->type, (long)c->vmin, 0 };
+  if (src.q == NULL)
+    src.kind = vol->type == SW_TYPE_UINT8 ? 1 : (vol->type == SW_TYPE_INT16 ? 2 : 3);
+  sw__store *st = calloc(1, sizeof *st);
+  size_t rows_bytes = e->nrows * sizeof *e->rows;
+  if (st != NULL && e->nrows <= SIZE_MAX / sizeof *e->rows) {
+    if (rows_bytes >= SW__MAP_MIN) {
+      e->rows = sw__map(rows_bytes);
+      st->rows_mapped = e->rows != NULL ? rows_bytes : 0;
+    } else {
+      e->rows = calloc(e->nrows ? e->nrows : 1, sizeof *e->rows);
+    }
+  }
+  e->store = st;
+  if (err || st == NULL || e->rows == NULL) {
+    err = SW_ENOMEM;
+    goto done;
+  }
+  for (int t = 0; t < threads; t++) {
+    sw__enc_part *pt = &parts[t];
+    pt->vol = vol;
+    pt->c = c;
+    pt->src = &src;
+    pt->e = e;
+    pt->grads = with_grad ? cache->grads : NULL;
+    pt->k0 = e->layers * (size_t)t / (size_t)threads;
+    pt->k1 = e->layers * (size_t)(t + 1) / (size_t)threads;
+    pt->rows = e->rows;
+    pt->runs = (sw__vec){ .elem = sizeof(sw_run) };
+    pt->cols = (sw__vec){ .elem = cw * sizeof(uint16_t) };
+    pt->norm = (sw__vec){ .elem = cw * sizeof(uint16_t) };
+    pt->glen = (sw__vec){ .elem = cw };
+  }
+  for (int t = 1; t < threads; t++) {
+    if (pthread_create(&tids[t], NULL, sw__encode_part, &parts[t]) != 0)
+      break;
+    started = t;
+  }
+  sw__encode_part(&parts[0]);
+  for (int t = 1; t <= started; t++)
+    pthread_join(tids[t], NULL);
+  for (int t = started + 1; t < threads; t++)
+    sw__encode_part(&parts[t]);   /* a thread that could not start */
+
+  /* The rows point into the parts' chunks, which the encoding keeps. */
+  for (int t = 0; t < threads; t++) {
+    sw__enc_part *pt = &parts[t];
+    if (pt->err)
+      err = pt->err;
+    e->nruns += pt->runs.n;
+    e->ncols += pt->cols.n;
+    e->active_cells += pt->active_cells;
+    st->v[st->n++] = pt->runs;
+    st->v[st->n++] = pt->cols;
+    st->v[st->n++] = pt->norm;
+    st->v[st->n++] = pt->glen;
+    memset(&pt->runs, 0, sizeof pt->runs);
+    memset(&pt->cols, 0, sizeof pt->cols);
+    memset(&pt->norm, 0, sizeof pt->norm);
+    memset(&pt->glen, 0, sizeof pt->glen);
+  }
+  e->grad = with_grad;
+
+done:
+  sw_encode_cache_free(&own);
+  for (int t = 0; t < threads; t++) {
+    sw__vec_free(&parts[t].runs);
+    sw__vec_free(&parts[t].cols);
+    sw__vec_free(&parts[t].norm);
+    sw__vec_free(&parts[t].glen);
+  }
+  if (err) {
+    sw_encoding_free(e);
+    return sw_diag_set(diag, err, "encode: out of memory building the axis-%d encoding", axis);
+  }
+  *out = e;
+  return 0;
+}
+
+void
+sw_encoding_free(sw_encoding *e)
+{
+  if (e == NULL)
+    return;
+  sw__store *st = e->store;
+  if (st != NULL && st->rows_mapped)
+    sw__unmap(e->rows, st->rows_mapped);
+  else
+    free(e->rows);
+  if (st != NULL) {
+    for (int i = 0; i < st->n; i++)
+      sw__vec_free(&st->v[i]);
+    free(st);
+  }
+  free(e);
+}
+
+size_t
+sw_encoding_row_bytes(const sw_enc_row *r, int depth)
+{
+  size_t cw = 2 * (size_t)depth;
+  return r->nruns * sizeof(sw_run) + r->ncols * cw * sizeof(uint16_t) +
+         (r->norm ? r->ncols * cw * sizeof(uint16_t) + ((r->ncols * cw + 3) & ~(size_t)3) : 0);
+}
+
+size_t
+sw_encoding_bytes(const sw_encoding *e)
+{
+  if (e == NULL)
+    return 0;
+  size_t n = sizeof *e + e->nrows * sizeof(sw_enc_row);
+  for (size_t k = 0; k < e->nrows; k++)
+    n += sw_encoding_row_bytes(&e->rows[k], e->depth);
+  return n;
+}
