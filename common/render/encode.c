@@ -455,6 +455,86 @@ sw__zrow(const sw_classifier *c, const uint16_t *q, size_t n, int32_t *z)
     z[x] = zr[q[x]];
 }
 
+/* The gradient codes of the corners of the cells that a z-axis encoding
+ * would store, for slices [k0, k1), made in the volume's own order: most
+ * of what every axis's encoding then needs, made where neighbouring samples
+ * and codes share cache lines (an x-axis encoding visits them a cache line
+ * apiece).  Whatever it misses, the encodings make as they go. */
+static inline __attribute__((always_inline)) void
+sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, const int kind)
+{
+  const sw_volume *vol = pt->vol;
+  const int32_t *zr = pt->c->zrun;
+  const size_t nx = vol->dims[0], ny = vol->dims[1];
+  sw__gctx g;
+  sw__gctx_init(&g, vol, pt->src, pt->c->qscale, pt->grads);
+  int32_t *zt = zbuf, *zb = zbuf + nx, *zc = zbuf + 2 * nx;
+  for (size_t k = pt->k0; k < pt->k1; k++) {
+    const size_t sk = k * nx * ny;
+    for (size_t x = 0; x < nx; x++)
+      zb[x] = zr[sw__code_at(pt->src, sk + x, kind)];
+    for (size_t j = 0; j < ny; j++) {
+      const size_t jb = j + 1 < ny ? j + 1 : j;
+      int32_t *tmp = zt;
+      zt = zb;
+      zb = tmp;
+      for (size_t x = 0; x < nx; x++)
+        zb[x] = zr[sw__code_at(pt->src, sk + jb * nx + x, kind)];
+      for (size_t x = 0; x < nx; x++)
+        zc[x] = zt[x] == zb[x] ? zt[x] : -1;
+      zc[nx] = zc[nx - 1];
+      for (size_t x = 0; x < nx; x++) {
+        if (zc[x] >= 0 && zc[x] == zc[x + 1])
+          continue;
+        const size_t xe = x + 1 < nx ? x + 1 : x;
+        for (size_t xx = x; xx <= xe; xx++) {
+          size_t c0[3] = { xx, j, k }, c1[3] = { xx, jb, k };
+          sw__grad(&g, c0, sk + j * nx + xx, kind);
+          sw__grad(&g, c1, sk + jb * nx + xx, kind);
+        }
+      }
+    }
+  }
+}
+
+static void *
+sw__fill_part(void *arg)
+{
+  sw__enc_part *pt = arg;
+  const size_t nx = pt->vol->dims[0];
+  /* Only a head start: without memory for it the encodings do it all. */
+  int32_t *zbuf = malloc((3 * nx + 1) * sizeof *zbuf);
+  if (zbuf == NULL)
+    return NULL;
+  switch (pt->src->kind) {
+  case 0: sw__fill_kind(pt, zbuf, 0); break;
+  case 1: sw__fill_kind(pt, zbuf, 1); break;
+  case 2: sw__fill_kind(pt, zbuf, 2); break;
+  default: sw__fill_kind(pt, zbuf, 3); break;
+  }
+  free(zbuf);
+  return NULL;
+}
+
+/* Runs fn over parts[0 .. n), parts 1.. on threads of their own (in this
+ * thread when one cannot start). */
+static void
+sw__run_parts(void *(*fn)(void *), sw__enc_part *parts, int n)
+{
+  pthread_t tids[SW__ENC_MAX_THREADS];
+  int started = 0;
+  for (int t = 1; t < n; t++) {
+    if (pthread_create(&tids[t], NULL, fn, &parts[t]) != 0)
+      break;
+    started = t;
+  }
+  fn(&parts[0]);
+  for (int t = 1; t <= started; t++)
+    pthread_join(tids[t], NULL);
+  for (int t = started + 1; t < n; t++)
+    fn(&parts[t]);
+}
+
 static void *
 sw__encode_part(void *arg)
 {
@@ -656,10 +736,9 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   if ((size_t)threads > e->layers)
     threads = (int)e->layers;
 
-  sw__enc_part parts[SW__ENC_MAX_THREADS];
-  pthread_t tids[SW__ENC_MAX_THREADS];
+  sw__enc_part parts[SW__ENC_MAX_THREADS], fill[SW__ENC_MAX_THREADS];
   memset(parts, 0, sizeof parts);
-  int err = 0, started = 0;
+  int err = 0, fresh_grads = 0;
   /* The caller's cache when it keeps one across axes, else one of ours for
    * this build. */
   sw_encode_cache own = { 0 };
@@ -669,10 +748,12 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   if (cache->codes == NULL && !sw_classifier_direct(vol, c) &&
       (cache->codes = sw__code_volume(vol, c)) == NULL)
     err = SW_ENOMEM;
-  if (!err && with_grad && cache->grads == NULL &&
-      (vol->nvoxels > SIZE_MAX / sizeof(uint32_t) ||
-       (cache->grads = sw__map(vol->nvoxels * sizeof(uint32_t))) == NULL))
-    err = SW_ENOMEM;
+  if (!err && with_grad && cache->grads == NULL) {
+    if (vol->nvoxels > SIZE_MAX / sizeof(uint32_t) ||
+        (cache->grads = sw__map(vol->nvoxels * sizeof(uint32_t))) == NULL)
+      err = SW_ENOMEM;
+    fresh_grads = 1;
+  }
   sw__src src = { cache->codes, vol->data, vol->type, (long)c->vmin, 0 };
   if (src.q == NULL)
     src.kind = vol->type == SW_TYPE_UINT8 ? 1 : (vol->type == SW_TYPE_INT16 ? 2 : 3);
@@ -706,16 +787,17 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     pt->norm = (sw__vec){ .elem = cw * sizeof(uint16_t) };
     pt->glen = (sw__vec){ .elem = cw };
   }
-  for (int t = 1; t < threads; t++) {
-    if (pthread_create(&tids[t], NULL, sw__encode_part, &parts[t]) != 0)
-      break;
-    started = t;
+  if (fresh_grads && vol->dims[0] > 1 && vol->dims[1] > 1 && vol->dims[2] > 1) {
+    int ft = (size_t)threads < vol->dims[2] ? threads : (int)vol->dims[2];
+    for (int t = 0; t < ft; t++) {
+      sw__enc_part fp = parts[t];
+      fp.k0 = vol->dims[2] * (size_t)t / (size_t)ft;
+      fp.k1 = vol->dims[2] * (size_t)(t + 1) / (size_t)ft;
+      fill[t] = fp;
+    }
+    sw__run_parts(sw__fill_part, fill, ft);
   }
-  sw__encode_part(&parts[0]);
-  for (int t = 1; t <= started; t++)
-    pthread_join(tids[t], NULL);
-  for (int t = started + 1; t < threads; t++)
-    sw__encode_part(&parts[t]);   /* a thread that could not start */
+  sw__run_parts(sw__encode_part, parts, threads);
 
   /* The rows point into the parts' chunks, which the encoding keeps. */
   for (int t = 0; t < threads; t++) {
