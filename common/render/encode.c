@@ -432,6 +432,10 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
         size_t xc = xx < ni ? xx : ni - 1;
         x[e->perm[0]] = xc < n0 ? xc : n0 - 1;
         size_t base = rowbase + x[e->perm[0]] * si;
+        /* The encodings other than z's read a voxel a cache line: ask for
+         * the lines a few columns ahead. */
+        if (xx + 8 <= x1 && xx + 8 < n0)
+          __builtin_prefetch(&g->grads[base + 8 * si]);
         uint32_t v;
         switch (pt->src->kind) {
         case 0: v = sw__grad(g, x, base, 0); break;
