@@ -306,6 +306,7 @@ sw_cmd_bench(int argc, char **argv)
       goto fail;
     c.have_vp = 1;
     c.vp_preprocess_ms = sw_vp_preprocess_ms(c.vp);
+    c.vp_preprocess_cpu_ms = sw_vp_preprocess_cpu_ms(c.vp);
     c.vp_bytes = sw_vp_encoding_bytes(c.vp);
   }
 #endif

@@ -52,10 +52,10 @@ typedef struct sw_bench_spread {
 typedef struct sw_bench_frame {
   sw_view view;
   int axis;
-  double ms;
+  double ms, cpu_ms;         /* wall, and CPU of all the process's threads (sw_cpu_ms) */
   sw_composite_stats comp;
   sw_image_error err;
-  double vp_ms;
+  double vp_ms, vp_cpu_ms;
   sw_image_error vp_err;
 } sw_bench_frame;
 
@@ -65,12 +65,13 @@ typedef struct sw_bench_run {
   int status;               /* 0, or SW_EUNSUPPORTED when the setting was skipped */
   int threads;
   double preprocess_ms;     /* wall: renderer creation and the encodings */
+  double preprocess_cpu_ms; /* the same span in CPU time */
   double classify_ms, encode_ms[3];
   size_t encode_bytes[3];
   int lazy_axes;            /* encodings built during timed frames (should be 0) */
   sw_bench_frame *frames;
   /* Summaries over the frames. */
-  sw_bench_spread ms, psnr, maxdiff, vp_ms, vp_psnr, vp_maxdiff;
+  sw_bench_spread ms, psnr, maxdiff, vp_ms, vp_psnr, vp_maxdiff, cpu_ms, vp_cpu_ms;
   double samples_per_s, run_pixels_per_s, ert_skipped;
   int per_axis[3];
 } sw_bench_run;
@@ -89,7 +90,7 @@ typedef struct sw_bench_ctx {
   sw_vp *vp;
 #endif
   int have_vp;
-  double vp_preprocess_ms;
+  double vp_preprocess_ms, vp_preprocess_cpu_ms;
   size_t vp_bytes;
 } sw_bench_ctx;
 

@@ -89,6 +89,8 @@ sw_bench_report_json(const sw_bench_ctx *c, const sw_bench_run *run, const sw_re
          run->encode_ms[0], run->encode_ms[1], run->encode_ms[2], run->encode_bytes[0],
          run->encode_bytes[1], run->encode_bytes[2], run->preprocess_ms, run->per_axis[0],
          run->per_axis[1], run->per_axis[2], run->ms.min, run->ms.median, run->ms.max);
+  printf(",\"preprocess_cpu_ms\":%.3f,\"cpu_ms_median\":%.3f", run->preprocess_cpu_ms,
+         run->cpu_ms.median);
   printf(",\"samples_per_s\":%.6g,\"run_pixels_per_s\":%.6g,\"ert_skipped\":%.6f,"
          "\"peak_rss_bytes\":%.0f",
          run->samples_per_s, run->run_pixels_per_s, run->ert_skipped, sw_bench_peak_rss());
@@ -109,6 +111,12 @@ sw_bench_report_json(const sw_bench_ctx *c, const sw_bench_run *run, const sw_re
     sw_bench_report_json_num(stdout, "ratio_ms_median", run->ms.median / run->vp_ms.median, "%.4f");
     sw_bench_report_json_num(stdout, "ratio_preprocess", run->preprocess_ms / c->vp_preprocess_ms,
                              "%.4f");
+    printf(",\"vp_preprocess_cpu_ms\":%.3f,\"vp_cpu_ms_median\":%.3f", c->vp_preprocess_cpu_ms,
+           run->vp_cpu_ms.median);
+    sw_bench_report_json_num(stdout, "ratio_cpu_ms_median",
+                             run->cpu_ms.median / run->vp_cpu_ms.median, "%.4f");
+    sw_bench_report_json_num(stdout, "ratio_preprocess_cpu",
+                             run->preprocess_cpu_ms / c->vp_preprocess_cpu_ms, "%.4f");
     if (c->refs != NULL) {
       sw_bench_report_json_num(stdout, "vp_psnr_min", run->vp_psnr.min, "%.4f");
       sw_bench_report_json_num(stdout, "vp_psnr_median", run->vp_psnr.median, "%.4f");

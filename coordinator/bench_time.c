@@ -50,13 +50,15 @@ sw__no_ert_work(sw_renderer *r, const sw_view *v, uint64_t *out, sw_diag *d)
 /* sw_vp_render makes a new image each time, so the last one goes first,
  * outside the timed span (the reference ray caster works the same way). */
 static int
-sw__vp_frame(sw_bench_ctx *c, const sw_view *v, sw_image **img, double *ms, sw_diag *d)
+sw__vp_frame(sw_bench_ctx *c, const sw_view *v, sw_image **img, double *ms, double *cpu_ms,
+             sw_diag *d)
 {
   sw_image_free(*img);
   *img = NULL;
-  double t0 = sw_now_ms();
+  double t0 = sw_now_ms(), c0 = sw_cpu_ms();
   int err = sw_vp_render(c->vp, v, img, d);
   *ms = sw_now_ms() - t0;
+  *cpu_ms = sw_cpu_ms() - c0;
   return err;
 }
 #endif
@@ -65,7 +67,7 @@ static void
 sw__summarise(const sw_bench_ctx *c, sw_bench_run *run)
 {
   int n = c->n;
-  double *v = malloc((size_t)n * 6 * sizeof *v);
+  double *v = malloc((size_t)n * 8 * sizeof *v);
   if (v == NULL)
     return;
   double samples = 0, run_px = 0, secs = 0;
@@ -77,6 +79,8 @@ sw__summarise(const sw_bench_ctx *c, sw_bench_run *run)
     v[3 * n + i] = f->vp_ms;
     v[4 * n + i] = f->vp_err.psnr;
     v[5 * n + i] = f->vp_err.maxdiff;
+    v[6 * n + i] = f->cpu_ms;
+    v[7 * n + i] = f->vp_cpu_ms;
     samples += (double)f->comp.samples;
     run_px += (double)f->comp.run_pixels;
     secs += f->ms * 1e-3;
@@ -89,6 +93,8 @@ sw__summarise(const sw_bench_ctx *c, sw_bench_run *run)
   sw_bench_spread_of(v + 3 * n, n, &run->vp_ms);
   sw_bench_spread_of(v + 4 * n, n, &run->vp_psnr);
   sw_bench_spread_of(v + 5 * n, n, &run->vp_maxdiff);
+  sw_bench_spread_of(v + 6 * n, n, &run->cpu_ms);
+  sw_bench_spread_of(v + 7 * n, n, &run->vp_cpu_ms);
   free(v);
   run->samples_per_s = secs > 0 ? samples / secs : 0;
   run->run_pixels_per_s = secs > 0 ? run_px / secs : 0;
@@ -115,7 +121,7 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
     .shade = a->s.shade, .stop_alpha = k->stop_alpha, .tf_bins = (size_t)k->tf_bins,
     .threads = a->s.threads, .supersample = k->supersample, .substeps = k->substeps,
   };
-  double t0 = sw_now_ms();
+  double t0 = sw_now_ms(), c0 = sw_cpu_ms();
   if ((err = sw_renderer_create(&r, c->vol, c->tf, &ro, d)) != 0)
     goto done;
   int need[3] = { 0, 0, 0 };
@@ -130,6 +136,7 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
     if (need[ax] && (err = sw_renderer_prepare_axis(r, ax, d)) != 0)
       goto done;
   run->preprocess_ms = sw_now_ms() - t0;
+  run->preprocess_cpu_ms = sw_cpu_ms() - c0;
   run->threads = sw_renderer_threads(r);
   const sw_render_stats *st = sw_renderer_stats(r);
   run->classify_ms = st->classify_ms;
@@ -142,8 +149,8 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
   if ((err = sw_renderer_render(r, &c->views[0], &img, d)) != 0)
     goto done;
 #ifdef SW_WITH_VOLPACK
-  double vms;
-  if (with_vp && (err = sw__vp_frame(c, &c->views[0], &vimg, &vms, d)) != 0)
+  double vms, vcpu;
+  if (with_vp && (err = sw__vp_frame(c, &c->views[0], &vimg, &vms, &vcpu, d)) != 0)
     goto done;
 #else
   (void)with_vp;
@@ -151,10 +158,11 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
   for (int i = 0; i < c->n; i++) {
     sw_bench_frame *fr = &run->frames[i];
     fr->view = c->views[i];
-    double f0 = sw_now_ms();
+    double f0 = sw_now_ms(), fc0 = sw_cpu_ms();
     if ((err = sw_renderer_render(r, &c->views[i], &img, d)) != 0)
       goto done;
     fr->ms = sw_now_ms() - f0;
+    fr->cpu_ms = sw_cpu_ms() - fc0;
     st = sw_renderer_stats(r);
     fr->axis = st->axis;
     fr->comp = st->comp;
@@ -166,11 +174,12 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
     fr->err = (sw_image_error){ NAN, NAN, NAN };
     fr->vp_err = fr->err;
     fr->vp_ms = NAN;
+    fr->vp_cpu_ms = NAN;
     if (c->refs != NULL && (err = sw_image_compare(img, c->refs[i], &fr->err, d)) != 0)
       goto done;
 #ifdef SW_WITH_VOLPACK
     if (with_vp) {
-      if ((err = sw__vp_frame(c, &c->views[i], &vimg, &fr->vp_ms, d)) != 0)
+      if ((err = sw__vp_frame(c, &c->views[i], &vimg, &fr->vp_ms, &fr->vp_cpu_ms, d)) != 0)
         goto done;
       if (c->refs != NULL && (err = sw_image_compare(vimg, c->refs[i], &fr->vp_err, d)) != 0)
         goto done;

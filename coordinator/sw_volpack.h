@@ -23,6 +23,8 @@ int sw_vp_create(sw_vp **out, const sw_volume *vol, const sw_tf *tf, int shade,
                  sw_diag *diag);
 /* Milliseconds spent in VolPack's classification and encoding. */
 double sw_vp_preprocess_ms(const sw_vp *vp);
+/* The same span in CPU time (sw_cpu_ms). */
+double sw_vp_preprocess_cpu_ms(const sw_vp *vp);
 /* Bytes of VolPack's classified volume, if it reports it (0 otherwise). */
 size_t sw_vp_encoding_bytes(const sw_vp *vp);
 int sw_vp_render(sw_vp *vp, const sw_view *view, sw_image **out, sw_diag *diag);

@@ -129,7 +129,7 @@ struct sw_vp {
   unsigned levels;        /* scalar levels - 1 (the field's maximum) */
   size_t dims[3];
   double spacing[3];
-  double preprocess_ms;
+  double preprocess_ms, preprocess_cpu_ms;
   float *opacity_table;   /* levels + 1 */
   float *color_table;     /* shade: (VP_NORM_MAX+1) * materials * channels;
                              else: (levels+1) * channels */
@@ -467,10 +467,11 @@ sw_vp_create(sw_vp **out, const sw_volume *vol, const sw_tf *tf, int shade,
                          vpSetd(vpc, VP_MAX_RAY_OPACITY, SW_DEFAULT_STOP_ALPHA),
                          "vpSetd")) != 0)
     goto fail;
-  double t0 = sw_now_ms();
+  double t0 = sw_now_ms(), c0 = sw_cpu_ms();
   if ((rc = sw__vp_check(diag, vpClassifyVolume(vpc), "vpClassifyVolume")) != 0)
     goto fail;
   vp->preprocess_ms = sw_now_ms() - t0;
+  vp->preprocess_cpu_ms = sw_cpu_ms() - c0;
   /* The classified volume holds copies of every field VolPack needs; the
    * raw voxels are not read again (only vpRenderRawVolume would). */
   free(voxels);
@@ -490,6 +491,12 @@ double
 sw_vp_preprocess_ms(const sw_vp *vp)
 {
   return vp ? vp->preprocess_ms : 0;
+}
+
+double
+sw_vp_preprocess_cpu_ms(const sw_vp *vp)
+{
+  return vp ? vp->preprocess_cpu_ms : 0;
 }
 
 size_t

@@ -8,5 +8,9 @@
 #define SW_NOW_H
 
 double sw_now_ms(void);
+/* Milliseconds of CPU time the whole process (all its threads) has used:
+ * what a busy machine disturbs least, where wall times swing with the
+ * other processes' load. */
+double sw_cpu_ms(void);
 
 #endif
