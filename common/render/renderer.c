@@ -194,6 +194,8 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   r->stats.warp_ms = t3 - t2;
   r->stats.total_ms = t3 - t0;
   r->stats.comp = total;
+  sw_pool_cpu(r->pool, 0, &r->stats.composite_cpu_max_ms, &r->stats.composite_cpu_ms);
+  sw_pool_cpu(r->pool, 1, &r->stats.warp_cpu_max_ms, &r->stats.warp_cpu_ms);
   return 0;
 }
 

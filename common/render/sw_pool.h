@@ -3,7 +3,9 @@
  * A pool owns per-thread compositing scratch, grown on demand and kept, and
  * splits scanlines over its threads in blocks taken from a shared counter.
  * Scanlines are independent, so the result does not depend on the thread
- * count, bit for bit.  Used by the serial renderer and by cluster workers.
+ * count, bit for bit.  Its threads start on the first pass that needs them
+ * and wait between passes; sw_pool_free ends them.  A pool is used by one
+ * thread at a time.  Used by the serial renderer and by cluster workers.
  */
 #ifndef SW_POOL_H
 #define SW_POOL_H
@@ -29,5 +31,11 @@ int sw_pool_composite(sw_pool *p, const sw_composite_job *job, int v0, int v1,
 /* Warps the whole final image from the intermediate image. */
 void sw_pool_warp(sw_pool *p, const sw_factor *f, const float *inter,
                   int channels, sw_image *out);
+
+/* The CPU time the last composite (warp 0) or warp (warp 1) pass took in
+ * its busiest thread and in all of them (CLOCK_THREAD_CPUTIME_ID): the
+ * balance between threads, which load from other processes disturbs less
+ * than wall times. */
+void sw_pool_cpu(const sw_pool *p, int warp, double *max_ms, double *sum_ms);
 
 #endif

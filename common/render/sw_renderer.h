@@ -42,6 +42,10 @@ typedef struct sw_render_stats {
   int axis;
   int inter_width, inter_height;
   double factor_ms, composite_ms, warp_ms, total_ms;
+  /* CPU time of the compositing and the warp, in their busiest thread and
+   * in all threads (sw_pool_cpu): with T threads, (factor + the busiest
+   * threads') is what a frame would take on T idle cores. */
+  double composite_cpu_max_ms, composite_cpu_ms, warp_cpu_max_ms, warp_cpu_ms;
   sw_composite_stats comp;
 } sw_render_stats;
 
