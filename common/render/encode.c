@@ -366,12 +366,9 @@ sw__gctx_init(sw__gctx *g, const sw_volume *vol, const sw__src *q, double qscale
  * gradient volume holds them: made the first time and kept.  Several
  * threads may make the same voxel's: they store the same value. */
 #define SW__GRAD_MADE (1u << 24)
-static inline uint32_t
-sw__grad(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
+static inline __attribute__((always_inline)) uint32_t
+sw__grad_make_kind(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
 {
-  uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
-  if (v & SW__GRAD_MADE)
-    return v;
   const size_t *dims = g->vol->dims;
   float gv[3];
   for (int a = 0; a < 3; a++) {
@@ -387,9 +384,29 @@ sw__grad(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
   uint16_t dir;
   uint8_t len;
   sw_grad_code(gv[0], gv[1], gv[2], g->gscale, &dir, &len);
-  v = (uint32_t)dir | (uint32_t)len << 16 | SW__GRAD_MADE;
+  uint32_t v = (uint32_t)dir | (uint32_t)len << 16 | SW__GRAD_MADE;
   __atomic_store_n(&g->grads[base], v, __ATOMIC_RELAXED);
   return v;
+}
+
+/* The same for any kind: what the encodings call for the few voxels the
+ * head start (sw__fill_part) did not make. */
+static __attribute__((noinline)) uint32_t
+sw__grad_make(const sw__gctx *g, const size_t x[3], size_t base)
+{
+  switch (g->q->kind) {
+  case 0: return sw__grad_make_kind(g, x, base, 0);
+  case 1: return sw__grad_make_kind(g, x, base, 1);
+  case 2: return sw__grad_make_kind(g, x, base, 2);
+  default: return sw__grad_make_kind(g, x, base, 3);
+  }
+}
+
+static inline __attribute__((always_inline)) uint32_t
+sw__grad(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
+{
+  uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
+  return v & SW__GRAD_MADE ? v : sw__grad_make_kind(g, x, base, kind);
 }
 
 /* One thread's share of an encoding: layers [k0, k1) into its own arrays,
@@ -429,19 +446,16 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
       const size_t si = g->st[e->perm[0]];
       const int slot = 2 * d + r;
       for (size_t xx = x0; xx <= x1; xx++) {
-        size_t xc = xx < ni ? xx : ni - 1;
-        x[e->perm[0]] = xc < n0 ? xc : n0 - 1;
-        size_t base = rowbase + x[e->perm[0]] * si;
+        const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
+        const size_t base = rowbase + xi * si;
         /* The encodings other than z's read a voxel a cache line: ask for
          * the lines a few columns ahead. */
         if (xx + 8 <= x1 && xx + 8 < n0)
           __builtin_prefetch(&g->grads[base + 8 * si]);
-        uint32_t v;
-        switch (pt->src->kind) {
-        case 0: v = sw__grad(g, x, base, 0); break;
-        case 1: v = sw__grad(g, x, base, 1); break;
-        case 2: v = sw__grad(g, x, base, 2); break;
-        default: v = sw__grad(g, x, base, 3); break;
+        uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
+        if (!(v & SW__GRAD_MADE)) {
+          x[e->perm[0]] = xi;
+          v = sw__grad_make(g, x, base);
         }
         nc[(xx - x0) * cw + (size_t)slot] = (uint16_t)v;
         lc[(xx - x0) * cw + (size_t)slot] = (uint8_t)(v >> 16);
