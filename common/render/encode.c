@@ -647,7 +647,7 @@ sw__encode_part(void *arg)
       } else {
         for (size_t x = 0; x < ni; x++) {
           int32_t z = zt[0][x];
-          zc[x] = (zb[0][x] == z) & (zt[1][x] == z) & (zb[1][x] == z) ? z : -1;
+          zc[x] = ((zb[0][x] == z) & (zt[1][x] == z) & (zb[1][x] == z)) ? z : -1;
         }
       }
       /* Cell x is skipped when zc[x] >= 0 and zc[x] == zc[x+1]; the
