@@ -10,7 +10,10 @@
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <signal.h>
 #include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include "sw_classify.h"
 #include "sw_raycast.h"
@@ -493,6 +496,115 @@ test_grad_codes(void **state)
   assert_true(worst < 1.0);
 }
 
+/* Encodings built with a cache kept across axes (the gradient volume and
+ * its head start filled by the first shaded build), in any order and over
+ * threads, are byte for byte those built alone. */
+static void
+assert_same_encoding(const sw_encoding *a, const sw_encoding *b)
+{
+  assert_int_equal(a->nrows, b->nrows);
+  assert_int_equal(a->ncols, b->ncols);
+  assert_int_equal(a->nruns, b->nruns);
+  size_t cw = 2 * (size_t)a->depth;
+  for (size_t k = 0; k < a->nrows; k++) {
+    const sw_enc_row *x = &a->rows[k], *y = &b->rows[k];
+    assert_int_equal(x->nruns, y->nruns);
+    assert_int_equal(x->ncols, y->ncols);
+    if (x->nruns == 0)
+      continue;
+    assert_memory_equal(x->runs, y->runs, x->nruns * sizeof *x->runs);
+    assert_memory_equal(x->codes, y->codes, x->ncols * cw * sizeof *x->codes);
+    assert_true((x->norm == NULL) == (y->norm == NULL));
+    if (x->norm != NULL) {
+      assert_memory_equal(x->norm, y->norm, x->ncols * cw * sizeof *x->norm);
+      assert_memory_equal(x->glen, y->glen, x->ncols * cw);
+    }
+  }
+}
+
+static void
+test_encode_cache(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  sw_tf *tf = tf_from(RAMP_TF);
+  /* The phantom (uint8, its own codes), and a float copy (a code volume). */
+  sw_volume *vols[2] = { phantom(24), NULL };
+  assert_int_equal(sw_volume_create(&vols[1], 24, 20, 17, SW_TYPE_FLOAT32, &d), 0);
+  float *fv = vols[1]->data;
+  for (size_t i = 0; i < vols[1]->nvoxels; i++)
+    fv[i] = (float)((i * 7919u) % 251u) * 0.5f + (float)(i % 24u);
+  vols[1]->spacing[2] = 2.0;
+  assert_int_equal(sw_volume_update_range(vols[1], &d), 0);
+  for (int vi = 0; vi < 2; vi++) {
+    sw_classifier c;
+    assert_int_equal(sw_classifier_init(&c, vols[vi], tf, 0, &d), 0);
+    for (int depth = 1; depth <= 2; depth++)
+      for (int threads = 1; threads <= 3; threads += 2) {
+        sw_encode_cache cache = { 0 };
+        static const int order[3] = { 0, 2, 1 };
+        for (int o = 0; o < 3; o++) {
+          sw_encoding *a = NULL, *b = NULL;
+          assert_int_equal(sw_encoding_build_mt(&a, vols[vi], &c, order[o], depth, 1, threads,
+                                                &cache, &d), 0);
+          assert_int_equal(sw_encoding_build(&b, vols[vi], &c, order[o], depth, 1, &d), 0);
+          assert_same_encoding(a, b);
+          sw_encoding_free(a);
+          sw_encoding_free(b);
+        }
+        sw_encode_cache_free(&cache);
+      }
+    sw_classifier_destroy(&c);
+    sw_volume_free(vols[vi]);
+  }
+  sw_tf_free(tf);
+}
+
+/* A renderer whose pool threads run forks; the child renders with threads
+ * of its own (it has none of its parent's) and gets the parent's image. */
+static void
+test_pool_after_fork(void **state)
+{
+  (void)state;
+  sw_volume *vol = phantom(32);
+  sw_tf *tf = tf_from(RAMP_TF);
+  sw_diag d = { "" };
+  sw_render_opts o = { .shade = 1, .threads = 2 };
+  sw_renderer *r = NULL;
+  sw_image *img = NULL;
+  sw_view v = { 20, 10, 64, 64, 1 };
+  assert_int_equal(sw_renderer_create(&r, vol, tf, &o, &d), 0);
+  assert_int_equal(sw_renderer_render(r, &v, &img, &d), 0);
+  fflush(NULL);
+  pid_t pid = fork();
+  assert_true(pid >= 0);
+  if (pid == 0) {
+    sw_image *again = NULL;
+    int bad = sw_renderer_render(r, &v, &again, &d) != 0 ||
+              memcmp(again->px, img->px, sizeof(float) * 64 * 64) != 0;
+    sw_image_free(again);
+    sw_renderer_free(r);
+    _exit(bad);
+  }
+  int status = 0;
+  pid_t got = 0;
+  for (int i = 0; i < 3000 && got == 0; i++) {   /* 30 s: a lost pool hangs */
+    got = waitpid(pid, &status, WNOHANG);
+    if (got == 0)
+      usleep(10000);
+  }
+  if (got == 0) {
+    kill(pid, SIGKILL);
+    waitpid(pid, &status, 0);
+    fail_msg("the forked child's render hung");
+  }
+  assert_true(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  sw_image_free(img);
+  sw_renderer_free(r);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
 int
 main(void)
 {
@@ -511,6 +623,8 @@ main(void)
     cmocka_unit_test(test_substeps_invariants),
     cmocka_unit_test(test_bad_views),
     cmocka_unit_test(test_grad_codes),
+    cmocka_unit_test(test_encode_cache),
+    cmocka_unit_test(test_pool_after_fork),
   };
   return cmocka_run_group_tests_name("shearwarp", tests, NULL, NULL);
 }

@@ -29,6 +29,7 @@ struct sw_pool {
   unsigned gen;       /* passes dispatched */
   int busy;           /* workers still in the current pass */
   int quit;
+  pid_t pid;          /* the process the workers run in */
   sw__pass *pass;     /* the current pass */
   int pass_threads;   /* threads the current pass uses */
   pthread_t tid[SW__POOL_MAX_THREADS];
@@ -138,6 +139,24 @@ sw__pool_start(sw_pool *p, int n)
   }
 }
 
+/* A forked child has none of its parent's workers (and the lock may have
+ * been held by one of them when it forked): it starts its own. */
+static void
+sw__pool_forked(sw_pool *p)
+{
+  pid_t pid = getpid();
+  if (p->pid == pid)
+    return;
+  p->pid = pid;
+  if (p->started > 0) {
+    p->started = 0;
+    p->busy = 0;
+    pthread_mutex_init(&p->mu, NULL);
+    pthread_cond_init(&p->wake, NULL);
+    pthread_cond_init(&p->done, NULL);
+  }
+}
+
 int
 sw_pool_create(sw_pool **out, int threads, sw_diag *diag)
 {
@@ -167,6 +186,7 @@ sw_pool_create(sw_pool **out, int threads, sw_diag *diag)
     return sw_diag_set(diag, SW_ENOMEM, "pool: no condition variable");
   }
   p->threads = threads;
+  p->pid = getpid();
   *out = p;
   return 0;
 }
@@ -176,6 +196,7 @@ sw_pool_free(sw_pool *p)
 {
   if (p == NULL)
     return;
+  sw__pool_forked(p);
   pthread_mutex_lock(&p->mu);
   p->quit = 1;
   pthread_cond_broadcast(&p->wake);
@@ -208,6 +229,7 @@ sw__pass_go(sw__pass *ps, int v0, int nthreads, int kind)
 {
   sw_pool *p = ps->pool;
   atomic_init(&ps->next_row, v0);
+  sw__pool_forked(p);
   if (nthreads > 1)
     sw__pool_start(p, nthreads);
   int workers = p->started;
