@@ -46,7 +46,7 @@ sw_mode_parse(const char *s, int *out, sw_diag *diag)
 
 int
 sw_mip_encoding_build(sw_encoding **out, const sw_volume *vol, const sw_classifier *c, int axis,
-                      int depth, int threads, const uint16_t *codes, sw_diag *diag)
+                      int depth, int threads, sw_encode_cache *cache, sw_diag *diag)
 {
   *out = NULL;
   /* The builder drops a cell when all its codes sit in one zero-alpha run
@@ -59,7 +59,7 @@ sw_mip_encoding_build(sw_encoding **out, const sw_volume *vol, const sw_classifi
     zrun[q] = -1;
   sw_classifier all = *c;
   all.zrun = zrun;
-  int err = sw_encoding_build_mt(out, vol, &all, axis, depth, 0, threads, codes, diag);
+  int err = sw_encoding_build_mt(out, vol, &all, axis, depth, 0, threads, cache, diag);
   free(zrun);
   return err;
 }

@@ -45,10 +45,10 @@ int sw_mode_parse(const char *s, int *out, sw_diag *diag);
 #define SW_MIP_NONE (-1.0f)
 
 /* The encoding of `axis` with every cell stored (one run per row), at depth
- * 1 or 2, without gradients; codes as for sw_encoding_build_mt.  Free it
+ * 1 or 2, without gradients; cache as for sw_encoding_build_mt.  Free it
  * with sw_encoding_free. */
 int sw_mip_encoding_build(sw_encoding **out, const sw_volume *vol, const sw_classifier *c,
-                          int axis, int depth, int threads, const uint16_t *codes,
+                          int axis, int depth, int threads, sw_encode_cache *cache,
                           sw_diag *diag);
 
 /* The table the loop classifies codes with: per bin (alpha, alpha *
