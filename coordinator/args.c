@@ -8,6 +8,7 @@
 #include <string.h>
 
 #include "sw_classify.h"
+#include "sw_clip.h"
 #include "sw_orient.h"
 
 /* The shared options; with a command's own they stay under this many. */
@@ -48,6 +49,7 @@ static const struct option sw__args_common[] = {
   { "window", required_argument, NULL, SW_ARGS_WINDOW },
   { "level", required_argument, NULL, SW_ARGS_LEVEL },
   { "crop", required_argument, NULL, SW_ARGS_CROP },
+  { "clip", required_argument, NULL, SW_ARGS_CLIP },
   { "help", no_argument, NULL, SW_ARGS_HELP },
 };
 #define SW__ARGS_NCOMMON (sizeof sw__args_common / sizeof sw__args_common[0])
@@ -70,6 +72,84 @@ sw_args_error(const sw_args *a, const char *fmt, ...)
   va_end(ap);
   fputc('\n', stderr);
   return -1;
+}
+
+/* --crop x0:x1,y0:y1,z0:z1: voxel indices, inclusive, or every bound in
+ * millimetres with an `mm` suffix (10mm:120.5mm); checked against the
+ * volume once it is loaded. */
+static int
+sw__args_crop(sw_args *a, const char *arg)
+{
+  static const char want[] = "expected x0:x1,y0:y1,z0:z1 in voxels (integers) or in "
+                             "millimetres (every bound with mm, as 10mm:120.5mm)";
+  const char *p = arg;
+  int units = -1;   /* 0 voxels, 1 mm, -1 not yet seen */
+  for (int ax = 0; ax < 3; ax++) {
+    double v[2];
+    for (int e = 0; e < 2; e++) {
+      const char stop = e == 0 ? ':' : ax < 2 ? ',' : '\0';
+      char *end;
+      if (!((*p >= '0' && *p <= '9') || *p == '.' || *p == '-' || *p == '+'))
+        return sw_args_error(a, "--crop: %s, got '%s'", want, arg);
+      double x = strtod(p, &end);
+      int mm = end[0] == 'm' && end[1] == 'm';
+      if (!mm) {
+        /* Voxels: digits only, as before. */
+        unsigned long long u;
+        if (*p < '0' || *p > '9')
+          return sw_args_error(a, "--crop: %s, got '%s'", want, arg);
+        u = strtoull(p, &end, 10);
+        if (u > 1u << 30)
+          return sw_args_error(a, "--crop: %s, got '%s'", want, arg);
+        x = (double)u;
+      } else {
+        end += 2;
+      }
+      if (end == p || *end != stop || !isfinite(x))
+        return sw_args_error(a, "--crop: %s, got '%s'", want, arg);
+      if (units >= 0 && units != mm)
+        return sw_args_error(a, "--crop: give every bound in voxels or every bound in mm, "
+                             "not both, got '%s'", arg);
+      units = mm;
+      v[e] = x;
+      p = end + (*end != '\0');
+    }
+    if (v[0] > v[1])
+      return sw_args_error(a, "--crop: %c range %g%s:%g%s is empty", "xyz"[ax], v[0],
+                           units ? "mm" : "", v[1], units ? "mm" : "");
+    a->crop_mm_lo[ax] = v[0];
+    a->crop_mm_hi[ax] = v[1];
+    a->crop_lo[ax] = (size_t)v[0];
+    a->crop_hi[ax] = (size_t)v[1];
+  }
+  a->crop_mm = units == 1;
+  a->has_crop = 1;
+  return 0;
+}
+
+/* --clip PX,PY,PZ,NX,NY,NZ: a point and a normal in the volume's
+ * millimetres (sw_clip.h); repeatable up to SW_CLIP_MAX times. */
+static int
+sw__args_clip(sw_args *a, const char *arg)
+{
+  double v[6];
+  const char *p = arg;
+  for (int i = 0; i < 6; i++) {
+    char *end;
+    v[i] = strtod(p, &end);
+    if (end == p || !isfinite(v[i]) || *end != (i < 5 ? ',' : '\0'))
+      return sw_args_error(a, "--clip: expected PX,PY,PZ,NX,NY,NZ (a point and a normal, "
+                           "six finite numbers, mm), got '%s'", arg);
+    p = end + (i < 5);
+  }
+  if (v[3] == 0 && v[4] == 0 && v[5] == 0)
+    return sw_args_error(a, "--clip: the normal must not be zero, got '%s'", arg);
+  if (a->nclip >= SW_CLIP_MAX)
+    return sw_args_error(a, "--clip: at most %d planes", SW_CLIP_MAX);
+  memcpy(a->clip_point[a->nclip], v, sizeof a->clip_point[0]);
+  memcpy(a->clip_normal[a->nclip], v + 3, sizeof a->clip_normal[0]);
+  a->nclip++;
+  return 0;
 }
 
 /* One shared option; name is its long name. */
@@ -132,29 +212,8 @@ sw__args_common_option(sw_args *a, int id, const char *name, const char *arg)
       return sw_args_error(a, "--level: must be a finite number, got '%s'", arg);
     a->has_level = 1;
     return 0;
-  case SW_ARGS_CROP: {
-    /* x0:x1,y0:y1,z0:z1: voxel indices, inclusive; checked against the
-     * volume once it is loaded. */
-    const char *p = arg;
-    for (int ax = 0; ax < 3; ax++) {
-      unsigned long long v[2];
-      for (int e = 0; e < 2; e++) {
-        char *end;
-        if (*p < '0' || *p > '9')
-          return sw_args_error(a, "--crop: expected x0:x1,y0:y1,z0:z1 (voxels), got '%s'", arg);
-        v[e] = strtoull(p, &end, 10);
-        if (*end != (e == 0 ? ':' : ax < 2 ? ',' : '\0') || v[e] > 1u << 30)
-          return sw_args_error(a, "--crop: expected x0:x1,y0:y1,z0:z1 (voxels), got '%s'", arg);
-        p = end + (*end != '\0');
-      }
-      if (v[0] > v[1])
-        return sw_args_error(a, "--crop: %c range %llu:%llu is empty", "xyz"[ax], v[0], v[1]);
-      a->crop_lo[ax] = (size_t)v[0];
-      a->crop_hi[ax] = (size_t)v[1];
-    }
-    a->has_crop = 1;
-    return 0;
-  }
+  case SW_ARGS_CROP: return sw__args_crop(a, arg);
+  case SW_ARGS_CLIP: return sw__args_clip(a, arg);
   case SW_ARGS_JSON: a->json = 1; return 0;
   case SW_ARGS_QUIET: a->quiet = 1; return 0;
   default: break;
@@ -232,11 +291,25 @@ sw_args_load_volume(const sw_args *a, sw_volume **out, sw_diag *d)
     err = sw_orient_declare(*out, a->orientation, d);
   if (err == 0 && a->has_up)
     err = sw_orient_set_up(*out, a->up, d);
+  for (int i = 0; err == 0 && i < a->nclip; i++) {
+    sw_diag cd;
+    if ((err = sw_clip_add_mm(*out, a->clip_point[i], a->clip_normal[i], &cd)) != 0)
+      sw_diag_set(d, err, "--clip: %s", cd.msg);
+  }
   if (err == 0 && a->has_crop) {
+    size_t lo[3], hi[3];
+    memcpy(lo, a->crop_lo, sizeof lo);
+    memcpy(hi, a->crop_hi, sizeof hi);
+    sw_diag cd;
+    if (a->crop_mm && (err = sw_crop_mm_box(*out, a->crop_mm_lo, a->crop_mm_hi, lo, hi, &cd)) != 0)
+      sw_diag_set(d, err, "--crop: %s", cd.msg);
     sw_volume *c = NULL;
-    err = sw_volume_crop(&c, *out, a->crop_lo, a->crop_hi, d);
-    sw_volume_free(*out);
-    *out = c;
+    if (err == 0)
+      err = sw_volume_crop(&c, *out, lo, hi, d);
+    if (err == 0) {
+      sw_volume_free(*out);
+      *out = c;
+    }
   }
   if (err != 0) {
     sw_volume_free(*out);

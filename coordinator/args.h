@@ -33,7 +33,7 @@ enum {
   SW_ARGS_REMOTE_WORKER, SW_ARGS_SLOW_WORKER, SW_ARGS_RESPAWN, SW_ARGS_PIPELINE,
   SW_ARGS_WARP_LATE, SW_ARGS_HEARTBEAT,
   /* the patient frame and window/level (issue 14) */
-  SW_ARGS_ORIENT, SW_ARGS_UP, SW_ARGS_WINDOW, SW_ARGS_LEVEL, SW_ARGS_CROP,
+  SW_ARGS_ORIENT, SW_ARGS_UP, SW_ARGS_WINDOW, SW_ARGS_LEVEL, SW_ARGS_CROP, SW_ARGS_CLIP,
   SW_ARGS_HELP,
   SW_ARGS_OWN = 512
 };
@@ -58,6 +58,10 @@ typedef struct sw_args {
   char tf_name[64];         /* "window W level L", a->tf then points here */
   int has_crop;             /* --crop x0:x1,y0:y1,z0:z1 (voxels, inclusive) */
   size_t crop_lo[3], crop_hi[3];
+  int crop_mm;              /* --crop in millimetres (sw_crop_mm_box): */
+  double crop_mm_lo[3], crop_mm_hi[3];
+  int nclip;                /* --clip PX,PY,PZ,NX,NY,NZ, up to SW_CLIP_MAX (sw_clip.h) */
+  double clip_point[SW_CLIP_MAX][3], clip_normal[SW_CLIP_MAX][3];
 } sw_args;
 
 /* A command's own option `id` (its table's val) with its value (NULL for a
@@ -80,7 +84,8 @@ int sw_args_parse(sw_args *a, const struct option *own, sw_args_own_fn own_fn, v
  * and raw data's default type (uint8).  0, or -1 after a usage message. */
 int sw_args_finish(sw_args *a);
 
-/* Loads a->vol.spec and applies --orientation, --up and --crop to it. */
+/* Loads a->vol.spec and applies --orientation, --up, --clip and --crop to
+ * it (the planes first: both are in the whole volume's millimetres). */
 int sw_args_load_volume(const sw_args *a, sw_volume **out, sw_diag *d);
 
 /* The transfer function: --window/--level, else --tf (a preset or file). */

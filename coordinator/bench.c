@@ -47,6 +47,7 @@ static const char sw__bench_help[] =
   "  --max-voxels N      raise the reader's voxel limit (default 2^30)\n"
   "  --tf SPEC           a .tf file or a preset: ct-bone, ct-skin, mr, ramp\n"
   "  --shade             headlight shading (SCENE.md)\n"
+  "  --crop BOX, --clip PLANE  cut the scene as for render (voxels or mm)\n"
   "Orbit:\n"
   "  --size WxH          image size in pixels, default 256x256\n"
   "  --zoom Z            0.001 .. 1000, default 1\n"

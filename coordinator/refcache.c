@@ -150,6 +150,13 @@ sw_refkey_scene(sw_refhash *h, const sw_volume *vol, const sw_tf *tf,
       sw_refhash_double(h, vol->crop_centre[a]);
     sw_refhash_double(h, vol->crop_diag);
   }
+  if (vol->nclip > 0) {   /* clip planes: an unclipped scene's key is as it was */
+    sw_refhash_u64(h, 0x636c6970u);
+    sw_refhash_u64(h, (uint64_t)vol->nclip);
+    for (int i = 0; i < vol->nclip; i++)
+      for (int c = 0; c < 4; c++)
+        sw_refhash_double(h, vol->clip[i][c]);
+  }
   size_t bytes = vol->nvoxels * sw_scalar_size(vol->type);
   sw_refhash_u64(h, bytes);
   sw_refhash_bytes(h, vol->data, bytes);

@@ -83,6 +83,8 @@ sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag)
   m.cropped = v->cropped;             /* clinical: a crop's placement */
   memcpy(m.crop_centre, v->crop_centre, sizeof m.crop_centre);
   m.crop_diag = v->crop_diag;
+  m.nclip = v->nclip;                 /* clinical: clip planes */
+  memcpy(m.clip, v->clip, sizeof m.clip);
   return sw_proto_encode_scene(out, 0, &m, diag);
 }
 

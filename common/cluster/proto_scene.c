@@ -73,10 +73,30 @@ sw__scene_check(const sw_msg_scene *m, sw_diag *diag)
   return 0;
 }
 
+/* The clip planes' checks, shared by the encoder and the decoder. */
+static int
+sw__scene_clip_check(const sw_msg_scene *m, sw_diag *diag)
+{
+  if (m->nclip < 0 || m->nclip > SW_CLIP_MAX)
+    return sw_diag_set(diag, SW_ERANGE, "proto: SCENE with %d clip planes (0..%d)", m->nclip,
+                       SW_CLIP_MAX);
+  for (int i = 0; i < m->nclip; i++) {
+    const double *c = m->clip[i];
+    if (!isfinite(c[0]) || !isfinite(c[1]) || !isfinite(c[2]) || !isfinite(c[3]) ||
+        (c[0] == 0.0 && c[1] == 0.0 && c[2] == 0.0))
+      return sw_diag_set(diag, SW_ERANGE,
+                         "proto: SCENE clip plane %d (%g, %g, %g, %g) is not finite or has no "
+                         "normal", i, c[0], c[1], c[2], c[3]);
+  }
+  return 0;
+}
+
 int
 sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag *diag)
 {
   int err = sw__scene_check(m, diag);
+  if (err == 0)
+    err = sw__scene_clip_check(m, diag);
   if (err)
     return err;
   err = sw_msgbuf_begin(b, SW_MSG_SCENE, id);
@@ -110,6 +130,12 @@ sw_proto_encode_scene(sw_msgbuf *b, uint32_t id, const sw_msg_scene *m, sw_diag 
     for (int a = 0; a < 3; a++)
       sw_msgbuf_put_f64(b, m->crop_centre[a]);
     sw_msgbuf_put_f64(b, m->crop_diag);
+  }
+  if (m->nclip > 0) {
+    for (int i = 0; i < m->nclip; i++)
+      for (int c = 0; c < 4; c++)
+        sw_msgbuf_put_f64(b, m->clip[i][c]);
+    sw_msgbuf_put_u32(b, (uint32_t)m->nclip);
   }
   return sw_msgbuf_finish(b, diag);
 }
@@ -158,11 +184,24 @@ sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *di
   if (err)
     return err;
   size_t tables = (size_t)out->bins * (8 + 4 * (size_t)out->channels);
-  /* A rotated scene's 9 doubles follow the tables, then a crop's 4. */
+  /* A rotated scene's 9 doubles follow the tables, then a crop's 4, then
+   * clip planes ended by their count (the only block that is not a whole
+   * number of doubles). */
   size_t extra = sw_rd_left(&r) >= tables ? sw_rd_left(&r) - tables : 0;
+  size_t clip_bytes = 0;
+  if (extra % 8 == 4) {
+    uint32_t nc = sw_le_ld32(p + n - 4);
+    if (nc < 1 || nc > SW_CLIP_MAX || 4 + 32 * (size_t)nc > extra)
+      return sw_diag_set(diag, SW_EPARSE, "proto: SCENE ends in a count of %lu clip planes "
+                         "(1..%d) in %zu bytes", (unsigned long)nc, SW_CLIP_MAX, extra);
+    out->nclip = (int)nc;
+    clip_bytes = 4 + 32 * (size_t)nc;
+    extra -= clip_bytes;
+  }
   out->rotated = extra == 72 || extra == 104;
   out->cropped = extra == 32 || extra == 104;
-  if (sw_rd_left(&r) != tables + (out->rotated ? 72u : 0u) + (out->cropped ? 32u : 0u))
+  if (sw_rd_left(&r) != tables + (out->rotated ? 72u : 0u) + (out->cropped ? 32u : 0u) +
+                            clip_bytes)
     return sw_diag_set(diag, sw_rd_left(&r) < tables ? SW_ETRUNC : SW_EPARSE,
                        "proto: SCENE has %zu table bytes, %lu bins need %zu", sw_rd_left(&r),
                        (unsigned long)out->bins, tables);
@@ -200,6 +239,16 @@ sw_proto_decode_scene(sw_msg_scene *out, const uint8_t *p, size_t n, sw_diag *di
       err = sw_diag_set(diag, SW_ERANGE, "proto: SCENE crop placement is not finite");
       goto fail;
     }
+  }
+  if (out->nclip > 0) {
+    uint32_t nc;
+    for (int i = 0; i < out->nclip; i++)
+      for (int c = 0; c < 4; c++)
+        sw_rd_get_f64(&r, &out->clip[i][c]);
+    sw_rd_get_u32(&r, &nc);   /* the count, read from the end above */
+    (void)nc;
+    if ((err = sw__scene_clip_check(out, diag)) != 0)
+      goto fail;
   }
   err = sw_rd_end(&r, "SCENE", diag);
   if (err)

@@ -44,6 +44,11 @@ typedef struct sw_msg_scene {
    * when cropped: */
   int cropped;
   double crop_centre[3], crop_diag;   /* finite; crop_diag > 0 */
+  /* Clip planes (sw_volume.h's nclip, clip), appended last, only when
+   * there are some: nclip * 4 doubles, then u32 nclip (so the block is
+   * found from the end: 4 bytes over a multiple of 8). */
+  int nclip;                          /* 0..SW_CLIP_MAX */
+  double clip[SW_CLIP_MAX][4];        /* finite, normals not zero */
 } sw_msg_scene;
 
 /* Fills the classifier fields of m from c; alpha and color point at c's

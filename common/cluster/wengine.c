@@ -160,6 +160,8 @@ sw__on_scene(sw_wengine *w, sw_msg_scene *m, sw_diag *diag)
     .rotated = sc->rotated, .cropped = sc->cropped, .crop_diag = sc->crop_diag,
   };
   memcpy(w->fscene.crop_centre, sc->crop_centre, sizeof w->fscene.crop_centre);
+  w->fscene.nclip = sc->nclip;                            /* clinical: clip planes */
+  memcpy(w->fscene.clip, sc->clip, sizeof w->fscene.clip);
   memcpy(w->fscene.rot, sc->rot, sizeof w->fscene.rot);   /* clinical: patient frame */
   w->have_scene = 1;
   return 0;

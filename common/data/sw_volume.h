@@ -27,6 +27,9 @@ typedef enum {
   SW_TYPE_LAST
 } sw_scalar_type;
 
+/* The most clip planes a scene may have (sw_clip.h). */
+#define SW_CLIP_MAX 6
+
 typedef struct sw_volume {
   size_t dims[3];       /* nx, ny, nz, each >= 1 */
   double spacing[3];    /* sx, sy, sz, each > 0 and finite */
@@ -50,6 +53,12 @@ typedef struct sw_volume {
   int cropped;
   double crop_centre[3];
   double crop_diag;
+  /* Clip planes (sw_clip.h): the scene keeps only the points p (world
+   * position in this volume's own index frame, SCENE.md "Volume") with
+   * clip[i][0..2] . p + clip[i][3] >= 0 for every i < nclip (unit normals).
+   * 0: no planes. */
+  int nclip;
+  double clip[SW_CLIP_MAX][4];
 } sw_volume;
 
 /* The spacings a scene may have.  Alpha is per world unit, so a spacing is
@@ -100,7 +109,8 @@ void sw_volume_free(sw_volume *vol);   /* accepts NULL */
  * of vol, in a new volume that keeps vol's frame and spacing and is placed
  * where those samples lie in vol (cropped, crop_centre, crop_diag), so every
  * renderer shows vol with everything outside the box cut away.  Cropping a
- * cropped volume keeps the first placement. */
+ * cropped volume keeps the first placement; vol's clip planes are kept,
+ * moved into the crop's frame. */
 int sw_volume_crop(sw_volume **out, const sw_volume *vol, const size_t lo[3],
                    const size_t hi[3], sw_diag *diag);
 

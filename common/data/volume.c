@@ -127,6 +127,17 @@ sw_volume_crop(sw_volume **out, const sw_volume *vol, const size_t lo[3], const 
     d2 += (m * vol->spacing[a]) * (m * vol->spacing[a]);
   }
   v->crop_diag = vol->cropped ? vol->crop_diag : sqrt(d2);
+  /* The planes, in the crop's frame: its centre lies at off in vol's. */
+  v->nclip = vol->nclip;
+  for (int i = 0; i < vol->nclip; i++) {
+    double dd = vol->clip[i][3];
+    for (int a = 0; a < 3; a++) {
+      double off = ((double)(lo[a] + hi[a]) - (double)(vol->dims[a] - 1)) / 2.0 * vol->spacing[a];
+      v->clip[i][a] = vol->clip[i][a];
+      dd += vol->clip[i][a] * off;
+    }
+    v->clip[i][3] = dd;
+  }
   if ((err = sw_volume_update_range_as(v, "crop", diag)) != 0) {
     sw_volume_free(v);
     return err;

@@ -1,5 +1,6 @@
 /* classify.c: transfer-function tables and the per-axis cell encodings. */
 #include "sw_classify.h"
+#include "sw_clip.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -622,6 +623,14 @@ sw__encode_part(void *arg)
   }
   if (!ok)
     goto fail;
+  /* Clip planes: only the cells a kept sample can reach are stored
+   * (sw_clip_cells); the rest stay empty rows and runs. */
+  size_t blo[3], bhi[3], clo[3], chi[3];
+  const int any = sw_clip_cells(pt->vol, blo, bhi);
+  for (int a = 0; a < 3; a++) {
+    clo[a] = any ? blo[e->perm[a]] : 1;
+    chi[a] = any ? bhi[e->perm[a]] : 0;
+  }
   if (depth == 2)
     sw__gather(&pl[1], pt->vol, pt->src, e->perm, pt->k0);
   for (size_t k = pt->k0; k < pt->k1; k++) {
@@ -632,6 +641,8 @@ sw__encode_part(void *arg)
       pl[1] = tmp;
       sw__gather(&pl[1], pt->vol, pt->src, e->perm, k + 1);
     } else {
+      if (k < clo[2] || k > chi[2])
+        continue;   /* a slice no kept sample reaches: its rows stay empty */
       sw__gather(&pl[0], pt->vol, pt->src, e->perm, k);
     }
     for (size_t j = 0; j < nj; j++) {
@@ -641,6 +652,8 @@ sw__encode_part(void *arg)
           (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
         goto fail;
       sw_enc_row *er = &pt->rows[k * nj + j];
+      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1])
+        continue;   /* rows start empty (calloc) */
       const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
       er->runs = sw__vec_next(&pt->runs);
       er->codes = sw__vec_next(&pt->cols);
@@ -660,10 +673,11 @@ sw__encode_part(void *arg)
           same &= (c->zrun[t[d][x]] == z) & (c->zrun[b[d][x]] == z);
         zc[x] = same ? z : -1;
       }
-      size_t i = 0;
-      while (i < ni) {
+      size_t i = clo[0];
+      const size_t iend = chi[0] + 1 < ni ? chi[0] + 1 : ni;
+      while (i < iend) {
         size_t start = i;
-        while (i < ni && (zc[i] < 0 || zc[i] != zc[i + 1 < ni ? i + 1 : i]))
+        while (i < iend && (zc[i] < 0 || zc[i] != zc[i + 1 < ni ? i + 1 : i]))
           i++;
         if (i > start) {
           size_t len = i - start;
@@ -689,7 +703,7 @@ sw__encode_part(void *arg)
           }
           pt->active_cells += len;
         }
-        while (i < ni && zc[i] >= 0 && zc[i] == zc[i + 1 < ni ? i + 1 : i])
+        while (i < iend && zc[i] >= 0 && zc[i] == zc[i + 1 < ni ? i + 1 : i])
           i++;
       }
       er->nruns = (uint32_t)(pt->runs.n - runs0);

@@ -168,6 +168,30 @@ sw__cell(const sw__span *s, long u, float *wi)
   return c;
 }
 
+/* Clip planes: the pixels [*ua, *ub] (within [0, W - 1]) of scanline v in
+ * the sample plane at kpos whose sample point is in every kept half-space
+ * (sw_composite_job's clip); 0 when there are none. */
+SW__INLINE int
+sw__clip_span(const sw_composite_job *job, long v, double kpos, long W, long *ua, long *ub)
+{
+  double lo = 0.0, hi = (double)(W - 1);
+  for (int i = 0; i < job->nclip; i++) {
+    const double *c = job->clip[i];
+    const double b = c[1] * (double)v + c[2] * kpos + c[3];
+    if (c[0] > 0.0)
+      lo = fmax(lo, -b / c[0]);
+    else if (c[0] < 0.0)
+      hi = fmin(hi, -b / c[0]);
+    else if (b < 0.0)
+      return 0;
+  }
+  if (!(lo <= hi))
+    return 0;
+  *ua = sw__ceil(lo);
+  *ub = sw__floor(hi);
+  return *ua <= *ub;
+}
+
 /* What the scalar kernel keeps from pixel to pixel: the columns' gradients
  * of the last cell shaded (a pixel's right column is the next one's left). */
 typedef struct {
@@ -352,6 +376,10 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         const sw_enc_row *er = &e->rows[(size_t)k * nj + (size_t)r];
         if (er->nruns == 0)
           continue;
+        /* Clip planes narrow the scanline to one interval of pixels. */
+        long cla = 0, clb = (long)W - 1;
+        if (job->nclip > 0 && !sw__clip_span(job, v, (double)k + fk, (long)W, &cla, &clb))
+          continue;
         s.wj = wjd > 0.0 ? (float)wjd : 0.0f;
         s.C = C0 + (size_t)b * W * (size_t)CH;
         s.A = scr->alpha + (size_t)b * W;
@@ -382,10 +410,10 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
             ub = c1 == ni - 1 ? sw__floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
                               : sw__ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1;
           }
-          if (ua < 0)
-            ua = 0;
-          if (ub > (long)W - 1)
-            ub = (long)W - 1;
+          if (ua < cla)
+            ua = cla;
+          if (ub > clb)
+            ub = clb;
           if (ua > ub)
             continue;
           run_pixels += (uint64_t)(ub - ua) + 1;

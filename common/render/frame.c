@@ -74,6 +74,29 @@ sw__frame_tables(sw_frame *fr, const sw_classifier *cls, sw_diag *diag)
   return 0;
 }
 
+/* The scene's planes (world, n . p + d >= 0) as functions of the
+ * intermediate image's (u, v) and the slice position kpos: pixel u of
+ * scanline v in the sample plane at kpos sees render index
+ * (u inv0 + org0 + kpos sh0, v inv1 + org1 + kpos sh1, kpos) (sw_factor.h),
+ * world position (index - (n - 1) / 2) * spacing along each axis. */
+static void
+sw__frame_clip(sw_composite_job *job, const sw_frame_scene *sc, const sw_factor *f)
+{
+  job->nclip = sc->nclip;
+  for (int i = 0; i < sc->nclip; i++) {
+    double m[3], h[3];
+    for (int a = 0; a < 3; a++) {
+      m[a] = sc->clip[i][f->perm[a]] * sc->spacing[f->perm[a]];
+      h[a] = ((double)f->n[a] - 1.0) / 2.0;
+    }
+    double *c = job->clip[i];
+    c[0] = m[0] / f->scale[0];
+    c[1] = m[1] / f->scale[1];
+    c[2] = m[0] * f->sh[0] + m[1] * f->sh[1] + m[2];
+    c[3] = m[0] * (f->org[0] - h[0]) + m[1] * (f->org[1] - h[1]) - m[2] * h[2] + sc->clip[i][3];
+  }
+}
+
 int
 sw_frame_prepare(sw_frame *fr, const sw_frame_scene *sc, const sw_encoding *enc, sw_diag *diag)
 {
@@ -94,5 +117,6 @@ sw_frame_prepare(sw_frame *fr, const sw_frame_scene *sc, const sw_encoding *enc,
     .tscale = sc->cls->tscale, .stop_alpha = (float)sc->stop_alpha,
     .eye = { (float)f->eye[0], (float)f->eye[1], (float)f->eye[2] },
   };
+  sw__frame_clip(&fr->job, sc, f);
   return 0;
 }

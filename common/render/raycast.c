@@ -13,6 +13,7 @@
  * every pixel is computed by the same code whichever thread takes it.
  */
 #include "sw_raycast.h"
+#include "sw_clip.h"
 #include "sw_orient.h"
 
 #include <math.h>
@@ -265,6 +266,9 @@ sw__cast(const sw__rc *rc, int px, int py, double *out)
     if (tb < t1)
       t1 = tb;
   }
+  /* Clip planes cut the chord exactly (sw_clip.h); it stays one segment. */
+  if (rc->vol->nclip > 0 && !sw_clip_segment(rc->vol, p, d, &t0, &t1))
+    return;
   if (!(t1 > t0))
     return;   /* a miss, or a chord of length zero: nothing to composite */
 

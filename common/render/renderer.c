@@ -94,6 +94,8 @@ sw_renderer_create(sw_renderer **out, const sw_volume *vol, const sw_tf *tf,
   r->scene.cropped = vol->cropped;
   memcpy(r->scene.crop_centre, vol->crop_centre, sizeof r->scene.crop_centre);
   r->scene.crop_diag = vol->crop_diag;
+  r->scene.nclip = vol->nclip;
+  memcpy(r->scene.clip, vol->clip, sizeof r->scene.clip);
   sw_frame_init(&r->fr);
   *out = r;
   return 0;

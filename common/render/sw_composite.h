@@ -45,6 +45,12 @@ typedef struct sw_composite_job {
   /* Partial renders of cluster method m2: only cell rows j in [row_lo,
    * row_hi) of every layer; row_hi == 0 means all. */
   size_t row_lo, row_hi;
+  /* Clip planes (sw_clip.h), nclip of them: a sample of slice position
+   * kpos (render index along k, fractional between slices) at pixel (u, v)
+   * is kept iff clip[p][0] u + clip[p][1] v + clip[p][2] kpos + clip[p][3]
+   * >= 0 for every p.  sw_frame_prepare fills them. */
+  int nclip;
+  double clip[SW_CLIP_MAX][4];
 } sw_composite_job;
 
 typedef struct sw_composite_stats {

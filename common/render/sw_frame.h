@@ -34,6 +34,8 @@ typedef struct sw_frame_scene {
   double rot[3][3];           /* then the world rotation, sw_orient_rotation */
   int cropped;                /* a crop (sw_volume_crop): its placement */
   double crop_centre[3], crop_diag;
+  int nclip;                  /* clip planes (sw_volume.h's nclip, clip) */
+  double clip[SW_CLIP_MAX][4];
 } sw_frame_scene;
 
 typedef struct sw_frame {
@@ -67,7 +69,8 @@ int sw_frame_begin(sw_frame *fr, const sw_frame_scene *sc, const sw_view *view,
                    sw_diag *diag);
 /* With enc, the encoding of fr->f.axis: the step, the tables, room for the
  * intermediate image, and fr->job for the whole volume (a partial render
- * narrows its layer or row range). */
+ * narrows its layer or row range), its clip planes taken to the
+ * intermediate image's coordinates. */
 int sw_frame_prepare(sw_frame *fr, const sw_frame_scene *sc, const sw_encoding *enc,
                      sw_diag *diag);
 
