@@ -15,6 +15,7 @@
 #include <string.h>
 
 #include "sw_cengine.h"
+#include "sw_clip.h"
 #include "sw_orient.h"
 #include "sw_test.h"
 #include "sw_wengine.h"
@@ -90,6 +91,8 @@ to_coordinator(void *ctx, sw_msg *m)
 /* When set, the cluster's phantom lies in an oblique, flipped patient frame,
  * and (g_cropped) is cut to a box (test_patient_frame). */
 static int g_oriented, g_cropped;
+/* When set, two clip planes cut the phantom (test_clip_planes). */
+static int g_clipped;
 
 static void
 cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
@@ -102,6 +105,12 @@ cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, in
     double s = sin(0.4), co = cos(0.4), o[3] = { 0, 0, 0 };
     double axes[3][3] = { { co, 0, s }, { 0, -1.5, 0 }, { -s, 0, co } };
     assert_int_equal(sw_orient_set(c->vol, axes, o, &d), 0);
+  }
+  if (g_clipped) {
+    static const double p0[3] = { 20, 19, 18 }, n0[3] = { 0.7, -0.2, 0.5 };
+    static const double p1[3] = { 10, 30, 30 }, n1[3] = { 0.1, -1, -0.3 };
+    assert_int_equal(sw_clip_add_mm(c->vol, p0, n0, &d), 0);
+    assert_int_equal(sw_clip_add_mm(c->vol, p1, n1, &d), 0);
   }
   if (g_cropped) {
     size_t lo[3] = { 5, 8, 0 }, hi[3] = { 30, 35, 39 };
@@ -334,6 +343,56 @@ test_patient_frame(void **state)
     assert_true(memcmp(img->px, other->px, sizeof(float) * 64 * 48 * (size_t)img->channels) != 0);
     sw_image_free(other);
     sw_image_free(img);
+    cluster_free(&plain);
+    cluster_free(&c);
+  }
+}
+
+/* Clip planes reach the workers (the SCENE carries them): the sheared
+ * methods' frames are the serial renderer's bit for bit, m1 and m2's
+ * within 1e-6 as always (their partial images are composited), with
+ * shading, substeps and a crop, and they differ from the unclipped ones. */
+static void
+test_clip_planes(void **state)
+{
+  (void)state;
+  const sw_partition_method methods[] = { SW_PARTITION_M3, SW_PARTITION_M4,
+                                          SW_PARTITION_WEIGHTED, SW_PARTITION_M1,
+                                          SW_PARTITION_M2 };
+  const double views[][2] = { { 30, 20 }, { 100, -40 } };
+  for (size_t mi = 0; mi < 10; mi++) {
+    const int partial = mi % 5 >= 3;
+    cluster c, plain;
+    g_clipped = 1;
+    g_cropped = mi >= 5;
+    cluster_init_stop(&c, 3, methods[mi % 5], (int)mi % 2, mi == 7 ? 2 : 1, NULL,
+                      partial ? 1.0 : 0.0);
+    if (methods[mi % 5] == SW_PARTITION_M1)
+      cluster_enable_swap(&c);
+    g_clipped = g_cropped = 0;
+    cluster_init_stop(&plain, 1, methods[mi % 5], (int)mi % 2, 1, NULL, partial ? 1.0 : 0.0);
+    for (int vi = 0; vi < 2; vi++) {
+      sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
+      sw_image *img = cluster_frame(&c, &v, (uint32_t)(1 + vi), -1);
+      if (partial) {
+        sw_image *ref = NULL;
+        sw_diag d = { "" };
+        assert_int_equal(sw_renderer_render(c.serial, &v, &ref, &d), 0);
+        sw_test_expect_image(ref, img, 1e-6);
+        sw_image_free(ref);
+      } else {
+        expect_serial(&c, &v, img);
+      }
+      double sum = 0;
+      for (size_t i = 0; i < 64 * 48 * (size_t)img->channels; i++)
+        sum += img->px[i];
+      assert_true(sum > 1.0);   /* the planes leave something to see */
+      sw_image *other = cluster_frame(&plain, &v, (uint32_t)(1 + vi), -1);
+      assert_true(memcmp(img->px, other->px,
+                         sizeof(float) * 64 * 48 * (size_t)img->channels) != 0);
+      sw_image_free(other);
+      sw_image_free(img);
+    }
     cluster_free(&plain);
     cluster_free(&c);
   }
@@ -1363,6 +1422,7 @@ main(void)
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_bit_identical),
     cmocka_unit_test(test_patient_frame),
+    cmocka_unit_test(test_clip_planes),
     cmocka_unit_test(test_lost_worker),
     cmocka_unit_test(test_orbit_resends_little),
     cmocka_unit_test(test_weighted_speeds),
