@@ -337,6 +337,37 @@ test_half(void **state)
   sw_volume_free(half);
 }
 
+/* Every compositing kernel clips alike: the clamp is in the walk they
+ * share, so their images are the portable one's bit for bit. */
+static void
+test_kernels(void **state)
+{
+  (void)state;
+  sw_volume *v = phantom(24);
+  add_plane(v, 17, 8, 14, 0.6, -0.3, 0.75);
+  add_plane(v, 5, 5, 5, 0.1, 1, 0);
+  sw_tf *tf = tf_ramp();
+  sw_composite_isa was = sw_composite_isa_get();
+  assert_int_equal(sw_composite_isa_set(SW_COMPOSITE_PORTABLE), 0);
+  for (int c = 0; c < 2; c++) {
+    how h = { .shade = c, .substeps = c ? 2 : 1 };
+    assert_int_equal(sw_composite_isa_set(SW_COMPOSITE_PORTABLE), 0);
+    sw_image *a = render(v, tf, 35, 25, 48, h);
+    for (int isa = SW_COMPOSITE_AVX2; isa < SW_COMPOSITE_ISA_LAST; isa++) {
+      if (!sw_composite_isa_available((sw_composite_isa)isa))
+        continue;
+      assert_int_equal(sw_composite_isa_set((sw_composite_isa)isa), 0);
+      sw_image *b = render(v, tf, 35, 25, 48, h);
+      assert_same_image(a, b);
+      sw_image_free(b);
+    }
+    sw_image_free(a);
+  }
+  assert_int_equal(sw_composite_isa_set(was), 0);
+  sw_tf_free(tf);
+  sw_volume_free(v);
+}
+
 /* Planes follow a crop into its frame: a crop that holds all that a plane
  * keeps shows the same reference image. */
 static void
@@ -509,6 +540,7 @@ main(void)
     cmocka_unit_test(test_crop_mm),
     cmocka_unit_test(test_keep_all_or_nothing),
     cmocka_unit_test(test_half),
+    cmocka_unit_test(test_kernels),
     cmocka_unit_test(test_clip_then_crop),
     cmocka_unit_test(test_bad_input),
     cmocka_unit_test(test_scene_message),
