@@ -121,6 +121,24 @@ main(void)
   sw_proto_encode_frame(&all, 1, &fr, &d);
   sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
   put("fuzz_proto", "from-coordinator", all.p, all.n);
+  /* The same scene rotated, cropped and cut by two clip planes (the
+   * appended blocks, sw_proto_scene.h). */
+  sw_msgbuf_clear(&all);
+  all.p[all.n++] = 0x80 | 5;
+  sw_proto_encode_challenge(&all, 0, &ch, &d);
+  sw_proto_encode_auth_ok(&all, 0, &a, &d);
+  sc.rotated = 1;
+  for (int i = 0; i < 3; i++)
+    sc.rot[i][(i + 1) % 3] = 1;
+  sc.cropped = 1;
+  sc.crop_centre[1] = 2.5;
+  sc.crop_diag = 25;
+  sc.nclip = 2;
+  const double planes[2][4] = { { 0.6, 0, 0.8, -1.5 }, { 0, -1, 0, 3 } };
+  memcpy(sc.clip, planes, sizeof planes);
+  sw_proto_encode_scene(&all, 0, &sc, &d);
+  sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
+  put("fuzz_proto", "from-coordinator-clipped", all.p, all.n);
 
   /* m1 binary swap: PEER_PORT from a worker; PEERS and a SWAP FRAME from
    * the coordinator; a peer connection's messages from each end (first
