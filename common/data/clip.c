@@ -2,6 +2,7 @@
 #include "sw_clip.h"
 
 #include <math.h>
+#include <string.h>
 
 /* Where the volume's world frame puts millimetre 0: the world position of
  * sample (0, 0, 0) is -centre (SCENE.md "Volume"). */
@@ -24,13 +25,15 @@ sw_clip_add_mm(sw_volume *vol, const double point[3], const double normal[3], sw
   if (vol->nclip >= SW_CLIP_MAX)
     return sw_diag_set(diag, SW_ERANGE, "at most %d clip planes", SW_CLIP_MAX);
   /* n . (x - P) >= 0 with x = p + centre (p the world position). */
-  double *c = vol->clip[vol->nclip];
-  c[3] = 0.0;
+  double c[4] = { 0.0, 0.0, 0.0, 0.0 };
   for (int a = 0; a < 3; a++) {
     c[a] = normal[a] / len;
     c[3] += c[a] * (sw__centre_mm(vol, a) - point[a]);
   }
-  vol->nclip++;
+  if (!isfinite(c[3]))
+    return sw_diag_set(diag, SW_ERANGE, "the plane through (%g, %g, %g) lies too far away",
+                       point[0], point[1], point[2]);
+  memcpy(vol->clip[vol->nclip++], c, sizeof c);
   return 0;
 }
 
@@ -122,7 +125,7 @@ sw_clip_cells(const sw_volume *vol, size_t lo[3], size_t hi[3])
     nr[a] = vol->dims[a] > 1 ? vol->dims[a] : 2;
     bound[a] = vol->dims[a] > 1 ? (double)(vol->dims[a] - 1) * vol->spacing[a] / 2.0
                                 : vol->spacing[a] / 2.0;
-    tol += 1e-9 * bound[a];
+    tol += 1e-6 * bound[a];
     lo[a] = 0;
     hi[a] = nr[a] - 1;
   }
@@ -130,7 +133,9 @@ sw_clip_cells(const sw_volume *vol, size_t lo[3], size_t hi[3])
     return 1;
   /* The kept part of the box is a convex polytope: its bounding box is
    * that of its vertices, found among the points where three of its
-   * planes (the box's six faces and the clip planes) meet. */
+   * planes (the box's six faces and the clip planes) meet.  A point within
+   * tol (a millionth of the box) of every plane counts, so that rounding
+   * in an ill-conditioned meeting point can only widen the box. */
   double pl[6 + SW_CLIP_MAX][4];
   int np = 0;
   for (int a = 0; a < 3; a++)

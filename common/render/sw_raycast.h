@@ -1,7 +1,8 @@
 /* sw_raycast.h: the reference ray caster, SCENE.md's exact image in the limit.
  *
  * For every pixel it intersects the pixel's ray with the volume box (closed;
- * single-sample axes are slabs one spacing thick), samples the trilinear
+ * single-sample axes are slabs one spacing thick) and with the kept sides
+ * of the volume's clip planes (sw_clip.h), samples the trilinear
  * scalar field at the midpoints of equal steps no longer than opts->step,
  * applies the transfer function exactly after reconstruction, corrects the
  * opacity for the step and composites front to back in double precision.
