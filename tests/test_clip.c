@@ -22,6 +22,7 @@
 
 #include "args.h"
 #include "sw_clip.h"
+#include "sw_frame.h"
 #include "sw_proto.h"
 #include "sw_raycast.h"
 #include "sw_renderer.h"
@@ -368,6 +369,90 @@ test_kernels(void **state)
   sw_volume_free(v);
 }
 
+/* The same frame composited from an encoding of every cell (the volume
+ * without its planes) with the clipped job: what the renderer's skipped
+ * cells would have given. */
+static sw_image *
+render_unskipped(const sw_volume *v, const sw_tf *tf, const sw_view *view, how h)
+{
+  sw_diag d = { "" };
+  sw_renderer *r = NULL;
+  sw_render_opts o = { .stop_alpha = 1.0, .shade = h.shade, .substeps = h.substeps };
+  assert_int_equal(sw_renderer_create(&r, v, tf, &o, &d), 0);
+  const int depth = sw_renderer_depth(r);
+  sw_frame_scene sc = {
+    .dims = { v->dims[0], v->dims[1], v->dims[2] },
+    .spacing = { v->spacing[0], v->spacing[1], v->spacing[2] },
+    .cls = sw_renderer_classifier(r), .depth = depth, .substeps = h.substeps ? h.substeps : 1,
+    .shade = h.shade, .supersample = 1.0, .stop_alpha = 1.0, .nclip = v->nclip,
+  };
+  memcpy(sc.clip, v->clip, sizeof sc.clip);
+  sw_volume *plain = copy_volume(v);
+  plain->nclip = 0;
+  sw_frame fr;
+  sw_frame_init(&fr);
+  sw_encoding *enc = NULL;
+  assert_int_equal(sw_frame_begin(&fr, &sc, view, &d), 0);
+  assert_int_equal(sw_encoding_build(&enc, plain, sc.cls, fr.f.axis, depth, h.shade, &d), 0);
+  assert_int_equal(sw_frame_prepare(&fr, &sc, enc, &d), 0);
+  const size_t W = (size_t)fr.f.width;
+  sw_composite_scratch scr = { malloc(SW_COMPOSITE_BLOCK * W * sizeof(float)),
+                               malloc(SW_COMPOSITE_BLOCK * (W + 1) * sizeof(uint32_t)) };
+  assert_true(scr.alpha != NULL && scr.next != NULL);
+  sw_composite_stats st = { 0 };
+  sw_composite_rows(&fr.job, 0, fr.f.height, fr.inter, NULL, &scr, &st);
+  sw_image *img = NULL;
+  assert_int_equal(sw_image_create(&img, view->width, view->height, sc.cls->channels, &d), 0);
+  sw_warp_rows(&fr.f, fr.inter, sc.cls->channels, img, 0, view->height);
+  free(scr.alpha);
+  free(scr.next);
+  sw_encoding_free(enc);
+  sw_frame_destroy(&fr);
+  sw_volume_free(plain);
+  sw_renderer_free(r);
+  return img;
+}
+
+/* Skipping the cells no kept sample reaches changes no pixel; and it skips
+ * some. */
+static void
+test_skipped_cells(void **state)
+{
+  (void)state;
+  sw_volume *v = phantom(24);
+  add_plane(v, 20, 8, 14, 0.9, -0.3, 0.3);
+  add_plane(v, 5, 12, 5, 0.1, -1, 0.2);
+  sw_tf *tf = tf_ramp();
+  static const double views[][2] = { { 0, 0 }, { 35, 25 }, { 100, -50 }, { 10, 80 } };
+  for (int vi = 0; vi < 4; vi++)
+    for (int c = 0; c < 2; c++) {
+      how h = { .shade = c, .substeps = c ? 2 : 1 };
+      sw_view view = { views[vi][0], views[vi][1], 40, 40, 1.0 };
+      sw_image *a = render(v, tf, views[vi][0], views[vi][1], 40, h);
+      sw_image *b = render_unskipped(v, tf, &view, h);
+      assert_same_image(a, b);
+      sw_image_free(a);
+      sw_image_free(b);
+    }
+  sw_diag d = { "" };
+  sw_renderer *r = NULL;
+  sw_render_opts o = { .threads = 1 };
+  sw_volume *plain = copy_volume(v);
+  plain->nclip = 0;
+  assert_int_equal(sw_renderer_create(&r, v, tf, &o, &d), 0);
+  const sw_encoding *e = NULL;
+  sw_encoding *full = NULL;
+  assert_int_equal(sw_renderer_encoding(r, 0, &e, &d), 0);
+  assert_int_equal(sw_encoding_build(&full, plain, sw_renderer_classifier(r), 0, 1, 0, &d), 0);
+  print_message("  axis x: %zu of %zu cells encoded\n", e->active_cells, full->active_cells);
+  assert_true(e->active_cells < full->active_cells * 3 / 4);
+  sw_encoding_free(full);
+  sw_renderer_free(r);
+  sw_volume_free(plain);
+  sw_tf_free(tf);
+  sw_volume_free(v);
+}
+
 /* Planes follow a crop into its frame: a crop that holds all that a plane
  * keeps shows the same reference image. */
 static void
@@ -541,6 +626,7 @@ main(void)
     cmocka_unit_test(test_keep_all_or_nothing),
     cmocka_unit_test(test_half),
     cmocka_unit_test(test_kernels),
+    cmocka_unit_test(test_skipped_cells),
     cmocka_unit_test(test_clip_then_crop),
     cmocka_unit_test(test_bad_input),
     cmocka_unit_test(test_scene_message),

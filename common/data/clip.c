@@ -181,3 +181,46 @@ sw_clip_cells(const sw_volume *vol, size_t lo[3], size_t hi[3])
   }
   return 1;
 }
+
+int
+sw_clip_index_planes(const sw_volume *vol, const int perm[3], double c[SW_CLIP_MAX][4])
+{
+  for (int p = 0; p < vol->nclip; p++) {
+    /* World x_a = (index - (n_a - 1) / 2) * s_a, n_a the render grid's. */
+    c[p][3] = vol->clip[p][3];
+    for (int q = 0; q < 3; q++) {
+      int a = perm[q];
+      double n = vol->dims[a] > 1 ? (double)vol->dims[a] : 2.0;
+      c[p][q] = vol->clip[p][a] * vol->spacing[a];
+      c[p][3] -= c[p][q] * (n - 1.0) / 2.0;
+    }
+  }
+  return vol->nclip;
+}
+
+int
+sw_clip_row_cells(const double c[][4], int nclip, size_t j, size_t k, int depth, size_t n,
+                  size_t *lo, size_t *hi)
+{
+  double ilo = 0.0, ihi = (double)n - 1.0;
+  /* The cell around (i, j, k), one wider each way: i - 1 .. i + 2,
+   * j - 1 .. j + 2, k - 1 .. k + depth. */
+  const double j0 = (double)j - 1.0, j1 = (double)j + 2.0;
+  const double k0 = (double)k - 1.0, k1 = (double)k + (double)depth;
+  for (int p = 0; p < nclip; p++) {
+    /* The plane's largest value over the cell's j and k. */
+    double m = c[p][1] * (c[p][1] > 0.0 ? j1 : j0) + c[p][2] * (c[p][2] > 0.0 ? k1 : k0) +
+               c[p][3];
+    if (c[p][0] > 0.0)
+      ilo = fmax(ilo, -m / c[p][0] - 2.0);   /* c0 (i + 2) + m >= 0 */
+    else if (c[p][0] < 0.0)
+      ihi = fmin(ihi, -m / c[p][0] + 1.0);   /* c0 (i - 1) + m >= 0 */
+    else if (m < 0.0)
+      return 0;
+  }
+  if (!(ilo <= ihi))
+    return 0;
+  *lo = (size_t)ceil(ilo);
+  *hi = (size_t)floor(ihi);
+  return *lo <= *hi;
+}

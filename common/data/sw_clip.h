@@ -13,7 +13,7 @@
  * reference ray caster integrates over the part of each ray inside every kept
  * half-space exactly (sw_clip_segment); the shear-warp renderer keeps a
  * sample iff its sample point lies in every kept half-space, and encodes only
- * the cells a kept sample can reach (sw_clip_cells).
+ * the cells a kept sample can reach (sw_clip_cells, sw_clip_row_cells).
  */
 #ifndef SW_CLIP_H
 #define SW_CLIP_H
@@ -53,5 +53,18 @@ int sw_clip_segment(const sw_volume *vol, const double p[3], const double d[3], 
  * is inside.  Returns 0 when nothing of the box is kept (lo, hi unset),
  * else 1; without planes, the whole grid. */
 int sw_clip_cells(const sw_volume *vol, size_t lo[3], size_t hi[3]);
+
+/* The planes in the render grid's index along axes perm (an encoding's
+ * (i, j, k), sw_classify.h): a point is kept iff c[p][0] i + c[p][1] j +
+ * c[p][2] k + c[p][3] >= 0 for every p.  Returns vol->nclip. */
+int sw_clip_index_planes(const sw_volume *vol, const int perm[3], double c[SW_CLIP_MAX][4]);
+
+/* The cells i (of 0 .. n - 1) of cell row j in layer k (depth 1: slice k;
+ * 2: the slab from k to k + 1) that may hold a kept sample, as
+ * [*lo, *hi], from planes c (sw_clip_index_planes): a cell is left out
+ * only when the cell around it, one wider each way (rounding), lies wholly
+ * outside some plane.  0 when no cell is left. */
+int sw_clip_row_cells(const double c[][4], int nclip, size_t j, size_t k, int depth, size_t n,
+                      size_t *lo, size_t *hi);
 
 #endif

@@ -631,6 +631,8 @@ sw__encode_part(void *arg)
     clo[a] = any ? blo[e->perm[a]] : 1;
     chi[a] = any ? bhi[e->perm[a]] : 0;
   }
+  double cp[SW_CLIP_MAX][4];
+  const int ncp = sw_clip_index_planes(pt->vol, e->perm, cp);
   if (depth == 2)
     sw__gather(&pl[1], pt->vol, pt->src, e->perm, pt->k0);
   for (size_t k = pt->k0; k < pt->k1; k++) {
@@ -652,7 +654,15 @@ sw__encode_part(void *arg)
           (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
         goto fail;
       sw_enc_row *er = &pt->rows[k * nj + j];
-      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1])
+      size_t rlo = clo[0], rhi = chi[0], plo, phi;
+      if (ncp > 0 && sw_clip_row_cells((const double (*)[4])cp, ncp, j, k, depth, ni, &plo, &phi)) {
+        rlo = plo > rlo ? plo : rlo;
+        rhi = phi < rhi ? phi : rhi;
+      } else if (ncp > 0) {
+        rlo = 1;
+        rhi = 0;
+      }
+      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1] || rlo > rhi)
         continue;   /* rows start empty (calloc) */
       const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
       er->runs = sw__vec_next(&pt->runs);
@@ -673,8 +683,8 @@ sw__encode_part(void *arg)
           same &= (c->zrun[t[d][x]] == z) & (c->zrun[b[d][x]] == z);
         zc[x] = same ? z : -1;
       }
-      size_t i = clo[0];
-      const size_t iend = chi[0] + 1 < ni ? chi[0] + 1 : ni;
+      size_t i = rlo;
+      const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
       while (i < iend) {
         size_t start = i;
         while (i < iend && (zc[i] < 0 || zc[i] != zc[i + 1 < ni ? i + 1 : i]))
