@@ -199,10 +199,10 @@ sw_clip_index_planes(const sw_volume *vol, const int perm[3], double c[SW_CLIP_M
 }
 
 int
-sw_clip_row_cells(const double c[][4], int nclip, size_t j, size_t k, int depth, size_t n,
-                  size_t *lo, size_t *hi)
+sw_clip_row_cells(const double c[][4], int nclip, size_t j, size_t k, int depth, size_t *lo,
+                  size_t *hi)
 {
-  double ilo = 0.0, ihi = (double)n - 1.0;
+  double ilo = (double)*lo, ihi = (double)*hi;
   /* The cell around (i, j, k), one wider each way: i - 1 .. i + 2,
    * j - 1 .. j + 2, k - 1 .. k + depth. */
   const double j0 = (double)j - 1.0, j1 = (double)j + 2.0;

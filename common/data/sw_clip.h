@@ -59,12 +59,12 @@ int sw_clip_cells(const sw_volume *vol, size_t lo[3], size_t hi[3]);
  * c[p][2] k + c[p][3] >= 0 for every p.  Returns vol->nclip. */
 int sw_clip_index_planes(const sw_volume *vol, const int perm[3], double c[SW_CLIP_MAX][4]);
 
-/* The cells i (of 0 .. n - 1) of cell row j in layer k (depth 1: slice k;
- * 2: the slab from k to k + 1) that may hold a kept sample, as
- * [*lo, *hi], from planes c (sw_clip_index_planes): a cell is left out
- * only when the cell around it, one wider each way (rounding), lies wholly
- * outside some plane.  0 when no cell is left. */
-int sw_clip_row_cells(const double c[][4], int nclip, size_t j, size_t k, int depth, size_t n,
+/* Narrows the cells [*lo, *hi] of cell row j in layer k (depth 1: slice
+ * k; 2: the slab from k to k + 1) to those that may hold a kept sample,
+ * from planes c (sw_clip_index_planes): a cell is left out only when the
+ * cell around it, one wider each way (rounding), lies wholly outside some
+ * plane.  0 when no cell is left. */
+int sw_clip_row_cells(const double c[][4], int nclip, size_t j, size_t k, int depth,
                       size_t *lo, size_t *hi);
 
 #endif

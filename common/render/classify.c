@@ -624,7 +624,7 @@ sw__encode_part(void *arg)
   if (!ok)
     goto fail;
   /* Clip planes: only the cells a kept sample can reach are stored
-   * (sw_clip_cells); the rest stay empty rows and runs. */
+   * (sw_clip.h); the rest stay empty rows and runs. */
   size_t blo[3], bhi[3], clo[3], chi[3];
   const int any = sw_clip_cells(pt->vol, blo, bhi);
   for (int a = 0; a < 3; a++) {
@@ -654,15 +654,9 @@ sw__encode_part(void *arg)
           (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
         goto fail;
       sw_enc_row *er = &pt->rows[k * nj + j];
-      size_t rlo = clo[0], rhi = chi[0], plo, phi;
-      if (ncp > 0 && sw_clip_row_cells((const double (*)[4])cp, ncp, j, k, depth, ni, &plo, &phi)) {
-        rlo = plo > rlo ? plo : rlo;
-        rhi = phi < rhi ? phi : rhi;
-      } else if (ncp > 0) {
-        rlo = 1;
-        rhi = 0;
-      }
-      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1] || rlo > rhi)
+      size_t rlo = clo[0], rhi = chi[0];
+      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1] ||
+          (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, k, depth, &rlo, &rhi)))
         continue;   /* rows start empty (calloc) */
       const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
       er->runs = sw__vec_next(&pt->runs);
