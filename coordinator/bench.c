@@ -49,6 +49,7 @@ static const char sw__bench_help[] =
   "  --shade             headlight shading (SCENE.md)\n"
   "  --window W --level L  instead of --tf: a gray ramp from L-W/2 to L+W/2\n"
   "  --mode M            composite (default), mip or minip (not with --shade)\n"
+  "  --crop BOX, --clip PLANE  cut the scene as for render (voxels or mm)\n"
   "Orbit:\n"
   "  --size WxH          image size in pixels, default 256x256\n"
   "  --zoom Z            0.001 .. 1000, default 1\n"

@@ -87,6 +87,8 @@ sw_cengine_scene(const sw_cengine *ce, sw_msgbuf *out, sw_diag *diag)
   memcpy(m.crop_centre, v->crop_centre, sizeof m.crop_centre);
   m.crop_diag = v->crop_diag;
   m.mode = o->mode;                   /* MIP, MinIP (sw_mip.h) */
+  m.nclip = v->nclip;                 /* clinical: clip planes */
+  memcpy(m.clip, v->clip, sizeof m.clip);
   return sw_proto_encode_scene(out, 0, &m, diag);
 }
 

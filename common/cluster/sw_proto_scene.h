@@ -48,6 +48,11 @@ typedef struct sw_msg_scene {
    * is not composite: u32 tag "MODE" (0x4d4f4445), u32 mode (1 MIP, 2
    * MinIP); a projection has no shading. */
   int mode;
+  /* Clip planes (sw_volume.h's nclip, clip), appended last, only when
+   * there are some: nclip * 4 doubles, then u32 nclip (so the block is
+   * found from the end: 4 bytes over a multiple of 8). */
+  int nclip;                          /* 0..SW_CLIP_MAX */
+  double clip[SW_CLIP_MAX][4];        /* finite, normals not zero */
 } sw_msg_scene;
 
 /* Fills the classifier fields of m from c; alpha and color point at c's

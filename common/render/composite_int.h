@@ -352,6 +352,10 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         const sw_enc_row *er = &e->rows[(size_t)k * nj + (size_t)r];
         if (er->nruns == 0)
           continue;
+        /* Clip planes narrow the scanline to one interval of pixels. */
+        long cla = 0, clb = (long)W - 1;
+        if (job->nclip > 0 && !sw_composite_clip_span(job, v, (double)k + fk, (long)W, &cla, &clb))
+          continue;
         s.wj = wjd > 0.0 ? (float)wjd : 0.0f;
         s.C = C0 + (size_t)b * W * (size_t)CH;
         s.A = scr->alpha + (size_t)b * W;
@@ -382,10 +386,10 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
             ub = c1 == ni - 1 ? sw__floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
                               : sw__ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1;
           }
-          if (ua < 0)
-            ua = 0;
-          if (ub > (long)W - 1)
-            ub = (long)W - 1;
+          if (ua < cla)
+            ua = cla;
+          if (ub > clb)
+            ub = clb;
           if (ua > ub)
             continue;
           run_pixels += (uint64_t)(ub - ua) + 1;

@@ -11,57 +11,22 @@
  * quarter of a shaded encoding's time.
  */
 #include "sw_classify.h"
+#include "sw_clip.h"
+#include "sw_hugemem.h"
 
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/mman.h>
 
-/* Memory of large arrays: mapped directly, 2 MiB aligned and, where the
- * kernel offers it, in 2 MiB pages; zero-filled.  Sizes below
- * SW__MAP_MIN come from malloc (not zeroed). */
-#define SW__HUGE ((size_t)2 << 20)
+/* Sizes below SW__MAP_MIN come from malloc (not zeroed); larger arrays
+ * are mapped (sw_hugemem.h: zero-filled, in 2 MiB pages where it can). */
 #define SW__MAP_MIN ((size_t)1 << 20)
-
-static size_t
-sw__map_len(size_t bytes)
-{
-  return (bytes + SW__HUGE - 1) & ~(SW__HUGE - 1);
-}
-
-static void *
-sw__map(size_t bytes)
-{
-  size_t len = sw__map_len(bytes);
-  if (len < bytes)
-    return NULL;
-  char *p = mmap(NULL, len + SW__HUGE, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS,
-                 -1, 0);
-  if (p == MAP_FAILED)
-    return NULL;
-  char *a = (char *)(((uintptr_t)p + SW__HUGE - 1) & ~(uintptr_t)(SW__HUGE - 1));
-  if (a > p)
-    munmap(p, (size_t)(a - p));
-  if (p + len + SW__HUGE > a + len)
-    munmap(a + len, (size_t)(p + len + SW__HUGE - (a + len)));
-#ifdef MADV_HUGEPAGE
-  madvise(a, len, MADV_HUGEPAGE);   /* a hint: without it, small pages */
-#endif
-  return a;
-}
-
-static void
-sw__unmap(void *p, size_t bytes)
-{
-  if (p != NULL)
-    munmap(p, sw__map_len(bytes));
-}
 
 /* The encoding's storage: runs, code columns and gradient codes appended in
  * chunks, which the rows point into.  A row is written into one chunk
  * (sw__vec_room first), so nothing is ever copied or grown in place, and no
  * more memory is touched than the encoding holds.  Chunks start small (a
- * small volume's encoding stays small) and double up to SW__HUGE, from
+ * small volume's encoding stays small) and double up to SW_HUGE_PAGE, from
  * which on they are mapped. */
 #define SW__CHUNK0 ((size_t)64 << 10)
 typedef struct {
@@ -99,11 +64,11 @@ sw__vec_room(sw__vec *v, size_t m)
   size_t per = bytes / v->elem;
   if (per < m)
     per = m;
-  int mapped = per * v->elem >= SW__HUGE;
-  char *base = mapped ? sw__map(per * v->elem) : malloc(per * v->elem);
+  int mapped = per * v->elem >= SW_HUGE_PAGE;
+  char *base = mapped ? sw_huge_map(per * v->elem) : malloc(per * v->elem);
   if (base == NULL)
     return SW_ENOMEM;
-  v->next = bytes < SW__HUGE ? 2 * bytes : SW__HUGE;
+  v->next = bytes < SW_HUGE_PAGE ? 2 * bytes : SW_HUGE_PAGE;
   v->chunk[v->nchunk++] = (sw__chunk){ base, 0, per, mapped };
   return 0;
 }
@@ -132,7 +97,7 @@ sw__vec_free(sw__vec *v)
 {
   for (size_t c = 0; c < v->nchunk; c++) {
     if (v->chunk[c].mapped)
-      sw__unmap(v->chunk[c].base, v->chunk[c].cap * v->elem);
+      sw_huge_unmap(v->chunk[c].base, v->chunk[c].cap * v->elem);
     else
       free(v->chunk[c].base);
   }
@@ -200,7 +165,7 @@ sw__code_volume(const sw_volume *vol, const sw_classifier *c)
   size_t n = vol->nvoxels;
   if (n > SIZE_MAX / sizeof(uint16_t))
     return NULL;
-  uint16_t *q = sw__map(n * sizeof *q);
+  uint16_t *q = sw_huge_map(n * sizeof *q);
   if (q == NULL)
     return NULL;
   switch (vol->type) {
@@ -237,8 +202,8 @@ sw_encode_cache_free(sw_encode_cache *c)
 {
   if (c == NULL)
     return;
-  sw__unmap(c->codes, c->nvoxels * sizeof *c->codes);
-  sw__unmap(c->grads, c->nvoxels * sizeof *c->grads);
+  sw_huge_unmap(c->codes, c->nvoxels * sizeof *c->codes);
+  sw_huge_unmap(c->grads, c->nvoxels * sizeof *c->grads);
   memset(c, 0, sizeof *c);
 }
 
@@ -603,7 +568,19 @@ sw__encode_part(void *arg)
     zb[d] = zbuf + (2 * (size_t)d + 1) * ni;
   }
 
+  /* Clip planes: only the cells a kept sample can reach are stored
+   * (sw_clip.h); the rest stay empty rows and runs. */
+  size_t blo[3], bhi[3], clo[3], chi[3];
+  const int any = sw_clip_cells(pt->vol, blo, bhi);
+  for (int a = 0; a < 3; a++) {
+    clo[a] = any ? blo[e->perm[a]] : 1;
+    chi[a] = any ? bhi[e->perm[a]] : 0;
+  }
+  double cp[SW_CLIP_MAX][4];
+  const int ncp = sw_clip_index_planes(pt->vol, e->perm, cp);
   for (size_t k = pt->k0; k < pt->k1; k++) {
+    if (depth == 1 && (k < clo[2] || k > chi[2]))
+      continue;   /* a slice no kept sample reaches: its rows stay empty */
     /* Slice k+1 first: gathering it keeps slice k. */
     const uint16_t *pl[2];
     pl[1] = depth == 2 ? sw__slice(&sl, k + 1) : NULL;
@@ -629,6 +606,10 @@ sw__encode_part(void *arg)
           (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
         goto fail;
       sw_enc_row *er = &pt->rows[k * nj + j];
+      size_t rlo = clo[0], rhi = chi[0];
+      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1] ||
+          (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, k, depth, &rlo, &rhi)))
+        continue;   /* rows start empty (calloc) */
       const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
       er->runs = sw__vec_next(&pt->runs);
       er->codes = sw__vec_next(&pt->cols);
@@ -653,10 +634,11 @@ sw__encode_part(void *arg)
       /* Cell x is skipped when zc[x] >= 0 and zc[x] == zc[x+1]; the
        * last cell's right column is its left one again. */
       zc[ni] = zc[ni - 1];
-      size_t i = 0;
-      while (i < ni) {
+      size_t i = rlo;
+      const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
+      while (i < iend) {
         size_t start = i;
-        while (i < ni && (zc[i] < 0 || zc[i] != zc[i + 1]))
+        while (i < iend && (zc[i] < 0 || zc[i] != zc[i + 1]))
           i++;
         if (i > start) {
           size_t len = i - start;
@@ -685,7 +667,7 @@ sw__encode_part(void *arg)
                           sw__vec_take(&pt->glen, len + 1));
           pt->active_cells += len;
         }
-        while (i < ni && zc[i] >= 0 && zc[i] == zc[i + 1])
+        while (i < iend && zc[i] >= 0 && zc[i] == zc[i + 1])
           i++;
       }
       er->nruns = (uint32_t)(pt->runs.n - runs0);
@@ -768,7 +750,7 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     err = SW_ENOMEM;
   if (!err && with_grad && cache->grads == NULL) {
     if (vol->nvoxels > SIZE_MAX / sizeof(uint32_t) ||
-        (cache->grads = sw__map(vol->nvoxels * sizeof(uint32_t))) == NULL)
+        (cache->grads = sw_huge_map(vol->nvoxels * sizeof(uint32_t))) == NULL)
       err = SW_ENOMEM;
     fresh_grads = 1;
   }
@@ -779,7 +761,7 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   size_t rows_bytes = e->nrows * sizeof *e->rows;
   if (st != NULL && e->nrows <= SIZE_MAX / sizeof *e->rows) {
     if (rows_bytes >= SW__MAP_MIN) {
-      e->rows = sw__map(rows_bytes);
+      e->rows = sw_huge_map(rows_bytes);
       st->rows_mapped = e->rows != NULL ? rows_bytes : 0;
     } else {
       e->rows = calloc(e->nrows ? e->nrows : 1, sizeof *e->rows);
@@ -859,7 +841,7 @@ sw_encoding_free(sw_encoding *e)
     return;
   sw__store *st = e->store;
   if (st != NULL && st->rows_mapped)
-    sw__unmap(e->rows, st->rows_mapped);
+    sw_huge_unmap(e->rows, st->rows_mapped);
   else
     free(e->rows);
   if (st != NULL) {

@@ -273,6 +273,11 @@ sw__mip_block(const sw_composite_job *job, long v0, int nv, float *K, float *fl,
           continue;
         if (r < rlo || r >= rhi)
           continue;
+        /* Clip planes narrow the scanline to one interval, as in the
+         * compositing loop (the same samples are kept). */
+        long cla = 0, clb = (long)W - 1;
+        if (job->nclip > 0 && !sw_composite_clip_span(job, v, (double)k + fk, (long)W, &cla, &clb))
+          continue;
         const sw_enc_row *er = &e->rows[(size_t)k * (size_t)nj + (size_t)r];
         s.wj = wjd > 0.0 ? (float)wjd : 0.0f;
         float *Kb = K + (size_t)b * (size_t)W, *flb = fl + (size_t)b * (size_t)tiles;
@@ -291,8 +296,8 @@ sw__mip_block(const sw_composite_job *job, long v0, int nv, float *K, float *fl,
             ua = ua < s.c0 - s.ubase ? s.c0 - s.ubase : ua;
             ub = ub > s.c1 - s.ubase ? s.c1 - s.ubase : ub;
           }
-          ua = ua < 0 ? 0 : ua;
-          ub = ub > W - 1 ? W - 1 : ub;
+          ua = ua < cla ? cla : ua;
+          ub = ub > clb ? clb : ub;
           if (ua > ub)
             continue;
           run_pixels += (uint64_t)(ub - ua + 1);

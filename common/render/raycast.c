@@ -20,6 +20,7 @@
  */
 #include "sw_raycast.h"
 #include "sw_mip.h"
+#include "sw_clip.h"
 #include "sw_orient.h"
 
 #include <math.h>
@@ -269,6 +270,9 @@ sw__chord(const sw__rc *rc, int px, int py, double p[3], double *t0, double *t1)
     if (tb < *t1)
       *t1 = tb;
   }
+  /* Clip planes cut the chord exactly (sw_clip.h); it stays one segment. */
+  if (rc->vol->nclip > 0 && !sw_clip_segment(rc->vol, p, d, t0, t1))
+    return 0;
   return 1;
 }
 

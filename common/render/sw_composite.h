@@ -17,6 +17,7 @@
 #ifndef SW_COMPOSITE_H
 #define SW_COMPOSITE_H
 
+#include <math.h>
 #include <stdint.h>
 
 #include "sw_classify.h"
@@ -48,7 +49,39 @@ typedef struct sw_composite_job {
   /* Projection mode (sw_mip.h's sw_mode): 0 composites; MIP and MinIP are
    * sw_mip_rows' (sw_pool_composite dispatches), with tab_full its table. */
   int mode;
+  /* Clip planes (sw_clip.h), nclip of them: a sample of slice position
+   * kpos (render index along k, fractional between slices) at pixel (u, v)
+   * is kept iff clip[p][0] u + clip[p][1] v + clip[p][2] kpos + clip[p][3]
+   * >= 0 for every p.  sw_frame_prepare fills them. */
+  int nclip;
+  double clip[SW_CLIP_MAX][4];
 } sw_composite_job;
+
+/* Clip planes: the pixels [*ua, *ub] (within [0, W - 1]) of scanline v in
+ * the sample plane at kpos whose sample point is in every kept half-space
+ * (the job's clip); 0 when there are none.  Shared by the compositing
+ * loop and the MIP loop, so that both keep the same samples. */
+static inline int
+sw_composite_clip_span(const sw_composite_job *job, long v, double kpos, long W, long *ua,
+                       long *ub)
+{
+  double lo = 0.0, hi = (double)(W - 1);
+  for (int i = 0; i < job->nclip; i++) {
+    const double *c = job->clip[i];
+    const double b = c[1] * (double)v + c[2] * kpos + c[3];
+    if (c[0] > 0.0)
+      lo = fmax(lo, -b / c[0]);
+    else if (c[0] < 0.0)
+      hi = fmin(hi, -b / c[0]);
+    else if (b < 0.0)
+      return 0;
+  }
+  if (!(lo <= hi))
+    return 0;
+  *ua = (long)ceil(lo);   /* lo, hi lie in [0, W - 1]: exact */
+  *ub = (long)floor(hi);
+  return *ua <= *ub;
+}
 
 typedef struct sw_composite_stats {
   uint64_t run_pixels;   /* samples in non-transparent runs of the layers visited (a block
