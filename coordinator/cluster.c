@@ -608,7 +608,8 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
     err = sw_diag_set(diag, err ? err : SW_EIO, "cluster: cannot make a secret");
     goto fail;
   }
-  sw_cengine_opts eo = { .row_cache = cl->o.row_cache, .warp_late = cl->o.warp_late };
+  sw_cengine_opts eo = { .row_cache = cl->o.row_cache, .warp_late = cl->o.warp_late,
+                         .emit = sw__cluster_emit, .emit_arg = cl };
   if ((err = sw_cengine_create(&cl->ce, r, cl->o.method, &eo, diag)) != 0 ||
       (err = sw_cengine_scene(cl->ce, &cl->scene, diag)) != 0)
     goto fail;

@@ -121,6 +121,9 @@ void sw__cluster_close_after_flush(sw__conn *c);
  * dropped. */
 int sw__cluster_send_counted(sw__conn *c, sw_msgbuf *b, int count);
 int sw__cluster_send(sw__conn *c, sw_msgbuf *b);
+/* The engine's emit hook (sw_cengine_opts.emit; arg: the cluster): writes
+ * a frame's rows to worker id as they are encoded. */
+int sw__cluster_emit(void *arg, int id, sw_msgbuf *out);
 /* The other axes' rows to every worker, behind the frame's traffic
  * (sw_cengine_prefetch), after the frame's FRAMEs are queued. */
 void sw__cluster_prefetch(sw_cluster *cl);

@@ -37,9 +37,10 @@ sw__cluster_on_written(sw_conn *io, int ok, size_t len, int strips, double expec
 static int sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected);
 
 /* Queues b's messages on c, taking b's memory over (b is left empty).
- * Over the write cap, or on a failed write, c is dropped. */
-int
-sw__cluster_send_counted(sw__conn *c, sw_msgbuf *b, int count)
+ * Over the write cap, or on a failed write, c is dropped.  lead: rows
+ * streamed ahead of the FRAME to come (sw_policy_lead_queued). */
+static int
+sw__send(sw__conn *c, sw_msgbuf *b, int count, int lead)
 {
   sw_cluster *cl = c->cl;
   if (b->n == 0 || c->state == SW__CONN_CLOSING) {
@@ -56,7 +57,10 @@ sw__cluster_send_counted(sw__conn *c, sw_msgbuf *b, int count)
   int err = sw_conn_write(&c->io, b, strips, expected);
   if (err)
     return err;
-  sw_policy_write_queued(&c->pw, sw_now_ms(), strips);
+  double now = sw_now_ms();
+  sw_policy_write_queued(&c->pw, now, strips);
+  if (lead && strips == 0)
+    sw_policy_lead_queued(&c->pw, now);
   /* Counted in the newest frame in flight: what made it go. */
   sw__flight *f = count ? sw__cluster_newest(cl) : NULL;
   if (f != NULL) {
@@ -68,11 +72,40 @@ sw__cluster_send_counted(sw__conn *c, sw_msgbuf *b, int count)
   return 0;
 }
 
+int
+sw__cluster_send_counted(sw__conn *c, sw_msgbuf *b, int count)
+{
+  return sw__send(c, b, count, 0);
+}
+
 /* Frame traffic: counted in the frame's figures (heartbeats are not). */
 int
 sw__cluster_send(sw__conn *c, sw_msgbuf *b)
 {
   return sw__cluster_send_counted(c, b, 1);
+}
+
+/* The engine's emit hook (sw_cengine_opts.emit): a frame's rows written as
+ * they are encoded, so that encoding the rest overlaps the link (the first
+ * frame of an axis is megabytes of rows).  Only what can be written without
+ * a failure: a write that would fail (over the cap, a closing connection)
+ * is left in out for the FRAME's write, whose failure drops the worker
+ * outside the engine.  On loopback the link is memory: not worth the extra
+ * writes. */
+#define SW__EMIT_MIN ((size_t)256 << 10)   /* fewer bytes wait for the next message */
+
+int
+sw__cluster_emit(void *arg, int id, sw_msgbuf *out)
+{
+  sw_cluster *cl = arg;
+  sw__conn *c = cl->conns;
+  while (c != NULL && c->id != id)
+    c = c->next;
+  if (c == NULL || c->state != SW__CONN_JOINED || c->io.closing || sw__loopback(c) ||
+      !uv_is_writable((const uv_stream_t *)&c->io.tcp) ||
+      c->io.inflight + out->n > c->io.write_cap || out->n < SW__EMIT_MIN)
+    return 0;
+  return sw__send(c, out, 1, 1) != 0 ? SW_EIO : 0;
 }
 
 /* ---- rows ahead of need ---- */
@@ -199,6 +232,8 @@ sw__account(sw__conn *c, const sw_msgbuf *b, int *strips, double *expected)
 
 /* A joined worker enters the engine (between frames only, so that it takes
  * part from the next frame and slot ids stay fixed within a frame). */
+#define SW__SNDBUF ((int)4 << 20)
+
 void
 sw__cluster_enter(sw_cluster *cl, sw__conn *c)
 {
@@ -223,6 +258,17 @@ sw__cluster_enter(sw_cluster *cl, sw__conn *c)
   c->pw.frames = 0;
   c->first_speed = speed;
   sw_cengine_set_link(cl->ce, id, sw__loopback(c) ? INFINITY : c->pw.link_rate);
+  /* Its socket's send buffer at once as large as Linux's autotuning lets
+   * it grow (tcp_wmem's default maximum, 4 MiB): a fresh connection's
+   * starts at a few hundred KiB, and the rows of a first frame written
+   * while they are encoded (sw__cluster_emit) reach the socket only as far
+   * as it holds, the loop not running meanwhile.  Measured on bonsai's
+   * first frame at 1 Gbit/s: the first 150 KiB went, the rest waited for
+   * the encoding's end. */
+  if (!sw__loopback(c)) {
+    int v = SW__SNDBUF / 2;   /* the kernel doubles it (its bookkeeping) */
+    uv_send_buffer_size((uv_handle_t *)&c->io.tcp, &v);
+  }
   if (c->peer_port != 0) {
     sw_cengine_set_can_swap(cl->ce, id, 1);
     cl->peers_gen++;

@@ -106,6 +106,7 @@ sw_policy_frame_queued(sw_policy_worker *w, int strips, double expected)
 void
 sw_policy_write_queued(sw_policy_worker *w, double now, int strips)
 {
+  w->nqueued++;
   if (strips > 0 && w->unsent == 0)
     w->progress = w->queued_at = now;   /* the receiving rule's clock starts with the FRAME */
   w->unsent += strips;
@@ -136,19 +137,45 @@ sw__frame_left(const sw_policy *p, sw_policy_worker *w, double now, int strips, 
 }
 
 void
+sw_policy_lead_queued(sw_policy_worker *w, double now)
+{
+  if (w->lead_first == 0) {
+    w->lead_first = w->nqueued;
+    w->lead_at = now;
+  }
+}
+
+void
 sw_policy_write_done(sw_policy *p, sw_policy_worker *w, double now, int ok, int strips,
                      double expected, size_t bytes)
 {
+  const uint64_t seq = ++w->ndone;
   w->unsent -= strips;
   if (w->unsent < 0)
     w->unsent = 0;
   if (!ok)
     return;
   w->progress = now;
-  if (strips > 0 && bytes >= SW__LINK_SAMPLE_MIN && w->queued_at > 0 && now > w->queued_at)
-    w->link_rate = (double)bytes / (now - w->queued_at);
-  if (strips > 0)
-    sw__frame_left(p, w, now, strips, expected, bytes);
+  const int lead = w->lead_first > 0 && seq >= w->lead_first;
+  if (strips == 0) {
+    if (lead)
+      w->lead_bytes += bytes;   /* counted when its FRAME's write completes */
+    return;
+  }
+  /* The FRAME's write and the rows streamed ahead of it: one transfer,
+   * from the first one's queueing. */
+  double t0 = w->queued_at;
+  if (lead) {
+    bytes += w->lead_bytes;
+    if (w->lead_at > 0 && (!(t0 > 0) || w->lead_at < t0))
+      t0 = w->lead_at;
+    w->lead_first = 0;
+    w->lead_at = 0;
+    w->lead_bytes = 0;
+  }
+  if (bytes >= SW__LINK_SAMPLE_MIN && t0 > 0 && now > t0)
+    w->link_rate = (double)bytes / (now - t0);
+  sw__frame_left(p, w, now, strips, expected, bytes);
 }
 
 /* Below this many bytes a frame's reading is lost in its other overheads. */

@@ -96,6 +96,14 @@ typedef struct sw_policy_worker {
    * buffers hold, which is enough to tell the compressor from the link. */
   double link_rate;
   double queued_at;
+  /* Rows streamed ahead of its next FRAME (written as they were encoded,
+   * sw_policy_lead_queued): they count with the write holding that FRAME,
+   * for its link and read clocks, as if one write.  Writes complete in the
+   * order they were queued, so a write is known by its number. */
+  uint64_t nqueued, ndone;  /* writes queued, completed */
+  uint64_t lead_first;      /* the number of the first lead write, 0: none */
+  double lead_at;           /* when it was queued */
+  size_t lead_bytes;        /* lead bytes written so far */
   /* Strips of earlier frames it still owes (re-issued, so those frames
    * completed without them): they are ignored when they come. */
   int late_owed;
@@ -141,6 +149,11 @@ void sw_policy_write_queued(sw_policy_worker *w, double now, int strips);
  * strips' clock starts now, plus `bytes` for their reading. */
 void sw_policy_write_done(sw_policy *p, sw_policy_worker *w, double now, int ok, int strips,
                           double expected, size_t bytes);
+/* The write just queued (after sw_policy_write_queued, with no strips)
+ * holds rows streamed ahead of the next FRAME: its bytes and its queueing
+ * time count with the write that holds the FRAME (its link rate, its
+ * strips' reading allowance), not as a write of their own. */
+void sw_policy_lead_queued(sw_policy_worker *w, double now);
 /* Its first strip of the frame came overhead_ms after what its reported
  * render time accounts for (from its FRAME leaving): one sample of its
  * reading rate when the frame sent it enough bytes (a worker not measured

@@ -417,6 +417,7 @@ sw__messages(sw_cengine *ce, int id, sw_msgbuf *out, sw_diag *diag)
     .stamp = ce->fr->stamp, .id = ce->fr->frame_id, .cache = ce->o.row_cache,
     .shade = sw_renderer_opts(ce->r)->shade, .index = ce->index, .dropped = ce->dropped,
     .z = &ce->rowz, .store = sw__cengine_store(ce, id),
+    .emit = ce->o.emit, .emit_arg = ce->o.emit_arg, .emit_id = id, .emitted = &ce->emitted,
   };
   err = sw_rowplan_messages(&ce->w[id].rows, &rf, out, diag);
   if (err)
@@ -481,6 +482,7 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
   if (id < 0 || id >= ce->nworkers || !ce->w[id].alive)
     return 0;
   size_t n0 = out->n;
+  ce->emitted = 0;   /* what opts.emit takes of out counts as appended */
   sw__cframe *keep = ce->fr;
   int err = 0;
   for (int k = 0; k < ce->nflight && !err; k++) {
@@ -494,7 +496,7 @@ sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes, sw_di
   }
   ce->fr = keep;
   if (bytes != NULL)
-    *bytes += out->n - n0;
+    *bytes += out->n + ce->emitted - n0;
   return err;
 }
 

@@ -104,6 +104,7 @@ struct sw_cengine {
   sw_renderer *r;
   sw_partition_method method;
   sw_cengine_opts o;
+  size_t emitted;              /* bytes o.emit took in this sw_cengine_messages call */
   const sw_encoding *encs[3];  /* the axes planned so far */
   uint32_t frames;             /* frames begun, the stamp of the current one */
   sw__cworker w[SW_CENGINE_MAX_WORKERS];

@@ -162,6 +162,13 @@ sw__encode(const sw_rowplan_frame *fr, const sw_encoding *e, const uint32_t *ind
     if (err)
       return err;
     i += n;
+    if (fr->emit != NULL && i < count) {
+      const size_t before = out->n;
+      if ((err = fr->emit(fr->emit_arg, fr->emit_id, out)) != 0)
+        return sw_diag_set(diag, err, "cluster: cannot send rows as they are encoded");
+      if (fr->emitted != NULL && out->n < before)
+        *fr->emitted += before - out->n;
+    }
   }
   return 0;
 }

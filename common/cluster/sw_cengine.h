@@ -49,6 +49,13 @@ typedef struct sw_cengine_opts {
    * when the last strip comes; 1: warp the whole image in sw_cengine_finish
    * instead, over the renderer's threads.  The image is the same. */
   int warp_late;
+  /* When set, sw_cengine_messages calls it after each ROWS message of a
+   * frame's rows but the last, with the worker's id and out: it may write
+   * out's bytes to that worker and empty out, so that the rows go on the
+   * link as they are encoded (sw_rowplan_frame.emit).  It must not drop the
+   * worker or call the engine.  NULL: every message stays in out. */
+  int (*emit)(void *arg, int id, sw_msgbuf *out);
+  void *emit_arg;
 } sw_cengine_opts;
 
 /* The renderer r (owned by the caller, outliving the engine) supplies the

@@ -58,6 +58,14 @@ typedef struct sw_rowplan_frame {
   uint32_t *dropped;          /* scratch, as long */
   struct sw_rowz *z;          /* rows deflated once (sw_rowz.h); NULL: deflate each time */
   int store;                  /* with z: rows not deflated yet go stored, not deflated */
+  /* Called (when set) after each ROWS message appended to out: it may
+   * write out's bytes to the worker (emit_id) and empty out, so that the
+   * rows go on the link while the next are encoded; what it takes is added
+   * to *emitted (when set).  Nonzero: an error, the messages stop. */
+  int (*emit)(void *arg, int id, sw_msgbuf *out);
+  void *emit_arg;
+  int emit_id;
+  size_t *emitted;
 } sw_rowplan_frame;
 
 /* A ROWS message carries about this many bytes of rows at most (one row
