@@ -9,6 +9,7 @@
 #include <stdint.h>
 #include <cmocka.h>
 
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -136,6 +137,45 @@ test_overdue(void **state)
   sw_policy_write_queued(&w, 100, 1);
   sw_policy_write_done(&p, &w, 100, 1, 1, 10, 20000000);
   assert_true(w.deadline == 100 + 1000 + 2000);
+}
+
+/* Rows streamed ahead of a FRAME (written as they were encoded) count with
+ * the FRAME's write, as when they went in one write: their bytes in its
+ * reading allowance and its link sample from the first one's queueing; a
+ * write queued before them (rows ahead of need) is not theirs. */
+static void
+test_lead_writes(void **state)
+{
+  (void)state;
+  setup(&deadlines_only);
+  sw_policy_frame_begin(&p, 100, 1);
+  sw_policy_write_queued(&w, 90, 0);   /* prefetch, not a lead */
+  for (int k = 0; k < 3; k++) {
+    sw_policy_write_queued(&w, 100 + k, 0);
+    sw_policy_lead_queued(&w, 100 + k);
+  }
+  sw_policy_write_done(&p, &w, 95, 1, 0, 0, 5000000);
+  for (int k = 0; k < 3; k++)
+    sw_policy_write_done(&p, &w, 110 + 10 * k, 1, 0, 0, 6000000);
+  assert_true(w.deadline == 0 || w.left_ms == 0);   /* no FRAME yet: no clock started */
+  assert_true(w.link_rate == 0);
+  sw_policy_frame_queued(&w, 1, 10);
+  sw_policy_write_queued(&w, 140, 1);
+  sw_policy_write_done(&p, &w, 150, 1, 1, 10, 2000000);
+  /* 20 MB read at 10000 B/ms: 2000 ms, on top of the 1000 ms minimum. */
+  assert_true(w.deadline == 150 + 1000 + 2000);
+  assert_true(w.frame_bytes == 20000000);
+  assert_true(fabs(w.link_rate - 20000000.0 / 50.0) < 1e-6);
+  /* The next FRAME alone: its own bytes only. */
+  sw_policy_strip_merged(&p, &w, 200, 10);
+  sw_policy_worker_end(&p, &w, 1);
+  sw_policy_frame_end(&p);
+  sw_policy_frame_begin(&p, 4000, 2);
+  sw_policy_frame_queued(&w, 1, 10);
+  sw_policy_write_queued(&w, 4000, 1);
+  sw_policy_write_done(&p, &w, 4010, 1, 1, 10, 2000000);
+  assert_true(w.deadline == 4010 + 1000 + 200);
+  assert_true(fabs(w.link_rate - 2000000.0 / 10.0) < 1e-6);
 }
 
 /* A worker heartbeats, idle or busy: silent past silence_ms, it goes. */
@@ -447,6 +487,7 @@ main(void)
     cmocka_unit_test(test_handshake_and_calibration),
     cmocka_unit_test(test_speed_and_expected),
     cmocka_unit_test(test_overdue),
+    cmocka_unit_test(test_lead_writes),
     cmocka_unit_test(test_silence),
     cmocka_unit_test(test_not_reading),
     cmocka_unit_test(test_unread_first),
