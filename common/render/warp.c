@@ -9,11 +9,23 @@
  * rows, with the same arithmetic, so that a cluster coordinator can warp
  * each pixel as soon as its rows are in (cengine.c) and still produce the
  * serial renderer's image bit for bit.
+ *
+ * Speed without changing a bit: along a final row u and v are monotonic in
+ * px, so the pixels whose four neighbours are all inside form one run, found
+ * by search on the very per-pixel formula.  That run is warped four pixels
+ * at a time with SSE2 (each lane does the scalar's operations in its order;
+ * x86-64 has no FMA to contract them into), the few border pixels either
+ * side one at a time with bounds checks, and the pixels that touch nothing
+ * are stored as zeros (what the formula gives them: every weight is >= 0).
  */
 #include "sw_composite.h"
 
 #include <math.h>
 #include <string.h>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 static inline float
 sw__fetch(const float *inter, int w, int h, int ch, long x, long y, int c)
@@ -73,86 +85,195 @@ sw__warp_pixel(const float *inter, int W, int H, int channels, double u, double 
   }
 }
 
+/* The floor of a clamped coordinate of final pixel px, as sw__warp_pixel
+ * takes it: c + d * px clamped to [-2, lim + 1].  For any c and d (NaN and
+ * infinities included) it is monotonic in px: non-decreasing unless d < 0. */
+static inline long
+sw__cell(double c, double d, int lim, int px)
+{
+  return sw__floor(sw__clamp(c + d * px, lim));
+}
+
+/* The run [*s, *e) of px in [a, b) whose cell is in [klo, khi], by binary
+ * search on its monotony (a run, possibly empty, since the cell is monotonic). */
+static void
+sw__run(double c, double d, int lim, int a, int b, long klo, long khi, int *s, int *e)
+{
+  const int up = !(d < 0);
+  int bound[2];
+  for (int k = 0; k < 2; k++) {
+    /* k 0: the first px inside the run; k 1: the first px past it. */
+    int lo = a, hi = b;
+    while (lo < hi) {
+      int mid = lo + (hi - lo) / 2;
+      long r = sw__cell(c, d, lim, mid);
+      int past = up ? (k == 0 ? r >= klo : r > khi) : (k == 0 ? r <= khi : r < klo);
+      if (past)
+        hi = mid;
+      else
+        lo = mid + 1;
+    }
+    bound[k] = lo;
+  }
+  *s = bound[0];
+  *e = bound[1] > bound[0] ? bound[1] : bound[0];
+}
+
+/* Pixels [a, b) of one final row one at a time (u, v: the row's at px 0). */
+static void
+sw__warp_each(const float *inter, int W, int H, int ch, double u, double du, double v,
+              double dv, int a, int b, float *dst)
+{
+  for (int px = a; px < b; px++)
+    sw__warp_pixel(inter, W, H, ch, u + du * px, v + dv * px, dst + (size_t)px * (size_t)ch);
+}
+
+#if defined(__SSE2__)
+/* Four pixels' u (or v) from px, px + 1, ...: the cell (its floor: u >= 0
+ * here, so truncation is the floor) and the weight, (float)(u - cell). */
+static inline __m128
+sw__cells4(__m128d c, __m128d d, int px, __m128i *cell)
+{
+  __m128d u0 = _mm_add_pd(c, _mm_mul_pd(d, _mm_set_pd(px + 1, px)));
+  __m128d u1 = _mm_add_pd(c, _mm_mul_pd(d, _mm_set_pd(px + 3, px + 2)));
+  __m128i i0 = _mm_cvttpd_epi32(u0), i1 = _mm_cvttpd_epi32(u1);
+  __m128 w0 = _mm_cvtpd_ps(_mm_sub_pd(u0, _mm_cvtepi32_pd(i0)));
+  __m128 w1 = _mm_cvtpd_ps(_mm_sub_pd(u1, _mm_cvtepi32_pd(i1)));
+  *cell = _mm_unpacklo_epi64(i0, i1);
+  return _mm_movelh_ps(w0, w1);
+}
+
+static inline __m128
+sw__lerp4(__m128 a, __m128 b, __m128 w)
+{
+  return _mm_add_ps(a, _mm_mul_ps(w, _mm_sub_ps(b, a)));
+}
+#endif
+
+/* Pixels [a, b) of one final row, every one with its four neighbours inside
+ * the intermediate image (no clamp, no bounds checks). */
+static void
+sw__warp_inside(const float *inter, int W, int H, int ch, double u, double du, double v,
+                double dv, int a, int b, float *dst)
+{
+  int px = a;
+#if defined(__SSE2__)
+  if (ch == 1 || ch == 3) {
+    const __m128d cu = _mm_set1_pd(u), cdu = _mm_set1_pd(du);
+    const __m128d cv = _mm_set1_pd(v), cdv = _mm_set1_pd(dv);
+    const size_t row = (size_t)W * (size_t)ch;
+    for (; px + 4 <= b; px += 4) {
+      __m128i iu, iv;
+      __m128 wu = sw__cells4(cu, cdu, px, &iu);
+      __m128 wv = sw__cells4(cv, cdv, px, &iv);
+      int cu4[4], cv4[4];
+      _mm_storeu_si128((__m128i *)cu4, iu);
+      _mm_storeu_si128((__m128i *)cv4, iv);
+      const float *p[4];
+      for (int l = 0; l < 4; l++)
+        p[l] = inter + ((size_t)cv4[l] * (size_t)W + (size_t)cu4[l]) * (size_t)ch;
+      float *o = dst + (size_t)px * (size_t)ch;
+      if (ch == 1) {
+        __m128 p00 = _mm_setr_ps(p[0][0], p[1][0], p[2][0], p[3][0]);
+        __m128 p10 = _mm_setr_ps(p[0][1], p[1][1], p[2][1], p[3][1]);
+        __m128 p01 = _mm_setr_ps(p[0][row], p[1][row], p[2][row], p[3][row]);
+        __m128 p11 = _mm_setr_ps(p[0][row + 1], p[1][row + 1], p[2][row + 1], p[3][row + 1]);
+        __m128 top = sw__lerp4(p00, p10, wu), bot = sw__lerp4(p01, p11, wu);
+        _mm_storeu_ps(o, sw__lerp4(top, bot, wv));
+        continue;
+      }
+      float res[3][4];
+      for (int c = 0; c < 3; c++) {
+        __m128 p00 = _mm_setr_ps(p[0][c], p[1][c], p[2][c], p[3][c]);
+        __m128 p10 = _mm_setr_ps(p[0][3 + c], p[1][3 + c], p[2][3 + c], p[3][3 + c]);
+        __m128 p01 = _mm_setr_ps(p[0][row + c], p[1][row + c], p[2][row + c], p[3][row + c]);
+        __m128 p11 = _mm_setr_ps(p[0][row + 3 + c], p[1][row + 3 + c], p[2][row + 3 + c],
+                                 p[3][row + 3 + c]);
+        __m128 top = sw__lerp4(p00, p10, wu), bot = sw__lerp4(p01, p11, wu);
+        _mm_storeu_ps(res[c], sw__lerp4(top, bot, wv));
+      }
+      for (int l = 0; l < 4; l++)
+        for (int c = 0; c < 3; c++)
+          o[3 * l + c] = res[c][l];
+    }
+  }
+#endif
+  /* The rest (and builds without SSE2): the formula itself, which takes its
+   * interior branch for every one of these pixels. */
+  sw__warp_each(inter, W, H, ch, u, du, v, dv, px, b, dst);
+}
+
+/* Pixels [a, b) of one final row (u, v: the row's at px 0). */
+static void
+sw__warp_span(const sw_factor *f, const float *inter, int ch, double u, double v, int a,
+              int b, float *dst)
+{
+  const int W = f->width, H = f->height;
+  const double du = f->warp[0][0], dv = f->warp[1][0];
+  /* Touching: some neighbour inside (cells -1 .. size - 1); inside: all
+   * four (cells 0 .. size - 2).  Each is a run, the second within the first. */
+  int tu0, tu1, tv0, tv1, iu0, iu1, iv0, iv1;
+  sw__run(u, du, W, a, b, -1, (long)W - 1, &tu0, &tu1);
+  sw__run(v, dv, H, a, b, -1, (long)H - 1, &tv0, &tv1);
+  int t0 = tu0 > tv0 ? tu0 : tv0, t1 = tu1 < tv1 ? tu1 : tv1;
+  if (t1 <= t0) {
+    memset(dst + (size_t)a * (size_t)ch, 0, (size_t)(b - a) * (size_t)ch * sizeof *dst);
+    return;
+  }
+  sw__run(u, du, W, t0, t1, 0, (long)W - 2, &iu0, &iu1);
+  sw__run(v, dv, H, t0, t1, 0, (long)H - 2, &iv0, &iv1);
+  int i0 = iu0 > iv0 ? iu0 : iv0, i1 = iu1 < iv1 ? iu1 : iv1;
+  if (i1 <= i0)
+    i0 = i1 = t1;   /* no inside run: the whole touching run is border */
+  memset(dst + (size_t)a * (size_t)ch, 0, (size_t)(t0 - a) * (size_t)ch * sizeof *dst);
+  sw__warp_each(inter, W, H, ch, u, du, v, dv, t0, i0, dst);
+  sw__warp_inside(inter, W, H, ch, u, du, v, dv, i0, i1, dst);
+  sw__warp_each(inter, W, H, ch, u, du, v, dv, i1, t1, dst);
+  memset(dst + (size_t)t1 * (size_t)ch, 0, (size_t)(b - t1) * (size_t)ch * sizeof *dst);
+}
+
+/* Final row py's u and v at px 0. */
+static inline void
+sw__row_start(const sw_factor *f, int py, double *u, double *v)
+{
+  double y = py + 0.5;
+  /* Affine: u and v advance by a constant per pixel along the row. */
+  *u = f->warp[0][0] * 0.5 + f->warp[0][1] * y + f->warp[0][2];
+  *v = f->warp[1][0] * 0.5 + f->warp[1][1] * y + f->warp[1][2];
+}
+
 void
 sw_warp_rows(const sw_factor *f, const float *inter, int channels,
              sw_image *out, int y0, int y1)
 {
-  const int W = f->width, H = f->height;
   for (int py = y0; py < y1; py++) {
     float *dst = out->px + (size_t)py * (size_t)out->width * (size_t)channels;
-    double y = py + 0.5;
-    /* Affine: u and v advance by a constant per pixel along the row. */
-    double u = f->warp[0][0] * 0.5 + f->warp[0][1] * y + f->warp[0][2];
-    double v = f->warp[1][0] * 0.5 + f->warp[1][1] * y + f->warp[1][2];
-    for (int px = 0; px < out->width; px++) {
-      sw__warp_pixel(inter, W, H, channels, u + f->warp[0][0] * px,
-                     v + f->warp[1][0] * px, dst + (size_t)px * (size_t)channels);
-    }
+    double u, v;
+    sw__row_start(f, py, &u, &v);
+    sw__warp_span(f, inter, channels, u, v, 0, out->width, dst);
   }
-}
-
-/* The intermediate row final pixel px of a row reads first (floor of its
- * v, clamped as sw__warp_pixel clamps it), from the row's v at px 0.  In px
- * it is monotonic: non-decreasing when warp[1][0] >= 0, else non-increasing. */
-static inline long
-sw__row_at(const sw_factor *f, double v, int px)
-{
-  return sw__floor(sw__clamp(v + f->warp[1][0] * px, f->height));
-}
-
-/* The first px in [0, n] at which the row's sw__row_at has passed `lim`
- * (is > lim going up, < lim going down): binary search on its monotony. */
-static int
-sw__first_past(const sw_factor *f, double v, int n, long lim, int up)
-{
-  int lo = 0, hi = n;
-  while (lo < hi) {
-    int mid = lo + (hi - lo) / 2;
-    long r = sw__row_at(f, v, mid);
-    if (up ? r > lim : r < lim)
-      hi = mid;
-    else
-      lo = mid + 1;
-  }
-  return lo;
 }
 
 void
 sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_image *out,
                      int y0, int y1, long lo, long hi)
 {
-  const int W = f->width, H = f->height, n = out->width;
+  const int H = f->height;
   /* Rows run over [-2, H + 1] after clamping: bound the range so that
-   * lo - 1 and hi + 1 below cannot overflow. */
+   * sw__run's comparisons see the same set. */
   lo = lo < -3 ? -3 : lo;
   hi = hi > (long)H + 2 ? (long)H + 2 : hi;
   if (lo > hi)
     return;
-  const int up = !(f->warp[1][0] < 0);
   for (int py = y0; py < y1; py++) {
     float *dst = out->px + (size_t)py * (size_t)out->width * (size_t)channels;
-    double y = py + 0.5;
-    double u = f->warp[0][0] * 0.5 + f->warp[0][1] * y + f->warp[0][2];
-    double v = f->warp[1][0] * 0.5 + f->warp[1][1] * y + f->warp[1][2];
-    /* The pixels reading rows [lo, hi] are one run of px: bound it by
-     * search, then check each pixel on the very value it is warped with. */
-    int a = up ? sw__first_past(f, v, n, lo - 1, 1) : sw__first_past(f, v, n, hi + 1, 0);
-    int b = up ? sw__first_past(f, v, n, hi, 1) : sw__first_past(f, v, n, lo, 0);
-    if (hi <= -2 || lo >= H) {
-      /* Every neighbour outside: sw__warp_pixel gives +0 (its weights are
-       * >= 0), which a store of zeros is, bit for bit, and far cheaper. */
-      if (b > a)   /* one store for the run: per pixel it was a call each */
-        memset(dst + (size_t)a * (size_t)channels, 0,
-               (size_t)(b - a) * (size_t)channels * sizeof *dst);
-      continue;
-    }
-    for (int px = a; px < b; px++) {
-      double pv = v + f->warp[1][0] * px;
-      long r = sw__floor(sw__clamp(pv, H));
-      if (r < lo || r > hi)
-        continue;
-      sw__warp_pixel(inter, W, H, channels, u + f->warp[0][0] * px, pv,
-                     dst + (size_t)px * (size_t)channels);
-    }
+    double u, v;
+    sw__row_start(f, py, &u, &v);
+    /* The pixels reading rows [lo, hi] are one run of px (their first row is
+     * monotonic in px); each gets sw_warp_rows' value from the same code. */
+    int a, b;
+    sw__run(v, f->warp[1][0], H, 0, out->width, lo, hi, &a, &b);
+    if (b > a)
+      sw__warp_span(f, inter, channels, u, v, a, b, dst);
   }
 }
