@@ -143,6 +143,14 @@ sw__cells4(__m128d c, __m128d d, int px, __m128i *cell)
   return _mm_movelh_ps(w0, w1);
 }
 
+/* Two adjacent floats at a, two at b: (a0, a1, b0, b1). */
+static inline __m128
+sw__pair2(const float *a, const float *b)
+{
+  __m128 t = _mm_castpd_ps(_mm_load_sd((const double *)(const void *)a));
+  return _mm_loadh_pi(t, (const __m64 *)(const void *)b);
+}
+
 static inline __m128
 sw__lerp4(__m128 a, __m128 b, __m128 w)
 {
@@ -162,6 +170,7 @@ sw__warp_inside(const float *inter, int W, int H, int ch, double u, double du, d
     const __m128d cu = _mm_set1_pd(u), cdu = _mm_set1_pd(du);
     const __m128d cv = _mm_set1_pd(v), cdv = _mm_set1_pd(dv);
     const size_t row = (size_t)W * (size_t)ch;
+    const size_t total = row * (size_t)H;
     for (; px + 4 <= b; px += 4) {
       __m128i iu, iv;
       __m128 wu = sw__cells4(cu, cdu, px, &iu);
@@ -174,27 +183,44 @@ sw__warp_inside(const float *inter, int W, int H, int ch, double u, double du, d
         p[l] = inter + ((size_t)cv4[l] * (size_t)W + (size_t)cu4[l]) * (size_t)ch;
       float *o = dst + (size_t)px * (size_t)ch;
       if (ch == 1) {
-        __m128 p00 = _mm_setr_ps(p[0][0], p[1][0], p[2][0], p[3][0]);
-        __m128 p10 = _mm_setr_ps(p[0][1], p[1][1], p[2][1], p[3][1]);
-        __m128 p01 = _mm_setr_ps(p[0][row], p[1][row], p[2][row], p[3][row]);
-        __m128 p11 = _mm_setr_ps(p[0][row + 1], p[1][row + 1], p[2][row + 1], p[3][row + 1]);
+        /* A pixel's two neighbours along u are adjacent: one 8-byte load
+         * per row and pixel, then split into the four lanes. */
+        __m128 t0 = sw__pair2(p[0], p[1]), t1 = sw__pair2(p[2], p[3]);
+        __m128 b0 = sw__pair2(p[0] + row, p[1] + row), b1 = sw__pair2(p[2] + row, p[3] + row);
+        __m128 p00 = _mm_shuffle_ps(t0, t1, _MM_SHUFFLE(2, 0, 2, 0));
+        __m128 p10 = _mm_shuffle_ps(t0, t1, _MM_SHUFFLE(3, 1, 3, 1));
+        __m128 p01 = _mm_shuffle_ps(b0, b1, _MM_SHUFFLE(2, 0, 2, 0));
+        __m128 p11 = _mm_shuffle_ps(b0, b1, _MM_SHUFFLE(3, 1, 3, 1));
         __m128 top = sw__lerp4(p00, p10, wu), bot = sw__lerp4(p01, p11, wu);
         _mm_storeu_ps(o, sw__lerp4(top, bot, wv));
         continue;
       }
-      float res[3][4];
-      for (int c = 0; c < 3; c++) {
-        __m128 p00 = _mm_setr_ps(p[0][c], p[1][c], p[2][c], p[3][c]);
-        __m128 p10 = _mm_setr_ps(p[0][3 + c], p[1][3 + c], p[2][3 + c], p[3][3 + c]);
-        __m128 p01 = _mm_setr_ps(p[0][row + c], p[1][row + c], p[2][row + c], p[3][row + c]);
-        __m128 p11 = _mm_setr_ps(p[0][row + 3 + c], p[1][row + 3 + c], p[2][row + 3 + c],
-                                 p[3][row + 3 + c]);
-        __m128 top = sw__lerp4(p00, p10, wu), bot = sw__lerp4(p01, p11, wu);
-        _mm_storeu_ps(res[c], sw__lerp4(top, bot, wv));
+      /* Three channels: a pixel per vector, its lanes r, g, b and one
+       * spare.  A four-float load at p10 (p11) reads one float past the
+       * pixel, and the store one past the pixel written: both only while
+       * that float is still inside (the image; the run, whose next pixel's
+       * store then overwrites it). */
+      float wu4[4], wv4[4];
+      _mm_storeu_ps(wu4, wu);
+      _mm_storeu_ps(wv4, wv);
+      for (int l = 0; l < 4; l++) {
+        const float *q = p[l];
+        if ((size_t)(q - inter) + row + 7 > total) {
+          sw__warp_pixel(inter, W, H, 3, u + du * (px + l), v + dv * (px + l), o + 3 * l);
+          continue;
+        }
+        __m128 w = _mm_set1_ps(wu4[l]);
+        __m128 top = sw__lerp4(_mm_loadu_ps(q), _mm_loadu_ps(q + 3), w);
+        __m128 bot = sw__lerp4(_mm_loadu_ps(q + row), _mm_loadu_ps(q + row + 3), w);
+        __m128 res = sw__lerp4(top, bot, _mm_set1_ps(wv4[l]));
+        if (px + l + 1 < b) {
+          _mm_storeu_ps(o + 3 * l, res);
+        } else {
+          float r4[4];
+          _mm_storeu_ps(r4, res);
+          memcpy(o + 3 * l, r4, 3 * sizeof *r4);
+        }
       }
-      for (int l = 0; l < 4; l++)
-        for (int c = 0; c < 3; c++)
-          o[3 * l + c] = res[c][l];
     }
   }
 #endif
