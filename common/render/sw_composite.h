@@ -101,7 +101,10 @@ void sw_composite_rows(const sw_composite_job *job, int v0, int v1, float *inter
                        float *alpha, sw_composite_scratch *scratch,
                        sw_composite_stats *st);
 
-/* Warps rows [y0, y1) of the final image from the intermediate image. */
+/* Warps rows [y0, y1) of the final image from the intermediate image.
+ * Bilinear, in the scalar formula's operations and order in every path
+ * (SSE2 lanes on x86-64 for 1 and 3 channels), so the image is the same bit
+ * for bit on every build and CPU; tests/test_warp.c holds that formula. */
 void sw_warp_rows(const sw_factor *f, const float *inter, int channels,
                   sw_image *out, int y0, int y1);
 /* The same for only the pixels of rows [y0, y1) whose bilinear footprint
