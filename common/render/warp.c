@@ -147,8 +147,10 @@ sw__cells4(__m128d c, __m128d d, int px, __m128i *cell)
 static inline __m128
 sw__pair2(const float *a, const float *b)
 {
-  __m128 t = _mm_castpd_ps(_mm_load_sd((const double *)(const void *)a));
-  return _mm_loadh_pi(t, (const __m64 *)(const void *)b);
+  double da, db;   /* memcpy: the floats are 4-byte aligned, not 8 */
+  memcpy(&da, a, sizeof da);
+  memcpy(&db, b, sizeof db);
+  return _mm_castpd_ps(_mm_set_pd(db, da));
 }
 
 static inline __m128
