@@ -62,6 +62,51 @@ sw__quota_path(const char *mount, const char *cg, int v2)
   return best;
 }
 
+double
+sw_cpus_quota(const char *root)
+{
+  if (root == NULL)
+    root = "";
+  char path[4200], line[4096];
+  snprintf(path, sizeof path, "%s/proc/self/cgroup", root);
+  FILE *f = fopen(path, "r");
+  double quota = 0;
+  if (f == NULL)
+    return 0;
+  while (fgets(line, sizeof line, f) != NULL) {
+    line[strcspn(line, "\n")] = '\0';
+    /* ID:CONTROLLERS:PATH; v2 is "0::PATH". */
+    char *c1 = strchr(line, ':');
+    char *c2 = c1 ? strchr(c1 + 1, ':') : NULL;
+    if (c2 == NULL)
+      continue;
+    *c2 = '\0';
+    const char *ctl = c1 + 1, *cg = c2 + 1;
+    double q = 0;
+    char mount[4200];
+    if (*ctl == '\0') {
+      snprintf(mount, sizeof mount, "%s/sys/fs/cgroup", root);
+      q = sw__quota_path(mount, cg, 1);
+    } else {
+      /* v1: the controller list holds "cpu" (e.g. "cpu,cpuacct"). */
+      char list[256];
+      snprintf(list, sizeof list, ",%s,", ctl);
+      if (strstr(list, ",cpu,") == NULL)
+        continue;
+      snprintf(mount, sizeof mount, "%s/sys/fs/cgroup/%s", root, ctl);
+      q = sw__quota_path(mount, cg, 0);
+      if (q == 0) {
+        snprintf(mount, sizeof mount, "%s/sys/fs/cgroup/cpu", root);
+        q = sw__quota_path(mount, cg, 0);
+      }
+    }
+    if (q > 0 && (quota == 0 || q < quota))
+      quota = q;
+  }
+  fclose(f);
+  return quota;
+}
+
 int
 sw_cpus_allowed(const char *root)
 {
@@ -76,43 +121,7 @@ sw_cpus_allowed(const char *root)
   }
   if (n < 1)
     n = 1;
-  char path[4200], line[4096];
-  snprintf(path, sizeof path, "%s/proc/self/cgroup", root);
-  FILE *f = fopen(path, "r");
-  double quota = 0;
-  if (f != NULL) {
-    while (fgets(line, sizeof line, f) != NULL) {
-      line[strcspn(line, "\n")] = '\0';
-      /* ID:CONTROLLERS:PATH; v2 is "0::PATH". */
-      char *c1 = strchr(line, ':');
-      char *c2 = c1 ? strchr(c1 + 1, ':') : NULL;
-      if (c2 == NULL)
-        continue;
-      *c2 = '\0';
-      const char *ctl = c1 + 1, *cg = c2 + 1;
-      double q = 0;
-      char mount[4200];
-      if (*ctl == '\0') {
-        snprintf(mount, sizeof mount, "%s/sys/fs/cgroup", root);
-        q = sw__quota_path(mount, cg, 1);
-      } else {
-        /* v1: the controller list holds "cpu" (e.g. "cpu,cpuacct"). */
-        char list[256];
-        snprintf(list, sizeof list, ",%s,", ctl);
-        if (strstr(list, ",cpu,") == NULL)
-          continue;
-        snprintf(mount, sizeof mount, "%s/sys/fs/cgroup/%s", root, ctl);
-        q = sw__quota_path(mount, cg, 0);
-        if (q == 0) {
-          snprintf(mount, sizeof mount, "%s/sys/fs/cgroup/cpu", root);
-          q = sw__quota_path(mount, cg, 0);
-        }
-      }
-      if (q > 0 && (quota == 0 || q < quota))
-        quota = q;
-    }
-    fclose(f);
-  }
+  double quota = sw_cpus_quota(root);
   if (quota > 0) {
     long qn = (long)ceil(quota - 1e-9);
     if (qn < 1)

@@ -11,5 +11,10 @@
 
 /* root prefixes /proc and /sys (tests); NULL or "" for the real ones. */
 int sw_cpus_allowed(const char *root);
+/* The CPU quota alone, in CPUs (0.25 for a quarter of a core): the smallest
+ * along its cgroup paths, 0 when there is none or it cannot be read.  Read
+ * anew on each call (a few small files), so a quota changed mid-run shows
+ * at once: a worker reports it with each frame's strips (issue 11). */
+double sw_cpus_quota(const char *root);
 
 #endif

@@ -696,7 +696,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       dup->ms = m->render_ms;
       dup->samples = m->samples;
       double samples = sw_planes_cost(&ce->fr->pf, dup->v0, dup->v1);
-      sw__cengine_measure(ce, id, samples, m->render_ms);
+      sw__cengine_measure(ce, id, samples, m->render_ms, m->cpu_ms, m->cpu_share);
     }
     return ce->fr->remaining == 0;
   }
@@ -752,7 +752,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
     samples = (double)m->samples;   /* its layers, over the whole image */
   else
     samples = sw_planes_cost(&ce->fr->pf, hit->v0, hit->v1);
-  sw__cengine_measure(ce, id, samples, m->render_ms);
+  sw__cengine_measure(ce, id, samples, m->render_ms, m->cpu_ms, m->cpu_share);
   return ce->fr->remaining == 0;
 }
 

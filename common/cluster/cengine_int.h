@@ -49,6 +49,7 @@ typedef struct {
   sw_speed est;
   double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
+  double share;        /* the cores its quota allowed at its last strip, 0: none */
   double link;       /* bytes per ms its link takes (sw_cengine_set_link), 0: unknown */
   sw_rowplan rows;   /* the encoding rows it holds */
 } sw__cworker;
@@ -144,7 +145,10 @@ sw__cframe *sw__cengine_pop(sw_cengine *ce);   /* the oldest off the list; it st
 sw__strip *sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner);
 
 /* cengine_speed.c */
-void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms);
+/* One strip's timing: cost in ms of wall time, and what the worker reported
+ * of its CPU quota (cpu_ms, cpu_share of sw_msg_strip; 0: none). */
+void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms,
+                         double cpu_share);
 void sw__cengine_fold_rates(sw_cengine *ce);
 /* The frame just planned: each worker's planned cost and speed, for its record. */
 void sw__cengine_note_plan(sw_cengine *ce);

@@ -38,18 +38,44 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
     w->speed = w->general = speed;   /* a seed: measurements start again */
     sw_speed_init(&w->est, speed);
     w->fcost = w->fms = 0.0;
+    w->share = 0.0;
   }
 }
 
-/* One more strip's timing of worker id for the frame being measured. */
+/* How far a reported quota must move to count as a change of speed: the
+ * quota files are exact, so this only keeps rounding from rescaling. */
+#define SW__SHARE_JUMP 1.1
+
+/* One more strip's timing of worker id for the frame being measured.  A
+ * worker under a quota (cpu_share > 0) tells what the quota does to it
+ * (issue 11): its strip cannot have taken less wall time than its CPU time
+ * over its share (a strip that fits in one quota slice runs at full speed,
+ * and the stall comes later), and a new share is a new speed at once, in
+ * its ratio: without it the change detector needs a few frames of samples
+ * at the new level, on top of the frames already planned. */
 void
-sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms)
+sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms,
+                    double cpu_share)
 {
   if (ce->method == SW_PARTITION_M4 || !(cost > 0.0) || !(ms > 0.0) || !isfinite(cost) ||
       !isfinite(ms))
     return;   /* m4 does not weigh by speed; no samples or no time says nothing */
-  ce->w[id].fcost += cost;
-  ce->w[id].fms += ms;
+  sw__cworker *w = &ce->w[id];
+  if (cpu_share > 0.0 && isfinite(cpu_share)) {
+    if (cpu_ms > 0.0 && isfinite(cpu_ms) && cpu_ms / cpu_share > ms)
+      ms = cpu_ms / cpu_share;
+    double r = w->share > 0.0 ? cpu_share / w->share : 1.0;
+    if (r > SW__SHARE_JUMP || r * SW__SHARE_JUMP < 1.0) {
+      sw_speed_rescale(&w->est, r);
+      w->general *= r;
+      w->speed *= r;
+      /* The frame measured so far ran at the old share. */
+      w->fcost *= r;
+    }
+    w->share = cpu_share;   /* (a strip without a report, a late one, keeps it) */
+  }
+  w->fcost += cost;
+  w->fms += ms;
 }
 
 static int
@@ -190,7 +216,7 @@ sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0, ui
     sw__late *l = &ce->late[i];
     if (l->owner == id && l->frame == frame_id && l->v0 == (int)v0 && l->v1 == (int)v1) {
       if (id >= 0 && id < ce->nworkers && ce->w[id].alive)
-        sw__cengine_measure(ce, id, l->cost, render_ms);
+        sw__cengine_measure(ce, id, l->cost, render_ms, 0.0, 0.0);
       *l = ce->late[--ce->nlate];
       return 1;
     }

@@ -199,6 +199,10 @@ sw__strip_check(const sw_msg_strip *m, size_t *nfloats, sw_diag *diag)
                        m->channels);
   if (!(isfinite(m->render_ms) && m->render_ms >= 0))
     return sw_diag_set(diag, SW_ERANGE, "proto: STRIP render time %g", m->render_ms);
+  if (!(isfinite(m->cpu_ms) && m->cpu_ms >= 0 && m->cpu_ms <= SW_PROTO_MAX_CPU_MS))
+    return sw_diag_set(diag, SW_ERANGE, "proto: STRIP CPU time %g ms", m->cpu_ms);
+  if (!(isfinite(m->cpu_share) && m->cpu_share >= 0 && m->cpu_share <= SW_PROTO_MAX_CPU_SHARE))
+    return sw_diag_set(diag, SW_ERANGE, "proto: STRIP CPU share %g", m->cpu_share);
   uint64_t nf = (uint64_t)m->width * (uint64_t)m->channels * (m->v1 - m->v0);
   if (nf > SW_PROTO_MAX_RAW / 4)
     return sw_diag_set(diag, SW_ETOOBIG, "proto: STRIP of %llu floats",
@@ -226,6 +230,8 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
   sw_msgbuf_put_u16(b, 0);
   sw_msgbuf_put_f64(b, m->render_ms);
   sw_msgbuf_put_u64(b, m->samples);
+  sw_msgbuf_put_f64(b, m->cpu_ms);
+  sw_msgbuf_put_f64(b, m->cpu_share);
   if (b->err)
     return sw_msgbuf_finish(b, diag);
   sw_zbody w;
@@ -262,6 +268,8 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd_get_u16(&r, &z16);
   sw_rd_get_f64(&r, &out->render_ms);
   sw_rd_get_u64(&r, &out->samples);
+  sw_rd_get_f64(&r, &out->cpu_ms);
+  sw_rd_get_f64(&r, &out->cpu_share);
   if (r.err)
     return sw_rd_end(&r, "STRIP", diag);
   if (z8 || z16)

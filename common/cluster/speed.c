@@ -123,6 +123,17 @@ sw_speed_add(sw_speed *s, double cost, double ms)
   return 0;
 }
 
+void
+sw_speed_rescale(sw_speed *s, double factor)
+{
+  if (!(factor > 0) || !isfinite(factor))
+    return;
+  for (int k = 0; k < s->n; k++)
+    s->cost[sw__at(s, k)] *= factor;
+  s->seed *= factor;
+  s->prior *= factor;
+}
+
 double
 sw_speed_get(const sw_speed *s)
 {

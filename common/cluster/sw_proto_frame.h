@@ -57,12 +57,24 @@ typedef struct sw_msg_frame {
 
 /* A rendered strip of the intermediate image (the header id is the frame id).
  * Payload: u32 v0, v1, width, u8 channels, 3 zero bytes, f64 render_ms,
- * u64 samples, then a zlib stream of width*channels*(v1-v0) f32. */
+ * u64 samples, f64 cpu_ms, f64 cpu_share, then a zlib stream of
+ * width*channels*(v1-v0) f32 (the zlib stream runs to the end, so the two
+ * fields of protocol 3 come after the other fixed ones). */
+#define SW_PROTO_MAX_CPU_MS 1e9        /* a strip's CPU time: days, not more */
+#define SW_PROTO_MAX_CPU_SHARE 65536.0 /* cores: a worker's threads at most */
+
 typedef struct sw_msg_strip {
   uint32_t v0, v1, width;
   int channels;            /* 1..4 */
   double render_ms;        /* >= 0, finite */
   uint64_t samples;
+  /* What a CPU quota does to the worker (issue 11): the process CPU time
+   * the strip took (0: not measured), and the cores its render may use
+   * under its cgroup's quota, its threads at most (0: no quota).  A strip
+   * cannot take less wall time than cpu_ms / cpu_share, and a change of
+   * cpu_share is a change of the worker's speed, seen on its next strip. */
+  double cpu_ms;           /* 0..SW_PROTO_MAX_CPU_MS, finite */
+  double cpu_share;        /* 0..SW_PROTO_MAX_CPU_SHARE, finite */
   float *data;             /* width*channels*(v1-v0), rows v0..v1-1, finite;
                               owned when decoded */
 } sw_msg_strip;

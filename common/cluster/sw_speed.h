@@ -53,6 +53,13 @@ void sw_speed_init(sw_speed *s, double seed);
  * or a value that is not finite is ignored.  Returns 1 when it made the
  * detector drop the older samples, 0 otherwise. */
 int sw_speed_add(sw_speed *s, double cost, double ms);
+/* A known change of speed by `factor` (> 0, finite; else nothing): the
+ * worker reported another CPU quota (issue 11).  The kept samples, the
+ * seed and the last change's level are scaled as if measured at the new
+ * speed, so the window keeps its length and its noise averaging, and the
+ * speed follows on the first sample after the change, not after the
+ * detector has seen enough time at the new level. */
+void sw_speed_rescale(sw_speed *s, double factor);
 /* Cost per ms: over the window, or the seed before the first sample. */
 double sw_speed_get(const sw_speed *s);
 /* The ms the samples in the window span (0 before the first). */

@@ -20,7 +20,7 @@
 #include "sw_error.h"
 
 #define SW_PROTO_MAGIC 0x31505753u   /* "SWP1" read as a little-endian u32 */
-#define SW_PROTO_VERSION 2          /* 2: mutual proofs over both nonces (sw_auth.h) */
+#define SW_PROTO_VERSION 3          /* 3: STRIP carries CPU time and quota; 2: mutual proofs */
 #define SW_PROTO_HEADER_SIZE 16
 #define SW_PROTO_NAME_MAX 64         /* worker name bytes */
 #define SW_PROTO_TEXT_MAX 256        /* ERROR text bytes */

@@ -7,6 +7,7 @@
 #include <time.h>
 
 #include "sw_bswap.h"
+#include "sw_cpus.h"
 #include "sw_frame.h"
 #include "sw_mip.h"
 #include "sw_partition.h"
@@ -36,7 +37,7 @@ typedef struct {
   int sent;             /* rounds whose half has been queued */
   int width, height;
   uint32_t ranks[SW_PROTO_MAX_PEERS];
-  double render_ms;
+  double render_ms, cpu_ms, cpu_share;
   uint64_t samples;
 } sw__swap;
 
@@ -194,6 +195,17 @@ sw__on_rows(sw_wengine *w, sw_msg_rows *m, sw_diag *diag)
   return sw_rowstore_add(a, m, diag);
 }
 
+/* The process's CPU time in ms (every thread of its pool), -1 without
+ * the clock. */
+static double
+sw__cpu_ms(void)
+{
+  struct timespec t;
+  if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t) != 0)
+    return -1.0;
+  return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+}
+
 /* The --slow stretch.  A sleep overshoots by some 50-100 us, which on a
  * sub-millisecond strip would make a 2x worker look 3x slow: sleep to just
  * before the end, then wait out the rest. */
@@ -271,7 +283,8 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
         return err;
       sw_msg_strip sm = { .v0 = (uint32_t)reg.v0, .v1 = (uint32_t)reg.v1,
                           .width = (uint32_t)sw->width, .channels = ch + 1,
-                          .render_ms = sw->render_ms, .samples = sw->samples, .data = w->pack };
+                          .render_ms = sw->render_ms, .samples = sw->samples,
+                          .cpu_ms = sw->cpu_ms, .cpu_share = sw->cpu_share, .data = w->pack };
       return sw_proto_encode_strip(out, sw->frame, &sm, w->strip_level, diag);
     }
     sw_bswap_step st;
@@ -452,12 +465,17 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
                          sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a %dx%d opacity image",
                        f->width, f->height);
+  /* The cores a quota lets it use, read each frame so that a quota changed
+   * mid-run shows on the next strip (issue 11); its threads at most. */
+  double share = sw_cpus_quota(NULL);
+  if (share > w->threads)
+    share = w->threads;
   for (uint32_t s = 0; s < m->nstrips; s++) {
     int v0 = (int)m->strips[s].v0, v1 = (int)m->strips[s].v1;
     if (v1 > f->height)
       return sw_diag_set(diag, SW_EPROTO, "worker: strip [%d, %d) beyond the %d scanlines of frame %u",
                          v0, v1, f->height, id);
-    double s0 = sw_now_ms();
+    double s0 = sw_now_ms(), c0 = sw__cpu_ms();
     sw_composite_stats st;
     if ((err = sw_pool_composite(w->pool, job, v0, v1, fr->inter, partial ? w->alpha : NULL,
                                  &st, diag)) != 0)
@@ -465,6 +483,9 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     double ms = sw_now_ms() - s0;
     sw__sleep_ms((w->slow - 1.0) * ms);
     ms = sw_now_ms() - s0;
+    double cpu = sw__cpu_ms() - c0;
+    if (!(cpu >= 0))
+      cpu = 0;   /* no process clock */
     if (m->mode == SW_FRAME_SWAP) {
       if (v0 != 0 || v1 != f->height)
         return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u covers [%d, %d), not [0, %d)",
@@ -472,7 +493,8 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
       sw__swap *sw = &w->swap;
       *sw = (sw__swap){ .active = 1, .frame = id, .p = (int)m->nranks, .rank = rank,
                         .rounds = sw_bswap_rounds((int)m->nranks), .width = f->width,
-                        .height = f->height, .render_ms = ms, .samples = st.samples };
+                        .height = f->height, .render_ms = ms, .samples = st.samples,
+                        .cpu_ms = cpu, .cpu_share = share };
       memcpy(sw->ranks, m->ranks, m->nranks * sizeof *m->ranks);
       if (sw->rounds < 0)
         return sw_diag_set(diag, SW_EPROTO, "worker: %u ranks is not a power of two",
@@ -488,7 +510,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     sw_msg_strip sm = {
       .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f->width,
       .channels = partial ? ch + 1 : ch, .render_ms = ms, .samples = st.samples,
-      .data = (float *)data,
+      .cpu_ms = cpu, .cpu_share = share, .data = (float *)data,
     };
     if ((err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag)) != 0)
       return err;

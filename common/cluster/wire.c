@@ -24,7 +24,7 @@
 #define ROWS_FIXED 24u
 #define DROP_FIXED 8u
 #define FRAME_FIXED 48u
-#define STRIP_FIXED 32u
+#define STRIP_FIXED 48u
 #define ERROR_FIXED 6u
 #define PEERS_FIXED 8u     /* u32 self, u32 n */
 #define PEERS_MAX (PEERS_FIXED + SW_PROTO_MAX_PEERS * (SW_PROTO_PEER_ENTRY + SW_PROTO_HOST_MAX))
