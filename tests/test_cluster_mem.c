@@ -1012,6 +1012,13 @@ test_rows_bounded(void **state)
  * answered yet of owner only (-1: every owner) are answered with render_ms
  * = cost / truth[owner] (times noise for owner noisy) and zero pixels.
  * Returns 1 when the frame is complete. */
+/* What the fake workers report of their CPU quota (sw_msg_strip's
+ * cpu_share; 0: none, as before protocol 3), and whether their wall time
+ * is the quota's or a strip that fit in one quota slice (g_burst: it
+ * reports its CPU time as wall time, 1/share too fast). */
+static double g_share[2];
+static int g_burst;
+
 static int
 fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, double noise,
             int noisy, int only)
@@ -1039,6 +1046,12 @@ fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, doub
                        .channels = ch,
                        .render_ms = cost / truth[owner] * (owner == noisy ? noise : 1.0),
                        .samples = (uint64_t)cost };
+    if (g_share[owner] > 0) {
+      m.cpu_ms = m.render_ms * g_share[owner];   /* truth is the speed under the quota */
+      m.cpu_share = g_share[owner];
+      if (g_burst)
+        m.render_ms = m.cpu_ms;
+    }
     float *data = calloc((size_t)f.width * (size_t)(v1 - v0) * (size_t)ch, sizeof *data);
     assert_non_null(data);
     m.data = data;
@@ -1145,6 +1158,50 @@ test_speed_sustained(void **state)
   }
   print_message("  100/100: shares %.3f %.3f after %d frames\n", share[0], share[1], frames);
   assert_true(fabs(share[1] - 0.5) <= 0.05 && frames <= 5);
+  cluster_free(&c);
+}
+
+/* A worker that reports its quota (issue 11, protocol 3): when it goes
+ * from 100% to 25% of a core, the next frame's shares are the new speeds'
+ * (the change detector alone took up to 6 frames above, more on the lab);
+ * strips that each fit in one quota slice (wall time = CPU time) do not
+ * make it look faster than its quota; back to 100%, the next frame again. */
+static void
+test_speed_quota_report(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_two_fake(&c);
+  double truth[2] = { 40000.0, 40000.0 }, share[2];
+  sw_view v = { 30, 20, 64, 64, 1.0 };
+  uint32_t id = 1;
+  g_share[0] = g_share[1] = 1.0;
+  for (int f = 0; f < 8; f++)
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+  print_message("  100/100: shares %.3f %.3f\n", share[0], share[1]);
+  assert_true(fabs(share[1] - 0.5) <= 0.05);
+  /* The quota goes to 25%; its strips still come back at CPU speed. */
+  truth[1] = 10000.0;
+  g_share[1] = 0.25;
+  g_burst = 1;
+  fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);   /* planned before */
+  for (int f = 0; f < 20; f++) {
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+    if (f < 3 || f == 19)
+      print_message("  100/25, frame %d after: shares %.3f %.3f\n", f + 1, share[0], share[1]);
+    assert_true(fabs(share[1] - 0.2) <= 0.02);
+  }
+  /* Back to 100%. */
+  truth[1] = 40000.0;
+  g_share[1] = 1.0;
+  g_burst = 0;
+  fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+  for (int f = 0; f < 10; f++) {
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+    assert_true(fabs(share[1] - 0.5) <= 0.05);
+  }
+  print_message("  back to 100/100: shares %.3f %.3f\n", share[0], share[1]);
+  g_share[0] = g_share[1] = 0.0;
   cluster_free(&c);
 }
 
@@ -1564,6 +1621,7 @@ main(void)
     cmocka_unit_test(test_rows_bounded),
     cmocka_unit_test(test_speed_sustained),
     cmocka_unit_test(test_speed_late_strip),
+    cmocka_unit_test(test_speed_quota_report),
     cmocka_unit_test(test_speed_kind),
     cmocka_unit_test(test_rows_deflated_once),
     cmocka_unit_test(test_pipelined_memory),

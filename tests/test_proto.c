@@ -625,16 +625,54 @@ test_drop_frame_strip(void **state)
   assert_non_null(px);
   for (int i = 0; i < W * CH * (V1 - V0); i++)
     px[i] = (i % 7 == 0) ? 0.0f : (float)i / 3.0f - 100.0f;
-  sw_msg_strip st = { V0, V1, W, CH, 3.75, 987654321ull, px };
+  sw_msg_strip st = { V0, V1, W, CH, 3.75, 987654321ull, px, 0.0, 0.0 };
   assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);
   decode_ok(&b, &m);
   assert_int_equal(m.h.id, 78);
   assert_true(m.u.strip.v0 == V0 && m.u.strip.v1 == V1 && m.u.strip.width == W);
   assert_true(m.u.strip.channels == CH && m.u.strip.render_ms == 3.75);
   assert_true(m.u.strip.samples == 987654321ull);
+  assert_true(m.u.strip.cpu_ms == 0.0 && m.u.strip.cpu_share == 0.0);   /* none: no quota */
   assert_memory_equal(m.u.strip.data, px, sizeof(float) * W * CH * (V1 - V0));
   sw_proto_msg_free(&m);
   check_truncations(&b, 1);
+  /* The quota report (protocol 3) goes through exactly. */
+  sw_msgbuf_clear(&b);
+  st.cpu_ms = 2.125;
+  st.cpu_share = 0.25;
+  assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);
+  decode_ok(&b, &m);
+  assert_true(m.u.strip.cpu_ms == 2.125 && m.u.strip.cpu_share == 0.25);
+  assert_true(m.u.strip.render_ms == 3.75 && m.u.strip.samples == 987654321ull);
+  assert_memory_equal(m.u.strip.data, px, sizeof(float) * W * CH * (V1 - V0));
+  sw_proto_msg_free(&m);
+  check_truncations(&b, 1);
+  /* Negative, not finite or beyond bounds: refused, on both sides. */
+  const double bad[] = { -1.0, NAN, INFINITY, 2 * SW_PROTO_MAX_CPU_SHARE, 2 * SW_PROTO_MAX_CPU_MS };
+  for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+    st.cpu_share = bad[i];
+    st.cpu_ms = 1.0;
+    assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), SW_ERANGE);
+    st.cpu_share = 0.5;
+    st.cpu_ms = bad[i];
+    if (i != 3)   /* 131072 ms is a long strip, not a bad one */
+      assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), SW_ERANGE);
+  }
+  st.cpu_ms = st.cpu_share = 0.0;
+  /* The decoder checks them too: a hand-written NaN share. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);
+  {
+    sw_msg_header hh;
+    uint8_t *q = (uint8_t *)only_message(&b, &hh);
+    double nan = NAN;
+    uint64_t bits;
+    memcpy(&bits, &nan, sizeof bits);
+    for (int k = 0; k < 8; k++)
+      q[40 + k] = (uint8_t)(bits >> (8 * k));   /* cpu_share, little-endian */
+    assert_int_equal(sw_proto_decode(&m, &hh, q, &d), SW_ERANGE);
+    assert_non_null(strstr(d.msg, "CPU share"));
+  }
   sw_msgbuf_clear(&b);
   px[3] = INFINITY;
   assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);   /* the decoder checks */
@@ -672,6 +710,8 @@ make_strip(sw_msgbuf *b, uint32_t v0, uint32_t v1, uint32_t width, uint8_t ch,
   sw_msgbuf_put_u16(b, 0);
   sw_msgbuf_put_f64(b, 1.0);
   sw_msgbuf_put_u64(b, 0);
+  sw_msgbuf_put_f64(b, 0.5);   /* cpu_ms */
+  sw_msgbuf_put_f64(b, 0.25);  /* cpu_share */
   sw_msgbuf_put_bytes(b, z, zn);
   assert_int_equal(sw_msgbuf_finish(b, NULL), 0);
   free(z);
@@ -730,7 +770,7 @@ test_zlib_bodies(void **state)
   assert_int_equal(decode_err(&b, &d), 0);
 
   /* Corrupt zlib: a broken stream header, a flipped byte, a bad checksum. */
-  size_t zoff = SW_PROTO_HEADER_SIZE + 32;
+  size_t zoff = SW_PROTO_HEADER_SIZE + 48;
   b.p[zoff] ^= 0xff;
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
   b.p[zoff] ^= 0xff;
@@ -758,6 +798,8 @@ test_zlib_bodies(void **state)
   sw_msgbuf_put_u16(&b, 0);
   sw_msgbuf_put_f64(&b, 1.0);
   sw_msgbuf_put_u64(&b, 0);
+  sw_msgbuf_put_f64(&b, 0.0);
+  sw_msgbuf_put_f64(&b, 0.0);
   sw_msgbuf_put_bytes(&b, px, sizeof px);
   assert_int_equal(sw_msgbuf_finish(&b, NULL), 0);
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
@@ -2187,7 +2229,7 @@ test_peer_stream(void **state)
   assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
   float px[2 * 4] = { 0.5f, 0.25f, 0, 1, 0.5f, 0.25f, 0, 1 };
-  sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px };
+  sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px, 0.0, 0.0 };
   assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_STRIP, &d), 0);
   assert_int_equal(sw_proto_encode_strip(&b, 12, &st, 1, &d), 0);
   sw_msg_heartbeat hb = { 1, 0 };

@@ -252,6 +252,43 @@ test_window_rules(void **state)
   assert_true(fabs(sw_speed_window_ms(&s) - SW_SPEED_SAMPLES) < 1e-9);
 }
 
+/* A known change (the worker reported another quota): the window keeps
+ * its samples, scaled, so the speed is the new level at once and keeps its
+ * averaging; nonsense factors change nothing. */
+static void
+test_rescale(void **state)
+{
+  (void)state;
+  sw_speed s;
+  sw_speed_init(&s, 100.0);
+  sw_speed_rescale(&s, 0.5);
+  assert_true(fabs(sw_speed_get(&s) - 50.0) < 1e-9);   /* the seed too */
+  for (int i = 0; i < 20; i++)
+    assert_int_equal(sw_speed_add(&s, i % 2 ? 30.0 : 50.0, 1.0), 0);   /* 40 on average */
+  assert_true(fabs(sw_speed_get(&s) - 40.0) < 1e-9);
+  sw_speed_rescale(&s, 0.25);
+  assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
+  assert_true(fabs(sw_speed_window_ms(&s) - 20.0) < 1e-9);
+  /* A sample at the new level moves it by its weight alone. */
+  sw_speed_add(&s, 10.0, 1.0);
+  assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
+  const double bad[] = { 0.0, -2.0, NAN, INFINITY };
+  for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+    sw_speed_rescale(&s, bad[i]);
+    assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
+  }
+  /* After a detected change the prior level scales as well. */
+  sw_speed_init(&s, 0.0);
+  for (int i = 0; i < 20; i++)
+    sw_speed_add(&s, 40.0, 1.0);
+  for (int i = 0; i < 2; i++)
+    sw_speed_add(&s, 4.0, 4.0);   /* 40x slower over 8 ms: a change */
+  assert_int_equal(s.changes, 1);
+  double before = sw_speed_get(&s);
+  sw_speed_rescale(&s, 2.0);
+  assert_true(fabs(sw_speed_get(&s) - 2.0 * before) < 1e-9 * before);
+}
+
 int
 main(void)
 {
@@ -259,6 +296,7 @@ main(void)
     cmocka_unit_test(test_window_rules),
     cmocka_unit_test(test_quota_small_frames),
     cmocka_unit_test(test_quota_large_frames),
+    cmocka_unit_test(test_rescale),
   };
   return cmocka_run_group_tests_name("speed (sustained, with a change detector)", tests, NULL, NULL);
 }

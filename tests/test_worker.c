@@ -1168,23 +1168,34 @@ test_cpu_quota_threads(void **state)
   char root[4096];
   snprintf(root, sizeof root, "%s", sw_test_tmp_path(".cgroot"));
   mkdirs(root, "proc/self");
-  /* No cgroup file: the cores. */
+  /* No cgroup file: the cores, and no quota to report. */
   assert_int_equal(sw_cpus_allowed(root), (int)cores);
+  assert_true(sw_cpus_quota(root) == 0.0);
   /* v2, half a core: 1. */
   mkdirs(root, "sys/fs/cgroup/lab/ws1");
   put(root, "proc/self/cgroup", "0::/lab/ws1\n");
   put(root, "sys/fs/cgroup/lab/ws1/cpu.max", "50000 100000\n");
   assert_int_equal(sw_cpus_allowed(root), 1);
+  assert_true(fabs(sw_cpus_quota(root) - 0.5) < 1e-12);
   /* No limit there, but 1.5 cores on the parent: 2 (or the cores). */
   put(root, "sys/fs/cgroup/lab/ws1/cpu.max", "max 100000\n");
   put(root, "sys/fs/cgroup/lab/cpu.max", "150000 100000\n");
   assert_int_equal(sw_cpus_allowed(root), cores < 2 ? (int)cores : 2);
+  assert_true(fabs(sw_cpus_quota(root) - 1.5) < 1e-12);
   /* v1 (the lab test bed's): 25% over a 4 ms period. */
   mkdirs(root, "sys/fs/cgroup/cpu/swlab1");
   put(root, "proc/self/cgroup", "4:memory:/x\n1:cpu:/swlab1\n0::/\n");
   put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "1000\n");
   put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_period_us", "4000\n");
   assert_int_equal(sw_cpus_allowed(root), 1);
+  assert_true(fabs(sw_cpus_quota(root) - 0.25) < 1e-12);
+  /* Changed mid-run (scripts/lab set): the next read sees it. */
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "3000\n");
+  assert_true(fabs(sw_cpus_quota(root) - 0.75) < 1e-12);
+  /* A garbled file is no quota, not a crash. */
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "lots\n");
+  assert_true(sw_cpus_quota(root) == 0.0);
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "1000\n");
   /* v1 "cpu,cpuacct", no quota (-1): the cores. */
   mkdirs(root, "sys/fs/cgroup/cpu,cpuacct/a");
   put(root, "proc/self/cgroup", "2:cpu,cpuacct:/a\n");

@@ -68,6 +68,8 @@ typedef struct sw_msg_strip {
   int channels;            /* 1..4 */
   double render_ms;        /* >= 0, finite */
   uint64_t samples;
+  float *data;             /* width*channels*(v1-v0), rows v0..v1-1, finite;
+                              owned when decoded */
   /* What a CPU quota does to the worker (issue 11): the process CPU time
    * the strip took (0: not measured), and the cores its render may use
    * under its cgroup's quota, its threads at most (0: no quota).  A strip
@@ -75,8 +77,6 @@ typedef struct sw_msg_strip {
    * cpu_share is a change of the worker's speed, seen on its next strip. */
   double cpu_ms;           /* 0..SW_PROTO_MAX_CPU_MS, finite */
   double cpu_share;        /* 0..SW_PROTO_MAX_CPU_SHARE, finite */
-  float *data;             /* width*channels*(v1-v0), rows v0..v1-1, finite;
-                              owned when decoded */
 } sw_msg_strip;
 
 /* Encoders append one complete message to b (nothing on failure).  level is
