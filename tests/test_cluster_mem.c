@@ -1016,7 +1016,7 @@ test_rows_bounded(void **state)
  * cpu_share; 0: none, as before protocol 3), and whether their wall time
  * is the quota's or a strip that fit in one quota slice (g_burst: it
  * reports its CPU time as wall time, 1/share too fast). */
-static double g_share[2];
+static double g_share[2], g_got[2] = { 1.0, 1.0 };   /* g_got: the core it gets, of its share */
 static int g_burst;
 
 static int
@@ -1047,7 +1047,7 @@ fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, doub
                        .render_ms = cost / truth[owner] * (owner == noisy ? noise : 1.0),
                        .samples = (uint64_t)cost };
     if (g_share[owner] > 0) {
-      m.cpu_ms = m.render_ms * g_share[owner];   /* truth is the speed under the quota */
+      m.cpu_ms = m.render_ms * g_share[owner] * g_got[owner];   /* truth: the speed it gets */
       m.cpu_share = g_share[owner];
       if (g_burst)
         m.render_ms = m.cpu_ms;
@@ -1201,7 +1201,28 @@ test_speed_quota_report(void **state)
     assert_true(fabs(share[1] - 0.5) <= 0.05);
   }
   print_message("  back to 100/100: shares %.3f %.3f\n", share[0], share[1]);
+  /* A busy machine gives worker 1 only 40% of a core under its 100% quota
+   * (its CPU over wall time says so); a 25% quota then costs it 0.625x, not
+   * the quota's 0.25x: the next frame has the shares of 40000 and 10000. */
+  cluster_free(&c);
+  cluster_two_fake(&c);
+  truth[1] = 16000.0;
+  g_got[1] = 0.4;
+  for (int f = 0; f < 30; f++)
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+  print_message("  machine-bound at 100%%: shares %.3f %.3f\n", share[0], share[1]);
+  assert_true(fabs(share[1] - 16.0 / 56.0) <= 0.03);
+  truth[1] = 10000.0;
+  g_share[1] = 0.25;
+  g_got[1] = 1.0;
+  fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+  for (int f = 0; f < 5; f++) {
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+    assert_true(fabs(share[1] - 0.2) <= 0.02);
+  }
+  print_message("  then 25%%: shares %.3f %.3f\n", share[0], share[1]);
   g_share[0] = g_share[1] = 0.0;
+  g_got[1] = 1.0;
   cluster_free(&c);
 }
 

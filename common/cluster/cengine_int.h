@@ -50,6 +50,8 @@ typedef struct {
   double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
   double share;        /* the cores its quota allowed at its last strip, 0: none */
+  double acpu, awall;  /* its strips' CPU and wall ms, decayed: the share of a core it gets */
+  double avail_hi;     /* that share before its quota last went down, 0: none */
   double link;       /* bytes per ms its link takes (sw_cengine_set_link), 0: unknown */
   sw_rowplan rows;   /* the encoding rows it holds */
 } sw__cworker;

@@ -38,21 +38,50 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
     w->speed = w->general = speed;   /* a seed: measurements start again */
     sw_speed_init(&w->est, speed);
     w->fcost = w->fms = 0.0;
-    w->share = 0.0;
+    w->share = w->acpu = w->awall = w->avail_hi = 0.0;
   }
 }
 
 /* How far a reported quota must move to count as a change of speed: the
  * quota files are exact, so this only keeps rounding from rescaling. */
 #define SW__SHARE_JUMP 1.1
+/* The weight a strip's CPU and wall times keep per newer strip. */
+#define SW__AVAIL_DECAY 0.9
+
+/* The factor a quota change from w->share to q makes of w's speed.  Its
+ * speed is its CPU rate times the share of a core it gets, and that is the
+ * quota only when the quota binds: on a busy machine a worker at a 100%
+ * quota may get 40% of a core, and a 25% quota then costs it 0.625x, not
+ * 0.25x.  So the share it got (CPU over wall time of its recent strips)
+ * says which: within 10% of the old quota, the quota bound and the new one
+ * will (going up, up to the share it got before the quota last went down,
+ * when known); below it, the machine bound and the new quota binds only
+ * if smaller. */
+static double
+sw__quota_factor(sw__cworker *w, double q)
+{
+  double got = w->awall > 0 && w->acpu > 0 ? w->acpu / w->awall : w->share;
+  if (got > w->share)
+    got = w->share;
+  double next;
+  if (q < w->share) {
+    w->avail_hi = got;
+    next = q < got ? q : got;
+  } else {
+    next = got >= 0.9 * w->share ? q : got;
+    if (w->avail_hi > got && w->avail_hi < next)
+      next = w->avail_hi;
+  }
+  return got > 0 && next > 0 ? next / got : q / w->share;
+}
 
 /* One more strip's timing of worker id for the frame being measured.  A
  * worker under a quota (cpu_share > 0) tells what the quota does to it
  * (issue 11): its strip cannot have taken less wall time than its CPU time
  * over its share (a strip that fits in one quota slice runs at full speed,
- * and the stall comes later), and a new share is a new speed at once, in
- * its ratio: without it the change detector needs a few frames of samples
- * at the new level, on top of the frames already planned. */
+ * and the stall comes later), and a new share is a new speed at once
+ * (sw__quota_factor): without it the change detector needs a few frames of
+ * samples at the new level, on top of the frames already planned. */
 void
 sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms,
                     double cpu_share)
@@ -62,17 +91,22 @@ sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_m
     return;   /* m4 does not weigh by speed; no samples or no time says nothing */
   sw__cworker *w = &ce->w[id];
   if (cpu_share > 0.0 && isfinite(cpu_share)) {
-    if (cpu_ms > 0.0 && isfinite(cpu_ms) && cpu_ms / cpu_share > ms)
-      ms = cpu_ms / cpu_share;
     double r = w->share > 0.0 ? cpu_share / w->share : 1.0;
     if (r > SW__SHARE_JUMP || r * SW__SHARE_JUMP < 1.0) {
+      r = sw__quota_factor(w, cpu_share);
       sw_speed_rescale(&w->est, r);
       w->general *= r;
       w->speed *= r;
-      /* The frame measured so far ran at the old share. */
-      w->fcost *= r;
+      w->fcost *= r;   /* the frame measured so far ran at the old share */
+      w->acpu = w->awall = 0.0;
     }
     w->share = cpu_share;   /* (a strip without a report, a late one, keeps it) */
+    if (cpu_ms > 0.0 && isfinite(cpu_ms)) {
+      w->acpu = SW__AVAIL_DECAY * w->acpu + cpu_ms;
+      w->awall = SW__AVAIL_DECAY * w->awall + (ms > cpu_ms ? ms : cpu_ms);
+      if (cpu_ms / cpu_share > ms)
+        ms = cpu_ms / cpu_share;
+    }
   }
   w->fcost += cost;
   w->fms += ms;

@@ -195,17 +195,6 @@ sw__on_rows(sw_wengine *w, sw_msg_rows *m, sw_diag *diag)
   return sw_rowstore_add(a, m, diag);
 }
 
-/* The process's CPU time in ms (every thread of its pool), -1 without
- * the clock. */
-static double
-sw__cpu_ms(void)
-{
-  struct timespec t;
-  if (clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t) != 0)
-    return -1.0;
-  return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
-}
-
 /* The --slow stretch.  A sleep overshoots by some 50-100 us, which on a
  * sub-millisecond strip would make a 2x worker look 3x slow: sleep to just
  * before the end, then wait out the rest. */
@@ -475,7 +464,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     if (v1 > f->height)
       return sw_diag_set(diag, SW_EPROTO, "worker: strip [%d, %d) beyond the %d scanlines of frame %u",
                          v0, v1, f->height, id);
-    double s0 = sw_now_ms(), c0 = sw__cpu_ms();
+    double s0 = sw_now_ms();
     sw_composite_stats st;
     if ((err = sw_pool_composite(w->pool, job, v0, v1, fr->inter, partial ? w->alpha : NULL,
                                  &st, diag)) != 0)
@@ -483,9 +472,12 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     double ms = sw_now_ms() - s0;
     sw__sleep_ms((w->slow - 1.0) * ms);
     ms = sw_now_ms() - s0;
-    double cpu = sw__cpu_ms() - c0;
-    if (!(cpu >= 0))
-      cpu = 0;   /* no process clock */
+    /* The render's own CPU time (its pool threads', not the I/O thread's
+     * inflating rows meanwhile). */
+    double cpu_max, cpu = 0;
+    sw_pool_cpu(w->pool, 0, &cpu_max, &cpu);
+    if (!(cpu >= 0) || !isfinite(cpu))
+      cpu = 0;
     if (m->mode == SW_FRAME_SWAP) {
       if (v0 != 0 || v1 != f->height)
         return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u covers [%d, %d), not [0, %d)",
