@@ -71,8 +71,9 @@ typedef struct sw_msg_strip {
   float *data;             /* width*channels*(v1-v0), rows v0..v1-1, finite;
                               owned when decoded */
   /* What a CPU quota does to the worker (issue 11): the CPU time its
-   * render threads spent on the strip (0: not measured), and the cores its render may use
-   * under its cgroup's quota, its threads at most (0: no quota).  A strip
+   * render threads spent on the strip (0: not measured), and the cores
+   * its render may use under its cgroup's quota, its threads at most (0:
+   * no quota).  A strip
    * cannot take less wall time than cpu_ms / cpu_share, and a change of
    * cpu_share is a change of the worker's speed, seen on its next strip. */
   double cpu_ms;           /* 0..SW_PROTO_MAX_CPU_MS, finite */
