@@ -7,6 +7,7 @@
 #include <time.h>
 
 #include "sw_bswap.h"
+#include "sw_cpus.h"
 #include "sw_frame.h"
 #include "sw_mip.h"
 #include "sw_partition.h"
@@ -36,7 +37,7 @@ typedef struct {
   int sent;             /* rounds whose half has been queued */
   int width, height;
   uint32_t ranks[SW_PROTO_MAX_PEERS];
-  double render_ms;
+  double render_ms, cpu_ms, cpu_share;
   uint64_t samples;
 } sw__swap;
 
@@ -273,7 +274,8 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
         return err;
       sw_msg_strip sm = { .v0 = (uint32_t)reg.v0, .v1 = (uint32_t)reg.v1,
                           .width = (uint32_t)sw->width, .channels = ch + 1,
-                          .render_ms = sw->render_ms, .samples = sw->samples, .data = w->pack };
+                          .render_ms = sw->render_ms, .samples = sw->samples,
+                          .cpu_ms = sw->cpu_ms, .cpu_share = sw->cpu_share, .data = w->pack };
       return sw_proto_encode_strip(out, sw->frame, &sm, w->strip_level, diag);
     }
     sw_bswap_step st;
@@ -454,6 +456,11 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
                          sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a %dx%d opacity image",
                        f->width, f->height);
+  /* The cores a quota lets it use, read each frame so that a quota changed
+   * mid-run shows on the next strip (issue 11); its threads at most. */
+  double share = sw_cpus_quota(NULL);
+  if (share > w->threads)
+    share = w->threads;
   for (uint32_t s = 0; s < m->nstrips; s++) {
     int v0 = (int)m->strips[s].v0, v1 = (int)m->strips[s].v1;
     if (v1 > f->height)
@@ -467,6 +474,12 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     double ms = sw_now_ms() - s0;
     sw__sleep_ms((w->slow - 1.0) * ms);
     ms = sw_now_ms() - s0;
+    /* The render's own CPU time (its pool threads', not the I/O thread's
+     * inflating rows meanwhile). */
+    double cpu_max, cpu = 0;
+    sw_pool_cpu(w->pool, 0, &cpu_max, &cpu);
+    if (!(cpu >= 0) || !isfinite(cpu))
+      cpu = 0;
     if (m->mode == SW_FRAME_SWAP) {
       if (v0 != 0 || v1 != f->height)
         return sw_diag_set(diag, SW_EPROTO, "worker: binary-swap frame %u covers [%d, %d), not [0, %d)",
@@ -474,7 +487,8 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
       sw__swap *sw = &w->swap;
       *sw = (sw__swap){ .active = 1, .frame = id, .p = (int)m->nranks, .rank = rank,
                         .rounds = sw_bswap_rounds((int)m->nranks), .width = f->width,
-                        .height = f->height, .render_ms = ms, .samples = st.samples };
+                        .height = f->height, .render_ms = ms, .samples = st.samples,
+                        .cpu_ms = cpu, .cpu_share = share };
       memcpy(sw->ranks, m->ranks, m->nranks * sizeof *m->ranks);
       if (sw->rounds < 0)
         return sw_diag_set(diag, SW_EPROTO, "worker: %u ranks is not a power of two",
@@ -490,7 +504,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     sw_msg_strip sm = {
       .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f->width,
       .channels = partial ? ch + 1 : ch, .render_ms = ms, .samples = st.samples,
-      .data = (float *)data,
+      .cpu_ms = cpu, .cpu_share = share, .data = (float *)data,
     };
     if ((err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag)) != 0)
       return err;
