@@ -254,18 +254,9 @@ sw__split(sw_strip *out, int p, const double *cost, int n, int reverse, const do
   const int unit = cost == NULL || !(total > 0.0);
   if (unit)
     total = (double)n;
-  double ssum = 0.0;
-  int last_pos = -1;
-  for (int w = 0; w < p; w++) {
-    double s = speed != NULL ? speed[w] : 1.0;
-    if (!(s >= 0.0) || !isfinite(s))
-      return SW_EINVAL;
-    if (s > 0.0) {
-      ssum += s;
-      last_pos = w;
-    }
-  }
-  if (last_pos < 0)
+  double ssum;
+  int last_pos;
+  if (sw_partition_speeds(speed, p, &ssum, &last_pos) != 0)
     return SW_EINVAL;
 
   /* Sweep: P(b) <= target < P(b+1); flat is the first index with P == P(b). */
@@ -308,6 +299,23 @@ sw__split(sw_strip *out, int p, const double *cost, int n, int reverse, const do
     prev = cut;
   }
   return 0;
+}
+
+int
+sw_partition_speeds(const double *speed, int p, double *ssum, int *last)
+{
+  *ssum = 0.0;
+  *last = -1;
+  for (int w = 0; w < p; w++) {
+    double s = speed != NULL ? speed[w] : 1.0;
+    if (!(s >= 0.0) || !isfinite(s))
+      return SW_EINVAL;
+    if (s > 0.0) {
+      *ssum += s;
+      *last = w;
+    }
+  }
+  return *last < 0 ? SW_EINVAL : 0;
 }
 
 int

@@ -315,18 +315,9 @@ sw_planes_weighted(sw_strip *out, int p, const sw_planes_frame *fr, int v0, int 
   const int unit = !(total > 0.0);
   if (unit)
     total = (double)n;
-  double ssum = 0.0;
-  int last_pos = -1;
-  for (int w = 0; w < p; w++) {
-    double s = speed != NULL ? speed[w] : 1.0;
-    if (!(s >= 0.0) || !isfinite(s))
-      return SW_EINVAL;
-    if (s > 0.0) {
-      ssum += s;
-      last_pos = w;
-    }
-  }
-  if (last_pos < 0)
+  double ssum;
+  int last_pos;
+  if (sw_partition_speeds(speed, p, &ssum, &last_pos) != 0)
     return SW_EINVAL;
   int b = 0, flat = 0, prev = 0;
   double cum = 0.0;

@@ -185,6 +185,10 @@ int sw_partition_equal(sw_strip *out, int p, int height);
  * NULL means unit costs, speed NULL equal speeds.  Returns SW_EINVAL for
  * p < 1, n < 0, a negative or non-finite cost or speed, or no positive speed. */
 int sw_partition_weighted(sw_strip *out, int p, const double *cost, int n, const double *speed);
+/* Checks p speeds (NULL: every one 1): each finite and >= 0, at least one
+ * > 0; their sum in *ssum and the last positive one's index in *last.
+ * SW_EINVAL otherwise.  What every weighted split checks first. */
+int sw_partition_speeds(const double *speed, int p, double *ssum, int *last);
 
 /* 0 if strips out[0..p) are in order, contiguous and cover [0, height)
  * exactly once (empty strips allowed); SW_EINVAL otherwise. */
