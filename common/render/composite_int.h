@@ -152,20 +152,11 @@ sw__shade_factor(sw__vec3 g0, sw__vec3 g1, float wi, const float eye[3])
   return 0.3f + 0.7f * fabsf(dot) * sw__rsqrt(len2);
 }
 
-/* The cell c and weight wi of pixel u, not unit: its position, clamped to
- * the run at its ends (rounding). */
+/* The cell c and weight wi of pixel u, not unit (sw_composite_cell). */
 SW__INLINE long
 sw__cell(const sw__span *s, long u, float *wi)
 {
-  double x = (double)u * s->inv0 + s->o0;
-  long c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
-  if (c < s->c0)
-    c = s->c0;
-  else if (c > s->c1)
-    c = s->c1;
-  double wd = x - (double)c;
-  *wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
-  return c;
+  return sw_composite_cell(s->inv0, s->o0, s->c0, s->c1, u, wi);
 }
 
 /* What the scalar kernel keeps from pixel to pixel: the columns' gradients

@@ -98,21 +98,12 @@ typedef struct {
   float sgn;
 } sw__mip_span;
 
-/* The cell pixel u reads and its weight, clamped to the run (rounding):
- * the compositing loop's own rule (its sw__cell, in composite_int.h, which
- * is private to the compositing kernels), so both modes sample alike. */
+/* The cell pixel u reads and its weight: the compositing loop's rule
+ * (sw_composite_cell), so both modes sample alike. */
 static inline long
 sw__mip_cell(const sw__mip_span *s, long u, float *wi)
 {
-  double x = (double)u * s->inv0 + s->o0;
-  long c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
-  if (c < s->c0)
-    c = s->c0;
-  else if (c > s->c1)
-    c = s->c1;
-  double wd = x - (double)c;
-  *wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
-  return c;
+  return sw_composite_cell(s->inv0, s->o0, s->c0, s->c1, u, wi);
 }
 
 /* The largest key any sample of pixels [a, e] can have: over the codes of

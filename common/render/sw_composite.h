@@ -57,6 +57,24 @@ typedef struct sw_composite_job {
   double clip[SW_CLIP_MAX][4];
 } sw_composite_job;
 
+/* The cell c0..c1 (a run's cells) that intermediate pixel u reads when it
+ * lies at index u * inv0 + o0, and its weight *wi, clamped to the run at
+ * its ends (rounding).  Shared by the compositing and the MIP loops, so
+ * that both modes sample alike. */
+static inline long
+sw_composite_cell(double inv0, double o0, long c0, long c1, long u, float *wi)
+{
+  double x = (double)u * inv0 + o0;
+  long c = (long)(x + SW_FACTOR_SNAP + 1.0) - 1;
+  if (c < c0)
+    c = c0;
+  else if (c > c1)
+    c = c1;
+  double wd = x - (double)c;
+  *wi = wd <= 0.0 ? 0.0f : (wd >= 1.0 ? 1.0f : (float)wd);
+  return c;
+}
+
 /* Clip planes: the pixels [*ua, *ub] (within [0, W - 1]) of scanline v in
  * the sample plane at kpos whose sample point is in every kept half-space
  * (the job's clip); 0 when there are none.  Shared by the compositing
