@@ -15,7 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "sw_composite.h"
+#include "sw_warp.h"
 
 /* ---- The reference: the scalar warp as it was, one pixel at a time. ---- */
 
@@ -396,6 +396,39 @@ test_reading_pieces(void **state)
   }
 }
 
+/* sw_warp_rows_needed: the warp of those final rows reads no other
+ * intermediate row.  Every other row is poisoned with NaN, which any read
+ * of it (a zero weight included) would carry into the image; and a range
+ * that is not empty lies in the image. */
+static void
+test_rows_needed(void **state)
+{
+  (void)state;
+  rng_state = 0x1b873593cc9e2d51ull;
+  int tight = 0;
+  for (int it = 0; it < 3000; it++) {
+    warp_case c;
+    random_case(&c, it % 4 == 3);
+    int oh = c.img.height, y0 = irange(0, oh), y1 = irange(y0, oh);
+    long lo, hi;
+    sw_warp_rows_needed(&c.f, c.img.width, y0, y1, &lo, &hi);
+    if (lo <= hi) {
+      assert_true(lo >= 0 && hi < c.f.height);
+      tight += hi - lo + 1 < c.f.height;
+    }
+    ref_warp_rows(&c.f, c.inter, c.channels, &c.ref, y0, y1);
+    const size_t row = (size_t)c.f.width * (size_t)c.channels;
+    for (long r = 0; r < c.f.height; r++)
+      if (r < lo || r > hi)
+        for (size_t i = 0; i < row; i++)
+          c.inter[(size_t)r * row + i] = NAN;
+    sw_warp_rows(&c.f, c.inter, c.channels, &c.img, y0, y1);
+    expect_same(&c, "sw_warp_rows_needed", it);
+    case_free(&c);
+  }
+  assert_true(tight > 100);   /* the ranges are not the whole image */
+}
+
 int
 main(void)
 {
@@ -405,6 +438,7 @@ main(void)
     cmocka_unit_test(test_rows_large),
     cmocka_unit_test(test_reading_one_range),
     cmocka_unit_test(test_reading_pieces),
+    cmocka_unit_test(test_rows_needed),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }

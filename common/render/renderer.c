@@ -183,6 +183,7 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
                    sw_diag *diag)
 {
   double t0 = sw_now_ms();
+  sw_pool_wake(r->pool);   /* their wake-up overlaps the set-up */
   sw_frame *fr = &r->fr;
   int err = sw_frame_begin(fr, &r->scene, view, diag);
   if (err)
@@ -195,13 +196,11 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   double t1 = sw_now_ms();
 
   sw_composite_stats total;
-  if ((err = sw_pool_composite(r->pool, &fr->job, 0, fr->f.height, fr->inter, NULL, &total,
-                               diag)) != 0)
+  if ((err = sw_pool_render(r->pool, &fr->job, fr->inter, *out, &total, diag)) != 0)
     return err;
-  double t2 = sw_now_ms();
-
-  sw_pool_warp(r->pool, &fr->f, fr->inter, r->cls.channels, *out);
   double t3 = sw_now_ms();
+  const sw_pool_timing *tm = sw_pool_last_timing(r->pool);
+  double t2 = t1 + tm->composite_ms < t3 ? t1 + tm->composite_ms : t3;
 
   r->stats.axis = axis;
   r->stats.inter_width = fr->f.width;
@@ -210,6 +209,9 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
   r->stats.composite_ms = t2 - t1;
   r->stats.warp_ms = t3 - t2;
   r->stats.total_ms = t3 - t0;
+  r->stats.idle_ms = tm->idle_ms;
+  r->stats.late_ms = tm->late_ms;
+  r->stats.wait_ms = tm->wait_ms;
   r->stats.comp = total;
   sw_pool_cpu(r->pool, 0, &r->stats.composite_cpu_max_ms, &r->stats.composite_cpu_ms);
   sw_pool_cpu(r->pool, 1, &r->stats.warp_cpu_max_ms, &r->stats.warp_cpu_ms);

@@ -28,6 +28,20 @@ int sw_pool_composite(sw_pool *p, const sw_composite_job *job, int v0, int v1,
                       float *inter, float *alpha, sw_composite_stats *st,
                       sw_diag *diag);
 
+/* A whole frame in one pass: composites scanlines [0, job->f->height) of
+ * job into inter and warps all of out from them.  A thread that finds no
+ * scanline block left warps final rows whose intermediate rows are all
+ * composited (rows in the order their scanlines are composited), so the
+ * stages' tails overlap and the threads do not meet in between.  The
+ * image is sw_pool_composite's then sw_pool_warp's, bit for bit. */
+int sw_pool_render(sw_pool *p, const sw_composite_job *job, float *inter, sw_image *out,
+                   sw_composite_stats *st, sw_diag *diag);
+
+/* A pass comes soon (the caller is setting up a frame): threads that sleep
+ * wake now and spin for it a little, so that their wake-up overlaps the
+ * set-up instead of delaying the pass. */
+void sw_pool_wake(sw_pool *p);
+
 /* Warps the whole final image from the intermediate image. */
 void sw_pool_warp(sw_pool *p, const sw_factor *f, const float *inter,
                   int channels, sw_image *out);
@@ -37,5 +51,18 @@ void sw_pool_warp(sw_pool *p, const sw_factor *f, const float *inter,
  * balance between threads, which load from other processes disturbs less
  * than wall times. */
 void sw_pool_cpu(const sw_pool *p, int warp, double *max_ms, double *sum_ms);
+
+/* Where the last pass's wall time went (sw_now_ms), to find the time the
+ * threads spent not working; each sum is over the threads that took part. */
+typedef struct sw_pool_timing {
+  int threads;          /* that took part, the caller's included */
+  double wall_ms;       /* dispatch to the caller's return */
+  double composite_ms;  /* dispatch until the last thread left the compositing */
+  double late_ms;       /* the latest thread's start after dispatch: a wake-up */
+  double wait_ms;       /* warp blocks waiting for their scanlines, summed */
+  double idle_ms;       /* not working, summed: late, waiting, and done before the end */
+} sw_pool_timing;
+
+const sw_pool_timing *sw_pool_last_timing(const sw_pool *p);
 
 #endif

@@ -45,6 +45,12 @@ typedef struct sw_render_stats {
   int axis;
   int inter_width, inter_height;
   double factor_ms, composite_ms, warp_ms, total_ms;
+  /* The stages overlap across threads (sw_pool_render): composite_ms ends
+   * when the last thread leaves the compositing, warp_ms is the rest.
+   * idle_ms is the threads' time in the frame's pass not working, summed
+   * (sw_pool_timing): late_ms the latest thread's wake-up, wait_ms the
+   * warp's waits for scanlines, the rest the threads done before the last. */
+  double idle_ms, late_ms, wait_ms;
   /* CPU time of the compositing and the warp, in their busiest thread and
    * in all threads (sw_pool_cpu): with T threads, (factor + the busiest
    * threads') is what a frame would take on T idle cores. */

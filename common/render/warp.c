@@ -18,8 +18,9 @@
  * side one at a time with bounds checks, and the pixels that touch nothing
  * are stored as zeros (what the formula gives them: every weight is >= 0).
  */
-#include "sw_composite.h"
+#include "sw_warp.h"
 
+#include <limits.h>
 #include <math.h>
 #include <string.h>
 
@@ -303,5 +304,29 @@ sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_im
     sw__run(v, f->warp[1][0], H, 0, out->width, lo, hi, &a, &b);
     if (b > a)
       sw__warp_span(f, inter, channels, u, v, a, b, dst);
+  }
+}
+
+void
+sw_warp_rows_needed(const sw_factor *f, int width, int y0, int y1, long *lo, long *hi)
+{
+  const int H = f->height;
+  *lo = LONG_MAX;
+  *hi = LONG_MIN;
+  if (width <= 0)
+    return;
+  for (int py = y0; py < y1; py++) {
+    double u, v;
+    sw__row_start(f, py, &u, &v);
+    /* A pixel reads rows cell and cell + 1 of its clamped v, which is
+     * monotonic along the row: the row's ends bound them all. */
+    long a = sw__cell(v, f->warp[1][0], H, 0), b = sw__cell(v, f->warp[1][0], H, width - 1);
+    long first = a < b ? a : b, last = (a < b ? b : a) + 1;
+    first = first < 0 ? 0 : first;
+    last = last > H - 1 ? H - 1 : last;
+    if (first > last)
+      continue;   /* the whole row lies above or below the image */
+    *lo = first < *lo ? first : *lo;
+    *hi = last > *hi ? last : *hi;
   }
 }
