@@ -378,19 +378,18 @@ sw__cluster_on_message(sw_conn *io, sw_msg *mp)
                          (unsigned)cl->fl[cl->nfl - 1].fs.frame);
       break;
     }
-    /* Its speed is measured on the time the strip really took it: from
-     * when its FRAME had left (or its previous strip came) to now, when
-     * that is longer than the render time it reports.  Under a CPU quota
-     * a strip that fits in one slice reports full speed while the worker
-     * then stalls (issue 11); the wall time also counts its compressing
-     * and sending the strip. */
+    /* Its speed is measured on the render time it reports, on its own
+     * clock, with the CPU time and quota it reports (cengine_speed.c), not
+     * on our wall time from its FRAME leaving or its previous strip
+     * coming: that counts the link and the queues on both ends, which made
+     * a worker with a core of its own look as if it got a third of one
+     * (issue 11).  What our wall time has beyond its render is the time it
+     * took to read the FRAME's bytes. */
     double now = sw_now_ms();
     double from = fmax(c->pw.start_ms, c->strip_ms);
     if (c->pw.start_ms > 0 && from == c->pw.start_ms)
       sw_policy_read_measured(&cl->pol, &c->pw, now - from - m.u.strip.render_ms);
     c->strip_ms = now;
-    if (from > 0 && now - from > m.u.strip.render_ms)
-      m.u.strip.render_ms = now - from;
     double w0 = sw_cengine_warp_total_ms(cl->ce);
     int r = sw_cengine_strip(cl->ce, c->id, h->id, &m.u.strip, &d);
     if (r < 0) {

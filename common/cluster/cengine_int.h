@@ -148,8 +148,9 @@ sw__cframe *sw__cengine_pop(sw_cengine *ce);   /* the oldest off the list; it st
 sw__strip *sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner);
 
 /* cengine_speed.c */
-/* One strip's timing: cost in ms of wall time, and what the worker reported
- * of its CPU quota (cpu_ms, cpu_share of sw_msg_strip; 0: none). */
+/* One strip's timing: cost in ms of its render's wall time on the worker's
+ * clock, and what the worker reported of its CPU quota (cpu_ms, cpu_share
+ * of sw_msg_strip; 0: none). */
 void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms,
                          double cpu_share);
 void sw__cengine_fold_rates(sw_cengine *ce);

@@ -48,21 +48,34 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
 /* The weight a strip's CPU and wall times keep per newer strip. */
 #define SW__AVAIL_DECAY 0.9
 
+/* The share of a core worker w's render got under its last quota: its
+ * render threads' CPU over the wall time of those renders, on the
+ * worker's own clock (decayed over its recent strips), the quota at most;
+ * before any strip at this quota, what it got before its quota last went
+ * down, or the quota.  A strip that fits in one quota slice runs at full
+ * speed (CPU = wall) and the stall comes after it, so this only says
+ * whether the machine, not the quota, is what holds it back. */
+static double
+sw__core_got(const sw__cworker *w)
+{
+  double got = w->awall > 0 && w->acpu > 0 ? w->acpu / w->awall
+               : w->avail_hi > 0           ? w->avail_hi
+                                           : w->share;
+  return got < w->share ? got : w->share;
+}
+
 /* The factor a quota change from w->share to q makes of w's speed.  Its
  * speed is its CPU rate times the share of a core it gets, and that is the
  * quota only when the quota binds: on a busy machine a worker at a 100%
  * quota may get 40% of a core, and a 25% quota then costs it 0.625x, not
- * 0.25x.  So the share it got (CPU over wall time of its recent strips)
- * says which: within 10% of the old quota, the quota bound and the new one
- * will (going up, up to the share it got before the quota last went down,
- * when known); below it, the machine bound and the new quota binds only
- * if smaller. */
+ * 0.25x.  So the share it got says which: within 10% of the old quota, the
+ * quota bound and the new one will (going up, up to the share it got
+ * before the quota last went down, when known); below it, the machine
+ * bound and the new quota binds only if smaller. */
 static double
 sw__quota_factor(sw__cworker *w, double q)
 {
-  double got = w->awall > 0 && w->acpu > 0 ? w->acpu / w->awall : w->share;
-  if (got > w->share)
-    got = w->share;
+  double got = sw__core_got(w);
   double next;
   if (q < w->share) {
     w->avail_hi = got;
@@ -75,13 +88,17 @@ sw__quota_factor(sw__cworker *w, double q)
   return got > 0 && next > 0 ? next / got : q / w->share;
 }
 
-/* One more strip's timing of worker id for the frame being measured.  A
- * worker under a quota (cpu_share > 0) tells what the quota does to it
- * (issue 11): its strip cannot have taken less wall time than its CPU time
- * over its share (a strip that fits in one quota slice runs at full speed,
- * and the stall comes later), and a new share is a new speed at once
- * (sw__quota_factor): without it the change detector needs a few frames of
- * samples at the new level, on top of the frames already planned. */
+/* One more strip's timing of worker id for the frame being measured: its
+ * cost, the wall ms of its render on the worker's own clock (the time on
+ * the link and in the queues is not the worker's speed), and what the
+ * worker reported of its CPU quota (issue 11).  Under a quota the strip's
+ * time is its CPU time over the share of a core it gets (sw__core_got):
+ * a strip that fits in one quota slice runs at full speed and the stall
+ * comes later, outside its render, so its wall time says too little, and
+ * its CPU time says the same whatever the slice did.  A new share is a
+ * new speed at once (sw__quota_factor): without it the change detector
+ * needs a few frames of samples at the new level, on top of the frames
+ * already planned. */
 void
 sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms,
                     double cpu_share)
@@ -104,8 +121,7 @@ sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_m
     if (cpu_ms > 0.0 && isfinite(cpu_ms)) {
       w->acpu = SW__AVAIL_DECAY * w->acpu + cpu_ms;
       w->awall = SW__AVAIL_DECAY * w->awall + (ms > cpu_ms ? ms : cpu_ms);
-      if (cpu_ms / cpu_share > ms)
-        ms = cpu_ms / cpu_share;
+      ms = cpu_ms / sw__core_got(w);
     }
   }
   w->fcost += cost;
