@@ -17,7 +17,11 @@
 #             bonsai, RUNS times each, default 3): from bench's per-frame records, the
 #             frame each change hit and the frames until lab1's planned share stays
 #             within 10% (and 20%) of the new speeds for 5 frames, and how it swings
-#             after; then the medians over the runs
+#             after; then the medians over the runs.  The new speeds are measured in
+#             isolation just before each run (type "quota_iso"): lab0 alone at 100%,
+#             lab1 alone at 100% and at 25%, each the cost of its frames over their
+#             time (a worker kept busy by the pipeline, so the orbit's rate), and lab1's
+#             target share is its rate at the new quota over the sum with lab0's.
 #   fault     link cut (partition) and SIGKILL of lab1's worker mid-run, 3 workstations:
 #             time from the fault to the drop, slow frames, frames right, whether the
 #             cut-off worker is still alive after 5 s
@@ -186,14 +190,57 @@ worker_pid() {
   done
   return 1
 }
+# ISO-NAME bench-args...: each workstation's sustained rate alone at a
+# quota (lab0 at 100%, lab1 at 100% and 25%), on the scene of a quota run,
+# as one JSON object {"lab0@100": rate, ...}: the cost of its frames over
+# their ms (a pipelined frame's ms is the time from the previous image to
+# its own), leaving out each block's first 3 frames (bench alternates
+# blocks of serial and cluster frames; a block's first waits for the
+# pipeline to fill) and the first 10 of the run.
+quota_iso() {
+  local name=$1 h q
+  shift
+  echo "lab1" > "$out/hosts-lab1"
+  cp "$out/hosts1" "$out/hosts-lab0"
+  for h in lab0@100 lab1@100 lab1@25; do
+    q=${h#*@}
+    $lab set "${h%@*}" --cpu "$q" > /dev/null
+    bench "$name-$h" "-${h%@*}" "$@"
+    $lab set "${h%@*}" --cpu 100 > /dev/null
+  done
+  "$py" - "$out" "$name" <<'PY' | tee -a "$out/quota.jsonl"
+import json, sys
+out, name = sys.argv[1:3]
+r = {"type": "quota_iso", "name": name}
+for h in ("lab0@100", "lab1@100", "lab1@25"):
+    fr = []
+    for l in open(f"{out}/{name}-{h}.jsonl"):
+        try:
+            o = json.loads(l)
+        except ValueError:
+            continue
+        if o.get("type") == "frame":
+            fr.append(o)
+    keep, since = [], 0
+    for i, f in enumerate(fr):
+        since = 0 if i == 0 or f["t_start_ms"] >= fr[i - 1]["t_end_ms"] else since + 1
+        if i >= 10 and since >= 3 and not f.get("serial_fallback"):
+            keep.append(f)
+    c = sum(w["cost"] for f in keep for w in f["workers"])
+    m = sum(f["ms"] for f in keep)
+    r[h] = round(c / m, 1) if m > 0 else None
+    r[h + "_frames"] = len(keep)
+print(json.dumps(r))
+PY
+}
 # NAME SCENE-LABEL bench-args...: lab1 goes from 100% to 25% a few seconds
 # into the run and back to 100% QUOTA_BACK seconds later (0: not back).
 # Each change's wall-clock time, before and after `scripts/lab set`, is
 # placed among the frames by their t_start_ms / t_end_ms (the run's clock,
 # clock_t0_unix_ms in the summary).
 quota_run() {
-  local name=$1 label=$2 back=${QUOTA_BACK:-8}
-  shift 2
+  local name=$1 label=$2 iso=$3 back=${QUOTA_BACK:-8}
+  shift 3
   bench "$name" 2 "$@" &
   local b=$!
   wait_worker 1 || true; sleep 6   # past the joins and the warm-up frame
@@ -205,7 +252,7 @@ quota_run() {
   fi
   wait "$b" || true
   cpu_all 100 100 100
-  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" <<'PY' | tee -a "$out/quota.jsonl"
+  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" "$iso" <<'PY' | tee -a "$out/quota.jsonl"
 import json, sys, statistics as st
 objs = []
 for l in open(sys.argv[1]):
@@ -214,6 +261,7 @@ for l in open(sys.argv[1]):
 fr = [o for o in objs if o.get("type") == "frame"]
 su = ([o for o in objs if o.get("type") == "summary"] or [{}])[0]
 label, c1a, c1b, c2a, c2b = sys.argv[2], *map(float, sys.argv[3:7])
+iso = json.loads(sys.argv[7]) if len(sys.argv) > 7 and sys.argv[7] else {}
 t0 = su.get("clock_t0_unix_ms")
 r = {"type": "quota", "scene": label, "frames": len(fr), "dropped": su.get("dropped"),
      "reissued": su.get("reissued"), "identical_frames": su.get("identical_frames"),
@@ -237,8 +285,10 @@ names = ["lab0#0", "lab1#0"]
 def change(tag, ta, tb, t_next):
     """The frame the change hit: the first whose image came after `scripts/lab
     set` returned (its quota write is its last step; the command itself takes
-    200-450 ms here).  The new speeds: each worker's sustained rate over the
-    frames from 10 after it to the next change (or the end)."""
+    200-450 ms here).  The new speeds: each worker's rate alone at its new
+    quota (quota_iso), and also (fields "_inrun") its sustained rate in this
+    run as the speed model measured it, over the frames from 10 after the
+    change to the next change (or the end)."""
     tb_ms = tb * 1000 - t0
     k0 = next((i for i, f in enumerate(fr) if f["t_end_ms"] > tb_ms), None)
     if k0 is None:
@@ -252,22 +302,32 @@ def change(tag, ta, tb, t_next):
         r[tag] = c
         return
     tot = sum(v.values())
+    q1 = "lab1@25" if tag == "to25" else "lab1@100"
+    iv = {"lab0#0": iso.get("lab0@100"), "lab1#0": iso.get(q1)}
+    itot = sum(iv.values()) if all(iv.values()) else None
     before = fr[max(0, k0 - 30):k0]
     for n in names:
-        target = v[n] / tot
         sh = [share(f, n) for f in fr[:k1]]
-        def until(tol):
+        a = sh[k0 + 10:k1]
+        def until(target, tol):
             # The first frame from which the share stays within tol for 5 frames.
             ok = [abs(x - target) <= tol * target for x in sh]
             k = next((i for i in range(k0, k1 - 4) if all(ok[i:i + 5])), None)
             return None if k is None else k - k0
-        a = sh[k0 + 10:k1]
-        c[n] = {"new_speed": round(v[n], 1), "target_share": round(target, 4),
+        def within(target):
+            return round(sum(abs(x - target) <= 0.1 * target for x in a) / len(a), 3)
+        inrun = v[n] / tot
+        target = iv[n] / itot if itot else inrun
+        c[n] = {"new_speed": round(iv[n], 1) if itot else None, "target_share": round(target, 4),
                 "share_before": round(st.median(share(f, n) for f in before), 4) if before else None,
-                "frames_until_within_10pct": until(0.1), "frames_until_within_20pct": until(0.2),
-                "within_10pct_after": round(sum(abs(x - target) <= 0.1 * target for x in a) / len(a), 3),
+                "frames_until_within_10pct": until(target, 0.1),
+                "frames_until_within_20pct": until(target, 0.2),
+                "within_10pct_after": within(target),
                 "share_after_p10_p50_p90": [round(pct(a, q), 4) for q in (0.1, 0.5, 0.9)],
-                "share_step_mean": round(st.mean(abs(a[i + 1] - a[i]) for i in range(len(a) - 1)), 4)}
+                "share_step_mean": round(st.mean(abs(a[i + 1] - a[i]) for i in range(len(a) - 1)), 4),
+                "new_speed_inrun": round(v[n], 1), "target_share_inrun": round(inrun, 4),
+                "frames_until_within_10pct_inrun": until(inrun, 0.1),
+                "within_10pct_after_inrun": within(inrun)}
     c["ms_median_before"] = st.median(f["ms"] for f in before) if before else None
     c["ms_median_after"] = st.median(f["ms"] for f in after)
     r[tag] = c
@@ -283,7 +343,7 @@ PY
 quota_summary() {
   "$py" - "$out/quota.jsonl" <<'PY'
 import json, sys, statistics as st
-runs = [json.loads(l) for l in open(sys.argv[1])]
+runs = [r for r in map(json.loads, open(sys.argv[1])) if r.get("type") == "quota"]
 for scene in sorted({r["scene"] for r in runs}):
     for tag in ("to25", "to100"):
         cs = [r[tag]["lab1#0"] for r in runs if r["scene"] == scene and "lab1#0" in r.get(tag, {})]
@@ -298,15 +358,20 @@ for scene in sorted({r["scene"] for r in runs}):
                           "frames_until_within_20pct": med("frames_until_within_20pct"),
                           "within_10pct_after": med("within_10pct_after"),
                           "share_step_mean": med("share_step_mean"),
-                          "target_share": med("target_share")}))
+                          "target_share": med("target_share"),
+                          "frames_until_within_10pct_inrun": med("frames_until_within_10pct_inrun"),
+                          "target_share_inrun": med("target_share_inrun")}))
 PY
 }
 if want quota; then
 : > "$out/quota.jsonl"
 for ((run = 1; run <= ${RUNS:-3}; run++)); do
-quota_run "quota-cthead-$run" "cthead ct-bone 256x256" --volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 2500
-quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" --volume "$data/bonsai.nhdr" --tf ct-skin --shade \
-  --size 1024x1024 --views 400 --elevations 0
+QC=(--volume "$data/cthead.nhdr" --tf ct-bone --size 256x256)
+QB=(--volume "$data/bonsai.nhdr" --tf ct-skin --shade --size 1024x1024 --elevations 0)
+iso=$(quota_iso "quota-iso-cthead-$run" "${QC[@]}" --views 600 | tail -1)
+quota_run "quota-cthead-$run" "cthead ct-bone 256x256" "$iso" "${QC[@]}" --views 2500
+iso=$(quota_iso "quota-iso-bonsai-$run" "${QB[@]}" --views 100 | tail -1)
+quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" "$iso" "${QB[@]}" --views 400
 done
 quota_summary
 fi

@@ -66,12 +66,15 @@ typedef struct sw_msg_frame {
 typedef struct sw_msg_strip {
   uint32_t v0, v1, width;
   int channels;            /* 1..4 */
-  double render_ms;        /* >= 0, finite */
+  double render_ms;        /* >= 0, finite: the wall ms of its render and of
+                              encoding the worker's previous STRIP (the
+                              work each strip costs it, in a window) */
   uint64_t samples;
   float *data;             /* width*channels*(v1-v0), rows v0..v1-1, finite;
                               owned when decoded */
   /* What a CPU quota does to the worker (issue 11): the CPU time its
-   * render threads spent on the strip (0: not measured), and the cores
+   * render threads spent on the strip, and the encoding of the previous
+   * STRIP took (0: not measured), and the cores
    * its render may use under its cgroup's quota, its threads at most (0:
    * no quota).  A strip
    * cannot take less wall time than cpu_ms / cpu_share, and a change of

@@ -50,6 +50,10 @@ struct sw_wengine {
   int threads;
   double slow;
   int strip_level;      /* zlib level of the STRIPs it answers */
+  /* Encoding (deflating) its last STRIP: wall and CPU ms, which the next
+   * STRIP reports with its render (issue 11: at level 1 a cthead strip's
+   * deflate costs about what its render does, out of the same quota). */
+  double enc_ms, enc_cpu_ms;
   sw_pool *pool;
   int have_scene;
   sw_msg_scene scene;    /* owned copy */
@@ -503,11 +507,17 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     }
     sw_msg_strip sm = {
       .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f->width,
-      .channels = partial ? ch + 1 : ch, .render_ms = ms, .samples = st.samples,
-      .cpu_ms = cpu, .cpu_share = share, .data = (float *)data,
+      .channels = partial ? ch + 1 : ch, .render_ms = ms + w->enc_ms, .samples = st.samples,
+      .cpu_ms = cpu > 0 ? cpu + w->enc_cpu_ms : 0, .cpu_share = share, .data = (float *)data,
     };
+    double e0 = sw_now_ms(), c0 = sw_cpu_ms();
     if ((err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag)) != 0)
       return err;
+    /* The process's CPU: only this thread runs while it deflates. */
+    w->enc_ms = sw_now_ms() - e0;
+    w->enc_cpu_ms = sw_cpu_ms() - c0;
+    if (!(w->enc_cpu_ms >= 0) || !isfinite(w->enc_cpu_ms))
+      w->enc_cpu_ms = 0;
   }
   return 0;
 }
