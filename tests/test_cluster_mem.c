@@ -1073,10 +1073,12 @@ test_rows_bounded(void **state)
  * Returns 1 when the frame is complete. */
 /* What the fake workers report of their CPU quota (sw_msg_strip's
  * cpu_share; 0: none, as before protocol 3), and whether their wall time
- * is the quota's or a strip that fit in one quota slice (g_burst: it
- * reports its CPU time as wall time, 1/share too fast). */
+ * is the quota's or a strip that fit in one quota slice (g_burst 1: it
+ * reports its CPU time as wall time, 1/share too fast; 2: its strips take
+ * turns, one inside a slice, the next holding both stalls, as when a
+ * stall falls in the render of every other strip). */
 static double g_share[2], g_got[2] = { 1.0, 1.0 };   /* g_got: the core it gets, of its share */
-static int g_burst;
+static int g_burst, g_turn[2];
 
 static int
 fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, double noise,
@@ -1108,8 +1110,11 @@ fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, doub
     if (g_share[owner] > 0) {
       m.cpu_ms = m.render_ms * g_share[owner] * g_got[owner];   /* truth: the speed it gets */
       m.cpu_share = g_share[owner];
-      if (g_burst)
+      if (g_burst == 1 || (g_burst == 2 && g_turn[owner] == 0))
         m.render_ms = m.cpu_ms;
+      else if (g_burst == 2)
+        m.render_ms = 2.0 * m.render_ms - m.cpu_ms;
+      g_turn[owner] ^= 1;
     }
     float *data = calloc((size_t)f.width * (size_t)(v1 - v0) * (size_t)ch, sizeof *data);
     assert_non_null(data);
@@ -1282,6 +1287,36 @@ test_speed_quota_report(void **state)
   print_message("  then 25%%: shares %.3f %.3f\n", share[0], share[1]);
   g_share[0] = g_share[1] = 0.0;
   g_got[1] = 1.0;
+  cluster_free(&c);
+}
+
+/* A worker kept busy under a 25% quota whose stalls fall in the render of
+ * every other strip (the other fits in one slice): its render times swing
+ * 1x-7x its CPU time, but its CPU time over its quota is its time either
+ * way, and it gets its fifth of the frames.  (Flooring each strip's wall
+ * time at CPU / quota counted the stalled strips at their stall and the
+ * others at the floor: 0.15.) */
+static void
+test_speed_quota_stall(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_two_fake(&c);
+  double truth[2] = { 40000.0, 10000.0 }, share[2];
+  sw_view v = { 30, 20, 64, 64, 1.0 };
+  g_share[0] = 1.0;
+  g_share[1] = 0.25;
+  g_burst = 2;
+  uint32_t id = 1;
+  for (int f = 0; f < 10; f++)
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+  for (int f = 0; f < 20; f++) {
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+    assert_true(fabs(share[1] - 0.2) <= 0.02);
+  }
+  print_message("  stalls in every other strip: shares %.3f %.3f\n", share[0], share[1]);
+  g_share[0] = g_share[1] = 0.0;
+  g_burst = 0;
   cluster_free(&c);
 }
 
@@ -1703,6 +1738,7 @@ main(void)
     cmocka_unit_test(test_speed_sustained),
     cmocka_unit_test(test_speed_late_strip),
     cmocka_unit_test(test_speed_quota_report),
+    cmocka_unit_test(test_speed_quota_stall),
     cmocka_unit_test(test_speed_kind),
     cmocka_unit_test(test_rows_deflated_once),
     cmocka_unit_test(test_pipelined_memory),
