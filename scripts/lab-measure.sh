@@ -350,8 +350,9 @@ for scene in sorted({r["scene"] for r in runs}):
         if not cs:
             continue
         def med(k):
-            v = [c[k] if c[k] is not None else 10**6 for c in cs]
-            m = st.median(v)
+            # "never" counts as the largest; of an even count, the upper middle.
+            v = [c.get(k) if c.get(k) is not None else 10**6 for c in cs]
+            m = st.median_high(v)
             return None if m >= 10**6 else m
         print(json.dumps({"type": "quota_median", "scene": scene, "change": tag, "runs": len(cs),
                           "frames_until_within_10pct": med("frames_until_within_10pct"),
@@ -371,7 +372,7 @@ QB=(--volume "$data/bonsai.nhdr" --tf ct-skin --shade --size 1024x1024 --elevati
 iso=$(quota_iso "quota-iso-cthead-$run" "${QC[@]}" --views 600 | tail -1)
 quota_run "quota-cthead-$run" "cthead ct-bone 256x256" "$iso" "${QC[@]}" --views 2500
 iso=$(quota_iso "quota-iso-bonsai-$run" "${QB[@]}" --views 100 | tail -1)
-quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" "$iso" "${QB[@]}" --views 400
+quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" "$iso" "${QB[@]}" --views 800
 done
 quota_summary
 fi
