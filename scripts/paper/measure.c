@@ -103,6 +103,28 @@ strip_rle_cost(const sw_cengine *ce, sw_partition_method m, int i, int v0, int v
   return c;
 }
 
+/* m2: the RLE samples (non-transparent voxels, as the engine weighs its
+ * cell rows) of rows [lo, hi) over every layer of the FRAME's axis; -1 for
+ * a FRAME of another mode. */
+static double
+frame_rows_samples(sw_renderer *r, const sw_msg *m)
+{
+  if (m->h.type != SW_MSG_FRAME || m->u.frame.mode != SW_FRAME_ROWS)
+    return -1.0;
+  sw_diag d = { "" };
+  const sw_encoding *e;
+  if (sw_renderer_encoding(r, m->u.frame.axis, &e, &d) != 0)
+    die("encoding", &d);
+  const size_t nj = e->n[1];
+  if (m->u.frame.hi > nj || m->u.frame.lo > m->u.frame.hi)
+    die("a FRAME's rows outside the volume", NULL);
+  double n = 0;
+  for (size_t l = 0; l < e->layers; l++)
+    for (size_t j = m->u.frame.lo; j < m->u.frame.hi; j++)
+      n += (double)(e->rows[l * nj + j].ncols - e->rows[l * nj + j].nruns);
+  return n;
+}
+
 typedef struct wstat {
   double handle_ms;    /* decoding and handling the coordinator's messages */
   double render_ms;    /* its strips' share of the FRAME's CPU time (below) */
@@ -113,6 +135,13 @@ typedef struct wstat {
   int msgs_to, msgs_from, msgs_peer;
   double cost;         /* sw_cengine_strip_cost of its strips */
   int rows;            /* their scanlines (m1: its layers) */
+  /* The RLE samples of the part of the volume it renders: m2's cell rows
+   * over every layer (its strip's scanline cost, above, also counts the
+   * other workers' rows that project onto the same scanlines), the cost
+   * for the others; and the samples it reported compositing (early
+   * termination cuts them), a count the machine's load cannot change. */
+  double own;
+  double done;
 } wstat;
 
 typedef struct fstat {
@@ -139,6 +168,44 @@ worker_costs(const sw_cengine *ce, sw_partition_method method, const int *id, in
         f->w[k].rows += v1 - v0;
       }
   }
+}
+
+/* The samples of a worker's own part of the volume (wstat.own). */
+static double
+own_samples(sw_partition_method m, const wstat *s)
+{
+  return m == SW_PARTITION_M2 ? s->own : s->cost;
+}
+
+/* m2 without workers (--plan-only): each worker's rows, from the FRAME the
+ * engine would send it (its other messages are dropped). */
+static void
+plan_rows_samples(sw_cengine *ce, sw_renderer *coord, const int *id, int p, fstat *f)
+{
+  sw_diag d = { "" };
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  for (int k = 0; k < p; k++) {
+    if (sw_cengine_messages(ce, id[k], &b, NULL, &d) != 0)
+      die("messages", &d);
+    for (size_t off = 0; off < b.n;) {
+      sw_msg_header h;
+      if (b.n - off < SW_PROTO_HEADER_SIZE || sw_wire_parse_header(b.p + off, &h, &d) != 0)
+        die("message header", &d);
+      if (h.type == SW_MSG_FRAME) {
+        sw_msg m;
+        memset(&m, 0, sizeof m);
+        if (sw_proto_decode(&m, &h, b.p + off + SW_PROTO_HEADER_SIZE, &d) != 0)
+          die("decode", &d);
+        double own = frame_rows_samples(coord, &m);
+        f->w[k].own += own > 0 ? own : 0;
+        sw_proto_msg_free(&m);
+      }
+      off += SW_PROTO_HEADER_SIZE + h.length;
+    }
+    sw_msgbuf_clear(&b);
+  }
+  sw_msgbuf_free(&b);
 }
 
 typedef struct run {
@@ -207,6 +274,9 @@ to_worker(run *r, int k, sw_msg *m)
 {
   sw_diag d = { "" };
   int frame = m->h.type == SW_MSG_FRAME;
+  double own = frame_rows_samples(r->coord, m);
+  if (r->f && own >= 0)
+    r->f->w[k].own += own;
   double c0 = cpu_ms(), w0 = sw_now_ms();
   if (sw_wengine_handle(r->w[k], m, &g_replies, &d) != 0)
     die("worker", &d);
@@ -224,8 +294,10 @@ to_coordinator(run *r, int k, sw_msg *m)
   sw_diag d = { "" };
   if (m->h.type != SW_MSG_STRIP)
     die("a worker answered with something other than a STRIP", NULL);
-  if (r->f)
+  if (r->f) {
     r->f->w[k].strip_wall += m->u.strip.render_ms;
+    r->f->w[k].done += (double)m->u.strip.samples;
+  }
   /* The engine takes each worker's speed from the render time its STRIP
    * reports, a wall time, which here includes the other processes that
    * took the core away.  A worker on a machine of its own would not see
@@ -565,9 +637,12 @@ main(int argc, char **argv)
           sw_factor fac;
           rle_costs(coord, &vs[i], &fac);
           worker_costs(ce, method, ids, p, f);
+          if (method == SW_PARTITION_M2)
+            plan_rows_samples(ce, coord, ids, p, f);
           for (int k = 0; k < p; k++)
-            fprintf(fw, "%s\t%s\t%d\t%d\t%d\t%d\t%.0f\t%d\t%d\tplan\n", name, mn, p, i, fac.axis, k,
-                    f->w[k].cost, f->w[k].rows, sw_cengine_swapping(ce));
+            fprintf(fw, "%s\t%s\t%d\t%d\t%d\t%d\t%.0f\t%d\t%d\t%.0f\tplan\n", name, mn, p, i,
+                    fac.axis, k, f->w[k].cost, f->w[k].rows, sw_cengine_swapping(ce),
+                    own_samples(method, &f->w[k]));
           fprintf(ff, "%s\t%s\t%d\t%d\t%d\t%d\t%d\t%d\tplan\n", name, mn, p, i, fac.axis,
                   fac.width, fac.height, sw_cengine_swapping(ce));
           if (fm && method == SW_PARTITION_M4) {
@@ -626,9 +701,10 @@ main(int argc, char **argv)
         for (int w = 0; w < p; w++) {
           const wstat *s = &f->w[w];
           fprintf(fw, "%s\t%s\t%d\t%d\t%d\t%d\t%.0f\t%d\t%d\t%.4f\t%.4f\t%.4f\t%.0f\t%.0f\t%.0f"
-                  "\t%d\t%d\t%d\n", name, mn, p, i, fac.axis, w, s->cost, s->rows, f->swapped,
-                  s->handle_ms, s->render_ms, s->swap_ms, s->bytes_to, s->bytes_from,
-                  s->bytes_peer, s->msgs_to, s->msgs_from, s->msgs_peer);
+                  "\t%d\t%d\t%d\t%.0f\t%.0f\n", name, mn, p, i, fac.axis, w, s->cost, s->rows,
+                  f->swapped, s->handle_ms, s->render_ms, s->swap_ms, s->bytes_to, s->bytes_from,
+                  s->bytes_peer, s->msgs_to, s->msgs_from, s->msgs_peer, own_samples(method, s),
+                  s->done);
         }
       }
       run_close(&r);
