@@ -75,21 +75,36 @@ def read(path, cols):
     else:
         opener = lambda: open(path)
     with opener() as f:
-        for line in f:
+        for ln, line in enumerate(f, 1):
             if not line.strip() or line.startswith("#"):
                 continue
             v = line.rstrip("\n").split("\t")
-            rows.append({c: (v[i] if c in ("name", "method") else float(v[i]))
-                         for i, c in enumerate(cols) if i < len(v)})
+            try:
+                r = {c: (v[i] if c in ("name", "method") else float(v[i]))
+                     for i, c in enumerate(cols) if i < len(v)}
+            except ValueError as e:
+                sys.exit("%s:%d: %s" % (path, ln, e))
+            if "cost" in cols and "own" in cols:
+                if "own" not in r:
+                    if r["method"] == "m2":
+                        sys.exit("%s:%d: an m2 row without its own samples (measured before "
+                                 "measure.c wrote them: measure m2 again)" % (path, ln))
+                    r["own"] = r["cost"]
+            rows.append(r)
     return rows
 
 
 FCOLS = ["name", "method", "p", "view", "axis", "iw", "ih", "swapped", "plan", "merge", "warp",
          "serial", "identical", "maxdiff"]
+# own: the RLE samples of the worker's own part of the volume (m2: its
+# cell rows over every layer; cost is its strip's scanline cost, which also
+# counts the rows of the others projecting there); done: the samples it
+# reported compositing.  Tables measured before these columns lack them
+# (own is then the cost, which it is for every method but m2).
 WCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped", "handle",
-         "render", "swap", "bto", "bfrom", "bpeer", "mto", "mfrom", "mpeer"]
+         "render", "swap", "bto", "bfrom", "bpeer", "mto", "mfrom", "mpeer", "own", "done"]
 PFCOLS = ["name", "method", "p", "view", "axis", "iw", "ih", "swapped"]
-PWCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped"]
+PWCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped", "own"]
 
 os.makedirs(FIGS, exist_ok=True)
 frames = read(os.path.join(OUT, "frames.tsv"), FCOLS)
@@ -241,9 +256,13 @@ class Model:
         ws = median_rows(name, methods, fit_p)
         fr = [F[k] for k in F if k[0] == name and k[1] in methods and k[2] in fit_p]
         # Render: a robust fit (the machine is shared: drop the worst 10%
-        # of residuals and refit once).
-        X = [[w["cost"], w["rows"], 1.0] for w in ws if w["cost"] > 0]
-        y = [w["render"] for w in ws if w["cost"] > 0]
+        # of residuals and refit once), per sample of the worker's own part
+        # of the volume.  (m2's strip cost, the scanlines' samples, counts
+        # the other workers' rows that project there too: at p <= 3 it is
+        # nearly the whole volume's for every worker, and the fit gave it
+        # no weight on three datasets.)
+        X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
+        y = [w["render"] for w in ws if w["own"] > 0]
         self.r = robust(nnls, X, y)
         # Worker CPU on the messages: per byte received (encoding rows
         # inflated and stored), per byte sent (its strips deflated), fixed.
@@ -360,7 +379,7 @@ class Model:
         rests, renders, cpus, swaps = [], [], [], []
         btot = mtot = 0.0
         for w in pws:
-            rend = self.render(w["cost"], w["rows"]) * cpu
+            rend = self.render(w["own"], w["rows"]) * cpu
             if self.fam == "m1":
                 if swp and p > 1:
                     bfrom = self.bpx * wi * hi / p

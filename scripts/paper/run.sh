@@ -18,6 +18,10 @@
 #  4. plots.sh: gnuplot PNGs into docs/paper/.
 #
 #   REUSE=1       no measuring: the model and plots from docs/paper/data
+#   REMEASURE=m2  measure only these methods again (p = PS and head-big at
+#                 BEYOND) and every partition alone, their rows replacing
+#                 theirs in the kept tables, the uptime appended to
+#                 machine.txt (how m2 was measured again for issue 16)
 #   VIEWS=8 RUNS=3 PS=1,2,3,4,6,8
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -34,7 +38,36 @@ KEEP=${KEEP:-docs/paper/data}
 TABLES="frames workers plan-frames plan-workers formulas beyond-frames beyond-workers lab-iso-frames lab-iso-workers"
 mkdir -p "$OUT" "$KEEP"
 
-if [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
+if [ -n "${REMEASURE:-}" ]; then
+  [ -s "$KEEP/frames.tsv.gz" ] || { echo "run.sh: REMEASURE needs the kept tables in $KEEP" >&2; exit 1; }
+  BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
+  NEW=$OUT/remeasure
+  rm -rf "$NEW"; mkdir -p "$NEW"
+  echo "# uptime at start of measuring $REMEASURE again: $(uptime)" >> "$NEW/machine.txt"
+  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
+    echo "paper: measuring $name again ($REMEASURE)" >&2
+    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$REMEASURE" \
+      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$NEW/frames.tsv" "$NEW/workers.tsv"
+    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
+      --workers "$BIG" --views "$VIEWS" --plan-only \
+      --formulas "$NEW/formulas.tsv" "$NEW/plan-frames.tsv" "$NEW/plan-workers.tsv"
+  done
+  "$MEASURE" --volume "$OUT/data/head-big.nhdr" --tf ct-bone --shade --name head-big --methods "$REMEASURE" \
+    --workers "$BEYOND" --views "$VIEWS" --runs 1 "$NEW/beyond-frames.tsv" "$NEW/beyond-workers.tsv"
+  echo "# uptime at end of measuring $REMEASURE again: $(uptime)" >> "$NEW/machine.txt"
+  # The methods measured again replace their rows; the partitions are new.
+  for f in frames workers beyond-frames beyond-workers; do
+    { zcat "$KEEP/$f.tsv.gz" | awk -F'\t' -v m=",$REMEASURE," 'index(m, "," $2 ",") == 0'
+      cat "$NEW/$f.tsv"; } | gzip -9c > "$NEW/$f.tsv.gz"
+  done
+  for f in plan-frames plan-workers formulas; do
+    gzip -9c "$NEW/$f.tsv" > "$NEW/$f.tsv.gz"
+  done
+  for f in frames workers beyond-frames beyond-workers plan-frames plan-workers formulas; do
+    mv "$NEW/$f.tsv.gz" "$KEEP/$f.tsv.gz"
+  done
+  cat "$NEW/machine.txt" >> "$KEEP/machine.txt"
+elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
   rm -f "$OUT"/*.tsv.tmp
   { echo "# uptime at start: $(uptime)"; echo "# $(nproc) cores; $(date -u)"; } > "$OUT/machine.txt"
