@@ -22,6 +22,9 @@
 #                 BEYOND) and every partition alone, their rows replacing
 #                 theirs in the kept tables, the uptime appended to
 #                 machine.txt (how m2 was measured again for issue 16)
+#   REPEAT=1      measure every method at p = PS a second time the same way,
+#                 into the kept repeat-*.tsv (the measurement's own spread,
+#                 which model.py sets the model's error against)
 #   VIEWS=8 RUNS=3 PS=1,2,3,4,6,8
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -92,6 +95,18 @@ elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   done
   cp "$OUT/machine.txt" "$OUT/data/datasets.tsv" "$KEEP/"
 fi
+if [ "${REPEAT:-0}" = 1 ]; then
+  rm -f "$OUT"/repeat-*.tsv
+  echo "# uptime at start of the repeat: $(uptime)" >> "$KEEP/machine.txt"
+  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
+    echo "paper: measuring $name a second time" >&2
+    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
+      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$OUT/repeat-frames.tsv" "$OUT/repeat-workers.tsv"
+  done
+  echo "# uptime at end of the repeat: $(uptime)" >> "$KEEP/machine.txt"
+  for f in repeat-frames repeat-workers; do gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"; done
+fi
+python3 scripts/paper/selfcheck.py "$KEEP"
 python3 scripts/paper/model.py "$KEEP" "$OUT" > "$OUT/results.md"
 mv "$OUT/results.md" docs/paper/results.md
 scripts/paper/plots.sh "$OUT" docs/paper

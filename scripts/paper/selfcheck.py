@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""scripts/paper/selfcheck.py DATA: checks that make paper runs before the model.
+
+1. The fit: nnls recovers a planted linear model, and drops a column whose
+   coefficient would be negative (model.py's lstsq/nnls, on made-up rows).
+2. The data (measure's tables): every worker's own samples are its part of
+   the volume, so a frame's workers' own samples add up to the volume's,
+   the p = 1 frame's of the same view (m2's cell rows, m1's layers, the
+   sheared strips: each is a partition of the volume).  (The samples a
+   worker reported compositing are not compared with them: m2's own are
+   voxels, a composited sample is one of a resampled slice, and with
+   anisotropic spacing there are more of those.)
+Exits non-zero with the first failure (file, case).
+"""
+import os
+import sys
+
+DATA = sys.argv[1] if len(sys.argv) > 1 else "docs/paper/data"
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def load_fit():
+    """model.py's lstsq and nnls, without running the model."""
+    src = open(os.path.join(HERE, "model.py")).read()
+    start, end = src.index("def lstsq("), src.index("def robust(")
+    ns = {}
+    exec(src[start:end], ns)
+    return ns["lstsq"], ns["nnls"]
+
+
+def fail(msg):
+    sys.exit("selfcheck: " + msg)
+
+
+def check_fit():
+    lstsq, nnls = load_fit()
+    X = [[float(i), float((i * 7) % 5), 1.0] for i in range(40)]
+    y = [3.0 * a + 0.5 * b + 2.0 for a, b, _ in X]
+    c = nnls(X, y)
+    for got, want in zip(c, (3.0, 0.5, 2.0)):
+        if abs(got - want) > 1e-6:
+            fail("nnls did not recover a planted model: %s" % c)
+    y = [3.0 * a - 0.5 * b + 2.0 for a, b, _ in X]
+    c = nnls(X, y)
+    if c[1] != 0.0 or min(c) < 0:
+        fail("nnls kept a negative coefficient: %s" % c)
+
+
+def rows(path):
+    import gzip
+    path = path if os.path.exists(path) else path + ".gz"
+    opener = gzip.open if path.endswith(".gz") else open
+    with opener(path, "rt") as f:
+        for ln, line in enumerate(f, 1):
+            if line.strip() and not line.startswith("#"):
+                yield ln, line.rstrip("\n").split("\t")
+
+
+def check_samples(name, own_col):
+    path = os.path.join(DATA, name)
+    frames, total = {}, {}
+    for ln, v in rows(path):
+        if len(v) <= own_col:
+            continue   # a table from before the own samples were written
+        key = (v[0], v[1], int(v[2]), int(v[3]))
+        own = float(v[own_col])
+        frames[key] = frames.get(key, 0.0) + own
+    for (n, m, p, view), s in frames.items():
+        if p == 1:
+            total[(n, m, view)] = s
+    checked = 0
+    for (n, m, p, view), s in frames.items():
+        t = total.get((n, m, view))
+        if t is None or p == 1:
+            continue
+        checked += 1
+        if abs(s - t) > 1e-3 * t + 1:
+            fail("%s: %s %s p=%d view %d: the workers' own samples add up to %.0f, the volume's are %.0f" % (
+                path, n, m, p, view, s, t))
+    return checked
+
+
+check_fit()
+n = check_samples("workers.tsv", 18) + check_samples("plan-workers.tsv", 9)
+if n == 0:
+    fail("no frame in %s has the workers' own samples" % DATA)
+print("selfcheck: fit and %d frames' own samples consistent" % n, file=sys.stderr)
