@@ -41,20 +41,30 @@ KEEP=${KEEP:-docs/paper/data}
 TABLES="frames workers plan-frames plan-workers formulas beyond-frames beyond-workers lab-iso-frames lab-iso-workers"
 mkdir -p "$OUT" "$KEEP"
 
+# measure_datasets METHODS FRAMES WORKERS [PLAN SUFFIX]: every dataset at
+# p = PS, RUNS runs a view; with PLAN, also the partitions alone of every
+# method at p = BIG, into PLAN{formulas,plan-frames,plan-workers}.tsvSUFFIX.
+measure_datasets() {
+  local methods=$1 frames=$2 workers=$3 plan=${4:-} suf=${5:-}
+  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
+    echo "paper: measuring $name ($file, tf $tf, $methods)" >&2
+    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$methods" \
+      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$frames" "$workers"
+    if [ -n "$plan" ]; then
+      "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
+        --workers "$BIG" --views "$VIEWS" --plan-only --formulas "${plan}formulas.tsv$suf" \
+        "${plan}plan-frames.tsv$suf" "${plan}plan-workers.tsv$suf"
+    fi
+  done
+}
+
 if [ -n "${REMEASURE:-}" ]; then
   [ -s "$KEEP/frames.tsv.gz" ] || { echo "run.sh: REMEASURE needs the kept tables in $KEEP" >&2; exit 1; }
   BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
   NEW=$OUT/remeasure
   rm -rf "$NEW"; mkdir -p "$NEW"
   echo "# uptime at start of measuring $REMEASURE again: $(uptime)" >> "$NEW/machine.txt"
-  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
-    echo "paper: measuring $name again ($REMEASURE)" >&2
-    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$REMEASURE" \
-      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$NEW/frames.tsv" "$NEW/workers.tsv"
-    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
-      --workers "$BIG" --views "$VIEWS" --plan-only \
-      --formulas "$NEW/formulas.tsv" "$NEW/plan-frames.tsv" "$NEW/plan-workers.tsv"
-  done
+  measure_datasets "$REMEASURE" "$NEW/frames.tsv" "$NEW/workers.tsv" "$NEW/"
   "$MEASURE" --volume "$OUT/data/head-big.nhdr" --tf ct-bone --shade --name head-big --methods "$REMEASURE" \
     --workers "$BEYOND" --views "$VIEWS" --runs 1 "$NEW/beyond-frames.tsv" "$NEW/beyond-workers.tsv"
   echo "# uptime at end of measuring $REMEASURE again: $(uptime)" >> "$NEW/machine.txt"
@@ -74,14 +84,7 @@ elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
   rm -f "$OUT"/*.tsv.tmp
   { echo "# uptime at start: $(uptime)"; echo "# $(nproc) cores; $(date -u)"; } > "$OUT/machine.txt"
-  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
-    echo "paper: measuring $name ($file, tf $tf)" >&2
-    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
-      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$OUT/frames.tsv.tmp" "$OUT/workers.tsv.tmp"
-    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
-      --workers "$BIG" --views "$VIEWS" --plan-only \
-      --formulas "$OUT/formulas.tsv.tmp" "$OUT/plan-frames.tsv.tmp" "$OUT/plan-workers.tsv.tmp"
-  done
+  measure_datasets "$METHODS" "$OUT/frames.tsv.tmp" "$OUT/workers.tsv.tmp" "$OUT/" .tmp
   echo "paper: measuring head-big at p = $BEYOND" >&2
   "$MEASURE" --volume "$OUT/data/head-big.nhdr" --tf ct-bone --shade --name head-big --methods "$METHODS" \
     --workers "$BEYOND" --views "$VIEWS" --runs 1 "$OUT/beyond-frames.tsv.tmp" "$OUT/beyond-workers.tsv.tmp"
@@ -96,13 +99,10 @@ elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   cp "$OUT/machine.txt" "$OUT/data/datasets.tsv" "$KEEP/"
 fi
 if [ "${REPEAT:-0}" = 1 ]; then
+  BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
   rm -f "$OUT"/repeat-*.tsv
   echo "# uptime at start of the repeat: $(uptime)" >> "$KEEP/machine.txt"
-  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
-    echo "paper: measuring $name a second time" >&2
-    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
-      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$OUT/repeat-frames.tsv" "$OUT/repeat-workers.tsv"
-  done
+  measure_datasets "$METHODS" "$OUT/repeat-frames.tsv" "$OUT/repeat-workers.tsv"
   echo "# uptime at end of the repeat: $(uptime)" >> "$KEEP/machine.txt"
   for f in repeat-frames repeat-workers; do gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"; done
 fi
