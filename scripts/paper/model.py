@@ -75,21 +75,36 @@ def read(path, cols):
     else:
         opener = lambda: open(path)
     with opener() as f:
-        for line in f:
+        for ln, line in enumerate(f, 1):
             if not line.strip() or line.startswith("#"):
                 continue
             v = line.rstrip("\n").split("\t")
-            rows.append({c: (v[i] if c in ("name", "method") else float(v[i]))
-                         for i, c in enumerate(cols) if i < len(v)})
+            try:
+                r = {c: (v[i] if c in ("name", "method") else float(v[i]))
+                     for i, c in enumerate(cols) if i < len(v)}
+            except ValueError as e:
+                sys.exit("%s:%d: %s" % (path, ln, e))
+            if "cost" in cols and "own" in cols:
+                if "own" not in r:
+                    if r["method"] == "m2":
+                        sys.exit("%s:%d: an m2 row without its own samples (measured before "
+                                 "measure.c wrote them: measure m2 again)" % (path, ln))
+                    r["own"] = r["cost"]
+            rows.append(r)
     return rows
 
 
 FCOLS = ["name", "method", "p", "view", "axis", "iw", "ih", "swapped", "plan", "merge", "warp",
          "serial", "identical", "maxdiff"]
+# own: the RLE samples of the worker's own part of the volume (m2: its
+# cell rows over every layer; cost is its strip's scanline cost, which also
+# counts the rows of the others projecting there); done: the samples it
+# reported compositing.  Tables measured before these columns lack them
+# (own is then the cost, which it is for every method but m2).
 WCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped", "handle",
-         "render", "swap", "bto", "bfrom", "bpeer", "mto", "mfrom", "mpeer"]
+         "render", "swap", "bto", "bfrom", "bpeer", "mto", "mfrom", "mpeer", "own", "done"]
 PFCOLS = ["name", "method", "p", "view", "axis", "iw", "ih", "swapped"]
-PWCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped"]
+PWCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped", "own"]
 
 os.makedirs(FIGS, exist_ok=True)
 frames = read(os.path.join(OUT, "frames.tsv"), FCOLS)
@@ -130,10 +145,12 @@ def med(xs):
 
 # ---- 1. Measured frames on a link ----
 
-def measured(key, link=LAB):
-    """Components of one measured frame on a link: (sw, comp, comm, total, bytes)."""
+def measured(key, link=LAB, tables=None):
+    """Components of one measured frame on a link: (sw, comp, comm, total,
+    bytes); tables: (frames, workers) by frame, F and W unless given."""
     beta, alpha, _ = LINKS[link]
-    f, ws = F[key], W[key]
+    Fd, Wd = tables or (F, W)
+    f, ws = Fd[key], Wd[key]
     # Worker k's critical path: decode + render + encode, then its swap
     # rounds with their links (a switch: the workers' links are their own).
     paths, renders, cpus = [], [], []
@@ -153,8 +170,9 @@ def measured(key, link=LAB):
     return dict(sw=sw, comp=comp, comm=comm, total=total, bytes=nbytes, plan=f["plan"])
 
 
-def measured_median(name, method, p, link=LAB):
-    comps = [measured((name, method, p, v), link) for v in VIEWS if (name, method, p, v) in F]
+def measured_median(name, method, p, link=LAB, tables=None):
+    Fd = (tables or (F, W))[0]
+    comps = [measured((name, method, p, v), link, tables) for v in VIEWS if (name, method, p, v) in Fd]
     if not comps:
         return None
     return {k: med([c[k] for c in comps]) for k in comps[0]}
@@ -241,9 +259,13 @@ class Model:
         ws = median_rows(name, methods, fit_p)
         fr = [F[k] for k in F if k[0] == name and k[1] in methods and k[2] in fit_p]
         # Render: a robust fit (the machine is shared: drop the worst 10%
-        # of residuals and refit once).
-        X = [[w["cost"], w["rows"], 1.0] for w in ws if w["cost"] > 0]
-        y = [w["render"] for w in ws if w["cost"] > 0]
+        # of residuals and refit once), per sample of the worker's own part
+        # of the volume.  (m2's strip cost, the scanlines' samples, counts
+        # the other workers' rows that project there too: at p <= 3 it is
+        # nearly the whole volume's for every worker, and the fit gave it
+        # no weight on three datasets.)
+        X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
+        y = [w["render"] for w in ws if w["own"] > 0]
         self.r = robust(nnls, X, y)
         # Worker CPU on the messages: per byte received (encoding rows
         # inflated and stored), per byte sent (its strips deflated), fixed.
@@ -360,7 +382,7 @@ class Model:
         rests, renders, cpus, swaps = [], [], [], []
         btot = mtot = 0.0
         for w in pws:
-            rend = self.render(w["cost"], w["rows"]) * cpu
+            rend = self.render(w["own"], w["rows"]) * cpu
             if self.fam == "m1":
                 if swp and p > 1:
                     bfrom = self.bpx * wi * hi / p
@@ -612,6 +634,55 @@ P("Measured spread of weighted's speeds (the largest samples per ms of a frame's
           [w["cost"] / w["render"] for w in W[("head-big", "weighted", p, v)] if w["cost"] > 0 and w["render"] > 0]
           for v in VIEWS) if len(r) > 1]))
       for p in MEASURED_P[1:]) + ".\n" if "head-big" in DATASETS else "")
+def repeat_section(errs):
+    """The model's error against the measurement's own: the same frames
+    measured a second time (repeat-*.tsv, the same measure and arguments),
+    case by case.  "Within 15%" both ways: the median over a method's cases,
+    and every case."""
+    if not os.path.exists(os.path.join(OUT, "repeat-frames.tsv")) and \
+            not os.path.exists(os.path.join(OUT, "repeat-frames.tsv.gz")):
+        return
+    rep = (by_frame(read(os.path.join(OUT, "repeat-frames.tsv"), FCOLS), False),
+           by_frame(read(os.path.join(OUT, "repeat-workers.tsv"), WCOLS), True))
+    P("### The model's error against the measurement's own spread\n")
+    P("Each (dataset, method, p) of p = 4, 6, 8 measured a second time the same way "
+      "(repeat-*.tsv).  \"Repeat\": how far the second measurement's total is from the first, "
+      "the one the model is checked against above.  Within 15% is counted both ways: the median "
+      "of a method's 18 cases (the aggregate target), and case by case; and the model's error "
+      "against the repeat, and against the mean of the two measurements.\n")
+    P("| method | median error | median within 15%? | cases within 15% | largest | repeat vs first: median, largest | error vs the repeat: median, cases within 15% | vs the mean of both: median, cases within 15% | outside 15% of the first, within 15% of the repeat |")
+    P("|---|---|---|---|---|---|---|---|---|")
+    outside = []
+    for m in METHODS:
+        es, er, em, reps, rescued = [], [], [], [], 0
+        for _, n, _, p, e in (x for x in errs if x[2] == m):
+            c, r = measured_median(n, m, p), measured_median(n, m, p, tables=rep)
+            pr = model_for(n, m).predict_median(m, p)
+            if not (c and r and pr):
+                continue
+            rr = pct(r["total"], c["total"])
+            e2 = pct(pr["total"], r["total"])
+            es.append(abs(e))
+            er.append(abs(e2))
+            em.append(abs(pct(pr["total"], (c["total"] + r["total"]) / 2)))
+            reps.append(abs(rr))
+            if abs(e) > 15:
+                rescued += abs(e2) <= 15
+                outside.append((m, n, p, e, rr, e2))
+        if not es:
+            continue
+        w = lambda a: sum(1 for x in a if x <= 15)
+        P("| %s | %.1f%% | %s | %d of %d | %.1f%% | %.1f%%, %.0f%% | %.1f%%, %d of %d | %.1f%%, %d of %d | %d of %d |" % (
+            m, statistics.median(es), "yes" if statistics.median(es) <= 15 else "no", w(es), len(es),
+            max(es), statistics.median(reps), max(reps), statistics.median(er), w(er), len(er),
+            statistics.median(em), w(em), len(em), rescued, len(es) - w(es)))
+    P("")
+    if outside:
+        P("Cases outside 15% (error against the first measurement; the repeat against the first; "
+          "the error against the repeat): " + "; ".join(
+              "%s %s p=%d %+.0f%% (%+.0f%%, %+.0f%%)" % x for x in outside) + ".\n")
+
+
 errs = []
 val = open(os.path.join(FIGS, "fig-validate.dat"), "w")
 val.write("# dataset method p measured predicted err%\n")
@@ -648,6 +719,7 @@ if errs:
     P("- every method but weighted: median %.1f%%, %d of %d within 15%%" % (
         statistics.median(ex), sum(1 for e in ex if e <= 15), len(ex)))
     P("")
+    repeat_section(errs)
     P("Rows sent again per frame, KiB, measured / predicted (medians over the orbit):\n")
     P("| dataset | method | " + " | ".join("p=%d" % p for p in CHECK_P) + " |")
     P("|---|---|" + "---|" * len(CHECK_P))

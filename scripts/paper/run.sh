@@ -18,6 +18,13 @@
 #  4. plots.sh: gnuplot PNGs into docs/paper/.
 #
 #   REUSE=1       no measuring: the model and plots from docs/paper/data
+#   REMEASURE=m2  measure only these methods again (p = PS and head-big at
+#                 BEYOND) and every partition alone, their rows replacing
+#                 theirs in the kept tables, the uptime appended to
+#                 machine.txt (how m2 was measured again for issue 16)
+#   REPEAT=1      measure every method at p = PS a second time the same way,
+#                 into the kept repeat-*.tsv (the measurement's own spread,
+#                 which model.py sets the model's error against)
 #   VIEWS=8 RUNS=3 PS=1,2,3,4,6,8
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -34,18 +41,50 @@ KEEP=${KEEP:-docs/paper/data}
 TABLES="frames workers plan-frames plan-workers formulas beyond-frames beyond-workers lab-iso-frames lab-iso-workers"
 mkdir -p "$OUT" "$KEEP"
 
-if [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
+# measure_datasets METHODS FRAMES WORKERS [PLAN SUFFIX]: every dataset at
+# p = PS, RUNS runs a view; with PLAN, also the partitions alone of every
+# method at p = BIG, into PLAN{formulas,plan-frames,plan-workers}.tsvSUFFIX.
+measure_datasets() {
+  local methods=$1 frames=$2 workers=$3 plan=${4:-} suf=${5:-}
+  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
+    echo "paper: measuring $name ($file, tf $tf, $methods)" >&2
+    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$methods" \
+      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$frames" "$workers"
+    if [ -n "$plan" ]; then
+      "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
+        --workers "$BIG" --views "$VIEWS" --plan-only --formulas "${plan}formulas.tsv$suf" \
+        "${plan}plan-frames.tsv$suf" "${plan}plan-workers.tsv$suf"
+    fi
+  done
+}
+
+if [ -n "${REMEASURE:-}" ]; then
+  [ -s "$KEEP/frames.tsv.gz" ] || { echo "run.sh: REMEASURE needs the kept tables in $KEEP" >&2; exit 1; }
+  BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
+  NEW=$OUT/remeasure
+  rm -rf "$NEW"; mkdir -p "$NEW"
+  echo "# uptime at start of measuring $REMEASURE again: $(uptime)" >> "$NEW/machine.txt"
+  measure_datasets "$REMEASURE" "$NEW/frames.tsv" "$NEW/workers.tsv" "$NEW/"
+  "$MEASURE" --volume "$OUT/data/head-big.nhdr" --tf ct-bone --shade --name head-big --methods "$REMEASURE" \
+    --workers "$BEYOND" --views "$VIEWS" --runs 1 "$NEW/beyond-frames.tsv" "$NEW/beyond-workers.tsv"
+  echo "# uptime at end of measuring $REMEASURE again: $(uptime)" >> "$NEW/machine.txt"
+  # The methods measured again replace their rows; the partitions are new.
+  for f in frames workers beyond-frames beyond-workers; do
+    { zcat "$KEEP/$f.tsv.gz" | awk -F'\t' -v m=",$REMEASURE," 'index(m, "," $2 ",") == 0'
+      cat "$NEW/$f.tsv"; } | gzip -9c > "$NEW/$f.tsv.gz"
+  done
+  for f in plan-frames plan-workers formulas; do
+    gzip -9c "$NEW/$f.tsv" > "$NEW/$f.tsv.gz"
+  done
+  for f in frames workers beyond-frames beyond-workers plan-frames plan-workers formulas; do
+    mv "$NEW/$f.tsv.gz" "$KEEP/$f.tsv.gz"
+  done
+  cat "$NEW/machine.txt" >> "$KEEP/machine.txt"
+elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
   rm -f "$OUT"/*.tsv.tmp
   { echo "# uptime at start: $(uptime)"; echo "# $(nproc) cores; $(date -u)"; } > "$OUT/machine.txt"
-  tail -n +2 "$OUT/data/datasets.tsv" | while IFS=$'\t' read -r name file tf made; do
-    echo "paper: measuring $name ($file, tf $tf)" >&2
-    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
-      --workers "$PS" --views "$VIEWS" --runs "$RUNS" "$OUT/frames.tsv.tmp" "$OUT/workers.tsv.tmp"
-    "$MEASURE" --volume "$file" --tf "$tf" --shade --name "$name" --methods "$METHODS" \
-      --workers "$BIG" --views "$VIEWS" --plan-only \
-      --formulas "$OUT/formulas.tsv.tmp" "$OUT/plan-frames.tsv.tmp" "$OUT/plan-workers.tsv.tmp"
-  done
+  measure_datasets "$METHODS" "$OUT/frames.tsv.tmp" "$OUT/workers.tsv.tmp" "$OUT/" .tmp
   echo "paper: measuring head-big at p = $BEYOND" >&2
   "$MEASURE" --volume "$OUT/data/head-big.nhdr" --tf ct-bone --shade --name head-big --methods "$METHODS" \
     --workers "$BEYOND" --views "$VIEWS" --runs 1 "$OUT/beyond-frames.tsv.tmp" "$OUT/beyond-workers.tsv.tmp"
@@ -59,6 +98,15 @@ if [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   done
   cp "$OUT/machine.txt" "$OUT/data/datasets.tsv" "$KEEP/"
 fi
+if [ "${REPEAT:-0}" = 1 ]; then
+  BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
+  rm -f "$OUT"/repeat-*.tsv
+  echo "# uptime at start of the repeat: $(uptime)" >> "$KEEP/machine.txt"
+  measure_datasets "$METHODS" "$OUT/repeat-frames.tsv" "$OUT/repeat-workers.tsv"
+  echo "# uptime at end of the repeat: $(uptime)" >> "$KEEP/machine.txt"
+  for f in repeat-frames repeat-workers; do gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"; done
+fi
+python3 scripts/paper/selfcheck.py "$KEEP"
 python3 scripts/paper/model.py "$KEEP" "$OUT" > "$OUT/results.md"
 mv "$OUT/results.md" docs/paper/results.md
 scripts/paper/plots.sh "$OUT" docs/paper
