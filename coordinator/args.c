@@ -44,6 +44,7 @@ static const struct option sw__args_common[] = {
   { "respawn", no_argument, NULL, SW_ARGS_RESPAWN },
   { "pipeline", required_argument, NULL, SW_ARGS_PIPELINE },
   { "warp-late", no_argument, NULL, SW_ARGS_WARP_LATE },
+  { "warp", required_argument, NULL, SW_ARGS_WARP },
   { "heartbeat-ms", required_argument, NULL, SW_ARGS_HEARTBEAT },
   { "orientation", required_argument, NULL, SW_ARGS_ORIENT },
   { "up", required_argument, NULL, SW_ARGS_UP },

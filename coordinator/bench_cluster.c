@@ -261,14 +261,15 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
   double to_med = sw_bench_median(tmp, n);
   /* Where a frame's time goes, medians: the coordinator's stages, and the
    * slowest worker's render time (the workers' side of the critical path). */
-  double stage[6];
-  for (int k = 0; k < 6; k++) {
+  double stage[7];
+  for (int k = 0; k < 7; k++) {
     for (int i = 0; i < n; i++) {
       const sw_cluster_frame_stats *st = &fr[i].st;
       double wmax = 0;
       for (int w = 0; w < st->nworkers && w < SW_CLUSTER_REPORT_MAX; w++)
         wmax = fmax(wmax, st->w[w].render_ms);
-      double x[6] = { st->plan_ms, st->merge_ms, st->warp_ms, st->warp_end_ms, st->wait_ms, wmax };
+      double x[7] = { st->plan_ms, st->merge_ms, st->warp_ms, st->warp_end_ms, st->wait_ms, wmax,
+                      st->band_warp_ms };
       tmp[i] = x[k];
     }
     stage[k] = sw_bench_median(tmp, n);
@@ -357,12 +358,13 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
            "\"bytes_to_mean\":%.0f,\"bytes_from_mean\":%.0f,\"volume_bytes\":[%zu,%zu,%zu],"
            "\"volume_share_mean\":%.6f,\"pipeline\":%d,\"latency_ms_median\":%.3f,"
            "\"plan_ms_median\":%.3f,\"warp_ms_median\":%.3f,\"warp_end_ms_median\":%.3f,"
-           "\"wait_ms_median\":%.3f,\"worker_render_ms_median\":%.3f",
+           "\"wait_ms_median\":%.3f,\"worker_render_ms_median\":%.3f,"
+           "\"band_warp_ms_median\":%.3f",
            a->s.view.width, a->s.view.height, n, a->s.shade ? "true" : "false", method, nw,
            a->s.threads, load_ms, join_ms, ms_min, ms_med, ms_max, serial_med, ratio, imb_med,
            imb_max, merge_med, (unsigned long long)first.bytes_to, to_med, to_sum / n,
            from_sum / n, vol_bytes[0], vol_bytes[1], vol_bytes[2], share_all, depth, latency_med,
-           stage[0], stage[2], stage[3], stage[4], stage[5]);
+           stage[0], stage[2], stage[3], stage[4], stage[5], stage[6]);
     sw_bench_report_json_num(stdout, "volume_share_same_axis", share_steady, "%.6f");
     /* frame_record_bytes: what this benchmark keeps per frame for its report,
      * which the resident memory grows by over an orbit. */
@@ -431,6 +433,10 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
            "(%.2f after the last strip), waiting for the last strip %.2f, slowest worker's "
            "render %.2f ms; request to image %.2f ms\n", depth, depth == 1 ? "" : "s", stage[0],
            stage[1], stage[2], stage[3], stage[4], stage[5], latency_med);
+    if (stage[6] > 0)
+      printf("                the workers warped their bands: %.2f ms a frame (median, all "
+             "workers); the coordinator's warp above is the seams and the pixels reading no "
+             "row\n", stage[6]);
     printf("load:           imbalance (max/mean render time) median %.2f, max %.2f; merge "
            "median %.2f ms\n", imb_med, imb_max, merge_med);
     printf("traffic:        first frame %.1f KiB to the workers; then median %.1f KiB, mean "

@@ -288,10 +288,15 @@ sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partiti
   }
   if (!cluster && (have_partition || o->listen != NULL || o->worker_path != NULL ||
                    o->remote_worker != NULL || o->slow_factor > 0 || o->pipeline > 0 ||
-                   o->warp_late)) {
+                   o->warp_late || o->warp)) {
     fprintf(stderr, "coordinator %s: --partition, --listen, --worker-path, --remote-worker, "
-                    "--slow-worker, --pipeline and --warp-late need --workers N or --hosts "
-                    "FILE\n", cmd);
+                    "--slow-worker, --pipeline, --warp-late and --warp need --workers N or "
+                    "--hosts FILE\n", cmd);
+    return -1;
+  }
+  if (o->warp_late && o->warp == SW_CLUSTER_WARP_WORKERS) {
+    fprintf(stderr, "coordinator %s: --warp-late is the coordinator's warp; not with --warp "
+                    "workers\n", cmd);
     return -1;
   }
   if (o->method == SW_PARTITION_M1 && o->workers > 0 && (o->workers & (o->workers - 1)) != 0) {
@@ -359,6 +364,16 @@ sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
     o->pipeline = (int)l;
   } else if (strcmp(name, "warp-late") == 0) {
     o->warp_late = 1;
+  } else if (strcmp(name, "warp") == 0) {
+    if (strcmp(arg, "workers") == 0) {
+      o->warp = SW_CLUSTER_WARP_WORKERS;
+    } else if (strcmp(arg, "coordinator") == 0) {
+      o->warp = SW_CLUSTER_WARP_COORDINATOR;
+    } else {
+      fprintf(stderr, "coordinator %s: --warp: expected workers or coordinator, got '%s'\n", cmd,
+              arg);
+      return -1;
+    }
   } else if (strcmp(name, "heartbeat-ms") == 0) {
     if (sw_cluster_cli_ms(cmd, "--heartbeat-ms", arg, &o->heartbeat_ms))
       return -1;

@@ -58,6 +58,10 @@
 #define SW_CLUSTER_MAX_UNAUTH 64          /* of them before AUTH; over it the oldest goes */
 #define SW_CLUSTER_REPORT_MAX 64          /* workers reported per frame */
 #define SW_CLUSTER_PIPELINE 3             /* frames in flight by default (measured: README) */
+/* --warp: the workers warp their bands of the final image (sw_cengine_opts.bands), or the
+ * coordinator warps the strips as they come. */
+enum { SW_CLUSTER_WARP_DEFAULT = 0, SW_CLUSTER_WARP_WORKERS, SW_CLUSTER_WARP_COORDINATOR };
+#define SW_CLUSTER_WARP_BY_DEFAULT SW_CLUSTER_WARP_WORKERS   /* measured: README */
 
 typedef struct sw_cluster sw_cluster;
 
@@ -88,6 +92,7 @@ typedef struct sw_cluster_opts {
   int pipeline;                 /* frames in flight at most (sw_cluster_submit); 0:
                                  * SW_CLUSTER_PIPELINE */
   int warp_late;                /* warp each frame whole at its end (sw_cengine_opts.warp_late) */
+  int warp;                     /* who warps sheared frames: SW_CLUSTER_WARP_* (0: the default) */
   /* Tests: called once per frame after every worker's first messages are
    * queued and before the coordinator waits for strips. */
   void (*frame_hook)(void *arg, sw_cluster *cl, uint32_t frame);
@@ -127,6 +132,7 @@ typedef struct sw_cluster_frame_stats {
   double warp_ms;               /* the warp: as the strips came, and what was left at the end */
   double warp_end_ms;           /* of it, sw_cengine_finish: after the last strip */
   double wait_ms;               /* in sw_cluster_collect, waiting for the frame's last strip */
+  double band_warp_ms;          /* the workers' warps of their bands (BAND warp_ms), summed */
   double total_ms;              /* request (submit) to final image */
   double imbalance;             /* max / mean of the workers' render times */
 } sw_cluster_frame_stats;
@@ -218,7 +224,7 @@ int sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *fa
 int sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms);
 /* The cluster options of render and bench, by long name (without "--"):
  * workers, hosts, partition, listen, worker-path, remote-worker, respawn,
- * pipeline, warp-late, heartbeat-ms, slow-worker.  1 when handled, 0 when name is not one of
+ * pipeline, warp-late, warp, heartbeat-ms, slow-worker.  1 when handled, 0 when name is not one of
  * them, -1 after a usage message. */
 int sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
                           const char *name, const char *arg);

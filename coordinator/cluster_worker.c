@@ -275,6 +275,66 @@ sw__cluster_enter(sw_cluster *cl, sw__conn *c)
   }
 }
 
+/* A STRIP, or a BAND (band set; st is its strip fields), from c. */
+static void
+sw__on_strip(sw__conn *c, const sw_msg_header *h, sw_msg_strip *st, const sw_msg_band *band,
+             double t0)
+{
+  sw_cluster *cl = c->cl;
+  sw_diag d = { "" };
+  /* A strip of an earlier frame that completed without it: ignored.
+   * (With frames pipelined, those still in flight are not earlier.) */
+  sw__flight *f = c->id >= 0 ? sw__cluster_flight(cl, h->id) : NULL;
+  if ((f == NULL || !f->engine) && sw_policy_strip_late(&cl->pol, &c->pw, sw_now_ms(), h->id)) {
+    /* Its time still measures this worker: without it a straggler whose
+     * strips are always re-issued would never be seen slow. */
+    if (c->id >= 0)
+      sw_cengine_late_strip(cl->ce, c->id, h->id, st->v0, st->v1, st->render_ms);
+    return;
+  }
+  if (f == NULL || !f->engine) {
+    if (cl->nfl == 0)
+      sw__cluster_drop(c, "strip for frame %u outside a frame", (unsigned)h->id);
+    else
+      sw__cluster_drop(c, "strip for frame %u, which is not in flight (frames %u to %u are)",
+                       (unsigned)h->id, (unsigned)cl->fl[0].fs.frame,
+                       (unsigned)cl->fl[cl->nfl - 1].fs.frame);
+    return;
+  }
+  /* Its speed is measured on the time the strip really took it: from
+   * when its FRAME had left (or its previous strip came) to now, when
+   * that is longer than the render time it reports.  Under a CPU quota
+   * a strip that fits in one slice reports full speed while the worker
+   * then stalls (issue 11); the wall time also counts its compressing
+   * and sending the strip. */
+  double now = sw_now_ms();
+  double from = fmax(c->pw.start_ms, c->strip_ms);
+  if (c->pw.start_ms > 0 && from == c->pw.start_ms)
+    sw_policy_read_measured(&cl->pol, &c->pw, now - from - st->render_ms);
+  c->strip_ms = now;
+  if (from > 0 && now - from > st->render_ms)
+    st->render_ms = now - from;
+  double w0 = sw_cengine_warp_total_ms(cl->ce);
+  int r = band != NULL ? sw_cengine_band(cl->ce, c->id, h->id, band, &d)
+                       : sw_cengine_strip(cl->ce, c->id, h->id, st, &d);
+  if (r < 0) {
+    sw__cluster_drop(c, "bad %s [%u, %u) for frame %u: %s", band != NULL ? "band" : "strip",
+                     st->v0, st->v1, (unsigned)h->id, d.msg);
+    return;
+  }
+  /* Decoding and merging; the warp it did is the warp's. */
+  f->fs.merge_ms += sw_now_ms() - t0 - (sw_cengine_warp_total_ms(cl->ce) - w0);
+  if (band != NULL)
+    f->fs.band_warp_ms += band->warp_ms;
+  f->fs.bytes_from += SW_PROTO_HEADER_SIZE + (uint64_t)h->length;
+  int k = sw__cluster_rep(f, c);
+  if (k >= 0)
+    f->fs.w[k].bytes_from += SW_PROTO_HEADER_SIZE + (uint64_t)h->length;
+  if (c->pw.pending > 0)
+    sw_policy_strip_merged(&cl->pol, &c->pw, sw_now_ms(),
+                           sw__expected(cl, c, st->v0, st->v1));
+}
+
 void
 sw__cluster_on_message(sw_conn *io, sw_msg *mp)
 {
@@ -357,58 +417,12 @@ sw__cluster_on_message(sw_conn *io, sw_msg *mp)
              c->calib_speed);
     break;
   }
-  case SW_MSG_STRIP: {
-    /* A strip of an earlier frame that completed without it: ignored.
-     * (With frames pipelined, those still in flight are not earlier.) */
-    sw__flight *f = c->id >= 0 ? sw__cluster_flight(cl, h->id) : NULL;
-    if ((f == NULL || !f->engine) && sw_policy_strip_late(&cl->pol, &c->pw, sw_now_ms(), h->id)) {
-      /* Its time still measures this worker: without it a straggler whose
-       * strips are always re-issued would never be seen slow. */
-      if (c->id >= 0)
-        sw_cengine_late_strip(cl->ce, c->id, h->id, m.u.strip.v0, m.u.strip.v1,
-                              m.u.strip.render_ms);
-      break;
-    }
-    if (f == NULL || !f->engine) {
-      if (cl->nfl == 0)
-        sw__cluster_drop(c, "strip for frame %u outside a frame", (unsigned)h->id);
-      else
-        sw__cluster_drop(c, "strip for frame %u, which is not in flight (frames %u to %u are)",
-                         (unsigned)h->id, (unsigned)cl->fl[0].fs.frame,
-                         (unsigned)cl->fl[cl->nfl - 1].fs.frame);
-      break;
-    }
-    /* Its speed is measured on the time the strip really took it: from
-     * when its FRAME had left (or its previous strip came) to now, when
-     * that is longer than the render time it reports.  Under a CPU quota
-     * a strip that fits in one slice reports full speed while the worker
-     * then stalls (issue 11); the wall time also counts its compressing
-     * and sending the strip. */
-    double now = sw_now_ms();
-    double from = fmax(c->pw.start_ms, c->strip_ms);
-    if (c->pw.start_ms > 0 && from == c->pw.start_ms)
-      sw_policy_read_measured(&cl->pol, &c->pw, now - from - m.u.strip.render_ms);
-    c->strip_ms = now;
-    if (from > 0 && now - from > m.u.strip.render_ms)
-      m.u.strip.render_ms = now - from;
-    double w0 = sw_cengine_warp_total_ms(cl->ce);
-    int r = sw_cengine_strip(cl->ce, c->id, h->id, &m.u.strip, &d);
-    if (r < 0) {
-      sw__cluster_drop(c, "bad strip [%u, %u) for frame %u: %s", m.u.strip.v0, m.u.strip.v1,
-               (unsigned)h->id, d.msg);
-      break;
-    }
-    /* Decoding and merging; the warp it did is the warp's. */
-    f->fs.merge_ms += sw_now_ms() - t0 - (sw_cengine_warp_total_ms(cl->ce) - w0);
-    f->fs.bytes_from += SW_PROTO_HEADER_SIZE + (uint64_t)h->length;
-    int k = sw__cluster_rep(f, c);
-    if (k >= 0)
-      f->fs.w[k].bytes_from += SW_PROTO_HEADER_SIZE + (uint64_t)h->length;
-    if (c->pw.pending > 0)
-      sw_policy_strip_merged(&cl->pol, &c->pw, sw_now_ms(),
-                             sw__expected(cl, c, m.u.strip.v0, m.u.strip.v1));
+  case SW_MSG_STRIP:
+    sw__on_strip(c, h, &m.u.strip, NULL, t0);
     break;
-  }
+  case SW_MSG_BAND:
+    sw__on_strip(c, h, &m.u.band.strip, &m.u.band, t0);
+    break;
   case SW_MSG_HEARTBEAT:
     /* Its own (idle) heartbeats and its echoes of ours: either shows it
      * alive (heard on every read); an echo also gives the round

@@ -47,6 +47,8 @@ sw_cengine_free(sw_cengine *ce)
     sw_planes_frame_free(&F->pf);
     free(F->inter);
     free(F->covered);
+    free(F->rowin);
+    free(F->warped);
     sw_image_free(F->img);
     for (int i = 0; i < F->strip_cap && F->strips; i++)
       free(F->strips[i].part);
@@ -191,9 +193,6 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
   return 0;
 }
 
-/* Final pixels ready from the start: those whose every neighbour lies
- * outside the intermediate image (warp.c returns 0 for them). */
-static void sw__warp_outside(sw_cengine *ce);
 
 static int
 sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
@@ -260,11 +259,15 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
   ce->fr->swapping = 0;
   ce->fr->warp_ready = 0;
   ce->fr->warp_ms = 0.0;
+  ce->fr->bands = 0;
   if (!sw__cengine_partial(ce)) {
     if (sw_grow((void **)&ce->fr->covered, &ce->fr->covered_cap, (size_t)ce->fr->f.height, 1))
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     memset(ce->fr->covered, 0, (size_t)ce->fr->f.height);
-    if (!ce->o.warp_late) {
+    ce->fr->bands = ce->o.bands;
+    if (ce->fr->bands && (err = sw__cengine_bands_begin(ce, diag)) != 0)
+      return err;
+    if (!ce->o.warp_late || ce->fr->bands) {
       sw_image *img = ce->fr->img;
       if (img != NULL && (img->width != view->width || img->height != view->height ||
                           img->channels != ch)) {
@@ -293,8 +296,8 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
  * Each pixel is warped exactly once: when the frame's first strip is
  * merged (or at its end) when it reads no row at all, else when the last
  * of its rows comes. */
-static void
-sw__warp_outside(sw_cengine *ce)
+void
+sw__cengine_warp_outside(sw_cengine *ce)
 {
   sw__cframe *F = ce->fr;
   if (F->outside_done)
@@ -470,7 +473,8 @@ sw__messages(sw_cengine *ce, int id, sw_msgbuf *out, sw_diag *diag)
     while (end < nranges && ranges[end].v0 >= ranges[end - 1].v1)
       end++;
     sw_msg_frame fm = { .view = ce->fr->view, .axis = ce->fr->f.axis, .nstrips = end - first,
-                        .strips = ranges + first };
+                        .strips = ranges + first,
+                        .flags = ce->fr->bands ? SW_FRAME_BANDS : 0u };
     if ((err = sw_proto_encode_frame(out, ce->fr->frame_id, &fm, diag)) != 0)
       return err;
     first = end;
@@ -528,8 +532,8 @@ sw__plan_uncovered(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
 
 /* Sheared strips not done whose every scanline is merged are done now (a
  * copy that comes later is ignored; one not sent yet is never sent). */
-static void
-sw__mark_covered(sw_cengine *ce)
+void
+sw__cengine_mark_covered(sw_cengine *ce)
 {
   for (int i = 0; i < ce->fr->nstrips; i++) {
     sw__strip *s = &ce->fr->strips[i];
@@ -661,20 +665,14 @@ sw__reissue(sw_cengine *ce, int id, sw_diag *diag)
   return planned;
 }
 
+/* The strip of the selected frame worker id's answer m is for: 0 with *hit
+ * (not done, the earliest sent), 1 when it is a copy of a strip whose
+ * scanlines came first from others (its timing is measured: nothing to
+ * merge), or an error. */
 int
-sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *m,
-                 sw_diag *diag)
+sw__cengine_match(sw_cengine *ce, int id, const sw_msg_strip *m, sw__strip **out,
+                  sw_diag *diag)
 {
-  sw__cframe *F = sw__cengine_find(ce, frame_id);
-  if (F == NULL)
-    return sw_diag_set(diag, SW_EPROTO, "cluster: strip for frame %u, which is not in flight",
-                       frame_id);
-  ce->fr = F;
-  int ch = sw_renderer_classifier(ce->r)->channels;
-  int want = sw__cengine_partial(ce) ? ch + 1 : ch;
-  if ((int)m->width != ce->fr->f.width || m->channels != want)
-    return sw_diag_set(diag, SW_EPROTO, "cluster: strip %ux%d channels, the frame is %dx%d",
-                       m->width, m->channels, ce->fr->f.width, want);
   /* The strip must match one assigned to this worker; a copy of a strip
    * that another worker already delivered is ignored (first answer wins).
    * Partials with the same range (m1's, all [0, height)) come back in the
@@ -692,6 +690,7 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       dup = s;
     }
   }
+  *out = hit;
   if (hit == NULL && dup != NULL) {
     /* Its scanlines came first from others (a re-issue): nothing to merge,
      * but its timing is a measurement of this worker's speed. */
@@ -702,11 +701,50 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       double samples = sw_planes_cost(&ce->fr->pf, dup->v0, dup->v1);
       sw__cengine_measure(ce, id, samples, m->render_ms, m->cpu_ms, m->cpu_share);
     }
-    return ce->fr->remaining == 0;
+    return 1;
   }
   if (hit == NULL)
     return sw_diag_set(diag, SW_EPROTO, "cluster: strip [%u, %u) was not given to worker %d",
                        m->v0, m->v1, id);
+  return 0;
+}
+
+/* Strip hit came back from worker id (merged): its timing. */
+void
+sw__cengine_arrived(sw_cengine *ce, int id, sw__strip *hit, const sw_msg_strip *m)
+{
+  hit->arrived = 1;
+  hit->ms = m->render_ms;
+  hit->samples = m->samples;
+  double samples = 0.0;
+  if (hit->mode == SW_FRAME_SWAP || hit->mode == SW_FRAME_LAYERS)
+    samples = (double)m->samples;   /* its layers, over the whole image */
+  else
+    samples = sw_planes_cost(&ce->fr->pf, hit->v0, hit->v1);
+  sw__cengine_measure(ce, id, samples, m->render_ms, m->cpu_ms, m->cpu_share);
+}
+
+int
+sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *m,
+                 sw_diag *diag)
+{
+  sw__cframe *F = sw__cengine_find(ce, frame_id);
+  if (F == NULL)
+    return sw_diag_set(diag, SW_EPROTO, "cluster: strip for frame %u, which is not in flight",
+                       frame_id);
+  ce->fr = F;
+  if (F->bands)
+    return sw_diag_set(diag, SW_EPROTO, "cluster: a STRIP for frame %u, which asked for bands",
+                       frame_id);
+  int ch = sw_renderer_classifier(ce->r)->channels;
+  int want = sw__cengine_partial(ce) ? ch + 1 : ch;
+  if ((int)m->width != ce->fr->f.width || m->channels != want)
+    return sw_diag_set(diag, SW_EPROTO, "cluster: strip %ux%d channels, the frame is %dx%d",
+                       m->width, m->channels, ce->fr->f.width, want);
+  sw__strip *hit;
+  int r = sw__cengine_match(ce, id, m, &hit, diag);
+  if (r != 0)
+    return r < 0 ? r : ce->fr->remaining == 0;
   if (hit->mode == SW_FRAME_SWAP) {
     ce->swap_fails = 0;   /* a swap went through */
     /* A region composited over every rank: its colour is the image's. */
@@ -740,23 +778,15 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, e,
                                m->data + (size_t)(v - hit->v0) * row);
       if (ce->fr->warp_ready) {
-        sw__warp_outside(ce);
+        sw__cengine_warp_outside(ce);
         sw__warp_run(ce, v, e);
       }
       hit->merged += e - v;
       v = e;
     }
-    sw__mark_covered(ce);   /* hit, and every other copy now covered */
+    sw__cengine_mark_covered(ce);   /* hit, and every other copy now covered */
   }
-  hit->arrived = 1;
-  hit->ms = m->render_ms;
-  hit->samples = m->samples;
-  double samples = 0.0;
-  if (hit->mode == SW_FRAME_SWAP || hit->mode == SW_FRAME_LAYERS)
-    samples = (double)m->samples;   /* its layers, over the whole image */
-  else
-    samples = sw_planes_cost(&ce->fr->pf, hit->v0, hit->v1);
-  sw__cengine_measure(ce, id, samples, m->render_ms, m->cpu_ms, m->cpu_share);
+  sw__cengine_arrived(ce, id, hit, m);
   return ce->fr->remaining == 0;
 }
 
@@ -815,7 +845,7 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
     free(acc_a);
   }
   if (ce->fr->warp_ready) {
-    sw__warp_outside(ce);
+    sw__cengine_warp_outside(ce);
     /* Every pixel was warped as its scanlines came: hand the image over,
      * and keep the caller's for a later frame. */
     sw_image *t = *out;

@@ -9,6 +9,8 @@
  *                    measured
  *   cengine_swap.c   m1/m2 partial planning and m1's binary-swap state
  *   cengine_prefetch.c  the other axes' rows, ahead of need
+ *   cengine_band.c   BANDs: strips the workers warped into their bands of
+ *                    the final image, and the seams between them
  */
 #ifndef SW_CENGINE_INT_H
 #define SW_CENGINE_INT_H
@@ -98,6 +100,13 @@ typedef struct sw__cframe {
   int warp_ready;    /* img is this frame's and every pixel ready so far is warped */
   int outside_done;  /* with warp_ready: the pixels reading no row are */
   double warp_ms;    /* spent on that */
+  /* Its workers warp their bands (sw_cengine_opts.bands; sheared only):
+   * which intermediate rows are in inter (the strips' border rows), and
+   * which first rows r (index r + 1, r in [-1, height - 1]) have their
+   * pixels in img. */
+  int bands;
+  uint8_t *rowin, *warped;
+  size_t rowin_cap, warped_cap;
   /* The speed model's record of it (sw_cengine_speed_record). */
   sw_cengine_speed_rec rec[SW_CENGINE_MAX_WORKERS];
   double planned;    /* the planned cost of every worker */
@@ -146,6 +155,23 @@ sw__cframe *sw__cengine_pop(sw_cengine *ce);   /* the oldest off the list; it st
 
 /* cengine.c */
 sw__strip *sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner);
+/* The strip of the selected frame worker id's answer m is for: 0 with *hit
+ * (not done, the earliest sent), 1 for a copy of a strip whose scanlines
+ * came first from others (its timing measured, nothing to merge), or an
+ * error (a range not given to id). */
+int sw__cengine_match(sw_cengine *ce, int id, const sw_msg_strip *m, sw__strip **hit,
+                      sw_diag *diag);
+/* Strip hit came back from worker id and was merged: its timing. */
+void sw__cengine_arrived(sw_cengine *ce, int id, sw__strip *hit, const sw_msg_strip *m);
+/* Sheared strips whose every scanline is merged are done. */
+void sw__cengine_mark_covered(sw_cengine *ce);
+/* The selected frame's final pixels that read no row (once, at its first
+ * strip). */
+void sw__cengine_warp_outside(sw_cengine *ce);
+
+/* cengine_band.c */
+/* The selected frame's band bookkeeping, cleared. */
+int sw__cengine_bands_begin(sw_cengine *ce, sw_diag *diag);
 
 /* cengine_speed.c */
 /* One strip's timing: cost in ms of wall time, and what the worker reported

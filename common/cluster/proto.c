@@ -542,6 +542,7 @@ sw_proto_decode(sw_msg *out, const sw_msg_header *h, const uint8_t *p, sw_diag *
   case SW_MSG_DROP_ROWS: err = sw_proto_decode_drop_rows(&out->u.drop_rows, p, n, diag); break;
   case SW_MSG_FRAME: err = sw_proto_decode_frame(&out->u.frame, p, n, diag); break;
   case SW_MSG_STRIP: err = sw_proto_decode_strip(&out->u.strip, p, n, diag); break;
+  case SW_MSG_BAND: err = sw_proto_decode_band(&out->u.band, p, n, diag); break;
   case SW_MSG_HEARTBEAT: err = sw_proto_decode_heartbeat(&out->u.heartbeat, p, n, diag); break;
   case SW_MSG_CALIBRATE: err = sw_proto_decode_calibrate(&out->u.calibrate, p, n, diag); break;
   case SW_MSG_CALIBRATE_RESULT:
@@ -573,6 +574,7 @@ sw_proto_msg_free(sw_msg *m)
   case SW_MSG_DROP_ROWS: sw_proto_drop_rows_free(&m->u.drop_rows); break;
   case SW_MSG_FRAME: sw_proto_frame_free(&m->u.frame); break;
   case SW_MSG_STRIP: sw_proto_strip_free(&m->u.strip); break;
+  case SW_MSG_BAND: sw_proto_band_free(&m->u.band); break;
   case SW_MSG_PEERS: sw_proto_peers_free(&m->u.peers); break;
   default: break;
   }

@@ -168,8 +168,9 @@ sw__conn_step(sw_proto_conn *c, int type, int from, sw_diag *diag)
         c->frames++;
       return 0;
     case SW_MSG_STRIP:
+    case SW_MSG_BAND:
       if (c->frames == 0)
-        return sw_diag_set(diag, SW_EPROTO, "proto: STRIP before any FRAME");
+        return sw_diag_set(diag, SW_EPROTO, "proto: %s before any FRAME", name);
       return 0;
     case SW_MSG_HEARTBEAT: return 0;
     case SW_MSG_CALIBRATE:

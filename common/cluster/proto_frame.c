@@ -1,6 +1,7 @@
 /* proto_frame.c: a frame's job and its answer (sw_proto_frame.h): FRAME (the
  * view, the mode and the strips or range a worker renders) and STRIP (a
- * rendered strip in a zlib body). */
+ * rendered strip in a zlib body) and BAND (a strip warped into its band of
+ * the final image). */
 #include "sw_proto_frame.h"
 
 #include <math.h>
@@ -26,6 +27,10 @@ sw__frame_check(const sw_msg_frame *m, sw_diag *diag)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME axis %d", m->axis);
   if (m->mode < SW_FRAME_SHEARED || m->mode > SW_FRAME_SWAP)
     return sw_diag_set(diag, SW_ERANGE, "proto: FRAME mode %d", m->mode);
+  if ((m->flags & ~SW_FRAME_FLAGS) != 0 ||
+      ((m->flags & SW_FRAME_BANDS) && m->mode != SW_FRAME_SHEARED))
+    return sw_diag_set(diag, SW_EPARSE, "proto: FRAME flags 0x%x with mode %d", m->flags,
+                       m->mode);
   /* A SWAP rank may have no layers (it still takes part in the rounds). */
   if (m->mode != SW_FRAME_SHEARED &&
       !((m->mode == SW_FRAME_SWAP ? m->lo <= m->hi : m->lo < m->hi) && m->hi <= SW_PROTO_MAX_DIM))
@@ -78,7 +83,7 @@ sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw
   sw_msgbuf_put_f64(b, m->view.zoom);
   sw_msgbuf_put_u8(b, (uint8_t)m->axis);
   sw_msgbuf_put_u8(b, (uint8_t)m->mode);
-  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_u16(b, (uint16_t)m->flags);
   sw_msgbuf_put_u32(b, m->lo);
   sw_msgbuf_put_u32(b, m->hi);
   sw_msgbuf_put_u32(b, m->nstrips);
@@ -114,7 +119,7 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
   memset(out, 0, sizeof *out);
   uint32_t w, h, nstrips, lo, hi;
   uint8_t axis, mode;
-  uint16_t z16;
+  uint16_t flags;
   sw_rd_get_f64(&r, &out->view.azimuth);
   sw_rd_get_f64(&r, &out->view.elevation);
   sw_rd_get_u32(&r, &w);
@@ -122,14 +127,13 @@ sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd_get_f64(&r, &out->view.zoom);
   sw_rd_get_u8(&r, &axis);
   sw_rd_get_u8(&r, &mode);
-  sw_rd_get_u16(&r, &z16);
+  sw_rd_get_u16(&r, &flags);
   sw_rd_get_u32(&r, &lo);
   sw_rd_get_u32(&r, &hi);
   sw_rd_get_u32(&r, &nstrips);
   if (r.err)
     return sw_rd_end(&r, "FRAME", diag);
-  if (z16)
-    return sw_diag_set(diag, SW_EPARSE, "proto: FRAME padding is not zero");
+  out->flags = flags;   /* checked with the rest (sw__frame_check) */
   out->mode = mode;
   out->lo = lo;
   out->hi = hi;
@@ -211,6 +215,69 @@ sw__strip_check(const sw_msg_strip *m, size_t *nfloats, sw_diag *diag)
   return 0;
 }
 
+/* The fixed fields STRIP and BAND share (48 bytes). */
+static void
+sw__strip_put(sw_msgbuf *b, const sw_msg_strip *m)
+{
+  sw_msgbuf_put_u32(b, m->v0);
+  sw_msgbuf_put_u32(b, m->v1);
+  sw_msgbuf_put_u32(b, m->width);
+  sw_msgbuf_put_u8(b, (uint8_t)m->channels);
+  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u16(b, 0);
+  sw_msgbuf_put_f64(b, m->render_ms);
+  sw_msgbuf_put_u64(b, m->samples);
+  sw_msgbuf_put_f64(b, m->cpu_ms);
+  sw_msgbuf_put_f64(b, m->cpu_share);
+}
+
+static int
+sw__strip_get(sw_rd *r, sw_msg_strip *out, const char *what, sw_diag *diag)
+{
+  uint8_t channels, z8;
+  uint16_t z16;
+  sw_rd_get_u32(r, &out->v0);
+  sw_rd_get_u32(r, &out->v1);
+  sw_rd_get_u32(r, &out->width);
+  sw_rd_get_u8(r, &channels);
+  sw_rd_get_u8(r, &z8);
+  sw_rd_get_u16(r, &z16);
+  sw_rd_get_f64(r, &out->render_ms);
+  sw_rd_get_u64(r, &out->samples);
+  sw_rd_get_f64(r, &out->cpu_ms);
+  sw_rd_get_f64(r, &out->cpu_share);
+  if (r->err)
+    return sw_rd_end(r, what, diag);
+  if (z8 || z16)
+    return sw_diag_set(diag, SW_EPARSE, "proto: %s padding is not zero", what);
+  out->channels = channels;
+  return 0;
+}
+
+/* Inflates a body of exactly nf little-endian floats, each finite, into a
+ * fresh buffer of host floats. */
+static int
+sw__floats_inflate(float **out, size_t nf, sw_rd *r, const char *what, sw_diag *diag)
+{
+  size_t zn = sw_rd_left(r);
+  const uint8_t *z = sw_rd_get_ptr(r, zn);
+  uint8_t *raw = NULL;
+  int err = sw_zbody_inflate(&raw, 4 * nf, z, zn, what, diag);
+  if (err)
+    return err;
+  /* In place: each float is read little-endian and stored in host order. */
+  for (size_t i = 0; i < nf; i++) {
+    float f = sw_le_bits_f32(sw_le_ld32(raw + 4 * i));
+    if (!isfinite(f)) {
+      free(raw);
+      return sw_diag_set(diag, SW_ERANGE, "proto: %s has a non-finite value at %zu", what, i);
+    }
+    memcpy(raw + 4 * i, &f, sizeof f);
+  }
+  *out = (float *)(void *)raw;
+  return 0;
+}
+
 int
 sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, int level,
                       sw_diag *diag)
@@ -222,16 +289,7 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
   err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
-  sw_msgbuf_put_u32(b, m->v0);
-  sw_msgbuf_put_u32(b, m->v1);
-  sw_msgbuf_put_u32(b, m->width);
-  sw_msgbuf_put_u8(b, (uint8_t)m->channels);
-  sw_msgbuf_put_u8(b, 0);
-  sw_msgbuf_put_u16(b, 0);
-  sw_msgbuf_put_f64(b, m->render_ms);
-  sw_msgbuf_put_u64(b, m->samples);
-  sw_msgbuf_put_f64(b, m->cpu_ms);
-  sw_msgbuf_put_f64(b, m->cpu_share);
+  sw__strip_put(b, m);
   if (b->err)
     return sw_msgbuf_finish(b, diag);
   sw_zbody w;
@@ -258,42 +316,139 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd r;
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
-  uint8_t channels, z8;
-  uint16_t z16;
-  sw_rd_get_u32(&r, &out->v0);
-  sw_rd_get_u32(&r, &out->v1);
-  sw_rd_get_u32(&r, &out->width);
-  sw_rd_get_u8(&r, &channels);
-  sw_rd_get_u8(&r, &z8);
-  sw_rd_get_u16(&r, &z16);
-  sw_rd_get_f64(&r, &out->render_ms);
-  sw_rd_get_u64(&r, &out->samples);
-  sw_rd_get_f64(&r, &out->cpu_ms);
-  sw_rd_get_f64(&r, &out->cpu_share);
-  if (r.err)
-    return sw_rd_end(&r, "STRIP", diag);
-  if (z8 || z16)
-    return sw_diag_set(diag, SW_EPARSE, "proto: STRIP padding is not zero");
-  out->channels = channels;
+  int err = sw__strip_get(&r, out, "STRIP", diag);
   size_t nf;
-  int err = sw__strip_check(out, &nf, diag);
+  if (!err)
+    err = sw__strip_check(out, &nf, diag);
+  if (!err)
+    err = sw__floats_inflate(&out->data, nf, &r, "STRIP", diag);
+  return err;
+}
+
+/* ---- BAND ------------------------------------------------------------------ */
+
+/* The floats of a band's body (border rows, then the runs' pixels), or an
+ * error when its shape is invalid: sizes bounded, sums checked for
+ * overflow before anything is allocated. */
+static int
+sw__band_check(const sw_msg_band *m, size_t *nfloats, sw_diag *diag)
+{
+  size_t strip_nf;
+  int err = sw__strip_check(&m->strip, &strip_nf, diag);
   if (err)
     return err;
-  size_t zn = sw_rd_left(&r);
-  const uint8_t *z = sw_rd_get_ptr(&r, zn);
-  uint8_t *raw = NULL;
-  err = sw_zbody_inflate(&raw, 4 * nf, z, zn, "STRIP", diag);
-  if (err)
-    return err;
-  /* In place: each float is read little-endian and stored in host order. */
-  for (size_t i = 0; i < nf; i++) {
-    float f = sw_le_bits_f32(sw_le_ld32(raw + 4 * i));
-    if (!isfinite(f)) {
-      free(raw);
-      return sw_diag_set(diag, SW_ERANGE, "proto: STRIP has a non-finite value at %zu", i);
-    }
-    memcpy(raw + 4 * i, &f, sizeof f);
+  if (!(isfinite(m->warp_ms) && m->warp_ms >= 0))
+    return sw_diag_set(diag, SW_ERANGE, "proto: BAND warp time %g", m->warp_ms);
+  if (m->image_width < 1 || m->image_width > 65536 || m->image_height < 1 ||
+      m->image_height > 65536 || m->y0 > m->y1 || m->y1 > m->image_height)
+    return sw_diag_set(diag, SW_ERANGE, "proto: BAND rows [%lu, %lu) of a %lux%lu image",
+                       (unsigned long)m->y0, (unsigned long)m->y1,
+                       (unsigned long)m->image_width, (unsigned long)m->image_height);
+  const uint64_t ch = (uint64_t)m->strip.channels;
+  uint64_t nf = (uint64_t)SW_BAND_BORDERS(m->strip.v0, m->strip.v1) * m->strip.width * ch;
+  for (uint32_t k = 0; k < m->y1 - m->y0; k++) {
+    const sw_band_run *q = &m->runs[k];
+    if (q->x0 > q->x1 || q->x1 > m->image_width)
+      return sw_diag_set(diag, SW_ERANGE, "proto: BAND row %lu: pixels [%lu, %lu) of %lu",
+                         (unsigned long)(m->y0 + k), (unsigned long)q->x0,
+                         (unsigned long)q->x1, (unsigned long)m->image_width);
+    nf += (uint64_t)(q->x1 - q->x0) * ch;   /* at most 65536^2 * 4 a band: no overflow */
   }
-  out->data = (float *)(void *)raw;
+  if (nf > SW_PROTO_MAX_RAW / 4)
+    return sw_diag_set(diag, SW_ETOOBIG, "proto: BAND of %llu floats", (unsigned long long)nf);
+  *nfloats = (size_t)nf;
+  return 0;
+}
+
+int
+sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int level,
+                     sw_diag *diag)
+{
+  size_t nf;
+  int err = sw__band_check(m, &nf, diag);
+  if (err)
+    return err;
+  err = sw_msgbuf_begin(b, SW_MSG_BAND, frame_id);
+  if (err)
+    return sw_diag_set(diag, err, "proto: BAND: %s", sw_strerror(err));
+  sw__strip_put(b, &m->strip);
+  sw_msgbuf_put_f64(b, m->warp_ms);
+  sw_msgbuf_put_u32(b, m->image_width);
+  sw_msgbuf_put_u32(b, m->image_height);
+  sw_msgbuf_put_u32(b, m->y0);
+  sw_msgbuf_put_u32(b, m->y1);
+  for (uint32_t k = 0; k < m->y1 - m->y0; k++) {
+    sw_msgbuf_put_u32(b, m->runs[k].x0);
+    sw_msgbuf_put_u32(b, m->runs[k].x1);
+  }
+  if (b->err)
+    return sw_msgbuf_finish(b, diag);
+  sw_zbody w;
+  if (sw_zbody_init(&w, b, level)) {
+    sw_msgbuf_abort(b);
+    return sw_diag_set(diag, w.err, "proto: BAND: zlib level %d", level);
+  }
+  const size_t ch = (size_t)m->strip.channels;
+  size_t nb = (size_t)SW_BAND_BORDERS(m->strip.v0, m->strip.v1) * m->strip.width * ch;
+  for (size_t i = 0; i < nb && !w.err; i++)
+    sw_zbody_f32(&w, m->border[i]);
+  for (uint32_t k = 0; k < m->y1 - m->y0 && !w.err; k++) {
+    const float *row = m->image + ((size_t)(m->y0 + k) * m->image_width) * ch;
+    for (size_t i = m->runs[k].x0 * ch; i < m->runs[k].x1 * ch && !w.err; i++)
+      sw_zbody_f32(&w, row[i]);
+  }
+  sw_zbody_finish(&w);
+  return sw_msgbuf_finish(b, diag);
+}
+
+void
+sw_proto_band_free(sw_msg_band *m)
+{
+  free(m->runs);
+  free(m->border);
+  m->runs = NULL;
+  m->border = m->pixels = NULL;
+}
+
+int
+sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag)
+{
+  sw_rd r;
+  sw_rd_init(&r, p, n);
+  memset(out, 0, sizeof *out);
+  int err = sw__strip_get(&r, &out->strip, "BAND", diag);
+  if (err)
+    return err;
+  sw_rd_get_f64(&r, &out->warp_ms);
+  sw_rd_get_u32(&r, &out->image_width);
+  sw_rd_get_u32(&r, &out->image_height);
+  sw_rd_get_u32(&r, &out->y0);
+  sw_rd_get_u32(&r, &out->y1);
+  if (r.err)
+    return sw_rd_end(&r, "BAND", diag);
+  if (out->y0 > out->y1 || out->y1 > 65536)
+    return sw_diag_set(diag, SW_ERANGE, "proto: BAND rows [%lu, %lu)", (unsigned long)out->y0,
+                       (unsigned long)out->y1);
+  const size_t nrows = out->y1 - out->y0;
+  if (sw_rd_left(&r) < 8 * nrows)
+    return sw_diag_set(diag, SW_ETRUNC, "proto: BAND lists %zu rows in %zu bytes", nrows,
+                       sw_rd_left(&r));
+  out->runs = malloc((nrows + 1) * sizeof *out->runs);
+  if (out->runs == NULL)
+    return sw_diag_set(diag, SW_ENOMEM, "proto: BAND: out of memory");
+  for (size_t k = 0; k < nrows; k++) {
+    sw_rd_get_u32(&r, &out->runs[k].x0);
+    sw_rd_get_u32(&r, &out->runs[k].x1);
+  }
+  size_t nf;
+  err = sw__band_check(out, &nf, diag);
+  if (!err)
+    err = sw__floats_inflate(&out->border, nf, &r, "BAND", diag);
+  if (err) {
+    sw_proto_band_free(out);
+    return err;
+  }
+  out->pixels = out->border + (size_t)SW_BAND_BORDERS(out->strip.v0, out->strip.v1) *
+                                  out->strip.width * (size_t)out->strip.channels;
   return 0;
 }

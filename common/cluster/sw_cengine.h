@@ -49,6 +49,12 @@ typedef struct sw_cengine_opts {
    * when the last strip comes; 1: warp the whole image in sw_cengine_finish
    * instead, over the renderer's threads.  The image is the same. */
   int warp_late;
+  /* Sheared methods: the workers warp their own bands of the final image
+   * (FRAME flag SW_FRAME_BANDS, answered by BANDs, sw_band.h), and the
+   * coordinator only writes their pixels in place and warps the seams
+   * between strips from their border rows.  warp_late then does not apply.
+   * The image is the same. */
+  int bands;
   /* When set, sw_cengine_messages calls it after each ROWS message of a
    * frame's rows but the last, with the worker's id and out: it may write
    * out's bytes to that worker and empty out, so that the rows go on the
@@ -145,6 +151,13 @@ int sw_cengine_messages(sw_cengine *ce, int id, sw_msgbuf *out, size_t *bytes,
  * drops that worker).  A duplicate of a strip already merged is ignored. */
 int sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id,
                      const sw_msg_strip *s, sw_diag *diag);
+/* A BAND from worker id (a frame planned with opts.bands): checked against
+ * the frame (id, range, width, channels, image size, each row's run inside
+ * the strip's band) before anything is written; its pixels written in
+ * place, its border rows kept, and every seam whose two rows are now in
+ * warped.  Returns as sw_cengine_strip. */
+int sw_cengine_band(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_band *m,
+                    sw_diag *diag);
 /* A STRIP of the previous frame that completed without it (re-issued to
  * others): nothing to merge, but its render time is worker id's rate on
  * that work.  Returns 1 when it matched such a strip, 0 otherwise. */

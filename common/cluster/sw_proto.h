@@ -179,6 +179,7 @@ typedef struct sw_msg {
     sw_msg_drop_rows drop_rows;
     sw_msg_frame frame;
     sw_msg_strip strip;
+    sw_msg_band band;
     sw_msg_heartbeat heartbeat;
     sw_msg_calibrate calibrate;
     sw_msg_calibrate_result calibrate_result;

@@ -36,15 +36,20 @@ typedef enum {
   SW_FRAME_SWAP = 3
 } sw_frame_mode;
 
+/* FRAME flags (protocol 4; the u16 that was padding before). */
+#define SW_FRAME_BANDS 1u   /* SHEARED only: answer each strip with a BAND, not a STRIP */
+#define SW_FRAME_FLAGS SW_FRAME_BANDS
+
 /* A frame to render (the header id is the frame id).  Payload: f64
  * azimuth, f64 elevation, u32 width, u32 height, f64 zoom, u8 axis, u8 mode,
- * u16 0, u32 lo, u32 hi (the layer or row range; 0 for sheared), u32
+ * u16 flags, u32 lo, u32 hi (the layer or row range; 0 for sheared), u32
  * nstrips, (u32 v0, u32 v1) * nstrips; for SW_FRAME_SWAP only, then u32
  * nranks, u32 worker id * nranks. */
 typedef struct sw_msg_frame {
   sw_view view;            /* finite angles, 1..65536 pixels, zoom > 0 */
   int axis;                /* principal axis the coordinator factored */
   int mode;                /* sw_frame_mode */
+  unsigned flags;          /* SW_FRAME_FLAGS bits; SW_FRAME_BANDS only with SHEARED */
   uint32_t lo, hi;         /* [lo, hi) for SW_FRAME_LAYERS and SW_FRAME_ROWS */
   uint32_t nstrips;        /* <= SW_PROTO_MAX_STRIPS */
   sw_strip_range *strips;  /* increasing and disjoint; owned when decoded */
@@ -80,10 +85,46 @@ typedef struct sw_msg_strip {
   double cpu_share;        /* 0..SW_PROTO_MAX_CPU_SHARE, finite */
 } sw_msg_strip;
 
+/* A sheared strip warped by its worker into its band of the final image
+ * (sw_band.h), the answer to a FRAME with SW_FRAME_BANDS (the header id is
+ * the frame id).  Payload: STRIP's fixed 48 bytes (strip.v0 .. cpu_share),
+ * f64 warp_ms, u32 image_width, u32 image_height, u32 y0, u32 y1, then
+ * (u32 x0, u32 x1) for each final row y0 .. y1 - 1, then a zlib stream of
+ * the strip's border rows (intermediate rows v0 and v1 - 1, one row when
+ * v1 - v0 is 1: width*channels f32 each), then each row's pixels [x0, x1)
+ * in row order (channels f32 each).  The pixels of the band outside the
+ * runs are zero (the worker trims them), and the coordinator warps the
+ * seams between strips from the border rows. */
+typedef struct sw_band_run {
+  uint32_t x0, x1;         /* x0 <= x1 <= image_width */
+} sw_band_run;
+
+typedef struct sw_msg_band {
+  sw_msg_strip strip;      /* the strip's fields; strip.data unused (NULL) */
+  double warp_ms;          /* the worker's warp and packing of it, >= 0, finite */
+  uint32_t image_width, image_height;   /* the final image, 1..65536 */
+  uint32_t y0, y1;         /* y0 <= y1 <= image_height */
+  sw_band_run *runs;       /* y1 - y0; owned when decoded */
+  /* Decoded: the border rows then the runs' pixels, one allocation owned by
+   * border (pixels points into it), every value finite.  Encoding: border
+   * points at the border rows, pixels is unused, and image is the final
+   * image the runs index (image_width*channels floats a row). */
+  float *border;
+  float *pixels;
+  const float *image;
+} sw_msg_band;
+
 /* Encoders append one complete message to b (nothing on failure).  level is
  * a zlib level (-1 default, 0..9).  Decoders read exactly one payload of n
  * bytes (trailing bytes are an error) and fill *out; on failure *out holds
  * nothing to free.  The frees accept zeroed structs. */
+int sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int level,
+                         sw_diag *diag);
+int sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag);
+void sw_proto_band_free(sw_msg_band *m);
+/* Border rows of strip [v0, v1): 1 or 2. */
+#define SW_BAND_BORDERS(v0, v1) ((v1) - (v0) > 1 ? 2 : 1)
+
 int sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m, sw_diag *diag);
 /* m->data holds the strip's rows contiguously (width*channels floats each). */
 int sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m,

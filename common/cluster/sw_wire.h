@@ -20,7 +20,8 @@
 #include "sw_error.h"
 
 #define SW_PROTO_MAGIC 0x31505753u   /* "SWP1" read as a little-endian u32 */
-#define SW_PROTO_VERSION 3          /* 3: STRIP carries CPU time and quota; 2: mutual proofs */
+#define SW_PROTO_VERSION 4          /* 4: FRAME flags, BAND (workers warp their bands);
+                                      3: STRIP carries CPU time and quota; 2: mutual proofs */
 #define SW_PROTO_HEADER_SIZE 16
 #define SW_PROTO_NAME_MAX 64         /* worker name bytes */
 #define SW_PROTO_TEXT_MAX 256        /* ERROR text bytes */
@@ -58,6 +59,7 @@ typedef enum {
   SW_MSG_PEER_HELLO,       /* worker -> worker, from the one that connects */
   SW_MSG_PEER_AUTH,        /* worker <-> worker */
   SW_MSG_PEER_CHALLENGE,   /* worker -> worker, the acceptor's nonce */
+  SW_MSG_BAND,             /* W -> C: a sheared strip warped into its band of the final image */
   SW_MSG_LAST
 } sw_msg_type;
 

@@ -6,9 +6,12 @@
 #include <string.h>
 #include <time.h>
 
+#include "sw_band.h"
 #include "sw_bswap.h"
 #include "sw_cpus.h"
+#include "sw_composite.h"
 #include "sw_frame.h"
+#include "sw_image.h"
 #include "sw_mip.h"
 #include "sw_partition.h"
 #include "sw_pool.h"
@@ -57,8 +60,11 @@ struct sw_wengine {
   sw_frame_scene fscene; /* what of the scene shapes its frames */
   sw_rowstore ax[3];     /* the rows it was sent, per axis */
   sw_frame fr;           /* factorization, tables, intermediate image, job */
-  float *alpha, *pack;   /* partial images' opacity; STRIP payloads */
+  float *alpha, *pack;   /* partial images' opacity; STRIP payloads, BAND border rows */
   size_t alpha_cap, pack_cap;
+  sw_image *band;        /* BAND answers: the final image its bands are warped into */
+  sw_band_run *runs;     /* and each final row's run of pixels */
+  size_t runs_cap;
   /* Binary swap. */
   int have_self;
   uint32_t self;
@@ -120,6 +126,8 @@ sw_wengine_free(sw_wengine *w)
   sw_frame_destroy(&w->fr);
   free(w->alpha);
   free(w->pack);
+  sw_image_free(w->band);
+  free(w->runs);
   for (int i = 0; i < w->nheld; i++)
     sw_proto_strip_free(&w->held[i].strip);
   for (int i = 0; i < SW__PEER_QUEUE; i++)
@@ -397,6 +405,72 @@ sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out)
   return 1;
 }
 
+/* Pixel px of a row of ch channels is +0 in every channel (what the
+ * coordinator writes for the pixels a BAND's runs leave out). */
+static int
+sw__zero_px(const float *row, int px, int ch)
+{
+  static const float zero[4];
+  return memcmp(row + (size_t)px * (size_t)ch, zero, (size_t)ch * sizeof *row) == 0;
+}
+
+/* A sheared strip's answer as a BAND (sw_proto_frame.h): its band of the
+ * final image warped here with the serial warp's code (sw_band.h), each
+ * row's run trimmed of the zero pixels at its ends, and its border rows
+ * for the seams the coordinator warps. */
+static int
+sw__answer_band(sw_wengine *w, uint32_t id, const sw_view *view, const sw_msg_strip *sm,
+                sw_msgbuf *out, sw_diag *diag)
+{
+  const double t0 = sw_now_ms();
+  const sw_factor *f = &w->fr.f;
+  const int ch = w->cls.channels, v0 = (int)sm->v0, v1 = (int)sm->v1;
+  sw_image *img = w->band;
+  if (img != NULL &&
+      (img->width != view->width || img->height != view->height || img->channels != ch)) {
+    sw_image_free(img);
+    w->band = NULL;
+  }
+  int err;
+  if (w->band == NULL && (err = sw_image_create(&w->band, view->width, view->height, ch, diag)))
+    return err;
+  img = w->band;
+  const size_t row = (size_t)f->width * (size_t)ch;
+  if (sw_grow((void **)&w->runs, &w->runs_cap, (size_t)img->height, sizeof *w->runs) ||
+      sw_grow((void **)&w->pack, &w->pack_cap, 2 * row, sizeof(float)))
+    return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a band");
+  memcpy(w->pack, w->fr.inter + (size_t)v0 * row, row * sizeof(float));
+  if (v1 - v0 > 1)
+    memcpy(w->pack + row, w->fr.inter + (size_t)(v1 - 1) * row, row * sizeof(float));
+  long lo, hi;
+  sw_band_rows(v0, v1, f->height, &lo, &hi);
+  int y0 = -1, y1 = 0;
+  for (int py = 0; py < img->height; py++) {
+    int a, b;
+    sw_band_span(f, img->width, py, lo, hi, &a, &b);
+    const float *p = img->px + (size_t)py * (size_t)img->width * (size_t)ch;
+    if (b > a)
+      sw_warp_rows_reading(f, w->fr.inter, ch, img, py, py + 1, lo, hi);
+    while (a < b && sw__zero_px(p, a, ch))
+      a++;
+    while (b > a && sw__zero_px(p, b - 1, ch))
+      b--;
+    w->runs[py] = (sw_band_run){ (uint32_t)a, (uint32_t)b };
+    if (b > a) {
+      y0 = y0 < 0 ? py : y0;
+      y1 = py + 1;
+    }
+  }
+  if (y0 < 0)
+    y0 = y1 = 0;
+  sw_msg_band bm = { .strip = *sm, .warp_ms = sw_now_ms() - t0,
+                     .image_width = (uint32_t)img->width, .image_height = (uint32_t)img->height,
+                     .y0 = (uint32_t)y0, .y1 = (uint32_t)y1, .runs = w->runs + y0,
+                     .border = w->pack, .image = img->px };
+  bm.strip.data = NULL;
+  return sw_proto_encode_band(out, id, &bm, w->strip_level, diag);
+}
+
 static int
 sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
              sw_diag *diag)
@@ -506,7 +580,11 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
       .channels = partial ? ch + 1 : ch, .render_ms = ms, .samples = st.samples,
       .cpu_ms = cpu, .cpu_share = share, .data = (float *)data,
     };
-    if ((err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag)) != 0)
+    if (m->flags & SW_FRAME_BANDS)
+      err = sw__answer_band(w, id, &m->view, &sm, out, diag);
+    else
+      err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag);
+    if (err)
       return err;
   }
   return 0;

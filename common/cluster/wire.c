@@ -25,6 +25,7 @@
 #define DROP_FIXED 8u
 #define FRAME_FIXED 48u
 #define STRIP_FIXED 48u
+#define BAND_FIXED 72u     /* STRIP's 48, f64 warp_ms, u32 image w, h, rows y0, y1 */
 #define ERROR_FIXED 6u
 #define PEERS_FIXED 8u     /* u32 self, u32 n */
 #define PEERS_MAX (PEERS_FIXED + SW_PROTO_MAX_PEERS * (SW_PROTO_PEER_ENTRY + SW_PROTO_HOST_MAX))
@@ -60,6 +61,7 @@ static const struct {
   [SW_MSG_PEER_AUTH] = { "PEER_AUTH", PC | PA, 4 + SW_PROTO_MAC_SIZE, 4 + SW_PROTO_MAC_SIZE },
   [SW_MSG_PEER_CHALLENGE] = { "PEER_CHALLENGE", PA, 4 + SW_PROTO_NONCE_SIZE,
                               4 + SW_PROTO_NONCE_SIZE },
+  [SW_MSG_BAND] = { "BAND", W, BAND_FIXED, 256 * MIB },
 };
 
 #undef W
