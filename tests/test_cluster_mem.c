@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "sw_band.h"
 #include "sw_cengine.h"
 #include "sw_clip.h"
 #include "sw_orient.h"
@@ -33,7 +34,24 @@ typedef struct {
   size_t rows_raw;   /* inflated bytes of every ROWS a worker was sent */
   size_t prefetch;   /* cluster_frame: each worker's rows ahead of need, per frame */
   int drops;         /* DROP_ROWS the workers were sent */
+  int strips, bands; /* STRIPs and BANDs the coordinator was sent */
 } cluster;
+
+/* When set, the workers warp their bands (sw_cengine_opts.bands; test_bands). */
+static int g_bands;
+
+/* A worker's answer (STRIP or BAND) to the coordinator engine. */
+static int
+engine_answer(cluster *c, int k, sw_msg *m, sw_diag *d)
+{
+  if (m->h.type == SW_MSG_BAND) {
+    c->bands++;
+    return sw_cengine_band(c->ce, c->id[k], m->h.id, &m->u.band, d);
+  }
+  assert_int_equal(m->h.type, SW_MSG_STRIP);
+  c->strips++;
+  return sw_cengine_strip(c->ce, c->id[k], m->h.id, &m->u.strip, d);
+}
 
 /* Calls fn on every message in b (decoded), then empties b. */
 static void
@@ -81,8 +99,7 @@ to_coordinator(void *ctx, sw_msg *m)
 {
   deliver_ctx *dc = ctx;
   sw_diag d = { "" };
-  assert_int_equal(m->h.type, SW_MSG_STRIP);
-  int r = sw_cengine_strip(dc->c->ce, dc->c->id[dc->k], m->h.id, &m->u.strip, &d);
+  int r = engine_answer(dc->c, dc->k, m, &d);
   if (r < 0)
     fail_msg("strip: %s", d.msg);
   dc->done |= r;
@@ -125,7 +142,7 @@ cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, in
                        .stop_alpha = stop };
   assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
-  sw_cengine_opts eo = { .row_cache = row_cache };
+  sw_cengine_opts eo = { .row_cache = row_cache, .bands = g_bands };
   assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &eo, &d), 0);
   sw_msgbuf scene;
   sw_msgbuf_init(&scene);
@@ -1416,7 +1433,7 @@ static void
 hold_strip(void *ctx, sw_msg *m)
 {
   held_strip **q = ctx;
-  assert_int_equal(m->h.type, SW_MSG_STRIP);
+  assert_true(m->h.type == SW_MSG_STRIP || m->h.type == SW_MSG_BAND);
   (*q)->m = *m;
   (*q)->h = m->h;
   memset(m, 0, sizeof *m);   /* kept: freed after delivery */
@@ -1486,7 +1503,7 @@ test_pipelined_memory(void **state)
             c.w[k] = NULL;
             assert_int_equal(sw_cengine_drop_worker(c.ce, c.id[k], &d), 0);
           }
-          if (c.w[k] != NULL && sw_cengine_strip(c.ce, c.id[k], held[a].h.id, &held[a].m.u.strip, &d) < 0)
+          if (c.w[k] != NULL && engine_answer(&c, k, &held[a].m, &d) < 0)
             fail_msg("strip: %s", d.msg);
           sw_proto_msg_free(&held[a].m);
         }
@@ -1682,11 +1699,127 @@ test_prefetch(void **state)
   assert_true((double)sent[1] < 1.2 * (double)sent[2]);
 }
 
+/* ---- Workers warp their bands (sw_cengine_opts.bands) ---- */
+
+/* Whatever a band test did, the next test's workers answer STRIPs. */
+static int
+bands_off(void **state)
+{
+  (void)state;
+  g_bands = 0;
+  return 0;
+}
+
+/* An orbit over all three axes through 5 workers that lose one every few
+ * frames, by every sheared method: each frame is answered in BANDs only
+ * and is the serial image bit for bit. */
+static void
+test_bands_orbit_drops(void **state)
+{
+  (void)state;
+  const sw_partition_method methods[] = { SW_PARTITION_M3, SW_PARTITION_M4, SW_PARTITION_WEIGHTED };
+  g_bands = 1;
+  for (size_t mi = 0; mi < 3; mi++) {
+    cluster c;
+    cluster_init(&c, 5, methods[mi], mi != 1, 1, NULL);
+    for (int i = 0; i < 14; i++) {
+      sw_view v = { 17.0 + 37.0 * i, (i % 4) * 30.0 - 45.0, 61 + (i % 3) * 9, 47, 1.0 };
+      if (i == 6)
+        v.elevation = 90.0;
+      int lose = i % 4 == 1 && sw_cengine_alive(c.ce) > 2 ? i % 5 : -1;
+      if (lose >= 0 && c.w[lose] == NULL)
+        lose = -1;
+      sw_image *img = cluster_frame(&c, &v, (uint32_t)(i + 1), lose);
+      expect_serial(&c, &v, img);
+      sw_image_free(img);
+    }
+    assert_true(sw_cengine_alive(c.ce) < 5);
+    assert_int_equal(c.strips, 0);
+    assert_true(c.bands > 14);
+    cluster_free(&c);
+  }
+  g_bands = 0;
+}
+
+/* The band tests of the strips' path: many workers and views, a lost
+ * worker, a straggler's re-issue in every order of arrival, a re-issue
+ * then a drop, frames pipelined with a loss (m2 keeps its partials). */
+static void
+test_bands_faults(void **state)
+{
+  g_bands = 1;
+  test_bit_identical(state);
+  test_lost_worker(state);
+  test_reissue(state);
+  test_reissue_then_drop(state);
+  test_pipelined_memory(state);
+  g_bands = 0;
+}
+
+/* A band that does not fit its strip is refused before anything is
+ * written, and so is a STRIP for a frame that asked for bands. */
+static void
+test_bands_refused(void **state)
+{
+  (void)state;
+  g_bands = 1;
+  cluster c;
+  cluster_init(&c, 2, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  sw_view v = { 30, 20, 64, 48, 1.0 };
+  sw_diag d = { "" };
+  assert_int_equal(sw_cengine_begin(c.ce, &v, 1, &d), 0);
+  sw_msgbuf to, replies;
+  sw_msgbuf_init(&to);
+  sw_msgbuf_init(&replies);
+  assert_int_equal(sw_cengine_messages(c.ce, c.id[0], &to, NULL, &d), 0);
+  deliver_ctx dc = { &c, 0, 0, &replies };
+  each_message(&to, to_worker, &dc);
+  sw_msg_header h;
+  assert_int_equal(sw_wire_parse_header(replies.p, &h, &d), 0);
+  assert_int_equal(h.type, SW_MSG_BAND);
+  sw_msg m;
+  memset(&m, 0, sizeof m);
+  assert_int_equal(sw_proto_decode(&m, &h, replies.p + SW_PROTO_HEADER_SIZE, &d), 0);
+  sw_msg_band *b = &m.u.band;
+  assert_true(b->y1 > b->y0);
+  /* A row whose band is not the whole row: its run one pixel wider. */
+  sw_factor f;
+  assert_int_equal(sw_renderer_factor(c.coord, &v, &f, NULL, &d), 0);
+  long lo, hi;
+  sw_band_rows((int)b->strip.v0, (int)b->strip.v1, f.height, &lo, &hi);
+  int bad = 0;
+  for (uint32_t y = b->y0; y < b->y1 && !bad; y++) {
+    int a, e;
+    sw_band_span(&f, v.width, (int)y, lo, hi, &a, &e);
+    sw_band_run *q = &b->runs[y - b->y0];
+    if (e > a && e < v.width)
+      *q = (sw_band_run){ (uint32_t)a, (uint32_t)e + 1 }, bad = 1;
+    else if (e > a && a > 0)
+      *q = (sw_band_run){ (uint32_t)a - 1, (uint32_t)e }, bad = 1;
+  }
+  assert_true(bad);
+  assert_int_equal(sw_cengine_band(c.ce, c.id[0], 1, b, &d), SW_EPROTO);
+  print_message("  %s\n", d.msg);
+  sw_msg_strip st = b->strip;
+  float *px = calloc((size_t)st.width * (size_t)st.channels * (st.v1 - st.v0), sizeof *px);
+  st.data = px;
+  assert_int_equal(sw_cengine_strip(c.ce, c.id[0], 1, &st, &d), SW_EPROTO);
+  free(px);
+  sw_proto_msg_free(&m);
+  sw_msgbuf_free(&to);
+  sw_msgbuf_free(&replies);
+  cluster_free(&c);
+  g_bands = 0;
+}
+
 int
 main(void)
 {
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_bit_identical),
+    cmocka_unit_test_teardown(test_bands_orbit_drops, bands_off),
+    cmocka_unit_test_teardown(test_bands_faults, bands_off),
+    cmocka_unit_test_teardown(test_bands_refused, bands_off),
     cmocka_unit_test(test_patient_frame),
     cmocka_unit_test(test_clip_planes),
     cmocka_unit_test(test_lost_worker),
