@@ -689,6 +689,104 @@ test_drop_frame_strip(void **state)
   sw_msgbuf_free(&b);
 }
 
+/* BAND (protocol 4) and the FRAME flag that asks for it: a round trip, every
+ * truncation, and the bounds checked on both sides: runs past the image,
+ * rows past it, a negative warp time, a non-finite pixel, unknown flags,
+ * bands asked of a partial frame. */
+static void
+test_band_message(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  sw_strip_range one = { 0, 10 };
+  sw_msg_frame fr = { .view = { 10, 20, 64, 48, 1 }, .axis = 1, .nstrips = 1, .strips = &one,
+                      .flags = SW_FRAME_BANDS };
+  assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.frame.flags, SW_FRAME_BANDS);
+  sw_proto_msg_free(&m);
+  sw_msgbuf_clear(&b);
+  fr.flags = 2;
+  assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
+  fr.flags = SW_FRAME_BANDS;
+  fr.mode = SW_FRAME_ROWS;
+  fr.lo = 0;
+  fr.hi = 4;
+  assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
+
+  enum { IW = 9, IH = 6, W = 5, CH = 3 };
+  float image[IW * IH * CH], border[2 * W * CH];
+  for (int i = 0; i < IW * IH * CH; i++)
+    image[i] = (float)i * 0.25f - 3.0f;
+  for (int i = 0; i < 2 * W * CH; i++)
+    border[i] = (float)i;
+  sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
+  sw_msg_band bm = { .strip = { 3, 8, W, CH, 1.5, 42, NULL, 0.5, 1.0 }, .warp_ms = 0.75,
+                     .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5, .runs = runs,
+                     .border = border, .image = image };
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), 0);
+  decode_ok(&b, &m);
+  const sw_msg_band *o = &m.u.band;
+  assert_int_equal(m.h.type, SW_MSG_BAND);
+  assert_true(o->strip.v0 == 3 && o->strip.v1 == 8 && o->strip.width == W);
+  assert_true(o->strip.channels == CH && o->strip.render_ms == 1.5 && o->strip.samples == 42);
+  assert_true(o->strip.cpu_ms == 0.5 && o->strip.cpu_share == 1.0 && o->warp_ms == 0.75);
+  assert_true(o->image_width == IW && o->image_height == IH && o->y0 == 2 && o->y1 == 5);
+  assert_memory_equal(o->runs, runs, sizeof runs);
+  assert_memory_equal(o->border, border, sizeof border);
+  /* The pixels: row 2's [2, 5), nothing of row 3, row 4 whole. */
+  assert_memory_equal(o->pixels, image + (2 * IW + 2) * CH, 3 * CH * sizeof(float));
+  assert_memory_equal(o->pixels + 3 * CH, image + 4 * IW * CH, IW * CH * sizeof(float));
+  sw_proto_msg_free(&m);
+  check_truncations(&b, 1);
+  /* A one-row strip has one border row. */
+  sw_msgbuf_clear(&b);
+  bm.strip.v1 = 4;
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 0, &d), 0);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.band.pixels, image + (2 * IW + 2) * CH, 3 * CH * sizeof(float));
+  sw_proto_msg_free(&m);
+  sw_msgbuf_clear(&b);
+  bm.strip.v1 = 8;
+  /* Bounds, refused by the encoder. */
+  runs[0].x1 = IW + 1;
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), SW_ERANGE);
+  runs[0] = (sw_band_run){ 5, 2 };
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), SW_ERANGE);
+  runs[0] = (sw_band_run){ 2, 5 };
+  bm.y1 = IH + 1;
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), SW_ERANGE);
+  bm.y1 = 5;
+  bm.warp_ms = -1;
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), SW_ERANGE);
+  bm.warp_ms = 0.75;
+  bm.image_width = 0;
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), SW_ERANGE);
+  bm.image_width = IW;
+  /* And by the decoder: a run past the image written by hand, a NaN pixel. */
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), 0);
+  {
+    sw_msg_header hh;
+    uint8_t *q = (uint8_t *)only_message(&b, &hh);
+    q[72 + 4] = IW + 1;   /* row 2's x1 */
+    assert_int_equal(sw_proto_decode(&m, &hh, q, &d), SW_ERANGE);
+    q[72 + 4] = 5;
+    q[64] = 0xff;         /* y0 past y1 */
+    assert_int_equal(sw_proto_decode(&m, &hh, q, &d), SW_ERANGE);
+  }
+  sw_msgbuf_clear(&b);
+  image[(4 * IW + 3) * CH] = NAN;
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), 0);
+  sw_msg_header h;
+  const uint8_t *p = only_message(&b, &h);
+  assert_int_equal(sw_proto_decode(&m, &h, p, &d), SW_ERANGE);
+  assert_non_null(strstr(d.msg, "non-finite"));
+  sw_msgbuf_free(&b);
+}
+
 /* ---- Hostile payloads ------------------------------------------------------ */
 
 /* A STRIP payload whose zlib body inflates `raw` (of raw_n bytes). */
@@ -2281,6 +2379,7 @@ main(void)
     cmocka_unit_test(test_scene),
     cmocka_unit_test(test_rows),
     cmocka_unit_test(test_drop_frame_strip),
+    cmocka_unit_test(test_band_message),
     cmocka_unit_test(test_zlib_bodies),
     cmocka_unit_test(test_rows_validation),
     cmocka_unit_test(test_text_fields),

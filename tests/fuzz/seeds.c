@@ -82,6 +82,18 @@ main(void)
   put_payload("fuzz_strip", "strip", &b);
   sw_msgbuf_clear(&b);
 
+  /* A band of a 4-wide, 2-row strip into a 6x4 image: two rows of runs. */
+  float bimg[6 * 4 * 3];
+  for (int i = 0; i < 72; i++)
+    bimg[i] = (float)i / 72.0f;
+  sw_band_run bruns[2] = { { 1, 4 }, { 0, 6 } };
+  sw_msg_band band = { .strip = st, .warp_ms = 0.25, .image_width = 6, .image_height = 4,
+                       .y0 = 1, .y1 = 3, .runs = bruns, .border = px, .image = bimg };
+  band.strip.data = NULL;
+  sw_proto_encode_band(&b, 7, &band, 6, &d);
+  put_payload("fuzz_band", "band", &b);
+  sw_msgbuf_clear(&b);
+
   /* A coordinator-side conversation as a worker would send it, and one a
    * coordinator would send (first byte: chunking and role). */
   sw_msg_hello h = { SW_PROTO_VERSION, "seed", 2, 2, 1.0, { 0 } };
@@ -94,6 +106,7 @@ main(void)
   sw_proto_encode_hello(&all, 0, &h, &d);
   sw_proto_encode_auth(&all, 0, &a, &d);
   sw_proto_encode_strip(&all, 7, &st, 6, &d);
+  sw_proto_encode_band(&all, 7, &band, 6, &d);
   sw_msg_heartbeat hb = { 1.0, 0.5 };
   sw_proto_encode_heartbeat(&all, 0, &hb, &d);
   put("fuzz_proto", "from-worker", all.p, all.n);
@@ -119,6 +132,9 @@ main(void)
   sw_strip_range sr[2] = { { 0, 4 }, { 6, 9 } };
   sw_msg_frame fr = { .view = { 30, 20, 16, 16, 1 }, .axis = 2, .nstrips = 2, .strips = sr };
   sw_proto_encode_frame(&all, 1, &fr, &d);
+  fr.flags = SW_FRAME_BANDS;   /* answered by BANDs (protocol 4) */
+  sw_proto_encode_frame(&all, 2, &fr, &d);
+  fr.flags = 0;
   sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
   put("fuzz_proto", "from-coordinator", all.p, all.n);
   /* The same scene rotated, cropped and cut by two clip planes (the
