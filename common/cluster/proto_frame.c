@@ -297,8 +297,7 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
     sw_msgbuf_abort(b);
     return sw_diag_set(diag, w.err, "proto: STRIP: zlib level %d", level);
   }
-  for (size_t i = 0; i < nf && !w.err; i++)
-    sw_zbody_f32(&w, m->data[i]);
+  sw_zbody_f32s(&w, m->data, nf);
   sw_zbody_finish(&w);
   return sw_msgbuf_finish(b, diag);
 }
@@ -390,12 +389,10 @@ sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int 
   }
   const size_t ch = (size_t)m->strip.channels;
   size_t nb = (size_t)SW_BAND_BORDERS(m->strip.v0, m->strip.v1) * m->strip.width * ch;
-  for (size_t i = 0; i < nb && !w.err; i++)
-    sw_zbody_f32(&w, m->border[i]);
+  sw_zbody_f32s(&w, m->border, nb);
   for (uint32_t k = 0; k < m->y1 - m->y0 && !w.err; k++) {
     const float *row = m->image + ((size_t)(m->y0 + k) * m->image_width) * ch;
-    for (size_t i = m->runs[k].x0 * ch; i < m->runs[k].x1 * ch && !w.err; i++)
-      sw_zbody_f32(&w, row[i]);
+    sw_zbody_f32s(&w, row + m->runs[k].x0 * ch, (size_t)(m->runs[k].x1 - m->runs[k].x0) * ch);
   }
   sw_zbody_finish(&w);
   return sw_msgbuf_finish(b, diag);

@@ -83,4 +83,9 @@ sw_zbody_f32(sw_zbody *w, float v)
   sw_zbody_u32(w, sw_le_f32_bits(v));
 }
 
+/* n floats from p, the same bytes as n sw_zbody_f32 calls; on a
+ * little-endian host copied in bulk (a float at a time cost some 60
+ * instructions of a BAND's 700 000). */
+int sw_zbody_f32s(sw_zbody *w, const float *p, size_t n);
+
 #endif

@@ -66,6 +66,29 @@ sw_zbody_flush(sw_zbody *w, int final)
 }
 
 int
+sw_zbody_f32s(sw_zbody *w, const float *p, size_t n)
+{
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  const uint8_t *s = (const uint8_t *)p;
+  size_t left = n * sizeof *p;
+  while (left > 0 && !w->err) {
+    if (w->tn == sizeof w->tmp && sw_zbody_flush(w, 0))
+      break;
+    size_t k = sizeof w->tmp - w->tn;
+    k = k < left ? k : left;
+    memcpy(w->tmp + w->tn, s, k);
+    w->tn += k;
+    s += k;
+    left -= k;
+  }
+#else
+  for (size_t i = 0; i < n && !w->err; i++)
+    sw_zbody_f32(w, p[i]);
+#endif
+  return w->err;
+}
+
+int
 sw_zbody_finish(sw_zbody *w)
 {
   sw_zbody_flush(w, 1);
