@@ -365,13 +365,15 @@ sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
   } else if (strcmp(name, "warp-late") == 0) {
     o->warp_late = 1;
   } else if (strcmp(name, "warp") == 0) {
-    if (strcmp(arg, "workers") == 0) {
+    if (strcmp(arg, "auto") == 0) {
+      o->warp = SW_CLUSTER_WARP_AUTO;
+    } else if (strcmp(arg, "workers") == 0) {
       o->warp = SW_CLUSTER_WARP_WORKERS;
     } else if (strcmp(arg, "coordinator") == 0) {
       o->warp = SW_CLUSTER_WARP_COORDINATOR;
     } else {
-      fprintf(stderr, "coordinator %s: --warp: expected workers or coordinator, got '%s'\n", cmd,
-              arg);
+      fprintf(stderr, "coordinator %s: --warp: expected auto, workers or coordinator, got '%s'\n",
+              cmd, arg);
       return -1;
     }
   } else if (strcmp(name, "heartbeat-ms") == 0) {

@@ -609,10 +609,10 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
     goto fail;
   }
   /* --warp-late is the coordinator's warp. */
-  int warp = cl->o.warp ? cl->o.warp
-             : cl->o.warp_late ? SW_CLUSTER_WARP_COORDINATOR : SW_CLUSTER_WARP_BY_DEFAULT;
+  int warp = cl->o.warp_late ? SW_CLUSTER_WARP_COORDINATOR : cl->o.warp;
   sw_cengine_opts eo = { .row_cache = cl->o.row_cache, .warp_late = cl->o.warp_late,
-                         .bands = warp == SW_CLUSTER_WARP_WORKERS,
+                         .bands = warp == SW_CLUSTER_WARP_WORKERS ? 1
+                                  : warp == SW_CLUSTER_WARP_AUTO  ? SW_CENGINE_BANDS_AUTO : 0,
                          .emit = sw__cluster_emit, .emit_arg = cl };
   if ((err = sw_cengine_create(&cl->ce, r, cl->o.method, &eo, diag)) != 0 ||
       (err = sw_cengine_scene(cl->ce, &cl->scene, diag)) != 0)

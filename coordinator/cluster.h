@@ -58,10 +58,11 @@
 #define SW_CLUSTER_MAX_UNAUTH 64          /* of them before AUTH; over it the oldest goes */
 #define SW_CLUSTER_REPORT_MAX 64          /* workers reported per frame */
 #define SW_CLUSTER_PIPELINE 3             /* frames in flight by default (measured: README) */
-/* --warp: the workers warp their bands of the final image (sw_cengine_opts.bands), or the
- * coordinator warps the strips as they come. */
-enum { SW_CLUSTER_WARP_DEFAULT = 0, SW_CLUSTER_WARP_WORKERS, SW_CLUSTER_WARP_COORDINATOR };
-#define SW_CLUSTER_WARP_BY_DEFAULT SW_CLUSTER_WARP_WORKERS   /* measured: README */
+/* --warp: the workers warp their bands of the final image (sw_cengine_opts.bands), the
+ * coordinator warps the strips as they come, or auto: bands for the frames whose final
+ * image has no more pixels than their intermediate one (SW_CENGINE_BANDS_AUTO; measured:
+ * README, "Workers warp their bands"). */
+enum { SW_CLUSTER_WARP_AUTO = 0, SW_CLUSTER_WARP_WORKERS, SW_CLUSTER_WARP_COORDINATOR };
 
 typedef struct sw_cluster sw_cluster;
 
@@ -92,7 +93,7 @@ typedef struct sw_cluster_opts {
   int pipeline;                 /* frames in flight at most (sw_cluster_submit); 0:
                                  * SW_CLUSTER_PIPELINE */
   int warp_late;                /* warp each frame whole at its end (sw_cengine_opts.warp_late) */
-  int warp;                     /* who warps sheared frames: SW_CLUSTER_WARP_* (0: the default) */
+  int warp;                     /* who warps sheared frames: SW_CLUSTER_WARP_* (0: auto) */
   /* Tests: called once per frame after every worker's first messages are
    * queued and before the coordinator waits for strips. */
   void (*frame_hook)(void *arg, sw_cluster *cl, uint32_t frame);

@@ -1741,6 +1741,31 @@ test_bands_orbit_drops(void **state)
   g_bands = 0;
 }
 
+/* SW_CENGINE_BANDS_AUTO: a final image smaller than the intermediate one
+ * comes in BANDs, a larger one in STRIPs; both the serial image. */
+static void
+test_bands_auto(void **state)
+{
+  (void)state;
+  g_bands = SW_CENGINE_BANDS_AUTO;
+  cluster c;
+  cluster_init(&c, 3, SW_PARTITION_WEIGHTED, 1, 1, NULL);
+  const int sizes[] = { 24, 160, 32, 200 };
+  for (int i = 0; i < 4; i++) {
+    sw_view v = { 20.0 + 50.0 * i, 15.0, sizes[i], sizes[i], 1.0 };
+    int strips = c.strips, bands = c.bands;
+    sw_image *img = cluster_frame(&c, &v, (uint32_t)(i + 1), i == 2 ? 1 : -1);
+    expect_serial(&c, &v, img);
+    sw_image_free(img);
+    if (i % 2 == 0)
+      assert_true(c.bands > bands && c.strips == strips);
+    else
+      assert_true(c.strips > strips && c.bands == bands);
+  }
+  cluster_free(&c);
+  g_bands = 0;
+}
+
 /* The band tests of the strips' path: many workers and views, a lost
  * worker, a straggler's re-issue in every order of arrival, a re-issue
  * then a drop, frames pipelined with a loss (m2 keeps its partials). */
@@ -1820,6 +1845,7 @@ main(void)
     cmocka_unit_test_teardown(test_bands_orbit_drops, bands_off),
     cmocka_unit_test_teardown(test_bands_faults, bands_off),
     cmocka_unit_test_teardown(test_bands_refused, bands_off),
+    cmocka_unit_test_teardown(test_bands_auto, bands_off),
     cmocka_unit_test(test_patient_frame),
     cmocka_unit_test(test_clip_planes),
     cmocka_unit_test(test_lost_worker),

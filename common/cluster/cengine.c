@@ -264,7 +264,10 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
     if (sw_grow((void **)&ce->fr->covered, &ce->fr->covered_cap, (size_t)ce->fr->f.height, 1))
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     memset(ce->fr->covered, 0, (size_t)ce->fr->f.height);
-    ce->fr->bands = ce->o.bands;
+    ce->fr->bands = ce->o.bands == SW_CENGINE_BANDS_AUTO
+                    ? (size_t)view->width * (size_t)view->height <=
+                          (size_t)ce->fr->f.width * (size_t)ce->fr->f.height
+                    : ce->o.bands != 0;
     if (ce->fr->bands && (err = sw__cengine_bands_begin(ce, diag)) != 0)
       return err;
     if (!ce->o.warp_late || ce->fr->bands) {

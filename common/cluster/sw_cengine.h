@@ -28,6 +28,8 @@
 typedef struct sw_cengine sw_cengine;
 
 #define SW_CENGINE_MAX_WORKERS 256
+/* sw_cengine_opts.bands: 0 the coordinator warps, 1 the workers warp their bands. */
+#define SW_CENGINE_BANDS_AUTO 2
 /* The default row_cache: 128 MiB. */
 #define SW_CENGINE_ROW_CACHE ((size_t)128 << 20)
 
@@ -53,7 +55,10 @@ typedef struct sw_cengine_opts {
    * (FRAME flag SW_FRAME_BANDS, answered by BANDs, sw_band.h), and the
    * coordinator only writes their pixels in place and warps the seams
    * between strips from their border rows.  warp_late then does not apply.
-   * The image is the same. */
+   * The image is the same.  SW_CENGINE_BANDS_AUTO: bands for the frames
+   * whose final image has no more pixels than their intermediate image
+   * (what a BAND carries grows with the first, a STRIP with the second,
+   * and so do the warps: measured, README "Workers warp their bands"). */
   int bands;
   /* When set, sw_cengine_messages calls it after each ROWS message of a
    * frame's rows but the last, with the worker's id and out: it may write
