@@ -66,6 +66,10 @@ typedef struct sw_bench_run {
   int threads;
   double preprocess_ms;     /* wall: renderer creation and the encodings */
   double preprocess_cpu_ms; /* the same span in CPU time */
+  /* What a user waits for before the first image: creation and the first
+   * view's encoding only (the lazy path), inside the span above. */
+  int view_axis;            /* the first view's principal axis */
+  double preprocess_view_ms, preprocess_view_cpu_ms;
   double classify_ms, encode_ms[3];
   size_t encode_bytes[3];
   int lazy_axes;            /* encodings built during timed frames (should be 0) */

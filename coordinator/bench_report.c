@@ -91,6 +91,9 @@ sw_bench_report_json(const sw_bench_ctx *c, const sw_bench_run *run, const sw_re
          run->per_axis[1], run->per_axis[2], run->ms.min, run->ms.median, run->ms.max);
   printf(",\"preprocess_cpu_ms\":%.3f,\"cpu_ms_median\":%.3f", run->preprocess_cpu_ms,
          run->cpu_ms.median);
+  printf(",\"preprocess_view_axis\":%d,\"preprocess_view_ms\":%.3f,"
+         "\"preprocess_view_cpu_ms\":%.3f",
+         run->view_axis, run->preprocess_view_ms, run->preprocess_view_cpu_ms);
   printf(",\"samples_per_s\":%.6g,\"run_pixels_per_s\":%.6g,\"ert_skipped\":%.6f,"
          "\"peak_rss_bytes\":%.0f",
          run->samples_per_s, run->run_pixels_per_s, run->ert_skipped, sw_bench_peak_rss());
@@ -117,6 +120,10 @@ sw_bench_report_json(const sw_bench_ctx *c, const sw_bench_run *run, const sw_re
                              run->cpu_ms.median / run->vp_cpu_ms.median, "%.4f");
     sw_bench_report_json_num(stdout, "ratio_preprocess_cpu",
                              run->preprocess_cpu_ms / c->vp_preprocess_cpu_ms, "%.4f");
+    sw_bench_report_json_num(stdout, "ratio_preprocess_view",
+                             run->preprocess_view_ms / c->vp_preprocess_ms, "%.4f");
+    sw_bench_report_json_num(stdout, "ratio_preprocess_view_cpu",
+                             run->preprocess_view_cpu_ms / c->vp_preprocess_cpu_ms, "%.4f");
     if (c->refs != NULL) {
       sw_bench_report_json_num(stdout, "vp_psnr_min", run->vp_psnr.min, "%.4f");
       sw_bench_report_json_num(stdout, "vp_psnr_median", run->vp_psnr.median, "%.4f");
@@ -184,6 +191,9 @@ sw_bench_report_table(const sw_bench_ctx *c, const sw_bench_run *run, const sw_r
     if (run->encode_bytes[ax])
       printf("; axis %c %.1f ms", "xyz"[ax], run->encode_ms[ax]);
   printf(")\n");
+  printf("first view:     %.1f ms (CPU %.1f ms): creation and the axis-%c encoding only, "
+         "what the first image waits for\n",
+         run->preprocess_view_ms, run->preprocess_view_cpu_ms, "xyz"[run->view_axis]);
   double total = 0;
   printf("memory:         peak RSS %.1f MiB; encodings", sw_bench_mib(sw_bench_peak_rss()));
   for (int ax = 0; ax < 3; ax++) {
@@ -219,8 +229,12 @@ sw_bench_report_table(const sw_bench_ctx *c, const sw_bench_run *run, const sw_r
       printf("                PSNR min %s  median %s dB; largest error median %.3f\n", db, db2,
              run->vp_maxdiff.median);
     }
-    printf("ours/VolPack:   frame median %.3fx, preprocessing %.3fx\n",
-           run->ms.median / run->vp_ms.median, run->preprocess_ms / c->vp_preprocess_ms);
+    printf("ours/VolPack:   frame median %.3fx, preprocessing %.3fx (all axes), %.3fx "
+           "(first view's axis); CPU %.3fx, %.3fx\n",
+           run->ms.median / run->vp_ms.median, run->preprocess_ms / c->vp_preprocess_ms,
+           run->preprocess_view_ms / c->vp_preprocess_ms,
+           run->preprocess_cpu_ms / c->vp_preprocess_cpu_ms,
+           run->preprocess_view_cpu_ms / c->vp_preprocess_cpu_ms);
   }
   if (run->lazy_axes)
     printf("note: %d encoding(s) were built during timed frames\n", run->lazy_axes);

@@ -3,7 +3,7 @@
  *
  * What is timed (README, "What is timed"): renderer creation and every
  * principal-axis encoding the orbit needs, before any frame, as
- * preprocessing; then one warm-up frame (view 0, not counted); then each
+ * preprocessing (the first view's axis first, timed on its own too); then one warm-up frame (view 0, not counted); then each
  * frame's sw_renderer_render, alone.  Everything else a frame records (the
  * work without early termination, the error against the reference, the
  * VolPack frame that alternates with it) happens outside the timed span.
@@ -132,7 +132,15 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
     if ((err = sw_renderer_factor(r, &c->views[i], &f, NULL, d)) != 0)
       goto done;
     need[f.axis] = 1;
+    if (i == 0)
+      run->view_axis = f.axis;
   }
+  /* The first view's axis first: creation and that encoding are what the
+   * renderer's lazy path makes a user wait for before the first image. */
+  if ((err = sw_renderer_prepare_axis(r, run->view_axis, d)) != 0)
+    goto done;
+  run->preprocess_view_ms = sw_now_ms() - t0;
+  run->preprocess_view_cpu_ms = sw_cpu_ms() - c0;
   for (int ax = 0; ax < 3; ax++)
     if (need[ax] && (err = sw_renderer_prepare_axis(r, ax, d)) != 0)
       goto done;

@@ -293,7 +293,7 @@ check_bench_json(const run_result *r, int frames)
     "views", "threads", "classify_ms", "encode_ms", "encode_bytes", "preprocess_ms", "ms_min",
     "ms_median", "ms_max", "samples_per_s", "run_pixels_per_s", "ert_skipped",
     "peak_rss_bytes", "psnr_min", "psnr_median", "maxdiff_max", "ref_cached", "ref_computed",
-    "frames_per_axis",
+    "frames_per_axis", "preprocess_view_axis", "preprocess_view_ms", "preprocess_view_cpu_ms",
   };
   int nframe = 0, nsummary = 0;
   const char *summary = NULL;
@@ -337,6 +337,12 @@ check_bench_json(const run_result *r, int frames)
       assert_true(json_num(buf, "psnr_median") > 20);
       assert_true(json_num(buf, "peak_rss_bytes") > 1e6);
       assert_true(json_num(buf, "preprocess_ms") > 0);
+      /* The first view's encoding is part of all the axes' preprocessing. */
+      assert_true(json_num(buf, "preprocess_view_ms") > 0);
+      assert_true(json_num(buf, "preprocess_view_ms") <= json_num(buf, "preprocess_ms"));
+      assert_true(json_num(buf, "preprocess_view_cpu_ms") <= json_num(buf, "preprocess_cpu_ms"));
+      double vax = json_num(buf, "preprocess_view_axis");
+      assert_true(vax >= 0 && vax <= 2);
       summary = line;
       nsummary++;
     } else {

@@ -1,0 +1,253 @@
+/* test_encode.c: the encodings byte for byte (encode.c).
+ *
+ * A hash over every row's runs, codes and gradient codes pins what
+ * sw_encoding_build_mt makes, so that a faster build can show it makes the
+ * same bytes: fixed hashes for small volumes of each source kind (uint8,
+ * int16 and a float volume through the code volume), shaded and not, at
+ * depth 1 and 2, built with 1 and 2 threads and in two axis orders with the
+ * cache kept across them, as the renderer and bench build them.
+ *
+ * SW_ENCODE_HASHES=FILE also writes the hashes of the real scans bench
+ * compares with VolPack (cthead, engine, bonsai with ct-bone and ct-skin)
+ * to FILE, one line a scene, depth and axis: a change to the build is run
+ * before and after and the two files diffed (too slow for every run).
+ */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <cmocka.h>
+
+#include "sw_classify.h"
+#include "sw_test.h"
+#include "sw_tf.h"
+#include "sw_volume.h"
+
+static uint64_t
+fnv(uint64_t h, const void *p, size_t n)
+{
+  const unsigned char *b = p;
+  for (size_t i = 0; i < n; i++)
+    h = (h ^ b[i]) * 0x100000001b3ull;
+  return h;
+}
+
+/* Every row's counts, runs, codes, and gradient codes (not the padding). */
+static uint64_t
+encoding_hash(const sw_encoding *e)
+{
+  uint64_t h = 0xcbf29ce484222325ull;
+  const size_t cw = 2 * (size_t)e->depth;
+  h = fnv(h, &e->nrows, sizeof e->nrows);
+  for (size_t k = 0; k < e->nrows; k++) {
+    const sw_enc_row *r = &e->rows[k];
+    uint32_t hd[3] = { r->nruns, r->ncols, r->norm != NULL };
+    h = fnv(h, hd, sizeof hd);
+    if (r->nruns == 0)
+      continue;
+    h = fnv(h, r->runs, r->nruns * sizeof *r->runs);
+    h = fnv(h, r->codes, r->ncols * cw * sizeof *r->codes);
+    if (r->norm != NULL) {
+      h = fnv(h, r->norm, r->ncols * cw * sizeof *r->norm);
+      h = fnv(h, r->glen, r->ncols * cw);
+    }
+  }
+  return h;
+}
+
+/* The three axes' hashes, built in `order` with one cache, as the renderer
+ * does. */
+static void
+scene_hashes(const sw_volume *vol, const sw_classifier *c, int depth, int shade, int threads,
+             const int order[3], uint64_t out[3])
+{
+  sw_diag d = { "" };
+  sw_encode_cache cache = { 0 };
+  for (int o = 0; o < 3; o++) {
+    sw_encoding *e = NULL;
+    if (sw_encoding_build_mt(&e, vol, c, order[o], depth, shade, threads, &cache, &d) != 0)
+      fail_msg("encode: %s", d.msg);
+    out[order[o]] = encoding_hash(e);
+    sw_encoding_free(e);
+  }
+  sw_encode_cache_free(&cache);
+}
+
+/* Hashes of one volume and function, shade x depth x axis, checked the same
+ * over threads and build orders; writes 12 hashes to h. */
+static void
+volume_hashes(const sw_volume *vol, const sw_tf *tf, uint64_t h[12])
+{
+  static const int orders[2][3] = { { 0, 1, 2 }, { 2, 0, 1 } };
+  sw_diag d = { "" };
+  sw_classifier c;
+  assert_int_equal(sw_classifier_init(&c, vol, tf, 0, &d), 0);
+  for (int shade = 0; shade <= 1; shade++)
+    for (int depth = 1; depth <= 2; depth++) {
+      uint64_t *want = h + 6 * shade + 3 * (depth - 1);
+      scene_hashes(vol, &c, depth, shade, 1, orders[0], want);
+      for (int threads = 1; threads <= 2; threads++) {
+        uint64_t got[3];
+        scene_hashes(vol, &c, depth, shade, threads, orders[threads - 1], got);
+        for (int a = 0; a < 3; a++)
+          if (got[a] != want[a])
+            fail_msg("shade %d depth %d axis %d: %d threads give %016llx, 1 thread %016llx",
+                     shade, depth, a, threads, (unsigned long long)got[a],
+                     (unsigned long long)want[a]);
+      }
+    }
+  sw_classifier_destroy(&c);
+}
+
+static void
+check_hashes(const char *name, const uint64_t got[12], const uint64_t want[12])
+{
+  int bad = 0;
+  for (int i = 0; i < 12; i++)
+    if (got[i] != want[i]) {
+      print_message("  %s: shade %d depth %d axis %d: %016llx, want %016llx\n", name, i / 6,
+                    (i / 3) % 2 + 1, i % 3, (unsigned long long)got[i],
+                    (unsigned long long)want[i]);
+      bad = 1;
+    }
+  if (bad)
+    fail_msg("%s: the encodings changed", name);
+}
+
+static sw_tf *
+tf_spec(const char *spec, const sw_volume *vol)
+{
+  sw_diag d = { "" };
+  sw_tf *tf = NULL;
+  if (sw_tf_from_spec(&tf, spec, vol->vmin, vol->vmax, &d) != 0)
+    fail_msg("tf %s: %s", spec, d.msg);
+  return tf;
+}
+
+/* uint8 samples that are their own codes. */
+static void
+test_hash_phantom(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  sw_volume *vol = NULL;
+  assert_int_equal(sw_volume_phantom(&vol, 40, &d), 0);
+  sw_tf *tf = tf_spec("ramp", vol);
+  uint64_t h[12];
+  volume_hashes(vol, tf, h);
+  static const uint64_t want[12] = {
+    0x19483752937d8216ull, 0x13fb2d431aa7848bull, 0x7311896d2899d6b4ull,
+    0x5e0da1423d7c1420ull, 0xa5b747d15f53fe3eull, 0x5dffc4f2a71e2000ull,
+    0x2c1f6e646a352385ull, 0xde7ae51fcc18208eull, 0x6f216e417aa29ae4ull,
+    0xc5baf2fe9ee11810ull, 0xa6573b5e5645336cull, 0x088887de5886b0bcull,
+  };
+  check_hashes("phantom:40 ramp", h, want);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
+/* float samples: the code volume. */
+static void
+test_hash_float(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  sw_volume *vol = NULL;
+  assert_int_equal(sw_volume_create(&vol, 37, 29, 23, SW_TYPE_FLOAT32, &d), 0);
+  float *fv = vol->data;
+  for (size_t k = 0, i = 0; k < 23; k++)
+    for (size_t y = 0; y < 29; y++)
+      for (size_t x = 0; x < 37; x++, i++) {
+        double dx = (double)x - 18, dy = (double)y - 14, dz = 1.5 * ((double)k - 11);
+        fv[i] = (float)(1000.0 - (dx * dx + dy * dy + dz * dz) + (double)((i * 7919u) % 13u));
+      }
+  vol->spacing[2] = 1.5;
+  assert_int_equal(sw_volume_update_range(vol, &d), 0);
+  sw_tf *tf = tf_spec("ramp", vol);
+  uint64_t h[12];
+  volume_hashes(vol, tf, h);
+  static const uint64_t want[12] = {
+    0x5ce90a7e42463ba5ull, 0x5cadae864d678629ull, 0xb5da98c1035a0856ull,
+    0x7d1987a5cec72c87ull, 0xc7a2e4c71108dfd8ull, 0x5ce81bf4f6bcf56dull,
+    0x9b12d4723c86fc83ull, 0x0588678219cca4aeull, 0x33e0870bf97ac952ull,
+    0x46cccefa60a854b0ull, 0xa5d40fc04394acf8ull, 0xe2c9b9c585a38ff3ull,
+  };
+  check_hashes("float 37x29x23 ramp", h, want);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
+/* A real int16 CT with anisotropic spacing (headsq, 64 x 64 x 93). */
+static void
+test_hash_headsq(void **state)
+{
+  (void)state;
+  const char *path = sw_test_data_path("headsq.nhdr");
+  sw_diag d = { "" };
+  sw_volume *vol = NULL;
+  if (sw_volume_load(&vol, path, NULL, &d) != 0)
+    fail_msg("%s: %s", path, d.msg);
+  sw_tf *tf = tf_spec("ct-bone", vol);
+  uint64_t h[12];
+  volume_hashes(vol, tf, h);
+  static const uint64_t want[12] = {
+    0xc239395ce4f08472ull, 0xa4f95c7a00a93377ull, 0x0f9a47d2f0a3cfe3ull,
+    0x501d4ac3f14f8fb8ull, 0xe0db1a89e4fee858ull, 0x2bf6742850028616ull,
+    0x811e1277b27ddb30ull, 0xddb23fdb0a4d5b92ull, 0x68fc40037da7a44cull,
+    0xb4685e4218169ae5ull, 0x3502a93db23a29daull, 0xb3b601995a881181ull,
+  };
+  check_hashes("headsq ct-bone", h, want);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
+/* The real scans' hashes into $SW_ENCODE_HASHES, for a diff (see the top). */
+static void
+test_hash_scans(void **state)
+{
+  (void)state;
+  const char *out = getenv("SW_ENCODE_HASHES");
+  if (out == NULL || *out == '\0')
+    skip();
+  FILE *f = fopen(out, "w");
+  if (f == NULL)
+    fail_msg("cannot write %s", out);
+  static const char *scans[] = { "cthead", "engine", "bonsai" };
+  static const char *tfs[] = { "ct-bone", "ct-skin" };
+  for (size_t s = 0; s < 3; s++) {
+    char name[64];
+    snprintf(name, sizeof name, "%s.nhdr", scans[s]);
+    const char *path = sw_test_data_path(name);
+    sw_diag d = { "" };
+    sw_volume *vol = NULL;
+    if (sw_volume_load(&vol, path, NULL, &d) != 0)
+      fail_msg("%s: %s", path, d.msg);
+    for (size_t t = 0; t < 2; t++) {
+      sw_tf *tf = tf_spec(tfs[t], vol);
+      uint64_t h[12];
+      volume_hashes(vol, tf, h);
+      for (int i = 0; i < 12; i++)
+        fprintf(f, "%s %s shade %d depth %d axis %d %016llx\n", scans[s], tfs[t], i / 6,
+                (i / 3) % 2 + 1, i % 3, (unsigned long long)h[i]);
+      sw_tf_free(tf);
+    }
+    sw_volume_free(vol);
+  }
+  fclose(f);
+}
+
+int
+main(void)
+{
+  const struct CMUnitTest tests[] = {
+    cmocka_unit_test(test_hash_phantom),
+    cmocka_unit_test(test_hash_float),
+    cmocka_unit_test(test_hash_headsq),
+    cmocka_unit_test(test_hash_scans),
+  };
+  return cmocka_run_group_tests(tests, NULL, NULL);
+}
