@@ -529,13 +529,75 @@ sw__zrow(const sw_classifier *c, const uint16_t *q, size_t n, int32_t *z)
     z[x] = zr[q[x]];
 }
 
+/* Which cells of a row are skipped.  Cell x (columns x and x+1; the last
+ * cell doubles column n-1) is transparent exactly when all its corners'
+ * codes sit in one zero run (sw_classifier.zrun): then no bin between its
+ * smallest and largest code has alpha.  zc (n + 1) gets each column's zero
+ * run over its rows zt, zb (and planes, at depth 2), or -1; sk
+ * ((n + 63) / 64 words) bit x when cell x is skipped. */
+static void
+sw__skip_bits(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t n,
+              int32_t *zc, uint64_t *sk)
+{
+  size_t x = 0;
+#if defined(__SSE2__)
+  const __m128i none = _mm_set1_epi32(-1);
+  for (; x + 4 <= n; x += 4) {
+    const __m128i t = _mm_loadu_si128((const __m128i *)(const void *)(zt[0] + x));
+    __m128i m = _mm_cmpeq_epi32(t, _mm_loadu_si128((const __m128i *)(const void *)(zb[0] + x)));
+    if (depth == 2) {
+      m = _mm_and_si128(m, _mm_cmpeq_epi32(t, _mm_loadu_si128((const __m128i *)(const void *)(zt[1] + x))));
+      m = _mm_and_si128(m, _mm_cmpeq_epi32(t, _mm_loadu_si128((const __m128i *)(const void *)(zb[1] + x))));
+    }
+    _mm_storeu_si128((__m128i *)(void *)(zc + x),
+                     _mm_or_si128(_mm_and_si128(m, t), _mm_andnot_si128(m, none)));
+  }
+#endif
+  for (; x < n; x++) {
+    const int32_t z = zt[0][x];
+    int same = zb[0][x] == z;
+    if (depth == 2)
+      same &= (zt[1][x] == z) & (zb[1][x] == z);
+    zc[x] = same ? z : -1;
+  }
+  zc[n] = zc[n - 1];
+  memset(sk, 0, (n + 63) / 64 * sizeof *sk);
+  x = 0;
+#if defined(__SSE2__)
+  for (; x + 4 <= n; x += 4) {   /* four bits, never across a word */
+    const __m128i a = _mm_loadu_si128((const __m128i *)(const void *)(zc + x));
+    const __m128i b = _mm_loadu_si128((const __m128i *)(const void *)(zc + x + 1));
+    const __m128i m = _mm_and_si128(_mm_cmpeq_epi32(a, b), _mm_cmpgt_epi32(a, none));
+    sk[x >> 6] |= (uint64_t)_mm_movemask_ps(_mm_castsi128_ps(m)) << (x & 63);
+  }
+#endif
+  for (; x < n; x++)
+    if (zc[x] >= 0 && zc[x] == zc[x + 1])
+      sk[x >> 6] |= (uint64_t)1 << (x & 63);
+}
+
+/* The first x in [i, end) whose bit in w is `one`, else end. */
+static inline size_t
+sw__bit_find(const uint64_t *w, size_t i, size_t end, int one)
+{
+  while (i < end) {
+    uint64_t v = (one ? w[i >> 6] : ~w[i >> 6]) >> (i & 63);
+    if (v != 0) {
+      i += (size_t)__builtin_ctzll(v);
+      return i < end ? i : end;
+    }
+    i = (i | 63) + 1;
+  }
+  return end;
+}
+
 /* The gradient codes of the corners of the cells that a z-axis encoding
  * would store, for slices [k0, k1), made in the volume's own order: most
  * of what every axis's encoding then needs, made where neighbouring samples
  * and codes share cache lines (an x-axis encoding visits them a cache line
  * apiece).  Whatever it misses, the encodings make as they go. */
 static inline __attribute__((always_inline)) void
-sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, const int kind)
+sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, uint64_t *skip, const int kind)
 {
   const sw_volume *vol = pt->vol;
   const int32_t *zr = pt->c->zrun;
@@ -554,12 +616,9 @@ sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, const int kind)
       zb = tmp;
       for (size_t x = 0; x < nx; x++)
         zb[x] = zr[sw__code_at(pt->src, sk + jb * nx + x, kind)];
-      for (size_t x = 0; x < nx; x++)
-        zc[x] = zt[x] == zb[x] ? zt[x] : -1;
-      zc[nx] = zc[nx - 1];
-      for (size_t x = 0; x < nx; x++) {
-        if (zc[x] >= 0 && zc[x] == zc[x + 1])
-          continue;
+      const int32_t *zr2[2] = { zt, zt }, *zb2[2] = { zb, zb };
+      sw__skip_bits(zr2, zb2, 1, nx, zc, skip);
+      for (size_t x = sw__bit_find(skip, 0, nx, 0); x < nx; x = sw__bit_find(skip, x + 1, nx, 0)) {
         const size_t xe = x + 1 < nx ? x + 1 : x;
         for (size_t xx = x; xx <= xe; xx++) {
           size_t c0[3] = { xx, j, k }, c1[3] = { xx, jb, k };
@@ -578,15 +637,17 @@ sw__fill_part(void *arg)
   const size_t nx = pt->vol->dims[0];
   /* Only a head start: without memory for it the encodings do it all. */
   int32_t *zbuf = malloc((3 * nx + 1) * sizeof *zbuf);
-  if (zbuf == NULL)
-    return NULL;
-  switch (pt->src->kind) {
-  case 0: sw__fill_kind(pt, zbuf, 0); break;
-  case 1: sw__fill_kind(pt, zbuf, 1); break;
-  case 2: sw__fill_kind(pt, zbuf, 2); break;
-  default: sw__fill_kind(pt, zbuf, 3); break;
+  uint64_t *skip = malloc((nx + 63) / 64 * sizeof *skip);
+  if (zbuf != NULL && skip != NULL) {
+    switch (pt->src->kind) {
+    case 0: sw__fill_kind(pt, zbuf, skip, 0); break;
+    case 1: sw__fill_kind(pt, zbuf, skip, 1); break;
+    case 2: sw__fill_kind(pt, zbuf, skip, 2); break;
+    default: sw__fill_kind(pt, zbuf, skip, 3); break;
+    }
   }
   free(zbuf);
+  free(skip);
   return NULL;
 }
 
@@ -642,7 +703,8 @@ sw__encode_part(void *arg)
   sl.kend = pt->k1 + (size_t)depth - 1;
   uint16_t *slbuf = NULL;
   int32_t *zbuf = malloc((ni * (2 * (size_t)depth + 1) + 1) * sizeof *zbuf);
-  int ok = zbuf != NULL;
+  uint64_t *skip = malloc((ni + 63) / 64 * sizeof *skip);
+  int ok = zbuf != NULL && skip != NULL;
   if (ok && plane_n > SIZE_MAX / sizeof(uint16_t) / (sl.blk + 1))
     ok = 0;
   if (ok) {
@@ -710,29 +772,12 @@ sw__encode_part(void *arg)
       er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
       const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
       const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
-      /* A column's zero run, or -1: the zero-alpha run of bins that holds
-       * all of its codes (over its two rows and planes), if there is one.
-       * Cell i (columns i and i+1; the last cell doubles column ni-1) is
-       * transparent exactly when both columns sit in the same zero run:
-       * then no bin between its smallest and largest code has alpha. */
-      if (depth == 1) {
-        for (size_t x = 0; x < ni; x++)
-          zc[x] = zt[0][x] == zb[0][x] ? zt[0][x] : -1;
-      } else {
-        for (size_t x = 0; x < ni; x++) {
-          int32_t z = zt[0][x];
-          zc[x] = ((zb[0][x] == z) & (zt[1][x] == z) & (zb[1][x] == z)) ? z : -1;
-        }
-      }
-      /* Cell x is skipped when zc[x] >= 0 and zc[x] == zc[x+1]; the
-       * last cell's right column is its left one again. */
-      zc[ni] = zc[ni - 1];
+      sw__skip_bits((const int32_t *const *)zt, (const int32_t *const *)zb, depth, ni, zc, skip);
       size_t i = rlo;
       const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
       while (i < iend) {
-        size_t start = i;
-        while (i < iend && (zc[i] < 0 || zc[i] != zc[i + 1]))
-          i++;
+        const size_t start = sw__bit_find(skip, i, iend, 0);
+        i = sw__bit_find(skip, start, iend, 1);
         if (i > start) {
           size_t len = i - start;
           sw_run *run = sw__vec_take(&pt->runs, 1);
@@ -760,8 +805,6 @@ sw__encode_part(void *arg)
                           sw__vec_take(&pt->glen, len + 1));
           pt->active_cells += len;
         }
-        while (i < iend && zc[i] >= 0 && zc[i] == zc[i + 1])
-          i++;
       }
       er->nruns = (uint32_t)(pt->runs.n - runs0);
       er->ncols = (uint32_t)(pt->cols.n - cols0);
@@ -782,6 +825,7 @@ fail:
   pt->err = SW_ENOMEM;
 done:
   free(zbuf);
+  free(skip);
   free(slbuf);
   return NULL;
 }
