@@ -529,51 +529,63 @@ sw__zrow(const sw_classifier *c, const uint16_t *q, size_t n, int32_t *z)
     z[x] = zr[q[x]];
 }
 
-/* Which cells of a row are skipped.  Cell x (columns x and x+1; the last
- * cell doubles column n-1) is transparent exactly when all its corners'
- * codes sit in one zero run (sw_classifier.zrun): then no bin between its
- * smallest and largest code has alpha.  zc (n + 1) gets each column's zero
- * run over its rows zt, zb (and planes, at depth 2), or -1; sk
- * ((n + 63) / 64 words) bit x when cell x is skipped. */
+/* Column x's zero run over its rows zt, zb (and planes, at depth 2): the
+ * zero-alpha run of bins that holds all of its codes, or -1. */
+static inline int32_t
+sw__zcol(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t x)
+{
+  const int32_t z = zt[0][x];
+  int same = zb[0][x] == z;
+  if (depth == 2)
+    same &= (zt[1][x] == z) & (zb[1][x] == z);
+  return same ? z : -1;
+}
+
+/* Which cells of a row are skipped: bit x of sk ((n + 63) / 64 words).
+ * Cell x (columns x and x+1; the last cell doubles column n-1) is
+ * transparent exactly when both columns sit in one zero run (sw__zcol):
+ * then no bin between its smallest and largest code has alpha. */
 static void
 sw__skip_bits(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t n,
-              int32_t *zc, uint64_t *sk)
+              uint64_t *sk)
 {
+  memset(sk, 0, (n + 63) / 64 * sizeof *sk);
   size_t x = 0;
 #if defined(__SSE2__)
+  /* Four cells at a time, each column's run made from the rows again (not
+   * stored and reloaded, which stalls on the store), the bits gathered in
+   * a register. */
   const __m128i none = _mm_set1_epi32(-1);
-  for (; x + 4 <= n; x += 4) {
-    const __m128i t = _mm_loadu_si128((const __m128i *)(const void *)(zt[0] + x));
-    __m128i m = _mm_cmpeq_epi32(t, _mm_loadu_si128((const __m128i *)(const void *)(zb[0] + x)));
-    if (depth == 2) {
-      m = _mm_and_si128(m, _mm_cmpeq_epi32(t, _mm_loadu_si128((const __m128i *)(const void *)(zt[1] + x))));
-      m = _mm_and_si128(m, _mm_cmpeq_epi32(t, _mm_loadu_si128((const __m128i *)(const void *)(zb[1] + x))));
+  uint64_t w = 0;
+  for (; x + 5 <= n; x += 4) {
+    __m128i m[2], t[2];
+    for (int c = 0; c < 2; c++) {
+      const size_t xc = x + (size_t)c;
+      t[c] = _mm_loadu_si128((const __m128i *)(const void *)(zt[0] + xc));
+      m[c] = _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[0] + xc)));
+      if (depth == 2) {
+        m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zt[1] + xc))));
+        m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[1] + xc))));
+      }
     }
-    _mm_storeu_si128((__m128i *)(void *)(zc + x),
-                     _mm_or_si128(_mm_and_si128(m, t), _mm_andnot_si128(m, none)));
+    const __m128i k = _mm_and_si128(_mm_and_si128(m[0], m[1]),
+                                    _mm_and_si128(_mm_cmpeq_epi32(t[0], t[1]),
+                                                  _mm_cmpgt_epi32(t[0], none)));
+    w |= (uint64_t)_mm_movemask_ps(_mm_castsi128_ps(k)) << (x & 63);
+    if ((x & 63) == 60) {
+      sk[x >> 6] = w;
+      w = 0;
+    }
   }
+  if (x & 63)
+    sk[x >> 6] = w;
 #endif
   for (; x < n; x++) {
-    const int32_t z = zt[0][x];
-    int same = zb[0][x] == z;
-    if (depth == 2)
-      same &= (zt[1][x] == z) & (zb[1][x] == z);
-    zc[x] = same ? z : -1;
-  }
-  zc[n] = zc[n - 1];
-  memset(sk, 0, (n + 63) / 64 * sizeof *sk);
-  x = 0;
-#if defined(__SSE2__)
-  for (; x + 4 <= n; x += 4) {   /* four bits, never across a word */
-    const __m128i a = _mm_loadu_si128((const __m128i *)(const void *)(zc + x));
-    const __m128i b = _mm_loadu_si128((const __m128i *)(const void *)(zc + x + 1));
-    const __m128i m = _mm_and_si128(_mm_cmpeq_epi32(a, b), _mm_cmpgt_epi32(a, none));
-    sk[x >> 6] |= (uint64_t)_mm_movemask_ps(_mm_castsi128_ps(m)) << (x & 63);
-  }
-#endif
-  for (; x < n; x++)
-    if (zc[x] >= 0 && zc[x] == zc[x + 1])
+    const int32_t a = sw__zcol(zt, zb, depth, x);
+    const int32_t b = x + 1 < n ? sw__zcol(zt, zb, depth, x + 1) : a;
+    if (a >= 0 && a == b)
       sk[x >> 6] |= (uint64_t)1 << (x & 63);
+  }
 }
 
 /* The first x in [i, end) whose bit in w is `one`, else end. */
@@ -604,7 +616,7 @@ sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, uint64_t *skip, const int kind)
   const size_t nx = vol->dims[0], ny = vol->dims[1];
   sw__gctx g;
   sw__gctx_init(&g, vol, pt->src, pt->c->qscale, pt->grads);
-  int32_t *zt = zbuf, *zb = zbuf + nx, *zc = zbuf + 2 * nx;
+  int32_t *zt = zbuf, *zb = zbuf + nx;
   for (size_t k = pt->k0; k < pt->k1; k++) {
     const size_t sk = k * nx * ny;
     for (size_t x = 0; x < nx; x++)
@@ -617,7 +629,7 @@ sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, uint64_t *skip, const int kind)
       for (size_t x = 0; x < nx; x++)
         zb[x] = zr[sw__code_at(pt->src, sk + jb * nx + x, kind)];
       const int32_t *zr2[2] = { zt, zt }, *zb2[2] = { zb, zb };
-      sw__skip_bits(zr2, zb2, 1, nx, zc, skip);
+      sw__skip_bits(zr2, zb2, 1, nx, skip);
       for (size_t x = sw__bit_find(skip, 0, nx, 0); x < nx; x = sw__bit_find(skip, x + 1, nx, 0)) {
         const size_t xe = x + 1 < nx ? x + 1 : x;
         for (size_t xx = x; xx <= xe; xx++) {
@@ -636,7 +648,7 @@ sw__fill_part(void *arg)
   sw__enc_part *pt = arg;
   const size_t nx = pt->vol->dims[0];
   /* Only a head start: without memory for it the encodings do it all. */
-  int32_t *zbuf = malloc((3 * nx + 1) * sizeof *zbuf);
+  int32_t *zbuf = malloc(2 * nx * sizeof *zbuf);
   uint64_t *skip = malloc((nx + 63) / 64 * sizeof *skip);
   if (zbuf != NULL && skip != NULL) {
     switch (pt->src->kind) {
@@ -702,7 +714,7 @@ sw__encode_part(void *arg)
   }
   sl.kend = pt->k1 + (size_t)depth - 1;
   uint16_t *slbuf = NULL;
-  int32_t *zbuf = malloc((ni * (2 * (size_t)depth + 1) + 1) * sizeof *zbuf);
+  int32_t *zbuf = malloc(ni * 2 * (size_t)depth * sizeof *zbuf);
   uint64_t *skip = malloc((ni + 63) / 64 * sizeof *skip);
   int ok = zbuf != NULL && skip != NULL;
   if (ok && plane_n > SIZE_MAX / sizeof(uint16_t) / (sl.blk + 1))
@@ -717,7 +729,7 @@ sw__encode_part(void *arg)
     sl.pl[b] = slbuf + b * plane_n;
   if (depth == 2)
     sw__slice(&sl, pt->k0);
-  int32_t *zt[2], *zb[2], *zc = zbuf + 2 * (size_t)depth * ni;
+  int32_t *zt[2], *zb[2];
   for (int d = 0; d < depth; d++) {
     zt[d] = zbuf + (2 * (size_t)d) * ni;
     zb[d] = zbuf + (2 * (size_t)d + 1) * ni;
@@ -772,7 +784,7 @@ sw__encode_part(void *arg)
       er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
       const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
       const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
-      sw__skip_bits((const int32_t *const *)zt, (const int32_t *const *)zb, depth, ni, zc, skip);
+      sw__skip_bits((const int32_t *const *)zt, (const int32_t *const *)zb, depth, ni, skip);
       size_t i = rlo;
       const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
       while (i < iend) {
