@@ -936,7 +936,9 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     pt->norm = (sw__vec){ .elem = cw * sizeof(uint16_t) };
     pt->glen = (sw__vec){ .elem = cw };
   }
-  if (fresh_grads && vol->dims[0] > 1 && vol->dims[1] > 1 && vol->dims[2] > 1) {
+  /* The head start is the z-axis encoding's own order: a first build along
+   * z makes the same codes in the same order itself. */
+  if (fresh_grads && axis != 2 && vol->dims[0] > 1 && vol->dims[1] > 1 && vol->dims[2] > 1) {
     int ft = (size_t)threads < vol->dims[2] ? threads : (int)vol->dims[2];
     for (int t = 0; t < ft; t++) {
       sw__enc_part fp = parts[t];
