@@ -714,7 +714,8 @@ sw__encode_part(void *arg)
   }
   sl.kend = pt->k1 + (size_t)depth - 1;
   uint16_t *slbuf = NULL;
-  int32_t *zbuf = malloc(ni * 2 * (size_t)depth * sizeof *zbuf);
+  /* Two rows of zero runs a plane of each layer held (sw__slices). */
+  int32_t *zbuf = malloc((sl.blk + 1) * 2 * (size_t)depth * ni * sizeof *zbuf);
   uint64_t *skip = malloc((ni + 63) / 64 * sizeof *skip);
   int ok = zbuf != NULL && skip != NULL;
   if (ok && plane_n > SIZE_MAX / sizeof(uint16_t) / (sl.blk + 1))
@@ -727,13 +728,6 @@ sw__encode_part(void *arg)
     goto fail;
   for (size_t b = 0; b <= sl.blk; b++)
     sl.pl[b] = slbuf + b * plane_n;
-  if (depth == 2)
-    sw__slice(&sl, pt->k0);
-  int32_t *zt[2], *zb[2];
-  for (int d = 0; d < depth; d++) {
-    zt[d] = zbuf + (2 * (size_t)d) * ni;
-    zb[d] = zbuf + (2 * (size_t)d + 1) * ni;
-  }
 
   /* Clip planes: only the cells a kept sample can reach are stored
    * (sw_clip.h); the rest stay empty rows and runs. */
@@ -745,92 +739,114 @@ sw__encode_part(void *arg)
   }
   double cp[SW_CLIP_MAX][4];
   const int ncp = sw_clip_index_planes(pt->vol, e->perm, cp);
-  for (size_t k = pt->k0; k < pt->k1; k++) {
-    if (depth == 1 && (k < clo[2] || k > chi[2]))
+  size_t k = pt->k0;
+  while (k < pt->k1) {
+    if (depth == 1 && (k < clo[2] || k > chi[2])) {
+      k++;
       continue;   /* a slice no kept sample reaches: its rows stay empty */
-    /* Slice k+1 first: gathering it keeps slice k. */
-    const uint16_t *pl[2];
-    pl[1] = depth == 2 ? sw__slice(&sl, k + 1) : NULL;
-    pl[0] = sw__slice(&sl, k);
-    if (depth == 1)
-      pl[1] = pl[0];
-    /* Each sample's zero run once: row j's bottom is row j+1's top. */
-    for (int d = 0; d < depth; d++)
-      sw__zrow(c, pl[d], ni, zb[d]);
+    }
+    /* Slice k+1 first: gathering it keeps slice k.  Then every layer whose
+     * slices are held, row j of each in turn: the x-axis encoding's rows j
+     * of a block read the same cache lines of the gradient volume (a line
+     * holds 16 consecutive slices' voxels), once a block, not once a
+     * slice.  Other axes hold one slice, so one layer. */
+    if (depth == 2)
+      sw__slice(&sl, k + 1);
+    sw__slice(&sl, k);
+    size_t kn = sl.k0 + sl.n - (size_t)(depth - 1);
+    kn = (kn < pt->k1 ? kn : pt->k1) - k;
+    const uint16_t *pls[SW__BLK + 1][2];
+    int32_t *zt[SW__BLK + 1][2], *zb[SW__BLK + 1][2];
+    for (size_t l = 0; l < kn; l++) {
+      for (int d = 0; d < depth; d++) {
+        pls[l][d] = sl.pl[k + l + (size_t)d - sl.k0];
+        zt[l][d] = zbuf + ((l * (size_t)depth + (size_t)d) * 2) * ni;
+        zb[l][d] = zt[l][d] + ni;
+        /* Each sample's zero run once: row j's bottom is row j+1's top. */
+        sw__zrow(c, pls[l][d], ni, zb[l][d]);
+      }
+      if (depth == 1)
+        pls[l][1] = pls[l][0];
+    }
     for (size_t j = 0; j < nj; j++) {
       size_t jb = j + 1 < nj ? j + 1 : j;
-      for (int d = 0; d < depth; d++) {
-        int32_t *tmp = zt[d];
-        zt[d] = zb[d];
-        zb[d] = tmp;
-        if (jb != j)
-          sw__zrow(c, pl[d] + jb * ni, ni, zb[d]);
-        else
-          memcpy(zb[d], zt[d], ni * sizeof *zb[d]);
-      }
-      /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
-      if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
-          (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
-        goto fail;
-      sw_enc_row *er = &pt->rows[k * nj + j];
-      size_t rlo = clo[0], rhi = chi[0];
-      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1] ||
-          (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, k, depth, &rlo, &rhi)))
-        continue;   /* rows start empty (calloc) */
-      const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
-      er->runs = sw__vec_next(&pt->runs);
-      er->codes = sw__vec_next(&pt->cols);
-      er->norm = with_grad ? sw__vec_next(&pt->norm) : NULL;
-      er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
-      const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
-      const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
-      sw__skip_bits((const int32_t *const *)zt, (const int32_t *const *)zb, depth, ni, skip);
-      size_t i = rlo;
-      const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
-      while (i < iend) {
-        const size_t start = sw__bit_find(skip, i, iend, 0);
-        i = sw__bit_find(skip, start, iend, 1);
-        if (i > start) {
-          size_t len = i - start;
-          sw_run *run = sw__vec_take(&pt->runs, 1);
-          *run = (sw_run){ (uint32_t)start, (uint32_t)len };
-          /* Columns start .. start+len; past the last, the last again. */
-          const size_t x1 = start + len, xe = x1 < ni ? x1 : ni - 1;
-          uint16_t *q = sw__vec_take(&pt->cols, len + 1);
-          if (depth == 1) {
-            for (size_t x = start; x <= xe; x++) {
-              q[2 * (x - start)] = t[0][x];
-              q[2 * (x - start) + 1] = b[0][x];
+      for (size_t l = 0; l < kn; l++) {
+        const size_t kk = k + l;
+        for (int d = 0; d < depth; d++) {
+          int32_t *tmp = zt[l][d];
+          zt[l][d] = zb[l][d];
+          zb[l][d] = tmp;
+          if (jb != j)
+            sw__zrow(c, pls[l][d] + jb * ni, ni, zb[l][d]);
+          else
+            memcpy(zb[l][d], zt[l][d], ni * sizeof *zb[l][d]);
+        }
+        /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
+        if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
+            (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
+          goto fail;
+        sw_enc_row *er = &pt->rows[kk * nj + j];
+        size_t rlo = clo[0], rhi = chi[0];
+        if (kk < clo[2] || kk > chi[2] || j < clo[1] || j > chi[1] ||
+            (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, kk, depth, &rlo, &rhi)))
+          continue;   /* rows start empty (calloc) */
+        const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
+        er->runs = sw__vec_next(&pt->runs);
+        er->codes = sw__vec_next(&pt->cols);
+        er->norm = with_grad ? sw__vec_next(&pt->norm) : NULL;
+        er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
+        const uint16_t *const *pl = pls[l];
+        const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
+        const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
+        sw__skip_bits((const int32_t *const *)zt[l], (const int32_t *const *)zb[l], depth, ni, skip);
+        size_t i = rlo;
+        const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
+        while (i < iend) {
+          const size_t start = sw__bit_find(skip, i, iend, 0);
+          i = sw__bit_find(skip, start, iend, 1);
+          if (i > start) {
+            size_t len = i - start;
+            sw_run *run = sw__vec_take(&pt->runs, 1);
+            *run = (sw_run){ (uint32_t)start, (uint32_t)len };
+            /* Columns start .. start+len; past the last, the last again. */
+            const size_t x1 = start + len, xe = x1 < ni ? x1 : ni - 1;
+            uint16_t *q = sw__vec_take(&pt->cols, len + 1);
+            if (depth == 1) {
+              for (size_t x = start; x <= xe; x++) {
+                q[2 * (x - start)] = t[0][x];
+                q[2 * (x - start) + 1] = b[0][x];
+              }
+            } else {
+              for (size_t x = start; x <= xe; x++) {
+                q[4 * (x - start)] = t[0][x];
+                q[4 * (x - start) + 1] = b[0][x];
+                q[4 * (x - start) + 2] = t[1][x];
+                q[4 * (x - start) + 3] = b[1][x];
+              }
             }
-          } else {
-            for (size_t x = start; x <= xe; x++) {
-              q[4 * (x - start)] = t[0][x];
-              q[4 * (x - start) + 1] = b[0][x];
-              q[4 * (x - start) + 2] = t[1][x];
-              q[4 * (x - start) + 3] = b[1][x];
-            }
+            if (x1 == ni)
+              memcpy(q + cw * len, q + cw * (len - 1), cw * sizeof *q);
+            if (with_grad)
+              sw__run_grads(pt, &gctx, kk, j, jb, start, x1, sw__vec_take(&pt->norm, len + 1),
+                            sw__vec_take(&pt->glen, len + 1));
+            pt->active_cells += len;
           }
-          if (x1 == ni)
-            memcpy(q + cw * len, q + cw * (len - 1), cw * sizeof *q);
-          if (with_grad)
-            sw__run_grads(pt, &gctx, k, j, jb, start, x1, sw__vec_take(&pt->norm, len + 1),
-                          sw__vec_take(&pt->glen, len + 1));
-          pt->active_cells += len;
+        }
+        er->nruns = (uint32_t)(pt->runs.n - runs0);
+        er->ncols = (uint32_t)(pt->cols.n - cols0);
+        /* Length codes are padded to 4 bytes, as sw_encoding_row_bytes counts
+         * them (depth 1 with an odd column count: one more column). */
+        if (with_grad && depth == 1 && (er->ncols & 1u))
+          memset(sw__vec_take(&pt->glen, 1), 0, 2);
+        if (er->nruns == 0) {
+          er->runs = NULL;
+          er->codes = NULL;
+          er->norm = NULL;
+          er->glen = NULL;
         }
       }
-      er->nruns = (uint32_t)(pt->runs.n - runs0);
-      er->ncols = (uint32_t)(pt->cols.n - cols0);
-      /* Length codes are padded to 4 bytes, as sw_encoding_row_bytes counts
-       * them (depth 1 with an odd column count: one more column). */
-      if (with_grad && depth == 1 && (er->ncols & 1u))
-        memset(sw__vec_take(&pt->glen, 1), 0, 2);
-      if (er->nruns == 0) {
-        er->runs = NULL;
-        er->codes = NULL;
-        er->norm = NULL;
-        er->glen = NULL;
-      }
     }
+    k += kn;
   }
   goto done;
 fail:
