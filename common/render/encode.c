@@ -46,6 +46,15 @@ typedef struct {
   size_t next;    /* bytes of the next chunk */
 } sw__vec;
 
+/* An empty vector of elem-byte elements whose first chunk holds about
+ * `expect` of them, within [SW__CHUNK0, SW_HUGE_PAGE] bytes. */
+static sw__vec
+sw__vec_make(size_t elem, size_t expect)
+{
+  size_t bytes = expect < SW_HUGE_PAGE / elem ? expect * elem : SW_HUGE_PAGE;
+  return (sw__vec){ .elem = elem, .next = bytes < SW__CHUNK0 ? SW__CHUNK0 : bytes };
+}
+
 /* Room for m more elements in the current chunk (a new one if needed). */
 static int
 sw__vec_room(sw__vec *v, size_t m)
@@ -947,10 +956,14 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     pt->k0 = e->layers * (size_t)t / (size_t)threads;
     pt->k1 = e->layers * (size_t)(t + 1) / (size_t)threads;
     pt->rows = e->rows;
-    pt->runs = (sw__vec){ .elem = sizeof(sw_run) };
-    pt->cols = (sw__vec){ .elem = cw * sizeof(uint16_t) };
-    pt->norm = (sw__vec){ .elem = cw * sizeof(uint16_t) };
-    pt->glen = (sw__vec){ .elem = cw };
+    /* First chunks sized for an eighth of the part's cells stored: a large
+     * volume's encoding then starts in huge pages (4 KiB pages of the
+     * doubling chunks below 2 MiB were a tenth of a shaded build). */
+    const size_t cells = (pt->k1 - pt->k0) * e->n[0] * e->n[1] / 8;
+    pt->runs = sw__vec_make(sizeof(sw_run), cells / 4);
+    pt->cols = sw__vec_make(cw * sizeof(uint16_t), cells);
+    pt->norm = sw__vec_make(cw * sizeof(uint16_t), cells);
+    pt->glen = sw__vec_make(cw, cells);
   }
   /* The head start is the z-axis encoding's own order: a first build along
    * z makes the same codes in the same order itself. */
