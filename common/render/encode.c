@@ -302,7 +302,12 @@ sw__gather_kind(sw__slices *sl, size_t ks, size_t nb, size_t o, const int kind)
         if (kind == 0) {
           memcpy(d + j * ni, s->q + x, ni * sizeof *d);
         } else {
-          for (size_t i = 0; i < ni; i++)
+          size_t i = 0;
+#if defined(__SSE2__)
+          for (; i + 8 <= ni; i += 8)
+            _mm_storeu_si128((__m128i *)(void *)(d + j * ni + i), sw__load8(s, x + i, off, kind));
+#endif
+          for (; i < ni; i++)
             d[j * ni + i] = sw__code_at(s, x + i, kind);
         }
       }
@@ -554,9 +559,9 @@ sw__zcol(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size
  * Cell x (columns x and x+1; the last cell doubles column n-1) is
  * transparent exactly when both columns sit in one zero run (sw__zcol):
  * then no bin between its smallest and largest code has alpha. */
-static void
-sw__skip_bits(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t n,
-              uint64_t *sk)
+static inline __attribute__((always_inline)) void
+sw__skip_bits_depth(const int32_t *const zt[2], const int32_t *const zb[2], const int depth,
+                    size_t n, uint64_t *sk)
 {
   memset(sk, 0, (n + 63) / 64 * sizeof *sk);
   size_t x = 0;
@@ -595,6 +600,17 @@ sw__skip_bits(const int32_t *const zt[2], const int32_t *const zb[2], int depth,
     if (a >= 0 && a == b)
       sk[x >> 6] |= (uint64_t)1 << (x & 63);
   }
+}
+
+/* The same, compiled once for each depth. */
+static void
+sw__skip_bits(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t n,
+              uint64_t *sk)
+{
+  if (depth == 1)
+    sw__skip_bits_depth(zt, zb, 1, n, sk);
+  else
+    sw__skip_bits_depth(zt, zb, 2, n, sk);
 }
 
 /* The first x in [i, end) whose bit in w is `one`, else end. */
