@@ -128,6 +128,18 @@ tf_spec(const char *spec, const sw_volume *vol)
   return tf;
 }
 
+/* vol's hashes with transfer function `spec` against want; frees vol. */
+static void
+expect_volume(const char *name, sw_volume *vol, const char *spec, const uint64_t want[12])
+{
+  sw_tf *tf = tf_spec(spec, vol);
+  uint64_t h[12];
+  volume_hashes(vol, tf, h);
+  check_hashes(name, h, want);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
 /* uint8 samples that are their own codes. */
 static void
 test_hash_phantom(void **state)
@@ -136,18 +148,13 @@ test_hash_phantom(void **state)
   sw_diag d = { "" };
   sw_volume *vol = NULL;
   assert_int_equal(sw_volume_phantom(&vol, 40, &d), 0);
-  sw_tf *tf = tf_spec("ramp", vol);
-  uint64_t h[12];
-  volume_hashes(vol, tf, h);
   static const uint64_t want[12] = {
     0x19483752937d8216ull, 0x13fb2d431aa7848bull, 0x7311896d2899d6b4ull,
     0x5e0da1423d7c1420ull, 0xa5b747d15f53fe3eull, 0x5dffc4f2a71e2000ull,
     0x2c1f6e646a352385ull, 0xde7ae51fcc18208eull, 0x6f216e417aa29ae4ull,
     0xc5baf2fe9ee11810ull, 0xa6573b5e5645336cull, 0x088887de5886b0bcull,
   };
-  check_hashes("phantom:40 ramp", h, want);
-  sw_tf_free(tf);
-  sw_volume_free(vol);
+  expect_volume("phantom:40 ramp", vol, "ramp", want);
 }
 
 /* float samples: the code volume. */
@@ -167,18 +174,13 @@ test_hash_float(void **state)
       }
   vol->spacing[2] = 1.5;
   assert_int_equal(sw_volume_update_range(vol, &d), 0);
-  sw_tf *tf = tf_spec("ramp", vol);
-  uint64_t h[12];
-  volume_hashes(vol, tf, h);
   static const uint64_t want[12] = {
     0x5ce90a7e42463ba5ull, 0x5cadae864d678629ull, 0xb5da98c1035a0856ull,
     0x7d1987a5cec72c87ull, 0xc7a2e4c71108dfd8ull, 0x5ce81bf4f6bcf56dull,
     0x9b12d4723c86fc83ull, 0x0588678219cca4aeull, 0x33e0870bf97ac952ull,
     0x46cccefa60a854b0ull, 0xa5d40fc04394acf8ull, 0xe2c9b9c585a38ff3ull,
   };
-  check_hashes("float 37x29x23 ramp", h, want);
-  sw_tf_free(tf);
-  sw_volume_free(vol);
+  expect_volume("float 37x29x23 ramp", vol, "ramp", want);
 }
 
 /* A real int16 CT with anisotropic spacing (headsq, 64 x 64 x 93). */
@@ -191,18 +193,13 @@ test_hash_headsq(void **state)
   sw_volume *vol = NULL;
   if (sw_volume_load(&vol, path, NULL, &d) != 0)
     fail_msg("%s: %s", path, d.msg);
-  sw_tf *tf = tf_spec("ct-bone", vol);
-  uint64_t h[12];
-  volume_hashes(vol, tf, h);
   static const uint64_t want[12] = {
     0xc239395ce4f08472ull, 0xa4f95c7a00a93377ull, 0x0f9a47d2f0a3cfe3ull,
     0x501d4ac3f14f8fb8ull, 0xe0db1a89e4fee858ull, 0x2bf6742850028616ull,
     0x811e1277b27ddb30ull, 0xddb23fdb0a4d5b92ull, 0x68fc40037da7a44cull,
     0xb4685e4218169ae5ull, 0x3502a93db23a29daull, 0xb3b601995a881181ull,
   };
-  check_hashes("headsq ct-bone", h, want);
-  sw_tf_free(tf);
-  sw_volume_free(vol);
+  expect_volume("headsq ct-bone", vol, "ct-bone", want);
 }
 
 /* The real scans' hashes into $SW_ENCODE_HASHES, for a diff (see the top). */
