@@ -1,0 +1,62 @@
+/* encode_int.h: what encode.c and encode_slices.c share (private to the
+ * encodings of sw_classify.h): where a build reads the samples' codes, and
+ * the slices an encoding part gathers.  The part owns its sw__slices and
+ * the planes pl[] point into; sw__slice fills them.
+ */
+#ifndef SW_ENCODE_INT_H
+#define SW_ENCODE_INT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "sw_volume.h"
+
+/* Where the gathers read codes: a code volume, or, when the codes are the
+ * samples less vmin exactly (sw_classifier_direct), the samples themselves,
+ * which saves the code volume's two bytes per sample. */
+typedef struct {
+  const uint16_t *q;    /* the code volume, or NULL */
+  const void *raw;      /* else the samples, of type `type` */
+  sw_scalar_type type;
+  long off;             /* code = sample - off */
+  int kind;             /* 0 the code volume, 1 uint8, 2 int16, 3 uint16 */
+} sw__src;
+
+/* Sample idx's code, the source's kind a constant where this is inlined, so
+ * that each loop below compiles once per kind with no switch inside. */
+static inline __attribute__((always_inline)) uint16_t
+sw__code_at(const sw__src *s, size_t idx, const int kind)
+{
+  switch (kind) {
+  case 0: return s->q[idx];
+  case 1: return (uint16_t)((long)((const uint8_t *)s->raw)[idx] - s->off);
+  case 2: return (uint16_t)((long)((const int16_t *)s->raw)[idx] - s->off);
+  default: return (uint16_t)((long)((const uint16_t *)s->raw)[idx] - s->off);
+  }
+}
+
+/* The slices a part has gathered: slices k0 .. k0+n-1 in pl[0 .. n-1], in
+ * (i, j) order.  Slices come a block at a time, in the loop order that
+ * reads the volume along its contiguous axis: rows when that is i, a plane
+ * transposed when it is j, and up to SW__BLK slices at once when it is the
+ * encoding's own axis (the x-axis encoding), which would otherwise read one
+ * sample of each cache line per slice.  A block holds up to SW__BLK_BYTES
+ * of slices: 32 of bonsai's, so that a pass reads half of each 8-bit
+ * cache line it touches (at 512 KiB, 4 slices, every line was read 16
+ * times, and bonsai's x axis took 1.4-1.6 times as long). */
+#define SW__BLK 64
+#define SW__BLK_BYTES ((size_t)4 << 20)
+typedef struct {
+  const sw__src *src;
+  size_t ni, nj;
+  size_t sr[3];          /* source strides of i, j, k (0: a doubled single sample) */
+  size_t blk;            /* slices a block */
+  size_t kend;           /* slices from here on are never needed */
+  uint16_t *pl[SW__BLK + 1];
+  size_t k0, n;
+} sw__slices;
+
+/* Slice k (see above): parts ask for their slices in increasing order. */
+const uint16_t *sw__slice(sw__slices *sl, size_t k);
+
+#endif
