@@ -10,6 +10,7 @@
  * 10 us to touch on the machines measured, which made page faults a
  * quarter of a shaded encoding's time.
  */
+#include "encode_int.h"
 #include "sw_classify.h"
 #include "sw_clip.h"
 #include "sw_hugemem.h"
@@ -17,6 +18,9 @@
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 /* Sizes below SW__MAP_MIN come from malloc (not zeroed); larger arrays
  * are mapped (sw_hugemem.h: zero-filled, in 2 MiB pages where it can). */
@@ -42,6 +46,15 @@ typedef struct {
   size_t elem;    /* bytes each */
   size_t next;    /* bytes of the next chunk */
 } sw__vec;
+
+/* An empty vector of elem-byte elements whose first chunk holds about
+ * `expect` of them, within [SW__CHUNK0, SW_HUGE_PAGE] bytes. */
+static sw__vec
+sw__vec_make(size_t elem, size_t expect)
+{
+  size_t bytes = expect < SW_HUGE_PAGE / elem ? expect * elem : SW_HUGE_PAGE;
+  return (sw__vec){ .elem = elem, .next = bytes < SW__CHUNK0 ? SW__CHUNK0 : bytes };
+}
 
 /* Room for m more elements in the current chunk (a new one if needed). */
 static int
@@ -114,30 +127,6 @@ typedef struct {
   size_t rows_mapped;   /* bytes of e->rows when mapped, else 0 */
 } sw__store;
 
-/* Where the gathers read codes: a code volume, or, when the codes are the
- * samples less vmin exactly (sw_classifier_direct), the samples themselves,
- * which saves the code volume's two bytes per sample. */
-typedef struct {
-  const uint16_t *q;    /* the code volume, or NULL */
-  const void *raw;      /* else the samples, of type `type` */
-  sw_scalar_type type;
-  long off;             /* code = sample - off */
-  int kind;             /* 0 the code volume, 1 uint8, 2 int16, 3 uint16 */
-} sw__src;
-
-/* Sample idx's code, the source's kind a constant where this is inlined, so
- * that each loop below compiles once per kind with no switch inside. */
-static inline __attribute__((always_inline)) uint16_t
-sw__code_at(const sw__src *s, size_t idx, const int kind)
-{
-  switch (kind) {
-  case 0: return s->q[idx];
-  case 1: return (uint16_t)((long)((const uint8_t *)s->raw)[idx] - s->off);
-  case 2: return (uint16_t)((long)((const int16_t *)s->raw)[idx] - s->off);
-  default: return (uint16_t)((long)((const uint16_t *)s->raw)[idx] - s->off);
-  }
-}
-
 /* The difference of two samples' codes (their offset cancels). */
 static inline __attribute__((always_inline)) double
 sw__dval(const sw__src *s, size_t hi, size_t lo, const int kind)
@@ -205,89 +194,6 @@ sw_encode_cache_free(sw_encode_cache *c)
   sw_huge_unmap(c->codes, c->nvoxels * sizeof *c->codes);
   sw_huge_unmap(c->grads, c->nvoxels * sizeof *c->grads);
   memset(c, 0, sizeof *c);
-}
-
-/* The slices a part has gathered: slices k0 .. k0+n-1 in pl[0 .. n-1], in
- * (i, j) order.  Slices come a block at a time, in the loop order that
- * reads the volume along its contiguous axis: rows when that is i, a plane
- * transposed when it is j, and up to SW__BLK slices at once when it is the
- * encoding's own axis (the x-axis encoding), which would otherwise read one
- * sample of each cache line per slice. */
-#define SW__BLK 16
-typedef struct {
-  const sw__src *src;
-  size_t ni, nj;
-  size_t sr[3];          /* source strides of i, j, k (0: a doubled single sample) */
-  size_t blk;            /* slices a block */
-  size_t kend;           /* slices from here on are never needed */
-  uint16_t *pl[SW__BLK + 1];
-  size_t k0, n;
-} sw__slices;
-
-static inline __attribute__((always_inline)) void
-sw__gather_kind(sw__slices *sl, size_t ks, size_t nb, size_t o, const int kind)
-{
-  const sw__src *s = sl->src;
-  const size_t ni = sl->ni, nj = sl->nj, s0 = sl->sr[0], s1 = sl->sr[1], s2 = sl->sr[2];
-  if (s0 == 1) {
-    for (size_t b = 0; b < nb; b++) {
-      uint16_t *d = sl->pl[o + b];
-      for (size_t j = 0; j < nj; j++) {
-        const size_t x = (ks + b) * s2 + j * s1;
-        if (kind == 0) {
-          memcpy(d + j * ni, s->q + x, ni * sizeof *d);
-        } else {
-          for (size_t i = 0; i < ni; i++)
-            d[j * ni + i] = sw__code_at(s, x + i, kind);
-        }
-      }
-    }
-  } else if (s1 == 1) {
-    for (size_t b = 0; b < nb; b++) {
-      uint16_t *d = sl->pl[o + b];
-      for (size_t i = 0; i < ni; i++) {
-        const size_t x = (ks + b) * s2 + i * s0;
-        for (size_t j = 0; j < nj; j++)
-          d[j * ni + i] = sw__code_at(s, x + j, kind);
-      }
-    }
-  } else {
-    for (size_t j = 0; j < nj; j++)
-      for (size_t i = 0; i < ni; i++) {
-        const size_t x = ks * s2 + j * s1 + i * s0;
-        for (size_t b = 0; b < nb; b++)
-          sl->pl[o + b][j * ni + i] = sw__code_at(s, x + b * s2, kind);
-      }
-  }
-}
-
-/* Slice k, gathered with the block from it on if not held: parts ask for
- * their slices in increasing order, and the last one held is kept (a slab
- * needs slices k and k+1). */
-static const uint16_t *
-sw__slice(sw__slices *sl, size_t k)
-{
-  if (k >= sl->k0 && k < sl->k0 + sl->n)
-    return sl->pl[k - sl->k0];
-  size_t o = 0;
-  if (sl->n > 0 && sl->k0 + sl->n == k) {
-    uint16_t *last = sl->pl[sl->n - 1];
-    sl->pl[sl->n - 1] = sl->pl[0];
-    sl->pl[0] = last;
-    sl->k0 = k - 1;
-    o = 1;
-  } else {
-    sl->k0 = k;
-  }
-  size_t nb = sl->kend - k < sl->blk ? sl->kend - k : sl->blk;
-  switch (sl->src->kind) {
-  case 0: sw__gather_kind(sl, k, nb, o, 0); break;
-  case 1: sw__gather_kind(sl, k, nb, o, 1); break;
-  case 2: sw__gather_kind(sl, k, nb, o, 2); break;
-  default: sw__gather_kind(sl, k, nb, o, 3); break;
-  }
-  sl->n = o + nb;
-  return sl->pl[k - sl->k0];
 }
 
 /* What a gradient needs of the volume, once per encoding part. */
@@ -438,20 +344,105 @@ sw__zrow(const sw_classifier *c, const uint16_t *q, size_t n, int32_t *z)
     z[x] = zr[q[x]];
 }
 
+/* Column x's zero run over its rows zt, zb (and planes, at depth 2): the
+ * zero-alpha run of bins that holds all of its codes, or -1. */
+static inline int32_t
+sw__zcol(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t x)
+{
+  const int32_t z = zt[0][x];
+  int same = zb[0][x] == z;
+  if (depth == 2)
+    same &= (zt[1][x] == z) & (zb[1][x] == z);
+  return same ? z : -1;
+}
+
+/* Which cells of a row are skipped: bit x of sk ((n + 63) / 64 words).
+ * Cell x (columns x and x+1; the last cell doubles column n-1) is
+ * transparent exactly when both columns sit in one zero run (sw__zcol):
+ * then no bin between its smallest and largest code has alpha. */
+static inline __attribute__((always_inline)) void
+sw__skip_bits_depth(const int32_t *const zt[2], const int32_t *const zb[2], const int depth,
+                    size_t n, uint64_t *sk)
+{
+  memset(sk, 0, (n + 63) / 64 * sizeof *sk);
+  size_t x = 0;
+#if defined(__SSE2__)
+  /* Four cells at a time, each column's run made from the rows again (not
+   * stored and reloaded, which stalls on the store), the bits gathered in
+   * a register. */
+  const __m128i none = _mm_set1_epi32(-1);
+  uint64_t w = 0;
+  for (; x + 5 <= n; x += 4) {
+    __m128i m[2], t[2];
+    for (int c = 0; c < 2; c++) {
+      const size_t xc = x + (size_t)c;
+      t[c] = _mm_loadu_si128((const __m128i *)(const void *)(zt[0] + xc));
+      m[c] = _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[0] + xc)));
+      if (depth == 2) {
+        m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zt[1] + xc))));
+        m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[1] + xc))));
+      }
+    }
+    const __m128i k = _mm_and_si128(_mm_and_si128(m[0], m[1]),
+                                    _mm_and_si128(_mm_cmpeq_epi32(t[0], t[1]),
+                                                  _mm_cmpgt_epi32(t[0], none)));
+    w |= (uint64_t)_mm_movemask_ps(_mm_castsi128_ps(k)) << (x & 63);
+    if ((x & 63) == 60) {
+      sk[x >> 6] = w;
+      w = 0;
+    }
+  }
+  if (x & 63)
+    sk[x >> 6] = w;
+#endif
+  for (; x < n; x++) {
+    const int32_t a = sw__zcol(zt, zb, depth, x);
+    const int32_t b = x + 1 < n ? sw__zcol(zt, zb, depth, x + 1) : a;
+    if (a >= 0 && a == b)
+      sk[x >> 6] |= (uint64_t)1 << (x & 63);
+  }
+}
+
+/* The same, compiled once for each depth. */
+static void
+sw__skip_bits(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t n,
+              uint64_t *sk)
+{
+  if (depth == 1)
+    sw__skip_bits_depth(zt, zb, 1, n, sk);
+  else
+    sw__skip_bits_depth(zt, zb, 2, n, sk);
+}
+
+/* The first x in [i, end) whose bit in w is `one`, else end. */
+static inline size_t
+sw__bit_find(const uint64_t *w, size_t i, size_t end, int one)
+{
+  while (i < end) {
+    uint64_t v = (one ? w[i >> 6] : ~w[i >> 6]) >> (i & 63);
+    if (v != 0) {
+      i += (size_t)__builtin_ctzll(v);
+      return i < end ? i : end;
+    }
+    i = (i | 63) + 1;
+  }
+  return end;
+}
+
 /* The gradient codes of the corners of the cells that a z-axis encoding
  * would store, for slices [k0, k1), made in the volume's own order: most
  * of what every axis's encoding then needs, made where neighbouring samples
  * and codes share cache lines (an x-axis encoding visits them a cache line
  * apiece).  Whatever it misses, the encodings make as they go. */
 static inline __attribute__((always_inline)) void
-sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, const int kind)
+sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, uint64_t *skip, const int kind)
 {
   const sw_volume *vol = pt->vol;
   const int32_t *zr = pt->c->zrun;
   const size_t nx = vol->dims[0], ny = vol->dims[1];
   sw__gctx g;
   sw__gctx_init(&g, vol, pt->src, pt->c->qscale, pt->grads);
-  int32_t *zt = zbuf, *zb = zbuf + nx, *zc = zbuf + 2 * nx;
+  int32_t *zt = zbuf, *zb = zbuf + nx;
   for (size_t k = pt->k0; k < pt->k1; k++) {
     const size_t sk = k * nx * ny;
     for (size_t x = 0; x < nx; x++)
@@ -463,12 +454,9 @@ sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, const int kind)
       zb = tmp;
       for (size_t x = 0; x < nx; x++)
         zb[x] = zr[sw__code_at(pt->src, sk + jb * nx + x, kind)];
-      for (size_t x = 0; x < nx; x++)
-        zc[x] = zt[x] == zb[x] ? zt[x] : -1;
-      zc[nx] = zc[nx - 1];
-      for (size_t x = 0; x < nx; x++) {
-        if (zc[x] >= 0 && zc[x] == zc[x + 1])
-          continue;
+      const int32_t *zr2[2] = { zt, zt }, *zb2[2] = { zb, zb };
+      sw__skip_bits(zr2, zb2, 1, nx, skip);
+      for (size_t x = sw__bit_find(skip, 0, nx, 0); x < nx; x = sw__bit_find(skip, x + 1, nx, 0)) {
         const size_t xe = x + 1 < nx ? x + 1 : x;
         for (size_t xx = x; xx <= xe; xx++) {
           size_t c0[3] = { xx, j, k }, c1[3] = { xx, jb, k };
@@ -486,16 +474,18 @@ sw__fill_part(void *arg)
   sw__enc_part *pt = arg;
   const size_t nx = pt->vol->dims[0];
   /* Only a head start: without memory for it the encodings do it all. */
-  int32_t *zbuf = malloc((3 * nx + 1) * sizeof *zbuf);
-  if (zbuf == NULL)
-    return NULL;
-  switch (pt->src->kind) {
-  case 0: sw__fill_kind(pt, zbuf, 0); break;
-  case 1: sw__fill_kind(pt, zbuf, 1); break;
-  case 2: sw__fill_kind(pt, zbuf, 2); break;
-  default: sw__fill_kind(pt, zbuf, 3); break;
+  int32_t *zbuf = malloc(2 * nx * sizeof *zbuf);
+  uint64_t *skip = malloc((nx + 63) / 64 * sizeof *skip);
+  if (zbuf != NULL && skip != NULL) {
+    switch (pt->src->kind) {
+    case 0: sw__fill_kind(pt, zbuf, skip, 0); break;
+    case 1: sw__fill_kind(pt, zbuf, skip, 1); break;
+    case 2: sw__fill_kind(pt, zbuf, skip, 2); break;
+    default: sw__fill_kind(pt, zbuf, skip, 3); break;
+    }
   }
   free(zbuf);
+  free(skip);
   return NULL;
 }
 
@@ -541,15 +531,19 @@ sw__encode_part(void *arg)
     sl.sr[a] = pt->vol->dims[e->perm[a]] > 1 ? st[e->perm[a]] : 0;
   sl.blk = 1;
   if (sl.sr[2] == 1 && sl.sr[0] != 1 && sl.sr[1] != 1) {
-    /* The x-axis encoding: a block of slices per pass over the volume, as
-     * many as about 512 KiB holds. */
-    size_t b = ((size_t)512 << 10) / (plane_n * sizeof(uint16_t));
+    /* The x-axis encoding: a block of slices per pass over the volume. */
+    const size_t plane_bytes = plane_n * sizeof(uint16_t);
+    size_t b = SW__BLK_BYTES / plane_bytes;
+    if (b < 8 && plane_bytes <= SW__BLK_BYTES / 2)
+      b = 8;   /* one tile of slices */
     sl.blk = b < 1 ? 1 : (b > SW__BLK ? SW__BLK : b);
   }
   sl.kend = pt->k1 + (size_t)depth - 1;
   uint16_t *slbuf = NULL;
-  int32_t *zbuf = malloc((ni * (2 * (size_t)depth + 1) + 1) * sizeof *zbuf);
-  int ok = zbuf != NULL;
+  /* Two rows of zero runs a plane of each layer held (sw__slices). */
+  int32_t *zbuf = malloc((sl.blk + 1) * 2 * (size_t)depth * ni * sizeof *zbuf);
+  uint64_t *skip = malloc((ni + 63) / 64 * sizeof *skip);
+  int ok = zbuf != NULL && skip != NULL;
   if (ok && plane_n > SIZE_MAX / sizeof(uint16_t) / (sl.blk + 1))
     ok = 0;
   if (ok) {
@@ -560,13 +554,6 @@ sw__encode_part(void *arg)
     goto fail;
   for (size_t b = 0; b <= sl.blk; b++)
     sl.pl[b] = slbuf + b * plane_n;
-  if (depth == 2)
-    sw__slice(&sl, pt->k0);
-  int32_t *zt[2], *zb[2], *zc = zbuf + 2 * (size_t)depth * ni;
-  for (int d = 0; d < depth; d++) {
-    zt[d] = zbuf + (2 * (size_t)d) * ni;
-    zb[d] = zbuf + (2 * (size_t)d + 1) * ni;
-  }
 
   /* Clip planes: only the cells a kept sample can reach are stored
    * (sw_clip.h); the rest stay empty rows and runs. */
@@ -578,117 +565,121 @@ sw__encode_part(void *arg)
   }
   double cp[SW_CLIP_MAX][4];
   const int ncp = sw_clip_index_planes(pt->vol, e->perm, cp);
-  for (size_t k = pt->k0; k < pt->k1; k++) {
-    if (depth == 1 && (k < clo[2] || k > chi[2]))
+  size_t k = pt->k0;
+  while (k < pt->k1) {
+    if (depth == 1 && (k < clo[2] || k > chi[2])) {
+      k++;
       continue;   /* a slice no kept sample reaches: its rows stay empty */
-    /* Slice k+1 first: gathering it keeps slice k. */
-    const uint16_t *pl[2];
-    pl[1] = depth == 2 ? sw__slice(&sl, k + 1) : NULL;
-    pl[0] = sw__slice(&sl, k);
-    if (depth == 1)
-      pl[1] = pl[0];
-    /* Each sample's zero run once: row j's bottom is row j+1's top. */
-    for (int d = 0; d < depth; d++)
-      sw__zrow(c, pl[d], ni, zb[d]);
+    }
+    /* Slice k+1 first: gathering it keeps slice k.  Then every layer whose
+     * slices are held, row j of each in turn: the x-axis encoding's rows j
+     * of a block read the same cache lines of the gradient volume (a line
+     * holds 16 consecutive slices' voxels), once a block, not once a
+     * slice.  Other axes hold one slice, so one layer. */
+    if (depth == 2)
+      sw__slice(&sl, k + 1);
+    sw__slice(&sl, k);
+    size_t kn = sl.k0 + sl.n - (size_t)(depth - 1);
+    kn = (kn < pt->k1 ? kn : pt->k1) - k;
+    const uint16_t *pls[SW__BLK + 1][2];
+    int32_t *zt[SW__BLK + 1][2], *zb[SW__BLK + 1][2];
+    for (size_t l = 0; l < kn; l++) {
+      for (int d = 0; d < depth; d++) {
+        pls[l][d] = sl.pl[k + l + (size_t)d - sl.k0];
+        zt[l][d] = zbuf + ((l * (size_t)depth + (size_t)d) * 2) * ni;
+        zb[l][d] = zt[l][d] + ni;
+        /* Each sample's zero run once: row j's bottom is row j+1's top. */
+        sw__zrow(c, pls[l][d], ni, zb[l][d]);
+      }
+      if (depth == 1)
+        pls[l][1] = pls[l][0];
+    }
     for (size_t j = 0; j < nj; j++) {
       size_t jb = j + 1 < nj ? j + 1 : j;
-      for (int d = 0; d < depth; d++) {
-        int32_t *tmp = zt[d];
-        zt[d] = zb[d];
-        zb[d] = tmp;
-        if (jb != j)
-          sw__zrow(c, pl[d] + jb * ni, ni, zb[d]);
-        else
-          memcpy(zb[d], zt[d], ni * sizeof *zb[d]);
-      }
-      /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
-      if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
-          (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
-        goto fail;
-      sw_enc_row *er = &pt->rows[k * nj + j];
-      size_t rlo = clo[0], rhi = chi[0];
-      if (k < clo[2] || k > chi[2] || j < clo[1] || j > chi[1] ||
-          (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, k, depth, &rlo, &rhi)))
-        continue;   /* rows start empty (calloc) */
-      const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
-      er->runs = sw__vec_next(&pt->runs);
-      er->codes = sw__vec_next(&pt->cols);
-      er->norm = with_grad ? sw__vec_next(&pt->norm) : NULL;
-      er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
-      const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
-      const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
-      /* A column's zero run, or -1: the zero-alpha run of bins that holds
-       * all of its codes (over its two rows and planes), if there is one.
-       * Cell i (columns i and i+1; the last cell doubles column ni-1) is
-       * transparent exactly when both columns sit in the same zero run:
-       * then no bin between its smallest and largest code has alpha. */
-      if (depth == 1) {
-        for (size_t x = 0; x < ni; x++)
-          zc[x] = zt[0][x] == zb[0][x] ? zt[0][x] : -1;
-      } else {
-        for (size_t x = 0; x < ni; x++) {
-          int32_t z = zt[0][x];
-          zc[x] = ((zb[0][x] == z) & (zt[1][x] == z) & (zb[1][x] == z)) ? z : -1;
+      for (size_t l = 0; l < kn; l++) {
+        const size_t kk = k + l;
+        for (int d = 0; d < depth; d++) {
+          int32_t *tmp = zt[l][d];
+          zt[l][d] = zb[l][d];
+          zb[l][d] = tmp;
+          if (jb != j)
+            sw__zrow(c, pls[l][d] + jb * ni, ni, zb[l][d]);
+          else
+            memcpy(zb[l][d], zt[l][d], ni * sizeof *zb[l][d]);
         }
-      }
-      /* Cell x is skipped when zc[x] >= 0 and zc[x] == zc[x+1]; the
-       * last cell's right column is its left one again. */
-      zc[ni] = zc[ni - 1];
-      size_t i = rlo;
-      const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
-      while (i < iend) {
-        size_t start = i;
-        while (i < iend && (zc[i] < 0 || zc[i] != zc[i + 1]))
-          i++;
-        if (i > start) {
-          size_t len = i - start;
-          sw_run *run = sw__vec_take(&pt->runs, 1);
-          *run = (sw_run){ (uint32_t)start, (uint32_t)len };
-          /* Columns start .. start+len; past the last, the last again. */
-          const size_t x1 = start + len, xe = x1 < ni ? x1 : ni - 1;
-          uint16_t *q = sw__vec_take(&pt->cols, len + 1);
-          if (depth == 1) {
-            for (size_t x = start; x <= xe; x++) {
-              q[2 * (x - start)] = t[0][x];
-              q[2 * (x - start) + 1] = b[0][x];
+        /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
+        if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
+            (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
+          goto fail;
+        sw_enc_row *er = &pt->rows[kk * nj + j];
+        size_t rlo = clo[0], rhi = chi[0];
+        if (kk < clo[2] || kk > chi[2] || j < clo[1] || j > chi[1] ||
+            (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, kk, depth, &rlo, &rhi)))
+          continue;   /* rows start empty (calloc) */
+        const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
+        er->runs = sw__vec_next(&pt->runs);
+        er->codes = sw__vec_next(&pt->cols);
+        er->norm = with_grad ? sw__vec_next(&pt->norm) : NULL;
+        er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
+        const uint16_t *const *pl = pls[l];
+        const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
+        const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
+        sw__skip_bits((const int32_t *const *)zt[l], (const int32_t *const *)zb[l], depth, ni, skip);
+        size_t i = rlo;
+        const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
+        while (i < iend) {
+          const size_t start = sw__bit_find(skip, i, iend, 0);
+          i = sw__bit_find(skip, start, iend, 1);
+          if (i > start) {
+            size_t len = i - start;
+            sw_run *run = sw__vec_take(&pt->runs, 1);
+            *run = (sw_run){ (uint32_t)start, (uint32_t)len };
+            /* Columns start .. start+len; past the last, the last again. */
+            const size_t x1 = start + len, xe = x1 < ni ? x1 : ni - 1;
+            uint16_t *q = sw__vec_take(&pt->cols, len + 1);
+            if (depth == 1) {
+              for (size_t x = start; x <= xe; x++) {
+                q[2 * (x - start)] = t[0][x];
+                q[2 * (x - start) + 1] = b[0][x];
+              }
+            } else {
+              for (size_t x = start; x <= xe; x++) {
+                q[4 * (x - start)] = t[0][x];
+                q[4 * (x - start) + 1] = b[0][x];
+                q[4 * (x - start) + 2] = t[1][x];
+                q[4 * (x - start) + 3] = b[1][x];
+              }
             }
-          } else {
-            for (size_t x = start; x <= xe; x++) {
-              q[4 * (x - start)] = t[0][x];
-              q[4 * (x - start) + 1] = b[0][x];
-              q[4 * (x - start) + 2] = t[1][x];
-              q[4 * (x - start) + 3] = b[1][x];
-            }
+            if (x1 == ni)
+              memcpy(q + cw * len, q + cw * (len - 1), cw * sizeof *q);
+            if (with_grad)
+              sw__run_grads(pt, &gctx, kk, j, jb, start, x1, sw__vec_take(&pt->norm, len + 1),
+                            sw__vec_take(&pt->glen, len + 1));
+            pt->active_cells += len;
           }
-          if (x1 == ni)
-            memcpy(q + cw * len, q + cw * (len - 1), cw * sizeof *q);
-          if (with_grad)
-            sw__run_grads(pt, &gctx, k, j, jb, start, x1, sw__vec_take(&pt->norm, len + 1),
-                          sw__vec_take(&pt->glen, len + 1));
-          pt->active_cells += len;
         }
-        while (i < iend && zc[i] >= 0 && zc[i] == zc[i + 1])
-          i++;
-      }
-      er->nruns = (uint32_t)(pt->runs.n - runs0);
-      er->ncols = (uint32_t)(pt->cols.n - cols0);
-      /* Length codes are padded to 4 bytes, as sw_encoding_row_bytes counts
-       * them (depth 1 with an odd column count: one more column). */
-      if (with_grad && depth == 1 && (er->ncols & 1u))
-        memset(sw__vec_take(&pt->glen, 1), 0, 2);
-      if (er->nruns == 0) {
-        er->runs = NULL;
-        er->codes = NULL;
-        er->norm = NULL;
-        er->glen = NULL;
+        er->nruns = (uint32_t)(pt->runs.n - runs0);
+        er->ncols = (uint32_t)(pt->cols.n - cols0);
+        /* Length codes are padded to 4 bytes, as sw_encoding_row_bytes counts
+         * them (depth 1 with an odd column count: one more column). */
+        if (with_grad && depth == 1 && (er->ncols & 1u))
+          memset(sw__vec_take(&pt->glen, 1), 0, 2);
+        if (er->nruns == 0) {
+          er->runs = NULL;
+          er->codes = NULL;
+          er->norm = NULL;
+          er->glen = NULL;
+        }
       }
     }
+    k += kn;
   }
   goto done;
 fail:
   pt->err = SW_ENOMEM;
 done:
   free(zbuf);
+  free(skip);
   free(slbuf);
   return NULL;
 }
@@ -782,12 +773,18 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     pt->k0 = e->layers * (size_t)t / (size_t)threads;
     pt->k1 = e->layers * (size_t)(t + 1) / (size_t)threads;
     pt->rows = e->rows;
-    pt->runs = (sw__vec){ .elem = sizeof(sw_run) };
-    pt->cols = (sw__vec){ .elem = cw * sizeof(uint16_t) };
-    pt->norm = (sw__vec){ .elem = cw * sizeof(uint16_t) };
-    pt->glen = (sw__vec){ .elem = cw };
+    /* First chunks sized for an eighth of the part's cells stored: a large
+     * volume's encoding then starts in huge pages (4 KiB pages of the
+     * doubling chunks below 2 MiB were a tenth of a shaded build). */
+    const size_t cells = (pt->k1 - pt->k0) * e->n[0] * e->n[1] / 8;
+    pt->runs = sw__vec_make(sizeof(sw_run), cells / 4);
+    pt->cols = sw__vec_make(cw * sizeof(uint16_t), cells);
+    pt->norm = sw__vec_make(cw * sizeof(uint16_t), cells);
+    pt->glen = sw__vec_make(cw, cells);
   }
-  if (fresh_grads && vol->dims[0] > 1 && vol->dims[1] > 1 && vol->dims[2] > 1) {
+  /* The head start is the z-axis encoding's own order: a first build along
+   * z makes the same codes in the same order itself. */
+  if (fresh_grads && axis != 2 && vol->dims[0] > 1 && vol->dims[1] > 1 && vol->dims[2] > 1) {
     int ft = (size_t)threads < vol->dims[2] ? threads : (int)vol->dims[2];
     for (int t = 0; t < ft; t++) {
       sw__enc_part fp = parts[t];
