@@ -284,26 +284,36 @@ sw_warp_rows(const sw_factor *f, const float *inter, int channels,
 }
 
 void
-sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_image *out,
-                     int y0, int y1, long lo, long hi)
+sw_warp_run(const sw_factor *f, int width, int py, long lo, long hi, int *a, int *b)
 {
   const int H = f->height;
+  *a = *b = 0;
   /* Rows run over [-2, H + 1] after clamping: bound the range so that
    * sw__run's comparisons see the same set. */
   lo = lo < -3 ? -3 : lo;
   hi = hi > (long)H + 2 ? (long)H + 2 : hi;
-  if (lo > hi)
+  if (lo > hi || width <= 0)
     return;
+  double u, v;
+  sw__row_start(f, py, &u, &v);
+  /* Their first row is monotonic in px, so they are one run. */
+  sw__run(v, f->warp[1][0], H, 0, width, lo, hi, a, b);
+}
+
+void
+sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_image *out,
+                     int y0, int y1, long lo, long hi)
+{
   for (int py = y0; py < y1; py++) {
     float *dst = out->px + (size_t)py * (size_t)out->width * (size_t)channels;
-    double u, v;
-    sw__row_start(f, py, &u, &v);
-    /* The pixels reading rows [lo, hi] are one run of px (their first row is
-     * monotonic in px); each gets sw_warp_rows' value from the same code. */
+    /* Each pixel of the run gets sw_warp_rows' value from the same code. */
     int a, b;
-    sw__run(v, f->warp[1][0], H, 0, out->width, lo, hi, &a, &b);
-    if (b > a)
+    sw_warp_run(f, out->width, py, lo, hi, &a, &b);
+    if (b > a) {
+      double u, v;
+      sw__row_start(f, py, &u, &v);
       sw__warp_span(f, inter, channels, u, v, a, b, dst);
+    }
   }
 }
 
