@@ -81,6 +81,52 @@ sw__floor(double x)
   return (double)t > x ? t - 1 : t;
 }
 
+/* The pixels [*ua, *ub] of this sample plane whose position falls in cells
+ * c0..c1 of a run (closed at the last sample: c1 = ni - 1 keeps the pixel
+ * exactly on it); *ua > *ub when there are none.  c1 is at most ni - 1. */
+SW__INLINE void
+sw__run_px(const sw__span *s, long c0, long c1, long ni, double S0, long *ua, long *ub)
+{
+  if (s->unit) {
+    *ua = c0 - s->ubase;
+    *ub = c1 - s->ubase - (c1 == ni - 1 && s->uw > 0.0f);
+  } else {
+    *ua = sw__ceil(((double)c0 - SW_FACTOR_SNAP - s->o0) * S0);
+    *ub = c1 == ni - 1 ? sw__floor(((double)c1 + SW_FACTOR_SNAP - s->o0) * S0)
+                       : sw__ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - s->o0) * S0) - 1;
+  }
+}
+
+/* The first open pixel of [a, b] in a scanline's bitmap, or -1. */
+SW__INLINE long
+sw__next_open(const uint64_t *open, long a, long b)
+{
+  long w = a >> 6;
+  const long we = b >> 6;
+  uint64_t m = open[w] & (~(uint64_t)0 << (a & 63));
+  while (m == 0) {
+    if (++w > we)
+      return -1;
+    m = open[w];
+  }
+  const long u = w * 64 + __builtin_ctzll(m);
+  return u <= b ? u : -1;
+}
+
+/* The first of runs[i .. n) whose last cell is at least cell c (n if
+ * none), adding the columns of the runs passed to *colx. */
+SW__INLINE uint32_t
+sw__run_from(const sw_run *runs, uint32_t i, uint32_t n, long c, size_t *colx)
+{
+  size_t x = *colx;
+  while (i < n && (long)runs[i].start + (long)runs[i].len <= c) {
+    x += runs[i].len + 1;
+    i++;
+  }
+  *colx = x;
+  return i;
+}
+
 /* Bilinear interpolation of one (top, bottom) pair of columns c and c+1;
  * `stride` is the distance between columns. */
 SW__INLINE float
@@ -235,6 +281,109 @@ sw__span_scalar(sw__span *s, long ua, long ub, const int CH, const int SHADE,
 /* ---- The template: compiled once per file that includes this one. ---- */
 #if defined(SW__ROWS_NAME) && defined(SW__SPAN)
 
+/* One cell row on one scanline: its runs' open pixels in [lo, hi] (the
+ * scanline's words that still have one, clipped), composited run by run in
+ * order.  The walk goes by open pixels and runs together: the row's extent
+ * is tested against the bitmap first (a row over closed pixels costs a
+ * word test or two), then each step jumps to the next open pixel and to
+ * the first run that can hold it (a run that ends before it costs a
+ * compare), so closed stretches cost neither a visit per run nor a test
+ * per pixel.  Returns the pixels of the runs it reached: every run's when
+ * no ray terminates (sw_partition_costs). */
+SW__INLINE uint64_t
+sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, long hi,
+             const int CH, const int SHADE, const int DEPTH)
+{
+  const size_t cw = 2 * (size_t)DEPTH;
+  const sw_run *runs = er->runs;
+  const uint32_t n = er->nruns;
+  long end = (long)runs[n - 1].start + (long)runs[n - 1].len - 1;
+  long ra, rb;
+  sw__run_px(s, (long)runs[0].start, end < ni - 1 ? end : ni - 1, ni, S0, &ra, &rb);
+  ra = ra < lo ? lo : ra;
+  rb = rb > hi ? hi : rb;
+  long p;
+  if (ra > rb || (p = sw__next_open(s->open, ra, rb)) < 0)
+    return 0;
+  uint64_t px = 0;
+  size_t colx = 0;
+  uint32_t i = 0;
+  for (;;) {
+    /* Pass the runs that end before pixel p's cell, with a cell to spare:
+     * the exact test is the run's own pixels, below. */
+    const long cp = s->unit ? p + s->ubase : (long)((double)p * s->inv0 + s->o0);
+    i = sw__run_from(runs, i, n, cp - 1, &colx);
+    if (i == n)
+      break;
+    const sw_run *run = &runs[i];
+    const long c0 = run->start;
+    long c1 = (long)run->start + (long)run->len - 1;
+    if (c1 > ni - 1)
+      c1 = ni - 1;
+    const size_t x = colx;
+    colx += run->len + 1;
+    i++;
+    long ua, ub;
+    sw__run_px(s, c0, c1, ni, S0, &ua, &ub);
+    ua = ua < lo ? lo : ua;
+    ub = ub > rb ? rb : ub;
+    if (ua > rb)
+      break;
+    if (ua > ub)
+      continue;
+    px += (uint64_t)(ub - ua) + 1;
+    if (ub < p)
+      continue;
+    if (ua > p && (p = sw__next_open(s->open, ua, rb)) < 0)
+      break;
+    if (p > ub)
+      continue;
+    s->col = er->codes + cw * x;
+    s->norm = SHADE ? er->norm + cw * x : NULL;
+    s->glen = SHADE ? er->glen + cw * x : NULL;
+    s->c0 = c0;
+    s->c1 = c1;
+    SW__SPAN(s, p, ub, CH, SHADE, DEPTH);
+    if (ub >= rb || (p = sw__next_open(s->open, ub + 1, rb)) < 0)
+      break;
+  }
+  return px;
+}
+
+/* The block's cell rows of layer k (those its scanlines [v0, v0 + nv) can
+ * read; one more below for the bilinear row) are asked of the cache ahead
+ * of need: the block visits a few rows per layer, scattered through the
+ * encoding, too short a stream for the hardware prefetcher.  With `deep`
+ * the rows' runs and first codes too (the rows themselves were asked a
+ * layer before); no image depends on it. */
+SW__INLINE void
+sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int deep)
+{
+  const sw_encoding *e = job->enc;
+  const long nj = (long)job->f->n[1];
+  const sw_slice_place *p = &job->place[k];
+  long r0 = (long)((double)v0 * p->inv[1] + p->o[1]) - 1;
+  long r1 = (long)((double)(v0 + nv - 1) * p->inv[1] + p->o[1]) + 1;
+  r0 = r0 < 0 ? 0 : r0;
+  r1 = r1 > nj - 1 ? nj - 1 : r1;
+  if (r0 > r1)
+    return;
+  const sw_enc_row *row = &e->rows[(size_t)k * (size_t)nj];
+  if (!deep) {
+    for (const char *a = (const char *)&row[r0]; a <= (const char *)&row[r1]; a += 64)
+      __builtin_prefetch(a);
+    __builtin_prefetch(&row[r1]);
+    return;
+  }
+  for (long r = r0; r <= r1; r++) {
+    if (row[r].nruns == 0)
+      continue;
+    __builtin_prefetch(row[r].runs);
+    __builtin_prefetch(row[r].codes);
+    __builtin_prefetch((const char *)row[r].codes + 64);
+  }
+}
+
 /* Scanlines [v0, v0 + nv) (nv <= SW_COMPOSITE_BLOCK) through every layer,
  * front to back, layer by layer: for each layer the block reads a few
  * consecutive rows of the encoding, which lie next to each other in memory,
@@ -257,7 +406,6 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
   const long ni = (long)f->n[0];
   const double S0 = f->scale[0];
   const int nsub = DEPTH == 1 ? 1 : job->substeps;
-  const size_t cw = 2 * (size_t)DEPTH;   /* codes per column */
   const int unit = S0 == 1.0;            /* one intermediate pixel per voxel */
   const int unit_j = f->scale[1] == 1.0;
   uint64_t run_pixels = 0;
@@ -291,6 +439,11 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
     const long k = f->k_step > 0 ? li : layers - 1 - li;
     if (k < lo || k >= hi)
       continue;
+    /* Rows two layers ahead, their runs and codes one layer ahead. */
+    if (li + 2 < layers)
+      sw__prefetch_layer(job, f->k_step > 0 ? li + 2 : layers - 3 - li, v0, nv, 0);
+    if (li + 1 < layers)
+      sw__prefetch_layer(job, f->k_step > 0 ? li + 1 : layers - 2 - li, v0, nv, 1);
     const sw_slice_place *p = &job->place[k];
     const int last = li == layers - 1;
     const int nsamp = nsub + (DEPTH == 2 && last);
@@ -357,51 +510,11 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         s.gw[2] = wk * (1.0f - wj);
         s.gw[3] = wk * wj;
         /* Pixels outside the words that still have an open one are done. */
-        const long plo = wlo[b] * 64, phi = whi[b] * 64 + 63;
+        long plo = wlo[b] * 64, phi = whi[b] * 64 + 63;
+        plo = plo < cla ? cla : plo;
+        phi = phi > clb ? clb : phi;
         const uint64_t opaque0 = s.opaque;
-        const sw_run *run = er->runs;
-        const sw_run *run_end = run + er->nruns;
-        size_t colx = 0;
-        for (; run < run_end; colx += run->len + 1, run++) {
-          const long c0 = run->start;
-          long c1 = (long)run->start + (long)run->len - 1;
-          if (c1 > ni - 1)
-            c1 = ni - 1;
-          /* Pixels whose position falls in cells c0..c1 (closed at the last sample). */
-          long ua, ub;
-          if (unit) {
-            ua = c0 - s.ubase;
-            ub = c1 - s.ubase - (c1 == ni - 1 && s.uw > 0.0f);
-          } else {
-            ua = sw__ceil(((double)c0 - SW_FACTOR_SNAP - o0) * S0);
-            ub = c1 == ni - 1 ? sw__floor(((double)c1 + SW_FACTOR_SNAP - o0) * S0)
-                              : sw__ceil(((double)c1 + 1.0 - SW_FACTOR_SNAP - o0) * S0) - 1;
-          }
-          if (ua < cla)
-            ua = cla;
-          if (ub > clb)
-            ub = clb;
-          if (ua > ub)
-            continue;
-          run_pixels += (uint64_t)(ub - ua) + 1;
-          /* Runs go left to right: one past the last open word ends the row. */
-          if (ua > phi)
-            break;
-          if (ub < plo)
-            continue;
-          ua = ua < plo ? plo : ua;
-          ub = ub > phi ? phi : ub;
-          /* Most runs are short: one word tells when all their rays are done. */
-          if (ua >> 6 == ub >> 6 &&
-              (s.open[ua >> 6] & sw__bits((unsigned)(ua & 63), (unsigned)(ub & 63))) == 0)
-            continue;
-          s.col = er->codes + cw * colx;
-          s.norm = SHADE ? er->norm + cw * colx : NULL;
-          s.glen = SHADE ? er->glen + cw * colx : NULL;
-          s.c0 = c0;
-          s.c1 = c1;
-          SW__SPAN(&s, ua, ub, CH, SHADE, DEPTH);
-        }
+        run_pixels += sw__walk_row(&s, er, ni, S0, plo, phi, CH, SHADE, DEPTH);
         const long closed = (long)(s.opaque - opaque0);
         if (closed > 0) {
           nopen[b] -= closed;
