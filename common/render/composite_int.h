@@ -11,10 +11,14 @@
  *
  * The walk: every scanline of a block keeps a bitmap of its open pixels
  * (rays still below stop_alpha), its count of them and the first and last
- * words that still have one.  A run is clipped to those words, and its
- * pixels are found a 64-bit word at a time, so terminated pixels cost a bit
- * each, a closed scanline costs nothing, and a block stops when all of its
- * scanlines are closed.
+ * words that still have one.  A cell row is first tested whole against the
+ * bitmap (its extent, a word or two), then walked by open pixels and runs
+ * together (sw__walk_row), and the pixels of a run are found a 64-bit word
+ * at a time, so terminated pixels cost a bit each, a closed scanline costs
+ * nothing, and a block stops when all of its scanlines are closed.  The
+ * block's rows, runs and codes of the next layers are prefetched: they are
+ * scattered through the encoding, and their cache misses were most of the
+ * walk's time (README "Issue 13: the walk").
  */
 #ifndef SW_COMPOSITE_INT_H
 #define SW_COMPOSITE_INT_H

@@ -102,10 +102,11 @@ sw_composite_clip_span(const sw_composite_job *job, long v, double kpos, long W,
 }
 
 typedef struct sw_composite_stats {
-  uint64_t run_pixels;   /* samples in non-transparent runs of the layers visited (a block
-                            of scanlines stops once all its rays have terminated, and a
-                            scanline's runs past its last open pixel are not counted; the
-                            work without early termination is sw_partition_costs') */
+  uint64_t run_pixels;   /* samples in the non-transparent runs the walk reached: without
+                            early termination (stop_alpha > 1) every run's, which is
+                            sw_partition_costs'; with it, a block of scanlines stops once
+                            all its rays have terminated, and runs and rows over closed
+                            pixels are passed uncounted */
   uint64_t samples;      /* of those, samples resampled and looked up (the rest hit opaque pixels) */
   uint64_t composited;   /* of those, non-transparent ones composited */
   uint64_t opaque_rays;  /* intermediate pixels that reached stop_alpha */
