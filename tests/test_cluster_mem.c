@@ -64,11 +64,54 @@ typedef struct {
   sw_msgbuf *replies;
 } deliver_ctx;
 
+/* When set (test_partial_steady), every STRIP's render time is replaced by
+ * a clock on which all workers are equal: its FRAME's work (the samples of
+ * its layers or cell rows without early termination) at g_rate samples a
+ * ms.  The FRAME each worker was last sent is kept (g_frame). */
+static double g_rate;
+static sw_msg_frame g_frame[8];
+
+/* The samples FRAME fm asks for, as the partitions divide them: m1 the
+ * layers' (sw_partition_layer_costs), m2 the non-transparent voxels of its
+ * cell rows over every layer. */
+static double
+frame_work(cluster *c, const sw_msg_frame *fm)
+{
+  sw_diag d = { "" };
+  const sw_volume *vol = sw_renderer_volume(c->coord);
+  sw_slice_place *place = calloc(vol->dims[0] + vol->dims[1] + vol->dims[2] + 2, sizeof *place);
+  assert_non_null(place);
+  sw_factor f;
+  const sw_encoding *e = NULL;
+  assert_int_equal(sw_renderer_factor(c->coord, &fm->view, &f, place, &d), 0);
+  assert_int_equal(sw_renderer_encoding(c->coord, f.axis, &e, &d), 0);
+  double work = 0.0;
+  if (fm->mode == SW_FRAME_ROWS) {
+    for (size_t l = 0; l < e->layers; l++)
+      for (uint32_t j = fm->lo; j < fm->hi; j++)
+        work += (double)(e->rows[l * e->n[1] + j].ncols - e->rows[l * e->n[1] + j].nruns);
+  } else {
+    double *lc = calloc(e->layers, sizeof *lc);
+    assert_non_null(lc);
+    sw_partition_layer_costs(e, &f, place, sw_renderer_opts(c->coord)->substeps, lc);
+    for (uint32_t l = fm->lo; l < fm->hi; l++)
+      work += lc[l];
+    free(lc);
+  }
+  free(place);
+  return work;
+}
+
 static void
 to_worker(void *ctx, sw_msg *m)
 {
   deliver_ctx *dc = ctx;
   sw_diag d = { "" };
+  if (m->h.type == SW_MSG_FRAME) {
+    g_frame[dc->k] = m->u.frame;
+    g_frame[dc->k].strips = NULL;   /* freed with the message */
+    g_frame[dc->k].ranks = NULL;
+  }
   if (m->h.type == SW_MSG_ROWS)
     dc->c->rows_raw += m->u.rows.body_len;
   dc->c->drops += m->h.type == SW_MSG_DROP_ROWS;
@@ -82,6 +125,10 @@ to_coordinator(void *ctx, sw_msg *m)
   deliver_ctx *dc = ctx;
   sw_diag d = { "" };
   assert_int_equal(m->h.type, SW_MSG_STRIP);
+  if (g_rate > 0) {
+    m->u.strip.render_ms = frame_work(dc->c, &g_frame[dc->k]) / g_rate;
+    m->u.strip.cpu_ms = m->u.strip.cpu_share = 0.0;
+  }
   int r = sw_cengine_strip(dc->c->ce, dc->c->id[dc->k], m->h.id, &m->u.strip, &d);
   if (r < 0)
     fail_msg("strip: %s", d.msg);
@@ -93,6 +140,9 @@ to_coordinator(void *ctx, sw_msg *m)
 static int g_oriented, g_cropped;
 /* When set, two clip planes cut the phantom (test_clip_planes). */
 static int g_clipped;
+/* When set, the transfer function is opaque enough for early termination
+ * to stop most rays (test_partial_steady). */
+static int g_opaque;
 
 static void
 cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
@@ -119,7 +169,8 @@ cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, in
     sw_volume_free(c->vol);
     c->vol = cut;
   }
-  const char *t = "0 0 0 0 0\n30 0 0.2 0.3 0.9\n60 0.1 1 0.7 0.3\n255 0.6 1 1 1\n";
+  const char *t = g_opaque ? "0 0 0 0 0\n25 0.6 0.2 0.3 0.9\n255 0.9 1 1 1\n"
+                           : "0 0 0 0 0\n30 0 0.2 0.3 0.9\n60 0.1 1 0.7 0.3\n255 0.6 1 1 1\n";
   assert_int_equal(sw_tf_parse(&c->tf, t, strlen(t), "t.tf", &d), 0);
   sw_render_opts o = { .shade = shade, .substeps = substeps, .supersample = 1.5, .threads = 2,
                        .stop_alpha = stop };
@@ -817,6 +868,62 @@ test_partial_lost_worker(void **state)
   cluster_free(&c);
 }
 
+/* m1 and m2 on 3-8 equal workers, a fixed view, early termination on: the
+ * partition stays where the first frame put it and no rows are sent after
+ * the first frame.  Each worker's speed is measured on the work the
+ * partition gave it (issue 16); measured on the samples it reported
+ * compositing (m1: early termination cuts some slabs far more than others)
+ * or on the scanlines its block covers (m2: the blocks' projections
+ * overlap), equal workers looked unequal and the boundaries moved every
+ * frame (m1 at p = 8 on head big re-sent up to 1.2 MiB of rows a frame). */
+static void
+test_partial_steady(void **state)
+{
+  (void)state;
+  const int counts[] = { 3, 4, 6, 8 };
+  g_rate = 40000.0;
+  g_opaque = 1;
+  for (int mi = 0; mi < 2; mi++) {
+    sw_partition_method method = mi ? SW_PARTITION_M2 : SW_PARTITION_M1;
+    for (size_t ci = 0; ci < 4; ci++) {
+      const int p = counts[ci];
+      cluster c;
+      cluster_init_stop(&c, p, method, 1, 1, NULL, 0.95);
+      cluster_enable_swap(&c);
+      sw_view v = { 30, 20, 64, 64, 1.0 };
+      uint32_t lo[8][8], hi[8][8];
+      size_t first = 0, later = 0;
+      int moved = 0;
+      const int frames = 8;
+      for (int fi = 0; fi < frames; fi++) {
+        c.rows_raw = 0;
+        sw_image *img = cluster_frame(&c, &v, (uint32_t)(fi + 1), -1);
+        sw_image_free(img);
+        if (fi == 0)
+          first = c.rows_raw;
+        else
+          later += c.rows_raw;
+        int diff = 0;
+        for (int k = 0; k < p; k++) {
+          lo[fi][k] = g_frame[k].lo;
+          hi[fi][k] = g_frame[k].hi;
+          diff |= fi > 0 && (lo[fi][k] != lo[fi - 1][k] || hi[fi][k] != hi[fi - 1][k]);
+        }
+        moved += diff;
+      }
+      print_message("  %s on %d equal workers: %d of %d frames moved the partition; rows "
+                    "%zu bytes in the first frame, %.0f a frame after\n",
+                    sw_partition_method_name(method), p, moved, frames - 1, first,
+                    (double)later / (frames - 1));
+      assert_true(first > 0);
+      assert_int_equal(moved, 0);
+      assert_true(later == 0);
+      cluster_free(&c);
+    }
+  }
+  g_rate = 0.0;
+  g_opaque = 0;
+}
 
 /* Delivers worker k's messages now and keeps its replies in *replies. */
 static void
@@ -1731,6 +1838,7 @@ main(void)
     cmocka_unit_test(test_partial_methods),
     cmocka_unit_test(test_partial_lost_worker),
     cmocka_unit_test(test_partial_empty_share),
+    cmocka_unit_test(test_partial_steady),
     cmocka_unit_test(test_partial_reassigned),
     cmocka_unit_test(test_reissue_then_drop),
     cmocka_unit_test(test_reissue),

@@ -751,12 +751,13 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
   hit->arrived = 1;
   hit->ms = m->render_ms;
   hit->samples = m->samples;
-  double samples = 0.0;
-  if (hit->mode == SW_FRAME_SWAP || hit->mode == SW_FRAME_LAYERS)
-    samples = (double)m->samples;   /* its layers, over the whole image */
-  else
-    samples = sw_planes_cost(&ce->fr->pf, hit->v0, hit->v1);
-  sw__cengine_measure(ce, id, samples, m->render_ms, m->cpu_ms, m->cpu_share);
+  /* Its speed sample is the work the partition gave it, in the units the
+   * partition divides: what it reports compositing (m1: early termination
+   * leaves 20-45%) or the scanlines an m2 block covers (up to 2.4x its
+   * rows) would make equal workers look different and move the partition
+   * (issue 16). */
+  sw__cengine_measure(ce, id, sw_cengine_strip_cost(ce, (int)(hit - ce->fr->strips)),
+                      m->render_ms, m->cpu_ms, m->cpu_share);
   return ce->fr->remaining == 0;
 }
 

@@ -161,7 +161,7 @@ double
 sw_cengine_strip_cost(const sw_cengine *ce, int i)
 {
   const sw__strip *s = &ce->fr->strips[i];
-  if (s->mode == SW_FRAME_LAYERS || s->mode == SW_FRAME_SWAP)
+  if (s->mode != SW_FRAME_SHEARED)
     return s->work;
   return sw_planes_cost(&ce->fr->pf, s->v0, s->v1);
 }

@@ -36,7 +36,7 @@ typedef struct {
   uint64_t seq;   /* when its FRAME was queued: a worker answers in that order */
   float *part;    /* (v1 - v0) * width * (channels + 1): colour, then A */
   size_t part_cap;
-  double work;    /* m1: the samples of its layers (sheared: see cost) */
+  double work;    /* m1: the samples of its layers, m2: of its cell rows (sheared: see cost) */
 } sw__strip;
 
 typedef struct {

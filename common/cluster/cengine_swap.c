@@ -85,6 +85,12 @@ sw__cengine_plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
       rc[j] += (double)(er->ncols - er->nruns);
     }
   int err = sw_partition_weighted(parts, p, rc, (int)nj, speed);
+  double work[SW_CENGINE_MAX_WORKERS];   /* each block's rows' samples, as divided */
+  for (int k = 0; k < p && !err; k++) {
+    work[k] = 0.0;
+    for (int j = parts[k].v0; j < parts[k].v1; j++)
+      work[k] += rc[j];
+  }
   free(rc);
   if (err)
     return sw_diag_set(diag, err, "cluster: volume partition over %d workers failed", p);
@@ -105,6 +111,7 @@ sw__cengine_plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
     s->lo = parts[w].v0;
     s->hi = parts[w].v1;
     s->order = k;
+    s->work = work[w];
   }
   return 0;
 }

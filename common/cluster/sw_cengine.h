@@ -212,7 +212,7 @@ int sw_cengine_strip_count(const sw_cengine *ce);
 void sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *owner,
                            double *ms, uint64_t *samples);
 /* Cost (samples, from the RLE) of the current frame's strip i: its scanlines', or for m1
- * the samples of its layers. */
+ * the samples of its layers, for m2 of its cell rows (what the partition divided). */
 double sw_cengine_strip_cost(const sw_cengine *ce, int i);
 /* Scanlines merged from the current frame's strip i (0 for a copy that
  * came after others had delivered its scanlines). */
