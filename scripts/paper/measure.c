@@ -136,10 +136,11 @@ typedef struct wstat {
   double cost;         /* sw_cengine_strip_cost of its strips */
   int rows;            /* their scanlines (m1: its layers) */
   /* The RLE samples of the part of the volume it renders: m2's cell rows
-   * over every layer (its strip's scanline cost, above, also counts the
-   * other workers' rows that project onto the same scanlines), the cost
-   * for the others; and the samples it reported compositing (early
-   * termination cuts them), a count the machine's load cannot change. */
+   * over every layer (since issue 16 also its cost above; before, that was
+   * its strip's scanline cost, which counts the other workers' rows that
+   * project onto the same scanlines), the cost for the others; and the
+   * samples it reported compositing (early termination cuts them), a
+   * count the machine's load cannot change. */
   double own;
   double done;
 } wstat;

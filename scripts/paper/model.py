@@ -97,8 +97,9 @@ def read(path, cols):
 FCOLS = ["name", "method", "p", "view", "axis", "iw", "ih", "swapped", "plan", "merge", "warp",
          "serial", "identical", "maxdiff"]
 # own: the RLE samples of the worker's own part of the volume (m2: its
-# cell rows over every layer; cost is its strip's scanline cost, which also
-# counts the rows of the others projecting there); done: the samples it
+# cell rows over every layer; in tables measured before issue 16's engine
+# fix, cost is its strip's scanline cost, which also counts the rows of the
+# others projecting there, and since then the same as own); done: the samples it
 # reported compositing.  Tables measured before these columns lack them
 # (own is then the cost, which it is for every method but m2).
 WCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped", "handle",
@@ -260,8 +261,8 @@ class Model:
         fr = [F[k] for k in F if k[0] == name and k[1] in methods and k[2] in fit_p]
         # Render: a robust fit (the machine is shared: drop the worst 10%
         # of residuals and refit once), per sample of the worker's own part
-        # of the volume.  (m2's strip cost, the scanlines' samples, counts
-        # the other workers' rows that project there too: at p <= 3 it is
+        # of the volume.  (m2's strip cost, before issue 16 the scanlines'
+        # samples, counts the other workers' rows that project there too: at p <= 3 it is
         # nearly the whole volume's for every worker, and the fit gave it
         # no weight on three datasets.)
         X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
@@ -620,7 +621,8 @@ for n in DATASETS:
             mo.plan_b * 1024e3, mo.warp))
 P("")
 P("**Rows sent again.** m1, m2 and weighted plan with each worker's speed, re-estimated every frame as "
-  "RLE samples per ms of its last strips; samples per ms depend on the part of the volume a worker got "
+  "the RLE samples the partition gave it (its strips', m1 its layers', m2 its cell rows') per ms of its "
+  "last strips; the time a sample takes depends on the part of the volume a worker got "
   "(empty runs, early termination), so even on identical machines the speeds differ and the partition "
   "moves from frame to frame, and a worker is sent the rows of the scanlines (m1: layers, m2: rows) it "
   "gained and did not hold.  m3 and m4 do not move.  Fitted on p = 2, 3, per boundary between two "

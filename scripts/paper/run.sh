@@ -24,7 +24,8 @@
 #                 machine.txt (how m2 was measured again for issue 16)
 #   REPEAT=1      measure every method at p = PS a second time the same way,
 #                 into the kept repeat-*.tsv (the measurement's own spread,
-#                 which model.py sets the model's error against)
+#                 which model.py sets the model's error against); with
+#                 REMEASURE, only those methods, their repeat rows replaced
 #   VIEWS=8 RUNS=3 PS=1,2,3,4,6,8
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -99,12 +100,23 @@ elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   cp "$OUT/machine.txt" "$OUT/data/datasets.tsv" "$KEEP/"
 fi
 if [ "${REPEAT:-0}" = 1 ]; then
+  # With REMEASURE, only those methods are repeated and their rows replaced,
+  # so that both measurements of a case are of the same engine.
+  rep=${REMEASURE:-$METHODS}
   BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
   rm -f "$OUT"/repeat-*.tsv
-  echo "# uptime at start of the repeat: $(uptime)" >> "$KEEP/machine.txt"
-  measure_datasets "$METHODS" "$OUT/repeat-frames.tsv" "$OUT/repeat-workers.tsv"
-  echo "# uptime at end of the repeat: $(uptime)" >> "$KEEP/machine.txt"
-  for f in repeat-frames repeat-workers; do gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"; done
+  echo "# uptime at start of the repeat of $rep: $(uptime)" >> "$KEEP/machine.txt"
+  measure_datasets "$rep" "$OUT/repeat-frames.tsv" "$OUT/repeat-workers.tsv"
+  echo "# uptime at end of the repeat of $rep: $(uptime)" >> "$KEEP/machine.txt"
+  for f in repeat-frames repeat-workers; do
+    if [ -n "${REMEASURE:-}" ] && [ -s "$KEEP/$f.tsv.gz" ]; then
+      { zcat "$KEEP/$f.tsv.gz" | awk -F'\t' -v m=",$rep," 'index(m, "," $2 ",") == 0'
+        cat "$OUT/$f.tsv"; } | gzip -9c > "$OUT/$f.tsv.gz"
+      mv "$OUT/$f.tsv.gz" "$KEEP/$f.tsv.gz"
+    else
+      gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"
+    fi
+  done
 fi
 python3 scripts/paper/selfcheck.py "$KEEP"
 python3 scripts/paper/model.py "$KEEP" "$OUT" > "$OUT/results.md"
