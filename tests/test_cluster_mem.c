@@ -875,7 +875,7 @@ test_partial_lost_worker(void **state)
  * compositing (m1: early termination cuts some slabs far more than others)
  * or on the scanlines its block covers (m2: the blocks' projections
  * overlap), equal workers looked unequal and the boundaries moved every
- * frame (m1 at p = 8 on head big re-sent up to 1.2 MiB of rows a frame). */
+ * frame (m1 at p = 8 on head big re-sent a median 1.2 MiB of rows a frame). */
 static void
 test_partial_steady(void **state)
 {
