@@ -1348,7 +1348,13 @@ test_straggler(void **state)
     slow_reissued |= st.w[k].id == slow && st.w[k].reissued;
   assert_true(slow_reissued);   /* (a busy machine may make another one late too) */
   assert_int_equal(st.dropped, 0);
-  assert_true(st.total_ms < 0.6 * predicted);   /* typically a quarter to a third */
+  /* It completes before the straggler would; by how much is a wall-clock
+   * judgement, made only where wall times are true (typically a quarter
+   * to a third; under ASan or a load past the cores, fixed costs are the
+   * sanitizer's or the scheduler's and 0.6 is missed by a few ms). */
+  assert_true(st.total_ms < predicted);
+  if (wall_speeds_true("frame time against the straggler's"))
+    assert_true(st.total_ms < 0.6 * predicted);
   v.azimuth += 2;
   frame_ok(&fx, &v, &st);
   assert_int_equal(st.dropped, 0);
