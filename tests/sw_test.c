@@ -1,4 +1,4 @@
-/* sw_test.c: data folder lookup and temporary files for the tests. */
+/* sw_test.c: data folder lookup, temporary files and small fixtures for the tests. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -12,7 +12,9 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "sw_error.h"
 #include "sw_image.h"
+#include "sw_tf.h"
 #include "sw_test.h"
 
 static int
@@ -64,6 +66,16 @@ sw_test_tmp_path(const char *suffix)
   snprintf(b, sizeof buf[0], "%s/swtest-%ld-%u%s", dir, (long)getpid(), next, suffix);
   next++;
   return b;
+}
+
+sw_tf *
+sw_test_tf(const char *text)
+{
+  sw_tf *tf = NULL;
+  sw_diag d = { "" };
+  if (sw_tf_parse(&tf, text, strlen(text), "test.tf", &d) != 0)
+    fail_msg("tf: %s", d.msg);
+  return tf;
 }
 
 void

@@ -25,6 +25,11 @@ struct sw_image;
  * within tol; fails the test otherwise. */
 void sw_test_expect_image(const struct sw_image *ref, const struct sw_image *img, double tol);
 
+struct sw_tf;
+/* A transfer function parsed from text (named "test.tf" in errors); fails
+ * the test when it does not parse.  The caller frees it (sw_tf_free). */
+struct sw_tf *sw_test_tf(const char *text);
+
 /* Writes len bytes to path; fails the test on error. */
 void sw_test_write_file(const char *path, const void *data, size_t len);
 

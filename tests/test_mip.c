@@ -48,16 +48,6 @@ finish(sw_volume *vol)
   assert_int_equal(sw_volume_update_range(vol, &d), 0);
 }
 
-static sw_tf *
-make_tf(const char *text)
-{
-  sw_tf *tf = NULL;
-  sw_diag d = { "" };
-  if (sw_tf_parse(&tf, text, strlen(text), "t.tf", &d) != 0)
-    fail_msg("tf: %s", d.msg);
-  return tf;
-}
-
 static sw_image *
 reference(const sw_volume *vol, const sw_tf *tf, const sw_view *v, int mode)
 {
@@ -140,7 +130,7 @@ test_bright_voxel(void **state)
   sw_volume *vol = make_float(5, 5, 5);
   ((float *)vol->data)[sw_volume_index(vol, 2, 2, 2)] = 1.0f;
   finish(vol);
-  sw_tf *tf = make_tf(sw__identity_tf);
+  sw_tf *tf = sw_test_tf(sw__identity_tf);
   const int views[][2] = { { 0, 0 }, { 180, 0 }, { 0, 90 } };
   for (int vi = 0; vi < 3; vi++) {
     sw_view v = { views[vi][0], views[vi][1], 15, 15, 2.5 };
@@ -183,7 +173,7 @@ test_ramp(void **state)
       for (size_t i = 0; i < 9; i++)
         ((float *)vol->data)[sw_volume_index(vol, i, j, k)] = (float)i / 8.0f;
   finish(vol);
-  sw_tf *tf = make_tf(sw__identity_tf);
+  sw_tf *tf = sw_test_tf(sw__identity_tf);
   const double views[][2] = { { 30, 20 }, { 100, -40 }, { 250, 65 } };
   for (int vi = 0; vi < 3; vi++)
     for (int mode = SW_MODE_MIP; mode <= SW_MODE_MINIP; mode++) {
@@ -223,7 +213,7 @@ test_interior_max(void **state)
   p[sw_volume_index(vol, 1, 0, 0)] = p[sw_volume_index(vol, 0, 1, 0)] =
     p[sw_volume_index(vol, 0, 0, 1)] = 1.0f;
   finish(vol);
-  sw_tf *tf = make_tf(sw__identity_tf);
+  sw_tf *tf = sw_test_tf(sw__identity_tf);
   /* c = (1, 1, 1) / sqrt 3: azimuth 45, elevation asin(1 / sqrt 3). */
   const double el = asin(1.0 / sqrt(3.0)) * 180.0 / M_PI;
   const double views[][2] = { { 45, el }, { 225, -el } };
@@ -254,7 +244,7 @@ test_dense_samples(void **state)
       ((float *)vol->data)[i] = (float)rand() / (float)RAND_MAX;
     vol->spacing[0] = 1.3;
     finish(vol);
-    sw_tf *tf = make_tf(sw__identity_tf);
+    sw_tf *tf = sw_test_tf(sw__identity_tf);
     for (int mode = SW_MODE_MIP; mode <= SW_MODE_MINIP; mode++) {
       sw_view v = { 37.0 + 50 * di, 23.0 - 30 * mode, 9, 8, 1.0 };
       sw_image *img = reference(vol, tf, &v, mode);
@@ -298,7 +288,7 @@ test_degenerate(void **state)
   for (size_t i = 0; i < 9; i++)
     ((float *)vol->data)[i] = (float)i / 8.0f;
   finish(vol);
-  sw_tf *tf = make_tf(sw__identity_tf);
+  sw_tf *tf = sw_test_tf(sw__identity_tf);
   sw_view v = { 0, 0, 11, 11, 1.0 };
   sw_image *img = reference(vol, tf, &v, SW_MODE_MIP);
   for (int py = 0; py < 11; py++)
@@ -348,7 +338,7 @@ scan_psnr(const char *name, const size_t *crop, const char *tf_text, int mode, d
     sw_volume_free(vol);
     vol = c;
   }
-  sw_tf *tf = make_tf(tf_text);
+  sw_tf *tf = sw_test_tf(tf_text);
   sw_render_opts o = { .mode = mode, .threads = 2 };
   sw_renderer *r = NULL;
   assert_int_equal(sw_renderer_create(&r, vol, tf, &o, &d), 0);
@@ -397,7 +387,7 @@ test_skip_exact(void **state)
   sw_diag d = { "" };
   sw_volume *ph = NULL;
   assert_int_equal(sw_volume_phantom(&ph, 48, &d), 0);
-  sw_tf *tf = make_tf("0 0 0\n255 1 1\n");
+  sw_tf *tf = sw_test_tf("0 0 0\n255 1 1\n");
   for (int mode = SW_MODE_MIP; mode <= SW_MODE_MINIP; mode++) {
     /* MinIP sees the phantom inverted: the skull dark in a bright box. */
     sw_volume *vol = make_float(48, 48, 48);
@@ -452,7 +442,7 @@ test_threads(void **state)
   sw_diag d = { "" };
   sw_volume *vol = NULL;
   assert_int_equal(sw_volume_phantom(&vol, 40, &d), 0);
-  sw_tf *tf = make_tf("0 0 0\n60 0.3 0.5\n255 1 1\n");
+  sw_tf *tf = sw_test_tf("0 0 0\n60 0.3 0.5\n255 1 1\n");
   sw_view v = { 130, -25, 80, 60, 1.2 };
   for (int mode = SW_MODE_MIP; mode <= SW_MODE_MINIP; mode++) {
     sw_image *img[2] = { NULL, NULL };
@@ -520,7 +510,7 @@ test_args(void **state)
 
   /* And below the command line: the renderer and the reference. */
   assert_int_equal(sw_volume_phantom(&vol, 8, &d), 0);
-  tf = make_tf("0 0 0\n255 1 1\n");
+  tf = sw_test_tf("0 0 0\n255 1 1\n");
   sw_render_opts o = { .mode = SW_MODE_MIP, .shade = 1 };
   sw_renderer *r = NULL;
   assert_int_equal(sw_renderer_create(&r, vol, tf, &o, &d), SW_EINVAL);

@@ -17,16 +17,6 @@
 #include "sw_renderer.h"
 #include "sw_test.h"
 
-static sw_tf *
-tf_text(const char *text)
-{
-  sw_tf *tf = NULL;
-  sw_diag d = { "" };
-  if (sw_tf_parse(&tf, text, strlen(text), "test.tf", &d) != 0)
-    fail_msg("tf: %s", d.msg);
-  return tf;
-}
-
 /* Renders view with the kernel isa; the image and the frame's counts. */
 static sw_image *
 render_isa(sw_renderer *r, sw_composite_isa isa, const sw_view *v, sw_composite_stats *st)
@@ -122,8 +112,8 @@ test_phantom_variants(void **state)
   sw_diag d = { "" };
   if (sw_volume_phantom(&vol, 48, &d) != 0)
     fail_msg("phantom: %s", d.msg);
-  sw_tf *gray = tf_text("0 0 0\n40 0 0\n60 0.3 0.6\n120 0.05 0.9\n255 0.9 1\n");
-  sw_tf *rgb = tf_text("0 0 0 0 0\n60 0 0.2 0.1 0\n120 0.2 1 0.6 0.4\n255 0.9 1 1 1\n");
+  sw_tf *gray = sw_test_tf("0 0 0\n40 0 0\n60 0.3 0.6\n120 0.05 0.9\n255 0.9 1\n");
+  sw_tf *rgb = sw_test_tf("0 0 0 0 0\n60 0 0.2 0.1 0\n120 0.2 1 0.6 0.4\n255 0.9 1 1 1\n");
   static const double spacings[][3] = { { 1, 1, 1 }, { 1, 1, 2 }, { 2.5, 1, 1 } };
   int n = 0;
   for (size_t s = 0; s < 3; s++) {

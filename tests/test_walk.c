@@ -236,16 +236,6 @@ ref_rows(const sw_composite_job *job, int v0, int v1, float *inter, float *alpha
 
 /* ---- Scenes ---- */
 
-static sw_tf *
-tf_text(const char *text)
-{
-  sw_tf *tf = NULL;
-  sw_diag d = { "" };
-  if (sw_tf_parse(&tf, text, strlen(text), "test.tf", &d) != 0)
-    fail_msg("tf: %s", d.msg);
-  return tf;
-}
-
 static uint32_t
 rnd(uint32_t *s)
 {
@@ -423,7 +413,7 @@ test_gray(void **state)
 {
   (void)state;
   sw_volume *vol = speckled(41, 36, 30, 12345u);
-  sw_tf *tf = tf_text("0 0 0\n40 0 0\n120 0.4 0.7\n255 0.9 1\n");
+  sw_tf *tf = sw_test_tf("0 0 0\n40 0 0\n120 0.4 0.7\n255 0.9 1\n");
   int n = 0;
   for (size_t i = 0; i < sizeof HOWS / sizeof HOWS[0]; i++)
     n += check_scene(vol, tf, HOWS[i], 75);
@@ -441,7 +431,7 @@ test_colour_anisotropic(void **state)
   sw_volume *vol = speckled(33, 40, 21, 777u);
   vol->spacing[2] = 2.0;
   vol->spacing[0] = 1.3;
-  sw_tf *tf = tf_text("0 0 0 0 1\n50 0 0.2 0.1 0\n120 0.3 1 0.5 0\n200 0.7 1 0.8 0.6\n255 1 1 1 1\n");
+  sw_tf *tf = sw_test_tf("0 0 0 0 1\n50 0 0.2 0.1 0\n120 0.3 1 0.5 0\n200 0.7 1 0.8 0.6\n255 1 1 1 1\n");
   for (size_t i = 0; i < sizeof HOWS / sizeof HOWS[0]; i += 1)
     check_scene(vol, tf, HOWS[i], 67);
   sw_tf_free(tf);
@@ -454,7 +444,7 @@ test_wide(void **state)
 {
   (void)state;
   sw_volume *vol = speckled(150, 140, 40, 99u);
-  sw_tf *tf = tf_text("0 0 0\n100 0 0\n160 0.95 0.8\n255 1 1\n");
+  sw_tf *tf = sw_test_tf("0 0 0\n100 0 0\n160 0.95 0.8\n255 1 1\n");
   check_scene(vol, tf, HOWS[0], 190);
   check_scene(vol, tf, HOWS[3], 190);
   check_scene(vol, tf, HOWS[8], 160);
