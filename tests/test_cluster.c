@@ -283,6 +283,19 @@ wall_speeds_true(const char *what)
   return 1;
 }
 
+/* The median of x[0..n) (n >= 1); sorts x. */
+static double
+median(double *x, int n)
+{
+  for (int i = 1; i < n; i++)
+    for (int j = i; j > 0 && x[j - 1] > x[j]; j--) {
+      double t = x[j];
+      x[j] = x[j - 1];
+      x[j - 1] = t;
+    }
+  return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
+}
+
 /* One worker of two renders 2x slower: once the speeds are measured,
  * weighted strips carry work in proportion to the measured speeds, within
  * 10%, and the measured speeds come near the true 2:1 (within 20%: the
@@ -305,7 +318,7 @@ test_heterogeneous(void **state)
   /* Frames 2..9: their median share, so that one frame disturbed by the
    * machine's other load does not decide.  planned: the share the speeds
    * measured so far ask for (what the partition must honour); ideal: 2/3. */
-  double shares[8], planned[8];
+  double shares[8], planned[8], times[8];
   int n = 0;
   for (int f = 0; f < 10; f++) {
     v.azimuth = 30 + f;
@@ -314,49 +327,37 @@ test_heterogeneous(void **state)
     double ss = sw_cengine_speed(sw_cluster_engine(fx.cl), slow);
     frame_ok(&fx, &v, &st);
     assert_int_equal(st.nworkers, 2);
-    double cost[2] = { 0, 0 };
-    for (int k = 0; k < 2; k++)
+    double cost[2] = { 0, 0 }, ms[2] = { 0, 0 };
+    for (int k = 0; k < 2; k++) {
       cost[st.w[k].id == fast ? 0 : 1] += st.w[k].cost;
+      ms[st.w[k].id == fast ? 0 : 1] += st.w[k].render_ms;
+    }
     double share = cost[0] / (cost[0] + cost[1]);
     print_message("  frame %d: fast worker's share of the work %.3f (ideal 0.667, measured "
                   "speeds ask %.3f), imbalance %.2f\n", f, share, sf / (sf + ss), st.imbalance);
     if (f >= 2) {
       planned[n] = share / (sf / (sf + ss));
+      times[n] = ms[1] / ms[0];
       shares[n++] = share;
     }
   }
-  for (int i = 1; i < n; i++)
-    for (int j = i; j > 0 && shares[j - 1] > shares[j]; j--) {
-      double t = shares[j];
-      shares[j] = shares[j - 1];
-      shares[j - 1] = t;
-    }
-  double med = 0.5 * (shares[n / 2 - 1] + shares[n / 2]);
-  print_message("  median share %.3f\n", med);
+  double med = median(shares, n), tmed = median(times, n);
+  print_message("  median share %.3f; the slowed worker's render time over the other's: "
+                "median %.2f\n", med, tmed);
   for (int i = 0; i < n; i++)
     assert_true(planned[i] > 0.9 && planned[i] < 1.1);
   if (wall_speeds_true("true 2:1 speeds")) {
     /* The 10% the issue asks for is the check above: strips in proportion
-     * to the speeds as measured.  Whether those measurements find the true
-     * 2:1 depends on the box: two workers and this process share 2 cores,
-     * and the same build measured 0.57-0.78 here in one afternoon.  So this
-     * check only catches speeds that are not used or not measured at all
-     * (an equal split is 0.5). */
-    assert_true(med > 0.667 * 0.8 && med < 0.667 * 1.2);
+     * to the speeds as measured.  Whether the speeds are the true ones is
+     * judged in time, not in counted work: a sample costs more in the
+     * sparse strip the slowed worker gets (per-row and per-run work), so
+     * time-balanced strips carry 0.67-0.80 of the work, not 0.667, and two
+     * workers and this process share 2 cores.  Balanced, the render times
+     * are within 1.5x; an equal split (speeds not used or not measured)
+     * makes the slowed one 2.5-3x slower. */
+    assert_true(med > 0.5 && tmed > 1.0 / 1.5 && tmed < 1.5);
   }
   fixture_free(&fx);
-}
-
-static double
-median(double *x, int n)
-{
-  for (int i = 1; i < n; i++)
-    for (int j = i; j > 0 && x[j - 1] > x[j]; j--) {
-      double t = x[j];
-      x[j] = x[j - 1];
-      x[j - 1] = t;
-    }
-  return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
 }
 
 /* A quiet run declares no straggler (issue 12 item 5): bonsai, ct-skin,
@@ -421,31 +422,37 @@ test_slow_quarter(void **state)
   fixture_start(&fx, &o);
   sw_view v = { 30, 20, 160, 160, 1.0 };
   sw_cluster_frame_stats st;
-  double shares[10];
+  double shares[10], times[10];
   int n = 0, reissued = 0;
   for (int f = 0; f < 12; f++) {
     v.azimuth = 30 + 2 * f;
     int slow = sw_cluster_worker_id(fx.cl, 1);
     frame_ok(&fx, &v, &st);
     assert_int_equal(st.dropped, 0);
-    double cost[2] = { 0, 0 };
-    for (int k = 0; k < st.nworkers; k++)
+    double cost[2] = { 0, 0 }, ms[2] = { 0, 0 };
+    for (int k = 0; k < st.nworkers; k++) {
       cost[st.w[k].id == slow ? 1 : 0] += st.w[k].cost;
+      ms[st.w[k].id == slow ? 1 : 0] += st.w[k].render_ms;
+    }
     if (f >= 2) {
       reissued += st.reissued;
-      shares[n++] = cost[1] / cost[0];
+      shares[n] = cost[1] / cost[0];
+      times[n++] = ms[1] / ms[0];
     }
   }
-  double med = median(shares, n);
-  print_message("  the slowed worker's work over the other's: median %.3f (true 0.25), "
-                "%d re-issued\n", med, reissued);
+  double med = median(shares, n), tmed = median(times, n);
+  print_message("  the slowed worker's work over the other's: median %.3f (0.25 in samples), "
+                "its render time over the other's: median %.2f; %d re-issued\n", med, tmed,
+                reissued);
+  assert_true(med < 0.5);   /* the weights moved */
   if (wall_speeds_true("true 4:1 speeds")) {
     assert_int_equal(reissued, 0);
-    /* Wall-clock truth on 2 shared cores (the slowed worker, the other and
-     * the coordinator): the same build measured 0.30-0.44 here from run to
-     * run, so +-30% flaked in about 1 run of 4.  Equal shares (1.0), the
-     * failure this guards against, are still far outside. */
-    assert_true(med > 0.25 * 0.5 && med < 0.25 * 1.9);
+    /* Judged in time, as test_heterogeneous: the sparse bottom strip the
+     * slowed worker gets costs 1.5-2.7x more per sample than the other's
+     * (per-row and per-run work), so balanced strips carry 0.1-0.2 of the
+     * other's samples, not 0.25.  Balanced, the render times are within
+     * 2x of each other on 2 shared cores; equal shares make it 5-7x. */
+    assert_true(tmed > 0.5 && tmed < 2.0);
   }
   fixture_free(&fx);
 }
@@ -1300,7 +1307,7 @@ test_faulty_peer(void **state)
   }
 }
 
-/* A straggler (speculative re-execution): worker 2 renders 50x slower than
+/* A straggler (speculative re-execution): worker 2 renders 200x slower than
  * the speed it was measured at (the test sets its measured speed to the
  * others' after the first frame, as when a workstation's owner starts a
  * heavy job).  Its strips are re-issued to the others once it runs 4x past
@@ -1314,8 +1321,12 @@ test_straggler(void **state)
   (void)state;
   fixture fx;
   fixture_scene(&fx, 128, 0, 1);
+  /* 200x, not 50x: its strips are 1-1.5 ms of render at full speed, and
+   * 50x of that (55-75 ms) is too close to the rule's own floor (re-issue
+   * no sooner than 50 ms into a frame) for the frame to finish clearly
+   * before the straggler would. */
   sw_cluster_opts o = { .method = SW_PARTITION_WEIGHTED, .workers = 3, .slow_index = 2,
-                        .slow_factor = 50.0 };
+                        .slow_factor = 200.0 };
   fixture_start(&fx, &o);
   sw_view v = { 30, 20, 320, 320, 1.0 };
   sw_cluster_frame_stats st;
@@ -1339,9 +1350,9 @@ test_straggler(void **state)
     uint64_t samples;
     sw_cengine_strip_info(ce, i, &a, &b, &owner, &ms, &samples);
     if (owner == slow)
-      predicted += 50.0 * sw_cengine_strip_cost(ce, i) / speed;
+      predicted += 200.0 * sw_cengine_strip_cost(ce, i) / speed;
   }
-  print_message("  frame with a 50x straggler: %.0f ms (the straggler needs about %.0f ms), "
+  print_message("  frame with a 200x straggler: %.0f ms (the straggler needs about %.0f ms), "
                 "%d re-issued\n", st.total_ms, predicted, st.reissued);
   int slow_reissued = 0;
   for (int k = 0; k < st.nworkers; k++)

@@ -268,7 +268,8 @@ test_rescale(void **state)
   assert_true(fabs(sw_speed_get(&s) - 40.0) < 1e-9);
   sw_speed_rescale(&s, 0.25);
   assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
-  assert_true(fabs(sw_speed_window_ms(&s) - 20.0) < 1e-9);
+  /* 18: the first SW_SPEED_WARM_N samples left as cold. */
+  assert_true(fabs(sw_speed_window_ms(&s) - (20.0 - SW_SPEED_WARM_N)) < 1e-9);
   /* A sample at the new level moves it by its weight alone. */
   sw_speed_add(&s, 10.0, 1.0);
   assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
@@ -289,6 +290,31 @@ test_rescale(void **state)
   assert_true(fabs(sw_speed_get(&s) - 2.0 * before) < 1e-9 * before);
 }
 
+/* A worker's first frames are cold (rows waited for, pages faulted in):
+ * they count until as many warm ones are in, then leave the window; a
+ * change detected before then has dropped them already. */
+static void
+test_warm_up(void **state)
+{
+  (void)state;
+  sw_speed s;
+  sw_speed_init(&s, 0.0);
+  for (int i = 0; i < SW_SPEED_WARM_N; i++)
+    sw_speed_add(&s, 10.0, 4.0);   /* cold: 2.5 per ms */
+  assert_true(fabs(sw_speed_get(&s) - 2.5) < 1e-9);
+  for (int i = 0; i < SW_SPEED_WARM_N - 1; i++)
+    sw_speed_add(&s, 10.0, 1.0);
+  assert_true(sw_speed_get(&s) < 10.0);   /* still counted */
+  sw_speed_add(&s, 10.0, 1.0);
+  assert_true(fabs(sw_speed_get(&s) - 10.0) < 1e-9);
+  assert_true(fabs(sw_speed_window_ms(&s) - SW_SPEED_WARM_N) < 1e-9);
+  assert_int_equal(s.changes, 0);
+  /* Later samples keep the window as it was: nothing else is dropped. */
+  for (int i = 0; i < 10; i++)
+    sw_speed_add(&s, 5.0, 1.0);
+  assert_true(fabs(sw_speed_window_ms(&s) - (SW_SPEED_WARM_N + 10)) < 1e-9);
+}
+
 int
 main(void)
 {
@@ -297,6 +323,7 @@ main(void)
     cmocka_unit_test(test_quota_small_frames),
     cmocka_unit_test(test_quota_large_frames),
     cmocka_unit_test(test_rescale),
+    cmocka_unit_test(test_warm_up),
   };
   return cmocka_run_group_tests_name("speed (sustained, with a change detector)", tests, NULL, NULL);
 }

@@ -104,6 +104,12 @@ sw_speed_add(sw_speed *s, double cost, double ms)
   s->ms[i] = ms;
   s->n++;
   s->since_ms += ms;
+  /* The cold samples leave once as many warm ones are in (unless a change
+   * has already dropped them). */
+  if (++s->added == 2 * SW_SPEED_WARM_N && s->changes == 0 && s->n == s->added) {
+    s->head = (s->head + SW_SPEED_WARM_N) % SW_SPEED_SAMPLES;
+    s->n -= SW_SPEED_WARM_N;
+  }
   int keep = sw__slower(s);
   if (keep == 0)
     keep = sw__faster(s);

@@ -24,6 +24,12 @@
  * of time until that much has been measured: a window of a few ms would
  * swing with every strip.
  *
+ * A worker's first SW_SPEED_WARM_N samples are cold: its first frames
+ * wait for rows, fault in pages and fill caches (a 2x-4x slower rate
+ * measured here), and a worker with a small share would carry them in its
+ * window for a hundred frames.  They count until as many more samples are
+ * in, then leave the window.
+ *
  * The caller owns the struct (no allocation); every function is O(samples)
  * at most.  tests/test_speed.c drives it with synthetic quota timings.
  */
@@ -37,6 +43,7 @@
 #define SW_SPEED_JUMP 2.0           /* how far the newest must be off the window */
 #define SW_SPEED_BEFORE_N 4         /* samples before them a change needs (and twice their ms) */
 #define SW_SPEED_PRIOR_MS 50.0      /* after a change, its level stands for this much time */
+#define SW_SPEED_WARM_N 2           /* first samples dropped once as many more are in */
 
 typedef struct sw_speed {
   double cost[SW_SPEED_SAMPLES], ms[SW_SPEED_SAMPLES];   /* a ring, oldest at head */
@@ -45,6 +52,7 @@ typedef struct sw_speed {
   double prior;     /* the level judged at the last change, 0: none */
   double since_ms;  /* the time measured since it (the samples it kept, and later ones) */
   int changes;      /* times the detector dropped the older samples */
+  int added;        /* samples added since sw_speed_init */
 } sw_speed;
 
 /* Empty, with `seed` (<= 0: none) as the speed until the first sample. */
