@@ -7,6 +7,15 @@
  * one pass (sw_pool_render): a thread that finds no scanline block left
  * goes on to the final rows whose intermediate rows are all composited,
  * and a thread that waits for the others spins a little before it sleeps.
+ *
+ * What was left was each thread working slower than alone: 5-7% in the
+ * compositing and 8-21% in the warp, block by block.  Neighbouring
+ * scanline blocks read the same rows of the encoding, and neighbouring
+ * final rows the same intermediate rows, so a thread that takes every
+ * other block reads again what the other one has in its caches.  So the
+ * threads take runs of neighbouring blocks, long at first and shorter as
+ * the blocks run out (sw__take), which keeps the end of each stage as
+ * finely divided as before.
  */
 #include "sw_pool.h"
 #include "sw_mip.h"
@@ -84,6 +93,7 @@ struct sw__pass {
   const sw__wblock *wb;          /* NULL: block i is rows [8 i, 8 i + 8), no waiting */
   atomic_int next_warp;          /* warp blocks handed out */
   atomic_int *done;              /* per scanline block, when warp blocks wait on them */
+  int threads;                   /* that share the blocks */
   double t0;                     /* dispatch, sw_now_ms */
   /* Per thread, a cache line each: counts, CPU times and wall times. */
   struct {
@@ -116,7 +126,7 @@ sw__relax(void)
 /* Waits until composite blocks [klo, khi] are all done; *seen, this
  * thread's knowledge, is the first block not yet seen done (flags only go
  * from 0 to 1 within a pass).  Every block has been handed out when a
- * thread warps, so the wait ends: it is the others' last blocks.  Past the
+ * thread warps, so the wait ends: it is the others' last runs.  Past the
  * spin budget it yields, so that a preempted compositor gets the core. */
 static void
 sw__wait_blocks(atomic_int *done, int klo, int khi, int *seen)
@@ -139,6 +149,32 @@ sw__wait_blocks(atomic_int *done, int klo, int khi, int *seen)
    * the blocks before it are known done. */
 }
 
+/* The next run [*a, *b) of items [0, n) that threads share through next
+ * (*a == *b == n when none are left).  Guided: a run is a 2 * threads-th
+ * of what is left, at least one, so runs are long while there are many
+ * (neighbouring blocks read the same rows: README, "Issue 13: two
+ * threads") and single blocks at the end, where threads of unequal speed
+ * must end together. */
+static void
+sw__take(atomic_int *next, int n, int threads, int *a, int *b)
+{
+  int i = atomic_load_explicit(next, memory_order_relaxed);
+  for (;;) {
+    if (i >= n) {
+      *a = *b = n;
+      return;
+    }
+    int run = (n - i) / (2 * threads);
+    run = run < 1 ? 1 : run;
+    if (atomic_compare_exchange_weak_explicit(next, &i, i + run, memory_order_relaxed,
+                                              memory_order_relaxed)) {
+      *a = i;
+      *b = i + run;
+      return;
+    }
+  }
+}
+
 static void
 sw__pass_run(sw__pass *ps, int id)
 {
@@ -152,11 +188,14 @@ sw__pass_run(sw__pass *ps, int id)
       p->next ? p->next + (size_t)id * p->cap : NULL,
     };
     const int B = SW_COMPOSITE_BLOCK;
-    for (;;) {
-      int k = atomic_fetch_add(&ps->next_comp, 1);
-      int v0 = ps->v0 + k * B;
-      if (v0 >= ps->v1)
+    const int nb = (ps->v1 - ps->v0 + B - 1) / B;
+    int k = 0, kend = 0;
+    for (;; k++) {
+      if (k >= kend)
+        sw__take(&ps->next_comp, nb, ps->threads, &k, &kend);
+      if (k >= nb)
         break;
+      int v0 = ps->v0 + k * B;
       int v1 = v0 + B < ps->v1 ? v0 + B : ps->v1;
       if (ps->job->mode != SW_MODE_COMPOSITE)
         sw_mip_rows(ps->job, v0, v1, ps->inter, ps->alpha, &scr, &ps->t[id].st);
@@ -171,8 +210,10 @@ sw__pass_run(sw__pass *ps, int id)
   if (ps->f != NULL) {
     int seen = 0;
     double wait = 0;
-    for (;;) {
-      int i = atomic_fetch_add(&ps->next_warp, 1);
+    int i = 0, iend = 0;
+    for (;; i++) {
+      if (i >= iend)
+        sw__take(&ps->next_warp, ps->nwb, ps->threads, &i, &iend);
       if (i >= ps->nwb)
         break;
       int b = i;
@@ -407,6 +448,7 @@ sw__pass_go(sw__pass *ps, int nthreads)
   if (nthreads > 1)
     sw__pool_start(p, nthreads);
   int workers = p->started;
+  ps->threads = nthreads < workers + 1 ? nthreads : workers + 1;
   ps->t0 = sw_now_ms();
   if (workers > 0) {
     pthread_mutex_lock(&p->mu);
@@ -423,7 +465,7 @@ sw__pass_go(sw__pass *ps, int nthreads)
     p->pass = NULL;
   }
   double t1 = sw_now_ms();
-  int n = nthreads < workers + 1 ? nthreads : workers + 1;
+  int n = ps->threads;
   double mx[2] = { 0, 0 }, sum[2] = { 0, 0 };
   sw_pool_timing tm = { .threads = n, .wall_ms = t1 - ps->t0 };
   for (int t = 0; t < n; t++) {
