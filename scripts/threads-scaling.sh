@@ -20,7 +20,10 @@
 # under SCHED_FIFO (chrt -f 20, root only), which puts the other processes
 # behind it for the few seconds it runs: use it only where that is fine.
 # COORD (default bin/coordinator) and SW_DATA (default ../shared/data)
-# choose the binary and the scans.
+# choose the binary and the scans.  COORD_BASE, another build's
+# coordinator, adds a 2-thread run of it to every round and prints this
+# build's 2-thread frame over it: a change measured against its base in the
+# same minutes.
 set -eu
 
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -39,6 +42,8 @@ if [ $# -eq 0 ]; then
     set -- --volume "$data/bonsai.nhdr" --tf ct-skin --shade --size 1024x1024 --views 24
 fi
 [ -x "$coord" ] || { echo "threads-scaling: no $coord (run make)" >&2; exit 1; }
+base=${COORD_BASE:-}
+[ -z "$base" ] || [ -x "$base" ] || { echo "threads-scaling: COORD_BASE $base is not executable" >&2; exit 1; }
 
 rt=""
 if [ "${SW_RT:-0}" = 1 ]; then
@@ -53,14 +58,15 @@ fi
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-# run NAME THREADS [CPU]: one bench, its median frame ms appended to $tmp/NAME.
+# run NAME THREADS [CPU [BINARY]]: one bench, its median frame ms appended
+# to $tmp/NAME.
 run() {
-    name=$1 threads=$2 cpu=${3:-}
+    name=$1 threads=$2 cpu=${3:-} bin=${4:-$coord}
     if [ -n "$cpu" ]; then
-        $rt taskset -c "$cpu" "$coord" bench --json --no-reference --quiet --threads "$threads" \
+        $rt taskset -c "$cpu" "$bin" bench --json --no-reference --quiet --threads "$threads" \
             $args > "$tmp/out"
     else
-        $rt "$coord" bench --json --no-reference --quiet --threads "$threads" $args > "$tmp/out"
+        $rt "$bin" bench --json --no-reference --quiet --threads "$threads" $args > "$tmp/out"
     fi
     ms=$(sed -n 's/.*"type":"summary".*"ms_median":\([0-9.eE+-]*\).*/\1/p' "$tmp/out")
     [ -n "$ms" ] || { echo "threads-scaling: bench gave no summary" >&2; exit 1; }
@@ -77,6 +83,7 @@ while [ "$i" -lt "$rounds" ]; do
     echo "round $i"
     run t1 1
     run t2 2
+    [ -z "$base" ] || run t2_base 2 "" "$base"
     if [ -n "$pin" ]; then
         run t1_cpu0 1 0
         run t1_cpu1 1 1
@@ -100,4 +107,8 @@ if [ -n "$pin" ]; then
         printf "  bound for 2 threads on these cores %.2f ms: 2 threads reach %.3f of it;\n", bound, bound / t
         printf "  against the faster core alone: %.3f (at most %.3f on these cores)\n", fast / t, fast / bound
     }'
+fi
+if [ -n "$base" ]; then
+    tb=$(median t2_base)
+    awk -v a="$t2" -v b="$tb" 'BEGIN { printf "  2 threads: %.2f ms, COORD_BASE %.2f ms: %.3f of the base\n", a, b, a / b }'
 fi
