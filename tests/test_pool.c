@@ -2,6 +2,7 @@
  * bit, the intermediate and final images of compositing then warping in
  * separate passes, with any number of threads (more than there are blocks
  * too), for views whose warp reads the intermediate rows in any order,
+ * and both give the frame composited and warped without a pool,
  * composited, shaded and MIP, odd image sizes; and its timings add up. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -64,9 +65,32 @@ scene_free(scene *s)
   sw_volume_free(s->vol);
 }
 
+/* The frame without a pool: every scanline composited in one call, then
+ * every final row warped, in one thread.  The pools' images must be these:
+ * a block its threads' runs (sw__take) missed or did twice would show. */
+static void
+direct_frame(const sw_frame *fr, int ch, float *inter, sw_image *out, sw_composite_stats *st)
+{
+  const size_t w = (size_t)fr->f.width;
+  sw_composite_scratch scr = {
+    malloc(SW_COMPOSITE_BLOCK * w * sizeof(float)),
+    malloc(SW_COMPOSITE_BLOCK * (w + 1) * sizeof(uint32_t)),
+  };
+  assert_non_null(scr.alpha);
+  assert_non_null(scr.next);
+  memset(st, 0, sizeof *st);
+  if (fr->job.mode != SW_MODE_COMPOSITE)
+    sw_mip_rows(&fr->job, 0, fr->f.height, inter, NULL, &scr, st);
+  else
+    sw_composite_rows(&fr->job, 0, fr->f.height, inter, NULL, &scr, st);
+  sw_warp_rows(&fr->f, inter, ch, out, 0, out->height);
+  free(scr.alpha);
+  free(scr.next);
+}
+
 /* One view through a pool of `threads`, both ways: sw_pool_render, and
  * sw_pool_composite then sw_pool_warp; the two intermediate and final
- * images and counts must agree. */
+ * images and counts must agree, and be those of direct_frame. */
 static void
 expect_same_frame(scene *s, const sw_view *v, int threads)
 {
@@ -83,8 +107,14 @@ expect_same_frame(scene *s, const sw_view *v, int threads)
   sw_image *a = NULL, *b = NULL;
   assert_int_equal(sw_image_create(&a, v->width, v->height, ch, &d), 0);
   assert_int_equal(sw_image_create(&b, v->width, v->height, ch, &d), 0);
-  float *ref = malloc(n * sizeof *ref);
+  float *ref = malloc(n * sizeof *ref), *direct = malloc(n * sizeof *direct);
   assert_non_null(ref);
+  assert_non_null(direct);
+  sw_image *c = NULL;
+  assert_int_equal(sw_image_create(&c, v->width, v->height, ch, &d), 0);
+  sw_composite_stats sc;
+  memset(direct, 0x3c, n * sizeof *direct);
+  direct_frame(&fr, ch, direct, c, &sc);
   /* Twice, so that the second frame runs on threads already started and
    * on blocks the first one left behind. */
   for (int rep = 0; rep < 2; rep++) {
@@ -93,7 +123,10 @@ expect_same_frame(scene *s, const sw_view *v, int threads)
     assert_int_equal(sw_pool_composite(one, &fr.job, 0, fr.f.height, fr.inter, NULL, &sa, &d),
                      0);
     memcpy(ref, fr.inter, n * sizeof *ref);
+    assert_memory_equal(direct, ref, n * sizeof *ref);
+    assert_memory_equal(&sc, &sa, sizeof sa);
     sw_pool_warp(one, &fr.f, fr.inter, ch, a);
+    sw_test_expect_image(c, a, 0.0);
     memset(fr.inter, 0x5a, n * sizeof *fr.inter);
     memset(b->px, 0x5a, (size_t)v->width * (size_t)v->height * (size_t)ch * sizeof(float));
     assert_int_equal(sw_pool_render(many, &fr.job, fr.inter, b, &sb, &d), 0);
@@ -113,6 +146,8 @@ expect_same_frame(scene *s, const sw_view *v, int threads)
     assert_true(mx >= 0 && sum >= mx);
   }
   free(ref);
+  free(direct);
+  sw_image_free(c);
   sw_image_free(a);
   sw_image_free(b);
   sw_pool_free(one);
