@@ -113,6 +113,7 @@ sw_cengine_add_worker(sw_cengine *ce, double speed)
   w->alive = 1;
   w->can_swap = 0;
   w->link = 0.0;
+  sw__cengine_link_reset(ce, id);
   sw_cengine_set_speed(ce, id, speed);
   return id;
 }
@@ -177,6 +178,11 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
     return 0;
   sw_strip parts[SW_CENGINE_MAX_WORKERS];
   int n = v1 - v0, err;
+  /* A frame's whole split (not a re-plan of lost scanlines) keeps its
+   * shares while moving them gains less than it costs. */
+  if (ce->method == SW_PARTITION_WEIGHTED && v0 == 0 && v1 == ce->fr->f.height && exclude < 0 &&
+      (err = sw__cengine_hold_shares(ce, ids, speed, p, diag)) != 0)
+    return err;
   if (ce->method == SW_PARTITION_M3)
     err = sw_partition_equal(parts, p, n);
   else
@@ -432,6 +438,7 @@ sw__messages(sw_cengine *ce, int id, sw_msgbuf *out, sw_diag *diag)
     return err;
   sw_strip_range ranges[64];
   uint32_t nranges = 0;
+  const unsigned stored = sw_cengine_strips_stored(ce, id) ? SW_FRAME_STORED : 0u;
   for (int i = 0; i < ce->fr->nstrips; i++) {
     sw__strip *s = &ce->fr->strips[i];
     if (s->owner != id || s->sent || s->done)
@@ -441,7 +448,7 @@ sw__messages(sw_cengine *ce, int id, sw_msgbuf *out, sw_diag *diag)
       sw_strip_range one = { (uint32_t)s->v0, (uint32_t)s->v1 };
       sw_msg_frame pm = { .view = ce->fr->view, .axis = ce->fr->f.axis, .mode = s->mode,
                           .lo = (uint32_t)s->lo, .hi = (uint32_t)s->hi,
-                          .nstrips = 1, .strips = &one };
+                          .nstrips = 1, .strips = &one, .flags = stored };
       if (s->mode == SW_FRAME_SWAP) {
         /* The whole partial; the rounds leave the worker its region. */
         one = (sw_strip_range){ 0, (uint32_t)ce->fr->f.height };
@@ -477,7 +484,7 @@ sw__messages(sw_cengine *ce, int id, sw_msgbuf *out, sw_diag *diag)
       end++;
     sw_msg_frame fm = { .view = ce->fr->view, .axis = ce->fr->f.axis, .nstrips = end - first,
                         .strips = ranges + first,
-                        .flags = ce->fr->bands ? SW_FRAME_BANDS : 0u };
+                        .flags = (ce->fr->bands ? SW_FRAME_BANDS : 0u) | stored };
     if ((err = sw_proto_encode_frame(out, ce->fr->frame_id, &fm, diag)) != 0)
       return err;
     first = end;

@@ -11,6 +11,7 @@
  *   cengine_prefetch.c  the other axes' rows, ahead of need
  *   cengine_band.c   BANDs: strips the workers warped into their bands of
  *                    the final image, and the seams between them
+ *   cengine_link.c   what a worker's link costs: its strips' level
  */
 #ifndef SW_CENGINE_INT_H
 #define SW_CENGINE_INT_H
@@ -55,6 +56,12 @@ typedef struct {
   double acpu, awall;  /* its strips' CPU and wall ms, decayed: the share of a core it gets */
   double avail_hi;     /* that share before its quota last went down, 0: none */
   double link;       /* bytes per ms its link takes (sw_cengine_set_link), 0: unknown */
+  /* Its STRIPs (cengine_link.c), decayed sums: raw and wire bytes and our
+   * ms decoding and merging them, of those that came deflated (z) and
+   * stored (s); and whether its FRAMEs ask for them stored. */
+  double zraw, zwire, zms, sraw, sms;
+  int stored;
+  double held;       /* the speed its share was last planned with (the dead band), 0: none */
   sw_rowplan rows;   /* the encoding rows it holds */
 } sw__cworker;
 
@@ -141,6 +148,7 @@ struct sw_cengine {
   int nlate, late_cap;
   sw_rowz rowz;      /* the rows deflated once, for every worker */
   double warp_total_ms;   /* spent warping as strips came, every frame */
+  uint64_t shares_held;   /* frames planned with the shares held (the dead band) */
   /* The kind of work (cengine_speed.c): per principal axis, the last
    * frames' rates over the workers' general speeds (the workers' costs
    * over their ms times those speeds), common to all workers; the
@@ -168,6 +176,15 @@ void sw__cengine_mark_covered(sw_cengine *ce);
 /* The selected frame's final pixels that read no row (once, at its first
  * strip). */
 void sw__cengine_warp_outside(sw_cengine *ce);
+
+/* cengine_link.c */
+void sw__cengine_link_reset(sw_cengine *ce, int id);   /* a new worker in slot id */
+/* A frame's whole split over workers ids (p, at speed): speed[] becomes
+ * the speeds the shares were last planned with when moving them would gain
+ * less than the link time of the rows it sends (the dead band); otherwise
+ * those are set to speed[]. */
+int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p,
+                            sw_diag *diag);
 
 /* cengine_band.c */
 /* The selected frame's band bookkeeping, cleared. */

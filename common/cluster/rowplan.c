@@ -311,6 +311,35 @@ sw__lacks(sw_rowplan *p, const sw_rowplan_frame *fr, size_t k, long a, long b, s
   return adding;
 }
 
+uint64_t
+sw_rowplan_lacking(const sw_rowplan *p, const sw_encoding *e, int axis, const sw_planes_axis *pax,
+                   const sw_rowspan *want)
+{
+  const size_t L = e->layers, nj = e->n[1];
+  uint64_t bytes = 0;
+  for (size_t k = 0; k < L; k++) {
+    long a = want[k].lo < 0 ? 0 : want[k].lo, b = want[k].hi > (long)nj ? (long)nj : want[k].hi;
+    if (b <= a)
+      continue;
+    if (p->has[axis] == NULL) {
+      bytes += sw_planes_bytes(pax, k, a, b);
+      continue;
+    }
+    /* As sw__lacks: only the rows outside the interval held whole. */
+    const sw_rowspan *h = &p->whole[axis][k];
+    long piece[2][2] = { { a, b }, { b, b } };
+    if (h->hi > h->lo) {
+      piece[0][1] = h->lo < b ? h->lo : b;
+      piece[1][0] = h->hi > a ? h->hi : a;
+    }
+    for (int q = 0; q < 2; q++)
+      for (long j = piece[q][0]; j < piece[q][1]; j++)
+        if (!p->has[axis][k * nj + (size_t)j])
+          bytes += sw_planes_bytes(pax, k, j, j + 1);
+  }
+  return bytes;
+}
+
 static int
 sw__cmp_u32(const void *x, const void *y)
 {

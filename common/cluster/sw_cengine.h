@@ -176,6 +176,22 @@ int sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0
  * only 1.03-1.5x, so only a slow link gains from deflating, and its first
  * large write measures it). */
 void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
+/* A STRIP of raw bytes (its floats) came from worker id as wire bytes, and
+ * the coordinator took ms to decode and merge it.  From these and its link
+ * the engine chooses whether worker id's FRAMEs ask for stored strips
+ * (SW_FRAME_STORED, cengine_link.c): on loopback always; on a measured
+ * link when it carries the raw bytes faster than deflating (at least as
+ * slow as the inflate measured here) and sending the smaller bytes;
+ * otherwise (nothing measured yet) not, and the worker keeps its level. */
+void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms);
+int sw_cengine_strips_stored(sw_cengine *ce, int id);
+/* The dead band on the weighted shares: a frame's split keeps the speeds
+ * its shares were last planned with while moving them to the current
+ * speeds would gain less frame time than the link time of the rows the
+ * move sends (the workers lack them: sw_rowplan_lacking); on loopback and
+ * before a link is measured the shares follow the speeds.  The number of
+ * frames planned so, so far. */
+uint64_t sw_cengine_shares_held(const sw_cengine *ce);
 /* Rows ahead of need, after the frame's messages: appends to out a ROWS of
  * the other principal axes' rows (those built already) that worker id
  * lacks, at most `budget` bytes of rows (sw_encoding_row_bytes) and within

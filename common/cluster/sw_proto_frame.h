@@ -38,7 +38,12 @@ typedef enum {
 
 /* FRAME flags (protocol 4; the u16 that was padding before). */
 #define SW_FRAME_BANDS 1u   /* SHEARED only: answer each strip with a BAND, not a STRIP */
-#define SW_FRAME_FLAGS SW_FRAME_BANDS
+/* Protocol 5, any mode: the coordinator asks for its answers' zlib bodies
+ * stored (level 0), its link taking raw bytes faster than deflating would
+ * save (sw_cengine_set_link); without it, the worker's own level.  A worker
+ * given an explicit level keeps it. */
+#define SW_FRAME_STORED 2u
+#define SW_FRAME_FLAGS (SW_FRAME_BANDS | SW_FRAME_STORED)
 
 /* A frame to render (the header id is the frame id).  Payload: f64
  * azimuth, f64 elevation, u32 width, u32 height, f64 zoom, u8 axis, u8 mode,

@@ -80,6 +80,12 @@ void sw_rowplan_forget(sw_rowplan *p);
  * order, SW_ROWPLAN_CHUNK at a time), and records them as sent. */
 int sw_rowplan_messages(sw_rowplan *p, const sw_rowplan_frame *fr, sw_msgbuf *out,
                         sw_diag *diag);
+/* Bytes (sw_encoding_row_bytes) of the non-empty rows of want (one interval
+ * a layer of e, axis `axis`, pax its table) that the worker lacks: what
+ * sw_rowplan_messages would send for them.  Changes nothing; costs the rows
+ * outside the intervals known to be held whole. */
+uint64_t sw_rowplan_lacking(const sw_rowplan *p, const sw_encoding *e, int axis,
+                            const sw_planes_axis *pax, const sw_rowspan *want);
 /* Rows ahead of need: appends ROWS (as above) of the non-empty rows of axis
  * (fr->encs[axis], not the frame's) that the worker lacks, in index order,
  * at most `budget` bytes of them and no more than keeps what it holds

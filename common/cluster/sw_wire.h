@@ -20,7 +20,8 @@
 #include "sw_error.h"
 
 #define SW_PROTO_MAGIC 0x31505753u   /* "SWP1" read as a little-endian u32 */
-#define SW_PROTO_VERSION 4          /* 4: FRAME flags, BAND (workers warp their bands);
+#define SW_PROTO_VERSION 5          /* 5: FRAME flag STORED (the strips' level by the link);
+                                      4: FRAME flags, BAND (workers warp their bands);
                                       3: STRIP carries CPU time and quota; 2: mutual proofs */
 #define SW_PROTO_HEADER_SIZE 16
 #define SW_PROTO_NAME_MAX 64         /* worker name bytes */

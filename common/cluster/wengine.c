@@ -42,6 +42,7 @@ typedef struct {
   uint32_t ranks[SW_PROTO_MAX_PEERS];
   double render_ms, cpu_ms, cpu_share;
   uint64_t samples;
+  int level;            /* zlib level of its messages (by its FRAME) */
 } sw__swap;
 
 typedef struct {
@@ -53,6 +54,7 @@ struct sw_wengine {
   int threads;
   double slow;
   int strip_level;      /* zlib level of the STRIPs it answers */
+  int strip_auto;       /* the coordinator may ask for them stored (SW_FRAME_STORED) */
   /* Encoding (deflating) its last STRIP: wall and CPU ms, which the next
    * STRIP reports with its render (issue 11: at level 1 a cthead strip's
    * deflate costs about what its render does, out of the same quota). */
@@ -146,6 +148,12 @@ sw_wengine_set_strip_level(sw_wengine *w, int level)
 {
   if (level >= 0 && level <= 9)
     w->strip_level = level;
+}
+
+void
+sw_wengine_set_strip_auto(sw_wengine *w, int on)
+{
+  w->strip_auto = on != 0;
 }
 
 size_t
@@ -288,7 +296,7 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
                           .width = (uint32_t)sw->width, .channels = ch + 1,
                           .render_ms = sw->render_ms, .samples = sw->samples,
                           .cpu_ms = sw->cpu_ms, .cpu_share = sw->cpu_share, .data = w->pack };
-      return sw_proto_encode_strip(out, sw->frame, &sm, w->strip_level, diag);
+      return sw_proto_encode_strip(out, sw->frame, &sm, sw->level, diag);
     }
     sw_bswap_step st;
     sw_bswap_step_at(&st, sw->p, sw->height, sw->rank, sw->round);
@@ -306,7 +314,7 @@ sw__swap_advance(sw_wengine *w, sw_msgbuf *out, sw_diag *diag)
                             .width = (uint32_t)sw->width, .channels = ch + 1,
                             .data = w->pack };
         sw_msgbuf_clear(&q->buf);
-        if ((err = sw_proto_encode_strip(&q->buf, sw->frame, &sm, w->strip_level, diag)) != 0)
+        if ((err = sw_proto_encode_strip(&q->buf, sw->frame, &sm, sw->level, diag)) != 0)
           return err;
         q->dest = partner;
         w->qn++;
@@ -424,7 +432,7 @@ sw__zero_px(const float *row, int px, int ch)
  * for the seams the coordinator warps. */
 static int
 sw__answer_band(sw_wengine *w, uint32_t id, const sw_view *view, const sw_msg_strip *sm,
-                sw_msgbuf *out, sw_diag *diag)
+                int level, sw_msgbuf *out, sw_diag *diag)
 {
   const double t0 = sw_now_ms();
   const sw_factor *f = &w->fr.f;
@@ -472,7 +480,7 @@ sw__answer_band(sw_wengine *w, uint32_t id, const sw_view *view, const sw_msg_st
                      .y0 = (uint32_t)y0, .y1 = (uint32_t)y1, .runs = w->runs + y0,
                      .border = w->pack, .image = img->px };
   bm.strip.data = NULL;
-  return sw_proto_encode_band(out, id, &bm, w->strip_level, diag);
+  return sw_proto_encode_band(out, id, &bm, level, diag);
 }
 
 static int
@@ -539,6 +547,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
   double share = sw_cpus_quota(NULL);
   if (share > w->threads)
     share = w->threads;
+  const int level = w->strip_auto && (m->flags & SW_FRAME_STORED) ? 0 : w->strip_level;
   for (uint32_t s = 0; s < m->nstrips; s++) {
     int v0 = (int)m->strips[s].v0, v1 = (int)m->strips[s].v1;
     if (v1 > f->height)
@@ -566,7 +575,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
       *sw = (sw__swap){ .active = 1, .frame = id, .p = (int)m->nranks, .rank = rank,
                         .rounds = sw_bswap_rounds((int)m->nranks), .width = f->width,
                         .height = f->height, .render_ms = ms, .samples = st.samples,
-                        .cpu_ms = cpu, .cpu_share = share };
+                        .cpu_ms = cpu, .cpu_share = share, .level = level };
       memcpy(sw->ranks, m->ranks, m->nranks * sizeof *m->ranks);
       if (sw->rounds < 0)
         return sw_diag_set(diag, SW_EPROTO, "worker: %u ranks is not a power of two",
@@ -586,9 +595,9 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     };
     double e0 = sw_now_ms(), c0 = sw_cpu_ms();
     if (m->flags & SW_FRAME_BANDS)
-      err = sw__answer_band(w, id, &m->view, &sm, out, diag);
+      err = sw__answer_band(w, id, &m->view, &sm, level, out, diag);
     else
-      err = sw_proto_encode_strip(out, id, &sm, w->strip_level, diag);
+      err = sw_proto_encode_strip(out, id, &sm, level, diag);
     if (err)
       return err;
     /* The process's CPU: only this thread runs while it deflates. */

@@ -1,0 +1,157 @@
+/* cengine_link.c: what a worker's link costs the plan: the level its strips
+ * come back at (SW_FRAME_STORED), chosen from the link's measured rate and
+ * what inflating its strips costs the coordinator. */
+#include "cengine_int.h"
+
+#include <math.h>
+#include <string.h>
+
+/* Each strip's figures weigh this much against the decayed sums. */
+#define SW__WIRE_KEEP 0.875
+/* A decision changes only when the link is this far past the threshold, so
+ * that a link measured near it does not switch the level every frame. */
+#define SW__WIRE_MARGIN 1.1
+
+void
+sw__cengine_link_reset(sw_cengine *ce, int id)
+{
+  sw__cworker *w = &ce->w[id];
+  w->zraw = w->zwire = w->zms = w->sraw = w->sms = 0.0;
+  w->stored = 0;
+  w->held = 0.0;
+}
+
+void
+sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms)
+{
+  if (id < 0 || id >= ce->nworkers || !(raw > 0) || !(wire > 0) || !(ms >= 0) || !isfinite(ms))
+    return;
+  sw__cworker *w = &ce->w[id];
+  /* A stored zlib stream is a little longer than its raw bytes. */
+  if (wire < 0.99 * raw) {
+    w->zraw = w->zraw * SW__WIRE_KEEP + raw;
+    w->zwire = w->zwire * SW__WIRE_KEEP + wire;
+    w->zms = w->zms * SW__WIRE_KEEP + ms;
+  } else {
+    w->sraw = w->sraw * SW__WIRE_KEEP + raw;
+    w->sms = w->sms * SW__WIRE_KEEP + ms;
+  }
+}
+
+/* Raw bytes n cost n / link stored, against n / z + n / (ratio link)
+ * deflated, where 1 / z is what deflating and inflating a byte cost: stored
+ * when link > z (1 - 1 / ratio), the rule the rows follow
+ * (sw__cengine_store).  The coordinator measures its own inflate (its
+ * decode and merge of a deflated strip, less a stored one's, per raw
+ * byte), not the worker's deflate, which zlib does 2-4x slower than it
+ * inflates at level 1: taken as at least the inflate, so 1 / z is twice
+ * it.  Measured on the lab's bonsai strips (README, issue 12): inflating
+ * cost 4.8 us a KiB, so links above about 80 KiB/ms (a 1 Gbit/s link is
+ * 122) take them stored; 100 Mbit/s links take them deflated. */
+int
+sw_cengine_strips_stored(sw_cengine *ce, int id)
+{
+  if (id < 0 || id >= ce->nworkers)
+    return 0;
+  sw__cworker *w = &ce->w[id];
+  const double link = w->link;
+  if (isinf(link) && link > 0)
+    return w->stored = 1;   /* loopback: memory is faster than any compressor */
+  if (!(link > 0) || !(w->zraw > 0))
+    return w->stored = 0;   /* not measured: the worker's own level */
+  double inflate = w->zms / w->zraw - (w->sraw > 0 ? w->sms / w->sraw : 0.0);
+  double ratio = w->zraw / w->zwire;
+  if (!(inflate > 0) || !(ratio > 1))
+    return w->stored = 1;   /* deflating saves nothing measurable */
+  double z = 1.0 / (2.0 * inflate), threshold = z * (1.0 - 1.0 / ratio);
+  if (w->stored ? link < threshold / SW__WIRE_MARGIN : link > threshold * SW__WIRE_MARGIN)
+    w->stored = !w->stored;
+  return w->stored;
+}
+
+/* The dead band on the shares.  The weighted split follows each worker's
+ * speed, which moves a little every frame (more on a lab, where the
+ * workers' times are noisier), and every move of a strip's border sends the
+ * worker the rows it lacks beyond it: on the lab's bonsai, megabytes for a
+ * balance a few percent better.  So the shares move only when the frame
+ * time they gain (the slowest worker's planned cost over its speed, at the
+ * current speeds, under the shares last used against the new ones) is more
+ * than the link time the move costs (the most any worker's link takes to
+ * carry the rows the new strips read and the old ones would not have, of
+ * those it lacks).  A link not measured or on loopback costs nothing, so
+ * there the shares follow the speeds every frame.  The strips only choose
+ * who renders a scanline: the image is the same either way. */
+
+/* The slowest worker's planned time (ms) under parts (p workers, ids, at
+ * speeds speed), and into lack[] the bytes each one's strip reads that it
+ * lacks (span: scratch of the encoding's layers). */
+static double
+sw__shares_cost(sw_cengine *ce, const sw_strip *parts, int p, const int *ids,
+                const double *speed, sw_rowspan *span, uint64_t *lack)
+{
+  const sw__cframe *F = ce->fr;
+  double t = 0.0;
+  for (int k = 0; k < p; k++) {
+    lack[k] = 0;
+    if (parts[k].v1 <= parts[k].v0)
+      continue;
+    double ms = sw_planes_cost(&F->pf, parts[k].v0, parts[k].v1) / speed[k];
+    t = ms > t ? ms : t;
+    sw_planes_strip_rows(&F->pf, parts[k].v0, parts[k].v1, span);
+    lack[k] = sw_rowplan_lacking(&ce->w[ids[k]].rows, F->enc, F->f.axis, &ce->pax[F->f.axis],
+                                 span);
+  }
+  return t;
+}
+
+int
+sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw_diag *diag)
+{
+  int held = 1, priced = 0;
+  for (int k = 0; k < p; k++) {
+    const sw__cworker *w = &ce->w[ids[k]];
+    held &= w->held > 0;
+    priced |= w->link > 0 && !isinf(w->link);
+  }
+  if (held && priced && p > 1) {
+    const sw__cframe *F = ce->fr;
+    const size_t L = F->enc->layers;
+    if (sw_grow((void **)&ce->spans, &ce->spans_cap, L ? L : 1, sizeof *ce->spans))
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    double hold[SW_CENGINE_MAX_WORKERS];
+    for (int k = 0; k < p; k++)
+      hold[k] = ce->w[ids[k]].held;
+    sw_strip now[SW_CENGINE_MAX_WORKERS], old[SW_CENGINE_MAX_WORKERS];
+    int err = sw_planes_weighted(now, p, &F->pf, 0, F->f.height, speed);
+    if (!err)
+      err = sw_planes_weighted(old, p, &F->pf, 0, F->f.height, hold);
+    if (err)
+      return sw_diag_set(diag, err, "cluster: partitioning %d scanlines over %d workers failed",
+                         F->f.height, p);
+    uint64_t lnow[SW_CENGINE_MAX_WORKERS], lold[SW_CENGINE_MAX_WORKERS];
+    double tnow = sw__shares_cost(ce, now, p, ids, speed, ce->spans, lnow);
+    double told = sw__shares_cost(ce, old, p, ids, speed, ce->spans, lold);
+    double link_ms = 0.0;
+    for (int k = 0; k < p; k++) {
+      const double link = ce->w[ids[k]].link;
+      if (lnow[k] > lold[k] && link > 0 && !isinf(link)) {
+        double ms = (double)(lnow[k] - lold[k]) / link;
+        link_ms = ms > link_ms ? ms : link_ms;
+      }
+    }
+    if (told - tnow <= link_ms) {
+      memcpy(speed, hold, (size_t)p * sizeof *speed);
+      ce->shares_held++;
+      return 0;
+    }
+  }
+  for (int k = 0; k < p; k++)
+    ce->w[ids[k]].held = speed[k];
+  return 0;
+}
+
+uint64_t
+sw_cengine_shares_held(const sw_cengine *ce)
+{
+  return ce->shares_held;
+}
