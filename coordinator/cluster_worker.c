@@ -327,7 +327,7 @@ sw__on_strip(sw__conn *c, const sw_msg_header *h, sw_msg_strip *st, const sw_msg
   /* What inflating it cost against the link: its strips' level. */
   if (band == NULL)
     sw_cengine_strip_wire(cl->ce, c->id, 4.0 * (double)(st->v1 - st->v0) * st->width * st->channels,
-                          (double)h->length, merge);
+                          (double)h->length, merge, st->render_ms);
   if (band != NULL)
     f->fs.band_warp_ms += band->warp_ms;
   f->fs.bytes_from += SW_PROTO_HEADER_SIZE + (uint64_t)h->length;

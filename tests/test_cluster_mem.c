@@ -137,11 +137,23 @@ to_worker(void *ctx, sw_msg *m)
     fail_msg("worker %d: %s", dc->k, d.msg);
 }
 
+/* STRIPs the coordinator was sent with their body stored (its zlib stream
+ * no shorter than its floats) and deflated (test_strips_by_link). */
+static int g_stored, g_deflated;
+
 static void
 to_coordinator(void *ctx, sw_msg *m)
 {
   deliver_ctx *dc = ctx;
   sw_diag d = { "" };
+  if (m->h.type == SW_MSG_STRIP) {
+    const sw_msg_strip *st = &m->u.strip;
+    size_t raw = sizeof(float) * st->width * (size_t)st->channels * (st->v1 - st->v0);
+    if (m->h.length >= raw)
+      g_stored++;
+    else
+      g_deflated++;
+  }
   if (g_rate > 0 && m->h.type == SW_MSG_STRIP) {
     m->u.strip.render_ms = frame_work(dc->c, &g_frame[dc->k]) / g_rate;
     m->u.strip.cpu_ms = m->u.strip.cpu_share = 0.0;
@@ -1979,6 +1991,130 @@ test_bands_refused(void **state)
   g_bands = 0;
 }
 
+/* The strip of worker id in the current frame: its first scanline past it
+ * (the split of two workers), -1 when it has none. */
+static int
+split_of(const cluster *c, int id)
+{
+  for (int i = 0; i < sw_cengine_strip_count(c->ce); i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
+    if (owner == id)
+      return v1;
+  }
+  return -1;
+}
+
+/* The dead band on the shares (issue 12): on a slow link a small change of
+ * speed does not move the split of a frame (the rows it would send cost
+ * more link time than the balance gains), a large one does, and on loopback
+ * (or an unmeasured link) the split follows every change; every image is
+ * the serial one.  Speeds are set before each frame, so the split is the
+ * plan's alone. */
+static void
+test_shares_dead_band(void **state)
+{
+  (void)state;
+  /* Bytes per ms.  At these speeds the 5% change moves the split one
+   * scanline, whose rows take 300 bytes/ms longer than it gains, and the
+   * 3x change eleven, which gain more (at 1000 bytes/ms the 5% change moves
+   * it, at 100 the 3x one does not: the band is the gain against the cost). */
+  const double links[3] = { INFINITY, 0.0, 300.0 };
+  for (int li = 0; li < 3; li++) {
+    cluster c;
+    cluster_init(&c, 2, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+    for (int k = 0; k < 2; k++)
+      sw_cengine_set_link(c.ce, c.id[k], links[li]);
+    sw_view v = { 30, 20, 64, 64, 1.0 };
+    /* Frame by frame: worker 0's speed (worker 1 stays at 100). */
+    const double s0[4] = { 100, 105, 100, 300 };
+    int split[4];
+    for (int f = 0; f < 4; f++) {
+      sw_cengine_set_speed(c.ce, c.id[0], s0[f]);
+      sw_cengine_set_speed(c.ce, c.id[1], 100);
+      sw_image *img = cluster_frame(&c, &v, (uint32_t)(f + 1), -1);
+      expect_serial(&c, &v, img);
+      sw_image_free(img);
+      split[f] = split_of(&c, c.id[0]);
+    }
+    print_message("  link %g: splits %d %d %d %d, %llu frames held\n", links[li], split[0],
+                  split[1], split[2], split[3],
+                  (unsigned long long)sw_cengine_shares_held(c.ce));
+    assert_true(split[3] > split[0]);   /* 3x the speed moves it on any link */
+    if (li < 2) {
+      assert_true(split[1] > split[0]);   /* 5% moves it where rows cost nothing */
+      assert_int_equal(split[2], split[0]);
+      assert_int_equal(sw_cengine_shares_held(c.ce), 0);
+    } else {
+      assert_int_equal(split[1], split[0]);
+      assert_int_equal(split[2], split[0]);
+      assert_int_equal(sw_cengine_shares_held(c.ce), 2);
+    }
+    cluster_free(&c);
+  }
+}
+
+/* The strips' level by the link: on loopback the FRAMEs ask for stored
+ * strips and a worker that follows the coordinator (strip_auto) sends
+ * them so; one with a level of its own, or a link not measured, keeps
+ * level 1; and the choice on a measured link follows the worker's render,
+ * the link and the inflate (cengine_link.c), with a margin either way. */
+static void
+test_strips_by_link(void **state)
+{
+  (void)state;
+  for (int mode = 0; mode < 3; mode++) {   /* 0: loopback, 1: own level, 2: unmeasured */
+    cluster c;
+    cluster_init(&c, 2, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+    for (int k = 0; k < 2; k++) {
+      sw_cengine_set_link(c.ce, c.id[k], mode == 2 ? 0.0 : INFINITY);
+      sw_wengine_set_strip_auto(c.w[k], mode != 1);
+    }
+    g_stored = g_deflated = 0;
+    for (int f = 0; f < 3; f++) {
+      sw_view v = { 40.0 * f, 10, 64, 48, 1.0 };
+      sw_image *img = cluster_frame(&c, &v, (uint32_t)(f + 1), -1);
+      expect_serial(&c, &v, img);
+      sw_image_free(img);
+    }
+    print_message("  mode %d: %d strips stored, %d deflated\n", mode, g_stored, g_deflated);
+    assert_true(g_stored + g_deflated >= 6);
+    assert_int_equal(mode == 0 ? g_deflated : g_stored, 0);
+    cluster_free(&c);
+  }
+  cluster c;
+  cluster_init(&c, 1, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  const int id = c.id[0];
+  /* 800 KiB of strips 4:1 deflated, 4 ms to inflate and merge, 12 ms to
+   * render: about 5 ns a byte to inflate, 15 ns a byte to render. */
+  const double raw = 800e3, wire = 200e3;
+  sw_cengine_set_link(c.ce, id, 125e3);   /* 1 Gbit/s */
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);   /* nothing measured */
+  for (int i = 0; i < 8; i++)
+    sw_cengine_strip_wire(c.ce, id, raw, wire, 4.0, 12.0);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);   /* 8 ns a byte on the link */
+  sw_cengine_set_link(c.ce, id, 12.5e3);   /* 100 Mbit/s: 80 ns, against 30 deflated */
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
+  /* Near 15 ns a byte the render is the stage to beat (deflated is 14
+   * there): a link at 16 ns (within the margin) keeps the level either
+   * way, at 13 it goes stored. */
+  sw_cengine_set_link(c.ce, id, 1.0 / 16e-6);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
+  sw_cengine_set_link(c.ce, id, 1.0 / 13e-6);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
+  sw_cengine_set_link(c.ce, id, 1.0 / 16e-6);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
+  /* Bad figures change nothing. */
+  sw_cengine_strip_wire(c.ce, id, -1.0, wire, 4.0, 12.0);
+  sw_cengine_strip_wire(c.ce, id, raw, wire, NAN, 12.0);
+  sw_cengine_strip_wire(c.ce, 99, raw, wire, 4.0, 12.0);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, 99), 0);
+  cluster_free(&c);
+}
+
 int
 main(void)
 {
@@ -2012,6 +2148,8 @@ main(void)
     cmocka_unit_test(test_rows_threads_and_stored),
     cmocka_unit_test(test_rows_by_link),
     cmocka_unit_test(test_prefetch),
+    cmocka_unit_test(test_shares_dead_band),
+    cmocka_unit_test(test_strips_by_link),
   };
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }

@@ -58,8 +58,9 @@ typedef struct {
   double link;       /* bytes per ms its link takes (sw_cengine_set_link), 0: unknown */
   /* Its STRIPs (cengine_link.c), decayed sums: raw and wire bytes and our
    * ms decoding and merging them, of those that came deflated (z) and
-   * stored (s); and whether its FRAMEs ask for them stored. */
-  double zraw, zwire, zms, sraw, sms;
+   * stored (s), and raw bytes and its render ms of all (r); and whether its
+   * FRAMEs ask for them stored. */
+  double zraw, zwire, zms, sraw, sms, rraw, rms;
   int stored;
   double held;       /* the speed its share was last planned with (the dead band), 0: none */
   sw_rowplan rows;   /* the encoding rows it holds */

@@ -1,6 +1,7 @@
 /* cengine_link.c: what a worker's link costs the plan: the level its strips
- * come back at (SW_FRAME_STORED), chosen from the link's measured rate and
- * what inflating its strips costs the coordinator. */
+ * come back at (SW_FRAME_STORED), chosen from the link's measured rate,
+ * the worker's render time and what inflating its strips costs the
+ * coordinator; and the dead band on the weighted shares. */
 #include "cengine_int.h"
 
 #include <math.h>
@@ -16,17 +17,22 @@ void
 sw__cengine_link_reset(sw_cengine *ce, int id)
 {
   sw__cworker *w = &ce->w[id];
-  w->zraw = w->zwire = w->zms = w->sraw = w->sms = 0.0;
+  w->zraw = w->zwire = w->zms = w->sraw = w->sms = w->rraw = w->rms = 0.0;
   w->stored = 0;
   w->held = 0.0;
 }
 
 void
-sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms)
+sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms,
+                      double render_ms)
 {
   if (id < 0 || id >= ce->nworkers || !(raw > 0) || !(wire > 0) || !(ms >= 0) || !isfinite(ms))
     return;
   sw__cworker *w = &ce->w[id];
+  if (render_ms > 0 && isfinite(render_ms)) {
+    w->rraw = w->rraw * SW__WIRE_KEEP + raw;
+    w->rms = w->rms * SW__WIRE_KEEP + render_ms;
+  }
   /* A stored zlib stream is a little longer than its raw bytes. */
   if (wire < 0.99 * raw) {
     w->zraw = w->zraw * SW__WIRE_KEEP + raw;
@@ -38,16 +44,21 @@ sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms
   }
 }
 
-/* Raw bytes n cost n / link stored, against n / z + n / (ratio link)
- * deflated, where 1 / z is what deflating and inflating a byte cost: stored
- * when link > z (1 - 1 / ratio), the rule the rows follow
- * (sw__cengine_store).  The coordinator measures its own inflate (its
- * decode and merge of a deflated strip, less a stored one's, per raw
- * byte), not the worker's deflate, which zlib does 2-4x slower than it
- * inflates at level 1: taken as at least the inflate, so 1 / z is twice
- * it.  Measured on the lab's bonsai strips (README, issue 12): inflating
- * cost 4.8 us a KiB, so links above about 80 KiB/ms (a 1 Gbit/s link is
- * 122) take them stored; 100 Mbit/s links take them deflated. */
+/* Per raw byte of its strips, stored costs 1 / link of the link's time.
+ * Deflated costs 1 / (ratio link) of it, plus the deflate on the worker and
+ * the inflate on the coordinator, whose time is the serial part of every
+ * frame: the coordinator measures its inflate (its decode and merge of a
+ * deflated strip, less a stored one's, per raw byte), not the worker's
+ * deflate, which zlib does 2-4x slower than it inflates at level 1: taken
+ * as at least the inflate.  With frames in flight the link carries one
+ * frame's strips while the worker renders the next, so a link faster than
+ * the worker's render (its render ms per raw byte) is never the stage the
+ * frame waits for.  So: stored unless the link is slower than both the
+ * worker's render and the compressor (the deflated path), where deflating
+ * takes the bytes off the stage that is in the way.  On the lab's bonsai
+ * (README, issue 12) a worker renders 800 KiB of strips in 11-14 ms, a
+ * 1 Gbit/s link carries them in 6.6: stored; at 100 Mbit/s the link takes
+ * 66 ms against 17 deflated: deflated. */
 int
 sw_cengine_strips_stored(sw_cengine *ce, int id)
 {
@@ -63,8 +74,10 @@ sw_cengine_strips_stored(sw_cengine *ce, int id)
   double ratio = w->zraw / w->zwire;
   if (!(inflate > 0) || !(ratio > 1))
     return w->stored = 1;   /* deflating saves nothing measurable */
-  double z = 1.0 / (2.0 * inflate), threshold = z * (1.0 - 1.0 / ratio);
-  if (w->stored ? link < threshold / SW__WIRE_MARGIN : link > threshold * SW__WIRE_MARGIN)
+  double stored = 1.0 / link, deflated = 1.0 / (ratio * link) + 2.0 * inflate;
+  double render = w->rraw > 0 ? w->rms / w->rraw : 0.0;
+  double other = render > deflated ? render : deflated;
+  if (w->stored ? stored > other * SW__WIRE_MARGIN : stored * SW__WIRE_MARGIN < other)
     w->stored = !w->stored;
   return w->stored;
 }

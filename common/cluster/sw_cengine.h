@@ -176,14 +176,16 @@ int sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0
  * only 1.03-1.5x, so only a slow link gains from deflating, and its first
  * large write measures it). */
 void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
-/* A STRIP of raw bytes (its floats) came from worker id as wire bytes, and
- * the coordinator took ms to decode and merge it.  From these and its link
- * the engine chooses whether worker id's FRAMEs ask for stored strips
- * (SW_FRAME_STORED, cengine_link.c): on loopback always; on a measured
- * link when it carries the raw bytes faster than deflating (at least as
- * slow as the inflate measured here) and sending the smaller bytes;
- * otherwise (nothing measured yet) not, and the worker keeps its level. */
-void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms);
+/* A STRIP of raw bytes (its floats) came from worker id as wire bytes, the
+ * coordinator took ms to decode and merge it, and the worker render_ms to
+ * render it.  From these and its link the engine chooses whether worker
+ * id's FRAMEs ask for stored strips (SW_FRAME_STORED, cengine_link.c): on
+ * loopback always; on a measured link unless it is slower than both the
+ * worker's render and the deflated path (a deflate at least as slow as the
+ * inflate measured here, then the smaller bytes); with nothing measured
+ * yet not, and the worker keeps its own level. */
+void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms,
+                           double render_ms);
 int sw_cengine_strips_stored(sw_cengine *ce, int id);
 /* The dead band on the weighted shares: a frame's split keeps the speeds
  * its shares were last planned with while moving them to the current
