@@ -318,6 +318,7 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
              f->st.serial ? "true" : "false", f->by_workers ? "true" : "false",
              f->st.swapped ? "true" : "false", f->rss);
       printf(",\"reissued\":%d", f->st.reissued);   /* stragglers re-issued */
+      printf(",\"shares_held\":%s", f->st.shares_held ? "true" : "false");
       printf(",\"t_start_ms\":%.3f,\"t_end_ms\":%.3f", f->t_end - f->st.total_ms - j0,
              f->t_end - j0);
       sw_bench_report_json_num(stdout, "volume_share",
@@ -442,6 +443,11 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
     printf("traffic:        first frame %.1f KiB to the workers; then median %.1f KiB, mean "
            "%.1f KiB per frame to them, %.1f KiB back\n",
            first.bytes_to / 1024.0, to_med / 1024.0, to_sum / n / 1024.0, from_sum / n / 1024.0);
+    int held = 0;
+    for (int i = 0; i < n; i++)
+      held += fr[i].st.shares_held;
+    printf("                the shares held against the speeds (the dead band) in %d of %d "
+           "frames\n", held, n);
     printf("                compressed classified volume");
     for (int ax = 0; ax < 3; ax++)
       if (vol_bytes[ax])

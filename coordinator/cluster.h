@@ -127,6 +127,7 @@ typedef struct sw_cluster_frame_stats {
   int reissued;                 /* stragglers whose strips were re-issued */
   int serial;                   /* rendered by the coordinator itself */
   int swapped;                  /* m1: composited by binary swap among the workers */
+  int shares_held;              /* its split kept the last shares (the dead band, sw_cengine.h) */
   uint64_t bytes_to, bytes_from;   /* all workers, this frame */
   double plan_ms;               /* sw_cengine_begin and the first messages */
   double merge_ms;              /* decoding (inflating) and merging strips (not warping) */

@@ -364,9 +364,11 @@ sw_cluster_submit(sw_cluster *cl, const sw_view *view, sw_diag *diag)
   if (cl->nfl == 0)
     cl->frame_err = 0;
   if (sw_cengine_alive(cl->ce) > 0) {
+    const uint64_t held = sw_cengine_shares_held(cl->ce);
     if ((err = sw_cengine_begin(cl->ce, view, f->fs.frame, diag)) != 0)
       return err;
     f->engine = 1;
+    f->fs.shares_held = sw_cengine_shares_held(cl->ce) != held;
   }
   cl->pol.frame = f->fs.frame;
   cl->nfl++;

@@ -709,13 +709,28 @@ test_band_message(void **state)
   assert_int_equal(m.u.frame.flags, SW_FRAME_BANDS);
   sw_proto_msg_free(&m);
   sw_msgbuf_clear(&b);
-  fr.flags = 2;
+  fr.flags = 4;   /* no such flag */
   assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
   fr.flags = SW_FRAME_BANDS;
   fr.mode = SW_FRAME_ROWS;
   fr.lo = 0;
   fr.hi = 4;
   assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
+  /* Stored strips (protocol 5) may be asked of any mode. */
+  fr.flags = SW_FRAME_STORED;
+  assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.frame.flags, SW_FRAME_STORED);
+  sw_proto_msg_free(&m);
+  sw_msgbuf_clear(&b);
+  fr.mode = SW_FRAME_SHEARED;
+  fr.lo = fr.hi = 0;
+  fr.flags = SW_FRAME_BANDS | SW_FRAME_STORED;
+  assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.frame.flags, SW_FRAME_BANDS | SW_FRAME_STORED);
+  sw_proto_msg_free(&m);
+  sw_msgbuf_clear(&b);
 
   enum { IW = 9, IH = 6, W = 5, CH = 3 };
   float image[IW * IH * CH], border[2 * W * CH];

@@ -134,6 +134,8 @@ main(void)
   sw_proto_encode_frame(&all, 1, &fr, &d);
   fr.flags = SW_FRAME_BANDS;   /* answered by BANDs (protocol 4) */
   sw_proto_encode_frame(&all, 2, &fr, &d);
+  fr.flags = SW_FRAME_BANDS | SW_FRAME_STORED;   /* stored (protocol 5) */
+  sw_proto_encode_frame(&all, 3, &fr, &d);
   fr.flags = 0;
   sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
   put("fuzz_proto", "from-coordinator", all.p, all.n);
