@@ -717,20 +717,16 @@ test_band_message(void **state)
   fr.hi = 4;
   assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
   /* Stored strips (protocol 5) may be asked of any mode. */
-  fr.flags = SW_FRAME_STORED;
-  assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
-  decode_ok(&b, &m);
-  assert_int_equal(m.u.frame.flags, SW_FRAME_STORED);
-  sw_proto_msg_free(&m);
-  sw_msgbuf_clear(&b);
-  fr.mode = SW_FRAME_SHEARED;
-  fr.lo = fr.hi = 0;
-  fr.flags = SW_FRAME_BANDS | SW_FRAME_STORED;
-  assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
-  decode_ok(&b, &m);
-  assert_int_equal(m.u.frame.flags, SW_FRAME_BANDS | SW_FRAME_STORED);
-  sw_proto_msg_free(&m);
-  sw_msgbuf_clear(&b);
+  for (int i = 0; i < 2; i++) {
+    fr.mode = i ? SW_FRAME_SHEARED : SW_FRAME_ROWS;
+    fr.hi = i ? 0 : 4;
+    fr.flags = SW_FRAME_STORED | (i ? SW_FRAME_BANDS : 0u);
+    assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
+    decode_ok(&b, &m);
+    assert_int_equal(m.u.frame.flags, fr.flags);
+    sw_proto_msg_free(&m);
+    sw_msgbuf_clear(&b);
+  }
 
   enum { IW = 9, IH = 6, W = 5, CH = 3 };
   float image[IW * IH * CH], border[2 * W * CH];
