@@ -2050,7 +2050,8 @@ test_shares_dead_band(void **state)
     } else {
       assert_int_equal(split[1], split[0]);
       assert_int_equal(split[2], split[0]);
-      assert_int_equal(sw_cengine_shares_held(c.ce), 2);
+      /* Frame 3's speeds are the held ones again: the same split either way. */
+      assert_int_equal(sw_cengine_shares_held(c.ce), 1);
     }
     cluster_free(&c);
   }

@@ -153,8 +153,13 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
       }
     }
     if (told - tnow <= link_ms) {
+      /* Counted only where the split would have moved. */
+      for (int k = 0; k < p; k++)
+        if (now[k].v0 != old[k].v0 || now[k].v1 != old[k].v1) {
+          ce->shares_held++;
+          break;
+        }
       memcpy(speed, hold, (size_t)p * sizeof *speed);
-      ce->shares_held++;
       return 0;
     }
   }

@@ -192,7 +192,7 @@ int sw_cengine_strips_stored(sw_cengine *ce, int id);
  * speeds would gain less frame time than the link time of the rows the
  * move sends (the workers lack them: sw_rowplan_lacking); on loopback and
  * before a link is measured the shares follow the speeds.  The number of
- * frames planned so, so far. */
+ * frames so far whose split the band kept where it would have moved. */
 uint64_t sw_cengine_shares_held(const sw_cengine *ce);
 /* Rows ahead of need, after the frame's messages: appends to out a ROWS of
  * the other principal axes' rows (those built already) that worker id
