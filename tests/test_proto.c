@@ -709,13 +709,24 @@ test_band_message(void **state)
   assert_int_equal(m.u.frame.flags, SW_FRAME_BANDS);
   sw_proto_msg_free(&m);
   sw_msgbuf_clear(&b);
-  fr.flags = 2;
+  fr.flags = 4;   /* no such flag */
   assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
   fr.flags = SW_FRAME_BANDS;
   fr.mode = SW_FRAME_ROWS;
   fr.lo = 0;
   fr.hi = 4;
   assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
+  /* Stored strips (protocol 5) may be asked of any mode. */
+  for (int i = 0; i < 2; i++) {
+    fr.mode = i ? SW_FRAME_SHEARED : SW_FRAME_ROWS;
+    fr.hi = i ? 0 : 4;
+    fr.flags = SW_FRAME_STORED | (i ? SW_FRAME_BANDS : 0u);
+    assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
+    decode_ok(&b, &m);
+    assert_int_equal(m.u.frame.flags, fr.flags);
+    sw_proto_msg_free(&m);
+    sw_msgbuf_clear(&b);
+  }
 
   enum { IW = 9, IH = 6, W = 5, CH = 3 };
   float image[IW * IH * CH], border[2 * W * CH];
