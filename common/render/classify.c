@@ -5,6 +5,9 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 int
 sw_classifier_init(sw_classifier *c, const sw_volume *vol, const sw_tf *tf,
@@ -168,6 +171,75 @@ sw_grad_code(float gx, float gy, float gz, double scale, uint16_t *dir, uint8_t 
     code = SW_GRAD_STEPS * e + k + SW_GRAD_BIAS;
   }
   *len = (uint8_t)(code < 1 ? 1 : (code > 255 ? 255 : code));
+}
+
+void
+sw_grad_code4(const float g[3][4], double scale, uint32_t out[4])
+{
+#if defined(__SSE2__)
+  /* sw_grad_code's operations lane by lane, in the same order and
+   * precision (no contraction: SSE2 has no fused multiply-add), so that
+   * every code is the same bit for bit; the special cases are masks. */
+  const __m128 gx = _mm_loadu_ps(g[0]), gy = _mm_loadu_ps(g[1]), gz = _mm_loadu_ps(g[2]);
+  const __m128 sign = _mm_set1_ps(-0.0f), zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f);
+  const __m128 l1 = _mm_add_ps(_mm_add_ps(_mm_andnot_ps(sign, gx), _mm_andnot_ps(sign, gy)),
+                               _mm_andnot_ps(sign, gz));
+  const __m128 nz = _mm_cmpgt_ps(l1, zero);
+  __m128 x = _mm_div_ps(gx, l1), y = _mm_div_ps(gy, l1);
+  /* Folded: (1 - |y|) times -1 where x < 0, which flips the sign bit. */
+  const __m128 fx = _mm_xor_ps(_mm_sub_ps(one, _mm_andnot_ps(sign, y)),
+                               _mm_and_ps(_mm_cmplt_ps(x, zero), sign));
+  const __m128 fy = _mm_xor_ps(_mm_sub_ps(one, _mm_andnot_ps(sign, x)),
+                               _mm_and_ps(_mm_cmplt_ps(y, zero), sign));
+  const __m128 fold = _mm_cmplt_ps(gz, zero);
+  x = _mm_or_ps(_mm_and_ps(fold, fx), _mm_andnot_ps(fold, x));
+  y = _mm_or_ps(_mm_and_ps(fold, fy), _mm_andnot_ps(fold, y));
+  const __m128 r23 = _mm_set1_ps(8388608.0f), h = _mm_set1_ps(127.5f);
+  __m128i iu = _mm_cvttps_epi32(_mm_sub_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(x, one), h), r23), r23));
+  __m128i iv = _mm_cvttps_epi32(_mm_sub_ps(_mm_add_ps(_mm_mul_ps(_mm_add_ps(y, one), h), r23), r23));
+  const __m128i z = _mm_setzero_si128(), c255 = _mm_set1_epi32(255);
+  iu = _mm_and_si128(iu, _mm_cmpgt_epi32(iu, z));
+  iv = _mm_and_si128(iv, _mm_cmpgt_epi32(iv, z));
+  __m128i big = _mm_cmpgt_epi32(iu, c255);
+  iu = _mm_or_si128(_mm_andnot_si128(big, iu), _mm_and_si128(big, c255));
+  big = _mm_cmpgt_epi32(iv, c255);
+  iv = _mm_or_si128(_mm_andnot_si128(big, iv), _mm_and_si128(big, c255));
+  const __m128i dir = _mm_or_si128(iu, _mm_slli_epi32(iv, 8));
+  /* The length: (float)(l1 * scale) in double, two lanes at a time. */
+  const __m128d sc = _mm_set1_pd(scale);
+  const __m128 lq = _mm_movelh_ps(_mm_cvtpd_ps(_mm_mul_pd(_mm_cvtps_pd(l1), sc)),
+                                  _mm_cvtpd_ps(_mm_mul_pd(_mm_cvtps_pd(_mm_movehl_ps(l1, l1)), sc)));
+  const __m128i bits = _mm_castps_si128(lq);
+  const __m128i e = _mm_sub_epi32(_mm_srli_epi32(bits, 23), _mm_set1_epi32(127));
+  const __m128 m = _mm_castsi128_ps(_mm_or_si128(_mm_and_si128(bits, _mm_set1_epi32(0x7fffff)),
+                                                 _mm_set1_epi32(0x3f800000)));
+  static const float mid[SW_GRAD_STEPS] = {
+    1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
+    1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
+  };
+  __m128i code = _mm_add_epi32(_mm_slli_epi32(e, 3), _mm_set1_epi32(SW_GRAD_BIAS));
+  for (int i = 0; i < SW_GRAD_STEPS; i++)   /* a true compare is -1 */
+    code = _mm_sub_epi32(code, _mm_castps_si128(_mm_cmpge_ps(m, _mm_set1_ps(mid[i]))));
+  const __m128i c1 = _mm_set1_epi32(1);
+  __m128i low = _mm_cmplt_epi32(code, c1);
+  code = _mm_or_si128(_mm_andnot_si128(low, code), _mm_and_si128(low, c1));
+  big = _mm_cmpgt_epi32(code, c255);
+  code = _mm_or_si128(_mm_andnot_si128(big, code), _mm_and_si128(big, c255));
+  /* Below the normal floats the smallest code, from 3e38 on the largest. */
+  low = _mm_castps_si128(_mm_cmpnge_ps(lq, _mm_set1_ps(1.17549435e-38f)));
+  code = _mm_or_si128(_mm_andnot_si128(low, code), _mm_and_si128(low, c1));
+  big = _mm_castps_si128(_mm_cmpnlt_ps(lq, _mm_set1_ps(3.0e38f)));
+  code = _mm_or_si128(_mm_andnot_si128(big, code), _mm_and_si128(big, c255));
+  const __m128i v = _mm_and_si128(_mm_or_si128(dir, _mm_slli_epi32(code, 16)), _mm_castps_si128(nz));
+  _mm_storeu_si128((__m128i *)(void *)out, v);
+#else
+  for (int i = 0; i < 4; i++) {
+    uint16_t dir;
+    uint8_t len;
+    sw_grad_code(g[0][i], g[1][i], g[2][i], scale, &dir, &len);
+    out[i] = (uint32_t)dir | (uint32_t)len << 16;
+  }
+#endif
 }
 
 /* 2^((c - SW_GRAD_BIAS) / SW_GRAD_STEPS), rounded to float; 0 for code 0. */

@@ -273,12 +273,80 @@ sw__grad_make(const sw__gctx *g, const size_t x[3], size_t base)
   }
 }
 
-static inline __attribute__((always_inline)) uint32_t
-sw__grad(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
+/* The gradient codes of voxels xa .. xb of the volume's row (y, z), all of
+ * them, four at a time through sw_grad_code4: the same values as
+ * sw__grad_make_kind's, which makes the row's two ends (one-sided). */
+static inline __attribute__((always_inline)) void
+sw__grad_xrow_kind(const sw__gctx *g, size_t y, size_t z, size_t xa, size_t xb, const int kind)
 {
-  uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
-  return v & SW__GRAD_MADE ? v : sw__grad_make_kind(g, x, base, kind);
+  const size_t *dims = g->vol->dims;
+  const size_t pos[2] = { y, z };
+  size_t lo[3] = { 1, 0, 0 }, hi[3] = { 1, 0, 0 };
+  double f[3] = { g->f2[0], 0.0, 0.0 };
+  for (int a = 1; a < 3; a++) {   /* the y and z terms are the row's own */
+    const size_t p = pos[a - 1];
+    lo[a] = hi[a] = g->st[a];
+    f[a] = g->f2[a];
+    if (p == 0 || p == dims[a] - 1) {
+      f[a] = g->f1[a];
+      lo[a] = p == 0 ? 0 : lo[a];
+      hi[a] = p == dims[a] - 1 ? 0 : hi[a];
+    }
+  }
+  const size_t rowbase = y * g->st[1] + z * g->st[2];
+  size_t x = xa;
+  for (; x <= xb && (x == 0 || dims[0] < 3); x++) {
+    const size_t c[3] = { x, y, z };
+    sw__grad_make_kind(g, c, rowbase + x, kind);
+  }
+  const size_t xin = dims[0] - 1 < xb + 1 ? dims[0] - 1 : xb + 1;   /* interior ends */
+  for (; x + 4 <= xin; x += 4) {
+    float gv[3][4];
+    uint32_t v[4];
+    for (int a = 0; a < 3; a++)
+      for (int l = 0; l < 4; l++) {
+        const size_t b = rowbase + x + (size_t)l;
+        gv[a][l] = (float)(sw__dval(g->q, b + hi[a], b - lo[a], kind) * f[a]);
+      }
+    if (dims[1] < 2)
+      memset(gv[1], 0, sizeof gv[1]);
+    if (dims[2] < 2)
+      memset(gv[2], 0, sizeof gv[2]);
+    sw_grad_code4((const float (*)[4])gv, g->gscale, v);
+    for (int l = 0; l < 4; l++)
+      __atomic_store_n(&g->grads[rowbase + x + (size_t)l], v[l] | SW__GRAD_MADE, __ATOMIC_RELAXED);
+  }
+  for (; x <= xb; x++) {
+    const size_t c[3] = { x, y, z };
+    sw__grad_make_kind(g, c, rowbase + x, kind);
+  }
 }
+
+/* Makes the codes of those of voxels xa .. xb of row (y, z) not made yet,
+ * a stretch at a time. */
+static __attribute__((noinline)) void
+sw__grad_xrow(const sw__gctx *g, size_t y, size_t z, size_t xa, size_t xb)
+{
+  const uint32_t *gr = g->grads + y * g->st[1] + z * g->st[2];
+  size_t x = xa;
+  while (x <= xb) {
+    while (x <= xb && (__atomic_load_n(&gr[x], __ATOMIC_RELAXED) & SW__GRAD_MADE))
+      x++;
+    if (x > xb)
+      break;
+    size_t e = x + 1;
+    while (e <= xb && !(__atomic_load_n(&gr[e], __ATOMIC_RELAXED) & SW__GRAD_MADE))
+      e++;
+    switch (g->q->kind) {
+    case 0: sw__grad_xrow_kind(g, y, z, x, e - 1, 0); break;
+    case 1: sw__grad_xrow_kind(g, y, z, x, e - 1, 1); break;
+    case 2: sw__grad_xrow_kind(g, y, z, x, e - 1, 2); break;
+    default: sw__grad_xrow_kind(g, y, z, x, e - 1, 3); break;
+    }
+    x = e;
+  }
+}
+
 
 /* One thread's share of an encoding: layers [k0, k1) into its own arrays,
  * with row offsets relative to them; merged in layer order afterwards. */
@@ -316,6 +384,10 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
       const size_t rowbase = x[e->perm[1]] * g->st[e->perm[1]] + x[e->perm[2]] * g->st[e->perm[2]];
       const size_t si = g->st[e->perm[0]];
       const int slot = 2 * d + r;
+      /* The z-axis encoding's columns are a row of the volume: their codes
+       * are made four at a time first, then only read below. */
+      if (e->perm[0] == 0)
+        sw__grad_xrow(g, x[1], x[2], x0 < n0 ? x0 : n0 - 1, x1 < n0 ? x1 : n0 - 1);
       for (size_t xx = x0; xx <= x1; xx++) {
         const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
         const size_t base = rowbase + xi * si;
@@ -456,13 +528,14 @@ sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, uint64_t *skip, const int kind)
         zb[x] = zr[sw__code_at(pt->src, sk + jb * nx + x, kind)];
       const int32_t *zr2[2] = { zt, zt }, *zb2[2] = { zb, zb };
       sw__skip_bits(zr2, zb2, 1, nx, skip);
-      for (size_t x = sw__bit_find(skip, 0, nx, 0); x < nx; x = sw__bit_find(skip, x + 1, nx, 0)) {
-        const size_t xe = x + 1 < nx ? x + 1 : x;
-        for (size_t xx = x; xx <= xe; xx++) {
-          size_t c0[3] = { xx, j, k }, c1[3] = { xx, jb, k };
-          sw__grad(&g, c0, sk + j * nx + xx, kind);
-          sw__grad(&g, c1, sk + jb * nx + xx, kind);
-        }
+      /* A stretch of stored cells [x, xe) has columns x .. xe (the last
+       * cell doubles column nx - 1). */
+      for (size_t x = sw__bit_find(skip, 0, nx, 0); x < nx;) {
+        const size_t xe = sw__bit_find(skip, x, nx, 1), xl = xe < nx ? xe : nx - 1;
+        sw__grad_xrow(&g, j, k, x, xl);
+        if (jb != j)
+          sw__grad_xrow(&g, jb, k, x, xl);
+        x = sw__bit_find(skip, xe, nx, 0);
       }
     }
   }
