@@ -12,6 +12,7 @@
  * to FILE, one line a scene, depth and axis: a change to the build is run
  * before and after and the two files diffed (too slow for every run).
  */
+#include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -202,6 +203,52 @@ test_hash_headsq(void **state)
   expect_volume("headsq ct-bone", vol, "ct-bone", want);
 }
 
+/* sw_grad_code4 gives sw_grad_code's codes bit for bit: random gradients
+ * over the lengths the codes cover and past them, and the edges (zero,
+ * negative zero, on an axis, lower half, tiny and huge lengths). */
+static void
+test_grad_code4(void **state)
+{
+  (void)state;
+  static const float edge[][3] = {
+    { 0, 0, 0 }, { -0.0f, 0, -0.0f }, { 1, 0, 0 }, { -1, 0, 0 }, { 0, -1, 0 }, { 0, 0, -1 },
+    { 0.5f, -0.5f, -1e-30f }, { 1e-38f, 0, 0 }, { 3e38f, 1e38f, -1e38f }, { -2, 3, -5 },
+    { 1e-6f, -1e-6f, 1e-6f }, { 7, 7, -7 },
+  };
+  static const double scales[] = { 1.0, 0.3125, 1e-6, 1e6 };
+  uint64_t rng = 0x9e3779b97f4a7c15ull;
+  size_t n = 0;
+  for (int sc = 0; sc < 4; sc++)
+    for (int it = 0; it < 20000; it++) {
+      float g[3][4];
+      for (int l = 0; l < 4; l++)
+        for (int a = 0; a < 3; a++) {
+          if (it < 3) {
+            g[a][l] = edge[(size_t)(it * 4 + l) % (sizeof edge / sizeof edge[0])][a];
+            continue;
+          }
+          rng = rng * 6364136223846793005ull + 1442695040888963407ull;
+          /* sign, an exponent over 2^-40 .. 2^40, and a mantissa */
+          uint32_t r = (uint32_t)(rng >> 32);
+          float m = 1.0f + (float)(r & 0xffffu) / 65536.0f;
+          float v = ldexpf(m, (int)((r >> 16) % 81) - 40);
+          g[a][l] = (r >> 31) ? -v : ((r >> 30) & 1 ? v : (float)((r >> 20) % 5) - 2.0f);
+        }
+      uint32_t got[4];
+      sw_grad_code4((const float (*)[4])g, scales[sc], got);
+      for (int l = 0; l < 4; l++, n++) {
+        uint16_t dir;
+        uint8_t len;
+        sw_grad_code(g[0][l], g[1][l], g[2][l], scales[sc], &dir, &len);
+        uint32_t want = (uint32_t)dir | (uint32_t)len << 16;
+        if (got[l] != want)
+          fail_msg("(%g, %g, %g) scale %g: %08x, sw_grad_code %08x", (double)g[0][l],
+                   (double)g[1][l], (double)g[2][l], scales[sc], got[l], want);
+      }
+    }
+  assert_true(n == 4 * 20000 * 4);
+}
+
 /* The real scans' hashes into $SW_ENCODE_HASHES, for a diff (see the top). */
 static void
 test_hash_scans(void **state)
@@ -244,6 +291,7 @@ main(void)
     cmocka_unit_test(test_hash_phantom),
     cmocka_unit_test(test_hash_float),
     cmocka_unit_test(test_hash_headsq),
+    cmocka_unit_test(test_grad_code4),
     cmocka_unit_test(test_hash_scans),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
