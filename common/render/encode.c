@@ -237,11 +237,11 @@ sw__gctx_init(sw__gctx *g, const sw_volume *vol, const sw__src *q, double qscale
  * gradient volume holds them: made the first time and kept.  Several
  * threads may make the same voxel's: they store the same value. */
 #define SW__GRAD_MADE (1u << 24)
-static inline __attribute__((always_inline)) uint32_t
-sw__grad_make_kind(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
+/* Voxel x's gradient (SCENE.md), as the codes are made from it. */
+static inline __attribute__((always_inline)) void
+sw__grad_vec_kind(const sw__gctx *g, const size_t x[3], size_t base, const int kind, float gv[3])
 {
   const size_t *dims = g->vol->dims;
-  float gv[3];
   for (int a = 0; a < 3; a++) {
     size_t lo = g->st[a], hi = g->st[a];
     double f = g->f2[a];
@@ -252,6 +252,13 @@ sw__grad_make_kind(const sw__gctx *g, const size_t x[3], size_t base, const int 
     }
     gv[a] = dims[a] < 2 ? 0.0f : (float)(sw__dval(g->q, base + hi, base - lo, kind) * f);
   }
+}
+
+static inline __attribute__((always_inline)) uint32_t
+sw__grad_make_kind(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
+{
+  float gv[3];
+  sw__grad_vec_kind(g, x, base, kind, gv);
   uint16_t dir;
   uint8_t len;
   sw_grad_code(gv[0], gv[1], gv[2], g->gscale, &dir, &len);
@@ -260,16 +267,38 @@ sw__grad_make_kind(const sw__gctx *g, const size_t x[3], size_t base, const int 
   return v;
 }
 
-/* The same for any kind: what the encodings call for the few voxels the
- * head start (sw__fill_part) did not make. */
-static __attribute__((noinline)) uint32_t
-sw__grad_make(const sw__gctx *g, const size_t x[3], size_t base)
+/* The codes of n voxels anywhere (x[i], base[i]), made and kept as
+ * sw__grad_make_kind does, four at a time (sw_grad_code4); their packed
+ * values into v. */
+static inline __attribute__((always_inline)) void
+sw__grad_many_kind(const sw__gctx *g, size_t n, const size_t (*x)[3], const size_t *base,
+                   uint32_t *v, const int kind)
+{
+  for (size_t i = 0; i < n; i += 4) {
+    float gv[3][4] = { { 0 } }, t[3];
+    uint32_t c[4];
+    const size_t m = n - i < 4 ? n - i : 4;
+    for (size_t l = 0; l < m; l++) {
+      sw__grad_vec_kind(g, x[i + l], base[i + l], kind, t);
+      for (int a = 0; a < 3; a++)
+        gv[a][l] = t[a];
+    }
+    sw_grad_code4((const float (*)[4])gv, g->gscale, c);
+    for (size_t l = 0; l < m; l++) {
+      v[i + l] = c[l] | SW__GRAD_MADE;
+      __atomic_store_n(&g->grads[base[i + l]], v[i + l], __ATOMIC_RELAXED);
+    }
+  }
+}
+
+static __attribute__((noinline)) void
+sw__grad_many(const sw__gctx *g, size_t n, const size_t (*x)[3], const size_t *base, uint32_t *v)
 {
   switch (g->q->kind) {
-  case 0: return sw__grad_make_kind(g, x, base, 0);
-  case 1: return sw__grad_make_kind(g, x, base, 1);
-  case 2: return sw__grad_make_kind(g, x, base, 2);
-  default: return sw__grad_make_kind(g, x, base, 3);
+  case 0: sw__grad_many_kind(g, n, x, base, v, 0); break;
+  case 1: sw__grad_many_kind(g, n, x, base, v, 1); break;
+  case 2: sw__grad_many_kind(g, n, x, base, v, 2); break;
+  default: sw__grad_many_kind(g, n, x, base, v, 3); break;
   }
 }
 
@@ -363,6 +392,7 @@ typedef struct {
   int err;
 } sw__enc_part;
 
+#define SW__PEND 32
 /* The gradient codes of a run's columns [x0, x1] (x1 may be ni: the last
  * column doubled) of rows j and jb of the planes at layer k. */
 static void
@@ -388,7 +418,20 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
        * are made four at a time first, then only read below. */
       if (e->perm[0] == 0)
         sw__grad_xrow(g, x[1], x[2], x0 < n0 ? x0 : n0 - 1, x1 < n0 ? x1 : n0 - 1);
-      for (size_t xx = x0; xx <= x1; xx++) {
+      /* The voxels no build made yet, made SW__PEND at a time. */
+      size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
+      uint32_t pv[SW__PEND];
+      for (size_t xx = x0; xx <= x1 + 1; xx++) {
+        if (np == SW__PEND || (xx > x1 && np > 0)) {
+          sw__grad_many(g, np, (const size_t (*)[3])px, pb, pv);
+          for (size_t p = 0; p < np; p++) {
+            nc[(pxx[p] - x0) * cw + (size_t)slot] = (uint16_t)pv[p];
+            lc[(pxx[p] - x0) * cw + (size_t)slot] = (uint8_t)(pv[p] >> 16);
+          }
+          np = 0;
+        }
+        if (xx > x1)
+          break;
         const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
         const size_t base = rowbase + xi * si;
         /* The encodings other than z's read a voxel a cache line: ask for
@@ -398,7 +441,10 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
         uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
         if (!(v & SW__GRAD_MADE)) {
           x[e->perm[0]] = xi;
-          v = sw__grad_make(g, x, base);
+          memcpy(px[np], x, sizeof x);
+          pb[np] = base;
+          pxx[np++] = xx;
+          continue;
         }
         nc[(xx - x0) * cw + (size_t)slot] = (uint16_t)v;
         lc[(xx - x0) * cw + (size_t)slot] = (uint8_t)(v >> 16);
