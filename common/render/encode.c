@@ -453,12 +453,65 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
   }
 }
 
+/* sw_classifier.zrun as a few intervals of codes, when it is: interval r
+ * starts at code start[r] and holds zero run val[r] (or -1).  Transfer
+ * functions are a handful of ramps, so a code's run is then found by
+ * comparing it with the starts, eight codes at a time, instead of a table
+ * read per sample (a third of the build's own time in the profile). */
+#define SW__ZIV 8
+typedef struct {
+  int n;                    /* intervals; 0: read the table */
+  uint16_t start[SW__ZIV];
+  int16_t val[SW__ZIV];
+} sw__ztab;
+
+static void
+sw__ztab_init(sw__ztab *t, const sw_classifier *c)
+{
+  t->n = 0;
+  int n = 0;
+  for (uint32_t q = 0; q <= c->qmax; q++) {
+    const int32_t z = c->zrun[q];
+    if (q > 0 && z == c->zrun[q - 1])
+      continue;
+    if (n == SW__ZIV || z < -1 || z > INT16_MAX)
+      return;
+    t->start[n] = (uint16_t)q;
+    t->val[n++] = (int16_t)z;
+  }
+  t->n = n;
+}
+
 /* The zero runs of one row of codes (sw_classifier.zrun). */
 static void
-sw__zrow(const sw_classifier *c, const uint16_t *q, size_t n, int32_t *z)
+sw__zrow(const sw_classifier *c, const sw__ztab *t, const uint16_t *q, size_t n, int32_t *z)
 {
   const int32_t *zr = c->zrun;
-  for (size_t x = 0; x < n; x++)
+  size_t x = 0;
+#if defined(__SSE2__)
+  if (t->n > 0) {
+    /* val[0] plus, for each later start the code reaches, the step there;
+     * codes compared as signed 16-bit numbers less 2^15. */
+    const __m128i flip = _mm_set1_epi16((short)0x8000);
+    __m128i st[SW__ZIV], dv[SW__ZIV];
+    for (int r = 1; r < t->n; r++) {
+      st[r] = _mm_set1_epi16((short)((t->start[r] - 1) ^ 0x8000));
+      dv[r] = _mm_set1_epi16((short)(t->val[r] - t->val[r - 1]));
+    }
+    const __m128i v0 = _mm_set1_epi16(t->val[0]);
+    for (; x + 8 <= n; x += 8) {
+      const __m128i qv = _mm_xor_si128(_mm_loadu_si128((const __m128i *)(const void *)(q + x)), flip);
+      __m128i a = v0;
+      for (int r = 1; r < t->n; r++)
+        a = _mm_add_epi16(a, _mm_and_si128(_mm_cmpgt_epi16(qv, st[r]), dv[r]));
+      _mm_storeu_si128((__m128i *)(void *)(z + x), _mm_srai_epi32(_mm_unpacklo_epi16(a, a), 16));
+      _mm_storeu_si128((__m128i *)(void *)(z + x + 4), _mm_srai_epi32(_mm_unpackhi_epi16(a, a), 16));
+    }
+  }
+#else
+  (void)t;
+#endif
+  for (; x < n; x++)
     z[x] = zr[q[x]];
 }
 
@@ -638,6 +691,8 @@ sw__encode_part(void *arg)
   const size_t cw = 2 * (size_t)depth;
   sw__gctx gctx;
   sw__gctx_init(&gctx, pt->vol, pt->src, c->qscale, pt->grads);
+  sw__ztab ztab;
+  sw__ztab_init(&ztab, c);
 
   /* The slices, gathered along the volume's contiguous axis. */
   sw__slices sl;
@@ -708,7 +763,7 @@ sw__encode_part(void *arg)
         zt[l][d] = zbuf + ((l * (size_t)depth + (size_t)d) * 2) * ni;
         zb[l][d] = zt[l][d] + ni;
         /* Each sample's zero run once: row j's bottom is row j+1's top. */
-        sw__zrow(c, pls[l][d], ni, zb[l][d]);
+        sw__zrow(c, &ztab, pls[l][d], ni, zb[l][d]);
       }
       if (depth == 1)
         pls[l][1] = pls[l][0];
@@ -722,7 +777,7 @@ sw__encode_part(void *arg)
           zt[l][d] = zb[l][d];
           zb[l][d] = tmp;
           if (jb != j)
-            sw__zrow(c, pls[l][d] + jb * ni, ni, zb[l][d]);
+            sw__zrow(c, &ztab, pls[l][d] + jb * ni, ni, zb[l][d]);
           else
             memcpy(zb[l][d], zt[l][d], ni * sizeof *zb[l][d]);
         }
