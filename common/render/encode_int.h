@@ -1,6 +1,7 @@
-/* encode_int.h: what encode.c and encode_slices.c share (private to the
- * encodings of sw_classify.h): where a build reads the samples' codes, and
- * the slices an encoding part gathers.  The part owns its sw__slices and
+/* encode_int.h: what encode.c, encode_slices.c and encode_grad.c share
+ * (private to the encodings of sw_classify.h): where a build reads the
+ * samples' codes, the slices an encoding part gathers, and the gradient
+ * codes.  The part owns its sw__slices and
  * the planes pl[] point into; sw__slice fills them.
  */
 #ifndef SW_ENCODE_INT_H
@@ -58,5 +59,29 @@ typedef struct {
 
 /* Slice k (see above): parts ask for their slices in increasing order. */
 const uint16_t *sw__slice(sw__slices *sl, size_t k);
+
+/* Gradient codes (encode_grad.c): made from the samples as SCENE.md says,
+ * into the caller's gradient volume (sw_encode_cache.grads), where a voxel's
+ * packed codes carry SW__GRAD_MADE once made.  Several threads may make
+ * the same voxel's: they store the same value. */
+#define SW__GRAD_MADE (1u << 24)
+/* What a gradient needs of the volume, once per encoding part. */
+typedef struct {
+  const sw_volume *vol;
+  const sw__src *q;
+  size_t st[3];         /* world-axis strides */
+  double f1[3], f2[3];  /* one-sided and central factors */
+  double gscale;        /* the length codes' scale */
+  uint32_t *grads;      /* the shared gradient volume (sw_encode_cache) */
+} sw__gctx;
+void sw__gctx_init(sw__gctx *g, const sw_volume *vol, const sw__src *q, double qscale,
+                   uint32_t *grads);
+/* The codes of n voxels anywhere (x[i] world coordinates, base[i] index),
+ * made and kept; their packed values into v. */
+void sw__grad_many(const sw__gctx *g, size_t n, const size_t (*x)[3], const size_t *base,
+                   uint32_t *v);
+/* Makes the codes of those of voxels xa .. xb of the volume's row (y, z)
+ * not made yet. */
+void sw__grad_xrow(const sw__gctx *g, size_t y, size_t z, size_t xa, size_t xb);
 
 #endif
