@@ -127,19 +127,6 @@ typedef struct {
   size_t rows_mapped;   /* bytes of e->rows when mapped, else 0 */
 } sw__store;
 
-/* The difference of two samples' codes (their offset cancels). */
-static inline __attribute__((always_inline)) double
-sw__dval(const sw__src *s, size_t hi, size_t lo, const int kind)
-{
-  switch (kind) {
-  case 0: return (double)((long)s->q[hi] - (long)s->q[lo]);
-  case 1: return (double)((long)((const uint8_t *)s->raw)[hi] - (long)((const uint8_t *)s->raw)[lo]);
-  case 2: return (double)((long)((const int16_t *)s->raw)[hi] - (long)((const int16_t *)s->raw)[lo]);
-  default:
-    return (double)((long)((const uint16_t *)s->raw)[hi] - (long)((const uint16_t *)s->raw)[lo]);
-  }
-}
-
 int
 sw_classifier_direct(const sw_volume *vol, const sw_classifier *c)
 {
@@ -196,90 +183,6 @@ sw_encode_cache_free(sw_encode_cache *c)
   memset(c, 0, sizeof *c);
 }
 
-/* What a gradient needs of the volume, once per encoding part. */
-typedef struct {
-  const sw_volume *vol;
-  const sw__src *q;
-  size_t st[3];         /* world-axis strides */
-  double f1[3], f2[3];  /* one-sided and central factors */
-  double gscale;        /* the length codes' scale */
-  uint32_t *grads;      /* the shared gradient volume (sw_encode_cache) */
-} sw__gctx;
-
-static void
-sw__gctx_init(sw__gctx *g, const sw_volume *vol, const sw__src *q, double qscale,
-              uint32_t *grads)
-{
-  g->vol = vol;
-  g->q = q;
-  g->grads = grads;
-  g->st[0] = 1;
-  g->st[1] = vol->dims[0];
-  g->st[2] = vol->dims[0] * vol->dims[1];
-  /* SCENE.md: central differences divided by the spacing (qscale codes per
-   * value unit), one-sided on the border, zero along a single-sample axis. */
-  for (int a = 0; a < 3; a++) {
-    double sp = vol->spacing[a];
-    g->f1[a] = vol->dims[a] < 2 ? 0.0 : 1.0 / (sp * qscale);
-    g->f2[a] = vol->dims[a] < 2 ? 0.0 : 1.0 / (2.0 * sp * qscale);
-  }
-  /* Lengths in codes per smallest spacing: a central difference of one
-   * code is then 1/2 or more (less only across anisotropic spacings), a
-   * full-range jump below 3 * 2^16, both well inside the length codes. */
-  double minsp = vol->spacing[0];
-  for (int a = 1; a < 3; a++)
-    if (vol->spacing[a] < minsp)
-      minsp = vol->spacing[a];
-  g->gscale = qscale * minsp;
-}
-
-/* The gradient codes of voxel x (world axes; index base), packed as the
- * gradient volume holds them: made the first time and kept.  Several
- * threads may make the same voxel's: they store the same value. */
-#define SW__GRAD_MADE (1u << 24)
-static inline __attribute__((always_inline)) uint32_t
-sw__grad_make_kind(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
-{
-  const size_t *dims = g->vol->dims;
-  float gv[3];
-  for (int a = 0; a < 3; a++) {
-    size_t lo = g->st[a], hi = g->st[a];
-    double f = g->f2[a];
-    if (x[a] == 0 || x[a] == dims[a] - 1) {
-      f = g->f1[a];
-      lo = x[a] == 0 ? 0 : lo;
-      hi = x[a] == dims[a] - 1 ? 0 : hi;
-    }
-    gv[a] = dims[a] < 2 ? 0.0f : (float)(sw__dval(g->q, base + hi, base - lo, kind) * f);
-  }
-  uint16_t dir;
-  uint8_t len;
-  sw_grad_code(gv[0], gv[1], gv[2], g->gscale, &dir, &len);
-  uint32_t v = (uint32_t)dir | (uint32_t)len << 16 | SW__GRAD_MADE;
-  __atomic_store_n(&g->grads[base], v, __ATOMIC_RELAXED);
-  return v;
-}
-
-/* The same for any kind: what the encodings call for the few voxels the
- * head start (sw__fill_part) did not make. */
-static __attribute__((noinline)) uint32_t
-sw__grad_make(const sw__gctx *g, const size_t x[3], size_t base)
-{
-  switch (g->q->kind) {
-  case 0: return sw__grad_make_kind(g, x, base, 0);
-  case 1: return sw__grad_make_kind(g, x, base, 1);
-  case 2: return sw__grad_make_kind(g, x, base, 2);
-  default: return sw__grad_make_kind(g, x, base, 3);
-  }
-}
-
-static inline __attribute__((always_inline)) uint32_t
-sw__grad(const sw__gctx *g, const size_t x[3], size_t base, const int kind)
-{
-  uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
-  return v & SW__GRAD_MADE ? v : sw__grad_make_kind(g, x, base, kind);
-}
-
 /* One thread's share of an encoding: layers [k0, k1) into its own arrays,
  * with row offsets relative to them; merged in layer order afterwards. */
 typedef struct {
@@ -295,6 +198,7 @@ typedef struct {
   int err;
 } sw__enc_part;
 
+#define SW__PEND 32
 /* The gradient codes of a run's columns [x0, x1] (x1 may be ni: the last
  * column doubled) of rows j and jb of the planes at layer k. */
 static void
@@ -316,7 +220,24 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
       const size_t rowbase = x[e->perm[1]] * g->st[e->perm[1]] + x[e->perm[2]] * g->st[e->perm[2]];
       const size_t si = g->st[e->perm[0]];
       const int slot = 2 * d + r;
-      for (size_t xx = x0; xx <= x1; xx++) {
+      /* The z-axis encoding's columns are a row of the volume: their codes
+       * are made four at a time first, then only read below. */
+      if (e->perm[0] == 0)
+        sw__grad_xrow(g, x[1], x[2], x0 < n0 ? x0 : n0 - 1, x1 < n0 ? x1 : n0 - 1);
+      /* The voxels no build made yet, made SW__PEND at a time. */
+      size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
+      uint32_t pv[SW__PEND];
+      for (size_t xx = x0; xx <= x1 + 1; xx++) {
+        if (np == SW__PEND || (xx > x1 && np > 0)) {
+          sw__grad_many(g, np, (const size_t (*)[3])px, pb, pv);
+          for (size_t p = 0; p < np; p++) {
+            nc[(pxx[p] - x0) * cw + (size_t)slot] = (uint16_t)pv[p];
+            lc[(pxx[p] - x0) * cw + (size_t)slot] = (uint8_t)(pv[p] >> 16);
+          }
+          np = 0;
+        }
+        if (xx > x1)
+          break;
         const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
         const size_t base = rowbase + xi * si;
         /* The encodings other than z's read a voxel a cache line: ask for
@@ -326,7 +247,10 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
         uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
         if (!(v & SW__GRAD_MADE)) {
           x[e->perm[0]] = xi;
-          v = sw__grad_make(g, x, base);
+          memcpy(px[np], x, sizeof x);
+          pb[np] = base;
+          pxx[np++] = xx;
+          continue;
         }
         nc[(xx - x0) * cw + (size_t)slot] = (uint16_t)v;
         lc[(xx - x0) * cw + (size_t)slot] = (uint8_t)(v >> 16);
@@ -335,12 +259,65 @@ sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, siz
   }
 }
 
+/* sw_classifier.zrun as a few intervals of codes, when it is: interval r
+ * starts at code start[r] and holds zero run val[r] (or -1).  Transfer
+ * functions are a handful of ramps, so a code's run is then found by
+ * comparing it with the starts, eight codes at a time, instead of a table
+ * read per sample (a third of the build's own time in the profile). */
+#define SW__ZIV 8
+typedef struct {
+  int n;                    /* intervals; 0: read the table */
+  uint16_t start[SW__ZIV];
+  int16_t val[SW__ZIV];
+} sw__ztab;
+
+static void
+sw__ztab_init(sw__ztab *t, const sw_classifier *c)
+{
+  t->n = 0;
+  int n = 0;
+  for (uint32_t q = 0; q <= c->qmax; q++) {
+    const int32_t z = c->zrun[q];
+    if (q > 0 && z == c->zrun[q - 1])
+      continue;
+    if (n == SW__ZIV || z < -1 || z > INT16_MAX)
+      return;
+    t->start[n] = (uint16_t)q;
+    t->val[n++] = (int16_t)z;
+  }
+  t->n = n;
+}
+
 /* The zero runs of one row of codes (sw_classifier.zrun). */
 static void
-sw__zrow(const sw_classifier *c, const uint16_t *q, size_t n, int32_t *z)
+sw__zrow(const sw_classifier *c, const sw__ztab *t, const uint16_t *q, size_t n, int32_t *z)
 {
   const int32_t *zr = c->zrun;
-  for (size_t x = 0; x < n; x++)
+  size_t x = 0;
+#if defined(__SSE2__)
+  if (t->n > 0) {
+    /* val[0] plus, for each later start the code reaches, the step there;
+     * codes compared as signed 16-bit numbers less 2^15. */
+    const __m128i flip = _mm_set1_epi16((short)0x8000);
+    __m128i st[SW__ZIV], dv[SW__ZIV];
+    for (int r = 1; r < t->n; r++) {
+      st[r] = _mm_set1_epi16((short)((t->start[r] - 1) ^ 0x8000));
+      dv[r] = _mm_set1_epi16((short)(t->val[r] - t->val[r - 1]));
+    }
+    const __m128i v0 = _mm_set1_epi16(t->val[0]);
+    for (; x + 8 <= n; x += 8) {
+      const __m128i qv = _mm_xor_si128(_mm_loadu_si128((const __m128i *)(const void *)(q + x)), flip);
+      __m128i a = v0;
+      for (int r = 1; r < t->n; r++)
+        a = _mm_add_epi16(a, _mm_and_si128(_mm_cmpgt_epi16(qv, st[r]), dv[r]));
+      _mm_storeu_si128((__m128i *)(void *)(z + x), _mm_srai_epi32(_mm_unpacklo_epi16(a, a), 16));
+      _mm_storeu_si128((__m128i *)(void *)(z + x + 4), _mm_srai_epi32(_mm_unpackhi_epi16(a, a), 16));
+    }
+  }
+#else
+  (void)t;
+#endif
+  for (; x < n; x++)
     z[x] = zr[q[x]];
 }
 
@@ -456,13 +433,14 @@ sw__fill_kind(sw__enc_part *pt, int32_t *zbuf, uint64_t *skip, const int kind)
         zb[x] = zr[sw__code_at(pt->src, sk + jb * nx + x, kind)];
       const int32_t *zr2[2] = { zt, zt }, *zb2[2] = { zb, zb };
       sw__skip_bits(zr2, zb2, 1, nx, skip);
-      for (size_t x = sw__bit_find(skip, 0, nx, 0); x < nx; x = sw__bit_find(skip, x + 1, nx, 0)) {
-        const size_t xe = x + 1 < nx ? x + 1 : x;
-        for (size_t xx = x; xx <= xe; xx++) {
-          size_t c0[3] = { xx, j, k }, c1[3] = { xx, jb, k };
-          sw__grad(&g, c0, sk + j * nx + xx, kind);
-          sw__grad(&g, c1, sk + jb * nx + xx, kind);
-        }
+      /* A stretch of stored cells [x, xe) has columns x .. xe (the last
+       * cell doubles column nx - 1). */
+      for (size_t x = sw__bit_find(skip, 0, nx, 0); x < nx;) {
+        const size_t xe = sw__bit_find(skip, x, nx, 1), xl = xe < nx ? xe : nx - 1;
+        sw__grad_xrow(&g, j, k, x, xl);
+        if (jb != j)
+          sw__grad_xrow(&g, jb, k, x, xl);
+        x = sw__bit_find(skip, xe, nx, 0);
       }
     }
   }
@@ -519,6 +497,8 @@ sw__encode_part(void *arg)
   const size_t cw = 2 * (size_t)depth;
   sw__gctx gctx;
   sw__gctx_init(&gctx, pt->vol, pt->src, c->qscale, pt->grads);
+  sw__ztab ztab;
+  sw__ztab_init(&ztab, c);
 
   /* The slices, gathered along the volume's contiguous axis. */
   sw__slices sl;
@@ -589,7 +569,7 @@ sw__encode_part(void *arg)
         zt[l][d] = zbuf + ((l * (size_t)depth + (size_t)d) * 2) * ni;
         zb[l][d] = zt[l][d] + ni;
         /* Each sample's zero run once: row j's bottom is row j+1's top. */
-        sw__zrow(c, pls[l][d], ni, zb[l][d]);
+        sw__zrow(c, &ztab, pls[l][d], ni, zb[l][d]);
       }
       if (depth == 1)
         pls[l][1] = pls[l][0];
@@ -603,7 +583,7 @@ sw__encode_part(void *arg)
           zt[l][d] = zb[l][d];
           zb[l][d] = tmp;
           if (jb != j)
-            sw__zrow(c, pls[l][d] + jb * ni, ni, zb[l][d]);
+            sw__zrow(c, &ztab, pls[l][d] + jb * ni, ni, zb[l][d]);
           else
             memcpy(zb[l][d], zt[l][d], ni * sizeof *zb[l][d]);
         }
