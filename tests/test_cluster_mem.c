@@ -88,6 +88,8 @@ typedef struct {
  * ms.  The FRAME each worker was last sent is kept (g_frame). */
 static double g_rate;
 static sw_msg_frame g_frame[8];
+/* With g_rate: worker k's clock runs g_skew[k] times slower (0: 1). */
+static double g_skew[8];
 
 /* The samples FRAME fm asks for, as the partitions divide them: m1 the
  * layers' (sw_partition_layer_costs), m2 the non-transparent voxels of its
@@ -143,7 +145,8 @@ to_coordinator(void *ctx, sw_msg *m)
   deliver_ctx *dc = ctx;
   sw_diag d = { "" };
   if (g_rate > 0 && m->h.type == SW_MSG_STRIP) {
-    m->u.strip.render_ms = frame_work(dc->c, &g_frame[dc->k]) / g_rate;
+    m->u.strip.render_ms = frame_work(dc->c, &g_frame[dc->k]) / g_rate *
+                           (g_skew[dc->k] > 0 ? g_skew[dc->k] : 1.0);
     m->u.strip.cpu_ms = m->u.strip.cpu_share = 0.0;
   }
   int r = engine_answer(dc->c, dc->k, m, &d);
@@ -938,6 +941,83 @@ test_partial_steady(void **state)
       cluster_free(&c);
     }
   }
+  g_rate = 0.0;
+  g_opaque = 0;
+}
+
+/* m1 and m2 on equal workers whose clocks differ a little (up to 6%, as a
+ * planned sample costs more in one slab than another), the view turned
+ * round the same principal axis and back: every worker keeps its layers
+ * or cell rows from either side, and no row is sent after the first two
+ * frames (issue 16: before, the speeds' own boundaries wandered and m1's
+ * ranges went to the workers in ray order, so the view turned round gave
+ * each end of the volume to another worker: head big m1 at p = 3 was sent
+ * 60-720 KB of rows in 5 of 8 frames).  A worker twice as slow still gets
+ * a smaller share, and then the partition settles. */
+static void
+test_partial_sticks(void **state)
+{
+  (void)state;
+  g_rate = 40000.0;
+  g_opaque = 1;
+  const sw_view views[2] = { { 30, 20, 64, 64, 1.0 }, { 210, -20, 64, 64, 1.0 } };
+  {
+    sw_factor f[2];
+    cluster c;
+    cluster_init_stop(&c, 1, SW_PARTITION_M1, 1, 1, NULL, 0.95);
+    sw_diag d = { "" };
+    for (int i = 0; i < 2; i++)
+      assert_int_equal(sw_renderer_factor(c.coord, &views[i], &f[i], NULL, &d), 0);
+    assert_int_equal(f[0].axis, f[1].axis);   /* one axis, from either side */
+    assert_true(f[0].k_step != f[1].k_step);
+    cluster_free(&c);
+  }
+  for (int slow = 0; slow < 2; slow++)
+    for (int mi = 0; mi < 2; mi++) {
+      sw_partition_method method = mi ? SW_PARTITION_M2 : SW_PARTITION_M1;
+      const int p = 4;
+      for (int k = 0; k < p; k++)
+        g_skew[k] = slow ? (k == 0 ? 2.0 : 1.0) : 1.0 + 0.02 * k;
+      cluster c;
+      cluster_init_stop(&c, p, method, 1, 1, NULL, 0.95);
+      cluster_enable_swap(&c);
+      const int frames = 12;
+      size_t late = 0;
+      uint32_t lo[2][8] = { { 0 } }, hi[2][8] = { { 0 } };
+      int moved = 0;
+      double work0 = 0, rest = 0;
+      for (int fi = 0; fi < frames; fi++) {
+        c.rows_raw = 0;
+        sw_image *img = cluster_frame(&c, &views[fi % 2], (uint32_t)(fi + 1), -1);
+        sw_image_free(img);
+        late += fi >= (slow ? frames - 4 : 2) ? c.rows_raw : 0;
+        for (int k = 0; k < p; k++) {
+          moved += fi >= 2 && !slow && (g_frame[k].lo != lo[fi % 2][k] || g_frame[k].hi != hi[fi % 2][k]);
+          lo[fi % 2][k] = g_frame[k].lo;
+          hi[fi % 2][k] = g_frame[k].hi;
+        }
+        if (fi == frames - 1) {
+          work0 = frame_work(&c, &g_frame[0]);
+          for (int k = 1; k < p; k++)
+            rest += frame_work(&c, &g_frame[k]) / (p - 1);
+        }
+      }
+      print_message("  %s, %s: %d moves after the first two frames, %zu bytes of rows in the "
+                    "last frames; worker 0's work %.2f of the others'\n",
+                    sw_partition_method_name(method), slow ? "worker 0 twice as slow" : "clocks 0-6% apart",
+                    moved, late, work0 / rest);
+      assert_int_equal(moved, 0);
+      assert_true(late == 0);
+      if (slow)
+        assert_true(work0 < 0.7 * rest);
+      else
+        assert_true(work0 > 0.8 * rest && work0 < 1.25 * rest);
+      /* m1: the same layers from either side (a swap's FRAME carries them). */
+      for (int k = 0; k < p && method == SW_PARTITION_M1 && !slow; k++)
+        assert_true(lo[0][k] == lo[1][k] && hi[0][k] == hi[1][k]);
+      cluster_free(&c);
+    }
+  memset(g_skew, 0, sizeof g_skew);
   g_rate = 0.0;
   g_opaque = 0;
 }
@@ -1998,6 +2078,7 @@ main(void)
     cmocka_unit_test(test_partial_lost_worker),
     cmocka_unit_test(test_partial_empty_share),
     cmocka_unit_test(test_partial_steady),
+    cmocka_unit_test(test_partial_sticks),
     cmocka_unit_test(test_partial_reassigned),
     cmocka_unit_test(test_reissue_then_drop),
     cmocka_unit_test(test_reissue),

@@ -58,6 +58,14 @@ typedef struct {
   sw_rowplan rows;   /* the encoding rows it holds */
 } sw__cworker;
 
+/* m1/m2: a partition of units (layers or cell rows) in unit order, u[i]
+ * worker ids[i]'s, over n workers (0: none). */
+typedef struct {
+  int n;
+  int ids[SW_CENGINE_MAX_WORKERS];
+  sw_strip u[SW_CENGINE_MAX_WORKERS];
+} sw__units;
+
 /* A strip of the previous frame that had not come back when it completed
  * (its scanlines were re-issued): its time, when it comes, is still the
  * owner's rate. */
@@ -147,6 +155,12 @@ struct sw_cengine {
    * factor is their median. */
   double kind[3][SW_CENGINE_KINDS];
   int nkind[3];
+  /* m1/m2 (cengine_swap.c): per axis, the last frame's partition, units
+   * (layers or cell rows) in unit order, units[a].ids[i] holding u[i]; n
+   * workers, 0: none yet.  Kept while it balances within SW__STICK of a new
+   * one, so that equal workers do not chase the per-slab noise of their
+   * speeds with rows sent again (issue 16). */
+  sw__units units[3];
 };
 
 /* cengine_flight.c */

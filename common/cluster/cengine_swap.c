@@ -8,9 +8,85 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* A partition is kept while its busiest worker (its units' work over its
+ * speed) would take at most this much longer than in the speeds' own
+ * partition.  Identical workers' speeds differ by a few percent with the
+ * slab or rows they render (a planned sample costs more where fewer rays
+ * terminate early), so the speeds' own boundaries wander from frame to
+ * frame, and each move past what a worker holds sends it rows again (head
+ * big, m1 at p = 3: 60-720 KB in 5 of 8 frames; issue 16).  A worker truly
+ * slower or faster (a quota, another job) moves its share by more. */
+#define SW__STICK 0.10
+
+/* Whether worker id holds every non-empty row of units [a, b) of e (axis
+ * axis): layers (m1: every row of them) or cell rows (m2: over every
+ * layer). */
+static int
+sw__holds(const sw_cengine *ce, int id, int axis, const sw_encoding *e, int layers, int a, int b)
+{
+  const uint8_t *has = ce->w[id].rows.has[axis];
+  const size_t nj = e->n[1], L = e->layers;
+  if (b <= a)
+    return 1;
+  if (has == NULL)
+    return 0;
+  for (int u = a; u < b; u++) {
+    const size_t n = layers ? nj : L;
+    for (size_t i = 0; i < n; i++) {
+      const size_t row = layers ? (size_t)u * nj + i : i * nj + (size_t)u;
+      if (!has[row] && e->rows[row].nruns != 0)
+        return 0;
+    }
+  }
+  return 1;
+}
+
+/* The time of the busiest worker of parts (unit order; cost per unit c,
+ * speed per worker), in cost per speed. */
+static double
+sw__busiest(const sw_strip *parts, int p, const double *c, const double *speed)
+{
+  double t = 0.0;
+  for (int k = 0; k < p; k++) {
+    double w = 0.0;
+    for (int u = parts[k].v0; u < parts[k].v1; u++)
+      w += c[u];
+    t = w / speed[k] > t ? w / speed[k] : t;
+  }
+  return t;
+}
+
+/* parts (units [0, n) of cost c in unit order over ids[0..p), the speeds'
+ * own) becomes the last frame's partition of this axis when that is for
+ * the same workers, does not balance worse than SW__STICK and the new one
+ * would send rows; the one chosen is remembered. */
+static void
+sw__stick(sw_cengine *ce, const sw_encoding *e, int layers, const int *ids, int p,
+          const double *speed, const double *c, int n, sw_strip *parts)
+{
+  const int axis = ce->fr->f.axis;
+  sw__units *last = &ce->units[axis];
+  int same = last->n == p && sw_partition_strips_check(last->u, p, n) == 0;
+  for (int k = 0; k < p && same; k++)
+    same = last->ids[k] == ids[k];
+  if (same) {
+    int held = 1;
+    for (int k = 0; k < p && held; k++)
+      held = sw__holds(ce, ids[k], axis, e, layers, parts[k].v0, parts[k].v1);
+    if (!held && sw__busiest(last->u, p, c, speed) <=
+                     (1.0 + SW__STICK) * sw__busiest(parts, p, c, speed))
+      memcpy(parts, last->u, (size_t)p * sizeof *parts);
+  }
+  last->n = p;
+  memcpy(last->ids, ids, (size_t)p * sizeof *ids);
+  memcpy(last->u, parts, (size_t)p * sizeof *parts);
+}
+
 /* m1 and m2: one partial image per live worker, over a range of layers (m1,
  * slice partition) or of cell rows (m2, volume partition), with the order
- * in which they are composited. */
+ * in which they are composited.  Workers take their ranges in unit order
+ * (m1: layer index, whichever way the rays go), so that a worker renders
+ * the same layers of an axis from either side. */
 int
 sw__cengine_plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
 {
@@ -39,38 +115,51 @@ sw__cengine_plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
     if (lc == NULL)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     sw_partition_layer_costs(e, &ce->fr->f, ce->fr->place, substeps, lc);
-    int err = sw_partition_slices(parts, p, (int)e->layers, ce->fr->f.k_step, lc, speed);
+    /* The split runs in ray order (nearest the eye first): position k is
+     * the range of unit-order index rev ? p - 1 - k : k. */
+    const int rev = ce->fr->f.k_step < 0;
+    double sray[SW_CENGINE_MAX_WORKERS];
+    sw_strip ray[SW_CENGINE_MAX_WORKERS];
+    for (int k = 0; k < p; k++)
+      sray[k] = speed[(rev ? p - 1 - k : k)];
+    int err = sw_partition_slices(ray, p, (int)e->layers, ce->fr->f.k_step, lc, sray);
     double work[SW_CENGINE_MAX_WORKERS];
-    for (int k = 0; k < p && !err; k++) {
-      work[k] = 0.0;
-      for (int l = parts[k].v0; l < parts[k].v1; l++)
-        work[k] += lc[l];
+    if (!err) {
+      for (int k = 0; k < p; k++)
+        parts[(rev ? p - 1 - k : k)] = ray[k];
+      sw__stick(ce, e, 1, ids, p, speed, lc, (int)e->layers, parts);
+      for (int k = 0; k < p; k++) {
+        work[k] = 0.0;
+        for (int l = parts[k].v0; l < parts[k].v1; l++)
+          work[k] += lc[l];
+      }
     }
     free(lc);
     if (err)
       return sw_diag_set(diag, err, "cluster: slice partition over %d workers failed", p);
-    /* Swapping, rank k renders parts[k] (even an empty range: it still
-     * swaps) and answers with the region it owns after the last round;
-     * else each non-empty range is a partial over the whole image,
-     * composited here (parts[0] is nearest the eye). */
+    /* Swapping, rank k renders the k-th range from the eye (even an empty
+     * one: it still swaps) and answers with the region it owns after the
+     * last round; else each non-empty range is a partial over the whole
+     * image, composited here (position 0 nearest the eye). */
     const int m = ce->fr->swapping ? sw_bswap_rounds(p) : 0;
     ce->fr->nranks = ce->fr->swapping ? p : 0;
     for (int k = 0; k < p; k++) {
-      if (!ce->fr->swapping && parts[k].v1 <= parts[k].v0)
+      const int i = (rev ? p - 1 - k : k);
+      if (!ce->fr->swapping && parts[i].v1 <= parts[i].v0)
         continue;
       sw_strip reg = { 0, ce->fr->f.height };
       if (ce->fr->swapping) {
-        ce->fr->ranks[k] = (uint32_t)ids[k];
+        ce->fr->ranks[k] = (uint32_t)ids[i];
         sw_bswap_region(&reg, p, ce->fr->f.height, k, m);
       }
-      sw__strip *s = sw__cengine_add_strip(ce, reg.v0, reg.v1, ids[k]);
+      sw__strip *s = sw__cengine_add_strip(ce, reg.v0, reg.v1, ids[i]);
       if (s == NULL)
         return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
       s->mode = ce->fr->swapping ? SW_FRAME_SWAP : SW_FRAME_LAYERS;
-      s->lo = parts[k].v0;
-      s->hi = parts[k].v1;
+      s->lo = parts[i].v0;
+      s->hi = parts[i].v1;
       s->order = k;
-      s->work = work[k];
+      s->work = work[i];
     }
     return 0;
   }
@@ -86,10 +175,13 @@ sw__cengine_plan_partial(sw_cengine *ce, int may_swap, sw_diag *diag)
     }
   int err = sw_partition_weighted(parts, p, rc, (int)nj, speed);
   double work[SW_CENGINE_MAX_WORKERS];   /* each block's rows' samples, as divided */
-  for (int k = 0; k < p && !err; k++) {
-    work[k] = 0.0;
-    for (int j = parts[k].v0; j < parts[k].v1; j++)
-      work[k] += rc[j];
+  if (!err) {
+    sw__stick(ce, e, 0, ids, p, speed, rc, (int)nj, parts);
+    for (int k = 0; k < p; k++) {
+      work[k] = 0.0;
+      for (int j = parts[k].v0; j < parts[k].v1; j++)
+        work[k] += rc[j];
+    }
   }
   free(rc);
   if (err)
