@@ -41,6 +41,14 @@ typedef __m256i sw__vm;   /* all ones in the lanes that are on */
 #define SW__IEQ(a, b) _mm256_cmpeq_epi32(a, b)
 #define SW__PERM(v, idx) _mm256_permutevar8x32_ps(v, idx)
 #define SW__MPERM(m, idx) _mm256_permutevar8x32_epi32(m, idx)
+#define SW__ISLL(a, n) _mm256_slli_epi32(a, n)
+#define SW__PERM_I(v, idx) _mm256_permutevar8x32_epi32(v, idx)
+/* Two vectors' lanes by an index of 0..15: bit 3 picks b (blendv reads
+ * the sign bit). */
+#define SW__PERM2(a, b, idx)                                                          \
+  _mm256_blendv_ps(_mm256_permutevar8x32_ps(a, idx), _mm256_permutevar8x32_ps(b, idx), \
+                   _mm256_castsi256_ps(_mm256_slli_epi32(idx, 28)))
+#define SW__PERM2_I(a, b, idx) SW__AS_I(SW__PERM2(SW__AS_F(a), SW__AS_F(b), idx))
 #define SW__MBITS(m) ((unsigned)_mm256_movemask_ps(SW__AS_F(m)))
 /* m ? b : a */
 #define SW__SEL(m, a, b) _mm256_blendv_ps(a, b, SW__AS_F(m))
@@ -49,6 +57,9 @@ typedef __m256i sw__vm;   /* all ones in the lanes that are on */
 #define SW__LOAD_F_M(m, p) _mm256_maskload_ps(p, m)
 #define SW__STORE_F_M(m, p, v) _mm256_maskstore_ps(p, m, v)
 #define SW__LOAD_I(p) _mm256_loadu_si256((const __m256i *)(const void *)(p))
+#define SW__STORE_I(p, v) _mm256_storeu_si256((__m256i *)(void *)(p), v)
+/* Masked loads read nothing in the lanes that are off. */
+#define SW__LOAD_I_M(m, p) _mm256_maskload_epi32((const int *)(const void *)(p), m)
 #define SW__LOAD_U16(p) _mm256_cvtepu16_epi32(_mm_loadu_si128((const __m128i *)(const void *)(p)))
 #define SW__GATHER_I(m, base, idx, scale) \
   _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), (const int *)(const void *)(base), idx, m, scale)
@@ -62,6 +73,32 @@ sw__mfrom(unsigned bits)
   return _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32((int)bits), sel), sel);
 }
 #define SW__MFROM(bits) sw__mfrom(bits)
+
+/* The first n lanes (none for n <= 0). */
+static inline sw__vm
+sw__mfirst(long n)
+{
+  const int k = n < 0 ? 0 : (n > 8 ? 8 : (int)n);
+  return _mm256_cmpgt_epi32(_mm256_set1_epi32(k), SW__IOTA);
+}
+#define SW__MFIRST(n) sw__mfirst(n)
+
+/* Columns' two 8-bit length codes at p, a lane each, in the lanes of m
+ * (the first n of the window).  AVX2 has no 16-bit masked load: each lane
+ * gathers the 32-bit word at its column, and the window's last column
+ * (lane n - 1) the word before it, high half, so that no byte past the
+ * run's columns is read. */
+static inline sw__vi
+sw__load_len(sw__vm m, const uint8_t *p, long n)
+{
+  const __m256i last = _mm256_cmpeq_epi32(SW__IOTA, _mm256_set1_epi32(n > 8 ? 8 : (int)n - 1));
+  const __m256i off = _mm256_add_epi32(SW__IOTA, last);
+  const __m256i w = _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), (const int *)(const void *)p,
+                                                off, m, 2);
+  return _mm256_and_si256(_mm256_srlv_epi32(w, _mm256_and_si256(last, _mm256_set1_epi32(16))),
+                          _mm256_set1_epi32(0xffff));
+}
+#define SW__LOAD_LEN(m, p, n) sw__load_len(m, p, n)
 
 /* Four lanes' positions (sw__cell): the cell, clamped to the run, and the
  * weight in double as the scalar loop takes it. */

@@ -41,8 +41,20 @@ typedef __mmask16 sw__vm;
 #define SW__IEQ(a, b) _mm512_cmpeq_epi32_mask(a, b)
 #define SW__PERM(v, idx) _mm512_permutexvar_ps(idx, v)
 #define SW__MPERM(m, idx) _mm512_movepi32_mask(_mm512_permutexvar_epi32(idx, _mm512_movm_epi32(m)))
+#define SW__ISLL(a, n) _mm512_slli_epi32(a, n)
+#define SW__PERM_I(v, idx) _mm512_permutexvar_epi32(idx, v)
+#define SW__PERM2(a, b, idx) _mm512_permutex2var_ps(a, idx, b)
+#define SW__PERM2_I(a, b, idx) _mm512_permutex2var_epi32(a, idx, b)
 #define SW__MBITS(m) ((unsigned)(m))
 #define SW__MFROM(bits) ((sw__vm)(bits))
+
+/* The first n lanes (none for n <= 0). */
+static inline sw__vm
+sw__mfirst(long n)
+{
+  return (sw__vm)(n >= 16 ? 0xffffu : n <= 0 ? 0u : (1u << n) - 1u);
+}
+#define SW__MFIRST(n) sw__mfirst(n)
 /* m ? b : a */
 #define SW__SEL(m, a, b) _mm512_mask_blend_ps(m, a, b)
 #define SW__LOAD_F(p) _mm512_loadu_ps(p)
@@ -50,6 +62,11 @@ typedef __mmask16 sw__vm;
 #define SW__LOAD_F_M(m, p) _mm512_maskz_loadu_ps(m, p)
 #define SW__STORE_F_M(m, p, v) _mm512_mask_storeu_ps(p, m, v)
 #define SW__LOAD_I(p) _mm512_loadu_si512((const void *)(p))
+#define SW__STORE_I(p, v) _mm512_storeu_si512((void *)(p), v)
+/* Masked loads read nothing in the lanes that are off. */
+#define SW__LOAD_I_M(m, p) _mm512_maskz_loadu_epi32(m, (const void *)(p))
+/* A column's two 8-bit length codes, a lane each (n: lanes in m). */
+#define SW__LOAD_LEN(m, p, n) _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(m, (const void *)(p)))
 #define SW__LOAD_U16(p) _mm512_cvtepu16_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(p)))
 #define SW__GATHER_I(m, base, idx, scale) \
   _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m, idx, (const void *)(base), scale)

@@ -32,26 +32,40 @@ sw__v_decode(sw__vi code, sw__vf *vx, sw__vf *vy, sw__vf *vz)
   *vz = z;
 }
 
+/* sw_grad_len[l] for length codes l (0..255) without a gather: code l is
+ * 2^((l >> 3) - 12) times code 96 + (l & 7)'s length (a power of two
+ * scales exactly), so its bits are that mantissa under the exponent
+ * (l >> 3) + 115; code 0 is 0.  `mant` holds the mantissas' bits of codes
+ * 96, 97, ... lane by lane (the permutes read an index's low bits, and
+ * lanes 8..15 repeat lanes 0..7: codes 104.. are codes 96.. doubled). */
+SW__INLINE sw__vf
+sw__v_len(sw__vi l, sw__vi mant)
+{
+  const sw__vi bits = SW__IOR(SW__PERM_I(mant, l), SW__ISLL(SW__IADD(SW__ISRL(l, 3), SW__I1(115)), 23));
+  return SW__SEL(SW__IEQ(l, SW__I1(0)), SW__AS_F(bits), SW__F1(0.0f));
+}
+
 /* One corner's gradient, weighted, added to g (sw__grad_add). */
 SW__INLINE void
-sw__v_grad_add(sw__vf g[3], sw__vm m, sw__vi n, sw__vi l, float w)
+sw__v_grad_add(sw__vf g[3], sw__vi n, sw__vi l, sw__vi mant, float w)
 {
   sw__vf vx, vy, vz;
   sw__v_decode(n, &vx, &vy, &vz);
-  const sw__vf s = SW__MUL(SW__F1(w), SW__GATHER_F(m, sw_grad_len, l, 4));
+  const sw__vf s = SW__MUL(SW__F1(w), sw__v_len(l, mant));
   g[0] = SW__ADD(g[0], SW__MUL(s, vx));
   g[1] = SW__ADD(g[1], SW__MUL(s, vy));
   g[2] = SW__ADD(g[2], SW__MUL(s, vz));
 }
 
-/* A column's gradient from its (top | bottom << 16) directions and
- * (top | bottom << 8) lengths (sw__col_grad at depth 1). */
+/* Columns' gradients from their (top | bottom << 16) directions and
+ * (top | bottom << 8) lengths (sw__col_grad at depth 1), a column a lane. */
 SW__INLINE void
-sw__v_col_grad(sw__vf g[3], sw__vm m, sw__vi n, sw__vi l, const float gw[4])
+sw__v_col_grad(sw__vf g[3], sw__vi n, sw__vi l, const float gw[4])
 {
+  const sw__vi mant = SW__IAND(SW__AS_I(SW__LOAD_F(sw_grad_len + 96)), SW__I1(0x7fffff));
   g[0] = g[1] = g[2] = SW__F1(0.0f);
-  sw__v_grad_add(g, m, SW__IAND(n, SW__I1(0xffff)), SW__IAND(l, SW__I1(0xff)), gw[0]);
-  sw__v_grad_add(g, m, SW__ISRL(n, 16), SW__IAND(SW__ISRL(l, 8), SW__I1(0xff)), gw[1]);
+  sw__v_grad_add(g, SW__IAND(n, SW__I1(0xffff)), SW__IAND(l, SW__I1(0xff)), mant, gw[0]);
+  sw__v_grad_add(g, SW__ISRL(n, 16), SW__ISRL(l, 8), mant, gw[1]);
 }
 
 /* The headlight factor (sw__shade_factor). */
@@ -72,8 +86,33 @@ sw__v_shade(const sw__vf g0[3], const sw__vf g1[3], sw__vf wi, const float eye[3
   return SW__SEL(SW__GT(len2, SW__F1(1e-30f)), SW__F1(1.0f), fac);
 }
 
+/* The lanes of a window of two vectors: lane k gets lane idx[k] of a (idx
+ * < SW__L) or of b (idx >= SW__L); b only when `two`, else idx < SW__L. */
+SW__INLINE sw__vi
+sw__v_pick_i(sw__vi a, sw__vi b, int two, sw__vi idx)
+{
+  return two ? SW__PERM2_I(a, b, idx) : SW__PERM_I(a, idx);
+}
+
+SW__INLINE sw__vf
+sw__v_pick(sw__vf a, sw__vf b, int two, sw__vi idx)
+{
+  return two ? SW__PERM2(a, b, idx) : SW__PERM(a, idx);
+}
+
 /* Lanes u .. u + SW__L - 1 of the span, the open ones in lm (lane 0 is
- * one); full when all SW__L lie in the run. */
+ * one); full when all SW__L lie in the run.
+ *
+ * The lanes' cells ascend from lane 0's, so the columns they read are a
+ * window of the run's: columns rf .. rf + 2 SW__L - 1 at most (one
+ * intermediate pixel per voxel or more: rf .. rf + SW__L at most).  The
+ * window is loaded a vector at a time (masked to the run's columns) and
+ * each lane picks its two columns from it by a permute, instead of
+ * gathering them; shaded, each column's gradient is decoded once in the
+ * window and picked the same way, where lanes decoded both of theirs (two
+ * decodes a lane instead of four; the gathers were most of the shaded
+ * sample's cost).  The columns' values are the same as the gathers', so
+ * the image is too. */
 SW__INLINE void
 sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int SHADE)
 {
@@ -81,23 +120,41 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
   const sw__vi lane = SW__IOTA;
   sw__vi rel;   /* the lanes' cells, from the run's first */
   sw__vf wi;
-  const int contig = s->unit && full;   /* columns rel0 .. rel0 + SW__L, all in the run */
-  const long rel0 = u + s->ubase - s->c0;
+  const int lastl = 31 - __builtin_clz(lm);
+  long rf, rl;   /* lane 0's left column, the last open lane's right one */
   if (s->unit) {
-    rel = SW__IADD(SW__I1((int)rel0), lane);
+    rf = u + s->ubase - s->c0;
+    rel = SW__IADD(SW__I1((int)rf), lane);
     wi = SW__F1(s->uw);
+    rl = rf + lastl + 1;
   } else {
     SW__POS(s, u, &rel, &wi);
+    int32_t r[SW__L];
+    SW__STORE_I(r, rel);
+    rf = r[0];
+    rl = (long)r[lastl] + 1;
   }
-  const sw__vi rel1 = SW__IADD(rel, SW__I1(1));
-  sw__vi p0, p1;   /* (top | bottom << 16) of columns rel, rel + 1 */
-  if (contig) {
-    p0 = SW__LOAD_I(s->col + 2 * rel0);
-    p1 = SW__LOAD_I(s->col + 2 * rel0 + 2);
-  } else {
-    p0 = SW__GATHER_I(am, s->col, rel, 4);
-    p1 = SW__GATHER_I(am, s->col, rel1, 4);
+  if (rl - rf >= 2 * SW__L) {
+    /* Finer than a voxel a pixel: the lanes' columns span more than the
+     * window (not from the renderer's own factors, which keep at least one
+     * pixel a voxel). */
+    sw__gcache gk = { -2, { 0.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 0.0f } };
+    for (unsigned b = lm; b; b &= b - 1)
+      sw__pixel_scalar(s, u + __builtin_ctz(b), &gk, CH, SHADE, 1);
+    return;
   }
+  /* The run's columns from rf: the span reads up to column c1 - c0 + 1. */
+  const long nwin = s->c1 - s->c0 + 2 - rf;
+  const int two = rl - rf >= SW__L;
+  const sw__vm ma = SW__MFIRST(nwin);
+  const sw__vm mb = SW__MFIRST(nwin - SW__L);
+  const sw__vi wr = SW__ISUB(rel, SW__I1((int)rf));   /* the lanes' left columns in the window */
+  const sw__vi wr1 = SW__IADD(wr, SW__I1(1));
+  sw__vi wa = SW__LOAD_I_M(ma, s->col + 2 * rf), wb = wa;
+  if (two)
+    wb = SW__LOAD_I_M(mb, s->col + 2 * (rf + SW__L));
+  const sw__vi p0 = sw__v_pick_i(wa, wb, two, wr);   /* (top | bottom << 16) of the lanes' columns */
+  const sw__vi p1 = sw__v_pick_i(wa, wb, two, wr1);
   const sw__vi lo16 = SW__I1(0xffff);
   const sw__vf t0 = SW__CVT_IF(SW__IAND(p0, lo16)), b0 = SW__CVT_IF(SW__ISRL(p0, 16));
   const sw__vf t1 = SW__CVT_IF(SW__IAND(p1, lo16)), b1 = SW__CVT_IF(SW__ISRL(p1, 16));
@@ -122,23 +179,18 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
   const sw__vf T = SW__SUB(SW__F1(1.0f), A0);
   sw__vf fac = SW__F1(1.0f);
   if (SHADE) {
-    sw__vi n0, n1, l0, l1;
-    if (contig) {
-      n0 = SW__LOAD_I(s->norm + 2 * rel0);
-      n1 = SW__LOAD_I(s->norm + 2 * rel0 + 2);
-      l0 = SW__LOAD_U16(s->glen + 2 * rel0);
-      l1 = SW__LOAD_U16(s->glen + 2 * rel0 + 2);
-    } else {
-      n0 = SW__GATHER_I(um, s->norm, rel, 4);
-      n1 = SW__GATHER_I(um, s->norm, rel1, 4);
-      /* Four bytes at column rel: its lengths, then column rel + 1's. */
-      const sw__vi l01 = SW__GATHER_I(um, s->glen, rel, 2);
-      l0 = SW__IAND(l01, lo16);
-      l1 = SW__ISRL(l01, 16);
+    sw__vf ga[3], gb[3], g0[3], g1[3];
+    sw__v_col_grad(ga, SW__LOAD_I_M(ma, s->norm + 2 * rf), SW__LOAD_LEN(ma, s->glen + 2 * rf, nwin),
+                   s->gw);
+    if (two)
+      sw__v_col_grad(gb, SW__LOAD_I_M(mb, s->norm + 2 * (rf + SW__L)),
+                     SW__LOAD_LEN(mb, s->glen + 2 * (rf + SW__L), nwin - SW__L), s->gw);
+    else
+      gb[0] = gb[1] = gb[2] = ga[0];
+    for (int c = 0; c < 3; c++) {
+      g0[c] = sw__v_pick(ga[c], gb[c], two, wr);
+      g1[c] = sw__v_pick(ga[c], gb[c], two, wr1);
     }
-    sw__vf g0[3], g1[3];
-    sw__v_col_grad(g0, um, n0, l0, s->gw);
-    sw__v_col_grad(g1, um, n1, l1, s->gw);
     fac = sw__v_shade(g0, g1, wi, s->eye);
   }
   if (CH == 1) {
