@@ -15,7 +15,7 @@ typedef __mmask16 sw__vm;
 
 #define SW__L 16
 /* Fewer open lanes than this go one pixel at a time (measured). */
-#define SW__MIN_LANES 5
+#define SW__MIN_LANES 3
 #define SW__LMASK 0xffffu
 #define SW__F1(x) _mm512_set1_ps(x)
 #define SW__I1(x) _mm512_set1_epi32(x)

@@ -385,6 +385,12 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
     __builtin_prefetch(row[r].runs);
     __builtin_prefetch(row[r].codes);
     __builtin_prefetch((const char *)row[r].codes + 64);
+    /* Shaded, the gradient codes beside them: as scattered, and read as
+     * soon as a sample has alpha. */
+    if (row[r].norm != NULL) {
+      __builtin_prefetch(row[r].norm);
+      __builtin_prefetch(row[r].glen);
+    }
   }
 }
 
