@@ -19,6 +19,7 @@
 #include "composite_int.h"
 #include "sw_frame.h"
 #include "sw_renderer.h"
+#include "sw_rowext.h"
 #include "sw_test.h"
 
 /* ---- The walk before issue 13's item 3, with the scalar kernel. ---- */
@@ -313,6 +314,7 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     memcpy(sc.clip, c, sizeof c);
   }
   sw_encoding *enc[3] = { NULL, NULL, NULL };
+  sw_rowext *ext[3] = { NULL, NULL, NULL };
   const sw_composite_isa was = sw_composite_isa_get();
   int n = 0;
   for (size_t i = 0; i < sizeof VIEWS / sizeof VIEWS[0]; i++) {
@@ -325,6 +327,8 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     if (enc[axis] == NULL &&
         sw_encoding_build(&enc[axis], vol, sc.cls, axis, depth, h.shade, &d) != 0)
       fail_msg("encode: %s", d.msg);
+    if (ext[axis] == NULL && sw_rowext_build(&ext[axis], enc[axis], &d) != 0)
+      fail_msg("rowext: %s", d.msg);
     if (sw_frame_prepare(&fr, &sc, enc[axis], &d) != 0)
       fail_msg("prepare: %s", d.msg);
     sw_composite_job job = fr.job;
@@ -349,9 +353,13 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     sw_composite_stats rs = { 0, 0, 0, 0 };
     ref_rows(&job, 0, (int)H, refC, refA, &scr, &rs);
     assert_true(rs.samples > 0);
-    for (int isa = 0; isa < SW_COMPOSITE_ISA_LAST; isa++) {
+    /* Each kernel with the rows' index and without it (a cluster
+     * worker's encoding has none). */
+    for (int run = 0; run < 2 * SW_COMPOSITE_ISA_LAST; run++) {
+      const int isa = run / 2;
       if (!sw_composite_isa_available(isa))
         continue;
+      job.ext = run & 1 ? ext[axis] : NULL;
       assert_int_equal(sw_composite_isa_set(isa), 0);
       sw_composite_stats st = { 0, 0, 0, 0 };
       /* Two calls (a strip split at an odd scanline), as threads split. */
@@ -359,8 +367,9 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
       sw_composite_rows(&job, 0, mid, C, A, &scr, &st);
       sw_composite_rows(&job, mid, (int)H, C, A, &scr, &st);
       if (memcmp(C, refC, nf * sizeof *C) != 0 || memcmp(A, refA, W * H * sizeof *A) != 0)
-        fail_msg("%s, view %g/%g, %s: the image differs from the old walk's", h.name,
-                 view.azimuth, view.elevation, sw_composite_isa_name(isa));
+        fail_msg("%s, view %g/%g, %s%s: the image differs from the old walk's", h.name,
+                 view.azimuth, view.elevation, sw_composite_isa_name(isa),
+                 job.ext ? ", indexed" : "");
       if (st.samples != rs.samples || st.composited != rs.composited ||
           st.opaque_rays != rs.opaque_rays)
         fail_msg("%s, view %g/%g, %s: samples %llu/%llu, composited %llu/%llu, opaque %llu/%llu",
@@ -387,8 +396,10 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     sw_frame_destroy(&fr);
   }
   assert_int_equal(sw_composite_isa_set(was), 0);
-  for (int a = 0; a < 3; a++)
+  for (int a = 0; a < 3; a++) {
     sw_encoding_free(enc[a]);
+    sw_rowext_free(ext[a]);
+  }
   sw_renderer_free(r);
   return n;
 }

@@ -24,6 +24,7 @@
 #define SW_COMPOSITE_INT_H
 
 #include "sw_composite.h"
+#include "sw_rowext.h"
 
 #include <math.h>
 #include <string.h>
@@ -285,30 +286,21 @@ sw__span_scalar(sw__span *s, long ua, long ub, const int CH, const int SHADE,
 /* ---- The template: compiled once per file that includes this one. ---- */
 #if defined(SW__ROWS_NAME) && defined(SW__SPAN)
 
-/* One cell row on one scanline: its runs' open pixels in [lo, hi] (the
- * scanline's words that still have one, clipped), composited run by run in
- * order.  The walk goes by open pixels and runs together: the row's extent
- * is tested against the bitmap first (a row over closed pixels costs a
- * word test or two), then each step jumps to the next open pixel and to
- * the first run that can hold it (a run that ends before it costs a
- * compare), so closed stretches cost neither a visit per run nor a test
- * per pixel.  Returns the pixels of the runs it reached: every run's when
- * no ray terminates (sw_partition_costs). */
+/* One cell row on one scanline: its runs' open pixels in [lo, rb], p the
+ * first open one (the caller has tested the row's extent against the
+ * bitmap: a row over closed pixels never gets here), composited run by run
+ * in order.  The walk goes by open pixels and runs together: each step
+ * jumps to the next open pixel and to the first run that can hold it (a
+ * run that ends before it costs a compare), so closed stretches cost
+ * neither a visit per run nor a test per pixel.  Returns the pixels of the
+ * runs it reached: every run's when no ray terminates (sw_partition_costs). */
 SW__INLINE uint64_t
-sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, long hi,
+sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, long rb, long p,
              const int CH, const int SHADE, const int DEPTH)
 {
   const size_t cw = 2 * (size_t)DEPTH;
   const sw_run *runs = er->runs;
   const uint32_t n = er->nruns;
-  long end = (long)runs[n - 1].start + (long)runs[n - 1].len - 1;
-  long ra, rb;
-  sw__run_px(s, (long)runs[0].start, end < ni - 1 ? end : ni - 1, ni, S0, &ra, &rb);
-  ra = ra < lo ? lo : ra;
-  rb = rb > hi ? hi : rb;
-  long p;
-  if (ra > rb || (p = sw__next_open(s->open, ra, rb)) < 0)
-    return 0;
   uint64_t px = 0;
   size_t colx = 0;
   uint32_t i = 0;
@@ -354,12 +346,37 @@ sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, lon
   return px;
 }
 
+/* Cells *c0 .. *c1 of layer k's row r that its runs cover (*c0 > *c1 when
+ * none), from the job's index when it has one (a cache line holds a
+ * block's rows), else from the row's first and last runs. */
+SW__INLINE void
+sw__row_cells(const sw_composite_job *job, size_t idx, long ni, long *c0, long *c1)
+{
+  if (job->ext != NULL) {
+    const sw_rowext_span x = job->ext->row[idx];
+    *c0 = x.c0;
+    *c1 = x.c1;
+    return;
+  }
+  const sw_enc_row *er = &job->enc->rows[idx];
+  if (er->nruns == 0) {
+    *c0 = 1;
+    *c1 = 0;
+    return;
+  }
+  const sw_run *last = &er->runs[er->nruns - 1];
+  const long end = (long)last->start + (long)last->len - 1;
+  *c0 = (long)er->runs[0].start;
+  *c1 = end < ni - 1 ? end : ni - 1;
+}
+
 /* The block's cell rows of layer k (those its scanlines [v0, v0 + nv) can
  * read; one more below for the bilinear row) are asked of the cache ahead
  * of need: the block visits a few rows per layer, scattered through the
- * encoding, too short a stream for the hardware prefetcher.  With `deep`
- * the rows' runs and first codes too (the rows themselves were asked a
- * layer before); no image depends on it. */
+ * encoding, too short a stream for the hardware prefetcher.  Without
+ * `deep` the rows' headers (and their index entries); with it the rows'
+ * runs and first codes (the headers were asked a layer before).  Rows the
+ * index shows empty are left out.  No image depends on it. */
 SW__INLINE void
 sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int deep)
 {
@@ -368,19 +385,31 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
   const sw_slice_place *p = &job->place[k];
   long r0 = (long)((double)v0 * p->inv[1] + p->o[1]) - 1;
   long r1 = (long)((double)(v0 + nv - 1) * p->inv[1] + p->o[1]) + 1;
-  r0 = r0 < 0 ? 0 : r0;
-  r1 = r1 > nj - 1 ? nj - 1 : r1;
+  const sw_rowext *x = job->ext;
+  long lo = 0, hi = nj - 1;
+  if (x != NULL) {
+    lo = x->layer[k].c0;
+    hi = x->layer[k].c1;
+  }
+  r0 = r0 < lo ? lo : r0;
+  r1 = r1 > hi ? hi : r1;
   if (r0 > r1)
     return;
-  const sw_enc_row *row = &e->rows[(size_t)k * (size_t)nj];
+  const size_t base = (size_t)k * (size_t)nj;
+  const sw_enc_row *row = &e->rows[base];
   if (!deep) {
     for (const char *a = (const char *)&row[r0]; a <= (const char *)&row[r1]; a += 64)
       __builtin_prefetch(a);
     __builtin_prefetch(&row[r1]);
+    if (x != NULL) {
+      __builtin_prefetch(&x->row[base + (size_t)r0]);
+      __builtin_prefetch(&x->row[base + (size_t)r1]);
+    }
     return;
   }
   for (long r = r0; r <= r1; r++) {
-    if (row[r].nruns == 0)
+    if (x != NULL ? x->row[base + (size_t)r].c0 > x->row[base + (size_t)r].c1
+                  : row[r].nruns == 0)
       continue;
     __builtin_prefetch(row[r].runs);
     __builtin_prefetch(row[r].codes);
@@ -448,6 +477,15 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
       sw__prefetch_layer(job, f->k_step > 0 ? li + 2 : layers - 3 - li, v0, nv, 0);
     if (li + 1 < layers)
       sw__prefetch_layer(job, f->k_step > 0 ? li + 1 : layers - 2 - li, v0, nv, 1);
+    /* The layer's rows that hold anything, within the job's. */
+    long rmin = rlo, rmax = rhi < (long)nj ? rhi - 1 : (long)nj - 1;
+    if (job->ext != NULL) {
+      const sw_rowext_span lr = job->ext->layer[k];
+      rmin = rmin > lr.c0 ? rmin : lr.c0;
+      rmax = rmax < lr.c1 ? rmax : lr.c1;
+    }
+    if (rmin > rmax)
+      continue;
     const sw_slice_place *p = &job->place[k];
     const int last = li == layers - 1;
     const int nsamp = nsub + (DEPTH == 2 && last);
@@ -477,7 +515,16 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         rbase = (long)(o1 + SW_FACTOR_SNAP + 1e6) - 1000000;
         rw = o1 - (double)rbase;
       }
-      for (int b = 0; b < nv; b++) {
+      /* The scanlines whose rows can hold anything: with one row per
+       * scanline, those of the layer's non-empty rows, found without
+       * visiting the others. */
+      int b0 = 0, b1 = nv - 1;
+      if (unit_j) {
+        const long f0 = rmin - rbase - v0, f1 = rmax - rbase - v0;
+        b0 = f0 > 0 ? (int)(f0 < nv ? f0 : nv) : 0;
+        b1 = f1 < nv - 1 ? (int)(f1 < 0 ? -1 : f1) : nv - 1;
+      }
+      for (int b = b0; b <= b1; b++) {
         if (nopen[b] == 0)
           continue;   /* every ray of this scanline has terminated */
         const long v = v0 + b;
@@ -493,39 +540,47 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
           r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
           wjd = y - (double)r;
         }
-        if (r < 0 || r > (long)nj - 1 || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
+        if (r < rmin || r > rmax || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
           continue;
-        if (r < rlo || r >= rhi)
-          continue;
-        const sw_enc_row *er = &e->rows[(size_t)k * nj + (size_t)r];
-        if (er->nruns == 0)
+        const size_t ri = (size_t)k * nj + (size_t)r;
+        long rc0, rc1;
+        sw__row_cells(job, ri, ni, &rc0, &rc1);
+        if (rc0 > rc1)
           continue;
         /* Clip planes narrow the scanline to one interval of pixels. */
         long cla = 0, clb = (long)W - 1;
         if (job->nclip > 0 && !sw_composite_clip_span(job, v, (double)k + fk, (long)W, &cla, &clb))
           continue;
+        /* Pixels outside the words that still have an open one are done. */
+        long plo = wlo[b] * 64, phi = whi[b] * 64 + 63;
+        plo = plo < cla ? cla : plo;
+        phi = phi > clb ? clb : phi;
+        /* The row's extent against the open pixels: a row over closed ones
+         * costs a word test or two, and its runs are not read. */
+        uint64_t *open = bm + (size_t)b * nw;
+        long ra, rb, pa;
+        sw__run_px(&s, rc0, rc1, ni, S0, &ra, &rb);
+        ra = ra < plo ? plo : ra;
+        rb = rb > phi ? phi : rb;
+        if (ra > rb || (pa = sw__next_open(open, ra, rb)) < 0)
+          continue;
         s.wj = wjd > 0.0 ? (float)wjd : 0.0f;
         s.C = C0 + (size_t)b * W * (size_t)CH;
         s.A = scr->alpha + (size_t)b * W;
-        s.open = bm + (size_t)b * nw;
+        s.open = open;
         const float wj = s.wj, wk = s.wk;
         s.gw[0] = DEPTH == 1 ? 1.0f - wj : (1.0f - wk) * (1.0f - wj);
         s.gw[1] = DEPTH == 1 ? wj : (1.0f - wk) * wj;
         s.gw[2] = wk * (1.0f - wj);
         s.gw[3] = wk * wj;
-        /* Pixels outside the words that still have an open one are done. */
-        long plo = wlo[b] * 64, phi = whi[b] * 64 + 63;
-        plo = plo < cla ? cla : plo;
-        phi = phi > clb ? clb : phi;
         const uint64_t opaque0 = s.opaque;
-        run_pixels += sw__walk_row(&s, er, ni, S0, plo, phi, CH, SHADE, DEPTH);
+        run_pixels += sw__walk_row(&s, &e->rows[ri], ni, S0, plo, rb, pa, CH, SHADE, DEPTH);
         const long closed = (long)(s.opaque - opaque0);
         if (closed > 0) {
           nopen[b] -= closed;
           if (nopen[b] == 0) {
             open_rows--;
           } else {
-            const uint64_t *open = s.open;
             while (open[wlo[b]] == 0)
               wlo[b]++;
             while (open[whi[b]] == 0)

@@ -5,6 +5,7 @@
 #include "sw_frame.h"
 #include "sw_mip.h"
 #include "sw_pool.h"
+#include "sw_rowext.h"
 #include "sw_now.h"
 #include "sw_orient.h"
 
@@ -22,6 +23,7 @@ struct sw_renderer {
   int threads;
   sw_classifier cls;
   sw_encoding *enc[3];   /* this renderer's depth: 1, or 2 when substeps > 1 */
+  sw_rowext *ext[3];     /* where enc's rows hold anything, for the walk (composite mode) */
   sw_encode_cache cache; /* the volume's codes and gradients while some axis is still to encode */
   int depth;
   sw_render_stats stats;
@@ -120,6 +122,8 @@ sw_renderer_free(sw_renderer *r)
     return;
   for (int a = 0; a < 3; a++)
     sw_encoding_free(r->enc[a]);
+  for (int a = 0; a < 3; a++)
+    sw_rowext_free(r->ext[a]);
   sw_classifier_destroy(&r->cls);
   sw_encode_cache_free(&r->cache);
   sw_frame_destroy(&r->fr);
@@ -143,6 +147,8 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
                                        r->opts.shade, r->threads, &r->cache, diag);
   if (r->enc[0] && r->enc[1] && r->enc[2])
     sw_encode_cache_free(&r->cache);
+  if (err == 0 && r->opts.mode == SW_MODE_COMPOSITE)
+    err = sw_rowext_build(&r->ext[axis], r->enc[axis], diag);
   if (err)
     return err;
   r->stats.encode_ms[axis] = sw_now_ms() - t0;
@@ -193,6 +199,7 @@ sw_renderer_render(sw_renderer *r, const sw_view *view, sw_image **out,
       (err = sw_frame_prepare(fr, &r->scene, r->enc[axis], diag)) != 0 ||
       (err = sw__output(r, view, out, diag)) != 0)
     return err;
+  fr->job.ext = r->ext[axis];
   double t1 = sw_now_ms();
 
   sw_composite_stats total;

@@ -55,6 +55,9 @@ typedef struct sw_composite_job {
    * >= 0 for every p.  sw_frame_prepare fills them. */
   int nclip;
   double clip[SW_CLIP_MAX][4];
+  /* Where enc's rows hold anything (sw_rowext.h), or NULL: the walk then
+   * reads it from the rows, to the same image. */
+  const struct sw_rowext *ext;
 } sw_composite_job;
 
 /* The cell c0..c1 (a run's cells) that intermediate pixel u reads when it
