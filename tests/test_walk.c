@@ -463,6 +463,74 @@ test_wide(void **state)
   sw_volume_free(vol);
 }
 
+/* The rows' index against the rows themselves: every row's extent and
+ * every layer's first and last non-empty row, empty layers included. */
+static void
+test_rowext(void **state)
+{
+  (void)state;
+  sw_volume *vol = speckled(47, 38, 29, 4242u);
+  /* Empty slabs at both ends of every axis: layers with no row at all. */
+  uint8_t *p = vol->data;
+  for (size_t k = 0; k < 29; k++)
+    for (size_t j = 0; j < 38; j++)
+      for (size_t i = 0; i < 47; i++)
+        if (i < 3 || i > 40 || j < 4 || k < 2 || k > 25)
+          p[i + 47 * (j + 38 * k)] = 0;
+  sw_diag d = { "" };
+  assert_int_equal(sw_volume_update_range(vol, &d), 0);
+  sw_tf *tf = sw_test_tf("0 0 0\n40 0 0\n120 0.4 0.7\n255 0.9 1\n");
+  sw_renderer *r = NULL;
+  sw_render_opts o = { 0 };
+  assert_int_equal(sw_renderer_create(&r, vol, tf, &o, &d), 0);
+  int empty_layers = 0;
+  for (int axis = 0; axis < 3; axis++)
+    for (int depth = 1; depth <= 2; depth++) {
+      sw_encoding *e = NULL;
+      sw_rowext *x = NULL;
+      assert_int_equal(sw_encoding_build(&e, vol, sw_renderer_classifier(r), axis, depth, 0, &d), 0);
+      assert_int_equal(sw_rowext_build(&x, e, &d), 0);
+      const size_t nj = e->n[1];
+      const long last = (long)e->n[0] - 1;
+      for (size_t k = 0; k < e->layers; k++) {
+        long lo = -1, hi = -1;
+        for (size_t j = 0; j < nj; j++) {
+          const sw_enc_row *er = &e->rows[k * nj + j];
+          const sw_rowext_span s = x->row[k * nj + j];
+          long c0 = 1, c1 = 0;
+          if (er->nruns > 0) {
+            const sw_run *b = &er->runs[er->nruns - 1];
+            c0 = (long)er->runs[0].start;
+            c1 = (long)b->start + (long)b->len - 1;
+            c1 = c1 < last ? c1 : last;
+          }
+          if (c0 > c1) {
+            assert_true(s.c0 > s.c1);
+            continue;
+          }
+          assert_int_equal(s.c0, c0);
+          assert_int_equal(s.c1, c1);
+          lo = lo < 0 ? (long)j : lo;
+          hi = (long)j;
+        }
+        if (lo < 0) {
+          assert_true(x->layer[k].c0 > x->layer[k].c1);
+          empty_layers++;
+        } else {
+          assert_int_equal(x->layer[k].c0, lo);
+          assert_int_equal(x->layer[k].c1, hi);
+        }
+      }
+      sw_rowext_free(x);
+      sw_encoding_free(e);
+    }
+  assert_true(empty_layers > 0);
+  sw_rowext_free(NULL);
+  sw_renderer_free(r);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
 int
 main(void)
 {
@@ -470,6 +538,7 @@ main(void)
     cmocka_unit_test(test_gray),
     cmocka_unit_test(test_colour_anisotropic),
     cmocka_unit_test(test_wide),
+    cmocka_unit_test(test_rowext),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
