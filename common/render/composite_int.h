@@ -358,16 +358,7 @@ sw__row_cells(const sw_composite_job *job, size_t idx, long ni, long *c0, long *
     *c1 = x.c1;
     return;
   }
-  const sw_enc_row *er = &job->enc->rows[idx];
-  if (er->nruns == 0) {
-    *c0 = 1;
-    *c1 = 0;
-    return;
-  }
-  const sw_run *last = &er->runs[er->nruns - 1];
-  const long end = (long)last->start + (long)last->len - 1;
-  *c0 = (long)er->runs[0].start;
-  *c1 = end < ni - 1 ? end : ni - 1;
+  sw_rowext_of(&job->enc->rows[idx], ni - 1, c0, c1);
 }
 
 /* The block's cell rows of layer k (those its scanlines [v0, v0 + nv) can

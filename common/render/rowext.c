@@ -30,20 +30,16 @@ sw_rowext_build(sw_rowext **out, const sw_encoding *e, sw_diag *diag)
   for (size_t k = 0; k < layers; k++) {
     sw_rowext_span ls = { 1, 0 };
     for (size_t j = 0; j < nj; j++) {
-      const sw_enc_row *er = &e->rows[k * nj + j];
+      long c0, c1;
+      sw_rowext_of(&e->rows[k * nj + j], last, &c0, &c1);
       sw_rowext_span s = { 1, 0 };
-      if (er->nruns > 0) {
-        const sw_run *a = &er->runs[0], *b = &er->runs[er->nruns - 1];
-        long c1 = (long)b->start + (long)b->len - 1;
-        c1 = c1 < last ? c1 : last;
-        /* A row whose runs all lie past the last cell reads nothing. */
-        if ((long)a->start <= c1) {
-          s.c0 = (int32_t)a->start;
-          s.c1 = (int32_t)c1;
-          if (ls.c0 > ls.c1)
-            ls.c0 = (int32_t)j;
-          ls.c1 = (int32_t)j;
-        }
+      /* A row whose runs all lie past the last cell reads nothing. */
+      if (c0 <= c1) {
+        s.c0 = (int32_t)c0;
+        s.c1 = (int32_t)c1;
+        if (ls.c0 > ls.c1)
+          ls.c0 = (int32_t)j;
+        ls.c1 = (int32_t)j;
       }
       x->row[k * nj + j] = s;
     }

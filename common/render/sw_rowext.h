@@ -36,6 +36,21 @@ typedef struct sw_rowext {
   sw_rowext_span *layer;
 } sw_rowext;
 
+/* Cells *c0 .. *c1 of one row that its runs cover, up to cell `last`
+ * (n[0] - 1); *c0 > *c1 when none: what the index holds for the row. */
+static inline void
+sw_rowext_of(const sw_enc_row *er, long last, long *c0, long *c1)
+{
+  *c0 = 1;
+  *c1 = 0;
+  if (er->nruns == 0)
+    return;
+  const sw_run *b = &er->runs[er->nruns - 1];
+  const long end = (long)b->start + (long)b->len - 1;
+  *c0 = (long)er->runs[0].start;
+  *c1 = end < last ? end : last;
+}
+
 /* The index of e (any depth); SW_ETOOBIG when its cells do not fit the
  * index's 32 bits, SW_ENOMEM. */
 int sw_rowext_build(sw_rowext **out, const sw_encoding *e, sw_diag *diag);
