@@ -19,6 +19,7 @@
 #include "composite_int.h"
 #include "sw_frame.h"
 #include "sw_renderer.h"
+#include "sw_rowext.h"
 #include "sw_test.h"
 
 /* ---- The walk before issue 13's item 3, with the scalar kernel. ---- */
@@ -313,6 +314,7 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     memcpy(sc.clip, c, sizeof c);
   }
   sw_encoding *enc[3] = { NULL, NULL, NULL };
+  sw_rowext *ext[3] = { NULL, NULL, NULL };
   const sw_composite_isa was = sw_composite_isa_get();
   int n = 0;
   for (size_t i = 0; i < sizeof VIEWS / sizeof VIEWS[0]; i++) {
@@ -325,6 +327,8 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     if (enc[axis] == NULL &&
         sw_encoding_build(&enc[axis], vol, sc.cls, axis, depth, h.shade, &d) != 0)
       fail_msg("encode: %s", d.msg);
+    if (ext[axis] == NULL && sw_rowext_build(&ext[axis], enc[axis], &d) != 0)
+      fail_msg("rowext: %s", d.msg);
     if (sw_frame_prepare(&fr, &sc, enc[axis], &d) != 0)
       fail_msg("prepare: %s", d.msg);
     sw_composite_job job = fr.job;
@@ -349,9 +353,13 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     sw_composite_stats rs = { 0, 0, 0, 0 };
     ref_rows(&job, 0, (int)H, refC, refA, &scr, &rs);
     assert_true(rs.samples > 0);
-    for (int isa = 0; isa < SW_COMPOSITE_ISA_LAST; isa++) {
+    /* Each kernel with the rows' index and without it (a cluster
+     * worker's encoding has none). */
+    for (int run = 0; run < 2 * SW_COMPOSITE_ISA_LAST; run++) {
+      const int isa = run / 2;
       if (!sw_composite_isa_available(isa))
         continue;
+      job.ext = run & 1 ? ext[axis] : NULL;
       assert_int_equal(sw_composite_isa_set(isa), 0);
       sw_composite_stats st = { 0, 0, 0, 0 };
       /* Two calls (a strip split at an odd scanline), as threads split. */
@@ -359,8 +367,9 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
       sw_composite_rows(&job, 0, mid, C, A, &scr, &st);
       sw_composite_rows(&job, mid, (int)H, C, A, &scr, &st);
       if (memcmp(C, refC, nf * sizeof *C) != 0 || memcmp(A, refA, W * H * sizeof *A) != 0)
-        fail_msg("%s, view %g/%g, %s: the image differs from the old walk's", h.name,
-                 view.azimuth, view.elevation, sw_composite_isa_name(isa));
+        fail_msg("%s, view %g/%g, %s%s: the image differs from the old walk's", h.name,
+                 view.azimuth, view.elevation, sw_composite_isa_name(isa),
+                 job.ext ? ", indexed" : "");
       if (st.samples != rs.samples || st.composited != rs.composited ||
           st.opaque_rays != rs.opaque_rays)
         fail_msg("%s, view %g/%g, %s: samples %llu/%llu, composited %llu/%llu, opaque %llu/%llu",
@@ -387,8 +396,10 @@ check_scene(sw_volume *vol, const sw_tf *tf, how h, int size)
     sw_frame_destroy(&fr);
   }
   assert_int_equal(sw_composite_isa_set(was), 0);
-  for (int a = 0; a < 3; a++)
+  for (int a = 0; a < 3; a++) {
     sw_encoding_free(enc[a]);
+    sw_rowext_free(ext[a]);
+  }
   sw_renderer_free(r);
   return n;
 }
@@ -452,6 +463,74 @@ test_wide(void **state)
   sw_volume_free(vol);
 }
 
+/* The rows' index against the rows themselves: every row's extent and
+ * every layer's first and last non-empty row, empty layers included. */
+static void
+test_rowext(void **state)
+{
+  (void)state;
+  sw_volume *vol = speckled(47, 38, 29, 4242u);
+  /* Empty slabs at both ends of every axis: layers with no row at all. */
+  uint8_t *p = vol->data;
+  for (size_t k = 0; k < 29; k++)
+    for (size_t j = 0; j < 38; j++)
+      for (size_t i = 0; i < 47; i++)
+        if (i < 3 || i > 40 || j < 4 || k < 2 || k > 25)
+          p[i + 47 * (j + 38 * k)] = 0;
+  sw_diag d = { "" };
+  assert_int_equal(sw_volume_update_range(vol, &d), 0);
+  sw_tf *tf = sw_test_tf("0 0 0\n40 0 0\n120 0.4 0.7\n255 0.9 1\n");
+  sw_renderer *r = NULL;
+  sw_render_opts o = { 0 };
+  assert_int_equal(sw_renderer_create(&r, vol, tf, &o, &d), 0);
+  int empty_layers = 0;
+  for (int axis = 0; axis < 3; axis++)
+    for (int depth = 1; depth <= 2; depth++) {
+      sw_encoding *e = NULL;
+      sw_rowext *x = NULL;
+      assert_int_equal(sw_encoding_build(&e, vol, sw_renderer_classifier(r), axis, depth, 0, &d), 0);
+      assert_int_equal(sw_rowext_build(&x, e, &d), 0);
+      const size_t nj = e->n[1];
+      const long last = (long)e->n[0] - 1;
+      for (size_t k = 0; k < e->layers; k++) {
+        long lo = -1, hi = -1;
+        for (size_t j = 0; j < nj; j++) {
+          const sw_enc_row *er = &e->rows[k * nj + j];
+          const sw_rowext_span s = x->row[k * nj + j];
+          long c0 = 1, c1 = 0;
+          if (er->nruns > 0) {
+            const sw_run *b = &er->runs[er->nruns - 1];
+            c0 = (long)er->runs[0].start;
+            c1 = (long)b->start + (long)b->len - 1;
+            c1 = c1 < last ? c1 : last;
+          }
+          if (c0 > c1) {
+            assert_true(s.c0 > s.c1);
+            continue;
+          }
+          assert_int_equal(s.c0, c0);
+          assert_int_equal(s.c1, c1);
+          lo = lo < 0 ? (long)j : lo;
+          hi = (long)j;
+        }
+        if (lo < 0) {
+          assert_true(x->layer[k].c0 > x->layer[k].c1);
+          empty_layers++;
+        } else {
+          assert_int_equal(x->layer[k].c0, lo);
+          assert_int_equal(x->layer[k].c1, hi);
+        }
+      }
+      sw_rowext_free(x);
+      sw_encoding_free(e);
+    }
+  assert_true(empty_layers > 0);
+  sw_rowext_free(NULL);
+  sw_renderer_free(r);
+  sw_tf_free(tf);
+  sw_volume_free(vol);
+}
+
 int
 main(void)
 {
@@ -459,6 +538,7 @@ main(void)
     cmocka_unit_test(test_gray),
     cmocka_unit_test(test_colour_anisotropic),
     cmocka_unit_test(test_wide),
+    cmocka_unit_test(test_rowext),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
 }
