@@ -39,6 +39,10 @@ import statistics
 import sys
 from collections import defaultdict
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from fit import nnls, robust  # noqa: E402
+import slabs  # noqa: E402
+
 OUT = sys.argv[1] if len(sys.argv) > 1 else "build/paper"
 FIGS = sys.argv[2] if len(sys.argv) > 2 else OUT
 DATASETS = ["brain-small", "brain-big", "head-small", "head-middle", "head-big", "engine"]
@@ -181,59 +185,6 @@ def measured_median(name, method, p, link=LAB, tables=None):
 
 # ---- 2. The cost model ----
 
-def lstsq(X, y):
-    """Least squares by the normal equations (a few parameters)."""
-    n = len(X[0])
-    A = [[sum(r[i] * r[j] for r in X) for j in range(n)] for i in range(n)]
-    b = [sum(r[i] * yy for r, yy in zip(X, y)) for i in range(n)]
-    for i in range(n):   # ridge-small regularisation keeps degenerate columns solvable
-        A[i][i] += 1e-9 * (A[i][i] + 1.0)
-    for i in range(n):
-        piv = max(range(i, n), key=lambda r: abs(A[r][i]))
-        A[i], A[piv] = A[piv], A[i]
-        b[i], b[piv] = b[piv], b[i]
-        if abs(A[i][i]) < 1e-300:
-            continue
-        for r in range(i + 1, n):
-            m = A[r][i] / A[i][i]
-            for c in range(i, n):
-                A[r][c] -= m * A[i][c]
-            b[r] -= m * b[i]
-    x = [0.0] * n
-    for i in reversed(range(n)):
-        s = b[i] - sum(A[i][j] * x[j] for j in range(i + 1, n))
-        x[i] = s / A[i][i] if abs(A[i][i]) > 1e-300 else 0.0
-    return x
-
-
-def nnls(X, y):
-    """Least squares with every coefficient >= 0: columns whose coefficient
-    comes out negative are dropped (set to 0) and the rest refitted, which
-    is enough for these few, well-separated regressors."""
-    active = list(range(len(X[0])))
-    while True:
-        sub = lstsq([[r[i] for i in active] for r in X], y) if active else []
-        coef = [0.0] * len(X[0])
-        for i, c in zip(active, sub):
-            coef[i] = c
-        neg = [i for i in active if coef[i] < 0]
-        if not neg:
-            return coef
-        active.remove(min(neg, key=lambda i: coef[i]))
-
-
-def robust(fit, X, y):
-    """fit, then once more without the worst 10% of residuals (the machine
-    is shared: a few frames were slowed by cache and memory contention)."""
-    c = fit(X, y)
-    res = [abs(sum(a * b for a, b in zip(x, c)) - yy) for x, yy in zip(X, y)]
-    if len(res) < 10:
-        return c
-    cut = sorted(res)[int(0.9 * (len(res) - 1))]
-    keep = [i for i, r in enumerate(res) if r <= cut]
-    return fit([X[i] for i in keep], [y[i] for i in keep])
-
-
 def median_rows(name, methods, ps):
     """Per (method, p, view): the median run is already chosen by measure;
     here every worker row of those frames."""
@@ -265,14 +216,18 @@ class Model:
         # samples, counts the other workers' rows that project there too: at p <= 3 it is
         # nearly the whole volume's for every worker, and the fit gave it
         # no weight on three datasets.)
-        X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
-        y = [w["render"] for w in ws if w["own"] > 0]
-        self.r = robust(nnls, X, y)
-        # Worker CPU on the messages: per byte received (encoding rows
-        # inflated and stored), per byte sent (its strips deflated), fixed.
-        X = [[w["bto"] + w["bfrom"], 1.0] for w in ws]
-        y = [max(w["handle"] - w["render"], 0.0) for w in ws]
-        self.c = robust(nnls, X, y)
+        fkey = lambda w: (name, w["method"], int(w["p"]), int(w["view"]))
+        if fam == "m1":
+            self.fit_m1(ws)
+        else:
+            X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
+            y = [w["render"] for w in ws if w["own"] > 0]
+            self.r = robust(nnls, X, y)
+            # Worker CPU on the messages: per byte received (encoding rows
+            # inflated and stored), per byte sent (its strips deflated), fixed.
+            X = [[w["bto"] + w["bfrom"], 1.0] for w in ws]
+            y = [max(w["handle"] - w["render"], 0.0) for w in ws]
+            self.c = robust(nnls, X, y)
         # Rows inflated and stored, apart from the strips deflated: per
         # byte received (what rows sent again cost the worker).  The same
         # code for every method, so fitted where the workers' time is
@@ -298,25 +253,12 @@ class Model:
                 continue
             fm = [k for k in W if k[0] == name and k[1] == m and k[2] in fit_p and k[2] > 1]
             nb = sum(k[2] - 1 for k in fm)
-            per = [(max(w["bto"] - self.bto, 0.0) * k[2] / (k[2] - 1), max(w["mto"] - self.mto, 0.0))
+            per = [(self.extra(w) * k[2] / (k[2] - 1), max(w["mto"] - self.mto, 0.0))
                    for k in fm for w in W[k]]
-            mean = sum(max(w["bto"] - self.bto, 0.0) for k in fm for w in W[k]) / nb if nb else 0.0
+            mean = sum(self.extra(w) for k in fm for w in W[k]) / nb if nb else 0.0
             self.churn[m] = (mean, per)
-        iw = {(f["method"], int(f["p"]), int(f["view"])): (f["iw"], f["ih"], f["swapped"]) for f in fr}
-        ratios, pratios = [], []
-        for w in ws:
-            wi, hi, swp = iw[(w["method"], int(w["p"]), int(w["view"]))]
-            if fam == "m1":
-                if swp and w["p"] > 1:
-                    pratios.append(w["bpeer"] / (wi * hi * (1 - 1 / w["p"])))
-                    ratios.append(w["bfrom"] / (wi * hi / w["p"]))
-                else:
-                    ratios.append(w["bfrom"] / (wi * hi))
-            else:
-                if w["rows"] > 0:
-                    ratios.append(w["bfrom"] / (w["rows"] * wi))
-        self.bpx = med(ratios)
-        self.ppx = med(pratios) if pratios else self.bpx
+        if fam != "m1":   # m1's bytes: fit_m1
+            self.bpx = med([w["bfrom"] / (w["rows"] * F[fkey(w)]["iw"]) for w in ws if w["rows"] > 0])
         # Swap rounds (m1 with p a power of two): per peer byte and message,
         # the per-message cost only where more than one round was measured
         # (at p = 2 every worker has one message: a per-message cost there
@@ -349,14 +291,13 @@ class Model:
         for f in fr:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
             g = (f["method"], int(f["p"]))
-            X.append([sum(w["bto"] for w in W[key])] + [1.0 if g == h else 0.0 for h in groups])
+            X.append([self.resent(W[key])] + [1.0 if g == h else 0.0 for h in groups])
             y.append(f["plan"])
         self.plan_b = robust(nnls, X, y)[0]
         pts = defaultdict(list)
         for f in fr:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
-            pts[(f["method"], int(f["p"]))].append(
-                f["plan"] - self.plan_b * sum(w["bto"] for w in W[key]))
+            pts[(f["method"], int(f["p"]))].append(f["plan"] - self.plan_b * self.resent(W[key]))
         # One slope (pairs within a method), an intercept per method: m4
         # computes footprint areas that the others do not.
         xy = {m: [(k[1], med(v)) for k, v in pts.items() if k[0] == m] for m in methods}
@@ -366,7 +307,52 @@ class Model:
         self.plans = {m: [slope, max(med([y - slope * x for x, y in ps]), 0.0)]
                       for m, ps in xy.items() if ps}
         self.plan = [slope, med([v[1] for v in self.plans.values()])]
-        self.warp = med([f["warp"] for f in fr])
+        if fam == "sheared":   # it warps each strip as it comes: what is left
+            self.warp = [0.0, med([f["warp"] for f in fr])]
+        else:                  # the partials put "over" in the finish, then the warp
+            self.warp = robust(nnls, [[self.over(f), 1.0] for f in fr], [f["warp"] for f in fr])
+
+    def over(self, f):
+        """Pixels put "over" in the finish of measured frame f (slabs.py)."""
+        ws = W[(self.name, f["method"], int(f["p"]), int(f["view"]))]
+        return slabs.over_pixels(self.fam, f["p"], f["iw"], f["ih"], f["swapped"], [w["rows"] for w in ws])
+
+    def extra(self, w):
+        """The bytes of rows a measured worker was sent again: its messages
+        beyond the FRAME every worker gets (whose size varies with p: m1
+        lists the swap's ranks), in the ROWS messages they came in."""
+        return max(w["bto"] - self.bto, 0.0) if w["mto"] > self.mto else 0.0
+
+    def resent(self, ws):
+        """The bytes of rows a measured frame sent again (the plan copies them)."""
+        return sum(self.extra(w) for w in ws)
+
+    def fit_m1(self, ws):
+        """m1's worker (slabs.py): the FRAME's handling whole, per sample of
+        its slab, per scanline of the image (it composites them all), fixed,
+        and per byte it deflates there; the bytes of its partials."""
+        fw = lambda w: F[(self.name, "m1", int(w["p"]), int(w["view"]))]
+        tot = defaultdict(float)
+        for w in ws:
+            tot[(int(w["p"]), int(w["view"]))] += w["own"]
+        share = lambda w: w["own"] / tot[(int(w["p"]), int(w["view"]))] if w["own"] > 0 else 0.0
+        full = {int(w["view"]): w["bfrom"] for w in ws if int(w["p"]) == 1}
+        frames = defaultdict(list)
+        for w in ws:
+            frames[(int(w["p"]), int(w["view"]))].append((share(w), w["bfrom"], w["bpeer"]))
+        self.kappa = max(med(slabs.frame_kappas(
+            [(p, F[(self.name, "m1", p, v)]["swapped"], full.get(v, 0.0), x) for (p, v), x in frames.items()])), 0.0)
+        if math.isnan(self.kappa):
+            self.kappa = 0.0
+        # rho: the composited image's bytes a pixel (p = 1, and every
+        # region after the swap).
+        self.bpx = med([w["bfrom"] / (fw(w)["iw"] * fw(w)["ih"] / w["p"]) for w in ws
+                        if fw(w)["swapped"] and w["bfrom"] > 0])
+        X = [[w["own"], fw(w)["ih"], 1.0, slabs.frame_send(w["p"], fw(w)["swapped"], w["bfrom"], w["bpeer"],
+                                                            share(w), self.kappa)]
+             for w in ws if w["own"] > 0]
+        c = robust(nnls, X, [w["handle"] for w in ws if w["own"] > 0])
+        self.r, self.enc, self.c = c[:3], c[3], [0.0, 0.0]
 
     def render(self, cost, rows):
         return max(self.r[0] * cost + self.r[1] * rows + self.r[2], 0.0) if cost > 0 else 0.0
@@ -382,21 +368,22 @@ class Model:
         wi, hi, swp = pf["iw"], pf["ih"], pf["swapped"]
         rests, renders, cpus, swaps = [], [], [], []
         btot = mtot = 0.0
+        tot = sum(w["own"] for w in pws)
         for w in pws:
-            rend = self.render(w["own"], w["rows"]) * cpu
+            bto = self.bto
             if self.fam == "m1":
-                if swp and p > 1:
-                    bfrom = self.bpx * wi * hi / p
-                    bpeer = self.ppx * wi * hi * (1 - 1 / p)
-                    mpeer = math.log2(p)
-                else:
-                    bfrom, bpeer, mpeer = self.bpx * wi * hi, 0.0, 0.0
+                # Its slab over every scanline; its bytes from its share (slabs.py).
+                rend = self.render(w["own"], hi) * cpu
+                bfrom, bpeer, enc = slabs.worker_bytes(self.bpx, self.kappa, p, wi, hi, swp,
+                                                       w["own"] / tot if tot > 0 else 0.0)
+                mpeer = slabs.rounds(p) if swp else 0
+                wcpu = self.enc * enc * cpu
             else:
+                rend = self.render(w["own"], w["rows"]) * cpu
                 bfrom, bpeer, mpeer = self.bpx * w["rows"] * wi, 0.0, 0.0
+                wcpu = max(self.c[0] * (bto + bfrom) + self.c[1], 0.0) * cpu
             busy = w["cost"] > 0 or w["rows"] > 0
             mfrom = (1.0 if busy else 0.0)
-            bto = self.bto
-            wcpu = max(self.c[0] * (bto + bfrom) + self.c[1], 0.0) * cpu
             swap = max(self.s[0] * bpeer + self.s[1] * mpeer, 0.0) * cpu
             peer = bpeer * beta + mpeer * alpha
             rests.append(wcpu + swap + peer)
@@ -410,7 +397,8 @@ class Model:
         merge = max(self.m[0] * px + self.m[1] * nstrips + self.m[2], 0.0) * cpu
         pm = self.plans.get(method, self.plan)
         plan = max(pm[0] * p + pm[1], 0.0) * cpu
-        warp = self.warp * cpu
+        warp = max(self.warp[0] * slabs.over_pixels(self.fam, p, wi, hi, swp, [w["rows"] for w in pws]) +
+                   self.warp[1], 0.0) * cpu
 
         def frame(drawn):
             """The frame with drawn[k] = (bytes, messages) of the rows sent
@@ -609,17 +597,22 @@ P("m4 is fastest in %d of %d cases with p > 1. Weighted beats m4 in %d: %s.\n" %
 # ---- Validation ----
 P("## The cost model: fitted on p <= 3, checked on p = 4, 6, 8\n")
 P("Coefficients (CPU time of one core here; least squares with every term >= 0, on p <= 3):\n")
-P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed; rows: per KiB | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed (per method), per KiB of rows | warp |")
+P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed; rows: per KiB | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed (per method), per KiB of rows | finish: per Mpixel over, fixed |")
 P("|---|---|---|---|---|---|---|---|")
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
         mo = models[(n, fam)]
-        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %.3g us, %.3g ms; %.3g us | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %s, %.3g us | %.2f ms |" % (
-            n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3,
+        msgs = "%.3g us, %.3g ms; %.3g us" % (mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3) if fam != "m1" else \
+            "deflated %.3g us; %.3g us (bytes: image x share^%.2f)" % (mo.enc * 1024e3, mo.c_rows * 1024e3, mo.kappa)
+        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %s | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %s, %.3g us | %.3g ms, %.3g ms |" % (
+            n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], msgs,
             mo.m[0] * 1e6, mo.m[1] * 1e3, mo.m[2], mo.s[0] * 1024e3, mo.plan[0],
             " ".join("%s %.3g ms" % (m, v[1]) for m, v in mo.plans.items()),
-            mo.plan_b * 1024e3, mo.warp))
+            mo.plan_b * 1024e3, mo.warp[0] * 1e6, mo.warp[1]))
 P("")
+P("m1's render is fitted with its FRAME's handling whole (the render a worker reports for a partial "
+  "includes the previous one's deflate, not when it swaps), per scanline of the whole image (it composites "
+  "them all in both modes), and its bytes as a power of its slab's share of the volume (scripts/paper/slabs.py).\n")
 P("**Rows sent again.** m1, m2 and weighted plan with each worker's speed, re-estimated every frame as "
   "the RLE samples the partition gave it (its strips', m1 its layers', m2 its cell rows') per ms of its "
   "last strips; the time a sample takes depends on the part of the volume a worker got "
@@ -759,7 +752,6 @@ if BEYOND_P:
         for m in ("m3", "m4")) + ".\n")
 
 # ---- The lab test bed: workers really side by side (lab_report.py) ----
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from lab_report import lab_section  # noqa: E402
 lab_section(OUT, P, read, by_frame, FCOLS, WCOLS, METHODS, LINKS, model_for, med)
 

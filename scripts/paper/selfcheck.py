@@ -20,12 +20,10 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def load_fit():
-    """model.py's lstsq and nnls, without running the model."""
-    src = open(os.path.join(HERE, "model.py")).read()
-    start, end = src.index("def lstsq("), src.index("def robust(")
-    ns = {}
-    exec(src[start:end], ns)
-    return ns["lstsq"], ns["nnls"]
+    """model.py's fits (fit.py) and m1's partial images (slabs.py)."""
+    sys.path.insert(0, HERE)
+    import fit
+    return fit.lstsq, fit.nnls
 
 
 def fail(msg):
