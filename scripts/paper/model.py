@@ -205,7 +205,7 @@ def recv_pixels(fam, p, iw, ih, swapped, rows):
 
 
 class Model:
-    def __init__(self, name, fam, fit_p):
+    def __init__(self, name, fam, fit_p, enc=None):
         self.name, self.fam = name, fam
         methods = [m for m in METHODS if family(m) == fam]
         ws = median_rows(name, methods, fit_p)
@@ -217,8 +217,8 @@ class Model:
         # nearly the whole volume's for every worker, and the fit gave it
         # no weight on three datasets.)
         fkey = lambda w: (name, w["method"], int(w["p"]), int(w["view"]))
-        if fam == "m1":
-            self.fit_m1(ws)
+        if fam in ("m1", "m2"):
+            self.fit_partial(ws, enc)
         else:
             X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
             y = [w["render"] for w in ws if w["own"] > 0]
@@ -257,7 +257,7 @@ class Model:
                    for k in fm for w in W[k]]
             mean = sum(self.extra(w) for k in fm for w in W[k]) / nb if nb else 0.0
             self.churn[m] = (mean, per)
-        if fam != "m1":   # m1's bytes: fit_m1
+        if fam == "sheared":   # m1's and m2's bytes: fit_partial
             self.bpx = med([w["bfrom"] / (w["rows"] * F[fkey(w)]["iw"]) for w in ws if w["rows"] > 0])
         # Swap rounds (m1 with p a power of two): per peer byte and message,
         # the per-message cost only where more than one round was measured
@@ -327,11 +327,12 @@ class Model:
         """The bytes of rows a measured frame sent again (the plan copies them)."""
         return sum(self.extra(w) for w in ws)
 
-    def fit_m1(self, ws):
-        """m1's worker (slabs.py): the FRAME's handling whole, per sample of
-        its slab, per scanline of the image (it composites them all), fixed,
-        and per byte it deflates there; the bytes of its partials."""
-        fw = lambda w: F[(self.name, "m1", int(w["p"]), int(w["view"]))]
+    def fit_partial(self, ws, enc):
+        """m1's and m2's workers (slabs.py): the FRAME's handling whole, per
+        sample of its part of the volume, per scanline it composites (m1:
+        the whole image), fixed, and per byte it deflates there; the bytes
+        of their partials."""
+        fw = lambda w: F[(self.name, self.fam, int(w["p"]), int(w["view"]))]
         tot = defaultdict(float)
         for w in ws:
             tot[(int(w["p"]), int(w["view"]))] += w["own"]
@@ -340,19 +341,25 @@ class Model:
         frames = defaultdict(list)
         for w in ws:
             frames[(int(w["p"]), int(w["view"]))].append((share(w), w["bfrom"], w["bpeer"]))
-        self.kappa = max(med(slabs.frame_kappas(
-            [(p, F[(self.name, "m1", p, v)]["swapped"], full.get(v, 0.0), x) for (p, v), x in frames.items()])), 0.0)
-        if math.isnan(self.kappa):
-            self.kappa = 0.0
-        # rho: the composited image's bytes a pixel (p = 1, and every
-        # region after the swap).
-        self.bpx = med([w["bfrom"] / (fw(w)["iw"] * fw(w)["ih"] / w["p"]) for w in ws
-                        if fw(w)["swapped"] and w["bfrom"] > 0])
-        X = [[w["own"], fw(w)["ih"], 1.0, slabs.frame_send(w["p"], fw(w)["swapped"], w["bfrom"], w["bpeer"],
-                                                            share(w), self.kappa)]
+        self.kappa = med(slabs.frame_kappas(
+            [(p, F[(self.name, self.fam, p, v)]["swapped"], full.get(v, 0.0), x) for (p, v), x in frames.items()]))
+        self.kappa = 0.0 if math.isnan(self.kappa) else self.kappa
+        # rho: the whole image's bytes a pixel (p = 1; m1 also every region
+        # after the swap, all of its slabs composited).
+        self.bpx = med([w["bfrom"] / (fw(w)["iw"] * fw(w)["ih"] / w["p"]) for w in ws if w["bfrom"] > 0 and
+                        (w["p"] == 1 or (self.fam == "m1" and fw(w)["swapped"]))])
+        lines = lambda w: fw(w)["ih"] if self.fam == "m1" else w["rows"]
+        X = [[w["own"], lines(w), 1.0, slabs.frame_send(w["p"], fw(w)["swapped"], w["bfrom"], w["bpeer"],
+                                                         share(w), self.kappa)]
              for w in ws if w["own"] > 0]
-        c = robust(nnls, X, [w["handle"] for w in ws if w["own"] > 0])
-        self.r, self.enc, self.c = c[:3], c[3], [0.0, 0.0]
+        y = [w["handle"] for w in ws if w["own"] > 0]
+        if enc is None:
+            c = robust(nnls, X, y)
+            self.r, self.enc = c[:3], c[3]
+        else:   # the deflate's cost a byte, fitted elsewhere (m1's, for m2)
+            self.enc = enc
+            self.r = robust(nnls, [x[:3] for x in X], [yy - enc * x[3] for x, yy in zip(X, y)])
+        self.c = [0.0, 0.0]
 
     def render(self, cost, rows):
         return max(self.r[0] * cost + self.r[1] * rows + self.r[2], 0.0) if cost > 0 else 0.0
@@ -371,9 +378,10 @@ class Model:
         tot = sum(w["own"] for w in pws)
         for w in pws:
             bto = self.bto
-            if self.fam == "m1":
-                # Its slab over every scanline; its bytes from its share (slabs.py).
-                rend = self.render(w["own"], hi) * cpu
+            if self.fam in ("m1", "m2"):
+                # Its part over every scanline it reaches (m1: all); its
+                # bytes from its share of the volume (slabs.py).
+                rend = self.render(w["own"], hi if self.fam == "m1" else w["rows"]) * cpu
                 bfrom, bpeer, enc = slabs.worker_bytes(self.bpx, self.kappa, p, wi, hi, swp,
                                                        w["own"] / tot if tot > 0 else 0.0)
                 mpeer = slabs.rounds(p) if swp else 0
@@ -448,8 +456,10 @@ class Model:
 models, models8 = {}, {}
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
-        models[(n, fam)] = Model(n, fam, FIT_P)
-        models8[(n, fam)] = Model(n, fam, MEASURED_P)
+        # m2's partials deflate in the same code as m1's, whose rounds tell
+        # the deflate from the render (m2's bytes fall with its samples).
+        models[(n, fam)] = Model(n, fam, FIT_P, models[(n, "m1")].enc if fam == "m2" else None)
+        models8[(n, fam)] = Model(n, fam, MEASURED_P, models8[(n, "m1")].enc if fam == "m2" else None)
 
 
 def model_for(n, m):
@@ -602,7 +612,7 @@ P("|---|---|---|---|---|---|---|---|")
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
         mo = models[(n, fam)]
-        msgs = "%.3g us, %.3g ms; %.3g us" % (mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3) if fam != "m1" else \
+        msgs = "%.3g us, %.3g ms; %.3g us" % (mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3) if fam == "sheared" else \
             "deflated %.3g us; %.3g us (bytes: image x share^%.2f)" % (mo.enc * 1024e3, mo.c_rows * 1024e3, mo.kappa)
         P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %s | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %s, %.3g us | %.3g ms, %.3g ms |" % (
             n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], msgs,

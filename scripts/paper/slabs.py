@@ -21,9 +21,9 @@ bswap.c, cengine.c), which the model follows:
 - The bytes of a partial: a slab's partial deflates to fewer bytes than the
   image (thin slabs: fewer opaque, fewer distinct pixels), as a power of the
   slab's share of the volume: rho * pixels * share^kappa, rho the composited
-  image's bytes a pixel.  kappa is fitted on p <= 3 (the partials at p = 3,
-  the halves swapped at p = 2); in round r of a swap a worker sends half its
-  region, the composite of 2^r slabs.
+  image's bytes a pixel.  kappa is fitted on the whole partials of p <= 3
+  (m1 at p = 3; m2 at 2 and 3); in round r of a swap a worker sends half
+  its region, the composite of 2^r slabs.  m2's cell rows are slabs too.
 """
 import math
 
@@ -84,18 +84,24 @@ def worker_bytes(rho, kap, p, iw, ih, swapped, share):
     return part, 0.0, part
 
 
-def frame_kappas(frames):
+def frame_kappas(frames, halves=False):
     """kappa of each measured frame: frames are (p, swapped, the p = 1
     image's bytes, [(share, bytes to the coordinator, bytes to partners)]
-    per worker); the partials when not swapping, the halves at p = 2."""
+    per worker); the whole partials of the frames that do not swap, and
+    with halves the halves swapped too.  (The model leaves the halves out:
+    how an image's bytes split between its top and bottom halves depends on
+    where the volume lies in it, which no partition tells; the whole
+    partials give the same kappa at p = 3 as at 4 to 8 on every dataset.)"""
     out = []
     for p, swapped, full, ws in frames:
         if full <= 0 or p < 2:
             continue
         if not swapped:
             k = kappa([(1.0, s) for s, _, _ in ws], sum(b for _, b, _ in ws) / full)
-        else:
+        elif halves:
             k = kappa([t for s, _, _ in ws for t in peer_terms(p, s)], sum(b for _, _, b in ws) / full)
+        else:
+            continue
         if k is not None:
             out.append(k)
     return out
