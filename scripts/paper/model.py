@@ -205,7 +205,7 @@ def recv_pixels(fam, p, iw, ih, swapped, rows):
 
 
 class Model:
-    def __init__(self, name, fam, fit_p, enc=None):
+    def __init__(self, name, fam, fit_p):
         self.name, self.fam = name, fam
         methods = [m for m in METHODS if family(m) == fam]
         ws = median_rows(name, methods, fit_p)
@@ -217,9 +217,11 @@ class Model:
         # nearly the whole volume's for every worker, and the fit gave it
         # no weight on three datasets.)
         fkey = lambda w: (name, w["method"], int(w["p"]), int(w["view"]))
-        if fam in ("m1", "m2"):
-            self.fit_partial(ws, enc)
-        else:
+        # m1's worker (slabs.py): measure's render column splits its FRAME's
+        # handling one way when it swaps and another when not, so it is
+        # fitted whole (fit_partial).  m2 always sends a partial: its split
+        # is the same at every p, and fitted as it is.
+        if fam != "m1":
             X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
             y = [w["render"] for w in ws if w["own"] > 0]
             self.r = robust(nnls, X, y)
@@ -228,6 +230,8 @@ class Model:
             X = [[w["bto"] + w["bfrom"], 1.0] for w in ws]
             y = [max(w["handle"] - w["render"], 0.0) for w in ws]
             self.c = robust(nnls, X, y)
+        if fam in ("m1", "m2"):
+            self.fit_partial(ws)
         # Rows inflated and stored, apart from the strips deflated: per
         # byte received (what rows sent again cost the worker).  The same
         # code for every method, so fitted where the workers' time is
@@ -327,11 +331,11 @@ class Model:
         """The bytes of rows a measured frame sent again (the plan copies them)."""
         return sum(self.extra(w) for w in ws)
 
-    def fit_partial(self, ws, enc):
-        """m1's and m2's workers (slabs.py): the FRAME's handling whole, per
-        sample of its part of the volume, per scanline it composites (m1:
-        the whole image), fixed, and per byte it deflates there; the bytes
-        of their partials."""
+    def fit_partial(self, ws):
+        """m1's and m2's partials (slabs.py): their bytes as a power of the
+        share of the volume; m1's worker: the FRAME's handling whole, per
+        sample of its slab, per scanline of the image (it composites them
+        all), fixed, and per byte it deflates there."""
         fw = lambda w: F[(self.name, self.fam, int(w["p"]), int(w["view"]))]
         tot = defaultdict(float)
         for w in ws:
@@ -348,18 +352,14 @@ class Model:
         # after the swap, all of its slabs composited).
         self.bpx = med([w["bfrom"] / (fw(w)["iw"] * fw(w)["ih"] / w["p"]) for w in ws if w["bfrom"] > 0 and
                         (w["p"] == 1 or (self.fam == "m1" and fw(w)["swapped"]))])
-        lines = lambda w: fw(w)["ih"] if self.fam == "m1" else w["rows"]
-        X = [[w["own"], lines(w), 1.0, slabs.frame_send(w["p"], fw(w)["swapped"], w["bfrom"], w["bpeer"],
-                                                         share(w), self.kappa)]
+        self.enc = 0.0
+        if self.fam != "m1":
+            return
+        X = [[w["own"], fw(w)["ih"], 1.0, slabs.frame_send(w["p"], fw(w)["swapped"], w["bfrom"], w["bpeer"],
+                                                            share(w), self.kappa)]
              for w in ws if w["own"] > 0]
-        y = [w["handle"] for w in ws if w["own"] > 0]
-        if enc is None:
-            c = robust(nnls, X, y)
-            self.r, self.enc = c[:3], c[3]
-        else:   # the deflate's cost a byte, fitted elsewhere (m1's, for m2)
-            self.enc = enc
-            self.r = robust(nnls, [x[:3] for x in X], [yy - enc * x[3] for x, yy in zip(X, y)])
-        self.c = [0.0, 0.0]
+        c = robust(nnls, X, [w["handle"] for w in ws if w["own"] > 0])
+        self.r, self.enc, self.c = c[:3], c[3], [0.0, 0.0]
 
     def render(self, cost, rows):
         return max(self.r[0] * cost + self.r[1] * rows + self.r[2], 0.0) if cost > 0 else 0.0
@@ -385,7 +385,8 @@ class Model:
                 bfrom, bpeer, enc = slabs.worker_bytes(self.bpx, self.kappa, p, wi, hi, swp,
                                                        w["own"] / tot if tot > 0 else 0.0)
                 mpeer = slabs.rounds(p) if swp else 0
-                wcpu = self.enc * enc * cpu
+                wcpu = (self.enc * enc if self.fam == "m1" else
+                        max(self.c[0] * (bto + bfrom) + self.c[1], 0.0)) * cpu
             else:
                 rend = self.render(w["own"], w["rows"]) * cpu
                 bfrom, bpeer, mpeer = self.bpx * w["rows"] * wi, 0.0, 0.0
@@ -456,10 +457,8 @@ class Model:
 models, models8 = {}, {}
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
-        # m2's partials deflate in the same code as m1's, whose rounds tell
-        # the deflate from the render (m2's bytes fall with its samples).
-        models[(n, fam)] = Model(n, fam, FIT_P, models[(n, "m1")].enc if fam == "m2" else None)
-        models8[(n, fam)] = Model(n, fam, MEASURED_P, models8[(n, "m1")].enc if fam == "m2" else None)
+        models[(n, fam)] = Model(n, fam, FIT_P)
+        models8[(n, fam)] = Model(n, fam, MEASURED_P)
 
 
 def model_for(n, m):
@@ -612,8 +611,10 @@ P("|---|---|---|---|---|---|---|---|")
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
         mo = models[(n, fam)]
-        msgs = "%.3g us, %.3g ms; %.3g us" % (mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3) if fam == "sheared" else \
-            "deflated %.3g us; %.3g us (bytes: image x share^%.2f)" % (mo.enc * 1024e3, mo.c_rows * 1024e3, mo.kappa)
+        msgs = "%.3g us, %.3g ms; %.3g us" % (mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3) if fam != "m1" else \
+            "deflated %.3g us; %.3g us" % (mo.enc * 1024e3, mo.c_rows * 1024e3)
+        if fam != "sheared":
+            msgs += " (bytes: image x share^%.2f)" % mo.kappa
         P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %s | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %s, %.3g us | %.3g ms, %.3g ms |" % (
             n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], msgs,
             mo.m[0] * 1e6, mo.m[1] * 1e3, mo.m[2], mo.s[0] * 1024e3, mo.plan[0],
