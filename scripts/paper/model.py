@@ -42,6 +42,7 @@ from collections import defaultdict
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from fit import nnls, robust  # noqa: E402
 import slabs  # noqa: E402
+from repeat_report import repeat_section  # noqa: E402
 
 OUT = sys.argv[1] if len(sys.argv) > 1 else "build/paper"
 FIGS = sys.argv[2] if len(sys.argv) > 2 else OUT
@@ -640,55 +641,6 @@ P("Measured spread of weighted's speeds (the largest samples per ms of a frame's
           [w["cost"] / w["render"] for w in W[("head-big", "weighted", p, v)] if w["cost"] > 0 and w["render"] > 0]
           for v in VIEWS) if len(r) > 1]))
       for p in MEASURED_P[1:]) + ".\n" if "head-big" in DATASETS else "")
-def repeat_section(errs):
-    """The model's error against the measurement's own: the same frames
-    measured a second time (repeat-*.tsv, the same measure and arguments),
-    case by case.  "Within 15%" both ways: the median over a method's cases,
-    and every case."""
-    if not os.path.exists(os.path.join(OUT, "repeat-frames.tsv")) and \
-            not os.path.exists(os.path.join(OUT, "repeat-frames.tsv.gz")):
-        return
-    rep = (by_frame(read(os.path.join(OUT, "repeat-frames.tsv"), FCOLS), False),
-           by_frame(read(os.path.join(OUT, "repeat-workers.tsv"), WCOLS), True))
-    P("### The model's error against the measurement's own spread\n")
-    P("Each (dataset, method, p) of p = 4, 6, 8 measured a second time the same way "
-      "(repeat-*.tsv).  \"Repeat\": how far the second measurement's total is from the first, "
-      "the one the model is checked against above.  Within 15% is counted both ways: the median "
-      "of a method's 18 cases (the aggregate target), and case by case; and the model's error "
-      "against the repeat, and against the mean of the two measurements.\n")
-    P("| method | median error | median within 15%? | cases within 15% | largest | repeat vs first: median, largest | error vs the repeat: median, cases within 15% | vs the mean of both: median, cases within 15% | outside 15% of the first, within 15% of the repeat |")
-    P("|---|---|---|---|---|---|---|---|---|")
-    outside = []
-    for m in METHODS:
-        es, er, em, reps, rescued = [], [], [], [], 0
-        for _, n, _, p, e in (x for x in errs if x[2] == m):
-            c, r = measured_median(n, m, p), measured_median(n, m, p, tables=rep)
-            pr = model_for(n, m).predict_median(m, p)
-            if not (c and r and pr):
-                continue
-            rr = pct(r["total"], c["total"])
-            e2 = pct(pr["total"], r["total"])
-            es.append(abs(e))
-            er.append(abs(e2))
-            em.append(abs(pct(pr["total"], (c["total"] + r["total"]) / 2)))
-            reps.append(abs(rr))
-            if abs(e) > 15:
-                rescued += abs(e2) <= 15
-                outside.append((m, n, p, e, rr, e2))
-        if not es:
-            continue
-        w = lambda a: sum(1 for x in a if x <= 15)
-        P("| %s | %.1f%% | %s | %d of %d | %.1f%% | %.1f%%, %.0f%% | %.1f%%, %d of %d | %.1f%%, %d of %d | %d of %d |" % (
-            m, statistics.median(es), "yes" if statistics.median(es) <= 15 else "no", w(es), len(es),
-            max(es), statistics.median(reps), max(reps), statistics.median(er), w(er), len(er),
-            statistics.median(em), w(em), len(em), rescued, len(es) - w(es)))
-    P("")
-    if outside:
-        P("Cases outside 15% (error against the first measurement; the repeat against the first; "
-          "the error against the repeat): " + "; ".join(
-              "%s %s p=%d %+.0f%% (%+.0f%%, %+.0f%%)" % x for x in outside) + ".\n")
-
-
 errs = []
 val = open(os.path.join(FIGS, "fig-validate.dat"), "w")
 val.write("# dataset method p measured predicted err%\n")
@@ -725,7 +677,7 @@ if errs:
     P("- every method but weighted: median %.1f%%, %d of %d within 15%%" % (
         statistics.median(ex), sum(1 for e in ex if e <= 15), len(ex)))
     P("")
-    repeat_section(errs)
+    repeat_section(OUT, P, read, by_frame, FCOLS, WCOLS, METHODS, measured_median, model_for, pct, errs)
     P("Rows sent again per frame, KiB, measured / predicted (medians over the orbit):\n")
     P("| dataset | method | " + " | ".join("p=%d" % p for p in CHECK_P) + " |")
     P("|---|---|" + "---|" * len(CHECK_P))

@@ -2,7 +2,11 @@
 """scripts/paper/selfcheck.py DATA: checks that make paper runs before the model.
 
 1. The fit: nnls recovers a planted linear model, and drops a column whose
-   coefficient would be negative (model.py's lstsq/nnls, on made-up rows).
+   coefficient would be negative (fit.py's lstsq/nnls, on made-up rows);
+   m1's and m2's partials (slabs.py): the power of the share their bytes
+   fall with is recovered from planted frames (whole partials, and the
+   halves of a swap when asked), the bytes predicted from it add up to
+   what was planted, and the finish's "over" counts what the code does.
 2. The data (measure's tables): every worker's own samples are its part of
    the volume, so a frame's workers' own samples add up to the volume's,
    the p = 1 frame's of the same view (m2's cell rows, m1's layers, the
@@ -44,6 +48,41 @@ def check_fit():
         fail("nnls kept a negative coefficient: %s" % c)
 
 
+def check_slabs():
+    sys.path.insert(0, HERE)
+    import slabs
+    full, kap = 300000.0, 0.42
+    shares = [0.1, 0.15, 0.2, 0.25, 0.3]
+    frames = [(5, 0, full, [(s, full * s ** kap, 0.0) for s in shares]),
+              (3, 0, full, [(s, full * s ** kap, 0.0) for s in (0.2, 0.3, 0.5)])]
+    got = slabs.frame_kappas(frames)
+    if len(got) != 2 or max(abs(k - kap) for k in got) > 1e-6:
+        fail("slabs.frame_kappas did not recover kappa %.2f: %s" % (kap, got))
+    # A swap at p = 8: round r sends 1/2^(r+1) of the image, 2^r slabs' worth.
+    halves = [(0.125, 0.0, sum(full * c * s ** kap for c, s in slabs.peer_terms(8, 0.125)))] * 8
+    if slabs.frame_kappas([(8, 1, full, halves)]) != []:
+        fail("slabs.frame_kappas used a swap's halves unasked")
+    got = slabs.frame_kappas([(8, 1, full, halves)], halves=True)
+    if len(got) != 1 or abs(got[0] - kap) > 1e-6:
+        fail("slabs.frame_kappas did not recover kappa from a swap's halves: %s" % got)
+    if slabs.rounds(8) != 3 or slabs.rounds(6) is not None or slabs.rounds(1) != 0:
+        fail("slabs.rounds: binary swap only at a power of two")
+    rho, iw, ih = 1.5, 256, 400
+    bf, bp, enc = slabs.worker_bytes(rho, kap, 6, iw, ih, 0, 0.25)
+    if abs(bf - rho * iw * ih * 0.25 ** kap) > 1e-6 or bp != 0 or enc != bf:
+        fail("slabs.worker_bytes: a partial without the swap")
+    bf, bp, enc = slabs.worker_bytes(rho, kap, 4, iw, ih, 1, 0.25)
+    want = rho * iw * ih * (0.5 * 0.25 ** kap + 0.25 * 0.5 ** kap)
+    if abs(bf - rho * iw * ih / 4) > 1e-6 or abs(bp - want) > 1e-6 or \
+            abs(enc - rho * iw * ih * 0.5 * 0.25 ** kap) > 1e-6:
+        fail("slabs.worker_bytes: a worker of a swap at p = 4")
+    if slabs.over_pixels("m1", 6, iw, ih, 0, [ih] * 5 + [0]) != 5 * iw * ih or \
+            slabs.over_pixels("m1", 8, iw, ih, 1, [50] * 8) != 0 or \
+            slabs.over_pixels("m2", 3, iw, ih, 0, [10, 20, 30]) != 60 * iw or \
+            slabs.over_pixels("sheared", 3, iw, ih, 0, [10, 20, 30]) != 0:
+        fail("slabs.over_pixels does not count what sw_cengine_finish puts over")
+
+
 def rows(path):
     import gzip
     path = path if os.path.exists(path) else path + ".gz"
@@ -79,6 +118,7 @@ def check_samples(name, own_col):
 
 
 check_fit()
+check_slabs()
 n = check_samples("workers.tsv", 18) + check_samples("plan-workers.tsv", 9)
 if n == 0:
     fail("no frame in %s has the workers' own samples" % DATA)
