@@ -43,6 +43,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from fit import nnls, robust  # noqa: E402
 import slabs  # noqa: E402
 from repeat_report import repeat_section  # noqa: E402
+from formulas_report import formulas_section  # noqa: E402
 
 OUT = sys.argv[1] if len(sys.argv) > 1 else "build/paper"
 FIGS = sys.argv[2] if len(sys.argv) > 2 else OUT
@@ -625,6 +626,31 @@ P("")
 P("m1's render is fitted with its FRAME's handling whole (the render a worker reports for a partial "
   "includes the previous one's deflate, not when it swaps), per scanline of the whole image (it composites "
   "them all in both modes), and its bytes as a power of its slab's share of the volume (scripts/paper/slabs.py).\n")
+# What slabs.py's terms rest on, measured at every p (not only the fit's).
+P("Measured kappa of the partials (slabs.py: a partial's bytes are the image's times its share of the "
+  "volume to the power kappa; median over the orbit of each frame's kappa, from its whole partials: m1 "
+  "where it does not swap, m2 everywhere), and the fitted one:\n")
+P("| dataset | family | " + " | ".join("p=%d" % p for p in MEASURED_P[1:]) + " | fitted on p <= 3 |")
+P("|---|---|" + "---|" * len(MEASURED_P))
+for n in DATASETS:
+    for fam in ("m1", "m2"):
+        cells = []
+        for p in MEASURED_P[1:]:
+            ks = []
+            for v in VIEWS:
+                ws, ws1, f = W.get((n, fam, p, v)), W.get((n, fam, 1, v)), F.get((n, fam, p, v))
+                if ws and ws1 and f:
+                    tot = sum(w["own"] for w in ws)
+                    ks += slabs.frame_kappas([(p, f["swapped"], sum(w["bfrom"] for w in ws1),
+                                               [(w["own"] / tot, w["bfrom"], w["bpeer"]) for w in ws])])
+            cells.append("%.2f" % med(ks) if ks else "swaps")
+        P("| %s | %s | %s | %.2f |" % (n, fam, " | ".join(cells), models[(n, fam)].kappa))
+P("")
+P("Measured plan and finish (the partials put \"over\" and the warp) of the coordinator, head (big), "
+  "median over the orbit (ms): " + "; ".join(
+      "%s %s %s" % (m, part, ", ".join("p=%d %.2f" % (p, med([F[k][part] for k in F if k[:3] == ("head-big", m, p)]))
+                                   for p in MEASURED_P))
+      for m in ("m1", "m2") for part in ("plan", "warp")) + ".\n")
 P("**Rows sent again.** m1, m2 and weighted plan with each worker's speed, re-estimated every frame as "
   "the RLE samples the partition gave it (its strips', m1 its layers', m2 its cell rows') per ms of its "
   "last strips; the time a sample takes depends on the part of the volume a worker got "
@@ -825,67 +851,4 @@ if "head-big" in DATASETS:
       "for m4 on one worker with its messages; the paper's 32 SP2 nodes took 75 ms.\n" % (ser_hb, c1["total"] if c1 else float("nan")))
 
 # ---- Formulas (1)-(7) ----
-P("## The paper's formulas against the measured best partition\n")
-P("m4 is the paper's equal-footprint partition (sw_partition_footprint, the exact sizes formulas (1)-(7) "
-  "approximate; tests/m4_paper.c holds the printed formulas and their errors); weighted is the split by "
-  "measured cost.  Where both were measured, the cost each gives the busiest worker:\n")
-P("| dataset | p | busiest worker's RLE cost, m4 / weighted | m4 total / weighted total (ms) | difference |")
-P("|---|---|---|---|---|")
-for n in DATASETS:
-    for p in (2, 3, 4, 6, 8):
-        cm4, cw = [], []
-        for v in VIEWS:
-            a, b = W.get((n, "m4", p, v)), W.get((n, "weighted", p, v))
-            if a and b:
-                cm4.append(max(w["cost"] for w in a))
-                cw.append(max(w["cost"] for w in b))
-        t4, tw = measured_median(n, "m4", p), measured_median(n, "weighted", p)
-        if cm4 and t4 and tw:
-            P("| %s | %d | %.3g / %.3g (%+.0f%%) | %.2f / %.2f | %+.0f%% |" % (
-                n, p, med(cm4), med(cw), pct(med(cm4), med(cw)), t4["total"], tw["total"],
-                pct(t4["total"], tw["total"])))
-P("")
-
-# The printed formulas against the measured best partition, strip by strip.
-fpath = os.path.join(OUT, "formulas.tsv")
-if os.path.exists(fpath) or os.path.exists(fpath + ".gz"):
-    FM = {}
-    for r in read(fpath, ["name", "p", "view", "case", "t", "n", "ex0", "ex1", "exmid", "pa0", "pa1", "pamid"]):
-        FM[(r["name"], int(r["p"]), int(r["view"]))] = r
-    P("### Strip sizes: formulas (1)-(7) as printed, the exact equal-area sizes (m4), and the fastest "
-      "sheared partition measured\n")
-    P("Sizes in scanlines of the intermediate image, medians over the orbit; the end strip (worker 0) and the "
-      "middle one (worker p/2).  \"undefined\": the printed formula divides by zero or has fewer strips "
-      "than parts there.\n")
-    P("| dataset | p | fastest measured | its end / middle | exact (m4) end / middle | printed end / middle | printed vs fastest, end | views where printed is undefined or negative |")
-    P("|---|---|---|---|---|---|---|---|")
-    for n in DATASETS:
-        for p in (2, 3, 4, 6, 8):
-            ranked = sorted((measured_median(n, m, p)["total"], m) for m in ("m3", "m4", "weighted")
-                            if measured_median(n, m, p))
-            if not ranked:
-                continue
-            bm = ranked[0][1]
-            ends, mids, ex0, exm, pa0, pam = [], [], [], [], [], []
-            bad = 0
-            for v in VIEWS:
-                ws = sorted(W.get((n, bm, p, v), []), key=lambda w: w["k"])
-                fm = FM.get((n, p, v))
-                if not ws or not fm:
-                    continue
-                ends.append(ws[0]["rows"])
-                mids.append(ws[p // 2]["rows"])
-                ex0.append(fm["ex0"])
-                exm.append(fm["exmid"])
-                if math.isnan(fm["pa0"]) or fm["pa0"] < 0 or fm["pamid"] < 0:
-                    bad += 1
-                else:
-                    pa0.append(fm["pa0"])
-                    pam.append(fm["pamid"])
-            if not ends:
-                continue
-            printed = "%.0f / %.0f" % (med(pa0), med(pam)) if pa0 else "undefined"
-            diff = "%+.0f%%" % pct(med(pa0), med(ends)) if pa0 and med(ends) > 0 else "-"
-            P("| %s | %d | %s | %.0f / %.0f | %.0f / %.0f | %s | %s | %d of %d |" % (
-                n, p, bm, med(ends), med(mids), med(ex0), med(exm), printed, diff, bad, len(ends)))
-    P("")
+formulas_section(OUT, P, read, DATASETS, VIEWS, W, measured_median, med, pct)
