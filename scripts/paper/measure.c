@@ -18,8 +18,10 @@
  * the messages), each worker's time to decode and handle what it was sent
  * (render_ms, the compositing of its strips as the worker reports it, is
  * part of that), m1's binary-swap rounds (each worker's handling of its
- * partners' halves), the coordinator's decoding and merging (or "over") of
- * the strips, the warp; bytes and messages coordinator->worker,
+ * partners' halves), the coordinator's decoding and merging of the strips,
+ * its finish (sw_cengine_finish: m1's partials without the swap and m2's
+ * put "over" each other, then the warp: the warp column); bytes and
+ * messages coordinator->worker,
  * worker->coordinator and worker->worker; the RLE cost and scanlines of each
  * worker's strips; and whether the image is the serial renderer's.
  *
@@ -134,7 +136,7 @@ typedef struct wstat {
   double bytes_to, bytes_from, bytes_peer;
   int msgs_to, msgs_from, msgs_peer;
   double cost;         /* sw_cengine_strip_cost of its strips */
-  int rows;            /* their scanlines (m1: its layers) */
+  int rows;            /* their scanlines (m1: of the region it sends back) */
   /* The RLE samples of the part of the volume it renders: m2's cell rows
    * over every layer (since issue 16 also its cost above; before, that was
    * its strip's scanline cost, which counts the other workers' rows that
@@ -152,7 +154,7 @@ typedef struct fstat {
   wstat w[MAXW];
 } fstat;
 
-/* Each worker's cost and scanlines (m1: layers) in the engine's current
+/* Each worker's cost and strip scanlines (m1: its region's) in the current
  * frame, into f->w[k] for the worker of slot id[k]. */
 static void
 worker_costs(const sw_cengine *ce, sw_partition_method method, const int *id, int p, fstat *f)
