@@ -39,6 +39,12 @@ import statistics
 import sys
 from collections import defaultdict
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from fit import nnls, robust  # noqa: E402
+import slabs  # noqa: E402
+from repeat_report import repeat_section  # noqa: E402
+from formulas_report import formulas_section  # noqa: E402
+
 OUT = sys.argv[1] if len(sys.argv) > 1 else "build/paper"
 FIGS = sys.argv[2] if len(sys.argv) > 2 else OUT
 DATASETS = ["brain-small", "brain-big", "head-small", "head-middle", "head-big", "engine"]
@@ -181,59 +187,6 @@ def measured_median(name, method, p, link=LAB, tables=None):
 
 # ---- 2. The cost model ----
 
-def lstsq(X, y):
-    """Least squares by the normal equations (a few parameters)."""
-    n = len(X[0])
-    A = [[sum(r[i] * r[j] for r in X) for j in range(n)] for i in range(n)]
-    b = [sum(r[i] * yy for r, yy in zip(X, y)) for i in range(n)]
-    for i in range(n):   # ridge-small regularisation keeps degenerate columns solvable
-        A[i][i] += 1e-9 * (A[i][i] + 1.0)
-    for i in range(n):
-        piv = max(range(i, n), key=lambda r: abs(A[r][i]))
-        A[i], A[piv] = A[piv], A[i]
-        b[i], b[piv] = b[piv], b[i]
-        if abs(A[i][i]) < 1e-300:
-            continue
-        for r in range(i + 1, n):
-            m = A[r][i] / A[i][i]
-            for c in range(i, n):
-                A[r][c] -= m * A[i][c]
-            b[r] -= m * b[i]
-    x = [0.0] * n
-    for i in reversed(range(n)):
-        s = b[i] - sum(A[i][j] * x[j] for j in range(i + 1, n))
-        x[i] = s / A[i][i] if abs(A[i][i]) > 1e-300 else 0.0
-    return x
-
-
-def nnls(X, y):
-    """Least squares with every coefficient >= 0: columns whose coefficient
-    comes out negative are dropped (set to 0) and the rest refitted, which
-    is enough for these few, well-separated regressors."""
-    active = list(range(len(X[0])))
-    while True:
-        sub = lstsq([[r[i] for i in active] for r in X], y) if active else []
-        coef = [0.0] * len(X[0])
-        for i, c in zip(active, sub):
-            coef[i] = c
-        neg = [i for i in active if coef[i] < 0]
-        if not neg:
-            return coef
-        active.remove(min(neg, key=lambda i: coef[i]))
-
-
-def robust(fit, X, y):
-    """fit, then once more without the worst 10% of residuals (the machine
-    is shared: a few frames were slowed by cache and memory contention)."""
-    c = fit(X, y)
-    res = [abs(sum(a * b for a, b in zip(x, c)) - yy) for x, yy in zip(X, y)]
-    if len(res) < 10:
-        return c
-    cut = sorted(res)[int(0.9 * (len(res) - 1))]
-    keep = [i for i, r in enumerate(res) if r <= cut]
-    return fit([X[i] for i in keep], [y[i] for i in keep])
-
-
 def median_rows(name, methods, ps):
     """Per (method, p, view): the median run is already chosen by measure;
     here every worker row of those frames."""
@@ -265,14 +218,22 @@ class Model:
         # samples, counts the other workers' rows that project there too: at p <= 3 it is
         # nearly the whole volume's for every worker, and the fit gave it
         # no weight on three datasets.)
-        X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
-        y = [w["render"] for w in ws if w["own"] > 0]
-        self.r = robust(nnls, X, y)
-        # Worker CPU on the messages: per byte received (encoding rows
-        # inflated and stored), per byte sent (its strips deflated), fixed.
-        X = [[w["bto"] + w["bfrom"], 1.0] for w in ws]
-        y = [max(w["handle"] - w["render"], 0.0) for w in ws]
-        self.c = robust(nnls, X, y)
+        fkey = lambda w: (name, w["method"], int(w["p"]), int(w["view"]))
+        # m1's worker (slabs.py): measure's render column splits its FRAME's
+        # handling one way when it swaps and another when not, so it is
+        # fitted whole (fit_partial).  m2 always sends a partial: its split
+        # is the same at every p, and fitted as it is.
+        if fam != "m1":
+            X = [[w["own"], w["rows"], 1.0] for w in ws if w["own"] > 0]
+            y = [w["render"] for w in ws if w["own"] > 0]
+            self.r = robust(nnls, X, y)
+            # Worker CPU on the messages: per byte received (encoding rows
+            # inflated and stored), per byte sent (its strips deflated), fixed.
+            X = [[w["bto"] + w["bfrom"], 1.0] for w in ws]
+            y = [max(w["handle"] - w["render"], 0.0) for w in ws]
+            self.c = robust(nnls, X, y)
+        if fam in ("m1", "m2"):
+            self.fit_partial(ws)
         # Rows inflated and stored, apart from the strips deflated: per
         # byte received (what rows sent again cost the worker).  The same
         # code for every method, so fitted where the workers' time is
@@ -298,25 +259,12 @@ class Model:
                 continue
             fm = [k for k in W if k[0] == name and k[1] == m and k[2] in fit_p and k[2] > 1]
             nb = sum(k[2] - 1 for k in fm)
-            per = [(max(w["bto"] - self.bto, 0.0) * k[2] / (k[2] - 1), max(w["mto"] - self.mto, 0.0))
+            per = [(self.extra(w) * k[2] / (k[2] - 1), max(w["mto"] - self.mto, 0.0))
                    for k in fm for w in W[k]]
-            mean = sum(max(w["bto"] - self.bto, 0.0) for k in fm for w in W[k]) / nb if nb else 0.0
+            mean = sum(self.extra(w) for k in fm for w in W[k]) / nb if nb else 0.0
             self.churn[m] = (mean, per)
-        iw = {(f["method"], int(f["p"]), int(f["view"])): (f["iw"], f["ih"], f["swapped"]) for f in fr}
-        ratios, pratios = [], []
-        for w in ws:
-            wi, hi, swp = iw[(w["method"], int(w["p"]), int(w["view"]))]
-            if fam == "m1":
-                if swp and w["p"] > 1:
-                    pratios.append(w["bpeer"] / (wi * hi * (1 - 1 / w["p"])))
-                    ratios.append(w["bfrom"] / (wi * hi / w["p"]))
-                else:
-                    ratios.append(w["bfrom"] / (wi * hi))
-            else:
-                if w["rows"] > 0:
-                    ratios.append(w["bfrom"] / (w["rows"] * wi))
-        self.bpx = med(ratios)
-        self.ppx = med(pratios) if pratios else self.bpx
+        if fam == "sheared":   # m1's and m2's bytes: fit_partial
+            self.bpx = med([w["bfrom"] / (w["rows"] * F[fkey(w)]["iw"]) for w in ws if w["rows"] > 0])
         # Swap rounds (m1 with p a power of two): per peer byte and message,
         # the per-message cost only where more than one round was measured
         # (at p = 2 every worker has one message: a per-message cost there
@@ -349,14 +297,13 @@ class Model:
         for f in fr:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
             g = (f["method"], int(f["p"]))
-            X.append([sum(w["bto"] for w in W[key])] + [1.0 if g == h else 0.0 for h in groups])
+            X.append([self.resent(W[key])] + [1.0 if g == h else 0.0 for h in groups])
             y.append(f["plan"])
         self.plan_b = robust(nnls, X, y)[0]
         pts = defaultdict(list)
         for f in fr:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
-            pts[(f["method"], int(f["p"]))].append(
-                f["plan"] - self.plan_b * sum(w["bto"] for w in W[key]))
+            pts[(f["method"], int(f["p"]))].append(f["plan"] - self.plan_b * self.resent(W[key]))
         # One slope (pairs within a method), an intercept per method: m4
         # computes footprint areas that the others do not.
         xy = {m: [(k[1], med(v)) for k, v in pts.items() if k[0] == m] for m in methods}
@@ -366,7 +313,55 @@ class Model:
         self.plans = {m: [slope, max(med([y - slope * x for x, y in ps]), 0.0)]
                       for m, ps in xy.items() if ps}
         self.plan = [slope, med([v[1] for v in self.plans.values()])]
-        self.warp = med([f["warp"] for f in fr])
+        if fam == "sheared":   # it warps each strip as it comes: what is left
+            self.warp = [0.0, med([f["warp"] for f in fr])]
+        else:                  # the partials put "over" in the finish, then the warp
+            self.warp = robust(nnls, [[self.over(f), 1.0] for f in fr], [f["warp"] for f in fr])
+
+    def over(self, f):
+        """Pixels put "over" in the finish of measured frame f (slabs.py)."""
+        ws = W[(self.name, f["method"], int(f["p"]), int(f["view"]))]
+        return slabs.over_pixels(self.fam, f["p"], f["iw"], f["ih"], f["swapped"], [w["rows"] for w in ws])
+
+    def extra(self, w):
+        """The bytes of rows a measured worker was sent again: its messages
+        beyond the FRAME every worker gets (whose size varies with p: m1
+        lists the swap's ranks), in the ROWS messages they came in."""
+        return max(w["bto"] - self.bto, 0.0) if w["mto"] > self.mto else 0.0
+
+    def resent(self, ws):
+        """The bytes of rows a measured frame sent again (the plan copies them)."""
+        return sum(self.extra(w) for w in ws)
+
+    def fit_partial(self, ws):
+        """m1's and m2's partials (slabs.py): their bytes as a power of the
+        share of the volume; m1's worker: the FRAME's handling whole, per
+        sample of its slab, per scanline of the image (it composites them
+        all), fixed, and per byte it deflates there."""
+        fw = lambda w: F[(self.name, self.fam, int(w["p"]), int(w["view"]))]
+        tot = defaultdict(float)
+        for w in ws:
+            tot[(int(w["p"]), int(w["view"]))] += w["own"]
+        share = lambda w: w["own"] / tot[(int(w["p"]), int(w["view"]))] if w["own"] > 0 else 0.0
+        full = {int(w["view"]): w["bfrom"] for w in ws if int(w["p"]) == 1}
+        frames = defaultdict(list)
+        for w in ws:
+            frames[(int(w["p"]), int(w["view"]))].append((share(w), w["bfrom"], w["bpeer"]))
+        self.kappa = med(slabs.frame_kappas(
+            [(p, F[(self.name, self.fam, p, v)]["swapped"], full.get(v, 0.0), x) for (p, v), x in frames.items()]))
+        self.kappa = 0.0 if math.isnan(self.kappa) else self.kappa
+        # rho: the whole image's bytes a pixel (p = 1; m1 also every region
+        # after the swap, all of its slabs composited).
+        self.bpx = med([w["bfrom"] / (fw(w)["iw"] * fw(w)["ih"] / w["p"]) for w in ws if w["bfrom"] > 0 and
+                        (w["p"] == 1 or (self.fam == "m1" and fw(w)["swapped"]))])
+        self.enc = 0.0
+        if self.fam != "m1":
+            return
+        X = [[w["own"], fw(w)["ih"], 1.0, slabs.frame_send(w["p"], fw(w)["swapped"], w["bfrom"], w["bpeer"],
+                                                            share(w), self.kappa)]
+             for w in ws if w["own"] > 0]
+        c = robust(nnls, X, [w["handle"] for w in ws if w["own"] > 0])
+        self.r, self.enc, self.c = c[:3], c[3], [0.0, 0.0]
 
     def render(self, cost, rows):
         return max(self.r[0] * cost + self.r[1] * rows + self.r[2], 0.0) if cost > 0 else 0.0
@@ -382,21 +377,24 @@ class Model:
         wi, hi, swp = pf["iw"], pf["ih"], pf["swapped"]
         rests, renders, cpus, swaps = [], [], [], []
         btot = mtot = 0.0
+        tot = sum(w["own"] for w in pws)
         for w in pws:
-            rend = self.render(w["own"], w["rows"]) * cpu
-            if self.fam == "m1":
-                if swp and p > 1:
-                    bfrom = self.bpx * wi * hi / p
-                    bpeer = self.ppx * wi * hi * (1 - 1 / p)
-                    mpeer = math.log2(p)
-                else:
-                    bfrom, bpeer, mpeer = self.bpx * wi * hi, 0.0, 0.0
+            bto = self.bto
+            if self.fam in ("m1", "m2"):
+                # Its part over every scanline it reaches (m1: all); its
+                # bytes from its share of the volume (slabs.py).
+                rend = self.render(w["own"], hi if self.fam == "m1" else w["rows"]) * cpu
+                bfrom, bpeer, enc = slabs.worker_bytes(self.bpx, self.kappa, p, wi, hi, swp,
+                                                       w["own"] / tot if tot > 0 else 0.0)
+                mpeer = slabs.rounds(p) if swp else 0
+                wcpu = (self.enc * enc if self.fam == "m1" else
+                        max(self.c[0] * (bto + bfrom) + self.c[1], 0.0)) * cpu
             else:
+                rend = self.render(w["own"], w["rows"]) * cpu
                 bfrom, bpeer, mpeer = self.bpx * w["rows"] * wi, 0.0, 0.0
+                wcpu = max(self.c[0] * (bto + bfrom) + self.c[1], 0.0) * cpu
             busy = w["cost"] > 0 or w["rows"] > 0
             mfrom = (1.0 if busy else 0.0)
-            bto = self.bto
-            wcpu = max(self.c[0] * (bto + bfrom) + self.c[1], 0.0) * cpu
             swap = max(self.s[0] * bpeer + self.s[1] * mpeer, 0.0) * cpu
             peer = bpeer * beta + mpeer * alpha
             rests.append(wcpu + swap + peer)
@@ -410,7 +408,8 @@ class Model:
         merge = max(self.m[0] * px + self.m[1] * nstrips + self.m[2], 0.0) * cpu
         pm = self.plans.get(method, self.plan)
         plan = max(pm[0] * p + pm[1], 0.0) * cpu
-        warp = self.warp * cpu
+        warp = max(self.warp[0] * slabs.over_pixels(self.fam, p, wi, hi, swp, [w["rows"] for w in pws]) +
+                   self.warp[1], 0.0) * cpu
 
         def frame(drawn):
             """The frame with drawn[k] = (bytes, messages) of the rows sent
@@ -609,17 +608,49 @@ P("m4 is fastest in %d of %d cases with p > 1. Weighted beats m4 in %d: %s.\n" %
 # ---- Validation ----
 P("## The cost model: fitted on p <= 3, checked on p = 4, 6, 8\n")
 P("Coefficients (CPU time of one core here; least squares with every term >= 0, on p <= 3):\n")
-P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed; rows: per KiB | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed (per method), per KiB of rows | warp |")
+P("| dataset | family | render: per RLE sample, per scanline, per strip | worker messages: per KiB, fixed; rows: per KiB | merge: per Mpixel, per strip, fixed | swap per KiB | plan: per worker, fixed (per method), per KiB of rows | finish: per Mpixel over, fixed |")
 P("|---|---|---|---|---|---|---|---|")
 for n in DATASETS:
     for fam in ("sheared", "m1", "m2"):
         mo = models[(n, fam)]
-        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %.3g us, %.3g ms; %.3g us | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %s, %.3g us | %.2f ms |" % (
-            n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3,
+        msgs = "%.3g us, %.3g ms; %.3g us" % (mo.c[0] * 1024e3, mo.c[1], mo.c_rows * 1024e3) if fam != "m1" else \
+            "deflated %.3g us; %.3g us" % (mo.enc * 1024e3, mo.c_rows * 1024e3)
+        if fam != "sheared":
+            msgs += " (bytes: image x share^%.2f)" % mo.kappa
+        P("| %s | %s | %.3g ns, %.3g us, %.3g ms | %s | %.3g ms, %.3g us, %.3g ms | %.3g us | %.3g ms, %s, %.3g us | %.3g ms, %.3g ms |" % (
+            n, fam, mo.r[0] * 1e6, mo.r[1] * 1e3, mo.r[2], msgs,
             mo.m[0] * 1e6, mo.m[1] * 1e3, mo.m[2], mo.s[0] * 1024e3, mo.plan[0],
             " ".join("%s %.3g ms" % (m, v[1]) for m, v in mo.plans.items()),
-            mo.plan_b * 1024e3, mo.warp))
+            mo.plan_b * 1024e3, mo.warp[0] * 1e6, mo.warp[1]))
 P("")
+P("m1's render is fitted with its FRAME's handling whole (the render a worker reports for a partial "
+  "includes the previous one's deflate, not when it swaps), per scanline of the whole image (it composites "
+  "them all in both modes), and its bytes as a power of its slab's share of the volume (scripts/paper/slabs.py).\n")
+# What slabs.py's terms rest on, measured at every p (not only the fit's).
+P("Measured kappa of the partials (slabs.py: a partial's bytes are the image's times its share of the "
+  "volume to the power kappa; median over the orbit of each frame's kappa, from its whole partials: m1 "
+  "where it does not swap, m2 everywhere), and the fitted one:\n")
+P("| dataset | family | " + " | ".join("p=%d" % p for p in MEASURED_P[1:]) + " | fitted on p <= 3 |")
+P("|---|---|" + "---|" * len(MEASURED_P))
+for n in DATASETS:
+    for fam in ("m1", "m2"):
+        cells = []
+        for p in MEASURED_P[1:]:
+            ks = []
+            for v in VIEWS:
+                ws, ws1, f = W.get((n, fam, p, v)), W.get((n, fam, 1, v)), F.get((n, fam, p, v))
+                if ws and ws1 and f:
+                    tot = sum(w["own"] for w in ws)
+                    ks += slabs.frame_kappas([(p, f["swapped"], sum(w["bfrom"] for w in ws1),
+                                               [(w["own"] / tot, w["bfrom"], w["bpeer"]) for w in ws])])
+            cells.append("%.2f" % med(ks) if ks else "swaps")
+        P("| %s | %s | %s | %.2f |" % (n, fam, " | ".join(cells), models[(n, fam)].kappa))
+P("")
+P("Measured plan and finish (the partials put \"over\" and the warp) of the coordinator, head (big), "
+  "median over the orbit (ms): " + "; ".join(
+      "%s %s %s" % (m, part, ", ".join("p=%d %.2f" % (p, med([F[k][part] for k in F if k[:3] == ("head-big", m, p)]))
+                                   for p in MEASURED_P))
+      for m in ("m1", "m2") for part in ("plan", "warp")) + ".\n")
 P("**Rows sent again.** m1, m2 and weighted plan with each worker's speed, re-estimated every frame as "
   "the RLE samples the partition gave it (its strips', m1 its layers', m2 its cell rows') per ms of its "
   "last strips; the time a sample takes depends on the part of the volume a worker got "
@@ -636,55 +667,6 @@ P("Measured spread of weighted's speeds (the largest samples per ms of a frame's
           [w["cost"] / w["render"] for w in W[("head-big", "weighted", p, v)] if w["cost"] > 0 and w["render"] > 0]
           for v in VIEWS) if len(r) > 1]))
       for p in MEASURED_P[1:]) + ".\n" if "head-big" in DATASETS else "")
-def repeat_section(errs):
-    """The model's error against the measurement's own: the same frames
-    measured a second time (repeat-*.tsv, the same measure and arguments),
-    case by case.  "Within 15%" both ways: the median over a method's cases,
-    and every case."""
-    if not os.path.exists(os.path.join(OUT, "repeat-frames.tsv")) and \
-            not os.path.exists(os.path.join(OUT, "repeat-frames.tsv.gz")):
-        return
-    rep = (by_frame(read(os.path.join(OUT, "repeat-frames.tsv"), FCOLS), False),
-           by_frame(read(os.path.join(OUT, "repeat-workers.tsv"), WCOLS), True))
-    P("### The model's error against the measurement's own spread\n")
-    P("Each (dataset, method, p) of p = 4, 6, 8 measured a second time the same way "
-      "(repeat-*.tsv).  \"Repeat\": how far the second measurement's total is from the first, "
-      "the one the model is checked against above.  Within 15% is counted both ways: the median "
-      "of a method's 18 cases (the aggregate target), and case by case; and the model's error "
-      "against the repeat, and against the mean of the two measurements.\n")
-    P("| method | median error | median within 15%? | cases within 15% | largest | repeat vs first: median, largest | error vs the repeat: median, cases within 15% | vs the mean of both: median, cases within 15% | outside 15% of the first, within 15% of the repeat |")
-    P("|---|---|---|---|---|---|---|---|---|")
-    outside = []
-    for m in METHODS:
-        es, er, em, reps, rescued = [], [], [], [], 0
-        for _, n, _, p, e in (x for x in errs if x[2] == m):
-            c, r = measured_median(n, m, p), measured_median(n, m, p, tables=rep)
-            pr = model_for(n, m).predict_median(m, p)
-            if not (c and r and pr):
-                continue
-            rr = pct(r["total"], c["total"])
-            e2 = pct(pr["total"], r["total"])
-            es.append(abs(e))
-            er.append(abs(e2))
-            em.append(abs(pct(pr["total"], (c["total"] + r["total"]) / 2)))
-            reps.append(abs(rr))
-            if abs(e) > 15:
-                rescued += abs(e2) <= 15
-                outside.append((m, n, p, e, rr, e2))
-        if not es:
-            continue
-        w = lambda a: sum(1 for x in a if x <= 15)
-        P("| %s | %.1f%% | %s | %d of %d | %.1f%% | %.1f%%, %.0f%% | %.1f%%, %d of %d | %.1f%%, %d of %d | %d of %d |" % (
-            m, statistics.median(es), "yes" if statistics.median(es) <= 15 else "no", w(es), len(es),
-            max(es), statistics.median(reps), max(reps), statistics.median(er), w(er), len(er),
-            statistics.median(em), w(em), len(em), rescued, len(es) - w(es)))
-    P("")
-    if outside:
-        P("Cases outside 15% (error against the first measurement; the repeat against the first; "
-          "the error against the repeat): " + "; ".join(
-              "%s %s p=%d %+.0f%% (%+.0f%%, %+.0f%%)" % x for x in outside) + ".\n")
-
-
 errs = []
 val = open(os.path.join(FIGS, "fig-validate.dat"), "w")
 val.write("# dataset method p measured predicted err%\n")
@@ -721,7 +703,7 @@ if errs:
     P("- every method but weighted: median %.1f%%, %d of %d within 15%%" % (
         statistics.median(ex), sum(1 for e in ex if e <= 15), len(ex)))
     P("")
-    repeat_section(errs)
+    repeat_section(OUT, P, read, by_frame, FCOLS, WCOLS, METHODS, measured_median, model_for, pct, errs)
     P("Rows sent again per frame, KiB, measured / predicted (medians over the orbit):\n")
     P("| dataset | method | " + " | ".join("p=%d" % p for p in CHECK_P) + " |")
     P("|---|---|" + "---|" * len(CHECK_P))
@@ -759,7 +741,6 @@ if BEYOND_P:
         for m in ("m3", "m4")) + ".\n")
 
 # ---- The lab test bed: workers really side by side (lab_report.py) ----
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from lab_report import lab_section  # noqa: E402
 lab_section(OUT, P, read, by_frame, FCOLS, WCOLS, METHODS, LINKS, model_for, med)
 
@@ -870,67 +851,4 @@ if "head-big" in DATASETS:
       "for m4 on one worker with its messages; the paper's 32 SP2 nodes took 75 ms.\n" % (ser_hb, c1["total"] if c1 else float("nan")))
 
 # ---- Formulas (1)-(7) ----
-P("## The paper's formulas against the measured best partition\n")
-P("m4 is the paper's equal-footprint partition (sw_partition_footprint, the exact sizes formulas (1)-(7) "
-  "approximate; tests/m4_paper.c holds the printed formulas and their errors); weighted is the split by "
-  "measured cost.  Where both were measured, the cost each gives the busiest worker:\n")
-P("| dataset | p | busiest worker's RLE cost, m4 / weighted | m4 total / weighted total (ms) | difference |")
-P("|---|---|---|---|---|")
-for n in DATASETS:
-    for p in (2, 3, 4, 6, 8):
-        cm4, cw = [], []
-        for v in VIEWS:
-            a, b = W.get((n, "m4", p, v)), W.get((n, "weighted", p, v))
-            if a and b:
-                cm4.append(max(w["cost"] for w in a))
-                cw.append(max(w["cost"] for w in b))
-        t4, tw = measured_median(n, "m4", p), measured_median(n, "weighted", p)
-        if cm4 and t4 and tw:
-            P("| %s | %d | %.3g / %.3g (%+.0f%%) | %.2f / %.2f | %+.0f%% |" % (
-                n, p, med(cm4), med(cw), pct(med(cm4), med(cw)), t4["total"], tw["total"],
-                pct(t4["total"], tw["total"])))
-P("")
-
-# The printed formulas against the measured best partition, strip by strip.
-fpath = os.path.join(OUT, "formulas.tsv")
-if os.path.exists(fpath) or os.path.exists(fpath + ".gz"):
-    FM = {}
-    for r in read(fpath, ["name", "p", "view", "case", "t", "n", "ex0", "ex1", "exmid", "pa0", "pa1", "pamid"]):
-        FM[(r["name"], int(r["p"]), int(r["view"]))] = r
-    P("### Strip sizes: formulas (1)-(7) as printed, the exact equal-area sizes (m4), and the fastest "
-      "sheared partition measured\n")
-    P("Sizes in scanlines of the intermediate image, medians over the orbit; the end strip (worker 0) and the "
-      "middle one (worker p/2).  \"undefined\": the printed formula divides by zero or has fewer strips "
-      "than parts there.\n")
-    P("| dataset | p | fastest measured | its end / middle | exact (m4) end / middle | printed end / middle | printed vs fastest, end | views where printed is undefined or negative |")
-    P("|---|---|---|---|---|---|---|---|")
-    for n in DATASETS:
-        for p in (2, 3, 4, 6, 8):
-            ranked = sorted((measured_median(n, m, p)["total"], m) for m in ("m3", "m4", "weighted")
-                            if measured_median(n, m, p))
-            if not ranked:
-                continue
-            bm = ranked[0][1]
-            ends, mids, ex0, exm, pa0, pam = [], [], [], [], [], []
-            bad = 0
-            for v in VIEWS:
-                ws = sorted(W.get((n, bm, p, v), []), key=lambda w: w["k"])
-                fm = FM.get((n, p, v))
-                if not ws or not fm:
-                    continue
-                ends.append(ws[0]["rows"])
-                mids.append(ws[p // 2]["rows"])
-                ex0.append(fm["ex0"])
-                exm.append(fm["exmid"])
-                if math.isnan(fm["pa0"]) or fm["pa0"] < 0 or fm["pamid"] < 0:
-                    bad += 1
-                else:
-                    pa0.append(fm["pa0"])
-                    pam.append(fm["pamid"])
-            if not ends:
-                continue
-            printed = "%.0f / %.0f" % (med(pa0), med(pam)) if pa0 else "undefined"
-            diff = "%+.0f%%" % pct(med(pa0), med(ends)) if pa0 and med(ends) > 0 else "-"
-            P("| %s | %d | %s | %.0f / %.0f | %.0f / %.0f | %s | %s | %d of %d |" % (
-                n, p, bm, med(ends), med(mids), med(ex0), med(exm), printed, diff, bad, len(ends)))
-    P("")
+formulas_section(OUT, P, read, DATASETS, VIEWS, W, measured_median, med, pct)
