@@ -60,6 +60,8 @@ struct sw__conn {
   double calib_speed;       /* samples per ms in CALIBRATE_RESULT, 0 if none */
   double first_speed;       /* its speed for deadlines while the engine's is 0 */
   double strip_ms;          /* when its last STRIP arrived (sw_now_ms) */
+  double rx_ms;             /* when its bytes were last read */
+  double msg_ms;            /* when the message being read began to come */
   double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
   double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
 };

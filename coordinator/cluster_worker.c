@@ -325,9 +325,12 @@ sw__on_strip(sw__conn *c, const sw_msg_header *h, sw_msg_strip *st, const sw_msg
   double merge = sw_now_ms() - t0 - (sw_cengine_warp_total_ms(cl->ce) - w0);
   f->fs.merge_ms += merge;
   /* What inflating it cost against the link: its strips' level. */
-  if (band == NULL)
+  if (band == NULL) {
     sw_cengine_strip_wire(cl->ce, c->id, 4.0 * (double)(st->v1 - st->v0) * st->width * st->channels,
                           (double)h->length, merge, st->render_ms);
+    if (c->msg_ms > 0 && t0 >= c->msg_ms)
+      sw_cengine_strip_arrival(cl->ce, c->id, (double)h->length, t0 - c->msg_ms);
+  }
   if (band != NULL)
     f->fs.band_warp_ms += band->warp_ms;
   f->fs.bytes_from += SW_PROTO_HEADER_SIZE + (uint64_t)h->length;
@@ -482,6 +485,7 @@ sw__cluster_on_message(sw_conn *io, sw_msg *mp)
     break;
   }
   cl->t_msg = sw_now_ms();
+  c->msg_ms = c->rx_ms;   /* the next one may begin in the bytes read last */
 }
 
 void
@@ -492,4 +496,9 @@ sw__cluster_on_received(sw_conn *io, size_t n)
   cl->t_msg = sw_now_ms();
   sw_policy_heard(&c->pw, cl->t_msg);
   (void)n;   /* a frame's bytes are counted by its STRIPs */
+  /* The next message begins in these bytes: its arrival time (the link
+   * back, sw_cengine_strip_arrival) runs from here. */
+  if (io->ps.ready || io->ps.hn == 0)
+    c->msg_ms = cl->t_msg;
+  c->rx_ms = cl->t_msg;
 }

@@ -61,6 +61,9 @@ typedef struct {
    * stored (s), and raw bytes and its render ms of all (r); and whether its
    * FRAMEs ask for them stored. */
   double zraw, zwire, zms, sraw, sms, rraw, rms;
+  /* The link back, from its STRIPs' arrival (sw_cengine_strip_arrival):
+   * decayed sums of wire bytes and the ms they took to come. */
+  double bwire, bms;
   int stored;
   double held;       /* the speed its share was last planned with (the dead band), 0: none */
   sw_rowplan rows;   /* the encoding rows it holds */

@@ -18,6 +18,7 @@ sw__cengine_link_reset(sw_cengine *ce, int id)
 {
   sw__cworker *w = &ce->w[id];
   w->zraw = w->zwire = w->zms = w->sraw = w->sms = w->rraw = w->rms = 0.0;
+  w->bwire = w->bms = 0.0;
   w->stored = 0;
   w->held = 0.0;
 }
@@ -44,7 +45,35 @@ sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms
   }
 }
 
-/* Per raw byte of its strips, stored costs 1 / link of the link's time.
+void
+sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms)
+{
+  if (id < 0 || id >= ce->nworkers || !(wire >= SW_CENGINE_ARRIVAL_MIN) || !isfinite(wire) ||
+      !(span_ms >= 0) || !isfinite(span_ms))
+    return;
+  sw__cworker *w = &ce->w[id];
+  w->bwire = w->bwire * SW__WIRE_KEEP + wire;
+  w->bms = w->bms * SW__WIRE_KEEP + span_ms;
+}
+
+/* The link the strips take (bytes per ms): the faster of the one our
+ * writes measured and the one the strips' arrival did.  Each is a low
+ * reading when the other end is busy (the worker not reading our rows while
+ * it renders; our reads stalled while we warp, which closes the window on
+ * its strip), and a link is never slower than what crossed it.  On the lab
+ * at 1 Gbit/s (125 000 bytes/ms) our writes measured 17 000-590 000, which
+ * alone sent a third of the runs' strips deflated, and the arrivals 25 000
+ * to 8 800 000 (a strip read in one burst after a warp).  A strip read in
+ * no measurable time: memory. */
+static double
+sw__back_link(const sw__cworker *w)
+{
+  double back = w->bwire > 0 ? (w->bms > 0 ? w->bwire / w->bms : INFINITY) : 0.0;
+  return back > w->link ? back : w->link;
+}
+
+/* Per raw byte of its strips, stored costs 1 / link of the link's time
+ * (the link back, from the strips' arrival once measured).
  * Deflated costs 1 / (ratio link) of it, plus the deflate on the worker and
  * the inflate on the coordinator, whose time is the serial part of every
  * frame: the coordinator measures its inflate (its decode and merge of a
@@ -65,9 +94,9 @@ sw_cengine_strips_stored(sw_cengine *ce, int id)
   if (id < 0 || id >= ce->nworkers)
     return 0;
   sw__cworker *w = &ce->w[id];
-  const double link = w->link;
+  const double link = sw__back_link(w);
   if (isinf(link) && link > 0)
-    return w->stored = 1;   /* loopback: memory is faster than any compressor */
+    return w->stored = 1;   /* loopback, or no link time: memory is faster than any compressor */
   if (!(link > 0) || !(w->zraw > 0))
     return w->stored = 0;   /* not measured: the worker's own level */
   double inflate = w->zms / w->zraw - (w->sraw > 0 ? w->sms / w->sraw : 0.0);

@@ -187,6 +187,17 @@ void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
 void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms,
                            double render_ms);
 int sw_cengine_strips_stored(sw_cengine *ce, int id);
+/* A STRIP of wire bytes from worker id took span_ms from the read of its
+ * first bytes to the read of its last: the link back, the one its strips
+ * take.  Once measured (strips of SW_CENGINE_ARRIVAL_MIN bytes or more),
+ * the strips' level is chosen by it, not by the link our writes measure
+ * (sw_cengine_set_link): a write's time depends on the worker reading while
+ * it renders, and on the lab the rows' writes measured 17-590 MB/s on a
+ * 125 MB/s link, which flipped strips to deflated at 1 Gbit/s (README,
+ * issue 12).  A coordinator busy while a strip came reads it in a burst:
+ * the link then looks faster than it is, where it was not in the way. */
+#define SW_CENGINE_ARRIVAL_MIN ((double)(256 << 10))
+void sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms);
 /* The dead band on the weighted shares: a frame's split keeps the speeds
  * its shares were last planned with while moving them to the current
  * speeds would gain less frame time than the link time of the rows the
