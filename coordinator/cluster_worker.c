@@ -127,7 +127,7 @@ sw__cluster_prefetch(sw_cluster *cl)
     if (c->state != SW__CONN_JOINED || c->id < 0 ||
         sw_conn_write_queue(&c->io) > SW__PREFETCH_QUEUED)
       continue;
-    double link = sw__loopback(c) ? INFINITY : c->pw.link_rate;
+    double link = sw__loopback(c) ? INFINITY : fmax(c->pw.link_rate, sw_cengine_link(cl->ce, c->id));
     double b = link * SW__PREFETCH_LINK_MS;
     size_t budget = !(b < (double)SW__PREFETCH_MAX) ? SW__PREFETCH_MAX
                     : b > (double)SW__PREFETCH_MIN ? (size_t)b : SW__PREFETCH_MIN;

@@ -197,6 +197,9 @@ void sw__cengine_warp_outside(sw_cengine *ce);
 
 /* cengine_link.c */
 void sw__cengine_link_reset(sw_cengine *ce, int id);   /* a new worker in slot id */
+/* Worker w's link, bytes per ms (sw_cengine_link): INFINITY on loopback,
+ * 0 while unknown. */
+double sw__cengine_link(const sw__cworker *w);
 /* A frame's whole split over workers ids (p, at speed): speed[] becomes
  * the speeds the shares were last planned with when moving them would gain
  * less than the link time of the rows it sends (the dead band); otherwise

@@ -65,8 +65,8 @@ sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms)
  * alone sent a third of the runs' strips deflated, and the arrivals 25 000
  * to 8 800 000 (a strip read in one burst after a warp).  A strip read in
  * no measurable time: memory. */
-static double
-sw__back_link(const sw__cworker *w)
+double
+sw__cengine_link(const sw__cworker *w)
 {
   double back = w->bwire > 0 ? (w->bms > 0 ? w->bwire / w->bms : INFINITY) : 0.0;
   return back > w->link ? back : w->link;
@@ -94,7 +94,7 @@ sw_cengine_strips_stored(sw_cengine *ce, int id)
   if (id < 0 || id >= ce->nworkers)
     return 0;
   sw__cworker *w = &ce->w[id];
-  const double link = sw__back_link(w);
+  const double link = sw__cengine_link(w);
   if (isinf(link) && link > 0)
     return w->stored = 1;   /* loopback, or no link time: memory is faster than any compressor */
   if (!(link > 0) || !(w->zraw > 0))
@@ -153,7 +153,8 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
   for (int k = 0; k < p; k++) {
     const sw__cworker *w = &ce->w[ids[k]];
     held &= w->held > 0;
-    priced |= w->link > 0 && !isinf(w->link);
+    const double link = sw__cengine_link(w);
+    priced |= link > 0 && !isinf(link);
   }
   if (held && priced && p > 1) {
     const sw__cframe *F = ce->fr;
@@ -175,7 +176,7 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
     double told = sw__shares_cost(ce, old, p, ids, speed, ce->spans, lold);
     double link_ms = 0.0;
     for (int k = 0; k < p; k++) {
-      const double link = ce->w[ids[k]].link;
+      const double link = sw__cengine_link(&ce->w[ids[k]]);
       if (lnow[k] > lold[k] && link > 0 && !isinf(link)) {
         double ms = (double)(lnow[k] - lold[k]) / link;
         link_ms = ms > link_ms ? ms : link_ms;
@@ -195,6 +196,12 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
   for (int k = 0; k < p; k++)
     ce->w[ids[k]].held = speed[k];
   return 0;
+}
+
+double
+sw_cengine_link(const sw_cengine *ce, int id)
+{
+  return id >= 0 && id < ce->nworkers ? sw__cengine_link(&ce->w[id]) : 0.0;
 }
 
 uint64_t

@@ -292,7 +292,7 @@ sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms)
 int
 sw__cengine_store(const sw_cengine *ce, int id)
 {
-  double link = ce->w[id].link;
+  double link = sw__cengine_link(&ce->w[id]);
   if (!(link > 0))
     return 1;   /* not measured yet: at these ratios only a slow link gains */
   double z = sw_rowz_speed(&ce->rowz), ratio = sw_rowz_ratio(&ce->rowz);

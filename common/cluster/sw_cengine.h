@@ -198,6 +198,16 @@ int sw_cengine_strips_stored(sw_cengine *ce, int id);
  * the link then looks faster than it is, where it was not in the way. */
 #define SW_CENGINE_ARRIVAL_MIN ((double)(256 << 10))
 void sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms);
+/* Worker id's link as the engine prices it, bytes per ms: the faster of
+ * the one sw_cengine_set_link gave and the strips' arrival measured
+ * (INFINITY on loopback, 0 while neither is known).  The rows' way out and
+ * the strips' way back are taken as one link (a full-duplex Ethernet; the
+ * lab shapes both ways alike).  The strips' level, the rows' (stored or
+ * deflated), the dead band and the coordinator's budget for rows ahead of
+ * need are priced by it: with the writes' reading alone (low while the
+ * worker renders instead of reading) the lab's rows went deflated in the
+ * coordinator's planning and ahead of need at a quarter of the link. */
+double sw_cengine_link(const sw_cengine *ce, int id);
 /* The dead band on the weighted shares: a frame's split keeps the speeds
  * its shares were last planned with while moving them to the current
  * speeds would gain less frame time than the link time of the rows the
