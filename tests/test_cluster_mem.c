@@ -2193,6 +2193,35 @@ test_strips_by_link(void **state)
   sw_cengine_strip_wire(c.ce, 99, raw, wire, 4.0, 12.0);
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
   assert_int_equal(sw_cengine_strips_stored(c.ce, 99), 0);
+  /* The strips' arrival: our writes read 100 Mbit/s (deflated), the
+   * strips came at 1 Gbit/s: the faster is the link, and they go stored. */
+  sw_cengine_set_link(c.ce, id, 12.5e3);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
+  assert_true(sw_cengine_link(c.ce, id) == 12.5e3);
+  sw_cengine_strip_arrival(c.ce, id, 100e3, 0.1);    /* too small to measure */
+  sw_cengine_strip_arrival(c.ce, id, 800e3, NAN);    /* bad figures */
+  sw_cengine_strip_arrival(c.ce, id, 800e3, -1.0);
+  sw_cengine_strip_arrival(c.ce, 99, 800e3, 6.4);
+  assert_true(sw_cengine_link(c.ce, id) == 12.5e3);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
+  for (int i = 0; i < 8; i++)
+    sw_cengine_strip_arrival(c.ce, id, 800e3, 6.4);
+  assert_true(fabs(sw_cengine_link(c.ce, id) - 125e3) < 1.0);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
+  /* Slow arrivals with fast writes: the writes' reading stands. */
+  sw_cengine_set_link(c.ce, id, 125e3);
+  for (int i = 0; i < 40; i++)
+    sw_cengine_strip_arrival(c.ce, id, 800e3, 64.0);
+  assert_true(sw_cengine_link(c.ce, id) == 125e3);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
+  /* Both slow: deflated; a strip read in no time (memory) is infinite. */
+  sw_cengine_set_link(c.ce, id, 12.5e3);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
+  assert_true(sw_cengine_link(c.ce, 99) == 0.0);
+  cluster_free(&c);
+  cluster_init(&c, 1, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  sw_cengine_strip_arrival(c.ce, c.id[0], 800e3, 0.0);
+  assert_true(isinf(sw_cengine_link(c.ce, c.id[0])));
   cluster_free(&c);
 }
 
