@@ -2214,9 +2214,17 @@ test_strips_by_link(void **state)
     sw_cengine_strip_arrival(c.ce, id, 800e3, 64.0);
   assert_true(sw_cengine_link(c.ce, id) == 125e3);
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
-  /* Both slow: deflated; a strip read in no time (memory) is infinite. */
+  /* Both slow: deflated; one strip read in a burst (memory speed) among
+   * slow ones changes nothing (the median of the last five). */
   sw_cengine_set_link(c.ce, id, 12.5e3);
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
+  sw_cengine_strip_arrival(c.ce, id, 800e3, 0.0);
+  sw_cengine_strip_arrival(c.ce, id, 800e3, 0.01);
+  assert_true(fabs(sw_cengine_link(c.ce, id) - 12.5e3) < 1.0);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
+  sw_cengine_strip_arrival(c.ce, id, 800e3, 0.01);   /* three of five fast: it is fast */
+  assert_true(sw_cengine_link(c.ce, id) > 1e7);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
   assert_true(sw_cengine_link(c.ce, 99) == 0.0);
   cluster_free(&c);
   cluster_init(&c, 1, SW_PARTITION_WEIGHTED, 0, 1, NULL);

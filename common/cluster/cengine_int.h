@@ -62,8 +62,10 @@ typedef struct {
    * FRAMEs ask for them stored. */
   double zraw, zwire, zms, sraw, sms, rraw, rms;
   /* The link back, from its STRIPs' arrival (sw_cengine_strip_arrival):
-   * decayed sums of wire bytes and the ms they took to come. */
-  double bwire, bms;
+   * the rates (bytes per ms) of the last SW__ARRIVALS, a ring. */
+#define SW__ARRIVALS 5
+  double brate[SW__ARRIVALS];
+  int nbrate, bnext;
   int stored;
   double held;       /* the speed its share was last planned with (the dead band), 0: none */
   sw_rowplan rows;   /* the encoding rows it holds */

@@ -18,7 +18,7 @@ sw__cengine_link_reset(sw_cengine *ce, int id)
 {
   sw__cworker *w = &ce->w[id];
   w->zraw = w->zwire = w->zms = w->sraw = w->sms = w->rraw = w->rms = 0.0;
-  w->bwire = w->bms = 0.0;
+  w->nbrate = w->bnext = 0;
   w->stored = 0;
   w->held = 0.0;
 }
@@ -52,8 +52,28 @@ sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms)
       !(span_ms >= 0) || !isfinite(span_ms))
     return;
   sw__cworker *w = &ce->w[id];
-  w->bwire = w->bwire * SW__WIRE_KEEP + wire;
-  w->bms = w->bms * SW__WIRE_KEEP + span_ms;
+  w->brate[w->bnext] = span_ms > 0 ? wire / span_ms : INFINITY;
+  w->bnext = (w->bnext + 1) % SW__ARRIVALS;
+  if (w->nbrate < SW__ARRIVALS)
+    w->nbrate++;
+}
+
+/* The median of the arrivals' rates (of an even count, the lower middle):
+ * one strip read in a burst after a warp (memory speed) or stalled behind
+ * one (our window closed) moves it not at all. */
+static double
+sw__arrival_rate(const sw__cworker *w)
+{
+  double r[SW__ARRIVALS];
+  const int n = w->nbrate;
+  memcpy(r, w->brate, (size_t)n * sizeof *r);
+  for (int i = 1; i < n; i++)
+    for (int j = i; j > 0 && r[j - 1] > r[j]; j--) {
+      double t = r[j];
+      r[j] = r[j - 1];
+      r[j - 1] = t;
+    }
+  return n > 0 ? r[(n - 1) / 2] : 0.0;
 }
 
 /* The link the strips take (bytes per ms): the faster of the one our
@@ -63,12 +83,12 @@ sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms)
  * its strip), and a link is never slower than what crossed it.  On the lab
  * at 1 Gbit/s (125 000 bytes/ms) our writes measured 17 000-590 000, which
  * alone sent a third of the runs' strips deflated, and the arrivals 25 000
- * to 8 800 000 (a strip read in one burst after a warp).  A strip read in
- * no measurable time: memory. */
+ * to 8 800 000 (a strip read in one burst after a warp): their median of
+ * the last five.  A strip read in no measurable time: memory. */
 double
 sw__cengine_link(const sw__cworker *w)
 {
-  double back = w->bwire > 0 ? (w->bms > 0 ? w->bwire / w->bms : INFINITY) : 0.0;
+  double back = sw__arrival_rate(w);
   return back > w->link ? back : w->link;
 }
 

@@ -189,13 +189,14 @@ void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, doub
 int sw_cengine_strips_stored(sw_cengine *ce, int id);
 /* A STRIP of wire bytes from worker id took span_ms from the read of its
  * first bytes to the read of its last: the link back, the one its strips
- * take.  Once measured (strips of SW_CENGINE_ARRIVAL_MIN bytes or more),
- * the strips' level is chosen by it, not by the link our writes measure
- * (sw_cengine_set_link): a write's time depends on the worker reading while
- * it renders, and on the lab the rows' writes measured 17-590 MB/s on a
- * 125 MB/s link, which flipped strips to deflated at 1 Gbit/s (README,
- * issue 12).  A coordinator busy while a strip came reads it in a burst:
- * the link then looks faster than it is, where it was not in the way. */
+ * take (strips of SW_CENGINE_ARRIVAL_MIN bytes or more count).  The engine
+ * takes the median rate of the last five, and prices the link by the faster
+ * of it and the link our writes measure (sw_cengine_set_link): a write's
+ * time depends on the worker reading while it renders, and on the lab the
+ * rows' writes measured 17-590 MB/s on a 125 MB/s link, which flipped
+ * strips to deflated at 1 Gbit/s (README, issue 12).  A strip read in a
+ * burst after a warp looks faster than the link, one whose window closed
+ * while we warped slower: the median keeps either out. */
 #define SW_CENGINE_ARRIVAL_MIN ((double)(256 << 10))
 void sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms);
 /* Worker id's link as the engine prices it, bytes per ms: the faster of
