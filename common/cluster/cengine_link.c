@@ -82,7 +82,7 @@ sw__arrival_rate(const sw__cworker *w)
  * it renders; our reads stalled while we warp, which closes the window on
  * its strip), and a link is never slower than what crossed it.  On the lab
  * at 1 Gbit/s (125 000 bytes/ms) our writes measured 17 000-590 000, which
- * alone sent a third of the runs' strips deflated, and the arrivals 25 000
+ * alone sent strips deflated in 7 of 13 runs, and the arrivals 25 000
  * to 8 800 000 (a strip read in one burst after a warp): their median of
  * the last five.  A strip read in no measurable time: memory. */
 double
@@ -93,7 +93,7 @@ sw__cengine_link(const sw__cworker *w)
 }
 
 /* Per raw byte of its strips, stored costs 1 / link of the link's time
- * (the link back, from the strips' arrival once measured).
+ * (sw__cengine_link: the faster of our writes' reading and the strips').
  * Deflated costs 1 / (ratio link) of it, plus the deflate on the worker and
  * the inflate on the coordinator, whose time is the serial part of every
  * frame: the coordinator measures its inflate (its decode and merge of a
