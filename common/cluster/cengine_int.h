@@ -61,6 +61,11 @@ typedef struct {
    * stored (s), and raw bytes and its render ms of all (r); and whether its
    * FRAMEs ask for them stored. */
   double zraw, zwire, zms, sraw, sms, rraw, rms;
+  /* The link back, from its STRIPs' arrival (sw_cengine_strip_arrival):
+   * the rates (bytes per ms) of the last SW__ARRIVALS, a ring. */
+#define SW__ARRIVALS 5
+  double brate[SW__ARRIVALS];
+  int nbrate, bnext;
   int stored;
   double held;       /* the speed its share was last planned with (the dead band), 0: none */
   sw_rowplan rows;   /* the encoding rows it holds */
@@ -194,6 +199,9 @@ void sw__cengine_warp_outside(sw_cengine *ce);
 
 /* cengine_link.c */
 void sw__cengine_link_reset(sw_cengine *ce, int id);   /* a new worker in slot id */
+/* Worker w's link, bytes per ms (sw_cengine_link): INFINITY on loopback,
+ * 0 while unknown. */
+double sw__cengine_link(const sw__cworker *w);
 /* A frame's whole split over workers ids (p, at speed): speed[] becomes
  * the speeds the shares were last planned with when moving them would gain
  * less than the link time of the rows it sends (the dead band); otherwise

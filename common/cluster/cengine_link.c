@@ -18,6 +18,7 @@ sw__cengine_link_reset(sw_cengine *ce, int id)
 {
   sw__cworker *w = &ce->w[id];
   w->zraw = w->zwire = w->zms = w->sraw = w->sms = w->rraw = w->rms = 0.0;
+  w->nbrate = w->bnext = 0;
   w->stored = 0;
   w->held = 0.0;
 }
@@ -44,7 +45,55 @@ sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms
   }
 }
 
-/* Per raw byte of its strips, stored costs 1 / link of the link's time.
+void
+sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms)
+{
+  if (id < 0 || id >= ce->nworkers || !(wire >= SW_CENGINE_ARRIVAL_MIN) || !isfinite(wire) ||
+      !(span_ms >= 0) || !isfinite(span_ms))
+    return;
+  sw__cworker *w = &ce->w[id];
+  w->brate[w->bnext] = span_ms > 0 ? wire / span_ms : INFINITY;
+  w->bnext = (w->bnext + 1) % SW__ARRIVALS;
+  if (w->nbrate < SW__ARRIVALS)
+    w->nbrate++;
+}
+
+/* The median of the arrivals' rates (of an even count, the lower middle):
+ * one strip read in a burst after a warp (memory speed) or stalled behind
+ * one (our window closed) moves it not at all. */
+static double
+sw__arrival_rate(const sw__cworker *w)
+{
+  double r[SW__ARRIVALS];
+  const int n = w->nbrate;
+  memcpy(r, w->brate, (size_t)n * sizeof *r);
+  for (int i = 1; i < n; i++)
+    for (int j = i; j > 0 && r[j - 1] > r[j]; j--) {
+      double t = r[j];
+      r[j] = r[j - 1];
+      r[j - 1] = t;
+    }
+  return n > 0 ? r[(n - 1) / 2] : 0.0;
+}
+
+/* The link the strips take (bytes per ms): the faster of the one our
+ * writes measured and the one the strips' arrival did.  Each is a low
+ * reading when the other end is busy (the worker not reading our rows while
+ * it renders; our reads stalled while we warp, which closes the window on
+ * its strip), and a link is never slower than what crossed it.  On the lab
+ * at 1 Gbit/s (125 000 bytes/ms) our writes measured 17 000-590 000, which
+ * alone sent strips deflated in 7 of 13 runs, and the arrivals 25 000
+ * to 8 800 000 (a strip read in one burst after a warp): their median of
+ * the last five.  A strip read in no measurable time: memory. */
+double
+sw__cengine_link(const sw__cworker *w)
+{
+  double back = sw__arrival_rate(w);
+  return back > w->link ? back : w->link;
+}
+
+/* Per raw byte of its strips, stored costs 1 / link of the link's time
+ * (sw__cengine_link: the faster of our writes' reading and the strips').
  * Deflated costs 1 / (ratio link) of it, plus the deflate on the worker and
  * the inflate on the coordinator, whose time is the serial part of every
  * frame: the coordinator measures its inflate (its decode and merge of a
@@ -65,9 +114,9 @@ sw_cengine_strips_stored(sw_cengine *ce, int id)
   if (id < 0 || id >= ce->nworkers)
     return 0;
   sw__cworker *w = &ce->w[id];
-  const double link = w->link;
+  const double link = sw__cengine_link(w);
   if (isinf(link) && link > 0)
-    return w->stored = 1;   /* loopback: memory is faster than any compressor */
+    return w->stored = 1;   /* loopback, or no link time: memory is faster than any compressor */
   if (!(link > 0) || !(w->zraw > 0))
     return w->stored = 0;   /* not measured: the worker's own level */
   double inflate = w->zms / w->zraw - (w->sraw > 0 ? w->sms / w->sraw : 0.0);
@@ -124,7 +173,8 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
   for (int k = 0; k < p; k++) {
     const sw__cworker *w = &ce->w[ids[k]];
     held &= w->held > 0;
-    priced |= w->link > 0 && !isinf(w->link);
+    const double link = sw__cengine_link(w);
+    priced |= link > 0 && !isinf(link);
   }
   if (held && priced && p > 1) {
     const sw__cframe *F = ce->fr;
@@ -146,7 +196,7 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
     double told = sw__shares_cost(ce, old, p, ids, speed, ce->spans, lold);
     double link_ms = 0.0;
     for (int k = 0; k < p; k++) {
-      const double link = ce->w[ids[k]].link;
+      const double link = sw__cengine_link(&ce->w[ids[k]]);
       if (lnow[k] > lold[k] && link > 0 && !isinf(link)) {
         double ms = (double)(lnow[k] - lold[k]) / link;
         link_ms = ms > link_ms ? ms : link_ms;
@@ -166,6 +216,12 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
   for (int k = 0; k < p; k++)
     ce->w[ids[k]].held = speed[k];
   return 0;
+}
+
+double
+sw_cengine_link(const sw_cengine *ce, int id)
+{
+  return id >= 0 && id < ce->nworkers ? sw__cengine_link(&ce->w[id]) : 0.0;
 }
 
 uint64_t

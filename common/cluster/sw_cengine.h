@@ -187,6 +187,28 @@ void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
 void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms,
                            double render_ms);
 int sw_cengine_strips_stored(sw_cengine *ce, int id);
+/* A STRIP of wire bytes from worker id took span_ms from the read of its
+ * first bytes to the read of its last: the link back, the one its strips
+ * take (strips of SW_CENGINE_ARRIVAL_MIN bytes or more count).  The engine
+ * takes the median rate of the last five, and prices the link by the faster
+ * of it and the link our writes measure (sw_cengine_set_link): a write's
+ * time depends on the worker reading while it renders, and on the lab the
+ * rows' writes measured 17-590 MB/s on a 125 MB/s link, which flipped
+ * strips to deflated at 1 Gbit/s (README, issue 12).  A strip read in a
+ * burst after a warp looks faster than the link, one whose window closed
+ * while we warped slower: the median keeps either out. */
+#define SW_CENGINE_ARRIVAL_MIN ((double)(256 << 10))
+void sw_cengine_strip_arrival(sw_cengine *ce, int id, double wire, double span_ms);
+/* Worker id's link as the engine prices it, bytes per ms: the faster of
+ * the one sw_cengine_set_link gave and the strips' arrival measured
+ * (INFINITY on loopback, 0 while neither is known).  The rows' way out and
+ * the strips' way back are taken as one link (a full-duplex Ethernet; the
+ * lab shapes both ways alike).  The strips' level, the rows' (stored or
+ * deflated), the dead band and the coordinator's budget for rows ahead of
+ * need are priced by it: with the writes' reading alone (low while the
+ * worker renders instead of reading) the lab's rows went deflated in the
+ * coordinator's planning and ahead of need at a quarter of the link. */
+double sw_cengine_link(const sw_cengine *ce, int id);
 /* The dead band on the weighted shares: a frame's split keeps the speeds
  * its shares were last planned with while moving them to the current
  * speeds would gain less frame time than the link time of the rows the
