@@ -380,16 +380,29 @@ check_planes_orbit(scene *sc, double ss, int nviews)
     sw_partition_costs(e, &fr.f, fr.place, sc->substeps, cost);
     uint8_t *need = xcalloc(e->nrows, 1);
     sw_rowspan *span = xcalloc(e->layers, sizeof *span);
-    for (int m4 = 0; m4 <= 1; m4++) {
+    /* Samples, then a cost of rows, runs and scanlines too (sw_cost.h:
+     * coefficients as a fit gives them), then m4's footprint. */
+    double *terms = xcalloc((size_t)SW_COST_TERMS * (size_t)H, sizeof *terms);
+    sw_partition_cost_terms(e, &fr.f, fr.place, sc->substeps, terms);
+    for (int pass = 0; pass <= 2; pass++) {
+      const int m4 = pass == 2;
+      sw_cost_model model;
+      sw_cost_model_samples(&model);
+      if (pass == 1) {
+        model.q[SW_COST_ROWS] = 37;
+        model.q[SW_COST_RUNS] = 5;
+        model.q[SW_COST_LINES] = 1234;
+        sw_cost_model_apply(&model, terms, H, cost);
+      }
       if (m4)
         sw_partition_footprint(e, &fr.f, fr.place, sc->substeps, SW_FOOTPRINT_DENSITY, cost);
       assert_int_equal(sw_planes_frame_set(&pf, &ax[a], &fr.f, fr.place, sc->substeps,
-                                           m4 ? cost : NULL, &d), 0);
+                                           m4 ? cost : NULL, &model, &d), 0);
       unit += pf.unit;
       double pre = 0.0;
       for (int v = 0; v <= H; v++) {
         if (sw_planes_cost(&pf, 0, v) != pre)
-          fail_msg("view %d m4 %d: the cost of [0, %d) is %.0f, the full pass %.0f", i, m4, v,
+          fail_msg("view %d pass %d: the cost of [0, %d) is %.0f, the full pass %.0f", i, pass, v,
                    sw_planes_cost(&pf, 0, v), pre);
         if (v < H)
           pre += cost[v];
@@ -407,8 +420,8 @@ check_planes_orbit(scene *sc, double ss, int nviews)
             assert_int_equal(sw_planes_weighted(got, p, &pf, v0, v1, SPEEDS[si]), 0);
             for (int w = 0; w < p; w++)
               if (got[w].v0 != want[w].v0 || got[w].v1 != want[w].v1)
-                fail_msg("view %d m4 %d p %d speeds %zu range %d: strip %d is [%d, %d), the full "
-                         "split [%d, %d)", i, m4, p, si, r, w, got[w].v0, got[w].v1, want[w].v0,
+                fail_msg("view %d pass %d p %d speeds %zu range %d: strip %d is [%d, %d), the full "
+                         "split [%d, %d)", i, pass, p, si, r, w, got[w].v0, got[w].v1, want[w].v0,
                          want[w].v1);
           }
         }
@@ -432,6 +445,7 @@ check_planes_orbit(scene *sc, double ss, int nviews)
         }
     }
     free(cost);
+    free(terms);
     free(need);
     free(span);
     frame_free(&fr);

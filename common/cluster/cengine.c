@@ -29,6 +29,11 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
   ce->rowz.cap = ce->o.zrow_cache;
   ce->fr = &ce->slot[0];
   ce->depth = 1;
+  for (int a = 0; a < 3; a++)
+    sw_cost_model_samples(&ce->cost[a]);
+  const char *env = getenv("SHEARWARP_COST");
+  if (env != NULL && strcmp(env, "samples") == 0)
+    ce->o.cost_samples = 1;
   *out = ce;
   return 0;
 }
@@ -235,9 +240,15 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
    * the frame's planes: what a frame costs to plan from here is per layer
    * and per strip, not per row (sw_planes.h). */
   const int axis = ce->fr->f.axis, substeps = sw_renderer_opts(ce->r)->substeps;
-  if (ce->pax[axis].enc != ce->fr->enc &&
-      (err = sw_planes_axis_build(&ce->pax[axis], ce->fr->enc, diag)) != 0)
-    return err;
+  if (ce->pax[axis].enc != ce->fr->enc) {
+    if ((err = sw_planes_axis_build(&ce->pax[axis], ce->fr->enc, diag)) != 0)
+      return err;
+    /* Weighted strips are balanced in time: their cost is fitted to it
+     * (cengine_cost.c), once per encoding. */
+    if (ce->method == SW_PARTITION_WEIGHTED && !ce->o.cost_samples &&
+        (err = sw__cengine_cost_fit(ce, view, &ce->cost[axis], diag)) != 0)
+      return err;
+  }
   const double *fixed = NULL;
   if (ce->method == SW_PARTITION_M4) {
     if (sw_grow((void **)&ce->fr->cost, &ce->fr->cost_cap, (size_t)ce->fr->f.height,
@@ -248,7 +259,7 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
     fixed = ce->fr->cost;
   }
   if ((err = sw_planes_frame_set(&ce->fr->pf, &ce->pax[axis], &ce->fr->f, ce->fr->place,
-                                 substeps, fixed, diag)) != 0)
+                                 substeps, fixed, &ce->cost[axis], diag)) != 0)
     return err;
   ce->fr->frame_id = frame_id;
   ce->fr->view = *view;

@@ -11,6 +11,8 @@
  *   cengine_prefetch.c  the other axes' rows, ahead of need
  *   cengine_band.c   BANDs: strips the workers warped into their bands of
  *                    the final image, and the seams between them
+ *   cengine_cost.c   a strip's cost: its terms' coefficients measured on
+ *                    this renderer when an axis is first planned
  */
 #ifndef SW_CENGINE_INT_H
 #define SW_CENGINE_INT_H
@@ -128,6 +130,7 @@ struct sw_cengine {
   sw__cframe *flight[SW_CENGINE_MAX_DEPTH];
   int nflight, depth;
   sw_planes_axis pax[3];       /* per axis planned: prefix sums over its rows */
+  sw_cost_model cost[3];       /* per axis: a strip's cost (cengine_cost.c) */
   sw_rowspan *spans;           /* a worker's strips' rows, one interval a layer */
   size_t spans_cap;
   uint32_t *index, *dropped;   /* rows to send, to drop */
@@ -168,6 +171,11 @@ void sw__cengine_mark_covered(sw_cengine *ce);
 /* The selected frame's final pixels that read no row (once, at its first
  * strip). */
 void sw__cengine_warp_outside(sw_cengine *ce);
+
+/* cengine_cost.c */
+/* The cost of the strips of view's axis, fitted on its blocks composited
+ * here (sw_cost.h); samples alone when the fit finds nothing to fit. */
+int sw__cengine_cost_fit(sw_cengine *ce, const sw_view *view, sw_cost_model *out, sw_diag *diag);
 
 /* cengine_band.c */
 /* The selected frame's band bookkeeping, cleared. */

@@ -162,6 +162,34 @@ sw__costs(const sw_encoding *e, const sw_factor *f, const sw_slice_place *place,
 }
 
 void
+sw_partition_cost_terms(const sw_encoding *e, const sw_factor *f, const sw_slice_place *place,
+                        int substeps, double *terms)
+{
+  const long nj = (long)f->n[1];
+  const size_t H = (size_t)f->height;
+  double *S = terms, *R = terms + H, *U = terms + 2 * H, *L = terms + 3 * H;
+  sw__costs(e, f, place, substeps, S, NULL);
+  for (size_t v = 0; v < H; v++)
+    R[v] = U[v] = 0.0, L[v] = 1.0;
+  sw__planes it;
+  sw__plane pl;
+  sw__planes_init(&it, e, f, place, substeps);
+  while (sw__planes_next(&it, &pl)) {
+    const double pinv1 = place[pl.k].inv[1];
+    for (long v = 0; v < f->height; v++) {
+      long r = sw_partition_row_at(v, pinv1, pl.o1, nj);
+      if (r < 0)
+        continue;
+      const sw_enc_row *er = &e->rows[(size_t)pl.k * (size_t)nj + (size_t)r];
+      if (er->nruns == 0)
+        continue;
+      R[v] += 1.0;
+      U[v] += (double)er->nruns;
+    }
+  }
+}
+
+void
 sw_partition_costs(const sw_encoding *e, const sw_factor *f, const sw_slice_place *place,
                    int substeps, double *cost)
 {

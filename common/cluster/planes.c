@@ -12,6 +12,8 @@ sw_planes_axis_free(sw_planes_axis *ax)
 {
   free(ax->pix);
   free(ax->last);
+  free(ax->rows);
+  free(ax->runs);
   free(ax->bytes);
   free(ax->cmin);
   free(ax->cmax);
@@ -25,18 +27,21 @@ sw_planes_axis_build(sw_planes_axis *ax, const sw_encoding *e, sw_diag *diag)
   const size_t nj = e->n[1], L = e->layers, np = L * (nj + 1);
   ax->pix = malloc((np ? np : 1) * sizeof *ax->pix);
   ax->last = malloc((np ? np : 1) * sizeof *ax->last);
+  ax->rows = malloc((np ? np : 1) * sizeof *ax->rows);
+  ax->runs = malloc((np ? np : 1) * sizeof *ax->runs);
   ax->bytes = malloc((np ? np : 1) * sizeof *ax->bytes);
   ax->cmin = malloc((L ? L : 1) * sizeof *ax->cmin);
   ax->cmax = malloc((L ? L : 1) * sizeof *ax->cmax);
-  if (!ax->pix || !ax->last || !ax->bytes || !ax->cmin || !ax->cmax) {
+  if (!ax->pix || !ax->last || !ax->rows || !ax->runs || !ax->bytes || !ax->cmin || !ax->cmax) {
     sw_planes_axis_free(ax);
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory for the planning tables");
   }
   const long ni = (long)e->n[0];
   for (size_t k = 0; k < L; k++) {
     int64_t *pix = ax->pix + k * (nj + 1), *last = ax->last + k * (nj + 1);
+    int64_t *rows = ax->rows + k * (nj + 1), *runs = ax->runs + k * (nj + 1);
     uint64_t *bytes = ax->bytes + k * (nj + 1);
-    pix[0] = last[0] = 0;
+    pix[0] = last[0] = rows[0] = runs[0] = 0;
     bytes[0] = 0;
     long cmin = LONG_MAX, cmax = LONG_MIN;
     for (size_t j = 0; j < nj; j++) {
@@ -54,6 +59,8 @@ sw_planes_axis_build(sw_planes_axis *ax, const sw_encoding *e, sw_diag *diag)
       }
       pix[j + 1] = pix[j] + p;
       last[j + 1] = last[j] + l;
+      rows[j + 1] = rows[j] + (er->nruns > 0);
+      runs[j + 1] = runs[j] + (int64_t)er->nruns;
       bytes[j + 1] = bytes[j] + b;
     }
     ax->cmin[k] = cmin;
@@ -171,7 +178,7 @@ sw__fast_plane(sw_planes_one *p, const sw_planes_axis *ax, const sw_factor *f, d
 int
 sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_factor *f,
                     const sw_slice_place *place, int substeps, const double *cost,
-                    sw_diag *diag)
+                    const sw_cost_model *model, sw_diag *diag)
 {
   const sw_encoding *e = ax->enc;
   const int nsub = e->depth == 1 ? 1 : (substeps > 1 ? substeps : 1);
@@ -182,6 +189,10 @@ sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_fact
   fr->height = f->height;
   fr->npl = 0;
   fr->unit = cost == NULL;
+  if (model != NULL)
+    fr->model = *model;
+  else
+    sw_cost_model_samples(&fr->model);
   const long nj = (long)f->n[1];
   /* The planes in ray order, as composite.c walks them (sw_partition.c's
    * iterator): the last layer in ray order has the closing sample. */
@@ -206,10 +217,19 @@ sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_fact
   if (sw_grow((void **)&fr->cost, &fr->cost_cap, H + 1, sizeof *fr->cost) ||
       sw_grow((void **)&fr->prefix, &fr->prefix_cap, H + 1, sizeof *fr->prefix))
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-  if (cost != NULL)
+  if (cost != NULL) {
     memcpy(fr->cost, cost, H * sizeof *cost);
-  else
+  } else if (sw_cost_model_is_samples(&fr->model)) {
     sw_partition_costs(e, f, place, substeps, fr->cost);
+  } else {
+    /* The terms of every scanline, then their cost: in the prefix's room
+     * (SW_COST_TERMS of it, grown here) before the prefix is taken. */
+    if (sw_grow((void **)&fr->prefix, &fr->prefix_cap, (size_t)SW_COST_TERMS * (H + 1),
+                sizeof *fr->prefix))
+      return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+    sw_partition_cost_terms(e, f, place, substeps, fr->prefix);
+    sw_cost_model_apply(&fr->model, fr->prefix, (int)H, fr->cost);
+  }
   fr->prefix[0] = 0.0;
   for (size_t v = 0; v < H; v++)
     fr->prefix[v + 1] = fr->prefix[v] + fr->cost[v];
@@ -232,7 +252,9 @@ sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
   if (!fr->unit)
     return fr->prefix[v1] - fr->prefix[v0];
   const size_t stride = fr->ax->enc->n[1] + 1;
-  int64_t sum = 0;
+  const int64_t *q = fr->model.q;
+  /* In 1/SW_COST_ONE samples: exact, as the per-scanline costs' sums. */
+  int64_t sum = q[SW_COST_LINES] * (int64_t)(v1 - v0);
   for (size_t i = 0; i < fr->npl; i++) {
     const sw_planes_one *p = &fr->pl[i];
     int32_t a = sw__clamp(v0, p->va, p->vb), b = sw__clamp(v1, p->va, p->vb);
@@ -240,6 +262,8 @@ sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
       continue;
     const int64_t *pix = fr->ax->pix + (size_t)p->k * stride;
     const int64_t *last = fr->ax->last + (size_t)p->k * stride;
+    const int64_t *rows = fr->ax->rows + (size_t)p->k * stride;
+    const int64_t *runs = fr->ax->runs + (size_t)p->k * stride;
     for (int rho = 0; rho < p->s1; rho++) {
       /* The scanlines s1 * q + rho in [a, b): q in [q0, q1). */
       const long q0 = a - rho > 0 ? (a - rho + p->s1 - 1) / p->s1 : 0;
@@ -247,10 +271,11 @@ sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
       if (q0 >= q1)
         continue;
       const long r0 = q0 + p->c[rho], r1 = q1 + p->c[rho];
-      sum += p->s0 * (pix[r1] - pix[r0]) - p->dlast * (last[r1] - last[r0]);
+      sum += q[SW_COST_SAMPLES] * (p->s0 * (pix[r1] - pix[r0]) - p->dlast * (last[r1] - last[r0])) +
+             q[SW_COST_ROWS] * (rows[r1] - rows[r0]) + q[SW_COST_RUNS] * (runs[r1] - runs[r0]);
     }
   }
-  return (double)sum;
+  return (double)sum / SW_COST_ONE;
 }
 
 void

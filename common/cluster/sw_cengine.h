@@ -21,6 +21,7 @@
 
 #include <stdint.h>
 
+#include "sw_cost.h"
 #include "sw_partition.h"
 #include "sw_proto.h"
 #include "sw_renderer.h"
@@ -67,6 +68,11 @@ typedef struct sw_cengine_opts {
    * worker or call the engine.  NULL: every message stays in out. */
   int (*emit)(void *arg, int id, sw_msgbuf *out);
   void *emit_arg;
+  /* Weighted: a strip costs its samples alone, as before issue 11's cost
+   * model (sw_cost.h); 0: samples, rows, runs and scanlines, their
+   * coefficients measured on this renderer when an axis is first
+   * planned.  Also set by SHEARWARP_COST=samples in the environment. */
+  int cost_samples;
 } sw_cengine_opts;
 
 /* The renderer r (owned by the caller, outliving the engine) supplies the
@@ -232,6 +238,9 @@ void sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *o
 /* Cost (samples, from the RLE) of the current frame's strip i: its scanlines', or for m1
  * the samples of its layers, for m2 of its cell rows (what the partition divided). */
 double sw_cengine_strip_cost(const sw_cengine *ce, int i);
+/* What the strips of an axis (0..2) cost (sw_cost.h): samples alone until
+ * the axis is first planned, and for every method but weighted. */
+const sw_cost_model *sw_cengine_cost_model(const sw_cengine *ce, int axis);
 /* Scanlines merged from the current frame's strip i (0 for a copy that
  * came after others had delivered its scanlines). */
 int sw_cengine_strip_merged(const sw_cengine *ce, int i);

@@ -155,6 +155,15 @@ sw_partition_run_span(const sw_partition_span *s, long c0, long c1, long ni, uin
 void sw_partition_costs(const sw_encoding *e, const sw_factor *f, const sw_slice_place *place,
                         int substeps, double *cost);
 
+/* The terms a strip's render time is linear in (sw_cost.h), per scanline:
+ * terms[t * f->height + v] for term t: SW_COST_SAMPLES as sw_partition_costs,
+ * SW_COST_ROWS the planes whose row on v is not empty (a row walked),
+ * SW_COST_RUNS the runs of those rows, SW_COST_LINES 1 (the scanline's
+ * pixels cleared, its plane loop).  SW_COST_TERMS * f->height entries. */
+enum { SW_COST_SAMPLES, SW_COST_ROWS, SW_COST_RUNS, SW_COST_LINES, SW_COST_TERMS };
+void sw_partition_cost_terms(const sw_encoding *e, const sw_factor *f,
+                             const sw_slice_place *place, int substeps, double *terms);
+
 /* cost[k], k < e->layers, by layer index: the same samples summed per layer. */
 void sw_partition_layer_costs(const sw_encoding *e, const sw_factor *f,
                               const sw_slice_place *place, int substeps, double *cost);

@@ -32,6 +32,7 @@
 #include <stdint.h>
 
 #include "sw_classify.h"
+#include "sw_cost.h"
 #include "sw_error.h"
 #include "sw_factor.h"
 #include "sw_partition.h"
@@ -43,12 +44,13 @@ typedef struct sw_rowspan {
 
 /* Per encoding, built once: per layer, prefix sums over its rows j (n[1] + 1
  * entries a layer) of the pixels of the row's runs in a unit plane
- * (ncols - nruns), of the rows whose runs reach the last cell, and of the
- * bytes of non-empty rows (sw_encoding_row_bytes); and per layer the cells
- * its runs span, for the check that a plane holds them all. */
+ * (ncols - nruns), of the rows whose runs reach the last cell, of the
+ * non-empty rows and of their runs (sw_cost.h's terms), and of the bytes
+ * of non-empty rows (sw_encoding_row_bytes); and per layer the cells its
+ * runs span, for the check that a plane holds them all. */
 typedef struct sw_planes_axis {
   const sw_encoding *enc;
-  int64_t *pix, *last;
+  int64_t *pix, *last, *rows, *runs;
   uint64_t *bytes;
   long *cmin, *cmax;   /* per layer: first cell of any run, last cell (may pass n[0]-1) */
 } sw_planes_axis;
@@ -82,6 +84,7 @@ typedef struct sw_planes_frame {
   int height;
   sw_planes_one *pl;
   size_t npl, pl_cap;
+  sw_cost_model model;   /* what a sample, a row, a run and a scanline cost */
   int unit;           /* costs from the axis's prefix sums */
   double *cost;       /* otherwise: per scanline (height), and */
   double *prefix;     /* its prefix (height + 1) */
@@ -89,12 +92,13 @@ typedef struct sw_planes_frame {
 } sw_planes_frame;
 
 /* Sets the frame up for factorization f (place: its slices) on ax's
- * encoding.  cost NULL: the samples of sw_partition_costs, by prefix sums
- * where the frame allows (above), else computed per scanline; otherwise
- * cost[v] (height entries, copied: m4's footprint). */
+ * encoding.  cost NULL: model's cost (sw_cost.h; model NULL: samples
+ * only) of sw_partition_cost_terms, by prefix sums where the frame allows
+ * (above), else computed per scanline; otherwise cost[v] (height entries,
+ * copied: m4's footprint). */
 int sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_factor *f,
                         const sw_slice_place *place, int substeps, const double *cost,
-                        sw_diag *diag);
+                        const sw_cost_model *model, sw_diag *diag);
 void sw_planes_frame_free(sw_planes_frame *fr);   /* accepts a zeroed frame */
 /* Cost of scanlines [v0, v1) (clamped to the image). */
 double sw_planes_cost(const sw_planes_frame *fr, int v0, int v1);
