@@ -300,10 +300,11 @@ median(double *x, int n)
  * weighted strips carry work in proportion to the measured speeds, within
  * 10%, and the measured speeds come near the true 2:1 (within 20%: the
  * wall clock of a shared 2-core box).  The work
- * (sw_cengine_strip_cost) counts samples without early ray termination, so
- * this test turns it off: with it, the time per counted sample differs from
- * strip to strip, and strips balanced in time (what weighted aims at, the
- * imbalance figure) are not exactly balanced in counted work. */
+ * (sw_cengine_strip_cost: samples, rows, runs and scanlines, sw_cost.h)
+ * counts samples without early ray termination, so this test turns it
+ * off: with it, the time per counted sample differs from strip to strip,
+ * and strips balanced in time (what weighted aims at, the imbalance
+ * figure) are not exactly balanced in counted work. */
 static void
 test_heterogeneous(void **state)
 {
@@ -349,13 +350,16 @@ test_heterogeneous(void **state)
   if (wall_speeds_true("true 2:1 speeds")) {
     /* The 10% the issue asks for is the check above: strips in proportion
      * to the speeds as measured.  Whether the speeds are the true ones is
-     * judged in time, not in counted work: a sample costs more in the
-     * sparse strip the slowed worker gets (per-row and per-run work), so
-     * time-balanced strips carry 0.67-0.80 of the work, not 0.667, and two
-     * workers and this process share 2 cores.  Balanced, the render times
-     * are within 1.5x; an equal split (speeds not used or not measured)
-     * makes the slowed one 2.5-3x slower. */
-    assert_true(med > 0.5 && tmed > 1.0 / 1.5 && tmed < 1.5);
+     * judged in counted work and in time.  The work is weighted's cost
+     * (sw_cost.h: samples, rows walked, runs, scanlines, measured on the
+     * coordinator's renderer), so that a sample in the sparse strip the
+     * slowed worker gets counts what it costs: the fast worker's share
+     * within 20% of the true 2:1 (two workers and this process share 2
+     * cores).  Balanced, the render times are within 1.5x; an equal split
+     * (speeds not used or not measured) makes the slowed one 2.5-3x
+     * slower. */
+    assert_true(med > 0.667 * 0.8 && med < 0.667 * 1.2);
+    assert_true(tmed > 1.0 / 1.5 && tmed < 1.5);
   }
   fixture_free(&fx);
 }
@@ -441,17 +445,20 @@ test_slow_quarter(void **state)
     }
   }
   double med = median(shares, n), tmed = median(times, n);
-  print_message("  the slowed worker's work over the other's: median %.3f (0.25 in samples), "
+  print_message("  the slowed worker's work over the other's: median %.3f (true 0.25), "
                 "its render time over the other's: median %.2f; %d re-issued\n", med, tmed,
                 reissued);
   assert_true(med < 0.5);   /* the weights moved */
   if (wall_speeds_true("true 4:1 speeds")) {
     assert_int_equal(reissued, 0);
-    /* Judged in time, as test_heterogeneous: the sparse bottom strip the
-     * slowed worker gets costs 1.5-2.7x more per sample than the other's
-     * (per-row and per-run work), so balanced strips carry 0.1-0.2 of the
-     * other's samples, not 0.25.  Balanced, the render times are within
-     * 2x of each other on 2 shared cores; equal shares make it 5-7x. */
+    /* Judged in counted work and in time, as test_heterogeneous: the
+     * sparse bottom strip the slowed worker gets costs 1.5-2.7x more per
+     * sample than the other's (per-row, per-run and per-scanline work),
+     * which weighted's cost counts (sw_cost.h), so the true 4:1 is a
+     * quarter of the other's cost (within 0.5-1.9x on 2 shared cores),
+     * where in samples it was 0.1-0.2.  Balanced, the render times are
+     * within 2x of each other; equal shares make it 5-7x. */
+    assert_true(med > 0.25 * 0.5 && med < 0.25 * 1.9);
     assert_true(tmed > 0.5 && tmed < 2.0);
   }
   fixture_free(&fx);

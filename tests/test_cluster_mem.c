@@ -598,7 +598,13 @@ test_plan_equals_full(void **state)
       assert_int_equal(sw_renderer_factor(c.coord, &v, &f, place, &d), 0);
       assert_int_equal(sw_renderer_encoding(c.coord, f.axis, &e, &d), 0);
       double *cost = calloc((size_t)f.height, sizeof *cost), speed[3], known = 0.0;
-      sw_partition_costs(e, &f, place, sw_renderer_opts(c.coord)->substeps, cost);
+      /* The engine's cost (sw_cost.h): its coefficients as it measured them
+       * when the axis was first planned, on the same terms. */
+      double *terms = calloc((size_t)SW_COST_TERMS * (size_t)f.height, sizeof *terms);
+      assert_non_null(terms);
+      sw_partition_cost_terms(e, &f, place, sw_renderer_opts(c.coord)->substeps, terms);
+      sw_cost_model_apply(sw_cengine_cost_model(c.ce, f.axis), terms, f.height, cost);
+      free(terms);
       int nknown = 0;
       for (int k = 0; k < 3; k++)
         if (sw_cengine_speed(c.ce, c.id[k]) > 0) {

@@ -13,6 +13,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "sw_cost.h"
 #include "sw_speed.h"
 
 /* One worker's CPU: full speed `rate` samples per ms of CPU, a quota of
@@ -315,6 +316,75 @@ test_warm_up(void **state)
   assert_true(fabs(sw_speed_window_ms(&s) - (SW_SPEED_WARM_N + 10)) < 1e-9);
 }
 
+/* A strip's cost (sw_cost.h): the fit finds the coefficients that made
+ * the times, drops a term that would come out negative, refuses what has
+ * nothing to fit, and the costs it gives are exact sums in any order. */
+static void
+test_cost_fit(void **state)
+{
+  (void)state;
+  enum { N = 64 };
+  double x[N * SW_COST_TERMS], ms[N];
+  /* Blocks as a frame has them: dense ones, sparse ones, empty ones. */
+  for (int b = 0; b < N; b++) {
+    double *xb = x + b * SW_COST_TERMS;
+    xb[SW_COST_SAMPLES] = (double)((b * 7919) % 50000) + (b % 5 == 0 ? 0.0 : 300.0);
+    xb[SW_COST_ROWS] = (double)((b * 31) % 900);
+    xb[SW_COST_RUNS] = (double)((b * 17) % 1500);
+    xb[SW_COST_LINES] = b == N - 1 ? 3.0 : 8.0;
+    /* 2 ns a sample, 30 ns a row, 100 ns a run, 10 us a scanline. */
+    ms[b] = 2e-6 * xb[SW_COST_SAMPLES] + 3e-5 * xb[SW_COST_ROWS] + 1e-4 * xb[SW_COST_RUNS] +
+            1e-2 * xb[SW_COST_LINES];
+  }
+  sw_cost_model m;
+  sw_diag d = { "" };
+  double per = 0.0;
+  assert_int_equal(sw_cost_fit(&m, x, ms, N, &per, &d), 0);
+  print_message("  fitted: %.3g ms a sample; a row %lld/16, a run %lld/16, a scanline %lld/16\n",
+                per, (long long)m.q[SW_COST_ROWS], (long long)m.q[SW_COST_RUNS],
+                (long long)m.q[SW_COST_LINES]);
+  assert_true(fabs(per - 2e-6) < 1e-9);
+  assert_int_equal(m.q[SW_COST_SAMPLES], SW_COST_ONE);
+  assert_int_equal(m.q[SW_COST_ROWS], 15 * SW_COST_ONE);
+  assert_int_equal(m.q[SW_COST_RUNS], 50 * SW_COST_ONE);
+  assert_int_equal(m.q[SW_COST_LINES], 5000 * SW_COST_ONE);
+  assert_false(sw_cost_model_is_samples(&m));
+  /* Time that falls as rows grow: no negative cost, the row term is left
+   * out and the others still fit. */
+  for (int b = 0; b < N; b++)
+    ms[b] = 2e-6 * x[b * SW_COST_TERMS] + 1e-2 * x[b * SW_COST_TERMS + SW_COST_LINES] -
+            1e-6 * x[b * SW_COST_TERMS + SW_COST_ROWS];
+  assert_int_equal(sw_cost_fit(&m, x, ms, N, NULL, &d), 0);
+  for (int t = 0; t < SW_COST_TERMS; t++)
+    assert_true(m.q[t] >= 0);
+  assert_int_equal(m.q[SW_COST_ROWS], 0);
+  /* Nothing to fit: no samples, a time that is not finite, no blocks. */
+  double z[N * SW_COST_TERMS] = { 0 };
+  assert_int_equal(sw_cost_fit(&m, z, ms, N, NULL, &d), SW_EINVAL);
+  ms[3] = NAN;
+  assert_int_equal(sw_cost_fit(&m, x, ms, N, NULL, &d), SW_EINVAL);
+  assert_int_equal(sw_cost_fit(&m, x, ms, 0, NULL, &d), SW_EINVAL);
+  /* Costs in sixteenths: a prefix summed forwards equals one summed in
+   * halves, to the last bit. */
+  m.q[SW_COST_ROWS] = 37;
+  m.q[SW_COST_RUNS] = 5;
+  m.q[SW_COST_LINES] = 12345;
+  double terms[SW_COST_TERMS * N], cost[N];
+  for (int t = 0; t < SW_COST_TERMS; t++)
+    for (int b = 0; b < N; b++)
+      terms[t * N + b] = x[b * SW_COST_TERMS + t];
+  sw_cost_model_apply(&m, terms, N, cost);
+  double fwd = 0.0, lo = 0.0, hi = 0.0;
+  for (int b = 0; b < N; b++)
+    fwd += cost[b];
+  for (int b = N - 1; b >= N / 2; b--)
+    hi += cost[b];
+  for (int b = 0; b < N / 2; b++)
+    lo += cost[b];
+  assert_true(fwd == lo + hi);
+  assert_true(cost[5] == sw_cost_model_eval(&m, x + 5 * SW_COST_TERMS));
+}
+
 int
 main(void)
 {
@@ -324,6 +394,7 @@ main(void)
     cmocka_unit_test(test_quota_large_frames),
     cmocka_unit_test(test_rescale),
     cmocka_unit_test(test_warm_up),
+    cmocka_unit_test(test_cost_fit),
   };
   return cmocka_run_group_tests_name("speed (sustained, with a change detector)", tests, NULL, NULL);
 }
