@@ -34,6 +34,20 @@ static sw_diag d;
 #define CK(x) do { if ((x) != 0) { fprintf(stderr, "%s: %s\n", #x, d.msg); exit(1); } } while (0)
 #define REPS 5
 
+/* View i of n set up in fr; its per-scanline terms (malloc'd). */
+static double *
+view_frame(sw_frame *fr, const sw_frame_scene *sc, sw_renderer *r, int i, int n, int size)
+{
+  sw_view v = { 360.0 * i / n + 7.5, (i % 3) * 30.0 - 20.0, size, size, 1.0 };
+  CK(sw_frame_begin(fr, sc, &v, &d));
+  const sw_encoding *e;
+  CK(sw_renderer_encoding(r, fr->f.axis, &e, &d));
+  CK(sw_frame_prepare(fr, sc, e, &d));
+  double *terms = malloc((size_t)SW_COST_TERMS * (size_t)fr->f.height * sizeof *terms);
+  sw_partition_cost_terms(e, &fr->f, fr->place, sc->substeps, terms);
+  return terms;
+}
+
 int
 main(int argc, char **argv)
 {
@@ -69,14 +83,8 @@ main(int argc, char **argv)
   sw_msgbuf mb;
   sw_msgbuf_init(&mb);
   for (int i = 0; i < views; i++) {
-    sw_view v = { 360.0 * i / views + 7.5, (i % 3) * 30.0 - 20.0, size, size, 1.0 };
-    CK(sw_frame_begin(&fr, &sc, &v, &d));
-    const sw_encoding *e;
-    CK(sw_renderer_encoding(r, fr.f.axis, &e, &d));
-    CK(sw_frame_prepare(&fr, &sc, e, &d));
+    double *terms = view_frame(&fr, &sc, r, i, views, size);
     const int H = fr.f.height, W = fr.f.width, ch = sc.cls->channels;
-    double *terms = malloc((size_t)SW_COST_TERMS * (size_t)H * sizeof *terms);
-    sw_partition_cost_terms(e, &fr.f, fr.place, sc.substeps, terms);
     sw_composite_scratch scr;
     scr.alpha = malloc((size_t)SW_COMPOSITE_BLOCK * (size_t)W * sizeof(float));
     scr.next = malloc((size_t)SW_COMPOSITE_BLOCK * ((size_t)W + 1) * sizeof(uint32_t) + 8);
@@ -155,6 +163,50 @@ main(int argc, char **argv)
          sqrt(se_s / tot), sqrt(se_m / tot));
   printf("deflate (level 1): %.3f ms a block, %.1f us a scanline = %.1f samples a scanline\n",
          zt / (double)nb, 1e3 * zt / zpix, zt / zpix / ns_sample);
+  /* The check: two strips weighted for speeds 1 and 1/F (the second is
+   * the image's far end, where the sparse strip is), by samples and by the
+   * model; the second's time over the first's should be 1/F. */
+  const double F[2] = { 2.0, 4.0 };
+  for (int i = 0; i < views; i++) {
+    double *terms = view_frame(&fr, &sc, r, i, views, size);
+    const int H = fr.f.height, W = fr.f.width;
+    double *cost = malloc((size_t)H * sizeof *cost);
+    sw_composite_scratch scr;
+    scr.alpha = malloc((size_t)SW_COMPOSITE_BLOCK * (size_t)W * sizeof(float));
+    scr.next = malloc((size_t)SW_COMPOSITE_BLOCK * ((size_t)W + 1) * sizeof(uint32_t) + 8);
+    printf("view %d:", i);
+    for (int fi = 0; fi < 2; fi++)
+      for (int mod = 0; mod < 2; mod++) {
+        sw_cost_model mm;
+        if (mod)
+          mm = m;
+        else
+          sw_cost_model_samples(&mm);
+        sw_cost_model_apply(&mm, terms, H, cost);
+        const double speed[2] = { 1.0, 1.0 / F[fi] };
+        sw_strip s[2];
+        CK(sw_partition_weighted(s, 2, cost, H, speed));
+        double t[2];
+        for (int w = 0; w < 2; w++) {
+          t[w] = 1e30;
+          for (int k = 0; k < REPS; k++) {
+            sw_composite_stats st;
+            memset(&st, 0, sizeof st);
+            double t0 = tcpu_ms();
+            sw_composite_rows(&fr.job, s[w].v0, s[w].v1, fr.inter, NULL, &scr, &st);
+            double dt = tcpu_ms() - t0;
+            t[w] = dt < t[w] ? dt : t[w];
+          }
+        }
+        printf("  1/%.0f %s: time ratio %.3f (%.2fx the target)", F[fi], mod ? "model" : "samples",
+               t[1] / t[0], t[1] / t[0] * F[fi]);
+      }
+    printf("\n");
+    free(terms);
+    free(cost);
+    free(scr.alpha);
+    free(scr.next);
+  }
   free(X);
   free(T);
   free(Z);

@@ -244,9 +244,14 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
     if ((err = sw_planes_axis_build(&ce->pax[axis], ce->fr->enc, diag)) != 0)
       return err;
     /* Weighted strips are balanced in time: their cost is fitted to it
-     * (cengine_cost.c), once per encoding. */
-    if (ce->method == SW_PARTITION_WEIGHTED && !ce->o.cost_samples &&
-        (err = sw__cengine_cost_fit(ce, view, &ce->cost[axis], diag)) != 0)
+     * (cengine_cost.c) once per encoding, at its second frame, when the
+     * first one's rows have gone: that one is the coordinator's busiest
+     * (the workers give up on a coordinator silent for 4 s). */
+    sw_cost_model_samples(&ce->cost[axis]);
+    ce->cost_due[axis] = ce->method == SW_PARTITION_WEIGHTED && !ce->o.cost_samples;
+  } else if (ce->cost_due[axis]) {
+    ce->cost_due[axis] = 0;
+    if ((err = sw__cengine_cost_fit(ce, view, &ce->cost[axis], diag)) != 0)
       return err;
   }
   const double *fixed = NULL;

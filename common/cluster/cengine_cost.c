@@ -1,8 +1,9 @@
 /* cengine_cost.c: what a strip of an axis costs, measured on the
  * coordinator's own renderer (sw_cost.h).
  *
- * When an axis is first planned (its encoding new), the engine composites
- * blocks of that frame's scanlines on this thread, times each on the
+ * At an axis's second frame (its first one is the coordinator's busiest:
+ * every row compressed and sent), the engine composites blocks of that
+ * frame's scanlines on this thread, times each on the
  * thread's CPU clock (the machine's other load does not count, nor do
  * this process's other threads), and fits the time per sample, per row
  * walked, per run and per scanline by least squares.  Measured here, not
@@ -23,7 +24,7 @@
 
 /* The blocks timed at most (spread over the frame), each this many times
  * (the least kept: the first pass also faults the rows in). */
-#define SW__COST_BLOCKS 96
+#define SW__COST_BLOCKS 64
 #define SW__COST_REPS 2
 
 static double

@@ -12,7 +12,7 @@
  *   cengine_band.c   BANDs: strips the workers warped into their bands of
  *                    the final image, and the seams between them
  *   cengine_cost.c   a strip's cost: its terms' coefficients measured on
- *                    this renderer when an axis is first planned
+ *                    this renderer at an axis's second frame
  */
 #ifndef SW_CENGINE_INT_H
 #define SW_CENGINE_INT_H
@@ -131,6 +131,7 @@ struct sw_cengine {
   int nflight, depth;
   sw_planes_axis pax[3];       /* per axis planned: prefix sums over its rows */
   sw_cost_model cost[3];       /* per axis: a strip's cost (cengine_cost.c) */
+  int cost_due[3];             /* its fit is for the axis's next frame */
   sw_rowspan *spans;           /* a worker's strips' rows, one interval a layer */
   size_t spans_cap;
   uint32_t *index, *dropped;   /* rows to send, to drop */

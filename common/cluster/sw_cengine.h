@@ -70,8 +70,8 @@ typedef struct sw_cengine_opts {
   void *emit_arg;
   /* Weighted: a strip costs its samples alone, as before issue 11's cost
    * model (sw_cost.h); 0: samples, rows, runs and scanlines, their
-   * coefficients measured on this renderer when an axis is first
-   * planned.  Also set by SHEARWARP_COST=samples in the environment. */
+   * coefficients measured on this renderer at an axis's second frame.
+   * Also set by SHEARWARP_COST=samples in the environment. */
   int cost_samples;
 } sw_cengine_opts;
 
@@ -238,8 +238,9 @@ void sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *o
 /* Cost (samples, from the RLE) of the current frame's strip i: its scanlines', or for m1
  * the samples of its layers, for m2 of its cell rows (what the partition divided). */
 double sw_cengine_strip_cost(const sw_cengine *ce, int i);
-/* What the strips of an axis (0..2) cost (sw_cost.h): samples alone until
- * the axis is first planned, and for every method but weighted. */
+/* What the strips of an axis (0..2) cost (sw_cost.h): samples alone on
+ * the axis's first frame (of its encoding), and for every method but
+ * weighted. */
 const sw_cost_model *sw_cengine_cost_model(const sw_cengine *ce, int axis);
 /* Scanlines merged from the current frame's strip i (0 for a copy that
  * came after others had delivered its scanlines). */
