@@ -12,6 +12,8 @@
  *   cengine_band.c   BANDs: strips the workers warped into their bands of
  *                    the final image, and the seams between them
  *   cengine_link.c   what a worker's link costs: its strips' level
+ *   cengine_cost.c   a strip's cost: its terms' coefficients measured on
+ *                    this renderer at an axis's second frame
  */
 #ifndef SW_CENGINE_INT_H
 #define SW_CENGINE_INT_H
@@ -144,6 +146,8 @@ struct sw_cengine {
   sw__cframe *flight[SW_CENGINE_MAX_DEPTH];
   int nflight, depth;
   sw_planes_axis pax[3];       /* per axis planned: prefix sums over its rows */
+  sw_cost_model cost[3];       /* per axis: a strip's cost (cengine_cost.c) */
+  int cost_due[3];             /* its fit is for the axis's next frame */
   sw_rowspan *spans;           /* a worker's strips' rows, one interval a layer */
   size_t spans_cap;
   uint32_t *index, *dropped;   /* rows to send, to drop */
@@ -200,6 +204,10 @@ void sw__cengine_link_reset(sw_cengine *ce, int id);   /* a new worker in slot i
  * those are set to speed[]. */
 int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p,
                             sw_diag *diag);
+/* cengine_cost.c */
+/* The cost of the strips of view's axis, fitted on its blocks composited
+ * here (sw_cost.h); samples alone when the fit finds nothing to fit. */
+int sw__cengine_cost_fit(sw_cengine *ce, const sw_view *view, sw_cost_model *out, sw_diag *diag);
 
 /* cengine_band.c */
 /* The selected frame's band bookkeeping, cleared. */
