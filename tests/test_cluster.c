@@ -328,6 +328,8 @@ test_heterogeneous(void **state)
     double ss = sw_cengine_speed(sw_cluster_engine(fx.cl), slow);
     frame_ok(&fx, &v, &st);
     assert_int_equal(st.nworkers, 2);
+    if (f == 1)   /* the cost's fit, started at this frame, lands at the next */
+      sw_cengine_cost_settle(sw_cluster_engine(fx.cl));
     double cost[2] = { 0, 0 }, ms[2] = { 0, 0 };
     for (int k = 0; k < 2; k++) {
       cost[st.w[k].id == fast ? 0 : 1] += st.w[k].cost;
@@ -433,6 +435,8 @@ test_slow_quarter(void **state)
     int slow = sw_cluster_worker_id(fx.cl, 1);
     frame_ok(&fx, &v, &st);
     assert_int_equal(st.dropped, 0);
+    if (f == 1)   /* the cost's fit, started at this frame, lands at the next */
+      sw_cengine_cost_settle(sw_cluster_engine(fx.cl));
     double cost[2] = { 0, 0 }, ms[2] = { 0, 0 };
     for (int k = 0; k < st.nworkers; k++) {
       cost[st.w[k].id == slow ? 1 : 0] += st.w[k].cost;

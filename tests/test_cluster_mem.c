@@ -605,6 +605,7 @@ test_plan_equals_full(void **state)
     for (int i = 0; i < 20; i++) {
       sw_view v = { 360.0 * i / 20 + 3.0, el[i % 5], 64, 48, 1.0 };
       sw_diag d = { "" };
+      sw_cengine_cost_settle(c.ce);   /* each axis's fit lands at its third frame */
       assert_int_equal(sw_cengine_begin(c.ce, &v, (uint32_t)(i + 1), &d), 0);
       /* The strips against the full pass. */
       sw_factor f;
@@ -614,7 +615,7 @@ test_plan_equals_full(void **state)
       assert_int_equal(sw_renderer_encoding(c.coord, f.axis, &e, &d), 0);
       double *cost = calloc((size_t)f.height, sizeof *cost), speed[3], known = 0.0;
       /* The engine's cost (sw_cost.h): its coefficients as it measured them
-       * when the axis was first planned, on the same terms. */
+       * (samples until its fit landed), on the same terms. */
       double *terms = calloc((size_t)SW_COST_TERMS * (size_t)f.height, sizeof *terms);
       assert_non_null(terms);
       sw_partition_cost_terms(e, &f, place, sw_renderer_opts(c.coord)->substeps, terms);
@@ -1651,6 +1652,123 @@ test_speed_kind(void **state)
   cluster_free(&c);
 }
 
+/* The strip cost's fit runs in a thread of its own (cengine_cost.c): an
+ * axis's first two frames are planned on samples and no frame waits for
+ * the fit; once it lands (here at frame 3: sw_cengine_cost_settle) the
+ * axis's cost counts rows, runs and scanlines too, and the kind factor
+ * moves to the new units, so the expected time of a frame (cost over
+ * speed, what deadlines and the straggler rule judge by) stays the true
+ * one.  The fake workers' times are their samples over a fixed rate: what
+ * a model lands on does not change how fast they render. */
+static double
+true_frame_ms(cluster *c, const sw_view *v, const double *truth, double *expected,
+              double *units)
+{
+  sw_diag d = { "" };
+  sw_factor f;
+  sw_slice_place place[64];
+  const sw_encoding *e = NULL;
+  assert_int_equal(sw_renderer_factor(c->coord, v, &f, place, &d), 0);
+  assert_int_equal(sw_renderer_encoding(c->coord, f.axis, &e, &d), 0);
+  double *terms = calloc((size_t)SW_COST_TERMS * (size_t)f.height, sizeof *terms);
+  assert_non_null(terms);
+  sw_partition_cost_terms(e, &f, place, sw_renderer_opts(c->coord)->substeps, terms);
+  double real = 0.0, cost = 0.0, samples = 0.0;
+  *expected = 0.0;
+  for (int i = 0; i < sw_cengine_strip_count(c->ce); i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t n;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &n);
+    double s = 0.0;
+    for (int y = v0; y < v1; y++)
+      s += terms[(size_t)SW_COST_SAMPLES * (size_t)f.height + (size_t)y];
+    real += s / truth[owner];
+    samples += s;
+    cost += sw_cengine_strip_cost(c->ce, i);
+    *expected += sw_cengine_strip_cost(c->ce, i) / sw_cengine_speed(c->ce, owner);
+  }
+  free(terms);
+  *units = cost / samples;
+  return real;
+}
+
+static void
+test_cost_background(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_two_fake(&c);
+  sw_view v = { 30, 20, 96, 96, 1.0 };
+  const double truth[2] = { 40000.0, 10000.0 };
+  sw_diag d = { "" };
+  sw_factor f;
+  assert_int_equal(sw_renderer_factor(c.coord, &v, &f, NULL, &d), 0);
+  /* No fit before the axis's second frame, and none lands within it. */
+  assert_int_equal(sw_cengine_cost_settle(c.ce), 0);
+  double expected = 0.0, units = 0.0, real = 0.0;
+  for (uint32_t id = 1; id <= 8; id++) {
+    assert_int_equal(sw_cengine_begin(c.ce, &v, id, &d), 0);
+    if (id <= 2)
+      assert_true(sw_cost_model_is_samples(sw_cengine_cost_model(c.ce, f.axis)));
+    else
+      assert_false(sw_cost_model_is_samples(sw_cengine_cost_model(c.ce, f.axis)));
+    real = true_frame_ms(&c, &v, truth, &expected, &units);
+    print_message("  frame %u: cost over samples %.3f, expected time over the true %.3f\n", id,
+                  units, expected / real);
+    if (id >= 2)
+      assert_true(fabs(expected / real - 1.0) < 0.15);
+    /* The fake workers: samples / truth, whatever the model. */
+    sw_msgbuf out;
+    sw_msgbuf_init(&out);
+    for (int k = 0; k < 2; k++)
+      assert_int_equal(sw_cengine_messages(c.ce, k, &out, NULL, &d), 0);
+    sw_msgbuf_free(&out);
+    const int ch = sw_renderer_classifier(c.coord)->channels;
+    sw_slice_place place[64];
+    const sw_encoding *e = NULL;
+    assert_int_equal(sw_renderer_factor(c.coord, &v, &f, place, &d), 0);
+    assert_int_equal(sw_renderer_encoding(c.coord, f.axis, &e, &d), 0);
+    double *terms = calloc((size_t)SW_COST_TERMS * (size_t)f.height, sizeof *terms);
+    assert_non_null(terms);
+    sw_partition_cost_terms(e, &f, place, sw_renderer_opts(c.coord)->substeps, terms);
+    int done = 0;
+    for (int i = 0; i < sw_cengine_strip_count(c.ce); i++) {
+      int v0, v1, owner;
+      double ms;
+      uint64_t n;
+      sw_cengine_strip_info(c.ce, i, &v0, &v1, &owner, &ms, &n);
+      double s = 0.0;
+      for (int y = v0; y < v1; y++)
+        s += terms[(size_t)SW_COST_SAMPLES * (size_t)f.height + (size_t)y];
+      float *data = calloc((size_t)f.width * (size_t)(v1 - v0) * (size_t)ch, sizeof *data);
+      assert_non_null(data);
+      sw_msg_strip m = { .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width,
+                         .channels = ch, .render_ms = s / truth[owner], .samples = (uint64_t)s,
+                         .data = data };
+      int r = sw_cengine_strip(c.ce, owner, id, &m, &d);
+      free(data);
+      assert_true(r >= 0);
+      done |= r;
+    }
+    free(terms);
+    assert_true(done);
+    sw_image *img = NULL;
+    assert_int_equal(sw_cengine_finish(c.ce, &img, &d), 0);
+    sw_image_free(img);
+    /* The fit started at frame 2's begin; waited for, it lands at frame
+     * 3's (without the wait, at the first begin after it is done). */
+    if (id == 2)
+      assert_int_equal(sw_cengine_cost_settle(c.ce), 1);
+  }
+  /* Landed: the phantom's scanlines and runs cost something on top of
+   * their samples. */
+  assert_false(sw_cost_model_is_samples(sw_cengine_cost_model(c.ce, f.axis)));
+  assert_true(units > 1.0);
+  assert_int_equal(sw_cengine_cost_settle(c.ce), 0);
+  cluster_free(&c);
+}
+
 /* Rows compressed once per axis (issue 11): over an orbit with 4 workers
  * that cross all three axes, every ROWS sent is inflated by the workers to
  * the same rows (images bit-identical), but the coordinator deflates each
@@ -2231,6 +2349,7 @@ main(void)
     cmocka_unit_test(test_speed_quota_report),
     cmocka_unit_test(test_speed_quota_stall),
     cmocka_unit_test(test_speed_kind),
+    cmocka_unit_test(test_cost_background),
     cmocka_unit_test(test_rows_deflated_once),
     cmocka_unit_test(test_pipelined_memory),
     cmocka_unit_test(test_rows_threads_and_stored),

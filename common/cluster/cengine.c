@@ -29,8 +29,10 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
   ce->rowz.cap = ce->o.zrow_cache;
   ce->fr = &ce->slot[0];
   ce->depth = 1;
-  for (int a = 0; a < 3; a++)
+  for (int a = 0; a < 3; a++) {
     sw_cost_model_samples(&ce->cost[a]);
+    ce->cost_units[a] = 1.0;
+  }
   const char *env = getenv("SHEARWARP_COST");
   if (env != NULL && strcmp(env, "samples") == 0)
     ce->o.cost_samples = 1;
@@ -43,6 +45,7 @@ sw_cengine_free(sw_cengine *ce)
 {
   if (ce == NULL)
     return;
+  sw__cengine_cost_stop(ce);
   for (int i = 0; i < ce->nworkers; i++)
     sw_rowplan_forget(&ce->w[i].rows);
   for (int k = 0; k <= SW_CENGINE_MAX_DEPTH; k++) {
@@ -246,20 +249,17 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
    * the frame's planes: what a frame costs to plan from here is per layer
    * and per strip, not per row (sw_planes.h). */
   const int axis = ce->fr->f.axis, substeps = sw_renderer_opts(ce->r)->substeps;
-  if (ce->pax[axis].enc != ce->fr->enc) {
+  const int first = ce->pax[axis].enc != ce->fr->enc;
+  if (first) {
     if ((err = sw_planes_axis_build(&ce->pax[axis], ce->fr->enc, diag)) != 0)
       return err;
     /* Weighted strips are balanced in time: their cost is fitted to it
-     * (cengine_cost.c) once per encoding, at its second frame, when the
-     * first one's rows have gone: that one is the coordinator's busiest
-     * (the workers give up on a coordinator silent for 4 s). */
-    sw_cost_model_samples(&ce->cost[axis]);
-    ce->cost_due[axis] = ce->method == SW_PARTITION_WEIGHTED && !ce->o.cost_samples;
-  } else if (ce->cost_due[axis]) {
-    ce->cost_due[axis] = 0;
-    if ((err = sw__cengine_cost_fit(ce, view, &ce->cost[axis], diag)) != 0)
-      return err;
+     * (cengine_cost.c) once per encoding, in a thread of its own from its
+     * second frame on, samples until it lands. */
+    sw__cengine_cost_reset(ce, axis);
   }
+  sw__cengine_cost_frame(ce, view, axis, ce->fr->enc, first);
+  ce->fr->cost_units = ce->cost_units[axis];
   const double *fixed = NULL;
   if (ce->method == SW_PARTITION_M4) {
     if (sw_grow((void **)&ce->fr->cost, &ce->fr->cost_cap, (size_t)ce->fr->f.height,

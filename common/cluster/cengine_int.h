@@ -13,7 +13,8 @@
  *                    the final image, and the seams between them
  *   cengine_link.c   what a worker's link costs: its strips' level
  *   cengine_cost.c   a strip's cost: its terms' coefficients measured on
- *                    this renderer at an axis's second frame
+ *                    this renderer, in a thread of their own, from an
+ *                    axis's second frame
  */
 #ifndef SW_CENGINE_INT_H
 #define SW_CENGINE_INT_H
@@ -98,6 +99,7 @@ typedef struct sw__cframe {
   size_t place_cap;
   double *cost;      /* m4: the footprint, which pf copies */
   size_t cost_cap;
+  double cost_units; /* ce->cost_units[axis] when it was planned */
   sw_planes_frame pf;   /* its planes: the cost of scanlines, the rows of strips */
   float *inter;
   size_t inter_cap;
@@ -147,7 +149,11 @@ struct sw_cengine {
   int nflight, depth;
   sw_planes_axis pax[3];       /* per axis planned: prefix sums over its rows */
   sw_cost_model cost[3];       /* per axis: a strip's cost (cengine_cost.c) */
-  int cost_due[3];             /* its fit is for the axis's next frame */
+  int cost_due[3];             /* its fit is to start at the axis's next frame */
+  /* Per axis: its cost's units over samples' (a frame's cost by the model
+   * over its samples, on the frame the fit measured): 1 for samples. */
+  double cost_units[3];
+  struct sw__cost_job *cost_job;   /* the fit running in its thread, or NULL */
   sw_rowspan *spans;           /* a worker's strips' rows, one interval a layer */
   size_t spans_cap;
   uint32_t *index, *dropped;   /* rows to send, to drop */
@@ -205,9 +211,19 @@ void sw__cengine_link_reset(sw_cengine *ce, int id);   /* a new worker in slot i
 int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p,
                             sw_diag *diag);
 /* cengine_cost.c */
-/* The cost of the strips of view's axis, fitted on its blocks composited
- * here (sw_cost.h); samples alone when the fit finds nothing to fit. */
-int sw__cengine_cost_fit(sw_cengine *ce, const sw_view *view, sw_cost_model *out, sw_diag *diag);
+/* At the start of a frame of view on axis (its encoding enc built; first:
+ * the encoding's first frame): a fit that has finished becomes its axis's
+ * cost (and the kind factor moves to its units); a fit due on this axis
+ * starts in its thread, from the second frame, when none is running.
+ * Never fails: a fit that cannot run leaves samples. */
+void sw__cengine_cost_frame(sw_cengine *ce, const sw_view *view, int axis,
+                            const sw_encoding *enc, int first);
+/* The encoding of axis changed: its cost is samples again, its fit due. */
+void sw__cengine_cost_reset(sw_cengine *ce, int axis);
+/* The fit's thread stopped and joined (sw_cengine_free). */
+void sw__cengine_cost_stop(sw_cengine *ce);
+/* A cost of the frame being worked on (ce->fr) in its axis's units now. */
+double sw__cengine_cost_now(const sw_cengine *ce, double cost);
 
 /* cengine_band.c */
 /* The selected frame's band bookkeeping, cleared. */

@@ -99,9 +99,8 @@ sw__quota_factor(sw__cworker *w, double q)
  * new speed at once (sw__quota_factor): without it the change detector
  * needs a few frames of samples at the new level, on top of the frames
  * already planned. */
-void
-sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms,
-                    double cpu_share)
+static void
+sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, double cpu_share)
 {
   if (ce->method == SW_PARTITION_M4 || !(cost > 0.0) || !(ms > 0.0) || !isfinite(cost) ||
       !isfinite(ms))
@@ -126,6 +125,15 @@ sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_m
   }
   w->fcost += cost;
   w->fms += ms;
+}
+
+void
+sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms,
+                    double cpu_share)
+{
+  /* A frame planned before its axis's fit landed counts in the fit's
+   * units, as the kind factor it is folded with. */
+  sw__measure(ce, id, sw__cengine_cost_now(ce, cost), ms, cpu_ms, cpu_share);
 }
 
 static int
@@ -252,7 +260,7 @@ sw__cengine_keep_late(sw_cengine *ce)
         return SW_ENOMEM;
       ce->late_cap = (int)cap;
     }
-    double c = sw_planes_cost(&ce->fr->pf, s->v0, s->v1);
+    double c = sw__cengine_cost_now(ce, sw_planes_cost(&ce->fr->pf, s->v0, s->v1));
     ce->late[ce->nlate++] = (sw__late){ ce->fr->frame_id, s->owner, s->v0, s->v1, c };
   }
   return 0;
@@ -266,7 +274,7 @@ sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0, ui
     sw__late *l = &ce->late[i];
     if (l->owner == id && l->frame == frame_id && l->v0 == (int)v0 && l->v1 == (int)v1) {
       if (id >= 0 && id < ce->nworkers && ce->w[id].alive)
-        sw__cengine_measure(ce, id, l->cost, render_ms, 0.0, 0.0);
+        sw__measure(ce, id, l->cost, render_ms, 0.0, 0.0);
       *l = ce->late[--ce->nlate];
       return 1;
     }

@@ -70,7 +70,8 @@ typedef struct sw_cengine_opts {
   void *emit_arg;
   /* Weighted: a strip costs its samples alone, as before issue 11's cost
    * model (sw_cost.h); 0: samples, rows, runs and scanlines, their
-   * coefficients measured on this renderer at an axis's second frame.
+   * coefficients measured on this renderer in a thread of their own from
+   * an axis's second frame (samples until they land).
    * Also set by SHEARWARP_COST=samples in the environment. */
   int cost_samples;
 } sw_cengine_opts;
@@ -257,9 +258,13 @@ void sw_cengine_strip_info(const sw_cengine *ce, int i, int *v0, int *v1, int *o
  * the samples of its layers, for m2 of its cell rows (what the partition divided). */
 double sw_cengine_strip_cost(const sw_cengine *ce, int i);
 /* What the strips of an axis (0..2) cost (sw_cost.h): samples alone on
- * the axis's first frame (of its encoding), and for every method but
+ * an axis until its fit lands (cengine_cost.c), and for every method but
  * weighted. */
 const sw_cost_model *sw_cengine_cost_model(const sw_cengine *ce, int axis);
+/* Waits for the cost fit running in its thread, if any (1; 0: none was):
+ * its result is the axis's cost from the next frame on.  For tests and
+ * measurements that must plan on the fitted cost; frames never wait. */
+int sw_cengine_cost_settle(sw_cengine *ce);
 /* Scanlines merged from the current frame's strip i (0 for a copy that
  * came after others had delivered its scanlines). */
 int sw_cengine_strip_merged(const sw_cengine *ce, int i);
