@@ -192,11 +192,14 @@ worker_pid() {
 }
 # ISO-NAME bench-args...: each workstation's sustained rate alone at a
 # quota (lab0 at 100%, lab1 at 100% and 25%), on the scene of a quota run,
-# as one JSON object {"lab0@100": rate, ...}: the cost of its frames over
-# their ms (a pipelined frame's ms is the time from the previous image to
-# its own), leaving out each block's first 3 frames (bench alternates
-# blocks of serial and cluster frames; a block's first waits for the
-# pipeline to fill) and the first 10 of the run.
+# as one JSON object {"lab0@100": rate, ...}: the views all three runs
+# kept over their ms (a pipelined frame's ms is the time from the previous
+# image to its own), in frames per second, leaving out each block's first
+# 3 frames (bench alternates blocks of serial and cluster frames; a block's
+# first waits for the pipeline to fill) and the first 10 of the run.  Not
+# the cost of the frames over their ms: each run is a coordinator of its
+# own, with a cost fitted of its own (sw_cost.h), in units of its own; the
+# same views are the same work in any.
 quota_iso() {
   local name=$1 h q
   shift
@@ -212,7 +215,9 @@ quota_iso() {
 import json, sys
 out, name = sys.argv[1:3]
 r = {"type": "quota_iso", "name": name}
-for h in ("lab0@100", "lab1@100", "lab1@25"):
+hs = ("lab0@100", "lab1@100", "lab1@25")
+kept = {}
+for h in hs:
     fr = []
     for l in open(f"{out}/{name}-{h}.jsonl"):
         try:
@@ -221,15 +226,17 @@ for h in ("lab0@100", "lab1@100", "lab1@25"):
             continue
         if o.get("type") == "frame":
             fr.append(o)
-    keep, since = [], 0
+    keep, since = {}, 0
     for i, f in enumerate(fr):
         since = 0 if i == 0 or f["t_start_ms"] >= fr[i - 1]["t_end_ms"] else since + 1
         if i >= 10 and since >= 3 and not f.get("serial_fallback"):
-            keep.append(f)
-    c = sum(w["cost"] for f in keep for w in f["workers"])
-    m = sum(f["ms"] for f in keep)
-    r[h] = round(c / m, 1) if m > 0 else None
-    r[h + "_frames"] = len(keep)
+            keep[f["view"]] = f["ms"]
+    kept[h] = keep
+common = set.intersection(*(set(k) for k in kept.values())) if kept else set()
+for h in hs:
+    m = sum(kept[h][v] for v in common)
+    r[h] = round(1000.0 * len(common) / m, 2) if m > 0 else None
+    r[h + "_frames"] = len(common)
 print(json.dumps(r))
 PY
 }
