@@ -3,7 +3,8 @@
  * pixels sw_warp_rows_reading writes for its rows, warped from that strip's
  * rows alone (every other row NaN) it equals the whole image's warp bit for
  * bit, the seams from their two border rows too, and bands, seams and the
- * pixels that read no row cover every final pixel exactly once. */
+ * pixels that read no row cover every final pixel exactly once; one call
+ * over many final rows writes what calls row by row do. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -127,6 +128,34 @@ warp_part(band_case *c, long lo, long hi, int k0, int k1, int it)
       c->count[(size_t)py * (size_t)c->ow + (size_t)px]++;
     }
   }
+  /* One call over a random range of final rows (the rows it warps found
+   * by search, sw__rows_touching) writes those rows as the calls row by row
+   * did, and nothing else. */
+  const int y0 = (int)(next() % (unsigned)(c->oh + 1));
+  const int y1 = y0 + (int)(next() % (unsigned)(c->oh - y0 + 1));
+  const size_t m = (size_t)c->ow * (size_t)c->oh * (size_t)ch;
+  float *one = malloc(m * sizeof(float));
+  assert_non_null(one);
+  memset(one, 0xff, m * sizeof(float));
+  sw_image whole = { c->ow, c->oh, ch, one };
+  sw_warp_rows_reading(&c->f, c->masked, ch, &whole, y0, y1, lo, hi);
+  const size_t rowo = (size_t)c->ow * (size_t)ch;
+  for (int py = 0; py < c->oh; py++) {
+    const float *got = one + (size_t)py * rowo, *want = c->img + (size_t)py * rowo;
+    int bad = 0;
+    if (py >= y0 && py < y1)
+      bad = memcmp(got, want, rowo * sizeof(float)) != 0;
+    else
+      for (size_t i = 0; i < rowo && !bad; i++) {
+        uint32_t bits;
+        memcpy(&bits, &got[i], sizeof bits);
+        bad = bits != 0xffffffffu;
+      }
+    if (bad)
+      fail_msg("case %d: rows [%ld, %ld], final rows [%d, %d) in one call: row %d differs",
+               it, lo, hi, y0, y1, py);
+  }
+  free(one);
 }
 
 static void

@@ -271,6 +271,62 @@ sw__row_start(const sw_factor *f, int py, double *u, double *v)
   *v = f->warp[1][0] * 0.5 + f->warp[1][1] * y + f->warp[1][2];
 }
 
+/* Whether final row py's first rows reach [lo, hi]: k 0, the largest is
+ * >= lo; k 1, the smallest is <= hi.  Along the row the first row is
+ * monotonic in px, so its two end pixels hold both. */
+static int
+sw__row_reaches(const sw_factor *f, int width, int py, long lo, long hi, int k)
+{
+  double u, v;
+  sw__row_start(f, py, &u, &v);
+  long a = sw__cell(v, f->warp[1][0], f->height, 0);
+  long b = sw__cell(v, f->warp[1][0], f->height, width - 1);
+  return k == 0 ? (a > b ? a : b) >= lo : (a < b ? a : b) <= hi;
+}
+
+/* The first py in [y0, y1) at which sw__row_reaches(k) is want (y1: none),
+ * for a k whose answer changes at most once along py, to want. */
+static int
+sw__row_first(const sw_factor *f, int width, int y0, int y1, long lo, long hi, int k, int want)
+{
+  while (y0 < y1) {
+    int mid = y0 + (y1 - y0) / 2;
+    if (sw__row_reaches(f, width, mid, lo, hi, k) == want)
+      y1 = mid;
+    else
+      y0 = mid + 1;
+  }
+  return y0;
+}
+
+/* The final rows [*ya, *yb) of [y0, y1) outside which no pixel's first row
+ * is in [lo, hi], in four binary searches rather than a search per row (a
+ * coordinator warping a strip's rows as it comes did 1024 of those a call
+ * at 1024x1024).  For a fixed px the first row is monotonic in py (the
+ * rounded affine v, its clamp and floor all are), in the direction of
+ * warp[1][1], and so are a row's largest and smallest (its end pixels'):
+ * the rows that reach [lo, hi] from both sides are one interval.  It may
+ * hold rows with no such pixel (the first rows along a row can skip
+ * values); those warp nothing, as before. */
+static void
+sw__rows_touching(const sw_factor *f, int width, int y0, int y1, long lo, long hi, int *ya,
+                  int *yb)
+{
+  *ya = *yb = y0;
+  if (width <= 0 || y1 <= y0 || lo > hi)
+    return;
+  int s, e;
+  if (!(f->warp[1][1] < 0)) {   /* non-decreasing in py */
+    s = sw__row_first(f, width, y0, y1, lo, hi, 0, 1);
+    e = sw__row_first(f, width, y0, y1, lo, hi, 1, 0);
+  } else {
+    e = sw__row_first(f, width, y0, y1, lo, hi, 0, 0);
+    s = sw__row_first(f, width, y0, y1, lo, hi, 1, 1);
+  }
+  *ya = s;
+  *yb = e > s ? e : s;
+}
+
 void
 sw_warp_rows(const sw_factor *f, const float *inter, int channels,
              sw_image *out, int y0, int y1)
@@ -304,6 +360,7 @@ void
 sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_image *out,
                      int y0, int y1, long lo, long hi)
 {
+  sw__rows_touching(f, out->width, y0, y1, lo, hi, &y0, &y1);
   for (int py = y0; py < y1; py++) {
     float *dst = out->px + (size_t)py * (size_t)out->width * (size_t)channels;
     /* Each pixel of the run gets sw_warp_rows' value from the same code. */
