@@ -16,6 +16,7 @@
 #include "sw_partition.h"
 #include "sw_pool.h"
 #include "sw_renderer.h"
+#include "sw_rowext.h"
 #include "sw_rowstore.h"
 #include "sw_now.h"
 
@@ -65,6 +66,12 @@ struct sw_wengine {
   sw_classifier cls;
   sw_frame_scene fscene; /* what of the scene shapes its frames */
   sw_rowstore ax[3];     /* the rows it was sent, per axis */
+  /* Where each axis's rows hold anything (sw_rowext.h), as the serial
+   * renderer gives its walk: without it a worker composited the same
+   * scanlines 10-25% slower (README, issue 12's CPU budget).  Built again
+   * at a FRAME after that axis's rows changed. */
+  sw_rowext *ext[3];
+  int ext_stale[3];
   sw_frame fr;           /* factorization, tables, intermediate image, job */
   float *alpha, *pack;   /* partial images' opacity; STRIP payloads, BAND border rows */
   size_t alpha_cap, pack_cap;
@@ -110,8 +117,11 @@ sw_wengine_create(sw_wengine **out, int threads, double slow, sw_diag *diag)
 static void
 sw__scene_reset(sw_wengine *w)
 {
-  for (int a = 0; a < 3; a++)
+  for (int a = 0; a < 3; a++) {
     sw_rowstore_clear(&w->ax[a]);
+    sw_rowext_free(w->ext[a]);
+    w->ext[a] = NULL;
+  }
   if (w->have_scene) {
     sw_classifier_destroy(&w->cls);
     free(w->scene.alpha);
@@ -214,6 +224,7 @@ sw__on_rows(sw_wengine *w, sw_msg_rows *m, sw_diag *diag)
     if (m->n[d] != a->enc.n[d])
       return sw_diag_set(diag, SW_EPROTO, "worker: ROWS for a %ux%ux%u grid, the scene has %zux%zux%zu",
                          m->n[0], m->n[1], m->n[2], a->enc.n[0], a->enc.n[1], a->enc.n[2]);
+  w->ext_stale[m->axis] = 1;
   return sw_rowstore_add(a, m, diag);
 }
 
@@ -483,6 +494,26 @@ sw__answer_band(sw_wengine *w, uint32_t id, const sw_view *view, const sw_msg_st
   return sw_proto_encode_band(out, id, &bm, level, diag);
 }
 
+/* The axis's row index for the frame's walk (composite mode only, as the
+ * serial renderer's), built again when its rows changed. */
+static int
+sw__axis_ext(sw_wengine *w, int axis, sw_diag *diag)
+{
+  w->fr.job.ext = NULL;
+  if (w->scene.mode != SW_MODE_COMPOSITE)
+    return 0;
+  if (w->ext[axis] == NULL || w->ext_stale[axis]) {
+    sw_rowext_free(w->ext[axis]);
+    w->ext[axis] = NULL;
+    int err = sw_rowext_build(&w->ext[axis], &w->ax[axis].enc, diag);
+    if (err)
+      return err;
+    w->ext_stale[axis] = 0;
+  }
+  w->fr.job.ext = w->ext[axis];
+  return 0;
+}
+
 static int
 sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
              sw_diag *diag)
@@ -519,7 +550,8 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     return sw_diag_set(diag, SW_EPROTO, "worker: frame %u factored to axis %d, the coordinator said %d",
                        id, f->axis, m->axis);
   if ((err = sw__axis_init(w, f->axis, diag)) != 0 ||
-      (err = sw_frame_prepare(fr, &w->fscene, &w->ax[f->axis].enc, diag)) != 0)
+      (err = sw_frame_prepare(fr, &w->fscene, &w->ax[f->axis].enc, diag)) != 0 ||
+      (err = sw__axis_ext(w, f->axis, diag)) != 0)
     return err;
   const int ch = w->cls.channels;
   sw_composite_job *job = &fr->job;
@@ -657,6 +689,7 @@ sw_wengine_handle(sw_wengine *w, sw_msg *m, sw_msgbuf *out, sw_diag *diag)
     return sw__on_rows(w, &m->u.rows, diag);
   case SW_MSG_DROP_ROWS:
     sw_rowstore_drop(&w->ax[m->u.drop_rows.axis], m->u.drop_rows.index, m->u.drop_rows.count);
+    w->ext_stale[m->u.drop_rows.axis] = 1;
     return 0;
   case SW_MSG_FRAME:
     return sw__on_frame(w, m->h.id, &m->u.frame, out, diag);
