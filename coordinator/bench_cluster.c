@@ -25,6 +25,7 @@ typedef struct sw__cframe {
   int matches;              /* identical, or for m1/m2 within their tolerance */
   int by_workers;           /* some worker rendered scanlines of it */
   double max_diff;          /* largest |cluster - serial| over the pixels */
+  double serial_cpu;        /* the serial frame's CPU ms (the process's, every thread) */
   double serial_ms, ms;     /* ms: request to image, as the caller sees it; pipelined,
                              * the time since the previous frame's image */
   double t_end;             /* when its image came (sw_now_ms); it began total_ms before */
@@ -32,6 +33,51 @@ typedef struct sw__cframe {
   sw_cluster_frame_stats st;
   double rss;               /* the coordinator's resident memory after the frame */
 } sw__cframe;
+
+/* The CPU the cluster's frames cost, process by process (README, issue
+ * 12's CPU budget): the coordinator's (every thread) and each local
+ * worker's (every thread, from /proc), summed over the spans in which the
+ * cluster renders, less bench's own checks of the images meanwhile.  A
+ * remote worker's pid is ssh's: only local workers are counted. */
+#define SW__CPU_MAX 16
+typedef struct {
+  int nw;                              /* local workers counted */
+  pid_t pid[SW__CPU_MAX];
+  double coord, w[SW__CPU_MAX];        /* totals, ms */
+  double c0, w0[SW__CPU_MAX];          /* at the span's start */
+  int bad;                             /* a worker's figures were lost (it went) */
+} sw__cpu;
+
+static void
+sw__cpu_init(sw__cpu *u, sw_cluster *cl, int local)
+{
+  memset(u, 0, sizeof *u);
+  u->nw = local < SW__CPU_MAX ? local : SW__CPU_MAX;
+  for (int k = 0; k < u->nw; k++)
+    u->pid[k] = sw_cluster_pid(cl, k);
+}
+
+static void
+sw__cpu_start(sw__cpu *u)
+{
+  u->c0 = sw_cpu_ms();
+  for (int k = 0; k < u->nw; k++)
+    u->w0[k] = u->pid[k] > 0 ? sw_bench_proc_cpu_ms(u->pid[k]) : NAN;
+}
+
+/* less: the coordinator's CPU in the span that was not the cluster's. */
+static void
+sw__cpu_stop(sw__cpu *u, double less)
+{
+  u->coord += sw_cpu_ms() - u->c0 - less;
+  for (int k = 0; k < u->nw; k++) {
+    double x = u->pid[k] > 0 ? sw_bench_proc_cpu_ms(u->pid[k]) - u->w0[k] : NAN;
+    if (isfinite(x))
+      u->w[k] += x;
+    else
+      u->bad = 1;
+  }
+}
 
 /* Bytes of the whole classified volume for an axis as the cluster sends it:
  * every non-empty row of the encoding in one compressed ROWS message. */
@@ -95,7 +141,7 @@ sw__check(sw_bench_ctx *c, sw__cframe *f, int i, const sw_image *simg, const sw_
  * frame's image to its own: the rate an orbit runs at. */
 static int
 sw__run_pipelined(sw_bench_ctx *c, sw_renderer *serial, sw_cluster *cl, sw__cframe *fr,
-                  double tol, sw_diag *d)
+                  double tol, sw__cpu *cpu, sw_diag *d)
 {
   const int n = c->n, depth = sw_cluster_depth(cl);
   const sw_view *v0 = &c->views[0];
@@ -122,13 +168,15 @@ sw__run_pipelined(sw_bench_ctx *c, sw_renderer *serial, sw_cluster *cl, sw__cfra
                (size_t)sv->width * (size_t)sv->height * (size_t)ch * sizeof(float));
       if (err)
         break;
-      double t0 = sw_now_ms();
+      double t0 = sw_now_ms(), c0 = sw_cpu_ms();
       err = sw_renderer_render(serial, &c->views[i], &simg[i - b0], d);
       fr[i].serial_ms = sw_now_ms() - t0;
+      fr[i].serial_cpu = sw_cpu_ms() - c0;
       sw_cluster_poll(cl);   /* heartbeats: a long block must not look like a lost coordinator */
     }
     int next = b0;
-    double t_prev = sw_now_ms();
+    double t_prev = sw_now_ms(), check_cpu = 0;
+    sw__cpu_start(cpu);
     for (int i = b0; i < b1 && !err; i++) {
       while (!err && next < b1 && sw_cluster_in_flight(cl) < depth)
         err = sw_cluster_submit(cl, &c->views[next++], d);
@@ -142,10 +190,13 @@ sw__run_pipelined(sw_bench_ctx *c, sw_renderer *serial, sw_cluster *cl, sw__cfra
       /* The next frame goes out before this one is checked. */
       while (!err && next < b1 && sw_cluster_in_flight(cl) < depth)
         err = sw_cluster_submit(cl, &c->views[next++], d);
+      double k0 = sw_bench_thread_cpu_ms();
       if (!err)
         err = sw__check(c, &fr[i], i, simg[i - b0], cimg, tol, d);
       sw_bench_progress(c, "frame", i + 1, n);
+      check_cpu += sw_bench_thread_cpu_ms() - k0;
     }
+    sw__cpu_stop(cpu, check_cpu);
   }
   for (int i = 0; simg != NULL && i < block; i++)
     sw_image_free(simg[i]);
@@ -218,18 +269,23 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
   double tol = partial ? 2.0 * (1.0 - sa) + 1e-6 : 0.0;
   int identical = 0, matching = 0, by_workers = 0, prev_axis = first.axis;
   const int depth = sw_cluster_depth(cl);
-  if (depth > 1 && (err = sw__run_pipelined(c, serial, cl, fr, tol, d)) != 0)
+  sw__cpu cpu;
+  sw__cpu_init(&cpu, cl, a->s.cluster.hosts_file == NULL ? a->s.cluster.workers : 0);
+  if (depth > 1 && (err = sw__run_pipelined(c, serial, cl, fr, tol, &cpu, d)) != 0)
     goto done;
   for (int i = 0; i < n && depth == 1; i++) {
     sw__cframe *f = &fr[i];
     f->view = c->views[i];
-    double t0 = sw_now_ms();
+    double t0 = sw_now_ms(), c0 = sw_cpu_ms();
     if ((err = sw_renderer_render(serial, &c->views[i], &simg, d)) != 0)
       goto done;
     f->serial_ms = sw_now_ms() - t0;
+    f->serial_cpu = sw_cpu_ms() - c0;
     t0 = sw_now_ms();
+    sw__cpu_start(&cpu);
     if ((err = sw_cluster_render(cl, &c->views[i], &cimg, &f->st, d)) != 0)
       goto done;
+    sw__cpu_stop(&cpu, 0.0);
     f->t_end = sw_now_ms();
     f->ms = f->t_end - t0;
     if ((err = sw__check(c, f, i, simg, cimg, tol, d)) != 0)
@@ -296,6 +352,11 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
   share_all /= n;
   share_steady = steady ? share_steady / steady : NAN;
   double ratio = ms_med / serial_med;
+  double serial_cpu = 0, cpu_all = cpu.coord;
+  for (int i = 0; i < n; i++)
+    serial_cpu += fr[i].serial_cpu / n;
+  for (int k = 0; k < cpu.nw; k++)
+    cpu_all += cpu.w[k];
   const char *method = sw_partition_method_name(a->s.cluster.method);
   int nw = sw_cluster_workers(cl);
 
@@ -378,6 +439,13 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
            first.serial ? "true" : "false", matching == n && by_workers > 0 ? "true" : "false",
            sw_bench_peak_rss(), sizeof(sw__cframe));
     printf(",\"reissued\":%d", reissues);   /* over the timed frames */
+    /* CPU ms a frame (means): the coordinator, each local worker, the
+     * serial renderer's frame (README, issue 12's CPU budget). */
+    printf(",\"cpu_serial_ms\":%.3f,\"cpu_coordinator_ms\":%.3f,\"cpu_workers_ms\":[", serial_cpu,
+           cpu.coord / n);
+    for (int k = 0; k < cpu.nw; k++)
+      printf("%s%.3f", k ? "," : "", cpu.w[k] / n);
+    printf("]");
     printf(",\"first_ms\":%.3f", first.total_ms);   /* the warm-up frame, bytes_to_first's */
     /* Where the frames' t_start_ms and t_end_ms count from, on this
      * process's monotonic clock and on the wall clock (to place outside
@@ -438,6 +506,15 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
       printf("                the workers warped their bands: %.2f ms a frame (median, all "
              "workers); the coordinator's warp above is the seams and the pixels reading no "
              "row\n", stage[6]);
+    if (cpu.nw > 0 && !cpu.bad) {
+      /* On 2 shared cores a frame cannot take less than its CPU over them. */
+      printf("cpu:            a frame (means, every thread): coordinator %.2f ms, worker%s",
+             cpu.coord / n, cpu.nw == 1 ? "" : "s");
+      for (int k = 0; k < cpu.nw; k++)
+        printf("%s %.2f", k ? " +" : "", cpu.w[k] / n);
+      printf(" ms; all %.2f ms against the serial frame's %.2f ms (%.2fx)\n", cpu_all / n,
+             serial_cpu, serial_cpu > 0 ? cpu_all / n / serial_cpu : NAN);
+    }
     printf("load:           imbalance (max/mean render time) median %.2f, max %.2f; merge "
            "median %.2f ms\n", imb_med, imb_max, merge_med);
     printf("traffic:        first frame %.1f KiB to the workers; then median %.1f KiB, mean "

@@ -12,6 +12,7 @@
 #define SW_BENCH_INT_H
 
 #include <stdio.h>
+#include <sys/types.h>
 
 #include "args.h"
 #include "refcache.h"
@@ -109,6 +110,11 @@ double sw_bench_median(double *v, int n);
 double sw_bench_peak_rss(void);
 double sw_bench_rss(void);
 double sw_bench_mib(double bytes);
+/* CPU ms so far of every thread of process pid (its schedstat run times:
+ * nanoseconds, where getrusage of a child counts only once it is reaped),
+ * NAN when unreadable; and of the calling thread. */
+double sw_bench_proc_cpu_ms(pid_t pid);
+double sw_bench_thread_cpu_ms(void);
 /* The wall clock (CLOCK_REALTIME) in ms since 1970: to place outside events
  * (a `date` in a script) on a run's sw_now_ms times. */
 double sw_bench_unix_ms(void);

@@ -2,6 +2,7 @@
  * (bench_int.h). */
 #include "bench_int.h"
 
+#include <dirent.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -87,6 +88,44 @@ sw_bench_unix_ms(void)
 {
   struct timespec ts;
   if (clock_gettime(CLOCK_REALTIME, &ts) != 0)
+    return 0.0;
+  return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+double
+sw_bench_proc_cpu_ms(pid_t pid)
+{
+  char path[64];
+  snprintf(path, sizeof path, "/proc/%d/task", (int)pid);
+  DIR *dir = opendir(path);
+  if (dir == NULL)
+    return NAN;
+  double ns = 0;
+  int seen = 0;
+  struct dirent *e;
+  while ((e = readdir(dir)) != NULL) {
+    if (e->d_name[0] == '.' || strlen(e->d_name) > 20)
+      continue;
+    char stat[96];
+    snprintf(stat, sizeof stat, "/proc/%d/task/%s/schedstat", (int)pid, e->d_name);
+    FILE *f = fopen(stat, "r");
+    unsigned long long run = 0;
+    if (f != NULL && fscanf(f, "%llu", &run) == 1) {
+      ns += (double)run;
+      seen = 1;
+    }
+    if (f != NULL)
+      fclose(f);
+  }
+  closedir(dir);
+  return seen ? ns * 1e-6 : NAN;
+}
+
+double
+sw_bench_thread_cpu_ms(void)
+{
+  struct timespec ts;
+  if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) != 0)
     return 0.0;
   return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
 }
