@@ -39,6 +39,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "bench_int.h"   /* its CPU clocks and median */
 #include "cluster.h"
 #include "sw_now.h"
 #include "sw_renderer.h"
@@ -47,33 +48,6 @@
 
 static sw_diag d;
 #define CK(x) do { if ((x) != 0) { fprintf(stderr, "%s: %s\n", #x, d.msg); exit(1); } } while (0)
-
-/* Every thread's run time of process pid (ms). */
-static double
-sched_ms(pid_t pid)
-{
-  char path[64];
-  snprintf(path, sizeof path, "/proc/%d/task", (int)pid);
-  DIR *dir = opendir(path);
-  if (dir == NULL)
-    return 0;
-  double ns = 0;
-  struct dirent *e;
-  while ((e = readdir(dir)) != NULL) {
-    if (e->d_name[0] == '.')
-      continue;
-    char p2[320];
-    snprintf(p2, sizeof p2, "/proc/%d/task/%s/schedstat", (int)pid, e->d_name);
-    FILE *f = fopen(p2, "r");
-    unsigned long long run = 0;
-    if (f != NULL && fscanf(f, "%llu", &run) == 1)
-      ns += (double)run;
-    if (f != NULL)
-      fclose(f);
-  }
-  closedir(dir);
-  return ns / 1e6;
-}
 
 /* Every thread of process pid on CPU cpu. */
 static void
@@ -107,14 +81,6 @@ perf_ctl(const char *what)
   }
 }
 
-static double
-thread_ms(void)
-{
-  struct timespec t;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
-}
-
 /* The two images are the same bit for bit. */
 static int
 same_image(const sw_image *a, const sw_image *b)
@@ -122,20 +88,6 @@ same_image(const sw_image *a, const sw_image *b)
   size_t n = (size_t)a->width * (size_t)a->height * (size_t)a->channels * sizeof(float);
   return a->width == b->width && a->height == b->height && a->channels == b->channels &&
          memcmp(a->px, b->px, n) == 0;
-}
-
-static int
-cmp_d(const void *a, const void *b)
-{
-  double x = *(const double *)a, y = *(const double *)b;
-  return x < y ? -1 : x > y;
-}
-
-static double
-median(double *x, int n)
-{
-  qsort(x, (size_t)n, sizeof *x, cmp_d);
-  return n % 2 ? x[n / 2] : 0.5 * (x[n / 2 - 1] + x[n / 2]);
 }
 
 int
@@ -203,12 +155,12 @@ main(int argc, char **argv)
     if (perf_serial)
       perf_ctl("enable");
     for (int i = 0; i < n; i++) {
-      double c0 = sched_ms(getpid()), t0 = sw_now_ms();
+      double c0 = sw_bench_proc_cpu_ms(getpid()), t0 = sw_now_ms();
       CK(sw_renderer_render(serial, &views[i], &simg[i], &d));
       const sw_render_stats *rs = sw_renderer_stats(serial);
       if (r >= 0) {
         s_wall += sw_now_ms() - t0;
-        s_cpu += sched_ms(getpid()) - c0;
+        s_cpu += sw_bench_proc_cpu_ms(getpid()) - c0;
         s_comp += rs->composite_cpu_ms;
         s_warp += rs->warp_cpu_ms;
       }
@@ -217,9 +169,9 @@ main(int argc, char **argv)
     if (perf_serial)
       perf_ctl("disable");
     /* The cluster's orbit, pipelined as bench runs it. */
-    double cc0 = sched_ms(getpid()), wc0[8], t0 = sw_now_ms(), tp = t0;
+    double cc0 = sw_bench_proc_cpu_ms(getpid()), wc0[8], t0 = sw_now_ms(), tp = t0;
     for (int k = 0; k < nw; k++)
-      wc0[k] = sched_ms(wp[k]);
+      wc0[k] = sw_bench_proc_cpu_ms(wp[k]);
     if (r >= 0)
       perf_ctl("enable");
     int next = 0;
@@ -232,9 +184,9 @@ main(int argc, char **argv)
       if (r >= 0) {
         ms[r * n + i] = now - tp;
         st[r * n + i] = fs;
-        double k0 = thread_ms();
+        double k0 = sw_bench_thread_cpu_ms();
         same += same_image(cimg, simg[i]);
-        check_ms += thread_ms() - k0;
+        check_ms += sw_bench_thread_cpu_ms() - k0;
         frames++;
       }
       tp = now;
@@ -242,10 +194,10 @@ main(int argc, char **argv)
     if (r >= 0) {
       perf_ctl("disable");
       c_wall += sw_now_ms() - t0;
-      c_cpu += sched_ms(getpid()) - cc0 - check_ms;
+      c_cpu += sw_bench_proc_cpu_ms(getpid()) - cc0 - check_ms;
       check_ms = 0;
       for (int k = 0; k < nw; k++)
-        w_cpu[k] += sched_ms(wp[k]) - wc0[k];
+        w_cpu[k] += sw_bench_proc_cpu_ms(wp[k]) - wc0[k];
     }
   }
   const double F = frames;
@@ -257,7 +209,7 @@ main(int argc, char **argv)
   for (int k = 0; k < nw; k++)
     wsum += w_cpu[k];
   printf("cluster, per frame: wall %.2f ms (median %.2f); CPU coordinator %.2f", c_wall / F,
-         median(memcpy(tmp, ms, (size_t)frames * sizeof *tmp), frames), c_cpu / F);
+         sw_bench_median(memcpy(tmp, ms, (size_t)frames * sizeof *tmp), frames), c_cpu / F);
   for (int k = 0; k < nw; k++)
     printf(", worker %d %.2f", k, w_cpu[k] / F);
   printf("; all %.2f (serial %.2f: %+.2f)\n", (c_cpu + wsum) / F, s_cpu / F,
