@@ -433,8 +433,16 @@ sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out)
 static int
 sw__zero_px(const float *row, int px, int ch)
 {
-  static const float zero[4];
-  return memcmp(row + (size_t)px * (size_t)ch, zero, (size_t)ch * sizeof *row) == 0;
+  /* Bits, not a memcmp call a pixel (2% of a cthead worker's frame): -0
+   * is not +0 either way. */
+  const float *p = row + (size_t)px * (size_t)ch;
+  uint32_t any = 0;
+  for (int c = 0; c < ch; c++) {
+    uint32_t u;
+    memcpy(&u, p + c, sizeof u);
+    any |= u;
+  }
+  return any == 0;
 }
 
 /* A sheared strip's answer as a BAND (sw_proto_frame.h): its band of the
