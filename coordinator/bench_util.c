@@ -106,7 +106,7 @@ sw_bench_proc_cpu_ms(pid_t pid)
   while ((e = readdir(dir)) != NULL) {
     if (e->d_name[0] == '.' || strlen(e->d_name) > 20)
       continue;
-    char stat[96];
+    char stat[320];   /* d_name is at most 255 */
     snprintf(stat, sizeof stat, "/proc/%d/task/%s/schedstat", (int)pid, e->d_name);
     FILE *f = fopen(stat, "r");
     unsigned long long run = 0;
