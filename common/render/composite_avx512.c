@@ -109,6 +109,52 @@ sw__pos(const sw__span *s, long u, sw__vi *rel, sw__vf *wi)
 }
 #define SW__POS(s, u, rel, wi) sw__pos(s, u, rel, wi)
 
+/* The lanes' table entries, unshaded: 1 + ch floats at tab + idx (alpha,
+ * then the colour), out[0] the alphas and out[1 + c] channel c.  A load a
+ * lane and a transpose, where gathers took four (two) 16-lane gathers:
+ * they were the unshaded sample's largest cost on this CPU (README "Issue
+ * 13: the walk").  The same floats as the gathers, so the same image.
+ * Lanes off in m read entry 0. */
+static inline void
+sw__tab_lanes(const float *tab, __m512i idx, __mmask16 m, int ch, __m512 out[4])
+{
+  int32_t r[16];
+  _mm512_storeu_si512((void *)r, _mm512_maskz_mov_epi32(m, idx));
+  if (ch == 3) {
+    /* x[q] holds lane 4j + q's entry in its 128-bit part j. */
+    __m512 x[4];
+    for (int q = 0; q < 4; q++) {
+      const __m256 lo = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(tab + r[q])),
+                                             _mm_loadu_ps(tab + r[4 + q]), 1);
+      const __m256 hi = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(tab + r[8 + q])),
+                                             _mm_loadu_ps(tab + r[12 + q]), 1);
+      x[q] = _mm512_insertf32x8(_mm512_castps256_ps512(lo), hi, 1);
+    }
+    const __m512 t0 = _mm512_unpacklo_ps(x[0], x[1]), t1 = _mm512_unpackhi_ps(x[0], x[1]);
+    const __m512 t2 = _mm512_unpacklo_ps(x[2], x[3]), t3 = _mm512_unpackhi_ps(x[2], x[3]);
+    out[0] = _mm512_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));
+    out[1] = _mm512_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
+    out[2] = _mm512_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
+    out[3] = _mm512_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
+    return;
+  }
+  /* Two floats an entry: lanes 2p and 2p + 1 share a 128-bit load. */
+  __m128 e[8];
+  for (int p = 0; p < 8; p++)
+    e[p] = _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd((const double *)(const void *)(tab + r[2 * p])),
+                                      (const double *)(const void *)(tab + r[2 * p + 1])));
+  const __m512 y0 = _mm512_insertf32x8(
+      _mm512_castps256_ps512(_mm256_insertf128_ps(_mm256_castps128_ps256(e[0]), e[1], 1)),
+      _mm256_insertf128_ps(_mm256_castps128_ps256(e[2]), e[3], 1), 1);
+  const __m512 y1 = _mm512_insertf32x8(
+      _mm512_castps256_ps512(_mm256_insertf128_ps(_mm256_castps128_ps256(e[4]), e[5], 1)),
+      _mm256_insertf128_ps(_mm256_castps128_ps256(e[6]), e[7], 1), 1);
+  const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+  out[0] = _mm512_permutex2var_ps(y0, even, y1);
+  out[1] = _mm512_permutex2var_ps(y0, _mm512_add_epi32(even, _mm512_set1_epi32(1)), y1);
+}
+#define SW__TAB_LANES(tab, idx, m, ch, out) sw__tab_lanes(tab, idx, m, ch, out)
+
 #include "composite_simd.h"
 
 #define SW__ROWS_NAME sw__composite_rows_avx512

@@ -163,7 +163,12 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
   const sw__vf q = SW__ADD(top, SW__MUL(SW__F1(s->wj), SW__SUB(bot, top)));
   const sw__vi idx = SW__IMUL(SW__CVTT_FI(SW__ADD(SW__MUL(q, SW__F1(s->tscale)), SW__F1(0.5f))),
                               SW__I1(1 + CH));
-  const sw__vf a = SW__GATHER_F(am, s->tab, idx, 4);
+  /* Unshaded, the lanes' whole entries are loaded at once (SW__TAB_LANES);
+   * shaded, gathered as needed. */
+  sw__vf te[4];
+  if (!SHADE)
+    SW__TAB_LANES(s->tab, idx, am, CH, te);
+  const sw__vf a = SHADE ? SW__GATHER_F(am, s->tab, idx, 4) : te[0];
   const sw__vm cm = SW__MAND(am, SW__GT(a, SW__F1(0.0f)));
   s->samples += (uint64_t)__builtin_popcount(lm);
   const unsigned cbits = SW__MBITS(cm);
@@ -194,7 +199,7 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
     fac = sw__v_shade(g0, g1, wi, s->eye);
   }
   if (CH == 1) {
-    sw__vf add = SW__MUL(T, SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1)), 4));
+    sw__vf add = SW__MUL(T, SHADE ? SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1)), 4) : te[1]);
     if (SHADE)
       add = SW__MUL(add, fac);
     float *C = s->C + u;
@@ -211,7 +216,8 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
      * the pixels' floats. */
     sw__vf add[3];
     for (int ch = 0; ch < 3; ch++) {
-      add[ch] = SW__MUL(T, SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1 + ch)), 4));
+      add[ch] = SW__MUL(T, SHADE ? SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1 + ch)), 4)
+                                 : te[1 + ch]);
       if (SHADE)
         add[ch] = SW__MUL(add[ch], fac);
     }
