@@ -403,8 +403,15 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
                   : row[r].nruns == 0)
       continue;
     __builtin_prefetch(row[r].runs);
-    __builtin_prefetch(row[r].codes);
-    __builtin_prefetch((const char *)row[r].codes + 64);
+    /* Up to 4 lines of its codes: a run's codes are read in order, but
+     * the block's rows are too short a stream for the hardware
+     * prefetcher, and 2 lines left soft-tissue scenes stalled on the
+     * first load of each vector group (2 to 16 lines measured). */
+    const char *cp = (const char *)row[r].codes;
+    size_t nb = (size_t)row[r].ncols * 2 * (size_t)e->depth * sizeof *row[r].codes;
+    nb = nb < 4 * 64 ? nb : 4 * 64;
+    for (size_t o = 0; o < nb; o += 64)
+      __builtin_prefetch(cp + o);
     /* Shaded, the gradient codes beside them: as scattered, and read as
      * soon as a sample has alpha. */
     if (row[r].norm != NULL) {
