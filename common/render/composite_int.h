@@ -405,11 +405,20 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
     __builtin_prefetch(row[r].runs);
     __builtin_prefetch(row[r].codes);
     __builtin_prefetch((const char *)row[r].codes + 64);
-    /* Shaded, the gradient codes beside them: as scattered, and read as
-     * soon as a sample has alpha. */
+    /* Shaded, the row's gradient codes beside them, all of the row's
+     * (up to 1 KiB of directions): as scattered, and read as soon as a
+     * sample has alpha; their misses were a fifth of a shaded frame. */
     if (row[r].norm != NULL) {
-      __builtin_prefetch(row[r].norm);
-      __builtin_prefetch(row[r].glen);
+      const size_t nb = (size_t)row[r].ncols * 4 * (size_t)e->depth;
+      const char *cn = (const char *)row[r].norm, *cl = (const char *)row[r].glen;
+      const char *cc = (const char *)row[r].codes;
+      const size_t lim = nb < 1024 ? nb : 1024;
+      for (size_t o = 128; o < lim; o += 64)
+        __builtin_prefetch(cc + o);
+      for (size_t o = 0; o < lim; o += 64)
+        __builtin_prefetch(cn + o);
+      for (size_t o = 0; o < lim / 2; o += 64)
+        __builtin_prefetch(cl + o);
     }
   }
 }

@@ -9,15 +9,25 @@
  * lane doing exactly the operations of sw__span_scalar in its order (no
  * fused multiply-add, no reassociation), so the image is the same bit for
  * bit.  Depth 2 (substeps) goes to sw__span_scalar.
+ *
+ * A file may include it more than once, at different widths: each
+ * inclusion's functions are named by SW__V(name) (the name itself when the
+ * includer leaves SW__V undefined), and the lane macros are the ones
+ * defined at that point.  composite_avx512.c includes an 8-lane copy
+ * (AVX-512VL) as sw__v_group_8 and then the 16-lane one with SW__NARROW
+ * defined: a group whose open lanes all lie in its first 8 goes to the
+ * narrow copy, which on this CPU does half the work (a 512-bit operation
+ * costs two 256-bit ones) for the same result bit for bit.
  */
-#ifndef SW_COMPOSITE_SIMD_H
-#define SW_COMPOSITE_SIMD_H
-
 #include "composite_int.h"
+
+#ifndef SW__V
+#define SW__V(name) name
+#endif
 
 /* The direction code's unit-L1 vector (sw_grad_decode, lane by lane). */
 SW__INLINE void
-sw__v_decode(sw__vi code, sw__vf *vx, sw__vf *vy, sw__vf *vz)
+SW__V(sw__v_decode)(sw__vi code, sw__vf *vx, sw__vf *vy, sw__vf *vz)
 {
   const sw__vf k = SW__F1(1.0f / 127.5f), one = SW__F1(1.0f), zero = SW__F1(0.0f);
   const sw__vi sign = SW__I1(INT32_MIN);
@@ -39,7 +49,7 @@ sw__v_decode(sw__vi code, sw__vf *vx, sw__vf *vy, sw__vf *vz)
  * 96, 97, ... lane by lane (the permutes read an index's low bits, and
  * lanes 8..15 repeat lanes 0..7: codes 104.. are codes 96.. doubled). */
 SW__INLINE sw__vf
-sw__v_len(sw__vi l, sw__vi mant)
+SW__V(sw__v_len)(sw__vi l, sw__vi mant)
 {
   const sw__vi bits = SW__IOR(SW__PERM_I(mant, l), SW__ISLL(SW__IADD(SW__ISRL(l, 3), SW__I1(115)), 23));
   return SW__SEL(SW__IEQ(l, SW__I1(0)), SW__AS_F(bits), SW__F1(0.0f));
@@ -47,11 +57,11 @@ sw__v_len(sw__vi l, sw__vi mant)
 
 /* One corner's gradient, weighted, added to g (sw__grad_add). */
 SW__INLINE void
-sw__v_grad_add(sw__vf g[3], sw__vi n, sw__vi l, sw__vi mant, float w)
+SW__V(sw__v_grad_add)(sw__vf g[3], sw__vi n, sw__vi l, sw__vi mant, float w)
 {
   sw__vf vx, vy, vz;
-  sw__v_decode(n, &vx, &vy, &vz);
-  const sw__vf s = SW__MUL(SW__F1(w), sw__v_len(l, mant));
+  SW__V(sw__v_decode)(n, &vx, &vy, &vz);
+  const sw__vf s = SW__MUL(SW__F1(w), SW__V(sw__v_len)(l, mant));
   g[0] = SW__ADD(g[0], SW__MUL(s, vx));
   g[1] = SW__ADD(g[1], SW__MUL(s, vy));
   g[2] = SW__ADD(g[2], SW__MUL(s, vz));
@@ -60,17 +70,17 @@ sw__v_grad_add(sw__vf g[3], sw__vi n, sw__vi l, sw__vi mant, float w)
 /* Columns' gradients from their (top | bottom << 16) directions and
  * (top | bottom << 8) lengths (sw__col_grad at depth 1), a column a lane. */
 SW__INLINE void
-sw__v_col_grad(sw__vf g[3], sw__vi n, sw__vi l, const float gw[4])
+SW__V(sw__v_col_grad)(sw__vf g[3], sw__vi n, sw__vi l, const float gw[4])
 {
   const sw__vi mant = SW__IAND(SW__AS_I(SW__LOAD_F(sw_grad_len + 96)), SW__I1(0x7fffff));
   g[0] = g[1] = g[2] = SW__F1(0.0f);
-  sw__v_grad_add(g, SW__IAND(n, SW__I1(0xffff)), SW__IAND(l, SW__I1(0xff)), mant, gw[0]);
-  sw__v_grad_add(g, SW__ISRL(n, 16), SW__ISRL(l, 8), mant, gw[1]);
+  SW__V(sw__v_grad_add)(g, SW__IAND(n, SW__I1(0xffff)), SW__IAND(l, SW__I1(0xff)), mant, gw[0]);
+  SW__V(sw__v_grad_add)(g, SW__ISRL(n, 16), SW__ISRL(l, 8), mant, gw[1]);
 }
 
 /* The headlight factor (sw__shade_factor). */
 SW__INLINE sw__vf
-sw__v_shade(const sw__vf g0[3], const sw__vf g1[3], sw__vf wi, const float eye[3])
+SW__V(sw__v_shade)(const sw__vf g0[3], const sw__vf g1[3], sw__vf wi, const float eye[3])
 {
   const sw__vf gx = SW__ADD(g0[0], SW__MUL(wi, SW__SUB(g1[0], g0[0])));
   const sw__vf gy = SW__ADD(g0[1], SW__MUL(wi, SW__SUB(g1[1], g0[1])));
@@ -89,13 +99,13 @@ sw__v_shade(const sw__vf g0[3], const sw__vf g1[3], sw__vf wi, const float eye[3
 /* The lanes of a window of two vectors: lane k gets lane idx[k] of a (idx
  * < SW__L) or of b (idx >= SW__L); b only when `two`, else idx < SW__L. */
 SW__INLINE sw__vi
-sw__v_pick_i(sw__vi a, sw__vi b, int two, sw__vi idx)
+SW__V(sw__v_pick_i)(sw__vi a, sw__vi b, int two, sw__vi idx)
 {
   return two ? SW__PERM2_I(a, b, idx) : SW__PERM_I(a, idx);
 }
 
 SW__INLINE sw__vf
-sw__v_pick(sw__vf a, sw__vf b, int two, sw__vi idx)
+SW__V(sw__v_pick)(sw__vf a, sw__vf b, int two, sw__vi idx)
 {
   return two ? SW__PERM2(a, b, idx) : SW__PERM(a, idx);
 }
@@ -114,7 +124,7 @@ sw__v_pick(sw__vf a, sw__vf b, int two, sw__vi idx)
  * sample's cost).  The columns' values are the same as the gathers', so
  * the image is too. */
 SW__INLINE void
-sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int SHADE)
+SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, const int SHADE)
 {
   const sw__vm am = SW__MFROM(lm);
   const sw__vi lane = SW__IOTA;
@@ -153,8 +163,8 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
   sw__vi wa = SW__LOAD_I_M(ma, s->col + 2 * rf), wb = wa;
   if (two)
     wb = SW__LOAD_I_M(mb, s->col + 2 * (rf + SW__L));
-  const sw__vi p0 = sw__v_pick_i(wa, wb, two, wr);   /* (top | bottom << 16) of the lanes' columns */
-  const sw__vi p1 = sw__v_pick_i(wa, wb, two, wr1);
+  const sw__vi p0 = SW__V(sw__v_pick_i)(wa, wb, two, wr);   /* (top | bottom << 16) of the lanes' columns */
+  const sw__vi p1 = SW__V(sw__v_pick_i)(wa, wb, two, wr1);
   const sw__vi lo16 = SW__I1(0xffff);
   const sw__vf t0 = SW__CVT_IF(SW__IAND(p0, lo16)), b0 = SW__CVT_IF(SW__ISRL(p0, 16));
   const sw__vf t1 = SW__CVT_IF(SW__IAND(p1, lo16)), b1 = SW__CVT_IF(SW__ISRL(p1, 16));
@@ -163,7 +173,16 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
   const sw__vf q = SW__ADD(top, SW__MUL(SW__F1(s->wj), SW__SUB(bot, top)));
   const sw__vi idx = SW__IMUL(SW__CVTT_FI(SW__ADD(SW__MUL(q, SW__F1(s->tscale)), SW__F1(0.5f))),
                               SW__I1(1 + CH));
-  const sw__vf a = SW__GATHER_F(am, s->tab, idx, 4);
+  /* Gray, a bin's alpha and colour are neighbours: where the kernel has
+   * SW__GATHER_AC they come in one 64-bit gather a lane (the gathers'
+   * latency was most of a group's wait once its codes were prefetched). */
+  sw__vf a, col1 = SW__F1(0.0f);
+#ifdef SW__GATHER_AC
+  if (CH == 1)
+    SW__GATHER_AC(am, s->tab, idx, &a, &col1);
+  else
+#endif
+    a = SW__GATHER_F(am, s->tab, idx, 4);
   const sw__vm cm = SW__MAND(am, SW__GT(a, SW__F1(0.0f)));
   s->samples += (uint64_t)__builtin_popcount(lm);
   const unsigned cbits = SW__MBITS(cm);
@@ -180,21 +199,24 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
   sw__vf fac = SW__F1(1.0f);
   if (SHADE) {
     sw__vf ga[3], gb[3], g0[3], g1[3];
-    sw__v_col_grad(ga, SW__LOAD_I_M(ma, s->norm + 2 * rf), SW__LOAD_LEN(ma, s->glen + 2 * rf, nwin),
+    SW__V(sw__v_col_grad)(ga, SW__LOAD_I_M(ma, s->norm + 2 * rf), SW__LOAD_LEN(ma, s->glen + 2 * rf, nwin),
                    s->gw);
     if (two)
-      sw__v_col_grad(gb, SW__LOAD_I_M(mb, s->norm + 2 * (rf + SW__L)),
+      SW__V(sw__v_col_grad)(gb, SW__LOAD_I_M(mb, s->norm + 2 * (rf + SW__L)),
                      SW__LOAD_LEN(mb, s->glen + 2 * (rf + SW__L), nwin - SW__L), s->gw);
     else
       gb[0] = gb[1] = gb[2] = ga[0];
     for (int c = 0; c < 3; c++) {
-      g0[c] = sw__v_pick(ga[c], gb[c], two, wr);
-      g1[c] = sw__v_pick(ga[c], gb[c], two, wr1);
+      g0[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr);
+      g1[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr1);
     }
-    fac = sw__v_shade(g0, g1, wi, s->eye);
+    fac = SW__V(sw__v_shade)(g0, g1, wi, s->eye);
   }
   if (CH == 1) {
-    sw__vf add = SW__MUL(T, SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1)), 4));
+#ifndef SW__GATHER_AC
+    col1 = SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1)), 4);
+#endif
+    sw__vf add = SW__MUL(T, col1);
     if (SHADE)
       add = SW__MUL(add, fac);
     float *C = s->C + u;
@@ -249,7 +271,7 @@ sw__v_group(sw__span *s, long u, unsigned lm, int full, const int CH, const int 
 }
 
 SW__INLINE void
-sw__span_vec(sw__span *s, long ua, long ub, const int CH, const int SHADE, const int DEPTH)
+SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE, const int DEPTH)
 {
   if (DEPTH != 1) {
     sw__span_scalar(s, ua, ub, CH, SHADE, DEPTH);
@@ -282,11 +304,15 @@ sw__span_vec(sw__span *s, long ua, long ub, const int CH, const int SHADE, const
       sw__gcache gk = { -2, { 0.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 0.0f } };
       for (unsigned b = lm; b; b &= b - 1)
         sw__pixel_scalar(s, u + __builtin_ctz(b), &gk, CH, SHADE, 1);
+#ifdef SW__NARROW
+    } else if ((lm >> 8) == 0) {
+      sw__v_group_8(s, u, lm, n >= 8, CH, SHADE);
+#endif
     } else {
-      sw__v_group(s, u, lm, full, CH, SHADE);
+      SW__V(sw__v_group)(s, u, lm, full, CH, SHADE);
     }
     u += SW__L;
   }
 }
 
-#endif
+#undef SW__V
