@@ -1,6 +1,6 @@
 /* composite_avx512.c: the compositing loop with the AVX-512 span kernel
- * (composite_simd.h), 16 lanes, and 8 (AVX-512VL) for a group whose open
- * lanes all lie in its first 8.  This file alone is compiled with
+ * (composite_simd.h), 16 lanes, and 8 (AVX-512VL) for a group with at most
+ * 8 pixels of its run left.  This file alone is compiled with
  * -mavx512f -mavx512bw -mavx512vl -mavx512dq -mbmi2 and -ffp-contract=off
  * (the Makefile), and composite.c calls it only on a CPU that has them. */
 #include "sw_composite.h"
@@ -63,8 +63,8 @@ sw__gather_ac(__mmask16 m, const float *tab, __m512i idx, __m512 *a, __m512 *c)
   *c = _mm512_castsi512_ps(_mm512_permutex2var_epi32(lo, _mm512_add_epi32(ev, _mm512_set1_epi32(1)), hi));
 }
 
-/* ---- 8 lanes (AVX-512VL): groups whose open lanes are all in their
- * first 8, the shaded scenes' most (composite_simd.h). ---- */
+/* ---- 8 lanes (AVX-512VL): groups with at most 8 pixels of their run
+ * left, most of a bone scene's (composite_simd.h). ---- */
 #define sw__vf __m256
 #define sw__vi __m256i
 #define sw__vm __mmask8

@@ -15,9 +15,11 @@
  * includer leaves SW__V undefined), and the lane macros are the ones
  * defined at that point.  composite_avx512.c includes an 8-lane copy
  * (AVX-512VL) as sw__v_group_8 and then the 16-lane one with SW__NARROW
- * defined: a group whose open lanes all lie in its first 8 goes to the
- * narrow copy, which on this CPU does half the work (a 512-bit operation
- * costs two 256-bit ones) for the same result bit for bit.
+ * defined: a group with at most 8 pixels of its run left (short runs: the
+ * shell of a bone) goes to the narrow copy, which on this CPU does half
+ * the work (a 512-bit operation costs two 256-bit ones) for the same
+ * result bit for bit.  Choosing it whenever the open lanes fit in 8 did
+ * not pay on the soft-tissue scenes (README "Issue 13: the shaded sample").
  */
 #include "composite_int.h"
 
@@ -305,7 +307,7 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
       for (unsigned b = lm; b; b &= b - 1)
         sw__pixel_scalar(s, u + __builtin_ctz(b), &gk, CH, SHADE, 1);
 #ifdef SW__NARROW
-    } else if ((lm >> 8) == 0) {
+    } else if (n <= 8) {
       sw__v_group_8(s, u, lm, n >= 8, CH, SHADE);
 #endif
     } else {
