@@ -333,6 +333,30 @@ sw__zcol(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size
   return same ? z : -1;
 }
 
+#if defined(__SSE2__)
+/* Bits of cells x .. x + 3 (sw__skip_bits_depth), each column's run made
+ * from the rows again (not stored and reloaded, which stalls on the
+ * store). */
+static inline __attribute__((always_inline)) unsigned
+sw__skip4(const int32_t *const zt[2], const int32_t *const zb[2], const int depth, size_t x)
+{
+  __m128i m[2], t[2];
+  for (int c = 0; c < 2; c++) {
+    const size_t xc = x + (size_t)c;
+    t[c] = _mm_loadu_si128((const __m128i *)(const void *)(zt[0] + xc));
+    m[c] = _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[0] + xc)));
+    if (depth == 2) {
+      m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zt[1] + xc))));
+      m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[1] + xc))));
+    }
+  }
+  const __m128i k = _mm_and_si128(_mm_and_si128(m[0], m[1]),
+                                  _mm_and_si128(_mm_cmpeq_epi32(t[0], t[1]),
+                                                _mm_cmpgt_epi32(t[0], _mm_set1_epi32(-1))));
+  return (unsigned)_mm_movemask_ps(_mm_castsi128_ps(k));
+}
+#endif
+
 /* Which cells of a row are skipped: bit x of sk ((n + 63) / 64 words).
  * Cell x (columns x and x+1; the last cell doubles column n-1) is
  * transparent exactly when both columns sit in one zero run (sw__zcol):
@@ -344,26 +368,21 @@ sw__skip_bits_depth(const int32_t *const zt[2], const int32_t *const zb[2], cons
   memset(sk, 0, (n + 63) / 64 * sizeof *sk);
   size_t x = 0;
 #if defined(__SSE2__)
-  /* Four cells at a time, each column's run made from the rows again (not
-   * stored and reloaded, which stalls on the store), the bits gathered in
-   * a register. */
-  const __m128i none = _mm_set1_epi32(-1);
+  /* Sixteen cells at a time, then four, the bits gathered in a register:
+   * four at a time spent half its instructions on the loop and the word
+   * (callgrind: 27 a step on cthead). */
   uint64_t w = 0;
-  for (; x + 5 <= n; x += 4) {
-    __m128i m[2], t[2];
-    for (int c = 0; c < 2; c++) {
-      const size_t xc = x + (size_t)c;
-      t[c] = _mm_loadu_si128((const __m128i *)(const void *)(zt[0] + xc));
-      m[c] = _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[0] + xc)));
-      if (depth == 2) {
-        m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zt[1] + xc))));
-        m[c] = _mm_and_si128(m[c], _mm_cmpeq_epi32(t[c], _mm_loadu_si128((const __m128i *)(const void *)(zb[1] + xc))));
-      }
+  for (; x + 17 <= n; x += 16) {
+    const unsigned b = sw__skip4(zt, zb, depth, x) | sw__skip4(zt, zb, depth, x + 4) << 4 |
+                       sw__skip4(zt, zb, depth, x + 8) << 8 | sw__skip4(zt, zb, depth, x + 12) << 12;
+    w |= (uint64_t)b << (x & 63);
+    if ((x & 63) == 48) {
+      sk[x >> 6] = w;
+      w = 0;
     }
-    const __m128i k = _mm_and_si128(_mm_and_si128(m[0], m[1]),
-                                    _mm_and_si128(_mm_cmpeq_epi32(t[0], t[1]),
-                                                  _mm_cmpgt_epi32(t[0], none)));
-    w |= (uint64_t)_mm_movemask_ps(_mm_castsi128_ps(k)) << (x & 63);
+  }
+  for (; x + 5 <= n; x += 4) {
+    w |= (uint64_t)sw__skip4(zt, zb, depth, x) << (x & 63);
     if ((x & 63) == 60) {
       sk[x >> 6] = w;
       w = 0;
