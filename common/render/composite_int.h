@@ -412,11 +412,20 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
     nb = nb < 4 * 64 ? nb : 4 * 64;
     for (size_t o = 0; o < nb; o += 64)
       __builtin_prefetch(cp + o);
-    /* Shaded, the gradient codes beside them: as scattered, and read as
-     * soon as a sample has alpha. */
+    /* Shaded, the rest of the row's codes and its gradient codes beside
+     * them, all of the row's (up to 1 KiB of directions): as scattered,
+     * and read as soon as a sample has alpha; their misses were a fifth of
+     * a shaded frame. */
     if (row[r].norm != NULL) {
-      __builtin_prefetch(row[r].norm);
-      __builtin_prefetch(row[r].glen);
+      const size_t gn = (size_t)row[r].ncols * 4 * (size_t)e->depth;
+      const char *cn = (const char *)row[r].norm, *cl = (const char *)row[r].glen;
+      const size_t lim = gn < 1024 ? gn : 1024;
+      for (size_t o = 4 * 64; o < lim; o += 64)
+        __builtin_prefetch(cp + o);
+      for (size_t o = 0; o < lim; o += 64)
+        __builtin_prefetch(cn + o);
+      for (size_t o = 0; o < lim / 2; o += 64)
+        __builtin_prefetch(cl + o);
     }
   }
 }
