@@ -175,6 +175,8 @@ static int g_clipped;
 /* When set, the transfer function is opaque enough for early termination
  * to stop most rays (test_partial_steady). */
 static int g_opaque;
+/* The engine's weighted cost in samples alone (sw_cengine_opts.cost_samples). */
+static int g_cost_samples;
 
 static void
 cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
@@ -208,7 +210,7 @@ cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, in
                        .stop_alpha = stop };
   assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
-  sw_cengine_opts eo = { .row_cache = row_cache, .bands = g_bands };
+  sw_cengine_opts eo = { .row_cache = row_cache, .bands = g_bands, .cost_samples = g_cost_samples };
   assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &eo, &d), 0);
   sw_msgbuf scene;
   sw_msgbuf_init(&scene);
@@ -1390,13 +1392,25 @@ fake_frame(cluster *c, const sw_view *v, uint32_t id, const double *truth, int n
   }
 }
 
-/* An engine with workers 0 and 1 seeded equal (fake_frame answers them). */
+/* An engine with workers 0 and 1 seeded equal (fake_frame answers them).
+ * fake_frame's workers take a time proportional to their samples, so the
+ * speed tests plan on samples: a fitted cost landing from its thread at a
+ * frame the test cannot choose would move the shares they judge (seen in
+ * CI: 0.37 for 0.2).  `fitted` keeps the engine's fitted cost. */
+static void
+cluster_two_fake_cost(cluster *c, int fitted)
+{
+  g_cost_samples = !fitted;
+  cluster_init(c, 0, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  g_cost_samples = 0;
+  assert_int_equal(sw_cengine_add_worker(c->ce, 150.0), 0);
+  assert_int_equal(sw_cengine_add_worker(c->ce, 150.0), 1);
+}
+
 static void
 cluster_two_fake(cluster *c)
 {
-  cluster_init(c, 0, SW_PARTITION_WEIGHTED, 0, 1, NULL);
-  assert_int_equal(sw_cengine_add_worker(c->ce, 150.0), 0);
-  assert_int_equal(sw_cengine_add_worker(c->ce, 150.0), 1);
+  cluster_two_fake_cost(c, 0);
 }
 
 /* The shares follow the speeds measured on the frames' own strips: seeded
@@ -1698,7 +1712,7 @@ test_cost_background(void **state)
 {
   (void)state;
   cluster c;
-  cluster_two_fake(&c);
+  cluster_two_fake_cost(&c, 1);
   sw_view v = { 30, 20, 96, 96, 1.0 };
   const double truth[2] = { 40000.0, 10000.0 };
   sw_diag d = { "" };
