@@ -13,35 +13,15 @@ typedef __m256 sw__vf;
 typedef __m256i sw__vi;
 typedef __m256i sw__vm;   /* all ones in the lanes that are on */
 
-#define SW__L 8
+#include "composite_lanes256.h"
 /* Fewer open lanes than this go one pixel at a time (measured). */
 #define SW__MIN_LANES 3
-#define SW__LMASK 0xffu
-#define SW__F1(x) _mm256_set1_ps(x)
-#define SW__I1(x) _mm256_set1_epi32(x)
-#define SW__IOTA _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7)
-#define SW__ADD(a, b) _mm256_add_ps(a, b)
-#define SW__SUB(a, b) _mm256_sub_ps(a, b)
-#define SW__MUL(a, b) _mm256_mul_ps(a, b)
-#define SW__AS_I(a) _mm256_castps_si256(a)
-#define SW__AS_F(a) _mm256_castsi256_ps(a)
-#define SW__ABS(a) SW__AS_F(_mm256_and_si256(SW__AS_I(a), SW__I1(INT32_MAX)))
-#define SW__NEG(a) SW__AS_F(_mm256_xor_si256(SW__AS_I(a), SW__I1(INT32_MIN)))
-#define SW__IADD(a, b) _mm256_add_epi32(a, b)
-#define SW__ISUB(a, b) _mm256_sub_epi32(a, b)
-#define SW__IMUL(a, b) _mm256_mullo_epi32(a, b)
-#define SW__IAND(a, b) _mm256_and_si256(a, b)
-#define SW__IOR(a, b) _mm256_or_si256(a, b)
-#define SW__ISRL(a, n) _mm256_srli_epi32(a, n)
-#define SW__CVT_IF(a) _mm256_cvtepi32_ps(a)
-#define SW__CVTT_FI(a) _mm256_cvttps_epi32(a)
 #define SW__GT(a, b) SW__AS_I(_mm256_cmp_ps(a, b, _CMP_GT_OQ))
 #define SW__GE(a, b) SW__AS_I(_mm256_cmp_ps(a, b, _CMP_GE_OQ))
 #define SW__MAND(a, b) _mm256_and_si256(a, b)
 #define SW__IEQ(a, b) _mm256_cmpeq_epi32(a, b)
 #define SW__PERM(v, idx) _mm256_permutevar8x32_ps(v, idx)
 #define SW__MPERM(m, idx) _mm256_permutevar8x32_epi32(m, idx)
-#define SW__ISLL(a, n) _mm256_slli_epi32(a, n)
 #define SW__PERM_I(v, idx) _mm256_permutevar8x32_epi32(v, idx)
 /* Two vectors' lanes by an index of 0..15: bit 3 picks b (blendv reads
  * the sign bit). */
