@@ -1216,17 +1216,26 @@ test_reissue_then_drop(void **state)
   cluster_free(&c);
 }
 
+/* The coordinator's factorization of view v (place: its 64 slices) and the
+ * encoding of its axis. */
+static const sw_encoding *
+coord_view(cluster *c, const sw_view *v, sw_factor *f, sw_slice_place *place)
+{
+  sw_diag d = { "" };
+  const sw_encoding *e = NULL;
+  assert_int_equal(sw_renderer_factor(c->coord, v, f, place, &d), 0);
+  assert_int_equal(sw_renderer_encoding(c->coord, f->axis, &e, &d), 0);
+  return e;
+}
+
 /* Bytes worker k's rows take in a ROWS body (12-byte header each) for the
  * strips it owns in the current frame of view v. */
 static size_t
 frame_need_bytes(cluster *c, int k, const sw_view *v)
 {
-  sw_diag d = { "" };
   sw_factor f;
   sw_slice_place place[64];
-  const sw_encoding *e = NULL;
-  assert_int_equal(sw_renderer_factor(c->coord, v, &f, place, &d), 0);
-  assert_int_equal(sw_renderer_encoding(c->coord, f.axis, &e, &d), 0);
+  const sw_encoding *e = coord_view(c, v, &f, place);
   uint8_t *need = malloc(e->nrows), *all = calloc(e->nrows, 1);
   assert_true(need != NULL && all != NULL);
   for (int i = 0; i < sw_cengine_strip_count(c->ce); i++) {
@@ -1678,12 +1687,9 @@ static double
 true_frame_ms(cluster *c, const sw_view *v, const double *truth, double *expected,
               double *units)
 {
-  sw_diag d = { "" };
   sw_factor f;
   sw_slice_place place[64];
-  const sw_encoding *e = NULL;
-  assert_int_equal(sw_renderer_factor(c->coord, v, &f, place, &d), 0);
-  assert_int_equal(sw_renderer_encoding(c->coord, f.axis, &e, &d), 0);
+  const sw_encoding *e = coord_view(c, v, &f, place);
   double *terms = calloc((size_t)SW_COST_TERMS * (size_t)f.height, sizeof *terms);
   assert_non_null(terms);
   sw_partition_cost_terms(e, &f, place, sw_renderer_opts(c->coord)->substeps, terms);
