@@ -42,6 +42,7 @@ from collections import defaultdict
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from fit import nnls, robust  # noqa: E402
 import slabs  # noqa: E402
+import measurements  # noqa: E402
 from repeat_report import repeat_section  # noqa: E402
 from formulas_report import formulas_section  # noqa: E402
 
@@ -114,8 +115,6 @@ PFCOLS = ["name", "method", "p", "view", "axis", "iw", "ih", "swapped"]
 PWCOLS = ["name", "method", "p", "view", "axis", "k", "cost", "rows", "swapped", "own"]
 
 os.makedirs(FIGS, exist_ok=True)
-frames = read(os.path.join(OUT, "frames.tsv"), FCOLS)
-workers = read(os.path.join(OUT, "workers.tsv"), WCOLS)
 pframes = read(os.path.join(OUT, "plan-frames.tsv"), PFCOLS)
 pworkers = read(os.path.join(OUT, "plan-workers.tsv"), PWCOLS)
 
@@ -131,18 +130,18 @@ def by_frame(rows, many):
     return out
 
 
-# Head (big) beyond the validation range, measured the same way (run.sh).
-beyond = os.path.exists(os.path.join(OUT, "beyond-frames.tsv")) or \
-    os.path.exists(os.path.join(OUT, "beyond-frames.tsv.gz"))
-if beyond:
-    frames += read(os.path.join(OUT, "beyond-frames.tsv"), FCOLS)
-    workers += read(os.path.join(OUT, "beyond-workers.tsv"), WCOLS)
-BEYOND_P = sorted({int(r["p"]) for r in frames} - set(MEASURED_P))
-F, W = by_frame(frames, False), by_frame(workers, True)
+# Every measurement of the study (measurements.py: frames/workers, then
+# run.sh's repeats), each (label, frames by key, workers by key).  Head
+# (big) beyond the validation range (run.sh), measured once, is the first's.
+SETS = []
+for label, ftab, wtab in measurements.names(OUT):
+    frames, workers = read(os.path.join(OUT, ftab), FCOLS), read(os.path.join(OUT, wtab), WCOLS)
+    if label == "first" and (os.path.exists(os.path.join(OUT, "beyond-frames.tsv")) or
+                             os.path.exists(os.path.join(OUT, "beyond-frames.tsv.gz"))):
+        frames += read(os.path.join(OUT, "beyond-frames.tsv"), FCOLS)
+        workers += read(os.path.join(OUT, "beyond-workers.tsv"), WCOLS)
+    SETS.append((label, by_frame(frames, False), by_frame(workers, True)))
 PF, PW = by_frame(pframes, False), by_frame(pworkers, True)
-VIEWS = sorted({k[3] for k in F})
-# Only datasets measured with every method (a run in progress has the others).
-DATASETS = [n for n in DATASETS if all(any(k[0] == n and k[1] == m for k in F) for m in METHODS)]
 
 
 def med(xs):
@@ -185,13 +184,24 @@ def measured_median(name, method, p, link=LAB, tables=None):
     return {k: med([c[k] for c in comps]) for k in comps[0]}
 
 
+# What the model is fitted and checked on: each frame's median measurement
+# (measurements.py), whole; SRC[key] says which one it is.
+F, W, SRC = measurements.median_frames([(f, w) for _, f, w in SETS],
+                                       lambda key, Fd, Wd: measured(key, LAB, (Fd, Wd))["total"])
+BEYOND_P = sorted({k[2] for k in F} - set(MEASURED_P))
+VIEWS = sorted({k[3] for k in F})
+# Only datasets measured with every method (a run in progress has the others).
+DATASETS = [n for n in DATASETS if all(any(k[0] == n and k[1] == m for k in F) for m in METHODS)]
+
+
 # ---- 2. The cost model ----
 
-def median_rows(name, methods, ps):
-    """Per (method, p, view): the median run is already chosen by measure;
-    here every worker row of those frames."""
+def median_rows(Wd, name, methods, ps):
+    """Per (method, p, view): the median run is already chosen by measure
+    (and the median measurement by measurements.py); here every worker row
+    of those frames."""
     out = []
-    for (n, m, p, v), ws in W.items():
+    for (n, m, p, v), ws in Wd.items():
         if n == name and m in methods and p in ps:
             out.extend(ws)
     return out
@@ -207,11 +217,15 @@ def recv_pixels(fam, p, iw, ih, swapped, rows):
 
 
 class Model:
-    def __init__(self, name, fam, fit_p):
+    def __init__(self, name, fam, fit_p, tables=None):
+        """Fitted on the frames of tables, (frames, workers) by frame: the
+        median measurements (F, W) unless given (one measurement alone, to
+        compare)."""
         self.name, self.fam = name, fam
+        self.F, self.W = tables or (F, W)
         methods = [m for m in METHODS if family(m) == fam]
-        ws = median_rows(name, methods, fit_p)
-        fr = [F[k] for k in F if k[0] == name and k[1] in methods and k[2] in fit_p]
+        ws = median_rows(self.W, name, methods, fit_p)
+        fr = [self.F[k] for k in self.F if k[0] == name and k[1] in methods and k[2] in fit_p]
         # Render: a robust fit (the machine is shared: drop the worst 10%
         # of residuals and refit once), per sample of the worker's own part
         # of the volume.  (m2's strip cost, before issue 16 the scanlines'
@@ -238,7 +252,7 @@ class Model:
         # byte received (what rows sent again cost the worker).  The same
         # code for every method, so fitted where the workers' time is
         # cleanest and rows were sent again most, the sheared methods' frames.
-        sh = median_rows(name, [m for m in METHODS if family(m) == "sheared"], fit_p)
+        sh = median_rows(self.W, name, [m for m in METHODS if family(m) == "sheared"], fit_p)
         self.c_rows = robust(nnls, [[w["bto"], w["bfrom"], 1.0] for w in sh],
                              [max(w["handle"] - w["render"], 0.0) for w in sh])[0]
         # Bytes: to a worker (per worker), from it (per scanline x width for
@@ -257,14 +271,14 @@ class Model:
             if m not in SPEED_WEIGHTED:
                 self.churn[m] = (0.0, [])
                 continue
-            fm = [k for k in W if k[0] == name and k[1] == m and k[2] in fit_p and k[2] > 1]
+            fm = [k for k in self.W if k[0] == name and k[1] == m and k[2] in fit_p and k[2] > 1]
             nb = sum(k[2] - 1 for k in fm)
             per = [(self.extra(w) * k[2] / (k[2] - 1), max(w["mto"] - self.mto, 0.0))
-                   for k in fm for w in W[k]]
-            mean = sum(self.extra(w) for k in fm for w in W[k]) / nb if nb else 0.0
+                   for k in fm for w in self.W[k]]
+            mean = sum(self.extra(w) for k in fm for w in self.W[k]) / nb if nb else 0.0
             self.churn[m] = (mean, per)
         if fam == "sheared":   # m1's and m2's bytes: fit_partial
-            self.bpx = med([w["bfrom"] / (w["rows"] * F[fkey(w)]["iw"]) for w in ws if w["rows"] > 0])
+            self.bpx = med([w["bfrom"] / (w["rows"] * self.F[fkey(w)]["iw"]) for w in ws if w["rows"] > 0])
         # Swap rounds (m1 with p a power of two): per peer byte and message,
         # the per-message cost only where more than one round was measured
         # (at p = 2 every worker has one message: a per-message cost there
@@ -282,8 +296,8 @@ class Model:
         for f in fr:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
             X.append([recv_pixels(fam, f["p"], f["iw"], f["ih"], f["swapped"],
-                                  [w["rows"] for w in W[key]]),
-                      sum(w["mfrom"] for w in W[key]), 1.0])
+                                  [w["rows"] for w in self.W[key]]),
+                      sum(w["mfrom"] for w in self.W[key]), 1.0])
             y.append(f["merge"])
         self.m = robust(nnls, X, y)
         # Planning: a line in p through the medians of each (method, p), by
@@ -297,13 +311,13 @@ class Model:
         for f in fr:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
             g = (f["method"], int(f["p"]))
-            X.append([self.resent(W[key])] + [1.0 if g == h else 0.0 for h in groups])
+            X.append([self.resent(self.W[key])] + [1.0 if g == h else 0.0 for h in groups])
             y.append(f["plan"])
         self.plan_b = robust(nnls, X, y)[0]
         pts = defaultdict(list)
         for f in fr:
             key = (name, f["method"], int(f["p"]), int(f["view"]))
-            pts[(f["method"], int(f["p"]))].append(f["plan"] - self.plan_b * self.resent(W[key]))
+            pts[(f["method"], int(f["p"]))].append(f["plan"] - self.plan_b * self.resent(self.W[key]))
         # One slope (pairs within a method), an intercept per method: m4
         # computes footprint areas that the others do not.
         xy = {m: [(k[1], med(v)) for k, v in pts.items() if k[0] == m] for m in methods}
@@ -320,7 +334,7 @@ class Model:
 
     def over(self, f):
         """Pixels put "over" in the finish of measured frame f (slabs.py)."""
-        ws = W[(self.name, f["method"], int(f["p"]), int(f["view"]))]
+        ws = self.W[(self.name, f["method"], int(f["p"]), int(f["view"]))]
         return slabs.over_pixels(self.fam, f["p"], f["iw"], f["ih"], f["swapped"], [w["rows"] for w in ws])
 
     def extra(self, w):
@@ -338,7 +352,7 @@ class Model:
         share of the volume; m1's worker: the FRAME's handling whole, per
         sample of its slab, per scanline of the image (it composites them
         all), fixed, and per byte it deflates there."""
-        fw = lambda w: F[(self.name, self.fam, int(w["p"]), int(w["view"]))]
+        fw = lambda w: self.F[(self.name, self.fam, int(w["p"]), int(w["view"]))]
         tot = defaultdict(float)
         for w in ws:
             tot[(int(w["p"]), int(w["view"]))] += w["own"]
@@ -348,7 +362,7 @@ class Model:
         for w in ws:
             frames[(int(w["p"]), int(w["view"]))].append((share(w), w["bfrom"], w["bpeer"]))
         self.kappa = med(slabs.frame_kappas(
-            [(p, F[(self.name, self.fam, p, v)]["swapped"], full.get(v, 0.0), x) for (p, v), x in frames.items()]))
+            [(p, self.F[(self.name, self.fam, p, v)]["swapped"], full.get(v, 0.0), x) for (p, v), x in frames.items()]))
         self.kappa = 0.0 if math.isnan(self.kappa) else self.kappa
         # rho: the whole image's bytes a pixel (p = 1; m1 also every region
         # after the swap, all of its slabs composited).

@@ -22,10 +22,15 @@
 #                 BEYOND) and every partition alone, their rows replacing
 #                 theirs in the kept tables, the uptime appended to
 #                 machine.txt (how m2 was measured again for issue 16)
-#   REPEAT=1      measure every method at p = PS a second time the same way,
-#                 into the kept repeat-*.tsv (the measurement's own spread,
-#                 which model.py sets the model's error against); with
-#                 REMEASURE, only those methods, their repeat rows replaced
+#   REPEAT=N      measure every method at p = PS N more times the same way,
+#                 into the kept repeat-*.tsv, repeat2-*.tsv, ... repeatN-*.tsv
+#                 (REPEAT=1: repeat-*.tsv alone).  model.py fits and checks
+#                 the model on each frame's median measurement of all of them
+#                 (measurements.py) and sets its error against their spread.
+#                 With REMEASURE, only those methods, their repeat rows
+#                 replaced.  Whatever is measured drops its rows from the
+#                 kept repeats past N (a full measurement: those tables),
+#                 so that every measurement of a case is of one engine.
 #   VIEWS=8 RUNS=3 PS=1,2,3,4,6,8
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -40,7 +45,33 @@ BEYOND=${BEYOND:-16,32,64}
 METHODS=${METHODS:-m1,m2,m3,m4,weighted}
 KEEP=${KEEP:-docs/paper/data}
 TABLES="frames workers plan-frames plan-workers formulas beyond-frames beyond-workers lab-iso-frames lab-iso-workers"
+REPEAT=${REPEAT:-0}
+case $REPEAT in ''|*[!0-9]*) echo "run.sh: REPEAT=$REPEAT: a number of repeats (0, 1, 2, ...)" >&2; exit 2;; esac
 mkdir -p "$OUT" "$KEEP"
+
+# repeat_name I: the tables of the I-th repeat (measurements.py reads them
+# in this order): repeat, repeat2, repeat3, ...
+repeat_name() { if [ "$1" = 1 ]; then echo repeat; else echo "repeat$1"; fi; }
+
+# drop_repeats METHODS: the kept repeats past REPEAT lose the rows of METHODS
+# (all of them: the tables go), which were just measured again: a case's
+# measurements must all be of one engine.
+drop_repeats() {
+  local i=$((REPEAT + 1)) pre
+  while pre=$(repeat_name "$i"); [ -e "$KEEP/$pre-frames.tsv.gz" ] || [ -e "$KEEP/$pre-workers.tsv.gz" ]; do
+    for f in "$pre-frames" "$pre-workers"; do
+      [ -e "$KEEP/$f.tsv.gz" ] || continue
+      if [ -n "$1" ]; then
+        zcat "$KEEP/$f.tsv.gz" | awk -F'\t' -v m=",$1," 'index(m, "," $2 ",") == 0' | gzip -9c > "$OUT/$f.tsv.gz"
+        mv "$OUT/$f.tsv.gz" "$KEEP/$f.tsv.gz"
+      else
+        rm -f "$KEEP/$f.tsv.gz"
+      fi
+    done
+    echo "run.sh: $KEEP/$pre-*.tsv.gz: ${1:-every method} dropped (measured again, not repeated $i times)" >&2
+    i=$((i + 1))
+  done
+}
 
 # measure_datasets METHODS FRAMES WORKERS [PLAN SUFFIX]: every dataset at
 # p = PS, RUNS runs a view; with PLAN, also the partitions alone of every
@@ -81,6 +112,7 @@ if [ -n "${REMEASURE:-}" ]; then
     mv "$NEW/$f.tsv.gz" "$KEEP/$f.tsv.gz"
   done
   cat "$NEW/machine.txt" >> "$KEEP/machine.txt"
+  drop_repeats "$REMEASURE"
 elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
   BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
   rm -f "$OUT"/*.tsv.tmp
@@ -98,24 +130,28 @@ elif [ "${REUSE:-0}" != 1 ] || [ ! -s "$KEEP/frames.tsv.gz" ]; then
     gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"
   done
   cp "$OUT/machine.txt" "$OUT/data/datasets.tsv" "$KEEP/"
+  drop_repeats ""
 fi
-if [ "${REPEAT:-0}" = 1 ]; then
+if [ "$REPEAT" -gt 0 ]; then
   # With REMEASURE, only those methods are repeated and their rows replaced,
-  # so that both measurements of a case are of the same engine.
+  # so that every measurement of a case is of the same engine.
   rep=${REMEASURE:-$METHODS}
   BIN=$BIN OUT=$OUT/data scripts/paper/datasets.sh > /dev/null
-  rm -f "$OUT"/repeat-*.tsv
-  echo "# uptime at start of the repeat of $rep: $(uptime)" >> "$KEEP/machine.txt"
-  measure_datasets "$rep" "$OUT/repeat-frames.tsv" "$OUT/repeat-workers.tsv"
-  echo "# uptime at end of the repeat of $rep: $(uptime)" >> "$KEEP/machine.txt"
-  for f in repeat-frames repeat-workers; do
-    if [ -n "${REMEASURE:-}" ] && [ -s "$KEEP/$f.tsv.gz" ]; then
-      { zcat "$KEEP/$f.tsv.gz" | awk -F'\t' -v m=",$rep," 'index(m, "," $2 ",") == 0'
-        cat "$OUT/$f.tsv"; } | gzip -9c > "$OUT/$f.tsv.gz"
-      mv "$OUT/$f.tsv.gz" "$KEEP/$f.tsv.gz"
-    else
-      gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"
-    fi
+  for i in $(seq 1 "$REPEAT"); do
+    pre=$(repeat_name "$i")
+    rm -f "$OUT/$pre"-*.tsv
+    echo "# uptime at start of the repeat $i ($pre) of $rep: $(uptime)" >> "$KEEP/machine.txt"
+    measure_datasets "$rep" "$OUT/$pre-frames.tsv" "$OUT/$pre-workers.tsv"
+    echo "# uptime at end of the repeat $i ($pre) of $rep: $(uptime)" >> "$KEEP/machine.txt"
+    for f in "$pre-frames" "$pre-workers"; do
+      if [ -n "${REMEASURE:-}" ] && [ -s "$KEEP/$f.tsv.gz" ]; then
+        { zcat "$KEEP/$f.tsv.gz" | awk -F'\t' -v m=",$rep," 'index(m, "," $2 ",") == 0'
+          cat "$OUT/$f.tsv"; } | gzip -9c > "$OUT/$f.tsv.gz"
+        mv "$OUT/$f.tsv.gz" "$KEEP/$f.tsv.gz"
+      else
+        gzip -9c "$OUT/$f.tsv" > "$KEEP/$f.tsv.gz"
+      fi
+    done
   done
 fi
 python3 scripts/paper/selfcheck.py "$KEEP"
