@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """scripts/paper/model.py DATA [FIGS]: the paper's experiments from measure's tables.
 
-Reads DATA/frames.tsv, workers.tsv (measured, every engine timed alone),
-plan-frames.tsv, plan-workers.tsv (the partitions alone, up to p = 256),
+Reads DATA/frames.tsv, workers.tsv (measured, every engine timed alone)
+and their repeats, repeat-*.tsv, repeat2-*.tsv, ... (run.sh's REPEAT=N):
+the model is fitted and checked on each frame's median measurement
+(measurements.py), the tables and figures are of it; plan-frames.tsv, plan-workers.tsv (the partitions alone, up to p = 256),
 formulas.tsv and beyond-*.tsv (each plain or .gz), and writes on stdout the
 Markdown results that the README quotes (docs/paper/results.md), plus the
 tables the plots read (FIGS/fig-*.dat, FIGS defaulting to DATA).
@@ -485,6 +487,13 @@ def model8_for(n, m):
     return models8[(n, family(m))]
 
 
+def models_on(tables):
+    """model_for of the fit on p <= 3 of one measurement alone (tables:
+    its frames and workers by frame), to compare with the median's."""
+    ms = {(n, fam): Model(n, fam, FIT_P, tables) for n in DATASETS for fam in ("sheared", "m1", "m2")}
+    return lambda n, m: ms[(n, family(m))]
+
+
 def pct(a, b):
     return 100.0 * (a - b) / b
 
@@ -717,7 +726,7 @@ if errs:
     P("- every method but weighted: median %.1f%%, %d of %d within 15%%" % (
         statistics.median(ex), sum(1 for e in ex if e <= 15), len(ex)))
     P("")
-    repeat_section(OUT, P, read, by_frame, FCOLS, WCOLS, METHODS, measured_median, model_for, pct, errs)
+    repeat_section(P, SETS, SRC, METHODS, measured_median, model_for, pct, errs, models_on, (F, W))
     P("Rows sent again per frame, KiB, measured / predicted (medians over the orbit):\n")
     P("| dataset | method | " + " | ".join("p=%d" % p for p in CHECK_P) + " |")
     P("|---|---|" + "---|" * len(CHECK_P))

@@ -1,75 +1,97 @@
 """scripts/paper/repeat_report.py: the section of docs/paper/results.md that
-sets the model's error against the measurement's own (model.py calls it):
-every case of p = 4, 6, 8 measured a second time the same way
-(repeat-*.tsv, run.sh's REPEAT=1)."""
-import os
+sets the model's error against the measurements' own spread (model.py calls
+it): every case of p = 4, 6, 8 measured more than once the same way
+(frames/workers and run.sh's REPEAT=N repeats, measurements.py), the model
+fitted and checked on each frame's median measurement."""
 import statistics
 
+import measurements
 
-def repeat_section(OUT, P, read, by_frame, FCOLS, WCOLS, METHODS, measured_median, model_for, pct, errs):
-    """The model's error against the measurement's own: the same frames
-    measured a second time (repeat-*.tsv, the same measure and arguments),
-    case by case.  "Within 15%" both ways: the median over a method's cases,
-    and every case."""
-    if not os.path.exists(os.path.join(OUT, "repeat-frames.tsv")) and \
-            not os.path.exists(os.path.join(OUT, "repeat-frames.tsv.gz")):
+
+def within(a, lim=15.0):
+    return sum(1 for x in a if x <= lim)
+
+
+def summary(a):
+    """median, cases within 15%, largest of absolute errors a."""
+    return "%.1f%%, %d of %d, %.1f%%" % (statistics.median(a), within(a), len(a), max(a)) if a else "-"
+
+
+def repeat_section(P, SETS, SRC, METHODS, measured_median, model_for, pct, errs, single_models, median_tables):
+    """SETS: [(label, frames by key, workers by key)], every measurement;
+    SRC[key]: the index of the one each median frame came from; errs: the
+    model's errors against the median measurement, (abs, dataset, method,
+    p, signed); single_models(tables): model_for of the model fitted on
+    those tables alone; median_tables: (F, W) of the median frames."""
+    if len(SETS) < 2:
         return
-    rep = (by_frame(read(os.path.join(OUT, "repeat-frames.tsv"), FCOLS), False),
-           by_frame(read(os.path.join(OUT, "repeat-workers.tsv"), WCOLS), True))
-    F = by_frame(read(os.path.join(OUT, "frames.tsv"), FCOLS), False)
-    P("### The model's error against the measurement's own spread\n")
-    P("Each (dataset, method, p) of p = 4, 6, 8 measured a second time the same way "
-      "(repeat-*.tsv).  \"Repeat\": how far the second measurement's total is from the first, "
-      "the one the model is checked against above.  Within 15% is counted both ways: the median "
-      "of a method's 18 cases (the aggregate target), and case by case; and the model's error "
-      "against the repeat, and against the mean of the two measurements.\n")
-    P("| method | median error | median within 15%? | cases within 15% | largest | repeat vs first: median, largest | error vs the repeat: median, cases within 15% | vs the mean of both: median, cases within 15% | outside 15% of the first, within 15% of the repeat |")
-    P("|---|---|---|---|---|---|---|---|---|")
-    outside = []
-    for m in METHODS:
-        es, er, em, reps, rescued = [], [], [], [], 0
-        for _, n, _, p, e in (x for x in errs if x[2] == m):
-            c, r = measured_median(n, m, p), measured_median(n, m, p, tables=rep)
-            pr = model_for(n, m).predict_median(m, p)
-            if not (c and r and pr):
-                continue
-            rr = pct(r["total"], c["total"])
-            e2 = pct(pr["total"], r["total"])
-            es.append(abs(e))
-            er.append(abs(e2))
-            em.append(abs(pct(pr["total"], (c["total"] + r["total"]) / 2)))
-            reps.append(abs(rr))
-            if abs(e) > 15:
-                rescued += abs(e2) <= 15
-                outside.append((m, n, p, e, rr, e2, same_work(rep, F, n, m, p)))
-        if not es:
+    labels = [s[0] for s in SETS]
+    tabs = [(f, w) for _, f, w in SETS]
+    P("### The model's error against the measurements' own spread\n")
+    used = [sum(1 for k, i in SRC.items() if i == j and k[2] <= 8) for j in range(len(SETS))]
+    P("Every frame of p <= 8 was measured %d times the same way (%s).  The model is fitted (p <= 3) "
+      "and checked (p = 4, 6, 8) on each frame's median measurement, kept whole (measurements.py: the "
+      "measurement of that frame whose total is the median); the median frames came from %s.  "
+      "\"Spread\": how far a case's %d measurements disagree, (largest - smallest) over their median, of "
+      "the case's total (median over the orbit).  The model of the median is also set against each "
+      "single measurement, and, as before, a model fitted and checked on one measurement alone.\n" % (
+          len(SETS), ", ".join("%s: %s" % (l, n) for l, n in zip(labels, ("frames/workers.tsv",) +
+                                                                      tuple("%s-*.tsv" % x for x in labels[1:]))),
+          ", ".join("%s %d" % (l, u) for l, u in zip(labels, used)), len(SETS)))
+    singles = [single_models(t) for t in tabs]
+    rows = []   # (dataset, method, p, median total, predicted, err, [single totals], [own-fit errs], spread)
+    for _, n, m, p, e in errs:
+        c = measured_median(n, m, p, tables=median_tables)
+        pr = model_for(n, m).predict_median(m, p)
+        ts = [measured_median(n, m, p, tables=t) for t in tabs]
+        if not (c and pr and all(ts)):
             continue
-        w = lambda a: sum(1 for x in a if x <= 15)
-        P("| %s | %.1f%% | %s | %d of %d | %.1f%% | %.1f%%, %.0f%% | %.1f%%, %d of %d | %.1f%%, %d of %d | %d of %d |" % (
-            m, statistics.median(es), "yes" if statistics.median(es) <= 15 else "no", w(es), len(es),
-            max(es), statistics.median(reps), max(reps), statistics.median(er), w(er), len(er),
-            statistics.median(em), w(em), len(em), rescued, len(es) - w(es)))
+        own = []
+        for t, sm in zip(ts, singles):
+            q = sm(n, m).predict_median(m, p)
+            own.append(pct(q["total"], t["total"]) if q else float("nan"))
+        rows.append((n, m, p, c["total"], pr["total"], e, [t["total"] for t in ts], own,
+                     measurements.spread([t["total"] for t in ts])))
+    head = "| method | error against the median: median, within 15%, largest | " + " | ".join(
+        "against %s alone" % l for l in labels) + " | " + " | ".join(
+        "fitted and checked on %s alone" % l for l in labels) + \
+        " | spread: median, largest | cases whose spread exceeds the model's error |"
+    P(head)
+    P("|" + "---|" * (4 + 2 * len(labels)))
+    for m in METHODS + ["all"]:
+        rs = [r for r in rows if m == "all" or r[1] == m]
+        if not rs:
+            continue
+        sp = [r[8] for r in rs]
+        P("| %s | %s | %s | %s | %.1f%%, %.1f%% | %d of %d |" % (
+            m if m != "all" else "all %d" % len(rs), summary([abs(r[5]) for r in rs]),
+            " | ".join(summary([abs(pct(r[4], r[6][i])) for r in rs]) for i in range(len(labels))),
+            " | ".join(summary([abs(r[7][i]) for r in rs]) for i in range(len(labels))),
+            statistics.median(sp), max(sp), sum(1 for r in rs if r[8] > abs(r[5])), len(rs)))
     P("")
-    if outside:
-        P("Cases outside 15% (error against the first measurement; the repeat against the first; "
-          "the error against the repeat; the coordinator's merge of the same view, first over "
-          "repeat, median over the orbit): " + "; ".join(
-              "%s %s p=%d %+.0f%% (%+.0f%%, %+.0f%%, merge %.2fx)" % x for x in outside) + ".\n")
-        allr = sorted((same_work(rep, F, n, m, p), n, m, p) for _, n, m, p, _ in errs)
-        allr = [x for x in allr if x[0] == x[0]]
-        hi = [x for x in allr if x[0] > 1.2]
-        lo = [x for x in allr if x[0] <= 1.2]
-        P("Where the two measurements partition alike, the merge is the same work (the same strips "
-          "inflated and copied), so a ratio well above 1 says the machine itself ran slower during "
-          "the first measurement of that case, not that the model is wrong there.  Over the %d cases "
-          "the ratio lies in %.2f-%.2f, but for %s.\n" % (
-              len(allr), lo[0][0] if lo else float("nan"), lo[-1][0] if lo else float("nan"),
-              ", ".join("%s %s p=%d (%.2f)" % (n, m, p, r) for r, n, m, p in hi) if hi else "none"))
+    P("Case by case: each measurement's total, the median frames', the prediction and its error, the "
+      "spread; \"yes\" where the measurements disagree by more than the model's error (the model is "
+      "then as close as the measurement can say):\n")
+    P("| dataset | method | p | " + " | ".join(labels) + " | median frames | predicted | error | spread | spread > error |")
+    P("|---|---|---|" + "---|" * (len(labels) + 5))
+    for n, m, p, c, pr, e, ts, _, sp in rows:
+        P("| %s | %s | %d | %s | %.2f | %.2f | %+.1f%% | %.0f%% | %s |" % (
+            n, m, p, " | ".join("%.2f" % t for t in ts), c, pr, e, sp, "yes" if sp > abs(e) else "no"))
+    P("")
+    out = [(n, m, p, labels[i], pct(pr, ts[i]), merge_ratio(tabs[i], median_tables, n, m, p))
+           for n, m, p, _, pr, _, ts, _, _ in rows for i in range(len(labels)) if abs(pct(pr, ts[i])) > 15]
+    if out:
+        P("Where the model of the median is outside 15%% of a single measurement (and the coordinator's "
+          "merge in that measurement over the median frames', median over the orbit: a ratio well away "
+          "from 1 says the machine ran at another speed in that measurement; where a frame's measurements "
+          "partition alike the merge is the same work): %s.\n" % "; ".join(
+              "%s %s p=%d against %s %+.0f%% (merge %.2fx)" % x for x in out))
 
 
-def same_work(rep, F, n, m, p):
-    """The coordinator's merge in the first measurement over the repeat's,
-    median over the views both have: the same strips' work, by the clock."""
-    rs = sorted(F[k]["merge"] / rep[0][k]["merge"] for k in F
-                if k[:3] == (n, m, p) and k in rep[0] and rep[0][k]["merge"] > 0)
+def merge_ratio(tab, median_tables, n, m, p):
+    """The coordinator's merge in one measurement over the median frames',
+    median over the views both have."""
+    F, MF = tab[0], median_tables[0]
+    rs = sorted(F[k]["merge"] / MF[k]["merge"] for k in F
+                if k[:3] == (n, m, p) and k in MF and MF[k]["merge"] > 0)
     return rs[len(rs) // 2] if rs else float("nan")

@@ -7,7 +7,14 @@
    fall with is recovered from planted frames (whole partials, and the
    halves of a swap when asked), the bytes predicted from it add up to
    what was planted, and the finish's "over" counts what the code does.
-2. The data (measure's tables): every worker's own samples are its part of
+2. The median of the measurements (measurements.py): of three planted
+   measurements of every frame, one 1.4x on a third of the frames (as the
+   shared machine slows a measurement) and 0.7x on another third, the median
+   frame is never the noisy one, is kept whole (its workers' rows are its own), and the fit on the
+   median frames recovers the planted model where the fit on the noisy
+   measurement alone does not; with two, the faster; the repeats are found
+   in run.sh's order.
+3. The data (measure's tables): every worker's own samples are its part of
    the volume, so a frame's workers' own samples add up to the volume's,
    the p = 1 frame's of the same view (m2's cell rows, m1's layers, the
    sheared strips: each is a partition of the volume).  (The samples a
@@ -83,6 +90,59 @@ def check_slabs():
         fail("slabs.over_pixels does not count what sw_cengine_finish puts over")
 
 
+def check_median():
+    sys.path.insert(0, HERE)
+    import random
+    import tempfile
+    import measurements
+    _, nnls = load_fit()
+    rng = random.Random(16)
+    mu, kappa = 2.0e-5, 0.10   # planted merge: per pixel, fixed (ms)
+    keys = [("planted", "m4", p, v) for p in (1, 2, 3, 4) for v in range(12)]
+    px = {k: 30000.0 * k[2] + 1000.0 * k[3] for k in keys}
+    # The noisy measurement: 1.4x on a third of the frames, 0.7x on another.
+    noise = {k: rng.choice((1.4, 0.7, None)) for k in keys}
+    slow = {k for k in keys if noise[k]}
+    sets = []
+    for j in range(3):
+        F, W = {}, {}
+        for k in keys:
+            t = mu * px[k] + kappa
+            t *= noise[k] if j == 2 and k in slow else 1.0 + rng.uniform(-0.01, 0.01)
+            F[k] = {"merge": t, "serial": 1.0 + j}
+            W[k] = [{"px": px[k], "m": j}]
+        sets.append((F, W))
+    total = lambda k, F, W: F[k]["merge"]
+    F, W, src = measurements.median_frames(sets, total)
+    if set(F) != set(keys):
+        fail("measurements.median_frames lost frames")
+    bad = [k for k in slow if src[k] == 2]
+    if bad:
+        fail("measurements.median_frames kept a planted noisy measurement of %s" % (bad[0],))
+    if any(W[k][0]["m"] != src[k] or F[k]["merge"] != sets[src[k]][0][k]["merge"] for k in keys):
+        fail("measurements.median_frames mixed a frame's rows from two measurements")
+    if any(F[k]["serial"] != 2.0 for k in keys):
+        fail("measurements.median_frames: the serial column is not the median of the measurements'")
+    fit = lambda Fd: nnls([[px[k], 1.0] for k in keys], [Fd[k]["merge"] for k in keys])
+    got, noisy = fit(F), fit(sets[2][0])
+    if abs(got[0] / mu - 1) > 0.02 or abs(got[1] / kappa - 1) > 0.05:
+        fail("the fit on the median frames did not recover the planted merge: %s" % got)
+    if abs(noisy[0] / mu - 1) < 0.05 and abs(noisy[1] / kappa - 1) < 0.05:
+        fail("the planted slow measurement is too mild to test the median: %s" % noisy)
+    F2, _, _ = measurements.median_frames(sets[1:], total)
+    if any(F2[k]["merge"] != min(s[0][k]["merge"] for s in sets[1:]) for k in keys):
+        fail("measurements.median_frames: of two measurements, not the faster")
+    if abs(measurements.spread([1.0, 1.2, 1.1]) - 100 * 0.2 / 1.1) > 1e-9:
+        fail("measurements.spread")
+    with tempfile.TemporaryDirectory() as d:
+        for f in ("frames.tsv", "workers.tsv", "repeat-frames.tsv.gz", "repeat-workers.tsv",
+                  "repeat2-frames.tsv", "repeat2-workers.tsv.gz", "repeat4-frames.tsv", "repeat4-workers.tsv"):
+            open(os.path.join(d, f), "w").close()
+        got = [x[0] for x in measurements.names(d)]
+        if got != ["first", "repeat", "repeat2"]:
+            fail("measurements.names: %s (the repeats in run.sh's order, up to the first missing)" % got)
+
+
 def rows(path):
     import gzip
     path = path if os.path.exists(path) else path + ".gz"
@@ -119,7 +179,10 @@ def check_samples(name, own_col):
 
 check_fit()
 check_slabs()
-n = check_samples("workers.tsv", 18) + check_samples("plan-workers.tsv", 9)
+check_median()
+sys.path.insert(0, HERE)
+import measurements  # noqa: E402
+n = sum(check_samples(w, 18) for _, _, w in measurements.names(DATA)) + check_samples("plan-workers.tsv", 9)
 if n == 0:
     fail("no frame in %s has the workers' own samples" % DATA)
-print("selfcheck: fit and %d frames' own samples consistent" % n, file=sys.stderr)
+print("selfcheck: fit, the median of the measurements and %d frames' own samples consistent" % n, file=sys.stderr)
