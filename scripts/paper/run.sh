@@ -68,7 +68,7 @@ drop_repeats() {
         rm -f "$KEEP/$f.tsv.gz"
       fi
     done
-    echo "run.sh: $KEEP/$pre-*.tsv.gz: ${1:-every method} dropped (measured again, not repeated $i times)" >&2
+    echo "run.sh: $KEEP/$pre-*.tsv.gz: ${1:-every method} dropped (measured again now, and REPEAT=$REPEAT stops short of repeat $i)" >&2
     i=$((i + 1))
   done
 }
