@@ -692,7 +692,8 @@ P("Measured spread of weighted's speeds (the largest samples per ms of a frame's
       for p in MEASURED_P[1:]) + ".\n" if "head-big" in DATASETS else "")
 errs = []
 val = open(os.path.join(FIGS, "fig-validate.dat"), "w")
-val.write("# dataset method p measured predicted err%\n")
+val.write("# dataset method p measured predicted err% lo hi (measured: the median frames; lo, hi: the "
+          "smallest and largest of the single measurements)\n")
 P("| dataset | method | " + " | ".join("p=%d meas / pred" % p for p in CHECK_P) + " |")
 P("|---|---|" + "---|" * len(CHECK_P))
 for n in DATASETS:
@@ -706,7 +707,10 @@ for n in DATASETS:
                 continue
             e = pct(pr["total"], c["total"])
             errs.append((abs(e), n, m, p, e))
-            val.write("%s %s %d %.4f %.4f %.2f\n" % (n, m, p, c["total"], pr["total"], e))
+            singles = [measured_median(n, m, p, tables=(f, w)) for _, f, w in SETS]
+            singles = [x["total"] for x in singles if x] or [c["total"]]
+            val.write("%s %s %d %.4f %.4f %.2f %.4f %.4f\n" % (n, m, p, c["total"], pr["total"], e,
+                                                           min(singles), max(singles)))
             cells.append("%.2f / %.2f (%+.0f%%)" % (c["total"], pr["total"], e))
         P("| %s | %s | %s |" % (n, m, " | ".join(cells)))
 val.close()
