@@ -95,8 +95,8 @@ test_dataset(void **state)
  * error than either view has against its exact image, to within
  * SWITCH_TOL (a factor on the RMSE).  Two renderers whose errors were of
  * one size and unrelated would differ by sqrt(2) times it; the measured
- * worst is 1.17 (README), and a factorization off by a fraction of a
- * pixel on one side would differ by several times it. */
+ * worst is 1.17 at 256x256 (README) and 1.11 here, and a factorization off by a
+ * fraction of a pixel on one side would differ by several times it. */
 typedef struct {
   const char *file;
   struct { const char *tf; int shade; } scene[2];
@@ -107,7 +107,9 @@ static const switch_case SWITCHES[] = {
   { "bonsai.nhdr", { { "ct-skin", 0 }, { "ct-bone", 1 } } },
   { "cthead.nhdr", { { "ct-skin", 1 }, { "ct-bone", 0 } } },
 };
-static const double SWITCH_ELEVATIONS[] = { 0, 20 };
+/* At elevation 0 the two sides sample nearly the same points (the pop is
+ * 0.04-0.8 of the lesser error at 256x256, README); off it they do not. */
+static const double SWITCH_ELEVATIONS[] = { 20 };
 #define SWITCH_TOL 1.25
 #define SWITCH_EPS 0.001   /* degrees either side of the switch */
 
