@@ -404,7 +404,7 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
                w->rate_ms);
         sw_bench_report_json_num(stdout, "rate", w->rate_ms > 0 ? w->rate_cost / w->rate_ms : NAN,
                                  "%.2f");
-        printf(",\"general\":%.2f}", w->general);
+        printf(",\"general\":%.2f,\"quota\":%.3f}", w->general, w->quota);
       }
       printf("]}\n");
     }

@@ -115,6 +115,7 @@ typedef struct sw_cluster_worker_stats {
    * its speed when the frame finished (cost per ms: the rate measured),
    * and its general speed after them. */
   double planned_share, speed, rate_cost, rate_ms, general;
+  double quota;   /* the cores its CPU quota allowed, as it last reported (0: none) */
 } sw_cluster_worker_stats;
 
 typedef struct sw_cluster_frame_stats {

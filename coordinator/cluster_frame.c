@@ -300,6 +300,7 @@ sw__frame_report(sw_cluster *cl, sw__flight *f)
       w->rate_cost = rec.cost;
       w->rate_ms = rec.ms;
       w->general = rec.general;
+      w->quota = rec.quota;
     }
     if (fs->w[i].dropped)
       continue;

@@ -240,6 +240,42 @@ for h in hs:
 print(json.dumps(r))
 PY
 }
+# OUT-FILE: until killed, the wall-clock time (unix s) of every change of
+# lab1's quota as its cgroup file shows it (polled every 0.5 ms, from the
+# lab's high-weight coordinator cgroup, so that the load cannot hold it up
+# as it holds up `scripts/lab set`: measured 1.4-4.5 s from the start of the
+# command to its return at load 6-10, the write itself early in it).  The
+# same mark for any build.
+quota_watch() {
+  "$py" - "$1" "/sys/fs/cgroup/cpu/${SWLAB_PREFIX}1/cpu.cfs_quota_us" \
+      "/sys/fs/cgroup/${SWLAB_PREFIX}1/cpu.max" "/sys/fs/cgroup/cpu/${SWLAB_PREFIX}-coord/tasks" \
+      "/sys/fs/cgroup/${SWLAB_PREFIX}-coord/cgroup.procs" <<'PY' > /dev/null 2>&1 &
+import os, sys, time
+out, files, tasks = sys.argv[1], sys.argv[2:4], sys.argv[4:6]
+for t in tasks:
+    try:
+        with open(t, "w") as f:
+            f.write(str(os.getpid()))
+        break
+    except OSError:
+        pass
+path = next((f for f in files if os.path.exists(f)), None)
+last = None
+with open(out, "w") as o:
+    while path:
+        try:
+            with open(path) as f:
+                v = f.read().strip()
+        except OSError:
+            break
+        if v != last:
+            o.write("%.4f %s\n" % (time.time(), v))
+            o.flush()
+            last = v
+        time.sleep(0.0005)
+PY
+  echo $!
+}
 # NAME SCENE-LABEL bench-args...: lab1 goes from 100% to 25% a few seconds
 # into the run and back to 100% QUOTA_BACK seconds later (0: not back).
 # Each change's wall-clock time, before and after `scripts/lab set`, is
@@ -251,15 +287,18 @@ quota_run() {
   bench "$name" 2 "$@" &
   local b=$!
   wait_worker 1 || true; sleep 6   # past the joins and the warm-up frame
-  local c1a c1b c2a=0 c2b=0
+  local c1a c1b c2a=0 c2b=0 watch
+  watch=$(quota_watch "$out/$name.quota")
+  sleep 0.2
   c1a=$(date +%s.%N); $lab set lab1 --cpu 25 > /dev/null; c1b=$(date +%s.%N)
   if [ "$back" != 0 ]; then
     sleep "$back"
     c2a=$(date +%s.%N); $lab set lab1 --cpu 100 > /dev/null; c2b=$(date +%s.%N)
   fi
   wait "$b" || true
+  kill "$watch" 2>/dev/null || true
   cpu_all 100 100 100
-  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" "$iso" <<'PY' | tee -a "$out/quota.jsonl"
+  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" "$iso" "$out/$name.quota" <<'PY' | tee -a "$out/quota.jsonl"
 import json, sys, statistics as st
 objs = []
 for l in open(sys.argv[1]):
@@ -269,6 +308,13 @@ fr = [o for o in objs if o.get("type") == "frame"]
 su = ([o for o in objs if o.get("type") == "summary"] or [{}])[0]
 label, c1a, c1b, c2a, c2b = sys.argv[2], *map(float, sys.argv[3:7])
 iso = json.loads(sys.argv[7]) if len(sys.argv) > 7 and sys.argv[7] else {}
+# The quota file's changes (quota_watch): the first line is the value it
+# had when the watch started.
+watched = []
+try:
+    watched = [float(l.split()[0]) for l in open(sys.argv[8])][1:]
+except (OSError, IndexError, ValueError):
+    pass
 t0 = su.get("clock_t0_unix_ms")
 r = {"type": "quota", "scene": label, "frames": len(fr), "dropped": su.get("dropped"),
      "reissued": su.get("reissued"), "identical_frames": su.get("identical_frames"),
@@ -290,19 +336,42 @@ def pct(v, p):
     return v[min(len(v) - 1, int(p * len(v)))]
 names = ["lab0#0", "lab1#0"]
 def change(tag, ta, tb, t_next):
-    """The frame the change hit: the first whose image came after `scripts/lab
-    set` returned (its quota write is its last step; the command itself takes
-    200-450 ms here).  The new speeds: each worker's rate alone at its new
+    """The frame the change hit: the first whose image came after the cgroup
+    write (quota_watch); kept beside it: the first whose record has lab1's
+    report of the new quota (frame_by_report, this build's field) and the
+    first whose image came after `scripts/lab set` returned (frame_by_command,
+    the mark before this round, which can be seconds late).  The new speeds: each worker's rate alone at its new
     quota (quota_iso), and also (fields "_inrun") its sustained rate in this
     run as the speed model measured it, over the frames from 10 after the
     change to the next change (or the end)."""
     tb_ms = tb * 1000 - t0
-    k0 = next((i for i, f in enumerate(fr) if f["t_end_ms"] > tb_ms), None)
+    ta_ms = ta * 1000 - t0
+    k_cmd = next((i for i, f in enumerate(fr) if f["t_end_ms"] > tb_ms), None)
+    # The frame the change hit: the first, from the command's start, whose
+    # record has lab1's report of the new quota (the quota field, from
+    # this round).  `scripts/lab set` can return seconds after its cgroup
+    # write (measured 1.4-4.5 s at load 6-10: the shell starved by the
+    # lab's high-weight cgroups), hundreds of cthead frames after the change.
+    q_new = 0.25 if tag == "to25" else 1.0
+    def q_of(f):
+        w = wk(f, "lab1#0")
+        return w.get("quota") if w else None
+    k_rep = next((i for i, f in enumerate(fr) if f["t_end_ms"] > ta_ms and q_of(f) is not None
+                  and abs(q_of(f) - q_new) <= 0.01 * q_new), None)
+    # The first write the watch saw after the command started: the mark,
+    # the same for every build (the reported quota is only in this one's).
+    tw = next((t for t in watched if t >= ta - 0.05), None)
+    k_w = None if tw is None else next((i for i, f in enumerate(fr)
+                                        if f["t_end_ms"] > tw * 1000 - t0), None)
+    k0 = k_w if k_w is not None else k_rep if k_rep is not None else k_cmd
     if k0 is None:
         return
     k1 = next((i for i, f in enumerate(fr) if t_next and f["t_start_ms"] > t_next * 1000 - t0), len(fr))
     after = fr[k0 + 10:k1]
-    c = {"frame": k0, "t_ms": round(tb_ms, 1), "command_ms": round((tb - ta) * 1000, 1),
+    c = {"frame": k0, "frame_by_command": k_cmd, "frame_by_report": k_rep,
+         "write_after_start_ms": None if tw is None else round((tw - ta) * 1000, 1),
+         "t_ms": round(tb_ms, 1),
+         "command_ms": round((tb - ta) * 1000, 1),
          "frames_in_window": len(after)}
     v = {n: sustained(after, n) for n in names}
     if len(after) < 10 or not all(v.values()):

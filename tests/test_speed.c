@@ -291,6 +291,120 @@ test_rescale(void **state)
   assert_true(fabs(sw_speed_get(&s) - 2.0 * before) < 1e-9 * before);
 }
 
+/* Two workers planned by their speeds, frame after frame, worker 1's
+ * samples at `rate1` (noise of +-noise, alternating, as strips of two
+ * sizes give on the lab), worker 0 steady at 100; each strip takes its
+ * share of `work`.  Returns worker 1's share planned for the frame. */
+static double
+known_frame(sw_speed s[2], double work, double rate1, double noise, int f)
+{
+  double a = sw_speed_get(&s[0]), b = sw_speed_get(&s[1]), share = b / (a + b);
+  double r1 = rate1 * (f % 2 ? 1.0 + noise : 1.0 - noise);
+  sw_speed_add(&s[0], (1.0 - share) * work, (1.0 - share) * work / 100.0);
+  sw_speed_add(&s[1], share * work, share * work / r1);
+  return share;
+}
+
+/* Frames from a known change (the worker's quota report) until worker 1's
+ * share is within 10% of the one its new rate gives, for 5 frames; the
+ * factor expected from the quota is off (on the lab: 1.73x expected,
+ * 2.3x true going up; 0.58x expected, 0.33x true going down), known()
+ * or rescale() applied as the engine does. */
+static int
+known_follow(int known, double before, double guess, double truth, double work)
+{
+  sw_speed s[2];
+  sw_speed_init(&s[0], 100.0);
+  sw_speed_init(&s[1], before);
+  for (int f = 0; f < 200; f++)
+    known_frame(s, work, before, 0.2, f);
+  if (known)
+    sw_speed_known(&s[1], guess / before);
+  else
+    sw_speed_rescale(&s[1], guess / before);
+  double want = truth / (100.0 + truth);
+  int run = 0;
+  for (int f = 0; f < 200; f++) {
+    run = fabs(known_frame(s, work, truth, 0.2, f) - want) <= 0.1 * want ? run + 1 : 0;
+    if (run == 5)
+      return f - 4;
+  }
+  return -1;
+}
+
+static void
+test_known_change(void **state)
+{
+  (void)state;
+  /* bonsai going up (frames of 20 ms of work), cthead going down (4 ms). */
+  const struct { double before, guess, truth, work; } c[] = {
+    { 25.0, 43.0, 57.0, 2000.0 },
+    { 60.0, 35.0, 20.0, 400.0 },
+    { 60.0, 35.0, 20.0, 2000.0 },
+    { 25.0, 43.0, 57.0, 400.0 },
+  };
+  for (size_t i = 0; i < sizeof c / sizeof *c; i++) {
+    int k = known_follow(1, c[i].before, c[i].guess, c[i].truth, c[i].work);
+    int r = known_follow(0, c[i].before, c[i].guess, c[i].truth, c[i].work);
+    print_message("  %.0f -> %.0f (expected %.0f), %.0f a frame: within 10%% after %d frames "
+                  "(the window rescaled: %d)\n",
+                  c[i].before, c[i].truth, c[i].guess, c[i].work, k, r);
+    assert_true(k >= 0 && k <= 5);
+    assert_true(r < 0 || r > 5);   /* what the old rule did: the test's reason */
+  }
+  /* A right guess is right at once and stays (the samples agree with it). */
+  assert_int_equal(known_follow(1, 25.0, 57.0, 57.0, 400.0), 0);
+  /* Nonsense factors change nothing; a speed never measured nor seeded
+   * stays unknown. */
+  sw_speed s;
+  sw_speed_init(&s, 80.0);
+  const double bad[] = { 0.0, -1.0, NAN, INFINITY };
+  for (size_t i = 0; i < sizeof bad / sizeof *bad; i++)
+    sw_speed_known(&s, bad[i]);
+  assert_true(fabs(sw_speed_get(&s) - 80.0) < 1e-9);
+  sw_speed_known(&s, 0.5);
+  assert_true(fabs(sw_speed_get(&s) - 40.0) < 1e-9);
+  assert_int_equal(s.changes, 0);
+  sw_speed_init(&s, 0.0);
+  sw_speed_known(&s, 2.0);
+  assert_true(sw_speed_get(&s) == 0.0);
+}
+
+/* The detector judges within a kind of work: a rate 2.2x lower on another
+ * axis (that region costs more per counted sample: the cost model's error,
+ * not a slower worker) is averaged in, not a reset; the same drop on one
+ * axis is a change. */
+static void
+test_kind_switch(void **state)
+{
+  (void)state;
+  sw_speed s;
+  sw_speed_init(&s, 0.0);
+  for (int i = 0; i < 60; i++)
+    sw_speed_add_kind(&s, 400.0, 4.0, 0);   /* 100 a ms on axis 0 */
+  for (int i = 0; i < 10; i++)
+    assert_int_equal(sw_speed_add_kind(&s, 180.0, 4.0, 2), 0);   /* 45 a ms on axis 2 */
+  assert_int_equal(s.changes, 0);
+  double v = sw_speed_get(&s);
+  assert_true(v > 45.0 && v < 100.0);   /* the window's mean, not either level */
+  /* The same 2.2x drop within axis 2 (after enough of it to judge on). */
+  for (int i = 0; i < 40; i++)
+    sw_speed_add_kind(&s, 180.0, 4.0, 2);
+  int reset = 0;
+  for (int i = 0; i < 4; i++)
+    reset |= sw_speed_add_kind(&s, 80.0, 4.0, 2);
+  assert_int_equal(reset, 1);
+  assert_int_equal(s.changes, 1);
+  /* Without kinds (all 0) the axis switch above would have been a reset:
+   * the rule the kinds exist to prevent. */
+  sw_speed_init(&s, 0.0);
+  for (int i = 0; i < 60; i++)
+    sw_speed_add(&s, 400.0, 4.0);
+  for (int i = 0; i < 10; i++)
+    sw_speed_add(&s, 180.0, 4.0);
+  assert_int_equal(s.changes, 1);
+}
+
 /* A worker's first frames are cold (rows waited for, pages faulted in):
  * they count until as many warm ones are in, then leave the window; a
  * change detected before then has dropped them already. */
@@ -393,6 +507,8 @@ main(void)
     cmocka_unit_test(test_quota_small_frames),
     cmocka_unit_test(test_quota_large_frames),
     cmocka_unit_test(test_rescale),
+    cmocka_unit_test(test_known_change),
+    cmocka_unit_test(test_kind_switch),
     cmocka_unit_test(test_warm_up),
     cmocka_unit_test(test_cost_fit),
   };

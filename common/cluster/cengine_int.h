@@ -246,6 +246,8 @@ void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double 
 void sw__cengine_fold_rates(sw_cengine *ce);
 /* The frame just planned: each worker's planned cost and speed, for its record. */
 void sw__cengine_note_plan(sw_cengine *ce);
+/* A line to SHEARWARP_SPEED_TRACE's file, if set (cengine_speed.c). */
+void sw__cengine_trace(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
 /* Whether rows not deflated yet go to worker id stored: its link takes

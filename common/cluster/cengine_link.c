@@ -202,6 +202,8 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
         link_ms = ms > link_ms ? ms : link_ms;
       }
     }
+    sw__cengine_trace("band frame=%u gain=%.3f link_ms=%.3f told=%.3f tnow=%.3f hold=%d\n",
+                      F->frame_id, told - tnow, link_ms, told, tnow, told - tnow <= link_ms);
     if (told - tnow <= link_ms) {
       /* Counted only where the split would have moved. */
       for (int k = 0; k < p; k++)

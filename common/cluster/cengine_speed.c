@@ -19,10 +19,36 @@
 #include "cengine_int.h"
 
 #include "sw_cpus.h"
+#include "sw_now.h"
 
 #include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+/* SHEARWARP_SPEED_TRACE=FILE: one line per strip timing, folded sample and
+ * plan, to see on the lab how a speed follows a change (issue 11).  Opened
+ * once, on the first line; appended to, never closed (a diagnostic). */
+void
+sw__cengine_trace(const char *fmt, ...)
+{
+  static FILE *f;
+  static int tried;
+  if (!tried) {
+    tried = 1;
+    const char *path = getenv("SHEARWARP_SPEED_TRACE");
+    if (path != NULL && *path)
+      f = fopen(path, "a");
+  }
+  if (f == NULL)
+    return;
+  va_list ap;
+  va_start(ap, fmt);
+  vfprintf(f, fmt, ap);
+  va_end(ap);
+  fflush(f);
+}
 
 double
 sw_cengine_speed(const sw_cengine *ce, int id)
@@ -98,7 +124,9 @@ sw__quota_factor(sw__cworker *w, double q)
  * its CPU time says the same whatever the slice did.  A new share is a
  * new speed at once (sw__quota_factor): without it the change detector
  * needs a few frames of samples at the new level, on top of the frames
- * already planned. */
+ * already planned.  That factor is a guess (the share of a core the worker
+ * will get), so it is a prior that the next ~50 ms of samples replace
+ * (sw_speed_known), not a window of old samples rescaled. */
 static void
 sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, double cpu_share)
 {
@@ -106,11 +134,13 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
       !isfinite(ms))
     return;   /* m4 does not weigh by speed; no samples or no time says nothing */
   sw__cworker *w = &ce->w[id];
+  const double wall = ms;
+  double rescale = 1.0;
   if (cpu_share > 0.0 && isfinite(cpu_share)) {
     double r = w->share > 0.0 ? cpu_share / w->share : 1.0;
     if (r > SW__SHARE_JUMP || r * SW__SHARE_JUMP < 1.0) {
-      r = sw__quota_factor(w, cpu_share);
-      sw_speed_rescale(&w->est, r);
+      r = rescale = sw__quota_factor(w, cpu_share);
+      sw_speed_known(&w->est, r);   /* the old samples are another machine's */
       w->general *= r;
       w->speed *= r;
       w->fcost *= r;   /* the frame measured so far ran at the old share */
@@ -125,6 +155,10 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
   }
   w->fcost += cost;
   w->fms += ms;
+  sw__cengine_trace("strip t=%.3f frame=%u w=%d cost=%.0f wall=%.3f cpu=%.3f quota=%.3f got=%.3f "
+                    "ms=%.3f rescale=%.3f\n",
+                    sw_now_ms(), ce->fr->frame_id, id, cost, wall, cpu_ms, cpu_share,
+                    sw__core_got(w), ms, rescale);
 }
 
 void
@@ -203,9 +237,14 @@ sw__cengine_fold_rates(sw_cengine *ce)
     rec->cost = w->fcost;
     rec->ms = w->fms;
     rec->general = w->general;
+    rec->quota = w->share;
     if (!(w->fms > 0.0))
       continue;
-    sw_speed_add(&w->est, w->fcost / k, w->fms);
+    int reset = sw_speed_add_kind(&w->est, w->fcost / k, w->fms, axis);
+    sw__cengine_trace("fold t=%.3f frame=%u w=%d cost=%.0f ms=%.3f rate=%.2f k=%.4f general=%.2f "
+                      "reset=%d window=%.1f n=%d\n",
+                      sw_now_ms(), ce->fr->frame_id, i, w->fcost, w->fms, w->fcost / w->fms, k,
+                      sw_speed_get(&w->est), reset, sw_speed_window_ms(&w->est), w->est.n);
     w->fcost = w->fms = 0.0;
     w->general = rec->general = sw_speed_get(&w->est);
   }
@@ -226,6 +265,11 @@ sw__cengine_note_plan(sw_cengine *ce)
       F->rec[F->strips[i].owner].planned += c;
     F->planned += c;
   }
+  for (int i = 0; i < ce->nworkers; i++)
+    sw__cengine_trace("plan t=%.3f frame=%u w=%d speed=%.2f held=%.2f share=%.4f held_n=%llu\n",
+                      sw_now_ms(), F->frame_id, i, F->rec[i].speed, ce->w[i].held,
+                      F->planned > 0 ? F->rec[i].planned / F->planned : 0.0,
+                      (unsigned long long)ce->shares_held);
 }
 
 int

@@ -20,19 +20,36 @@ sw__at(const sw_speed *s, int k)
 }
 
 /* Sums samples from the k-th newest towards the oldest until they span
- * min_ms and number min_n, or run out; returns the index past the last
- * one summed. */
+ * min_ms and number min_n, or run out, or (kind >= 0) one of another kind
+ * comes; returns the index past the last one summed. */
 static int
-sw__sum(const sw_speed *s, int k, double min_ms, int min_n, double *cost, double *ms)
+sw__sum_of(const sw_speed *s, int k, double min_ms, int min_n, int kind, double *cost,
+           double *ms)
 {
   *cost = *ms = 0.0;
   int first = k;
   while (k < s->n && (*ms < min_ms || k - first < min_n)) {
-    int i = sw__at(s, k++);
+    int i = sw__at(s, k);
+    if (kind >= 0 && s->kind[i] != kind)
+      break;
+    k++;
     *cost += s->cost[i];
     *ms += s->ms[i];
   }
   return k;
+}
+
+static int
+sw__sum(const sw_speed *s, int k, double min_ms, int min_n, double *cost, double *ms)
+{
+  return sw__sum_of(s, k, min_ms, min_n, -1, cost, ms);
+}
+
+/* The newest sample's kind. */
+static int
+sw__kind(const sw_speed *s)
+{
+  return s->kind[sw__at(s, 0)];
 }
 
 /* The rate of the window before the k newest samples (which span
@@ -42,7 +59,7 @@ static double
 sw__before(const sw_speed *s, int k, double recent_ms)
 {
   double oc, om;
-  int end = sw__sum(s, k, SW_SPEED_WINDOW_MS, 1, &oc, &om);
+  int end = sw__sum_of(s, k, SW_SPEED_WINDOW_MS, 1, sw__kind(s), &oc, &om);
   return end - k >= SW_SPEED_BEFORE_N && om >= 2 * recent_ms && oc > 0 ? oc / om : 0.0;
 }
 
@@ -54,7 +71,7 @@ static int
 sw__slower(const sw_speed *s)
 {
   double rc, rm;
-  int k = sw__sum(s, 0, SW_SPEED_DOWN_MS, 2, &rc, &rm);
+  int k = sw__sum_of(s, 0, SW_SPEED_DOWN_MS, 2, sw__kind(s), &rc, &rm);
   if (rm < SW_SPEED_DOWN_MS || k < 2 || k >= s->n)
     return 0;
   double before = sw__before(s, k, rm);
@@ -77,8 +94,11 @@ sw__faster(const sw_speed *s)
   if (s->n <= k)
     return 0;
   double ms = 0.0;
-  for (int j = 0; j < k; j++)
+  for (int j = 0; j < k; j++) {
+    if (s->kind[sw__at(s, j)] != sw__kind(s))
+      return 0;
     ms += s->ms[sw__at(s, j)];
+  }
   double before = sw__before(s, k, ms);
   if (!(before > 0))
     return 0;
@@ -93,6 +113,12 @@ sw__faster(const sw_speed *s)
 int
 sw_speed_add(sw_speed *s, double cost, double ms)
 {
+  return sw_speed_add_kind(s, cost, ms, 0);
+}
+
+int
+sw_speed_add_kind(sw_speed *s, double cost, double ms, int kind)
+{
   if (!(cost > 0) || !(ms > 0) || !isfinite(cost) || !isfinite(ms))
     return 0;
   if (s->n == SW_SPEED_SAMPLES) {
@@ -102,6 +128,7 @@ sw_speed_add(sw_speed *s, double cost, double ms)
   int i = (s->head + s->n) % SW_SPEED_SAMPLES;
   s->cost[i] = cost;
   s->ms[i] = ms;
+  s->kind[i] = kind < 0 ? 0 : kind;
   s->n++;
   s->since_ms += ms;
   /* The cold samples leave once as many warm ones are in (unless a change
@@ -124,6 +151,7 @@ sw_speed_add(sw_speed *s, double cost, double ms)
     double kc;
     sw__sum(s, 0, SW_SPEED_WINDOW_MS, 1, &kc, &s->since_ms);
     s->prior = kc / s->since_ms;
+    s->prior_ms = SW_SPEED_PRIOR_MS;
     return 1;
   }
   return 0;
@@ -140,15 +168,31 @@ sw_speed_rescale(sw_speed *s, double factor)
   s->prior *= factor;
 }
 
+void
+sw_speed_known(sw_speed *s, double factor)
+{
+  if (!(factor > 0) || !isfinite(factor))
+    return;
+  double level = sw_speed_get(s) * factor;
+  s->seed *= factor;
+  if (!(level > 0) || !isfinite(level))
+    return;   /* nothing measured nor seeded: nothing to scale */
+  s->head = (s->head + s->n) % SW_SPEED_SAMPLES;
+  s->n = 0;
+  s->prior = level;
+  s->prior_ms = SW_SPEED_KNOWN_MS;
+  s->since_ms = 0.0;
+}
+
 double
 sw_speed_get(const sw_speed *s)
 {
   if (s->n == 0)
-    return s->seed;
+    return s->prior > 0 ? s->prior : s->seed;   /* a known change's level, before any sample */
   double cost, ms;
   sw__sum(s, 0, SW_SPEED_WINDOW_MS, 1, &cost, &ms);
   /* The level of the last change, for the time not yet measured since. */
-  double w = SW_SPEED_PRIOR_MS - s->since_ms;
+  double w = s->prior_ms - s->since_ms;
   if (s->prior > 0 && w > 0) {
     cost += s->prior * w;
     ms += w;

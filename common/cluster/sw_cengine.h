@@ -301,6 +301,7 @@ typedef struct sw_cengine_speed_rec {
    * flight) and the ms they took it (0, 0: none). */
   double cost, ms;
   double general;   /* its general speed after that (all kinds of work) */
+  double quota;     /* the cores its CPU quota allowed at its last strip (0: no report) */
 } sw_cengine_speed_rec;
 /* Worker id's record; 0, or SW_EINVAL for an id out of range (*out zeroed). */
 int sw_cengine_speed_record(const sw_cengine *ce, int id, sw_cengine_speed_rec *out);

@@ -24,6 +24,26 @@
  * of time until that much has been measured: a window of a few ms would
  * swing with every strip.
  *
+ * The detector compares like with like: each sample has a kind (the
+ * engine's: the frame's principal axis), and only the newest samples of
+ * the newest one's kind, and the window of that kind right before them,
+ * are judged.  A worker whose region of the image costs 2x more per counted
+ * sample on another axis (bonsai on the lab: the cost model's error per
+ * region) is not a worker that slowed down; before this rule such an axis
+ * switch reset the window at half the speed (measured on the lab, issue 11).
+ *
+ * A known change (sw_speed_known: the worker reported another CPU quota)
+ * is a change too: the samples before it describe another machine.  They
+ * leave the window, and the speed scaled by the expected factor stands as
+ * the prior for SW_SPEED_KNOWN_MS, as a detected level does for
+ * SW_SPEED_PRIOR_MS (shorter: the samples that replace it are the
+ * worker's CPU time under a quota it reported, steadier than the wall
+ * times a detected change is judged on; 12 ms is 2-5 frames on the lab).  Only
+ * rescaling them (sw_speed_rescale) kept a guess in the window for a whole
+ * window: on the lab the factor from the share of a core the worker got
+ * before was 1.73x where 2.3x came true, and the share crept to it over
+ * 20-25 frames.
+ *
  * A worker's first SW_SPEED_WARM_N samples are cold: its first frames
  * wait for rows, fault in pages and fill caches (a 2x-4x slower rate
  * measured here), and a worker with a small share would carry them in its
@@ -43,13 +63,16 @@
 #define SW_SPEED_JUMP 2.0           /* how far the newest must be off the window */
 #define SW_SPEED_BEFORE_N 4         /* samples before them a change needs (and twice their ms) */
 #define SW_SPEED_PRIOR_MS 50.0      /* after a change, its level stands for this much time */
+#define SW_SPEED_KNOWN_MS 12.0      /* after a known change, its expected level stands this long */
 #define SW_SPEED_WARM_N 2           /* first samples dropped once as many more are in */
 
 typedef struct sw_speed {
   double cost[SW_SPEED_SAMPLES], ms[SW_SPEED_SAMPLES];   /* a ring, oldest at head */
+  int kind[SW_SPEED_SAMPLES];   /* each sample's kind of work (the detector compares within one) */
   int head, n;
   double seed;      /* the speed before any sample (a calibration), 0: none */
   double prior;     /* the level judged at the last change, 0: none */
+  double prior_ms;  /* the time it stands for (SW_SPEED_PRIOR_MS or SW_SPEED_KNOWN_MS) */
   double since_ms;  /* the time measured since it (the samples it kept, and later ones) */
   int changes;      /* times the detector dropped the older samples */
   int added;        /* samples added since sw_speed_init */
@@ -61,6 +84,9 @@ void sw_speed_init(sw_speed *s, double seed);
  * or a value that is not finite is ignored.  Returns 1 when it made the
  * detector drop the older samples, 0 otherwise. */
 int sw_speed_add(sw_speed *s, double cost, double ms);
+/* The same, for work of kind `kind` (sw_speed_add's is 0): the detector
+ * judges the newest samples of one kind against that kind's before them. */
+int sw_speed_add_kind(sw_speed *s, double cost, double ms, int kind);
 /* A known change of speed by `factor` (> 0, finite; else nothing): the
  * worker reported another CPU quota (issue 11).  The kept samples, the
  * seed and the last change's level are scaled as if measured at the new
@@ -68,6 +94,11 @@ int sw_speed_add(sw_speed *s, double cost, double ms);
  * speed follows on the first sample after the change, not after the
  * detector has seen enough time at the new level. */
 void sw_speed_rescale(sw_speed *s, double factor);
+/* A known change of speed by `factor` (> 0, finite; else nothing) that
+ * the samples cannot have measured yet: the window is emptied and the
+ * speed times factor stands as the prior level for SW_SPEED_KNOWN_MS of
+ * new samples.  Not counted in `changes` (the detector's). */
+void sw_speed_known(sw_speed *s, double factor);
 /* Cost per ms: over the window, or the seed before the first sample. */
 double sw_speed_get(const sw_speed *s);
 /* The ms the samples in the window span (0 before the first). */
