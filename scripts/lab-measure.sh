@@ -28,7 +28,9 @@
 #
 # ONLY=method,quota runs just those parts (link, scene, method, quota, fault).
 # SWLAB_PREFIX, SWLAB_NET and SWLAB_STATE give it a lab of its own name (default
-# swlm, 10.77.2, /run/swlm); QUOTA_BACK the seconds lab1 stays at 25% (8; 0: not back).
+# swlm, 10.77.2, /run/swlm); QUOTA_BACK the seconds lab1 stays at 25% (8; 0: not back);
+# QUOTA_VIEWS_CTHEAD (5000) and QUOTA_VIEWS_BONSAI (2000) the quota runs' views (long
+# enough that both changes land in the run when `scripts/lab set` takes seconds).
 # VIEWS_CTHEAD (24), VIEWS_BONSAI (12), DATA (${SHEARWARP_DATA:-../shared/data}),
 # SW_BIN (bin), OUT (build/lab-measure: each run's JSON and stderr).
 set -euo pipefail
@@ -390,6 +392,20 @@ def change(tag, ta, tb, t_next):
             ok = [abs(x - target) <= tol * target for x in sh]
             k = next((i for i in range(k0, k1 - 4) if all(ok[i:i + 5])), None)
             return None if k is None else k - k0
+        def until_local(tol, span=30):
+            # The same against the speeds around each frame: lab1's sustained
+            # rate over the two's in frames [i, i + span) (at this machine's
+            # load the other worker's own rate drifts 40% within a phase, so
+            # the phase's mean is no target for the frames right after).
+            def tgt(i):
+                u = {m: sustained(fr[i:min(i + span, k1)], m) for m in names}
+                return u[n] / sum(u.values()) if all(u.values()) else None
+            ok = []
+            for i in range(k0, k1 - span):
+                t = tgt(i)
+                ok.append(t is not None and abs(sh[i] - t) <= tol * t)
+            k = next((i for i in range(len(ok) - 4) if all(ok[i:i + 5])), None)
+            return k
         def within(target):
             return round(sum(abs(x - target) <= 0.1 * target for x in a) / len(a), 3)
         inrun = v[n] / tot
@@ -403,6 +419,7 @@ def change(tag, ta, tb, t_next):
                 "share_step_mean": round(st.mean(abs(a[i + 1] - a[i]) for i in range(len(a) - 1)), 4),
                 "new_speed_inrun": round(v[n], 1), "target_share_inrun": round(inrun, 4),
                 "frames_until_within_10pct_inrun": until(inrun, 0.1),
+                "frames_until_within_10pct_local": until_local(0.1),
                 "within_10pct_after_inrun": within(inrun)}
     c["ms_median_before"] = st.median(f["ms"] for f in before) if before else None
     c["ms_median_after"] = st.median(f["ms"] for f in after)
@@ -446,9 +463,9 @@ for ((run = 1; run <= ${RUNS:-3}; run++)); do
 QC=(--volume "$data/cthead.nhdr" --tf ct-bone --size 256x256)
 QB=(--volume "$data/bonsai.nhdr" --tf ct-skin --shade --size 1024x1024 --elevations 0)
 iso=$(quota_iso "quota-iso-cthead-$run" "${QC[@]}" --views 600 | tail -1)
-quota_run "quota-cthead-$run" "cthead ct-bone 256x256" "$iso" "${QC[@]}" --views 2500
+quota_run "quota-cthead-$run" "cthead ct-bone 256x256" "$iso" "${QC[@]}" --views "${QUOTA_VIEWS_CTHEAD:-5000}"
 iso=$(quota_iso "quota-iso-bonsai-$run" "${QB[@]}" --views 100 | tail -1)
-quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" "$iso" "${QB[@]}" --views 800
+quota_run "quota-bonsai-$run" "bonsai ct-skin shaded 1024x1024" "$iso" "${QB[@]}" --views "${QUOTA_VIEWS_BONSAI:-2000}"
 done
 quota_summary
 fi
