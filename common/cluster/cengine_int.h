@@ -55,6 +55,7 @@ typedef struct {
   sw_speed est;
   double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
+  int fkind;           /* the axis of its strips so far, SW__KIND_MIXED for more than one */
   double share;        /* the cores its quota allowed at its last strip, 0: none */
   double acpu, awall;  /* its strips' CPU and wall ms, decayed: the share of a core it gets */
   double avail_hi;     /* that share before its quota last went down, 0: none */

@@ -68,6 +68,13 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
   }
 }
 
+/* A sample whose strips came from frames of two axes (frames in flight
+ * across an axis switch): a kind of its own, which the change detector
+ * never judges against either axis (sw_speed.h).  Traced on the lab: the
+ * first sample after bonsai's switch held the new axis's strips under the
+ * old axis's label, 8x slower per counted sample, and reset the window. */
+#define SW__KIND_MIXED 3
+
 /* How far a reported quota must move to count as a change of speed: the
  * quota files are exact, so this only keeps rounding from rescaling. */
 #define SW__SHARE_JUMP 1.1
@@ -153,6 +160,9 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
       ms = cpu_ms / sw__core_got(w);
     }
   }
+  /* The strip's own frame is ce->fr (a late copy's: the frame now). */
+  const int axis = ce->fr != NULL ? ce->fr->f.axis : 0;
+  w->fkind = w->fms > 0.0 && w->fkind != axis ? SW__KIND_MIXED : axis;
   w->fcost += cost;
   w->fms += ms;
   sw__cengine_trace("strip t=%.3f frame=%u w=%d cost=%.0f wall=%.3f cpu=%.3f quota=%.3f got=%.3f "
@@ -240,7 +250,7 @@ sw__cengine_fold_rates(sw_cengine *ce)
     rec->quota = w->share;
     if (!(w->fms > 0.0))
       continue;
-    int reset = sw_speed_add_kind(&w->est, w->fcost / k, w->fms, axis);
+    int reset = sw_speed_add_kind(&w->est, w->fcost / k, w->fms, w->fkind);
     sw__cengine_trace("fold t=%.3f frame=%u w=%d cost=%.0f ms=%.3f rate=%.2f k=%.4f general=%.2f "
                       "reset=%d window=%.1f n=%d\n",
                       sw_now_ms(), ce->fr->frame_id, i, w->fcost, w->fms, w->fcost / w->fms, k,
