@@ -55,6 +55,7 @@ typedef struct {
   sw_speed est;
   double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
+  int fkind;           /* the axis of its strips so far, SW__KIND_MIXED for more than one */
   double share;        /* the cores its quota allowed at its last strip, 0: none */
   double acpu, awall;  /* its strips' CPU and wall ms, decayed: the share of a core it gets */
   double avail_hi;     /* that share before its quota last went down, 0: none */
@@ -246,6 +247,8 @@ void sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double 
 void sw__cengine_fold_rates(sw_cengine *ce);
 /* The frame just planned: each worker's planned cost and speed, for its record. */
 void sw__cengine_note_plan(sw_cengine *ce);
+/* A line to SHEARWARP_SPEED_TRACE's file, if set (cengine_speed.c). */
+void sw__cengine_trace(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
 /* Whether rows not deflated yet go to worker id stored: its link takes
