@@ -45,6 +45,7 @@ static const struct option sw__args_common[] = {
   { "pipeline", required_argument, NULL, SW_ARGS_PIPELINE },
   { "warp-late", no_argument, NULL, SW_ARGS_WARP_LATE },
   { "warp", required_argument, NULL, SW_ARGS_WARP },
+  { "transport", required_argument, NULL, SW_ARGS_TRANSPORT },
   { "heartbeat-ms", required_argument, NULL, SW_ARGS_HEARTBEAT },
   { "orientation", required_argument, NULL, SW_ARGS_ORIENT },
   { "up", required_argument, NULL, SW_ARGS_UP },

@@ -335,6 +335,7 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
   double latency_med = sw_bench_median(tmp, n);
   double to_sum = 0, from_sum = 0, share_all = 0, share_steady = 0;
   int steady = 0, serial_frames = 0, drops = first.dropped, reissues = 0;
+  int by_shm = 0, by_tcp = 0;   /* answers' bodies by the ring, in their messages */
   for (int i = 0; i < n; i++) {
     double share = vol_bytes[fr[i].axis] ? (double)fr[i].st.bytes_to / (double)vol_bytes[fr[i].axis] : 0;
     to_sum += (double)fr[i].st.bytes_to;
@@ -348,6 +349,8 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
     serial_frames += fr[i].st.serial;
     drops += fr[i].st.dropped;
     reissues += fr[i].st.reissued;
+    by_shm += fr[i].st.strips_shm;
+    by_tcp += fr[i].st.strips_tcp;
   }
   share_all /= n;
   share_steady = steady ? share_steady / steady : NAN;
@@ -439,6 +442,8 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
            first.serial ? "true" : "false", matching == n && by_workers > 0 ? "true" : "false",
            sw_bench_peak_rss(), sizeof(sw__cframe));
     printf(",\"reissued\":%d", reissues);   /* over the timed frames */
+    printf(",\"transport\":\"%s\",\"strips_shm\":%d,\"strips_tcp\":%d", sw_cluster_transport(cl),
+           by_shm, by_tcp);
     /* CPU ms a frame (means): the coordinator, each local worker, the
      * serial renderer's frame (README, issue 12's CPU budget). */
     printf(",\"cpu_serial_ms\":%.3f,\"cpu_coordinator_ms\":%.3f,\"cpu_workers_ms\":[", serial_cpu,
@@ -515,6 +520,8 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
       printf(" ms; all %.2f ms against the serial frame's %.2f ms (%.2fx)\n", cpu_all / n,
              serial_cpu, serial_cpu > 0 ? cpu_all / n / serial_cpu : NAN);
     }
+    printf("transport:      %s; of the timed frames' answers %d came through the shared "
+           "rings, %d over TCP\n", sw_cluster_transport(cl), by_shm, by_tcp);
     printf("load:           imbalance (max/mean render time) median %.2f, max %.2f; merge "
            "median %.2f ms\n", imb_med, imb_max, merge_med);
     printf("traffic:        first frame %.1f KiB to the workers; then median %.1f KiB, mean "

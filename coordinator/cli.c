@@ -294,6 +294,11 @@ sw_cluster_cli_check(const char *cmd, const sw_cluster_opts *o, int have_partiti
                     "--hosts FILE\n", cmd);
     return -1;
   }
+  if (o->transport == SW_CLUSTER_TRANSPORT_SHM && o->workers == 0) {
+    fprintf(stderr, "coordinator %s: --transport shm needs --workers N (workers this process "
+                    "forks; ssh workers cannot share its memory)\n", cmd);
+    return -1;
+  }
   if (o->warp_late && o->warp == SW_CLUSTER_WARP_WORKERS) {
     fprintf(stderr, "coordinator %s: --warp-late is the coordinator's warp; not with --warp "
                     "workers\n", cmd);
@@ -374,6 +379,18 @@ sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
     } else {
       fprintf(stderr, "coordinator %s: --warp: expected auto, workers or coordinator, got '%s'\n",
               cmd, arg);
+      return -1;
+    }
+  } else if (strcmp(name, "transport") == 0) {
+    if (strcmp(arg, "auto") == 0) {
+      o->transport = SW_CLUSTER_TRANSPORT_AUTO;
+    } else if (strcmp(arg, "tcp") == 0) {
+      o->transport = SW_CLUSTER_TRANSPORT_TCP;
+    } else if (strcmp(arg, "shm") == 0) {
+      o->transport = SW_CLUSTER_TRANSPORT_SHM;
+    } else {
+      fprintf(stderr, "coordinator %s: --transport: expected tcp, shm or auto, got '%s'\n", cmd,
+              arg);
       return -1;
     }
   } else if (strcmp(name, "heartbeat-ms") == 0) {

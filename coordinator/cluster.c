@@ -55,6 +55,7 @@ sw__on_closed(sw_conn *io)
 {
   sw__conn *c = io->data;
   sw_cluster *cl = c->cl;
+  sw_shmring_free(c->ring);   /* a lost worker's ring is never read again */
   for (sw__conn **p = &cl->conns; *p != NULL; p = &(*p)->next)
     if (*p == c) {
       *p = c->next;
@@ -213,6 +214,15 @@ sw__on_connection(uv_stream_t *server, int status)
 }
 
 /* ---- children ---- */
+
+const char *
+sw_cluster_transport(const sw_cluster *cl)
+{
+  for (int i = 0; i < cl->ch.n; i++)
+    if (cl->ch.kids[i].local && cl->ch.shm)
+      return "shm";
+  return "tcp";
+}
 
 int
 sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag)
@@ -595,6 +605,8 @@ sw_cluster_create(sw_cluster **out, uv_loop_t *loop, sw_renderer *r,
   cl->ch.workers = cl->o.workers;
   cl->ch.respawn = cl->o.respawn;
   cl->ch.quiet = cl->o.quiet;
+  cl->ch.shm = cl->o.transport != SW_CLUSTER_TRANSPORT_TCP;   /* local children only */
+  cl->ch.shm_size = cl->o.shm_size;
   sw_msgbuf_init(&cl->scene);
   sw_msgbuf_init(&cl->out);
   /* A write to a worker that has gone must fail as EPIPE, not kill us. */

@@ -64,6 +64,13 @@
  * README, "Workers warp their bands"). */
 enum { SW_CLUSTER_WARP_AUTO = 0, SW_CLUSTER_WARP_WORKERS, SW_CLUSTER_WARP_COORDINATOR };
 
+/* --transport: how local workers' strip bodies come back.  tcp: in their
+ * STRIPs (zlib, stored on loopback); shm: through a shared-memory ring the
+ * coordinator makes for each worker it forks (sw_shmring.h), TCP carrying
+ * the rest; auto (the default): shm for forked local workers, tcp for ssh
+ * ones (which cannot share memory with us). */
+enum { SW_CLUSTER_TRANSPORT_AUTO = 0, SW_CLUSTER_TRANSPORT_TCP, SW_CLUSTER_TRANSPORT_SHM };
+
 typedef struct sw_cluster sw_cluster;
 
 typedef struct sw_cluster_opts {
@@ -94,6 +101,8 @@ typedef struct sw_cluster_opts {
                                  * SW_CLUSTER_PIPELINE */
   int warp_late;                /* warp each frame whole at its end (sw_cengine_opts.warp_late) */
   int warp;                     /* who warps sheared frames: SW_CLUSTER_WARP_* (0: auto) */
+  int transport;                /* SW_CLUSTER_TRANSPORT_* (0: auto) */
+  size_t shm_size;              /* a local worker's ring, data bytes; 0: SW_SHMRING_SIZE */
   /* Tests: called once per frame after every worker's first messages are
    * queued and before the coordinator waits for strips. */
   void (*frame_hook)(void *arg, sw_cluster *cl, uint32_t frame);
@@ -135,6 +144,7 @@ typedef struct sw_cluster_frame_stats {
   double warp_end_ms;           /* of it, sw_cengine_finish: after the last strip */
   double wait_ms;               /* in sw_cluster_collect, waiting for the frame's last strip */
   double band_warp_ms;          /* the workers' warps of their bands (BAND warp_ms), summed */
+  int strips_shm, strips_tcp;   /* answers whose body came through a ring, or in the message */
   double total_ms;              /* request (submit) to final image */
   double imbalance;             /* max / mean of the workers' render times */
 } sw_cluster_frame_stats;
@@ -183,6 +193,8 @@ int sw_cluster_launch(sw_cluster *cl, double slow, sw_diag *diag);
 int sw_cluster_wait(sw_cluster *cl, int n, double ms);
 /* Workers joined (taking part in frames, or about to). */
 int sw_cluster_workers(const sw_cluster *cl);
+/* "shm" when local workers were given strip rings, else "tcp" (what bench prints). */
+const char *sw_cluster_transport(const sw_cluster *cl);
 /* The process of launch index i (ssh's for a remote worker), or -1. */
 pid_t sw_cluster_pid(const sw_cluster *cl, int i);
 /* The port launch index i's worker listens on for the other workers (m1's
@@ -226,7 +238,7 @@ int sw_cluster_cli_slow(const char *cmd, const char *arg, int *index, double *fa
 int sw_cluster_cli_ms(const char *cmd, const char *opt, const char *arg, double *ms);
 /* The cluster options of render and bench, by long name (without "--"):
  * workers, hosts, partition, listen, worker-path, remote-worker, respawn,
- * pipeline, warp-late, warp, heartbeat-ms, slow-worker.  1 when handled, 0 when name is not one of
+ * pipeline, warp-late, warp, transport, heartbeat-ms, slow-worker.  1 when handled, 0 when name is not one of
  * them, -1 after a usage message. */
 int sw_cluster_cli_option(const char *cmd, sw_cluster_opts *o, int *have_partition,
                           const char *name, const char *arg);

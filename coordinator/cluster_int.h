@@ -64,6 +64,10 @@ struct sw__conn {
   double msg_ms;            /* when the message being read began to come */
   double peer_time;         /* its last HEARTBEAT's time, echoed in ours */
   double rtt_ms;            /* round trip of our last echoed HEARTBEAT, 0 if none */
+  /* The strip ring of the local child it proved to be (sw_shmring.h),
+   * owned from its AUTH to its close; NULL: its bodies come over TCP, and
+   * a STRIP that says otherwise drops it. */
+  sw_shmring *ring;
 };
 
 struct sw_cluster {

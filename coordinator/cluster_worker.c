@@ -275,6 +275,40 @@ sw__cluster_enter(sw_cluster *cl, sw__conn *c)
   }
 }
 
+/* A body in c's strip ring (sw_shmring.h): checked against the ring and
+ * for finite values, then pointed at in st (or band); *end is what to
+ * release once it has been used.  -1 after dropping c. */
+static int
+sw__shm_body(sw__conn *c, sw_msg_strip *st, sw_msg_band *band, uint64_t *end)
+{
+  sw_diag d = { "" };
+  const char *what = band != NULL ? "BAND" : "STRIP";
+  if (c->ring == NULL) {
+    sw__cluster_drop(c, "a %s with its body in shared memory, and it has no ring of ours", what);
+    return -1;
+  }
+  size_t nb = band != NULL ? sw_proto_band_bytes(band, &d) : sw_proto_strip_bytes(st, &d);
+  const void *p = NULL;
+  if (nb == 0 || sw_shmring_read(c->ring, st->shm_pos, nb, &p, what, &d) != 0) {
+    sw__cluster_drop(c, "%s", d.msg);
+    return -1;
+  }
+  *end = st->shm_pos + nb;
+  if (!sw_shmring_finite(p, nb / sizeof(float))) {
+    sw_shmring_release(c->ring, *end);
+    sw__cluster_drop(c, "a %s body in shared memory with a non-finite value", what);
+    return -1;
+  }
+  if (band != NULL) {
+    band->border = (float *)p;   /* read only; never freed (the caller's copy is) */
+    band->pixels = band->border + (size_t)SW_BAND_BORDERS(st->v0, st->v1) * st->width *
+                                      (size_t)st->channels;
+  } else {
+    st->data = (float *)p;
+  }
+  return 0;
+}
+
 /* A STRIP, or a BAND (band set; st is its strip fields), from c. */
 static void
 sw__on_strip(sw__conn *c, const sw_msg_header *h, sw_msg_strip *st, const sw_msg_band *band,
@@ -324,8 +358,13 @@ sw__on_strip(sw__conn *c, const sw_msg_header *h, sw_msg_strip *st, const sw_msg
   /* Decoding and merging; the warp it did is the warp's. */
   double merge = sw_now_ms() - t0 - (sw_cengine_warp_total_ms(cl->ce) - w0);
   f->fs.merge_ms += merge;
-  /* What inflating it cost against the link: its strips' level. */
-  if (band == NULL) {
+  if (st->body == SW_STRIP_BODY_SHM)
+    f->fs.strips_shm++;
+  else
+    f->fs.strips_tcp++;
+  /* What inflating it cost against the link: its strips' level (a body
+   * in the ring crossed no link). */
+  if (band == NULL && st->body != SW_STRIP_BODY_SHM) {
     sw_cengine_strip_wire(cl->ce, c->id, 4.0 * (double)(st->v1 - st->v0) * st->width * st->channels,
                           (double)h->length, merge, st->render_ms);
     if (c->msg_ms > 0 && t0 >= c->msg_ms)
@@ -404,6 +443,10 @@ sw__cluster_on_message(sw_conn *io, sw_msg *mp)
         break;
       }
       c->state = SW__CONN_CALIBRATE;
+      /* It proved the secret under a local child's name: that child's
+       * strip ring is its (a stranger without the secret never gets here). */
+      if (c->launch >= 0 && c->ring == NULL)
+        c->ring = sw_launch_take_ring(&cl->ch, c->launch);
       sw_policy_arm(&c->pw, sw_now_ms(), SW_CLUSTER_CALIBRATE_MS);
       sw__cluster_send(c, &cl->out);
     }
@@ -425,11 +468,21 @@ sw__cluster_on_message(sw_conn *io, sw_msg *mp)
     break;
   }
   case SW_MSG_STRIP:
-    sw__on_strip(c, h, &m.u.strip, NULL, t0);
+  case SW_MSG_BAND: {
+    /* m is our copy: pointing its body into the ring leaves the caller's
+     * (which it frees) as decoded. */
+    sw_msg_strip *st = h->type == SW_MSG_BAND ? &m.u.band.strip : &m.u.strip;
+    sw_msg_band *band = h->type == SW_MSG_BAND ? &m.u.band : NULL;
+    uint64_t end = 0;
+    if (st->body == SW_STRIP_BODY_SHM && sw__shm_body(c, st, band, &end) != 0)
+      break;
+    sw__on_strip(c, h, st, band, t0);
+    /* Read or ignored, the ring's bytes are free again (the worker's next
+     * body may go there); a ring freed by a drop in between is gone. */
+    if (end > 0 && c->ring != NULL)
+      sw_shmring_release(c->ring, end);
     break;
-  case SW_MSG_BAND:
-    sw__on_strip(c, h, &m.u.band.strip, &m.u.band, t0);
-    break;
+  }
   case SW_MSG_HEARTBEAT:
     /* Its own (idle) heartbeats and its echoes of ours: either shows it
      * alive (heard on every read); an echo also gives the round

@@ -86,6 +86,13 @@ sw__find_in_path(char *out, size_t cap, const char *name, sw_diag *diag)
 int
 sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *diag)
 {
+  return sw_launch_argv_keep(pid, argv, secret, -1, diag);
+}
+
+int
+sw_launch_argv_keep(pid_t *pid, char *const argv[], const char *secret, int keep_fd,
+                    sw_diag *diag)
+{
   *pid = -1;
   if (argv == NULL || argv[0] == NULL)
     return sw_diag_set(diag, SW_EINVAL, "launch: no program");
@@ -147,7 +154,13 @@ sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *diag
     sigemptyset(&none);
     sigprocmask(SIG_SETMASK, &none, NULL);
     int ok = 1;
-    if (in[0] == 0)
+    /* The one fd the child is given besides its stdio (a strip ring):
+     * close-on-exec is cleared here only, so no other child gets it. */
+    if (keep_fd > 2)
+      ok = fcntl(keep_fd, F_SETFD, 0) == 0;
+    if (!ok)
+      ;
+    else if (in[0] == 0)
       ok = fcntl(0, F_SETFD, 0) == 0;   /* dup2 onto itself keeps close-on-exec */
     else
       ok = dup2(in[0], 0) == 0;
@@ -202,14 +215,21 @@ int
 sw_launch_local(pid_t *pid, const char *worker_path, const char *connect, const char *name,
                 int threads, double slow, const char *secret, sw_diag *diag)
 {
+  return sw_launch_local_shm(pid, worker_path, connect, name, threads, slow, -1, secret, diag);
+}
+
+int
+sw_launch_local_shm(pid_t *pid, const char *worker_path, const char *connect, const char *name,
+                    int threads, double slow, int shm_fd, const char *secret, sw_diag *diag)
+{
   *pid = -1;
   if (worker_path == NULL || worker_path[0] == '\0')
     return sw_diag_set(diag, SW_EINVAL, "launch: no worker path");
   int err = sw__check_connect(connect, diag);
   if (err)
     return err;
-  char tbuf[16], sbuf[32];
-  char *argv[16];
+  char tbuf[16], sbuf[32], fbuf[16];
+  char *argv[18];
   int k = 0;
   argv[k++] = (char *)worker_path;
   argv[k++] = "--connect";
@@ -232,6 +252,11 @@ sw_launch_local(pid_t *pid, const char *worker_path, const char *connect, const 
     argv[k++] = "--slow";
     argv[k++] = sbuf;
   }
+  if (shm_fd > 2) {
+    snprintf(fbuf, sizeof fbuf, "%d", shm_fd);
+    argv[k++] = "--shm-fd";
+    argv[k++] = fbuf;
+  }
   argv[k] = NULL;
   /* A bare name would be looked up in $PATH; a local worker is a file. */
   char path[SW__PATH_MAX];
@@ -240,7 +265,7 @@ sw_launch_local(pid_t *pid, const char *worker_path, const char *connect, const 
       return sw_diag_set(diag, SW_EINVAL, "launch: worker path too long");
     argv[0] = path;
   }
-  return sw_launch_argv(pid, argv, secret, diag);
+  return sw_launch_argv_keep(pid, argv, secret, shm_fd > 2 ? shm_fd : -1, diag);
 }
 
 /* Appends word to the remote command, single-quoted for a POSIX shell. */
@@ -481,16 +506,36 @@ sw_launch_spawn(sw_launch_children *ch, double slow, sw_diag *diag)
     threads = cores > nw ? (int)(cores / nw) : 1;
   }
   pid_t pid;
-  int err = sw_launch_local(&pid, ch->worker_path, ch->connect, name, threads,
-                            slow > 1 ? slow : 1.0, ch->secret, diag);
-  if (err)
+  /* Its strip ring, made for it alone; without one (memfd refused) its
+   * strips go over TCP, said once. */
+  sw_shmring *ring = NULL;
+  if (ch->shm) {
+    sw_diag rd = { "" };
+    if (sw_shmring_create(&ring, ch->shm_size ? ch->shm_size : SW_SHMRING_SIZE, &rd) != 0 ||
+        sw_shmring_fd(ring) <= 2) {
+      fprintf(stderr, "cluster: no shared-memory strips for %s (%s); over TCP\n", name,
+              rd.msg[0] ? rd.msg : "its fd is a standard one");
+      sw_shmring_free(ring);
+      ring = NULL;
+    }
+  }
+  int err = sw_launch_local_shm(&pid, ch->worker_path, ch->connect, name, threads,
+                                slow > 1 ? slow : 1.0, ring ? sw_shmring_fd(ring) : -1,
+                                ch->secret, diag);
+  if (ring != NULL)
+    sw_shmring_close_fd(ring);   /* the child's copy is its own; the mapping stays ours */
+  if (err) {
+    sw_shmring_free(ring);
     return err;
+  }
   if ((err = sw__add_kid(ch, pid, name)) != 0) {
     kill(pid, SIGKILL);
     int st;
     sw_launch_reap(pid, &st, 1);
+    sw_shmring_free(ring);
     return sw_diag_set(diag, err, "cluster: out of memory");
   }
+  ch->kids[i].ring = ring;
   ch->kids[i].local = 1;
   ch->kids[i].slow = slow > 1 ? slow : 1.0;
   return i;
@@ -598,9 +643,21 @@ sw_launch_stop_all(sw_launch_children *ch, double grace_ms)
   sw_launch_reap_all(ch, 1);
 }
 
+sw_shmring *
+sw_launch_take_ring(sw_launch_children *ch, int i)
+{
+  if (i < 0 || i >= ch->n)
+    return NULL;
+  sw_shmring *r = ch->kids[i].ring;
+  ch->kids[i].ring = NULL;
+  return r;
+}
+
 void
 sw_launch_children_free(sw_launch_children *ch)
 {
+  for (int i = 0; i < ch->n; i++)
+    sw_shmring_free(ch->kids[i].ring);
   free(ch->kids);
   ch->kids = NULL;
   ch->n = ch->cap = 0;

@@ -27,11 +27,16 @@
 
 #include "hosts.h"
 #include "sw_error.h"
+#include "sw_shmring.h"
 #include "sw_wire.h"
 
 /* Starts argv[0] (a path, or a name looked up in $PATH) with argv and the
  * secret's line on its standard input.  *pid is the child. */
 int sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *diag);
+/* The same, the child also inheriting keep_fd (> 2; -1: none), whose
+ * close-on-exec is cleared in the child only. */
+int sw_launch_argv_keep(pid_t *pid, char *const argv[], const char *secret, int keep_fd,
+                        sw_diag *diag);
 
 /* What every worker we start is told about liveness: a heartbeat every
  * 100 ms, also while it renders (the coordinator's silence rule drops one
@@ -48,6 +53,11 @@ int sw_launch_argv(pid_t *pid, char *const argv[], const char *secret, sw_diag *
 int sw_launch_local(pid_t *pid, const char *worker_path, const char *connect,
                     const char *name, int threads, double slow, const char *secret,
                     sw_diag *diag);
+/* The same with a strip ring's fd (sw_shmring.h; > 2, -1: none) inherited
+ * and named by --shm-fd FD. */
+int sw_launch_local_shm(pid_t *pid, const char *worker_path, const char *connect,
+                        const char *name, int threads, double slow, int shm_fd,
+                        const char *secret, sw_diag *diag);
 
 /* Starts worker number `slot` of host h over ssh:
  *   ssh -o BatchMode=yes [-l USER] -- HOST 'REMOTE_PATH' '--connect' 'CONNECT'
@@ -84,6 +94,9 @@ typedef struct sw_launch_child {
   int joined;       /* its connection has joined (the cluster's to set) */
   int local;        /* started by sw_launch_spawn, so it can be respawned */
   double slow;
+  /* Its strip ring (sw_shmring.h), owned here until its connection takes
+   * it (sw_launch_take_ring); NULL: its strips go over TCP. */
+  sw_shmring *ring;
   char name[SW_PROTO_NAME_MAX + 1];
 } sw_launch_child;
 
@@ -98,6 +111,8 @@ typedef struct sw_launch_children {
   int respawn;              /* start a lost local worker again */
   int quiet;                /* no notes on stderr (losses are still said) */
   int closing;              /* stopping: losses are neither said nor respawned */
+  int shm;                  /* each local worker gets a strip ring (--transport shm|auto) */
+  size_t shm_size;          /* its data bytes; 0: SW_SHMRING_SIZE */
 } sw_launch_children;
 
 /* Starts one more local worker, "local#I" (slow >= 1) at the next launch
@@ -120,6 +135,8 @@ void sw_launch_describe_all(const sw_launch_children *ch, char *buf, size_t cap)
 /* Waits up to grace_ms for every child to exit, kills what is left and
  * reaps it. */
 void sw_launch_stop_all(sw_launch_children *ch, double grace_ms);
+/* Child i's strip ring, now the caller's (NULL: none, or taken). */
+sw_shmring *sw_launch_take_ring(sw_launch_children *ch, int i);
 void sw_launch_children_free(sw_launch_children *ch);
 
 #endif

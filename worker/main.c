@@ -379,6 +379,15 @@ main(int argc, char **argv)
     sw__err("%s", d.msg);
     goto done;
   }
+  if (w.o.shm_fd >= 0) {
+    /* Mapped before connecting, so a bad fd fails at once; the fd is
+     * closed either way (the mapping is what it keeps). */
+    if (sw_shmring_attach(&w.ring, w.o.shm_fd, &d) != 0) {
+      sw__err("--shm-fd %d: %s", w.o.shm_fd, d.msg);
+      goto done;
+    }
+    sw_wengine_set_ring(w.engine, w.ring);
+  }
   if ((w.fd = sw__connect(w.o.connect, SW_WORKER_CONNECT_MS, &d)) < 0) {
     sw__err("%s", d.msg);
     goto done;
@@ -401,6 +410,7 @@ done:
     close(w.fd);
   sw_peers_free(w.peers);
   sw_wengine_free(w.engine);
+  sw_shmring_free(w.ring);
   sw_proto_stream_destroy(&w.stream);
   sw_msgbuf_free(&w.out);
   sw_msgbuf_free(&w.peer_msg);

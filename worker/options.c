@@ -72,6 +72,9 @@ sw__usage(FILE *f)
           "                        (default auto: 0, stored, over loopback, where\n"
           "                        compressing costs more than it saves; else 1, or 0\n"
           "                        when the coordinator asks, its link being fast)\n"
+          "  --shm-fd FD           the strip ring its coordinator forked it with (an\n"
+          "                        inherited memfd): strip bodies go there, not over\n"
+          "                        TCP (given by `coordinator --transport shm|auto`)\n"
           "  --slow F              stretch every render by F, 1..1000 (tests and\n"
           "                        benchmarks of heterogeneous clusters only)\n"
           "  --verbose             log every event on stderr (default: errors only)\n"
@@ -152,6 +155,7 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
   o->slow = 1.0;
   o->heartbeat_ms = 250;
   o->strip_level = -1;
+  o->shm_fd = -1;
   const char *name = NULL;
   for (int i = 1; i < argc; i++) {
     const char *a = argv[i];
@@ -166,7 +170,7 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
     /* Every other option takes a value, as "--opt VALUE" or "--opt=VALUE". */
     static const char *const with_value[] = { "--connect", "--name", "--threads", "--slow",
                                               "--heartbeat-ms", "--peer-timeout-ms",
-                                              "--strip-level" };
+                                              "--strip-level", "--shm-fd" };
     const char *opt = NULL, *val = NULL;
     for (size_t k = 0; k < sizeof with_value / sizeof with_value[0]; k++) {
       size_t n = strlen(with_value[k]);
@@ -209,6 +213,10 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
           return SW_EXIT_USAGE;
         o->strip_level = (int)v;
       }
+    } else if (strcmp(opt, "--shm-fd") == 0) {
+      if (sw__parse_long(opt, val, 3, 65535, &v) != 0)
+        return SW_EXIT_USAGE;
+      o->shm_fd = (int)v;
     } else if (strcmp(opt, "--peer-timeout-ms") == 0) {
       if (sw__parse_long(opt, val, 0, 86400000, &v) != 0)
         return SW_EXIT_USAGE;

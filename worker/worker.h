@@ -37,6 +37,7 @@ typedef struct sw_worker_opts {
   int heartbeat_ms;
   int peer_timeout_ms;  /* 0: never give up on a silent coordinator */
   int strip_level;      /* zlib level of strips, -1: by the link (0 on loopback, else 1) */
+  int shm_fd;           /* the coordinator's strip ring (sw_shmring.h), -1: none */
   int verbose;
 } sw_worker_opts;
 
@@ -46,6 +47,7 @@ typedef struct sw_worker {
   char secret[SW_AUTH_SECRET_MAX + 1];
   int secret_len;
   sw_wengine *engine;
+  sw_shmring *ring;    /* --shm-fd's, mapped; NULL: strips go over TCP */
   sw_peers *peers;     /* NULL until authenticated, or when it cannot listen */
   sw_msgbuf peer_msg;
   sw_proto_conn conn;

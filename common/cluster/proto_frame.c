@@ -217,13 +217,13 @@ sw__strip_check(const sw_msg_strip *m, size_t *nfloats, sw_diag *diag)
 
 /* The fixed fields STRIP and BAND share (48 bytes). */
 static void
-sw__strip_put(sw_msgbuf *b, const sw_msg_strip *m)
+sw__strip_put(sw_msgbuf *b, const sw_msg_strip *m, int body)
 {
   sw_msgbuf_put_u32(b, m->v0);
   sw_msgbuf_put_u32(b, m->v1);
   sw_msgbuf_put_u32(b, m->width);
   sw_msgbuf_put_u8(b, (uint8_t)m->channels);
-  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u8(b, (uint8_t)body);
   sw_msgbuf_put_u16(b, 0);
   sw_msgbuf_put_f64(b, m->render_ms);
   sw_msgbuf_put_u64(b, m->samples);
@@ -248,10 +248,28 @@ sw__strip_get(sw_rd *r, sw_msg_strip *out, const char *what, sw_diag *diag)
   sw_rd_get_f64(r, &out->cpu_share);
   if (r->err)
     return sw_rd_end(r, what, diag);
-  if (z8 || z16)
+  if (z16)
     return sw_diag_set(diag, SW_EPARSE, "proto: %s padding is not zero", what);
+  if (z8 != SW_STRIP_BODY_ZLIB && z8 != SW_STRIP_BODY_SHM)
+    return sw_diag_set(diag, SW_EPARSE, "proto: %s body kind %u", what, (unsigned)z8);
   out->channels = channels;
+  out->body = z8;
   return 0;
+}
+
+/* A shared-memory body's place: u64 position, u64 bytes, which must be
+ * the nf floats the fixed fields imply; the end of the payload. */
+static int
+sw__shm_get(sw_rd *r, uint64_t *pos, size_t nf, const char *what, sw_diag *diag)
+{
+  uint64_t nb = 0;
+  sw_rd_get_u64(r, pos);
+  sw_rd_get_u64(r, &nb);
+  int err = sw_rd_end(r, what, diag);
+  if (!err && nb != 4 * (uint64_t)nf)
+    err = sw_diag_set(diag, SW_EPARSE, "proto: %s body of %llu bytes, its fields say %llu", what,
+                      (unsigned long long)nb, 4 * (unsigned long long)nf);
+  return err;
 }
 
 /* Inflates a body of exactly nf little-endian floats, each finite, into a
@@ -289,7 +307,7 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
   err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
-  sw__strip_put(b, m);
+  sw__strip_put(b, m, SW_STRIP_BODY_ZLIB);
   if (b->err)
     return sw_msgbuf_finish(b, diag);
   sw_zbody w;
@@ -299,6 +317,29 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
   }
   sw_zbody_f32s(&w, m->data, nf);
   sw_zbody_finish(&w);
+  return sw_msgbuf_finish(b, diag);
+}
+
+size_t
+sw_proto_strip_bytes(const sw_msg_strip *m, sw_diag *diag)
+{
+  size_t nf;
+  return sw__strip_check(m, &nf, diag) ? 0 : 4 * nf;
+}
+
+int
+sw_proto_encode_strip_shm(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m,
+                          uint64_t pos, sw_diag *diag)
+{
+  size_t nf;
+  int err = sw__strip_check(m, &nf, diag);
+  if (err)
+    return err;
+  if ((err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id)) != 0)
+    return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
+  sw__strip_put(b, m, SW_STRIP_BODY_SHM);
+  sw_msgbuf_put_u64(b, pos);
+  sw_msgbuf_put_u64(b, 4 * (uint64_t)nf);
   return sw_msgbuf_finish(b, diag);
 }
 
@@ -319,6 +360,8 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   size_t nf;
   if (!err)
     err = sw__strip_check(out, &nf, diag);
+  if (!err && out->body == SW_STRIP_BODY_SHM)
+    return sw__shm_get(&r, &out->shm_pos, nf, "STRIP", diag);
   if (!err)
     err = sw__floats_inflate(&out->data, nf, &r, "STRIP", diag);
   return err;
@@ -359,18 +402,14 @@ sw__band_check(const sw_msg_band *m, size_t *nfloats, sw_diag *diag)
   return 0;
 }
 
-int
-sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int level,
-                     sw_diag *diag)
+/* A BAND's fields up to its body, into a begun message. */
+static int
+sw__band_head(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int body, sw_diag *diag)
 {
-  size_t nf;
-  int err = sw__band_check(m, &nf, diag);
-  if (err)
-    return err;
-  err = sw_msgbuf_begin(b, SW_MSG_BAND, frame_id);
+  int err = sw_msgbuf_begin(b, SW_MSG_BAND, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: BAND: %s", sw_strerror(err));
-  sw__strip_put(b, &m->strip);
+  sw__strip_put(b, &m->strip, body);
   sw_msgbuf_put_f64(b, m->warp_ms);
   sw_msgbuf_put_u32(b, m->image_width);
   sw_msgbuf_put_u32(b, m->image_height);
@@ -380,6 +419,56 @@ sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int 
     sw_msgbuf_put_u32(b, m->runs[k].x0);
     sw_msgbuf_put_u32(b, m->runs[k].x1);
   }
+  return 0;
+}
+
+size_t
+sw_proto_band_bytes(const sw_msg_band *m, sw_diag *diag)
+{
+  size_t nf;
+  return sw__band_check(m, &nf, diag) ? 0 : 4 * nf;
+}
+
+void
+sw_proto_band_body(const sw_msg_band *m, float *dst)
+{
+  const size_t ch = (size_t)m->strip.channels;
+  size_t nb = (size_t)SW_BAND_BORDERS(m->strip.v0, m->strip.v1) * m->strip.width * ch;
+  memcpy(dst, m->border, nb * sizeof *dst);
+  dst += nb;
+  for (uint32_t k = 0; k < m->y1 - m->y0; k++) {
+    const float *row = m->image + ((size_t)(m->y0 + k) * m->image_width) * ch;
+    size_t n = (size_t)(m->runs[k].x1 - m->runs[k].x0) * ch;
+    memcpy(dst, row + m->runs[k].x0 * ch, n * sizeof *dst);
+    dst += n;
+  }
+}
+
+int
+sw_proto_encode_band_shm(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, uint64_t pos,
+                         sw_diag *diag)
+{
+  size_t nf;
+  int err = sw__band_check(m, &nf, diag);
+  if (err)
+    return err;
+  if ((err = sw__band_head(b, frame_id, m, SW_STRIP_BODY_SHM, diag)) != 0)
+    return err;
+  sw_msgbuf_put_u64(b, pos);
+  sw_msgbuf_put_u64(b, 4 * (uint64_t)nf);
+  return sw_msgbuf_finish(b, diag);
+}
+
+int
+sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int level,
+                     sw_diag *diag)
+{
+  size_t nf;
+  int err = sw__band_check(m, &nf, diag);
+  if (err)
+    return err;
+  if ((err = sw__band_head(b, frame_id, m, SW_STRIP_BODY_ZLIB, diag)) != 0)
+    return err;
   if (b->err)
     return sw_msgbuf_finish(b, diag);
   sw_zbody w;
@@ -439,6 +528,11 @@ sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag
   }
   size_t nf;
   err = sw__band_check(out, &nf, diag);
+  if (!err && out->strip.body == SW_STRIP_BODY_SHM) {
+    if ((err = sw__shm_get(&r, &out->strip.shm_pos, nf, "BAND", diag)) != 0)
+      sw_proto_band_free(out);
+    return err;
+  }
   if (!err)
     err = sw__floats_inflate(&out->border, nf, &r, "BAND", diag);
   if (err) {

@@ -91,7 +91,17 @@ typedef struct sw_msg_strip {
    * cpu_share is a change of the worker's speed, seen on its next strip. */
   double cpu_ms;           /* 0..SW_PROTO_MAX_CPU_MS, finite */
   double cpu_share;        /* 0..SW_PROTO_MAX_CPU_SHARE, finite */
+  /* Where the body is (the byte after channels, zero before): a zlib
+   * stream (SW_STRIP_BODY_ZLIB) or, from a worker the coordinator forked,
+   * u64 position and u64 byte count of host-order floats in its shared
+   * ring (SW_STRIP_BODY_SHM, sw_shmring.h).  Decoded with a shm body, data
+   * (or a BAND's border) is NULL: the receiver finds the floats in the
+   * ring (sw_shmring_read), and the count is checked to be the body's. */
+  int body;
+  uint64_t shm_pos;
 } sw_msg_strip;
+#define SW_STRIP_BODY_ZLIB 0
+#define SW_STRIP_BODY_SHM 1
 
 /* A sheared strip warped by its worker into its band of the final image
  * (sw_band.h), the answer to a FRAME with SW_FRAME_BANDS (the header id is
@@ -137,6 +147,19 @@ int sw_proto_encode_frame(sw_msgbuf *b, uint32_t frame_id, const sw_msg_frame *m
 /* m->data holds the strip's rows contiguously (width*channels floats each). */
 int sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m,
                           int level, sw_diag *diag);
+
+/* The same messages with the body in a shared ring, written there by the
+ * caller at pos: sw_proto_strip_bytes / sw_proto_band_bytes say how many
+ * bytes (0 with diag set for a shape the encoder would refuse), and
+ * sw_proto_band_body writes a BAND's body (border rows, then the runs'
+ * pixels, host floats) to dst. */
+size_t sw_proto_strip_bytes(const sw_msg_strip *m, sw_diag *diag);
+size_t sw_proto_band_bytes(const sw_msg_band *m, sw_diag *diag);
+void sw_proto_band_body(const sw_msg_band *m, float *dst);
+int sw_proto_encode_strip_shm(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m,
+                              uint64_t pos, sw_diag *diag);
+int sw_proto_encode_band_shm(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m,
+                             uint64_t pos, sw_diag *diag);
 
 int sw_proto_decode_frame(sw_msg_frame *out, const uint8_t *p, size_t n, sw_diag *diag);
 int sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *diag);

@@ -14,6 +14,7 @@
 
 #include "sw_error.h"
 #include "sw_proto.h"
+#include "sw_shmring.h"
 
 typedef struct sw_wengine sw_wengine;
 
@@ -56,6 +57,13 @@ void sw_wengine_set_strip_level(sw_wengine *w, int level);
  * coordinator's choice by its link, sw_cengine_set_link) is answered
  * stored; off (the default): the level above, whatever the FRAME says. */
 void sw_wengine_set_strip_auto(sw_wengine *w, int on);
+
+/* The coordinator's shared ring (sw_shmring.h; borrowed, outliving the
+ * engine, NULL: none): the bodies of the STRIPs and BANDs it answers go
+ * there while it has room, over TCP otherwise.  Never for m1's halves
+ * between workers.  sw_wengine_shm_sent counts the answers that went so. */
+void sw_wengine_set_ring(sw_wengine *w, sw_shmring *ring);
+uint64_t sw_wengine_shm_sent(const sw_wengine *w);
 
 /* Bytes of encoding rows held, all axes (sw_rowstore.h): what the
  * coordinator's DROP_ROWS bound (sw_cengine_opts.row_cache) keeps in check. */

@@ -18,6 +18,7 @@
 #include "sw_renderer.h"
 #include "sw_rowext.h"
 #include "sw_rowstore.h"
+#include "sw_shmring.h"
 #include "sw_now.h"
 
 /* m1's binary swap (sw_partition.h, sw_bswap_step_at): the frame's partial
@@ -75,6 +76,8 @@ struct sw_wengine {
   sw_frame fr;           /* factorization, tables, intermediate image, job */
   float *alpha, *pack;   /* partial images' opacity; STRIP payloads, BAND border rows */
   size_t alpha_cap, pack_cap;
+  sw_shmring *ring;      /* the coordinator's ring for answer bodies (borrowed), or NULL */
+  uint64_t shm_sent;     /* answers whose body went through it */
   sw_image *band;        /* BAND answers: the final image its bands are warped into */
   sw_band_run *runs;     /* and each final row's run of pixels */
   size_t runs_cap;
@@ -158,6 +161,18 @@ sw_wengine_set_strip_level(sw_wengine *w, int level)
 {
   if (level >= 0 && level <= 9)
     w->strip_level = level;
+}
+
+void
+sw_wengine_set_ring(sw_wengine *w, sw_shmring *ring)
+{
+  w->ring = ring;
+}
+
+uint64_t
+sw_wengine_shm_sent(const sw_wengine *w)
+{
+  return w->shm_sent;
 }
 
 void
@@ -371,6 +386,8 @@ sw_wengine_handle_peer(sw_wengine *w, uint32_t from, sw_msg *m, sw_msgbuf *out, 
   if (m->h.type != SW_MSG_STRIP)
     return 0;
   sw_msg_strip *s = &m->u.strip;
+  if (s->body != SW_STRIP_BODY_ZLIB)
+    return sw_diag_set(diag, SW_EPROTO, "worker: a peer's half with its body in shared memory");
   const uint32_t frame = m->h.id;
   if (w->frames_seen && frame < w->last_frame)
     return 0;   /* a frame given up: nothing to do with it */
@@ -499,7 +516,44 @@ sw__answer_band(sw_wengine *w, uint32_t id, const sw_view *view, const sw_msg_st
                      .y0 = (uint32_t)y0, .y1 = (uint32_t)y1, .runs = w->runs + y0,
                      .border = w->pack, .image = img->px };
   bm.strip.data = NULL;
+  if (w->ring != NULL) {
+    /* On the coordinator's host: the body into the shared ring, when it
+     * has room (else over TCP, below). */
+    size_t nb = sw_proto_band_bytes(&bm, diag);
+    uint64_t pos;
+    void *p;
+    if (nb == 0)
+      return SW_ERANGE;
+    if (sw_shmring_reserve(w->ring, nb, &pos, &p) == 0) {
+      sw_proto_band_body(&bm, p);
+      sw_shmring_commit(w->ring, pos + nb);
+      w->shm_sent++;
+      return sw_proto_encode_band_shm(out, id, &bm, pos, diag);
+    }
+  }
   return sw_proto_encode_band(out, id, &bm, level, diag);
+}
+
+/* A STRIP answer: its body into the shared ring when there is one with
+ * room, else a zlib stream over TCP. */
+static int
+sw__answer_strip(sw_wengine *w, uint32_t id, const sw_msg_strip *sm, int level,
+                 sw_msgbuf *out, sw_diag *diag)
+{
+  if (w->ring != NULL) {
+    size_t nb = sw_proto_strip_bytes(sm, diag);
+    uint64_t pos;
+    void *p;
+    if (nb == 0)
+      return SW_ERANGE;
+    if (sw_shmring_reserve(w->ring, nb, &pos, &p) == 0) {
+      memcpy(p, sm->data, nb);
+      sw_shmring_commit(w->ring, pos + nb);
+      w->shm_sent++;
+      return sw_proto_encode_strip_shm(out, id, sm, pos, diag);
+    }
+  }
+  return sw_proto_encode_strip(out, id, sm, level, diag);
 }
 
 /* The axis's row index for the frame's walk (composite mode only, as the
@@ -637,7 +691,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
     if (m->flags & SW_FRAME_BANDS)
       err = sw__answer_band(w, id, &m->view, &sm, level, out, diag);
     else
-      err = sw_proto_encode_strip(out, id, &sm, level, diag);
+      err = sw__answer_strip(w, id, &sm, level, out, diag);
     if (err)
       return err;
     /* The process's CPU: only this thread runs while it deflates. */
