@@ -26,7 +26,8 @@
  *     libwebsockets libturbojpeg) -lm -pthread -lgdcmMSFF -lgdcmDSED -lgdcmDICT \
  *     -lgdcmIOD -lgdcmCommon -lnifti2 -lznz -lstdc++
  *   build/loop-cpu VOLUME TF SIZE SHADE VIEWS ROUNDS [WORKERS [DEPTH [WARP]]]
- *   (WARP: auto, workers or coordinator; LOOPCPU_PIN=same or apart pins
+ *   (LOOPCPU_TRANSPORT=tcp, shm or auto: the strips' transport, --transport;
+ *   WARP: auto, workers or coordinator; LOOPCPU_PIN=same or apart pins
  *   the processes, below)
  */
 #define _GNU_SOURCE 1   /* sched_setaffinity */
@@ -126,6 +127,11 @@ main(int argc, char **argv)
                          .warp = !strcmp(warp, "workers")       ? SW_CLUSTER_WARP_WORKERS
                                  : !strcmp(warp, "coordinator") ? SW_CLUSTER_WARP_COORDINATOR
                                                                 : SW_CLUSTER_WARP_AUTO };
+  /* LOOPCPU_TRANSPORT=tcp|shm|auto (--transport; default auto). */
+  const char *tr = getenv("LOOPCPU_TRANSPORT");
+  co.transport = tr && !strcmp(tr, "tcp")   ? SW_CLUSTER_TRANSPORT_TCP
+                 : tr && !strcmp(tr, "shm") ? SW_CLUSTER_TRANSPORT_SHM
+                                            : SW_CLUSTER_TRANSPORT_AUTO;
   sw_cluster *cl;
   CK(sw_cluster_create(&cl, &loop, coord, &co, &d));
   pid_t wp[8];
@@ -201,8 +207,8 @@ main(int argc, char **argv)
     }
   }
   const double F = frames;
-  printf("views %d x %d rounds, %d workers, depth %d, warp %s; %d of %d frames bit-identical\n",
-         n, rounds, nw, depth, warp, same, frames);
+  printf("views %d x %d rounds, %d workers, depth %d, warp %s, transport %s; %d of %d frames "
+         "bit-identical\n", n, rounds, nw, depth, warp, sw_cluster_transport(cl), same, frames);
   printf("serial 1 thread, per frame: wall %.2f ms, CPU %.2f (compositing %.2f, warp %.2f)\n",
          s_wall / F, s_cpu / F, s_comp / F, s_warp / F);
   double wsum = 0;

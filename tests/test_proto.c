@@ -625,7 +625,7 @@ test_drop_frame_strip(void **state)
   assert_non_null(px);
   for (int i = 0; i < W * CH * (V1 - V0); i++)
     px[i] = (i % 7 == 0) ? 0.0f : (float)i / 3.0f - 100.0f;
-  sw_msg_strip st = { V0, V1, W, CH, 3.75, 987654321ull, px, 0.0, 0.0 };
+  sw_msg_strip st = { V0, V1, W, CH, 3.75, 987654321ull, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
   assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);
   decode_ok(&b, &m);
   assert_int_equal(m.h.id, 78);
@@ -2338,7 +2338,7 @@ test_peer_stream(void **state)
   assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
   float px[2 * 4] = { 0.5f, 0.25f, 0, 1, 0.5f, 0.25f, 0, 1 };
-  sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px, 0.0, 0.0 };
+  sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
   assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_STRIP, &d), 0);
   assert_int_equal(sw_proto_encode_strip(&b, 12, &st, 1, &d), 0);
   sw_msg_heartbeat hb = { 1, 0 };
