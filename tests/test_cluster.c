@@ -37,6 +37,7 @@
 #include "launch.h"
 #include "sw_auth.h"
 #include "sw_mip.h"
+#include "sw_shmring.h"
 
 #include "sw_test.h"
 #include "sw_now.h"
@@ -172,8 +173,13 @@ test_bit_identical(void **state)
     for (size_t ci = 0; ci < 6; ci++) {
       fixture fx;
       fixture_scene(&fx, 40, (int)(ci % 2), ci == 5 ? 2 : 1);
-      sw_cluster_opts o = { .method = methods[mi], .workers = counts[ci] };
+      /* Strips through the shared rings (the default for forked workers),
+       * and over TCP for one count of each method. */
+      const int tcp = ci == 2;
+      sw_cluster_opts o = { .method = methods[mi], .workers = counts[ci],
+                            .transport = tcp ? SW_CLUSTER_TRANSPORT_TCP : 0 };
       fixture_start(&fx, &o);
+      assert_string_equal(sw_cluster_transport(fx.cl), tcp ? "tcp" : "shm");
       for (size_t vi = 0; vi < 3; vi++) {
         sw_view v = { views[vi][0], views[vi][1], 64, 48, 1.0 };
         sw_cluster_frame_stats st;
@@ -181,6 +187,8 @@ test_bit_identical(void **state)
         assert_int_equal(st.serial, 0);
         assert_int_equal(st.dropped, 0);
         assert_int_equal(st.nworkers, counts[ci]);
+        assert_true(tcp ? st.strips_tcp > 0 : st.strips_shm > 0);
+        assert_int_equal(tcp ? st.strips_shm : st.strips_tcp, 0);
         int rows = 0;
         uint64_t to = 0, from = 0;
         for (int k = 0; k < st.nworkers; k++) {
@@ -1316,6 +1324,178 @@ test_faulty_peer(void **state)
   }
 }
 
+/* ---- a local worker whose strip ring lies ---- */
+
+/* This test binary is also the worker the cluster forks for the shm fault
+ * tests: started as "local#0" with SW_TEST_SHM_LIE set, it maps the ring
+ * it inherited, joins with the secret on its stdin, and answers its first
+ * FRAME with a STRIP whose body is outside the ring ("outside"), not
+ * written ("unwritten"), non-finite ("nan"), or dies half-way through
+ * writing the body, before its STRIP ("die").  Any other child execs the
+ * real worker ($SW_TEST_REAL_WORKER) with the same argv and fds. */
+static int
+shm_liar_main(int argc, char **argv)
+{
+  const char *addr = NULL, *name = NULL;
+  int shm_fd = -1;
+  for (int i = 1; i + 1 < argc; i++) {
+    if (strcmp(argv[i], "--connect") == 0)
+      addr = argv[i + 1];
+    else if (strcmp(argv[i], "--name") == 0)
+      name = argv[i + 1];
+    else if (strcmp(argv[i], "--shm-fd") == 0)
+      shm_fd = atoi(argv[i + 1]);
+  }
+  const char *mode = getenv("SW_TEST_SHM_LIE");
+  if (mode == NULL || name == NULL || strcmp(name, "local#0") != 0 || shm_fd < 0) {
+    const char *real = getenv("SW_TEST_REAL_WORKER");
+    if (real != NULL)
+      execv(real, argv);
+    _exit(127);
+  }
+  char secret[256];
+  if (fgets(secret, sizeof secret, stdin) == NULL)
+    _exit(2);
+  secret[strcspn(secret, "\n")] = '\0';
+  sw_diag d = { "" };
+  sw_shmring *ring;
+  if (addr == NULL || sw_shmring_attach(&ring, shm_fd, &d) != 0)
+    _exit(2);
+  const char *colon = strrchr(addr, ':');
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  struct sockaddr_in a;
+  memset(&a, 0, sizeof a);
+  a.sin_family = AF_INET;
+  a.sin_port = htons((uint16_t)atoi(colon ? colon + 1 : "0"));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (fd < 0 || connect(fd, (struct sockaddr *)&a, sizeof a) != 0)
+    _exit(2);
+  fake_reader *r = calloc(1, sizeof *r);
+  if (r == NULL)
+    _exit(2);
+  r->fd = fd;
+  sw_proto_stream_init(&r->ps, 1u << 30, NULL);
+  sw_msgbuf b;
+  sw_msgbuf_init(&b);
+  sw_msg_hello hello = { SW_PROTO_VERSION, "local#0", 1, 1, 1.0, { 0 } };
+  if (sw_auth_nonce(hello.nonce) != 0 || sw_proto_encode_hello(&b, 0, &hello, &d) != 0 ||
+      fake_send(fd, &b, b.n) != 0)
+    _exit(3);
+  sw_msg m;
+  for (;;) {
+    if (fake_next(r, &m) != 0)
+      _exit(4);
+    int err = 0;
+    if (m.h.type == SW_MSG_CHALLENGE) {
+      sw_msg_auth au;
+      err = sw_auth_proof(au.mac, secret, strlen(secret), SW_AUTH_WORKER, hello.nonce,
+                          m.u.challenge.nonce);
+      if (!err)
+        err = sw_proto_encode_auth(&b, 0, &au, &d);
+    } else if (m.h.type == SW_MSG_CALIBRATE) {
+      sw_msg_calibrate_result res = { 10.0, 100000 };
+      err = sw_proto_encode_calibrate_result(&b, m.h.id, &res, &d);
+    } else if (m.h.type == SW_MSG_HEARTBEAT) {
+      sw_msg_heartbeat hb = { sw_now_ms(), m.u.heartbeat.time_ms };
+      err = sw_proto_encode_heartbeat(&b, 0, &hb, &d);
+    } else if (m.h.type == SW_MSG_FRAME) {
+      break;
+    }
+    sw_proto_msg_free(&m);
+    if (err || (b.n > 0 && fake_send(fd, &b, b.n) != 0))
+      _exit(5);
+  }
+  const uint32_t frame = m.h.id, v0 = m.u.frame.strips[0].v0, v1 = m.u.frame.strips[0].v1;
+  sw_proto_msg_free(&m);
+  sw_msg_strip st = { .v0 = v0, .v1 = v1, .width = 1, .channels = 4, .render_ms = 1.0 };
+  size_t nb = sw_proto_strip_bytes(&st, &d);
+  const uint64_t size = sw_shmring_size(ring);
+  uint64_t pos = 0;
+  void *p = NULL;
+  if (strcmp(mode, "outside") == 0) {
+    pos = 3 * size + size - 4;   /* its end past the ring's */
+  } else if (strcmp(mode, "unwritten") == 0) {
+    pos = 0;                     /* nothing was committed */
+  } else {
+    if (sw_shmring_reserve(ring, nb, &pos, &p) != 0)
+      _exit(6);
+    float *f = p;
+    for (size_t i = 0; i < nb / 4; i++)
+      f[i] = strcmp(mode, "nan") == 0 ? NAN : 0.5f;
+    if (strcmp(mode, "die") == 0)
+      _exit(0);                  /* half-way: written, never committed nor named */
+    sw_shmring_commit(ring, pos + nb);
+  }
+  if (sw_proto_encode_strip_shm(&b, frame, &st, pos, &d) != 0 || fake_send(fd, &b, b.n) != 0)
+    _exit(6);
+  char c;
+  while (read(fd, &c, 1) > 0)
+    ;
+  _exit(0);
+}
+
+/* A local worker whose STRIP names bytes outside its ring, or not written,
+ * or non-finite ones, is dropped with the reason, and one that dies
+ * half-way through writing a body loses no frame: each frame is the serial
+ * image, rendered by the other worker (through its own ring). */
+static void
+test_shm_liars(void **state)
+{
+  (void)state;
+  static const struct {
+    const char *mode, *why;
+  } cases[] = {
+    { "outside", "outside the" },
+    { "unwritten", "not written yet" },
+    { "nan", "non-finite" },
+    { "die", "local#0" },
+  };
+  char self[4096];
+  ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
+  assert_true(n > 0);
+  self[n] = '\0';
+  setenv("SW_TEST_REAL_WORKER", find_worker(), 1);
+  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+    fixture fx;
+    fixture_scene(&fx, 40, 1, 1);
+    setenv("SW_TEST_SHM_LIE", cases[i].mode, 1);
+    sw_cluster_opts o = { .method = SW_PARTITION_M3, .workers = 2, .threads = 1,
+                          .worker_path = self, .quiet = 1, .pipeline = 1 };
+    sw_diag d = { "" };
+    if (sw_cluster_create(&fx.cl, &fx.loop, fx.coord, &o, &d) != 0)
+      fail_msg("cluster: %s", d.msg);
+    unsetenv("SW_TEST_SHM_LIE");
+    assert_int_equal(sw_cluster_workers(fx.cl), 2);
+    assert_string_equal(sw_cluster_transport(fx.cl), "shm");
+    sw_view v = { 25.0 + 10.0 * (double)i, 15, 64, 48, 1.0 };
+    sw_cluster_frame_stats st;
+    capture cp;
+    char log[8192];
+    capture_begin(&cp);
+    sw_image *img = NULL, *ref = NULL;
+    int err = sw_cluster_render(fx.cl, &v, &img, &st, &d);
+    capture_end(&cp, log, sizeof log);
+    assert_int_equal(err, 0);
+    assert_int_equal(sw_renderer_render(fx.serial, &v, &ref, &d), 0);
+    assert_memory_equal(ref->px, img->px, sizeof(float) * (size_t)img->width *
+                                          (size_t)img->height * (size_t)img->channels);
+    sw_image_free(img);
+    sw_image_free(ref);
+    assert_int_equal(st.nworkers, 2);
+    assert_int_equal(st.dropped, 1);
+    assert_int_equal(st.serial, 0);
+    assert_true(st.strips_shm >= 1);   /* the honest worker's, through its ring */
+    assert_non_null(strstr(log, "dropping worker local#0"));
+    assert_non_null(strstr(log, cases[i].why));
+    v.azimuth += 3;
+    frame_ok(&fx, &v, &st);
+    assert_int_equal(st.nworkers, 1);
+    assert_true(st.strips_shm >= 1);
+    assert_int_equal(st.strips_tcp, 0);
+    fixture_free(&fx);
+  }
+}
+
 /* A straggler (speculative re-execution): worker 2 renders 200x slower than
  * the speed it was measured at (the test sets its measured speed to the
  * others' after the first frame, as when a workstation's owner starts a
@@ -1855,8 +2035,11 @@ test_projection_methods(void **state)
 }
 
 int
-main(void)
+main(int argc, char **argv)
 {
+  /* Started by a cluster as its worker (test_shm_liars). */
+  if (argc > 1 && strcmp(argv[1], "--connect") == 0)
+    return shm_liar_main(argc, argv);
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_parse_listen),
     cmocka_unit_test(test_listen_any_hosts),
@@ -1874,6 +2057,7 @@ main(void)
     cmocka_unit_test(test_intruders),
     cmocka_unit_test(test_reflection),
     cmocka_unit_test(test_faulty_peer),
+    cmocka_unit_test(test_shm_liars),
     cmocka_unit_test(test_straggler),
     cmocka_unit_test(test_quiet_orbit),
     cmocka_unit_test(test_slow_quarter),
