@@ -81,6 +81,10 @@ main(void)
   sw_proto_encode_strip(&b, 7, &st, 6, &d);
   put_payload("fuzz_strip", "strip", &b);
   sw_msgbuf_clear(&b);
+  /* Its body in a local worker's shared ring (sw_shmring.h): a place, not floats. */
+  sw_proto_encode_strip_shm(&b, 7, &st, 4096, &d);
+  put_payload("fuzz_strip", "strip-shm", &b);
+  sw_msgbuf_clear(&b);
 
   /* A band of a 4-wide, 2-row strip into a 6x4 image: two rows of runs. */
   float bimg[6 * 4 * 3];
@@ -92,6 +96,9 @@ main(void)
   band.strip.data = NULL;
   sw_proto_encode_band(&b, 7, &band, 6, &d);
   put_payload("fuzz_band", "band", &b);
+  sw_msgbuf_clear(&b);
+  sw_proto_encode_band_shm(&b, 7, &band, 8192, &d);
+  put_payload("fuzz_band", "band-shm", &b);
   sw_msgbuf_clear(&b);
 
   /* A coordinator-side conversation as a worker would send it, and one a
