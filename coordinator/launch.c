@@ -578,6 +578,9 @@ sw_launch_reap_all(sw_launch_children *ch, int wait)
       continue;
     k->reaped = 1;
     k->status = r == 1 ? st : 0;
+    /* A ring no connection took (it died before joining) is nobody's. */
+    sw_shmring_free(k->ring);
+    k->ring = NULL;
     if (r == 1 && !ch->closing && !(WIFEXITED(st) && WEXITSTATUS(st) == 0)) {
       char how[128];
       sw_launch_describe(how, sizeof how, st);

@@ -17,7 +17,7 @@ set -eu
 cd "$(dirname "$0")/.."
 BASE=${BASE:?set BASE to a built tree to compare with}
 RUNS=${1:-3}
-D=${SW_DATA:-../shared/data}
+D=$(cd "${SW_DATA:-../shared/data}" && pwd)
 here=$(pwd)
 summary() {   # stdin: bench --json; one line of the summary's numbers
     python3 -c '
