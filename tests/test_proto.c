@@ -735,7 +735,8 @@ test_band_message(void **state)
   for (int i = 0; i < 2 * W * CH; i++)
     border[i] = (float)i;
   sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
-  sw_msg_band bm = { .strip = { 3, 8, W, CH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0 }, .warp_ms = 0.75,
+  sw_msg_band bm = { .strip = { 3, 8, W, CH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0 },
+                     .warp_ms = 0.75,
                      .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5, .runs = runs,
                      .border = border, .image = image };
   assert_int_equal(sw_proto_encode_band(&b, 9, &bm, 1, &d), 0);
