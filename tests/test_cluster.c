@@ -1206,7 +1206,8 @@ fake_worker(int port, const char *secret, fake_mode mode)
   sw_proto_msg_free(&m);
   size_t nf = (size_t)(v1 - v0) * 4;
   float *px = calloc(nf ? nf : 1, sizeof *px);
-  sw_msg_strip st = { v0, v1, 1, 4, 1.0, 1, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };   /* 1 pixel wide: the wrong size */
+  /* 1 pixel wide: the wrong size. */
+  sw_msg_strip st = { v0, v1, 1, 4, 1.0, 1, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
   switch (mode) {
   case FAKE_HALF_STRIP:
     if (sw_proto_encode_strip(&b, frame, &st, 0, &d) != 0 || fake_send(fd, &b, b.n / 2) != 0)
