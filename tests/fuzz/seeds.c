@@ -77,9 +77,13 @@ main(void)
   float px[4 * 3 * 2];
   for (int i = 0; i < 24; i++)
     px[i] = (float)i / 24.0f;
-  sw_msg_strip st = { 3, 5, 4, 3, 1.5, 99, px, 0.0, 0.0 };
+  sw_msg_strip st = { 3, 5, 4, 3, 1.5, 99, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
   sw_proto_encode_strip(&b, 7, &st, 6, &d);
   put_payload("fuzz_strip", "strip", &b);
+  sw_msgbuf_clear(&b);
+  /* Its body in a local worker's shared ring (sw_shmring.h): a place, not floats. */
+  sw_proto_encode_strip_shm(&b, 7, &st, 4096, &d);
+  put_payload("fuzz_strip", "strip-shm", &b);
   sw_msgbuf_clear(&b);
 
   /* A band of a 4-wide, 2-row strip into a 6x4 image: two rows of runs. */
@@ -92,6 +96,9 @@ main(void)
   band.strip.data = NULL;
   sw_proto_encode_band(&b, 7, &band, 6, &d);
   put_payload("fuzz_band", "band", &b);
+  sw_msgbuf_clear(&b);
+  sw_proto_encode_band_shm(&b, 7, &band, 8192, &d);
+  put_payload("fuzz_band", "band-shm", &b);
   sw_msgbuf_clear(&b);
 
   /* A coordinator-side conversation as a worker would send it, and one a
