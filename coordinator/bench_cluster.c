@@ -379,6 +379,7 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
              f->st.serial ? "true" : "false", f->by_workers ? "true" : "false",
              f->st.swapped ? "true" : "false", f->rss);
       printf(",\"reissued\":%d", f->st.reissued);   /* stragglers re-issued */
+      printf(",\"plan_cpu_ms\":%.3f", f->st.plan_cpu_ms);
       printf(",\"shares_held\":%s", f->st.shares_held ? "true" : "false");
       printf(",\"t_start_ms\":%.3f,\"t_end_ms\":%.3f", f->t_end - f->st.total_ms - j0,
              f->t_end - j0);

@@ -130,6 +130,7 @@ typedef struct sw_cluster_frame_stats {
   int shares_held;              /* its split kept the last shares (the dead band, sw_cengine.h) */
   uint64_t bytes_to, bytes_from;   /* all workers, this frame */
   double plan_ms;               /* sw_cengine_begin and the first messages */
+  double plan_cpu_ms;           /* of it, the coordinator thread's CPU (the rest: waiting for a core) */
   double merge_ms;              /* decoding (inflating) and merging strips (not warping) */
   double warp_ms;               /* the warp: as the strips came, and what was left at the end */
   double warp_end_ms;           /* of it, sw_cengine_finish: after the last strip */

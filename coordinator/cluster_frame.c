@@ -358,7 +358,7 @@ sw_cluster_submit(sw_cluster *cl, const sw_view *view, sw_diag *diag)
   int err;
   /* The plan's own time: not the strips of earlier frames just merged,
    * nor any warping. */
-  double p0 = sw_now_ms(), w0 = sw_cengine_warp_total_ms(cl->ce);
+  double p0 = sw_now_ms(), w0 = sw_cengine_warp_total_ms(cl->ce), c0 = sw_thread_cpu_ms();
   /* The policy's frame spans the frames the engine has in flight. */
   const int first = sw_cengine_in_flight(cl->ce) == 0;
   if (cl->nfl == 0)
@@ -400,7 +400,11 @@ sw_cluster_submit(sw_cluster *cl, const sw_view *view, sw_diag *diag)
   }
   f->fs.swapped = sw_cengine_swapping(cl->ce);
   sw__cluster_dispatch(cl);
-  f->fs.plan_ms = sw_now_ms() - p0 - (sw_cengine_warp_total_ms(cl->ce) - w0);
+  const double warped = sw_cengine_warp_total_ms(cl->ce) - w0;
+  f->fs.plan_ms = sw_now_ms() - p0 - warped;
+  /* On the lab bed, whose workstations share the coordinator's cores, the
+   * plan's wall time was 3-6x its CPU (README, issue 12). */
+  f->fs.plan_cpu_ms = fmax(0.0, sw_thread_cpu_ms() - c0 - warped);
   sw__cluster_prefetch(cl);   /* behind the FRAMEs: the other axes' rows */
   if (cl->o.frame_hook != NULL)
     cl->o.frame_hook(cl->o.hook_arg, cl, f->fs.frame);

@@ -11,13 +11,17 @@
 # (--workers 2), this build on loopback.  The loopback runs go in the lab's
 # coordinator cgroup (the workstations' CPU weight), so that other work on the
 # machine weighs on them as little as on the lab's.  It brings up its own lab
-# (2 workstations, --pin, RATE default 1gbit) unless one is up under
+# (2 workstations, --pin unless PIN=0, RATE default 1gbit) unless one is up under
 # SWLAB_PREFIX/SWLAB_NET/SWLAB_STATE (default labxii, 10.84.0, /run/labxii),
 # and takes it down at the end if it made it.  Every run's JSON goes to OUT
 # (default build/lab-links); the last lines are one per run: the median
 # frame, the serial median, and the medians over frames 3.. of the stages
-# (plan, merge, warp, waiting for the last strip, the slowest worker's
-# render), KiB back and to the workers per frame, frames identical, drops.
+# (plan, and of it the coordinator thread's CPU, merge, warp, waiting for
+# the last strip, the slowest worker's render), KiB back and to the workers
+# per frame, frames identical, drops.  With --pin on a 2-core machine lab1
+# shares core 0 with the coordinator (README, issue 12: the plan's wall
+# time there was 3-6x its CPU); PIN=0 lets the scheduler place all three,
+# as it does on loopback.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ "$(id -u)" = 0 ] || { echo "lab-links: needs root (scripts/lab)" >&2; exit 1; }
@@ -33,7 +37,8 @@ rate=${RATE:-1gbit}
 mkdir -p "$out"
 made=0
 if ! scripts/lab status > /dev/null 2>&1 || [ ! -f "$SWLAB_STATE/count" ]; then
-  scripts/lab up --hosts 2 --rate "$rate" --pin > "$out/up.log"
+  pin=--pin; [ "${PIN:-1}" = 0 ] && pin=
+  scripts/lab up --hosts 2 --rate "$rate" $pin > "$out/up.log"
   made=1
   trap 'scripts/lab down > /dev/null 2>&1 || true' EXIT
 fi
@@ -77,10 +82,11 @@ for f in sorted(glob.glob(d + '/*.jsonl')):
     if sm is None or len(fr) < 4:
         print(tag, 'no summary'); continue
     st = fr[3:]
-    print('%-20s median %6.2f serial %6.2f | plan %5.2f merge %5.2f warp %5.2f wait %5.2f render %5.2f '
-          '| KiB back %5.0f to %5.0f | identical %d/%d dropped %d' % (
+    print('%-20s median %6.2f serial %6.2f | plan %5.2f (cpu %5.2f) merge %5.2f warp %5.2f wait %5.2f '
+          'render %5.2f | KiB back %5.0f to %5.0f | identical %d/%d dropped %d' % (
           tag, sm['ms_median'], sm['serial_ms_median'],
-          med([o['plan_ms'] for o in st]), med([o['merge_ms'] for o in st]),
+          med([o['plan_ms'] for o in st]), med([o.get('plan_cpu_ms', float('nan')) for o in st]),
+          med([o['merge_ms'] for o in st]),
           med([o['warp_ms'] for o in st]), med([o['wait_ms'] for o in st]),
           med([max(w['render_ms'] for w in o['workers']) for o in st]),
           med([o['bytes_from'] for o in st]) / 1024, med([o['bytes_to'] for o in st]) / 1024,

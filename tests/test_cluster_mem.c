@@ -139,9 +139,10 @@ to_worker(void *ctx, sw_msg *m)
     fail_msg("worker %d: %s", dc->k, d.msg);
 }
 
-/* STRIPs the coordinator was sent with their body stored (its zlib stream
- * no shorter than its floats) and deflated (test_strips_by_link). */
-static int g_stored, g_deflated;
+/* STRIPs the coordinator was sent with their body raw (exactly its floats
+ * after the fixed 48 bytes, protocol 6), stored (a zlib stream no shorter
+ * than its floats) and deflated (test_strips_by_link). */
+static int g_raw, g_stored, g_deflated;
 
 static void
 to_coordinator(void *ctx, sw_msg *m)
@@ -151,7 +152,9 @@ to_coordinator(void *ctx, sw_msg *m)
   if (m->h.type == SW_MSG_STRIP) {
     const sw_msg_strip *st = &m->u.strip;
     size_t raw = sizeof(float) * st->width * (size_t)st->channels * (st->v1 - st->v0);
-    if (m->h.length >= raw)
+    if (m->h.length == 48 + raw)
+      g_raw++;
+    else if (m->h.length >= raw)
       g_stored++;
     else
       g_deflated++;
@@ -2281,9 +2284,9 @@ test_shares_dead_band(void **state)
   }
 }
 
-/* The strips' level by the link: on loopback the FRAMEs ask for stored
- * strips and a worker that follows the coordinator (strip_auto) sends
- * them so; one with a level of its own, or a link not measured, keeps
+/* The strips' level by the link: on loopback the FRAMEs ask for raw
+ * strips (no zlib stream) and a worker that follows the coordinator
+ * (strip_auto) sends them so; one with a level of its own, or a link not measured, keeps
  * level 1; and the choice on a measured link follows the worker's render,
  * the link and the inflate (cengine_link.c), with a margin either way. */
 static void
@@ -2297,16 +2300,18 @@ test_strips_by_link(void **state)
       sw_cengine_set_link(c.ce, c.id[k], mode == 2 ? 0.0 : INFINITY);
       sw_wengine_set_strip_auto(c.w[k], mode != 1);
     }
-    g_stored = g_deflated = 0;
+    g_raw = g_stored = g_deflated = 0;
     for (int f = 0; f < 3; f++) {
       sw_view v = { 40.0 * f, 10, 64, 48, 1.0 };
       sw_image *img = cluster_frame(&c, &v, (uint32_t)(f + 1), -1);
       expect_serial(&c, &v, img);
       sw_image_free(img);
     }
-    print_message("  mode %d: %d strips stored, %d deflated\n", mode, g_stored, g_deflated);
-    assert_true(g_stored + g_deflated >= 6);
-    assert_int_equal(mode == 0 ? g_deflated : g_stored, 0);
+    print_message("  mode %d: %d strips raw, %d stored, %d deflated\n", mode, g_raw, g_stored,
+                  g_deflated);
+    assert_true(g_raw + g_stored + g_deflated >= 6);
+    assert_int_equal(g_stored, 0);
+    assert_int_equal(mode == 0 ? g_deflated : g_raw, 0);
     cluster_free(&c);
   }
   cluster c;

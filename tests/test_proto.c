@@ -709,18 +709,18 @@ test_band_message(void **state)
   assert_int_equal(m.u.frame.flags, SW_FRAME_BANDS);
   sw_proto_msg_free(&m);
   sw_msgbuf_clear(&b);
-  fr.flags = 4;   /* no such flag */
+  fr.flags = 8;   /* no such flag */
   assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
   fr.flags = SW_FRAME_BANDS;
   fr.mode = SW_FRAME_ROWS;
   fr.lo = 0;
   fr.hi = 4;
   assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), SW_EPARSE);
-  /* Stored strips (protocol 5) may be asked of any mode. */
-  for (int i = 0; i < 2; i++) {
-    fr.mode = i ? SW_FRAME_SHEARED : SW_FRAME_ROWS;
-    fr.hi = i ? 0 : 4;
-    fr.flags = SW_FRAME_STORED | (i ? SW_FRAME_BANDS : 0u);
+  /* Stored strips (protocol 5) and raw ones (6) may be asked of any mode. */
+  for (int i = 0; i < 4; i++) {
+    fr.mode = i & 1 ? SW_FRAME_SHEARED : SW_FRAME_ROWS;
+    fr.hi = i & 1 ? 0 : 4;
+    fr.flags = (i < 2 ? SW_FRAME_STORED : SW_FRAME_RAW) | (i & 1 ? SW_FRAME_BANDS : 0u);
     assert_int_equal(sw_proto_encode_frame(&b, 5, &fr, &d), 0);
     decode_ok(&b, &m);
     assert_int_equal(m.u.frame.flags, fr.flags);
@@ -944,6 +944,118 @@ test_zlib_bodies(void **state)
   make_rows(&b, 2, 1, 0, n, 1000, bomb, 64, 12000);   /* more rows than the grid has */
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
   free(bomb);
+  sw_msgbuf_free(&b);
+}
+
+/* Raw bodies (protocol 6): a STRIP's and a BAND's floats as they are, no
+ * zlib stream; the same values back, and a body whose size disagrees with
+ * its fields (or an unknown coding) is a clear error. */
+static void
+test_raw_bodies(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  enum { W = 7, ROWS = 3, CH = 4, NF = W * ROWS * CH };
+  float px[NF];
+  for (int i = 0; i < NF; i++)
+    px[i] = (float)i * 0.375f - 5.0f;
+  px[3] = -0.0f;   /* a signed zero stays one */
+  sw_msg_strip sm = { .v0 = 10, .v1 = 10 + ROWS, .width = W, .channels = CH, .render_ms = 2.5,
+                      .samples = 77, .data = px, .cpu_ms = 1.5, .cpu_share = 1.0 };
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RAW, &d), 0);
+  sw_msg_header h;
+  const uint8_t *p = only_message(&b, &h);
+  /* The fixed 48 bytes, then exactly the floats, little-endian. */
+  assert_int_equal(h.length, 48 + 4 * NF);
+  assert_int_equal(p[13], SW_STRIP_BODY_RAW);
+  for (int i = 0; i < NF; i++) {
+    float f;
+    uint32_t u = (uint32_t)p[48 + 4 * i] | (uint32_t)p[49 + 4 * i] << 8 |
+                 (uint32_t)p[50 + 4 * i] << 16 | (uint32_t)p[51 + 4 * i] << 24;
+    memcpy(&f, &u, sizeof f);
+    assert_memory_equal(&f, &px[i], sizeof f);
+  }
+  decode_ok(&b, &m);
+  assert_int_equal(m.h.type, SW_MSG_STRIP);
+  assert_true(m.u.strip.v0 == 10 && m.u.strip.v1 == 10 + ROWS && m.u.strip.width == W);
+  assert_true(m.u.strip.channels == CH && m.u.strip.samples == 77 && m.u.strip.cpu_ms == 1.5);
+  assert_memory_equal(m.u.strip.data, px, sizeof px);
+  sw_proto_msg_free(&m);
+  check_truncations(&b, 7);
+  /* The same strip deflated carries body coding 0 and decodes the same. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, 1, &d), 0);
+  p = only_message(&b, &h);
+  assert_int_equal(p[13], SW_STRIP_BODY_ZLIB);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.strip.data, px, sizeof px);
+  sw_proto_msg_free(&m);
+
+  /* Sizes that disagree with the fields: a float short, a float over, a
+   * byte over. */
+  for (int extra = -4; extra <= 4; extra += 4)
+    for (int byte = 0; byte < 2; byte++) {
+      if (extra == 0 && !byte)
+        continue;
+      sw_msgbuf_clear(&b);
+      assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RAW, &d), 0);
+      sw_msg_header hh;
+      const uint8_t *q = only_message(&b, &hh);
+      size_t len = hh.length + (size_t)(extra + byte);
+      uint8_t *copy = calloc(len, 1);
+      assert_non_null(copy);
+      memcpy(copy, q, len < hh.length ? len : hh.length);
+      hh.length = (uint32_t)len;
+      d.msg[0] = 0;
+      int err = sw_proto_decode(&m, &hh, copy, &d);
+      if (err == 0)
+        sw_proto_msg_free(&m);
+      assert_int_equal(err, len < 48 + 4 * NF ? SW_ETRUNC : SW_EPARSE);
+      assert_non_null(strstr(d.msg, "raw body"));
+      free(copy);
+    }
+  /* An unknown coding, and a raw body holding a NaN. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RAW, &d), 0);
+  b.p[SW_PROTO_HEADER_SIZE + 13] = 2;
+  assert_int_equal(decode_err(&b, &d), SW_EPARSE);
+  assert_non_null(strstr(d.msg, "body coding 2"));
+  b.p[SW_PROTO_HEADER_SIZE + 13] = SW_STRIP_BODY_RAW;
+  b.p[SW_PROTO_HEADER_SIZE + 48 + 4 * 5 + 3] = 0x7f;   /* float 5: exponent all ones */
+  b.p[SW_PROTO_HEADER_SIZE + 48 + 4 * 5 + 2] = 0xc0;
+  assert_int_equal(decode_err(&b, &d), SW_ERANGE);
+  assert_non_null(strstr(d.msg, "non-finite"));
+  /* A zlib stream labelled raw is a size error, not garbage floats. */
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, 1, &d), 0);
+  b.p[SW_PROTO_HEADER_SIZE + 13] = SW_STRIP_BODY_RAW;
+  assert_int_not_equal(decode_err(&b, &d), 0);
+
+  /* A BAND raw: border rows then the runs' pixels, as they are. */
+  enum { IW = 9, IH = 6, BW = 5, BCH = 3 };
+  float image[IW * IH * BCH], border[2 * BW * BCH];
+  for (int i = 0; i < IW * IH * BCH; i++)
+    image[i] = (float)i * 0.5f - 1.0f;
+  for (int i = 0; i < 2 * BW * BCH; i++)
+    border[i] = (float)-i;
+  sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
+  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0 }, .warp_ms = 0.75,
+                     .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5, .runs = runs,
+                     .border = border, .image = image };
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, SW_PROTO_LEVEL_RAW, &d), 0);
+  p = only_message(&b, &h);
+  const size_t nb = 2 * BW * BCH, npx = (3 + 0 + 9) * BCH;
+  assert_int_equal(h.length, 48 + 8 + 16 + 8 * 3 + 4 * (nb + npx));
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.band.border, border, sizeof border);
+  assert_memory_equal(m.u.band.pixels, image + (2 * IW + 2) * BCH, 3 * BCH * sizeof(float));
+  assert_memory_equal(m.u.band.pixels + 3 * BCH, image + 4 * IW * BCH, IW * BCH * sizeof(float));
+  sw_proto_msg_free(&m);
+  check_truncations(&b, 5);
   sw_msgbuf_free(&b);
 }
 
@@ -2392,6 +2504,7 @@ main(void)
     cmocka_unit_test(test_drop_frame_strip),
     cmocka_unit_test(test_band_message),
     cmocka_unit_test(test_zlib_bodies),
+    cmocka_unit_test(test_raw_bodies),
     cmocka_unit_test(test_rows_validation),
     cmocka_unit_test(test_text_fields),
     cmocka_unit_test(test_stream),

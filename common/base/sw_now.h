@@ -12,5 +12,8 @@ double sw_now_ms(void);
  * what a busy machine disturbs least, where wall times swing with the
  * other processes' load. */
 double sw_cpu_ms(void);
+/* Milliseconds of CPU time the calling thread has used: set against its
+ * wall time, what of a stage the thread spent waiting for a core. */
+double sw_thread_cpu_ms(void);
 
 #endif

@@ -454,7 +454,8 @@ sw__messages(sw_cengine *ce, int id, sw_msgbuf *out, sw_diag *diag)
     return err;
   sw_strip_range ranges[64];
   uint32_t nranges = 0;
-  const unsigned stored = sw_cengine_strips_stored(ce, id) ? SW_FRAME_STORED : 0u;
+  /* A link faster than any compressor: raw bodies (no zlib stream). */
+  const unsigned stored = sw_cengine_strips_stored(ce, id) ? SW_FRAME_RAW : 0u;
   for (int i = 0; i < ce->fr->nstrips; i++) {
     sw__strip *s = &ce->fr->strips[i];
     if (s->owner != id || s->sent || s->done)

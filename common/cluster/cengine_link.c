@@ -1,5 +1,6 @@
 /* cengine_link.c: what a worker's link costs the plan: the level its strips
- * come back at (SW_FRAME_STORED), chosen from the link's measured rate,
+ * come back at (raw, SW_FRAME_RAW, or the worker's own level), chosen from
+ * the link's measured rate,
  * the worker's render time and what inflating its strips costs the
  * coordinator; and the dead band on the weighted shares. */
 #include "cengine_int.h"

@@ -215,15 +215,16 @@ sw__strip_check(const sw_msg_strip *m, size_t *nfloats, sw_diag *diag)
   return 0;
 }
 
-/* The fixed fields STRIP and BAND share (48 bytes). */
+/* The fixed fields STRIP and BAND share (48 bytes); the byte after the
+ * channels says how the body is coded (protocol 6). */
 static void
-sw__strip_put(sw_msgbuf *b, const sw_msg_strip *m)
+sw__strip_put(sw_msgbuf *b, const sw_msg_strip *m, int level)
 {
   sw_msgbuf_put_u32(b, m->v0);
   sw_msgbuf_put_u32(b, m->v1);
   sw_msgbuf_put_u32(b, m->width);
   sw_msgbuf_put_u8(b, (uint8_t)m->channels);
-  sw_msgbuf_put_u8(b, 0);
+  sw_msgbuf_put_u8(b, level == SW_PROTO_LEVEL_RAW ? SW_STRIP_BODY_RAW : SW_STRIP_BODY_ZLIB);
   sw_msgbuf_put_u16(b, 0);
   sw_msgbuf_put_f64(b, m->render_ms);
   sw_msgbuf_put_u64(b, m->samples);
@@ -232,7 +233,7 @@ sw__strip_put(sw_msgbuf *b, const sw_msg_strip *m)
 }
 
 static int
-sw__strip_get(sw_rd *r, sw_msg_strip *out, const char *what, sw_diag *diag)
+sw__strip_get(sw_rd *r, sw_msg_strip *out, int *body, const char *what, sw_diag *diag)
 {
   uint8_t channels, z8;
   uint16_t z16;
@@ -248,26 +249,42 @@ sw__strip_get(sw_rd *r, sw_msg_strip *out, const char *what, sw_diag *diag)
   sw_rd_get_f64(r, &out->cpu_share);
   if (r->err)
     return sw_rd_end(r, what, diag);
-  if (z8 || z16)
+  if (z16)
     return sw_diag_set(diag, SW_EPARSE, "proto: %s padding is not zero", what);
+  if (z8 != SW_STRIP_BODY_ZLIB && z8 != SW_STRIP_BODY_RAW)
+    return sw_diag_set(diag, SW_EPARSE, "proto: %s body coding %u is not zlib (0) or raw (1)",
+                       what, (unsigned)z8);
+  *body = z8;
   out->channels = channels;
   return 0;
 }
 
 /* Inflates a body of exactly nf little-endian floats, each finite, into a
- * fresh buffer of host floats. */
+ * fresh buffer of host floats; a raw one (body SW_STRIP_BODY_RAW) is
+ * copied, and must be exactly those bytes. */
 static int
-sw__floats_inflate(float **out, size_t nf, sw_rd *r, const char *what, sw_diag *diag)
+sw__floats_inflate(float **out, size_t nf, sw_rd *r, int body, const char *what, sw_diag *diag)
 {
   size_t zn = sw_rd_left(r);
   const uint8_t *z = sw_rd_get_ptr(r, zn);
   uint8_t *raw = NULL;
-  int err = sw_zbody_inflate(&raw, 4 * nf, z, zn, what, diag);
-  if (err)
-    return err;
-  /* In place: each float is read little-endian and stored in host order. */
+  if (body == SW_STRIP_BODY_RAW) {
+    if (zn != 4 * nf)
+      return sw_diag_set(diag, zn < 4 * nf ? SW_ETRUNC : SW_EPARSE,
+                         "proto: %s raw body of %zu bytes, its fields say %zu", what, zn,
+                         4 * nf);
+    if ((raw = malloc(zn ? zn : 1)) == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "proto: %s: out of memory", what);
+  } else {
+    int err = sw_zbody_inflate(&raw, 4 * nf, z, zn, what, diag);
+    if (err)
+      return err;
+    z = raw;
+  }
+  /* Each float is read little-endian (from the body, or in place from what
+   * inflated) and stored in host order. */
   for (size_t i = 0; i < nf; i++) {
-    float f = sw_le_bits_f32(sw_le_ld32(raw + 4 * i));
+    float f = sw_le_bits_f32(sw_le_ld32(z + 4 * i));
     if (!isfinite(f)) {
       free(raw);
       return sw_diag_set(diag, SW_ERANGE, "proto: %s has a non-finite value at %zu", what, i);
@@ -289,7 +306,7 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
   err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
-  sw__strip_put(b, m);
+  sw__strip_put(b, m, level);
   if (b->err)
     return sw_msgbuf_finish(b, diag);
   sw_zbody w;
@@ -315,12 +332,13 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   sw_rd r;
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
-  int err = sw__strip_get(&r, out, "STRIP", diag);
+  int body = 0;
+  int err = sw__strip_get(&r, out, &body, "STRIP", diag);
   size_t nf;
   if (!err)
     err = sw__strip_check(out, &nf, diag);
   if (!err)
-    err = sw__floats_inflate(&out->data, nf, &r, "STRIP", diag);
+    err = sw__floats_inflate(&out->data, nf, &r, body, "STRIP", diag);
   return err;
 }
 
@@ -370,7 +388,7 @@ sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int 
   err = sw_msgbuf_begin(b, SW_MSG_BAND, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: BAND: %s", sw_strerror(err));
-  sw__strip_put(b, &m->strip);
+  sw__strip_put(b, &m->strip, level);
   sw_msgbuf_put_f64(b, m->warp_ms);
   sw_msgbuf_put_u32(b, m->image_width);
   sw_msgbuf_put_u32(b, m->image_height);
@@ -413,7 +431,8 @@ sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag
   sw_rd r;
   sw_rd_init(&r, p, n);
   memset(out, 0, sizeof *out);
-  int err = sw__strip_get(&r, &out->strip, "BAND", diag);
+  int body = 0;
+  int err = sw__strip_get(&r, &out->strip, &body, "BAND", diag);
   if (err)
     return err;
   sw_rd_get_f64(&r, &out->warp_ms);
@@ -440,7 +459,7 @@ sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag
   size_t nf;
   err = sw__band_check(out, &nf, diag);
   if (!err)
-    err = sw__floats_inflate(&out->border, nf, &r, "BAND", diag);
+    err = sw__floats_inflate(&out->border, nf, &r, body, "BAND", diag);
   if (err) {
     sw_proto_band_free(out);
     return err;

@@ -439,7 +439,8 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
     return err;
   const int cw = 2 * e->depth;
   sw_zbody w;
-  if (sw_zbody_init(&w, b, level)) {
+  /* A ROWS body is always a zlib stream (raw is STRIP's and BAND's). */
+  if (sw_zbody_init(&w, b, level == SW_PROTO_LEVEL_RAW ? -3 : level)) {
     sw_msgbuf_abort(b);
     return sw_diag_set(diag, w.err, "proto: ROWS: zlib level %d", level);
   }

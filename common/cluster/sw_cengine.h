@@ -186,7 +186,7 @@ void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
 /* A STRIP of raw bytes (its floats) came from worker id as wire bytes, the
  * coordinator took ms to decode and merge it, and the worker render_ms to
  * render it.  From these and its link the engine chooses whether worker
- * id's FRAMEs ask for stored strips (SW_FRAME_STORED, cengine_link.c): on
+ * id's FRAMEs ask for raw strips (SW_FRAME_RAW, cengine_link.c): on
  * loopback always; on a measured link unless it is slower than both the
  * worker's render and the deflated path (a deflate at least as slow as the
  * inflate measured here, then the smaller bytes); with nothing measured

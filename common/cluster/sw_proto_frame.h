@@ -43,7 +43,13 @@ typedef enum {
  * save (sw_cengine_set_link); without it, the worker's own level.  A worker
  * given an explicit level keeps it. */
 #define SW_FRAME_STORED 2u
-#define SW_FRAME_FLAGS (SW_FRAME_BANDS | SW_FRAME_STORED)
+/* Protocol 6, any mode: its answers' bodies raw (SW_STRIP_BODY_RAW), no
+ * zlib stream at all: asked instead of STORED where the link is faster than
+ * any compressor (sw_cengine_strips_stored), so that neither end pays for
+ * zlib's stored blocks (their copies, an adler32 of every byte).  A worker
+ * given an explicit level keeps it. */
+#define SW_FRAME_RAW 4u
+#define SW_FRAME_FLAGS (SW_FRAME_BANDS | SW_FRAME_STORED | SW_FRAME_RAW)
 
 /* A frame to render (the header id is the frame id).  Payload: f64
  * azimuth, f64 elevation, u32 width, u32 height, f64 zoom, u8 axis, u8 mode,
@@ -66,10 +72,14 @@ typedef struct sw_msg_frame {
 } sw_msg_frame;
 
 /* A rendered strip of the intermediate image (the header id is the frame id).
- * Payload: u32 v0, v1, width, u8 channels, 3 zero bytes, f64 render_ms,
- * u64 samples, f64 cpu_ms, f64 cpu_share, then a zlib stream of
- * width*channels*(v1-v0) f32 (the zlib stream runs to the end, so the two
- * fields of protocol 3 come after the other fixed ones). */
+ * Payload: u32 v0, v1, width, u8 channels, u8 body, 2 zero bytes, f64
+ * render_ms, u64 samples, f64 cpu_ms, f64 cpu_share, then the body: the
+ * width*channels*(v1-v0) f32, as a zlib stream (body SW_STRIP_BODY_ZLIB)
+ * or as they are (SW_STRIP_BODY_RAW, protocol 6: exactly 4 bytes a float,
+ * any other size is an error).  The body runs to the end, so the two
+ * fields of protocol 3 come after the other fixed ones. */
+#define SW_STRIP_BODY_ZLIB 0
+#define SW_STRIP_BODY_RAW 1
 #define SW_PROTO_MAX_CPU_MS 1e9        /* a strip's CPU time: days, not more */
 #define SW_PROTO_MAX_CPU_SHARE 65536.0 /* cores: a worker's threads at most */
 
@@ -97,7 +107,8 @@ typedef struct sw_msg_strip {
  * (sw_band.h), the answer to a FRAME with SW_FRAME_BANDS (the header id is
  * the frame id).  Payload: STRIP's fixed 48 bytes (strip.v0 .. cpu_share),
  * f64 warp_ms, u32 image_width, u32 image_height, u32 y0, u32 y1, then
- * (u32 x0, u32 x1) for each final row y0 .. y1 - 1, then a zlib stream of
+ * (u32 x0, u32 x1) for each final row y0 .. y1 - 1, then the body (zlib or
+ * raw, as STRIP's body byte says) of
  * the strip's border rows (intermediate rows v0 and v1 - 1, one row when
  * v1 - v0 is 1: width*channels f32 each), then each row's pixels [x0, x1)
  * in row order (channels f32 each).  The pixels of the band outside the
@@ -123,9 +134,10 @@ typedef struct sw_msg_band {
 } sw_msg_band;
 
 /* Encoders append one complete message to b (nothing on failure).  level is
- * a zlib level (-1 default, 0..9).  Decoders read exactly one payload of n
- * bytes (trailing bytes are an error) and fill *out; on failure *out holds
- * nothing to free.  The frees accept zeroed structs. */
+ * a zlib level (-1 default, 0..9) or SW_PROTO_LEVEL_RAW (a raw body).
+ * Decoders read exactly one payload of n bytes (trailing bytes are an
+ * error) and fill *out; on failure *out holds nothing to free.  The frees
+ * accept zeroed structs. */
 int sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int level,
                          sw_diag *diag);
 int sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag);

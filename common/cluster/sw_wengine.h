@@ -52,9 +52,10 @@ int sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out);
  * blocks: still a zlib stream, checked by its Adler-32) suits a loopback
  * link, where compressing costs more time than the bytes it saves. */
 void sw_wengine_set_strip_level(sw_wengine *w, int level);
-/* on: that level is only a default, and a FRAME with SW_FRAME_STORED (the
- * coordinator's choice by its link, sw_cengine_set_link) is answered
- * stored; off (the default): the level above, whatever the FRAME says. */
+/* on: that level is only a default, and a FRAME with SW_FRAME_RAW (the
+ * coordinator's choice by its link, sw_cengine_strips_stored) is answered
+ * with raw bodies (no zlib stream), one with SW_FRAME_STORED stored; off
+ * (the default): the level above, whatever the FRAME says. */
 void sw_wengine_set_strip_auto(sw_wengine *w, int on);
 
 /* Bytes of encoding rows held, all axes (sw_rowstore.h): what the

@@ -20,9 +20,14 @@
 #include "sw_error.h"
 
 #define SW_PROTO_MAGIC 0x31505753u   /* "SWP1" read as a little-endian u32 */
-#define SW_PROTO_VERSION 5          /* 5: FRAME flag STORED (the strips' level by the link);
+#define SW_PROTO_VERSION 6          /* 6: FRAME flag RAW, STRIP and BAND raw bodies;
+                                      5: FRAME flag STORED (the strips' level by the link);
                                       4: FRAME flags, BAND (workers warp their bands);
                                       3: STRIP carries CPU time and quota; 2: mutual proofs */
+/* Not a zlib level: a STRIP's or BAND's body raw, no zlib stream
+ * (protocol 6, on a link faster than any compressor, where zlib's stored
+ * blocks cost their copies and an adler32 of every byte; sw_zbody.h). */
+#define SW_PROTO_LEVEL_RAW (-2)
 #define SW_PROTO_HEADER_SIZE 16
 #define SW_PROTO_NAME_MAX 64         /* worker name bytes */
 #define SW_PROTO_TEXT_MAX 256        /* ERROR text bytes */

@@ -1,10 +1,12 @@
-/* sw_zbody.h: the zlib bodies of ROWS and STRIP (zbody.c), used only by
- * their codecs (sw_proto_scene.h, sw_proto_frame.h).
+/* sw_zbody.h: the zlib bodies of ROWS, STRIP and BAND (zbody.c), used only
+ * by their codecs (sw_proto_scene.h, sw_proto_frame.h).
  *
  * The writer streams little-endian values through deflate straight into the
  * open message of a sw_msgbuf (it owns its z_stream until sw_zbody_end, the
- * buffer stays the caller's).  sw_zbody_inflate returns a fresh buffer the
- * caller owns, never larger than the size the message's fields imply.
+ * buffer stays the caller's), or, at SW_PROTO_LEVEL_RAW, appends them as they are
+ * (no zlib stream: no framing, no adler32; only for a message whose fields
+ * say its body is raw).  sw_zbody_inflate returns a fresh buffer the caller
+ * owns, never larger than the size the message's fields imply.
  */
 #ifndef SW_ZBODY_H
 #define SW_ZBODY_H
@@ -17,6 +19,7 @@
 #include "sw_error.h"
 #include "sw_le.h"
 #include "sw_msgbuf.h"
+#include "sw_wire.h"
 
 /* Streams little-endian values through deflate into a message buffer. */
 typedef struct sw_zbody {
@@ -26,10 +29,12 @@ typedef struct sw_zbody {
   size_t tn;
   int err;
   int live;
+  int raw;      /* SW_PROTO_LEVEL_RAW: the bytes go into the message as they are */
 } sw_zbody;
 
-/* Begins a body at zlib level (-1 default, 0..9): SW_EINVAL for another
- * level, SW_ENOMEM when deflate cannot start (w->err holds it too). */
+/* Begins a body at zlib level (-1 default, 0..9) or SW_PROTO_LEVEL_RAW: SW_EINVAL
+ * for another level, SW_ENOMEM when deflate cannot start (w->err holds it
+ * too). */
 int sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level);
 /* Releases the deflate state (sw_zbody_finish calls it; call it alone only
  * to abandon a body). */

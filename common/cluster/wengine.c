@@ -55,7 +55,7 @@ struct sw_wengine {
   int threads;
   double slow;
   int strip_level;      /* zlib level of the STRIPs it answers */
-  int strip_auto;       /* the coordinator may ask for them stored (SW_FRAME_STORED) */
+  int strip_auto;       /* the coordinator may ask for them raw or stored (SW_FRAME_RAW, _STORED) */
   /* Encoding (deflating) its last STRIP: wall and CPU ms, which the next
    * STRIP reports with its render (issue 11: at level 1 a cthead strip's
    * deflate costs about what its render does, out of the same quota). */
@@ -587,7 +587,10 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
   double share = sw_cpus_quota(NULL);
   if (share > w->threads)
     share = w->threads;
-  const int level = w->strip_auto && (m->flags & SW_FRAME_STORED) ? 0 : w->strip_level;
+  const int level = !w->strip_auto                ? w->strip_level
+                    : (m->flags & SW_FRAME_RAW)    ? SW_PROTO_LEVEL_RAW
+                    : (m->flags & SW_FRAME_STORED) ? 0
+                                                   : w->strip_level;
   for (uint32_t s = 0; s < m->nstrips; s++) {
     int v0 = (int)m->strips[s].v0, v1 = (int)m->strips[s].v1;
     if (v1 > f->height)

@@ -1,5 +1,6 @@
-/* zbody.c: the zlib bodies of ROWS and STRIP (sw_zbody.h): a deflate
- * writer into a message buffer and an inflate with a hard output cap. */
+/* zbody.c: the zlib bodies of ROWS, STRIP and BAND (sw_zbody.h): a deflate
+ * (or raw) writer into a message buffer and an inflate with a hard output
+ * cap. */
 #include "sw_zbody.h"
 
 #include <limits.h>
@@ -14,6 +15,9 @@ sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level)
   w->tn = 0;
   w->err = 0;
   w->live = 0;
+  w->raw = level == SW_PROTO_LEVEL_RAW;
+  if (w->raw)
+    return 0;
   if (level < -1 || level > 9)
     return w->err = SW_EINVAL;
   /* Z_RLE: the bodies are float scanlines and 16-bit codes, whose
@@ -41,6 +45,11 @@ sw_zbody_flush(sw_zbody *w, int final)
   if (w->err)
     return w->err;
   sw_msgbuf *b = w->b;
+  if (w->raw) {
+    int err = sw_msgbuf_put_bytes(b, w->tmp, w->tn);
+    w->tn = 0;
+    return err ? (w->err = b->err = err) : 0;
+  }
   w->z.next_in = w->tmp;
   w->z.avail_in = (uInt)w->tn;
   for (;;) {
@@ -71,6 +80,11 @@ sw_zbody_f32s(sw_zbody *w, const float *p, size_t n)
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
   const uint8_t *s = (const uint8_t *)p;
   size_t left = n * sizeof *p;
+  /* Raw: straight into the message, not through the staging buffer. */
+  if (w->raw && !w->err && sw_zbody_flush(w, 0) == 0 && sw_msgbuf_put_bytes(w->b, s, left))
+    w->err = w->b->err;
+  if (w->raw)
+    return w->err;
   while (left > 0 && !w->err) {
     if (w->tn == sizeof w->tmp && sw_zbody_flush(w, 0))
       break;

@@ -81,6 +81,9 @@ main(void)
   sw_proto_encode_strip(&b, 7, &st, 6, &d);
   put_payload("fuzz_strip", "strip", &b);
   sw_msgbuf_clear(&b);
+  sw_proto_encode_strip(&b, 7, &st, SW_PROTO_LEVEL_RAW, &d);   /* raw body (protocol 6) */
+  put_payload("fuzz_strip", "strip-raw", &b);
+  sw_msgbuf_clear(&b);
 
   /* A band of a 4-wide, 2-row strip into a 6x4 image: two rows of runs. */
   float bimg[6 * 4 * 3];
@@ -92,6 +95,9 @@ main(void)
   band.strip.data = NULL;
   sw_proto_encode_band(&b, 7, &band, 6, &d);
   put_payload("fuzz_band", "band", &b);
+  sw_msgbuf_clear(&b);
+  sw_proto_encode_band(&b, 7, &band, SW_PROTO_LEVEL_RAW, &d);
+  put_payload("fuzz_band", "band-raw", &b);
   sw_msgbuf_clear(&b);
 
   /* A coordinator-side conversation as a worker would send it, and one a
@@ -107,6 +113,7 @@ main(void)
   sw_proto_encode_auth(&all, 0, &a, &d);
   sw_proto_encode_strip(&all, 7, &st, 6, &d);
   sw_proto_encode_band(&all, 7, &band, 6, &d);
+  sw_proto_encode_strip(&all, 7, &st, SW_PROTO_LEVEL_RAW, &d);
   sw_msg_heartbeat hb = { 1.0, 0.5 };
   sw_proto_encode_heartbeat(&all, 0, &hb, &d);
   put("fuzz_proto", "from-worker", all.p, all.n);
@@ -136,6 +143,8 @@ main(void)
   sw_proto_encode_frame(&all, 2, &fr, &d);
   fr.flags = SW_FRAME_BANDS | SW_FRAME_STORED;   /* stored (protocol 5) */
   sw_proto_encode_frame(&all, 3, &fr, &d);
+  fr.flags = SW_FRAME_RAW;   /* raw bodies (protocol 6) */
+  sw_proto_encode_frame(&all, 4, &fr, &d);
   fr.flags = 0;
   sw_proto_encode_empty(&all, SW_MSG_BYE, 0, &d);
   put("fuzz_proto", "from-coordinator", all.p, all.n);
