@@ -324,13 +324,19 @@ sw__on_strip(sw__conn *c, const sw_msg_header *h, sw_msg_strip *st, const sw_msg
   /* Decoding and merging; the warp it did is the warp's. */
   double merge = sw_now_ms() - t0 - (sw_cengine_warp_total_ms(cl->ce) - w0);
   f->fs.merge_ms += merge;
-  /* What inflating it cost against the link: its strips' level. */
-  if (band == NULL) {
-    sw_cengine_strip_wire(cl->ce, c->id, 4.0 * (double)(st->v1 - st->v0) * st->width * st->channels,
-                          (double)h->length, merge, st->render_ms);
-    if (c->msg_ms > 0 && t0 >= c->msg_ms)
-      sw_cengine_strip_arrival(cl->ce, c->id, (double)h->length, t0 - c->msg_ms);
+  /* What inflating it cost against the link: its answers' level.  A BAND
+   * too (its floats: the border rows and the runs' pixels): without its
+   * figures a worker answering BANDs kept its own level, deflated on a
+   * lab at 1 Gbit/s (README, issue 12). */
+  double raw = (double)(st->v1 - st->v0) * st->width * st->channels;
+  if (band != NULL) {
+    raw = (double)SW_BAND_BORDERS(st->v0, st->v1) * st->width * st->channels;
+    for (uint32_t y = 0; y < band->y1 - band->y0; y++)
+      raw += (double)(band->runs[y].x1 - band->runs[y].x0) * st->channels;
   }
+  sw_cengine_strip_wire(cl->ce, c->id, 4.0 * raw, (double)h->length, merge, st->render_ms);
+  if (c->msg_ms > 0 && t0 >= c->msg_ms)
+    sw_cengine_strip_arrival(cl->ce, c->id, (double)h->length, t0 - c->msg_ms);
   if (band != NULL)
     f->fs.band_warp_ms += band->warp_ms;
   f->fs.bytes_from += SW_PROTO_HEADER_SIZE + (uint64_t)h->length;

@@ -183,7 +183,7 @@ int sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0
  * only 1.03-1.5x, so only a slow link gains from deflating, and its first
  * large write measures it). */
 void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
-/* A STRIP of raw bytes (its floats) came from worker id as wire bytes, the
+/* A STRIP or BAND of raw bytes (its floats) came from worker id as wire bytes, the
  * coordinator took ms to decode and merge it, and the worker render_ms to
  * render it.  From these and its link the engine chooses whether worker
  * id's FRAMEs ask for raw strips (SW_FRAME_RAW, cengine_link.c): on
