@@ -42,9 +42,19 @@ if ! scripts/lab status > /dev/null 2>&1 || [ ! -f "$SWLAB_STATE/count" ]; then
   made=1
   trap 'scripts/lab down > /dev/null 2>&1 || true' EXIT
 fi
-cg=/sys/fs/cgroup/cpu/$SWLAB_PREFIX-coord
-[ -d "$cg" ] || cg=/sys/fs/cgroup/$SWLAB_PREFIX-coord
-mkdir -p "$cg"
+# The coordinator's cgroup, as `scripts/lab run` makes it (v1 when the cpu
+# controller is mounted there), with the same weight even before the first
+# `run` made it: a loopback run at the default weight beside other labs'
+# workstations was starved (serial frames 44-137 ms against 12).
+if [ -d /sys/fs/cgroup/cpu ]; then
+  cg=/sys/fs/cgroup/cpu/$SWLAB_PREFIX-coord
+  mkdir -p "$cg"
+  echo "${SWLAB_SHARES:-16384}" > "$cg/cpu.shares"
+else
+  cg=/sys/fs/cgroup/$SWLAB_PREFIX-coord
+  mkdir -p "$cg"
+  echo 1000 > "$cg/cpu.weight"
+fi
 BONSAI=(--volume "$data/bonsai.nhdr" --tf ct-skin --shade --size 1024x1024 --views 24 --no-reference)
 CTHEAD=(--volume "$data/cthead.nhdr" --tf ct-bone --size 256x256 --views 24 --no-reference)
 for r in $(seq 1 "$rounds"); do
