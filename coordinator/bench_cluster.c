@@ -405,7 +405,9 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
                w->rate_ms);
         sw_bench_report_json_num(stdout, "rate", w->rate_ms > 0 ? w->rate_cost / w->rate_ms : NAN,
                                  "%.2f");
-        printf(",\"general\":%.2f}", w->general);
+        printf(",\"general\":%.2f", w->general);
+        sw_bench_report_json_num(stdout, "link", isinf(w->link) ? -1.0 : w->link, "%.0f");
+        printf(",\"raw\":%s}", w->raw ? "true" : "false");
       }
       printf("]}\n");
     }

@@ -115,6 +115,10 @@ typedef struct sw_cluster_worker_stats {
    * its speed when the frame finished (cost per ms: the rate measured),
    * and its general speed after them. */
   double planned_share, speed, rate_cost, rate_ms, general;
+  /* The link the engine prices it by (bytes per ms, sw_cengine_link; inf:
+   * loopback, 0: not measured) and whether its FRAMEs ask for raw strips. */
+  double link;
+  int raw;
 } sw_cluster_worker_stats;
 
 typedef struct sw_cluster_frame_stats {

@@ -301,6 +301,8 @@ sw__frame_report(sw_cluster *cl, sw__flight *f)
       w->rate_ms = rec.ms;
       w->general = rec.general;
     }
+    w->link = sw_cengine_link(cl->ce, w->id);
+    w->raw = sw_cengine_strips_asked_raw(cl->ce, w->id);
     if (fs->w[i].dropped)
       continue;
     max = fmax(max, fs->w[i].render_ms);

@@ -2327,14 +2327,32 @@ test_strips_by_link(void **state)
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);   /* 8 ns a byte on the link */
   sw_cengine_set_link(c.ce, id, 12.5e3);   /* 100 Mbit/s: 80 ns, against 30 deflated */
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
-  /* Near 15 ns a byte the render is the stage to beat (deflated is 14
-   * there): a link at 16 ns (within the margin) keeps the level either
-   * way, at 13 it goes stored. */
-  sw_cengine_set_link(c.ce, id, 1.0 / 16e-6);
+  /* Near 14 ns a byte the deflated path is the one to beat (half the
+   * render, 7.5, hides less): a link at 15 ns (within the margin) keeps
+   * the level either way, at 11 it goes raw. */
+  sw_cengine_set_link(c.ce, id, 1.0 / 15e-6);
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 0);
-  sw_cengine_set_link(c.ce, id, 1.0 / 13e-6);
+  sw_cengine_set_link(c.ce, id, 1.0 / 11e-6);
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
-  sw_cengine_set_link(c.ce, id, 1.0 / 16e-6);
+  sw_cengine_set_link(c.ce, id, 1.0 / 15e-6);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
+  /* A render slower than the deflated path hides a link of up to half of
+   * it: 24 ms a strip (30 ns a byte, half 15) against a link at 20 ns
+   * stays deflated, at 12 goes raw. */
+  cluster_free(&c);
+  cluster_init(&c, 1, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  sw_cengine_set_link(c.ce, c.id[0], 1.0 / 20e-6);
+  for (int i = 0; i < 8; i++)
+    sw_cengine_strip_wire(c.ce, c.id[0], raw, wire, 4.0, 24.0);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, c.id[0]), 0);
+  sw_cengine_set_link(c.ce, c.id[0], 1.0 / 12e-6);
+  assert_int_equal(sw_cengine_strips_stored(c.ce, c.id[0]), 1);
+  cluster_free(&c);
+  cluster_init(&c, 1, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+  assert_int_equal(c.id[0], id);
+  sw_cengine_set_link(c.ce, id, 1.0 / 11e-6);
+  for (int i = 0; i < 8; i++)
+    sw_cengine_strip_wire(c.ce, id, raw, wire, 4.0, 12.0);
   assert_int_equal(sw_cengine_strips_stored(c.ce, id), 1);
   /* Bad figures change nothing. */
   sw_cengine_strip_wire(c.ce, id, -1.0, wire, 4.0, 12.0);

@@ -103,9 +103,13 @@ sw__cengine_link(const sw__cworker *w)
  * as at least the inflate.  With frames in flight the link carries one
  * frame's strips while the worker renders the next, so a link faster than
  * the worker's render (its render ms per raw byte) is never the stage the
- * frame waits for.  So: stored unless the link is slower than both the
- * worker's render and the compressor (the deflated path), where deflating
- * takes the bytes off the stage that is in the way.  On the lab's bonsai
+ * frame waits for; but only half the render counts: at most three frames
+ * are in flight, the last one's strips wait for the link, and a link
+ * taking most of the render showed (raw cthead bands at 100 Mbit/s, their
+ * link 0.75 of the render: median frames 7.5 ms against 5.4 deflated).
+ * So: raw unless the link is slower than both half the worker's render
+ * and the compressor (the deflated path), where deflating takes the bytes
+ * off the stage that is in the way.  On the lab's bonsai
  * (README, issue 12) a worker renders 800 KiB of strips in 11-14 ms, a
  * 1 Gbit/s link carries them in 6.6: stored; at 100 Mbit/s the link takes
  * 66 ms against 17 deflated: deflated. */
@@ -125,11 +129,17 @@ sw_cengine_strips_stored(sw_cengine *ce, int id)
   if (!(inflate > 0) || !(ratio > 1))
     return w->stored = 1;   /* deflating saves nothing measurable */
   double stored = 1.0 / link, deflated = 1.0 / (ratio * link) + 2.0 * inflate;
-  double render = w->rraw > 0 ? w->rms / w->rraw : 0.0;
+  double render = w->rraw > 0 ? 0.5 * w->rms / w->rraw : 0.0;
   double other = render > deflated ? render : deflated;
   if (w->stored ? stored > other * SW__WIRE_MARGIN : stored * SW__WIRE_MARGIN < other)
     w->stored = !w->stored;
   return w->stored;
+}
+
+int
+sw_cengine_strips_asked_raw(const sw_cengine *ce, int id)
+{
+  return id >= 0 && id < ce->nworkers && ce->w[id].stored;
 }
 
 /* The dead band on the shares.  The weighted split follows each worker's

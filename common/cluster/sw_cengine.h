@@ -194,6 +194,9 @@ void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
 void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms,
                            double render_ms);
 int sw_cengine_strips_stored(sw_cengine *ce, int id);
+/* What the last sw_cengine_strips_stored said for worker id, not decided
+ * again (for reports). */
+int sw_cengine_strips_asked_raw(const sw_cengine *ce, int id);
 /* A STRIP of wire bytes from worker id took span_ms from the read of its
  * first bytes to the read of its last: the link back, the one its strips
  * take (strips of SW_CENGINE_ARRIVAL_MIN bytes or more count).  The engine
