@@ -382,6 +382,7 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
              f->st.serial ? "true" : "false", f->by_workers ? "true" : "false",
              f->st.swapped ? "true" : "false", f->rss);
       printf(",\"reissued\":%d", f->st.reissued);   /* stragglers re-issued */
+      printf(",\"plan_cpu_ms\":%.3f", f->st.plan_cpu_ms);
       printf(",\"shares_held\":%s", f->st.shares_held ? "true" : "false");
       printf(",\"t_start_ms\":%.3f,\"t_end_ms\":%.3f", f->t_end - f->st.total_ms - j0,
              f->t_end - j0);
@@ -407,7 +408,9 @@ sw_bench_cluster_run(sw_bench_ctx *c, const sw_refcache *rc, double load_ms, sw_
                w->rate_ms);
         sw_bench_report_json_num(stdout, "rate", w->rate_ms > 0 ? w->rate_cost / w->rate_ms : NAN,
                                  "%.2f");
-        printf(",\"general\":%.2f,\"quota\":%.3f}", w->general, w->quota);
+        printf(",\"general\":%.2f,\"quota\":%.3f", w->general, w->quota);
+        sw_bench_report_json_num(stdout, "link", isinf(w->link) ? -1.0 : w->link, "%.0f");
+        printf(",\"raw\":%s}", w->raw ? "true" : "false");
       }
       printf("]}\n");
     }

@@ -183,10 +183,10 @@ int sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0
  * only 1.03-1.5x, so only a slow link gains from deflating, and its first
  * large write measures it). */
 void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
-/* A STRIP of raw bytes (its floats) came from worker id as wire bytes, the
+/* A STRIP or BAND of raw bytes (its floats) came from worker id as wire bytes, the
  * coordinator took ms to decode and merge it, and the worker render_ms to
  * render it.  From these and its link the engine chooses whether worker
- * id's FRAMEs ask for stored strips (SW_FRAME_STORED, cengine_link.c): on
+ * id's FRAMEs ask for raw strips (SW_FRAME_RAW, cengine_link.c): on
  * loopback always; on a measured link unless it is slower than both the
  * worker's render and the deflated path (a deflate at least as slow as the
  * inflate measured here, then the smaller bytes); with nothing measured
@@ -194,6 +194,9 @@ void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
 void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms,
                            double render_ms);
 int sw_cengine_strips_stored(sw_cengine *ce, int id);
+/* What the last sw_cengine_strips_stored said for worker id, not decided
+ * again (for reports). */
+int sw_cengine_strips_asked_raw(const sw_cengine *ce, int id);
 /* A STRIP of wire bytes from worker id took span_ms from the read of its
  * first bytes to the read of its last: the link back, the one its strips
  * take (strips of SW_CENGINE_ARRIVAL_MIN bytes or more count).  The engine
