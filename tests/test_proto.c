@@ -1021,9 +1021,9 @@ test_raw_bodies(void **state)
   /* An unknown coding, and a raw body holding a NaN. */
   sw_msgbuf_clear(&b);
   assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RAW, &d), 0);
-  b.p[SW_PROTO_HEADER_SIZE + 13] = 2;
+  b.p[SW_PROTO_HEADER_SIZE + 13] = 3;   /* 0 zlib, 1 raw, 2 a shared ring */
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
-  assert_non_null(strstr(d.msg, "body coding 2"));
+  assert_non_null(strstr(d.msg, "body coding 3"));
   b.p[SW_PROTO_HEADER_SIZE + 13] = SW_STRIP_BODY_RAW;
   b.p[SW_PROTO_HEADER_SIZE + 48 + 4 * 5 + 3] = 0x7f;   /* float 5: exponent all ones */
   b.p[SW_PROTO_HEADER_SIZE + 48 + 4 * 5 + 2] = 0xc0;
