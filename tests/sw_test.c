@@ -12,6 +12,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "sw_classify.h"
 #include "sw_error.h"
 #include "sw_image.h"
 #include "sw_tf.h"
@@ -102,4 +103,26 @@ sw_test_expect_image(const sw_image *ref, const sw_image *img, double tol)
   for (size_t k = 0; k < np; k++)
     worst = fmax(worst, fabs((double)img->px[k] - (double)ref->px[k]));
   assert_true(worst <= tol);
+}
+
+void
+sw_test_row_cols(const struct sw_enc_row *r, int depth, uint16_t *codes, uint16_t *norm,
+                 uint8_t *glen)
+{
+  const size_t cw = 2 * (size_t)depth;
+  size_t colx = 0;
+  for (uint32_t k = 0; k < r->nruns; k++) {
+    for (size_t side = 0; side < cw; side++) {
+      const size_t ix = sw_enc_side(r, k, colx, (int)side, depth);
+      for (size_t x = 0; x <= r->runs[k].len; x++) {
+        const size_t o = (colx + x) * cw + side;
+        codes[o] = r->codes[ix + x];
+        if (norm != NULL)
+          norm[o] = r->norm[ix + x];
+        if (glen != NULL)
+          glen[o] = r->glen[ix + x];
+      }
+    }
+    colx += r->runs[k].len + 1;
+  }
 }

@@ -6,6 +6,7 @@
 #define SW_TEST_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 /* The real-scan folder: $SHEARWARP_DATA, else ../shared/data beside the
  * repository; NULL when it does not exist. */
@@ -29,6 +30,13 @@ struct sw_tf;
 /* A transfer function parsed from text (named "test.tf" in errors); fails
  * the test when it does not parse.  The caller frees it (sw_tf_free). */
 struct sw_tf *sw_test_tf(const char *text);
+
+struct sw_enc_row;
+/* A row's columns in the wire's interleaved order, whatever its layout:
+ * column c's 2 * depth sides at [c * 2 * depth + side] of codes, and of
+ * norm and glen when they are not NULL (r->ncols * 2 * depth each). */
+void sw_test_row_cols(const struct sw_enc_row *r, int depth, uint16_t *codes, uint16_t *norm,
+                      uint8_t *glen);
 
 /* Writes len bytes to path; fails the test on error. */
 void sw_test_write_file(const char *path, const void *data, size_t len);

@@ -37,13 +37,20 @@ fnv(uint64_t h, const void *p, size_t n)
   return h;
 }
 
-/* Every row's counts, runs, codes, and gradient codes (not the padding). */
+/* Every row's counts, runs, codes, and gradient codes (not the padding),
+ * the columns in the interleaved order every side of a column together
+ * (sw_test_row_cols), as the rows stored them before each voxel row was
+ * kept once: the pinned hashes are those of that layout, so they hold the
+ * new one to reading the same codes through its sides. */
 static uint64_t
 encoding_hash(const sw_encoding *e)
 {
   uint64_t h = 0xcbf29ce484222325ull;
   const size_t cw = 2 * (size_t)e->depth;
   h = fnv(h, &e->nrows, sizeof e->nrows);
+  uint16_t *c = malloc(2 * e->n[0] * cw * sizeof *c), *g = malloc(2 * e->n[0] * cw * sizeof *g);
+  uint8_t *l = malloc(2 * e->n[0] * cw);
+  assert_true(c != NULL && g != NULL && l != NULL);
   for (size_t k = 0; k < e->nrows; k++) {
     const sw_enc_row *r = &e->rows[k];
     uint32_t hd[3] = { r->nruns, r->ncols, r->norm != NULL };
@@ -51,12 +58,16 @@ encoding_hash(const sw_encoding *e)
     if (r->nruns == 0)
       continue;
     h = fnv(h, r->runs, r->nruns * sizeof *r->runs);
-    h = fnv(h, r->codes, r->ncols * cw * sizeof *r->codes);
+    sw_test_row_cols(r, e->depth, c, r->norm != NULL ? g : NULL, r->norm != NULL ? l : NULL);
+    h = fnv(h, c, r->ncols * cw * sizeof *c);
     if (r->norm != NULL) {
-      h = fnv(h, r->norm, r->ncols * cw * sizeof *r->norm);
-      h = fnv(h, r->glen, r->ncols * cw);
+      h = fnv(h, g, r->ncols * cw * sizeof *g);
+      h = fnv(h, l, r->ncols * cw);
     }
   }
+  free(c);
+  free(g);
+  free(l);
   return h;
 }
 

@@ -465,13 +465,28 @@ check_rows_equal(const sw_msg_rows *o, const sw_encoding *e, const uint32_t *ind
       continue;
     }
     assert_memory_equal(a->runs, x->runs, x->nruns * sizeof *x->runs);
-    assert_memory_equal(a->codes, x->codes, x->ncols * cw * sizeof *x->codes);
+    /* A decoded row's sides lie one after another (off NULL), the
+     * encoding's in shared voxel rows: the columns they read are the same. */
+    assert_null(a->off);
+    const size_t n = x->ncols * cw;
+    uint16_t *c[2] = { malloc(n * sizeof **c), malloc(n * sizeof **c) };
+    uint16_t *g[2] = { malloc(n * sizeof **g), malloc(n * sizeof **g) };
+    uint8_t *l[2] = { malloc(n), malloc(n) };
+    assert_true(c[0] && c[1] && g[0] && g[1] && l[0] && l[1]);
+    sw_test_row_cols(a, o->depth, c[0], grad ? g[0] : NULL, grad ? l[0] : NULL);
+    sw_test_row_cols(x, e->depth, c[1], grad ? g[1] : NULL, grad ? l[1] : NULL);
+    assert_memory_equal(c[0], c[1], n * sizeof **c);
     if (grad) {
-      assert_memory_equal(a->norm, x->norm, x->ncols * cw * sizeof *x->norm);
-      assert_memory_equal(a->glen, x->glen, x->ncols * cw);
+      assert_memory_equal(g[0], g[1], n * sizeof **g);
+      assert_memory_equal(l[0], l[1], n);
     } else {
       assert_null(a->norm);
       assert_null(a->glen);
+    }
+    for (int k = 0; k < 2; k++) {
+      free(c[k]);
+      free(g[k]);
+      free(l[k]);
     }
   }
 }

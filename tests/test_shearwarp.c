@@ -513,11 +513,25 @@ assert_same_encoding(const sw_encoding *a, const sw_encoding *b)
     if (x->nruns == 0)
       continue;
     assert_memory_equal(x->runs, y->runs, x->nruns * sizeof *x->runs);
-    assert_memory_equal(x->codes, y->codes, x->ncols * cw * sizeof *x->codes);
     assert_true((x->norm == NULL) == (y->norm == NULL));
-    if (x->norm != NULL) {
-      assert_memory_equal(x->norm, y->norm, x->ncols * cw * sizeof *x->norm);
-      assert_memory_equal(x->glen, y->glen, x->ncols * cw);
+    /* The columns each side reads, not the arrays' layout. */
+    const size_t n = x->ncols * cw;
+    uint16_t *c[2] = { malloc(n * sizeof **c), malloc(n * sizeof **c) };
+    uint16_t *g[2] = { malloc(n * sizeof **g), malloc(n * sizeof **g) };
+    uint8_t *l[2] = { malloc(n), malloc(n) };
+    assert_true(c[0] && c[1] && g[0] && g[1] && l[0] && l[1]);
+    const int grad = x->norm != NULL;
+    sw_test_row_cols(x, a->depth, c[0], grad ? g[0] : NULL, grad ? l[0] : NULL);
+    sw_test_row_cols(y, b->depth, c[1], grad ? g[1] : NULL, grad ? l[1] : NULL);
+    assert_memory_equal(c[0], c[1], n * sizeof **c);
+    if (grad) {
+      assert_memory_equal(g[0], g[1], n * sizeof **g);
+      assert_memory_equal(l[0], l[1], n);
+    }
+    for (int i = 0; i < 2; i++) {
+      free(c[i]);
+      free(g[i]);
+      free(l[i]);
     }
   }
 }

@@ -38,7 +38,6 @@ ref_block(const sw_composite_job *job, long v0, int nv, float *C0,
   const long ni = (long)f->n[0];
   const double S0 = f->scale[0];
   const int nsub = DEPTH == 1 ? 1 : job->substeps;
-  const size_t cw = 2 * (size_t)DEPTH;   /* codes per column */
   const int unit = S0 == 1.0;            /* one intermediate pixel per voxel */
   const int unit_j = f->scale[1] == 1.0;
   uint64_t run_pixels = 0;
@@ -176,9 +175,7 @@ ref_block(const sw_composite_job *job, long v0, int nv, float *C0,
           if (ua >> 6 == ub >> 6 &&
               (s.open[ua >> 6] & sw__bits((unsigned)(ua & 63), (unsigned)(ub & 63))) == 0)
             continue;
-          s.col = er->codes + cw * colx;
-          s.norm = SHADE ? er->norm + cw * colx : NULL;
-          s.glen = SHADE ? er->glen + cw * colx : NULL;
+          sw__span_cols(&s, er, (uint32_t)(run - er->runs), colx, SHADE, DEPTH);
           s.c0 = c0;
           s.c1 = c1;
           sw__span_scalar(&s, ua, ub, CH, SHADE, DEPTH);

@@ -403,6 +403,38 @@ sw__rows_begin(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint32_t *
   return 0;
 }
 
+/* One of a row's regions on the wire, column by column with its 2 * depth
+ * sides side by side (the interleaved form the wire keeps, whatever the
+ * row's own layout, sw_classify.h): which 0 the codes, 1 the gradient
+ * directions (both little-endian u16), 2 the gradient lengths (u8,
+ * unpadded).  Into p, or appended to w when p is NULL. */
+static void
+sw__row_region(uint8_t *p, sw_zbody *w, const sw_enc_row *row, int depth, int which)
+{
+  const size_t cw = 2 * (size_t)depth, esz = which == 2 ? 1 : 2;
+  const uint16_t *v16 = which == 0 ? row->codes : row->norm;
+  size_t colx = 0;
+  for (uint32_t r = 0; r < row->nruns; r++) {
+    size_t ix[4];
+    for (int side = 0; side < (int)cw; side++)
+      ix[side] = sw_enc_side(row, r, colx, side, depth);
+    for (size_t x = 0; x <= row->runs[r].len; x++) {
+      uint8_t *q = p != NULL ? p : sw_zbody_room(w, cw * esz);
+      if (q == NULL)
+        return;   /* w->err is set */
+      for (size_t side = 0; side < cw; side++) {
+        if (which == 2)
+          q[side] = row->glen[ix[side] + x];
+        else
+          sw_le_st16(q + 2 * side, v16[ix[side] + x]);
+      }
+      if (p != NULL)
+        p += cw * esz;
+    }
+    colx += row->runs[r].len + 1;
+  }
+}
+
 void
 sw_proto_row_put(uint8_t *p, uint32_t index, const sw_enc_row *row, int depth, int with_grad)
 {
@@ -415,16 +447,16 @@ sw_proto_row_put(uint8_t *p, uint32_t index, const sw_enc_row *row, int depth, i
     sw_le_st32(p, row->runs[k].start);
     sw_le_st32(p + 4, row->runs[k].len);
   }
-  sw_le_st16s(p, row->codes, (size_t)row->ncols * cw);
+  sw__row_region(p, NULL, row, depth, 0);
   p += 2 * (size_t)row->ncols * cw;
   if (with_grad && row->ncols > 0) {
     /* As sw_proto_encode_rows writes them: directions, then lengths padded
      * with zeros to a multiple of 4 (sw__grad_raw). */
     const size_t ng = (size_t)row->ncols * cw;
-    sw_le_st16s(p, row->norm, ng);
+    sw__row_region(p, NULL, row, depth, 1);
     p += 2 * ng;
     const size_t pad = ((ng + 3) & ~(size_t)3) - ng;
-    memcpy(p, row->glen, ng);
+    sw__row_region(p, NULL, row, depth, 2);
     memset(p + ng, 0, pad);
   }
 }
@@ -452,18 +484,15 @@ sw_proto_encode_rows(sw_msgbuf *b, uint32_t id, const sw_encoding *e, const uint
       sw_zbody_u32(&w, row->runs[k].start);
       sw_zbody_u32(&w, row->runs[k].len);
     }
-    for (size_t k = 0; k < (size_t)row->ncols * (size_t)cw; k++)
-      sw_zbody_u16(&w, row->codes[k]);
+    sw__row_region(NULL, &w, row, e->depth, 0);
     if (with_grad && row->ncols > 0) {
       const size_t ng = (size_t)row->ncols * (size_t)cw;
-      for (size_t k = 0; k < ng; k++)
-        sw_zbody_u16(&w, row->norm[k]);
+      sw__row_region(NULL, &w, row, e->depth, 1);
+      sw__row_region(NULL, &w, row, e->depth, 2);
       const size_t pad = ((ng + 3) & ~(size_t)3) - ng;
-      uint8_t *p = sw_zbody_room(&w, ng + pad);
-      if (p) {
-        memcpy(p, row->glen, ng);
-        memset(p + ng, 0, pad);
-      }
+      uint8_t *p = pad ? sw_zbody_room(&w, pad) : NULL;
+      if (p)
+        memset(p, 0, pad);
     }
   }
   sw_zbody_finish(&w);
@@ -560,6 +589,27 @@ sw_proto_rows_free(sw_msg_rows *m)
   m->count = 0;
 }
 
+/* A row's region as the wire has it (ncols columns of cw sides side by
+ * side, esz-byte little-endian elements) rewritten in place as the row
+ * reads it (sw_classify.h: each side's ncols elements in turn, in host
+ * order), through tmp (as large as the region). */
+static void
+sw__sides_in_place(uint8_t *q, size_t ncols, size_t cw, size_t esz, uint8_t *tmp)
+{
+  memcpy(tmp, q, ncols * cw * esz);
+  for (size_t c = 0; c < ncols; c++)
+    for (size_t side = 0; side < cw; side++) {
+      const uint8_t *src = tmp + (c * cw + side) * esz;
+      uint8_t *dst = q + (side * ncols + c) * esz;
+      if (esz == 1) {
+        *dst = *src;
+      } else {
+        const uint16_t v = sw_le_ld16(src);
+        memcpy(dst, &v, sizeof v);
+      }
+    }
+}
+
 int
 sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag)
 {
@@ -612,15 +662,19 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
   out->body_len = raw_len;
   out->index = malloc(((size_t)out->count + 1) * sizeof *out->index);
   out->rows = calloc((size_t)out->count + 1, sizeof *out->rows);
-  if (out->index == NULL || out->rows == NULL) {
+  /* A row has at most 2 n[0] columns (checked below). */
+  const size_t cw = 2 * (size_t)depth;
+  uint8_t *tmp = malloc(2 * (size_t)out->n[0] * cw * sizeof(uint16_t));
+  if (out->index == NULL || out->rows == NULL || tmp == NULL) {
+    free(tmp);
     sw_proto_rows_free(out);
     return sw_diag_set(diag, SW_ENOMEM, "proto: ROWS: out of memory");
   }
 
   /* Walk the body, checking every count against the bytes that remain and
    * the dims, and rewrite each value in host order in place (a no-op on
-   * little-endian hosts), so that the rows can point into the body. */
-  const size_t cw = 2 * (size_t)depth;
+   * little-endian hosts) and each region's sides one after another, so
+   * that the rows can point into the body. */
   size_t off = 0, left = raw_len;
   for (uint32_t i = 0; i < out->count; i++) {
     if (left < 12) {
@@ -679,21 +733,18 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
     }
     row->runs = nruns ? (const sw_run *)(void *)(h + 12) : NULL;
     row->codes = ncols ? (const uint16_t *)(void *)q : NULL;
-    for (size_t k = 0; k < (size_t)ncols * cw; k++, q += 2) {
-      uint16_t c = sw_le_ld16(q);
-      memcpy(q, &c, sizeof c);
-    }
+    sw__sides_in_place(q, ncols, cw, 2, tmp);
+    q += 2 * (size_t)ncols * cw;
     if (grad) {
       /* Every u16 is a direction code and every u8 a length code (the
        * compositor's length table has 256 entries): only the padding is
        * checked. */
       const size_t ng = (size_t)ncols * cw, pad = ((ng + 3) & ~(size_t)3) - ng;
       row->norm = ncols ? (const uint16_t *)(void *)q : NULL;
-      for (size_t k = 0; k < ng; k++, q += 2) {
-        uint16_t c = sw_le_ld16(q);
-        memcpy(q, &c, sizeof c);
-      }
+      sw__sides_in_place(q, ncols, cw, 2, tmp);
+      q += 2 * ng;
       row->glen = ncols ? (const uint8_t *)q : NULL;
+      sw__sides_in_place(q, ncols, cw, 1, tmp);
       for (size_t k = 0; k < pad; k++)
         if (q[ng + k] != 0) {
           err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS row %lu has non-zero padding",
@@ -708,8 +759,10 @@ sw_proto_decode_rows(sw_msg_rows *out, const uint8_t *p, size_t n, sw_diag *diag
     err = sw_diag_set(diag, SW_EPARSE, "proto: ROWS body has %zu bytes after its rows", left);
     goto fail;
   }
+  free(tmp);
   return 0;
 fail:
+  free(tmp);
   sw_proto_rows_free(out);
   return err;
 }

@@ -63,22 +63,32 @@ sw__mfirst(long n)
 }
 #define SW__MFIRST(n) sw__mfirst(n)
 
-/* Columns' two 8-bit length codes at p, a lane each, in the lanes of m
- * (the first n of the window).  AVX2 has no 16-bit masked load: each lane
- * gathers the 32-bit word at its column, and the window's last column
- * (lane n - 1) the word before it, high half, so that no byte past the
- * run's columns is read. */
-static inline sw__vi
-sw__load_len(sw__vm m, const uint8_t *p, long n)
+/* A side's codes (16-bit) or length codes (8-bit) from p, a lane each,
+ * the first n of 8 (the rest 0).  AVX2 has no 8- or 16-bit masked load: the
+ * 32-bit words that hold them are loaded masked (an array starts 4-byte
+ * aligned and is a whole number of words, sw_classify.h, so every word
+ * that holds one of its elements lies in it) and each lane takes its
+ * element by a permute and a shift. */
+static inline __m256i
+sw__load_sub(const void *p, long n, int lg)
 {
-  const __m256i last = _mm256_cmpeq_epi32(SW__IOTA, _mm256_set1_epi32(n > 8 ? 8 : (int)n - 1));
-  const __m256i off = _mm256_add_epi32(SW__IOTA, last);
-  const __m256i w = _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), (const int *)(const void *)p,
-                                                off, m, 2);
-  return _mm256_and_si256(_mm256_srlv_epi32(w, _mm256_and_si256(last, _mm256_set1_epi32(16))),
-                          _mm256_set1_epi32(0xffff));
+  const int k = n < 0 ? 0 : (n > 8 ? 8 : (int)n);
+  const uintptr_t a = (uintptr_t)p;
+  const int esz = 4 >> lg;   /* 2 (lg 1) or 1 (lg 2) bytes an element */
+  const int o = (int)((a & 3u) / (unsigned)esz);
+  const int nw = (o + k + (1 << lg) - 1) >> lg;
+  const __m256i w = _mm256_maskload_epi32((const int *)(const void *)(a - (uintptr_t)(o * esz)),
+                                          sw__mfirst(nw));
+  const __m256i pos = _mm256_add_epi32(SW__IOTA, _mm256_set1_epi32(o));
+  const __m256i v = _mm256_permutevar8x32_epi32(w, _mm256_srli_epi32(pos, lg));
+  const __m256i sh = _mm256_slli_epi32(_mm256_and_si256(pos, _mm256_set1_epi32((1 << lg) - 1)),
+                                       lg == 1 ? 4 : 3);
+  const __m256i e = _mm256_and_si256(_mm256_srlv_epi32(v, sh),
+                                     _mm256_set1_epi32(lg == 1 ? 0xffff : 0xff));
+  return _mm256_and_si256(e, sw__mfirst(k));
 }
-#define SW__LOAD_LEN(m, p, n) sw__load_len(m, p, n)
+#define SW__LOAD_C16(m, p, n) ((void)(m), sw__load_sub(p, n, 1))
+#define SW__LOAD_C8(m, p, n) ((void)(m), sw__load_sub(p, n, 2))
 
 /* Four lanes' positions (sw__cell): the cell, clamped to the run, and the
  * weight in double as the scalar loop takes it. */

@@ -89,7 +89,8 @@ sw__gather_ac(__mmask16 m, const float *tab, __m512i idx, __m512 *a, __m512 *c)
 #define SW__STORE_F_M(m, p, v) _mm256_mask_storeu_ps(p, m, v)
 #define SW__STORE_I(p, v) _mm256_storeu_si256((__m256i *)(void *)(p), v)
 #define SW__LOAD_I_M(m, p) _mm256_maskz_loadu_epi32(m, (const void *)(p))
-#define SW__LOAD_LEN(m, p, n) _mm256_cvtepu16_epi32(_mm_maskz_loadu_epi16(m, (const void *)(p)))
+#define SW__LOAD_C16(m, p, n) ((void)(n), _mm256_cvtepu16_epi32(_mm_maskz_loadu_epi16(m, (const void *)(p))))
+#define SW__LOAD_C8(m, p, n) ((void)(n), _mm256_cvtepu8_epi32(_mm_maskz_loadu_epi8((__mmask16)(m), (const void *)(p))))
 #define SW__GATHER_F(m, base, idx, scale) \
   _mm256_mmask_i32gather_ps(_mm256_setzero_ps(), m, idx, (const void *)(base), scale)
 #define SW__POS(s, u, rel, wi) sw__pos8(s, u, rel, wi)
@@ -140,7 +141,8 @@ sw__gather_ac(__mmask16 m, const float *tab, __m512i idx, __m512 *a, __m512 *c)
 #undef SW__STORE_F_M
 #undef SW__STORE_I
 #undef SW__LOAD_I_M
-#undef SW__LOAD_LEN
+#undef SW__LOAD_C16
+#undef SW__LOAD_C8
 #undef SW__GATHER_F
 #undef SW__POS
 #undef SW__GATHER_AC
@@ -196,8 +198,9 @@ sw__gather_ac(__mmask16 m, const float *tab, __m512i idx, __m512 *a, __m512 *c)
 #define SW__STORE_I(p, v) _mm512_storeu_si512((void *)(p), v)
 /* Masked loads read nothing in the lanes that are off. */
 #define SW__LOAD_I_M(m, p) _mm512_maskz_loadu_epi32(m, (const void *)(p))
-/* A column's two 8-bit length codes, a lane each (n: lanes in m). */
-#define SW__LOAD_LEN(m, p, n) _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(m, (const void *)(p)))
+/* A side's codes (16-bit) or length codes (8-bit), a lane each, masked. */
+#define SW__LOAD_C16(m, p, n) ((void)(n), _mm512_cvtepu16_epi32(_mm256_maskz_loadu_epi16(m, (const void *)(p))))
+#define SW__LOAD_C8(m, p, n) ((void)(n), _mm512_cvtepu8_epi32(_mm_maskz_loadu_epi8(m, (const void *)(p))))
 #define SW__LOAD_U16(p) _mm512_cvtepu16_epi32(_mm256_loadu_si256((const __m256i *)(const void *)(p)))
 #define SW__GATHER_I(m, base, idx, scale) \
   _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), m, idx, (const void *)(base), scale)

@@ -46,9 +46,12 @@ void sw__composite_rows_avx512(const sw_composite_job *job, int v0, int v1, floa
 
 /* One run of one scanline in one sample plane: what a span kernel reads. */
 typedef struct {
-  const uint16_t *col;    /* the run's columns of codes (2 * depth per column) */
-  const uint16_t *norm;   /* gradient directions beside them, or NULL */
-  const uint8_t *glen;    /* gradient lengths beside them, or NULL */
+  /* The run's first column in each of its 2 * depth sides (top and bottom
+   * of the slice, then of the next at depth 2; sw_classify.h): codes,
+   * gradient directions and lengths (those NULL unshaded). */
+  const uint16_t *col[4];
+  const uint16_t *norm[4];
+  const uint8_t *glen[4];
   long c0, c1;            /* the run's cells, c1 clipped to the last cell */
   int unit;               /* one intermediate pixel per voxel along i */
   long ubase;             /* unit: pixel u lies in cell u + ubase ... */
@@ -132,14 +135,29 @@ sw__run_from(const sw_run *runs, uint32_t i, uint32_t n, long c, size_t *colx)
   return i;
 }
 
-/* Bilinear interpolation of one (top, bottom) pair of columns c and c+1;
- * `stride` is the distance between columns. */
+/* Bilinear interpolation of columns c and c+1 (at t and b: top and bottom
+ * side). */
 SW__INLINE float
-sw__bilerp(const uint16_t *p, size_t stride, float wi, float wj)
+sw__bilerp(const uint16_t *t, const uint16_t *b, float wi, float wj)
 {
-  float top = (float)p[0] + wi * ((float)p[stride] - (float)p[0]);
-  float bot = (float)p[1] + wi * ((float)p[stride + 1] - (float)p[1]);
+  float top = (float)t[0] + wi * ((float)t[1] - (float)t[0]);
+  float bot = (float)b[0] + wi * ((float)b[1] - (float)b[0]);
   return top + wj * (bot - top);
+}
+
+/* Points s's sides at run r of row er (its first column colx of the row's). */
+SW__INLINE void
+sw__span_cols(sw__span *s, const sw_enc_row *er, uint32_t r, size_t colx, const int SHADE,
+              const int DEPTH)
+{
+  for (int side = 0; side < 2 * DEPTH; side++) {
+    const size_t x = sw_enc_side(er, r, colx, side, DEPTH);
+    s->col[side] = er->codes + x;
+    if (SHADE) {
+      s->norm[side] = er->norm + x;
+      s->glen[side] = er->glen + x;
+    }
+  }
 }
 
 /* 1 / sqrt(x) for a positive normal float, without a square root or a
@@ -173,17 +191,18 @@ sw__grad_add(sw__vec3 *g, uint16_t n, uint8_t l, float w)
   g->z += s * v[2];
 }
 
-/* The gradient of one column at the sample's row and plane: its 2 * depth
- * corners (top and bottom of each plane) blended with weights w. */
+/* The gradient of column x of the span's run at the sample's row and
+ * plane: its 2 * depth corners (top and bottom of each plane) blended with
+ * weights w. */
 SW__INLINE sw__vec3
-sw__col_grad(const uint16_t *n, const uint8_t *l, int depth, const float w[4])
+sw__col_grad(const sw__span *s, size_t x, int depth, const float w[4])
 {
   sw__vec3 g = { 0.0f, 0.0f, 0.0f };
-  sw__grad_add(&g, n[0], l[0], w[0]);
-  sw__grad_add(&g, n[1], l[1], w[1]);
+  sw__grad_add(&g, s->norm[0][x], s->glen[0][x], w[0]);
+  sw__grad_add(&g, s->norm[1][x], s->glen[1][x], w[1]);
   if (depth == 2) {
-    sw__grad_add(&g, n[2], l[2], w[2]);
-    sw__grad_add(&g, n[3], l[3], w[3]);
+    sw__grad_add(&g, s->norm[2][x], s->glen[2][x], w[2]);
+    sw__grad_add(&g, s->norm[3][x], s->glen[3][x], w[3]);
   }
   return g;
 }
@@ -222,7 +241,6 @@ SW__INLINE void
 sw__pixel_scalar(sw__span *s, long u, sw__gcache *gk, const int CH, const int SHADE,
                  const int DEPTH)
 {
-  const size_t cw = 2 * (size_t)DEPTH;
   float *C = s->C, *A = s->A;
   long c;
   float wi;
@@ -232,10 +250,10 @@ sw__pixel_scalar(sw__span *s, long u, sw__gcache *gk, const int CH, const int SH
   } else {
     c = sw__cell(s, u, &wi);
   }
-  const uint16_t *cp = s->col + cw * (size_t)(c - s->c0);
-  float q = sw__bilerp(cp, cw, wi, s->wj);
+  const size_t x = (size_t)(c - s->c0);
+  float q = sw__bilerp(s->col[0] + x, s->col[1] + x, wi, s->wj);
   if (DEPTH == 2)
-    q += s->wk * (sw__bilerp(cp + 2, cw, wi, s->wj) - q);
+    q += s->wk * (sw__bilerp(s->col[2] + x, s->col[3] + x, wi, s->wj) - q);
   const float *t = s->tab + (size_t)(int)(q * s->tscale + 0.5f) * (size_t)(1 + CH);
   s->samples++;
   s->composited += t[0] > 0.0f;
@@ -247,9 +265,8 @@ sw__pixel_scalar(sw__span *s, long u, sw__gcache *gk, const int CH, const int SH
     float fac = 1.0f;
     if (SHADE) {
       if (c != gk->gc) {
-        const size_t x = cw * (size_t)(c - s->c0);
-        gk->g0 = c == gk->gc + 1 ? gk->g1 : sw__col_grad(s->norm + x, s->glen + x, DEPTH, s->gw);
-        gk->g1 = sw__col_grad(s->norm + x + cw, s->glen + x + cw, DEPTH, s->gw);
+        gk->g0 = c == gk->gc + 1 ? gk->g1 : sw__col_grad(s, x, DEPTH, s->gw);
+        gk->g1 = sw__col_grad(s, x + 1, DEPTH, s->gw);
         gk->gc = c;
       }
       fac = sw__shade_factor(gk->g0, gk->g1, wi, s->eye);
@@ -298,7 +315,6 @@ SW__INLINE uint64_t
 sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, long rb, long p,
              const int CH, const int SHADE, const int DEPTH)
 {
-  const size_t cw = 2 * (size_t)DEPTH;
   const sw_run *runs = er->runs;
   const uint32_t n = er->nruns;
   uint64_t px = 0;
@@ -334,9 +350,7 @@ sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, lon
       break;
     if (p > ub)
       continue;
-    s->col = er->codes + cw * x;
-    s->norm = SHADE ? er->norm + cw * x : NULL;
-    s->glen = SHADE ? er->glen + cw * x : NULL;
+    sw__span_cols(s, er, i - 1, x, SHADE, DEPTH);
     s->c0 = c0;
     s->c1 = c1;
     SW__SPAN(s, p, ub, CH, SHADE, DEPTH);
@@ -364,12 +378,13 @@ sw__row_cells(const sw_composite_job *job, size_t idx, long ni, long *c0, long *
 /* The block's cell rows of layer k (those its scanlines [v0, v0 + nv) can
  * read; one more below for the bilinear row) are asked of the cache ahead
  * of need: the block visits a few rows per layer, scattered through the
- * encoding, too short a stream for the hardware prefetcher.  Without
- * `deep` the rows' headers (and their index entries); with it the rows'
- * runs and first codes (the headers were asked a layer before).  Rows the
- * index shows empty are left out.  No image depends on it. */
+ * encoding, too short a stream for the hardware prefetcher.  Stage 0 asks
+ * for the rows' headers (and their index entries), stage 1 (a layer later)
+ * for their runs and side offsets, stage 2 (a layer later again) for the
+ * first codes of each side, where the offsets say they are.  Rows the index
+ * shows empty are left out.  No image depends on it. */
 SW__INLINE void
-sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int deep)
+sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int stage)
 {
   const sw_encoding *e = job->enc;
   const long nj = (long)job->f->n[1];
@@ -388,7 +403,7 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
     return;
   const size_t base = (size_t)k * (size_t)nj;
   const sw_enc_row *row = &e->rows[base];
-  if (!deep) {
+  if (stage == 0) {
     for (const char *a = (const char *)&row[r0]; a <= (const char *)&row[r1]; a += 64)
       __builtin_prefetch(a);
     __builtin_prefetch(&row[r1]);
@@ -398,34 +413,41 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
     }
     return;
   }
+  const int depth = e->depth;
   for (long r = r0; r <= r1; r++) {
     if (x != NULL ? x->row[base + (size_t)r].c0 > x->row[base + (size_t)r].c1
                   : row[r].nruns == 0)
       continue;
-    __builtin_prefetch(row[r].runs);
-    /* Up to 4 lines of its codes: a run's codes are read in order, but
-     * the block's rows are too short a stream for the hardware
-     * prefetcher, and 2 lines left soft-tissue scenes stalled on the
-     * first load of each vector group (2 to 16 lines measured). */
-    const char *cp = (const char *)row[r].codes;
-    size_t nb = (size_t)row[r].ncols * 2 * (size_t)e->depth * sizeof *row[r].codes;
-    nb = nb < 4 * 64 ? nb : 4 * 64;
-    for (size_t o = 0; o < nb; o += 64)
-      __builtin_prefetch(cp + o);
-    /* Shaded, the rest of the row's codes and its gradient codes beside
-     * them, all of the row's (up to 1 KiB of directions): as scattered,
-     * and read as soon as a sample has alpha; their misses were a fifth of
-     * a shaded frame. */
-    if (row[r].norm != NULL) {
-      const size_t gn = (size_t)row[r].ncols * 4 * (size_t)e->depth;
-      const char *cn = (const char *)row[r].norm, *cl = (const char *)row[r].glen;
-      const size_t lim = gn < 1024 ? gn : 1024;
-      for (size_t o = 4 * 64; o < lim; o += 64)
+    if (stage == 1) {
+      __builtin_prefetch(row[r].runs);
+      if (row[r].off != NULL)
+        __builtin_prefetch(row[r].off);
+      continue;
+    }
+    /* Up to 2 lines of each side's codes: a run's codes are read in
+     * order, but the block's rows are too short a stream for the hardware
+     * prefetcher, and fewer lines left soft-tissue scenes stalled on the
+     * first load of each vector group (2 to 16 lines measured).  Shaded,
+     * the rest of the side's codes and its gradient codes, up to 512 bytes
+     * of directions a side: as scattered, and read as soon as a sample has
+     * alpha; their misses were a fifth of a shaded frame. */
+    const size_t ns = 2 * (size_t)row[r].ncols;   /* bytes of a side's codes */
+    for (int side = 0; side < 2 * depth; side++) {
+      const size_t ix = sw_enc_side(&row[r], 0, 0, side, depth);
+      const char *cp = (const char *)(row[r].codes + ix);
+      const size_t nb = ns < 2 * 64 ? ns : 2 * 64;
+      for (size_t o = 0; o < nb; o += 64)
         __builtin_prefetch(cp + o);
-      for (size_t o = 0; o < lim; o += 64)
-        __builtin_prefetch(cn + o);
-      for (size_t o = 0; o < lim / 2; o += 64)
-        __builtin_prefetch(cl + o);
+      if (row[r].norm != NULL) {
+        const size_t lim = ns < 512 ? ns : 512;
+        const char *cn = (const char *)(row[r].norm + ix), *cl = (const char *)(row[r].glen + ix);
+        for (size_t o = 2 * 64; o < lim; o += 64)
+          __builtin_prefetch(cp + o);
+        for (size_t o = 0; o < lim; o += 64)
+          __builtin_prefetch(cn + o);
+        for (size_t o = 0; o < lim / 2; o += 64)
+          __builtin_prefetch(cl + o);
+      }
     }
   }
 }
@@ -485,11 +507,14 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
     const long k = f->k_step > 0 ? li : layers - 1 - li;
     if (k < lo || k >= hi)
       continue;
-    /* Rows two layers ahead, their runs and codes one layer ahead. */
+    /* Rows three layers ahead, their runs and offsets two, their codes
+     * one. */
+    if (li + 3 < layers)
+      sw__prefetch_layer(job, f->k_step > 0 ? li + 3 : layers - 4 - li, v0, nv, 0);
     if (li + 2 < layers)
-      sw__prefetch_layer(job, f->k_step > 0 ? li + 2 : layers - 3 - li, v0, nv, 0);
+      sw__prefetch_layer(job, f->k_step > 0 ? li + 2 : layers - 3 - li, v0, nv, 1);
     if (li + 1 < layers)
-      sw__prefetch_layer(job, f->k_step > 0 ? li + 1 : layers - 2 - li, v0, nv, 1);
+      sw__prefetch_layer(job, f->k_step > 0 ? li + 1 : layers - 2 - li, v0, nv, 2);
     /* The layer's rows that hold anything, within the job's. */
     long rmin = rlo, rmax = rhi < (long)nj ? rhi - 1 : (long)nj - 1;
     if (job->ext != NULL) {

@@ -82,15 +82,24 @@ SW__V(sw__v_grad_add)(sw__vf g[3], sw__vi n, sw__vi l, sw__vi mant, float w)
   g[2] = SW__ADD(g[2], SW__MUL(s, vz));
 }
 
-/* Columns' gradients from their (top | bottom << 16) directions and
- * (top | bottom << 8) lengths (sw__col_grad at depth 1), a column a lane. */
+/* Columns' gradients from their top and bottom directions and lengths
+ * (sw__col_grad at depth 1), a column a lane. */
 SW__INLINE void
-SW__V(sw__v_col_grad)(sw__vf g[3], sw__vi n, sw__vi l, const float gw[4])
+SW__V(sw__v_col_grad)(sw__vf g[3], sw__vi nt, sw__vi nb, sw__vi lt, sw__vi lb, const float gw[4])
 {
   const sw__vi mant = SW__IAND(SW__AS_I(SW__LOAD_F(sw_grad_len + 96)), SW__I1(0x7fffff));
   g[0] = g[1] = g[2] = SW__F1(0.0f);
-  SW__V(sw__v_grad_add)(g, SW__IAND(n, SW__I1(0xffff)), SW__IAND(l, SW__I1(0xff)), mant, gw[0]);
-  SW__V(sw__v_grad_add)(g, SW__ISRL(n, 16), SW__ISRL(l, 8), mant, gw[1]);
+  SW__V(sw__v_grad_add)(g, nt, lt, mant, gw[0]);
+  SW__V(sw__v_grad_add)(g, nb, lb, mant, gw[1]);
+}
+
+/* A side's window columns lanes: the SW__L codes (or gradient codes) from p,
+ * masked to the first n (m: SW__MFIRST(n)), the rest 0. */
+SW__INLINE void
+SW__V(sw__v_col_win)(const sw__span *s, int side, long rf, sw__vm m, long n, sw__vi *nv, sw__vi *lv)
+{
+  *nv = SW__LOAD_C16(m, s->norm[side] + rf, n);
+  *lv = SW__LOAD_C8(m, s->glen[side] + rf, n);
 }
 
 /* The headlight factor (sw__shade_factor). */
@@ -131,8 +140,9 @@ SW__V(sw__v_pick)(sw__vf a, sw__vf b, int two, sw__vi idx)
  * The lanes' cells ascend from lane 0's, so the columns they read are a
  * window of the run's: columns rf .. rf + 2 SW__L - 1 at most (one
  * intermediate pixel per voxel or more: rf .. rf + SW__L at most).  The
- * window is loaded a vector at a time (masked to the run's columns) and
- * each lane picks its two columns from it by a permute, instead of
+ * window of each side (top, bottom) is loaded a vector at a time (masked
+ * to the run's columns) and each lane picks its two columns from it by a
+ * permute, instead of
  * gathering them; shaded, each column's gradient is decoded once in the
  * window and picked the same way, where lanes decoded both of theirs (two
  * decodes a lane instead of four; the gathers were most of the shaded
@@ -175,14 +185,17 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, con
   const sw__vm mb = SW__MFIRST(nwin - SW__L);
   const sw__vi wr = SW__ISUB(rel, SW__I1((int)rf));   /* the lanes' left columns in the window */
   const sw__vi wr1 = SW__IADD(wr, SW__I1(1));
-  sw__vi wa = SW__LOAD_I_M(ma, s->col + 2 * rf), wb = wa;
-  if (two)
-    wb = SW__LOAD_I_M(mb, s->col + 2 * (rf + SW__L));
-  const sw__vi p0 = SW__V(sw__v_pick_i)(wa, wb, two, wr);   /* (top | bottom << 16) of the lanes' columns */
-  const sw__vi p1 = SW__V(sw__v_pick_i)(wa, wb, two, wr1);
-  const sw__vi lo16 = SW__I1(0xffff);
-  const sw__vf t0 = SW__CVT_IF(SW__IAND(p0, lo16)), b0 = SW__CVT_IF(SW__ISRL(p0, 16));
-  const sw__vf t1 = SW__CVT_IF(SW__IAND(p1, lo16)), b1 = SW__CVT_IF(SW__ISRL(p1, 16));
+  sw__vi xta = SW__LOAD_C16(ma, s->col[0] + rf, nwin), xba = SW__LOAD_C16(ma, s->col[1] + rf, nwin);
+  sw__vi xtb = xta, xbb = xba;
+  if (two) {
+    xtb = SW__LOAD_C16(mb, s->col[0] + rf + SW__L, nwin - SW__L);
+    xbb = SW__LOAD_C16(mb, s->col[1] + rf + SW__L, nwin - SW__L);
+  }
+  /* The lanes' left (0) and right (1) columns, top and bottom. */
+  const sw__vf t0 = SW__CVT_IF(SW__V(sw__v_pick_i)(xta, xtb, two, wr));
+  const sw__vf b0 = SW__CVT_IF(SW__V(sw__v_pick_i)(xba, xbb, two, wr));
+  const sw__vf t1 = SW__CVT_IF(SW__V(sw__v_pick_i)(xta, xtb, two, wr1));
+  const sw__vf b1 = SW__CVT_IF(SW__V(sw__v_pick_i)(xba, xbb, two, wr1));
   const sw__vf top = SW__ADD(t0, SW__MUL(wi, SW__SUB(t1, t0)));
   const sw__vf bot = SW__ADD(b0, SW__MUL(wi, SW__SUB(b1, b0)));
   const sw__vf q = SW__ADD(top, SW__MUL(SW__F1(s->wj), SW__SUB(bot, top)));
@@ -223,13 +236,17 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, con
   sw__vf fac = SW__F1(1.0f);
   if (SHADE) {
     sw__vf ga[3], gb[3], g0[3], g1[3];
-    SW__V(sw__v_col_grad)(ga, SW__LOAD_I_M(ma, s->norm + 2 * rf), SW__LOAD_LEN(ma, s->glen + 2 * rf, nwin),
-                   s->gw);
-    if (two)
-      SW__V(sw__v_col_grad)(gb, SW__LOAD_I_M(mb, s->norm + 2 * (rf + SW__L)),
-                     SW__LOAD_LEN(mb, s->glen + 2 * (rf + SW__L), nwin - SW__L), s->gw);
-    else
+    sw__vi nt, nb, lt, lb;
+    SW__V(sw__v_col_win)(s, 0, rf, ma, nwin, &nt, &lt);
+    SW__V(sw__v_col_win)(s, 1, rf, ma, nwin, &nb, &lb);
+    SW__V(sw__v_col_grad)(ga, nt, nb, lt, lb, s->gw);
+    if (two) {
+      SW__V(sw__v_col_win)(s, 0, rf + SW__L, mb, nwin - SW__L, &nt, &lt);
+      SW__V(sw__v_col_win)(s, 1, rf + SW__L, mb, nwin - SW__L, &nb, &lb);
+      SW__V(sw__v_col_grad)(gb, nt, nb, lt, lb, s->gw);
+    } else {
       gb[0] = gb[1] = gb[2] = ga[0];
+    }
     for (int c = 0; c < 3; c++) {
       g0[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr);
       g1[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr1);

@@ -26,8 +26,9 @@
  * are mapped (sw_hugemem.h: zero-filled, in 2 MiB pages where it can). */
 #define SW__MAP_MIN ((size_t)1 << 20)
 
-/* The encoding's storage: runs, code columns and gradient codes appended in
- * chunks, which the rows point into.  A row is written into one chunk
+/* The encoding's runs and their offsets, appended in
+ * chunks, which the rows point into (the voxel rows are in arenas,
+ * encode_vrow.c).  A row is written into one chunk
  * (sw__vec_room first), so nothing is ever copied or grown in place, and no
  * more memory is touched than the encoding holds.  Chunks start small (a
  * small volume's encoding stays small) and double up to SW_HUGE_PAGE, from
@@ -123,7 +124,8 @@ sw__vec_free(sw__vec *v)
 #define SW__ENC_MAX_THREADS 64
 typedef struct {
   int n;
-  sw__vec v[4 * SW__ENC_MAX_THREADS];
+  sw__vec v[2 * SW__ENC_MAX_THREADS];
+  sw__arena ar[SW__ENC_MAX_THREADS];
   size_t rows_mapped;   /* bytes of e->rows when mapped, else 0 */
 } sw__store;
 
@@ -193,71 +195,11 @@ typedef struct {
   uint32_t *grads;         /* with gradients: the shared gradient volume */
   size_t k0, k1;
   sw_enc_row *rows;            /* the encoding's, written for layers [k0, k1) */
-  sw__vec runs, cols, norm, glen;   /* handed to the encoding's store afterwards */
-  size_t active_cells;
+  sw__vec runs, offs;          /* handed to the encoding's store afterwards, */
+  sw__arena ar;                /* with the voxel rows */
+  size_t active_cells, ncols;
   int err;
 } sw__enc_part;
-
-#define SW__PEND 32
-/* The gradient codes of a run's columns [x0, x1] (x1 may be ni: the last
- * column doubled) of rows j and jb of the planes at layer k. */
-static void
-sw__run_grads(const sw__enc_part *pt, const sw__gctx *g, size_t k, size_t j, size_t jb,
-              size_t x0, size_t x1, uint16_t *nc, uint8_t *lc)
-{
-  const sw_encoding *e = pt->e;
-  const int depth = e->depth;
-  const size_t ni = e->n[0];
-  const size_t *dims = pt->vol->dims;
-  const size_t n0 = dims[e->perm[0]], n1 = dims[e->perm[1]], n2 = dims[e->perm[2]];
-  const size_t cw = 2 * (size_t)depth;
-  for (int d = 0; d < depth; d++) {
-    for (int r = 0; r < 2; r++) {
-      size_t x[3];
-      const size_t jr = r ? jb : j, kr = k + (size_t)d;
-      x[e->perm[1]] = jr < n1 ? jr : n1 - 1;   /* single samples are doubled */
-      x[e->perm[2]] = kr < n2 ? kr : n2 - 1;
-      const size_t rowbase = x[e->perm[1]] * g->st[e->perm[1]] + x[e->perm[2]] * g->st[e->perm[2]];
-      const size_t si = g->st[e->perm[0]];
-      const int slot = 2 * d + r;
-      /* The z-axis encoding's columns are a row of the volume: their codes
-       * are made four at a time first, then only read below. */
-      if (e->perm[0] == 0)
-        sw__grad_xrow(g, x[1], x[2], x0 < n0 ? x0 : n0 - 1, x1 < n0 ? x1 : n0 - 1);
-      /* The voxels no build made yet, made SW__PEND at a time. */
-      size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
-      uint32_t pv[SW__PEND];
-      for (size_t xx = x0; xx <= x1 + 1; xx++) {
-        if (np == SW__PEND || (xx > x1 && np > 0)) {
-          sw__grad_many(g, np, (const size_t (*)[3])px, pb, pv);
-          for (size_t p = 0; p < np; p++) {
-            nc[(pxx[p] - x0) * cw + (size_t)slot] = (uint16_t)pv[p];
-            lc[(pxx[p] - x0) * cw + (size_t)slot] = (uint8_t)(pv[p] >> 16);
-          }
-          np = 0;
-        }
-        if (xx > x1)
-          break;
-        const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
-        const size_t base = rowbase + xi * si;
-        /* The encodings other than z's read a voxel a cache line: ask for
-         * the lines a few columns ahead. */
-        if (xx + 8 <= x1 && xx + 8 < n0)
-          __builtin_prefetch(&g->grads[base + 8 * si]);
-        uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
-        if (!(v & SW__GRAD_MADE)) {
-          x[e->perm[0]] = xi;
-          memcpy(px[np], x, sizeof x);
-          pb[np] = base;
-          pxx[np++] = xx;
-          continue;
-        }
-        nc[(xx - x0) * cw + (size_t)slot] = (uint16_t)v;
-        lc[(xx - x0) * cw + (size_t)slot] = (uint8_t)(v >> 16);
-      }
-    }
-  }
-}
 
 /* sw_classifier.zrun as a few intervals of codes, when it is: interval r
  * starts at code start[r] and holds zero run val[r] (or -1).  Transfer
@@ -511,7 +453,7 @@ sw__encode_part(void *arg)
   sw__enc_part *pt = arg;
   const sw_encoding *e = pt->e;
   const sw_classifier *c = pt->c;
-  const int depth = e->depth, with_grad = pt->grads != NULL;
+  const int depth = e->depth;
   const size_t ni = e->n[0], nj = e->n[1], plane_n = ni * nj;
   const size_t cw = 2 * (size_t)depth;
   sw__gctx gctx;
@@ -593,6 +535,9 @@ sw__encode_part(void *arg)
       if (depth == 1)
         pls[l][1] = pls[l][0];
     }
+    /* Each layer's previous cell row: its runs read voxel row j as their
+     * bottom, so their bottom offsets are set with row j's. */
+    sw__vrow_runs prv[SW__BLK + 1];
     for (size_t j = 0; j < nj; j++) {
       size_t jb = j + 1 < nj ? j + 1 : j;
       for (size_t l = 0; l < kn; l++) {
@@ -606,77 +551,66 @@ sw__encode_part(void *arg)
           else
             memcpy(zb[l][d], zt[l][d], ni * sizeof *zb[l][d]);
         }
-        /* A row has at most ni runs and 2 ni columns: one chunk holds it. */
-        if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->cols, 2 * ni) ||
-            (with_grad && (sw__vec_room(&pt->norm, 2 * ni) || sw__vec_room(&pt->glen, 2 * ni + 1))))
-          goto fail;
+        if (j == 0)
+          prv[l] = (sw__vrow_runs){ NULL, NULL, 0, 1 };
+        /* A row has at most ni runs, and a voxel row ni + 1 columns. */
+        int err = 0;
+        if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->offs, cw * ni) ||
+            (err = sw__arena_room(&pt->ar, (size_t)depth * (ni + 1))) != 0) {
+          pt->err = err ? err : SW_ENOMEM;
+          goto out;
+        }
         sw_enc_row *er = &pt->rows[kk * nj + j];
-        size_t rlo = clo[0], rhi = chi[0];
-        if (kk < clo[2] || kk > chi[2] || j < clo[1] || j > chi[1] ||
-            (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, kk, depth, &rlo, &rhi)))
-          continue;   /* rows start empty (calloc) */
-        const size_t runs0 = pt->runs.n, cols0 = pt->cols.n;
-        er->runs = sw__vec_next(&pt->runs);
-        er->codes = sw__vec_next(&pt->cols);
-        er->norm = with_grad ? sw__vec_next(&pt->norm) : NULL;
-        er->glen = with_grad ? sw__vec_next(&pt->glen) : NULL;
-        const uint16_t *const *pl = pls[l];
-        const uint16_t *t[2] = { pl[0] + j * ni, pl[depth - 1] + j * ni };
-        const uint16_t *b[2] = { pl[0] + jb * ni, pl[depth - 1] + jb * ni };
-        sw__skip_bits((const int32_t *const *)zt[l], (const int32_t *const *)zb[l], depth, ni, skip);
-        size_t i = rlo;
-        const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
-        while (i < iend) {
-          const size_t start = sw__bit_find(skip, i, iend, 0);
-          i = sw__bit_find(skip, start, iend, 1);
-          if (i > start) {
-            size_t len = i - start;
-            sw_run *run = sw__vec_take(&pt->runs, 1);
-            *run = (sw_run){ (uint32_t)start, (uint32_t)len };
-            /* Columns start .. start+len; past the last, the last again. */
-            const size_t x1 = start + len, xe = x1 < ni ? x1 : ni - 1;
-            uint16_t *q = sw__vec_take(&pt->cols, len + 1);
-            if (depth == 1) {
-              for (size_t x = start; x <= xe; x++) {
-                q[2 * (x - start)] = t[0][x];
-                q[2 * (x - start) + 1] = b[0][x];
-              }
-            } else {
-              for (size_t x = start; x <= xe; x++) {
-                q[4 * (x - start)] = t[0][x];
-                q[4 * (x - start) + 1] = b[0][x];
-                q[4 * (x - start) + 2] = t[1][x];
-                q[4 * (x - start) + 3] = b[1][x];
-              }
+        sw__vrow_runs cur = { sw__vec_next(&pt->runs), NULL, 0, 0 };
+        size_t rlo = clo[0], rhi = chi[0], ncols = 0;
+        const int kept = !(kk < clo[2] || kk > chi[2] || j < clo[1] || j > chi[1] ||
+                           (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, kk,
+                                                          depth, &rlo, &rhi)));
+        if (kept) {
+          sw__skip_bits((const int32_t *const *)zt[l], (const int32_t *const *)zb[l], depth, ni, skip);
+          size_t i = rlo;
+          const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;
+          while (i < iend) {
+            const size_t start = sw__bit_find(skip, i, iend, 0);
+            i = sw__bit_find(skip, start, iend, 1);
+            if (i > start) {
+              sw_run *run = sw__vec_take(&pt->runs, 1);
+              *run = (sw_run){ (uint32_t)start, (uint32_t)(i - start) };
+              ncols += i - start + 1;
+              pt->active_cells += i - start;
             }
-            if (x1 == ni)
-              memcpy(q + cw * len, q + cw * (len - 1), cw * sizeof *q);
-            if (with_grad)
-              sw__run_grads(pt, &gctx, kk, j, jb, start, x1, sw__vec_take(&pt->norm, len + 1),
-                            sw__vec_take(&pt->glen, len + 1));
-            pt->active_cells += len;
           }
         }
-        er->nruns = (uint32_t)(pt->runs.n - runs0);
-        er->ncols = (uint32_t)(pt->cols.n - cols0);
-        /* Length codes are padded to 4 bytes, as sw_encoding_row_bytes counts
-         * them (depth 1 with an odd column count: one more column). */
-        if (with_grad && depth == 1 && (er->ncols & 1u))
-          memset(sw__vec_take(&pt->glen, 1), 0, 2);
-        if (er->nruns == 0) {
-          er->runs = NULL;
-          er->codes = NULL;
-          er->norm = NULL;
-          er->glen = NULL;
+        cur.n = (uint32_t)((const sw_run *)sw__vec_next(&pt->runs) - cur.runs);
+        if (cur.n > 0) {
+          cur.off = sw__vec_take(&pt->offs, cw * cur.n);
+          er->runs = cur.runs;
+          er->off = cur.off;
+          er->nruns = cur.n;
+          er->ncols = (uint32_t)ncols;
+          pt->ncols += ncols;
         }
+        /* Voxel row j of each plane: the bottom of the row before, the top
+         * of this one. */
+        for (int d = 0; d < depth; d++) {
+          prv[l].slot = 2 * d + 1;
+          cur.slot = 2 * d;
+          sw__vrow_put(&pt->ar, e, pt->vol->dims, &gctx, kk + (size_t)d, j, pls[l][d] + j * ni,
+                       &prv[l], &cur);
+        }
+        /* The last row is its own bottom (the doubled last row). */
+        if (jb == j)
+          for (size_t r = 0; r < cw * cur.n; r += 2)
+            cur.off[r + 1] = cur.off[r];
+        prv[l] = cur;
       }
     }
     k += kn;
   }
-  goto done;
+  goto out;
 fail:
   pt->err = SW_ENOMEM;
-done:
+out:
   free(zbuf);
   free(skip);
   free(slbuf);
@@ -777,9 +711,9 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
      * doubling chunks below 2 MiB were a tenth of a shaded build). */
     const size_t cells = (pt->k1 - pt->k0) * e->n[0] * e->n[1] / 8;
     pt->runs = sw__vec_make(sizeof(sw_run), cells / 4);
-    pt->cols = sw__vec_make(cw * sizeof(uint16_t), cells);
-    pt->norm = sw__vec_make(cw * sizeof(uint16_t), cells);
-    pt->glen = sw__vec_make(cw, cells);
+    pt->offs = sw__vec_make(cw * sizeof(uint32_t), cells / 4);
+    pt->ar.grad = with_grad;
+    pt->ar.expect = cells * (size_t)depth;
   }
   /* The head start is the z-axis encoding's own order: a first build along
    * z makes the same codes in the same order itself. */
@@ -795,22 +729,30 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
   }
   sw__run_parts(sw__encode_part, parts, threads);
 
-  /* The rows point into the parts' chunks, which the encoding keeps. */
+  /* The rows point into the parts' chunks and arenas, which the encoding
+   * keeps; their sides take the arenas' final addresses. */
   for (int t = 0; t < threads; t++) {
     sw__enc_part *pt = &parts[t];
     if (pt->err)
       err = pt->err;
+    for (size_t r = pt->k0 * e->n[1]; r < pt->k1 * e->n[1]; r++) {
+      sw_enc_row *er = &e->rows[r];
+      if (er->nruns == 0)
+        continue;
+      er->codes = pt->ar.codes;
+      er->norm = pt->ar.norm;
+      er->glen = pt->ar.glen;
+    }
     e->nruns += pt->runs.n;
-    e->ncols += pt->cols.n;
+    e->ncols += pt->ncols;
+    e->vcols += pt->ar.n;
     e->active_cells += pt->active_cells;
     st->v[st->n++] = pt->runs;
-    st->v[st->n++] = pt->cols;
-    st->v[st->n++] = pt->norm;
-    st->v[st->n++] = pt->glen;
+    st->v[st->n++] = pt->offs;
+    st->ar[t] = pt->ar;
     memset(&pt->runs, 0, sizeof pt->runs);
-    memset(&pt->cols, 0, sizeof pt->cols);
-    memset(&pt->norm, 0, sizeof pt->norm);
-    memset(&pt->glen, 0, sizeof pt->glen);
+    memset(&pt->offs, 0, sizeof pt->offs);
+    memset(&pt->ar, 0, sizeof pt->ar);
   }
   e->grad = with_grad;
 
@@ -818,12 +760,14 @@ done:
   sw_encode_cache_free(&own);
   for (int t = 0; t < threads; t++) {
     sw__vec_free(&parts[t].runs);
-    sw__vec_free(&parts[t].cols);
-    sw__vec_free(&parts[t].norm);
-    sw__vec_free(&parts[t].glen);
+    sw__vec_free(&parts[t].offs);
+    sw__arena_free(&parts[t].ar);
   }
   if (err) {
     sw_encoding_free(e);
+    if (err == SW_ERANGE)
+      return sw_diag_set(diag, err, "encode: the axis-%d encoding needs more than 2^32 columns "
+                         "a thread; use more threads", axis);
     return sw_diag_set(diag, err, "encode: out of memory building the axis-%d encoding", axis);
   }
   *out = e;
@@ -843,6 +787,8 @@ sw_encoding_free(sw_encoding *e)
   if (st != NULL) {
     for (int i = 0; i < st->n; i++)
       sw__vec_free(&st->v[i]);
+    for (int i = 0; i < SW__ENC_MAX_THREADS; i++)
+      sw__arena_free(&st->ar[i]);
     free(st);
   }
   free(e);
@@ -862,7 +808,14 @@ sw_encoding_bytes(const sw_encoding *e)
   if (e == NULL)
     return 0;
   size_t n = sizeof *e + e->nrows * sizeof(sw_enc_row);
-  for (size_t k = 0; k < e->nrows; k++)
-    n += sw_encoding_row_bytes(&e->rows[k], e->depth);
-  return n;
+  if (e->store == NULL) {
+    for (size_t k = 0; k < e->nrows; k++)
+      n += sw_encoding_row_bytes(&e->rows[k], e->depth);
+    return n;
+  }
+  /* Runs and their offsets, and each voxel row once: 2 bytes of code a
+   * column, 3 more of gradient codes when shading. */
+  const size_t cw = 2 * (size_t)e->depth;
+  return n + e->nruns * (sizeof(sw_run) + cw * sizeof(uint32_t)) +
+         e->vcols * (sizeof(uint16_t) + (e->grad ? sizeof(uint16_t) + 1 : 0));
 }

@@ -1,8 +1,9 @@
-/* encode_int.h: what encode.c, encode_slices.c and encode_grad.c share
- * (private to the encodings of sw_classify.h): where a build reads the
- * samples' codes, the slices an encoding part gathers, and the gradient
- * codes.  The part owns its sw__slices and
- * the planes pl[] point into; sw__slice fills them.
+/* encode_int.h: what encode.c, encode_slices.c, encode_grad.c and
+ * encode_vrow.c share (private to the encodings of sw_classify.h): where a
+ * build reads the samples' codes, the slices an encoding part gathers, the
+ * gradient codes and the voxel rows.  The part owns its sw__slices and
+ * the planes pl[] point into; sw__slice fills them.  It owns its
+ * sw__arena until the encoding's store takes it.
  */
 #ifndef SW_ENCODE_INT_H
 #define SW_ENCODE_INT_H
@@ -10,6 +11,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "sw_classify.h"
 #include "sw_volume.h"
 
 /* Where the gathers read codes: a code volume, or, when the codes are the
@@ -83,5 +85,35 @@ void sw__grad_many(const sw__gctx *g, size_t n, const size_t (*x)[3], const size
 /* Makes the codes of those of voxels xa .. xb of the volume's row (y, z)
  * not made yet. */
 void sw__grad_xrow(const sw__gctx *g, size_t y, size_t z, size_t xa, size_t xb);
+
+/* Voxel rows (encode_vrow.c): one part's codes, gradient directions and
+ * lengths at the same indices, elements [0, n) in use of cap (a multiple of
+ * 4, the rest zero).  Grows by copying, so the rows hold indices until the
+ * part is done. */
+typedef struct {
+  uint16_t *codes, *norm;   /* norm NULL without gradients */
+  uint8_t *glen;
+  size_t n, cap;
+  size_t expect;            /* the first capacity */
+  int grad;
+} sw__arena;
+/* Room for m more elements (SW_ENOMEM, or SW_ERANGE past 32-bit indices). */
+int sw__arena_room(sw__arena *a, size_t m);
+void sw__arena_free(sw__arena *a);   /* accepts a zeroed arena */
+/* A cell row's runs as a voxel row sees them: its n runs and their
+ * offsets (off[2 * depth * r + slot], written for the side `slot`). */
+typedef struct {
+  const sw_run *runs;
+  uint32_t *off;
+  uint32_t n;
+  int slot;
+} sw__vrow_runs;
+/* Appends voxel row jr of slice kr (src: its codes, ni of them) to a: the
+ * union of the columns of runs `prev` (the cell row that reads it as its
+ * bottom) and `cur` (as its top), setting their offsets into it, with the
+ * gradient codes when a has them.  Room for ni + 1 elements first. */
+void sw__vrow_put(sw__arena *a, const sw_encoding *e, const size_t dims[3], const sw__gctx *g,
+                  size_t kr, size_t jr, const uint16_t *src, const sw__vrow_runs *prev,
+                  const sw__vrow_runs *cur);
 
 #endif

@@ -76,13 +76,13 @@ sw_mip_table(const sw_classifier *c, float *tab)
   }
 }
 
-/* Bilinear interpolation of one (top, bottom) pair of columns c and c+1,
- * `stride` codes apart, in the compositing loop's lerp form. */
+/* Bilinear interpolation of columns c and c+1 of a top side t and a
+ * bottom side b, in the compositing loop's lerp form. */
 static inline float
-sw__mip_bilerp(const uint16_t *p, size_t stride, float wi, float wj)
+sw__mip_bilerp(const uint16_t *t, const uint16_t *b, float wi, float wj)
 {
-  float top = (float)p[0] + wi * ((float)p[stride] - (float)p[0]);
-  float bot = (float)p[1] + wi * ((float)p[stride + 1] - (float)p[1]);
+  float top = (float)t[0] + wi * ((float)t[1] - (float)t[0]);
+  float bot = (float)b[0] + wi * ((float)b[1] - (float)b[0]);
   return top + wj * (bot - top);
 }
 
@@ -107,26 +107,25 @@ sw__mip_cell(const sw__mip_span *s, long u, float *wi)
 }
 
 /* The largest key any sample of pixels [a, e] can have: over the codes of
- * the columns they read. */
+ * the columns they read, in each of the run's sides (col[], sw_classify.h). */
 static float
-sw__mip_bound(const sw__mip_span *s, const uint16_t *col, long a, long e)
+sw__mip_bound(const sw__mip_span *s, const uint16_t *const *col, long a, long e)
 {
   float w;
-  const size_t cw = 2 * (size_t)s->depth;
   const long ca = s->unit ? a + s->ubase : sw__mip_cell(s, a, &w);
   const long ce = s->unit ? e + s->ubase : sw__mip_cell(s, e, &w);
-  const uint16_t *p = col + cw * (size_t)(ca - s->c0);
-  const size_t n = cw * (size_t)(ce - ca + 2);
-  uint16_t b = 0;
-  if (s->sgn > 0) {
-    for (size_t i = 0; i < n; i++)
-      b = p[i] > b ? p[i] : b;
-    return (float)b;
+  const size_t n = (size_t)(ce - ca + 2);
+  uint16_t b = s->sgn > 0 ? 0 : 65535;
+  for (int side = 0; side < 2 * s->depth; side++) {
+    const uint16_t *p = col[side] + (size_t)(ca - s->c0);
+    if (s->sgn > 0)
+      for (size_t i = 0; i < n; i++)
+        b = p[i] > b ? p[i] : b;
+    else
+      for (size_t i = 0; i < n; i++)
+        b = p[i] < b ? p[i] : b;
   }
-  b = 65535;
-  for (size_t i = 0; i < n; i++)
-    b = p[i] < b ? p[i] : b;
-  return -(float)b;
+  return s->sgn > 0 ? (float)b : -(float)b;
 }
 
 /* Pixels [a, e] of one run: each key raised to its sample's; returns the
@@ -134,19 +133,18 @@ sw__mip_bound(const sw__mip_span *s, const uint16_t *col, long a, long e)
  * with one pixel per voxel (UNIT) every pixel reads cell u + ubase at the
  * plane's one weight uw, so the loop is a plain pass over the columns. */
 static inline __attribute__((always_inline)) float
-sw__mip_pixels_d(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K,
+sw__mip_pixels_d(const sw__mip_span *s, const uint16_t *const *col, long a, long e, float *K,
                  const int DEPTH, const int UNIT)
 {
-  const size_t cw = 2 * (size_t)DEPTH;
   const float sgn = s->sgn, wj = s->wj, wk = s->wk;
   float mn = INFINITY;
   for (long u = a; u <= e; u++) {
     float wi = s->uw;
     const long c = UNIT ? u + s->ubase : sw__mip_cell(s, u, &wi);
-    const uint16_t *cp = col + cw * (size_t)(c - s->c0);
-    float q = sw__mip_bilerp(cp, cw, wi, wj);
+    const size_t x = (size_t)(c - s->c0);
+    float q = sw__mip_bilerp(col[0] + x, col[1] + x, wi, wj);
     if (DEPTH == 2)
-      q += wk * (sw__mip_bilerp(cp + 2, cw, wi, wj) - q);
+      q += wk * (sw__mip_bilerp(col[2] + x, col[3] + x, wi, wj) - q);
     const float key = sgn * q;
     const float k = key > K[u] ? key : K[u];
     K[u] = k;
@@ -159,22 +157,25 @@ sw__mip_pixels_d(const sw__mip_span *s, const uint16_t *col, long a, long e, flo
 /* The unit, depth-1 loop four pixels at a time: the same operations in the
  * same order as sw__mip_pixels_d, lane by lane (max and min are exact, and
  * _mm_max_ps (x, y) is x > y ? x : y), so the image is the scalar loop's bit
- * for bit.  A column is (top, bottom) as two uint16 in one 32-bit lane. */
-static float
-sw__mip_pixels_sse2(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K)
+ * for bit.  Four columns of each side are four uint16, widened. */
+static inline __m128
+sw__mip_u16x4(const uint16_t *p)
 {
-  const uint16_t *cp = col + 2 * (size_t)(a + s->ubase - s->c0);
+  return _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_loadl_epi64((const __m128i *)(const void *)p),
+                                            _mm_setzero_si128()));
+}
+
+static float
+sw__mip_pixels_sse2(const sw__mip_span *s, const uint16_t *const *col, long a, long e, float *K)
+{
+  const size_t x0 = (size_t)(a + s->ubase - s->c0);
+  const uint16_t *tp = col[0] + x0, *bp = col[1] + x0;
   const __m128 wi = _mm_set1_ps(s->uw), wj = _mm_set1_ps(s->wj), sgn = _mm_set1_ps(s->sgn);
-  const __m128i lo16 = _mm_set1_epi32(0xffff);
   __m128 mn4 = _mm_set1_ps(INFINITY);
   long u = a;
-  for (; u + 3 <= e; u += 4, cp += 8) {
-    const __m128i L = _mm_loadu_si128((const __m128i *)(const void *)cp);
-    const __m128i R = _mm_loadu_si128((const __m128i *)(const void *)(cp + 2));
-    const __m128 tl = _mm_cvtepi32_ps(_mm_and_si128(L, lo16));
-    const __m128 bl = _mm_cvtepi32_ps(_mm_srli_epi32(L, 16));
-    const __m128 tr = _mm_cvtepi32_ps(_mm_and_si128(R, lo16));
-    const __m128 br = _mm_cvtepi32_ps(_mm_srli_epi32(R, 16));
+  for (; u + 3 <= e; u += 4, tp += 4, bp += 4) {
+    const __m128 tl = sw__mip_u16x4(tp), tr = sw__mip_u16x4(tp + 1);
+    const __m128 bl = sw__mip_u16x4(bp), br = sw__mip_u16x4(bp + 1);
     const __m128 top = _mm_add_ps(tl, _mm_mul_ps(wi, _mm_sub_ps(tr, tl)));
     const __m128 bot = _mm_add_ps(bl, _mm_mul_ps(wi, _mm_sub_ps(br, bl)));
     const __m128 q = _mm_add_ps(top, _mm_mul_ps(wj, _mm_sub_ps(bot, top)));
@@ -194,7 +195,7 @@ sw__mip_pixels_sse2(const sw__mip_span *s, const uint16_t *col, long a, long e, 
 #endif
 
 static float
-sw__mip_pixels(const sw__mip_span *s, const uint16_t *col, long a, long e, float *K)
+sw__mip_pixels(const sw__mip_span *s, const uint16_t *const *col, long a, long e, float *K)
 {
 #if defined(__SSE2__)
   if (s->unit && s->depth == 1)
@@ -222,7 +223,6 @@ sw__mip_block(const sw_composite_job *job, long v0, int nv, float *K, float *fl,
   const double S0 = f->scale[0];
   const int depth = e->depth;
   const int nsub = depth == 1 ? 1 : job->substeps;
-  const size_t cw = 2 * (size_t)depth;
   uint64_t run_pixels = 0, samples = 0;
 
   for (size_t i = 0; i < (size_t)nv * (size_t)W; i++)
@@ -292,7 +292,9 @@ sw__mip_block(const sw_composite_job *job, long v0, int nv, float *K, float *fl,
           if (ua > ub)
             continue;
           run_pixels += (uint64_t)(ub - ua + 1);
-          const uint16_t *col = er->codes + cw * colx;
+          const uint16_t *col[4];
+          for (int side = 0; side < 2 * depth; side++)
+            col[side] = er->codes + sw_enc_side(er, ri, colx, side, depth);
           for (long t = ua / SW__MIP_TILE; t <= ub / SW__MIP_TILE; t++) {
             const long t0 = t * SW__MIP_TILE;
             const long t1 = t0 + SW__MIP_TILE - 1 < W - 1 ? t0 + SW__MIP_TILE - 1 : W - 1;

@@ -114,18 +114,41 @@ typedef struct sw_run {
 } sw_run;
 
 /* Depth 1 encodes slices: cell row (k, j) holds 2x2 cells of slice k, and a
- * column carries the codes (top, bottom) of rows j and j+1.  Depth 2
- * encodes slabs between slices k and k+1 (2x2x2 cells), for renders that
- * sample between slices; a column carries (top, bottom) of slice k, then of
- * slice k+1, so that any point of the slab is one trilinear lookup. */
-/* One cell row of an encoding: its runs and their columns. */
+ * column reads the codes of voxel rows j (its top) and j+1 (its bottom).
+ * Depth 2 encodes slabs between slices k and k+1 (2x2x2 cells), for renders
+ * that sample between slices; a column reads top and bottom of slice k, then
+ * of slice k+1, so that any point of the slab is one trilinear lookup.
+ *
+ * A row reads each of its 2 * depth sides (side s = 2 * plane + bottom: top
+ * and bottom of slice k, then of slice k+1) from arrays of codes, gradient
+ * directions and lengths at the same indices: run r's column start + x of
+ * side s is at index sw_enc_side(row, r, colx, s) + x.  A locally built
+ * encoding stores each voxel row once, holding the union of the columns of
+ * the two cell rows that read it (the bottom of row j-1 and the top of row
+ * j), so that a row's off[] points both of its sides into shared arrays: 5
+ * bytes a shaded voxel where two interleaved copies took 10.  A row from the
+ * wire (a cluster worker's) has off NULL: its sides lie one after another,
+ * ncols each, run r's columns at colx, the sum of (len + 1) over the runs
+ * before it.  Every array starts 4-byte aligned and is a whole number of
+ * 32-bit words long, so that a vector kernel may load the words that hold
+ * a run's columns. */
 typedef struct sw_enc_row {
   const sw_run *runs;      /* nruns */
-  const uint16_t *codes;   /* ncols * 2*depth codes */
-  const uint16_t *norm;    /* ncols * 2*depth gradient direction codes, beside codes, or NULL */
-  const uint8_t *glen;     /* ncols * 2*depth gradient length codes, with norm */
+  const uint32_t *off;     /* nruns * 2*depth: run r's side s at off[2*depth*r + s], or NULL */
+  const uint16_t *codes;   /* the sides' codes */
+  const uint16_t *norm;    /* gradient direction codes at the same indices, or NULL */
+  const uint8_t *glen;     /* gradient length codes at the same indices, with norm */
   uint32_t nruns, ncols;   /* ncols = sum of (len + 1) over the runs */
 } sw_enc_row;
+
+/* Where run r (its first column colx of the row's, sw_enc_row) begins in
+ * side s's arrays, for a row of depth `depth`. */
+static inline size_t
+sw_enc_side(const sw_enc_row *row, uint32_t r, size_t colx, int side, int depth)
+{
+  return row->off != NULL ? row->off[2 * (size_t)depth * r + (size_t)side]
+                          : (size_t)side * row->ncols + colx;
+}
 
 typedef struct sw_encoding {
   int axis;            /* principal axis this encodes */
@@ -141,6 +164,7 @@ typedef struct sw_encoding {
   void *store;
   int grad;            /* rows carry gradient codes (shading) */
   size_t nruns, ncols;
+  size_t vcols;        /* columns the voxel rows' arrays hold (locally built) */
   size_t active_cells;
 } sw_encoding;
 
@@ -179,10 +203,13 @@ int sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
  * no code volume. */
 int sw_classifier_direct(const sw_volume *vol, const sw_classifier *c);
 void sw_encoding_free(sw_encoding *e);   /* accepts NULL */
+/* Bytes the encoding holds: its struct, rows, runs, offsets and the voxel
+ * rows' arrays (a locally built one), or the rows' own (a worker's). */
 size_t sw_encoding_bytes(const sw_encoding *e);
-/* Bytes of one row's runs, codes and gradient codes (the length codes padded
- * to a multiple of 4 bytes) (a cluster worker's memory
- * for it, and the coordinator's measure of what a worker holds). */
+/* Bytes of one row's runs, codes and gradient codes in the form a cluster
+ * worker holds it (each side its own copy, the length codes padded to a
+ * multiple of 4 bytes): a worker's memory for it, and the coordinator's
+ * measure of what a worker holds. */
 size_t sw_encoding_row_bytes(const sw_enc_row *r, int depth);
 
 #endif

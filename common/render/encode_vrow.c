@@ -1,0 +1,170 @@
+/* encode_vrow.c: the voxel rows of a locally built encoding (encode_int.h).
+ *
+ * Each voxel row is stored once, in a part's arena, holding the union of
+ * the columns of the two cell rows that read it: the bottom of row j-1 and
+ * the top of row j (sw_classify.h).  A run's columns are contiguous in the
+ * union, so each run keeps one offset a side.  The arena grows by copying
+ * into a mapping twice as large; the rows hold indices into it, and take
+ * its final addresses when the part is done.
+ */
+#include "encode_int.h"
+#include "sw_classify.h"
+#include "sw_error.h"
+#include "sw_hugemem.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+/* Arrays below this many bytes come from calloc, larger ones are mapped. */
+#define SW__ARENA_MAP_MIN ((size_t)1 << 20)
+
+static void *
+sw__arena_alloc(size_t bytes)
+{
+  return bytes >= SW__ARENA_MAP_MIN ? sw_huge_map(bytes) : calloc(1, bytes ? bytes : 1);
+}
+
+static void
+sw__arena_release(void *p, size_t bytes)
+{
+  if (bytes >= SW__ARENA_MAP_MIN)
+    sw_huge_unmap(p, bytes);
+  else
+    free(p);
+}
+
+void
+sw__arena_free(sw__arena *a)
+{
+  sw__arena_release(a->codes, a->cap * sizeof *a->codes);
+  sw__arena_release(a->norm, a->cap * sizeof *a->norm);
+  sw__arena_release(a->glen, a->cap * sizeof *a->glen);
+  memset(a, 0, sizeof *a);
+}
+
+int
+sw__arena_room(sw__arena *a, size_t m)
+{
+  if (a->cap - a->n >= m)
+    return 0;
+  /* Indices are 32-bit (sw_enc_row.off). */
+  if (m > (size_t)UINT32_MAX - 8 - a->n)
+    return SW_ERANGE;
+  size_t cap = a->cap ? 2 * a->cap : a->expect;
+  if (cap < a->n + m)
+    cap = a->n + m;
+  if (cap > (size_t)UINT32_MAX)
+    cap = (size_t)UINT32_MAX;
+  /* A whole number of 32-bit words of each array (sw_classify.h). */
+  cap = (cap + 3) & ~(size_t)3;
+  sw__arena b = *a;
+  b.cap = cap;
+  b.codes = sw__arena_alloc(cap * sizeof *b.codes);
+  b.norm = a->grad ? sw__arena_alloc(cap * sizeof *b.norm) : NULL;
+  b.glen = a->grad ? sw__arena_alloc(cap * sizeof *b.glen) : NULL;
+  if (b.codes == NULL || (a->grad && (b.norm == NULL || b.glen == NULL))) {
+    b.n = 0;
+    sw__arena_free(&b);
+    return SW_ENOMEM;
+  }
+  if (a->n > 0) {
+    memcpy(b.codes, a->codes, a->n * sizeof *a->codes);
+    if (a->grad) {
+      memcpy(b.norm, a->norm, a->n * sizeof *a->norm);
+      memcpy(b.glen, a->glen, a->n * sizeof *a->glen);
+    }
+  }
+  sw__arena_free(a);
+  *a = b;
+  return 0;
+}
+
+#define SW__PEND 32
+/* The gradient codes of columns [x0, x1] (x1 may be ni: the last column
+ * doubled) of voxel row jr of slice kr, into nc and lc. */
+static void
+sw__vrow_grads(const sw_encoding *e, const size_t dims[3], const sw__gctx *g, size_t kr,
+               size_t jr, size_t x0, size_t x1, uint16_t *nc, uint8_t *lc)
+{
+  const size_t ni = e->n[0];
+  const size_t n0 = dims[e->perm[0]], n1 = dims[e->perm[1]], n2 = dims[e->perm[2]];
+  size_t x[3];
+  x[e->perm[1]] = jr < n1 ? jr : n1 - 1;   /* single samples are doubled */
+  x[e->perm[2]] = kr < n2 ? kr : n2 - 1;
+  const size_t rowbase = x[e->perm[1]] * g->st[e->perm[1]] + x[e->perm[2]] * g->st[e->perm[2]];
+  const size_t si = g->st[e->perm[0]];
+  /* The z-axis encoding's columns are a row of the volume: their codes
+   * are made four at a time first, then only read below. */
+  if (e->perm[0] == 0)
+    sw__grad_xrow(g, x[1], x[2], x0 < n0 ? x0 : n0 - 1, x1 < n0 ? x1 : n0 - 1);
+  /* The voxels no build made yet, made SW__PEND at a time. */
+  size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
+  uint32_t pv[SW__PEND];
+  for (size_t xx = x0; xx <= x1 + 1; xx++) {
+    if (np == SW__PEND || (xx > x1 && np > 0)) {
+      sw__grad_many(g, np, (const size_t (*)[3])px, pb, pv);
+      for (size_t p = 0; p < np; p++) {
+        nc[pxx[p] - x0] = (uint16_t)pv[p];
+        lc[pxx[p] - x0] = (uint8_t)(pv[p] >> 16);
+      }
+      np = 0;
+    }
+    if (xx > x1)
+      break;
+    const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
+    const size_t base = rowbase + xi * si;
+    /* The encodings other than z's read a voxel a cache line: ask for
+     * the lines a few columns ahead. */
+    if (xx + 8 <= x1 && xx + 8 < n0)
+      __builtin_prefetch(&g->grads[base + 8 * si]);
+    uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
+    if (!(v & SW__GRAD_MADE)) {
+      x[e->perm[0]] = xi;
+      memcpy(px[np], x, sizeof x);
+      pb[np] = base;
+      pxx[np++] = xx;
+      continue;
+    }
+    nc[xx - x0] = (uint16_t)v;
+    lc[xx - x0] = (uint8_t)(v >> 16);
+  }
+}
+
+void
+sw__vrow_put(sw__arena *a, const sw_encoding *e, const size_t dims[3], const sw__gctx *g,
+             size_t kr, size_t jr, const uint16_t *src, const sw__vrow_runs *prev,
+             const sw__vrow_runs *cur)
+{
+  const size_t ni = e->n[0];
+  const size_t cw = 2 * (size_t)e->depth;
+  uint32_t ia = 0, ib = 0;
+  while (ia < prev->n || ib < cur->n) {
+    /* The next union interval [s, t] of columns starts at the earlier run
+     * of the two rows and takes every run that meets or touches it. */
+    const int from_a = ib == cur->n || (ia < prev->n && prev->runs[ia].start <= cur->runs[ib].start);
+    const sw_run *r0 = from_a ? &prev->runs[ia] : &cur->runs[ib];
+    const size_t s = r0->start, base = a->n;
+    size_t t = s;
+    for (;;) {
+      if (ia < prev->n && prev->runs[ia].start <= t + 1) {
+        const sw_run *r = &prev->runs[ia];
+        prev->off[cw * ia++ + (size_t)prev->slot] = (uint32_t)(base + r->start - s);
+        t = r->start + r->len > t ? r->start + r->len : t;
+      } else if (ib < cur->n && cur->runs[ib].start <= t + 1) {
+        const sw_run *r = &cur->runs[ib];
+        cur->off[cw * ib++ + (size_t)cur->slot] = (uint32_t)(base + r->start - s);
+        t = r->start + r->len > t ? r->start + r->len : t;
+      } else {
+        break;
+      }
+    }
+    /* Columns s .. t; past the last sample (t = ni), the last again. */
+    const size_t te = t < ni ? t : ni - 1;
+    memcpy(a->codes + base, src + s, (te - s + 1) * sizeof *src);
+    if (t == ni)
+      a->codes[base + t - s] = src[ni - 1];
+    if (a->grad)
+      sw__vrow_grads(e, dims, g, kr, jr, s, t, a->norm + base, a->glen + base);
+    a->n += t - s + 1;
+  }
+}
