@@ -73,6 +73,7 @@ typedef struct sw_bench_run {
   double preprocess_view_ms, preprocess_view_cpu_ms;
   double classify_ms, encode_ms[3];
   size_t encode_bytes[3];
+  size_t encode_cols[3];
   int lazy_axes;            /* encodings built during timed frames (should be 0) */
   sw_bench_frame *frames;
   /* Summaries over the frames. */

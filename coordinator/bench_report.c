@@ -36,6 +36,19 @@ sw_bench_report_json_num(FILE *f, const char *key, double v, const char *fmt)
 
 /* ---- the report of one orbit ---- */
 
+/* The built encodings' bytes a stored column (every byte they hold:
+ * rows, runs, offsets and the voxel rows), 0 when none holds a column. */
+static double
+sw__bytes_per_col(const sw_bench_run *run)
+{
+  double b = 0.0, n = 0.0;
+  for (int ax = 0; ax < 3; ax++) {
+    b += (double)run->encode_bytes[ax];
+    n += (double)run->encode_cols[ax];
+  }
+  return n > 0.0 ? b / n : 0.0;
+}
+
 void
 sw_bench_report_json(const sw_bench_ctx *c, const sw_bench_run *run, const sw_refcache *rc,
                      double load_ms, double ref_ms_median)
@@ -91,6 +104,9 @@ sw_bench_report_json(const sw_bench_ctx *c, const sw_bench_run *run, const sw_re
          run->per_axis[1], run->per_axis[2], run->ms.min, run->ms.median, run->ms.max);
   printf(",\"preprocess_cpu_ms\":%.3f,\"cpu_ms_median\":%.3f", run->preprocess_cpu_ms,
          run->cpu_ms.median);
+  printf(",\"encode_columns\":[%zu,%zu,%zu],\"encode_bytes_per_column\":%.3f",
+         run->encode_cols[0], run->encode_cols[1], run->encode_cols[2],
+         sw__bytes_per_col(run));
   printf(",\"preprocess_view_axis\":%d,\"preprocess_view_ms\":%.3f,"
          "\"preprocess_view_cpu_ms\":%.3f",
          run->view_axis, run->preprocess_view_ms, run->preprocess_view_cpu_ms);
@@ -204,7 +220,8 @@ sw_bench_report_table(const sw_bench_ctx *c, const sw_bench_run *run, const sw_r
       printf(" %c -", "xyz"[ax]);
     printf(ax < 2 ? "," : "");
   }
-  printf(" (total %.1f MiB)\n", sw_bench_mib(total));
+  printf(" (total %.1f MiB, %.2f bytes a stored column)\n", sw_bench_mib(total),
+         sw__bytes_per_col(run));
   if (c->refs != NULL) {
     sw_bench_report_db(db, sizeof db, run->psnr.min);
     sw_bench_report_db(db2, sizeof db2, run->psnr.median);

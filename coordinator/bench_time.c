@@ -152,6 +152,7 @@ sw_bench_time_orbit(sw_bench_ctx *c, const sw_bench_knobs *k, int with_vp, const
   for (int ax = 0; ax < 3; ax++) {
     run->encode_ms[ax] = st->encode_ms[ax];
     run->encode_bytes[ax] = st->encode_bytes[ax];
+    run->encode_cols[ax] = st->encode_cols[ax];
   }
 
   sw_bench_progress(c, label, 0, c->n);

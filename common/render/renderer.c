@@ -153,6 +153,7 @@ sw_renderer_prepare_axis(sw_renderer *r, int axis, sw_diag *diag)
     return err;
   r->stats.encode_ms[axis] = sw_now_ms() - t0;
   r->stats.encode_bytes[axis] = sw_encoding_bytes(r->enc[axis]);
+  r->stats.encode_cols[axis] = r->enc[axis] != NULL ? r->enc[axis]->ncols : 0;
   return 0;
 }
 

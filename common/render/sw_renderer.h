@@ -41,6 +41,7 @@ typedef struct sw_render_stats {
   double classify_ms;      /* classifier tables (once) */
   double encode_ms[3];     /* building each axis's encoding (once, lazily) */
   size_t encode_bytes[3];  /* size of each built encoding, 0 if not built */
+  size_t encode_cols[3];   /* its stored columns (sw_encoding ncols) */
   /* Last frame: */
   int axis;
   int inter_width, inter_height;
