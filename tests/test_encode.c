@@ -7,6 +7,9 @@
  * depth 1 and 2, built with 1 and 2 threads and in two axis orders with the
  * cache kept across them, as the renderer and bench build them.
  *
+ * test_sides reads every column of every side back against the voxel it
+ * stands for, and checks the bytes a shaded stored column keeps.
+ *
  * SW_ENCODE_HASHES=FILE also writes the hashes of the real scans bench
  * compares with VolPack (cthead, engine, bonsai with ct-bone and ct-skin)
  * to FILE, one line a scene, depth and axis: a change to the build is run
@@ -295,6 +298,120 @@ test_hash_scans(void **state)
   fclose(f);
 }
 
+/* Sample idx of vol as a double. */
+static double
+sample_at(const sw_volume *vol, size_t idx)
+{
+  switch (vol->type) {
+  case SW_TYPE_UINT8: return ((const uint8_t *)vol->data)[idx];
+  case SW_TYPE_INT16: return ((const int16_t *)vol->data)[idx];
+  case SW_TYPE_UINT16: return ((const uint16_t *)vol->data)[idx];
+  default: return ((const float *)vol->data)[idx];
+  }
+}
+
+/* Every column of every side of every row of e reads its voxel: the code
+ * of the sample at (column, row j or j+1, slice k or k+1; the last sample
+ * of an axis doubled), and shaded the gradient codes the cache made for
+ * it.  Returns the columns checked. */
+static size_t
+check_sides(const sw_encoding *e, const sw_volume *vol, const sw_classifier *c,
+            const sw_encode_cache *cache)
+{
+  const size_t cw = 2 * (size_t)e->depth, nj = e->n[1];
+  const size_t st[3] = { 1, vol->dims[0], vol->dims[0] * vol->dims[1] };
+  size_t checked = 0;
+  for (size_t row = 0; row < e->nrows; row++) {
+    const sw_enc_row *r = &e->rows[row];
+    const size_t k = row / nj, j = row % nj;
+    assert_true((r->nruns == 0) == (r->ncols == 0));
+    size_t colx = 0;
+    for (uint32_t ri = 0; ri < r->nruns; ri++) {
+      const sw_run *run = &r->runs[ri];
+      for (size_t side = 0; side < cw; side++) {
+        const size_t ix = sw_enc_side(r, ri, colx, (int)side, e->depth);
+        const size_t jr = side & 1 ? (j + 1 < nj ? j + 1 : j) : j, kr = k + side / 2;
+        for (size_t x = 0; x <= run->len; x++) {
+          const size_t i = run->start + x < e->n[0] ? run->start + x : e->n[0] - 1;
+          const size_t at[3] = { i, jr, kr };
+          size_t idx = 0;
+          for (int a = 0; a < 3; a++) {
+            const size_t n = vol->dims[e->perm[a]];
+            idx += (at[a] < n ? at[a] : n - 1) * st[e->perm[a]];
+          }
+          const uint16_t want = sw_classifier_code(c, sample_at(vol, idx));
+          if (r->codes[ix + x] != want)
+            fail_msg("axis %d depth %d row %zu run %u side %zu column %zu: code %u, voxel %u",
+                     e->axis, e->depth, row, ri, side, x, r->codes[ix + x], want);
+          if (r->norm != NULL) {
+            const uint32_t g = cache->grads[idx];
+            assert_true(g & (1u << 24));
+            if (r->norm[ix + x] != (uint16_t)g || r->glen[ix + x] != (uint8_t)(g >> 16))
+              fail_msg("axis %d depth %d row %zu run %u side %zu column %zu: gradient codes "
+                       "%04x %02x, voxel %04x %02x", e->axis, e->depth, row, ri, side, x,
+                       r->norm[ix + x], r->glen[ix + x], (unsigned)(uint16_t)g,
+                       (unsigned)(uint8_t)(g >> 16));
+          }
+          checked++;
+        }
+      }
+      colx += run->len + 1;
+    }
+    assert_int_equal(colx, r->ncols);
+  }
+  return checked;
+}
+
+/* The sides read the voxels (check_sides) on a phantom and headsq, at both
+ * depths, shaded and not, built over 1 and 3 threads; and shaded at depth
+ * 1 each stored column of the phantom keeps at most 7 bytes in the voxel
+ * rows, runs and offsets (issue 13: a quarter of the 28 bytes the column
+ * once took). */
+static void
+test_sides(void **state)
+{
+  (void)state;
+  sw_diag d = { "" };
+  sw_volume *vols[2] = { NULL, NULL };
+  assert_int_equal(sw_volume_phantom(&vols[0], 48, &d), 0);
+  const char *path = sw_test_data_path("headsq.nhdr");
+  if (sw_volume_load(&vols[1], path, NULL, &d) != 0)
+    fail_msg("%s: %s", path, d.msg);
+  static const char *tfs[2] = { "ramp", "ct-bone" };
+  for (int v = 0; v < 2; v++) {
+    sw_tf *tf = tf_spec(tfs[v], vols[v]);
+    sw_classifier c;
+    assert_int_equal(sw_classifier_init(&c, vols[v], tf, 0, &d), 0);
+    for (int shade = 0; shade <= 1; shade++)
+      for (int depth = 1; depth <= 2; depth++)
+        for (int threads = 1; threads <= 3; threads += 2) {
+          sw_encode_cache cache = { 0 };
+          double bytes = 0.0, cols = 0.0;
+          for (int axis = 0; axis < 3; axis++) {
+            sw_encoding *e = NULL;
+            if (sw_encoding_build_mt(&e, vols[v], &c, axis, depth, shade, threads, &cache, &d))
+              fail_msg("encode: %s", d.msg);
+            assert_true(check_sides(e, vols[v], &c, &cache) >= e->ncols);
+            bytes += (double)(sw_encoding_bytes(e) - sizeof *e - e->nrows * sizeof *e->rows);
+            cols += (double)e->ncols;
+            sw_encoding_free(e);
+          }
+          sw_encode_cache_free(&cache);
+          if (shade && depth == 1 && threads == 1) {
+            print_message("  %s: %.2f bytes a stored shaded column (voxel rows, runs, offsets)\n",
+                          v ? "headsq ct-bone" : "phantom:48 ramp", bytes / cols);
+            /* headsq's bone is a thin shell of short runs, whose offsets
+             * weigh more (8 bytes a column, measured): the target is the
+             * phantom's. */
+            assert_true(bytes / cols <= (v ? 9.0 : 7.0));
+          }
+        }
+    sw_classifier_destroy(&c);
+    sw_tf_free(tf);
+    sw_volume_free(vols[v]);
+  }
+}
+
 int
 main(void)
 {
@@ -303,6 +420,7 @@ main(void)
     cmocka_unit_test(test_hash_float),
     cmocka_unit_test(test_hash_headsq),
     cmocka_unit_test(test_grad_code4),
+    cmocka_unit_test(test_sides),
     cmocka_unit_test(test_hash_scans),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);
