@@ -94,9 +94,19 @@ sw__vrow_grads(const sw_encoding *e, const size_t dims[3], const sw__gctx *g, si
   const size_t rowbase = x[e->perm[1]] * g->st[e->perm[1]] + x[e->perm[2]] * g->st[e->perm[2]];
   const size_t si = g->st[e->perm[0]];
   /* The z-axis encoding's columns are a row of the volume: their codes
-   * are made four at a time first, then only read below. */
-  if (e->perm[0] == 0)
+   * are made four at a time first, then copied. */
+  if (e->perm[0] == 0) {
     sw__grad_xrow(g, x[1], x[2], x0 < n0 ? x0 : n0 - 1, x1 < n0 ? x1 : n0 - 1);
+    /* All made now: a plain copy (a third of this function's instructions
+     * went to the tests below). */
+    const size_t last = (ni < n0 ? ni : n0) - 1;
+    for (size_t xx = x0; xx <= x1; xx++) {
+      const uint32_t v = __atomic_load_n(&g->grads[rowbase + (xx < last ? xx : last)], __ATOMIC_RELAXED);
+      nc[xx - x0] = (uint16_t)v;
+      lc[xx - x0] = (uint8_t)(v >> 16);
+    }
+    return;
+  }
   /* The voxels no build made yet, made SW__PEND at a time. */
   size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
   uint32_t pv[SW__PEND];
