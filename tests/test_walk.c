@@ -449,6 +449,56 @@ test_colour_anisotropic(void **state)
   sw_volume_free(vol);
 }
 
+/* Slices coarser than their pixels (CT's 1:1:2 and the like): seen along
+ * an in-slice axis, two scanlines read one cell row and walk it together,
+ * each pixel's cell and columns found once for both (composite_int.h's
+ * pairs), or two pixels of a scanline share a cell.  Gray and colour,
+ * shaded and not, every kernel, against the walk one scanline and one
+ * pixel at a time.  A spacing that is not a whole ratio (1:2.5) pairs
+ * some scanlines and leaves others alone. */
+static void
+test_coarse_pairs(void **state)
+{
+  (void)state;
+  static const double spacings[][3] = { { 1, 1, 2 }, { 2, 1, 1 }, { 1, 2.5, 1 } };
+  sw_volume *vol = speckled(37, 34, 23, 4242u);
+  sw_tf *gray = sw_test_tf("0 0 0\n40 0 0\n120 0.4 0.7\n255 0.9 1\n");
+  sw_tf *rgb = sw_test_tf("0 0 0 0 1\n50 0 0.2 0.1 0\n120 0.3 1 0.5 0\n255 1 1 1 1\n");
+  static const how hows[] = {
+    { "pairs", 0, 1, 1.0, 0.995, 0, 0 },
+    { "pairs, strong termination", 0, 1, 1.0, 0.3, 0, 0 },
+    { "pairs, no termination", 0, 1, 1.0, 2.0, 0, 0 },
+    { "pairs, shaded", 1, 1, 1.0, 0.95, 0, 0 },
+    { "pairs, shaded, supersampled", 1, 1, 1.5, 0.995, 0, 0 },
+    { "pairs, slabs, shaded", 1, 2, 1.0, 0.995, 0, 0 },
+    { "pairs, partial", 0, 1, 1.0, 0.995, 0, 1 },
+  };
+  int n = 0, coarse = 0;
+  for (size_t i = 0; i < sizeof spacings / sizeof spacings[0]; i++) {
+    memcpy(vol->spacing, spacings[i], sizeof vol->spacing);
+    for (size_t h = 0; h < sizeof hows / sizeof hows[0]; h++) {
+      n += check_scene(vol, gray, hows[h], 71);
+      n += check_scene(vol, rgb, hows[h], 64);
+    }
+    /* Some of the views do see the slices edge on, with scanlines paired. */
+    for (size_t v = 0; v < sizeof VIEWS / sizeof VIEWS[0]; v++) {
+      sw_camera cam;
+      sw_factor f;
+      sw_diag d = { "" };
+      sw_view view = { VIEWS[v][0], VIEWS[v][1], 71, 64, 1.0 };
+      if (sw_camera_setup(&cam, &view, vol->dims, vol->spacing, &d) != 0 ||
+          sw_factor_view(&f, &cam, vol->dims, vol->spacing, 1.0, &d) != 0)
+        fail_msg("factor: %s", d.msg);
+      coarse += f.scale[1] > 1.0;
+    }
+  }
+  assert_true(n >= 3 * 7 * 2 * 8);
+  assert_true(coarse >= 3);
+  sw_tf_free(gray);
+  sw_tf_free(rgb);
+  sw_volume_free(vol);
+}
+
 /* Wide enough that scanlines span several bitmap words and rows many runs. */
 static void
 test_wide(void **state)
@@ -537,6 +587,7 @@ main(void)
   const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_gray),
     cmocka_unit_test(test_colour_anisotropic),
+    cmocka_unit_test(test_coarse_pairs),
     cmocka_unit_test(test_wide),
     cmocka_unit_test(test_rowext),
   };
