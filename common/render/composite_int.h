@@ -547,13 +547,16 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
   }
 }
 
-/* What a sample plane's scanlines share, for sw__line_at. */
+/* What a sample plane's scanlines share, for sw__line_at.  Passed by
+ * value, so that its fields stay in registers: read through a pointer,
+ * each store to a bitmap word or a count (uint64_t, which may alias them)
+ * made the walk load them again (a 5% slower frame, callgrind). */
 typedef struct {
   const sw_composite_job *job;
-  const sw_slice_place *p;
-  long k;
-  double kpos, o1, rw;   /* the plane's slice position; its offset along j; with
-                            unit_j, the rows' weight */
+  long k, nj, ni, W;
+  double kpos, o1, inv1, rw;   /* the plane's slice position; its offset and step
+                                  along j; with unit_j, the rows' weight */
+  double S0;
   long rbase, rmin, rmax;   /* with unit_j, scanline v reads row v + rbase; the
                                layer's rows that hold anything */
   int unit_j;
@@ -572,12 +575,11 @@ typedef struct {
 /* Scanline v (its open pixels nopen, in words wlo..whi of bitmap open) in
  * plane pl: la->pa < 0 when it has nothing to composite. */
 SW__INLINE void
-sw__line_at(sw__line *la, const sw__plane *pl, const sw__span *s, long v, long nopen, long wlo,
+sw__line_at(sw__line *la, const sw__plane pl, const sw__span *s, long v, long nopen, long wlo,
             long whi, const uint64_t *open)
 {
-  const sw_composite_job *job = pl->job;
-  const sw_factor *f = job->f;
-  const long nj = (long)f->n[1], ni = (long)f->n[0];
+  const sw_composite_job *job = pl.job;
+  const long nj = pl.nj, ni = pl.ni, W = pl.W;
   la->r = la->plo = la->rb = la->pa = -1;
   la->wjd = 0.0;
   if (nopen == 0)
@@ -586,26 +588,25 @@ sw__line_at(sw__line *la, const sw__plane *pl, const sw__span *s, long v, long n
    * only exactly on that row (the box is closed). */
   long r;
   double wjd;
-  if (pl->unit_j) {
-    r = v + pl->rbase;
-    wjd = pl->rw;
+  if (pl.unit_j) {
+    r = v + pl.rbase;
+    wjd = pl.rw;
   } else {
-    double y = (double)v * pl->p->inv[1] + pl->o1;
+    double y = (double)v * pl.inv1 + pl.o1;
     r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
     wjd = y - (double)r;
   }
-  if (r < pl->rmin || r > pl->rmax || (r == nj - 1 && wjd > SW_FACTOR_SNAP))
+  if (r < pl.rmin || r > pl.rmax || (r == nj - 1 && wjd > SW_FACTOR_SNAP))
     return;
   la->r = r;
   la->wjd = wjd;
   long rc0, rc1;
-  sw__row_cells(job, (size_t)pl->k * (size_t)nj + (size_t)r, ni, &rc0, &rc1);
+  sw__row_cells(job, (size_t)pl.k * (size_t)nj + (size_t)r, ni, &rc0, &rc1);
   if (rc0 > rc1)
     return;
   /* Clip planes narrow the scanline to one interval of pixels. */
-  const long W = (long)f->width;
   long cla = 0, clb = W - 1;
-  if (job->nclip > 0 && !sw_composite_clip_span(job, v, pl->kpos, W, &cla, &clb))
+  if (job->nclip > 0 && !sw_composite_clip_span(job, v, pl.kpos, W, &cla, &clb))
     return;
   /* Pixels outside the words that still have an open one are done. */
   long plo = wlo * 64, phi = whi * 64 + 63;
@@ -614,7 +615,7 @@ sw__line_at(sw__line *la, const sw__plane *pl, const sw__span *s, long v, long n
   /* The row's extent against the open pixels: a row over closed ones
    * costs a word test or two, and its runs are not read. */
   long ra, rb;
-  sw__run_px(s, rc0, rc1, ni, f->scale[0], &ra, &rb);
+  sw__run_px(s, rc0, rc1, ni, pl.S0, &ra, &rb);
   ra = ra < plo ? plo : ra;
   rb = rb > phi ? phi : rb;
   la->plo = plo;
@@ -623,12 +624,18 @@ sw__line_at(sw__line *la, const sw__plane *pl, const sw__span *s, long v, long n
     la->pa = sw__next_open(open, ra, rb);
 }
 
-/* A block's scanlines: their buffers and what is still open. */
+/* A block's buffers: colour and opacity, scanline b at b * W (* CH), and
+ * open-pixel bitmaps, nw words a scanline.  Passed by value (sw__plane
+ * says why). */
 typedef struct {
-  float *C0, *A0;      /* the block's colour and opacity, scanline b at b * W (* CH) */
-  uint64_t *bm;        /* its open-pixel bitmaps, nw words a scanline */
+  float *C0, *A0;
+  uint64_t *bm;
   size_t nw;
   uint32_t W;
+} sw__bufs;
+
+/* A block's scanlines: what is still open. */
+typedef struct {
   int open_rows;       /* scanlines with a ray still open */
   long nopen[SW_COMPOSITE_BLOCK];                          /* open pixels of each scanline */
   long wlo[SW_COMPOSITE_BLOCK], whi[SW_COMPOSITE_BLOCK];   /* words that may have one */
@@ -637,13 +644,13 @@ typedef struct {
 /* Points span s at scanline b of the block (line la) and sets its row
  * weights. */
 SW__INLINE void
-sw__span_line(sw__span *s, const sw__line *la, const sw__block *bk, int b, const int CH,
+sw__span_line(sw__span *s, const sw__line *la, const sw__bufs bf, int b, const int CH,
               const int DEPTH)
 {
   s->wj = la->wjd > 0.0 ? (float)la->wjd : 0.0f;
-  s->C = bk->C0 + (size_t)b * bk->W * (size_t)CH;
-  s->A = bk->A0 + (size_t)b * bk->W;
-  s->open = bk->bm + (size_t)b * bk->nw;
+  s->C = bf.C0 + (size_t)b * bf.W * (size_t)CH;
+  s->A = bf.A0 + (size_t)b * bf.W;
+  s->open = bf.bm + (size_t)b * bf.nw;
   const float wj = s->wj, wk = s->wk;
   s->gw[0] = DEPTH == 1 ? 1.0f - wj : (1.0f - wk) * (1.0f - wj);
   s->gw[1] = DEPTH == 1 ? wj : (1.0f - wk) * wj;
@@ -651,14 +658,13 @@ sw__span_line(sw__span *s, const sw__line *la, const sw__block *bk, int b, const
   s->gw[3] = wk * wj;
 }
 
-/* After a walk closed `closed` rays of scanline b: its counts and open
- * words. */
+/* After a walk closed `closed` rays of scanline b (bitmap open): its
+ * counts and open words. */
 SW__INLINE void
-sw__line_closed(sw__block *bk, int b, long closed)
+sw__line_closed(sw__block *bk, int b, const uint64_t *open, long closed)
 {
   if (closed <= 0)
     return;
-  const uint64_t *open = bk->bm + (size_t)b * bk->nw;
   bk->nopen[b] -= closed;
   if (bk->nopen[b] == 0) {
     bk->open_rows--;
@@ -670,33 +676,32 @@ sw__line_closed(sw__block *bk, int b, long closed)
   }
 }
 
-/* Scanline b (line la) walks its row of layer k, or with PAIR scanlines b
- * and b + 1 (la, lb) walk the row they share; returns the run pixels. */
+/* Scanline b (line la) walks its row of the plane's layer (rows: the
+ * layer's), or with PAIR scanlines b and b + 1 (la, lb) walk the row they
+ * share; returns the run pixels. */
 SW__INLINE uint64_t
-sw__walk_lines(sw__span *s, sw__block *bk, const sw_composite_job *job, long k, int b,
-               const sw__line *la, const sw__line *lb, const int CH, const int SHADE,
-               const int DEPTH, const int PAIR)
+sw__walk_lines(sw__span *s, sw__block *bk, const sw__bufs bf, const sw_enc_row *rows,
+               const sw__plane pl, int b, const sw__line *la, const sw__line *lb, const int CH,
+               const int SHADE, const int DEPTH, const int PAIR)
 {
-  const sw_factor *f = job->f;
-  const sw_enc_row *er = &job->enc->rows[(size_t)k * f->n[1] + (size_t)la->r];
-  const long ni = (long)f->n[0];
-  sw__span_line(s, la, bk, b, CH, DEPTH);
+  const sw_enc_row *er = &rows[la->r];
+  sw__span_line(s, la, bf, b, CH, DEPTH);
   const uint64_t opaque0 = s->opaque;
   if (!PAIR) {
-    const uint64_t px = sw__walk_row(s, NULL, er, ni, f->scale[0], la->plo, la->rb, la->pa,
-                                     NULL, NULL, CH, SHADE, DEPTH, 0);
-    sw__line_closed(bk, b, (long)(s->opaque - opaque0));
+    const uint64_t px = sw__walk_row(s, NULL, er, pl.ni, pl.S0, la->plo, la->rb, la->pa, NULL,
+                                     NULL, CH, SHADE, DEPTH, 0);
+    sw__line_closed(bk, b, s->open, (long)(s->opaque - opaque0));
     return px;
   }
   sw__span t = *s;
   t.samples = t.composited = t.opaque = 0;
-  sw__span_line(&t, lb, bk, b + 1, CH, DEPTH);
+  sw__span_line(&t, lb, bf, b + 1, CH, DEPTH);
   const long ls[2] = { la->plo, la->rb }, lt[2] = { lb->plo, lb->rb };
-  const uint64_t px = sw__walk_row(s, &t, er, ni, f->scale[0], la->plo < lb->plo ? la->plo : lb->plo,
+  const uint64_t px = sw__walk_row(s, &t, er, pl.ni, pl.S0, la->plo < lb->plo ? la->plo : lb->plo,
                                    la->rb > lb->rb ? la->rb : lb->rb,
                                    la->pa < lb->pa ? la->pa : lb->pa, ls, lt, CH, SHADE, DEPTH, 1);
-  sw__line_closed(bk, b, (long)(s->opaque - opaque0));
-  sw__line_closed(bk, b + 1, (long)t.opaque);
+  sw__line_closed(bk, b, s->open, (long)(s->opaque - opaque0));
+  sw__line_closed(bk, b + 1, t.open, (long)t.opaque);
   s->samples += t.samples;
   s->composited += t.composited;
   s->opaque += t.opaque;
@@ -727,16 +732,12 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
   const int unit = S0 == 1.0;            /* one intermediate pixel per voxel */
   const int unit_j = f->scale[1] == 1.0;
   uint64_t run_pixels = 0;
+  const sw__bufs bf = { C0, scr->alpha, (uint64_t *)(void *)scr->next, nw, W };
   sw__block bk;
-  bk.C0 = C0;
-  bk.A0 = scr->alpha;
-  bk.bm = (uint64_t *)(void *)scr->next;
-  bk.nw = nw;
-  bk.W = W;
   bk.open_rows = nv;
 
   for (int b = 0; b < nv; b++) {
-    uint64_t *open = bk.bm + (size_t)b * nw;
+    uint64_t *open = bf.bm + (size_t)b * nw;
     for (size_t w = 0; w < nw; w++)
       open[w] = ~(uint64_t)0;
     if (W & 63u)
@@ -812,36 +813,45 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         b0 = f0 > 0 ? (int)(f0 < nv ? f0 : nv) : 0;
         b1 = f1 < nv - 1 ? (int)(f1 < 0 ? -1 : f1) : nv - 1;
       }
-      const sw__plane pl = { job, p, k, (double)k + fk, o1, rw, rbase, rmin, rmax, unit_j };
+      const sw__plane pl = { job, k, (long)nj, (long)f->n[0], (long)W, (double)k + fk, o1, p->inv[1],
+                             rw, S0, rbase, rmin, rmax, unit_j };
+      const sw_enc_row *rows = &e->rows[(size_t)k * nj];
       /* A coarse axis j (more than one scanline a cell row: cthead's 1:1:2
        * seen along x) pairs neighbouring scanlines that read one row: the
        * row is walked once for both (sw__walk_row).  Clip planes differ
        * from scanline to scanline: not paired. */
-      const int pairs = f->scale[1] > 1.0 && job->nclip == 0;
+      if (f->scale[1] <= 1.0 || job->nclip > 0) {
+        for (int b = b0; b <= b1; b++) {
+          sw__line la;
+          sw__line_at(&la, pl, &s, v0 + b, bk.nopen[b], bk.wlo[b], bk.whi[b], bf.bm + (size_t)b * nw);
+          if (la.pa >= 0)
+            run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, NULL, CH, SHADE, DEPTH, 0);
+        }
+        continue;
+      }
       sw__line la, lb;
       int have = 0;   /* la already holds scanline b (the last try's second) */
       for (int b = b0; b <= b1; b++) {
         if (!have)
-          sw__line_at(&la, &pl, &s, v0 + b, bk.nopen[b], bk.wlo[b], bk.whi[b],
-                      bk.bm + (size_t)b * nw);
+          sw__line_at(&la, pl, &s, v0 + b, bk.nopen[b], bk.wlo[b], bk.whi[b], bf.bm + (size_t)b * nw);
         have = 0;
-        if (pairs && b < b1) {
-          sw__line_at(&lb, &pl, &s, v0 + b + 1, bk.nopen[b + 1], bk.wlo[b + 1], bk.whi[b + 1],
-                      bk.bm + (size_t)(b + 1) * nw);
+        if (b < b1) {
+          sw__line_at(&lb, pl, &s, v0 + b + 1, bk.nopen[b + 1], bk.wlo[b + 1], bk.whi[b + 1],
+                      bf.bm + (size_t)(b + 1) * nw);
           if (lb.r == la.r && la.r >= 0) {
             if (la.pa >= 0 && lb.pa >= 0)
-              run_pixels += sw__walk_lines(&s, &bk, job, k, b, &la, &lb, CH, SHADE, DEPTH, 1);
+              run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, &lb, CH, SHADE, DEPTH, 1);
             else if (la.pa >= 0)
-              run_pixels += sw__walk_lines(&s, &bk, job, k, b, &la, NULL, CH, SHADE, DEPTH, 0);
+              run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, NULL, CH, SHADE, DEPTH, 0);
             else if (lb.pa >= 0)
-              run_pixels += sw__walk_lines(&s, &bk, job, k, b + 1, &lb, NULL, CH, SHADE, DEPTH, 0);
+              run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b + 1, &lb, NULL, CH, SHADE, DEPTH, 0);
             b++;
             continue;
           }
           have = 1;   /* b + 1 reads another row: it starts the next try */
         }
         if (la.pa >= 0)
-          run_pixels += sw__walk_lines(&s, &bk, job, k, b, &la, NULL, CH, SHADE, DEPTH, 0);
+          run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, NULL, CH, SHADE, DEPTH, 0);
         if (have)
           la = lb;
       }
