@@ -450,12 +450,12 @@ test_colour_anisotropic(void **state)
 }
 
 /* Slices coarser than their pixels (CT's 1:1:2 and the like): seen along
- * an in-slice axis, two scanlines read one cell row and walk it together,
- * each pixel's cell and columns found once for both (composite_int.h's
- * pairs), or two pixels of a scanline share a cell.  Gray and colour,
- * shaded and not, every kernel, against the walk one scanline and one
- * pixel at a time.  A spacing that is not a whole ratio (1:2.5) pairs
- * some scanlines and leaves others alone. */
+ * an in-slice axis, two scanlines read one cell row (a coarse j), or two
+ * pixels of a scanline share a cell (a coarse i).  Gray and colour, shaded
+ * and not, every kernel, against the walk one scanline and one pixel at a
+ * time; a spacing that is not a whole ratio (1:2.5) too.  (A walk that
+ * took such pairs of scanlines together was tried against it; README
+ * "Issue 13: the walk", side13.) */
 static void
 test_coarse_pairs(void **state)
 {
@@ -480,7 +480,7 @@ test_coarse_pairs(void **state)
       n += check_scene(vol, gray, hows[h], 71);
       n += check_scene(vol, rgb, hows[h], 64);
     }
-    /* Some of the views do see the slices edge on, with scanlines paired. */
+    /* Some of the views do see the slices edge on, two scanlines a row. */
     for (size_t v = 0; v < sizeof VIEWS / sizeof VIEWS[0]; v++) {
       sw_camera cam;
       sw_factor f;

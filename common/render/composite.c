@@ -7,7 +7,6 @@
  */
 #define SW__ROWS_NAME sw__rows_portable
 #define SW__SPAN sw__span_scalar
-#define SW__SPAN_PAIR sw__span_scalar_pair
 #include "composite_int.h"
 
 #include <stdatomic.h>

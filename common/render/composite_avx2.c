@@ -157,6 +157,5 @@ sw__tab_lanes(const float *tab, __m256i idx, __m256i m, int ch, __m256 out[4])
 #define SW__ROWS_NAME sw__composite_rows_avx2
 #define SW__ROWS_LINKAGE
 #define SW__SPAN sw__span_vec
-#define SW__SPAN_PAIR sw__span_vec_pair
 #include "composite_int.h"
 #endif

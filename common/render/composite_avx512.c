@@ -269,6 +269,5 @@ sw__tab_lanes(const float *tab, __m512i idx, __mmask16 m, int ch, __m512 out[4])
 #define SW__ROWS_NAME sw__composite_rows_avx512
 #define SW__ROWS_LINKAGE
 #define SW__SPAN sw__span_vec
-#define SW__SPAN_PAIR sw__span_vec_pair
 #include "composite_int.h"
 #endif

@@ -132,15 +132,14 @@ sw__run_from(const sw_run *runs, uint32_t i, uint32_t n, long c, size_t *colx)
   return i;
 }
 
-/* One (top, bottom) pair of columns c and c+1 interpolated along i;
- * `stride` is the distance between columns.  The bilinear sample is then
- * top + wj * (bot - top): two scanlines that read one cell row share this
- * part (sw__pixel_pair). */
-SW__INLINE void
-sw__lerp_i(const uint16_t *p, size_t stride, float wi, float *top, float *bot)
+/* Bilinear interpolation of one (top, bottom) pair of columns c and c+1;
+ * `stride` is the distance between columns. */
+SW__INLINE float
+sw__bilerp(const uint16_t *p, size_t stride, float wi, float wj)
 {
-  *top = (float)p[0] + wi * ((float)p[stride] - (float)p[0]);
-  *bot = (float)p[1] + wi * ((float)p[stride + 1] - (float)p[1]);
+  float top = (float)p[0] + wi * ((float)p[stride] - (float)p[0]);
+  float bot = (float)p[1] + wi * ((float)p[stride + 1] - (float)p[1]);
+  return top + wj * (bot - top);
 }
 
 /* 1 / sqrt(x) for a positive normal float, without a square root or a
@@ -218,31 +217,25 @@ typedef struct {
   sw__vec3 g0, g1;
 } sw__gcache;
 
-/* Pixel u's cell, weight along i and columns in the run. */
-SW__INLINE const uint16_t *
-sw__px_cell(const sw__span *s, long u, long *c, float *wi, const int DEPTH)
-{
-  if (s->unit) {
-    *c = u + s->ubase;
-    *wi = s->uw;
-  } else {
-    *c = sw__cell(s, u, wi);
-  }
-  return s->col + 2 * (size_t)DEPTH * (size_t)(*c - s->c0);
-}
-
-/* One scanline's part of a pixel's sample, from its cell's values along i
- * (tb: top and bottom of the plane, and of the next one at depth 2): the
- * bilinear code, the table, the shading and the compositing. */
+/* The reference for one open pixel u. */
 SW__INLINE void
-sw__px_line(sw__span *s, long u, long c, float wi, const float tb[4], sw__gcache *gk,
-            const int CH, const int SHADE, const int DEPTH)
+sw__pixel_scalar(sw__span *s, long u, sw__gcache *gk, const int CH, const int SHADE,
+                 const int DEPTH)
 {
   const size_t cw = 2 * (size_t)DEPTH;
   float *C = s->C, *A = s->A;
-  float q = tb[0] + s->wj * (tb[1] - tb[0]);
+  long c;
+  float wi;
+  if (s->unit) {
+    c = u + s->ubase;
+    wi = s->uw;
+  } else {
+    c = sw__cell(s, u, &wi);
+  }
+  const uint16_t *cp = s->col + cw * (size_t)(c - s->c0);
+  float q = sw__bilerp(cp, cw, wi, s->wj);
   if (DEPTH == 2)
-    q += s->wk * ((tb[2] + s->wj * (tb[3] - tb[2])) - q);
+    q += s->wk * (sw__bilerp(cp + 2, cw, wi, s->wj) - q);
   const float *t = s->tab + (size_t)(int)(q * s->tscale + 0.5f) * (size_t)(1 + CH);
   s->samples++;
   s->composited += t[0] > 0.0f;
@@ -271,47 +264,6 @@ sw__px_line(sw__span *s, long u, long c, float wi, const float tb[4], sw__gcache
   }
 }
 
-/* The cell's values along i that sw__px_line takes. */
-SW__INLINE void
-sw__px_lerp(const uint16_t *cp, float wi, float tb[4], const int DEPTH)
-{
-  const size_t cw = 2 * (size_t)DEPTH;
-  sw__lerp_i(cp, cw, wi, &tb[0], &tb[1]);
-  if (DEPTH == 2)
-    sw__lerp_i(cp + 2, cw, wi, &tb[2], &tb[3]);
-}
-
-/* The reference for one open pixel u. */
-SW__INLINE void
-sw__pixel_scalar(sw__span *s, long u, sw__gcache *gk, const int CH, const int SHADE,
-                 const int DEPTH)
-{
-  long c;
-  float wi, tb[4];
-  const uint16_t *cp = sw__px_cell(s, u, &c, &wi, DEPTH);
-  sw__px_lerp(cp, wi, tb, DEPTH);
-  sw__px_line(s, u, c, wi, tb, gk, CH, SHADE, DEPTH);
-}
-
-/* Pixel u of two scanlines that read the same cell row (spans s and t,
- * which differ only in the row weight and the scanline's buffers): the
- * cell, its columns and their values along i are found once, and each
- * scanline where u is open (in_s, in_t) takes its own sample from them,
- * with sw__pixel_scalar's operations, so the same floats. */
-SW__INLINE void
-sw__pixel_pair(sw__span *s, sw__span *t, long u, int in_s, int in_t, sw__gcache *gs,
-               sw__gcache *gt, const int CH, const int SHADE, const int DEPTH)
-{
-  long c;
-  float wi, tb[4];
-  const uint16_t *cp = sw__px_cell(s, u, &c, &wi, DEPTH);
-  sw__px_lerp(cp, wi, tb, DEPTH);
-  if (in_s)
-    sw__px_line(s, u, c, wi, tb, gs, CH, SHADE, DEPTH);
-  if (in_t)
-    sw__px_line(t, u, c, wi, tb, gt, CH, SHADE, DEPTH);
-}
-
 /* The reference kernel: the open pixels of [ua, ub] one at a time. */
 SW__INLINE void
 sw__span_scalar(sw__span *s, long ua, long ub, const int CH, const int SHADE,
@@ -329,56 +281,10 @@ sw__span_scalar(sw__span *s, long ua, long ub, const int CH, const int SHADE,
   }
 }
 
-/* The same for two scanlines that read one cell row: the pixels of [ua,
- * ub] open in either, each found once (sw__pixel_pair). */
-SW__INLINE void
-sw__span_scalar_pair(sw__span *s, sw__span *t, long ua, long ub, const int CH, const int SHADE,
-                     const int DEPTH)
-{
-  sw__gcache gs = { -2, { 0.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 0.0f } }, gt = gs;
-  for (long w = ua >> 6; w <= ub >> 6; w++) {
-    const uint64_t in = sw__bits(w == ua >> 6 ? (unsigned)(ua & 63) : 0,
-                                 w == ub >> 6 ? (unsigned)(ub & 63) : 63);
-    const uint64_t ms = s->open[w] & in, mt = t->open[w] & in;
-    for (uint64_t m = ms | mt; m; m &= m - 1) {
-      const unsigned bit = (unsigned)__builtin_ctzll(m);
-      sw__pixel_pair(s, t, w * 64 + bit, (int)(ms >> bit) & 1, (int)(mt >> bit) & 1, &gs, &gt,
-                     CH, SHADE, DEPTH);
-    }
-  }
-}
-
 #endif
 
 /* ---- The template: compiled once per file that includes this one. ---- */
 #if defined(SW__ROWS_NAME) && defined(SW__SPAN)
-
-/* The first pixel of [a, b] open in bitmap o, or in o or o2 when PAIR. */
-SW__INLINE long
-sw__next_open_in(const uint64_t *o, const uint64_t *o2, long a, long b, const int PAIR)
-{
-  if (!PAIR)
-    return sw__next_open(o, a, b);
-  long w = a >> 6;
-  const long we = b >> 6;
-  uint64_t m = (o[w] | o2[w]) & (~(uint64_t)0 << (a & 63));
-  while (m == 0) {
-    if (++w > we)
-      return -1;
-    m = o[w] | o2[w];
-  }
-  const long u = w * 64 + __builtin_ctzll(m);
-  return u <= b ? u : -1;
-}
-
-/* The pixels of [ua, ub] within [lo, hi]. */
-SW__INLINE uint64_t
-sw__px_in(long ua, long ub, long lo, long hi)
-{
-  ua = ua < lo ? lo : ua;
-  ub = ub > hi ? hi : ub;
-  return ua <= ub ? (uint64_t)(ub - ua) + 1 : 0;
-}
 
 /* One cell row on one scanline: its runs' open pixels in [lo, rb], p the
  * first open one (the caller has tested the row's extent against the
@@ -387,20 +293,10 @@ sw__px_in(long ua, long ub, long lo, long hi)
  * jumps to the next open pixel and to the first run that can hold it (a
  * run that ends before it costs a compare), so closed stretches cost
  * neither a visit per run nor a test per pixel.  Returns the pixels of the
- * runs it reached: every run's when no ray terminates (sw_partition_costs).
- *
- * With PAIR, the same for two scanlines that read this one row (spans s
- * and t; side views of a volume whose slices are coarser than their
- * pixels, cthead's 1:1:2 seen along x): the row is walked once, by the
- * pixels open in either, and each run's pixels go to SW__SPAN_PAIR, which
- * finds each pixel's cell and columns once for both.  [lo, rb] is then
- * the union of the two scanlines' ranges, lt..rt t's own (s's own is
- * [lo, rb] without PAIR); each scanline's pixels are counted within its
- * own range, as its own walk would count them. */
+ * runs it reached: every run's when no ray terminates (sw_partition_costs). */
 SW__INLINE uint64_t
-sw__walk_row(sw__span *s, sw__span *t, const sw_enc_row *er, long ni, double S0, long lo,
-             long rb, long p, const long ls[2], const long lt[2], const int CH,
-             const int SHADE, const int DEPTH, const int PAIR)
+sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, long rb, long p,
+             const int CH, const int SHADE, const int DEPTH)
 {
   const size_t cw = 2 * (size_t)DEPTH;
   const sw_run *runs = er->runs;
@@ -425,19 +321,16 @@ sw__walk_row(sw__span *s, sw__span *t, const sw_enc_row *er, long ni, double S0,
     i++;
     long ua, ub;
     sw__run_px(s, c0, c1, ni, S0, &ua, &ub);
-    if (PAIR)
-      px += sw__px_in(ua, ub, ls[0], ls[1]) + sw__px_in(ua, ub, lt[0], lt[1]);
     ua = ua < lo ? lo : ua;
     ub = ub > rb ? rb : ub;
     if (ua > rb)
       break;
     if (ua > ub)
       continue;
-    if (!PAIR)
-      px += (uint64_t)(ub - ua) + 1;
+    px += (uint64_t)(ub - ua) + 1;
     if (ub < p)
       continue;
-    if (ua > p && (p = sw__next_open_in(s->open, PAIR ? t->open : NULL, ua, rb, PAIR)) < 0)
+    if (ua > p && (p = sw__next_open(s->open, ua, rb)) < 0)
       break;
     if (p > ub)
       continue;
@@ -446,18 +339,8 @@ sw__walk_row(sw__span *s, sw__span *t, const sw_enc_row *er, long ni, double S0,
     s->glen = SHADE ? er->glen + cw * x : NULL;
     s->c0 = c0;
     s->c1 = c1;
-    if (PAIR) {
-      t->col = s->col;
-      t->norm = s->norm;
-      t->glen = s->glen;
-      t->c0 = c0;
-      t->c1 = c1;
-      SW__SPAN_PAIR(s, t, p, ub, CH, SHADE, DEPTH);
-    } else {
-      SW__SPAN(s, p, ub, CH, SHADE, DEPTH);
-    }
-    if (ub >= rb ||
-        (p = sw__next_open_in(s->open, PAIR ? t->open : NULL, ub + 1, rb, PAIR)) < 0)
+    SW__SPAN(s, p, ub, CH, SHADE, DEPTH);
+    if (ub >= rb || (p = sw__next_open(s->open, ub + 1, rb)) < 0)
       break;
   }
   return px;
@@ -547,167 +430,6 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int dee
   }
 }
 
-/* What a sample plane's scanlines share, for sw__line_at.  Passed by
- * value, so that its fields stay in registers: read through a pointer,
- * each store to a bitmap word or a count (uint64_t, which may alias them)
- * made the walk load them again (a 5% slower frame, callgrind). */
-typedef struct {
-  const sw_composite_job *job;
-  long k, nj, ni, W;
-  double kpos, o1, inv1, rw;   /* the plane's slice position; its offset and step
-                                  along j; with unit_j, the rows' weight */
-  double S0;
-  long rbase, rmin, rmax;   /* with unit_j, scanline v reads row v + rbase; the
-                               layer's rows that hold anything */
-  int unit_j;
-} sw__plane;
-
-/* One scanline's place in a sample plane: the cell row it reads and its
- * weight, and where the walk starts. */
-typedef struct {
-  long r;          /* the cell row, or -1 (a closed scanline, or past the rows) */
-  double wjd;      /* the row weight */
-  long plo;        /* the first pixel that can still be open */
-  long rb;         /* the row's last pixel that can be */
-  long pa;         /* the first open pixel under the row, or -1: nothing to do */
-} sw__line;
-
-/* Scanline v (its open pixels nopen, in words wlo..whi of bitmap open) in
- * plane pl: la->pa < 0 when it has nothing to composite. */
-SW__INLINE void
-sw__line_at(sw__line *la, const sw__plane pl, const sw__span *s, long v, long nopen, long wlo,
-            long whi, const uint64_t *open)
-{
-  const sw_composite_job *job = pl.job;
-  const long nj = pl.nj, ni = pl.ni, W = pl.W;
-  la->r = la->plo = la->rb = la->pa = -1;
-  la->wjd = 0.0;
-  if (nopen == 0)
-    return;   /* every ray of this scanline has terminated */
-  /* Cell row r and its weight; r = nj-1 is the doubled last row, valid
-   * only exactly on that row (the box is closed). */
-  long r;
-  double wjd;
-  if (pl.unit_j) {
-    r = v + pl.rbase;
-    wjd = pl.rw;
-  } else {
-    double y = (double)v * pl.inv1 + pl.o1;
-    r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
-    wjd = y - (double)r;
-  }
-  if (r < pl.rmin || r > pl.rmax || (r == nj - 1 && wjd > SW_FACTOR_SNAP))
-    return;
-  la->r = r;
-  la->wjd = wjd;
-  long rc0, rc1;
-  sw__row_cells(job, (size_t)pl.k * (size_t)nj + (size_t)r, ni, &rc0, &rc1);
-  if (rc0 > rc1)
-    return;
-  /* Clip planes narrow the scanline to one interval of pixels. */
-  long cla = 0, clb = W - 1;
-  if (job->nclip > 0 && !sw_composite_clip_span(job, v, pl.kpos, W, &cla, &clb))
-    return;
-  /* Pixels outside the words that still have an open one are done. */
-  long plo = wlo * 64, phi = whi * 64 + 63;
-  plo = plo < cla ? cla : plo;
-  phi = phi > clb ? clb : phi;
-  /* The row's extent against the open pixels: a row over closed ones
-   * costs a word test or two, and its runs are not read. */
-  long ra, rb;
-  sw__run_px(s, rc0, rc1, ni, pl.S0, &ra, &rb);
-  ra = ra < plo ? plo : ra;
-  rb = rb > phi ? phi : rb;
-  la->plo = plo;
-  la->rb = rb;
-  if (ra <= rb)
-    la->pa = sw__next_open(open, ra, rb);
-}
-
-/* A block's buffers: colour and opacity, scanline b at b * W (* CH), and
- * open-pixel bitmaps, nw words a scanline.  Passed by value (sw__plane
- * says why). */
-typedef struct {
-  float *C0, *A0;
-  uint64_t *bm;
-  size_t nw;
-  uint32_t W;
-} sw__bufs;
-
-/* A block's scanlines: what is still open. */
-typedef struct {
-  int open_rows;       /* scanlines with a ray still open */
-  long nopen[SW_COMPOSITE_BLOCK];                          /* open pixels of each scanline */
-  long wlo[SW_COMPOSITE_BLOCK], whi[SW_COMPOSITE_BLOCK];   /* words that may have one */
-} sw__block;
-
-/* Points span s at scanline b of the block (line la) and sets its row
- * weights. */
-SW__INLINE void
-sw__span_line(sw__span *s, const sw__line *la, const sw__bufs bf, int b, const int CH,
-              const int DEPTH)
-{
-  s->wj = la->wjd > 0.0 ? (float)la->wjd : 0.0f;
-  s->C = bf.C0 + (size_t)b * bf.W * (size_t)CH;
-  s->A = bf.A0 + (size_t)b * bf.W;
-  s->open = bf.bm + (size_t)b * bf.nw;
-  const float wj = s->wj, wk = s->wk;
-  s->gw[0] = DEPTH == 1 ? 1.0f - wj : (1.0f - wk) * (1.0f - wj);
-  s->gw[1] = DEPTH == 1 ? wj : (1.0f - wk) * wj;
-  s->gw[2] = wk * (1.0f - wj);
-  s->gw[3] = wk * wj;
-}
-
-/* After a walk closed `closed` rays of scanline b (bitmap open): its
- * counts and open words. */
-SW__INLINE void
-sw__line_closed(sw__block *bk, int b, const uint64_t *open, long closed)
-{
-  if (closed <= 0)
-    return;
-  bk->nopen[b] -= closed;
-  if (bk->nopen[b] == 0) {
-    bk->open_rows--;
-  } else {
-    while (open[bk->wlo[b]] == 0)
-      bk->wlo[b]++;
-    while (open[bk->whi[b]] == 0)
-      bk->whi[b]--;
-  }
-}
-
-/* Scanline b (line la) walks its row of the plane's layer (rows: the
- * layer's), or with PAIR scanlines b and b + 1 (la, lb) walk the row they
- * share; returns the run pixels. */
-SW__INLINE uint64_t
-sw__walk_lines(sw__span *s, sw__block *bk, const sw__bufs bf, const sw_enc_row *rows,
-               const sw__plane pl, int b, const sw__line *la, const sw__line *lb, const int CH,
-               const int SHADE, const int DEPTH, const int PAIR)
-{
-  const sw_enc_row *er = &rows[la->r];
-  sw__span_line(s, la, bf, b, CH, DEPTH);
-  const uint64_t opaque0 = s->opaque;
-  if (!PAIR) {
-    const uint64_t px = sw__walk_row(s, NULL, er, pl.ni, pl.S0, la->plo, la->rb, la->pa, NULL,
-                                     NULL, CH, SHADE, DEPTH, 0);
-    sw__line_closed(bk, b, s->open, (long)(s->opaque - opaque0));
-    return px;
-  }
-  sw__span t = *s;
-  t.samples = t.composited = t.opaque = 0;
-  sw__span_line(&t, lb, bf, b + 1, CH, DEPTH);
-  const long ls[2] = { la->plo, la->rb }, lt[2] = { lb->plo, lb->rb };
-  const uint64_t px = sw__walk_row(s, &t, er, pl.ni, pl.S0, la->plo < lb->plo ? la->plo : lb->plo,
-                                   la->rb > lb->rb ? la->rb : lb->rb,
-                                   la->pa < lb->pa ? la->pa : lb->pa, ls, lt, CH, SHADE, DEPTH, 1);
-  sw__line_closed(bk, b, s->open, (long)(s->opaque - opaque0));
-  sw__line_closed(bk, b + 1, t.open, (long)t.opaque);
-  s->samples += t.samples;
-  s->composited += t.composited;
-  s->opaque += t.opaque;
-  return px;
-}
-
 /* Scanlines [v0, v0 + nv) (nv <= SW_COMPOSITE_BLOCK) through every layer,
  * front to back, layer by layer: for each layer the block reads a few
  * consecutive rows of the encoding, which lie next to each other in memory,
@@ -727,24 +449,26 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
   const size_t nw = ((size_t)W + 63) / 64;   /* bitmap words per scanline */
   const long layers = (long)e->layers;
   const size_t nj = f->n[1];
+  const long ni = (long)f->n[0];
   const double S0 = f->scale[0];
   const int nsub = DEPTH == 1 ? 1 : job->substeps;
   const int unit = S0 == 1.0;            /* one intermediate pixel per voxel */
   const int unit_j = f->scale[1] == 1.0;
   uint64_t run_pixels = 0;
-  const sw__bufs bf = { C0, scr->alpha, (uint64_t *)(void *)scr->next, nw, W };
-  sw__block bk;
-  bk.open_rows = nv;
+  int open_rows = nv;                    /* scanlines with a ray still open */
+  long nopen[SW_COMPOSITE_BLOCK];        /* open pixels of each scanline */
+  long wlo[SW_COMPOSITE_BLOCK], whi[SW_COMPOSITE_BLOCK];   /* words that may have one */
+  uint64_t *bm = (uint64_t *)(void *)scr->next;
 
   for (int b = 0; b < nv; b++) {
-    uint64_t *open = bf.bm + (size_t)b * nw;
+    uint64_t *open = bm + (size_t)b * nw;
     for (size_t w = 0; w < nw; w++)
       open[w] = ~(uint64_t)0;
     if (W & 63u)
       open[nw - 1] = sw__bits(0, (W & 63u) - 1);
-    bk.nopen[b] = (long)W;
-    bk.wlo[b] = 0;
-    bk.whi[b] = (long)nw - 1;
+    nopen[b] = (long)W;
+    wlo[b] = 0;
+    whi[b] = (long)nw - 1;
   }
   memset(scr->alpha, 0, (size_t)nv * W * sizeof *scr->alpha);
   memset(C0, 0, (size_t)nv * W * (size_t)CH * sizeof *C0);
@@ -757,7 +481,7 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
   s.unit = unit;
   const long lo = (long)job->layer_lo, hi = job->layer_hi ? (long)job->layer_hi : layers;
   const long rlo = (long)job->row_lo, rhi = job->row_hi ? (long)job->row_hi : (long)nj;
-  for (long li = 0; li < layers && bk.open_rows > 0; li++) {
+  for (long li = 0; li < layers && open_rows > 0; li++) {
     const long k = f->k_step > 0 ? li : layers - 1 - li;
     if (k < lo || k >= hi)
       continue;
@@ -813,47 +537,69 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         b0 = f0 > 0 ? (int)(f0 < nv ? f0 : nv) : 0;
         b1 = f1 < nv - 1 ? (int)(f1 < 0 ? -1 : f1) : nv - 1;
       }
-      const sw__plane pl = { job, k, (long)nj, (long)f->n[0], (long)W, (double)k + fk, o1, p->inv[1],
-                             rw, S0, rbase, rmin, rmax, unit_j };
-      const sw_enc_row *rows = &e->rows[(size_t)k * nj];
-      /* A coarse axis j (more than one scanline a cell row: cthead's 1:1:2
-       * seen along x) pairs neighbouring scanlines that read one row: the
-       * row is walked once for both (sw__walk_row).  Clip planes differ
-       * from scanline to scanline: not paired. */
-      if (f->scale[1] <= 1.0 || job->nclip > 0) {
-        for (int b = b0; b <= b1; b++) {
-          sw__line la;
-          sw__line_at(&la, pl, &s, v0 + b, bk.nopen[b], bk.wlo[b], bk.whi[b], bf.bm + (size_t)b * nw);
-          if (la.pa >= 0)
-            run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, NULL, CH, SHADE, DEPTH, 0);
-        }
-        continue;
-      }
-      sw__line la, lb;
-      int have = 0;   /* la already holds scanline b (the last try's second) */
       for (int b = b0; b <= b1; b++) {
-        if (!have)
-          sw__line_at(&la, pl, &s, v0 + b, bk.nopen[b], bk.wlo[b], bk.whi[b], bf.bm + (size_t)b * nw);
-        have = 0;
-        if (b < b1) {
-          sw__line_at(&lb, pl, &s, v0 + b + 1, bk.nopen[b + 1], bk.wlo[b + 1], bk.whi[b + 1],
-                      bf.bm + (size_t)(b + 1) * nw);
-          if (lb.r == la.r && la.r >= 0) {
-            if (la.pa >= 0 && lb.pa >= 0)
-              run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, &lb, CH, SHADE, DEPTH, 1);
-            else if (la.pa >= 0)
-              run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, NULL, CH, SHADE, DEPTH, 0);
-            else if (lb.pa >= 0)
-              run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b + 1, &lb, NULL, CH, SHADE, DEPTH, 0);
-            b++;
-            continue;
-          }
-          have = 1;   /* b + 1 reads another row: it starts the next try */
+        if (nopen[b] == 0)
+          continue;   /* every ray of this scanline has terminated */
+        const long v = v0 + b;
+        /* Cell row r and its weight; r = nj-1 is the doubled last row,
+         * valid only exactly on that row (the box is closed). */
+        long r;
+        double wjd;
+        if (unit_j) {
+          r = v + rbase;
+          wjd = rw;
+        } else {
+          double y = (double)v * p->inv[1] + o1;
+          r = (long)(y + SW_FACTOR_SNAP + 1.0) - 1;
+          wjd = y - (double)r;
         }
-        if (la.pa >= 0)
-          run_pixels += sw__walk_lines(&s, &bk, bf, rows, pl, b, &la, NULL, CH, SHADE, DEPTH, 0);
-        if (have)
-          la = lb;
+        if (r < rmin || r > rmax || (r == (long)nj - 1 && wjd > SW_FACTOR_SNAP))
+          continue;
+        const size_t ri = (size_t)k * nj + (size_t)r;
+        long rc0, rc1;
+        sw__row_cells(job, ri, ni, &rc0, &rc1);
+        if (rc0 > rc1)
+          continue;
+        /* Clip planes narrow the scanline to one interval of pixels. */
+        long cla = 0, clb = (long)W - 1;
+        if (job->nclip > 0 && !sw_composite_clip_span(job, v, (double)k + fk, (long)W, &cla, &clb))
+          continue;
+        /* Pixels outside the words that still have an open one are done. */
+        long plo = wlo[b] * 64, phi = whi[b] * 64 + 63;
+        plo = plo < cla ? cla : plo;
+        phi = phi > clb ? clb : phi;
+        /* The row's extent against the open pixels: a row over closed ones
+         * costs a word test or two, and its runs are not read. */
+        uint64_t *open = bm + (size_t)b * nw;
+        long ra, rb, pa;
+        sw__run_px(&s, rc0, rc1, ni, S0, &ra, &rb);
+        ra = ra < plo ? plo : ra;
+        rb = rb > phi ? phi : rb;
+        if (ra > rb || (pa = sw__next_open(open, ra, rb)) < 0)
+          continue;
+        s.wj = wjd > 0.0 ? (float)wjd : 0.0f;
+        s.C = C0 + (size_t)b * W * (size_t)CH;
+        s.A = scr->alpha + (size_t)b * W;
+        s.open = open;
+        const float wj = s.wj, wk = s.wk;
+        s.gw[0] = DEPTH == 1 ? 1.0f - wj : (1.0f - wk) * (1.0f - wj);
+        s.gw[1] = DEPTH == 1 ? wj : (1.0f - wk) * wj;
+        s.gw[2] = wk * (1.0f - wj);
+        s.gw[3] = wk * wj;
+        const uint64_t opaque0 = s.opaque;
+        run_pixels += sw__walk_row(&s, &e->rows[ri], ni, S0, plo, rb, pa, CH, SHADE, DEPTH);
+        const long closed = (long)(s.opaque - opaque0);
+        if (closed > 0) {
+          nopen[b] -= closed;
+          if (nopen[b] == 0) {
+            open_rows--;
+          } else {
+            while (open[wlo[b]] == 0)
+              wlo[b]++;
+            while (open[whi[b]] == 0)
+              whi[b]--;
+          }
+        }
       }
     }
   }

@@ -70,28 +70,27 @@ SW__V(sw__v_len)(sw__vi l, sw__vi mant)
   return SW__SEL(SW__IEQ(l, SW__I1(0)), SW__AS_F(bits), SW__F1(0.0f));
 }
 
-/* A window vector's columns decoded, a column a lane, from their (top |
- * bottom << 16) directions and (top | bottom << 8) lengths: d[0..3] the
- * top corner's unit-L1 vector and length, d[4..7] the bottom's.  Decoded
- * once, weighed by each scanline's row weights (sw__v_weigh). */
+/* One corner's gradient, weighted, added to g (sw__grad_add). */
 SW__INLINE void
-SW__V(sw__v_dec)(sw__vi n, sw__vi l, sw__vf d[8])
+SW__V(sw__v_grad_add)(sw__vf g[3], sw__vi n, sw__vi l, sw__vi mant, float w)
 {
-  const sw__vi mant = SW__IAND(SW__AS_I(SW__LOAD_F(sw_grad_len + 96)), SW__I1(0x7fffff));
-  SW__V(sw__v_decode)(SW__IAND(n, SW__I1(0xffff)), &d[0], &d[1], &d[2]);
-  d[3] = SW__V(sw__v_len)(SW__IAND(l, SW__I1(0xff)), mant);
-  SW__V(sw__v_decode)(SW__ISRL(n, 16), &d[4], &d[5], &d[6]);
-  d[7] = SW__V(sw__v_len)(SW__ISRL(l, 8), mant);
+  sw__vf vx, vy, vz;
+  SW__V(sw__v_decode)(n, &vx, &vy, &vz);
+  const sw__vf s = SW__MUL(SW__F1(w), SW__V(sw__v_len)(l, mant));
+  g[0] = SW__ADD(g[0], SW__MUL(s, vx));
+  g[1] = SW__ADD(g[1], SW__MUL(s, vy));
+  g[2] = SW__ADD(g[2], SW__MUL(s, vz));
 }
 
-/* The columns' gradients at depth 1 (sw__col_grad: each corner's weight
- * times its length times its vector, added to zero in order). */
+/* Columns' gradients from their (top | bottom << 16) directions and
+ * (top | bottom << 8) lengths (sw__col_grad at depth 1), a column a lane. */
 SW__INLINE void
-SW__V(sw__v_weigh)(const sw__vf d[8], const float gw[4], sw__vf g[3])
+SW__V(sw__v_col_grad)(sw__vf g[3], sw__vi n, sw__vi l, const float gw[4])
 {
-  const sw__vf s0 = SW__MUL(SW__F1(gw[0]), d[3]), s1 = SW__MUL(SW__F1(gw[1]), d[7]);
-  for (int c = 0; c < 3; c++)
-    g[c] = SW__ADD(SW__ADD(SW__F1(0.0f), SW__MUL(s0, d[c])), SW__MUL(s1, d[4 + c]));
+  const sw__vi mant = SW__IAND(SW__AS_I(SW__LOAD_F(sw_grad_len + 96)), SW__I1(0x7fffff));
+  g[0] = g[1] = g[2] = SW__F1(0.0f);
+  SW__V(sw__v_grad_add)(g, SW__IAND(n, SW__I1(0xffff)), SW__IAND(l, SW__I1(0xff)), mant, gw[0]);
+  SW__V(sw__v_grad_add)(g, SW__ISRL(n, 16), SW__ISRL(l, 8), mant, gw[1]);
 }
 
 /* The headlight factor (sw__shade_factor). */
@@ -126,150 +125,8 @@ SW__V(sw__v_pick)(sw__vf a, sw__vf b, int two, sw__vi idx)
   return two ? SW__PERM2(a, b, idx) : SW__PERM(a, idx);
 }
 
-/* One scanline's samples of a group (sw__v_sample): its lanes, their
- * table entries and which of them composite. */
-typedef struct {
-  sw__vm am;        /* the scanline's open lanes */
-  sw__vi idx;       /* their table entries' first float */
-  sw__vf a, col1;   /* alpha, and the first colour channel where loaded */
-  sw__vf te[4];     /* unshaded: the whole entries */
-  sw__vm um;        /* the lanes that composite */
-  unsigned lm, ubits;
-} SW__V(sw__vline);
-
-/* A scanline's bilinear codes from the lanes' values along i (top, bot),
- * its table entries, and its counts; the lanes that composite. */
-SW__INLINE unsigned
-SW__V(sw__v_sample)(sw__span *s, unsigned lm, sw__vf top, sw__vf bot, SW__V(sw__vline) *L,
-                    const int CH, const int SHADE)
-{
-  L->lm = lm;
-  L->am = SW__MFROM(lm);
-  const sw__vf q = SW__ADD(top, SW__MUL(SW__F1(s->wj), SW__SUB(bot, top)));
-  L->idx = SW__IMUL(SW__CVTT_FI(SW__ADD(SW__MUL(q, SW__F1(s->tscale)), SW__F1(0.5f))),
-                    SW__I1(1 + CH));
-  /* Unshaded, the lanes' whole entries are loaded at once (SW__TAB_LANES);
-   * shaded, gathered as needed.  Gray shaded, a bin's alpha and colour are
-   * neighbours: where the kernel has SW__GATHER_AC they come in one 64-bit
-   * gather a lane (the gathers' latency was most of a group's wait once
-   * its codes were prefetched). */
-  L->col1 = SW__F1(0.0f);
-  if (!SHADE) {
-    SW__TAB_LANES(s->tab, L->idx, L->am, CH, L->te);
-    L->a = L->te[0];
-    L->col1 = L->te[1];
-  } else {
-#ifdef SW__GATHER_AC
-    if (CH == 1)
-      SW__GATHER_AC(L->am, s->tab, L->idx, &L->a, &L->col1);
-    else
-#endif
-      L->a = SW__GATHER_F(L->am, s->tab, L->idx, 4);
-  }
-  const sw__vm cm = SW__MAND(L->am, SW__GT(L->a, SW__F1(0.0f)));
-  s->samples += (uint64_t)__builtin_popcount(lm);
-  const unsigned cbits = SW__MBITS(cm);
-  s->composited += (uint64_t)__builtin_popcount(cbits);
-  /* Unshaded, every open lane composites (a zero alpha adds zeros, as in
-   * the scalar loop); shaded, only the lanes with alpha. */
-  L->um = SHADE ? cm : L->am;
-  L->ubits = SHADE ? cbits : lm;
-  return L->ubits;
-}
-
-/* A scanline's lanes composited (fac: their shading factors). */
-SW__INLINE void
-SW__V(sw__v_composite)(sw__span *s, long u, const SW__V(sw__vline) *L, int full, sw__vf fac,
-                       const int CH, const int SHADE)
-{
-  const sw__vm am = L->am, um = L->um;
-  float *A = s->A + u;
-  const sw__vf A0 = full ? SW__LOAD_F(A) : SW__LOAD_F_M(am, A);
-  const sw__vf T = SW__SUB(SW__F1(1.0f), A0);
-  if (CH == 1) {
-    sw__vf col1 = L->col1;
-#ifndef SW__GATHER_AC
-    if (SHADE)
-      col1 = SW__GATHER_F(um, s->tab, SW__IADD(L->idx, SW__I1(1)), 4);
-#endif
-    sw__vf add = SW__MUL(T, col1);
-    if (SHADE)
-      add = SW__MUL(add, fac);
-    float *C = s->C + u;
-    if (full) {
-      const sw__vf C0 = SW__LOAD_F(C);
-      SW__STORE_F(C, SW__SEL(um, C0, SW__ADD(C0, add)));
-    } else {
-      SW__STORE_F_M(um, C, SW__ADD(SW__LOAD_F_M(um, C), add));
-    }
-  } else {
-    /* Colour is interleaved in the image: the lanes' three terms are
-     * interleaved the same way (vector k of the 3 * SW__L floats holds
-     * float n = SW__L * k + p at p, pixel n / 3, channel n % 3) and added to
-     * the pixels' floats. */
-    const sw__vi lane = SW__IOTA;
-    sw__vf add[3];
-    for (int ch = 0; ch < 3; ch++) {
-      add[ch] = SW__MUL(T, SHADE ? SW__GATHER_F(um, s->tab, SW__IADD(L->idx, SW__I1(1 + ch)), 4)
-                                 : L->te[1 + ch]);
-      if (SHADE)
-        add[ch] = SW__MUL(add[ch], fac);
-    }
-    float *C = s->C + (size_t)u * 3;
-    for (int k = 0; k < 3; k++) {
-      const sw__vi n = SW__IADD(lane, SW__I1(SW__L * k));
-      const sw__vi px = SW__ISRL(SW__IMUL(n, SW__I1(43691)), 17);   /* n / 3 */
-      const sw__vi ch = SW__ISUB(n, SW__IMUL(px, SW__I1(3)));
-      sw__vf v = SW__PERM(add[0], px);
-      v = SW__SEL(SW__IEQ(ch, SW__I1(1)), v, SW__PERM(add[1], px));
-      v = SW__SEL(SW__IEQ(ch, SW__I1(2)), v, SW__PERM(add[2], px));
-      const sw__vm fm = SW__MPERM(um, px);
-      float *Ck = C + SW__L * k;
-      if (full) {
-        const sw__vf C0 = SW__LOAD_F(Ck);
-        SW__STORE_F(Ck, SW__SEL(fm, C0, SW__ADD(C0, v)));
-      } else {
-        SW__STORE_F_M(fm, Ck, SW__ADD(SW__LOAD_F_M(fm, Ck), v));
-      }
-    }
-  }
-  const sw__vf A1 = SW__ADD(A0, SW__MUL(T, L->a));
-  if (full)
-    SW__STORE_F(A, SW__SEL(um, A0, A1));
-  else
-    SW__STORE_F_M(um, A, A1);
-  const unsigned tb = SW__MBITS(SW__MAND(um, SW__GE(A1, SW__F1(s->stop))));
-  if (tb) {
-    const unsigned sh = (unsigned)(u & 63);
-    s->open[u >> 6] &= ~((uint64_t)tb << sh);
-    if (sh + SW__L > 64)
-      s->open[(u >> 6) + 1] &= ~((uint64_t)tb >> (64 - sh));
-    s->opaque += (uint64_t)__builtin_popcount(tb);
-  }
-}
-
-/* A scanline's shading factors from the window's decoded columns (da, and
- * db when `two`), by its own row weights. */
-SW__INLINE sw__vf
-SW__V(sw__v_fac)(const sw__span *s, const sw__vf da[8], const sw__vf db[8], int two, sw__vi wr,
-                 sw__vi wr1, sw__vf wi)
-{
-  sw__vf ga[3], gb[3], g0[3], g1[3];
-  SW__V(sw__v_weigh)(da, s->gw, ga);
-  if (two)
-    SW__V(sw__v_weigh)(db, s->gw, gb);
-  else
-    gb[0] = gb[1] = gb[2] = ga[0];
-  for (int c = 0; c < 3; c++) {
-    g0[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr);
-    g1[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr1);
-  }
-  return SW__V(sw__v_shade)(g0, g1, wi, s->eye);
-}
-
-/* Lanes u .. u + SW__L - 1 of the span, the open ones in lms (with PAIR,
- * of span s, and lmt of span t: two scanlines that read one cell row,
- * each with an open lane); full when all SW__L lie in the run.
+/* Lanes u .. u + SW__L - 1 of the span, the open ones in lm (lane 0 is
+ * one); full when all SW__L lie in the run.
  *
  * The lanes' cells ascend from lane 0's, so the columns they read are a
  * window of the run's: columns rf .. rf + 2 SW__L - 1 at most (one
@@ -280,14 +137,11 @@ SW__V(sw__v_fac)(const sw__span *s, const sw__vf da[8], const sw__vf db[8], int 
  * window and picked the same way, where lanes decoded both of theirs (two
  * decodes a lane instead of four; the gathers were most of the shaded
  * sample's cost).  The columns' values are the same as the gathers', so
- * the image is too.  With PAIR the lanes' cells, columns, values along i
- * and decoded gradients are found once for both scanlines, and each takes
- * its own samples from them (sw__v_sample, sw__v_fac, sw__v_composite). */
+ * the image is too. */
 SW__INLINE void
-SW__V(sw__v_group)(sw__span *s, sw__span *t, long u, unsigned lms, unsigned lmt, int full,
-                   const int CH, const int SHADE, const int PAIR)
+SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, const int SHADE)
 {
-  const unsigned lm = PAIR ? lms | lmt : lms;
+  const sw__vm am = SW__MFROM(lm);
   const sw__vi lane = SW__IOTA;
   sw__vi rel;   /* the lanes' cells, from the run's first */
   sw__vf wi;
@@ -309,15 +163,9 @@ SW__V(sw__v_group)(sw__span *s, sw__span *t, long u, unsigned lms, unsigned lmt,
     /* Finer than a voxel a pixel: the lanes' columns span more than the
      * window (not from the renderer's own factors, which keep at least one
      * pixel a voxel). */
-    sw__gcache gs = { -2, { 0.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 0.0f } }, gt = gs;
-    for (unsigned b = lm; b; b &= b - 1) {
-      const int k = __builtin_ctz(b);
-      if (PAIR)
-        sw__pixel_pair(s, t, u + k, (int)(lms >> k) & 1, (int)(lmt >> k) & 1, &gs, &gt, CH,
-                       SHADE, 1);
-      else
-        sw__pixel_scalar(s, u + k, &gs, CH, SHADE, 1);
-    }
+    sw__gcache gk = { -2, { 0.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 0.0f } };
+    for (unsigned b = lm; b; b &= b - 1)
+      sw__pixel_scalar(s, u + __builtin_ctz(b), &gk, CH, SHADE, 1);
     return;
   }
   /* The run's columns from rf: the span reads up to column c1 - c0 + 1. */
@@ -337,118 +185,160 @@ SW__V(sw__v_group)(sw__span *s, sw__span *t, long u, unsigned lms, unsigned lmt,
   const sw__vf t1 = SW__CVT_IF(SW__IAND(p1, lo16)), b1 = SW__CVT_IF(SW__ISRL(p1, 16));
   const sw__vf top = SW__ADD(t0, SW__MUL(wi, SW__SUB(t1, t0)));
   const sw__vf bot = SW__ADD(b0, SW__MUL(wi, SW__SUB(b1, b0)));
-  SW__V(sw__vline) ls, lt;
-  const unsigned us = SW__V(sw__v_sample)(s, lms, top, bot, &ls, CH, SHADE);
-  const unsigned ut = PAIR ? SW__V(sw__v_sample)(t, lmt, top, bot, &lt, CH, SHADE) : 0;
-  if ((us | ut) == 0)
-    return;
-  sw__vf fs = SW__F1(1.0f), ft = fs;
-  if (SHADE) {
-    sw__vf da[8], db[8];
-    SW__V(sw__v_dec)(SW__LOAD_I_M(ma, s->norm + 2 * rf), SW__LOAD_LEN(ma, s->glen + 2 * rf, nwin), da);
-    if (two)
-      SW__V(sw__v_dec)(SW__LOAD_I_M(mb, s->norm + 2 * (rf + SW__L)),
-                       SW__LOAD_LEN(mb, s->glen + 2 * (rf + SW__L), nwin - SW__L), db);
-    if (us)
-      fs = SW__V(sw__v_fac)(s, da, db, two, wr, wr1, wi);
-    if (ut)
-      ft = SW__V(sw__v_fac)(t, da, db, two, wr, wr1, wi);
+  const sw__vf q = SW__ADD(top, SW__MUL(SW__F1(s->wj), SW__SUB(bot, top)));
+  const sw__vi idx = SW__IMUL(SW__CVTT_FI(SW__ADD(SW__MUL(q, SW__F1(s->tscale)), SW__F1(0.5f))),
+                              SW__I1(1 + CH));
+  /* Unshaded, the lanes' whole entries are loaded at once (SW__TAB_LANES);
+   * shaded, gathered as needed.  Gray shaded, a bin's alpha and colour are
+   * neighbours: where the kernel has SW__GATHER_AC they come in one 64-bit
+   * gather a lane (the gathers' latency was most of a group's wait once
+   * its codes were prefetched). */
+  sw__vf te[4];
+  sw__vf a, col1 = SW__F1(0.0f);
+  if (!SHADE) {
+    SW__TAB_LANES(s->tab, idx, am, CH, te);
+    a = te[0];
+    col1 = te[1];
+  } else {
+#ifdef SW__GATHER_AC
+    if (CH == 1)
+      SW__GATHER_AC(am, s->tab, idx, &a, &col1);
+    else
+#endif
+      a = SW__GATHER_F(am, s->tab, idx, 4);
   }
-  if (us)
-    SW__V(sw__v_composite)(s, u, &ls, full, fs, CH, SHADE);
-  if (ut)
-    SW__V(sw__v_composite)(t, u, &lt, full, ft, CH, SHADE);
-}
-
-/* The open pixels of [ua, ub], SW__L at a time; with PAIR, those open in s
- * or t (two scanlines that read one cell row, sw__walk_row), each group's
- * cells and columns found once for both. */
-SW__INLINE void
-SW__V(sw__span_lanes)(sw__span *s, sw__span *t, long ua, long ub, const int CH, const int SHADE,
-                      const int PAIR)
-{
-  const long wend = ub >> 6;
-  long u = ua;
-  while (u <= ub) {
-    /* The next open pixel, a word at a time. */
-    long w = u >> 6;
-    uint64_t m = (s->open[w] | (PAIR ? t->open[w] : 0)) & (~(uint64_t)0 << (u & 63));
-    while (m == 0) {
-      if (++w > wend)
-        return;
-      m = s->open[w] | (PAIR ? t->open[w] : 0);
+  const sw__vm cm = SW__MAND(am, SW__GT(a, SW__F1(0.0f)));
+  s->samples += (uint64_t)__builtin_popcount(lm);
+  const unsigned cbits = SW__MBITS(cm);
+  s->composited += (uint64_t)__builtin_popcount(cbits);
+  /* Unshaded, every open lane composites (a zero alpha adds zeros, as in
+   * the scalar loop); shaded, only the lanes with alpha. */
+  const sw__vm um = SHADE ? cm : am;
+  const unsigned ubits = SHADE ? cbits : lm;
+  if (ubits == 0)
+    return;
+  float *A = s->A + u;
+  const sw__vf A0 = full ? SW__LOAD_F(A) : SW__LOAD_F_M(am, A);
+  const sw__vf T = SW__SUB(SW__F1(1.0f), A0);
+  sw__vf fac = SW__F1(1.0f);
+  if (SHADE) {
+    sw__vf ga[3], gb[3], g0[3], g1[3];
+    SW__V(sw__v_col_grad)(ga, SW__LOAD_I_M(ma, s->norm + 2 * rf), SW__LOAD_LEN(ma, s->glen + 2 * rf, nwin),
+                   s->gw);
+    if (two)
+      SW__V(sw__v_col_grad)(gb, SW__LOAD_I_M(mb, s->norm + 2 * (rf + SW__L)),
+                     SW__LOAD_LEN(mb, s->glen + 2 * (rf + SW__L), nwin - SW__L), s->gw);
+    else
+      gb[0] = gb[1] = gb[2] = ga[0];
+    for (int c = 0; c < 3; c++) {
+      g0[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr);
+      g1[c] = SW__V(sw__v_pick)(ga[c], gb[c], two, wr1);
     }
-    u = w * 64 + __builtin_ctzll(m);
-    if (u > ub)
-      return;
-    const long n = ub - u + 1;
-    const unsigned sh = (unsigned)(u & 63);
-    const int full = n >= SW__L;
-    const unsigned keep = full ? SW__LMASK : ((1u << n) - 1u);
-    uint64_t bits = s->open[w] >> sh;
-    if (sh + SW__L > 64 && w < wend)
-      bits |= s->open[w + 1] << (64 - sh);
-    const unsigned lms = (unsigned)bits & keep;
-    unsigned lmt = 0;
-    if (PAIR) {
-      uint64_t tb = t->open[w] >> sh;
-      if (sh + SW__L > 64 && w < wend)
-        tb |= t->open[w + 1] << (64 - sh);
-      lmt = (unsigned)tb & keep;
-    }
-    const unsigned lm = lms | lmt;
-    if (__builtin_popcount(lm) < SW__MIN_LANES) {
-      /* A few pixels left open (the edges of opaque surfaces): one at a
-       * time costs less than a vector of lanes that are mostly off. */
-      sw__gcache gs = { -2, { 0.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 0.0f } }, gt = gs;
-      for (unsigned b = lm; b; b &= b - 1) {
-        const int k = __builtin_ctz(b);
-        if (PAIR)
-          sw__pixel_pair(s, t, u + k, (int)(lms >> k) & 1, (int)(lmt >> k) & 1, &gs, &gt, CH,
-                         SHADE, 1);
-        else
-          sw__pixel_scalar(s, u + k, &gs, CH, SHADE, 1);
-      }
-    } else if (PAIR && lms && lmt) {
-#ifdef SW__NARROW
-      if (n <= 8)
-        sw__v_group_8(s, t, u, lms, lmt, n >= 8, CH, SHADE, 1);
-      else
+    fac = SW__V(sw__v_shade)(g0, g1, wi, s->eye);
+  }
+  if (CH == 1) {
+#ifndef SW__GATHER_AC
+    if (SHADE)
+      col1 = SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1)), 4);
 #endif
-        SW__V(sw__v_group)(s, t, u, lms, lmt, full, CH, SHADE, 1);
+    sw__vf add = SW__MUL(T, col1);
+    if (SHADE)
+      add = SW__MUL(add, fac);
+    float *C = s->C + u;
+    if (full) {
+      const sw__vf C0 = SW__LOAD_F(C);
+      SW__STORE_F(C, SW__SEL(um, C0, SW__ADD(C0, add)));
     } else {
-      /* One scanline (or one of the two) has these lanes open. */
-      sw__span *o = lms ? s : t;
-      const unsigned lo = lms ? lms : lmt;
-#ifdef SW__NARROW
-      if (n <= 8)
-        sw__v_group_8(o, NULL, u, lo, 0, n >= 8, CH, SHADE, 0);
-      else
-#endif
-        SW__V(sw__v_group)(o, NULL, u, lo, 0, full, CH, SHADE, 0);
+      SW__STORE_F_M(um, C, SW__ADD(SW__LOAD_F_M(um, C), add));
     }
-    u += SW__L;
+  } else {
+    /* Colour is interleaved in the image: the lanes' three terms are
+     * interleaved the same way (vector k of the 3 * SW__L floats holds
+     * float n = SW__L * k + p at p, pixel n / 3, channel n % 3) and added to
+     * the pixels' floats. */
+    sw__vf add[3];
+    for (int ch = 0; ch < 3; ch++) {
+      add[ch] = SW__MUL(T, SHADE ? SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1 + ch)), 4)
+                                 : te[1 + ch]);
+      if (SHADE)
+        add[ch] = SW__MUL(add[ch], fac);
+    }
+    float *C = s->C + (size_t)u * 3;
+    for (int k = 0; k < 3; k++) {
+      const sw__vi n = SW__IADD(lane, SW__I1(SW__L * k));
+      const sw__vi px = SW__ISRL(SW__IMUL(n, SW__I1(43691)), 17);   /* n / 3 */
+      const sw__vi ch = SW__ISUB(n, SW__IMUL(px, SW__I1(3)));
+      sw__vf v = SW__PERM(add[0], px);
+      v = SW__SEL(SW__IEQ(ch, SW__I1(1)), v, SW__PERM(add[1], px));
+      v = SW__SEL(SW__IEQ(ch, SW__I1(2)), v, SW__PERM(add[2], px));
+      const sw__vm fm = SW__MPERM(um, px);
+      float *Ck = C + SW__L * k;
+      if (full) {
+        const sw__vf C0 = SW__LOAD_F(Ck);
+        SW__STORE_F(Ck, SW__SEL(fm, C0, SW__ADD(C0, v)));
+      } else {
+        SW__STORE_F_M(fm, Ck, SW__ADD(SW__LOAD_F_M(fm, Ck), v));
+      }
+    }
+  }
+  const sw__vf A1 = SW__ADD(A0, SW__MUL(T, a));
+  if (full)
+    SW__STORE_F(A, SW__SEL(um, A0, A1));
+  else
+    SW__STORE_F_M(um, A, A1);
+  const unsigned tb = SW__MBITS(SW__MAND(um, SW__GE(A1, SW__F1(s->stop))));
+  if (tb) {
+    const unsigned sh = (unsigned)(u & 63);
+    s->open[u >> 6] &= ~((uint64_t)tb << sh);
+    if (sh + SW__L > 64)
+      s->open[(u >> 6) + 1] &= ~((uint64_t)tb >> (64 - sh));
+    s->opaque += (uint64_t)__builtin_popcount(tb);
   }
 }
 
 SW__INLINE void
 SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE, const int DEPTH)
 {
-  if (DEPTH != 1)
+  if (DEPTH != 1) {
     sw__span_scalar(s, ua, ub, CH, SHADE, DEPTH);
-  else
-    SW__V(sw__span_lanes)(s, NULL, ua, ub, CH, SHADE, 0);
-}
-
-/* Two scanlines that read one cell row (SW__SPAN_PAIR). */
-SW__INLINE void
-SW__V(sw__span_vec_pair)(sw__span *s, sw__span *t, long ua, long ub, const int CH,
-                         const int SHADE, const int DEPTH)
-{
-  if (DEPTH != 1)
-    sw__span_scalar_pair(s, t, ua, ub, CH, SHADE, DEPTH);
-  else
-    SW__V(sw__span_lanes)(s, t, ua, ub, CH, SHADE, 1);
+    return;
+  }
+  const long wend = ub >> 6;
+  long u = ua;
+  while (u <= ub) {
+    /* The next open pixel, a word at a time. */
+    long w = u >> 6;
+    uint64_t m = s->open[w] & (~(uint64_t)0 << (u & 63));
+    while (m == 0) {
+      if (++w > wend)
+        return;
+      m = s->open[w];
+    }
+    u = w * 64 + __builtin_ctzll(m);
+    if (u > ub)
+      return;
+    const long n = ub - u + 1;
+    const unsigned sh = (unsigned)(u & 63);
+    uint64_t bits = s->open[w] >> sh;
+    if (sh + SW__L > 64 && w < wend)
+      bits |= s->open[w + 1] << (64 - sh);
+    const int full = n >= SW__L;
+    const unsigned lm = (unsigned)bits & (full ? SW__LMASK : ((1u << n) - 1u));
+    if (__builtin_popcount(lm) < SW__MIN_LANES) {
+      /* A few pixels left open (the edges of opaque surfaces): one at a
+       * time costs less than a vector of lanes that are mostly off. */
+      sw__gcache gk = { -2, { 0.0f, 0.0f, 0.0f }, { 0.0f, 0.0f, 0.0f } };
+      for (unsigned b = lm; b; b &= b - 1)
+        sw__pixel_scalar(s, u + __builtin_ctz(b), &gk, CH, SHADE, 1);
+#ifdef SW__NARROW
+    } else if (n <= 8) {
+      sw__v_group_8(s, u, lm, n >= 8, CH, SHADE);
+#endif
+    } else {
+      SW__V(sw__v_group)(s, u, lm, full, CH, SHADE);
+    }
+    u += SW__L;
+  }
 }
 
 #ifdef SW__TAB_LANES_GATHERED
