@@ -96,7 +96,7 @@ GV="$OUT/fig-validate.dat"
 gnuplot <<GP
 $common
 set output "$DOCS/fig-validate.png"
-set title "Model fitted on p <= 3: predicted against measured total, p = 4, 6, 8\n(median frames of three measurements; bars: the three's range)"
+set title "Model fitted on p <= 3: predicted against measured total, p = 4, 6, 8\n(median frames of the five measurements; bars: their range)"
 set xlabel "measured (ms)"; set ylabel "predicted (ms)"; set logscale xy; set key top left
 plot "< awk '\$1!~/#/ && \$3==4' $GV" using 4:5:7:8 with xerrorbars ls 1 title "p = 4", \
      "< awk '\$1!~/#/ && \$3==6' $GV" using 4:5:7:8 with xerrorbars ls 2 title "p = 6", \
