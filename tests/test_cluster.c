@@ -1156,6 +1156,20 @@ fake_send(int fd, sw_msgbuf *b, size_t n)
   sw_msgbuf_clear(b);
   return 0;
 }
+/* A fake worker's connection to the coordinator on loopback port
+ * (att_connect: a child that cannot connect exits) and its reader. */
+static fake_reader *
+fake_connect(int port)
+{
+  int fd = att_connect(port);
+  fake_reader *r = calloc(1, sizeof *r);
+  if (r == NULL)
+    _exit(2);
+  r->fd = fd;
+  sw_proto_stream_init(&r->ps, 1u << 30, NULL);
+  return r;
+}
+
 
 /* The child: authenticates with the cluster's secret, calibrates, answers
  * heartbeats, waits for its FRAME, then misbehaves as told.  Exit status 0
@@ -1163,19 +1177,8 @@ fake_send(int fd, sw_msgbuf *b, size_t n)
 static void
 fake_worker(int port, const char *secret, fake_mode mode)
 {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  struct sockaddr_in a;
-  memset(&a, 0, sizeof a);
-  a.sin_family = AF_INET;
-  a.sin_port = htons((uint16_t)port);
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (fd < 0 || connect(fd, (struct sockaddr *)&a, sizeof a) != 0)
-    _exit(2);
-  fake_reader *r = calloc(1, sizeof *r);
-  if (r == NULL)
-    _exit(2);
-  r->fd = fd;
-  sw_proto_stream_init(&r->ps, 1u << 30, NULL);
+  fake_reader *r = fake_connect(port);
+  const int fd = r->fd;
   sw_msgbuf b;
   sw_msgbuf_init(&b);
   sw_diag d = { "" };
@@ -1381,19 +1384,8 @@ shm_liar_main(int argc, char **argv)
   if (addr == NULL || sw_shmring_attach(&ring, shm_fd, &d) != 0)
     _exit(2);
   const char *colon = strrchr(addr, ':');
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  struct sockaddr_in a;
-  memset(&a, 0, sizeof a);
-  a.sin_family = AF_INET;
-  a.sin_port = htons((uint16_t)atoi(colon ? colon + 1 : "0"));
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (fd < 0 || connect(fd, (struct sockaddr *)&a, sizeof a) != 0)
-    _exit(2);
-  fake_reader *r = calloc(1, sizeof *r);
-  if (r == NULL)
-    _exit(2);
-  r->fd = fd;
-  sw_proto_stream_init(&r->ps, 1u << 30, NULL);
+  fake_reader *r = fake_connect(atoi(colon ? colon + 1 : "0"));
+  const int fd = r->fd;
   sw_msgbuf b;
   sw_msgbuf_init(&b);
   sw_msg_hello hello = { SW_PROTO_VERSION, "local#0", 1, 1, 1.0, { 0 } };
