@@ -126,3 +126,26 @@ sw_test_row_cols(const struct sw_enc_row *r, int depth, uint16_t *codes, uint16_
     colx += r->runs[k].len + 1;
   }
 }
+
+void
+sw_test_row_cols_equal(const struct sw_enc_row *a, int da, const struct sw_enc_row *b, int db,
+                       int grad)
+{
+  const size_t n = a->ncols * 2 * (size_t)da;
+  uint16_t *c[2] = { malloc(n * sizeof **c), malloc(n * sizeof **c) };
+  uint16_t *g[2] = { malloc(n * sizeof **g), malloc(n * sizeof **g) };
+  uint8_t *l[2] = { malloc(n), malloc(n) };
+  assert_true(c[0] && c[1] && g[0] && g[1] && l[0] && l[1]);
+  sw_test_row_cols(a, da, c[0], grad ? g[0] : NULL, grad ? l[0] : NULL);
+  sw_test_row_cols(b, db, c[1], grad ? g[1] : NULL, grad ? l[1] : NULL);
+  assert_memory_equal(c[0], c[1], n * sizeof **c);
+  if (grad) {
+    assert_memory_equal(g[0], g[1], n * sizeof **g);
+    assert_memory_equal(l[0], l[1], n);
+  }
+  for (int i = 0; i < 2; i++) {
+    free(c[i]);
+    free(g[i]);
+    free(l[i]);
+  }
+}

@@ -37,6 +37,11 @@ struct sw_enc_row;
  * norm and glen when they are not NULL (r->ncols * 2 * depth each). */
 void sw_test_row_cols(const struct sw_enc_row *r, int depth, uint16_t *codes, uint16_t *norm,
                       uint8_t *glen);
+/* Fails the test unless rows a (of an encoding of depth da) and b (depth
+ * db), of the same runs, read the same columns: codes, and directions and
+ * lengths when grad is set. */
+void sw_test_row_cols_equal(const struct sw_enc_row *a, int da, const struct sw_enc_row *b,
+                            int db, int grad);
 
 /* Writes len bytes to path; fails the test on error. */
 void sw_test_write_file(const char *path, const void *data, size_t len);

@@ -451,7 +451,6 @@ check_rows_equal(const sw_msg_rows *o, const sw_encoding *e, const uint32_t *ind
   for (int a = 0; a < 3; a++)
     assert_int_equal(o->n[a], e->n[a]);
   assert_int_equal(o->count, count);
-  size_t cw = 2 * (size_t)e->depth;
   for (size_t i = 0; i < count; i++) {
     const sw_enc_row *a = &o->rows[i], *x = &e->rows[index[i]];
     assert_int_equal(o->index[i], index[i]);
@@ -468,25 +467,10 @@ check_rows_equal(const sw_msg_rows *o, const sw_encoding *e, const uint32_t *ind
     /* A decoded row's sides lie one after another (off NULL), the
      * encoding's in shared voxel rows: the columns they read are the same. */
     assert_null(a->off);
-    const size_t n = x->ncols * cw;
-    uint16_t *c[2] = { malloc(n * sizeof **c), malloc(n * sizeof **c) };
-    uint16_t *g[2] = { malloc(n * sizeof **g), malloc(n * sizeof **g) };
-    uint8_t *l[2] = { malloc(n), malloc(n) };
-    assert_true(c[0] && c[1] && g[0] && g[1] && l[0] && l[1]);
-    sw_test_row_cols(a, o->depth, c[0], grad ? g[0] : NULL, grad ? l[0] : NULL);
-    sw_test_row_cols(x, e->depth, c[1], grad ? g[1] : NULL, grad ? l[1] : NULL);
-    assert_memory_equal(c[0], c[1], n * sizeof **c);
-    if (grad) {
-      assert_memory_equal(g[0], g[1], n * sizeof **g);
-      assert_memory_equal(l[0], l[1], n);
-    } else {
+    sw_test_row_cols_equal(a, o->depth, x, e->depth, grad);
+    if (!grad) {
       assert_null(a->norm);
       assert_null(a->glen);
-    }
-    for (int k = 0; k < 2; k++) {
-      free(c[k]);
-      free(g[k]);
-      free(l[k]);
     }
   }
 }
@@ -1058,7 +1042,7 @@ test_raw_bodies(void **state)
   for (int i = 0; i < 2 * BW * BCH; i++)
     border[i] = (float)-i;
   sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
-  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0 }, .warp_ms = 0.75,
+  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0 }, .warp_ms = 0.75,
                      .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5, .runs = runs,
                      .border = border, .image = image };
   sw_msgbuf_clear(&b);

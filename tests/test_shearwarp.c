@@ -505,7 +505,6 @@ assert_same_encoding(const sw_encoding *a, const sw_encoding *b)
   assert_int_equal(a->nrows, b->nrows);
   assert_int_equal(a->ncols, b->ncols);
   assert_int_equal(a->nruns, b->nruns);
-  size_t cw = 2 * (size_t)a->depth;
   for (size_t k = 0; k < a->nrows; k++) {
     const sw_enc_row *x = &a->rows[k], *y = &b->rows[k];
     assert_int_equal(x->nruns, y->nruns);
@@ -515,24 +514,7 @@ assert_same_encoding(const sw_encoding *a, const sw_encoding *b)
     assert_memory_equal(x->runs, y->runs, x->nruns * sizeof *x->runs);
     assert_true((x->norm == NULL) == (y->norm == NULL));
     /* The columns each side reads, not the arrays' layout. */
-    const size_t n = x->ncols * cw;
-    uint16_t *c[2] = { malloc(n * sizeof **c), malloc(n * sizeof **c) };
-    uint16_t *g[2] = { malloc(n * sizeof **g), malloc(n * sizeof **g) };
-    uint8_t *l[2] = { malloc(n), malloc(n) };
-    assert_true(c[0] && c[1] && g[0] && g[1] && l[0] && l[1]);
-    const int grad = x->norm != NULL;
-    sw_test_row_cols(x, a->depth, c[0], grad ? g[0] : NULL, grad ? l[0] : NULL);
-    sw_test_row_cols(y, b->depth, c[1], grad ? g[1] : NULL, grad ? l[1] : NULL);
-    assert_memory_equal(c[0], c[1], n * sizeof **c);
-    if (grad) {
-      assert_memory_equal(g[0], g[1], n * sizeof **g);
-      assert_memory_equal(l[0], l[1], n);
-    }
-    for (int i = 0; i < 2; i++) {
-      free(c[i]);
-      free(g[i]);
-      free(l[i]);
-    }
+    sw_test_row_cols_equal(x, a->depth, y, b->depth, x->norm != NULL);
   }
 }
 

@@ -261,6 +261,15 @@ sw__strip_get(sw_rd *r, sw_msg_strip *out, int *body, const char *what, sw_diag 
   return 0;
 }
 
+/* A shared-memory body's place, as sw__shm_get reads it: u64 position,
+ * u64 bytes of the nf floats. */
+static void
+sw__shm_put(sw_msgbuf *b, uint64_t pos, size_t nf)
+{
+  sw_msgbuf_put_u64(b, pos);
+  sw_msgbuf_put_u64(b, 4 * (uint64_t)nf);
+}
+
 /* A shared-memory body's place: u64 position, u64 bytes, which must be
  * the nf floats the fixed fields imply; the end of the payload. */
 static int
@@ -354,8 +363,7 @@ sw_proto_encode_strip_shm(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m
   if ((err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id)) != 0)
     return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
   sw__strip_put(b, m, SW_STRIP_BODY_SHM);
-  sw_msgbuf_put_u64(b, pos);
-  sw_msgbuf_put_u64(b, 4 * (uint64_t)nf);
+  sw__shm_put(b, pos, nf);
   return sw_msgbuf_finish(b, diag);
 }
 
@@ -471,8 +479,7 @@ sw_proto_encode_band_shm(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, 
     return err;
   if ((err = sw__band_head(b, frame_id, m, SW_STRIP_BODY_SHM, diag)) != 0)
     return err;
-  sw_msgbuf_put_u64(b, pos);
-  sw_msgbuf_put_u64(b, 4 * (uint64_t)nf);
+  sw__shm_put(b, pos, nf);
   return sw_msgbuf_finish(b, diag);
 }
 
