@@ -381,8 +381,9 @@ sw__row_cells(const sw_composite_job *job, size_t idx, long ni, long *c0, long *
  * encoding, too short a stream for the hardware prefetcher.  Stage 0 asks
  * for the rows' headers (and their index entries), stage 1 (a layer later)
  * for their runs and side offsets, stage 2 (a layer later again) for the
- * first codes of each side, where the offsets say they are.  Rows the index
- * shows empty are left out.  No image depends on it. */
+ * first codes of each side, where the offsets say they are; unshaded,
+ * stage 3 (a layer after stage 0) for the runs and codes at once.  Rows
+ * the index shows empty are left out.  No image depends on it. */
 SW__INLINE void
 sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int stage)
 {
@@ -418,6 +419,19 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int sta
     if (x != NULL ? x->row[base + (size_t)r].c0 > x->row[base + (size_t)r].c1
                   : row[r].nruns == 0)
       continue;
+    if (stage == 3) {
+      /* Unshaded rows keep their sides one after another (off NULL): the
+       * runs and up to 4 lines of the codes in one pass, as before the
+       * shaded rows took offsets (a third pass over the block's rows was
+       * a tenth of cthead ct-bone's instructions). */
+      __builtin_prefetch(row[r].runs);
+      const char *cp = (const char *)(row[r].codes + sw_enc_side(&row[r], 0, 0, 0, depth));
+      size_t nb = (size_t)row[r].ncols * 2 * (size_t)depth * sizeof *row[r].codes;
+      nb = nb < 4 * 64 ? nb : 4 * 64;
+      for (size_t o = 0; o < nb; o += 64)
+        __builtin_prefetch(cp + o);
+      continue;
+    }
     if (stage == 1) {
       __builtin_prefetch(row[r].runs);
       if (row[r].off != NULL)
@@ -507,14 +521,21 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
     const long k = f->k_step > 0 ? li : layers - 1 - li;
     if (k < lo || k >= hi)
       continue;
-    /* Rows three layers ahead, their runs and offsets two, their codes
-     * one. */
-    if (li + 3 < layers)
-      sw__prefetch_layer(job, f->k_step > 0 ? li + 3 : layers - 4 - li, v0, nv, 0);
-    if (li + 2 < layers)
-      sw__prefetch_layer(job, f->k_step > 0 ? li + 2 : layers - 3 - li, v0, nv, 1);
-    if (li + 1 < layers)
-      sw__prefetch_layer(job, f->k_step > 0 ? li + 1 : layers - 2 - li, v0, nv, 2);
+    /* Shaded, rows three layers ahead, their runs and offsets two, their
+     * codes one; unshaded, rows two ahead, their runs and codes one. */
+    if (SHADE) {
+      if (li + 3 < layers)
+        sw__prefetch_layer(job, f->k_step > 0 ? li + 3 : layers - 4 - li, v0, nv, 0);
+      if (li + 2 < layers)
+        sw__prefetch_layer(job, f->k_step > 0 ? li + 2 : layers - 3 - li, v0, nv, 1);
+      if (li + 1 < layers)
+        sw__prefetch_layer(job, f->k_step > 0 ? li + 1 : layers - 2 - li, v0, nv, 2);
+    } else {
+      if (li + 2 < layers)
+        sw__prefetch_layer(job, f->k_step > 0 ? li + 2 : layers - 3 - li, v0, nv, 0);
+      if (li + 1 < layers)
+        sw__prefetch_layer(job, f->k_step > 0 ? li + 1 : layers - 2 - li, v0, nv, 3);
+    }
     /* The layer's rows that hold anything, within the job's. */
     long rmin = rlo, rmax = rhi < (long)nj ? rhi - 1 : (long)nj - 1;
     if (job->ext != NULL) {

@@ -197,6 +197,7 @@ typedef struct {
   sw_enc_row *rows;            /* the encoding's, written for layers [k0, k1) */
   sw__vec runs, offs;          /* handed to the encoding's store afterwards, */
   sw__arena ar;                /* with the voxel rows */
+  uint32_t *rowix;             /* unshaded: each row's first index in ar, (k - k0) * n[1] + j */
   size_t active_cells, ncols;
   int err;
 } sw__enc_part;
@@ -556,7 +557,7 @@ sw__encode_part(void *arg)
         /* A row has at most ni runs, and a voxel row ni + 1 columns. */
         int err = 0;
         if (sw__vec_room(&pt->runs, ni) || sw__vec_room(&pt->offs, cw * ni) ||
-            (err = sw__arena_room(&pt->ar, (size_t)depth * (ni + 1))) != 0) {
+            (err = sw__arena_room(&pt->ar, (pt->ar.grad ? 1 : cw) * (size_t)depth * (ni + 1))) != 0) {
           pt->err = err ? err : SW_ENOMEM;
           goto out;
         }
@@ -582,6 +583,22 @@ sw__encode_part(void *arg)
           }
         }
         cur.n = (uint32_t)((const sw_run *)sw__vec_next(&pt->runs) - cur.runs);
+        if (!pt->ar.grad) {
+          /* Unshaded: the row's sides whole, from voxel rows j and jb of
+           * each plane (a row's columns are disjoint: ncols <= ni + 1). */
+          if (cur.n > 0) {
+            const uint16_t *vr[4];
+            for (int d = 0; d < depth; d++) {
+              vr[2 * d] = pls[l][d] + j * ni;
+              vr[2 * d + 1] = pls[l][d] + jb * ni;
+            }
+            pt->rowix[(kk - pt->k0) * nj + j] =
+                (uint32_t)sw__vrow_sides(&pt->ar, cur.runs, cur.n, ncols, ni, depth, vr);
+            *er = (sw_enc_row){ .runs = cur.runs, .nruns = cur.n, .ncols = (uint32_t)ncols };
+            pt->ncols += ncols;
+          }
+          continue;
+        }
         if (cur.n > 0) {
           cur.off = sw__vec_take(&pt->offs, cw * cur.n);
           er->runs = cur.runs;
@@ -713,8 +730,12 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
     pt->runs = sw__vec_make(sizeof(sw_run), cells / 4);
     pt->offs = sw__vec_make(cw * sizeof(uint32_t), cells / 4);
     pt->ar.grad = with_grad;
-    pt->ar.expect = cells * (size_t)depth;
+    pt->ar.expect = cells * (size_t)depth * (with_grad ? 1 : 2);
+    if (!with_grad && (pt->rowix = calloc((pt->k1 - pt->k0) * e->n[1] + 1, sizeof *pt->rowix)) == NULL)
+      err = SW_ENOMEM;
   }
+  if (err)
+    goto done;
   /* The head start is the z-axis encoding's own order: a first build along
    * z makes the same codes in the same order itself. */
   if (fresh_grads && axis != 2 && vol->dims[0] > 1 && vol->dims[1] > 1 && vol->dims[2] > 1) {
@@ -739,7 +760,7 @@ sw_encoding_build_mt(sw_encoding **out, const sw_volume *vol,
       sw_enc_row *er = &e->rows[r];
       if (er->nruns == 0)
         continue;
-      er->codes = pt->ar.codes;
+      er->codes = pt->ar.codes + (pt->rowix != NULL ? pt->rowix[r - pt->k0 * e->n[1]] : 0);
       er->norm = pt->ar.norm;
       er->glen = pt->ar.glen;
     }
@@ -762,6 +783,7 @@ done:
     sw__vec_free(&parts[t].runs);
     sw__vec_free(&parts[t].offs);
     sw__arena_free(&parts[t].ar);
+    free(parts[t].rowix);
   }
   if (err) {
     sw_encoding_free(e);
@@ -813,9 +835,9 @@ sw_encoding_bytes(const sw_encoding *e)
       n += sw_encoding_row_bytes(&e->rows[k], e->depth);
     return n;
   }
-  /* Runs and their offsets, and each voxel row once: 2 bytes of code a
-   * column, 3 more of gradient codes when shading. */
+  /* Runs, and shaded their offsets and each voxel row once (5 bytes a
+   * column), unshaded each row's sides (2 bytes a side's column). */
   const size_t cw = 2 * (size_t)e->depth;
-  return n + e->nruns * (sizeof(sw_run) + cw * sizeof(uint32_t)) +
+  return n + e->nruns * (sizeof(sw_run) + (e->grad ? cw * sizeof(uint32_t) : 0)) +
          e->vcols * (sizeof(uint16_t) + (e->grad ? sizeof(uint16_t) + 1 : 0));
 }

@@ -115,5 +115,13 @@ typedef struct {
 void sw__vrow_put(sw__arena *a, const sw_encoding *e, const size_t dims[3], const sw__gctx *g,
                   size_t kr, size_t jr, const uint16_t *src, const sw__vrow_runs *prev,
                   const sw__vrow_runs *cur);
+/* Appends a cell row's 2 * depth sides one after another, ncols columns
+ * each (sw_classify.h's form with off NULL): side s reads voxel row vrow[s]
+ * (ni codes; column ni is the last again) at the columns of the n runs.
+ * Unshaded rows take this form: a run reaches its sides with no offsets to
+ * load (cthead ct-bone's short runs paid 1.19 -> 1.43x VolPack for them).
+ * Returns the first side's index; room for 2 * depth * ncols first. */
+size_t sw__vrow_sides(sw__arena *a, const sw_run *runs, uint32_t n, size_t ncols, size_t ni,
+                      int depth, const uint16_t *const vrow[4]);
 
 #endif

@@ -5,7 +5,8 @@
  * the top of row j (sw_classify.h).  A run's columns are contiguous in the
  * union, so each run keeps one offset a side.  The arena grows by copying
  * into a mapping twice as large; the rows hold indices into it, and take
- * its final addresses when the part is done.
+ * its final addresses when the part is done.  Unshaded rows are stored
+ * whole instead, each with its sides one after another (sw__vrow_sides).
  */
 #include "encode_int.h"
 #include "sw_classify.h"
@@ -177,4 +178,24 @@ sw__vrow_put(sw__arena *a, const sw_encoding *e, const size_t dims[3], const sw_
       sw__vrow_grads(e, dims, g, kr, jr, s, t, a->norm + base, a->glen + base);
     a->n += t - s + 1;
   }
+}
+
+size_t
+sw__vrow_sides(sw__arena *a, const sw_run *runs, uint32_t n, size_t ncols, size_t ni, int depth,
+               const uint16_t *const vrow[4])
+{
+  const size_t base = a->n;
+  for (int side = 0; side < 2 * depth; side++) {
+    uint16_t *d = a->codes + base + (size_t)side * ncols;
+    for (uint32_t r = 0; r < n; r++) {
+      const size_t s = runs[r].start, t = s + runs[r].len;
+      const size_t te = t < ni ? t : ni - 1;
+      memcpy(d, vrow[side] + s, (te - s + 1) * sizeof *d);
+      if (t == ni)
+        d[t - s] = vrow[side][ni - 1];
+      d += t - s + 1;
+    }
+  }
+  a->n += 2 * (size_t)depth * ncols;
+  return base;
 }

@@ -123,13 +123,13 @@ typedef struct sw_run {
  * and bottom of slice k, then of slice k+1) from arrays of codes, gradient
  * directions and lengths at the same indices: run r's column start + x of
  * side s is at index sw_enc_side(row, r, colx, s) + x.  A locally built
- * encoding stores each voxel row once, holding the union of the columns of
- * the two cell rows that read it (the bottom of row j-1 and the top of row
- * j), so that a row's off[] points both of its sides into shared arrays: 5
- * bytes a shaded voxel where two interleaved copies took 10.  A row from the
- * wire (a cluster worker's) has off NULL: its sides lie one after another,
- * ncols each, run r's columns at colx, the sum of (len + 1) over the runs
- * before it.  Every array starts 4-byte aligned and is a whole number of
+ * shaded encoding stores each voxel row once, holding the union of the
+ * columns of the two cell rows that read it (the bottom of row j-1 and the
+ * top of row j), so that a row's off[] points both of its sides into shared
+ * arrays: 5 bytes a shaded voxel where two interleaved copies took 10.  An
+ * unshaded row, and a row from the wire (a cluster worker's), has off NULL:
+ * its sides lie one after another, ncols each, run r's columns at colx, the
+ * sum of (len + 1) over the runs before it (no offset to load a run).  Every array starts 4-byte aligned and is a whole number of
  * 32-bit words long, so that a vector kernel may load the words that hold
  * a run's columns. */
 typedef struct sw_enc_row {
