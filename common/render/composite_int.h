@@ -627,11 +627,14 @@ sw__composite_block(const sw_composite_job *job, long v0, int nv, float *C0,
         s.C = C0 + (size_t)b * W * (size_t)CH;
         s.A = scr->alpha + (size_t)b * W;
         s.open = open;
-        const float wj = s.wj, wk = s.wk;
-        s.gw[0] = DEPTH == 1 ? 1.0f - wj : (1.0f - wk) * (1.0f - wj);
-        s.gw[1] = DEPTH == 1 ? wj : (1.0f - wk) * wj;
-        s.gw[2] = wk * (1.0f - wj);
-        s.gw[3] = wk * wj;
+        if (SHADE) {
+          /* The gradients' corner weights: only shading reads them. */
+          const float wj = s.wj, wk = s.wk;
+          s.gw[0] = DEPTH == 1 ? 1.0f - wj : (1.0f - wk) * (1.0f - wj);
+          s.gw[1] = DEPTH == 1 ? wj : (1.0f - wk) * wj;
+          s.gw[2] = wk * (1.0f - wj);
+          s.gw[3] = wk * wj;
+        }
         const uint64_t opaque0 = s.opaque;
         run_pixels += sw__walk_row(&s, &e->rows[ri], ni, S0, plo, rb, pa, CH, SHADE, DEPTH);
         const long closed = (long)(s.opaque - opaque0);
