@@ -363,7 +363,8 @@ check_sides(const sw_encoding *e, const sw_volume *vol, const sw_classifier *c,
 }
 
 /* The sides read the voxels (check_sides) on a phantom and headsq, at both
- * depths, shaded and not, built over 1 and 3 threads; and shaded at depth
+ * depths, shaded and not, built over 1 and 3 threads (unshaded rows whole,
+ * without offsets); and shaded at depth
  * 1 each stored column of the phantom keeps at most 7 bytes in the voxel
  * rows, runs and offsets (issue 13: a quarter of the 28 bytes the column
  * once took). */
@@ -392,6 +393,13 @@ test_sides(void **state)
             if (sw_encoding_build_mt(&e, vols[v], &c, axis, depth, shade, threads, &cache, &d))
               fail_msg("encode: %s", d.msg);
             assert_true(check_sides(e, vols[v], &c, &cache) >= e->ncols);
+            if (!shade) {
+              /* Unshaded rows keep their sides whole, with no offsets
+               * (the walk's one-pass prefetch reads them so). */
+              for (size_t r = 0; r < e->nrows; r++)
+                assert_null(e->rows[r].off);
+              assert_int_equal(e->vcols, 2 * (size_t)depth * e->ncols);
+            }
             bytes += (double)(sw_encoding_bytes(e) - sizeof *e - e->nrows * sizeof *e->rows);
             cols += (double)e->ncols;
             sw_encoding_free(e);
