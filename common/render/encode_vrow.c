@@ -80,6 +80,16 @@ sw__arena_room(sw__arena *a, size_t m)
   return 0;
 }
 
+/* Codes of columns s .. t of a voxel row of ni (t = ni: the last again). */
+static void
+sw__cols_copy(uint16_t *d, const uint16_t *src, size_t s, size_t t, size_t ni)
+{
+  const size_t te = t < ni ? t : ni - 1;
+  memcpy(d, src + s, (te - s + 1) * sizeof *d);
+  if (t == ni)
+    d[t - s] = src[ni - 1];
+}
+
 #define SW__PEND 32
 /* The gradient codes of columns [x0, x1] (x1 may be ni: the last column
  * doubled) of voxel row jr of slice kr, into nc and lc. */
@@ -169,11 +179,7 @@ sw__vrow_put(sw__arena *a, const sw_encoding *e, const size_t dims[3], const sw_
         break;
       }
     }
-    /* Columns s .. t; past the last sample (t = ni), the last again. */
-    const size_t te = t < ni ? t : ni - 1;
-    memcpy(a->codes + base, src + s, (te - s + 1) * sizeof *src);
-    if (t == ni)
-      a->codes[base + t - s] = src[ni - 1];
+    sw__cols_copy(a->codes + base, src, s, t, ni);
     if (a->grad)
       sw__vrow_grads(e, dims, g, kr, jr, s, t, a->norm + base, a->glen + base);
     a->n += t - s + 1;
@@ -189,10 +195,7 @@ sw__vrow_sides(sw__arena *a, const sw_run *runs, uint32_t n, size_t ncols, size_
     uint16_t *d = a->codes + base + (size_t)side * ncols;
     for (uint32_t r = 0; r < n; r++) {
       const size_t s = runs[r].start, t = s + runs[r].len;
-      const size_t te = t < ni ? t : ni - 1;
-      memcpy(d, vrow[side] + s, (te - s + 1) * sizeof *d);
-      if (t == ni)
-        d[t - s] = vrow[side][ni - 1];
+      sw__cols_copy(d, vrow[side], s, t, ni);
       d += t - s + 1;
     }
   }
