@@ -487,8 +487,11 @@ sw__encode_part(void *arg)
   int ok = zbuf != NULL && skip != NULL;
   if (ok && plane_n > SIZE_MAX / sizeof(uint16_t) / (sl.blk + 1))
     ok = 0;
+  /* A block of slices (4 MiB for an x axis) in huge pages: fresh 4 KiB
+   * pages of a malloc'd block were a sixth of an x-axis build. */
+  const size_t slbytes = (sl.blk + 1) * plane_n * sizeof *slbuf;
   if (ok) {
-    slbuf = malloc((sl.blk + 1) * plane_n * sizeof *slbuf);
+    slbuf = slbytes >= SW__MAP_MIN ? sw_huge_map(slbytes) : malloc(slbytes);
     ok = slbuf != NULL;
   }
   if (!ok)
@@ -613,7 +616,10 @@ fail:
 out:
   free(zbuf);
   free(skip);
-  free(slbuf);
+  if (slbytes >= SW__MAP_MIN)
+    sw_huge_unmap(slbuf, slbytes);
+  else
+    free(slbuf);
   return NULL;
 }
 

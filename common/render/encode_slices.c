@@ -114,19 +114,26 @@ sw__gather_kind(sw__slices *sl, size_t ks, size_t nb, size_t o, const int kind)
     size_t b0 = 0;
 #if defined(__SSE2__)
     if (s2 == 1) {
-      for (; b0 + 8 <= nb; b0 += 8)
-        for (size_t j = 0; j < nj; j++) {
-          size_t i = 0;
-          for (; i + 8 <= ni; i += 8) {
+      /* The tiles of eight rows across the whole block before the next
+       * rows: each source cache line is read once (with the block's
+       * eighths outermost, every pass read the whole volume's lines again,
+       * 1.9 MB of them on cthead, past the L2 cache: the x axis spent 40%
+       * of its time here). */
+      const size_t b8 = nb & ~(size_t)7;
+      for (size_t j = 0; j < nj; j++) {
+        size_t i = 0;
+        for (; i + 8 <= ni; i += 8)
+          for (size_t b = 0; b < b8; b += 8) {
             uint16_t *dst[8];
             for (int c = 0; c < 8; c++)
-              dst[c] = sl->pl[o + b0 + (size_t)c] + j * ni + i;
-            sw__tile8(s, ks + b0 + j * s1 + i * s0, s0, dst, off, kind);
+              dst[c] = sl->pl[o + b + (size_t)c] + j * ni + i;
+            sw__tile8(s, ks + b + j * s1 + i * s0, s0, dst, off, kind);
           }
-          for (; i < ni; i++)
-            for (size_t b = b0; b < b0 + 8; b++)
-              sl->pl[o + b][j * ni + i] = sw__code_at(s, ks + b + j * s1 + i * s0, kind);
-        }
+        for (; i < ni; i++)
+          for (size_t b = 0; b < b8; b++)
+            sl->pl[o + b][j * ni + i] = sw__code_at(s, ks + b + j * s1 + i * s0, kind);
+      }
+      b0 = b8;
     }
 #endif
     for (size_t j = 0; j < nj; j++)

@@ -15,8 +15,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Arrays below this many bytes come from calloc, larger ones are mapped. */
-#define SW__ARENA_MAP_MIN ((size_t)1 << 20)
+/* Arrays below this many bytes come from calloc, larger ones are mapped:
+ * a cthead build's 0.9 MB of length codes in 4 KiB pages took 230 page
+ * faults an axis. */
+#define SW__ARENA_MAP_MIN ((size_t)256 << 10)
 
 static void *
 sw__arena_alloc(size_t bytes)
