@@ -230,14 +230,19 @@ sw__ztab_init(sw__ztab *t, const sw_classifier *c)
   t->n = n;
 }
 
-/* The zero runs of one row of codes (sw_classifier.zrun). */
-static void
+/* The zero runs of one row of codes (sw_classifier.zrun); returns the
+ * row's one zero run when every code is in it, else -1.  Two such rows of
+ * the same run make a cell row with no stored cell, whose skip bits are
+ * then not needed: cthead's air and soft tissue under ct-bone. */
+static int32_t
 sw__zrow(const sw_classifier *c, const sw__ztab *t, const uint16_t *q, size_t n, int32_t *z)
 {
   const int32_t *zr = c->zrun;
   size_t x = 0;
+  int32_t lo = INT32_MAX, hi = INT32_MIN;
 #if defined(__SSE2__)
-  if (t->n > 0) {
+  if (t->n > 0 && n >= 8) {
+    __m128i mn = _mm_set1_epi16(INT16_MAX), mx = _mm_set1_epi16(INT16_MIN);
     /* val[0] plus, for each later start the code reaches, the step there;
      * codes compared as signed 16-bit numbers less 2^15. */
     const __m128i flip = _mm_set1_epi16((short)0x8000);
@@ -252,15 +257,39 @@ sw__zrow(const sw_classifier *c, const sw__ztab *t, const uint16_t *q, size_t n,
       __m128i a = v0;
       for (int r = 1; r < t->n; r++)
         a = _mm_add_epi16(a, _mm_and_si128(_mm_cmpgt_epi16(qv, st[r]), dv[r]));
+      mn = _mm_min_epi16(mn, a);
+      mx = _mm_max_epi16(mx, a);
       _mm_storeu_si128((__m128i *)(void *)(z + x), _mm_srai_epi32(_mm_unpacklo_epi16(a, a), 16));
       _mm_storeu_si128((__m128i *)(void *)(z + x + 4), _mm_srai_epi32(_mm_unpackhi_epi16(a, a), 16));
+    }
+    int16_t m[2][8];
+    _mm_storeu_si128((__m128i *)(void *)m[0], mn);
+    _mm_storeu_si128((__m128i *)(void *)m[1], mx);
+    for (int i = 0; i < 8; i++) {
+      lo = m[0][i] < lo ? m[0][i] : lo;
+      hi = m[1][i] > hi ? m[1][i] : hi;
     }
   }
 #else
   (void)t;
 #endif
-  for (; x < n; x++)
+  for (; x < n; x++) {
     z[x] = zr[q[x]];
+    lo = z[x] < lo ? z[x] : lo;
+    hi = z[x] > hi ? z[x] : hi;
+  }
+  return lo == hi && lo >= 0 ? lo : -1;
+}
+
+/* A cell row's one zero run (its rows' zrow values, planes at depth 2),
+ * or -1 when it may store cells. */
+static inline int32_t
+sw__zrun_rows(const int32_t ut[2], const int32_t ub[2], int depth)
+{
+  int same = ut[0] == ub[0];
+  if (depth == 2)
+    same &= (ut[1] == ut[0]) & (ub[1] == ut[0]);
+  return same ? ut[0] : -1;
 }
 
 /* Column x's zero run over its rows zt, zb (and planes, at depth 2): the
@@ -527,13 +556,14 @@ sw__encode_part(void *arg)
     kn = (kn < pt->k1 ? kn : pt->k1) - k;
     const uint16_t *pls[SW__BLK + 1][2];
     int32_t *zt[SW__BLK + 1][2], *zb[SW__BLK + 1][2];
+    int32_t ut[SW__BLK + 1][2], ub[SW__BLK + 1][2];   /* their sw__zrow values */
     for (size_t l = 0; l < kn; l++) {
       for (int d = 0; d < depth; d++) {
         pls[l][d] = sl.pl[k + l + (size_t)d - sl.k0];
         zt[l][d] = zbuf + ((l * (size_t)depth + (size_t)d) * 2) * ni;
         zb[l][d] = zt[l][d] + ni;
         /* Each sample's zero run once: row j's bottom is row j+1's top. */
-        sw__zrow(c, &ztab, pls[l][d], ni, zb[l][d]);
+        ub[l][d] = sw__zrow(c, &ztab, pls[l][d], ni, zb[l][d]);
       }
       if (depth == 1)
         pls[l][1] = pls[l][0];
@@ -549,8 +579,9 @@ sw__encode_part(void *arg)
           int32_t *tmp = zt[l][d];
           zt[l][d] = zb[l][d];
           zb[l][d] = tmp;
+          ut[l][d] = ub[l][d];
           if (jb != j)
-            sw__zrow(c, &ztab, pls[l][d] + jb * ni, ni, zb[l][d]);
+            ub[l][d] = sw__zrow(c, &ztab, pls[l][d] + jb * ni, ni, zb[l][d]);
           else
             memcpy(zb[l][d], zt[l][d], ni * sizeof *zb[l][d]);
         }
@@ -569,7 +600,7 @@ sw__encode_part(void *arg)
         const int kept = !(kk < clo[2] || kk > chi[2] || j < clo[1] || j > chi[1] ||
                            (ncp > 0 && !sw_clip_row_cells((const double (*)[4])cp, ncp, j, kk,
                                                           depth, &rlo, &rhi)));
-        if (kept) {
+        if (kept && sw__zrun_rows(ut[l], ub[l], depth) < 0) {
           sw__skip_bits((const int32_t *const *)zt[l], (const int32_t *const *)zb[l], depth, ni, skip);
           size_t i = rlo;
           const size_t iend = rhi + 1 < ni ? rhi + 1 : ni;

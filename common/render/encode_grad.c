@@ -7,6 +7,9 @@
 #include "sw_classify.h"
 
 #include <string.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 /* The difference of two samples' codes (their offset cancels). */
 static inline __attribute__((always_inline)) double
@@ -20,6 +23,40 @@ sw__dval(const sw__src *s, size_t hi, size_t lo, const int kind)
     return (double)((long)((const uint16_t *)s->raw)[hi] - (long)((const uint16_t *)s->raw)[lo]);
   }
 }
+
+#if defined(__SSE2__)
+/* Four consecutive samples' values from idx on, as 32-bit lanes (codes for
+ * the code volume): their differences are exact, as sw__dval's. */
+static inline __attribute__((always_inline)) __m128i
+sw__load4(const sw__src *s, size_t idx, const int kind)
+{
+  const __m128i z = _mm_setzero_si128();
+  switch (kind) {
+  case 0: return _mm_unpacklo_epi16(_mm_loadl_epi64((const __m128i *)(const void *)(s->q + idx)), z);
+  case 1: {
+    int32_t w;
+    memcpy(&w, (const uint8_t *)s->raw + idx, sizeof w);
+    return _mm_unpacklo_epi16(_mm_unpacklo_epi8(_mm_cvtsi32_si128(w), z), z);
+  }
+  case 2: {
+    const __m128i v = _mm_loadl_epi64((const __m128i *)(const void *)((const int16_t *)s->raw + idx));
+    return _mm_srai_epi32(_mm_unpacklo_epi16(v, v), 16);
+  }
+  default:
+    return _mm_unpacklo_epi16(_mm_loadl_epi64((const __m128i *)(const void *)((const uint16_t *)s->raw + idx)), z);
+  }
+}
+
+/* (float)(d * f) lane by lane, the product in double as sw__dval's callers
+ * take it: the same floats bit for bit. */
+static inline __attribute__((always_inline)) __m128
+sw__scale4(__m128i d, __m128d flo, __m128d fhi)
+{
+  const __m128d lo = _mm_mul_pd(_mm_cvtepi32_pd(d), flo);
+  const __m128d hi = _mm_mul_pd(_mm_cvtepi32_pd(_mm_shuffle_epi32(d, 0xee)), fhi);
+  return _mm_movelh_ps(_mm_cvtpd_ps(lo), _mm_cvtpd_ps(hi));
+}
+#endif
 
 void
 sw__gctx_init(sw__gctx *g, const sw_volume *vol, const sw__src *q, double qscale,
@@ -138,21 +175,42 @@ sw__grad_xrow_kind(const sw__gctx *g, size_t y, size_t z, size_t xa, size_t xb, 
     sw__grad_make_kind(g, c, rowbase + x, kind);
   }
   const size_t xin = dims[0] - 1 < xb + 1 ? dims[0] - 1 : xb + 1;   /* interior ends */
-  for (; x + 4 <= xin; x += 4) {
+  while (x < xin) {
+    /* A stretch's last one to three interior voxels are the last four's:
+     * the ones before them made again, to the same values (several
+     * threads may store a voxel's codes; a scalar tail was a sixth of the
+     * calls on cthead's short stretches). */
+    size_t xv = x;
+    if (xv + 4 > xin) {
+      if (xin < 5)
+        break;
+      xv = xin - 4;
+    }
     float gv[3][4];
     uint32_t v[4];
+#if defined(__SSE2__)
+    for (int a = 0; a < 3; a++) {
+      const size_t b = rowbase + xv;
+      const __m128d fa = _mm_set1_pd(f[a]);
+      _mm_storeu_ps(gv[a], sw__scale4(_mm_sub_epi32(sw__load4(g->q, b + hi[a], kind),
+                                                    sw__load4(g->q, b - lo[a], kind)),
+                                      fa, fa));
+    }
+#else
     for (int a = 0; a < 3; a++)
       for (int l = 0; l < 4; l++) {
-        const size_t b = rowbase + x + (size_t)l;
+        const size_t b = rowbase + xv + (size_t)l;
         gv[a][l] = (float)(sw__dval(g->q, b + hi[a], b - lo[a], kind) * f[a]);
       }
+#endif
     if (dims[1] < 2)
       memset(gv[1], 0, sizeof gv[1]);
     if (dims[2] < 2)
       memset(gv[2], 0, sizeof gv[2]);
     sw_grad_code4((const float (*)[4])gv, g->gscale, v);
     for (int l = 0; l < 4; l++)
-      __atomic_store_n(&g->grads[rowbase + x + (size_t)l], v[l] | SW__GRAD_MADE, __ATOMIC_RELAXED);
+      __atomic_store_n(&g->grads[rowbase + xv + (size_t)l], v[l] | SW__GRAD_MADE, __ATOMIC_RELAXED);
+    x = xv + 4;
   }
   for (; x <= xb; x++) {
     const size_t c[3] = { x, y, z };

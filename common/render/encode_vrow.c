@@ -82,6 +82,21 @@ sw__arena_room(sw__arena *a, size_t m)
 }
 
 #define SW__PEND 32
+/* Makes the np voxels px (indices pb) that columns pxx lack, into nc and
+ * lc (which start at column x0); 0, the voxels pending after. */
+static size_t
+sw__vrow_made(const sw__gctx *g, size_t np, const size_t (*px)[3], const size_t *pb,
+              const size_t *pxx, size_t x0, uint16_t *nc, uint8_t *lc)
+{
+  uint32_t pv[SW__PEND];
+  sw__grad_many(g, np, px, pb, pv);
+  for (size_t p = 0; p < np; p++) {
+    nc[pxx[p] - x0] = (uint16_t)pv[p];
+    lc[pxx[p] - x0] = (uint8_t)(pv[p] >> 16);
+  }
+  return 0;
+}
+
 /* The gradient codes of columns [x0, x1] (x1 may be ni: the last column
  * doubled) of voxel row jr of slice kr, into nc and lc. */
 static void
@@ -111,35 +126,34 @@ sw__vrow_grads(const sw_encoding *e, const size_t dims[3], const sw__gctx *g, si
   }
   /* The voxels no build made yet, made SW__PEND at a time. */
   size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
-  uint32_t pv[SW__PEND];
-  for (size_t xx = x0; xx <= x1 + 1; xx++) {
-    if (np == SW__PEND || (xx > x1 && np > 0)) {
-      sw__grad_many(g, np, (const size_t (*)[3])px, pb, pv);
-      for (size_t p = 0; p < np; p++) {
-        nc[pxx[p] - x0] = (uint16_t)pv[p];
-        lc[pxx[p] - x0] = (uint8_t)(pv[p] >> 16);
-      }
-      np = 0;
-    }
-    if (xx > x1)
-      break;
-    const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
-    const size_t base = rowbase + xi * si;
+  /* Columns up to xin are their own voxels (past it, the last again):
+   * that stretch walks the volume by a stride, with no clamps (a column
+   * took 34 instructions with them). */
+  const size_t last = (ni < n0 ? ni : n0) - 1, xin = x1 < last ? x1 : last;
+  const uint32_t *gp = g->grads + rowbase + x0 * si;
+  for (size_t xx = x0; xx <= x1; xx++, gp += si) {
+    const size_t xi = xx <= xin ? xx : last;
+    if (xx > xin)
+      gp = g->grads + rowbase + last * si;
     /* The encodings other than z's read a voxel a cache line: ask for
      * the lines a few columns ahead. */
-    if (xx + 8 <= x1 && xx + 8 < n0)
-      __builtin_prefetch(&g->grads[base + 8 * si]);
-    uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
-    if (!(v & SW__GRAD_MADE)) {
-      x[e->perm[0]] = xi;
-      memcpy(px[np], x, sizeof x);
-      pb[np] = base;
-      pxx[np++] = xx;
+    if (xx + 8 <= xin)
+      __builtin_prefetch(gp + 8 * si);
+    const uint32_t v = __atomic_load_n(gp, __ATOMIC_RELAXED);
+    if (__builtin_expect(v & SW__GRAD_MADE, 1)) {
+      nc[xx - x0] = (uint16_t)v;
+      lc[xx - x0] = (uint8_t)(v >> 16);
       continue;
     }
-    nc[xx - x0] = (uint16_t)v;
-    lc[xx - x0] = (uint8_t)(v >> 16);
+    x[e->perm[0]] = xi;
+    memcpy(px[np], x, sizeof x);
+    pb[np] = (size_t)(gp - g->grads);
+    pxx[np++] = xx;
+    if (np == SW__PEND)
+      np = sw__vrow_made(g, np, (const size_t (*)[3])px, pb, pxx, x0, nc, lc);
   }
+  if (np > 0)
+    sw__vrow_made(g, np, (const size_t (*)[3])px, pb, pxx, x0, nc, lc);
 }
 
 void
