@@ -230,49 +230,102 @@ sw__ztab_init(sw__ztab *t, const sw_classifier *c)
   t->n = n;
 }
 
+#if defined(__SSE2__)
+/* sw__zrow's codes x .. on, eight at a time, with nint intervals (a
+ * constant where this is inlined, so the starts and steps stay in
+ * registers): val[0] plus, for each later start the code reaches, the step
+ * there; codes compared as signed 16-bit numbers less 2^15. */
+static inline __attribute__((always_inline)) size_t
+sw__zrow8(const sw__ztab *t, const uint16_t *q, size_t n, int32_t *z, const int nint)
+{
+  const __m128i flip = _mm_set1_epi16((short)0x8000);
+  __m128i st[SW__ZIV], dv[SW__ZIV];
+  for (int r = 1; r < nint; r++) {
+    st[r] = _mm_set1_epi16((short)((t->start[r] - 1) ^ 0x8000));
+    dv[r] = _mm_set1_epi16((short)(t->val[r] - t->val[r - 1]));
+  }
+  const __m128i v0 = _mm_set1_epi16(t->val[0]);
+  size_t x = 0;
+  for (; x + 8 <= n; x += 8) {
+    const __m128i qv = _mm_xor_si128(_mm_loadu_si128((const __m128i *)(const void *)(q + x)), flip);
+    __m128i a = v0;
+    for (int r = 1; r < nint; r++)
+      a = _mm_add_epi16(a, _mm_and_si128(_mm_cmpgt_epi16(qv, st[r]), dv[r]));
+    _mm_storeu_si128((__m128i *)(void *)(z + x), _mm_srai_epi32(_mm_unpacklo_epi16(a, a), 16));
+    _mm_storeu_si128((__m128i *)(void *)(z + x + 4), _mm_srai_epi32(_mm_unpackhi_epi16(a, a), 16));
+  }
+  return x;
+}
+#endif
+
+/* The interval of sw__ztab that holds code q. */
+static inline int
+sw__ztab_at(const sw__ztab *t, uint16_t q)
+{
+  int r = 0;
+  while (r + 1 < t->n && q >= t->start[r + 1])
+    r++;
+  return r;
+}
+
 /* The zero runs of one row of codes (sw_classifier.zrun); returns the
  * row's one zero run when every code is in it, else -1.  Two such rows of
  * the same run make a cell row with no stored cell, whose skip bits are
- * then not needed: cthead's air and soft tissue under ct-bone. */
+ * then not needed (cthead's air and soft tissue under ct-bone).  The
+ * row's smallest and largest codes come first: when one interval of the
+ * table holds both, the row is that interval's value throughout. */
 static int32_t
 sw__zrow(const sw_classifier *c, const sw__ztab *t, const uint16_t *q, size_t n, int32_t *z)
 {
   const int32_t *zr = c->zrun;
   size_t x = 0;
-  int32_t lo = INT32_MAX, hi = INT32_MIN;
 #if defined(__SSE2__)
   if (t->n > 0 && n >= 8) {
-    __m128i mn = _mm_set1_epi16(INT16_MAX), mx = _mm_set1_epi16(INT16_MIN);
-    /* val[0] plus, for each later start the code reaches, the step there;
-     * codes compared as signed 16-bit numbers less 2^15. */
     const __m128i flip = _mm_set1_epi16((short)0x8000);
-    __m128i st[SW__ZIV], dv[SW__ZIV];
-    for (int r = 1; r < t->n; r++) {
-      st[r] = _mm_set1_epi16((short)((t->start[r] - 1) ^ 0x8000));
-      dv[r] = _mm_set1_epi16((short)(t->val[r] - t->val[r - 1]));
-    }
-    const __m128i v0 = _mm_set1_epi16(t->val[0]);
+    __m128i mn = _mm_set1_epi16(INT16_MAX), mx = _mm_set1_epi16(INT16_MIN);
     for (; x + 8 <= n; x += 8) {
       const __m128i qv = _mm_xor_si128(_mm_loadu_si128((const __m128i *)(const void *)(q + x)), flip);
-      __m128i a = v0;
-      for (int r = 1; r < t->n; r++)
-        a = _mm_add_epi16(a, _mm_and_si128(_mm_cmpgt_epi16(qv, st[r]), dv[r]));
-      mn = _mm_min_epi16(mn, a);
-      mx = _mm_max_epi16(mx, a);
-      _mm_storeu_si128((__m128i *)(void *)(z + x), _mm_srai_epi32(_mm_unpacklo_epi16(a, a), 16));
-      _mm_storeu_si128((__m128i *)(void *)(z + x + 4), _mm_srai_epi32(_mm_unpackhi_epi16(a, a), 16));
+      mn = _mm_min_epi16(mn, qv);
+      mx = _mm_max_epi16(mx, qv);
     }
-    int16_t m[2][8];
-    _mm_storeu_si128((__m128i *)(void *)m[0], mn);
-    _mm_storeu_si128((__m128i *)(void *)m[1], mx);
+    uint16_t m[2][8], qlo = UINT16_MAX, qhi = 0;
+    _mm_storeu_si128((__m128i *)(void *)m[0], _mm_xor_si128(mn, flip));
+    _mm_storeu_si128((__m128i *)(void *)m[1], _mm_xor_si128(mx, flip));
     for (int i = 0; i < 8; i++) {
-      lo = m[0][i] < lo ? m[0][i] : lo;
-      hi = m[1][i] > hi ? m[1][i] : hi;
+      qlo = m[0][i] < qlo ? m[0][i] : qlo;
+      qhi = m[1][i] > qhi ? m[1][i] : qhi;
     }
+    for (; x < n; x++) {
+      qlo = q[x] < qlo ? q[x] : qlo;
+      qhi = q[x] > qhi ? q[x] : qhi;
+    }
+    const int rlo = sw__ztab_at(t, qlo);
+    if (rlo == sw__ztab_at(t, qhi)) {
+      const int32_t v = t->val[rlo];
+      const __m128i vv = _mm_set1_epi32(v);
+      for (x = 0; x + 4 <= n; x += 4)
+        _mm_storeu_si128((__m128i *)(void *)(z + x), vv);
+      for (; x < n; x++)
+        z[x] = v;
+      return v >= 0 ? v : -1;
+    }
+    switch (t->n) {
+    case 2: x = sw__zrow8(t, q, n, z, 2); break;
+    case 3: x = sw__zrow8(t, q, n, z, 3); break;
+    case 4: x = sw__zrow8(t, q, n, z, 4); break;
+    case 5: x = sw__zrow8(t, q, n, z, 5); break;
+    case 6: x = sw__zrow8(t, q, n, z, 6); break;
+    case 7: x = sw__zrow8(t, q, n, z, 7); break;
+    default: x = sw__zrow8(t, q, n, z, SW__ZIV); break;
+    }
+    for (; x < n; x++)
+      z[x] = zr[q[x]];
+    return -1;   /* two intervals: two zero runs, or one and a stored bin */
   }
 #else
   (void)t;
 #endif
+  int32_t lo = INT32_MAX, hi = INT32_MIN;
   for (; x < n; x++) {
     z[x] = zr[q[x]];
     lo = z[x] < lo ? z[x] : lo;
