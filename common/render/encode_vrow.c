@@ -127,17 +127,16 @@ sw__vrow_grads(const sw_encoding *e, const size_t dims[3], const sw__gctx *g, si
   /* The voxels no build made yet, made SW__PEND at a time. */
   size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
   /* Columns up to xin are their own voxels (past it, the last again):
-   * that stretch walks the volume by a stride, with no clamps (a column
-   * took 34 instructions with them). */
+   * they walk the volume by a stride, with no clamps (a column took 34
+   * instructions with them), asking for the lines 8 columns ahead (the
+   * encodings other than z's read a voxel a cache line). */
   const size_t last = (ni < n0 ? ni : n0) - 1, xin = x1 < last ? x1 : last;
+  const size_t xpf = xin >= x0 + 8 ? xin - 8 : x0 - 1;   /* prefetching up to here */
   const uint32_t *gp = g->grads + rowbase + x0 * si;
   for (size_t xx = x0; xx <= x1; xx++, gp += si) {
-    const size_t xi = xx <= xin ? xx : last;
     if (xx > xin)
       gp = g->grads + rowbase + last * si;
-    /* The encodings other than z's read a voxel a cache line: ask for
-     * the lines a few columns ahead. */
-    if (xx + 8 <= xin)
+    if (xx <= xpf)
       __builtin_prefetch(gp + 8 * si);
     const uint32_t v = __atomic_load_n(gp, __ATOMIC_RELAXED);
     if (__builtin_expect(v & SW__GRAD_MADE, 1)) {
@@ -145,7 +144,7 @@ sw__vrow_grads(const sw_encoding *e, const size_t dims[3], const sw__gctx *g, si
       lc[xx - x0] = (uint8_t)(v >> 16);
       continue;
     }
-    x[e->perm[0]] = xi;
+    x[e->perm[0]] = xx <= xin ? xx : last;
     memcpy(px[np], x, sizeof x);
     pb[np] = (size_t)(gp - g->grads);
     pxx[np++] = xx;
