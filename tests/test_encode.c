@@ -217,7 +217,7 @@ test_hash_headsq(void **state)
   expect_volume("headsq ct-bone", vol, "ct-bone", want);
 }
 
-/* sw_grad_code4 gives sw_grad_code's codes bit for bit: random gradients
+/* sw_grad_code4 and sw_grad_code8 give sw_grad_code's codes bit for bit: random gradients
  * over the lengths the codes cover and past them, and the edges (zero,
  * negative zero, on an axis, lower half, tiny and huge lengths). */
 static void
@@ -248,19 +248,28 @@ test_grad_code4(void **state)
           float v = ldexpf(m, (int)((r >> 16) % 81) - 40);
           g[a][l] = (r >> 31) ? -v : ((r >> 30) & 1 ? v : (float)((r >> 20) % 5) - 2.0f);
         }
-      uint32_t got[4];
+      uint32_t got[4], got8[8];
       sw_grad_code4((const float (*)[4])g, scales[sc], got);
-      for (int l = 0; l < 4; l++, n++) {
+      /* sw_grad_code8 on these four and their mirror images, halved. */
+      float g8[3][8];
+      for (int a = 0; a < 3; a++)
+        for (int l = 0; l < 4; l++) {
+          g8[a][l] = g[a][l];
+          g8[a][4 + l] = -0.5f * g[a][3 - l];
+        }
+      sw_grad_code8((const float (*)[8])g8, scales[sc], got8);
+      for (int l = 0; l < 8; l++, n++) {
         uint16_t dir;
         uint8_t len;
-        sw_grad_code(g[0][l], g[1][l], g[2][l], scales[sc], &dir, &len);
+        sw_grad_code(g8[0][l], g8[1][l], g8[2][l], scales[sc], &dir, &len);
         uint32_t want = (uint32_t)dir | (uint32_t)len << 16;
-        if (got[l] != want)
-          fail_msg("(%g, %g, %g) scale %g: %08x, sw_grad_code %08x", (double)g[0][l],
-                   (double)g[1][l], (double)g[2][l], scales[sc], got[l], want);
+        if ((l < 4 && got[l] != want) || got8[l] != want)
+          fail_msg("(%g, %g, %g) scale %g: %08x and %08x, sw_grad_code %08x", (double)g8[0][l],
+                   (double)g8[1][l], (double)g8[2][l], scales[sc], l < 4 ? got[l] : want,
+                   got8[l], want);
       }
     }
-  assert_true(n == 4 * 20000 * 4);
+  assert_true(n == 8 * 20000 * 4);
 }
 
 /* The real scans' hashes into $SW_ENCODE_HASHES, for a diff (see the top). */

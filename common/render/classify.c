@@ -242,6 +242,85 @@ sw_grad_code4(const float g[3][4], double scale, uint32_t out[4])
 #endif
 }
 
+#if defined(__x86_64__) && defined(__SSE2__)
+#include <immintrin.h>
+#define SW__GRAD8_AVX2 1
+/* sw_grad_code4's operations at eight lanes (AVX2 without FMA: the same
+ * roundings, so the same codes bit for bit); the compares keep SSE's
+ * predicates (ordered, NaN false; cmpnge and cmpnlt unordered, NaN true). */
+__attribute__((target("avx2"))) static void
+sw__grad_code8_avx2(const float g[3][8], double scale, uint32_t out[8])
+{
+  const __m256 gx = _mm256_loadu_ps(g[0]), gy = _mm256_loadu_ps(g[1]), gz = _mm256_loadu_ps(g[2]);
+  const __m256 sign = _mm256_set1_ps(-0.0f), zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
+  const __m256 l1 = _mm256_add_ps(_mm256_add_ps(_mm256_andnot_ps(sign, gx), _mm256_andnot_ps(sign, gy)),
+                                  _mm256_andnot_ps(sign, gz));
+  const __m256 nz = _mm256_cmp_ps(l1, zero, _CMP_GT_OQ);
+  __m256 x = _mm256_div_ps(gx, l1), y = _mm256_div_ps(gy, l1);
+  const __m256 fx = _mm256_xor_ps(_mm256_sub_ps(one, _mm256_andnot_ps(sign, y)),
+                                  _mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_LT_OQ), sign));
+  const __m256 fy = _mm256_xor_ps(_mm256_sub_ps(one, _mm256_andnot_ps(sign, x)),
+                                  _mm256_and_ps(_mm256_cmp_ps(y, zero, _CMP_LT_OQ), sign));
+  const __m256 fold = _mm256_cmp_ps(gz, zero, _CMP_LT_OQ);
+  x = _mm256_blendv_ps(x, fx, fold);
+  y = _mm256_blendv_ps(y, fy, fold);
+  const __m256 r23 = _mm256_set1_ps(8388608.0f), h = _mm256_set1_ps(127.5f);
+  __m256i iu = _mm256_cvttps_epi32(_mm256_sub_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_add_ps(x, one), h), r23), r23));
+  __m256i iv = _mm256_cvttps_epi32(_mm256_sub_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_add_ps(y, one), h), r23), r23));
+  /* The clamps to [0, 255] as sw_grad_code4's (min and max of int32s). */
+  const __m256i z = _mm256_setzero_si256(), c255 = _mm256_set1_epi32(255);
+  iu = _mm256_min_epi32(_mm256_max_epi32(iu, z), c255);
+  iv = _mm256_min_epi32(_mm256_max_epi32(iv, z), c255);
+  const __m256i dir = _mm256_or_si256(iu, _mm256_slli_epi32(iv, 8));
+  const __m256d sc = _mm256_set1_pd(scale);
+  const __m128 lql = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_cvtps_pd(_mm256_castps256_ps128(l1)), sc));
+  const __m128 lqh = _mm256_cvtpd_ps(_mm256_mul_pd(_mm256_cvtps_pd(_mm256_extractf128_ps(l1, 1)), sc));
+  const __m256 lq = _mm256_insertf128_ps(_mm256_castps128_ps256(lql), lqh, 1);
+  const __m256i bits = _mm256_castps_si256(lq);
+  const __m256i e = _mm256_sub_epi32(_mm256_srli_epi32(bits, 23), _mm256_set1_epi32(127));
+  const __m256 m = _mm256_castsi256_ps(_mm256_or_si256(_mm256_and_si256(bits, _mm256_set1_epi32(0x7fffff)),
+                                                       _mm256_set1_epi32(0x3f800000)));
+  static const float mid[SW_GRAD_STEPS] = {
+    1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
+    1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
+  };
+  __m256i code = _mm256_add_epi32(_mm256_slli_epi32(e, 3), _mm256_set1_epi32(SW_GRAD_BIAS));
+  for (int i = 0; i < SW_GRAD_STEPS; i++)   /* a true compare is -1 */
+    code = _mm256_sub_epi32(code, _mm256_castps_si256(_mm256_cmp_ps(m, _mm256_set1_ps(mid[i]), _CMP_GE_OQ)));
+  const __m256i c1 = _mm256_set1_epi32(1);
+  code = _mm256_min_epi32(_mm256_max_epi32(code, c1), c255);
+  const __m256i low = _mm256_castps_si256(_mm256_cmp_ps(lq, _mm256_set1_ps(1.17549435e-38f), _CMP_NGE_UQ));
+  code = _mm256_blendv_epi8(code, c1, low);
+  const __m256i big = _mm256_castps_si256(_mm256_cmp_ps(lq, _mm256_set1_ps(3.0e38f), _CMP_NLT_UQ));
+  code = _mm256_blendv_epi8(code, c255, big);
+  const __m256i v = _mm256_and_si256(_mm256_or_si256(dir, _mm256_slli_epi32(code, 16)), _mm256_castps_si256(nz));
+  _mm256_storeu_si256((__m256i *)(void *)out, v);
+}
+#endif
+
+void
+sw_grad_code8(const float g[3][8], double scale, uint32_t out[8])
+{
+#ifdef SW__GRAD8_AVX2
+  static int avx2 = -1;   /* every thread finds the same */
+  int a = __atomic_load_n(&avx2, __ATOMIC_RELAXED);
+  if (a < 0) {
+    a = __builtin_cpu_supports("avx2") ? 1 : 0;
+    __atomic_store_n(&avx2, a, __ATOMIC_RELAXED);
+  }
+  if (a) {
+    sw__grad_code8_avx2(g, scale, out);
+    return;
+  }
+#endif
+  float h[3][4];
+  for (int k = 0; k < 2; k++) {
+    for (int a3 = 0; a3 < 3; a3++)
+      memcpy(h[a3], g[a3] + 4 * k, sizeof h[a3]);
+    sw_grad_code4((const float (*)[4])h, scale, out + 4 * k);
+  }
+}
+
 /* 2^((c - SW_GRAD_BIAS) / SW_GRAD_STEPS), rounded to float; 0 for code 0. */
 const float sw_grad_len[256] = {
   0.0f, 0.000266237243f, 0.000290333759f, 0.000316611229f,

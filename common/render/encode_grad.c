@@ -176,41 +176,51 @@ sw__grad_xrow_kind(const sw__gctx *g, size_t y, size_t z, size_t xa, size_t xb, 
   }
   const size_t xin = dims[0] - 1 < xb + 1 ? dims[0] - 1 : xb + 1;   /* interior ends */
   while (x < xin) {
-    /* A stretch's last one to three interior voxels are the last four's:
-     * the ones before them made again, to the same values (several
-     * threads may store a voxel's codes; a scalar tail was a sixth of the
-     * calls on cthead's short stretches). */
+    /* Eight interior voxels a step (sw_grad_code8), four when fewer are
+     * left; a stretch's last ones are the last eight's or four's, the ones
+     * before them made again, to the same values (several threads may
+     * store a voxel's codes; a scalar tail was a sixth of the calls on
+     * cthead's short stretches). */
+    const size_t w = xin - x >= 8 || (xin - x > 4 && xin >= 9) ? 8 : 4;
     size_t xv = x;
-    if (xv + 4 > xin) {
-      if (xin < 5)
+    if (xv + w > xin) {
+      if (xin < w + 1)
         break;
-      xv = xin - 4;
+      xv = xin - w;
     }
-    float gv[3][4];
-    uint32_t v[4];
+    float gv[3][8];
+    uint32_t v[8];
+    for (size_t h = 0; h < w; h += 4) {
 #if defined(__SSE2__)
-    for (int a = 0; a < 3; a++) {
-      const size_t b = rowbase + xv;
-      const __m128d fa = _mm_set1_pd(f[a]);
-      _mm_storeu_ps(gv[a], sw__scale4(_mm_sub_epi32(sw__load4(g->q, b + hi[a], kind),
-                                                    sw__load4(g->q, b - lo[a], kind)),
-                                      fa, fa));
-    }
-#else
-    for (int a = 0; a < 3; a++)
-      for (int l = 0; l < 4; l++) {
-        const size_t b = rowbase + xv + (size_t)l;
-        gv[a][l] = (float)(sw__dval(g->q, b + hi[a], b - lo[a], kind) * f[a]);
+      for (int a = 0; a < 3; a++) {
+        const size_t b = rowbase + xv + h;
+        const __m128d fa = _mm_set1_pd(f[a]);
+        _mm_storeu_ps(gv[a] + h, sw__scale4(_mm_sub_epi32(sw__load4(g->q, b + hi[a], kind),
+                                                          sw__load4(g->q, b - lo[a], kind)),
+                                            fa, fa));
       }
+#else
+      for (int a = 0; a < 3; a++)
+        for (size_t l = h; l < h + 4; l++) {
+          const size_t b = rowbase + xv + l;
+          gv[a][l] = (float)(sw__dval(g->q, b + hi[a], b - lo[a], kind) * f[a]);
+        }
 #endif
-    if (dims[1] < 2)
-      memset(gv[1], 0, sizeof gv[1]);
-    if (dims[2] < 2)
-      memset(gv[2], 0, sizeof gv[2]);
-    sw_grad_code4((const float (*)[4])gv, g->gscale, v);
-    for (int l = 0; l < 4; l++)
-      __atomic_store_n(&g->grads[rowbase + xv + (size_t)l], v[l] | SW__GRAD_MADE, __ATOMIC_RELAXED);
-    x = xv + 4;
+    }
+    for (int a = 1; a < 3; a++)
+      if (dims[a] < 2)
+        memset(gv[a], 0, sizeof gv[a]);
+    if (w == 8) {
+      sw_grad_code8((const float (*)[8])gv, g->gscale, v);
+    } else {
+      float g4[3][4];
+      for (int a = 0; a < 3; a++)
+        memcpy(g4[a], gv[a], sizeof g4[a]);
+      sw_grad_code4((const float (*)[4])g4, g->gscale, v);
+    }
+    for (size_t l = 0; l < w; l++)
+      __atomic_store_n(&g->grads[rowbase + xv + l], v[l] | SW__GRAD_MADE, __ATOMIC_RELAXED);
+    x = xv + w;
   }
   for (; x <= xb; x++) {
     const size_t c[3] = { x, y, z };

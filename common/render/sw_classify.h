@@ -92,6 +92,9 @@ void sw_grad_code(float gx, float gy, float gz, double scale, uint16_t *dir,
 /* The same for four gradients (g[axis][lane]), packed dir | len << 16:
  * bit for bit sw_grad_code's (SSE2 where the build has it). */
 void sw_grad_code4(const float g[3][4], double scale, uint32_t out[4]);
+/* Eight at once, the same codes (AVX2 where the CPU has it, which halves
+ * the instructions a code; else two sw_grad_code4). */
+void sw_grad_code8(const float g[3][8], double scale, uint32_t out[8]);
 /* sw_grad_len[c] = the L1 length of length code c, on the codes' scale,
  * 2^((c - SW_GRAD_BIAS) / SW_GRAD_STEPS); 0 for c = 0. */
 extern const float sw_grad_len[256];
