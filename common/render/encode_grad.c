@@ -1,7 +1,7 @@
 /* encode_grad.c: the gradient codes the shaded encodings carry
  * (encode_int.h): a voxel's central differences, coded by sw_grad_code,
- * four voxels at a time through sw_grad_code4 (bit for bit the same), once
- * per voxel for all three axes' encodings.
+ * four or eight voxels at a time through sw_grad_code4 and sw_grad_code8
+ * (bit for bit the same), once per voxel for all three axes' encodings.
  */
 #include "encode_int.h"
 #include "sw_classify.h"
