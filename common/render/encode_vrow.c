@@ -16,8 +16,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Arrays below this many bytes come from calloc, larger ones are mapped. */
-#define SW__ARENA_MAP_MIN ((size_t)1 << 20)
+/* Arrays below this many bytes come from calloc, larger ones are mapped:
+ * a cthead build's 0.9 MB of length codes in 4 KiB pages took 230 page
+ * faults an axis. */
+#define SW__ARENA_MAP_MIN ((size_t)256 << 10)
 
 static void *
 sw__arena_alloc(size_t bytes)
@@ -91,6 +93,21 @@ sw__cols_copy(uint16_t *d, const uint16_t *src, size_t s, size_t t, size_t ni)
 }
 
 #define SW__PEND 32
+/* Makes the np voxels px (indices pb) that columns pxx lack, into nc and
+ * lc (which start at column x0); 0, the voxels pending after. */
+static size_t
+sw__vrow_made(const sw__gctx *g, size_t np, const size_t (*px)[3], const size_t *pb,
+              const size_t *pxx, size_t x0, uint16_t *nc, uint8_t *lc)
+{
+  uint32_t pv[SW__PEND];
+  sw__grad_many(g, np, px, pb, pv);
+  for (size_t p = 0; p < np; p++) {
+    nc[pxx[p] - x0] = (uint16_t)pv[p];
+    lc[pxx[p] - x0] = (uint8_t)(pv[p] >> 16);
+  }
+  return 0;
+}
+
 /* The gradient codes of columns [x0, x1] (x1 may be ni: the last column
  * doubled) of voxel row jr of slice kr, into nc and lc. */
 static void
@@ -120,35 +137,33 @@ sw__vrow_grads(const sw_encoding *e, const size_t dims[3], const sw__gctx *g, si
   }
   /* The voxels no build made yet, made SW__PEND at a time. */
   size_t px[SW__PEND][3], pb[SW__PEND], pxx[SW__PEND], np = 0;
-  uint32_t pv[SW__PEND];
-  for (size_t xx = x0; xx <= x1 + 1; xx++) {
-    if (np == SW__PEND || (xx > x1 && np > 0)) {
-      sw__grad_many(g, np, (const size_t (*)[3])px, pb, pv);
-      for (size_t p = 0; p < np; p++) {
-        nc[pxx[p] - x0] = (uint16_t)pv[p];
-        lc[pxx[p] - x0] = (uint8_t)(pv[p] >> 16);
-      }
-      np = 0;
-    }
-    if (xx > x1)
-      break;
-    const size_t xc = xx < ni ? xx : ni - 1, xi = xc < n0 ? xc : n0 - 1;
-    const size_t base = rowbase + xi * si;
-    /* The encodings other than z's read a voxel a cache line: ask for
-     * the lines a few columns ahead. */
-    if (xx + 8 <= x1 && xx + 8 < n0)
-      __builtin_prefetch(&g->grads[base + 8 * si]);
-    uint32_t v = __atomic_load_n(&g->grads[base], __ATOMIC_RELAXED);
-    if (!(v & SW__GRAD_MADE)) {
-      x[e->perm[0]] = xi;
-      memcpy(px[np], x, sizeof x);
-      pb[np] = base;
-      pxx[np++] = xx;
+  /* Columns up to xin are their own voxels (past it, the last again):
+   * they walk the volume by a stride, with no clamps (a column took 34
+   * instructions with them), asking for the lines 8 columns ahead (the
+   * encodings other than z's read a voxel a cache line). */
+  const size_t last = (ni < n0 ? ni : n0) - 1, xin = x1 < last ? x1 : last;
+  const size_t xpf = xin >= x0 + 8 ? xin - 8 : x0 - 1;   /* prefetching up to here */
+  const uint32_t *gp = g->grads + rowbase + x0 * si;
+  for (size_t xx = x0; xx <= x1; xx++, gp += si) {
+    if (xx > xin)
+      gp = g->grads + rowbase + last * si;
+    if (xx <= xpf)
+      __builtin_prefetch(gp + 8 * si);
+    const uint32_t v = __atomic_load_n(gp, __ATOMIC_RELAXED);
+    if (__builtin_expect(v & SW__GRAD_MADE, 1)) {
+      nc[xx - x0] = (uint16_t)v;
+      lc[xx - x0] = (uint8_t)(v >> 16);
       continue;
     }
-    nc[xx - x0] = (uint16_t)v;
-    lc[xx - x0] = (uint8_t)(v >> 16);
+    x[e->perm[0]] = xx <= xin ? xx : last;
+    memcpy(px[np], x, sizeof x);
+    pb[np] = (size_t)(gp - g->grads);
+    pxx[np++] = xx;
+    if (np == SW__PEND)
+      np = sw__vrow_made(g, np, (const size_t (*)[3])px, pb, pxx, x0, nc, lc);
   }
+  if (np > 0)
+    sw__vrow_made(g, np, (const size_t (*)[3])px, pb, pxx, x0, nc, lc);
 }
 
 void
