@@ -1,9 +1,10 @@
-/* encode_int.h: what encode.c, encode_slices.c, encode_grad.c and
- * encode_vrow.c share (private to the encodings of sw_classify.h): where a
- * build reads the samples' codes, the slices an encoding part gathers, the
- * gradient codes and the voxel rows.  The part owns its sw__slices and
- * the planes pl[] point into; sw__slice fills them.  It owns its
- * sw__arena until the encoding's store takes it.
+/* encode_int.h: what encode.c, encode_slices.c, encode_grad.c,
+ * encode_vrow.c and encode_zrun.c share (private to the encodings of
+ * sw_classify.h): where a build reads the samples' codes, the slices an
+ * encoding part gathers, the gradient codes, the voxel rows and the zero
+ * runs.  The part owns its sw__slices and the planes pl[] point into;
+ * sw__slice fills them.  It owns its sw__arena until the encoding's store
+ * takes it.
  */
 #ifndef SW_ENCODE_INT_H
 #define SW_ENCODE_INT_H
@@ -123,5 +124,52 @@ void sw__vrow_put(sw__arena *a, const sw_encoding *e, const size_t dims[3], cons
  * Returns the first side's index; room for 2 * depth * ncols first. */
 size_t sw__vrow_sides(sw__arena *a, const sw_run *runs, uint32_t n, size_t ncols, size_t ni,
                       int depth, const uint16_t *const vrow[4]);
+
+/* sw_classifier.zrun as a few intervals of codes, when it is: interval r
+ * starts at code start[r] and holds zero run val[r] (or -1).  Transfer
+ * functions are a handful of ramps, so a code's run is then found by
+ * comparing it with the starts, eight codes at a time, instead of a table
+ * read per sample (a third of the build's own time in the profile). */
+#define SW__ZIV 8
+typedef struct {
+  int n;                    /* intervals; 0: read the table */
+  uint16_t start[SW__ZIV];
+  int16_t val[SW__ZIV];
+} sw__ztab;
+void sw__ztab_init(sw__ztab *t, const sw_classifier *c);
+/* The zero runs of one row of n codes q into z; returns the row's one zero
+ * run when every code is in it, else -1. */
+int32_t sw__zrow(const sw_classifier *c, const sw__ztab *t, const uint16_t *q, size_t n,
+                 int32_t *z);
+/* Which cells of a cell row are skipped (its rows' zero runs zt, zb, and
+ * planes at depth 2): bit x of sk, (n + 63) / 64 words. */
+void sw__skip_bits(const int32_t *const zt[2], const int32_t *const zb[2], int depth, size_t n,
+                   uint64_t *sk);
+
+/* A cell row's one zero run (its rows' zrow values, planes at depth 2),
+ * or -1 when it may store cells. */
+static inline int32_t
+sw__zrun_rows(const int32_t ut[2], const int32_t ub[2], int depth)
+{
+  int same = ut[0] == ub[0];
+  if (depth == 2)
+    same &= (ut[1] == ut[0]) & (ub[1] == ut[0]);
+  return same ? ut[0] : -1;
+}
+
+/* The first x in [i, end) whose bit in w is `one`, else end. */
+static inline size_t
+sw__bit_find(const uint64_t *w, size_t i, size_t end, int one)
+{
+  while (i < end) {
+    uint64_t v = (one ? w[i >> 6] : ~w[i >> 6]) >> (i & 63);
+    if (v != 0) {
+      i += (size_t)__builtin_ctzll(v);
+      return i < end ? i : end;
+    }
+    i = (i | 63) + 1;
+  }
+  return end;
+}
 
 #endif
