@@ -2123,7 +2123,9 @@ test_bands_orbit_drops(void **state)
 }
 
 /* SW_CENGINE_BANDS_AUTO: a final image smaller than the intermediate one
- * comes in BANDs, a larger one in STRIPs; both the serial image. */
+ * comes in BANDs, a larger one in STRIPs; both the serial image.  A lone
+ * worker answers in STRIPs at any size (the coordinator's idle core warps),
+ * also when it is the last one left of several. */
 static void
 test_bands_auto(void **state)
 {
@@ -2144,6 +2146,23 @@ test_bands_auto(void **state)
       assert_true(c.strips > strips && c.bands == bands);
   }
   cluster_free(&c);
+  /* Two workers, one lost in the first frame (begun in bands): the
+   * frames after it come in strips; and a cluster of one from the start. */
+  for (int nw = 2; nw >= 1; nw--) {
+    cluster_init(&c, nw, SW_PARTITION_WEIGHTED, 1, 1, NULL);
+    for (int i = 0; i < 3; i++) {
+      sw_view v = { 30.0 + 70.0 * i, 20.0, 24, 24, 1.0 };
+      int strips = c.strips, bands = c.bands;
+      sw_image *img = cluster_frame(&c, &v, (uint32_t)(i + 1), nw == 2 && i == 0 ? 1 : -1);
+      expect_serial(&c, &v, img);
+      sw_image_free(img);
+      if (nw == 2 && i == 0)
+        assert_true(c.bands > bands && c.strips == strips);
+      else
+        assert_true(c.strips > strips && c.bands == bands);
+    }
+    cluster_free(&c);
+  }
   g_bands = 0;
 }
 

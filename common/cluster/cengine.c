@@ -185,13 +185,15 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
   if (p == 0)
     return 0;
   sw_strip parts[SW_CENGINE_MAX_WORKERS];
-  int n = v1 - v0, err;
+  int n = v1 - v0, err, have = 0;
   /* A frame's whole split (not a re-plan of lost scanlines) keeps its
    * shares while moving them gains less than it costs. */
   if (ce->method == SW_PARTITION_WEIGHTED && v0 == 0 && v1 == ce->fr->f.height && exclude < 0 &&
-      (err = sw__cengine_hold_shares(ce, ids, speed, p, diag)) != 0)
+      (err = sw__cengine_hold_shares(ce, ids, speed, p, parts, &have, diag)) != 0)
     return err;
-  if (ce->method == SW_PARTITION_M3)
+  if (have)
+    err = 0;   /* the dead band split these scanlines at these speeds */
+  else if (ce->method == SW_PARTITION_M3)
     err = sw_partition_equal(parts, p, n);
   else
     err = sw_planes_weighted(parts, p, &ce->fr->pf, v0, v1,
@@ -286,9 +288,15 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
     if (sw_grow((void **)&ce->fr->covered, &ce->fr->covered_cap, (size_t)ce->fr->f.height, 1))
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     memset(ce->fr->covered, 0, (size_t)ce->fr->f.height);
+    /* Auto: bands when the final image is no larger than the
+     * intermediate one, and more than one worker shares the warp; a lone
+     * worker would do the whole warp on the frame's critical path while
+     * the coordinator's core waits (cthead 256^2: its frame 1.14-1.20x the
+     * serial one with bands, README issue 12 loopback). */
     ce->fr->bands = ce->o.bands == SW_CENGINE_BANDS_AUTO
-                    ? (size_t)view->width * (size_t)view->height <=
-                          (size_t)ce->fr->f.width * (size_t)ce->fr->f.height
+                    ? sw_cengine_alive(ce) > 1 &&
+                          (size_t)view->width * (size_t)view->height <=
+                              (size_t)ce->fr->f.width * (size_t)ce->fr->f.height
                     : ce->o.bands != 0;
     if (ce->fr->bands && (err = sw__cengine_bands_begin(ce, diag)) != 0)
       return err;

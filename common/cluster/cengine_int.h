@@ -216,9 +216,11 @@ double sw__cengine_link(const sw__cworker *w);
 /* A frame's whole split over workers ids (p, at speed): speed[] becomes
  * the speeds the shares were last planned with when moving them would gain
  * less than the link time of the rows it sends (the dead band); otherwise
- * those are set to speed[]. */
+ * those are set to speed[].  When it weighed the two, *have is 1 and
+ * split[] (p of them, over the frame's scanlines) is the weighted split at
+ * the speeds it leaves in speed[], so the plan need not split again. */
 int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p,
-                            sw_diag *diag);
+                            sw_strip *split, int *have, sw_diag *diag);
 /* cengine_cost.c */
 /* At the start of a frame of view on axis (its encoding enc built; first:
  * the encoding's first frame): a fit that has finished becomes its axis's

@@ -178,9 +178,11 @@ sw__shares_cost(sw_cengine *ce, const sw_strip *parts, int p, const int *ids,
 }
 
 int
-sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw_diag *diag)
+sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw_strip *split,
+                        int *have, sw_diag *diag)
 {
   int held = 1, priced = 0;
+  *have = 0;
   for (int k = 0; k < p; k++) {
     const sw__cworker *w = &ce->w[ids[k]];
     held &= w->held > 0;
@@ -223,8 +225,13 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
           break;
         }
       memcpy(speed, hold, (size_t)p * sizeof *speed);
+      memcpy(split, old, (size_t)p * sizeof *split);
+      *have = 1;
       return 0;
     }
+    /* The split at these speeds is computed already: the plan reuses it. */
+    memcpy(split, now, (size_t)p * sizeof *split);
+    *have = 1;
   }
   for (int k = 0; k < p; k++)
     ce->w[ids[k]].held = speed[k];

@@ -29,6 +29,9 @@
  * its FRAME first), so they wait in `held`. */
 #define SW__SWAP_HELD 32
 #define SW__PEER_QUEUE 16
+/* How often a worker reads its CPU quota again (ms): five times a second,
+ * well within the spans a quota is changed for (tests/lab.sh: 1.5 s). */
+#define SW__QUOTA_MS 200.0
 
 typedef struct {
   uint32_t frame, from;
@@ -78,6 +81,10 @@ struct sw_wengine {
   size_t alpha_cap, pack_cap;
   sw_shmring *ring;      /* the coordinator's ring for answer bodies (borrowed), or NULL */
   uint64_t shm_sent;     /* answers whose body went through it */
+  /* Its CPU quota in cores (sw_cpus_quota) and when it was read (ms): the
+   * cgroup files cost a worker 2-3% of a small frame read every FRAME. */
+  double quota;
+  double quota_at;
   sw_image *band;        /* BAND answers: the final image its bands are warped into */
   sw_band_run *runs;     /* and each final row's run of pixels */
   size_t runs_cap;
@@ -636,9 +643,15 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
                          sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a %dx%d opacity image",
                        f->width, f->height);
-  /* The cores a quota lets it use, read each frame so that a quota changed
-   * mid-run shows on the next strip (issue 11); its threads at most. */
-  double share = sw_cpus_quota(NULL);
+  /* The cores a quota lets it use, read again every SW__QUOTA_MS so that a
+   * quota changed mid-run shows on the strips that follow (issue 11); its
+   * threads at most. */
+  const double now = sw_now_ms();
+  if (!(now - w->quota_at < SW__QUOTA_MS) || w->quota_at == 0) {
+    w->quota = sw_cpus_quota(NULL);
+    w->quota_at = now;
+  }
+  double share = w->quota;
   if (share > w->threads)
     share = w->threads;
   const int level = !w->strip_auto                ? w->strip_level
