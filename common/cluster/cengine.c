@@ -9,6 +9,7 @@
 
 #include "sw_now.h"
 #include "sw_orient.h"
+#include "sw_warp.h"
 
 int
 sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
@@ -57,6 +58,7 @@ sw_cengine_free(sw_cengine *ce)
     free(F->covered);
     free(F->rowin);
     free(F->warped);
+    free(F->rowp);
     sw_image_free(F->img);
     for (int i = 0; i < F->strip_cap && F->strips; i++)
       free(F->strips[i].part);
@@ -315,6 +317,15 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
        * FRAMEs go. */
       ce->fr->warp_ready = 1;
       ce->fr->outside_done = 0;
+      if (!ce->fr->bands) {
+        const int H = ce->fr->f.height;
+        const size_t row = (size_t)ce->fr->f.width * (size_t)ch;
+        if (sw_grow((void **)&ce->fr->rowp, &ce->fr->rowp_cap, (size_t)(H > 0 ? H : 1),
+                    sizeof *ce->fr->rowp))
+          return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+        for (int y = 0; y < H; y++)
+          ce->fr->rowp[y] = ce->fr->inter + (size_t)y * row;
+      }
     }
   }
   /* A binary swap holds every worker within its frame: only with no other
@@ -344,7 +355,8 @@ sw__cengine_warp_outside(sw_cengine *ce)
   ce->warp_total_ms += sw_now_ms() - t0;
 }
 
-/* Scanlines [s0, s1) were just merged (and marked covered). */
+/* Scanlines [s0, s1) were just merged (and marked covered); F->rowp says
+ * where each row lies. */
 static void
 sw__warp_run(sw_cengine *ce, int s0, int s1)
 {
@@ -361,7 +373,7 @@ sw__warp_run(sw_cengine *ce, int s0, int s1)
   long hi = (s1 < b || s1 == H) ? s1 - 1 : s1 - 2;
   int ch = sw_renderer_classifier(ce->r)->channels;
   double t0 = sw_now_ms();
-  sw_warp_rows_reading(&F->f, F->inter, ch, F->img, 0, F->img->height, lo, hi);
+  sw_warp_rows_reading_at(&F->f, F->rowp, ch, F->img, 0, F->img->height, lo, hi);
   F->warp_ms += sw_now_ms() - t0;
   ce->warp_total_ms += sw_now_ms() - t0;
 }
@@ -811,11 +823,25 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       int e = v;
       while (e < hit->v1 && !ce->fr->covered[e])
         ce->fr->covered[e++] = 1;
-      sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, e,
-                               m->data + (size_t)(v - hit->v0) * row);
+      const float *src = m->data + (size_t)(v - hit->v0) * row;
       if (ce->fr->warp_ready) {
+        /* Every pixel that reads a row between the run's first and last
+         * is warped now, from the strip where it lies (the shared ring or
+         * the message): only those two rows are kept, for the pixels that
+         * read them and a neighbouring run's row. */
+        const float **rp = ce->fr->rowp;
+        sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, v + 1, src);
+        if (e - v > 1)
+          sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, e - 1, e,
+                                   src + (size_t)(e - 1 - v) * row);
+        for (int y = v + 1; y < e - 1; y++)
+          rp[y] = src + (size_t)(y - v) * row;
         sw__cengine_warp_outside(ce);
         sw__warp_run(ce, v, e);
+        for (int y = v + 1; y < e - 1; y++)
+          rp[y] = ce->fr->inter + (size_t)y * row;   /* never read again; not left dangling */
+      } else {
+        sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, e, src);
       }
       hit->merged += e - v;
       v = e;
