@@ -8,8 +8,8 @@
 #   BASE=/path/to/other/tree scripts/loop-cpu-ab.sh [RUNS]
 #
 # BASE is a built tree (bin/coordinator, build/loop-cpu by
-# scripts/loop-cpu.sh); this tree is run twice a round, with its default
-# --transport (auto: shm for forked workers) and with --transport tcp.
+# scripts/loop-cpu.sh); this tree is run with its default --transport
+# (auto: shm for forked workers), and with TCP=1 also with --transport tcp.
 # One line a run: arm, scene, workers, the bench summary's median ms,
 # serial median, ratio, identical frames, drops, re-issues, transport, and
 # the CPU a frame (coordinator, workers, serial); `uptime` before each round.
@@ -57,8 +57,8 @@ for r in $(seq "$RUNS"); do
     for scene in bonsai cthead; do
         for nw in 2 1; do
             echo "bench base $scene $nw: $(bench "$BASE" $scene $nw)"
-            echo "bench shm  $scene $nw: $(bench "$here" $scene $nw)"
-            echo "bench tcp  $scene $nw: $(bench "$here" $scene $nw --transport tcp)"
+            echo "bench this $scene $nw: $(bench "$here" $scene $nw)"
+            [ "${TCP:-0}" = 1 ] && echo "bench tcp  $scene $nw: $(bench "$here" $scene $nw --transport tcp)"
         done
     done
 done
@@ -67,7 +67,7 @@ for r in $(seq "$RUNS"); do
     for scene in bonsai cthead; do
         for nw in 2 1; do
             echo "cpu base $scene $nw: $(loopcpu "$BASE" $scene $nw)"
-            echo "cpu shm  $scene $nw: $(loopcpu "$here" $scene $nw auto)"
+            echo "cpu this $scene $nw: $(loopcpu "$here" $scene $nw auto)"
         done
     done
 done

@@ -174,10 +174,13 @@ test_bit_identical(void **state)
       fixture fx;
       fixture_scene(&fx, 40, (int)(ci % 2), ci == 5 ? 2 : 1);
       /* Strips through the shared rings (the default for forked workers),
-       * and over TCP for one count of each method. */
+       * and over TCP for one count of each method; 1-4 workers answer in
+       * STRIPs that the coordinator warps where they lie (in the ring, or
+       * the message), 5 and 8 as --warp auto has them. */
       const int tcp = ci == 2;
       sw_cluster_opts o = { .method = methods[mi], .workers = counts[ci],
-                            .transport = tcp ? SW_CLUSTER_TRANSPORT_TCP : 0 };
+                            .transport = tcp ? SW_CLUSTER_TRANSPORT_TCP : 0,
+                            .warp = counts[ci] <= 4 ? SW_CLUSTER_WARP_COORDINATOR : 0 };
       fixture_start(&fx, &o);
       assert_string_equal(sw_cluster_transport(fx.cl), tcp ? "tcp" : "shm");
       for (size_t vi = 0; vi < 3; vi++) {
@@ -542,7 +545,8 @@ test_kill_during_frame(void **state)
   /* m3 gives the slowed worker its third of the scanlines whatever its
    * speed, so it is still rendering when it dies. */
   sw_cluster_opts o = { .method = SW_PARTITION_M3, .workers = 3, .slow_index = 2,
-                        .slow_factor = 50.0, .frame_hook = kill_hook, .hook_arg = &h };
+                        .slow_factor = 50.0, .frame_hook = kill_hook, .hook_arg = &h,
+                        .warp = SW_CLUSTER_WARP_COORDINATOR };
   fixture_start(&fx, &o);
   sw_view v = { 200, -20, 64, 48, 1.0 };
   sw_cluster_frame_stats st;
@@ -604,9 +608,13 @@ test_pipelined_faults(void **state)
     fixture fx;
     fixture_scene_stop(&fx, 40, 1, 1, 1.0);
     hook_ctx hk = { &fx, 1, SIGKILL, 5 };
+    /* m3 and weighted: STRIPs warped from the rings with frames in
+     * flight; m4 as --warp auto has it. */
     sw_cluster_opts o = { .method = m, .workers = m == SW_PARTITION_M1 ? 4 : 3,
                           .pipeline = 3, .slow_index = 1, .slow_factor = 4.0,
-                          .deadline_min_ms = 300, .frame_hook = kill_hook, .hook_arg = &hk };
+                          .deadline_min_ms = 300, .frame_hook = kill_hook, .hook_arg = &hk,
+                          .warp = m == SW_PARTITION_M3 || m == SW_PARTITION_WEIGHTED
+                                  ? SW_CLUSTER_WARP_COORDINATOR : 0 };
     fixture_start(&fx, &o);
     assert_int_equal(sw_cluster_depth(fx.cl), m == SW_PARTITION_M1 ? 1 : 3);
     enum { N = 14 };

@@ -1,8 +1,10 @@
-/* cengine_int.h: what cengine.c, cengine_speed.c and cengine_swap.c share:
+/* cengine_int.h: what cengine.c and its companions below share:
  * the engine's state (private; sw_cengine.h is the interface).
  *
  *   cengine.c        creating the engine, workers, planning a frame's
- *                    sheared strips, the messages, merging, re-issue, finish
+ *                    sheared strips, the messages, re-issue, finish
+ *   cengine_strip.c  STRIPs that come back: matched, merged, timed, and the
+ *                    final pixels warped as their rows come
  *   cengine_speed.c  the worker-speed bookkeeping: each frame's timings
  *                    folded into a windowed rate (sw_speed.h) and a factor
  *                    for the kind of work (the axis), late strips still
@@ -200,7 +202,11 @@ sw__cframe *sw__cengine_find(const sw_cengine *ce, uint32_t frame_id);  /* NULL 
 sw__cframe *sw__cengine_pop(sw_cengine *ce);   /* the oldest off the list; it stays readable */
 
 /* cengine.c */
+/* Sheared strips whose every scanline is merged are done. */
+void sw__cengine_mark_covered(sw_cengine *ce);
 sw__strip *sw__cengine_add_strip(sw_cengine *ce, int v0, int v1, int owner);
+
+/* cengine_strip.c */
 /* The strip of the selected frame worker id's answer m is for: 0 with *hit
  * (not done, the earliest sent), 1 for a copy of a strip whose scanlines
  * came first from others (its timing measured, nothing to merge), or an
@@ -209,8 +215,6 @@ int sw__cengine_match(sw_cengine *ce, int id, const sw_msg_strip *m, sw__strip *
                       sw_diag *diag);
 /* Strip hit came back from worker id and was merged: its timing. */
 void sw__cengine_arrived(sw_cengine *ce, int id, sw__strip *hit, const sw_msg_strip *m);
-/* Sheared strips whose every scanline is merged are done. */
-void sw__cengine_mark_covered(sw_cengine *ce);
 /* The selected frame's final pixels that read no row (once, at its first
  * strip). */
 void sw__cengine_warp_outside(sw_cengine *ce);

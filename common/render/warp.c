@@ -36,13 +36,6 @@
  * its address arithmetic and every path computes the same floats. */
 #define SW__INLINE static inline __attribute__((always_inline))
 
-/* Intermediate row y. */
-SW__INLINE const float *
-sw__row(const float *inter, const float *const *rows, int w, int ch, long y)
-{
-  return rows != NULL ? rows[y] : inter + (size_t)y * (size_t)w * (size_t)ch;
-}
-
 SW__INLINE float
 sw__fetch(const float *inter, const float *const *rows, int w, int h, int ch, long x, long y,
           int c)
