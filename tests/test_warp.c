@@ -396,51 +396,6 @@ test_reading_pieces(void **state)
   }
 }
 
-/* sw_warp_rows_reading_at: the rows in random pieces as in
- * test_reading_pieces, but each piece's rows given apart, each in an
- * allocation of exactly one row (a load past a row's end is a fault under
- * ASan), the rows outside [lo, hi + 1] pointing at a row of NaN (which any
- * read carries into the image): together sw_warp_rows' image bit for bit. */
-static void
-test_reading_apart(void **state)
-{
-  (void)state;
-  rng_state = 0x632be59bd9b4e019ull;
-  for (int it = 0; it < 1500; it++) {
-    warp_case c;
-    random_case(&c, it % 4 == 3);
-    const int H = c.f.height;
-    const size_t row = (size_t)c.f.width * (size_t)c.channels;
-    sw_warp_rows(&c.f, c.inter, c.channels, &c.ref, 0, c.img.height);
-    float *nan_row = malloc(row * sizeof *nan_row);
-    float **own = calloc((size_t)H, sizeof *own);
-    const float **rows = calloc((size_t)H, sizeof *rows);
-    assert_true(nan_row != NULL && own != NULL && rows != NULL);
-    for (size_t i = 0; i < row; i++)
-      nan_row[i] = NAN;
-    for (int y = 0; y < H; y++) {
-      own[y] = malloc(row * sizeof **own);
-      assert_non_null(own[y]);
-      memcpy(own[y], c.inter + (size_t)y * row, row * sizeof **own);
-    }
-    long at = -3, end = (long)H + 2;
-    while (at <= end) {
-      long lo = at, hi = rng() % 5 == 0 ? end : at + irange(0, 8);
-      for (int y = 0; y < H; y++)
-        rows[y] = y >= lo && y <= hi + 1 ? own[y] : nan_row;
-      sw_warp_rows_reading_at(&c.f, rows, c.channels, &c.img, 0, c.img.height, lo, hi);
-      at = hi + 1;
-    }
-    expect_same(&c, "sw_warp_rows_reading_at in pieces", it);
-    for (int y = 0; y < H; y++)
-      free(own[y]);
-    free(own);
-    free(rows);
-    free(nan_row);
-    case_free(&c);
-  }
-}
-
 /* sw_warp_rows_needed: the warp of those final rows reads no other
  * intermediate row.  Every other row is poisoned with NaN, which any read
  * of it (a zero weight included) would carry into the image; and a range
@@ -483,7 +438,6 @@ main(void)
     cmocka_unit_test(test_rows_large),
     cmocka_unit_test(test_reading_one_range),
     cmocka_unit_test(test_reading_pieces),
-    cmocka_unit_test(test_reading_apart),
     cmocka_unit_test(test_rows_needed),
   };
   return cmocka_run_group_tests(tests, NULL, NULL);

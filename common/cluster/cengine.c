@@ -9,7 +9,6 @@
 
 #include "sw_now.h"
 #include "sw_orient.h"
-#include "sw_warp.h"
 
 int
 sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
@@ -58,7 +57,6 @@ sw_cengine_free(sw_cengine *ce)
     free(F->covered);
     free(F->rowin);
     free(F->warped);
-    free(F->rowp);
     sw_image_free(F->img);
     for (int i = 0; i < F->strip_cap && F->strips; i++)
       free(F->strips[i].part);
@@ -317,15 +315,6 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
        * FRAMEs go. */
       ce->fr->warp_ready = 1;
       ce->fr->outside_done = 0;
-      if (!ce->fr->bands) {
-        const int H = ce->fr->f.height;
-        const size_t row = (size_t)ce->fr->f.width * (size_t)ch;
-        if (sw_grow((void **)&ce->fr->rowp, &ce->fr->rowp_cap, (size_t)(H > 0 ? H : 1),
-                    sizeof *ce->fr->rowp))
-          return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
-        for (int y = 0; y < H; y++)
-          ce->fr->rowp[y] = ce->fr->inter + (size_t)y * row;
-      }
     }
   }
   /* A binary swap holds every worker within its frame: only with no other

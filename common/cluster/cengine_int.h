@@ -128,13 +128,6 @@ typedef struct sw__cframe {
   int warp_ready;    /* img is this frame's and every pixel ready so far is warped */
   int outside_done;  /* with warp_ready: the pixels reading no row are */
   double warp_ms;    /* spent on that */
-  /* With warp_ready and STRIPs: each intermediate row's place for the warp
-   * (sw_warp_rows_reading_at), row y in inter except, while its STRIP is
-   * being merged, the strip's own rows between its first and last, which
-   * are warped where they came and never copied (the first and last are:
-   * the pixels that read them and a neighbour's row come later). */
-  const float **rowp;
-  size_t rowp_cap;
   /* Its workers warp their bands (sw_cengine_opts.bands; sheared only):
    * which intermediate rows are in inter (the strips' border rows), and
    * which first rows r (index r + 1, r in [-1, height - 1]) have their

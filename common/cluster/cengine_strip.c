@@ -7,7 +7,6 @@
 #include <string.h>
 
 #include "sw_now.h"
-#include "sw_warp.h"
 
 /* Warping as the scanlines come (sw_cengine_opts.warp_late off): a final
  * pixel whose footprint starts on intermediate row r reads rows r and r + 1
@@ -30,8 +29,7 @@ sw__cengine_warp_outside(sw_cengine *ce)
   ce->warp_total_ms += sw_now_ms() - t0;
 }
 
-/* Scanlines [s0, s1) were just merged (and marked covered); F->rowp says
- * where each row lies. */
+/* Scanlines [s0, s1) were just merged (and marked covered). */
 static void
 sw__warp_run(sw_cengine *ce, int s0, int s1)
 {
@@ -48,7 +46,7 @@ sw__warp_run(sw_cengine *ce, int s0, int s1)
   long hi = (s1 < b || s1 == H) ? s1 - 1 : s1 - 2;
   int ch = sw_renderer_classifier(ce->r)->channels;
   double t0 = sw_now_ms();
-  sw_warp_rows_reading_at(&F->f, F->rowp, ch, F->img, 0, F->img->height, lo, hi);
+  sw_warp_rows_reading(&F->f, F->inter, ch, F->img, 0, F->img->height, lo, hi);
   F->warp_ms += sw_now_ms() - t0;
   ce->warp_total_ms += sw_now_ms() - t0;
 }
@@ -164,25 +162,15 @@ sw_cengine_strip(sw_cengine *ce, int id, uint32_t frame_id, const sw_msg_strip *
       int e = v;
       while (e < hit->v1 && !ce->fr->covered[e])
         ce->fr->covered[e++] = 1;
-      const float *src = m->data + (size_t)(v - hit->v0) * row;
+      /* Copied, then warped from the copy: warping straight from the
+       * ring (rows apart, or the strip's rows where they lie and the seams
+       * from the copy) cost the warp more than this copy (README, issue 12
+       * loopback). */
+      sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, e,
+                               m->data + (size_t)(v - hit->v0) * row);
       if (ce->fr->warp_ready) {
-        /* Every pixel that reads a row between the run's first and last
-         * is warped now, from the strip where it lies (the shared ring or
-         * the message): only those two rows are kept, for the pixels that
-         * read them and a neighbouring run's row. */
-        const float **rp = ce->fr->rowp;
-        sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, v + 1, src);
-        if (e - v > 1)
-          sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, e - 1, e,
-                                   src + (size_t)(e - 1 - v) * row);
-        for (int y = v + 1; y < e - 1; y++)
-          rp[y] = src + (size_t)(y - v) * row;
         sw__cengine_warp_outside(ce);
         sw__warp_run(ce, v, e);
-        for (int y = v + 1; y < e - 1; y++)
-          rp[y] = ce->fr->inter + (size_t)y * row;   /* never read again; not left dangling */
-      } else {
-        sw_partition_merge_strip(ce->fr->inter, ce->fr->f.width, ch, v, e, src);
       }
       hit->merged += e - v;
       v = e;

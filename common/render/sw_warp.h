@@ -25,12 +25,4 @@ void sw_warp_rows_needed(const sw_factor *f, int width, int y0, int y1, long *lo
  * they are one run; the cluster's bands (sw_band.h) are such runs. */
 void sw_warp_run(const sw_factor *f, int width, int py, long lo, long hi, int *a, int *b);
 
-/* sw_warp_rows_reading (sw_composite.h) from an intermediate image whose
- * rows lie apart: row y at rows[y], each f->width * channels floats.  Only
- * the rows the warped pixels read are looked at (those in [lo, hi + 1]
- * within [0, f->height - 1]); every pixel gets the same bits as from the
- * whole image. */
-void sw_warp_rows_reading_at(const sw_factor *f, const float *const *rows, int channels,
-                             sw_image *out, int y0, int y1, long lo, long hi);
-
 #endif

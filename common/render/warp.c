@@ -8,8 +8,7 @@
  * sw_warp_rows_reading warps only the pixels that read given intermediate
  * rows, with the same arithmetic, so that a cluster coordinator can warp
  * each pixel as soon as its rows are in (cengine.c) and still produce the
- * serial renderer's image bit for bit; sw_warp_rows_reading_at does it
- * from rows that lie apart (a strip where it came, not copied).
+ * serial renderer's image bit for bit.
  *
  * Speed without changing a bit: along a final row u and v are monotonic in
  * px, so the pixels whose four neighbours are all inside form one run, found
@@ -29,21 +28,11 @@
 #include <emmintrin.h>
 #endif
 
-/* Every helper below takes the intermediate image either whole (inter, rows
- * NULL: the serial warp) or as a table of its rows (rows[y] row y, inter
- * unused: sw_warp_rows_reading_at, the cluster's strips where they came).
- * They are inlined into each entry point, so the serial warp's code keeps
- * its address arithmetic and every path computes the same floats. */
-#define SW__INLINE static inline __attribute__((always_inline))
-
-SW__INLINE float
-sw__fetch(const float *inter, const float *const *rows, int w, int h, int ch, long x, long y,
-          int c)
+static inline float
+sw__fetch(const float *inter, int w, int h, int ch, long x, long y, int c)
 {
   if (x < 0 || y < 0 || x >= w || y >= h)
     return 0.0f;
-  if (rows != NULL)
-    return rows[y][(size_t)x * (size_t)ch + (size_t)c];
   return inter[((size_t)y * (size_t)w + (size_t)x) * (size_t)ch + (size_t)c];
 }
 
@@ -67,9 +56,9 @@ sw__floor(double u)
   return iu - (u < (double)iu);
 }
 
-SW__INLINE void
-sw__warp_pixel(const float *inter, const float *const *rows, int W, int H, int channels,
-               double u, double v, float *dst)
+static inline void
+sw__warp_pixel(const float *inter, int W, int H, int channels, double u, double v,
+               float *dst)
 {
   u = sw__clamp(u, W);
   v = sw__clamp(v, H);
@@ -77,14 +66,8 @@ sw__warp_pixel(const float *inter, const float *const *rows, int W, int H, int c
   double fu = (double)iu, fv = (double)iv;
   float wu = (float)(u - fu), wv = (float)(v - fv);
   if (iu >= 0 && iv >= 0 && iu + 1 < W && iv + 1 < H) {
-    const float *p0, *p1;
-    if (rows != NULL) {
-      p0 = rows[iv] + (size_t)iu * (size_t)channels;
-      p1 = rows[iv + 1] + (size_t)iu * (size_t)channels;
-    } else {
-      p0 = inter + ((size_t)iv * (size_t)W + (size_t)iu) * (size_t)channels;
-      p1 = p0 + (size_t)W * (size_t)channels;
-    }
+    const float *p0 = inter + ((size_t)iv * (size_t)W + (size_t)iu) * (size_t)channels;
+    const float *p1 = p0 + (size_t)W * (size_t)channels;
     for (int c = 0; c < channels; c++) {
       float top = p0[c] + wu * (p0[channels + c] - p0[c]);
       float bot = p1[c] + wu * (p1[channels + c] - p1[c]);
@@ -93,10 +76,10 @@ sw__warp_pixel(const float *inter, const float *const *rows, int W, int H, int c
     return;
   }
   for (int c = 0; c < channels; c++) {
-    float p00 = sw__fetch(inter, rows, W, H, channels, iu, iv, c);
-    float p10 = sw__fetch(inter, rows, W, H, channels, iu + 1, iv, c);
-    float p01 = sw__fetch(inter, rows, W, H, channels, iu, iv + 1, c);
-    float p11 = sw__fetch(inter, rows, W, H, channels, iu + 1, iv + 1, c);
+    float p00 = sw__fetch(inter, W, H, channels, iu, iv, c);
+    float p10 = sw__fetch(inter, W, H, channels, iu + 1, iv, c);
+    float p01 = sw__fetch(inter, W, H, channels, iu, iv + 1, c);
+    float p11 = sw__fetch(inter, W, H, channels, iu + 1, iv + 1, c);
     float top = p00 + wu * (p10 - p00);
     float bot = p01 + wu * (p11 - p01);
     dst[c] = top + wv * (bot - top);
@@ -138,13 +121,12 @@ sw__run(double c, double d, int lim, int a, int b, long klo, long khi, int *s, i
 }
 
 /* Pixels [a, b) of one final row one at a time (u, v: the row's at px 0). */
-SW__INLINE void
-sw__warp_each(const float *inter, const float *const *rows, int W, int H, int ch, double u,
-              double du, double v, double dv, int a, int b, float *dst)
+static void
+sw__warp_each(const float *inter, int W, int H, int ch, double u, double du, double v,
+              double dv, int a, int b, float *dst)
 {
   for (int px = a; px < b; px++)
-    sw__warp_pixel(inter, rows, W, H, ch, u + du * px, v + dv * px,
-                   dst + (size_t)px * (size_t)ch);
+    sw__warp_pixel(inter, W, H, ch, u + du * px, v + dv * px, dst + (size_t)px * (size_t)ch);
 }
 
 #if defined(__SSE2__)
@@ -181,9 +163,9 @@ sw__lerp4(__m128 a, __m128 b, __m128 w)
 
 /* Pixels [a, b) of one final row, every one with its four neighbours inside
  * the intermediate image (no clamp, no bounds checks). */
-SW__INLINE void
-sw__warp_inside(const float *inter, const float *const *rows, int W, int H, int ch, double u,
-                double du, double v, double dv, int a, int b, float *dst)
+static void
+sw__warp_inside(const float *inter, int W, int H, int ch, double u, double du, double v,
+                double dv, int a, int b, float *dst)
 {
   int px = a;
 #if defined(__SSE2__)
@@ -199,24 +181,15 @@ sw__warp_inside(const float *inter, const float *const *rows, int W, int H, int 
       int cu4[4], cv4[4];
       _mm_storeu_si128((__m128i *)cu4, iu);
       _mm_storeu_si128((__m128i *)cv4, iv);
-      /* p: each pixel's top left neighbour; n: its bottom left (the row
-       * below, row floats on in a whole image). */
-      const float *p[4], *n[4];
-      for (int l = 0; l < 4; l++) {
-        if (rows != NULL) {
-          p[l] = rows[cv4[l]] + (size_t)cu4[l] * (size_t)ch;
-          n[l] = rows[cv4[l] + 1] + (size_t)cu4[l] * (size_t)ch;
-        } else {
-          p[l] = inter + ((size_t)cv4[l] * (size_t)W + (size_t)cu4[l]) * (size_t)ch;
-          n[l] = p[l] + row;
-        }
-      }
+      const float *p[4];
+      for (int l = 0; l < 4; l++)
+        p[l] = inter + ((size_t)cv4[l] * (size_t)W + (size_t)cu4[l]) * (size_t)ch;
       float *o = dst + (size_t)px * (size_t)ch;
       if (ch == 1) {
         /* A pixel's two neighbours along u are adjacent: one 8-byte load
          * per row and pixel, then split into the four lanes. */
         __m128 t0 = sw__pair2(p[0], p[1]), t1 = sw__pair2(p[2], p[3]);
-        __m128 b0 = sw__pair2(n[0], n[1]), b1 = sw__pair2(n[2], n[3]);
+        __m128 b0 = sw__pair2(p[0] + row, p[1] + row), b1 = sw__pair2(p[2] + row, p[3] + row);
         __m128 p00 = _mm_shuffle_ps(t0, t1, _MM_SHUFFLE(2, 0, 2, 0));
         __m128 p10 = _mm_shuffle_ps(t0, t1, _MM_SHUFFLE(3, 1, 3, 1));
         __m128 p01 = _mm_shuffle_ps(b0, b1, _MM_SHUFFLE(2, 0, 2, 0));
@@ -234,15 +207,14 @@ sw__warp_inside(const float *inter, const float *const *rows, int W, int H, int 
       _mm_storeu_ps(wu4, wu);
       _mm_storeu_ps(wv4, wv);
       for (int l = 0; l < 4; l++) {
-        const float *q = p[l], *qn = n[l];
-        /* Rows apart: the load past the pixel must stay in its own row. */
-        if (rows != NULL ? (size_t)cu4[l] * 3 + 7 > row : (size_t)(q - inter) + row + 7 > total) {
-          sw__warp_pixel(inter, rows, W, H, 3, u + du * (px + l), v + dv * (px + l), o + 3 * l);
+        const float *q = p[l];
+        if ((size_t)(q - inter) + row + 7 > total) {
+          sw__warp_pixel(inter, W, H, 3, u + du * (px + l), v + dv * (px + l), o + 3 * l);
           continue;
         }
         __m128 w = _mm_set1_ps(wu4[l]);
         __m128 top = sw__lerp4(_mm_loadu_ps(q), _mm_loadu_ps(q + 3), w);
-        __m128 bot = sw__lerp4(_mm_loadu_ps(qn), _mm_loadu_ps(qn + 3), w);
+        __m128 bot = sw__lerp4(_mm_loadu_ps(q + row), _mm_loadu_ps(q + row + 3), w);
         __m128 res = sw__lerp4(top, bot, _mm_set1_ps(wv4[l]));
         if (px + l + 1 < b) {
           _mm_storeu_ps(o + 3 * l, res);
@@ -257,13 +229,13 @@ sw__warp_inside(const float *inter, const float *const *rows, int W, int H, int 
 #endif
   /* The rest (and builds without SSE2): the formula itself, which takes its
    * interior branch for every one of these pixels. */
-  sw__warp_each(inter, rows, W, H, ch, u, du, v, dv, px, b, dst);
+  sw__warp_each(inter, W, H, ch, u, du, v, dv, px, b, dst);
 }
 
 /* Pixels [a, b) of one final row (u, v: the row's at px 0). */
-SW__INLINE void
-sw__warp_span(const sw_factor *f, const float *inter, const float *const *rows, int ch,
-              double u, double v, int a, int b, float *dst)
+static void
+sw__warp_span(const sw_factor *f, const float *inter, int ch, double u, double v, int a,
+              int b, float *dst)
 {
   const int W = f->width, H = f->height;
   const double du = f->warp[0][0], dv = f->warp[1][0];
@@ -283,25 +255,10 @@ sw__warp_span(const sw_factor *f, const float *inter, const float *const *rows, 
   if (i1 <= i0)
     i0 = i1 = t1;   /* no inside run: the whole touching run is border */
   memset(dst + (size_t)a * (size_t)ch, 0, (size_t)(t0 - a) * (size_t)ch * sizeof *dst);
-  sw__warp_each(inter, rows, W, H, ch, u, du, v, dv, t0, i0, dst);
-  sw__warp_inside(inter, rows, W, H, ch, u, du, v, dv, i0, i1, dst);
-  sw__warp_each(inter, rows, W, H, ch, u, du, v, dv, i1, t1, dst);
+  sw__warp_each(inter, W, H, ch, u, du, v, dv, t0, i0, dst);
+  sw__warp_inside(inter, W, H, ch, u, du, v, dv, i0, i1, dst);
+  sw__warp_each(inter, W, H, ch, u, du, v, dv, i1, t1, dst);
   memset(dst + (size_t)t1 * (size_t)ch, 0, (size_t)(b - t1) * (size_t)ch * sizeof *dst);
-}
-
-/* The two instances: the whole image, and its rows apart. */
-static __attribute__((noinline)) void
-sw__span_whole(const sw_factor *f, const float *inter, int ch, double u, double v, int a,
-               int b, float *dst)
-{
-  sw__warp_span(f, inter, NULL, ch, u, v, a, b, dst);
-}
-
-static __attribute__((noinline)) void
-sw__span_apart(const sw_factor *f, const float *const *rows, int ch, double u, double v,
-               int a, int b, float *dst)
-{
-  sw__warp_span(f, NULL, rows, ch, u, v, a, b, dst);
 }
 
 /* Final row py's u and v at px 0. */
@@ -378,7 +335,7 @@ sw_warp_rows(const sw_factor *f, const float *inter, int channels,
     float *dst = out->px + (size_t)py * (size_t)out->width * (size_t)channels;
     double u, v;
     sw__row_start(f, py, &u, &v);
-    sw__span_whole(f, inter, channels, u, v, 0, out->width, dst);
+    sw__warp_span(f, inter, channels, u, v, 0, out->width, dst);
   }
 }
 
@@ -399,10 +356,9 @@ sw_warp_run(const sw_factor *f, int width, int py, long lo, long hi, int *a, int
   sw__run(v, f->warp[1][0], H, 0, width, lo, hi, a, b);
 }
 
-/* sw_warp_rows_reading over the image whole (rows NULL) or its rows apart. */
-static void
-sw__rows_reading(const sw_factor *f, const float *inter, const float *const *rows,
-                 int channels, sw_image *out, int y0, int y1, long lo, long hi)
+void
+sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_image *out,
+                     int y0, int y1, long lo, long hi)
 {
   sw__rows_touching(f, out->width, y0, y1, lo, hi, &y0, &y1);
   for (int py = y0; py < y1; py++) {
@@ -413,26 +369,9 @@ sw__rows_reading(const sw_factor *f, const float *inter, const float *const *row
     if (b > a) {
       double u, v;
       sw__row_start(f, py, &u, &v);
-      if (rows != NULL)
-        sw__span_apart(f, rows, channels, u, v, a, b, dst);
-      else
-        sw__span_whole(f, inter, channels, u, v, a, b, dst);
+      sw__warp_span(f, inter, channels, u, v, a, b, dst);
     }
   }
-}
-
-void
-sw_warp_rows_reading(const sw_factor *f, const float *inter, int channels, sw_image *out,
-                     int y0, int y1, long lo, long hi)
-{
-  sw__rows_reading(f, inter, NULL, channels, out, y0, y1, lo, hi);
-}
-
-void
-sw_warp_rows_reading_at(const sw_factor *f, const float *const *rows, int channels,
-                        sw_image *out, int y0, int y1, long lo, long hi)
-{
-  sw__rows_reading(f, NULL, rows, channels, out, y0, y1, lo, hi);
 }
 
 void
