@@ -175,8 +175,8 @@ test_bit_identical(void **state)
       fixture_scene(&fx, 40, (int)(ci % 2), ci == 5 ? 2 : 1);
       /* Strips through the shared rings (the default for forked workers),
        * and over TCP for one count of each method; 1-4 workers answer in
-       * STRIPs that the coordinator warps where they lie (in the ring, or
-       * the message), 5 and 8 as --warp auto has them. */
+       * STRIPs that the coordinator merges and warps as they come, 5 and 8
+       * as --warp auto has them. */
       const int tcp = ci == 2;
       sw_cluster_opts o = { .method = methods[mi], .workers = counts[ci],
                             .transport = tcp ? SW_CLUSTER_TRANSPORT_TCP : 0,
@@ -608,8 +608,8 @@ test_pipelined_faults(void **state)
     fixture fx;
     fixture_scene_stop(&fx, 40, 1, 1, 1.0);
     hook_ctx hk = { &fx, 1, SIGKILL, 5 };
-    /* m3 and weighted: STRIPs warped from the rings with frames in
-     * flight; m4 as --warp auto has it. */
+    /* m3 and weighted: STRIPs through the rings, warped as they come,
+     * with frames in flight; m4 as --warp auto has it. */
     sw_cluster_opts o = { .method = m, .workers = m == SW_PARTITION_M1 ? 4 : 3,
                           .pipeline = 3, .slow_index = 1, .slow_factor = 4.0,
                           .deadline_min_ms = 300, .frame_hook = kill_hook, .hook_arg = &hk,

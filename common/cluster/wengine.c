@@ -82,7 +82,7 @@ struct sw_wengine {
   sw_shmring *ring;      /* the coordinator's ring for answer bodies (borrowed), or NULL */
   uint64_t shm_sent;     /* answers whose body went through it */
   /* Its CPU quota in cores (sw_cpus_quota) and when it was read (ms): the
-   * cgroup files cost a worker 2-3% of a small frame read every FRAME. */
+   * cgroup files cost a worker about 2% of a small frame read every FRAME. */
   double quota;
   double quota_at;
   sw_image *band;        /* BAND answers: the final image its bands are warped into */
