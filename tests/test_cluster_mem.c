@@ -2124,8 +2124,9 @@ test_bands_orbit_drops(void **state)
 
 /* SW_CENGINE_BANDS_AUTO: a final image smaller than the intermediate one
  * comes in BANDs, a larger one in STRIPs; both the serial image.  A lone
- * worker answers in STRIPs at any size (the coordinator's idle core warps),
- * also when it is the last one left of several. */
+ * worker on loopback (its link INFINITY) answers in STRIPs at any size (the
+ * coordinator's idle core warps), also when it is the last one left of
+ * several; a lone remote one (a link measured, or none yet) in BANDs. */
 static void
 test_bands_auto(void **state)
 {
@@ -2146,17 +2147,22 @@ test_bands_auto(void **state)
       assert_true(c.strips > strips && c.bands == bands);
   }
   cluster_free(&c);
-  /* Two workers, one lost in the first frame (begun in bands): the
-   * frames after it come in strips; and a cluster of one from the start. */
-  for (int nw = 2; nw >= 1; nw--) {
+  /* Two workers on loopback, one lost in the first frame (begun in bands):
+   * the frames after it come in strips; a cluster of one from the start;
+   * and one whose link is 1 GB/s or unknown, in bands. */
+  const double links[] = { INFINITY, INFINITY, 1e6, 0.0 };
+  for (int t = 0; t < 4; t++) {
+    const int nw = t == 0 ? 2 : 1;
     cluster_init(&c, nw, SW_PARTITION_WEIGHTED, 1, 1, NULL);
+    for (int k = 0; k < nw; k++)
+      sw_cengine_set_link(c.ce, c.id[k], links[t]);
     for (int i = 0; i < 3; i++) {
       sw_view v = { 30.0 + 70.0 * i, 20.0, 24, 24, 1.0 };
       int strips = c.strips, bands = c.bands;
-      sw_image *img = cluster_frame(&c, &v, (uint32_t)(i + 1), nw == 2 && i == 0 ? 1 : -1);
+      sw_image *img = cluster_frame(&c, &v, (uint32_t)(i + 1), t == 0 && i == 0 ? 1 : -1);
       expect_serial(&c, &v, img);
       sw_image_free(img);
-      if (nw == 2 && i == 0)
+      if ((t == 0 && i == 0) || t >= 2)
         assert_true(c.bands > bands && c.strips == strips);
       else
         assert_true(c.strips > strips && c.bands == bands);

@@ -210,6 +210,20 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
 }
 
 
+/* One worker is alive, and its link is this machine's (sw_cengine_set_link
+ * INFINITY: loopback). */
+static int
+sw__lone_local(const sw_cengine *ce)
+{
+  int n = 0, local = 0;
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].alive) {
+      n++;
+      local = isinf(ce->w[i].link);
+    }
+  return n == 1 && local;
+}
+
 static int
 sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
 {
@@ -289,12 +303,13 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     memset(ce->fr->covered, 0, (size_t)ce->fr->f.height);
     /* Auto: bands when the final image is no larger than the
-     * intermediate one, and more than one worker shares the warp; a lone
-     * worker would do the whole warp on the frame's critical path while
-     * the coordinator's core waits (cthead 256^2: its frame 1.14-1.20x the
-     * serial one with bands, README issue 12 loopback). */
+     * intermediate one, unless the one worker left is on this machine: it
+     * would do the whole warp on the frame's critical path while the
+     * coordinator's core waits (cthead 256^2: its CPU a frame 1.04-1.08x
+     * the serial one's with bands, 0.92-1.03x without, README issue 12
+     * loopback).  A remote one keeps its band, a tenth of a strip's bytes. */
     ce->fr->bands = ce->o.bands == SW_CENGINE_BANDS_AUTO
-                    ? sw_cengine_alive(ce) > 1 &&
+                    ? !sw__lone_local(ce) &&
                           (size_t)view->width * (size_t)view->height <=
                               (size_t)ce->fr->f.width * (size_t)ce->fr->f.height
                     : ce->o.bands != 0;
