@@ -1384,6 +1384,63 @@ test_cthead_balance(void **state)
   scene_free(sc);
 }
 
+/* Equal finishing times with a fixed time per strip (issue 11): the
+ * weights give every worker the same fixed part plus cost over speed, add
+ * up to the total, hold a worker whose fixed time would leave it almost
+ * nothing at the floor, are the speeds bit for bit with no fixed time, and
+ * the split on them is sw_partition_weighted's on those weights. */
+static void
+test_fixed_speeds(void **state)
+{
+  (void)state;
+  double eff[3];
+  const double speed[3] = { 4.0, 1.0, 2.5 }, fixed[3] = { 0.5, 2.0, 1.25 };
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, fixed, 2, 100.0), 0);
+  /* T = (100 + 0.5 * 4 + 2 * 1) / 5 = 20.8 */
+  assert_true(fabs(eff[0] - 81.2) < 1e-9 && fabs(eff[1] - 18.8) < 1e-9);
+  assert_true(fabs((fixed[0] + eff[0] / speed[0]) - (fixed[1] + eff[1] / speed[1])) < 1e-9);
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, fixed, 3, 37.0), 0);
+  const double t0 = fixed[0] + eff[0] / speed[0];
+  for (int w = 1; w < 3; w++)
+    assert_true(fabs(fixed[w] + eff[w] / speed[w] - t0) < 1e-9);
+  assert_true(fabs(eff[0] + eff[1] + eff[2] - 37.0) < 1e-9);
+  /* The split on them: 1000 items of 0.1, worker 0 gets 812 (81.2 of 100). */
+  double *cost = malloc(1000 * sizeof *cost);
+  assert_non_null(cost);
+  for (int i = 0; i < 1000; i++)
+    cost[i] = 0.1;
+  sw_strip out[2];
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, fixed, 2, 100.0), 0);
+  assert_int_equal(sw_partition_weighted(out, 2, cost, 1000, eff), 0);
+  assert_true(abs(out[0].v1 - 812) <= 1 && out[1].v1 == 1000);
+  free(cost);
+  /* A fixed time past the frame's: held at the floor, T solved without it. */
+  const double one[2] = { 1.0, 1.0 }, big[2] = { 0.0, 50.0 };
+  assert_int_equal(sw_partition_fixed_speeds(eff, one, big, 2, 10.0), 0);
+  const double T = 10.0 / (1.0 + SW_PARTITION_FIXED_FLOOR);
+  assert_true(fabs(eff[0] - T) < 1e-9 && fabs(eff[1] - SW_PARTITION_FIXED_FLOOR * T) < 1e-9);
+  /* No fixed time (or nothing to split): the speeds themselves. */
+  const double zero[3] = { 0.0, 0.0, 0.0 };
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, zero, 3, 37.0), 0);
+  assert_memory_equal(eff, speed, sizeof speed);
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, NULL, 3, 37.0), 0);
+  assert_memory_equal(eff, speed, sizeof speed);
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, fixed, 3, 0.0), 0);
+  assert_memory_equal(eff, speed, sizeof speed);
+  /* Speed 0 stays 0, in place too. */
+  double sp[3] = { 2.0, 0.0, 2.0 };
+  assert_int_equal(sw_partition_fixed_speeds(sp, sp, fixed, 3, 10.0), 0);
+  assert_true(sp[1] == 0.0 && fabs(sp[0] + sp[2] - 10.0) < 1e-9);
+  /* Bad input. */
+  const double neg[2] = { 0.0, -1.0 }, nan2[2] = { 0.0, NAN };
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, neg, 2, 10.0), SW_EINVAL);
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, nan2, 2, 10.0), SW_EINVAL);
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, fixed, 2, -1.0), SW_EINVAL);
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, fixed, 2, INFINITY), SW_EINVAL);
+  assert_int_equal(sw_partition_fixed_speeds(eff, speed, fixed, 0, 10.0), SW_EINVAL);
+  assert_int_equal(sw_partition_fixed_speeds(eff, zero, fixed, 2, 10.0), SW_EINVAL);
+}
+
 int
 main(void)
 {
@@ -1395,6 +1452,7 @@ main(void)
     cmocka_unit_test(test_strip_partitions),
     cmocka_unit_test(test_weighted_edge_cases),
     cmocka_unit_test(test_weighted_shares),
+    cmocka_unit_test(test_fixed_speeds),
     cmocka_unit_test(test_speed_update),
     cmocka_unit_test(test_merge_bit_identical),
     cmocka_unit_test(test_m4_formulas),

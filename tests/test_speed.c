@@ -499,6 +499,61 @@ test_cost_fit(void **state)
   assert_true(cost[5] == sw_cost_model_eval(&m, x + 5 * SW_COST_TERMS));
 }
 
+/* The fixed part of a strip's time (sw_fixed, issue 11): strips of spread
+ * costs at 2 ms plus cost / 10 give A = 20 (cost units); exact proportional
+ * times give 0; strips of one cost say nothing and leave A; a known change
+ * of speed keeps it (the kept times rescaled); with +-10% noise on the
+ * times it comes within 30%. */
+static void
+test_fixed_fit(void **state)
+{
+  (void)state;
+  sw_fixed f;
+  sw_fixed_init(&f);
+  for (int i = 0; i < SW_FIXED_MIN_N - 1; i++)
+    sw_fixed_add(&f, 50.0 + 13.0 * i, 2.0 + (50.0 + 13.0 * i) / 10.0);
+  assert_true(sw_fixed_get(&f) == 0.0);   /* too few */
+  for (int i = SW_FIXED_MIN_N - 1; i < 30; i++)
+    sw_fixed_add(&f, 50.0 + (i * 37 % 100), 2.0 + (50.0 + (i * 37 % 100)) / 10.0);
+  assert_true(fabs(sw_fixed_get(&f) - 20.0) < 1e-6);
+  for (int i = 0; i < SW_FIXED_STRIPS; i++)
+    sw_fixed_add(&f, 100.0, 12.0);   /* on the line, then one cost only */
+  for (int i = 0; i < 4; i++)
+    sw_fixed_add(&f, 100.0, 30.0);   /* one cost: nothing to fit, A stands */
+  assert_true(fabs(sw_fixed_get(&f) - 20.0) < 1e-6);
+  sw_fixed_init(&f);
+  for (int i = 0; i < 30; i++)
+    sw_fixed_add(&f, 50.0 + (i * 37 % 100), (50.0 + (i * 37 % 100)) / 10.0);
+  assert_true(sw_fixed_get(&f) == 0.0);   /* proportional */
+  /* A 4x slower worker (a 25% quota) after a rescale: still 20. */
+  sw_fixed_init(&f);
+  for (int i = 0; i < 20; i++)
+    sw_fixed_add(&f, 50.0 + (i * 37 % 100), 2.0 + (50.0 + (i * 37 % 100)) / 10.0);
+  sw_fixed_rescale(&f, 0.25);
+  for (int i = 0; i < 10; i++) {
+    sw_fixed_add(&f, 20.0 + (i * 7 % 30), 4.0 * (2.0 + (20.0 + (i * 7 % 30)) / 10.0));
+    assert_true(fabs(sw_fixed_get(&f) - 20.0) < 1e-6);
+  }
+  /* Noise. */
+  sw_fixed_init(&f);
+  unsigned x = 12345;
+  for (int i = 0; i < SW_FIXED_STRIPS; i++) {
+    x = x * 1103515245u + 12345u;
+    double noise = 0.9 + 0.2 * (double)((x >> 8) & 0xffff) / 65535.0;
+    double c = 50.0 + (i * 37 % 100);
+    sw_fixed_add(&f, c, noise * (2.0 + c / 10.0));
+  }
+  print_message("  A with +-10%% noise: %.2f (truth 20)\n", sw_fixed_get(&f));
+  assert_true(fabs(sw_fixed_get(&f) - 20.0) < 6.0);
+  /* Bad samples are ignored. */
+  double before = sw_fixed_get(&f);
+  sw_fixed_add(&f, NAN, 1.0);
+  sw_fixed_add(&f, 1.0, -1.0);
+  sw_fixed_add(&f, 0.0, 1.0);
+  sw_fixed_rescale(&f, 0.0);
+  assert_true(sw_fixed_get(&f) == before);
+}
+
 int
 main(void)
 {
@@ -511,6 +566,7 @@ main(void)
     cmocka_unit_test(test_kind_switch),
     cmocka_unit_test(test_warm_up),
     cmocka_unit_test(test_cost_fit),
+    cmocka_unit_test(test_fixed_fit),
   };
   return cmocka_run_group_tests_name("speed (sustained, with a change detector)", tests, NULL, NULL);
 }

@@ -186,16 +186,29 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
     return 0;
   sw_strip parts[SW_CENGINE_MAX_WORKERS];
   int n = v1 - v0, err;
-  /* A frame's whole split (not a re-plan of lost scanlines) keeps its
-   * shares while moving them gains less than it costs. */
-  if (ce->method == SW_PARTITION_WEIGHTED && v0 == 0 && v1 == ce->fr->f.height && exclude < 0 &&
-      (err = sw__cengine_hold_shares(ce, ids, speed, p, diag)) != 0)
-    return err;
+  /* Weighted: equal finishing times with each worker's fixed time per
+   * strip (sw_partition_fixed_speeds; the weights are the speeds while
+   * none is known), and a frame's whole split (not a re-plan of lost
+   * scanlines) keeps its shares while moving them gains less than it
+   * costs. */
+  double weight[SW_CENGINE_MAX_WORKERS], fixed[SW_CENGINE_MAX_WORKERS];
+  if (ce->method == SW_PARTITION_WEIGHTED) {
+    for (int k = 0; k < p; k++)
+      fixed[k] = sw__cengine_fixed_cost(ce, ids[k]) / speed[k];
+    if ((err = sw_partition_fixed_speeds(weight, speed, fixed, p,
+                                         sw_planes_cost(&ce->fr->pf, v0, v1))) != 0)
+      return sw_diag_set(diag, err, "cluster: weighing %d workers failed", p);
+    if (v0 == 0 && v1 == ce->fr->f.height && exclude < 0 &&
+        (err = sw__cengine_hold_shares(ce, ids, weight, speed, fixed, p, diag)) != 0)
+      return err;
+  } else {
+    memcpy(weight, speed, (size_t)p * sizeof *weight);
+  }
   if (ce->method == SW_PARTITION_M3)
     err = sw_partition_equal(parts, p, n);
   else
     err = sw_planes_weighted(parts, p, &ce->fr->pf, v0, v1,
-                             ce->method == SW_PARTITION_M4 ? NULL : speed);
+                             ce->method == SW_PARTITION_M4 ? NULL : weight);
   if (err)
     return sw_diag_set(diag, err, "cluster: partitioning %d scanlines over %d workers failed", n, p);
   for (int k = 0; k < p; k++) {

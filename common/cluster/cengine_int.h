@@ -55,6 +55,11 @@ typedef struct {
   sw_speed est;
   double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
+  int fn;              /* its strips */
+  /* The fixed part of its strips' time, in units of `general` (sw_speed.h's
+   * sw_fixed): each frame's sample counts it once per strip, and the split
+   * gives it equal finishing times (sw_partition_fixed_speeds). */
+  sw_fixed fix;
   int fkind;           /* the axis of its strips so far, SW__KIND_MIXED for more than one */
   double share;        /* the cores its quota allowed at its last strip, 0: none */
   double acpu, awall;  /* its strips' CPU and wall ms, decayed: the share of a core it gets */
@@ -213,12 +218,14 @@ void sw__cengine_link_reset(sw_cengine *ce, int id);   /* a new worker in slot i
 /* Worker w's link, bytes per ms (sw_cengine_link): INFINITY on loopback,
  * 0 while unknown. */
 double sw__cengine_link(const sw__cworker *w);
-/* A frame's whole split over workers ids (p, at speed): speed[] becomes
- * the speeds the shares were last planned with when moving them would gain
- * less than the link time of the rows it sends (the dead band); otherwise
- * those are set to speed[]. */
-int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p,
-                            sw_diag *diag);
+/* A frame's whole split over workers ids (p, by weight: the speeds, or
+ * with a fixed time per strip sw_partition_fixed_speeds' weights): weight[]
+ * becomes the weights the shares were last planned with when moving them
+ * would gain less than the link time of the rows it sends (the dead band);
+ * otherwise those are set to weight[].  A worker's planned time is
+ * fixed_ms[k] (NULL: 0) plus its cost over rate[k]. */
+int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *weight, const double *rate,
+                            const double *fixed_ms, int p, sw_diag *diag);
 /* cengine_cost.c */
 /* At the start of a frame of view on axis (its encoding enc built; first:
  * the encoding's first frame): a fit that has finished becomes its axis's
@@ -251,6 +258,10 @@ void sw__cengine_note_plan(sw_cengine *ce);
 void sw__cengine_trace(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
+/* Worker i's fixed time per strip of the selected frame's kind, in the
+ * frame's cost units (its ms at w->speed is this over w->speed); 0 when
+ * none is known. */
+double sw__cengine_fixed_cost(const sw_cengine *ce, int i);
 /* Whether rows not deflated yet go to worker id stored: its link takes
  * them faster than the coordinator deflates them. */
 int sw__cengine_store(const sw_cengine *ce, int id);

@@ -156,11 +156,12 @@ sw_cengine_strips_asked_raw(const sw_cengine *ce, int id)
  * who renders a scanline: the image is the same either way. */
 
 /* The slowest worker's planned time (ms) under parts (p workers, ids, at
- * speeds speed), and into lack[] the bytes each one's strip reads that it
- * lacks (span: scratch of the encoding's layers). */
+ * speeds speed, fixed ms a strip fixed_ms or NULL), and into lack[] the
+ * bytes each one's strip reads that it lacks (span: scratch of the
+ * encoding's layers). */
 static double
 sw__shares_cost(sw_cengine *ce, const sw_strip *parts, int p, const int *ids,
-                const double *speed, sw_rowspan *span, uint64_t *lack)
+                const double *speed, const double *fixed_ms, sw_rowspan *span, uint64_t *lack)
 {
   const sw__cframe *F = ce->fr;
   double t = 0.0;
@@ -169,6 +170,8 @@ sw__shares_cost(sw_cengine *ce, const sw_strip *parts, int p, const int *ids,
     if (parts[k].v1 <= parts[k].v0)
       continue;
     double ms = sw_planes_cost(&F->pf, parts[k].v0, parts[k].v1) / speed[k];
+    if (fixed_ms != NULL)
+      ms += fixed_ms[k];
     t = ms > t ? ms : t;
     sw_planes_strip_rows(&F->pf, parts[k].v0, parts[k].v1, span);
     lack[k] = sw_rowplan_lacking(&ce->w[ids[k]].rows, F->enc, F->f.axis, &ce->pax[F->f.axis],
@@ -178,7 +181,8 @@ sw__shares_cost(sw_cengine *ce, const sw_strip *parts, int p, const int *ids,
 }
 
 int
-sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw_diag *diag)
+sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, const double *rate,
+                        const double *fixed_ms, int p, sw_diag *diag)
 {
   int held = 1, priced = 0;
   for (int k = 0; k < p; k++) {
@@ -203,8 +207,8 @@ sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p, sw
       return sw_diag_set(diag, err, "cluster: partitioning %d scanlines over %d workers failed",
                          F->f.height, p);
     uint64_t lnow[SW_CENGINE_MAX_WORKERS], lold[SW_CENGINE_MAX_WORKERS];
-    double tnow = sw__shares_cost(ce, now, p, ids, speed, ce->spans, lnow);
-    double told = sw__shares_cost(ce, old, p, ids, speed, ce->spans, lold);
+    double tnow = sw__shares_cost(ce, now, p, ids, rate, fixed_ms, ce->spans, lnow);
+    double told = sw__shares_cost(ce, old, p, ids, rate, fixed_ms, ce->spans, lold);
     double link_ms = 0.0;
     for (int k = 0; k < p; k++) {
       const double link = sw__cengine_link(&ce->w[ids[k]]);

@@ -63,7 +63,9 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
     sw__cworker *w = &ce->w[id];
     w->speed = w->general = speed;   /* a seed: measurements start again */
     sw_speed_init(&w->est, speed);
+    sw_fixed_init(&w->fix);
     w->fcost = w->fms = 0.0;
+    w->fn = 0;
     w->share = w->acpu = w->awall = w->avail_hi = 0.0;
   }
 }
@@ -121,6 +123,30 @@ sw__quota_factor(sw__cworker *w, double q)
   return got > 0 && next > 0 ? next / got : q / w->share;
 }
 
+static double sw__median_of(const double *v, int n);
+
+/* The factor of axis's kind of work: its cost per ms over the workers'
+ * general speeds (1 before any frame of it). */
+static double
+sw__kind_factor(const sw_cengine *ce, int axis)
+{
+  return ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
+}
+
+double
+sw__cengine_fixed_cost(const sw_cengine *ce, int i)
+{
+  if (i < 0 || i >= ce->nworkers || ce->fr == NULL)
+    return 0.0;
+  return sw_fixed_get(&ce->w[i].fix) * sw__kind_factor(ce, ce->fr->f.axis);
+}
+
+double
+sw_cengine_fixed_cost(const sw_cengine *ce, int id)
+{
+  return id >= 0 && id < ce->nworkers && ce->w[id].alive ? sw__cengine_fixed_cost(ce, id) : 0.0;
+}
+
 /* One more strip's timing of worker id for the frame being measured: its
  * cost, the wall ms of its render on the worker's own clock (the time on
  * the link and in the queues is not the worker's speed), and what the
@@ -148,6 +174,7 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
     if (r > SW__SHARE_JUMP || r * SW__SHARE_JUMP < 1.0) {
       r = rescale = sw__quota_factor(w, cpu_share);
       sw_speed_known(&w->est, r);   /* the old samples are another machine's */
+      sw_fixed_rescale(&w->fix, r);
       w->general *= r;
       w->speed *= r;
       w->fcost *= r;   /* the frame measured so far ran at the old share */
@@ -165,6 +192,10 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
   w->fkind = w->fms > 0.0 && w->fkind != axis ? SW__KIND_MIXED : axis;
   w->fcost += cost;
   w->fms += ms;
+  w->fn++;
+  /* The line of its strips' times, in general units (the kind's factor
+   * taken out), so that strips of every axis are on one line. */
+  sw_fixed_add(&w->fix, cost / sw__kind_factor(ce, axis), ms);
   sw__cengine_trace("strip t=%.3f frame=%u w=%d cost=%.0f wall=%.3f cpu=%.3f quota=%.3f got=%.3f "
                     "ms=%.3f rescale=%.3f\n",
                     sw_now_ms(), ce->fr->frame_id, id, cost, wall, cpu_ms, cpu_share,
@@ -211,7 +242,7 @@ sw__push(double *v, int *n, double x)
 void
 sw__cengine_speeds_for(sw_cengine *ce, int axis)
 {
-  double k = ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
+  double k = sw__kind_factor(ce, axis);
   for (int i = 0; i < ce->nworkers; i++) {
     sw__cworker *w = &ce->w[i];
     if (w->alive && w->general > 0)
@@ -234,13 +265,17 @@ sw__cengine_fold_rates(sw_cengine *ce)
   for (int i = 0; i < ce->nworkers; i++) {
     const sw__cworker *w = &ce->w[i];
     if (w->fms > 0.0 && w->est.n > 0 && w->general > 0) {
+      /* Its ms at its general speed, less its strips' fixed part: the
+       * general work its cost was (at most what the ms say, at least a
+       * tenth, whatever a fit in progress holds). */
+      const double g = w->fms * w->general, fixed = w->fn * sw_fixed_get(&w->fix);
       cost += w->fcost;
-      expect += w->fms * w->general;
+      expect += g - fixed > 0.1 * g ? g - fixed : 0.1 * g;
     }
   }
   if (expect > 0)
     sw__push(ce->kind[axis], &ce->nkind[axis], cost / expect);
-  const double k = ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
+  const double k = sw__kind_factor(ce, axis);
   for (int i = 0; i < ce->nworkers; i++) {
     sw__cworker *w = &ce->w[i];
     sw_cengine_speed_rec *rec = &ce->fr->rec[i];
@@ -250,12 +285,19 @@ sw__cengine_fold_rates(sw_cengine *ce)
     rec->quota = w->share;
     if (!(w->fms > 0.0))
       continue;
-    int reset = sw_speed_add_kind(&w->est, w->fcost / k, w->fms, w->fkind);
+    /* Its strips' fixed part counts as work: the speed is then the rate
+     * of the part proportional to cost, whatever its share. */
+    const double fixed = w->fn * sw_fixed_get(&w->fix);
+    int reset = sw_speed_add_kind(&w->est, w->fcost / k + fixed, w->fms, w->fkind);
     sw__cengine_trace("fold t=%.3f frame=%u w=%d cost=%.0f ms=%.3f rate=%.2f k=%.4f general=%.2f "
                       "reset=%d window=%.1f n=%d\n",
                       sw_now_ms(), ce->fr->frame_id, i, w->fcost, w->fms, w->fcost / w->fms, k,
                       sw_speed_get(&w->est), reset, sw_speed_window_ms(&w->est), w->est.n);
+    sw__cengine_trace("fixed t=%.3f frame=%u w=%d A=%.2f strips=%d fixed_ms=%.3f\n",
+                      sw_now_ms(), ce->fr->frame_id, i, sw_fixed_get(&w->fix), w->fn,
+                      w->general > 0 ? sw_fixed_get(&w->fix) / w->general : 0.0);
     w->fcost = w->fms = 0.0;
+    w->fn = 0;
     w->general = rec->general = sw_speed_get(&w->est);
   }
   sw__cengine_speeds_for(ce, axis);

@@ -347,6 +347,69 @@ sw_partition_speeds(const double *speed, int p, double *ssum, int *last)
 }
 
 int
+sw_partition_fixed_speeds(double *eff, const double *speed, const double *fixed_ms, int p,
+                          double total)
+{
+  double ssum;
+  int last;
+  if (p < 1 || sw_partition_speeds(speed, p, &ssum, &last) != 0 || !(total >= 0.0) ||
+      !isfinite(total))
+    return SW_EINVAL;
+  int any = 0;
+  for (int w = 0; w < p; w++) {
+    if (fixed_ms == NULL)
+      break;
+    if (!(fixed_ms[w] >= 0.0) || !isfinite(fixed_ms[w]))
+      return SW_EINVAL;
+    any |= fixed_ms[w] > 0.0 && (speed == NULL || speed[w] > 0.0);
+  }
+  if (!any || !(total > 0.0)) {   /* nothing fixed, or nothing to split */
+    for (int w = 0; w < p; w++)
+      eff[w] = speed != NULL ? speed[w] : 1.0;
+    return 0;
+  }
+  /* sum over the free workers of (T - a) s, plus FLOOR T s over the held
+   * ones, is total: T = (total + sum a s) / (sum s + FLOOR sum' s).  Holding
+   * one raises its work and so lowers T: at most p rounds. */
+  uint8_t floored[256] = { 0 };
+  if (p > 256)
+    return SW_EINVAL;
+  double T = 0.0;
+  for (int round = 0; round <= p; round++) {
+    double num = total, den = 0.0;
+    for (int w = 0; w < p; w++) {
+      double s = speed != NULL ? speed[w] : 1.0;
+      if (!(s > 0.0))
+        continue;
+      if (floored[w]) {
+        den += SW_PARTITION_FIXED_FLOOR * s;
+      } else {
+        num += fixed_ms[w] * s;
+        den += s;
+      }
+    }
+    T = num / den;
+    int more = 0;
+    for (int w = 0; w < p; w++) {
+      double s = speed != NULL ? speed[w] : 1.0;
+      if (s > 0.0 && !floored[w] && T - fixed_ms[w] < SW_PARTITION_FIXED_FLOOR * T) {
+        floored[w] = 1;
+        more = 1;
+      }
+    }
+    if (!more)
+      break;
+  }
+  for (int w = 0; w < p; w++) {
+    double s = speed != NULL ? speed[w] : 1.0;
+    eff[w] = !(s > 0.0) ? 0.0
+             : floored[w] ? SW_PARTITION_FIXED_FLOOR * T * s
+                          : (T - fixed_ms[w]) * s;
+  }
+  return 0;
+}
+
+int
 sw_partition_weighted(sw_strip *out, int p, const double *cost, int n, const double *speed)
 {
   return sw__split(out, p, cost, n, 0, speed);

@@ -207,3 +207,70 @@ sw_speed_window_ms(const sw_speed *s)
   sw__sum(s, 0, SW_SPEED_WINDOW_MS, 1, &cost, &ms);
   return ms;
 }
+
+void
+sw_fixed_init(sw_fixed *f)
+{
+  memset(f, 0, sizeof *f);
+}
+
+/* The line's fit over the kept strips: A when the rules of sw_speed.h take
+ * it, else the last one. */
+static double
+sw__fixed_fit(const sw_fixed *f)
+{
+  if (f->n < SW_FIXED_MIN_N)
+    return f->A;
+  double mc = 0.0, mm = 0.0;
+  for (int k = 0; k < f->n; k++) {
+    int i = (f->head + k) % SW_FIXED_STRIPS;
+    mc += f->cost[i];
+    mm += f->ms[i];
+  }
+  mc /= f->n;
+  mm /= f->n;
+  double scc = 0.0, scm = 0.0;
+  for (int k = 0; k < f->n; k++) {
+    int i = (f->head + k) % SW_FIXED_STRIPS;
+    scc += (f->cost[i] - mc) * (f->cost[i] - mc);
+    scm += (f->cost[i] - mc) * (f->ms[i] - mm);
+  }
+  if (!(scc > SW_FIXED_SPREAD * SW_FIXED_SPREAD * mc * mc * f->n) || !(scm > 0.0))
+    return f->A;
+  const double beta = scm / scc, alpha = mm - beta * mc;
+  if (!(alpha >= SW_FIXED_MIN * mm))
+    return 0.0;   /* proportional, as far as the strips tell */
+  const double A = alpha / beta;
+  return isfinite(A) ? (A < SW_FIXED_MAX * mc ? A : SW_FIXED_MAX * mc) : f->A;
+}
+
+void
+sw_fixed_add(sw_fixed *f, double cost, double ms)
+{
+  if (!(cost > 0) || !(ms > 0) || !isfinite(cost) || !isfinite(ms))
+    return;
+  if (f->n == SW_FIXED_STRIPS) {
+    f->head = (f->head + 1) % SW_FIXED_STRIPS;
+    f->n--;
+  }
+  int i = (f->head + f->n) % SW_FIXED_STRIPS;
+  f->cost[i] = cost;
+  f->ms[i] = ms;
+  f->n++;
+  f->A = sw__fixed_fit(f);
+}
+
+void
+sw_fixed_rescale(sw_fixed *f, double factor)
+{
+  if (!(factor > 0) || !isfinite(factor))
+    return;
+  for (int k = 0; k < f->n; k++)
+    f->ms[(f->head + k) % SW_FIXED_STRIPS] /= factor;
+}
+
+double
+sw_fixed_get(const sw_fixed *f)
+{
+  return f->A;
+}

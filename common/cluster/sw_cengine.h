@@ -124,6 +124,10 @@ int sw_cengine_reissue(sw_cengine *ce, int id, sw_diag *diag);
 int sw_cengine_reissued(const sw_cengine *ce, int id);
 int sw_cengine_alive(const sw_cengine *ce);
 double sw_cengine_speed(const sw_cengine *ce, int id);
+/* Worker id's fixed time per strip (issue 11), in the selected frame's
+ * cost units: a strip of cost c is expected to take (c + this) /
+ * sw_cengine_speed ms.  0 while none is known (sw_speed.h's sw_fixed). */
+double sw_cengine_fixed_cost(const sw_cengine *ce, int id);
 void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
 
 /* m1's binary swap.  A worker whose peer listener the transport knows can

@@ -194,6 +194,21 @@ int sw_partition_equal(sw_strip *out, int p, int height);
  * NULL means unit costs, speed NULL equal speeds.  Returns SW_EINVAL for
  * p < 1, n < 0, a negative or non-finite cost or speed, or no positive speed. */
 int sw_partition_weighted(sw_strip *out, int p, const double *cost, int n, const double *speed);
+/* Equal finishing times with a fixed time per strip (issue 11): worker w
+ * takes fixed_ms[w] for a strip plus its cost over speed[w], so with a
+ * frame time T it does (T - fixed_ms[w]) * speed[w] of the total; T is
+ * solved so that these add up to total.  eff[w] is that work, the weights
+ * for sw_partition_weighted (which splits by weight alone).  A worker whose
+ * fixed time leaves it less than SW_PARTITION_FIXED_FLOOR of what its speed
+ * would do in T gets that floor (and T is solved again without it), so
+ * that it keeps strips to be measured by.  With no fixed time (fixed_ms
+ * NULL or every one 0) or nothing to split (total 0) eff is speed, bit
+ * for bit.  Speed 0 stays 0.
+ * SW_EINVAL as sw_partition_speeds, or for a negative or non-finite fixed
+ * time or total.  eff may be speed. */
+#define SW_PARTITION_FIXED_FLOOR 0.1
+int sw_partition_fixed_speeds(double *eff, const double *speed, const double *fixed_ms, int p,
+                              double total);
 /* Checks p speeds (NULL: every one 1): each finite and >= 0, at least one
  * > 0; their sum in *ssum and the last positive one's index in *last.
  * SW_EINVAL otherwise.  What every weighted split checks first. */

@@ -104,4 +104,43 @@ double sw_speed_get(const sw_speed *s);
 /* The ms the samples in the window span (0 before the first). */
 double sw_speed_window_ms(const sw_speed *s);
 
+/* ---- The fixed part of a strip's time (issue 11) ----
+ *
+ * A strip's time is a part per strip (the previous strip's encoding, the
+ * messages, the pool's start: 67-86% of a small cthead strip's time on the
+ * lab, r^2 0.17-0.36) plus its cost over the speed.  Split by speed alone,
+ * a slow worker's rate falls with its share and the shares walk to a fixed
+ * point for 20-30 frames after a change.  This fits, per worker, the line
+ * ms = alpha + beta * cost over its last SW_FIXED_STRIPS strips (least
+ * squares; costs in units of the worker's general speed) and keeps
+ * A = alpha / beta, the fixed part in cost: under a quota both alpha and
+ * beta scale by one factor, so A holds across a quota change, and the
+ * fixed time at speed s is A / s.  A fit is taken only on a spread of
+ * costs (their spread at least SW_FIXED_SPREAD of their mean: a worker
+ * given the same strip frame after frame says nothing of the line), a
+ * positive slope, and an intercept of at least SW_FIXED_MIN of the mean
+ * time (so exact proportional timings give 0, not rounding); A is at most
+ * SW_FIXED_MAX times the mean cost; otherwise the last A stands. */
+#define SW_FIXED_STRIPS 96
+#define SW_FIXED_MIN_N 8
+#define SW_FIXED_SPREAD 0.1
+#define SW_FIXED_MIN 0.05
+#define SW_FIXED_MAX 4.0
+
+typedef struct sw_fixed {
+  double cost[SW_FIXED_STRIPS], ms[SW_FIXED_STRIPS];   /* a ring, oldest at head */
+  int head, n;
+  double A;   /* the fixed part in cost units, 0: none */
+} sw_fixed;
+
+void sw_fixed_init(sw_fixed *f);
+/* One strip: `cost` done in `ms`; refits.  Ignored unless both are > 0 and
+ * finite. */
+void sw_fixed_add(sw_fixed *f, double cost, double ms);
+/* The worker's speed changed by `factor` (a reported quota): the kept times
+ * are scaled as if measured at the new speed (A, a ratio, stays). */
+void sw_fixed_rescale(sw_fixed *f, double factor);
+/* The fixed part in cost units (0 while none is known). */
+double sw_fixed_get(const sw_fixed *f);
+
 #endif
