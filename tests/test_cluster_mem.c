@@ -636,8 +636,16 @@ test_plan_equals_full(void **state)
         double sp = sw_cengine_speed(c.ce, c.id[k]);
         speed[k] = sp > 0 ? sp : (nknown ? known / nknown : 1.0);
       }
+      /* With each worker's fixed time per strip, the weights that give
+       * equal finishing times (sw_partition_fixed_speeds: the speeds while
+       * none is known). */
+      double fixed[3], weight[3];
+      for (int k = 0; k < 3; k++)
+        fixed[k] = sw_cengine_fixed_cost(c.ce, c.id[k]) / speed[k];
+      assert_int_equal(sw_partition_fixed_speeds(weight, speed, fixed, 3,
+                                                 sum_costs(cost, 0, f.height)), 0);
       sw_strip parts[3];
-      assert_int_equal(sw_partition_weighted(parts, 3, cost, f.height, speed), 0);
+      assert_int_equal(sw_partition_weighted(parts, 3, cost, f.height, weight), 0);
       int ns = 0;
       for (int k = 0; k < 3; k++) {
         if (parts[k].v1 <= parts[k].v0)
@@ -1316,6 +1324,7 @@ test_rows_bounded(void **state)
  * stall falls in the render of every other strip). */
 static double g_share[2], g_got[2] = { 1.0, 1.0 };   /* g_got: the core it gets, of its share */
 static int g_burst, g_turn[2];
+static double g_fixed[2];   /* ms every strip takes besides its cost over truth (issue 11) */
 
 static int
 fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, double noise,
@@ -1342,7 +1351,8 @@ fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, doub
     double cost = sw_cengine_strip_cost(c->ce, i);
     sw_msg_strip m = { .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width,
                        .channels = ch,
-                       .render_ms = cost / truth[owner] * (owner == noisy ? noise : 1.0),
+                       .render_ms = (g_fixed[owner] + cost / truth[owner]) *
+                                    (owner == noisy ? noise : 1.0),
                        .samples = (uint64_t)cost };
     if (g_share[owner] > 0) {
       m.cpu_ms = m.render_ms * g_share[owner] * g_got[owner];   /* truth: the speed it gets */
@@ -1569,6 +1579,75 @@ test_speed_quota_stall(void **state)
   cluster_free(&c);
 }
 
+/* The share that gives workers 0 and 1 equal finishing times when each
+ * strip takes fixed[w] ms plus its cost over truth[w] (worked out here,
+ * not by the engine's sw_partition_fixed_speeds): T = (C + sum a s) /
+ * sum s, worker 1 does (T - a1) s1 of C. */
+static double
+equal_time_share(const double *truth, const double *fixed, double C)
+{
+  double T = (C + fixed[0] * truth[0] + fixed[1] * truth[1]) / (truth[0] + truth[1]);
+  return (T - fixed[1]) * truth[1] / C;
+}
+
+/* Fake workers whose strips take a fixed time plus a time proportional to
+ * their cost (issue 11: on the lab 67-86% of a small cthead strip's time
+ * was not in its cost).  Each worker's fixed part is fitted from its
+ * strips once their costs spread (a first quota change, to 50%, moves the
+ * shares: the phantom's orbit alone moves a strip's cost 3%); after that,
+ * when worker 1's quota goes from 100% to 25% (both parts 4x slower, the
+ * quota reported) its share is within 10% of the equal-time share from
+ * the 2nd frame planned after the change (the 1st was planned before it)
+ * and stays there; back to 100%, the same.  Split by speed alone, the 25%
+ * worker's share would tend to its speed's 0.2, 40% off the 0.14 that
+ * balances. */
+static void
+test_speed_fixed_part(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_two_fake(&c);
+  double truth[2] = { 40000.0, 40000.0 }, share[2];
+  g_fixed[0] = g_fixed[1] = 0.1;
+  g_share[0] = g_share[1] = 1.0;
+  uint32_t id = 1;
+  sw_view v = { 30, 20, 64, 64, 1.0 };
+  for (int n = 0; n < 20; n++)
+    fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+  const double quota[4] = { 0.5, 1.0, 0.25, 1.0 };
+  for (int phase = 0; phase < 4; phase++) {
+    const double q = quota[phase];
+    const int judged = sw_cengine_fixed_cost(c.ce, 0) > 0 && sw_cengine_fixed_cost(c.ce, 1) > 0;
+    truth[1] = 40000.0 * q;
+    g_fixed[1] = 0.1 / q;
+    g_share[1] = q;
+    int first_in = -1, out_after = 0;
+    for (int n = 1; n <= 20; n++) {
+      fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
+      double target = equal_time_share(truth, g_fixed, sw_cengine_planned(c.ce));
+      int in = fabs(share[1] - target) <= 0.1 * target;
+      if (judged && (n <= 4 || n == 20))
+        print_message("  to %.0f%%, frame %d after: share %.3f, equal-time target %.3f%s\n",
+                      100.0 * q, n, share[1], target, in ? "" : " (off)");
+      if (in && first_in < 0)
+        first_in = n;
+      if (!in && first_in > 0)
+        out_after++;
+    }
+    print_message("  to %.0f%%: fixed parts %.0f %.0f (cost units), within 10%% from frame %d "
+                  "after the change, out %d times after%s\n",
+                  100.0 * q, sw_cengine_fixed_cost(c.ce, 0), sw_cengine_fixed_cost(c.ce, 1),
+                  first_in, out_after, judged ? "" : " (not judged: no fixed part fitted yet)");
+    if (phase >= 2)
+      assert_true(judged);
+    if (judged)
+      assert_true(first_in > 0 && first_in <= 5 && out_after == 0);
+  }
+  g_share[0] = g_share[1] = 0.0;
+  g_fixed[0] = g_fixed[1] = 0.0;
+  cluster_free(&c);
+}
+
 /* A straggler's strips re-issued and its copy coming after the frame
  * completed: its time still counts (sw_cengine_late_strip), so its speed
  * falls and the next frames give it less, instead of re-issuing its strips
@@ -1667,7 +1746,8 @@ test_speed_kind(void **state)
       uint64_t samples;
       sw_cengine_strip_info(c.ce, i, &v0, &v1, &owner, &ms, &samples);
       double cost = sw_cengine_strip_cost(c.ce, i);
-      double expected = cost / sw_cengine_speed(c.ce, owner), real = cost / truth[1 - k][owner];
+      double expected = (cost + sw_cengine_fixed_cost(c.ce, owner)) / sw_cengine_speed(c.ce, owner),
+             real = cost / truth[1 - k][owner];
       worst = fmax(worst, fabs(expected / real - 1.0));
     }
     assert_true(fabs(share[1] - 0.2) <= 0.03);
@@ -2428,6 +2508,7 @@ main(void)
     cmocka_unit_test(test_speed_late_strip),
     cmocka_unit_test(test_speed_quota_report),
     cmocka_unit_test(test_speed_quota_stall),
+    cmocka_unit_test(test_speed_fixed_part),
     cmocka_unit_test(test_speed_kind),
     cmocka_unit_test(test_cost_background),
     cmocka_unit_test(test_rows_deflated_once),

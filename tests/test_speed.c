@@ -499,11 +499,19 @@ test_cost_fit(void **state)
   assert_true(cost[5] == sw_cost_model_eval(&m, x + 5 * SW_COST_TERMS));
 }
 
+/* One strip of kind 0, then the fit (as the engine does at each frame). */
+static void
+fixed_add(sw_fixed *f, double cost, double ms)
+{
+  sw_fixed_add(f, cost, ms, 0);
+  sw_fixed_fit(f, NULL);
+}
+
 /* The fixed part of a strip's time (sw_fixed, issue 11): strips of spread
  * costs at 2 ms plus cost / 10 give A = 20 (cost units); exact proportional
  * times give 0; strips of one cost say nothing and leave A; a known change
  * of speed keeps it (the kept times rescaled); with +-10% noise on the
- * times it comes within 30%. */
+ * times it comes within 30%; strips of two kinds fit in the kinds' units. */
 static void
 test_fixed_fit(void **state)
 {
@@ -511,27 +519,27 @@ test_fixed_fit(void **state)
   sw_fixed f;
   sw_fixed_init(&f);
   for (int i = 0; i < SW_FIXED_MIN_N - 1; i++)
-    sw_fixed_add(&f, 50.0 + 13.0 * i, 2.0 + (50.0 + 13.0 * i) / 10.0);
+    fixed_add(&f, 50.0 + 13.0 * i, 2.0 + (50.0 + 13.0 * i) / 10.0);
   assert_true(sw_fixed_get(&f) == 0.0);   /* too few */
   for (int i = SW_FIXED_MIN_N - 1; i < 30; i++)
-    sw_fixed_add(&f, 50.0 + (i * 37 % 100), 2.0 + (50.0 + (i * 37 % 100)) / 10.0);
+    fixed_add(&f, 50.0 + (i * 37 % 100), 2.0 + (50.0 + (i * 37 % 100)) / 10.0);
   assert_true(fabs(sw_fixed_get(&f) - 20.0) < 1e-6);
   for (int i = 0; i < SW_FIXED_STRIPS; i++)
-    sw_fixed_add(&f, 100.0, 12.0);   /* on the line, then one cost only */
+    fixed_add(&f, 100.0, 12.0);   /* on the line, then one cost only */
   for (int i = 0; i < 4; i++)
-    sw_fixed_add(&f, 100.0, 30.0);   /* one cost: nothing to fit, A stands */
+    fixed_add(&f, 100.0, 30.0);   /* one cost: nothing to fit, A stands */
   assert_true(fabs(sw_fixed_get(&f) - 20.0) < 1e-6);
   sw_fixed_init(&f);
   for (int i = 0; i < 30; i++)
-    sw_fixed_add(&f, 50.0 + (i * 37 % 100), (50.0 + (i * 37 % 100)) / 10.0);
+    fixed_add(&f, 50.0 + (i * 37 % 100), (50.0 + (i * 37 % 100)) / 10.0);
   assert_true(sw_fixed_get(&f) == 0.0);   /* proportional */
   /* A 4x slower worker (a 25% quota) after a rescale: still 20. */
   sw_fixed_init(&f);
   for (int i = 0; i < 20; i++)
-    sw_fixed_add(&f, 50.0 + (i * 37 % 100), 2.0 + (50.0 + (i * 37 % 100)) / 10.0);
+    fixed_add(&f, 50.0 + (i * 37 % 100), 2.0 + (50.0 + (i * 37 % 100)) / 10.0);
   sw_fixed_rescale(&f, 0.25);
   for (int i = 0; i < 10; i++) {
-    sw_fixed_add(&f, 20.0 + (i * 7 % 30), 4.0 * (2.0 + (20.0 + (i * 7 % 30)) / 10.0));
+    fixed_add(&f, 20.0 + (i * 7 % 30), 4.0 * (2.0 + (20.0 + (i * 7 % 30)) / 10.0));
     assert_true(fabs(sw_fixed_get(&f) - 20.0) < 1e-6);
   }
   /* Noise. */
@@ -541,17 +549,29 @@ test_fixed_fit(void **state)
     x = x * 1103515245u + 12345u;
     double noise = 0.9 + 0.2 * (double)((x >> 8) & 0xffff) / 65535.0;
     double c = 50.0 + (i * 37 % 100);
-    sw_fixed_add(&f, c, noise * (2.0 + c / 10.0));
+    fixed_add(&f, c, noise * (2.0 + c / 10.0));
   }
   print_message("  A with +-10%% noise: %.2f (truth 20)\n", sw_fixed_get(&f));
   assert_true(fabs(sw_fixed_get(&f) - 20.0) < 6.0);
   /* Bad samples are ignored. */
   double before = sw_fixed_get(&f);
-  sw_fixed_add(&f, NAN, 1.0);
-  sw_fixed_add(&f, 1.0, -1.0);
-  sw_fixed_add(&f, 0.0, 1.0);
+  fixed_add(&f, NAN, 1.0);
+  fixed_add(&f, 1.0, -1.0);
+  fixed_add(&f, 0.0, 1.0);
+  sw_fixed_add(&f, 1.0, 1.0, SW_FIXED_KINDS);
+  sw_fixed_add(&f, 1.0, 1.0, -1);
   sw_fixed_rescale(&f, 0.0);
   assert_true(sw_fixed_get(&f) == before);
+  /* Two kinds whose counted costs differ 4x for the same time: one line in
+   * the kinds' units, A = 20 of them. */
+  sw_fixed_init(&f);
+  const double unit[SW_FIXED_KINDS] = { 1.0, 4.0, 1.0 };
+  for (int i = 0; i < 40; i++) {
+    double c = 50.0 + (i * 37 % 100);
+    sw_fixed_add(&f, i % 2 ? 4.0 * c : c, 2.0 + c / 10.0, i % 2);
+  }
+  sw_fixed_fit(&f, unit);
+  assert_true(fabs(sw_fixed_get(&f) - 20.0) < 1e-6);
 }
 
 int

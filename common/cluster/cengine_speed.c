@@ -193,9 +193,7 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
   w->fcost += cost;
   w->fms += ms;
   w->fn++;
-  /* The line of its strips' times, in general units (the kind's factor
-   * taken out), so that strips of every axis are on one line. */
-  sw_fixed_add(&w->fix, cost / sw__kind_factor(ce, axis), ms);
+  sw_fixed_add(&w->fix, cost, ms, axis);   /* fitted at the fold, in general units */
   sw__cengine_trace("strip t=%.3f frame=%u w=%d cost=%.0f wall=%.3f cpu=%.3f quota=%.3f got=%.3f "
                     "ms=%.3f rescale=%.3f\n",
                     sw_now_ms(), ce->fr->frame_id, id, cost, wall, cpu_ms, cpu_share,
@@ -261,6 +259,14 @@ void
 sw__cengine_fold_rates(sw_cengine *ce)
 {
   const int axis = ce->fr->f.axis;
+  /* Each worker's strip line with the kind factors as they are now: the
+   * strips of every axis on one line of general units (sw_fixed_fit). */
+  double unit[SW_FIXED_KINDS];
+  for (int a = 0; a < SW_FIXED_KINDS; a++)
+    unit[a] = sw__kind_factor(ce, a);
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].fn > 0)
+      sw_fixed_fit(&ce->w[i].fix, unit);
   double cost = 0.0, expect = 0.0;
   for (int i = 0; i < ce->nworkers; i++) {
     const sw__cworker *w = &ce->w[i];

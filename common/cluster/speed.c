@@ -214,17 +214,19 @@ sw_fixed_init(sw_fixed *f)
   memset(f, 0, sizeof *f);
 }
 
-/* The line's fit over the kept strips: A when the rules of sw_speed.h take
- * it, else the last one. */
+/* The line's fit over the kept strips (costs over unit[kind]): A when the
+ * rules of sw_speed.h take it, else the last one. */
 static double
-sw__fixed_fit(const sw_fixed *f)
+sw__fixed_fit(const sw_fixed *f, const double *unit)
 {
   if (f->n < SW_FIXED_MIN_N)
     return f->A;
-  double mc = 0.0, mm = 0.0;
+  double u[SW_FIXED_STRIPS], mc = 0.0, mm = 0.0;
   for (int k = 0; k < f->n; k++) {
     int i = (f->head + k) % SW_FIXED_STRIPS;
-    mc += f->cost[i];
+    double d = unit != NULL && unit[f->kind[i]] > 0 ? unit[f->kind[i]] : 1.0;
+    u[k] = f->cost[i] / d;
+    mc += u[k];
     mm += f->ms[i];
   }
   mc /= f->n;
@@ -232,8 +234,8 @@ sw__fixed_fit(const sw_fixed *f)
   double scc = 0.0, scm = 0.0;
   for (int k = 0; k < f->n; k++) {
     int i = (f->head + k) % SW_FIXED_STRIPS;
-    scc += (f->cost[i] - mc) * (f->cost[i] - mc);
-    scm += (f->cost[i] - mc) * (f->ms[i] - mm);
+    scc += (u[k] - mc) * (u[k] - mc);
+    scm += (u[k] - mc) * (f->ms[i] - mm);
   }
   if (!(scc > SW_FIXED_SPREAD * SW_FIXED_SPREAD * mc * mc * f->n) || !(scm > 0.0))
     return f->A;
@@ -245,9 +247,10 @@ sw__fixed_fit(const sw_fixed *f)
 }
 
 void
-sw_fixed_add(sw_fixed *f, double cost, double ms)
+sw_fixed_add(sw_fixed *f, double cost, double ms, int kind)
 {
-  if (!(cost > 0) || !(ms > 0) || !isfinite(cost) || !isfinite(ms))
+  if (!(cost > 0) || !(ms > 0) || !isfinite(cost) || !isfinite(ms) || kind < 0 ||
+      kind >= SW_FIXED_KINDS)
     return;
   if (f->n == SW_FIXED_STRIPS) {
     f->head = (f->head + 1) % SW_FIXED_STRIPS;
@@ -256,8 +259,14 @@ sw_fixed_add(sw_fixed *f, double cost, double ms)
   int i = (f->head + f->n) % SW_FIXED_STRIPS;
   f->cost[i] = cost;
   f->ms[i] = ms;
+  f->kind[i] = kind;
   f->n++;
-  f->A = sw__fixed_fit(f);
+}
+
+void
+sw_fixed_fit(sw_fixed *f, const double *unit)
+{
+  f->A = sw__fixed_fit(f, unit);
 }
 
 void

@@ -112,7 +112,7 @@ double sw_speed_window_ms(const sw_speed *s);
  * a slow worker's rate falls with its share and the shares walk to a fixed
  * point for 20-30 frames after a change.  This fits, per worker, the line
  * ms = alpha + beta * cost over its last SW_FIXED_STRIPS strips (least
- * squares; costs in units of the worker's general speed) and keeps
+ * squares; costs in units of the worker's general speed: sw_fixed_fit) and keeps
  * A = alpha / beta, the fixed part in cost: under a quota both alpha and
  * beta scale by one factor, so A holds across a quota change, and the
  * fixed time at speed s is A / s.  A fit is taken only on a spread of
@@ -127,16 +127,24 @@ double sw_speed_window_ms(const sw_speed *s);
 #define SW_FIXED_MIN 0.05
 #define SW_FIXED_MAX 4.0
 
+#define SW_FIXED_KINDS 3
+
 typedef struct sw_fixed {
   double cost[SW_FIXED_STRIPS], ms[SW_FIXED_STRIPS];   /* a ring, oldest at head */
+  int kind[SW_FIXED_STRIPS];
   int head, n;
   double A;   /* the fixed part in cost units, 0: none */
 } sw_fixed;
 
 void sw_fixed_init(sw_fixed *f);
-/* One strip: `cost` done in `ms`; refits.  Ignored unless both are > 0 and
- * finite. */
-void sw_fixed_add(sw_fixed *f, double cost, double ms);
+/* One strip of kind `kind` (0 .. SW_FIXED_KINDS - 1): `cost` done in `ms`.
+ * Ignored unless both are > 0 and finite and the kind is in range. */
+void sw_fixed_add(sw_fixed *f, double cost, double ms, int kind);
+/* Fits the kept strips, each strip's cost divided by unit[its kind] (the
+ * engine's kind factors as they are now, so that strips of every kind are
+ * on one line even when they were taken before a factor settled); A is in
+ * those units.  A unit that is not > 0 counts as 1. */
+void sw_fixed_fit(sw_fixed *f, const double *unit);
 /* The worker's speed changed by `factor` (a reported quota): the kept times
  * are scaled as if measured at the new speed (A, a ratio, stays). */
 void sw_fixed_rescale(sw_fixed *f, double factor);
