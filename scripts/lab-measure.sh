@@ -283,9 +283,24 @@ PY
 # Each change's wall-clock time, before and after `scripts/lab set`, is
 # placed among the frames by their t_start_ms / t_end_ms (the run's clock,
 # clock_t0_unix_ms in the summary).
+# lab0's and lab1's cgroup cpu.stat throttling counts, "nr_throttled0
+# nr_throttled1" (cgroup v1's cpu controller or v2's; "null null" without):
+# that a run's quota was in force shows as lab1's count rising by hundreds.
+throttled() {
+  local i f v out=""
+  for i in 0 1; do
+    v=null
+    for f in "/sys/fs/cgroup/cpu/$SWLAB_PREFIX$i/cpu.stat" "/sys/fs/cgroup/$SWLAB_PREFIX$i/cpu.stat"; do
+      [ -r "$f" ] && { v=$(awk '$1 == "nr_throttled" { print $2 }' "$f"); break; }
+    done
+    out="$out${out:+ }${v:-null}"
+  done
+  echo "$out"
+}
 quota_run() {
-  local name=$1 label=$2 iso=$3 back=${QUOTA_BACK:-8}
+  local name=$1 label=$2 iso=$3 back=${QUOTA_BACK:-8} thr0 thr1
   shift 3
+  thr0=$(throttled)
   bench "$name" 2 "$@" &
   local b=$!
   wait_worker 1 || true; sleep 6   # past the joins and the warm-up frame
@@ -298,9 +313,10 @@ quota_run() {
     c2a=$(date +%s.%N); $lab set lab1 --cpu 100 > /dev/null; c2b=$(date +%s.%N)
   fi
   wait "$b" || true
+  thr1=$(throttled)
   kill "$watch" 2>/dev/null || true
   cpu_all 100 100 100
-  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" "$iso" "$out/$name.quota" <<'PY' | tee -a "$out/quota.jsonl"
+  "$py" - "$out/$name.jsonl" "$label" "$c1a" "$c1b" "$c2a" "$c2b" "$iso" "$out/$name.quota" "$thr0" "$thr1" <<'PY' | tee -a "$out/quota.jsonl"
 import json, sys, statistics as st
 objs = []
 for l in open(sys.argv[1]):
@@ -321,6 +337,12 @@ t0 = su.get("clock_t0_unix_ms")
 r = {"type": "quota", "scene": label, "frames": len(fr), "dropped": su.get("dropped"),
      "reissued": su.get("reissued"), "identical_frames": su.get("identical_frames"),
      "ms_median": su.get("ms_median")}
+# Each workstation's cgroup nr_throttled before and after the run (throttled).
+thr = [x.split() for x in sys.argv[9:11]] if len(sys.argv) > 10 else []
+if len(thr) == 2:
+    r["nr_throttled"] = {f"lab{i}": [None if thr[0][i] == "null" else int(thr[0][i]),
+                                     None if thr[1][i] == "null" else int(thr[1][i])]
+                         for i in range(2)}
 def wk(f, name):
     return next((w for w in f["workers"] if w["name"] == name), None)
 def share(f, name):
