@@ -181,11 +181,7 @@ sw__strip_index(const sw_cluster *cl, const sw__conn *c, uint32_t v0, uint32_t v
 static double
 sw__expected_at(const sw_cluster *cl, const sw__conn *c, int i)
 {
-  /* A strip's fixed part is in its time, not in its cost (issue 11). */
-  return sw_policy_expected(&cl->pol,
-                            i >= 0 ? sw_cengine_strip_cost(cl->ce, i) +
-                                         sw_cengine_fixed_cost(cl->ce, c->id)
-                                   : -1.0,
+  return sw_policy_expected(&cl->pol, i >= 0 ? sw_cengine_strip_cost(cl->ce, i) : -1.0,
                             sw__deadline_speed(cl, c));
 }
 

@@ -639,10 +639,10 @@ test_plan_equals_full(void **state)
       /* With each worker's fixed time per strip, the weights that give
        * equal finishing times (sw_partition_fixed_speeds: the speeds while
        * none is known). */
-      double fixed[3], weight[3];
+      double fixed[3], weight[3], prop[3];
       for (int k = 0; k < 3; k++)
-        fixed[k] = sw_cengine_fixed_cost(c.ce, c.id[k]) / speed[k];
-      assert_int_equal(sw_partition_fixed_speeds(weight, speed, fixed, 3,
+        prop[k] = sw_cengine_split_speed(c.ce, c.id[k], speed[k], &fixed[k]);
+      assert_int_equal(sw_partition_fixed_speeds(weight, prop, fixed, 3,
                                                  sum_costs(cost, 0, f.height)), 0);
       sw_strip parts[3];
       assert_int_equal(sw_partition_weighted(parts, 3, cost, f.height, weight), 0);
@@ -1617,7 +1617,10 @@ test_speed_fixed_part(void **state)
   const double quota[4] = { 0.5, 1.0, 0.25, 1.0 };
   for (int phase = 0; phase < 4; phase++) {
     const double q = quota[phase];
-    const int judged = sw_cengine_fixed_cost(c.ce, 0) > 0 && sw_cengine_fixed_cost(c.ce, 1) > 0;
+    double a0, a1;
+    sw_cengine_split_speed(c.ce, 0, sw_cengine_speed(c.ce, 0), &a0);
+    sw_cengine_split_speed(c.ce, 1, sw_cengine_speed(c.ce, 1), &a1);
+    const int judged = a0 > 0 && a1 > 0;
     truth[1] = 40000.0 * q;
     g_fixed[1] = 0.1 / q;
     g_share[1] = q;
@@ -1626,7 +1629,7 @@ test_speed_fixed_part(void **state)
       fake_frame(&c, &v, id++, truth, 2, 1.0, -1, -1, share);
       double target = equal_time_share(truth, g_fixed, sw_cengine_planned(c.ce));
       int in = fabs(share[1] - target) <= 0.1 * target;
-      if (judged && (n <= 4 || n == 20))
+      if (judged && (n <= 4 || n == 20 || !in))
         print_message("  to %.0f%%, frame %d after: share %.3f, equal-time target %.3f%s\n",
                       100.0 * q, n, share[1], target, in ? "" : " (off)");
       if (in && first_in < 0)
@@ -1634,10 +1637,12 @@ test_speed_fixed_part(void **state)
       if (!in && first_in > 0)
         out_after++;
     }
-    print_message("  to %.0f%%: fixed parts %.0f %.0f (cost units), within 10%% from frame %d "
-                  "after the change, out %d times after%s\n",
-                  100.0 * q, sw_cengine_fixed_cost(c.ce, 0), sw_cengine_fixed_cost(c.ce, 1),
-                  first_in, out_after, judged ? "" : " (not judged: no fixed part fitted yet)");
+    sw_cengine_split_speed(c.ce, 0, sw_cengine_speed(c.ce, 0), &a0);
+    sw_cengine_split_speed(c.ce, 1, sw_cengine_speed(c.ce, 1), &a1);
+    print_message("  to %.0f%%: fixed parts %.3f %.3f ms (truth 0.1, %.1f), within 10%% from "
+                  "frame %d after the change, out %d times after%s\n",
+                  100.0 * q, a0, a1, g_fixed[1], first_in, out_after,
+                  judged ? "" : " (not judged: no fixed part fitted yet)");
     if (phase >= 2)
       assert_true(judged);
     if (judged)
@@ -1746,8 +1751,7 @@ test_speed_kind(void **state)
       uint64_t samples;
       sw_cengine_strip_info(c.ce, i, &v0, &v1, &owner, &ms, &samples);
       double cost = sw_cengine_strip_cost(c.ce, i);
-      double expected = (cost + sw_cengine_fixed_cost(c.ce, owner)) / sw_cengine_speed(c.ce, owner),
-             real = cost / truth[1 - k][owner];
+      double expected = cost / sw_cengine_speed(c.ce, owner), real = cost / truth[1 - k][owner];
       worst = fmax(worst, fabs(expected / real - 1.0));
     }
     assert_true(fabs(share[1] - 0.2) <= 0.03);

@@ -554,14 +554,15 @@ test_fixed_fit(void **state)
   print_message("  A with +-10%% noise: %.2f (truth 20)\n", sw_fixed_get(&f));
   assert_true(fabs(sw_fixed_get(&f) - 20.0) < 6.0);
   /* Bad samples are ignored. */
-  double before = sw_fixed_get(&f);
-  fixed_add(&f, NAN, 1.0);
-  fixed_add(&f, 1.0, -1.0);
-  fixed_add(&f, 0.0, 1.0);
+  double before = sw_fixed_get(&f), ms0 = f.ms[f.head];
+  const int n = f.n, head = f.head;
+  sw_fixed_add(&f, NAN, 1.0, 0);
+  sw_fixed_add(&f, 1.0, -1.0, 0);
+  sw_fixed_add(&f, 0.0, 1.0, 0);
   sw_fixed_add(&f, 1.0, 1.0, SW_FIXED_KINDS);
   sw_fixed_add(&f, 1.0, 1.0, -1);
   sw_fixed_rescale(&f, 0.0);
-  assert_true(sw_fixed_get(&f) == before);
+  assert_true(sw_fixed_get(&f) == before && f.n == n && f.head == head && f.ms[f.head] == ms0);
   /* Two kinds whose counted costs differ 4x for the same time: one line in
    * the kinds' units, A = 20 of them. */
   sw_fixed_init(&f);

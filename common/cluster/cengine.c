@@ -193,13 +193,14 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
    * costs. */
   double weight[SW_CENGINE_MAX_WORKERS], fixed[SW_CENGINE_MAX_WORKERS];
   if (ce->method == SW_PARTITION_WEIGHTED) {
+    double prop[SW_CENGINE_MAX_WORKERS];
     for (int k = 0; k < p; k++)
-      fixed[k] = sw__cengine_fixed_cost(ce, ids[k]) / speed[k];
-    if ((err = sw_partition_fixed_speeds(weight, speed, fixed, p,
+      prop[k] = sw_cengine_split_speed(ce, ids[k], speed[k], &fixed[k]);
+    if ((err = sw_partition_fixed_speeds(weight, prop, fixed, p,
                                          sw_planes_cost(&ce->fr->pf, v0, v1))) != 0)
       return sw_diag_set(diag, err, "cluster: weighing %d workers failed", p);
     if (v0 == 0 && v1 == ce->fr->f.height && exclude < 0 &&
-        (err = sw__cengine_hold_shares(ce, ids, weight, speed, fixed, p, diag)) != 0)
+        (err = sw__cengine_hold_shares(ce, ids, weight, prop, fixed, p, diag)) != 0)
       return err;
   } else {
     memcpy(weight, speed, (size_t)p * sizeof *weight);

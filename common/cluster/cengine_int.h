@@ -57,8 +57,8 @@ typedef struct {
   double fcost, fms;   /* the frame being measured */
   int fn;              /* its strips */
   /* The fixed part of its strips' time, in units of `general` (sw_speed.h's
-   * sw_fixed): each frame's sample counts it once per strip, and the split
-   * gives it equal finishing times (sw_partition_fixed_speeds). */
+   * sw_fixed): the split gives it equal finishing times
+   * (sw_cengine_split_speed, sw_partition_fixed_speeds). */
   sw_fixed fix;
   int fkind;           /* the axis of its strips so far, SW__KIND_MIXED for more than one */
   double share;        /* the cores its quota allowed at its last strip, 0: none */
@@ -258,10 +258,6 @@ void sw__cengine_note_plan(sw_cengine *ce);
 void sw__cengine_trace(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
-/* Worker i's fixed time per strip of the selected frame's kind, in the
- * frame's cost units (its ms at w->speed is this over w->speed); 0 when
- * none is known. */
-double sw__cengine_fixed_cost(const sw_cengine *ce, int i);
 /* Whether rows not deflated yet go to worker id stored: its link takes
  * them faster than the coordinator deflates them. */
 int sw__cengine_store(const sw_cengine *ce, int id);

@@ -133,18 +133,25 @@ sw__kind_factor(const sw_cengine *ce, int axis)
   return ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
 }
 
+/* The speed a worker is planned with is its sustained rate, the fixed
+ * part of its strips included (sw_speed.h): over its window its strips
+ * cost u on average (general units) and took (u + A) / g each at the
+ * speed g of the part proportional to cost, so g = rate * (u + A) / u
+ * (in any units), and a strip takes A / g besides: A / (u + A) of its mean
+ * strip's ms, u over its general rate.  Without a fixed part or a strip cost (nothing
+ * measured yet, only a prior standing) the rate is the speed. */
 double
-sw__cengine_fixed_cost(const sw_cengine *ce, int i)
+sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms)
 {
-  if (i < 0 || i >= ce->nworkers || ce->fr == NULL)
-    return 0.0;
-  return sw_fixed_get(&ce->w[i].fix) * sw__kind_factor(ce, ce->fr->f.axis);
-}
-
-double
-sw_cengine_fixed_cost(const sw_cengine *ce, int id)
-{
-  return id >= 0 && id < ce->nworkers && ce->w[id].alive ? sw__cengine_fixed_cost(ce, id) : 0.0;
+  *fixed_ms = 0.0;
+  if (id < 0 || id >= ce->nworkers || !(rate > 0))
+    return rate;
+  const sw__cworker *w = &ce->w[id];
+  const double A = sw_fixed_get(&w->fix), u = sw_speed_strip_cost(&w->est);
+  if (!(A > 0) || !(u > 0) || !(w->general > 0))
+    return rate;
+  *fixed_ms = A / (u + A) * (u / w->general);   /* that share of its mean strip's ms */
+  return rate * (u + A) / u;
 }
 
 /* One more strip's timing of worker id for the frame being measured: its
@@ -271,12 +278,8 @@ sw__cengine_fold_rates(sw_cengine *ce)
   for (int i = 0; i < ce->nworkers; i++) {
     const sw__cworker *w = &ce->w[i];
     if (w->fms > 0.0 && w->est.n > 0 && w->general > 0) {
-      /* Its ms at its general speed, less its strips' fixed part: the
-       * general work its cost was (at most what the ms say, at least a
-       * tenth, whatever a fit in progress holds). */
-      const double g = w->fms * w->general, fixed = w->fn * sw_fixed_get(&w->fix);
       cost += w->fcost;
-      expect += g - fixed > 0.1 * g ? g - fixed : 0.1 * g;
+      expect += w->fms * w->general;
     }
   }
   if (expect > 0)
@@ -291,17 +294,14 @@ sw__cengine_fold_rates(sw_cengine *ce)
     rec->quota = w->share;
     if (!(w->fms > 0.0))
       continue;
-    /* Its strips' fixed part counts as work: the speed is then the rate
-     * of the part proportional to cost, whatever its share. */
-    const double fixed = w->fn * sw_fixed_get(&w->fix);
-    int reset = sw_speed_add_kind(&w->est, w->fcost / k + fixed, w->fms, w->fkind);
+    int reset = sw_speed_add_strips(&w->est, w->fcost / k, w->fms, w->fkind, w->fn);
     sw__cengine_trace("fold t=%.3f frame=%u w=%d cost=%.0f ms=%.3f rate=%.2f k=%.4f general=%.2f "
                       "reset=%d window=%.1f n=%d\n",
                       sw_now_ms(), ce->fr->frame_id, i, w->fcost, w->fms, w->fcost / w->fms, k,
                       sw_speed_get(&w->est), reset, sw_speed_window_ms(&w->est), w->est.n);
-    sw__cengine_trace("fixed t=%.3f frame=%u w=%d A=%.2f strips=%d fixed_ms=%.3f\n",
+    sw__cengine_trace("fixed t=%.3f frame=%u w=%d A=%.2f strips=%d strip_cost=%.2f\n",
                       sw_now_ms(), ce->fr->frame_id, i, sw_fixed_get(&w->fix), w->fn,
-                      w->general > 0 ? sw_fixed_get(&w->fix) / w->general : 0.0);
+                      sw_speed_strip_cost(&w->est));
     w->fcost = w->fms = 0.0;
     w->fn = 0;
     w->general = rec->general = sw_speed_get(&w->est);

@@ -119,6 +119,12 @@ sw_speed_add(sw_speed *s, double cost, double ms)
 int
 sw_speed_add_kind(sw_speed *s, double cost, double ms, int kind)
 {
+  return sw_speed_add_strips(s, cost, ms, kind, 1);
+}
+
+int
+sw_speed_add_strips(sw_speed *s, double cost, double ms, int kind, int strips)
+{
   if (!(cost > 0) || !(ms > 0) || !isfinite(cost) || !isfinite(ms))
     return 0;
   if (s->n == SW_SPEED_SAMPLES) {
@@ -129,6 +135,7 @@ sw_speed_add_kind(sw_speed *s, double cost, double ms, int kind)
   s->cost[i] = cost;
   s->ms[i] = ms;
   s->kind[i] = kind < 0 ? 0 : kind;
+  s->strips[i] = strips < 1 ? 1 : strips;
   s->n++;
   s->since_ms += ms;
   /* The cold samples leave once as many warm ones are in (unless a change
@@ -174,7 +181,9 @@ sw_speed_known(sw_speed *s, double factor)
   if (!(factor > 0) || !isfinite(factor))
     return;
   double level = sw_speed_get(s) * factor;
+  double u = sw_speed_strip_cost(s);
   s->seed *= factor;
+  s->prior_strip = u;
   if (!(level > 0) || !isfinite(level))
     return;   /* nothing measured nor seeded: nothing to scale */
   s->head = (s->head + s->n) % SW_SPEED_SAMPLES;
@@ -198,6 +207,30 @@ sw_speed_get(const sw_speed *s)
     ms += w;
   }
   return ms > 0 ? cost / ms : s->seed;
+}
+
+double
+sw_speed_strip_cost(const sw_speed *s)
+{
+  if (s->n == 0)
+    return s->prior_strip;
+  double cost = 0.0, ms = 0.0, n = 0.0;
+  int k = 0;
+  while (k < s->n && ms < SW_SPEED_WINDOW_MS) {   /* the window sw_speed_get sums */
+    int i = sw__at(s, k++);
+    cost += s->cost[i];
+    ms += s->ms[i];
+    n += s->strips[i];
+  }
+  /* The prior's time as sw_speed_get weighs it, in strips of the mean cost
+   * it had: the same mix as the rate, or the two disagree for a few frames
+   * after a change. */
+  double w = s->prior_ms - s->since_ms;
+  if (s->prior > 0 && w > 0 && s->prior_strip > 0) {
+    cost += s->prior * w;
+    n += s->prior * w / s->prior_strip;
+  }
+  return n > 0 ? cost / n : 0.0;
 }
 
 double
@@ -240,10 +273,21 @@ sw__fixed_fit(const sw_fixed *f, const double *unit)
   if (!(scc > SW_FIXED_SPREAD * SW_FIXED_SPREAD * mc * mc * f->n) || !(scm > 0.0))
     return f->A;
   const double beta = scm / scc, alpha = mm - beta * mc;
-  if (!(alpha >= SW_FIXED_MIN * mm))
-    return 0.0;   /* proportional, as far as the strips tell */
-  const double A = alpha / beta;
-  return isfinite(A) ? (A < SW_FIXED_MAX * mc ? A : SW_FIXED_MAX * mc) : f->A;
+  /* The slope's standard error from the residuals: a line the times do
+   * not hold (on a loaded machine r^2 can be near 0) says nothing. */
+  double sse = 0.0;
+  for (int k = 0; k < f->n; k++) {
+    double e = f->ms[(f->head + k) % SW_FIXED_STRIPS] - alpha - beta * u[k];
+    sse += e * e;
+  }
+  if (!(sqrt(sse / (f->n - 2) / scc) <= SW_FIXED_SE * beta))
+    return f->A;
+  double A = alpha >= SW_FIXED_MIN * mm ? alpha / beta : 0.0;   /* else proportional */
+  if (!isfinite(A))
+    return f->A;
+  A = A < SW_FIXED_MAX * mc ? A : SW_FIXED_MAX * mc;
+  /* Fits of overlapping windows, each noisy: followed, not jumped to. */
+  return f->fitted ? f->A + SW_FIXED_GAIN * (A - f->A) : A;
 }
 
 void
@@ -266,7 +310,9 @@ sw_fixed_add(sw_fixed *f, double cost, double ms, int kind)
 void
 sw_fixed_fit(sw_fixed *f, const double *unit)
 {
-  f->A = sw__fixed_fit(f, unit);
+  double A = sw__fixed_fit(f, unit);
+  f->fitted |= A != f->A;
+  f->A = A;
 }
 
 void

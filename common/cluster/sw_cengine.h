@@ -124,10 +124,14 @@ int sw_cengine_reissue(sw_cengine *ce, int id, sw_diag *diag);
 int sw_cengine_reissued(const sw_cengine *ce, int id);
 int sw_cengine_alive(const sw_cengine *ce);
 double sw_cengine_speed(const sw_cengine *ce, int id);
-/* Worker id's fixed time per strip (issue 11), in the selected frame's
- * cost units: a strip of cost c is expected to take (c + this) /
- * sw_cengine_speed ms.  0 while none is known (sw_speed.h's sw_fixed). */
-double sw_cengine_fixed_cost(const sw_cengine *ce, int id);
+/* What the weighted split plans worker id with (issue 11), given the
+ * speed it plans with (sw_cengine_speed, or for a worker not measured yet
+ * the others' mean): the speed of the part of a strip's time proportional
+ * to its cost (returned) and the fixed ms every strip takes besides
+ * (*fixed_ms), from the fit of its strips' times (sw_speed.h's sw_fixed);
+ * `rate` itself and 0 while no fixed part is known.  The split is
+ * sw_partition_weighted on sw_partition_fixed_speeds' weights of these. */
+double sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms);
 void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
 
 /* m1's binary swap.  A worker whose peer listener the transport knows can

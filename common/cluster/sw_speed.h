@@ -69,6 +69,8 @@
 typedef struct sw_speed {
   double cost[SW_SPEED_SAMPLES], ms[SW_SPEED_SAMPLES];   /* a ring, oldest at head */
   int kind[SW_SPEED_SAMPLES];   /* each sample's kind of work (the detector compares within one) */
+  int strips[SW_SPEED_SAMPLES]; /* the strips each sample's cost was done in */
+  double prior_strip;  /* the mean cost of a strip when a known change emptied the window */
   int head, n;
   double seed;      /* the speed before any sample (a calibration), 0: none */
   double prior;     /* the level judged at the last change, 0: none */
@@ -87,6 +89,13 @@ int sw_speed_add(sw_speed *s, double cost, double ms);
 /* The same, for work of kind `kind` (sw_speed_add's is 0): the detector
  * judges the newest samples of one kind against that kind's before them. */
 int sw_speed_add_kind(sw_speed *s, double cost, double ms, int kind);
+/* The same, for a sample of `strips` strips (sw_speed_add_kind's is one;
+ * < 1 counts as one): sw_speed_strip_cost's count. */
+int sw_speed_add_strips(sw_speed *s, double cost, double ms, int kind, int strips);
+/* The mean cost of a strip over the window (the fixed part's weight in
+ * its rate, sw_fixed below); after a known change and before any sample,
+ * the window's before it; 0 when none. */
+double sw_speed_strip_cost(const sw_speed *s);
 /* A known change of speed by `factor` (> 0, finite; else nothing): the
  * worker reported another CPU quota (issue 11).  The kept samples, the
  * seed and the last change's level are scaled as if measured at the new
@@ -118,14 +127,21 @@ double sw_speed_window_ms(const sw_speed *s);
  * fixed time at speed s is A / s.  A fit is taken only on a spread of
  * costs (their spread at least SW_FIXED_SPREAD of their mean: a worker
  * given the same strip frame after frame says nothing of the line), a
- * positive slope, and an intercept of at least SW_FIXED_MIN of the mean
- * time (so exact proportional timings give 0, not rounding); A is at most
- * SW_FIXED_MAX times the mean cost; otherwise the last A stands. */
+ * positive slope known within SW_FIXED_SE of itself (its standard error
+ * from the residuals: on the loaded lab a line of r^2 near 0 moved A by
+ * 10x from frame to frame and the shares with it), and an intercept of at
+ * least SW_FIXED_MIN of the mean time (below it the fit is 0: exact
+ * proportional timings give 0, not rounding); A is at most SW_FIXED_MAX
+ * times the mean cost; otherwise the last A stands.  After the first fit
+ * each moves A by SW_FIXED_GAIN of the way (fits of overlapping windows,
+ * each noisy). */
 #define SW_FIXED_STRIPS 96
 #define SW_FIXED_MIN_N 8
 #define SW_FIXED_SPREAD 0.1
 #define SW_FIXED_MIN 0.05
 #define SW_FIXED_MAX 4.0
+#define SW_FIXED_SE 0.25    /* the slope's standard error, of the slope, at most */
+#define SW_FIXED_GAIN 0.25  /* how far each fit moves A after the first */
 
 #define SW_FIXED_KINDS 3
 
@@ -134,6 +150,7 @@ typedef struct sw_fixed {
   int kind[SW_FIXED_STRIPS];
   int head, n;
   double A;   /* the fixed part in cost units, 0: none */
+  int fitted; /* a fit has set A */
 } sw_fixed;
 
 void sw_fixed_init(sw_fixed *f);
