@@ -140,6 +140,24 @@ sw__kind_factor(const sw_cengine *ce, int axis)
  * (in any units), and a strip takes A / g besides: A / (u + A) of its mean
  * strip's ms, u over its general rate.  Without a fixed part or a strip cost (nothing
  * measured yet, only a prior standing) the rate is the speed. */
+/* The fixed part every worker's split uses: the mean of the live workers'
+ * fits.  The same code on the same kind of CPU has the same fixed part in
+ * cost (a quota scales both parts), and on the loaded lab each worker's
+ * own fit, from its own noisy strips, differed enough between the two to
+ * give the slower one the larger share, flipping with the axis. */
+static double
+sw__fixed_common(const sw_cengine *ce)
+{
+  double sum = 0.0;
+  int n = 0;
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].alive && ce->w[i].fix.fitted) {
+      sum += sw_fixed_get(&ce->w[i].fix);
+      n++;
+    }
+  return n > 0 ? sum / n : 0.0;
+}
+
 double
 sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms)
 {
@@ -147,7 +165,7 @@ sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_
   if (id < 0 || id >= ce->nworkers || !(rate > 0))
     return rate;
   const sw__cworker *w = &ce->w[id];
-  const double A = sw_fixed_get(&w->fix), u = sw_speed_strip_cost(&w->est);
+  const double A = sw__fixed_common(ce), u = sw_speed_strip_cost(&w->est);
   if (!(A > 0) || !(u > 0) || !(w->general > 0))
     return rate;
   *fixed_ms = A / (u + A) * (u / w->general);   /* that share of its mean strip's ms */

@@ -128,7 +128,8 @@ double sw_cengine_speed(const sw_cengine *ce, int id);
  * speed it plans with (sw_cengine_speed, or for a worker not measured yet
  * the others' mean): the speed of the part of a strip's time proportional
  * to its cost (returned) and the fixed ms every strip takes besides
- * (*fixed_ms), from the fit of its strips' times (sw_speed.h's sw_fixed);
+ * (*fixed_ms), from the fits of the workers' strips' times (sw_speed.h's
+ * sw_fixed: their mean, the same code's fixed part in cost);
  * `rate` itself and 0 while no fixed part is known.  The split is
  * sw_partition_weighted on sw_partition_fixed_speeds' weights of these. */
 double sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms);

@@ -141,7 +141,7 @@ double sw_speed_window_ms(const sw_speed *s);
 #define SW_FIXED_MIN 0.05
 #define SW_FIXED_MAX 4.0
 #define SW_FIXED_SE 0.25    /* the slope's standard error, of the slope, at most */
-#define SW_FIXED_GAIN 0.25  /* how far each fit moves A after the first */
+#define SW_FIXED_GAIN 0.1   /* how far each fit moves A after the first */
 
 #define SW_FIXED_KINDS 3
 
