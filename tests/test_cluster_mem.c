@@ -180,6 +180,7 @@ static int g_clipped;
 static int g_opaque;
 /* The engine's weighted cost in samples alone (sw_cengine_opts.cost_samples). */
 static int g_cost_samples;
+static int g_fixed_on;   /* sw_cengine_opts.fixed */
 
 static void
 cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
@@ -213,7 +214,8 @@ cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, in
                        .stop_alpha = stop };
   assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
-  sw_cengine_opts eo = { .row_cache = row_cache, .bands = g_bands, .cost_samples = g_cost_samples };
+  sw_cengine_opts eo = { .row_cache = row_cache, .bands = g_bands, .cost_samples = g_cost_samples,
+                         .fixed = g_fixed_on };
   assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &eo, &d), 0);
   sw_msgbuf scene;
   sw_msgbuf_init(&scene);
@@ -591,8 +593,10 @@ test_plan_equals_full(void **state)
   const double slow[] = { 1.0, 2.5, 1.0 };
   for (int run = 0; run < 3; run++) {
     cluster c;
+    g_fixed_on = 1;   /* the split with the fixed parts the workers' strips give */
     cluster_init_cache(&c, 3, SW_PARTITION_WEIGHTED, run == 1, run == 2 ? 2 : 1, slow, 0.0,
                        run == 1 ? (size_t)40000 : 0);
+    g_fixed_on = 0;
     c.prefetch = run == 2 ? (size_t)20000 : 0;
     plan_watch pw[3];
     for (int k = 0; k < 3; k++) {
@@ -1606,7 +1610,9 @@ test_speed_fixed_part(void **state)
 {
   (void)state;
   cluster c;
+  g_fixed_on = 1;
   cluster_two_fake(&c);
+  g_fixed_on = 0;
   double truth[2] = { 40000.0, 40000.0 }, share[2];
   g_fixed[0] = g_fixed[1] = 0.1;
   g_share[0] = g_share[1] = 1.0;

@@ -36,6 +36,9 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
   const char *env = getenv("SHEARWARP_COST");
   if (env != NULL && strcmp(env, "samples") == 0)
     ce->o.cost_samples = 1;
+  env = getenv("SHEARWARP_FIXED");
+  if (env != NULL && strcmp(env, "on") == 0)
+    ce->o.fixed = 1;
   *out = ce;
   return 0;
 }

@@ -162,7 +162,7 @@ double
 sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms)
 {
   *fixed_ms = 0.0;
-  if (id < 0 || id >= ce->nworkers || !(rate > 0))
+  if (id < 0 || id >= ce->nworkers || !(rate > 0) || !ce->o.fixed)
     return rate;
   const sw__cworker *w = &ce->w[id];
   const double A = sw__fixed_common(ce), u = sw_speed_strip_cost(&w->est);

@@ -74,6 +74,12 @@ typedef struct sw_cengine_opts {
    * an axis's second frame (samples until they land).
    * Also set by SHEARWARP_COST=samples in the environment. */
   int cost_samples;
+  /* Weighted: 1 splits for equal finishing times with each worker's fixed
+   * time per strip (sw_cengine_split_speed); 0 (the default) by speed
+   * alone, as before issue 11's last round: on the lab the two were not
+   * told apart at load 6-16 (README, issue 11).  Also set by
+   * SHEARWARP_FIXED=on in the environment. */
+  int fixed;
 } sw_cengine_opts;
 
 /* The renderer r (owned by the caller, outliving the engine) supplies the
@@ -130,7 +136,8 @@ double sw_cengine_speed(const sw_cengine *ce, int id);
  * to its cost (returned) and the fixed ms every strip takes besides
  * (*fixed_ms), from the fits of the workers' strips' times (sw_speed.h's
  * sw_fixed: their mean, the same code's fixed part in cost);
- * `rate` itself and 0 while no fixed part is known.  The split is
+ * `rate` itself and 0 while no fixed part is known or sw_cengine_opts.fixed
+ * is off.  The split is
  * sw_partition_weighted on sw_partition_fixed_speeds' weights of these. */
 double sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms);
 void sw_cengine_set_speed(sw_cengine *ce, int id, double speed);
