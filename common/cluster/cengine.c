@@ -189,25 +189,15 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
     return 0;
   sw_strip parts[SW_CENGINE_MAX_WORKERS];
   int n = v1 - v0, err;
-  /* Weighted: equal finishing times with each worker's fixed time per
-   * strip (sw_partition_fixed_speeds; the weights are the speeds while
-   * none is known), and a frame's whole split (not a re-plan of lost
-   * scanlines) keeps its shares while moving them gains less than it
-   * costs. */
-  double weight[SW_CENGINE_MAX_WORKERS], fixed[SW_CENGINE_MAX_WORKERS];
-  if (ce->method == SW_PARTITION_WEIGHTED) {
-    double prop[SW_CENGINE_MAX_WORKERS];
-    for (int k = 0; k < p; k++)
-      prop[k] = sw_cengine_split_speed(ce, ids[k], speed[k], &fixed[k]);
-    if ((err = sw_partition_fixed_speeds(weight, prop, fixed, p,
-                                         sw_planes_cost(&ce->fr->pf, v0, v1))) != 0)
-      return sw_diag_set(diag, err, "cluster: weighing %d workers failed", p);
-    if (v0 == 0 && v1 == ce->fr->f.height && exclude < 0 &&
-        (err = sw__cengine_hold_shares(ce, ids, weight, prop, fixed, p, diag)) != 0)
-      return err;
-  } else {
+  /* Weighted: the weights of equal finishing times, the shares held
+   * while moving them gains less than it costs (sw__cengine_weigh). */
+  double weight[SW_CENGINE_MAX_WORKERS];
+  if (ce->method != SW_PARTITION_WEIGHTED)
     memcpy(weight, speed, (size_t)p * sizeof *weight);
-  }
+  else if ((err = sw__cengine_weigh(ce, ids, speed, p, v0, v1,
+                                    v0 == 0 && v1 == ce->fr->f.height && exclude < 0, weight,
+                                    diag)) != 0)
+    return err;
   if (ce->method == SW_PARTITION_M3)
     err = sw_partition_equal(parts, p, n);
   else

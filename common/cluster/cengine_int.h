@@ -256,6 +256,13 @@ void sw__cengine_fold_rates(sw_cengine *ce);
 void sw__cengine_note_plan(sw_cengine *ce);
 /* A line to SHEARWARP_SPEED_TRACE's file, if set (cengine_speed.c). */
 void sw__cengine_trace(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* Weighted: the split's weights of workers ids (p, at speed) over
+ * scanlines [v0, v1): equal finishing times with their fixed time per strip
+ * (sw_cengine_split_speed, sw_partition_fixed_speeds: the speeds while none
+ * is known or the option is off), and for a frame's whole split (`whole`)
+ * the dead band's (sw__cengine_hold_shares). */
+int sw__cengine_weigh(sw_cengine *ce, const int *ids, const double *speed, int p, int v0, int v1,
+                      int whole, double *weight, sw_diag *diag);
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
 /* Whether rows not deflated yet go to worker id stored: its link takes

@@ -172,6 +172,21 @@ sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_
   return rate * (u + A) / u;
 }
 
+int
+sw__cengine_weigh(sw_cengine *ce, const int *ids, const double *speed, int p, int v0, int v1,
+                  int whole, double *weight, sw_diag *diag)
+{
+  double prop[SW_CENGINE_MAX_WORKERS], fixed[SW_CENGINE_MAX_WORKERS];
+  for (int k = 0; k < p; k++)
+    prop[k] = sw_cengine_split_speed(ce, ids[k], speed[k], &fixed[k]);
+  int err = sw_partition_fixed_speeds(weight, prop, fixed, p, sw_planes_cost(&ce->fr->pf, v0, v1));
+  if (err)
+    return sw_diag_set(diag, err, "cluster: weighing %d workers failed", p);
+  /* A frame's whole split (not a re-plan of lost scanlines) keeps its
+   * shares while moving them gains less than it costs. */
+  return whole ? sw__cengine_hold_shares(ce, ids, weight, prop, fixed, p, diag) : 0;
+}
+
 /* One more strip's timing of worker id for the frame being measured: its
  * cost, the wall ms of its render on the worker's own clock (the time on
  * the link and in the queues is not the worker's speed), and what the
