@@ -133,13 +133,6 @@ sw__kind_factor(const sw_cengine *ce, int axis)
   return ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
 }
 
-/* The speed a worker is planned with is its sustained rate, the fixed
- * part of its strips included (sw_speed.h): over its window its strips
- * cost u on average (general units) and took (u + A) / g each at the
- * speed g of the part proportional to cost, so g = rate * (u + A) / u
- * (in any units), and a strip takes A / g besides: A / (u + A) of its mean
- * strip's ms, u over its general rate.  Without a fixed part or a strip cost (nothing
- * measured yet, only a prior standing) the rate is the speed. */
 /* The fixed part every worker's split uses: the mean of the live workers'
  * fits.  The same code on the same kind of CPU has the same fixed part in
  * cost (a quota scales both parts), and on the loaded lab each worker's
@@ -158,6 +151,13 @@ sw__fixed_common(const sw_cengine *ce)
   return n > 0 ? sum / n : 0.0;
 }
 
+/* The speed a worker is planned with is its sustained rate, the fixed
+ * part of its strips included (sw_speed.h): over its window its strips
+ * cost u on average (general units) and took (u + A) / g each at the
+ * speed g of the part proportional to cost, so g = rate * (u + A) / u (in
+ * any units), and a strip takes A / g besides: A / (u + A) of its mean
+ * strip's ms, u over its general rate.  Without a fixed part or a strip
+ * cost (nothing measured yet) the rate is the speed. */
 double
 sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms)
 {
