@@ -36,6 +36,9 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
   const char *env = getenv("SHEARWARP_COST");
   if (env != NULL && strcmp(env, "samples") == 0)
     ce->o.cost_samples = 1;
+  env = getenv("SHEARWARP_FIXED");
+  if (env != NULL && strcmp(env, "on") == 0)
+    ce->o.fixed = 1;
   *out = ce;
   return 0;
 }
@@ -186,10 +189,14 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
     return 0;
   sw_strip parts[SW_CENGINE_MAX_WORKERS];
   int n = v1 - v0, err, have = 0;
-  /* A frame's whole split (not a re-plan of lost scanlines) keeps its
-   * shares while moving them gains less than it costs. */
-  if (ce->method == SW_PARTITION_WEIGHTED && v0 == 0 && v1 == ce->fr->f.height && exclude < 0 &&
-      (err = sw__cengine_hold_shares(ce, ids, speed, p, parts, &have, diag)) != 0)
+  /* Weighted: the weights of equal finishing times, the shares held
+   * while moving them gains less than it costs (sw__cengine_weigh). */
+  double weight[SW_CENGINE_MAX_WORKERS];
+  if (ce->method != SW_PARTITION_WEIGHTED)
+    memcpy(weight, speed, (size_t)p * sizeof *weight);
+  else if ((err = sw__cengine_weigh(ce, ids, speed, p, v0, v1,
+                                    v0 == 0 && v1 == ce->fr->f.height && exclude < 0, weight,
+                                    parts, &have, diag)) != 0)
     return err;
   if (have)
     err = 0;   /* the dead band split these scanlines at these speeds */
@@ -197,7 +204,7 @@ sw__plan(sw_cengine *ce, int v0, int v1, int exclude, sw_diag *diag)
     err = sw_partition_equal(parts, p, n);
   else
     err = sw_planes_weighted(parts, p, &ce->fr->pf, v0, v1,
-                             ce->method == SW_PARTITION_M4 ? NULL : speed);
+                             ce->method == SW_PARTITION_M4 ? NULL : weight);
   if (err)
     return sw_diag_set(diag, err, "cluster: partitioning %d scanlines over %d workers failed", n, p);
   for (int k = 0; k < p; k++) {

@@ -57,6 +57,11 @@ typedef struct {
   sw_speed est;
   double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
+  int fn;              /* its strips */
+  /* The fixed part of its strips' time, in units of `general` (sw_speed.h's
+   * sw_fixed): the split gives it equal finishing times
+   * (sw_cengine_split_speed, sw_partition_fixed_speeds). */
+  sw_fixed fix;
   int fkind;           /* the axis of its strips so far, SW__KIND_MIXED for more than one */
   double share;        /* the cores its quota allowed at its last strip, 0: none */
   double acpu, awall;  /* its strips' CPU and wall ms, decayed: the share of a core it gets */
@@ -217,14 +222,18 @@ void sw__cengine_link_reset(sw_cengine *ce, int id);   /* a new worker in slot i
 /* Worker w's link, bytes per ms (sw_cengine_link): INFINITY on loopback,
  * 0 while unknown. */
 double sw__cengine_link(const sw__cworker *w);
-/* A frame's whole split over workers ids (p, at speed): speed[] becomes
- * the speeds the shares were last planned with when moving them would gain
- * less than the link time of the rows it sends (the dead band); otherwise
- * those are set to speed[].  When it weighed the two, *have is 1 and
- * split[] (p of them, over the frame's scanlines) is the weighted split at
- * the speeds it leaves in speed[], so the plan need not split again. */
-int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *speed, int p,
-                            sw_strip *split, int *have, sw_diag *diag);
+/* A frame's whole split over workers ids (p, by weight: the speeds, or
+ * with a fixed time per strip sw_partition_fixed_speeds' weights): weight[]
+ * becomes the weights the shares were last planned with when moving them
+ * would gain less than the link time of the rows it sends (the dead band);
+ * otherwise those are set to weight[].  A worker's planned time is
+ * fixed_ms[k] (NULL: 0) plus its cost over rate[k].  When it weighed the
+ * two, *have is 1 and split[] (p of them, over the frame's scanlines) is
+ * the weighted split at the weights it leaves in weight[], so the plan
+ * need not split again. */
+int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *weight, const double *rate,
+                            const double *fixed_ms, int p, sw_strip *split, int *have,
+                            sw_diag *diag);
 /* cengine_cost.c */
 /* At the start of a frame of view on axis (its encoding enc built; first:
  * the encoding's first frame): a fit that has finished becomes its axis's
@@ -255,6 +264,14 @@ void sw__cengine_fold_rates(sw_cengine *ce);
 void sw__cengine_note_plan(sw_cengine *ce);
 /* A line to SHEARWARP_SPEED_TRACE's file, if set (cengine_speed.c). */
 void sw__cengine_trace(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+/* Weighted: the split's weights of workers ids (p, at speed) over
+ * scanlines [v0, v1): equal finishing times with their fixed time per strip
+ * (sw_cengine_split_speed, sw_partition_fixed_speeds: the speeds while none
+ * is known or the option is off), and for a frame's whole split (`whole`)
+ * the dead band's (sw__cengine_hold_shares: then *have may be 1, with
+ * the split in split[]). */
+int sw__cengine_weigh(sw_cengine *ce, const int *ids, const double *speed, int p, int v0, int v1,
+                      int whole, double *weight, sw_strip *split, int *have, sw_diag *diag);
 /* Every worker's speed (what plans and deadlines use) for work of this axis. */
 void sw__cengine_speeds_for(sw_cengine *ce, int axis);
 /* Whether rows not deflated yet go to worker id stored: its link takes

@@ -63,7 +63,9 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
     sw__cworker *w = &ce->w[id];
     w->speed = w->general = speed;   /* a seed: measurements start again */
     sw_speed_init(&w->est, speed);
+    sw_fixed_init(&w->fix);
     w->fcost = w->fms = 0.0;
+    w->fn = 0;
     w->share = w->acpu = w->awall = w->avail_hi = 0.0;
   }
 }
@@ -121,6 +123,71 @@ sw__quota_factor(sw__cworker *w, double q)
   return got > 0 && next > 0 ? next / got : q / w->share;
 }
 
+static double sw__median_of(const double *v, int n);
+
+/* The factor of axis's kind of work: its cost per ms over the workers'
+ * general speeds (1 before any frame of it). */
+static double
+sw__kind_factor(const sw_cengine *ce, int axis)
+{
+  return ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
+}
+
+/* The fixed part every worker's split uses: the mean of the live workers'
+ * fits.  The same code on the same kind of CPU has the same fixed part in
+ * cost (a quota scales both parts), and on the loaded lab each worker's
+ * own fit, from its own noisy strips, differed enough between the two to
+ * give the slower one the larger share, flipping with the axis. */
+static double
+sw__fixed_common(const sw_cengine *ce)
+{
+  double sum = 0.0;
+  int n = 0;
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].alive && ce->w[i].fix.fitted) {
+      sum += sw_fixed_get(&ce->w[i].fix);
+      n++;
+    }
+  return n > 0 ? sum / n : 0.0;
+}
+
+/* The speed a worker is planned with is its sustained rate, the fixed
+ * part of its strips included (sw_speed.h): over its window its strips
+ * cost u on average (general units) and took (u + A) / g each at the
+ * speed g of the part proportional to cost, so g = rate * (u + A) / u (in
+ * any units), and a strip takes A / g besides: A / (u + A) of its mean
+ * strip's ms, u over its general rate.  Without a fixed part or a strip
+ * cost (nothing measured yet) the rate is the speed. */
+double
+sw_cengine_split_speed(const sw_cengine *ce, int id, double rate, double *fixed_ms)
+{
+  *fixed_ms = 0.0;
+  if (id < 0 || id >= ce->nworkers || !(rate > 0) || !ce->o.fixed)
+    return rate;
+  const sw__cworker *w = &ce->w[id];
+  const double A = sw__fixed_common(ce), u = sw_speed_strip_cost(&w->est);
+  if (!(A > 0) || !(u > 0) || !(w->general > 0))
+    return rate;
+  *fixed_ms = A / (u + A) * (u / w->general);   /* that share of its mean strip's ms */
+  return rate * (u + A) / u;
+}
+
+int
+sw__cengine_weigh(sw_cengine *ce, const int *ids, const double *speed, int p, int v0, int v1,
+                  int whole, double *weight, sw_strip *split, int *have, sw_diag *diag)
+{
+  *have = 0;
+  double prop[SW_CENGINE_MAX_WORKERS], fixed[SW_CENGINE_MAX_WORKERS];
+  for (int k = 0; k < p; k++)
+    prop[k] = sw_cengine_split_speed(ce, ids[k], speed[k], &fixed[k]);
+  int err = sw_partition_fixed_speeds(weight, prop, fixed, p, sw_planes_cost(&ce->fr->pf, v0, v1));
+  if (err)
+    return sw_diag_set(diag, err, "cluster: weighing %d workers failed", p);
+  /* A frame's whole split (not a re-plan of lost scanlines) keeps its
+   * shares while moving them gains less than it costs. */
+  return whole ? sw__cengine_hold_shares(ce, ids, weight, prop, fixed, p, split, have, diag) : 0;
+}
+
 /* One more strip's timing of worker id for the frame being measured: its
  * cost, the wall ms of its render on the worker's own clock (the time on
  * the link and in the queues is not the worker's speed), and what the
@@ -148,6 +215,7 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
     if (r > SW__SHARE_JUMP || r * SW__SHARE_JUMP < 1.0) {
       r = rescale = sw__quota_factor(w, cpu_share);
       sw_speed_known(&w->est, r);   /* the old samples are another machine's */
+      sw_fixed_rescale(&w->fix, r);
       w->general *= r;
       w->speed *= r;
       w->fcost *= r;   /* the frame measured so far ran at the old share */
@@ -165,6 +233,8 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
   w->fkind = w->fms > 0.0 && w->fkind != axis ? SW__KIND_MIXED : axis;
   w->fcost += cost;
   w->fms += ms;
+  w->fn++;
+  sw_fixed_add(&w->fix, cost, ms, axis);   /* fitted at the fold, in general units */
   sw__cengine_trace("strip t=%.3f frame=%u w=%d cost=%.0f wall=%.3f cpu=%.3f quota=%.3f got=%.3f "
                     "ms=%.3f rescale=%.3f\n",
                     sw_now_ms(), ce->fr->frame_id, id, cost, wall, cpu_ms, cpu_share,
@@ -211,7 +281,7 @@ sw__push(double *v, int *n, double x)
 void
 sw__cengine_speeds_for(sw_cengine *ce, int axis)
 {
-  double k = ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
+  double k = sw__kind_factor(ce, axis);
   for (int i = 0; i < ce->nworkers; i++) {
     sw__cworker *w = &ce->w[i];
     if (w->alive && w->general > 0)
@@ -230,6 +300,14 @@ void
 sw__cengine_fold_rates(sw_cengine *ce)
 {
   const int axis = ce->fr->f.axis;
+  /* Each worker's strip line with the kind factors as they are now: the
+   * strips of every axis on one line of general units (sw_fixed_fit). */
+  double unit[SW_FIXED_KINDS];
+  for (int a = 0; a < SW_FIXED_KINDS; a++)
+    unit[a] = sw__kind_factor(ce, a);
+  for (int i = 0; i < ce->nworkers; i++)
+    if (ce->w[i].fn > 0)
+      sw_fixed_fit(&ce->w[i].fix, unit);
   double cost = 0.0, expect = 0.0;
   for (int i = 0; i < ce->nworkers; i++) {
     const sw__cworker *w = &ce->w[i];
@@ -240,7 +318,7 @@ sw__cengine_fold_rates(sw_cengine *ce)
   }
   if (expect > 0)
     sw__push(ce->kind[axis], &ce->nkind[axis], cost / expect);
-  const double k = ce->nkind[axis] > 0 ? sw__median_of(ce->kind[axis], ce->nkind[axis]) : 1.0;
+  const double k = sw__kind_factor(ce, axis);
   for (int i = 0; i < ce->nworkers; i++) {
     sw__cworker *w = &ce->w[i];
     sw_cengine_speed_rec *rec = &ce->fr->rec[i];
@@ -250,12 +328,16 @@ sw__cengine_fold_rates(sw_cengine *ce)
     rec->quota = w->share;
     if (!(w->fms > 0.0))
       continue;
-    int reset = sw_speed_add_kind(&w->est, w->fcost / k, w->fms, w->fkind);
+    int reset = sw_speed_add_strips(&w->est, w->fcost / k, w->fms, w->fkind, w->fn);
     sw__cengine_trace("fold t=%.3f frame=%u w=%d cost=%.0f ms=%.3f rate=%.2f k=%.4f general=%.2f "
                       "reset=%d window=%.1f n=%d\n",
                       sw_now_ms(), ce->fr->frame_id, i, w->fcost, w->fms, w->fcost / w->fms, k,
                       sw_speed_get(&w->est), reset, sw_speed_window_ms(&w->est), w->est.n);
+    sw__cengine_trace("fixed t=%.3f frame=%u w=%d A=%.2f strips=%d strip_cost=%.2f\n",
+                      sw_now_ms(), ce->fr->frame_id, i, sw_fixed_get(&w->fix), w->fn,
+                      sw_speed_strip_cost(&w->est));
     w->fcost = w->fms = 0.0;
+    w->fn = 0;
     w->general = rec->general = sw_speed_get(&w->est);
   }
   sw__cengine_speeds_for(ce, axis);
