@@ -1189,9 +1189,20 @@ test_cpu_quota_threads(void **state)
   put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_period_us", "4000\n");
   assert_int_equal(sw_cpus_allowed(root), 1);
   assert_true(fabs(sw_cpus_quota(root) - 0.25) < 1e-12);
-  /* Changed mid-run (scripts/lab set): the next read sees it. */
+  /* Changed mid-run (scripts/lab set): the next read sees it, also
+   * through the files a worker keeps open (a FRAME's read is a pread). */
+  sw_cpus_quota_files kept;
+  sw_cpus_quota_open(&kept, root);
+  assert_int_equal(kept.n, 1);
+  assert_true(fabs(sw_cpus_quota_read(&kept) - 0.25) < 1e-12);
   put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "3000\n");
   assert_true(fabs(sw_cpus_quota(root) - 0.75) < 1e-12);
+  assert_true(fabs(sw_cpus_quota_read(&kept) - 0.75) < 1e-12);
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "\n");
+  assert_true(sw_cpus_quota_read(&kept) == 0.0);   /* unreadable: no quota, no crash */
+  put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "3000\n");
+  sw_cpus_quota_close(&kept);
+  assert_int_equal(kept.n, 0);
   /* A garbled file is no quota, not a crash. */
   put(root, "sys/fs/cgroup/cpu/swlab1/cpu.cfs_quota_us", "lots\n");
   assert_true(sw_cpus_quota(root) == 0.0);

@@ -17,4 +17,21 @@ int sw_cpus_allowed(const char *root);
  * at once: a worker reports it with each frame's strips (issue 11). */
 double sw_cpus_quota(const char *root);
 
+/* The quota's files, kept open: reading the quota again is then a pread
+ * of each (a few microseconds), where sw_cpus_quota opens and parses
+ * /proc/self/cgroup and every file (tens of microseconds, about 2% of a
+ * small frame when a worker read it with every FRAME).  The caller owns
+ * the descriptors until sw_cpus_quota_close. */
+#define SW_CPUS_QUOTA_FILES 32
+typedef struct {
+  int n;
+  int quota_fd[SW_CPUS_QUOTA_FILES];    /* v2 cpu.max, v1 cpu.cfs_quota_us */
+  int period_fd[SW_CPUS_QUOTA_FILES];   /* v1 cpu.cfs_period_us; -1 for v2 */
+} sw_cpus_quota_files;
+/* Finds and opens this process's quota files (none: n == 0). */
+void sw_cpus_quota_open(sw_cpus_quota_files *q, const char *root);
+/* The quota now, as sw_cpus_quota would read it. */
+double sw_cpus_quota_read(const sw_cpus_quota_files *q);
+void sw_cpus_quota_close(sw_cpus_quota_files *q);
+
 #endif

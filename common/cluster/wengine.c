@@ -29,9 +29,10 @@
  * its FRAME first), so they wait in `held`. */
 #define SW__SWAP_HELD 32
 #define SW__PEER_QUEUE 16
-/* How often a worker reads its CPU quota again (ms): five times a second,
- * well within the spans a quota is changed for (tests/lab.sh: 1.5 s). */
-#define SW__QUOTA_MS 200.0
+/* How often a worker looks for its CPU quota's files again (ms), in case
+ * it was moved to another cgroup; between, each FRAME rereads the files it
+ * has open. */
+#define SW__QUOTA_REOPEN_MS 1000.0
 
 typedef struct {
   uint32_t frame, from;
@@ -81,9 +82,10 @@ struct sw_wengine {
   size_t alpha_cap, pack_cap;
   sw_shmring *ring;      /* the coordinator's ring for answer bodies (borrowed), or NULL */
   uint64_t shm_sent;     /* answers whose body went through it */
-  /* Its CPU quota in cores (sw_cpus_quota) and when it was read (ms): the
-   * cgroup files cost a worker about 2% of a small frame read every FRAME. */
-  double quota;
+  /* Its CPU quota's files, kept open (sw_cpus_quota_files: a FRAME's read
+   * is a pread of each, where opening them every FRAME cost about 2% of a
+   * small frame), and when they were found (ms). */
+  sw_cpus_quota_files quota;
   double quota_at;
   sw_image *band;        /* BAND answers: the final image its bands are warped into */
   sw_band_run *runs;     /* and each final row's run of pixels */
@@ -154,6 +156,7 @@ sw_wengine_free(sw_wengine *w)
   free(w->pack);
   sw_image_free(w->band);
   free(w->runs);
+  sw_cpus_quota_close(&w->quota);
   for (int i = 0; i < w->nheld; i++)
     sw_proto_strip_free(&w->held[i].strip);
   for (int i = 0; i < SW__PEER_QUEUE; i++)
@@ -643,15 +646,16 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
                          sizeof(float)))
     return sw_diag_set(diag, SW_ENOMEM, "worker: out of memory for a %dx%d opacity image",
                        f->width, f->height);
-  /* The cores a quota lets it use, read again every SW__QUOTA_MS so that a
-   * quota changed mid-run shows on the strips that follow (issue 11); its
-   * threads at most. */
+  /* The cores a quota lets it use, read with every FRAME so that a quota
+   * changed mid-run shows on the next strip (issue 11); its threads at
+   * most. */
   const double now = sw_now_ms();
-  if (!(now - w->quota_at < SW__QUOTA_MS) || w->quota_at == 0) {
-    w->quota = sw_cpus_quota(NULL);
+  if (!(now - w->quota_at < SW__QUOTA_REOPEN_MS) || w->quota_at == 0) {
+    sw_cpus_quota_close(&w->quota);
+    sw_cpus_quota_open(&w->quota, NULL);
     w->quota_at = now;
   }
-  double share = w->quota;
+  double share = sw_cpus_quota_read(&w->quota);
   if (share > w->threads)
     share = w->threads;
   const int level = !w->strip_auto                ? w->strip_level
