@@ -123,6 +123,14 @@ sw_classifier_tables(const sw_classifier *c, double delta, float *full, float *h
   }
 }
 
+/* The midpoints of the SW_GRAD_STEPS log steps of an octave, 2^((i+0.5)/8)
+ * rounded to float: a length's mantissa at or above mid[i] is past step i.
+ * One table for the scalar, SSE2 and AVX2 coders, which give the same codes. */
+static const float sw__grad_mid[SW_GRAD_STEPS] = {
+  1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
+  1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
+};
+
 void
 sw_grad_code(float gx, float gy, float gz, double scale, uint16_t *dir, uint8_t *len)
 {
@@ -148,10 +156,6 @@ sw_grad_code(float gx, float gy, float gz, double scale, uint16_t *dir, uint8_t 
   *dir = (uint16_t)(iu | iv << 8);
   /* Length on the caller's scale, to the nearest of SW_GRAD_STEPS log steps
    * per octave: the exponent, and the mantissa against the steps' midpoints. */
-  static const float mid[SW_GRAD_STEPS] = {
-    1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
-    1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
-  };
   float lq = (float)(l1 * scale);
   long code;
   if (!(lq >= 1.17549435e-38f)) {   /* below the normal floats: the smallest code */
@@ -167,7 +171,7 @@ sw_grad_code(float gx, float gy, float gz, double scale, uint16_t *dir, uint8_t 
     memcpy(&m, &mb, sizeof m);
     long k = 0;
     for (int i = 0; i < SW_GRAD_STEPS; i++)
-      k += m >= mid[i];
+      k += m >= sw__grad_mid[i];
     code = SW_GRAD_STEPS * e + k + SW_GRAD_BIAS;
   }
   *len = (uint8_t)(code < 1 ? 1 : (code > 255 ? 255 : code));
@@ -213,13 +217,9 @@ sw_grad_code4(const float g[3][4], double scale, uint32_t out[4])
   const __m128i e = _mm_sub_epi32(_mm_srli_epi32(bits, 23), _mm_set1_epi32(127));
   const __m128 m = _mm_castsi128_ps(_mm_or_si128(_mm_and_si128(bits, _mm_set1_epi32(0x7fffff)),
                                                  _mm_set1_epi32(0x3f800000)));
-  static const float mid[SW_GRAD_STEPS] = {
-    1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
-    1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
-  };
   __m128i code = _mm_add_epi32(_mm_slli_epi32(e, 3), _mm_set1_epi32(SW_GRAD_BIAS));
   for (int i = 0; i < SW_GRAD_STEPS; i++)   /* a true compare is -1 */
-    code = _mm_sub_epi32(code, _mm_castps_si128(_mm_cmpge_ps(m, _mm_set1_ps(mid[i]))));
+    code = _mm_sub_epi32(code, _mm_castps_si128(_mm_cmpge_ps(m, _mm_set1_ps(sw__grad_mid[i]))));
   const __m128i c1 = _mm_set1_epi32(1);
   __m128i low = _mm_cmplt_epi32(code, c1);
   code = _mm_or_si128(_mm_andnot_si128(low, code), _mm_and_si128(low, c1));
@@ -280,13 +280,9 @@ sw__grad_code8_avx2(const float g[3][8], double scale, uint32_t out[8])
   const __m256i e = _mm256_sub_epi32(_mm256_srli_epi32(bits, 23), _mm256_set1_epi32(127));
   const __m256 m = _mm256_castsi256_ps(_mm256_or_si256(_mm256_and_si256(bits, _mm256_set1_epi32(0x7fffff)),
                                                        _mm256_set1_epi32(0x3f800000)));
-  static const float mid[SW_GRAD_STEPS] = {
-    1.04427378f, 1.13878863f, 1.24185781f, 1.35425555f,
-    1.47682651f, 1.61049033f, 1.75625216f, 1.91520656f,
-  };
   __m256i code = _mm256_add_epi32(_mm256_slli_epi32(e, 3), _mm256_set1_epi32(SW_GRAD_BIAS));
   for (int i = 0; i < SW_GRAD_STEPS; i++)   /* a true compare is -1 */
-    code = _mm256_sub_epi32(code, _mm256_castps_si256(_mm256_cmp_ps(m, _mm256_set1_ps(mid[i]), _CMP_GE_OQ)));
+    code = _mm256_sub_epi32(code, _mm256_castps_si256(_mm256_cmp_ps(m, _mm256_set1_ps(sw__grad_mid[i]), _CMP_GE_OQ)));
   const __m256i c1 = _mm256_set1_epi32(1);
   code = _mm256_min_epi32(_mm256_max_epi32(code, c1), c255);
   const __m256i low = _mm256_castps_si256(_mm256_cmp_ps(lq, _mm256_set1_ps(1.17549435e-38f), _CMP_NGE_UQ));
