@@ -52,22 +52,30 @@ loopcpu() {   # tree scene workers [transport]
                 s/^cluster, per frame: \(.*\)/\1/p' | tr '\n' ' '
     echo
 }
-for r in $(seq "$RUNS"); do
-    echo "# round $r, $(date -u +%H:%M:%S) UTC, $(uptime | sed 's/.*load/load/')"
+# Runs `$1 SCENE WORKERS` for every scene and worker count of a round.
+each_case() {
     for scene in bonsai cthead; do
         for nw in 2 1; do
-            echo "bench base $scene $nw: $(bench "$BASE" $scene $nw)"
-            echo "bench this $scene $nw: $(bench "$here" $scene $nw)"
-            [ "${TCP:-0}" = 1 ] && echo "bench tcp  $scene $nw: $(bench "$here" $scene $nw --transport tcp)"
+            "$1" "$scene" "$nw"
         done
     done
+}
+bench_case() {
+    echo "bench base $1 $2: $(bench "$BASE" "$1" "$2")"
+    echo "bench this $1 $2: $(bench "$here" "$1" "$2")"
+    if [ "${TCP:-0}" = 1 ]; then
+        echo "bench tcp  $1 $2: $(bench "$here" "$1" "$2" --transport tcp)"
+    fi
+}
+cpu_case() {
+    echo "cpu base $1 $2: $(loopcpu "$BASE" "$1" "$2")"
+    echo "cpu this $1 $2: $(loopcpu "$here" "$1" "$2" auto)"
+}
+for r in $(seq "$RUNS"); do
+    echo "# round $r, $(date -u +%H:%M:%S) UTC, $(uptime | sed 's/.*load/load/')"
+    each_case bench_case
 done
 for r in $(seq "$RUNS"); do
     echo "# loop-cpu round $r, $(date -u +%H:%M:%S) UTC, $(uptime | sed 's/.*load/load/')"
-    for scene in bonsai cthead; do
-        for nw in 2 1; do
-            echo "cpu base $scene $nw: $(loopcpu "$BASE" $scene $nw)"
-            echo "cpu this $scene $nw: $(loopcpu "$here" $scene $nw auto)"
-        done
-    done
+    each_case cpu_case
 done
