@@ -181,6 +181,7 @@ static int g_opaque;
 /* The engine's weighted cost in samples alone (sw_cengine_opts.cost_samples). */
 static int g_cost_samples;
 static int g_fixed_on;   /* sw_cengine_opts.fixed */
+static int g_tau_off;    /* sw_cengine_opts.tau_off */
 
 static void
 cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
@@ -215,7 +216,7 @@ cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, in
   assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
   sw_cengine_opts eo = { .row_cache = row_cache, .bands = g_bands, .cost_samples = g_cost_samples,
-                         .fixed = g_fixed_on };
+                         .fixed = g_fixed_on, .tau_off = g_tau_off };
   assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &eo, &d), 0);
   sw_msgbuf scene;
   sw_msgbuf_init(&scene);
@@ -1659,6 +1660,148 @@ test_speed_fixed_part(void **state)
   cluster_free(&c);
 }
 
+/* The composited share of a scanline's counted samples in
+ * test_speed_tau: a third of the image as thin as cthead's bone (a tenth
+ * composited), the rest six times thicker. */
+static double
+tau_true(int v, int height)
+{
+  return 3 * v < height ? 0.1 : 0.6;
+}
+
+/* One frame of test_speed_tau: each strip takes its composited samples
+ * over its worker's speed truth[] (the quota's share reported as in
+ * fake_answer), and reports them; share[1] gets worker 1's part of the
+ * composited samples, *target the part that finishes both together. */
+static void
+tau_frame(cluster *c, const sw_view *v, uint32_t id, const double *truth, double *share,
+          double *target)
+{
+  sw_diag d = { "" };
+  assert_int_equal(sw_cengine_begin(c->ce, v, id, &d), 0);
+  sw_msgbuf out;
+  sw_msgbuf_init(&out);
+  for (int k = 0; k < 2; k++)
+    assert_int_equal(sw_cengine_messages(c->ce, k, &out, NULL, &d), 0);
+  sw_msgbuf_free(&out);
+  sw_factor f;
+  sw_slice_place place[64];
+  assert_int_equal(sw_renderer_factor(c->coord, v, &f, place, &d), 0);
+  const sw_encoding *e = NULL;
+  assert_int_equal(sw_renderer_encoding(c->coord, f.axis, &e, &d), 0);
+  double *counted = calloc((size_t)f.height, sizeof *counted);
+  assert_non_null(counted);
+  sw_partition_costs(e, &f, place, sw_renderer_opts(c->coord)->substeps, counted);
+  double all = 0.0;
+  for (int y = 0; y < f.height; y++)
+    all += counted[y] * tau_true(y, f.height);
+  /* Equal finishing times: worker 0's first scanlines' work over its speed
+   * as the rest's over worker 1's (both take [0, s) and [s, H) in turn). */
+  double w0 = 0.0, best = INFINITY;
+  *target = 0.0;
+  for (int y = 0; y <= f.height; y++) {
+    double gap = fabs(w0 / truth[0] - (all - w0) / truth[1]);
+    if (gap < best) {
+      best = gap;
+      *target = (all - w0) / all;
+    }
+    if (y < f.height)
+      w0 += counted[y] * tau_true(y, f.height);
+  }
+  const int ch = sw_renderer_classifier(c->coord)->channels;
+  int n = sw_cengine_strip_count(c->ce), done = 0;
+  share[0] = share[1] = 0.0;
+  for (int i = 0; i < n; i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
+    assert_true(owner == 0 || owner == 1);
+    double work = 0.0;
+    for (int y = v0; y < v1; y++)
+      work += counted[y] * tau_true(y, f.height);
+    share[owner] += work / all;
+    sw_msg_strip m = { .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width,
+                       .channels = ch, .render_ms = work / truth[owner],
+                       .samples = (uint64_t)llround(work) };
+    if (g_share[owner] > 0) {
+      m.cpu_ms = m.render_ms * g_share[owner];
+      m.cpu_share = g_share[owner];
+    }
+    float *data = calloc((size_t)f.width * (size_t)(v1 - v0) * (size_t)ch, sizeof *data);
+    assert_non_null(data);
+    m.data = data;
+    int r = sw_cengine_strip(c->ce, owner, id, &m, &d);
+    free(data);
+    if (r < 0)
+      fail_msg("strip: %s", d.msg);
+    done |= r;
+  }
+  free(counted);
+  assert_true(done);
+  sw_image *img = NULL;
+  assert_int_equal(sw_cengine_finish(c->ce, &img, &d), 0);
+  sw_image_free(img);
+}
+
+/* Issue 11 on the lab: a strip's counted samples are not its work (early
+ * ray termination composites 10-20% of cthead `ct-bone`'s, and not evenly),
+ * so the speeds measured on one split miss on the next, and after a quota
+ * change the shares took 30-120 frames to settle.  Fake workers whose
+ * strips take their composited samples' time (a tenth of the counted on a
+ * third of the image, 0.6 elsewhere): with the samples weighed by where
+ * the last frame composited them (cengine_tau.c), worker 1's share is
+ * within 10% of the equal-time share at the 3rd frame after its quota goes
+ * to 25% and back, and stays there; with the counts as they are
+ * (SHEARWARP_TAU=off) it is not within 5 frames. */
+static void
+test_speed_tau(void **state)
+{
+  (void)state;
+  for (int off = 0; off < 2; off++) {
+    cluster c;
+    g_tau_off = off;
+    cluster_two_fake(&c);
+    g_tau_off = 0;
+    double truth[2] = { 40000.0, 40000.0 }, share[2], target;
+    g_share[0] = g_share[1] = 1.0;
+    uint32_t id = 1;
+    sw_view v = { 30, 20, 64, 64, 1.0 };
+    for (int k = 0; k < 30; k++)
+      tau_frame(&c, &v, id++, truth, share, &target);
+    const double quota[2] = { 0.25, 1.0 };
+    int worst = 0;
+    for (int phase = 0; phase < 2; phase++) {
+      truth[1] = 40000.0 * quota[phase];
+      g_share[1] = quota[phase];
+      int first_in = -1, out_after = 0;
+      for (int k = 1; k <= 30; k++) {
+        v.azimuth += 0.1;   /* the lab's slow orbit */
+        tau_frame(&c, &v, id++, truth, share, &target);
+        int in = fabs(share[1] - target) <= 0.1 * target;
+        if (k <= 4 || (!in && !off))
+          print_message("  tau %s, to %.0f%%, frame %d after: share %.3f, equal-time %.3f%s\n",
+                        off ? "off" : "on", 100.0 * quota[phase], k, share[1], target,
+                        in ? "" : " (off)");
+        if (in && first_in < 0)
+          first_in = k;
+        if (!in && first_in > 0)
+          out_after++;
+      }
+      int frames = first_in < 0 || out_after > 0 ? 99 : first_in;
+      worst = frames > worst ? frames : worst;
+    }
+    print_message("  tau %s: within 10%% of the equal-time share %d frames after each change\n",
+                  off ? "off" : "on", worst);
+    if (off)
+      assert_true(worst > 5);
+    else
+      assert_true(worst <= 3);
+    g_share[0] = g_share[1] = 0.0;
+    cluster_free(&c);
+  }
+}
+
 /* A straggler's strips re-issued and its copy coming after the frame
  * completed: its time still counts (sw_cengine_late_strip), so its speed
  * falls and the next frames give it less, instead of re-issuing its strips
@@ -2544,6 +2687,7 @@ main(void)
     cmocka_unit_test(test_speed_quota_report),
     cmocka_unit_test(test_speed_quota_stall),
     cmocka_unit_test(test_speed_fixed_part),
+    cmocka_unit_test(test_speed_tau),
     cmocka_unit_test(test_speed_kind),
     cmocka_unit_test(test_cost_background),
     cmocka_unit_test(test_rows_deflated_once),
@@ -2554,5 +2698,9 @@ main(void)
     cmocka_unit_test(test_shares_dead_band),
     cmocka_unit_test(test_strips_by_link),
   };
+  /* SW_TEST_FILTER=NAME runs the tests it matches (cmocka's pattern). */
+  const char *only = getenv("SW_TEST_FILTER");
+  if (only != NULL && *only)
+    cmocka_set_test_filter(only);
   return cmocka_run_group_tests_name("cluster (in memory)", tests, NULL, NULL);
 }

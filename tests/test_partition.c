@@ -384,20 +384,51 @@ check_planes_orbit(scene *sc, double ss, int nviews)
      * coefficients as a fit gives them), then m4's footprint. */
     double *terms = xcalloc((size_t)SW_COST_TERMS * (size_t)H, sizeof *terms);
     sw_partition_cost_terms(e, &fr.f, fr.place, sc->substeps, terms);
-    for (int pass = 0; pass <= 2; pass++) {
-      const int m4 = pass == 2;
+    /* Passes 3 and 4: 0 and 1 with the samples weighed (sw_planes_tau):
+     * three segments and a rest, each scanline's samples term times its
+     * factor. */
+    sw_planes_tau tau = { .n = 3, .v0 = { H / 7, H / 3, H / 2 }, .v1 = { H / 4, H / 2, H },
+                          .tau = { 3 * SW_PLANES_TAU_ONE / 2, 1, 5 * SW_PLANES_TAU_ONE },
+                          .rest = SW_PLANES_TAU_ONE / 4 };
+    for (int pass = 0; pass <= 4; pass++) {
+      const int m4 = pass == 2, weighed = pass >= 3;
       sw_cost_model model;
       sw_cost_model_samples(&model);
-      if (pass == 1) {
+      if (pass == 1 || pass == 4) {
         model.q[SW_COST_ROWS] = 37;
         model.q[SW_COST_RUNS] = 5;
         model.q[SW_COST_LINES] = 1234;
-        sw_cost_model_apply(&model, terms, H, cost);
       }
+      sw_cost_model_apply(&model, terms, H, cost);
       if (m4)
         sw_partition_footprint(e, &fr.f, fr.place, sc->substeps, SW_FOOTPRINT_DENSITY, cost);
       assert_int_equal(sw_planes_frame_set(&pf, &ax[a], &fr.f, fr.place, sc->substeps,
                                            m4 ? cost : NULL, &model, &d), 0);
+      if (weighed) {
+        for (int v = 0; v < H; v++) {
+          int32_t t = tau.rest;
+          for (int k = 0; k < tau.n; k++)
+            if (v >= tau.v0[k] && v < tau.v1[k])
+              t = tau.tau[k];
+          cost[v] += terms[(size_t)SW_COST_SAMPLES * H + v] * (double)(t - SW_PLANES_TAU_ONE) /
+                     SW_PLANES_TAU_ONE;
+        }
+        /* Segments out of order, past the image, or a factor of 0: refused,
+         * the frame left with none. */
+        sw_planes_tau bad = tau;
+        bad.v0[1] = bad.v1[0] - 1;
+        assert_int_equal(sw_planes_frame_tau(&pf, &bad), SW_EINVAL);
+        bad = tau;
+        bad.v1[2] = H + 1;
+        assert_int_equal(sw_planes_frame_tau(&pf, &bad), SW_EINVAL);
+        bad = tau;
+        bad.tau[0] = 0;
+        assert_int_equal(sw_planes_frame_tau(&pf, &bad), SW_EINVAL);
+        assert_true(pf.tau.n == 0 && pf.tau.rest == 0);
+        assert_int_equal(sw_planes_frame_tau(&pf, &tau), 0);
+      }
+      if (!m4)
+        assert_true(sw_planes_samples(&pf, 0, H) == sum_range(terms, 0, H));
       unit += pf.unit;
       double pre = 0.0;
       for (int v = 0; v <= H; v++) {

@@ -39,6 +39,9 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
   env = getenv("SHEARWARP_FIXED");
   if (env != NULL && strcmp(env, "on") == 0)
     ce->o.fixed = 1;
+  env = getenv("SHEARWARP_TAU");
+  if (env != NULL && strcmp(env, "off") == 0)
+    ce->o.tau_off = 1;
   *out = ce;
   return 0;
 }
@@ -297,6 +300,7 @@ sw__begin(sw_cengine *ce, const sw_view *view, uint32_t frame_id, sw_diag *diag)
     return err;
   ce->fr->frame_id = frame_id;
   ce->fr->view = *view;
+  sw__cengine_tau_plan(ce);
   ce->fr->nstrips = 0;
   ce->fr->remaining = 0;
   ce->fr->active = 1;
@@ -691,6 +695,7 @@ sw_cengine_finish(sw_cengine *ce, sw_image **out, sw_diag *diag)
   if (sw__cengine_keep_late(ce) != 0)
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   sw__cengine_fold_rates(ce);
+  sw__cengine_tau_measure(ce);
   if (sw__cengine_partial(ce) && !ce->fr->swapping) {
     /* "over", front to back: the accumulated image is the front. */
     int ch = sw_renderer_classifier(ce->r)->channels;

@@ -23,6 +23,7 @@
 
 #include "sw_frame.h"
 #include "sw_orient.h"
+#include "sw_now.h"
 
 #include <pthread.h>
 #include <stdatomic.h>
@@ -138,10 +139,20 @@ sw__cost_measure(struct sw__cost_job *job)
       sw_composite_rows(&fr.job, v0, v1, fr.inter, NULL, &scr, &st);
       const double t = sw__thread_ms() - t0;
       ms[i] = k == 0 || t < ms[i] ? t : ms[i];
+      if (k == 0)
+        sw__cengine_trace("coststat axis=%d b=%zu run_pixels=%llu samples=%llu composited=%llu opaque=%llu\n",
+                          job->axis, i, (unsigned long long)st.run_pixels,
+                          (unsigned long long)st.samples, (unsigned long long)st.composited,
+                          (unsigned long long)st.opaque_rays);
     }
   }
   /* A fit that fails (no samples in view, a clock that did not move)
    * leaves the samples alone: what the planner did before. */
+  for (size_t i = 0; i < n; i++)
+    sw__cengine_trace("costblock axis=%d az=%.3f el=%.3f b=%zu x=%.0f,%.0f,%.0f,%.0f ms=%.6f\n",
+                      job->axis, job->view.azimuth, job->view.elevation, i,
+                      x[i * SW_COST_TERMS], x[i * SW_COST_TERMS + 1], x[i * SW_COST_TERMS + 2],
+                      x[i * SW_COST_TERMS + 3], ms[i]);
   if (sw_cost_fit(&job->model, x, ms, n, NULL, &d) != 0)
     goto done;
   double cost = 0.0, samples = 0.0;
@@ -194,8 +205,14 @@ sw__cost_join(sw_cengine *ce)
 {
   struct sw__cost_job *job = ce->cost_job;
   pthread_join(job->tid, NULL);
-  if (job->ok && !atomic_load(&job->stop) && ce->pax[job->axis].enc == job->enc)
+  if (job->ok && !atomic_load(&job->stop) && ce->pax[job->axis].enc == job->enc) {
     sw__cost_set(ce, job->axis, &job->model, job->units);
+    sw__cengine_trace("cost t=%.3f axis=%d q=%.4f,%.4f,%.4f,%.4f units=%.4f\n", sw_now_ms(),
+                      job->axis, (double)job->model.q[SW_COST_SAMPLES] / SW_COST_ONE,
+                      (double)job->model.q[SW_COST_ROWS] / SW_COST_ONE,
+                      (double)job->model.q[SW_COST_RUNS] / SW_COST_ONE,
+                      (double)job->model.q[SW_COST_LINES] / SW_COST_ONE, job->units);
+  }
   free(job);
   ce->cost_job = NULL;
 }
@@ -206,6 +223,7 @@ sw__cengine_cost_reset(sw_cengine *ce, int axis)
   sw_cost_model m;
   sw_cost_model_samples(&m);
   sw__cost_set(ce, axis, &m, 1.0);
+  ce->tau[axis].n = 0;   /* another encoding's scanlines */
   ce->cost_due[axis] = ce->method == SW_PARTITION_WEIGHTED && !ce->o.cost_samples;
 }
 

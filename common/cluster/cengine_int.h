@@ -5,6 +5,8 @@
  *                    sheared strips, the messages, re-issue, finish
  *   cengine_strip.c  STRIPs that come back: matched, merged, timed, and the
  *                    final pixels warped as their rows come
+ *   cengine_tau.c    where a frame's samples were really composited, for
+ *                    the next frames' costs
  *   cengine_speed.c  the worker-speed bookkeeping: each frame's timings
  *                    folded into a windowed rate (sw_speed.h) and a factor
  *                    for the kind of work (the axis), late strips still
@@ -167,6 +169,11 @@ struct sw_cengine {
    * over its samples, on the frame the fit measured): 1 for samples. */
   double cost_units[3];
   struct sw__cost_job *cost_job;   /* the fit running in its thread, or NULL */
+  /* Per axis: where its last measured frame's samples were composited
+   * (cengine_tau.c), that frame's view and height (tau[].n == 0: none). */
+  sw_planes_tau tau[3];
+  sw_view tau_view[3];
+  int tau_height[3];
   sw_rowspan *spans;           /* a worker's strips' rows, one interval a layer */
   size_t spans_cap;
   uint32_t *index, *dropped;   /* rows to send, to drop */
@@ -234,6 +241,13 @@ double sw__cengine_link(const sw__cworker *w);
 int sw__cengine_hold_shares(sw_cengine *ce, const int *ids, double *weight, const double *rate,
                             const double *fixed_ms, int p, sw_strip *split, int *have,
                             sw_diag *diag);
+/* cengine_tau.c */
+/* The selected frame's samples weighed by its axis's last measured frame,
+ * when the view is near that one's (else as counted). */
+void sw__cengine_tau_plan(sw_cengine *ce);
+/* The selected frame, finished: where its strips' samples were composited
+ * becomes its axis's, when every scanline came back once. */
+void sw__cengine_tau_measure(sw_cengine *ce);
 /* cengine_cost.c */
 /* At the start of a frame of view on axis (its encoding enc built; first:
  * the encoding's first frame): a fit that has finished becomes its axis's

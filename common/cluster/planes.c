@@ -85,6 +85,8 @@ sw_planes_frame_free(sw_planes_frame *fr)
   free(fr->pl);
   free(fr->cost);
   free(fr->prefix);
+  free(fr->samp);
+  free(fr->sprefix);
   memset(fr, 0, sizeof *fr);
 }
 
@@ -188,6 +190,9 @@ sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_fact
   fr->ax = ax;
   fr->height = f->height;
   fr->npl = 0;
+  fr->tau.n = 0;
+  fr->tau.rest = 0;
+  fr->has_samp = 0;
   fr->unit = cost == NULL;
   if (model != NULL)
     fr->model = *model;
@@ -217,10 +222,15 @@ sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_fact
   if (sw_grow((void **)&fr->cost, &fr->cost_cap, H + 1, sizeof *fr->cost) ||
       sw_grow((void **)&fr->prefix, &fr->prefix_cap, H + 1, sizeof *fr->prefix))
     return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
+  if (cost == NULL && (sw_grow((void **)&fr->samp, &fr->samp_cap, H + 1, sizeof *fr->samp) ||
+                       sw_grow((void **)&fr->sprefix, &fr->sprefix_cap, H + 1,
+                               sizeof *fr->sprefix)))
+    return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
   if (cost != NULL) {
     memcpy(fr->cost, cost, H * sizeof *cost);
   } else if (sw_cost_model_is_samples(&fr->model)) {
     sw_partition_costs(e, f, place, substeps, fr->cost);
+    memcpy(fr->samp, fr->cost, H * sizeof *fr->samp);
   } else {
     /* The terms of every scanline, then their cost: in the prefix's room
      * (SW_COST_TERMS of it, grown here) before the prefix is taken. */
@@ -229,6 +239,13 @@ sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_fact
       return sw_diag_set(diag, SW_ENOMEM, "cluster: out of memory");
     sw_partition_cost_terms(e, f, place, substeps, fr->prefix);
     sw_cost_model_apply(&fr->model, fr->prefix, (int)H, fr->cost);
+    memcpy(fr->samp, fr->prefix + (size_t)SW_COST_SAMPLES * H, H * sizeof *fr->samp);
+  }
+  if (cost == NULL) {
+    fr->has_samp = 1;
+    fr->sprefix[0] = 0.0;
+    for (size_t v = 0; v < H; v++)
+      fr->sprefix[v + 1] = fr->sprefix[v] + fr->samp[v];
   }
   fr->prefix[0] = 0.0;
   for (size_t v = 0; v < H; v++)
@@ -242,19 +259,14 @@ sw__clamp(int32_t v, int32_t lo, int32_t hi)
   return v < lo ? lo : (v > hi ? hi : v);
 }
 
-double
-sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
+/* The terms of scanlines [v0, v1) on a prefix-sum frame (clamped to its
+ * planes): samples counted, rows and runs. */
+static void
+sw__unit_terms(const sw_planes_frame *fr, int v0, int v1, int64_t *samples, int64_t *rows_out,
+               int64_t *runs_out)
 {
-  v0 = v0 < 0 ? 0 : v0;
-  v1 = v1 > fr->height ? fr->height : v1;
-  if (v1 <= v0)
-    return 0.0;
-  if (!fr->unit)
-    return fr->prefix[v1] - fr->prefix[v0];
   const size_t stride = fr->ax->enc->n[1] + 1;
-  const int64_t *q = fr->model.q;
-  /* In 1/SW_COST_ONE samples: exact, as the per-scanline costs' sums. */
-  int64_t sum = q[SW_COST_LINES] * (int64_t)(v1 - v0);
+  int64_t S = 0, R = 0, U = 0;
   for (size_t i = 0; i < fr->npl; i++) {
     const sw_planes_one *p = &fr->pl[i];
     int32_t a = sw__clamp(v0, p->va, p->vb), b = sw__clamp(v1, p->va, p->vb);
@@ -271,11 +283,97 @@ sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
       if (q0 >= q1)
         continue;
       const long r0 = q0 + p->c[rho], r1 = q1 + p->c[rho];
-      sum += q[SW_COST_SAMPLES] * (p->s0 * (pix[r1] - pix[r0]) - p->dlast * (last[r1] - last[r0])) +
-             q[SW_COST_ROWS] * (rows[r1] - rows[r0]) + q[SW_COST_RUNS] * (runs[r1] - runs[r0]);
+      S += p->s0 * (pix[r1] - pix[r0]) - p->dlast * (last[r1] - last[r0]);
+      R += rows[r1] - rows[r0];
+      U += runs[r1] - runs[r0];
     }
   }
-  return (double)sum / SW_COST_ONE;
+  *samples = S;
+  *rows_out = R;
+  *runs_out = U;
+}
+
+double
+sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
+{
+  v0 = v0 < 0 ? 0 : v0;
+  v1 = v1 > fr->height ? fr->height : v1;
+  if (v1 <= v0)
+    return 0.0;
+  if (!fr->unit)
+    return fr->prefix[v1] - fr->prefix[v0];
+  const int64_t *q = fr->model.q;
+  int64_t S, R, U;
+  sw__unit_terms(fr, v0, v1, &S, &R, &U);
+  /* In 1/SW_COST_ONE samples: exact, as the per-scanline costs' sums. */
+  const int64_t rest = q[SW_COST_LINES] * (int64_t)(v1 - v0) + q[SW_COST_ROWS] * R +
+                       q[SW_COST_RUNS] * U;
+  const sw_planes_tau *t = &fr->tau;
+  if (t->rest == 0 && t->n == 0)
+    return (double)(rest + q[SW_COST_SAMPLES] * S) / SW_COST_ONE;
+  /* With the factor: in 1/(SW_COST_ONE * SW_PLANES_TAU_ONE) samples, still
+   * exact sums of integers (each segment's samples times its factor). */
+  const int64_t base = t->rest > 0 ? t->rest : SW_PLANES_TAU_ONE;
+  int64_t tS = base * S;
+  for (int i = 0; i < t->n; i++) {
+    const int a = t->v0[i] > v0 ? t->v0[i] : v0, b = t->v1[i] < v1 ? t->v1[i] : v1;
+    if (a >= b)
+      continue;
+    int64_t s, r, u;
+    sw__unit_terms(fr, a, b, &s, &r, &u);
+    tS += (t->tau[i] - base) * s;
+  }
+  return ((double)rest * SW_PLANES_TAU_ONE + (double)(q[SW_COST_SAMPLES] * tS)) /
+         (SW_COST_ONE * (double)SW_PLANES_TAU_ONE);
+}
+
+double
+sw_planes_samples(const sw_planes_frame *fr, int v0, int v1)
+{
+  v0 = v0 < 0 ? 0 : v0;
+  v1 = v1 > fr->height ? fr->height : v1;
+  if (!fr->unit && !fr->has_samp)
+    return -1.0;
+  if (v1 <= v0)
+    return 0.0;
+  if (!fr->unit)
+    return fr->sprefix[v1] - fr->sprefix[v0];
+  int64_t S, R, U;
+  sw__unit_terms(fr, v0, v1, &S, &R, &U);
+  return (double)S;
+}
+
+int
+sw_planes_frame_tau(sw_planes_frame *fr, const sw_planes_tau *tau)
+{
+  fr->tau.n = 0;
+  fr->tau.rest = 0;
+  if ((!fr->unit && !fr->has_samp) || tau == NULL || tau->n < 0 || tau->n > SW_PLANES_TAU_SEGS ||
+      tau->rest < 0 || tau->rest > SW_PLANES_TAU_MAX)
+    return SW_EINVAL;
+  for (int i = 0; i < tau->n; i++)
+    if (tau->v0[i] < (i ? tau->v1[i - 1] : 0) || tau->v1[i] <= tau->v0[i] ||
+        tau->v1[i] > fr->height || tau->tau[i] < 1 || tau->tau[i] > SW_PLANES_TAU_MAX)
+      return SW_EINVAL;
+  fr->tau = *tau;
+  if (fr->unit)
+    return 0;
+  /* Per-scanline costs: each scanline's samples term weighed, the prefix
+   * taken again (exact: multiples of 1/(SW_COST_ONE * SW_PLANES_TAU_ONE)). */
+  const double qs = (double)fr->model.q[SW_COST_SAMPLES] / SW_COST_ONE;
+  const int32_t base = tau->rest > 0 ? tau->rest : SW_PLANES_TAU_ONE;
+  for (int i = -1; i < tau->n; i++) {
+    const int a = i < 0 ? 0 : tau->v0[i], b = i < 0 ? fr->height : tau->v1[i];
+    const int32_t t = i < 0 ? base : tau->tau[i];
+    const int32_t was = i < 0 ? SW_PLANES_TAU_ONE : base;
+    if (t == was)
+      continue;
+    for (int v = a; v < b; v++)
+      fr->cost[v] += qs * fr->samp[v] * (double)(t - was) / SW_PLANES_TAU_ONE;
+  }
+  for (int v = 0; v < fr->height; v++)
+    fr->prefix[v + 1] = fr->prefix[v] + fr->cost[v];
+  return 0;
 }
 
 void

@@ -80,6 +80,12 @@ typedef struct sw_cengine_opts {
    * told apart at load 6-16 (README, issue 11).  Also set by
    * SHEARWARP_FIXED=on in the environment. */
   int fixed;
+  /* Weighted: 1 plans on the fitted cost alone; 0 (the default) also
+   * weighs each strip's samples by where the axis's last measured frame
+   * really composited them (cengine_tau.c, sw_planes_tau), while the view
+   * is within a few degrees of that frame's.  Also set by
+   * SHEARWARP_TAU=off in the environment. */
+  int tau_off;
 } sw_cengine_opts;
 
 /* The renderer r (owned by the caller, outliving the engine) supplies the

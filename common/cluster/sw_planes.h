@@ -79,16 +79,41 @@ typedef struct sw_planes_one {
 } sw_planes_one;
 
 /* A frame's planes and its costs (reused frame after frame). */
+/* Where a frame's counted samples are really composited: early ray
+ * termination and the opaque pixels skipped leave 10-20% of cthead
+ * `ct-bone`'s (the counts are of every run's pixels), and how many varies
+ * across the image, so that the fitted cost (whose samples term prices
+ * the frame's mean share) misses a strip's time by up to 20%.  Measured on
+ * an earlier frame of the axis: for each of its strips [v0, v1), the share
+ * of its counted samples its worker reported composited, over the frame's
+ * whole share, in 1/SW_PLANES_TAU_ONE (1 is the mean); `rest` elsewhere.
+ * n == 0 and rest == 0: none, the samples as counted. */
+#define SW_PLANES_TAU_ONE 1024
+#define SW_PLANES_TAU_MAX (16 * SW_PLANES_TAU_ONE)
+#define SW_PLANES_TAU_SEGS 32
+typedef struct sw_planes_tau {
+  int n;
+  int32_t v0[SW_PLANES_TAU_SEGS], v1[SW_PLANES_TAU_SEGS];
+  int32_t tau[SW_PLANES_TAU_SEGS];   /* 1..SW_PLANES_TAU_MAX */
+  int32_t rest;                      /* 0 (SW_PLANES_TAU_ONE) or 1..SW_PLANES_TAU_MAX */
+} sw_planes_tau;
+
 typedef struct sw_planes_frame {
   const sw_planes_axis *ax;
   int height;
   sw_planes_one *pl;
   size_t npl, pl_cap;
   sw_cost_model model;   /* what a sample, a row, a run and a scanline cost */
+  sw_planes_tau tau;     /* the samples' factor (prefix-sum frames only) */
   int unit;           /* costs from the axis's prefix sums */
   double *cost;       /* otherwise: per scanline (height), and */
   double *prefix;     /* its prefix (height + 1) */
   size_t cost_cap, prefix_cap;
+  /* and, when those are the model's (not given), the samples counted per
+   * scanline and their prefix (height + 1), for the factor */
+  double *samp, *sprefix;
+  size_t samp_cap, sprefix_cap;
+  int has_samp;
 } sw_planes_frame;
 
 /* Sets the frame up for factorization f (place: its slices) on ax's
@@ -102,6 +127,15 @@ int sw_planes_frame_set(sw_planes_frame *fr, const sw_planes_axis *ax, const sw_
 void sw_planes_frame_free(sw_planes_frame *fr);   /* accepts a zeroed frame */
 /* Cost of scanlines [v0, v1) (clamped to the image). */
 double sw_planes_cost(const sw_planes_frame *fr, int v0, int v1);
+/* The samples counted on scanlines [v0, v1) (the cost model's samples
+ * term, before any factor), or -1 where the frame's costs were given
+ * (m4's footprint). */
+double sw_planes_samples(const sw_planes_frame *fr, int v0, int v1);
+/* The factor of the frame's samples from now on (sw_planes_frame_set
+ * clears it; call it once after): its segments sorted, within the image,
+ * not overlapping, each factor in 1..SW_PLANES_TAU_MAX, else SW_EINVAL and
+ * the frame keeps none; so too a frame whose costs were given. */
+int sw_planes_frame_tau(sw_planes_frame *fr, const sw_planes_tau *tau);
 /* span[k] (one per layer) = the rows of layer k that scanlines [v0, v1)
  * read, empty rows included; their non-empty rows are exactly those of
  * sw_partition_rows_for_strip. */
