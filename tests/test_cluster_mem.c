@@ -1331,6 +1331,24 @@ static double g_share[2], g_got[2] = { 1.0, 1.0 };   /* g_got: the core it gets,
 static int g_burst, g_turn[2];
 static double g_fixed[2];   /* ms every strip takes besides its cost over truth (issue 11) */
 
+/* Strip m (its pixels zero) from worker owner for frame id: the engine's
+ * answer (1: the frame is complete). */
+static int
+fake_send(cluster *c, int owner, uint32_t id, sw_msg_strip *m)
+{
+  sw_diag d = { "" };
+  float *data = calloc((size_t)m->width * (size_t)(m->v1 - m->v0) * (size_t)m->channels,
+                       sizeof *data);
+  assert_non_null(data);
+  m->data = data;
+  int r = sw_cengine_strip(c->ce, owner, id, m, &d);
+  free(data);
+  m->data = NULL;
+  if (r < 0)
+    fail_msg("strip: %s", d.msg);
+  return r;
+}
+
 static int
 fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, double noise,
             int noisy, int only)
@@ -1368,14 +1386,7 @@ fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, doub
         m.render_ms = 2.0 * m.render_ms - m.cpu_ms;
       g_turn[owner] ^= 1;
     }
-    float *data = calloc((size_t)f.width * (size_t)(v1 - v0) * (size_t)ch, sizeof *data);
-    assert_non_null(data);
-    m.data = data;
-    int r = sw_cengine_strip(c->ce, owner, id, &m, &d);
-    free(data);
-    if (r < 0)
-      fail_msg("strip: %s", d.msg);
-    done |= r;
+    done |= fake_send(c, owner, id, &m);
   }
   return done;
 }
@@ -1728,14 +1739,7 @@ tau_frame(cluster *c, const sw_view *v, uint32_t id, const double *truth, double
       m.cpu_ms = m.render_ms * g_share[owner];
       m.cpu_share = g_share[owner];
     }
-    float *data = calloc((size_t)f.width * (size_t)(v1 - v0) * (size_t)ch, sizeof *data);
-    assert_non_null(data);
-    m.data = data;
-    int r = sw_cengine_strip(c->ce, owner, id, &m, &d);
-    free(data);
-    if (r < 0)
-      fail_msg("strip: %s", d.msg);
-    done |= r;
+    done |= fake_send(c, owner, id, &m);
   }
   free(counted);
   assert_true(done);
