@@ -115,6 +115,8 @@ typedef struct sw__cframe {
   double *cost;      /* m4: the footprint, which pf copies */
   size_t cost_cap;
   double cost_units; /* ce->cost_units[axis] when it was planned */
+  double tau_mean;   /* its costs' samples weighed (cengine_tau.c): the composited
+                        share they count at 1, else 0 */
   sw_planes_frame pf;   /* its planes: the cost of scanlines, the rows of strips */
   float *inter;
   size_t inter_cap;
@@ -174,6 +176,7 @@ struct sw_cengine {
   sw_planes_tau tau[3];
   sw_view tau_view[3];
   int tau_height[3];
+  double tau_mean[3];   /* its frame's composited share of its counted samples */
   sw_rowspan *spans;           /* a worker's strips' rows, one interval a layer */
   size_t spans_cap;
   uint32_t *index, *dropped;   /* rows to send, to drop */
@@ -248,6 +251,11 @@ void sw__cengine_tau_plan(sw_cengine *ce);
 /* The selected frame, finished: where its strips' samples were composited
  * becomes its axis's, when every scanline came back once. */
 void sw__cengine_tau_measure(sw_cengine *ce);
+/* The cost of the selected frame's scanlines [v0, v1) that worker id's
+ * strip reports composited `samples` of: its planned cost with its own
+ * composited samples in place of the weighed estimate (the speed sample's
+ * cost), or `cost` when the frame's samples were not weighed. */
+double sw__cengine_tau_cost(const sw_cengine *ce, int v0, int v1, double cost, uint64_t samples);
 /* cengine_cost.c */
 /* At the start of a frame of view on axis (its encoding enc built; first:
  * the encoding's first frame): a fit that has finished becomes its axis's

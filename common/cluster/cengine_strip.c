@@ -107,8 +107,10 @@ sw__cengine_arrived(sw_cengine *ce, int id, sw__strip *hit, const sw_msg_strip *
    * leaves 20-45%) or the scanlines an m2 block covers (up to 2.4x its
    * rows) would make equal workers look different and move the partition
    * (issue 16). */
-  sw__cengine_measure(ce, id, sw_cengine_strip_cost(ce, (int)(hit - ce->fr->strips)),
-                      m->render_ms, m->cpu_ms, m->cpu_share);
+  double cost = sw_cengine_strip_cost(ce, (int)(hit - ce->fr->strips));
+  if (hit->mode == SW_FRAME_SHEARED)
+    cost = sw__cengine_tau_cost(ce, hit->v0, hit->v1, cost, m->samples);
+  sw__cengine_measure(ce, id, cost, m->render_ms, m->cpu_ms, m->cpu_share);
 }
 
 int

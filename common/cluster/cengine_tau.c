@@ -35,6 +35,7 @@ sw__cengine_tau_plan(sw_cengine *ce)
 {
   sw__cframe *F = ce->fr;
   const int axis = F->f.axis, H = F->f.height;
+  F->tau_mean = 0.0;
   const sw_planes_tau *t = &ce->tau[axis];
   const sw_view *a = &F->view, *b = &ce->tau_view[axis];
   /* A view a few degrees on: the intermediate image a few scanlines
@@ -54,7 +55,29 @@ sw__cengine_tau_plan(sw_cengine *ce)
       c.tau[c.n++] = t->tau[i];
     }
   }
-  (void)sw_planes_frame_tau(&F->pf, &c);   /* m4's given costs keep the counts */
+  if (sw_planes_frame_tau(&F->pf, &c) == 0)   /* m4's given costs keep the counts */
+    F->tau_mean = ce->tau_mean[axis];
+}
+
+/* A strip's speed sample, when its scanlines changed owner since the
+ * factors were measured, would count them at another strip's factor: a
+ * worker given the thin part of the old one's looked faster than it is
+ * for the 200 ms of its window (bonsai, lab1 from 25% to 100%: its share
+ * 0.05 over the target for 20 frames).  Its own report says what it
+ * composited, in the weighed samples' units once divided by the share
+ * they count at 1. */
+double
+sw__cengine_tau_cost(const sw_cengine *ce, int v0, int v1, double cost, uint64_t samples)
+{
+  const sw__cframe *F = ce->fr;
+  if (!(F->tau_mean > 0))
+    return cost;
+  const double est = sw_planes_samples_weighed(&F->pf, v0, v1);
+  if (!(est >= 0))
+    return cost;
+  const double qs = (double)F->pf.model.q[SW_COST_SAMPLES] / SW_COST_ONE;
+  const double c = cost + qs * ((double)samples / F->tau_mean - est);
+  return c > 0 ? c : cost;
 }
 
 static int
@@ -108,6 +131,7 @@ sw__cengine_tau_measure(sw_cengine *ce)
                       axis, t.v0[i], t.v1[i], (unsigned long long)s[i]->samples, counted[i],
                       t.tau[i]);
   ce->tau[axis] = t;
+  ce->tau_mean[axis] = mean;
   ce->tau_view[axis] = F->view;
   ce->tau_height[axis] = F->f.height;
 }

@@ -343,6 +343,23 @@ sw_planes_samples(const sw_planes_frame *fr, int v0, int v1)
   return (double)S;
 }
 
+double
+sw_planes_samples_weighed(const sw_planes_frame *fr, int v0, int v1)
+{
+  const double S = sw_planes_samples(fr, v0, v1);
+  const sw_planes_tau *t = &fr->tau;
+  if (!(S > 0) || (t->rest == 0 && t->n == 0))
+    return S;
+  const double base = t->rest > 0 ? t->rest : SW_PLANES_TAU_ONE;
+  double w = base * S;
+  for (int i = 0; i < t->n; i++) {
+    const int a = t->v0[i] > v0 ? t->v0[i] : v0, b = t->v1[i] < v1 ? t->v1[i] : v1;
+    if (a < b)
+      w += (t->tau[i] - base) * sw_planes_samples(fr, a, b);
+  }
+  return w / SW_PLANES_TAU_ONE;
+}
+
 int
 sw_planes_frame_tau(sw_planes_frame *fr, const sw_planes_tau *tau)
 {

@@ -136,6 +136,9 @@ double sw_planes_samples(const sw_planes_frame *fr, int v0, int v1);
  * not overlapping, each factor in 1..SW_PLANES_TAU_MAX, else SW_EINVAL and
  * the frame keeps none; so too a frame whose costs were given. */
 int sw_planes_frame_tau(sw_planes_frame *fr, const sw_planes_tau *tau);
+/* The samples of scanlines [v0, v1) as the frame's costs weigh them (its
+ * factor applied; sw_planes_samples without one), -1 as there. */
+double sw_planes_samples_weighed(const sw_planes_frame *fr, int v0, int v1);
 /* span[k] (one per layer) = the rows of layer k that scanlines [v0, v1)
  * read, empty rows included; their non-empty rows are exactly those of
  * sw_partition_rows_for_strip. */
