@@ -87,8 +87,26 @@ sw__load_sub(const void *p, long n, int lg)
                                      _mm256_set1_epi32(lg == 1 ? 0xffff : 0xff));
   return _mm256_and_si256(e, sw__mfirst(k));
 }
-#define SW__LOAD_C16(m, p, n) ((void)(m), sw__load_sub(p, n, 1))
-#define SW__LOAD_C8(m, p, n) ((void)(m), sw__load_sub(p, n, 2))
+/* A window whose 8 elements all lie in the run is one plain load: the
+ * words and permutes were an eighth of a shaded frame's instructions
+ * (README "Issue 13: the shaded sample"), and most windows are whole. */
+static inline __m256i
+sw__load_c16(const void *p, long n)
+{
+  if (n >= 8)
+    return _mm256_cvtepu16_epi32(_mm_loadu_si128((const __m128i *)p));
+  return sw__load_sub(p, n, 1);
+}
+
+static inline __m256i
+sw__load_c8(const void *p, long n)
+{
+  if (n >= 8)
+    return _mm256_cvtepu8_epi32(_mm_loadl_epi64((const __m128i *)p));
+  return sw__load_sub(p, n, 2);
+}
+#define SW__LOAD_C16(m, p, n) ((void)(m), sw__load_c16(p, n))
+#define SW__LOAD_C8(m, p, n) ((void)(m), sw__load_c8(p, n))
 
 /* Four lanes' positions (sw__cell): the cell, clamped to the run, and the
  * weight in double as the scalar loop takes it. */
