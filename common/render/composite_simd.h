@@ -134,8 +134,20 @@ SW__V(sw__v_pick)(sw__vf a, sw__vf b, int two, sw__vi idx)
   return two ? SW__PERM2(a, b, idx) : SW__PERM(a, idx);
 }
 
+/* The gradients of a window vector: the SW__L columns from column rf of
+ * the span's run (rf -1: none).  A group whose window reads two vectors
+ * leaves its second here, and the next group of the span, when its window
+ * starts there (one pixel a voxel, the next SW__L pixels open), takes it
+ * as its first instead of decoding it again: the same columns under the
+ * same mask, so the same floats. */
+typedef struct {
+  long rf;
+  sw__vf g[3];
+} SW__V(sw__wgrad);
+
 /* Lanes u .. u + SW__L - 1 of the span, the open ones in lm (lane 0 is
- * one); full when all SW__L lie in the run.
+ * one); full when all SW__L lie in the run; wg the span's kept window
+ * vector (above).
  *
  * The lanes' cells ascend from lane 0's, so the columns they read are a
  * window of the run's: columns rf .. rf + 2 SW__L - 1 at most (one
@@ -149,7 +161,8 @@ SW__V(sw__v_pick)(sw__vf a, sw__vf b, int two, sw__vi idx)
  * sample's cost).  The columns' values are the same as the gathers', so
  * the image is too. */
 SW__INLINE void
-SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, const int SHADE)
+SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, SW__V(sw__wgrad) *wg, const int CH,
+                   const int SHADE)
 {
   const sw__vm am = SW__MFROM(lm);
   const sw__vi lane = SW__IOTA;
@@ -237,13 +250,23 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, con
   if (SHADE) {
     sw__vf ga[3], gb[3], g0[3], g1[3];
     sw__vi nt, nb, lt, lb;
-    SW__V(sw__v_col_win)(s, 0, rf, ma, nwin, &nt, &lt);
-    SW__V(sw__v_col_win)(s, 1, rf, ma, nwin, &nb, &lb);
-    SW__V(sw__v_col_grad)(ga, nt, nb, lt, lb, s->gw);
+    if (wg->rf == rf) {
+      ga[0] = wg->g[0];
+      ga[1] = wg->g[1];
+      ga[2] = wg->g[2];
+    } else {
+      SW__V(sw__v_col_win)(s, 0, rf, ma, nwin, &nt, &lt);
+      SW__V(sw__v_col_win)(s, 1, rf, ma, nwin, &nb, &lb);
+      SW__V(sw__v_col_grad)(ga, nt, nb, lt, lb, s->gw);
+    }
     if (two) {
       SW__V(sw__v_col_win)(s, 0, rf + SW__L, mb, nwin - SW__L, &nt, &lt);
       SW__V(sw__v_col_win)(s, 1, rf + SW__L, mb, nwin - SW__L, &nb, &lb);
       SW__V(sw__v_col_grad)(gb, nt, nb, lt, lb, s->gw);
+      wg->rf = rf + SW__L;
+      wg->g[0] = gb[0];
+      wg->g[1] = gb[1];
+      wg->g[2] = gb[2];
     } else {
       gb[0] = gb[1] = gb[2] = ga[0];
     }
@@ -322,6 +345,7 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
   }
   const long wend = ub >> 6;
   long u = ua;
+  SW__V(sw__wgrad) wg = { -1, { SW__F1(0.0f), SW__F1(0.0f), SW__F1(0.0f) } };
   while (u <= ub) {
     /* The next open pixel, a word at a time. */
     long w = u >> 6;
@@ -349,10 +373,12 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
         sw__pixel_scalar(s, u + __builtin_ctz(b), &gk, CH, SHADE, 1);
 #ifdef SW__NARROW
     } else if (n <= 8) {
-      sw__v_group_8(s, u, lm, n >= 8, CH, SHADE);
+      /* The span's last group: nothing to keep. */
+      sw__wgrad_8 wg8 = { -1, { _mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps() } };
+      sw__v_group_8(s, u, lm, n >= 8, &wg8, CH, SHADE);
 #endif
     } else {
-      SW__V(sw__v_group)(s, u, lm, full, CH, SHADE);
+      SW__V(sw__v_group)(s, u, lm, full, &wg, CH, SHADE);
     }
     u += SW__L;
   }
