@@ -180,6 +180,8 @@ sw__tab_lanes(const float *tab, __m256i idx, __m256i m, int ch, __m256 out[4])
 }
 #define SW__TAB_LANES(tab, idx, m, ch, out) sw__tab_lanes(tab, idx, m, ch, out)
 
+#define SW__SHADE_TAB1 1
+#define SW__SHADE_TAB3 1
 #include "composite_simd.h"
 
 #define SW__ROWS_NAME sw__composite_rows_avx2

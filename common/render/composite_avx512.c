@@ -267,6 +267,7 @@ sw__tab_lanes(const float *tab, __m512i idx, __mmask16 m, int ch, __m512 out[4])
 #define SW__TAB_LANES(tab, idx, m, ch, out) sw__tab_lanes(tab, idx, m, ch, out)
 
 #define SW__NARROW 1
+#define SW__SHADE_TAB3 1
 #include "composite_simd.h"
 
 #define SW__ROWS_NAME sw__composite_rows_avx512

@@ -26,6 +26,12 @@
 #ifndef SW__V
 #define SW__V(name) name
 #endif
+#ifndef SW__SHADE_TAB1
+#define SW__SHADE_TAB1 0
+#endif
+#ifndef SW__SHADE_TAB3
+#define SW__SHADE_TAB3 0
+#endif
 
 /* A width whose file has no whole-entry load (the 8-lane AVX-512VL copy)
  * gathers the unshaded table entries: the same floats. */
@@ -221,13 +227,19 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, SW__V(sw__wgrad) 
    * its codes were prefetched). */
   sw__vf te[4];
   sw__vf a, col1 = SW__F1(0.0f);
-  if (!SHADE) {
+#ifdef SW__GATHER_AC
+  const int gac = CH == 1;
+#else
+  const int gac = 0;
+#endif
+  const int whole = !SHADE || (CH == 1 ? SW__SHADE_TAB1 : SW__SHADE_TAB3);
+  if (whole) {
     SW__TAB_LANES(s->tab, idx, am, CH, te);
     a = te[0];
     col1 = te[1];
   } else {
 #ifdef SW__GATHER_AC
-    if (CH == 1)
+    if (gac)
       SW__GATHER_AC(am, s->tab, idx, &a, &col1);
     else
 #endif
@@ -277,10 +289,8 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, SW__V(sw__wgrad) 
     fac = SW__V(sw__v_shade)(g0, g1, wi, s->eye);
   }
   if (CH == 1) {
-#ifndef SW__GATHER_AC
-    if (SHADE)
+    if (!whole && !gac)
       col1 = SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1)), 4);
-#endif
     sw__vf add = SW__MUL(T, col1);
     if (SHADE)
       add = SW__MUL(add, fac);
@@ -298,8 +308,8 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, SW__V(sw__wgrad) 
      * the pixels' floats. */
     sw__vf add[3];
     for (int ch = 0; ch < 3; ch++) {
-      add[ch] = SW__MUL(T, SHADE ? SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1 + ch)), 4)
-                                 : te[1 + ch]);
+      add[ch] = SW__MUL(T, !whole ? SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1 + ch)), 4)
+                                  : te[1 + ch]);
       if (SHADE)
         add[ch] = SW__MUL(add[ch], fac);
     }
@@ -389,3 +399,5 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
 #undef SW__TAB_LANES_GATHERED
 #endif
 #undef SW__V
+#undef SW__SHADE_TAB1
+#undef SW__SHADE_TAB3
