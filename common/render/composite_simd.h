@@ -33,18 +33,11 @@
 #define SW__SHADE_TAB3 0
 #endif
 
-/* A width whose file has no whole-entry load (the 8-lane AVX-512VL copy)
- * gathers the unshaded table entries: the same floats. */
-#ifndef SW__TAB_LANES
-#define SW__TAB_LANES_GATHERED 1
-SW__INLINE void
-SW__V(sw__v_tab_gather)(const float *tab, sw__vi idx, sw__vm m, int ch, sw__vf out[4])
-{
-  for (int k = 0; k <= ch; k++)
-    out[k] = SW__GATHER_F(m, tab, SW__IADD(idx, SW__I1(k)), 4);
-}
-#define SW__TAB_LANES(tab, idx, m, ch, out) SW__V(sw__v_tab_gather)(tab, idx, m, ch, out)
-#endif
+/* SW__TAB_LANES (every width has one) loads the lanes' whole table
+ * entries.  Shaded, a width gathers them as needed (the alphas, then the
+ * colours of the lanes with alpha) unless its includer sets SW__SHADE_TAB1
+ * (gray) or SW__SHADE_TAB3 (colour) to 1, where the whole entries cost
+ * less (measured: README "Issue 13: the shaded sample"). */
 
 /* The direction code's unit-L1 vector (sw_grad_decode, lane by lane). */
 SW__INLINE void
@@ -220,8 +213,8 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, SW__V(sw__wgrad) 
   const sw__vf q = SW__ADD(top, SW__MUL(SW__F1(s->wj), SW__SUB(bot, top)));
   const sw__vi idx = SW__IMUL(SW__CVTT_FI(SW__ADD(SW__MUL(q, SW__F1(s->tscale)), SW__F1(0.5f))),
                               SW__I1(1 + CH));
-  /* Unshaded, the lanes' whole entries are loaded at once (SW__TAB_LANES);
-   * shaded, gathered as needed.  Gray shaded, a bin's alpha and colour are
+  /* The lanes' whole entries at once (SW__TAB_LANES), or shaded, where the
+   * width gathers, as needed.  Gray, a bin's alpha and colour are
    * neighbours: where the kernel has SW__GATHER_AC they come in one 64-bit
    * gather a lane (the gathers' latency was most of a group's wait once
    * its codes were prefetched). */
@@ -394,10 +387,6 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
   }
 }
 
-#ifdef SW__TAB_LANES_GATHERED
-#undef SW__TAB_LANES
-#undef SW__TAB_LANES_GATHERED
-#endif
 #undef SW__V
 #undef SW__SHADE_TAB1
 #undef SW__SHADE_TAB3
