@@ -26,19 +26,18 @@
 #ifndef SW__V
 #define SW__V(name) name
 #endif
-
-/* A width whose file has no whole-entry load (the 8-lane AVX-512VL copy)
- * gathers the unshaded table entries: the same floats. */
-#ifndef SW__TAB_LANES
-#define SW__TAB_LANES_GATHERED 1
-SW__INLINE void
-SW__V(sw__v_tab_gather)(const float *tab, sw__vi idx, sw__vm m, int ch, sw__vf out[4])
-{
-  for (int k = 0; k <= ch; k++)
-    out[k] = SW__GATHER_F(m, tab, SW__IADD(idx, SW__I1(k)), 4);
-}
-#define SW__TAB_LANES(tab, idx, m, ch, out) SW__V(sw__v_tab_gather)(tab, idx, m, ch, out)
+#ifndef SW__SHADE_TAB1
+#define SW__SHADE_TAB1 0
 #endif
+#ifndef SW__SHADE_TAB3
+#define SW__SHADE_TAB3 0
+#endif
+
+/* SW__TAB_LANES (every width has one) loads the lanes' whole table
+ * entries.  Shaded, a width gathers them as needed (the alphas, then the
+ * colours of the lanes with alpha) unless its includer sets SW__SHADE_TAB1
+ * (gray) or SW__SHADE_TAB3 (colour) to 1, where the whole entries cost
+ * less (measured: README "Issue 13: the shaded sample"). */
 
 /* The direction code's unit-L1 vector (sw_grad_decode, lane by lane). */
 SW__INLINE void
@@ -134,8 +133,20 @@ SW__V(sw__v_pick)(sw__vf a, sw__vf b, int two, sw__vi idx)
   return two ? SW__PERM2(a, b, idx) : SW__PERM(a, idx);
 }
 
+/* The gradients of a window vector: the SW__L columns from column rf of
+ * the span's run (rf -1: none).  A group whose window reads two vectors
+ * leaves its second here, and the next group of the span, when its window
+ * starts there (one pixel a voxel, the next SW__L pixels open), takes it
+ * as its first instead of decoding it again: the same columns under the
+ * same mask, so the same floats. */
+typedef struct {
+  long rf;
+  sw__vf g[3];
+} SW__V(sw__wgrad);
+
 /* Lanes u .. u + SW__L - 1 of the span, the open ones in lm (lane 0 is
- * one); full when all SW__L lie in the run.
+ * one); full when all SW__L lie in the run; wg the span's kept window
+ * vector (above).
  *
  * The lanes' cells ascend from lane 0's, so the columns they read are a
  * window of the run's: columns rf .. rf + 2 SW__L - 1 at most (one
@@ -149,7 +160,8 @@ SW__V(sw__v_pick)(sw__vf a, sw__vf b, int two, sw__vi idx)
  * sample's cost).  The columns' values are the same as the gathers', so
  * the image is too. */
 SW__INLINE void
-SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, const int SHADE)
+SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, SW__V(sw__wgrad) *wg, const int CH,
+                   const int SHADE)
 {
   const sw__vm am = SW__MFROM(lm);
   const sw__vi lane = SW__IOTA;
@@ -201,20 +213,26 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, con
   const sw__vf q = SW__ADD(top, SW__MUL(SW__F1(s->wj), SW__SUB(bot, top)));
   const sw__vi idx = SW__IMUL(SW__CVTT_FI(SW__ADD(SW__MUL(q, SW__F1(s->tscale)), SW__F1(0.5f))),
                               SW__I1(1 + CH));
-  /* Unshaded, the lanes' whole entries are loaded at once (SW__TAB_LANES);
-   * shaded, gathered as needed.  Gray shaded, a bin's alpha and colour are
+  /* The lanes' whole entries at once (SW__TAB_LANES), or shaded, where the
+   * width gathers, as needed.  Gray, a bin's alpha and colour are
    * neighbours: where the kernel has SW__GATHER_AC they come in one 64-bit
    * gather a lane (the gathers' latency was most of a group's wait once
    * its codes were prefetched). */
   sw__vf te[4];
   sw__vf a, col1 = SW__F1(0.0f);
-  if (!SHADE) {
+#ifdef SW__GATHER_AC
+  const int gac = CH == 1;
+#else
+  const int gac = 0;
+#endif
+  const int whole = !SHADE || (CH == 1 ? SW__SHADE_TAB1 : SW__SHADE_TAB3);
+  if (whole) {
     SW__TAB_LANES(s->tab, idx, am, CH, te);
     a = te[0];
     col1 = te[1];
   } else {
 #ifdef SW__GATHER_AC
-    if (CH == 1)
+    if (gac)
       SW__GATHER_AC(am, s->tab, idx, &a, &col1);
     else
 #endif
@@ -237,13 +255,23 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, con
   if (SHADE) {
     sw__vf ga[3], gb[3], g0[3], g1[3];
     sw__vi nt, nb, lt, lb;
-    SW__V(sw__v_col_win)(s, 0, rf, ma, nwin, &nt, &lt);
-    SW__V(sw__v_col_win)(s, 1, rf, ma, nwin, &nb, &lb);
-    SW__V(sw__v_col_grad)(ga, nt, nb, lt, lb, s->gw);
+    if (wg->rf == rf) {
+      ga[0] = wg->g[0];
+      ga[1] = wg->g[1];
+      ga[2] = wg->g[2];
+    } else {
+      SW__V(sw__v_col_win)(s, 0, rf, ma, nwin, &nt, &lt);
+      SW__V(sw__v_col_win)(s, 1, rf, ma, nwin, &nb, &lb);
+      SW__V(sw__v_col_grad)(ga, nt, nb, lt, lb, s->gw);
+    }
     if (two) {
       SW__V(sw__v_col_win)(s, 0, rf + SW__L, mb, nwin - SW__L, &nt, &lt);
       SW__V(sw__v_col_win)(s, 1, rf + SW__L, mb, nwin - SW__L, &nb, &lb);
       SW__V(sw__v_col_grad)(gb, nt, nb, lt, lb, s->gw);
+      wg->rf = rf + SW__L;
+      wg->g[0] = gb[0];
+      wg->g[1] = gb[1];
+      wg->g[2] = gb[2];
     } else {
       gb[0] = gb[1] = gb[2] = ga[0];
     }
@@ -254,10 +282,8 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, con
     fac = SW__V(sw__v_shade)(g0, g1, wi, s->eye);
   }
   if (CH == 1) {
-#ifndef SW__GATHER_AC
-    if (SHADE)
+    if (!whole && !gac)
       col1 = SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1)), 4);
-#endif
     sw__vf add = SW__MUL(T, col1);
     if (SHADE)
       add = SW__MUL(add, fac);
@@ -275,8 +301,8 @@ SW__V(sw__v_group)(sw__span *s, long u, unsigned lm, int full, const int CH, con
      * the pixels' floats. */
     sw__vf add[3];
     for (int ch = 0; ch < 3; ch++) {
-      add[ch] = SW__MUL(T, SHADE ? SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1 + ch)), 4)
-                                 : te[1 + ch]);
+      add[ch] = SW__MUL(T, !whole ? SW__GATHER_F(um, s->tab, SW__IADD(idx, SW__I1(1 + ch)), 4)
+                                  : te[1 + ch]);
       if (SHADE)
         add[ch] = SW__MUL(add[ch], fac);
     }
@@ -322,6 +348,7 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
   }
   const long wend = ub >> 6;
   long u = ua;
+  SW__V(sw__wgrad) wg = { -1, { SW__F1(0.0f), SW__F1(0.0f), SW__F1(0.0f) } };
   while (u <= ub) {
     /* The next open pixel, a word at a time. */
     long w = u >> 6;
@@ -349,17 +376,17 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
         sw__pixel_scalar(s, u + __builtin_ctz(b), &gk, CH, SHADE, 1);
 #ifdef SW__NARROW
     } else if (n <= 8) {
-      sw__v_group_8(s, u, lm, n >= 8, CH, SHADE);
+      /* The span's last group: nothing to keep. */
+      sw__wgrad_8 wg8 = { -1, { _mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps() } };
+      sw__v_group_8(s, u, lm, n >= 8, &wg8, CH, SHADE);
 #endif
     } else {
-      SW__V(sw__v_group)(s, u, lm, full, CH, SHADE);
+      SW__V(sw__v_group)(s, u, lm, full, &wg, CH, SHADE);
     }
     u += SW__L;
   }
 }
 
-#ifdef SW__TAB_LANES_GATHERED
-#undef SW__TAB_LANES
-#undef SW__TAB_LANES_GATHERED
-#endif
 #undef SW__V
+#undef SW__SHADE_TAB1
+#undef SW__SHADE_TAB3
