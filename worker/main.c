@@ -392,10 +392,10 @@ main(int argc, char **argv)
     sw__err("%s", d.msg);
     goto done;
   }
-  sw_wengine_set_strip_level(w.engine, w.o.strip_level >= 0 ? w.o.strip_level
+  sw_wengine_set_strip_level(w.engine, w.o.strip_level != -1 ? w.o.strip_level
                                        : sw__loopback(w.fd) ? 0 : 1);
   /* auto: the coordinator, which measures the link, may ask for stored. */
-  sw_wengine_set_strip_auto(w.engine, w.o.strip_level < 0);
+  sw_wengine_set_strip_auto(w.engine, w.o.strip_level == -1);
   status = sw__run(&w);
   if (w.hb_started) {
     pthread_mutex_lock(&w.hb_lock);

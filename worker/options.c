@@ -68,10 +68,11 @@ sw__usage(FILE *f)
           "                        (default 250; the coordinator passes 100)\n"
           "  --peer-timeout-ms MS  exit 1 after MS without a byte from the coordinator\n"
           "                        (default 0: never; the coordinator passes 4000)\n"
-          "  --strip-level L       zlib level of the strips it sends, 0..9, or auto\n"
+          "  --strip-level L       zlib level of the strips it sends, 0..9, raw, runs\n"
+          "                        (raw with the transparent pixels left out) or auto\n"
           "                        (default auto: 0, stored, over loopback, where\n"
-          "                        compressing costs more than it saves; else 1, or 0\n"
-          "                        when the coordinator asks, its link being fast)\n"
+          "                        compressing costs more than it saves; else 1, or\n"
+          "                        runs when the coordinator asks, its link being fast)\n"
           "  --shm-fd FD           the strip ring its coordinator forked it with (an\n"
           "                        inherited memfd): strip bodies go there, not over\n"
           "                        TCP (given by `coordinator --transport shm|auto`)\n"
@@ -208,6 +209,10 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
     } else if (strcmp(opt, "--strip-level") == 0) {
       if (strcmp(val, "auto") == 0) {
         o->strip_level = -1;
+      } else if (strcmp(val, "raw") == 0) {
+        o->strip_level = SW_PROTO_LEVEL_RAW;
+      } else if (strcmp(val, "runs") == 0) {
+        o->strip_level = SW_PROTO_LEVEL_RUNS;
       } else {
         if (sw__parse_long(opt, val, 0, 9, &v) != 0)
           return SW_EXIT_USAGE;

@@ -36,7 +36,8 @@ typedef struct sw_worker_opts {
   double slow;
   int heartbeat_ms;
   int peer_timeout_ms;  /* 0: never give up on a silent coordinator */
-  int strip_level;      /* zlib level of strips, -1: by the link (0 on loopback, else 1) */
+  int strip_level;      /* zlib level of strips, -1: by the link (0 on loopback, else 1),
+                           or SW_PROTO_LEVEL_RAW, SW_PROTO_LEVEL_RUNS */
   int shm_fd;           /* the coordinator's strip ring (sw_shmring.h), -1: none */
   int verbose;
 } sw_worker_opts;

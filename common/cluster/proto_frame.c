@@ -251,9 +251,11 @@ sw__strip_get(sw_rd *r, sw_msg_strip *out, int *body, const char *what, sw_diag 
     return sw_rd_end(r, what, diag);
   if (z16)
     return sw_diag_set(diag, SW_EPARSE, "proto: %s padding is not zero", what);
-  if (z8 != SW_STRIP_BODY_ZLIB && z8 != SW_STRIP_BODY_RAW && z8 != SW_STRIP_BODY_SHM)
+  if (z8 != SW_STRIP_BODY_ZLIB && z8 != SW_STRIP_BODY_RAW && z8 != SW_STRIP_BODY_SHM &&
+      z8 != SW_STRIP_BODY_RUNS)
     return sw_diag_set(diag, SW_EPARSE,
-                       "proto: %s body coding %u is not zlib (0), raw (1) or a shared ring (2)",
+                       "proto: %s body coding %u is not zlib (0), raw (1), a shared ring (2) "
+                       "or runs (3)",
                        what, (unsigned)z8);
   *body = z8;
   out->channels = channels;
@@ -287,13 +289,27 @@ sw__shm_get(sw_rd *r, uint64_t *pos, size_t nf, const char *what, sw_diag *diag)
 
 /* Inflates a body of exactly nf little-endian floats, each finite, into a
  * fresh buffer of host floats; a raw one (body SW_STRIP_BODY_RAW) is
- * copied, and must be exactly those bytes. */
+ * copied, and must be exactly those bytes; a run-coded one (pixels of ch
+ * floats) is copied run by run, the left-out pixels zero. */
 static int
-sw__floats_inflate(float **out, size_t nf, sw_rd *r, int body, const char *what, sw_diag *diag)
+sw__floats_inflate(float **out, size_t nf, int ch, sw_rd *r, int body, const char *what,
+                   sw_diag *diag)
 {
   size_t zn = sw_rd_left(r);
   const uint8_t *z = sw_rd_get_ptr(r, zn);
   uint8_t *raw = NULL;
+  if (body == SW_STRIP_BODY_RUNS) {
+    float *f = malloc(nf ? 4 * nf : 1);
+    if (f == NULL)
+      return sw_diag_set(diag, SW_ENOMEM, "proto: %s: out of memory", what);
+    int err = sw_zbody_unruns(f, nf / (size_t)ch, ch, z, zn, what, diag);
+    if (err) {
+      free(f);
+      return err;
+    }
+    *out = f;
+    return 0;
+  }
   if (body == SW_STRIP_BODY_RAW) {
     if (zn != 4 * nf)
       return sw_diag_set(diag, zn < 4 * nf ? SW_ETRUNC : SW_EPARSE,
@@ -321,6 +337,52 @@ sw__floats_inflate(float **out, size_t nf, sw_rd *r, int body, const char *what,
   return 0;
 }
 
+/* The body coding a level asks for (run-coded may turn out raw). */
+static int
+sw__body_of(int level)
+{
+  return level == SW_PROTO_LEVEL_RAW    ? SW_STRIP_BODY_RAW
+         : level == SW_PROTO_LEVEL_RUNS ? SW_STRIP_BODY_RUNS
+                                        : SW_STRIP_BODY_ZLIB;
+}
+
+/* Writes a message's body of nf floats (pixels of ch) at level, the
+ * floats handed over by put, and finishes the message.  A run-coded body
+ * larger than raw (one-channel speckle: 8 bytes a run for 4 a pixel) is
+ * written again raw, its coding byte (after STRIP's u32 v0, v1, width and
+ * u8 channels) changed to say so. */
+static int
+sw__body_put(sw_msgbuf *b, int level, int ch, size_t nf,
+             void (*put)(sw_zbody *, const void *), const void *m, const char *what,
+             sw_diag *diag)
+{
+  if (b->err)
+    return sw_msgbuf_finish(b, diag);
+  const size_t body0 = b->n;
+  sw_zbody w;
+  if (level == SW_PROTO_LEVEL_RUNS ? sw_zbody_init_runs(&w, b, ch) : sw_zbody_init(&w, b, level)) {
+    sw_msgbuf_abort(b);
+    return sw_diag_set(diag, w.err, "proto: %s: zlib level %d", what, level);
+  }
+  put(&w, m);
+  sw_zbody_finish(&w);
+  if (level == SW_PROTO_LEVEL_RUNS && !b->err && b->n - body0 > 4 * nf) {
+    b->n = body0;
+    b->p[b->start + SW_PROTO_HEADER_SIZE + 13] = SW_STRIP_BODY_RAW;
+    sw_zbody_init(&w, b, SW_PROTO_LEVEL_RAW);
+    put(&w, m);
+    sw_zbody_finish(&w);
+  }
+  return sw_msgbuf_finish(b, diag);
+}
+
+static void
+sw__strip_floats(sw_zbody *w, const void *p)
+{
+  const sw_msg_strip *m = p;
+  sw_zbody_f32s(w, m->data, (size_t)m->width * (size_t)m->channels * (m->v1 - m->v0));
+}
+
 int
 sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, int level,
                       sw_diag *diag)
@@ -332,17 +394,8 @@ sw_proto_encode_strip(sw_msgbuf *b, uint32_t frame_id, const sw_msg_strip *m, in
   err = sw_msgbuf_begin(b, SW_MSG_STRIP, frame_id);
   if (err)
     return sw_diag_set(diag, err, "proto: STRIP: %s", sw_strerror(err));
-  sw__strip_put(b, m, level == SW_PROTO_LEVEL_RAW ? SW_STRIP_BODY_RAW : SW_STRIP_BODY_ZLIB);
-  if (b->err)
-    return sw_msgbuf_finish(b, diag);
-  sw_zbody w;
-  if (sw_zbody_init(&w, b, level)) {
-    sw_msgbuf_abort(b);
-    return sw_diag_set(diag, w.err, "proto: STRIP: zlib level %d", level);
-  }
-  sw_zbody_f32s(&w, m->data, nf);
-  sw_zbody_finish(&w);
-  return sw_msgbuf_finish(b, diag);
+  sw__strip_put(b, m, sw__body_of(level));
+  return sw__body_put(b, level, m->channels, nf, sw__strip_floats, m, "STRIP", diag);
 }
 
 size_t
@@ -388,7 +441,7 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   if (!err && out->body == SW_STRIP_BODY_SHM)
     return sw__shm_get(&r, &out->shm_pos, nf, "STRIP", diag);
   if (!err)
-    err = sw__floats_inflate(&out->data, nf, &r, body, "STRIP", diag);
+    err = sw__floats_inflate(&out->data, nf, out->channels, &r, body, "STRIP", diag);
   return err;
 }
 
@@ -483,6 +536,20 @@ sw_proto_encode_band_shm(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, 
   return sw_msgbuf_finish(b, diag);
 }
 
+/* A band's floats: its border rows, then each row's pixels [x0, x1). */
+static void
+sw__band_floats(sw_zbody *w, const void *p)
+{
+  const sw_msg_band *m = p;
+  const size_t ch = (size_t)m->strip.channels;
+  size_t nb = (size_t)SW_BAND_BORDERS(m->strip.v0, m->strip.v1) * m->strip.width * ch;
+  sw_zbody_f32s(w, m->border, nb);
+  for (uint32_t k = 0; k < m->y1 - m->y0 && !w->err; k++) {
+    const float *row = m->image + ((size_t)(m->y0 + k) * m->image_width) * ch;
+    sw_zbody_f32s(w, row + m->runs[k].x0 * ch, (size_t)(m->runs[k].x1 - m->runs[k].x0) * ch);
+  }
+}
+
 int
 sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int level,
                      sw_diag *diag)
@@ -491,25 +558,9 @@ sw_proto_encode_band(sw_msgbuf *b, uint32_t frame_id, const sw_msg_band *m, int 
   int err = sw__band_check(m, &nf, diag);
   if (err)
     return err;
-  const int body = level == SW_PROTO_LEVEL_RAW ? SW_STRIP_BODY_RAW : SW_STRIP_BODY_ZLIB;
-  if ((err = sw__band_head(b, frame_id, m, body, diag)) != 0)
+  if ((err = sw__band_head(b, frame_id, m, sw__body_of(level), diag)) != 0)
     return err;
-  if (b->err)
-    return sw_msgbuf_finish(b, diag);
-  sw_zbody w;
-  if (sw_zbody_init(&w, b, level)) {
-    sw_msgbuf_abort(b);
-    return sw_diag_set(diag, w.err, "proto: BAND: zlib level %d", level);
-  }
-  const size_t ch = (size_t)m->strip.channels;
-  size_t nb = (size_t)SW_BAND_BORDERS(m->strip.v0, m->strip.v1) * m->strip.width * ch;
-  sw_zbody_f32s(&w, m->border, nb);
-  for (uint32_t k = 0; k < m->y1 - m->y0 && !w.err; k++) {
-    const float *row = m->image + ((size_t)(m->y0 + k) * m->image_width) * ch;
-    sw_zbody_f32s(&w, row + m->runs[k].x0 * ch, (size_t)(m->runs[k].x1 - m->runs[k].x0) * ch);
-  }
-  sw_zbody_finish(&w);
-  return sw_msgbuf_finish(b, diag);
+  return sw__body_put(b, level, m->strip.channels, nf, sw__band_floats, m, "BAND", diag);
 }
 
 void
@@ -560,7 +611,7 @@ sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag
     return err;
   }
   if (!err)
-    err = sw__floats_inflate(&out->border, nf, &r, body, "BAND", diag);
+    err = sw__floats_inflate(&out->border, nf, out->strip.channels, &r, body, "BAND", diag);
   if (err) {
     sw_proto_band_free(out);
     return err;

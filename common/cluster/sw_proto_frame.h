@@ -78,11 +78,14 @@ typedef struct sw_msg_frame {
  * or as they are (SW_STRIP_BODY_RAW, protocol 6: exactly 4 bytes a float,
  * any other size is an error), or, from a worker the coordinator forked,
  * its place in that worker's shared ring (SW_STRIP_BODY_SHM: u64
- * position, u64 bytes).  The body runs to the end, so the two
- * fields of protocol 3 come after the other fixed ones. */
+ * position, u64 bytes), or run-coded (SW_STRIP_BODY_RUNS, protocol 7: the
+ * floats with the pixels whose channels are all +0 left out, sw_zbody.h).
+ * The body runs to the end, so the two fields of protocol 3 come after
+ * the other fixed ones. */
 #define SW_STRIP_BODY_ZLIB 0
 #define SW_STRIP_BODY_RAW 1
 #define SW_STRIP_BODY_SHM 2   /* sw_msg_strip.body: its place in a shared ring */
+#define SW_STRIP_BODY_RUNS 3
 #define SW_PROTO_MAX_CPU_MS 1e9        /* a strip's CPU time: days, not more */
 #define SW_PROTO_MAX_CPU_SHARE 65536.0 /* cores: a worker's threads at most */
 
@@ -118,8 +121,8 @@ typedef struct sw_msg_strip {
  * (sw_band.h), the answer to a FRAME with SW_FRAME_BANDS (the header id is
  * the frame id).  Payload: STRIP's fixed 48 bytes (strip.v0 .. cpu_share),
  * f64 warp_ms, u32 image_width, u32 image_height, u32 y0, u32 y1, then
- * (u32 x0, u32 x1) for each final row y0 .. y1 - 1, then the body (zlib or
- * raw, as STRIP's body byte says) of
+ * (u32 x0, u32 x1) for each final row y0 .. y1 - 1, then the body (zlib,
+ * raw or run-coded, as STRIP's body byte says) of
  * the strip's border rows (intermediate rows v0 and v1 - 1, one row when
  * v1 - v0 is 1: width*channels f32 each), then each row's pixels [x0, x1)
  * in row order (channels f32 each).  The pixels of the band outside the
@@ -145,7 +148,8 @@ typedef struct sw_msg_band {
 } sw_msg_band;
 
 /* Encoders append one complete message to b (nothing on failure).  level is
- * a zlib level (-1 default, 0..9) or SW_PROTO_LEVEL_RAW (a raw body).
+ * a zlib level (-1 default, 0..9), SW_PROTO_LEVEL_RAW (a raw body) or
+ * SW_PROTO_LEVEL_RUNS (run-coded, or raw where that is smaller).
  * Decoders read exactly one payload of n bytes (trailing bytes are an
  * error) and fill *out; on failure *out holds nothing to free.  The frees
  * accept zeroed structs. */

@@ -51,11 +51,14 @@ int sw_wengine_peer_take(sw_wengine *w, uint32_t *dest, sw_msgbuf *out);
 
 /* The zlib level (0..9) of the strips it answers, 1 by default.  0 (stored
  * blocks: still a zlib stream, checked by its Adler-32) suits a loopback
- * link, where compressing costs more time than the bytes it saves. */
+ * link, where compressing costs more time than the bytes it saves.  Also
+ * SW_PROTO_LEVEL_RAW (raw bodies) or SW_PROTO_LEVEL_RUNS (run-coded, the
+ * transparent pixels left out: what a FRAME with SW_FRAME_RAW gets). */
 void sw_wengine_set_strip_level(sw_wengine *w, int level);
 /* on: that level is only a default, and a FRAME with SW_FRAME_RAW (the
  * coordinator's choice by its link, sw_cengine_strips_stored) is answered
- * with raw bodies (no zlib stream), one with SW_FRAME_STORED stored; off
+ * with run-coded bodies (SW_PROTO_LEVEL_RUNS: no zlib stream, the
+ * transparent pixels left out), one with SW_FRAME_STORED stored; off
  * (the default): the level above, whatever the FRAME says. */
 void sw_wengine_set_strip_auto(sw_wengine *w, int on);
 

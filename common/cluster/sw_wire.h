@@ -20,7 +20,8 @@
 #include "sw_error.h"
 
 #define SW_PROTO_MAGIC 0x31505753u   /* "SWP1" read as a little-endian u32 */
-#define SW_PROTO_VERSION 6          /* 6: FRAME flag RAW, STRIP and BAND raw bodies;
+#define SW_PROTO_VERSION 7          /* 7: STRIP and BAND run-coded bodies;
+                                      6: FRAME flag RAW, STRIP and BAND raw bodies;
                                       5: FRAME flag STORED (the strips' level by the link);
                                       4: FRAME flags, BAND (workers warp their bands);
                                       3: STRIP carries CPU time and quota; 2: mutual proofs */
@@ -28,6 +29,10 @@
  * (protocol 6, on a link faster than any compressor, where zlib's stored
  * blocks cost their copies and an adler32 of every byte; sw_zbody.h). */
 #define SW_PROTO_LEVEL_RAW (-2)
+/* Nor this: a STRIP's or BAND's body run-coded (protocol 7,
+ * SW_STRIP_BODY_RUNS: raw floats with the transparent pixels left out; raw
+ * instead when that would be larger). */
+#define SW_PROTO_LEVEL_RUNS (-3)
 #define SW_PROTO_HEADER_SIZE 16
 #define SW_PROTO_NAME_MAX 64         /* worker name bytes */
 #define SW_PROTO_TEXT_MAX 256        /* ERROR text bytes */

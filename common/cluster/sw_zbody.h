@@ -1,5 +1,6 @@
 /* sw_zbody.h: the zlib bodies of ROWS, STRIP and BAND (zbody.c), used only
- * by their codecs (sw_proto_scene.h, sw_proto_frame.h).
+ * by their codecs (sw_proto_scene.h, sw_proto_frame.h), and the run-coded
+ * bodies of STRIP and BAND (protocol 7, SW_STRIP_BODY_RUNS).
  *
  * The writer streams little-endian values through deflate straight into the
  * open message of a sw_msgbuf (it owns its z_stream until sw_zbody_end, the
@@ -7,6 +8,15 @@
  * (no zlib stream: no framing, no adler32; only for a message whose fields
  * say its body is raw).  sw_zbody_inflate returns a fresh buffer the caller
  * owns, never larger than the size the message's fields imply.
+ *
+ * A run-coded body (sw_zbody_init_runs) leaves out the transparent pixels,
+ * those whose every channel's bits are zero (a -0 is kept: the image stays
+ * bit for bit): over the body's pixels in order (its rows one after
+ * another), repeated (u32 skip, u32 count, count pixels of `channels`
+ * little-endian f32) to the end of the payload; skip zero pixels come
+ * before each run, the pixels after the last run are zero, count >= 1 and
+ * only the first run may have skip 0.  No zlib: a copy on both ends, and
+ * bonsai's strips, 71% transparent, go in 0.3 of their raw bytes.
  */
 #ifndef SW_ZBODY_H
 #define SW_ZBODY_H
@@ -30,12 +40,22 @@ typedef struct sw_zbody {
   int err;
   int live;
   int raw;      /* SW_PROTO_LEVEL_RAW: the bytes go into the message as they are */
+  /* Run-coded (sw_zbody_init_runs): pixels of ch floats, the zero pixels
+   * pending before the next run, and the open run's count and the
+   * message offset it is patched in at (a run goes on across calls). */
+  int runs, ch, open;
+  uint64_t skip;
+  uint32_t cnt;
+  size_t cnt_at;
 } sw_zbody;
 
 /* Begins a body at zlib level (-1 default, 0..9) or SW_PROTO_LEVEL_RAW: SW_EINVAL
  * for another level, SW_ENOMEM when deflate cannot start (w->err holds it
  * too). */
 int sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level);
+/* Begins a run-coded body of pixels of `channels` (1..4) floats: then only
+ * sw_zbody_f32s, each call a whole number of pixels, and sw_zbody_finish. */
+int sw_zbody_init_runs(sw_zbody *w, sw_msgbuf *b, int channels);
 /* Releases the deflate state (sw_zbody_finish calls it; call it alone only
  * to abandon a body). */
 void sw_zbody_end(sw_zbody *w);
@@ -52,6 +72,14 @@ int sw_zbody_finish(sw_zbody *w);
  * SW_ETRUNC for one that ends early; `what` names the message. */
 int sw_zbody_inflate(uint8_t **out, size_t want, const uint8_t *src, size_t n,
                      const char *what, sw_diag *diag);
+
+/* Decodes a run-coded body src[0..n) of npx pixels of `channels` floats
+ * into dst (npx * channels host floats, the left-out pixels +0), each value
+ * checked finite.  SW_ETRUNC for a run or header cut short, SW_EPARSE for a
+ * run of no pixels, one past the npx pixels or adjacent to the one before,
+ * SW_ERANGE for a non-finite value; `what` names the message. */
+int sw_zbody_unruns(float *dst, size_t npx, int channels, const uint8_t *src, size_t n,
+                    const char *what, sw_diag *diag);
 
 /* Staging the body's values, inline: the writer's inner loop. */
 static inline uint8_t *
@@ -90,7 +118,8 @@ sw_zbody_f32(sw_zbody *w, float v)
 
 /* n floats from p, the same bytes as n sw_zbody_f32 calls; on a
  * little-endian host copied in bulk (a float at a time cost some 60
- * instructions of a BAND's 700 000). */
+ * instructions of a BAND's 700 000).  Run-coded: n / ch pixels, the zero
+ * ones left out. */
 int sw_zbody_f32s(sw_zbody *w, const float *p, size_t n);
 
 #endif

@@ -169,7 +169,7 @@ sw_wengine_free(sw_wengine *w)
 void
 sw_wengine_set_strip_level(sw_wengine *w, int level)
 {
-  if (level >= 0 && level <= 9)
+  if ((level >= 0 && level <= 9) || level == SW_PROTO_LEVEL_RAW || level == SW_PROTO_LEVEL_RUNS)
     w->strip_level = level;
 }
 
@@ -659,7 +659,7 @@ sw__on_frame(sw_wengine *w, uint32_t id, const sw_msg_frame *m, sw_msgbuf *out,
   if (share > w->threads)
     share = w->threads;
   const int level = !w->strip_auto                ? w->strip_level
-                    : (m->flags & SW_FRAME_RAW)    ? SW_PROTO_LEVEL_RAW
+                    : (m->flags & SW_FRAME_RAW)    ? SW_PROTO_LEVEL_RUNS
                     : (m->flags & SW_FRAME_STORED) ? 0
                                                    : w->strip_level;
   for (uint32_t s = 0; s < m->nstrips; s++) {

@@ -1,9 +1,10 @@
 /* zbody.c: the zlib bodies of ROWS, STRIP and BAND (sw_zbody.h): a deflate
- * (or raw) writer into a message buffer and an inflate with a hard output
- * cap. */
+ * (or raw, or run-coded) writer into a message buffer, an inflate with a
+ * hard output cap, and the run-coded bodies' decoder. */
 #include "sw_zbody.h"
 
 #include <limits.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -16,6 +17,11 @@ sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level)
   w->err = 0;
   w->live = 0;
   w->raw = level == SW_PROTO_LEVEL_RAW;
+  w->runs = w->open = 0;
+  w->ch = 1;
+  w->skip = 0;
+  w->cnt = 0;
+  w->cnt_at = 0;
   if (w->raw)
     return 0;
   if (level < -1 || level > 9)
@@ -27,6 +33,17 @@ sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level)
   if (deflateInit2(&w->z, level, Z_DEFLATED, 15, 8, Z_RLE) != Z_OK)
     return w->err = SW_ENOMEM;
   w->live = 1;
+  return 0;
+}
+
+int
+sw_zbody_init_runs(sw_zbody *w, sw_msgbuf *b, int channels)
+{
+  sw_zbody_init(w, b, SW_PROTO_LEVEL_RAW);   /* no stream: nothing to set up */
+  if (channels < 1 || channels > 4)
+    return w->err = SW_EINVAL;
+  w->runs = 1;
+  w->ch = channels;
   return 0;
 }
 
@@ -74,9 +91,80 @@ sw_zbody_flush(sw_zbody *w, int final)
   return 0;
 }
 
+/* A pixel whose every channel's bits are zero (-0 is not: it is kept). */
+static inline int
+sw__zero_px(const float *p, int ch)
+{
+  uint32_t any = 0;
+  for (int c = 0; c < ch; c++) {
+    uint32_t u;
+    memcpy(&u, p + c, sizeof u);
+    any |= u;
+  }
+  return any == 0;
+}
+
+/* Ends the open run: its count patched in where it was reserved. */
+static void
+sw__run_close(sw_zbody *w)
+{
+  if (w->open && !w->err)
+    sw_le_st32(w->b->p + w->cnt_at, w->cnt);
+  w->open = 0;
+}
+
+/* Run-coded: the zero pixels counted, each run of others appended with
+ * its skip and count (runs go on across calls: the body is one sequence of
+ * pixels however the caller hands them over). */
+static int
+sw__runs_put(sw_zbody *w, const float *p, size_t n)
+{
+  const int ch = w->ch;
+  sw_msgbuf *b = w->b;
+  if (n % (size_t)ch)
+    return w->err = b->err = SW_EINVAL;
+  const size_t npx = n / (size_t)ch;
+  size_t i = 0;
+  while (i < npx && !w->err) {
+    size_t j = i;
+    while (j < npx && sw__zero_px(p + j * ch, ch))
+      j++;
+    if (j > i) {
+      sw__run_close(w);
+      w->skip += j - i;
+      i = j;
+      continue;
+    }
+    while (j < npx && !sw__zero_px(p + j * ch, ch))
+      j++;
+    if (!w->open) {
+      /* skip fits: a body is at most SW_PROTO_MAX_RAW / 4 floats. */
+      sw_msgbuf_put_u32(b, (uint32_t)w->skip);
+      w->cnt_at = b->n;
+      sw_msgbuf_put_u32(b, 0);
+      w->skip = 0;
+      w->cnt = 0;
+      w->open = 1;
+    }
+    w->cnt += (uint32_t)(j - i);
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+    sw_msgbuf_put_bytes(b, p + i * ch, (j - i) * (size_t)ch * sizeof *p);
+#else
+    for (size_t k = i * ch; k < j * ch; k++)
+      sw_msgbuf_put_f32(b, p[k]);
+#endif
+    if (b->err)
+      w->err = b->err;
+    i = j;
+  }
+  return w->err;
+}
+
 int
 sw_zbody_f32s(sw_zbody *w, const float *p, size_t n)
 {
+  if (w->runs)
+    return w->err ? w->err : sw__runs_put(w, p, n);
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
   const uint8_t *s = (const uint8_t *)p;
   size_t left = n * sizeof *p;
@@ -105,6 +193,8 @@ sw_zbody_f32s(sw_zbody *w, const float *p, size_t n)
 int
 sw_zbody_finish(sw_zbody *w)
 {
+  if (w->runs)
+    sw__run_close(w);
   sw_zbody_flush(w, 1);
   sw_zbody_end(w);
   if (w->err)
@@ -201,5 +291,52 @@ done:
     return err;
   }
   *out = buf;
+  return 0;
+}
+
+int
+sw_zbody_unruns(float *dst, size_t npx, int channels, const uint8_t *src, size_t n,
+                const char *what, sw_diag *diag)
+{
+  if (channels < 1 || channels > 4)
+    return sw_diag_set(diag, SW_EINVAL, "proto: %s run-coded with %d channels", what, channels);
+  const size_t ch = (size_t)channels;
+  size_t at = 0, px = 0;   /* bytes of src read, pixels of dst written */
+  for (uint64_t k = 0; at < n; k++) {
+    if (n - at < 8)
+      return sw_diag_set(diag, SW_ETRUNC, "proto: %s run %llu cut short in its header (%zu bytes)",
+                         what, (unsigned long long)k, n - at);
+    const uint64_t skip = sw_le_ld32(src + at), cnt = sw_le_ld32(src + at + 4);
+    at += 8;
+    if (cnt == 0)
+      return sw_diag_set(diag, SW_EPARSE, "proto: %s run %llu has no pixels", what,
+                         (unsigned long long)k);
+    if (skip == 0 && k > 0)
+      return sw_diag_set(diag, SW_EPARSE, "proto: %s run %llu is adjacent to the one before",
+                         what, (unsigned long long)k);
+    if (skip + cnt > npx - px)   /* px <= npx; u64 sums of u32s do not wrap */
+      return sw_diag_set(diag, SW_EPARSE,
+                         "proto: %s run %llu of %llu pixels after %llu ends past the %zu pixels",
+                         what, (unsigned long long)k, (unsigned long long)cnt,
+                         (unsigned long long)skip, npx);
+    const size_t nf = (size_t)cnt * ch;
+    if ((n - at) / 4 < nf)
+      return sw_diag_set(diag, SW_ETRUNC, "proto: %s run %llu of %zu floats cut short at %zu bytes",
+                         what, (unsigned long long)k, nf, n - at);
+    memset(dst + px * ch, 0, (size_t)skip * ch * sizeof *dst);
+    px += (size_t)skip;
+    float *o = dst + px * ch;
+    const uint8_t *q = src + at;
+    for (size_t i = 0; i < nf; i++) {
+      float f = sw_le_bits_f32(sw_le_ld32(q + 4 * i));
+      if (!isfinite(f))
+        return sw_diag_set(diag, SW_ERANGE, "proto: %s has a non-finite value at %zu", what,
+                           px * ch + i);
+      o[i] = f;
+    }
+    at += 4 * nf;
+    px += (size_t)cnt;
+  }
+  memset(dst + px * ch, 0, (npx - px) * ch * sizeof *dst);
   return 0;
 }
