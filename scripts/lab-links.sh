@@ -18,7 +18,8 @@
 # frame, the serial median, and the medians over frames 3.. of the stages
 # (plan, and of it the coordinator thread's CPU, merge, warp, waiting for
 # the last strip, the slowest worker's render), KiB back and to the workers
-# per frame, frames identical, drops.  With --pin on a 2-core machine lab1
+# per frame, frames identical, drops, and the machine's softirq, system
+# and busy CPU (ms a second, /proc/stat) across the run.  With --pin on a 2-core machine lab1
 # shares core 0 with the coordinator (README, issue 12: the plan's wall
 # time there was 3-6x its CPU); PIN=0 lets the scheduler place all three,
 # as it does on loopback.
@@ -65,6 +66,9 @@ for r in $(seq 1 "$rounds"); do
         bin=$base; [ "$b" = new ] && bin=$new
         tag=$scene.$where.$b.$r
         echo "$tag $(date -u +%T) load $(cut -d' ' -f1-3 /proc/loadavg)" >> "$out/load.txt"
+        # The machine's CPU (all of it, every process and the kernel's
+        # softirq, where veth, the bridge and tbf run) across the run.
+        { date +%s.%N; head -1 /proc/stat; } > "$out/$tag.stat0"
         if [ "$where" = lab ]; then
           SWLAB_WORKER=$bin/worker scripts/lab run -- "$bin/coordinator" bench "${args[@]}" \
             --threads 1 --json > "$out/$tag.jsonl" 2> "$out/$tag.err" || true
@@ -73,6 +77,7 @@ for r in $(seq 1 "$rounds"); do
             exec "$bin/coordinator" bench "${args[@]}" --workers 2 --threads 1 --json ) \
             > "$out/$tag.jsonl" 2> "$out/$tag.err" || true
         fi
+        { date +%s.%N; head -1 /proc/stat; } > "$out/$tag.stat1"
       done
     done
   done
@@ -92,13 +97,25 @@ for f in sorted(glob.glob(d + '/*.jsonl')):
     if sm is None or len(fr) < 4:
         print(tag, 'no summary'); continue
     st = fr[3:]
+    # The machine's jiffies across the run (user nice system idle iowait
+    # irq softirq ...), as ms of CPU per second of wall time.
+    try:
+        a, b = ([l.split() for l in open(f[:-6] + x)] for x in ('.stat0', '.stat1'))
+        secs = float(b[0][0]) - float(a[0][0])
+        j = [int(y) - int(x) for x, y in zip(a[1][1:], b[1][1:])]
+        hz = os.sysconf('SC_CLK_TCK')
+        kern = '| softirq %4.0f sys %4.0f busy %5.0f ms/s' % (
+            1000 * j[6] / hz / secs, 1000 * j[2] / hz / secs,
+            1000 * (sum(j[:8]) - j[3] - j[4]) / hz / secs)
+    except (OSError, IndexError, ValueError):
+        kern = ''
     print('%-20s median %6.2f serial %6.2f | plan %5.2f (cpu %5.2f) merge %5.2f warp %5.2f wait %5.2f '
-          'render %5.2f | KiB back %5.0f to %5.0f | identical %d/%d dropped %d' % (
+          'render %5.2f | KiB back %5.0f to %5.0f | identical %d/%d dropped %d %s' % (
           tag, sm['ms_median'], sm['serial_ms_median'],
           med([o['plan_ms'] for o in st]), med([o.get('plan_cpu_ms', float('nan')) for o in st]),
           med([o['merge_ms'] for o in st]),
           med([o['warp_ms'] for o in st]), med([o['wait_ms'] for o in st]),
           med([max(w['render_ms'] for w in o['workers']) for o in st]),
           med([o['bytes_from'] for o in st]) / 1024, med([o['bytes_to'] for o in st]) / 1024,
-          sm['identical_frames'], sm['frames'], sm['dropped']))
+          sm['identical_frames'], sm['frames'], sm['dropped'], kern))
 EOF

@@ -21,6 +21,7 @@
 
 #include "sw_test.h"
 #include "sw_classify.h"
+#include "sw_le.h"
 #include "sw_proto.h"
 #include "sw_tf.h"
 #include "sw_volume.h"
@@ -1020,9 +1021,9 @@ test_raw_bodies(void **state)
   /* An unknown coding, and a raw body holding a NaN. */
   sw_msgbuf_clear(&b);
   assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RAW, &d), 0);
-  b.p[SW_PROTO_HEADER_SIZE + 13] = 3;   /* 0 zlib, 1 raw, 2 a shared ring */
+  b.p[SW_PROTO_HEADER_SIZE + 13] = 4;   /* 0 zlib, 1 raw, 2 a shared ring, 3 runs */
   assert_int_equal(decode_err(&b, &d), SW_EPARSE);
-  assert_non_null(strstr(d.msg, "body coding 3"));
+  assert_non_null(strstr(d.msg, "body coding 4"));
   b.p[SW_PROTO_HEADER_SIZE + 13] = SW_STRIP_BODY_RAW;
   b.p[SW_PROTO_HEADER_SIZE + 48 + 4 * 5 + 3] = 0x7f;   /* float 5: exponent all ones */
   b.p[SW_PROTO_HEADER_SIZE + 48 + 4 * 5 + 2] = 0xc0;
@@ -1056,6 +1057,173 @@ test_raw_bodies(void **state)
   assert_memory_equal(m.u.band.pixels + 3 * BCH, image + 4 * IW * BCH, IW * BCH * sizeof(float));
   sw_proto_msg_free(&m);
   check_truncations(&b, 5);
+  sw_msgbuf_free(&b);
+}
+
+/* A STRIP whose body is the bytes given, after its fixed fields (those of
+ * sm, coding `body`): for hand-made run-coded bodies. */
+static void
+strip_with_body(sw_msgbuf *b, const sw_msg_strip *sm, int body, const uint32_t *words, size_t n)
+{
+  sw_diag d = { "" };
+  sw_msgbuf_clear(b);
+  assert_int_equal(sw_proto_encode_strip(b, 4, sm, SW_PROTO_LEVEL_RAW, &d), 0);
+  b->n = SW_PROTO_HEADER_SIZE + 48;   /* the fixed fields only */
+  b->p[SW_PROTO_HEADER_SIZE + 13] = (uint8_t)body;
+  for (size_t i = 0; i < n; i++) {
+    assert_int_equal(sw_msgbuf_reserve(b, 4), 0);
+    for (int k = 0; k < 4; k++)
+      b->p[b->n++] = (uint8_t)(words[i] >> (8 * k));
+  }
+  uint32_t len = (uint32_t)(b->n - SW_PROTO_HEADER_SIZE);
+  for (int k = 0; k < 4; k++)
+    b->p[8 + k] = (uint8_t)(len >> (8 * k));
+}
+
+/* Protocol 7's run-coded bodies: the pixels whose channels are all +0 left
+ * out, the rest bit for bit (-0 kept), across rows and, in a BAND, across
+ * the border rows and the runs; the count of runs; raw where runs would be
+ * larger; and every broken body a clear error. */
+static void
+test_run_bodies(void **state)
+{
+  (void)state;
+  sw_msgbuf b;
+  sw_msg m;
+  sw_diag d = { "" };
+  sw_msgbuf_init(&b);
+  enum { W = 9, ROWS = 4, CH = 4, NPX = W * ROWS, NF = NPX * CH };
+  float px[NF];
+  memset(px, 0, sizeof px);
+  /* Row 0 empty; row 1: pixels 3-5 and 7-8, which runs on into row 2's
+   * 0-1; row 2's pixel 5 has one channel -0 (kept); row 3: pixel 2. */
+  const int lit[] = { 12, 13, 14, 16, 17, 18, 19, 20, 29 };
+  for (size_t i = 0; i < sizeof lit / sizeof *lit; i++)
+    for (int c = 0; c < CH; c++)
+      px[lit[i] * CH + c] = (float)(lit[i] * CH + c) * 0.25f - 3.0f;
+  px[23 * CH + 2] = -0.0f;
+  sw_msg_strip sm = { .v0 = 10, .v1 = 10 + ROWS, .width = W, .channels = CH, .render_ms = 2.5,
+                      .samples = 77, .data = px, .cpu_ms = 1.5, .cpu_share = 1.0 };
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RUNS, &d), 0);
+  sw_msg_header h;
+  const uint8_t *p = only_message(&b, &h);
+  assert_int_equal(p[13], SW_STRIP_BODY_RUNS);
+  /* Runs: [12, 15), [16, 21), [23, 24), [29, 30): a count, 4 headers and
+   * 10 pixels. */
+  assert_int_equal(h.length, 48 + 4 + 4 * 8 + 10 * CH * 4);
+  const uint32_t want[] = { 4, 12, 3 };
+  for (int i = 0; i < 3; i++)
+    assert_int_equal(sw_le_ld32(p + 48 + 4 * i), want[i]);
+  decode_ok(&b, &m);
+  assert_int_equal(m.u.strip.body, SW_STRIP_BODY_RUNS);
+  assert_memory_equal(m.u.strip.data, px, sizeof px);   /* bits: -0 and +0 apart */
+  sw_proto_msg_free(&m);
+  check_truncations(&b, 3);
+
+  /* All transparent: no runs at all; all opaque: raw. */
+  float zero[NF], full[NF];
+  memset(zero, 0, sizeof zero);
+  for (int i = 0; i < NF; i++)
+    full[i] = (float)i + 1.0f;
+  sm.data = zero;
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RUNS, &d), 0);
+  p = only_message(&b, &h);
+  assert_int_equal(h.length, 48 + 4);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.strip.data, zero, sizeof zero);
+  sw_proto_msg_free(&m);
+  sm.data = full;
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, SW_PROTO_LEVEL_RUNS, &d), 0);
+  p = only_message(&b, &h);
+  /* One run is 12 bytes more than raw: raw it goes. */
+  assert_int_equal(p[13], SW_STRIP_BODY_RAW);
+  assert_int_equal(h.length, 48 + 4 * NF);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.strip.data, full, sizeof full);
+  sw_proto_msg_free(&m);
+
+  /* One channel, every other pixel lit: runs would take 12 bytes for 8 raw,
+   * so the body goes raw. */
+  float speck[NPX];
+  for (int i = 0; i < NPX; i++)
+    speck[i] = i % 2 ? 1.0f + (float)i : 0.0f;
+  sw_msg_strip s1 = sm;
+  s1.channels = 1;
+  s1.data = speck;
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_strip(&b, 4, &s1, SW_PROTO_LEVEL_RUNS, &d), 0);
+  p = only_message(&b, &h);
+  assert_int_equal(p[13], SW_STRIP_BODY_RAW);
+  assert_int_equal(h.length, 48 + 4 * NPX);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.strip.data, speck, sizeof speck);
+  sw_proto_msg_free(&m);
+
+  /* Hand-made bodies breaking one rule each (4 channels, 36 pixels). */
+  sm.data = px;
+  const uint32_t one = 0x3f800000u, nan = 0x7fc00000u;
+  struct { uint32_t w[14]; size_t n; int err; const char *msg; } cases[] = {
+    { { 1, 2, 1, one, one, one, one }, 7, 0, NULL },
+    { { 0 }, 1, 0, NULL },
+    { { 0 }, 0, SW_ETRUNC, "no count" },
+    { { 1 }, 1, SW_ETRUNC, "cut short in its header" },
+    { { 1, 2 }, 2, SW_ETRUNC, "cut short in its header" },
+    { { 1, 2, 1, one, one, one }, 6, SW_ETRUNC, "cut short at" },
+    { { 1, 2, 0 }, 3, SW_EPARSE, "no pixels" },
+    { { 2, 0, 1, one, one, one, one, 0, 1, one, one, one, one }, 13, SW_EPARSE, "adjacent" },
+    { { 1, 35, 2, one, one, one, one, one, one, one, one }, 11, SW_EPARSE, "past the 36 pixels" },
+    { { 1, 0xffffffffu, 0xffffffffu }, 3, SW_EPARSE, "past the 36 pixels" },
+    { { 1, 0, 1, one, one, nan, one }, 7, SW_ERANGE, "non-finite" },
+    { { 1, 0, 1, one, one, one, one, 0 }, 8, SW_EPARSE, "bytes after its 1 runs" },
+    { { 0, 0 }, 2, SW_EPARSE, "bytes after its 0 runs" },
+  };
+  for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
+    strip_with_body(&b, &sm, SW_STRIP_BODY_RUNS, cases[i].w, cases[i].n);
+    d.msg[0] = 0;
+    int err = decode_err(&b, &d);
+    if (err != cases[i].err || (cases[i].msg && !strstr(d.msg, cases[i].msg)))
+      fail_msg("case %zu: %s (%s), want %s", i, sw_err_name(err), d.msg,
+               sw_err_name(cases[i].err));
+  }
+  /* The good case decoded: pixels 2 (skip 2, count 1) lit, the rest zero. */
+  strip_with_body(&b, &sm, SW_STRIP_BODY_RUNS, cases[0].w, cases[0].n);
+  decode_ok(&b, &m);
+  for (int i = 0; i < NF; i++)
+    assert_true(m.u.strip.data[i] == (i / CH == 2 ? 1.0f : 0.0f));
+  sw_proto_msg_free(&m);
+
+  /* A BAND: its border rows and runs' pixels are one sequence, a run going
+   * on from the last border pixel into the first row's. */
+  enum { IW = 9, IH = 6, BW = 5, BCH = 3 };
+  float image[IW * IH * BCH], border[2 * BW * BCH];
+  memset(image, 0, sizeof image);
+  memset(border, 0, sizeof border);
+  for (int i = 0; i < IW * IH * BCH; i++)
+    if ((i / BCH) % 4 != 1)
+      image[i] = (float)i * 0.5f + 1.0f;
+  for (int i = BW * BCH; i < 2 * BW * BCH; i++)
+    border[i] = (float)-i;
+  sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
+  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0 },
+                     .warp_ms = 0.75, .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5,
+                     .runs = runs, .border = border, .image = image };
+  sw_msgbuf_clear(&b);
+  assert_int_equal(sw_proto_encode_band(&b, 9, &bm, SW_PROTO_LEVEL_RUNS, &d), 0);
+  p = only_message(&b, &h);
+  assert_int_equal(p[13], SW_STRIP_BODY_RUNS);
+  const size_t body0 = 48 + 8 + 16 + 8 * 3;
+  /* The first run: skip the 5 empty border pixels, then 5 border pixels and
+   * row 2's [2, 5) (pixels 2 and 3 lit, ..., 18 + 2 = 20 % 4 = 0: lit). */
+  assert_int_equal(sw_le_ld32(p + body0 + 4), 5);
+  assert_true(sw_le_ld32(p + body0 + 8) >= 6);
+  decode_ok(&b, &m);
+  assert_memory_equal(m.u.band.border, border, sizeof border);
+  assert_memory_equal(m.u.band.pixels, image + (2 * IW + 2) * BCH, 3 * BCH * sizeof(float));
+  assert_memory_equal(m.u.band.pixels + 3 * BCH, image + 4 * IW * BCH, IW * BCH * sizeof(float));
+  sw_proto_msg_free(&m);
+  check_truncations(&b, 3);
   sw_msgbuf_free(&b);
 }
 
@@ -2505,6 +2673,7 @@ main(void)
     cmocka_unit_test(test_band_message),
     cmocka_unit_test(test_zlib_bodies),
     cmocka_unit_test(test_raw_bodies),
+    cmocka_unit_test(test_run_bodies),
     cmocka_unit_test(test_rows_validation),
     cmocka_unit_test(test_text_fields),
     cmocka_unit_test(test_stream),

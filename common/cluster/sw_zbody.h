@@ -12,10 +12,11 @@
  * A run-coded body (sw_zbody_init_runs) leaves out the transparent pixels,
  * those whose every channel's bits are zero (a -0 is kept: the image stays
  * bit for bit): over the body's pixels in order (its rows one after
- * another), repeated (u32 skip, u32 count, count pixels of `channels`
- * little-endian f32) to the end of the payload; skip zero pixels come
- * before each run, the pixels after the last run are zero, count >= 1 and
- * only the first run may have skip 0.  No zlib: a copy on both ends, and
+ * another), u32 nruns, then nruns times (u32 skip, u32 count, count pixels
+ * of `channels` little-endian f32), the end of the payload; skip zero
+ * pixels come before each run, the pixels after the last run are zero,
+ * count >= 1 and only the first run may have skip 0.  The count of runs
+ * makes a body cut after a whole run an error, not an image with a hole.  No zlib: a copy on both ends, and
  * bonsai's strips, 71% transparent, go in 0.3 of their raw bytes.
  */
 #ifndef SW_ZBODY_H
@@ -45,8 +46,8 @@ typedef struct sw_zbody {
    * message offset it is patched in at (a run goes on across calls). */
   int runs, ch, open;
   uint64_t skip;
-  uint32_t cnt;
-  size_t cnt_at;
+  uint32_t cnt, nruns;
+  size_t cnt_at, nruns_at;
 } sw_zbody;
 
 /* Begins a body at zlib level (-1 default, 0..9) or SW_PROTO_LEVEL_RAW: SW_EINVAL
@@ -75,8 +76,9 @@ int sw_zbody_inflate(uint8_t **out, size_t want, const uint8_t *src, size_t n,
 
 /* Decodes a run-coded body src[0..n) of npx pixels of `channels` floats
  * into dst (npx * channels host floats, the left-out pixels +0), each value
- * checked finite.  SW_ETRUNC for a run or header cut short, SW_EPARSE for a
- * run of no pixels, one past the npx pixels or adjacent to the one before,
+ * checked finite.  SW_ETRUNC for a body cut short (its count of runs, a
+ * run's header or pixels), SW_EPARSE for a run of no pixels, one past the
+ * npx pixels or adjacent to the one before, or bytes after the last run,
  * SW_ERANGE for a non-finite value; `what` names the message. */
 int sw_zbody_unruns(float *dst, size_t npx, int channels, const uint8_t *src, size_t n,
                     const char *what, sw_diag *diag);

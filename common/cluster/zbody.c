@@ -44,6 +44,10 @@ sw_zbody_init_runs(sw_zbody *w, sw_msgbuf *b, int channels)
     return w->err = SW_EINVAL;
   w->runs = 1;
   w->ch = channels;
+  w->nruns = 0;
+  w->nruns_at = b->n;
+  if (sw_msgbuf_put_u32(b, 0))   /* the count, patched in by sw_zbody_finish */
+    return w->err = b->err;
   return 0;
 }
 
@@ -145,6 +149,7 @@ sw__runs_put(sw_zbody *w, const float *p, size_t n)
       w->skip = 0;
       w->cnt = 0;
       w->open = 1;
+      w->nruns++;
     }
     w->cnt += (uint32_t)(j - i);
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
@@ -193,8 +198,11 @@ sw_zbody_f32s(sw_zbody *w, const float *p, size_t n)
 int
 sw_zbody_finish(sw_zbody *w)
 {
-  if (w->runs)
+  if (w->runs) {
     sw__run_close(w);
+    if (!w->err)
+      sw_le_st32(w->b->p + w->nruns_at, w->nruns);
+  }
   sw_zbody_flush(w, 1);
   sw_zbody_end(w);
   if (w->err)
@@ -301,8 +309,12 @@ sw_zbody_unruns(float *dst, size_t npx, int channels, const uint8_t *src, size_t
   if (channels < 1 || channels > 4)
     return sw_diag_set(diag, SW_EINVAL, "proto: %s run-coded with %d channels", what, channels);
   const size_t ch = (size_t)channels;
-  size_t at = 0, px = 0;   /* bytes of src read, pixels of dst written */
-  for (uint64_t k = 0; at < n; k++) {
+  if (n < 4)
+    return sw_diag_set(diag, SW_ETRUNC, "proto: %s run-coded body of %zu bytes has no count",
+                       what, n);
+  const uint64_t nruns = sw_le_ld32(src);
+  size_t at = 4, px = 0;   /* bytes of src read, pixels of dst written */
+  for (uint64_t k = 0; k < nruns; k++) {
     if (n - at < 8)
       return sw_diag_set(diag, SW_ETRUNC, "proto: %s run %llu cut short in its header (%zu bytes)",
                          what, (unsigned long long)k, n - at);
@@ -337,6 +349,9 @@ sw_zbody_unruns(float *dst, size_t npx, int channels, const uint8_t *src, size_t
     at += 4 * nf;
     px += (size_t)cnt;
   }
+  if (at != n)
+    return sw_diag_set(diag, SW_EPARSE, "proto: %s has %zu bytes after its %llu runs", what,
+                       n - at, (unsigned long long)nruns);
   memset(dst + px * ch, 0, (npx - px) * ch * sizeof *dst);
   return 0;
 }
