@@ -88,6 +88,16 @@ main(void)
   sw_proto_encode_strip(&b, 7, &st, SW_PROTO_LEVEL_RAW, &d);   /* raw body (protocol 6) */
   put_payload("fuzz_strip", "strip-raw", &b);
   sw_msgbuf_clear(&b);
+  /* Run-coded (protocol 7): transparent pixels among the others. */
+  float rpx[4 * 3 * 2];
+  memcpy(rpx, px, sizeof rpx);
+  memset(rpx + 3, 0, 2 * 3 * sizeof *rpx);
+  memset(rpx + 15, 0, 3 * sizeof *rpx);
+  sw_msg_strip rst = st;
+  rst.data = rpx;
+  sw_proto_encode_strip(&b, 7, &rst, SW_PROTO_LEVEL_RUNS, &d);
+  put_payload("fuzz_strip", "strip-runs", &b);
+  sw_msgbuf_clear(&b);
 
   /* A band of a 4-wide, 2-row strip into a 6x4 image: two rows of runs. */
   float bimg[6 * 4 * 3];
@@ -106,6 +116,15 @@ main(void)
   sw_proto_encode_band(&b, 7, &band, SW_PROTO_LEVEL_RAW, &d);
   put_payload("fuzz_band", "band-raw", &b);
   sw_msgbuf_clear(&b);
+  sw_msg_band rband = band;
+  rband.border = rpx;
+  float rimg[6 * 4 * 3];
+  memcpy(rimg, bimg, sizeof rimg);
+  memset(rimg + 6 * 3 + 3, 0, 2 * 3 * sizeof *rimg);
+  rband.image = rimg;
+  sw_proto_encode_band(&b, 7, &rband, SW_PROTO_LEVEL_RUNS, &d);
+  put_payload("fuzz_band", "band-runs", &b);
+  sw_msgbuf_clear(&b);
 
   /* A coordinator-side conversation as a worker would send it, and one a
    * coordinator would send (first byte: chunking and role). */
@@ -121,6 +140,7 @@ main(void)
   sw_proto_encode_strip(&all, 7, &st, 6, &d);
   sw_proto_encode_band(&all, 7, &band, 6, &d);
   sw_proto_encode_strip(&all, 7, &st, SW_PROTO_LEVEL_RAW, &d);
+  sw_proto_encode_strip(&all, 7, &rst, SW_PROTO_LEVEL_RUNS, &d);
   sw_msg_heartbeat hb = { 1.0, 0.5 };
   sw_proto_encode_heartbeat(&all, 0, &hb, &d);
   put("fuzz_proto", "from-worker", all.p, all.n);
