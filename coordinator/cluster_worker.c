@@ -375,7 +375,7 @@ sw__on_strip(sw__conn *c, const sw_msg_header *h, sw_msg_strip *st, const sw_msg
         raw += (double)(band->runs[y].x1 - band->runs[y].x0) * st->channels;
     }
     sw_cengine_strip_body(cl->ce, c->id, 4.0 * raw, (double)h->length, merge, st->render_ms,
-                          st->body == SW_STRIP_BODY_ZLIB);
+                          st->body == SW_STRIP_BODY_ZLIB, (double)st->runs_bytes);
     if (c->msg_ms > 0 && t0 >= c->msg_ms)
       sw_cengine_strip_arrival(cl->ce, c->id, (double)h->length, t0 - c->msg_ms);
   }

@@ -820,7 +820,7 @@ test_intruders(void **state)
   assert_true(write(fds[0], junk, sizeof junk - 1) > 0);
   sw_msgbuf b;
   sw_msgbuf_init(&b);
-  sw_msg_strip s = { 0, 1, 1, 1, 0.0, 0, (float[]){ 0.5f }, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
+  sw_msg_strip s = { 0, 1, 1, 1, 0.0, 0, (float[]){ 0.5f }, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0, 0 };
   assert_int_equal(sw_proto_encode_strip(&b, 1, &s, 1, &d), 0);
   assert_true(write(fds[1], b.p, b.n) == (ssize_t)b.n);
   sw_msgbuf_free(&b);
@@ -1227,7 +1227,7 @@ fake_worker(int port, const char *secret, fake_mode mode)
   size_t nf = (size_t)(v1 - v0) * 4;
   float *px = calloc(nf ? nf : 1, sizeof *px);
   /* 1 pixel wide: the wrong size. */
-  sw_msg_strip st = { v0, v1, 1, 4, 1.0, 1, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
+  sw_msg_strip st = { v0, v1, 1, 4, 1.0, 1, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0, 0 };
   switch (mode) {
   case FAKE_HALF_STRIP:
     if (sw_proto_encode_strip(&b, frame, &st, 0, &d) != 0 || fake_send(fd, &b, b.n / 2) != 0)

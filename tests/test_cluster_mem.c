@@ -140,8 +140,9 @@ to_worker(void *ctx, sw_msg *m)
 }
 
 /* STRIPs the coordinator was sent with their body raw (exactly its floats
- * after the fixed 48 bytes, protocol 6), stored (a zlib stream no shorter
- * than its floats) and deflated (test_strips_by_link). */
+ * after the fixed 48 bytes, protocol 6, or run-coded, protocol 7: no zlib
+ * stream), stored (a zlib stream no shorter than its floats) and deflated
+ * (test_strips_by_link). */
 static int g_raw, g_stored, g_deflated;
 
 static void
@@ -152,7 +153,7 @@ to_coordinator(void *ctx, sw_msg *m)
   if (m->h.type == SW_MSG_STRIP) {
     const sw_msg_strip *st = &m->u.strip;
     size_t raw = sizeof(float) * st->width * (size_t)st->channels * (st->v1 - st->v0);
-    if (m->h.length == 48 + raw)
+    if (st->body == SW_STRIP_BODY_RAW || st->body == SW_STRIP_BODY_RUNS)
       g_raw++;
     else if (m->h.length >= raw)
       g_stored++;
@@ -2513,6 +2514,24 @@ test_strips_by_link(void **state)
   sw_cengine_strip_arrival(c.ce, c.id[0], 800e3, 0.0);
   assert_true(isinf(sw_cengine_link(c.ce, c.id[0])));
   cluster_free(&c);
+  /* Protocol 7: the raw path is run-coded, priced at the bytes the strips
+   * would take so (counted on the deflated ones' floats).  At 15 ns a byte
+   * the deflated path (3.75 + 2 x 5 ns) beats raw floats (15) but not runs
+   * in 0.3 of them (4.5); at 100 Mbit/s (80 ns) runs take 24 ns against
+   * 30 deflated; strips that leave nothing out price as raw. */
+  const double rates[] = { 1.0 / 15e-6, 12.5e3, 1.0 / 15e-6 };
+  const double runs[] = { 0.3 * raw, 0.3 * raw, raw };
+  for (int k = 0; k < 3; k++) {
+    cluster_init(&c, 1, SW_PARTITION_WEIGHTED, 0, 1, NULL);
+    sw_cengine_set_link(c.ce, c.id[0], rates[k]);
+    for (int i = 0; i < 8; i++)
+      sw_cengine_strip_body(c.ce, c.id[0], raw, wire, 4.0, 12.0, 1, runs[k]);
+    assert_int_equal(sw_cengine_strips_stored(c.ce, c.id[0]), k < 2);
+    sw_cengine_strip_body(c.ce, c.id[0], raw, wire, 4.0, 12.0, 1, NAN);   /* ignored */
+    sw_cengine_strip_body(c.ce, c.id[0], raw, wire, 4.0, 12.0, 1, 0.0);
+    assert_int_equal(sw_cengine_strips_stored(c.ce, c.id[0]), k < 2);
+    cluster_free(&c);
+  }
 }
 
 int

@@ -625,7 +625,7 @@ test_drop_frame_strip(void **state)
   assert_non_null(px);
   for (int i = 0; i < W * CH * (V1 - V0); i++)
     px[i] = (i % 7 == 0) ? 0.0f : (float)i / 3.0f - 100.0f;
-  sw_msg_strip st = { V0, V1, W, CH, 3.75, 987654321ull, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
+  sw_msg_strip st = { V0, V1, W, CH, 3.75, 987654321ull, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0, 0 };
   assert_int_equal(sw_proto_encode_strip(&b, 78, &st, 1, &d), 0);
   decode_ok(&b, &m);
   assert_int_equal(m.h.id, 78);
@@ -735,7 +735,7 @@ test_band_message(void **state)
   for (int i = 0; i < 2 * W * CH; i++)
     border[i] = (float)i;
   sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
-  sw_msg_band bm = { .strip = { 3, 8, W, CH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0 },
+  sw_msg_band bm = { .strip = { 3, 8, W, CH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0, 0 },
                      .warp_ms = 0.75,
                      .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5, .runs = runs,
                      .border = border, .image = image };
@@ -1043,7 +1043,7 @@ test_raw_bodies(void **state)
   for (int i = 0; i < 2 * BW * BCH; i++)
     border[i] = (float)-i;
   sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
-  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0 }, .warp_ms = 0.75,
+  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0, 0 }, .warp_ms = 0.75,
                      .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5, .runs = runs,
                      .border = border, .image = image };
   sw_msgbuf_clear(&b);
@@ -1117,8 +1117,20 @@ test_run_bodies(void **state)
   decode_ok(&b, &m);
   assert_int_equal(m.u.strip.body, SW_STRIP_BODY_RUNS);
   assert_memory_equal(m.u.strip.data, px, sizeof px);   /* bits: -0 and +0 apart */
+  assert_int_equal(m.u.strip.runs_bytes, h.length - 48);
   sw_proto_msg_free(&m);
   check_truncations(&b, 3);
+  /* Deflated or raw, the decoder says what it would take run-coded (the
+   * coordinator prices the run-coded path by it), and raw what it takes. */
+  const uint64_t runs_len = h.length - 48;
+  for (int level = 1; level >= SW_PROTO_LEVEL_RAW; level -= 3) {
+    sw_msgbuf_clear(&b);
+    assert_int_equal(sw_proto_encode_strip(&b, 4, &sm, level, &d), 0);
+    decode_ok(&b, &m);
+    assert_memory_equal(m.u.strip.data, px, sizeof px);
+    assert_int_equal(m.u.strip.runs_bytes, level == 1 ? runs_len : 4 * NF);
+    sw_proto_msg_free(&m);
+  }
 
   /* All transparent: no runs at all; all opaque: raw. */
   float zero[NF], full[NF];
@@ -1206,7 +1218,7 @@ test_run_bodies(void **state)
   for (int i = BW * BCH; i < 2 * BW * BCH; i++)
     border[i] = (float)-i;
   sw_band_run runs[3] = { { 2, 5 }, { 4, 4 }, { 0, 9 } };
-  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0 },
+  sw_msg_band bm = { .strip = { 3, 8, BW, BCH, 1.5, 42, NULL, 0.5, 1.0, SW_STRIP_BODY_ZLIB, 0, 0 },
                      .warp_ms = 0.75, .image_width = IW, .image_height = IH, .y0 = 2, .y1 = 5,
                      .runs = runs, .border = border, .image = image };
   sw_msgbuf_clear(&b);
@@ -2618,7 +2630,7 @@ test_peer_stream(void **state)
   assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_PEER_AUTH, &d), 0);
   assert_int_equal(sw_proto_encode_peer_auth(&b, 0, &pa, &d), 0);
   float px[2 * 4] = { 0.5f, 0.25f, 0, 1, 0.5f, 0.25f, 0, 1 };
-  sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
+  sw_msg_strip st = { 0, 1, 2, 4, 1.0, 10, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0, 0 };
   assert_int_equal(sw_proto_conn_sending(&a, SW_MSG_STRIP, &d), 0);
   assert_int_equal(sw_proto_encode_strip(&b, 12, &st, 1, &d), 0);
   sw_msg_heartbeat hb = { 1, 0 };

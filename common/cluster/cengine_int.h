@@ -69,10 +69,10 @@ typedef struct {
   double link;       /* bytes per ms its link takes (sw_cengine_set_link), 0: unknown */
   /* Its STRIPs (cengine_link.c), decayed sums: raw and wire bytes and our
    * ms decoding and merging them, of those that came deflated (z) and
-   * stored (s: and their wire bytes, fewer when run-coded), and raw bytes
-   * and its render ms of all (r); and whether its FRAMEs ask for them
-   * stored. */
-  double zraw, zwire, zms, sraw, swire, sms, rraw, rms;
+   * stored (s), raw bytes and its render ms of all (r), raw bytes and the
+   * bytes they take or would take run-coded of all (u); and whether its
+   * FRAMEs ask for them stored. */
+  double zraw, zwire, zms, sraw, sms, rraw, rms, uraw, uwire;
   /* The link back, from its STRIPs' arrival (sw_cengine_strip_arrival):
    * the rates (bytes per ms) of the last SW__ARRIVALS, a ring. */
 #define SW__ARRIVALS 5

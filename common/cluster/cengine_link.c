@@ -18,7 +18,8 @@ void
 sw__cengine_link_reset(sw_cengine *ce, int id)
 {
   sw__cworker *w = &ce->w[id];
-  w->zraw = w->zwire = w->zms = w->sraw = w->swire = w->sms = w->rraw = w->rms = 0.0;
+  w->zraw = w->zwire = w->zms = w->sraw = w->sms = w->rraw = w->rms = 0.0;
+  w->uraw = w->uwire = 0.0;
   w->nbrate = w->bnext = 0;
   w->stored = 0;
   w->held = 0.0;
@@ -29,16 +30,19 @@ sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms
                       double render_ms)
 {
   /* A stored zlib stream is a little longer than its raw bytes. */
-  sw_cengine_strip_body(ce, id, raw, wire, ms, render_ms, wire < 0.99 * raw);
+  sw_cengine_strip_body(ce, id, raw, wire, ms, render_ms, wire < 0.99 * raw, raw);
 }
 
 void
 sw_cengine_strip_body(sw_cengine *ce, int id, double raw, double wire, double ms,
-                      double render_ms, int zlib)
+                      double render_ms, int zlib, double runs)
 {
-  if (id < 0 || id >= ce->nworkers || !(raw > 0) || !(wire > 0) || !(ms >= 0) || !isfinite(ms))
+  if (id < 0 || id >= ce->nworkers || !(raw > 0) || !(wire > 0) || !(ms >= 0) || !isfinite(ms) ||
+      !(runs > 0) || !isfinite(runs))
     return;
   sw__cworker *w = &ce->w[id];
+  w->uraw = w->uraw * SW__WIRE_KEEP + raw;
+  w->uwire = w->uwire * SW__WIRE_KEEP + (runs < raw ? runs : raw);
   if (render_ms > 0 && isfinite(render_ms)) {
     w->rraw = w->rraw * SW__WIRE_KEEP + raw;
     w->rms = w->rms * SW__WIRE_KEEP + render_ms;
@@ -49,7 +53,6 @@ sw_cengine_strip_body(sw_cengine *ce, int id, double raw, double wire, double ms
     w->zms = w->zms * SW__WIRE_KEEP + ms;
   } else {
     w->sraw = w->sraw * SW__WIRE_KEEP + raw;
-    w->swire = w->swire * SW__WIRE_KEEP + (zlib ? raw : wire);
     w->sms = w->sms * SW__WIRE_KEEP + ms;
   }
 }
@@ -136,8 +139,10 @@ sw_cengine_strips_stored(sw_cengine *ce, int id)
   double ratio = w->zraw / w->zwire;
   if (!(inflate > 0) || !(ratio > 1))
     return w->stored = 1;   /* deflating saves nothing measurable */
-  /* The raw path's bytes on the link per raw byte: under 1 run-coded. */
-  const double sratio = w->sraw > 0 && w->swire > 0 ? w->swire / w->sraw : 1.0;
+  /* The raw path's bytes on the link per raw byte: run-coded, under 1,
+   * counted on every strip (a deflated one's floats too), so that a worker
+   * deflating on a link read low is priced by what it would send. */
+  const double sratio = w->uraw > 0 && w->uwire > 0 ? w->uwire / w->uraw : 1.0;
   double stored = sratio / link, deflated = 1.0 / (ratio * link) + 2.0 * inflate;
   double render = w->rraw > 0 ? 0.5 * w->rms / w->rraw : 0.0;
   double other = render > deflated ? render : deflated;

@@ -290,14 +290,16 @@ sw__shm_get(sw_rd *r, uint64_t *pos, size_t nf, const char *what, sw_diag *diag)
 /* Inflates a body of exactly nf little-endian floats, each finite, into a
  * fresh buffer of host floats; a raw one (body SW_STRIP_BODY_RAW) is
  * copied, and must be exactly those bytes; a run-coded one (pixels of ch
- * floats) is copied run by run, the left-out pixels zero. */
+ * floats) is copied run by run, the left-out pixels zero.  *runs_bytes:
+ * what the body takes or would take run-coded (sw_msg_strip). */
 static int
-sw__floats_inflate(float **out, size_t nf, int ch, sw_rd *r, int body, const char *what,
-                   sw_diag *diag)
+sw__floats_inflate(float **out, size_t nf, int ch, sw_rd *r, int body, uint64_t *runs_bytes,
+                   const char *what, sw_diag *diag)
 {
   size_t zn = sw_rd_left(r);
   const uint8_t *z = sw_rd_get_ptr(r, zn);
   uint8_t *raw = NULL;
+  *runs_bytes = body == SW_STRIP_BODY_RUNS ? zn : 4 * (uint64_t)nf;
   if (body == SW_STRIP_BODY_RUNS) {
     float *f = malloc(nf ? 4 * nf : 1);
     if (f == NULL)
@@ -334,6 +336,13 @@ sw__floats_inflate(float **out, size_t nf, int ch, sw_rd *r, int body, const cha
     memcpy(raw + 4 * i, &f, sizeof f);
   }
   *out = (float *)(void *)raw;
+  /* A deflated body's floats counted (a pass over what inflate just wrote,
+   * a few percent of the inflate): raw bodies come from workers on fast
+   * links, which answer run-coded, or where runs would be larger. */
+  if (body == SW_STRIP_BODY_ZLIB) {
+    uint64_t rb = sw_zbody_runs_bytes(*out, nf / (size_t)ch, ch);
+    *runs_bytes = rb < *runs_bytes ? rb : *runs_bytes;
+  }
   return 0;
 }
 
@@ -441,7 +450,8 @@ sw_proto_decode_strip(sw_msg_strip *out, const uint8_t *p, size_t n, sw_diag *di
   if (!err && out->body == SW_STRIP_BODY_SHM)
     return sw__shm_get(&r, &out->shm_pos, nf, "STRIP", diag);
   if (!err)
-    err = sw__floats_inflate(&out->data, nf, out->channels, &r, body, "STRIP", diag);
+    err = sw__floats_inflate(&out->data, nf, out->channels, &r, body, &out->runs_bytes, "STRIP",
+                             diag);
   return err;
 }
 
@@ -611,7 +621,8 @@ sw_proto_decode_band(sw_msg_band *out, const uint8_t *p, size_t n, sw_diag *diag
     return err;
   }
   if (!err)
-    err = sw__floats_inflate(&out->border, nf, out->strip.channels, &r, body, "BAND", diag);
+    err = sw__floats_inflate(&out->border, nf, out->strip.channels, &r, body,
+                             &out->strip.runs_bytes, "BAND", diag);
   if (err) {
     sw_proto_band_free(out);
     return err;

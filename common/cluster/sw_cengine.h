@@ -210,12 +210,13 @@ void sw_cengine_set_link(sw_cengine *ce, int id, double bytes_per_ms);
 void sw_cengine_strip_wire(sw_cengine *ce, int id, double raw, double wire, double ms,
                            double render_ms);
 /* The same, saying whether its body was a zlib stream (sw_cengine_strip_wire
- * takes one as deflated when its wire bytes are fewer than its raw ones).
- * The other bodies (raw, run-coded: protocol 7) are the path FRAMEs with
- * SW_FRAME_RAW get, priced at their own wire bytes per raw byte: a
- * run-coded bonsai strip crosses the link in 0.3 of its raw bytes. */
+ * takes one as deflated when its wire bytes are fewer than its raw ones),
+ * and the bytes it takes or would take run-coded (sw_msg_strip.runs_bytes;
+ * sw_cengine_strip_wire: raw).  The run-coded body (protocol 7) is what
+ * FRAMEs with SW_FRAME_RAW get, priced at those bytes per raw byte: a
+ * bonsai strip crosses the link in 0.3 of its raw bytes. */
 void sw_cengine_strip_body(sw_cengine *ce, int id, double raw, double wire, double ms,
-                           double render_ms, int zlib);
+                           double render_ms, int zlib, double runs);
 int sw_cengine_strips_stored(sw_cengine *ce, int id);
 /* What the last sw_cengine_strips_stored said for worker id, not decided
  * again (for reports). */

@@ -115,6 +115,11 @@ typedef struct sw_msg_strip {
    * ring (sw_shmring_read), and the count is checked to be the body's. */
   int body;
   uint64_t shm_pos;
+  /* Decoded: the bytes its body takes run-coded (SW_STRIP_BODY_RUNS) or
+   * would take, counted on a zlib body's floats (a raw or shm body: 4 a
+   * float, none left out), so that the coordinator can price the run-coded
+   * path before a worker sends one (cengine_link.c). */
+  uint64_t runs_bytes;
 } sw_msg_strip;
 
 /* A sheared strip warped by its worker into its band of the final image

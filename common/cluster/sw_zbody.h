@@ -83,6 +83,9 @@ int sw_zbody_inflate(uint8_t **out, size_t want, const uint8_t *src, size_t n,
 int sw_zbody_unruns(float *dst, size_t npx, int channels, const uint8_t *src, size_t n,
                     const char *what, sw_diag *diag);
 
+/* The bytes p's npx pixels of `channels` floats take run-coded. */
+uint64_t sw_zbody_runs_bytes(const float *p, size_t npx, int channels);
+
 /* Staging the body's values, inline: the writer's inner loop. */
 static inline uint8_t *
 sw_zbody_room(sw_zbody *w, size_t n)

@@ -108,6 +108,20 @@ sw__zero_px(const float *p, int ch)
   return any == 0;
 }
 
+uint64_t
+sw_zbody_runs_bytes(const float *p, size_t npx, int channels)
+{
+  uint64_t runs = 0, lit = 0;
+  int in = 0;
+  for (size_t i = 0; i < npx; i++) {
+    int z = sw__zero_px(p + i * (size_t)channels, channels);
+    runs += !z && !in;
+    lit += !z;
+    in = !z;
+  }
+  return 4 + 8 * runs + 4 * (uint64_t)channels * lit;
+}
+
 /* Ends the open run: its count patched in where it was reserved. */
 static void
 sw__run_close(sw_zbody *w)

@@ -77,7 +77,7 @@ main(void)
   float px[4 * 3 * 2];
   for (int i = 0; i < 24; i++)
     px[i] = (float)i / 24.0f;
-  sw_msg_strip st = { 3, 5, 4, 3, 1.5, 99, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0 };
+  sw_msg_strip st = { 3, 5, 4, 3, 1.5, 99, px, 0.0, 0.0, SW_STRIP_BODY_ZLIB, 0, 0 };
   sw_proto_encode_strip(&b, 7, &st, 6, &d);
   put_payload("fuzz_strip", "strip", &b);
   sw_msgbuf_clear(&b);
