@@ -234,16 +234,17 @@ test_messages(void **state)
   assert_int_equal(out.v1, 9);
   assert_int_equal(out.samples, 99);
   sw_proto_strip_free(&out);
-  /* The byte count (the last 8 bytes) off by 4, and a body coding of 3. */
+  /* The byte count (the last 8 bytes) off by 4, and a body coding of 4
+   * (3 is run-coded since protocol 7). */
   uint8_t *copy = malloc(h.length);
   memcpy(copy, pl, h.length);
   copy[h.length - 8] ^= 4;
   assert_int_equal(sw_proto_decode_strip(&out, copy, h.length, &d), SW_EPARSE);
   assert_non_null(strstr(d.msg, "body of"));
   memcpy(copy, pl, h.length);
-  copy[13] = 3;
+  copy[13] = 4;
   assert_int_equal(sw_proto_decode_strip(&out, copy, h.length, &d), SW_EPARSE);
-  assert_non_null(strstr(d.msg, "body coding 3"));
+  assert_non_null(strstr(d.msg, "body coding 4"));
   assert_int_equal(sw_proto_decode_strip(&out, pl, h.length - 1, &d) != 0, 1);
   free(copy);
   sw_msgbuf_clear(&b);
