@@ -214,8 +214,12 @@ sw__parse_args(sw_worker_opts *o, int argc, char **argv)
       } else if (strcmp(val, "runs") == 0) {
         o->strip_level = SW_PROTO_LEVEL_RUNS;
       } else {
-        if (sw__parse_long(opt, val, 0, 9, &v) != 0)
-          return SW_EXIT_USAGE;
+        char *end;
+        errno = 0;
+        v = strtol(val, &end, 10);
+        if (val[0] == '\0' || *end != '\0' || errno != 0 || v < 0 || v > 9)
+          return sw__usage_error("--strip-level: expected 0..9, raw, runs or auto, got \"%s\"",
+                                 val);
         o->strip_level = (int)v;
       }
     } else if (strcmp(opt, "--shm-fd") == 0) {
