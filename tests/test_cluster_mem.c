@@ -1916,6 +1916,95 @@ test_speed_kind(void **state)
   cluster_free(&c);
 }
 
+/* Frame id's strips of worker `only`, each taking its cost over
+ * truth[owner]; the frames' FRAMEs are sent first. */
+static void
+answer_in_flight(cluster *c, const sw_view *v, uint32_t id, const double *truth, int only)
+{
+  sw_diag d = { "" };
+  sw_msgbuf out;
+  sw_msgbuf_init(&out);
+  for (int k = 0; k < 2; k++)
+    assert_int_equal(sw_cengine_messages(c->ce, k, &out, NULL, &d), 0);
+  sw_msgbuf_free(&out);
+  assert_int_equal(sw_cengine_select(c->ce, id), 0);
+  sw_factor f;
+  assert_int_equal(sw_renderer_factor(c->coord, v, &f, NULL, &d), 0);
+  const int ch = sw_renderer_classifier(c->coord)->channels;
+  for (int i = 0; i < sw_cengine_strip_count(c->ce); i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
+    if (owner != only || ms > 0)
+      continue;
+    double cost = sw_cengine_strip_cost(c->ce, i);
+    sw_msg_strip m = { .v0 = (uint32_t)v0, .v1 = (uint32_t)v1, .width = (uint32_t)f.width,
+                       .channels = ch, .render_ms = cost / truth[owner],
+                       .samples = (uint64_t)cost };
+    (void)fake_send(c, owner, id, &m);
+    assert_int_equal(sw_cengine_select(c->ce, id), 0);
+  }
+}
+
+/* With frames in flight a worker's strips between two folds can be of
+ * another axis's frame, whose costs are in that axis's units (on cthead's
+ * lab orbit, which changes axis every few frames, 50x apart): folded over
+ * the finishing frame's factor they made a worker look 12x faster for a
+ * frame, and its share jumped from 0.28 to 0.82 (issue 11).  Two frames in
+ * flight, alternating axes whose work runs at 4x different rates; worker
+ * 1, 4x slower, answers each frame before the frame before it completes,
+ * so each fold holds its strip of the other axis only: its share stays
+ * within 10% of 0.2. */
+static void
+test_speed_mixed_axes(void **state)
+{
+  (void)state;
+  cluster c;
+  cluster_two_fake(&c);
+  assert_int_equal(sw_cengine_set_depth(c.ce, 2), 2);
+  const sw_view views[2] = { { 30, 20, 64, 64, 1.0 }, { 120, 20, 64, 64, 1.0 } };
+  const double truth[2][2] = { { 40.0, 10.0 }, { 10.0, 2.5 } };   /* [view][worker] */
+  double share[2];
+  uint32_t id = 1;
+  for (; id <= 8; id++)
+    fake_frame(&c, &views[id % 2], id, truth[id % 2], 2, 1.0, -1, -1, share);
+  sw_diag d = { "" };
+  assert_int_equal(sw_cengine_begin(c.ce, &views[id % 2], id, &d), 0);
+  answer_in_flight(&c, &views[id % 2], id, truth[id % 2], 1);
+  double worst = 0.0;
+  for (int t = 0; t < 24; t++, id++) {
+    const uint32_t next = id + 1;
+    assert_int_equal(sw_cengine_begin(c.ce, &views[next % 2], next, &d), 0);
+    /* The planned share of worker 1 in the frame just begun. */
+    double mine = 0.0, all = 0.0;
+    for (int i = 0; i < sw_cengine_strip_count(c.ce); i++) {
+      int v0, v1, owner;
+      double ms;
+      uint64_t samples;
+      sw_cengine_strip_info(c.ce, i, &v0, &v1, &owner, &ms, &samples);
+      double cost = sw_cengine_strip_cost(c.ce, i);
+      all += cost;
+      mine += owner == 1 ? cost : 0.0;
+    }
+    if (t >= 4)
+      worst = fmax(worst, fabs(mine / all - 0.2) / 0.2);
+    if (t < 6)
+      print_message("  frame %u (two in flight): worker 1's share %.3f\n", next, mine / all);
+    answer_in_flight(&c, &views[next % 2], next, truth[next % 2], 1);
+    answer_in_flight(&c, &views[id % 2], id, truth[id % 2], 0);
+    assert_int_equal(sw_cengine_select(c.ce, id), 0);
+    assert_int_equal(sw_cengine_ready(c.ce), 1);
+    sw_image *img = NULL;
+    assert_int_equal(sw_cengine_finish(c.ce, &img, &d), 0);
+    sw_image_free(img);
+  }
+  print_message("  worker 1's share at most %.0f%% off 0.2 with frames of two axes in flight\n",
+                100.0 * worst);
+  assert_true(worst <= 0.1);
+  cluster_free(&c);
+}
+
 /* The strip cost's fit runs in a thread of its own (cengine_cost.c): an
  * axis's first two frames are planned on samples and no frame waits for
  * the fit; once it lands (here at frame 3: sw_cengine_cost_settle) the
@@ -2712,6 +2801,7 @@ main(void)
     cmocka_unit_test(test_speed_fixed_part),
     cmocka_unit_test(test_speed_tau),
     cmocka_unit_test(test_speed_kind),
+    cmocka_unit_test(test_speed_mixed_axes),
     cmocka_unit_test(test_cost_background),
     cmocka_unit_test(test_rows_deflated_once),
     cmocka_unit_test(test_pipelined_memory),

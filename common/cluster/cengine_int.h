@@ -60,6 +60,11 @@ typedef struct {
   double general;    /* sw_speed_get(&est) (or the seed): all kinds of work */
   double fcost, fms;   /* the frame being measured */
   int fn;              /* its strips */
+  /* The same strips' costs each over its axis's kind factor when it came
+   * (general units), and their ms: with frames in flight a worker's strips
+   * between two folds can be of frames of two axes, whose costs are in
+   * each axis's own units (50x apart on cthead's lab orbit). */
+  double fgen, fgen_ms;
   /* The fixed part of its strips' time, in units of `general` (sw_speed.h's
    * sw_fixed): the split gives it equal finishing times
    * (sw_cengine_split_speed, sw_partition_fixed_speeds). */
@@ -99,6 +104,7 @@ typedef struct {
 typedef struct {
   uint32_t frame;
   int owner, v0, v1;
+  int axis;     /* its frame's: the units of its cost */
   double cost;
 } sw__late;
 

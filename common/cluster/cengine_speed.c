@@ -64,7 +64,7 @@ sw_cengine_set_speed(sw_cengine *ce, int id, double speed)
     w->speed = w->general = speed;   /* a seed: measurements start again */
     sw_speed_init(&w->est, speed);
     sw_fixed_init(&w->fix);
-    w->fcost = w->fms = 0.0;
+    w->fcost = w->fms = w->fgen = w->fgen_ms = 0.0;
     w->fn = 0;
     w->share = w->acpu = w->awall = w->avail_hi = 0.0;
   }
@@ -202,7 +202,8 @@ sw__cengine_weigh(sw_cengine *ce, const int *ids, const double *speed, int p, in
  * will get), so it is a prior that the next ~50 ms of samples replace
  * (sw_speed_known), not a window of old samples rescaled. */
 static void
-sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, double cpu_share)
+sw__measure(sw_cengine *ce, int id, int axis, double cost, double ms, double cpu_ms,
+            double cpu_share)
 {
   if (ce->method == SW_PARTITION_M4 || !(cost > 0.0) || !(ms > 0.0) || !isfinite(cost) ||
       !isfinite(ms))
@@ -219,6 +220,7 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
       w->general *= r;
       w->speed *= r;
       w->fcost *= r;   /* the frame measured so far ran at the old share */
+      w->fgen *= r;
       w->acpu = w->awall = 0.0;
     }
     w->share = cpu_share;   /* (a strip without a report, a late one, keeps it) */
@@ -228,11 +230,13 @@ sw__measure(sw_cengine *ce, int id, double cost, double ms, double cpu_ms, doubl
       ms = cpu_ms / sw__core_got(w);
     }
   }
-  /* The strip's own frame is ce->fr (a late copy's: the frame now). */
-  const int axis = ce->fr != NULL ? ce->fr->f.axis : 0;
   w->fkind = w->fms > 0.0 && w->fkind != axis ? SW__KIND_MIXED : axis;
   w->fcost += cost;
   w->fms += ms;
+  if (ce->nkind[axis] > 0) {   /* an axis not yet factored has no general units */
+    w->fgen += cost / sw__kind_factor(ce, axis);
+    w->fgen_ms += ms;
+  }
   w->fn++;
   sw_fixed_add(&w->fix, cost, ms, axis);   /* fitted at the fold, in general units */
   sw__cengine_trace("strip t=%.3f frame=%u w=%d cost=%.0f wall=%.3f cpu=%.3f quota=%.3f got=%.3f "
@@ -247,7 +251,7 @@ sw__cengine_measure(sw_cengine *ce, int id, double cost, double ms, double cpu_m
 {
   /* A frame planned before its axis's fit landed counts in the fit's
    * units, as the kind factor it is folded with. */
-  sw__measure(ce, id, sw__cengine_cost_now(ce, cost), ms, cpu_ms, cpu_share);
+  sw__measure(ce, id, ce->fr->f.axis, sw__cengine_cost_now(ce, cost), ms, cpu_ms, cpu_share);
 }
 
 static int
@@ -308,10 +312,12 @@ sw__cengine_fold_rates(sw_cengine *ce)
   for (int i = 0; i < ce->nworkers; i++)
     if (ce->w[i].fn > 0)
       sw_fixed_fit(&ce->w[i].fix, unit);
+  /* The factor from the workers whose strips since the last fold were all
+   * of this axis (the others' costs are in two axes' units). */
   double cost = 0.0, expect = 0.0;
   for (int i = 0; i < ce->nworkers; i++) {
     const sw__cworker *w = &ce->w[i];
-    if (w->fms > 0.0 && w->est.n > 0 && w->general > 0) {
+    if (w->fms > 0.0 && w->fkind == axis && w->est.n > 0 && w->general > 0) {
       cost += w->fcost;
       expect += w->fms * w->general;
     }
@@ -322,13 +328,21 @@ sw__cengine_fold_rates(sw_cengine *ce)
   for (int i = 0; i < ce->nworkers; i++) {
     sw__cworker *w = &ce->w[i];
     sw_cengine_speed_rec *rec = &ce->fr->rec[i];
-    rec->cost = w->fcost;
-    rec->ms = w->fms;
+    /* Its sample in general units: this axis's strips over the factor as
+     * it is now (as before issue 11's mixed frames), else each strip's
+     * over its own axis's when it came. */
+    const int mine = w->fkind == axis;
+    const double gc = mine ? w->fcost / k : w->fgen, gm = mine ? w->fms : w->fgen_ms;
+    rec->cost = gc;
+    rec->ms = gm;
     rec->general = w->general;
     rec->quota = w->share;
-    if (!(w->fms > 0.0))
+    if (!(gm > 0.0) || !(gc > 0.0)) {
+      w->fcost = w->fms = w->fgen = w->fgen_ms = 0.0;
+      w->fn = 0;
       continue;
-    int reset = sw_speed_add_strips(&w->est, w->fcost / k, w->fms, w->fkind, w->fn);
+    }
+    int reset = sw_speed_add_strips(&w->est, gc, gm, w->fkind, w->fn);
     sw__cengine_trace("fold t=%.3f frame=%u w=%d cost=%.0f ms=%.3f rate=%.2f k=%.4f general=%.2f "
                       "reset=%d window=%.1f n=%d\n",
                       sw_now_ms(), ce->fr->frame_id, i, w->fcost, w->fms, w->fcost / w->fms, k,
@@ -336,7 +350,7 @@ sw__cengine_fold_rates(sw_cengine *ce)
     sw__cengine_trace("fixed t=%.3f frame=%u w=%d A=%.2f strips=%d strip_cost=%.2f\n",
                       sw_now_ms(), ce->fr->frame_id, i, sw_fixed_get(&w->fix), w->fn,
                       sw_speed_strip_cost(&w->est));
-    w->fcost = w->fms = 0.0;
+    w->fcost = w->fms = w->fgen = w->fgen_ms = 0.0;
     w->fn = 0;
     w->general = rec->general = sw_speed_get(&w->est);
   }
@@ -397,7 +411,8 @@ sw__cengine_keep_late(sw_cengine *ce)
       ce->late_cap = (int)cap;
     }
     double c = sw__cengine_cost_now(ce, sw_planes_cost(&ce->fr->pf, s->v0, s->v1));
-    ce->late[ce->nlate++] = (sw__late){ ce->fr->frame_id, s->owner, s->v0, s->v1, c };
+    ce->late[ce->nlate++] = (sw__late){ ce->fr->frame_id, s->owner, s->v0, s->v1, ce->fr->f.axis,
+                                        c };
   }
   return 0;
 }
@@ -410,7 +425,7 @@ sw_cengine_late_strip(sw_cengine *ce, int id, uint32_t frame_id, uint32_t v0, ui
     sw__late *l = &ce->late[i];
     if (l->owner == id && l->frame == frame_id && l->v0 == (int)v0 && l->v1 == (int)v1) {
       if (id >= 0 && id < ce->nworkers && ce->w[id].alive)
-        sw__measure(ce, id, l->cost, render_ms, 0.0, 0.0);
+        sw__measure(ce, id, l->axis, l->cost, render_ms, 0.0, 0.0);
       *l = ce->late[--ce->nlate];
       return 1;
     }

@@ -331,7 +331,9 @@ typedef struct sw_cengine_speed_rec {
   double speed;     /* the speed it was planned with (samples per ms, for the frame's axis) */
   /* The timings folded into its speed when the frame finished: the cost of
    * its strips that came since the previous frame finished (of any frame in
-   * flight) and the ms they took it (0, 0: none). */
+   * flight), in general units (each axis's cost over its kind factor, so
+   * that sums over frames of several axes are of one unit), and the ms
+   * they took it (0, 0: none). */
   double cost, ms;
   double general;   /* its general speed after that (all kinds of work) */
   double quota;     /* the cores its CPU quota allowed at its last strip (0: no report) */
