@@ -125,40 +125,14 @@ sw__pos(const sw__span *s, long u, sw__vi *rel, sw__vf *wi)
 }
 #define SW__POS(s, u, rel, wi) sw__pos(s, u, rel, wi)
 
-/* The lanes' table entries, unshaded: 1 + ch floats at tab + idx (alpha,
- * then the colour), out[0] the alphas and out[1 + c] channel c.  A load a
- * lane and a transpose instead of four (two) gathers (composite_avx512.c
- * says why).  Lanes off in m read entry 0. */
+/* The lanes' table entries, unshaded (sw__tab_lanes8); lanes off in m
+ * read entry 0. */
 static inline void
 sw__tab_lanes(const float *tab, __m256i idx, __m256i m, int ch, __m256 out[4])
 {
   int32_t r[8];
   _mm256_storeu_si256((__m256i *)(void *)r, _mm256_and_si256(idx, m));
-  if (ch == 3) {
-    /* x[q] holds lane 4j + q's entry in its 128-bit half j. */
-    __m256 x[4];
-    for (int q = 0; q < 4; q++)
-      x[q] = _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(tab + r[q])),
-                                  _mm_loadu_ps(tab + r[4 + q]), 1);
-    const __m256 t0 = _mm256_unpacklo_ps(x[0], x[1]), t1 = _mm256_unpackhi_ps(x[0], x[1]);
-    const __m256 t2 = _mm256_unpacklo_ps(x[2], x[3]), t3 = _mm256_unpackhi_ps(x[2], x[3]);
-    out[0] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));
-    out[1] = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
-    out[2] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
-    out[3] = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
-    return;
-  }
-  /* Two floats an entry: lanes 2p and 2p + 1 share a 128-bit load. */
-  __m128 e[4];
-  for (int p = 0; p < 4; p++)
-    e[p] = _mm_castpd_ps(_mm_loadh_pd(_mm_load_sd((const double *)(const void *)(tab + r[2 * p])),
-                                      (const double *)(const void *)(tab + r[2 * p + 1])));
-  /* y0 = lanes 0, 1 | 4, 5; y1 = lanes 2, 3 | 6, 7: the even (odd) floats
-   * of each half, in order. */
-  const __m256 y0 = _mm256_insertf128_ps(_mm256_castps128_ps256(e[0]), e[2], 1);
-  const __m256 y1 = _mm256_insertf128_ps(_mm256_castps128_ps256(e[1]), e[3], 1);
-  out[0] = _mm256_shuffle_ps(y0, y1, _MM_SHUFFLE(2, 0, 2, 0));
-  out[1] = _mm256_shuffle_ps(y0, y1, _MM_SHUFFLE(3, 1, 3, 1));
+  sw__tab_lanes8(tab, r, ch, out);
 }
 #define SW__TAB_LANES(tab, idx, m, ch, out) sw__tab_lanes(tab, idx, m, ch, out)
 

@@ -27,17 +27,10 @@
 #define SW__V(name) name
 #endif
 
-/* A width whose file has no whole-entry load (the 8-lane AVX-512VL copy)
- * gathers the unshaded table entries: the same floats. */
+/* The includer defines SW__TAB_LANES (the unshaded table's entries of the
+ * lanes, loaded whole: composite_lanes256.h's sw__tab_lanes8 at 8 lanes). */
 #ifndef SW__TAB_LANES
-#define SW__TAB_LANES_GATHERED 1
-SW__INLINE void
-SW__V(sw__v_tab_gather)(const float *tab, sw__vi idx, sw__vm m, int ch, sw__vf out[4])
-{
-  for (int k = 0; k <= ch; k++)
-    out[k] = SW__GATHER_F(m, tab, SW__IADD(idx, SW__I1(k)), 4);
-}
-#define SW__TAB_LANES(tab, idx, m, ch, out) SW__V(sw__v_tab_gather)(tab, idx, m, ch, out)
+#error "composite_simd.h: define SW__TAB_LANES first"
 #endif
 
 /* The direction code's unit-L1 vector (sw_grad_decode, lane by lane). */
@@ -336,11 +329,16 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
       return;
     const long n = ub - u + 1;
     const unsigned sh = (unsigned)(u & 63);
-    uint64_t bits = s->open[w] >> sh;
-    if (sh + SW__L > 64 && w < wend)
-      bits |= s->open[w + 1] << (64 - sh);
+    /* The lanes' bits without a branch (the two that were here were a
+     * fifth of the frame's mispredicts, README "Issue 13: where it
+     * stands"): the next word's bits are shifted in whether or not the
+     * group reaches it (w + 1 only while it is in the span, else word w
+     * again: its bits land past ub, which the mask below clears), and the
+     * mask of the first n lanes is a bzhi. */
+    const long w1 = w + (w < wend);
+    const uint64_t bits = (s->open[w] >> sh) | ((s->open[w1] << 1) << (63 - sh));
     const int full = n >= SW__L;
-    const unsigned lm = (unsigned)bits & (full ? SW__LMASK : ((1u << n) - 1u));
+    const unsigned lm = _bzhi_u32((unsigned)bits & SW__LMASK, (unsigned)(full ? SW__L : n));
     if (__builtin_popcount(lm) < SW__MIN_LANES) {
       /* A few pixels left open (the edges of opaque surfaces): one at a
        * time costs less than a vector of lanes that are mostly off. */
@@ -358,8 +356,4 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
   }
 }
 
-#ifdef SW__TAB_LANES_GATHERED
-#undef SW__TAB_LANES
-#undef SW__TAB_LANES_GATHERED
-#endif
 #undef SW__V
