@@ -313,16 +313,25 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
     sw__span_scalar(s, ua, ub, CH, SHADE, DEPTH);
     return;
   }
+  /* The span's open bits are read from two words kept in registers (cw,
+   * word w, and nx, word w + 1), loaded before any group of the span wrote
+   * them, not from the bitmap itself: a group clears the bits of its own
+   * lanes there, and the next group's read of that word waited for the
+   * store, which waits for the group's table loads and compositing, so the
+   * groups of a run went one after another.  The words' stale bits are
+   * those of pixels before u, which every use masks off. */
   const long wend = ub >> 6;
-  long u = ua;
-  while (u <= ub) {
+  long w = ua >> 6, u = ua;
+  uint64_t cw = s->open[w], nx = w < wend ? s->open[w + 1] : 0;
+  for (;;) {
     /* The next open pixel, a word at a time. */
-    long w = u >> 6;
-    uint64_t m = s->open[w] & (~(uint64_t)0 << (u & 63));
+    uint64_t m = cw & (~(uint64_t)0 << (u & 63));
     while (m == 0) {
       if (++w > wend)
         return;
-      m = s->open[w];
+      cw = nx;
+      nx = w < wend ? s->open[w + 1] : 0;
+      m = cw;
     }
     u = w * 64 + __builtin_ctzll(m);
     if (u > ub)
@@ -331,12 +340,10 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
     const unsigned sh = (unsigned)(u & 63);
     /* The lanes' bits without a branch (the two that were here were a
      * fifth of the frame's mispredicts, README "Issue 13: where it
-     * stands"): the next word's bits are shifted in whether or not the
-     * group reaches it (w + 1 only while it is in the span, else word w
-     * again: its bits land past ub, which the mask below clears), and the
-     * mask of the first n lanes is a bzhi. */
-    const long w1 = w + (w < wend);
-    const uint64_t bits = (s->open[w] >> sh) | ((s->open[w1] << 1) << (63 - sh));
+     * stands"): the next word's are shifted in whether or not the group
+     * reaches it (past ub they are 0 or cleared by the mask below), and
+     * the mask of the first n lanes is a bzhi. */
+    const uint64_t bits = (cw >> sh) | ((nx << 1) << (63 - sh));
     const int full = n >= SW__L;
     const unsigned lm = _bzhi_u32((unsigned)bits & SW__LMASK, (unsigned)(full ? SW__L : n));
     if (__builtin_popcount(lm) < SW__MIN_LANES) {
@@ -353,6 +360,13 @@ SW__V(sw__span_vec)(sw__span *s, long ua, long ub, const int CH, const int SHADE
       SW__V(sw__v_group)(s, u, lm, full, CH, SHADE);
     }
     u += SW__L;
+    if (u > ub)
+      return;
+    if ((u >> 6) != w) {   /* SW__L <= 64: one word on at most */
+      w++;
+      cw = nx;
+      nx = w < wend ? s->open[w + 1] : 0;
+    }
   }
 }
 
