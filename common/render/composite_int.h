@@ -105,13 +105,15 @@ sw__run_px(const sw__span *s, long c0, long c1, long ni, double S0, long *ua, lo
   }
 }
 
-/* The first open pixel of [a, b] in a scanline's bitmap, or -1. */
+/* The first open pixel of [a, b] in a scanline's bitmap, or -1, with
+ * word a >> 6 given as `first` (a copy read earlier: only its bits from a
+ * on count). */
 SW__INLINE long
-sw__next_open(const uint64_t *open, long a, long b)
+sw__next_open_w(const uint64_t *open, uint64_t first, long a, long b)
 {
   long w = a >> 6;
   const long we = b >> 6;
-  uint64_t m = open[w] & (~(uint64_t)0 << (a & 63));
+  uint64_t m = first & (~(uint64_t)0 << (a & 63));
   while (m == 0) {
     if (++w > we)
       return -1;
@@ -119,6 +121,13 @@ sw__next_open(const uint64_t *open, long a, long b)
   }
   const long u = w * 64 + __builtin_ctzll(m);
   return u <= b ? u : -1;
+}
+
+/* The first open pixel of [a, b] in a scanline's bitmap, or -1. */
+SW__INLINE long
+sw__next_open(const uint64_t *open, long a, long b)
+{
+  return sw__next_open_w(open, open[a >> 6], a, b);
 }
 
 /* The first of runs[i .. n) whose last cell is at least cell c (n if
@@ -353,8 +362,13 @@ sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, lon
     sw__span_cols(s, er, i - 1, x, SHADE, DEPTH);
     s->c0 = c0;
     s->c1 = c1;
+    /* The word after the span, read before the span writes the bitmap:
+     * its bits from ub + 1 on stay, and reading it after made the next
+     * run wait for the span's last store (composite_simd.h's groups say
+     * why that costs). */
+    const uint64_t after = ub < rb ? s->open[(ub + 1) >> 6] : 0;
     SW__SPAN(s, p, ub, CH, SHADE, DEPTH);
-    if (ub >= rb || (p = sw__next_open(s->open, ub + 1, rb)) < 0)
+    if (ub >= rb || (p = sw__next_open_w(s->open, after, ub + 1, rb)) < 0)
       break;
   }
   return px;
@@ -426,10 +440,15 @@ sw__prefetch_layer(const sw_composite_job *job, long k, long v0, int nv, int sta
        * a tenth of cthead ct-bone's instructions). */
       __builtin_prefetch(row[r].runs);
       const char *cp = (const char *)(row[r].codes + sw_enc_side(&row[r], 0, 0, 0, depth));
-      size_t nb = (size_t)row[r].ncols * 2 * (size_t)depth * sizeof *row[r].codes;
-      nb = nb < 4 * 64 ? nb : 4 * 64;
-      for (size_t o = 0; o < nb; o += 64)
-        __builtin_prefetch(cp + o);
+      const size_t nb = (size_t)row[r].ncols * 2 * (size_t)depth * sizeof *row[r].codes;
+      /* Four asks, each clamped to the codes' last byte, without a loop:
+       * a short row asks for its last line again, which costs less than
+       * the loop's branch (a tenth of the walk's mispredicts here). */
+      const size_t last = nb > 0 ? nb - 1 : 0;
+      __builtin_prefetch(cp);
+      __builtin_prefetch(cp + (last < 64 ? last : 64));
+      __builtin_prefetch(cp + (last < 128 ? last : 128));
+      __builtin_prefetch(cp + (last < 192 ? last : 192));
       continue;
     }
     if (stage == 1) {
