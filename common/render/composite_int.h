@@ -362,13 +362,15 @@ sw__walk_row(sw__span *s, const sw_enc_row *er, long ni, double S0, long lo, lon
     sw__span_cols(s, er, i - 1, x, SHADE, DEPTH);
     s->c0 = c0;
     s->c1 = c1;
-    /* The word after the span, read before the span writes the bitmap:
-     * its bits from ub + 1 on stay, and reading it after made the next
-     * run wait for the span's last store (composite_simd.h's groups say
-     * why that costs). */
-    const uint64_t after = ub < rb ? s->open[(ub + 1) >> 6] : 0;
+    /* Unshaded, the word after the span is read before the span writes
+     * the bitmap: its bits from ub + 1 on stay, and reading it after made
+     * the next run wait for the span's last store (composite_simd.h's
+     * groups say why that costs).  Shaded, a span is long enough for the
+     * store to be done, and the copy held across it cost more (2%). */
+    const uint64_t after = !SHADE && ub < rb ? s->open[(ub + 1) >> 6] : 0;
     SW__SPAN(s, p, ub, CH, SHADE, DEPTH);
-    if (ub >= rb || (p = sw__next_open_w(s->open, after, ub + 1, rb)) < 0)
+    if (ub >= rb ||
+        (p = sw__next_open_w(s->open, SHADE ? s->open[(ub + 1) >> 6] : after, ub + 1, rb)) < 0)
       break;
   }
   return px;
