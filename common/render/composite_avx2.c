@@ -125,16 +125,8 @@ sw__pos(const sw__span *s, long u, sw__vi *rel, sw__vf *wi)
 }
 #define SW__POS(s, u, rel, wi) sw__pos(s, u, rel, wi)
 
-/* The lanes' table entries, unshaded (sw__tab_lanes8); lanes off in m
- * read entry 0. */
-static inline void
-sw__tab_lanes(const float *tab, __m256i idx, __m256i m, int ch, __m256 out[4])
-{
-  int32_t r[8];
-  _mm256_storeu_si256((__m256i *)(void *)r, _mm256_and_si256(idx, m));
-  sw__tab_lanes8(tab, r, ch, out);
-}
-#define SW__TAB_LANES(tab, idx, m, ch, out) sw__tab_lanes(tab, idx, m, ch, out)
+/* The lanes' table entries, unshaded (composite_lanes256.h). */
+#define SW__TAB_LANES(tab, idx, m, ch, out) sw__tab_lanes8(tab, _mm256_and_si256(idx, m), ch, out)
 
 #include "composite_simd.h"
 

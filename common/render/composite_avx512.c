@@ -95,16 +95,11 @@ sw__gather_ac(__mmask16 m, const float *tab, __m512i idx, __m512 *a, __m512 *c)
   _mm256_mmask_i32gather_ps(_mm256_setzero_ps(), m, idx, (const void *)(base), scale)
 #define SW__POS(s, u, rel, wi) sw__pos8(s, u, rel, wi)
 #define SW__GATHER_AC(m, tab, idx, a, c) sw__gather_ac8(m, tab, idx, a, c)
-/* The unshaded table entries by a load a lane (two gathers of eight were
- * the 8-lane group's largest wait on cthead ct-bone). */
-static inline void
-sw__tab_lanes_8(const float *tab, __m256i idx, __mmask8 m, int ch, __m256 out[4])
-{
-  int32_t r[8];
-  _mm256_storeu_si256((__m256i *)(void *)r, _mm256_maskz_mov_epi32(m, idx));
-  sw__tab_lanes8(tab, r, ch, out);
-}
-#define SW__TAB_LANES(tab, idx, m, ch, out) sw__tab_lanes_8(tab, idx, m, ch, out)
+/* The unshaded table entries by a load a lane (composite_lanes256.h):
+ * two gathers of eight were the 8-lane group's largest wait on cthead
+ * ct-bone. */
+#define SW__TAB_LANES(tab, idx, m, ch, out) \
+  sw__tab_lanes8(tab, _mm256_maskz_mov_epi32(m, idx), ch, out)
 #define SW__V(name) name##_8
 #include "composite_simd.h"
 #undef sw__vf

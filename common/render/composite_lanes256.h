@@ -27,14 +27,16 @@
 #define SW__CVT_IF(a) _mm256_cvtepi32_ps(a)
 #define SW__CVTT_FI(a) _mm256_cvttps_epi32(a)
 
-/* The table entries of eight lanes, unshaded: 1 + ch floats at tab + r[k]
- * (alpha, then the colour), out[0] the alphas and out[1 + c] channel c.
- * A load a lane and a transpose instead of four (two) gathers
- * (composite_avx512.c says why); the AVX2 kernel and the 8-lane AVX-512VL
- * copy both use it. */
+/* The table entries of eight lanes, unshaded: 1 + ch floats at tab +
+ * idx (alpha, then the colour; the lanes that are off given idx 0, so they
+ * read entry 0), out[0] the alphas and out[1 + c] channel c.  A load a
+ * lane and a transpose instead of four (two) gathers (composite_avx512.c
+ * says why); the AVX2 kernel and the 8-lane AVX-512VL copy both use it. */
 static inline void
-sw__tab_lanes8(const float *tab, const int32_t r[8], int ch, __m256 out[4])
+sw__tab_lanes8(const float *tab, __m256i idx, int ch, __m256 out[4])
 {
+  int32_t r[8];
+  _mm256_storeu_si256((__m256i *)(void *)r, idx);
   if (ch == 3) {
     /* x[q] holds lane 4j + q's entry in its 128-bit half j. */
     __m256 x[4];
