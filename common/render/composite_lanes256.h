@@ -3,8 +3,9 @@
  * share: widths, constants, arithmetic and conversions, the same
  * intrinsics in both, and the unshaded table's whole-entry loads.  Each
  * includer defines the rest (masks, compares, permutes, loads), which
- * differ: AVX2 masks are vectors, AVX-512VL's are __mmask8.  composite_avx512.c #undefs them all before its 16-lane
- * macros, so this header has no include guard. */
+ * differ: AVX2 masks are vectors, AVX-512VL's are __mmask8.
+ * composite_avx512.c #undefs the macros before its 16-lane ones, so this
+ * header has no include guard (each file includes it once). */
 #define SW__L 8
 #define SW__LMASK 0xffu
 #define SW__F1(x) _mm256_set1_ps(x)
