@@ -182,7 +182,7 @@ static int g_opaque;
 /* The engine's weighted cost in samples alone (sw_cengine_opts.cost_samples). */
 static int g_cost_samples;
 static int g_fixed_on;   /* sw_cengine_opts.fixed */
-static int g_tau_off;    /* sw_cengine_opts.tau_off */
+static int g_tau_on;     /* sw_cengine_opts.tau */
 
 static void
 cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, int substeps,
@@ -217,7 +217,7 @@ cluster_init_cache(cluster *c, int nw, sw_partition_method method, int shade, in
   assert_int_equal(sw_renderer_create(&c->serial, c->vol, c->tf, &o, &d), 0);
   assert_int_equal(sw_renderer_create(&c->coord, c->vol, c->tf, &o, &d), 0);
   sw_cengine_opts eo = { .row_cache = row_cache, .bands = g_bands, .cost_samples = g_cost_samples,
-                         .fixed = g_fixed_on, .tau_off = g_tau_off };
+                         .fixed = g_fixed_on, .tau = g_tau_on };
   assert_int_equal(sw_cengine_create(&c->ce, c->coord, method, &eo, &d), 0);
   sw_msgbuf scene;
   sw_msgbuf_init(&scene);
@@ -1758,16 +1758,16 @@ tau_frame(cluster *c, const sw_view *v, uint32_t id, const double *truth, double
  * the last frame composited them (cengine_tau.c), worker 1's share is
  * within 10% of the equal-time share at the 3rd frame after its quota goes
  * to 25% and back, and stays there; with the counts as they are
- * (SHEARWARP_TAU=off) it is not within 5 frames. */
+ * (the default) it is not within 5 frames. */
 static void
 test_speed_tau(void **state)
 {
   (void)state;
   for (int off = 0; off < 2; off++) {
     cluster c;
-    g_tau_off = off;
+    g_tau_on = !off;
     cluster_two_fake(&c);
-    g_tau_off = 0;
+    g_tau_on = 0;
     double truth[2] = { 40000.0, 40000.0 }, share[2], target;
     g_share[0] = g_share[1] = 1.0;
     uint32_t id = 1;

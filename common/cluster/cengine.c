@@ -40,8 +40,8 @@ sw_cengine_create(sw_cengine **out, sw_renderer *r, sw_partition_method method,
   if (env != NULL && strcmp(env, "on") == 0)
     ce->o.fixed = 1;
   env = getenv("SHEARWARP_TAU");
-  if (env != NULL && strcmp(env, "off") == 0)
-    ce->o.tau_off = 1;
+  if (env != NULL && strcmp(env, "on") == 0)
+    ce->o.tau = 1;
   *out = ce;
   return 0;
 }

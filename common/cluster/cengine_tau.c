@@ -41,7 +41,7 @@ sw__cengine_tau_plan(sw_cengine *ce)
   /* A view a few degrees on: the intermediate image a few scanlines
    * taller or shorter, its content where it was (the segments clipped). */
   const int dh = abs(ce->tau_height[axis] - H);
-  if (ce->method != SW_PARTITION_WEIGHTED || ce->o.tau_off || t->n == 0 ||
+  if (ce->method != SW_PARTITION_WEIGHTED || !ce->o.tau || t->n == 0 ||
       dh > 2 + H / SW__TAU_DH || a->width != b->width || a->height != b->height ||
       a->zoom != b->zoom || sw__deg_apart(a->azimuth, b->azimuth) > SW__TAU_DEG ||
       fabs(a->elevation - b->elevation) > SW__TAU_DEG)
@@ -92,7 +92,7 @@ sw__cengine_tau_measure(sw_cengine *ce)
 {
   const sw__cframe *F = ce->fr;
   const int axis = F->f.axis;
-  if (ce->method != SW_PARTITION_WEIGHTED || ce->o.tau_off ||
+  if (ce->method != SW_PARTITION_WEIGHTED || !ce->o.tau ||
       F->nstrips < 1 || F->nstrips > SW_PLANES_TAU_SEGS)
     return;
   const sw__strip *s[SW_PLANES_TAU_SEGS];
