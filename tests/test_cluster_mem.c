@@ -1332,6 +1332,19 @@ static double g_share[2], g_got[2] = { 1.0, 1.0 };   /* g_got: the core it gets,
 static int g_burst, g_turn[2];
 static double g_fixed[2];   /* ms every strip takes besides its cost over truth (issue 11) */
 
+/* Workers 0 and 1's messages (their FRAMEs and ROWS), taken and dropped:
+ * the fake workers need only their strips. */
+static void
+fake_send_frames(cluster *c)
+{
+  sw_diag d = { "" };
+  sw_msgbuf out;
+  sw_msgbuf_init(&out);
+  for (int k = 0; k < 2; k++)
+    assert_int_equal(sw_cengine_messages(c->ce, k, &out, NULL, &d), 0);
+  sw_msgbuf_free(&out);
+}
+
 /* Strip m (its pixels zero) from worker owner for frame id: the engine's
  * answer (1: the frame is complete). */
 static int
@@ -1355,11 +1368,7 @@ fake_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth, doub
             int noisy, int only)
 {
   sw_diag d = { "" };
-  sw_msgbuf out;
-  sw_msgbuf_init(&out);
-  for (int k = 0; k < 2; k++)
-    assert_int_equal(sw_cengine_messages(c->ce, k, &out, NULL, &d), 0);
-  sw_msgbuf_free(&out);
+  fake_send_frames(c);
   const int ch = sw_renderer_classifier(c->coord)->channels;
   sw_factor f;
   sw_slice_place place[64];
@@ -1398,6 +1407,26 @@ fake_frame_answer(cluster *c, const sw_view *v, uint32_t id, const double *truth
   (void)fake_answer(c, v, id, truth, 1.0, -1, only);
 }
 
+/* Workers 0 and 1's parts of the selected frame's planned cost. */
+static void
+planned_shares(cluster *c, double *share)
+{
+  double total = 0.0;
+  share[0] = share[1] = 0.0;
+  for (int i = 0; i < sw_cengine_strip_count(c->ce); i++) {
+    int v0, v1, owner;
+    double ms;
+    uint64_t samples;
+    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
+    assert_true(owner == 0 || owner == 1);
+    double cost = sw_cengine_strip_cost(c->ce, i);
+    share[owner] += cost;
+    total += cost;
+  }
+  share[0] /= total;
+  share[1] /= total;
+}
+
 /* One frame over workers 0 and 1 with fake strips (fake_answer; skip's
  * are not answered and the frame is left open); share: each worker's part
  * of the frame's cost. */
@@ -1407,21 +1436,8 @@ fake_frame(cluster *c, const sw_view *v, uint32_t id, const double *truth, int n
 {
   sw_diag d = { "" };
   assert_int_equal(sw_cengine_begin(c->ce, v, id, &d), 0);
-  double total = 0.0;
-  for (int k = 0; k < nids; k++)
-    share[k] = 0.0;
-  int n = sw_cengine_strip_count(c->ce);
-  for (int i = 0; i < n; i++) {
-    int v0, v1, owner;
-    double ms;
-    uint64_t samples;
-    sw_cengine_strip_info(c->ce, i, &v0, &v1, &owner, &ms, &samples);
-    double cost = sw_cengine_strip_cost(c->ce, i);
-    share[owner] += cost;
-    total += cost;
-  }
-  for (int k = 0; k < nids; k++)
-    share[k] /= total;
+  assert_true(nids == 2);
+  planned_shares(c, share);
   int done = fake_answer(c, v, id, truth, noise, noisy, skip < 0 ? -1 : 1 - skip);
   if (skip < 0) {
     assert_true(done);
@@ -1922,11 +1938,7 @@ static void
 answer_in_flight(cluster *c, const sw_view *v, uint32_t id, const double *truth, int only)
 {
   sw_diag d = { "" };
-  sw_msgbuf out;
-  sw_msgbuf_init(&out);
-  for (int k = 0; k < 2; k++)
-    assert_int_equal(sw_cengine_messages(c->ce, k, &out, NULL, &d), 0);
-  sw_msgbuf_free(&out);
+  fake_send_frames(c);
   assert_int_equal(sw_cengine_select(c->ce, id), 0);
   sw_factor f;
   assert_int_equal(sw_renderer_factor(c->coord, v, &f, NULL, &d), 0);
@@ -1977,20 +1989,12 @@ test_speed_mixed_axes(void **state)
     const uint32_t next = id + 1;
     assert_int_equal(sw_cengine_begin(c.ce, &views[next % 2], next, &d), 0);
     /* The planned share of worker 1 in the frame just begun. */
-    double mine = 0.0, all = 0.0;
-    for (int i = 0; i < sw_cengine_strip_count(c.ce); i++) {
-      int v0, v1, owner;
-      double ms;
-      uint64_t samples;
-      sw_cengine_strip_info(c.ce, i, &v0, &v1, &owner, &ms, &samples);
-      double cost = sw_cengine_strip_cost(c.ce, i);
-      all += cost;
-      mine += owner == 1 ? cost : 0.0;
-    }
+    double share1[2];
+    planned_shares(&c, share1);
     if (t >= 4)
-      worst = fmax(worst, fabs(mine / all - 0.2) / 0.2);
+      worst = fmax(worst, fabs(share1[1] - 0.2) / 0.2);
     if (t < 6)
-      print_message("  frame %u (two in flight): worker 1's share %.3f\n", next, mine / all);
+      print_message("  frame %u (two in flight): worker 1's share %.3f\n", next, share1[1]);
     answer_in_flight(&c, &views[next % 2], next, truth[next % 2], 1);
     answer_in_flight(&c, &views[id % 2], id, truth[id % 2], 0);
     assert_int_equal(sw_cengine_select(c.ce, id), 0);

@@ -8,6 +8,8 @@
 #define SW_IMAGE_H
 
 #include <stddef.h>
+#include <stdint.h>
+#include <string.h>
 
 #include "sw_error.h"
 
@@ -30,5 +32,19 @@ typedef struct sw_image_error {
  * reduced to luminance 0.2126 r + 0.7152 g + 0.0722 b). */
 int sw_image_compare(const sw_image *a, const sw_image *b,
                      sw_image_error *err, sw_diag *diag);
+
+/* Whether the ch floats at p are all +0 by their bits (-0 is not: a strip
+ * or band that leaves such pixels out must give them back bit for bit). */
+static inline int
+sw_pixel_zero(const float *p, int ch)
+{
+  uint32_t any = 0;
+  for (int c = 0; c < ch; c++) {
+    uint32_t u;
+    memcpy(&u, p + c, sizeof u);
+    any |= u;
+  }
+  return any == 0;
+}
 
 #endif

@@ -462,14 +462,7 @@ sw__zero_px(const float *row, int px, int ch)
 {
   /* Bits, not a memcmp call a pixel (2% of a cthead worker's frame): -0
    * is not +0 either way. */
-  const float *p = row + (size_t)px * (size_t)ch;
-  uint32_t any = 0;
-  for (int c = 0; c < ch; c++) {
-    uint32_t u;
-    memcpy(&u, p + c, sizeof u);
-    any |= u;
-  }
-  return any == 0;
+  return sw_pixel_zero(row + (size_t)px * (size_t)ch, ch);
 }
 
 /* A sheared strip's answer as a BAND (sw_proto_frame.h): its band of the

@@ -8,6 +8,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "sw_image.h"
+
 int
 sw_zbody_init(sw_zbody *w, sw_msgbuf *b, int level)
 {
@@ -95,18 +97,6 @@ sw_zbody_flush(sw_zbody *w, int final)
   return 0;
 }
 
-/* A pixel whose every channel's bits are zero (-0 is not: it is kept). */
-static inline int
-sw__zero_px(const float *p, int ch)
-{
-  uint32_t any = 0;
-  for (int c = 0; c < ch; c++) {
-    uint32_t u;
-    memcpy(&u, p + c, sizeof u);
-    any |= u;
-  }
-  return any == 0;
-}
 
 uint64_t
 sw_zbody_runs_bytes(const float *p, size_t npx, int channels)
@@ -114,7 +104,7 @@ sw_zbody_runs_bytes(const float *p, size_t npx, int channels)
   uint64_t runs = 0, lit = 0;
   int in = 0;
   for (size_t i = 0; i < npx; i++) {
-    int z = sw__zero_px(p + i * (size_t)channels, channels);
+    int z = sw_pixel_zero(p + i * (size_t)channels, channels);
     runs += !z && !in;
     lit += !z;
     in = !z;
@@ -145,7 +135,7 @@ sw__runs_put(sw_zbody *w, const float *p, size_t n)
   size_t i = 0;
   while (i < npx && !w->err) {
     size_t j = i;
-    while (j < npx && sw__zero_px(p + j * ch, ch))
+    while (j < npx && sw_pixel_zero(p + j * ch, ch))
       j++;
     if (j > i) {
       sw__run_close(w);
@@ -153,7 +143,7 @@ sw__runs_put(sw_zbody *w, const float *p, size_t n)
       i = j;
       continue;
     }
-    while (j < npx && !sw__zero_px(p + j * ch, ch))
+    while (j < npx && !sw_pixel_zero(p + j * ch, ch))
       j++;
     if (!w->open) {
       /* skip fits: a body is at most SW_PROTO_MAX_RAW / 4 floats. */
