@@ -293,6 +293,23 @@ sw__unit_terms(const sw_planes_frame *fr, int v0, int v1, int64_t *samples, int6
   *runs_out = U;
 }
 
+/* The samples of [v0, v1) (S of them counted) times the frame's factor,
+ * in 1/SW_PLANES_TAU_ONE samples: each segment's counted samples times
+ * its factor, the rest's times `rest`; whole numbers. */
+static double
+sw__weighed(const sw_planes_frame *fr, int v0, int v1, double S)
+{
+  const sw_planes_tau *t = &fr->tau;
+  const double base = t->rest > 0 ? t->rest : SW_PLANES_TAU_ONE;
+  double w = base * S;
+  for (int i = 0; i < t->n; i++) {
+    const int a = t->v0[i] > v0 ? t->v0[i] : v0, b = t->v1[i] < v1 ? t->v1[i] : v1;
+    if (a < b)
+      w += (t->tau[i] - base) * sw_planes_samples(fr, a, b);
+  }
+  return w;
+}
+
 double
 sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
 {
@@ -312,18 +329,9 @@ sw_planes_cost(const sw_planes_frame *fr, int v0, int v1)
   if (t->rest == 0 && t->n == 0)
     return (double)(rest + q[SW_COST_SAMPLES] * S) / SW_COST_ONE;
   /* With the factor: in 1/(SW_COST_ONE * SW_PLANES_TAU_ONE) samples, still
-   * exact sums of integers (each segment's samples times its factor). */
-  const int64_t base = t->rest > 0 ? t->rest : SW_PLANES_TAU_ONE;
-  int64_t tS = base * S;
-  for (int i = 0; i < t->n; i++) {
-    const int a = t->v0[i] > v0 ? t->v0[i] : v0, b = t->v1[i] < v1 ? t->v1[i] : v1;
-    if (a >= b)
-      continue;
-    int64_t s, r, u;
-    sw__unit_terms(fr, a, b, &s, &r, &u);
-    tS += (t->tau[i] - base) * s;
-  }
-  return ((double)rest * SW_PLANES_TAU_ONE + (double)(q[SW_COST_SAMPLES] * tS)) /
+   * exact sums of integers (below 2^53). */
+  const double tS = sw__weighed(fr, v0, v1, (double)S);
+  return ((double)rest * SW_PLANES_TAU_ONE + (double)q[SW_COST_SAMPLES] * tS) /
          (SW_COST_ONE * (double)SW_PLANES_TAU_ONE);
 }
 
@@ -350,14 +358,7 @@ sw_planes_samples_weighed(const sw_planes_frame *fr, int v0, int v1)
   const sw_planes_tau *t = &fr->tau;
   if (!(S > 0) || (t->rest == 0 && t->n == 0))
     return S;
-  const double base = t->rest > 0 ? t->rest : SW_PLANES_TAU_ONE;
-  double w = base * S;
-  for (int i = 0; i < t->n; i++) {
-    const int a = t->v0[i] > v0 ? t->v0[i] : v0, b = t->v1[i] < v1 ? t->v1[i] : v1;
-    if (a < b)
-      w += (t->tau[i] - base) * sw_planes_samples(fr, a, b);
-  }
-  return w / SW_PLANES_TAU_ONE;
+  return sw__weighed(fr, v0, v1, S) / SW_PLANES_TAU_ONE;
 }
 
 int
